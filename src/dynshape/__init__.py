@@ -1,0 +1,67 @@
+"""dynshape: robust hitting by dynamics shaping.
+
+Plans robot-arm motions whose output-controllability direction u_max points along the path, so
+that torque noise pushes the end-effector along its path instead of across it.
+
+Data flows one way: model -> analysis -> planning -> simulation -> evaluation -> report.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from dynshape.analysis import (
+    LinearArm,
+    SingularDirections,
+    axis_angle,
+    linearise,
+    output_controllability,
+    singular_directions,
+    singular_directions_along,
+)
+from dynshape.errors import (
+    DynshapeError,
+    InfeasibleError,
+    InvalidInputError,
+    ModelError,
+    OutputError,
+    SimulationError,
+    UnknownFrameError,
+)
+from dynshape.model import Arm, reference_arm, reference_urdf_path
+from dynshape.trajectory import (
+    ConcatenatedTrajectory,
+    CubicSplineTrajectory,
+    JointTrajectory,
+    QuinticTrajectory,
+    SampledTrajectory,
+)
+
+__version__ = "0.1.0"
+
+logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+__all__ = [
+    "Arm",
+    "ConcatenatedTrajectory",
+    "CubicSplineTrajectory",
+    "DynshapeError",
+    "InfeasibleError",
+    "InvalidInputError",
+    "JointTrajectory",
+    "LinearArm",
+    "ModelError",
+    "OutputError",
+    "QuinticTrajectory",
+    "SampledTrajectory",
+    "SimulationError",
+    "SingularDirections",
+    "UnknownFrameError",
+    "axis_angle",
+    "linearise",
+    "output_controllability",
+    "reference_arm",
+    "reference_urdf_path",
+    "singular_directions",
+    "singular_directions_along",
+]

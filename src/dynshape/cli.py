@@ -1,0 +1,187 @@
+"""The ``dynshape`` command: thin wrappers that parse, call the public API, print or write.
+
+Degrees at the command line, radians inside. Every library error becomes one line on stderr and
+exit code 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from dynshape.errors import DynshapeError
+
+__all__ = ["main"]
+
+Handler = Callable[[argparse.Namespace], int]
+
+
+# -- shared arguments ----------------------------------------------------------------------------
+def _add_arm_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("arm (default: the built-in reference arm)")
+    g.add_argument("--urdf", metavar="PATH", help="URDF of the arm")
+    g.add_argument("--tip", metavar="FRAME", help="task frame (required with --urdf)")
+    g.add_argument(
+        "--task-axes", default=None, metavar="AXES",
+        help="task coordinates, e.g. 'xy' or 'xyz' (default: xy for the reference arm, else xyz)",
+    )
+    g.add_argument(
+        "--gravity", type=float, nargs=3, metavar=("GX", "GY", "GZ"), default=None,
+        help="gravity in m/s^2 (default: none for the reference arm, 0 0 -9.81 for a URDF)",
+    )
+
+
+def _arm_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns Arm
+    from dynshape.errors import InvalidInputError
+    from dynshape.model import REFERENCE_TIP, Arm, reference_urdf_path
+
+    if args.urdf is None and args.tip is not None and args.tip != REFERENCE_TIP:
+        raise InvalidInputError("--tip needs --urdf (the reference arm's task frame is 'tip')")
+    if args.urdf is not None and args.tip is None:
+        raise InvalidInputError("--urdf needs --tip FRAME, the name of the task frame")
+    reference = args.urdf is None
+    axes_text = args.task_axes or ("xy" if reference else "xyz")
+    if not axes_text or any(c not in "xyz" for c in axes_text):
+        raise InvalidInputError(f"--task-axes must be letters from 'xyz', got '{axes_text}'")
+    axes = tuple("xyz".index(c) for c in axes_text)
+    gravity = args.gravity if args.gravity is not None else ((0, 0, 0) if reference else (0, 0, -9.81))
+    path = reference_urdf_path() if reference else args.urdf
+    return Arm(path, args.tip or REFERENCE_TIP, task_axes=axes, gravity=gravity)
+
+
+def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
+    if getattr(args, "json", False):
+        print(json.dumps(payload, indent=2))
+    else:
+        print(text)
+
+
+def _fmt(v: np.ndarray, digits: int = 4) -> str:
+    return "(" + ", ".join(f"{x:.{digits}f}" for x in np.ravel(v)) + ")"
+
+
+# -- commands ------------------------------------------------------------------------------------
+def _cmd_info(args: argparse.Namespace) -> int:
+    arm = _arm_from_args(args)
+    maxima = arm.mass_matrix_diagonal_maxima()
+    links = arm.link_parameters()
+    payload = {
+        "urdf": str(arm.urdf_path),
+        "tip_frame": arm.tip_frame,
+        "task_axes": ["xyz"[a] for a in arm.task_axes],
+        "gravity": arm.gravity.tolist(),
+        "joints": [
+            {
+                "name": name,
+                "lower_deg": float(np.rad2deg(lo)),
+                "upper_deg": float(np.rad2deg(hi)),
+                "torque_limit": float(tl),
+                "mass": lp.mass,
+                "com": lp.com.tolist(),
+                "inertia_com": lp.inertia.tolist(),
+                "offset": lp.offset.tolist(),
+            }
+            for name, lo, hi, tl, lp in zip(
+                arm.joint_names, arm.lower_limits, arm.upper_limits, arm.torque_limits, links
+            )
+        ],
+        "mass_matrix_diagonal_max": maxima.tolist(),
+    }
+    lines = [
+        f"arm: {arm.urdf_path.name}  task frame '{arm.tip_frame}'  "
+        f"task {''.join('xyz'[a] for a in arm.task_axes)}  gravity {_fmt(arm.gravity, 2)} m/s^2",
+        f"{'joint':<22}{'limits [deg]':>22}{'torque [N m]':>14}{'mass [kg]':>11}"
+        f"{'offset [m]':>24}{'COM [m]':>24}",
+    ]
+    for j in payload["joints"]:
+        lim = f"{j['lower_deg']:.1f} .. {j['upper_deg']:.1f}"
+        lines.append(
+            f"{j['name']:<22}{lim:>22}{j['torque_limit']:>14.2f}{j['mass']:>11.3f}"
+            f"{_fmt(np.array(j['offset']), 3):>24}{_fmt(np.array(j['com']), 3):>24}"
+        )
+    lines.append(f"mass matrix diagonal maxima over the joint range: {_fmt(maxima, 3)} kg m^2")
+    _emit(args, payload, "\n".join(lines))
+    return 0
+
+
+def _cmd_singular(args: argparse.Namespace) -> int:
+    from dynshape.analysis import singular_directions
+
+    arm = _arm_from_args(args)
+    if len(args.q_deg) != arm.n:
+        from dynshape.errors import InvalidInputError
+
+        raise InvalidInputError(
+            f"--q-deg needs {arm.n} joint angles ({', '.join(arm.joint_names)}), got {len(args.q_deg)}"
+        )
+    q = np.deg2rad(arm.check_q(args.q_deg, "--q-deg"))
+    sd = singular_directions(arm, q)
+    pos = arm.position(q)
+    payload = {
+        "q_deg": list(map(float, args.q_deg)),
+        "position": pos.tolist(),
+        "sigma": sd.sigma.tolist(),
+        "u_max": sd.u_max.tolist(),
+        "ratio": float(sd.ratio) if np.isfinite(sd.ratio) else None,
+    }
+    text = "\n".join(
+        [
+            f"task point  {_fmt(pos)} m",
+            f"sigma       {_fmt(sd.sigma)}",
+            f"u_max       {_fmt(sd.u_max)}",
+            f"sigma1/sigma2 {float(sd.ratio):.3f}",
+        ]
+    )
+    _emit(args, payload, text)
+    return 0
+
+
+# -- parser --------------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``dynshape`` command."""
+    from dynshape import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="dynshape",
+        description="Robust hitting by dynamics shaping: plan, simulate and reproduce the paper.",
+    )
+    parser.add_argument("--version", action="version", version=f"dynshape {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser("info", help="the arm's joints, limits, link parameters and inertia maxima")
+    _add_arm_args(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(handler=_cmd_info)
+
+    p = sub.add_parser("singular", help="sigma, u_max and the task point at a configuration")
+    p.add_argument("--q-deg", type=float, nargs="+", required=True, metavar="Q",
+                   help="joint angles in degrees")
+    _add_arm_args(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(handler=_cmd_singular)
+
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code (0 ok, 2 bad input or infeasible request)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    handler: Handler = args.handler
+    try:
+        return handler(args)
+    except DynshapeError as exc:
+        print(f"dynshape {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"dynshape {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

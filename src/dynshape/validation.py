@@ -1,0 +1,80 @@
+"""One validator per kind of input, used at the library's boundary.
+
+Each converts to float64 once and raises :class:`~dynshape.errors.InvalidInputError` naming the
+argument, the bad value and what is allowed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from dynshape.errors import InvalidInputError
+
+__all__ = [
+    "as_vector",
+    "as_array",
+    "as_positive",
+    "as_nonnegative",
+    "as_count",
+]
+
+
+def _describe(x: object) -> str:
+    text = np.array2string(np.asarray(x), precision=6, threshold=8) if not isinstance(x, str) else x
+    return text if len(text) < 120 else text[:117] + "..."
+
+
+def as_array(name: str, value: ArrayLike, *, shape: Sequence[int | None]) -> NDArray[np.float64]:
+    """Return ``value`` as a finite float64 array of ``shape`` (``None`` matches any length).
+
+    Raises
+    ------
+    InvalidInputError
+        If the value is not numeric, has another shape, or holds NaN or infinite entries.
+    """
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidInputError(
+            f"`{name}` must be numeric, got {_describe(value)!s}"
+        ) from None
+    want = tuple(shape)
+    if arr.ndim != len(want) or any(w is not None and a != w for a, w in zip(arr.shape, want)):
+        shown = "(" + ", ".join("any" if w is None else str(w) for w in want) + ")"
+        raise InvalidInputError(f"`{name}` must have shape {shown}, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"`{name}` must be finite (no NaN or inf), got {_describe(arr)}")
+    return arr
+
+
+def as_vector(name: str, value: ArrayLike, size: int | None = None) -> NDArray[np.float64]:
+    """Return ``value`` as a finite float64 vector of length ``size`` (any length if ``None``)."""
+    return as_array(name, value, shape=(size,))
+
+
+def as_positive(name: str, value: float) -> float:
+    """Return ``value`` as a finite float that is strictly positive."""
+    v = float(as_array(name, value, shape=()))
+    if v <= 0.0:
+        raise InvalidInputError(f"`{name}` must be > 0, got {v:g}")
+    return v
+
+
+def as_nonnegative(name: str, value: float) -> float:
+    """Return ``value`` as a finite float that is zero or positive."""
+    v = float(as_array(name, value, shape=()))
+    if v < 0.0:
+        raise InvalidInputError(f"`{name}` must be >= 0, got {v:g}")
+    return v
+
+
+def as_count(name: str, value: int, *, minimum: int = 1) -> int:
+    """Return ``value`` as an int of at least ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InvalidInputError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
+    if value < minimum:
+        raise InvalidInputError(f"`{name}` must be an integer >= {minimum}, got {value}")
+    return int(value)
