@@ -1,0 +1,125 @@
+"""The nominal torque of a trajectory, sampled at the control period: what an open-loop controller sends.
+
+Every trajectory (a hitting plan, a comparison trajectory) is exported the same way, so the
+simulator treats them all alike:
+
+- ``tau`` (K, n): inverse dynamics at the samples ``t_k = t_0 + k * control_period``;
+- ``tau_hold`` (K, n): the torque to hold over each period ``[t_k, t_k+1)`` — the period average of
+  the nominal torque (Gauss-Legendre quadrature of inverse dynamics over the period). Held
+  constant (zero-order hold), the average reproduces the trajectory's velocity change over each
+  period to high order, which is what makes an open-loop replay land on the target. The last row,
+  which has no period after it, repeats the last sample's torque.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dynshape.errors import InvalidInputError
+from dynshape.model import Arm
+from dynshape.trajectory import JointTrajectory, sample_times
+from dynshape.validation import as_positive
+
+__all__ = ["NominalTorque", "nominal_torque", "DEFAULT_CONTROL_PERIOD"]
+
+Array = NDArray[np.float64]
+
+#: Default control period in [s] (1 kHz).
+DEFAULT_CONTROL_PERIOD = 1e-3
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(4)
+
+
+@dataclass(frozen=True)
+class NominalTorque:
+    """A trajectory sampled at the control period with its nominal torque.
+
+    Attributes
+    ----------
+    t
+        Sample times (K,) in [s], uniform with step ``control_period``.
+    q, qd, qdd
+        Joint positions [rad], velocities [rad/s], accelerations [rad/s^2] at the samples, (K, n).
+    tau
+        Inverse-dynamics torque at the samples (K, n) in [N m].
+    tau_hold
+        Torque to hold over each period [t_k, t_k+1) (K, n) in [N m].
+    control_period
+        In [s].
+    """
+
+    t: Array
+    q: Array
+    qd: Array
+    qdd: Array
+    tau: Array
+    tau_hold: Array
+    control_period: float
+
+    def __post_init__(self) -> None:
+        k = self.t.shape[0]
+        if k < 2:
+            raise InvalidInputError(f"a nominal torque needs at least 2 samples, got {k}")
+        n = self.q.shape[1] if self.q.ndim == 2 else -1
+        for name in ("q", "qd", "qdd", "tau", "tau_hold"):
+            arr = getattr(self, name)
+            if arr.shape != (k, n):
+                raise InvalidInputError(f"`{name}` must have shape ({k}, {n}), got {arr.shape}")
+        if not np.allclose(np.diff(self.t), self.control_period, rtol=0, atol=1e-9):
+            raise InvalidInputError("`t` must be uniform with step `control_period`")
+
+    @property
+    def n_steps(self) -> int:
+        """Number of control periods, K - 1."""
+        return int(self.t.shape[0] - 1)
+
+    @property
+    def duration(self) -> float:
+        """t[-1] - t[0] in [s]."""
+        return float(self.t[-1] - self.t[0])
+
+
+def nominal_torque(
+    arm: Arm, trajectory: JointTrajectory, *, control_period: float = DEFAULT_CONTROL_PERIOD
+) -> NominalTorque:
+    """Sample ``trajectory`` every ``control_period`` [s] and compute its nominal torque.
+
+    The trajectory's duration should be a whole number of control periods; otherwise the grid
+    stops at the last whole period before ``t_end``.
+
+    Raises
+    ------
+    InvalidInputError
+        If the trajectory's joints do not match the arm's or it leaves the joint limits.
+    """
+    dt = as_positive("control_period", control_period)
+    if trajectory.n != arm.n:
+        raise InvalidInputError(
+            f"the trajectory has {trajectory.n} joints, the arm has {arm.n} ({', '.join(arm.joint_names)})"
+        )
+    t = sample_times(trajectory.t_start, trajectory.t_end, dt)
+    if len(t) > 2 and not np.isclose(t[-1] - t[-2], dt, rtol=0, atol=1e-9):
+        t = t[:-1]  # keep the grid uniform
+    smp = trajectory.evaluate(t)
+    if not arm.within_limits(smp.q, tol=1e-6):
+        k, j = np.unravel_index(
+            np.argmax(np.maximum(smp.q - arm.upper_limits, arm.lower_limits - smp.q)), smp.q.shape
+        )
+        raise InvalidInputError(
+            f"the trajectory leaves the joint limits: {arm.joint_names[j]} reaches "
+            f"{np.rad2deg(smp.q[k, j]):.2f} deg at t = {t[k]:.4f} s; allowed "
+            f"[{np.rad2deg(arm.lower_limits[j]):.1f}, {np.rad2deg(arm.upper_limits[j]):.1f}] deg"
+        )
+    tau = arm.inverse_dynamics_batch(smp.q, smp.qd, smp.qdd)
+    # Period averages by 4-point Gauss-Legendre quadrature on each [t_k, t_k+1).
+    mids = 0.5 * (t[:-1] + t[1:])
+    nodes = (mids[:, None] + 0.5 * dt * _GL_NODES[None, :]).ravel()
+    sub = trajectory.evaluate(np.clip(nodes, trajectory.t_start, trajectory.t_end))
+    tau_nodes = arm.inverse_dynamics_batch(sub.q, sub.qd, sub.qdd).reshape(len(mids), 4, arm.n)
+    hold = 0.5 * np.einsum("g,kgn->kn", _GL_WEIGHTS, tau_nodes)
+    tau_hold = np.vstack([hold, tau[-1:]])
+    return NominalTorque(
+        t=t, q=smp.q, qd=smp.qd, qdd=smp.qdd, tau=tau, tau_hold=tau_hold, control_period=dt
+    )
