@@ -30,12 +30,12 @@ from dynshape.model import Arm
 __all__ = [
     "LinearArm",
     "SingularDirections",
+    "axis_angle",
+    "controllability_from_state_space",
     "linearise",
     "output_controllability",
-    "controllability_from_state_space",
     "singular_directions",
     "singular_directions_along",
-    "axis_angle",
 ]
 
 Array = NDArray[np.float64]

@@ -36,7 +36,7 @@ def _add_arm_args(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _arm_from_args(args: argparse.Namespace):  # noqa: ANN202 - returns Arm
+def _arm_from_args(args: argparse.Namespace):
     from dynshape.errors import InvalidInputError
     from dynshape.model import REFERENCE_TIP, Arm, reference_urdf_path
 

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from dynshape.errors import InvalidInputError, ModelError, UnknownFrameError
 from dynshape.validation import as_array, as_vector
 
-__all__ = ["Arm", "LinkParameters", "reference_arm", "reference_urdf_path", "REFERENCE_TIP"]
+__all__ = ["REFERENCE_TIP", "Arm", "LinkParameters", "reference_arm", "reference_urdf_path"]
 
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]

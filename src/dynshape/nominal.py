@@ -23,7 +23,7 @@ from dynshape.model import Arm
 from dynshape.trajectory import JointTrajectory, sample_times
 from dynshape.validation import as_positive
 
-__all__ = ["NominalTorque", "nominal_torque", "DEFAULT_CONTROL_PERIOD"]
+__all__ = ["DEFAULT_CONTROL_PERIOD", "NominalTorque", "nominal_torque"]
 
 Array = NDArray[np.float64]
 

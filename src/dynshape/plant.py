@@ -19,7 +19,7 @@ from dynshape.errors import InvalidInputError, ModelError
 from dynshape.model import Arm
 from dynshape.validation import as_positive
 
-__all__ = ["TASK_SITE", "INTEGRATORS", "build_spec", "build_model"]
+__all__ = ["INTEGRATORS", "TASK_SITE", "build_model", "build_spec"]
 
 #: Name of the site at the task point.
 TASK_SITE = "task_point"

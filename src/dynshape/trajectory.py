@@ -25,12 +25,12 @@ from dynshape.errors import InvalidInputError
 from dynshape.validation import as_array, as_positive, as_vector
 
 __all__ = [
-    "TrajectorySample",
+    "ConcatenatedTrajectory",
+    "CubicSplineTrajectory",
     "JointTrajectory",
     "QuinticTrajectory",
-    "CubicSplineTrajectory",
     "SampledTrajectory",
-    "ConcatenatedTrajectory",
+    "TrajectorySample",
     "sample_times",
 ]
 

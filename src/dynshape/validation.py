@@ -14,11 +14,11 @@ from numpy.typing import ArrayLike, NDArray
 from dynshape.errors import InvalidInputError
 
 __all__ = [
-    "as_vector",
     "as_array",
-    "as_positive",
-    "as_nonnegative",
     "as_count",
+    "as_nonnegative",
+    "as_positive",
+    "as_vector",
 ]
 
 
