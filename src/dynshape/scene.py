@@ -49,7 +49,7 @@ def add_bat_and_ball(
     tc = as_positive("contact_timeconst", contact_timeconst)
     site = spec.site(TASK_SITE)
     if site is None:
-        raise InvalidInputError(f"the spec has no site '{TASK_SITE}'; build it with dynshape.plant.build_spec")
+        raise InvalidInputError(f"the spec has no site '{TASK_SITE}'; build it with plant.build_spec")
     body = site.parent
     site_rot = np.empty(9)
     mujoco.mju_quat2Mat(site_rot, np.asarray(site.quat, dtype=float))
