@@ -1,0 +1,80 @@
+"""Atomic file and folder output: write to a temporary sibling, then rename over the target.
+
+A reader never sees a half-written file, and an interrupted run leaves what the user had in place.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import IO
+
+from dynshape.errors import OutputError
+
+__all__ = ["atomic_folder", "atomic_write", "atomic_write_text", "check_writable_folder"]
+
+
+def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
+    """Call ``write(file)`` on a temporary file beside ``path``, then rename it to ``path``."""
+    target = Path(path)
+    check_writable_folder(target.parent if str(target.parent) else Path("."))
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return target
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    return atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
+
+
+def check_writable_folder(folder: Path) -> None:
+    """Raise :class:`OutputError` unless ``folder`` is an existing, writable directory."""
+    if not folder.exists():
+        raise OutputError(f"folder '{folder}' does not exist")
+    if not folder.is_dir():
+        raise OutputError(f"'{folder}' is a file, not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"folder '{folder}' is not writable")
+
+
+@contextlib.contextmanager
+def atomic_folder(path: str | Path, *, force: bool = False) -> Iterator[Path]:
+    """Build a folder in a temporary sibling and move it to ``path`` when the block succeeds.
+
+    An existing ``path`` is refused unless ``force``; with ``force`` it is replaced only once the
+    new folder is complete. On any error the temporary folder is removed and ``path`` is untouched.
+    """
+    target = Path(path)
+    if target.exists() and not target.is_dir():
+        raise OutputError(f"output path '{target}' is a file; give a folder path")
+    if target.exists() and not force:
+        raise OutputError(f"output folder '{target}' already exists; use --force to replace it")
+    parent = target.parent if str(target.parent) else Path(".")
+    check_writable_folder(parent.resolve())
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent))
+    try:
+        yield tmp
+        if target.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=parent))
+            os.replace(target, old / "previous")
+            os.replace(tmp, target)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, target)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
