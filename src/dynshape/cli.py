@@ -141,6 +141,81 @@ def _cmd_singular(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_k(text: str) -> str | float:
+    from dynshape.errors import InvalidInputError
+
+    if text == "auto":
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise InvalidInputError(f"--k must be 'auto' or a number, got '{text}'") from None
+    if not np.isfinite(value):
+        raise InvalidInputError(f"--k must be finite, got '{text}'")
+    return value
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from dynshape.errors import OutputError
+    from dynshape.planning import plan_hit
+
+    for option, value in (("--out", args.out), ("--csv", args.csv)):
+        if value is not None and (Path(value).is_dir() or not Path(value).parent.is_dir()):
+            raise OutputError(f"{option} '{value}' is a folder or its folder does not exist")
+    arm = _arm_from_args(args)
+    plan = plan_hit(arm, args.target, args.velocity, method=args.method, seed=args.seed,
+                    k=_parse_k(args.k))
+    out = plan.save(args.out)
+    if args.csv:
+        plan.save_csv(args.csv)
+    d = plan.details
+    assert d is not None
+    stats = {key: float(np.rad2deg(v)) for key, v in plan.alignment_stats.items()}
+    chosen = d.phase1.families[d.chosen]
+    check = plan.verify(arm)
+    payload = {
+        "out": str(out),
+        "target": plan.target.tolist(),
+        "hit_velocity": plan.hit_velocity.tolist(),
+        "achieved_velocity": plan.achieved_velocity.tolist(),
+        "hitting_configuration_deg": np.rad2deg(chosen.q).tolist(),
+        "deviation_deg": float(np.rad2deg(chosen.deviation)),
+        "duration_s": plan.swing_duration,
+        "braking_s": float(plan.t[-1] - plan.t_hit),
+        "peak_torque_ratio": dict(zip(plan.joint_names, plan.peak_torque_ratio.tolist())),
+        "alignment_deg": stats,
+        "families": [
+            {"q_deg": np.rad2deg(f.q).tolist(), "deviation_deg": float(np.rad2deg(f.deviation)),
+             "sigma_ratio": f.ratio, "within_limits": f.within_limits,
+             "path_alignment_deg": float(np.rad2deg(a)) if np.isfinite(a) else None,
+             "chosen": i == d.chosen}
+            for i, (f, a) in enumerate(zip(d.phase1.families, d.family_alignment))
+        ],
+        "reference_path": {"length_m": d.reference.length, "stop": d.reference.stop_reason},
+        "k": d.swing.k.tolist(),
+        "planning_seconds": d.seconds.get("total"),
+        "verified": check.ok,
+        "failed_checks": list(check.failed),
+    }
+    ratio = ", ".join(f"{n} {r:.3f}" for n, r in zip(plan.joint_names, plan.peak_torque_ratio))
+    lines = [
+        f"hitting configuration {_fmt(np.rad2deg(chosen.q), 3)} deg, u_max deviation "
+        f"{np.rad2deg(chosen.deviation):.2e} deg (family {d.chosen + 1} of {len(d.phase1.families)})",
+        f"swing {plan.swing_duration:.3f} s, braking {payload['braking_s']:.3f} s, "
+        f"reference path {d.reference.length:.3f} m ({d.reference.stop_reason})",
+        f"hitting velocity {_fmt(plan.achieved_velocity)} m/s (asked {_fmt(plan.hit_velocity)})",
+        f"peak torque / limit: {ratio}",
+        f"u_max vs path tangent: mean {stats['mean']:.2f} deg, max {stats['max']:.2f} deg, "
+        f"at the hit {stats['at_hit']:.1e} deg",
+        f"checks: {'all passed' if check.ok else 'FAILED ' + ', '.join(check.failed)}; "
+        f"planned in {d.seconds.get('total', float('nan')):.2f} s; wrote {out}",
+    ]
+    _emit(args, payload, "\n".join(lines))
+    return 0
+
+
 # -- parser --------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``dynshape`` command."""
@@ -164,6 +239,22 @@ def build_parser() -> argparse.ArgumentParser:
     _add_arm_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=_cmd_singular)
+
+    p = sub.add_parser("plan", help="plan a shaped hit and write it as NPZ (and CSV)")
+    p.add_argument("--target", type=float, nargs=2, required=True, metavar=("X", "Y"),
+                   help="hitting point in m")
+    p.add_argument("--velocity", type=float, nargs=2, required=True, metavar=("VX", "VY"),
+                   help="hitting velocity in m/s")
+    p.add_argument("--method", choices=("scan", "random"), default="scan",
+                   help="phase-1 search (default: scan)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random search (default 0)")
+    p.add_argument("--k", default="auto", metavar="auto|VALUE",
+                   help="null-space vector of eq. (6): 'auto' or a number k (k * ones)")
+    p.add_argument("--out", required=True, metavar="PATH", help="plan file to write (.npz)")
+    p.add_argument("--csv", metavar="PATH", help="also write one CSV row per control period")
+    _add_arm_args(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(handler=_cmd_plan)
 
     return parser
 

@@ -1,0 +1,171 @@
+"""Braking after the hit (paper III-C-2, eq. (7)): a saturated joint damper until the arm stops.
+
+``tau = clip(-C_b q', -tau_max, tau_max)`` with ``C_b = diag(500, 250, 300)``, from the state at
+the hit until the task speed falls below ``speed_tol`` (0.001 m/s). The damper is stiff
+(``M^-1 C_b`` reaches ~1.7e4 1/s), so it is integrated with an implicit method (SciPy ``Radau``)
+and its dense output gives the state on the control grid and the period average of the damper
+torque (composite Gauss-Legendre quadrature), which is what a controller holds over each period.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import solve_ivp
+
+from dynshape.errors import InvalidInputError, SimulationError
+from dynshape.model import Arm
+from dynshape.nominal import DEFAULT_CONTROL_PERIOD
+from dynshape.planning._kernel import Kernel
+from dynshape.validation import as_array, as_positive
+
+__all__ = ["DEFAULT_BRAKE_DAMPING", "Braking", "brake"]
+
+Array = NDArray[np.float64]
+#: The paper's C_b diagonal in [N m s/rad].
+DEFAULT_BRAKE_DAMPING = (500.0, 250.0, 300.0)
+_SUB = 8  # quadrature sub-intervals per control period
+_NODES, _WEIGHTS = np.polynomial.legendre.leggauss(4)
+
+
+@dataclass(frozen=True)
+class Braking:
+    """The nominal braking motion on the control grid, from the hit to the stop.
+
+    ``t`` (K,) [s] uniform, ``t[0]`` the hitting time; ``q``, ``qd``, ``qdd`` (K, n);
+    ``tau`` (K, n) the damper torque at the samples and ``tau_hold`` (K, n) its average over
+    each period [t_k, t_k+1) (the last row repeats ``tau``), in [N m]; ``stop_speed`` the task
+    speed at the last sample [m/s].
+    """
+
+    t: Array
+    q: Array
+    qd: Array
+    qdd: Array
+    tau: Array
+    tau_hold: Array
+    stop_speed: float
+
+    def __post_init__(self) -> None:
+        k = self.t.shape[0]
+        for name in ("q", "qd", "qdd", "tau", "tau_hold"):
+            arr = getattr(self, name)
+            if arr.ndim != 2 or arr.shape[0] != k:
+                raise InvalidInputError(f"`{name}` must have shape ({k}, n), got {arr.shape}")
+
+
+def damper_torque(qd: Array, damping: Array, limits: Array) -> Array:
+    """Saturated damper torque (..., n) [N m] for joint velocities ``qd`` (..., n) [rad/s]."""
+    return np.clip(-damping * qd, -limits, limits)
+
+
+def brake(
+    arm: Arm,
+    q: ArrayLike,
+    qd: ArrayLike,
+    *,
+    t_start: float = 0.0,
+    damping: ArrayLike = DEFAULT_BRAKE_DAMPING,
+    speed_tol: float = 1e-3,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
+    max_time: float = 5.0,
+) -> Braking:
+    """Brake from ``q`` (n,) [rad], ``qd`` (n,) [rad/s] at ``t_start`` [s] until |ṗ| < ``speed_tol``.
+
+    The motion ends at the first control-grid sample whose task speed is below ``speed_tol``
+    [m/s]; an arm already that slow gives a single sample.
+
+    Raises
+    ------
+    SimulationError
+        If the integrator fails or the arm has not stopped after ``max_time`` [s].
+    """
+    kern = Kernel(arm)
+    n = arm.n
+    q0 = arm.check_q(q)
+    qd0 = as_array("qd", qd, shape=(n,))
+    c_b = as_array("damping", damping, shape=(n,))
+    tol = as_positive("speed_tol", speed_tol)
+    dt = as_positive("control_period", control_period)
+    limits = arm.torque_limits
+
+    def rhs(_t: float, y: Array) -> Array:
+        tau = damper_torque(y[n:], c_b, limits)
+        return np.concatenate([y[n:], kern.forward_dynamics(y[:n], y[n:], tau)])
+
+    def jac(_t: float, y: Array) -> Array:
+        qv, qdv = y[:n], y[n:]
+        tau = damper_torque(qdv, c_b, limits)
+        d_q, d_v, d_tau = (np.asarray(a) for a in pin.computeABADerivatives(
+            kern.model, kern.data, qv, qdv, tau))
+        free = np.abs(c_b * qdv) < limits  # unsaturated joints feel the damper
+        out = np.zeros((2 * n, 2 * n))
+        out[:n, n:] = np.eye(n)
+        out[n:, :n] = d_q
+        out[n:, n:] = d_v - d_tau * (c_b * free)[None, :]
+        return out
+
+    def speed(y: Array) -> float:
+        return float(np.linalg.norm(kern.jacobian(y[:n]) @ y[n:]))
+
+    def slow(_t: float, y: Array) -> float:
+        return speed(y) - 0.5 * tol
+
+    slow.terminal = True  # type: ignore[attr-defined]
+    y0 = np.concatenate([q0, qd0])
+    if speed(y0) < tol:
+        ts, ys = np.array([0.0]), y0[:, None]
+    else:
+        sol = solve_ivp(rhs, (0.0, as_positive("max_time", max_time)), y0, method="Radau",
+                        rtol=1e-6, atol=1e-10, dense_output=True, events=slow, jac=jac)
+        if sol.status < 0 or not len(sol.t_events[0]):
+            raise SimulationError(
+                f"braking did not stop the arm within {max_time:g} s ({sol.message})"
+            )
+        grid = dt * np.arange(int(np.floor(sol.t[-1] / dt + 1e-9)) + 1)
+        if grid[-1] < sol.t[-1] - 1e-12:
+            grid = np.append(grid, grid[-1] + dt)
+        ys = _extend(sol, grid, rhs)
+        below = [i for i in range(grid.size) if speed(ys[:, i]) < tol]
+        stop = below[0] if below else grid.size - 1
+        ts, ys = grid[: stop + 1], ys[:, : stop + 1]
+        hold = _period_average(sol, ts, dt, c_b, limits, rhs)
+    qs, qds = ys[:n].T.copy(), ys[n:].T.copy()
+    tau = damper_torque(qds, c_b, limits)
+    qdd = np.array([kern.forward_dynamics(a, b, c) for a, b, c in zip(qs, qds, tau)]).reshape(qs.shape)
+    tau_hold = tau.copy() if ts.size == 1 else np.vstack([hold, tau[-1:]])
+    return Braking(t=t_start + ts, q=qs, qd=qds, qdd=qdd, tau=tau, tau_hold=tau_hold,
+                   stop_speed=speed(ys[:, -1]))
+
+
+def _extend(sol, grid: Array, rhs) -> Array:
+    """States (2n, K) at ``grid``; a point past the solver's end is taken by one implicit step."""
+    inside = grid <= sol.t[-1] + 1e-12
+    ys = np.empty((sol.y.shape[0], grid.size))
+    ys[:, inside] = sol.sol(np.minimum(grid[inside], sol.t[-1]))
+    for i in np.flatnonzero(~inside):
+        more = solve_ivp(rhs, (sol.t[-1], grid[i]), sol.y[:, -1], method="Radau",
+                         rtol=1e-10, atol=1e-12)
+        ys[:, i] = more.y[:, -1]
+    return ys
+
+
+def _period_average(sol, ts: Array, dt: float, c_b: Array, limits: Array, rhs) -> Array:
+    """Average damper torque over each [t_k, t_k + dt), (K - 1, n)."""
+    n = c_b.size
+    edges = ts[:-1, None] + dt * np.arange(_SUB)[None, :] / _SUB
+    nodes = (edges[..., None] + 0.5 * dt / _SUB * (1.0 + _NODES)).ravel()
+    inside = nodes <= sol.t[-1]
+    y = np.empty((2 * n, nodes.size))
+    y[:, inside] = sol.sol(nodes[inside])
+    if np.any(~inside):
+        last = np.flatnonzero(~inside)
+        more = solve_ivp(rhs, (sol.t[-1], nodes[last[-1]]), sol.y[:, -1], method="Radau",
+                         rtol=1e-10, atol=1e-12, dense_output=True)
+        y[:, last] = more.sol(nodes[last])
+    tau = damper_torque(y[n:].T, c_b, limits).reshape(ts.size - 1, _SUB, 4, n)
+    return np.einsum("g,ksgn->kn", _WEIGHTS, tau) / (2.0 * _SUB)
+

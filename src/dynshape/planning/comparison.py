@@ -1,0 +1,78 @@
+"""The comparison trajectories of DESIGN §4, exported exactly like the shaped plan.
+
+- ``fig3``: the paper's Fig. 3 quintic, q0 = (26.85, 118.0, 16.25) deg to
+  q_f = (64.34, 70.35, -95.07) deg in 0.3 s, rest to rest (section II-B);
+- ``baseline``: the paper's IV-B comparison, a joint-space quintic from the shaped plan's initial
+  configuration to q_f ending with ``qd = J^+ ṗ_h`` (and zero acceleration), in the shaped plan's
+  swing duration;
+- ``hit-config-only`` (an ablation): a quintic from the same start straight to the shaped plan's
+  hitting configuration and hitting joint velocity (zero final acceleration), no via points.
+
+q_f as printed maps onto p_h only to about 1e-5 m; ``baseline`` uses q_f moved onto the shaped
+plan's target by minimum-norm Newton steps (it moves by less than 0.01 deg). Each comparison is
+followed by the same braking as the shaped plan.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from dynshape.errors import InvalidInputError
+from dynshape.model import Arm
+from dynshape.planning.ik import project_to_target
+from dynshape.planning.plan import HittingPlan, PlannerSettings, plan_from_trajectory
+from dynshape.trajectory import QuinticTrajectory
+
+__all__ = ["COMPARISONS", "FIG3_Q0_DEG", "FIG3_QF_DEG", "comparison_plan", "fig3_trajectory"]
+
+#: Names accepted by :func:`comparison_plan`.
+COMPARISONS = ("fig3", "baseline", "hit-config-only")
+#: The paper's Fig. 3 start and goal configurations in [deg].
+FIG3_Q0_DEG = (26.85, 118.0, 16.25)
+FIG3_QF_DEG = (64.34, 70.35, -95.07)
+FIG3_DURATION = 0.3
+
+
+def fig3_trajectory(
+    *, q0: ArrayLike | None = None, qf: ArrayLike | None = None, duration: float = FIG3_DURATION
+) -> QuinticTrajectory:
+    """The Fig. 3 rest-to-rest quintic; ``q0``, ``qf`` (n,) [rad] default to the paper's."""
+    a = np.deg2rad(FIG3_Q0_DEG) if q0 is None else np.asarray(q0, float)
+    b = np.deg2rad(FIG3_QF_DEG) if qf is None else np.asarray(qf, float)
+    return QuinticTrajectory.from_boundary(a, b, duration)
+
+
+def comparison_plan(
+    arm: Arm,
+    name: str,
+    shaped: HittingPlan,
+    *,
+    q_final: ArrayLike | None = None,
+    settings: PlannerSettings = PlannerSettings(),  # noqa: B008 - frozen
+) -> HittingPlan:
+    """The comparison ``name`` (one of :data:`COMPARISONS`) for the shaped plan ``shaped``.
+
+    ``q_final`` (n,) [rad] replaces the paper's q_f for ``fig3`` and ``baseline`` (other arms).
+    """
+    if name not in COMPARISONS:
+        raise InvalidInputError(f"unknown comparison '{name}'; choose one of {', '.join(COMPARISONS)}")
+    dt = shaped.control_period
+    qf = np.deg2rad(FIG3_QF_DEG) if q_final is None else arm.check_q(q_final, "q_final")
+    if qf.size != arm.n:
+        raise InvalidInputError(f"the paper's q_f has 3 joints, the arm has {arm.n}: give `q_final`")
+    if name == "fig3":
+        traj = fig3_trajectory(qf=qf)
+        return plan_from_trajectory(arm, traj, name=name, target=arm.position(qf),
+                                    hit_velocity=np.zeros(arm.m), control_period=dt,
+                                    settings=settings)
+    start, duration = shaped.q[0], shaped.swing_duration
+    if name == "baseline":
+        end = project_to_target(arm, qf, shaped.target)
+        qd_end = np.linalg.pinv(arm.jacobian(end)) @ shaped.hit_velocity
+    else:
+        end, qd_end = shaped.q[shaped.hit_index], shaped.qd[shaped.hit_index]
+    traj = QuinticTrajectory.from_boundary(start, end, duration, qdf=qd_end)
+    return plan_from_trajectory(arm, traj, name=name, target=shaped.target,
+                                hit_velocity=shaped.hit_velocity, control_period=dt,
+                                settings=settings)

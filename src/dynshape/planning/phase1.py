@@ -1,0 +1,294 @@
+"""Phase 1 (paper III-A): a hitting configuration whose u_max points along the hitting direction.
+
+Two searches over the redundancy parameter ``r`` of a :class:`~dynshape.planning.ik.TargetIK`
+(theta_1 on the reference arm), both keeping every configuration on the target:
+
+- ``'random'`` — the paper's randomized search: start at a random ``r`` (and branch), move to the
+  better neighbour ``r +- dr`` with ``dr = q / 25`` (q the deviation angle, the paper's
+  "Delta theta_1 = q/25 deg"), restart at random when neither neighbour improves, stop below
+  ``eps``. It keeps restarting after each success until ``runs`` searches have converged, so that
+  it finds the solution families, not only one;
+- ``'scan'`` — deterministic: the deviation on a grid of ``r`` on every branch, each local minimum
+  refined by a bounded scalar minimisation; every minimum below ``eps`` is a solution family.
+
+The deviation angle is sign-free: ``q = arccos |u_max . u_t|``. Every converged solution is
+polished by the same refinement (so the result does not depend on where a search happened to
+stop); the unpolished deviation is kept in the history. Choosing among families needs phase 2
+and is done by the planner.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import minimize_scalar
+
+from dynshape.errors import InfeasibleError, InvalidInputError
+from dynshape.model import Arm
+from dynshape.planning._kernel import Kernel
+from dynshape.planning.ik import TargetIK, default_ik
+from dynshape.validation import as_count, as_positive, as_vector
+
+__all__ = ["METHODS", "HitFamily", "Phase1Result", "SearchHistory", "hitting_configurations"]
+
+Array = NDArray[np.float64]
+METHODS = ("scan", "random")
+#: The paper's stopping threshold, 0.001 deg, in [rad].
+DEFAULT_EPS = np.deg2rad(1e-3)
+
+
+@dataclass(frozen=True)
+class HitFamily:
+    """One solution family: a configuration on the target with u_max along the hitting direction.
+
+    Attributes: ``q`` (n,) [rad]; ``parameter`` r [rad]; ``branch``; ``deviation`` [rad] between
+    u_max and u_t; ``ratio`` sigma_1/sigma_2; ``within_limits``; ``found`` how many converged
+    searches ended in this family (1 for the scan).
+    """
+
+    q: Array
+    parameter: float
+    branch: int
+    deviation: float
+    ratio: float
+    within_limits: bool
+    found: int = 1
+
+    def __post_init__(self) -> None:
+        if self.q.ndim != 1:
+            raise InvalidInputError(f"`q` must be a vector, got shape {self.q.shape}")
+
+
+@dataclass(frozen=True)
+class SearchHistory:
+    """Every configuration a search visited, in order (for the paper's Fig. 5(a)).
+
+    ``parameter`` (H,) [rad], ``branch`` (H,), ``q`` (H, n) [rad], ``deviation`` (H,) [rad],
+    ``u_max`` (H, m), ``restart`` (H,) true where a new random start began.
+    """
+
+    parameter: Array
+    branch: NDArray[np.int64]
+    q: Array
+    deviation: Array
+    u_max: Array
+    restart: NDArray[np.bool_]
+
+    def __post_init__(self) -> None:
+        h = self.parameter.shape[0]
+        for name in ("branch", "q", "deviation", "u_max", "restart"):
+            if getattr(self, name).shape[0] != h:
+                raise InvalidInputError(f"`{name}` must have {h} rows")
+
+
+@dataclass(frozen=True)
+class Phase1Result:
+    """Phase 1's answer: every family found, the search history, and the effort it took.
+
+    ``families`` sorted by (branch, parameter); ``direction`` u_t (m,); ``iterations`` search
+    steps (each evaluates up to two configurations); ``evaluations`` configurations evaluated.
+    """
+
+    method: str
+    target: Array
+    direction: Array
+    families: tuple[HitFamily, ...]
+    history: SearchHistory
+    iterations: int
+    evaluations: int
+
+
+class _Objective:
+    """Deviation of u_max from u_t at configurations on the target, counting evaluations."""
+
+    def __init__(self, arm: Arm, ik: TargetIK, direction: Array) -> None:
+        self.kern, self.ik, self.u_t, self.count = Kernel(arm), ik, direction, 0
+
+    def at(self, r: float, branch: int, near: Array | None = None) -> tuple[Array, float, Array]:
+        self.count += 1
+        q = self.ik.solve(r, branch, near=near)
+        if not np.all(np.isfinite(q)):
+            return q, np.inf, np.full(len(self.u_t), np.nan)
+        u, _ = self.kern.u_max(q)
+        return q, float(np.arccos(min(1.0, abs(float(u @ self.u_t))))), u
+
+    def refine(self, lo: float, hi: float, branch: int, near: Array) -> tuple[float, Array, float]:
+        """Minimise 1 - (u_max . u_t)^2 (smooth where the deviation is zero) over r in [lo, hi]."""
+
+        def f(r: float) -> float:
+            _, dev, _ = self.at(r, branch, near)
+            return np.sin(dev) ** 2 if np.isfinite(dev) else 4.0
+
+        res = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-12})
+        q, dev, _ = self.at(float(res.x), branch, near)
+        return float(res.x), q, dev
+
+
+def hitting_configurations(
+    arm: Arm,
+    target: ArrayLike,
+    direction: ArrayLike,
+    *,
+    method: str = "scan",
+    ik: TargetIK | None = None,
+    eps: float = DEFAULT_EPS,
+    step_ratio: float = 1.0 / 25.0,
+    max_iterations: int = 20_000,
+    runs: int = 8,
+    grid_step: float = np.deg2rad(0.5),
+    seed: int | np.random.Generator = 0,
+) -> Phase1Result:
+    """Find the hitting configurations of ``arm`` at ``target`` (m,) [m] for ``direction`` (m,).
+
+    Parameters
+    ----------
+    method
+        ``'scan'`` or ``'random'`` (see the module docs).
+    ik
+        The redundancy parametrisation; default :func:`~dynshape.planning.ik.default_ik`.
+    eps
+        Stop threshold on the deviation angle in [rad] (default 0.001 deg).
+    step_ratio
+        Random search: neighbour step ``dr = step_ratio * q`` (the paper's 1/25).
+    max_iterations
+        Random search: cap on search steps, restarts included (the paper's i_max).
+    runs
+        Random search: converged searches to collect before stopping.
+    grid_step
+        Scan: grid spacing of ``r`` in [rad]; both methods polish a solution within this
+        distance of where the search stopped.
+    seed
+        Random search: seed or ``np.random.Generator``.
+
+    Raises
+    ------
+    InvalidInputError
+        Unknown ``method`` or bad numbers.
+    InfeasibleError
+        No configuration within ``eps`` (within the iteration cap for the random search).
+    """
+    if method not in METHODS:
+        raise InvalidInputError(f"unknown phase-1 method '{method}'; choose one of {', '.join(METHODS)}")
+    p_h = as_vector("target", target, arm.m)
+    d = as_vector("direction", direction, arm.m)
+    if np.linalg.norm(d) == 0:
+        raise InvalidInputError("`direction` must be non-zero")
+    u_t = d / np.linalg.norm(d)
+    eps = as_positive("eps", eps)
+    obj = _Objective(arm, default_ik(arm, p_h) if ik is None else ik, u_t)
+    if method == "scan":
+        found, hist, iters = _scan(obj, as_positive("grid_step", grid_step), eps)
+    else:
+        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        found, hist, iters = _random(
+            obj, rng, eps, as_positive("step_ratio", step_ratio),
+            as_count("max_iterations", max_iterations), as_count("runs", runs),
+            as_positive("grid_step", grid_step),
+        )
+    families = _families(arm, obj, found)
+    if not families:
+        where = f"within {iters} iterations" if method == "random" else "on any branch"
+        raise InfeasibleError(
+            f"phase 1 found no configuration at target {np.round(p_h, 4).tolist()} m whose u_max "
+            f"is within {np.rad2deg(eps):g} deg of the direction {np.round(u_t, 4).tolist()} "
+            f"{where} (best deviation {np.rad2deg(np.min(hist.deviation, initial=np.inf)):.3g} deg)"
+        )
+    return Phase1Result(method, p_h, u_t, families, hist, iters, obj.count)
+
+
+class _Recorder:
+    def __init__(self) -> None:
+        self.rows: list[tuple[float, int, Array, float, Array, bool]] = []
+
+    def add(self, r: float, b: int, q: Array, dev: float, u: Array, restart: bool) -> None:
+        self.rows.append((r, b, q, dev, u, restart))
+
+    def history(self, n: int, m: int) -> SearchHistory:
+        if not self.rows:
+            z = np.zeros(0)
+            return SearchHistory(z, z.astype(np.int64), np.zeros((0, n)), z, np.zeros((0, m)),
+                                 z.astype(bool))
+        r, b, q, dev, u, rs = zip(*self.rows)
+        return SearchHistory(np.array(r), np.array(b, dtype=np.int64), np.array(q), np.array(dev),
+                             np.array(u), np.array(rs, dtype=bool))
+
+
+def _scan(obj: _Objective, step: float, eps: float) -> tuple[list, SearchHistory, int]:
+    lo, hi = obj.ik.bounds
+    grid = np.linspace(lo, hi, max(3, int(np.ceil((hi - lo) / step)) + 1))
+    rec, found = _Recorder(), []
+    for b in range(obj.ik.n_branches):
+        near = None
+        devs, qs = np.full(grid.size, np.inf), []
+        for i, r in enumerate(grid):
+            q, dev, u = obj.at(r, b, near)
+            near = q if np.isfinite(dev) else None
+            devs[i] = dev
+            qs.append(q)
+            if np.isfinite(dev):
+                rec.add(float(r), b, q, dev, u, near is None)
+        for i in range(grid.size):
+            left = devs[i - 1] if i > 0 else np.inf
+            right = devs[i + 1] if i + 1 < grid.size else np.inf
+            if np.isfinite(devs[i]) and devs[i] <= left and devs[i] <= right:
+                r, q, dev = obj.refine(grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)], b, qs[i])
+                if dev < eps:
+                    found.append((r, b, q, dev))
+    n, m = obj.ik.arm.n, obj.ik.arm.m
+    return found, rec.history(n, m), grid.size * obj.ik.n_branches
+
+
+def _random(
+    obj: _Objective, rng: np.random.Generator, eps: float, ratio: float, cap: int, runs: int,
+    polish: float,
+) -> tuple[list, SearchHistory, int]:
+    lo, hi = obj.ik.bounds
+    rec, found, i = _Recorder(), [], 0
+    state = None  # (r, branch, q, deviation)
+    while i < cap and len(found) < runs:
+        i += 1
+        if state is None:  # step 1: a random start on the target
+            r, b = float(rng.uniform(lo, hi)), int(rng.integers(obj.ik.n_branches))
+            q, dev, u = obj.at(r, b)
+            if np.isfinite(dev):
+                state = (r, b, q, dev)
+                rec.add(r, b, q, dev, u, True)
+            continue
+        r, b, q, dev = state
+        dr = ratio * dev  # the paper's q/25 (angles in the same unit)
+        best = None
+        for cand in (r - dr, r + dr):  # step 2: both neighbours, staying on the family
+            if lo <= cand <= hi:
+                qc, dc, uc = obj.at(cand, b, q)
+                if dc < dev and (best is None or dc < best[3]):
+                    best = (cand, b, qc, dc, uc)
+        if best is None:  # step 3: no improvement, restart
+            state = None
+            continue
+        state = best[:4]
+        rec.add(best[0], b, best[2], best[3], best[4], False)
+        if best[3] < eps:  # step 4: converged; polish and start another search
+            r1, q1, d1 = obj.refine(
+                max(lo, best[0] - polish), min(hi, best[0] + polish), b, best[2]
+            )
+            found.append((r1, b, q1, d1) if d1 <= best[3] else best[:4])
+            state = None
+    n, m = obj.ik.arm.n, obj.ik.arm.m
+    return found, rec.history(n, m), i
+
+
+def _families(arm: Arm, obj: _Objective, found: list) -> tuple[HitFamily, ...]:
+    out: list[HitFamily] = []
+    for r, b, q, dev in sorted(found, key=lambda x: (x[1], x[0])):
+        same = [k for k, f in enumerate(out) if np.max(np.abs(f.q - q)) < np.deg2rad(0.01)]
+        if same:
+            f = out[same[0]]
+            out[same[0]] = HitFamily(f.q, f.parameter, f.branch, f.deviation, f.ratio,
+                                     f.within_limits, f.found + 1)
+            continue
+        _, ratio = obj.kern.u_max(q)
+        out.append(HitFamily(q=q, parameter=float(r), branch=int(b), deviation=float(dev),
+                             ratio=ratio, within_limits=arm.within_limits(q)))
+    return tuple(out)

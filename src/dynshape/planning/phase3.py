@@ -1,0 +1,212 @@
+"""Phase 3 (paper III-C-1): the swing, a clamped cubic spline through via configurations.
+
+- **Via configurations**: ``n_via`` (9) points equally spaced in task-space arc length along the
+  reference path, reversed (the first is the path's far end p_0, the last the hitting
+  configuration).
+- **Hitting joint velocity**, eq. (6): ``qd_h = J^+ ṗ_h + (I - J^+ J) k``. ``k='auto'`` takes the
+  null-space part of the reference path's own joint-space tangent at the hit, scaled to the
+  hitting speed: ``k = |ṗ_h| w`` with ``w = M^-1 J^T u / |J M^-1 J^T u|`` the direction in which
+  the phase-2 path leaves the hitting configuration (reversed), so the swing arrives moving the
+  way the path does (the paper: "adjust k to reduce the change of the angular velocity").
+  An explicit ``k`` is a scalar (meaning ``k * ones(n)``, the paper's ``k = -7``) or a vector (n,).
+- **Via times** ``t_i = T sqrt(sigma_i / L)`` (constant tangential acceleration from rest, sigma_i
+  the distance from p_0 along the path) and T the shortest duration on the control grid at which
+  the nominal torque (at every sample and every period average) stays within the limits. The
+  search starts at ``T = 2 L / |ṗ_h|``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import minimize_scalar
+
+from dynshape.errors import InfeasibleError, InvalidInputError
+from dynshape.model import Arm
+from dynshape.nominal import DEFAULT_CONTROL_PERIOD
+from dynshape.planning._kernel import Kernel
+from dynshape.planning.phase2 import ReferencePath
+from dynshape.trajectory import CubicSplineTrajectory
+from dynshape.validation import as_count, as_positive, as_vector
+
+__all__ = ["SwingTrajectory", "hitting_joint_velocity", "swing_trajectory", "torque_ratio"]
+
+Array = NDArray[np.float64]
+_GL_NODES, _ = np.polynomial.legendre.leggauss(4)
+
+
+@dataclass(frozen=True)
+class SwingTrajectory:
+    """Phase 3's swing from rest at p_0 to the hit at ``duration``.
+
+    Attributes: ``trajectory`` the spline; ``via_q`` (V, n) [rad]; ``via_times`` (V,) [s];
+    ``via_distance`` (V,) [m] from p_0 along the reference path; ``qd_hit`` (n,) [rad/s];
+    ``k`` (n,) the vector of eq. (6) that was used; ``peak_ratio`` (n,) max |tau| / limit per
+    joint over the swing; ``timing_evaluations`` durations tried by the search.
+    """
+
+    trajectory: CubicSplineTrajectory
+    via_q: Array
+    via_times: Array
+    via_distance: Array
+    qd_hit: Array
+    k: Array
+    peak_ratio: Array
+    timing_evaluations: int
+
+    def __post_init__(self) -> None:
+        v, n = self.via_q.shape
+        if self.via_times.shape != (v,) or self.via_distance.shape != (v,):
+            raise InvalidInputError(f"`via_times` and `via_distance` must have shape ({v},)")
+        for name in ("qd_hit", "k", "peak_ratio"):
+            if getattr(self, name).shape != (n,):
+                raise InvalidInputError(f"`{name}` must have shape ({n},)")
+
+    @property
+    def duration(self) -> float:
+        """T, the hitting time, in [s]."""
+        return float(self.via_times[-1])
+
+
+def hitting_joint_velocity(
+    arm: Arm, q_hit: ArrayLike, hit_velocity: ArrayLike, *, k: str | float | ArrayLike = "auto"
+) -> tuple[Array, Array]:
+    """Eq. (6): ``(qd_h (n,) [rad/s], k (n,))`` at ``q_hit`` (n,) for ``hit_velocity`` (m,) [m/s]."""
+    q = arm.check_q(q_hit, "q_hit")
+    v = as_vector("hit_velocity", hit_velocity, arm.m)
+    kern = Kernel(arm)
+    jac = kern.jacobian(q)
+    pinv = np.linalg.pinv(jac)
+    null = np.eye(arm.n) - pinv @ jac
+    if isinstance(k, str):
+        if k != "auto":
+            raise InvalidInputError(f"`k` must be 'auto', a number or a vector of {arm.n}, got '{k}'")
+        u, _ = kern.u_max(q)
+        u = u if u @ v >= 0 else -u
+        w = np.linalg.solve(kern.mass_matrix(q), jac.T @ u)
+        kv = np.linalg.norm(v) * w / np.linalg.norm(jac @ w)
+    else:
+        arr = np.asarray(k, dtype=float)
+        kv = as_vector("k", np.full(arm.n, float(arr)) if arr.ndim == 0 else arr, arm.n)
+    return pinv @ v + null @ kv, kv
+
+
+def torque_ratio(kern: Kernel, traj: CubicSplineTrajectory, dt: float) -> Array:
+    """Max |tau| / limit per joint (n,) over the samples and 4-node period averages on the grid."""
+    t = traj.t_start + dt * np.arange(round(traj.duration / dt) + 1)
+    mids = 0.5 * (t[:-1] + t[1:])
+    nodes = np.clip((mids[:, None] + 0.5 * dt * _GL_NODES).ravel(), traj.t_start, traj.t_end)
+    tt = np.concatenate([t, nodes])
+    s = traj.evaluate(tt)
+    tau = kern.inverse_dynamics_batch(s.q, s.qd, s.qdd)
+    avg = tau[t.size:].reshape(mids.size, 4, -1)
+    w = np.polynomial.legendre.leggauss(4)[1]
+    hold = 0.5 * np.einsum("g,kgn->kn", w, avg)
+    peak = np.maximum(np.abs(tau[: t.size]).max(axis=0), np.abs(hold).max(axis=0))
+    return peak / kern.arm.torque_limits
+
+
+def swing_trajectory(
+    arm: Arm,
+    path: ReferencePath,
+    hit_velocity: ArrayLike,
+    *,
+    k: str | float | ArrayLike = "auto",
+    n_via: int = 9,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
+    max_duration_factor: float = 4.0,
+) -> SwingTrajectory:
+    """The swing along ``path`` ending at its first configuration with ``hit_velocity`` (m,) [m/s].
+
+    Parameters
+    ----------
+    k
+        ``'auto'``, a scalar or a vector (n,) for eq. (6) (see the module docs).
+    n_via
+        Number of via configurations, p_0 and the hit included (>= 2).
+    control_period
+        Grid of the duration search and of the torque check, in [s].
+    max_duration_factor
+        The durations searched lie between ``2 L / |ṗ_h|`` divided and multiplied by this.
+
+    Raises
+    ------
+    InfeasibleError
+        If no duration up to the longest tried keeps the torques within the limits; the message
+        gives the smallest excess found and a hitting speed that would roughly fit.
+    """
+    v = as_vector("hit_velocity", hit_velocity, arm.m)
+    speed = float(np.linalg.norm(v))
+    if speed == 0:
+        raise InvalidInputError("`hit_velocity` must be non-zero")
+    dt = as_positive("control_period", control_period)
+    count = as_count("n_via", n_via, minimum=2)
+    kern = Kernel(arm)
+    big_l = path.length
+    dist = big_l * np.linspace(0.0, 1.0, count)  # from p_0
+    via = path.configuration_at(big_l - dist)
+    via[-1] = path.q[0]
+    shape = np.sqrt(dist / big_l)
+    qd_hit, kv = hitting_joint_velocity(arm, path.q[0], v, k=k)
+    zero = np.zeros(arm.n)
+    ratios: dict[int, Array] = {}
+
+    def build(steps: int) -> CubicSplineTrajectory:
+        return CubicSplineTrajectory.through(steps * dt * shape, via, zero, qd_hit)
+
+    def ratio(steps: int) -> float:
+        if steps not in ratios:
+            ratios[steps] = torque_ratio(kern, build(steps), dt)
+        return float(ratios[steps].max())
+
+    n0 = max(count, round(2.0 * big_l / speed / dt))
+    n_max = int(np.ceil(as_positive("max_duration_factor", max_duration_factor) * n0))
+    n_min = max(count, int(np.floor(n0 / as_positive('max_duration_factor', max_duration_factor))))
+    best = _shortest_feasible(ratio, n0, n_min, n_max)
+    if best is None:
+        worst = min(ratios, key=lambda s: ratios[s].max())
+        r = ratios[worst]
+        j = int(np.argmax(r))
+        fit = speed / np.sqrt(r.max())
+        raise InfeasibleError(
+            f"hitting speed {speed:g} m/s is beyond the torque limits: the best swing duration "
+            f"({worst * dt:.3f} s, searched {n_min * dt:.3f}-{n_max * dt:.3f} s) still needs "
+            f"{r.max():.2f} x the limit of {arm.joint_names[j]} ({arm.torque_limits[j]:g} N m); "
+            f"a hitting speed of about {np.floor(fit * 100) / 100:.2f} m/s would fit"
+        )
+    return SwingTrajectory(
+        trajectory=build(best), via_q=via, via_times=best * dt * shape, via_distance=dist,
+        qd_hit=qd_hit, k=kv, peak_ratio=ratios[best], timing_evaluations=len(ratios),
+    )
+
+
+def _shortest_feasible(ratio, n0: int, n_min: int, n_max: int) -> int | None:
+    """Smallest step count N with ratio(N) <= 1 near n0: gallop down from a feasible N, then bisect.
+
+    If n0 itself is infeasible, the feasible N (if any) is looked for around the N in
+    [n_min, n_max] that minimises the ratio (bounded scalar minimisation on the grid).
+    """
+    good = n0
+    if ratio(n0) > 1.0:
+        res = minimize_scalar(lambda x: ratio(round(x)), bounds=(n_min, n_max),
+                              method="bounded", options={"xatol": 0.5})
+        good = round(res.x)
+        if ratio(good) > 1.0:
+            return None
+    step = 1
+    while good - step >= n_min and ratio(good - step) <= 1.0:
+        good, step = good - step, step * 2
+    bad = good - step
+    if bad < n_min:
+        if ratio(n_min) <= 1.0:
+            return n_min
+        bad = n_min
+    while good - bad > 1:  # ratio(bad) > 1 >= ratio(good)
+        mid = (good + bad) // 2
+        if ratio(mid) <= 1.0:
+            good = mid
+        else:
+            bad = mid
+    return good

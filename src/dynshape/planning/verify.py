@@ -1,0 +1,125 @@
+"""Checks that a :class:`~dynshape.planning.plan.HittingPlan` recomputes from its own samples.
+
+Every check is recomputed with the public :class:`~dynshape.model.Arm` and
+:mod:`dynshape.analysis` (not the planner's fast kernel), so it is an independent look at the
+stored arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from dynshape.analysis import axis_angle, singular_directions, singular_directions_along
+from dynshape.errors import InvalidInputError
+from dynshape.model import Arm
+
+if TYPE_CHECKING:
+    from dynshape.planning.plan import HittingPlan
+
+__all__ = ["DEFAULT_TOLERANCES", "Check", "PlanCheck", "verify_plan"]
+
+#: Default limits of :func:`verify_plan` (SI units, angles in [rad]).
+DEFAULT_TOLERANCES = {
+    "position": 1e-4,  # [m] task point at the hit vs target
+    "velocity": 5e-3,  # relative error of the hitting velocity
+    "torque": 1e-9,  # relative excess over the torque limits allowed
+    "dynamics": 1e-8,  # [N m] stored tau vs inverse dynamics of stored q, qd, qdd
+    "deviation": float(np.deg2rad(1e-3)),  # u_max at the hitting configuration vs u_t
+    "alignment_mean": float(np.deg2rad(5.0)),
+    "alignment_hit": float(np.deg2rad(1e-2)),
+}
+
+
+@dataclass(frozen=True)
+class Check:
+    """One check: its ``name``, the measured ``value``, the ``limit`` and whether it ``passed``."""
+
+    name: str
+    value: float
+    limit: float
+    passed: bool
+    unit: str
+
+    def __str__(self) -> str:
+        mark = "ok  " if self.passed else "FAIL"
+        return f"{mark} {self.name:<20} {self.value:.4g} {self.unit} (limit {self.limit:.4g})"
+
+
+@dataclass(frozen=True)
+class PlanCheck:
+    """All checks of one plan; ``ok`` when every one passed."""
+
+    checks: tuple[Check, ...]
+
+    @property
+    def ok(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+    @property
+    def failed(self) -> tuple[str, ...]:
+        """Names of the checks that failed."""
+        return tuple(c.name for c in self.checks if not c.passed)
+
+    def __getitem__(self, name: str) -> Check:
+        for c in self.checks:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+    def __str__(self) -> str:
+        return "\n".join(str(c) for c in self.checks)
+
+
+def verify_plan(plan: HittingPlan, arm: Arm, **tolerances: float) -> PlanCheck:
+    """Recompute a plan's checks on ``arm``; override any of :data:`DEFAULT_TOLERANCES` by name.
+
+    Always: hit position, hitting velocity, torques within limits over the swing (samples and
+    held torques), joint limits, stored ``tau`` equal to inverse dynamics. For a shaped plan
+    (one with ``details``) also: the hitting configuration's deviation and the alignment of
+    u_max with the swing (mean over moving samples, and at the hit).
+    """
+    unknown = set(tolerances) - set(DEFAULT_TOLERANCES)
+    if unknown:
+        raise InvalidInputError(
+            f"unknown tolerance(s) {sorted(unknown)}; choose from {', '.join(DEFAULT_TOLERANCES)}"
+        )
+    tol = {**DEFAULT_TOLERANCES, **tolerances}
+    if tuple(plan.joint_names) != arm.joint_names:
+        raise InvalidInputError(f"the plan is for joints {plan.joint_names}, the arm has {arm.joint_names}")
+    h = plan.hit_index
+    q_h, qd_h = plan.q[h], plan.qd[h]
+    checks = []
+    pos_err = float(np.linalg.norm(arm.position(q_h) - plan.target))
+    checks.append(Check("hit_position", pos_err, tol["position"], pos_err <= tol["position"], "m"))
+    v = arm.jacobian(q_h) @ qd_h
+    scale = max(float(np.linalg.norm(plan.hit_velocity)), 1e-3)
+    v_err = float(np.linalg.norm(v - plan.hit_velocity)) / scale
+    checks.append(Check("hit_velocity", v_err, tol["velocity"], v_err <= tol["velocity"], "(rel)"))
+    swing_tau = np.vstack([plan.tau[:h], plan.tau_hold[:h]])  # row h is braking's
+    ratio = float(np.max(np.abs(swing_tau) / arm.torque_limits))
+    checks.append(Check("torque_limits", ratio, 1.0 + tol["torque"], ratio <= 1.0 + tol["torque"],
+                        "x limit"))
+    excess = float(np.max(np.maximum(plan.q - arm.upper_limits, arm.lower_limits - plan.q)))
+    checks.append(Check("joint_limits", excess, 1e-9, excess <= 1e-9, "rad"))
+    tau = arm.inverse_dynamics_batch(plan.q, plan.qd, plan.qdd)
+    dyn = float(np.max(np.abs(tau - plan.tau)))
+    checks.append(Check("inverse_dynamics", dyn, tol["dynamics"], dyn <= tol["dynamics"], "N m"))
+    if plan.details is not None:
+        u_t = plan.hit_velocity / np.linalg.norm(plan.hit_velocity)
+        dev = float(axis_angle(singular_directions(arm, q_h).u_max, u_t))
+        checks.append(Check("hit_configuration", np.rad2deg(dev), np.rad2deg(tol["deviation"]),
+                            dev <= tol["deviation"], "deg"))
+        swing = slice(0, h + 1)
+        vel = np.einsum("kmn,kn->km", arm.jacobian_batch(plan.q[swing]), plan.qd[swing])
+        moving = np.linalg.norm(vel, axis=1) > 0.05
+        u = singular_directions_along(arm, plan.q[swing][moving]).u_max
+        ang = axis_angle(u, vel[moving])
+        mean, at_hit = float(ang.mean()), float(ang[-1])
+        checks.append(Check("alignment_mean", np.rad2deg(mean), np.rad2deg(tol["alignment_mean"]),
+                            mean <= tol["alignment_mean"], "deg"))
+        checks.append(Check("alignment_hit", np.rad2deg(at_hit), np.rad2deg(tol["alignment_hit"]),
+                            at_hit <= tol["alignment_hit"], "deg"))
+    return PlanCheck(tuple(checks))
