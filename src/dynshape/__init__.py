@@ -19,6 +19,7 @@ from dynshape.analysis import (
     singular_directions,
     singular_directions_along,
 )
+from dynshape.ensemble import Ensemble
 from dynshape.errors import (
     DynshapeError,
     InfeasibleError,
@@ -29,6 +30,9 @@ from dynshape.errors import (
     UnknownFrameError,
 )
 from dynshape.model import Arm, reference_arm, reference_urdf_path
+from dynshape.noise import GaussianWhiteNoise, NoiseModel
+from dynshape.section2 import Section2Result, reproduce_section2
+from dynshape.simulate import Brake, RolloutEngine, make_engine, monte_carlo
 from dynshape.trajectory import (
     ConcatenatedTrajectory,
     CubicSplineTrajectory,
@@ -43,25 +47,34 @@ logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
     "Arm",
+    "Brake",
     "ConcatenatedTrajectory",
     "CubicSplineTrajectory",
     "DynshapeError",
+    "Ensemble",
+    "GaussianWhiteNoise",
     "InfeasibleError",
     "InvalidInputError",
     "JointTrajectory",
     "LinearArm",
     "ModelError",
+    "NoiseModel",
     "OutputError",
     "QuinticTrajectory",
+    "RolloutEngine",
     "SampledTrajectory",
+    "Section2Result",
     "SimulationError",
     "SingularDirections",
     "UnknownFrameError",
     "axis_angle",
     "linearise",
+    "make_engine",
+    "monte_carlo",
     "output_controllability",
     "reference_arm",
     "reference_urdf_path",
+    "reproduce_section2",
     "singular_directions",
     "singular_directions_along",
 ]

@@ -1,0 +1,184 @@
+"""Monte Carlo through the MuJoCo plant: tracking, replayable seeds, applied noise, braking."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import dynshape as ds
+from arms import QF_DEG, reference
+from dynshape.mujoco_engine import MujocoEngine
+from dynshape.noise import GaussianWhiteNoise
+from dynshape.nominal import nominal_torque
+from dynshape.section2 import fig3_trajectory
+from dynshape.simulate import Brake, make_engine, monte_carlo
+
+NOISE = GaussianWhiteNoise([4.0, 4.0, 4.0])
+
+
+@functools.cache
+def fig3():
+    return nominal_torque(reference(), fig3_trajectory())
+
+
+@functools.cache
+def engine(timestep=1e-3, threads=2):
+    return MujocoEngine(reference(), timestep=timestep, threads=threads)
+
+
+def test_noise_free_replay_tracks_the_fig3_motion():
+    arm, nom = reference(), fig3()
+    coarse = monte_carlo(arm, nom, None, trials=1, engine=engine())
+    fine = monte_carlo(arm, nom, None, trials=1, engine=engine(5e-4))
+    assert np.linalg.norm(coarse.errors(), axis=-1).max() < 1e-4
+    assert np.linalg.norm(fine.errors(), axis=-1).max() < 1e-4
+    assert np.abs(coarse.position - fine.position).max() < 1e-6
+    np.testing.assert_allclose(coarse.q[0, -1], np.deg2rad(QF_DEG), atol=1e-4)
+    # recorded positions are the forward kinematics of the recorded joint states
+    np.testing.assert_allclose(coarse.position[0], arm.position_batch(coarse.q[0]), atol=1e-12)
+    euler = monte_carlo(arm, nom, None, trials=1, engine=MujocoEngine(arm, integrator="euler"))
+    assert np.linalg.norm(euler.errors(), axis=-1).max() < 5e-3
+
+
+def test_same_seed_same_ensemble_and_one_trial_replays_alone():
+    arm, nom = reference(), fig3()
+    a = monte_carlo(arm, nom, NOISE, trials=12, seed=3, engine=engine())
+    b = monte_carlo(arm, nom, NOISE, trials=12, seed=3, engine=engine(threads=1))
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.position, b.position)
+    one = monte_carlo(arm, nom, NOISE, trials=1, seed=3, first_trial=7, engine=engine())
+    np.testing.assert_array_equal(one.q[0], a.q[7])
+    np.testing.assert_array_equal(one.position[0], a.position[7])
+    assert one.trial_ids.tolist() == [7]
+    assert one.trial_seed(0).spawn_key == a.trial_seed(7).spawn_key == (7,)
+    other = monte_carlo(arm, nom, NOISE, trials=12, seed=4, engine=engine())
+    assert not np.allclose(other.position[:, -1], a.position[:, -1])
+
+
+def _applied_noise(ens):
+    p = round(ens.nominal.control_period / ens.timestep)
+    return ens.torque - np.repeat(ens.nominal.tau_hold[:-1], p, axis=0)[None]
+
+
+def test_applied_noise_has_the_period_averaged_variance():
+    ens = monte_carlo(reference(), fig3(), NOISE, trials=200, seed=1, engine=engine())
+    w = _applied_noise(ens)  # read back from the plant's torque sensors
+    np.testing.assert_allclose(w.reshape(-1, 3).var(axis=0), 4.0 * 1e-4 / 1e-3, rtol=0.03)
+    np.testing.assert_allclose(w.mean(axis=(0, 1)), 0.0, atol=0.01)
+    lag1 = np.mean(w[:, 1:] * w[:, :-1]) / np.mean(w * w)
+    assert abs(lag1) < 0.01
+
+
+def test_applied_noise_is_held_over_its_sample_period():
+    noise = GaussianWhiteNoise([4.0, 1.0, 9.0], period=1e-4)
+    ens = monte_carlo(reference(), fig3(), noise, trials=4, engine=engine(5e-5))
+    w = _applied_noise(ens).reshape(4, -1, 2, 3)  # two 50 us plant steps per sample
+    np.testing.assert_allclose(w[:, :, 0], w[:, :, 1], atol=1e-9)
+    np.testing.assert_allclose(w[:, :, 0].reshape(-1, 3).var(axis=0), [4.0, 1.0, 9.0], rtol=0.05)
+    assert abs(np.corrcoef(w[:, :-1, 1, 0].ravel(), w[:, 1:, 0, 0].ravel())[0, 1]) < 0.03
+
+
+def test_ensemble_statistics_match_numpy():
+    arm, nom = reference(), fig3()
+    ens = monte_carlo(arm, nom, NOISE, trials=30, engine=engine())
+    k = ens.sample_index(0.18)
+    assert k == 180 and ens.t[k] == pytest.approx(0.18)
+    err = ens.position[:, k] - ens.nominal_position[k]
+    np.testing.assert_allclose(ens.errors_at(0.18), err)
+    np.testing.assert_allclose(ens.covariance(0.18), np.cov(err.T))
+    np.testing.assert_allclose(ens.mean(0.18), ens.position[:, k].mean(axis=0))
+    axis = ens.principal_axis(0.18)
+    d = np.array([1.0, 2.0])
+    along, across = ens.components(0.18, d)
+    np.testing.assert_allclose(along[:, None] * d / np.linalg.norm(d) + across, err, atol=1e-15)
+    np.testing.assert_allclose(across @ d, 0.0, atol=1e-15)
+    var = ens.std_along(0.18, axis) ** 2 + ens.std_across(0.18, axis) ** 2
+    assert var == pytest.approx(np.trace(np.cov(err.T)))
+    assert ens.std_along(0.18, axis) == pytest.approx(np.sqrt(np.linalg.eigvalsh(np.cov(err.T))[-1]))
+    assert ens.axis_angle(0.18, -axis) == pytest.approx(0.0, abs=1e-7)
+    with pytest.raises(ds.InvalidInputError, match="not a recorded sample"):
+        ens.sample_index(0.1805)
+    with pytest.raises(ValueError):
+        ens.q[0, 0, 0] = 1.0
+
+
+def _braked_reference(arm, brake, q0, qd0, noise, dt, t_span):
+    """Braking integrated independently: Pinocchio ABA in scipy's stiff Radau solver."""
+
+    def rhs(t, x):
+        k = min(int((t - t_span[0]) / dt), len(noise) - 1)
+        qd = x[arm.n :]
+        tau = -np.clip(brake.damping * qd, -brake.torque_limits, brake.torque_limits) + noise[k]
+        return np.r_[qd, arm.forward_dynamics(x[: arm.n], qd, tau)]
+
+    x = np.r_[q0, qd0]
+    out = [x]
+    for k in range(len(noise)):  # restart at each held-noise step: the torque jumps there
+        sol = solve_ivp(rhs, (t_span[0] + k * dt, t_span[0] + (k + 1) * dt), x, method="Radau",
+                        rtol=1e-10, atol=1e-12)
+        x = sol.y[:, -1]
+        out.append(x)
+    return np.array(out)
+
+
+def test_braking_matches_an_independent_stiff_integration():
+    arm, nom = reference(), fig3()
+    brake = Brake.for_arm(arm)
+    assert brake.substeps(1e-3) >= 17  # lambda_max ~ 1.7e4 1/s
+    times = np.array([0.15, 0.2, np.inf])
+    free = monte_carlo(arm, nom, NOISE, trials=3, seed=2, engine=engine())
+    braked = monte_carlo(arm, nom, NOISE, trials=3, seed=2, engine=engine(), brake=brake,
+                         brake_times=times)
+    np.testing.assert_array_equal(braked.q[:, :151], free.q[:, :151])  # nothing changes before
+    np.testing.assert_array_equal(braked.q[2], free.q[2])  # never triggered
+    np.testing.assert_array_equal(braked.brake_times, times)
+    w = _applied_noise(free)
+    kb, stop = 150, 170
+    ref = _braked_reference(arm, brake, free.q[0, kb], free.qd[0, kb], w[0, kb:stop], 1e-3, (0.15, 0.17))
+    np.testing.assert_allclose(braked.q[0, kb : stop + 1], ref[:, :3], atol=1e-7)
+    np.testing.assert_allclose(braked.qd[0, kb : stop + 1], ref[:, 3:], atol=1e-4)
+    # the damper saturates at the limits when the trigger fires, then holds the arm nearly still
+    sat = braked.torque[0, kb] - w[0, kb]
+    np.testing.assert_allclose(np.abs(sat), arm.torque_limits, rtol=1e-12)
+    tip_speed = np.linalg.norm(np.diff(braked.position[:2, -20:], axis=1), axis=-1) / 1e-3
+    assert tip_speed.max() < 0.01
+    finer = monte_carlo(arm, nom, NOISE, trials=3, seed=2, engine=engine(), brake_times=times,
+                        brake=Brake(brake.damping, brake.torque_limits, brake.max_timestep / 2))
+    assert np.abs(finer.q - braked.q).max() < 1e-7
+
+
+def test_throughput_path_uses_all_threads_by_default():
+    eng = make_engine("mujoco", reference())
+    assert eng.threads >= 1 and eng.name == "mujoco" and eng.timestep == 1e-3
+
+
+def test_bad_inputs_fail_before_simulating():
+    arm, nom = reference(), fig3()
+    eng = engine()
+    w = np.zeros((2, nom.n_steps, arm.n))
+    with pytest.raises(ds.InvalidInputError, match="trials"):
+        monte_carlo(arm, nom, NOISE, trials=0, engine=eng)
+    with pytest.raises(ds.InvalidInputError, match=r"noise.*shape"):
+        eng.rollout(nom, w[:, :-1])
+    with pytest.raises(ds.InvalidInputError, match="at least one trial"):
+        eng.rollout(nom, w[:0])
+    with pytest.raises(ds.InvalidInputError, match="noise"):
+        monte_carlo(arm, nom, GaussianWhiteNoise([4.0, 4.0]), engine=eng)
+    with pytest.raises(ds.InvalidInputError, match="NominalTorque"):
+        eng.rollout(nom.tau_hold, w)  # type: ignore[arg-type]
+    with pytest.raises(ds.InvalidInputError, match="must divide the control period"):
+        monte_carlo(arm, nom, None, trials=1, engine=MujocoEngine(arm, timestep=3e-4, threads=1))
+    with pytest.raises(ds.InvalidInputError, match="needs a `brake`"):
+        eng.rollout(nom, w, brake_times=[0.1, 0.2])
+    with pytest.raises(ds.InvalidInputError, match="brake_times"):
+        eng.rollout(nom, w, brake=Brake.for_arm(arm), brake_times=[0.1, np.nan])
+    with pytest.raises(ds.InvalidInputError, match="unknown engine"):
+        monte_carlo(arm, nom, None, engine="warp")
+    with pytest.raises(ds.InvalidInputError, match="q0"):
+        eng.rollout(nom, w, q0=np.zeros(2))
+    bad = ds.QuinticTrajectory.from_boundary(np.zeros(3), np.array([0.0, 3.0, 0.0]), 0.3)
+    with pytest.raises(ds.InvalidInputError, match="leaves the joint limits"):
+        nominal_torque(arm, bad)
