@@ -31,6 +31,7 @@ from dynshape.errors import (
 )
 from dynshape.model import Arm, reference_arm, reference_urdf_path
 from dynshape.noise import GaussianWhiteNoise, NoiseModel
+from dynshape.planning import HittingPlan, PlannerSettings, comparison_plan, plan_hit
 from dynshape.section2 import Section2Result, reproduce_section2
 from dynshape.simulate import Brake, RolloutEngine, make_engine, monte_carlo
 from dynshape.trajectory import (
@@ -53,6 +54,7 @@ __all__ = [
     "DynshapeError",
     "Ensemble",
     "GaussianWhiteNoise",
+    "HittingPlan",
     "InfeasibleError",
     "InvalidInputError",
     "JointTrajectory",
@@ -60,6 +62,7 @@ __all__ = [
     "ModelError",
     "NoiseModel",
     "OutputError",
+    "PlannerSettings",
     "QuinticTrajectory",
     "RolloutEngine",
     "SampledTrajectory",
@@ -68,10 +71,12 @@ __all__ = [
     "SingularDirections",
     "UnknownFrameError",
     "axis_angle",
+    "comparison_plan",
     "linearise",
     "make_engine",
     "monte_carlo",
     "output_controllability",
+    "plan_hit",
     "reference_arm",
     "reference_urdf_path",
     "reproduce_section2",
