@@ -182,3 +182,20 @@ def test_bad_inputs_fail_before_simulating():
     bad = ds.QuinticTrajectory.from_boundary(np.zeros(3), np.array([0.0, 3.0, 0.0]), 0.3)
     with pytest.raises(ds.InvalidInputError, match="leaves the joint limits"):
         nominal_torque(arm, bad)
+
+
+def test_progress_line_is_drawn_only_when_enabled():
+    import io
+
+    from dynshape.progress import Progress
+
+    stream = io.StringIO()
+    with Progress(4, label="rollouts", enabled=True, stream=stream, min_interval=0) as bar:
+        bar.update(3)
+        bar.update(1)
+    last = stream.getvalue().split("\r")[-1]
+    assert last.startswith("rollouts: 100% (4/4 trials) ") and last.endswith(" s\n")
+    quiet = io.StringIO()
+    with Progress(4, stream=quiet) as bar:  # a StringIO is not a terminal
+        bar.update(4)
+    assert quiet.getvalue() == ""

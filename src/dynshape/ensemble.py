@@ -8,6 +8,7 @@ length, and axes have no sign (angles lie in [0, pi/2]).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -17,6 +18,9 @@ from dynshape.errors import InvalidInputError
 from dynshape.noise import NoiseModel, trial_seed
 from dynshape.nominal import NominalTorque
 from dynshape.validation import as_vector
+
+if TYPE_CHECKING:
+    from dynshape.simulate import Brake
 
 __all__ = ["Ensemble"]
 
@@ -72,7 +76,7 @@ class Ensemble:
     trial_ids: NDArray[np.int64]
     noise: NoiseModel | None
     engine: str
-    brake: object | None = None
+    brake: Brake | None = None
     brake_times: Array | None = None
 
     def __post_init__(self) -> None:

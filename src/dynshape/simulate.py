@@ -13,7 +13,8 @@ Over plant step ``s`` (length ``timestep``, which divides the control period) th
 zero-order hold) and ``w`` the noise on the plant-step grid. From the control sample at or after a
 trial's brake time the nominal torque is replaced by the braking damper
 ``-clip(C_b qd, -tau_max, tau_max)``, evaluated continuously on the simulated velocity; the
-noise stays (it is the motors' own disturbance, not part of the command). The damper is stiff
+noise stays (it is the motors' own disturbance, not part of the command; each plant step's noise
+is held over that step's braking substeps, which keeps its intensity). The damper is stiff
 (``M^-1 C_b`` reaches ~1.7e4 1/s on the reference arm), so braking is integrated with the plant's
 integrator at a step of at most :attr:`Brake.max_timestep`, each plant step split into equal
 substeps; before the trigger nothing changes.
