@@ -9,12 +9,14 @@ torque (composite Gauss-Legendre quadrature), which is what a controller holds o
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
+from scipy.optimize import OptimizeResult  # solve_ivp returns a subclass
 
 from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm
@@ -27,6 +29,7 @@ __all__ = ["DEFAULT_BRAKE_DAMPING", "Braking", "brake"]
 Array = NDArray[np.float64]
 #: The paper's C_b diagonal in [N m s/rad].
 DEFAULT_BRAKE_DAMPING = (500.0, 250.0, 300.0)
+Rhs = Callable[[float, Array], Array]
 _SUB = 8  # quadrature sub-intervals per control period
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(4)
 
@@ -141,7 +144,7 @@ def brake(
                    stop_speed=speed(ys[:, -1]))
 
 
-def _extend(sol, grid: Array, rhs) -> Array:
+def _extend(sol: OptimizeResult, grid: Array, rhs: Rhs) -> Array:
     """States (2n, K) at ``grid``; a point past the solver's end is taken by one implicit step."""
     inside = grid <= sol.t[-1] + 1e-12
     ys = np.empty((sol.y.shape[0], grid.size))
@@ -153,7 +156,9 @@ def _extend(sol, grid: Array, rhs) -> Array:
     return ys
 
 
-def _period_average(sol, ts: Array, dt: float, c_b: Array, limits: Array, rhs) -> Array:
+def _period_average(
+    sol: OptimizeResult, ts: Array, dt: float, c_b: Array, limits: Array, rhs: Rhs
+) -> Array:
     """Average damper torque over each [t_k, t_k + dt), (K - 1, n)."""
     n = c_b.size
     edges = ts[:-1, None] + dt * np.arange(_SUB)[None, :] / _SUB

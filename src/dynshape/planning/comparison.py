@@ -21,7 +21,12 @@ from numpy.typing import ArrayLike
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.planning.ik import project_to_target
-from dynshape.planning.plan import HittingPlan, PlannerSettings, plan_from_trajectory
+from dynshape.planning.plan import (
+    DEFAULT_SETTINGS,
+    HittingPlan,
+    PlannerSettings,
+    plan_from_trajectory,
+)
 from dynshape.trajectory import QuinticTrajectory
 
 __all__ = ["COMPARISONS", "FIG3_Q0_DEG", "FIG3_QF_DEG", "comparison_plan", "fig3_trajectory"]
@@ -49,7 +54,7 @@ def comparison_plan(
     shaped: HittingPlan,
     *,
     q_final: ArrayLike | None = None,
-    settings: PlannerSettings = PlannerSettings(),  # noqa: B008 - frozen
+    settings: PlannerSettings = DEFAULT_SETTINGS,
 ) -> HittingPlan:
     """The comparison ``name`` (one of :data:`COMPARISONS`) for the shaped plan ``shaped``.
 

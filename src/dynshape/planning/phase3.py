@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -182,7 +183,9 @@ def swing_trajectory(
     )
 
 
-def _shortest_feasible(ratio, n0: int, n_min: int, n_max: int) -> int | None:
+def _shortest_feasible(
+    ratio: Callable[[int], float], n0: int, n_min: int, n_max: int
+) -> int | None:
     """Smallest step count N with ratio(N) <= 1 near n0: gallop down from a feasible N, then bisect.
 
     If n0 itself is infeasible, the feasible N (if any) is looked for around the N in

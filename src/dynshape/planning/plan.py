@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from dynshape.analysis import axis_angle
@@ -66,6 +67,10 @@ class PlannerSettings:
     n_via: int = 9
     brake_damping: tuple[float, ...] = DEFAULT_BRAKE_DAMPING
     stop_speed: float = 1e-3
+
+
+#: The paper's settings.
+DEFAULT_SETTINGS = PlannerSettings()
 
 
 @dataclass(frozen=True)
@@ -207,8 +212,6 @@ class HittingPlan:
 
 def reach(arm: Arm) -> tuple[Array, float]:
     """(base (m,) [m], radius [m]): the first joint's position and an upper bound on the reach."""
-    import pinocchio as pin
-
     kern = Kernel(arm)
     zero = np.zeros(arm.n)
     pin.forwardKinematics(kern.model, kern.data, zero)
@@ -228,7 +231,7 @@ def plan_hit(
     seed: int | np.random.Generator = 0,
     k: str | float | ArrayLike = "auto",
     control_period: float = DEFAULT_CONTROL_PERIOD,
-    settings: PlannerSettings = PlannerSettings(),
+    settings: PlannerSettings = DEFAULT_SETTINGS,
     ik: TargetIK | None = None,
 ) -> HittingPlan:
     """Plan the shaped hit of ``target`` (m,) [m] with task velocity ``velocity`` (m,) [m/s].
@@ -299,7 +302,7 @@ def plan_from_trajectory(
     target: ArrayLike,
     hit_velocity: ArrayLike,
     control_period: float = DEFAULT_CONTROL_PERIOD,
-    settings: PlannerSettings = PlannerSettings(),
+    settings: PlannerSettings = DEFAULT_SETTINGS,
 ) -> HittingPlan:
     """Sample ``swing`` (hit at its end), brake after it, and export it as a :class:`HittingPlan`.
 
