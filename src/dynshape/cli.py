@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from dynshape.errors import DynshapeError
+from dynshape.errors import DynshapeError, InvalidInputError, OutputError
 
 __all__ = ["main"]
 
@@ -37,7 +37,6 @@ def _add_arm_args(p: argparse.ArgumentParser) -> None:
 
 
 def _arm_from_args(args: argparse.Namespace):
-    from dynshape.errors import InvalidInputError
     from dynshape.model import REFERENCE_TIP, Arm, reference_urdf_path
 
     if args.urdf is None and args.tip is not None and args.tip != REFERENCE_TIP:
@@ -114,8 +113,6 @@ def _cmd_singular(args: argparse.Namespace) -> int:
 
     arm = _arm_from_args(args)
     if len(args.q_deg) != arm.n:
-        from dynshape.errors import InvalidInputError
-
         raise InvalidInputError(
             f"--q-deg needs {arm.n} joint angles ({', '.join(arm.joint_names)}), got {len(args.q_deg)}"
         )
@@ -142,8 +139,6 @@ def _cmd_singular(args: argparse.Namespace) -> int:
 
 
 def _parse_k(text: str) -> str | float:
-    from dynshape.errors import InvalidInputError
-
     if text == "auto":
         return text
     try:
@@ -158,7 +153,6 @@ def _parse_k(text: str) -> str | float:
 def _cmd_plan(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from dynshape.errors import OutputError
     from dynshape.planning import plan_hit
 
     for option, value in (("--out", args.out), ("--csv", args.csv)):
@@ -216,6 +210,56 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    from dynshape.fileio import check_writable_folder
+    from dynshape.report import write_report
+    from dynshape.simulate import ENGINES
+    from dynshape.study import EXPERIMENT_NAMES, StudyConfig, run_study
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"--out '{out}' is a file; give a folder path")
+    if out.exists() and not args.force:
+        raise OutputError(f"--out folder '{out}' already exists; use --force to replace it")
+    check_writable_folder((out.parent if str(out.parent) else Path(".")).resolve())
+    if args.engine not in ENGINES:
+        raise InvalidInputError(f"unknown engine '{args.engine}'; choose one of {', '.join(ENGINES)}")
+    variance = tuple(args.noise_variance)
+    config = StudyConfig(trials=args.trials, seed=args.seed, noise_variance=variance,
+                         noise_period=args.noise_period, brake=args.brake, engine=args.engine)
+    start = time.perf_counter()
+
+    def on_stage(label: str) -> None:
+        if not args.quiet:
+            print(f"{label} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
+
+    study = run_study(config, on_stage=on_stage)
+    if not args.quiet:
+        print(f"writing the report ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
+    write_report(study, out, force=args.force)
+    summary = study.summary()
+    if args.json:
+        print(json.dumps({"out": str(out), "seconds": time.perf_counter() - start,
+                          "results": summary["results"], "section2": summary["section2"]}, indent=2,
+                         default=float))
+        return 0
+    print(f"{'trajectory':<18}{'hits':>10}{'hit rate':>10}{'ball dir. mean':>16}{'std':>8}{'within 10°':>12}")
+    for name in EXPERIMENT_NAMES:
+        r = summary["results"][name]
+        b = r["ball_direction_deg"]
+        mean = "—" if b["mean"] is None else f"{b['mean']:.1f}°"
+        std = "—" if b["std"] is None else f"{b['std']:.1f}°"
+        within = "—" if b["within_10"] is None else f"{100 * b['within_10']:.0f} %"
+        print(f"{name:<18}{r['hits']:>5}/{r['trials']:<4}{100 * r['hit_rate']:>9.0f}%{mean:>16}{std:>8}"
+              f"{within:>12}")
+    print(f"paper: shaped 50/50, baseline 10/50, ball within ±10°. Report: {out / 'report.md'} "
+          f"({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
 # -- parser --------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``dynshape`` command."""
@@ -255,6 +299,24 @@ def build_parser() -> argparse.ArgumentParser:
     _add_arm_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=_cmd_plan)
+
+    p = sub.add_parser("reproduce", help="regenerate the paper's figures and numbers as a report")
+    p.add_argument("--out", default="dynshape-report", metavar="DIR",
+                   help="report folder (default ./dynshape-report); never overwritten without --force")
+    p.add_argument("--force", action="store_true", help="replace an existing report folder")
+    p.add_argument("--trials", type=int, default=50, help="noisy trials per trajectory (default 50)")
+    p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    p.add_argument("--noise-variance", type=float, nargs="+", default=[16.0, 16.0, 16.0], metavar="S2",
+                   help="per-sample torque-noise variance in N^2 m^2, one per joint or one for all "
+                        "(default 16 16 16)")
+    p.add_argument("--noise-period", type=float, default=1e-4, metavar="SECONDS",
+                   help="noise sample period in s (default 1e-4)")
+    p.add_argument("--brake", default="after-hit", metavar="after-hit|nominal",
+                   help="braking trigger (default after-hit)")
+    p.add_argument("--engine", default="mujoco", help="Monte Carlo engine (default mujoco)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    p.set_defaults(handler=_cmd_reproduce)
 
     return parser
 

@@ -60,6 +60,8 @@ class Ensemble:
         Name of the rollout engine that produced the trials.
     brake, brake_times
         The braking damper (or ``None``) and each trial's trigger time (B,) [s], ``inf`` = never.
+    scene_state
+        State of the scene's extra bodies (B, K, e) (a ball: qpos then qvel), or ``None``.
 
     All arrays are read-only.
     """
@@ -78,6 +80,7 @@ class Ensemble:
     engine: str
     brake: Brake | None = None
     brake_times: Array | None = None
+    scene_state: Array | None = None
 
     def __post_init__(self) -> None:
         b, k, n = self.q.shape

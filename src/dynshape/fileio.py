@@ -47,8 +47,10 @@ def check_writable_folder(folder: Path) -> None:
         raise OutputError(f"folder '{folder}' does not exist")
     if not folder.is_dir():
         raise OutputError(f"'{folder}' is a file, not a folder")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputError(f"folder '{folder}' is not writable")
+    try:  # access() says yes to root everywhere; creating a file is the real test
+        os.rmdir(tempfile.mkdtemp(prefix=".dynshape-probe.", dir=folder))
+    except OSError as exc:
+        raise OutputError(f"folder '{folder}' is not writable ({exc.strerror})") from None
 
 
 @contextlib.contextmanager

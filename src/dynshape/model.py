@@ -254,6 +254,15 @@ class Arm:
         pin.framesForwardKinematics(self._model, self._data, qv)
         return np.array(self._data.oMf[self._fid].rotation, dtype=float)
 
+    def joint_positions(self, q: ArrayLike) -> Matrix:
+        """Task coordinates (n + 1, m) [m] of every joint origin, then the task point (to draw the arm)."""
+        qv = self.check_q(q)
+        pin.framesForwardKinematics(self._model, self._data, qv)
+        axes = list(self._axes)
+        joints = [np.asarray(self._data.oMi[j].translation)[axes] for j in range(1, self._model.njoints)]
+        joints.append(np.asarray(self._data.oMf[self._fid].translation)[axes])
+        return np.array(joints, dtype=float)
+
     def jacobian(self, q: ArrayLike) -> Matrix:
         """Task Jacobian J = dp/dq (m, n) in [m/rad]: task velocity is ``J @ qd``."""
         qv = self.check_q(q)

@@ -108,6 +108,8 @@ class MujocoEngine(RolloutEngine):
         mujoco.mj_getState(mj, data, self._state0, _FULL)
         self._qpos_cols = 1 + np.arange(arm.n)  # state = (time, qpos, qvel, ...)
         self._qvel_cols = 1 + mj.nq + np.arange(arm.n)
+        # What a scene adds after the arm (a free ball): its qpos, then its qvel.
+        self._scene_cols = np.r_[1 + np.arange(arm.n, mj.nq), 1 + mj.nq + np.arange(arm.n, mj.nv)]
         self._datas = [mujoco.MjData(mj) for _ in range(self._threads)]
         self._brake_models: dict[tuple[object, ...], mujoco.MjModel] = {}
 
@@ -169,6 +171,7 @@ class MujocoEngine(RolloutEngine):
         qd = np.empty((batch, k, n))
         pos = np.empty((batch, k, len(self._pos_cols)))
         torque = np.empty((batch, steps, n))
+        scene = np.empty((batch, k, len(self._scene_cols))) if len(self._scene_cols) else None
         hold = np.repeat(nominal.tau_hold[:-1], p, axis=0)  # (S, n)
         nthread = self._threads if self._threads > 1 else 0
         with mj_rollout.Rollout(nthread=nthread) as pool:
@@ -187,14 +190,17 @@ class MujocoEngine(RolloutEngine):
                 qd[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._qvel_cols]
                 pos[lo:hi] = sens[:, 0 : steps + 1 : p][:, :, self._pos_cols]
                 torque[lo:hi] = sens[:, :steps][:, :, self._tau_cols]
+                if scene is not None:
+                    scene[lo:hi, 0] = init[:, self._scene_cols]
+                    scene[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._scene_cols]
                 if brake is not None:
                     self._brake_chunk(
                         pool, nominal, noise, brake, brake_start, lo, hi, init, state,
-                        (q, qd, pos, torque),
+                        (q, qd, pos, torque, scene),
                     )
                 if on_progress is not None:
                     on_progress(hi - lo)
-        return Rollout(q=q, qd=qd, position=pos, torque=torque)
+        return Rollout(q=q, qd=qd, position=pos, torque=torque, scene_state=scene)
 
     def _brake_chunk(
         self,
@@ -207,10 +213,10 @@ class MujocoEngine(RolloutEngine):
         hi: int,
         init: Array,
         state: Array,
-        out: tuple[Array, Array, Array, Array],
+        out: tuple[Array, Array, Array, Array, Array | None],
     ) -> None:
         """Overwrite the samples from each trial's brake start with a braked continuation."""
-        q, qd, pos, torque = out
+        q, qd, pos, torque, scene = out
         last = nominal.n_steps
         steps = noise.shape[1]
         p = steps // last
@@ -234,3 +240,5 @@ class MujocoEngine(RolloutEngine):
             qd[trials, kb + 1 :] = st[:, at][:, :, self._qvel_cols]
             pos[trials, kb:] = sens[:, 0 : fine + 1 : per_sample][:, :, self._pos_cols]
             torque[trials, kb * p :] = sens[:, 0:fine:sub][:, :, self._tau_cols]
+            if scene is not None:
+                scene[trials, kb + 1 :] = st[:, at][:, :, self._scene_cols]

@@ -76,12 +76,16 @@ class Rollout:
     torque
         Joint torque [N m] the actuators applied over each plant step, (B, S, n) with
         S = (K - 1) * steps per control period (while braking: its value at the step's start).
+    scene_state
+        State of what a scene adds beyond the arm (e.g. a free ball: its qpos then qvel) at every
+        control sample, (B, K, e); ``None`` when the engine simulates the arm alone.
     """
 
     q: Array
     qd: Array
     position: Array
     torque: Array
+    scene_state: Array | None = None
 
 
 class RolloutEngine(ABC):
@@ -242,8 +246,14 @@ def _mujoco_engine(arm: Arm, **options: object) -> RolloutEngine:
     return MujocoEngine(arm, **options)  # type: ignore[arg-type]
 
 
+def _numba_engine(arm: Arm, **options: object) -> RolloutEngine:
+    from dynshape.fast_engine import NumbaEngine
+
+    return NumbaEngine(arm, **options)  # type: ignore[arg-type]
+
+
 #: Engine factories by name; each takes ``(arm, **options)``.
-ENGINES: dict[str, Callable[..., RolloutEngine]] = {"mujoco": _mujoco_engine}
+ENGINES: dict[str, Callable[..., RolloutEngine]] = {"mujoco": _mujoco_engine, "numba": _numba_engine}
 
 
 def make_engine(name: str, arm: Arm, **options: object) -> RolloutEngine:
@@ -340,4 +350,5 @@ def monte_carlo(
         engine=eng.name,
         brake=brake,
         brake_times=times,
+        scene_state=out.scene_state,
     )
