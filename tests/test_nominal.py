@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from arms import Q0_FIG3_DEG, QF_DEG, reference
 
 import dynshape as ds
+from arms import Q0_FIG3_DEG, QF_DEG, reference
 from dynshape.nominal import nominal_torque
 
 
@@ -37,7 +37,7 @@ def test_tau_hold_is_the_period_average():
 def test_a_trajectory_outside_the_joint_limits_is_refused():
     arm = reference()
     traj = ds.QuinticTrajectory.from_boundary(np.zeros(3), np.array([0.0, 3.0, 0.0]), 0.3)
-    with pytest.raises(ds.InvalidInputError, match="joint2 reaches .* allowed"):
+    with pytest.raises(ds.InvalidInputError, match=r"joint2 reaches .* allowed"):
         nominal_torque(arm, traj)
 
 

@@ -1,0 +1,43 @@
+"""The paper's hitting study through the Python API: plan, simulate noisy swings, count hits.
+
+Run:  python examples/hitting_study.py [--trials 50] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+import dynshape as ds
+from dynshape.experiment import run_experiment
+from dynshape.hitting import bat_and_ball
+from dynshape.noise import GaussianWhiteNoise
+from dynshape.planning import comparison_plan, plan_hit
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--trials", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default=None, help="also save the shaped plan here (.npz)")
+    args = parser.parse_args()
+
+    arm = ds.reference_arm()
+    shaped = plan_hit(arm, target=[0.1, 0.45], velocity=[2.0, 0.0])
+    print(f"hitting configuration {np.rad2deg(shaped.q[shaped.hit_index]).round(3)} deg, "
+          f"swing {shaped.swing_duration:.3f} s, checks ok: {shaped.verify(arm).ok}")
+    if args.out:
+        shaped.save(args.out)
+
+    noise = GaussianWhiteNoise(np.full(arm.n, 16.0), period=1e-4)  # DESIGN §4's reading
+    for plan in (shaped, comparison_plan(arm, "baseline", shaped)):
+        bat = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+        result = run_experiment(arm, plan, bat, noise, trials=args.trials, seed=args.seed)
+        stats = result.stats()
+        print(f"{plan.name:>9}: {stats['hits']}/{stats['trials']} hits, ball direction "
+              f"within ±10°: {stats['ball_direction_deg']['within_10']}")
+
+
+if __name__ == "__main__":
+    main()
