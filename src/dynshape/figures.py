@@ -111,7 +111,7 @@ def fig6(study: StudyResult):
     sw = plan.details.swing
     return plots.joint_trajectories(
         plan.t, plan.q, via_t=sw.via_times + plan.t[0], via_q=sw.via_q, joint_names=plan.joint_names,
-        t_hit=plan.t_hit, title="Fig. 6: hitting trajectory (cubic spline through 9 via configurations)",
+        t_hit=plan.t_hit, title="Fig. 6: swing (spline through 9 via points) and braking",
     )
 
 
@@ -160,9 +160,15 @@ def noise_sweep(study: StudyResult):
     """Hit rate against noise intensity for the three trajectories, the paper's readings marked."""
     cfg = study.config
     marks = {"default reading: σ²=16 at Δn=0.1 ms": 16 * 1e-4, "σ²=16 at Δn=1 ms": 16 * 1e-3}
+    points = {}
+    if "sigma2_16_16_0_at_0.1ms" in study.readings:  # not isotropic: drawn at its mean intensity
+        row = study.readings["sigma2_16_16_0_at_0.1ms"]
+        points["σ²=(16, 16, 0) at 0.1 ms"] = (
+            16 * 1e-4 * 2 / 3, {n: 100 * row[n]["hit_rate"] for n in EXPERIMENT_NAMES}
+        )
     return plots.sweep(
         study.sweep_intensity, {n: 100 * study.sweep_hit_rate[n] for n in EXPERIMENT_NAMES},
-        marks=marks, xlabel="noise intensity σ²Δn per joint [N² m² s]",
+        marks=marks, points=points, xlabel="noise intensity σ²Δn, mean over joints [N² m² s]",
         title=f"Hit rate against torque-noise intensity ({cfg.trials} trials per point)",
     )
 

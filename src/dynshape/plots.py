@@ -240,16 +240,28 @@ def sweep(
     curves: Mapping[str, ArrayLike],
     *,
     marks: Mapping[str, float] | None = None,
+    points: Mapping[str, tuple[float, Mapping[str, float]]] | None = None,
     xlabel: str,
     ylabel: str = "hit rate [%]",
     ax: Axes | None = None,
     title: str = "",
     logx: bool = True,
 ) -> Figure:
-    """Curves (one per name) against ``x``; vertical lines at ``marks``."""
-    fig, ax = new_axes(ax, size=(6.0, 4.0))
+    """Curves (one per name) against ``x``; vertical lines at ``marks``.
+
+    ``points`` adds single labelled results: ``{label: (x, {curve name: y})}``, drawn in each
+    curve's colour with one marker shape per label.
+    """
+    fig, ax = new_axes(ax, size=(6.5, 4.2))
+    colours = {}
     for j, (name, y) in enumerate(curves.items()):
         ax.plot(x, y, "-o", color=f"C{j}", ms=4, label=name)
+        colours[name] = f"C{j}"
+    for j, (label, (px, values)) in enumerate((points or {}).items()):
+        shape = "s^Dv"[j % 4]
+        for name, py in values.items():
+            ax.plot(px, py, shape, color=colours.get(name, "k"), ms=8, mfc="none", mew=1.5)
+        ax.plot([], [], shape, color="k", mfc="none", label=label)
     for j, (name, value) in enumerate((marks or {}).items()):
         ax.axvline(value, color="0.4", ls=[":", "--", "-."][j % 3], lw=1, label=name)
     if logx:
