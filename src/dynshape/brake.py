@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
+from dynshape.planning.braking import DEFAULT_BRAKE_DAMPING
 from dynshape.validation import as_count, as_positive, as_vector
 
 __all__ = ["PAPER_BRAKE_DAMPING", "Brake", "brake_stiffness"]
@@ -20,7 +21,7 @@ __all__ = ["PAPER_BRAKE_DAMPING", "Brake", "brake_stiffness"]
 Array = NDArray[np.float64]
 
 #: The paper's braking damping C_b = diag(500, 250, 300) [N m s/rad] (DESIGN.md section 4).
-PAPER_BRAKE_DAMPING = (500.0, 250.0, 300.0)
+PAPER_BRAKE_DAMPING = DEFAULT_BRAKE_DAMPING
 _RATIO_TOL = 1e-9
 
 

@@ -23,6 +23,7 @@ from dynshape.errors import InvalidInputError
 from dynshape.model import Arm, reference_arm
 from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise, NoiseModel
 from dynshape.nominal import DEFAULT_CONTROL_PERIOD, NominalTorque, nominal_torque
+from dynshape.planning.comparison import FIG3_DURATION, FIG3_Q0_DEG, FIG3_QF_DEG, fig3_trajectory
 from dynshape.simulate import RolloutEngine, monte_carlo
 from dynshape.trajectory import QuinticTrajectory
 
@@ -40,21 +41,10 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-#: Fig. 3: start and goal configurations [deg] and duration [s].
-FIG3_Q0_DEG = (26.85, 118.0, 16.25)
-FIG3_QF_DEG = (64.34, 70.35, -95.07)
-FIG3_DURATION = 0.3
 #: Section II-B noise variance per joint [N^2 m^2].
 SECTION2_VARIANCE = (4.0, 4.0, 4.0)
 #: The times of Fig. 4 other than the goal [s].
 SECTION2_TIMES = (0.18,)
-
-
-def fig3_trajectory() -> QuinticTrajectory:
-    """The Fig. 3 motion: rest-to-rest quintic from FIG3_Q0_DEG to FIG3_QF_DEG in 0.3 s."""
-    return QuinticTrajectory.from_boundary(
-        np.deg2rad(FIG3_Q0_DEG), np.deg2rad(FIG3_QF_DEG), FIG3_DURATION
-    )
 
 
 @dataclass(frozen=True)

@@ -10,16 +10,14 @@ temporary file in the same folder, then renamed over the target.
 
 from __future__ import annotations
 
-import os
-import tempfile
 import zipfile
-from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 
-from dynshape.errors import InvalidInputError, OutputError
+from dynshape.errors import InvalidInputError
+from dynshape.fileio import atomic_write as write_atomically
 from dynshape.planning.phase1 import HitFamily, Phase1Result, SearchHistory
 from dynshape.planning.phase2 import ReferencePath
 from dynshape.planning.phase3 import SwingTrajectory
@@ -32,29 +30,6 @@ _CORE = ("t", "q", "qd", "qdd", "tau", "tau_hold", "target", "hit_velocity", "p"
          "alignment", "peak_torque_ratio", "achieved_velocity")
 _HISTORY = ("parameter", "branch", "q", "deviation", "u_max", "restart")
 _REFERENCE = ("t", "s", "q", "qd", "p", "u_max", "alignment")
-
-
-def write_atomically(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
-    """Call ``write(file)`` on a temporary file next to ``path``, then rename it to ``path``."""
-    target = Path(path)
-    if target.is_dir():
-        raise OutputError(f"cannot write '{target}': it is a folder")
-    if not target.parent.is_dir():
-        raise OutputError(f"cannot write '{target}': folder '{target.parent}' does not exist")
-    try:
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise OutputError(f"cannot write '{target}': {exc.strerror}") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return target
 
 
 def _arrays(plan: HittingPlan) -> dict[str, Any]:
