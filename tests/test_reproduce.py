@@ -84,6 +84,14 @@ def test_reproduce_refuses_bad_output_paths(capsys, tmp_path):
     assert afile.read_text() == "x"
 
 
+@pytest.mark.skipif(not Path("/proc/self").exists(), reason="needs a Linux /proc")
+def test_reproduce_refuses_a_folder_it_cannot_write_into(capsys):
+    # /proc refuses new entries even to root, for whom a chmod 555 folder is still writable
+    code = main(["reproduce", "--out", "/proc/dynshape-report", "--quiet"])
+    _, err = capsys.readouterr()
+    assert code == 2 and "is not writable" in err and err.count("\n") == 1
+
+
 def test_reproduce_command_end_to_end(tmp_path):
     out = tmp_path / "rep"
     proc = subprocess.run(
