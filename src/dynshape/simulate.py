@@ -323,15 +323,23 @@ def monte_carlo(
     if not isinstance(nominal, NominalTorque):
         raise InvalidInputError(f"`nominal` must be a NominalTorque, got {type(nominal).__name__}")
     steps = nominal.n_steps * eng.steps_per_period(nominal.control_period)
+    sampled = getattr(eng, "rollout_sampled", None)  # engines that draw the noise alongside
     if model is None:
         as_count("seed", seed, minimum=0)
         w = np.zeros((count, steps, arm.n))
-    else:
+    elif sampled is None:
         w = model.sample_trials(seed, steps, eng.timestep, trials=count, first_trial=first)
     with Progress(count, label=f"{eng.name} rollouts", enabled=progress) as bar:
-        out = eng.rollout(
-            nominal, w, q0=q0, qd0=qd0, brake=brake, brake_times=brake_times, on_progress=bar.update
-        )
+        if model is not None and sampled is not None:
+            out = sampled(
+                nominal, model, seed=seed, trials=count, first_trial=first, q0=q0, qd0=qd0,
+                brake=brake, brake_times=brake_times, on_progress=bar.update,
+            )
+        else:
+            out = eng.rollout(
+                nominal, w, q0=q0, qd0=qd0, brake=brake, brake_times=brake_times,
+                on_progress=bar.update,
+            )
     times = np.full(count, np.inf)
     if brake is not None:
         times = np.broadcast_to(np.asarray(brake_times, dtype=float), (count,)).copy()

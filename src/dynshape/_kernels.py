@@ -1,0 +1,283 @@
+"""Compiled kernels of :mod:`dynshape.fast_engine`: batched forward dynamics and RK4 of a serial chain.
+
+Trials are processed in blocks of ``LANES``: every per-trial quantity is an array (..., LANES) with
+the trial innermost, and each arithmetic statement is a loop over the lanes, so LLVM turns it into
+SIMD code. Two forward-dynamics paths share the integrator:
+
+- ``planar``: every joint revolute about its own z axis and every joint placement a rotation about
+  z (a planar chain, such as the reference arm). Closed-form O(n) recursions in world coordinates:
+  Newton-Euler for the bias torque h(q, qd) (gravity included) and composite bodies for M(q), then a
+  lane-wise Cholesky solve. sin/cos come from :func:`dynshape._kernel_math.sincos`, a branch-free polynomial that
+  vectorises (libm's does not).
+- ``general``: any serial chain of revolute or prismatic joints (axes, placements and inertias of
+  the Pinocchio model, :mod:`dynshape._chain_kernels`): world-frame recursive Newton-Euler for h, composite-rigid-body algorithm for
+  M, Cholesky, evaluated trial by trial.
+
+All angles in [rad], lengths in [m], torques in [N m]. Compiled with ``cache=True``; one signature
+per function.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from dynshape._chain_kernels import chain_fd_lanes, chain_tip
+from dynshape._kernel_math import FAST as _FAST
+from dynshape._kernel_math import cholesky_solve as _cholesky_solve
+from dynshape._kernel_math import sincos as _sincos
+
+LANES = 64
+
+# -- planar chain, lane-vectorised -----------------------------------------------------------------
+# P rows: 0 theta0 (placement angle), 1-2 link vector to the next joint (x, y) in the joint frame
+# (zero for the last joint), 3-4 centre of mass (x, y), 5 mass, 6 constant part of the composite
+# inertia K_i = I_zz + m |c|^2 + M_{i+1} |l|^2, 7 composite mass of the joints after i, M_{i+1},
+# 8-9 the first joint's origin (x, y) in the world (column 0 only).
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _planar_fd(P, g2, q, qd, tau, qdd, nl, W, M):
+    """qdd (n, L) of the planar chain for q, qd, tau (n, L); scratch W (14, n + 1, L), M (n, n, L)."""
+    n = q.shape[0]
+    cs, dx, dy, ex, ey, om = W[0], W[1], W[2], W[3], W[4], W[5]
+    fx, fy, h, jc, sx, sy, acc = W[6], W[7], W[8], W[9], W[10], W[11], W[12]
+    ax, ay = acc[0], acc[1]
+    for ln in range(nl):  # the empty subtree after the last joint
+        fx[n, ln] = 0.0
+        fy[n, ln] = 0.0
+        h[n, ln] = 0.0
+        jc[n, ln] = 0.0
+        sx[n, ln] = 0.0
+        sy[n, ln] = 0.0
+        om[n, ln] = 0.0
+        cs[n, ln] = 0.0
+    # absolute angles (cs) and absolute rates (om): running sums from the base (row n is zero)
+    for i in range(n):
+        th = P[0, i]
+        for ln in range(nl):
+            cs[i, ln] = cs[i - 1, ln] + th + q[i, ln]
+            om[i, ln] = om[i - 1, ln] + qd[i, ln]
+    for i in range(n):
+        lx, ly, cx, cy = P[1, i], P[2, i], P[3, i], P[4, i]
+        for ln in range(nl):
+            s, c = _sincos(cs[i, ln])
+            dx[i, ln] = c * lx - s * ly
+            dy[i, ln] = s * lx + c * ly
+            ex[i, ln] = c * cx - s * cy
+            ey[i, ln] = s * cx + c * cy
+    # forward: joint-origin acceleration at qdd = 0 from the base acceleration -g; f = m a_com
+    for ln in range(nl):
+        ax[ln] = -g2[0]
+        ay[ln] = -g2[1]
+    for i in range(n):
+        m = P[5, i]
+        for ln in range(nl):
+            w2 = om[i, ln] * om[i, ln]
+            fx[i, ln] = m * (ax[ln] - w2 * ex[i, ln])
+            fy[i, ln] = m * (ay[ln] - w2 * ey[i, ln])
+            ax[ln] -= w2 * dx[i, ln]
+            ay[ln] -= w2 * dy[i, ln]
+    # backward: bias torque h, net subtree force (f <- F), composite first moment S and inertia J
+    for i in range(n - 1, -1, -1):
+        m, kk, mnext = P[5, i], P[6, i], P[7, i]
+        for ln in range(nl):
+            h[i, ln] = (ex[i, ln] * fy[i, ln] - ey[i, ln] * fx[i, ln]
+                       + dx[i, ln] * fy[i + 1, ln] - dy[i, ln] * fx[i + 1, ln] + h[i + 1, ln])
+            fx[i, ln] += fx[i + 1, ln]
+            fy[i, ln] += fy[i + 1, ln]
+            jc[i, ln] = kk + jc[i + 1, ln] + 2.0 * (dx[i, ln] * sx[i + 1, ln] + dy[i, ln] * sy[i + 1, ln])
+            sx[i, ln] = m * ex[i, ln] + sx[i + 1, ln] + mnext * dx[i, ln]
+            sy[i, ln] = m * ey[i, ln] + sy[i + 1, ln] + mnext * dy[i, ln]
+    # mass matrix (upper triangle): M_ij = J_j + (o_j - o_i) . S_j for i <= j
+    for j in range(n):
+        for ln in range(nl):
+            M[j, j, ln] = jc[j, ln]
+            ax[ln] = 0.0
+            ay[ln] = 0.0
+        for i in range(j - 1, -1, -1):
+            for ln in range(nl):
+                ax[ln] += dx[i, ln]
+                ay[ln] += dy[i, ln]
+                M[i, j, ln] = jc[j, ln] + ax[ln] * sx[j, ln] + ay[ln] * sy[j, ln]
+    for i in range(n):
+        for ln in range(nl):
+            qdd[i, ln] = tau[i, ln] - h[i, ln]
+    _cholesky_solve(M, qdd, nl)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _planar_tip(P, tip, q, nl, W, out, b0, k, axes):
+    """Task point of lanes [0, nl) into out[b0 + ln, k, :]; tip = (joint, x, y, z)."""
+    ang, ox, oy = W[0][0], W[1][0], W[2][0]
+    tj = int(tip[0])
+    x0, y0 = P[8, 0], P[9, 0]
+    for ln in range(nl):
+        ang[ln] = 0.0
+        ox[ln] = x0
+        oy[ln] = y0
+    for i in range(tj + 1):
+        th = P[0, i]
+        px, py = (tip[1], tip[2]) if i == tj else (P[1, i], P[2, i])
+        for ln in range(nl):
+            a = ang[ln] + th + q[i, ln]
+            ang[ln] = a
+            s, c = _sincos(a)
+            ox[ln] += c * px - s * py
+            oy[ln] += s * px + c * py
+    for a in range(axes.size):
+        ax = axes[a]
+        if ax == 2:
+            for ln in range(nl):
+                out[b0 + ln, k, a] = tip[3]
+        else:
+            src = ox if ax == 0 else oy
+            for ln in range(nl):
+                out[b0 + ln, k, a] = src[ln]
+
+
+# -- the integrator --------------------------------------------------------------------------------
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _accel(planar, P, g2, chain, grav, q, qd, tau, qdd, nl, W, M, S, Mm, v):
+    kind, Rp, pp, axis, mass, com, Ic = chain
+    if planar:
+        _planar_fd(P, g2, q, qd, tau, qdd, nl, W, M)
+    else:
+        chain_fd_lanes(kind, Rp, pp, axis, mass, com, Ic, grav, q, qd, tau, qdd, nl, S, Mm, v)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _stage_torque(base, brk, damping, limits, qd, out, nl):
+    n = base.shape[0]
+    for i in range(n):
+        c, lim = damping[i], limits[i]
+        for ln in range(nl):
+            out[i, ln] = base[i, ln] + brk[ln] * min(max(-c * qd[i, ln], -lim), lim)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm, sv):
+    """One RK4 step of length h [s] in place on x, v (n, L), as MuJoCo's mj_RungeKutta does it:
+    controls held, the damper re-evaluated at every stage. R (11, n, L) scratch."""
+    n = x.shape[0]
+    xs, vs, tq = R[0], R[1], R[2]
+    kq = (R[3], R[4], R[5], R[6])
+    kv = (R[7], R[8], R[9], R[10])
+    for st in range(4):
+        if st == 0:
+            for i in range(n):
+                for ln in range(nl):
+                    xs[i, ln] = x[i, ln]
+                    vs[i, ln] = v[i, ln]
+        else:
+            a = 1.0 if st == 3 else 0.5
+            pq, pv = kq[st - 1], kv[st - 1]
+            for i in range(n):
+                for ln in range(nl):
+                    xs[i, ln] = x[i, ln] + h * (a * pq[i, ln])
+                    vs[i, ln] = v[i, ln] + h * (a * pv[i, ln])
+        cq = kq[st]
+        for i in range(n):
+            for ln in range(nl):
+                cq[i, ln] = vs[i, ln]
+        _stage_torque(base, brk, damping, limits, vs, tq, nl)
+        _accel(planar, P, g2, chain, grav, xs, vs, tq, kv[st], nl, W, M, S, Mm, sv)
+    sixth, third = 1.0 / 6.0, 1.0 / 3.0
+    for i in range(n):
+        for ln in range(nl):
+            dq = kq[0][i, ln] * sixth + kq[1][i, ln] * third + kq[2][i, ln] * third + kq[3][i, ln] * sixth
+            dv = kv[0][i, ln] * sixth + kv[1][i, ln] * third + kv[2][i, ln] * third + kv[3][i, ln] * sixth
+            x[i, ln] += dq * h
+            v[i, ln] += dv * h
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _record(planar, P, chain, tip, axes, x, v, nl, b0, k, W, S, sv, out_q, out_qd, out_pos):
+    kind, Rp, pp, axis, _, com, _ = chain
+    n = x.shape[0]
+    for ln in range(nl):
+        for i in range(n):
+            out_q[b0 + ln, k, i] = x[i, ln]
+            out_qd[b0 + ln, k, i] = v[i, ln]
+    if planar:
+        _planar_tip(P, tip, x, nl, W, out_pos, b0, k, axes)
+    else:
+        chain_tip(kind, Rp, pp, axis, com, tip, x, nl, S, sv, out_pos, b0, k, axes)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, start,
+                  damping, limits, sub, dt, out_q, out_qd, out_pos, out_tau):
+    """Roll out trials (B,) of ``hold`` (K, n) plus ``noise`` (B, S, n), S = (K - 1) * period.
+
+    Trial b brakes from control sample ``start[b]`` (K - 1 = never): the nominal torque is replaced
+    by the damper ``-clip(damping * qd, -limits, limits)`` and each plant step of ``dt`` [s] is
+    split into ``sub`` RK4 substeps. Writes q, qd (B, K, n), the task point (B, K, m) and the
+    torque at the start of every plant step (B, S, n).
+    """
+    batch, steps, n = noise.shape
+    K = hold.shape[0]
+    L = LANES
+    x = np.empty((n, L))
+    v = np.empty((n, L))
+    xa = np.empty((n, L))
+    va = np.empty((n, L))
+    x0 = np.empty((n, L))
+    v0 = np.empty((n, L))
+    base = np.empty((n, L))
+    brk = np.empty(L)
+    R = np.empty((11, n, L))
+    W = np.empty((13, n + 1, L))
+    M = np.empty((n, n, L))
+    S = np.empty((n + 1, 62))
+    Mm = np.empty((n, n, 1))
+    sv = np.empty((4, n, 1))
+    hsub = dt / sub
+    for b0 in range(0, batch, L):
+        nl = min(L, batch - b0)
+        for ln in range(nl):
+            for i in range(n):
+                x[i, ln] = q0[b0 + ln, i]
+                v[i, ln] = qd0[b0 + ln, i]
+        for s in range(steps):
+            k = s // period
+            if s % period == 0:
+                _record(planar, P, chain, tip, axes, x, v, nl, b0, k, W, S, sv, out_q, out_qd, out_pos)
+            braking = 0
+            for ln in range(nl):
+                on = 1.0 if s >= start[b0 + ln] * period else 0.0
+                brk[ln] = on
+                braking += int(on)
+            for i in range(n):
+                for ln in range(nl):
+                    base[i, ln] = noise[b0 + ln, s, i] + (1.0 - brk[ln]) * hold[k, i]
+            _stage_torque(base, brk, damping, limits, v, xa, nl)
+            for ln in range(nl):
+                for i in range(n):
+                    out_tau[b0 + ln, s, i] = xa[i, ln]
+            if braking == 0:
+                _rk4(planar, P, g2, chain, grav, dt, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm, sv)
+                continue
+            mixed = braking < nl
+            if mixed:
+                for i in range(n):
+                    for ln in range(nl):
+                        x0[i, ln] = x[i, ln]
+                        v0[i, ln] = v[i, ln]
+                _rk4(planar, P, g2, chain, grav, dt, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm, sv)
+                for i in range(n):
+                    for ln in range(nl):
+                        xa[i, ln] = x[i, ln]
+                        va[i, ln] = v[i, ln]
+                        x[i, ln] = x0[i, ln]
+                        v[i, ln] = v0[i, ln]
+            for _ in range(sub):
+                _rk4(planar, P, g2, chain, grav, hsub, x, v, base, brk, damping, limits, nl, R, W, M, S,
+                     Mm, sv)
+            if mixed:
+                for i in range(n):
+                    for ln in range(nl):
+                        if brk[ln] == 0.0:
+                            x[i, ln] = xa[i, ln]
+                            v[i, ln] = va[i, ln]
+        _record(planar, P, chain, tip, axes, x, v, nl, b0, K - 1, W, S, sv, out_q, out_qd, out_pos)

@@ -1,0 +1,347 @@
+"""A compiled batched simulator behind the :class:`~dynshape.simulate.RolloutEngine` interface.
+
+:class:`NumbaEngine` (registered as ``"numba"``) integrates the arm's serial chain for a whole batch
+of trials in compiled code (:mod:`dynshape._kernels`), with the semantics of
+:class:`~dynshape.mujoco_engine.MujocoEngine`:
+
+- RK4 at the plant step, the command (nominal hold torque plus noise) held over each step, as
+  MuJoCo's RK4 does it; joint states and the task point recorded at every control sample, the
+  applied torque at the start of every plant step;
+- from each trial's brake start the nominal torque is replaced by the saturated damper
+  ``-clip(C_b qd, -tau_max, tau_max)``, re-evaluated at every RK4 stage, each plant step split into
+  :meth:`~dynshape.brake.Brake.substeps` equal substeps with the noise held over them.
+
+Forward dynamics are read from the Pinocchio model (joint placements, axes, inertias, gravity):
+a closed-form path for planar chains (every joint revolute about its own z axis, placements
+rotating about z only — the reference arm) and a general path for serial chains of revolute and
+prismatic joints. Unlike the MuJoCo plant it has no joint-limit constraints and no contacts: a
+trial that reaches a joint limit goes on through it (MuJoCo would stop it there).
+
+:meth:`NumbaEngine.rollout_sampled` draws each trial's noise from its own seeded generator block by
+block, alongside the integration, so no (B, S, n) noise array is ever built; it gives exactly the
+trials of ``noise.sample_trials`` followed by :meth:`~dynshape.simulate.RolloutEngine.rollout`.
+
+Compilation is cached on disk (``cache=True``); the first call in a fresh environment compiles
+for a few seconds.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from dynshape.errors import InvalidInputError, ModelError, SimulationError
+from dynshape.model import Arm
+from dynshape.noise import GaussianWhiteNoise, NoiseModel, as_noise, trial_generator
+from dynshape.nominal import NominalTorque
+from dynshape.simulate import Brake, ProgressCallback, Rollout, RolloutEngine
+from dynshape.validation import as_count
+
+__all__ = ["ChainParameters", "NumbaEngine", "chain_parameters"]
+
+Array = NDArray[np.float64]
+_TOL = 1e-12
+
+
+@dataclass(frozen=True)
+class ChainParameters:
+    """A serial chain as the kernels read it (n joints, joint i's parent is joint i - 1).
+
+    Attributes
+    ----------
+    kind
+        (n,) 0 = revolute, 1 = prismatic.
+    rotation, translation
+        Joint placement in the parent joint's frame (world for joint 0): (n, 3, 3), (n, 3) [m].
+    axis
+        Joint axis (n, 3), unit, in the joint's frame.
+    mass, com, inertia
+        Body mass (n,) [kg], centre of mass (n, 3) [m] in the joint frame, inertia about the centre
+        of mass (n, 3, 3) [kg m^2] in the joint frame.
+    gravity
+        (3,) [m/s^2] in the world frame.
+    tip
+        (4,): the task frame's parent joint index, then its origin (3,) [m] in that joint's frame.
+    planar
+        Whether the closed-form planar path applies.
+    """
+
+    kind: NDArray[np.int64]
+    rotation: Array
+    translation: Array
+    axis: Array
+    mass: Array
+    com: Array
+    inertia: Array
+    gravity: Array
+    tip: Array
+    planar: bool
+
+    def planar_table(self) -> Array:
+        """Rows of the planar kernel (10, n); see :mod:`dynshape._kernels`."""
+        n = self.mass.size
+        P = np.zeros((10, n))
+        P[0] = np.arctan2(self.rotation[:, 1, 0], self.rotation[:, 0, 0])
+        P[1:3, :-1] = self.translation[1:, :2].T
+        P[3:5] = self.com[:, :2].T
+        P[5] = self.mass
+        after = np.concatenate([np.cumsum(self.mass[::-1])[::-1][1:], [0.0]])
+        P[6] = self.inertia[:, 2, 2] + self.mass * np.sum(self.com[:, :2] ** 2, axis=1)
+        P[6] += after * np.sum(P[1:3] ** 2, axis=0)
+        P[7] = after
+        P[8:10, 0] = self.translation[0, :2]
+        return P
+
+    def planar_tip(self) -> Array:
+        """(4,): tip joint, tip (x, y) in its frame, and the constant world z of the task point."""
+        tj = int(self.tip[0])
+        return np.array([tj, self.tip[1], self.tip[2], self.translation[: tj + 1, 2].sum() + self.tip[3]])
+
+
+def chain_parameters(arm: Arm) -> ChainParameters:
+    """Read the serial chain of ``arm``'s Pinocchio model for the kernels."""
+    model = arm.model
+    n = arm.n
+    if any(model.parents[j] != j - 1 for j in range(1, model.njoints)):
+        raise ModelError(f"the fast engine needs a serial chain; parents are {list(model.parents)}")
+    kind = np.zeros(n, dtype=np.int64)
+    axis = np.zeros((n, 3))
+    q0 = np.zeros(model.nq)
+    for i in range(n):
+        joint = model.joints[i + 1]
+        jdata = joint.createData()
+        joint.calc(jdata, q0)
+        s = np.asarray(jdata.S, dtype=float).reshape(6, -1)[:, 0]  # (linear, angular)
+        lin, ang = s[:3], s[3:]
+        if np.linalg.norm(lin) < _TOL and abs(np.linalg.norm(ang) - 1) < 1e-9:
+            kind[i], axis[i] = 0, ang
+        elif np.linalg.norm(ang) < _TOL and abs(np.linalg.norm(lin) - 1) < 1e-9:
+            kind[i], axis[i] = 1, lin
+        else:
+            raise ModelError(
+                f"joint '{model.names[i + 1]}' ({joint.shortname()}) is neither revolute nor prismatic"
+            )
+    rot = np.array([np.asarray(model.jointPlacements[j].rotation) for j in range(1, n + 1)])
+    trans = np.array([np.asarray(model.jointPlacements[j].translation) for j in range(1, n + 1)])
+    mass = np.array([model.inertias[j].mass for j in range(1, n + 1)], dtype=float)
+    com = np.array([np.asarray(model.inertias[j].lever) for j in range(1, n + 1)])
+    inertia = np.array([np.asarray(model.inertias[j].inertia) for j in range(1, n + 1)])
+    frame = model.frames[model.getFrameId(arm.tip_frame)]
+    if frame.parentJoint < 1:
+        raise ModelError(f"the task frame '{arm.tip_frame}' does not move with any joint")
+    tip = np.concatenate([[frame.parentJoint - 1], np.asarray(frame.placement.translation, dtype=float)])
+    planar = bool(
+        np.all(kind == 0)
+        and np.allclose(axis, [0.0, 0.0, 1.0], atol=_TOL)
+        and np.allclose(rot[:, 2, :], [0.0, 0.0, 1.0], atol=_TOL)
+        and np.allclose(rot[:, :2, 2], 0.0, atol=_TOL)
+    )
+    return ChainParameters(
+        kind=kind, rotation=np.ascontiguousarray(rot), translation=np.ascontiguousarray(trans),
+        axis=axis, mass=mass, com=np.ascontiguousarray(com), inertia=np.ascontiguousarray(inertia),
+        gravity=arm.gravity, tip=tip, planar=planar,
+    )
+
+
+class NumbaEngine(RolloutEngine):
+    """Roll out trials with compiled batched RK4 of the arm's serial chain.
+
+    Parameters
+    ----------
+    arm
+        The robot (a serial chain of revolute or prismatic joints).
+    timestep
+        Plant step [s] (default 1 ms); it must divide the control period.
+    threads
+        Worker threads (default 1); trials are split into chunks run concurrently.
+    chunk
+        Trials per kernel call (progress is reported per chunk; the sampled path holds one chunk's
+        noise at a time).
+    path
+        ``'auto'`` (default: planar when the chain is planar), ``'planar'`` or ``'general'``.
+
+    Notes
+    -----
+    Holds no scratch state between calls; one engine may serve several threads.
+    """
+
+    name = "numba"
+
+    def __init__(
+        self,
+        arm: Arm,
+        *,
+        timestep: float = 1e-3,
+        threads: int | None = None,
+        chunk: int = 256,
+        path: str = "auto",
+    ) -> None:
+        super().__init__(arm, timestep=timestep)
+        self._threads = 1 if threads is None else as_count("threads", threads)
+        self._chunk = as_count("chunk", chunk)
+        self.chain = chain_parameters(arm)
+        if path not in ("auto", "planar", "general"):
+            raise InvalidInputError(f"unknown path '{path}'; choose one of auto, planar, general")
+        if path == "planar" and not self.chain.planar:
+            raise InvalidInputError("path 'planar' needs a planar chain (revolute joints about z)")
+        self.path = ("planar" if self.chain.planar else "general") if path == "auto" else path
+        c = self.chain
+        self._planar_args = (c.planar_table(), np.ascontiguousarray(c.gravity[:2]))
+        self._chain_args = (c.kind, c.rotation, c.translation, np.ascontiguousarray(c.axis), c.mass,
+                            c.com, c.inertia)
+        tip = c.planar_tip() if self.path == "planar" else c.tip
+        self._tip = np.ascontiguousarray(tip, dtype=np.float64)
+        self._axes = np.asarray(arm.task_axes, dtype=np.int64)
+
+    @property
+    def threads(self) -> int:
+        """Worker threads."""
+        return self._threads
+
+    def __repr__(self) -> str:
+        return f"NumbaEngine(timestep={self.timestep:g}, path='{self.path}', threads={self._threads})"
+
+    # -- the kernel call ----------------------------------------------------------------------
+    def _kernel(self, nominal: NominalTorque, noise: Array, q0: Array, qd0: Array, brake: Brake | None,
+                start: NDArray[np.int64], out: tuple[Array, Array, Array, Array]) -> None:
+        from dynshape._kernels import rollout_chunk
+
+        n = self.arm.n
+        p = noise.shape[1] // nominal.n_steps
+        if brake is None:
+            damping, limits, sub = np.zeros(n), np.full(n, np.inf), 1
+        else:
+            damping, limits, sub = brake.damping, brake.torque_limits, brake.substeps(self.timestep)
+        P, g2 = self._planar_args
+        rollout_chunk(
+            self.path == "planar", P, g2, self._chain_args, self.chain.gravity, self._tip, self._axes,
+            np.ascontiguousarray(nominal.tau_hold), noise, p, q0, qd0, start,
+            np.ascontiguousarray(damping, dtype=np.float64), np.ascontiguousarray(limits, dtype=np.float64),
+            sub, self.timestep, *out,
+        )
+
+    def _allocate(self, batch: int, nominal: NominalTorque, steps: int) -> tuple[Array, ...]:
+        k, n, m = nominal.t.shape[0], self.arm.n, self.arm.m
+        return (np.empty((batch, k, n)), np.empty((batch, k, n)), np.empty((batch, k, m)),
+                np.empty((batch, steps, n)))
+
+    def _run_chunks(self, batch: int, work, on_progress: ProgressCallback | None) -> None:
+        bounds = [(lo, min(batch, lo + self._chunk)) for lo in range(0, batch, self._chunk)]
+        if self._threads == 1 or len(bounds) == 1:
+            for lo, hi in bounds:
+                work(lo, hi)
+                if on_progress is not None:
+                    on_progress(hi - lo)
+            return
+        with ThreadPoolExecutor(max_workers=self._threads) as pool:
+            for (lo, hi), fut in zip(bounds, [pool.submit(work, lo, hi) for lo, hi in bounds]):
+                fut.result()
+                if on_progress is not None:
+                    on_progress(hi - lo)
+
+    def _rollout(
+        self,
+        nominal: NominalTorque,
+        noise: Array,
+        q0: Array,
+        qd0: Array,
+        brake: Brake | None,
+        brake_start: NDArray[np.int64],
+        on_progress: ProgressCallback | None,
+    ) -> Rollout:
+        batch, steps, _ = noise.shape
+        noise = np.ascontiguousarray(noise)
+        out = self._allocate(batch, nominal, steps)
+        start = np.ascontiguousarray(brake_start, dtype=np.int64)
+
+        def work(lo: int, hi: int) -> None:
+            self._kernel(nominal, noise[lo:hi], q0[lo:hi], qd0[lo:hi], brake, start[lo:hi],
+                         tuple(a[lo:hi] for a in out))
+
+        self._run_chunks(batch, work, on_progress)
+        return Rollout(q=out[0], qd=out[1], position=out[2], torque=out[3])
+
+    # -- noise drawn alongside ----------------------------------------------------------------
+    def rollout_sampled(
+        self,
+        nominal: NominalTorque,
+        noise: NoiseModel,
+        *,
+        seed: int,
+        trials: int,
+        first_trial: int = 0,
+        q0: ArrayLike | None = None,
+        qd0: ArrayLike | None = None,
+        brake: Brake | None = None,
+        brake_times: ArrayLike | None = None,
+        on_progress: ProgressCallback | None = None,
+    ) -> Rollout:
+        """:meth:`rollout` of the noise ``noise.sample_trials(seed, S, timestep, ...)``, drawn chunk by chunk.
+
+        Parameters
+        ----------
+        nominal
+            The nominal torque (K samples).
+        noise
+            The noise model; trial i draws from ``trial_generator(seed, i)``.
+        seed, trials, first_trial
+            As in :func:`~dynshape.simulate.monte_carlo`: trials ``first_trial, ...,
+            first_trial + trials - 1``.
+        q0, qd0, brake, brake_times, on_progress
+            As in :meth:`rollout`.
+
+        Returns
+        -------
+        Rollout
+            Equal to ``rollout(nominal, noise.sample_trials(...), ...)``.
+        """
+        model = as_noise(noise, self.arm.n)
+        if model is None:
+            raise InvalidInputError("`noise` must be a NoiseModel; for noise-free trials use rollout()")
+        count = as_count("trials", trials, minimum=1)
+        first = as_count("first_trial", first_trial, minimum=0)
+        if not isinstance(nominal, NominalTorque):
+            raise InvalidInputError(f"`nominal` must be a NominalTorque, got {type(nominal).__name__}")
+        if nominal.q.shape[1] != self.arm.n:
+            raise InvalidInputError(
+                f"the nominal torque has {nominal.q.shape[1]} joints, the arm has {self.arm.n}"
+            )
+        steps = nominal.n_steps * self.steps_per_period(nominal.control_period)
+        q_init = self._initial("q0", nominal.q[0] if q0 is None else q0, count)
+        qd_init = self._initial("qd0", nominal.qd[0] if qd0 is None else qd0, count)
+        if not self.arm.within_limits(q_init, tol=1e-6):
+            raise InvalidInputError("`q0` must lie within the joint limits")
+        start = self._brake_start(nominal, brake, brake_times, count)
+        out = self._allocate(count, nominal, steps)
+        dt = self.timestep
+
+        # GaussianWhiteNoise at a step >= its period is one scaled standard-normal draw per step:
+        # fill in place (bit-identical to model.sample, without its temporaries)
+        scale = None
+        if isinstance(model, GaussianWhiteNoise) and dt >= model.period * (1.0 - 1e-9):
+            scale = np.sqrt(model.step_variance(dt))
+
+        def work(lo: int, hi: int) -> None:
+            w = np.empty((hi - lo, steps, self.arm.n))
+            for b in range(lo, hi):
+                rng = trial_generator(seed, first + b)
+                if scale is None:
+                    w[b - lo] = model.sample(rng, steps, dt)
+                else:
+                    rng.standard_normal(out=w[b - lo])
+            if scale is not None:
+                w *= scale
+            self._kernel(nominal, w, q_init[lo:hi], qd_init[lo:hi], brake, start[lo:hi],
+                         tuple(a[lo:hi] for a in out))
+
+        self._run_chunks(count, work, on_progress)
+        result = Rollout(q=out[0], qd=out[1], position=out[2], torque=out[3])
+        bad = ~np.all(np.isfinite(result.q), axis=(1, 2)) | ~np.all(np.isfinite(result.qd), axis=(1, 2))
+        if bad.any():
+            raise SimulationError(
+                f"engine '{self.name}': {int(bad.sum())} trial(s) diverged (first: row {int(np.argmax(bad))})"
+            )
+        return result

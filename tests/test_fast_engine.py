@@ -1,0 +1,139 @@
+"""The compiled batched simulator against the MuJoCo plant: same RK4, same noise, same braking."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+import dynshape as ds
+from arms import reference, ur5
+from dynshape._kernel_math import sincos_array
+from dynshape.fast_engine import NumbaEngine, chain_parameters
+from dynshape.mujoco_engine import MujocoEngine
+from dynshape.noise import GaussianWhiteNoise
+from dynshape.nominal import nominal_torque
+from dynshape.section2 import fig3_trajectory
+from dynshape.simulate import Brake, make_engine, monte_carlo
+from dynshape.trajectory import QuinticTrajectory
+
+TOL = 1e-9  # rad, final joint states (issue 6)
+
+
+@functools.cache
+def reference_case():
+    arm = reference()
+    return arm, nominal_torque(arm, fig3_trajectory()), GaussianWhiteNoise([4.0, 4.0, 4.0])
+
+
+@functools.cache
+def ur5_case():
+    """A 0.25 s swing of the UR5 under gravity, well inside its +-180 deg joint limits."""
+    arm = ur5()
+    q0 = np.array([0.2, -1.2, 1.0, -0.8, 0.6, 0.3])
+    qf = np.array([0.9, -0.7, 1.6, -1.4, 1.2, -0.4])
+    nom = nominal_torque(arm, QuinticTrajectory.from_boundary(q0, qf, 0.25))
+    return arm, nom, GaussianWhiteNoise.isotropic(4.0, 6)
+
+
+def _compare(fast, plant, *, q_tol=TOL):
+    np.testing.assert_allclose(fast.q[:, -1], plant.q[:, -1], rtol=0, atol=q_tol)
+    np.testing.assert_allclose(fast.q, plant.q, rtol=0, atol=q_tol)
+    np.testing.assert_allclose(fast.qd, plant.qd, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(fast.position, plant.position, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(fast.torque, plant.torque, rtol=1e-12, atol=1e-9)
+
+
+def test_sincos_kernel_matches_libm():
+    x = np.concatenate([np.linspace(-60.0, 60.0, 200_001), [0.0, np.pi / 4, -np.pi / 2, 1e-300]])
+    s, c = sincos_array(x)
+    assert np.abs(s - np.sin(x)).max() < 3e-16
+    assert np.abs(c - np.cos(x)).max() < 3e-16
+
+
+def test_chain_parameters_detect_the_planar_path():
+    assert chain_parameters(reference()).planar
+    chain = chain_parameters(ur5())
+    assert not chain.planar and chain.kind.tolist() == [0] * 6
+    assert NumbaEngine(ur5()).path == "general"
+    with pytest.raises(ds.InvalidInputError, match="planar chain"):
+        NumbaEngine(ur5(), path="planar")
+
+
+@pytest.mark.parametrize("path", ["planar", "general"])
+def test_reference_arm_agrees_with_mujoco_with_noise(path):
+    arm, nom, noise = reference_case()
+    w = noise.sample_trials(5, nom.n_steps, 1e-3, trials=6)
+    fast = NumbaEngine(arm, path=path).rollout(nom, w)
+    plant = MujocoEngine(arm, threads=1).rollout(nom, w)
+    _compare(fast, plant)
+
+
+def test_reference_arm_braking_per_trial_trigger_agrees_with_mujoco():
+    arm, nom, noise = reference_case()
+    brake = Brake.for_arm(arm)
+    assert brake.substeps(1e-3) > 1
+    w = noise.sample_trials(1, nom.n_steps, 1e-3, trials=5)
+    times = np.array([0.0, 0.15, 0.2005, 0.3, np.inf])  # from the start, mid-swing, at the end, never
+    kwargs = {"brake": brake, "brake_times": times}
+    fast = NumbaEngine(arm, chunk=2).rollout(nom, w, **kwargs)
+    plant = MujocoEngine(arm, threads=1).rollout(nom, w, **kwargs)
+    _compare(fast, plant)
+    free = NumbaEngine(arm).rollout(nom, w)
+    np.testing.assert_array_equal(fast.q[4], free.q[4])
+    np.testing.assert_array_equal(fast.q[1, :151], free.q[1, :151])
+
+
+def test_six_joint_arm_with_gravity_agrees_with_mujoco_with_noise_and_braking():
+    arm, nom, noise = ur5_case()
+    w = noise.sample_trials(3, nom.n_steps, 1e-3, trials=4)
+    brake = Brake.for_arm(arm, [400.0, 400.0, 200.0, 50.0, 50.0, 20.0])
+    assert brake.substeps(1e-3) > 1
+    times = np.array([np.inf, 0.1, 0.2, 0.25])
+    fast = NumbaEngine(arm).rollout(nom, w, brake=brake, brake_times=times)
+    plant = MujocoEngine(arm, threads=1).rollout(nom, w, brake=brake, brake_times=times)
+    margin = np.pi - np.abs(plant.q).max()
+    assert margin > 0.5  # far from MuJoCo's active joint limits
+    _compare(fast, plant)
+
+
+def test_sampled_path_equals_the_noise_array_path_and_replays_one_trial():
+    arm, nom, noise = reference_case()
+    eng = NumbaEngine(arm, chunk=3, threads=2)
+    full = eng.rollout(nom, noise.sample_trials(7, nom.n_steps, 1e-3, trials=8))
+    sampled = eng.rollout_sampled(nom, noise, seed=7, trials=8)
+    again = NumbaEngine(arm).rollout_sampled(nom, noise, seed=7, trials=8)
+    one = eng.rollout_sampled(nom, noise, seed=7, trials=1, first_trial=5)
+    slow = GaussianWhiteNoise([4.0, 4.0, 4.0], period=2e-3)  # the model's own sampler
+    held = eng.rollout_sampled(nom, slow, seed=7, trials=2)
+    for name in ("q", "qd", "position", "torque"):
+        np.testing.assert_array_equal(getattr(sampled, name), getattr(full, name))
+        np.testing.assert_array_equal(getattr(again, name), getattr(full, name))
+        np.testing.assert_array_equal(getattr(one, name)[0], getattr(full, name)[5])
+    w = slow.sample_trials(7, nom.n_steps, 1e-3, trials=2)
+    np.testing.assert_array_equal(held.q, eng.rollout(nom, w).q)
+
+
+def test_monte_carlo_runs_on_the_named_engine():
+    arm, nom, noise = reference_case()
+    ens = monte_carlo(arm, nom, noise, trials=4, seed=1, engine="numba", threads=1)
+    ref = monte_carlo(arm, nom, noise, trials=4, seed=1, engine=MujocoEngine(arm, threads=1))
+    assert ens.engine == "numba"
+    np.testing.assert_allclose(ens.q, ref.q, rtol=0, atol=TOL)
+    assert isinstance(make_engine("numba", arm), NumbaEngine)
+
+
+def test_bad_inputs():
+    arm, nom, noise = reference_case()
+    eng = NumbaEngine(arm)
+    with pytest.raises(ds.InvalidInputError, match="unknown path"):
+        NumbaEngine(arm, path="fast")
+    with pytest.raises(ds.InvalidInputError, match="noise"):
+        eng.rollout(nom, np.zeros((2, 5, 3)))
+    with pytest.raises(ds.InvalidInputError, match="trials"):
+        eng.rollout_sampled(nom, noise, seed=0, trials=0)
+    with pytest.raises(ds.InvalidInputError, match="NoiseModel"):
+        eng.rollout_sampled(nom, None, seed=0, trials=2)
+    with pytest.raises(ds.InvalidInputError, match="brake_times"):
+        eng.rollout_sampled(nom, noise, seed=0, trials=2, brake=Brake.for_arm(arm))
