@@ -1,0 +1,247 @@
+"""Benchmarks of the Monte Carlo path and the planner, measured in one run on one machine.
+
+:func:`run_benchmarks` times, on the reference arm's Fig. 3 swing (RK4 at 1 ms, noise included,
+one thread unless stated):
+
+- the compiled simulator (:class:`~dynshape.fast_engine.NumbaEngine`, noise drawn alongside);
+- ``mujoco.rollout`` through :class:`~dynshape.mujoco_engine.MujocoEngine` (RK4 and Euler, 1 and
+  2 threads; noise drawn by the noise model, as :func:`~dynshape.simulate.monte_carlo` does);
+- a Python loop of RK4 over ``pinocchio.aba`` on a subset of trials, extrapolated;
+- the same for a 6-joint arm (UR5 of ``example-robot-data``) when that package is installed;
+- the planning time of the reference hit (warm) and the wall time of ``dynshape reproduce``.
+
+Throughputs are trial-steps per second (trials x plant steps / wall time), each as min, median and
+max over ``repeats``. ``benchmarks/bench.py`` and ``dynshape bench`` call :func:`main`.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ARITHMETIC_LIMIT", "BenchConfig", "Throughput", "main", "run_benchmarks"]
+
+#: Rough arithmetic limit of one core for the reference arm [trial-steps/s] (issue 6: one RK4 step is
+#: ~420 flops + 11 sin/cos).
+ARITHMETIC_LIMIT = 1e8
+_UR5 = "ur_description/urdf/ur5_joint_limited_robot.urdf"
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """Sizes of one benchmark run (trials per repeat, per simulator)."""
+
+    fast_trials: int = 2000
+    mujoco_trials: int = 300
+    pinocchio_trials: int = 4
+    repeats: int = 5
+    reproduce: bool = True
+
+    @classmethod
+    def quick(cls) -> BenchConfig:
+        """Tiny sizes for a smoke test (a few seconds; figures are not meaningful)."""
+        return cls(fast_trials=64, mujoco_trials=16, pinocchio_trials=1, repeats=2, reproduce=False)
+
+
+@dataclass(frozen=True)
+class Throughput:
+    """Trial-steps per second over repeats."""
+
+    min: float
+    median: float
+    max: float
+    trials: int
+    steps: int
+
+    def as_dict(self) -> dict[str, float | int]:
+        return {"min": self.min, "median": self.median, "max": self.max, "trials": self.trials,
+                "steps": self.steps}
+
+
+def _measure(run: Callable[[], None], trial_steps: float, repeats: int) -> tuple[float, float, float]:
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run()
+        rates.append(trial_steps / (time.perf_counter() - start))
+    return float(np.min(rates)), float(np.median(rates)), float(np.max(rates))
+
+
+def _throughput(run: Callable[[], None], trials: int, steps: int, repeats: int) -> Throughput:
+    run()  # warm-up (compilation, caches)
+    lo, mid, hi = _measure(run, trials * steps, repeats)
+    return Throughput(lo, mid, hi, trials, steps)
+
+
+def _pinocchio_loop(arm, nominal, noise: np.ndarray, dt: float) -> None:
+    """RK4 with the held torque, one pinocchio.aba call per stage, trial by trial."""
+    import pinocchio as pin
+
+    model, data = arm.model, arm.model.createData()
+    hold = nominal.tau_hold
+    for w in noise:
+        q, v = nominal.q[0].copy(), nominal.qd[0].copy()
+        for s in range(w.shape[0]):
+            tau = hold[s] + w[s]
+            k1v = pin.aba(model, data, q, v, tau)
+            k2v = pin.aba(model, data, q + 0.5 * dt * v, v + 0.5 * dt * k1v, tau)
+            v2 = v + 0.5 * dt * k1v
+            v3 = v + 0.5 * dt * k2v
+            k3v = pin.aba(model, data, q + 0.5 * dt * v2, v3, tau)
+            v4 = v + dt * k3v
+            k4v = pin.aba(model, data, q + dt * v3, v4, tau)
+            q = q + dt / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
+            v = v + dt / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+            arm.position(q)  # record the task point, as the engines do
+
+
+def _ur5_arm():
+    from dynshape.model import Arm
+
+    for base in (Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix",
+                 Path(sysconfig.get_paths()["data"])):
+        path = base / "share" / "example-robot-data" / "robots" / _UR5
+        if path.is_file():
+            return Arm(path, "tool0", task_axes=(0, 1, 2))
+    return None
+
+
+def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) -> dict[str, object]:
+    from dynshape.fast_engine import NumbaEngine
+    from dynshape.mujoco_engine import MujocoEngine
+    from dynshape.noise import GaussianWhiteNoise
+    from dynshape.nominal import nominal_torque
+    from dynshape.section2 import fig3_trajectory
+    from dynshape.trajectory import QuinticTrajectory
+
+    if arm.n == 3:
+        nominal = nominal_torque(arm, fig3_trajectory())
+    else:  # a 0.3 s swing well inside the joint limits
+        q0 = np.linspace(0.2, -0.4, arm.n)
+        nominal = nominal_torque(arm, QuinticTrajectory.from_boundary(q0, q0 + 0.6, 0.3))
+    noise = GaussianWhiteNoise.isotropic(16.0, arm.n)  # the paper's reading, at 0.1 ms
+    steps, dt, seed = nominal.n_steps, 1e-3, 0
+    out: dict[str, object] = {"arm": label, "joints": arm.n, "steps": steps}
+    fast = NumbaEngine(arm, threads=1)
+    out["fast_path"] = fast.path
+    out["mc_fast"] = _throughput(
+        lambda: fast.rollout_sampled(nominal, noise, seed=seed, trials=config.fast_trials),
+        config.fast_trials, steps, config.repeats).as_dict()
+    variants = [("rk4", 1), ("rk4", 2), ("euler", 1), ("euler", 2)] if mujoco_variants else [("rk4", 1)]
+    for integrator, threads in variants:
+        eng = MujocoEngine(arm, integrator=integrator, threads=threads)
+        trials = config.mujoco_trials
+
+        def run(eng=eng, trials=trials) -> None:
+            eng.rollout(nominal, noise.sample_trials(seed, steps, dt, trials=trials))
+
+        key = f"mc_mujoco_{integrator}" + ("" if threads == 1 else f"_{threads}threads")
+        out[key] = _throughput(run, trials, steps, config.repeats).as_dict()
+    trials = config.pinocchio_trials
+
+    def loop() -> None:
+        _pinocchio_loop(arm.clone(), nominal, noise.sample_trials(seed, steps, dt, trials=trials), dt)
+
+    out["mc_pinocchio"] = _throughput(loop, trials, steps, max(1, min(3, config.repeats))).as_dict()
+    med = {k: v["median"] for k, v in out.items() if isinstance(v, dict)}
+    out["ratio_vs_mujoco_rk4"] = med["mc_fast"] / med["mc_mujoco_rk4"]
+    out["ratio_vs_pinocchio"] = med["mc_fast"] / med["mc_pinocchio"]
+    out["fraction_of_arithmetic_limit"] = med["mc_fast"] / ARITHMETIC_LIMIT if arm.n == 3 else None
+    return out
+
+
+def _plan_seconds(repeats: int) -> float:
+    from dynshape.model import reference_arm
+    from dynshape.planning import plan_hit
+
+    arm = reference_arm()
+    plan_hit(arm, (0.1, 0.45), (2.0, 0.0))  # warm
+    best = np.inf
+    for _ in range(max(1, repeats)):
+        start = time.perf_counter()
+        plan_hit(arm, (0.1, 0.45), (2.0, 0.0))
+        best = min(best, time.perf_counter() - start)
+    return float(best)
+
+
+def _reproduce_seconds(extra: tuple[str, ...] = ()) -> float | None:
+    """Wall time of ``dynshape reproduce`` on its defaults, or None when the command is missing."""
+    from dynshape.cli import build_parser
+
+    commands = next(a for a in build_parser()._actions if a.dest == "command").choices
+    if "reproduce" not in commands:
+        return None
+    folder = Path(tempfile.mkdtemp(prefix="dynshape-bench-"))
+    try:
+        cmd = [sys.executable, "-c", "from dynshape.cli import main; raise SystemExit(main())",
+               "reproduce", "--out", str(folder / "report"), "--force", "--quiet", *extra]
+        start = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        return time.perf_counter() - start
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def run_benchmarks(config: BenchConfig | None = None) -> dict[str, object]:
+    """Run every benchmark; returns one JSON-ready dict (see the module docstring for the keys)."""
+    from dynshape.model import reference_arm
+
+    cfg = BenchConfig() if config is None else config
+    ref = _arm_case(reference_arm(), cfg, mujoco_variants=True, label="reference")
+    result: dict[str, object] = {k: ref[k] for k in ref if k.startswith(("mc_", "ratio", "fraction"))}
+    result["reference_arm"] = ref
+    ur5 = _ur5_arm()
+    result["six_joint_arm"] = None if ur5 is None else _arm_case(ur5, cfg, mujoco_variants=False, label="ur5")
+    result["plan_seconds"] = _plan_seconds(cfg.repeats)
+    result["reproduce_seconds"] = _reproduce_seconds() if cfg.reproduce else None
+    result["reproduce_numba_seconds"] = _reproduce_seconds(("--engine", "numba")) if cfg.reproduce else None
+    result["config"] = {"fast_trials": cfg.fast_trials, "mujoco_trials": cfg.mujoco_trials,
+                        "pinocchio_trials": cfg.pinocchio_trials, "repeats": cfg.repeats,
+                        "timestep_s": 1e-3, "integrator": "rk4", "noise": "isotropic 16 N^2 m^2 at 0.1 ms"}
+    return result
+
+
+def _fmt(t: dict[str, float]) -> str:
+    return f"{t['median']:10.3g}  [{t['min']:.3g} .. {t['max']:.3g}]"
+
+
+def format_results(res: dict[str, object]) -> str:
+    """A plain-text table of :func:`run_benchmarks`' result."""
+    lines = []
+    for key in ("reference_arm", "six_joint_arm"):
+        case = res.get(key)
+        if not case:
+            continue
+        lines.append(f"{case['arm']} arm ({case['joints']} joints, {case['steps']} steps of 1 ms, RK4, noise "
+                     f"included) — trial-steps/s, median [min .. max]:")
+        for name, value in case.items():
+            if name.startswith("mc_"):
+                lines.append(f"  {name:<28}{_fmt(value)}")
+        lines.append(f"  fast / mujoco rk4 (1 thread): {case['ratio_vs_mujoco_rk4']:.1f}x;  "
+                     f"fast / pinocchio loop: {case['ratio_vs_pinocchio']:.0f}x")
+        if case.get("fraction_of_arithmetic_limit") is not None:
+            lines.append(f"  {100 * case['fraction_of_arithmetic_limit']:.1f} % of the ~1e8 trial-steps/s "
+                         "arithmetic limit of one core")
+    lines.append(f"planning the reference hit (warm): {1e3 * res['plan_seconds']:.1f} ms")
+    for key, label in (("reproduce_seconds", "dynshape reproduce (defaults)"),
+                       ("reproduce_numba_seconds", "dynshape reproduce --engine numba")):
+        value = res[key]
+        lines.append(f"{label}: " + ("not run" if value is None else f"{value:.1f} s"))
+    return "\n".join(lines)
+
+
+def main(*, quick: bool = False, as_json: bool = False) -> int:
+    """Run the benchmarks and print a table, or one JSON object with ``as_json``."""
+    res = run_benchmarks(BenchConfig.quick() if quick else BenchConfig())
+    print(json.dumps(res, indent=2) if as_json else format_results(res))
+    return 0

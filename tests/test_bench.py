@@ -1,0 +1,23 @@
+"""`dynshape bench --quick --json` runs end to end with tiny sizes and reports the agreed keys."""
+
+from __future__ import annotations
+
+import json
+
+from dynshape.cli import main
+
+KEYS = ("mc_fast", "mc_mujoco_rk4", "mc_pinocchio", "ratio_vs_mujoco_rk4", "plan_seconds",
+        "reproduce_seconds")
+
+
+def test_bench_quick_json_has_the_keys(capsys):
+    assert main(["bench", "--quick", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    for key in KEYS:
+        assert key in res
+    for key in ("mc_fast", "mc_mujoco_rk4", "mc_mujoco_euler_2threads", "mc_pinocchio"):
+        stats = res[key]
+        assert 0 < stats["min"] <= stats["median"] <= stats["max"]
+    assert res["ratio_vs_mujoco_rk4"] > 0 and res["plan_seconds"] > 0
+    assert res["reproduce_seconds"] is None  # --quick skips the full study
+    assert res["reference_arm"]["fast_path"] == "planar"
