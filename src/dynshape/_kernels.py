@@ -7,11 +7,11 @@ SIMD code. Two forward-dynamics paths share the integrator:
 - ``planar``: every joint revolute about its own z axis and every joint placement a rotation about
   z (a planar chain, such as the reference arm). Closed-form O(n) recursions in world coordinates:
   Newton-Euler for the bias torque h(q, qd) (gravity included) and composite bodies for M(q), then a
-  lane-wise Cholesky solve. sin/cos come from :func:`dynshape._kernel_math.sincos`, a branch-free polynomial that
-  vectorises (libm's does not).
+  lane-wise Cholesky solve. sin/cos come from :func:`dynshape._kernel_math.sincos`, a branch-free
+  polynomial that vectorises (libm's does not).
 - ``general``: any serial chain of revolute or prismatic joints (axes, placements and inertias of
-  the Pinocchio model, :mod:`dynshape._chain_kernels`): world-frame recursive Newton-Euler for h, composite-rigid-body algorithm for
-  M, Cholesky, evaluated trial by trial.
+  the Pinocchio model; :mod:`dynshape._chain_kernels`): world-frame recursive Newton-Euler for h,
+  the composite-rigid-body algorithm for M, Cholesky, evaluated trial by trial.
 
 All angles in [rad], lengths in [m], torques in [N m]. Compiled with ``cache=True``; one signature
 per function.
