@@ -150,7 +150,7 @@ def render_markdown(study: StudyResult, captions: dict[str, str]) -> str:
               "|---|---|---|---|"]
     for name, c in s["contact_check"].items():
         d = c["direction_difference_deg"]
-        lines.append(f"| {name} | {_pct(c['agreement'])} | {c['fast_hits']} / {c['mujoco_hits']} | "
+        lines.append(f"| {name} | {100 * c['agreement']:.1f} % | {c['fast_hits']} / {c['mujoco_hits']} | "
                      f"{_deg(d['median'], 2)} / {_deg(d['max'], 2)} |")
     lines += ["", "## Readings and choices (DESIGN §4)", "", *_CHOICES, "", "## Figures", ""]
     for file, caption in captions.items():
