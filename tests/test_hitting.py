@@ -83,3 +83,18 @@ def test_bad_geometry_input():
     with pytest.raises(ds.InvalidInputError, match="position"):
         z = np.zeros((2, 4, 2))
         evaluate_hits(np.arange(3.0), z, z, z, _geometry())
+
+
+def test_closed_form_bat_frames_equal_pinocchio(monkeypatch):
+    import dynshape.hitting as hitting
+
+    arm = reference()
+    q_hit = np.deg2rad(QF_DEG)
+    geo = bat_and_ball(arm, q_hit, [2.0, 1.0], target=TARGET)
+    qs = np.random.default_rng(1).uniform(-2, 2, (4, 30, 3))
+    assert hitting._turns_in_plane(arm)
+    fast = bat_frames(arm, geo, qs)
+    monkeypatch.setattr(hitting, "_turns_in_plane", lambda arm: False)  # force the general path
+    slow = bat_frames(arm, geo, qs)
+    np.testing.assert_allclose(fast[0], slow[0], atol=1e-12)
+    np.testing.assert_allclose(fast[1], slow[1], atol=1e-12)

@@ -97,18 +97,50 @@ def bat_and_ball(
 
 
 def bat_frames(arm: Arm, geometry: BatBall, q: ArrayLike) -> tuple[Array, Array]:
-    """Bat normal and face direction in task coordinates for configurations q (..., n): (..., 2) each."""
+    """Bat normal and face direction in task coordinates for configurations q (..., n): (..., 2) each.
+
+    For a chain that turns only about the task plane's normal (the reference arm), the task
+    frame's in-plane angle is the sum of the joint angles plus a constant; that closed form is used
+    after checking it against Pinocchio at a few configurations. Otherwise Pinocchio's forward
+    kinematics is evaluated at every configuration.
+    """
     qs = np.asarray(q, dtype=float)
     flat = qs.reshape(-1, arm.n)
     axes = list(arm.task_axes)
+    shape = (*qs.shape[:-1], 2)
+    if _turns_in_plane(arm):
+        rot0 = arm.rotation(np.zeros(arm.n))
+        base_n = (rot0 @ geometry.normal_local)[axes]
+        base_f = (rot0 @ geometry.axis_local)[axes]
+        total = flat.sum(axis=1)
+        c, s = np.cos(total)[:, None], np.sin(total)[:, None]
+        normals = np.hstack([c * base_n[0] - s * base_n[1], s * base_n[0] + c * base_n[1]])
+        faces = np.hstack([c * base_f[0] - s * base_f[1], s * base_f[0] + c * base_f[1]])
+        return normals.reshape(shape), faces.reshape(shape)
     normals = np.empty((len(flat), 2))
     faces = np.empty((len(flat), 2))
     for i, row in enumerate(flat):
         rot = arm.rotation(row)
         normals[i] = (rot @ geometry.normal_local)[axes]
         faces[i] = (rot @ geometry.axis_local)[axes]
-    shape = (*qs.shape[:-1], 2)
     return normals.reshape(shape), faces.reshape(shape)
+
+
+def _turns_in_plane(arm: Arm) -> bool:
+    """Whether the task frame turns in the (right-handed) task plane by the sum of the joint angles."""
+    if arm.m != 2 or arm.task_axes[0] == arm.task_axes[1]:
+        return False
+    plane = np.cross(*[np.eye(3)[a] for a in arm.task_axes])
+    rot0 = arm.rotation(np.zeros(arm.n))
+    rng = np.random.default_rng(0)
+    for q in rng.uniform(-np.pi, np.pi, size=(3, arm.n)):
+        angle = q.sum()
+        c, s = np.cos(angle), np.sin(angle)
+        k = np.array([[0, -plane[2], plane[1]], [plane[2], 0, -plane[0]], [-plane[1], plane[0], 0]])
+        turn = np.eye(3) + s * k + (1 - c) * k @ k  # Rodrigues: rotation about the plane normal
+        if not np.allclose(arm.rotation(q), turn @ rot0, atol=1e-12):
+            return False
+    return True
 
 
 @dataclass(frozen=True)
