@@ -53,7 +53,9 @@ def test_path_stops_beyond_the_papers_distance(path):
 def test_u_max_follows_the_path(path):
     arm = arms.reference()
     u = ds.singular_directions_along(arm, path.q[::40]).u_max
-    assert np.all(ds.axis_angle(u, path.u_max[::40]) < 1e-9)
+    # the angle from the cross product: arccos (axis_angle) cannot resolve below ~1.5e-8 rad
+    sine = np.abs(u[:, 0] * path.u_max[::40, 1] - u[:, 1] * path.u_max[::40, 0])
+    assert np.all(np.arcsin(np.minimum(sine, 1.0)) < 1e-9)
     # tangent from the positions alone, independent of the stored velocities
     tangent = np.gradient(path.p, path.s, axis=0)
     ang = np.rad2deg(ds.axis_angle(path.u_max[1:-1], tangent[1:-1]))

@@ -9,6 +9,9 @@ simulator treats them all alike:
   constant (zero-order hold), the average reproduces the trajectory's velocity change over each
   period to high order, which is what makes an open-loop replay land on the target. The last row,
   which has no period after it, repeats the last sample's torque.
+
+Inverse dynamics runs batched: compiled closed forms for planar chains
+(:func:`dynshape.planar_chain.inverse_dynamics_batch`), Pinocchio's RNEA for other arms.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from numpy.typing import NDArray
 
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
+from dynshape.planar_chain import inverse_dynamics_batch
 from dynshape.trajectory import JointTrajectory, sample_times
 from dynshape.validation import as_positive
 
@@ -103,6 +107,8 @@ def nominal_torque(
     if len(t) > 2 and not np.isclose(t[-1] - t[-2], dt, rtol=0, atol=1e-9):
         t = t[:-1]  # keep the grid uniform
     smp = trajectory.evaluate(t)
+    if not all(np.all(np.isfinite(a)) for a in (smp.q, smp.qd, smp.qdd)):
+        raise InvalidInputError("the trajectory is not finite (NaN or inf) on the sample grid")
     if not arm.within_limits(smp.q, tol=1e-6):
         k, j = np.unravel_index(
             np.argmax(np.maximum(smp.q - arm.upper_limits, arm.lower_limits - smp.q)), smp.q.shape
@@ -112,12 +118,12 @@ def nominal_torque(
             f"{np.rad2deg(smp.q[k, j]):.2f} deg at t = {t[k]:.4f} s; allowed "
             f"[{np.rad2deg(arm.lower_limits[j]):.1f}, {np.rad2deg(arm.upper_limits[j]):.1f}] deg"
         )
-    tau = arm.inverse_dynamics_batch(smp.q, smp.qd, smp.qdd)
+    tau = inverse_dynamics_batch(arm, smp.q, smp.qd, smp.qdd)
     # Period averages by 4-point Gauss-Legendre quadrature on each [t_k, t_k+1).
     mids = 0.5 * (t[:-1] + t[1:])
     nodes = (mids[:, None] + 0.5 * dt * _GL_NODES[None, :]).ravel()
     sub = trajectory.evaluate(np.clip(nodes, trajectory.t_start, trajectory.t_end))
-    tau_nodes = arm.inverse_dynamics_batch(sub.q, sub.qd, sub.qdd).reshape(len(mids), 4, arm.n)
+    tau_nodes = inverse_dynamics_batch(arm, sub.q, sub.qd, sub.qdd).reshape(len(mids), 4, arm.n)
     hold = 0.5 * np.einsum("g,kgn->kn", _GL_WEIGHTS, tau_nodes)
     tau_hold = np.vstack([hold, tau[-1:]])
     return NominalTorque(

@@ -4,6 +4,10 @@ The public :class:`~dynshape.model.Arm` validates every argument, which costs mo
 Pinocchio call itself inside the planner's inner loops (thousands of evaluations). A
 :class:`Kernel` holds its own ``pinocchio.Data`` and skips validation; callers pass finite
 float64 vectors of the right length. **Not thread-safe** (one ``Data``): make one per thread.
+
+Where the arm is a planar chain (:func:`dynshape.planar_chain.planar_chain`), the batch methods
+and u_max use its compiled closed forms (``Kernel.chain``; u_max only without in-plane gravity);
+everything else, and every other arm, goes through Pinocchio.
 """
 
 from __future__ import annotations
@@ -12,7 +16,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from dynshape import planar_chain as _planar
 from dynshape.model import Arm
+from dynshape.planar_chain import PlanarChain
 
 Array = NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -29,6 +35,12 @@ class Kernel:
         self.axes = list(arm.task_axes)
         self.n = arm.n
         self.has_gravity = arm.has_gravity
+        #: The planar-chain closed forms, or ``None`` (then Pinocchio is used throughout).
+        self.chain: PlanarChain | None = _planar.planar_chain(arm)
+        #: The chain when its closed-form u_max applies (no in-plane gravity), else ``None``.
+        self.u_chain: PlanarChain | None = (
+            self.chain if self.chain is not None and not self.chain.has_gravity else None
+        )
 
     def position(self, q: Array) -> Array:
         """Task point (m,) [m]."""
@@ -62,6 +74,9 @@ class Kernel:
 
     def u_max(self, q: Array) -> tuple[Array, float]:
         """(u_max (m,), sigma_1 / sigma_2) at ``q``; u_max's sign is arbitrary."""
+        if self.u_chain is not None:
+            u, ratio = self.u_chain.u_max(q[None, :])
+            return u[0], float(ratio[0])
         u, s, _ = np.linalg.svd(self.output_matrix(q), full_matrices=False)
         ratio = float(s[0] / s[1]) if s.size > 1 and s[1] > 0 else float("inf")
         return u[:, 0], ratio
@@ -76,21 +91,44 @@ class Kernel:
 
     def inverse_dynamics_batch(self, q: Array, qd: Array, qdd: Array) -> Array:
         """tau (K, n) [N m] for (K, n) inputs."""
+        if self.chain is not None:
+            return self.chain.inverse_dynamics(q, qd, qdd)
         out = np.empty_like(q)
         for i in range(q.shape[0]):
             out[i] = pin.rnea(self.model, self.data, q[i], qd[i], qdd[i])
         return out
 
+    def forward_dynamics_batch(self, q: Array, qd: Array, tau: Array) -> Array:
+        """q'' (K, n) [rad/s^2] for (K, n) inputs."""
+        if self.chain is not None:
+            return self.chain.forward_dynamics(q, qd, tau)
+        out = np.empty_like(q)
+        for i in range(q.shape[0]):
+            out[i] = pin.aba(self.model, self.data, q[i], qd[i], tau[i])
+        return out
+
+    def position_batch(self, q: Array) -> Array:
+        """Task points (K, m) [m] for configurations (K, n)."""
+        if self.chain is not None:
+            return self.chain.position(q)
+        return np.array([self.position(row) for row in q]).reshape(len(q), len(self.axes))
+
     def u_max_batch(self, q: Array) -> Array:
         """u_max (K, m) along configurations (K, n), sign continuous from row to row."""
-        out = np.empty((q.shape[0], len(self.axes)))
-        for i in range(q.shape[0]):
-            out[i] = self.u_max(q[i])[0]
-            if i and out[i] @ out[i - 1] < 0:
-                out[i] = -out[i]
+        if self.u_chain is not None:
+            out = self.u_chain.u_max(q)[0]
+        else:
+            out = np.empty((q.shape[0], len(self.axes)))
+            for i in range(q.shape[0]):
+                out[i] = self.u_max(q[i])[0]
+        if len(out) > 1:
+            flip = np.concatenate([[1.0], np.sign(np.sum(out[1:] * out[:-1], axis=1))])
+            flip[flip == 0] = 1.0
+            out = out * np.cumprod(flip)[:, None]
         return out
 
     def task_velocity_batch(self, q: Array, qd: Array) -> Array:
         """J(q) q' (K, m) [m/s]."""
+        if self.chain is not None:
+            return np.einsum("kmn,kn->km", self.chain.jacobian(q), qd)
         return np.array([self.jacobian(a) @ b for a, b in zip(q, qd)]).reshape(len(q), -1)
-

@@ -2,9 +2,17 @@
 
 ``tau = clip(-C_b q', -tau_max, tau_max)`` with ``C_b = diag(500, 250, 300)``, from the state at
 the hit until the task speed falls below ``speed_tol`` (0.001 m/s). The damper is stiff
-(``M^-1 C_b`` reaches ~1.7e4 1/s), so it is integrated with an implicit method (SciPy ``Radau``)
-and its dense output gives the state on the control grid and the period average of the damper
-torque (composite Gauss-Legendre quadrature), which is what a controller holds over each period.
+(``M^-1 C_b`` reaches ~1.7e4 1/s), never integrated by a plain explicit update at the control
+period:
+
+- planar chains (:mod:`dynshape.planar_chain`): compiled RK4 in sub-steps of each control period
+  short against the damper's fastest time constant (``h lambda_max <= 0.25`` at the start, RK4
+  being stable to 2.78), the integral of the damper torque carried along so that its period
+  average is exact to the integrator's accuracy;
+- other arms: an implicit method (SciPy ``Radau``), whose dense output gives the state on the
+  control grid and the period average by composite Gauss-Legendre quadrature.
+
+The period average is what a controller holds over each period.
 """
 
 from __future__ import annotations
@@ -21,6 +29,7 @@ from scipy.optimize import OptimizeResult  # solve_ivp returns a subclass
 from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm
 from dynshape.nominal import DEFAULT_CONTROL_PERIOD
+from dynshape.planning import _fast
 from dynshape.planning._kernel import Kernel
 from dynshape.validation import as_array, as_positive
 
@@ -32,6 +41,8 @@ DEFAULT_BRAKE_DAMPING = (500.0, 250.0, 300.0)
 Rhs = Callable[[float, Array], Array]
 _SUB = 8  # quadrature sub-intervals per control period
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(4)
+#: Compiled path: RK4 sub-step times the damper's fastest rate at the start of the braking.
+_H_LAMBDA = 0.25
 
 
 @dataclass(frozen=True)
@@ -95,6 +106,46 @@ def brake(
     dt = as_positive("control_period", control_period)
     limits = arm.torque_limits
 
+    t_max = as_positive("max_time", max_time)
+    if kern.chain is not None:
+        ts, ys, hold = _brake_compiled(kern, q0, qd0, c_b, limits, tol, dt, t_max)
+    else:
+        ts, ys, hold = _brake_radau(kern, q0, qd0, c_b, limits, tol, dt, t_max)
+    qs, qds = ys[:n].T.copy(), ys[n:].T.copy()
+    tau = damper_torque(qds, c_b, limits)
+    qdd = kern.forward_dynamics_batch(qs, qds, tau)
+    tau_hold = tau.copy() if ts.size == 1 else np.vstack([hold, tau[-1:]])
+    speed = float(np.linalg.norm(kern.jacobian(qs[-1]) @ qds[-1]))
+    return Braking(t=t_start + ts, q=qs, qd=qds, qdd=qdd, tau=tau, tau_hold=tau_hold,
+                   stop_speed=speed)
+
+
+def _brake_compiled(
+    kern: Kernel, q0: Array, qd0: Array, c_b: Array, limits: Array, tol: float, dt: float,
+    t_max: float,
+) -> tuple[Array, Array, Array]:
+    """(grid (K,), states (2n, K), period averages (K - 1, n)) by compiled sub-stepped RK4."""
+    chain = kern.chain
+    assert chain is not None
+    rate = float(np.max(np.linalg.eigvals(np.linalg.solve(kern.mass_matrix(q0), np.diag(c_b))).real))
+    n_sub = max(1, int(np.ceil(dt * rate / _H_LAMBDA)))
+    periods = int(np.ceil(t_max / dt - 1e-9))
+    ys = np.empty((periods + 1, 2 * kern.n))
+    hold = np.empty((periods, kern.n))
+    rows = _fast.brake_rk4(chain.table, chain.tip, chain.gravity, q0, qd0, c_b, limits, dt, n_sub,
+                           tol, periods, ys, hold)
+    if rows < 0:
+        raise SimulationError(f"braking did not stop the arm within {t_max:g} s")
+    return dt * np.arange(rows), ys[:rows].T, hold[: rows - 1]
+
+
+def _brake_radau(
+    kern: Kernel, q0: Array, qd0: Array, c_b: Array, limits: Array, tol: float, dt: float,
+    t_max: float,
+) -> tuple[Array, Array, Array]:
+    """The same by SciPy Radau with Pinocchio (any arm)."""
+    n = kern.n
+
     def rhs(_t: float, y: Array) -> Array:
         tau = damper_torque(y[n:], c_b, limits)
         return np.concatenate([y[n:], kern.forward_dynamics(y[:n], y[n:], tau)])
@@ -120,28 +171,19 @@ def brake(
     slow.terminal = True  # type: ignore[attr-defined]
     y0 = np.concatenate([q0, qd0])
     if speed(y0) < tol:
-        ts, ys = np.array([0.0]), y0[:, None]
-    else:
-        sol = solve_ivp(rhs, (0.0, as_positive("max_time", max_time)), y0, method="Radau",
-                        rtol=1e-6, atol=1e-10, dense_output=True, events=slow, jac=jac)
-        if sol.status < 0 or not len(sol.t_events[0]):
-            raise SimulationError(
-                f"braking did not stop the arm within {max_time:g} s ({sol.message})"
-            )
-        grid = dt * np.arange(int(np.floor(sol.t[-1] / dt + 1e-9)) + 1)
-        if grid[-1] < sol.t[-1] - 1e-12:
-            grid = np.append(grid, grid[-1] + dt)
-        ys = _extend(sol, grid, rhs)
-        below = [i for i in range(grid.size) if speed(ys[:, i]) < tol]
-        stop = below[0] if below else grid.size - 1
-        ts, ys = grid[: stop + 1], ys[:, : stop + 1]
-        hold = _period_average(sol, ts, dt, c_b, limits, rhs)
-    qs, qds = ys[:n].T.copy(), ys[n:].T.copy()
-    tau = damper_torque(qds, c_b, limits)
-    qdd = np.array([kern.forward_dynamics(a, b, c) for a, b, c in zip(qs, qds, tau)]).reshape(qs.shape)
-    tau_hold = tau.copy() if ts.size == 1 else np.vstack([hold, tau[-1:]])
-    return Braking(t=t_start + ts, q=qs, qd=qds, qdd=qdd, tau=tau, tau_hold=tau_hold,
-                   stop_speed=speed(ys[:, -1]))
+        return np.array([0.0]), y0[:, None], np.zeros((0, n))
+    sol = solve_ivp(rhs, (0.0, t_max), y0, method="Radau", rtol=1e-6, atol=1e-10,
+                    dense_output=True, events=slow, jac=jac)
+    if sol.status < 0 or not len(sol.t_events[0]):
+        raise SimulationError(f"braking did not stop the arm within {t_max:g} s ({sol.message})")
+    grid = dt * np.arange(int(np.floor(sol.t[-1] / dt + 1e-9)) + 1)
+    if grid[-1] < sol.t[-1] - 1e-12:
+        grid = np.append(grid, grid[-1] + dt)
+    ys = _extend(sol, grid, rhs)
+    below = [i for i in range(grid.size) if speed(ys[:, i]) < tol]
+    stop = below[0] if below else grid.size - 1
+    ts, ys = grid[: stop + 1], ys[:, : stop + 1]
+    return ts, ys, _period_average(sol, ts, dt, c_b, limits, rhs)
 
 
 def _extend(sol: OptimizeResult, grid: Array, rhs: Rhs) -> Array:

@@ -3,8 +3,10 @@
 A virtual force along u_max pushes the task point away from the target,
 ``f = -k_s sgn(u_max . (p_h - p)) u_max`` (eq. (4)), through the torque
 ``tau = -C_p q' + J^T f`` (eq. (5)); the arm starts at rest at the hitting configuration and the
-motion is integrated (RK45, tight tolerances) until ``|p_h - p| > max_distance`` or a joint
-reaches its limit. At the start ``p = p_h`` and sgn(0) is broken so that the path leaves p_h
+motion is integrated until ``|p_h - p| > max_distance`` or a joint reaches its limit: for planar
+chains without in-plane gravity by compiled RK4 at a fixed step of 1 ms (the path moves on a time
+scale of seconds; its error is far below the solver tolerance), for other arms by SciPy's RK45
+with tight tolerances. At the start ``p = p_h`` and sgn(0) is broken so that the path leaves p_h
 along ``-u_t``. Because the force follows u_max, u_max is (nearly) tangent to the path.
 
 The path is returned sampled uniformly in arc length; q between samples is the cubic Hermite
@@ -13,6 +15,7 @@ interpolant of (q, q'), used by phase 3 to place the via configurations.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +26,7 @@ from scipy.interpolate import CubicHermiteSpline
 from dynshape.analysis import axis_angle
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
+from dynshape.planning import _fast
 from dynshape.planning._kernel import Kernel
 from dynshape.validation import as_array, as_count, as_nonnegative, as_positive, as_vector
 
@@ -98,6 +102,7 @@ def reference_path(
     max_time: float = 60.0,
     samples: int = 400,
     rtol: float = 1e-9,
+    step: float = 1e-3,
 ) -> ReferencePath:
     """Integrate eqs. (4)-(5) from rest at ``q_hit`` (n,) [rad]; ``direction`` (m,) is ṗ_h or u_t.
 
@@ -114,7 +119,10 @@ def reference_path(
     samples
         Number of samples K, uniform in arc length.
     rtol
-        Relative tolerance of the integrator (absolute 1e-12).
+        Relative tolerance of the RK45 integrator (absolute 1e-12), for arms without the
+        compiled path.
+    step
+        Fixed step [s] of the compiled RK4 (planar chains without in-plane gravity).
 
     Raises
     ------
@@ -134,6 +142,67 @@ def reference_path(
     r_max = as_positive("max_distance", max_distance)
     n = arm.n
     p_h = kern.position(q0)
+    t_max = as_positive("max_time", max_time)
+    y0 = np.concatenate([q0, np.zeros(n)])
+    if kern.u_chain is not None:
+        dense, t_end, reason = _integrate_compiled(kern, y0, p_h, u_t, k_s, c_p, r_max, t_max,
+                                                   as_positive("step", step))
+    else:
+        dense, t_end, reason = _integrate_scipy(kern, y0, p_h, u_t, k_s, c_p, r_max, t_max, rtol)
+    fine = np.linspace(0.0, t_end, 4000)
+    y = dense(fine)
+    pts = kern.position_batch(np.ascontiguousarray(y[:n].T))
+    s_fine = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    if s_fine[-1] < 1e-6:
+        raise InfeasibleError(f"phase 2 made no path from q_hit (it stopped at once: {reason})")
+    s = np.linspace(0.0, s_fine[-1], as_count("samples", samples, minimum=2))
+    t = np.interp(s, s_fine, fine)
+    ys = dense(t)
+    q, qd = ys[:n].T.copy(), ys[n:].T.copy()
+    q[0], qd[0] = q0, 0.0
+    p = kern.position_batch(q)
+    u = kern.u_max_batch(q)
+    vel = kern.task_velocity_batch(q, qd)
+    speed = np.linalg.norm(vel, axis=1)
+    align = np.where(speed > 1e-9, axis_angle(u, vel), np.nan)
+    return ReferencePath(t=t, s=s, q=q, qd=qd, p=p, u_max=u, alignment=align, stop_reason=reason)
+
+
+Dense = Callable[[Array], Array]
+
+
+def _integrate_compiled(
+    kern: Kernel, y0: Array, p_h: Array, u_t: Array, k_s: float, c_p: Array, r_max: float,
+    t_max: float, step: float,
+) -> tuple[Dense, float, str]:
+    """Compiled RK4; dense output (2n, K) by cubic Hermite interpolation of the steps."""
+    chain, arm, n = kern.u_chain, kern.arm, kern.n
+    assert chain is not None
+    steps = int(np.ceil(t_max / step))
+    ys = np.empty((steps + 1, 2 * n))
+    fs = np.empty((steps + 1, 2 * n))
+    rows, t_end, event = _fast.path_rk4(
+        chain.table, chain.tip, chain.gravity, y0[:n].copy(), p_h, u_t, k_s, c_p, r_max,
+        arm.lower_limits, arm.upper_limits, step, steps, ys, fs,
+    )
+    grid = step * np.arange(rows, dtype=float)
+    grid[-1] = t_end
+    if grid[-1] <= grid[-2]:  # the event fell on the previous grid point
+        rows -= 1
+        grid = grid[:-1]
+    if rows < 2:
+        raise InfeasibleError(f"phase 2 made no path from q_hit (it stopped at once: "
+                              f"{_reason(arm, event)})")
+    spline = CubicHermiteSpline(grid, ys[:rows], fs[:rows])
+    return (lambda t: spline(t).T), float(t_end), _reason(arm, event)
+
+
+def _integrate_scipy(
+    kern: Kernel, y0: Array, p_h: Array, u_t: Array, k_s: float, c_p: Array, r_max: float,
+    t_max: float, rtol: float,
+) -> tuple[Dense, float, str]:
+    """SciPy RK45 with Pinocchio (any arm)."""
+    arm, n = kern.arm, kern.n
     lo, hi = arm.lower_limits, arm.upper_limits
 
     def rhs(_t: float, y: Array) -> Array:
@@ -154,30 +223,16 @@ def reference_path(
         events.append(lambda _t, y, j=j: float(y[j] - lo[j]))
     for ev in events:
         ev.terminal = True  # type: ignore[attr-defined]
-    sol = solve_ivp(rhs, (0.0, as_positive("max_time", max_time)), np.concatenate([q0, np.zeros(n)]),
-                    method="RK45", rtol=rtol, atol=1e-12, events=events, dense_output=True)
+    sol = solve_ivp(rhs, (0.0, t_max), y0, method="RK45", rtol=rtol, atol=1e-12, events=events,
+                    dense_output=True)
     hit = [i for i, te in enumerate(sol.t_events) if len(te)]
-    if not hit:
-        reason = "time"
-    elif hit[0] == 0:
-        reason = "distance"
-    else:
-        reason = f"joint limit {arm.joint_names[(hit[0] - 1) // 2]}"
-    t_end = float(sol.t[-1])
-    fine = np.linspace(0.0, t_end, 4000)
-    y = sol.sol(fine)
-    pts = np.array([kern.position(q) for q in y[:n].T])
-    s_fine = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    if s_fine[-1] < 1e-6:
-        raise InfeasibleError(f"phase 2 made no path from q_hit (it stopped at once: {reason})")
-    s = np.linspace(0.0, s_fine[-1], as_count("samples", samples, minimum=2))
-    t = np.interp(s, s_fine, fine)
-    ys = sol.sol(t)
-    q, qd = ys[:n].T.copy(), ys[n:].T.copy()
-    q[0], qd[0] = q0, 0.0
-    p = np.array([kern.position(row) for row in q])
-    u = kern.u_max_batch(q)
-    vel = kern.task_velocity_batch(q, qd)
-    speed = np.linalg.norm(vel, axis=1)
-    align = np.where(speed > 1e-9, axis_angle(u, vel), np.nan)
-    return ReferencePath(t=t, s=s, q=q, qd=qd, p=p, u_max=u, alignment=align, stop_reason=reason)
+    return sol.sol, float(sol.t[-1]), _reason(arm, hit[0] if hit else -1)
+
+
+def _reason(arm: Arm, event: int) -> str:
+    """Stop reason of event index ``event`` (0 distance, 1 + 2j or 2 + 2j joint j, -1 time)."""
+    if event < 0:
+        return "time"
+    if event == 0:
+        return "distance"
+    return f"joint limit {arm.joint_names[(event - 1) // 2]}"

@@ -329,7 +329,7 @@ def plan_from_trajectory(
     tau_hold = np.vstack([nt.tau_hold[:-1], stop.tau_hold])
     hit = nt.t.size - 1
     swing_peak = np.maximum(np.abs(nt.tau).max(axis=0), np.abs(nt.tau_hold[:-1]).max(axis=0))
-    p = np.array([kern.position(row) for row in q])
+    p = kern.position_batch(q)
     u = kern.u_max_batch(q)
     vel = kern.task_velocity_batch(q, qd)
     moving = (np.linalg.norm(vel, axis=1) > MOVING_SPEED) & (np.arange(t.size) <= hit)
