@@ -26,6 +26,9 @@ from dynshape._chain_kernels import chain_fd_lanes, chain_tip
 from dynshape._kernel_math import FAST as _FAST
 from dynshape._kernel_math import cholesky_solve as _cholesky_solve
 from dynshape._kernel_math import sincos as _sincos
+from dynshape._kernel_planar3 import rk4_planar3 as _rk4_planar3
+from dynshape._kernel_rng import fill_lanes as _fill_lanes
+from dynshape._kernel_rng import seed_lane as _seed_lane
 
 LANES = 64
 
@@ -192,6 +195,14 @@ def _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R,
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _step(fast3, planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm, sv):
+    if fast3:
+        _rk4_planar3(P, g2, h, x, v, base, brk, damping, limits, nl)
+    else:
+        _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm, sv)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def _record(planar, P, chain, tip, axes, x, v, nl, b0, k, W, S, sv, out_q, out_qd, out_pos):
     kind, Rp, pp, axis, _, com, _ = chain
     n = x.shape[0]
@@ -207,16 +218,24 @@ def _record(planar, P, chain, tip, axes, x, v, nl, b0, k, W, S, sv, out_q, out_q
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, start,
-                  damping, limits, sub, dt, out_q, out_qd, out_pos, out_tau):
-    """Roll out trials (B,) of ``hold`` (K, n) plus ``noise`` (B, S, n), S = (K - 1) * period.
+                  damping, limits, sub, dt, words, first, scale, out_q, out_qd, out_pos, out_tau):
+    """Roll out trials (B,) of ``hold`` (K, n) plus noise, S = (K - 1) * period plant steps.
 
+    The noise is ``noise`` (B, S, n) [N m], or, when ``words`` is not empty, drawn here: trial b
+    gets ``scale * trial_generator(seed, first + b).standard_normal((S, n))`` with ``words`` the
+    seed's 32-bit words (:mod:`dynshape._kernel_rng`; ``noise`` is then unused).
     Trial b brakes from control sample ``start[b]`` (K - 1 = never): the nominal torque is replaced
     by the damper ``-clip(damping * qd, -limits, limits)`` and each plant step of ``dt`` [s] is
     split into ``sub`` RK4 substeps. Writes q, qd (B, K, n), the task point (B, K, m) and the
     torque at the start of every plant step (B, S, n).
     """
-    batch, steps, n = noise.shape
+    batch, steps, n = out_tau.shape
     K = hold.shape[0]
+    draw = words.size > 0
+    fast3 = planar and n == 3
+    rng = np.empty((LANES, 4), dtype=np.uint64)
+    pool = np.empty(4, dtype=np.uint64)
+    ent = np.empty(words.size + 6, dtype=np.uint64)
     L = LANES
     x = np.empty((n, L))
     v = np.empty((n, L))
@@ -239,6 +258,8 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
             for i in range(n):
                 x[i, ln] = q0[b0 + ln, i]
                 v[i, ln] = qd0[b0 + ln, i]
+            if draw:
+                _seed_lane(words, first + b0 + ln, rng[ln], pool, ent)
         for s in range(steps):
             k = s // period
             if s % period == 0:
@@ -248,15 +269,22 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
                 on = 1.0 if s >= start[b0 + ln] * period else 0.0
                 brk[ln] = on
                 braking += int(on)
-            for i in range(n):
-                for ln in range(nl):
-                    base[i, ln] = noise[b0 + ln, s, i] + (1.0 - brk[ln]) * hold[k, i]
+            if draw:
+                _fill_lanes(rng, scale, va, nl)
+                for i in range(n):
+                    for ln in range(nl):
+                        base[i, ln] = va[i, ln] + (1.0 - brk[ln]) * hold[k, i]
+            else:
+                for i in range(n):
+                    for ln in range(nl):
+                        base[i, ln] = noise[b0 + ln, s, i] + (1.0 - brk[ln]) * hold[k, i]
             _stage_torque(base, brk, damping, limits, v, xa, nl)
             for ln in range(nl):
                 for i in range(n):
                     out_tau[b0 + ln, s, i] = xa[i, ln]
             if braking == 0:
-                _rk4(planar, P, g2, chain, grav, dt, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm, sv)
+                _step(fast3, planar, P, g2, chain, grav, dt, x, v, base, brk, damping, limits, nl, R, W, M, S,
+                      Mm, sv)
                 continue
             mixed = braking < nl
             if mixed:
@@ -264,7 +292,8 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
                     for ln in range(nl):
                         x0[i, ln] = x[i, ln]
                         v0[i, ln] = v[i, ln]
-                _rk4(planar, P, g2, chain, grav, dt, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm, sv)
+                _step(fast3, planar, P, g2, chain, grav, dt, x, v, base, brk, damping, limits, nl, R, W, M, S,
+                      Mm, sv)
                 for i in range(n):
                     for ln in range(nl):
                         xa[i, ln] = x[i, ln]
@@ -272,8 +301,8 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
                         x[i, ln] = x0[i, ln]
                         v[i, ln] = v0[i, ln]
             for _ in range(sub):
-                _rk4(planar, P, g2, chain, grav, hsub, x, v, base, brk, damping, limits, nl, R, W, M, S,
-                     Mm, sv)
+                _step(fast3, planar, P, g2, chain, grav, hsub, x, v, base, brk, damping, limits, nl, R, W, M,
+                      S, Mm, sv)
             if mixed:
                 for i in range(n):
                     for ln in range(nl):

@@ -33,9 +33,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dynshape._kernel_rng import seed_words
 from dynshape.errors import InvalidInputError, ModelError, SimulationError
 from dynshape.model import Arm
-from dynshape.noise import GaussianWhiteNoise, NoiseModel, as_noise, trial_generator
+from dynshape.noise import GaussianWhiteNoise, NoiseModel, as_noise, trial_generator, trial_seed
 from dynshape.nominal import NominalTorque
 from dynshape.simulate import Brake, ProgressCallback, Rollout, RolloutEngine
 from dynshape.validation import as_count
@@ -146,6 +147,19 @@ def chain_parameters(arm: Arm) -> ChainParameters:
     )
 
 
+_NO_WORDS = np.zeros(0, dtype=np.uint64)
+
+
+@dataclass(frozen=True)
+class _Draw:
+    """Noise drawn inside the kernel: trial b of the chunk is ``scale * standard_normal`` of
+    ``trial_generator(seed, first + b)``; ``words`` = the seed's 32-bit words."""
+
+    words: NDArray[np.uint64]
+    first: int
+    scale: Array
+
+
 class NumbaEngine(RolloutEngine):
     """Roll out trials with compiled batched RK4 of the arm's serial chain.
 
@@ -205,12 +219,17 @@ class NumbaEngine(RolloutEngine):
         return f"NumbaEngine(timestep={self.timestep:g}, path='{self.path}', threads={self._threads})"
 
     # -- the kernel call ----------------------------------------------------------------------
-    def _kernel(self, nominal: NominalTorque, noise: Array, q0: Array, qd0: Array, brake: Brake | None,
-                start: NDArray[np.int64], out: tuple[Array, Array, Array, Array]) -> None:
+    def _kernel(self, nominal: NominalTorque, noise: Array | _Draw, q0: Array, qd0: Array,
+                brake: Brake | None, start: NDArray[np.int64], out: tuple[Array, ...]) -> None:
+        """Run the kernel on one chunk; ``noise`` is (B, S, n) [N m] or drawn in the kernel (``_Draw``)."""
         from dynshape._kernels import rollout_chunk
 
         n = self.arm.n
-        p = noise.shape[1] // nominal.n_steps
+        p = out[3].shape[1] // nominal.n_steps
+        if isinstance(noise, _Draw):
+            words, first, scale, noise = noise.words, noise.first, noise.scale, np.zeros((1, 1, n))
+        else:
+            words, first, scale = _NO_WORDS, 0, np.ones(n)
         if brake is None:
             damping, limits, sub = np.zeros(n), np.full(n, np.inf), 1
         else:
@@ -220,7 +239,7 @@ class NumbaEngine(RolloutEngine):
             self.path == "planar", P, g2, self._chain_args, self.chain.gravity, self._tip, self._axes,
             np.ascontiguousarray(nominal.tau_hold), noise, p, q0, qd0, start,
             np.ascontiguousarray(damping, dtype=np.float64), np.ascontiguousarray(limits, dtype=np.float64),
-            sub, self.timestep, *out,
+            sub, self.timestep, words, first, scale, *out,
         )
 
     def _allocate(self, batch: int, nominal: NominalTorque, steps: int) -> tuple[Array, ...]:
@@ -319,21 +338,19 @@ class NumbaEngine(RolloutEngine):
         dt = self.timestep
 
         # GaussianWhiteNoise at a step >= its period is one scaled standard-normal draw per step:
-        # fill in place (bit-identical to model.sample, without its temporaries)
+        # the kernel draws it itself, bit-identical to model.sample (dynshape._kernel_rng)
         scale = None
         if isinstance(model, GaussianWhiteNoise) and dt >= model.period * (1.0 - 1e-9):
             scale = np.sqrt(model.step_variance(dt))
+        words = seed_words(trial_seed(seed, 0).entropy)
 
         def work(lo: int, hi: int) -> None:
-            w = np.empty((hi - lo, steps, self.arm.n))
-            for b in range(lo, hi):
-                rng = trial_generator(seed, first + b)
-                if scale is None:
-                    w[b - lo] = model.sample(rng, steps, dt)
-                else:
-                    rng.standard_normal(out=w[b - lo])
-            if scale is not None:
-                w *= scale
+            if scale is None:
+                w: Array | _Draw = np.empty((hi - lo, steps, self.arm.n))
+                for b in range(lo, hi):
+                    w[b - lo] = model.sample(trial_generator(seed, first + b), steps, dt)
+            else:
+                w = _Draw(words, first + lo, scale)
             self._kernel(nominal, w, q_init[lo:hi], qd_init[lo:hi], brake, start[lo:hi],
                          tuple(a[lo:hi] for a in out))
 
