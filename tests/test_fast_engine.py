@@ -52,6 +52,29 @@ def test_sincos_kernel_matches_libm():
     assert np.abs(c - np.cos(x)).max() < 3e-16
 
 
+def test_closed_form_three_joint_step_equals_the_generic_planar_step():
+    """The unrolled planar 3-joint RK4 step against the generic lane-loop planar kernel, damper on."""
+    from dynshape._kernel_planar3 import rk4_planar3
+    from dynshape._kernels import LANES, _rk4
+
+    eng = NumbaEngine(reference())
+    P = eng._planar_args[0]
+    rng = np.random.default_rng(0)
+    x, v = rng.uniform(-3, 3, (3, LANES)), rng.uniform(-5, 5, (3, LANES))
+    base, brk = rng.normal(0, 20, (3, LANES)), (np.arange(LANES) % 3 == 0).astype(float)
+    damping, limits = np.array([500.0, 250.0, 300.0]), np.array([60.0, 30.0, 20.0])
+    g3 = np.array([0.0, -9.81, 0.0])  # in-plane gravity exercises the gravity terms
+    x1, v1, x2, v2 = x.copy(), v.copy(), x.copy(), v.copy()
+    n = 3
+    _rk4(True, P, g3[:2], eng._chain_args, g3, 1e-3, x1, v1, base, brk, damping, limits, LANES - 1,
+         np.empty((11, n, LANES)), np.empty((13, n + 1, LANES)), np.empty((n, n, LANES)),
+         np.empty((n + 1, 62)), np.empty((n, n, 1)), np.empty((4, n, 1)))
+    rk4_planar3(P, g3[:2], 1e-3, x2, v2, base, brk, damping, limits, LANES - 1)
+    np.testing.assert_allclose(x2, x1, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(v2, v1, rtol=1e-13, atol=1e-12)
+    assert np.array_equal(x2[:, -1], x[:, -1])  # lanes beyond nl untouched
+
+
 def test_chain_parameters_detect_the_planar_path():
     assert chain_parameters(reference()).planar
     chain = chain_parameters(ur5())

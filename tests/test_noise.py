@@ -119,3 +119,26 @@ def test_noise_model_is_frozen_and_described():
         "period_s": 1e-4,
         "intensity_N2m2s": pytest.approx([4e-4] * 3),
     }
+
+
+@pytest.mark.parametrize("seed", [0, 12, 2**32 + 5, 2**70 + 3])
+def test_compiled_streams_are_numpys_per_trial_streams(seed):
+    """The kernels' PCG64 + ziggurat (dynshape._kernel_rng) give trial_generator's numbers bit for bit."""
+    from dynshape._kernel_rng import fill_normal, seed_words
+
+    scale = np.array([1.0, 0.5, 2.0])
+    for first in (0, 7, 2**32 + 1):
+        out = np.empty((3, 500, 3))
+        fill_normal(seed_words(seed), first, scale, out)
+        ref = np.stack([trial_generator(seed, first + b).standard_normal((500, 3)) * scale for b in range(3)])
+        np.testing.assert_array_equal(out, ref)
+
+
+def test_compiled_stream_covers_the_ziggurat_tail_and_wedges():
+    from dynshape._kernel_rng import fill_normal, seed_words
+
+    out = np.empty((1, 400_000, 1))
+    fill_normal(seed_words(3), 9, np.ones(1), out)
+    ref = trial_generator(3, 9).standard_normal((400_000, 1))
+    np.testing.assert_array_equal(out[0], ref)
+    assert np.abs(ref).max() > 3.6567  # beyond the ziggurat's base strip r: the tail branch ran

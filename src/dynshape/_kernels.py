@@ -8,7 +8,8 @@ SIMD code. Two forward-dynamics paths share the integrator:
   z (a planar chain, such as the reference arm). Closed-form O(n) recursions in world coordinates:
   Newton-Euler for the bias torque h(q, qd) (gravity included) and composite bodies for M(q), then a
   lane-wise Cholesky solve. sin/cos come from :func:`dynshape._kernel_math.sincos`, a branch-free
-  polynomial that vectorises (libm's does not).
+  polynomial that vectorises (libm's does not). A chain of three joints takes the unrolled step of
+  :mod:`dynshape._kernel_planar3` instead (about 4x faster: one vectorised loop per step).
 - ``general``: any serial chain of revolute or prismatic joints (axes, placements and inertias of
   the Pinocchio model; :mod:`dynshape._chain_kernels`): world-frame recursive Newton-Euler for h,
   the composite-rigid-body algorithm for M, Cholesky, evaluated trial by trial.

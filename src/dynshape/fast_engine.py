@@ -13,13 +13,17 @@ of trials in compiled code (:mod:`dynshape._kernels`), with the semantics of
 
 Forward dynamics are read from the Pinocchio model (joint placements, axes, inertias, gravity):
 a closed-form path for planar chains (every joint revolute about its own z axis, placements
-rotating about z only — the reference arm) and a general path for serial chains of revolute and
+rotating about z only — the reference arm; with three joints the whole RK4 step is unrolled,
+:mod:`dynshape._kernel_planar3`) and a general path for serial chains of revolute and
 prismatic joints. Unlike the MuJoCo plant it has no joint-limit constraints and no contacts: a
 trial that reaches a joint limit goes on through it (MuJoCo would stop it there).
 
-:meth:`NumbaEngine.rollout_sampled` draws each trial's noise from its own seeded generator block by
-block, alongside the integration, so no (B, S, n) noise array is ever built; it gives exactly the
-trials of ``noise.sample_trials`` followed by :meth:`~dynshape.simulate.RolloutEngine.rollout`.
+:meth:`NumbaEngine.rollout_sampled` gives exactly the trials of ``noise.sample_trials`` followed by
+:meth:`~dynshape.simulate.RolloutEngine.rollout`, without building the (B, S, n) noise array: for
+:class:`~dynshape.noise.GaussianWhiteNoise` at a step >= its period the kernel itself draws each
+trial's stream (NumPy's PCG64 seeded by ``trial_seed(seed, i)`` and its ziggurat, reproduced bit for
+bit in :mod:`dynshape._kernel_rng`, so a trial costs no Python generator); other noise models are
+sampled per trial by the model, chunk by chunk.
 
 Compilation is cached on disk (``cache=True``); the first call in a fresh environment compiles
 for a few seconds.

@@ -17,7 +17,9 @@ A simulator asks for the noise on its own step grid (step Delta):
 Randomness is explicit and replayable: trial ``i`` of seed ``s`` draws from its own generator
 ``np.random.default_rng(np.random.SeedSequence(s, spawn_key=(i,)))``, which is the ``i``-th child
 of ``np.random.SeedSequence(s).spawn(...)``. So one trial can be regenerated alone and equals that
-trial in any batch. The global ``np.random`` state is never touched.
+trial in any batch. The global ``np.random`` state is never touched. The compiled simulator draws
+these same streams inside its kernels (:mod:`dynshape._kernel_rng` reproduces PCG64, SeedSequence
+and the ziggurat bit for bit), so both engines see identical noise.
 
 Extension contract
 ------------------
