@@ -205,9 +205,9 @@ def _agrees_with_pinocchio(arm: Arm, chain: PlanarChain) -> bool:
 
 
 # -- compiled kernels (one configuration) --------------------------------------------------------
-@njit(cache=True, nogil=True)
-def _kin(P, tip, q, O, E):
-    """Joint origins O (n + 1, 2) [m] (row n: the task point) and centre-of-mass offsets E (n, 2)."""
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _kin(P, tip, q, Org, E):
+    """Joint origins Org (n + 1, 2) [m] (row n: the task point) and centre-of-mass offsets E (n, 2)."""
     n = q.shape[0]
     ang = 0.0
     ox = 0.0
@@ -215,55 +215,56 @@ def _kin(P, tip, q, O, E):
     tj = int(tip[0])
     px = 0.0
     py = 0.0
+    c = 1.0  # cos and sin of the previous link's absolute angle (the world's for joint 0)
+    s = 0.0
     for i in range(n):
-        c, s = math.cos(ang), math.sin(ang)
         ox += c * P[1, i] - s * P[2, i]
         oy += s * P[1, i] + c * P[2, i]
         ang += P[0, i] + q[i]
-        O[i, 0] = ox
-        O[i, 1] = oy
+        Org[i, 0] = ox
+        Org[i, 1] = oy
         c, s = math.cos(ang), math.sin(ang)
         E[i, 0] = c * P[4, i] - s * P[5, i]
         E[i, 1] = s * P[4, i] + c * P[5, i]
         if i == tj:
             px = ox + c * tip[1] - s * tip[2]
             py = oy + s * tip[1] + c * tip[2]
-    O[n, 0] = px
-    O[n, 1] = py
+    Org[n, 0] = px
+    Org[n, 1] = py
 
 
-@njit(cache=True, nogil=True)
-def _jac(tip, O, J):
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _jac(tip, Org, J):
     """Task Jacobian J (2, n) from the origins of :func:`_kin`."""
     n = J.shape[1]
     tj = int(tip[0])
     for k in range(n):
         if k <= tj:
-            J[0, k] = -(O[n, 1] - O[k, 1])
-            J[1, k] = O[n, 0] - O[k, 0]
+            J[0, k] = -(Org[n, 1] - Org[k, 1])
+            J[1, k] = Org[n, 0] - Org[k, 0]
         else:
             J[0, k] = 0.0
             J[1, k] = 0.0
 
 
-@njit(cache=True, nogil=True)
-def _mass(P, O, E, M):
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _mass(P, Org, E, M):
     """M (n, n): M_kl = sum over bodies b >= max(k, l) of m_b (c_b - o_k).(c_b - o_l) + I_b."""
     n = M.shape[0]
     for k in range(n):
-        for l in range(k, n):
+        for j in range(k, n):
             acc = 0.0
-            for b in range(l, n):
-                cx = O[b, 0] + E[b, 0]
-                cy = O[b, 1] + E[b, 1]
-                acc += P[3, b] * ((cx - O[k, 0]) * (cx - O[l, 0]) + (cy - O[k, 1]) * (cy - O[l, 1]))
+            for b in range(j, n):
+                cx = Org[b, 0] + E[b, 0]
+                cy = Org[b, 1] + E[b, 1]
+                acc += P[3, b] * ((cx - Org[k, 0]) * (cx - Org[j, 0]) + (cy - Org[k, 1]) * (cy - Org[j, 1]))
                 acc += P[6, b]
-            M[k, l] = acc
-            M[l, k] = acc
+            M[k, j] = acc
+            M[j, k] = acc
 
 
-@njit(cache=True, nogil=True)
-def _rnea(P, g, O, E, qd, qdd, W, tau):
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _rnea(P, g, Org, E, qd, qdd, W, tau):
     """Recursive Newton-Euler in the plane: tau (n,) = M qdd + h + g; scratch W (3, n)."""
     n = qd.shape[0]
     fx, fy, alpha = W[0], W[1], W[2]
@@ -273,8 +274,8 @@ def _rnea(P, g, O, E, qd, qdd, W, tau):
     ay = -g[1]
     for i in range(n):
         if i > 0:  # acceleration of joint i's origin from joint i - 1's
-            dx = O[i, 0] - O[i - 1, 0]
-            dy = O[i, 1] - O[i - 1, 1]
+            dx = Org[i, 0] - Org[i - 1, 0]
+            dy = Org[i, 1] - Org[i - 1, 1]
             ax += -al * dy - w * w * dx
             ay += al * dx - w * w * dy
         w += qd[i]
@@ -290,15 +291,15 @@ def _rnea(P, g, O, E, qd, qdd, W, tau):
     for i in range(n - 1, -1, -1):
         mom += P[6, i] * alpha[i] + E[i, 0] * fy[i] - E[i, 1] * fx[i]
         if i < n - 1:
-            dx = O[i + 1, 0] - O[i, 0]
-            dy = O[i + 1, 1] - O[i, 1]
+            dx = Org[i + 1, 0] - Org[i, 0]
+            dy = Org[i + 1, 1] - Org[i, 1]
             mom += dx * sfy - dy * sfx
         sfx += fx[i]
         sfy += fy[i]
         tau[i] = mom
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _chol(M):
     """Cholesky factor of symmetric positive definite M (n, n) in place (lower triangle)."""
     n = M.shape[0]
@@ -315,7 +316,7 @@ def _chol(M):
             M[i, j] = s / d
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _chol_subst(L, b):
     """Solve L L^T x = b in place (b <- x) with the factor of :func:`_chol`."""
     n = L.shape[0]
@@ -331,31 +332,41 @@ def _chol_subst(L, b):
         b[i] = s / L[i, i]
 
 
-@njit(cache=True, nogil=True)
-def _fd(P, g, O, E, qd, tau, M, W, qdd):
-    """qdd (n,) for torque tau (n,), the kinematics O, E already computed; scratch M, W (4, n)."""
+@njit(cache=True, nogil=True, error_model="numpy")
+def _fd(P, g, Org, E, qd, tau, M, W, qdd):
+    """qdd (n,) for torque tau (n,), the kinematics Org, E already computed; scratch M, W (4, n)."""
     n = qd.shape[0]
     zero = W[3]
     for i in range(n):
         zero[i] = 0.0
-    _rnea(P, g, O, E, qd, zero, W, qdd)
+    _rnea(P, g, Org, E, qd, zero, W, qdd)
     for i in range(n):
         qdd[i] = tau[i] - qdd[i]
-    _mass(P, O, E, M)
+    _mass(P, Org, E, M)
     _chol(M)
     _chol_subst(M, qdd)
 
 
-@njit(cache=True, nogil=True)
-def _u_max(P, O, E, J, M, X, u):
-    """u_max (2,) of J M^-1 (no in-plane gravity); returns sigma_1 / sigma_2. Scratch M, X (2, n)."""
+@njit(cache=True, nogil=True, error_model="numpy")
+def _u_max(P, Org, E, J, M, X, u):
+    """u_max (2,) of J M^-1 (no in-plane gravity); returns sigma_1 / sigma_2.
+
+    Scratch M (left holding the Cholesky factor of M(q)) and X (2, n) (left holding J M^-1).
+    """
     n = J.shape[1]
-    _mass(P, O, E, M)
+    _mass(P, Org, E, M)
     _chol(M)
     for r in range(2):
         for i in range(n):
             X[r, i] = J[r, i]
         _chol_subst(M, X[r])
+    return _u_of(X, u)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _u_of(X, u):
+    """Top left singular vector u (2,) of X (2, n) in closed form; returns sigma_1 / sigma_2."""
+    n = X.shape[1]
     a = 0.0
     b = 0.0
     c = 0.0
@@ -375,72 +386,72 @@ def _u_max(P, O, E, J, M, X, u):
 
 
 # -- compiled batch loops ------------------------------------------------------------------------
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _position_batch(P, tip, q, out):
     n = q.shape[1]
-    O = np.empty((n + 1, 2))
+    Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
     for k in range(q.shape[0]):
-        _kin(P, tip, q[k], O, E)
-        out[k, 0] = O[n, 0]
-        out[k, 1] = O[n, 1]
+        _kin(P, tip, q[k], Org, E)
+        out[k, 0] = Org[n, 0]
+        out[k, 1] = Org[n, 1]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _jacobian_batch(P, tip, q, out):
     n = q.shape[1]
-    O = np.empty((n + 1, 2))
+    Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
     for k in range(q.shape[0]):
-        _kin(P, tip, q[k], O, E)
-        _jac(tip, O, out[k])
+        _kin(P, tip, q[k], Org, E)
+        _jac(tip, Org, out[k])
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _mass_batch(P, q, out):
     n = q.shape[1]
-    O = np.empty((n + 1, 2))
+    Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
     tip = np.zeros(3)
     for k in range(q.shape[0]):
-        _kin(P, tip, q[k], O, E)
-        _mass(P, O, E, out[k])
+        _kin(P, tip, q[k], Org, E)
+        _mass(P, Org, E, out[k])
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _rnea_batch(P, g, q, qd, qdd, out):
     n = q.shape[1]
-    O = np.empty((n + 1, 2))
+    Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
     W = np.empty((4, n))
     tip = np.zeros(3)
     for k in range(q.shape[0]):
-        _kin(P, tip, q[k], O, E)
-        _rnea(P, g, O, E, qd[k], qdd[k], W, out[k])
+        _kin(P, tip, q[k], Org, E)
+        _rnea(P, g, Org, E, qd[k], qdd[k], W, out[k])
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _fd_batch(P, g, q, qd, tau, out):
     n = q.shape[1]
-    O = np.empty((n + 1, 2))
+    Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
     M = np.empty((n, n))
     W = np.empty((4, n))
     tip = np.zeros(3)
     for k in range(q.shape[0]):
-        _kin(P, tip, q[k], O, E)
-        _fd(P, g, O, E, qd[k], tau[k], M, W, out[k])
+        _kin(P, tip, q[k], Org, E)
+        _fd(P, g, Org, E, qd[k], tau[k], M, W, out[k])
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _u_max_batch(P, tip, q, u, ratio):
     n = q.shape[1]
-    O = np.empty((n + 1, 2))
+    Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
     J = np.empty((2, n))
     M = np.empty((n, n))
     X = np.empty((2, n))
     for k in range(q.shape[0]):
-        _kin(P, tip, q[k], O, E)
-        _jac(tip, O, J)
-        ratio[k] = _u_max(P, O, E, J, M, X, u[k])
+        _kin(P, tip, q[k], Org, E)
+        _jac(tip, Org, J)
+        ratio[k] = _u_max(P, Org, E, J, M, X, u[k])

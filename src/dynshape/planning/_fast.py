@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from dynshape.planar_chain import _fd, _jac, _kin, _u_max
+from dynshape.planar_chain import _chol_subst, _fd, _jac, _kin, _rnea, _u_max
 
 __all__ = ["brake_rk4", "path_rk4"]
 
@@ -25,34 +25,39 @@ _NO_TIP = np.zeros(3)  # the dynamics do not need the task point
 
 
 @njit(cache=True, nogil=True)
-def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, O, E, J, M, X, W, u, tau):
+def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, Org, E, J, M, X, W, u, tau):
     n = c_p.shape[0]
     q = y[:n]
     qd = y[n:]
-    _kin(P, tip, q, O, E)
-    _jac(tip, O, J)
-    _u_max(P, O, E, J, M, X, u)
-    offx = p_h[0] - O[n, 0]
-    offy = p_h[1] - O[n, 1]
+    _kin(P, tip, q, Org, E)
+    _jac(tip, Org, J)
+    _u_max(P, Org, E, J, M, X, u)
+    offx = p_h[0] - Org[n, 0]
+    offy = p_h[1] - Org[n, 1]
     if math.sqrt(offx * offx + offy * offy) > 1e-9:
         x = u[0] * offx + u[1] * offy
     else:
         x = u[0] * u_t[0] + u[1] * u_t[1]
     fs = -k_s if x >= 0.0 else k_s
+    zero = W[3]
     for i in range(n):
-        tau[i] = -c_p[i] * qd[i] + (J[0, i] * u[0] + J[1, i] * u[1]) * fs
-    _fd(P, g, O, E, qd, tau, M, W, dy[n:])
+        zero[i] = 0.0
+    acc = dy[n:]
+    _rnea(P, g, Org, E, qd, zero, W, acc)  # h(q, qd); M's Cholesky factor is left by _u_max
+    for i in range(n):
+        acc[i] = -c_p[i] * qd[i] + (J[0, i] * u[0] + J[1, i] * u[1]) * fs - acc[i]
+    _chol_subst(M, acc)
     for i in range(n):
         dy[i] = qd[i]
 
 
 @njit(cache=True, nogil=True)
-def _events(P, tip, p_h, r_max, lo, hi, q, O, E, out):
+def _events(P, tip, p_h, r_max, lo, hi, q, Org, E, out):
     """Event values: distance beyond r_max, then (hi_j - q_j, q_j - lo_j) per joint."""
     n = q.shape[0]
-    _kin(P, tip, q, O, E)
-    dx = O[n, 0] - p_h[0]
-    dy = O[n, 1] - p_h[1]
+    _kin(P, tip, q, Org, E)
+    dx = Org[n, 0] - p_h[0]
+    dy = Org[n, 1] - p_h[1]
     out[0] = math.sqrt(dx * dx + dy * dy) - r_max
     for j in range(n):
         out[1 + 2 * j] = hi[j] - q[j]
@@ -82,7 +87,7 @@ def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, 
     """
     n = q0.shape[0]
     ns = 2 * n
-    O = np.empty((n + 1, 2))
+    Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
     J = np.empty((2, n))
     M = np.empty((n, n))
@@ -101,24 +106,24 @@ def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, 
     for i in range(n):
         Y[0, i] = q0[i]
         Y[0, n + i] = 0.0
-    _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[0], F[0], O, E, J, M, X, W, u, tau)
-    _events(P, tip, p_h, r_max, lo, hi, Y[0, :n], O, E, ev0)
+    _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[0], F[0], Org, E, J, M, X, W, u, tau)
+    _events(P, tip, p_h, r_max, lo, hi, Y[0, :n], Org, E, ev0)
     for k in range(max_steps):
         y = Y[k]
         for i in range(ns):
             k1[i] = F[k, i]
             tmp[i] = y[i] + 0.5 * h * k1[i]
-        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k2, O, E, J, M, X, W, u, tau)
+        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k2, Org, E, J, M, X, W, u, tau)
         for i in range(ns):
             tmp[i] = y[i] + 0.5 * h * k2[i]
-        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k3, O, E, J, M, X, W, u, tau)
+        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k3, Org, E, J, M, X, W, u, tau)
         for i in range(ns):
             tmp[i] = y[i] + h * k3[i]
-        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k4, O, E, J, M, X, W, u, tau)
+        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k4, Org, E, J, M, X, W, u, tau)
         for i in range(ns):
             Y[k + 1, i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[k + 1], F[k + 1], O, E, J, M, X, W, u, tau)
-        _events(P, tip, p_h, r_max, lo, hi, Y[k + 1, :n], O, E, ev1)
+        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[k + 1], F[k + 1], Org, E, J, M, X, W, u, tau)
+        _events(P, tip, p_h, r_max, lo, hi, Y[k + 1, :n], Org, E, ev1)
         first = -1
         s_first = 2.0
         for e in range(ev0.shape[0]):
@@ -129,7 +134,7 @@ def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, 
                 for _ in range(60):
                     mid = 0.5 * (s_lo + s_hi)
                     _hermite(Y[k], F[k], Y[k + 1], F[k + 1], h, mid, tmp)
-                    _events(P, tip, p_h, r_max, lo, hi, tmp[:n], O, E, evm)
+                    _events(P, tip, p_h, r_max, lo, hi, tmp[:n], Org, E, evm)
                     if (evm[e] <= 0.0) == (a <= 0.0) and evm[e] != 0.0:
                         s_lo = mid
                     else:
@@ -140,7 +145,7 @@ def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, 
             _hermite(Y[k], F[k], Y[k + 1], F[k + 1], h, s_first, tmp)
             for i in range(ns):
                 Y[k + 1, i] = tmp[i]
-            _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[k + 1], F[k + 1], O, E, J, M, X, W, u, tau)
+            _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[k + 1], F[k + 1], Org, E, J, M, X, W, u, tau)
             return k + 2, (k + s_first) * h, first
         for e in range(ev0.shape[0]):
             ev0[e] = ev1[e]
@@ -148,24 +153,24 @@ def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, 
 
 
 @njit(cache=True, nogil=True)
-def _brake_rhs(P, g, c_b, limits, y, dy, O, E, M, W, tau):
+def _brake_rhs(P, g, c_b, limits, y, dy, Org, E, M, W, tau):
     """Derivative of (q, qd, integral of the damper torque)."""
     n = c_b.shape[0]
-    _kin(P, _NO_TIP, y[:n], O, E)
+    _kin(P, _NO_TIP, y[:n], Org, E)
     for i in range(n):
         t = -c_b[i] * y[n + i]
         tau[i] = min(max(t, -limits[i]), limits[i])
-    _fd(P, g, O, E, y[n:2 * n], tau, M, W, dy[n:2 * n])
+    _fd(P, g, Org, E, y[n:2 * n], tau, M, W, dy[n:2 * n])
     for i in range(n):
         dy[i] = y[n + i]
         dy[2 * n + i] = tau[i]
 
 
 @njit(cache=True, nogil=True)
-def _task_speed(P, tip, q, qd, O, E, J):
+def _task_speed(P, tip, q, qd, Org, E, J):
     n = q.shape[0]
-    _kin(P, tip, q, O, E)
-    _jac(tip, O, J)
+    _kin(P, tip, q, Org, E)
+    _jac(tip, Org, J)
     vx = 0.0
     vy = 0.0
     for i in range(n):
@@ -184,7 +189,7 @@ def brake_rk4(P, tip, g, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_periods
     """
     n = q0.shape[0]
     ns = 3 * n
-    O = np.empty((n + 1, 2))
+    Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
     J = np.empty((2, n))
     M = np.empty((n, n))
@@ -200,7 +205,7 @@ def brake_rk4(P, tip, g, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_periods
     for i in range(n):
         Y[0, i] = q0[i]
         Y[0, n + i] = qd0[i]
-    if _task_speed(P, tip, Y[0, :n], Y[0, n:], O, E, J) < speed_tol:
+    if _task_speed(P, tip, Y[0, :n], Y[0, n:], Org, E, J) < speed_tol:
         return 1
     for k in range(max_periods):
         for i in range(2 * n):
@@ -208,23 +213,23 @@ def brake_rk4(P, tip, g, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_periods
         for i in range(n):
             y[2 * n + i] = 0.0
         for _ in range(n_sub):
-            _brake_rhs(P, g, c_b, limits, y, k1, O, E, M, W, tau)
+            _brake_rhs(P, g, c_b, limits, y, k1, Org, E, M, W, tau)
             for i in range(ns):
                 tmp[i] = y[i] + 0.5 * h * k1[i]
-            _brake_rhs(P, g, c_b, limits, tmp, k2, O, E, M, W, tau)
+            _brake_rhs(P, g, c_b, limits, tmp, k2, Org, E, M, W, tau)
             for i in range(ns):
                 tmp[i] = y[i] + 0.5 * h * k2[i]
-            _brake_rhs(P, g, c_b, limits, tmp, k3, O, E, M, W, tau)
+            _brake_rhs(P, g, c_b, limits, tmp, k3, Org, E, M, W, tau)
             for i in range(ns):
                 tmp[i] = y[i] + h * k3[i]
-            _brake_rhs(P, g, c_b, limits, tmp, k4, O, E, M, W, tau)
+            _brake_rhs(P, g, c_b, limits, tmp, k4, Org, E, M, W, tau)
             for i in range(ns):
                 y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         for i in range(2 * n):
             Y[k + 1, i] = y[i]
         for i in range(n):
             hold[k, i] = y[2 * n + i] / dt
-        if _task_speed(P, tip, Y[k + 1, :n], Y[k + 1, n:], O, E, J) < speed_tol:
+        if _task_speed(P, tip, Y[k + 1, :n], Y[k + 1, n:], Org, E, J) < speed_tol:
             return k + 2
     return -1
 

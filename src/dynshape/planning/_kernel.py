@@ -113,14 +113,17 @@ class Kernel:
             return self.chain.position(q)
         return np.array([self.position(row) for row in q]).reshape(len(q), len(self.axes))
 
+    def u_max_each(self, q: Array) -> tuple[Array, Array]:
+        """(u_max (K, m), sigma_1 / sigma_2 (K,)) at each configuration (K, n), signs arbitrary."""
+        if self.u_chain is not None:
+            return self.u_chain.u_max(q)
+        pairs = [self.u_max(row) for row in q]
+        return (np.array([p[0] for p in pairs]).reshape(len(q), len(self.axes)),
+                np.array([p[1] for p in pairs], dtype=float))
+
     def u_max_batch(self, q: Array) -> Array:
         """u_max (K, m) along configurations (K, n), sign continuous from row to row."""
-        if self.u_chain is not None:
-            out = self.u_chain.u_max(q)[0]
-        else:
-            out = np.empty((q.shape[0], len(self.axes)))
-            for i in range(q.shape[0]):
-                out[i] = self.u_max(q[i])[0]
+        out = self.u_max_each(q)[0]
         if len(out) > 1:
             flip = np.concatenate([[1.0], np.sign(np.sum(out[1:] * out[:-1], axis=1))])
             flip[flip == 0] = 1.0

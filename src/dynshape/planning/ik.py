@@ -58,6 +58,22 @@ class TargetIK(ABC):
             raise InvalidInputError(f"`branch` must be in 0..{self.n_branches - 1}, got {branch}")
         return self._solve(float(r), int(branch), None if near is None else np.asarray(near, float))
 
+    def solve_sweep(self, r: ArrayLike, branch: int) -> Array:
+        """Configurations (K, n) [rad] at the parameters ``r`` (K,) [rad] on ``branch``, in order.
+
+        Each solve starts near the previous finite answer (the way a search walks a family);
+        rows out of reach are all-NaN. Subclasses with a closed form may override it vectorised.
+        """
+        if not 0 <= branch < self.n_branches:
+            raise InvalidInputError(f"`branch` must be in 0..{self.n_branches - 1}, got {branch}")
+        rs = np.atleast_1d(np.asarray(r, dtype=float))
+        out = np.empty((rs.size, self.arm.n))
+        near = None
+        for i, ri in enumerate(rs):
+            out[i] = self._solve(float(ri), int(branch), near)
+            near = out[i] if np.all(np.isfinite(out[i])) else None
+        return out
+
     @abstractmethod
     def _solve(self, r: float, branch: int, near: Array | None) -> Array:
         """See the module's extension contract."""
@@ -107,20 +123,31 @@ class Planar2RIK(TargetIK):
         return 0.0 if a <= b + c else a - b - c, a + b + c
 
     def _solve(self, r: float, branch: int, near: Array | None) -> Array:
+        return self._closed_form(np.array([r]), branch)[0]
+
+    def solve_sweep(self, r: ArrayLike, branch: int) -> Array:
+        """Vectorised closed form (``near`` plays no part in it); see :meth:`TargetIK.solve_sweep`."""
+        if not 0 <= branch < self.n_branches:
+            raise InvalidInputError(f"`branch` must be in 0..{self.n_branches - 1}, got {branch}")
+        return self._closed_form(np.atleast_1d(np.asarray(r, dtype=float)), int(branch))
+
+    def _closed_form(self, r: Array, branch: int) -> Array:
+        """Configurations (K, 3) at parameters r (K,); NaN rows where the target is out of reach."""
         d_world = self.target - self._o
         cr, sr = np.cos(r), np.sin(r)
-        d = np.array([cr * d_world[0] + sr * d_world[1], -sr * d_world[0] + cr * d_world[1]])
-        d = d - self._b[0]
+        dx = cr * d_world[0] + sr * d_world[1] - self._b[0, 0]
+        dy = -sr * d_world[0] + cr * d_world[1] - self._b[0, 1]
         l2, l3 = self._len[1], self._len[2]
-        c = (d @ d - l2**2 - l3**2) / (2.0 * l2 * l3)
-        if not -1.0 <= c <= 1.0:
-            return np.full(3, np.nan)
-        rel = np.arccos(c) * (1.0 if branch == 0 else -1.0)
+        c = (dx * dx + dy * dy - l2**2 - l3**2) / (2.0 * l2 * l3)
+        reach = (c >= -1.0) & (c <= 1.0)
+        rel = np.arccos(np.clip(c, -1.0, 1.0)) * (1.0 if branch == 0 else -1.0)
         q3 = rel - self._alpha[2] + self._alpha[1]
-        v = np.array([l2 * np.cos(self._alpha[1]) + l3 * np.cos(self._alpha[1] + rel),
-                      l2 * np.sin(self._alpha[1]) + l3 * np.sin(self._alpha[1] + rel)])
-        q2 = np.arctan2(d[1], d[0]) - np.arctan2(v[1], v[0])
-        return _wrap(np.array([r, q2, q3]))
+        vx = l2 * np.cos(self._alpha[1]) + l3 * np.cos(self._alpha[1] + rel)
+        vy = l2 * np.sin(self._alpha[1]) + l3 * np.sin(self._alpha[1] + rel)
+        q2 = np.arctan2(dy, dx) - np.arctan2(vy, vx)
+        out = _wrap(np.stack([r, q2, q3], axis=1))
+        out[~reach] = np.nan
+        return out
 
 
 class NumericalIK(TargetIK):

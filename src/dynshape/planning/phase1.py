@@ -114,6 +114,18 @@ class _Objective:
         u, _ = self.kern.u_max(q)
         return q, float(np.arccos(min(1.0, abs(float(u @ self.u_t))))), u
 
+    def sweep(self, rs: Array, branch: int) -> tuple[Array, Array, Array]:
+        """(q (K, n), deviation (K,), u_max (K, m)) along the parameters ``rs`` (K,) on ``branch``."""
+        self.count += rs.size
+        q = self.ik.solve_sweep(rs, branch)
+        ok = np.all(np.isfinite(q), axis=1)
+        u = np.full((rs.size, len(self.u_t)), np.nan)
+        dev = np.full(rs.size, np.inf)
+        if np.any(ok):
+            u[ok] = self.kern.u_max_each(q[ok])[0]
+            dev[ok] = np.arccos(np.minimum(1.0, np.abs(u[ok] @ self.u_t)))
+        return q, dev, u
+
     def refine(self, lo: float, hi: float, branch: int, near: Array) -> tuple[float, Array, float]:
         """Minimise 1 - (u_max . u_t)^2 (smooth where the deviation is zero) over r in [lo, hi]."""
 
@@ -220,15 +232,9 @@ def _scan(obj: _Objective, step: float, eps: float) -> tuple[list, SearchHistory
     grid = np.linspace(lo, hi, max(3, int(np.ceil((hi - lo) / step)) + 1))
     rec, found = _Recorder(), []
     for b in range(obj.ik.n_branches):
-        near = None
-        devs, qs = np.full(grid.size, np.inf), []
-        for i, r in enumerate(grid):
-            q, dev, u = obj.at(r, b, near)
-            near = q if np.isfinite(dev) else None
-            devs[i] = dev
-            qs.append(q)
-            if np.isfinite(dev):
-                rec.add(float(r), b, q, dev, u, near is None)
+        qs, devs, us = obj.sweep(grid, b)
+        for i in np.flatnonzero(np.isfinite(devs)):
+            rec.add(float(grid[i]), b, qs[i], float(devs[i]), us[i], False)
         for i in range(grid.size):
             left = devs[i - 1] if i > 0 else np.inf
             right = devs[i + 1] if i + 1 < grid.size else np.inf

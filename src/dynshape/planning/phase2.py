@@ -4,10 +4,11 @@ A virtual force along u_max pushes the task point away from the target,
 ``f = -k_s sgn(u_max . (p_h - p)) u_max`` (eq. (4)), through the torque
 ``tau = -C_p q' + J^T f`` (eq. (5)); the arm starts at rest at the hitting configuration and the
 motion is integrated until ``|p_h - p| > max_distance`` or a joint reaches its limit: for planar
-chains without in-plane gravity by compiled RK4 at a fixed step of 1 ms (the path moves on a time
-scale of seconds; its error is far below the solver tolerance), for other arms by SciPy's RK45
-with tight tolerances. At the start ``p = p_h`` and sgn(0) is broken so that the path leaves p_h
-along ``-u_t``. Because the force follows u_max, u_max is (nearly) tangent to the path.
+chains without in-plane gravity by compiled RK4 at a fixed step of 2 ms (the path moves on a time
+scale of seconds; on the reference arm it agrees with RK45 at rtol 1e-12 to 1e-11 rad), for other
+arms by SciPy's RK45 with tight tolerances. At the start ``p = p_h`` and sgn(0) is broken so
+that the path leaves p_h along ``-u_t``. Because the force follows u_max, u_max is (nearly)
+tangent to the path.
 
 The path is returned sampled uniformly in arc length; q between samples is the cubic Hermite
 interpolant of (q, q'), used by phase 3 to place the via configurations.
@@ -102,7 +103,7 @@ def reference_path(
     max_time: float = 60.0,
     samples: int = 400,
     rtol: float = 1e-9,
-    step: float = 1e-3,
+    step: float = 2e-3,
 ) -> ReferencePath:
     """Integrate eqs. (4)-(5) from rest at ``q_hit`` (n,) [rad]; ``direction`` (m,) is ṗ_h or u_t.
 
