@@ -252,6 +252,12 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
     S = np.empty((n + 1, 62))
     Mm = np.empty((n, n, 1))
     sv = np.empty((4, n, 1))
+    # each block of lanes records into these (hot in cache across blocks), then copies them out whole:
+    # the block's rows of out_* are contiguous, written once, sequentially
+    bq = np.empty((L, K, n))
+    bqd = np.empty((L, K, n))
+    bpos = np.empty((L, K, out_pos.shape[2]))
+    btau = np.empty((L, steps, n))
     hsub = dt / sub
     for b0 in range(0, batch, L):
         nl = min(L, batch - b0)
@@ -264,7 +270,7 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
         for s in range(steps):
             k = s // period
             if s % period == 0:
-                _record(planar, P, chain, tip, axes, x, v, nl, b0, k, W, S, sv, out_q, out_qd, out_pos)
+                _record(planar, P, chain, tip, axes, x, v, nl, 0, k, W, S, sv, bq, bqd, bpos)
             braking = 0
             for ln in range(nl):
                 on = 1.0 if s >= start[b0 + ln] * period else 0.0
@@ -282,7 +288,7 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
             _stage_torque(base, brk, damping, limits, v, xa, nl)
             for ln in range(nl):
                 for i in range(n):
-                    out_tau[b0 + ln, s, i] = xa[i, ln]
+                    btau[ln, s, i] = xa[i, ln]
             if braking == 0:
                 _step(fast3, planar, P, g2, chain, grav, dt, x, v, base, brk, damping, limits, nl, R, W, M, S,
                       Mm, sv)
@@ -310,4 +316,8 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
                         if brk[ln] == 0.0:
                             x[i, ln] = xa[i, ln]
                             v[i, ln] = va[i, ln]
-        _record(planar, P, chain, tip, axes, x, v, nl, b0, K - 1, W, S, sv, out_q, out_qd, out_pos)
+        _record(planar, P, chain, tip, axes, x, v, nl, 0, K - 1, W, S, sv, bq, bqd, bpos)
+        out_q[b0:b0 + nl] = bq[:nl]
+        out_qd[b0:b0 + nl] = bqd[:nl]
+        out_pos[b0:b0 + nl] = bpos[:nl]
+        out_tau[b0:b0 + nl] = btau[:nl]

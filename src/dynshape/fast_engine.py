@@ -360,7 +360,8 @@ class NumbaEngine(RolloutEngine):
 
         self._run_chunks(count, work, on_progress)
         result = Rollout(q=out[0], qd=out[1], position=out[2], torque=out[3])
-        bad = ~np.all(np.isfinite(result.q), axis=(1, 2)) | ~np.all(np.isfinite(result.qd), axis=(1, 2))
+        # a trial that diverged stays non-finite to its last sample (NaN and inf propagate through RK4)
+        bad = ~np.all(np.isfinite(result.q[:, -1]), axis=1) | ~np.all(np.isfinite(result.qd[:, -1]), axis=1)
         if bad.any():
             raise SimulationError(
                 f"engine '{self.name}': {int(bad.sum())} trial(s) diverged (first: row {int(np.argmax(bad))})"
