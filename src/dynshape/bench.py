@@ -3,7 +3,8 @@
 :func:`run_benchmarks` times, on the reference arm's Fig. 3 swing (RK4 at 1 ms, noise included,
 one thread unless stated):
 
-- the compiled simulator (:class:`~dynshape.fast_engine.NumbaEngine`, noise drawn alongside);
+- the compiled simulator (:class:`~dynshape.fast_engine.NumbaEngine`, noise drawn inside its kernel,
+  bit-identical to the noise model's per-trial streams);
 - ``mujoco.rollout`` through :class:`~dynshape.mujoco_engine.MujocoEngine` (RK4 and Euler, 1 and
   2 threads; noise drawn by the noise model, as :func:`~dynshape.simulate.monte_carlo` does);
 - a Python loop of RK4 over ``pinocchio.aba`` on a subset of trials, extrapolated;
