@@ -319,7 +319,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="noise sample period in s (default 1e-4)")
     p.add_argument("--brake", default="after-hit", metavar="after-hit|nominal",
                    help="braking trigger (default after-hit)")
-    p.add_argument("--engine", default="mujoco", help="Monte Carlo engine (default mujoco)")
+    p.add_argument("--engine", default="numba",
+                   help="Monte Carlo engine: numba (default, compiled) or mujoco (the plant itself); "
+                        "the contact check always runs in MuJoCo")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.set_defaults(handler=_cmd_reproduce)

@@ -60,7 +60,9 @@ class StudyConfig:
     brake
         Braking trigger, ``'after-hit'`` or ``'nominal'``.
     engine
-        Rollout engine for the Monte Carlo runs (the contact check always uses MuJoCo).
+        Rollout engine for the Monte Carlo runs: ``'numba'`` (default; the compiled simulator, equal
+        to the MuJoCo plant to ~1e-14 rad on the same noise) or ``'mujoco'``. The contact check
+        always uses MuJoCo with the bat and ball.
     section2_trials
         Trial counts for section II-B (the paper's and a precise one).
     sweep_scales
@@ -74,7 +76,7 @@ class StudyConfig:
     noise_variance: tuple[float, ...] = (16.0, 16.0, 16.0)
     noise_period: float = DEFAULT_NOISE_PERIOD
     brake: str = "after-hit"
-    engine: str = "mujoco"
+    engine: str = "numba"
     section2_trials: tuple[int, ...] = (50, 2000)
     sweep_scales: tuple[float, ...] = (1 / 16, 1 / 8, 1 / 4, 1 / 2, 1.0, 2.0, 4.0, 8.0, 16.0)
     target: tuple[float, ...] = PAPER_TARGET
