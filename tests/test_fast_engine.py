@@ -10,7 +10,8 @@ import pytest
 import dynshape as ds
 from arms import reference, ur5
 from dynshape._kernel_math import sincos_array
-from dynshape.fast_engine import NumbaEngine, chain_parameters
+from dynshape.chain import chain_parameters
+from dynshape.fast_engine import NumbaEngine
 from dynshape.mujoco_engine import MujocoEngine
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.nominal import nominal_torque

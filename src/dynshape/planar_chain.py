@@ -29,12 +29,13 @@ import pinocchio as pin
 from numba import njit
 from numpy.typing import NDArray
 
+from dynshape.chain import chain_parameters
+from dynshape.errors import ModelError
 from dynshape.model import Arm
 
 __all__ = ["PlanarChain", "inverse_dynamics_batch", "planar_chain"]
 
 Array = NDArray[np.float64]
-_TOL = 1e-12
 _CHECK_TOL = 1e-9
 # Rows of the parameter table P (8, n): placement angle, placement x, y (in the parent joint's
 # frame; the world for the first joint), mass, centre of mass x, y (in the joint frame), I_zz about
@@ -149,37 +150,21 @@ def inverse_dynamics_batch(arm: Arm, q: Array, qd: Array, qdd: Array) -> Array:
 
 
 def _read(arm: Arm) -> PlanarChain | None:
-    model = arm.model
-    n = arm.n
     if tuple(arm.task_axes) != (0, 1):
         return None
-    if any(model.parents[j] != j - 1 for j in range(1, model.njoints)):
+    try:
+        chain = chain_parameters(arm)
+    except ModelError:
         return None
-    table = np.zeros((8, n))
-    zero = np.zeros(model.nq)
-    for i in range(n):
-        joint = model.joints[i + 1]
-        jdata = joint.createData()
-        joint.calc(jdata, zero)
-        s = np.asarray(jdata.S, dtype=float).reshape(6, -1)
-        if s.shape[1] != 1 or not np.allclose(s[:, 0], [0, 0, 0, 0, 0, 1], rtol=0, atol=_TOL):
-            return None
-        place = model.jointPlacements[i + 1]
-        rot = np.asarray(place.rotation)
-        if not (np.allclose(rot[2], [0, 0, 1], atol=_TOL) and np.allclose(rot[:2, 2], 0, atol=_TOL)):
-            return None
-        inertia = model.inertias[i + 1]
-        lever = np.asarray(inertia.lever, dtype=float)
-        table[_TH, i] = math.atan2(rot[1, 0], rot[0, 0])
-        table[_LX, i], table[_LY, i] = np.asarray(place.translation)[:2]
-        table[_MASS, i] = inertia.mass
-        table[_CX, i], table[_CY, i] = lever[:2]
-        table[_IZZ, i] = np.asarray(inertia.inertia)[2, 2]
-    frame = model.frames[model.getFrameId(arm.tip_frame)]
-    if not 1 <= frame.parentJoint <= n:
+    if not chain.planar:
         return None
-    tip = np.array([frame.parentJoint - 1, *np.asarray(frame.placement.translation)[:2]], dtype=float)
-    return PlanarChain(table=table, tip=tip, gravity=arm.gravity[:2].copy())
+    table = np.zeros((8, arm.n))
+    table[_TH] = np.arctan2(chain.rotation[:, 1, 0], chain.rotation[:, 0, 0])
+    table[_LX], table[_LY] = chain.translation[:, 0], chain.translation[:, 1]
+    table[_MASS] = chain.mass
+    table[_CX], table[_CY] = chain.com[:, 0], chain.com[:, 1]
+    table[_IZZ] = chain.inertia[:, 2, 2]
+    return PlanarChain(table=table, tip=chain.tip[:3].copy(), gravity=arm.gravity[:2].copy())
 
 
 def _agrees_with_pinocchio(arm: Arm, chain: PlanarChain) -> bool:
