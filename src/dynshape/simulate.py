@@ -190,6 +190,30 @@ class RolloutEngine(ABC):
             )
         return out
 
+    def rollout_sampled(
+        self,
+        nominal: NominalTorque,
+        noise: NoiseModel,
+        *,
+        seed: int,
+        trials: int,
+        first_trial: int = 0,
+        q0: ArrayLike | None = None,
+        qd0: ArrayLike | None = None,
+        brake: Brake | None = None,
+        brake_times: ArrayLike | None = None,
+        on_progress: ProgressCallback | None = None,
+    ) -> Rollout:
+        """:meth:`rollout` of trials ``first_trial ...`` of ``noise`` under ``seed``.
+
+        The default draws ``noise.sample_trials(...)`` whole, then rolls out; an engine may
+        override it to draw the same numbers alongside the integration.
+        """
+        steps = nominal.n_steps * self.steps_per_period(nominal.control_period)
+        w = noise.sample_trials(seed, steps, self.timestep, trials=trials, first_trial=first_trial)
+        return self.rollout(nominal, w, q0=q0, qd0=qd0, brake=brake, brake_times=brake_times,
+                            on_progress=on_progress)
+
     def _initial(self, name: str, value: ArrayLike, batch: int) -> Array:
         arr = np.asarray(value, dtype=np.float64)
         n = self._arm.n
@@ -322,24 +346,16 @@ def monte_carlo(
         eng = make_engine(engine, arm, **({} if threads is None else {"threads": threads}))
     if not isinstance(nominal, NominalTorque):
         raise InvalidInputError(f"`nominal` must be a NominalTorque, got {type(nominal).__name__}")
-    steps = nominal.n_steps * eng.steps_per_period(nominal.control_period)
-    sampled = getattr(eng, "rollout_sampled", None)  # engines that draw the noise alongside
-    if model is None:
-        as_count("seed", seed, minimum=0)
-        w = np.zeros((count, steps, arm.n))
-    elif sampled is None:
-        w = model.sample_trials(seed, steps, eng.timestep, trials=count, first_trial=first)
+    common = {"q0": q0, "qd0": qd0, "brake": brake, "brake_times": brake_times}
     with Progress(count, label=f"{eng.name} rollouts", enabled=progress) as bar:
-        if model is not None and sampled is not None:
-            out = sampled(
-                nominal, model, seed=seed, trials=count, first_trial=first, q0=q0, qd0=qd0,
-                brake=brake, brake_times=brake_times, on_progress=bar.update,
-            )
+        if model is None:
+            as_count("seed", seed, minimum=0)
+            steps = nominal.n_steps * eng.steps_per_period(nominal.control_period)
+            out = eng.rollout(nominal, np.zeros((count, steps, arm.n)), on_progress=bar.update,
+                              **common)
         else:
-            out = eng.rollout(
-                nominal, w, q0=q0, qd0=qd0, brake=brake, brake_times=brake_times,
-                on_progress=bar.update,
-            )
+            out = eng.rollout_sampled(nominal, model, seed=seed, trials=count, first_trial=first,
+                                      on_progress=bar.update, **common)
     times = np.full(count, np.inf)
     if brake is not None:
         times = np.broadcast_to(np.asarray(brake_times, dtype=float), (count,)).copy()
