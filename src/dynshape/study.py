@@ -314,7 +314,7 @@ def run_study(
     contact = {
         n: _mujoco_contact(arm, plans[n], geometries[n],
                            coasting_outcome(arm, plans[n], geometries[n], noise, trials=cfg.trials,
-                                            seed=cfg.seed, engine="mujoco")[1], cfg)
+                                            seed=cfg.seed, engine=cfg.engine)[1], cfg)
         for n in EXPERIMENT_NAMES
     }
     lap("contact_check")
