@@ -49,6 +49,20 @@ def save(fig: Figure, path) -> None:
     plt.close(fig)
 
 
+def _finish(ax: Axes, xlabel: str | None, ylabel: str, title: str, *, grid: str = "major") -> None:
+    """Axis labels, a light grid (``'major'``, ``'both'`` or ``'y'``), the legend and the title."""
+    if xlabel is not None:
+        ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if grid == "y":
+        ax.grid(alpha=0.3, axis="y")
+    else:
+        ax.grid(alpha=0.3, which=grid)
+    ax.legend(loc="best", fontsize=8)
+    if title:
+        ax.set_title(title)
+
+
 def path_with_directions(
     path: ArrayLike,
     directions: ArrayLike,
@@ -81,12 +95,7 @@ def path_with_directions(
         point = np.asarray(point, float)
         ax.plot(point[0], point[1], "o*sD^"[j % 5], ms=9, label=name, zorder=3)
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    if title:
-        ax.set_title(title)
+    _finish(ax, "x [m]", "y [m]", title)
     return fig
 
 
@@ -112,12 +121,7 @@ def error_cloud(
     ax.set_xlim(-reach, reach)
     ax.set_ylim(-reach, reach)
     ax.set_aspect("equal")
-    ax.set_xlabel("x error [mm]")
-    ax.set_ylabel("y error [mm]")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    if title:
-        ax.set_title(title)
+    _finish(ax, "x error [mm]", "y error [mm]", title)
     return fig
 
 
@@ -132,12 +136,7 @@ def search_history(
         r = np.asarray(restarts, int)
         ax.semilogy(r, np.maximum(q[r], 1e-6), "v", color="C1", label="random restart")
     ax.axhline(1e-3, color="C3", ls="--", lw=1, label="ε = 0.001°")
-    ax.set_xlabel("iteration")
-    ax.set_ylabel("angle between u_max and u_t [deg]")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    if title:
-        ax.set_title(title)
+    _finish(ax, "iteration", "angle between u_max and u_t [deg]", title, grid="both")
     return fig
 
 
@@ -163,12 +162,7 @@ def joint_trajectories(
                     label="via configurations" if j == 0 else None)
     if t_hit is not None:
         ax.axvline(t_hit, color="k", ls=":", lw=1, label="hit")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("joint angle [deg]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    if title:
-        ax.set_title(title)
+    _finish(ax, "time [s]", "joint angle [deg]", title)
     return fig
 
 
@@ -199,12 +193,7 @@ def loci(
         ax.set_xlim(tg[0] - window, tg[0] + window)
         ax.set_ylim(tg[1] - window, tg[1] + window)
     ax.set_aspect("equal", adjustable="box" if window is not None else "datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
-    if title:
-        ax.set_title(title)
+    _finish(ax, "x [m]", "y [m]", title)
     return fig
 
 
@@ -226,12 +215,7 @@ def ball_directions(
     ax.plot([0, length * np.cos(base)], [0, length * np.sin(base)], "--", color="k", label="desired")
     ax.plot([], [], "-", color="C0", label=f"ball, {len(a)} hits")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x from the ball [m]")
-    ax.set_ylabel("y from the ball [m]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
-    if title:
-        ax.set_title(title)
+    _finish(ax, "x from the ball [m]", "y from the ball [m]", title)
     return fig
 
 
@@ -266,12 +250,7 @@ def sweep(
         ax.axvline(value, color="0.4", ls=[":", "--", "-."][j % 3], lw=1, label=name)
     if logx:
         ax.set_xscale("log")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    if title:
-        ax.set_title(title)
+    _finish(ax, xlabel, ylabel, title, grid="both")
     return fig
 
 
@@ -288,9 +267,5 @@ def bars(
         rects = ax.bar(x + (j - (len(series) - 1) / 2) * width, vals, width, label=name, color=f"C{j}")
         ax.bar_label(rects, fmt="%.0f", fontsize=7)
     ax.set_xticks(x, groups)
-    ax.set_ylabel(ylabel)
-    ax.grid(alpha=0.3, axis="y")
-    ax.legend(fontsize=8)
-    if title:
-        ax.set_title(title)
+    _finish(ax, None, ylabel, title, grid="y")
     return fig
