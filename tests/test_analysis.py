@@ -90,3 +90,16 @@ def test_linearised_state_space_shapes():
     assert sys_.A.shape == (6, 6) and sys_.B.shape == (6, 3) and sys_.C.shape == (2, 6)
     with pytest.raises(ds.InvalidInputError):
         ds.LinearArm(A=np.zeros((6, 6)), B=np.zeros((6, 2)), C=np.zeros((2, 6)))
+
+
+@settings(max_examples=50, deadline=None)
+@given(theta=st.floats(0.0, np.pi / 2), phi=st.floats(-np.pi, np.pi), flip=st.booleans(),
+       scale=st.floats(1e-3, 1e3))
+def test_axis_angle_recovers_the_angle_down_to_tiny_values(theta, phi, flip, scale):
+    u = np.array([np.cos(phi), np.sin(phi)])
+    d = scale * np.array([np.cos(phi + theta), np.sin(phi + theta)]) * (-1 if flip else 1)
+    assert abs(float(ds.axis_angle(u, d)) - theta) < 1e-12 + 1e-9 * theta
+
+
+def test_axis_angle_resolves_angles_that_arccos_cannot():
+    assert np.isclose(ds.axis_angle([1.0, 1e-10], [1.0, 0.0]), 1e-10, rtol=1e-6)

@@ -179,11 +179,15 @@ def singular_directions_along(
 def axis_angle(u: ArrayLike, direction: ArrayLike) -> Array:
     """Angle in [rad] in [0, pi/2] between the axis ``u`` and ``direction`` (sign-free).
 
-    Both (..., m); ``u`` need not be unit. Zero-length directions give NaN.
+    Both (..., m); ``u`` need not be unit. Zero-length directions give NaN. Computed as
+    ``2 atan2(|a - b|, |a + b|)`` of the unit vectors with ``b`` flipped onto ``a``'s side, which
+    stays accurate for tiny angles (``arccos`` of the dot product cannot resolve below ~1e-8 rad).
     """
     ua = np.asarray(u, dtype=float)
     da = np.asarray(direction, dtype=float)
-    num = np.abs(np.sum(ua * da, axis=-1))
-    den = np.linalg.norm(ua, axis=-1) * np.linalg.norm(da, axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.arccos(np.clip(num / den, 0.0, 1.0))
+        a = ua / np.linalg.norm(ua, axis=-1, keepdims=True)
+        b = da / np.linalg.norm(da, axis=-1, keepdims=True)
+        side = np.where(np.sum(a * b, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+        b = b * side
+        return 2.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))

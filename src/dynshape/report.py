@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dynshape.analysis import singular_directions
+from dynshape.analysis import axis_angle, singular_directions
 from dynshape.fileio import atomic_folder
 from dynshape.study import EXPERIMENT_NAMES, StudyResult
 
@@ -98,10 +98,9 @@ def render_markdown(study: StudyResult, captions: dict[str, str]) -> str:
             f"({mid.elongation:.1f}× elongated), {goal.angle_deg:.2f}° at the goal "
             f"({goal.elongation:.1f}×) |"
         )
-    # arcsin of the cross product resolves angles far below arccos's ~1e-6° floor
-    u = singular_directions(study.arm, shaped_plan.q[shaped_plan.hit_index]).u_max
-    u_t = shaped_plan.hit_velocity / np.linalg.norm(shaped_plan.hit_velocity)
-    dev = np.rad2deg(np.arcsin(min(1.0, abs(u[0] * u_t[1] - u[1] * u_t[0]))))
+    dev = np.rad2deg(float(axis_angle(
+        singular_directions(study.arm, shaped_plan.q[shaped_plan.hit_index]).u_max,
+        shaped_plan.hit_velocity)))
     lines += [
         f"| Phase 1: u_max at the hit along u_t | < ε = 0.001° | {dev:.1e}° at "
         f"{_fmt_deg(s['hitting_configuration_deg'])} |",

@@ -11,7 +11,8 @@ Two searches over the redundancy parameter ``r`` of a :class:`~dynshape.planning
 - ``'scan'`` — deterministic: the deviation on a grid of ``r`` on every branch, each local minimum
   refined by a bounded scalar minimisation; every minimum below ``eps`` is a solution family.
 
-The deviation angle is sign-free: ``q = arccos |u_max . u_t|``. Every converged solution is
+The deviation angle is sign-free: ``q = arccos |u_max . u_t|`` (computed by
+:func:`~dynshape.analysis.axis_angle`, accurate for tiny angles). Every converged solution is
 polished by the same refinement (so the result does not depend on where a search happened to
 stop); the unpolished deviation is kept in the history. Choosing among families needs phase 2
 and is done by the planner.
@@ -25,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
+from dynshape.analysis import axis_angle
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.planning._kernel import Kernel
@@ -112,7 +114,7 @@ class _Objective:
         if not np.all(np.isfinite(q)):
             return q, np.inf, np.full(len(self.u_t), np.nan)
         u, _ = self.kern.u_max(q)
-        return q, float(np.arccos(min(1.0, abs(float(u @ self.u_t))))), u
+        return q, float(axis_angle(u, self.u_t)), u
 
     def sweep(self, rs: Array, branch: int) -> tuple[Array, Array, Array]:
         """(q (K, n), deviation (K,), u_max (K, m)) along the parameters ``rs`` (K,) on ``branch``."""
@@ -123,7 +125,7 @@ class _Objective:
         dev = np.full(rs.size, np.inf)
         if np.any(ok):
             u[ok] = self.kern.u_max_each(q[ok])[0]
-            dev[ok] = np.arccos(np.minimum(1.0, np.abs(u[ok] @ self.u_t)))
+            dev[ok] = axis_angle(u[ok], self.u_t)
         return q, dev, u
 
     def refine(self, lo: float, hi: float, branch: int, near: Array) -> tuple[float, Array, float]:
