@@ -12,6 +12,9 @@ from numba import njit
 #: (which would break the Cody-Waite argument reduction of :func:`sincos`).
 FAST = {"contract", "arcp", "nsz", "ninf", "nnan"}
 
+#: Trials per block of the kernels (the lane axis, innermost).
+LANES = 64
+
 # Cody-Waite split of pi/2 (fdlibm) and the fdlibm sin/cos kernel coefficients on [-pi/4, pi/4].
 _INV_PIO2 = 6.36619772367581382433e-01
 _PIO2_1 = 1.57079632673412561417e00

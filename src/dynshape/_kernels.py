@@ -12,7 +12,8 @@ SIMD code. Two forward-dynamics paths share the integrator:
   :mod:`dynshape._kernel_planar3` instead (about 4x faster: one vectorised loop per step).
 - ``general``: any serial chain of revolute or prismatic joints (axes, placements and inertias of
   the Pinocchio model; :mod:`dynshape._chain_kernels`): world-frame recursive Newton-Euler for h,
-  the composite-rigid-body algorithm for M, Cholesky, evaluated trial by trial.
+  the composite-rigid-body algorithm for M, Cholesky, vectorised over the lanes like the planar
+  path, with the whole RK4 step in one flat scratch (:mod:`dynshape._chain_rk4`).
 
 All angles in [rad], lengths in [m], torques in [N m]. Compiled with ``cache=True``; one signature
 per function.
@@ -23,15 +24,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from dynshape._chain_kernels import chain_fd_lanes, chain_tip
+from dynshape._chain_kernels import chain_fd, chain_scratch, chain_tip
+from dynshape._chain_rk4 import rk4_chain
 from dynshape._kernel_math import FAST as _FAST
+from dynshape._kernel_math import LANES
 from dynshape._kernel_math import cholesky_solve as _cholesky_solve
 from dynshape._kernel_math import sincos as _sincos
 from dynshape._kernel_planar3 import rk4_planar3 as _rk4_planar3
 from dynshape._kernel_rng import fill_lanes as _fill_lanes
 from dynshape._kernel_rng import seed_lane as _seed_lane
-
-LANES = 64
 
 # -- planar chain, lane-vectorised -----------------------------------------------------------------
 # P rows: 0 theta0 (placement angle), 1-2 link vector to the next joint (x, y) in the joint frame
@@ -143,11 +144,10 @@ def _planar_tip(P, tip, q, nl, W, out, b0, k, axes):
 # -- the integrator --------------------------------------------------------------------------------
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def _accel(planar, P, g2, chain, grav, q, qd, tau, qdd, nl, W, M, S, Mm, v):
-    kind, Rp, pp, axis, mass, com, Ic = chain
     if planar:
         _planar_fd(P, g2, q, qd, tau, qdd, nl, W, M)
     else:
-        chain_fd_lanes(kind, Rp, pp, axis, mass, com, Ic, grav, q, qd, tau, qdd, nl, S, Mm, v)
+        chain_fd(chain, grav, q, qd, tau, qdd, nl, S, Mm)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
@@ -199,13 +199,14 @@ def _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R,
 def _step(fast3, planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm, sv):
     if fast3:
         _rk4_planar3(P, g2, h, x, v, base, brk, damping, limits, nl)
+    elif not planar:
+        rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm)
     else:
         _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm, sv)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def _record(planar, P, chain, tip, axes, x, v, nl, b0, k, W, S, sv, out_q, out_qd, out_pos):
-    kind, Rp, pp, axis, _, com, _ = chain
     n = x.shape[0]
     for ln in range(nl):
         for i in range(n):
@@ -214,7 +215,7 @@ def _record(planar, P, chain, tip, axes, x, v, nl, b0, k, W, S, sv, out_q, out_q
     if planar:
         _planar_tip(P, tip, x, nl, W, out_pos, b0, k, axes)
     else:
-        chain_tip(kind, Rp, pp, axis, com, tip, x, nl, S, sv, out_pos, b0, k, axes)
+        chain_tip(chain, tip, x, nl, S, out_pos, b0, k, axes)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
@@ -249,9 +250,9 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
     R = np.empty((11, n, L))
     W = np.empty((13, n + 1, L))
     M = np.empty((n, n, L))
-    S = np.empty((n + 1, 62))
-    Mm = np.empty((n, n, 1))
-    sv = np.empty((4, n, 1))
+    S = np.empty((1, 1)) if planar else chain_scratch(n, grav)
+    Mm = np.empty((1, 1, 1)) if planar else np.empty((n, n, L))
+    sv = np.empty((1, 1, 1))  # unused by both paths (a slot of _rk4's signature)
     # each block of lanes records into these (hot in cache across blocks), then copies them out whole:
     # the block's rows of out_* are contiguous, written once, sequentially
     bq = np.empty((L, K, n))
