@@ -226,18 +226,8 @@ class NumbaEngine(RolloutEngine):
             raise InvalidInputError("`noise` must be a NoiseModel; for noise-free trials use rollout()")
         count = as_count("trials", trials, minimum=1)
         first = as_count("first_trial", first_trial, minimum=0)
-        if not isinstance(nominal, NominalTorque):
-            raise InvalidInputError(f"`nominal` must be a NominalTorque, got {type(nominal).__name__}")
-        if nominal.q.shape[1] != self.arm.n:
-            raise InvalidInputError(
-                f"the nominal torque has {nominal.q.shape[1]} joints, the arm has {self.arm.n}"
-            )
-        steps = nominal.n_steps * self.steps_per_period(nominal.control_period)
-        q_init = self._initial("q0", nominal.q[0] if q0 is None else q0, count)
-        qd_init = self._initial("qd0", nominal.qd[0] if qd0 is None else qd0, count)
-        if not self.arm.within_limits(q_init, tol=1e-6):
-            raise InvalidInputError("`q0` must lie within the joint limits")
-        start = self._brake_start(nominal, brake, brake_times, count)
+        steps = self._plant_steps(nominal)
+        q_init, qd_init, start = self._trial_inputs(nominal, count, q0, qd0, brake, brake_times)
         out = self._allocate(count, nominal, steps)
         dt = self.timestep
 

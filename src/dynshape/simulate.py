@@ -158,23 +158,13 @@ class RolloutEngine(ABC):
         on_progress
             Called with the number of trials finished since the last call.
         """
-        if not isinstance(nominal, NominalTorque):
-            raise InvalidInputError(f"`nominal` must be a NominalTorque, got {type(nominal).__name__}")
         arm, n = self._arm, self._arm.n
-        if nominal.q.shape[1] != n:
-            raise InvalidInputError(
-                f"the nominal torque has {nominal.q.shape[1]} joints, the arm has {n}"
-            )
-        steps = nominal.n_steps * self.steps_per_period(nominal.control_period)
+        steps = self._plant_steps(nominal)
         w = as_array("noise", noise, shape=(None, steps, n))
         batch = w.shape[0]
         if batch == 0:
             raise InvalidInputError("`noise` must hold at least one trial (shape (B, S, n), B >= 1)")
-        q_init = self._initial("q0", nominal.q[0] if q0 is None else q0, batch)
-        qd_init = self._initial("qd0", nominal.qd[0] if qd0 is None else qd0, batch)
-        if not arm.within_limits(q_init, tol=1e-6):
-            raise InvalidInputError("`q0` must lie within the joint limits")
-        start = self._brake_start(nominal, brake, brake_times, batch)
+        q_init, qd_init, start = self._trial_inputs(nominal, batch, q0, qd0, brake, brake_times)
         out = self._rollout(nominal, w, q_init, qd_init, brake, start, on_progress)
         k, m = nominal.t.shape[0], arm.m
         for name, shape in (("q", (batch, k, n)), ("qd", (batch, k, n)), ("position", (batch, k, m)),
@@ -213,6 +203,27 @@ class RolloutEngine(ABC):
         w = noise.sample_trials(seed, steps, self.timestep, trials=trials, first_trial=first_trial)
         return self.rollout(nominal, w, q0=q0, qd0=qd0, brake=brake, brake_times=brake_times,
                             on_progress=on_progress)
+
+    def _plant_steps(self, nominal: NominalTorque) -> int:
+        """Check ``nominal`` against the arm; the number of plant steps S it spans."""
+        if not isinstance(nominal, NominalTorque):
+            raise InvalidInputError(f"`nominal` must be a NominalTorque, got {type(nominal).__name__}")
+        if nominal.q.shape[1] != self._arm.n:
+            raise InvalidInputError(
+                f"the nominal torque has {nominal.q.shape[1]} joints, the arm has {self._arm.n}"
+            )
+        return nominal.n_steps * self.steps_per_period(nominal.control_period)
+
+    def _trial_inputs(
+        self, nominal: NominalTorque, batch: int, q0: ArrayLike | None, qd0: ArrayLike | None,
+        brake: Brake | None, brake_times: ArrayLike | None,
+    ) -> tuple[Array, Array, NDArray[np.int64]]:
+        """Validated initial states (B, n) each and brake-start samples (B,) for ``batch`` trials."""
+        q_init = self._initial("q0", nominal.q[0] if q0 is None else q0, batch)
+        qd_init = self._initial("qd0", nominal.qd[0] if qd0 is None else qd0, batch)
+        if not self._arm.within_limits(q_init, tol=1e-6):
+            raise InvalidInputError("`q0` must lie within the joint limits")
+        return q_init, qd_init, self._brake_start(nominal, brake, brake_times, batch)
 
     def _initial(self, name: str, value: ArrayLike, batch: int) -> Array:
         arr = np.asarray(value, dtype=np.float64)
