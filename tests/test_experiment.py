@@ -9,11 +9,12 @@ import pytest
 
 import dynshape as ds
 from arms import HIT_VELOCITY, TARGET, reference
-from dynshape.experiment import coasting_outcome, run_experiment, swing_and_coast
-from dynshape.hitting import bat_and_ball
-from dynshape.noise import GaussianWhiteNoise
+from dynshape.experiments.experiment import coasting_outcome, run_experiment, swing_and_coast
+from dynshape.experiments.hitting import bat_and_ball
+from dynshape.experiments.study import ContactCheck, StudyConfig, _mujoco_contact
+from dynshape.nominal import NominalTorque
 from dynshape.planning import comparison_plan, plan_hit
-from dynshape.study import ContactCheck, StudyConfig, _mujoco_contact
+from dynshape.simulation.noise import GaussianWhiteNoise
 
 
 @pytest.fixture(scope="module")
@@ -56,10 +57,14 @@ def test_nominal_trigger_brakes_a_late_arm_short_of_the_ball(shaped):
     # about 60 mm short of the ball at the nominal hitting time, farther than braking needs.
     k = 30
     pad = np.repeat(shaped.q[:1], k, axis=0)
+    nominal = NominalTorque(
+        t=np.arange(len(shaped.t) + k) * shaped.control_period, q=np.vstack([pad, shaped.q]),
+        qd=np.vstack([0 * pad, shaped.qd]), qdd=np.vstack([0 * pad, shaped.qdd]),
+        tau=np.vstack([0 * pad, shaped.tau]), tau_hold=np.vstack([0 * pad, shaped.tau_hold]),
+        control_period=shaped.control_period,
+    )
     fields = {
-        "t": np.arange(len(shaped.t) + k) * shaped.control_period, "q": np.vstack([pad, shaped.q]),
-        "qd": np.vstack([0 * pad, shaped.qd]), "qdd": np.vstack([0 * pad, shaped.qdd]),
-        "tau": np.vstack([0 * pad, shaped.tau]), "tau_hold": np.vstack([0 * pad, shaped.tau_hold]),
+        "nominal": nominal,
         "p": np.vstack([np.repeat(shaped.p[:1], k, axis=0), shaped.p]),
         "u_max": np.vstack([np.repeat(shaped.u_max[:1], k, axis=0), shaped.u_max]),
         "alignment": np.r_[np.full(k, np.nan), shaped.alignment],

@@ -9,14 +9,14 @@ import pytest
 
 import dynshape as ds
 from arms import reference, ur5
-from dynshape._kernel_math import sincos_array
-from dynshape.chain import chain_parameters
-from dynshape.fast_engine import NumbaEngine
-from dynshape.mujoco_engine import MujocoEngine
-from dynshape.noise import GaussianWhiteNoise
+from dynshape.dynamics.chain import chain_parameters
+from dynshape.dynamics.lane_math import sincos_array
+from dynshape.experiments.section2 import fig3_trajectory
 from dynshape.nominal import nominal_torque
-from dynshape.section2 import fig3_trajectory
-from dynshape.simulate import Brake, make_engine, monte_carlo
+from dynshape.simulation import Brake, make_engine, monte_carlo
+from dynshape.simulation.mujoco_engine import MujocoEngine
+from dynshape.simulation.noise import GaussianWhiteNoise
+from dynshape.simulation.numba_engine import NumbaEngine
 from dynshape.trajectory import QuinticTrajectory
 
 TOL = 1e-9  # rad, final joint states (issue 6)
@@ -55,8 +55,8 @@ def test_sincos_kernel_matches_libm():
 
 def test_closed_form_three_joint_step_equals_the_generic_planar_step():
     """The unrolled planar 3-joint RK4 step against the generic lane-loop planar kernel, damper on."""
-    from dynshape._kernel_planar3 import rk4_planar3
-    from dynshape._kernels import LANES, _rk4
+    from dynshape.simulation._planar3_rk4 import rk4_planar3
+    from dynshape.simulation._rollout import LANES, _rk4
 
     eng = NumbaEngine(reference())
     P = eng._planar_args[0]

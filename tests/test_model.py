@@ -11,7 +11,7 @@ from hypothesis.extra.numpy import arrays
 
 import dynshape as ds
 from arms import ALL_ARMS, QF_DEG, TARGET, reference, reference_vertical, ur5
-from dynshape.plant import TASK_SITE, build_model
+from dynshape.simulation.plant import TASK_SITE, build_model
 
 STATE = arrays(np.float64, 6 * 3, elements=st.floats(-1.0, 1.0))
 ARM_NAMES = list(ALL_ARMS)

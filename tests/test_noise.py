@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import dynshape as ds
-from dynshape.noise import GaussianWhiteNoise, trial_generator, trial_seed
+from dynshape.simulation.noise import GaussianWhiteNoise, trial_generator, trial_seed
 
 
 def _rng(seed: int = 0) -> np.random.Generator:
@@ -123,8 +123,8 @@ def test_noise_model_is_frozen_and_described():
 
 @pytest.mark.parametrize("seed", [0, 12, 2**32 + 5, 2**70 + 3])
 def test_compiled_streams_are_numpys_per_trial_streams(seed):
-    """The kernels' PCG64 + ziggurat (dynshape._kernel_rng) give trial_generator's numbers bit for bit."""
-    from dynshape._kernel_rng import fill_normal, seed_words
+    """The kernels' PCG64 + ziggurat (dynshape.simulation._rng) give trial_generator's numbers bit for bit."""
+    from dynshape.simulation._rng import fill_normal, seed_words
 
     scale = np.array([1.0, 0.5, 2.0])
     for first in (0, 7, 2**32 + 1):
@@ -135,7 +135,7 @@ def test_compiled_streams_are_numpys_per_trial_streams(seed):
 
 
 def test_compiled_stream_covers_the_ziggurat_tail_and_wedges():
-    from dynshape._kernel_rng import fill_normal, seed_words
+    from dynshape.simulation._rng import fill_normal, seed_words
 
     out = np.empty((1, 400_000, 1))
     fill_normal(seed_words(3), 9, np.ones(1), out)

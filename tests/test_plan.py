@@ -13,7 +13,7 @@ import arms
 import dynshape as ds
 from dynshape.cli import main
 from dynshape.planning import HittingPlan, comparison_plan, plan_hit
-from dynshape.plant import TASK_SITE, build_model
+from dynshape.simulation.plant import TASK_SITE, build_model
 
 U_T = arms.HIT_VELOCITY / np.linalg.norm(arms.HIT_VELOCITY)
 PLAN_ARGS = ["plan", "--target", "0.1", "0.45", "--velocity", "2", "0"]
@@ -85,7 +85,7 @@ def test_verify_passes_and_catches_a_tampered_plan(shaped):
     assert check.ok, str(check)
     assert {"hit_position", "hit_velocity", "torque_limits", "inverse_dynamics",
             "hit_configuration", "alignment_mean", "alignment_hit"} <= {c.name for c in check.checks}
-    bad = replace(shaped, tau=shaped.tau * 1.01)
+    bad = replace(shaped, nominal=replace(shaped.nominal, tau=shaped.tau * 1.01))
     assert bad.verify(arm).failed == ("inverse_dynamics",)
     moved = replace(shaped, target=np.add(shaped.target, [2e-4, 0.0]))
     assert "hit_position" in moved.verify(arm).failed

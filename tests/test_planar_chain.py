@@ -7,8 +7,8 @@ import pytest
 
 import arms
 import dynshape as ds
+from dynshape.dynamics import Dynamics, planar_chain
 from dynshape.nominal import nominal_torque
-from dynshape.planar_chain import inverse_dynamics_batch, planar_chain
 from dynshape.trajectory import QuinticTrajectory
 
 
@@ -46,7 +46,11 @@ def test_closed_form_u_max_equals_the_svd(states):
     sine = np.abs(u[:, 0] * ref.u_max[:, 1] - u[:, 1] * ref.u_max[:, 0])
     assert sine.max() < 1e-12
     np.testing.assert_allclose(ratio, ref.ratio, rtol=1e-10)
-    with pytest.raises(ValueError, match="in-plane gravity"):
+    # one sign convention: the largest-magnitude component is positive
+    assert np.all(np.take_along_axis(u, np.argmax(np.abs(u), axis=1)[:, None], axis=1) > 0)
+    np.testing.assert_array_equal(u, ds.dynamics.canonical_sign(u))
+    np.testing.assert_allclose(u, ref.u_max, atol=1e-12)
+    with pytest.raises(ds.InvalidInputError, match="in-plane gravity"):
         planar_chain(arms.reference_vertical()).u_max(q)
 
 
@@ -55,7 +59,7 @@ def test_other_arms_are_not_planar_chains_and_fall_back_to_pinocchio():
     assert planar_chain(ur5) is None
     rng = np.random.default_rng(3)
     q, qd, qdd = (rng.uniform(-1.0, 1.0, size=(5, ur5.n)) for _ in range(3))
-    np.testing.assert_allclose(inverse_dynamics_batch(ur5, q, qd, qdd),
+    np.testing.assert_allclose(Dynamics(ur5).inverse_dynamics(q, qd, qdd),
                                ur5.inverse_dynamics_batch(q, qd, qdd), atol=1e-12)
 
 

@@ -6,17 +6,17 @@ import numpy as np
 import pytest
 
 import arms
-import dynshape.planar_chain as pc
+import dynshape.dynamics.evaluator as evaluator
+from dynshape.dynamics import Dynamics
 from dynshape.planning import plan_hit
-from dynshape.planning._kernel import Kernel
-from dynshape.planning.braking import brake
+from dynshape.planning.braking import braking_motion
 from dynshape.planning.phase2 import reference_path
 
 
 @pytest.fixture
 def pinocchio_only(monkeypatch):
     """Every arm looks like a general arm: the planner uses Pinocchio, RK45 and Radau."""
-    monkeypatch.setattr(pc, "planar_chain", lambda arm: None)
+    monkeypatch.setattr(evaluator, "planar_chain", lambda arm: None)
 
 
 @pytest.fixture(scope="module")
@@ -25,16 +25,16 @@ def fast_plan():
 
 
 def test_the_fast_path_is_used_on_the_reference_arm():
-    kern = Kernel(arms.reference())
-    assert kern.chain is not None and kern.u_chain is not None
-    vertical = Kernel(arms.reference_vertical())
-    assert vertical.chain is not None and vertical.u_chain is None  # gravity enters u_max
-    assert Kernel(arms.ur5()).chain is None
+    kern = Dynamics(arms.reference())
+    assert kern.planar is not None and kern.planar_u_max is not None
+    vertical = Dynamics(arms.reference_vertical())
+    assert vertical.planar is not None and vertical.planar_u_max is None  # gravity enters u_max
+    assert Dynamics(arms.ur5()).planar is None
 
 
 def test_plan_agrees_with_the_pinocchio_path(fast_plan, pinocchio_only):
     arm = arms.reference()
-    assert Kernel(arm).chain is None
+    assert Dynamics(arm).planar is None
     slow = plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY)
     fast = fast_plan
     assert fast.t.shape == slow.t.shape and fast.swing_duration == slow.swing_duration
@@ -71,7 +71,7 @@ def test_braking_agrees_with_radau(fast_plan, pinocchio_only):
     arm = arms.reference()
     hit = fast_plan.hit_index
     q, qd = fast_plan.q[hit], fast_plan.qd[hit]
-    slow = brake(arm, q, qd)  # Radau; the fast plan's braking rows start at the hit
+    slow = braking_motion(arm, q, qd)  # Radau; the fast plan's braking rows start at the hit
     assert fast_plan.q[hit:].shape == slow.q.shape
     np.testing.assert_allclose(fast_plan.q[hit:], slow.q, atol=1e-8)
     np.testing.assert_allclose(fast_plan.qd[hit:], slow.qd, atol=1e-6)

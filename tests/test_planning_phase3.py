@@ -7,15 +7,15 @@ import pytest
 
 import arms
 import dynshape as ds
+from dynshape.dynamics import Dynamics
 from dynshape.nominal import nominal_torque
 from dynshape.planning import (
-    brake,
+    braking_motion,
     hitting_configurations,
     hitting_joint_velocity,
     reference_path,
     swing_trajectory,
 )
-from dynshape.planning._kernel import Kernel
 from dynshape.planning.phase3 import torque_ratio
 
 DT = 1e-3
@@ -95,7 +95,7 @@ def test_duration_is_the_shortest_within_the_torque_limits(path, swing):
         swing.via_times * (swing.duration - DT) / swing.duration, swing.via_q, np.zeros(3),
         swing.qd_hit,
     )
-    assert torque_ratio(Kernel(arm), one_shorter, DT).max() > 1.0
+    assert torque_ratio(Dynamics(arm), one_shorter, DT).max() > 1.0
     assert swing.duration < 2 * path.length / np.linalg.norm(arms.HIT_VELOCITY)
     assert swing.timing_evaluations < 30  # gallop + bisection, not a linear scan
 
@@ -113,9 +113,9 @@ def test_unreachable_speed_says_what_speed_would_fit(path):
 def test_braking_stops_the_arm_within_the_limits(swing):
     arm = arms.reference()
     q, qd = swing.via_q[-1], swing.qd_hit
-    b = brake(arm, q, qd, t_start=swing.duration)
+    b = braking_motion(arm, q, qd, t_start=swing.duration)
     assert b.t[0] == swing.duration and np.allclose(np.diff(b.t), DT)
-    assert b.stop_speed < 1e-3
+    assert np.linalg.norm(arm.task_velocity(b.q[-1], b.qd[-1])) < 1e-3
     assert np.linalg.norm(arm.jacobian(b.q[-2]) @ b.qd[-2]) >= 1e-3  # the first slow sample
     assert np.all(np.abs(b.tau) <= arm.torque_limits + 1e-12)
     np.testing.assert_allclose(b.tau, np.clip(-np.array([500, 250, 300]) * b.qd,
@@ -133,5 +133,5 @@ def test_braking_stops_the_arm_within_the_limits(swing):
 
 def test_braking_an_arm_at_rest_is_one_sample():
     arm = arms.reference()
-    b = brake(arm, np.deg2rad(arms.QF_DEG), np.zeros(3), t_start=0.3)
-    assert b.t.shape == (1,) and b.stop_speed == 0.0
+    b = braking_motion(arm, np.deg2rad(arms.QF_DEG), np.zeros(3), t_start=0.3)
+    assert b.t.shape == (1,) and not np.any(b.qd)

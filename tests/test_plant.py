@@ -8,7 +8,7 @@ import pytest
 
 import dynshape as ds
 from arms import Q0_FIG3_DEG, reference, ur5
-from dynshape.plant import (
+from dynshape.simulation.plant import (
     TASK_SENSOR,
     TASK_SITE,
     brake_name,

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from dynshape.cli import main
-from dynshape.report import write_report
-from dynshape.study import EXPERIMENT_NAMES, StudyConfig, run_study
+from dynshape.experiments.study import EXPERIMENT_NAMES, StudyConfig, run_study
+from dynshape.report.markdown import write_report
 
 FIGURES = [
     "fig3_path_umax", "fig4_error_clouds", "fig5a_phase1", "fig5b_reference_path", "fig5c_hitting_path",

@@ -7,10 +7,10 @@ import numpy as np
 
 import dynshape as ds
 from arms import Q0_FIG3_DEG, QF_DEG, reference
-from dynshape.hitting import bat_and_ball, bat_frames, evaluate_hits
+from dynshape.experiments.hitting import bat_and_ball, bat_frames, evaluate_hits
+from dynshape.experiments.scene import BALL_BODY, add_bat_and_ball
 from dynshape.nominal import nominal_torque
-from dynshape.plant import TASK_SITE, build_model, build_spec
-from dynshape.scene import BALL_BODY, add_bat_and_ball
+from dynshape.simulation.plant import TASK_SITE, build_model, build_spec
 
 
 def test_mujoco_contact_matches_the_fast_evaluator_on_a_swing():

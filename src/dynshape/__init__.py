@@ -3,7 +3,8 @@
 Plans robot-arm motions whose output-controllability direction u_max points along the path, so
 that torque noise pushes the end-effector along its path instead of across it.
 
-Data flows one way: model -> analysis -> planning -> simulation -> evaluation -> report.
+One concept per folder, data flowing one way: model -> dynamics -> analysis -> planning and
+simulation -> experiments -> report -> CLI (``dynshape.paper`` holds the paper's constants).
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ from dynshape.analysis import (
     singular_directions,
     singular_directions_along,
 )
-from dynshape.ensemble import Ensemble
 from dynshape.errors import (
     DynshapeError,
     InfeasibleError,
@@ -29,11 +29,18 @@ from dynshape.errors import (
     SimulationError,
     UnknownFrameError,
 )
+from dynshape.experiments.section2 import Section2Result, reproduce_section2
 from dynshape.model import Arm, reference_arm, reference_urdf_path
-from dynshape.noise import GaussianWhiteNoise, NoiseModel
 from dynshape.planning import HittingPlan, PlannerSettings, comparison_plan, plan_hit
-from dynshape.section2 import Section2Result, reproduce_section2
-from dynshape.simulate import Brake, RolloutEngine, make_engine, monte_carlo
+from dynshape.simulation import (
+    Brake,
+    Ensemble,
+    GaussianWhiteNoise,
+    NoiseModel,
+    RolloutEngine,
+    make_engine,
+    monte_carlo,
+)
 from dynshape.trajectory import (
     ConcatenatedTrajectory,
     CubicSplineTrajectory,

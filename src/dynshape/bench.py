@@ -3,10 +3,10 @@
 :func:`run_benchmarks` times, on the reference arm's Fig. 3 swing (RK4 at 1 ms, noise included,
 one thread unless stated):
 
-- the compiled simulator (:class:`~dynshape.fast_engine.NumbaEngine`, noise drawn inside its kernel,
+- the compiled simulator (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, noise drawn inside its kernel,
   bit-identical to the noise model's per-trial streams);
-- ``mujoco.rollout`` through :class:`~dynshape.mujoco_engine.MujocoEngine` (RK4 and Euler, 1 and
-  2 threads; noise drawn by the noise model, as :func:`~dynshape.simulate.monte_carlo` does);
+- ``mujoco.rollout`` through :class:`~dynshape.simulation.mujoco_engine.MujocoEngine` (RK4 and Euler, 1 and
+  2 threads; noise drawn by the noise model, as :func:`~dynshape.simulation.base.monte_carlo` does);
 - a Python loop of RK4 over ``pinocchio.aba`` on a subset of trials, extrapolated;
 - the same for a 6-joint arm (UR5 of ``example-robot-data``) when that package is installed;
 - the planning time of the reference hit (warm) and the wall time of ``dynshape reproduce``.
@@ -118,11 +118,11 @@ def _ur5_arm():
 
 
 def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) -> dict[str, object]:
-    from dynshape.fast_engine import NumbaEngine
-    from dynshape.mujoco_engine import MujocoEngine
-    from dynshape.noise import GaussianWhiteNoise
+    from dynshape.experiments.section2 import fig3_trajectory
     from dynshape.nominal import nominal_torque
-    from dynshape.section2 import fig3_trajectory
+    from dynshape.simulation.mujoco_engine import MujocoEngine
+    from dynshape.simulation.noise import GaussianWhiteNoise
+    from dynshape.simulation.numba_engine import NumbaEngine
     from dynshape.trajectory import QuinticTrajectory
 
     if arm.n == 3:

@@ -214,10 +214,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
+    from dynshape.experiments.study import EXPERIMENT_NAMES, StudyConfig, run_study
     from dynshape.fileio import check_writable_folder
-    from dynshape.report import write_report
-    from dynshape.simulate import ENGINES
-    from dynshape.study import EXPERIMENT_NAMES, StudyConfig, run_study
+    from dynshape.report.markdown import write_report
+    from dynshape.simulation.engines import ENGINES
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

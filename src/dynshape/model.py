@@ -254,14 +254,23 @@ class Arm:
         pin.framesForwardKinematics(self._model, self._data, qv)
         return np.array(self._data.oMf[self._fid].rotation, dtype=float)
 
-    def joint_positions(self, q: ArrayLike) -> Matrix:
-        """Task coordinates (n + 1, m) [m] of every joint origin, then the task point (to draw the arm)."""
+    def joint_origins(self, q: ArrayLike) -> Matrix:
+        """World positions (n + 1, 3) [m] of every joint origin, then the task point."""
         qv = self.check_q(q)
         pin.framesForwardKinematics(self._model, self._data, qv)
-        axes = list(self._axes)
-        joints = [np.asarray(self._data.oMi[j].translation)[axes] for j in range(1, self._model.njoints)]
-        joints.append(np.asarray(self._data.oMf[self._fid].translation)[axes])
+        joints = [np.asarray(self._data.oMi[j].translation) for j in range(1, self._model.njoints)]
+        joints.append(np.asarray(self._data.oMf[self._fid].translation))
         return np.array(joints, dtype=float)
+
+    def joint_positions(self, q: ArrayLike) -> Matrix:
+        """Task coordinates (n + 1, m) [m] of every joint origin, then the task point (to draw the arm)."""
+        return self.joint_origins(q)[:, list(self._axes)]
+
+    def reach(self) -> tuple[Vector, float]:
+        """(base (m,) [m], radius [m]): the first joint's task coordinates and an upper bound on the
+        reach (the sum of the distances between successive joint origins and the task point)."""
+        pts = self.joint_origins(np.zeros(self.n))
+        return pts[0, list(self._axes)], float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
 
     def jacobian(self, q: ArrayLike) -> Matrix:
         """Task Jacobian J = dp/dq (m, n) in [m/rad]: task velocity is ``J @ qd``."""

@@ -1,4 +1,7 @@
-"""The nominal torque of a trajectory, sampled at the control period: what an open-loop controller sends.
+"""The one sampled-motion record, :class:`NominalTorque`, and :func:`nominal_torque` that fills it.
+
+A motion sampled at the control period with its torque is what an open-loop controller sends; a
+plan's swing, its braking and the comparison trajectories are all this record.
 
 Every trajectory (a hitting plan, a comparison trajectory) is exported the same way, so the
 simulator treats them all alike:
@@ -10,8 +13,8 @@ simulator treats them all alike:
   period to high order, which is what makes an open-loop replay land on the target. The last row,
   which has no period after it, repeats the last sample's torque.
 
-Inverse dynamics runs batched: compiled closed forms for planar chains
-(:func:`dynshape.planar_chain.inverse_dynamics_batch`), Pinocchio's RNEA for other arms.
+Inverse dynamics runs batched through :class:`dynshape.dynamics.Dynamics` (compiled closed forms
+for planar chains, Pinocchio's RNEA for other arms).
 """
 
 from __future__ import annotations
@@ -21,9 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from dynshape.dynamics import Dynamics
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
-from dynshape.planar_chain import inverse_dynamics_batch
 from dynshape.trajectory import JointTrajectory, sample_times
 from dynshape.validation import as_positive
 
@@ -63,9 +66,9 @@ class NominalTorque:
     control_period: float
 
     def __post_init__(self) -> None:
+        if self.t.ndim != 1 or self.t.shape[0] < 1:
+            raise InvalidInputError(f"`t` must be a non-empty vector of sample times, got shape {self.t.shape}")
         k = self.t.shape[0]
-        if k < 2:
-            raise InvalidInputError(f"a nominal torque needs at least 2 samples, got {k}")
         n = self.q.shape[1] if self.q.ndim == 2 else -1
         for name in ("q", "qd", "qdd", "tau", "tau_hold"):
             arr = getattr(self, name)
@@ -118,12 +121,13 @@ def nominal_torque(
             f"{np.rad2deg(smp.q[k, j]):.2f} deg at t = {t[k]:.4f} s; allowed "
             f"[{np.rad2deg(arm.lower_limits[j]):.1f}, {np.rad2deg(arm.upper_limits[j]):.1f}] deg"
         )
-    tau = inverse_dynamics_batch(arm, smp.q, smp.qd, smp.qdd)
+    dyn = Dynamics(arm)
+    tau = dyn.inverse_dynamics(smp.q, smp.qd, smp.qdd)
     # Period averages by 4-point Gauss-Legendre quadrature on each [t_k, t_k+1).
     mids = 0.5 * (t[:-1] + t[1:])
     nodes = (mids[:, None] + 0.5 * dt * _GL_NODES[None, :]).ravel()
     sub = trajectory.evaluate(np.clip(nodes, trajectory.t_start, trajectory.t_end))
-    tau_nodes = inverse_dynamics_batch(arm, sub.q, sub.qd, sub.qdd).reshape(len(mids), 4, arm.n)
+    tau_nodes = dyn.inverse_dynamics(sub.q, sub.qd, sub.qdd).reshape(len(mids), 4, arm.n)
     hold = 0.5 * np.einsum("g,kgn->kn", _GL_WEIGHTS, tau_nodes)
     tau_hold = np.vstack([hold, tau[-1:]])
     return NominalTorque(

@@ -1,30 +1,27 @@
 """The dynamics-shaping planner (paper section III): phases 1-3, braking, comparison trajectories.
 
-``plan_hit(arm, target, velocity)`` is the entry point; each phase is its own module with one
+``plan_hit(arm, target, velocity)`` is the entry point (:mod:`~dynshape.planning.plan`); it returns
+a :class:`HittingPlan` (:mod:`~dynshape.planning.result`: the result, its checks and files) under
+:class:`PlannerSettings` (:mod:`~dynshape.planning.settings`). Each phase is its own module with one
 small public function: :func:`hitting_configurations` (phase 1), :func:`reference_path`
-(phase 2), :func:`swing_trajectory` (phase 3), :func:`brake`; :func:`comparison_plan` builds the
-``fig3``, ``baseline`` and ``hit-config-only`` trajectories of DESIGN §4.
+(phase 2), :func:`swing_trajectory` (phase 3), :func:`braking_motion`; :func:`comparison_plan`
+builds the ``fig3``, ``baseline`` and ``hit-config-only`` trajectories of DESIGN §4.
 """
 
-from dynshape.planning.braking import Braking, brake
+from dynshape.planning.braking import braking_motion
 from dynshape.planning.comparison import COMPARISONS, comparison_plan, fig3_trajectory
 from dynshape.planning.ik import NumericalIK, Planar2RIK, TargetIK, default_ik, project_to_target
 from dynshape.planning.phase1 import HitFamily, Phase1Result, SearchHistory, hitting_configurations
 from dynshape.planning.phase2 import ReferencePath, reference_path
 from dynshape.planning.phase3 import SwingTrajectory, hitting_joint_velocity, swing_trajectory
-from dynshape.planning.plan import (
-    HittingPlan,
-    PlanDetails,
-    PlannerSettings,
-    plan_from_trajectory,
-    plan_hit,
-    reach,
-)
+from dynshape.planning.plan import plan_from_trajectory, plan_hit
+from dynshape.planning.result import HittingPlan, PlanDetails
+from dynshape.planning.settings import DEFAULT_SETTINGS, PlannerSettings
 from dynshape.planning.verify import Check, PlanCheck, verify_plan
 
 __all__ = [
     "COMPARISONS",
-    "Braking",
+    "DEFAULT_SETTINGS",
     "Check",
     "HitFamily",
     "HittingPlan",
@@ -38,7 +35,7 @@ __all__ = [
     "SearchHistory",
     "SwingTrajectory",
     "TargetIK",
-    "brake",
+    "braking_motion",
     "comparison_plan",
     "default_ik",
     "fig3_trajectory",
@@ -47,7 +44,6 @@ __all__ = [
     "plan_from_trajectory",
     "plan_hit",
     "project_to_target",
-    "reach",
     "reference_path",
     "swing_trajectory",
     "verify_plan",

@@ -5,7 +5,7 @@ the hit until the task speed falls below ``speed_tol`` (0.001 m/s). The damper i
 (``M^-1 C_b`` reaches ~1.7e4 1/s), never integrated by a plain explicit update at the control
 period:
 
-- planar chains (:mod:`dynshape.planar_chain`): compiled RK4 in sub-steps of each control period
+- planar chains (:mod:`dynshape.dynamics.planar`): compiled RK4 in sub-steps of each control period
   short against the damper's fastest time constant (``h lambda_max <= 0.25`` at the start, RK4
   being stable to 2.78), the integral of the damper torque carried along so that its period
   average is exact to the integrator's accuracy;
@@ -18,26 +18,23 @@ The period average is what a controller holds over each period.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import OptimizeResult  # solve_ivp returns a subclass
 
-from dynshape.errors import InvalidInputError, SimulationError
+from dynshape.dynamics import Dynamics
+from dynshape.errors import SimulationError
 from dynshape.model import Arm
-from dynshape.nominal import DEFAULT_CONTROL_PERIOD
-from dynshape.planning import _fast
-from dynshape.planning._kernel import Kernel
+from dynshape.nominal import DEFAULT_CONTROL_PERIOD, NominalTorque
+from dynshape.paper import BRAKE_DAMPING, STOP_SPEED
+from dynshape.planning import _integrators as _fast
 from dynshape.validation import as_array, as_positive
 
-__all__ = ["DEFAULT_BRAKE_DAMPING", "Braking", "brake"]
+__all__ = ["braking_motion", "damper_torque"]
 
 Array = NDArray[np.float64]
-#: The paper's C_b diagonal in [N m s/rad].
-DEFAULT_BRAKE_DAMPING = (500.0, 250.0, 300.0)
 Rhs = Callable[[float, Array], Array]
 _SUB = 8  # quadrature sub-intervals per control period
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(4)
@@ -45,59 +42,36 @@ _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(4)
 _H_LAMBDA = 0.25
 
 
-@dataclass(frozen=True)
-class Braking:
-    """The nominal braking motion on the control grid, from the hit to the stop.
-
-    ``t`` (K,) [s] uniform, ``t[0]`` the hitting time; ``q``, ``qd``, ``qdd`` (K, n);
-    ``tau`` (K, n) the damper torque at the samples and ``tau_hold`` (K, n) its average over
-    each period [t_k, t_k+1) (the last row repeats ``tau``), in [N m]; ``stop_speed`` the task
-    speed at the last sample [m/s].
-    """
-
-    t: Array
-    q: Array
-    qd: Array
-    qdd: Array
-    tau: Array
-    tau_hold: Array
-    stop_speed: float
-
-    def __post_init__(self) -> None:
-        k = self.t.shape[0]
-        for name in ("q", "qd", "qdd", "tau", "tau_hold"):
-            arr = getattr(self, name)
-            if arr.ndim != 2 or arr.shape[0] != k:
-                raise InvalidInputError(f"`{name}` must have shape ({k}, n), got {arr.shape}")
-
-
 def damper_torque(qd: Array, damping: Array, limits: Array) -> Array:
     """Saturated damper torque (..., n) [N m] for joint velocities ``qd`` (..., n) [rad/s]."""
     return np.clip(-damping * qd, -limits, limits)
 
 
-def brake(
+def braking_motion(
     arm: Arm,
     q: ArrayLike,
     qd: ArrayLike,
     *,
     t_start: float = 0.0,
-    damping: ArrayLike = DEFAULT_BRAKE_DAMPING,
-    speed_tol: float = 1e-3,
+    damping: ArrayLike = BRAKE_DAMPING,
+    speed_tol: float = STOP_SPEED,
     control_period: float = DEFAULT_CONTROL_PERIOD,
     max_time: float = 5.0,
-) -> Braking:
+) -> NominalTorque:
     """Brake from ``q`` (n,) [rad], ``qd`` (n,) [rad/s] at ``t_start`` [s] until |ṗ| < ``speed_tol``.
 
     The motion ends at the first control-grid sample whose task speed is below ``speed_tol``
-    [m/s]; an arm already that slow gives a single sample.
+    [m/s]; an arm already that slow gives a single sample. Returned as the one sampled-motion
+    record: ``t`` (K,) [s] uniform from ``t_start``; ``q``, ``qd``, ``qdd`` (K, n); ``tau`` (K, n)
+    the damper torque at the samples and ``tau_hold`` (K, n) its average over each period
+    [t_k, t_k+1) (the last row repeats ``tau``), in [N m].
 
     Raises
     ------
     SimulationError
         If the integrator fails or the arm has not stopped after ``max_time`` [s].
     """
-    kern = Kernel(arm)
+    dyn = Dynamics(arm)
     n = arm.n
     q0 = arm.check_q(q)
     qd0 = as_array("qd", qd, shape=(n,))
@@ -107,31 +81,30 @@ def brake(
     limits = arm.torque_limits
 
     t_max = as_positive("max_time", max_time)
-    if kern.chain is not None:
-        ts, ys, hold = _brake_compiled(kern, q0, qd0, c_b, limits, tol, dt, t_max)
+    if dyn.planar is not None:
+        ts, ys, hold = _brake_compiled(dyn, q0, qd0, c_b, limits, tol, dt, t_max)
     else:
-        ts, ys, hold = _brake_radau(kern, q0, qd0, c_b, limits, tol, dt, t_max)
+        ts, ys, hold = _brake_radau(dyn, q0, qd0, c_b, limits, tol, dt, t_max)
     qs, qds = ys[:n].T.copy(), ys[n:].T.copy()
     tau = damper_torque(qds, c_b, limits)
-    qdd = kern.forward_dynamics_batch(qs, qds, tau)
+    qdd = dyn.forward_dynamics(qs, qds, tau)
     tau_hold = tau.copy() if ts.size == 1 else np.vstack([hold, tau[-1:]])
-    speed = float(np.linalg.norm(kern.jacobian(qs[-1]) @ qds[-1]))
-    return Braking(t=t_start + ts, q=qs, qd=qds, qdd=qdd, tau=tau, tau_hold=tau_hold,
-                   stop_speed=speed)
+    return NominalTorque(t=t_start + ts, q=qs, qd=qds, qdd=qdd, tau=tau, tau_hold=tau_hold,
+                         control_period=dt)
 
 
 def _brake_compiled(
-    kern: Kernel, q0: Array, qd0: Array, c_b: Array, limits: Array, tol: float, dt: float,
+    dyn: Dynamics, q0: Array, qd0: Array, c_b: Array, limits: Array, tol: float, dt: float,
     t_max: float,
 ) -> tuple[Array, Array, Array]:
     """(grid (K,), states (2n, K), period averages (K - 1, n)) by compiled sub-stepped RK4."""
-    chain = kern.chain
+    chain = dyn.planar
     assert chain is not None
-    rate = float(np.max(np.linalg.eigvals(np.linalg.solve(kern.mass_matrix(q0), np.diag(c_b))).real))
+    rate = float(np.max(np.linalg.eigvals(np.linalg.solve(dyn.mass_matrix(q0), np.diag(c_b))).real))
     n_sub = max(1, int(np.ceil(dt * rate / _H_LAMBDA)))
     periods = int(np.ceil(t_max / dt - 1e-9))
-    ys = np.empty((periods + 1, 2 * kern.n))
-    hold = np.empty((periods, kern.n))
+    ys = np.empty((periods + 1, 2 * dyn.n))
+    hold = np.empty((periods, dyn.n))
     rows = _fast.brake_rk4(chain.table, chain.tip, chain.gravity, q0, qd0, c_b, limits, dt, n_sub,
                            tol, periods, ys, hold)
     if rows < 0:
@@ -140,21 +113,20 @@ def _brake_compiled(
 
 
 def _brake_radau(
-    kern: Kernel, q0: Array, qd0: Array, c_b: Array, limits: Array, tol: float, dt: float,
+    dyn: Dynamics, q0: Array, qd0: Array, c_b: Array, limits: Array, tol: float, dt: float,
     t_max: float,
 ) -> tuple[Array, Array, Array]:
     """The same by SciPy Radau with Pinocchio (any arm)."""
-    n = kern.n
+    n = dyn.n
 
     def rhs(_t: float, y: Array) -> Array:
         tau = damper_torque(y[n:], c_b, limits)
-        return np.concatenate([y[n:], kern.forward_dynamics(y[:n], y[n:], tau)])
+        return np.concatenate([y[n:], dyn.forward_dynamics(y[:n], y[n:], tau)])
 
     def jac(_t: float, y: Array) -> Array:
         qv, qdv = y[:n], y[n:]
         tau = damper_torque(qdv, c_b, limits)
-        d_q, d_v, d_tau = (np.asarray(a) for a in pin.computeABADerivatives(
-            kern.model, kern.data, qv, qdv, tau))
+        d_q, d_v, d_tau = dyn.forward_dynamics_derivatives(qv, qdv, tau)
         free = np.abs(c_b * qdv) < limits  # unsaturated joints feel the damper
         out = np.zeros((2 * n, 2 * n))
         out[:n, n:] = np.eye(n)
@@ -163,7 +135,7 @@ def _brake_radau(
         return out
 
     def speed(y: Array) -> float:
-        return float(np.linalg.norm(kern.jacobian(y[:n]) @ y[n:]))
+        return float(np.linalg.norm(dyn.jacobian(y[:n]) @ y[n:]))
 
     def slow(_t: float, y: Array) -> float:
         return speed(y) - 0.5 * tol

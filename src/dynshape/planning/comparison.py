@@ -20,23 +20,17 @@ from numpy.typing import ArrayLike
 
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
+from dynshape.paper import FIG3_DURATION, FIG3_Q0_DEG, FIG3_QF_DEG
 from dynshape.planning.ik import project_to_target
-from dynshape.planning.plan import (
-    DEFAULT_SETTINGS,
-    HittingPlan,
-    PlannerSettings,
-    plan_from_trajectory,
-)
+from dynshape.planning.plan import plan_from_trajectory
+from dynshape.planning.result import HittingPlan
+from dynshape.planning.settings import DEFAULT_SETTINGS, PlannerSettings
 from dynshape.trajectory import QuinticTrajectory
 
-__all__ = ["COMPARISONS", "FIG3_Q0_DEG", "FIG3_QF_DEG", "comparison_plan", "fig3_trajectory"]
+__all__ = ["COMPARISONS", "comparison_plan", "fig3_trajectory"]
 
 #: Names accepted by :func:`comparison_plan`.
 COMPARISONS = ("fig3", "baseline", "hit-config-only")
-#: The paper's Fig. 3 start and goal configurations in [deg].
-FIG3_Q0_DEG = (26.85, 118.0, 16.25)
-FIG3_QF_DEG = (64.34, 70.35, -95.07)
-FIG3_DURATION = 0.3
 
 
 def fig3_trajectory(

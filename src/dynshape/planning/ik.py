@@ -21,12 +21,11 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from dynshape.dynamics import Dynamics
 from dynshape.errors import InvalidInputError, ModelError
 from dynshape.model import Arm
-from dynshape.planning._kernel import Kernel
 from dynshape.validation import as_vector
 
 __all__ = ["NumericalIK", "Planar2RIK", "TargetIK", "default_ik", "project_to_target"]
@@ -93,19 +92,16 @@ class Planar2RIK(TargetIK):
         super().__init__(arm, target, free_joint=0)
         if arm.n != 3 or arm.m != 2:
             raise ModelError(f"Planar2RIK needs a 3-joint arm with a planar task, got n={arm.n}, m={arm.m}")
-        kern = Kernel(arm)
+        dyn = Dynamics(arm)
         zero = np.zeros(3)
-        pin_data = kern.data
-        pin.forwardKinematics(kern.model, pin_data, zero)
-        joints = [pin_data.oMi[j].translation[list(arm.task_axes)].copy() for j in (1, 2, 3)]
-        tip = kern.position(zero)
+        *joints, tip = arm.joint_positions(zero)
         self._o = joints[0]
         self._b = np.array([joints[1] - joints[0], joints[2] - joints[1], tip - joints[2]])
         self._len = np.linalg.norm(self._b, axis=1)
         self._alpha = np.arctan2(self._b[:, 1], self._b[:, 0])
         rng = np.random.default_rng(12345)
         for q in rng.uniform(-np.pi, np.pi, size=(4, 3)):
-            if np.max(np.abs(self._fk(q) - kern.position(q))) > 1e-9:
+            if np.max(np.abs(self._fk(q) - dyn.position(q))) > 1e-9:
                 raise ModelError(
                     f"'{arm.urdf_path.name}' is not a planar 3R chain in its task plane; "
                     "use NumericalIK"
@@ -168,7 +164,7 @@ class NumericalIK(TargetIK):
         self.seeds = default if seeds is None else np.asarray(seeds, float).reshape(-1, rest)
         self.n_branches = len(self.seeds)
         self._others = [j for j in range(arm.n) if j != free_joint]
-        self._kern = Kernel(arm)
+        self._kern = Dynamics(arm)
         self._tol = tol
         self._iters = max_iterations
 
@@ -202,12 +198,12 @@ def project_to_target(arm: Arm, q: ArrayLike, target: ArrayLike, *, tol: float =
 
     Raises ``InvalidInputError`` if it does not converge within 50 steps.
     """
-    kern = Kernel(arm)
+    dyn = Dynamics(arm)
     qv = arm.check_q(q).copy()
     p = as_vector("target", target, arm.m)
     for _ in range(50):
-        err = p - kern.position(qv)
+        err = p - dyn.position(qv)
         if np.linalg.norm(err) < tol:
             return qv
-        qv += np.linalg.pinv(kern.jacobian(qv)) @ err
+        qv += np.linalg.pinv(dyn.jacobian(qv)) @ err
     raise InvalidInputError(f"cannot move {np.rad2deg(q).round(3).tolist()} deg onto the target {p}")

@@ -26,10 +26,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
+from dynshape import paper
 from dynshape.analysis import axis_angle
+from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
-from dynshape.planning._kernel import Kernel
 from dynshape.planning.ik import TargetIK, default_ik
 from dynshape.validation import as_count, as_positive, as_vector
 
@@ -38,7 +39,7 @@ __all__ = ["METHODS", "HitFamily", "Phase1Result", "SearchHistory", "hitting_con
 Array = NDArray[np.float64]
 METHODS = ("scan", "random")
 #: The paper's stopping threshold, 0.001 deg, in [rad].
-DEFAULT_EPS = np.deg2rad(1e-3)
+DEFAULT_EPS = np.deg2rad(paper.EPS_DEG)
 
 
 @dataclass(frozen=True)
@@ -106,14 +107,14 @@ class _Objective:
     """Deviation of u_max from u_t at configurations on the target, counting evaluations."""
 
     def __init__(self, arm: Arm, ik: TargetIK, direction: Array) -> None:
-        self.kern, self.ik, self.u_t, self.count = Kernel(arm), ik, direction, 0
+        self.dyn, self.ik, self.u_t, self.count = Dynamics(arm), ik, direction, 0
 
     def at(self, r: float, branch: int, near: Array | None = None) -> tuple[Array, float, Array]:
         self.count += 1
         q = self.ik.solve(r, branch, near=near)
         if not np.all(np.isfinite(q)):
             return q, np.inf, np.full(len(self.u_t), np.nan)
-        u, _ = self.kern.u_max(q)
+        u, _ = self.dyn.u_max(q)
         return q, float(axis_angle(u, self.u_t)), u
 
     def sweep(self, rs: Array, branch: int) -> tuple[Array, Array, Array]:
@@ -124,7 +125,7 @@ class _Objective:
         u = np.full((rs.size, len(self.u_t)), np.nan)
         dev = np.full(rs.size, np.inf)
         if np.any(ok):
-            u[ok] = self.kern.u_max_each(q[ok])[0]
+            u[ok] = self.dyn.u_max(q[ok])[0]
             dev[ok] = axis_angle(u[ok], self.u_t)
         return q, dev, u
 
@@ -296,7 +297,7 @@ def _families(arm: Arm, obj: _Objective, found: list) -> tuple[HitFamily, ...]:
             out[same[0]] = HitFamily(f.q, f.parameter, f.branch, f.deviation, f.ratio,
                                      f.within_limits, f.found + 1)
             continue
-        _, ratio = obj.kern.u_max(q)
+        _, ratio = obj.dyn.u_max(q)
         out.append(HitFamily(q=q, parameter=float(r), branch=int(b), deviation=float(dev),
                              ratio=ratio, within_limits=arm.within_limits(q)))
     return tuple(out)

@@ -25,10 +25,10 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 
 from dynshape.analysis import axis_angle
+from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
-from dynshape.planning import _fast
-from dynshape.planning._kernel import Kernel
+from dynshape.planning import _integrators as _fast
 from dynshape.validation import as_array, as_count, as_nonnegative, as_positive, as_vector
 
 __all__ = ["ReferencePath", "reference_path"]
@@ -130,7 +130,7 @@ def reference_path(
     InfeasibleError
         If the path ends (joint limit, stall) before it has any length.
     """
-    kern = Kernel(arm)
+    dyn = Dynamics(arm)
     q0 = arm.check_q(q_hit, "q_hit")
     d = as_vector("direction", direction, arm.m)
     if np.linalg.norm(d) == 0:
@@ -142,17 +142,17 @@ def reference_path(
         as_nonnegative(name, v)
     r_max = as_positive("max_distance", max_distance)
     n = arm.n
-    p_h = kern.position(q0)
+    p_h = dyn.position(q0)
     t_max = as_positive("max_time", max_time)
     y0 = np.concatenate([q0, np.zeros(n)])
-    if kern.u_chain is not None:
-        dense, t_end, reason = _integrate_compiled(kern, y0, p_h, u_t, k_s, c_p, r_max, t_max,
+    if dyn.planar_u_max is not None:
+        dense, t_end, reason = _integrate_compiled(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max,
                                                    as_positive("step", step))
     else:
-        dense, t_end, reason = _integrate_scipy(kern, y0, p_h, u_t, k_s, c_p, r_max, t_max, rtol)
+        dense, t_end, reason = _integrate_scipy(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max, rtol)
     fine = np.linspace(0.0, t_end, 4000)
     y = dense(fine)
-    pts = kern.position_batch(np.ascontiguousarray(y[:n].T))
+    pts = dyn.position(np.ascontiguousarray(y[:n].T))
     s_fine = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
     if s_fine[-1] < 1e-6:
         raise InfeasibleError(f"phase 2 made no path from q_hit (it stopped at once: {reason})")
@@ -161,9 +161,9 @@ def reference_path(
     ys = dense(t)
     q, qd = ys[:n].T.copy(), ys[n:].T.copy()
     q[0], qd[0] = q0, 0.0
-    p = kern.position_batch(q)
-    u = kern.u_max_batch(q)
-    vel = kern.task_velocity_batch(q, qd)
+    p = dyn.position(q)
+    u = dyn.u_max_along(q)
+    vel = dyn.task_velocity(q, qd)
     speed = np.linalg.norm(vel, axis=1)
     align = np.where(speed > 1e-9, axis_angle(u, vel), np.nan)
     return ReferencePath(t=t, s=s, q=q, qd=qd, p=p, u_max=u, alignment=align, stop_reason=reason)
@@ -173,11 +173,11 @@ Dense = Callable[[Array], Array]
 
 
 def _integrate_compiled(
-    kern: Kernel, y0: Array, p_h: Array, u_t: Array, k_s: float, c_p: Array, r_max: float,
+    dyn: Dynamics, y0: Array, p_h: Array, u_t: Array, k_s: float, c_p: Array, r_max: float,
     t_max: float, step: float,
 ) -> tuple[Dense, float, str]:
     """Compiled RK4; dense output (2n, K) by cubic Hermite interpolation of the steps."""
-    chain, arm, n = kern.u_chain, kern.arm, kern.n
+    chain, arm, n = dyn.planar_u_max, dyn.arm, dyn.n
     assert chain is not None
     steps = int(np.ceil(t_max / step))
     ys = np.empty((steps + 1, 2 * n))
@@ -199,24 +199,24 @@ def _integrate_compiled(
 
 
 def _integrate_scipy(
-    kern: Kernel, y0: Array, p_h: Array, u_t: Array, k_s: float, c_p: Array, r_max: float,
+    dyn: Dynamics, y0: Array, p_h: Array, u_t: Array, k_s: float, c_p: Array, r_max: float,
     t_max: float, rtol: float,
 ) -> tuple[Dense, float, str]:
     """SciPy RK45 with Pinocchio (any arm)."""
-    arm, n = kern.arm, kern.n
+    arm, n = dyn.arm, dyn.n
     lo, hi = arm.lower_limits, arm.upper_limits
 
     def rhs(_t: float, y: Array) -> Array:
         q, qd = y[:n], y[n:]
-        u, _ = kern.u_max(q)
-        off = p_h - kern.position(q)
+        u, _ = dyn.u_max(q)
+        off = p_h - dyn.position(q)
         x = float(u @ off) if np.linalg.norm(off) > 1e-9 else float(u @ u_t)
         f = -k_s * (1.0 if x >= 0 else -1.0) * u
-        tau = -c_p * qd + kern.jacobian(q).T @ f
-        return np.concatenate([qd, kern.forward_dynamics(q, qd, tau)])
+        tau = -c_p * qd + dyn.jacobian(q).T @ f
+        return np.concatenate([qd, dyn.forward_dynamics(q, qd, tau)])
 
     def far(_t: float, y: Array) -> float:
-        return float(np.linalg.norm(kern.position(y[:n]) - p_h) - r_max)
+        return float(np.linalg.norm(dyn.position(y[:n]) - p_h) - r_max)
 
     events = [far]
     for j in range(n):

@@ -24,10 +24,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
+from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.nominal import DEFAULT_CONTROL_PERIOD
-from dynshape.planning._kernel import Kernel
 from dynshape.planning.phase2 import ReferencePath
 from dynshape.trajectory import CubicSplineTrajectory
 from dynshape.validation import as_count, as_positive, as_vector
@@ -77,16 +77,16 @@ def hitting_joint_velocity(
     """Eq. (6): ``(qd_h (n,) [rad/s], k (n,))`` at ``q_hit`` (n,) for ``hit_velocity`` (m,) [m/s]."""
     q = arm.check_q(q_hit, "q_hit")
     v = as_vector("hit_velocity", hit_velocity, arm.m)
-    kern = Kernel(arm)
-    jac = kern.jacobian(q)
+    dyn = Dynamics(arm)
+    jac = dyn.jacobian(q)
     pinv = np.linalg.pinv(jac)
     null = np.eye(arm.n) - pinv @ jac
     if isinstance(k, str):
         if k != "auto":
             raise InvalidInputError(f"`k` must be 'auto', a number or a vector of {arm.n}, got '{k}'")
-        u, _ = kern.u_max(q)
+        u, _ = dyn.u_max(q)
         u = u if u @ v >= 0 else -u
-        w = np.linalg.solve(kern.mass_matrix(q), jac.T @ u)
+        w = np.linalg.solve(dyn.mass_matrix(q), jac.T @ u)
         kv = np.linalg.norm(v) * w / np.linalg.norm(jac @ w)
     else:
         arr = np.asarray(k, dtype=float)
@@ -94,19 +94,19 @@ def hitting_joint_velocity(
     return pinv @ v + null @ kv, kv
 
 
-def torque_ratio(kern: Kernel, traj: CubicSplineTrajectory, dt: float) -> Array:
+def torque_ratio(dyn: Dynamics, traj: CubicSplineTrajectory, dt: float) -> Array:
     """Max |tau| / limit per joint (n,) over the samples and 4-node period averages on the grid."""
     t = traj.t_start + dt * np.arange(round(traj.duration / dt) + 1)
     mids = 0.5 * (t[:-1] + t[1:])
     nodes = np.clip((mids[:, None] + 0.5 * dt * _GL_NODES).ravel(), traj.t_start, traj.t_end)
     tt = np.concatenate([t, nodes])
     s = traj.evaluate(tt)
-    tau = kern.inverse_dynamics_batch(s.q, s.qd, s.qdd)
+    tau = dyn.inverse_dynamics(s.q, s.qd, s.qdd)
     avg = tau[t.size:].reshape(mids.size, 4, -1)
     w = np.polynomial.legendre.leggauss(4)[1]
     hold = 0.5 * np.einsum("g,kgn->kn", w, avg)
     peak = np.maximum(np.abs(tau[: t.size]).max(axis=0), np.abs(hold).max(axis=0))
-    return peak / kern.arm.torque_limits
+    return peak / dyn.arm.torque_limits
 
 
 def swing_trajectory(
@@ -144,7 +144,7 @@ def swing_trajectory(
         raise InvalidInputError("`hit_velocity` must be non-zero")
     dt = as_positive("control_period", control_period)
     count = as_count("n_via", n_via, minimum=2)
-    kern = Kernel(arm)
+    dyn = Dynamics(arm)
     big_l = path.length
     dist = big_l * np.linspace(0.0, 1.0, count)  # from p_0
     via = path.configuration_at(big_l - dist)
@@ -159,7 +159,7 @@ def swing_trajectory(
 
     def ratio(steps: int) -> float:
         if steps not in ratios:
-            ratios[steps] = torque_ratio(kern, build(steps), dt)
+            ratios[steps] = torque_ratio(dyn, build(steps), dt)
         return float(ratios[steps].max())
 
     n0 = max(count, round(2.0 * big_l / speed / dt))

@@ -1,7 +1,7 @@
 """Checks that a :class:`~dynshape.planning.plan.HittingPlan` recomputes from its own samples.
 
 Every check is recomputed with the public :class:`~dynshape.model.Arm` and
-:mod:`dynshape.analysis` (not the planner's fast kernel), so it is an independent look at the
+:mod:`dynshape.analysis` (not :class:`dynshape.dynamics.Dynamics`), so it is an independent look at the
 stored arrays.
 """
 

@@ -1,0 +1,184 @@
+"""The one front door for fast kinematics, dynamics and u_max of an :class:`~dynshape.model.Arm`.
+
+The public :class:`~dynshape.model.Arm` validates every argument, which costs more than the
+Pinocchio call itself inside the planner's loops (thousands of evaluations). :class:`Dynamics` skips
+validation (callers pass finite float64 arrays of the right shape) and takes a batch axis: every
+method accepts one configuration (n,) or a batch (K, n), batch axis first, and returns the same
+rank. Batches of a planar chain (:func:`dynshape.dynamics.planar.planar_chain`) run the compiled
+closed forms; everything else, and every single configuration, goes through Pinocchio (the closed
+forms pay for batches; one call is cheaper in Pinocchio), except u_max, which takes the closed form
+whenever it applies (a planar chain without in-plane gravity).
+
+u_max has one sign convention everywhere (:func:`canonical_sign`): its largest-magnitude component
+is positive; :meth:`Dynamics.u_max_along` instead keeps the sign continuous along a trajectory.
+
+**Not thread-safe**: a :class:`Dynamics` holds one ``pinocchio.Data``; make one per thread.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from dynshape.dynamics.planar import PlanarChain, planar_chain
+from dynshape.model import Arm
+
+__all__ = ["Dynamics", "canonical_sign", "continuous_sign"]
+
+Array = NDArray[np.float64]
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def canonical_sign(u: Array) -> Array:
+    """Flip each row of ``u`` (..., m) so that its largest-magnitude component is positive."""
+    idx = np.argmax(np.abs(u), axis=-1)
+    sign = np.sign(np.take_along_axis(u, idx[..., None], axis=-1))
+    sign[sign == 0] = 1.0
+    return u * sign
+
+
+def continuous_sign(u: Array) -> Array:
+    """Flip rows of ``u`` (K, m) so that each agrees in sign with the previous one (a smooth field)."""
+    if len(u) < 2:
+        return u
+    flip = np.concatenate([[1.0], np.sign(np.sum(u[1:] * u[:-1], axis=1))])
+    flip[flip == 0] = 1.0
+    return u * np.cumprod(flip)[:, None]
+
+
+class Dynamics:
+    """Fast kinematics, dynamics and u_max of ``arm``; inputs trusted, (n,) or (K, n), SI units.
+
+    Attributes
+    ----------
+    arm
+        The robot.
+    planar
+        The arm's planar-chain closed forms, or ``None`` (then Pinocchio is used throughout).
+    """
+
+    def __init__(self, arm: Arm) -> None:
+        self.arm = arm
+        self._model = arm.model
+        self._data = arm.model.createData()
+        self._fid = arm.model.getFrameId(arm.tip_frame)
+        self._axes = list(arm.task_axes)
+        self.planar: PlanarChain | None = planar_chain(arm)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.arm.n
+
+    @property
+    def m(self) -> int:
+        """Number of task coordinates."""
+        return self.arm.m
+
+    @property
+    def planar_u_max(self) -> PlanarChain | None:
+        """The planar chain when its closed-form u_max applies (no in-plane gravity), else ``None``."""
+        return self.planar if self.planar is not None and not self.planar.has_gravity else None
+
+    # -- kinematics ------------------------------------------------------------------------------
+    def position(self, q: Array) -> Array:
+        """Task point (m,) or (K, m) [m]."""
+        if q.ndim == 2:
+            if self.planar is not None:
+                return self.planar.position(q)
+            return np.array([self.position(row) for row in q]).reshape(len(q), self.m)
+        pin.framesForwardKinematics(self._model, self._data, q)
+        return self._data.oMf[self._fid].translation[self._axes].copy()
+
+    def jacobian(self, q: Array) -> Array:
+        """Task Jacobian (m, n) or (K, m, n) [m/rad]."""
+        if q.ndim == 2:
+            if self.planar is not None:
+                return self.planar.jacobian(q)
+            return np.array([self.jacobian(row) for row in q]).reshape(len(q), self.m, self.n)
+        jac = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)
+        return jac[self._axes, :].copy()
+
+    def task_velocity(self, q: Array, qd: Array) -> Array:
+        """J(q) q' (m,) or (K, m) [m/s]."""
+        if q.ndim == 2:
+            return np.einsum("kmn,kn->km", self.jacobian(q), qd)
+        return self.jacobian(q) @ qd
+
+    # -- dynamics --------------------------------------------------------------------------------
+    def mass_matrix(self, q: Array) -> Array:
+        """M(q) (n, n) or (K, n, n) [kg m^2], symmetric."""
+        if q.ndim == 2:
+            if self.planar is not None:
+                return self.planar.mass_matrix(q)
+            return np.array([self.mass_matrix(row) for row in q]).reshape(len(q), self.n, self.n)
+        mm = pin.crba(self._model, self._data, q)
+        return np.triu(mm) + np.triu(mm, 1).T
+
+    def inverse_dynamics(self, q: Array, qd: Array, qdd: Array) -> Array:
+        """tau = M qdd + h + g, (n,) or (K, n) [N m]."""
+        if q.ndim == 2:
+            if self.planar is not None:
+                return self.planar.inverse_dynamics(q, qd, qdd)
+            out = np.empty_like(q)
+            for i in range(q.shape[0]):
+                out[i] = pin.rnea(self._model, self._data, q[i], qd[i], qdd[i])
+            return out
+        return np.array(pin.rnea(self._model, self._data, q, qd, qdd), dtype=float)
+
+    def forward_dynamics(self, q: Array, qd: Array, tau: Array) -> Array:
+        """q'' (n,) or (K, n) [rad/s^2]."""
+        if q.ndim == 2:
+            if self.planar is not None:
+                return self.planar.forward_dynamics(q, qd, tau)
+            out = np.empty_like(q)
+            for i in range(q.shape[0]):
+                out[i] = pin.aba(self._model, self._data, q[i], qd[i], tau[i])
+            return out
+        return np.array(pin.aba(self._model, self._data, q, qd, tau), dtype=float)
+
+    def forward_dynamics_derivatives(self, q: Array, qd: Array, tau: Array) -> tuple[Array, Array, Array]:
+        """(dq''/dq, dq''/dq', dq''/dtau), each (n, n), at one state (Pinocchio's ABA derivatives, copied)."""
+        d_q, d_v, d_tau = pin.computeABADerivatives(self._model, self._data, q, qd, tau)
+        return np.array(d_q, dtype=float), np.array(d_v, dtype=float), np.array(d_tau, dtype=float)
+
+    # -- u_max (eq. (2)) ---------------------------------------------------------------------------
+    def output_matrix(self, q: Array) -> Array:
+        """The non-zero blocks of N (eq. (2)) side by side at one configuration, (m, n * n).
+
+        They have N's left singular vectors and values (N's other blocks are zero).
+        """
+        jac = self.jacobian(q)
+        minv = np.linalg.inv(self.mass_matrix(q))
+        if not self.arm.has_gravity:
+            return jac @ minv
+        step = -minv @ np.array(
+            pin.computeGeneralizedGravityDerivatives(self._model, self._data, q), dtype=float
+        )
+        blocks, power = [], minv
+        for _ in range(self.n):
+            blocks.append(jac @ power)
+            power = step @ power
+        return np.hstack(blocks)
+
+    def u_max(self, q: Array) -> tuple[Array, Array]:
+        """(u_max, sigma_1 / sigma_2): ((m,), ()) or ((K, m), (K,)), in the canonical sign."""
+        chain = self.planar_u_max
+        if q.ndim == 2:
+            if chain is not None:
+                u, ratio = chain.u_max(q)
+                return canonical_sign(u), ratio
+            pairs = [self.u_max(row) for row in q]
+            return (np.array([p[0] for p in pairs]).reshape(len(q), self.m),
+                    np.array([p[1] for p in pairs], dtype=float))
+        if chain is not None:
+            u, ratio = chain.u_max(q[None, :])
+            return canonical_sign(u[0]), ratio[0]
+        u, s, _ = np.linalg.svd(self.output_matrix(q), full_matrices=False)
+        ratio = s[0] / s[1] if s.size > 1 and s[1] > 0 else np.inf
+        return canonical_sign(u[:, 0]), np.float64(ratio)
+
+    def u_max_along(self, q: Array) -> Array:
+        """u_max (K, m) along configurations (K, n), its sign continuous from row to row."""
+        return continuous_sign(self.u_max(q)[0])

@@ -1,0 +1,197 @@
+"""The hitting experiment of paper section IV-C, simulated: noisy open-loop swings at a ball.
+
+One trajectory's experiment (:func:`run_experiment`):
+
+1. The controller holds the plan's ``tau_hold`` until the nominal hitting time, then sends
+   nothing (the arm *coasts*) for a window after it, while the motors' torque noise goes on.
+2. The swept bat is checked against the ball by the fast evaluator
+   (:func:`dynshape.experiments.hitting.evaluate_hits`): hit or miss, contact time, ball direction, and the
+   lateral offset of the ball on the bat face when the face reaches the ball's plane.
+3. Braking (saturated ``tau = -C_b qd``) starts per trial at the trigger:
+   ``after-hit`` (default) once the bat touched the ball or passed its plane — so it cannot cut a
+   late swing short; ``nominal`` at the nominal hitting time, the paper's literal timing, so a late
+   arm brakes before it reaches the ball. With ``nominal`` the hits are evaluated on the braked
+   motion; with ``after-hit`` braking starts after the outcome is decided.
+
+Every trajectory of a study sees the same noise draws (same seed, same per-trial generators).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dynshape.errors import InvalidInputError
+from dynshape.experiments.hitting import BatBall, HitOutcome, bat_frames, evaluate_hits
+from dynshape.model import Arm
+from dynshape.nominal import NominalTorque
+from dynshape.planning import HittingPlan
+from dynshape.simulation.base import RolloutEngine
+from dynshape.simulation.brake import Brake
+from dynshape.simulation.ensemble import Ensemble
+from dynshape.simulation.monte_carlo import monte_carlo
+from dynshape.simulation.noise import NoiseModel
+
+__all__ = [
+    "BRAKE_TRIGGERS",
+    "ExperimentResult",
+    "coasting_outcome",
+    "ensemble_outcome",
+    "outcome_stats",
+    "run_experiment",
+    "swing_and_coast",
+]
+
+Array = NDArray[np.float64]
+
+#: Accepted braking triggers.
+BRAKE_TRIGGERS = ("after-hit", "nominal")
+#: Time recorded after the nominal hit [s]: coasting, then braking to rest.
+DEFAULT_WINDOW = 0.12
+
+
+@dataclass(frozen=True)
+class ExperimentResult:
+    """One trajectory's noisy trials at the ball.
+
+    Attributes: ``name``; ``plan`` (the nominal plan); ``ensemble`` (the recorded trials, braking
+    included); ``outcome`` (:class:`~dynshape.experiments.hitting.HitOutcome` per trial); ``brake_trigger``.
+    """
+
+    name: str
+    plan: HittingPlan
+    ensemble: Ensemble
+    outcome: HitOutcome
+    brake_trigger: str
+
+    def stats(self) -> dict[str, object]:
+        """Hits, rate, ball-direction and lateral-offset statistics (see :func:`outcome_stats`)."""
+        return outcome_stats(self.outcome)
+
+
+def swing_and_coast(plan: HittingPlan, *, window: float = DEFAULT_WINDOW) -> NominalTorque:
+    """What the controller sends: ``tau_hold`` up to the hit, then zero for ``window`` [s].
+
+    The nominal joint samples after the hit are the constant-velocity continuation of the hitting
+    state (indicative only: the zero-torque coast is what is simulated).
+    """
+    dt = plan.control_period
+    h = plan.hit_index
+    extra = round(window / dt)
+    if extra < 1:
+        raise InvalidInputError(f"`window` must be at least one control period, got {window:g} s")
+    t = plan.t[0] + dt * np.arange(h + extra + 1)
+    s = (t[h + 1 :] - t[h])[:, None]
+    q = np.vstack([plan.q[: h + 1], plan.q[h] + s * plan.qd[h]])
+    qd = np.vstack([plan.qd[: h + 1], np.repeat(plan.qd[h : h + 1], extra, axis=0)])
+    qdd = np.vstack([plan.qdd[: h + 1], np.zeros((extra, q.shape[1]))])
+    tau = np.vstack([plan.tau[:h], np.zeros((extra + 1, q.shape[1]))])
+    hold = np.vstack([plan.tau_hold[:h], np.zeros((extra + 1, q.shape[1]))])
+    return NominalTorque(t=t, q=q, qd=qd, qdd=qdd, tau=tau, tau_hold=hold, control_period=dt)
+
+
+def ensemble_outcome(arm: Arm, geometry: BatBall, ens: Ensemble) -> HitOutcome:
+    """The fast evaluator's verdict on every trial of ``ens``."""
+    normal, face = bat_frames(arm, geometry, ens.q)
+    return evaluate_hits(ens.t, ens.position, normal, face, geometry)
+
+
+def coasting_outcome(
+    arm: Arm,
+    plan: HittingPlan,
+    geometry: BatBall,
+    noise: NoiseModel | None,
+    *,
+    trials: int,
+    seed: int,
+    engine: str | RolloutEngine = "mujoco",
+    window: float = DEFAULT_WINDOW,
+) -> tuple[Ensemble, HitOutcome]:
+    """Trials that coast after the nominal hit, unbraked, and their outcomes.
+
+    With the ``after-hit`` trigger this decides every trial: braking only starts afterwards.
+    """
+    nominal = swing_and_coast(plan, window=window)
+    ens = monte_carlo(arm, nominal, noise, trials=trials, seed=seed, engine=engine, progress=False)
+    return ens, ensemble_outcome(arm, geometry, ens)
+
+
+def run_experiment(
+    arm: Arm,
+    plan: HittingPlan,
+    geometry: BatBall,
+    noise: NoiseModel | None,
+    *,
+    trials: int,
+    seed: int,
+    engine: str | RolloutEngine = "mujoco",
+    brake: Brake | None = None,
+    brake_trigger: str = "after-hit",
+    window: float = DEFAULT_WINDOW,
+) -> ExperimentResult:
+    """Swing ``plan`` ``trials`` times under ``noise`` at the ball of ``geometry``.
+
+    Parameters
+    ----------
+    arm, plan, geometry, noise
+        The robot, the nominal plan, the bat and ball, the torque noise (``None``: noise-free).
+    trials, seed
+        Number of trials and the seed of their per-trial noise generators.
+    engine
+        Rollout engine name or instance (see :mod:`dynshape.simulation.base`).
+    brake
+        The braking damper (default: the paper's C_b, saturated at the torque limits).
+    brake_trigger
+        ``'after-hit'`` (default) or ``'nominal'`` (see the module docstring).
+    window
+        Time recorded after the nominal hit [s].
+    """
+    if brake_trigger not in BRAKE_TRIGGERS:
+        raise InvalidInputError(
+            f"unknown brake trigger '{brake_trigger}'; choose one of {', '.join(BRAKE_TRIGGERS)}"
+        )
+    brk = Brake.for_arm(arm) if brake is None else brake
+    nominal = swing_and_coast(plan, window=window)
+    common = {"trials": trials, "seed": seed, "engine": engine, "progress": False}
+    if brake_trigger == "nominal":
+        ens = monte_carlo(arm, nominal, noise, brake=brk, brake_times=plan.t_hit, **common)
+        outcome = ensemble_outcome(arm, geometry, ens)
+    else:
+        _, outcome = coasting_outcome(arm, plan, geometry, noise, trials=trials, seed=seed,
+                                      engine=engine, window=window)
+        trigger = outcome.trigger_time
+        trigger = np.where(np.isfinite(trigger), trigger, nominal.t[-1])
+        ens = monte_carlo(arm, nominal, noise, brake=brk, brake_times=trigger, **common)
+    return ExperimentResult(name=plan.name, plan=plan, ensemble=ens, outcome=outcome,
+                            brake_trigger=brake_trigger)
+
+
+def outcome_stats(outcome: HitOutcome) -> dict[str, object]:
+    """JSON-ready statistics: hits, trials, hit_rate, ball_direction_deg{mean, std, within_10},
+    lateral_offset_mm{mean, std}.
+
+    ``within_10`` is the share of *hits* whose ball leaves within ±10° of the desired direction.
+    """
+    ang = np.rad2deg(outcome.ball_angle[outcome.hit])
+    lat = outcome.lateral_offset[np.isfinite(outcome.lateral_offset)] * 1e3
+
+    def _f(x: float) -> float | None:
+        return None if not np.isfinite(x) else float(x)
+
+    return {
+        "hits": outcome.hits,
+        "trials": outcome.trials,
+        "hit_rate": outcome.hit_rate,
+        "ball_direction_deg": {
+            "mean": _f(ang.mean()) if ang.size else None,
+            "std": _f(ang.std(ddof=1)) if ang.size > 1 else None,
+            "max_abs": _f(np.abs(ang).max()) if ang.size else None,
+            "within_10": float(np.mean(np.abs(ang) <= 10.0)) if ang.size else None,
+        },
+        "lateral_offset_mm": {
+            "mean": _f(lat.mean()) if lat.size else None,
+            "std": _f(lat.std(ddof=1)) if lat.size > 1 else None,
+        },
+    }

@@ -1,0 +1,303 @@
+"""The bat-and-ball experiment's geometry and the fast, contact-free hit evaluator.
+
+The bat is a thin plate, ``bat_width`` wide (24 mm) and ``bat_thickness`` thick, rigid on the link
+that carries the task frame. Its front face passes through the task point, and at the hitting
+configuration its face normal points along the desired hitting direction ``u_t``. The ball, of
+diameter 10 mm, rests with its centre at the target.
+
+The evaluator works in the bat's own frame: for every simulation interval it follows the ball
+centre relative to the bat, linearly between the samples, against the bat plate grown by the ball
+radius (a rounded rectangle). The first entry is the contact: continuous in time, not only at the
+samples. The ball leaves along the contact normal (an impulse along the bat normal on the face, and
+along the edge-to-centre direction on an edge), as a frictionless impulse would send it.
+
+Planar tasks only (two task coordinates): the paper's experiment is planar.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from dynshape import paper
+from dynshape.errors import InvalidInputError
+from dynshape.model import Arm
+from dynshape.validation import as_array, as_positive, as_vector
+
+__all__ = ["BatBall", "HitOutcome", "bat_and_ball", "bat_frames", "evaluate_hits"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class BatBall:
+    """Geometry of the experiment (planar, in task coordinates).
+
+    Attributes
+    ----------
+    target
+        Ball centre (2,) in [m].
+    direction
+        Desired hitting direction u_t (2,), unit.
+    ball_radius, bat_width, bat_thickness
+        In [m].
+    normal_local, axis_local
+        The bat face normal and the direction along the face (3,), in the task frame's coordinates.
+    """
+
+    target: Array
+    direction: Array
+    ball_radius: float
+    bat_width: float
+    bat_thickness: float
+    normal_local: Array
+    axis_local: Array
+
+    def __post_init__(self) -> None:
+        for name, size in (("target", 2), ("direction", 2), ("normal_local", 3), ("axis_local", 3)):
+            as_vector(name, getattr(self, name), size)
+
+
+def bat_and_ball(
+    arm: Arm,
+    q_hit: ArrayLike,
+    direction: ArrayLike,
+    *,
+    target: ArrayLike,
+    ball_diameter: float = 0.010,
+    bat_width: float = paper.BAT_WIDTH,
+    bat_thickness: float = 0.002,
+) -> BatBall:
+    """The bat fixed on the task link so that its normal is ``direction`` at ``q_hit``.
+
+    ``direction`` (2,) need not be unit; ``target`` (2,) in [m] is the ball centre.
+    """
+    if arm.m != 2:
+        raise InvalidInputError(f"the bat-and-ball experiment is planar: needs 2 task axes, arm has {arm.m}")
+    q = arm.check_q(q_hit, "q_hit")
+    d2 = as_vector("direction", direction, 2)
+    if np.linalg.norm(d2) == 0:
+        raise InvalidInputError("`direction` must be non-zero")
+    u_t = d2 / np.linalg.norm(d2)
+    normal_world = np.zeros(3)
+    normal_world[list(arm.task_axes)] = u_t
+    plane_normal = np.cross(*[np.eye(3)[a] for a in arm.task_axes])
+    axis_world = np.cross(plane_normal, normal_world)
+    rot = arm.rotation(q)
+    return BatBall(
+        target=as_vector("target", target, 2),
+        direction=u_t,
+        ball_radius=as_positive("ball_diameter", ball_diameter) / 2,
+        bat_width=as_positive("bat_width", bat_width),
+        bat_thickness=as_positive("bat_thickness", bat_thickness),
+        normal_local=rot.T @ normal_world,
+        axis_local=rot.T @ axis_world,
+    )
+
+
+def bat_frames(arm: Arm, geometry: BatBall, q: ArrayLike) -> tuple[Array, Array]:
+    """Bat normal and face direction in task coordinates for configurations q (..., n): (..., 2) each.
+
+    For a chain that turns only about the task plane's normal (the reference arm), the task
+    frame's in-plane angle is the sum of the joint angles plus a constant; that closed form is used
+    after checking it against Pinocchio at a few configurations. Otherwise Pinocchio's forward
+    kinematics is evaluated at every configuration.
+    """
+    qs = np.asarray(q, dtype=float)
+    flat = qs.reshape(-1, arm.n)
+    axes = list(arm.task_axes)
+    shape = (*qs.shape[:-1], 2)
+    if _turns_in_plane(arm):
+        rot0 = arm.rotation(np.zeros(arm.n))
+        base_n = (rot0 @ geometry.normal_local)[axes]
+        base_f = (rot0 @ geometry.axis_local)[axes]
+        total = flat.sum(axis=1)
+        c, s = np.cos(total)[:, None], np.sin(total)[:, None]
+        normals = np.hstack([c * base_n[0] - s * base_n[1], s * base_n[0] + c * base_n[1]])
+        faces = np.hstack([c * base_f[0] - s * base_f[1], s * base_f[0] + c * base_f[1]])
+        return normals.reshape(shape), faces.reshape(shape)
+    normals = np.empty((len(flat), 2))
+    faces = np.empty((len(flat), 2))
+    for i, row in enumerate(flat):
+        rot = arm.rotation(row)
+        normals[i] = (rot @ geometry.normal_local)[axes]
+        faces[i] = (rot @ geometry.axis_local)[axes]
+    return normals.reshape(shape), faces.reshape(shape)
+
+
+def _turns_in_plane(arm: Arm) -> bool:
+    """Whether the task frame turns in the (right-handed) task plane by the sum of the joint angles."""
+    if arm.m != 2 or arm.task_axes[0] == arm.task_axes[1]:
+        return False
+    plane = np.cross(*[np.eye(3)[a] for a in arm.task_axes])
+    rot0 = arm.rotation(np.zeros(arm.n))
+    rng = np.random.default_rng(0)
+    for q in rng.uniform(-np.pi, np.pi, size=(3, arm.n)):
+        angle = q.sum()
+        c, s = np.cos(angle), np.sin(angle)
+        k = np.array([[0, -plane[2], plane[1]], [plane[2], 0, -plane[0]], [-plane[1], plane[0], 0]])
+        turn = np.eye(3) + s * k + (1 - c) * k @ k  # Rodrigues: rotation about the plane normal
+        if not np.allclose(arm.rotation(q), turn @ rot0, atol=1e-12):
+            return False
+    return True
+
+
+@dataclass(frozen=True)
+class HitOutcome:
+    """Per-trial outcome of the experiment; B trials.
+
+    Attributes
+    ----------
+    hit
+        (B,) bool, the bat touched the ball.
+    contact_time
+        (B,) in [s]; NaN for a miss.
+    ball_direction
+        (B, 2) unit outgoing direction of the ball; NaN for a miss.
+    ball_angle
+        (B,) signed angle in [rad] of the ball direction from the desired direction; NaN for a miss.
+    lateral_offset
+        (B,) in [m], the ball centre's offset along the bat face when the bat's front face reaches
+        the ball's centre plane (0 = centred; |offset| > (width/2 + radius) is a clear miss);
+        NaN if the bat never gets there.
+    pass_time
+        (B,) in [s], when the bat's front face reaches the ball's plane (the ``after-hit`` braking
+        trigger for a miss); NaN if it never does.
+    """
+
+    hit: NDArray[np.bool_]
+    contact_time: Array
+    ball_direction: Array
+    ball_angle: Array
+    lateral_offset: Array
+    pass_time: Array
+
+    @property
+    def trials(self) -> int:
+        return int(self.hit.shape[0])
+
+    @property
+    def hits(self) -> int:
+        return int(np.count_nonzero(self.hit))
+
+    @property
+    def hit_rate(self) -> float:
+        return self.hits / self.trials if self.trials else float("nan")
+
+    @property
+    def trigger_time(self) -> Array:
+        """The ``after-hit`` braking trigger (B,) [s]: contact, else passing the ball; NaN if neither."""
+        return np.where(self.hit, self.contact_time, self.pass_time)
+
+
+def _slab_entry(a0, a1, lo, hi):
+    """Entry/exit parameters in [0, 1] of the linear path a0 -> a1 through the slab [lo, hi]."""
+    da = a1 - a0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_lo = (lo - a0) / da
+        t_hi = (hi - a0) / da
+    enter = np.where(da == 0, np.where((a0 >= lo) & (a0 <= hi), -np.inf, np.inf), np.minimum(t_lo, t_hi))
+    leave = np.where(da == 0, np.where((a0 >= lo) & (a0 <= hi), np.inf, -np.inf), np.maximum(t_lo, t_hi))
+    return enter, leave
+
+
+def _rect_entry(p0, p1, box):
+    """First parameter in [0, 1] at which the path p0 -> p1 (..., 2) is in the box, else inf."""
+    (alo, ahi), (dlo, dhi) = box
+    e1, l1 = _slab_entry(p0[..., 0], p1[..., 0], alo, ahi)
+    e2, l2 = _slab_entry(p0[..., 1], p1[..., 1], dlo, dhi)
+    enter = np.maximum(np.maximum(e1, e2), 0.0)
+    leave = np.minimum(np.minimum(l1, l2), 1.0)
+    return np.where(enter <= leave, enter, np.inf)
+
+
+def _disc_entry(p0, p1, centre, radius):
+    """First parameter in [0, 1] at which the path is within ``radius`` of ``centre``, else inf."""
+    d = p1 - p0
+    f = p0 - centre
+    a = np.sum(d * d, axis=-1)
+    b = 2 * np.sum(f * d, axis=-1)
+    c = np.sum(f * f, axis=-1) - radius**2
+    disc = b * b - 4 * a * c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        root = (-b - np.sqrt(np.maximum(disc, 0))) / (2 * a)
+        exit_ = (-b + np.sqrt(np.maximum(disc, 0))) / (2 * a)
+    inside0 = c <= 0
+    ok = (disc >= 0) & (a > 0) & (root <= 1) & (exit_ >= 0)
+    return np.where(inside0, 0.0, np.where(ok, np.maximum(root, 0.0), np.inf))
+
+
+def evaluate_hits(
+    t: ArrayLike, position: ArrayLike, normal: ArrayLike, face: ArrayLike, geometry: BatBall
+) -> HitOutcome:
+    """Hits and ball directions of B trials sampled at K times.
+
+    Parameters
+    ----------
+    t
+        Sample times (K,) in [s].
+    position
+        Task point (B, K, 2) in [m].
+    normal, face
+        Bat normal and face direction (B, K, 2), unit (see :func:`bat_frames`).
+    geometry
+        The experiment.
+    """
+    ta = as_vector("t", t)
+    pos = as_array("position", position, shape=(None, ta.size, 2))
+    nrm = as_array("normal", normal, shape=pos.shape)
+    fce = as_array("face", face, shape=pos.shape)
+    rel = geometry.target[None, None, :] - pos
+    # Ball centre in bat coordinates: (along the face, along the normal).
+    local = np.stack([np.sum(rel * fce, axis=-1), np.sum(rel * nrm, axis=-1)], axis=-1)
+    p0, p1 = local[:, :-1], local[:, 1:]
+    r, w, th = geometry.ball_radius, geometry.bat_width / 2, geometry.bat_thickness
+    candidates = [
+        _rect_entry(p0, p1, ((-w, w), (-th - r, r))),
+        _rect_entry(p0, p1, ((-w - r, w + r), (-th, 0.0))),
+    ] + [_disc_entry(p0, p1, np.array(c), r) for c in ((-w, 0.0), (w, 0.0), (-w, -th), (w, -th))]
+    tau = np.min(np.stack(candidates), axis=0)  # (B, K-1)
+    touched = np.isfinite(tau)
+    hit = touched.any(axis=1)
+    k_first = np.argmax(touched, axis=1)
+    rows = np.arange(pos.shape[0])
+    tau_first = tau[rows, k_first]
+    dt = np.diff(ta)
+    contact_time = np.where(hit, ta[k_first] + np.where(hit, tau_first, 0) * dt[k_first], np.nan)
+    # Contact point in bat coordinates and the contact normal (also in bat coordinates).
+    c_local = p0[rows, k_first] + np.where(hit, tau_first, 0)[:, None] * (
+        p1[rows, k_first] - p0[rows, k_first]
+    )
+    nearest = np.stack([np.clip(c_local[:, 0], -w, w), np.clip(c_local[:, 1], -th, 0.0)], axis=-1)
+    out_local = c_local - nearest
+    inside = np.linalg.norm(out_local, axis=-1) < 1e-12
+    out_local[inside] = np.array([0.0, 1.0])  # started overlapping: push along the normal
+    out_local /= np.linalg.norm(out_local, axis=-1, keepdims=True)
+    # Interpolate the bat frame at the contact and map the direction to task coordinates.
+    s = np.where(hit, tau_first, 0)[:, None]
+    n_c = (1 - s) * nrm[rows, k_first] + s * nrm[rows, k_first + 1]
+    f_c = (1 - s) * fce[rows, k_first] + s * fce[rows, k_first + 1]
+    direction = out_local[:, :1] * f_c + out_local[:, 1:] * n_c
+    direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
+    direction[~hit] = np.nan
+    u_t = geometry.direction
+    angle = np.arctan2(u_t[0] * direction[:, 1] - u_t[1] * direction[:, 0], direction @ u_t)
+    # Where the front face crosses the ball's centre plane (normal coordinate falls through 0).
+    d0, d1 = p0[..., 1], p1[..., 1]
+    crossing = (d0 > 0) & (d1 <= 0)
+    passed = crossing.any(axis=1)
+    k_pass = np.argmax(crossing, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = d0[rows, k_pass] / (d0[rows, k_pass] - d1[rows, k_pass])
+    frac = np.where(passed, frac, 0.0)
+    a_pass = (1 - frac) * p0[rows, k_pass, 0] + frac * p1[rows, k_pass, 0]
+    return HitOutcome(
+        hit=hit,
+        contact_time=contact_time,
+        ball_direction=direction,
+        ball_angle=np.where(hit, angle, np.nan),
+        lateral_offset=np.where(passed, a_pass, np.nan),
+        pass_time=np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan),
+    )

@@ -1,0 +1,84 @@
+"""The bat and the ball in the MuJoCo plant: the "real robot" of the hitting experiment.
+
+:func:`add_bat_and_ball` completes a plant ``MjSpec`` (see :mod:`dynshape.simulation.plant`) with
+
+- the bat: a thin box rigid on the body that carries the task site, its front face through the
+  task point and its normal along ``geometry.normal_local`` (the hitting direction at the hitting
+  configuration), ``bat_width`` wide;
+- the ball: a free sphere of ``geometry.ball_radius`` with its centre at the target, gravity
+  compensated (the paper's ball rests on a table in the horizontal plane).
+
+Contact is frictionless (``condim=1``) with a stiff, critically damped reference (time constant
+``contact_timeconst``, at least twice the plant timestep as MuJoCo requires), so the ball leaves
+along the contact normal as in the fast evaluator's impulse model. The arm's links carry no geometry
+(:func:`dynshape.simulation.plant.build_spec` strips it), so the bat-ball pair is the only contact.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from dynshape.errors import InvalidInputError
+from dynshape.experiments.hitting import BatBall
+from dynshape.model import Arm
+from dynshape.simulation.plant import TASK_SITE
+from dynshape.validation import as_positive
+
+__all__ = ["BALL_BODY", "BALL_GEOM", "BAT_GEOM", "add_bat_and_ball"]
+
+BALL_BODY = "ball"
+BALL_GEOM = "ball"
+BAT_GEOM = "bat"
+_BAT_HEIGHT = 0.03  # out-of-plane extent of the bat plate [m]; irrelevant to a planar hit
+
+
+def add_bat_and_ball(
+    spec: mujoco.MjSpec,
+    arm: Arm,
+    geometry: BatBall,
+    *,
+    ball_mass: float = 0.002,
+    contact_timeconst: float = 0.002,
+) -> mujoco.MjSpec:
+    """Add the bat and the ball of ``geometry`` to ``spec`` (modified in place and returned).
+
+    ``ball_mass`` in [kg] (default 2 g), ``contact_timeconst`` in [s] (MuJoCo ``solref``).
+    """
+    mass = as_positive("ball_mass", ball_mass)
+    tc = as_positive("contact_timeconst", contact_timeconst)
+    site = spec.site(TASK_SITE)
+    if site is None:
+        raise InvalidInputError(f"the spec has no site '{TASK_SITE}'; build it with plant.build_spec")
+    body = site.parent
+    site_rot = np.empty(9)
+    mujoco.mju_quat2Mat(site_rot, np.asarray(site.quat, dtype=float))
+    site_rot = site_rot.reshape(3, 3)
+    normal = site_rot @ geometry.normal_local
+    along = site_rot @ geometry.axis_local
+    axes = np.column_stack([normal, along, np.cross(normal, along)])
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, axes.ravel())
+    solref = np.array([tc, 1.0])
+    bat = body.add_geom(
+        name=BAT_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[geometry.bat_thickness / 2, geometry.bat_width / 2, _BAT_HEIGHT / 2],
+        pos=np.asarray(site.pos, dtype=float) - normal * geometry.bat_thickness / 2,
+        quat=quat,
+        mass=0.0,
+    )
+    bat.condim = 1
+    bat.solref = solref
+    # Where is the ball out of the task plane? At the task point's height at the hitting pose.
+    centre = np.zeros(3)
+    centre[list(arm.task_axes)] = geometry.target
+    ball = spec.worldbody.add_body(name=BALL_BODY, pos=centre, gravcomp=1.0)
+    ball.add_freejoint(name=f"{BALL_BODY}_free")
+    r = geometry.ball_radius
+    ball_geom = ball.add_geom(
+        name=BALL_GEOM, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0], mass=mass
+    )
+    ball_geom.condim = 1
+    ball_geom.solref = solref
+    return spec

@@ -1,0 +1,332 @@
+"""The paper's whole study, computed: what ``dynshape reproduce`` runs before it writes a report.
+
+:func:`run_study` plans the shaped hit, builds the comparison trajectories, and runs
+
+- section II-B (Fig. 3 and 4) with the paper's 50 trials and a precise 2000;
+- the section IV experiment for ``shaped``, ``baseline`` and ``hit-config-only`` on the same noise
+  draws (hits, lateral offset at the ball, ball direction), with the chosen braking trigger;
+- the other readings of the paper's noise (σ² = (16, 16, 0); Δ_n = 1 ms), a sweep of hit rate
+  against noise intensity, the braking-trigger ablation, and a check of the fast hit evaluator
+  against MuJoCo's own contact on the same trials.
+
+It returns a :class:`StudyResult`; :mod:`dynshape.report.markdown` renders it. Nothing here plots or writes.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dynshape import paper
+from dynshape.errors import InvalidInputError
+from dynshape.experiments.experiment import (
+    BRAKE_TRIGGERS,
+    ExperimentResult,
+    coasting_outcome,
+    outcome_stats,
+    run_experiment,
+)
+from dynshape.experiments.hitting import BatBall, HitOutcome, bat_and_ball
+from dynshape.experiments.section2 import Section2Result, reproduce_section2
+from dynshape.model import Arm, reference_arm
+from dynshape.planning import HittingPlan, comparison_plan, plan_hit
+from dynshape.simulation.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise
+from dynshape.validation import as_count, as_positive, as_vector
+
+__all__ = ["EXPERIMENT_NAMES", "ContactCheck", "StudyConfig", "StudyResult", "run_study"]
+
+Array = NDArray[np.float64]
+
+#: The trajectories of the experiment, in report order.
+EXPERIMENT_NAMES = ("shaped", "baseline", "hit-config-only")
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """What to run. Defaults are the paper's settings under DESIGN §4's reading.
+
+    Attributes
+    ----------
+    trials, seed
+        Noisy trials per trajectory and the noise seed.
+    noise_variance, noise_period
+        Per-sample torque-noise variance per joint [N^2 m^2] and sample period Δ_n [s].
+    brake
+        Braking trigger, ``'after-hit'`` or ``'nominal'``.
+    engine
+        Rollout engine for the Monte Carlo runs: ``'numba'`` (default; the compiled simulator, equal
+        to the MuJoCo plant to ~1e-14 rad on the same noise) or ``'mujoco'``. The contact check
+        always uses MuJoCo with the bat and ball.
+    section2_trials
+        Trial counts for section II-B (the paper's and a precise one).
+    sweep_scales
+        Multiples of the noise intensity for the sweep.
+    target, velocity
+        Hitting point [m] and velocity [m/s].
+    """
+
+    trials: int = 50
+    seed: int = 0
+    noise_variance: tuple[float, ...] = paper.NOISE_VARIANCE
+    noise_period: float = DEFAULT_NOISE_PERIOD
+    brake: str = "after-hit"
+    engine: str = "numba"
+    section2_trials: tuple[int, ...] = (50, 2000)
+    sweep_scales: tuple[float, ...] = (1 / 16, 1 / 8, 1 / 4, 1 / 2, 1.0, 2.0, 4.0, 8.0, 16.0)
+    target: tuple[float, ...] = paper.TARGET
+    velocity: tuple[float, ...] = paper.HIT_VELOCITY
+
+    def __post_init__(self) -> None:
+        as_count("trials", self.trials, minimum=1)
+        as_count("seed", self.seed, minimum=0)
+        var = as_vector("noise_variance", self.noise_variance)
+        if np.any(var < 0):
+            raise InvalidInputError(f"`noise_variance` must be >= 0, got {var.tolist()}")
+        as_positive("noise_period", self.noise_period)
+        if self.brake not in BRAKE_TRIGGERS:
+            raise InvalidInputError(
+                f"unknown brake '{self.brake}'; choose one of {', '.join(BRAKE_TRIGGERS)}"
+            )
+        for t in self.section2_trials:
+            as_count("section2_trials", t, minimum=2)
+
+    def noise(self, n: int) -> GaussianWhiteNoise:
+        """The configured noise for an ``n``-joint arm (a scalar variance applies to every joint)."""
+        var = np.asarray(self.noise_variance, dtype=float)
+        if var.size == 1:
+            var = np.full(n, float(var[0]))
+        if var.size != n:
+            raise InvalidInputError(f"`noise_variance` needs 1 or {n} values, got {var.size}")
+        return GaussianWhiteNoise(var, period=self.noise_period)
+
+
+@dataclass(frozen=True)
+class ContactCheck:
+    """The fast evaluator against MuJoCo's contact on the same trials of one trajectory.
+
+    ``fast_hit``, ``mujoco_hit`` (B,) bool; ``fast_angle``, ``mujoco_angle`` (B,) ball directions
+    [rad] from the desired one (NaN for a miss).
+    """
+
+    name: str
+    fast_hit: NDArray[np.bool_]
+    mujoco_hit: NDArray[np.bool_]
+    fast_angle: Array
+    mujoco_angle: Array
+
+    @property
+    def agreement(self) -> float:
+        """Share of trials with the same verdict."""
+        return float(np.mean(self.fast_hit == self.mujoco_hit))
+
+    def summary(self) -> dict[str, object]:
+        both = self.fast_hit & self.mujoco_hit
+        diff = np.rad2deg(np.abs(self.fast_angle[both] - self.mujoco_angle[both]))
+        return {
+            "trials": int(self.fast_hit.size),
+            "agreement": self.agreement,
+            "fast_hits": int(self.fast_hit.sum()),
+            "mujoco_hits": int(self.mujoco_hit.sum()),
+            "fast_only": int((self.fast_hit & ~self.mujoco_hit).sum()),
+            "mujoco_only": int((~self.fast_hit & self.mujoco_hit).sum()),
+            "direction_difference_deg": {
+                "median": float(np.median(diff)) if diff.size else None,
+                "max": float(diff.max()) if diff.size else None,
+            },
+        }
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """Everything :func:`run_study` computed (see the module docstring)."""
+
+    config: StudyConfig
+    arm: Arm
+    plans: dict[str, HittingPlan]
+    geometries: dict[str, BatBall]
+    section2: tuple[Section2Result, ...]
+    experiments: dict[str, ExperimentResult]
+    readings: dict[str, dict[str, dict[str, object]]]
+    sweep_intensity: Array
+    sweep_hit_rate: dict[str, Array]
+    ablation: dict[str, dict[str, dict[str, object]]]
+    contact: dict[str, ContactCheck]
+    engine: str
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def summary(self) -> dict[str, object]:
+        """The JSON summary (DESIGN §5 keys and more)."""
+        shaped = self.plans["shaped"]
+        cfg = self.config
+        return {
+            "seed": cfg.seed,
+            "trials": cfg.trials,
+            "engine": self.engine,
+            "contact_engine": "mujoco",
+            "brake": cfg.brake,
+            "noise": {
+                "variance_n2m2": list(cfg.noise(self.arm.n).variance.tolist()),
+                "period_s": cfg.noise_period,
+                "intensity_n2m2s": list(cfg.noise(self.arm.n).intensity.tolist()),
+            },
+            "target_m": list(cfg.target),
+            "hit_velocity_mps": list(cfg.velocity),
+            "hitting_configuration_deg": np.rad2deg(shaped.q[shaped.hit_index]).tolist(),
+            "plans": {
+                name: {
+                    "swing_duration_s": plan.swing_duration,
+                    "alignment_deg": {k: float(np.rad2deg(v)) for k, v in plan.alignment_stats.items()},
+                    "peak_torque_ratio": plan.peak_torque_ratio.tolist(),
+                    "achieved_velocity_mps": plan.achieved_velocity.tolist(),
+                }
+                for name, plan in self.plans.items()
+            },
+            "results": {name: ex.stats() for name, ex in self.experiments.items()},
+            "section2": {
+                f"trials_{s.ensemble.trials}": s.summary() for s in self.section2
+            } | _section2_keys(self.section2[0]),
+            "readings": self.readings,
+            "sweep": {
+                "intensity_n2m2s": self.sweep_intensity.tolist(),
+                "hit_rate": {k: v.tolist() for k, v in self.sweep_hit_rate.items()},
+            },
+            "brake_ablation": self.ablation,
+            "contact_check": {name: c.summary() for name, c in self.contact.items()},
+            "seconds": self.seconds,
+        }
+
+
+def _section2_keys(result: Section2Result) -> dict[str, object]:
+    return {p.label: {"axis_vs_umax_deg": p.angle_deg, "std_along_m": p.std_along,
+                      "std_across_m": p.std_across} for p in result.points}
+
+
+def _mujoco_contact(arm: Arm, plan: HittingPlan, geometry: BatBall, fast: HitOutcome,
+                    config: StudyConfig) -> ContactCheck:
+    """Roll the same coasting trials through the plant with the bat and ball; compare verdicts."""
+    from dynshape.experiments.scene import add_bat_and_ball
+    from dynshape.simulation.mujoco_engine import MujocoEngine
+
+    engine = MujocoEngine(arm, scene=lambda spec: add_bat_and_ball(spec, arm, geometry))
+    ens, _ = coasting_outcome(arm, plan, geometry, config.noise(arm.n), trials=config.trials,
+                              seed=config.seed, engine=engine)
+    assert ens.scene_state is not None
+    ball_v = ens.scene_state[:, -1, 7:9]  # free joint: 7 qpos, then linear velocity
+    speed = np.linalg.norm(ball_v, axis=1)
+    hit = speed > 1e-3
+    u = geometry.direction
+    angle = np.arctan2(u[0] * ball_v[:, 1] - u[1] * ball_v[:, 0], ball_v @ u)
+    return ContactCheck(name=plan.name, fast_hit=fast.hit, mujoco_hit=hit,
+                        fast_angle=fast.ball_angle, mujoco_angle=np.where(hit, angle, np.nan))
+
+
+def run_study(
+    config: StudyConfig | None = None,
+    *,
+    arm: Arm | None = None,
+    on_stage: Callable[[str], None] | None = None,
+) -> StudyResult:
+    """Run the study of ``config`` (default: the paper's) on ``arm`` (default: the reference arm).
+
+    ``on_stage(label)`` is called as each stage starts, with labels ``"[i/N] what"`` (for a
+    progress display).
+    """
+    cfg = StudyConfig() if config is None else config
+    arm = reference_arm() if arm is None else arm
+    total = 6 + len(EXPERIMENT_NAMES)
+    count = iter(range(1, total + 1))
+
+    def stage(label: str) -> None:
+        if on_stage is not None:
+            on_stage(f"[{next(count)}/{total}] {label}")
+    seconds: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        seconds[name] = now - clock
+        clock = now
+
+    stage("planning the shaped hit and the comparisons")
+    shaped = plan_hit(arm, cfg.target, cfg.velocity)
+    plans = {"shaped": shaped}
+    plans |= {n: comparison_plan(arm, n, shaped) for n in ("baseline", "hit-config-only", "fig3")}
+    # Each trajectory's bat faces the hitting direction at that trajectory's own hitting pose.
+    geometries = {
+        n: bat_and_ball(arm, plans[n].q[plans[n].hit_index], shaped.hit_velocity, target=shaped.target)
+        for n in EXPERIMENT_NAMES
+    }
+    lap("planning")
+
+    stage(f"section II-B: {' and '.join(map(str, cfg.section2_trials))} trials of the Fig. 3 motion")
+    section2 = tuple(reproduce_section2(arm, trials=t, seed=cfg.seed, engine=cfg.engine, progress=False)
+                     for t in cfg.section2_trials)
+    lap("section2")
+
+    noise = cfg.noise(arm.n)
+    experiments: dict[str, ExperimentResult] = {}
+    for name in EXPERIMENT_NAMES:
+        stage(f"section IV: {cfg.trials} noisy swings of '{name}' at the ball")
+        experiments[name] = run_experiment(arm, plans[name], geometries[name], noise, trials=cfg.trials,
+                                           seed=cfg.seed, engine=cfg.engine, brake_trigger=cfg.brake)
+    lap("experiment")
+
+    stage("the other readings of the paper's noise")
+    readings: dict[str, dict[str, dict[str, object]]] = {}
+    for label, var, period in _readings(arm.n, cfg):
+        alt = replace(cfg, noise_variance=var, noise_period=period)
+        readings[label] = {
+            name: outcome_stats(coasting_outcome(arm, plans[name], geometries[name], alt.noise(arm.n),
+                                                 trials=cfg.trials, seed=cfg.seed, engine=cfg.engine)[1])
+            for name in EXPERIMENT_NAMES
+        }
+    lap("readings")
+
+    stage(f"noise sweep: {len(cfg.sweep_scales)} intensities x {len(EXPERIMENT_NAMES)} trajectories")
+    intensity = np.array([float(np.mean(noise.intensity)) * s for s in cfg.sweep_scales])
+    rates: dict[str, Array] = {n: np.empty(len(cfg.sweep_scales)) for n in EXPERIMENT_NAMES}
+    for i, scale in enumerate(cfg.sweep_scales):
+        scaled = GaussianWhiteNoise(noise.variance * scale, period=noise.period)
+        for name in EXPERIMENT_NAMES:
+            _, out = coasting_outcome(arm, plans[name], geometries[name], scaled, trials=cfg.trials,
+                                      seed=cfg.seed, engine=cfg.engine)
+            rates[name][i] = out.hit_rate
+    lap("sweep")
+
+    stage("braking-trigger ablation")
+    ablation = {cfg.brake: {n: e.stats() for n, e in experiments.items()}}
+    other = next(b for b in BRAKE_TRIGGERS if b != cfg.brake)
+    ablation[other] = {
+        n: run_experiment(arm, plans[n], geometries[n], noise, trials=cfg.trials, seed=cfg.seed,
+                          engine=cfg.engine, brake_trigger=other).stats()
+        for n in EXPERIMENT_NAMES
+    }
+    lap("ablation")
+
+    stage("fast hit evaluator against MuJoCo contact")
+    contact = {
+        n: _mujoco_contact(arm, plans[n], geometries[n],
+                           coasting_outcome(arm, plans[n], geometries[n], noise, trials=cfg.trials,
+                                            seed=cfg.seed, engine=cfg.engine)[1], cfg)
+        for n in EXPERIMENT_NAMES
+    }
+    lap("contact_check")
+    return StudyResult(
+        config=cfg, arm=arm, plans=plans, geometries=geometries, section2=section2,
+        experiments=experiments, readings=readings, sweep_intensity=intensity, sweep_hit_rate=rates,
+        ablation=ablation, contact=contact, engine=cfg.engine, seconds=seconds,
+    )
+
+
+def _readings(n: int, cfg: StudyConfig) -> list[tuple[str, tuple[float, ...], float]]:
+    """The paper's '(16, 16)' read two other ways (DESIGN §4), besides the configured one."""
+    out = []
+    if n == 3:
+        out.append(("sigma2_16_16_0_at_0.1ms", (16.0, 16.0, 0.0), DEFAULT_NOISE_PERIOD))
+    out.append(("sigma2_16_at_1ms", (16.0,) * n, 1e-3))
+    return out

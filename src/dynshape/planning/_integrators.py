@@ -1,0 +1,235 @@
+"""Compiled integrators of the planner for planar chains (:mod:`dynshape.dynamics.planar`).
+
+- :func:`path_rk4` — phase 2's eqs. (4)-(5), classical RK4 at a fixed step, with the terminal
+  events (distance, joint limits) located inside the last step on its cubic Hermite interpolant;
+- :func:`brake_rk4` — the saturated damper of the braking, RK4 in sub-steps short against the
+  damper's fastest time constant (RK4 is stable for h lambda < 2.78; the caller picks the
+  sub-step), with the period integral of the damper torque carried as extra states (its period
+  average is what a controller holds).
+
+Inputs are trusted float64 arrays; the Python wrappers in the phase modules validate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from dynshape.dynamics.planar import chol_subst, fd, jac, kin, rnea, u_max
+
+__all__ = ["brake_rk4", "path_rk4"]
+
+_NO_TIP = np.zeros(3)  # the dynamics do not need the task point
+
+
+@njit(cache=True, nogil=True)
+def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, Org, E, J, M, X, W, u, tau):
+    n = c_p.shape[0]
+    q = y[:n]
+    qd = y[n:]
+    kin(P, tip, q, Org, E)
+    jac(tip, Org, J)
+    u_max(P, Org, E, J, M, X, u)
+    offx = p_h[0] - Org[n, 0]
+    offy = p_h[1] - Org[n, 1]
+    if math.sqrt(offx * offx + offy * offy) > 1e-9:
+        x = u[0] * offx + u[1] * offy
+    else:
+        x = u[0] * u_t[0] + u[1] * u_t[1]
+    fs = -k_s if x >= 0.0 else k_s
+    zero = W[3]
+    for i in range(n):
+        zero[i] = 0.0
+    acc = dy[n:]
+    rnea(P, g, Org, E, qd, zero, W, acc)  # h(q, qd); M's Cholesky factor is left by _u_max
+    for i in range(n):
+        acc[i] = -c_p[i] * qd[i] + (J[0, i] * u[0] + J[1, i] * u[1]) * fs - acc[i]
+    chol_subst(M, acc)
+    for i in range(n):
+        dy[i] = qd[i]
+
+
+@njit(cache=True, nogil=True)
+def _events(P, tip, p_h, r_max, lo, hi, q, Org, E, out):
+    """Event values: distance beyond r_max, then (hi_j - q_j, q_j - lo_j) per joint."""
+    n = q.shape[0]
+    kin(P, tip, q, Org, E)
+    dx = Org[n, 0] - p_h[0]
+    dy = Org[n, 1] - p_h[1]
+    out[0] = math.sqrt(dx * dx + dy * dy) - r_max
+    for j in range(n):
+        out[1 + 2 * j] = hi[j] - q[j]
+        out[2 + 2 * j] = q[j] - lo[j]
+
+
+@njit(cache=True, nogil=True)
+def _hermite(y0, f0, y1, f1, h, s, out):
+    """Cubic Hermite interpolant at fraction s in [0, 1] of a step of length h."""
+    s2 = s * s
+    s3 = s2 * s
+    h00 = 2.0 * s3 - 3.0 * s2 + 1.0
+    h10 = s3 - 2.0 * s2 + s
+    h01 = -2.0 * s3 + 3.0 * s2
+    h11 = s3 - s2
+    for i in range(y0.shape[0]):
+        out[i] = h00 * y0[i] + h10 * h * f0[i] + h01 * y1[i] + h11 * h * f1[i]
+
+
+@njit(cache=True, nogil=True)
+def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, F):
+    """Integrate phase 2 from rest at q0 with step h [s] for at most max_steps steps.
+
+    Fills Y, F (max_steps + 1, 2n) with the states and their derivatives on the grid; returns
+    (number of grid rows used, end time [s], index of the event that stopped it, -1 for time).
+    The last row is the state at the event.
+    """
+    n = q0.shape[0]
+    ns = 2 * n
+    Org = np.empty((n + 1, 2))
+    E = np.empty((n, 2))
+    J = np.empty((2, n))
+    M = np.empty((n, n))
+    X = np.empty((2, n))
+    W = np.empty((4, n))
+    u = np.empty(2)
+    tau = np.empty(n)
+    k1 = np.empty(ns)
+    k2 = np.empty(ns)
+    k3 = np.empty(ns)
+    k4 = np.empty(ns)
+    tmp = np.empty(ns)
+    ev0 = np.empty(1 + 2 * n)
+    ev1 = np.empty(1 + 2 * n)
+    evm = np.empty(1 + 2 * n)
+    for i in range(n):
+        Y[0, i] = q0[i]
+        Y[0, n + i] = 0.0
+    _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[0], F[0], Org, E, J, M, X, W, u, tau)
+    _events(P, tip, p_h, r_max, lo, hi, Y[0, :n], Org, E, ev0)
+    for k in range(max_steps):
+        y = Y[k]
+        for i in range(ns):
+            k1[i] = F[k, i]
+            tmp[i] = y[i] + 0.5 * h * k1[i]
+        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k2, Org, E, J, M, X, W, u, tau)
+        for i in range(ns):
+            tmp[i] = y[i] + 0.5 * h * k2[i]
+        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k3, Org, E, J, M, X, W, u, tau)
+        for i in range(ns):
+            tmp[i] = y[i] + h * k3[i]
+        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k4, Org, E, J, M, X, W, u, tau)
+        for i in range(ns):
+            Y[k + 1, i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[k + 1], F[k + 1], Org, E, J, M, X, W, u, tau)
+        _events(P, tip, p_h, r_max, lo, hi, Y[k + 1, :n], Org, E, ev1)
+        first = -1
+        s_first = 2.0
+        for e in range(ev0.shape[0]):
+            a, b = ev0[e], ev1[e]
+            if (a <= 0.0 and b >= 0.0) or (a >= 0.0 and b <= 0.0):
+                # bisection on the interpolant for the crossing's fraction of the step
+                s_lo, s_hi = 0.0, 1.0
+                for _ in range(60):
+                    mid = 0.5 * (s_lo + s_hi)
+                    _hermite(Y[k], F[k], Y[k + 1], F[k + 1], h, mid, tmp)
+                    _events(P, tip, p_h, r_max, lo, hi, tmp[:n], Org, E, evm)
+                    if (evm[e] <= 0.0) == (a <= 0.0) and evm[e] != 0.0:
+                        s_lo = mid
+                    else:
+                        s_hi = mid
+                if s_hi < s_first:
+                    s_first, first = s_hi, e
+        if first >= 0:
+            _hermite(Y[k], F[k], Y[k + 1], F[k + 1], h, s_first, tmp)
+            for i in range(ns):
+                Y[k + 1, i] = tmp[i]
+            _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[k + 1], F[k + 1], Org, E, J, M, X, W, u, tau)
+            return k + 2, (k + s_first) * h, first
+        for e in range(ev0.shape[0]):
+            ev0[e] = ev1[e]
+    return max_steps + 1, max_steps * h, -1
+
+
+@njit(cache=True, nogil=True)
+def _brake_rhs(P, g, c_b, limits, y, dy, Org, E, M, W, tau):
+    """Derivative of (q, qd, integral of the damper torque)."""
+    n = c_b.shape[0]
+    kin(P, _NO_TIP, y[:n], Org, E)
+    for i in range(n):
+        t = -c_b[i] * y[n + i]
+        tau[i] = min(max(t, -limits[i]), limits[i])
+    fd(P, g, Org, E, y[n:2 * n], tau, M, W, dy[n:2 * n])
+    for i in range(n):
+        dy[i] = y[n + i]
+        dy[2 * n + i] = tau[i]
+
+
+@njit(cache=True, nogil=True)
+def _task_speed(P, tip, q, qd, Org, E, J):
+    n = q.shape[0]
+    kin(P, tip, q, Org, E)
+    jac(tip, Org, J)
+    vx = 0.0
+    vy = 0.0
+    for i in range(n):
+        vx += J[0, i] * qd[i]
+        vy += J[1, i] * qd[i]
+    return math.sqrt(vx * vx + vy * vy)
+
+
+@njit(cache=True, nogil=True)
+def brake_rk4(P, tip, g, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_periods, Y, hold):
+    """Brake from (q0, qd0) until the task speed at a grid sample is below speed_tol [m/s].
+
+    Y (max_periods + 1, 2n) receives the grid states, hold (max_periods, n) the period averages
+    of the damper torque; RK4 with n_sub sub-steps per period dt [s]. Returns the number of grid
+    samples (the last one slow enough), or -1 if the arm is still moving after max_periods.
+    """
+    n = q0.shape[0]
+    ns = 3 * n
+    Org = np.empty((n + 1, 2))
+    E = np.empty((n, 2))
+    J = np.empty((2, n))
+    M = np.empty((n, n))
+    W = np.empty((4, n))
+    tau = np.empty(n)
+    y = np.empty(ns)
+    k1 = np.empty(ns)
+    k2 = np.empty(ns)
+    k3 = np.empty(ns)
+    k4 = np.empty(ns)
+    tmp = np.empty(ns)
+    h = dt / n_sub
+    for i in range(n):
+        Y[0, i] = q0[i]
+        Y[0, n + i] = qd0[i]
+    if _task_speed(P, tip, Y[0, :n], Y[0, n:], Org, E, J) < speed_tol:
+        return 1
+    for k in range(max_periods):
+        for i in range(2 * n):
+            y[i] = Y[k, i]
+        for i in range(n):
+            y[2 * n + i] = 0.0
+        for _ in range(n_sub):
+            _brake_rhs(P, g, c_b, limits, y, k1, Org, E, M, W, tau)
+            for i in range(ns):
+                tmp[i] = y[i] + 0.5 * h * k1[i]
+            _brake_rhs(P, g, c_b, limits, tmp, k2, Org, E, M, W, tau)
+            for i in range(ns):
+                tmp[i] = y[i] + 0.5 * h * k2[i]
+            _brake_rhs(P, g, c_b, limits, tmp, k3, Org, E, M, W, tau)
+            for i in range(ns):
+                tmp[i] = y[i] + h * k3[i]
+            _brake_rhs(P, g, c_b, limits, tmp, k4, Org, E, M, W, tau)
+            for i in range(ns):
+                y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        for i in range(2 * n):
+            Y[k + 1, i] = y[i]
+        for i in range(n):
+            hold[k, i] = y[2 * n + i] / dt
+        if _task_speed(P, tip, Y[k + 1, :n], Y[k + 1, n:], Org, E, J) < speed_tol:
+            return k + 2
+    return -1
+

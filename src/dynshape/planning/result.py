@@ -1,0 +1,288 @@
+"""The result of planning a hit: :class:`HittingPlan` (what was asked, the motion, what it achieves).
+
+A plan checks itself (:meth:`HittingPlan.verify`) and writes and reads its own files: the NPZ of
+DESIGN §5 and a controller CSV. NPZ keys of DESIGN §5: ``t`` (K,), ``q``, ``qd``, ``qdd``, ``tau``,
+``tau_hold`` (K, n), ``t_hit``, ``control_period``, ``target`` (m,), ``hit_velocity`` (m,),
+``joint_names`` (n,). Also ``name``, ``p``, ``u_max``, ``alignment``, ``peak_torque_ratio``,
+``achieved_velocity``, and for a shaped plan ``family_*``, ``history_*``, ``reference_*`` and the
+swing's ``via_*``, ``qd_hit``, ``k``. No pickles: every entry is a numeric or string array. Files are
+written atomically (:func:`dynshape.fileio.atomic_write`).
+
+:func:`~dynshape.planning.plan.plan_hit` builds a plan; this module does not plan.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dynshape.errors import InvalidInputError
+from dynshape.fileio import atomic_write
+from dynshape.model import Arm
+from dynshape.nominal import NominalTorque
+from dynshape.planning.phase1 import HitFamily, Phase1Result, SearchHistory
+from dynshape.planning.phase2 import ReferencePath
+from dynshape.planning.phase3 import SwingTrajectory
+from dynshape.planning.verify import PlanCheck, verify_plan
+from dynshape.trajectory import CubicSplineTrajectory
+
+__all__ = ["HittingPlan", "PlanDetails"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PlanDetails:
+    """What phases 1-3 produced, for inspection and the paper's figures 5 and 6.
+
+    ``family_alignment`` (F,) mean angle [rad] between u_max and the phase-2 path of each
+    family (NaN outside the joint limits); ``chosen`` the index of the family used; ``seconds``
+    wall time per stage (``phase1``, ``phase2``, ``phase3``, ``braking``, ``total``).
+    """
+
+    phase1: Phase1Result
+    family_alignment: Array
+    chosen: int
+    reference: ReferencePath
+    swing: SwingTrajectory
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.family_alignment.shape != (len(self.phase1.families),):
+            raise InvalidInputError("`family_alignment` needs one value per phase-1 family")
+
+
+@dataclass(frozen=True)
+class HittingPlan:
+    """A planned hit: what was asked, the sampled motion and torque, and what it achieves.
+
+    Attributes
+    ----------
+    name
+        ``'shaped'`` or the comparison's name.
+    joint_names
+        Joint order of every (., n) array.
+    target, hit_velocity
+        Asked hitting point (m,) [m] and velocity (m,) [m/s].
+    t_hit
+        Hitting time [s], on the control grid.
+    nominal
+        The sampled motion and its torque every control period from the start through the end of
+        braking (:class:`~dynshape.nominal.NominalTorque`: ``t`` (K,) [s], ``q``, ``qd``, ``qdd``
+        (K, n), ``tau`` and ``tau_hold`` (K, n) [N m], ``control_period`` [s]); the plan's ``t``,
+        ``q``, ... ``control_period`` read through to it.
+    p, u_max
+        Task point (K, m) [m] and u_max (K, m), sign continuous.
+    alignment
+        Angle [rad] between u_max and the path tangent (K,), NaN after the hit and where the task
+        speed is below 0.05 m/s.
+    peak_torque_ratio
+        Max |tau| / limit per joint (n,) over the swing (samples and held torques).
+    achieved_velocity
+        Task velocity J q' at the hitting sample (m,) [m/s].
+    details
+        Phases 1-3 (:class:`PlanDetails`) for a shaped plan, ``None`` for comparisons.
+    """
+
+    name: str
+    joint_names: tuple[str, ...]
+    target: Array
+    hit_velocity: Array
+    t_hit: float
+    nominal: NominalTorque
+    p: Array
+    u_max: Array
+    alignment: Array
+    peak_torque_ratio: Array
+    achieved_velocity: Array
+    details: PlanDetails | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.nominal, NominalTorque):
+            raise InvalidInputError(f"`nominal` must be a NominalTorque, got {type(self.nominal).__name__}")
+        k, n, m = self.t.shape[0], len(self.joint_names), self.target.shape[0]
+        want = {"q": (k, n), "p": (k, m), "u_max": (k, m), "alignment": (k,), "peak_torque_ratio": (n,),
+                "hit_velocity": (m,), "achieved_velocity": (m,)}
+        for name, shape in want.items():
+            if getattr(self, name).shape != shape:
+                raise InvalidInputError(f"`{name}` must have shape {shape}, got {getattr(self, name).shape}")
+        if not 0 <= self.hit_index < k or abs(self.t[self.hit_index] - self.t_hit) > 1e-9:
+            raise InvalidInputError(f"`t_hit` = {self.t_hit:g} s is not a sample time")
+
+    # -- the sampled motion (read through to the nominal record) ---------------------------------
+    @property
+    def t(self) -> Array:
+        """Sample times (K,) [s]."""
+        return self.nominal.t
+
+    @property
+    def q(self) -> Array:
+        """Joint positions (K, n) [rad]."""
+        return self.nominal.q
+
+    @property
+    def qd(self) -> Array:
+        """Joint velocities (K, n) [rad/s]."""
+        return self.nominal.qd
+
+    @property
+    def qdd(self) -> Array:
+        """Joint accelerations (K, n) [rad/s^2]."""
+        return self.nominal.qdd
+
+    @property
+    def tau(self) -> Array:
+        """Inverse-dynamics torque at the samples (K, n) [N m]."""
+        return self.nominal.tau
+
+    @property
+    def tau_hold(self) -> Array:
+        """Torque to hold over each control period (K, n) [N m]."""
+        return self.nominal.tau_hold
+
+    @property
+    def control_period(self) -> float:
+        """Sample period [s]."""
+        return self.nominal.control_period
+
+    # -- what the plan achieves -----------------------------------------------------------------
+    @property
+    def hit_index(self) -> int:
+        """Index of the hitting sample."""
+        return round((self.t_hit - self.t[0]) / self.control_period)
+
+    @property
+    def hit_position(self) -> Array:
+        """Task point at the hitting time (m,) [m]."""
+        return self.p[self.hit_index]
+
+    @property
+    def swing_duration(self) -> float:
+        """Time from the start to the hit [s]."""
+        return float(self.t_hit - self.t[0])
+
+    @property
+    def alignment_stats(self) -> dict[str, float]:
+        """``mean``, ``max``, ``at_hit`` of :attr:`alignment` in [rad]."""
+        a = self.alignment[np.isfinite(self.alignment)]
+        at_hit = self.alignment[self.hit_index]
+        return {"mean": float(a.mean()) if a.size else float("nan"),
+                "max": float(a.max()) if a.size else float("nan"), "at_hit": float(at_hit)}
+
+    # -- checking and files ---------------------------------------------------------------------
+    def verify(self, arm: Arm, **tolerances: float) -> PlanCheck:
+        """Recompute the checks from the samples and ``arm`` (see :func:`verify_plan`)."""
+        return verify_plan(self, arm, **tolerances)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the NPZ of DESIGN §5 (plus phases 1-3) atomically; returns the path."""
+        arrays = _arrays(self)
+        return atomic_write(path, lambda fh: np.savez(fh, **arrays))
+
+    def save_csv(self, path: str | Path) -> Path:
+        """One row per control period: ``t``, then ``q_*``, ``qd_*``, ``qdd_*``, ``tau_*``,
+        ``tau_hold_*`` per joint (SI units: s, rad, rad/s, rad/s^2, N m). Written atomically."""
+        cols = ["t"] + [f"{kind}_{j}" for kind in ("q", "qd", "qdd", "tau", "tau_hold")
+                        for j in self.joint_names]
+        table = np.column_stack([self.t, self.q, self.qd, self.qdd, self.tau, self.tau_hold])
+
+        def write(fh: IO[bytes]) -> None:
+            np.savetxt(fh, table, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+
+        return atomic_write(path, write)
+
+    @staticmethod
+    def load(path: str | Path) -> HittingPlan:
+        """Read a plan written by :meth:`save`.
+
+        Raises
+        ------
+        InvalidInputError
+            If the file is missing, not an NPZ, or lacks the keys of DESIGN §5.
+        """
+        src = Path(path)
+        if not src.is_file():
+            raise InvalidInputError(f"plan file not found: '{src}'")
+        try:
+            with np.load(src, allow_pickle=False) as z:
+                a = {key: z[key] for key in z.files}
+        except (OSError, ValueError, zipfile.BadZipFile) as exc:
+            raise InvalidInputError(f"'{src}' is not a plan NPZ: {exc}") from None
+        missing = [key for key in (*_CORE, *_MOTION, "name", "joint_names", "t_hit", "control_period")
+                   if key not in a]
+        if missing:
+            raise InvalidInputError(f"'{src}' is not a plan NPZ: it lacks {', '.join(missing)}")
+        nominal = NominalTorque(control_period=float(a["control_period"]),
+                                **{name: np.asarray(a[name], dtype=float) for name in _MOTION})
+        return HittingPlan(
+            name=str(a["name"]), joint_names=tuple(str(s) for s in a["joint_names"]),
+            t_hit=float(a["t_hit"]), nominal=nominal, details=_details(a) if "family_q" in a else None,
+            **{name: np.asarray(a[name], dtype=float) for name in _CORE},
+        )
+
+
+# -- the NPZ codec ---------------------------------------------------------------------------------
+_MOTION = ("t", "q", "qd", "qdd", "tau", "tau_hold")
+_CORE = ("target", "hit_velocity", "p", "u_max", "alignment", "peak_torque_ratio", "achieved_velocity")
+_HISTORY = ("parameter", "branch", "q", "deviation", "u_max", "restart")
+_REFERENCE = ("t", "s", "q", "qd", "p", "u_max", "alignment")
+
+
+def _arrays(plan: HittingPlan) -> dict[str, Any]:
+    out: dict[str, Any] = {name: getattr(plan, name) for name in (*_MOTION, *_CORE)}
+    out.update(name=np.array(plan.name), joint_names=np.array(plan.joint_names),
+               t_hit=np.array(plan.t_hit), control_period=np.array(plan.control_period))
+    d = plan.details
+    if d is None:
+        return out
+    fam = d.phase1.families
+    out.update(
+        phase1_method=np.array(d.phase1.method), phase1_target=d.phase1.target,
+        phase1_direction=d.phase1.direction,
+        phase1_counts=np.array([d.phase1.iterations, d.phase1.evaluations]),
+        family_q=np.array([f.q for f in fam]), family_parameter=np.array([f.parameter for f in fam]),
+        family_branch=np.array([f.branch for f in fam]),
+        family_deviation=np.array([f.deviation for f in fam]),
+        family_ratio=np.array([f.ratio for f in fam]),
+        family_within_limits=np.array([f.within_limits for f in fam]),
+        family_found=np.array([f.found for f in fam]), family_alignment=d.family_alignment,
+        family_chosen=np.array(d.chosen),
+        reference_stop_reason=np.array(d.reference.stop_reason),
+        via_q=d.swing.via_q, via_times=d.swing.via_times, via_distance=d.swing.via_distance,
+        qd_hit=d.swing.qd_hit, k=d.swing.k, swing_peak_ratio=d.swing.peak_ratio,
+        timing_evaluations=np.array(d.swing.timing_evaluations),
+        seconds_names=np.array(list(d.seconds)), seconds=np.array(list(d.seconds.values())),
+    )
+    out.update({f"history_{n}": getattr(d.phase1.history, n) for n in _HISTORY})
+    out.update({f"reference_{n}": getattr(d.reference, n) for n in _REFERENCE})
+    return out
+
+
+def _details(a: dict[str, np.ndarray]) -> PlanDetails:
+    fam = tuple(
+        HitFamily(q=a["family_q"][i], parameter=float(a["family_parameter"][i]),
+                  branch=int(a["family_branch"][i]), deviation=float(a["family_deviation"][i]),
+                  ratio=float(a["family_ratio"][i]), within_limits=bool(a["family_within_limits"][i]),
+                  found=int(a["family_found"][i]))
+        for i in range(len(a["family_q"]))
+    )
+    hist = SearchHistory(**{n: a[f"history_{n}"] for n in _HISTORY})
+    p1 = Phase1Result(method=str(a["phase1_method"]), target=a["phase1_target"],
+                      direction=a["phase1_direction"], families=fam, history=hist,
+                      iterations=int(a["phase1_counts"][0]), evaluations=int(a["phase1_counts"][1]))
+    ref = ReferencePath(stop_reason=str(a["reference_stop_reason"]),
+                        **{n: a[f"reference_{n}"] for n in _REFERENCE})
+    n = a["via_q"].shape[1]
+    spline = CubicSplineTrajectory.through(a["via_times"], a["via_q"], np.zeros(n), a["qd_hit"])
+    swing = SwingTrajectory(trajectory=spline, via_q=a["via_q"], via_times=a["via_times"],
+                            via_distance=a["via_distance"], qd_hit=a["qd_hit"], k=a["k"],
+                            peak_ratio=a["swing_peak_ratio"],
+                            timing_evaluations=int(a["timing_evaluations"]))
+    seconds = {str(k): float(v) for k, v in zip(a["seconds_names"], a["seconds"])}
+    return PlanDetails(phase1=p1, family_alignment=a["family_alignment"],
+                       chosen=int(a["family_chosen"]), reference=ref, swing=swing, seconds=seconds)

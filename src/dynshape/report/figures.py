@@ -1,0 +1,210 @@
+"""The report's figures: a :class:`~dynshape.experiments.study.StudyResult` drawn as the paper's figures.
+
+Each function takes the study result (and an output folder for :func:`write_figures`) and returns
+a matplotlib ``Figure``; :func:`write_figures` saves them all as PNG and returns
+``{figure name: caption}``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from dynshape.analysis import singular_directions
+from dynshape.experiments.study import EXPERIMENT_NAMES, StudyResult
+from dynshape.planning import hitting_configurations
+from dynshape.report import plots
+
+__all__ = ["FIGURES", "write_figures"]
+
+
+def _poses(study: StudyResult, q: np.ndarray, count: int) -> list[np.ndarray]:
+    idx = np.linspace(0, len(q) - 1, count).round().astype(int)
+    return [study.arm.joint_positions(q[i]) for i in idx]
+
+
+def fig3(study: StudyResult):
+    """Fig. 3: the comparison motion of section II-B with u_max along it."""
+    s2 = study.section2[0]
+    pos = s2.ensemble.nominal_position
+    return plots.path_with_directions(
+        pos, s2.path_u_max, every=15, length=0.05, arm_poses=_poses(study, s2.nominal.q, 5),
+        marks={"start": pos[0], "goal": pos[-1]},
+        title="Fig. 3: Fig. 3 quintic (0.3 s) and u_max along its path",
+    )
+
+
+def fig4(study: StudyResult):
+    """Fig. 4: error clouds at t = 0.18 s and at the goal, with u_max and the principal axis."""
+    s2 = study.section2[-1]
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 4.5), layout="constrained")
+    for ax, point in zip(axes, s2.points):
+        plots.error_cloud(
+            s2.ensemble.errors_at(point.t), point.u_max, principal_axis=point.principal_axis, ax=ax,
+            title=f"t = {point.t:.2f} s: {point.angle_deg:.2f}° from u_max, {point.elongation:.1f}× long",
+        )
+    fig.suptitle(f"Fig. 4: end-point error, {s2.ensemble.trials} trials, σ² = 4 N²m² per joint")
+    return fig
+
+
+def fig5a(study: StudyResult):
+    """Fig. 5(a): the randomized phase-1 search converging on the desired direction."""
+    shaped = study.plans["shaped"]
+    p1 = hitting_configurations(study.arm, shaped.target, shaped.hit_velocity, method="random",
+                                seed=study.config.seed)
+    hist = p1.history
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10.5, 4.2), layout="constrained")
+    plots.search_history(np.rad2deg(hist.deviation), restarts=np.flatnonzero(hist.restart), ax=ax1,
+                         title=f"random search: {p1.iterations} iterations")
+    chosen = shaped.q[shaped.hit_index]
+    for i, fam in enumerate(p1.families):
+        pose = study.arm.joint_positions(fam.q)
+        is_chosen = np.allclose(fam.q, chosen, atol=1e-4)
+        ax2.plot(pose[:, 0], pose[:, 1], "-o", ms=3, color="C0" if is_chosen else "0.6",
+                 label=f"family {i + 1}{' (chosen)' if is_chosen else ''}: "
+                       f"σ1/σ2 = {fam.ratio:.1f}")
+        u = singular_directions(study.arm, fam.q).u_max
+        seg = np.vstack([pose[-1] - 0.06 * u, pose[-1] + 0.06 * u])
+        ax2.plot(seg[:, 0], seg[:, 1], "-", color="C3", lw=2, label="u_max" if i == 0 else None)
+    tg = shaped.target
+    ax2.annotate("", xy=tg + 0.08 * shaped.hit_velocity / np.linalg.norm(shaped.hit_velocity), xytext=tg,
+                 arrowprops={"arrowstyle": "->", "color": "k"})
+    ax2.plot([], [], "-", color="k", label="desired hitting direction")
+    ax2.set_aspect("equal", adjustable="datalim")
+    ax2.set_xlabel("x [m]")
+    ax2.set_ylabel("y [m]")
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=7)
+    ax2.set_title("hitting configurations found (u_max along the hit)")
+    fig.suptitle("Fig. 5(a): phase 1, hitting configuration")
+    return fig
+
+
+def fig5b(study: StudyResult):
+    """Fig. 5(b): the phase-2 reference path from the hit backwards, with u_max along it."""
+    ref = study.plans["shaped"].details.reference
+    return plots.path_with_directions(
+        ref.p, ref.u_max, every=20, length=0.05, arm_poses=_poses(study, ref.q, 4),
+        marks={"hitting point p_h": ref.p[0], "initial point p_0": ref.p[-1]},
+        title=f"Fig. 5(b): reference path (stopped: {ref.stop_reason})",
+    )
+
+
+def fig5c(study: StudyResult):
+    """Fig. 5(c): the planned hitting path with u_max along it."""
+    plan = study.plans["shaped"]
+    h = plan.hit_index
+    stats = {k: np.rad2deg(v) for k, v in plan.alignment_stats.items()}
+    return plots.path_with_directions(
+        plan.p[: h + 1], plan.u_max[: h + 1], every=20, length=0.05,
+        arm_poses=_poses(study, plan.q[: h + 1], 4), marks={"p_0": plan.p[0], "p_h": plan.p[h]},
+        title=f"Fig. 5(c): hitting path\nu_max to tangent: mean {stats['mean']:.1f}°, "
+              f"max {stats['max']:.1f}°",
+    )
+
+
+def fig6(study: StudyResult):
+    """Fig. 6: the joint trajectories of the swing and braking with the via configurations."""
+    plan = study.plans["shaped"]
+    sw = plan.details.swing
+    return plots.joint_trajectories(
+        plan.t, plan.q, via_t=sw.via_times + plan.t[0], via_q=sw.via_q, joint_names=plan.joint_names,
+        t_hit=plan.t_hit, title="Fig. 6: swing (spline through 9 via points) and braking",
+    )
+
+
+def _loci(study: StudyResult, name: str, *, window: float | None, ax=None, verdict: str = "fast",
+          prefix: str = ""):
+    ex = study.experiments[name]
+    hit = ex.outcome.hit if verdict == "fast" else study.contact[name].mujoco_hit
+    geo = study.geometries[name]
+    return plots.loci(ex.ensemble.position, hit, ex.plan.p[: ex.plan.hit_index + 1], geo.target,
+                      ball_radius=geo.ball_radius, window=window, ax=ax,
+                      title=f"{prefix}{name}: {int(hit.sum())}/{hit.size} hits")
+
+
+def fig7(study: StudyResult):
+    """Fig. 7: end-point loci of the shaped trajectory under noise."""
+    return _loci(study, "shaped", window=None, prefix="Fig. 7: loci under noise, ")
+
+
+def fig8(study: StudyResult):
+    """Fig. 8: end-point loci of the comparison (baseline) trajectory under noise."""
+    return _loci(study, "baseline", window=None, prefix="Fig. 8: loci under noise, ")
+
+
+def fig10(study: StudyResult):
+    """Fig. 10: at the ball, (a) shaped and (b) baseline, hits as MuJoCo's contact saw them."""
+    fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.8), layout="constrained")
+    for ax, name, tag in zip(axes, ("shaped", "baseline"), "ab"):
+        _loci(study, name, window=0.05, ax=ax, verdict="mujoco", prefix=f"({tag}) ")
+    fig.suptitle("Fig. 10: end-point loci near the ball (MuJoCo plant with bat and ball)")
+    return fig
+
+
+def fig11(study: StudyResult):
+    """Fig. 11: directions of the balls hit by the shaped trajectory."""
+    ex = study.experiments["shaped"]
+    stats = ex.stats()["ball_direction_deg"]
+    within = stats["within_10"]
+    return plots.ball_directions(
+        np.rad2deg(ex.outcome.ball_angle[ex.outcome.hit]), target_direction=ex.plan.hit_velocity,
+        title=f"Fig. 11: ball directions, shaped ({100 * within:.0f}% within ±10°)"
+        if within is not None else "Fig. 11: ball directions (no hits)",
+    )
+
+
+def noise_sweep(study: StudyResult):
+    """Hit rate against noise intensity for the three trajectories, the paper's readings marked."""
+    cfg = study.config
+    marks = {"default reading: σ²=16 at Δn=0.1 ms": 16 * 1e-4, "σ²=16 at Δn=1 ms": 16 * 1e-3}
+    points = {}
+    if "sigma2_16_16_0_at_0.1ms" in study.readings:  # not isotropic: drawn at its mean intensity
+        row = study.readings["sigma2_16_16_0_at_0.1ms"]
+        points["σ²=(16, 16, 0) at 0.1 ms"] = (
+            16 * 1e-4 * 2 / 3, {n: 100 * row[n]["hit_rate"] for n in EXPERIMENT_NAMES}
+        )
+    return plots.sweep(
+        study.sweep_intensity, {n: 100 * study.sweep_hit_rate[n] for n in EXPERIMENT_NAMES},
+        marks=marks, points=points, xlabel="noise intensity σ²Δn, mean over joints [N² m² s]",
+        title=f"Hit rate against torque-noise intensity ({cfg.trials} trials per point)",
+    )
+
+
+def brake_ablation(study: StudyResult):
+    """Hit rates with the two braking triggers."""
+    series = {trigger: [100 * study.ablation[trigger][n]["hit_rate"] for n in EXPERIMENT_NAMES]
+              for trigger in study.ablation}
+    return plots.bars(list(EXPERIMENT_NAMES), series, ylabel="hit rate [%]",
+                      title="Braking-trigger ablation")
+
+
+#: Figure file stem -> (function, caption).
+FIGURES = {
+    "fig3_path_umax": (fig3, "Fig. 3 — the comparison motion of §II-B and u_max along its path."),
+    "fig4_error_clouds": (fig4, "Fig. 4 — end-point errors at t = 0.18 s and at the goal with the "
+                                "u_max line (red) and the errors' principal axis (dashed)."),
+    "fig5a_phase1": (fig5a, "Fig. 5(a) — phase 1: the randomized search and the hitting "
+                            "configurations with u_max."),
+    "fig5b_reference_path": (fig5b, "Fig. 5(b) — phase 2: the reference path with u_max."),
+    "fig5c_hitting_path": (fig5c, "Fig. 5(c) — phase 3: the hitting path with u_max."),
+    "fig6_joint_trajectories": (fig6, "Fig. 6 — joint trajectories and via configurations."),
+    "fig7_loci_shaped": (fig7, "Fig. 7 — loci of the end-point, shaped trajectory (green hit, red miss)."),
+    "fig8_loci_baseline": (fig8, "Fig. 8 — loci of the end-point, baseline trajectory."),
+    "fig10_loci_at_ball": (fig10, "Fig. 10 — loci near the ball, hits by MuJoCo contact: "
+                                  "(a) shaped, (b) baseline."),
+    "fig11_ball_directions": (fig11, "Fig. 11 — directions of the balls hit with dynamics shaping."),
+    "noise_sweep": (noise_sweep, "Hit rate against noise intensity, the paper's readings marked."),
+    "brake_ablation": (brake_ablation, "Hit rates with the after-hit and the nominal braking trigger."),
+}
+
+
+def write_figures(study: StudyResult, folder: Path) -> dict[str, str]:
+    """Save every figure of :data:`FIGURES` as ``folder/<name>.png``; returns ``{file: caption}``."""
+    out = {}
+    for name, (draw, caption) in FIGURES.items():
+        plots.save(draw(study), folder / f"{name}.png")
+        out[f"{name}.png"] = caption
+    return out

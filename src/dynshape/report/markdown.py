@@ -1,0 +1,200 @@
+"""Render a :class:`~dynshape.experiments.study.StudyResult` as a report folder.
+
+``write_report(study, folder)`` writes, atomically as a whole (the folder appears complete or not
+at all, and an existing one is replaced only with ``force=True``):
+
+- ``report.md``: the paper's number beside ours for every claim, the readings and choices of
+  DESIGN §4, and the figures;
+- ``summary.json`` (DESIGN §5 keys and more);
+- the figures as PNG (:mod:`dynshape.report.figures`);
+- ``plans/{shaped,baseline,hit-config-only,fig3}.npz`` (DESIGN §5 plan format).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from dynshape.analysis import axis_angle, singular_directions
+from dynshape.experiments.study import EXPERIMENT_NAMES, StudyResult
+from dynshape.fileio import atomic_folder
+
+__all__ = ["DEFAULT_OUT", "render_markdown", "write_report"]
+
+#: Default report folder.
+DEFAULT_OUT = "dynshape-report"
+
+
+def write_report(study: StudyResult, folder: str | Path = DEFAULT_OUT, *, force: bool = False) -> Path:
+    """Write the report of ``study`` into ``folder`` (see the module docstring); returns its path."""
+    from dynshape.report.figures import write_figures
+
+    target = Path(folder)
+    with atomic_folder(target, force=force) as tmp:
+        (tmp / "plans").mkdir()
+        for name, plan in study.plans.items():
+            plan.save(tmp / "plans" / f"{name}.npz")
+        captions = write_figures(study, tmp)
+        summary = study.summary()
+        (tmp / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
+        (tmp / "report.md").write_text(render_markdown(study, captions))
+    return target
+
+
+def _jsonable(value: object) -> object:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        return float(value) if np.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    return value
+
+
+def _pct(x: float | None) -> str:
+    return "—" if x is None else f"{100 * x:.0f} %"
+
+
+def _deg(x: float | None, digits: int = 1) -> str:
+    return "—" if x is None else f"{x:.{digits}f}°"
+
+
+def render_markdown(study: StudyResult, captions: dict[str, str]) -> str:
+    """The text of ``report.md``."""
+    cfg = study.config
+    s = study.summary()
+    res = s["results"]
+    plans = s["plans"]
+    shaped_plan = study.plans["shaped"]
+    s2 = study.section2
+    lines = [
+        "# dynshape — reproduction of *Robust Hitting with Dynamics Shaping*",
+        "",
+        f"Reference arm (DESIGN §3), target p_h = {tuple(cfg.target)} m, hitting velocity "
+        f"{tuple(cfg.velocity)} m/s; {cfg.trials} noisy trials per trajectory, seed {cfg.seed}. "
+        f"Monte Carlo engine: `{study.engine}` (RK4, 1 ms); contact check: MuJoCo with bat and ball. "
+        f"Noise: σ² = {tuple(cfg.noise(study.arm.n).variance.tolist())} N² m² per sample, held over "
+        f"Δn = {cfg.noise_period * 1e3:g} ms; braking trigger `{cfg.brake}`.",
+        "",
+        "Regenerate with: `dynshape reproduce --trials "
+        f"{cfg.trials} --seed {cfg.seed} --brake {cfg.brake}`.",
+        "",
+        "## The paper's claims beside ours",
+        "",
+        "| claim | paper | dynshape |",
+        "|---|---|---|",
+    ]
+    for r in s2:
+        goal, mid = r.point("goal"), r.points[0]
+        lines.append(
+            f"| §II-B: the error gathers along u_max ({r.ensemble.trials} trials) | near u_max "
+            f"(Fig. 4) | principal axis {mid.angle_deg:.2f}° from u_max at t = {mid.t:.2f} s "
+            f"({mid.elongation:.1f}× elongated), {goal.angle_deg:.2f}° at the goal "
+            f"({goal.elongation:.1f}×) |"
+        )
+    dev = np.rad2deg(float(axis_angle(
+        singular_directions(study.arm, shaped_plan.q[shaped_plan.hit_index]).u_max,
+        shaped_plan.hit_velocity)))
+    lines += [
+        f"| Phase 1: u_max at the hit along u_t | < ε = 0.001° | {dev:.1e}° at "
+        f"{_fmt_deg(s['hitting_configuration_deg'])} |",
+        f"| Phase 3: u_max along the hitting path | \"almost\" tangential (Fig. 5(c)) | mean "
+        f"{_deg(plans['shaped']['alignment_deg']['mean'])}, "
+        f"max {_deg(plans['shaped']['alignment_deg']['max'])}"
+        f" (baseline: mean {_deg(plans['baseline']['alignment_deg']['mean'])}) |",
+    ]
+    sh, bl = res["shaped"], res["baseline"]
+    lines += [
+        f"| Hits with dynamics shaping | 50/50 (100 %) | {sh['hits']}/{sh['trials']} "
+        f"({_pct(sh['hit_rate'])}) |",
+        f"| Hits without (comparison trajectory) | 10/50 (20 %) | {bl['hits']}/{bl['trials']} "
+        f"({_pct(bl['hit_rate'])}) |",
+        f"| Ball direction, shaped | within ±10° | {_pct(sh['ball_direction_deg']['within_10'])} of hits "
+        f"within ±10°; mean {_deg(sh['ball_direction_deg']['mean'])}, "
+        f"std {_deg(sh['ball_direction_deg']['std'])} |",
+        f"| Loci closer to the nominal path (Figs. 7, 8, 10) | shaped closer | lateral offset at the "
+        f"ball: std {_mm(sh['lateral_offset_mm']['std'])} shaped vs {_mm(bl['lateral_offset_mm']['std'])} "
+        "baseline |",
+        "",
+        "## Hits and ball direction",
+        "",
+        "| trajectory | hits | hit rate | ball direction mean | std | within ±10° | lateral offset "
+        "mean | std | swing [s] | u_max–tangent mean |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name in EXPERIMENT_NAMES:
+        r = res[name]
+        b = r["ball_direction_deg"]
+        lat = r["lateral_offset_mm"]
+        lines.append(
+            f"| {name} | {r['hits']}/{r['trials']} | {_pct(r['hit_rate'])} | {_deg(b['mean'])} | "
+            f"{_deg(b['std'])} | {_pct(b['within_10'])} | {_mm(lat['mean'])} | {_mm(lat['std'])} | "
+            f"{plans[name]['swing_duration_s']:.3f} | {_deg(plans[name]['alignment_deg']['mean'])} |"
+        )
+    lines += ["", "### The paper's noise, read three ways", "",
+              "| reading | " + " | ".join(EXPERIMENT_NAMES) + " |",
+              "|---|" + "---|" * len(EXPERIMENT_NAMES)]
+    lines.append(f"| σ² = {tuple(cfg.noise_variance)} at Δn = {cfg.noise_period * 1e3:g} ms (this run) | "
+                 + " | ".join(_pct(res[n]["hit_rate"]) for n in EXPERIMENT_NAMES) + " |")
+    for label, row in s["readings"].items():
+        lines.append(f"| {label} | " + " | ".join(_pct(row[n]["hit_rate"]) for n in EXPERIMENT_NAMES) + " |")
+    lines += ["", "### Braking trigger", "", "| trigger | " + " | ".join(EXPERIMENT_NAMES) + " |",
+              "|---|" + "---|" * len(EXPERIMENT_NAMES)]
+    for trig, row in s["brake_ablation"].items():
+        lines.append(f"| {trig} | " + " | ".join(_pct(row[n]["hit_rate"]) for n in EXPERIMENT_NAMES) + " |")
+    lines += ["", "### Fast hit evaluator against MuJoCo contact (same trials)", "",
+              "| trajectory | agreement | hits fast / MuJoCo | ball direction difference median / max |",
+              "|---|---|---|---|"]
+    for name, c in s["contact_check"].items():
+        d = c["direction_difference_deg"]
+        lines.append(f"| {name} | {100 * c['agreement']:.1f} % | {c['fast_hits']} / {c['mujoco_hits']} | "
+                     f"{_deg(d['median'], 2)} / {_deg(d['max'], 2)} |")
+    lines += ["", "## Readings and choices (DESIGN §4)", "", *_CHOICES, "", "## Figures", ""]
+    for file, caption in captions.items():
+        lines += [f"![{caption}]({file})", "", f"*{caption}*", ""]
+    lines += ["## Timing", "", "| stage | seconds |", "|---|---|"]
+    lines += [f"| {k} | {v:.1f} |" for k, v in s["seconds"].items()]
+    return "\n".join(lines) + "\n"
+
+
+def _fmt_deg(q: list[float]) -> str:
+    return "(" + ", ".join(f"{x:.3f}" for x in q) + ")°"
+
+
+def _mm(x: float | None) -> str:
+    return "—" if x is None else f"{x:.1f} mm"
+
+
+_CHOICES = [
+    "- **N** is built as C[B AB … A^(2n−1)B] of the arm linearised at rest (eq. (2)); without "
+    "gravity its u_max is the top left singular vector of J M⁻¹. Angles to u_max are sign-free.",
+    "- **Phase 1** searches the redundancy (θ1) as the paper does and also scans it for every solution "
+    "family; the family whose phase-2 path keeps u_max best aligned is chosen.",
+    "- **Phase 2**: f = −k_s sgn(u_maxᵀ(p_h − p)) u_max, k_s = 0.2, C_p = diag(0, 0, 0.2), from rest at "
+    "the hitting configuration, leaving along −u_t; stop at ‖p_h − p‖ > 0.42 m or a joint limit.",
+    "- **Phase 3**: nine via configurations equally spaced along the reference path; clamped cubic "
+    "spline; q̇_h from eq. (6) with k = auto (continues the reference path's joint velocity); via times "
+    "t_i = T√(s_i/L) with T the shortest on the 1 ms grid within the torque limits.",
+    "- **Braking**: τ = −C_b q̇, C_b = diag(500, 250, 300), saturated at the torque limits, integrated in "
+    "substeps (it is stiff). Trigger `after-hit`: once the bat touched the ball or passed its plane; "
+    "the arm coasts (zero command, noise on) between the nominal hit and the trigger. `nominal`: at the "
+    "nominal hitting time.",
+    "- **Comparisons**: `baseline` is a joint-space quintic from the shaped plan's start to the paper's "
+    "q_f, ending with q̇ = J⁺ṗ_h, same duration (the paper's IV-B comparison); `hit-config-only` is a "
+    "quintic to the shaped plan's own hitting state (an ablation: hitting configuration without the "
+    "shaped path); `fig3` is the paper's Fig. 3 motion.",
+    "- **Noise**: Gaussian white torque noise per joint, per-sample variance σ² held over Δn. The "
+    "paper's \"(16, 16)\" for a three-joint arm is read as σ² = 16 on all three joints at Δn = 0.1 ms "
+    "(default); the other readings are in the table above.",
+    "- **Bat and ball**: a 24 mm plate, 2 mm thick, rigid on link 3 with its front face through the task "
+    "point; each trajectory's bat faces u_t at that trajectory's own hitting configuration (so a "
+    "comparison is not penalised by a bat mounted for another pose). A 10 mm ball rests at p_h. The fast "
+    "evaluator sweeps the bat between samples (continuous) and sends the ball along the contact normal; "
+    "MuJoCo's frictionless soft contact is the independent check.",
+]

@@ -1,0 +1,75 @@
+"""One RK4 step of a general serial chain for a block of lanes, all stage state in the chain's scratch.
+
+:func:`dynshape.simulation._rollout._rk4` with the forward dynamics of :mod:`dynshape.dynamics.chain_lanes`: the stage
+states, slopes and torques live in columns 71-81 of each joint's row of the flat scratch (one base
+pointer, constant offsets), so every loop over the lanes vectorises. Same arithmetic as ``_rk4``:
+controls held over the step, the damper ``-clip(damping * qd, -limits, limits)`` re-evaluated at
+every stage for the braking lanes. The step in [s], torques in [N m].
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from dynshape.dynamics.chain_lanes import NC, fd_core
+from dynshape.dynamics.chain_lanes import PITCH as _P
+from dynshape.dynamics.lane_math import FAST as _FAST
+
+__all__ = ["rk4_chain"]
+
+_Q, _QD, _B = 62, 63, 64  # the forward dynamics' inputs (q, qd, tau) and output (qdd)
+_X, _V, _U = 71, 72, 73  # the state at the start of the step, the held torque
+_KQ, _KV = 74, 78  # slopes of q (74-77) and qd (78-81) of the four stages
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _stage(W, nl, i, st, h, brk, c, lim):
+    """Joint i's inputs of stage st (0-3) from the previous stage's slopes; its torque with the damper."""
+    R = W[(i + 1) * NC * _P:(i + 2) * NC * _P]
+    a = 0.0 if st == 0 else (h if st == 3 else 0.5 * h)
+    pq, pv = (_KQ + st - 1) * _P if st > 0 else _X * _P, (_KV + st - 1) * _P if st > 0 else _X * _P
+    kq = (_KQ + st) * _P
+    if st > 0:
+        for ln in range(nl):
+            R[(_KV + st - 1) * _P + ln] = R[_B * _P + ln]  # the previous stage's qdd
+    for ln in range(nl):
+        qs = R[_X * _P + ln] + a * R[pq + ln]
+        vs = R[_V * _P + ln] + a * R[pv + ln]
+        R[_Q * _P + ln] = qs
+        R[_QD * _P + ln] = vs
+        R[kq + ln] = vs
+        R[_B * _P + ln] = R[_U * _P + ln] + brk[ln] * min(max(-c * vs, -lim), lim)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm):
+    """One RK4 step of length h [s] in place on lanes [0, nl) of x, v (n, L); base (n, L) held torque,
+    brk (L,) 1.0 for braking lanes. S from :func:`~dynshape.dynamics.chain_lanes.chain_scratch`, Mm (n, n, L)."""
+    n = x.shape[0]
+    W = S.reshape(S.size)
+    M = Mm.reshape(Mm.size)
+    for i in range(n):
+        R = W[(i + 1) * NC * _P:(i + 2) * NC * _P]
+        for ln in range(nl):
+            R[_X * _P + ln] = x[i, ln]
+            R[_V * _P + ln] = v[i, ln]
+            R[_U * _P + ln] = base[i, ln]
+    for st in range(4):
+        for i in range(n):
+            _stage(W, nl, i, st, h, brk, damping[i], limits[i])
+        fd_core(chain, W, M, nl, n)
+    sixth, third = 1.0 / 6.0, 1.0 / 3.0
+    for i in range(n):
+        R = W[(i + 1) * NC * _P:(i + 2) * NC * _P]
+        for ln in range(nl):
+            R[(_KV + 3) * _P + ln] = R[_B * _P + ln]
+        for ln in range(nl):
+            dq = (R[_KQ * _P + ln] * sixth + R[(_KQ + 1) * _P + ln] * third + R[(_KQ + 2) * _P + ln] * third
+                  + R[(_KQ + 3) * _P + ln] * sixth)
+            dv = (R[_KV * _P + ln] * sixth + R[(_KV + 1) * _P + ln] * third + R[(_KV + 2) * _P + ln] * third
+                  + R[(_KV + 3) * _P + ln] * sixth)
+            R[_X * _P + ln] += dq * h
+            R[_V * _P + ln] += dv * h
+        for ln in range(nl):
+            x[i, ln] = R[_X * _P + ln]
+            v[i, ln] = R[_V * _P + ln]

@@ -1,0 +1,202 @@
+"""NumPy's per-trial normal streams, reproduced bit for bit in compiled code.
+
+Trial ``i`` of seed ``s`` draws from ``np.random.default_rng(np.random.SeedSequence(s,
+spawn_key=(i,)))`` (:mod:`dynshape.simulation.noise`): a PCG64 generator seeded through NumPy's SeedSequence,
+whose ``standard_normal`` is NumPy's ziggurat. Building that generator in Python costs ~10 us per
+trial, as much as simulating ~100 steps. Here the same three pieces run inside the kernels:
+
+- :func:`seed_lane`: SeedSequence's entropy mixing and ``generate_state(4, uint64)``, then PCG64's
+  ``srandom`` (NumPy ``bit_generator.pyx``, ``pcg64.h``), into a (4,) uint64 state
+  (state high, state low, increment high, increment low);
+- :func:`next_uint64`: the 128-bit LCG step and the XSL-RR output of PCG64;
+- :func:`standard_normal`: NumPy's ``random_standard_normal`` (ziggurat, 256 boxes, the same tables,
+  taken from numba's copy of NumPy's).
+
+So the compiled path and ``Generator.standard_normal`` give identical numbers (the tests compare them
+on millions of draws, tail and wedge cases included); nothing about the noise changes but its cost.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numba.np.random._constants import fi_double, ki_double, wi_double, ziggurat_nor_inv_r, ziggurat_nor_r
+
+__all__ = ["fill_lanes", "fill_normal", "next_uint64", "seed_lane", "seed_words", "standard_normal"]
+
+_U = np.uint64
+_M32 = _U(0xFFFFFFFF)
+_INIT_A, _MULT_A = _U(0x43B0D7E5), _U(0x931E8875)
+_INIT_B, _MULT_B = _U(0x8B51F9DD), _U(0x58F38DED)
+_MIX_L, _MIX_R = _U(0xCA01F9DD), _U(0x4973F715)
+_POOL = 4
+_PCG_HI, _PCG_LO = _U(2549297995355413924), _U(4865540595714422341)
+_KI = np.asarray(ki_double, dtype=np.uint64)
+_WI = np.asarray(wi_double, dtype=np.float64)
+_FI = np.asarray(fi_double, dtype=np.float64)
+_NOR_R = float(ziggurat_nor_r)
+_NOR_INV_R = float(ziggurat_nor_inv_r)
+
+
+def seed_words(seed: int) -> np.ndarray:
+    """The 32-bit words of a non-negative integer, least significant first ([0] for 0), as SeedSequence
+    reads its entropy; (w,) uint64."""
+    words = []
+    value = int(seed)
+    while value:
+        words.append(value & 0xFFFFFFFF)
+        value >>= 32
+    return np.array(words or [0], dtype=np.uint64)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _hashmix(value, hc):
+    value ^= hc[0]
+    hc[0] = (hc[0] * _MULT_A) & _M32
+    value = (value * hc[0]) & _M32
+    return value ^ (value >> _U(16))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _mix(x, y):
+    r = (_MIX_L * x - _MIX_R * y) & _M32
+    return r ^ (r >> _U(16))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _mulhi(a, b):
+    a0, a1 = a & _M32, a >> _U(32)
+    b0, b1 = b & _M32, b >> _U(32)
+    p0, p1, p2, p3 = a0 * b0, a0 * b1, a1 * b0, a1 * b1
+    mid = (p0 >> _U(32)) + (p1 & _M32) + (p2 & _M32)
+    return p3 + (p1 >> _U(32)) + (p2 >> _U(32)) + (mid >> _U(32))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _step(st):
+    """state <- state * MULT + inc (mod 2^128) on st = (state hi, state lo, inc hi, inc lo)."""
+    hi, lo = st[0], st[1]
+    nhi = _mulhi(lo, _PCG_LO) + lo * _PCG_HI + hi * _PCG_LO
+    nlo = lo * _PCG_LO
+    lo2 = nlo + st[3]
+    st[0] = nhi + st[2] + (_U(1) if lo2 < nlo else _U(0))
+    st[1] = lo2
+
+
+@njit(cache=True, nogil=True)
+def seed_lane(words, trial, st, pool, ent):
+    """PCG64 state of ``default_rng(SeedSequence(seed, spawn_key=(trial,)))`` into st (4,) uint64.
+
+    ``words`` = :func:`seed_words` (seed); scratch ``pool`` (4,) and ``ent`` (>= max(len, 4) + 2,)
+    uint64.
+    """
+    m = 0
+    for w in range(words.size):
+        ent[m] = words[w]
+        m += 1
+    while m < _POOL:  # the run entropy is padded to the pool size when there is a spawn key
+        ent[m] = _U(0)
+        m += 1
+    t = _U(trial)
+    ent[m] = t & _M32
+    m += 1
+    if t >> _U(32):
+        ent[m] = t >> _U(32)
+        m += 1
+    hc = np.empty(1, dtype=np.uint64)
+    hc[0] = _INIT_A
+    for i in range(_POOL):
+        pool[i] = _hashmix(ent[i], hc)
+    for src in range(_POOL):
+        for dst in range(_POOL):
+            if src != dst:
+                pool[dst] = _mix(pool[dst], _hashmix(pool[src], hc))
+    for src in range(_POOL, m):
+        for dst in range(_POOL):
+            pool[dst] = _mix(pool[dst], _hashmix(ent[src], hc))
+    # generate_state(4, uint64): eight 32-bit words, paired little-endian
+    h = _INIT_B
+    for k in range(4):
+        pair = _U(0)
+        for half in range(2):
+            val = pool[(2 * k + half) % _POOL] ^ h
+            h = (h * _MULT_B) & _M32
+            val = (val * h) & _M32
+            val ^= val >> _U(16)
+            pair |= val << _U(32 * half)
+        ent[k] = pair
+    # pcg64 srandom: state 0, inc = (initseq << 1) | 1, step, state += initstate, step
+    st[0] = _U(0)
+    st[1] = _U(0)
+    st[2] = (ent[2] << _U(1)) | (ent[3] >> _U(63))
+    st[3] = (ent[3] << _U(1)) | _U(1)
+    _step(st)
+    lo = st[1] + ent[1]
+    st[0] = st[0] + ent[0] + (_U(1) if lo < st[1] else _U(0))
+    st[1] = lo
+    _step(st)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def next_uint64(st):
+    """PCG64's next 64-bit output (XSL-RR of the stepped state)."""
+    _step(st)
+    x = st[0] ^ st[1]
+    rot = st[0] >> _U(58)
+    return (x >> rot) | (x << ((_U(64) - rot) & _U(63)))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _next_double(st):
+    return float(next_uint64(st) >> _U(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def standard_normal(st):
+    """One draw of NumPy's ``random_standard_normal`` (ziggurat) from the PCG64 state st."""
+    while True:
+        r = next_uint64(st)
+        idx = int(r & _U(0xFF))
+        r >>= _U(8)
+        rabs = (r >> _U(1)) & _U(0x000FFFFFFFFFFFFF)
+        x = float(rabs) * _WI[idx]
+        if r & _U(1):
+            x = -x
+        if rabs < _KI[idx]:
+            return x
+        if idx == 0:
+            while True:
+                xx = -_NOR_INV_R * np.log1p(-_next_double(st))
+                yy = -np.log1p(-_next_double(st))
+                if yy + yy > xx * xx:
+                    return -(_NOR_R + xx) if (rabs >> _U(8)) & _U(1) else _NOR_R + xx
+        elif (_FI[idx - 1] - _FI[idx]) * _next_double(st) + _FI[idx] < np.exp(-0.5 * x * x):
+            return x
+
+
+@njit(cache=True, nogil=True)
+def fill_normal(words, first, scale, out):
+    """out[b, s, j] = scale[j] * standard normal of trial ``first + b``, drawn in (s, j) order.
+
+    Equal to ``trial_generator(seed, first + b).standard_normal(out[b].shape) * scale``.
+    """
+    st = np.empty(4, dtype=np.uint64)
+    pool = np.empty(_POOL, dtype=np.uint64)
+    ent = np.empty(words.size + _POOL + 2, dtype=np.uint64)
+    for b in range(out.shape[0]):
+        seed_lane(words, first + b, st, pool, ent)
+        for s in range(out.shape[1]):
+            for j in range(out.shape[2]):
+                out[b, s, j] = standard_normal(st) * scale[j]
+
+
+@njit(cache=True, nogil=True)
+def fill_lanes(st, scale, out, nl):
+    """out[j, ln] = scale[j] * the next standard normal of lane ln's state st[ln] (L, 4), j in order.
+
+    Not inlined and compiled without fast-math, so the product is rounded as NumPy rounds it
+    (a caller's FMA contraction cannot fuse it into a following addition).
+    """
+    for ln in range(nl):
+        for j in range(out.shape[0]):
+            out[j, ln] = standard_normal(st[ln]) * scale[j]

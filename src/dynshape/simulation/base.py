@@ -1,0 +1,306 @@
+"""The rollout-engine contract: :class:`RolloutEngine` and what it returns, :class:`Rollout`.
+
+Engines (the MuJoCo plant, :mod:`dynshape.simulation.mujoco_engine`; the compiled simulator,
+:mod:`dynshape.simulation.numba_engine`) subclass :class:`RolloutEngine`; the table of engines by name
+is :mod:`dynshape.simulation.engines`, and :func:`~dynshape.simulation.monte_carlo.monte_carlo` runs
+them.
+
+What a trial applies
+--------------------
+Over plant step ``s`` (length ``timestep``, which divides the control period) the motors apply
+``tau_hold[k] + w[s]``, where ``k`` is the control period containing the step (the controller's
+zero-order hold) and ``w`` the noise on the plant-step grid. From the control sample at or after a
+trial's brake time the nominal torque is replaced by the braking damper
+``-clip(C_b qd, -tau_max, tau_max)``, evaluated continuously on the simulated velocity; the
+noise stays (it is the motors' own disturbance, not part of the command; each plant step's noise
+is held over that step's braking substeps, which keeps its intensity). The damper is stiff
+(``M^-1 C_b`` reaches ~1.7e4 1/s on the reference arm), so braking is integrated with the plant's
+integrator at a step of at most :attr:`Brake.max_timestep`, each plant step split into equal
+substeps; before the trigger nothing changes.
+
+Extension contract (engines)
+----------------------------
+A subclass of :class:`RolloutEngine` sets the class attribute ``name``, calls
+``super().__init__(arm, timestep=...)`` and implements the private hook ``_rollout`` (validated
+inputs in, a :class:`Rollout` out; see its docstring). It may also override ``_rollout_sampled`` to
+draw the noise alongside the integration (the default draws it whole, then calls ``_rollout``). The
+public :meth:`RolloutEngine.rollout` and :meth:`RolloutEngine.rollout_sampled` validate the inputs
+once, into one :class:`TrialStart`, and check the result (shapes, divergence) once; an engine never
+re-implements them.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from dynshape.errors import InvalidInputError, SimulationError
+from dynshape.model import Arm
+from dynshape.nominal import NominalTorque
+from dynshape.simulation.brake import Brake
+from dynshape.simulation.noise import NoiseModel, as_noise
+from dynshape.validation import as_array, as_count, as_positive
+
+__all__ = ["ProgressCallback", "Rollout", "RolloutEngine", "TrialStart"]
+
+Array = NDArray[np.float64]
+ProgressCallback = Callable[[int], None]
+
+_RATIO_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """What an engine returns for a batch of B trials over K control samples.
+
+    Attributes
+    ----------
+    q, qd
+        Joint positions [rad] and velocities [rad/s] at every control sample, (B, K, n).
+    position
+        Task-point position [m] at every control sample, (B, K, m).
+    torque
+        Joint torque [N m] the actuators applied over each plant step, (B, S, n) with
+        S = (K - 1) * steps per control period (while braking: its value at the step's start).
+    scene_state
+        State of what a scene adds beyond the arm (e.g. a free ball: its qpos then qvel) at every
+        control sample, (B, K, e); ``None`` when the engine simulates the arm alone.
+    """
+
+    q: Array
+    qd: Array
+    position: Array
+    torque: Array
+    scene_state: Array | None = None
+
+
+@dataclass(frozen=True)
+class TrialStart:
+    """How each of B trials starts and when it brakes: what an engine's hooks receive, validated.
+
+    Attributes
+    ----------
+    q0, qd0
+        Initial joint positions [rad] and velocities [rad/s], (B, n).
+    brake
+        The braking damper, or ``None`` (no trial brakes).
+    brake_start
+        (B,) the control sample from which trial b brakes; K - 1 (the last sample) = never.
+    """
+
+    q0: Array
+    qd0: Array
+    brake: Brake | None
+    brake_start: NDArray[np.int64]
+
+    @property
+    def trials(self) -> int:
+        """Number of trials B."""
+        return int(self.q0.shape[0])
+
+    def rows(self, lo: int, hi: int) -> TrialStart:
+        """Trials ``lo ... hi - 1`` of this start."""
+        return TrialStart(q0=self.q0[lo:hi], qd0=self.qd0[lo:hi], brake=self.brake,
+                          brake_start=self.brake_start[lo:hi])
+
+
+class RolloutEngine(ABC):
+    """Rolls out open-loop trials of a nominal torque plus noise (see the module's contract).
+
+    Parameters
+    ----------
+    arm
+        The robot.
+    timestep
+        Plant integration step [s]; it must divide the control period.
+    """
+
+    name: ClassVar[str] = "abstract"
+
+    def __init__(self, arm: Arm, *, timestep: float) -> None:
+        if not isinstance(arm, Arm):
+            raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
+        self._arm = arm
+        self._timestep = as_positive("timestep", timestep)
+
+    @property
+    def arm(self) -> Arm:
+        """The robot this engine simulates."""
+        return self._arm
+
+    @property
+    def timestep(self) -> float:
+        """Plant integration step [s]."""
+        return self._timestep
+
+    def steps_per_period(self, control_period: float) -> int:
+        """Plant steps per control period; raises if the timestep does not divide it."""
+        ratio = as_positive("control_period", control_period) / self._timestep
+        whole = round(ratio)
+        if whole < 1 or abs(ratio - whole) > _RATIO_TOL * ratio:
+            raise InvalidInputError(
+                f"the plant timestep {self._timestep:g} s must divide the control period "
+                f"{control_period:g} s (e.g. {control_period:g} s or {control_period / 2:g} s)"
+            )
+        return int(whole)
+
+    def plant_steps(self, nominal: NominalTorque) -> int:
+        """The number of plant steps S that ``nominal`` spans (after checking it against the arm)."""
+        if not isinstance(nominal, NominalTorque):
+            raise InvalidInputError(f"`nominal` must be a NominalTorque, got {type(nominal).__name__}")
+        if nominal.q.shape[1] != self._arm.n:
+            raise InvalidInputError(
+                f"the nominal torque has {nominal.q.shape[1]} joints, the arm has {self._arm.n}"
+            )
+        if nominal.n_steps < 1:
+            raise InvalidInputError("a rollout needs a nominal torque of at least 2 samples (one control period)")
+        return nominal.n_steps * self.steps_per_period(nominal.control_period)
+
+    def rollout(
+        self,
+        nominal: NominalTorque,
+        noise: ArrayLike,
+        *,
+        q0: ArrayLike | None = None,
+        qd0: ArrayLike | None = None,
+        brake: Brake | None = None,
+        brake_times: ArrayLike | None = None,
+        on_progress: ProgressCallback | None = None,
+    ) -> Rollout:
+        """Roll out B trials of ``nominal.tau_hold`` plus ``noise``, open loop.
+
+        Parameters
+        ----------
+        nominal
+            The nominal torque (K samples, control period ``nominal.control_period``).
+        noise
+            Noise torque per plant step (B, S, n) [N m], S = (K - 1) * :meth:`steps_per_period`.
+        q0, qd0
+            Initial joint positions [rad] / velocities [rad/s], (n,) or (B, n); default the
+            nominal's first sample.
+        brake
+            The braking damper, applied from each trial's ``brake_times``.
+        brake_times
+            Trigger time per trial (B,) or one for all, in [s]; ``inf`` = never. Braking starts at
+            the first control sample at or after it.
+        on_progress
+            Called with the number of trials finished since the last call.
+        """
+        steps = self.plant_steps(nominal)
+        w = as_array("noise", noise, shape=(None, steps, self._arm.n))
+        if w.shape[0] == 0:
+            raise InvalidInputError("`noise` must hold at least one trial (shape (B, S, n), B >= 1)")
+        start = self._trial_start(nominal, w.shape[0], q0, qd0, brake, brake_times)
+        return self._checked(self._rollout(nominal, w, start, on_progress), nominal, start, steps)
+
+    def rollout_sampled(
+        self,
+        nominal: NominalTorque,
+        noise: NoiseModel,
+        *,
+        seed: int,
+        trials: int,
+        first_trial: int = 0,
+        q0: ArrayLike | None = None,
+        qd0: ArrayLike | None = None,
+        brake: Brake | None = None,
+        brake_times: ArrayLike | None = None,
+        on_progress: ProgressCallback | None = None,
+    ) -> Rollout:
+        """:meth:`rollout` of trials ``first_trial ... first_trial + trials - 1`` of ``noise`` under ``seed``.
+
+        Equal to ``rollout(nominal, noise.sample_trials(seed, S, timestep, trials=trials,
+        first_trial=first_trial), ...)``; trial i draws from ``trial_generator(seed, i)``.
+        """
+        model = as_noise(noise, self._arm.n)
+        if model is None:
+            raise InvalidInputError("`noise` must be a NoiseModel; for noise-free trials use rollout()")
+        count = as_count("trials", trials, minimum=1)
+        first = as_count("first_trial", first_trial, minimum=0)
+        as_count("seed", seed, minimum=0)
+        steps = self.plant_steps(nominal)
+        start = self._trial_start(nominal, count, q0, qd0, brake, brake_times)
+        out = self._rollout_sampled(nominal, model, int(seed), first, start, on_progress)
+        return self._checked(out, nominal, start, steps)
+
+    # -- validation, once ------------------------------------------------------------------------
+    def _trial_start(
+        self, nominal: NominalTorque, batch: int, q0: ArrayLike | None, qd0: ArrayLike | None,
+        brake: Brake | None, brake_times: ArrayLike | None,
+    ) -> TrialStart:
+        q_init = self._initial("q0", nominal.q[0] if q0 is None else q0, batch)
+        qd_init = self._initial("qd0", nominal.qd[0] if qd0 is None else qd0, batch)
+        if not self._arm.within_limits(q_init, tol=1e-6):
+            raise InvalidInputError("`q0` must lie within the joint limits")
+        return TrialStart(q0=q_init, qd0=qd_init, brake=brake,
+                          brake_start=self._brake_start(nominal, brake, brake_times, batch))
+
+    def _initial(self, name: str, value: ArrayLike, batch: int) -> Array:
+        arr = np.asarray(value, dtype=np.float64)
+        n = self._arm.n
+        arr = as_array(name, arr, shape=(n,) if arr.ndim == 1 else (batch, n))
+        return np.broadcast_to(arr, (batch, n)).copy()
+
+    def _brake_start(
+        self, nominal: NominalTorque, brake: Brake | None, brake_times: ArrayLike | None, batch: int
+    ) -> NDArray[np.int64]:
+        last = nominal.n_steps
+        if brake is None:
+            if brake_times is not None:
+                raise InvalidInputError("`brake_times` needs a `brake` (e.g. Brake.for_arm(arm))")
+            return np.full(batch, last, dtype=np.int64)
+        if not isinstance(brake, Brake) or brake.n != self._arm.n:
+            raise InvalidInputError(f"`brake` must be a Brake for {self._arm.n} joints, got {brake!r}")
+        if brake_times is None:
+            raise InvalidInputError("a `brake` needs `brake_times` (one per trial or one for all, [s])")
+        times = np.asarray(brake_times, dtype=np.float64)
+        if times.ndim == 0:
+            times = np.full(batch, float(times))
+        if times.shape != (batch,) or np.any(np.isnan(times)):
+            raise InvalidInputError(
+                f"`brake_times` must be one time [s] or {batch} times (inf = never), no NaN; "
+                f"got shape {times.shape}"
+            )
+        rel = (times - nominal.t[0]) / nominal.control_period
+        with np.errstate(invalid="ignore"):
+            start = np.where(np.isfinite(rel), np.ceil(np.clip(rel, 0, last) - 1e-9), last)
+        return start.astype(np.int64)
+
+    def _checked(self, out: Rollout, nominal: NominalTorque, start: TrialStart, steps: int) -> Rollout:
+        """The hooks' result after the shape and divergence checks."""
+        batch, k, n, m = start.trials, nominal.t.shape[0], self._arm.n, self._arm.m
+        for name, shape in (("q", (batch, k, n)), ("qd", (batch, k, n)), ("position", (batch, k, m)),
+                            ("torque", (batch, steps, n))):
+            arr = getattr(out, name)
+            if arr.shape != shape:
+                raise SimulationError(f"engine '{self.name}' returned `{name}` {arr.shape}, expected {shape}")
+        bad = ~np.all(np.isfinite(out.q), axis=(1, 2)) | ~np.all(np.isfinite(out.qd), axis=(1, 2))
+        if bad.any():
+            raise SimulationError(
+                f"engine '{self.name}': {int(bad.sum())} trial(s) diverged (first: row {int(np.argmax(bad))})"
+            )
+        return out
+
+    # -- the hooks an engine implements ------------------------------------------------------------
+    @abstractmethod
+    def _rollout(
+        self, nominal: NominalTorque, noise: Array, start: TrialStart, on_progress: ProgressCallback | None
+    ) -> Rollout:
+        """Simulate validated inputs: ``noise`` (B, S, n) [N m] on the plant-step grid, ``start`` of B trials.
+
+        Call ``on_progress(count)`` as trials finish, if given.
+        """
+
+    def _rollout_sampled(
+        self, nominal: NominalTorque, noise: NoiseModel, seed: int, first: int, start: TrialStart,
+        on_progress: ProgressCallback | None,
+    ) -> Rollout:
+        """Simulate trials ``first ...`` of ``noise`` under ``seed``; by default drawn whole, then rolled out."""
+        steps = nominal.n_steps * self.steps_per_period(nominal.control_period)
+        w = noise.sample_trials(seed, steps, self.timestep, trials=start.trials, first_trial=first)
+        return self._rollout(nominal, w, start, on_progress)

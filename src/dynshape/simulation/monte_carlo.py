@@ -1,0 +1,116 @@
+"""Monte Carlo of noisy open-loop trials: nominal torque in, ensemble out.
+
+:func:`monte_carlo` draws each trial's noise (:mod:`dynshape.simulation.noise`, one seeded generator
+per trial), hands the nominal torque and the noise to a rollout engine
+(:mod:`dynshape.simulation.engines`), and wraps the states it returns into an
+:class:`~dynshape.simulation.ensemble.Ensemble`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from dynshape.errors import InvalidInputError
+from dynshape.model import Arm
+from dynshape.nominal import NominalTorque
+from dynshape.progress import Progress
+from dynshape.simulation.base import RolloutEngine
+from dynshape.simulation.brake import Brake
+from dynshape.simulation.engines import DEFAULT_ENGINE, make_engine
+from dynshape.simulation.ensemble import Ensemble
+from dynshape.simulation.noise import NoiseModel, as_noise
+from dynshape.validation import as_count
+
+__all__ = ["monte_carlo"]
+
+
+def monte_carlo(
+    arm: Arm,
+    nominal: NominalTorque,
+    noise: NoiseModel | None,
+    *,
+    trials: int = 50,
+    seed: int = 0,
+    first_trial: int = 0,
+    engine: str | RolloutEngine = DEFAULT_ENGINE,
+    threads: int | None = None,
+    q0: ArrayLike | None = None,
+    qd0: ArrayLike | None = None,
+    brake: Brake | None = None,
+    brake_times: ArrayLike | None = None,
+    progress: bool | None = None,
+) -> Ensemble:
+    """Roll out ``trials`` noisy open-loop trials of ``nominal`` and return their ensemble.
+
+    Parameters
+    ----------
+    arm
+        The robot.
+    nominal
+        Nominal torque from :func:`~dynshape.nominal.nominal_torque` (K samples).
+    noise
+        The torque noise, or ``None`` for noise-free trials.
+    trials
+        Number of trials B >= 1.
+    seed
+        Seed; trial i draws from ``trial_generator(seed, i)`` (:mod:`dynshape.simulation.noise`).
+    first_trial
+        Index of the first trial: ``trials=1, first_trial=i`` regenerates trial i alone.
+    engine
+        An engine name from :data:`~dynshape.simulation.engines.ENGINES` (default
+        :data:`~dynshape.simulation.engines.DEFAULT_ENGINE`, the compiled simulator) or an engine
+        instance.
+    threads
+        Worker threads for a named engine (default: the engine's own; ``"numba"`` runs on one
+        thread, ``"mujoco"`` on every available core).
+    q0, qd0, brake, brake_times
+        As in :meth:`RolloutEngine.rollout`.
+    progress
+        Show a progress line on stderr: ``None`` (default) when stderr is a terminal.
+
+    Returns
+    -------
+    Ensemble
+        States and task-point positions (B, K, ...) with the seed and per-trial indices.
+    """
+    count = as_count("trials", trials, minimum=1)
+    first = as_count("first_trial", first_trial, minimum=0)
+    model = as_noise(noise, arm.n)
+    if isinstance(engine, RolloutEngine):
+        if threads is not None:
+            raise InvalidInputError("`threads` applies to a named engine; set it on the instance")
+        if engine.arm.joint_names != arm.joint_names or engine.arm.urdf_path != arm.urdf_path:
+            raise InvalidInputError("`engine` simulates another arm than `arm`")
+        eng = engine
+    else:
+        eng = make_engine(engine, arm, **({} if threads is None else {"threads": threads}))
+    common = {"q0": q0, "qd0": qd0, "brake": brake, "brake_times": brake_times}
+    with Progress(count, label=f"{eng.name} rollouts", enabled=progress) as bar:
+        if model is None:
+            as_count("seed", seed, minimum=0)
+            out = eng.rollout(nominal, np.zeros((count, eng.plant_steps(nominal), arm.n)), on_progress=bar.update,
+                              **common)
+        else:
+            out = eng.rollout_sampled(nominal, model, seed=seed, trials=count, first_trial=first,
+                                      on_progress=bar.update, **common)
+    times = np.full(count, np.inf)
+    if brake is not None:
+        times = np.broadcast_to(np.asarray(brake_times, dtype=float), (count,)).copy()
+    return Ensemble(
+        t=nominal.t.copy(),
+        q=out.q,
+        qd=out.qd,
+        position=out.position,
+        torque=out.torque,
+        nominal=nominal,
+        nominal_position=arm.position_batch(nominal.q),
+        timestep=eng.timestep,
+        seed=int(seed),
+        trial_ids=np.arange(first, first + count, dtype=np.int64),
+        noise=model,
+        engine=eng.name,
+        brake=brake,
+        brake_times=times,
+        scene_state=out.scene_state,
+    )

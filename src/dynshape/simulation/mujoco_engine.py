@@ -1,0 +1,239 @@
+"""The MuJoCo plant as a rollout engine: batched open-loop trials through ``mujoco.rollout``.
+
+Each call builds the control array (B, S, nu) from the nominal hold torque (repeated over the plant
+steps of each control period) plus the noise, and rolls the batch out in chunks on a thread pool.
+Joint states come from MuJoCo's state output; the task point and the applied joint torques from the
+plant's sensors (:mod:`dynshape.simulation.plant`), which MuJoCo evaluates at the start of each step. One extra
+step is rolled out so that the sensors also report the last sample.
+
+Braking: trials are grouped by the control sample at which they start braking; each group continues
+from its recorded full physics state in a copy of the model whose brake dampers carry ``C_b`` and
+whose timestep is the plant step divided into :meth:`~dynshape.simulation.base.Brake.substeps`.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+from numpy.typing import NDArray
+
+from dynshape.errors import InvalidInputError, SimulationError
+from dynshape.model import Arm
+from dynshape.nominal import NominalTorque
+from dynshape.simulation.base import ProgressCallback, Rollout, RolloutEngine, TrialStart
+from dynshape.simulation.brake import Brake
+from dynshape.simulation.plant import (
+    TASK_SENSOR,
+    brake_name,
+    build_model,
+    build_spec,
+    motor_name,
+    torque_sensor_name,
+)
+from dynshape.validation import as_count
+
+__all__ = ["MujocoEngine", "available_threads"]
+
+Array = NDArray[np.float64]
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+SceneBuilder = Callable[[mujoco.MjSpec], mujoco.MjSpec]
+
+
+def available_threads() -> int:
+    """Cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class MujocoEngine(RolloutEngine):
+    """Roll out trials in the MuJoCo plant built from the arm's URDF.
+
+    Parameters
+    ----------
+    arm
+        The robot.
+    timestep
+        Plant step [s] (default 1 ms); it must divide the control period.
+    integrator
+        ``'rk4'`` (default) or ``'euler'`` (see :data:`dynshape.simulation.plant.INTEGRATORS`).
+    threads
+        Worker threads (default: all available cores).
+    scene
+        Optional function that adds bodies (a bat, a ball) to the plant's ``MjSpec`` and returns it.
+    chunk
+        Trials per ``mujoco.rollout`` call (progress is reported per chunk).
+
+    Notes
+    -----
+    The engine holds one ``MjData`` per thread as scratch space; it is not thread-safe (use one
+    engine per calling thread).
+    """
+
+    name = "mujoco"
+
+    def __init__(
+        self,
+        arm: Arm,
+        *,
+        timestep: float = 1e-3,
+        integrator: str = "rk4",
+        threads: int | None = None,
+        scene: SceneBuilder | None = None,
+        chunk: int = 250,
+    ) -> None:
+        super().__init__(arm, timestep=timestep)
+        self._threads = available_threads() if threads is None else as_count("threads", threads)
+        self._chunk = as_count("chunk", chunk)
+        self.integrator = integrator
+        spec = build_spec(arm, brake_damping=np.zeros(arm.n))
+        if scene is not None:
+            spec = scene(spec)
+            if not isinstance(spec, mujoco.MjSpec):
+                raise InvalidInputError("`scene` must return the MjSpec it was given")
+        self.model = build_model(arm, timestep=self.timestep, integrator=integrator, spec=spec)
+        mj = self.model
+        self._motors = np.array([mj.actuator(motor_name(j)).id for j in arm.joint_names])
+        self._brakes = np.array([mj.actuator(brake_name(j)).id for j in arm.joint_names])
+        adr = mj.sensor(TASK_SENSOR).adr[0]
+        self._pos_cols = adr + np.asarray(arm.task_axes)
+        self._tau_cols = np.array([mj.sensor(torque_sensor_name(j)).adr[0] for j in arm.joint_names])
+        data = mujoco.MjData(mj)
+        self._state0 = np.empty(mujoco.mj_stateSize(mj, _FULL))
+        mujoco.mj_getState(mj, data, self._state0, _FULL)
+        self._qpos_cols = 1 + np.arange(arm.n)  # state = (time, qpos, qvel, ...)
+        self._qvel_cols = 1 + mj.nq + np.arange(arm.n)
+        # What a scene adds after the arm (a free ball): its qpos, then its qvel.
+        self._scene_cols = np.r_[1 + np.arange(arm.n, mj.nq), 1 + mj.nq + np.arange(arm.n, mj.nv)]
+        self._datas = [mujoco.MjData(mj) for _ in range(self._threads)]
+        self._brake_models: dict[tuple[object, ...], mujoco.MjModel] = {}
+
+    @property
+    def threads(self) -> int:
+        """Worker threads."""
+        return self._threads
+
+    def __repr__(self) -> str:
+        return (
+            f"MujocoEngine(timestep={self.timestep:g}, integrator='{self.integrator}', "
+            f"threads={self._threads})"
+        )
+
+    def _brake_model(self, brake: Brake, substeps: int) -> mujoco.MjModel:
+        key = (brake.damping.tobytes(), brake.torque_limits.tobytes(), substeps)
+        if key not in self._brake_models:
+            mj = copy.copy(self.model)
+            mj.opt.timestep = self.timestep / substeps
+            for i, act in enumerate(self._brakes):
+                mj.actuator_gainprm[act, 2] = -brake.damping[i]
+                limit = brake.torque_limits[i]
+                mj.actuator_forcelimited[act] = int(np.isfinite(limit))
+                if np.isfinite(limit):
+                    mj.actuator_forcerange[act] = (-limit, limit)
+            self._brake_models[key] = mj
+        return self._brake_models[key]
+
+    def _run(self, pool: mj_rollout.Rollout, model: mujoco.MjModel, init: Array, ctrl: Array
+             ) -> tuple[Array, Array]:
+        state, sensors = pool.rollout(model, self._datas, init, ctrl)
+        dt, steps = model.opt.timestep, ctrl.shape[1]
+        expect = init[:, :1] + dt * np.arange(1, steps + 1)[None, :]
+        bad = ~np.all(np.isfinite(state), axis=(1, 2)) | np.any(
+            np.abs(state[:, :, 0] - expect) > 1e-6, axis=1
+        )
+        if bad.any():  # MuJoCo resets a diverging simulation to its initial state
+            raise SimulationError(
+                f"the MuJoCo plant diverged on {int(bad.sum())} trial(s) "
+                f"(integrator '{self.integrator}', step {dt:g} s)"
+            )
+        return state, sensors
+
+    def _rollout(
+        self, nominal: NominalTorque, noise: Array, start: TrialStart, on_progress: ProgressCallback | None
+    ) -> Rollout:
+        batch, steps, n = noise.shape
+        q0, qd0, brake, brake_start = start.q0, start.qd0, start.brake, start.brake_start
+        k = nominal.t.shape[0]
+        p = steps // nominal.n_steps
+        nu = self.model.nu
+        q = np.empty((batch, k, n))
+        qd = np.empty((batch, k, n))
+        pos = np.empty((batch, k, len(self._pos_cols)))
+        torque = np.empty((batch, steps, n))
+        scene = np.empty((batch, k, len(self._scene_cols))) if len(self._scene_cols) else None
+        hold = np.repeat(nominal.tau_hold[:-1], p, axis=0)  # (S, n)
+        nthread = self._threads if self._threads > 1 else 0
+        with mj_rollout.Rollout(nthread=nthread) as pool:
+            for lo in range(0, batch, self._chunk):
+                hi = min(batch, lo + self._chunk)
+                init = np.tile(self._state0, (hi - lo, 1))
+                init[:, 0] = nominal.t[0]
+                init[:, self._qpos_cols] = q0[lo:hi]
+                init[:, self._qvel_cols] = qd0[lo:hi]
+                ctrl = np.zeros((hi - lo, steps + 1, nu))
+                ctrl[:, :steps, self._motors] = hold[None] + noise[lo:hi]
+                ctrl[:, steps, self._motors] = nominal.tau_hold[-1]
+                state, sens = self._run(pool, self.model, init, ctrl)
+                q[lo:hi, 0], qd[lo:hi, 0] = q0[lo:hi], qd0[lo:hi]
+                q[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._qpos_cols]
+                qd[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._qvel_cols]
+                pos[lo:hi] = sens[:, 0 : steps + 1 : p][:, :, self._pos_cols]
+                torque[lo:hi] = sens[:, :steps][:, :, self._tau_cols]
+                if scene is not None:
+                    scene[lo:hi, 0] = init[:, self._scene_cols]
+                    scene[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._scene_cols]
+                if brake is not None:
+                    self._brake_chunk(
+                        pool, nominal, noise, brake, brake_start, lo, hi, init, state,
+                        (q, qd, pos, torque, scene),
+                    )
+                if on_progress is not None:
+                    on_progress(hi - lo)
+        return Rollout(q=q, qd=qd, position=pos, torque=torque, scene_state=scene)
+
+    def _brake_chunk(
+        self,
+        pool: mj_rollout.Rollout,
+        nominal: NominalTorque,
+        noise: Array,
+        brake: Brake,
+        brake_start: NDArray[np.int64],
+        lo: int,
+        hi: int,
+        init: Array,
+        state: Array,
+        out: tuple[Array, Array, Array, Array, Array | None],
+    ) -> None:
+        """Overwrite the samples from each trial's brake start with a braked continuation."""
+        q, qd, pos, torque, scene = out
+        last = nominal.n_steps
+        steps = noise.shape[1]
+        p = steps // last
+        sub = brake.substeps(self.timestep)
+        model = self._brake_model(brake, sub)
+        starts = brake_start[lo:hi]
+        for kb in np.unique(starts[starts < last]):
+            rows = np.flatnonzero(starts == kb)
+            trials = lo + rows
+            begin = init[rows] if kb == 0 else state[rows, kb * p - 1]
+            plant_steps = (last - kb) * p
+            fine = plant_steps * sub
+            ctrl = np.zeros((len(rows), fine + 1, model.nu))
+            ctrl[:, :fine, self._motors] = np.repeat(noise[trials, kb * p :], sub, axis=1)
+            ctrl[:, fine, self._motors] = ctrl[:, fine - 1, self._motors]
+            ctrl[:, :, self._brakes] = 1.0
+            st, sens = self._run(pool, model, np.ascontiguousarray(begin), ctrl)
+            per_sample = p * sub
+            at = slice(per_sample - 1, fine, per_sample)
+            q[trials, kb + 1 :] = st[:, at][:, :, self._qpos_cols]
+            qd[trials, kb + 1 :] = st[:, at][:, :, self._qvel_cols]
+            pos[trials, kb:] = sens[:, 0 : fine + 1 : per_sample][:, :, self._pos_cols]
+            torque[trials, kb * p :] = sens[:, 0:fine:sub][:, :, self._tau_cols]
+            if scene is not None:
+                scene[trials, kb + 1 :] = st[:, at][:, :, self._scene_cols]

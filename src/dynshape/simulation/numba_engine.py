@@ -1,0 +1,204 @@
+"""A compiled batched simulator behind the :class:`~dynshape.simulation.base.RolloutEngine` interface.
+
+:class:`NumbaEngine` (registered as ``"numba"``) integrates the arm's serial chain for a whole batch
+of trials in compiled code (:mod:`dynshape.simulation._rollout`), with the semantics of
+:class:`~dynshape.simulation.mujoco_engine.MujocoEngine`:
+
+- RK4 at the plant step, the command (nominal hold torque plus noise) held over each step, as
+  MuJoCo's RK4 does it; joint states and the task point recorded at every control sample, the
+  applied torque at the start of every plant step;
+- from each trial's brake start the nominal torque is replaced by the saturated damper
+  ``-clip(C_b qd, -tau_max, tau_max)``, re-evaluated at every RK4 stage, each plant step split into
+  :meth:`~dynshape.simulation.brake.Brake.substeps` equal substeps with the noise held over them.
+
+Forward dynamics are read from the Pinocchio model (joint placements, axes, inertias, gravity):
+a closed-form path for planar chains (every joint revolute about its own z axis, placements
+rotating about z only — the reference arm; with three joints the whole RK4 step is unrolled,
+:mod:`dynshape.simulation._planar3_rk4`) and a general path for serial chains of revolute and
+prismatic joints. Unlike the MuJoCo plant it has no joint-limit constraints and no contacts: a
+trial that reaches a joint limit goes on through it (MuJoCo would stop it there).
+
+:meth:`~dynshape.simulation.base.RolloutEngine.rollout_sampled` gives exactly the trials of
+``noise.sample_trials`` followed by :meth:`~dynshape.simulation.base.RolloutEngine.rollout`, without
+building the (B, S, n) noise array (this engine's ``_rollout_sampled`` hook): for
+:class:`~dynshape.simulation.noise.GaussianWhiteNoise` at a step >= its period the kernel itself draws each
+trial's stream (NumPy's PCG64 seeded by ``trial_seed(seed, i)`` and its ziggurat, reproduced bit for
+bit in :mod:`dynshape.simulation._rng`, so a trial costs no Python generator); other noise models are
+sampled per trial by the model, chunk by chunk.
+
+Compilation is cached on disk (``cache=True``); the first call in a fresh environment compiles
+for a few seconds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dynshape.dynamics.chain import chain_parameters
+from dynshape.errors import InvalidInputError
+from dynshape.model import Arm
+from dynshape.nominal import NominalTorque
+from dynshape.simulation._rng import seed_words
+from dynshape.simulation.base import ProgressCallback, Rollout, RolloutEngine, TrialStart
+from dynshape.simulation.noise import GaussianWhiteNoise, NoiseModel, trial_generator, trial_seed
+from dynshape.validation import as_count
+
+__all__ = ["NumbaEngine"]
+
+Array = NDArray[np.float64]
+
+
+_NO_WORDS = np.zeros(0, dtype=np.uint64)
+
+
+@dataclass(frozen=True)
+class _Draw:
+    """Noise drawn inside the kernel: trial b of the chunk is ``scale * standard_normal`` of
+    ``trial_generator(seed, first + b)``; ``words`` = the seed's 32-bit words."""
+
+    words: NDArray[np.uint64]
+    first: int
+    scale: Array
+
+
+class NumbaEngine(RolloutEngine):
+    """Roll out trials with compiled batched RK4 of the arm's serial chain.
+
+    Parameters
+    ----------
+    arm
+        The robot (a serial chain of revolute or prismatic joints).
+    timestep
+        Plant step [s] (default 1 ms); it must divide the control period.
+    threads
+        Worker threads (default 1); trials are split into chunks run concurrently.
+    chunk
+        Trials per kernel call (progress is reported per chunk; the sampled path holds one chunk's
+        noise at a time).
+    path
+        ``'auto'`` (default: planar when the chain is planar), ``'planar'`` or ``'general'``.
+
+    Notes
+    -----
+    Holds no scratch state between calls; one engine may serve several threads.
+    """
+
+    name = "numba"
+
+    def __init__(
+        self,
+        arm: Arm,
+        *,
+        timestep: float = 1e-3,
+        threads: int | None = None,
+        chunk: int = 256,
+        path: str = "auto",
+    ) -> None:
+        super().__init__(arm, timestep=timestep)
+        self._threads = 1 if threads is None else as_count("threads", threads)
+        self._chunk = as_count("chunk", chunk)
+        self.chain = chain_parameters(arm)
+        if path not in ("auto", "planar", "general"):
+            raise InvalidInputError(f"unknown path '{path}'; choose one of auto, planar, general")
+        if path == "planar" and not self.chain.planar:
+            raise InvalidInputError("path 'planar' needs a planar chain (revolute joints about z)")
+        self.path = ("planar" if self.chain.planar else "general") if path == "auto" else path
+        c = self.chain
+        self._planar_args = (c.planar_table(), np.ascontiguousarray(c.gravity[:2]))
+        self._chain_args = (c.kind, c.rotation, c.translation, np.ascontiguousarray(c.axis), c.mass,
+                            c.com, c.inertia)
+        tip = c.planar_tip() if self.path == "planar" else c.tip
+        self._tip = np.ascontiguousarray(tip, dtype=np.float64)
+        self._axes = np.asarray(arm.task_axes, dtype=np.int64)
+
+    @property
+    def threads(self) -> int:
+        """Worker threads."""
+        return self._threads
+
+    def __repr__(self) -> str:
+        return f"NumbaEngine(timestep={self.timestep:g}, path='{self.path}', threads={self._threads})"
+
+    # -- the kernel call ----------------------------------------------------------------------
+    def _kernel(self, nominal: NominalTorque, noise: Array | _Draw, start: TrialStart,
+                out: tuple[Array, ...]) -> None:
+        """Run the kernel on one chunk; ``noise`` is (B, S, n) [N m] or drawn in the kernel (``_Draw``)."""
+        from dynshape.simulation._rollout import rollout_chunk
+
+        n = self.arm.n
+        p = out[3].shape[1] // nominal.n_steps
+        if isinstance(noise, _Draw):
+            words, first, scale, noise = noise.words, noise.first, noise.scale, np.zeros((1, 1, n))
+        else:
+            words, first, scale = _NO_WORDS, 0, np.ones(n)
+        brake = start.brake
+        if brake is None:
+            damping, limits, sub = np.zeros(n), np.full(n, np.inf), 1
+        else:
+            damping, limits, sub = brake.damping, brake.torque_limits, brake.substeps(self.timestep)
+        P, g2 = self._planar_args
+        rollout_chunk(
+            self.path == "planar", P, g2, self._chain_args, self.chain.gravity, self._tip, self._axes,
+            np.ascontiguousarray(nominal.tau_hold), noise, p, start.q0, start.qd0,
+            np.ascontiguousarray(start.brake_start, dtype=np.int64),
+            np.ascontiguousarray(damping, dtype=np.float64), np.ascontiguousarray(limits, dtype=np.float64),
+            sub, self.timestep, words, first, scale, *out,
+        )
+
+    def _run_chunks(self, nominal: NominalTorque, start: TrialStart, steps: int,
+                    noise_of: Callable[[int, int], Array | _Draw],
+                    on_progress: ProgressCallback | None) -> Rollout:
+        """Allocate the outputs and run the kernel over chunks of trials (on the thread pool)."""
+        batch, k, n, m = start.trials, nominal.t.shape[0], self.arm.n, self.arm.m
+        out = (np.empty((batch, k, n)), np.empty((batch, k, n)), np.empty((batch, k, m)),
+               np.empty((batch, steps, n)))
+
+        def work(lo: int, hi: int) -> None:
+            self._kernel(nominal, noise_of(lo, hi), start.rows(lo, hi), tuple(a[lo:hi] for a in out))
+
+        bounds = [(lo, min(batch, lo + self._chunk)) for lo in range(0, batch, self._chunk)]
+        if self._threads == 1 or len(bounds) == 1:
+            for lo, hi in bounds:
+                work(lo, hi)
+                if on_progress is not None:
+                    on_progress(hi - lo)
+        else:
+            with ThreadPoolExecutor(max_workers=self._threads) as pool:
+                for (lo, hi), fut in zip(bounds, [pool.submit(work, lo, hi) for lo, hi in bounds]):
+                    fut.result()
+                    if on_progress is not None:
+                        on_progress(hi - lo)
+        return Rollout(q=out[0], qd=out[1], position=out[2], torque=out[3])
+
+    def _rollout(
+        self, nominal: NominalTorque, noise: Array, start: TrialStart, on_progress: ProgressCallback | None
+    ) -> Rollout:
+        noise = np.ascontiguousarray(noise)
+        return self._run_chunks(nominal, start, noise.shape[1], lambda lo, hi: noise[lo:hi], on_progress)
+
+    def _rollout_sampled(
+        self, nominal: NominalTorque, noise: NoiseModel, seed: int, first: int, start: TrialStart,
+        on_progress: ProgressCallback | None,
+    ) -> Rollout:
+        """Draw the noise chunk by chunk: in the kernel for white noise at a step >= its period."""
+        steps = self.plant_steps(nominal)
+        dt = self.timestep
+        if isinstance(noise, GaussianWhiteNoise) and dt >= noise.period * (1.0 - 1e-9):
+            # one scaled standard-normal draw per step, bit-identical to noise.sample (simulation._rng)
+            scale = np.sqrt(noise.step_variance(dt))
+            words = seed_words(trial_seed(seed, 0).entropy)
+            return self._run_chunks(nominal, start, steps, lambda lo, hi: _Draw(words, first + lo, scale),
+                                    on_progress)
+
+        def drawn(lo: int, hi: int) -> Array:
+            w = np.empty((hi - lo, steps, self.arm.n))
+            for b in range(lo, hi):
+                w[b - lo] = noise.sample(trial_generator(seed, first + b), steps, dt)
+            return w
+
+        return self._run_chunks(nominal, start, steps, drawn, on_progress)

@@ -1,0 +1,184 @@
+"""The simulated plant: a MuJoCo model built from the same URDF as an :class:`~dynshape.model.Arm`.
+
+MuJoCo's URDF import creates no actuators and knows nothing of the task frame, so the model is
+completed through ``MjSpec``: visual and collision geometry are stripped (dynamics need none, and
+``package://`` mesh URIs cannot be resolved), a motor (torque, gear 1) is added per joint, the task
+point becomes the site ``task_point``, gravity is set as the arm has it, and the timestep and
+integrator are chosen (RK4 at 1 ms by default).
+
+Actuators, in this order: ``motor_<joint>`` (torque, gear 1, unlimited) for every joint, then,
+only when ``brake_damping`` is given, ``brake_<joint>``: a switchable damper per joint whose force
+is ``-kv * qd * ctrl`` with ``ctrl`` in [0, 1] (0 = off, 1 = on), clamped at the joint's torque
+limit. The simulator writes the damping of the brake it applies into its own copy of the model
+(see :mod:`dynshape.simulation.base`).
+
+The joints' own actuator-torque clamp (which MuJoCo's URDF import sets from ``effort``) is lifted:
+the motors apply exactly the torque commanded (nominal plus noise).
+
+Sensors: ``task_position`` (the site's world position, 3 values, [m]) and ``torque_<joint>``
+(the actuators' total torque on each joint, [N m]). MuJoCo evaluates sensors at the start of a
+step, so they report the torque applied during that step.
+
+The model's joints are the arm's, first and in order; a scene may add bodies after them (a ball
+on a free joint), so the arm's joints are looked up by name and address, never by count.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike
+
+from dynshape.errors import InvalidInputError, ModelError
+from dynshape.model import Arm
+from dynshape.validation import as_positive, as_vector
+
+__all__ = [
+    "INTEGRATORS",
+    "TASK_SENSOR",
+    "TASK_SITE",
+    "brake_name",
+    "build_model",
+    "build_spec",
+    "motor_name",
+    "torque_sensor_name",
+]
+
+#: Name of the site at the task point.
+TASK_SITE = "task_point"
+#: Name of the sensor that reads the task point's world position (3 values, [m]).
+TASK_SENSOR = "task_position"
+#: Integrators by name.
+INTEGRATORS = {
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
+
+
+def _urdf_without_geometry(path: Path) -> str:
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ModelError(f"malformed URDF '{path}': {exc}") from None
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for child in link.findall(tag):
+                link.remove(child)
+    for ext in root.findall("mujoco"):
+        root.remove(ext)
+    ET.SubElement(ET.SubElement(root, "mujoco"), "compiler", fusestatic="false", discardvisual="true")
+    return ET.tostring(root, encoding="unicode")
+
+
+def motor_name(joint: str) -> str:
+    """Name of the torque motor on ``joint``."""
+    return f"motor_{joint}"
+
+
+def brake_name(joint: str) -> str:
+    """Name of the switchable braking damper on ``joint``."""
+    return f"brake_{joint}"
+
+
+def torque_sensor_name(joint: str) -> str:
+    """Name of the sensor of the actuators' total torque on ``joint``."""
+    return f"torque_{joint}"
+
+
+def build_spec(arm: Arm, *, brake_damping: ArrayLike | None = None) -> mujoco.MjSpec:
+    """An ``MjSpec`` of the arm: no geometry, a motor and a brake per joint, the site ``task_point``.
+
+    Parameters
+    ----------
+    arm
+        The robot; gravity is the arm's, the joints are the arm's, in the same order.
+    brake_damping
+        Damping ``kv`` (n,) [N m s/rad] of the switchable brake dampers; default ``None``: no
+        brake actuators (then ``ctrl`` holds the n motor torques only).
+
+    Callers may add bodies (a bat, a ball) before compiling.
+    """
+    kv = None if brake_damping is None else as_vector("brake_damping", brake_damping, arm.n)
+    if kv is not None and np.any(kv < 0):
+        raise InvalidInputError(f"`brake_damping` must be >= 0, got {kv.tolist()}")
+    try:
+        spec = mujoco.MjSpec.from_string(_urdf_without_geometry(arm.urdf_path))
+    except ValueError as exc:
+        raise ModelError(f"MuJoCo cannot load '{arm.urdf_path}': {exc}") from None
+    spec.option.gravity = arm.gravity
+    model = arm.model
+    frame = model.frames[model.getFrameId(arm.tip_frame)]
+    parent_joint = model.names[frame.parentJoint] if frame.parentJoint > 0 else None
+    if parent_joint is None:
+        body = spec.worldbody
+    else:
+        joint = spec.joint(parent_joint)
+        if joint is None:
+            raise ModelError(f"MuJoCo model of '{arm.urdf_path}' lacks joint '{parent_joint}'")
+        body = joint.parent
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, np.asarray(frame.placement.rotation, dtype=float).ravel())
+    body.add_site(name=TASK_SITE, pos=np.asarray(frame.placement.translation), quat=quat)
+    for name in arm.joint_names:
+        if spec.joint(name) is None:
+            raise ModelError(f"MuJoCo model of '{arm.urdf_path}' lacks joint '{name}'")
+        # MuJoCo's URDF import clamps each joint's total actuator torque at the URDF effort. The
+        # nominal torque is planned within the limits and the noise is a disturbance, not a
+        # motor command, so the plant applies their sum unclamped; only the brake saturates.
+        spec.joint(name).actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        act = spec.add_actuator(name=motor_name(name), target=name)
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.set_to_motor()
+        act.gear[0] = 1.0
+        act.ctrllimited = 0
+    for name, damping, limit in zip(arm.joint_names, () if kv is None else kv, arm.torque_limits):
+        brake = spec.add_actuator(name=brake_name(name), target=name)
+        brake.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        brake.set_to_damper(kv=float(damping))
+        brake.gear[0] = 1.0
+        brake.ctrllimited = 1
+        brake.ctrlrange = [0.0, 1.0]
+        if np.isfinite(limit) and limit > 0:
+            brake.forcelimited = 1
+            brake.forcerange = [-float(limit), float(limit)]
+    spec.add_sensor(
+        name=TASK_SENSOR,
+        type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
+        objtype=mujoco.mjtObj.mjOBJ_SITE,
+        objname=TASK_SITE,
+    )
+    for name in arm.joint_names:
+        spec.add_sensor(
+            name=torque_sensor_name(name),
+            type=mujoco.mjtSensor.mjSENS_JOINTACTFRC,
+            objtype=mujoco.mjtObj.mjOBJ_JOINT,
+            objname=name,
+        )
+    return spec
+
+
+def build_model(
+    arm: Arm, *, timestep: float = 1e-3, integrator: str = "rk4", spec: mujoco.MjSpec | None = None
+) -> mujoco.MjModel:
+    """Compile the plant: ``spec`` (default :func:`build_spec`) at ``timestep`` [s] with ``integrator``.
+
+    ``integrator`` is one of ``'rk4'`` (default), ``'euler'``, ``'implicitfast'``.
+    """
+    dt = as_positive("timestep", timestep)
+    if integrator not in INTEGRATORS:
+        raise InvalidInputError(
+            f"unknown integrator '{integrator}'; choose one of {', '.join(INTEGRATORS)}"
+        )
+    spec = build_spec(arm) if spec is None else spec
+    spec.option.timestep = dt
+    spec.option.integrator = INTEGRATORS[integrator]
+    mj = spec.compile()
+    names = tuple(mj.joint(i).name for i in range(mj.njnt))
+    # The arm's joints come first (qpos/qvel [0, n)); a scene may add free bodies after them.
+    if names[: arm.n] != arm.joint_names or any(mj.jnt_dofadr[i] != i for i in range(arm.n)):
+        raise ModelError(f"MuJoCo's joints {names} do not start with the arm's {arm.joint_names}")
+    return mj
