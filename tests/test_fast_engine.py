@@ -69,7 +69,7 @@ def test_closed_form_three_joint_step_equals_the_generic_planar_step():
     n = 3
     _rk4(True, P, g3[:2], eng._chain_args, g3, 1e-3, x1, v1, base, brk, damping, limits, LANES - 1,
          np.empty((11, n, LANES)), np.empty((13, n + 1, LANES)), np.empty((n, n, LANES)),
-         np.empty((n + 1, 62)), np.empty((n, n, 1)), np.empty((4, n, 1)))
+         np.empty((n + 1, 62)), np.empty((n, n, 1)))
     rk4_planar3(P, g3[:2], 1e-3, x2, v2, base, brk, damping, limits, LANES - 1)
     np.testing.assert_allclose(x2, x1, rtol=0, atol=1e-14)
     np.testing.assert_allclose(v2, v1, rtol=1e-13, atol=1e-12)

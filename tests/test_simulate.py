@@ -150,9 +150,15 @@ def test_braking_matches_an_independent_stiff_integration():
     assert np.abs(finer.q - braked.q).max() < 1e-7
 
 
-def test_throughput_path_uses_all_threads_by_default():
-    eng = make_engine("mujoco", reference())
-    assert eng.threads >= 1 and eng.name == "mujoco" and eng.timestep == 1e-3
+def test_engine_defaults_are_the_documented_ones():
+    from dynshape.simulation.engines import DEFAULT_ENGINE
+    from dynshape.simulation.mujoco_engine import available_threads
+
+    plant = make_engine("mujoco", reference())
+    assert plant.name == "mujoco" and plant.timestep == 1e-3
+    assert plant.threads == available_threads()  # the plant uses every core this process may run on
+    fast = make_engine(DEFAULT_ENGINE, reference())
+    assert fast.name == "numba" and fast.threads == 1  # the compiled engine: one thread
 
 
 def test_bad_inputs_fail_before_simulating():

@@ -175,17 +175,12 @@ def _plan_seconds(repeats: int) -> float:
     return float(best)
 
 
-def _reproduce_seconds(extra: tuple[str, ...] = ()) -> float | None:
-    """Wall time of ``dynshape reproduce`` on its defaults, or None when the command is missing."""
-    from dynshape.cli import build_parser
-
-    commands = next(a for a in build_parser()._actions if a.dest == "command").choices
-    if "reproduce" not in commands:
-        return None
+def _reproduce_seconds() -> float:
+    """Wall time [s] of ``dynshape reproduce`` on its defaults, in a fresh process."""
     folder = Path(tempfile.mkdtemp(prefix="dynshape-bench-"))
     try:
         cmd = [sys.executable, "-c", "from dynshape.cli import main; raise SystemExit(main())",
-               "reproduce", "--out", str(folder / "report"), "--force", "--quiet", *extra]
+               "reproduce", "--out", str(folder / "report"), "--force", "--quiet"]
         start = time.perf_counter()
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
         return time.perf_counter() - start
@@ -205,7 +200,6 @@ def run_benchmarks(config: BenchConfig | None = None) -> dict[str, object]:
     result["six_joint_arm"] = None if ur5 is None else _arm_case(ur5, cfg, mujoco_variants=False, label="ur5")
     result["plan_seconds"] = _plan_seconds(cfg.repeats)
     result["reproduce_seconds"] = _reproduce_seconds() if cfg.reproduce else None
-    result["reproduce_numba_seconds"] = _reproduce_seconds(("--engine", "numba")) if cfg.reproduce else None
     result["config"] = {"fast_trials": cfg.fast_trials, "mujoco_trials": cfg.mujoco_trials,
                         "pinocchio_trials": cfg.pinocchio_trials, "repeats": cfg.repeats,
                         "timestep_s": 1e-3, "integrator": "rk4", "noise": "isotropic 16 N^2 m^2 at 0.1 ms"}
@@ -234,10 +228,8 @@ def format_results(res: dict[str, object]) -> str:
             lines.append(f"  {100 * case['fraction_of_arithmetic_limit']:.1f} % of the ~1e8 trial-steps/s "
                          "arithmetic limit of one core")
     lines.append(f"planning the reference hit (warm): {1e3 * res['plan_seconds']:.1f} ms")
-    for key, label in (("reproduce_seconds", "dynshape reproduce (defaults)"),
-                       ("reproduce_numba_seconds", "dynshape reproduce --engine numba")):
-        value = res[key]
-        lines.append(f"{label}: " + ("not run" if value is None else f"{value:.1f} s"))
+    value = res["reproduce_seconds"]
+    lines.append("dynshape reproduce (defaults): " + ("not run" if value is None else f"{value:.1f} s"))
     return "\n".join(lines)
 
 

@@ -27,7 +27,7 @@ __all__ = ["planar_fd", "planar_tip"]
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def planar_fd(P, g2, q, qd, tau, qdd, nl, W, M):
-    """qdd (n, L) of the planar chain for q, qd, tau (n, L); scratch W (14, n + 1, L), M (n, n, L)."""
+    """qdd (n, L) of the planar chain for q, qd, tau (n, L); scratch W (13, n + 1, L), M (n, n, L)."""
     n = q.shape[0]
     cs, dx, dy, ex, ey, om = W[0], W[1], W[2], W[3], W[4], W[5]
     fx, fy, h, jc, sx, sy, acc = W[6], W[7], W[8], W[9], W[10], W[11], W[12]

@@ -1,4 +1,4 @@
-"""Compiled kernels of :mod:`dynshape.simulation.numba_engine`: batched forward dynamics and RK4 of a serial chain.
+"""The compiled rollout of :mod:`dynshape.simulation.numba_engine`: batched RK4 of a serial chain.
 
 Trials are processed in blocks of ``LANES``: every per-trial quantity is an array (..., LANES) with
 the trial innermost, and each arithmetic statement is a loop over the lanes, so LLVM turns it into
@@ -36,7 +36,7 @@ from dynshape.simulation._rng import seed_lane as _seed_lane
 
 # -- the integrator --------------------------------------------------------------------------------
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _accel(planar, P, g2, chain, grav, q, qd, tau, qdd, nl, W, M, S, Mm, v):
+def _accel(planar, P, g2, chain, grav, q, qd, tau, qdd, nl, W, M, S, Mm):
     if planar:
         planar_fd(P, g2, q, qd, tau, qdd, nl, W, M)
     else:
@@ -53,7 +53,7 @@ def _stage_torque(base, brk, damping, limits, qd, out, nl):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm, sv):
+def _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm):
     """One RK4 step of length h [s] in place on x, v (n, L), as MuJoCo's mj_RungeKutta does it:
     controls held, the damper re-evaluated at every stage. R (11, n, L) scratch."""
     n = x.shape[0]
@@ -78,7 +78,7 @@ def _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R,
             for ln in range(nl):
                 cq[i, ln] = vs[i, ln]
         _stage_torque(base, brk, damping, limits, vs, tq, nl)
-        _accel(planar, P, g2, chain, grav, xs, vs, tq, kv[st], nl, W, M, S, Mm, sv)
+        _accel(planar, P, g2, chain, grav, xs, vs, tq, kv[st], nl, W, M, S, Mm)
     sixth, third = 1.0 / 6.0, 1.0 / 3.0
     for i in range(n):
         for ln in range(nl):
@@ -89,26 +89,27 @@ def _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R,
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _step(fast3, planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm, sv):
+def _step(fast3, planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm):
     if fast3:
         _rk4_planar3(P, g2, h, x, v, base, brk, damping, limits, nl)
     elif not planar:
         rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm)
     else:
-        _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm, sv)
+        _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _record(planar, P, chain, tip, axes, x, v, nl, b0, k, W, S, sv, out_q, out_qd, out_pos):
+def _record(planar, P, chain, tip, axes, x, v, nl, k, W, S, out_q, out_qd, out_pos):
+    """Lanes [0, nl) of the state and the task point into row k of the block's records."""
     n = x.shape[0]
     for ln in range(nl):
         for i in range(n):
-            out_q[b0 + ln, k, i] = x[i, ln]
-            out_qd[b0 + ln, k, i] = v[i, ln]
+            out_q[ln, k, i] = x[i, ln]
+            out_qd[ln, k, i] = v[i, ln]
     if planar:
-        planar_tip(P, tip, x, nl, W, out_pos, b0, k, axes)
+        planar_tip(P, tip, x, nl, W, out_pos, 0, k, axes)
     else:
-        chain_tip(chain, tip, x, nl, S, out_pos, b0, k, axes)
+        chain_tip(chain, tip, x, nl, S, out_pos, 0, k, axes)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
@@ -145,7 +146,6 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
     M = np.empty((n, n, L))
     S = np.empty((1, 1)) if planar else chain_scratch(n, grav)
     Mm = np.empty((1, 1, 1)) if planar else np.empty((n, n, L))
-    sv = np.empty((1, 1, 1))  # unused by both paths (a slot of _rk4's signature)
     # each block of lanes records into these (hot in cache across blocks), then copies them out whole:
     # the block's rows of out_* are contiguous, written once, sequentially
     bq = np.empty((L, K, n))
@@ -164,7 +164,7 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
         for s in range(steps):
             k = s // period
             if s % period == 0:
-                _record(planar, P, chain, tip, axes, x, v, nl, 0, k, W, S, sv, bq, bqd, bpos)
+                _record(planar, P, chain, tip, axes, x, v, nl, k, W, S, bq, bqd, bpos)
             braking = 0
             for ln in range(nl):
                 on = 1.0 if s >= start[b0 + ln] * period else 0.0
@@ -185,7 +185,7 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
                     btau[ln, s, i] = xa[i, ln]
             if braking == 0:
                 _step(fast3, planar, P, g2, chain, grav, dt, x, v, base, brk, damping, limits, nl, R, W, M, S,
-                      Mm, sv)
+                      Mm)
                 continue
             mixed = braking < nl
             if mixed:
@@ -194,7 +194,7 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
                         x0[i, ln] = x[i, ln]
                         v0[i, ln] = v[i, ln]
                 _step(fast3, planar, P, g2, chain, grav, dt, x, v, base, brk, damping, limits, nl, R, W, M, S,
-                      Mm, sv)
+                      Mm)
                 for i in range(n):
                     for ln in range(nl):
                         xa[i, ln] = x[i, ln]
@@ -203,14 +203,14 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
                         v[i, ln] = v0[i, ln]
             for _ in range(sub):
                 _step(fast3, planar, P, g2, chain, grav, hsub, x, v, base, brk, damping, limits, nl, R, W, M,
-                      S, Mm, sv)
+                      S, Mm)
             if mixed:
                 for i in range(n):
                     for ln in range(nl):
                         if brk[ln] == 0.0:
                             x[i, ln] = xa[i, ln]
                             v[i, ln] = va[i, ln]
-        _record(planar, P, chain, tip, axes, x, v, nl, 0, K - 1, W, S, sv, bq, bqd, bpos)
+        _record(planar, P, chain, tip, axes, x, v, nl, K - 1, W, S, bq, bqd, bpos)
         out_q[b0:b0 + nl] = bq[:nl]
         out_qd[b0:b0 + nl] = bqd[:nl]
         out_pos[b0:b0 + nl] = bpos[:nl]
