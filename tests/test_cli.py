@@ -51,7 +51,7 @@ def test_singular_json(capsys):
 @pytest.mark.parametrize(
     ("argv", "match"),
     [
-        (["singular", "--q-deg", "1", "2"], "needs 3 joint angles"),
+        (["singular", "--q-deg", "1", "2"], "needs 3 values, one per joint"),
         (["singular", "--q-deg", "1", "nan", "2"], "finite"),
         (["info", "--urdf", "/no/such.urdf", "--tip", "x"], "not found"),
         (["info", "--urdf", "PLACEHOLDER", "--tip", "nope"], "unknown task frame 'nope'"),

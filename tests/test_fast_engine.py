@@ -11,7 +11,7 @@ import dynshape as ds
 from arms import reference, ur5
 from dynshape.dynamics.chain import chain_parameters
 from dynshape.dynamics.lane_math import sincos_array
-from dynshape.experiments.section2 import fig3_trajectory
+from dynshape.planning.comparison import fig3_trajectory
 from dynshape.nominal import nominal_torque
 from dynshape.simulation import Brake, make_engine, monte_carlo
 from dynshape.simulation.mujoco_engine import MujocoEngine

@@ -170,7 +170,8 @@ def test_unknown_frame_lists_frames():
 @pytest.mark.parametrize(
     ("q", "match"),
     [
-        ([0.1, 0.2], r"shape \(3\)"),
+        ([0.1, 0.2], r"needs 3 values, one per joint \(joint1, joint2, joint3\)"),
+        ([[0.1, 0.2, 0.3]], r"shape \(3\)"),
         ([0.1, np.nan, 0.2], "finite"),
         ([0.1, np.inf, 0.2], "finite"),
         (["a", "b", "c"], "numeric"),

@@ -7,7 +7,8 @@ import pytest
 
 import dynshape as ds
 from arms import Q0_FIG3_DEG, QF_DEG, reference, ur5
-from dynshape.experiments.section2 import fig3_trajectory, reproduce_section2
+from dynshape.experiments.section2 import reproduce_section2
+from dynshape.planning.comparison import fig3_trajectory
 
 
 def test_fig3_trajectory_is_the_papers():

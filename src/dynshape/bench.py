@@ -118,7 +118,7 @@ def _ur5_arm():
 
 
 def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) -> dict[str, object]:
-    from dynshape.experiments.section2 import fig3_trajectory
+    from dynshape.planning.comparison import fig3_trajectory
     from dynshape.nominal import nominal_torque
     from dynshape.simulation.mujoco_engine import MujocoEngine
     from dynshape.simulation.noise import GaussianWhiteNoise

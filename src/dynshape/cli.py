@@ -112,11 +112,7 @@ def _cmd_singular(args: argparse.Namespace) -> int:
     from dynshape.analysis import singular_directions
 
     arm = _arm_from_args(args)
-    if len(args.q_deg) != arm.n:
-        raise InvalidInputError(
-            f"--q-deg needs {arm.n} joint angles ({', '.join(arm.joint_names)}), got {len(args.q_deg)}"
-        )
-    q = np.deg2rad(arm.check_q(args.q_deg, "--q-deg"))
+    q = np.deg2rad(arm.check_q(args.q_deg, "--q-deg"))  # the library's check names the flag
     sd = singular_directions(arm, q)
     pos = arm.position(q)
     payload = {
@@ -151,13 +147,15 @@ def _parse_k(text: str) -> str | float:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
+    from dynshape.fileio import check_output_file
     from dynshape.planning import plan_hit
 
-    for option, value in (("--out", args.out), ("--csv", args.csv)):
-        if value is not None and (Path(value).is_dir() or not Path(value).parent.is_dir()):
-            raise OutputError(f"{option} '{value}' is a folder or its folder does not exist")
+    for flag, value in (("--out", args.out), ("--csv", args.csv)):
+        try:
+            if value is not None:
+                check_output_file(value)  # fail before planning, with the writer's own check
+        except OutputError as exc:
+            raise OutputError(f"{flag}: {exc}") from None
     arm = _arm_from_args(args)
     plan = plan_hit(arm, args.target, args.velocity, method=args.method, seed=args.seed,
                     k=_parse_k(args.k))

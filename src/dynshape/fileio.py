@@ -15,16 +15,25 @@ from typing import IO
 
 from dynshape.errors import OutputError
 
-__all__ = ["atomic_folder", "atomic_write", "check_writable_folder"]
+__all__ = ["atomic_folder", "atomic_write", "check_output_file", "check_writable_folder"]
 
 
-def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
-    """Call ``write(file)`` on a temporary file next to ``path``, then rename it to ``path``."""
+def check_output_file(path: str | Path) -> Path:
+    """``path`` as a :class:`Path` if a file can be written there; else :class:`OutputError`.
+
+    Callers that do long work before writing (the CLI) call it first, to fail before the work.
+    """
     target = Path(path)
     if target.is_dir():
         raise OutputError(f"cannot write '{target}': it is a folder")
     if not target.parent.is_dir():
         raise OutputError(f"cannot write '{target}': folder '{target.parent}' does not exist")
+    return target
+
+
+def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
+    """Call ``write(file)`` on a temporary file next to ``path``, then rename it to ``path``."""
+    target = check_output_file(path)
     try:
         fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
     except OSError as exc:

@@ -224,6 +224,11 @@ class Arm:
     # -- validation -------------------------------------------------------------------------
     def check_q(self, q: ArrayLike, name: str = "q") -> Vector:
         """Return ``q`` as a finite (n,) float64 vector, or raise naming what is wrong."""
+        size = np.size(q) if np.ndim(q) == 1 else None
+        if size is not None and size != self.n:
+            raise InvalidInputError(
+                f"`{name}` needs {self.n} values, one per joint ({', '.join(self.joint_names)}), got {size}"
+            )
         return as_vector(name, q, self.n)
 
     def check_q_batch(self, q: ArrayLike, name: str = "q") -> Matrix:

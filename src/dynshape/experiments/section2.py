@@ -33,7 +33,6 @@ __all__ = [
     "SECTION2_TIMES",
     "ErrorAxis",
     "Section2Result",
-    "fig3_trajectory",
     "reproduce_section2",
 ]
 
