@@ -10,7 +10,7 @@ import argparse
 import numpy as np
 
 import dynshape as ds
-from dynshape.experiments.experiment import run_experiment
+from dynshape.experiments.experiment import MonteCarloSettings, run_experiment
 from dynshape.experiments.hitting import bat_and_ball
 from dynshape.planning import comparison_plan, plan_hit
 from dynshape.simulation.noise import GaussianWhiteNoise
@@ -33,7 +33,8 @@ def main() -> None:
     noise = GaussianWhiteNoise(np.full(arm.n, 16.0), period=1e-4)  # DESIGN §4's reading
     for plan in (shaped, comparison_plan(arm, "baseline", shaped)):
         bat = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
-        result = run_experiment(arm, plan, bat, noise, trials=args.trials, seed=args.seed)
+        mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine="mujoco")
+        result = run_experiment(arm, plan, bat, noise, mc=mc)
         stats = result.stats()
         print(f"{plan.name:>9}: {stats['hits']}/{stats['trials']} hits, ball direction "
               f"within ±10°: {stats['ball_direction_deg']['within_10']}")

@@ -9,12 +9,20 @@ import pytest
 
 import dynshape as ds
 from arms import HIT_VELOCITY, TARGET, reference
-from dynshape.experiments.experiment import coasting_outcome, run_experiment, swing_and_coast
+from dynshape.experiments.experiment import (
+    MonteCarloSettings,
+    coasting_outcome,
+    run_experiment,
+    swing_and_coast,
+)
 from dynshape.experiments.hitting import bat_and_ball
 from dynshape.experiments.study import ContactCheck, StudyConfig, _mujoco_contact
 from dynshape.nominal import NominalTorque
 from dynshape.planning import comparison_plan, plan_hit
 from dynshape.simulation.noise import GaussianWhiteNoise
+
+#: One trial on the MuJoCo plant itself.
+ONE = MonteCarloSettings(trials=1, seed=0, engine="mujoco")
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +45,7 @@ def test_swing_and_coast_holds_the_plan_then_sends_nothing(shaped):
 def test_noise_free_swing_hits_the_ball_along_the_wanted_direction(shaped, trigger):
     arm = reference()
     geo = _geometry(shaped)
-    ex = run_experiment(arm, shaped, geo, None, trials=1, seed=0, brake_trigger=trigger)
+    ex = run_experiment(arm, shaped, geo, None, mc=ONE, brake_trigger=trigger)
     out = ex.outcome
     assert out.hit[0]
     # the front face meets the ball surface r before its centre, at 2 m/s
@@ -71,14 +79,13 @@ def test_nominal_trigger_brakes_a_late_arm_short_of_the_ball(shaped):
     }
     late_plan = dataclasses.replace(shaped, details=None, **fields)  # t_hit still the nominal one
     for trigger, hits in (("nominal", False), ("after-hit", True)):
-        ex = run_experiment(arm, late_plan, geo, slow, trials=1, seed=0, brake_trigger=trigger)
+        ex = run_experiment(arm, late_plan, geo, slow, mc=ONE, brake_trigger=trigger)
         assert ex.outcome.hit[0] == hits
 
 
 def test_unknown_trigger(shaped):
     with pytest.raises(ds.InvalidInputError, match="after-hit, nominal"):
-        run_experiment(reference(), shaped, _geometry(shaped), None, trials=1, seed=0,
-                       brake_trigger="soon")
+        run_experiment(reference(), shaped, _geometry(shaped), None, mc=ONE, brake_trigger="soon")
 
 
 def test_same_seed_same_outcome_and_the_fast_evaluator_agrees_with_mujoco(shaped):
@@ -86,11 +93,12 @@ def test_same_seed_same_outcome_and_the_fast_evaluator_agrees_with_mujoco(shaped
     base = comparison_plan(arm, "baseline", shaped)
     geo = _geometry(base)
     noise = GaussianWhiteNoise(np.full(3, 16.0), period=1e-4)
-    _, a = coasting_outcome(arm, base, geo, noise, trials=40, seed=3)
-    _, b = coasting_outcome(arm, base, geo, noise, trials=40, seed=3)
+    mc = MonteCarloSettings(trials=40, seed=3, engine="mujoco")
+    _, a = coasting_outcome(arm, base, geo, noise, mc=mc)
+    _, b = coasting_outcome(arm, base, geo, noise, mc=mc)
     np.testing.assert_array_equal(a.hit, b.hit)
     assert 0 < a.hits < 40  # the baseline both hits and misses at this noise
-    check: ContactCheck = _mujoco_contact(arm, base, geo, a, StudyConfig(trials=40, seed=3))
+    check: ContactCheck = _mujoco_contact(arm, base, geo, a, StudyConfig(mc=mc))
     assert check.agreement >= 0.95
     both = check.fast_hit & check.mujoco_hit
     assert np.median(np.rad2deg(np.abs(check.fast_angle[both] - check.mujoco_angle[both]))) < 2.0

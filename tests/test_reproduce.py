@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from dynshape.cli import main
-from dynshape.experiments.study import EXPERIMENT_NAMES, StudyConfig, run_study
-from dynshape.report.markdown import write_report
+from dynshape.cli import build_parser, main
+from dynshape.errors import InvalidInputError
+from dynshape.experiments.study import EXPERIMENT_NAMES, MonteCarloSettings, StudyConfig, run_study
+from dynshape.planning.settings import DEFAULT_SETTINGS
+from dynshape.report.markdown import render_markdown, write_report
 
 FIGURES = [
     "fig3_path_umax", "fig4_error_clouds", "fig5a_phase1", "fig5b_reference_path", "fig5c_hitting_path",
@@ -22,7 +26,57 @@ FIGURES = [
 
 @pytest.fixture(scope="module")
 def study():
-    return run_study(StudyConfig(trials=6, section2_trials=(5,), sweep_scales=(0.25, 1.0)))
+    return run_study(StudyConfig(mc=MonteCarloSettings(trials=6), section2_trials=(5,),
+                                 sweep_scales=(0.25, 1.0)))
+
+
+def test_study_defaults_are_the_papers_and_monte_carlo_settings_are_checked():
+    cfg = StudyConfig()
+    assert (cfg.mc.trials, cfg.mc.seed, cfg.mc.engine, cfg.brake_trigger) == (50, 0, "numba", "after-hit")
+    assert cfg.planner == DEFAULT_SETTINGS
+    for bad, match in (({"trials": 0}, "`trials`"), ({"seed": -1}, "`seed`"), ({"engine": "warp"}, "warp")):
+        with pytest.raises(InvalidInputError, match=match):
+            MonteCarloSettings(**bad)
+    with pytest.raises(InvalidInputError, match="unknown brake trigger 'soon'"):
+        StudyConfig(brake_trigger="soon")
+
+
+def test_each_trajectorys_coasting_trials_are_shared_by_every_stage(study):
+    assert study.config.sweep_scales[-1] == 1.0
+    for name in EXPERIMENT_NAMES:
+        outcome = study.experiments[name].outcome  # after-hit: decided on the coasting trials
+        assert study.sweep_hit_rate[name][-1] == outcome.hit_rate
+        np.testing.assert_array_equal(study.contact[name].fast_hit, outcome.hit)
+    p1 = study.phase1_random
+    assert p1.history is not None and len(study.phase1_u_max) == len(p1.families) >= 1
+
+
+def test_report_renders_the_settings_it_ran_with(study):
+    text = render_markdown(study, {})
+    assert "k_s = 0.2, C_p = diag(0, 0, 0.2)" in text and "C_b = diag(500, 250, 300)" in text
+    assert "> 0.42 m" in text and "nine via configurations" in text
+    other = dataclasses.replace(DEFAULT_SETTINGS, gain=0.3, brake_damping=(400.0, 250.0, 300.0))
+    changed = dataclasses.replace(study, config=dataclasses.replace(study.config, planner=other))
+    text = render_markdown(changed, {})
+    assert "k_s = 0.3" in text and "C_b = diag(400, 250, 300)" in text
+
+
+def test_brake_trigger_flag_and_its_hidden_old_name(capsys):
+    parse = build_parser().parse_args
+    assert parse(["reproduce"]).brake_trigger == "after-hit"
+    assert parse(["reproduce", "--brake-trigger", "nominal"]).brake_trigger == "nominal"
+    assert parse(["reproduce", "--brake", "nominal"]).brake_trigger == "nominal"
+    with pytest.raises(SystemExit):
+        parse(["reproduce", "--help"])
+    helptext = capsys.readouterr().out
+    assert "--brake-trigger" in helptext and "--brake " not in helptext
+
+
+def test_the_report_modules_leave_matplotlibs_backend_alone():
+    code = ("import matplotlib; matplotlib.use('svg'); import dynshape.report.figures, "
+            "dynshape.report.plots; print(matplotlib.get_backend())")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert proc.stdout.strip() == "svg"
 
 
 def test_report_folder_has_every_file_and_key(study, tmp_path):
@@ -60,7 +114,8 @@ def test_existing_report_is_kept_without_force(study, tmp_path):
 @pytest.mark.parametrize(
     ("extra", "match"),
     [
-        (["--brake", "soon"], "unknown brake 'soon'"),
+        (["--brake", "soon"], "unknown brake trigger 'soon'"),
+        (["--brake-trigger", "soon"], "unknown brake trigger 'soon'"),
         (["--trials", "-3"], "`trials` must be an integer >= 1"),
         (["--noise-variance", "-1"], "`noise_variance` must be >= 0"),
         (["--noise-period", "0"], "`noise_period` must be > 0"),

@@ -214,10 +214,15 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from dynshape.experiments.study import EXPERIMENT_NAMES, StudyConfig, run_study
+    import matplotlib
+
+    # The command only writes files, never shows a window: the non-interactive backend, chosen here
+    # (the application) and not in the library, before anything imports pyplot.
+    matplotlib.use("Agg")
+
+    from dynshape.experiments.study import EXPERIMENT_NAMES, MonteCarloSettings, StudyConfig, run_study
     from dynshape.fileio import check_writable_folder
     from dynshape.report.markdown import write_report
-    from dynshape.simulation.engines import ENGINES
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -225,11 +230,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     if out.exists() and not args.force:
         raise OutputError(f"--out folder '{out}' already exists; use --force to replace it")
     check_writable_folder((out.parent if str(out.parent) else Path(".")).resolve())
-    if args.engine not in ENGINES:
-        raise InvalidInputError(f"unknown engine '{args.engine}'; choose one of {', '.join(ENGINES)}")
-    variance = tuple(args.noise_variance)
-    config = StudyConfig(trials=args.trials, seed=args.seed, noise_variance=variance,
-                         noise_period=args.noise_period, brake=args.brake, engine=args.engine)
+    mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine)
+    config = StudyConfig(mc=mc, noise_variance=tuple(args.noise_variance), noise_period=args.noise_period,
+                         brake_trigger=args.brake_trigger)
     start = time.perf_counter()
 
     def on_stage(label: str) -> None:
@@ -317,8 +320,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default 16 16 16)")
     p.add_argument("--noise-period", type=float, default=1e-4, metavar="SECONDS",
                    help="noise sample period in s (default 1e-4)")
-    p.add_argument("--brake", default="after-hit", metavar="after-hit|nominal",
-                   help="braking trigger (default after-hit)")
+    p.add_argument("--brake-trigger", default="after-hit", metavar="after-hit|nominal",
+                   help="when braking starts: after-hit (default; once the bat touched the ball or passed "
+                        "its plane) or nominal (at the nominal hitting time)")
+    p.add_argument("--brake", dest="brake_trigger", help=argparse.SUPPRESS)  # the old name of the flag
     p.add_argument("--engine", default="numba",
                    help="Monte Carlo engine: numba (default, compiled) or mujoco (the plant itself); "
                         "the contact check always runs in MuJoCo")

@@ -14,11 +14,13 @@ One trajectory's experiment (:func:`run_experiment`):
    motion; with ``after-hit`` braking starts after the outcome is decided.
 
 Every trajectory of a study sees the same noise draws (same seed, same per-trial generators).
+How many trials, their seed and the rollout engine travel together as one
+:class:`MonteCarloSettings` value.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,13 +32,17 @@ from dynshape.nominal import NominalTorque
 from dynshape.planning import HittingPlan
 from dynshape.simulation.base import RolloutEngine
 from dynshape.simulation.brake import Brake
+from dynshape.simulation.engines import DEFAULT_ENGINE, ENGINES
 from dynshape.simulation.ensemble import Ensemble
 from dynshape.simulation.monte_carlo import monte_carlo
 from dynshape.simulation.noise import NoiseModel
+from dynshape.validation import as_count
 
 __all__ = [
     "BRAKE_TRIGGERS",
+    "DEFAULT_MONTE_CARLO",
     "ExperimentResult",
+    "MonteCarloSettings",
     "coasting_outcome",
     "ensemble_outcome",
     "outcome_stats",
@@ -50,6 +56,54 @@ Array = NDArray[np.float64]
 BRAKE_TRIGGERS = ("after-hit", "nominal")
 #: Time recorded after the nominal hit [s]: coasting, then braking to rest.
 DEFAULT_WINDOW = 0.12
+
+
+@dataclass(frozen=True)
+class MonteCarloSettings:
+    """How a set of noisy trials is run: how many, their seed, and the rollout engine.
+
+    Attributes
+    ----------
+    trials
+        Number of trials, >= 1.
+    seed
+        Seed of the per-trial noise generators, >= 0 (trial ``i`` sees the same draws whatever
+        the plan, so every trajectory run with one value sees the same noise).
+    engine
+        Rollout engine name (one of :data:`~dynshape.simulation.engines.ENGINES`; default
+        :data:`~dynshape.simulation.engines.DEFAULT_ENGINE`) or a built
+        :class:`~dynshape.simulation.base.RolloutEngine` (e.g. MuJoCo with a scene).
+    """
+
+    trials: int = 50
+    seed: int = 0
+    engine: str | RolloutEngine = DEFAULT_ENGINE
+
+    def __post_init__(self) -> None:
+        as_count("trials", self.trials, minimum=1)
+        as_count("seed", self.seed, minimum=0)
+        if isinstance(self.engine, str):
+            if self.engine not in ENGINES:
+                raise InvalidInputError(
+                    f"unknown engine '{self.engine}'; choose one of {', '.join(ENGINES)}"
+                )
+        elif not isinstance(self.engine, RolloutEngine):
+            raise InvalidInputError(
+                f"`engine` must be an engine name or a RolloutEngine, got {type(self.engine).__name__}"
+            )
+
+    @property
+    def engine_name(self) -> str:
+        """The engine's name (``type(engine).__name__`` for a built engine)."""
+        return self.engine if isinstance(self.engine, str) else type(self.engine).__name__
+
+    def with_engine(self, engine: str | RolloutEngine) -> MonteCarloSettings:
+        """The same trials and seed on another engine."""
+        return replace(self, engine=engine)
+
+
+#: 50 trials, seed 0, on the default engine.
+DEFAULT_MONTE_CARLO = MonteCarloSettings()
 
 
 @dataclass(frozen=True)
@@ -104,18 +158,22 @@ def coasting_outcome(
     geometry: BatBall,
     noise: NoiseModel | None,
     *,
-    trials: int,
-    seed: int,
-    engine: str | RolloutEngine = "mujoco",
+    mc: MonteCarloSettings = DEFAULT_MONTE_CARLO,
     window: float = DEFAULT_WINDOW,
 ) -> tuple[Ensemble, HitOutcome]:
-    """Trials that coast after the nominal hit, unbraked, and their outcomes.
+    """Trials (``mc``) that coast after the nominal hit, unbraked, and their outcomes.
 
     With the ``after-hit`` trigger this decides every trial: braking only starts afterwards.
     """
     nominal = swing_and_coast(plan, window=window)
-    ens = monte_carlo(arm, nominal, noise, trials=trials, seed=seed, engine=engine, progress=False)
+    ens = _monte_carlo(arm, nominal, noise, mc)
     return ens, ensemble_outcome(arm, geometry, ens)
+
+
+def _monte_carlo(arm: Arm, nominal: NominalTorque, noise: NoiseModel | None, mc: MonteCarloSettings,
+                 **braking: object) -> Ensemble:
+    return monte_carlo(arm, nominal, noise, trials=mc.trials, seed=mc.seed, engine=mc.engine,
+                       progress=False, **braking)  # type: ignore[arg-type]
 
 
 def run_experiment(
@@ -124,29 +182,31 @@ def run_experiment(
     geometry: BatBall,
     noise: NoiseModel | None,
     *,
-    trials: int,
-    seed: int,
-    engine: str | RolloutEngine = "mujoco",
+    mc: MonteCarloSettings = DEFAULT_MONTE_CARLO,
     brake: Brake | None = None,
     brake_trigger: str = "after-hit",
     window: float = DEFAULT_WINDOW,
+    coasting: tuple[Ensemble, HitOutcome] | None = None,
 ) -> ExperimentResult:
-    """Swing ``plan`` ``trials`` times under ``noise`` at the ball of ``geometry``.
+    """Swing ``plan`` ``mc.trials`` times under ``noise`` at the ball of ``geometry``.
 
     Parameters
     ----------
     arm, plan, geometry, noise
         The robot, the nominal plan, the bat and ball, the torque noise (``None``: noise-free).
-    trials, seed
-        Number of trials and the seed of their per-trial noise generators.
-    engine
-        Rollout engine name or instance (see :mod:`dynshape.simulation.base`).
+    mc
+        Number of trials, the seed of their per-trial noise generators, and the rollout engine.
     brake
         The braking damper (default: the paper's C_b, saturated at the torque limits).
     brake_trigger
         ``'after-hit'`` (default) or ``'nominal'`` (see the module docstring).
     window
         Time recorded after the nominal hit [s].
+    coasting
+        The result of :func:`coasting_outcome` for these very arguments (same ``arm``, ``plan``,
+        ``geometry``, ``noise``, ``mc`` and ``window``), when the caller already has it: the
+        ``after-hit`` trigger then reuses it instead of rolling the coasting trials out again
+        (``nominal`` does not need it). Only its trial count is checked.
     """
     if brake_trigger not in BRAKE_TRIGGERS:
         raise InvalidInputError(
@@ -154,16 +214,20 @@ def run_experiment(
         )
     brk = Brake.for_arm(arm) if brake is None else brake
     nominal = swing_and_coast(plan, window=window)
-    common = {"trials": trials, "seed": seed, "engine": engine, "progress": False}
     if brake_trigger == "nominal":
-        ens = monte_carlo(arm, nominal, noise, brake=brk, brake_times=plan.t_hit, **common)
+        ens = _monte_carlo(arm, nominal, noise, mc, brake=brk, brake_times=plan.t_hit)
         outcome = ensemble_outcome(arm, geometry, ens)
     else:
-        _, outcome = coasting_outcome(arm, plan, geometry, noise, trials=trials, seed=seed,
-                                      engine=engine, window=window)
+        if coasting is None:
+            coasting = coasting_outcome(arm, plan, geometry, noise, mc=mc, window=window)
+        elif coasting[1].trials != mc.trials:
+            raise InvalidInputError(
+                f"`coasting` has {coasting[1].trials} trials, `mc` asks for {mc.trials}"
+            )
+        outcome = coasting[1]
         trigger = outcome.trigger_time
         trigger = np.where(np.isfinite(trigger), trigger, nominal.t[-1])
-        ens = monte_carlo(arm, nominal, noise, brake=brk, brake_times=trigger, **common)
+        ens = _monte_carlo(arm, nominal, noise, mc, brake=brk, brake_times=trigger)
     return ExperimentResult(name=plan.name, plan=plan, ensemble=ens, outcome=outcome,
                             brake_trigger=brake_trigger)
 

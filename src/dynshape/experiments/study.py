@@ -7,7 +7,11 @@
   draws (hits, lateral offset at the ball, ball direction), with the chosen braking trigger;
 - the other readings of the paper's noise (σ² = (16, 16, 0); Δ_n = 1 ms), a sweep of hit rate
   against noise intensity, the braking-trigger ablation, and a check of the fast hit evaluator
-  against MuJoCo's own contact on the same trials.
+  against MuJoCo's own contact on the same trials;
+- phase 1's randomized search (for Fig. 5(a)), beside the scan the plan used.
+
+Each trajectory's coasting trials under the configured noise (what the ``after-hit`` trigger, the
+sweep at scale 1 and the contact check all judge) are rolled out once and reused.
 
 It returns a :class:`StudyResult`; :mod:`dynshape.report.markdown` renders it. Nothing here plots or writes.
 """
@@ -22,10 +26,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynshape import paper
+from dynshape.analysis import singular_directions
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.experiment import (
     BRAKE_TRIGGERS,
+    DEFAULT_MONTE_CARLO,
     ExperimentResult,
+    MonteCarloSettings,
     coasting_outcome,
     outcome_stats,
     run_experiment,
@@ -33,11 +40,21 @@ from dynshape.experiments.experiment import (
 from dynshape.experiments.hitting import BatBall, HitOutcome, bat_and_ball
 from dynshape.experiments.section2 import Section2Result, reproduce_section2
 from dynshape.model import Arm, reference_arm
-from dynshape.planning import HittingPlan, comparison_plan, plan_hit
-from dynshape.simulation.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise
+from dynshape.planning import HittingPlan, Phase1Result, comparison_plan, hitting_configurations, plan_hit
+from dynshape.planning.settings import DEFAULT_SETTINGS, PlannerSettings
+from dynshape.simulation.brake import Brake
+from dynshape.simulation.ensemble import Ensemble
+from dynshape.simulation.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise, NoiseModel
 from dynshape.validation import as_count, as_positive, as_vector
 
-__all__ = ["EXPERIMENT_NAMES", "ContactCheck", "StudyConfig", "StudyResult", "run_study"]
+__all__ = [
+    "EXPERIMENT_NAMES",
+    "ContactCheck",
+    "MonteCarloSettings",
+    "StudyConfig",
+    "StudyResult",
+    "run_study",
+]
 
 Array = NDArray[np.float64]
 
@@ -51,16 +68,18 @@ class StudyConfig:
 
     Attributes
     ----------
-    trials, seed
-        Noisy trials per trajectory and the noise seed.
+    mc
+        The Monte Carlo runs: noisy trials per trajectory (50), the noise seed (0) and the rollout
+        engine: ``'numba'`` (default; the compiled simulator, equal to the MuJoCo plant to ~1e-14
+        rad on the same noise) or ``'mujoco'``. The contact check always uses MuJoCo with the bat
+        and ball, on the same trials and seed. Section II-B uses the seed and engine.
     noise_variance, noise_period
         Per-sample torque-noise variance per joint [N^2 m^2] and sample period Δ_n [s].
-    brake
-        Braking trigger, ``'after-hit'`` or ``'nominal'``.
-    engine
-        Rollout engine for the Monte Carlo runs: ``'numba'`` (default; the compiled simulator, equal
-        to the MuJoCo plant to ~1e-14 rad on the same noise) or ``'mujoco'``. The contact check
-        always uses MuJoCo with the bat and ball.
+    brake_trigger
+        When braking starts, ``'after-hit'`` or ``'nominal'`` (the damper itself, C_b, is
+        ``planner.brake_damping``).
+    planner
+        The planner's settings (the paper's by default); the experiment's brake uses its C_b.
     section2_trials
         Trial counts for section II-B (the paper's and a precise one).
     sweep_scales
@@ -69,27 +88,28 @@ class StudyConfig:
         Hitting point [m] and velocity [m/s].
     """
 
-    trials: int = 50
-    seed: int = 0
+    mc: MonteCarloSettings = DEFAULT_MONTE_CARLO
     noise_variance: tuple[float, ...] = paper.NOISE_VARIANCE
     noise_period: float = DEFAULT_NOISE_PERIOD
-    brake: str = "after-hit"
-    engine: str = "numba"
+    brake_trigger: str = "after-hit"
+    planner: PlannerSettings = DEFAULT_SETTINGS
     section2_trials: tuple[int, ...] = (50, 2000)
     sweep_scales: tuple[float, ...] = (1 / 16, 1 / 8, 1 / 4, 1 / 2, 1.0, 2.0, 4.0, 8.0, 16.0)
     target: tuple[float, ...] = paper.TARGET
     velocity: tuple[float, ...] = paper.HIT_VELOCITY
 
     def __post_init__(self) -> None:
-        as_count("trials", self.trials, minimum=1)
-        as_count("seed", self.seed, minimum=0)
+        if not isinstance(self.mc, MonteCarloSettings):
+            raise InvalidInputError(f"`mc` must be a MonteCarloSettings, got {type(self.mc).__name__}")
+        if not isinstance(self.planner, PlannerSettings):
+            raise InvalidInputError(f"`planner` must be a PlannerSettings, got {type(self.planner).__name__}")
         var = as_vector("noise_variance", self.noise_variance)
         if np.any(var < 0):
             raise InvalidInputError(f"`noise_variance` must be >= 0, got {var.tolist()}")
         as_positive("noise_period", self.noise_period)
-        if self.brake not in BRAKE_TRIGGERS:
+        if self.brake_trigger not in BRAKE_TRIGGERS:
             raise InvalidInputError(
-                f"unknown brake '{self.brake}'; choose one of {', '.join(BRAKE_TRIGGERS)}"
+                f"unknown brake trigger '{self.brake_trigger}'; choose one of {', '.join(BRAKE_TRIGGERS)}"
             )
         for t in self.section2_trials:
             as_count("section2_trials", t, minimum=2)
@@ -142,7 +162,12 @@ class ContactCheck:
 
 @dataclass(frozen=True)
 class StudyResult:
-    """Everything :func:`run_study` computed (see the module docstring)."""
+    """Everything :func:`run_study` computed (see the module docstring).
+
+    ``phase1_random`` is phase 1's randomized search at the shaped plan's target and direction
+    (seed ``config.mc.seed``), and ``phase1_u_max`` the u_max (m,) at each of its families'
+    configurations, for Fig. 5(a).
+    """
 
     config: StudyConfig
     arm: Arm
@@ -155,6 +180,8 @@ class StudyResult:
     sweep_hit_rate: dict[str, Array]
     ablation: dict[str, dict[str, dict[str, object]]]
     contact: dict[str, ContactCheck]
+    phase1_random: Phase1Result
+    phase1_u_max: tuple[Array, ...]
     engine: str
     seconds: dict[str, float] = field(default_factory=dict)
 
@@ -163,11 +190,12 @@ class StudyResult:
         shaped = self.plans["shaped"]
         cfg = self.config
         return {
-            "seed": cfg.seed,
-            "trials": cfg.trials,
+            "seed": cfg.mc.seed,
+            "trials": cfg.mc.trials,
             "engine": self.engine,
             "contact_engine": "mujoco",
-            "brake": cfg.brake,
+            "brake_trigger": cfg.brake_trigger,
+            "brake": cfg.brake_trigger,  # the old name of "brake_trigger", kept for old readers
             "noise": {
                 "variance_n2m2": list(cfg.noise(self.arm.n).variance.tolist()),
                 "period_s": cfg.noise_period,
@@ -212,8 +240,7 @@ def _mujoco_contact(arm: Arm, plan: HittingPlan, geometry: BatBall, fast: HitOut
     from dynshape.simulation.mujoco_engine import MujocoEngine
 
     engine = MujocoEngine(arm, scene=lambda spec: add_bat_and_ball(spec, arm, geometry))
-    ens, _ = coasting_outcome(arm, plan, geometry, config.noise(arm.n), trials=config.trials,
-                              seed=config.seed, engine=engine)
+    ens, _ = coasting_outcome(arm, plan, geometry, config.noise(arm.n), mc=config.mc.with_engine(engine))
     assert ens.scene_state is not None
     ball_v = ens.scene_state[:, -1, 7:9]  # free joint: 7 qpos, then linear velocity
     speed = np.linalg.norm(ball_v, axis=1)
@@ -231,6 +258,9 @@ def run_study(
     on_stage: Callable[[str], None] | None = None,
 ) -> StudyResult:
     """Run the study of ``config`` (default: the paper's) on ``arm`` (default: the reference arm).
+
+    Every trajectory's coasting trials under the configured noise are rolled out once and shared by
+    the experiment (``after-hit`` trigger), the ablation, the sweep at scale 1 and the contact check.
 
     ``on_stage(label)`` is called as each stage starts, with labels ``"[i/N] what"`` (for a
     progress display).
@@ -252,28 +282,40 @@ def run_study(
         seconds[name] = now - clock
         clock = now
 
+    mc, settings = cfg.mc, cfg.planner
     stage("planning the shaped hit and the comparisons")
-    shaped = plan_hit(arm, cfg.target, cfg.velocity)
+    shaped = plan_hit(arm, cfg.target, cfg.velocity, settings=settings)
     plans = {"shaped": shaped}
-    plans |= {n: comparison_plan(arm, n, shaped) for n in ("baseline", "hit-config-only", "fig3")}
+    plans |= {n: comparison_plan(arm, n, shaped, settings=settings)
+              for n in ("baseline", "hit-config-only", "fig3")}
     # Each trajectory's bat faces the hitting direction at that trajectory's own hitting pose.
     geometries = {
         n: bat_and_ball(arm, plans[n].q[plans[n].hit_index], shaped.hit_velocity, target=shaped.target)
         for n in EXPERIMENT_NAMES
     }
     lap("planning")
+    phase1_random = hitting_configurations(
+        arm, shaped.target, shaped.hit_velocity, method="random", eps=settings.eps,
+        step_ratio=settings.step_ratio, max_iterations=settings.max_iterations, runs=settings.runs,
+        seed=mc.seed,
+    )
+    phase1_u_max = tuple(singular_directions(arm, fam.q).u_max for fam in phase1_random.families)
+    lap("phase1_random")
 
     stage(f"section II-B: {' and '.join(map(str, cfg.section2_trials))} trials of the Fig. 3 motion")
-    section2 = tuple(reproduce_section2(arm, trials=t, seed=cfg.seed, engine=cfg.engine, progress=False)
+    section2 = tuple(reproduce_section2(arm, trials=t, seed=mc.seed, engine=mc.engine, progress=False)
                      for t in cfg.section2_trials)
     lap("section2")
 
     noise = cfg.noise(arm.n)
+    brake = Brake.for_arm(arm, settings.brake_damping)
+    coasting: dict[str, tuple[Ensemble, HitOutcome]] = {}
     experiments: dict[str, ExperimentResult] = {}
     for name in EXPERIMENT_NAMES:
-        stage(f"section IV: {cfg.trials} noisy swings of '{name}' at the ball")
-        experiments[name] = run_experiment(arm, plans[name], geometries[name], noise, trials=cfg.trials,
-                                           seed=cfg.seed, engine=cfg.engine, brake_trigger=cfg.brake)
+        stage(f"section IV: {mc.trials} noisy swings of '{name}' at the ball")
+        coasting[name] = coasting_outcome(arm, plans[name], geometries[name], noise, mc=mc)
+        experiments[name] = run_experiment(arm, plans[name], geometries[name], noise, mc=mc, brake=brake,
+                                           brake_trigger=cfg.brake_trigger, coasting=coasting[name])
     lap("experiment")
 
     stage("the other readings of the paper's noise")
@@ -282,7 +324,7 @@ def run_study(
         alt = replace(cfg, noise_variance=var, noise_period=period)
         readings[label] = {
             name: outcome_stats(coasting_outcome(arm, plans[name], geometries[name], alt.noise(arm.n),
-                                                 trials=cfg.trials, seed=cfg.seed, engine=cfg.engine)[1])
+                                                 mc=mc)[1])
             for name in EXPERIMENT_NAMES
         }
     lap("readings")
@@ -292,35 +334,42 @@ def run_study(
     rates: dict[str, Array] = {n: np.empty(len(cfg.sweep_scales)) for n in EXPERIMENT_NAMES}
     for i, scale in enumerate(cfg.sweep_scales):
         scaled = GaussianWhiteNoise(noise.variance * scale, period=noise.period)
+        same = _same_noise(scaled, noise)  # scale 1: the configured noise, whose trials we have
         for name in EXPERIMENT_NAMES:
-            _, out = coasting_outcome(arm, plans[name], geometries[name], scaled, trials=cfg.trials,
-                                      seed=cfg.seed, engine=cfg.engine)
+            if same:
+                out = coasting[name][1]
+            else:
+                _, out = coasting_outcome(arm, plans[name], geometries[name], scaled, mc=mc)
             rates[name][i] = out.hit_rate
     lap("sweep")
 
     stage("braking-trigger ablation")
-    ablation = {cfg.brake: {n: e.stats() for n, e in experiments.items()}}
-    other = next(b for b in BRAKE_TRIGGERS if b != cfg.brake)
+    ablation = {cfg.brake_trigger: {n: e.stats() for n, e in experiments.items()}}
+    other = next(b for b in BRAKE_TRIGGERS if b != cfg.brake_trigger)
     ablation[other] = {
-        n: run_experiment(arm, plans[n], geometries[n], noise, trials=cfg.trials, seed=cfg.seed,
-                          engine=cfg.engine, brake_trigger=other).stats()
+        n: run_experiment(arm, plans[n], geometries[n], noise, mc=mc, brake=brake, brake_trigger=other,
+                          coasting=coasting[n]).stats()
         for n in EXPERIMENT_NAMES
     }
     lap("ablation")
 
     stage("fast hit evaluator against MuJoCo contact")
-    contact = {
-        n: _mujoco_contact(arm, plans[n], geometries[n],
-                           coasting_outcome(arm, plans[n], geometries[n], noise, trials=cfg.trials,
-                                            seed=cfg.seed, engine=cfg.engine)[1], cfg)
-        for n in EXPERIMENT_NAMES
-    }
+    contact = {n: _mujoco_contact(arm, plans[n], geometries[n], coasting[n][1], cfg)
+               for n in EXPERIMENT_NAMES}
     lap("contact_check")
     return StudyResult(
         config=cfg, arm=arm, plans=plans, geometries=geometries, section2=section2,
         experiments=experiments, readings=readings, sweep_intensity=intensity, sweep_hit_rate=rates,
-        ablation=ablation, contact=contact, engine=cfg.engine, seconds=seconds,
+        ablation=ablation, contact=contact, phase1_random=phase1_random, phase1_u_max=phase1_u_max,
+        engine=mc.engine_name, seconds=seconds,
     )
+
+
+def _same_noise(a: NoiseModel, b: NoiseModel) -> bool:
+    """Whether ``a`` and ``b`` draw the same noise: both Gaussian white, equal variances and period."""
+    return (isinstance(a, GaussianWhiteNoise) and isinstance(b, GaussianWhiteNoise)
+            and a.variance.shape == b.variance.shape and bool(np.all(a.variance == b.variance))
+            and a.period == b.period)
 
 
 def _readings(n: int, cfg: StudyConfig) -> list[tuple[str, tuple[float, ...], float]]:

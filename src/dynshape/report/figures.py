@@ -12,9 +12,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from dynshape.analysis import singular_directions
 from dynshape.experiments.study import EXPERIMENT_NAMES, StudyResult
-from dynshape.planning import hitting_configurations
 from dynshape.report import plots
 
 __all__ = ["FIGURES", "write_figures"]
@@ -50,22 +48,20 @@ def fig4(study: StudyResult):
 
 
 def fig5a(study: StudyResult):
-    """Fig. 5(a): the randomized phase-1 search converging on the desired direction."""
+    """Fig. 5(a): the randomized phase-1 search (run by the study) converging on the desired direction."""
     shaped = study.plans["shaped"]
-    p1 = hitting_configurations(study.arm, shaped.target, shaped.hit_velocity, method="random",
-                                seed=study.config.seed)
+    p1 = study.phase1_random
     hist = p1.history
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10.5, 4.2), layout="constrained")
     plots.search_history(np.rad2deg(hist.deviation), restarts=np.flatnonzero(hist.restart), ax=ax1,
                          title=f"random search: {p1.iterations} iterations")
     chosen = shaped.q[shaped.hit_index]
-    for i, fam in enumerate(p1.families):
+    for i, (fam, u) in enumerate(zip(p1.families, study.phase1_u_max, strict=True)):
         pose = study.arm.joint_positions(fam.q)
         is_chosen = np.allclose(fam.q, chosen, atol=1e-4)
         ax2.plot(pose[:, 0], pose[:, 1], "-o", ms=3, color="C0" if is_chosen else "0.6",
                  label=f"family {i + 1}{' (chosen)' if is_chosen else ''}: "
                        f"σ1/σ2 = {fam.ratio:.1f}")
-        u = singular_directions(study.arm, fam.q).u_max
         seg = np.vstack([pose[-1] - 0.06 * u, pose[-1] + 0.06 * u])
         ax2.plot(seg[:, 0], seg[:, 1], "-", color="C3", lw=2, label="u_max" if i == 0 else None)
     tg = shaped.target
@@ -169,7 +165,7 @@ def noise_sweep(study: StudyResult):
     return plots.sweep(
         study.sweep_intensity, {n: 100 * study.sweep_hit_rate[n] for n in EXPERIMENT_NAMES},
         marks=marks, points=points, xlabel="noise intensity σ²Δn, mean over joints [N² m² s]",
-        title=f"Hit rate against torque-noise intensity ({cfg.trials} trials per point)",
+        title=f"Hit rate against torque-noise intensity ({cfg.mc.trials} trials per point)",
     )
 
 

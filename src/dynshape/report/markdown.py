@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dynshape import paper
 from dynshape.analysis import axis_angle, singular_directions
 from dynshape.experiments.study import EXPERIMENT_NAMES, StudyResult
 from dynshape.fileio import atomic_folder
@@ -77,13 +78,13 @@ def render_markdown(study: StudyResult, captions: dict[str, str]) -> str:
         "# dynshape — reproduction of *Robust Hitting with Dynamics Shaping*",
         "",
         f"Reference arm (DESIGN §3), target p_h = {tuple(cfg.target)} m, hitting velocity "
-        f"{tuple(cfg.velocity)} m/s; {cfg.trials} noisy trials per trajectory, seed {cfg.seed}. "
+        f"{tuple(cfg.velocity)} m/s; {cfg.mc.trials} noisy trials per trajectory, seed {cfg.mc.seed}. "
         f"Monte Carlo engine: `{study.engine}` (RK4, 1 ms); contact check: MuJoCo with bat and ball. "
         f"Noise: σ² = {tuple(cfg.noise(study.arm.n).variance.tolist())} N² m² per sample, held over "
-        f"Δn = {cfg.noise_period * 1e3:g} ms; braking trigger `{cfg.brake}`.",
+        f"Δn = {cfg.noise_period * 1e3:g} ms; braking trigger `{cfg.brake_trigger}`.",
         "",
         "Regenerate with: `dynshape reproduce --trials "
-        f"{cfg.trials} --seed {cfg.seed} --brake {cfg.brake}`.",
+        f"{cfg.mc.trials} --seed {cfg.mc.seed} --brake-trigger {cfg.brake_trigger} --engine {study.engine}`.",
         "",
         "## The paper's claims beside ours",
         "",
@@ -102,7 +103,7 @@ def render_markdown(study: StudyResult, captions: dict[str, str]) -> str:
         singular_directions(study.arm, shaped_plan.q[shaped_plan.hit_index]).u_max,
         shaped_plan.hit_velocity)))
     lines += [
-        f"| Phase 1: u_max at the hit along u_t | < ε = 0.001° | {dev:.1e}° at "
+        f"| Phase 1: u_max at the hit along u_t | < ε = {_g(np.rad2deg(cfg.planner.eps))}° | {dev:.1e}° at "
         f"{_fmt_deg(s['hitting_configuration_deg'])} |",
         f"| Phase 3: u_max along the hitting path | \"almost\" tangential (Fig. 5(c)) | mean "
         f"{_deg(plans['shaped']['alignment_deg']['mean'])}, "
@@ -110,12 +111,14 @@ def render_markdown(study: StudyResult, captions: dict[str, str]) -> str:
         f" (baseline: mean {_deg(plans['baseline']['alignment_deg']['mean'])}) |",
     ]
     sh, bl = res["shaped"], res["baseline"]
+    paper_n, band = paper.RESULTS["trials"], _g(paper.RESULTS["direction_band_deg"])
+    paper_sh, paper_bl = paper.RESULTS["shaped_hits"], paper.RESULTS["baseline_hits"]
     lines += [
-        f"| Hits with dynamics shaping | 50/50 (100 %) | {sh['hits']}/{sh['trials']} "
-        f"({_pct(sh['hit_rate'])}) |",
-        f"| Hits without (comparison trajectory) | 10/50 (20 %) | {bl['hits']}/{bl['trials']} "
-        f"({_pct(bl['hit_rate'])}) |",
-        f"| Ball direction, shaped | within ±10° | {_pct(sh['ball_direction_deg']['within_10'])} of hits "
+        f"| Hits with dynamics shaping | {paper_sh}/{paper_n} ({_pct(paper_sh / paper_n)}) | "
+        f"{sh['hits']}/{sh['trials']} ({_pct(sh['hit_rate'])}) |",
+        f"| Hits without (comparison trajectory) | {paper_bl}/{paper_n} ({_pct(paper_bl / paper_n)}) | "
+        f"{bl['hits']}/{bl['trials']} ({_pct(bl['hit_rate'])}) |",
+        f"| Ball direction, shaped | within ±{band}° | {_pct(sh['ball_direction_deg']['within_10'])} of hits "
         f"within ±10°; mean {_deg(sh['ball_direction_deg']['mean'])}, "
         f"std {_deg(sh['ball_direction_deg']['std'])} |",
         f"| Loci closer to the nominal path (Figs. 7, 8, 10) | shaped closer | lateral offset at the "
@@ -155,7 +158,7 @@ def render_markdown(study: StudyResult, captions: dict[str, str]) -> str:
         d = c["direction_difference_deg"]
         lines.append(f"| {name} | {100 * c['agreement']:.1f} % | {c['fast_hits']} / {c['mujoco_hits']} | "
                      f"{_deg(d['median'], 2)} / {_deg(d['max'], 2)} |")
-    lines += ["", "## Readings and choices (DESIGN §4)", "", *_CHOICES, "", "## Figures", ""]
+    lines += ["", "## Readings and choices (DESIGN §4)", "", *_choices(study), "", "## Figures", ""]
     for file, caption in captions.items():
         lines += [f"![{caption}]({file})", "", f"*{caption}*", ""]
     lines += ["## Timing", "", "| stage | seconds |", "|---|---|"]
@@ -171,30 +174,53 @@ def _mm(x: float | None) -> str:
     return "—" if x is None else f"{x:.1f} mm"
 
 
-_CHOICES = [
-    "- **N** is built as C[B AB … A^(2n−1)B] of the arm linearised at rest (eq. (2)); without "
-    "gravity its u_max is the top left singular vector of J M⁻¹. Angles to u_max are sign-free.",
-    "- **Phase 1** searches the redundancy (θ1) as the paper does and also scans it for every solution "
-    "family; the family whose phase-2 path keeps u_max best aligned is chosen.",
-    "- **Phase 2**: f = −k_s sgn(u_maxᵀ(p_h − p)) u_max, k_s = 0.2, C_p = diag(0, 0, 0.2), from rest at "
-    "the hitting configuration, leaving along −u_t; stop at ‖p_h − p‖ > 0.42 m or a joint limit.",
-    "- **Phase 3**: nine via configurations equally spaced along the reference path; clamped cubic "
-    "spline; q̇_h from eq. (6) with k = auto (continues the reference path's joint velocity); via times "
-    "t_i = T√(s_i/L) with T the shortest on the 1 ms grid within the torque limits.",
-    "- **Braking**: τ = −C_b q̇, C_b = diag(500, 250, 300), saturated at the torque limits, integrated in "
-    "substeps (it is stiff). Trigger `after-hit`: once the bat touched the ball or passed its plane; "
-    "the arm coasts (zero command, noise on) between the nominal hit and the trigger. `nominal`: at the "
-    "nominal hitting time.",
-    "- **Comparisons**: `baseline` is a joint-space quintic from the shaped plan's start to the paper's "
-    "q_f, ending with q̇ = J⁺ṗ_h, same duration (the paper's IV-B comparison); `hit-config-only` is a "
-    "quintic to the shaped plan's own hitting state (an ablation: hitting configuration without the "
-    "shaped path); `fig3` is the paper's Fig. 3 motion.",
-    "- **Noise**: Gaussian white torque noise per joint, per-sample variance σ² held over Δn. The "
-    "paper's \"(16, 16)\" for a three-joint arm is read as σ² = 16 on all three joints at Δn = 0.1 ms "
-    "(default); the other readings are in the table above.",
-    "- **Bat and ball**: a 24 mm plate, 2 mm thick, rigid on link 3 with its front face through the task "
-    "point; each trajectory's bat faces u_t at that trajectory's own hitting configuration (so a "
-    "comparison is not penalised by a bat mounted for another pose). A 10 mm ball rests at p_h. The fast "
-    "evaluator sweeps the bat between samples (continuous) and sends the ball along the contact normal; "
-    "MuJoCo's frictionless soft contact is the independent check.",
-]
+def _g(x: float) -> str:
+    return f"{float(x):g}"
+
+
+def _diag(values: tuple[float, ...] | np.ndarray) -> str:
+    return "diag(" + ", ".join(_g(v) for v in values) + ")"
+
+
+_COUNTS = {2: "two", 3: "three", 4: "four", 5: "five", 6: "six", 7: "seven", 8: "eight", 9: "nine", 10: "ten"}
+
+
+def _choices(study: StudyResult) -> list[str]:
+    """The readings and choices of DESIGN §4, with the numbers of the settings this study ran with."""
+    st = study.config.planner
+    geo = study.geometries["shaped"]
+    n_via = _COUNTS.get(st.n_via, str(st.n_via))
+    noise_var, joints = set(paper.NOISE_VARIANCE), len(paper.NOISE_VARIANCE)
+    noise_text = (f"σ² = {_g(next(iter(noise_var)))} on all {_COUNTS.get(joints, joints)} joints"
+                  if len(noise_var) == 1 else f"σ² = {tuple(paper.NOISE_VARIANCE)}")
+    return [
+        "- **N** is built as C[B AB … A^(2n−1)B] of the arm linearised at rest (eq. (2)); without "
+        "gravity its u_max is the top left singular vector of J M⁻¹. Angles to u_max are sign-free.",
+        "- **Phase 1** searches the redundancy (θ1) as the paper does and also scans it for every solution "
+        f"family (ε = {_g(np.rad2deg(st.eps))}°, Δθ1 = q/{_g(1 / st.step_ratio)}); the family whose phase-2 "
+        "path keeps u_max best aligned is chosen.",
+        f"- **Phase 2**: f = −k_s sgn(u_maxᵀ(p_h − p)) u_max, k_s = {_g(st.gain)}, "
+        f"C_p = {_diag(st.path_damping)}, from rest at the hitting configuration, leaving along −u_t; "
+        f"stop at ‖p_h − p‖ > {_g(st.max_distance)} m or a joint limit.",
+        f"- **Phase 3**: {n_via} via configurations equally spaced along the reference path; clamped cubic "
+        "spline; q̇_h from eq. (6) with k = auto (continues the reference path's joint velocity); via times "
+        "t_i = T√(s_i/L) with T the shortest on the 1 ms grid within the torque limits.",
+        f"- **Braking**: τ = −C_b q̇, C_b = {_diag(st.brake_damping)}, saturated at the torque limits, "
+        "integrated in substeps (it is stiff); the planned braking ends when the end point is slower "
+        f"than {_g(st.stop_speed)} m/s. Trigger `after-hit`: once the bat touched the ball or passed its "
+        "plane; the arm coasts (zero command, noise on) between the nominal hit and the trigger. "
+        f"`nominal`: at the nominal hitting time. This run: `{study.config.brake_trigger}`.",
+        "- **Comparisons**: `baseline` is a joint-space quintic from the shaped plan's start to the paper's "
+        "q_f, ending with q̇ = J⁺ṗ_h, same duration (the paper's IV-B comparison); `hit-config-only` is a "
+        "quintic to the shaped plan's own hitting state (an ablation: hitting configuration without the "
+        "shaped path); `fig3` is the paper's Fig. 3 motion.",
+        "- **Noise**: Gaussian white torque noise per joint, per-sample variance σ² held over Δn. The "
+        f"paper's \"(16, 16)\" for a three-joint arm is read as {noise_text} at "
+        f"Δn = {_g(paper.NOISE_PERIOD * 1e3)} ms (default); the other readings are in the table above.",
+        f"- **Bat and ball**: a {_g(geo.bat_width * 1e3)} mm plate, {_g(geo.bat_thickness * 1e3)} mm thick, "
+        "rigid on link 3 with its front face through the task point; each trajectory's bat faces u_t at "
+        "that trajectory's own hitting configuration (so a comparison is not penalised by a bat mounted "
+        f"for another pose). A {_g(2e3 * geo.ball_radius)} mm ball rests at p_h. The fast evaluator sweeps "
+        "the bat between samples (continuous) and sends the ball along the contact normal; MuJoCo's "
+        "frictionless soft contact is the independent check.",
+    ]

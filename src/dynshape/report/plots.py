@@ -1,17 +1,15 @@
 """Figures: small functions that draw arrays onto a matplotlib ``Axes`` and return the figure.
 
 This is the only module that imports matplotlib (inside the functions' module, never from the core),
-so the library imports fast. Every function takes the numbers to draw, an optional ``ax=`` and
-returns the ``Figure``. Lengths are drawn in [mm] relative to the figure's own origin where noted.
+so the library imports fast. It never chooses matplotlib's backend: that is the application's call
+(``dynshape reproduce`` picks the non-interactive ``Agg``, as it only writes files). Every function
+takes the numbers to draw, an optional ``ax=`` and returns the ``Figure``. Lengths are drawn in
+[mm] relative to the figure's own origin where noted.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-
-import matplotlib
-
-matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 import numpy as np
