@@ -10,8 +10,8 @@ from scipy.integrate import solve_ivp
 
 import dynshape as ds
 from arms import QF_DEG, reference
-from dynshape.planning.comparison import fig3_trajectory
 from dynshape.nominal import nominal_torque
+from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import Brake, make_engine, monte_carlo
 from dynshape.simulation.mujoco_engine import MujocoEngine
 from dynshape.simulation.noise import GaussianWhiteNoise

@@ -3,8 +3,8 @@
 :func:`run_benchmarks` times, on the reference arm's Fig. 3 swing (RK4 at 1 ms, noise included,
 one thread unless stated):
 
-- the compiled simulator (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, noise drawn inside its kernel,
-  bit-identical to the noise model's per-trial streams);
+- the compiled simulator (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, noise drawn inside its
+  kernel, bit-identical to the noise model's per-trial streams);
 - ``mujoco.rollout`` through :class:`~dynshape.simulation.mujoco_engine.MujocoEngine` (RK4 and Euler, 1 and
   2 threads; noise drawn by the noise model, as :func:`~dynshape.simulation.base.monte_carlo` does);
 - a Python loop of RK4 over ``pinocchio.aba`` on a subset of trials, extrapolated;
@@ -118,8 +118,8 @@ def _ur5_arm():
 
 
 def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) -> dict[str, object]:
-    from dynshape.planning.comparison import fig3_trajectory
     from dynshape.nominal import nominal_torque
+    from dynshape.planning.comparison import fig3_trajectory
     from dynshape.simulation.mujoco_engine import MujocoEngine
     from dynshape.simulation.noise import GaussianWhiteNoise
     from dynshape.simulation.numba_engine import NumbaEngine

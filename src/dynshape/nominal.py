@@ -67,7 +67,7 @@ class NominalTorque:
 
     def __post_init__(self) -> None:
         if self.t.ndim != 1 or self.t.shape[0] < 1:
-            raise InvalidInputError(f"`t` must be a non-empty vector of sample times, got shape {self.t.shape}")
+            raise InvalidInputError(f"`t` must be a non-empty vector of times, got shape {self.t.shape}")
         k = self.t.shape[0]
         n = self.q.shape[1] if self.q.ndim == 2 else -1
         for name in ("q", "qd", "qdd", "tau", "tau_hold"):

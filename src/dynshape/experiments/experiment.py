@@ -32,7 +32,7 @@ from dynshape.nominal import NominalTorque
 from dynshape.planning import HittingPlan
 from dynshape.simulation.base import RolloutEngine
 from dynshape.simulation.brake import Brake
-from dynshape.simulation.engines import DEFAULT_ENGINE, ENGINES
+from dynshape.simulation.engines import DEFAULT_ENGINE, check_engine_name
 from dynshape.simulation.ensemble import Ensemble
 from dynshape.simulation.monte_carlo import monte_carlo
 from dynshape.simulation.noise import NoiseModel
@@ -83,10 +83,7 @@ class MonteCarloSettings:
         as_count("trials", self.trials, minimum=1)
         as_count("seed", self.seed, minimum=0)
         if isinstance(self.engine, str):
-            if self.engine not in ENGINES:
-                raise InvalidInputError(
-                    f"unknown engine '{self.engine}'; choose one of {', '.join(ENGINES)}"
-                )
+            check_engine_name(self.engine)
         elif not isinstance(self.engine, RolloutEngine):
             raise InvalidInputError(
                 f"`engine` must be an engine name or a RolloutEngine, got {type(self.engine).__name__}"
@@ -94,8 +91,8 @@ class MonteCarloSettings:
 
     @property
     def engine_name(self) -> str:
-        """The engine's name (``type(engine).__name__`` for a built engine)."""
-        return self.engine if isinstance(self.engine, str) else type(self.engine).__name__
+        """The engine's name (a built engine's ``name``, e.g. ``"mujoco"``)."""
+        return self.engine if isinstance(self.engine, str) else self.engine.name
 
     def with_engine(self, engine: str | RolloutEngine) -> MonteCarloSettings:
         """The same trials and seed on another engine."""

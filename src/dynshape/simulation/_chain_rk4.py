@@ -1,6 +1,7 @@
 """One RK4 step of a general serial chain for a block of lanes, all stage state in the chain's scratch.
 
-:func:`dynshape.simulation._rollout._rk4` with the forward dynamics of :mod:`dynshape.dynamics.chain_lanes`: the stage
+:func:`dynshape.simulation._rollout._rk4` with the forward dynamics of
+:mod:`dynshape.dynamics.chain_lanes`: the stage
 states, slopes and torques live in columns 71-81 of each joint's row of the flat scratch (one base
 pointer, constant offsets), so every loop over the lanes vectorises. Same arithmetic as ``_rk4``:
 controls held over the step, the damper ``-clip(damping * qd, -limits, limits)`` re-evaluated at
@@ -44,7 +45,8 @@ def _stage(W, nl, i, st, h, brk, c, lim):
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm):
     """One RK4 step of length h [s] in place on lanes [0, nl) of x, v (n, L); base (n, L) held torque,
-    brk (L,) 1.0 for braking lanes. S from :func:`~dynshape.dynamics.chain_lanes.chain_scratch`, Mm (n, n, L)."""
+    brk (L,) 1.0 for braking lanes. S from :func:`~dynshape.dynamics.chain_lanes.chain_scratch`,
+    Mm (n, n, L)."""
     n = x.shape[0]
     W = S.reshape(S.size)
     M = Mm.reshape(Mm.size)

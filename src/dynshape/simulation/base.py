@@ -158,7 +158,7 @@ class RolloutEngine(ABC):
                 f"the nominal torque has {nominal.q.shape[1]} joints, the arm has {self._arm.n}"
             )
         if nominal.n_steps < 1:
-            raise InvalidInputError("a rollout needs a nominal torque of at least 2 samples (one control period)")
+            raise InvalidInputError("a rollout needs a nominal torque of 2 samples or more (one period)")
         return nominal.n_steps * self.steps_per_period(nominal.control_period)
 
     def rollout(
@@ -300,7 +300,7 @@ class RolloutEngine(ABC):
         self, nominal: NominalTorque, noise: NoiseModel, seed: int, first: int, start: TrialStart,
         on_progress: ProgressCallback | None,
     ) -> Rollout:
-        """Simulate trials ``first ...`` of ``noise`` under ``seed``; by default drawn whole, then rolled out."""
+        """Simulate trials ``first ...`` of ``noise`` under ``seed``; by default drawn whole, then rolled."""
         steps = nominal.n_steps * self.steps_per_period(nominal.control_period)
         w = noise.sample_trials(seed, steps, self.timestep, trials=start.trials, first_trial=first)
         return self._rollout(nominal, w, start, on_progress)

@@ -14,7 +14,7 @@ from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.simulation.base import RolloutEngine
 
-__all__ = ["DEFAULT_ENGINE", "ENGINES", "make_engine"]
+__all__ = ["DEFAULT_ENGINE", "ENGINES", "check_engine_name", "make_engine"]
 
 
 def _mujoco_engine(arm: Arm, **options: object) -> RolloutEngine:
@@ -37,8 +37,13 @@ ENGINES: dict[str, Callable[..., RolloutEngine]] = {"mujoco": _mujoco_engine, "n
 DEFAULT_ENGINE = "numba"
 
 
-def make_engine(name: str, arm: Arm, **options: object) -> RolloutEngine:
-    """Build the engine called ``name`` (one of :data:`ENGINES`) for ``arm`` with ``options``."""
+def check_engine_name(name: str) -> str:
+    """``name`` if it is one of :data:`ENGINES`; else :class:`InvalidInputError` listing them."""
     if name not in ENGINES:
         raise InvalidInputError(f"unknown engine '{name}'; choose one of {', '.join(ENGINES)}")
-    return ENGINES[name](arm, **options)
+    return name
+
+
+def make_engine(name: str, arm: Arm, **options: object) -> RolloutEngine:
+    """Build the engine called ``name`` (one of :data:`ENGINES`) for ``arm`` with ``options``."""
+    return ENGINES[check_engine_name(name)](arm, **options)

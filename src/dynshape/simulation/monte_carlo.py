@@ -89,8 +89,8 @@ def monte_carlo(
     with Progress(count, label=f"{eng.name} rollouts", enabled=progress) as bar:
         if model is None:
             as_count("seed", seed, minimum=0)
-            out = eng.rollout(nominal, np.zeros((count, eng.plant_steps(nominal), arm.n)), on_progress=bar.update,
-                              **common)
+            silent = np.zeros((count, eng.plant_steps(nominal), arm.n))
+            out = eng.rollout(nominal, silent, on_progress=bar.update, **common)
         else:
             out = eng.rollout_sampled(nominal, model, seed=seed, trials=count, first_trial=first,
                                       on_progress=bar.update, **common)

@@ -3,8 +3,8 @@
 Each call builds the control array (B, S, nu) from the nominal hold torque (repeated over the plant
 steps of each control period) plus the noise, and rolls the batch out in chunks on a thread pool.
 Joint states come from MuJoCo's state output; the task point and the applied joint torques from the
-plant's sensors (:mod:`dynshape.simulation.plant`), which MuJoCo evaluates at the start of each step. One extra
-step is rolled out so that the sensors also report the last sample.
+plant's sensors (:mod:`dynshape.simulation.plant`), which MuJoCo evaluates at the start of each step. One
+extra step is rolled out so that the sensors also report the last sample.
 
 Braking: trials are grouped by the control sample at which they start braking; each group continues
 from its recorded full physics state in a copy of the model whose brake dampers carry ``C_b`` and
