@@ -22,7 +22,7 @@ PKG = "dynshape"
 LAYERS = [
     {"errors", "validation", "fileio", "progress", "paper"},
     {"model"},
-    {"trajectory", "dynamics"},
+    {"trajectory", "noise", "dynamics"},
     {"nominal", "analysis"},
     {"planning", "simulation"},
     {"experiments"},

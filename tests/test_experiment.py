@@ -9,17 +9,17 @@ import pytest
 
 import dynshape as ds
 from arms import HIT_VELOCITY, TARGET, reference
+from dynshape.analysis.hitting import bat_and_ball
 from dynshape.experiments.experiment import (
     MonteCarloSettings,
     coasting_outcome,
     run_experiment,
     swing_and_coast,
 )
-from dynshape.experiments.hitting import bat_and_ball
 from dynshape.experiments.study import ContactCheck, StudyConfig, _mujoco_contact
+from dynshape.noise import GaussianWhiteNoise
 from dynshape.nominal import NominalTorque
 from dynshape.planning import comparison_plan, plan_hit
-from dynshape.simulation.noise import GaussianWhiteNoise
 
 #: One trial on the MuJoCo plant itself.
 ONE = MonteCarloSettings(trials=1, seed=0, engine="mujoco")

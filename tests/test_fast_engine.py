@@ -11,11 +11,11 @@ import dynshape as ds
 from arms import reference, ur5
 from dynshape.dynamics.chain import chain_parameters
 from dynshape.dynamics.lane_math import sincos_array
+from dynshape.noise import GaussianWhiteNoise
 from dynshape.nominal import nominal_torque
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import Brake, make_engine, monte_carlo
 from dynshape.simulation.mujoco_engine import MujocoEngine
-from dynshape.simulation.noise import GaussianWhiteNoise
 from dynshape.simulation.numba_engine import NumbaEngine
 from dynshape.trajectory import QuinticTrajectory
 

@@ -7,7 +7,7 @@ import pytest
 
 import dynshape as ds
 from arms import QF_DEG, TARGET, reference
-from dynshape.experiments.hitting import BatBall, bat_and_ball, bat_frames, evaluate_hits
+from dynshape.analysis.hitting import BatBall, bat_and_ball, bat_frames, evaluate_hits
 
 R, W, TH = 0.005, 0.024, 0.002
 
@@ -86,7 +86,7 @@ def test_bad_geometry_input():
 
 
 def test_closed_form_bat_frames_equal_pinocchio(monkeypatch):
-    import dynshape.experiments.hitting as hitting
+    import dynshape.analysis.hitting as hitting
 
     arm = reference()
     q_hit = np.deg2rad(QF_DEG)

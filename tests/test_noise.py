@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import dynshape as ds
-from dynshape.simulation.noise import GaussianWhiteNoise, trial_generator, trial_seed
+from dynshape.noise import GaussianWhiteNoise, trial_generator, trial_seed
 
 
 def _rng(seed: int = 0) -> np.random.Generator:

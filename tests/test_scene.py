@@ -7,7 +7,7 @@ import numpy as np
 
 import dynshape as ds
 from arms import Q0_FIG3_DEG, QF_DEG, reference
-from dynshape.experiments.hitting import bat_and_ball, bat_frames, evaluate_hits
+from dynshape.analysis.hitting import bat_and_ball, bat_frames, evaluate_hits
 from dynshape.experiments.scene import BALL_BODY, add_bat_and_ball
 from dynshape.nominal import nominal_torque
 from dynshape.simulation.plant import TASK_SITE, build_model, build_spec

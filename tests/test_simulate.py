@@ -10,11 +10,11 @@ from scipy.integrate import solve_ivp
 
 import dynshape as ds
 from arms import QF_DEG, reference
+from dynshape.noise import GaussianWhiteNoise
 from dynshape.nominal import nominal_torque
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import Brake, make_engine, monte_carlo
 from dynshape.simulation.mujoco_engine import MujocoEngine
-from dynshape.simulation.noise import GaussianWhiteNoise
 
 NOISE = GaussianWhiteNoise([4.0, 4.0, 4.0])
 

@@ -12,11 +12,13 @@ from __future__ import annotations
 import logging
 
 from dynshape.analysis import (
+    ErrorPrediction,
     LinearArm,
     SingularDirections,
     axis_angle,
     linearise,
     output_controllability,
+    predict_errors,
     singular_directions,
     singular_directions_along,
 )
@@ -60,6 +62,7 @@ __all__ = [
     "CubicSplineTrajectory",
     "DynshapeError",
     "Ensemble",
+    "ErrorPrediction",
     "GaussianWhiteNoise",
     "HittingPlan",
     "InfeasibleError",
@@ -84,6 +87,7 @@ __all__ = [
     "monte_carlo",
     "output_controllability",
     "plan_hit",
+    "predict_errors",
     "reference_arm",
     "reference_urdf_path",
     "reproduce_section2",

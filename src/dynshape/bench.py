@@ -118,10 +118,10 @@ def _ur5_arm():
 
 
 def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) -> dict[str, object]:
+    from dynshape.noise import GaussianWhiteNoise
     from dynshape.nominal import nominal_torque
     from dynshape.planning.comparison import fig3_trajectory
     from dynshape.simulation.mujoco_engine import MujocoEngine
-    from dynshape.simulation.noise import GaussianWhiteNoise
     from dynshape.simulation.numba_engine import NumbaEngine
     from dynshape.trajectory import QuinticTrajectory
 

@@ -1,4 +1,5 @@
-"""What the linearised arm says about noise: eq. (2)'s output controllability N, its SVD and u_max."""
+"""What the linearised arm says about noise: eq. (2)'s N and u_max, the linear error covariance along a
+trajectory, and the bat-and-ball geometry a hit is judged by."""
 
 from dynshape.analysis.controllability import (
     LinearArm,
@@ -10,14 +11,19 @@ from dynshape.analysis.controllability import (
     singular_directions,
     singular_directions_along,
 )
+from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, linearise_steps, predict_errors
 
 __all__ = [
+    "ErrorPrediction",
     "LinearArm",
+    "LinearSteps",
     "SingularDirections",
     "axis_angle",
     "controllability_from_state_space",
     "linearise",
+    "linearise_steps",
     "output_controllability",
+    "predict_errors",
     "singular_directions",
     "singular_directions_along",
 ]

@@ -1,7 +1,7 @@
 """Experiments on planned motions: the bat-and-ball hit test, section II-B, section IV, the whole study."""
 
+from dynshape.analysis.hitting import BatBall, HitOutcome, bat_and_ball, evaluate_hits
 from dynshape.experiments.experiment import ExperimentResult, run_experiment
-from dynshape.experiments.hitting import BatBall, HitOutcome, bat_and_ball, evaluate_hits
 from dynshape.experiments.section2 import Section2Result, reproduce_section2
 from dynshape.experiments.study import StudyConfig, StudyResult, run_study
 

@@ -5,7 +5,7 @@ One trajectory's experiment (:func:`run_experiment`):
 1. The controller holds the plan's ``tau_hold`` until the nominal hitting time, then sends
    nothing (the arm *coasts*) for a window after it, while the motors' torque noise goes on.
 2. The swept bat is checked against the ball by the fast evaluator
-   (:func:`dynshape.experiments.hitting.evaluate_hits`): hit or miss, contact time, ball direction, and the
+   (:func:`dynshape.analysis.hitting.evaluate_hits`): hit or miss, contact time, ball direction, and the
    lateral offset of the ball on the bat face when the face reaches the ball's plane.
 3. Braking (saturated ``tau = -C_b qd``) starts per trial at the trigger:
    ``after-hit`` (default) once the bat touched the ball or passed its plane — so it cannot cut a
@@ -25,9 +25,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from dynshape.analysis.hitting import BatBall, HitOutcome, bat_frames, evaluate_hits
 from dynshape.errors import InvalidInputError
-from dynshape.experiments.hitting import BatBall, HitOutcome, bat_frames, evaluate_hits
 from dynshape.model import Arm
+from dynshape.noise import NoiseModel
 from dynshape.nominal import NominalTorque
 from dynshape.planning import HittingPlan
 from dynshape.simulation.base import RolloutEngine
@@ -35,7 +36,6 @@ from dynshape.simulation.brake import Brake
 from dynshape.simulation.engines import DEFAULT_ENGINE, check_engine_name
 from dynshape.simulation.ensemble import Ensemble
 from dynshape.simulation.monte_carlo import monte_carlo
-from dynshape.simulation.noise import NoiseModel
 from dynshape.validation import as_count
 
 __all__ = [
@@ -108,7 +108,7 @@ class ExperimentResult:
     """One trajectory's noisy trials at the ball.
 
     Attributes: ``name``; ``plan`` (the nominal plan); ``ensemble`` (the recorded trials, braking
-    included); ``outcome`` (:class:`~dynshape.experiments.hitting.HitOutcome` per trial); ``brake_trigger``.
+    included); ``outcome`` (:class:`~dynshape.analysis.hitting.HitOutcome` per trial); ``brake_trigger``.
     """
 
     name: str

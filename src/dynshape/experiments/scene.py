@@ -19,8 +19,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from dynshape.analysis.hitting import BatBall
 from dynshape.errors import InvalidInputError
-from dynshape.experiments.hitting import BatBall
 from dynshape.model import Arm
 from dynshape.simulation.plant import TASK_SITE
 from dynshape.validation import as_positive

@@ -20,13 +20,13 @@ from numpy.typing import NDArray
 from dynshape.analysis import singular_directions, singular_directions_along
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm, reference_arm
+from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise, NoiseModel
 from dynshape.nominal import DEFAULT_CONTROL_PERIOD, NominalTorque, nominal_torque
 from dynshape.paper import FIG3_Q0_DEG, SECTION2_TIME, SECTION2_VARIANCE
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation.base import RolloutEngine
 from dynshape.simulation.ensemble import Ensemble
 from dynshape.simulation.monte_carlo import monte_carlo
-from dynshape.simulation.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise, NoiseModel
 from dynshape.trajectory import QuinticTrajectory
 
 __all__ = [
@@ -163,7 +163,7 @@ def reproduce_section2(
     trials
         Noisy trials (the paper: 50; 2000 for a precise figure).
     seed
-        Seed of the noise (see :mod:`dynshape.simulation.noise`).
+        Seed of the noise (see :mod:`dynshape.noise`).
     noise
         Default ``GaussianWhiteNoise((4, 4, 4), period=1e-4)``.
     times

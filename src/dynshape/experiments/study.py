@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from dynshape import paper
 from dynshape.analysis import singular_directions
+from dynshape.analysis.hitting import BatBall, HitOutcome, bat_and_ball
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.experiment import (
     BRAKE_TRIGGERS,
@@ -37,14 +38,13 @@ from dynshape.experiments.experiment import (
     outcome_stats,
     run_experiment,
 )
-from dynshape.experiments.hitting import BatBall, HitOutcome, bat_and_ball
 from dynshape.experiments.section2 import Section2Result, reproduce_section2
 from dynshape.model import Arm, reference_arm
+from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise, NoiseModel
 from dynshape.planning import HittingPlan, Phase1Result, comparison_plan, hitting_configurations, plan_hit
 from dynshape.planning.settings import DEFAULT_SETTINGS, PlannerSettings
 from dynshape.simulation.brake import Brake
 from dynshape.simulation.ensemble import Ensemble
-from dynshape.simulation.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise, NoiseModel
 from dynshape.validation import as_count, as_positive, as_vector
 
 __all__ = [

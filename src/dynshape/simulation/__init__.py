@@ -1,6 +1,6 @@
 """Noisy open-loop trials: noise models, the rollout engines behind one contract, braking, ensembles.
 
-- :mod:`~dynshape.simulation.noise` — torque-noise models, one seeded generator per trial;
+- :mod:`~dynshape.noise` — torque-noise models, one seeded generator per trial;
 - :mod:`~dynshape.simulation.base` — the engine contract (:class:`RolloutEngine`, :class:`Rollout`,
   :class:`TrialStart`); :mod:`~dynshape.simulation.engines` — the engines by name;
 - :mod:`~dynshape.simulation.mujoco_engine` (the plant, :mod:`~dynshape.simulation.plant`) and
@@ -9,12 +9,12 @@
   the recorded trials; :func:`monte_carlo` runs it all.
 """
 
+from dynshape.noise import GaussianWhiteNoise, NoiseModel
 from dynshape.simulation.base import Rollout, RolloutEngine, TrialStart
 from dynshape.simulation.brake import Brake, brake_stiffness
 from dynshape.simulation.engines import DEFAULT_ENGINE, ENGINES, make_engine
 from dynshape.simulation.ensemble import Ensemble
 from dynshape.simulation.monte_carlo import monte_carlo
-from dynshape.simulation.noise import GaussianWhiteNoise, NoiseModel
 
 __all__ = [
     "DEFAULT_ENGINE",

@@ -1,7 +1,7 @@
 """NumPy's per-trial normal streams, reproduced bit for bit in compiled code.
 
 Trial ``i`` of seed ``s`` draws from ``np.random.default_rng(np.random.SeedSequence(s,
-spawn_key=(i,)))`` (:mod:`dynshape.simulation.noise`): a PCG64 generator seeded through NumPy's SeedSequence,
+spawn_key=(i,)))`` (:mod:`dynshape.noise`): a PCG64 generator seeded through NumPy's SeedSequence,
 whose ``standard_normal`` is NumPy's ziggurat. Building that generator in Python costs ~10 us per
 trial, as much as simulating ~100 steps. Here the same three pieces run inside the kernels:
 

@@ -41,9 +41,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm
+from dynshape.noise import NoiseModel, as_noise
 from dynshape.nominal import NominalTorque
 from dynshape.simulation.brake import Brake
-from dynshape.simulation.noise import NoiseModel, as_noise
 from dynshape.validation import as_array, as_count, as_positive
 
 __all__ = ["ProgressCallback", "Rollout", "RolloutEngine", "TrialStart"]

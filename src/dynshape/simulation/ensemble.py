@@ -15,8 +15,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from dynshape.analysis import axis_angle
 from dynshape.errors import InvalidInputError
+from dynshape.noise import NoiseModel, trial_seed
 from dynshape.nominal import NominalTorque
-from dynshape.simulation.noise import NoiseModel, trial_seed
 from dynshape.validation import as_vector
 
 if TYPE_CHECKING:

@@ -1,6 +1,6 @@
 """Monte Carlo of noisy open-loop trials: nominal torque in, ensemble out.
 
-:func:`monte_carlo` draws each trial's noise (:mod:`dynshape.simulation.noise`, one seeded generator
+:func:`monte_carlo` draws each trial's noise (:mod:`dynshape.noise`, one seeded generator
 per trial), hands the nominal torque and the noise to a rollout engine
 (:mod:`dynshape.simulation.engines`), and wraps the states it returns into an
 :class:`~dynshape.simulation.ensemble.Ensemble`.
@@ -13,13 +13,13 @@ from numpy.typing import ArrayLike
 
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
+from dynshape.noise import NoiseModel, as_noise
 from dynshape.nominal import NominalTorque
 from dynshape.progress import Progress
 from dynshape.simulation.base import RolloutEngine
 from dynshape.simulation.brake import Brake
 from dynshape.simulation.engines import DEFAULT_ENGINE, make_engine
 from dynshape.simulation.ensemble import Ensemble
-from dynshape.simulation.noise import NoiseModel, as_noise
 from dynshape.validation import as_count
 
 __all__ = ["monte_carlo"]
@@ -54,7 +54,7 @@ def monte_carlo(
     trials
         Number of trials B >= 1.
     seed
-        Seed; trial i draws from ``trial_generator(seed, i)`` (:mod:`dynshape.simulation.noise`).
+        Seed; trial i draws from ``trial_generator(seed, i)`` (:mod:`dynshape.noise`).
     first_trial
         Index of the first trial: ``trials=1, first_trial=i`` regenerates trial i alone.
     engine

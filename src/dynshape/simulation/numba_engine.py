@@ -21,7 +21,7 @@ trial that reaches a joint limit goes on through it (MuJoCo would stop it there)
 :meth:`~dynshape.simulation.base.RolloutEngine.rollout_sampled` gives exactly the trials of
 ``noise.sample_trials`` followed by :meth:`~dynshape.simulation.base.RolloutEngine.rollout`, without
 building the (B, S, n) noise array (this engine's ``_rollout_sampled`` hook): for
-:class:`~dynshape.simulation.noise.GaussianWhiteNoise` at a step >= its period the kernel itself draws each
+:class:`~dynshape.noise.GaussianWhiteNoise` at a step >= its period the kernel itself draws each
 trial's stream (NumPy's PCG64 seeded by ``trial_seed(seed, i)`` and its ziggurat, reproduced bit for
 bit in :mod:`dynshape.simulation._rng`, so a trial costs no Python generator); other noise models are
 sampled per trial by the model, chunk by chunk.
@@ -42,10 +42,10 @@ from numpy.typing import NDArray
 from dynshape.dynamics.chain import chain_parameters
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
+from dynshape.noise import GaussianWhiteNoise, NoiseModel, trial_generator, trial_seed
 from dynshape.nominal import NominalTorque
 from dynshape.simulation._rng import seed_words
 from dynshape.simulation.base import ProgressCallback, Rollout, RolloutEngine, TrialStart
-from dynshape.simulation.noise import GaussianWhiteNoise, NoiseModel, trial_generator, trial_seed
 from dynshape.validation import as_count
 
 __all__ = ["NumbaEngine"]

@@ -1,0 +1,309 @@
+"""Linear covariance along a trajectory: how torque noise spreads the state and the task point.
+
+The plant's own discrete step is linearised along a nominal (DESIGN §7): RK4 at the plant step
+``h`` with the torque held over the step, ``x_{s+1} = f(x_s, tau_s + w_s)``, ``x = (q, q')``. Its
+Jacobians ``F_s = df/dx`` and ``G_s = df/dw`` are exact derivatives of that RK4 step, chained through
+its four stages from Pinocchio's analytic ABA derivatives (gravity and velocity terms included), and
+taken at the noise-free states the plant itself reaches (not the planned ones), so the linear model
+is the one the Monte Carlo's mean follows.
+
+Gaussian white noise (:class:`~dynshape.noise.GaussianWhiteNoise`), per-joint variance
+sigma^2 held over Delta_n, enters as the simulator applies it (DESIGN §4):
+
+- ``Delta_n <= h``: one independent sample per step of variance ``sigma^2 Delta_n / h`` (the period
+  average), ``Sigma_{s+1} = F Sigma F^T + G W G^T``;
+- ``Delta_n > h`` (a whole number r of steps): one sample held over r steps; the state is augmented
+  with the held sample, whose cross-covariance with the state is carried until the next sample.
+
+:func:`predict_errors` returns the state covariance at every control sample, the task-error
+covariance ``J Sigma_qq J^T``, its principal axis (the *noise direction*), its angle to eq. (2)'s
+u_max, and the standard deviations along and across the path, in an :class:`ErrorPrediction`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from dynshape.analysis.controllability import axis_angle
+from dynshape.dynamics import Dynamics, canonical_sign
+from dynshape.errors import InvalidInputError
+from dynshape.model import Arm
+from dynshape.noise import GaussianWhiteNoise
+from dynshape.nominal import NominalTorque
+from dynshape.validation import as_positive
+
+__all__ = ["ErrorPrediction", "LinearSteps", "linearise_steps", "predict_errors", "propagate"]
+
+Array = NDArray[np.float64]
+_RATIO_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class LinearSteps:
+    """The plant's RK4 step linearised along a nominal: S plant steps, K control samples.
+
+    Attributes
+    ----------
+    timestep
+        Plant step h [s]; ``steps_per_sample`` steps make one control period.
+    steps_per_sample
+        p = control period / h.
+    x
+        Noise-free states (q, q') the plant reaches at every control sample, (K, 2n) [rad, rad/s].
+    F
+        df/dx of every plant step, (S, 2n, 2n), S = (K - 1) p.
+    G
+        df/dtau of every plant step, (S, 2n, n) [per N m].
+    """
+
+    timestep: float
+    steps_per_sample: int
+    x: Array
+    F: Array
+    G: Array
+
+    def __post_init__(self) -> None:
+        k, n2 = self.x.shape
+        s = (k - 1) * self.steps_per_sample
+        if self.F.shape != (s, n2, n2) or self.G.shape != (s, n2, n2 // 2):
+            raise InvalidInputError(
+                f"inconsistent linearisation shapes x{self.x.shape} F{self.F.shape} G{self.G.shape}"
+            )
+
+
+def _steps_per_sample(nominal: NominalTorque, timestep: float | None) -> tuple[float, int]:
+    dt = nominal.control_period
+    h = dt if timestep is None else as_positive("timestep", timestep)
+    ratio = dt / h
+    p = round(ratio)
+    if p < 1 or abs(ratio - p) > _RATIO_TOL * ratio:
+        raise InvalidInputError(f"`timestep` {h:g} s must divide the control period {dt:g} s")
+    return h, int(p)
+
+
+def linearise_steps(arm: Arm, nominal: NominalTorque, *, timestep: float | None = None) -> LinearSteps:
+    """Roll the noise-free RK4 step along ``nominal.tau_hold`` and linearise it (see the module docs).
+
+    Parameters
+    ----------
+    arm
+        The robot.
+    nominal
+        The nominal torque (K samples); the plant starts at its first sample.
+    timestep
+        Plant step h [s] (default: the control period, as the compiled engine and MuJoCo run it).
+    """
+    if not isinstance(nominal, NominalTorque):
+        raise InvalidInputError(f"`nominal` must be a NominalTorque, got {type(nominal).__name__}")
+    if nominal.q.shape[1] != arm.n:
+        raise InvalidInputError(f"the nominal torque has {nominal.q.shape[1]} joints, the arm has {arm.n}")
+    if nominal.n_steps < 1:
+        raise InvalidInputError("the nominal torque needs at least 2 samples (one control period)")
+    h, p = _steps_per_sample(nominal, timestep)
+    n, S = arm.n, nominal.n_steps * p
+    model, data = arm.model, arm.model.createData()
+    dq = np.empty((S, 4, n, n))
+    dv = np.empty((S, 4, n, n))
+    minv = np.empty((S, 4, n, n))
+    x = np.empty((nominal.t.size, 2 * n))
+    q, v = nominal.q[0].astype(float), nominal.qd[0].astype(float)
+    x[0] = np.concatenate([q, v])
+    half = 0.5 * h
+    for s in range(S):
+        u = nominal.tau_hold[s // p]
+        qs, vs = q, v
+        acc = []
+        for stage in range(4):
+            d_q, d_v, d_tau = pin.computeABADerivatives(model, data, qs, vs, u)
+            dq[s, stage], dv[s, stage], minv[s, stage] = d_q, d_v, d_tau
+            a = np.array(data.ddq)
+            acc.append((vs, a))
+            if stage < 3:
+                step = h if stage == 2 else half
+                qs, vs = q + step * vs, v + step * a
+        (v1, a1), (v2, a2), (v3, a3), (v4, a4) = acc
+        q = q + h / 6.0 * (v1 + 2.0 * v2 + 2.0 * v3 + v4)
+        v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise InvalidInputError(
+                f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + s * h:g} s"
+            )
+        if (s + 1) % p == 0:
+            x[(s + 1) // p] = np.concatenate([q, v])
+    F, G = _rk4_jacobians(dq, dv, minv, h)
+    return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
+
+
+def _rk4_jacobians(dq: Array, dv: Array, minv: Array, h: float) -> tuple[Array, Array]:
+    """F (S, 2n, 2n) and G (S, 2n, n) of RK4 steps from the stage derivatives (S, 4, n, n) each."""
+    S, _, n, _ = dq.shape
+    A = np.zeros((S, 4, 2 * n, 2 * n))
+    A[:, :, :n, n:] = np.eye(n)
+    A[:, :, n:, :n] = dq
+    A[:, :, n:, n:] = dv
+    B = np.zeros((S, 4, 2 * n, n))
+    B[:, :, n:, :] = minv
+    eye = np.eye(2 * n)
+    kx = [A[:, 0]]
+    ku = [B[:, 0]]
+    for stage, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
+        kx.append(A[:, stage] @ (eye + c * kx[-1]))
+        ku.append(A[:, stage] @ (c * ku[-1]) + B[:, stage])
+    F = eye + h / 6.0 * (kx[0] + 2.0 * kx[1] + 2.0 * kx[2] + kx[3])
+    G = h / 6.0 * (ku[0] + 2.0 * ku[1] + 2.0 * ku[2] + ku[3])
+    return F, G
+
+
+def _noise_blocks(noise: object, n: int, h: float) -> tuple[Array, int]:
+    """(per-sample covariance W (n, n) on the step grid, steps r one sample is held for)."""
+    if not isinstance(noise, GaussianWhiteNoise):
+        raise InvalidInputError(
+            "the linear prediction needs Gaussian white noise (dynshape.GaussianWhiteNoise), "
+            f"got {type(noise).__name__}"
+        )
+    if noise.n != n:
+        raise InvalidInputError(f"`noise` is for {noise.n} joints, the arm has {n}")
+    if h >= noise.period * (1.0 - _RATIO_TOL):
+        return np.diag(noise.step_variance(h)), 1
+    ratio = noise.period / h
+    r = round(ratio)
+    if abs(ratio - r) > _RATIO_TOL * ratio:
+        raise InvalidInputError(
+            f"the noise period {noise.period:g} s must be a whole number of plant steps ({h:g} s) "
+            "when it is longer than the step"
+        )
+    return np.diag(noise.variance), int(r)
+
+
+def propagate(steps: LinearSteps, W: Array, hold: int = 1) -> Array:
+    """State covariance (K, 2n, 2n) at every control sample, from zero at the first.
+
+    ``W`` (n, n) is the covariance of one noise sample on the step grid, held over ``hold`` steps
+    (1: a fresh sample every step).
+    """
+    S, n2, _ = steps.F.shape
+    p = steps.steps_per_sample
+    out = np.zeros((S // p + 1, n2, n2))
+    sigma = np.zeros((n2, n2))
+    cross = np.zeros((n2, W.shape[0]))  # cov(x, held sample)
+    for s in range(S):
+        F, G = steps.F[s], steps.G[s]
+        if s % hold == 0:
+            cross = np.zeros_like(cross)
+        fc = F @ cross
+        gw = G @ W
+        sigma = F @ sigma @ F.T + fc @ G.T + G @ fc.T + gw @ G.T
+        cross = fc + gw
+        if (s + 1) % p == 0:
+            out[(s + 1) // p] = 0.5 * (sigma + sigma.T)
+    return out
+
+
+@dataclass(frozen=True)
+class ErrorPrediction:
+    """The predicted spread of noisy open-loop trials about the noise-free motion, K samples.
+
+    Attributes
+    ----------
+    t
+        Sample times (K,) [s].
+    state
+        Noise-free states (q, q') at the samples, (K, 2n) [rad, rad/s] (the mean to first order).
+    position
+        Noise-free task point (K, m) [m].
+    state_covariance
+        (K, 2n, 2n) [rad^2, rad^2/s, rad^2/s^2].
+    task_covariance
+        Task-point error covariance J Sigma_qq J^T (K, m, m) [m^2].
+    noise_direction
+        Principal axis of ``task_covariance`` (K, m), unit, largest-magnitude component positive.
+    u_max
+        Eq. (2)'s u_max at the noise-free configurations (K, m), same sign convention.
+    angle_to_u_max
+        Sign-free angle between them (K,) [rad]; NaN where the covariance is zero.
+    std_along, std_across
+        Standard deviation [m] along and across the path tangent (K,) each; NaN where the arm is
+        still (task speed below 1e-9 m/s).
+    steps
+        The linearisation the prediction was built on.
+    """
+
+    t: Array
+    state: Array
+    position: Array
+    state_covariance: Array
+    task_covariance: Array
+    noise_direction: Array
+    u_max: Array
+    angle_to_u_max: Array
+    std_along: Array
+    std_across: Array
+    steps: LinearSteps
+
+    def index(self, t: float) -> int:
+        """The sample nearest to time ``t`` [s]."""
+        k = int(np.argmin(np.abs(self.t - float(t))))
+        if abs(self.t[k] - float(t)) > 0.5 * (self.t[1] - self.t[0]) + 1e-12:
+            raise InvalidInputError(
+                f"t = {t:g} s is outside the prediction [{self.t[0]:g}, {self.t[-1]:g}] s"
+            )
+        return k
+
+
+def predict_errors(arm: Arm, nominal: NominalTorque, noise: object, *, timestep: float | None = None
+                   ) -> ErrorPrediction:
+    """Predict the error covariance of open-loop trials of ``nominal`` under ``noise`` (module docs).
+
+    Parameters
+    ----------
+    arm
+        The robot.
+    nominal
+        What the controller sends (K samples), e.g. ``plan.nominal`` or
+        :func:`~dynshape.experiments.experiment.swing_and_coast` of a plan.
+    noise
+        A :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints, the same
+        object a Monte Carlo would take.
+    timestep
+        Plant step h [s] (default: the control period).
+
+    Raises
+    ------
+    InvalidInputError
+        A nominal for another arm, a noise model that is not Gaussian white noise, a step that
+        does not divide the control period.
+    """
+    if not isinstance(arm, Arm):
+        raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
+    h, _ = _steps_per_sample(nominal, timestep) if isinstance(nominal, NominalTorque) else (0.0, 0)
+    W, hold = _noise_blocks(noise, arm.n, h if h else nominal.control_period)
+    steps = linearise_steps(arm, nominal, timestep=timestep)
+    sigma = propagate(steps, W, hold)
+    n = arm.n
+    dyn = Dynamics(arm)
+    q, qd = steps.x[:, :n], steps.x[:, n:]
+    jac = dyn.jacobian(q)
+    task = jac @ sigma[:, :n, :n] @ np.swapaxes(jac, 1, 2)
+    task = 0.5 * (task + np.swapaxes(task, 1, 2))
+    _, vecs = np.linalg.eigh(task)
+    direction = canonical_sign(vecs[:, :, -1])
+    u_max, _ = dyn.u_max(q)
+    still = np.trace(task, axis1=1, axis2=2) <= 0
+    angle = np.where(still, np.nan, axis_angle(direction, u_max))
+    vel = dyn.task_velocity(q, qd)
+    speed = np.linalg.norm(vel, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tangent = vel / speed[:, None]
+    along = np.einsum("ki,kij,kj->k", tangent, task, tangent)
+    across = np.trace(task, axis1=1, axis2=2) - along
+    moving = speed > 1e-9
+    return ErrorPrediction(
+        t=nominal.t.copy(), state=steps.x, position=dyn.position(q), state_covariance=sigma,
+        task_covariance=task, noise_direction=direction, u_max=u_max, angle_to_u_max=angle,
+        std_along=np.where(moving, np.sqrt(np.maximum(along, 0.0)), np.nan),
+        std_across=np.where(moving, np.sqrt(np.maximum(across, 0.0)), np.nan), steps=steps,
+    )

@@ -1,0 +1,105 @@
+"""Linear covariance along a trajectory against the real step and the Monte Carlo."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import arms
+import dynshape as ds
+from dynshape.analysis.covariance import linearise_steps, predict_errors
+from dynshape.nominal import nominal_torque
+from dynshape.planning.comparison import fig3_trajectory
+from dynshape.simulation.numba_engine import NumbaEngine
+
+
+@pytest.fixture(scope="module")
+def fig3():
+    return nominal_torque(arms.reference(), fig3_trajectory())
+
+
+def _one_step(arm, nominal, k, x0, tau_offset):
+    """The compiled engine's own step from state x0 (B, 2n) over control period k, torque offset (B, n)."""
+    n = arm.n
+    piece = ds.nominal.NominalTorque(
+        t=nominal.t[k:k + 2], q=nominal.q[k:k + 2], qd=nominal.qd[k:k + 2], qdd=nominal.qdd[k:k + 2],
+        tau=nominal.tau[k:k + 2], tau_hold=nominal.tau_hold[k:k + 2], control_period=nominal.control_period,
+    )
+    out = NumbaEngine(arm).rollout(piece, tau_offset[:, None, :], q0=x0[:, :n], qd0=x0[:, n:])
+    return np.concatenate([out.q[:, 1], out.qd[:, 1]], axis=1)
+
+
+@pytest.mark.parametrize("name", ["reference", "reference_vertical"])
+def test_step_jacobians_equal_finite_differences_of_the_real_step(name, fig3):
+    arm = arms.ALL_ARMS[name]()
+    nominal = fig3 if name == "reference" else nominal_torque(arm, fig3_trajectory())
+    steps = linearise_steps(arm, nominal)
+    n = arm.n
+    for k in (0, 120, 250):
+        x = steps.x[k]
+        eps_x, eps_u = 1e-6, 1e-4
+        starts = np.vstack([x + eps_x * e for e in np.eye(2 * n)] + [x - eps_x * e for e in np.eye(2 * n)]
+                           + [x] * (2 * n))
+        offsets = np.vstack([np.zeros((4 * n, n))] + [eps_u * e for e in np.eye(n)]
+                            + [-eps_u * e for e in np.eye(n)])
+        end = _one_step(arm, nominal, k, starts, offsets)
+        F_fd = (end[:2 * n] - end[2 * n:4 * n]).T / (2 * eps_x)
+        G_fd = (end[4 * n:5 * n] - end[5 * n:]).T / (2 * eps_u)
+        np.testing.assert_allclose(steps.F[k], F_fd, rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(steps.G[k], G_fd, rtol=1e-6, atol=1e-9)
+        # and the noise-free states are the engine's own
+        np.testing.assert_allclose(_one_step(arm, nominal, k, x[None], np.zeros((1, n)))[0], steps.x[k + 1],
+                                   rtol=0, atol=1e-12)
+
+
+def test_task_covariance_matches_the_monte_carlo(fig3):
+    """Section II-B: Fig. 3 motion, sigma^2 = 4; 4000 trials (the 20 000-trial check is a benchmark)."""
+    arm = arms.reference()
+    noise = ds.GaussianWhiteNoise([4.0, 4.0, 4.0])
+    pred = predict_errors(arm, fig3, noise)
+    ens = ds.monte_carlo(arm, fig3, noise, trials=4000, seed=3)
+    for t in (0.18, 0.3):
+        k = pred.index(t)
+        err = ens.position[:, k] - ens.position[:, k].mean(axis=0)
+        mc = np.cov(err.T)
+        assert np.linalg.norm(pred.task_covariance[k] - mc) / np.linalg.norm(mc) < 0.06
+        axis = np.linalg.eigh(mc)[1][:, -1]
+        assert np.rad2deg(ds.axis_angle(axis, pred.noise_direction[k])) < 1.0
+        assert np.linalg.norm(ens.position[:, k].mean(axis=0) - pred.position[k]) < 2e-3
+
+
+def test_noise_held_over_several_steps_is_propagated_with_its_hold(fig3):
+    arm = arms.reference()
+    held = ds.GaussianWhiteNoise([0.25, 0.25, 0.25], period=4e-3)  # held over 4 plant steps
+    pred = predict_errors(arm, fig3, held)
+    ens = ds.monte_carlo(arm, fig3, held, trials=3000, seed=5)
+    k = pred.index(0.3)
+    mc = np.cov((ens.position[:, k] - ens.position[:, k].mean(axis=0)).T)
+    assert np.linalg.norm(pred.task_covariance[k] - mc) / np.linalg.norm(mc) < 0.07
+    # held noise of the same per-sample variance spreads the arm far more than per-step noise
+    fresh = predict_errors(arm, fig3, ds.GaussianWhiteNoise([0.25, 0.25, 0.25], period=1e-3))
+    assert np.trace(pred.task_covariance[k]) > 3 * np.trace(fresh.task_covariance[k])
+
+
+def test_covariance_is_symmetric_psd_and_grows_from_zero(fig3):
+    pred = predict_errors(arms.reference(), fig3, ds.GaussianWhiteNoise([4.0, 4.0, 4.0]))
+    assert np.all(pred.state_covariance[0] == 0)
+    eig = np.linalg.eigvalsh(pred.state_covariance)
+    assert eig.min() > -1e-15
+    traces = np.trace(pred.task_covariance, axis1=1, axis2=2)
+    assert np.all(np.diff(traces[1:]) > 0)
+    assert pred.u_max.shape == pred.noise_direction.shape == (fig3.t.size, 2)
+
+
+def test_bad_inputs_are_named(fig3):
+    arm = arms.reference()
+    with pytest.raises(ds.InvalidInputError, match="Gaussian white noise"):
+        predict_errors(arm, fig3, "loud")
+    with pytest.raises(ds.InvalidInputError, match="joints"):
+        predict_errors(arm, fig3, ds.GaussianWhiteNoise([4.0, 4.0]))
+    with pytest.raises(ds.InvalidInputError, match="joints"):
+        predict_errors(arms.ur5(), fig3, ds.GaussianWhiteNoise.isotropic(4.0, 6))
+    with pytest.raises(ds.InvalidInputError, match="divide"):
+        predict_errors(arm, fig3, ds.GaussianWhiteNoise([4.0] * 3), timestep=3e-4)
+    with pytest.raises(ds.InvalidInputError, match="whole number"):
+        predict_errors(arm, fig3, ds.GaussianWhiteNoise([4.0] * 3, period=1.5e-3))
