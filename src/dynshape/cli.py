@@ -108,29 +108,70 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _singular_noise(args: argparse.Namespace, n: int) -> Any:
+    """W for ``singular --horizon``: None (identity) or a GaussianWhiteNoise from the flags."""
+    from dynshape.simulation.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise
+
+    if args.noise_variance is None:
+        if args.noise_period is not None:
+            raise InvalidInputError("--noise-period needs --noise-variance (without both, W = identity)")
+        return None
+    if len(args.noise_variance) not in (1, n):
+        raise InvalidInputError(
+            f"--noise-variance needs 1 value (for every joint) or {n}, one per joint, "
+            f"got {len(args.noise_variance)}"
+        )
+    variance = np.broadcast_to(np.asarray(args.noise_variance, dtype=float), (n,))
+    period = DEFAULT_NOISE_PERIOD if args.noise_period is None else args.noise_period
+    try:
+        return GaussianWhiteNoise(variance.copy(), period=period)
+    except InvalidInputError as exc:
+        flag = "--noise-period" if "period" in str(exc) else "--noise-variance"
+        raise InvalidInputError(f"{flag}: {exc}") from None
+
+
 def _cmd_singular(args: argparse.Namespace) -> int:
     from dynshape.analysis import singular_directions
 
     arm = _arm_from_args(args)
     q = np.deg2rad(arm.check_q(args.q_deg, "--q-deg"))  # the library's check names the flag
+    if args.horizon is None and (args.noise_variance is not None or args.noise_period is not None):
+        raise InvalidInputError("--noise-variance and --noise-period need --horizon")
+    nd = None
+    if args.horizon is not None:
+        from dynshape.analysis.rest import noise_direction
+        from dynshape.validation import as_positive
+
+        horizon = as_positive("--horizon", args.horizon)
+        nd = noise_direction(arm, q, horizon, noise=_singular_noise(args, arm.n))
     sd = singular_directions(arm, q)
     pos = arm.position(q)
-    payload = {
+    payload: dict[str, Any] = {
         "q_deg": list(map(float, args.q_deg)),
         "position": pos.tolist(),
         "sigma": sd.sigma.tolist(),
         "u_max": sd.u_max.tolist(),
         "ratio": float(sd.ratio) if np.isfinite(sd.ratio) else None,
     }
-    text = "\n".join(
-        [
-            f"task point  {_fmt(pos)} m",
-            f"sigma       {_fmt(sd.sigma)}",
-            f"u_max       {_fmt(sd.u_max)}",
-            f"sigma1/sigma2 {float(sd.ratio):.3f}",
+    lines = [
+        f"task point  {_fmt(pos)} m",
+        f"sigma       {_fmt(sd.sigma)}",
+        f"u_max       {_fmt(sd.u_max)}",
+        f"sigma1/sigma2 {float(sd.ratio):.3f}",
+    ]
+    if nd is not None:
+        payload["noise_direction"] = {
+            "horizon_s": nd.horizon,
+            "direction": nd.direction.tolist(),
+            "std_m": nd.std.tolist(),
+            "covariance_m2": nd.covariance.tolist(),
+            "angle_to_u_max_deg": float(np.rad2deg(nd.angle_to_u_max)),
+        }
+        lines += [
+            f"noise dir   {_fmt(nd.direction)}  (white torque noise from rest over {nd.horizon:g} s)",
+            f"noise std   {_fmt(nd.std * 1e3, 3)} mm  {np.rad2deg(nd.angle_to_u_max):.2f} deg from u_max",
         ]
-    )
-    _emit(args, payload, text)
+    _emit(args, payload, "\n".join(lines))
     return 0
 
 
@@ -287,6 +328,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("singular", help="sigma, u_max and the task point at a configuration")
     p.add_argument("--q-deg", type=float, nargs="+", required=True, metavar="Q",
                    help="joint angles in degrees")
+    p.add_argument("--horizon", type=float, default=None, metavar="SECONDS",
+                   help="also the noise direction: the top axis of the task error that white torque "
+                        "noise builds from rest over this horizon in s")
+    p.add_argument("--noise-variance", type=float, nargs="+", default=None, metavar="S2",
+                   help="per-sample torque-noise variance in N^2 m^2 for --horizon, one per joint or one "
+                        "for all (default: intensity W = identity N^2 m^2 s)")
+    p.add_argument("--noise-period", type=float, default=None, metavar="SECONDS",
+                   help="noise sample period in s with --noise-variance (default 1e-4); "
+                        "W = variance x period")
     _add_arm_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=_cmd_singular)
