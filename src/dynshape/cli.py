@@ -110,7 +110,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 def _singular_noise(args: argparse.Namespace, n: int) -> Any:
     """W for ``singular --horizon``: None (identity) or a GaussianWhiteNoise from the flags."""
-    from dynshape.simulation.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise
+    from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise
 
     if args.noise_variance is None:
         if args.noise_period is not None:

@@ -12,16 +12,19 @@ from dynshape.analysis.controllability import (
     singular_directions_along,
 )
 from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, linearise_steps, predict_errors
+from dynshape.analysis.rest import NoiseDirection, noise_direction
 
 __all__ = [
     "ErrorPrediction",
     "LinearArm",
     "LinearSteps",
+    "NoiseDirection",
     "SingularDirections",
     "axis_angle",
     "controllability_from_state_space",
     "linearise",
     "linearise_steps",
+    "noise_direction",
     "output_controllability",
     "predict_errors",
     "singular_directions",

@@ -124,7 +124,7 @@ def noise_covariance_at_rest(arm: Arm, q: ArrayLike, horizon: float, *, noise: o
     noise
         The continuous-time noise intensity W in [N^2 m^2 s]: ``None`` (W = identity), an object
         with an ``intensity`` attribute of shape (n,) such as
-        :class:`dynshape.simulation.noise.GaussianWhiteNoise` (W = diag(intensity), i.e.
+        :class:`dynshape.noise.GaussianWhiteNoise` (W = diag(intensity), i.e.
         sigma^2 Delta_n), a (n,) array (the diagonal of W) or a symmetric positive semi-definite
         (n, n) array.
 
@@ -176,7 +176,7 @@ def noise_direction(arm: Arm, q: ArrayLike, horizon: float, *, noise: object = N
     noise
         The noise intensity W in [N^2 m^2 s], as for :func:`noise_covariance_at_rest`: ``None``
         (identity), an object with ``intensity`` (n,) (e.g. a
-        :class:`~dynshape.simulation.noise.GaussianWhiteNoise`), a (n,) or a (n, n) array.
+        :class:`~dynshape.noise.GaussianWhiteNoise`), a (n,) or a (n, n) array.
 
     Returns
     -------

@@ -1,6 +1,5 @@
 """Noisy open-loop trials: noise models, the rollout engines behind one contract, braking, ensembles.
 
-- :mod:`~dynshape.noise` — torque-noise models, one seeded generator per trial;
 - :mod:`~dynshape.simulation.base` — the engine contract (:class:`RolloutEngine`, :class:`Rollout`,
   :class:`TrialStart`); :mod:`~dynshape.simulation.engines` — the engines by name;
 - :mod:`~dynshape.simulation.mujoco_engine` (the plant, :mod:`~dynshape.simulation.plant`) and
