@@ -35,12 +35,11 @@ from dynshape.errors import (
 )
 from dynshape.experiments.section2 import Section2Result, reproduce_section2
 from dynshape.model import Arm, reference_arm, reference_urdf_path
+from dynshape.noise import GaussianWhiteNoise, NoiseModel
 from dynshape.planning import HittingPlan, PlannerSettings, comparison_plan, plan_hit
 from dynshape.simulation import (
     Brake,
     Ensemble,
-    GaussianWhiteNoise,
-    NoiseModel,
     RolloutEngine,
     make_engine,
     monte_carlo,

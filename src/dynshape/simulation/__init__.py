@@ -1,4 +1,6 @@
-"""Noisy open-loop trials: noise models, the rollout engines behind one contract, braking, ensembles.
+"""Noisy open-loop trials: the rollout engines behind one contract, braking, ensembles, Monte Carlo.
+
+The noise models they draw from are :mod:`dynshape.noise` (shared with the linear prediction).
 
 - :mod:`~dynshape.simulation.base` — the engine contract (:class:`RolloutEngine`, :class:`Rollout`,
   :class:`TrialStart`); :mod:`~dynshape.simulation.engines` — the engines by name;
@@ -8,7 +10,6 @@
   the recorded trials; :func:`monte_carlo` runs it all.
 """
 
-from dynshape.noise import GaussianWhiteNoise, NoiseModel
 from dynshape.simulation.base import Rollout, RolloutEngine, TrialStart
 from dynshape.simulation.brake import Brake, brake_stiffness
 from dynshape.simulation.engines import DEFAULT_ENGINE, ENGINES, make_engine
@@ -20,8 +21,6 @@ __all__ = [
     "ENGINES",
     "Brake",
     "Ensemble",
-    "GaussianWhiteNoise",
-    "NoiseModel",
     "Rollout",
     "RolloutEngine",
     "TrialStart",
