@@ -14,7 +14,6 @@ from dynshape.experiments.experiment import (
     MonteCarloSettings,
     coasting_outcome,
     run_experiment,
-    swing_and_coast,
 )
 from dynshape.experiments.study import ContactCheck, StudyConfig, _mujoco_contact
 from dynshape.noise import GaussianWhiteNoise
@@ -35,7 +34,7 @@ def _geometry(plan):
 
 
 def test_swing_and_coast_holds_the_plan_then_sends_nothing(shaped):
-    nom = swing_and_coast(shaped, window=0.05)
+    nom = shaped.coasting(window=0.05)
     h = shaped.hit_index
     np.testing.assert_array_equal(nom.tau_hold[:h], shaped.tau_hold[:h])
     assert np.all(nom.tau_hold[h:] == 0) and nom.t[-1] == pytest.approx(shaped.t_hit + 0.05)

@@ -10,7 +10,6 @@ import json
 
 import numpy as np
 import pytest
-from dynshape.noise import GaussianWhiteNoise
 from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
@@ -20,6 +19,7 @@ from dynshape.analysis import axis_angle, linearise, singular_directions
 from dynshape.analysis.rest import NoiseDirection, noise_direction
 from dynshape.cli import main
 from dynshape.errors import InvalidInputError
+from dynshape.noise import GaussianWhiteNoise
 
 QF = np.deg2rad(QF_DEG)
 NOISE = GaussianWhiteNoise([16.0, 4.0, 1.0], period=1e-4)  # anisotropic: W is not a multiple of I

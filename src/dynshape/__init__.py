@@ -13,6 +13,7 @@ import logging
 
 from dynshape.analysis import (
     ErrorPrediction,
+    HitPrediction,
     LinearArm,
     NoiseDirection,
     SingularDirections,
@@ -21,6 +22,7 @@ from dynshape.analysis import (
     noise_direction,
     output_controllability,
     predict_errors,
+    predict_hit,
     singular_directions,
     singular_directions_along,
 )
@@ -65,6 +67,7 @@ __all__ = [
     "Ensemble",
     "ErrorPrediction",
     "GaussianWhiteNoise",
+    "HitPrediction",
     "HittingPlan",
     "InfeasibleError",
     "InvalidInputError",
@@ -91,6 +94,7 @@ __all__ = [
     "output_controllability",
     "plan_hit",
     "predict_errors",
+    "predict_hit",
     "reference_arm",
     "reference_urdf_path",
     "reproduce_section2",

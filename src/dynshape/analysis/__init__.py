@@ -12,10 +12,12 @@ from dynshape.analysis.controllability import (
     singular_directions_along,
 )
 from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, linearise_steps, predict_errors
+from dynshape.analysis.hit_prediction import HitPrediction, predict_hit, predict_hit_from_nominal
 from dynshape.analysis.rest import NoiseDirection, noise_direction
 
 __all__ = [
     "ErrorPrediction",
+    "HitPrediction",
     "LinearArm",
     "LinearSteps",
     "NoiseDirection",
@@ -27,6 +29,8 @@ __all__ = [
     "noise_direction",
     "output_controllability",
     "predict_errors",
+    "predict_hit",
+    "predict_hit_from_nominal",
     "singular_directions",
     "singular_directions_along",
 ]

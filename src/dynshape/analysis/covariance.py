@@ -36,7 +36,7 @@ from dynshape.noise import GaussianWhiteNoise
 from dynshape.nominal import NominalTorque
 from dynshape.validation import as_positive
 
-__all__ = ["ErrorPrediction", "LinearSteps", "linearise_steps", "predict_errors", "propagate"]
+__all__ = ["ErrorPrediction", "LinearSteps", "linearise_steps", "predict_errors", "propagate", "rollout_from"]
 
 Array = NDArray[np.float64]
 _RATIO_TOL = 1e-9
@@ -106,36 +106,56 @@ def linearise_steps(arm: Arm, nominal: NominalTorque, *, timestep: float | None 
     h, p = _steps_per_sample(nominal, timestep)
     n, S = arm.n, nominal.n_steps * p
     model, data = arm.model, arm.model.createData()
-    dq = np.empty((S, 4, n, n))
-    dv = np.empty((S, 4, n, n))
-    minv = np.empty((S, 4, n, n))
+    derivs = np.empty((3, S, 4, n, n))  # d qdd / dq, d qdd / dqd, d qdd / dtau at every stage
     x = np.empty((nominal.t.size, 2 * n))
     q, v = nominal.q[0].astype(float), nominal.qd[0].astype(float)
     x[0] = np.concatenate([q, v])
-    half = 0.5 * h
     for s in range(S):
-        u = nominal.tau_hold[s // p]
-        qs, vs = q, v
-        acc = []
-        for stage in range(4):
-            d_q, d_v, d_tau = pin.computeABADerivatives(model, data, qs, vs, u)
-            dq[s, stage], dv[s, stage], minv[s, stage] = d_q, d_v, d_tau
-            a = np.array(data.ddq)
-            acc.append((vs, a))
-            if stage < 3:
-                step = h if stage == 2 else half
-                qs, vs = q + step * vs, v + step * a
-        (v1, a1), (v2, a2), (v3, a3), (v4, a4) = acc
-        q = q + h / 6.0 * (v1 + 2.0 * v2 + 2.0 * v3 + v4)
-        v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h, derivs[:, s])
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise InvalidInputError(
                 f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + s * h:g} s"
             )
         if (s + 1) % p == 0:
             x[(s + 1) // p] = np.concatenate([q, v])
-    F, G = _rk4_jacobians(dq, dv, minv, h)
+    F, G = _rk4_jacobians(*derivs, h)
     return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
+
+
+def _rk4_step(model: pin.Model, data: pin.Data, q: Array, v: Array, u: Array, h: float,
+              derivs: Array | None = None) -> tuple[Array, Array]:
+    """One RK4 step of length h [s] under held torque u, as the plant takes it; with ``derivs``
+    (3, 4, n, n) also the ABA derivatives (dq, dqd, dtau) at its four stages."""
+    qs, vs = q, v
+    vel, acc = [], []
+    for stage in range(4):
+        if derivs is None:
+            a = np.array(pin.aba(model, data, qs, vs, u))
+        else:
+            derivs[0, stage], derivs[1, stage], derivs[2, stage] = pin.computeABADerivatives(
+                model, data, qs, vs, u)
+            a = np.array(data.ddq)
+        vel.append(vs)
+        acc.append(a)
+        if stage < 3:
+            c = h if stage == 2 else 0.5 * h
+            qs, vs = q + c * vs, v + c * a
+    q_next = q + h / 6.0 * (vel[0] + 2.0 * vel[1] + 2.0 * vel[2] + vel[3])
+    return q_next, v + h / 6.0 * (acc[0] + 2.0 * acc[1] + 2.0 * acc[2] + acc[3])
+
+
+def rollout_from(arm: Arm, nominal: NominalTorque, k0: int, x0: Array, steps: LinearSteps) -> Array:
+    """Noise-free states (K - k0, 2n) of the plant's RK4 from state ``x0`` (2n,) at sample ``k0``."""
+    n, h, p = arm.n, steps.timestep, steps.steps_per_sample
+    model, data = arm.model, arm.model.createData()
+    out = np.empty((nominal.t.size - k0, 2 * n))
+    q, v = x0[:n].astype(float), x0[n:].astype(float)
+    out[0] = x0
+    for s in range(k0 * p, nominal.n_steps * p):
+        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h)
+        if (s + 1) % p == 0:
+            out[(s + 1) // p - k0] = np.concatenate([q, v])
+    return out
 
 
 def _rk4_jacobians(dq: Array, dv: Array, minv: Array, h: float) -> tuple[Array, Array]:
@@ -264,7 +284,7 @@ def predict_errors(arm: Arm, nominal: NominalTorque, noise: object, *, timestep:
         The robot.
     nominal
         What the controller sends (K samples), e.g. ``plan.nominal`` or
-        :func:`~dynshape.experiments.experiment.swing_and_coast` of a plan.
+        ``plan.coasting()`` (:meth:`~dynshape.planning.result.HittingPlan.coasting`).
     noise
         A :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints, the same
         object a Monte Carlo would take.

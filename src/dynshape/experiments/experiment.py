@@ -31,6 +31,7 @@ from dynshape.model import Arm
 from dynshape.noise import NoiseModel
 from dynshape.nominal import NominalTorque
 from dynshape.planning import HittingPlan
+from dynshape.planning.result import COAST_WINDOW
 from dynshape.simulation.base import RolloutEngine
 from dynshape.simulation.brake import Brake
 from dynshape.simulation.engines import DEFAULT_ENGINE, check_engine_name
@@ -47,15 +48,12 @@ __all__ = [
     "ensemble_outcome",
     "outcome_stats",
     "run_experiment",
-    "swing_and_coast",
 ]
 
 Array = NDArray[np.float64]
 
 #: Accepted braking triggers.
 BRAKE_TRIGGERS = ("after-hit", "nominal")
-#: Time recorded after the nominal hit [s]: coasting, then braking to rest.
-DEFAULT_WINDOW = 0.12
 
 
 @dataclass(frozen=True)
@@ -122,27 +120,6 @@ class ExperimentResult:
         return outcome_stats(self.outcome)
 
 
-def swing_and_coast(plan: HittingPlan, *, window: float = DEFAULT_WINDOW) -> NominalTorque:
-    """What the controller sends: ``tau_hold`` up to the hit, then zero for ``window`` [s].
-
-    The nominal joint samples after the hit are the constant-velocity continuation of the hitting
-    state (indicative only: the zero-torque coast is what is simulated).
-    """
-    dt = plan.control_period
-    h = plan.hit_index
-    extra = round(window / dt)
-    if extra < 1:
-        raise InvalidInputError(f"`window` must be at least one control period, got {window:g} s")
-    t = plan.t[0] + dt * np.arange(h + extra + 1)
-    s = (t[h + 1 :] - t[h])[:, None]
-    q = np.vstack([plan.q[: h + 1], plan.q[h] + s * plan.qd[h]])
-    qd = np.vstack([plan.qd[: h + 1], np.repeat(plan.qd[h : h + 1], extra, axis=0)])
-    qdd = np.vstack([plan.qdd[: h + 1], np.zeros((extra, q.shape[1]))])
-    tau = np.vstack([plan.tau[:h], np.zeros((extra + 1, q.shape[1]))])
-    hold = np.vstack([plan.tau_hold[:h], np.zeros((extra + 1, q.shape[1]))])
-    return NominalTorque(t=t, q=q, qd=qd, qdd=qdd, tau=tau, tau_hold=hold, control_period=dt)
-
-
 def ensemble_outcome(arm: Arm, geometry: BatBall, ens: Ensemble) -> HitOutcome:
     """The fast evaluator's verdict on every trial of ``ens``."""
     normal, face = bat_frames(arm, geometry, ens.q)
@@ -156,13 +133,13 @@ def coasting_outcome(
     noise: NoiseModel | None,
     *,
     mc: MonteCarloSettings = DEFAULT_MONTE_CARLO,
-    window: float = DEFAULT_WINDOW,
+    window: float = COAST_WINDOW,
 ) -> tuple[Ensemble, HitOutcome]:
     """Trials (``mc``) that coast after the nominal hit, unbraked, and their outcomes.
 
     With the ``after-hit`` trigger this decides every trial: braking only starts afterwards.
     """
-    nominal = swing_and_coast(plan, window=window)
+    nominal = plan.coasting(window=window)
     ens = _monte_carlo(arm, nominal, noise, mc)
     return ens, ensemble_outcome(arm, geometry, ens)
 
@@ -182,7 +159,7 @@ def run_experiment(
     mc: MonteCarloSettings = DEFAULT_MONTE_CARLO,
     brake: Brake | None = None,
     brake_trigger: str = "after-hit",
-    window: float = DEFAULT_WINDOW,
+    window: float = COAST_WINDOW,
     coasting: tuple[Ensemble, HitOutcome] | None = None,
 ) -> ExperimentResult:
     """Swing ``plan`` ``mc.trials`` times under ``noise`` at the ball of ``geometry``.
@@ -210,7 +187,7 @@ def run_experiment(
             f"unknown brake trigger '{brake_trigger}'; choose one of {', '.join(BRAKE_TRIGGERS)}"
         )
     brk = Brake.for_arm(arm) if brake is None else brake
-    nominal = swing_and_coast(plan, window=window)
+    nominal = plan.coasting(window=window)
     if brake_trigger == "nominal":
         ens = _monte_carlo(arm, nominal, noise, mc, brake=brk, brake_times=plan.t_hit)
         outcome = ensemble_outcome(arm, geometry, ens)

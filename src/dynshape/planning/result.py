@@ -31,9 +31,11 @@ from dynshape.planning.phase3 import SwingTrajectory
 from dynshape.planning.verify import PlanCheck, verify_plan
 from dynshape.trajectory import CubicSplineTrajectory
 
-__all__ = ["HittingPlan", "PlanDetails"]
+__all__ = ["COAST_WINDOW", "HittingPlan", "PlanDetails"]
 
 Array = NDArray[np.float64]
+#: Time recorded after the nominal hit [s]: the arm coasts (and is braked) in it.
+COAST_WINDOW = 0.12
 
 
 @dataclass(frozen=True)
@@ -173,6 +175,29 @@ class HittingPlan:
         at_hit = self.alignment[self.hit_index]
         return {"mean": float(a.mean()) if a.size else float("nan"),
                 "max": float(a.max()) if a.size else float("nan"), "at_hit": float(at_hit)}
+
+    def coasting(self, *, window: float = COAST_WINDOW) -> NominalTorque:
+        """What the controller sends in the experiment: ``tau_hold`` up to the hit, then zero for
+        ``window`` [s] (the arm coasts; the motors' noise goes on).
+
+        The nominal joint samples after the hit are the constant-velocity continuation of the hitting
+        state (indicative only: the zero-torque coast is what is simulated).
+        """
+        dt = self.control_period
+        h = self.hit_index
+        extra = round(window / dt)
+        if extra < 1:
+            raise InvalidInputError(f"`window` must be at least one control period, got {window:g} s")
+        t = self.t[0] + dt * np.arange(h + extra + 1)
+        s = (t[h + 1 :] - t[h])[:, None]
+        n = self.q.shape[1]
+        return NominalTorque(
+            t=t, q=np.vstack([self.q[: h + 1], self.q[h] + s * self.qd[h]]),
+            qd=np.vstack([self.qd[: h + 1], np.repeat(self.qd[h : h + 1], extra, axis=0)]),
+            qdd=np.vstack([self.qdd[: h + 1], np.zeros((extra, n))]),
+            tau=np.vstack([self.tau[:h], np.zeros((extra + 1, n))]),
+            tau_hold=np.vstack([self.tau_hold[:h], np.zeros((extra + 1, n))]), control_period=dt,
+        )
 
     # -- checking and files ---------------------------------------------------------------------
     def verify(self, arm: Arm, **tolerances: float) -> PlanCheck:

@@ -1,0 +1,379 @@
+"""The probability of a hit, predicted from the linear covariance and the exact bat-ball geometry.
+
+What decides a hit is the lateral offset of the ball on the bat face when the face reaches the
+ball's plane (the evaluator's quantity, :func:`~dynshape.analysis.hitting.evaluate_hits`):
+P_hit = P(|offset| <= w/2 + r), edges included. The *dynamics* linearise well, but a first-order map
+of the *crossing* does not (DESIGN §7): noise makes the arm arrive early or late by tens of
+milliseconds while the bat turns, so the offset gains a one-signed term ~ kappa tau^2. The
+prediction therefore splits the error (DESIGN §7; compare NASA CARA's ``Pc2D_Foster``, which
+projects the covariance on the encounter plane and integrates over the hard-body radius):
+
+1. the linear state covariance Sigma_k along the coasting swing (:func:`predict_errors`);
+2. at the nominal crossing sample k*, the scalar *timing* variable s = d / sigma_d, with d the
+   error of the bat's normal distance to the ball; every state error splits into its regression on
+   s, ``m_k s`` (m_k = cov(x_k, s): the linear flow after k*, the cross-covariance before), and a
+   remainder independent of s;
+3. s is integrated by Gauss-Hermite quadrature (``nodes`` nodes): each node's motion
+   ``x_nom + m_k s_j`` goes through the exact kinematics, bat frames and crossing of the evaluator;
+   a node that never reaches the ball's plane within the window is a miss;
+4. the remainder moves the crossing offset by a Gaussian shift whose variance is the remainder's
+   covariance at the node's crossing, mapped by the crossing's own first-order sensitivity.
+
+A :class:`HitPrediction` carries a validity verdict and the flags that decided it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.special import ndtr
+
+from dynshape.analysis.controllability import axis_angle
+from dynshape.analysis.covariance import ErrorPrediction, predict_errors, rollout_from
+from dynshape.analysis.hitting import BatBall, bat_frames, evaluate_hits
+from dynshape.dynamics import Dynamics
+from dynshape.errors import InvalidInputError
+from dynshape.model import Arm
+from dynshape.nominal import NominalTorque
+from dynshape.validation import as_count
+
+if TYPE_CHECKING:  # the plan is planning's result; this layer only reads it
+    from dynshape.planning.result import HittingPlan
+
+__all__ = ["HitPrediction", "predict_hit", "predict_hit_from_nominal"]
+
+Array = NDArray[np.float64]
+#: Gauss-Hermite nodes of the timing variable (DESIGN §7: about 60).
+DEFAULT_NODES = 60
+#: The verdict's limits: joint-angle error std at the crossing [rad] beyond which the linear
+#: covariance is not trusted, and the share of nodes' weight that may fail to reach the ball.
+MAX_NO_CROSSING = 0.02
+#: Where the linear flow is checked against the real one: the timing variable's +-2 sigma nodes, from
+#: 10 samples before their crossing; a gap beyond this share of (w/2 + r) makes the verdict invalid.
+CHECK_NODES = (-2.0, 2.0)
+MAX_FLOW_GAP = 0.25
+_FD_STEP = 1e-7  # [rad] for the crossing's sensitivities
+
+
+@dataclass(frozen=True)
+class HitPrediction:
+    """The predicted outcome of noisy swings of one motion at one ball.
+
+    Attributes
+    ----------
+    hit_probability
+        Predicted P_hit in [0, 1].
+    lateral_offset_mean, lateral_offset_std
+        Of the ball's offset along the bat face at the crossing [m], over trials that cross.
+    timing_mean, timing_std
+        When the bat's face reaches the ball's plane [s] (absolute), over trials that cross.
+    ball_direction_mean, ball_direction_std
+        Of the bat normal's angle to the desired direction at the crossing [rad], over hits: the
+        ball's direction for a hit on the face.
+    no_crossing
+        Probability that the bat never reaches the ball's plane within the window.
+    task_covariance_at_hit
+        (m, m) [m^2] at the nominal hitting sample.
+    noise_direction_vs_umax
+        Angle [rad] between the predicted noise direction and eq. (2)'s u_max at the nominal hit.
+    valid
+        Whether the linear method can be trusted here (see ``flags``).
+    flags
+        Why not, or what to watch: short sentences.
+    nodes, weights, node_offset, node_hit_probability, node_pass_time
+        The quadrature: timing variable values (J,), their weights (J,) summing to 1, each node's
+        crossing offset [m] (NaN: no crossing), its hit probability and its crossing time [s].
+    errors
+        The linear covariance the prediction was built on.
+    """
+
+    hit_probability: float
+    lateral_offset_mean: float
+    lateral_offset_std: float
+    timing_mean: float
+    timing_std: float
+    ball_direction_mean: float
+    ball_direction_std: float
+    no_crossing: float
+    task_covariance_at_hit: Array
+    noise_direction_vs_umax: float
+    valid: bool
+    flags: tuple[str, ...]
+    nodes: Array
+    weights: Array
+    node_offset: Array
+    node_hit_probability: Array
+    node_pass_time: Array
+    errors: ErrorPrediction
+
+    def summary(self) -> dict[str, object]:
+        """JSON-ready: probability, offsets [mm], timing [ms], direction [deg], covariance, verdict."""
+        def f(x: float) -> float | None:
+            return float(x) if np.isfinite(x) else None
+
+        return {
+            "hit_probability": float(self.hit_probability),
+            "lateral_offset_mm": {"mean": f(1e3 * self.lateral_offset_mean),
+                                  "std": f(1e3 * self.lateral_offset_std)},
+            "timing_std_ms": f(1e3 * self.timing_std),
+            "ball_direction_std_deg": f(np.rad2deg(self.ball_direction_std)),
+            "no_crossing": float(self.no_crossing),
+            "task_covariance_at_hit": self.task_covariance_at_hit.tolist(),
+            "noise_direction_vs_umax_deg": f(np.rad2deg(self.noise_direction_vs_umax)),
+            "valid": bool(self.valid),
+            "flags": list(self.flags),
+        }
+
+
+def _local(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array, Array]:
+    """(lateral a, normal distance d, bat normal angle to u_t) of the ball in the bat frame at q (..., n)."""
+    flat = q.reshape(-1, arm.n)
+    pos = dyn.position(flat)
+    normal, face = bat_frames(arm, geometry, flat)
+    rel = geometry.target[None, :] - pos
+    a = np.sum(rel * face, axis=1)
+    d = np.sum(rel * normal, axis=1)
+    u = geometry.direction
+    ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
+    shape = q.shape[:-1]
+    return a.reshape(shape), d.reshape(shape), ang.reshape(shape)
+
+
+def _gradients(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array, Array]:
+    """d(a, d, angle)/dq at configurations q (J, n) by central differences: (J, n) each."""
+    n = arm.n
+    steps = _FD_STEP * np.eye(n)
+    plus = q[:, None, :] + steps[None]
+    minus = q[:, None, :] - steps[None]
+    ap, dp, gp = _local(dyn, arm, geometry, plus)
+    am, dm, gm = _local(dyn, arm, geometry, minus)
+    return (ap - am) / (2 * _FD_STEP), (dp - dm) / (2 * _FD_STEP), (gp - gm) / (2 * _FD_STEP)
+
+
+def _sample_flow(errors: ErrorPrediction, k_star: int, c: Array) -> Array:
+    """m_k = cov(x_k, c^T x_{k*}) (K, 2n): the linear flow after k*, the cross-covariance before."""
+    steps = errors.steps
+    p = steps.steps_per_sample
+    K, n2 = errors.state.shape
+    out = np.empty((K, n2))
+    out[k_star] = errors.state_covariance[k_star] @ c
+    for k in range(k_star, K - 1):  # forward: x_{k+1} = F x_k (+ noise independent of x_{k*})
+        v = out[k]
+        for s in range(k * p, (k + 1) * p):
+            v = steps.F[s] @ v
+        out[k + 1] = v
+    psi = c.copy()
+    for k in range(k_star - 1, -1, -1):  # backward: cov(x_k, c^T x_{k*}) = Sigma_k Phi(k*, k)^T c
+        for s in range((k + 1) * p - 1, k * p - 1, -1):
+            psi = steps.F[s].T @ psi
+        out[k] = errors.state_covariance[k] @ psi
+    return out
+
+
+def predict_hit_from_nominal(
+    arm: Arm,
+    nominal: NominalTorque,
+    hit_index: int,
+    geometry: BatBall,
+    noise: object,
+    *,
+    nodes: int = DEFAULT_NODES,
+    timestep: float | None = None,
+) -> HitPrediction:
+    """Predict the hit of open-loop trials of ``nominal`` (swing, then coasting) at ``geometry``.
+
+    Parameters
+    ----------
+    arm
+        The robot (a planar task: the bat-and-ball experiment is planar).
+    nominal
+        What the controller sends (K samples): the swing up to ``hit_index``, then the coasting
+        window in which the bat may still reach the ball.
+    hit_index
+        The nominal hitting sample, 0 < hit_index < K - 1.
+    geometry
+        The bat and ball.
+    noise
+        A :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints.
+    nodes
+        Gauss-Hermite nodes of the timing variable.
+    timestep
+        Plant step [s] (default: the control period).
+    """
+    if not isinstance(geometry, BatBall):
+        raise InvalidInputError(
+            f"`geometry` must be a BatBall (see bat_and_ball), got {type(geometry).__name__}"
+        )
+    if arm.m != 2:
+        raise InvalidInputError(f"the hit prediction is planar: needs 2 task axes, the arm has {arm.m}")
+    count = as_count("nodes", nodes, minimum=3)
+    errors = predict_errors(arm, nominal, noise, timestep=timestep)
+    K, n = errors.t.size, arm.n
+    if not (isinstance(hit_index, (int, np.integer)) and 0 < hit_index < K - 1):
+        raise InvalidInputError(
+            f"`hit_index` must be a sample strictly inside the motion (1 .. {K - 2}), got {hit_index!r}; "
+            "a plan without a hit cannot be predicted"
+        )
+    dyn = Dynamics(arm)
+    q_nom, qd_nom = errors.state[:, :n], errors.state[:, n:]
+    flags: list[str] = []
+    _, d_nom, _ = _local(dyn, arm, geometry, q_nom)
+    crossing = np.flatnonzero((d_nom[:-1] > 0) & (d_nom[1:] <= 0))
+    h = int(hit_index)
+    task_at_hit = errors.task_covariance[h]
+    angle_hit = float(axis_angle(errors.noise_direction[h], errors.u_max[h]))
+    if crossing.size == 0:
+        return _no_crossing(errors, task_at_hit, angle_hit)
+    k_star = int(crossing[np.argmin(np.abs(crossing - h))])
+    # the timing variable: the normal distance's error at the crossing sample
+    _, grad_d, _ = _gradients(dyn, arm, geometry, q_nom[k_star][None])
+    c = np.concatenate([grad_d[0], np.zeros(n)])
+    var_d = float(c @ errors.state_covariance[k_star] @ c)
+    if not var_d > 0:
+        raise InvalidInputError("the noise does not move the bat towards the ball: P_hit is 0 or 1")
+    m = _sample_flow(errors, k_star, c) / np.sqrt(var_d)  # (K, 2n): state error per unit s
+    s, w = np.polynomial.hermite_e.hermegauss(count)
+    w = w / w.sum()
+    q_nodes = q_nom[None] + s[:, None, None] * m[None, :, :n]  # (J, K, n)
+    out = evaluate_hits(errors.t, *_track(dyn, arm, geometry, q_nodes), geometry)
+    offset, t_pass = out.lateral_offset, out.pass_time
+    crossed = np.isfinite(offset)
+    # the remainder at each node's crossing: covariance Sigma_k - m_k m_k^T, mapped by the crossing
+    dt = errors.t[1] - errors.t[0]
+    k_pass = np.clip(np.floor((np.where(crossed, t_pass, errors.t[0]) - errors.t[0]) / dt + 1e-9).astype(int),
+                     0, K - 1)
+    qj = q_nodes[np.arange(count), k_pass]
+    qdj = qd_nom[k_pass] + s[:, None] * m[k_pass, n:]
+    ga, gd, gang = _gradients(dyn, arm, geometry, qj)
+    rate_a = np.sum(ga * qdj, axis=1)
+    rate_d = np.sum(gd * qdj, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(np.abs(rate_d) > 0, rate_a / rate_d, 0.0)
+        ratio_ang = np.where(np.abs(rate_d) > 0, np.sum(gang * qdj, axis=1) / rate_d, 0.0)
+    g = ga - ratio[:, None] * gd  # the offset at the (shifted) crossing, to first order
+    g_ang = gang - ratio_ang[:, None] * gd
+    rem = errors.state_covariance[k_pass][:, :n, :n] - m[k_pass][:, :n, None] * m[k_pass][:, None, :n]
+    var_r = np.maximum(np.einsum("ji,jik,jk->j", g, rem, g), 0.0)
+    var_ang = np.maximum(np.einsum("ji,jik,jk->j", g_ang, rem, g_ang), 0.0)
+    reach = geometry.bat_width / 2 + geometry.ball_radius
+    sd = np.sqrt(var_r)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        p_node = np.where(sd > 0, ndtr((reach - offset) / sd) - ndtr((-reach - offset) / sd),
+                          (np.abs(offset) <= reach).astype(float))
+    p_node = np.where(crossed, p_node, 0.0)
+    p_hit = float(np.sum(w * p_node))
+    w_cross = np.where(crossed, w, 0.0)
+    no_cross = float(1.0 - w_cross.sum())
+    lat_mean, lat_std = _mixture(w_cross, np.where(crossed, offset, 0.0), var_r)
+    t_mean, t_std = _mixture(w_cross, np.where(crossed, t_pass, 0.0), np.zeros(count))
+    _, _, ang_nodes = _local(dyn, arm, geometry, qj)
+    dir_mean, dir_std = _mixture(w * p_node, ang_nodes, var_ang)
+    # the verdict
+    if no_cross > MAX_NO_CROSSING:
+        flags.append(f"{100 * no_cross:.1f} % of the trials never reach the ball's plane within the window "
+                     "(counted as misses; such arrivals go far from the linearised motion)")
+    lin_t = np.sqrt(var_d) / max(abs(float(rate_d[count // 2])), 1e-12)
+    if t_std > 1.5 * lin_t or t_std < lin_t / 1.5:
+        flags.append(f"the timing spread ({1e3 * t_std:.1f} ms) is far from its linear value "
+                     f"({1e3 * lin_t:.1f} ms): strongly nonlinear crossing")
+    gap = _flow_gap(arm, dyn, errors, nominal, geometry, m, k_star)
+    if not gap <= MAX_FLOW_GAP * reach:
+        flags.append(f"the linear flow misses the real one's crossing by {1e3 * gap:.1f} mm at 2 sigma "
+                     "of the timing: the dynamics are nonlinear over the timing spread")
+    valid = not flags
+    return HitPrediction(
+        hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,
+        timing_mean=t_mean, timing_std=t_std, ball_direction_mean=dir_mean, ball_direction_std=dir_std,
+        no_crossing=no_cross, task_covariance_at_hit=task_at_hit, noise_direction_vs_umax=angle_hit,
+        valid=valid, flags=tuple(flags), nodes=s, weights=w, node_offset=np.where(crossed, offset, np.nan),
+        node_hit_probability=p_node, node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
+    )
+
+
+def _flow_gap(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque, geometry: BatBall,
+              m: Array, k_star: int) -> float:
+    """Largest gap [m] between the crossing offsets of the linear and the real (RK4) motion at the
+    timing nodes :data:`CHECK_NODES` (inf where one of them does not cross)."""
+    n, K = arm.n, errors.t.size
+    worst = 0.0
+    for s in CHECK_NODES:
+        lin = errors.state + s * m
+        out = evaluate_hits(errors.t, *_track(dyn, arm, geometry, lin[None, :, :n]), geometry)
+        t_lin = out.pass_time[0]
+        if not np.isfinite(t_lin):
+            return float("inf")
+        k_lin = int(np.floor((t_lin - errors.t[0]) / (errors.t[1] - errors.t[0])))
+        k0 = max(0, min(k_lin, k_star) - 10)
+        real = rollout_from(arm, nominal, k0, lin[k0], errors.steps)
+        q = np.vstack([lin[:k0, :n], real[:, :n]])[None]
+        ref = evaluate_hits(errors.t, *_track(dyn, arm, geometry, q), geometry)
+        gap = abs(float(ref.lateral_offset[0]) - float(out.lateral_offset[0]))
+        worst = max(worst, gap if np.isfinite(gap) else float("inf"))
+    assert K == q.shape[1]
+    return worst
+
+
+def _track(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array, Array]:
+    """(task points, bat normals, bat faces) (B, K, 2) each of configurations q (B, K, n)."""
+    b, k, n = q.shape
+    normal, face = bat_frames(arm, geometry, q)
+    return dyn.position(q.reshape(-1, n)).reshape(b, k, 2), normal, face
+
+
+def predict_hit(
+    arm: Arm,
+    plan: HittingPlan,
+    geometry: BatBall,
+    noise: object,
+    *,
+    window: float | None = None,
+    nodes: int = DEFAULT_NODES,
+    timestep: float | None = None,
+) -> HitPrediction:
+    """Predict the hit of noisy open-loop swings of ``plan`` at ``geometry`` under ``noise``.
+
+    The swing is the experiment's: ``tau_hold`` up to the nominal hit, then the arm coasts for
+    ``window`` [s] (default :data:`~dynshape.planning.result.COAST_WINDOW`), as
+    :func:`~dynshape.experiments.experiment.run_experiment` runs it. ``noise`` is the same
+    :class:`~dynshape.noise.GaussianWhiteNoise` a Monte Carlo takes.
+
+    Raises
+    ------
+    InvalidInputError
+        A plan for another arm, a non-Gaussian noise model, a plan without a hit inside its motion.
+    """
+    coasting = getattr(plan, "coasting", None)
+    if not callable(coasting):
+        raise InvalidInputError(f"`plan` must be a HittingPlan, got {type(plan).__name__}")
+    if tuple(plan.joint_names) != tuple(arm.joint_names):
+        raise InvalidInputError(
+            f"the plan is for joints {list(plan.joint_names)}, the arm has {list(arm.joint_names)}"
+        )
+    nominal = coasting() if window is None else coasting(window=window)
+    return predict_hit_from_nominal(arm, nominal, plan.hit_index, geometry, noise, nodes=nodes,
+                                    timestep=timestep)
+
+
+def _mixture(w: Array, mean: Array, var: Array) -> tuple[float, float]:
+    """Mean and std of the mixture sum_j w_j N(mean_j, var_j) (weights need not sum to 1)."""
+    total = float(np.sum(w))
+    if total <= 0:
+        return float("nan"), float("nan")
+    mu = float(np.sum(w * mean) / total)
+    second = float(np.sum(w * (var + mean**2)) / total)
+    return mu, float(np.sqrt(max(second - mu * mu, 0.0)))
+
+
+def _no_crossing(errors: ErrorPrediction, task: Array, angle: float) -> HitPrediction:
+    nan = float("nan")
+    empty = np.zeros(0)
+    return HitPrediction(
+        hit_probability=0.0, lateral_offset_mean=nan, lateral_offset_std=nan, timing_mean=nan,
+        timing_std=nan, ball_direction_mean=nan, ball_direction_std=nan, no_crossing=1.0,
+        task_covariance_at_hit=task, noise_direction_vs_umax=angle, valid=False,
+        flags=("the noise-free motion never reaches the ball's plane",), nodes=empty, weights=empty,
+        node_offset=empty, node_hit_probability=empty, node_pass_time=empty, errors=errors,
+    )
