@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -59,7 +61,8 @@ def test_the_shaped_swing_drifts_sideways_a_second_order_effect_the_prediction_k
 
 def test_heavy_noise_is_flagged_invalid(case):
     arm, plans, geos = case
-    pred = ds.predict_hit(arm, plans["shaped"], geos["shaped"], ds.GaussianWhiteNoise([16.0] * 3, period=1e-3))
+    heavy = ds.GaussianWhiteNoise([16.0] * 3, period=1e-3)
+    pred = ds.predict_hit(arm, plans["shaped"], geos["shaped"], heavy)
     assert not pred.valid
     assert any("never reach the ball's plane" in f for f in pred.flags)
     assert pred.no_crossing > 0.02
@@ -79,3 +82,28 @@ def test_bad_inputs_are_one_clear_error(case):
     nominal = plans["shaped"].coasting()
     with pytest.raises(ds.InvalidInputError, match="without a hit"):
         predict_hit_from_nominal(arm, nominal, nominal.t.size - 1, geos["shaped"], noise)
+
+
+def test_predict_command_json_and_errors(case, tmp_path, capsys):
+    from dynshape.cli import main
+
+    arm, plans, geos = case
+    path = plans["shaped"].save(tmp_path / "shaped.npz")
+    assert main(["predict", str(path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("hit_probability", "lateral_offset_mm", "timing_std_ms", "ball_direction_std_deg",
+                "task_covariance_at_hit", "noise_direction_vs_umax_deg", "valid", "flags", "seconds"):
+        assert key in out
+    same = ds.predict_hit(arm, plans["shaped"], geos["shaped"], ds.GaussianWhiteNoise([16.0] * 3))
+    assert out["hit_probability"] == pytest.approx(same.hit_probability, abs=1e-12)
+    assert np.array(out["task_covariance_at_hit"]).shape == (2, 2)
+    assert main(["predict", str(path), "--noise-variance", "4"]) == 0
+    assert "predicted P(hit)" in capsys.readouterr().out
+    ur5 = str(arms.example_robot_data_urdf(arms.UR5_URDF))
+    for argv, words in (([str(tmp_path / "none.npz")], "not found"),
+                        ([str(path), "--noise-variance", "1", "2"], "--noise-variance"),
+                        ([str(path), "--noise-variance", "nan"], "finite"),
+                        ([str(path), "--urdf", ur5, "--tip", "tool0"], "plan for joints")):
+        assert main(["predict", *argv]) == 2
+        err = capsys.readouterr().err
+        assert words in err and err.count("\n") == 1, err

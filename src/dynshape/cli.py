@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -108,20 +109,22 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
-def _singular_noise(args: argparse.Namespace, n: int) -> Any:
-    """W for ``singular --horizon``: None (identity) or a GaussianWhiteNoise from the flags."""
+def _noise_from_args(args: argparse.Namespace, n: int, *, default: Sequence[float] | None = None) -> Any:
+    """The GaussianWhiteNoise of ``--noise-variance`` / ``--noise-period``; without a variance, the
+    ``default`` variance, or None when there is no default (``singular``: W = identity)."""
     from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise
 
-    if args.noise_variance is None:
+    if args.noise_variance is None and default is None:
         if args.noise_period is not None:
             raise InvalidInputError("--noise-period needs --noise-variance (without both, W = identity)")
         return None
-    if len(args.noise_variance) not in (1, n):
+    given = args.noise_variance if args.noise_variance is not None else default
+    if len(given) not in (1, n):
         raise InvalidInputError(
             f"--noise-variance needs 1 value (for every joint) or {n}, one per joint, "
-            f"got {len(args.noise_variance)}"
+            f"got {len(given)}"
         )
-    variance = np.broadcast_to(np.asarray(args.noise_variance, dtype=float), (n,))
+    variance = np.broadcast_to(np.asarray(given, dtype=float), (n,))
     period = DEFAULT_NOISE_PERIOD if args.noise_period is None else args.noise_period
     try:
         return GaussianWhiteNoise(variance.copy(), period=period)
@@ -143,7 +146,7 @@ def _cmd_singular(args: argparse.Namespace) -> int:
         from dynshape.validation import as_positive
 
         horizon = as_positive("--horizon", args.horizon)
-        nd = noise_direction(arm, q, horizon, noise=_singular_noise(args, arm.n))
+        nd = noise_direction(arm, q, horizon, noise=_noise_from_args(args, arm.n))
     sd = singular_directions(arm, q)
     pos = arm.position(q)
     payload: dict[str, Any] = {
@@ -302,6 +305,47 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_predict(args: argparse.Namespace) -> int:
+    import time
+
+    from dynshape.analysis import bat_and_ball, predict_hit
+    from dynshape.paper import NOISE_VARIANCE
+    from dynshape.planning import HittingPlan
+
+    arm = _arm_from_args(args)
+    plan = HittingPlan.load(args.plan)
+    if tuple(plan.joint_names) != arm.joint_names:
+        raise InvalidInputError(
+            f"'{args.plan}' is a plan for joints {list(plan.joint_names)}; the arm has "
+            f"{list(arm.joint_names)} (give its --urdf and --tip)"
+        )
+    noise = _noise_from_args(args, arm.n, default=(NOISE_VARIANCE[0],))
+    # the bat faces u_t at the plan's own hitting configuration, as in the study
+    geometry = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target,
+                            bat_width=args.bat_width, ball_diameter=args.ball_diameter)
+    start = time.perf_counter()
+    pred = predict_hit(arm, plan, geometry, noise)
+    seconds = time.perf_counter() - start
+    payload = pred.summary() | {"plan": str(args.plan), "noise": noise.describe(), "seconds": seconds}
+    s = payload
+    lat, flags = s["lateral_offset_mm"], "; ".join(pred.flags) or "none"
+
+    def num(x: float | None, fmt: str) -> str:
+        return "—" if x is None else format(x, fmt)
+
+    text = "\n".join([
+        f"predicted P(hit) {100 * pred.hit_probability:.1f} %  ({'valid' if pred.valid else 'NOT VALID'}; "
+        f"flags: {flags})",
+        f"lateral offset at the ball {num(lat['mean'], '.2f')} ± {num(lat['std'], '.2f')} mm, timing std "
+        f"{num(s['timing_std_ms'], '.1f')} ms, ball direction std "
+        f"{num(s['ball_direction_std_deg'], '.1f')} deg",
+        f"noise direction vs u_max at the hit {num(s['noise_direction_vs_umax_deg'], '.1f')} deg; "
+        f"predicted in {1e3 * seconds:.0f} ms",
+    ])
+    _emit(args, payload, text)
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from dynshape.bench import main as bench_main
 
@@ -357,6 +401,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=_cmd_plan)
 
+    p = sub.add_parser("predict", help="predict a plan's hit probability under torque noise (no Monte Carlo)")
+    p.add_argument("plan", metavar="PLAN.npz", help="a plan written by 'dynshape plan'")
+    p.add_argument("--noise-variance", type=float, nargs="+", default=None, metavar="S2",
+                   help="per-sample torque-noise variance in N^2 m^2, one per joint or one for all "
+                        "(default 16, the paper's reading)")
+    p.add_argument("--noise-period", type=float, default=None, metavar="SECONDS",
+                   help="noise sample period in s (default 1e-4)")
+    p.add_argument("--bat-width", type=float, default=0.024, metavar="M",
+                   help="bat width in m (default 0.024)")
+    p.add_argument("--ball-diameter", type=float, default=0.010, metavar="M",
+                   help="ball diameter in m (default 0.010)")
+    _add_arm_args(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(handler=_cmd_predict)
+
     p = sub.add_parser("reproduce", help="regenerate the paper's figures and numbers as a report")
     p.add_argument("--out", default="dynshape-report", metavar="DIR",
                    help="report folder (default ./dynshape-report); never overwritten without --force")
@@ -400,6 +459,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"dynshape {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`dynshape ... | head`): nothing more to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,17 +13,23 @@ from dynshape.analysis.controllability import (
 )
 from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, linearise_steps, predict_errors
 from dynshape.analysis.hit_prediction import HitPrediction, predict_hit, predict_hit_from_nominal
+from dynshape.analysis.hitting import BatBall, HitOutcome, bat_and_ball, bat_frames, evaluate_hits
 from dynshape.analysis.rest import NoiseDirection, noise_direction
 
 __all__ = [
+    "BatBall",
     "ErrorPrediction",
+    "HitOutcome",
     "HitPrediction",
     "LinearArm",
     "LinearSteps",
     "NoiseDirection",
     "SingularDirections",
     "axis_angle",
+    "bat_and_ball",
+    "bat_frames",
     "controllability_from_state_space",
+    "evaluate_hits",
     "linearise",
     "linearise_steps",
     "noise_direction",

@@ -281,8 +281,9 @@ def predict_hit_from_nominal(
                      f"({1e3 * lin_t:.1f} ms): strongly nonlinear crossing")
     gap = _flow_gap(arm, dyn, errors, nominal, geometry, m, k_star)
     if not gap <= MAX_FLOW_GAP * reach:
-        flags.append(f"the linear flow misses the real one's crossing by {1e3 * gap:.1f} mm at 2 sigma "
-                     "of the timing: the dynamics are nonlinear over the timing spread")
+        miss = f"by {1e3 * gap:.1f} mm" if np.isfinite(gap) else "entirely (one of them never crosses)"
+        flags.append(f"at 2 sigma of the timing the linear flow misses the real one's crossing {miss}: "
+                     "the dynamics are nonlinear over the timing spread")
     valid = not flags
     return HitPrediction(
         hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,

@@ -1,19 +1,17 @@
-"""Experiments on planned motions: the bat-and-ball hit test, section II-B, section IV, the whole study."""
+"""Experiments on planned motions: section II-B, section IV (noisy swings at the ball), the whole study.
 
-from dynshape.analysis.hitting import BatBall, HitOutcome, bat_and_ball, evaluate_hits
+The bat-and-ball geometry and the hit evaluator they use are :mod:`dynshape.analysis.hitting`.
+"""
+
 from dynshape.experiments.experiment import ExperimentResult, run_experiment
 from dynshape.experiments.section2 import Section2Result, reproduce_section2
 from dynshape.experiments.study import StudyConfig, StudyResult, run_study
 
 __all__ = [
-    "BatBall",
     "ExperimentResult",
-    "HitOutcome",
     "Section2Result",
     "StudyConfig",
     "StudyResult",
-    "bat_and_ball",
-    "evaluate_hits",
     "reproduce_section2",
     "run_experiment",
     "run_study",
