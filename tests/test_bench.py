@@ -6,7 +6,7 @@ import json
 
 from dynshape.cli import main
 
-KEYS = ("mc_fast", "mc_mujoco_rk4", "mc_pinocchio", "ratio_vs_mujoco_rk4", "plan_seconds",
+KEYS = ("mc_fast", "mc_mujoco_rk4", "mc_pinocchio", "ratio_vs_mujoco_rk4", "plan_seconds", "predict_seconds",
         "reproduce_seconds")
 
 
@@ -19,5 +19,6 @@ def test_bench_quick_json_has_the_keys(capsys):
         stats = res[key]
         assert 0 < stats["min"] <= stats["median"] <= stats["max"]
     assert res["ratio_vs_mujoco_rk4"] > 0 and res["plan_seconds"] > 0
+    assert res["predict_seconds"]["reference_shaped_hit"] > 0 and res["predict_seconds"]["ur5_errors"] > 0
     assert res["reproduce_seconds"] is None  # --quick skips the full study
     assert res["reference_arm"]["fast_path"] == "planar"

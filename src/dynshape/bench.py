@@ -175,6 +175,42 @@ def _plan_seconds(repeats: int) -> float:
     return float(best)
 
 
+def _best(run: Callable[[], object], repeats: int) -> float:
+    run()  # warm
+    best = np.inf
+    for _ in range(max(1, repeats)):
+        start = time.perf_counter()
+        run()
+        best = min(best, time.perf_counter() - start)
+    return float(best)
+
+
+def _predict_seconds(ur5, repeats: int) -> dict[str, float | None]:
+    """Warm time [s] of the hit prediction of the reference shaped plan, and of the error
+    prediction (linear covariance) of a 0.4 s UR5 swing."""
+    from dynshape.analysis import bat_and_ball, predict_errors, predict_hit
+    from dynshape.model import reference_arm
+    from dynshape.noise import GaussianWhiteNoise
+    from dynshape.nominal import nominal_torque
+    from dynshape.planning import plan_hit
+    from dynshape.trajectory import QuinticTrajectory
+
+    arm = reference_arm()
+    plan = plan_hit(arm, (0.1, 0.45), (2.0, 0.0))
+    geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+    noise = GaussianWhiteNoise.isotropic(16.0, 3)
+    out: dict[str, float | None] = {"reference_shaped_hit": _best(lambda: predict_hit(arm, plan, geo, noise),
+                                                                   repeats)}
+    if ur5 is None:
+        out["ur5_errors"] = None
+        return out
+    swing = QuinticTrajectory.from_boundary(np.zeros(ur5.n), np.full(ur5.n, 0.5), 0.4)
+    nominal = nominal_torque(ur5, swing)
+    ur5_noise = GaussianWhiteNoise.isotropic(16.0, ur5.n)
+    out["ur5_errors"] = _best(lambda: predict_errors(ur5, nominal, ur5_noise), repeats)
+    return out
+
+
 def _reproduce_seconds() -> float:
     """Wall time [s] of ``dynshape reproduce`` on its defaults, in a fresh process."""
     folder = Path(tempfile.mkdtemp(prefix="dynshape-bench-"))
@@ -199,6 +235,7 @@ def run_benchmarks(config: BenchConfig | None = None) -> dict[str, object]:
     ur5 = _ur5_arm()
     result["six_joint_arm"] = None if ur5 is None else _arm_case(ur5, cfg, mujoco_variants=False, label="ur5")
     result["plan_seconds"] = _plan_seconds(cfg.repeats)
+    result["predict_seconds"] = _predict_seconds(ur5, cfg.repeats)
     result["reproduce_seconds"] = _reproduce_seconds() if cfg.reproduce else None
     result["config"] = {"fast_trials": cfg.fast_trials, "mujoco_trials": cfg.mujoco_trials,
                         "pinocchio_trials": cfg.pinocchio_trials, "repeats": cfg.repeats,
@@ -228,6 +265,11 @@ def format_results(res: dict[str, object]) -> str:
             lines.append(f"  {100 * case['fraction_of_arithmetic_limit']:.1f} % of the ~1e8 trial-steps/s "
                          "arithmetic limit of one core")
     lines.append(f"planning the reference hit (warm): {1e3 * res['plan_seconds']:.1f} ms")
+    pred = res["predict_seconds"]
+    ur5 = pred["ur5_errors"]
+    ur5_text = "n/a" if ur5 is None else f"{1e3 * ur5:.1f} ms"
+    lines.append(f"predicting the reference shaped hit (warm): {1e3 * pred['reference_shaped_hit']:.1f} ms; "
+                 f"UR5 error covariance of a 0.4 s swing: {ur5_text}")
     value = res["reproduce_seconds"]
     lines.append("dynshape reproduce (defaults): " + ("not run" if value is None else f"{value:.1f} s"))
     return "\n".join(lines)

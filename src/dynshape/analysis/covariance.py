@@ -144,14 +144,17 @@ def _rk4_step(model: pin.Model, data: pin.Data, q: Array, v: Array, u: Array, h:
     return q_next, v + h / 6.0 * (acc[0] + 2.0 * acc[1] + 2.0 * acc[2] + acc[3])
 
 
-def rollout_from(arm: Arm, nominal: NominalTorque, k0: int, x0: Array, steps: LinearSteps) -> Array:
-    """Noise-free states (K - k0, 2n) of the plant's RK4 from state ``x0`` (2n,) at sample ``k0``."""
+def rollout_from(arm: Arm, nominal: NominalTorque, k0: int, x0: Array, steps: LinearSteps,
+                 k_end: int | None = None) -> Array:
+    """Noise-free states (k_end + 1 - k0, 2n) of the plant's RK4 from state ``x0`` (2n,) at sample
+    ``k0`` to sample ``k_end`` (default the last)."""
     n, h, p = arm.n, steps.timestep, steps.steps_per_sample
+    last = nominal.n_steps if k_end is None else int(k_end)
     model, data = arm.model, arm.model.createData()
-    out = np.empty((nominal.t.size - k0, 2 * n))
+    out = np.empty((last + 1 - k0, 2 * n))
     q, v = x0[:n].astype(float), x0[n:].astype(float)
     out[0] = x0
-    for s in range(k0 * p, nominal.n_steps * p):
+    for s in range(k0 * p, last * p):
         q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h)
         if (s + 1) % p == 0:
             out[(s + 1) // p - k0] = np.concatenate([q, v])
@@ -209,18 +212,26 @@ def propagate(steps: LinearSteps, W: Array, hold: int = 1) -> Array:
     p = steps.steps_per_sample
     out = np.zeros((S // p + 1, n2, n2))
     sigma = np.zeros((n2, n2))
-    cross = np.zeros((n2, W.shape[0]))  # cov(x, held sample)
-    for s in range(S):
-        F, G = steps.F[s], steps.G[s]
-        if s % hold == 0:
-            cross = np.zeros_like(cross)
-        fc = F @ cross
-        gw = G @ W
-        sigma = F @ sigma @ F.T + fc @ G.T + G @ fc.T + gw @ G.T
-        cross = fc + gw
-        if (s + 1) % p == 0:
-            out[(s + 1) // p] = 0.5 * (sigma + sigma.T)
-    return out
+    gw = steps.G @ W  # (S, 2n, n): cov(x_{s+1}, w_s) added by step s
+    if hold == 1:  # a fresh sample every step: Sigma <- F Sigma F^T + G W G^T
+        added = gw @ np.swapaxes(steps.G, 1, 2)
+        for s in range(S):
+            F = steps.F[s]
+            sigma = F @ sigma @ F.T + added[s]
+            if (s + 1) % p == 0:
+                out[(s + 1) // p] = sigma
+    else:
+        cross = np.zeros((n2, W.shape[0]))  # cov(x, the held sample)
+        for s in range(S):
+            F, G = steps.F[s], steps.G[s]
+            if s % hold == 0:
+                cross = np.zeros_like(cross)
+            fc = F @ cross
+            sigma = F @ sigma @ F.T + fc @ G.T + G @ fc.T + gw[s] @ G.T
+            cross = fc + gw[s]
+            if (s + 1) % p == 0:
+                out[(s + 1) // p] = sigma
+    return 0.5 * (out + np.swapaxes(out, 1, 2))
 
 
 @dataclass(frozen=True)

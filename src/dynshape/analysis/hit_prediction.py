@@ -238,7 +238,7 @@ def predict_hit_from_nominal(
     s, w = np.polynomial.hermite_e.hermegauss(count)
     w = w / w.sum()
     q_nodes = q_nom[None] + s[:, None, None] * m[None, :, :n]  # (J, K, n)
-    out = evaluate_hits(errors.t, *_track(dyn, arm, geometry, q_nodes), geometry)
+    out = _evaluate_near(errors.t, _track(dyn, arm, geometry, q_nodes), geometry)
     offset, t_pass = out.lateral_offset, out.pass_time
     crossed = np.isfinite(offset)
     # the remainder at each node's crossing: covariance Sigma_k - m_k m_k^T, mapped by the crossing
@@ -302,18 +302,17 @@ def _flow_gap(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: Nominal
     worst = 0.0
     for s in CHECK_NODES:
         lin = errors.state + s * m
-        out = evaluate_hits(errors.t, *_track(dyn, arm, geometry, lin[None, :, :n]), geometry)
+        out = _evaluate_near(errors.t, _track(dyn, arm, geometry, lin[None, :, :n]), geometry)
         t_lin = out.pass_time[0]
         if not np.isfinite(t_lin):
             return float("inf")
         k_lin = int(np.floor((t_lin - errors.t[0]) / (errors.t[1] - errors.t[0])))
         k0 = max(0, min(k_lin, k_star) - 10)
-        real = rollout_from(arm, nominal, k0, lin[k0], errors.steps)
-        q = np.vstack([lin[:k0, :n], real[:, :n]])[None]
-        ref = evaluate_hits(errors.t, *_track(dyn, arm, geometry, q), geometry)
+        k_end = min(K - 1, max(k_lin, k_star) + 40)
+        real = rollout_from(arm, nominal, k0, lin[k0], errors.steps, k_end)
+        ref = _evaluate_near(errors.t[k0:k_end + 1], _track(dyn, arm, geometry, real[None, :, :n]), geometry)
         gap = abs(float(ref.lateral_offset[0]) - float(out.lateral_offset[0]))
         worst = max(worst, gap if np.isfinite(gap) else float("inf"))
-    assert K == q.shape[1]
     return worst
 
 
@@ -356,6 +355,18 @@ def predict_hit(
     nominal = coasting() if window is None else coasting(window=window)
     return predict_hit_from_nominal(arm, nominal, plan.hit_index, geometry, noise, nodes=nodes,
                                     timestep=timestep)
+
+
+def _evaluate_near(t: Array, track: tuple[Array, Array, Array], geometry: BatBall, margin: float = 0.1):
+    """:func:`evaluate_hits` on the samples from the first at which any trial's bat face is within
+    ``margin`` [m] of the ball's plane (one sample earlier): before it no trial can touch the ball or
+    cross its plane."""
+    pos, normal, face = track
+    d = np.sum((geometry.target - pos) * normal, axis=-1)  # (B, K) the face's distance to the ball
+    near = (np.abs(d) < margin).any(axis=0)
+    first = int(np.argmax(near)) if near.any() else pos.shape[1] - 2
+    k0 = max(0, min(first - 1, pos.shape[1] - 2))
+    return evaluate_hits(t[k0:], pos[:, k0:], normal[:, k0:], face[:, k0:], geometry)
 
 
 def _mixture(w: Array, mean: Array, var: Array) -> tuple[float, float]:

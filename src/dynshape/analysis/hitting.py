@@ -16,6 +16,7 @@ Planar tasks only (two task coordinates): the paper's experiment is planar.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -127,8 +128,18 @@ def bat_frames(arm: Arm, geometry: BatBall, q: ArrayLike) -> tuple[Array, Array]
     return normals.reshape(shape), faces.reshape(shape)
 
 
+_TURNS: weakref.WeakKeyDictionary[Arm, bool] = weakref.WeakKeyDictionary()
+
+
 def _turns_in_plane(arm: Arm) -> bool:
-    """Whether the task frame turns in the (right-handed) task plane by the sum of the joint angles."""
+    """Whether the task frame turns in the (right-handed) task plane by the sum of the joint angles
+    (checked once per arm against Pinocchio, then remembered)."""
+    if arm not in _TURNS:
+        _TURNS[arm] = _check_turns_in_plane(arm)
+    return _TURNS[arm]
+
+
+def _check_turns_in_plane(arm: Arm) -> bool:
     if arm.m != 2 or arm.task_axes[0] == arm.task_axes[1]:
         return False
     plane = np.cross(*[np.eye(3)[a] for a in arm.task_axes])
