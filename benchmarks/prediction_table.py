@@ -22,11 +22,10 @@ import numpy as np
 import dynshape as ds
 from dynshape.analysis import bat_and_ball, predict_hit_from_nominal
 from dynshape.experiments.experiment import ensemble_outcome
-from dynshape.nominal import NominalTorque, nominal_torque
+from dynshape.nominal import coast_after, nominal_torque
 from dynshape.paper import SECTION2_TIME, SECTION2_VARIANCE
 from dynshape.planning import comparison_plan
 from dynshape.planning.comparison import fig3_trajectory
-from dynshape.planning.result import COAST_WINDOW
 from dynshape.trajectory import QuinticTrajectory
 
 READINGS = {
@@ -35,21 +34,6 @@ READINGS = {
     "16 @ 1 ms": ((16.0, 16.0, 16.0), 1e-3),
     "4 @ 0.1 ms": ((4.0, 4.0, 4.0), 1e-4),
 }
-
-
-def _coast(nominal: NominalTorque, window: float = COAST_WINDOW) -> NominalTorque:
-    """A swing that ends at its hit, followed by ``window`` [s] of zero command."""
-    dt, n = nominal.control_period, nominal.q.shape[1]
-    extra = round(window / dt)
-    t = nominal.t[0] + dt * np.arange(nominal.t.size + extra)
-    s = (t[nominal.t.size:] - nominal.t[-1])[:, None]
-    return NominalTorque(
-        t=t, q=np.vstack([nominal.q, nominal.q[-1] + s * nominal.qd[-1]]),
-        qd=np.vstack([nominal.qd, np.repeat(nominal.qd[-1:], extra, axis=0)]),
-        qdd=np.vstack([nominal.qdd, np.zeros((extra, n))]),
-        tau=np.vstack([nominal.tau, np.zeros((extra, n))]),
-        tau_hold=np.vstack([nominal.tau_hold[:-1], np.zeros((extra + 1, n))]), control_period=dt,
-    )
 
 
 def _wilson(p: float, trials: int, z: float = 1.96) -> tuple[float, float]:
@@ -93,7 +77,7 @@ def scenarios(trials: int, seed: int) -> list[tuple[str, str, dict]]:
         plan = plans[name]
         h = plan.hit_index
         swing = QuinticTrajectory.from_boundary(plan.q[0], plan.q[h], plan.swing_duration, qdf=plan.qd[h])
-        nominal = _coast(nominal_torque(vertical, swing))
+        nominal = coast_after(nominal_torque(vertical, swing))
         geo = bat_and_ball(vertical, plan.q[h], shaped.hit_velocity, target=shaped.target)
         row = _row(vertical, nominal, h, geo, noise, trials, seed)
         rows.append(("vertical (gravity), 16 @ 0.1 ms", name, row))

@@ -201,11 +201,30 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         except OutputError as exc:
             raise OutputError(f"{flag}: {exc}") from None
     arm = _arm_from_args(args)
+    robust = args.objective == "hit-probability"
+    if not robust and any(v is not None for v in (args.noise_variance, args.noise_period, args.bat_width,
+                                                  args.ball_diameter)):
+        raise InvalidInputError("--noise-variance, --noise-period, --bat-width and --ball-diameter go with "
+                                "--objective hit-probability")
+    extra: dict[str, Any] = {}
+    if robust:
+        from dynshape.analysis import bat_and_ball
+        from dynshape.paper import NOISE_VARIANCE
+
+        extra["noise"] = _noise_from_args(args, arm.n, default=(NOISE_VARIANCE[0],))
+        if args.bat_width is not None or args.ball_diameter is not None:  # sizes; mounted per candidate
+            middle = (arm.lower_limits + arm.upper_limits) / 2
+            velocity = np.asarray(args.velocity, float)
+            extra["geometry"] = bat_and_ball(arm, middle, velocity, target=args.target,
+                                             bat_width=args.bat_width or 0.024,
+                                             ball_diameter=args.ball_diameter or 0.010)
     plan = plan_hit(arm, args.target, args.velocity, method=args.method, seed=args.seed,
-                    k=_parse_k(args.k))
+                    k=_parse_k(args.k), objective=args.objective, **extra)
     out = plan.save(args.out)
     if args.csv:
         plan.save_csv(args.csv)
+    if robust:
+        return _emit_robust(args, arm, plan, out)
     d = plan.details
     assert d is not None
     stats = {key: float(np.rad2deg(v)) for key, v in plan.alignment_stats.items()}
@@ -249,6 +268,38 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         f"planned in {d.seconds.get('total', float('nan')):.2f} s; wrote {out}",
     ]
     _emit(args, payload, "\n".join(lines))
+    return 0
+
+
+def _emit_robust(args: argparse.Namespace, arm: Any, plan: Any, out: Any) -> int:
+    """Print what the hit-probability planner chose (text, or JSON with --json)."""
+    c = plan.robust
+    check = plan.verify(arm)
+    payload = {
+        "out": str(out), "objective": plan.objective,
+        "predicted_hit_probability": c.predicted_hit_probability, "prediction_valid": c.prediction_valid,
+        "target": plan.target.tolist(), "hit_velocity": plan.hit_velocity.tolist(),
+        "achieved_velocity": plan.achieved_velocity.tolist(),
+        "hitting_configuration_deg": np.rad2deg(c.q_hit).tolist(),
+        "start_configuration_deg": np.rad2deg(c.q_start).tolist(),
+        "duration_s": plan.swing_duration, "path_scale": c.path_scale, "null_speed_rad_s": c.null_speed,
+        "braking_s": float(plan.t[-1] - plan.t_hit),
+        "peak_torque_ratio": dict(zip(plan.joint_names, plan.peak_torque_ratio.tolist())),
+        "evaluations": int(c.history.shape[0]), "verified": check.ok, "failed_checks": list(check.failed),
+    }
+    ratio = ", ".join(f"{n} {r:.3f}" for n, r in zip(plan.joint_names, plan.peak_torque_ratio))
+    text = "\n".join([
+        f"objective hit-probability: predicted P(hit) {100 * c.predicted_hit_probability:.2f} % "
+        f"({'valid' if c.prediction_valid else 'prediction NOT VALID there'}), "
+        f"{c.history.shape[0]} predictions",
+        f"hitting configuration {_fmt(np.rad2deg(c.q_hit), 3)} deg, swing {plan.swing_duration:.3f} s from "
+        f"{_fmt(np.rad2deg(c.q_start), 3)} deg (path scale {c.path_scale:.2f}, "
+        f"null speed {c.null_speed:.2f} rad/s)",
+        f"hitting velocity {_fmt(plan.achieved_velocity)} m/s (asked {_fmt(plan.hit_velocity)}); "
+        f"peak torque / limit: {ratio}",
+        f"checks: {'all passed' if check.ok else 'FAILED ' + ', '.join(check.failed)}; wrote {out}",
+    ])
+    _emit(args, payload, text)
     return 0
 
 
@@ -395,6 +446,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the random search (default 0)")
     p.add_argument("--k", default="auto", metavar="auto|VALUE",
                    help="null-space vector of eq. (6): 'auto' or a number k (k * ones)")
+    p.add_argument("--objective", choices=("paper", "hit-probability"), default="paper",
+                   help="paper (default: u_max along the path) or hit-probability (maximise the predicted "
+                        "P(hit) under the noise below)")
+    p.add_argument("--noise-variance", type=float, nargs="+", default=None, metavar="S2",
+                   help="with hit-probability: per-sample torque-noise variance in N^2 m^2 (default 16)")
+    p.add_argument("--noise-period", type=float, default=None, metavar="SECONDS",
+                   help="with hit-probability: noise sample period in s (default 1e-4)")
+    p.add_argument("--bat-width", type=float, default=None, metavar="M", help="with hit-probability (0.024)")
+    p.add_argument("--ball-diameter", type=float, default=None, metavar="M",
+                   help="with hit-probability (0.010)")
     p.add_argument("--out", required=True, metavar="PATH", help="plan file to write (.npz)")
     p.add_argument("--csv", metavar="PATH", help="also write one CSV row per control period")
     _add_arm_args(p)

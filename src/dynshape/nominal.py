@@ -30,12 +30,14 @@ from dynshape.model import Arm
 from dynshape.trajectory import JointTrajectory, sample_times
 from dynshape.validation import as_positive
 
-__all__ = ["DEFAULT_CONTROL_PERIOD", "NominalTorque", "nominal_torque"]
+__all__ = ["COAST_WINDOW", "DEFAULT_CONTROL_PERIOD", "NominalTorque", "coast_after", "nominal_torque"]
 
 Array = NDArray[np.float64]
 
 #: Default control period in [s] (1 kHz).
 DEFAULT_CONTROL_PERIOD = 1e-3
+#: Time recorded after the nominal hit [s]: the arm coasts (and is braked) in it.
+COAST_WINDOW = 0.12
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(4)
 
 
@@ -86,6 +88,30 @@ class NominalTorque:
     def duration(self) -> float:
         """t[-1] - t[0] in [s]."""
         return float(self.t[-1] - self.t[0])
+
+
+def coast_after(swing: NominalTorque, *, window: float = COAST_WINDOW) -> NominalTorque:
+    """``swing`` (its last sample the hit), then ``window`` [s] in which the controller sends nothing.
+
+    What the experiment sends: the arm coasts after the nominal hit while the motors' noise goes
+    on. The joint samples after the hit are the constant-velocity continuation of the hitting state
+    (indicative only: the zero-torque coast is what is simulated); ``tau`` and ``tau_hold`` are zero
+    from the hit on.
+    """
+    dt, n = swing.control_period, swing.q.shape[1]
+    extra = round(as_positive("window", window) / dt)
+    if extra < 1:
+        raise InvalidInputError(f"`window` must be at least one control period, got {window:g} s")
+    k = swing.t.size
+    t = swing.t[0] + dt * np.arange(k + extra)
+    s = (t[k:] - swing.t[-1])[:, None]
+    zeros = np.zeros((extra, n))
+    return NominalTorque(
+        t=t, q=np.vstack([swing.q, swing.q[-1] + s * swing.qd[-1]]),
+        qd=np.vstack([swing.qd, np.repeat(swing.qd[-1:], extra, axis=0)]),
+        qdd=np.vstack([swing.qdd, zeros]), tau=np.vstack([swing.tau[:-1], np.zeros((extra + 1, n))]),
+        tau_hold=np.vstack([swing.tau_hold[:-1], np.zeros((extra + 1, n))]), control_period=dt,
+    )
 
 
 def nominal_torque(

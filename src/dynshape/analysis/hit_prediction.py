@@ -336,7 +336,7 @@ def predict_hit(
     """Predict the hit of noisy open-loop swings of ``plan`` at ``geometry`` under ``noise``.
 
     The swing is the experiment's: ``tau_hold`` up to the nominal hit, then the arm coasts for
-    ``window`` [s] (default :data:`~dynshape.planning.result.COAST_WINDOW`), as
+    ``window`` [s] (default :data:`~dynshape.nominal.COAST_WINDOW`), as
     :func:`~dynshape.experiments.experiment.run_experiment` runs it. ``noise`` is the same
     :class:`~dynshape.noise.GaussianWhiteNoise` a Monte Carlo takes.
 

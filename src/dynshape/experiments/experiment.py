@@ -29,9 +29,8 @@ from dynshape.analysis.hitting import BatBall, HitOutcome, bat_frames, evaluate_
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.noise import NoiseModel
-from dynshape.nominal import NominalTorque
+from dynshape.nominal import COAST_WINDOW, NominalTorque
 from dynshape.planning import HittingPlan
-from dynshape.planning.result import COAST_WINDOW
 from dynshape.simulation.base import RolloutEngine
 from dynshape.simulation.brake import Brake
 from dynshape.simulation.engines import DEFAULT_ENGINE, check_engine_name

@@ -16,6 +16,7 @@ from dynshape.planning.phase2 import ReferencePath, reference_path
 from dynshape.planning.phase3 import SwingTrajectory, hitting_joint_velocity, swing_trajectory
 from dynshape.planning.plan import plan_from_trajectory, plan_hit
 from dynshape.planning.result import HittingPlan, PlanDetails
+from dynshape.planning.robust import RobustChoice, optimise_hit
 from dynshape.planning.settings import DEFAULT_SETTINGS, PlannerSettings
 from dynshape.planning.verify import Check, PlanCheck, verify_plan
 
@@ -32,6 +33,7 @@ __all__ = [
     "Planar2RIK",
     "PlannerSettings",
     "ReferencePath",
+    "RobustChoice",
     "SearchHistory",
     "SwingTrajectory",
     "TargetIK",
@@ -41,6 +43,7 @@ __all__ = [
     "fig3_trajectory",
     "hitting_configurations",
     "hitting_joint_velocity",
+    "optimise_hit",
     "plan_from_trajectory",
     "plan_hit",
     "project_to_target",

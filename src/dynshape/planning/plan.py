@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from dynshape.analysis import axis_angle
+from dynshape.analysis import BatBall, axis_angle
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
@@ -27,13 +27,16 @@ from dynshape.planning.phase1 import hitting_configurations
 from dynshape.planning.phase2 import reference_path
 from dynshape.planning.phase3 import swing_trajectory
 from dynshape.planning.result import HittingPlan, PlanDetails
+from dynshape.planning.robust import optimise_hit
 from dynshape.planning.settings import DEFAULT_SETTINGS, MOVING_SPEED, PlannerSettings
 from dynshape.trajectory import JointTrajectory
 from dynshape.validation import as_vector
 
-__all__ = ["plan_from_trajectory", "plan_hit"]
+__all__ = ["OBJECTIVES", "plan_from_trajectory", "plan_hit"]
 
 Array = NDArray[np.float64]
+#: What :func:`plan_hit` can optimise.
+OBJECTIVES = ("paper", "hit-probability")
 
 
 def plan_hit(
@@ -47,11 +50,21 @@ def plan_hit(
     control_period: float = DEFAULT_CONTROL_PERIOD,
     settings: PlannerSettings = DEFAULT_SETTINGS,
     ik: TargetIK | None = None,
+    objective: str = "paper",
+    noise: object | None = None,
+    geometry: BatBall | None = None,
+    budget: int = 60,
 ) -> HittingPlan:
-    """Plan the shaped hit of ``target`` (m,) [m] with task velocity ``velocity`` (m,) [m/s].
+    """Plan the hit of ``target`` (m,) [m] with task velocity ``velocity`` (m,) [m/s].
 
     ``method`` is phase 1's search (``'scan'`` or ``'random'``, with ``seed``); ``k`` is eq. (6)'s
     vector (``'auto'``, a scalar or (n,)); ``ik`` overrides the redundancy parametrisation.
+
+    ``objective`` is ``'paper'`` (default: the paper's three phases, u_max along the path; the plan
+    is named ``'shaped'``) or ``'hit-probability'``: the swing that maximises the predicted hit
+    probability under ``noise`` (a :class:`~dynshape.noise.GaussianWhiteNoise`, required) at a bat
+    and ball of ``geometry``'s sizes (default the paper's), within ``budget`` predictions
+    (:func:`~dynshape.planning.robust.optimise_hit`; named ``'robust'``, its choice in ``robust``).
 
     Raises
     ------
@@ -60,6 +73,12 @@ def plan_hit(
     InfeasibleError
         A target out of reach, no hitting configuration, or a speed beyond the torque limits.
     """
+    if objective not in OBJECTIVES:
+        raise InvalidInputError(f"unknown objective '{objective}'; choose one of {', '.join(OBJECTIVES)}")
+    if objective == "hit-probability" and noise is None:
+        raise InvalidInputError("the 'hit-probability' objective needs `noise` (e.g. GaussianWhiteNoise)")
+    if objective == "paper" and (noise is not None or geometry is not None):
+        raise InvalidInputError("`noise` and `geometry` apply to objective='hit-probability' only")
     clock = time.perf_counter()
     p_h, v = _check_request(arm, target, velocity)
     phase1 = hitting_configurations(
@@ -86,7 +105,13 @@ def plan_hit(
                "total": t4 - clock}
     details = PlanDetails(phase1=phase1, family_alignment=align, chosen=chosen,
                           reference=paths[chosen], swing=swing, seconds=seconds)
-    return _with_details(plan, details)
+    paper = _with_details(plan, details)
+    if objective == "paper":
+        return paper
+    best, choice = optimise_hit(arm, paper, noise, geometry=geometry, budget=budget)
+    robust = plan_from_trajectory(arm, best, name="robust", target=p_h, hit_velocity=v,
+                                  control_period=control_period, settings=settings)
+    return replace(robust, robust=choice)
 
 
 def _check_request(arm: Arm, target: ArrayLike, velocity: ArrayLike) -> tuple[Array, Array]:

@@ -24,18 +24,17 @@ from numpy.typing import NDArray
 from dynshape.errors import InvalidInputError
 from dynshape.fileio import atomic_write
 from dynshape.model import Arm
-from dynshape.nominal import NominalTorque
+from dynshape.nominal import COAST_WINDOW, NominalTorque, coast_after
 from dynshape.planning.phase1 import HitFamily, Phase1Result, SearchHistory
 from dynshape.planning.phase2 import ReferencePath
 from dynshape.planning.phase3 import SwingTrajectory
+from dynshape.planning.robust import RobustChoice
 from dynshape.planning.verify import PlanCheck, verify_plan
 from dynshape.trajectory import CubicSplineTrajectory
 
-__all__ = ["COAST_WINDOW", "HittingPlan", "PlanDetails"]
+__all__ = ["HittingPlan", "PlanDetails"]
 
 Array = NDArray[np.float64]
-#: Time recorded after the nominal hit [s]: the arm coasts (and is braked) in it.
-COAST_WINDOW = 0.12
 
 
 @dataclass(frozen=True)
@@ -89,6 +88,10 @@ class HittingPlan:
         Task velocity J q' at the hitting sample (m,) [m/s].
     details
         Phases 1-3 (:class:`PlanDetails`) for a shaped plan, ``None`` for comparisons.
+    robust
+        For a plan of the hit-probability objective, the choice of
+        :func:`~dynshape.planning.robust.optimise_hit` (decision variables, predicted P_hit, the
+        search's history); ``None`` otherwise.
     """
 
     name: str
@@ -103,6 +106,7 @@ class HittingPlan:
     peak_torque_ratio: Array
     achieved_velocity: Array
     details: PlanDetails | None = None
+    robust: RobustChoice | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.nominal, NominalTorque):
@@ -115,6 +119,11 @@ class HittingPlan:
                 raise InvalidInputError(f"`{name}` must have shape {shape}, got {getattr(self, name).shape}")
         if not 0 <= self.hit_index < k or abs(self.t[self.hit_index] - self.t_hit) > 1e-9:
             raise InvalidInputError(f"`t_hit` = {self.t_hit:g} s is not a sample time")
+
+    @property
+    def objective(self) -> str:
+        """``'hit-probability'`` for a plan of the robust planner, else ``'paper'``."""
+        return "hit-probability" if self.robust is not None else "paper"
 
     # -- the sampled motion (read through to the nominal record) ---------------------------------
     @property
@@ -177,27 +186,13 @@ class HittingPlan:
                 "max": float(a.max()) if a.size else float("nan"), "at_hit": float(at_hit)}
 
     def coasting(self, *, window: float = COAST_WINDOW) -> NominalTorque:
-        """What the controller sends in the experiment: ``tau_hold`` up to the hit, then zero for
-        ``window`` [s] (the arm coasts; the motors' noise goes on).
-
-        The nominal joint samples after the hit are the constant-velocity continuation of the hitting
-        state (indicative only: the zero-torque coast is what is simulated).
-        """
-        dt = self.control_period
-        h = self.hit_index
-        extra = round(window / dt)
-        if extra < 1:
-            raise InvalidInputError(f"`window` must be at least one control period, got {window:g} s")
-        t = self.t[0] + dt * np.arange(h + extra + 1)
-        s = (t[h + 1 :] - t[h])[:, None]
-        n = self.q.shape[1]
-        return NominalTorque(
-            t=t, q=np.vstack([self.q[: h + 1], self.q[h] + s * self.qd[h]]),
-            qd=np.vstack([self.qd[: h + 1], np.repeat(self.qd[h : h + 1], extra, axis=0)]),
-            qdd=np.vstack([self.qdd[: h + 1], np.zeros((extra, n))]),
-            tau=np.vstack([self.tau[:h], np.zeros((extra + 1, n))]),
-            tau_hold=np.vstack([self.tau_hold[:h], np.zeros((extra + 1, n))]), control_period=dt,
-        )
+        """What the experiment sends: ``tau_hold`` up to the hit, then nothing for ``window`` [s]
+        (:func:`~dynshape.nominal.coast_after` of the swing)."""
+        h = self.hit_index + 1
+        n = self.nominal
+        swing = NominalTorque(t=n.t[:h], q=n.q[:h], qd=n.qd[:h], qdd=n.qdd[:h], tau=n.tau[:h],
+                              tau_hold=n.tau_hold[:h], control_period=n.control_period)
+        return coast_after(swing, window=window)
 
     # -- checking and files ---------------------------------------------------------------------
     def verify(self, arm: Arm, **tolerances: float) -> PlanCheck:
@@ -247,6 +242,7 @@ class HittingPlan:
         return HittingPlan(
             name=str(a["name"]), joint_names=tuple(str(s) for s in a["joint_names"]),
             t_hit=float(a["t_hit"]), nominal=nominal, details=_details(a) if "family_q" in a else None,
+            robust=_robust(a) if "robust_scalars" in a else None,
             **{name: np.asarray(a[name], dtype=float) for name in _CORE},
         )
 
@@ -262,6 +258,12 @@ def _arrays(plan: HittingPlan) -> dict[str, Any]:
     out: dict[str, Any] = {name: getattr(plan, name) for name in (*_MOTION, *_CORE)}
     out.update(name=np.array(plan.name), joint_names=np.array(plan.joint_names),
                t_hit=np.array(plan.t_hit), control_period=np.array(plan.control_period))
+    if plan.robust is not None:
+        c = plan.robust
+        out.update(robust_scalars=np.array([c.parameter, c.branch, c.path_scale, c.duration, c.null_speed,
+                                            c.predicted_hit_probability, float(c.prediction_valid)]),
+                   robust_q_start=c.q_start, robust_q_hit=c.q_hit, robust_qd_hit=c.qd_hit,
+                   robust_history=c.history)
     d = plan.details
     if d is None:
         return out
@@ -286,6 +288,14 @@ def _arrays(plan: HittingPlan) -> dict[str, Any]:
     out.update({f"history_{n}": getattr(d.phase1.history, n) for n in _HISTORY})
     out.update({f"reference_{n}": getattr(d.reference, n) for n in _REFERENCE})
     return out
+
+
+def _robust(a: dict[str, np.ndarray]) -> RobustChoice:
+    r, b, lam, T, alpha, p, valid = (float(x) for x in a["robust_scalars"])
+    return RobustChoice(parameter=r, branch=int(b), path_scale=lam, duration=T, null_speed=alpha,
+                        q_start=a["robust_q_start"], q_hit=a["robust_q_hit"], qd_hit=a["robust_qd_hit"],
+                        predicted_hit_probability=p, prediction_valid=bool(valid),
+                        history=a["robust_history"])
 
 
 def _details(a: dict[str, np.ndarray]) -> PlanDetails:
