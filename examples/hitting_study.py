@@ -11,9 +11,9 @@ import numpy as np
 
 import dynshape as ds
 from dynshape.experiments.experiment import MonteCarloSettings, run_experiment
-from dynshape.experiments.hitting import bat_and_ball
+from dynshape.analysis.hitting import bat_and_ball
 from dynshape.planning import comparison_plan, plan_hit
-from dynshape.simulation.noise import GaussianWhiteNoise
+from dynshape.noise import GaussianWhiteNoise
 
 
 def main() -> None:
