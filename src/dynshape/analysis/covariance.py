@@ -274,8 +274,25 @@ class ErrorPrediction:
         return k
 
 
-def predict_errors(arm: Arm, nominal: NominalTorque, noise: object, *, timestep: float | None = None
-                   ) -> ErrorPrediction:
+def _check_steps(steps: object, arm: Arm, nominal: NominalTorque, h: float) -> None:
+    if not isinstance(steps, LinearSteps):
+        raise InvalidInputError(f"`steps` must be a LinearSteps, got {type(steps).__name__}")
+    n = arm.n
+    start = np.concatenate([nominal.q[0], nominal.qd[0]])
+    same = (steps.x.shape == (nominal.t.size, 2 * n) and abs(steps.timestep - h) <= _RATIO_TOL * h
+            and np.array_equal(steps.x[0], start))
+    if same:  # and the first control period under this nominal's torque lands where they say
+        model, data = arm.model, arm.model.createData()
+        q, v = start[:n].astype(float), start[n:].astype(float)
+        for _ in range(steps.steps_per_sample):
+            q, v = _rk4_step(model, data, q, v, nominal.tau_hold[0], steps.timestep)
+        same = bool(np.allclose(np.concatenate([q, v]), steps.x[1], rtol=0.0, atol=1e-12))
+    if not same:
+        raise InvalidInputError("`steps` is the linearisation of another nominal or plant step")
+
+
+def predict_errors(arm: Arm, nominal: NominalTorque, noise: object, *, timestep: float | None = None,
+                   steps: LinearSteps | None = None) -> ErrorPrediction:
     """Predict the error covariance of open-loop trials of ``nominal`` under ``noise`` (module docs).
 
     Parameters
@@ -290,18 +307,26 @@ def predict_errors(arm: Arm, nominal: NominalTorque, noise: object, *, timestep:
         object a Monte Carlo would take.
     timestep
         Plant step h [s] (default: the control period).
+    steps
+        ``linearise_steps(arm, nominal, timestep=timestep)`` when the caller already has it (the
+        linearisation does not depend on the noise, so predictions of one nominal under several
+        noise models can share it); checked against the nominal's size, start, plant step and first
+        control period only.
 
     Raises
     ------
     InvalidInputError
         A nominal for another arm, a noise model that is not Gaussian white noise, a step that
-        does not divide the control period.
+        does not divide the control period, ``steps`` of another nominal.
     """
     if not isinstance(arm, Arm):
         raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
     h, _ = _steps_per_sample(nominal, timestep) if isinstance(nominal, NominalTorque) else (0.0, 0)
     W, hold = _noise_blocks(noise, arm.n, h if h else nominal.control_period)
-    steps = linearise_steps(arm, nominal, timestep=timestep)
+    if steps is None or not isinstance(nominal, NominalTorque):
+        steps = linearise_steps(arm, nominal, timestep=timestep)
+    else:
+        _check_steps(steps, arm, nominal, h)
     sigma = propagate(steps, W, hold)
     n = arm.n
     dyn = Dynamics(arm)

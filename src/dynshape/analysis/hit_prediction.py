@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from scipy.special import ndtr
 
 from dynshape.analysis.controllability import axis_angle
-from dynshape.analysis.covariance import ErrorPrediction, predict_errors, rollout_from
+from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, predict_errors, rollout_from
 from dynshape.analysis.hitting import BatBall, bat_frames, evaluate_hits
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InvalidInputError
@@ -182,6 +182,7 @@ def predict_hit_from_nominal(
     *,
     nodes: int = DEFAULT_NODES,
     timestep: float | None = None,
+    steps: LinearSteps | None = None,
 ) -> HitPrediction:
     """Predict the hit of open-loop trials of ``nominal`` (swing, then coasting) at ``geometry``.
 
@@ -202,6 +203,8 @@ def predict_hit_from_nominal(
         Gauss-Hermite nodes of the timing variable.
     timestep
         Plant step [s] (default: the control period).
+    steps
+        The nominal's linearisation, when the caller has it (see :func:`predict_errors`).
     """
     if not isinstance(geometry, BatBall):
         raise InvalidInputError(
@@ -210,7 +213,7 @@ def predict_hit_from_nominal(
     if arm.m != 2:
         raise InvalidInputError(f"the hit prediction is planar: needs 2 task axes, the arm has {arm.m}")
     count = as_count("nodes", nodes, minimum=3)
-    errors = predict_errors(arm, nominal, noise, timestep=timestep)
+    errors = predict_errors(arm, nominal, noise, timestep=timestep, steps=steps)
     K, n = errors.t.size, arm.n
     if not (isinstance(hit_index, (int, np.integer)) and 0 < hit_index < K - 1):
         raise InvalidInputError(
@@ -332,13 +335,16 @@ def predict_hit(
     window: float | None = None,
     nodes: int = DEFAULT_NODES,
     timestep: float | None = None,
+    steps: LinearSteps | None = None,
 ) -> HitPrediction:
     """Predict the hit of noisy open-loop swings of ``plan`` at ``geometry`` under ``noise``.
 
     The swing is the experiment's: ``tau_hold`` up to the nominal hit, then the arm coasts for
     ``window`` [s] (default :data:`~dynshape.planning.result.COAST_WINDOW`), as
     :func:`~dynshape.experiments.experiment.run_experiment` runs it. ``noise`` is the same
-    :class:`~dynshape.noise.GaussianWhiteNoise` a Monte Carlo takes.
+    :class:`~dynshape.noise.GaussianWhiteNoise` a Monte Carlo takes. ``steps``: the coasting
+    nominal's :func:`~dynshape.analysis.covariance.linearise_steps`, when the caller predicts the
+    same plan under several noise models.
 
     Raises
     ------
@@ -354,7 +360,7 @@ def predict_hit(
         )
     nominal = coasting() if window is None else coasting(window=window)
     return predict_hit_from_nominal(arm, nominal, plan.hit_index, geometry, noise, nodes=nodes,
-                                    timestep=timestep)
+                                    timestep=timestep, steps=steps)
 
 
 def _mixture(w: Array, mean: Array, var: Array) -> tuple[float, float]:
