@@ -11,9 +11,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dynshape.analysis import predict_hit
 from dynshape.cli import build_parser, main
 from dynshape.errors import InvalidInputError
-from dynshape.experiments.study import EXPERIMENT_NAMES, MonteCarloSettings, StudyConfig, run_study
+from dynshape.experiments.experiment import coasting_outcome
+from dynshape.experiments.study import (
+    CONFIGURED,
+    EXPERIMENT_NAMES,
+    MonteCarloSettings,
+    StudyConfig,
+    run_study,
+)
 from dynshape.planning.settings import DEFAULT_SETTINGS
 from dynshape.report.markdown import render_markdown, write_report
 
@@ -157,3 +165,59 @@ def test_reproduce_command_end_to_end(tmp_path):
     payload = json.loads(proc.stdout)
     assert Path(payload["out"]) == out and set(payload["results"]) == set(EXPERIMENT_NAMES)
     assert "[9/9]" in proc.stderr and (out / "report.md").exists()
+
+
+def test_predictions_stand_beside_every_simulated_cell(study, tmp_path):
+    out = write_report(study, tmp_path / "rep")
+    summary = json.loads((out / "summary.json").read_text())
+    pred = summary["prediction"]
+    assert set(pred) == {CONFIGURED, *study.readings, "sweep"}
+    for reading in (CONFIGURED, *study.readings):
+        sim = summary["results"] if reading == CONFIGURED else summary["readings"][reading]
+        for name in EXPERIMENT_NAMES:
+            p = pred[reading][name]
+            assert 0.0 <= p["hit_probability"] <= 1.0 and isinstance(p["valid"], bool)
+            assert p["simulated_hit_rate"] == sim[name]["hit_rate"]  # after-hit: the coasting trials
+            assert p["simulated_lateral_std_mm"] == sim[name]["lateral_offset_mm"]["std"]
+            assert {"lateral_offset_mm", "timing_std_ms", "ball_direction_std_deg", "flags"} <= set(p)
+    for name in EXPERIMENT_NAMES:
+        rates = pred["sweep"][name]
+        assert len(rates) == len(study.config.sweep_scales) and all(0.0 <= r <= 1.0 for r in rates)
+        assert rates[-1] == pred[CONFIGURED][name]["hit_probability"]  # scale 1 is the configured noise
+    assert "prediction" in summary["seconds"]
+    s2 = study.section2_prediction
+    assert s2 is not None and s2.task_covariance.shape == (study.section2[-1].nominal.t.size, 2, 2)
+    report = (out / "report.md").read_text()
+    assert "### Predicted and simulated" in report and "Gauss-Hermite" in report
+    assert report.count("| configured (σ²") == len(EXPERIMENT_NAMES)
+
+
+def test_the_shared_linearisation_changes_no_prediction(study):
+    arm, plan, geo = study.arm, study.plans["baseline"], study.geometries["baseline"]
+    fresh = predict_hit(arm, plan, geo, study.config.noise(arm.n))
+    stored = study.predictions[CONFIGURED]["baseline"]
+    assert fresh.hit_probability == stored.hit_probability
+    np.testing.assert_array_equal(fresh.errors.state_covariance, stored.errors.state_covariance)
+    with pytest.raises(InvalidInputError, match="another nominal"):
+        predict_hit(arm, plan, geo, study.config.noise(arm.n),
+                    steps=study.predictions[CONFIGURED]["shaped"].errors.steps)
+
+
+def test_predicted_hit_rate_of_the_shaped_swing_agrees_with_50_trials(study):
+    arm, plan, geo = study.arm, study.plans["shaped"], study.geometries["shaped"]
+    _, outcome = coasting_outcome(arm, plan, geo, study.config.noise(arm.n), mc=MonteCarloSettings(trials=50))
+    predicted = study.predictions[CONFIGURED]["shaped"]
+    assert predicted.valid
+    assert abs(predicted.hit_probability - outcome.hit_rate) <= 0.1
+
+
+def test_prediction_flags_are_shortened_for_the_table():
+    from dynshape.report.markdown import _short_flag
+
+    flags = (
+        "5.2 % of the trials never reach the ball's plane within the window (counted as misses)",
+        "the timing spread (30.1 ms) is far from its linear value (12.0 ms): strongly nonlinear crossing",
+        "the linear flow misses the real one's crossing by inf mm at 2 sigma of the timing: the dynamics "
+        "are nonlinear over the timing spread",
+    )
+    assert [_short_flag(f) for f in flags] == ["5.2 % never cross", "nonlinear timing", "flow gap ∞ mm"]

@@ -8,7 +8,11 @@
 - the other readings of the paper's noise (σ² = (16, 16, 0); Δ_n = 1 ms), a sweep of hit rate
   against noise intensity, the braking-trigger ablation, and a check of the fast hit evaluator
   against MuJoCo's own contact on the same trials;
-- phase 1's randomized search (for Fig. 5(a)), beside the scan the plan used.
+- phase 1's randomized search (for Fig. 5(a)), beside the scan the plan used;
+- the prediction without a Monte Carlo (DESIGN §7) beside every simulated cell: the hit
+  (:func:`~dynshape.analysis.predict_hit`) of every trajectory under every noise reading and sweep
+  scale, on the same geometry and noise object as its Monte Carlo, and the error covariance
+  (:func:`~dynshape.analysis.predict_errors`) of the section II-B motion.
 
 Each trajectory's coasting trials under the configured noise (what the ``after-hit`` trigger, the
 sweep at scale 1 and the contact check all judge) are rolled out once and reused.
@@ -26,7 +30,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynshape import paper
-from dynshape.analysis import singular_directions
+from dynshape.analysis import ErrorPrediction, HitPrediction, predict_errors, predict_hit, singular_directions
+from dynshape.analysis.covariance import linearise_steps
 from dynshape.analysis.hitting import BatBall, HitOutcome, bat_and_ball
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.experiment import (
@@ -48,6 +53,7 @@ from dynshape.simulation.ensemble import Ensemble
 from dynshape.validation import as_count, as_positive, as_vector
 
 __all__ = [
+    "CONFIGURED",
     "EXPERIMENT_NAMES",
     "ContactCheck",
     "MonteCarloSettings",
@@ -60,6 +66,9 @@ Array = NDArray[np.float64]
 
 #: The trajectories of the experiment, in report order.
 EXPERIMENT_NAMES = ("shaped", "baseline", "hit-config-only")
+
+#: The key of the configured noise reading in :attr:`StudyResult.predictions`.
+CONFIGURED = "configured"
 
 
 @dataclass(frozen=True)
@@ -167,6 +176,12 @@ class StudyResult:
     ``phase1_random`` is phase 1's randomized search at the shaped plan's target and direction
     (seed ``config.mc.seed``), and ``phase1_u_max`` the u_max (m,) at each of its families'
     configurations, for Fig. 5(a).
+
+    ``predictions[reading][trajectory]`` is the predicted hit of that trajectory's coasting trials
+    under that noise reading: :data:`CONFIGURED` for the configured noise, then the labels of
+    ``readings``. ``sweep_predicted_hit_rate[trajectory]`` is the predicted hit rate at every sweep
+    scale, beside ``sweep_hit_rate``. ``section2_prediction`` is the predicted error covariance of
+    the section II-B motion under its noise (Fig. 4's ellipses).
     """
 
     config: StudyConfig
@@ -183,7 +198,31 @@ class StudyResult:
     phase1_random: Phase1Result
     phase1_u_max: tuple[Array, ...]
     engine: str
+    predictions: dict[str, dict[str, HitPrediction]] = field(default_factory=dict)
+    sweep_predicted_hit_rate: dict[str, Array] = field(default_factory=dict)
+    section2_prediction: ErrorPrediction | None = None
     seconds: dict[str, float] = field(default_factory=dict)
+
+    def simulated_stats(self, reading: str) -> dict[str, dict[str, object]]:
+        """The Monte Carlo statistics the predictions of ``reading`` stand beside: the coasting trials
+        (what the ``after-hit`` trigger decides on, whatever trigger the experiment ran with)."""
+        return self.ablation["after-hit"] if reading == CONFIGURED else self.readings[reading]
+
+    def prediction_summary(self) -> dict[str, object]:
+        """``{reading: {trajectory: HitPrediction.summary() + simulated_hit_rate,
+        simulated_lateral_std_mm}}`` and ``{"sweep": {trajectory: [predicted hit rate per scale]}}``."""
+        out: dict[str, object] = {}
+        for reading, row in self.predictions.items():
+            sim = self.simulated_stats(reading)
+            out[reading] = {
+                name: pred.summary() | {
+                    "simulated_hit_rate": sim[name]["hit_rate"],
+                    "simulated_lateral_std_mm": sim[name]["lateral_offset_mm"]["std"],  # type: ignore[index]
+                }
+                for name, pred in row.items()
+            }
+        out["sweep"] = {k: v.tolist() for k, v in self.sweep_predicted_hit_rate.items()}
+        return out
 
     def summary(self) -> dict[str, object]:
         """The JSON summary (DESIGN §5 keys and more)."""
@@ -225,7 +264,7 @@ class StudyResult:
             "brake_ablation": self.ablation,
             "contact_check": {name: c.summary() for name, c in self.contact.items()},
             "seconds": self.seconds,
-        }
+        } | ({"prediction": self.prediction_summary()} if self.predictions else {})
 
 
 def _section2_keys(result: Section2Result) -> dict[str, object]:
@@ -320,10 +359,11 @@ def run_study(
 
     stage("the other readings of the paper's noise")
     readings: dict[str, dict[str, dict[str, object]]] = {}
+    reading_noise: dict[str, GaussianWhiteNoise] = {CONFIGURED: noise}
     for label, var, period in _readings(arm.n, cfg):
-        alt = replace(cfg, noise_variance=var, noise_period=period)
+        reading_noise[label] = replace(cfg, noise_variance=var, noise_period=period).noise(arm.n)
         readings[label] = {
-            name: outcome_stats(coasting_outcome(arm, plans[name], geometries[name], alt.noise(arm.n),
+            name: outcome_stats(coasting_outcome(arm, plans[name], geometries[name], reading_noise[label],
                                                  mc=mc)[1])
             for name in EXPERIMENT_NAMES
         }
@@ -332,8 +372,10 @@ def run_study(
     stage(f"noise sweep: {len(cfg.sweep_scales)} intensities x {len(EXPERIMENT_NAMES)} trajectories")
     intensity = np.array([float(np.mean(noise.intensity)) * s for s in cfg.sweep_scales])
     rates: dict[str, Array] = {n: np.empty(len(cfg.sweep_scales)) for n in EXPERIMENT_NAMES}
+    sweep_noise: list[GaussianWhiteNoise] = []
     for i, scale in enumerate(cfg.sweep_scales):
         scaled = GaussianWhiteNoise(noise.variance * scale, period=noise.period)
+        sweep_noise.append(scaled)
         same = _same_noise(scaled, noise)  # scale 1: the configured noise, whose trials we have
         for name in EXPERIMENT_NAMES:
             if same:
@@ -357,11 +399,31 @@ def run_study(
     contact = {n: _mujoco_contact(arm, plans[n], geometries[n], coasting[n][1], cfg)
                for n in EXPERIMENT_NAMES}
     lap("contact_check")
+
+    # The predictions, on each cell's own geometry and noise object (no stage of their own: they
+    # take about a second). The linearisation of a coasting swing does not depend on the noise.
+    steps = {n: linearise_steps(arm, plans[n].coasting()) for n in EXPERIMENT_NAMES}
+    predictions = {
+        label: {n: predict_hit(arm, plans[n], geometries[n], noise_of, steps=steps[n])
+                for n in EXPERIMENT_NAMES}
+        for label, noise_of in reading_noise.items()
+    }
+    predicted_rates: dict[str, Array] = {n: np.empty(len(cfg.sweep_scales)) for n in EXPERIMENT_NAMES}
+    for i, scaled in enumerate(sweep_noise):
+        same = _same_noise(scaled, noise)  # scale 1: the configured reading's prediction
+        for n in EXPERIMENT_NAMES:
+            pred = (predictions[CONFIGURED][n] if same
+                    else predict_hit(arm, plans[n], geometries[n], scaled, steps=steps[n]))
+            predicted_rates[n][i] = pred.hit_probability
+    s2 = section2[-1]
+    section2_prediction = predict_errors(arm, s2.nominal, s2.ensemble.noise)
+    lap("prediction")
     return StudyResult(
         config=cfg, arm=arm, plans=plans, geometries=geometries, section2=section2,
         experiments=experiments, readings=readings, sweep_intensity=intensity, sweep_hit_rate=rates,
         ablation=ablation, contact=contact, phase1_random=phase1_random, phase1_u_max=phase1_u_max,
-        engine=mc.engine_name, seconds=seconds,
+        engine=mc.engine_name, predictions=predictions, sweep_predicted_hit_rate=predicted_rates,
+        section2_prediction=section2_prediction, seconds=seconds,
     )
 
 

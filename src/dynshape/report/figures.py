@@ -12,7 +12,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from dynshape.experiments.study import EXPERIMENT_NAMES, StudyResult
+from dynshape.experiments.study import CONFIGURED, EXPERIMENT_NAMES, StudyResult
 from dynshape.report import plots
 
 __all__ = ["FIGURES", "write_figures"]
@@ -37,10 +37,17 @@ def fig3(study: StudyResult):
 def fig4(study: StudyResult):
     """Fig. 4: error clouds at t = 0.18 s and at the goal, with u_max and the principal axis."""
     s2 = study.section2[-1]
+    pred = study.section2_prediction
     fig, axes = plt.subplots(1, 2, figsize=(9.0, 4.5), layout="constrained")
     for ax, point in zip(axes, s2.points):
+        predicted = None
+        if pred is not None:  # the noise-free plant motion about the cloud's origin, and its covariance
+            k = pred.index(point.t)
+            predicted = (pred.position[k] - s2.ensemble.nominal_position[s2.ensemble.sample_index(point.t)],
+                         pred.task_covariance[k])
         plots.error_cloud(
-            s2.ensemble.errors_at(point.t), point.u_max, principal_axis=point.principal_axis, ax=ax,
+            s2.ensemble.errors_at(point.t), point.u_max, principal_axis=point.principal_axis,
+            predicted=predicted, ax=ax,
             title=f"t = {point.t:.2f} s: {point.angle_deg:.2f}° from u_max, {point.elongation:.1f}× long",
         )
     fig.suptitle(f"Fig. 4: end-point error, {s2.ensemble.trials} trials, σ² = 4 N²m² per joint")
@@ -112,13 +119,22 @@ def fig6(study: StudyResult):
 
 
 def _loci(study: StudyResult, name: str, *, window: float | None, ax=None, verdict: str = "fast",
-          prefix: str = ""):
+          prefix: str = "", band: bool = False):
     ex = study.experiments[name]
     hit = ex.outcome.hit if verdict == "fast" else study.contact[name].mujoco_hit
     geo = study.geometries[name]
+    pred = study.predictions.get(CONFIGURED, {}).get(name) if band else None
+    title = f"{prefix}{name}: {int(hit.sum())}/{hit.size} hits"
+    if pred is not None:
+        title += f", predicted {100 * pred.hit_probability:.0f} %"
+    if pred is None:
+        return plots.loci(ex.ensemble.position, hit, ex.plan.p[: ex.plan.hit_index + 1], geo.target,
+                          ball_radius=geo.ball_radius, window=window, ax=ax, title=title)
+    half = 2 * pred.errors.std_across
     return plots.loci(ex.ensemble.position, hit, ex.plan.p[: ex.plan.hit_index + 1], geo.target,
-                      ball_radius=geo.ball_radius, window=window, ax=ax,
-                      title=f"{prefix}{name}: {int(hit.sum())}/{hit.size} hits")
+                      ball_radius=geo.ball_radius, window=window, ax=ax, title=title,
+                      band=(pred.errors.position, half),
+                      band_label=f"predicted ±2σ across (±{1e3 * half[ex.plan.hit_index]:.0f} mm at the hit)")
 
 
 def fig7(study: StudyResult):
@@ -135,7 +151,7 @@ def fig10(study: StudyResult):
     """Fig. 10: at the ball, (a) shaped and (b) baseline, hits as MuJoCo's contact saw them."""
     fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.8), layout="constrained")
     for ax, name, tag in zip(axes, ("shaped", "baseline"), "ab"):
-        _loci(study, name, window=0.05, ax=ax, verdict="mujoco", prefix=f"({tag}) ")
+        _loci(study, name, window=0.05, ax=ax, verdict="mujoco", prefix=f"({tag}) ", band=True)
     fig.suptitle("Fig. 10: end-point loci near the ball (MuJoCo plant with bat and ball)")
     return fig
 
@@ -165,6 +181,7 @@ def noise_sweep(study: StudyResult):
     return plots.sweep(
         study.sweep_intensity, {n: 100 * study.sweep_hit_rate[n] for n in EXPERIMENT_NAMES},
         marks=marks, points=points, xlabel="noise intensity σ²Δn, mean over joints [N² m² s]",
+        predicted={n: 100 * study.sweep_predicted_hit_rate[n] for n in study.sweep_predicted_hit_rate},
         title=f"Hit rate against torque-noise intensity ({cfg.mc.trials} trials per point)",
     )
 
@@ -181,7 +198,8 @@ def brake_ablation(study: StudyResult):
 FIGURES = {
     "fig3_path_umax": (fig3, "Fig. 3 — the comparison motion of §II-B and u_max along its path."),
     "fig4_error_clouds": (fig4, "Fig. 4 — end-point errors at t = 0.18 s and at the goal with the "
-                                "u_max line (red) and the errors' principal axis (dashed)."),
+                                "u_max line (red), the errors' principal axis (dashed) and the "
+                                "predicted 2σ ellipse of the linear covariance (orange)."),
     "fig5a_phase1": (fig5a, "Fig. 5(a) — phase 1: the randomized search and the hitting "
                             "configurations with u_max."),
     "fig5b_reference_path": (fig5b, "Fig. 5(b) — phase 2: the reference path with u_max."),
@@ -190,9 +208,11 @@ FIGURES = {
     "fig7_loci_shaped": (fig7, "Fig. 7 — loci of the end-point, shaped trajectory (green hit, red miss)."),
     "fig8_loci_baseline": (fig8, "Fig. 8 — loci of the end-point, baseline trajectory."),
     "fig10_loci_at_ball": (fig10, "Fig. 10 — loci near the ball, hits by MuJoCo contact: "
-                                  "(a) shaped, (b) baseline."),
+                                  "(a) shaped, (b) baseline; shaded: the predicted ±2σ "
+                                  "across the noise-free path."),
     "fig11_ball_directions": (fig11, "Fig. 11 — directions of the balls hit with dynamics shaping."),
-    "noise_sweep": (noise_sweep, "Hit rate against noise intensity, the paper's readings marked."),
+    "noise_sweep": (noise_sweep, "Hit rate against noise intensity, simulated (solid) "
+                                 "and predicted (dashed), the paper's readings marked."),
     "brake_ablation": (brake_ablation, "Hit rates with the after-hit and the nominal braking trigger."),
 }
 

@@ -13,13 +13,14 @@ at all, and an existing one is replaced only with ``force=True``):
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 
 from dynshape import paper
 from dynshape.analysis import axis_angle, singular_directions
-from dynshape.experiments.study import EXPERIMENT_NAMES, StudyResult
+from dynshape.experiments.study import CONFIGURED, EXPERIMENT_NAMES, StudyResult
 from dynshape.fileio import atomic_folder
 
 __all__ = ["DEFAULT_OUT", "render_markdown", "write_report"]
@@ -158,12 +159,63 @@ def render_markdown(study: StudyResult, captions: dict[str, str]) -> str:
         d = c["direction_difference_deg"]
         lines.append(f"| {name} | {100 * c['agreement']:.1f} % | {c['fast_hits']} / {c['mujoco_hits']} | "
                      f"{_deg(d['median'], 2)} / {_deg(d['max'], 2)} |")
+    lines += _prediction_table(study, s)
     lines += ["", "## Readings and choices (DESIGN §4)", "", *_choices(study), "", "## Figures", ""]
     for file, caption in captions.items():
         lines += [f"![{caption}]({file})", "", f"*{caption}*", ""]
     lines += ["## Timing", "", "| stage | seconds |", "|---|---|"]
     lines += [f"| {k} | {v:.1f} |" for k, v in s["seconds"].items()]
     return "\n".join(lines) + "\n"
+
+
+def _prediction_table(study: StudyResult, s: dict) -> list[str]:
+    """The predicted hit beside the simulated one for every (reading, trajectory)."""
+    if "prediction" not in s:
+        return []
+    cfg = study.config
+    lines = [
+        "", "### Predicted and simulated", "",
+        "The prediction needs no Monte Carlo (DESIGN §7): the plant's RK4 step, linearised along each "
+        "coasting swing, carries the torque noise's covariance to the ball (linear covariance); the arrival "
+        "time, the one strongly nonlinear variable, is integrated by Gauss-Hermite quadrature through the "
+        "exact bat-ball crossing, and the rest of the error shifts the lateral offset as a Gaussian. Each "
+        "cell is predicted on the same plan, bat, ball and noise object as its Monte Carlo "
+        f"(all {len(s['prediction']) - 1} readings and the sweep in "
+        f"{s['seconds'].get('prediction', float('nan')):.1f} s). The Monte Carlo ({cfg.mc.trials} coasting "
+        "trials; braking does not decide them) is the judge: a simulated rate p carries a standard error "
+        f"of about √(p(1−p)/{cfg.mc.trials}). Verdict: `valid`, or why the linear method should not be "
+        "trusted there.",
+        "",
+        "| reading | trajectory | predicted P_hit | simulated hit rate | lateral std predicted | "
+        "simulated | verdict |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for reading, row in s["prediction"].items():
+        if reading == "sweep":
+            continue
+        label = (f"configured (σ² = {tuple(cfg.noise_variance)} at Δn = {cfg.noise_period * 1e3:g} ms)"
+                 if reading == CONFIGURED else reading)
+        for name, p in row.items():
+            verdict = "valid" if p["valid"] else "not valid: " + "; ".join(_short_flag(f) for f in p["flags"])
+            lines.append(
+                f"| {label} | {name} | {100 * p['hit_probability']:.1f} % | "
+                f"{100 * p['simulated_hit_rate']:.0f} % | {_mm(p['lateral_offset_mm']['std'])} | "
+                f"{_mm(p['simulated_lateral_std_mm'])} | {verdict} |"
+            )
+    return lines
+
+
+def _short_flag(flag: str) -> str:
+    """A :class:`~dynshape.analysis.HitPrediction` flag in a few words."""
+    if "never reach the ball's plane" in flag:
+        pct = re.match(r"\s*([\d.]+ %)", flag)
+        return f"{pct.group(1) if pct else 'some'} never cross"
+    if "linear flow misses" in flag:  # before "timing spread", which its text also contains
+        gap = re.search(r"by (\S+ mm)", flag)
+        return f"flow gap {gap.group(1).replace('inf ', '∞ ')}" if gap else "flow gap"
+    if "timing spread" in flag:
+        return "nonlinear timing"
+    return re.split(r"[:(]", flag, maxsplit=1)[0].strip()
 
 
 def _fmt_deg(q: list[float]) -> str:

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 __all__ = [
     "ball_directions",
     "bars",
+    "covariance_ellipse",
     "error_cloud",
     "joint_trajectories",
     "loci",
@@ -59,6 +60,17 @@ def _finish(ax: Axes, xlabel: str | None, ylabel: str, title: str, *, grid: str 
     ax.legend(loc="best", fontsize=8)
     if title:
         ax.set_title(title)
+
+
+def covariance_ellipse(ax: Axes, center: ArrayLike, covariance: ArrayLike, *, sigmas: float = 2.0,
+                       scale: float = 1.0, **style) -> None:
+    """The ``sigmas``-sigma ellipse of a 2 x 2 ``covariance`` around ``center``, both times ``scale``."""
+    vals, vecs = np.linalg.eigh(np.asarray(covariance, float))
+    th = np.linspace(0.0, 2 * np.pi, 121)
+    circle = np.stack([np.cos(th), np.sin(th)])
+    pts = (vecs * np.sqrt(np.maximum(vals, 0.0))) @ circle * sigmas
+    c = np.asarray(center, float)
+    ax.plot(scale * (c[0] + pts[0]), scale * (c[1] + pts[1]), **style)
 
 
 def path_with_directions(
@@ -102,15 +114,23 @@ def error_cloud(
     u_max: ArrayLike,
     *,
     principal_axis: ArrayLike | None = None,
+    predicted: tuple[ArrayLike, ArrayLike] | None = None,
     ax: Axes | None = None,
     title: str = "",
 ) -> Figure:
-    """Position errors (B, 2) [m] around the nominal point, drawn in [mm], with the u_max line."""
+    """Position errors (B, 2) [m] around the nominal point, drawn in [mm], with the u_max line.
+
+    ``predicted = (mean (2,) [m], covariance (2, 2) [m^2])`` adds the predicted 2-sigma ellipse.
+    """
     fig, ax = new_axes(ax, size=(4.5, 4.5))
     e = np.asarray(errors, float) * _MM
     u = np.asarray(u_max, float)
     ax.plot(e[:, 0], e[:, 1], "x", color="C0", ms=4, alpha=0.6, label=f"error, {len(e)} trials")
     reach = max(float(np.abs(e).max()) * 1.2, 1e-3)
+    if predicted is not None:
+        mean, cov = (np.asarray(a, float) for a in predicted)
+        reach = max(reach, 1.1 * _MM * float(np.max(np.abs(mean) + 2 * np.sqrt(np.diag(cov)))))
+        covariance_ellipse(ax, mean, cov, scale=_MM, color="C1", lw=1.8, label="predicted 2σ ellipse")
     ax.plot([-reach * u[0], reach * u[0]], [-reach * u[1], reach * u[1]], "-", color="C3", label="u_max")
     if principal_axis is not None:
         a = np.asarray(principal_axis, float)
@@ -171,14 +191,31 @@ def loci(
     target: ArrayLike,
     *,
     ball_radius: float,
+    band: tuple[ArrayLike, ArrayLike] | None = None,
+    band_label: str = "predicted ±2σ across",
     ax: Axes | None = None,
     window: float | None = None,
     title: str = "",
 ) -> Figure:
-    """End-point loci (B, K, 2) [m] of noisy trials, hits and misses told apart, the nominal path."""
+    """End-point loci (B, K, 2) [m] of noisy trials, hits and misses told apart, the nominal path.
+
+    ``band = (path (K, 2) [m], half width (K,) [m])`` shades a band of that half width across the
+    path (along its normal), e.g. the predicted ±2σ; NaN widths are left out.
+    """
     fig, ax = new_axes(ax, size=(5.0, 4.6))
     pos = np.asarray(positions, float)
     h = np.asarray(hit, bool)
+    if band is not None:
+        path, half = np.asarray(band[0], float), np.asarray(band[1], float)
+        tangent = np.gradient(path, axis=0)
+        norm = np.linalg.norm(tangent, axis=1)
+        ok = np.isfinite(half) & (norm > 0)
+        normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1) / np.where(norm > 0, norm, 1.0)[:, None]
+        lo, hi = path - half[:, None] * normal, path + half[:, None] * normal
+        poly = np.vstack([hi[ok], lo[ok][::-1]])
+        ax.fill(poly[:, 0], poly[:, 1], color="C0", alpha=0.18, lw=0, zorder=0, label=band_label)
+        for edge in (lo, hi):
+            ax.plot(edge[ok, 0], edge[ok, 1], "--", color="C0", lw=1.0, zorder=3)
     for b in range(len(pos)):
         ax.plot(pos[b, :, 0], pos[b, :, 1], "-", lw=0.6, alpha=0.5, color="C2" if h[b] else "C3")
     nom = np.asarray(nominal, float)
@@ -223,6 +260,7 @@ def sweep(
     *,
     marks: Mapping[str, float] | None = None,
     points: Mapping[str, tuple[float, Mapping[str, float]]] | None = None,
+    predicted: Mapping[str, ArrayLike] | None = None,
     xlabel: str,
     ylabel: str = "hit rate [%]",
     ax: Axes | None = None,
@@ -232,13 +270,16 @@ def sweep(
     """Curves (one per name) against ``x``; vertical lines at ``marks``.
 
     ``points`` adds single labelled results: ``{label: (x, {curve name: y})}``, drawn in each
-    curve's colour with one marker shape per label.
+    curve's colour with one marker shape per label. ``predicted`` adds a dashed curve per name in
+    that curve's colour.
     """
     fig, ax = new_axes(ax, size=(6.5, 4.2))
     colours = {}
     for j, (name, y) in enumerate(curves.items()):
-        ax.plot(x, y, "-o", color=f"C{j}", ms=4, label=name)
+        ax.plot(x, y, "-o", color=f"C{j}", ms=4, label=f"{name} (simulated)" if predicted else name)
         colours[name] = f"C{j}"
+    for name, y in (predicted or {}).items():
+        ax.plot(x, y, "--", color=colours.get(name, "k"), lw=1.5, label=f"{name} (predicted)")
     for j, (label, (px, values)) in enumerate((points or {}).items()):
         shape = "s^Dv"[j % 4]
         for name, py in values.items():
