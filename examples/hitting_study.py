@@ -10,10 +10,10 @@ import argparse
 import numpy as np
 
 import dynshape as ds
+from dynshape.analysis.hitting import bat_and_ball
 from dynshape.experiments.experiment import MonteCarloSettings, run_experiment
-from dynshape.experiments.hitting import bat_and_ball
+from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import comparison_plan, plan_hit
-from dynshape.simulation.noise import GaussianWhiteNoise
 
 
 def main() -> None:

@@ -59,7 +59,8 @@ def test_the_shaped_swing_drifts_sideways_a_second_order_effect_the_prediction_k
 
 def test_heavy_noise_is_flagged_invalid(case):
     arm, plans, geos = case
-    pred = ds.predict_hit(arm, plans["shaped"], geos["shaped"], ds.GaussianWhiteNoise([16.0] * 3, period=1e-3))
+    heavy = ds.GaussianWhiteNoise([16.0] * 3, period=1e-3)
+    pred = ds.predict_hit(arm, plans["shaped"], geos["shaped"], heavy)
     assert not pred.valid
     assert any("never reach the ball's plane" in f for f in pred.flags)
     assert pred.no_crossing > 0.02
