@@ -10,10 +10,10 @@ import argparse
 import numpy as np
 
 import dynshape as ds
-from dynshape.experiments.experiment import MonteCarloSettings, run_experiment
 from dynshape.analysis.hitting import bat_and_ball
-from dynshape.planning import comparison_plan, plan_hit
+from dynshape.experiments.experiment import MonteCarloSettings, run_experiment
 from dynshape.noise import GaussianWhiteNoise
+from dynshape.planning import comparison_plan, plan_hit
 
 
 def main() -> None:
