@@ -44,8 +44,10 @@ if TYPE_CHECKING:
 __all__ = ["RobustChoice", "optimise_hit"]
 
 Array = NDArray[np.float64]
-#: Swing durations [s] of the global stage (the paper's own is added).
+#: Swing durations [s] of the global stage (the paper's own is added), and the path scales tried
+#: with the paper's family (the other families: its full path only).
 DURATIONS = (0.12, 0.15, 0.18, 0.22, 0.27, 0.33)
+PATH_SCALES = (1.0, 0.5, 0.2)
 _LAM = (0.15, 1.5)  # bounds of the path scale
 _ALPHA = 4.0  # bound of |alpha| [rad/s]
 
@@ -185,7 +187,8 @@ def optimise_hit(
         Bat and ball sizes (its mounting is rebuilt for every candidate so that the bat faces the
         hitting direction at the candidate's own hitting configuration); default the paper's.
     budget
-        Predictions the search may spend (the global stage takes about a third).
+        Predictions the search may spend (the global stage takes 7 x 3 on the paper's family and
+        7 on each other one; the rest polishes).
 
     Raises
     ------
@@ -202,22 +205,24 @@ def optimise_hit(
     prob = _Problem(arm, paper.target, paper.hit_velocity, noise, geometry, paper.q[0].copy(),
                     paper.control_period, ik, near)
     chosen = details.phase1.families[details.chosen]
-    seeds = [(chosen.parameter, chosen.branch)] + [(f.parameter, f.branch) for f in families
-                                                     if f is not chosen]
+    seeds = [(chosen.parameter, chosen.branch, PATH_SCALES)] + [
+        (f.parameter, f.branch, PATH_SCALES[:1]) for f in families if f is not chosen]
     durations = sorted({*DURATIONS, round(paper.swing_duration, 3)})
     best_seed, best_value = None, -np.inf
-    for r, b in seeds:
-        for T in durations:
-            value = prob.score([r, 1.0, T, 0.0], b)
-            if value > best_value:
-                best_seed, best_value = (r, b, T), value
+    for r, b, scales in seeds:
+        for lam in scales:
+            for T in durations:
+                value = prob.score([r, lam, T, 0.0], b)
+                if value > best_value:
+                    best_seed, best_value = (r, b, lam, T), value
     if best_seed is None or (best_value <= -1.0 + 1e-12 and prob.best[2] is None):
         raise InfeasibleError("no swing to the target respects the torque and joint limits")
-    r0, b0, T0 = best_seed
+    r0, b0, lam0, T0 = best_seed
     left = max(0, count - len(prob.history))
     if left:
-        minimize(lambda x: -prob.score(x, b0), np.array([r0, 1.0, T0, 0.0]), method="Nelder-Mead",
-                 options={"maxfev": left, "initial_simplex": _simplex(np.array([r0, 1.0, T0, 0.0])),
+        x0 = np.array([r0, lam0, T0, 0.0])
+        minimize(lambda x: -prob.score(x, b0), x0, method="Nelder-Mead",
+                 options={"maxfev": left, "initial_simplex": _simplex(x0),
                           "xatol": 1e-4, "fatol": 1e-7})
     _, (r, b, lam, T, alpha), pred = prob.best
     built = prob.swing(r, b, lam, T, alpha)

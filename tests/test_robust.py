@@ -1,0 +1,91 @@
+"""The hit-probability planner: an ordinary plan that verifies, predicted and simulated side by side."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import arms
+import dynshape as ds
+from dynshape.analysis import bat_and_ball
+from dynshape.cli import main
+from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
+
+HEAVY = ds.GaussianWhiteNoise([16.0, 16.0, 16.0], period=1e-3)  # the paper's planner: ~55 % here
+
+
+@pytest.fixture(scope="module")
+def robust():
+    return ds.plan_hit(arms.reference(), arms.TARGET, arms.HIT_VELOCITY, objective="hit-probability",
+                       noise=HEAVY, budget=40)
+
+
+def test_the_robust_plan_is_an_ordinary_plan_that_verifies(robust, tmp_path):
+    arm = arms.reference()
+    assert robust.name == "robust" and robust.objective == "hit-probability"
+    check = robust.verify(arm)
+    assert check.ok, str(check)
+    assert np.all(robust.peak_torque_ratio <= 1.0 + 1e-9)
+    np.testing.assert_allclose(robust.achieved_velocity, arms.HIT_VELOCITY, atol=5e-3)
+    c = robust.robust
+    assert 0.0 <= c.predicted_hit_probability <= 1.0 and c.history.shape == (40, 7)
+    assert c.predicted_hit_probability == pytest.approx(np.nanmax(c.history[:, 5]), abs=1e-3)
+    back = ds.HittingPlan.load(robust.save(tmp_path / "robust.npz"))
+    assert back.objective == "hit-probability"
+    np.testing.assert_array_equal(back.robust.history, c.history)
+    np.testing.assert_array_equal(back.tau_hold, robust.tau_hold)
+
+
+def test_it_hits_where_the_paper_plan_misses_and_the_monte_carlo_agrees(robust):
+    """At sigma^2 = 16 per 1 ms the paper's swing hits about 55 %; the robust one, predicted and simulated."""
+    arm = arms.reference()
+    geo = bat_and_ball(arm, robust.q[robust.hit_index], robust.hit_velocity, target=robust.target)
+    _, out = coasting_outcome(arm, robust, geo, HEAVY, mc=MonteCarloSettings(trials=2000, seed=5))
+    assert out.hit_rate >= 0.99
+    assert abs(out.hit_rate - robust.robust.predicted_hit_probability) <= 0.02
+
+
+def test_at_the_default_reading_the_ball_leaves_within_ten_degrees():
+    arm, noise = arms.reference(), ds.GaussianWhiteNoise([16.0, 16.0, 16.0])
+    plan = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="hit-probability", noise=noise,
+                       budget=40)
+    geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+    _, out = coasting_outcome(arm, plan, geo, noise, mc=MonteCarloSettings(trials=2000, seed=6))
+    assert out.hit_rate >= 0.999
+    angle = np.rad2deg(out.ball_angle[out.hit])
+    assert np.mean(np.abs(angle) <= 10.0) >= 0.95
+    # the predicted spread of the ball's direction is the simulated one
+    predicted = np.rad2deg(ds.predict_hit(arm, plan, geo, noise).ball_direction_std)
+    assert predicted == pytest.approx(angle.std(), rel=0.15)
+
+
+def test_the_search_is_seeded_and_repeatable():
+    arm = arms.reference()
+    a = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="hit-probability", noise=HEAVY, budget=24)
+    b = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="hit-probability", noise=HEAVY, budget=24)
+    np.testing.assert_array_equal(a.robust.history, b.robust.history)
+
+
+def test_bad_requests_are_named():
+    arm = arms.reference()
+    with pytest.raises(ds.InvalidInputError, match="needs `noise`"):
+        ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="hit-probability")
+    with pytest.raises(ds.InvalidInputError, match="unknown objective"):
+        ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="fast")
+    with pytest.raises(ds.InvalidInputError, match="apply to objective"):
+        ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, noise=HEAVY)
+
+
+def test_plan_command_with_the_hit_probability_objective(tmp_path, capsys):
+    out = tmp_path / "r.npz"
+    code = main(["plan", "--target", "0.1", "0.45", "--velocity", "2", "0", "--objective", "hit-probability",
+                 "--noise-variance", "16", "--noise-period", "1e-3", "--out", str(out), "--json"])
+    assert code == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["objective"] == "hit-probability" and res["verified"]
+    assert 0.99 <= res["predicted_hit_probability"] <= 1.0
+    assert main(["plan", "--target", "0.1", "0.45", "--velocity", "2", "0", "--noise-variance", "16",
+                 "--out", str(out)]) == 2
+    assert "--objective hit-probability" in capsys.readouterr().err
