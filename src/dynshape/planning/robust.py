@@ -41,15 +41,18 @@ from dynshape.validation import as_count
 if TYPE_CHECKING:
     from dynshape.planning.result import HittingPlan
 
-__all__ = ["RobustChoice", "optimise_hit"]
+__all__ = ["VARIABLES", "RobustChoice", "optimise_hit"]
 
 Array = NDArray[np.float64]
 #: Swing durations [s] of the global stage (the paper's own is added), and the path scales tried
 #: with the paper's family (the other families: its full path only).
 DURATIONS = (0.12, 0.15, 0.18, 0.22, 0.27, 0.33)
 PATH_SCALES = (1.0, 0.5, 0.2)
+#: The decision variables, in the order of the search vector (r, lam, T, alpha).
+VARIABLES = ("configuration", "path", "timing", "null_speed")
 _LAM = (0.15, 1.5)  # bounds of the path scale
 _ALPHA = 4.0  # bound of |alpha| [rad/s]
+_STEPS = np.array([0.15, -0.25, -0.03, 0.8])  # first polish steps: r [rad], lam, T [s], alpha [rad/s]
 
 
 @dataclass(frozen=True)
@@ -171,6 +174,7 @@ def optimise_hit(
     *,
     geometry: BatBall | None = None,
     budget: int = 60,
+    free: tuple[str, ...] = VARIABLES,
 ) -> tuple[QuinticTrajectory, RobustChoice]:
     """The swing that maximises the predicted P_hit of ``paper``'s task under ``noise`` (module docs).
 
@@ -189,6 +193,10 @@ def optimise_hit(
     budget
         Predictions the search may spend (the global stage takes 7 x 3 on the paper's family and
         7 on each other one; the rest polishes).
+    free
+        The decision variables the search may change, from :data:`VARIABLES`; the others stay at
+        the paper's (its family and parameter, its start, its duration, no null-space speed), so
+        that the gain of each one freed alone can be measured.
 
     Raises
     ------
@@ -199,15 +207,21 @@ def optimise_hit(
     if details is None:
         raise InvalidInputError("`paper` must be a shaped plan from plan_hit (it seeds the search)")
     count = as_count("budget", budget, minimum=8)
+    unknown = sorted(set(free) - set(VARIABLES))
+    if unknown or not free:
+        raise InvalidInputError(f"`free` must name some of {', '.join(VARIABLES)}, got {list(free)}")
     ik = default_ik(arm, paper.target)
     families = [f for f in details.phase1.families if f.within_limits]
     near = {f.branch: f.q for f in families}
     prob = _Problem(arm, paper.target, paper.hit_velocity, noise, geometry, paper.q[0].copy(),
                     paper.control_period, ik, near)
     chosen = details.phase1.families[details.chosen]
-    seeds = [(chosen.parameter, chosen.branch, PATH_SCALES)] + [
-        (f.parameter, f.branch, PATH_SCALES[:1]) for f in families if f is not chosen]
-    durations = sorted({*DURATIONS, round(paper.swing_duration, 3)})
+    scales = PATH_SCALES if "path" in free else (1.0,)
+    seeds = [(chosen.parameter, chosen.branch, scales)]
+    if "configuration" in free:
+        seeds += [(f.parameter, f.branch, scales[:1]) for f in families if f is not chosen]
+    own = round(paper.swing_duration, 3)
+    durations = sorted({*DURATIONS, own}) if "timing" in free else [own]
     best_seed, best_value = None, -np.inf
     for r, b, scales in seeds:
         for lam in scales:
@@ -219,10 +233,17 @@ def optimise_hit(
         raise InfeasibleError("no swing to the target respects the torque and joint limits")
     r0, b0, lam0, T0 = best_seed
     left = max(0, count - len(prob.history))
+    mask = np.array([name in free for name in VARIABLES])
     if left:
         x0 = np.array([r0, lam0, T0, 0.0])
-        minimize(lambda x: -prob.score(x, b0), x0, method="Nelder-Mead",
-                 options={"maxfev": left, "initial_simplex": _simplex(x0),
+
+        def objective(y: Array) -> float:
+            x = x0.copy()
+            x[mask] = y
+            return -prob.score(x, b0)
+
+        minimize(objective, x0[mask], method="Nelder-Mead",
+                 options={"maxfev": left, "initial_simplex": _simplex(x0[mask], _STEPS[mask]),
                           "xatol": 1e-4, "fatol": 1e-7})
     _, (r, b, lam, T, alpha), pred = prob.best
     built = prob.swing(r, b, lam, T, alpha)
@@ -236,7 +257,6 @@ def optimise_hit(
     return traj, choice
 
 
-def _simplex(x0: Array) -> Array:
-    """The first simplex of the polish: steps of 0.15 rad, 0.25, 0.03 s and 0.8 rad/s."""
-    steps = np.array([0.15, -0.25, -0.03, 0.8])
-    return np.vstack([x0] + [x0 + steps[i] * np.eye(4)[i] for i in range(4)])
+def _simplex(x0: Array, steps: Array) -> Array:
+    """The first simplex of the polish: one step along each free variable."""
+    return np.vstack([x0] + [x0 + steps[i] * np.eye(x0.size)[i] for i in range(x0.size)])
