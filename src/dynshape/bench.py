@@ -161,18 +161,13 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
     return out
 
 
-def _plan_seconds(repeats: int) -> float:
+def _plan_seconds(repeats: int, **objective: object) -> float:
+    """Warm time [s] of planning the reference hit (with ``objective``: the robust planner)."""
     from dynshape.model import reference_arm
     from dynshape.planning import plan_hit
 
     arm = reference_arm()
-    plan_hit(arm, (0.1, 0.45), (2.0, 0.0))  # warm
-    best = np.inf
-    for _ in range(max(1, repeats)):
-        start = time.perf_counter()
-        plan_hit(arm, (0.1, 0.45), (2.0, 0.0))
-        best = min(best, time.perf_counter() - start)
-    return float(best)
+    return _best(lambda: plan_hit(arm, (0.1, 0.45), (2.0, 0.0), **objective), repeats)
 
 
 def _best(run: Callable[[], object], repeats: int) -> float:
@@ -227,6 +222,7 @@ def _reproduce_seconds() -> float:
 def run_benchmarks(config: BenchConfig | None = None) -> dict[str, object]:
     """Run every benchmark; returns one JSON-ready dict (see the module docstring for the keys)."""
     from dynshape.model import reference_arm
+    from dynshape.noise import GaussianWhiteNoise
 
     cfg = BenchConfig() if config is None else config
     ref = _arm_case(reference_arm(), cfg, mujoco_variants=True, label="reference")
@@ -235,6 +231,9 @@ def run_benchmarks(config: BenchConfig | None = None) -> dict[str, object]:
     ur5 = _ur5_arm()
     result["six_joint_arm"] = None if ur5 is None else _arm_case(ur5, cfg, mujoco_variants=False, label="ur5")
     result["plan_seconds"] = _plan_seconds(cfg.repeats)
+    heavy = GaussianWhiteNoise.isotropic(16.0, 3, period=1e-3)
+    result["plan_seconds_robust"] = _plan_seconds(1 if cfg.repeats < 3 else 2, objective="hit-probability",
+                                                  noise=heavy)
     result["predict_seconds"] = _predict_seconds(ur5, cfg.repeats)
     result["reproduce_seconds"] = _reproduce_seconds() if cfg.reproduce else None
     result["config"] = {"fast_trials": cfg.fast_trials, "mujoco_trials": cfg.mujoco_trials,
@@ -264,7 +263,8 @@ def format_results(res: dict[str, object]) -> str:
         if case.get("fraction_of_arithmetic_limit") is not None:
             lines.append(f"  {100 * case['fraction_of_arithmetic_limit']:.1f} % of the ~1e8 trial-steps/s "
                          "arithmetic limit of one core")
-    lines.append(f"planning the reference hit (warm): {1e3 * res['plan_seconds']:.1f} ms")
+    lines.append(f"planning the reference hit (warm): {1e3 * res['plan_seconds']:.1f} ms; for the hit "
+                 f"probability (sigma^2 = 16 per 1 ms): {res['plan_seconds_robust']:.2f} s")
     pred = res["predict_seconds"]
     ur5 = pred["ur5_errors"]
     ur5_text = "n/a" if ur5 is None else f"{1e3 * ur5:.1f} ms"
