@@ -6,8 +6,8 @@ import json
 
 from dynshape.cli import main
 
-KEYS = ("mc_fast", "mc_mujoco_rk4", "mc_pinocchio", "ratio_vs_mujoco_rk4", "plan_seconds", "plan_seconds_robust",
-        "predict_seconds", "reproduce_seconds")
+KEYS = ("mc_fast", "mc_mujoco_rk4", "mc_pinocchio", "ratio_vs_mujoco_rk4", "plan_seconds",
+        "plan_seconds_robust", "predict_seconds", "reproduce_seconds")
 
 
 def test_bench_quick_json_has_the_keys(capsys):
