@@ -313,7 +313,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     # (the application) and not in the library, before anything imports pyplot.
     matplotlib.use("Agg")
 
-    from dynshape.experiments.study import EXPERIMENT_NAMES, MonteCarloSettings, StudyConfig, run_study
+    from dynshape.experiments.study import TRAJECTORY_NAMES, MonteCarloSettings, StudyConfig, run_study
     from dynshape.fileio import check_writable_folder
     from dynshape.report.markdown import write_report
 
@@ -342,18 +342,25 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
                           "results": summary["results"], "section2": summary["section2"]}, indent=2,
                          default=float))
         return 0
-    print(f"{'trajectory':<18}{'hits':>10}{'hit rate':>10}{'ball dir. mean':>16}{'std':>8}{'within 10°':>12}")
-    for name in EXPERIMENT_NAMES:
-        r = summary["results"][name]
+    print(_results_table(summary["results"], TRAJECTORY_NAMES))
+    print(f"paper: shaped 50/50, baseline 10/50, ball within ±10°. Report: {out / 'report.md'} "
+          f"({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
+def _results_table(results: dict[str, Any], names: Sequence[str]) -> str:
+    """The table ``dynshape reproduce`` prints: hits and ball direction of each trajectory."""
+    lines = [f"{'trajectory':<18}{'hits':>10}{'hit rate':>10}{'ball dir. mean':>16}{'std':>8}"
+             f"{'within 10°':>12}"]
+    for name in names:
+        r = results[name]
         b = r["ball_direction_deg"]
         mean = "—" if b["mean"] is None else f"{b['mean']:.1f}°"
         std = "—" if b["std"] is None else f"{b['std']:.1f}°"
         within = "—" if b["within_10"] is None else f"{100 * b['within_10']:.0f} %"
-        print(f"{name:<18}{r['hits']:>5}/{r['trials']:<4}{100 * r['hit_rate']:>9.0f}%{mean:>16}{std:>8}"
-              f"{within:>12}")
-    print(f"paper: shaped 50/50, baseline 10/50, ball within ±10°. Report: {out / 'report.md'} "
-          f"({time.perf_counter() - start:.1f} s)")
-    return 0
+        lines.append(f"{name:<18}{r['hits']:>5}/{r['trials']:<4}{100 * r['hit_rate']:>9.0f}%{mean:>16}"
+                     f"{std:>8}{within:>12}")
+    return "\n".join(lines)
 
 
 def _cmd_predict(args: argparse.Namespace) -> int:

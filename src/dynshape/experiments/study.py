@@ -46,15 +46,28 @@ from dynshape.experiments.experiment import (
 from dynshape.experiments.section2 import Section2Result, reproduce_section2
 from dynshape.model import Arm, reference_arm
 from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise, NoiseModel
-from dynshape.planning import HittingPlan, Phase1Result, comparison_plan, hitting_configurations, plan_hit
+from dynshape.planning import (
+    HittingPlan,
+    Phase1Result,
+    comparison_plan,
+    hitting_configurations,
+    optimise_hit,
+    plan_from_trajectory,
+    plan_hit,
+)
+from dynshape.planning.robust import VARIABLES
 from dynshape.planning.settings import DEFAULT_SETTINGS, PlannerSettings
 from dynshape.simulation.brake import Brake
 from dynshape.simulation.ensemble import Ensemble
+from dynshape.trajectory import QuinticTrajectory
 from dynshape.validation import as_count, as_positive, as_vector
 
 __all__ = [
+    "ATTRIBUTION_ROWS",
     "CONFIGURED",
     "EXPERIMENT_NAMES",
+    "ROBUST",
+    "TRAJECTORY_NAMES",
     "ContactCheck",
     "MonteCarloSettings",
     "StudyConfig",
@@ -64,8 +77,28 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-#: The trajectories of the experiment, in report order.
+#: The paper's trajectories of the experiment, in report order.
 EXPERIMENT_NAMES = ("shaped", "baseline", "hit-config-only")
+
+#: The hit-probability plan (:func:`~dynshape.planning.plan_hit` with ``objective='hit-probability'``),
+#: planned for the noise it is evaluated under.
+ROBUST = "robust"
+
+#: Every trajectory of the experiment, in report order: the paper's three, then ``robust``.
+TRAJECTORY_NAMES = (*EXPERIMENT_NAMES, ROBUST)
+
+#: The rows of the attribution table: label -> the decision variables freed (``()``: none, the paper's
+#: hitting state, start and duration, as a quintic).
+ATTRIBUTION_ROWS: dict[str, tuple[str, ...]] = {
+    "none": (),
+    "configuration": ("configuration",),
+    "path + timing": ("path", "timing"),
+    "null-space speed": ("null_speed",),
+    "all": VARIABLES,
+}
+
+#: The key of the attribution's second noise: sigma^2 = 16 per joint held for 1 ms.
+ATTRIBUTION_1MS = "sigma2_16_at_1ms"
 
 #: The key of the configured noise reading in :attr:`StudyResult.predictions`.
 CONFIGURED = "configured"
@@ -93,6 +126,17 @@ class StudyConfig:
         Trial counts for section II-B (the paper's and a precise one).
     sweep_scales
         Multiples of the noise intensity for the sweep.
+    sweep_extend
+        Larger multiples appended to the sweep in order, until ``robust`` (or, without
+        ``robust_sweep``, every trajectory) falls below a 50 % simulated hit rate: the first such
+        scale is the last one run.
+    robust_budget, robust_other_budget
+        Predictions the hit-probability planner may spend on ``robust`` at the configured noise
+        (and on the attribution's plans), and at each other reading and sweep scale.
+    robust_sweep
+        Plan ``robust`` anew at each sweep scale (else the sweep leaves it out).
+    attribution
+        Compute the attribution table (the gain of each decision variable freed alone).
     target, velocity
         Hitting point [m] and velocity [m/s].
     """
@@ -104,6 +148,11 @@ class StudyConfig:
     planner: PlannerSettings = DEFAULT_SETTINGS
     section2_trials: tuple[int, ...] = (50, 2000)
     sweep_scales: tuple[float, ...] = (1 / 16, 1 / 8, 1 / 4, 1 / 2, 1.0, 2.0, 4.0, 8.0, 16.0)
+    sweep_extend: tuple[float, ...] = (32.0, 64.0, 128.0, 256.0)
+    robust_budget: int = 60
+    robust_other_budget: int = 40
+    robust_sweep: bool = True
+    attribution: bool = True
     target: tuple[float, ...] = paper.TARGET
     velocity: tuple[float, ...] = paper.HIT_VELOCITY
 
@@ -122,6 +171,8 @@ class StudyConfig:
             )
         for t in self.section2_trials:
             as_count("section2_trials", t, minimum=2)
+        as_count("robust_budget", self.robust_budget, minimum=8)
+        as_count("robust_other_budget", self.robust_other_budget, minimum=8)
 
     def noise(self, n: int) -> GaussianWhiteNoise:
         """The configured noise for an ``n``-joint arm (a scalar variance applies to every joint)."""
@@ -182,6 +233,14 @@ class StudyResult:
     ``readings``. ``sweep_predicted_hit_rate[trajectory]`` is the predicted hit rate at every sweep
     scale, beside ``sweep_hit_rate``. ``section2_prediction`` is the predicted error covariance of
     the section II-B motion under its noise (Fig. 4's ellipses).
+
+    ``robust`` is planned for the noise it is judged under: ``plans["robust"]`` (=
+    ``robust_plans[CONFIGURED]``) for the configured noise, ``robust_plans[label]`` for each other
+    reading and ``sweep_robust_plans[i]`` for sweep scale ``sweep_scales[i]`` (the configured plan at
+    scale 1). ``sweep_scales`` are the scales run: the configured ones, then those of
+    ``config.sweep_extend`` up to where ``robust`` falls below 50 %. ``attribution[noise][row]`` is
+    the gain of each decision variable freed alone (:data:`ATTRIBUTION_ROWS`), at
+    :data:`CONFIGURED` and :data:`ATTRIBUTION_1MS`.
     """
 
     config: StudyConfig
@@ -202,6 +261,22 @@ class StudyResult:
     sweep_predicted_hit_rate: dict[str, Array] = field(default_factory=dict)
     section2_prediction: ErrorPrediction | None = None
     seconds: dict[str, float] = field(default_factory=dict)
+    sweep_scales: tuple[float, ...] = ()
+    robust_plans: dict[str, HittingPlan] = field(default_factory=dict)
+    sweep_robust_plans: tuple[HittingPlan, ...] = ()
+    attribution: dict[str, dict[str, dict[str, object]]] = field(default_factory=dict)
+
+    def robust_summary(self) -> dict[str, object]:
+        """What the hit-probability planner chose for each noise (``summary()["robust"]``)."""
+        cfg = self.config
+        out: dict[str, object] = {
+            "budget": cfg.robust_budget,
+            "other_budget": cfg.robust_other_budget,
+            "readings": {label: _choice_summary(plan) for label, plan in self.robust_plans.items()},
+        }
+        if self.sweep_robust_plans:
+            out["sweep"] = [_choice_summary(plan) for plan in self.sweep_robust_plans]
+        return out
 
     def simulated_stats(self, reading: str) -> dict[str, dict[str, object]]:
         """The Monte Carlo statistics the predictions of ``reading`` stand beside: the coasting trials
@@ -264,7 +339,22 @@ class StudyResult:
             "brake_ablation": self.ablation,
             "contact_check": {name: c.summary() for name, c in self.contact.items()},
             "seconds": self.seconds,
-        } | ({"prediction": self.prediction_summary()} if self.predictions else {})
+        } | ({"prediction": self.prediction_summary()} if self.predictions else {}) | (
+            {"robust": self.robust_summary()} if self.robust_plans else {}) | (
+            {"attribution": self.attribution} if self.attribution else {})
+
+
+def _choice_summary(plan: HittingPlan) -> dict[str, object]:
+    """A robust plan's decision variables and the planner's own predicted P_hit."""
+    c = plan.robust
+    assert c is not None
+    return {
+        "parameter_rad": c.parameter, "branch": c.branch, "path_scale": c.path_scale,
+        "duration_s": c.duration, "null_speed_radps": c.null_speed,
+        "hitting_configuration_deg": np.rad2deg(c.q_hit).tolist(),
+        "planner_predicted_hit_probability": c.predicted_hit_probability,
+        "evaluations": int(c.history.shape[0]),
+    }
 
 
 def _section2_keys(result: Section2Result) -> dict[str, object]:
@@ -300,13 +390,14 @@ def run_study(
 
     Every trajectory's coasting trials under the configured noise are rolled out once and shared by
     the experiment (``after-hit`` trigger), the ablation, the sweep at scale 1 and the contact check.
+    ``robust`` is planned anew for each other noise reading and sweep scale, and judged there.
 
     ``on_stage(label)`` is called as each stage starts, with labels ``"[i/N] what"`` (for a
     progress display).
     """
     cfg = StudyConfig() if config is None else config
     arm = reference_arm() if arm is None else arm
-    total = 6 + len(EXPERIMENT_NAMES)
+    total = 7 + len(TRAJECTORY_NAMES) + int(cfg.attribution)
     count = iter(range(1, total + 1))
 
     def stage(label: str) -> None:
@@ -322,16 +413,14 @@ def run_study(
         clock = now
 
     mc, settings = cfg.mc, cfg.planner
+    noise = cfg.noise(arm.n)
     stage("planning the shaped hit and the comparisons")
     shaped = plan_hit(arm, cfg.target, cfg.velocity, settings=settings)
     plans = {"shaped": shaped}
     plans |= {n: comparison_plan(arm, n, shaped, settings=settings)
               for n in ("baseline", "hit-config-only", "fig3")}
     # Each trajectory's bat faces the hitting direction at that trajectory's own hitting pose.
-    geometries = {
-        n: bat_and_ball(arm, plans[n].q[plans[n].hit_index], shaped.hit_velocity, target=shaped.target)
-        for n in EXPERIMENT_NAMES
-    }
+    geometries = {n: _geometry(arm, plans[n], shaped) for n in EXPERIMENT_NAMES}
     lap("planning")
     phase1_random = hitting_configurations(
         arm, shaped.target, shaped.hit_velocity, method="random", eps=settings.eps,
@@ -341,40 +430,53 @@ def run_study(
     phase1_u_max = tuple(singular_directions(arm, fam.q).u_max for fam in phase1_random.families)
     lap("phase1_random")
 
+    stage(f"planning '{ROBUST}' for the configured noise (budget {cfg.robust_budget})")
+    plans[ROBUST] = _robust_plan(arm, shaped, noise, cfg.robust_budget, settings)
+    geometries[ROBUST] = _geometry(arm, plans[ROBUST], shaped)
+    robust_plans = {CONFIGURED: plans[ROBUST]}
+    robust_geometries = {CONFIGURED: geometries[ROBUST]}
+    lap("robust_planning")
+
     stage(f"section II-B: {' and '.join(map(str, cfg.section2_trials))} trials of the Fig. 3 motion")
     section2 = tuple(reproduce_section2(arm, trials=t, seed=mc.seed, engine=mc.engine, progress=False)
                      for t in cfg.section2_trials)
     lap("section2")
 
-    noise = cfg.noise(arm.n)
     brake = Brake.for_arm(arm, settings.brake_damping)
     coasting: dict[str, tuple[Ensemble, HitOutcome]] = {}
     experiments: dict[str, ExperimentResult] = {}
-    for name in EXPERIMENT_NAMES:
+    for name in TRAJECTORY_NAMES:
         stage(f"section IV: {mc.trials} noisy swings of '{name}' at the ball")
         coasting[name] = coasting_outcome(arm, plans[name], geometries[name], noise, mc=mc)
         experiments[name] = run_experiment(arm, plans[name], geometries[name], noise, mc=mc, brake=brake,
                                            brake_trigger=cfg.brake_trigger, coasting=coasting[name])
     lap("experiment")
 
-    stage("the other readings of the paper's noise")
+    stage(f"the other readings of the paper's noise ('{ROBUST}' planned for each)")
     readings: dict[str, dict[str, dict[str, object]]] = {}
     reading_noise: dict[str, GaussianWhiteNoise] = {CONFIGURED: noise}
     for label, var, period in _readings(arm.n, cfg):
-        reading_noise[label] = replace(cfg, noise_variance=var, noise_period=period).noise(arm.n)
+        noise_of = reading_noise[label] = replace(cfg, noise_variance=var, noise_period=period).noise(arm.n)
+        robust_plans[label] = _robust_plan(arm, shaped, noise_of, cfg.robust_other_budget, settings)
+        robust_geometries[label] = _geometry(arm, robust_plans[label], shaped)
         readings[label] = {
-            name: outcome_stats(coasting_outcome(arm, plans[name], geometries[name], reading_noise[label],
-                                                 mc=mc)[1])
+            name: outcome_stats(coasting_outcome(arm, plans[name], geometries[name], noise_of, mc=mc)[1])
             for name in EXPERIMENT_NAMES
         }
+        readings[label][ROBUST] = outcome_stats(
+            coasting_outcome(arm, robust_plans[label], robust_geometries[label], noise_of, mc=mc)[1])
     lap("readings")
 
-    stage(f"noise sweep: {len(cfg.sweep_scales)} intensities x {len(EXPERIMENT_NAMES)} trajectories")
-    intensity = np.array([float(np.mean(noise.intensity)) * s for s in cfg.sweep_scales])
-    rates: dict[str, Array] = {n: np.empty(len(cfg.sweep_scales)) for n in EXPERIMENT_NAMES}
+    swept = TRAJECTORY_NAMES if cfg.robust_sweep else EXPERIMENT_NAMES
+    stage(f"noise sweep: {len(cfg.sweep_scales)}+ intensities x {len(swept)} trajectories")
+    rate_lists: dict[str, list[float]] = {n: [] for n in swept}
+    scales: list[float] = []
     sweep_noise: list[GaussianWhiteNoise] = []
-    for i, scale in enumerate(cfg.sweep_scales):
+    sweep_robust: list[tuple[HittingPlan, BatBall]] = []
+
+    def sweep_point(scale: float) -> None:
         scaled = GaussianWhiteNoise(noise.variance * scale, period=noise.period)
+        scales.append(float(scale))
         sweep_noise.append(scaled)
         same = _same_noise(scaled, noise)  # scale 1: the configured noise, whose trials we have
         for name in EXPERIMENT_NAMES:
@@ -382,7 +484,28 @@ def run_study(
                 out = coasting[name][1]
             else:
                 _, out = coasting_outcome(arm, plans[name], geometries[name], scaled, mc=mc)
-            rates[name][i] = out.hit_rate
+            rate_lists[name].append(out.hit_rate)
+        if not cfg.robust_sweep:
+            return
+        if same:
+            sweep_robust.append((plans[ROBUST], geometries[ROBUST]))
+            out = coasting[ROBUST][1]
+        else:
+            plan = _robust_plan(arm, shaped, scaled, cfg.robust_other_budget, settings)
+            sweep_robust.append((plan, _geometry(arm, plan, shaped)))
+            _, out = coasting_outcome(arm, *sweep_robust[-1], scaled, mc=mc)
+        rate_lists[ROBUST].append(out.hit_rate)
+
+    for scale in cfg.sweep_scales:
+        sweep_point(scale)
+    for scale in cfg.sweep_extend:  # upward until even the best trajectory hits less than half
+        judged = (ROBUST,) if cfg.robust_sweep else EXPERIMENT_NAMES
+        best = max(rate_lists[n][-1] for n in judged)
+        if best < 0.5:
+            break
+        sweep_point(scale)
+    intensity = np.array([float(np.mean(noise.intensity)) * s for s in scales])
+    rates = {n: np.array(v) for n, v in rate_lists.items()}
     lap("sweep")
 
     stage("braking-trigger ablation")
@@ -391,40 +514,124 @@ def run_study(
     ablation[other] = {
         n: run_experiment(arm, plans[n], geometries[n], noise, mc=mc, brake=brake, brake_trigger=other,
                           coasting=coasting[n]).stats()
-        for n in EXPERIMENT_NAMES
+        for n in TRAJECTORY_NAMES
     }
     lap("ablation")
 
     stage("fast hit evaluator against MuJoCo contact")
     contact = {n: _mujoco_contact(arm, plans[n], geometries[n], coasting[n][1], cfg)
-               for n in EXPERIMENT_NAMES}
+               for n in TRAJECTORY_NAMES}
     lap("contact_check")
 
     # The predictions, on each cell's own geometry and noise object (no stage of their own: they
     # take about a second). The linearisation of a coasting swing does not depend on the noise.
-    steps = {n: linearise_steps(arm, plans[n].coasting()) for n in EXPERIMENT_NAMES}
+    steps = {n: linearise_steps(arm, plans[n].coasting()) for n in TRAJECTORY_NAMES}
     predictions = {
         label: {n: predict_hit(arm, plans[n], geometries[n], noise_of, steps=steps[n])
                 for n in EXPERIMENT_NAMES}
         for label, noise_of in reading_noise.items()
     }
-    predicted_rates: dict[str, Array] = {n: np.empty(len(cfg.sweep_scales)) for n in EXPERIMENT_NAMES}
+    for label, noise_of in reading_noise.items():
+        predictions[label][ROBUST] = predict_hit(
+            arm, robust_plans[label], robust_geometries[label], noise_of,
+            steps=steps[ROBUST] if label == CONFIGURED else None)
+    predicted_rates: dict[str, Array] = {n: np.empty(len(scales)) for n in swept}
     for i, scaled in enumerate(sweep_noise):
         same = _same_noise(scaled, noise)  # scale 1: the configured reading's prediction
         for n in EXPERIMENT_NAMES:
             pred = (predictions[CONFIGURED][n] if same
                     else predict_hit(arm, plans[n], geometries[n], scaled, steps=steps[n]))
             predicted_rates[n][i] = pred.hit_probability
+        if cfg.robust_sweep:
+            pred = (predictions[CONFIGURED][ROBUST] if same
+                    else predict_hit(arm, *sweep_robust[i], scaled))
+            predicted_rates[ROBUST][i] = pred.hit_probability
     s2 = section2[-1]
     section2_prediction = predict_errors(arm, s2.nominal, s2.ensemble.noise)
     lap("prediction")
+
+    attribution: dict[str, dict[str, dict[str, object]]] = {}
+    if cfg.attribution:
+        stage("attribution: each decision variable freed alone")
+        one_ms = GaussianWhiteNoise([16.0] * arm.n, period=1e-3)
+        attribution = _attribution(arm, shaped, {CONFIGURED: noise, ATTRIBUTION_1MS: one_ms}, cfg,
+                                   reuse={CONFIGURED: plans[ROBUST]})
+        lap("attribution")
     return StudyResult(
         config=cfg, arm=arm, plans=plans, geometries=geometries, section2=section2,
         experiments=experiments, readings=readings, sweep_intensity=intensity, sweep_hit_rate=rates,
         ablation=ablation, contact=contact, phase1_random=phase1_random, phase1_u_max=phase1_u_max,
         engine=mc.engine_name, predictions=predictions, sweep_predicted_hit_rate=predicted_rates,
-        section2_prediction=section2_prediction, seconds=seconds,
+        section2_prediction=section2_prediction, seconds=seconds, sweep_scales=tuple(scales),
+        robust_plans=robust_plans, sweep_robust_plans=tuple(p for p, _ in sweep_robust),
+        attribution=attribution,
     )
+
+
+def _geometry(arm: Arm, plan: HittingPlan, shaped: HittingPlan) -> BatBall:
+    """The bat facing the hitting direction at ``plan``'s own hitting pose; the ball at the target."""
+    return bat_and_ball(arm, plan.q[plan.hit_index], shaped.hit_velocity, target=shaped.target)
+
+
+def _robust_plan(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, budget: int,
+                 settings: PlannerSettings, *, free: tuple[str, ...] = VARIABLES,
+                 name: str = ROBUST) -> HittingPlan:
+    """``plan_hit(..., objective='hit-probability', noise=noise, budget=budget)`` for ``shaped``'s
+    task, without planning ``shaped`` again; ``free`` as in :func:`~dynshape.planning.optimise_hit`."""
+    traj, choice = optimise_hit(arm, shaped, noise, budget=budget, free=free)
+    plan = plan_from_trajectory(arm, traj, name=name, target=shaped.target, hit_velocity=shaped.hit_velocity,
+                                control_period=shaped.control_period, settings=settings)
+    return replace(plan, robust=choice)
+
+
+def _paper_state_quintic(arm: Arm, shaped: HittingPlan, settings: PlannerSettings) -> HittingPlan:
+    """The attribution's "none freed": a quintic from the paper plan's start to its hitting
+    configuration, ending with ``qd = J^+ v``, in its swing duration."""
+    q_h = shaped.q[shaped.hit_index]
+    qd_h = np.linalg.pinv(arm.jacobian(q_h)) @ shaped.hit_velocity
+    traj = QuinticTrajectory.from_boundary(shaped.q[0], q_h, shaped.swing_duration, qdf=qd_h)
+    return plan_from_trajectory(arm, traj, name="attribution-none", target=shaped.target,
+                                hit_velocity=shaped.hit_velocity, control_period=shaped.control_period,
+                                settings=settings)
+
+
+def _attribution(arm: Arm, shaped: HittingPlan, noises: dict[str, GaussianWhiteNoise], cfg: StudyConfig,
+                 *, reuse: dict[str, HittingPlan]) -> dict[str, dict[str, dict[str, object]]]:
+    """For each noise, each row of :data:`ATTRIBUTION_ROWS`: its plan's predicted P_hit, its
+    simulated hit rate (``cfg.mc``'s coasting trials) and both gains over the row "none".
+    ``reuse[noise]`` is the plan of the row "all" where it was planned already (same budget)."""
+    none = _paper_state_quintic(arm, shaped, cfg.planner)
+    out: dict[str, dict[str, dict[str, object]]] = {}
+    for label, noise in noises.items():
+        rows: dict[str, dict[str, object]] = {}
+        for row, free in ATTRIBUTION_ROWS.items():
+            if not free:
+                plan = none
+            elif free == VARIABLES and label in reuse:
+                plan = reuse[label]
+            else:
+                plan = _robust_plan(arm, shaped, noise, cfg.robust_budget, cfg.planner, free=free,
+                                    name=f"attribution-{row}")
+            geo = _geometry(arm, plan, shaped)
+            pred = predict_hit(arm, plan, geo, noise)
+            outcome = coasting_outcome(arm, plan, geo, noise, mc=cfg.mc)[1]
+            rows[row] = {
+                "free": list(free),
+                "predicted_hit_probability": pred.hit_probability,
+                "prediction_valid": pred.valid,
+                "hits": int(outcome.hit.sum()),
+                "trials": int(outcome.hit.size),
+                "simulated_hit_rate": outcome.hit_rate,
+                "swing_duration_s": plan.swing_duration,
+                "choice": _choice_summary(plan) if plan.robust is not None else None,
+            }
+        base = rows["none"]
+        for r in rows.values():
+            for key, gain in (("predicted_hit_probability", "predicted_gain"),
+                              ("simulated_hit_rate", "simulated_gain")):
+                r[gain] = float(r[key]) - float(base[key])  # type: ignore[arg-type]
+        out[label] = rows
+    return out
 
 
 def _same_noise(a: NoiseModel, b: NoiseModel) -> bool:

@@ -12,7 +12,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from dynshape.experiments.study import CONFIGURED, EXPERIMENT_NAMES, StudyResult
+from dynshape.experiments.study import CONFIGURED, ROBUST, TRAJECTORY_NAMES, StudyResult
 from dynshape.report import plots
 
 __all__ = ["FIGURES", "write_figures"]
@@ -168,29 +168,39 @@ def fig11(study: StudyResult):
     )
 
 
+def robust_loci(study: StudyResult):
+    """At the ball, (a) shaped and (b) robust, hits as MuJoCo's contact saw them."""
+    fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.8), layout="constrained")
+    for ax, name, tag in zip(axes, ("shaped", ROBUST), "ab"):
+        _loci(study, name, window=0.05, ax=ax, verdict="mujoco", prefix=f"({tag}) ", band=True)
+    fig.suptitle("End-point loci near the ball: the paper's plan and the hit-probability plan (MuJoCo)")
+    return fig
+
+
 def noise_sweep(study: StudyResult):
-    """Hit rate against noise intensity for the three trajectories, the paper's readings marked."""
+    """Hit rate against noise intensity for every trajectory, the paper's readings marked."""
     cfg = study.config
     marks = {"default reading: σ²=16 at Δn=0.1 ms": 16 * 1e-4, "σ²=16 at Δn=1 ms": 16 * 1e-3}
     points = {}
     if "sigma2_16_16_0_at_0.1ms" in study.readings:  # not isotropic: drawn at its mean intensity
         row = study.readings["sigma2_16_16_0_at_0.1ms"]
         points["σ²=(16, 16, 0) at 0.1 ms"] = (
-            16 * 1e-4 * 2 / 3, {n: 100 * row[n]["hit_rate"] for n in EXPERIMENT_NAMES}
+            16 * 1e-4 * 2 / 3, {n: 100 * row[n]["hit_rate"] for n in study.sweep_hit_rate if n in row}
         )
     return plots.sweep(
-        study.sweep_intensity, {n: 100 * study.sweep_hit_rate[n] for n in EXPERIMENT_NAMES},
+        study.sweep_intensity, {n: 100 * study.sweep_hit_rate[n] for n in study.sweep_hit_rate},
         marks=marks, points=points, xlabel="noise intensity σ²Δn, mean over joints [N² m² s]",
         predicted={n: 100 * study.sweep_predicted_hit_rate[n] for n in study.sweep_predicted_hit_rate},
-        title=f"Hit rate against torque-noise intensity ({cfg.mc.trials} trials per point)",
+        title=f"Hit rate against torque-noise intensity ({cfg.mc.trials} trials per point)"
+              + (f"\n'{ROBUST}' planned for each intensity" if ROBUST in study.sweep_hit_rate else ""),
     )
 
 
 def brake_ablation(study: StudyResult):
     """Hit rates with the two braking triggers."""
-    series = {trigger: [100 * study.ablation[trigger][n]["hit_rate"] for n in EXPERIMENT_NAMES]
+    series = {trigger: [100 * study.ablation[trigger][n]["hit_rate"] for n in TRAJECTORY_NAMES]
               for trigger in study.ablation}
-    return plots.bars(list(EXPERIMENT_NAMES), series, ylabel="hit rate [%]",
+    return plots.bars(list(TRAJECTORY_NAMES), series, ylabel="hit rate [%]",
                       title="Braking-trigger ablation")
 
 
@@ -211,8 +221,12 @@ FIGURES = {
                                   "(a) shaped, (b) baseline; shaded: the predicted ±2σ "
                                   "across the noise-free path."),
     "fig11_ball_directions": (fig11, "Fig. 11 — directions of the balls hit with dynamics shaping."),
+    "robust_loci_at_ball": (robust_loci, "Loci near the ball, hits by MuJoCo contact: (a) shaped, (b) "
+                                         "robust (the hit-probability plan for the configured noise); "
+                                         "shaded: the predicted ±2σ across the noise-free path."),
     "noise_sweep": (noise_sweep, "Hit rate against noise intensity, simulated (solid) "
-                                 "and predicted (dashed), the paper's readings marked."),
+                                 "and predicted (dashed), the paper's readings marked; robust is "
+                                 "planned for each intensity."),
     "brake_ablation": (brake_ablation, "Hit rates with the after-hit and the nominal braking trigger."),
 }
 

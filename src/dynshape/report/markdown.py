@@ -7,7 +7,8 @@ at all, and an existing one is replaced only with ``force=True``):
   DESIGN §4, and the figures;
 - ``summary.json`` (DESIGN §5 keys and more);
 - the figures as PNG (:mod:`dynshape.report.figures`);
-- ``plans/{shaped,baseline,hit-config-only,fig3}.npz`` (DESIGN §5 plan format).
+- ``plans/{shaped,baseline,hit-config-only,fig3,robust}.npz`` (DESIGN §5 plan format; ``robust`` is
+  the hit-probability plan for the configured noise).
 """
 
 from __future__ import annotations
@@ -20,7 +21,14 @@ import numpy as np
 
 from dynshape import paper
 from dynshape.analysis import axis_angle, singular_directions
-from dynshape.experiments.study import CONFIGURED, EXPERIMENT_NAMES, StudyResult
+from dynshape.experiments.study import (
+    ATTRIBUTION_1MS,
+    ATTRIBUTION_ROWS,
+    CONFIGURED,
+    ROBUST,
+    TRAJECTORY_NAMES,
+    StudyResult,
+)
 from dynshape.fileio import atomic_folder
 
 __all__ = ["DEFAULT_OUT", "render_markdown", "write_report"]
@@ -132,7 +140,7 @@ def render_markdown(study: StudyResult, captions: dict[str, str]) -> str:
         "mean | std | swing [s] | u_max–tangent mean |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for name in EXPERIMENT_NAMES:
+    for name in TRAJECTORY_NAMES:
         r = res[name]
         b = r["ball_direction_deg"]
         lat = r["lateral_offset_mm"]
@@ -141,17 +149,25 @@ def render_markdown(study: StudyResult, captions: dict[str, str]) -> str:
             f"{_deg(b['std'])} | {_pct(b['within_10'])} | {_mm(lat['mean'])} | {_mm(lat['std'])} | "
             f"{plans[name]['swing_duration_s']:.3f} | {_deg(plans[name]['alignment_deg']['mean'])} |"
         )
+    lines += [
+        "", f"`{ROBUST}` is the hit-probability plan (`plan_hit(..., objective=\"hit-probability\")`): the "
+        "quintic swing that maximises the predicted P_hit under the noise it is judged under (its hitting "
+        "configuration, path, duration and null-space speed; budget "
+        f"{cfg.robust_budget} predictions at the configured noise).",
+    ]
     lines += ["", "### The paper's noise, read three ways", "",
-              "| reading | " + " | ".join(EXPERIMENT_NAMES) + " |",
-              "|---|" + "---|" * len(EXPERIMENT_NAMES)]
+              f"`{ROBUST}` is planned anew for each reading (budget {cfg.robust_other_budget}).", "",
+              "| reading | " + " | ".join(TRAJECTORY_NAMES) + " |",
+              "|---|" + "---|" * len(TRAJECTORY_NAMES)]
     lines.append(f"| σ² = {tuple(cfg.noise_variance)} at Δn = {cfg.noise_period * 1e3:g} ms (this run) | "
-                 + " | ".join(_pct(res[n]["hit_rate"]) for n in EXPERIMENT_NAMES) + " |")
+                 + " | ".join(_pct(res[n]["hit_rate"]) for n in TRAJECTORY_NAMES) + " |")
     for label, row in s["readings"].items():
-        lines.append(f"| {label} | " + " | ".join(_pct(row[n]["hit_rate"]) for n in EXPERIMENT_NAMES) + " |")
-    lines += ["", "### Braking trigger", "", "| trigger | " + " | ".join(EXPERIMENT_NAMES) + " |",
-              "|---|" + "---|" * len(EXPERIMENT_NAMES)]
+        lines.append(f"| {label} | " + " | ".join(_pct(row[n]["hit_rate"]) for n in TRAJECTORY_NAMES) + " |")
+    lines += _sweep_table(study, s)
+    lines += ["", "### Braking trigger", "", "| trigger | " + " | ".join(TRAJECTORY_NAMES) + " |",
+              "|---|" + "---|" * len(TRAJECTORY_NAMES)]
     for trig, row in s["brake_ablation"].items():
-        lines.append(f"| {trig} | " + " | ".join(_pct(row[n]["hit_rate"]) for n in EXPERIMENT_NAMES) + " |")
+        lines.append(f"| {trig} | " + " | ".join(_pct(row[n]["hit_rate"]) for n in TRAJECTORY_NAMES) + " |")
     lines += ["", "### Fast hit evaluator against MuJoCo contact (same trials)", "",
               "| trajectory | agreement | hits fast / MuJoCo | ball direction difference median / max |",
               "|---|---|---|---|"]
@@ -160,6 +176,8 @@ def render_markdown(study: StudyResult, captions: dict[str, str]) -> str:
         lines.append(f"| {name} | {100 * c['agreement']:.1f} % | {c['fast_hits']} / {c['mujoco_hits']} | "
                      f"{_deg(d['median'], 2)} / {_deg(d['max'], 2)} |")
     lines += _prediction_table(study, s)
+    lines += _robust_table(study, s)
+    lines += _attribution_table(study, s)
     lines += ["", "## Readings and choices (DESIGN §4)", "", *_choices(study), "", "## Figures", ""]
     for file, caption in captions.items():
         lines += [f"![{caption}]({file})", "", f"*{caption}*", ""]
@@ -201,6 +219,110 @@ def _prediction_table(study: StudyResult, s: dict) -> list[str]:
                 f"| {label} | {name} | {100 * p['hit_probability']:.1f} % | "
                 f"{100 * p['simulated_hit_rate']:.0f} % | {_mm(p['lateral_offset_mm']['std'])} | "
                 f"{_mm(p['simulated_lateral_std_mm'])} | {verdict} |"
+            )
+    return lines
+
+
+def _sweep_table(study: StudyResult, s: dict) -> list[str]:
+    """Simulated and predicted hit rate of every trajectory at every sweep intensity."""
+    names = list(study.sweep_hit_rate)
+    sweep = s["sweep"]
+    predicted = s.get("prediction", {}).get("sweep", {})
+    lines = [
+        "", "### Noise sweep", "",
+        "Hit rate (simulated / predicted) at multiples of the configured noise intensity"
+        + (f"; `{ROBUST}` planned anew for each intensity (budget {study.config.robust_other_budget}; at "
+           f"×1 the configured plan, budget {study.config.robust_budget})" if ROBUST in names else "")
+        + ". The sweep runs upward past ×16 until "
+        + (f"`{ROBUST}`" if ROBUST in names else "every trajectory") + " hits less than half the balls "
+        f"(or ×{_g(max(study.config.sweep_extend, default=max(study.config.sweep_scales)))}).",
+        "",
+        "| scale | intensity [N² m² s] | " + " | ".join(names) + " |",
+        "|---|---|" + "---|" * len(names),
+    ]
+    for i, (scale, x) in enumerate(zip(study.sweep_scales, sweep["intensity_n2m2s"], strict=True)):
+        cells = []
+        for n in names:
+            sim = _pct(sweep["hit_rate"][n][i])
+            cells.append(f"{sim} / {_pct(predicted[n][i])}" if n in predicted else sim)
+        lines.append(f"| ×{_g(scale)} | {x:.2e} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _robust_table(study: StudyResult, s: dict) -> list[str]:
+    """What the hit-probability planner chose for each noise, and how it did there."""
+    if "robust" not in s:
+        return []
+    rob = s["robust"]
+    lines = [
+        "", f"### `{ROBUST}`, planned for each noise", "",
+        "The decision variables the hit-probability planner chose: the hitting configuration, the path "
+        "scale λ (start q_h + λ(q_0 − q_h), q_0 the paper plan's start), the swing duration T and the "
+        "null-space speed α; its predicted P_hit (`predict_hit` on the exported plan) and the Monte Carlo "
+        f"({study.config.mc.trials} coasting trials) at that noise.",
+        "",
+        "| noise | budget | q_h [deg] | λ | T [s] | α [rad/s] | predicted P_hit | simulated hit rate |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    pred = s.get("prediction", {})
+
+    def row(label: str, choice: dict, budget: int, p: float | None, sim: float | None) -> str:
+        return (f"| {label} | {budget} | {_fmt_deg(choice['hitting_configuration_deg'])} | "
+                f"{choice['path_scale']:.2f} | {choice['duration_s']:.3f} | "
+                f"{choice['null_speed_radps']:.2f} | {'—' if p is None else f'{100 * p:.1f} %'} | "
+                f"{_pct(sim)} |")
+
+    for label, choice in rob["readings"].items():
+        budget = rob["budget"] if label == CONFIGURED else rob["other_budget"]
+        sim = (s["results"] if label == CONFIGURED else s["readings"][label])[ROBUST]["hit_rate"]
+        p = pred.get(label, {}).get(ROBUST, {}).get("hit_probability")
+        lines.append(row("configured" if label == CONFIGURED else label, choice, budget, p, sim))
+    for i, choice in enumerate(rob.get("sweep", [])):
+        scale = study.sweep_scales[i]
+        budget = rob["budget"] if scale == 1.0 else rob["other_budget"]
+        p = pred.get("sweep", {}).get(ROBUST, [None] * (i + 1))[i]
+        lines.append(row(f"sweep ×{_g(scale)}", choice, budget, p, s["sweep"]["hit_rate"][ROBUST][i]))
+    return lines
+
+
+_ATTRIBUTION_LABELS = {
+    "none": "none freed (the paper's hitting state, start and duration; quintic)",
+    "configuration": "configuration",
+    "path + timing": "path + timing",
+    "null-space speed": "null-space speed",
+    "all": "all",
+}
+
+
+def _attribution_table(study: StudyResult, s: dict) -> list[str]:
+    """The gain of each decision variable freed alone, at the configured noise and at 1 ms."""
+    if "attribution" not in s:
+        return []
+    cfg = study.config
+    titles = {
+        CONFIGURED: f"configured (σ² = {tuple(cfg.noise_variance)} at Δn = {cfg.noise_period * 1e3:g} ms)",
+        ATTRIBUTION_1MS: "σ² = 16 per joint held for 1 ms",
+    }
+    lines = [
+        "", "### Attribution: what each decision variable buys", "",
+        "From the paper's plan, one decision variable of the hit-probability planner freed at a time "
+        f"(`optimise_hit(..., free=...)`, budget {cfg.robust_budget}; the others stay at the paper's: its "
+        "hitting configuration, its start, its swing duration, no null-space speed). \"none freed\" is the "
+        "quintic from the paper plan's start to its hitting configuration ending with q̇ = J⁺v, in its swing "
+        f"duration. Predicted P_hit and the Monte Carlo ({cfg.mc.trials} coasting trials), each with its "
+        "gain over \"none freed\" in percentage points.",
+        "",
+        "| noise | freed | predicted P_hit | gain | simulated hit rate | gain | T [s] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for label, rows in s["attribution"].items():
+        for key in ATTRIBUTION_ROWS:
+            r = rows[key]
+            lines.append(
+                f"| {titles.get(label, label)} | {_ATTRIBUTION_LABELS[key]} | "
+                f"{100 * r['predicted_hit_probability']:.1f} % | {100 * r['predicted_gain']:+.1f} pp | "
+                f"{r['hits']}/{r['trials']} ({_pct(r['simulated_hit_rate'])}) | "
+                f"{100 * r['simulated_gain']:+.0f} pp | {r['swing_duration_s']:.3f} |"
             )
     return lines
 
