@@ -273,6 +273,7 @@ def sweep(
     curve's colour with one marker shape per label. ``predicted`` adds a dashed curve per name in
     that curve's colour.
     """
+    own = ax is None
     fig, ax = new_axes(ax, size=(6.5, 4.2))
     colours = {}
     for j, (name, y) in enumerate(curves.items()):
@@ -290,6 +291,9 @@ def sweep(
     if logx:
         ax.set_xscale("log")
     _finish(ax, xlabel, ylabel, title, grid="both")
+    if own and len(ax.get_legend_handles_labels()[1]) > 8:  # a long legend: beside the axes, off the curves
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
+        fig.set_size_inches(9.0, 4.2)
     return fig
 
 
