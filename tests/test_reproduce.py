@@ -11,31 +11,36 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dynshape.analysis import predict_hit
+from dynshape.analysis import bat_and_ball, predict_hit
 from dynshape.cli import build_parser, main
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.experiment import coasting_outcome
 from dynshape.experiments.study import (
+    ATTRIBUTION_1MS,
+    ATTRIBUTION_ROWS,
     CONFIGURED,
-    EXPERIMENT_NAMES,
+    ROBUST,
+    TRAJECTORY_NAMES,
     MonteCarloSettings,
     StudyConfig,
     run_study,
 )
+from dynshape.noise import GaussianWhiteNoise
+from dynshape.planning import HittingPlan, plan_hit
 from dynshape.planning.settings import DEFAULT_SETTINGS
 from dynshape.report.markdown import render_markdown, write_report
 
 FIGURES = [
     "fig3_path_umax", "fig4_error_clouds", "fig5a_phase1", "fig5b_reference_path", "fig5c_hitting_path",
     "fig6_joint_trajectories", "fig7_loci_shaped", "fig8_loci_baseline", "fig10_loci_at_ball",
-    "fig11_ball_directions", "noise_sweep", "brake_ablation",
+    "fig11_ball_directions", "robust_loci_at_ball", "noise_sweep", "brake_ablation",
 ]
 
 
 @pytest.fixture(scope="module")
 def study():
     return run_study(StudyConfig(mc=MonteCarloSettings(trials=6), section2_trials=(5,),
-                                 sweep_scales=(0.25, 1.0)))
+                                 sweep_scales=(0.25, 1.0), sweep_extend=()))
 
 
 def test_study_defaults_are_the_papers_and_monte_carlo_settings_are_checked():
@@ -50,8 +55,9 @@ def test_study_defaults_are_the_papers_and_monte_carlo_settings_are_checked():
 
 
 def test_each_trajectorys_coasting_trials_are_shared_by_every_stage(study):
-    assert study.config.sweep_scales[-1] == 1.0
-    for name in EXPERIMENT_NAMES:
+    assert study.config.sweep_scales[-1] == 1.0 and study.sweep_scales == study.config.sweep_scales
+    assert study.sweep_robust_plans[-1] is study.plans[ROBUST]  # scale 1: the configured plan and trials
+    for name in TRAJECTORY_NAMES:
         outcome = study.experiments[name].outcome  # after-hit: decided on the coasting trials
         assert study.sweep_hit_rate[name][-1] == outcome.hit_rate
         np.testing.assert_array_equal(study.contact[name].fast_hit, outcome.hit)
@@ -90,20 +96,30 @@ def test_the_report_modules_leave_matplotlibs_backend_alone():
 def test_report_folder_has_every_file_and_key(study, tmp_path):
     out = write_report(study, tmp_path / "rep")
     summary = json.loads((out / "summary.json").read_text())
-    for name in EXPERIMENT_NAMES:
+    for name in TRAJECTORY_NAMES:
         r = summary["results"][name]
         assert r["trials"] == 6 and 0 <= r["hits"] <= 6 and r["hit_rate"] == r["hits"] / 6
         assert set(r["ball_direction_deg"]) >= {"mean", "std", "within_10"}
+        assert set(r) == set(summary["results"]["shaped"])
+        for section in (summary["readings"].values(), summary["brake_ablation"].values()):
+            assert all(set(row[name]) == set(row["shaped"]) for row in section)
+        assert set(summary["contact_check"][name]) == set(summary["contact_check"]["shaped"])
+        assert len(summary["sweep"]["hit_rate"][name]) == len(summary["sweep"]["intensity_n2m2s"])
     assert {"noise", "seed", "hitting_configuration_deg"} <= set(summary)
     for point in ("t018", "goal"):
         assert summary["section2"][point]["axis_vs_umax_deg"] >= 0
-    for plan in ("shaped", "baseline", "hit-config-only", "fig3"):
+    for plan in ("shaped", "baseline", "hit-config-only", "fig3", ROBUST):
         assert (out / "plans" / f"{plan}.npz").stat().st_size > 1000
+    robust = HittingPlan.load(out / "plans" / f"{ROBUST}.npz")
+    assert robust.objective == "hit-probability" and robust.name == ROBUST
+    np.testing.assert_array_equal(robust.tau_hold, study.plans[ROBUST].tau_hold)
     for fig in FIGURES:
         png = (out / f"{fig}.png").read_bytes()
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     report = (out / "report.md").read_text()
     assert "50/50 (100 %)" in report and "10/50 (20 %)" in report  # the paper's numbers beside ours
+    assert f"| {ROBUST} | {summary['results'][ROBUST]['hits']}/6 |" in report  # the hits table's row
+    assert "### Noise sweep" in report and f"### `{ROBUST}`, planned for each noise" in report
     assert all(f"({fig}.png)" in report for fig in FIGURES)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary leftovers
 
@@ -163,8 +179,16 @@ def test_reproduce_command_end_to_end(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     payload = json.loads(proc.stdout)
-    assert Path(payload["out"]) == out and set(payload["results"]) == set(EXPERIMENT_NAMES)
-    assert "[9/9]" in proc.stderr and (out / "report.md").exists()
+    assert Path(payload["out"]) == out and set(payload["results"]) == set(TRAJECTORY_NAMES)
+    assert "[12/12]" in proc.stderr and (out / "report.md").exists()
+
+
+def test_reproduce_prints_a_row_per_trajectory_robust_last(study):
+    from dynshape.cli import _results_table
+
+    text = _results_table(study.summary()["results"], TRAJECTORY_NAMES)
+    rows = [line.split()[0] for line in text.splitlines()[1:]]
+    assert rows == list(TRAJECTORY_NAMES) and rows[-1] == ROBUST
 
 
 def test_predictions_stand_beside_every_simulated_cell(study, tmp_path):
@@ -174,13 +198,13 @@ def test_predictions_stand_beside_every_simulated_cell(study, tmp_path):
     assert set(pred) == {CONFIGURED, *study.readings, "sweep"}
     for reading in (CONFIGURED, *study.readings):
         sim = summary["results"] if reading == CONFIGURED else summary["readings"][reading]
-        for name in EXPERIMENT_NAMES:
+        for name in TRAJECTORY_NAMES:
             p = pred[reading][name]
             assert 0.0 <= p["hit_probability"] <= 1.0 and isinstance(p["valid"], bool)
             assert p["simulated_hit_rate"] == sim[name]["hit_rate"]  # after-hit: the coasting trials
             assert p["simulated_lateral_std_mm"] == sim[name]["lateral_offset_mm"]["std"]
             assert {"lateral_offset_mm", "timing_std_ms", "ball_direction_std_deg", "flags"} <= set(p)
-    for name in EXPERIMENT_NAMES:
+    for name in TRAJECTORY_NAMES:
         rates = pred["sweep"][name]
         assert len(rates) == len(study.config.sweep_scales) and all(0.0 <= r <= 1.0 for r in rates)
         assert rates[-1] == pred[CONFIGURED][name]["hit_probability"]  # scale 1 is the configured noise
@@ -189,7 +213,8 @@ def test_predictions_stand_beside_every_simulated_cell(study, tmp_path):
     assert s2 is not None and s2.task_covariance.shape == (study.section2[-1].nominal.t.size, 2, 2)
     report = (out / "report.md").read_text()
     assert "### Predicted and simulated" in report and "Gauss-Hermite" in report
-    assert report.count("| configured (σ²") == len(EXPERIMENT_NAMES)
+    table = report.split("### Predicted and simulated")[1].split("\n### ")[0]
+    assert table.count("| configured (σ²") == len(TRAJECTORY_NAMES)
 
 
 def test_the_shared_linearisation_changes_no_prediction(study):
@@ -221,3 +246,44 @@ def test_prediction_flags_are_shortened_for_the_table():
         "are nonlinear over the timing spread",
     )
     assert [_short_flag(f) for f in flags] == ["5.2 % never cross", "nonlinear timing", "flow gap ∞ mm"]
+
+
+def test_robust_is_planned_for_each_noise_it_is_judged_under(study):
+    arm = study.arm
+    for label, plan in study.robust_plans.items():
+        assert plan.objective == "hit-probability" and plan.name == ROBUST
+        expected = study.config.robust_budget if label == CONFIGURED else study.config.robust_other_budget
+        assert plan.robust.history.shape[0] <= expected
+    assert study.robust_plans[CONFIGURED] is study.plans[ROBUST]
+    # the reading at 1 ms: the same plan as plan_hit's for that noise, and its cell predicted on it
+    label = "sigma2_16_at_1ms"
+    noise = GaussianWhiteNoise([16.0] * arm.n, period=1e-3)
+    direct = plan_hit(arm, study.config.target, study.config.velocity, objective="hit-probability",
+                      noise=noise, budget=study.config.robust_other_budget)
+    np.testing.assert_array_equal(direct.tau_hold, study.robust_plans[label].tau_hold)
+    geo = bat_and_ball(arm, direct.q[direct.hit_index], direct.hit_velocity, target=direct.target)
+    fresh = predict_hit(arm, direct, geo, noise)
+    assert fresh.hit_probability == study.predictions[label][ROBUST].hit_probability
+    _, outcome = coasting_outcome(arm, direct, geo, noise, mc=study.config.mc)
+    assert outcome.hit_rate == study.readings[label][ROBUST]["hit_rate"]
+
+
+def test_attribution_rows_in_the_summary_and_the_report(study, tmp_path):
+    out = write_report(study, tmp_path / "rep")
+    summary = json.loads((out / "summary.json").read_text())
+    attribution = summary["attribution"]
+    assert set(attribution) == {CONFIGURED, ATTRIBUTION_1MS}
+    for rows in attribution.values():
+        assert list(rows) == list(ATTRIBUTION_ROWS)
+        assert rows["none"]["predicted_gain"] == 0.0 and rows["none"]["simulated_gain"] == 0.0
+        for key, r in rows.items():
+            assert r["free"] == list(ATTRIBUTION_ROWS[key]) and r["trials"] == 6
+            assert 0.0 <= r["predicted_hit_probability"] <= 1.0
+            base = rows["none"]["simulated_hit_rate"]
+            assert r["simulated_gain"] == pytest.approx(r["simulated_hit_rate"] - base)
+    assert attribution[CONFIGURED]["all"]["predicted_hit_probability"] == pytest.approx(
+        summary["prediction"][CONFIGURED][ROBUST]["hit_probability"])  # "all" is robust itself
+    report = (out / "report.md").read_text()
+    assert "### Attribution" in report
+    assert report.count("none freed (the paper's hitting state, start and duration; quintic)") == 2
+    assert report.count("| path + timing |") == 2
