@@ -89,3 +89,19 @@ def test_plan_command_with_the_hit_probability_objective(tmp_path, capsys):
     assert main(["plan", "--target", "0.1", "0.45", "--velocity", "2", "0", "--noise-variance", "16",
                  "--out", str(out)]) == 2
     assert "--objective hit-probability" in capsys.readouterr().err
+
+
+def test_robust_plans_made_in_worker_processes_equal_those_made_here():
+    from dynshape.experiments.parallel import parallel_map
+    from dynshape.experiments.study import _plan_job
+    from dynshape.planning.settings import DEFAULT_SETTINGS
+
+    arm = arms.reference()
+    shaped = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY)
+    jobs = [(arm, shaped, noise, 8, DEFAULT_SETTINGS, ("path", "timing"), "robust")
+            for noise in (HEAVY, ds.GaussianWhiteNoise([4.0, 4.0, 4.0]))]
+    here = parallel_map(_plan_job, jobs, workers=1)
+    there = parallel_map(_plan_job, jobs, workers=2)
+    for a, b in zip(here, there):
+        np.testing.assert_array_equal(a.tau_hold, b.tau_hold)
+        np.testing.assert_array_equal(a.robust.history, b.robust.history)

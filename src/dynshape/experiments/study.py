@@ -43,6 +43,7 @@ from dynshape.experiments.experiment import (
     outcome_stats,
     run_experiment,
 )
+from dynshape.experiments.parallel import parallel_map
 from dynshape.experiments.section2 import Section2Result, reproduce_section2
 from dynshape.model import Arm, reference_arm
 from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise, NoiseModel
@@ -131,8 +132,11 @@ class StudyConfig:
         ``robust_sweep``, every trajectory) falls below a 50 % simulated hit rate: the first such
         scale is the last one run.
     robust_budget, robust_other_budget
-        Predictions the hit-probability planner may spend on ``robust`` at the configured noise
-        (and on the attribution's plans), and at each other reading and sweep scale.
+        Predictions the hit-probability planner may spend on ``robust`` at the configured noise,
+        and at each other reading, sweep scale and attribution row.
+    workers
+        Worker processes for the robust plans of the readings, sweep and attribution (default:
+        every core; the plans are the same on any number).
     robust_sweep
         Plan ``robust`` anew at each sweep scale (else the sweep leaves it out).
     attribution
@@ -151,6 +155,7 @@ class StudyConfig:
     sweep_extend: tuple[float, ...] = (32.0, 64.0, 128.0, 256.0)
     robust_budget: int = 60
     robust_other_budget: int = 40
+    workers: int | None = None
     robust_sweep: bool = True
     attribution: bool = True
     target: tuple[float, ...] = paper.TARGET
@@ -173,6 +178,8 @@ class StudyConfig:
             as_count("section2_trials", t, minimum=2)
         as_count("robust_budget", self.robust_budget, minimum=8)
         as_count("robust_other_budget", self.robust_other_budget, minimum=8)
+        if self.workers is not None:
+            as_count("workers", self.workers, minimum=1)
 
     def noise(self, n: int) -> GaussianWhiteNoise:
         """The configured noise for an ``n``-joint arm (a scalar variance applies to every joint)."""
@@ -453,11 +460,14 @@ def run_study(
     lap("experiment")
 
     stage(f"the other readings of the paper's noise ('{ROBUST}' planned for each)")
+    cache = _plan_ahead(arm, shaped, noise, cfg)  # every other robust plan, over the cores
+    lap("robust_planning_ahead")
     readings: dict[str, dict[str, dict[str, object]]] = {}
     reading_noise: dict[str, GaussianWhiteNoise] = {CONFIGURED: noise}
     for label, var, period in _readings(arm.n, cfg):
         noise_of = reading_noise[label] = replace(cfg, noise_variance=var, noise_period=period).noise(arm.n)
-        robust_plans[label] = _robust_plan(arm, shaped, noise_of, cfg.robust_other_budget, settings)
+        robust_plans[label] = _robust_plan(arm, shaped, noise_of, cfg.robust_other_budget, settings,
+                                           cache=cache)
         robust_geometries[label] = _geometry(arm, robust_plans[label], shaped)
         readings[label] = {
             name: outcome_stats(coasting_outcome(arm, plans[name], geometries[name], noise_of, mc=mc)[1])
@@ -491,7 +501,7 @@ def run_study(
             sweep_robust.append((plans[ROBUST], geometries[ROBUST]))
             out = coasting[ROBUST][1]
         else:
-            plan = _robust_plan(arm, shaped, scaled, cfg.robust_other_budget, settings)
+            plan = _robust_plan(arm, shaped, scaled, cfg.robust_other_budget, settings, cache=cache)
             sweep_robust.append((plan, _geometry(arm, plan, shaped)))
             _, out = coasting_outcome(arm, *sweep_robust[-1], scaled, mc=mc)
         rate_lists[ROBUST].append(out.hit_rate)
@@ -554,8 +564,12 @@ def run_study(
     if cfg.attribution:
         stage("attribution: each decision variable freed alone")
         one_ms = GaussianWhiteNoise([16.0] * arm.n, period=1e-3)
+        reuse = {CONFIGURED: plans[ROBUST]}
+        reading = _reading_noise(arm.n, cfg, ATTRIBUTION_1MS)
+        if ATTRIBUTION_1MS in robust_plans and reading is not None and _same_noise(one_ms, reading):
+            reuse[ATTRIBUTION_1MS] = robust_plans[ATTRIBUTION_1MS]
         attribution = _attribution(arm, shaped, {CONFIGURED: noise, ATTRIBUTION_1MS: one_ms}, cfg,
-                                   reuse={CONFIGURED: plans[ROBUST]})
+                                   reuse=reuse, cache=cache)
         lap("attribution")
     return StudyResult(
         config=cfg, arm=arm, plans=plans, geometries=geometries, section2=section2,
@@ -573,11 +587,54 @@ def _geometry(arm: Arm, plan: HittingPlan, shaped: HittingPlan) -> BatBall:
     return bat_and_ball(arm, plan.q[plan.hit_index], shaped.hit_velocity, target=shaped.target)
 
 
+Job = tuple[Arm, HittingPlan, GaussianWhiteNoise, int, PlannerSettings, tuple[str, ...], str]
+
+
+def _job_key(noise: GaussianWhiteNoise, budget: int, free: tuple[str, ...], name: str) -> tuple:
+    return (tuple(noise.variance.tolist()), noise.period, budget, tuple(free), name)
+
+
+def _plan_job(job: Job) -> HittingPlan:
+    arm, shaped, noise, budget, settings, free, name = job
+    return _robust_plan(arm, shaped, noise, budget, settings, free=free, name=name)
+
+
+def _plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: StudyConfig
+                ) -> dict[tuple, HittingPlan]:
+    """The robust plans the readings, the sweep and the attribution will ask for, planned at once
+    over the cores (:func:`~dynshape.experiments.parallel.parallel_map`; each plan is the same
+    wherever it is made), keyed by :func:`_job_key`."""
+    budget, settings = cfg.robust_other_budget, cfg.planner
+    wanted: list[tuple[GaussianWhiteNoise, tuple[str, ...], str]] = [
+        (replace(cfg, noise_variance=var, noise_period=period).noise(arm.n), VARIABLES, ROBUST)
+        for _, var, period in _readings(arm.n, cfg)
+    ]
+    if cfg.robust_sweep:
+        for scale in (*cfg.sweep_scales, *cfg.sweep_extend):
+            scaled = GaussianWhiteNoise(noise.variance * scale, period=noise.period)
+            if not _same_noise(scaled, noise):
+                wanted.append((scaled, VARIABLES, ROBUST))
+    if cfg.attribution:
+        for noise_of in (noise, GaussianWhiteNoise([16.0] * arm.n, period=1e-3)):
+            wanted += [(noise_of, free, f"attribution-{row}") for row, free in ATTRIBUTION_ROWS.items()
+                       if free and free != VARIABLES]
+    keys, jobs = [], []
+    for noise_of, free, name in wanted:
+        key = _job_key(noise_of, budget, free, name)
+        if key not in keys:
+            keys.append(key)
+            jobs.append((arm, shaped, noise_of, budget, settings, free, name))
+    return dict(zip(keys, parallel_map(_plan_job, jobs, workers=cfg.workers)))
+
+
 def _robust_plan(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, budget: int,
                  settings: PlannerSettings, *, free: tuple[str, ...] = VARIABLES,
-                 name: str = ROBUST) -> HittingPlan:
+                 name: str = ROBUST, cache: dict[tuple, HittingPlan] | None = None) -> HittingPlan:
     """``plan_hit(..., objective='hit-probability', noise=noise, budget=budget)`` for ``shaped``'s
-    task, without planning ``shaped`` again; ``free`` as in :func:`~dynshape.planning.optimise_hit`."""
+    task, without planning ``shaped`` again; ``free`` as in :func:`~dynshape.planning.optimise_hit`;
+    taken from ``cache`` where it was planned ahead."""
+    if cache is not None and (hit := cache.get(_job_key(noise, budget, free, name))) is not None:
+        return hit
     traj, choice = optimise_hit(arm, shaped, noise, budget=budget, free=free)
     plan = plan_from_trajectory(arm, traj, name=name, target=shaped.target, hit_velocity=shaped.hit_velocity,
                                 control_period=shaped.control_period, settings=settings)
@@ -596,10 +653,12 @@ def _paper_state_quintic(arm: Arm, shaped: HittingPlan, settings: PlannerSetting
 
 
 def _attribution(arm: Arm, shaped: HittingPlan, noises: dict[str, GaussianWhiteNoise], cfg: StudyConfig,
-                 *, reuse: dict[str, HittingPlan]) -> dict[str, dict[str, dict[str, object]]]:
+                 *, reuse: dict[str, HittingPlan], cache: dict[tuple, HittingPlan] | None = None
+                 ) -> dict[str, dict[str, dict[str, object]]]:
     """For each noise, each row of :data:`ATTRIBUTION_ROWS`: its plan's predicted P_hit, its
     simulated hit rate (``cfg.mc``'s coasting trials) and both gains over the row "none".
-    ``reuse[noise]`` is the plan of the row "all" where it was planned already (same budget)."""
+    The rows that free some variables are planned with ``cfg.robust_other_budget``; the row "all" is
+    ``reuse[noise]``, the study's own robust plan for that noise, where there is one."""
     none = _paper_state_quintic(arm, shaped, cfg.planner)
     out: dict[str, dict[str, dict[str, object]]] = {}
     for label, noise in noises.items():
@@ -610,8 +669,8 @@ def _attribution(arm: Arm, shaped: HittingPlan, noises: dict[str, GaussianWhiteN
             elif free == VARIABLES and label in reuse:
                 plan = reuse[label]
             else:
-                plan = _robust_plan(arm, shaped, noise, cfg.robust_budget, cfg.planner, free=free,
-                                    name=f"attribution-{row}")
+                plan = _robust_plan(arm, shaped, noise, cfg.robust_other_budget, cfg.planner, free=free,
+                                    name=f"attribution-{row}", cache=cache)
             geo = _geometry(arm, plan, shaped)
             pred = predict_hit(arm, plan, geo, noise)
             outcome = coasting_outcome(arm, plan, geo, noise, mc=cfg.mc)[1]
@@ -639,6 +698,14 @@ def _same_noise(a: NoiseModel, b: NoiseModel) -> bool:
     return (isinstance(a, GaussianWhiteNoise) and isinstance(b, GaussianWhiteNoise)
             and a.variance.shape == b.variance.shape and bool(np.all(a.variance == b.variance))
             and a.period == b.period)
+
+
+def _reading_noise(n: int, cfg: StudyConfig, label: str) -> GaussianWhiteNoise | None:
+    """The noise of the other reading called ``label`` (see :func:`_readings`), or None."""
+    for name, var, period in _readings(n, cfg):
+        if name == label:
+            return GaussianWhiteNoise(np.array(var), period=period)
+    return None
 
 
 def _readings(n: int, cfg: StudyConfig) -> list[tuple[str, tuple[float, ...], float]]:
