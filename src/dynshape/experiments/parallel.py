@@ -10,25 +10,17 @@ in the same order either way.
 from __future__ import annotations
 
 import multiprocessing
-import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import TypeVar
 
+from dynshape.simulation.mujoco_engine import available_threads
 from dynshape.validation import as_count
 
-__all__ = ["available_cores", "parallel_map"]
+__all__ = ["parallel_map"]
 
 T = TypeVar("T")
 R = TypeVar("R")
-
-
-def available_cores() -> int:
-    """Cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 def parallel_map(fn: Callable[[T], R], items: Sequence[T], *, workers: int | None = None) -> list[R]:
@@ -36,7 +28,7 @@ def parallel_map(fn: Callable[[T], R], items: Sequence[T], *, workers: int | Non
 
     ``fn`` must be a module-level function and ``items`` and the results picklable.
     """
-    count = available_cores() if workers is None else as_count("workers", workers)
+    count = available_threads() if workers is None else as_count("workers", workers)
     count = min(count, len(items))
     if count < 2 or "fork" not in multiprocessing.get_all_start_methods():
         return [fn(x) for x in items]
