@@ -194,7 +194,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from dynshape.fileio import check_output_file
     from dynshape.planning import plan_hit
 
-    for flag, value in (("--out", args.out), ("--csv", args.csv)):
+    for flag, value in (("--out", args.out), ("--csv", args.csv), ("--ros-json", args.ros_json)):
         try:
             if value is not None:
                 check_output_file(value)  # fail before planning, with the writer's own check
@@ -223,6 +223,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     out = plan.save(args.out)
     if args.csv:
         plan.save_csv(args.csv)
+    if args.ros_json:
+        plan.save_ros_json(args.ros_json)
     if robust:
         return _emit_robust(args, arm, plan, out)
     d = plan.details
@@ -465,6 +467,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with hit-probability (0.010)")
     p.add_argument("--out", required=True, metavar="PATH", help="plan file to write (.npz)")
     p.add_argument("--csv", metavar="PATH", help="also write one CSV row per control period")
+    p.add_argument("--ros-json", metavar="PATH",
+                   help="also write a ROS trajectory_msgs/JointTrajectory message as JSON (one point per "
+                        "control period, effort = the torque held over it)")
     _add_arm_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=_cmd_plan)

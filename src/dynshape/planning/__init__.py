@@ -5,7 +5,8 @@ a :class:`HittingPlan` (:mod:`~dynshape.planning.result`: the result, its checks
 :class:`PlannerSettings` (:mod:`~dynshape.planning.settings`). Each phase is its own module with one
 small public function: :func:`hitting_configurations` (phase 1), :func:`reference_path`
 (phase 2), :func:`swing_trajectory` (phase 3), :func:`braking_motion`; :func:`comparison_plan`
-builds the ``fig3``, ``baseline`` and ``hit-config-only`` trajectories of DESIGN §4.
+builds the ``fig3``, ``baseline`` and ``hit-config-only`` trajectories of DESIGN §4;
+:mod:`~dynshape.planning.ros` exports a plan as a ROS ``JointTrajectory`` message.
 """
 
 from dynshape.planning.braking import braking_motion
@@ -17,6 +18,7 @@ from dynshape.planning.phase3 import SwingTrajectory, hitting_joint_velocity, sw
 from dynshape.planning.plan import plan_from_trajectory, plan_hit
 from dynshape.planning.result import HittingPlan, PlanDetails
 from dynshape.planning.robust import RobustChoice, optimise_hit
+from dynshape.planning.ros import RosJointTrajectory, joint_trajectory
 from dynshape.planning.settings import DEFAULT_SETTINGS, PlannerSettings
 from dynshape.planning.verify import Check, PlanCheck, verify_plan
 
@@ -34,6 +36,7 @@ __all__ = [
     "PlannerSettings",
     "ReferencePath",
     "RobustChoice",
+    "RosJointTrajectory",
     "SearchHistory",
     "SwingTrajectory",
     "TargetIK",
@@ -43,6 +46,7 @@ __all__ = [
     "fig3_trajectory",
     "hitting_configurations",
     "hitting_joint_velocity",
+    "joint_trajectory",
     "optimise_hit",
     "plan_from_trajectory",
     "plan_hit",

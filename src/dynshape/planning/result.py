@@ -6,7 +6,9 @@ DESIGN §5 and a controller CSV. NPZ keys of DESIGN §5: ``t`` (K,), ``q``, ``qd
 ``joint_names`` (n,). Also ``name``, ``p``, ``u_max``, ``alignment``, ``peak_torque_ratio``,
 ``achieved_velocity``, and for a shaped plan ``family_*``, ``history_*``, ``reference_*`` and the
 swing's ``via_*``, ``qd_hit``, ``k``. No pickles: every entry is a numeric or string array. Files are
-written atomically (:func:`dynshape.fileio.atomic_write`).
+written atomically (:func:`dynshape.fileio.atomic_write`). :meth:`HittingPlan.to_joint_trajectory`
+and :meth:`HittingPlan.save_ros_json` give the ROS ``JointTrajectory`` message
+(:mod:`dynshape.planning.ros`).
 
 :func:`~dynshape.planning.plan.plan_hit` builds a plan; this module does not plan.
 """
@@ -29,6 +31,7 @@ from dynshape.planning.phase1 import HitFamily, Phase1Result, SearchHistory
 from dynshape.planning.phase2 import ReferencePath
 from dynshape.planning.phase3 import SwingTrajectory
 from dynshape.planning.robust import RobustChoice
+from dynshape.planning.ros import joint_trajectory
 from dynshape.planning.verify import PlanCheck, verify_plan
 from dynshape.trajectory import CubicSplineTrajectory
 
@@ -215,6 +218,17 @@ class HittingPlan:
             np.savetxt(fh, table, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
 
         return atomic_write(path, write)
+
+    def to_joint_trajectory(self) -> dict[str, Any]:
+        """The plan as a ROS ``trajectory_msgs/JointTrajectory`` message (a dict of plain values):
+        one point per control period with ``positions``, ``velocities``, ``accelerations`` and as
+        ``effort`` the torque to hold over that period (:mod:`dynshape.planning.ros`)."""
+        return joint_trajectory(self).to_message()
+
+    def save_ros_json(self, path: str | Path) -> Path:
+        """Write :meth:`to_joint_trajectory` as JSON atomically; read it back with
+        :meth:`RosJointTrajectory.load <dynshape.planning.ros.RosJointTrajectory.load>`."""
+        return joint_trajectory(self).save(path)
 
     @staticmethod
     def load(path: str | Path) -> HittingPlan:
