@@ -192,16 +192,26 @@ def test_bad_inputs_fail_before_simulating():
 
 def test_progress_line_is_drawn_only_when_enabled():
     import io
+    import re
 
     from dynshape.progress import Progress
 
     stream = io.StringIO()
     with Progress(4, label="rollouts", enabled=True, stream=stream, min_interval=0) as bar:
         bar.update(3)
-        bar.update(1)
+        assert re.search(r"rollouts:  75%\|.*\| 3/4 \[[\d:]+<[\d:?]+", stream.getvalue().split("\r")[-1])
+        bar.update(5)  # never past the total
     last = stream.getvalue().split("\r")[-1]
-    assert last.startswith("rollouts: 100% (4/4 trials) ") and last.endswith(" s\n")
-    quiet = io.StringIO()
-    with Progress(4, stream=quiet) as bar:  # a StringIO is not a terminal
-        bar.update(4)
-    assert quiet.getvalue() == ""
+    # tqdm's line: percent, bar, count, [elapsed<left, rate]
+    rate = r"[\d.]+(trials/s|s/trials)"
+    assert re.fullmatch(rf"rollouts: 100%\|\S+\| 4/4 \[\d\d:\d\d<\d\d:\d\d, +{rate}\]\n", last)
+    assert bar.done == 4 and not bar.enabled
+    stages = io.StringIO()
+    with Progress(3, label="study", unit="stage", enabled=True, stream=stages, min_interval=0) as bar:
+        bar.advance_to(1, note="section IV")
+    assert "1/3" in stages.getvalue() and "section IV" in stages.getvalue()
+    for quiet, enabled in ((io.StringIO(), None), (io.StringIO(), False)):  # a StringIO is no terminal
+        with Progress(4, stream=quiet, enabled=enabled) as bar:
+            bar.update(4)
+            bar.advance_to(4, note="x")
+        assert quiet.getvalue() == "" and bar.done == 4

@@ -315,8 +315,15 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     # (the application) and not in the library, before anything imports pyplot.
     matplotlib.use("Agg")
 
-    from dynshape.experiments.study import TRAJECTORY_NAMES, MonteCarloSettings, StudyConfig, run_study
+    from dynshape.experiments.study import (
+        TRAJECTORY_NAMES,
+        MonteCarloSettings,
+        StudyConfig,
+        run_study,
+        stage_count,
+    )
     from dynshape.fileio import check_writable_folder
+    from dynshape.progress import Progress
     from dynshape.report.markdown import write_report
 
     out = Path(args.out)
@@ -329,15 +336,23 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     config = StudyConfig(mc=mc, noise_variance=tuple(args.noise_variance), noise_period=args.noise_period,
                          brake_trigger=args.brake_trigger)
     start = time.perf_counter()
+    # On a terminal, one tqdm bar over the stages (rate and time left); elsewhere (a pipe, a log),
+    # one plain line per stage; nothing with --quiet.
+    total = stage_count(config) + 1  # the report is the last stage
+    bar = Progress(total, label="reproduce", unit="stage", enabled=False if args.quiet else None)
+    stages = iter(range(total))
 
     def on_stage(label: str) -> None:
-        if not args.quiet:
+        if bar.enabled:
+            bar.advance_to(next(stages), note=label.split("] ", 1)[-1])
+        elif not args.quiet:
             print(f"{label} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
 
-    study = run_study(config, on_stage=on_stage)
-    if not args.quiet:
-        print(f"writing the report ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
-    write_report(study, out, force=args.force)
+    with bar:
+        study = run_study(config, on_stage=on_stage)
+        on_stage("writing the report")
+        write_report(study, out, force=args.force)
+        bar.advance_to(total)
     summary = study.summary()
     if args.json:
         print(json.dumps({"out": str(out), "seconds": time.perf_counter() - start,

@@ -1,20 +1,32 @@
-"""A minimal progress display on stderr for long runs (no third-party dependency).
+"""The one progress display for long runs (Monte Carlo rollouts, the study's stages), built on tqdm.
 
-It draws one line, rewritten in place, and only when enabled: by default when the stream is a
-terminal. Everything else (tests, pipes, log files) sees nothing.
+It draws one line on stderr, rewritten in place, with the count, the rate and the time left, and
+only when enabled: by default when the stream is a terminal. Everything else (tests, pipes, log
+files) sees nothing, and no tqdm object is made then.
+
+The bars are a private tqdm subclass with no monitor thread and a thread-only write lock, so that
+showing a bar neither starts a thread nor fixes the multiprocessing start method in a process that
+later forks workers (:mod:`dynshape.experiments.parallel`); tqdm's own defaults are left alone.
 """
 
 from __future__ import annotations
 
 import sys
-import time
+import threading
 from typing import TextIO
+
+from tqdm import tqdm
 
 __all__ = ["Progress"]
 
 
+class _Bar(tqdm):  # type: ignore[misc]
+    monitor_interval = 0  # no TMonitor thread
+    _lock = threading.RLock()  # set here, so that tqdm never makes its multiprocessing lock
+
+
 class Progress:
-    """Count ``total`` units of work and show ``label: 42% (840/2000 trials) 1.3 s``.
+    """Count ``total`` units of work and show ``label:  42%|████  | 840/2000 [00:01<00:01, 650trials/s]``.
 
     Parameters
     ----------
@@ -23,9 +35,9 @@ class Progress:
     label
         Shown before the counter.
     unit
-        Name of one unit of work.
+        Name of one unit of work (the rate is shown per unit and second, or seconds per unit).
     enabled
-        ``True`` / ``False`` to force; ``None`` (default) shows it only on a terminal.
+        ``True`` / ``False`` to force; ``None`` (default) shows it only when ``stream`` is a terminal.
     stream
         Where to draw (default ``sys.stderr``).
     min_interval
@@ -51,13 +63,13 @@ class Progress:
         self.enabled = bool(enabled)
         self.total = max(int(total), 0)
         self.done = 0
-        self._label, self._unit = label, unit
-        self._start = time.perf_counter()
-        self._last = -float("inf")
-        self._interval = float(min_interval)
+        self._bar: tqdm | None = None
+        if self.enabled:
+            self._bar = _Bar(total=self.total, desc=label, unit=unit, file=self._stream,
+                             mininterval=float(min_interval), miniters=1, dynamic_ncols=True,
+                             leave=True)
 
     def __enter__(self) -> Progress:
-        self._draw(force=True)
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -65,27 +77,22 @@ class Progress:
 
     def update(self, count: int = 1) -> None:
         """Add ``count`` finished units."""
-        self.done = min(self.total, self.done + int(count))
-        self._draw(force=self.done >= self.total)
+        step = min(self.total, self.done + int(count)) - self.done
+        self.done += step
+        if self._bar is not None and step:
+            self._bar.update(step)
+
+    def advance_to(self, done: int, note: str | None = None) -> None:
+        """Set the finished count to ``done`` (never backwards) and show ``note`` after the bar."""
+        if self._bar is not None and note is not None:
+            self._bar.set_postfix_str(note, refresh=False)
+        self.update(max(0, min(int(done), self.total) - self.done))
+        if self._bar is not None:
+            self._bar.refresh()
 
     def close(self) -> None:
         """Draw the last state and end the line."""
-        if self.enabled:
-            self._draw(force=True)
-            self._stream.write("\n")
-            self._stream.flush()
-            self.enabled = False
-
-    def _draw(self, *, force: bool) -> None:
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if not force and now - self._last < self._interval:
-            return
-        self._last = now
-        pct = 100.0 * self.done / self.total if self.total else 100.0
-        self._stream.write(
-            f"\r{self._label}: {pct:3.0f}% ({self.done}/{self.total} {self._unit}) "
-            f"{now - self._start:.1f} s"
-        )
-        self._stream.flush()
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+        self.enabled = False

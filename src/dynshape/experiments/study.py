@@ -74,6 +74,7 @@ __all__ = [
     "StudyConfig",
     "StudyResult",
     "run_study",
+    "stage_count",
 ]
 
 Array = NDArray[np.float64]
@@ -387,6 +388,12 @@ def _mujoco_contact(arm: Arm, plan: HittingPlan, geometry: BatBall, fast: HitOut
                         fast_angle=fast.ball_angle, mujoco_angle=np.where(hit, angle, np.nan))
 
 
+def stage_count(config: StudyConfig | None = None) -> int:
+    """How many stages :func:`run_study` announces through ``on_stage`` for ``config``."""
+    cfg = StudyConfig() if config is None else config
+    return 7 + len(TRAJECTORY_NAMES) + int(cfg.attribution)
+
+
 def run_study(
     config: StudyConfig | None = None,
     *,
@@ -400,11 +407,11 @@ def run_study(
     ``robust`` is planned anew for each other noise reading and sweep scale, and judged there.
 
     ``on_stage(label)`` is called as each stage starts, with labels ``"[i/N] what"`` (for a
-    progress display).
+    progress display; N is :func:`stage_count`).
     """
     cfg = StudyConfig() if config is None else config
     arm = reference_arm() if arm is None else arm
-    total = 7 + len(TRAJECTORY_NAMES) + int(cfg.attribution)
+    total = stage_count(cfg)
     count = iter(range(1, total + 1))
 
     def stage(label: str) -> None:
