@@ -20,6 +20,8 @@ from dynshape.errors import DynshapeError, InvalidInputError, OutputError
 __all__ = ["main"]
 
 Handler = Callable[[argparse.Namespace], int]
+#: Noisy trials drawn as ghosts in the animation of ``dynshape reproduce``.
+ANIMATION_GHOSTS = 10
 
 
 # -- shared arguments ----------------------------------------------------------------------------
@@ -315,6 +317,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     # (the application) and not in the library, before anything imports pyplot.
     matplotlib.use("Agg")
 
+    from dynshape.experiments.frames import swing_frames
     from dynshape.experiments.study import (
         TRAJECTORY_NAMES,
         MonteCarloSettings,
@@ -350,8 +353,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     with bar:
         study = run_study(config, on_stage=on_stage)
-        on_stage("writing the report")
-        write_report(study, out, force=args.force)
+        on_stage("writing the report and the swing's animation")
+        shaped = study.plans["shaped"]
+        frames = swing_frames(study.arm, shaped, geometry=study.geometries["shaped"],
+                              noise=config.noise(study.arm.n), trials=min(args.trials, ANIMATION_GHOSTS),
+                              seed=args.seed, engine=args.engine)
+        write_report(study, out, force=args.force, animation=frames)
         bar.advance_to(total)
     summary = study.summary()
     if args.json:
@@ -418,6 +425,40 @@ def _cmd_predict(args: argparse.Namespace) -> int:
         f"predicted in {1e3 * seconds:.0f} ms",
     ])
     _emit(args, payload, text)
+    return 0
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")  # writes a file, never shows a window
+
+    from dynshape.analysis import bat_and_ball
+    from dynshape.experiments.frames import swing_frames
+    from dynshape.fileio import check_output_file
+    from dynshape.planning import HittingPlan
+    from dynshape.report.animation import animation_formats, save_animation
+
+    out = check_output_file(args.out)
+    if out.suffix.lower() not in animation_formats():
+        raise OutputError(f"--out must end in {' or '.join(animation_formats())} here, got '{out.name}'")
+    arm = _arm_from_args(args)
+    plan = HittingPlan.load(args.plan)
+    if tuple(plan.joint_names) != arm.joint_names:
+        raise InvalidInputError(f"'{args.plan}' is a plan for joints {list(plan.joint_names)}; the arm has "
+                                f"{list(arm.joint_names)} (give its --urdf and --tip)")
+    noise = _noise_from_args(args, arm.n)
+    if args.trials and noise is None:
+        raise InvalidInputError("--trials needs --noise-variance (the ghosts are noisy trials)")
+    geometry = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target,
+                            bat_width=args.bat_width, ball_diameter=args.ball_diameter)
+    frames = swing_frames(arm, plan, geometry=geometry, noise=noise, trials=args.trials, seed=args.seed,
+                          frame_period=args.frame_period)
+    save_animation(frames, out, fps=args.fps)
+    payload = {"out": str(out), "bytes": out.stat().st_size, "frames": frames.frames,
+               "ghosts": frames.ghosts, "ghost_hits": int(np.count_nonzero(frames.ghost_hit))}
+    ghosts = f", ghosts {payload['ghost_hits']}/{frames.ghosts} hit" if frames.ghosts else ""
+    _emit(args, payload, f"wrote {out} ({payload['bytes'] / 1e6:.2f} MB, {frames.frames} frames{ghosts})")
     return 0
 
 
@@ -503,6 +544,29 @@ def build_parser() -> argparse.ArgumentParser:
     _add_arm_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=_cmd_predict)
+
+    p = sub.add_parser("animate", help="animate a plan's swing: arm, bat, ball, u_max, noise, ghosts")
+    p.add_argument("plan", metavar="PLAN.npz", help="a plan written by 'dynshape plan'")
+    p.add_argument("--noise-variance", type=float, nargs="+", default=None, metavar="S2",
+                   help="per-sample torque-noise variance in N^2 m^2 (one per joint or one for all): "
+                        "draws the predicted noise direction and allows --trials (default: no noise)")
+    p.add_argument("--noise-period", type=float, default=None, metavar="SECONDS",
+                   help="noise sample period in s (default 1e-4)")
+    p.add_argument("--trials", type=int, default=0, metavar="N",
+                   help="noisy trials drawn as ghosts (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the ghosts' noise (default 0)")
+    p.add_argument("--bat-width", type=float, default=0.024, metavar="M",
+                   help="bat width in m (default 0.024)")
+    p.add_argument("--ball-diameter", type=float, default=0.010, metavar="M",
+                   help="ball diameter in m (default 0.010)")
+    p.add_argument("--frame-period", type=float, default=0.005, metavar="SECONDS",
+                   help="swing time between frames in s (default 0.005)")
+    p.add_argument("--fps", type=float, default=20, help="frames per second of the file (default 20)")
+    p.add_argument("--out", required=True, metavar="PATH",
+                   help="animation to write (.gif, or .mp4 with ffmpeg)")
+    _add_arm_args(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(handler=_cmd_animate)
 
     p = sub.add_parser("reproduce", help="regenerate the paper's figures and numbers as a report")
     p.add_argument("--out", default="dynshape-report", metavar="DIR",

@@ -7,6 +7,7 @@ at all, and an existing one is replaced only with ``force=True``):
   DESIGN §4, and the figures;
 - ``summary.json`` (DESIGN §5 keys and more);
 - the figures as PNG (:mod:`dynshape.report.figures`);
+- with ``animation``, ``swing.gif``: the shaped swing animated (:mod:`dynshape.report.animation`);
 - ``plans/{shaped,baseline,hit-config-only,fig3,robust}.npz`` (DESIGN §5 plan format; ``robust`` is
   the hit-probability plan for the configured noise).
 """
@@ -21,6 +22,7 @@ import numpy as np
 
 from dynshape import paper
 from dynshape.analysis import axis_angle, singular_directions
+from dynshape.experiments.frames import SwingFrames
 from dynshape.experiments.study import (
     ATTRIBUTION_1MS,
     ATTRIBUTION_ROWS,
@@ -31,14 +33,23 @@ from dynshape.experiments.study import (
 )
 from dynshape.fileio import atomic_folder
 
-__all__ = ["DEFAULT_OUT", "render_markdown", "write_report"]
+__all__ = ["ANIMATION_FILE", "DEFAULT_OUT", "render_markdown", "write_report"]
 
 #: Default report folder.
 DEFAULT_OUT = "dynshape-report"
 
 
-def write_report(study: StudyResult, folder: str | Path = DEFAULT_OUT, *, force: bool = False) -> Path:
-    """Write the report of ``study`` into ``folder`` (see the module docstring); returns its path."""
+#: File name of the animation in the report folder.
+ANIMATION_FILE = "swing.gif"
+
+
+def write_report(study: StudyResult, folder: str | Path = DEFAULT_OUT, *, force: bool = False,
+                 animation: SwingFrames | None = None) -> Path:
+    """Write the report of ``study`` into ``folder`` (see the module docstring); returns its path.
+
+    ``animation`` (from :func:`~dynshape.experiments.frames.swing_frames`) is written as
+    :data:`ANIMATION_FILE` and shown in ``report.md``.
+    """
     from dynshape.report.figures import write_figures
 
     target = Path(folder)
@@ -47,9 +58,15 @@ def write_report(study: StudyResult, folder: str | Path = DEFAULT_OUT, *, force:
         for name, plan in study.plans.items():
             plan.save(tmp / "plans" / f"{name}.npz")
         captions = write_figures(study, tmp)
+        swing = None
+        if animation is not None:
+            from dynshape.report.animation import save_animation
+
+            save_animation(animation, tmp / ANIMATION_FILE)
+            swing = _animation_caption(animation)
         summary = study.summary()
         (tmp / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
-        (tmp / "report.md").write_text(render_markdown(study, captions))
+        (tmp / "report.md").write_text(render_markdown(study, captions, swing=swing))
     return target
 
 
@@ -75,8 +92,16 @@ def _deg(x: float | None, digits: int = 1) -> str:
     return "—" if x is None else f"{x:.{digits}f}°"
 
 
-def render_markdown(study: StudyResult, captions: dict[str, str]) -> str:
-    """The text of ``report.md``."""
+def _animation_caption(frames: SwingFrames) -> str:
+    ghosts = (f"; {frames.ghosts} noisy trials as ghosts, {int(frames.ghost_hit.sum())} of them hit "
+              f"(green hit, red miss)" if frames.ghosts else "")
+    return (f"The '{frames.name}' swing and its coast, ten times slower than real time: the arm, its bat and "
+            f"the ball, the end-point path, u_max (blue) and the predicted noise direction (red, "
+            f"{frames.noise_label or 'no noise'}){ghosts}.")
+
+
+def render_markdown(study: StudyResult, captions: dict[str, str], *, swing: str | None = None) -> str:
+    """The text of ``report.md``; ``swing`` is the caption of :data:`ANIMATION_FILE` when there is one."""
     cfg = study.config
     s = study.summary()
     res = s["results"]
@@ -179,6 +204,8 @@ def render_markdown(study: StudyResult, captions: dict[str, str]) -> str:
     lines += _robust_table(study, s)
     lines += _attribution_table(study, s)
     lines += ["", "## Readings and choices (DESIGN §4)", "", *_choices(study), "", "## Figures", ""]
+    if swing is not None:
+        lines += [f"![{swing}]({ANIMATION_FILE})", "", f"*{swing}*", ""]
     for file, caption in captions.items():
         lines += [f"![{caption}]({file})", "", f"*{caption}*", ""]
     lines += ["## Timing", "", "| stage | seconds |", "|---|---|"]

@@ -1,0 +1,172 @@
+"""Draw a swing (:class:`~dynshape.experiments.frames.SwingFrames`) as an animation: GIF or MP4.
+
+Two panels: the whole arm, and a close-up of the ball. Each shows the arm and its bat, the ball,
+the end-point path so far, u_max (blue) and the predicted noise direction (red) as axes through
+the task point, and the ghosts (noisy trials) faint, coloured green (hit) or red (miss) from the
+nominal hit on. The frames hold a moment at the nominal hit and at the end.
+
+This module draws and computes nothing: :func:`~dynshape.experiments.frames.swing_frames` does.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib import animation
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+
+from dynshape.errors import OutputError
+from dynshape.experiments.frames import SwingFrames
+from dynshape.fileio import check_output_file
+
+__all__ = ["FORMATS", "animation_formats", "draw_frame", "frame_order", "save_animation"]
+
+#: File suffixes an animation can be written as, and the matplotlib writer of each.
+FORMATS = {".gif": "pillow", ".mp4": "ffmpeg"}
+_HIT, _MISS, _GHOST = "#2ca02c", "#d62728", "0.55"
+_UMAX, _NOISE, _BAT, _ARM = "#1f77b4", "#d62728", "#ff7f0e", "0.15"
+
+
+def animation_formats() -> tuple[str, ...]:
+    """The suffixes of :data:`FORMATS` whose writer is available here (``.gif`` always)."""
+    return tuple(s for s, w in FORMATS.items() if animation.writers.is_available(w))
+
+
+def frame_order(frames: SwingFrames, *, fps: float, hold: float = 0.6) -> list[int]:
+    """Frame indices to play: every frame, the nominal hit and the last held ``hold`` [s] each."""
+    extra = max(0, round(hold * fps))
+    order = list(range(frames.frames))
+    at = frames.hit_frame + 1
+    return order[:at] + [frames.hit_frame] * extra + order[at:] + [frames.frames - 1] * extra
+
+
+class _Panel:
+    """The artists of one panel; :meth:`show` moves them to frame ``i``."""
+
+    def __init__(self, ax, frames: SwingFrames, *, axis_length: float, arm: bool) -> None:
+        self.f, self.ax, self.len = frames, ax, axis_length
+        ax.add_patch(Circle(tuple(frames.target), frames.ball_radius, color="0.3", zorder=3))
+        ax.set_aspect("equal")
+        self.ghost_arms = [ax.plot([], [], "-", color=_GHOST, lw=1, alpha=0.25, zorder=1)[0]
+                           for _ in range(frames.ghosts)] if arm else []
+        self.ghost_bats = [ax.plot([], [], "-", color=_GHOST, lw=2, alpha=0.5, zorder=2)[0]
+                           for _ in range(frames.ghosts)]
+        self.ghost_paths = [ax.plot([], [], "-", color=_GHOST, lw=0.8, alpha=0.35, zorder=1)[0]
+                            for _ in range(frames.ghosts)]
+        self.path = ax.plot([], [], "-", color="0.35", lw=1.2, zorder=2, label="end-point path")[0]
+        self.arm = ax.plot([], [], "o-", color=_ARM, lw=3, ms=5, zorder=4)[0] if arm else None
+        self.bat = ax.plot([], [], "-", color=_BAT, lw=4, solid_capstyle="butt", zorder=5, label="bat")[0]
+        self.u_max = ax.plot([], [], "-", color=_UMAX, lw=1.5, zorder=6, label="u_max")[0]
+        self.noise = ax.plot([], [], "--", color=_NOISE, lw=1.5, zorder=6, label="noise direction")[0] \
+            if frames.noise_direction is not None else None
+
+    def show(self, i: int) -> None:
+        f = self.f
+        after = i >= f.hit_frame
+        for g in range(f.ghosts):
+            colour = (_HIT if f.ghost_hit[g] else _MISS) if after else _GHOST
+            if self.ghost_arms:
+                self.ghost_arms[g].set_data(*f.ghost_joints[g, i].T)
+                self.ghost_arms[g].set_color(colour)
+            self.ghost_bats[g].set_data(*f.ghost_bat[g, i].T)
+            self.ghost_bats[g].set_color(colour)
+            self.ghost_paths[g].set_data(*f.ghost_joints[g, : i + 1, -1].T)
+            self.ghost_paths[g].set_color(colour)
+        self.path.set_data(*f.joints[: i + 1, -1].T)
+        if self.arm is not None:
+            self.arm.set_data(*f.joints[i].T)
+        self.bat.set_data(*f.bat[i].T)
+        tip = f.joints[i, -1]
+        self.u_max.set_data(*np.array([tip - self.len * f.u_max[i], tip + self.len * f.u_max[i]]).T)
+        if self.noise is not None and f.noise_direction is not None:
+            d = f.noise_direction[i]
+            self.noise.set_data(*np.array([tip - self.len * d, tip + self.len * d]).T)
+
+
+def draw_frame(frames: SwingFrames, index: int, *, fig: Figure | None = None, dpi: float = 72) -> Figure:
+    """Draw frame ``index`` of ``frames`` on ``fig`` (a new 9 x 4.5 in figure by default); returns it."""
+    fig, update = _scene(frames, fig=fig, dpi=dpi)
+    update(index)
+    return fig
+
+
+def _scene(frames: SwingFrames, *, fig: Figure | None, dpi: float):
+    fig = plt.figure(figsize=(9, 4.5), dpi=dpi) if fig is None else fig
+    fig.clear()
+    whole, near = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1]})
+    pts = np.concatenate([frames.joints.reshape(-1, 2), frames.ghost_joints.reshape(-1, 2),
+                          frames.target[None]])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre, half = (lo + hi) / 2, 0.55 * float(np.max(hi - lo)) + 0.02
+    whole.set_xlim(centre[0] - half, centre[0] + half)
+    whole.set_ylim(centre[1] - half, centre[1] + half)
+    zoom = max(0.03, 8 * frames.ball_radius)
+    near.set_xlim(frames.target[0] - zoom, frames.target[0] + zoom)
+    near.set_ylim(frames.target[1] - zoom, frames.target[1] + zoom)
+    panels = [_Panel(whole, frames, axis_length=0.25 * half, arm=True),
+              _Panel(near, frames, axis_length=0.4 * zoom, arm=True)]
+    whole.set_title("whole arm", fontsize=10)
+    near.set_title("at the ball", fontsize=10)
+    for ax in (whole, near):
+        ax.set_xlabel("x [m]", fontsize=8)
+        ax.tick_params(labelsize=7)
+    whole.set_ylabel("y [m]", fontsize=8)
+    near.legend(loc="lower left", fontsize=7, framealpha=0.85)
+    title = fig.suptitle("", fontsize=10)
+    note = fig.text(0.5, 0.01, "", ha="center", fontsize=9)
+    hits = int(np.count_nonzero(frames.ghost_hit))
+    t_hit = frames.t[frames.hit_frame]
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.16, top=0.86, wspace=0.25)
+
+    def update(i: int) -> None:
+        for p in panels:
+            p.show(i)
+        phase = "nominal hit" if i == frames.hit_frame else ("coasting" if i > frames.hit_frame else "swing")
+        title.set_text(f"'{frames.name}'  t = {frames.t[i]:.3f} s  ({phase}; hit at {t_hit:.3f} s)")
+        parts = [frames.noise_label] if frames.noise_label else []
+        if frames.ghosts:
+            parts.append(f"ghosts: {hits}/{frames.ghosts} hit" if i >= frames.hit_frame
+                         else f"{frames.ghosts} ghosts")
+        note.set_text("  ·  ".join(parts))
+
+    return fig, update
+
+
+def save_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20, dpi: float = 72) -> Path:
+    """Write ``frames`` as an animation at ``path`` (``.gif``; ``.mp4`` when ffmpeg is present).
+
+    At ``fps`` frames per second; with the default 5-ms frames, 20 fps is ten times slower than
+    real time. Written to a temporary sibling, then renamed over ``path``.
+
+    Raises
+    ------
+    OutputError
+        If ``path`` cannot be written or its suffix has no writer here (the message lists those
+        available).
+    """
+    target = check_output_file(path)
+    suffix = target.suffix.lower()
+    if suffix not in animation_formats():
+        raise OutputError(f"cannot write '{target}': an animation is written as "
+                          f"{' or '.join(animation_formats())} here (.mp4 needs ffmpeg)")
+    writer = (animation.PillowWriter(fps=fps) if suffix == ".gif"
+              else animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"]))
+    fig, update = _scene(frames, fig=None, dpi=dpi)
+    anim = animation.FuncAnimation(fig, update, frames=frame_order(frames, fps=fps), blit=False,
+                                   cache_frame_data=False)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.stem}.", suffix=suffix)
+    os.close(fd)
+    try:
+        anim.save(tmp, writer=writer, dpi=dpi)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+    return target
