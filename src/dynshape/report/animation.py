@@ -141,7 +141,10 @@ def save_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20, dp
     """Write ``frames`` as an animation at ``path`` (``.gif``; ``.mp4`` when ffmpeg is present).
 
     At ``fps`` frames per second; with the default 5-ms frames, 20 fps is ten times slower than
-    real time. Written to a temporary sibling, then renamed over ``path``.
+    real time. Written to a temporary sibling, then renamed over ``path``. A GIF is drawn by
+    blitting: the axes, ticks and legend once, then only the moving artists on every frame (a
+    moment held is one frame shown longer), which is about ten times faster than redrawing the
+    figure per frame.
 
     Raises
     ------
@@ -154,15 +157,17 @@ def save_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20, dp
     if suffix not in animation_formats():
         raise OutputError(f"cannot write '{target}': an animation is written as "
                           f"{' or '.join(animation_formats())} here (.mp4 needs ffmpeg)")
-    writer = (animation.PillowWriter(fps=fps) if suffix == ".gif"
-              else animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"]))
     fig, update = _scene(frames, fig=None, dpi=dpi)
-    anim = animation.FuncAnimation(fig, update, frames=frame_order(frames, fps=fps), blit=False,
-                                   cache_frame_data=False)
     fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.stem}.", suffix=suffix)
     os.close(fd)
     try:
-        anim.save(tmp, writer=writer, dpi=dpi)
+        if suffix == ".gif":
+            _save_gif(fig, update, frame_order(frames, fps=fps), Path(tmp), fps=fps)
+        else:
+            writer = animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
+            anim = animation.FuncAnimation(fig, update, frames=frame_order(frames, fps=fps), blit=False,
+                                           cache_frame_data=False)
+            anim.save(tmp, writer=writer, dpi=dpi)
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -170,3 +175,31 @@ def save_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20, dp
     finally:
         plt.close(fig)
     return target
+
+
+def _save_gif(fig: Figure, update, order: list[int], path: Path, *, fps: float) -> None:
+    """Blit the frames of ``order`` (runs of one index become one longer frame) into a GIF."""
+    from PIL import Image  # matplotlib's own dependency
+
+    moving = sorted((a for ax in fig.axes for a in (*ax.lines, *ax.patches)), key=lambda a: a.get_zorder())
+    moving += [a for a in fig.texts]  # the title and the note change too
+    for artist in moving:
+        artist.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images, durations = [], []
+    step = 1000.0 / fps
+    for i, index in enumerate(order):
+        if i and index == order[i - 1]:
+            durations[-1] += step
+            continue
+        update(index)
+        canvas.restore_region(background)
+        for artist in moving:
+            fig.draw_artist(artist)
+        rgba = np.asarray(canvas.buffer_rgba())
+        images.append(Image.fromarray(rgba[..., :3].copy()).convert("P", palette=Image.Palette.ADAPTIVE))
+        durations.append(step)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=[round(d) for d in durations],
+                   loop=0, disposal=1)
