@@ -131,8 +131,14 @@ def test_existing_report_is_kept_without_force(study, tmp_path):
     with pytest.raises(OSError, match="already exists"):
         write_report(study, out)
     assert (out / "mine.txt").read_text() == "keep me"
-    write_report(study, out, force=True)
-    assert not (out / "mine.txt").exists() and (out / "report.md").exists()
+    with pytest.raises(OSError, match="does not hold a dynshape report"):  # --force: reports only
+        write_report(study, out, force=True)
+    assert (out / "mine.txt").read_text() == "keep me"
+    (out / "mine.txt").unlink()
+    write_report(study, out, force=True)  # an empty folder may go
+    write_report(study, out, force=True)  # and a report
+    assert (out / "report.md").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
 
 
 @pytest.mark.parametrize(

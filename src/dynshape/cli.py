@@ -200,6 +200,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                 check_output_file(value)  # fail before planning, with the writer's own check
         except OutputError as exc:
             raise OutputError(f"{flag}: {exc}") from None
+    if args.csv is not None and os.path.realpath(args.csv) == os.path.realpath(args.out):
+        raise OutputError(f"--csv '{args.csv}' is the --out file; give the CSV another name")
     arm = _arm_from_args(args)
     robust = args.objective == "hit-probability"
     if not robust and any(v is not None for v in (args.noise_variance, args.noise_period, args.bat_width,
@@ -314,15 +316,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     matplotlib.use("Agg")
 
     from dynshape.experiments.study import TRAJECTORY_NAMES, MonteCarloSettings, StudyConfig, run_study
-    from dynshape.fileio import check_writable_folder
-    from dynshape.report.markdown import write_report
+    from dynshape.fileio import check_output_folder
+    from dynshape.report.markdown import is_report_folder, write_report
 
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"--out '{out}' is a file; give a folder path")
-    if out.exists() and not args.force:
-        raise OutputError(f"--out folder '{out}' already exists; use --force to replace it")
-    check_writable_folder((out.parent if str(out.parent) else Path(".")).resolve())
+    check_output_folder(args.out, force=args.force, replaceable=is_report_folder, what="--out folder")
     mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine)
     config = StudyConfig(mc=mc, noise_variance=tuple(args.noise_variance), noise_period=args.noise_period,
                          brake_trigger=args.brake_trigger)
@@ -514,22 +512,75 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that every ``finally`` (temporary files and folders) runs."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _Terminated
+
+
+def _check_encoding(argv: Sequence[str]) -> None:
+    for text in argv:
+        try:
+            text.encode("utf-8")
+        except UnicodeEncodeError:
+            shown = text.encode("utf-8", "backslashreplace").decode("ascii", "backslashreplace")
+            raise InvalidInputError(f"argument '{shown}' is not valid UTF-8; give UTF-8 text") from None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit code (0 ok, 2 bad input or infeasible request)."""
+    """Run the command line; returns the exit code (0 ok, 2 bad input, infeasible request or an
+    operating-system error such as a full disk, 130 on Ctrl-C, 143 on SIGTERM).
+
+    Every failure is one line on stderr, ``dynshape COMMAND: error: ...``; no traceback.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        _check_encoding(argv)
+    except InvalidInputError as exc:
+        print(f"dynshape: error: {exc}", file=sys.stderr)
+        return 2
     parser = build_parser()
     args = parser.parse_args(argv)
     handler: Handler = args.handler
+    return run_guarded(args.command, lambda: handler(args))
+
+
+def run_guarded(command: str, run: Callable[[], int]) -> int:
+    """``run()`` with every failure turned into one line on stderr and an exit code (see
+    :func:`main`); SIGTERM is handled like Ctrl-C meanwhile, so temporary files are removed."""
+    import signal
+    import threading
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return handler(args)
+        return run()
     except DynshapeError as exc:
-        print(f"dynshape {args.command}: error: {exc}", file=sys.stderr)
+        print(f"dynshape {command}: error: {exc}", file=sys.stderr)
         return 2
+    except _Terminated:
+        print(f"dynshape {command}: terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
-        print(f"dynshape {args.command}: interrupted", file=sys.stderr)
+        print(f"dynshape {command}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # the reader went away (`dynshape ... | head`): nothing more to say
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as exc:  # a full disk, a folder that vanished, ...: the system's own words
+        where = f" '{exc.filename}'" if exc.filename else ""
+        print(f"dynshape {command}: error:{where} {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"dynshape {command}: error: out of memory; ask for fewer trials or a shorter motion",
+              file=sys.stderr)
+        return 2
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,13 +1,32 @@
 """Atomic file and folder output: write to a temporary sibling, then rename over the target.
 
 A reader never sees a half-written file, and an interrupted run leaves what the user had in place.
+
+Rules shared by every writer here:
+
+- only a **regular file** (or nothing) is ever replaced. A device (``/dev/null``), a FIFO, a socket
+  or a folder given as a file target is refused, never turned into a regular file (run as root, a
+  rename over ``/dev/null`` would otherwise replace the device node).
+- a **symbolic link** given as the target is refused, for files and folders alike. Writing through
+  the link would replace whatever it points at (as root, possibly a system file) and replacing the
+  link itself would silently break what the user set up; either surprise is worse than asking for
+  the real path (``realpath`` of it) once.
+- new files and folders get the modes a plain ``open``/``mkdir`` would give under the current umask
+  (``0o666 & ~umask``, ``0o777 & ~umask``), not the ``0600``/``0700`` of :mod:`tempfile`.
+- a folder is moved in with an **exclusive** rename (``renameat2(RENAME_NOREPLACE)``) so that of two
+  runs writing the same new folder exactly one wins and the other gets :class:`OutputError`; a
+  forced replacement is one atomic exchange (``renameat2(RENAME_EXCHANGE)``), or where the file
+  system lacks it, a rename aside that is rolled back if moving the new folder in fails.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import errno
 import os
 import shutil
+import stat
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -15,34 +34,89 @@ from typing import IO
 
 from dynshape.errors import OutputError
 
-__all__ = ["atomic_folder", "atomic_write", "check_output_file", "check_writable_folder"]
+__all__ = ["atomic_folder", "atomic_write", "check_output_file", "check_output_folder",
+           "check_writable_folder"]
+
+_AT_FDCWD = -100
+_RENAME_NOREPLACE = 1
+_RENAME_EXCHANGE = 2
+
+
+def _kind(mode: int) -> str:
+    for test, name in ((stat.S_ISREG, "a file"), (stat.S_ISDIR, "a folder"),
+                       (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISSOCK, "a socket"), (stat.S_ISLNK, "a symbolic link")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _lstat(path: Path) -> os.stat_result | None:
+    try:
+        return os.lstat(path)
+    except (FileNotFoundError, NotADirectoryError):
+        return None
+    except OSError as exc:
+        raise OutputError(f"cannot write '{path}': {exc.strerror}") from None
+
+
+def _umask() -> int:
+    """The process umask, read without changing it where Linux tells it (``/proc/self/status``)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def check_output_file(path: str | Path) -> Path:
     """``path`` as a :class:`Path` if a file can be written there; else :class:`OutputError`.
 
+    Allowed: a path that does not exist yet (in an existing folder) or an existing regular file.
+    Refused: folders, devices, FIFOs, sockets and symbolic links (see the module docstring).
     Callers that do long work before writing (the CLI) call it first, to fail before the work.
     """
     target = Path(path)
-    if target.is_dir():
-        raise OutputError(f"cannot write '{target}': it is a folder")
-    if not target.parent.is_dir():
-        raise OutputError(f"cannot write '{target}': folder '{target.parent}' does not exist")
+    if not str(path):
+        raise OutputError("the output path is empty; give a file path")
+    st = _lstat(target)
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        hint = " (give the path it points to)" if stat.S_ISLNK(st.st_mode) else ""
+        raise OutputError(f"cannot write '{target}': it is {_kind(st.st_mode)}, not a regular file{hint}")
+    parent = target.parent
+    if not parent.is_dir():
+        raise OutputError(f"cannot write '{target}': folder '{parent}' does not exist")
     return target
 
 
 def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
-    """Call ``write(file)`` on a temporary file next to ``path``, then rename it to ``path``."""
+    """Call ``write(file)`` on a temporary file next to ``path``, then rename it to ``path``.
+
+    ``path`` is checked with :func:`check_output_file` before and again just before the rename.
+    """
     target = check_output_file(path)
     try:
         fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
     except OSError as exc:
         raise OutputError(f"cannot write '{target}': {exc.strerror}") from None
     try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
+        try:
+            os.fchmod(fd, 0o666 & ~_umask())
+            with os.fdopen(fd, "wb") as fh:
+                write(fh)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            if isinstance(exc, OutputError):
+                raise
+            raise OutputError(f"cannot write '{target}': {exc.strerror or exc}") from None
+        check_output_file(target)  # it may have become something else while we wrote
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -62,30 +136,133 @@ def check_writable_folder(folder: Path) -> None:
         raise OutputError(f"folder '{folder}' is not writable ({exc.strerror})") from None
 
 
+def _folder_target(path: str | Path) -> Path:
+    if not str(path):
+        raise OutputError("the output folder path is empty; give a folder path")
+    target = Path(os.path.abspath(path))  # normalised, symbolic links not followed
+    cwd = Path(os.path.abspath(os.getcwd()))
+    if target == cwd or target in cwd.parents:
+        raise OutputError(f"output folder '{path}' is the current folder or holds it; give another folder")
+    return target
+
+
+def check_output_folder(
+    path: str | Path, *, force: bool = False, replaceable: Callable[[Path], bool] | None = None,
+    what: str = "output folder",
+) -> Path:
+    """The absolute path of ``path`` if :func:`atomic_folder` may write it; else :class:`OutputError`.
+
+    A new path in a writable folder is fine. An existing one must be a real folder (no symbolic
+    link), is refused without ``force``, and with ``force`` is replaced only if it is empty or
+    ``replaceable(folder)`` says it holds what this writer writes.
+    """
+    target = _folder_target(path)
+    st = _lstat(target)
+    if st is not None:
+        if not stat.S_ISDIR(st.st_mode):
+            hint = " (give the path it points to)" if stat.S_ISLNK(st.st_mode) else "; give a folder path"
+            raise OutputError(f"{what} '{path}' is {_kind(st.st_mode)}{hint}")
+        if not force:
+            raise OutputError(f"{what} '{path}' already exists; use --force to replace it")
+        empty = not any(target.iterdir())
+        if not empty and not (replaceable is not None and replaceable(target)):
+            raise OutputError(f"{what} '{path}' exists and does not hold a dynshape report; --force "
+                              "replaces only a report folder (or an empty one): give another folder")
+    check_writable_folder(target.parent)
+    return target
+
+
+def _renameat2(src: Path, dst: Path, flags: int) -> bool:
+    """``renameat2(src, dst, flags)``; False where the system or file system does not offer it."""
+    try:
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return False
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    fn.restype = ctypes.c_int
+    if fn(_AT_FDCWD, os.fsencode(src), _AT_FDCWD, os.fsencode(dst), flags) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.EOPNOTSUPP):
+        return False
+    raise OSError(err, os.strerror(err), str(dst))
+
+
+def _move_in_exclusive(tmp: Path, target: Path, lock_dir: Path) -> None:
+    """Rename ``tmp`` to ``target`` only if ``target`` does not exist (else :class:`FileExistsError`)."""
+    if _renameat2(tmp, target, _RENAME_NOREPLACE):
+        return
+    # fallback: a lock beside the target makes "does it exist? rename" one step among dynshape runs
+    lock = lock_dir / f".{target.name}.lock"
+    fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600)
+    try:
+        if os.path.lexists(target):
+            raise FileExistsError(errno.EEXIST, "exists", str(target))
+        os.rename(tmp, target)
+    finally:
+        os.close(fd)
+        lock.unlink(missing_ok=True)
+
+
+def _swap_in(tmp: Path, target: Path, parent: Path, name: str) -> None:
+    """Replace the folder ``target`` by ``tmp``; the old one is never lost (it ends up in ``tmp``)."""
+    if _renameat2(tmp, target, _RENAME_EXCHANGE):
+        return  # tmp now holds the old folder; the caller removes it
+    aside = Path(tempfile.mkdtemp(prefix=f".{name}.", suffix=".old", dir=parent))
+    try:
+        os.rename(target, aside / "previous")
+        try:
+            os.rename(tmp, target)
+        except BaseException:
+            os.rename(aside / "previous", target)  # roll back: the old report stays where it was
+            raise
+        os.rename(aside / "previous", tmp / ".previous")  # removed with tmp by the caller
+    finally:
+        shutil.rmtree(aside, ignore_errors=True)
+
+
 @contextlib.contextmanager
-def atomic_folder(path: str | Path, *, force: bool = False) -> Iterator[Path]:
+def atomic_folder(
+    path: str | Path, *, force: bool = False, replaceable: Callable[[Path], bool] | None = None,
+) -> Iterator[Path]:
     """Build a folder in a temporary sibling and move it to ``path`` when the block succeeds.
 
-    An existing ``path`` is refused unless ``force``; with ``force`` it is replaced only once the
-    new folder is complete. On any error the temporary folder is removed and ``path`` is untouched.
+    An existing ``path`` is refused unless ``force``, and even then unless it is empty or
+    ``replaceable(path)`` (see :func:`check_output_folder`); the check is repeated when the new
+    folder is moved in. Without ``force`` the move is exclusive: if ``path`` appeared meanwhile
+    (another run), :class:`OutputError` and nothing is replaced. With ``force`` the old folder is
+    exchanged atomically for the new one. On any error or interruption the temporary folder is
+    removed and ``path`` is untouched.
     """
-    target = Path(path)
-    if target.exists() and not target.is_dir():
-        raise OutputError(f"output path '{target}' is a file; give a folder path")
-    if target.exists() and not force:
-        raise OutputError(f"output folder '{target}' already exists; use --force to replace it")
-    parent = target.parent if str(target.parent) else Path(".")
-    check_writable_folder(parent.resolve())
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent))
+    target = check_output_folder(path, force=force, replaceable=replaceable)
+    parent, name = target.parent, target.name
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", suffix=".tmp", dir=parent))
+        os.chmod(tmp, 0o777 & ~_umask())
+    except OSError as exc:
+        raise OutputError(f"cannot create a folder in '{parent}': {exc.strerror}") from None
     try:
         yield tmp
-        if target.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=parent))
-            os.replace(target, old / "previous")
-            os.replace(tmp, target)
-            shutil.rmtree(old, ignore_errors=True)
+        mask = _umask()
+        for root, dirs, files in os.walk(tmp):
+            for d in dirs:
+                os.chmod(os.path.join(root, d), 0o777 & ~mask)
+            for f in files:
+                os.chmod(os.path.join(root, f), 0o666 & ~mask)
+        if force and os.path.lexists(target):
+            check_output_folder(path, force=force, replaceable=replaceable)  # what is there now?
+            _swap_in(tmp, target, parent, name)
         else:
-            os.replace(tmp, target)
-    except BaseException:
+            try:
+                _move_in_exclusive(tmp, target, parent)
+            except FileExistsError:
+                raise OutputError(
+                    f"output folder '{path}' appeared while this run was writing it (another run?); "
+                    "left it as it is"
+                ) from None
+    except OSError as exc:
+        if isinstance(exc, OutputError):
+            raise
+        raise OutputError(f"cannot write the folder '{path}': {exc.strerror or exc}") from None
+    finally:
         shutil.rmtree(tmp, ignore_errors=True)
-        raise

@@ -1,7 +1,8 @@
 """Render a :class:`~dynshape.experiments.study.StudyResult` as a report folder.
 
 ``write_report(study, folder)`` writes, atomically as a whole (the folder appears complete or not
-at all, and an existing one is replaced only with ``force=True``):
+at all, and an existing one is replaced only with ``force=True`` and only if it holds a report,
+:func:`is_report_folder`):
 
 - ``report.md``: the paper's number beside ours for every claim, the readings and choices of
   DESIGN §4, and the figures;
@@ -31,7 +32,7 @@ from dynshape.experiments.study import (
 )
 from dynshape.fileio import atomic_folder
 
-__all__ = ["DEFAULT_OUT", "render_markdown", "write_report"]
+__all__ = ["DEFAULT_OUT", "is_report_folder", "render_markdown", "write_report"]
 
 #: Default report folder.
 DEFAULT_OUT = "dynshape-report"
@@ -42,7 +43,7 @@ def write_report(study: StudyResult, folder: str | Path = DEFAULT_OUT, *, force:
     from dynshape.report.figures import write_figures
 
     target = Path(folder)
-    with atomic_folder(target, force=force) as tmp:
+    with atomic_folder(target, force=force, replaceable=is_report_folder) as tmp:
         (tmp / "plans").mkdir()
         for name, plan in study.plans.items():
             plan.save(tmp / "plans" / f"{name}.npz")
@@ -51,6 +52,17 @@ def write_report(study: StudyResult, folder: str | Path = DEFAULT_OUT, *, force:
         (tmp / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
         (tmp / "report.md").write_text(render_markdown(study, captions))
     return target
+
+
+def is_report_folder(folder: Path) -> bool:
+    """Whether ``folder`` holds a report of :func:`write_report` (the only kind ``force`` replaces):
+    a ``report.md`` and a ``summary.json`` whose object has the study's ``results`` and ``section2``."""
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return (isinstance(summary, dict) and {"results", "section2"} <= summary.keys()
+            and (folder / "report.md").is_file())
 
 
 def _jsonable(value: object) -> object:

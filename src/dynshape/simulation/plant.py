@@ -25,6 +25,7 @@ on a free joint), so the arm's joints are looked up by name and address, never b
 
 from __future__ import annotations
 
+import logging
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -44,6 +45,7 @@ __all__ = [
     "build_model",
     "build_spec",
     "motor_name",
+    "route_mujoco_warnings",
     "torque_sensor_name",
 ]
 
@@ -74,6 +76,23 @@ def _urdf_without_geometry(path: Path) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
+_log = logging.getLogger("dynshape.simulation")
+
+
+def _mujoco_warning(message: str) -> None:
+    _log.warning("MuJoCo: %s", str(message).strip())
+
+
+def route_mujoco_warnings() -> None:
+    """Send MuJoCo's warnings to the ``dynshape.simulation`` logger instead of its default, which
+    prints them and appends them to ``MUJOCO_LOG.TXT`` in the working folder.
+
+    Called where a plant is built (not at import); it leaves a handler someone else set in place.
+    """
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(_mujoco_warning)
+
+
 def motor_name(joint: str) -> str:
     """Name of the torque motor on ``joint``."""
     return f"motor_{joint}"
@@ -102,6 +121,7 @@ def build_spec(arm: Arm, *, brake_damping: ArrayLike | None = None) -> mujoco.Mj
 
     Callers may add bodies (a bat, a ball) before compiling.
     """
+    route_mujoco_warnings()
     kv = None if brake_damping is None else as_vector("brake_damping", brake_damping, arm.n)
     if kv is not None and np.any(kv < 0):
         raise InvalidInputError(f"`brake_damping` must be >= 0, got {kv.tolist()}")
