@@ -14,6 +14,7 @@ written atomically (:func:`dynshape.fileio.atomic_write`).
 from __future__ import annotations
 
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -220,31 +221,126 @@ class HittingPlan:
     def load(path: str | Path) -> HittingPlan:
         """Read a plan written by :meth:`save`.
 
+        Only the keys this module writes are read (one at a time: an NPZ loads lazily per key), so
+        extra arrays in the file cost nothing; each is checked for its shape and for finite values,
+        ``t`` for a uniform, increasing grid and ``control_period`` for being positive.
+
         Raises
         ------
         InvalidInputError
-            If the file is missing, not an NPZ, or lacks the keys of DESIGN §5.
+            If the file is missing, empty, not an NPZ (a ``.npy``, truncated, another zip), lacks
+            a key of DESIGN §5, or holds an array of the wrong shape or with NaN or inf.
         """
         src = Path(path)
         if not src.is_file():
-            raise InvalidInputError(f"plan file not found: '{src}'")
+            raise InvalidInputError(f"plan file not found: '{src}' (give a .npz written by 'dynshape plan')")
+        if src.stat().st_size == 0:
+            raise InvalidInputError(f"'{src}' is empty, not a plan NPZ")
         try:
-            with np.load(src, allow_pickle=False) as z:
-                a = {key: z[key] for key in z.files}
-        except (OSError, ValueError, zipfile.BadZipFile) as exc:
-            raise InvalidInputError(f"'{src}' is not a plan NPZ: {exc}") from None
-        missing = [key for key in (*_CORE, *_MOTION, "name", "joint_names", "t_hit", "control_period")
-                   if key not in a]
-        if missing:
-            raise InvalidInputError(f"'{src}' is not a plan NPZ: it lacks {', '.join(missing)}")
-        nominal = NominalTorque(control_period=float(a["control_period"]),
-                                **{name: np.asarray(a[name], dtype=float) for name in _MOTION})
-        return HittingPlan(
-            name=str(a["name"]), joint_names=tuple(str(s) for s in a["joint_names"]),
-            t_hit=float(a["t_hit"]), nominal=nominal, details=_details(a) if "family_q" in a else None,
-            robust=_robust(a) if "robust_scalars" in a else None,
-            **{name: np.asarray(a[name], dtype=float) for name in _CORE},
-        )
+            z = np.load(src, allow_pickle=False)
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise InvalidInputError(f"'{src}' is not a plan NPZ: {_first_line(exc)}") from None
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise InvalidInputError(f"'{src}' is a single .npy array, not a plan NPZ (several named arrays)")
+        with z:
+            return _decode(_NpzReader(src, z))
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+#: Largest array :meth:`HittingPlan.load` reads, uncompressed [bytes]; a plan is a few MB.
+_MAX_ARRAY_BYTES = 1 << 30
+
+
+class _NpzReader:
+    """Reads one known key of an open NPZ at a time, with the checks of :meth:`HittingPlan.load`."""
+
+    def __init__(self, src: Path, z: Any) -> None:
+        self.src, self.z, self.names = src, z, set(z.files)
+
+    def has(self, key: str) -> bool:
+        return key in self.names
+
+    def raw(self, key: str) -> np.ndarray:
+        if key not in self.names:
+            raise InvalidInputError(f"'{self.src}' is not a complete plan NPZ: it lacks `{key}`")
+        try:
+            size = self.z.zip.getinfo(f"{key}.npy").file_size
+            if size > _MAX_ARRAY_BYTES:
+                raise InvalidInputError(f"'{self.src}': `{key}` holds {size / 2**30:.1f} GiB; a plan "
+                                        f"array is at most {_MAX_ARRAY_BYTES / 2**30:.0f} GiB")
+            value = self.z[key]
+            if not isinstance(value, np.ndarray):  # NumPy hands back the bytes of a member that is no .npy
+                raise ValueError("not a .npy array")
+            return value
+        except InvalidInputError:
+            raise
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+            raise InvalidInputError(f"'{self.src}': cannot read `{key}` ({_first_line(exc)}); "
+                                    "the file is damaged or truncated") from None
+
+    def array(self, key: str, shape: tuple[int | None, ...], *, finite: bool = True) -> Array:
+        a = self.raw(key)
+        if a.dtype.kind not in "biuf":
+            raise InvalidInputError(f"'{self.src}': `{key}` must be numeric, got dtype {a.dtype}")
+        a = a.astype(np.float64)
+        if a.ndim != len(shape) or any(w is not None and g != w for g, w in zip(a.shape, shape)):
+            want = "(" + ", ".join("any" if w is None else str(w) for w in shape) + ")"
+            raise InvalidInputError(f"'{self.src}': `{key}` must have shape {want}, got {a.shape}")
+        if finite and not np.all(np.isfinite(a)):
+            raise InvalidInputError(f"'{self.src}': `{key}` holds NaN or inf; a plan's values are finite")
+        return a
+
+    def text(self, key: str, *, vector: bool = False) -> Any:
+        a = self.raw(key)
+        if a.dtype.kind != "U" or a.ndim != (1 if vector else 0):
+            kind = "a vector of names" if vector else "a string"
+            raise InvalidInputError(f"'{self.src}': `{key}` must be {kind}, got {a.dtype} of shape {a.shape}")
+        return tuple(str(x) for x in a) if vector else str(a)
+
+
+def _decode(r: _NpzReader) -> HittingPlan:
+    src = r.src
+    joint_names = r.text("joint_names", vector=True)
+    n = len(joint_names)
+    if n == 0 or len(set(joint_names)) != n:
+        raise InvalidInputError(
+            f"'{src}': `joint_names` must be distinct and non-empty, got {list(joint_names)}")
+    t = r.array("t", (None,))
+    k = t.shape[0]
+    if k < 2 or np.any(np.diff(t) <= 0):
+        raise InvalidInputError(f"'{src}': `t` must hold at least 2 strictly increasing times")
+    period = float(r.array("control_period", ()))
+    if period <= 0:
+        raise InvalidInputError(f"'{src}': `control_period` must be > 0, got {period:g}")
+    t_hit = float(r.array("t_hit", ()))
+    if not t[0] <= t_hit <= t[-1]:
+        raise InvalidInputError(f"'{src}': `t_hit` = {t_hit:g} s lies outside t = [{t[0]:g}, {t[-1]:g}] s")
+    target = r.array("target", (None,))
+    m = target.shape[0]
+    if not 1 <= m <= 3:
+        raise InvalidInputError(f"'{src}': `target` must have 1 to 3 task coordinates, got {m}")
+    motion = {name: r.array(name, (k, n)) for name in _MOTION[1:]}
+    core = {"target": target, "hit_velocity": r.array("hit_velocity", (m,)), "p": r.array("p", (k, m)),
+            "u_max": r.array("u_max", (k, m)), "alignment": r.array("alignment", (k,), finite=False),
+            "peak_torque_ratio": r.array("peak_torque_ratio", (n,)),
+            "achieved_velocity": r.array("achieved_velocity", (m,))}
+    name = r.text("name")
+    try:
+        nominal = NominalTorque(control_period=period, t=t, **motion)
+        details = _details(r) if r.has("family_q") else None
+        robust = _robust(r) if r.has("robust_scalars") else None
+        return HittingPlan(name=name, joint_names=joint_names, t_hit=t_hit, nominal=nominal,
+                           details=details, robust=robust, **core)
+    except InvalidInputError as exc:
+        msg = str(exc)
+        raise InvalidInputError(
+            msg if msg.startswith(f"'{src}'") else f"'{src}' is not a valid plan: {msg}") from None
+    except (IndexError, KeyError, TypeError, ValueError) as exc:
+        raise InvalidInputError(f"'{src}' is not a valid plan: {_first_line(exc)}") from None
 
 
 # -- the NPZ codec ---------------------------------------------------------------------------------
@@ -290,15 +386,37 @@ def _arrays(plan: HittingPlan) -> dict[str, Any]:
     return out
 
 
-def _robust(a: dict[str, np.ndarray]) -> RobustChoice:
-    r, b, lam, T, alpha, p, valid = (float(x) for x in a["robust_scalars"])
+def _robust(reader: _NpzReader) -> RobustChoice:
+    a = _Lazy(reader)
+    r, b, lam, T, alpha, p, valid = (float(x) for x in reader.array("robust_scalars", (7,)))
     return RobustChoice(parameter=r, branch=int(b), path_scale=lam, duration=T, null_speed=alpha,
                         q_start=a["robust_q_start"], q_hit=a["robust_q_hit"], qd_hit=a["robust_qd_hit"],
                         predicted_hit_probability=p, prediction_valid=bool(valid),
                         history=a["robust_history"])
 
 
-def _details(a: dict[str, np.ndarray]) -> PlanDetails:
+class _Lazy:
+    """``a[key]`` of the reader, each key read once, only when asked for."""
+
+    def __init__(self, reader: _NpzReader) -> None:
+        self.reader, self.cache = reader, {}
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key not in self.cache:
+            raw = self.reader.raw(key)
+            if raw.dtype.kind in "biuf" and not np.all(np.isfinite(raw)) and key not in _MAY_BE_NAN:
+                raise InvalidInputError(f"'{self.reader.src}': `{key}` holds NaN or inf")
+            self.cache[key] = raw
+        return self.cache[key]
+
+
+#: Detail arrays that hold NaN where a value is undefined (alignment outside the joint limits, ...).
+_MAY_BE_NAN = frozenset({"family_alignment", "family_ratio", "family_deviation", "reference_alignment",
+                         "history_deviation", "history_u_max", "seconds", "robust_history"})
+
+
+def _details(reader: _NpzReader) -> PlanDetails:
+    a = _Lazy(reader)
     fam = tuple(
         HitFamily(q=a["family_q"][i], parameter=float(a["family_parameter"][i]),
                   branch=int(a["family_branch"][i]), deviation=float(a["family_deviation"][i]),
