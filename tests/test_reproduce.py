@@ -146,7 +146,7 @@ def test_existing_report_is_kept_without_force(study, tmp_path):
     [
         (["--brake", "soon"], "unknown brake trigger 'soon'"),
         (["--brake-trigger", "soon"], "unknown brake trigger 'soon'"),
-        (["--trials", "-3"], "`trials` must be an integer >= 1"),
+        (["--trials", "-3"], "`trials` must be an integer from 1 to"),
         (["--noise-variance", "-1"], "`noise_variance` must be >= 0"),
         (["--noise-period", "0"], "`noise_period` must be > 0"),
         (["--engine", "warp"], "unknown engine 'warp'"),

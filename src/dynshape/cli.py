@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from dynshape.errors import DynshapeError, InvalidInputError, OutputError
+from dynshape.errors import DynshapeError, InfeasibleError, InvalidInputError, OutputError
 
 __all__ = ["main"]
 
@@ -44,10 +44,14 @@ def _arm_from_args(args: argparse.Namespace):
         raise InvalidInputError("--tip needs --urdf (the reference arm's task frame is 'tip')")
     if args.urdf is not None and args.tip is None:
         raise InvalidInputError("--urdf needs --tip FRAME, the name of the task frame")
+    if args.tip is not None and not args.tip.strip():
+        raise InvalidInputError("--tip must name a frame, got an empty name")
+    if args.urdf is not None and not args.urdf.strip():
+        raise InvalidInputError("--urdf must be a path, got an empty one")
     reference = args.urdf is None
-    axes_text = args.task_axes or ("xy" if reference else "xyz")
+    axes_text = args.task_axes if args.task_axes is not None else ("xy" if reference else "xyz")
     if not axes_text or any(c not in "xyz" for c in axes_text):
-        raise InvalidInputError(f"--task-axes must be letters from 'xyz', got '{axes_text}'")
+        raise InvalidInputError(f"--task-axes must be 1 to 3 letters from 'xyz', got '{axes_text}'")
     axes = tuple("xyz".index(c) for c in axes_text)
     gravity = args.gravity if args.gravity is not None else ((0, 0, 0) if reference else (0, 0, -9.81))
     path = reference_urdf_path() if reference else args.urdf
@@ -222,16 +226,21 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                                              ball_diameter=args.ball_diameter or 0.010)
     plan = plan_hit(arm, args.target, args.velocity, method=args.method, seed=args.seed,
                     k=_parse_k(args.k), objective=args.objective, **extra)
+    check = plan.verify(arm)
+    if not check.ok and not args.allow_failed_checks:
+        raise InfeasibleError(
+            f"the plan fails its own checks ({', '.join(check.failed)}); nothing written. Ask for another "
+            "target or velocity, or keep it anyway with --allow-failed-checks"
+        )
     out = plan.save(args.out)
     if args.csv:
         plan.save_csv(args.csv)
     if robust:
-        return _emit_robust(args, arm, plan, out)
+        return _emit_robust(args, arm, plan, out, check)
     d = plan.details
     assert d is not None
     stats = {key: float(np.rad2deg(v)) for key, v in plan.alignment_stats.items()}
     chosen = d.phase1.families[d.chosen]
-    check = plan.verify(arm)
     payload = {
         "out": str(out),
         "target": plan.target.tolist(),
@@ -273,10 +282,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
-def _emit_robust(args: argparse.Namespace, arm: Any, plan: Any, out: Any) -> int:
+def _emit_robust(args: argparse.Namespace, arm: Any, plan: Any, out: Any, check: Any) -> int:
     """Print what the hit-probability planner chose (text, or JSON with --json)."""
     c = plan.robust
-    check = plan.verify(arm)
     payload = {
         "out": str(out), "objective": plan.objective,
         "predicted_hit_probability": c.predicted_hit_probability, "prediction_valid": c.prediction_valid,
@@ -463,6 +471,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with hit-probability (0.010)")
     p.add_argument("--out", required=True, metavar="PATH", help="plan file to write (.npz)")
     p.add_argument("--csv", metavar="PATH", help="also write one CSV row per control period")
+    p.add_argument("--allow-failed-checks", action="store_true",
+                   help="write the plan even if it fails its own checks (default: exit 2, nothing written)")
     _add_arm_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=_cmd_plan)

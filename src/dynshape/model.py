@@ -21,7 +21,8 @@ from numpy.typing import ArrayLike, NDArray
 from dynshape.errors import InvalidInputError, ModelError, UnknownFrameError
 from dynshape.validation import as_array, as_vector
 
-__all__ = ["REFERENCE_TIP", "Arm", "LinkParameters", "reference_arm", "reference_urdf_path"]
+__all__ = ["MAX_ABS_Q", "MAX_GRAVITY", "REFERENCE_TIP", "Arm", "LinkParameters", "reference_arm",
+           "reference_urdf_path"]
 
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
@@ -29,6 +30,10 @@ Matrix = NDArray[np.float64]
 #: Name of the reference arm's task frame (the bat centre, the tip of link 3).
 REFERENCE_TIP = "tip"
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: Largest gravity magnitude an :class:`Arm` accepts [m/s^2] (about 100 g).
+MAX_GRAVITY = 1e3
+#: Largest |q| a configuration may have [rad] (about 160 turns; beyond, angles lose their digits).
+MAX_ABS_Q = 1e3
 
 
 @dataclass(frozen=True)
@@ -118,7 +123,13 @@ class Arm:
             raise InvalidInputError(
                 f"`task_axes` must be 1 to 3 distinct axes from 0, 1, 2 (x, y, z), got {tuple(task_axes)}"
             )
-        model.gravity.linear = as_vector("gravity", gravity, 3)
+        g = as_vector("gravity", gravity, 3)
+        if np.max(np.abs(g)) > MAX_GRAVITY or np.linalg.norm(g) > MAX_GRAVITY:  # max first: no overflow
+            raise InvalidInputError(
+                f"`gravity` {g.tolist()} m/s^2 is too strong; its magnitude may be at most "
+                f"{MAX_GRAVITY:g} m/s^2"
+            )
+        model.gravity.linear = g
         self._urdf_path = path
         self._tip = tip_frame
         self._axes = axes
@@ -229,11 +240,17 @@ class Arm:
             raise InvalidInputError(
                 f"`{name}` needs {self.n} values, one per joint ({', '.join(self.joint_names)}), got {size}"
             )
-        return as_vector(name, q, self.n)
+        qv = as_vector(name, q, self.n)
+        if np.any(np.abs(qv) > MAX_ABS_Q):
+            raise InvalidInputError(f"`{name}` must have |q| <= {MAX_ABS_Q:g} per joint, got {qv.tolist()}")
+        return qv
 
     def check_q_batch(self, q: ArrayLike, name: str = "q") -> Matrix:
         """Return ``q`` as a finite (K, n) float64 array, or raise naming what is wrong."""
-        return as_array(name, q, shape=(None, self.n))
+        qb = as_array(name, q, shape=(None, self.n))
+        if np.any(np.abs(qb) > MAX_ABS_Q):
+            raise InvalidInputError(f"`{name}` must have |q| <= {MAX_ABS_Q:g} per joint")
+        return qb
 
     def within_limits(self, q: ArrayLike, *, tol: float = 1e-9) -> bool:
         """Whether the configuration (n,) or every row of a batch (K, n) is inside the joint limits."""

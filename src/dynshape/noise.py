@@ -42,6 +42,8 @@ from dynshape.validation import as_count, as_positive, as_vector
 
 __all__ = [
     "DEFAULT_NOISE_PERIOD",
+    "MAX_NOISE_PERIOD",
+    "MAX_NOISE_VARIANCE",
     "GaussianWhiteNoise",
     "NoiseModel",
     "trial_generator",
@@ -50,6 +52,10 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
+#: Longest noise sample period [s]: one draw per second already holds over a whole swing.
+MAX_NOISE_PERIOD = 1.0
+#: Largest per-sample variance [N^2 m^2] (a 1e6 N m standard deviation).
+MAX_NOISE_VARIANCE = 1e12
 #: Default noise sample period Delta_n in [s] (0.1 ms; DESIGN.md section 4).
 DEFAULT_NOISE_PERIOD = 1e-4
 _RATIO_TOL = 1e-9
@@ -166,7 +172,13 @@ class GaussianWhiteNoise(NoiseModel):
             )
         var.setflags(write=False)
         object.__setattr__(self, "variance", var)
-        object.__setattr__(self, "period", as_positive("period", self.period))
+        period = as_positive("period", self.period)
+        if period > MAX_NOISE_PERIOD:
+            raise InvalidInputError(f"`period` must be at most {MAX_NOISE_PERIOD:g} s, got {period:g} s")
+        if np.any(var > MAX_NOISE_VARIANCE):
+            raise InvalidInputError(
+                f"`variance` must be at most {MAX_NOISE_VARIANCE:g} N^2 m^2 per joint, got {var.tolist()}")
+        object.__setattr__(self, "period", period)
 
     @classmethod
     def isotropic(

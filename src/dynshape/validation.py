@@ -19,7 +19,31 @@ __all__ = [
     "as_nonnegative",
     "as_positive",
     "as_vector",
+    "check_memory",
 ]
+
+#: Largest working array a single request may ask for [bytes]: 8 GiB, or half the machine's memory.
+def _memory_budget() -> int:
+    import os
+
+    try:
+        physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        physical = 16 << 30
+    return int(min(8 << 30, physical // 2))
+
+
+def check_memory(what: str, nbytes: float, *, hint: str) -> None:
+    """Raise :class:`InvalidInputError` if ``what`` would need more than the memory budget.
+
+    ``nbytes`` is the estimate [bytes]; ``hint`` says what to reduce.
+    """
+    budget = _memory_budget()
+    if not nbytes <= budget:
+        raise InvalidInputError(
+            f"{what} would need about {nbytes / 2**30:.3g} GiB, more than the {budget / 2**30:.3g} GiB "
+            f"allowed; {hint}"
+        )
 
 
 def _describe(x: object) -> str:
@@ -71,10 +95,11 @@ def as_nonnegative(name: str, value: float) -> float:
     return v
 
 
-def as_count(name: str, value: int, *, minimum: int = 1) -> int:
-    """Return ``value`` as an int of at least ``minimum``."""
+def as_count(name: str, value: int, *, minimum: int = 1, maximum: int | None = None) -> int:
+    """Return ``value`` as an int of at least ``minimum`` (and at most ``maximum`` if given)."""
+    allowed = f">= {minimum}" if maximum is None else f"from {minimum} to {maximum}"
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise InvalidInputError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
-    if value < minimum:
-        raise InvalidInputError(f"`{name}` must be an integer >= {minimum}, got {value}")
+        raise InvalidInputError(f"`{name}` must be an integer {allowed}, got {value!r}")
+    if value < minimum or (maximum is not None and value > maximum):
+        raise InvalidInputError(f"`{name}` must be an integer {allowed}, got {value}")
     return int(value)

@@ -55,6 +55,9 @@ Array = NDArray[np.float64]
 BRAKE_TRIGGERS = ("after-hit", "nominal")
 
 
+#: Most noisy trials per trajectory a Monte Carlo run accepts (the paper uses 50, section II-B 2000).
+MAX_TRIALS = 1_000_000
+
 @dataclass(frozen=True)
 class MonteCarloSettings:
     """How a set of noisy trials is run: how many, their seed, and the rollout engine.
@@ -77,7 +80,7 @@ class MonteCarloSettings:
     engine: str | RolloutEngine = DEFAULT_ENGINE
 
     def __post_init__(self) -> None:
-        as_count("trials", self.trials, minimum=1)
+        as_count("trials", self.trials, minimum=1, maximum=MAX_TRIALS)
         as_count("seed", self.seed, minimum=0)
         if isinstance(self.engine, str):
             check_engine_name(self.engine)

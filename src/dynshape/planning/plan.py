@@ -30,13 +30,18 @@ from dynshape.planning.result import HittingPlan, PlanDetails
 from dynshape.planning.robust import optimise_hit
 from dynshape.planning.settings import DEFAULT_SETTINGS, MOVING_SPEED, PlannerSettings
 from dynshape.trajectory import JointTrajectory
-from dynshape.validation import as_vector
+from dynshape.validation import as_count, as_vector
 
-__all__ = ["OBJECTIVES", "plan_from_trajectory", "plan_hit"]
+__all__ = ["MIN_HIT_SPEED", "OBJECTIVES", "plan_from_trajectory", "plan_hit"]
 
 Array = NDArray[np.float64]
 #: What :func:`plan_hit` can optimise.
 OBJECTIVES = ("paper", "hit-probability")
+
+
+#: Slowest hitting speed [m/s] :func:`plan_hit` accepts: the swing's duration grows as 1/speed and
+#: the alignment check is undefined where the task speed is below 0.05 m/s.
+MIN_HIT_SPEED = 0.1
 
 
 def plan_hit(
@@ -81,6 +86,8 @@ def plan_hit(
         raise InvalidInputError("`noise` and `geometry` apply to objective='hit-probability' only")
     clock = time.perf_counter()
     p_h, v = _check_request(arm, target, velocity)
+    if not isinstance(seed, np.random.Generator):
+        seed = as_count("seed", seed, minimum=0)
     phase1 = hitting_configurations(
         arm, p_h, v, method=method, ik=ik, eps=settings.eps, step_ratio=settings.step_ratio,
         max_iterations=settings.max_iterations, runs=settings.runs, seed=seed,
@@ -119,6 +126,12 @@ def _check_request(arm: Arm, target: ArrayLike, velocity: ArrayLike) -> tuple[Ar
     v = as_vector("velocity", velocity, arm.m)
     if not np.linalg.norm(v) > 0:
         raise InvalidInputError("`velocity` must be non-zero: it sets the hitting direction")
+    speed = float(np.linalg.norm(v))
+    if speed < MIN_HIT_SPEED:
+        raise InvalidInputError(
+            f"`velocity` has speed {speed:.3g} m/s; the planner needs at least {MIN_HIT_SPEED:g} m/s "
+            "(slower swings take ever longer and their path alignment is undefined below 0.05 m/s)"
+        )
     base, radius = arm.reach()
     dist = float(np.linalg.norm(p_h - base))
     if dist > radius:

@@ -44,7 +44,7 @@ from dynshape.model import Arm
 from dynshape.noise import NoiseModel, as_noise
 from dynshape.nominal import NominalTorque
 from dynshape.simulation.brake import Brake
-from dynshape.validation import as_array, as_count, as_positive
+from dynshape.validation import as_array, as_count, as_positive, check_memory
 
 __all__ = ["ProgressCallback", "Rollout", "RolloutEngine", "TrialStart"]
 
@@ -224,6 +224,9 @@ class RolloutEngine(ABC):
         first = as_count("first_trial", first_trial, minimum=0)
         as_count("seed", seed, minimum=0)
         steps = self.plant_steps(nominal)
+        n = self._arm.n
+        check_memory(f"{count} trials x {steps} steps", 8.0 * count * (steps + 1) * (4 * n + 3),
+                     hint="ask for fewer trials")
         start = self._trial_start(nominal, count, q0, qd0, brake, brake_times)
         out = self._rollout_sampled(nominal, model, int(seed), first, start, on_progress)
         return self._checked(out, nominal, start, steps)
