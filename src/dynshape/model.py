@@ -9,7 +9,12 @@ Units are SI throughout: angles in [rad], lengths in [m], torques in [N m].
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+import os
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -68,6 +73,119 @@ def reference_arm(*, vertical: bool = False) -> Arm:
     return Arm(reference_urdf_path(), REFERENCE_TIP, task_axes=(0, 1), gravity=gravity)
 
 
+@contextlib.contextmanager
+def _captured_stderr() -> Iterator[list[str]]:
+    """Collect what C++ code writes to file descriptor 2 meanwhile (into the one-item list)."""
+    said = [""]
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield said
+        return
+    with tempfile.TemporaryFile() as sink:
+        sys.stderr.flush()
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield said
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            said[0] = sink.read().decode("utf-8", "replace")
+
+
+def _floats(text: str | None, count: int, default: float = 0.0) -> list[float] | None:
+    if text is None:
+        return [default] * count
+    try:
+        values = [float(x) for x in text.split()]
+    except ValueError:
+        return None
+    return values if len(values) == count else None
+
+
+def _check_urdf_text(path: Path) -> None:
+    """Physical sense of the URDF's numbers, link by link and joint by joint (raises ModelError)."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise ModelError(f"malformed URDF '{path}': {exc}") from None
+    for link in root.iter("link"):
+        name = link.get("name", "?")
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        mass_el = inertial.find("mass")
+        mass = _floats(None if mass_el is None else mass_el.get("value"), 1)
+        if mass is None or not np.isfinite(mass[0]) or mass[0] < 0:
+            shown = None if mass_el is None else mass_el.get("value")
+            raise ModelError(
+                f"URDF '{path}': link '{name}' has mass {shown!r}; a mass must be a number >= 0 kg")
+        if mass[0] == 0:  # a massless marker link (a tool frame); the joints' bodies are checked later
+            continue
+        el = inertial.find("inertia")
+        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        vals = [_floats(None if el is None else el.get(k), 1) for k in keys]
+        if any(v is None or not np.isfinite(v[0]) for v in vals):
+            raise ModelError(f"URDF '{path}': link '{name}' has a non-numeric or non-finite inertia entry")
+        ixx, ixy, ixz, iyy, iyz, izz = (v[0] for v in vals)  # type: ignore[index]
+        eig = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+        tol = 1e-9 * max(float(np.sum(np.abs(eig))), 1e-300)
+        if eig[0] <= 0:
+            raise ModelError(f"URDF '{path}': link '{name}' has an inertia that is not positive definite "
+                             f"(principal moments {np.round(eig, 9).tolist()} kg m^2)")
+        if eig[2] > eig[0] + eig[1] + tol:
+            raise ModelError(f"URDF '{path}': link '{name}' has principal moments "
+                             f"{np.round(eig, 9).tolist()} kg m^2 that break the triangle inequality "
+                             "(each at most the sum of the others)")
+    for joint in root.iter("joint"):
+        name, kind = joint.get("name", "?"), joint.get("type", "")
+        if kind not in ("revolute", "prismatic", "continuous"):
+            continue
+        axis_el = joint.find("axis")
+        axis = _floats(None if axis_el is None else axis_el.get("xyz"), 3, 0.0) if axis_el is not None \
+            else [1.0, 0.0, 0.0]
+        if axis is None or not np.all(np.isfinite(axis)) or not np.linalg.norm(axis) > 0:
+            shown = axis_el.get("xyz") if axis_el is not None else None
+            raise ModelError(f"URDF '{path}': joint '{name}' has axis {shown!r}; "
+                             "an axis must be a non-zero vector of 3 numbers")
+        limit = joint.find("limit")
+        if limit is None:
+            continue
+        lo, hi, effort = (_floats(limit.get(k), 1) for k in ("lower", "upper", "effort"))
+        if effort is None or not np.isfinite(effort[0]) or effort[0] <= 0:
+            raise ModelError(f"URDF '{path}': joint '{name}' has effort {limit.get('effort')!r}; "
+                             "the effort (torque) limit must be a number > 0")
+        if kind != "continuous":
+            bad = lo is None or hi is None or not (np.isfinite([lo[0], hi[0]]).all() and lo[0] < hi[0])
+            if bad:
+                raise ModelError(f"URDF '{path}': joint '{name}' has limits lower={limit.get('lower')!r}, "
+                                 f"upper={limit.get('upper')!r}; they must be numbers with lower < upper")
+
+
+def _check_model(model: pin.Model, path: Path, tip_frame: str) -> None:
+    """A serial chain of joints, each moving a body with mass, to a tip frame that the last one moves."""
+    for i in range(1, model.njoints):
+        if model.parents[i] != i - 1:
+            raise ModelError(f"URDF '{path}' is not a serial chain: joint '{model.names[i]}' hangs from "
+                             f"'{model.names[model.parents[i]]}', not from '{model.names[i - 1]}'")
+        mass = float(model.inertias[i].mass)
+        if not mass > 0:
+            raise ModelError(f"URDF '{path}': joint '{model.names[i]}' moves no mass ({mass:g} kg)")
+    matches = [f for f in model.frames if f.name == tip_frame]
+    if len(matches) > 1:
+        raise ModelError(f"URDF '{path}': {len(matches)} frames are called '{tip_frame}'; the task frame "
+                         "must be unambiguous (rename one)")
+    if matches:
+        parent = matches[0].parentJoint
+        if parent == 0:
+            raise ModelError(f"task frame '{tip_frame}' in '{path}' is fixed to the world; no joint moves it")
+        if parent != model.njoints - 1:
+            raise ModelError(f"task frame '{tip_frame}' in '{path}' hangs on joint '{model.names[parent]}', "
+                             f"not at the end of the chain ('{model.names[model.njoints - 1]}'); the joints "
+                             "after it would not move it")
+
+
 class Arm:
     """A serial arm of revolute or prismatic joints, with a task point and task coordinates.
 
@@ -101,11 +219,16 @@ class Arm:
         path = Path(urdf_path)
         if not path.is_file():
             raise ModelError(f"URDF file not found: '{path}' (give the path of an existing .urdf file)")
+        _check_urdf_text(path)
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            with _captured_stderr() as said:
+                model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError, OSError) as exc:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise ModelError(f"malformed URDF '{path}': {first}") from None
+        complaint = [line for line in said[0].splitlines() if line.strip()]
+        if complaint:  # urdfdom reports some errors on stderr and builds a model anyway
+            raise ModelError(f"malformed URDF '{path}': the parser says: {complaint[0].strip()}")
         if model.nv == 0:
             raise ModelError(f"URDF '{path}' has no movable joints")
         if model.nq != model.nv:
@@ -113,6 +236,7 @@ class Arm:
                 f"URDF '{path}' has joints with more than one coordinate (continuous or floating); "
                 "only revolute and prismatic joints are supported"
             )
+        _check_model(model, path, tip_frame)
         if not model.existFrame(tip_frame):
             frames = ", ".join(f.name for f in model.frames if f.name != "universe")
             raise UnknownFrameError(
@@ -129,6 +253,9 @@ class Arm:
                 f"`gravity` {g.tolist()} m/s^2 is too strong; its magnitude may be at most "
                 f"{MAX_GRAVITY:g} m/s^2"
             )
+        if model.nv < len(axes):
+            raise ModelError(f"URDF '{path}' has {model.nv} joint(s); a task of {len(axes)} coordinates "
+                             f"({''.join('xyz'[a] for a in axes)}) needs at least {len(axes)}")
         model.gravity.linear = g
         self._urdf_path = path
         self._tip = tip_frame
