@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from dynshape.errors import DynshapeError, InvalidInputError, OutputError
+from dynshape.errors import DynshapeError, InfeasibleError, InvalidInputError, OutputError
 
 __all__ = ["main"]
 
@@ -46,10 +46,14 @@ def _arm_from_args(args: argparse.Namespace):
         raise InvalidInputError("--tip needs --urdf (the reference arm's task frame is 'tip')")
     if args.urdf is not None and args.tip is None:
         raise InvalidInputError("--urdf needs --tip FRAME, the name of the task frame")
+    if args.tip is not None and not args.tip.strip():
+        raise InvalidInputError("--tip must name a frame, got an empty name")
+    if args.urdf is not None and not args.urdf.strip():
+        raise InvalidInputError("--urdf must be a path, got an empty one")
     reference = args.urdf is None
-    axes_text = args.task_axes or ("xy" if reference else "xyz")
+    axes_text = args.task_axes if args.task_axes is not None else ("xy" if reference else "xyz")
     if not axes_text or any(c not in "xyz" for c in axes_text):
-        raise InvalidInputError(f"--task-axes must be letters from 'xyz', got '{axes_text}'")
+        raise InvalidInputError(f"--task-axes must be 1 to 3 letters from 'xyz', got '{axes_text}'")
     axes = tuple("xyz".index(c) for c in axes_text)
     gravity = args.gravity if args.gravity is not None else ((0, 0, 0) if reference else (0, 0, -9.81))
     path = reference_urdf_path() if reference else args.urdf
@@ -202,6 +206,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                 check_output_file(value)  # fail before planning, with the writer's own check
         except OutputError as exc:
             raise OutputError(f"{flag}: {exc}") from None
+    if args.csv is not None and os.path.realpath(args.csv) == os.path.realpath(args.out):
+        raise OutputError(f"--csv '{args.csv}' is the --out file; give the CSV another name")
     arm = _arm_from_args(args)
     robust = args.objective == "hit-probability"
     if not robust and any(v is not None for v in (args.noise_variance, args.noise_period, args.bat_width,
@@ -222,18 +228,23 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                                              ball_diameter=args.ball_diameter or 0.010)
     plan = plan_hit(arm, args.target, args.velocity, method=args.method, seed=args.seed,
                     k=_parse_k(args.k), objective=args.objective, **extra)
+    check = plan.verify(arm)
+    if not check.ok and not args.allow_failed_checks:
+        raise InfeasibleError(
+            f"the plan fails its own checks ({', '.join(check.failed)}); nothing written. Ask for another "
+            "target or velocity, or keep it anyway with --allow-failed-checks"
+        )
     out = plan.save(args.out)
     if args.csv:
         plan.save_csv(args.csv)
     if args.ros_json:
         plan.save_ros_json(args.ros_json)
     if robust:
-        return _emit_robust(args, arm, plan, out)
+        return _emit_robust(args, arm, plan, out, check)
     d = plan.details
     assert d is not None
     stats = {key: float(np.rad2deg(v)) for key, v in plan.alignment_stats.items()}
     chosen = d.phase1.families[d.chosen]
-    check = plan.verify(arm)
     payload = {
         "out": str(out),
         "target": plan.target.tolist(),
@@ -275,10 +286,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
-def _emit_robust(args: argparse.Namespace, arm: Any, plan: Any, out: Any) -> int:
+def _emit_robust(args: argparse.Namespace, arm: Any, plan: Any, out: Any, check: Any) -> int:
     """Print what the hit-probability planner chose (text, or JSON with --json)."""
     c = plan.robust
-    check = plan.verify(arm)
     payload = {
         "out": str(out), "objective": plan.objective,
         "predicted_hit_probability": c.predicted_hit_probability, "prediction_valid": c.prediction_valid,
@@ -325,16 +335,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         run_study,
         stage_count,
     )
-    from dynshape.fileio import check_writable_folder
+    from dynshape.fileio import check_output_folder
     from dynshape.progress import Progress
-    from dynshape.report.markdown import write_report
+    from dynshape.report.markdown import is_report_folder, write_report
 
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"--out '{out}' is a file; give a folder path")
-    if out.exists() and not args.force:
-        raise OutputError(f"--out folder '{out}' already exists; use --force to replace it")
-    check_writable_folder((out.parent if str(out.parent) else Path(".")).resolve())
+    check_output_folder(args.out, force=args.force, replaceable=is_report_folder, what="--out folder")
     mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine)
     config = StudyConfig(mc=mc, noise_variance=tuple(args.noise_variance), noise_period=args.noise_period,
                          brake_trigger=args.brake_trigger)
@@ -526,6 +532,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ros-json", metavar="PATH",
                    help="also write a ROS trajectory_msgs/JointTrajectory message as JSON (one point per "
                         "control period, effort = the torque held over it)")
+    p.add_argument("--allow-failed-checks", action="store_true",
+                   help="write the plan even if it fails its own checks (default: exit 2, nothing written)")
     _add_arm_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=_cmd_plan)
@@ -598,22 +606,75 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that every ``finally`` (temporary files and folders) runs."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _Terminated
+
+
+def _check_encoding(argv: Sequence[str]) -> None:
+    for text in argv:
+        try:
+            text.encode("utf-8")
+        except UnicodeEncodeError:
+            shown = text.encode("utf-8", "backslashreplace").decode("ascii", "backslashreplace")
+            raise InvalidInputError(f"argument '{shown}' is not valid UTF-8; give UTF-8 text") from None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit code (0 ok, 2 bad input or infeasible request)."""
+    """Run the command line; returns the exit code (0 ok, 2 bad input, infeasible request or an
+    operating-system error such as a full disk, 130 on Ctrl-C, 143 on SIGTERM).
+
+    Every failure is one line on stderr, ``dynshape COMMAND: error: ...``; no traceback.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        _check_encoding(argv)
+    except InvalidInputError as exc:
+        print(f"dynshape: error: {exc}", file=sys.stderr)
+        return 2
     parser = build_parser()
     args = parser.parse_args(argv)
     handler: Handler = args.handler
+    return run_guarded(args.command, lambda: handler(args))
+
+
+def run_guarded(command: str, run: Callable[[], int]) -> int:
+    """``run()`` with every failure turned into one line on stderr and an exit code (see
+    :func:`main`); SIGTERM is handled like Ctrl-C meanwhile, so temporary files are removed."""
+    import signal
+    import threading
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return handler(args)
+        return run()
     except DynshapeError as exc:
-        print(f"dynshape {args.command}: error: {exc}", file=sys.stderr)
+        print(f"dynshape {command}: error: {exc}", file=sys.stderr)
         return 2
+    except _Terminated:
+        print(f"dynshape {command}: terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
-        print(f"dynshape {args.command}: interrupted", file=sys.stderr)
+        print(f"dynshape {command}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # the reader went away (`dynshape ... | head`): nothing more to say
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as exc:  # a full disk, a folder that vanished, ...: the system's own words
+        where = f" '{exc.filename}'" if exc.filename else ""
+        print(f"dynshape {command}: error:{where} {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"dynshape {command}: error: out of memory; ask for fewer trials or a shorter motion",
+              file=sys.stderr)
+        return 2
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover
