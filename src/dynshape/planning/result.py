@@ -250,6 +250,10 @@ class HittingPlan:
             raise InvalidInputError(f"plan file not found: '{src}' (give a .npz written by 'dynshape plan')")
         if src.stat().st_size == 0:
             raise InvalidInputError(f"'{src}' is empty, not a plan NPZ")
+        with src.open("rb") as fh:
+            magic = fh.read(6)
+        if not (magic.startswith(b"PK\x03\x04") or magic == b"\x93NUMPY"):
+            raise InvalidInputError(f"'{src}' is not a plan NPZ (not a zip of arrays: it starts {magic!r})")
         try:
             z = np.load(src, allow_pickle=False)
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
