@@ -4,7 +4,7 @@ The swing is what the experiment sends (:meth:`~dynshape.planning.result.Hitting
 the held torques up to the nominal hit, then nothing for a coasting window). The arm drawn is the
 noise-free rollout of it through the simulator; optional ghosts are noisy trials of the same
 nominal (:func:`~dynshape.simulation.monte_carlo.monte_carlo`), each judged hit or miss by
-:func:`~dynshape.analysis.hitting.evaluate_hits`. Everything is subsampled to the frame period.
+:func:`~dynshape.experiments.experiment.ensemble_outcome`. Everything is subsampled to the frame period.
 :func:`dynshape.report.animation.save_animation` draws the result.
 """
 
@@ -15,9 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from dynshape.analysis import BatBall, bat_and_ball, bat_frames, evaluate_hits, predict_errors
+from dynshape.analysis import BatBall, bat_and_ball, bat_frames, predict_errors
 from dynshape.analysis.controllability import singular_directions_along
 from dynshape.errors import InvalidInputError
+from dynshape.experiments.experiment import ensemble_outcome
 from dynshape.model import Arm
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning.result import HittingPlan
@@ -157,8 +158,7 @@ def swing_frames(
     ghost_hit = np.zeros(g, dtype=bool)
     if g:
         ens = monte_carlo(arm, nominal, noise, trials=g, seed=seed, engine=engine, progress=False)
-        normal, face = bat_frames(arm, geo, ens.q)
-        ghost_hit = evaluate_hits(ens.t, ens.position, normal, face, geo).hit
+        ghost_hit = ensemble_outcome(arm, geo, ens).hit
         for i in range(g):
             ghost_joints[i], ghost_bat[i] = _pose(arm, geo, ens.q[i, pick])
     label = ""
