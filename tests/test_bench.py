@@ -7,7 +7,7 @@ import json
 from dynshape.cli import main
 
 KEYS = ("mc_fast", "mc_mujoco_rk4", "mc_pinocchio", "ratio_vs_mujoco_rk4", "plan_seconds",
-        "plan_seconds_robust", "predict_seconds", "reproduce_seconds")
+        "plan_seconds_robust", "predict_seconds", "reproduce_seconds", "cold_start_seconds")
 
 
 def test_bench_quick_json_has_the_keys(capsys):
@@ -21,4 +21,5 @@ def test_bench_quick_json_has_the_keys(capsys):
     assert res["ratio_vs_mujoco_rk4"] > 0 and res["plan_seconds"] > 0
     assert res["predict_seconds"]["reference_shaped_hit"] > 0 and res["predict_seconds"]["ur5_errors"] > 0
     assert res["reproduce_seconds"] is None  # --quick skips the full study
+    assert res["cold_start_seconds"] is None
     assert res["reference_arm"]["fast_path"] == "planar"

@@ -6,10 +6,13 @@ one thread unless stated):
 - the compiled simulator (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, noise drawn inside its
   kernel, bit-identical to the noise model's per-trial streams);
 - ``mujoco.rollout`` through :class:`~dynshape.simulation.mujoco_engine.MujocoEngine` (RK4 and Euler, 1 and
-  2 threads; noise drawn by the noise model, as :func:`~dynshape.simulation.base.monte_carlo` does);
+  2 threads; noise drawn by the noise model, as :func:`~dynshape.simulation.monte_carlo.monte_carlo` does);
 - a Python loop of RK4 over ``pinocchio.aba`` on a subset of trials, extrapolated;
 - the same for a 6-joint arm (UR5 of ``example-robot-data``) when that package is installed;
-- the planning time of the reference hit (warm) and the wall time of ``dynshape reproduce``.
+- the planning time of the reference hit (warm), by the paper's planner and by the hit-probability
+  planner (``plan_seconds_robust``), and the hit prediction (``predict_seconds``);
+- the wall time of ``dynshape reproduce`` warm (``reproduce_seconds``) and with numba's compile cache
+  empty (``cold_start_seconds``: what the first run after installing pays).
 
 Throughputs are trial-steps per second (trials x plant steps / wall time), each as min, median and
 max over ``repeats``. ``benchmarks/bench.py`` and ``dynshape bench`` call :func:`main`.
@@ -18,6 +21,7 @@ max over ``repeats``. ``benchmarks/bench.py`` and ``dynshape bench`` call :func:
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -206,14 +210,16 @@ def _predict_seconds(ur5, repeats: int) -> dict[str, float | None]:
     return out
 
 
-def _reproduce_seconds() -> float:
-    """Wall time [s] of ``dynshape reproduce`` on its defaults, in a fresh process."""
+def _reproduce_seconds(*, cold: bool = False) -> float:
+    """Wall time [s] of ``dynshape reproduce`` on its defaults, in a fresh process; with ``cold``,
+    numba's compile cache is an empty temporary folder (what a first run after installing pays)."""
     folder = Path(tempfile.mkdtemp(prefix="dynshape-bench-"))
+    env = dict(os.environ) | ({"NUMBA_CACHE_DIR": str(folder / "numba-cache")} if cold else {})
     try:
         cmd = [sys.executable, "-c", "from dynshape.cli import main; raise SystemExit(main())",
-               "reproduce", "--out", str(folder / "report"), "--force", "--quiet"]
+               "reproduce", "--out", str(folder / "report"), "--quiet"]
         start = time.perf_counter()
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env)
         return time.perf_counter() - start
     finally:
         shutil.rmtree(folder, ignore_errors=True)
@@ -236,6 +242,7 @@ def run_benchmarks(config: BenchConfig | None = None) -> dict[str, object]:
                                                   noise=heavy)
     result["predict_seconds"] = _predict_seconds(ur5, cfg.repeats)
     result["reproduce_seconds"] = _reproduce_seconds() if cfg.reproduce else None
+    result["cold_start_seconds"] = _reproduce_seconds(cold=True) if cfg.reproduce else None
     result["config"] = {"fast_trials": cfg.fast_trials, "mujoco_trials": cfg.mujoco_trials,
                         "pinocchio_trials": cfg.pinocchio_trials, "repeats": cfg.repeats,
                         "timestep_s": 1e-3, "integrator": "rk4", "noise": "isotropic 16 N^2 m^2 at 0.1 ms"}
@@ -270,8 +277,10 @@ def format_results(res: dict[str, object]) -> str:
     ur5_text = "n/a" if ur5 is None else f"{1e3 * ur5:.1f} ms"
     lines.append(f"predicting the reference shaped hit (warm): {1e3 * pred['reference_shaped_hit']:.1f} ms; "
                  f"UR5 error covariance of a 0.4 s swing: {ur5_text}")
-    value = res["reproduce_seconds"]
-    lines.append("dynshape reproduce (defaults): " + ("not run" if value is None else f"{value:.1f} s"))
+    for key, label in (("reproduce_seconds", "dynshape reproduce (defaults, warm)"),
+                       ("cold_start_seconds", "dynshape reproduce, empty compile cache")):
+        value = res[key]
+        lines.append(f"{label}: " + ("not run" if value is None else f"{value:.1f} s"))
     return "\n".join(lines)
 
 
