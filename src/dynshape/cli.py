@@ -434,6 +434,77 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_map(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    from dynshape.experiments.maps import MAP_PLANNERS, hittability_map
+    from dynshape.paper import NOISE_VARIANCE
+    from dynshape.progress import Progress
+
+    arm = _arm_from_args(args)
+    if arm.m != 2:
+        raise InvalidInputError(f"'dynshape map' maps a planar task (x-y); the arm's task has {arm.m} axes")
+    noise = _noise_from_args(args, arm.n, default=(NOISE_VARIANCE[0],))
+    planners = tuple(p.strip() for p in args.planners.split(",") if p.strip())
+    bad = [p for p in planners if p not in MAP_PLANNERS]
+    if bad or not planners:
+        raise InvalidInputError(f"--planners must be a comma-separated list of {', '.join(MAP_PLANNERS)}, "
+                                f"got '{args.planners}'")
+    grids = []
+    for flag, (lo, hi, count) in (("--x", args.x), ("--y", args.y)):
+        if not float(count).is_integer() or count < 1 or not (np.isfinite(lo) and np.isfinite(hi)):
+            raise InvalidInputError(f"{flag} needs START STOP COUNT with a whole COUNT >= 1, "
+                                    f"got {lo} {hi} {count}")
+        grids.append(np.linspace(lo, hi, int(count)))
+    if args.workers is not None and args.scheduler is not None:
+        raise InvalidInputError("give --workers or --scheduler, not both")
+    out = Path(args.out)
+    if out.exists() and not (out / ".zgroup").exists():
+        raise InvalidInputError(f"--out '{out}' exists and is not a map store; choose a new path")
+    client = None
+    if args.scheduler is not None:
+        from distributed import Client
+
+        client = Client(args.scheduler)
+    start = time.perf_counter()
+    try:
+        total = len(grids[0]) * len(grids[1]) * len(args.directions_deg) * len(args.speed)
+        with Progress(total, label="map", unit="cells") as bar:
+            def on_block(done: int, total: int) -> None:
+                bar.advance_to(done)
+
+            result = hittability_map(arm, (grids[0], grids[1]), args.directions_deg, args.speed,
+                                     planners=planners, noise=noise, trials=args.trials, seed=args.seed,
+                                     client=client, store=out, workers=args.workers or 2,
+                                     robust_budget=args.robust_budget, on_block=on_block)
+    finally:
+        if client is not None:
+            client.close()
+    seconds = time.perf_counter() - start
+    if args.plot is not None:
+        from dynshape.report.maps import plot_map
+
+        plot_map(result, args.plot)
+    payload: dict[str, Any] = {"out": str(out), "seconds": seconds, "cells": int(result["done"].size),
+                               "plot": args.plot}
+    lines = [f"map of {result['done'].size} cells written to {out} in {seconds:.1f} s"]
+    for p in planners:
+        feasible = result[f"{p}_feasible"].values
+        sim = result[f"{p}_simulated"].values[feasible]
+        pred = result[f"{p}_predicted"].values[feasible]
+        payload[p] = {"feasible_cells": int(feasible.sum()),
+                      "mean_simulated": float(sim.mean()) if sim.size else None,
+                      "mean_predicted": float(pred.mean()) if pred.size else None}
+        lines.append(f"{p:7s} feasible {int(feasible.sum())}/{feasible.size}"
+                     + (f", mean P_hit simulated {100 * sim.mean():.1f} %, "
+                        f"predicted {100 * pred.mean():.1f} %" if sim.size else ""))
+    if args.plot is not None:
+        lines.append(f"figure {args.plot}")
+    _emit(args, payload, "\n".join(lines))
+    return 0
+
+
 def _cmd_animate(args: argparse.Namespace) -> int:
     import matplotlib
 
@@ -597,6 +668,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.set_defaults(handler=_cmd_reproduce)
+
+    p = sub.add_parser("map", help="a hittability map: P(hit) over targets, directions and speeds, on Dask")
+    p.add_argument("--x", type=float, nargs=3, required=True, metavar=("X0", "X1", "NX"),
+                   help="target x grid: from X0 to X1 m in NX points")
+    p.add_argument("--y", type=float, nargs=3, required=True, metavar=("Y0", "Y1", "NY"),
+                   help="target y grid: from Y0 to Y1 m in NY points")
+    p.add_argument("--directions-deg", type=float, nargs="+", required=True, metavar="D",
+                   help="hitting directions in degrees from +x")
+    p.add_argument("--speed", type=float, nargs="+", required=True, metavar="V", help="hitting speeds in m/s")
+    p.add_argument("--planners", default="paper,robust", help="comma-separated: paper, robust (default both)")
+    p.add_argument("--noise-variance", type=float, nargs="+", default=None, metavar="S2",
+                   help="per-sample torque-noise variance in N^2 m^2, one per joint or one for all "
+                        "(default 16)")
+    p.add_argument("--noise-period", type=float, default=None, metavar="SECONDS",
+                   help="noise sample period in s (default 1e-4)")
+    p.add_argument("--trials", type=int, default=2000, help="Monte Carlo trials per cell and planner (2000)")
+    p.add_argument("--seed", type=int, default=0, help="the map's seed (default 0)")
+    p.add_argument("--robust-budget", type=int, default=40, help="predictions per robust plan (default 40)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None, help="worker processes of a LocalCluster (default 2)")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing Dask scheduler")
+    p.add_argument("--out", required=True, metavar="STORE.zarr", help="the Zarr store (resumed if it exists)")
+    p.add_argument("--plot", default=None, metavar="MAP.png", help="also draw the heat maps")
+    _add_arm_args(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(handler=_cmd_map)
 
     p = sub.add_parser("bench", help="throughput of the simulators, planning and reproduce times")
     p.add_argument("--quick", action="store_true", help="tiny sizes: a smoke test, not a measurement")

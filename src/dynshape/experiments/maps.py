@@ -60,7 +60,9 @@ def wilson_interval(hits: int, trials: int, z: float = 1.959963984540054) -> tup
     denom = 1.0 + z * z / trials
     centre = (p + z * z / (2 * trials)) / denom
     half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    lo = 0.0 if hits == 0 else max(0.0, centre - half)
+    hi = 1.0 if hits == trials else min(1.0, centre + half)
+    return lo, hi
 
 
 @dataclass(frozen=True)
@@ -103,7 +105,7 @@ def _cell(arm: Arm, noise: GaussianWhiteNoise, target: np.ndarray, direction_deg
     lo, hi = wilson_interval(int(outcome.hits), int(outcome.trials))
     out.update(feasible=True, valid=bool(pred.valid), predicted=float(pred.hit_probability),
                simulated=float(outcome.hit_rate), simulated_lo=lo, simulated_hi=hi,
-               swing_duration=float(plan.t_hit))
+               swing_duration=float(plan.swing_duration))
     return out
 
 
@@ -139,7 +141,12 @@ def _template(xs: np.ndarray, ys: np.ndarray, directions: np.ndarray, speeds: np
 
     import xarray as xr
 
-    from dynshape import __version__
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        dynshape_version = version("dynshape")
+    except PackageNotFoundError:  # pragma: no cover - run from a source tree without metadata
+        dynshape_version = "unknown"
 
     shape = (len(xs), len(ys), len(directions), len(speeds))
     data: dict[str, Any] = {}
@@ -162,7 +169,8 @@ def _template(xs: np.ndarray, ys: np.ndarray, directions: np.ndarray, speeds: np
     ds.attrs.update(
         noise=json.dumps(noise.describe()), seed=int(config.seed), trials=int(config.trials),
         planners=",".join(config.planners), robust_budget=int(config.robust_budget),
-        arm=f"{arm.urdf_path.name}: {', '.join(arm.joint_names)} -> {arm.tip_frame}", dynshape_version=__version__,
+        arm=f"{arm.urdf_path.name}: {', '.join(arm.joint_names)} -> {arm.tip_frame}",
+        dynshape_version=dynshape_version,
         interval="Wilson 95 %", cell_seed="SeedSequence(seed, spawn_key=(flat C-order cell index,))",
     )
     return ds
@@ -228,7 +236,8 @@ def hittability_map(
     if np.any(spd <= 0):
         raise InvalidInputError("`speeds` must be > 0 m/s")
     if arm.m != 2:
-        raise InvalidInputError(f"a map over an x-y grid needs a planar task (m = 2), the arm has m = {arm.m}")
+        raise InvalidInputError(f"a map over an x-y grid needs a planar task (m = 2), the arm has "
+                                f"m = {arm.m}")
     planners = tuple(planners)
     unknown = [p for p in planners if p not in MAP_PLANNERS]
     if not planners or unknown or len(set(planners)) != len(planners):
@@ -264,7 +273,7 @@ def hittability_map(
             from distributed import Client, LocalCluster
 
             cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+                                   dashboard_address=":0")
             client = Client(cluster)
         try:
             done_cells = _run(client, arm, noise, todo, xs, ys, dirs, spd, shape, config, result, path,
@@ -316,7 +325,8 @@ def _store_block(result: Any, block: dict[str, Any], path: Path | None) -> None:
     part = result[names].isel(region).drop_vars(list(DIMS))
     part.to_zarr(path, region=region, consolidated=True, zarr_format=2)
     # done last, so that an interrupted write leaves the target to be redone
-    result[["done"]].isel(region).drop_vars(list(DIMS)).to_zarr(path, region=region, consolidated=True, zarr_format=2)
+    done = result[["done"]].isel(region).drop_vars(list(DIMS))
+    done.to_zarr(path, region=region, consolidated=True, zarr_format=2)
 
 
 def _encoding(ds: Any) -> dict[str, Any]:

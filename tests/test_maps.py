@@ -1,0 +1,146 @@
+"""Hittability maps on a real Dask LocalCluster (2 worker processes), a real Zarr store, the real planners."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+xr = pytest.importorskip("xarray")
+distributed = pytest.importorskip("distributed")
+
+import dynshape as ds  # noqa: E402
+from dynshape.cli import main  # noqa: E402
+from dynshape.errors import InvalidInputError  # noqa: E402
+from dynshape.experiments.maps import cell_seed, hittability_map, wilson_interval  # noqa: E402
+
+XS, YS = [0.0, 0.3, 0.5], [0.05, 0.3]  # 4 feasible targets at 90°, 2 not (torque limit, no u_max match)
+NOISE = ds.GaussianWhiteNoise(np.full(3, 16.0))
+SMALL = dict(planners=("paper",), noise=NOISE, trials=200, seed=7)
+
+
+@pytest.fixture(scope="module")
+def client():
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       dashboard_address=":0")
+    c = distributed.Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return ds.reference_arm()
+
+
+@pytest.fixture(scope="module")
+def reference(arm, client):
+    """The small map, uninterrupted, on 2 workers."""
+    return hittability_map(arm, (XS, YS), [90.0], [1.5], client=client, **SMALL)
+
+
+def _same(a, b) -> None:
+    assert set(a.data_vars) == set(b.data_vars)
+    for name in a.data_vars:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+    for dim in ("x", "y", "direction", "speed"):
+        np.testing.assert_array_equal(a[dim].values, b[dim].values)
+
+
+def test_small_map_contents(reference):
+    m = reference
+    assert dict(m.sizes) == {"x": 3, "y": 2, "direction": 1, "speed": 1}
+    assert m["done"].values.all()
+    feas = m["paper_feasible"].values
+    assert 0 < feas.sum() < feas.size  # some cells are infeasible, and marked
+    reasons = m["paper_reason"].values
+    assert all(r == "" for r in reasons[feas])
+    assert all(r.startswith("InfeasibleError") for r in reasons[~feas])
+    sim, lo, hi = (m[f"paper_simulated{s}"].values[feas] for s in ("", "_lo", "_hi"))
+    assert np.all((lo <= sim) & (sim <= hi)) and np.all((0 <= lo) & (hi <= 1))
+    assert np.all(np.isnan(m["paper_predicted"].values[~feas]))
+    assert np.all(m["paper_swing_duration"].values[feas] > 0)
+    assert json.loads(m.attrs["noise"])["kind"] == "gaussian-white"
+    assert m.attrs["seed"] == 7 and m.attrs["trials"] == 200 and m.attrs["dynshape_version"] == ds.__version__
+
+
+def test_one_and_two_workers_identical(arm, reference):
+    one = hittability_map(arm, (XS, YS), [90.0], [1.5], workers=1, **SMALL)  # its own 1-process cluster
+    _same(one, reference)
+
+
+def test_interrupted_and_resumed_equals_uninterrupted(arm, client, reference, tmp_path):
+    store = tmp_path / "map.zarr"
+    calls: list[int] = []
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_two_targets(done: int, total: int) -> None:
+        calls.append(done)
+        if done >= 2:
+            raise Stop
+
+    with pytest.raises(Stop):
+        hittability_map(arm, (XS, YS), [90.0], [1.5], client=client, store=store,
+                        on_block=stop_after_two_targets, **SMALL)
+    partial = xr.open_zarr(store)
+    assert 2 <= int(partial["done"].sum()) < 6
+    seen: list[int] = []
+    resumed = hittability_map(arm, (XS, YS), [90.0], [1.5], client=client, store=store,
+                              on_block=lambda done, total: seen.append(done), **SMALL)
+    assert seen[0] >= 2 and seen[-1] == 6 and len(seen) == 1 + 6 - seen[0]  # only the rest was computed
+    _same(resumed, reference)
+    opened = xr.open_zarr(store)
+    _same(opened.load(), reference)
+    # a finished store is not recomputed, and another configuration is refused
+    again: list[int] = []
+    hittability_map(arm, (XS, YS), [90.0], [1.5], client=client, store=store,
+                    on_block=lambda done, total: again.append(done), **SMALL)
+    assert again == [6]
+    with pytest.raises(InvalidInputError, match="another map"):
+        hittability_map(arm, (XS, YS), [90.0], [1.5], client=client, store=store,
+                        **(SMALL | {"seed": 8}))
+
+
+def test_robust_cell(arm, client):
+    m = hittability_map(arm, ([0.3], [0.3]), [180.0], [1.5], client=client, noise=NOISE, trials=200, seed=1,
+                        planners=("paper", "robust"))
+    assert bool(m["paper_feasible"].item()) and bool(m["robust_feasible"].item())
+    # the robust planner's swing is shorter and hits at least as often (0.88 vs 1.0 here)
+    assert m["robust_swing_duration"].item() < m["paper_swing_duration"].item()
+    assert m["robust_simulated"].item() >= m["paper_simulated"].item()
+
+
+def test_cli_map_on_a_scheduler_with_plot(client, reference, tmp_path, capsys):
+    out, png = tmp_path / "cli.zarr", tmp_path / "map.png"
+    code = main(["map", "--x", "0", "0.5", "3", "--y", "0.05", "0.3", "2", "--directions-deg", "90",
+                 "--speed", "1.5", "--planners", "paper", "--trials", "200", "--seed", "7",
+                 "--scheduler", client.scheduler.address, "--out", str(out), "--plot", str(png), "--json"])
+    assert code == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["cells"] == 6 and payload["paper"]["feasible_cells"] == 4
+    # 0, 0.25, 0.5 is not XS: the x = 0.25 column differs, the others match the API's map
+    cli = xr.open_zarr(out).load()
+    np.testing.assert_array_equal(cli["paper_simulated"].values[[0, 2]],
+                                  reference["paper_simulated"].values[[0, 2]])
+    assert png.stat().st_size > 10_000
+
+
+def test_cli_map_refuses_bad_input(tmp_path, capsys):
+    assert main(["map", "--x", "0", "1", "2.5", "--y", "0", "1", "2", "--directions-deg", "0", "--speed", "1",
+                 "--out", str(tmp_path / "m.zarr")]) == 2
+    assert "COUNT" in capsys.readouterr().err
+    assert main(["map", "--x", "0", "1", "2", "--y", "0", "1", "2", "--directions-deg", "0", "--speed", "1",
+                 "--planners", "paper,fast", "--out", str(tmp_path / "m.zarr")]) == 2
+    assert "--planners" in capsys.readouterr().err
+
+
+def test_seeds_and_interval():
+    assert cell_seed(0, 3) == cell_seed(0, 3) != cell_seed(0, 4)
+    assert cell_seed(1, 3) != cell_seed(0, 3)
+    lo, hi = wilson_interval(180, 200)
+    assert lo < 0.9 < hi and 0.85 < lo and hi < 0.94
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
