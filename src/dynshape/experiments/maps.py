@@ -138,10 +138,9 @@ def _target_block(arm: Arm, noise: GaussianWhiteNoise, i: int, j: int, x: float,
 def _template(xs: np.ndarray, ys: np.ndarray, directions: np.ndarray, speeds: np.ndarray,
               config: _Config, noise: GaussianWhiteNoise, arm: Arm) -> Any:
     import json
+    from importlib.metadata import PackageNotFoundError, version
 
     import xarray as xr
-
-    from importlib.metadata import PackageNotFoundError, version
 
     try:
         dynshape_version = version("dynshape")
