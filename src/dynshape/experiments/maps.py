@@ -249,6 +249,8 @@ def hittability_map(
 
     as_count("trials", config.trials, minimum=1)
     as_count("seed", config.seed, minimum=0)
+    as_count("workers", workers, minimum=1)
+    as_count("robust_budget", config.robust_budget, minimum=1)
     shape = (len(xs), len(ys), len(dirs), len(spd))
     template = _template(xs, ys, dirs, spd, config, noise, arm)
 

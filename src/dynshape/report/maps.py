@@ -59,6 +59,12 @@ def plot_map(ds: Any, path: str | Path, *, quantity: str = "simulated") -> Path:
                              squeeze=False, constrained_layout=True)
     done = ds["done"].values
     prob_mesh = diff_mesh = None
+    lim = 0.1
+    if len(planners) == 2:
+        both = ds[f"{planners[0]}_feasible"].values & ds[f"{planners[1]}_feasible"].values & done
+        delta_all = ds[f"{planners[1]}_{quantity}"].values - ds[f"{planners[0]}_{quantity}"].values
+        if both.any():
+            lim = max(lim, float(np.ceil(np.nanmax(np.abs(delta_all[both])) * 10) / 10))
     for c, (a, b) in enumerate(columns):
         d, v = float(ds["direction"].values[a]), float(ds["speed"].values[b])
         for r, p in enumerate(planners):
@@ -77,7 +83,7 @@ def plot_map(ds: Any, path: str | Path, *, quantity: str = "simulated") -> Path:
             f1 = ds[f"{planners[1]}_feasible"].values[:, :, a, b]
             delta = (ds[f"{planners[1]}_{quantity}"].values[:, :, a, b]
                      - ds[f"{planners[0]}_{quantity}"].values[:, :, a, b])
-            diff_mesh = _cells(ax, xs, ys, delta, f0 & f1, done[:, :, a, b], cmap="RdBu", vmin=-0.5, vmax=0.5)
+            diff_mesh = _cells(ax, xs, ys, delta, f0 & f1, done[:, :, a, b], cmap="RdBu", vmin=-lim, vmax=lim)
             ax.set_title(f"{planners[1]} − {planners[0]}: {d:g}°, {v:g} m/s", fontsize=8)
         for r in range(rows):
             axes[r, c].tick_params(labelsize=7)
