@@ -144,3 +144,41 @@ def test_seeds_and_interval():
     lo, hi = wilson_interval(180, 200)
     assert lo < 0.9 < hi and 0.85 < lo and hi < 0.94
     assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
+
+
+def test_cli_killed_halfway_and_resumed_equals_uninterrupted(arm, client, tmp_path):
+    """SIGKILL `dynshape map` once some targets are stored; the rerun finishes the rest, same numbers."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    import warnings
+    from pathlib import Path
+
+    out = tmp_path / "killed.zarr"
+    argv = [sys.executable, "-m", "dynshape.cli", "map", "--x", "0", "0.5", "3", "--y", "0.05", "0.3", "2",
+            "--directions-deg", "0", "90", "180", "270", "--speed", "1.5", "--planners", "paper",
+            "--trials", "1000", "--seed", "5", "--workers", "2", "--out", str(out)]
+    env = os.environ | {"PYTHONPATH": str(Path(ds.__file__).parents[1])}
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        done = 0
+        while time.monotonic() < deadline and proc.poll() is None:
+            if (out / "done" / ".zarray").exists():
+                with warnings.catch_warnings():  # read while the writer is at work: metadata may lag
+                    warnings.simplefilter("ignore")
+                    done = int(xr.open_zarr(out)["done"].sum())
+                if done > 0:
+                    break
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    assert 0 < done < 24, done
+    resumed = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
+    assert resumed.returncode == 0, resumed.stderr
+    reference = hittability_map(arm, ([0.0, 0.25, 0.5], [0.05, 0.3]), [0.0, 90.0, 180.0, 270.0], [1.5],
+                                client=client, planners=("paper",), noise=NOISE, trials=1000, seed=5)
+    _same(xr.open_zarr(out).load(), reference)
