@@ -22,6 +22,7 @@ import numpy as np
 import dynshape as ds
 from dynshape.analysis import bat_and_ball, predict_hit_from_nominal
 from dynshape.experiments.experiment import ensemble_outcome
+from dynshape.experiments.maps import wilson_interval
 from dynshape.nominal import coast_after, nominal_torque
 from dynshape.paper import SECTION2_TIME, SECTION2_VARIANCE
 from dynshape.planning import comparison_plan
@@ -36,13 +37,6 @@ READINGS = {
 }
 
 
-def _wilson(p: float, trials: int, z: float = 1.96) -> tuple[float, float]:
-    """The Wilson score interval of a rate p over ``trials`` (it stays honest at 0 and 1)."""
-    centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
-    half = z * np.sqrt(p * (1 - p) / trials + z * z / (4 * trials**2)) / (1 + z * z / trials)
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
 def _row(arm, nominal, hit, geo, noise, trials, seed):
     start = time.perf_counter()
     pred = predict_hit_from_nominal(arm, nominal, hit, geo, noise)
@@ -50,7 +44,7 @@ def _row(arm, nominal, hit, geo, noise, trials, seed):
     ens = ds.monte_carlo(arm, nominal, noise, trials=trials, seed=seed)
     out = ensemble_outcome(arm, geo, ens)
     p = out.hit_rate
-    lo, hi = _wilson(p, trials)
+    lo, hi = wilson_interval(out.hits, trials)
     lat = out.lateral_offset[np.isfinite(out.lateral_offset)]
     ok = abs(pred.hit_probability - p) <= 0.02 or lo <= pred.hit_probability <= hi
     return {
