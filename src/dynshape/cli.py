@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from dynshape import paper
 from dynshape.errors import DynshapeError, InfeasibleError, InvalidInputError, OutputError
 
 __all__ = ["main"]
@@ -37,6 +38,30 @@ def _add_arm_args(p: argparse.ArgumentParser) -> None:
         "--gravity", type=float, nargs=3, metavar=("GX", "GY", "GZ"), default=None,
         help="gravity in m/s^2 (default: none for the reference arm, 0 0 -9.81 for a URDF)",
     )
+
+
+def _add_noise_args(p: argparse.ArgumentParser, *, default: str) -> None:
+    """``--noise-variance`` / ``--noise-period`` (read by :func:`_noise_from_args`); ``default`` says
+    what happens without them."""
+    p.add_argument("--noise-variance", type=float, nargs="+", default=None, metavar="S2",
+                   help="per-sample torque-noise variance in N^2 m^2, one per joint or one for all "
+                        f"({default})")
+    p.add_argument("--noise-period", type=float, default=None, metavar="SECONDS",
+                   help="noise sample period in s with --noise-variance (default 1e-4)")
+
+
+def _add_bat_args(p: argparse.ArgumentParser) -> None:
+    """``--bat-width`` / ``--ball-diameter`` (read by :func:`_bat_sizes`; default the paper's)."""
+    p.add_argument("--bat-width", type=float, default=None, metavar="M",
+                   help=f"bat width in m (default {paper.BAT_WIDTH:g})")
+    p.add_argument("--ball-diameter", type=float, default=None, metavar="M",
+                   help=f"ball diameter in m (default {paper.BALL_DIAMETER:g})")
+
+
+def _bat_sizes(args: argparse.Namespace) -> dict[str, float]:
+    """The ``bat_and_ball`` sizes of the flags, the paper's where not given."""
+    return {"bat_width": paper.BAT_WIDTH if args.bat_width is None else args.bat_width,
+            "ball_diameter": paper.BALL_DIAMETER if args.ball_diameter is None else args.ball_diameter}
 
 
 def _arm_from_args(args: argparse.Namespace):
@@ -223,9 +248,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         if args.bat_width is not None or args.ball_diameter is not None:  # sizes; mounted per candidate
             middle = (arm.lower_limits + arm.upper_limits) / 2
             velocity = np.asarray(args.velocity, float)
-            extra["geometry"] = bat_and_ball(arm, middle, velocity, target=args.target,
-                                             bat_width=args.bat_width or 0.024,
-                                             ball_diameter=args.ball_diameter or 0.010)
+            extra["geometry"] = bat_and_ball(arm, middle, velocity, target=args.target, **_bat_sizes(args))
     plan = plan_hit(arm, args.target, args.velocity, method=args.method, seed=args.seed,
                     k=_parse_k(args.k), objective=args.objective, **extra)
     check = plan.verify(arm)
@@ -410,7 +433,7 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     noise = _noise_from_args(args, arm.n, default=(NOISE_VARIANCE[0],))
     # the bat faces u_t at the plan's own hitting configuration, as in the study
     geometry = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target,
-                            bat_width=args.bat_width, ball_diameter=args.ball_diameter)
+                            **_bat_sizes(args))
     start = time.perf_counter()
     pred = predict_hit(arm, plan, geometry, noise)
     seconds = time.perf_counter() - start
@@ -528,7 +551,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     if args.trials and noise is None:
         raise InvalidInputError("--trials needs --noise-variance (the ghosts are noisy trials)")
     geometry = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target,
-                            bat_width=args.bat_width, ball_diameter=args.ball_diameter)
+                            **_bat_sizes(args))
     frames = swing_frames(arm, plan, geometry=geometry, noise=noise, trials=args.trials, seed=args.seed,
                           frame_period=args.frame_period)
     save_animation(frames, out, fps=args.fps)
@@ -568,12 +591,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--horizon", type=float, default=None, metavar="SECONDS",
                    help="also the noise direction: the top axis of the task error that white torque "
                         "noise builds from rest over this horizon in s")
-    p.add_argument("--noise-variance", type=float, nargs="+", default=None, metavar="S2",
-                   help="per-sample torque-noise variance in N^2 m^2 for --horizon, one per joint or one "
-                        "for all (default: intensity W = identity N^2 m^2 s)")
-    p.add_argument("--noise-period", type=float, default=None, metavar="SECONDS",
-                   help="noise sample period in s with --noise-variance (default 1e-4); "
-                        "W = variance x period")
+    _add_noise_args(p, default="for --horizon; W = variance x period; default: W = identity N^2 m^2 s")
     _add_arm_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=_cmd_singular)
@@ -591,13 +609,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--objective", choices=("paper", "hit-probability"), default="paper",
                    help="paper (default: u_max along the path) or hit-probability (maximise the predicted "
                         "P(hit) under the noise below)")
-    p.add_argument("--noise-variance", type=float, nargs="+", default=None, metavar="S2",
-                   help="with hit-probability: per-sample torque-noise variance in N^2 m^2 (default 16)")
-    p.add_argument("--noise-period", type=float, default=None, metavar="SECONDS",
-                   help="with hit-probability: noise sample period in s (default 1e-4)")
-    p.add_argument("--bat-width", type=float, default=None, metavar="M", help="with hit-probability (0.024)")
-    p.add_argument("--ball-diameter", type=float, default=None, metavar="M",
-                   help="with hit-probability (0.010)")
+    _add_noise_args(p, default="with hit-probability; default 16")
+    _add_bat_args(p)
     p.add_argument("--out", required=True, metavar="PATH", help="plan file to write (.npz)")
     p.add_argument("--csv", metavar="PATH", help="also write one CSV row per control period")
     p.add_argument("--ros-json", metavar="PATH",
@@ -611,33 +624,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("predict", help="predict a plan's hit probability under torque noise (no Monte Carlo)")
     p.add_argument("plan", metavar="PLAN.npz", help="a plan written by 'dynshape plan'")
-    p.add_argument("--noise-variance", type=float, nargs="+", default=None, metavar="S2",
-                   help="per-sample torque-noise variance in N^2 m^2, one per joint or one for all "
-                        "(default 16, the paper's reading)")
-    p.add_argument("--noise-period", type=float, default=None, metavar="SECONDS",
-                   help="noise sample period in s (default 1e-4)")
-    p.add_argument("--bat-width", type=float, default=0.024, metavar="M",
-                   help="bat width in m (default 0.024)")
-    p.add_argument("--ball-diameter", type=float, default=0.010, metavar="M",
-                   help="ball diameter in m (default 0.010)")
+    _add_noise_args(p, default="default 16, the paper's reading")
+    _add_bat_args(p)
     _add_arm_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=_cmd_predict)
 
     p = sub.add_parser("animate", help="animate a plan's swing: arm, bat, ball, u_max, noise, ghosts")
     p.add_argument("plan", metavar="PLAN.npz", help="a plan written by 'dynshape plan'")
-    p.add_argument("--noise-variance", type=float, nargs="+", default=None, metavar="S2",
-                   help="per-sample torque-noise variance in N^2 m^2 (one per joint or one for all): "
-                        "draws the predicted noise direction and allows --trials (default: no noise)")
-    p.add_argument("--noise-period", type=float, default=None, metavar="SECONDS",
-                   help="noise sample period in s (default 1e-4)")
+    _add_noise_args(p, default="draws the predicted noise direction and allows --trials; default: no noise")
     p.add_argument("--trials", type=int, default=0, metavar="N",
                    help="noisy trials drawn as ghosts (default 0)")
     p.add_argument("--seed", type=int, default=0, help="seed of the ghosts' noise (default 0)")
-    p.add_argument("--bat-width", type=float, default=0.024, metavar="M",
-                   help="bat width in m (default 0.024)")
-    p.add_argument("--ball-diameter", type=float, default=0.010, metavar="M",
-                   help="ball diameter in m (default 0.010)")
+    _add_bat_args(p)
     p.add_argument("--frame-period", type=float, default=0.005, metavar="SECONDS",
                    help="swing time between frames in s (default 0.005)")
     p.add_argument("--fps", type=float, default=20, help="frames per second of the file (default 20)")
@@ -678,11 +677,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="hitting directions in degrees from +x")
     p.add_argument("--speed", type=float, nargs="+", required=True, metavar="V", help="hitting speeds in m/s")
     p.add_argument("--planners", default="paper,robust", help="comma-separated: paper, robust (default both)")
-    p.add_argument("--noise-variance", type=float, nargs="+", default=None, metavar="S2",
-                   help="per-sample torque-noise variance in N^2 m^2, one per joint or one for all "
-                        "(default 16)")
-    p.add_argument("--noise-period", type=float, default=None, metavar="SECONDS",
-                   help="noise sample period in s (default 1e-4)")
+    _add_noise_args(p, default="default 16")
     p.add_argument("--trials", type=int, default=2000, help="Monte Carlo trials per cell and planner (2000)")
     p.add_argument("--seed", type=int, default=0, help="the map's seed (default 0)")
     p.add_argument("--robust-budget", type=int, default=40, help="predictions per robust plan (default 40)")
