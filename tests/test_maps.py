@@ -163,13 +163,16 @@ def test_cli_killed_halfway_and_resumed_equals_uninterrupted(arm, client, tmp_pa
     env = os.environ | {"PYTHONPATH": str(Path(ds.__file__).parents[1])}
     proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 240  # a cold compile cache takes most of a minute
         done = 0
         while time.monotonic() < deadline and proc.poll() is None:
-            if (out / "done" / ".zarray").exists():
-                with warnings.catch_warnings():  # read while the writer is at work: metadata may lag
-                    warnings.simplefilter("ignore")
-                    done = int(xr.open_zarr(out)["done"].sum())
+            if (out / ".zmetadata").exists():  # the template's consolidated metadata is written last
+                try:
+                    with warnings.catch_warnings():  # read while the writer is at work: metadata may lag
+                        warnings.simplefilter("ignore")
+                        done = int(xr.open_zarr(out)["done"].sum())
+                except (KeyError, ValueError, OSError):  # a file caught half-written: look again
+                    done = 0
                 if done > 0:
                     break
             time.sleep(0.05)
