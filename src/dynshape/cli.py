@@ -38,6 +38,19 @@ def _add_arm_args(p: argparse.ArgumentParser) -> None:
         "--gravity", type=float, nargs=3, metavar=("GX", "GY", "GZ"), default=None,
         help="gravity in m/s^2 (default: none for the reference arm, 0 0 -9.81 for a URDF)",
     )
+    g.add_argument("--lock", action="append", default=[], metavar="JOINT=VALUE",
+                   help="fix a joint (a gripper, a finger) at VALUE in rad or m; repeatable")
+    g.add_argument("--joint-dynamics", choices=("refuse", "ignore"), default="refuse",
+                   help="URDF joint damping and friction: refuse such an arm (default) or ignore them in "
+                        "every engine alike")
+
+
+def _add_task_args(p: argparse.ArgumentParser) -> None:
+    """``--target`` / ``--velocity``, as many numbers as the task has coordinates (:func:`_task_vector`)."""
+    p.add_argument("--target", type=float, nargs="+", required=True, metavar="X",
+                   help="ball position in m, one number per task coordinate (e.g. X Y, or X Y Z)")
+    p.add_argument("--velocity", type=float, nargs="+", required=True, metavar="V",
+                   help="hitting velocity in m/s, one number per task coordinate")
 
 
 def _add_noise_args(p: argparse.ArgumentParser, *, default: str) -> None:
@@ -82,7 +95,39 @@ def _arm_from_args(args: argparse.Namespace):
     axes = tuple("xyz".index(c) for c in axes_text)
     gravity = args.gravity if args.gravity is not None else ((0, 0, 0) if reference else (0, 0, -9.81))
     path = reference_urdf_path() if reference else args.urdf
-    return Arm(path, args.tip or REFERENCE_TIP, task_axes=axes, gravity=gravity)
+    extra: dict[str, Any] = {}
+    if getattr(args, "lock", None):
+        extra["lock"] = _parse_locks(args.lock)
+    if getattr(args, "joint_dynamics", "refuse") != "refuse":
+        extra["joint_dynamics"] = args.joint_dynamics
+    return Arm(path, args.tip or REFERENCE_TIP, task_axes=axes, gravity=gravity, **extra)
+
+
+def _parse_locks(items: Sequence[str]) -> dict[str, float]:
+    """``--lock JOINT=VALUE`` flags as ``{joint: value}``."""
+    locks: dict[str, float] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            number = float(value) if sep and name.strip() else None
+        except ValueError:
+            number = None
+        if number is None:
+            raise InvalidInputError(f"--lock '{item}' must be JOINT=VALUE with VALUE a number in rad or m, "
+                                    "e.g. --lock panda_finger_joint1=0.02")
+        if name.strip() in locks:
+            raise InvalidInputError(f"--lock names joint '{name.strip()}' twice")
+        locks[name.strip()] = number
+    return locks
+
+
+def _task_vector(arm: Any, flag: str, values: Sequence[float], unit: str) -> np.ndarray:
+    """``--target`` / ``--velocity``: exactly as many numbers as the task has coordinates."""
+    axes = "".join("xyz"[a] for a in arm.task_axes)
+    if len(values) != arm.m:
+        raise InvalidInputError(f"{flag} takes {arm.m} numbers in {unit}, one per task coordinate ({axes}), "
+                                f"got {len(values)}")
+    return np.asarray(values, dtype=float)
 
 
 def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
@@ -234,6 +279,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.csv is not None and os.path.realpath(args.csv) == os.path.realpath(args.out):
         raise OutputError(f"--csv '{args.csv}' is the --out file; give the CSV another name")
     arm = _arm_from_args(args)
+    target = _task_vector(arm, "--target", args.target, "m")
+    velocity = _task_vector(arm, "--velocity", args.velocity, "m/s")
     robust = args.objective == "hit-probability"
     if not robust and any(v is not None for v in (args.noise_variance, args.noise_period, args.bat_width,
                                                   args.ball_diameter)):
@@ -247,9 +294,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         extra["noise"] = _noise_from_args(args, arm.n, default=(NOISE_VARIANCE[0],))
         if args.bat_width is not None or args.ball_diameter is not None:  # sizes; mounted per candidate
             middle = (arm.lower_limits + arm.upper_limits) / 2
-            velocity = np.asarray(args.velocity, float)
-            extra["geometry"] = bat_and_ball(arm, middle, velocity, target=args.target, **_bat_sizes(args))
-    plan = plan_hit(arm, args.target, args.velocity, method=args.method, seed=args.seed,
+            extra["geometry"] = bat_and_ball(arm, middle, velocity, target=target, **_bat_sizes(args))
+    plan = plan_hit(arm, target, velocity, method=args.method, seed=args.seed,
                     k=_parse_k(args.k), objective=args.objective, **extra)
     check = plan.verify(arm)
     if not check.ok and not args.allow_failed_checks:
@@ -398,6 +444,68 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     print(_results_table(summary["results"], TRAJECTORY_NAMES))
     print(f"paper: shaped 50/50, baseline 10/50, ball within ±10°. Report: {out / 'report.md'} "
           f"({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")  # the command writes files only (see _cmd_reproduce)
+
+    from dynshape.experiments.arm_study import ArmStudyConfig, arm_stage_count, run_arm_study
+    from dynshape.experiments.experiment import MonteCarloSettings
+    from dynshape.fileio import check_output_folder
+    from dynshape.paper import NOISE_VARIANCE
+    from dynshape.progress import Progress
+    from dynshape.report.arm_report import is_arm_report_folder, write_arm_report
+
+    out = Path(args.out)
+    check_output_folder(args.out, force=args.force, replaceable=is_arm_report_folder, what="--out folder")
+    arm = _arm_from_args(args)
+    target = _task_vector(arm, "--target", args.target, "m")
+    velocity = _task_vector(arm, "--velocity", args.velocity, "m/s")
+    noise = _noise_from_args(args, arm.n, default=(NOISE_VARIANCE[0],))
+    config = ArmStudyConfig(
+        target=tuple(target.tolist()), velocity=tuple(velocity.tolist()),
+        mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine),
+        noise_variance=tuple(noise.variance.tolist()), noise_period=noise.period,
+        check_trials=args.check_trials, robust=False if args.no_robust else None, **_bat_sizes(args),
+    )
+    start = time.perf_counter()
+    total = arm_stage_count(arm, config) + 1
+    bar = Progress(total, label="study", unit="stage", enabled=False if args.quiet else None)
+    stages = iter(range(total))
+
+    def on_stage(label: str) -> None:
+        if bar.enabled:
+            bar.advance_to(next(stages), note=label.split("] ", 1)[-1])
+        elif not args.quiet:
+            print(f"{label} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
+
+    with bar:
+        result = run_arm_study(arm, config, on_stage=on_stage)
+        on_stage("writing the report")
+        frames = None
+        if arm.m == 2:  # the animation draws the task plane
+            from dynshape.experiments.frames import swing_frames
+
+            frames = swing_frames(arm, result.plans["shaped"], geometry=result.geometries["shaped"],
+                                  noise=config.noise(arm.n), trials=min(args.trials, ANIMATION_GHOSTS),
+                                  seed=args.seed, engine=args.engine)
+        write_arm_report(result, out, force=args.force, animation=frames)
+        bar.advance_to(total)
+    summary = result.summary()
+    if args.json:
+        print(json.dumps({"out": str(out), "seconds": time.perf_counter() - start,
+                          "results": summary["results"], "replay_error_m": summary["replay_error_m"]},
+                         indent=2, default=float))
+        return 0
+    print(_results_table(summary["results"], list(summary["results"])))
+    print(f"noise-free MuJoCo replay: {1e3 * result.replay_error:.4f} mm from the target at the hit. "
+          f"Report: {out / 'report.md'} ({time.perf_counter() - start:.1f} s)")
     return 0
 
 
@@ -597,10 +705,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(handler=_cmd_singular)
 
     p = sub.add_parser("plan", help="plan a shaped hit and write it as NPZ (and CSV)")
-    p.add_argument("--target", type=float, nargs=2, required=True, metavar=("X", "Y"),
-                   help="hitting point in m")
-    p.add_argument("--velocity", type=float, nargs=2, required=True, metavar=("VX", "VY"),
-                   help="hitting velocity in m/s")
+    _add_task_args(p)
     p.add_argument("--method", choices=("scan", "random"), default="scan",
                    help="phase-1 search (default: scan)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random search (default 0)")
@@ -667,6 +772,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.set_defaults(handler=_cmd_reproduce)
+
+    p = sub.add_parser("study", help="the whole study for any arm: plans, Monte Carlo, MuJoCo checks, a report")
+    _add_arm_args(p)
+    _add_task_args(p)
+    p.add_argument("--trials", type=int, default=1000, help="noisy trials per trajectory (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    _add_noise_args(p, default="default 16 for every joint")
+    _add_bat_args(p)
+    p.add_argument("--check-trials", type=int, default=200, metavar="N",
+                   help="trials replayed in MuJoCo for the engine and contact checks (default 200)")
+    p.add_argument("--no-robust", action="store_true", help="do not plan 'robust' (the hit-probability plan)")
+    p.add_argument("--engine", default="numba", choices=("numba", "mujoco"),
+                   help="the Monte Carlo's rollout engine (default numba, the compiled one)")
+    p.add_argument("--out", default="dynshape-study", metavar="DIR",
+                   help="report folder (default dynshape-study)")
+    p.add_argument("--force", action="store_true", help="replace an existing study report folder")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    p.set_defaults(handler=_cmd_study)
 
     p = sub.add_parser("map", help="a hittability map: P(hit) over targets, directions and speeds, on Dask")
     p.add_argument("--x", type=float, nargs=3, required=True, metavar=("X0", "X1", "NX"),

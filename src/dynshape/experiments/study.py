@@ -73,6 +73,7 @@ __all__ = [
     "MonteCarloSettings",
     "StudyConfig",
     "StudyResult",
+    "mujoco_contact",
     "run_study",
     "stage_count",
 ]
@@ -370,20 +371,30 @@ def _section2_keys(result: Section2Result) -> dict[str, object]:
                       "std_across_m": p.std_across} for p in result.points}
 
 
-def _mujoco_contact(arm: Arm, plan: HittingPlan, geometry: BatBall, fast: HitOutcome,
-                    config: StudyConfig) -> ContactCheck:
-    """Roll the same coasting trials through the plant with the bat and ball; compare verdicts."""
+def mujoco_contact(arm: Arm, plan: HittingPlan, geometry: BatBall, fast: HitOutcome, noise: NoiseModel,
+                   mc: MonteCarloSettings) -> ContactCheck:
+    """Roll the coasting trials of ``mc`` (their count, seed) through the MuJoCo plant with the bat and
+    ball; compare its verdicts with the fast evaluator's ``fast`` on the same trials.
+
+    A trial hits in MuJoCo when the ball moves faster than 1 mm/s at the end; its direction is the
+    ball's velocity in the task coordinates (signed in the task plane for planar tasks, unsigned
+    from the desired direction for 3-D tasks, as the fast evaluator reports it).
+    """
     from dynshape.experiments.scene import add_bat_and_ball
     from dynshape.simulation.mujoco_engine import MujocoEngine
 
     engine = MujocoEngine(arm, scene=lambda spec: add_bat_and_ball(spec, arm, geometry))
-    ens, _ = coasting_outcome(arm, plan, geometry, config.noise(arm.n), mc=config.mc.with_engine(engine))
+    ens, _ = coasting_outcome(arm, plan, geometry, noise, mc=mc.with_engine(engine))
     assert ens.scene_state is not None
-    ball_v = ens.scene_state[:, -1, 7:9]  # free joint: 7 qpos, then linear velocity
+    ball_v = ens.scene_state[:, -1, 7:10][:, list(arm.task_axes)]  # free joint: 7 qpos, then velocity
     speed = np.linalg.norm(ball_v, axis=1)
     hit = speed > 1e-3
     u = geometry.direction
-    angle = np.arctan2(u[0] * ball_v[:, 1] - u[1] * ball_v[:, 0], ball_v @ u)
+    if u.size == 2:
+        angle = np.arctan2(u[0] * ball_v[:, 1] - u[1] * ball_v[:, 0], ball_v @ u)
+    else:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            angle = np.arccos(np.clip(ball_v @ u / speed, -1.0, 1.0))
     return ContactCheck(name=plan.name, fast_hit=fast.hit, mujoco_hit=hit,
                         fast_angle=fast.ball_angle, mujoco_angle=np.where(hit, angle, np.nan))
 
@@ -536,7 +547,7 @@ def run_study(
     lap("ablation")
 
     stage("fast hit evaluator against MuJoCo contact")
-    contact = {n: _mujoco_contact(arm, plans[n], geometries[n], coasting[n][1], cfg)
+    contact = {n: mujoco_contact(arm, plans[n], geometries[n], coasting[n][1], noise, mc)
                for n in TRAJECTORY_NAMES}
     lap("contact_check")
 

@@ -9,8 +9,10 @@
   hitting configuration and hitting joint velocity (zero final acceleration), no via points.
 
 q_f as printed maps onto p_h only to about 1e-5 m; ``baseline`` uses q_f moved onto the shaped
-plan's target by minimum-norm Newton steps (it moves by less than 0.01 deg). Each comparison is
-followed by the same braking as the shaped plan.
+plan's target by minimum-norm Newton steps (it moves by less than 0.01 deg). For an arm without the
+paper's q_f, :func:`baseline_configuration` gives DESIGN §7's: the configuration on the target nearest
+the middle of the joint ranges, inside the limits. Each comparison is followed by the same braking as
+the shaped plan.
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from dynshape.errors import InvalidInputError
+from dynshape.dynamics import Dynamics
+from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.paper import FIG3_DURATION, FIG3_Q0_DEG, FIG3_QF_DEG
 from dynshape.planning.ik import project_to_target
@@ -27,10 +30,52 @@ from dynshape.planning.result import HittingPlan
 from dynshape.planning.settings import DEFAULT_SETTINGS, PlannerSettings
 from dynshape.trajectory import QuinticTrajectory
 
-__all__ = ["COMPARISONS", "comparison_plan", "fig3_trajectory"]
+__all__ = ["COMPARISONS", "baseline_configuration", "comparison_plan", "fig3_trajectory"]
 
 #: Names accepted by :func:`comparison_plan`.
 COMPARISONS = ("fig3", "baseline", "hit-config-only")
+
+
+def baseline_configuration(arm: Arm, target: ArrayLike, *, seeds: ArrayLike | None = None) -> np.ndarray:
+    """DESIGN §7's baseline end for an arm without the paper's q_f: the configuration (n,) [rad] on
+    ``target`` (m,) [m] nearest (Euclidean, in joint space) the middle of the joint ranges (0 for an
+    unbounded joint), inside the joint limits.
+
+    SLSQP minimises ``|q - middle|^2`` with the task equality constraint and the limits as bounds,
+    started at the middle and at each of ``seeds`` (k, n) [rad] (e.g. the shaped hitting
+    configuration); the nearest converged solution is returned.
+
+    Raises ``InfeasibleError`` when no start converges onto the target.
+    """
+    from scipy.optimize import minimize
+
+    dyn = Dynamics(arm)
+    p = np.asarray(target, dtype=float)
+    lo, hi = arm.lower_limits, arm.upper_limits
+    bounded = np.isfinite(lo) & np.isfinite(hi)
+    middle = np.where(bounded, (np.where(bounded, lo, 0.0) + np.where(bounded, hi, 0.0)) / 2, 0.0)
+    bounds = [(a if np.isfinite(a) else None, b if np.isfinite(b) else None) for a, b in zip(lo, hi)]
+    starts = [middle] + [arm.check_q(s, "seed") for s in np.atleast_2d(seeds if seeds is not None else [])]
+    best: np.ndarray | None = None
+    for q0 in starts:
+        res = minimize(
+            lambda q: 0.5 * float(np.sum((q - middle) ** 2)), q0, jac=lambda q: q - middle,
+            bounds=bounds, method="SLSQP", options={"maxiter": 200, "ftol": 1e-14},
+            constraints=[{"type": "eq", "fun": lambda q: dyn.position(q) - p, "jac": dyn.jacobian}],
+        )
+        q = np.clip(res.x, lo, hi)
+        if np.linalg.norm(dyn.position(q) - p) > 1e-6:
+            continue
+        try:
+            q = project_to_target(arm, q, p)
+        except InvalidInputError:
+            continue
+        if arm.within_limits(q) and (best is None or np.sum((q - middle) ** 2) < np.sum((best - middle) ** 2)):
+            best = q
+    if best is None:
+        raise InfeasibleError(f"no configuration inside the joint limits puts the task point on "
+                              f"{np.round(p, 4).tolist()} m (the baseline's end)")
+    return best
 
 
 def fig3_trajectory(
