@@ -30,7 +30,7 @@ from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.noise import NoiseModel
 from dynshape.nominal import COAST_WINDOW, NominalTorque
-from dynshape.planning import HittingPlan
+from dynshape.planning import HittingPlan, PlannerSettings
 from dynshape.simulation.base import RolloutEngine
 from dynshape.simulation.brake import Brake
 from dynshape.simulation.engines import DEFAULT_ENGINE, check_engine_name
@@ -173,7 +173,8 @@ def run_experiment(
     mc
         Number of trials, the seed of their per-trial noise generators, and the rollout engine.
     brake
-        The braking damper (default: the paper's C_b, saturated at the torque limits).
+        The braking damper (default: ``PlannerSettings.for_arm(arm).brake_damping`` — the paper's
+        C_b on the reference arm — saturated at the torque limits).
     brake_trigger
         ``'after-hit'`` (default) or ``'nominal'`` (see the module docstring).
     window
@@ -188,7 +189,9 @@ def run_experiment(
         raise InvalidInputError(
             f"unknown brake trigger '{brake_trigger}'; choose one of {', '.join(BRAKE_TRIGGERS)}"
         )
-    brk = Brake.for_arm(arm) if brake is None else brake
+    if brake is None:
+        brake = Brake.for_arm(arm, PlannerSettings.for_arm(arm).brake_damping)
+    brk = brake
     nominal = plan.coasting(window=window)
     if brake_trigger == "nominal":
         ens = _monte_carlo(arm, nominal, noise, mc, brake=brk, brake_times=plan.t_hit)

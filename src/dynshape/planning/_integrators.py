@@ -2,10 +2,10 @@
 
 - :func:`path_rk4` — phase 2's eqs. (4)-(5), classical RK4 at a fixed step, with the terminal
   events (distance, joint limits) located inside the last step on its cubic Hermite interpolant;
-- :func:`brake_rk4` — the saturated damper of the braking, RK4 in sub-steps short against the
-  damper's fastest time constant (RK4 is stable for h lambda < 2.78; the caller picks the
-  sub-step), with the period integral of the damper torque carried as extra states (its period
-  average is what a controller holds).
+- :func:`brake_rk4` — the saturated damper of the braking (with gravity compensation
+  ``g(q) - C_b q'`` when asked), RK4 in sub-steps short against the damper's fastest time constant
+  (RK4 is stable for h lambda < 2.78; the caller picks the sub-step), with the period integral of
+  the brake torque carried as extra states (its period average is what a controller holds).
 
 Inputs are trusted float64 arrays; the Python wrappers in the phase modules validate.
 """
@@ -19,7 +19,7 @@ from numba import njit
 
 from dynshape.dynamics.planar import chol_subst, fd, jac, kin, rnea, u_max
 
-__all__ = ["brake_rk4", "path_rk4"]
+__all__ = ["brake_rk4", "brake_torque", "path_rk4"]
 
 _NO_TIP = np.zeros(3)  # the dynamics do not need the task point
 
@@ -153,13 +153,29 @@ def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, 
 
 
 @njit(cache=True, nogil=True)
-def _brake_rhs(P, g, c_b, limits, y, dy, Org, E, M, W, tau):
-    """Derivative of (q, qd, integral of the damper torque)."""
+def brake_torque(P, g, comp, c_b, limits, qd, Org, E, W, tau):
+    """Brake torque (n,) ``clip(g(q) - C_b qd)`` (``comp``) or ``clip(-C_b qd)``, kinematics done."""
+    n = c_b.shape[0]
+    if comp:
+        zero = W[3]
+        for i in range(n):
+            zero[i] = 0.0
+        rnea(P, g, Org, E, zero, zero, W, tau)  # g(q)
+        for i in range(n):
+            t = tau[i] - c_b[i] * qd[i]
+            tau[i] = min(max(t, -limits[i]), limits[i])
+    else:
+        for i in range(n):
+            t = -c_b[i] * qd[i]
+            tau[i] = min(max(t, -limits[i]), limits[i])
+
+
+@njit(cache=True, nogil=True)
+def _brake_rhs(P, g, comp, c_b, limits, y, dy, Org, E, M, W, tau):
+    """Derivative of (q, qd, integral of the brake torque)."""
     n = c_b.shape[0]
     kin(P, _NO_TIP, y[:n], Org, E)
-    for i in range(n):
-        t = -c_b[i] * y[n + i]
-        tau[i] = min(max(t, -limits[i]), limits[i])
+    brake_torque(P, g, comp, c_b, limits, y[n:2 * n], Org, E, W, tau)
     fd(P, g, Org, E, y[n:2 * n], tau, M, W, dy[n:2 * n])
     for i in range(n):
         dy[i] = y[n + i]
@@ -180,11 +196,12 @@ def _task_speed(P, tip, q, qd, Org, E, J):
 
 
 @njit(cache=True, nogil=True)
-def brake_rk4(P, tip, g, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_periods, Y, hold):
+def brake_rk4(P, tip, g, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_periods, Y, hold):
     """Brake from (q0, qd0) until the task speed at a grid sample is below speed_tol [m/s].
 
+    The brake torque compensates gravity when ``comp`` (:func:`brake_torque`).
     Y (max_periods + 1, 2n) receives the grid states, hold (max_periods, n) the period averages
-    of the damper torque; RK4 with n_sub sub-steps per period dt [s]. Returns the number of grid
+    of the brake torque; RK4 with n_sub sub-steps per period dt [s]. Returns the number of grid
     samples (the last one slow enough), or -1 if the arm is still moving after max_periods.
     """
     n = q0.shape[0]
@@ -213,16 +230,16 @@ def brake_rk4(P, tip, g, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_periods
         for i in range(n):
             y[2 * n + i] = 0.0
         for _ in range(n_sub):
-            _brake_rhs(P, g, c_b, limits, y, k1, Org, E, M, W, tau)
+            _brake_rhs(P, g, comp, c_b, limits, y, k1, Org, E, M, W, tau)
             for i in range(ns):
                 tmp[i] = y[i] + 0.5 * h * k1[i]
-            _brake_rhs(P, g, c_b, limits, tmp, k2, Org, E, M, W, tau)
+            _brake_rhs(P, g, comp, c_b, limits, tmp, k2, Org, E, M, W, tau)
             for i in range(ns):
                 tmp[i] = y[i] + 0.5 * h * k2[i]
-            _brake_rhs(P, g, c_b, limits, tmp, k3, Org, E, M, W, tau)
+            _brake_rhs(P, g, comp, c_b, limits, tmp, k3, Org, E, M, W, tau)
             for i in range(ns):
                 tmp[i] = y[i] + h * k3[i]
-            _brake_rhs(P, g, c_b, limits, tmp, k4, Org, E, M, W, tau)
+            _brake_rhs(P, g, comp, c_b, limits, tmp, k4, Org, E, M, W, tau)
             for i in range(ns):
                 y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         for i in range(2 * n):

@@ -1,7 +1,11 @@
 """Braking after the hit (paper III-C-2, eq. (7)): a saturated joint damper until the arm stops.
 
 ``tau = clip(-C_b q', -tau_max, tau_max)`` with ``C_b = diag(500, 250, 300)``, from the state at
-the hit until the task speed falls below ``speed_tol`` (0.001 m/s). The damper is stiff
+the hit until the task speed falls below ``speed_tol`` (0.001 m/s). Under gravity the brake also
+holds the arm up (DESIGN §7): ``tau = clip(g(q) - C_b q', -tau_max, tau_max)``, so that it comes
+to rest where it stopped instead of sinking at g / C_b; an arm whose gravity torque exceeds its
+limits where it stops cannot be held, and braking ends with an error after ``max_time``. The
+damper is stiff
 (``M^-1 C_b`` reaches ~1.7e4 1/s), never integrated by a plain explicit update at the control
 period:
 
@@ -20,19 +24,20 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import OptimizeResult  # solve_ivp returns a subclass
 
 from dynshape.dynamics import Dynamics
-from dynshape.errors import SimulationError
+from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm
 from dynshape.nominal import DEFAULT_CONTROL_PERIOD, NominalTorque
 from dynshape.paper import BRAKE_DAMPING, STOP_SPEED
 from dynshape.planning import _integrators as _fast
 from dynshape.validation import as_array, as_positive
 
-__all__ = ["braking_motion", "damper_torque"]
+__all__ = ["brake_torque", "braking_motion", "damper_torque"]
 
 Array = NDArray[np.float64]
 Rhs = Callable[[float, Array], Array]
@@ -45,6 +50,17 @@ _H_LAMBDA = 0.25
 def damper_torque(qd: Array, damping: Array, limits: Array) -> Array:
     """Saturated damper torque (..., n) [N m] for joint velocities ``qd`` (..., n) [rad/s]."""
     return np.clip(-damping * qd, -limits, limits)
+
+
+def brake_torque(dyn: Dynamics, q: Array, qd: Array, damping: Array, limits: Array) -> Array:
+    """Brake torque (..., n) [N m] at states ``q``, ``qd`` (..., n): ``clip(g(q) - C_b qd)``.
+
+    Without gravity it is :func:`damper_torque` (g(q) left out, not added as zeros).
+    """
+    if not dyn.arm.has_gravity:
+        return damper_torque(qd, damping, limits)
+    zero = np.zeros_like(q)
+    return np.clip(dyn.inverse_dynamics(q, zero, zero) - damping * qd, -limits, limits)
 
 
 def braking_motion(
@@ -66,16 +82,29 @@ def braking_motion(
     the damper torque at the samples and ``tau_hold`` (K, n) its average over each period
     [t_k, t_k+1) (the last row repeats ``tau``), in [N m].
 
+    ``damping`` is C_b (n,) [N m s/rad]; the default is the paper's three-joint C_b, other arms
+    take ``PlannerSettings.for_arm(arm).brake_damping``. The torque is ``clip(g(q) - C_b q')``
+    (``g`` only under gravity), in [N m].
+
     Raises
     ------
+    InvalidInputError
+        Bad shapes or values; ``damping`` not one value per joint names the setting to change.
     SimulationError
-        If the integrator fails or the arm has not stopped after ``max_time`` [s].
+        If the integrator fails or the arm has not stopped after ``max_time`` [s] (with the
+        gravity torque against the limits where it ended, when that is why).
     """
     dyn = Dynamics(arm)
     n = arm.n
     q0 = arm.check_q(q)
     qd0 = as_array("qd", qd, shape=(n,))
-    c_b = as_array("damping", damping, shape=(n,))
+    c_b = np.asarray(damping, dtype=float)
+    if c_b.ndim != 1 or c_b.size != n:
+        raise InvalidInputError(
+            f"`damping` (settings.brake_damping) has {c_b.size} values, the arm has {n} joints; "
+            "use PlannerSettings.for_arm(arm)"
+        )
+    c_b = as_array("damping", c_b, shape=(n,))
     tol = as_positive("speed_tol", speed_tol)
     dt = as_positive("control_period", control_period)
     limits = arm.torque_limits
@@ -86,7 +115,7 @@ def braking_motion(
     else:
         ts, ys, hold = _brake_radau(dyn, q0, qd0, c_b, limits, tol, dt, t_max)
     qs, qds = ys[:n].T.copy(), ys[n:].T.copy()
-    tau = damper_torque(qds, c_b, limits)
+    tau = brake_torque(dyn, qs, qds, c_b, limits)
     qdd = dyn.forward_dynamics(qs, qds, tau)
     tau_hold = tau.copy() if ts.size == 1 else np.vstack([hold, tau[-1:]])
     return NominalTorque(t=t_start + ts, q=qs, qd=qds, qdd=qdd, tau=tau, tau_hold=tau_hold,
@@ -105,10 +134,11 @@ def _brake_compiled(
     periods = int(np.ceil(t_max / dt - 1e-9))
     ys = np.empty((periods + 1, 2 * dyn.n))
     hold = np.empty((periods, dyn.n))
-    rows = _fast.brake_rk4(chain.table, chain.tip, chain.gravity, q0, qd0, c_b, limits, dt, n_sub,
-                           tol, periods, ys, hold)
+    rows = _fast.brake_rk4(chain.table, chain.tip, chain.gravity, dyn.arm.has_gravity, q0, qd0, c_b,
+                           limits, dt, n_sub, tol, periods, ys, hold)
     if rows < 0:
-        raise SimulationError(f"braking did not stop the arm within {t_max:g} s")
+        raise SimulationError(f"braking did not stop the arm within {t_max:g} s"
+                              f"{_held(dyn, ys[-1, :dyn.n], limits)}")
     return dt * np.arange(rows), ys[:rows].T, hold[: rows - 1]
 
 
@@ -118,19 +148,33 @@ def _brake_radau(
 ) -> tuple[Array, Array, Array]:
     """The same by SciPy Radau with Pinocchio (any arm)."""
     n = dyn.n
+    gravity = dyn.arm.has_gravity
+    model = dyn.arm.model
+    data = model.createData()
+    zero = np.zeros(n)
+
+    def torque(qv: Array, qdv: Array) -> tuple[Array, Array]:
+        """(saturated torque, its unsaturated value)."""
+        raw = -c_b * qdv
+        if gravity:
+            raw = raw + dyn.inverse_dynamics(qv, zero, zero)
+        return np.clip(raw, -limits, limits), raw
 
     def rhs(_t: float, y: Array) -> Array:
-        tau = damper_torque(y[n:], c_b, limits)
+        tau, _ = torque(y[:n], y[n:])
         return np.concatenate([y[n:], dyn.forward_dynamics(y[:n], y[n:], tau)])
 
     def jac(_t: float, y: Array) -> Array:
         qv, qdv = y[:n], y[n:]
-        tau = damper_torque(qdv, c_b, limits)
+        tau, raw = torque(qv, qdv)
         d_q, d_v, d_tau = dyn.forward_dynamics_derivatives(qv, qdv, tau)
-        free = np.abs(c_b * qdv) < limits  # unsaturated joints feel the damper
+        free = np.abs(raw) < limits  # unsaturated joints feel the brake
         out = np.zeros((2 * n, 2 * n))
         out[:n, n:] = np.eye(n)
         out[n:, :n] = d_q
+        if gravity:  # d tau / dq = G(q) on the unsaturated joints
+            grad = np.array(pin.computeGeneralizedGravityDerivatives(model, data, qv), dtype=float)
+            out[n:, :n] += d_tau @ (free[:, None] * grad)
         out[n:, n:] = d_v - d_tau * (c_b * free)[None, :]
         return out
 
@@ -147,7 +191,8 @@ def _brake_radau(
     sol = solve_ivp(rhs, (0.0, t_max), y0, method="Radau", rtol=1e-6, atol=1e-10,
                     dense_output=True, events=slow, jac=jac)
     if sol.status < 0 or not len(sol.t_events[0]):
-        raise SimulationError(f"braking did not stop the arm within {t_max:g} s ({sol.message})")
+        raise SimulationError(f"braking did not stop the arm within {t_max:g} s ({sol.message})"
+                              f"{_held(dyn, sol.y[:n, -1], limits)}")
     grid = dt * np.arange(int(np.floor(sol.t[-1] / dt + 1e-9)) + 1)
     if grid[-1] < sol.t[-1] - 1e-12:
         grid = np.append(grid, grid[-1] + dt)
@@ -155,7 +200,19 @@ def _brake_radau(
     below = [i for i in range(grid.size) if speed(ys[:, i]) < tol]
     stop = below[0] if below else grid.size - 1
     ts, ys = grid[: stop + 1], ys[:, : stop + 1]
-    return ts, ys, _period_average(sol, ts, dt, c_b, limits, rhs)
+    return ts, ys, _period_average(dyn, sol, ts, dt, c_b, limits, rhs)
+
+
+def _held(dyn: Dynamics, q: Array, limits: Array) -> str:
+    """Why an arm under gravity may not stop: its gravity torque beyond the limits at ``q``."""
+    if not dyn.arm.has_gravity:
+        return ""
+    ratio = np.abs(dyn.inverse_dynamics(q, np.zeros_like(q), np.zeros_like(q))) / limits
+    j = int(np.argmax(ratio))
+    if ratio[j] <= 1.0:
+        return ""
+    return (f"; holding the arm up there needs {ratio[j]:.2f} times the torque limit of joint "
+            f"'{dyn.arm.joint_names[j]}'")
 
 
 def _extend(sol: OptimizeResult, grid: Array, rhs: Rhs) -> Array:
@@ -171,9 +228,9 @@ def _extend(sol: OptimizeResult, grid: Array, rhs: Rhs) -> Array:
 
 
 def _period_average(
-    sol: OptimizeResult, ts: Array, dt: float, c_b: Array, limits: Array, rhs: Rhs
+    dyn: Dynamics, sol: OptimizeResult, ts: Array, dt: float, c_b: Array, limits: Array, rhs: Rhs
 ) -> Array:
-    """Average damper torque over each [t_k, t_k + dt), (K - 1, n)."""
+    """Average brake torque over each [t_k, t_k + dt), (K - 1, n)."""
     n = c_b.size
     edges = ts[:-1, None] + dt * np.arange(_SUB)[None, :] / _SUB
     nodes = (edges[..., None] + 0.5 * dt / _SUB * (1.0 + _NODES)).ravel()
@@ -185,6 +242,7 @@ def _period_average(
         more = solve_ivp(rhs, (sol.t[-1], nodes[last[-1]]), sol.y[:, -1], method="Radau",
                          rtol=1e-10, atol=1e-12, dense_output=True)
         y[:, last] = more.sol(nodes[last])
-    tau = damper_torque(y[n:].T, c_b, limits).reshape(ts.size - 1, _SUB, 4, n)
+    tau = brake_torque(dyn, np.ascontiguousarray(y[:n].T), np.ascontiguousarray(y[n:].T), c_b,
+                       limits).reshape(ts.size - 1, _SUB, 4, n)
     return np.einsum("g,ksgn->kn", _WEIGHTS, tau) / (2.0 * _SUB)
 

@@ -24,7 +24,7 @@ from dynshape.paper import FIG3_DURATION, FIG3_Q0_DEG, FIG3_QF_DEG
 from dynshape.planning.ik import project_to_target
 from dynshape.planning.plan import plan_from_trajectory
 from dynshape.planning.result import HittingPlan
-from dynshape.planning.settings import DEFAULT_SETTINGS, PlannerSettings
+from dynshape.planning.settings import PlannerSettings
 from dynshape.trajectory import QuinticTrajectory
 
 __all__ = ["COMPARISONS", "comparison_plan", "fig3_trajectory"]
@@ -48,11 +48,12 @@ def comparison_plan(
     shaped: HittingPlan,
     *,
     q_final: ArrayLike | None = None,
-    settings: PlannerSettings = DEFAULT_SETTINGS,
+    settings: PlannerSettings | None = None,
 ) -> HittingPlan:
     """The comparison ``name`` (one of :data:`COMPARISONS`) for the shaped plan ``shaped``.
 
     ``q_final`` (n,) [rad] replaces the paper's q_f for ``fig3`` and ``baseline`` (other arms).
+    ``settings`` (the braking's) default ``PlannerSettings.for_arm(arm)``.
     """
     if name not in COMPARISONS:
         raise InvalidInputError(f"unknown comparison '{name}'; choose one of {', '.join(COMPARISONS)}")

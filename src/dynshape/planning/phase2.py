@@ -10,6 +10,13 @@ arms by SciPy's RK45 with tight tolerances. At the start ``p = p_h`` and sgn(0) 
 that the path leaves p_h along ``-u_t``. Because the force follows u_max, u_max is (nearly)
 tangent to the path.
 
+Under gravity (DESIGN §7) the torque also compensates it, ``tau = g(q) - C_p q' + J^T f``, and is
+saturated at the torque limits (the path records its peak torque ratio; above 1 the arm could not
+hold itself and the path sags). Every run ends, with its reason: ``'distance'``, ``'joint limit
+<name>'``, ``'stall'`` (the task point, having moved, slowed below ``min_speed``: the force
+reversed, e.g. where u_max turned across the way back, or gravity won) or ``'time'`` (``max_time``).
+Arms without gravity give bit-identical paths to the paper's eq. (5).
+
 The path is returned sampled uniformly in arc length; q between samples is the cubic Hermite
 interpolant of (q, q'), used by phase 3 to place the via configurations.
 """
@@ -55,7 +62,10 @@ class ReferencePath:
     alignment
         Angle [rad] between u_max and the path tangent (K,); NaN where the arm is at rest.
     stop_reason
-        ``'distance'`` or ``'joint limit <name>'``.
+        ``'distance'``, ``'joint limit <name>'``, ``'stall'`` or ``'time'``.
+    peak_torque_ratio
+        Largest |tau_j| / tau_max,j of the commanded (unsaturated) torque at the samples (NaN
+        when not recorded, e.g. a plan read from a file); above 1 the torque was saturated.
     """
 
     t: Array
@@ -66,6 +76,7 @@ class ReferencePath:
     u_max: Array
     alignment: Array
     stop_reason: str
+    peak_torque_ratio: float = float("nan")
 
     def __post_init__(self) -> None:
         k = self.t.shape[0]
@@ -79,6 +90,11 @@ class ReferencePath:
     def length(self) -> float:
         """Arc length L of the path in [m]."""
         return float(self.s[-1])
+
+    @property
+    def saturated(self) -> bool:
+        """Whether the phase-2 torque hit a torque limit somewhere along the path."""
+        return bool(self.peak_torque_ratio > 1.0)
 
     @property
     def mean_alignment(self) -> float:
@@ -101,8 +117,9 @@ def reference_path(
     damping: ArrayLike = (0.0, 0.0, 0.2),
     max_distance: float = 0.42,
     max_time: float = 60.0,
+    min_speed: float = 1e-4,
     samples: int = 400,
-    rtol: float = 1e-9,
+    rtol: float | None = None,
     step: float = 2e-3,
 ) -> ReferencePath:
     """Integrate eqs. (4)-(5) from rest at ``q_hit`` (n,) [rad]; ``direction`` (m,) is ṗ_h or u_t.
@@ -116,12 +133,16 @@ def reference_path(
     max_distance
         Stop when the task point is farther than this from p_h, in [m].
     max_time
-        Give up after this integration time [s] (the arm stalled).
+        Stop after this integration time [s] (reason ``'time'``).
+    min_speed
+        Stop when the task speed, having exceeded it, falls below it again [m/s] (``'stall'``;
+        arms with gravity or without the compiled path).
     samples
         Number of samples K, uniform in arc length.
     rtol
         Relative tolerance of the RK45 integrator (absolute 1e-12), for arms without the
-        compiled path.
+        compiled path; default 1e-9, or 1e-6 under gravity, where every evaluation of eq. (2)
+        costs n blocks (the UR5's path then moves by ~1e-9 rad and takes 0.3 s instead of 0.7 s).
     step
         Fixed step [s] of the compiled RK4 (planar chains without in-plane gravity).
 
@@ -129,6 +150,8 @@ def reference_path(
     ------
     InfeasibleError
         If the path ends (joint limit, stall) before it has any length.
+    InvalidInputError
+        Bad shapes or values; ``damping`` not one value per joint names the setting to change.
     """
     dyn = Dynamics(arm)
     q0 = arm.check_q(q_hit, "q_hit")
@@ -137,7 +160,13 @@ def reference_path(
         raise InvalidInputError("`direction` must be non-zero")
     u_t = d / np.linalg.norm(d)
     k_s = as_positive("gain", gain)
-    c_p = as_array("damping", damping, shape=(arm.n,))
+    c_p = np.asarray(damping, dtype=float)
+    if c_p.ndim != 1 or c_p.size != arm.n:
+        raise InvalidInputError(
+            f"`damping` (settings.path_damping) has {c_p.size} values, the arm has {arm.n} joints; "
+            "use PlannerSettings.for_arm(arm)"
+        )
+    c_p = as_array("damping", c_p, shape=(arm.n,))
     for name, v in (("damping", c_p.min()),):
         as_nonnegative(name, v)
     r_max = as_positive("max_distance", max_distance)
@@ -149,7 +178,9 @@ def reference_path(
         dense, t_end, reason = _integrate_compiled(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max,
                                                    as_positive("step", step))
     else:
-        dense, t_end, reason = _integrate_scipy(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max, rtol)
+        tol = (1e-6 if arm.has_gravity else 1e-9) if rtol is None else as_positive("rtol", rtol)
+        dense, t_end, reason = _integrate_scipy(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max, tol,
+                                                as_positive("min_speed", min_speed))
     fine = np.linspace(0.0, t_end, 4000)
     y = dense(fine)
     pts = dyn.position(np.ascontiguousarray(y[:n].T))
@@ -166,7 +197,42 @@ def reference_path(
     vel = dyn.task_velocity(q, qd)
     speed = np.linalg.norm(vel, axis=1)
     align = np.where(speed > 1e-9, axis_angle(u, vel), np.nan)
-    return ReferencePath(t=t, s=s, q=q, qd=qd, p=p, u_max=u, alignment=align, stop_reason=reason)
+    peak = _peak_ratio(dyn, q, qd, p, u, p_h, u_t, k_s, c_p)
+    return ReferencePath(t=t, s=s, q=q, qd=qd, p=p, u_max=u, alignment=align, stop_reason=reason,
+                         peak_torque_ratio=peak)
+
+
+def _peak_ratio(dyn: Dynamics, q: Array, qd: Array, p: Array, u: Array, p_h: Array, u_t: Array,
+                k_s: float, c_p: Array) -> float:
+    """Largest |tau_j| / tau_max,j of the unsaturated phase-2 torque at the samples (K, n).
+
+    Batched form of :func:`_torque`; f does not depend on the sign of u_max.
+    """
+    off = p_h - p
+    x = np.where(np.linalg.norm(off, axis=1) > 1e-9, np.sum(u * off, axis=1), u @ u_t)
+    f = -k_s * np.where(x >= 0, 1.0, -1.0)[:, None] * u
+    tau = -c_p * qd + np.einsum("kmn,km->kn", dyn.jacobian(q), f)
+    if dyn.arm.has_gravity:
+        tau = tau + dyn.inverse_dynamics(q, np.zeros_like(q), np.zeros_like(q))
+    return float(np.max(np.abs(tau) / dyn.arm.torque_limits))
+
+
+def _torque(dyn: Dynamics, q: Array, qd: Array, p_h: Array, u_t: Array, k_s: float,
+            c_p: Array, gravity: bool, limits: Array) -> Array:
+    """Phase-2 torque (n,) [N m] at one state: ``g(q) - C_p q' + J^T f``, saturated.
+
+    Without gravity the g(q) term is left out (not added as zeros), and within the limits the
+    clip returns its input, so the paper's eq. (5) is reproduced bit for bit.
+    """
+    u, _ = dyn.u_max(q)
+    off = p_h - dyn.position(q)
+    x = float(u @ off) if np.linalg.norm(off) > 1e-9 else float(u @ u_t)
+    f = -k_s * (1.0 if x >= 0 else -1.0) * u
+    tau = -c_p * qd + dyn.jacobian(q).T @ f
+    if gravity:
+        zero = np.zeros_like(q)
+        tau = tau + dyn.inverse_dynamics(q, zero, zero)  # + g(q)
+    return np.clip(tau, -limits, limits)
 
 
 Dense = Callable[[Array], Array]
@@ -200,40 +266,47 @@ def _integrate_compiled(
 
 def _integrate_scipy(
     dyn: Dynamics, y0: Array, p_h: Array, u_t: Array, k_s: float, c_p: Array, r_max: float,
-    t_max: float, rtol: float,
+    t_max: float, rtol: float, min_speed: float,
 ) -> tuple[Dense, float, str]:
     """SciPy RK45 with Pinocchio (any arm)."""
     arm, n = dyn.arm, dyn.n
     lo, hi = arm.lower_limits, arm.upper_limits
+    gravity, limits = arm.has_gravity, arm.torque_limits
 
     def rhs(_t: float, y: Array) -> Array:
         q, qd = y[:n], y[n:]
-        u, _ = dyn.u_max(q)
-        off = p_h - dyn.position(q)
-        x = float(u @ off) if np.linalg.norm(off) > 1e-9 else float(u @ u_t)
-        f = -k_s * (1.0 if x >= 0 else -1.0) * u
-        tau = -c_p * qd + dyn.jacobian(q).T @ f
+        tau = _torque(dyn, q, qd, p_h, u_t, k_s, c_p, gravity, limits)
         return np.concatenate([qd, dyn.forward_dynamics(q, qd, tau)])
 
     def far(_t: float, y: Array) -> float:
         return float(np.linalg.norm(dyn.position(y[:n]) - p_h) - r_max)
 
+    def stall(_t: float, y: Array) -> float:
+        return float(np.linalg.norm(dyn.task_velocity(y[:n], y[n:])) - min_speed)
+
+    stall.direction = -1.0  # type: ignore[attr-defined]  # speeding up from rest is no stall
     events = [far]
     for j in range(n):
         events.append(lambda _t, y, j=j: float(hi[j] - y[j]))
         events.append(lambda _t, y, j=j: float(y[j] - lo[j]))
+    events.append(stall)
     for ev in events:
         ev.terminal = True  # type: ignore[attr-defined]
     sol = solve_ivp(rhs, (0.0, t_max), y0, method="RK45", rtol=rtol, atol=1e-12, events=events,
                     dense_output=True)
+    if sol.status < 0:
+        raise InfeasibleError(f"phase 2's integrator failed ({sol.message})")
     hit = [i for i, te in enumerate(sol.t_events) if len(te)]
     return sol.sol, float(sol.t[-1]), _reason(arm, hit[0] if hit else -1)
 
 
 def _reason(arm: Arm, event: int) -> str:
-    """Stop reason of event index ``event`` (0 distance, 1 + 2j or 2 + 2j joint j, -1 time)."""
+    """Stop reason of event index ``event`` (0 distance, 1 + 2j or 2 + 2j joint j, 1 + 2n stall,
+    -1 time)."""
     if event < 0:
         return "time"
     if event == 0:
         return "distance"
+    if event == 1 + 2 * arm.n:
+        return "stall"
     return f"joint limit {arm.joint_names[(event - 1) // 2]}"

@@ -28,7 +28,7 @@ from dynshape.planning.phase2 import reference_path
 from dynshape.planning.phase3 import swing_trajectory
 from dynshape.planning.result import HittingPlan, PlanDetails
 from dynshape.planning.robust import optimise_hit
-from dynshape.planning.settings import DEFAULT_SETTINGS, MOVING_SPEED, PlannerSettings
+from dynshape.planning.settings import MOVING_SPEED, PlannerSettings
 from dynshape.trajectory import JointTrajectory
 from dynshape.validation import as_count, as_vector
 
@@ -53,7 +53,7 @@ def plan_hit(
     seed: int | np.random.Generator = 0,
     k: str | float | ArrayLike = "auto",
     control_period: float = DEFAULT_CONTROL_PERIOD,
-    settings: PlannerSettings = DEFAULT_SETTINGS,
+    settings: PlannerSettings | None = None,
     ik: TargetIK | None = None,
     objective: str = "paper",
     noise: object | None = None,
@@ -64,6 +64,8 @@ def plan_hit(
 
     ``method`` is phase 1's search (``'scan'`` or ``'random'``, with ``seed``); ``k`` is eq. (6)'s
     vector (``'auto'``, a scalar or (n,)); ``ik`` overrides the redundancy parametrisation.
+    ``settings`` default :meth:`PlannerSettings.for_arm(arm) <PlannerSettings.for_arm>` (the
+    paper's values on the reference arm).
 
     ``objective`` is ``'paper'`` (default: the paper's three phases, u_max along the path; the plan
     is named ``'shaped'``) or ``'hit-probability'``: the swing that maximises the predicted hit
@@ -74,7 +76,7 @@ def plan_hit(
     Raises
     ------
     InvalidInputError
-        Bad shapes, NaN, a zero velocity, an unknown method.
+        Bad shapes, NaN, a zero velocity, an unknown method, settings sized for another arm.
     InfeasibleError
         A target out of reach, no hitting configuration, or a speed beyond the torque limits.
     """
@@ -85,6 +87,7 @@ def plan_hit(
     if objective == "paper" and (noise is not None or geometry is not None):
         raise InvalidInputError("`noise` and `geometry` apply to objective='hit-probability' only")
     clock = time.perf_counter()
+    settings = _settings(arm, settings)
     p_h, v = _check_request(arm, target, velocity)
     if not isinstance(seed, np.random.Generator):
         seed = as_count("seed", seed, minimum=0)
@@ -121,6 +124,15 @@ def plan_hit(
     return replace(robust, robust=choice)
 
 
+def _settings(arm: Arm, settings: PlannerSettings | None) -> PlannerSettings:
+    """``settings`` checked against ``arm``, or sized for it (:meth:`PlannerSettings.for_arm`)."""
+    if settings is None:
+        return PlannerSettings.for_arm(arm)
+    if not isinstance(settings, PlannerSettings):
+        raise InvalidInputError(f"`settings` must be a PlannerSettings, got {type(settings).__name__}")
+    return settings.check(arm)
+
+
 def _check_request(arm: Arm, target: ArrayLike, velocity: ArrayLike) -> tuple[Array, Array]:
     p_h = as_vector("target", target, arm.m)
     v = as_vector("velocity", velocity, arm.m)
@@ -154,13 +166,16 @@ def plan_from_trajectory(
     target: ArrayLike,
     hit_velocity: ArrayLike,
     control_period: float = DEFAULT_CONTROL_PERIOD,
-    settings: PlannerSettings = DEFAULT_SETTINGS,
+    settings: PlannerSettings | None = None,
 ) -> HittingPlan:
     """Sample ``swing`` (hit at its end), brake after it, and export it as a :class:`HittingPlan`.
 
     The swing's duration must be a whole number of control periods. ``target`` (m,) [m] and
     ``hit_velocity`` (m,) [m/s] are what the swing was asked to do (recorded, not enforced).
+    The braking takes ``settings`` (default :meth:`PlannerSettings.for_arm(arm)
+    <PlannerSettings.for_arm>`) and compensates gravity (:func:`braking_motion`).
     """
+    settings = _settings(arm, settings)
     p_h = as_vector("target", target, arm.m)
     v = as_vector("hit_velocity", hit_velocity, arm.m)
     steps = swing.duration / control_period
@@ -170,8 +185,9 @@ def plan_from_trajectory(
             f"({control_period:g} s)"
         )
     nt = nominal_torque(arm, swing, control_period=control_period)
-    stop = braking_motion(arm, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]), damping=settings.brake_damping,
-                 speed_tol=settings.stop_speed, control_period=control_period)
+    stop = braking_motion(arm, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]),
+                          damping=settings.brake_damping, speed_tol=settings.stop_speed,
+                          control_period=control_period)
     q = np.vstack([nt.q[:-1], stop.q])
     qd = np.vstack([nt.qd[:-1], stop.qd])
     qdd = np.vstack([nt.qdd[:-1], stop.qdd])

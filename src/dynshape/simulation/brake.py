@@ -87,7 +87,8 @@ class Brake:
         if damping is None:
             if arm.n != len(BRAKE_DAMPING):
                 raise InvalidInputError(
-                    f"give `damping` for a {arm.n}-joint arm; the default C_b = "
+                    f"give `damping` for a {arm.n}-joint arm (e.g. "
+                    "PlannerSettings.for_arm(arm).brake_damping); the default C_b = "
                     f"{BRAKE_DAMPING} is the paper's three-joint arm's"
                 )
             damping = BRAKE_DAMPING
