@@ -7,9 +7,9 @@ import time
 import mujoco
 import numpy as np
 import pytest
-from arms import TARGET, reference, reference_vertical, ur5
 
 import dynshape as ds
+from arms import TARGET, reference, reference_vertical, ur5
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InvalidInputError
 from dynshape.paper import BRAKE_DAMPING, PATH_DAMPING
@@ -51,8 +51,8 @@ def test_for_arm_sizes_the_damping_per_joint_from_the_inertia():
 
 def test_settings_of_another_arm_are_refused_naming_the_setting():
     arm = ur5()
-    with pytest.raises(InvalidInputError, match="`path_damping` has 3 values, the arm has 6 joints; "
-                                                "use PlannerSettings.for_arm"):
+    with pytest.raises(InvalidInputError, match=r"`path_damping` has 3 values, the arm has 6 joints; "
+                                                r"use PlannerSettings\.for_arm\(arm\)"):
         ds.plan_hit(arm, UR5_TARGET, (0.0, 1.5, 0.0), settings=DEFAULT_SETTINGS)
     with pytest.raises(InvalidInputError, match="path_damping"):
         reference_path(arm, UR5_GUESS, (0.0, 1.5, 0.0))  # the paper's three-joint default

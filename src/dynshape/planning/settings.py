@@ -36,7 +36,7 @@ def _round(x: float) -> float:
     """``x`` to :data:`_DIGITS` significant digits (0 stays 0)."""
     if x == 0.0 or not math.isfinite(x):
         return float(x)
-    return float(round(x, _DIGITS - 1 - int(math.floor(math.log10(abs(x))))))
+    return float(round(x, _DIGITS - 1 - math.floor(math.log10(abs(x)))))
 
 
 @dataclass(frozen=True)
