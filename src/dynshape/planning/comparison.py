@@ -55,7 +55,7 @@ def baseline_configuration(arm: Arm, target: ArrayLike, *, seeds: ArrayLike | No
     bounded = np.isfinite(lo) & np.isfinite(hi)
     middle = np.where(bounded, (np.where(bounded, lo, 0.0) + np.where(bounded, hi, 0.0)) / 2, 0.0)
     bounds = [(a if np.isfinite(a) else None, b if np.isfinite(b) else None) for a, b in zip(lo, hi)]
-    starts = [middle] + [arm.check_q(s, "seed") for s in np.atleast_2d(seeds if seeds is not None else [])]
+    starts = [middle] + ([] if seeds is None else [arm.check_q(s, "seed") for s in np.atleast_2d(seeds)])
     best: np.ndarray | None = None
     for q0 in starts:
         res = minimize(
