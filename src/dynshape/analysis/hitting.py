@@ -5,13 +5,19 @@ that carries the task frame. Its front face passes through the task point, and a
 configuration its face normal points along the desired hitting direction ``u_t``. The ball, of
 diameter 10 mm, rests with its centre at the target.
 
-The evaluator works in the bat's own frame: for every simulation interval it follows the ball
-centre relative to the bat, linearly between the samples, against the bat plate grown by the ball
-radius (a rounded rectangle). The first entry is the contact: continuous in time, not only at the
-samples. The ball leaves along the contact normal (an impulse along the bat normal on the face, and
-along the edge-to-centre direction on an edge), as a frictionless impulse would send it.
+Planar tasks (two task coordinates, the paper's experiment): the bat is a plate seen edge-on, the
+ball a disc in the task plane. 3-D tasks (three task coordinates, DESIGN §7): the bat is a square
+paddle ``bat_width`` x ``bat_width`` x ``bat_thickness``, the ball a sphere. The paddle's frame is
+(face, side, normal), right-handed: ``face`` the first in-face axis, ``side = normal x face`` the
+second (see :func:`bat_and_ball` for how the face axis is chosen).
 
-Planar tasks only (two task coordinates): the paper's experiment is planar.
+The evaluator works in the bat's own frame: for every simulation interval it follows the ball
+centre relative to the bat, linearly between the samples, against the bat grown by the ball radius
+(a rounded rectangle in the plane; in 3-D a box grown by a sphere: face slabs, edge cylinders and
+corner spheres). The first entry is the contact: continuous in time, not only at the samples. The
+ball leaves along the contact normal, from the nearest point of the bat to the ball centre (along
+the bat normal on the face, from the edge or corner elsewhere), as a frictionless impulse would
+send it.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dynshape import paper
+from dynshape.analysis._paddle import box_sphere_entry, slab_interval, world_vectors
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.validation import as_array, as_positive, as_vector
@@ -34,18 +41,20 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class BatBall:
-    """Geometry of the experiment (planar, in task coordinates).
+    """Geometry of the experiment, in task coordinates: planar (m = 2) or 3-D (m = 3).
 
     Attributes
     ----------
     target
-        Ball centre (2,) in [m].
+        Ball centre (m,) in [m]; its size m (2 or 3) decides the kind of experiment.
     direction
-        Desired hitting direction u_t (2,), unit.
+        Desired hitting direction u_t (m,), unit.
     ball_radius, bat_width, bat_thickness
-        In [m].
+        In [m]. In 3-D the paddle is ``bat_width`` x ``bat_width`` x ``bat_thickness``.
     normal_local, axis_local
-        The bat face normal and the direction along the face (3,), in the task frame's coordinates.
+        The bat face normal and the (first) direction along the face (3,), unit and orthogonal, in
+        the task frame's coordinates. In 3-D the second in-face axis is their cross product
+        (:attr:`side_local`).
     """
 
     target: Array
@@ -57,8 +66,21 @@ class BatBall:
     axis_local: Array
 
     def __post_init__(self) -> None:
-        for name, size in (("target", 2), ("direction", 2), ("normal_local", 3), ("axis_local", 3)):
+        m = np.asarray(self.target).size
+        if m not in (2, 3):
+            raise InvalidInputError(f"`target` must have 2 (planar) or 3 (3-D) coordinates, got {m}")
+        for name, size in (("target", m), ("direction", m), ("normal_local", 3), ("axis_local", 3)):
             as_vector(name, getattr(self, name), size)
+
+    @property
+    def dim(self) -> int:
+        """Number of task coordinates m: 2 (planar bat and disc) or 3 (square paddle and sphere)."""
+        return int(np.asarray(self.target).size)
+
+    @property
+    def side_local(self) -> Array:
+        """The paddle's second in-face axis ``normal_local x axis_local`` (3,) in the task frame."""
+        return np.cross(self.normal_local, self.axis_local)
 
 
 def bat_and_ball(
@@ -73,10 +95,19 @@ def bat_and_ball(
 ) -> BatBall:
     """The bat fixed on the task link so that its normal is ``direction`` at ``q_hit``.
 
-    ``direction`` (2,) need not be unit; ``target`` (2,) in [m] is the ball centre.
+    ``direction`` (m,) need not be unit; ``target`` (m,) in [m] is the ball centre; m = ``arm.m``,
+    2 or 3. Planar: the face axis is the task plane's normal crossed with the bat normal. 3-D: the
+    face axis is the task frame axis (x, y or z, the first on a tie) most orthogonal to u_t at
+    ``q_hit``, projected into the face plane and normalised; the second in-face axis is
+    ``normal x face``.
     """
+    if arm.m == 3:
+        return _paddle_and_ball(arm, q_hit, direction, target=target, ball_diameter=ball_diameter,
+                                bat_width=bat_width, bat_thickness=bat_thickness)
     if arm.m != 2:
-        raise InvalidInputError(f"the bat-and-ball experiment is planar: needs 2 task axes, arm has {arm.m}")
+        raise InvalidInputError(
+            f"the bat-and-ball experiment needs 2 (planar) or 3 (3-D) task axes, the arm has {arm.m}"
+        )
     q = arm.check_q(q_hit, "q_hit")
     d2 = as_vector("direction", direction, 2)
     if np.linalg.norm(d2) == 0:
@@ -98,17 +129,52 @@ def bat_and_ball(
     )
 
 
+def _paddle_and_ball(arm: Arm, q_hit: ArrayLike, direction: ArrayLike, *, target: ArrayLike,
+                     ball_diameter: float, bat_width: float, bat_thickness: float) -> BatBall:
+    """:func:`bat_and_ball` for a 3-D task: the square paddle and the sphere."""
+    axes = list(arm.task_axes)
+    if sorted(axes) != [0, 1, 2]:
+        raise InvalidInputError(f"a 3-D bat needs the task axes x, y and z, the arm has {tuple(axes)}")
+    q = arm.check_q(q_hit, "q_hit")
+    d3 = as_vector("direction", direction, 3)
+    if np.linalg.norm(d3) == 0:
+        raise InvalidInputError("`direction` must be non-zero")
+    u_t = d3 / np.linalg.norm(d3)
+    normal_world = np.zeros(3)
+    normal_world[axes] = u_t
+    rot = arm.rotation(q)
+    pick = int(np.argmin(np.abs(rot.T @ normal_world)))  # the frame axis most orthogonal to u_t
+    face_world = rot[:, pick] - (rot[:, pick] @ normal_world) * normal_world
+    face_world /= np.linalg.norm(face_world)
+    return BatBall(
+        target=as_vector("target", target, 3),
+        direction=u_t,
+        ball_radius=as_positive("ball_diameter", ball_diameter) / 2,
+        bat_width=as_positive("bat_width", bat_width),
+        bat_thickness=as_positive("bat_thickness", bat_thickness),
+        normal_local=rot.T @ normal_world,
+        axis_local=rot.T @ face_world,
+    )
+
+
 def bat_frames(arm: Arm, geometry: BatBall, q: ArrayLike) -> tuple[Array, Array]:
-    """Bat normal and face direction in task coordinates for configurations q (..., n): (..., 2) each.
+    """Bat normal and face direction in task coordinates for configurations q (..., n): (..., m) each.
 
     For a chain that turns only about the task plane's normal (the reference arm), the task
     frame's in-plane angle is the sum of the joint angles plus a constant; that closed form is used
-    after checking it against Pinocchio at a few configurations. Otherwise Pinocchio's forward
-    kinematics is evaluated at every configuration.
+    after checking it against Pinocchio at a few configurations. Otherwise (and in 3-D) the task
+    frame's orientation is evaluated at every configuration (NumPy over the batch for a serial
+    chain). In 3-D the paddle's second in-face axis is ``np.cross(normal, face)``.
     """
+    if geometry.dim != arm.m:
+        raise InvalidInputError(f"the geometry has {geometry.dim} task coordinates, the arm has {arm.m}")
     qs = np.asarray(q, dtype=float)
     flat = qs.reshape(-1, arm.n)
     axes = list(arm.task_axes)
+    if geometry.dim == 3:
+        world = world_vectors(arm, flat, np.stack([geometry.normal_local, geometry.axis_local]))
+        shape3 = (*qs.shape[:-1], 3)
+        return world[:, 0][:, axes].reshape(shape3), world[:, 1][:, axes].reshape(shape3)
     shape = (*qs.shape[:-1], 2)
     if _turns_in_plane(arm):
         rot0 = arm.rotation(np.zeros(arm.n))
@@ -166,13 +232,16 @@ class HitOutcome:
     contact_time
         (B,) in [s]; NaN for a miss.
     ball_direction
-        (B, 2) unit outgoing direction of the ball; NaN for a miss.
+        (B, m) unit outgoing direction of the ball in task coordinates; NaN for a miss.
     ball_angle
-        (B,) signed angle in [rad] of the ball direction from the desired direction; NaN for a miss.
+        (B,) angle in [rad] of the ball direction from the desired direction; NaN for a miss.
+        Planar: signed (counter-clockwise in the task plane positive), in (-pi, pi]. 3-D: unsigned,
+        in [0, pi].
     lateral_offset
-        (B,) in [m], the ball centre's offset along the bat face when the bat's front face reaches
-        the ball's centre plane (0 = centred; |offset| > (width/2 + radius) is a clear miss);
-        NaN if the bat never gets there.
+        In [m], the ball centre's offset on the bat face when the bat's front face reaches the ball's
+        centre plane (0 = centred); NaN if the bat never gets there. Planar: (B,), along the face
+        (|offset| > width/2 + radius is a clear miss). 3-D: (B, 2), along (face, side)
+        (either |component| > width/2 + radius is a clear miss).
     pass_time
         (B,) in [s], when the bat's front face reaches the ball's plane (the ``after-hit`` braking
         trigger for a miss); NaN if it never does.
@@ -203,22 +272,11 @@ class HitOutcome:
         return np.where(self.hit, self.contact_time, self.pass_time)
 
 
-def _slab_entry(a0, a1, lo, hi):
-    """Entry/exit parameters in [0, 1] of the linear path a0 -> a1 through the slab [lo, hi]."""
-    da = a1 - a0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t_lo = (lo - a0) / da
-        t_hi = (hi - a0) / da
-    enter = np.where(da == 0, np.where((a0 >= lo) & (a0 <= hi), -np.inf, np.inf), np.minimum(t_lo, t_hi))
-    leave = np.where(da == 0, np.where((a0 >= lo) & (a0 <= hi), np.inf, -np.inf), np.maximum(t_lo, t_hi))
-    return enter, leave
-
-
 def _rect_entry(p0, p1, box):
     """First parameter in [0, 1] at which the path p0 -> p1 (..., 2) is in the box, else inf."""
     (alo, ahi), (dlo, dhi) = box
-    e1, l1 = _slab_entry(p0[..., 0], p1[..., 0], alo, ahi)
-    e2, l2 = _slab_entry(p0[..., 1], p1[..., 1], dlo, dhi)
+    e1, l1 = slab_interval(p0[..., 0], p1[..., 0], alo, ahi)
+    e2, l2 = slab_interval(p0[..., 1], p1[..., 1], dlo, dhi)
     enter = np.maximum(np.maximum(e1, e2), 0.0)
     leave = np.minimum(np.minimum(l1, l2), 1.0)
     return np.where(enter <= leave, enter, np.inf)
@@ -250,16 +308,24 @@ def evaluate_hits(
     t
         Sample times (K,) in [s].
     position
-        Task point (B, K, 2) in [m].
+        Task point (B, K, m) in [m], m = ``geometry.dim``.
     normal, face
-        Bat normal and face direction (B, K, 2), unit (see :func:`bat_frames`).
+        Bat normal and face direction (B, K, m), unit and orthogonal (see :func:`bat_frames`); in
+        3-D the paddle's second in-face axis is ``normal x face``.
     geometry
         The experiment.
     """
     ta = as_vector("t", t)
-    pos = as_array("position", position, shape=(None, ta.size, 2))
+    pos = as_array("position", position, shape=(None, ta.size, geometry.dim))
     nrm = as_array("normal", normal, shape=pos.shape)
     fce = as_array("face", face, shape=pos.shape)
+    if geometry.dim == 3:
+        return _evaluate_paddle(ta, pos, nrm, fce, geometry)
+    return _evaluate_planar(ta, pos, nrm, fce, geometry)
+
+
+def _evaluate_planar(ta: Array, pos: Array, nrm: Array, fce: Array, geometry: BatBall) -> HitOutcome:
+    """:func:`evaluate_hits` for a planar task (inputs validated)."""
     rel = geometry.target[None, None, :] - pos
     # Ball centre in bat coordinates: (along the face, along the normal).
     local = np.stack([np.sum(rel * fce, axis=-1), np.sum(rel * nrm, axis=-1)], axis=-1)
@@ -311,4 +377,55 @@ def evaluate_hits(
         ball_angle=np.where(hit, angle, np.nan),
         lateral_offset=np.where(passed, a_pass, np.nan),
         pass_time=np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan),
+    )
+
+
+def _evaluate_paddle(ta: Array, pos: Array, nrm: Array, fce: Array, geometry: BatBall) -> HitOutcome:
+    """:func:`evaluate_hits` for a 3-D task (inputs validated): the square paddle and the sphere."""
+    side = np.cross(nrm, fce)
+    rel = geometry.target[None, None, :] - pos
+    # Ball centre in paddle coordinates: (along the face, along the side, along the normal).
+    local = np.stack([np.sum(rel * fce, axis=-1), np.sum(rel * side, axis=-1), np.sum(rel * nrm, axis=-1)],
+                     axis=-1)
+    p0, p1 = local[:, :-1], local[:, 1:]
+    r, w, th = geometry.ball_radius, geometry.bat_width / 2, geometry.bat_thickness
+    lo, hi = np.array([-w, -w, -th]), np.array([w, w, 0.0])
+    tau = box_sphere_entry(p0, p1, lo, hi, r)  # (B, K-1)
+    touched = np.isfinite(tau)
+    hit = touched.any(axis=1)
+    k_first = np.argmax(touched, axis=1)
+    rows = np.arange(pos.shape[0])
+    s = np.where(hit, tau[rows, k_first], 0.0)
+    dt = np.diff(ta)
+    contact_time = np.where(hit, ta[k_first] + s * dt[k_first], np.nan)
+    # Contact point and normal (from the nearest paddle point to the ball centre), paddle coordinates.
+    c_local = p0[rows, k_first] + s[:, None] * (p1[rows, k_first] - p0[rows, k_first])
+    out_local = c_local - np.clip(c_local, lo, hi)
+    length = np.linalg.norm(out_local, axis=-1)
+    out_local[length < 1e-12] = np.array([0.0, 0.0, 1.0])  # started overlapping: push along the normal
+    out_local /= np.linalg.norm(out_local, axis=-1, keepdims=True)
+    # The paddle frame at the contact (interpolated) maps the direction to task coordinates.
+    n_c = (1 - s[:, None]) * nrm[rows, k_first] + s[:, None] * nrm[rows, k_first + 1]
+    f_c = (1 - s[:, None]) * fce[rows, k_first] + s[:, None] * fce[rows, k_first + 1]
+    direction = out_local[:, :1] * f_c + out_local[:, 1:2] * np.cross(n_c, f_c) + out_local[:, 2:] * n_c
+    direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
+    direction[~hit] = np.nan
+    u_t = geometry.direction
+    angle = np.arctan2(np.linalg.norm(np.cross(u_t, direction), axis=-1), direction @ u_t)
+    # Where the front face crosses the ball's centre plane (normal coordinate falls through 0).
+    d0, d1 = p0[..., 2], p1[..., 2]
+    crossing = (d0 > 0) & (d1 <= 0)
+    passed = crossing.any(axis=1)
+    k_pass = np.argmax(crossing, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = d0[rows, k_pass] / (d0[rows, k_pass] - d1[rows, k_pass])
+    frac = np.where(passed, frac, 0.0)[:, None]
+    ab_pass = (1 - frac) * p0[rows, k_pass, :2] + frac * p1[rows, k_pass, :2]
+    return HitOutcome(
+        hit=hit,
+        contact_time=contact_time,
+        ball_direction=direction,
+        ball_angle=np.where(hit, angle, np.nan),
+        lateral_offset=np.where(passed[:, None], ab_pass, np.nan),
+        pass_time=np.where(passed, ta[k_pass] + frac[:, 0] * dt[k_pass], np.nan),
     )
