@@ -139,15 +139,17 @@ def world_vectors(arm: Arm, q: Array, local: Array) -> Array:
     if chain is None:
         return np.array([local @ arm.rotation(row).T for row in q]).reshape(len(q), *local.shape)
     revolute, rot, axis, tip_rot = chain
-    v = np.broadcast_to(local @ tip_rot.T, (len(q), *local.shape)).copy()  # (N, v, 3)
+    start = local @ tip_rot.T  # (v, 3)
+    x, y, z = (np.repeat(start[None, :, j], len(q), axis=0) for j in range(3))  # (N, v) each
     for i in range(len(rot) - 1, -1, -1):  # from the task frame's joint down to the base
         if revolute[i]:  # Rodrigues about the joint axis k by q_i
-            k = axis[i]
-            c = np.cos(q[:, i])[:, None, None]
-            s = np.sin(q[:, i])[:, None, None]
-            kxv = np.stack([k[1] * v[..., 2] - k[2] * v[..., 1], k[2] * v[..., 0] - k[0] * v[..., 2],
-                            k[0] * v[..., 1] - k[1] * v[..., 0]], axis=-1)
-            kv = (v @ k)[..., None]
-            v = c * v + s * kxv + (1 - c) * kv * k
-        v = v @ rot[i].T
-    return v
+            k0, k1, k2 = axis[i]
+            c = np.cos(q[:, i])[:, None]
+            s = np.sin(q[:, i])[:, None]
+            kv = (1 - c) * (k0 * x + k1 * y + k2 * z)
+            x, y, z = (c * x + s * (k1 * z - k2 * y) + kv * k0, c * y + s * (k2 * x - k0 * z) + kv * k1,
+                       c * z + s * (k0 * y - k1 * x) + kv * k2)
+        r = rot[i]
+        x, y, z = (r[0, 0] * x + r[0, 1] * y + r[0, 2] * z, r[1, 0] * x + r[1, 1] * y + r[1, 2] * z,
+                   r[2, 0] * x + r[2, 1] * y + r[2, 2] * z)
+    return np.stack([x, y, z], axis=-1)

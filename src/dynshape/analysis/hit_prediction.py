@@ -189,7 +189,7 @@ def predict_hit_from_nominal(
     Parameters
     ----------
     arm
-        The robot (a planar task: the bat-and-ball experiment is planar).
+        The robot, a planar task (2 task axes): 3-D prediction is not implemented.
     nominal
         What the controller sends (K samples): the swing up to ``hit_index``, then the coasting
         window in which the bat may still reach the ball.
@@ -210,8 +210,11 @@ def predict_hit_from_nominal(
         raise InvalidInputError(
             f"`geometry` must be a BatBall (see bat_and_ball), got {type(geometry).__name__}"
         )
-    if arm.m != 2:
-        raise InvalidInputError(f"the hit prediction is planar: needs 2 task axes, the arm has {arm.m}")
+    if arm.m != 2 or geometry.dim != 2:
+        raise InvalidInputError(
+            "predict_hit supports planar tasks; 3-D prediction is not implemented "
+            f"(the arm has {arm.m} task axes, the geometry {geometry.dim})"
+        )
     count = as_count("nodes", nodes, minimum=3)
     errors = predict_errors(arm, nominal, noise, timestep=timestep, steps=steps)
     K, n = errors.t.size, arm.n

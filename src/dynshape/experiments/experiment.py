@@ -20,6 +20,7 @@ How many trials, their seed and the rollout engine travel together as one
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -212,10 +213,14 @@ def outcome_stats(outcome: HitOutcome) -> dict[str, object]:
     """JSON-ready statistics: hits, trials, hit_rate, ball_direction_deg{mean, std, within_10},
     lateral_offset_mm{mean, std}.
 
-    ``within_10`` is the share of *hits* whose ball leaves within ±10° of the desired direction.
+    ``within_10`` is the share of *hits* whose ball leaves within ±10° of the desired direction
+    (in 3-D the angle is unsigned: ``mean`` is the mean deviation). A 3-D paddle's offsets have two
+    axes (face, side): ``mean`` is then the distance of the mean offset from the face centre, ``std``
+    the root of the total variance, and ``mean_axes`` / ``std_axes`` give both per axis.
     """
     ang = np.rad2deg(outcome.ball_angle[outcome.hit])
-    lat = outcome.lateral_offset[np.isfinite(outcome.lateral_offset)] * 1e3
+    lat = outcome.lateral_offset * 1e3
+    lat = lat[np.all(np.isfinite(lat), axis=1)] if lat.ndim == 2 else lat[np.isfinite(lat)]
 
     def _f(x: float) -> float | None:
         return None if not np.isfinite(x) else float(x)
@@ -230,8 +235,23 @@ def outcome_stats(outcome: HitOutcome) -> dict[str, object]:
             "max_abs": _f(np.abs(ang).max()) if ang.size else None,
             "within_10": float(np.mean(np.abs(ang) <= 10.0)) if ang.size else None,
         },
-        "lateral_offset_mm": {
-            "mean": _f(lat.mean()) if lat.size else None,
-            "std": _f(lat.std(ddof=1)) if lat.size > 1 else None,
-        },
+        "lateral_offset_mm": _offset_stats(lat, _f),
+    }
+
+
+def _offset_stats(lat: Array, _f: Callable[[float], float | None]) -> dict[str, object]:
+    """Planar offsets (P,): mean and std. 3-D offsets (P, 2) on the paddle's (face, side) axes: the
+    distance of the mean offset from the face centre and the root of the total variance, plus both
+    per axis (``mean_axes``, ``std_axes``)."""
+    if lat.ndim == 1:
+        return {"mean": _f(lat.mean()) if lat.size else None,
+                "std": _f(lat.std(ddof=1)) if lat.size > 1 else None}
+    count = lat.shape[0]
+    mean = lat.mean(axis=0) if count else np.full(2, np.nan)
+    std = lat.std(axis=0, ddof=1) if count > 1 else np.full(2, np.nan)
+    return {
+        "mean": _f(float(np.hypot(*mean))) if count else None,
+        "std": _f(float(np.hypot(*std))) if count > 1 else None,
+        "mean_axes": [_f(float(x)) for x in mean] if count else None,
+        "std_axes": [_f(float(x)) for x in std] if count > 1 else None,
     }

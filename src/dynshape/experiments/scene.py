@@ -4,9 +4,12 @@
 
 - the bat: a thin box rigid on the body that carries the task site, its front face through the
   task point and its normal along ``geometry.normal_local`` (the hitting direction at the hitting
-  configuration), ``bat_width`` wide;
+  configuration), ``bat_width`` wide along ``geometry.axis_local``; planar: 30 mm out of the task
+  plane (irrelevant to a planar hit); 3-D: the square paddle, ``bat_width`` along the second in-face
+  axis ``geometry.side_local`` too;
 - the ball: a free sphere of ``geometry.ball_radius`` with its centre at the target, gravity
-  compensated (the paper's ball rests on a table in the horizontal plane).
+  compensated (the paper's ball rests on a table in the horizontal plane; a 3-D ball hangs still
+  until it is hit). Planar: out of the task plane the ball sits at world coordinate 0.
 
 Contact is frictionless (``condim=1``) with a stiff, critically damped reference (time constant
 ``contact_timeconst``, at least twice the plant timestep as MuJoCo requires), so the ball leaves
@@ -18,6 +21,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from numpy.typing import NDArray
 
 from dynshape.analysis.hitting import BatBall
 from dynshape.errors import InvalidInputError
@@ -25,11 +29,12 @@ from dynshape.model import Arm
 from dynshape.simulation.plant import TASK_SITE
 from dynshape.validation import as_positive
 
-__all__ = ["BALL_BODY", "BALL_GEOM", "BAT_GEOM", "add_bat_and_ball"]
+__all__ = ["BALL_BODY", "BALL_GEOM", "BAT_GEOM", "add_bat_and_ball", "ball_velocity"]
 
 BALL_BODY = "ball"
 BALL_GEOM = "ball"
 BAT_GEOM = "bat"
+Array = NDArray[np.float64]
 _BAT_HEIGHT = 0.03  # out-of-plane extent of the bat plate [m]; irrelevant to a planar hit
 
 
@@ -45,6 +50,8 @@ def add_bat_and_ball(
 
     ``ball_mass`` in [kg] (default 2 g), ``contact_timeconst`` in [s] (MuJoCo ``solref``).
     """
+    if geometry.dim != arm.m:
+        raise InvalidInputError(f"the geometry has {geometry.dim} task coordinates, the arm has {arm.m}")
     mass = as_positive("ball_mass", ball_mass)
     tc = as_positive("contact_timeconst", contact_timeconst)
     site = spec.site(TASK_SITE)
@@ -57,13 +64,14 @@ def add_bat_and_ball(
     normal = site_rot @ geometry.normal_local
     along = site_rot @ geometry.axis_local
     axes = np.column_stack([normal, along, np.cross(normal, along)])
+    height = geometry.bat_width if geometry.dim == 3 else _BAT_HEIGHT
     quat = np.empty(4)
     mujoco.mju_mat2Quat(quat, axes.ravel())
     solref = np.array([tc, 1.0])
     bat = body.add_geom(
         name=BAT_GEOM,
         type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[geometry.bat_thickness / 2, geometry.bat_width / 2, _BAT_HEIGHT / 2],
+        size=[geometry.bat_thickness / 2, geometry.bat_width / 2, height / 2],
         pos=np.asarray(site.pos, dtype=float) - normal * geometry.bat_thickness / 2,
         quat=quat,
         mass=0.0,
@@ -82,3 +90,13 @@ def add_bat_and_ball(
     ball_geom.condim = 1
     ball_geom.solref = solref
     return spec
+
+
+def ball_velocity(arm: Arm, scene_state: Array) -> Array:
+    """The ball's linear velocity (..., m) [m/s] in task coordinates from a scene state (..., 13)
+    (an :class:`~dynshape.simulation.ensemble.Ensemble`'s ``scene_state``: the free joint's 7 qpos,
+    then its 6 qvel, linear first)."""
+    state = np.asarray(scene_state, dtype=float)
+    if state.shape[-1] != 13:
+        raise InvalidInputError(f"a ball's scene state has 13 values (7 qpos, 6 qvel), got {state.shape[-1]}")
+    return state[..., 7:10][..., list(arm.task_axes)]
