@@ -98,3 +98,161 @@ def test_closed_form_bat_frames_equal_pinocchio(monkeypatch):
     slow = bat_frames(arm, geo, qs)
     np.testing.assert_allclose(fast[0], slow[0], atol=1e-12)
     np.testing.assert_allclose(fast[1], slow[1], atol=1e-12)
+
+
+# -- 3-D: the square paddle and the sphere -----------------------------------------------------
+
+TARGET3 = np.array([0.1, 0.45, 0.2])
+
+
+def _paddle() -> BatBall:
+    """Normal +x, face axis +y, side axis (normal x face) +z."""
+    return BatBall(
+        target=TARGET3.copy(), direction=np.array([1.0, 0.0, 0.0]), ball_radius=R, bat_width=W,
+        bat_thickness=TH, normal_local=np.array([1.0, 0, 0]), axis_local=np.array([0, 1.0, 0]),
+    )
+
+
+def _paddle_sweeps(offsets, *, speed=2.0, dt=1e-3, along=0):
+    """Paddles translating along world axis ``along`` at ``speed``, normal +x, face +y, shifted by
+    ``offsets`` (B, 3) from the ball's line; the paddle centre starts 0.1 m before the ball."""
+    t = np.arange(0.0, 0.1, dt)
+    pos = np.broadcast_to(TARGET3 + np.asarray(offsets, dtype=float)[:, None, :], (len(offsets), len(t), 3)).copy()
+    pos[:, :, along] += speed * t - 0.1
+    normal = np.zeros_like(pos)
+    normal[..., 0] = 1.0
+    face = np.zeros_like(pos)
+    face[..., 1] = 1.0
+    return t, pos, normal, face
+
+
+def test_paddle_face_hits_head_on_at_the_closed_form_time():
+    offsets = [[0, 0, 0], [0, 0.011, -0.011], [0, -0.0119, 0.0119]]
+    t, pos, nrm, face = _paddle_sweeps(offsets)
+    out = evaluate_hits(t, pos, nrm, face, _paddle())
+    assert out.hit.all() and out.ball_direction.shape == (3, 3) and out.lateral_offset.shape == (3, 2)
+    np.testing.assert_allclose(out.contact_time, (0.1 - R) / 2.0, atol=1e-12)
+    np.testing.assert_allclose(out.ball_direction, np.tile([1.0, 0, 0], (3, 1)), atol=1e-12)
+    np.testing.assert_allclose(out.ball_angle, 0.0, atol=1e-7)
+    np.testing.assert_allclose(out.pass_time, 0.1 / 2.0, atol=1e-12)
+    np.testing.assert_allclose(out.lateral_offset, -np.asarray(offsets)[:, 1:], atol=1e-12)
+
+
+@pytest.mark.parametrize("gap", [(5e-4, 0.0), (0.0, 3e-3), (2e-3, 3e-3), (-4e-3, -1e-3)])
+def test_paddle_edge_and_corner_hits_leave_from_the_nearest_point(gap):
+    # 10 mm per sample: the edge or corner touches the ball only between samples.
+    g = np.array(gap)
+    offsets = np.sign(g + 1e-12) * (W / 2 + np.abs(g)) * (g != 0)  # gap 0: centred on that axis
+    t, pos, nrm, face = _paddle_sweeps([[0.0, *offsets]], speed=10.0)
+    out = evaluate_hits(t, pos, nrm, face, _paddle())
+    assert out.hit[0]
+    across = np.sqrt(R**2 - g @ g)
+    np.testing.assert_allclose(out.contact_time[0], (0.1 - across) / 10.0, atol=1e-12)
+    # from the edge or corner to the ball centre: forward and away from the paddle
+    np.testing.assert_allclose(out.ball_direction[0], np.array([across, *-g]) / R, atol=1e-12)
+    np.testing.assert_allclose(out.ball_angle[0], np.arctan2(np.linalg.norm(g), across), atol=1e-9)
+
+
+def test_paddle_side_face_pushes_the_ball_along_the_face():
+    # moving edge-on along +y with the ball in the paddle's thickness: the side face hits
+    t, pos, nrm, face = _paddle_sweeps([[TH / 2, 0.0, 0.0]], speed=2.0, along=1)
+    out = evaluate_hits(t, pos, nrm, face, _paddle())
+    assert out.hit[0]
+    np.testing.assert_allclose(out.contact_time[0], (0.1 - W / 2 - R) / 2.0, atol=1e-12)
+    np.testing.assert_allclose(out.ball_direction[0], [0.0, 1.0, 0.0], atol=1e-12)
+    assert np.isnan(out.pass_time[0])  # the face never crosses the ball's centre plane
+
+
+def test_paddle_misses_just_outside_the_grown_box():
+    corner = (W / 2 + 0.75 * R)  # inside the bounding box, but 1.06 R from the corner
+    offsets = [[0, W / 2 + R + 1e-5, 0], [0, 0, -(W / 2 + R + 1e-5)], [0, corner, corner],
+               [0.001 - R - 1e-5, 0, 0]]  # the last one stops 10 um short of the ball (t ends at 0.099 s)
+    t, pos, nrm, face = _paddle_sweeps(offsets, speed=1.0)
+    out = evaluate_hits(t, pos, nrm, face, _paddle())
+    assert not out.hit.any() and np.isnan(out.ball_direction).all() and np.isnan(out.ball_angle).all()
+    # a touching corner (0.99 R) is found
+    inside = W / 2 + 0.7 * R
+    t, pos, nrm, face = _paddle_sweeps([[0, inside, inside]], speed=2.0)
+    assert evaluate_hits(t, pos, nrm, face, _paddle()).hit[0]
+
+
+def test_paddle_segment_starting_inside_is_a_contact_at_the_start():
+    # ball centre inside the plate itself (pushed along the normal), and inside a grown corner
+    t, pos, nrm, face = _paddle_sweeps([[0.1 - TH / 2, 0, 0], [0.1 - 0.5 * R, W / 2 + 0.3 * R, 0]])
+    out = evaluate_hits(t, pos, nrm, face, _paddle())
+    assert out.hit.all()
+    np.testing.assert_allclose(out.contact_time, 0.0, atol=0)
+    np.testing.assert_allclose(out.ball_direction[0], [1.0, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(out.ball_direction[1], np.array([0.5, -0.3, 0]) / np.hypot(0.5, 0.3), atol=1e-12)
+
+
+def _planar_motions(rng, b=400, k=80):
+    """Random planar bats (B, K, 2) turning and moving past the ball at TARGET."""
+    t = np.arange(k) * 1e-3
+    start = TARGET + np.column_stack([rng.uniform(-0.12, -0.08, b), rng.uniform(-0.03, 0.03, b)])
+    vel = np.column_stack([rng.uniform(1.0, 3.0, b), rng.uniform(-0.5, 0.5, b)])
+    pos = start[:, None] + vel[:, None] * t[None, :, None]
+    angle = rng.uniform(-0.4, 0.4, b)[:, None] + rng.uniform(-8, 8, b)[:, None] * t[None]
+    normal = np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+    face = np.stack([-np.sin(angle), np.cos(angle)], axis=-1)  # z x normal, as bat_and_ball's
+    return t, pos, normal, face
+
+
+def test_paddle_in_a_plane_agrees_with_the_planar_evaluator():
+    t, pos, nrm, face = _planar_motions(np.random.default_rng(3))
+    planar = evaluate_hits(t, pos, nrm, face, _geometry())
+    embed = lambda a: np.concatenate([a, np.zeros((*a.shape[:2], 1))], axis=-1)  # noqa: E731
+    geo3 = BatBall(target=np.r_[TARGET, 0.0], direction=np.array([1.0, 0, 0]), ball_radius=R, bat_width=W,
+                   bat_thickness=TH, normal_local=np.array([1.0, 0, 0]), axis_local=np.array([0, 1.0, 0]))
+    spatial = evaluate_hits(t, embed(pos), embed(nrm), embed(face), geo3)
+    assert 50 < planar.hits < 350  # a mix of face, edge and corner hits and misses
+    assert np.count_nonzero(planar.hit & (np.abs(planar.lateral_offset) > W / 2)) > 5  # edge hits
+    np.testing.assert_array_equal(spatial.hit, planar.hit)
+    np.testing.assert_allclose(spatial.contact_time, planar.contact_time, atol=1e-12)
+    np.testing.assert_allclose(spatial.ball_direction[:, :2], planar.ball_direction, atol=1e-12)
+    np.testing.assert_allclose(spatial.ball_direction[planar.hit, 2], 0.0, atol=0)
+    np.testing.assert_allclose(spatial.ball_angle, np.abs(planar.ball_angle), atol=1e-12)
+    np.testing.assert_allclose(spatial.lateral_offset[:, 0], planar.lateral_offset, atol=1e-12)
+    np.testing.assert_allclose(spatial.pass_time, planar.pass_time, atol=1e-12)
+
+
+def test_ur5_paddle_faces_the_hitting_direction_and_turns_with_the_tool():
+    from arms import ur5
+
+    arm = ur5()
+    q_hit = np.array([0.3, -1.2, 1.5, -1.6, -1.57, 0.4])
+    u = np.array([0.0, 2.0, 1.0])
+    geo = bat_and_ball(arm, q_hit, u, target=arm.position(q_hit))
+    assert geo.dim == 3 and geo.target.shape == (3,)
+    normal, face = bat_frames(arm, geo, q_hit[None])
+    np.testing.assert_allclose(normal[0], u / np.linalg.norm(u), atol=1e-12)
+    assert abs(face[0] @ normal[0]) < 1e-12 and np.isclose(np.linalg.norm(face[0]), 1.0)
+    # the face axis is the tool axis most orthogonal to u_t, projected into the face plane
+    rot = arm.rotation(q_hit)
+    pick = np.argmin(np.abs(rot.T @ normal[0]))
+    projected = rot[:, pick] - (rot[:, pick] @ normal[0]) * normal[0]
+    np.testing.assert_allclose(face[0], projected / np.linalg.norm(projected), atol=1e-12)
+    # rigid on the tool, at any configuration (batched chain kinematics against Pinocchio)
+    qs = np.random.default_rng(2).uniform(-3, 3, (5, 7, 6))
+    n_all, f_all = bat_frames(arm, geo, qs)
+    assert n_all.shape == f_all.shape == (5, 7, 3)
+    for q, n_q, f_q in zip(qs.reshape(-1, 6), n_all.reshape(-1, 3), f_all.reshape(-1, 3)):
+        rot = arm.rotation(q)
+        np.testing.assert_allclose(n_q, rot @ geo.normal_local, atol=1e-12)
+        np.testing.assert_allclose(f_q, rot @ geo.axis_local, atol=1e-12)
+
+
+def test_bad_3d_input():
+    from arms import ur5
+
+    arm = ur5()
+    with pytest.raises(ds.InvalidInputError, match="direction"):
+        bat_and_ball(arm, np.zeros(6), [1.0, 0.0], target=TARGET3)
+    with pytest.raises(ds.InvalidInputError, match="2 .planar. or 3"):
+        BatBall(target=np.zeros(4), direction=np.zeros(4), ball_radius=R, bat_width=W, bat_thickness=TH,
+                normal_local=np.array([1.0, 0, 0]), axis_local=np.array([0, 1.0, 0]))
+    with pytest.raises(ds.InvalidInputError, match="position"):
+        z = np.zeros((2, 4, 2))
+        evaluate_hits(np.arange(4.0), z, z, z, _paddle())
+    with pytest.raises(ds.InvalidInputError, match="task coordinates"):
+        bat_frames(reference(), _paddle(), np.zeros(3))
