@@ -117,7 +117,8 @@ def _paddle_sweeps(offsets, *, speed=2.0, dt=1e-3, along=0):
     """Paddles translating along world axis ``along`` at ``speed``, normal +x, face +y, shifted by
     ``offsets`` (B, 3) from the ball's line; the paddle centre starts 0.1 m before the ball."""
     t = np.arange(0.0, 0.1, dt)
-    pos = np.broadcast_to(TARGET3 + np.asarray(offsets, dtype=float)[:, None, :], (len(offsets), len(t), 3)).copy()
+    shifted = TARGET3 + np.asarray(offsets, dtype=float)[:, None, :]
+    pos = np.broadcast_to(shifted, (len(offsets), len(t), 3)).copy()
     pos[:, :, along] += speed * t - 0.1
     normal = np.zeros_like(pos)
     normal[..., 0] = 1.0
@@ -183,7 +184,8 @@ def test_paddle_segment_starting_inside_is_a_contact_at_the_start():
     assert out.hit.all()
     np.testing.assert_allclose(out.contact_time, 0.0, atol=0)
     np.testing.assert_allclose(out.ball_direction[0], [1.0, 0, 0], atol=1e-12)
-    np.testing.assert_allclose(out.ball_direction[1], np.array([0.5, -0.3, 0]) / np.hypot(0.5, 0.3), atol=1e-12)
+    corner_out = np.array([0.5, -0.3, 0]) / np.hypot(0.5, 0.3)  # from the edge to the ball centre
+    np.testing.assert_allclose(out.ball_direction[1], corner_out, atol=1e-12)
 
 
 def _planar_motions(rng, b=400, k=80):
@@ -248,7 +250,7 @@ def test_bad_3d_input():
     arm = ur5()
     with pytest.raises(ds.InvalidInputError, match="direction"):
         bat_and_ball(arm, np.zeros(6), [1.0, 0.0], target=TARGET3)
-    with pytest.raises(ds.InvalidInputError, match="2 .planar. or 3"):
+    with pytest.raises(ds.InvalidInputError, match=r"2 \(planar\) or 3"):
         BatBall(target=np.zeros(4), direction=np.zeros(4), ball_radius=R, bat_width=W, bat_thickness=TH,
                 normal_local=np.array([1.0, 0, 0]), axis_local=np.array([0, 1.0, 0]))
     with pytest.raises(ds.InvalidInputError, match="position"):

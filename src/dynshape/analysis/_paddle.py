@@ -101,9 +101,9 @@ def box_sphere_entry(p0: Array, p1: Array, lo: Array, hi: Array, radius: float) 
     grown = [slab_interval(s0[:, j], s1[:, j], lo[j] - radius, hi[j] + radius) for j in range(3)]
     pieces = [_first([grown[j] if i == j else slabs[i] for i in range(3)]) for j in range(3)]
     for j in range(3):  # the edges along axis j: cylinders about the four lines (k, l) = corners
-        k, l = [i for i in range(3) if i != j]
-        for ck, cl in itertools.product((lo[k], hi[k]), (lo[l], hi[l])):
-            disc = _ball_interval(s0[:, [k, l]], s1[:, [k, l]], np.array([ck, cl]), radius)
+        u, w = [i for i in range(3) if i != j]
+        for cu, cw in itertools.product((lo[u], hi[u]), (lo[w], hi[w])):
+            disc = _ball_interval(s0[:, [u, w]], s1[:, [u, w]], np.array([cu, cw]), radius)
             pieces.append(_first([disc, slabs[j]]))
     for corner in itertools.product(*zip(lo, hi)):
         pieces.append(_first([_ball_interval(s0, s1, np.array(corner), radius)]))
@@ -113,10 +113,11 @@ def box_sphere_entry(p0: Array, p1: Array, lo: Array, hi: Array, radius: float) 
 
 # -- the task frame's orientation over a batch ----------------------------------------------------
 
-_CHAINS: weakref.WeakKeyDictionary[Arm, tuple[Array, Array, Array, Array] | None] = weakref.WeakKeyDictionary()
+_Chain = tuple[Array, Array, Array, Array]
+_CHAINS: weakref.WeakKeyDictionary[Arm, _Chain | None] = weakref.WeakKeyDictionary()
 
 
-def _chain(arm: Arm) -> tuple[Array, Array, Array, Array] | None:
+def _chain(arm: Arm) -> _Chain | None:
     """(revolute (j,), placement rotations (j, 3, 3), axes (j, 3), the task frame's rotation in its
     joint (3, 3)) of the joints up to the task frame's, or ``None`` when the chain reader refuses
     the model (remembered per arm)."""
