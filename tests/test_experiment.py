@@ -101,3 +101,37 @@ def test_same_seed_same_outcome_and_the_fast_evaluator_agrees_with_mujoco(shaped
     assert check.agreement >= 0.95
     both = check.fast_hit & check.mujoco_hit
     assert np.median(np.rad2deg(np.abs(check.fast_angle[both] - check.mujoco_angle[both]))) < 2.0
+
+
+def test_ur5_noisy_paddle_swings_fast_verdicts_equal_a_stiff_mujoco_contact():
+    """3-D: the fast evaluator on a UR5 ensemble (square paddle, sphere) against MuJoCo's ball."""
+    from arms import ur5
+    from dynshape.experiments.experiment import ensemble_outcome, outcome_stats
+    from dynshape.experiments.scene import add_bat_and_ball, ball_velocity
+    from dynshape.nominal import coast_after, nominal_torque
+    from dynshape.simulation.monte_carlo import monte_carlo
+    from dynshape.simulation.mujoco_engine import MujocoEngine
+
+    arm = ur5()
+    q_hit, v = np.array([0.3, -1.2, 1.5, -1.6, -1.57, 0.4]), np.array([0.0, 2.0, 0.0])
+    qd_hit = np.linalg.pinv(arm.jacobian(q_hit)) @ v
+    swing = ds.QuinticTrajectory.from_boundary(q_hit - 0.12 * qd_hit, q_hit, 0.3, qdf=qd_hit)
+    nominal = coast_after(nominal_torque(arm, swing), window=0.03)  # no planner, no braking
+    geo = bat_and_ball(arm, q_hit, v, target=arm.position(q_hit))
+    engine = MujocoEngine(arm, scene=lambda spec: add_bat_and_ball(spec, arm, geo, contact_timeconst=2e-4),
+                          timestep=1e-4, threads=1)
+    ens = monte_carlo(arm, nominal, GaussianWhiteNoise([16.0] * 6, period=1e-3), trials=12, seed=1,
+                      engine=engine, progress=False)
+    out = ensemble_outcome(arm, geo, ens)
+    assert out.ball_direction.shape == (12, 3) and out.lateral_offset.shape == (12, 2)
+    ball_v = ball_velocity(arm, ens.scene_state[:, -1])
+    mujoco_hit = np.linalg.norm(ball_v, axis=1) > 1e-3
+    assert 6 <= out.hits < 12  # hits on the face and near the edges, and a miss
+    np.testing.assert_array_equal(out.hit, mujoco_hit)
+    d = ball_v[out.hit] / np.linalg.norm(ball_v[out.hit], axis=1, keepdims=True)
+    gap = np.rad2deg(np.arccos(np.clip(np.sum(d * out.ball_direction[out.hit], axis=1), -1, 1)))
+    assert gap.max() < 0.5  # measured: 0.04 deg
+    stats = outcome_stats(out)
+    lat = stats["lateral_offset_mm"]
+    assert len(lat["mean_axes"]) == 2 and lat["std"] == pytest.approx(np.hypot(*lat["std_axes"]))
+    assert 0 <= stats["ball_direction_deg"]["mean"] <= 180  # unsigned in 3-D
