@@ -84,6 +84,19 @@ def test_bad_inputs_are_one_clear_error(case):
         predict_hit_from_nominal(arm, nominal, nominal.t.size - 1, geos["shaped"], noise)
 
 
+def test_3d_prediction_is_refused_clearly():
+    from dynshape.nominal import coast_after, nominal_torque
+
+    arm = arms.ur5()
+    q_hit, v = np.array([0.3, -1.2, 1.5, -1.6, -1.57, 0.4]), np.array([0.0, 2.0, 0.0])
+    qd_hit = np.linalg.pinv(arm.jacobian(q_hit)) @ v
+    swing = ds.QuinticTrajectory.from_boundary(q_hit - 0.12 * qd_hit, q_hit, 0.3, qdf=qd_hit)
+    nominal = coast_after(nominal_torque(arm, swing), window=0.03)
+    geo = bat_and_ball(arm, q_hit, v, target=arm.position(q_hit))
+    with pytest.raises(ds.InvalidInputError, match="planar tasks; 3-D prediction is not implemented"):
+        predict_hit_from_nominal(arm, nominal, 300, geo, ds.GaussianWhiteNoise.isotropic(4.0, 6))
+
+
 def test_predict_command_json_and_errors(case, tmp_path, capsys):
     from dynshape.cli import main
 
