@@ -380,13 +380,13 @@ def mujoco_contact(arm: Arm, plan: HittingPlan, geometry: BatBall, fast: HitOutc
     ball's velocity in the task coordinates (signed in the task plane for planar tasks, unsigned
     from the desired direction for 3-D tasks, as the fast evaluator reports it).
     """
-    from dynshape.experiments.scene import add_bat_and_ball
+    from dynshape.experiments.scene import add_bat_and_ball, ball_velocity
     from dynshape.simulation.mujoco_engine import MujocoEngine
 
     engine = MujocoEngine(arm, scene=lambda spec: add_bat_and_ball(spec, arm, geometry))
     ens, _ = coasting_outcome(arm, plan, geometry, noise, mc=mc.with_engine(engine))
     assert ens.scene_state is not None
-    ball_v = ens.scene_state[:, -1, 7:10][:, list(arm.task_axes)]  # free joint: 7 qpos, then velocity
+    ball_v = ball_velocity(arm, ens.scene_state[:, -1])
     speed = np.linalg.norm(ball_v, axis=1)
     hit = speed > 1e-3
     u = geometry.direction
