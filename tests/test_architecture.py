@@ -21,7 +21,7 @@ PKG = "dynshape"
 #: the layers before it.
 LAYERS = [
     {"errors", "validation", "fileio", "progress", "paper"},
-    {"model"},
+    {"model", "urdf"},
     {"trajectory", "noise", "dynamics"},
     {"nominal", "analysis"},
     {"planning", "simulation"},

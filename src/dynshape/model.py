@@ -13,8 +13,7 @@ import contextlib
 import os
 import sys
 import tempfile
-import xml.etree.ElementTree as ET
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -24,6 +23,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from dynshape.errors import InvalidInputError, ModelError, UnknownFrameError
+from dynshape.urdf import effective_urdf
 from dynshape.validation import as_array, as_vector
 
 __all__ = ["MAX_ABS_Q", "MAX_GRAVITY", "REFERENCE_TIP", "Arm", "LinkParameters", "reference_arm",
@@ -94,96 +94,63 @@ def _captured_stderr() -> Iterator[list[str]]:
             said[0] = sink.read().decode("utf-8", "replace")
 
 
-def _floats(text: str | None, count: int, default: float = 0.0) -> list[float] | None:
-    if text is None:
-        return [default] * count
-    try:
-        values = [float(x) for x in text.split()]
-    except ValueError:
-        return None
-    return values if len(values) == count else None
+def _tip_frame_id(model: pin.Model, path: Path, tip_frame: str) -> int:
+    """The one frame called ``tip_frame`` (raises listing the frames, or the matches)."""
+    matches = [i for i, f in enumerate(model.frames) if f.name == tip_frame]
+    if not matches:
+        frames = ", ".join(f.name for f in model.frames if f.name != "universe")
+        raise UnknownFrameError(f"unknown task frame '{tip_frame}' in '{path}'; the frames are: {frames}")
+    if len(matches) > 1:
+        def shown(i: int) -> str:
+            f = model.frames[i]
+            return f"{f.type.name} frame on joint '{model.names[f.parentJoint]}'"
+
+        parents = {model.frames[i].parentJoint for i in matches}
+        others = sorted({f.name for f in model.frames if f.parentJoint in parents and f.name != tip_frame
+                         and sum(g.name == f.name for g in model.frames) == 1})
+        raise ModelError(
+            f"URDF '{path}': {len(matches)} frames are called '{tip_frame}' "
+            f"({'; '.join(shown(i) for i in matches)}); the task frame must be unambiguous: rename one "
+            f"in the URDF or choose another frame"
+            + (f" (unique frames on the same joint: {', '.join(others)})" if others else ""))
+    return matches[0]
 
 
-def _check_urdf_text(path: Path) -> None:
-    """Physical sense of the URDF's numbers, link by link and joint by joint (raises ModelError)."""
-    try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, OSError) as exc:
-        raise ModelError(f"malformed URDF '{path}': {exc}") from None
-    for link in root.iter("link"):
-        name = link.get("name", "?")
-        inertial = link.find("inertial")
-        if inertial is None:
-            continue
-        mass_el = inertial.find("mass")
-        mass = _floats(None if mass_el is None else mass_el.get("value"), 1)
-        if mass is None or not np.isfinite(mass[0]) or mass[0] < 0:
-            shown = None if mass_el is None else mass_el.get("value")
-            raise ModelError(
-                f"URDF '{path}': link '{name}' has mass {shown!r}; a mass must be a number >= 0 kg")
-        if mass[0] == 0:  # a massless marker link (a tool frame); the joints' bodies are checked later
-            continue
-        el = inertial.find("inertia")
-        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-        vals = [_floats(None if el is None else el.get(k), 1) for k in keys]
-        if any(v is None or not np.isfinite(v[0]) for v in vals):
-            raise ModelError(f"URDF '{path}': link '{name}' has a non-numeric or non-finite inertia entry")
-        ixx, ixy, ixz, iyy, iyz, izz = (v[0] for v in vals)  # type: ignore[index]
-        eig = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
-        tol = 1e-9 * max(float(np.sum(np.abs(eig))), 1e-300)
-        if eig[0] <= 0:
-            raise ModelError(f"URDF '{path}': link '{name}' has an inertia that is not positive definite "
-                             f"(principal moments {np.round(eig, 9).tolist()} kg m^2)")
-        if eig[2] > eig[0] + eig[1] + tol:
-            raise ModelError(f"URDF '{path}': link '{name}' has principal moments "
-                             f"{np.round(eig, 9).tolist()} kg m^2 that break the triangle inequality "
-                             "(each at most the sum of the others)")
-    for joint in root.iter("joint"):
-        name, kind = joint.get("name", "?"), joint.get("type", "")
-        if kind not in ("revolute", "prismatic", "continuous"):
-            continue
-        axis_el = joint.find("axis")
-        axis = _floats(None if axis_el is None else axis_el.get("xyz"), 3, 0.0) if axis_el is not None \
-            else [1.0, 0.0, 0.0]
-        if axis is None or not np.all(np.isfinite(axis)) or not np.linalg.norm(axis) > 0:
-            shown = axis_el.get("xyz") if axis_el is not None else None
-            raise ModelError(f"URDF '{path}': joint '{name}' has axis {shown!r}; "
-                             "an axis must be a non-zero vector of 3 numbers")
-        limit = joint.find("limit")
-        if limit is None:
-            continue
-        lo, hi, effort = (_floats(limit.get(k), 1) for k in ("lower", "upper", "effort"))
-        if effort is None or not np.isfinite(effort[0]) or effort[0] <= 0:
-            raise ModelError(f"URDF '{path}': joint '{name}' has effort {limit.get('effort')!r}; "
-                             "the effort (torque) limit must be a number > 0")
-        if kind != "continuous":
-            bad = lo is None or hi is None or not (np.isfinite([lo[0], hi[0]]).all() and lo[0] < hi[0])
-            if bad:
-                raise ModelError(f"URDF '{path}': joint '{name}' has limits lower={limit.get('lower')!r}, "
-                                 f"upper={limit.get('upper')!r}; they must be numbers with lower < upper")
+def _lock_hint(model: pin.Model, joints: Sequence[int]) -> str:
+    names = [model.names[j] for j in joints]
+    return (f"lock them: Arm(..., lock={{{', '.join(repr(n) + ': VALUE' for n in names)}}}) "
+            f"(CLI: {' '.join('--lock ' + n + '=VALUE' for n in names)})")
 
 
-def _check_model(model: pin.Model, path: Path, tip_frame: str) -> None:
-    """A serial chain of joints, each moving a body with mass, to a tip frame that the last one moves."""
+def _check_model(model: pin.Model, path: Path, tip_frame: str) -> int:
+    """A serial chain of moving joints, each moving a body with mass, to a tip frame that the last
+    one moves; returns the tip frame's id. (Pinocchio fuses fixed joints, locked ones included, into
+    frames: only moving joints are joints of the model.)"""
+    fid = _tip_frame_id(model, path, tip_frame)
+    parent = model.frames[fid].parentJoint
+    if parent == 0:
+        raise ModelError(f"task frame '{tip_frame}' in '{path}' is fixed to the world; no joint moves it")
+    chain = []
+    j = parent
+    while j > 0:
+        chain.append(j)
+        j = model.parents[j]
+    off = [j for j in range(1, model.njoints) if j not in chain]
     for i in range(1, model.njoints):
         if model.parents[i] != i - 1:
             raise ModelError(f"URDF '{path}' is not a serial chain: joint '{model.names[i]}' hangs from "
-                             f"'{model.names[model.parents[i]]}', not from '{model.names[i - 1]}'")
+                             f"'{model.names[model.parents[i]]}', not from '{model.names[i - 1]}'; the "
+                             f"joints {', '.join(model.names[j] for j in off)} are not between the base and "
+                             f"the task frame '{tip_frame}': {_lock_hint(model, off)}")
+    if off:
+        raise ModelError(f"task frame '{tip_frame}' in '{path}' hangs on joint '{model.names[parent]}', "
+                         f"not at the end of the chain ('{model.names[model.njoints - 1]}'); the joints "
+                         f"after it would not move it: {_lock_hint(model, off)}")
+    for i in range(1, model.njoints):
         mass = float(model.inertias[i].mass)
         if not mass > 0:
             raise ModelError(f"URDF '{path}': joint '{model.names[i]}' moves no mass ({mass:g} kg)")
-    matches = [f for f in model.frames if f.name == tip_frame]
-    if len(matches) > 1:
-        raise ModelError(f"URDF '{path}': {len(matches)} frames are called '{tip_frame}'; the task frame "
-                         "must be unambiguous (rename one)")
-    if matches:
-        parent = matches[0].parentJoint
-        if parent == 0:
-            raise ModelError(f"task frame '{tip_frame}' in '{path}' is fixed to the world; no joint moves it")
-        if parent != model.njoints - 1:
-            raise ModelError(f"task frame '{tip_frame}' in '{path}' hangs on joint '{model.names[parent]}', "
-                             f"not at the end of the chain ('{model.names[model.njoints - 1]}'); the joints "
-                             "after it would not move it")
+    return fid
 
 
 class Arm:
@@ -200,9 +167,22 @@ class Arm:
         ``(0, 1, 2)`` for a 3-D task. One to three distinct axes out of 0, 1, 2.
     gravity
         Gravity vector in the world frame in [m/s^2]. Default: 9.81 along -z.
+    lock
+        Joints held fixed, by URDF joint name, at a value in [rad] (revolute, continuous) or [m]
+        (prismatic) within the joint's limits: grippers, fingers, a joint the task does not need.
+        A joint that mimics (``<mimic>``) a locked joint is locked with it. Default: none.
+    joint_dynamics
+        What to do with URDF joint damping and friction (``<dynamics damping friction>``):
+        ``'refuse'`` (default: a :class:`~dynshape.errors.ModelError` if any is non-zero, naming
+        the joints) or ``'ignore'`` (dropped in every engine alike, MuJoCo included).
 
     Notes
     -----
+    The arm is built from its *effective URDF* (:attr:`urdf_text`, :func:`dynshape.urdf.effective_urdf`):
+    locked joints are fixed joints there, continuous joints revolute ones with the range ±inf
+    (:attr:`continuous`), and mimic joints must be locked. The MuJoCo plant builds from the same
+    text, so the engines see the same joints.
+
     Methods take one configuration ``q`` (n,) in [rad]; the ``*_batch`` helpers take a batch
     (K, n), batch axis first. The instance caches one ``pinocchio.Data`` and is not thread-safe;
     use :meth:`clone` to give each thread its own.
@@ -215,14 +195,16 @@ class Arm:
         *,
         task_axes: Sequence[int] = (0, 1, 2),
         gravity: ArrayLike = (0.0, 0.0, -9.81),
+        lock: Mapping[str, float] | None = None,
+        joint_dynamics: str = "refuse",
     ) -> None:
         path = Path(urdf_path)
         if not path.is_file():
             raise ModelError(f"URDF file not found: '{path}' (give the path of an existing .urdf file)")
-        _check_urdf_text(path)
+        urdf = effective_urdf(path, lock=lock, joint_dynamics=joint_dynamics)
         try:
             with _captured_stderr() as said:
-                model = pin.buildModelFromUrdf(str(path))
+                model = pin.buildModelFromXML(urdf.text)
         except (RuntimeError, ValueError, OSError) as exc:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise ModelError(f"malformed URDF '{path}': {first}") from None
@@ -233,15 +215,17 @@ class Arm:
             raise ModelError(f"URDF '{path}' has no movable joints")
         if model.nq != model.nv:
             raise ModelError(
-                f"URDF '{path}' has joints with more than one coordinate (continuous or floating); "
-                "only revolute and prismatic joints are supported"
+                f"URDF '{path}' has joints with more than one coordinate (floating or planar); "
+                "only revolute, continuous and prismatic joints are supported"
             )
-        _check_model(model, path, tip_frame)
-        if not model.existFrame(tip_frame):
-            frames = ", ".join(f.name for f in model.frames if f.name != "universe")
-            raise UnknownFrameError(
-                f"unknown task frame '{tip_frame}' in '{path}'; the frames are: {frames}"
-            )
+        names = tuple(model.names[1:])
+        continuous = tuple(name in urdf.continuous for name in names)
+        if any(continuous):  # the effective URDF's placeholder range becomes the real one
+            idx = [int(model.idx_qs[j]) for j in range(1, model.njoints) if continuous[j - 1]]
+            lo, hi = np.array(model.lowerPositionLimit), np.array(model.upperPositionLimit)
+            lo[idx], hi[idx] = -np.inf, np.inf
+            model.lowerPositionLimit, model.upperPositionLimit = lo, hi
+        fid = _check_model(model, path, tip_frame)
         axes = tuple(int(a) for a in task_axes)
         if not 1 <= len(axes) <= 3 or len(set(axes)) != len(axes) or any(a not in (0, 1, 2) for a in axes):
             raise InvalidInputError(
@@ -258,11 +242,13 @@ class Arm:
                              f"({''.join('xyz'[a] for a in axes)}) needs at least {len(axes)}")
         model.gravity.linear = g
         self._urdf_path = path
+        self._urdf = urdf
+        self._continuous = continuous
         self._tip = tip_frame
         self._axes = axes
         self._model = model
         self._data = model.createData()
-        self._fid = model.getFrameId(tip_frame)
+        self._fid = fid
 
     # -- identity ---------------------------------------------------------------------------
     def clone(self) -> Arm:
@@ -281,6 +267,34 @@ class Arm:
     def urdf_path(self) -> Path:
         """The URDF this arm was loaded from."""
         return self._urdf_path
+
+    @property
+    def urdf_text(self) -> str:
+        """The effective URDF every engine builds from (locks applied, continuous joints revolute
+        with the placeholder range ``±dynshape.urdf.CONTINUOUS_RANGE``; see :mod:`dynshape.urdf`)."""
+        return self._urdf.text
+
+    @property
+    def locked(self) -> Mapping[str, float]:
+        """Locked joints by URDF name with their values in [rad] or [m] (read-only; mimic joints of
+        locked joints included)."""
+        return self._urdf.locked
+
+    @property
+    def continuous(self) -> tuple[bool, ...]:
+        """Per joint (n,), in the order of q: whether it is continuous (unbounded, limits ±inf)."""
+        return self._continuous
+
+    @property
+    def joint_dynamics(self) -> str:
+        """``'refuse'`` or ``'ignore'``: what was done with URDF joint damping and friction."""
+        return self._urdf.joint_dynamics
+
+    @property
+    def ignored_joint_dynamics(self) -> Mapping[str, tuple[float, float]]:
+        """Non-zero ``(damping [N m s/rad], friction [N m])`` by joint that every engine ignores
+        (empty unless ``joint_dynamics='ignore'``)."""
+        return self._urdf.ignored
 
     @property
     def tip_frame(self) -> str:
@@ -319,12 +333,12 @@ class Arm:
 
     @property
     def lower_limits(self) -> Vector:
-        """Lower joint limits (n,) in [rad] (or [m] for prismatic joints)."""
+        """Lower joint limits (n,) in [rad] (or [m] for prismatic joints); -inf for continuous joints."""
         return np.array(self._model.lowerPositionLimit, dtype=float)
 
     @property
     def upper_limits(self) -> Vector:
-        """Upper joint limits (n,) in [rad] (or [m] for prismatic joints)."""
+        """Upper joint limits (n,) in [rad] (or [m] for prismatic joints); +inf for continuous joints."""
         return np.array(self._model.upperPositionLimit, dtype=float)
 
     @property
@@ -354,9 +368,12 @@ class Arm:
         return tuple(out)
 
     def __repr__(self) -> str:
+        extra = f", lock={dict(self.locked)}" if self.locked else ""
+        if self.joint_dynamics != "refuse":
+            extra += f", joint_dynamics='{self.joint_dynamics}'"
         return (
             f"Arm('{self._urdf_path.name}', tip='{self._tip}', n={self.n}, "
-            f"task_axes={self._axes}, gravity={self.gravity.tolist()})"
+            f"task_axes={self._axes}, gravity={self.gravity.tolist()}{extra})"
         )
 
     # -- validation -------------------------------------------------------------------------

@@ -112,9 +112,22 @@ def _record(planar, P, chain, tip, axes, x, v, nl, k, W, S, out_q, out_qd, out_p
         chain_tip(chain, tip, x, nl, S, out_pos, 0, k, axes)
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _mark_crossing(x, lower, upper, nl, crossed):
+    """crossed[ln] = 1 where a joint of lane ln is outside [lower, upper] (finite bounds, no fastmath)."""
+    n = x.shape[0]
+    for i in range(n):
+        lo, hi = lower[i], upper[i]
+        for ln in range(nl):
+            xi = x[i, ln]
+            if xi < lo or xi > hi:
+                crossed[ln] = 1
+
+
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, start,
-                  damping, limits, sub, dt, words, first, scale, out_q, out_qd, out_pos, out_tau):
+                  damping, limits, sub, dt, words, first, scale, lower, upper, out_q, out_qd, out_pos,
+                  out_tau, out_crossed):
     """Roll out trials (B,) of ``hold`` (K, n) plus noise, S = (K - 1) * period plant steps.
 
     The noise is ``noise`` (B, S, n) [N m], or, when ``words`` is not empty, drawn here: trial b
@@ -122,8 +135,9 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
     seed's 32-bit words (:mod:`dynshape.simulation._rng`; ``noise`` is then unused).
     Trial b brakes from control sample ``start[b]`` (K - 1 = never): the nominal torque is replaced
     by the damper ``-clip(damping * qd, -limits, limits)`` and each plant step of ``dt`` [s] is
-    split into ``sub`` RK4 substeps. Writes q, qd (B, K, n), the task point (B, K, m) and the
-    torque at the start of every plant step (B, S, n).
+    split into ``sub`` RK4 substeps. Writes q, qd (B, K, n), the task point (B, K, m), the
+    torque at the start of every plant step (B, S, n) and, in ``out_crossed`` (B,) uint8, 1 for a
+    trial with a joint outside ``[lower, upper]`` (n,) [rad] or [m] (finite) after any plant step.
     """
     batch, steps, n = out_tau.shape
     K = hold.shape[0]
@@ -152,9 +166,11 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
     bqd = np.empty((L, K, n))
     bpos = np.empty((L, K, out_pos.shape[2]))
     btau = np.empty((L, steps, n))
+    crossed = np.empty(L, dtype=np.uint8)
     hsub = dt / sub
     for b0 in range(0, batch, L):
         nl = min(L, batch - b0)
+        crossed[:] = 0
         for ln in range(nl):
             for i in range(n):
                 x[i, ln] = q0[b0 + ln, i]
@@ -186,6 +202,7 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
             if braking == 0:
                 _step(fast3, planar, P, g2, chain, grav, dt, x, v, base, brk, damping, limits, nl, R, W, M, S,
                       Mm)
+                _mark_crossing(x, lower, upper, nl, crossed)
                 continue
             mixed = braking < nl
             if mixed:
@@ -210,8 +227,10 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
                         if brk[ln] == 0.0:
                             x[i, ln] = xa[i, ln]
                             v[i, ln] = va[i, ln]
+            _mark_crossing(x, lower, upper, nl, crossed)
         _record(planar, P, chain, tip, axes, x, v, nl, K - 1, W, S, bq, bqd, bpos)
         out_q[b0:b0 + nl] = bq[:nl]
         out_qd[b0:b0 + nl] = bqd[:nl]
         out_pos[b0:b0 + nl] = bpos[:nl]
         out_tau[b0:b0 + nl] = btau[:nl]
+        out_crossed[b0:b0 + nl] = crossed[:nl]

@@ -70,6 +70,14 @@ class Rollout:
     scene_state
         State of what a scene adds beyond the arm (e.g. a free ball: its qpos then qvel) at every
         control sample, (B, K, e); ``None`` when the engine simulates the arm alone.
+    limit_crossed
+        (B,) bool: whether trial b had a joint outside its limits ``[lower, upper]`` (strictly) after
+        any plant step (continuous joints never count). The compiled engine has no limits and
+        integrates through them; MuJoCo's soft limit constraint acts only once a joint is past its
+        limit, so there too a trial that reaches a limit is past it for at least one step. The
+        criterion is the same in both engines: the state after every plant step (RK4 stages not
+        counted; substeps while braking not counted), compared with the arm's limits, no tolerance.
+        ``None`` only from an engine that does not report it.
     """
 
     q: Array
@@ -77,6 +85,7 @@ class Rollout:
     position: Array
     torque: Array
     scene_state: Array | None = None
+    limit_crossed: NDArray[np.bool_] | None = None
 
 
 @dataclass(frozen=True)
@@ -282,6 +291,10 @@ class RolloutEngine(ABC):
             arr = getattr(out, name)
             if arr.shape != shape:
                 raise SimulationError(f"engine '{self.name}' returned `{name}` {arr.shape}, expected {shape}")
+        if out.limit_crossed is not None and (out.limit_crossed.shape != (batch,)
+                                              or out.limit_crossed.dtype != np.bool_):
+            raise SimulationError(f"engine '{self.name}' returned `limit_crossed` {out.limit_crossed.shape} "
+                                  f"{out.limit_crossed.dtype}, expected ({batch},) bool")
         bad = ~np.all(np.isfinite(out.q), axis=(1, 2)) | ~np.all(np.isfinite(out.qd), axis=(1, 2))
         if bad.any():
             raise SimulationError(

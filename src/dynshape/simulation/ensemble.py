@@ -62,6 +62,10 @@ class Ensemble:
         The braking damper (or ``None``) and each trial's trigger time (B,) [s], ``inf`` = never.
     scene_state
         State of the scene's extra bodies (B, K, e) (a ball: qpos then qvel), or ``None``.
+    limit_crossed
+        (B,) bool: whether the trial had a joint past its limits after a plant step
+        (:attr:`~dynshape.simulation.base.Rollout.limit_crossed`; in the compiled engine such a
+        trial went on through the limit, in MuJoCo it was stopped there), or ``None`` (not reported).
 
     All arrays are read-only.
     """
@@ -81,6 +85,7 @@ class Ensemble:
     brake: Brake | None = None
     brake_times: Array | None = None
     scene_state: Array | None = None
+    limit_crossed: NDArray[np.bool_] | None = None
 
     def __post_init__(self) -> None:
         b, k, n = self.q.shape
@@ -96,6 +101,12 @@ class Ensemble:
                 raise InvalidInputError(f"`{name}` must have shape {shape}, got {getattr(self, name).shape}")
         if self.torque.ndim != 3 or self.torque.shape[0] != b or self.torque.shape[2] != n:
             raise InvalidInputError(f"`torque` must have shape ({b}, S, {n}), got {self.torque.shape}")
+        if self.limit_crossed is not None:
+            crossed = np.array(self.limit_crossed, dtype=bool)
+            if crossed.shape != (b,):
+                raise InvalidInputError(f"`limit_crossed` must have shape ({b},), got {crossed.shape}")
+            object.__setattr__(self, "limit_crossed", crossed)
+            crossed.setflags(write=False)
         for name in ("t", "q", "qd", "position", "torque", "nominal_position", "trial_ids", "brake_times"):
             getattr(self, name).setflags(write=False)
 

@@ -80,7 +80,7 @@ def monte_carlo(
     if isinstance(engine, RolloutEngine):
         if threads is not None:
             raise InvalidInputError("`threads` applies to a named engine; set it on the instance")
-        if engine.arm.joint_names != arm.joint_names or engine.arm.urdf_path != arm.urdf_path:
+        if engine.arm.joint_names != arm.joint_names or engine.arm.urdf_text != arm.urdf_text:
             raise InvalidInputError("`engine` simulates another arm than `arm`")
         eng = engine
     else:
@@ -113,4 +113,5 @@ def monte_carlo(
         brake=brake,
         brake_times=times,
         scene_state=out.scene_state,
+        limit_crossed=out.limit_crossed,
     )

@@ -6,6 +6,11 @@ Joint states come from MuJoCo's state output; the task point and the applied joi
 plant's sensors (:mod:`dynshape.simulation.plant`), which MuJoCo evaluates at the start of each step. One
 extra step is rolled out so that the sensors also report the last sample.
 
+Joint limits: MuJoCo's URDF import makes each bounded joint a limited one (a soft constraint that acts
+once the joint is past its limit); :attr:`~dynshape.simulation.base.Rollout.limit_crossed` flags the
+trials with a joint past a limit after any plant step, read from the recorded states (the criterion of
+the compiled engine, which has no limits).
+
 Braking: trials are grouped by the control sample at which they start braking; each group continues
 from its recorded full physics state in a copy of the model whose brake dampers carry ``C_b`` and
 whose timestep is the plant step divided into :meth:`~dynshape.simulation.base.Brake.substeps`.
@@ -113,6 +118,7 @@ class MujocoEngine(RolloutEngine):
         self._scene_cols = np.r_[1 + np.arange(arm.n, mj.nq), 1 + mj.nq + np.arange(arm.n, mj.nv)]
         self._datas = [mujoco.MjData(mj) for _ in range(self._threads)]
         self._brake_models: dict[tuple[object, ...], mujoco.MjModel] = {}
+        self._lower, self._upper = arm.lower_limits, arm.upper_limits
 
     @property
     def threads(self) -> int:
@@ -154,6 +160,11 @@ class MujocoEngine(RolloutEngine):
             )
         return state, sensors
 
+    def _beyond(self, state: Array) -> NDArray[np.bool_]:
+        """(c, s): whether any arm joint is outside its limits in each of the states (c, s, nstate)."""
+        q = state[:, :, self._qpos_cols]
+        return np.any((q < self._lower) | (q > self._upper), axis=2)
+
     def _rollout(
         self, nominal: NominalTorque, noise: Array, start: TrialStart, on_progress: ProgressCallback | None
     ) -> Rollout:
@@ -167,6 +178,7 @@ class MujocoEngine(RolloutEngine):
         pos = np.empty((batch, k, len(self._pos_cols)))
         torque = np.empty((batch, steps, n))
         scene = np.empty((batch, k, len(self._scene_cols))) if len(self._scene_cols) else None
+        crossed = np.zeros(batch, dtype=bool)
         hold = np.repeat(nominal.tau_hold[:-1], p, axis=0)  # (S, n)
         nthread = self._threads if self._threads > 1 else 0
         with mj_rollout.Rollout(nthread=nthread) as pool:
@@ -185,17 +197,22 @@ class MujocoEngine(RolloutEngine):
                 qd[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._qvel_cols]
                 pos[lo:hi] = sens[:, 0 : steps + 1 : p][:, :, self._pos_cols]
                 torque[lo:hi] = sens[:, :steps][:, :, self._tau_cols]
+                # state row s is the state after plant step s + 1; a braking trial's rows count up to
+                # its brake start (the braked continuation counts its own, in _brake_chunk)
+                until = np.minimum(brake_start[lo:hi], nominal.n_steps) * p
+                crossed[lo:hi] = np.any(self._beyond(state[:, :steps]) & (np.arange(steps) < until[:, None]),
+                                        axis=1)
                 if scene is not None:
                     scene[lo:hi, 0] = init[:, self._scene_cols]
                     scene[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._scene_cols]
                 if brake is not None:
                     self._brake_chunk(
                         pool, nominal, noise, brake, brake_start, lo, hi, init, state,
-                        (q, qd, pos, torque, scene),
+                        (q, qd, pos, torque, scene, crossed),
                     )
                 if on_progress is not None:
                     on_progress(hi - lo)
-        return Rollout(q=q, qd=qd, position=pos, torque=torque, scene_state=scene)
+        return Rollout(q=q, qd=qd, position=pos, torque=torque, scene_state=scene, limit_crossed=crossed)
 
     def _brake_chunk(
         self,
@@ -208,10 +225,10 @@ class MujocoEngine(RolloutEngine):
         hi: int,
         init: Array,
         state: Array,
-        out: tuple[Array, Array, Array, Array, Array | None],
+        out: tuple[Array, Array, Array, Array, Array | None, NDArray[np.bool_]],
     ) -> None:
         """Overwrite the samples from each trial's brake start with a braked continuation."""
-        q, qd, pos, torque, scene = out
+        q, qd, pos, torque, scene, crossed = out
         last = nominal.n_steps
         steps = noise.shape[1]
         p = steps // last
@@ -235,5 +252,6 @@ class MujocoEngine(RolloutEngine):
             qd[trials, kb + 1 :] = st[:, at][:, :, self._qvel_cols]
             pos[trials, kb:] = sens[:, 0 : fine + 1 : per_sample][:, :, self._pos_cols]
             torque[trials, kb * p :] = sens[:, 0:fine:sub][:, :, self._tau_cols]
+            crossed[trials] |= np.any(self._beyond(st[:, sub - 1 : fine : sub]), axis=1)
             if scene is not None:
                 scene[trials, kb + 1 :] = st[:, at][:, :, self._scene_cols]

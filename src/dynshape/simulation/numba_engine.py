@@ -16,7 +16,9 @@ a closed-form path for planar chains (every joint revolute about its own z axis,
 rotating about z only — the reference arm; with three joints the whole RK4 step is unrolled,
 :mod:`dynshape.simulation._planar3_rk4`) and a general path for serial chains of revolute and
 prismatic joints. Unlike the MuJoCo plant it has no joint-limit constraints and no contacts: a
-trial that reaches a joint limit goes on through it (MuJoCo would stop it there).
+trial that reaches a joint limit goes on through it (MuJoCo would stop it there). Such trials are
+flagged, :attr:`~dynshape.simulation.base.Rollout.limit_crossed` (a compare per joint after every
+plant step, inside the kernel), so that the two engines never disagree silently.
 
 :meth:`~dynshape.simulation.base.RolloutEngine.rollout_sampled` gives exactly the trials of
 ``noise.sample_trials`` followed by :meth:`~dynshape.simulation.base.RolloutEngine.rollout`, without
@@ -115,6 +117,10 @@ class NumbaEngine(RolloutEngine):
         tip = c.planar_tip() if self.path == "planar" else c.tip
         self._tip = np.ascontiguousarray(tip, dtype=np.float64)
         self._axes = np.asarray(arm.task_axes, dtype=np.int64)
+        # the kernel runs without infinities (fastmath): a continuous joint's +-inf is the largest float
+        big = np.finfo(np.float64).max
+        self._lower = np.ascontiguousarray(np.maximum(arm.lower_limits, -big))
+        self._upper = np.ascontiguousarray(np.minimum(arm.upper_limits, big))
 
     @property
     def threads(self) -> int:
@@ -147,7 +153,7 @@ class NumbaEngine(RolloutEngine):
             np.ascontiguousarray(nominal.tau_hold), noise, p, start.q0, start.qd0,
             np.ascontiguousarray(start.brake_start, dtype=np.int64),
             np.ascontiguousarray(damping, dtype=np.float64), np.ascontiguousarray(limits, dtype=np.float64),
-            sub, self.timestep, words, first, scale, *out,
+            sub, self.timestep, words, first, scale, self._lower, self._upper, *out,
         )
 
     def _run_chunks(self, nominal: NominalTorque, start: TrialStart, steps: int,
@@ -156,7 +162,7 @@ class NumbaEngine(RolloutEngine):
         """Allocate the outputs and run the kernel over chunks of trials (on the thread pool)."""
         batch, k, n, m = start.trials, nominal.t.shape[0], self.arm.n, self.arm.m
         out = (np.empty((batch, k, n)), np.empty((batch, k, n)), np.empty((batch, k, m)),
-               np.empty((batch, steps, n)))
+               np.empty((batch, steps, n)), np.empty(batch, dtype=np.uint8))
 
         def work(lo: int, hi: int) -> None:
             self._kernel(nominal, noise_of(lo, hi), start.rows(lo, hi), tuple(a[lo:hi] for a in out))
@@ -173,7 +179,7 @@ class NumbaEngine(RolloutEngine):
                     fut.result()
                     if on_progress is not None:
                         on_progress(hi - lo)
-        return Rollout(q=out[0], qd=out[1], position=out[2], torque=out[3])
+        return Rollout(q=out[0], qd=out[1], position=out[2], torque=out[3], limit_crossed=out[4] > 0)
 
     def _rollout(
         self, nominal: NominalTorque, noise: Array, start: TrialStart, on_progress: ProgressCallback | None

@@ -1,5 +1,11 @@
 """The simulated plant: a MuJoCo model built from the same URDF as an :class:`~dynshape.model.Arm`.
 
+The plant reads the arm's effective URDF (:attr:`~dynshape.model.Arm.urdf_text`: locked joints fixed,
+joint damping and friction refused or removed for every engine alike), never the file, so MuJoCo and
+Pinocchio see the same joints. Continuous joints are unlimited; the others keep MuJoCo's limit
+constraints from the URDF's ``lower``/``upper`` (the compiled engine has none and flags the trials
+that cross a limit instead, :attr:`~dynshape.simulation.base.Rollout.limit_crossed`).
+
 MuJoCo's URDF import creates no actuators and knows nothing of the task frame, so the model is
 completed through ``MjSpec``: visual and collision geometry are stripped (dynamics need none, and
 ``package://`` mesh URIs cannot be resolved), a motor (torque, gear 1) is added per joint, the task
@@ -61,9 +67,9 @@ INTEGRATORS = {
 }
 
 
-def _urdf_without_geometry(path: Path) -> str:
+def _urdf_without_geometry(text: str, path: Path) -> str:
     try:
-        root = ET.parse(path).getroot()
+        root = ET.fromstring(text)
     except ET.ParseError as exc:
         raise ModelError(f"malformed URDF '{path}': {exc}") from None
     for link in root.iter("link"):
@@ -126,7 +132,7 @@ def build_spec(arm: Arm, *, brake_damping: ArrayLike | None = None) -> mujoco.Mj
     if kv is not None and np.any(kv < 0):
         raise InvalidInputError(f"`brake_damping` must be >= 0, got {kv.tolist()}")
     try:
-        spec = mujoco.MjSpec.from_string(_urdf_without_geometry(arm.urdf_path))
+        spec = mujoco.MjSpec.from_string(_urdf_without_geometry(arm.urdf_text, arm.urdf_path))
     except ValueError as exc:
         raise ModelError(f"MuJoCo cannot load '{arm.urdf_path}': {exc}") from None
     spec.option.gravity = arm.gravity
@@ -143,9 +149,11 @@ def build_spec(arm: Arm, *, brake_damping: ArrayLike | None = None) -> mujoco.Mj
     quat = np.empty(4)
     mujoco.mju_mat2Quat(quat, np.asarray(frame.placement.rotation, dtype=float).ravel())
     body.add_site(name=TASK_SITE, pos=np.asarray(frame.placement.translation), quat=quat)
-    for name in arm.joint_names:
+    for name, continuous in zip(arm.joint_names, arm.continuous):
         if spec.joint(name) is None:
             raise ModelError(f"MuJoCo model of '{arm.urdf_path}' lacks joint '{name}'")
+        if continuous:  # the effective URDF's placeholder range: unlimited, as the Arm has it
+            spec.joint(name).limited = mujoco.mjtLimited.mjLIMITED_FALSE
         # MuJoCo's URDF import clamps each joint's total actuator torque at the URDF effort. The
         # nominal torque is planned within the limits and the noise is a disturbance, not a
         # motor command, so the plant applies their sum unclamped; only the brake saturates.
