@@ -31,6 +31,12 @@ def example_robot_data_urdf(relative: str) -> Path:
 
 
 UR5_URDF = "ur_description/urdf/ur5_joint_limited_robot.urdf"
+PANDA_URDF = "panda_description/urdf/panda.urdf"
+KINOVA_URDF = "kinova_description/robots/kinova.urdf"
+XARM7_URDF = "xarm_description/urdf/xarm7.urdf"
+Z1_URDF = "z1_description/urdf/z1.urdf"
+#: The Panda's fingers, half open (panda_finger_joint2 mimics joint1 and follows it).
+PANDA_FINGERS = {"panda_finger_joint1": 0.02}
 
 
 @functools.cache
@@ -46,6 +52,26 @@ def reference_vertical() -> ds.Arm:
 @functools.cache
 def ur5() -> ds.Arm:
     return ds.Arm(example_robot_data_urdf(UR5_URDF), "tool0", task_axes=(0, 1, 2))
+
+
+@functools.cache
+def panda() -> ds.Arm:
+    """Franka Panda, 7 joints, fingers locked half open; its joint damping (0.003) ignored."""
+    return ds.Arm(example_robot_data_urdf(PANDA_URDF), "panda_hand_tcp", task_axes=(0, 1, 2),
+                  lock=PANDA_FINGERS, joint_dynamics="ignore")
+
+
+@functools.cache
+def kinova() -> ds.Arm:
+    """Kinova j2s6s200, 6 joints, three of them continuous (joints 1, 4, 6)."""
+    return ds.Arm(example_robot_data_urdf(KINOVA_URDF), "j2s6s200_end_effector", task_axes=(0, 1, 2))
+
+
+@functools.cache
+def xarm7() -> ds.Arm:
+    """UFactory xArm7, 7 joints; its joint damping and friction ignored in every engine."""
+    return ds.Arm(example_robot_data_urdf(XARM7_URDF), "link_eef", task_axes=(0, 1, 2),
+                  joint_dynamics="ignore")
 
 
 ALL_ARMS = {"reference": reference, "reference_vertical": reference_vertical, "ur5": ur5}

@@ -17,6 +17,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 import pinocchio as pin
@@ -278,7 +279,7 @@ class Arm:
     def locked(self) -> Mapping[str, float]:
         """Locked joints by URDF name with their values in [rad] or [m] (read-only; mimic joints of
         locked joints included)."""
-        return self._urdf.locked
+        return MappingProxyType(self._urdf.locked)
 
     @property
     def continuous(self) -> tuple[bool, ...]:
@@ -294,7 +295,7 @@ class Arm:
     def ignored_joint_dynamics(self) -> Mapping[str, tuple[float, float]]:
         """Non-zero ``(damping [N m s/rad], friction [N m])`` by joint that every engine ignores
         (empty unless ``joint_dynamics='ignore'``)."""
-        return self._urdf.ignored
+        return MappingProxyType(self._urdf.ignored)
 
     @property
     def tip_frame(self) -> str:

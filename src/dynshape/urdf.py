@@ -29,7 +29,6 @@ import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import MappingProxyType
 
 import numpy as np
 import pinocchio as pin
@@ -50,7 +49,7 @@ _DROPPED_WHEN_LOCKED = ("axis", "limit", "dynamics", "mimic", "calibration", "sa
 
 @dataclass(frozen=True)
 class EffectiveUrdf:
-    """The rewritten robot description and what the rewriting did.
+    """The rewritten robot description and what the rewriting did (treat the dicts as read-only).
 
     Attributes
     ----------
@@ -70,10 +69,10 @@ class EffectiveUrdf:
     """
 
     text: str
-    locked: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+    locked: dict[str, float] = field(default_factory=dict)
     continuous: tuple[str, ...] = ()
     joint_dynamics: str = "refuse"
-    ignored: Mapping[str, tuple[float, float]] = field(default_factory=lambda: MappingProxyType({}))
+    ignored: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
 def _floats(text: str | None, count: int, default: float = 0.0) -> list[float] | None:
@@ -353,6 +352,6 @@ def effective_urdf(
             limit.set("upper", repr(CONTINUOUS_RANGE))
             continuous.append(name)
     return EffectiveUrdf(
-        text=ET.tostring(root, encoding="unicode"), locked=MappingProxyType(locked),
-        continuous=tuple(continuous), joint_dynamics=joint_dynamics, ignored=MappingProxyType(ignored),
+        text=ET.tostring(root, encoding="unicode"), locked=locked, continuous=tuple(continuous),
+        joint_dynamics=joint_dynamics, ignored=ignored,
     )
