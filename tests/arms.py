@@ -74,4 +74,5 @@ def xarm7() -> ds.Arm:
                   joint_dynamics="ignore")
 
 
-ALL_ARMS = {"reference": reference, "reference_vertical": reference_vertical, "ur5": ur5}
+ALL_ARMS = {"reference": reference, "reference_vertical": reference_vertical, "ur5": ur5, "panda": panda,
+            "kinova": kinova, "xarm7": xarm7}
