@@ -112,16 +112,17 @@ def _record(planar, P, chain, tip, axes, x, v, nl, k, W, S, out_q, out_qd, out_p
         chain_tip(chain, tip, x, nl, S, out_pos, 0, k, axes)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def _mark_crossing(x, lower, upper, nl, crossed):
-    """crossed[ln] = 1 where a joint of lane ln is outside [lower, upper] (finite bounds, no fastmath)."""
+    """crossed[ln] becomes > 0 once a joint of lane ln is outside [lower, upper] (the largest excess
+    so far); branch-free so that the loop over the lanes vectorises. Finite bounds only: the kernel
+    assumes no infinities."""
     n = x.shape[0]
     for i in range(n):
         lo, hi = lower[i], upper[i]
         for ln in range(nl):
             xi = x[i, ln]
-            if xi < lo or xi > hi:
-                crossed[ln] = 1
+            crossed[ln] = max(crossed[ln], max(lo - xi, xi - hi))
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
@@ -166,11 +167,11 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
     bqd = np.empty((L, K, n))
     bpos = np.empty((L, K, out_pos.shape[2]))
     btau = np.empty((L, steps, n))
-    crossed = np.empty(L, dtype=np.uint8)
+    crossed = np.empty(L)  # > 0: the lane's trial crossed a limit
     hsub = dt / sub
     for b0 in range(0, batch, L):
         nl = min(L, batch - b0)
-        crossed[:] = 0
+        crossed[:] = 0.0
         for ln in range(nl):
             for i in range(n):
                 x[i, ln] = q0[b0 + ln, i]
@@ -233,4 +234,5 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
         out_qd[b0:b0 + nl] = bqd[:nl]
         out_pos[b0:b0 + nl] = bpos[:nl]
         out_tau[b0:b0 + nl] = btau[:nl]
-        out_crossed[b0:b0 + nl] = crossed[:nl]
+        for ln in range(nl):
+            out_crossed[b0 + ln] = 1 if crossed[ln] > 0.0 else 0
