@@ -77,7 +77,8 @@ def test_a_lock_is_the_full_model_with_the_joint_held():
         np.testing.assert_allclose(arm.rotation(q), full.rotation(q_full), rtol=0, atol=1e-14)
         np.testing.assert_allclose(arm.mass_matrix(q), full.mass_matrix(q_full)[np.ix_(free, free)],
                                    rtol=0, atol=1e-13)
-        np.testing.assert_allclose(arm.gravity_torque(q), full.gravity_torque(q_full)[free], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(arm.gravity_torque(q), full.gravity_torque(q_full)[free],
+                                   rtol=0, atol=1e-12)
 
 
 def test_the_locked_panda_is_mujocos_full_panda_with_the_fingers_held():
@@ -107,7 +108,8 @@ def test_the_locked_panda_is_mujocos_full_panda_with_the_fingers_held():
 def test_a_continuous_lock_may_take_any_angle():
     arm = ds.Arm(example_robot_data_urdf(KINOVA_URDF), "j2s6s200_end_effector",
                  lock={"j2s6s200_joint_1": 2 * np.pi + 0.3})
-    same = ds.Arm(example_robot_data_urdf(KINOVA_URDF), "j2s6s200_end_effector", lock={"j2s6s200_joint_1": 0.3})
+    same = ds.Arm(example_robot_data_urdf(KINOVA_URDF), "j2s6s200_end_effector",
+                  lock={"j2s6s200_joint_1": 0.3})
     q = np.linspace(1.0, 2.0, arm.n)
     np.testing.assert_allclose(arm.position_3d(q), same.position_3d(q), atol=1e-14)
 
@@ -152,8 +154,8 @@ def test_pinocchio_and_mujoco_agree_on_forward_dynamics(name):
 # -- mimic joints ----------------------------------------------------------------------------------
 def test_a_mimic_joint_whose_leader_moves_is_refused():
     path = example_robot_data_urdf(PANDA_URDF)
-    with pytest.raises(ds.ModelError, match=r"mimic joints are not supported.*--lock panda_finger_joint1=VALUE"
-                       r".*\[0, 0.04\] m"):
+    with pytest.raises(ds.ModelError, match=r"mimic joints are not supported"
+                       r".*--lock panda_finger_joint1=VALUE.*\[0, 0.04\] m"):
         ds.Arm(path, "panda_hand_tcp", joint_dynamics="ignore")
     with pytest.raises(ds.ModelError, match="'panda_finger_joint2' mimics joint 'panda_finger_joint1'"):
         ds.Arm(path, "panda_hand_tcp", lock={"panda_finger_joint2": 0.02}, joint_dynamics="ignore")
@@ -164,7 +166,8 @@ def test_a_mimic_joint_whose_leader_moves_is_refused():
 
 def test_a_mimic_with_multiplier_and_offset_follows_its_leader(tmp_path):
     text = example_robot_data_urdf(PANDA_URDF).read_text().replace(
-        '<mimic joint="panda_finger_joint1"/>', '<mimic joint="panda_finger_joint1" multiplier="0.5" offset="0.01"/>')
+        '<mimic joint="panda_finger_joint1"/>',
+        '<mimic joint="panda_finger_joint1" multiplier="0.5" offset="0.01"/>')
     path = tmp_path / "panda.urdf"
     path.write_text(text)
     arm = ds.Arm(path, "panda_hand_tcp", lock={"panda_finger_joint1": 0.04}, joint_dynamics="ignore")
@@ -173,8 +176,8 @@ def test_a_mimic_with_multiplier_and_offset_follows_its_leader(tmp_path):
 
 # -- joint damping and friction ------------------------------------------------------------------
 def test_joint_damping_and_friction_are_refused_by_default():
-    with pytest.raises(ds.ModelError, match=r"joint1 \(damping 10, friction 1\).*joint7 \(damping 2, friction 1\)"
-                       r".*joint_dynamics='ignore'"):
+    with pytest.raises(ds.ModelError, match=r"joint1 \(damping 10, friction 1\)"
+                       r".*joint7 \(damping 2, friction 1\).*joint_dynamics='ignore'"):
         ds.Arm(example_robot_data_urdf(XARM7_URDF), "link_eef")
     ur5()  # zero damping and friction are nothing to refuse
 
@@ -221,9 +224,11 @@ def test_joints_after_the_task_frame_or_off_the_chain_are_named_with_the_lock_to
 
 # -- hostile locks ----------------------------------------------------------------------------------
 @pytest.mark.parametrize(("lock", "error", "match"), [
-    ({"panda_joint8": 0.0}, ds.InvalidInputError, r"joint 'panda_joint8' of type 'fixed'.*movable: panda_joint1"),
+    ({"panda_joint8": 0.0}, ds.InvalidInputError,
+     r"joint 'panda_joint8' of type 'fixed'.*movable: panda_joint1"),
     ({"elbow": 0.0}, ds.InvalidInputError, r"unknown joint 'elbow'; the movable joints are: panda_joint1"),
-    ({"panda_finger_joint1": 0.05}, ds.InvalidInputError, r"'panda_finger_joint1' must be .* in \[0, 0.04\] m"),
+    ({"panda_finger_joint1": 0.05}, ds.InvalidInputError,
+     r"'panda_finger_joint1' must be .* in \[0, 0.04\] m"),
     ({"panda_joint4": 0.0}, ds.InvalidInputError, r"'panda_joint4' must be .* in \[-3.0718, -0.0698\] rad"),
     ({"panda_finger_joint1": float("nan")}, ds.InvalidInputError, "finite number"),
     ({"panda_finger_joint1": float("inf")}, ds.InvalidInputError, "finite number"),
@@ -239,8 +244,8 @@ def test_bad_locks_name_the_joint_and_the_range(lock, error, match):
 def test_bad_joint_dynamics_and_continuous_joints_without_limits(tmp_path):
     with pytest.raises(ds.InvalidInputError, match="`joint_dynamics` must be one of refuse, ignore"):
         ds.Arm(ds.reference_urdf_path(), "tip", joint_dynamics="model")
-    text = re.sub(r'type="revolute">(.*?)<limit [^>]*/>', r'type="continuous">\1', ds.reference_urdf_path().read_text(),
-                  count=1, flags=re.S)
+    text = re.sub(r'type="revolute">(.*?)<limit [^>]*/>', r'type="continuous">\1',
+                  ds.reference_urdf_path().read_text(), count=1, flags=re.S)
     (tmp_path / "c.urdf").write_text(text)
     with pytest.raises(ds.ModelError, match="continuous joint 'joint1' has no <limit effort"):
         ds.Arm(tmp_path / "c.urdf", "tip", task_axes=(0, 1))

@@ -176,7 +176,8 @@ def _lock_values(joints: dict[str, ET.Element], lock: Mapping[str, float] | None
     if lock is None:
         return {}
     if not isinstance(lock, Mapping):
-        raise InvalidInputError(f"`lock` must map joint names to values ([rad] or [m]), got {type(lock).__name__}")
+        raise InvalidInputError("`lock` must map joint names to values ([rad] or [m]), got "
+                                f"{type(lock).__name__}")
     moving = [n for n, j in joints.items() if j.get("type") in MOVING_JOINTS]
     out: dict[str, float] = {}
     for name, value in lock.items():
@@ -265,7 +266,7 @@ def _lock_joint(joint: ET.Element, value: float, path: Path) -> None:
     else:
         rot = rot @ np.asarray(pin.AngleAxis(value, axis).matrix(), float)
     rpy = np.asarray(pin.rpy.matrixToRpy(rot), float)
-    for tag in _DROPPED_WHEN_LOCKED + ("origin",):
+    for tag in (*_DROPPED_WHEN_LOCKED, "origin"):
         for child in joint.findall(tag):
             joint.remove(child)
     joint.set("type", "fixed")
