@@ -12,8 +12,17 @@ implements ``_solve(r, branch, near)`` returning a configuration (n,) in [rad] w
 is on the target, or an all-NaN vector when the target is out of reach at ``r`` on that branch
 (not an error: the searches skip such values). ``near`` (n,) or ``None`` is a configuration the
 answer should stay close to (the previous step of a search), which keeps numerical solvers on
-one solution family. Arms with more redundancy can be searched by a subclass whose ``r`` walks
-a one-dimensional slice of their self-motion, or by a later multi-parameter search.
+one solution family. Arms with more redundancy are searched over their whole self-motion by
+phase 1's ``'manifold'`` method (:mod:`dynshape.planning.self_motion`), which needs no
+:class:`TargetIK`, only :func:`project_within_limits`.
+
+Joint limits
+------------
+:class:`NumericalIK` and :func:`project_within_limits` never leave the joint limits and never wrap
+an angle: a joint that reaches a limit stays on it while the others finish the move (an active
+set), and a target that cannot be reached inside the limits is reported as such (NaN, or
+``converged`` false). Continuous joints have limits of +-inf and are then free. Only the planar
+closed form (:class:`Planar2RIK`, the reference arm) returns angles wrapped into [-pi, pi).
 """
 
 from __future__ import annotations
@@ -28,7 +37,14 @@ from dynshape.errors import InvalidInputError, ModelError
 from dynshape.model import Arm
 from dynshape.validation import as_vector
 
-__all__ = ["NumericalIK", "Planar2RIK", "TargetIK", "default_ik", "project_to_target"]
+__all__ = [
+    "NumericalIK",
+    "Planar2RIK",
+    "TargetIK",
+    "default_ik",
+    "project_to_target",
+    "project_within_limits",
+]
 
 Array = NDArray[np.float64]
 
@@ -147,11 +163,12 @@ class Planar2RIK(TargetIK):
 
 
 class NumericalIK(TargetIK):
-    """Damped least squares on the joints other than ``free_joint`` (any serial arm).
+    """Damped least squares on the joints other than ``free_joint``, inside the joint limits.
 
     Branches are seed configurations of those joints (``seeds`` (B, n - 1) [rad]; by default
-    two mirrored seeds, +-1 rad on every joint). With ``near`` the solver starts there instead,
-    so a search stays on its solution family. Converges to ``tol`` [m] or returns NaN.
+    two mirrored seeds, +-1 rad on every joint, clipped into the limits). With ``near`` the solver
+    starts there instead, so a search stays on its solution family. Converges to ``tol`` [m] or
+    returns NaN (also where the target is only reachable outside the limits). No angle is wrapped.
     """
 
     def __init__(
@@ -160,6 +177,8 @@ class NumericalIK(TargetIK):
     ) -> None:
         super().__init__(arm, target, free_joint=free_joint)
         rest = arm.n - 1
+        if rest < 1:
+            raise InvalidInputError(f"NumericalIK needs at least 2 joints, the arm has {arm.n}")
         default = np.array([np.ones(rest), -np.ones(rest)])
         self.seeds = default if seeds is None else np.asarray(seeds, float).reshape(-1, rest)
         self.n_branches = len(self.seeds)
@@ -167,20 +186,19 @@ class NumericalIK(TargetIK):
         self._kern = Dynamics(arm)
         self._tol = tol
         self._iters = max_iterations
+        self._fixed = np.zeros(arm.n, dtype=bool)
+        self._fixed[free_joint] = True
 
     def _solve(self, r: float, branch: int, near: Array | None) -> Array:
         q = np.empty(self.arm.n)
         q[self.free_joint] = r
         q[self._others] = self.seeds[branch] if near is None else near[self._others]
-        lam = 1e-6
-        for _ in range(self._iters):
-            err = self.target - self._kern.position(q)
-            if np.linalg.norm(err) < self._tol:
-                return _wrap(q)
-            jac = self._kern.jacobian(q)[:, self._others]
-            step = jac.T @ np.linalg.solve(jac @ jac.T + lam * np.eye(len(err)), err)
-            q[self._others] += step
-        return np.full(self.arm.n, np.nan)
+        if not self.bounds[0] <= r <= self.bounds[1]:
+            return np.full(self.arm.n, np.nan)
+        out, ok = _bounded_newton(self._kern, q[None, :], self.target, self.arm.lower_limits,
+                                  self.arm.upper_limits, tol=self._tol, max_iterations=self._iters,
+                                  fixed=self._fixed)
+        return out[0] if ok[0] else np.full(self.arm.n, np.nan)
 
 
 def default_ik(arm: Arm, target: ArrayLike) -> TargetIK:
@@ -207,3 +225,72 @@ def project_to_target(arm: Arm, q: ArrayLike, target: ArrayLike, *, tol: float =
             return qv
         qv += np.linalg.pinv(dyn.jacobian(qv)) @ err
     raise InvalidInputError(f"cannot move {np.rad2deg(q).round(3).tolist()} deg onto the target {p}")
+
+
+def project_within_limits(
+    arm: Arm, q: ArrayLike, target: ArrayLike, *, tol: float = 1e-12, max_iterations: int = 100,
+) -> tuple[Array, NDArray[np.bool_]]:
+    """Move every configuration of ``q`` (K, n) [rad] onto ``target`` (m,) [m] inside the limits.
+
+    Damped least-squares (Newton) steps from each row, clipped into the joint limits with an active
+    set: a joint on a limit that a step would push out is held there. Nothing is wrapped.
+
+    Returns
+    -------
+    q, converged
+        The configurations (K, n) [rad], each within the limits, and (K,) whether the task point
+        is within ``tol`` [m] of the target (rows that are not stay where the solver stopped).
+    """
+    qb = arm.check_q_batch(np.atleast_2d(q))
+    p = as_vector("target", target, arm.m)
+    return _bounded_newton(Dynamics(arm), qb, p, arm.lower_limits, arm.upper_limits, tol=tol,
+                           max_iterations=max_iterations)
+
+
+#: Largest change of any joint in one step of :func:`_bounded_newton`, in [rad] (a trust region
+#: for seeds far from the target).
+_MAX_STEP = 0.4
+
+
+def _bounded_newton(
+    dyn: Dynamics, q: Array, target: Array, lower: Array, upper: Array, *, tol: float,
+    max_iterations: int, fixed: NDArray[np.bool_] | None = None,
+) -> tuple[Array, NDArray[np.bool_]]:
+    """Batched projection onto ``target`` inside [lower, upper]; see :func:`project_within_limits`.
+
+    ``q`` (K, n), trusted; ``fixed`` (n,) joints that never move. The damping is the squared
+    error plus a tiny bias (Levenberg-Marquardt for IK), so the steps are Newton's near the target.
+    """
+    out = np.clip(np.array(q, dtype=float), lower, upper)
+    k, n = out.shape
+    m = target.shape[0]
+    done = np.zeros(k, dtype=bool)
+    movable = np.ones(n, dtype=bool) if fixed is None else ~fixed
+    eye = np.eye(m)
+    for _ in range(max_iterations + 1):
+        act = np.flatnonzero(~done)
+        if act.size == 0:
+            break
+        qa = out[act]
+        err = target - dyn.position(qa).reshape(act.size, m)
+        norm = np.linalg.norm(err, axis=1)
+        hit = norm < tol
+        done[act[hit]] = True
+        if np.all(hit):
+            break
+        act, qa, err, norm = act[~hit], qa[~hit], err[~hit], norm[~hit]
+        jac = dyn.jacobian(qa).reshape(act.size, m, n)
+        free = np.broadcast_to(movable, qa.shape).copy()
+        at_lo, at_hi = qa <= lower, qa >= upper
+        lam = (norm**2 + 1e-10)[:, None, None] * eye
+        for _ in range(n):  # active set: hold the joints a step would push out of the limits
+            jf = jac * free[:, None, :]
+            dq = np.einsum("kmn,km->kn", jf, np.linalg.solve(jf @ jf.transpose(0, 2, 1) + lam, err[..., None])[..., 0])
+            push = free & ((at_lo & (dq < 0)) | (at_hi & (dq > 0)))
+            if not np.any(push):
+                break
+            free &= ~push
+        big = np.max(np.abs(dq), axis=1, initial=0.0)
+        dq *= np.minimum(1.0, _MAX_STEP / np.maximum(big, 1e-300))[:, None]
+        out[act] = np.clip(qa + dq, lower, upper)
+    return out, done

@@ -16,6 +16,17 @@ The deviation angle is sign-free: ``q = arccos |u_max . u_t|`` (computed by
 polished by the same refinement (so the result does not depend on where a search happened to
 stop); the unpolished deviation is kept in the history. Choosing among families needs phase 2
 and is done by the planner.
+
+A third search covers any arm with r = n - m >= 1 redundancy coordinates:
+
+- ``'manifold'`` — many seeded quasi-random configurations projected onto the target inside the
+  joint limits (a sampling of the self-motion manifold), a Levenberg-Marquardt descent of the
+  deviation from the best and most distinct of them in the null-space coordinates, and the
+  converged configurations clustered into families (:mod:`dynshape.planning.self_motion`).
+
+``'auto'`` (the default) is ``'scan'`` where the arm is the planar-3R closed-form case (or an
+``ik`` is given) and ``'manifold'`` otherwise. A task with as many coordinates as the arm has
+joints (r = 0) leaves nothing to search and is refused.
 """
 
 from __future__ import annotations
@@ -31,13 +42,21 @@ from dynshape.analysis import axis_angle
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
-from dynshape.planning.ik import TargetIK, default_ik
+from dynshape.planning import self_motion as sm
+from dynshape.planning.ik import Planar2RIK, TargetIK, default_ik
 from dynshape.validation import as_count, as_positive, as_vector
 
-__all__ = ["METHODS", "HitFamily", "Phase1Result", "SearchHistory", "hitting_configurations"]
+__all__ = [
+    "METHODS",
+    "HitFamily",
+    "Phase1Result",
+    "SearchHistory",
+    "hitting_configurations",
+    "limit_violations",
+]
 
 Array = NDArray[np.float64]
-METHODS = ("scan", "random")
+METHODS = ("scan", "random", "manifold", "auto")
 #: The paper's stopping threshold, 0.001 deg, in [rad].
 DEFAULT_EPS = np.deg2rad(paper.EPS_DEG)
 
@@ -46,9 +65,11 @@ DEFAULT_EPS = np.deg2rad(paper.EPS_DEG)
 class HitFamily:
     """One solution family: a configuration on the target with u_max along the hitting direction.
 
-    Attributes: ``q`` (n,) [rad]; ``parameter`` r [rad]; ``branch``; ``deviation`` [rad] between
-    u_max and u_t; ``ratio`` sigma_1/sigma_2; ``within_limits``; ``found`` how many converged
-    searches ended in this family (1 for the scan).
+    Attributes: ``q`` (n,) [rad]; ``parameter`` r [rad] (NaN for the manifold search, which has
+    no scalar parameter); ``branch`` (the family's index for the manifold search); ``deviation``
+    [rad] between u_max and u_t; ``ratio`` sigma_1/sigma_2; ``within_limits``; ``found`` how many
+    converged searches ended in this family (1 for the scan); ``spread`` the largest joint-space
+    distance [rad] from ``q`` to another converged configuration of the family (0 when alone).
     """
 
     q: Array
@@ -58,6 +79,7 @@ class HitFamily:
     ratio: float
     within_limits: bool
     found: int = 1
+    spread: float = 0.0
 
     def __post_init__(self) -> None:
         if self.q.ndim != 1:
@@ -90,8 +112,12 @@ class SearchHistory:
 class Phase1Result:
     """Phase 1's answer: every family found, the search history, and the effort it took.
 
-    ``families`` sorted by (branch, parameter); ``direction`` u_t (m,); ``iterations`` search
-    steps (each evaluates up to two configurations); ``evaluations`` configurations evaluated.
+    ``method`` the search that ran (``'auto'`` resolved); ``families`` sorted by (branch,
+    parameter), for the manifold search by ``q``; ``direction`` u_t (m,); ``iterations`` search
+    steps (scan/random: each evaluates up to two configurations; manifold: descent steps);
+    ``evaluations`` configurations whose u_max was evaluated; ``redundancy`` r = n - m.
+    The manifold search's history holds every descent (``branch`` its index, ``parameter`` NaN,
+    ``restart`` at each descent's start).
     """
 
     method: str
@@ -101,6 +127,7 @@ class Phase1Result:
     history: SearchHistory
     iterations: int
     evaluations: int
+    redundancy: int = 1
 
 
 class _Objective:
@@ -146,7 +173,7 @@ def hitting_configurations(
     target: ArrayLike,
     direction: ArrayLike,
     *,
-    method: str = "scan",
+    method: str = "auto",
     ik: TargetIK | None = None,
     eps: float = DEFAULT_EPS,
     step_ratio: float = 1.0 / 25.0,
@@ -154,13 +181,16 @@ def hitting_configurations(
     runs: int = 8,
     grid_step: float = np.deg2rad(0.5),
     seed: int | np.random.Generator = 0,
+    samples: int = 128,
+    starts: int = 8,
+    family_radius: float = 0.5,
 ) -> Phase1Result:
     """Find the hitting configurations of ``arm`` at ``target`` (m,) [m] for ``direction`` (m,).
 
     Parameters
     ----------
     method
-        ``'scan'`` or ``'random'`` (see the module docs).
+        ``'scan'``, ``'random'``, ``'manifold'`` or ``'auto'`` (see the module docs).
     ik
         The redundancy parametrisation; default :func:`~dynshape.planning.ik.default_ik`.
     eps
@@ -175,14 +205,23 @@ def hitting_configurations(
         Scan: grid spacing of ``r`` in [rad]; both methods polish a solution within this
         distance of where the search stopped.
     seed
-        Random search: seed or ``np.random.Generator``.
+        Random and manifold search: seed or ``np.random.Generator``.
+    samples
+        Manifold search: quasi-random configurations projected onto the target.
+    starts
+        Manifold search: descents, from the best-aligned samples at least ``family_radius``
+        apart.
+    family_radius
+        Manifold search: configurations closer than this [rad] in joint space (continuous
+        joints modulo 2 pi) belong to one family (single linkage).
 
     Raises
     ------
     InvalidInputError
         Unknown ``method`` or bad numbers.
     InfeasibleError
-        No configuration within ``eps`` (within the iteration cap for the random search).
+        No redundancy (n == m); no configuration within ``eps`` (within the iteration cap for the
+        random search); no configuration on the target within the joint limits (manifold).
     """
     if method not in METHODS:
         raise InvalidInputError(f"unknown phase-1 method '{method}'; choose one of {', '.join(METHODS)}")
@@ -192,6 +231,23 @@ def hitting_configurations(
         raise InvalidInputError("`direction` must be non-zero")
     u_t = d / np.linalg.norm(d)
     eps = as_positive("eps", eps)
+    if arm.n == arm.m:
+        axes = "".join("xyz"[a] for a in arm.task_axes)
+        raise InfeasibleError(
+            f"the task of {arm.m} coordinates ({axes}) leaves no redundancy on a {arm.n}-joint arm: "
+            "its configurations at the target are isolated, so phase 1 cannot turn u_max toward the "
+            "hitting direction; a task of fewer axes (`task_axes`, e.g. "
+            f"{tuple(arm.task_axes[: arm.m - 1])}) would leave {arm.n - arm.m + 1} redundancy "
+            "coordinate(s)"
+        )
+    if method == "auto":
+        method = "scan" if ik is not None or isinstance(default_ik(arm, p_h), Planar2RIK) else "manifold"
+    if method == "manifold":
+        if ik is not None:
+            raise InvalidInputError("`ik` applies to the 'scan' and 'random' methods only")
+        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        return _manifold(arm, p_h, u_t, eps, rng, as_count("samples", samples),
+                         as_count("starts", starts), as_positive("family_radius", family_radius))
     obj = _Objective(arm, default_ik(arm, p_h) if ik is None else ik, u_t)
     if method == "scan":
         found, hist, iters = _scan(obj, as_positive("grid_step", grid_step), eps)
@@ -210,7 +266,7 @@ def hitting_configurations(
             f"is within {np.rad2deg(eps):g} deg of the direction {np.round(u_t, 4).tolist()} "
             f"{where} (best deviation {np.rad2deg(np.min(hist.deviation, initial=np.inf)):.3g} deg)"
         )
-    return Phase1Result(method, p_h, u_t, families, hist, iters, obj.count)
+    return Phase1Result(method, p_h, u_t, families, hist, iters, obj.count, arm.n - arm.m)
 
 
 class _Recorder:
@@ -301,3 +357,83 @@ def _families(arm: Arm, obj: _Objective, found: list) -> tuple[HitFamily, ...]:
         out.append(HitFamily(q=q, parameter=float(r), branch=int(b), deviation=float(dev),
                              ratio=ratio, within_limits=arm.within_limits(q)))
     return tuple(out)
+
+
+def _manifold(
+    arm: Arm, p_h: Array, u_t: Array, eps: float, rng: np.random.Generator, samples: int,
+    starts: int, radius: float,
+) -> Phase1Result:
+    """The ``'manifold'`` search (module docs); ``rng`` draws the Sobol scramble."""
+    dyn = Dynamics(arm)
+    dev = sm.Deviation(dyn, u_t)
+    cont = sm.continuous_joints(arm)
+    seeds = sm.sample_self_motion(arm, dyn, p_h, samples, rng)
+    if seeds.shape[0] == 0:
+        raise InfeasibleError(
+            f"phase 1 found no configuration with the task point on {np.round(p_h, 4).tolist()} m "
+            f"within the joint limits ({samples} seeds projected onto it)"
+        )
+    _, seed_dev, _ = dev(seeds)
+    picked: list[int] = []
+    for i in np.argsort(seed_dev, kind="stable"):
+        if all(sm.joint_distance(seeds[i], seeds[j], cont) >= radius for j in picked):
+            picked.append(int(i))
+            if len(picked) == starts:
+                break
+    tol = 1e-3 * np.sin(eps)
+    runs = [sm.descend(arm, dyn, dev, seeds[i], p_h, tol=tol, polish=False) for i in picked]
+    # Gauss-Newton stalls above zero where the minimum is not a zero: polish those that eps
+    # accepts (the others only bound the best deviation from above, for the error)
+    for k in [k for k, r in enumerate(runs) if tol <= np.sin(r.deviation[-1]) and r.deviation[-1] < eps]:
+        runs[k] = sm.polish_minimum(arm, dyn, dev, runs[k], p_h)
+    ends = np.array([r.q[-1] for r in runs])
+    ends = np.where(cont, (ends + np.pi) % (2.0 * np.pi) - np.pi, ends)
+    end_dev = np.array([r.deviation[-1] for r in runs])
+    hist = SearchHistory(
+        parameter=np.full(sum(r.q.shape[0] for r in runs), np.nan),
+        branch=np.concatenate([np.full(r.q.shape[0], k, dtype=np.int64) for k, r in enumerate(runs)]),
+        q=np.vstack([r.q for r in runs]), deviation=np.concatenate([r.deviation for r in runs]),
+        u_max=np.vstack([r.u_max for r in runs]),
+        restart=np.concatenate([np.arange(r.q.shape[0]) == 0 for r in runs]),
+    )
+    iters = int(sum(r.q.shape[0] - 1 for r in runs))
+    good = np.flatnonzero(end_dev < eps)
+    if good.size == 0:
+        best = int(np.argmin(end_dev))
+        raise InfeasibleError(
+            f"phase 1 found no configuration at target {np.round(p_h, 4).tolist()} m whose u_max is "
+            f"within {np.rad2deg(eps):g} deg of the direction {np.round(u_t, 4).tolist()} on the "
+            f"{arm.n - arm.m}-dimensional self-motion manifold ({len(runs)} descents from {samples} "
+            f"samples); the best descent ended at a deviation of {np.rad2deg(end_dev[best]):.3g} deg at "
+            f"q = {np.round(np.rad2deg(ends[best]), 2).tolist()} deg (a larger `eps` would accept it)"
+        )
+    labels = sm.cluster(ends[good], radius, cont)
+    families = []
+    for lab in range(int(labels.max()) + 1):
+        members = good[labels == lab]
+        rep = int(members[np.argmin(end_dev[members])])
+        spread = float(np.max(sm.joint_distance(ends[members], ends[rep], cont)))
+        _, ratio = dyn.u_max(ends[rep])
+        families.append((ends[rep], float(end_dev[rep]), float(ratio), members.size, spread))
+    families.sort(key=lambda f: tuple(f[0]))
+    out = tuple(
+        HitFamily(q=q, parameter=float("nan"), branch=k, deviation=d, ratio=ratio,
+                  within_limits=arm.within_limits(q), found=int(count), spread=spread)
+        for k, (q, d, ratio, count, spread) in enumerate(families)
+    )
+    return Phase1Result("manifold", p_h, u_t, out, hist, iters, dev.count, arm.n - arm.m)
+
+
+def limit_violations(arm: Arm, q: ArrayLike) -> list[str]:
+    """Each joint of ``q`` (n,) [rad] outside its limits, described: name, angle and excess in deg."""
+    qv = np.asarray(q, dtype=float)
+    out = []
+    for j, name in enumerate(arm.joint_names):
+        lo, hi = arm.lower_limits[j], arm.upper_limits[j]
+        if qv[j] < lo - 1e-9:
+            out.append(f"{name} at {np.rad2deg(qv[j]):.2f} deg is {np.rad2deg(lo - qv[j]):.2f} deg "
+                       f"below its lower limit {np.rad2deg(lo):.2f} deg")
+        elif qv[j] > hi + 1e-9:
+            out.append(f"{name} at {np.rad2deg(qv[j]):.2f} deg is {np.rad2deg(qv[j] - hi):.2f} deg "
+                       f"above its upper limit {np.rad2deg(hi):.2f} deg")
+    return out
