@@ -77,7 +77,9 @@ class TargetIK(ABC):
         """Configurations (K, n) [rad] at the parameters ``r`` (K,) [rad] on ``branch``, in order.
 
         Each solve starts near the previous finite answer (the way a search walks a family);
-        rows out of reach are all-NaN. Subclasses with a closed form may override it vectorised.
+        a second pass walks back from each finite answer into the unsolved rows before it (a
+        family that the branch's seed reaches only further on). Rows out of reach are all-NaN.
+        Subclasses with a closed form may override it vectorised.
         """
         if not 0 <= branch < self.n_branches:
             raise InvalidInputError(f"`branch` must be in 0..{self.n_branches - 1}, got {branch}")
@@ -87,6 +89,13 @@ class TargetIK(ABC):
         for i, ri in enumerate(rs):
             out[i] = self._solve(float(ri), int(branch), near)
             near = out[i] if np.all(np.isfinite(out[i])) else None
+        near = None
+        for i in range(rs.size - 1, -1, -1):
+            if np.all(np.isfinite(out[i])):
+                near = out[i]
+            elif near is not None:
+                out[i] = self._solve(float(rs[i]), int(branch), near)
+                near = out[i] if np.all(np.isfinite(out[i])) else None
         return out
 
     @abstractmethod

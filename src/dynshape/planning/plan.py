@@ -23,7 +23,7 @@ from dynshape.model import Arm
 from dynshape.nominal import DEFAULT_CONTROL_PERIOD, NominalTorque, nominal_torque
 from dynshape.planning.braking import braking_motion
 from dynshape.planning.ik import TargetIK
-from dynshape.planning.phase1 import hitting_configurations
+from dynshape.planning.phase1 import hitting_configurations, limit_violations
 from dynshape.planning.phase2 import reference_path
 from dynshape.planning.phase3 import swing_trajectory
 from dynshape.planning.result import HittingPlan, PlanDetails
@@ -49,7 +49,7 @@ def plan_hit(
     target: ArrayLike,
     velocity: ArrayLike,
     *,
-    method: str = "scan",
+    method: str = "auto",
     seed: int | np.random.Generator = 0,
     k: str | float | ArrayLike = "auto",
     control_period: float = DEFAULT_CONTROL_PERIOD,
@@ -62,7 +62,9 @@ def plan_hit(
 ) -> HittingPlan:
     """Plan the hit of ``target`` (m,) [m] with task velocity ``velocity`` (m,) [m/s].
 
-    ``method`` is phase 1's search (``'scan'`` or ``'random'``, with ``seed``); ``k`` is eq. (6)'s
+    ``method`` is phase 1's search (``'auto'``, ``'scan'``, ``'random'`` or ``'manifold'``, with
+    ``seed``; ``'auto'`` scans the reference arm's closed form and searches the self-motion
+    manifold of any other arm, see :mod:`~dynshape.planning.phase1`); ``k`` is eq. (6)'s
     vector (``'auto'``, a scalar or (n,)); ``ik`` overrides the redundancy parametrisation.
 
     ``objective`` is ``'paper'`` (default: the paper's three phases, u_max along the path; the plan
@@ -97,7 +99,10 @@ def plan_hit(
                                max_distance=settings.max_distance)
              for i, f in enumerate(phase1.families) if f.within_limits}
     if not paths:
-        raise InfeasibleError("every hitting configuration phase 1 found is outside the joint limits")
+        where = "; ".join(f"family {i + 1}: {', '.join(limit_violations(arm, f.q))}"
+                          for i, f in enumerate(phase1.families))
+        raise InfeasibleError(
+            f"every hitting configuration phase 1 found is outside the joint limits ({where})")
     align = np.array([paths[i].mean_alignment if i in paths else np.nan
                       for i in range(len(phase1.families))])
     chosen = int(np.nanargmin(align))

@@ -391,7 +391,8 @@ def _arrays(plan: HittingPlan) -> dict[str, Any]:
         family_deviation=np.array([f.deviation for f in fam]),
         family_ratio=np.array([f.ratio for f in fam]),
         family_within_limits=np.array([f.within_limits for f in fam]),
-        family_found=np.array([f.found for f in fam]), family_alignment=d.family_alignment,
+        family_found=np.array([f.found for f in fam]), family_spread=np.array([f.spread for f in fam]),
+        phase1_redundancy=np.array(d.phase1.redundancy), family_alignment=d.family_alignment,
         family_chosen=np.array(d.chosen),
         reference_stop_reason=np.array(d.reference.stop_reason),
         via_q=d.swing.via_q, via_times=d.swing.via_times, via_distance=d.swing.via_distance,
@@ -430,22 +431,27 @@ class _Lazy:
 
 #: Detail arrays that hold NaN where a value is undefined (alignment outside the joint limits, ...).
 _MAY_BE_NAN = frozenset({"family_alignment", "family_ratio", "family_deviation", "reference_alignment",
-                         "history_deviation", "history_u_max", "seconds", "robust_history"})
+                         "history_deviation", "history_u_max", "seconds", "robust_history",
+                         "family_parameter", "history_parameter"})  # NaN: the manifold search
 
 
 def _details(reader: _NpzReader) -> PlanDetails:
     a = _Lazy(reader)
+    count = len(a["family_q"])
+    spread = a["family_spread"] if reader.has("family_spread") else np.zeros(count)  # older files
     fam = tuple(
         HitFamily(q=a["family_q"][i], parameter=float(a["family_parameter"][i]),
                   branch=int(a["family_branch"][i]), deviation=float(a["family_deviation"][i]),
                   ratio=float(a["family_ratio"][i]), within_limits=bool(a["family_within_limits"][i]),
-                  found=int(a["family_found"][i]))
-        for i in range(len(a["family_q"]))
+                  found=int(a["family_found"][i]), spread=float(spread[i]))
+        for i in range(count)
     )
     hist = SearchHistory(**{n: a[f"history_{n}"] for n in _HISTORY})
     p1 = Phase1Result(method=str(a["phase1_method"]), target=a["phase1_target"],
                       direction=a["phase1_direction"], families=fam, history=hist,
-                      iterations=int(a["phase1_counts"][0]), evaluations=int(a["phase1_counts"][1]))
+                      iterations=int(a["phase1_counts"][0]), evaluations=int(a["phase1_counts"][1]),
+                      redundancy=int(a["phase1_redundancy"]) if reader.has("phase1_redundancy")
+                      else a["family_q"].shape[1] - a["phase1_target"].shape[0])
     ref = ReferencePath(stop_reason=str(a["reference_stop_reason"]),
                         **{n: a[f"reference_{n}"] for n in _REFERENCE})
     n = a["via_q"].shape[1]
