@@ -152,7 +152,7 @@ def test_minimum_above_zero_is_a_true_local_minimum(ur5_4):
     arm = ur5_4
     target = arm.position(np.array([0.0, -1.5, 2.0, -0.5]))
     u_t = np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
-    with pytest.raises(ds.InfeasibleError, match="1-dimensional self-motion manifold.*a larger `eps`"):
+    with pytest.raises(ds.InfeasibleError, match=r"1-dimensional self-motion manifold.*a larger `eps`"):
         hitting_configurations(arm, target, u_t, starts=3)
     res = hitting_configurations(arm, target, u_t, eps=np.deg2rad(89.0), starts=3)
     dyn = Dynamics(arm)
@@ -180,7 +180,7 @@ def test_unlimited_joints_are_sampled_in_a_two_pi_window_and_compared_modulo_two
 
 
 def test_plan_names_the_joint_outside_its_limits():
-    from dynshape.planning.phase1 import limit_violations
+    from dynshape.planning.ik import limit_violations
 
     arm = arms.reference()
     q = np.deg2rad([10.0, 170.0, -20.0])

@@ -11,7 +11,14 @@ builds the ``fig3``, ``baseline`` and ``hit-config-only`` trajectories of DESIGN
 
 from dynshape.planning.braking import braking_motion
 from dynshape.planning.comparison import COMPARISONS, comparison_plan, fig3_trajectory
-from dynshape.planning.ik import NumericalIK, Planar2RIK, TargetIK, default_ik, project_to_target
+from dynshape.planning.ik import (
+    NumericalIK,
+    Planar2RIK,
+    TargetIK,
+    default_ik,
+    project_to_target,
+    project_within_limits,
+)
 from dynshape.planning.phase1 import HitFamily, Phase1Result, SearchHistory, hitting_configurations
 from dynshape.planning.phase2 import ReferencePath, reference_path
 from dynshape.planning.phase3 import SwingTrajectory, hitting_joint_velocity, swing_trajectory
@@ -51,6 +58,7 @@ __all__ = [
     "plan_from_trajectory",
     "plan_hit",
     "project_to_target",
+    "project_within_limits",
     "reference_path",
     "swing_trajectory",
     "verify_plan",

@@ -42,6 +42,7 @@ __all__ = [
     "Planar2RIK",
     "TargetIK",
     "default_ik",
+    "limit_violations",
     "project_to_target",
     "project_within_limits",
 ]
@@ -294,7 +295,8 @@ def _bounded_newton(
         lam = (norm**2 + 1e-10)[:, None, None] * eye
         for _ in range(n):  # active set: hold the joints a step would push out of the limits
             jf = jac * free[:, None, :]
-            dq = np.einsum("kmn,km->kn", jf, np.linalg.solve(jf @ jf.transpose(0, 2, 1) + lam, err[..., None])[..., 0])
+            rhs = np.linalg.solve(jf @ jf.transpose(0, 2, 1) + lam, err[..., None])[..., 0]
+            dq = np.einsum("kmn,km->kn", jf, rhs)
             push = free & ((at_lo & (dq < 0)) | (at_hi & (dq > 0)))
             if not np.any(push):
                 break
@@ -303,3 +305,18 @@ def _bounded_newton(
         dq *= np.minimum(1.0, _MAX_STEP / np.maximum(big, 1e-300))[:, None]
         out[act] = np.clip(qa + dq, lower, upper)
     return out, done
+
+
+def limit_violations(arm: Arm, q: ArrayLike) -> list[str]:
+    """Each joint of ``q`` (n,) [rad] outside its limits, described: name, angle and excess in deg."""
+    qv = np.asarray(q, dtype=float)
+    out = []
+    for j, name in enumerate(arm.joint_names):
+        lo, hi = arm.lower_limits[j], arm.upper_limits[j]
+        if qv[j] < lo - 1e-9:
+            out.append(f"{name} at {np.rad2deg(qv[j]):.2f} deg is {np.rad2deg(lo - qv[j]):.2f} deg "
+                       f"below its lower limit {np.rad2deg(lo):.2f} deg")
+        elif qv[j] > hi + 1e-9:
+            out.append(f"{name} at {np.rad2deg(qv[j]):.2f} deg is {np.rad2deg(qv[j] - hi):.2f} deg "
+                       f"above its upper limit {np.rad2deg(hi):.2f} deg")
+    return out

@@ -52,7 +52,6 @@ __all__ = [
     "Phase1Result",
     "SearchHistory",
     "hitting_configurations",
-    "limit_violations",
 ]
 
 Array = NDArray[np.float64]
@@ -423,17 +422,3 @@ def _manifold(
     )
     return Phase1Result("manifold", p_h, u_t, out, hist, iters, dev.count, arm.n - arm.m)
 
-
-def limit_violations(arm: Arm, q: ArrayLike) -> list[str]:
-    """Each joint of ``q`` (n,) [rad] outside its limits, described: name, angle and excess in deg."""
-    qv = np.asarray(q, dtype=float)
-    out = []
-    for j, name in enumerate(arm.joint_names):
-        lo, hi = arm.lower_limits[j], arm.upper_limits[j]
-        if qv[j] < lo - 1e-9:
-            out.append(f"{name} at {np.rad2deg(qv[j]):.2f} deg is {np.rad2deg(lo - qv[j]):.2f} deg "
-                       f"below its lower limit {np.rad2deg(lo):.2f} deg")
-        elif qv[j] > hi + 1e-9:
-            out.append(f"{name} at {np.rad2deg(qv[j]):.2f} deg is {np.rad2deg(qv[j] - hi):.2f} deg "
-                       f"above its upper limit {np.rad2deg(hi):.2f} deg")
-    return out

@@ -22,8 +22,8 @@ from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.nominal import DEFAULT_CONTROL_PERIOD, NominalTorque, nominal_torque
 from dynshape.planning.braking import braking_motion
-from dynshape.planning.ik import TargetIK
-from dynshape.planning.phase1 import hitting_configurations, limit_violations
+from dynshape.planning.ik import TargetIK, limit_violations
+from dynshape.planning.phase1 import hitting_configurations
 from dynshape.planning.phase2 import reference_path
 from dynshape.planning.phase3 import swing_trajectory
 from dynshape.planning.result import HittingPlan, PlanDetails
