@@ -232,12 +232,13 @@ def hitting_configurations(
     eps = as_positive("eps", eps)
     if arm.n == arm.m:
         axes = "".join("xyz"[a] for a in arm.task_axes)
+        fewer = (f"a task of fewer axes (`task_axes`, e.g. {tuple(arm.task_axes[: arm.m - 1])}) would "
+                 f"leave {arm.n - arm.m + 1} redundancy coordinate(s)" if arm.m > 1
+                 else "an arm with more joints would")
         raise InfeasibleError(
             f"the task of {arm.m} coordinates ({axes}) leaves no redundancy on a {arm.n}-joint arm: "
             "its configurations at the target are isolated, so phase 1 cannot turn u_max toward the "
-            "hitting direction; a task of fewer axes (`task_axes`, e.g. "
-            f"{tuple(arm.task_axes[: arm.m - 1])}) would leave {arm.n - arm.m + 1} redundancy "
-            "coordinate(s)"
+            f"hitting direction; {fewer}"
         )
     if method == "auto":
         method = "scan" if ik is not None or isinstance(default_ik(arm, p_h), Planar2RIK) else "manifold"
