@@ -15,7 +15,7 @@ from dynshape.experiments.experiment import (
     coasting_outcome,
     run_experiment,
 )
-from dynshape.experiments.study import ContactCheck, StudyConfig, _mujoco_contact
+from dynshape.experiments.study import ContactCheck, mujoco_contact
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.nominal import NominalTorque
 from dynshape.planning import comparison_plan, plan_hit
@@ -97,7 +97,7 @@ def test_same_seed_same_outcome_and_the_fast_evaluator_agrees_with_mujoco(shaped
     _, b = coasting_outcome(arm, base, geo, noise, mc=mc)
     np.testing.assert_array_equal(a.hit, b.hit)
     assert 0 < a.hits < 40  # the baseline both hits and misses at this noise
-    check: ContactCheck = _mujoco_contact(arm, base, geo, a, StudyConfig(mc=mc))
+    check: ContactCheck = mujoco_contact(arm, base, geo, a, noise, mc)
     assert check.agreement >= 0.95
     both = check.fast_hit & check.mujoco_hit
     assert np.median(np.rad2deg(np.abs(check.fast_angle[both] - check.mujoco_angle[both]))) < 2.0
