@@ -153,9 +153,11 @@ _RACER = textwrap.dedent("""
     from dynshape.fileio import atomic_folder
 
     def run():
+        sync = Path(sys.argv[3])
         with atomic_folder(sys.argv[1]) as tmp:
             (tmp / "who").write_text(sys.argv[2])
-            while time.time() < float(sys.argv[3]):
+            (sync / f"ready-{sys.argv[2]}").touch()  # inside the block: the checks have passed
+            while not (sync / "go").exists():
                 time.sleep(0.01)
         return 0
 
@@ -164,11 +166,19 @@ _RACER = textwrap.dedent("""
 
 
 def test_two_concurrent_writers_exactly_one_wins(tmp_path):
-    out = tmp_path / "same"
-    go = time.time() + 3.0  # both are inside the block (checks passed) before either commits
+    """Both writers pass their checks before either commits (a barrier, not a clock: an import can
+    take seconds on a loaded machine); exactly one report lands, the other run says why."""
+    work, sync = tmp_path / "work", tmp_path / "sync"
+    work.mkdir()
+    sync.mkdir()
+    out = work / "same"
     env = {**os.environ, "PYTHONPATH": SRC}
-    procs = [subprocess.Popen([sys.executable, "-c", _RACER, str(out), name, str(go)], env=env,
+    procs = [subprocess.Popen([sys.executable, "-c", _RACER, str(out), name, str(sync)], env=env,
                               stderr=subprocess.PIPE, text=True) for name in ("a", "b")]
+    deadline = time.time() + 120
+    while time.time() < deadline and not all((sync / f"ready-{n}").exists() for n in "ab"):
+        time.sleep(0.02)
+    (sync / "go").touch()
     results = [(p.wait(timeout=60), p.stderr.read()) for p in procs]
     codes = sorted(rc for rc, _ in results)
     assert codes == [0, 2], results
@@ -176,7 +186,7 @@ def test_two_concurrent_writers_exactly_one_wins(tmp_path):
     assert loser.count("\n") == 1 and "appeared while this run was writing" in loser
     winner = "ab"[[rc for rc, _ in results].index(0)]
     assert (out / "who").read_text() == winner
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["same"]
+    assert sorted(p.name for p in work.iterdir()) == ["same"]
 
 
 _SLOW = textwrap.dedent("""

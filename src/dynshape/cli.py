@@ -154,8 +154,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
         "joints": [
             {
                 "name": name,
-                "lower_deg": float(np.rad2deg(lo)),
-                "upper_deg": float(np.rad2deg(hi)),
+                "lower_deg": float(np.rad2deg(lo)) if np.isfinite(lo) else None,  # None: unbounded
+                "upper_deg": float(np.rad2deg(hi)) if np.isfinite(hi) else None,
                 "torque_limit": float(tl),
                 "mass": lp.mass,
                 "com": lp.com.tolist(),
@@ -175,7 +175,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
         f"{'offset [m]':>24}{'COM [m]':>24}",
     ]
     for j in payload["joints"]:
-        lim = f"{j['lower_deg']:.1f} .. {j['upper_deg']:.1f}"
+        lim = ("continuous" if j["lower_deg"] is None or j["upper_deg"] is None
+               else f"{j['lower_deg']:.1f} .. {j['upper_deg']:.1f}")
         lines.append(
             f"{j['name']:<22}{lim:>22}{j['torque_limit']:>14.2f}{j['mass']:>11.3f}"
             f"{_fmt(np.array(j['offset']), 3):>24}{_fmt(np.array(j['com']), 3):>24}"
@@ -293,8 +294,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
         extra["noise"] = _noise_from_args(args, arm.n, default=(NOISE_VARIANCE[0],))
         if args.bat_width is not None or args.ball_diameter is not None:  # sizes; mounted per candidate
-            middle = (arm.lower_limits + arm.upper_limits) / 2
-            extra["geometry"] = bat_and_ball(arm, middle, velocity, target=target, **_bat_sizes(args))
+            extra["geometry"] = bat_and_ball(arm, arm.range_middle, velocity, target=target, **_bat_sizes(args))
     plan = plan_hit(arm, target, velocity, method=args.method, seed=args.seed,
                     k=_parse_k(args.k), objective=args.objective, **extra)
     check = plan.verify(arm)
@@ -706,8 +706,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plan", help="plan a shaped hit and write it as NPZ (and CSV)")
     _add_task_args(p)
-    p.add_argument("--method", choices=("scan", "random"), default="scan",
-                   help="phase-1 search (default: scan)")
+    p.add_argument("--method", choices=("auto", "scan", "random", "manifold"), default="auto",
+                   help="phase-1 search (default auto: the paper's scan on a planar 3R arm, else the "
+                        "search over the self-motion manifold)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random search (default 0)")
     p.add_argument("--k", default="auto", metavar="auto|VALUE",
                    help="null-space vector of eq. (6): 'auto' or a number k (k * ones)")

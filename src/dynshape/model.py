@@ -397,6 +397,13 @@ class Arm:
             raise InvalidInputError(f"`{name}` must have |q| <= {MAX_ABS_Q:g} per joint")
         return qb
 
+    @property
+    def range_middle(self) -> Vector:
+        """The middle of every joint range (n,) [rad or m]; 0 for an unbounded (continuous) joint."""
+        lo, hi = self.lower_limits, self.upper_limits
+        bounded = np.isfinite(lo) & np.isfinite(hi)
+        return np.where(bounded, (np.where(bounded, lo, 0.0) + np.where(bounded, hi, 0.0)) / 2, 0.0)
+
     def within_limits(self, q: ArrayLike, *, tol: float = 1e-9) -> bool:
         """Whether the configuration (n,) or every row of a batch (K, n) is inside the joint limits."""
         qa = np.asarray(q, dtype=float)

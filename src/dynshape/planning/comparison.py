@@ -51,9 +51,7 @@ def baseline_configuration(arm: Arm, target: ArrayLike, *, seeds: ArrayLike | No
 
     dyn = Dynamics(arm)
     p = np.asarray(target, dtype=float)
-    lo, hi = arm.lower_limits, arm.upper_limits
-    bounded = np.isfinite(lo) & np.isfinite(hi)
-    middle = np.where(bounded, (np.where(bounded, lo, 0.0) + np.where(bounded, hi, 0.0)) / 2, 0.0)
+    lo, hi, middle = arm.lower_limits, arm.upper_limits, arm.range_middle
     bounds = [(a if np.isfinite(a) else None, b if np.isfinite(b) else None) for a, b in zip(lo, hi)]
     starts = [middle] + ([] if seeds is None else [arm.check_q(s, "seed") for s in np.atleast_2d(seeds)])
     best: np.ndarray | None = None
