@@ -106,3 +106,24 @@ def test_study_cli_writes_the_report_and_refuses_a_foreign_folder(capsys, tmp_pa
     payload = json.loads(capsys.readouterr().out)
     assert set(payload["results"]) == {"shaped", "baseline", "hit-config-only"}
     assert is_arm_report_folder(out) and (out / "swing.gif").is_file()
+
+
+def test_a_3d_study_on_the_ur5(tmp_path):
+    """A 3-D task on a 6-joint arm under gravity: the plan verifies, the noise-free MuJoCo replay lands
+    on the ball, the compiled engine equals MuJoCo on the same noisy trials, and the paddle's report."""
+    arm = ur5()
+    target = arm.position(np.array([0.0, -1.5, 2.0, -0.5, 0.0, 0.0]))
+    velocity = 1.5 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
+    cfg = ArmStudyConfig(target=tuple(target), velocity=tuple(velocity), mc=MonteCarloSettings(trials=12),
+                         check_trials=4)
+    result = run_arm_study(arm, cfg)
+    s = result.summary()
+    assert result.robust_reason is not None and "planar" in result.robust_reason
+    assert set(s["results"]) == {"shaped", "baseline", "hit-config-only"}
+    assert s["plans"]["shaped"]["verified"]
+    assert result.replay_error < 1e-4
+    for check in s["engine_check"].values():
+        assert check["max_difference_rad"] < 1e-9 or check["flagged_limit_crossings"] > 0
+    assert np.asarray(result.outcomes["shaped"].lateral_offset).shape == (12, 2)  # on the face's two axes
+    out = write_arm_report(result, tmp_path / "ur5")
+    assert (out / "loci.png").stat().st_size > 10_000 and not (out / "swing.gif").exists()

@@ -102,8 +102,9 @@ def comparison_plan(
         raise InvalidInputError(f"unknown comparison '{name}'; choose one of {', '.join(COMPARISONS)}")
     dt = shaped.control_period
     qf = np.deg2rad(FIG3_QF_DEG) if q_final is None else arm.check_q(q_final, "q_final")
-    if qf.size != arm.n:
-        raise InvalidInputError(f"the paper's q_f has 3 joints, the arm has {arm.n}: give `q_final`")
+    if qf.size != arm.n and name != "hit-config-only":
+        raise InvalidInputError(f"the paper's q_f has 3 joints, the arm has {arm.n}: give `q_final` "
+                                "(e.g. baseline_configuration(arm, target))")
     if name == "fig3":
         traj = fig3_trajectory(qf=qf)
         return plan_from_trajectory(arm, traj, name=name, target=arm.position(qf),
