@@ -53,6 +53,7 @@ def run(name: str, trials: int, out: Path | None) -> str:
     if out is not None:
         from dynshape.report.arm_report import write_arm_report
 
+        out.mkdir(parents=True, exist_ok=True)
         write_arm_report(result, out / name, force=True)
     s = result.summary()
     shaped = s["plans"]["shaped"]
@@ -68,10 +69,13 @@ def run(name: str, trials: int, out: Path | None) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("arms", nargs="*", default=list(CASES), choices=list(CASES) + [[]])
+    parser.add_argument("arms", nargs="*", default=list(CASES), help=f"any of {', '.join(CASES)} (default all)")
     parser.add_argument("--trials", type=int, default=1000)
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
+    unknown = sorted(set(args.arms) - set(CASES))
+    if unknown:
+        parser.error(f"unknown arm(s) {', '.join(unknown)}; choose from {', '.join(CASES)}")
     print("| arm | n | r | target, velocity | families | u_max vs path (mean) | verify | MuJoCo replay miss "
           "| engines (max final Δq) | hit rates | study time |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")

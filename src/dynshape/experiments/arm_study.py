@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from dynshape import paper
 from dynshape.analysis import ErrorPrediction, HitPrediction, axis_angle, predict_errors, predict_hit
 from dynshape.analysis.hitting import BatBall, HitOutcome, bat_and_ball
-from dynshape.errors import InvalidInputError
+from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.experiments.experiment import (
     DEFAULT_MONTE_CARLO,
     MonteCarloSettings,
@@ -160,7 +160,8 @@ class ArmStudyResult:
     ``outcomes[name]`` are the fast evaluator's verdicts on the coasting trials of each trajectory;
     ``errors[name]`` the predicted error covariance along its coasting swing; ``predictions[name]``
     the predicted hit (planar tasks only); ``replay_error`` the distance [m] of the noise-free MuJoCo
-    replay's task point from the target at the hit; ``robust_reason`` why ``robust`` is absent.
+    replay's task point from the target at the hit; ``robust_reason`` why ``robust`` is absent;
+    ``skipped[name]`` why a comparison could not be made (e.g. its quintic leaves the joint limits).
     """
 
     config: ArmStudyConfig
@@ -176,6 +177,7 @@ class ArmStudyResult:
     replay_error: float
     engine: str
     robust_reason: str | None = None
+    skipped: dict[str, str] = field(default_factory=dict)
     seconds: dict[str, float] = field(default_factory=dict)
 
     def noise_path_angles(self, name: str) -> tuple[Array, Array, Array]:
@@ -232,6 +234,7 @@ class ArmStudyResult:
             "contact_check": {name: c.summary() for name, c in self.contact.items()},
             "prediction": {name: p.summary() for name, p in self.predictions.items()},
             "robust_reason": self.robust_reason,
+            "skipped": self.skipped,
             "seconds": self.seconds,
         }
         return out
@@ -297,10 +300,18 @@ def run_arm_study(
     sizes = {"bat_width": config.bat_width, "ball_diameter": config.ball_diameter}
     stage("planning the shaped hit and the comparisons")
     shaped = plan_hit(arm, config.target, config.velocity, settings=settings)
-    plans = {"shaped": shaped,
-             "baseline": comparison_plan(arm, "baseline", shaped, settings=settings, q_final=baseline_configuration(
-                 arm, shaped.target, seeds=shaped.q[shaped.hit_index])),
-             "hit-config-only": comparison_plan(arm, "hit-config-only", shaped, settings=settings)}
+    plans = {"shaped": shaped}
+    skipped: dict[str, str] = {}
+    comparisons: dict[str, Callable[[], HittingPlan]] = {
+        "baseline": lambda: comparison_plan(arm, "baseline", shaped, settings=settings, q_final=baseline_configuration(
+            arm, shaped.target, seeds=shaped.q[shaped.hit_index])),
+        "hit-config-only": lambda: comparison_plan(arm, "hit-config-only", shaped, settings=settings),
+    }
+    for name, make in comparisons.items():  # a comparison that cannot be made is reported, not fatal
+        try:
+            plans[name] = make()
+        except (InvalidInputError, InfeasibleError) as exc:
+            skipped[name] = str(exc)
     lap("planning")
     if reason is None:
         stage(f"planning 'robust' for the configured noise (budget {config.robust_budget})")
@@ -342,7 +353,7 @@ def run_arm_study(
     return ArmStudyResult(
         config=config, arm=arm, plans=plans, geometries=geometries, outcomes=outcomes, ensembles=ensembles,
         errors=errors, predictions=predictions, engines=engines, contact=contact, replay_error=replay_error,
-        engine=mc.engine_name, robust_reason=reason, seconds=seconds,
+        engine=mc.engine_name, robust_reason=reason, skipped=skipped, seconds=seconds,
     )
 
 

@@ -153,6 +153,8 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
                      f"{_num(b['std'], '.2f')}° | {_pct(b['within_10'])} | {_pct(pred)} |")
     if result.robust_reason:
         lines += ["", f"'robust' is not planned: {result.robust_reason}."]
+    for name, why in result.skipped.items():
+        lines += ["", f"'{name}' could not be made: {why}."]
     if arm.m == 3:
         lines += ["", "In 3-D the ball direction is the unsigned angle from the desired direction."]
     lines += ["", "## Plans", "",
