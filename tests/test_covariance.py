@@ -103,3 +103,26 @@ def test_bad_inputs_are_named(fig3):
         predict_errors(arm, fig3, ds.GaussianWhiteNoise([4.0] * 3), timestep=3e-4)
     with pytest.raises(ds.InvalidInputError, match="whole number"):
         predict_errors(arm, fig3, ds.GaussianWhiteNoise([4.0] * 3, period=1.5e-3))
+
+
+@pytest.mark.parametrize("name", ["reference", "reference_vertical"])
+def test_compiled_linearisation_equals_pinocchio(name, fig3):
+    """The planar chain's compiled F, G (tangent Newton-Euler) against Pinocchio's ABA derivatives
+    through the same RK4 stages, over a whole motion, and the compiled propagation against NumPy."""
+    arm = arms.ALL_ARMS[name]()
+    nominal = fig3 if name == "reference" else nominal_torque(arm, fig3_trajectory())
+    fast = linearise_steps(arm, nominal, path="planar")
+    ref = linearise_steps(arm, nominal, path="general")
+    np.testing.assert_allclose(fast.x, ref.x, rtol=0, atol=1e-12)
+    for a, b in ((fast.F, ref.F), (fast.G, ref.G)):
+        scale = np.abs(b).max(axis=(1, 2), keepdims=True)
+        assert np.max(np.abs(a - b) / scale) < 1e-9
+    W = np.diag([4.0, 2.0, 1.0]) * 1e-3
+    sigma = np.zeros((2 * arm.n, 2 * arm.n))
+    for s in range(120):
+        sigma = ref.F[s] @ sigma @ ref.F[s].T + ref.G[s] @ W @ ref.G[s].T
+    got = ds.analysis.covariance.propagate(ref, W)[120]
+    np.testing.assert_allclose(got, sigma, rtol=1e-12, atol=1e-12 * np.abs(sigma).max())
+    with pytest.raises(ds.InvalidInputError, match="planar chain"):
+        linearise_steps(arms.ur5(), nominal_torque(arms.ur5(), ds.QuinticTrajectory.from_boundary(
+            np.zeros(6), np.full(6, 0.2), 0.05)), path="planar")

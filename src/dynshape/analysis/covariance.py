@@ -28,8 +28,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from dynshape.analysis._planar_linear import linearise_planar, propagate_white, rollout_planar
 from dynshape.analysis.controllability import axis_angle
 from dynshape.dynamics import Dynamics, canonical_sign
+from dynshape.dynamics.planar import planar_chain
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.noise import GaussianWhiteNoise
@@ -85,7 +87,8 @@ def _steps_per_sample(nominal: NominalTorque, timestep: float | None) -> tuple[f
     return h, int(p)
 
 
-def linearise_steps(arm: Arm, nominal: NominalTorque, *, timestep: float | None = None) -> LinearSteps:
+def linearise_steps(arm: Arm, nominal: NominalTorque, *, timestep: float | None = None,
+                    path: str = "auto") -> LinearSteps:
     """Roll the noise-free RK4 step along ``nominal.tau_hold`` and linearise it (see the module docs).
 
     Parameters
@@ -96,7 +99,14 @@ def linearise_steps(arm: Arm, nominal: NominalTorque, *, timestep: float | None 
         The nominal torque (K samples); the plant starts at its first sample.
     timestep
         Plant step h [s] (default: the control period, as the compiled engine and MuJoCo run it).
+    path
+        ``'auto'`` (default: ``'planar'`` for a planar chain, else ``'general'``), ``'planar'``
+        (the compiled closed forms of :mod:`dynshape.analysis._planar_linear`, a planar chain only)
+        or ``'general'`` (Pinocchio's ABA derivatives, any arm). Both give the same F and G to
+        rounding (about 1e-13 relative).
     """
+    if path not in ("auto", "planar", "general"):
+        raise InvalidInputError(f"unknown path {path!r}; choose one of auto, planar, general")
     if not isinstance(nominal, NominalTorque):
         raise InvalidInputError(f"`nominal` must be a NominalTorque, got {type(nominal).__name__}")
     if nominal.q.shape[1] != arm.n:
@@ -105,6 +115,19 @@ def linearise_steps(arm: Arm, nominal: NominalTorque, *, timestep: float | None 
         raise InvalidInputError("the nominal torque needs at least 2 samples (one control period)")
     h, p = _steps_per_sample(nominal, timestep)
     n, S = arm.n, nominal.n_steps * p
+    chain = planar_chain(arm) if path != "general" else None
+    if path == "planar" and chain is None:
+        raise InvalidInputError("path 'planar' needs a planar chain (revolute joints about z, task x-y)")
+    if chain is not None:  # the compiled closed forms (module docs of _planar_linear)
+        x = np.empty((nominal.t.size, 2 * n))
+        F, G = np.empty((S, 2 * n, 2 * n)), np.empty((S, 2 * n, n))
+        start = np.concatenate([nominal.q[0], nominal.qd[0]]).astype(float)
+        bad = linearise_planar(chain.table, chain.gravity, start, _hold(nominal), h, p, x, F, G)
+        if bad >= 0:
+            raise InvalidInputError(
+                f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + bad * h:g} s"
+            )
+        return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
     model, data = arm.model, arm.model.createData()
     derivs = np.empty((3, S, 4, n, n))  # d qdd / dq, d qdd / dqd, d qdd / dtau at every stage
     x = np.empty((nominal.t.size, 2 * n))
@@ -120,6 +143,10 @@ def linearise_steps(arm: Arm, nominal: NominalTorque, *, timestep: float | None 
             x[(s + 1) // p] = np.concatenate([q, v])
     F, G = _rk4_jacobians(*derivs, h)
     return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
+
+
+def _hold(nominal: NominalTorque) -> Array:
+    return np.ascontiguousarray(nominal.tau_hold, dtype=float)
 
 
 def _rk4_step(model: pin.Model, data: pin.Data, q: Array, v: Array, u: Array, h: float,
@@ -150,8 +177,13 @@ def rollout_from(arm: Arm, nominal: NominalTorque, k0: int, x0: Array, steps: Li
     ``k0`` to sample ``k_end`` (default the last)."""
     n, h, p = arm.n, steps.timestep, steps.steps_per_sample
     last = nominal.n_steps if k_end is None else int(k_end)
-    model, data = arm.model, arm.model.createData()
     out = np.empty((last + 1 - k0, 2 * n))
+    chain = planar_chain(arm)
+    if chain is not None:
+        rollout_planar(chain.table, chain.gravity, np.asarray(x0, dtype=float), _hold(nominal), h, p,
+                       k0 * p, last * p, out)
+        return out
+    model, data = arm.model, arm.model.createData()
     q, v = x0[:n].astype(float), x0[n:].astype(float)
     out[0] = x0
     for s in range(k0 * p, last * p):
@@ -213,13 +245,9 @@ def propagate(steps: LinearSteps, W: Array, hold: int = 1) -> Array:
     out = np.zeros((S // p + 1, n2, n2))
     sigma = np.zeros((n2, n2))
     gw = steps.G @ W  # (S, 2n, n): cov(x_{s+1}, w_s) added by step s
-    if hold == 1:  # a fresh sample every step: Sigma <- F Sigma F^T + G W G^T
-        added = gw @ np.swapaxes(steps.G, 1, 2)
-        for s in range(S):
-            F = steps.F[s]
-            sigma = F @ sigma @ F.T + added[s]
-            if (s + 1) % p == 0:
-                out[(s + 1) // p] = sigma
+    if hold == 1:  # a fresh sample every step: Sigma <- F Sigma F^T + G W G^T (compiled loop)
+        added = np.ascontiguousarray(gw @ np.swapaxes(steps.G, 1, 2))
+        propagate_white(np.ascontiguousarray(steps.F), added, p, out)
     else:
         cross = np.zeros((n2, W.shape[0]))  # cov(x, the held sample)
         for s in range(S):
@@ -293,11 +321,8 @@ def _check_steps(steps: object, arm: Arm, nominal: NominalTorque, h: float) -> N
     same = (steps.x.shape == (nominal.t.size, 2 * n) and abs(steps.timestep - h) <= _RATIO_TOL * h
             and np.array_equal(steps.x[0], start))
     if same:  # and the first control period under this nominal's torque lands where they say
-        model, data = arm.model, arm.model.createData()
-        q, v = start[:n].astype(float), start[n:].astype(float)
-        for _ in range(steps.steps_per_sample):
-            q, v = _rk4_step(model, data, q, v, nominal.tau_hold[0], steps.timestep)
-        same = bool(np.allclose(np.concatenate([q, v]), steps.x[1], rtol=0.0, atol=1e-12))
+        first = rollout_from(arm, nominal, 0, start, steps, 1)[1]
+        same = bool(np.allclose(first, steps.x[1], rtol=0.0, atol=1e-12))
     if not same:
         raise InvalidInputError("`steps` is the linearisation of another nominal or plant step")
 

@@ -1,0 +1,252 @@
+"""The plant's RK4 step and its Jacobians for a planar chain, compiled (the covariance's fast path).
+
+:func:`linearise_planar` rolls the noise-free RK4 step (torque held, the plant's own step) along a
+nominal and returns, for every step, F = df/dx and G = df/dtau chained through the four stages,
+exactly as :func:`dynshape.analysis.covariance._rk4_jacobians` chains Pinocchio's ABA derivatives.
+The forward-dynamics derivatives come from the inverse dynamics: tau_ID(q, q', a(q, q', tau)) = tau,
+so ``da/dq = -M^-1 dtau_ID/dq``, ``da/dq' = -M^-1 dtau_ID/dq'`` (both at fixed a) and
+``da/dtau = M^-1``. ``dtau_ID`` is the forward-mode (tangent) derivative of the planar Newton-Euler
+recursion of :func:`dynshape.dynamics.planar.rnea`, differentiated by hand: exact to rounding,
+unlike finite differences, and one O(n) sweep per direction (2n directions per stage).
+
+:func:`rollout_planar` is the same step without the derivatives. The kernels take trusted float64
+arrays and the planar table of :func:`dynshape.dynamics.planar.planar_chain`; angles [rad], torques
+[N m], the step [s].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from dynshape.dynamics.planar import chol_subst, fd, kin, rnea
+
+__all__ = ["linearise_planar", "propagate_white", "rollout_planar"]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _rnea_tangent(P, g, Org, E, qd, qdd, j, dOrg, dE, T, out):
+    """d tau_ID (n,) along direction j of (q, q') (j < n: q_j, else q'_{j-n}), qdd held fixed;
+    scratch dOrg (n, 2), dE (n, 2), T (5, n)."""
+    n = qd.shape[0]
+    jq = j if j < n else n + 1  # the first joint whose absolute angle moves
+    # tangents of the joint origins and centre-of-mass offsets: d(R v) = d(angle) perp(R v)
+    dOrg[0, 0] = 0.0
+    dOrg[0, 1] = 0.0
+    for i in range(n):
+        if i > 0:
+            dang = 1.0 if i - 1 >= jq else 0.0
+            lx = Org[i, 0] - Org[i - 1, 0]
+            ly = Org[i, 1] - Org[i - 1, 1]
+            dOrg[i, 0] = dOrg[i - 1, 0] - dang * ly
+            dOrg[i, 1] = dOrg[i - 1, 1] + dang * lx
+        dang = 1.0 if i >= jq else 0.0
+        dE[i, 0] = -dang * E[i, 1]
+        dE[i, 1] = dang * E[i, 0]
+    # forward sweep (values and tangents), then the backward one, as in rnea
+    w = 0.0
+    dw = 0.0
+    al = 0.0
+    dax = 0.0
+    day = 0.0
+    fx, fy, dfx, dfy, alpha = T[0], T[1], T[2], T[3], T[4]
+    ax = -g[0]  # the base accelerates against gravity, as in rnea
+    ay = -g[1]
+    for i in range(n):
+        if i > 0:
+            dx = Org[i, 0] - Org[i - 1, 0]
+            dy = Org[i, 1] - Org[i - 1, 1]
+            ddx = dOrg[i, 0] - dOrg[i - 1, 0]
+            ddy = dOrg[i, 1] - dOrg[i - 1, 1]
+            dax += -al * ddy - 2.0 * w * dw * dx - w * w * ddx
+            day += al * ddx - 2.0 * w * dw * dy - w * w * ddy
+            ax += -al * dy - w * w * dx
+            ay += al * dx - w * w * dy
+        w += qd[i]
+        if j - n == i:
+            dw += 1.0
+        al += qdd[i]
+        alpha[i] = al
+        m = P[5, i]
+        fx[i] = m * (ax - al * E[i, 1] - w * w * E[i, 0])
+        fy[i] = m * (ay + al * E[i, 0] - w * w * E[i, 1])
+        dfx[i] = m * (dax - al * dE[i, 1] - 2.0 * w * dw * E[i, 0] - w * w * dE[i, 0])
+        dfy[i] = m * (day + al * dE[i, 0] - 2.0 * w * dw * E[i, 1] - w * w * dE[i, 1])
+    dmom = 0.0
+    sfx = 0.0
+    sfy = 0.0
+    dsfx = 0.0
+    dsfy = 0.0
+    for i in range(n - 1, -1, -1):
+        dmom += dE[i, 0] * fy[i] + E[i, 0] * dfy[i] - dE[i, 1] * fx[i] - E[i, 1] * dfx[i]
+        if i < n - 1:
+            dx = Org[i + 1, 0] - Org[i, 0]
+            dy = Org[i + 1, 1] - Org[i, 1]
+            ddx = dOrg[i + 1, 0] - dOrg[i, 0]
+            ddy = dOrg[i + 1, 1] - dOrg[i, 1]
+            dmom += ddx * sfy + dx * dsfy - ddy * sfx - dy * dsfx
+        sfx += fx[i]
+        sfy += fy[i]
+        dsfx += dfx[i]
+        dsfy += dfy[i]
+        out[i] = dmom
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _stage(P, g, tip, q, v, u, Org, E, M, W, a, jac, A, B, dOrg, dE, T, col):
+    """Acceleration a (n,) at (q, v) under torque u and, if ``jac``, the stage's state
+    matrix A (2n, 2n) = [[0, I], [da/dq, da/dv]] and input matrix B (2n, n) = [[0], [M^-1]]."""
+    n = q.shape[0]
+    kin(P, tip, q, Org, E)
+    fd(P, g, Org, E, v, u, M, W, a)  # leaves the Cholesky factor of M(q) in M
+    if not jac:
+        return
+    for r in range(2 * n):
+        for c in range(2 * n):
+            A[r, c] = 0.0
+    for i in range(n):
+        A[i, n + i] = 1.0
+    for j in range(2 * n):
+        _rnea_tangent(P, g, Org, E, v, a, j, dOrg, dE, T, col)
+        for i in range(n):
+            col[i] = -col[i]
+        chol_subst(M, col)
+        for i in range(n):
+            A[n + i, j] = col[i]
+    for j in range(n):
+        for i in range(n):
+            col[i] = 1.0 if i == j else 0.0
+        chol_subst(M, col)
+        for i in range(n):
+            B[i, j] = 0.0
+            B[n + i, j] = col[i]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _step(P, g, tip, q, v, u, h, F, G, S):
+    """One RK4 step (q, v updated in place); with F (2n, 2n), G (2n, n) not empty also its
+    Jacobians. Returns whether the new state is finite. S: the scratch tuple of :func:`_scratch`."""
+    Org, E, M, W, a, A, B, dOrg, dE, col, qs, vs, acc, vel, kx, ku, T = S
+    n = q.shape[0]
+    n2 = 2 * n
+    jac = F.shape[0] > 0
+    for i in range(n):
+        qs[i] = q[i]
+        vs[i] = v[i]
+    for st in range(4):
+        _stage(P, g, tip, qs, vs, u, Org, E, M, W, a, jac, A[st], B[st], dOrg, dE, T, col)
+        for i in range(n):
+            vel[st, i] = vs[i]
+            acc[st, i] = a[i]
+        if jac:  # kx_st = A_st (I + c kx_{st-1}), ku_st = A_st c ku_{st-1} + B_st
+            c = 0.0 if st == 0 else (h if st == 3 else 0.5 * h)
+            for r in range(n2):
+                for cc in range(n2):
+                    if st == 0:
+                        kx[st, r, cc] = A[st, r, cc]
+                    else:
+                        s = A[st, r, cc]
+                        for k in range(n2):
+                            s += A[st, r, k] * (c * kx[st - 1, k, cc])
+                        kx[st, r, cc] = s
+                for cc in range(n):
+                    s = B[st, r, cc]
+                    if st > 0:
+                        for k in range(n2):
+                            s += A[st, r, k] * (c * ku[st - 1, k, cc])
+                    ku[st, r, cc] = s
+        if st < 3:
+            c = h if st == 2 else 0.5 * h
+            for i in range(n):
+                qs[i] = q[i] + c * vel[st, i]
+                vs[i] = v[i] + c * acc[st, i]
+    h6 = h / 6.0
+    finite = True
+    for i in range(n):
+        q[i] = q[i] + h6 * (vel[0, i] + 2.0 * vel[1, i] + 2.0 * vel[2, i] + vel[3, i])
+        v[i] = v[i] + h6 * (acc[0, i] + 2.0 * acc[1, i] + 2.0 * acc[2, i] + acc[3, i])
+        finite = finite and np.isfinite(q[i]) and np.isfinite(v[i])
+    if jac:
+        for r in range(n2):
+            for cc in range(n2):
+                F[r, cc] = (1.0 if r == cc else 0.0) + h6 * (
+                    kx[0, r, cc] + 2.0 * kx[1, r, cc] + 2.0 * kx[2, r, cc] + kx[3, r, cc])
+            for cc in range(n):
+                G[r, cc] = h6 * (ku[0, r, cc] + 2.0 * ku[1, r, cc] + 2.0 * ku[2, r, cc] + ku[3, r, cc])
+    return finite
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _scratch(n):
+    n2 = 2 * n
+    return (np.empty((n + 1, 2)), np.empty((n, 2)), np.empty((n, n)), np.empty((4, n)), np.empty(n),
+            np.empty((4, n2, n2)), np.empty((4, n2, n)), np.empty((n, 2)), np.empty((n, 2)), np.empty(n),
+            np.empty(n), np.empty(n), np.empty((4, n)), np.empty((4, n)), np.empty((4, n2, n2)),
+            np.empty((4, n2, n)), np.empty((5, n)))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def linearise_planar(P, g, x0, tau_hold, h, p, x, F, G):
+    """Roll S = (K - 1) p RK4 steps from x0 (2n,) under tau_hold (K - 1, n), step s holding
+    tau_hold[s // p]; fill the states x (K, 2n) at every p-th step, F (S, 2n, 2n), G (S, 2n, n).
+    Returns -1, or the first step whose result is not finite."""
+    n = x0.shape[0] // 2
+    tip = np.zeros(3)
+    S = _scratch(n)
+    q = x0[:n].copy()
+    v = x0[n:].copy()
+    x[0] = x0
+    for s in range(F.shape[0]):
+        if not _step(P, g, tip, q, v, tau_hold[s // p], h, F[s], G[s], S):
+            return s
+        if (s + 1) % p == 0:
+            k = (s + 1) // p
+            x[k, :n] = q
+            x[k, n:] = v
+    return -1
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def rollout_planar(P, g, x0, tau_hold, h, p, s0, s1, out):
+    """RK4 steps s0 .. s1 - 1 (s0 a multiple of p) from x0 (2n,); out (1 + (s1 - s0) // p, 2n) gets
+    x0 and the state after every p-th step."""
+    n = x0.shape[0] // 2
+    tip = np.zeros(3)
+    S = _scratch(n)
+    none2 = np.empty((0, 0))
+    q = x0[:n].copy()
+    v = x0[n:].copy()
+    out[0] = x0
+    for s in range(s0, s1):
+        _step(P, g, tip, q, v, tau_hold[s // p], h, none2, none2, S)
+        if (s + 1) % p == 0:
+            k = (s + 1 - s0) // p
+            out[k, :n] = q
+            out[k, n:] = v
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def propagate_white(F, GWGt, p, out):
+    """Sigma_{s+1} = F_s Sigma_s F_s^T + GWGt_s from zero; out (S // p + 1, 2n, 2n) every p-th step."""
+    S, n2, _ = F.shape
+    sigma = np.zeros((n2, n2))
+    fs = np.empty((n2, n2))
+    for r in range(n2):
+        for c in range(n2):
+            out[0, r, c] = 0.0
+    for s in range(S):
+        Fs = F[s]
+        for r in range(n2):
+            for c in range(n2):
+                acc = 0.0
+                for k in range(n2):
+                    acc += Fs[r, k] * sigma[k, c]
+                fs[r, c] = acc
+        for r in range(n2):
+            for c in range(n2):
+                acc = 0.0
+                for k in range(n2):
+                    acc += fs[r, k] * Fs[c, k]
+                sigma[r, c] = acc + GWGt[s, r, c]
+        if (s + 1) % p == 0:
+            out[(s + 1) // p] = sigma
