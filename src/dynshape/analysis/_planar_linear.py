@@ -9,7 +9,9 @@ so ``da/dq = -M^-1 dtau_ID/dq``, ``da/dq' = -M^-1 dtau_ID/dq'`` (both at fixed a
 recursion of :func:`dynshape.dynamics.planar.rnea`, differentiated by hand: exact to rounding,
 unlike finite differences, and one O(n) sweep per direction (2n directions per stage).
 
-:func:`rollout_planar` is the same step without the derivatives. The kernels take trusted float64
+:func:`rollout_planar` is the same step without the derivatives. Beside them, two compiled loops of
+plain linear algebra that serve any arm: :func:`propagate_white` (the covariance recursion) and
+:func:`flow_columns` (the hit prediction's timing regression). The kernels take trusted float64
 arrays and the planar table of :func:`dynshape.dynamics.planar.planar_chain`; angles [rad], torques
 [N m], the step [s].
 """
@@ -21,7 +23,7 @@ from numba import njit
 
 from dynshape.dynamics.planar import chol_subst, fd, kin, rnea
 
-__all__ = ["linearise_planar", "propagate_white", "rollout_planar"]
+__all__ = ["flow_columns", "linearise_planar", "propagate_white", "rollout_planar"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -250,3 +252,47 @@ def propagate_white(F, GWGt, p, out):
                 sigma[r, c] = acc + GWGt[s, r, c]
         if (s + 1) % p == 0:
             out[(s + 1) // p] = sigma
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def flow_columns(F, sigma, p, k_star, c, out):
+    """m_k = cov(x_k, c^T x_{k*}) (K, 2n) from the step Jacobians F (S, 2n, 2n) and the sample
+    covariances sigma (K, 2n, 2n): forward m_{k+1} = Phi_k m_k after k*, backward
+    Sigma_k Phi(k*, k)^T c before it (any arm: plain linear algebra)."""
+    K, n2 = out.shape
+    v = np.empty(n2)
+    w = np.empty(n2)
+    for r in range(n2):
+        acc = 0.0
+        for k in range(n2):
+            acc += sigma[k_star, r, k] * c[k]
+        out[k_star, r] = acc
+    for r in range(n2):
+        v[r] = out[k_star, r]
+    for k in range(k_star, K - 1):
+        for s in range(k * p, (k + 1) * p):
+            for r in range(n2):
+                acc = 0.0
+                for j in range(n2):
+                    acc += F[s, r, j] * v[j]
+                w[r] = acc
+            for r in range(n2):
+                v[r] = w[r]
+        for r in range(n2):
+            out[k + 1, r] = v[r]
+    for r in range(n2):
+        v[r] = c[r]
+    for k in range(k_star - 1, -1, -1):
+        for s in range((k + 1) * p - 1, k * p - 1, -1):
+            for r in range(n2):
+                acc = 0.0
+                for j in range(n2):
+                    acc += F[s, j, r] * v[j]
+                w[r] = acc
+            for r in range(n2):
+                v[r] = w[r]
+        for r in range(n2):
+            acc = 0.0
+            for j in range(n2):
+                acc += sigma[k, r, j] * v[j]
+            out[k, r] = acc

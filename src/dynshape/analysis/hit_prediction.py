@@ -24,6 +24,7 @@ A :class:`HitPrediction` carries a validity verdict and the flags that decided i
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -31,9 +32,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
+from dynshape.analysis._planar_linear import flow_columns
 from dynshape.analysis.controllability import axis_angle
 from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, predict_errors, rollout_from
-from dynshape.analysis.hitting import BatBall, bat_frames, evaluate_hits
+from dynshape.analysis.hitting import BatBall, bat_frames
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
@@ -154,23 +156,23 @@ def _gradients(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Ar
 
 
 def _sample_flow(errors: ErrorPrediction, k_star: int, c: Array) -> Array:
-    """m_k = cov(x_k, c^T x_{k*}) (K, 2n): the linear flow after k*, the cross-covariance before."""
+    """m_k = cov(x_k, c^T x_{k*}) (K, 2n): the linear flow after k*, the cross-covariance before
+    (compiled: :func:`~dynshape.analysis._planar_linear.flow_columns`)."""
     steps = errors.steps
-    p = steps.steps_per_sample
-    K, n2 = errors.state.shape
-    out = np.empty((K, n2))
-    out[k_star] = errors.state_covariance[k_star] @ c
-    for k in range(k_star, K - 1):  # forward: x_{k+1} = F x_k (+ noise independent of x_{k*})
-        v = out[k]
-        for s in range(k * p, (k + 1) * p):
-            v = steps.F[s] @ v
-        out[k + 1] = v
-    psi = c.copy()
-    for k in range(k_star - 1, -1, -1):  # backward: cov(x_k, c^T x_{k*}) = Sigma_k Phi(k*, k)^T c
-        for s in range((k + 1) * p - 1, k * p - 1, -1):
-            psi = steps.F[s].T @ psi
-        out[k] = errors.state_covariance[k] @ psi
+    out = np.empty(errors.state.shape)
+    flow_columns(np.ascontiguousarray(steps.F), np.ascontiguousarray(errors.state_covariance),
+                 steps.steps_per_sample, int(k_star), np.ascontiguousarray(c, dtype=float), out)
     return out
+
+
+@functools.lru_cache(maxsize=8)
+def _hermite(count: int) -> tuple[Array, Array]:
+    """Gauss-Hermite nodes (probabilists') and weights summing to 1, read-only (cached)."""
+    s, w = np.polynomial.hermite_e.hermegauss(count)
+    w = w / w.sum()
+    s.flags.writeable = False
+    w.flags.writeable = False
+    return s, w
 
 
 def predict_hit_from_nominal(
@@ -241,8 +243,7 @@ def predict_hit_from_nominal(
     if not var_d > 0:
         raise InvalidInputError("the noise does not move the bat towards the ball: P_hit is 0 or 1")
     m = _sample_flow(errors, k_star, c) / np.sqrt(var_d)  # (K, 2n): state error per unit s
-    s, w = np.polynomial.hermite_e.hermegauss(count)
-    w = w / w.sum()
+    s, w = _hermite(count)
     q_nodes = q_nom[None] + s[:, None, None] * m[None, :, :n]  # (J, K, n)
     out = _evaluate_near(errors.t, _track(dyn, arm, geometry, q_nodes), geometry)
     offset, t_pass = out.lateral_offset, out.pass_time
@@ -295,7 +296,7 @@ def predict_hit_from_nominal(
         hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,
         timing_mean=t_mean, timing_std=t_std, ball_direction_mean=dir_mean, ball_direction_std=dir_std,
         no_crossing=no_cross, task_covariance_at_hit=task_at_hit, noise_direction_vs_umax=angle_hit,
-        valid=valid, flags=tuple(flags), nodes=s, weights=w, node_offset=np.where(crossed, offset, np.nan),
+        valid=valid, flags=tuple(flags), nodes=s.copy(), weights=w.copy(), node_offset=np.where(crossed, offset, np.nan),
         node_hit_probability=p_node, node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
     )
 
@@ -366,16 +367,41 @@ def predict_hit(
                                     timestep=timestep, steps=steps)
 
 
-def _evaluate_near(t: Array, track: tuple[Array, Array, Array], geometry: BatBall, margin: float = 0.1):
-    """:func:`evaluate_hits` on the samples from the first at which any trial's bat face is within
-    ``margin`` [m] of the ball's plane (one sample earlier): before it no trial can touch the ball or
-    cross its plane."""
+@dataclass(frozen=True)
+class _Pass:
+    """Where each trial's bat front face reaches the ball's plane: offset along the face [m] and
+    time [s], (B,) each, NaN if it never does (the crossing part of a planar HitOutcome)."""
+
+    lateral_offset: Array
+    pass_time: Array
+
+
+def _evaluate_near(t: Array, track: tuple[Array, Array, Array], geometry: BatBall, margin: float = 0.1) -> _Pass:
+    """The crossing of :func:`~dynshape.analysis.hitting.evaluate_hits` (planar: same arithmetic,
+    same numbers; the contact search, which the prediction does not use, is skipped) on the samples
+    from the first at which any trial's bat face is within ``margin`` [m] of the ball's plane (one
+    sample earlier): before it no trial can touch the ball or cross its plane."""
     pos, normal, face = track
     d = np.sum((geometry.target - pos) * normal, axis=-1)  # (B, K) the face's distance to the ball
     near = (np.abs(d) < margin).any(axis=0)
     first = int(np.argmax(near)) if near.any() else pos.shape[1] - 2
     k0 = max(0, min(first - 1, pos.shape[1] - 2))
-    return evaluate_hits(t[k0:], pos[:, k0:], normal[:, k0:], face[:, k0:], geometry)
+    ta = np.asarray(t[k0:], dtype=float)
+    rel = geometry.target[None, None, :] - pos[:, k0:]
+    a = np.sum(rel * face[:, k0:], axis=-1)
+    dn = np.sum(rel * normal[:, k0:], axis=-1)
+    d0, d1 = dn[:, :-1], dn[:, 1:]
+    crossing = (d0 > 0) & (d1 <= 0)
+    passed = crossing.any(axis=1)
+    k_pass = np.argmax(crossing, axis=1)
+    rows = np.arange(pos.shape[0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = d0[rows, k_pass] / (d0[rows, k_pass] - d1[rows, k_pass])
+    frac = np.where(passed, frac, 0.0)
+    a_pass = (1 - frac) * a[rows, k_pass] + frac * a[rows, k_pass + 1]
+    dt = np.diff(ta)
+    return _Pass(lateral_offset=np.where(passed, a_pass, np.nan),
+                 pass_time=np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan))
 
 
 def _mixture(w: Array, mean: Array, var: Array) -> tuple[float, float]:
