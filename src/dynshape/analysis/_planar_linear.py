@@ -142,19 +142,22 @@ def _step(P, g, tip, q, v, u, h, F, G, S):
             acc[st, i] = a[i]
         if jac:  # kx_st = A_st (I + c kx_{st-1}), ku_st = A_st c ku_{st-1} + B_st
             c = 0.0 if st == 0 else (h if st == 3 else 0.5 * h)
+            # A's top rows are [0, I]: only the bottom rows [da/dq, da/dv] need a product
             for r in range(n2):
+                k0 = n + r if r < n else 0
+                k1 = n + r + 1 if r < n else n2
                 for cc in range(n2):
                     if st == 0:
                         kx[st, r, cc] = A[st, r, cc]
                     else:
                         s = A[st, r, cc]
-                        for k in range(n2):
+                        for k in range(k0, k1):
                             s += A[st, r, k] * (c * kx[st - 1, k, cc])
                         kx[st, r, cc] = s
                 for cc in range(n):
                     s = B[st, r, cc]
                     if st > 0:
-                        for k in range(n2):
+                        for k in range(k0, k1):
                             s += A[st, r, k] * (c * ku[st - 1, k, cc])
                     ku[st, r, cc] = s
         if st < 3:
