@@ -54,7 +54,8 @@ def main() -> None:
     geo = bat_and_ball(arm, shaped.q[shaped.hit_index], shaped.hit_velocity, target=shaped.target)
     noise = ds.GaussianWhiteNoise([16.0] * 3, period=1e-4)
     out["predict_hit_ms"] = 1e3 * _best(lambda: predict_hit(arm, shaped, geo, noise), args.repeats)
-    print(f"predict_hit (reference shaped plan, warm, best of {args.repeats}): {out['predict_hit_ms']:.2f} ms")
+    print(f"predict_hit (reference shaped plan, warm, best of {args.repeats}): "
+          f"{out['predict_hit_ms']:.2f} ms")
     robust = ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="hit-probability", noise=noise)  # warm-up
     out["robust_plan_s"] = _best(
         lambda: ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="hit-probability", noise=noise),

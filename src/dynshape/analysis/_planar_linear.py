@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from dynshape.dynamics.planar import chol_subst, fd, kin, rnea
+from dynshape.dynamics.planar import chol_subst, fd, kin
 
 __all__ = ["flow_columns", "linearise_planar", "propagate_white", "rollout_planar"]
 

@@ -296,7 +296,8 @@ def predict_hit_from_nominal(
         hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,
         timing_mean=t_mean, timing_std=t_std, ball_direction_mean=dir_mean, ball_direction_std=dir_std,
         no_crossing=no_cross, task_covariance_at_hit=task_at_hit, noise_direction_vs_umax=angle_hit,
-        valid=valid, flags=tuple(flags), nodes=s.copy(), weights=w.copy(), node_offset=np.where(crossed, offset, np.nan),
+        valid=valid, flags=tuple(flags), nodes=s.copy(), weights=w.copy(),
+        node_offset=np.where(crossed, offset, np.nan),
         node_hit_probability=p_node, node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
     )
 
@@ -376,7 +377,8 @@ class _Pass:
     pass_time: Array
 
 
-def _evaluate_near(t: Array, track: tuple[Array, Array, Array], geometry: BatBall, margin: float = 0.1) -> _Pass:
+def _evaluate_near(t: Array, track: tuple[Array, Array, Array], geometry: BatBall,
+                   margin: float = 0.1) -> _Pass:
     """The crossing of :func:`~dynshape.analysis.hitting.evaluate_hits` (planar: same arithmetic,
     same numbers; the contact search, which the prediction does not use, is skipped) on the samples
     from the first at which any trial's bat face is within ``margin`` [m] of the ball's plane (one
