@@ -33,7 +33,9 @@ __all__ = ["is_arm_report_folder", "render_arm_markdown", "write_arm_report"]
 #: The figures of an arm report: file -> caption.
 CAPTIONS = {
     "loci.png": "The noisy trials at the ball (green hit, red miss): on the task plane for a planar task; "
-                "for a 3-D task, where the bat's face crossed the ball's plane, in the face's coordinates, "
+                "for a 3-D task, where the bat's face first crossed the ball's plane (the evaluator's lateral "
+                "offset; a swing whose face sweeps through that plane far from the ball before it meets it "
+                "shows that early crossing, on the frame when beyond the view), in the face's coordinates, "
                 "with the square inside which the ball is met.",
     "directions.png": "Angle between the path tangent and u_max (eq. 2) and the predicted noise direction "
                       "(the principal axis of the task-error covariance), along each swing up to the hit.",
@@ -95,11 +97,20 @@ def loci_figure(result: ArmStudyResult):
         ax.add_patch(plt.Rectangle((-half, -half), 2 * half, 2 * half, fill=False, color="k", lw=1.2,
                                    label="bat grown by the ball radius"))
         ok = np.all(np.isfinite(ab), axis=1)
+        view = 2.5 * half  # the square and its surroundings; farther crossings sit on the frame as 'x'
+        far = ok & (np.abs(ab) > view).any(axis=1)
+        shown = np.clip(ab, -view, view)
         for sel, colour, label in ((out.hit & ok, "C2", "hit"), (~out.hit & ok, "C3", "miss")):
-            ax.plot(ab[sel, 0], ab[sel, 1], ".", ms=3, color=colour, alpha=0.6, label=f"{label} ({int(sel.sum())})")
+            ax.plot(shown[sel & ~far, 0], shown[sel & ~far, 1], ".", ms=3, color=colour, alpha=0.6,
+                    label=f"{label} ({int(sel.sum())})")
+            ax.plot(shown[sel & far, 0], shown[sel & far, 1], "x", ms=4, color=colour, alpha=0.6)
+        if far.any():
+            ax.plot([], [], "x", color="0.4", label=f"crossed beyond the view ({int(far.sum())})")
         if (~ok).any():
             ax.plot([], [], " ", label=f"never reached the ball's plane ({int((~ok).sum())})")
-        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlim(-1.05 * view, 1.05 * view)
+        ax.set_ylim(-1.05 * view, 1.05 * view)
+        ax.set_aspect("equal")
         plots._finish(ax, "along the face, first axis [mm]", "along the face, second axis [mm]", title)
     fig.suptitle(f"{result.config.mc.trials} noisy swings at the ball")
     return fig
