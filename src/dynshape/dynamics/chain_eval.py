@@ -1,0 +1,407 @@
+"""Compiled kinematics, M, g, G = dg/dq and u_max of a general serial chain, one configuration at a time.
+
+What the planner asks of a non-planar arm (the UR5, the Panda, ...) thousands of times, in one compiled
+call per batch instead of a Python loop over Pinocchio: the task point and Jacobian, the mass matrix
+(composite rigid bodies), the gravity torque and its derivative (closed form, below), and eq. (2)'s
+output matrix N with its top left singular vector (one-sided Jacobi, accurate to rounding).
+
+The chain is one table (:func:`chain_table`), so a call unboxes few arrays: rows 0..n-1 are the joints
+(column 0 the kind, 0 revolute / 1 prismatic; 1-9 the placement rotation in the parent's frame,
+row-major; 10-12 its translation [m]; 13-15 the unit axis in the joint frame; 16 the body mass [kg];
+17-19 its centre of mass [m] and 20-28 its inertia about it [kg m^2], both in the joint frame); row n
+holds gravity (0-2) [m/s^2], the tip joint (3), the tip point in that joint's frame (4-6) [m], the
+number m of task coordinates (7) and their world axes (8-10).
+
+Everything is in the world frame. With h_i = sum_{j>=i} m_j (c_j - o_i) the first moment of the bodies
+after joint i about its origin o_i, C_i their mass and a the gravity vector, a revolute joint holds
+g_i = -z_i . (h_i x a), a prismatic one g_i = -C_i z_i . a; turning joint k rotates bodies k.. about
+z_k through o_k (translating them along z_k if prismatic), which gives G column by column
+(:func:`_gravity`). Not fast-math: results equal Pinocchio's to rounding.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from dynshape.dynamics.chain import ChainParameters
+
+__all__ = ["COLS", "chain_gravity", "chain_kinematics", "chain_mass", "chain_output", "chain_table",
+           "chain_u_max"]
+
+#: Columns of the chain table.
+COLS = 29
+_OPT = {"cache": True, "nogil": True, "error_model": "numpy"}
+
+
+def chain_table(chain: ChainParameters, axes: tuple[int, ...] | list[int]) -> np.ndarray:
+    """The table (n + 1, :data:`COLS`) the kernels read, of ``chain`` with task coordinates ``axes``."""
+    n = chain.mass.size
+    T = np.zeros((n + 1, COLS))
+    T[:n, 0] = chain.kind
+    T[:n, 1:10] = chain.rotation.reshape(n, 9)
+    T[:n, 10:13] = chain.translation
+    T[:n, 13:16] = chain.axis
+    T[:n, 16] = chain.mass
+    T[:n, 17:20] = chain.com
+    T[:n, 20:29] = chain.inertia.reshape(n, 9)
+    T[n, 0:3] = chain.gravity
+    T[n, 3:7] = chain.tip
+    T[n, 7] = len(axes)
+    T[n, 8:8 + len(axes)] = axes
+    return T
+
+
+@njit(**_OPT)
+def _frames(T, q, R, o, z):
+    """World rotation R (n, 3, 3), origin o (n, 3) and axis z (n, 3) of every joint at q (n,)."""
+    n = q.size
+    P = np.eye(3)
+    po = np.zeros(3)
+    A = np.empty((3, 3))
+    for i in range(n):
+        for r in range(3):
+            po_r = po[r]
+            for c in range(3):
+                A[r, c] = P[r, 0] * T[i, 1 + c] + P[r, 1] * T[i, 4 + c] + P[r, 2] * T[i, 7 + c]
+                po_r += P[r, c] * T[i, 10 + c]
+            o[i, r] = po_r
+        x0, x1, x2 = T[i, 13], T[i, 14], T[i, 15]
+        for r in range(3):
+            z[i, r] = A[r, 0] * x0 + A[r, 1] * x1 + A[r, 2] * x2
+        if T[i, 0] == 0.0:
+            s, c = np.sin(q[i]), np.cos(q[i])
+            t = 1.0 - c
+            j00, j01, j02 = t * x0 * x0 + c, t * x0 * x1 - s * x2, t * x0 * x2 + s * x1
+            j10, j11, j12 = t * x0 * x1 + s * x2, t * x1 * x1 + c, t * x1 * x2 - s * x0
+            j20, j21, j22 = t * x0 * x2 - s * x1, t * x1 * x2 + s * x0, t * x2 * x2 + c
+            for r in range(3):
+                a0, a1, a2 = A[r, 0], A[r, 1], A[r, 2]
+                R[i, r, 0] = a0 * j00 + a1 * j10 + a2 * j20
+                R[i, r, 1] = a0 * j01 + a1 * j11 + a2 * j21
+                R[i, r, 2] = a0 * j02 + a1 * j12 + a2 * j22
+        else:
+            for r in range(3):
+                o[i, r] += z[i, r] * q[i]
+                for c in range(3):
+                    R[i, r, c] = A[r, c]
+        P = R[i]
+        po = o[i]
+
+
+@njit(**_OPT)
+def _task(T, R, o, z, p, J):
+    """Task point p (m,) [m] and Jacobian J (m, n) [m/rad] from the frames."""
+    n = R.shape[0]
+    tj = int(T[n, 3])
+    tip = np.empty(3)
+    for r in range(3):
+        tip[r] = o[tj, r] + R[tj, r, 0] * T[n, 4] + R[tj, r, 1] * T[n, 5] + R[tj, r, 2] * T[n, 6]
+    m = int(T[n, 7])
+    for a in range(m):
+        p[a] = tip[int(T[n, 8 + a])]
+    for i in range(n):
+        if i > tj:
+            col = (0.0, 0.0, 0.0)
+        elif T[i, 0] == 0.0:
+            d0, d1, d2 = tip[0] - o[i, 0], tip[1] - o[i, 1], tip[2] - o[i, 2]
+            col = (z[i, 1] * d2 - z[i, 2] * d1, z[i, 2] * d0 - z[i, 0] * d2, z[i, 0] * d1 - z[i, 1] * d0)
+        else:
+            col = (z[i, 0], z[i, 1], z[i, 2])
+        for a in range(m):
+            J[a, i] = col[int(T[n, 8 + a])]
+
+
+@njit(**_OPT)
+def _composite(T, R, o, C, H, I):
+    """Bodies i.. of the chain: mass C (n,) [kg], first moment H (n, 3) [kg m] and inertia I (n, 3, 3)
+    [kg m^2], both about the world origin."""
+    n = R.shape[0]
+    mc, h0, h1, h2 = 0.0, 0.0, 0.0, 0.0
+    S = np.zeros((3, 3))
+    B = np.empty((3, 3))
+    x = np.empty(3)
+    for i in range(n - 1, -1, -1):
+        m = T[i, 16]
+        for r in range(3):
+            x[r] = o[i, r] + R[i, r, 0] * T[i, 17] + R[i, r, 1] * T[i, 18] + R[i, r, 2] * T[i, 19]
+            for k in range(3):
+                B[r, k] = R[i, r, 0] * T[i, 20 + k] + R[i, r, 1] * T[i, 23 + k] + R[i, r, 2] * T[i, 26 + k]
+        mc += m
+        C[i] = mc
+        h0, h1, h2 = h0 + m * x[0], h1 + m * x[1], h2 + m * x[2]
+        H[i, 0], H[i, 1], H[i, 2] = h0, h1, h2
+        xx = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
+        for r in range(3):
+            for k in range(3):
+                S[r, k] += B[r, 0] * R[i, k, 0] + B[r, 1] * R[i, k, 1] + B[r, 2] * R[i, k, 2] - m * x[r] * x[k]
+            S[r, r] += m * xx
+        for r in range(3):
+            for k in range(3):
+                I[i, r, k] = S[r, k]
+
+
+@njit(**_OPT)
+def _mass(T, o, z, C, H, I, M):
+    """M (n, n) [kg m^2] by composite rigid bodies: M_ij = S_i . (momentum of bodies j.. under unit q_j')."""
+    n = o.shape[0]
+    for j in range(n):
+        zj = (z[j, 0], z[j, 1], z[j, 2])
+        if T[j, 0] == 0.0:  # twist (w, v0) = (z, o x z) at the world origin
+            w = zj
+            v = (o[j, 1] * zj[2] - o[j, 2] * zj[1], o[j, 2] * zj[0] - o[j, 0] * zj[2],
+                 o[j, 0] * zj[1] - o[j, 1] * zj[0])
+        else:
+            w = (0.0, 0.0, 0.0)
+            v = zj
+        c, h0, h1, h2 = C[j], H[j, 0], H[j, 1], H[j, 2]
+        # p = C v + w x h, L = I w + h x v (momentum and angular momentum about the origin)
+        p0 = c * v[0] + w[1] * h2 - w[2] * h1
+        p1 = c * v[1] + w[2] * h0 - w[0] * h2
+        p2 = c * v[2] + w[0] * h1 - w[1] * h0
+        L0 = I[j, 0, 0] * w[0] + I[j, 0, 1] * w[1] + I[j, 0, 2] * w[2] + h1 * v[2] - h2 * v[1]
+        L1 = I[j, 1, 0] * w[0] + I[j, 1, 1] * w[1] + I[j, 1, 2] * w[2] + h2 * v[0] - h0 * v[2]
+        L2 = I[j, 2, 0] * w[0] + I[j, 2, 1] * w[1] + I[j, 2, 2] * w[2] + h0 * v[1] - h1 * v[0]
+        for i in range(j + 1):
+            y0, y1, y2 = z[i, 0], z[i, 1], z[i, 2]
+            if T[i, 0] == 0.0:
+                u0 = o[i, 1] * y2 - o[i, 2] * y1
+                u1 = o[i, 2] * y0 - o[i, 0] * y2
+                u2 = o[i, 0] * y1 - o[i, 1] * y0
+                e = y0 * L0 + y1 * L1 + y2 * L2 + u0 * p0 + u1 * p1 + u2 * p2
+            else:
+                e = y0 * p0 + y1 * p1 + y2 * p2
+            M[i, j] = e
+            M[j, i] = e
+
+
+@njit(**_OPT)
+def _gravity(T, o, z, C, H, g, G):
+    """g (n,) [N m] and G = dg/dq (n, n) [N m/rad] (the module's closed form)."""
+    n = o.shape[0]
+    a0, a1, a2 = T[n, 0], T[n, 1], T[n, 2]
+    h = np.empty((n, 3))  # first moment of bodies i.. about o_i
+    for i in range(n):
+        for r in range(3):
+            h[i, r] = H[i, r] - C[i] * o[i, r]
+    for i in range(n):
+        z0, z1, z2 = z[i, 0], z[i, 1], z[i, 2]
+        rev_i = T[i, 0] == 0.0
+        if rev_i:  # -z . (h x a)
+            g[i] = -(z0 * (h[i, 1] * a2 - h[i, 2] * a1) + z1 * (h[i, 2] * a0 - h[i, 0] * a2)
+                     + z2 * (h[i, 0] * a1 - h[i, 1] * a0))
+        else:
+            g[i] = -C[i] * (z0 * a0 + z1 * a1 + z2 * a2)
+        for k in range(n):
+            k0, k1, k2 = z[k, 0], z[k, 1], z[k, 2]
+            rev_k = T[k, 0] == 0.0
+            val = 0.0
+            if k <= i and rev_k:
+                if rev_i:  # z_i . (h_i x (z_k x a))
+                    b0, b1, b2 = k1 * a2 - k2 * a1, k2 * a0 - k0 * a2, k0 * a1 - k1 * a0
+                    val = (z0 * (h[i, 1] * b2 - h[i, 2] * b1) + z1 * (h[i, 2] * b0 - h[i, 0] * b2)
+                           + z2 * (h[i, 0] * b1 - h[i, 1] * b0))
+                else:  # -C_i (z_k x z_i) . a
+                    val = -C[i] * ((k1 * z2 - k2 * z1) * a0 + (k2 * z0 - k0 * z2) * a1
+                                   + (k0 * z1 - k1 * z0) * a2)
+            elif k > i and rev_i:
+                if rev_k:  # d = z_k x h_k
+                    d0 = k1 * h[k, 2] - k2 * h[k, 1]
+                    d1 = k2 * h[k, 0] - k0 * h[k, 2]
+                    d2 = k0 * h[k, 1] - k1 * h[k, 0]
+                else:  # d = C_k z_k
+                    d0, d1, d2 = C[k] * k0, C[k] * k1, C[k] * k2
+                val = -(z0 * (d1 * a2 - d2 * a1) + z1 * (d2 * a0 - d0 * a2) + z2 * (d0 * a1 - d1 * a0))
+            G[i, k] = val
+
+
+@njit(**_OPT)
+def _inverse_spd(M, out):
+    """out = M^-1 (n, n) for symmetric positive definite M, by Cholesky."""
+    n = M.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        s = M[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        L[j, j] = np.sqrt(s)
+        for i in range(j + 1, n):
+            s = M[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / L[j, j]
+    Li = np.zeros((n, n))  # L^-1, lower
+    for j in range(n):
+        Li[j, j] = 1.0 / L[j, j]
+        for i in range(j + 1, n):
+            s = 0.0
+            for k in range(j, i):
+                s -= L[i, k] * Li[k, j]
+            Li[i, j] = s / L[i, i]
+    for i in range(n):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(i, n):
+                s += Li[k, i] * Li[k, j]
+            out[i, j] = s
+            out[j, i] = s
+
+
+@njit(**_OPT)
+def _output(T, q, N, R, o, z, C, H, I, M, g, G, Mi, J, p):
+    """Eq. (2)'s non-zero blocks of N side by side into N (m, n) (no gravity) or (m, n n), at q (n,);
+    the other arguments are scratch."""
+    n = q.size
+    m = J.shape[0]
+    _frames(T, q, R, o, z)
+    _task(T, R, o, z, p, J)
+    _composite(T, R, o, C, H, I)
+    _mass(T, o, z, C, H, I, M)
+    _inverse_spd(M, Mi)
+    if N.shape[1] == n:
+        for a in range(m):
+            for c in range(n):
+                s = 0.0
+                for k in range(n):
+                    s += J[a, k] * Mi[k, c]
+                N[a, c] = s
+        return
+    _gravity(T, o, z, C, H, g, G)
+    S = np.empty((n, n))  # step = -M^-1 G
+    for r in range(n):
+        for c in range(n):
+            s = 0.0
+            for k in range(n):
+                s -= Mi[r, k] * G[k, c]
+            S[r, c] = s
+    X = J.copy()  # J step^b
+    Y = np.empty((m, n))
+    for b in range(n):
+        for a in range(m):
+            for c in range(n):
+                s = 0.0
+                for k in range(n):
+                    s += X[a, k] * Mi[k, c]
+                N[a, b * n + c] = s
+        if b + 1 < n:
+            for a in range(m):
+                for c in range(n):
+                    s = 0.0
+                    for k in range(n):
+                        s += X[a, k] * S[k, c]
+                    Y[a, c] = s
+            X[:, :] = Y
+
+
+@njit(**_OPT)
+def _top_left(N, u):
+    """Top left singular vector of N (m, c) into u (m,), in the canonical sign (largest-magnitude
+    component positive), and sigma_1 / sigma_2 (inf when m = 1 or sigma_2 = 0); one-sided Jacobi on
+    the rows of N (a copy)."""
+    m, cols = N.shape
+    A = N.copy()
+    Q = np.eye(m)
+    for _ in range(60):
+        rotated = False
+        for r in range(m - 1):
+            for s in range(r + 1, m):
+                al, be, ga = 0.0, 0.0, 0.0
+                for c in range(cols):
+                    al += A[r, c] * A[r, c]
+                    be += A[s, c] * A[s, c]
+                    ga += A[r, c] * A[s, c]
+                if ga == 0.0 or abs(ga) <= 1e-16 * np.sqrt(al * be):
+                    continue
+                rotated = True
+                zeta = (be - al) / (2.0 * ga)
+                t = (1.0 if zeta >= 0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                cs = 1.0 / np.sqrt(1.0 + t * t)
+                sn = cs * t
+                for c in range(cols):
+                    x, y = A[r, c], A[s, c]
+                    A[r, c], A[s, c] = cs * x - sn * y, sn * x + cs * y
+                for c in range(m):
+                    x, y = Q[r, c], Q[s, c]
+                    Q[r, c], Q[s, c] = cs * x - sn * y, sn * x + cs * y
+        if not rotated:
+            break
+    best, s1, s2 = 0, -1.0, 0.0
+    for r in range(m):
+        s = 0.0
+        for c in range(cols):
+            s += A[r, c] * A[r, c]
+        s = np.sqrt(s)
+        if s > s1:
+            best, s2, s1 = r, max(s1, 0.0), s
+        elif s > s2:
+            s2 = s
+    big, at = -1.0, 0
+    for a in range(m):
+        if abs(Q[best, a]) > big:
+            big, at = abs(Q[best, a]), a
+    sign = -1.0 if Q[best, at] < 0 else 1.0
+    for a in range(m):
+        u[a] = sign * Q[best, a]
+    return s1 / s2 if m > 1 and s2 > 0 else np.inf
+
+
+@njit(**_OPT)
+def _scratch(n, m):
+    return (np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 3)),
+            np.empty((n, 3, 3)), np.empty((n, n)), np.empty(n), np.empty((n, n)), np.empty((n, n)),
+            np.empty((m, n)), np.empty(m))
+
+
+@njit(**_OPT)
+def chain_kinematics(T, Q, P, J):
+    """Task points P (K, m) [m] and Jacobians J (K, m, n) [m/rad] at configurations Q (K, n)."""
+    n = Q.shape[1]
+    R, o, z = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    for k in range(Q.shape[0]):
+        _frames(T, Q[k], R, o, z)
+        _task(T, R, o, z, P[k], J[k])
+
+
+@njit(**_OPT)
+def chain_mass(T, Q, M):
+    """Mass matrices M (K, n, n) [kg m^2] at configurations Q (K, n)."""
+    n = Q.shape[1]
+    R, o, z, C, H, I, _, _, _, _, _, _ = _scratch(n, 1)
+    for k in range(Q.shape[0]):
+        _frames(T, Q[k], R, o, z)
+        _composite(T, R, o, C, H, I)
+        _mass(T, o, z, C, H, I, M[k])
+
+
+@njit(**_OPT)
+def chain_gravity(T, Q, g, G):
+    """Gravity torques g (K, n) [N m] and their derivatives G = dg/dq (K, n, n) [N m/rad] at Q (K, n)."""
+    n = Q.shape[1]
+    R, o, z, C, H, I, _, _, _, _, _, _ = _scratch(n, 1)
+    for k in range(Q.shape[0]):
+        _frames(T, Q[k], R, o, z)
+        _composite(T, R, o, C, H, I)
+        _gravity(T, o, z, C, H, g[k], G[k])
+
+
+@njit(**_OPT)
+def chain_output(T, Q, N):
+    """Eq. (2)'s blocks N (K, m, n) without gravity or (K, m, n n) with it, at Q (K, n)."""
+    n = Q.shape[1]
+    m = N.shape[1]
+    R, o, z, C, H, I, M, g, G, Mi, J, p = _scratch(n, m)
+    for k in range(Q.shape[0]):
+        _output(T, Q[k], N[k], R, o, z, C, H, I, M, g, G, Mi, J, p)
+
+
+@njit(**_OPT)
+def chain_u_max(T, Q, U, ratio, gravity):
+    """u_max U (K, m), canonical sign, and sigma_1 / sigma_2 ratio (K,) at Q (K, n); ``gravity``: whether
+    N has the n blocks of a gravity arm (else the one block J M^-1)."""
+    n = Q.shape[1]
+    m = U.shape[1]
+    R, o, z, C, H, I, M, g, G, Mi, J, p = _scratch(n, m)
+    N = np.empty((m, n * n if gravity else n))
+    for k in range(Q.shape[0]):
+        _output(T, Q[k], N, R, o, z, C, H, I, M, g, G, Mi, J, p)
+        ratio[k] = _top_left(N, U[k])
