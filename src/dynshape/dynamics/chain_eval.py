@@ -26,12 +26,12 @@ from numba import njit
 
 from dynshape.dynamics.chain import ChainParameters
 
-__all__ = ["COLS", "chain_gravity", "chain_kinematics", "chain_mass", "chain_output", "chain_table",
-           "chain_u_max"]
+__all__ = ["COLS", "GRAVITY", "KINEMATICS", "MASS", "OUTPUT", "U_MAX", "chain_eval", "chain_table"]
 
 #: Columns of the chain table.
 COLS = 29
 _OPT = {"cache": True, "nogil": True, "error_model": "numpy"}
+_INL = _OPT
 
 
 def chain_table(chain: ChainParameters, axes: tuple[int, ...] | list[int]) -> np.ndarray:
@@ -52,19 +52,22 @@ def chain_table(chain: ChainParameters, axes: tuple[int, ...] | list[int]) -> np
     return T
 
 
-@njit(**_OPT)
+@njit(**_INL)
 def _frames(T, q, R, o, z):
     """World rotation R (n, 3, 3), origin o (n, 3) and axis z (n, 3) of every joint at q (n,)."""
     n = q.size
-    P = np.eye(3)
-    po = np.zeros(3)
     A = np.empty((3, 3))
     for i in range(n):
         for r in range(3):
-            po_r = po[r]
+            if i == 0:  # the parent is the world
+                for c in range(3):
+                    A[r, c] = T[i, 1 + 3 * r + c]
+                o[i, r] = T[i, 10 + r]
+                continue
+            po_r = o[i - 1, r]
             for c in range(3):
-                A[r, c] = P[r, 0] * T[i, 1 + c] + P[r, 1] * T[i, 4 + c] + P[r, 2] * T[i, 7 + c]
-                po_r += P[r, c] * T[i, 10 + c]
+                A[r, c] = R[i - 1, r, 0] * T[i, 1 + c] + R[i - 1, r, 1] * T[i, 4 + c] + R[i - 1, r, 2] * T[i, 7 + c]
+                po_r += R[i - 1, r, c] * T[i, 10 + c]
             o[i, r] = po_r
         x0, x1, x2 = T[i, 13], T[i, 14], T[i, 15]
         for r in range(3):
@@ -85,11 +88,9 @@ def _frames(T, q, R, o, z):
                 o[i, r] += z[i, r] * q[i]
                 for c in range(3):
                     R[i, r, c] = A[r, c]
-        P = R[i]
-        po = o[i]
 
 
-@njit(**_OPT)
+@njit(**_INL)
 def _task(T, R, o, z, p, J):
     """Task point p (m,) [m] and Jacobian J (m, n) [m/rad] from the frames."""
     n = R.shape[0]
@@ -100,19 +101,20 @@ def _task(T, R, o, z, p, J):
     m = int(T[n, 7])
     for a in range(m):
         p[a] = tip[int(T[n, 8 + a])]
+    col = np.empty(3)
     for i in range(n):
-        if i > tj:
-            col = (0.0, 0.0, 0.0)
-        elif T[i, 0] == 0.0:
+        for r in range(3):
+            col[r] = 0.0 if i > tj else z[i, r]
+        if i <= tj and T[i, 0] == 0.0:
             d0, d1, d2 = tip[0] - o[i, 0], tip[1] - o[i, 1], tip[2] - o[i, 2]
-            col = (z[i, 1] * d2 - z[i, 2] * d1, z[i, 2] * d0 - z[i, 0] * d2, z[i, 0] * d1 - z[i, 1] * d0)
-        else:
-            col = (z[i, 0], z[i, 1], z[i, 2])
+            col[0] = z[i, 1] * d2 - z[i, 2] * d1
+            col[1] = z[i, 2] * d0 - z[i, 0] * d2
+            col[2] = z[i, 0] * d1 - z[i, 1] * d0
         for a in range(m):
             J[a, i] = col[int(T[n, 8 + a])]
 
 
-@njit(**_OPT)
+@njit(**_INL)
 def _composite(T, R, o, C, H, I):
     """Bodies i.. of the chain: mass C (n,) [kg], first moment H (n, 3) [kg m] and inertia I (n, 3, 3)
     [kg m^2], both about the world origin."""
@@ -141,7 +143,7 @@ def _composite(T, R, o, C, H, I):
                 I[i, r, k] = S[r, k]
 
 
-@njit(**_OPT)
+@njit(**_INL)
 def _mass(T, o, z, C, H, I, M):
     """M (n, n) [kg m^2] by composite rigid bodies: M_ij = S_i . (momentum of bodies j.. under unit q_j')."""
     n = o.shape[0]
@@ -175,7 +177,7 @@ def _mass(T, o, z, C, H, I, M):
             M[j, i] = e
 
 
-@njit(**_OPT)
+@njit(**_INL)
 def _gravity(T, o, z, C, H, g, G):
     """g (n,) [N m] and G = dg/dq (n, n) [N m/rad] (the module's closed form)."""
     n = o.shape[0]
@@ -215,7 +217,7 @@ def _gravity(T, o, z, C, H, g, G):
             G[i, k] = val
 
 
-@njit(**_OPT)
+@njit(**_INL)
 def _inverse_spd(M, out):
     """out = M^-1 (n, n) for symmetric positive definite M, by Cholesky."""
     n = M.shape[0]
@@ -247,16 +249,12 @@ def _inverse_spd(M, out):
             out[j, i] = s
 
 
-@njit(**_OPT)
-def _output(T, q, N, R, o, z, C, H, I, M, g, G, Mi, J, p):
-    """Eq. (2)'s non-zero blocks of N side by side into N (m, n) (no gravity) or (m, n n), at q (n,);
-    the other arguments are scratch."""
-    n = q.size
+@njit(**_INL)
+def _assemble(M, G, J, Mi, N):
+    """Eq. (2)'s non-zero blocks of N side by side into N (m, n) (no gravity: J M^-1) or (m, n n)
+    (J (-M^-1 G)^b M^-1, b = 0..n-1) from M, G (n, n) and J (m, n); Mi (n, n) scratch."""
+    n = M.shape[0]
     m = J.shape[0]
-    _frames(T, q, R, o, z)
-    _task(T, R, o, z, p, J)
-    _composite(T, R, o, C, H, I)
-    _mass(T, o, z, C, H, I, M)
     _inverse_spd(M, Mi)
     if N.shape[1] == n:
         for a in range(m):
@@ -266,7 +264,6 @@ def _output(T, q, N, R, o, z, C, H, I, M, g, G, Mi, J, p):
                     s += J[a, k] * Mi[k, c]
                 N[a, c] = s
         return
-    _gravity(T, o, z, C, H, g, G)
     S = np.empty((n, n))  # step = -M^-1 G
     for r in range(n):
         for c in range(n):
@@ -274,8 +271,11 @@ def _output(T, q, N, R, o, z, C, H, I, M, g, G, Mi, J, p):
             for k in range(n):
                 s -= Mi[r, k] * G[k, c]
             S[r, c] = s
-    X = J.copy()  # J step^b
+    X = np.empty((m, n))  # J step^b
     Y = np.empty((m, n))
+    for a in range(m):
+        for c in range(n):
+            X[a, c] = J[a, c]
     for b in range(n):
         for a in range(m):
             for c in range(n):
@@ -290,17 +290,23 @@ def _output(T, q, N, R, o, z, C, H, I, M, g, G, Mi, J, p):
                     for k in range(n):
                         s += X[a, k] * S[k, c]
                     Y[a, c] = s
-            X[:, :] = Y
+            for a in range(m):
+                for c in range(n):
+                    X[a, c] = Y[a, c]
 
 
-@njit(**_OPT)
+@njit(**_INL)
 def _top_left(N, u):
     """Top left singular vector of N (m, c) into u (m,), in the canonical sign (largest-magnitude
     component positive), and sigma_1 / sigma_2 (inf when m = 1 or sigma_2 = 0); one-sided Jacobi on
     the rows of N (a copy)."""
     m, cols = N.shape
-    A = N.copy()
-    Q = np.eye(m)
+    A = np.empty((m, cols))
+    Q = np.zeros((m, m))
+    for r in range(m):
+        Q[r, r] = 1.0
+        for c in range(cols):
+            A[r, c] = N[r, c]
     for _ in range(60):
         rotated = False
         for r in range(m - 1):
@@ -332,7 +338,7 @@ def _top_left(N, u):
             s += A[r, c] * A[r, c]
         s = np.sqrt(s)
         if s > s1:
-            best, s2, s1 = r, max(s1, 0.0), s
+            best, s2, s1 = r, s1 if s1 > 0.0 else 0.0, s
         elif s > s2:
             s2 = s
     big, at = -1.0, 0
@@ -345,63 +351,50 @@ def _top_left(N, u):
     return s1 / s2 if m > 1 and s2 > 0 else np.inf
 
 
-@njit(**_OPT)
-def _scratch(n, m):
-    return (np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 3)),
-            np.empty((n, 3, 3)), np.empty((n, n)), np.empty(n), np.empty((n, n)), np.empty((n, n)),
-            np.empty((m, n)), np.empty(m))
+#: Bits of ``what`` in :func:`chain_eval`.
+KINEMATICS, MASS, GRAVITY, OUTPUT, U_MAX = 1, 2, 4, 8, 16
 
 
 @njit(**_OPT)
-def chain_kinematics(T, Q, P, J):
-    """Task points P (K, m) [m] and Jacobians J (K, m, n) [m/rad] at configurations Q (K, n)."""
-    n = Q.shape[1]
+def chain_eval(T, Q, what, P, J, M, g, G, N, U, ratio):
+    """What the bits of ``what`` ask for, at configurations Q (K, n); one compiled entry point (one
+    specialisation, its helpers inlined: a short cold compile). Outputs not asked for may be empty.
+
+    - :data:`KINEMATICS`: task points P (K, m) [m], Jacobians J (K, m, n) [m/rad];
+    - :data:`MASS`: mass matrices M (K, n, n) [kg m^2];
+    - :data:`GRAVITY`: gravity torques g (K, n) [N m] and G = dg/dq (K, n, n) [N m/rad];
+    - :data:`OUTPUT`: eq. (2)'s blocks N (K, m, c), c = n n under gravity (n blocks), else n;
+    - :data:`U_MAX`: u_max U (K, m) in the canonical sign and sigma_1 / sigma_2 (K,) (inf for
+      m = 1 or sigma_2 = 0).
+    """
+    K, n = Q.shape
+    m = int(T[n, 7])
+    grav = T[n, 0] != 0.0 or T[n, 1] != 0.0 or T[n, 2] != 0.0
     R, o, z = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
-    for k in range(Q.shape[0]):
+    C, H, I = np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3))
+    Mk, gk, Gk, Mi = np.empty((n, n)), np.empty(n), np.zeros((n, n)), np.empty((n, n))
+    Jk, pk = np.empty((m, n)), np.empty(m)
+    Nk = np.empty((m, n * n if grav else n))
+    eq2 = what & (OUTPUT | U_MAX) != 0
+    for k in range(K):
         _frames(T, Q[k], R, o, z)
-        _task(T, R, o, z, P[k], J[k])
-
-
-@njit(**_OPT)
-def chain_mass(T, Q, M):
-    """Mass matrices M (K, n, n) [kg m^2] at configurations Q (K, n)."""
-    n = Q.shape[1]
-    R, o, z, C, H, I, _, _, _, _, _, _ = _scratch(n, 1)
-    for k in range(Q.shape[0]):
-        _frames(T, Q[k], R, o, z)
-        _composite(T, R, o, C, H, I)
-        _mass(T, o, z, C, H, I, M[k])
-
-
-@njit(**_OPT)
-def chain_gravity(T, Q, g, G):
-    """Gravity torques g (K, n) [N m] and their derivatives G = dg/dq (K, n, n) [N m/rad] at Q (K, n)."""
-    n = Q.shape[1]
-    R, o, z, C, H, I, _, _, _, _, _, _ = _scratch(n, 1)
-    for k in range(Q.shape[0]):
-        _frames(T, Q[k], R, o, z)
-        _composite(T, R, o, C, H, I)
-        _gravity(T, o, z, C, H, g[k], G[k])
-
-
-@njit(**_OPT)
-def chain_output(T, Q, N):
-    """Eq. (2)'s blocks N (K, m, n) without gravity or (K, m, n n) with it, at Q (K, n)."""
-    n = Q.shape[1]
-    m = N.shape[1]
-    R, o, z, C, H, I, M, g, G, Mi, J, p = _scratch(n, m)
-    for k in range(Q.shape[0]):
-        _output(T, Q[k], N[k], R, o, z, C, H, I, M, g, G, Mi, J, p)
-
-
-@njit(**_OPT)
-def chain_u_max(T, Q, U, ratio, gravity):
-    """u_max U (K, m), canonical sign, and sigma_1 / sigma_2 ratio (K,) at Q (K, n); ``gravity``: whether
-    N has the n blocks of a gravity arm (else the one block J M^-1)."""
-    n = Q.shape[1]
-    m = U.shape[1]
-    R, o, z, C, H, I, M, g, G, Mi, J, p = _scratch(n, m)
-    N = np.empty((m, n * n if gravity else n))
-    for k in range(Q.shape[0]):
-        _output(T, Q[k], N, R, o, z, C, H, I, M, g, G, Mi, J, p)
-        ratio[k] = _top_left(N, U[k])
+        if what & KINEMATICS or eq2:
+            if what & KINEMATICS:
+                pk, Jk = P[k], J[k]
+            _task(T, R, o, z, pk, Jk)
+        if what & (MASS | GRAVITY) or eq2:
+            _composite(T, R, o, C, H, I)
+        if what & MASS or eq2:
+            if what & MASS:
+                Mk = M[k]
+            _mass(T, o, z, C, H, I, Mk)
+        if what & GRAVITY or (eq2 and grav):
+            if what & GRAVITY:
+                gk, Gk = g[k], G[k]
+            _gravity(T, o, z, C, H, gk, Gk)
+        if eq2:
+            if what & OUTPUT:
+                Nk = N[k]
+            _assemble(Mk, Gk, Jk, Mi, Nk)
+            if what & U_MAX:
+                ratio[k] = _top_left(Nk, U[k])
