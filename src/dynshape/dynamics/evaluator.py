@@ -5,9 +5,14 @@ Pinocchio call itself inside the planner's loops (thousands of evaluations). :cl
 validation (callers pass finite float64 arrays of the right shape) and takes a batch axis: every
 method accepts one configuration (n,) or a batch (K, n), batch axis first, and returns the same
 rank. Batches of a planar chain (:func:`dynshape.dynamics.planar.planar_chain`) run the compiled
-closed forms; everything else, and every single configuration, goes through Pinocchio (the closed
-forms pay for batches; one call is cheaper in Pinocchio), except u_max, which takes the closed form
-whenever it applies (a planar chain without in-plane gravity).
+closed forms; batches of any other serial chain run the compiled general-chain kernel
+(:mod:`dynshape.dynamics.chain_eval`: task point, Jacobian, M); every single configuration goes
+through Pinocchio (one call is cheaper there). u_max and eq. (2)'s N take the planar closed form
+whenever it applies (a planar chain without in-plane gravity), the general-chain kernel for every
+non-planar chain (one or many configurations: N under gravity is n blocks, 270 us in NumPy and
+Pinocchio, ~10 us compiled), and Pinocchio otherwise (a planar chain under in-plane gravity, so that
+the reference arm's numbers stay bit for bit). ``Dynamics(arm, compiled=False)`` is the Pinocchio
+reference for all of it.
 
 u_max has one sign convention everywhere (:func:`canonical_sign`): its largest-magnitude component
 is positive; :meth:`Dynamics.u_max_along` instead keeps the sign continuous along a trajectory.
@@ -21,7 +26,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from dynshape.dynamics import chain_eval as _ce
+from dynshape.dynamics.chain import chain_parameters
 from dynshape.dynamics.planar import PlanarChain, planar_chain
+from dynshape.errors import ModelError
 from dynshape.model import Arm
 
 __all__ = ["Dynamics", "canonical_sign", "continuous_sign"]
@@ -55,16 +63,46 @@ class Dynamics:
     arm
         The robot.
     planar
-        The arm's planar-chain closed forms, or ``None`` (then Pinocchio is used throughout).
+        The arm's planar-chain closed forms, or ``None``.
+    compiled
+        Whether a non-planar serial chain runs the compiled general-chain kernel (else Pinocchio).
     """
 
-    def __init__(self, arm: Arm) -> None:
+    def __init__(self, arm: Arm, *, compiled: bool = True) -> None:
         self.arm = arm
         self._model = arm.model
         self._data = arm.model.createData()
         self._fid = arm.model.getFrameId(arm.tip_frame)
         self._axes = list(arm.task_axes)
         self.planar: PlanarChain | None = planar_chain(arm)
+        self._table: Array | None = None
+        if compiled and self.planar is None:
+            try:
+                self._table = _ce.chain_table(chain_parameters(arm), self._axes)
+            except ModelError:  # not a serial chain of revolute and prismatic joints: Pinocchio
+                self._table = None
+        self._gravity = arm.has_gravity
+        self._e1, self._e2, self._e3 = np.empty(0), np.empty((0, 0)), np.empty((0, 0, 0))
+        self._cols = self.n * self.n if self._gravity else self.n
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the compiled general-chain kernel is in use."""
+        return self._table is not None
+
+    def _eval(self, q: Array, what: int) -> dict[str, Array]:
+        """Run the general-chain kernel for the bits ``what`` on q (K, n); the outputs asked for."""
+        K, n, m = q.shape[0], self.n, self.m
+        e2, e3 = self._e2, self._e3
+        P = np.empty((K, m)) if what & _ce.KINEMATICS else e2
+        J = np.empty((K, m, n)) if what & _ce.KINEMATICS else e3
+        M = np.empty((K, n, n)) if what & _ce.MASS else e3
+        N = np.empty((K, m, self._cols)) if what & _ce.OUTPUT else e3
+        U = np.empty((K, m)) if what & _ce.U_MAX else e2
+        ratio = np.empty(K) if what & _ce.U_MAX else self._e1
+        _ce.chain_eval(self._table, np.ascontiguousarray(q, dtype=float), what, P, J, M, e2, e3, N, U,
+                       ratio)
+        return {"P": P, "J": J, "M": M, "N": N, "U": U, "ratio": ratio}
 
     @property
     def n(self) -> int:
@@ -87,6 +125,8 @@ class Dynamics:
         if q.ndim == 2:
             if self.planar is not None:
                 return self.planar.position(q)
+            if self._table is not None:
+                return self._eval(q, _ce.KINEMATICS)["P"]
             return np.array([self.position(row) for row in q]).reshape(len(q), self.m)
         pin.framesForwardKinematics(self._model, self._data, q)
         return self._data.oMf[self._fid].translation[self._axes].copy()
@@ -96,6 +136,8 @@ class Dynamics:
         if q.ndim == 2:
             if self.planar is not None:
                 return self.planar.jacobian(q)
+            if self._table is not None:
+                return self._eval(q, _ce.KINEMATICS)["J"]
             return np.array([self.jacobian(row) for row in q]).reshape(len(q), self.m, self.n)
         jac = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)
         return jac[self._axes, :].copy()
@@ -112,6 +154,8 @@ class Dynamics:
         if q.ndim == 2:
             if self.planar is not None:
                 return self.planar.mass_matrix(q)
+            if self._table is not None:
+                return self._eval(q, _ce.MASS)["M"]
             return np.array([self.mass_matrix(row) for row in q]).reshape(len(q), self.n, self.n)
         mm = pin.crba(self._model, self._data, q)
         return np.triu(mm) + np.triu(mm, 1).T
@@ -149,6 +193,8 @@ class Dynamics:
 
         They have N's left singular vectors and values (N's other blocks are zero).
         """
+        if self._table is not None:
+            return self._eval(q[None, :], _ce.OUTPUT)["N"][0]
         jac = self.jacobian(q)
         minv = np.linalg.inv(self.mass_matrix(q))
         if not self.arm.has_gravity:
@@ -165,6 +211,14 @@ class Dynamics:
     def u_max(self, q: Array) -> tuple[Array, Array]:
         """(u_max, sigma_1 / sigma_2): ((m,), ()) or ((K, m), (K,)), in the canonical sign."""
         chain = self.planar_u_max
+        if self._table is not None:
+            if q.ndim == 2:
+                out = self._eval(q, _ce.U_MAX)
+                return out["U"], out["ratio"]
+            U, ratio = np.empty((1, self.m)), np.empty(1)
+            _ce.chain_eval(self._table, q[None, :], _ce.U_MAX, self._e2, self._e3, self._e3, self._e2,
+                           self._e3, self._e3, U, ratio)
+            return U[0], ratio[0]
         if q.ndim == 2:
             if chain is not None:
                 u, ratio = chain.u_max(q)
