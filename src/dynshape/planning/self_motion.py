@@ -213,9 +213,22 @@ def descend(
     return Descent(np.array(qs), np.array(ds), np.array(us), minimum)
 
 
-def polish_minimum(arm: Arm, dyn: Dynamics, dev: Deviation, run: Descent, target: Array) -> Descent:
+def polish_minimum(arm: Arm, dyn: Dynamics, dev: Deviation, run: Descent, target: Array,
+                   *, restarts: int = 2) -> Descent:
     """``run`` continued by BFGS on sin^2(deviation) in the chart ``q = project(q + Z(q) s)`` at its
-    last point, to a local minimum above zero (``minimum`` true when BFGS converged)."""
+    last point, to a local minimum above zero (``minimum`` true when BFGS converged); BFGS restarts
+    in a fresh chart at its end up to ``restarts`` times while that lowers the deviation (a minimum
+    at a kink of u_max, where one run stops early on rounding noise)."""
+    for _ in range(1 + restarts):
+        start = float(run.deviation[-1])
+        run = _polish_once(arm, dyn, dev, run, target)
+        if not run.deviation[-1] < start:
+            break
+    return run
+
+
+def _polish_once(arm: Arm, dyn: Dynamics, dev: Deviation, run: Descent, target: Array) -> Descent:
+    """One BFGS run of :func:`polish_minimum` in the chart at ``run``'s last point."""
     lo, hi = arm.lower_limits, arm.upper_limits
     q0 = run.q[-1]
     z = null_space(dyn.jacobian(q0))
