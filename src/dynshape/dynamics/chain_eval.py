@@ -66,7 +66,8 @@ def _frames(T, q, R, o, z):
                 continue
             po_r = o[i - 1, r]
             for c in range(3):
-                A[r, c] = R[i - 1, r, 0] * T[i, 1 + c] + R[i - 1, r, 1] * T[i, 4 + c] + R[i - 1, r, 2] * T[i, 7 + c]
+                A[r, c] = (R[i - 1, r, 0] * T[i, 1 + c] + R[i - 1, r, 1] * T[i, 4 + c]
+                           + R[i - 1, r, 2] * T[i, 7 + c])
                 po_r += R[i - 1, r, c] * T[i, 10 + c]
             o[i, r] = po_r
         x0, x1, x2 = T[i, 13], T[i, 14], T[i, 15]
@@ -115,8 +116,8 @@ def _task(T, R, o, z, p, J):
 
 
 @njit(**_INL)
-def _composite(T, R, o, C, H, I):
-    """Bodies i.. of the chain: mass C (n,) [kg], first moment H (n, 3) [kg m] and inertia I (n, 3, 3)
+def _composite(T, R, o, C, H, Io):
+    """Bodies i.. of the chain: mass C (n,) [kg], first moment H (n, 3) [kg m] and inertia Io (n, 3, 3)
     [kg m^2], both about the world origin."""
     n = R.shape[0]
     mc, h0, h1, h2 = 0.0, 0.0, 0.0, 0.0
@@ -136,15 +137,16 @@ def _composite(T, R, o, C, H, I):
         xx = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
         for r in range(3):
             for k in range(3):
-                S[r, k] += B[r, 0] * R[i, k, 0] + B[r, 1] * R[i, k, 1] + B[r, 2] * R[i, k, 2] - m * x[r] * x[k]
+                S[r, k] += (B[r, 0] * R[i, k, 0] + B[r, 1] * R[i, k, 1] + B[r, 2] * R[i, k, 2]
+                            - m * x[r] * x[k])
             S[r, r] += m * xx
         for r in range(3):
             for k in range(3):
-                I[i, r, k] = S[r, k]
+                Io[i, r, k] = S[r, k]
 
 
 @njit(**_INL)
-def _mass(T, o, z, C, H, I, M):
+def _mass(T, o, z, C, H, Io, M):
     """M (n, n) [kg m^2] by composite rigid bodies: M_ij = S_i . (momentum of bodies j.. under unit q_j')."""
     n = o.shape[0]
     for j in range(n):
@@ -157,13 +159,13 @@ def _mass(T, o, z, C, H, I, M):
             w = (0.0, 0.0, 0.0)
             v = zj
         c, h0, h1, h2 = C[j], H[j, 0], H[j, 1], H[j, 2]
-        # p = C v + w x h, L = I w + h x v (momentum and angular momentum about the origin)
+        # p = C v + w x h, L = Io w + h x v (momentum and angular momentum about the origin)
         p0 = c * v[0] + w[1] * h2 - w[2] * h1
         p1 = c * v[1] + w[2] * h0 - w[0] * h2
         p2 = c * v[2] + w[0] * h1 - w[1] * h0
-        L0 = I[j, 0, 0] * w[0] + I[j, 0, 1] * w[1] + I[j, 0, 2] * w[2] + h1 * v[2] - h2 * v[1]
-        L1 = I[j, 1, 0] * w[0] + I[j, 1, 1] * w[1] + I[j, 1, 2] * w[2] + h2 * v[0] - h0 * v[2]
-        L2 = I[j, 2, 0] * w[0] + I[j, 2, 1] * w[1] + I[j, 2, 2] * w[2] + h0 * v[1] - h1 * v[0]
+        L0 = Io[j, 0, 0] * w[0] + Io[j, 0, 1] * w[1] + Io[j, 0, 2] * w[2] + h1 * v[2] - h2 * v[1]
+        L1 = Io[j, 1, 0] * w[0] + Io[j, 1, 1] * w[1] + Io[j, 1, 2] * w[2] + h2 * v[0] - h0 * v[2]
+        L2 = Io[j, 2, 0] * w[0] + Io[j, 2, 1] * w[1] + Io[j, 2, 2] * w[2] + h0 * v[1] - h1 * v[0]
         for i in range(j + 1):
             y0, y1, y2 = z[i, 0], z[i, 1], z[i, 2]
             if T[i, 0] == 0.0:
@@ -371,7 +373,7 @@ def chain_eval(T, Q, what, P, J, M, g, G, N, U, ratio):
     m = int(T[n, 7])
     grav = T[n, 0] != 0.0 or T[n, 1] != 0.0 or T[n, 2] != 0.0
     R, o, z = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
-    C, H, I = np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3))
+    C, H, Io = np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3))
     Mk, gk, Gk, Mi = np.empty((n, n)), np.empty(n), np.zeros((n, n)), np.empty((n, n))
     Jk, pk = np.empty((m, n)), np.empty(m)
     Nk = np.empty((m, n * n if grav else n))
@@ -383,11 +385,11 @@ def chain_eval(T, Q, what, P, J, M, g, G, N, U, ratio):
                 pk, Jk = P[k], J[k]
             _task(T, R, o, z, pk, Jk)
         if what & (MASS | GRAVITY) or eq2:
-            _composite(T, R, o, C, H, I)
+            _composite(T, R, o, C, H, Io)
         if what & MASS or eq2:
             if what & MASS:
                 Mk = M[k]
-            _mass(T, o, z, C, H, I, Mk)
+            _mass(T, o, z, C, H, Io, Mk)
         if what & GRAVITY or (eq2 and grav):
             if what & GRAVITY:
                 gk, Gk = g[k], G[k]
