@@ -154,6 +154,10 @@ def _check_model(model: pin.Model, path: Path, tip_frame: str) -> int:
     return fid
 
 
+#: :meth:`Arm.mass_matrix_diagonal_maxima` by (model text, samples, seed).
+_MAXIMA: dict[tuple[str, int, int], Vector] = {}
+
+
 class Arm:
     """A serial arm of revolute or prismatic joints, with a task point and task coordinates.
 
@@ -517,8 +521,17 @@ class Arm:
         """Largest value of each diagonal element of M(q) over the joint range (n,) in [kg m^2].
 
         A seeded sample of the joint box, then a bounded local refinement from the best sample
-        of each element.
+        of each element. The result depends on the model only; it is computed once per model text,
+        ``samples`` and ``seed`` (the planner's settings ask for it on every plan).
         """
+        key = (self.urdf_text, int(samples), int(seed))
+        if key not in _MAXIMA:
+            if len(_MAXIMA) > 64:
+                _MAXIMA.clear()
+            _MAXIMA[key] = self._diagonal_maxima(samples, seed)
+        return _MAXIMA[key].copy()
+
+    def _diagonal_maxima(self, samples: int, seed: int) -> Vector:
         from scipy.optimize import minimize
 
         lo = np.maximum(self.lower_limits, -np.pi)
