@@ -17,7 +17,10 @@ projects the covariance on the encounter plane and integrates over the hard-body
    ``x_nom + m_k s_j`` goes through the exact kinematics, bat frames and crossing of the evaluator;
    a node that never reaches the ball's plane within the window is a miss;
 4. the remainder moves the crossing offset by a Gaussian shift whose variance is the remainder's
-   covariance at the node's crossing, mapped by the crossing's own first-order sensitivity.
+   covariance at the node's crossing, mapped by the crossing's own first-order sensitivity. In 3-D
+   the offset is (a, b) on the paddle's (face, side) axes, the shift a 2-D Gaussian, and a hit a
+   centre inside the face grown by the ball's radius (a square with rounded corners; see
+   :func:`_paddle_probability`).
 
 A :class:`HitPrediction` carries a validity verdict and the flags that decided it.
 """
@@ -30,7 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.special import ndtr
+from scipy.special import ndtr, owens_t
 
 from dynshape.analysis._planar_linear import flow_columns
 from dynshape.analysis.controllability import axis_angle
@@ -69,12 +72,14 @@ class HitPrediction:
     hit_probability
         Predicted P_hit in [0, 1].
     lateral_offset_mean, lateral_offset_std
-        Of the ball's offset along the bat face at the crossing [m], over trials that cross.
+        Of the ball's offset along the bat face at the crossing [m], over trials that cross (3-D:
+        along the paddle's ``face`` axis; ``side_offset_*`` along its ``side`` axis).
     timing_mean, timing_std
         When the bat's face reaches the ball's plane [s] (absolute), over trials that cross.
     ball_direction_mean, ball_direction_std
         Of the bat normal's angle to the desired direction at the crossing [rad], over hits: the
-        ball's direction for a hit on the face.
+        ball's direction for a hit on the face (3-D: the unsigned angle, each node's rms over the
+        remainder).
     no_crossing
         Probability that the bat never reaches the ball's plane within the window.
     task_covariance_at_hit
@@ -87,9 +92,13 @@ class HitPrediction:
         Why not, or what to watch: short sentences.
     nodes, weights, node_offset, node_hit_probability, node_pass_time
         The quadrature: timing variable values (J,), their weights (J,) summing to 1, each node's
-        crossing offset [m] (NaN: no crossing), its hit probability and its crossing time [s].
+        crossing offset [m] ((J,) planar, (J, 2) on (face, side) in 3-D, as
+        :attr:`~dynshape.analysis.hitting.HitOutcome.lateral_offset`; NaN: no crossing), its hit
+        probability and its crossing time [s].
     errors
         The linear covariance the prediction was built on.
+    side_offset_mean, side_offset_std
+        3-D: of the offset along the paddle's side axis [m] (NaN for a planar task).
     """
 
     hit_probability: float
@@ -110,6 +119,8 @@ class HitPrediction:
     node_hit_probability: Array
     node_pass_time: Array
     errors: ErrorPrediction
+    side_offset_mean: float = float("nan")
+    side_offset_std: float = float("nan")
 
     def summary(self) -> dict[str, object]:
         """JSON-ready: probability, offsets [mm], timing [ms], direction [deg], covariance, verdict."""
@@ -120,6 +131,9 @@ class HitPrediction:
             "hit_probability": float(self.hit_probability),
             "lateral_offset_mm": {"mean": f(1e3 * self.lateral_offset_mean),
                                   "std": f(1e3 * self.lateral_offset_std)},
+            **({"side_offset_mm": {"mean": f(1e3 * self.side_offset_mean),
+                                   "std": f(1e3 * self.side_offset_std)}}
+               if np.isfinite(self.side_offset_mean) else {}),
             "timing_std_ms": f(1e3 * self.timing_std),
             "ball_direction_std_deg": f(np.rad2deg(self.ball_direction_std)),
             "no_crossing": float(self.no_crossing),
@@ -131,7 +145,12 @@ class HitPrediction:
 
 
 def _local(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array, Array]:
-    """(lateral a, normal distance d, bat normal angle to u_t) of the ball in the bat frame at q (..., n)."""
+    """(lateral offset, normal distance d, direction error) of the ball in the bat frame at q (..., n).
+
+    Planar: the offset a along the face (...,) and the bat normal's signed angle to u_t (...,).
+    3-D: the offset (a, b) on the (face, side) axes (..., 2) and the normal's components (..., 2) on two
+    fixed axes orthogonal to u_t (their norm is the sine of the normal's angle to u_t).
+    """
     flat = q.reshape(-1, arm.n)
     pos = dyn.position(flat)
     normal, face = bat_frames(arm, geometry, flat)
@@ -139,13 +158,26 @@ def _local(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array,
     a = np.sum(rel * face, axis=1)
     d = np.sum(rel * normal, axis=1)
     u = geometry.direction
-    ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
     shape = q.shape[:-1]
+    if geometry.dim == 3:
+        b = np.sum(rel * np.cross(normal, face), axis=1)
+        e = normal @ _orthogonal_pair(u).T
+        return (np.stack([a, b], axis=-1).reshape(*shape, 2), d.reshape(shape), e.reshape(*shape, 2))
+    ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
     return a.reshape(shape), d.reshape(shape), ang.reshape(shape)
 
 
+def _orthogonal_pair(u: Array) -> Array:
+    """Two orthonormal axes (2, 3) orthogonal to the unit vector u (3,), a fixed function of u."""
+    helper = np.eye(3)[int(np.argmin(np.abs(u)))]
+    e1 = np.cross(u, helper)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(u, e1)])
+
+
 def _gradients(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array, Array]:
-    """d(a, d, angle)/dq at configurations q (J, n) by central differences: (J, n) each."""
+    """d(lateral, d, direction)/dq at configurations q (J, n) by central differences: (J, n) each,
+    (J, n, 2) for the lateral offset and the direction error of a 3-D task."""
     n = arm.n
     steps = _FD_STEP * np.eye(n)
     plus = q[:, None, :] + steps[None]
@@ -191,7 +223,7 @@ def predict_hit_from_nominal(
     Parameters
     ----------
     arm
-        The robot, a planar task (2 task axes): 3-D prediction is not implemented.
+        The robot, a planar (2 task axes) or 3-D task.
     nominal
         What the controller sends (K samples): the swing up to ``hit_index``, then the coasting
         window in which the bat may still reach the ball.
@@ -212,10 +244,9 @@ def predict_hit_from_nominal(
         raise InvalidInputError(
             f"`geometry` must be a BatBall (see bat_and_ball), got {type(geometry).__name__}"
         )
-    if arm.m != 2 or geometry.dim != 2:
+    if geometry.dim != arm.m:
         raise InvalidInputError(
-            "predict_hit supports planar tasks; 3-D prediction is not implemented "
-            f"(the arm has {arm.m} task axes, the geometry {geometry.dim})"
+            f"the geometry has {geometry.dim} task coordinates, the arm has {arm.m} task axes"
         )
     count = as_count("nodes", nodes, minimum=3)
     errors = predict_errors(arm, nominal, noise, timestep=timestep, steps=steps)
@@ -247,7 +278,7 @@ def predict_hit_from_nominal(
     q_nodes = q_nom[None] + s[:, None, None] * m[None, :, :n]  # (J, K, n)
     out = _evaluate_near(errors.t, _track(dyn, arm, geometry, q_nodes), geometry)
     offset, t_pass = out.lateral_offset, out.pass_time
-    crossed = np.isfinite(offset)
+    crossed = np.isfinite(t_pass)
     # the remainder at each node's crossing: covariance Sigma_k - m_k m_k^T, mapped by the crossing
     dt = errors.t[1] - errors.t[0]
     k_pass = np.clip(np.floor((np.where(crossed, t_pass, errors.t[0]) - errors.t[0]) / dt + 1e-9).astype(int),
@@ -255,6 +286,10 @@ def predict_hit_from_nominal(
     qj = q_nodes[np.arange(count), k_pass]
     qdj = qd_nom[k_pass] + s[:, None] * m[k_pass, n:]
     ga, gd, gang = _gradients(dyn, arm, geometry, qj)
+    if geometry.dim == 3:
+        return _finish_paddle(
+            arm, dyn, errors, nominal, geometry, flags, m, k_star, s, w, offset, t_pass, crossed, qj, qdj,
+            ga, gd, gang, k_pass, var_d, task_at_hit, angle_hit)
     rate_a = np.sum(ga * qdj, axis=1)
     rate_d = np.sum(gd * qdj, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -278,19 +313,8 @@ def predict_hit_from_nominal(
     t_mean, t_std = _mixture(w_cross, np.where(crossed, t_pass, 0.0), np.zeros(count))
     _, _, ang_nodes = _local(dyn, arm, geometry, qj)
     dir_mean, dir_std = _mixture(w * p_node, ang_nodes, var_ang)
-    # the verdict
-    if no_cross > MAX_NO_CROSSING:
-        flags.append(f"{100 * no_cross:.1f} % of the trials never reach the ball's plane within the window "
-                     "(counted as misses; such arrivals go far from the linearised motion)")
-    lin_t = np.sqrt(var_d) / max(abs(float(rate_d[count // 2])), 1e-12)
-    if t_std > 1.5 * lin_t or t_std < lin_t / 1.5:
-        flags.append(f"the timing spread ({1e3 * t_std:.1f} ms) is far from its linear value "
-                     f"({1e3 * lin_t:.1f} ms): strongly nonlinear crossing")
-    gap = _flow_gap(arm, dyn, errors, nominal, geometry, m, k_star)
-    if not gap <= MAX_FLOW_GAP * reach:
-        miss = f"by {1e3 * gap:.1f} mm" if np.isfinite(gap) else "entirely (one of them never crosses)"
-        flags.append(f"at 2 sigma of the timing the linear flow misses the real one's crossing {miss}: "
-                     "the dynamics are nonlinear over the timing spread")
+    _verdict(flags, arm, dyn, errors, nominal, geometry, m, k_star, no_cross, var_d,
+             float(rate_d[count // 2]), t_std, reach)
     valid = not flags
     return HitPrediction(
         hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,
@@ -300,6 +324,24 @@ def predict_hit_from_nominal(
         node_offset=np.where(crossed, offset, np.nan),
         node_hit_probability=p_node, node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
     )
+
+
+def _verdict(flags: list[str], arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque,
+             geometry: BatBall, m: Array, k_star: int, no_cross: float, var_d: float, rate_d: float,
+             t_std: float, reach: float) -> None:
+    """Append the verdict's flags: misses by no crossing, a nonlinear crossing time, a nonlinear flow."""
+    if no_cross > MAX_NO_CROSSING:
+        flags.append(f"{100 * no_cross:.1f} % of the trials never reach the ball's plane within the window "
+                     "(counted as misses; such arrivals go far from the linearised motion)")
+    lin_t = np.sqrt(var_d) / max(abs(rate_d), 1e-12)
+    if t_std > 1.5 * lin_t or t_std < lin_t / 1.5:
+        flags.append(f"the timing spread ({1e3 * t_std:.1f} ms) is far from its linear value "
+                     f"({1e3 * lin_t:.1f} ms): strongly nonlinear crossing")
+    gap = _flow_gap(arm, dyn, errors, nominal, geometry, m, k_star)
+    if not gap <= MAX_FLOW_GAP * reach:
+        miss = f"by {1e3 * gap:.1f} mm" if np.isfinite(gap) else "entirely (one of them never crosses)"
+        flags.append(f"at 2 sigma of the timing the linear flow misses the real one's crossing {miss}: "
+                     "the dynamics are nonlinear over the timing spread")
 
 
 def _flow_gap(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque, geometry: BatBall,
@@ -319,16 +361,16 @@ def _flow_gap(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: Nominal
         k_end = min(K - 1, max(k_lin, k_star) + 40)
         real = rollout_from(arm, nominal, k0, lin[k0], errors.steps, k_end)
         ref = _evaluate_near(errors.t[k0:k_end + 1], _track(dyn, arm, geometry, real[None, :, :n]), geometry)
-        gap = abs(float(ref.lateral_offset[0]) - float(out.lateral_offset[0]))
+        gap = float(np.linalg.norm(np.atleast_1d(ref.lateral_offset[0] - out.lateral_offset[0])))
         worst = max(worst, gap if np.isfinite(gap) else float("inf"))
     return worst
 
 
 def _track(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array, Array]:
-    """(task points, bat normals, bat faces) (B, K, 2) each of configurations q (B, K, n)."""
+    """(task points, bat normals, bat faces) (B, K, m) each of configurations q (B, K, n)."""
     b, k, n = q.shape
     normal, face = bat_frames(arm, geometry, q)
-    return dyn.position(q.reshape(-1, n)).reshape(b, k, 2), normal, face
+    return dyn.position(q.reshape(-1, n)).reshape(b, k, arm.m), normal, face
 
 
 def predict_hit(
@@ -370,8 +412,9 @@ def predict_hit(
 
 @dataclass(frozen=True)
 class _Pass:
-    """Where each trial's bat front face reaches the ball's plane: offset along the face [m] and
-    time [s], (B,) each, NaN if it never does (the crossing part of a planar HitOutcome)."""
+    """Where each trial's bat front face reaches the ball's plane: offset along the face [m] (B,)
+    (3-D: (B, 2) on the paddle's face and side axes) and time [s] (B,), NaN if it never does (the
+    crossing part of a HitOutcome)."""
 
     lateral_offset: Array
     pass_time: Array
@@ -379,8 +422,8 @@ class _Pass:
 
 def _evaluate_near(t: Array, track: tuple[Array, Array, Array], geometry: BatBall,
                    margin: float = 0.1) -> _Pass:
-    """The crossing of :func:`~dynshape.analysis.hitting.evaluate_hits` (planar: same arithmetic,
-    same numbers; the contact search, which the prediction does not use, is skipped) on the samples
+    """The crossing of :func:`~dynshape.analysis.hitting.evaluate_hits` (same arithmetic, same
+    numbers; the contact search, which the prediction does not use, is skipped) on the samples
     from the first at which any trial's bat face is within ``margin`` [m] of the ball's plane (one
     sample earlier): before it no trial can touch the ball or cross its plane."""
     pos, normal, face = track
@@ -392,6 +435,9 @@ def _evaluate_near(t: Array, track: tuple[Array, Array, Array], geometry: BatBal
     rel = geometry.target[None, None, :] - pos[:, k0:]
     a = np.sum(rel * face[:, k0:], axis=-1)
     dn = np.sum(rel * normal[:, k0:], axis=-1)
+    if geometry.dim == 3:  # (a, b) on the paddle's (face, side) axes, as _evaluate_paddle has them
+        b = np.sum(rel * np.cross(normal[:, k0:], face[:, k0:]), axis=-1)
+        a = np.stack([a, b], axis=-1)
     d0, d1 = dn[:, :-1], dn[:, 1:]
     crossing = (d0 > 0) & (d1 <= 0)
     passed = crossing.any(axis=1)
@@ -400,10 +446,116 @@ def _evaluate_near(t: Array, track: tuple[Array, Array, Array], geometry: BatBal
     with np.errstate(invalid="ignore", divide="ignore"):
         frac = d0[rows, k_pass] / (d0[rows, k_pass] - d1[rows, k_pass])
     frac = np.where(passed, frac, 0.0)
-    a_pass = (1 - frac) * a[rows, k_pass] + frac * a[rows, k_pass + 1]
     dt = np.diff(ta)
+    if a.ndim == 3:
+        ab = (1 - frac[:, None]) * a[rows, k_pass] + frac[:, None] * a[rows, k_pass + 1]
+        return _Pass(lateral_offset=np.where(passed[:, None], ab, np.nan),
+                     pass_time=np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan))
+    a_pass = (1 - frac) * a[rows, k_pass] + frac * a[rows, k_pass + 1]
     return _Pass(lateral_offset=np.where(passed, a_pass, np.nan),
                  pass_time=np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan))
+
+
+def _finish_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque,
+                   geometry: BatBall, flags: list[str], m: Array, k_star: int, s: Array, w: Array,
+                   offset: Array, t_pass: Array, crossed: NDArray[np.bool_], qj: Array, qdj: Array,
+                   ga: Array, gd: Array, ge: Array, k_pass: NDArray[np.int64], var_d: float,
+                   task_at_hit: Array, angle_hit: float) -> HitPrediction:
+    """Steps 4 and the summary of :func:`predict_hit_from_nominal` for a 3-D task: the remainder is a
+    2-D Gaussian shift of each node's crossing offset (a, b), integrated over the grown paddle
+    (:func:`_paddle_probability`). ``ga``, ``ge`` (J, n, 2), ``gd`` (J, n): the gradients at the
+    nodes' crossings."""
+    n, count = arm.n, s.size
+    rate_ab = np.einsum("jik,ji->jk", ga, qdj)
+    rate_d = np.sum(gd * qdj, axis=1)
+    rate_e = np.einsum("jik,ji->jk", ge, qdj)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        nz = (np.abs(rate_d) > 0)[:, None]
+        ratio = np.where(nz, rate_ab / rate_d[:, None], 0.0)
+        ratio_e = np.where(nz, rate_e / rate_d[:, None], 0.0)
+    # (a, b) and the direction error at the (shifted) crossing, to first order: (J, 2, n) each
+    g = np.transpose(ga, (0, 2, 1)) - ratio[:, :, None] * gd[:, None, :]
+    g_e = np.transpose(ge, (0, 2, 1)) - ratio_e[:, :, None] * gd[:, None, :]
+    rem = errors.state_covariance[k_pass][:, :n, :n] - m[k_pass][:, :n, None] * m[k_pass][:, None, :n]
+    cov = np.einsum("jai,jik,jbk->jab", g, rem, g)
+    cov_e = np.einsum("jai,jik,jbk->jab", g_e, rem, g_e)
+    half, radius = geometry.bat_width / 2, geometry.ball_radius
+    ab = np.where(crossed[:, None], offset, 0.0)
+    p_node = np.where(crossed, _paddle_probability(ab, cov, half, radius), 0.0)
+    p_hit = float(np.sum(w * p_node))
+    w_cross = np.where(crossed, w, 0.0)
+    no_cross = float(1.0 - w_cross.sum())
+    lat_mean, lat_std = _mixture(w_cross, ab[:, 0], np.maximum(cov[:, 0, 0], 0.0))
+    side_mean, side_std = _mixture(w_cross, ab[:, 1], np.maximum(cov[:, 1, 1], 0.0))
+    t_mean, t_std = _mixture(w_cross, np.where(crossed, t_pass, 0.0), np.zeros(count))
+    # the ball's direction: the unsigned angle of the normal to u_t; per node its rms over the remainder
+    _, _, e_nodes = _local(dyn, arm, geometry, qj)
+    second = np.sum(e_nodes**2, axis=1) + np.maximum(np.trace(cov_e, axis1=1, axis2=2), 0.0)
+    hw = w * p_node
+    if hw.sum() > 0:
+        dir_mean = float(np.sum(hw * np.arcsin(np.sqrt(np.minimum(second, 1.0)))) / hw.sum())
+        dir_std = float(np.sqrt(max(float(np.sum(hw * second) / hw.sum()) - dir_mean**2, 0.0)))
+    else:
+        dir_mean = dir_std = float("nan")
+    _verdict(flags, arm, dyn, errors, nominal, geometry, m, k_star, no_cross, var_d,
+             float(rate_d[count // 2]), t_std, half + radius)
+    return HitPrediction(
+        hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,
+        timing_mean=t_mean, timing_std=t_std, ball_direction_mean=dir_mean, ball_direction_std=dir_std,
+        no_crossing=no_cross, task_covariance_at_hit=task_at_hit, noise_direction_vs_umax=angle_hit,
+        valid=not flags, flags=tuple(flags), nodes=s.copy(), weights=w.copy(),
+        node_offset=np.where(crossed[:, None], offset, np.nan), node_hit_probability=p_node,
+        node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
+        side_offset_mean=side_mean, side_offset_std=side_std,
+    )
+
+
+#: The centroid of a grown-paddle corner cut (the square [0, r]^2 less the quarter disc of radius r
+#: about its origin), in units of r along each axis from the face's corner: (1/6) / (1 - pi/4).
+_CORNER_CENTROID = (1.0 / 6.0) / (1.0 - np.pi / 4.0)
+_SD_FLOOR = 1e-9  # [m]: a remainder narrower than this is a point
+
+
+def _paddle_probability(mean: Array, cov: Array, half: float, radius: float) -> Array:
+    """P(the ball's centre at N(mean, cov) lies inside the paddle face grown by the ball's radius),
+    (J,) for means (J, 2) [m] and covariances (J, 2, 2) [m^2] on the (face, side) axes.
+
+    The grown face is the square of half-width ``half + radius`` with rounded corners (radius
+    ``radius``), the set of centres within ``radius`` of the face: the evaluator's contact test at
+    the crossing. The square is exact (the bivariate normal CDF at its four corners through Owen's T:
+    deterministic, ~1e-15, vectorised over the nodes; scipy's ``multivariate_normal.cdf`` is a
+    randomised QMC, ~1e-5 and slow per call); the four corner cuts, each (1 - pi/4) r^2 (2 % of
+    the square for the default 24 mm paddle and 10 mm ball), are taken off by the density at their
+    centroids (exact to first order in r / sigma).
+    """
+    reach = half + radius
+    sa = np.sqrt(np.maximum(cov[:, 0, 0], _SD_FLOOR**2))
+    sb = np.sqrt(np.maximum(cov[:, 1, 1], _SD_FLOOR**2))
+    rho = np.clip(cov[:, 0, 1] / (sa * sb), -1 + 1e-12, 1 - 1e-12)
+    a_hi, a_lo = (reach - mean[:, 0]) / sa, (-reach - mean[:, 0]) / sa
+    b_hi, b_lo = (reach - mean[:, 1]) / sb, (-reach - mean[:, 1]) / sb
+    p = (_bivariate_cdf(a_hi, b_hi, rho) - _bivariate_cdf(a_lo, b_hi, rho)
+         - _bivariate_cdf(a_hi, b_lo, rho) + _bivariate_cdf(a_lo, b_lo, rho))
+    c = half + _CORNER_CENTROID * radius
+    area = (1.0 - np.pi / 4.0) * radius**2
+    det = sa * sb * np.sqrt(1 - rho**2)
+    for sx in (-1.0, 1.0):
+        for sy in (-1.0, 1.0):
+            za, zb = (sx * c - mean[:, 0]) / sa, (sy * c - mean[:, 1]) / sb
+            quad = (za**2 - 2 * rho * za * zb + zb**2) / (1 - rho**2)
+            p = p - area * np.exp(-0.5 * quad) / (2 * np.pi * det)
+    return np.clip(p, 0.0, 1.0)
+
+
+def _bivariate_cdf(h: Array, k: Array, rho: Array) -> Array:
+    """P(X <= h, Y <= k) of standard normals with correlation rho (|rho| < 1), elementwise, by Owen's T:
+    Phi2 = (Phi(h) + Phi(k)) / 2 - T(h, a_h) - T(k, a_k) - beta (beta 1/2 where h k < 0)."""
+    h = np.where(h == 0, 1e-12, h)
+    k = np.where(k == 0, 1e-12, k)
+    root = np.sqrt(1 - rho**2)
+    t = owens_t(h, (k - rho * h) / (h * root)) + owens_t(k, (h - rho * k) / (k * root))
+    beta = np.where(h * k < 0, 0.5, 0.0)
+    return np.clip(0.5 * (ndtr(h) + ndtr(k)) - t - beta, 0.0, 1.0)
 
 
 def _mixture(w: Array, mean: Array, var: Array) -> tuple[float, float]:
