@@ -6,8 +6,8 @@ hitting velocity, and computes:
 - the paper's plan (``shaped``, :func:`~dynshape.planning.plan_hit`), with every phase-1 family;
 - ``baseline`` (DESIGN §7: the IK solution at the target nearest the middle of the joint ranges,
   same start and duration as ``shaped``, ending with q' = J^+ v) and ``hit-config-only`` (a quintic
-  to the shaped hitting state); ``robust`` (the hit-probability planner) where the hit prediction
-  covers the task (planar tasks);
+  to the shaped hitting state); ``robust`` (the hit-probability planner, planar and 3-D tasks)
+  unless it is switched off;
 - a noise-free replay of ``shaped`` in the MuJoCo plant (the distance of its task point from the
   target at the hit);
 - the Monte Carlo of every trajectory under the configured noise (coasting after the hit: what the
@@ -16,7 +16,7 @@ hitting velocity, and computes:
   the MuJoCo plant, final joint states; trials that crossed a joint limit are flagged);
 - the MuJoCo contact check: the same trials rolled through the plant with the bat and ball;
 - the predicted error covariance along each swing (u_max and the noise direction against the path)
-  and, for planar tasks, the predicted hit probability.
+  and the predicted hit probability.
 
 It returns an :class:`ArmStudyResult`; :mod:`dynshape.report.arm_report` writes it.
 """
@@ -80,8 +80,8 @@ class ArmStudyConfig:
         Trials (the first ones of the Monte Carlo) replayed in MuJoCo for the engine comparison and
         the contact check (default 200: MuJoCo is the slow engine).
     robust
-        Plan ``robust`` (the hit-probability planner): ``None`` (default) where the hit prediction
-        covers the task (planar tasks), ``False`` never; ``True`` fails for a 3-D task.
+        Plan ``robust`` (the hit-probability planner): ``None`` (default) and ``True`` plan it,
+        ``False`` skips it.
     robust_budget
         Predictions the hit-probability planner may spend.
     planner
@@ -159,7 +159,7 @@ class ArmStudyResult:
 
     ``outcomes[name]`` are the fast evaluator's verdicts on the coasting trials of each trajectory;
     ``errors[name]`` the predicted error covariance along its coasting swing; ``predictions[name]``
-    the predicted hit (planar tasks only); ``replay_error`` the distance [m] of the noise-free MuJoCo
+    the predicted hit; ``replay_error`` the distance [m] of the noise-free MuJoCo
     replay's task point from the target at the hit; ``robust_reason`` why ``robust`` is absent;
     ``skipped[name]`` why a comparison could not be made (e.g. its quintic leaves the joint limits).
     """
@@ -249,12 +249,6 @@ def _robust_reason(arm: Arm, config: ArmStudyConfig) -> str | None:
     """Why ``robust`` is not planned (``None``: it is)."""
     if config.robust is False:
         return "not asked for"
-    if arm.m != 2:
-        reason = (f"the hit prediction covers planar tasks; this task has {arm.m} coordinates, so the "
-                  "hit-probability planner has no objective here")
-        if config.robust:
-            raise InvalidInputError(f"cannot plan 'robust': {reason}")
-        return reason
     return None
 
 
@@ -347,8 +341,7 @@ def run_arm_study(
 
     stage("the predicted error covariance along every swing")
     errors = {name: predict_errors(arm, plan.coasting(), noise) for name, plan in plans.items()}
-    predictions = ({name: predict_hit(arm, plan, geometries[name], noise) for name, plan in plans.items()}
-                   if arm.m == 2 else {})
+    predictions = {name: predict_hit(arm, plan, geometries[name], noise) for name, plan in plans.items()}
     lap("prediction")
     return ArmStudyResult(
         config=config, arm=arm, plans=plans, geometries=geometries, outcomes=outcomes, ensembles=ensembles,

@@ -6,12 +6,16 @@ user's noise model, with the Monte Carlo as the judge. A candidate swing is a qu
 space from rest to the hitting state, and the decision variables are
 
 - the hitting configuration: the redundancy parameter r on the self-motion manifold at p_h and the
-  IK branch (every family phase 1 finds is a seed);
+  IK branch (every family phase 1 finds is a seed). For an arm searched by phase 1's manifold
+  method (r >= 2 redundant joints, e.g. 3-D tasks on 6- and 7-joint arms; its families have no
+  scalar parameter) the branch is the phase-1 family and r the angle of the IK's free joint (joint
+  0) on a one-parameter slice of the self-motion through that family: the other joints follow by
+  joint-limit-aware minimum-norm Newton steps from the family's configuration;
 - the path: the start configuration ``q_h + lam (q_0 - q_h)``, with q_0 the paper plan's start
   (lam = 1: the paper's start, smaller: a shorter path);
 - the swing duration T, on the control grid;
 - the null-space part of the hitting joint velocity, ``qd_h = J^+ pd_h + alpha n`` (n the unit
-  null-space direction, for one redundant joint).
+  null-space direction, for one redundant joint; with more, the last right singular vector of J).
 
 Constraints: the torque limits over the swing (samples and held torques), the joint limits, the
 asked hitting velocity (exact by construction). The search: the seeds of every family at a grid of
@@ -35,6 +39,7 @@ from dynshape.errors import DynshapeError, InfeasibleError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.nominal import NominalTorque, coast_after, nominal_torque
 from dynshape.planning.ik import TargetIK, default_ik
+from dynshape.planning.phase1 import HitFamily
 from dynshape.trajectory import QuinticTrajectory
 from dynshape.validation import as_count
 
@@ -96,9 +101,11 @@ class _Problem:
     """Builds and scores candidate swings; remembers every evaluation."""
 
     def __init__(self, arm: Arm, target: Array, velocity: Array, noise: object, template: BatBall | None,
-                 q_start: Array, control_period: float, ik: TargetIK, near: dict[int, Array]) -> None:
+                 q_start: Array, control_period: float, ik: TargetIK, near: dict[int, Array],
+                 manifold: bool = False) -> None:
         self.arm, self.target, self.velocity, self.noise = arm, target, velocity, noise
         self.template, self.q_start, self.dt, self.ik, self.near = template, q_start, control_period, ik, near
+        self.manifold = manifold
         self.dyn = Dynamics(arm)
         self.history: list[list[float]] = []
         self.best: tuple[float, tuple, HitPrediction | None] = (-np.inf, (), None)
@@ -107,7 +114,10 @@ class _Problem:
               ) -> tuple[QuinticTrajectory, NominalTorque, Array, Array, Array] | None:
         """The candidate's swing, or None where it leaves the reachable set or the limits."""
         arm = self.arm
-        q_h = self.ik.solve(r, branch, near=self.near.get(branch))
+        if self.manifold:  # a slice through the phase-1 family `branch` (module docs)
+            q_h = self.ik.solve(r, 0, near=self.near[branch])
+        else:
+            q_h = self.ik.solve(r, branch, near=self.near.get(branch))
         if not np.all(np.isfinite(q_h)) or not arm.within_limits(q_h):
             return None
         jac = self.dyn.jacobian(q_h)
@@ -181,7 +191,7 @@ def optimise_hit(
     Parameters
     ----------
     arm
-        The robot (a planar task).
+        The robot (a planar or a 3-D task).
     paper
         The paper's plan for the same target and velocity: its phase-1 families seed the search
         and its start is the path's reference.
@@ -213,13 +223,20 @@ def optimise_hit(
     ik = default_ik(arm, paper.target)
     families = [f for f in details.phase1.families if f.within_limits]
     near = {f.branch: f.q for f in families}
-    prob = _Problem(arm, paper.target, paper.hit_velocity, noise, geometry, paper.q[0].copy(),
-                    paper.control_period, ik, near)
     chosen = details.phase1.families[details.chosen]
+    manifold = not np.isfinite(chosen.parameter)  # phase 1's manifold search: no scalar parameter
+
+    def parameter(f: HitFamily) -> float:
+        return float(f.q[ik.free_joint]) if manifold else f.parameter
+
+    if manifold:
+        near[chosen.branch] = chosen.q
+    prob = _Problem(arm, paper.target, paper.hit_velocity, noise, geometry, paper.q[0].copy(),
+                    paper.control_period, ik, near, manifold)
     scales = PATH_SCALES if "path" in free else (1.0,)
-    seeds = [(chosen.parameter, chosen.branch, scales)]
+    seeds = [(parameter(chosen), chosen.branch, scales)]
     if "configuration" in free:
-        seeds += [(f.parameter, f.branch, scales[:1]) for f in families if f is not chosen]
+        seeds += [(parameter(f), f.branch, scales[:1]) for f in families if f is not chosen]
     own = round(paper.swing_duration, 3)
     durations = sorted({*DURATIONS, own}) if "timing" in free else [own]
     best_seed, best_value = None, -np.inf
