@@ -115,10 +115,11 @@ def test_a_3d_study_on_the_ur5(tmp_path):
     target = arm.position(np.array([0.0, -1.5, 2.0, -0.5, 0.0, 0.0]))
     velocity = 1.5 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
     cfg = ArmStudyConfig(target=tuple(target), velocity=tuple(velocity), mc=MonteCarloSettings(trials=12),
-                         check_trials=4)
+                         check_trials=4, robust=False)
     result = run_arm_study(arm, cfg)
     s = result.summary()
-    assert result.robust_reason is not None and "planar" in result.robust_reason
+    assert result.robust_reason == "not asked for"
+    assert s["prediction"]["shaped"]["hit_probability"] > 0.9  # the 3-D prediction
     assert set(s["results"]) == {"shaped", "baseline", "hit-config-only"}
     assert s["plans"]["shaped"]["verified"]
     assert result.replay_error < 1e-4

@@ -84,17 +84,42 @@ def test_bad_inputs_are_one_clear_error(case):
         predict_hit_from_nominal(arm, nominal, nominal.t.size - 1, geos["shaped"], noise)
 
 
-def test_3d_prediction_is_refused_clearly():
-    from dynshape.nominal import coast_after, nominal_torque
+def test_the_grown_paddle_integral_equals_sampling_the_bivariate_normal():
+    """Owen's-T square less the centroid-rule corners against counting samples in the rounded square."""
+    from dynshape.analysis.hit_prediction import _paddle_probability
+
+    rng = np.random.default_rng(7)
+    half, radius = 0.012, 0.005
+    means = np.array([[0.0, 0.0], [0.012, -0.004], [0.015, 0.016], [-0.02, 0.003]])
+    covs = np.array([[[8e-5, 3e-5], [3e-5, 5e-5]], [[2e-5, -1e-5], [-1e-5, 4e-5]],
+                     [[1e-5, 0.0], [0.0, 1e-5]], [[3e-4, 1e-4], [1e-4, 1e-4]]])
+    predicted = _paddle_probability(means, covs, half, radius)
+    for mean, cov, p in zip(means, covs, predicted):
+        x = np.abs(rng.multivariate_normal(mean, cov, size=400_000)) - half
+        inside = np.hypot(np.maximum(x[:, 0], 0), np.maximum(x[:, 1], 0)) <= radius
+        assert p == pytest.approx(inside.mean(), abs=3e-3)
+
+
+def test_3d_prediction_matches_the_monte_carlo_on_the_ur5():
+    """The UR5 (6 joints, gravity) at 10 per 1 ms (about 98 % hits): the shaped swing's predicted P_hit
+    within 3 pp of the Monte Carlo, the lateral spreads on both paddle axes within 30 % / 20 %."""
+    from dynshape.experiments.maps import wilson_interval
 
     arm = arms.ur5()
-    q_hit, v = np.array([0.3, -1.2, 1.5, -1.6, -1.57, 0.4]), np.array([0.0, 2.0, 0.0])
-    qd_hit = np.linalg.pinv(arm.jacobian(q_hit)) @ v
-    swing = ds.QuinticTrajectory.from_boundary(q_hit - 0.12 * qd_hit, q_hit, 0.3, qdf=qd_hit)
-    nominal = coast_after(nominal_torque(arm, swing), window=0.03)
-    geo = bat_and_ball(arm, q_hit, v, target=arm.position(q_hit))
-    with pytest.raises(ds.InvalidInputError, match="planar tasks; 3-D prediction is not implemented"):
-        predict_hit_from_nominal(arm, nominal, 300, geo, ds.GaussianWhiteNoise.isotropic(4.0, 6))
+    target = arm.position([0.0, -1.5, 2.0, -0.5, 0.0, 0.0])
+    plan = ds.plan_hit(arm, target, 1.5 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0))
+    geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+    noise = ds.GaussianWhiteNoise([10.0] * arm.n, period=1e-3)
+    pred = ds.predict_hit(arm, plan, geo, noise)
+    _, out = coasting_outcome(arm, plan, geo, noise, mc=MonteCarloSettings(trials=1000, seed=5))
+    lo, hi = wilson_interval(out.hits, out.trials)
+    assert pred.valid, pred.flags
+    assert lo - 0.03 <= pred.hit_probability <= hi + 0.03
+    assert pred.node_offset.shape == (pred.nodes.size, 2) and pred.task_covariance_at_hit.shape == (3, 3)
+    lat = out.lateral_offset[np.isfinite(out.pass_time)]
+    assert pred.lateral_offset_std == pytest.approx(lat[:, 0].std(), rel=0.3)
+    assert pred.side_offset_std == pytest.approx(lat[:, 1].std(), rel=0.2)
+    assert "side_offset_mm" in pred.summary()
 
 
 def test_predict_command_json_and_errors(case, tmp_path, capsys):

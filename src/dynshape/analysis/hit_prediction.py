@@ -510,10 +510,26 @@ def _finish_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: No
     )
 
 
-#: The centroid of a grown-paddle corner cut (the square [0, r]^2 less the quarter disc of radius r
-#: about its origin), in units of r along each axis from the face's corner: (1/6) / (1 - pi/4).
-_CORNER_CENTROID = (1.0 / 6.0) / (1.0 - np.pi / 4.0)
+#: Gauss-Legendre nodes on [0, 1] per axis for a grown-paddle corner cut.
+_CORNER_NODES = 8
 _SD_FLOOR = 1e-9  # [m]: a remainder narrower than this is a point
+
+
+@functools.lru_cache(maxsize=4)
+def _corner_rule(radius: float) -> tuple[Array, Array]:
+    """Points (P, 2) [m] and weights (P,) [m^2] integrating over one corner cut of the grown paddle:
+    {(x, y) in [0, r]^2 : x^2 + y^2 > r^2}, from the face's corner (Gauss-Legendre in x, then in y
+    from sqrt(r^2 - x^2) to r)."""
+    u, wu = np.polynomial.legendre.leggauss(_CORNER_NODES)
+    u, wu = (u + 1) / 2, wu / 2
+    x = radius * u
+    y0 = np.sqrt(radius**2 - x**2)
+    span = radius - y0
+    pts = np.stack([np.repeat(x, u.size), (y0[:, None] + span[:, None] * u[None, :]).ravel()], axis=1)
+    wts = (radius * wu[:, None] * span[:, None] * wu[None, :]).ravel()
+    pts.flags.writeable = False
+    wts.flags.writeable = False
+    return pts, wts
 
 
 def _paddle_probability(mean: Array, cov: Array, half: float, radius: float) -> Array:
@@ -525,8 +541,8 @@ def _paddle_probability(mean: Array, cov: Array, half: float, radius: float) -> 
     the crossing. The square is exact (the bivariate normal CDF at its four corners through Owen's T:
     deterministic, ~1e-15, vectorised over the nodes; scipy's ``multivariate_normal.cdf`` is a
     randomised QMC, ~1e-5 and slow per call); the four corner cuts, each (1 - pi/4) r^2 (2 % of
-    the square for the default 24 mm paddle and 10 mm ball), are taken off by the density at their
-    centroids (exact to first order in r / sigma).
+    the square for the default 24 mm paddle and 10 mm ball), are taken off by an 8 x 8
+    Gauss-Legendre rule over each cut (the density is smooth there; ~1e-6).
     """
     reach = half + radius
     sa = np.sqrt(np.maximum(cov[:, 0, 0], _SD_FLOOR**2))
@@ -536,14 +552,14 @@ def _paddle_probability(mean: Array, cov: Array, half: float, radius: float) -> 
     b_hi, b_lo = (reach - mean[:, 1]) / sb, (-reach - mean[:, 1]) / sb
     p = (_bivariate_cdf(a_hi, b_hi, rho) - _bivariate_cdf(a_lo, b_hi, rho)
          - _bivariate_cdf(a_hi, b_lo, rho) + _bivariate_cdf(a_lo, b_lo, rho))
-    c = half + _CORNER_CENTROID * radius
-    area = (1.0 - np.pi / 4.0) * radius**2
-    det = sa * sb * np.sqrt(1 - rho**2)
+    pts, wts = _corner_rule(float(radius))
+    det = (sa * sb * np.sqrt(1 - rho**2))[:, None]
     for sx in (-1.0, 1.0):
         for sy in (-1.0, 1.0):
-            za, zb = (sx * c - mean[:, 0]) / sa, (sy * c - mean[:, 1]) / sb
-            quad = (za**2 - 2 * rho * za * zb + zb**2) / (1 - rho**2)
-            p = p - area * np.exp(-0.5 * quad) / (2 * np.pi * det)
+            za = (sx * (half + pts[None, :, 0]) - mean[:, :1]) / sa[:, None]
+            zb = (sy * (half + pts[None, :, 1]) - mean[:, 1:]) / sb[:, None]
+            quad = (za**2 - 2 * rho[:, None] * za * zb + zb**2) / (1 - rho[:, None] ** 2)
+            p = p - np.sum(wts * np.exp(-0.5 * quad) / (2 * np.pi * det), axis=1)
     return np.clip(p, 0.0, 1.0)
 
 
