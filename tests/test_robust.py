@@ -105,3 +105,23 @@ def test_robust_plans_made_in_worker_processes_equal_those_made_here():
     for a, b in zip(here, there):
         np.testing.assert_array_equal(a.tau_hold, b.tau_hold)
         np.testing.assert_array_equal(a.robust.history, b.robust.history)
+
+
+def test_on_a_3d_task_the_robust_swing_hits_where_the_shaped_one_misses():
+    """The UR5 (6 joints, gravity, three redundant joints: phase 1's manifold families) at 30 per 1 ms:
+    the shaped swing hits about 80 %; timing and path alone already reach the prediction's ~100 %."""
+    from dynshape.planning.plan import plan_from_trajectory
+    from dynshape.planning.robust import optimise_hit
+
+    arm = arms.ur5()
+    target = arm.position([0.0, -1.5, 2.0, -0.5, 0.0, 0.0])
+    noise = ds.GaussianWhiteNoise([30.0] * arm.n, period=1e-3)
+    shaped = ds.plan_hit(arm, target, 1.5 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0))
+    traj, choice = optimise_hit(arm, shaped, noise, budget=24, free=("path", "timing"))
+    plan = plan_from_trajectory(arm, traj, name="robust", target=shaped.target,
+                                   hit_velocity=shaped.hit_velocity)
+    assert plan.verify(arm).ok and np.all(plan.peak_torque_ratio <= 1.0 + 1e-9)
+    assert arm.within_limits(choice.q_hit) and choice.predicted_hit_probability > 0.97
+    geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+    _, out = coasting_outcome(arm, plan, geo, noise, mc=MonteCarloSettings(trials=500, seed=5))
+    assert out.hit_rate >= 0.95

@@ -61,6 +61,9 @@ MAX_NO_CROSSING = 0.02
 CHECK_NODES = (-2.0, 2.0)
 MAX_FLOW_GAP = 0.25
 _FD_STEP = 1e-7  # [rad] for the crossing's sensitivities
+#: 3-D: Gauss-Hermite nodes of the bat normal's turn, the optional second variable through the exact
+#: geometry (1: none, the turn stays in the Gaussian remainder; see :func:`_predict_paddle`).
+TURN_NODES = 1
 
 
 @dataclass(frozen=True)
@@ -91,7 +94,8 @@ class HitPrediction:
     flags
         Why not, or what to watch: short sentences.
     nodes, weights, node_offset, node_hit_probability, node_pass_time
-        The quadrature: timing variable values (J,), their weights (J,) summing to 1, each node's
+        The quadrature: timing variable values (J,) (3-D: (J, 2), the timing and the turn of the
+        normal, see ``turn_nodes``), their weights (J,) summing to 1, each node's
         crossing offset [m] ((J,) planar, (J, 2) on (face, side) in 3-D, as
         :attr:`~dynshape.analysis.hitting.HitOutcome.lateral_offset`; NaN: no crossing), its hit
         probability and its crossing time [s].
@@ -217,6 +221,7 @@ def predict_hit_from_nominal(
     nodes: int = DEFAULT_NODES,
     timestep: float | None = None,
     steps: LinearSteps | None = None,
+    turn_nodes: int = TURN_NODES,
 ) -> HitPrediction:
     """Predict the hit of open-loop trials of ``nominal`` (swing, then coasting) at ``geometry``.
 
@@ -239,6 +244,9 @@ def predict_hit_from_nominal(
         Plant step [s] (default: the control period).
     steps
         The nominal's linearisation, when the caller has it (see :func:`predict_errors`).
+    turn_nodes
+        3-D only: Gauss-Hermite nodes of the bat normal's turn taken through the exact geometry
+        beside the timing's (1: none; see :func:`_predict_paddle` for what each choice gets right).
     """
     if not isinstance(geometry, BatBall):
         raise InvalidInputError(
@@ -249,6 +257,7 @@ def predict_hit_from_nominal(
             f"the geometry has {geometry.dim} task coordinates, the arm has {arm.m} task axes"
         )
     count = as_count("nodes", nodes, minimum=3)
+    turns = as_count("turn_nodes", turn_nodes, minimum=1)
     errors = predict_errors(arm, nominal, noise, timestep=timestep, steps=steps)
     K, n = errors.t.size, arm.n
     if not (isinstance(hit_index, (int, np.integer)) and 0 < hit_index < K - 1):
@@ -274,6 +283,9 @@ def predict_hit_from_nominal(
     if not var_d > 0:
         raise InvalidInputError("the noise does not move the bat towards the ball: P_hit is 0 or 1")
     m = _sample_flow(errors, k_star, c) / np.sqrt(var_d)  # (K, 2n): state error per unit s
+    if geometry.dim == 3:
+        return _predict_paddle(arm, dyn, errors, nominal, geometry, flags, m, k_star, count, var_d,
+                               task_at_hit, angle_hit, turns)
     s, w = _hermite(count)
     q_nodes = q_nom[None] + s[:, None, None] * m[None, :, :n]  # (J, K, n)
     out = _evaluate_near(errors.t, _track(dyn, arm, geometry, q_nodes), geometry)
@@ -286,10 +298,6 @@ def predict_hit_from_nominal(
     qj = q_nodes[np.arange(count), k_pass]
     qdj = qd_nom[k_pass] + s[:, None] * m[k_pass, n:]
     ga, gd, gang = _gradients(dyn, arm, geometry, qj)
-    if geometry.dim == 3:
-        return _finish_paddle(
-            arm, dyn, errors, nominal, geometry, flags, m, k_star, s, w, offset, t_pass, crossed, qj, qdj,
-            ga, gd, gang, k_pass, var_d, task_at_hit, angle_hit)
     rate_a = np.sum(ga * qdj, axis=1)
     rate_d = np.sum(gd * qdj, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -383,6 +391,7 @@ def predict_hit(
     nodes: int = DEFAULT_NODES,
     timestep: float | None = None,
     steps: LinearSteps | None = None,
+    turn_nodes: int = TURN_NODES,
 ) -> HitPrediction:
     """Predict the hit of noisy open-loop swings of ``plan`` at ``geometry`` under ``noise``.
 
@@ -391,7 +400,7 @@ def predict_hit(
     :func:`~dynshape.experiments.experiment.run_experiment` runs it. ``noise`` is the same
     :class:`~dynshape.noise.GaussianWhiteNoise` a Monte Carlo takes. ``steps``: the coasting
     nominal's :func:`~dynshape.analysis.covariance.linearise_steps`, when the caller predicts the
-    same plan under several noise models.
+    same plan under several noise models. ``turn_nodes``: see :func:`predict_hit_from_nominal`.
 
     Raises
     ------
@@ -407,7 +416,7 @@ def predict_hit(
         )
     nominal = coasting() if window is None else coasting(window=window)
     return predict_hit_from_nominal(arm, nominal, plan.hit_index, geometry, noise, nodes=nodes,
-                                    timestep=timestep, steps=steps)
+                                    timestep=timestep, steps=steps, turn_nodes=turn_nodes)
 
 
 @dataclass(frozen=True)
@@ -456,16 +465,78 @@ def _evaluate_near(t: Array, track: tuple[Array, Array, Array], geometry: BatBal
                  pass_time=np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan))
 
 
+def _predict_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque,
+                    geometry: BatBall, flags: list[str], m: Array, k_star: int, count: int, var_d: float,
+                    task_at_hit: Array, angle_hit: float, turns: int) -> HitPrediction:
+    """Steps 3 and 4 of :func:`predict_hit_from_nominal` for a 3-D task.
+
+    Besides the timing variable s, the paddle's turn is nonlinear too: the light wrist joints turn
+    the bat's normal by tens of degrees, and a bat turned that far may pass the ball without its face
+    ever reaching the ball's plane. With ``turns`` > 1 a second variable z, the remainder's main turn
+    of the normal at the crossing sample (independent of s), is integrated by ``turns``
+    Gauss-Hermite nodes through the exact geometry too: the nodes are the (s, z) grid, each motion
+    ``x_nom + m_k s + m2_k z``. The rest is a 2-D Gaussian shift of each node's crossing offset
+    (a, b), integrated over the grown paddle (:func:`_paddle_probability`).
+
+    Measured (UR5 and Panda shaped plans, 10-30 and 3-10 per 1 ms, 1000-2000 trials): with
+    ``turns=12`` the no-crossing share, the lateral spreads and the ball's direction follow the
+    Monte Carlo, and P_hit equals the share of trials whose centre crosses inside the grown face;
+    but the Monte Carlo's contact test also counts a fast-turning paddle that clips the ball with
+    its edge before the centre reaches the plane (4 % of the crossing trials, 25 % of the others
+    on the UR5 at 20 per 1 ms), so P_hit is low by 2-10 pp, and it costs 4-7x (2-3 s a
+    prediction). ``turns=1`` (default) misses those no-crossings and those edge hits both, which
+    nearly cancel: high by 0-8 pp, 0.3-0.7 s.
+    """
+    n, K = arm.n, errors.t.size
+    q_nom, qd_nom = errors.state[:, :n], errors.state[:, n:]
+    s1, w1 = _hermite(count)
+    sig = errors.state_covariance[k_star]
+    rem_star = sig - np.outer(m[k_star], m[k_star])
+    _, _, ge0 = _gradients(dyn, arm, geometry, q_nom[k_star][None])
+    ce = np.zeros((2 * n, 2))
+    ce[:n] = ge0[0]
+    vals, vecs = np.linalg.eigh(ce.T @ rem_star @ ce)
+    c2 = ce @ vecs[:, -1]
+    beta = float(c2 @ m[k_star])
+    var2 = float(c2 @ sig @ c2) - beta**2
+    if turns > 1 and var2 > 0 and vals[-1] > 0:
+        m2 = (_sample_flow(errors, k_star, c2) - beta * m) / np.sqrt(var2)
+        z1, wz = _hermite(turns)
+    else:
+        m2, z1, wz = np.zeros_like(m), np.zeros(1), np.ones(1)
+    s, z = np.repeat(s1, z1.size), np.tile(z1, count)
+    w = np.outer(w1, wz).ravel()
+    P = s.size
+    dev = s[:, None, None] * m[None] + z[:, None, None] * m2[None]  # (P, K, 2n)
+    q_nodes = q_nom[None] + dev[:, :, :n]
+    out = _evaluate_near(errors.t, _track(dyn, arm, geometry, q_nodes), geometry)
+    offset, t_pass = out.lateral_offset, out.pass_time
+    crossed = np.isfinite(t_pass)
+    dt = errors.t[1] - errors.t[0]
+    k_pass = np.clip(np.floor((np.where(crossed, t_pass, errors.t[0]) - errors.t[0]) / dt + 1e-9).astype(int),
+                     0, K - 1)
+    rows = np.arange(P)
+    qj = q_nodes[rows, k_pass]
+    qdj = qd_nom[k_pass] + dev[rows, k_pass, n:]
+    ga, gd, ge = _gradients(dyn, arm, geometry, qj)
+    mq, m2q = m[k_pass][:, :n], m2[k_pass][:, :n]
+    rem = (errors.state_covariance[k_pass][:, :n, :n] - mq[:, :, None] * mq[:, None, :]
+           - m2q[:, :, None] * m2q[:, None, :])
+    middle = (count // 2) * z1.size + z1.size // 2
+    nodes = np.stack([s, z], axis=1)
+    return _finish_paddle(arm, dyn, errors, nominal, geometry, flags, m, k_star, nodes, w, offset, t_pass,
+                          crossed, qj, qdj, ga, gd, ge, rem, middle, var_d, task_at_hit, angle_hit)
+
+
 def _finish_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque,
-                   geometry: BatBall, flags: list[str], m: Array, k_star: int, s: Array, w: Array,
+                   geometry: BatBall, flags: list[str], m: Array, k_star: int, nodes: Array, w: Array,
                    offset: Array, t_pass: Array, crossed: NDArray[np.bool_], qj: Array, qdj: Array,
-                   ga: Array, gd: Array, ge: Array, k_pass: NDArray[np.int64], var_d: float,
+                   ga: Array, gd: Array, ge: Array, rem: Array, middle: int, var_d: float,
                    task_at_hit: Array, angle_hit: float) -> HitPrediction:
-    """Steps 4 and the summary of :func:`predict_hit_from_nominal` for a 3-D task: the remainder is a
-    2-D Gaussian shift of each node's crossing offset (a, b), integrated over the grown paddle
-    (:func:`_paddle_probability`). ``ga``, ``ge`` (J, n, 2), ``gd`` (J, n): the gradients at the
-    nodes' crossings."""
-    n, count = arm.n, s.size
+    """Step 4 and the summary for a 3-D task, over the P nodes: ``ga``, ``ge`` (P, n, 2), ``gd``
+    (P, n) the gradients at the nodes' crossings, ``rem`` (P, n, n) the remainder's joint covariance
+    there, ``middle`` the node nearest the nominal motion."""
+    count = w.size
     rate_ab = np.einsum("jik,ji->jk", ga, qdj)
     rate_d = np.sum(gd * qdj, axis=1)
     rate_e = np.einsum("jik,ji->jk", ge, qdj)
@@ -476,7 +547,6 @@ def _finish_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: No
     # (a, b) and the direction error at the (shifted) crossing, to first order: (J, 2, n) each
     g = np.transpose(ga, (0, 2, 1)) - ratio[:, :, None] * gd[:, None, :]
     g_e = np.transpose(ge, (0, 2, 1)) - ratio_e[:, :, None] * gd[:, None, :]
-    rem = errors.state_covariance[k_pass][:, :n, :n] - m[k_pass][:, :n, None] * m[k_pass][:, None, :n]
     cov = np.einsum("jai,jik,jbk->jab", g, rem, g)
     cov_e = np.einsum("jai,jik,jbk->jab", g_e, rem, g_e)
     half, radius = geometry.bat_width / 2, geometry.ball_radius
@@ -498,12 +568,12 @@ def _finish_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: No
     else:
         dir_mean = dir_std = float("nan")
     _verdict(flags, arm, dyn, errors, nominal, geometry, m, k_star, no_cross, var_d,
-             float(rate_d[count // 2]), t_std, half + radius)
+             float(rate_d[middle]), t_std, half + radius)
     return HitPrediction(
         hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,
         timing_mean=t_mean, timing_std=t_std, ball_direction_mean=dir_mean, ball_direction_std=dir_std,
         no_crossing=no_cross, task_covariance_at_hit=task_at_hit, noise_direction_vs_umax=angle_hit,
-        valid=not flags, flags=tuple(flags), nodes=s.copy(), weights=w.copy(),
+        valid=not flags, flags=tuple(flags), nodes=nodes, weights=w,
         node_offset=np.where(crossed[:, None], offset, np.nan), node_hit_probability=p_node,
         node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
         side_offset_mean=side_mean, side_offset_std=side_std,
