@@ -21,11 +21,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import dynshape as ds  # noqa: E402
-from arms_table import CASES  # noqa: E402
-from dynshape.analysis.hitting import bat_and_ball  # noqa: E402
-from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome  # noqa: E402
-from dynshape.experiments.maps import wilson_interval  # noqa: E402
+from arms_table import CASES
+
+import dynshape as ds
+from dynshape.analysis.hitting import bat_and_ball
+from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
+from dynshape.experiments.maps import wilson_interval
 
 
 def main() -> None:
@@ -52,9 +53,11 @@ def main() -> None:
         never = float(np.mean(~np.isfinite(out.pass_time)))
         print(f"| {name} | {s2:g} per {1e3 * period:g} ms | {100 * pred.hit_probability:.1f} % "
               f"| {100 * out.hit_rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] "
-              f"| {100 * (pred.hit_probability - out.hit_rate):+.1f} | {100 * pred.no_crossing:.1f} / {100 * never:.1f} % "
+              f"| {100 * (pred.hit_probability - out.hit_rate):+.1f} "
+              f"| {100 * pred.no_crossing:.1f} / {100 * never:.1f} % "
               f"| {'valid' if pred.valid else 'flagged'} | {seconds:.2f} s "
-              f"| {100 * turned.hit_probability:.1f} % ({100 * turned.no_crossing:.1f} % no crossing) |", flush=True)
+              f"| {100 * turned.hit_probability:.1f} % ({100 * turned.no_crossing:.1f} % no crossing) |",
+              flush=True)
 
 
 if __name__ == "__main__":

@@ -115,7 +115,8 @@ def test_3d_prediction_matches_the_monte_carlo_on_the_ur5():
     lo, hi = wilson_interval(out.hits, out.trials)
     assert pred.valid, pred.flags
     assert lo - 0.03 <= pred.hit_probability <= hi + 0.03
-    assert pred.node_offset.shape == (pred.weights.size, 2) == pred.nodes.shape and pred.task_covariance_at_hit.shape == (3, 3)
+    assert pred.node_offset.shape == (pred.weights.size, 2) == pred.nodes.shape
+    assert pred.task_covariance_at_hit.shape == (3, 3)
     lat = out.lateral_offset[np.isfinite(out.pass_time)]
     assert pred.lateral_offset_std == pytest.approx(lat[:, 0].std(), rel=0.3)
     assert pred.side_offset_std == pytest.approx(lat[:, 1].std(), rel=0.2)
