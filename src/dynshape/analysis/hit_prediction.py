@@ -60,6 +60,10 @@ MAX_NO_CROSSING = 0.02
 #: 10 samples before their crossing; a gap beyond this share of (w/2 + r) makes the verdict invalid.
 CHECK_NODES = (-2.0, 2.0)
 MAX_FLOW_GAP = 0.25
+#: 3-D: the rms angle [rad] of the bat normal to the hitting direction at the crossing beyond which
+#: the verdict is invalid (measured: up to 40 deg the default prediction is within ~3 pp of the Monte
+#: Carlo, at 48-65 deg high by 6-8 pp; see :func:`_predict_paddle`).
+MAX_TURN = np.deg2rad(40.0)
 _FD_STEP = 1e-7  # [rad] for the crossing's sensitivities
 #: 3-D: Gauss-Hermite nodes of the bat normal's turn, the optional second variable through the exact
 #: geometry (1: none, the turn stays in the Gaussian remainder; see :func:`_predict_paddle`).
@@ -81,7 +85,7 @@ class HitPrediction:
         When the bat's face reaches the ball's plane [s] (absolute), over trials that cross.
     ball_direction_mean, ball_direction_std
         Of the bat normal's angle to the desired direction at the crossing [rad], over hits: the
-        ball's direction for a hit on the face (3-D: the unsigned angle, each node's rms over the
+        ball's direction for a hit on the face (3-D: the unsigned angle, over each node's Gaussian
         remainder).
     no_crossing
         Probability that the bat never reaches the ball's plane within the window.
@@ -558,15 +562,20 @@ def _finish_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: No
     lat_mean, lat_std = _mixture(w_cross, ab[:, 0], np.maximum(cov[:, 0, 0], 0.0))
     side_mean, side_std = _mixture(w_cross, ab[:, 1], np.maximum(cov[:, 1, 1], 0.0))
     t_mean, t_std = _mixture(w_cross, np.where(crossed, t_pass, 0.0), np.zeros(count))
-    # the ball's direction: the unsigned angle of the normal to u_t; per node its rms over the remainder
+    # the ball's direction: the unsigned angle of the normal to u_t, over each node's remainder
     _, _, e_nodes = _local(dyn, arm, geometry, qj)
-    second = np.sum(e_nodes**2, axis=1) + np.maximum(np.trace(cov_e, axis1=1, axis2=2), 0.0)
     hw = w * p_node
     if hw.sum() > 0:
-        dir_mean = float(np.sum(hw * np.arcsin(np.sqrt(np.minimum(second, 1.0)))) / hw.sum())
-        dir_std = float(np.sqrt(max(float(np.sum(hw * second) / hw.sum()) - dir_mean**2, 0.0)))
+        mean_j, second_j = _turn_moments(e_nodes, cov_e)
+        dir_mean = float(np.sum(hw * mean_j) / hw.sum())
+        dir_rms = float(np.sqrt(np.sum(hw * second_j) / hw.sum()))
+        dir_std = float(np.sqrt(max(dir_rms**2 - dir_mean**2, 0.0)))
     else:
-        dir_mean = dir_std = float("nan")
+        dir_mean = dir_std = dir_rms = float("nan")
+    if dir_rms > MAX_TURN:
+        flags.append(f"the paddle's normal is {np.rad2deg(dir_rms):.0f} deg rms off the hitting direction at "
+                     "the crossing: a paddle turned that far clips the ball with its edge or passes it "
+                     "without its face reaching the ball's plane, which the prediction does not follow")
     _verdict(flags, arm, dyn, errors, nominal, geometry, m, k_star, no_cross, var_d,
              float(rate_d[middle]), t_std, half + radius)
     return HitPrediction(
@@ -642,6 +651,19 @@ def _bivariate_cdf(h: Array, k: Array, rho: Array) -> Array:
     t = owens_t(h, (k - rho * h) / (h * root)) + owens_t(k, (h - rho * k) / (k * root))
     beta = np.where(h * k < 0, 0.5, 0.0)
     return np.clip(0.5 * (ndtr(h) + ndtr(k)) - t - beta, 0.0, 1.0)
+
+
+def _turn_moments(e: Array, cov: Array) -> tuple[Array, Array]:
+    """Mean and second moment (J,) [rad, rad^2] of the normal's angle to u_t, arcsin |e| with
+    e ~ N(e_j, cov_j) (J, 2), (J, 2, 2): a 5 x 5 Gauss-Hermite grid per node."""
+    z, wz = _hermite(5)
+    grid = np.stack(np.meshgrid(z, z, indexing="ij"), axis=-1).reshape(-1, 2)  # (G, 2)
+    wg = np.outer(wz, wz).ravel()
+    vals, vecs = np.linalg.eigh(cov)
+    root = vecs * np.sqrt(np.maximum(vals, 0.0))[:, None, :]  # (J, 2, 2): root @ root^T = cov
+    pts = e[:, None, :] + np.einsum("jab,gb->jga", root, grid)
+    ang = np.arcsin(np.minimum(np.linalg.norm(pts, axis=-1), 1.0))
+    return ang @ wg, (ang**2) @ wg
 
 
 def _mixture(w: Array, mean: Array, var: Array) -> tuple[float, float]:
