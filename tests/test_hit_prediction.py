@@ -123,6 +123,20 @@ def test_3d_prediction_matches_the_monte_carlo_on_the_ur5():
     assert "side_offset_mm" in pred.summary()
 
 
+def test_3d_prediction_matches_the_monte_carlo_on_the_panda_where_a_quarter_misses():
+    """The Panda (7 joints, four redundant, gravity) at 3 per 1 ms: about 75 % hits; the prediction
+    within 4 pp of 1000 compiled-engine trials (measured +2.3 pp against 2000)."""
+    arm = arms.panda()
+    plan = ds.plan_hit(arm, arm.position([0.0, 0.0, 0.0, -1.8, 0.0, 1.8, 0.8]), [0.5, 0.0, 0.0])
+    geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+    noise = ds.GaussianWhiteNoise([3.0] * arm.n, period=1e-3)
+    pred = ds.predict_hit(arm, plan, geo, noise)
+    _, out = coasting_outcome(arm, plan, geo, noise, mc=MonteCarloSettings(trials=1000, seed=11))
+    assert pred.valid, pred.flags
+    assert 0.6 < out.hit_rate < 0.9
+    assert abs(pred.hit_probability - out.hit_rate) <= 0.04
+
+
 def test_predict_command_json_and_errors(case, tmp_path, capsys):
     from dynshape.cli import main
 
