@@ -86,14 +86,14 @@ def test_bad_inputs_are_one_clear_error(case):
 
 def test_the_grown_paddle_integral_equals_sampling_the_bivariate_normal():
     """Owen's-T square less the centroid-rule corners against counting samples in the rounded square."""
-    from dynshape.analysis.hit_prediction import _paddle_probability
+    from dynshape.analysis._paddle_odds import paddle_probability
 
     rng = np.random.default_rng(7)
     half, radius = 0.012, 0.005
     means = np.array([[0.0, 0.0], [0.012, -0.004], [0.015, 0.016], [-0.02, 0.003]])
     covs = np.array([[[8e-5, 3e-5], [3e-5, 5e-5]], [[2e-5, -1e-5], [-1e-5, 4e-5]],
                      [[1e-5, 0.0], [0.0, 1e-5]], [[3e-4, 1e-4], [1e-4, 1e-4]]])
-    predicted = _paddle_probability(means, covs, half, radius)
+    predicted = paddle_probability(means, covs, half, radius)
     for mean, cov, p in zip(means, covs, predicted):
         x = np.abs(rng.multivariate_normal(mean, cov, size=400_000)) - half
         inside = np.hypot(np.maximum(x[:, 0], 0), np.maximum(x[:, 1], 0)) <= radius

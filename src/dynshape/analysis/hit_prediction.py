@@ -20,7 +20,7 @@ projects the covariance on the encounter plane and integrates over the hard-body
    covariance at the node's crossing, mapped by the crossing's own first-order sensitivity. In 3-D
    the offset is (a, b) on the paddle's (face, side) axes, the shift a 2-D Gaussian, and a hit a
    centre inside the face grown by the ball's radius (a square with rounded corners; see
-   :func:`_paddle_probability`).
+   :func:`~dynshape.analysis._paddle_odds.paddle_probability`).
 
 A :class:`HitPrediction` carries a validity verdict and the flags that decided it.
 """
@@ -33,8 +33,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.special import ndtr, owens_t
+from scipy.special import ndtr
 
+from dynshape.analysis._paddle_odds import paddle_probability, turn_moments
 from dynshape.analysis._planar_linear import flow_columns
 from dynshape.analysis.controllability import axis_angle
 from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, predict_errors, rollout_from
@@ -480,7 +481,7 @@ def _predict_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: N
     of the normal at the crossing sample (independent of s), is integrated by ``turns``
     Gauss-Hermite nodes through the exact geometry too: the nodes are the (s, z) grid, each motion
     ``x_nom + m_k s + m2_k z``. The rest is a 2-D Gaussian shift of each node's crossing offset
-    (a, b), integrated over the grown paddle (:func:`_paddle_probability`).
+    (a, b), integrated over the grown paddle (:func:`~dynshape.analysis._paddle_odds.paddle_probability`).
 
     Measured (UR5 and Panda shaped plans, 10-30 and 3-10 per 1 ms, 1000-2000 trials): with
     ``turns=12`` the no-crossing share, the lateral spreads and the ball's direction follow the
@@ -555,7 +556,7 @@ def _finish_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: No
     cov_e = np.einsum("jai,jik,jbk->jab", g_e, rem, g_e)
     half, radius = geometry.bat_width / 2, geometry.ball_radius
     ab = np.where(crossed[:, None], offset, 0.0)
-    p_node = np.where(crossed, _paddle_probability(ab, cov, half, radius), 0.0)
+    p_node = np.where(crossed, paddle_probability(ab, cov, half, radius), 0.0)
     p_hit = float(np.sum(w * p_node))
     w_cross = np.where(crossed, w, 0.0)
     no_cross = float(1.0 - w_cross.sum())
@@ -566,7 +567,7 @@ def _finish_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: No
     _, _, e_nodes = _local(dyn, arm, geometry, qj)
     hw = w * p_node
     if hw.sum() > 0:
-        mean_j, second_j = _turn_moments(e_nodes, cov_e)
+        mean_j, second_j = turn_moments(e_nodes, cov_e)
         dir_mean = float(np.sum(hw * mean_j) / hw.sum())
         dir_rms = float(np.sqrt(np.sum(hw * second_j) / hw.sum()))
         dir_std = float(np.sqrt(max(dir_rms**2 - dir_mean**2, 0.0)))
@@ -587,83 +588,6 @@ def _finish_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: No
         node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
         side_offset_mean=side_mean, side_offset_std=side_std,
     )
-
-
-#: Gauss-Legendre nodes on [0, 1] per axis for a grown-paddle corner cut.
-_CORNER_NODES = 8
-_SD_FLOOR = 1e-9  # [m]: a remainder narrower than this is a point
-
-
-@functools.lru_cache(maxsize=4)
-def _corner_rule(radius: float) -> tuple[Array, Array]:
-    """Points (P, 2) [m] and weights (P,) [m^2] integrating over one corner cut of the grown paddle:
-    {(x, y) in [0, r]^2 : x^2 + y^2 > r^2}, from the face's corner (Gauss-Legendre in x, then in y
-    from sqrt(r^2 - x^2) to r)."""
-    u, wu = np.polynomial.legendre.leggauss(_CORNER_NODES)
-    u, wu = (u + 1) / 2, wu / 2
-    x = radius * u
-    y0 = np.sqrt(radius**2 - x**2)
-    span = radius - y0
-    pts = np.stack([np.repeat(x, u.size), (y0[:, None] + span[:, None] * u[None, :]).ravel()], axis=1)
-    wts = (radius * wu[:, None] * span[:, None] * wu[None, :]).ravel()
-    pts.flags.writeable = False
-    wts.flags.writeable = False
-    return pts, wts
-
-
-def _paddle_probability(mean: Array, cov: Array, half: float, radius: float) -> Array:
-    """P(the ball's centre at N(mean, cov) lies inside the paddle face grown by the ball's radius),
-    (J,) for means (J, 2) [m] and covariances (J, 2, 2) [m^2] on the (face, side) axes.
-
-    The grown face is the square of half-width ``half + radius`` with rounded corners (radius
-    ``radius``), the set of centres within ``radius`` of the face: the evaluator's contact test at
-    the crossing. The square is exact (the bivariate normal CDF at its four corners through Owen's T:
-    deterministic, ~1e-15, vectorised over the nodes; scipy's ``multivariate_normal.cdf`` is a
-    randomised QMC, ~1e-5 and slow per call); the four corner cuts, each (1 - pi/4) r^2 (2 % of
-    the square for the default 24 mm paddle and 10 mm ball), are taken off by an 8 x 8
-    Gauss-Legendre rule over each cut (the density is smooth there; ~1e-6).
-    """
-    reach = half + radius
-    sa = np.sqrt(np.maximum(cov[:, 0, 0], _SD_FLOOR**2))
-    sb = np.sqrt(np.maximum(cov[:, 1, 1], _SD_FLOOR**2))
-    rho = np.clip(cov[:, 0, 1] / (sa * sb), -1 + 1e-12, 1 - 1e-12)
-    a_hi, a_lo = (reach - mean[:, 0]) / sa, (-reach - mean[:, 0]) / sa
-    b_hi, b_lo = (reach - mean[:, 1]) / sb, (-reach - mean[:, 1]) / sb
-    p = (_bivariate_cdf(a_hi, b_hi, rho) - _bivariate_cdf(a_lo, b_hi, rho)
-         - _bivariate_cdf(a_hi, b_lo, rho) + _bivariate_cdf(a_lo, b_lo, rho))
-    pts, wts = _corner_rule(float(radius))
-    det = (sa * sb * np.sqrt(1 - rho**2))[:, None]
-    for sx in (-1.0, 1.0):
-        for sy in (-1.0, 1.0):
-            za = (sx * (half + pts[None, :, 0]) - mean[:, :1]) / sa[:, None]
-            zb = (sy * (half + pts[None, :, 1]) - mean[:, 1:]) / sb[:, None]
-            quad = (za**2 - 2 * rho[:, None] * za * zb + zb**2) / (1 - rho[:, None] ** 2)
-            p = p - np.sum(wts * np.exp(-0.5 * quad) / (2 * np.pi * det), axis=1)
-    return np.clip(p, 0.0, 1.0)
-
-
-def _bivariate_cdf(h: Array, k: Array, rho: Array) -> Array:
-    """P(X <= h, Y <= k) of standard normals with correlation rho (|rho| < 1), elementwise, by Owen's T:
-    Phi2 = (Phi(h) + Phi(k)) / 2 - T(h, a_h) - T(k, a_k) - beta (beta 1/2 where h k < 0)."""
-    h = np.where(h == 0, 1e-12, h)
-    k = np.where(k == 0, 1e-12, k)
-    root = np.sqrt(1 - rho**2)
-    t = owens_t(h, (k - rho * h) / (h * root)) + owens_t(k, (h - rho * k) / (k * root))
-    beta = np.where(h * k < 0, 0.5, 0.0)
-    return np.clip(0.5 * (ndtr(h) + ndtr(k)) - t - beta, 0.0, 1.0)
-
-
-def _turn_moments(e: Array, cov: Array) -> tuple[Array, Array]:
-    """Mean and second moment (J,) [rad, rad^2] of the normal's angle to u_t, arcsin |e| with
-    e ~ N(e_j, cov_j) (J, 2), (J, 2, 2): a 5 x 5 Gauss-Hermite grid per node."""
-    z, wz = _hermite(5)
-    grid = np.stack(np.meshgrid(z, z, indexing="ij"), axis=-1).reshape(-1, 2)  # (G, 2)
-    wg = np.outer(wz, wz).ravel()
-    vals, vecs = np.linalg.eigh(cov)
-    root = vecs * np.sqrt(np.maximum(vals, 0.0))[:, None, :]  # (J, 2, 2): root @ root^T = cov
-    pts = e[:, None, :] + np.einsum("jab,gb->jga", root, grid)
-    ang = np.arcsin(np.minimum(np.linalg.norm(pts, axis=-1), 1.0))
-    return ang @ wg, (ang**2) @ wg
 
 
 def _mixture(w: Array, mean: Array, var: Array) -> tuple[float, float]:
