@@ -67,7 +67,8 @@ class RobustChoice:
     Attributes
     ----------
     parameter, branch
-        The hitting configuration's redundancy parameter r [rad] and IK branch.
+        The hitting configuration's redundancy parameter r [rad] and IK branch (for phase 1's
+        manifold search: joint 0's angle [rad] and the phase-1 family; see the module docs).
     path_scale
         lam: the start is ``q_h + lam (q_0 - q_h)`` with q_0 the paper plan's start.
     duration
