@@ -17,7 +17,10 @@ projects the covariance on the encounter plane and integrates over the hard-body
    ``x_nom + m_k s_j`` goes through the exact kinematics, bat frames and crossing of the evaluator;
    a node that never reaches the ball's plane within the window is a miss;
 4. the remainder moves the crossing offset by a Gaussian shift whose variance is the remainder's
-   covariance at the node's crossing, mapped by the crossing's own first-order sensitivity.
+   covariance at the node's crossing, mapped by the crossing's own first-order sensitivity. In 3-D
+   the offset is (a, b) on the paddle's (face, side) axes, the shift a 2-D Gaussian, and a hit a
+   centre inside the face grown by the ball's radius (a square with rounded corners; see
+   :func:`~dynshape.analysis._paddle_odds.paddle_probability`).
 
 A :class:`HitPrediction` carries a validity verdict and the flags that decided it.
 """
@@ -32,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
+from dynshape.analysis._paddle_odds import paddle_probability, turn_moments
 from dynshape.analysis._planar_linear import flow_columns
 from dynshape.analysis.controllability import axis_angle
 from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, predict_errors, rollout_from
@@ -57,7 +61,14 @@ MAX_NO_CROSSING = 0.02
 #: 10 samples before their crossing; a gap beyond this share of (w/2 + r) makes the verdict invalid.
 CHECK_NODES = (-2.0, 2.0)
 MAX_FLOW_GAP = 0.25
+#: 3-D: the rms angle [rad] of the bat normal to the hitting direction at the crossing beyond which
+#: the verdict is invalid (measured: up to 40 deg the default prediction is within ~3 pp of the Monte
+#: Carlo, at 48-65 deg high by 6-8 pp; see :func:`_predict_paddle`).
+MAX_TURN = np.deg2rad(40.0)
 _FD_STEP = 1e-7  # [rad] for the crossing's sensitivities
+#: 3-D: Gauss-Hermite nodes of the bat normal's turn, the optional second variable through the exact
+#: geometry (1: none, the turn stays in the Gaussian remainder; see :func:`_predict_paddle`).
+TURN_NODES = 1
 
 
 @dataclass(frozen=True)
@@ -69,12 +80,14 @@ class HitPrediction:
     hit_probability
         Predicted P_hit in [0, 1].
     lateral_offset_mean, lateral_offset_std
-        Of the ball's offset along the bat face at the crossing [m], over trials that cross.
+        Of the ball's offset along the bat face at the crossing [m], over trials that cross (3-D:
+        along the paddle's ``face`` axis; ``side_offset_*`` along its ``side`` axis).
     timing_mean, timing_std
         When the bat's face reaches the ball's plane [s] (absolute), over trials that cross.
     ball_direction_mean, ball_direction_std
         Of the bat normal's angle to the desired direction at the crossing [rad], over hits: the
-        ball's direction for a hit on the face.
+        ball's direction for a hit on the face (3-D: the unsigned angle, over each node's Gaussian
+        remainder).
     no_crossing
         Probability that the bat never reaches the ball's plane within the window.
     task_covariance_at_hit
@@ -86,10 +99,15 @@ class HitPrediction:
     flags
         Why not, or what to watch: short sentences.
     nodes, weights, node_offset, node_hit_probability, node_pass_time
-        The quadrature: timing variable values (J,), their weights (J,) summing to 1, each node's
-        crossing offset [m] (NaN: no crossing), its hit probability and its crossing time [s].
+        The quadrature: timing variable values (J,) (3-D: (J, 2), the timing and the turn of the
+        normal, see ``turn_nodes``), their weights (J,) summing to 1, each node's
+        crossing offset [m] ((J,) planar, (J, 2) on (face, side) in 3-D, as
+        :attr:`~dynshape.analysis.hitting.HitOutcome.lateral_offset`; NaN: no crossing), its hit
+        probability and its crossing time [s].
     errors
         The linear covariance the prediction was built on.
+    side_offset_mean, side_offset_std
+        3-D: of the offset along the paddle's side axis [m] (NaN for a planar task).
     """
 
     hit_probability: float
@@ -110,6 +128,8 @@ class HitPrediction:
     node_hit_probability: Array
     node_pass_time: Array
     errors: ErrorPrediction
+    side_offset_mean: float = float("nan")
+    side_offset_std: float = float("nan")
 
     def summary(self) -> dict[str, object]:
         """JSON-ready: probability, offsets [mm], timing [ms], direction [deg], covariance, verdict."""
@@ -120,6 +140,9 @@ class HitPrediction:
             "hit_probability": float(self.hit_probability),
             "lateral_offset_mm": {"mean": f(1e3 * self.lateral_offset_mean),
                                   "std": f(1e3 * self.lateral_offset_std)},
+            **({"side_offset_mm": {"mean": f(1e3 * self.side_offset_mean),
+                                   "std": f(1e3 * self.side_offset_std)}}
+               if np.isfinite(self.side_offset_mean) else {}),
             "timing_std_ms": f(1e3 * self.timing_std),
             "ball_direction_std_deg": f(np.rad2deg(self.ball_direction_std)),
             "no_crossing": float(self.no_crossing),
@@ -131,7 +154,12 @@ class HitPrediction:
 
 
 def _local(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array, Array]:
-    """(lateral a, normal distance d, bat normal angle to u_t) of the ball in the bat frame at q (..., n)."""
+    """(lateral offset, normal distance d, direction error) of the ball in the bat frame at q (..., n).
+
+    Planar: the offset a along the face (...,) and the bat normal's signed angle to u_t (...,).
+    3-D: the offset (a, b) on the (face, side) axes (..., 2) and the normal's components (..., 2) on two
+    fixed axes orthogonal to u_t (their norm is the sine of the normal's angle to u_t).
+    """
     flat = q.reshape(-1, arm.n)
     pos = dyn.position(flat)
     normal, face = bat_frames(arm, geometry, flat)
@@ -139,13 +167,26 @@ def _local(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array,
     a = np.sum(rel * face, axis=1)
     d = np.sum(rel * normal, axis=1)
     u = geometry.direction
-    ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
     shape = q.shape[:-1]
+    if geometry.dim == 3:
+        b = np.sum(rel * np.cross(normal, face), axis=1)
+        e = normal @ _orthogonal_pair(u).T
+        return (np.stack([a, b], axis=-1).reshape(*shape, 2), d.reshape(shape), e.reshape(*shape, 2))
+    ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
     return a.reshape(shape), d.reshape(shape), ang.reshape(shape)
 
 
+def _orthogonal_pair(u: Array) -> Array:
+    """Two orthonormal axes (2, 3) orthogonal to the unit vector u (3,), a fixed function of u."""
+    helper = np.eye(3)[int(np.argmin(np.abs(u)))]
+    e1 = np.cross(u, helper)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(u, e1)])
+
+
 def _gradients(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array, Array]:
-    """d(a, d, angle)/dq at configurations q (J, n) by central differences: (J, n) each."""
+    """d(lateral, d, direction)/dq at configurations q (J, n) by central differences: (J, n) each,
+    (J, n, 2) for the lateral offset and the direction error of a 3-D task."""
     n = arm.n
     steps = _FD_STEP * np.eye(n)
     plus = q[:, None, :] + steps[None]
@@ -185,13 +226,14 @@ def predict_hit_from_nominal(
     nodes: int = DEFAULT_NODES,
     timestep: float | None = None,
     steps: LinearSteps | None = None,
+    turn_nodes: int = TURN_NODES,
 ) -> HitPrediction:
     """Predict the hit of open-loop trials of ``nominal`` (swing, then coasting) at ``geometry``.
 
     Parameters
     ----------
     arm
-        The robot, a planar task (2 task axes): 3-D prediction is not implemented.
+        The robot, a planar (2 task axes) or 3-D task.
     nominal
         What the controller sends (K samples): the swing up to ``hit_index``, then the coasting
         window in which the bat may still reach the ball.
@@ -207,17 +249,20 @@ def predict_hit_from_nominal(
         Plant step [s] (default: the control period).
     steps
         The nominal's linearisation, when the caller has it (see :func:`predict_errors`).
+    turn_nodes
+        3-D only: Gauss-Hermite nodes of the bat normal's turn taken through the exact geometry
+        beside the timing's (1: none; see :func:`_predict_paddle` for what each choice gets right).
     """
     if not isinstance(geometry, BatBall):
         raise InvalidInputError(
             f"`geometry` must be a BatBall (see bat_and_ball), got {type(geometry).__name__}"
         )
-    if arm.m != 2 or geometry.dim != 2:
+    if geometry.dim != arm.m:
         raise InvalidInputError(
-            "predict_hit supports planar tasks; 3-D prediction is not implemented "
-            f"(the arm has {arm.m} task axes, the geometry {geometry.dim})"
+            f"the geometry has {geometry.dim} task coordinates, the arm has {arm.m} task axes"
         )
     count = as_count("nodes", nodes, minimum=3)
+    turns = as_count("turn_nodes", turn_nodes, minimum=1)
     errors = predict_errors(arm, nominal, noise, timestep=timestep, steps=steps)
     K, n = errors.t.size, arm.n
     if not (isinstance(hit_index, (int, np.integer)) and 0 < hit_index < K - 1):
@@ -243,11 +288,14 @@ def predict_hit_from_nominal(
     if not var_d > 0:
         raise InvalidInputError("the noise does not move the bat towards the ball: P_hit is 0 or 1")
     m = _sample_flow(errors, k_star, c) / np.sqrt(var_d)  # (K, 2n): state error per unit s
+    if geometry.dim == 3:
+        return _predict_paddle(arm, dyn, errors, nominal, geometry, flags, m, k_star, count, var_d,
+                               task_at_hit, angle_hit, turns)
     s, w = _hermite(count)
     q_nodes = q_nom[None] + s[:, None, None] * m[None, :, :n]  # (J, K, n)
     out = _evaluate_near(errors.t, _track(dyn, arm, geometry, q_nodes), geometry)
     offset, t_pass = out.lateral_offset, out.pass_time
-    crossed = np.isfinite(offset)
+    crossed = np.isfinite(t_pass)
     # the remainder at each node's crossing: covariance Sigma_k - m_k m_k^T, mapped by the crossing
     dt = errors.t[1] - errors.t[0]
     k_pass = np.clip(np.floor((np.where(crossed, t_pass, errors.t[0]) - errors.t[0]) / dt + 1e-9).astype(int),
@@ -278,19 +326,8 @@ def predict_hit_from_nominal(
     t_mean, t_std = _mixture(w_cross, np.where(crossed, t_pass, 0.0), np.zeros(count))
     _, _, ang_nodes = _local(dyn, arm, geometry, qj)
     dir_mean, dir_std = _mixture(w * p_node, ang_nodes, var_ang)
-    # the verdict
-    if no_cross > MAX_NO_CROSSING:
-        flags.append(f"{100 * no_cross:.1f} % of the trials never reach the ball's plane within the window "
-                     "(counted as misses; such arrivals go far from the linearised motion)")
-    lin_t = np.sqrt(var_d) / max(abs(float(rate_d[count // 2])), 1e-12)
-    if t_std > 1.5 * lin_t or t_std < lin_t / 1.5:
-        flags.append(f"the timing spread ({1e3 * t_std:.1f} ms) is far from its linear value "
-                     f"({1e3 * lin_t:.1f} ms): strongly nonlinear crossing")
-    gap = _flow_gap(arm, dyn, errors, nominal, geometry, m, k_star)
-    if not gap <= MAX_FLOW_GAP * reach:
-        miss = f"by {1e3 * gap:.1f} mm" if np.isfinite(gap) else "entirely (one of them never crosses)"
-        flags.append(f"at 2 sigma of the timing the linear flow misses the real one's crossing {miss}: "
-                     "the dynamics are nonlinear over the timing spread")
+    _verdict(flags, arm, dyn, errors, nominal, geometry, m, k_star, no_cross, var_d,
+             float(rate_d[count // 2]), t_std, reach)
     valid = not flags
     return HitPrediction(
         hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,
@@ -300,6 +337,24 @@ def predict_hit_from_nominal(
         node_offset=np.where(crossed, offset, np.nan),
         node_hit_probability=p_node, node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
     )
+
+
+def _verdict(flags: list[str], arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque,
+             geometry: BatBall, m: Array, k_star: int, no_cross: float, var_d: float, rate_d: float,
+             t_std: float, reach: float) -> None:
+    """Append the verdict's flags: misses by no crossing, a nonlinear crossing time, a nonlinear flow."""
+    if no_cross > MAX_NO_CROSSING:
+        flags.append(f"{100 * no_cross:.1f} % of the trials never reach the ball's plane within the window "
+                     "(counted as misses; such arrivals go far from the linearised motion)")
+    lin_t = np.sqrt(var_d) / max(abs(rate_d), 1e-12)
+    if t_std > 1.5 * lin_t or t_std < lin_t / 1.5:
+        flags.append(f"the timing spread ({1e3 * t_std:.1f} ms) is far from its linear value "
+                     f"({1e3 * lin_t:.1f} ms): strongly nonlinear crossing")
+    gap = _flow_gap(arm, dyn, errors, nominal, geometry, m, k_star)
+    if not gap <= MAX_FLOW_GAP * reach:
+        miss = f"by {1e3 * gap:.1f} mm" if np.isfinite(gap) else "entirely (one of them never crosses)"
+        flags.append(f"at 2 sigma of the timing the linear flow misses the real one's crossing {miss}: "
+                     "the dynamics are nonlinear over the timing spread")
 
 
 def _flow_gap(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque, geometry: BatBall,
@@ -319,16 +374,16 @@ def _flow_gap(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: Nominal
         k_end = min(K - 1, max(k_lin, k_star) + 40)
         real = rollout_from(arm, nominal, k0, lin[k0], errors.steps, k_end)
         ref = _evaluate_near(errors.t[k0:k_end + 1], _track(dyn, arm, geometry, real[None, :, :n]), geometry)
-        gap = abs(float(ref.lateral_offset[0]) - float(out.lateral_offset[0]))
+        gap = float(np.linalg.norm(np.atleast_1d(ref.lateral_offset[0] - out.lateral_offset[0])))
         worst = max(worst, gap if np.isfinite(gap) else float("inf"))
     return worst
 
 
 def _track(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array, Array]:
-    """(task points, bat normals, bat faces) (B, K, 2) each of configurations q (B, K, n)."""
+    """(task points, bat normals, bat faces) (B, K, m) each of configurations q (B, K, n)."""
     b, k, n = q.shape
     normal, face = bat_frames(arm, geometry, q)
-    return dyn.position(q.reshape(-1, n)).reshape(b, k, 2), normal, face
+    return dyn.position(q.reshape(-1, n)).reshape(b, k, arm.m), normal, face
 
 
 def predict_hit(
@@ -341,6 +396,7 @@ def predict_hit(
     nodes: int = DEFAULT_NODES,
     timestep: float | None = None,
     steps: LinearSteps | None = None,
+    turn_nodes: int = TURN_NODES,
 ) -> HitPrediction:
     """Predict the hit of noisy open-loop swings of ``plan`` at ``geometry`` under ``noise``.
 
@@ -349,7 +405,7 @@ def predict_hit(
     :func:`~dynshape.experiments.experiment.run_experiment` runs it. ``noise`` is the same
     :class:`~dynshape.noise.GaussianWhiteNoise` a Monte Carlo takes. ``steps``: the coasting
     nominal's :func:`~dynshape.analysis.covariance.linearise_steps`, when the caller predicts the
-    same plan under several noise models.
+    same plan under several noise models. ``turn_nodes``: see :func:`predict_hit_from_nominal`.
 
     Raises
     ------
@@ -365,13 +421,14 @@ def predict_hit(
         )
     nominal = coasting() if window is None else coasting(window=window)
     return predict_hit_from_nominal(arm, nominal, plan.hit_index, geometry, noise, nodes=nodes,
-                                    timestep=timestep, steps=steps)
+                                    timestep=timestep, steps=steps, turn_nodes=turn_nodes)
 
 
 @dataclass(frozen=True)
 class _Pass:
-    """Where each trial's bat front face reaches the ball's plane: offset along the face [m] and
-    time [s], (B,) each, NaN if it never does (the crossing part of a planar HitOutcome)."""
+    """Where each trial's bat front face reaches the ball's plane: offset along the face [m] (B,)
+    (3-D: (B, 2) on the paddle's face and side axes) and time [s] (B,), NaN if it never does (the
+    crossing part of a HitOutcome)."""
 
     lateral_offset: Array
     pass_time: Array
@@ -379,8 +436,8 @@ class _Pass:
 
 def _evaluate_near(t: Array, track: tuple[Array, Array, Array], geometry: BatBall,
                    margin: float = 0.1) -> _Pass:
-    """The crossing of :func:`~dynshape.analysis.hitting.evaluate_hits` (planar: same arithmetic,
-    same numbers; the contact search, which the prediction does not use, is skipped) on the samples
+    """The crossing of :func:`~dynshape.analysis.hitting.evaluate_hits` (same arithmetic, same
+    numbers; the contact search, which the prediction does not use, is skipped) on the samples
     from the first at which any trial's bat face is within ``margin`` [m] of the ball's plane (one
     sample earlier): before it no trial can touch the ball or cross its plane."""
     pos, normal, face = track
@@ -392,6 +449,9 @@ def _evaluate_near(t: Array, track: tuple[Array, Array, Array], geometry: BatBal
     rel = geometry.target[None, None, :] - pos[:, k0:]
     a = np.sum(rel * face[:, k0:], axis=-1)
     dn = np.sum(rel * normal[:, k0:], axis=-1)
+    if geometry.dim == 3:  # (a, b) on the paddle's (face, side) axes, as _evaluate_paddle has them
+        b = np.sum(rel * np.cross(normal[:, k0:], face[:, k0:]), axis=-1)
+        a = np.stack([a, b], axis=-1)
     d0, d1 = dn[:, :-1], dn[:, 1:]
     crossing = (d0 > 0) & (d1 <= 0)
     passed = crossing.any(axis=1)
@@ -400,10 +460,134 @@ def _evaluate_near(t: Array, track: tuple[Array, Array, Array], geometry: BatBal
     with np.errstate(invalid="ignore", divide="ignore"):
         frac = d0[rows, k_pass] / (d0[rows, k_pass] - d1[rows, k_pass])
     frac = np.where(passed, frac, 0.0)
-    a_pass = (1 - frac) * a[rows, k_pass] + frac * a[rows, k_pass + 1]
     dt = np.diff(ta)
+    if a.ndim == 3:
+        ab = (1 - frac[:, None]) * a[rows, k_pass] + frac[:, None] * a[rows, k_pass + 1]
+        return _Pass(lateral_offset=np.where(passed[:, None], ab, np.nan),
+                     pass_time=np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan))
+    a_pass = (1 - frac) * a[rows, k_pass] + frac * a[rows, k_pass + 1]
     return _Pass(lateral_offset=np.where(passed, a_pass, np.nan),
                  pass_time=np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan))
+
+
+def _predict_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque,
+                    geometry: BatBall, flags: list[str], m: Array, k_star: int, count: int, var_d: float,
+                    task_at_hit: Array, angle_hit: float, turns: int) -> HitPrediction:
+    """Steps 3 and 4 of :func:`predict_hit_from_nominal` for a 3-D task.
+
+    Besides the timing variable s, the paddle's turn is nonlinear too: the light wrist joints turn
+    the bat's normal by tens of degrees, and a bat turned that far may pass the ball without its face
+    ever reaching the ball's plane. With ``turns`` > 1 a second variable z, the remainder's main turn
+    of the normal at the crossing sample (independent of s), is integrated by ``turns``
+    Gauss-Hermite nodes through the exact geometry too: the nodes are the (s, z) grid, each motion
+    ``x_nom + m_k s + m2_k z``. The rest is a 2-D Gaussian shift of each node's crossing offset
+    (a, b), integrated over the grown paddle (:func:`~dynshape.analysis._paddle_odds.paddle_probability`).
+
+    Measured (UR5 and Panda shaped plans, 10-30 and 3-10 per 1 ms, 1000-2000 trials): with
+    ``turns=12`` the no-crossing share, the lateral spreads and the ball's direction follow the
+    Monte Carlo, and P_hit equals the share of trials whose centre crosses inside the grown face;
+    but the Monte Carlo's contact test also counts a fast-turning paddle that clips the ball with
+    its edge before the centre reaches the plane (4 % of the crossing trials, 25 % of the others
+    on the UR5 at 20 per 1 ms), so P_hit is low by 2-10 pp, and it costs 4-7x (2-3 s a
+    prediction). ``turns=1`` (default) misses those no-crossings and those edge hits both, which
+    nearly cancel: high by 0-8 pp, 0.3-0.7 s.
+    """
+    n, K = arm.n, errors.t.size
+    q_nom, qd_nom = errors.state[:, :n], errors.state[:, n:]
+    s1, w1 = _hermite(count)
+    sig = errors.state_covariance[k_star]
+    rem_star = sig - np.outer(m[k_star], m[k_star])
+    _, _, ge0 = _gradients(dyn, arm, geometry, q_nom[k_star][None])
+    ce = np.zeros((2 * n, 2))
+    ce[:n] = ge0[0]
+    vals, vecs = np.linalg.eigh(ce.T @ rem_star @ ce)
+    c2 = ce @ vecs[:, -1]
+    beta = float(c2 @ m[k_star])
+    var2 = float(c2 @ sig @ c2) - beta**2
+    if turns > 1 and var2 > 0 and vals[-1] > 0:
+        m2 = (_sample_flow(errors, k_star, c2) - beta * m) / np.sqrt(var2)
+        z1, wz = _hermite(turns)
+    else:
+        m2, z1, wz = np.zeros_like(m), np.zeros(1), np.ones(1)
+    s, z = np.repeat(s1, z1.size), np.tile(z1, count)
+    w = np.outer(w1, wz).ravel()
+    P = s.size
+    dev = s[:, None, None] * m[None] + z[:, None, None] * m2[None]  # (P, K, 2n)
+    q_nodes = q_nom[None] + dev[:, :, :n]
+    out = _evaluate_near(errors.t, _track(dyn, arm, geometry, q_nodes), geometry)
+    offset, t_pass = out.lateral_offset, out.pass_time
+    crossed = np.isfinite(t_pass)
+    dt = errors.t[1] - errors.t[0]
+    k_pass = np.clip(np.floor((np.where(crossed, t_pass, errors.t[0]) - errors.t[0]) / dt + 1e-9).astype(int),
+                     0, K - 1)
+    rows = np.arange(P)
+    qj = q_nodes[rows, k_pass]
+    qdj = qd_nom[k_pass] + dev[rows, k_pass, n:]
+    ga, gd, ge = _gradients(dyn, arm, geometry, qj)
+    mq, m2q = m[k_pass][:, :n], m2[k_pass][:, :n]
+    rem = (errors.state_covariance[k_pass][:, :n, :n] - mq[:, :, None] * mq[:, None, :]
+           - m2q[:, :, None] * m2q[:, None, :])
+    middle = (count // 2) * z1.size + z1.size // 2
+    nodes = np.stack([s, z], axis=1)
+    return _finish_paddle(arm, dyn, errors, nominal, geometry, flags, m, k_star, nodes, w, offset, t_pass,
+                          crossed, qj, qdj, ga, gd, ge, rem, middle, var_d, task_at_hit, angle_hit)
+
+
+def _finish_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque,
+                   geometry: BatBall, flags: list[str], m: Array, k_star: int, nodes: Array, w: Array,
+                   offset: Array, t_pass: Array, crossed: NDArray[np.bool_], qj: Array, qdj: Array,
+                   ga: Array, gd: Array, ge: Array, rem: Array, middle: int, var_d: float,
+                   task_at_hit: Array, angle_hit: float) -> HitPrediction:
+    """Step 4 and the summary for a 3-D task, over the P nodes: ``ga``, ``ge`` (P, n, 2), ``gd``
+    (P, n) the gradients at the nodes' crossings, ``rem`` (P, n, n) the remainder's joint covariance
+    there, ``middle`` the node nearest the nominal motion."""
+    count = w.size
+    rate_ab = np.einsum("jik,ji->jk", ga, qdj)
+    rate_d = np.sum(gd * qdj, axis=1)
+    rate_e = np.einsum("jik,ji->jk", ge, qdj)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        nz = (np.abs(rate_d) > 0)[:, None]
+        ratio = np.where(nz, rate_ab / rate_d[:, None], 0.0)
+        ratio_e = np.where(nz, rate_e / rate_d[:, None], 0.0)
+    # (a, b) and the direction error at the (shifted) crossing, to first order: (J, 2, n) each
+    g = np.transpose(ga, (0, 2, 1)) - ratio[:, :, None] * gd[:, None, :]
+    g_e = np.transpose(ge, (0, 2, 1)) - ratio_e[:, :, None] * gd[:, None, :]
+    cov = np.einsum("jai,jik,jbk->jab", g, rem, g)
+    cov_e = np.einsum("jai,jik,jbk->jab", g_e, rem, g_e)
+    half, radius = geometry.bat_width / 2, geometry.ball_radius
+    ab = np.where(crossed[:, None], offset, 0.0)
+    p_node = np.where(crossed, paddle_probability(ab, cov, half, radius), 0.0)
+    p_hit = float(np.sum(w * p_node))
+    w_cross = np.where(crossed, w, 0.0)
+    no_cross = float(1.0 - w_cross.sum())
+    lat_mean, lat_std = _mixture(w_cross, ab[:, 0], np.maximum(cov[:, 0, 0], 0.0))
+    side_mean, side_std = _mixture(w_cross, ab[:, 1], np.maximum(cov[:, 1, 1], 0.0))
+    t_mean, t_std = _mixture(w_cross, np.where(crossed, t_pass, 0.0), np.zeros(count))
+    # the ball's direction: the unsigned angle of the normal to u_t, over each node's remainder
+    _, _, e_nodes = _local(dyn, arm, geometry, qj)
+    hw = w * p_node
+    if hw.sum() > 0:
+        mean_j, second_j = turn_moments(e_nodes, cov_e)
+        dir_mean = float(np.sum(hw * mean_j) / hw.sum())
+        dir_rms = float(np.sqrt(np.sum(hw * second_j) / hw.sum()))
+        dir_std = float(np.sqrt(max(dir_rms**2 - dir_mean**2, 0.0)))
+    else:
+        dir_mean = dir_std = dir_rms = float("nan")
+    if dir_rms > MAX_TURN:
+        flags.append(f"the paddle's normal is {np.rad2deg(dir_rms):.0f} deg rms off the hitting direction at "
+                     "the crossing: a paddle turned that far clips the ball with its edge or passes it "
+                     "without its face reaching the ball's plane, which the prediction does not follow")
+    _verdict(flags, arm, dyn, errors, nominal, geometry, m, k_star, no_cross, var_d,
+             float(rate_d[middle]), t_std, half + radius)
+    return HitPrediction(
+        hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,
+        timing_mean=t_mean, timing_std=t_std, ball_direction_mean=dir_mean, ball_direction_std=dir_std,
+        no_crossing=no_cross, task_covariance_at_hit=task_at_hit, noise_direction_vs_umax=angle_hit,
+        valid=not flags, flags=tuple(flags), nodes=nodes, weights=w,
+        node_offset=np.where(crossed[:, None], offset, np.nan), node_hit_probability=p_node,
+        node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
+        side_offset_mean=side_mean, side_offset_std=side_std,
+    )
 
 
 def _mixture(w: Array, mean: Array, var: Array) -> tuple[float, float]:
