@@ -202,9 +202,10 @@ def test_progress_line_is_drawn_only_when_enabled():
         assert re.search(r"rollouts:  75%\|.*\| 3/4 \[[\d:]+<[\d:?]+", stream.getvalue().split("\r")[-1])
         bar.update(5)  # never past the total
     last = stream.getvalue().split("\r")[-1]
-    # tqdm's line: percent, bar, count, [elapsed<left, rate]
+    # tqdm's line: percent, bar, count, [elapsed<left, rate]; tqdm pads with spaces where the line got
+    # shorter than the one before it (a rate with fewer digits)
     rate = r"[\d.]+(trials/s|s/trials)"
-    assert re.fullmatch(rf"rollouts: 100%\|\S+\| 4/4 \[\d\d:\d\d<\d\d:\d\d, +{rate}\]\n", last)
+    assert re.fullmatch(rf"rollouts: 100%\|\S+\| 4/4 \[\d\d:\d\d<\d\d:\d\d, +{rate}\] *\n", last)
     assert bar.done == 4 and not bar.enabled
     stages = io.StringIO()
     with Progress(3, label="study", unit="stage", enabled=True, stream=stages, min_interval=0) as bar:
