@@ -67,9 +67,8 @@ def test_closed_form_three_joint_step_equals_the_generic_planar_step():
     g3 = np.array([0.0, -9.81, 0.0])  # in-plane gravity exercises the gravity terms
     x1, v1, x2, v2 = x.copy(), v.copy(), x.copy(), v.copy()
     n = 3
-    _rk4(True, P, g3[:2], eng._chain_args, g3, 1e-3, x1, v1, base, brk, damping, limits, LANES - 1,
-         np.empty((11, n, LANES)), np.empty((13, n + 1, LANES)), np.empty((n, n, LANES)),
-         np.empty((n + 1, 62)), np.empty((n, n, 1)))
+    _rk4(P, g3[:2], 1e-3, x1, v1, base, brk, damping, limits, LANES - 1,
+         np.empty((11, n, LANES)), np.empty((13, n + 1, LANES)), np.empty((n, n, LANES)))
     rk4_planar3(P, g3[:2], 1e-3, x2, v2, base, brk, damping, limits, LANES - 1)
     np.testing.assert_allclose(x2, x1, rtol=0, atol=1e-14)
     np.testing.assert_allclose(v2, v1, rtol=1e-13, atol=1e-12)

@@ -16,7 +16,7 @@ SIMD code. Two forward-dynamics paths share the integrator:
   path, with the whole RK4 step in one flat scratch (:mod:`dynshape.simulation._chain_rk4`).
 
 All angles in [rad], lengths in [m], torques in [N m]. Compiled with ``cache=True``; one signature
-per function.
+per function and path (:func:`rollout_chunk`).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from dynshape.dynamics.chain_lanes import chain_fd, chain_scratch, chain_tip
+from dynshape.dynamics.chain_lanes import chain_scratch, chain_tip
 from dynshape.dynamics.lane_math import FAST as _FAST
 from dynshape.dynamics.lane_math import LANES
 from dynshape.dynamics.planar_lanes import planar_fd, planar_tip
@@ -36,14 +36,6 @@ from dynshape.simulation._rng import seed_lane as _seed_lane
 
 # -- the integrator --------------------------------------------------------------------------------
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _accel(planar, P, g2, chain, grav, q, qd, tau, qdd, nl, W, M, S, Mm):
-    if planar:
-        planar_fd(P, g2, q, qd, tau, qdd, nl, W, M)
-    else:
-        chain_fd(chain, grav, q, qd, tau, qdd, nl, S, Mm)
-
-
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def _stage_torque(base, brk, damping, limits, qd, out, nl):
     n = base.shape[0]
     for i in range(n):
@@ -53,9 +45,9 @@ def _stage_torque(base, brk, damping, limits, qd, out, nl):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm):
-    """One RK4 step of length h [s] in place on x, v (n, L), as MuJoCo's mj_RungeKutta does it:
-    controls held, the damper re-evaluated at every stage. R (11, n, L) scratch."""
+def _rk4(P, g2, h, x, v, base, brk, damping, limits, nl, R, W, M):
+    """One RK4 step of length h [s] of the planar chain in place on x, v (n, L), as MuJoCo's
+    mj_RungeKutta does it: controls held, the damper re-evaluated at every stage. R (11, n, L) scratch."""
     n = x.shape[0]
     xs, vs, tq = R[0], R[1], R[2]
     kq = (R[3], R[4], R[5], R[6])
@@ -78,7 +70,7 @@ def _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R,
             for ln in range(nl):
                 cq[i, ln] = vs[i, ln]
         _stage_torque(base, brk, damping, limits, vs, tq, nl)
-        _accel(planar, P, g2, chain, grav, xs, vs, tq, kv[st], nl, W, M, S, Mm)
+        planar_fd(P, g2, xs, vs, tq, kv[st], nl, W, M)
     sixth, third = 1.0 / 6.0, 1.0 / 3.0
     for i in range(n):
         for ln in range(nl):
@@ -89,26 +81,29 @@ def _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R,
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _step(fast3, planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm):
-    if fast3:
-        _rk4_planar3(P, g2, h, x, v, base, brk, damping, limits, nl)
-    elif not planar:
+def _step(P3, P, g2, chain, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm):
+    """One plant step on the path whose table is not None (see :func:`rollout_chunk`)."""
+    if P3 is not None:
+        _rk4_planar3(P3, g2, h, x, v, base, brk, damping, limits, nl)
+    if P is not None:
+        _rk4(P, g2, h, x, v, base, brk, damping, limits, nl, R, W, M)
+    if chain is not None:
         rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm)
-    else:
-        _rk4(planar, P, g2, chain, grav, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _record(planar, P, chain, tip, axes, x, v, nl, k, W, S, out_q, out_qd, out_pos):
+def _record(P3, P, chain, tip, axes, x, v, nl, k, W, S, out_q, out_qd, out_pos):
     """Lanes [0, nl) of the state and the task point into row k of the block's records."""
     n = x.shape[0]
     for ln in range(nl):
         for i in range(n):
             out_q[ln, k, i] = x[i, ln]
             out_qd[ln, k, i] = v[i, ln]
-    if planar:
+    if P3 is not None:
+        planar_tip(P3, tip, x, nl, W, out_pos, 0, k, axes)
+    if P is not None:
         planar_tip(P, tip, x, nl, W, out_pos, 0, k, axes)
-    else:
+    if chain is not None:
         chain_tip(chain, tip, x, nl, S, out_pos, 0, k, axes)
 
 
@@ -126,10 +121,15 @@ def _mark_crossing(x, lower, upper, nl, crossed):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, start,
+def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, start,
                   damping, limits, sub, dt, words, first, scale, lower, upper, out_q, out_qd, out_pos,
                   out_tau, out_crossed):
     """Roll out trials (B,) of ``hold`` (K, n) plus noise, S = (K - 1) * period plant steps.
+
+    The path is the one of ``P3`` (the planar table: the unrolled 3-joint step), ``P`` (the planar
+    table: the generic planar step) and ``chain`` (the general chain's arrays) that is not None:
+    numba drops the branches of a None argument when it compiles (``if arg is not None`` on an
+    argument typed None), so a run compiles only the path it uses, one signature per path.
 
     The noise is ``noise`` (B, S, n) [N m], or, when ``words`` is not empty, drawn here: trial b
     gets ``scale * trial_generator(seed, first + b).standard_normal((S, n))`` with ``words`` the
@@ -143,7 +143,6 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
     batch, steps, n = out_tau.shape
     K = hold.shape[0]
     draw = words.size > 0
-    fast3 = planar and n == 3
     rng = np.empty((LANES, 4), dtype=np.uint64)
     pool = np.empty(4, dtype=np.uint64)
     ent = np.empty(words.size + 6, dtype=np.uint64)
@@ -159,8 +158,11 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
     R = np.empty((11, n, L))
     W = np.empty((13, n + 1, L))
     M = np.empty((n, n, L))
-    S = np.empty((1, 1)) if planar else chain_scratch(n, grav)
-    Mm = np.empty((1, 1, 1)) if planar else np.empty((n, n, L))
+    S = np.empty((1, 1))
+    Mm = np.empty((1, 1, 1))
+    if chain is not None:
+        S = chain_scratch(n, grav)
+        Mm = np.empty((n, n, L))
     # each block of lanes records into these (hot in cache across blocks), then copies them out whole:
     # the block's rows of out_* are contiguous, written once, sequentially
     bq = np.empty((L, K, n))
@@ -181,7 +183,7 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
         for s in range(steps):
             k = s // period
             if s % period == 0:
-                _record(planar, P, chain, tip, axes, x, v, nl, k, W, S, bq, bqd, bpos)
+                _record(P3, P, chain, tip, axes, x, v, nl, k, W, S, bq, bqd, bpos)
             braking = 0
             for ln in range(nl):
                 on = 1.0 if s >= start[b0 + ln] * period else 0.0
@@ -201,7 +203,7 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
                 for i in range(n):
                     btau[ln, s, i] = xa[i, ln]
             if braking == 0:
-                _step(fast3, planar, P, g2, chain, grav, dt, x, v, base, brk, damping, limits, nl, R, W, M, S,
+                _step(P3, P, g2, chain, dt, x, v, base, brk, damping, limits, nl, R, W, M, S,
                       Mm)
                 _mark_crossing(x, lower, upper, nl, crossed)
                 continue
@@ -211,7 +213,7 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
                     for ln in range(nl):
                         x0[i, ln] = x[i, ln]
                         v0[i, ln] = v[i, ln]
-                _step(fast3, planar, P, g2, chain, grav, dt, x, v, base, brk, damping, limits, nl, R, W, M, S,
+                _step(P3, P, g2, chain, dt, x, v, base, brk, damping, limits, nl, R, W, M, S,
                       Mm)
                 for i in range(n):
                     for ln in range(nl):
@@ -220,7 +222,7 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
                         x[i, ln] = x0[i, ln]
                         v[i, ln] = v0[i, ln]
             for _ in range(sub):
-                _step(fast3, planar, P, g2, chain, grav, hsub, x, v, base, brk, damping, limits, nl, R, W, M,
+                _step(P3, P, g2, chain, hsub, x, v, base, brk, damping, limits, nl, R, W, M,
                       S, Mm)
             if mixed:
                 for i in range(n):
@@ -229,7 +231,7 @@ def rollout_chunk(planar, P, g2, chain, grav, tip, axes, hold, noise, period, q0
                             x[i, ln] = xa[i, ln]
                             v[i, ln] = va[i, ln]
             _mark_crossing(x, lower, upper, nl, crossed)
-        _record(planar, P, chain, tip, axes, x, v, nl, K - 1, W, S, bq, bqd, bpos)
+        _record(P3, P, chain, tip, axes, x, v, nl, K - 1, W, S, bq, bqd, bpos)
         out_q[b0:b0 + nl] = bq[:nl]
         out_qd[b0:b0 + nl] = bqd[:nl]
         out_pos[b0:b0 + nl] = bpos[:nl]

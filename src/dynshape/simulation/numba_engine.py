@@ -148,11 +148,16 @@ class NumbaEngine(RolloutEngine):
         else:
             damping, limits, sub = brake.damping, brake.torque_limits, brake.substeps(self.timestep)
         P, g2 = self._planar_args
+        planar = self.path == "planar"
+        # The kernel compiles only the path whose argument is not None. Every array goes in as a
+        # writable C-contiguous float64/int64 copy: a read-only one (a frozen dataclass's field, e.g. the
+        # brake's) is another type to numba, and would compile the whole kernel a second time.
         rollout_chunk(
-            self.path == "planar", P, g2, self._chain_args, self.chain.gravity, self._tip, self._axes,
-            np.ascontiguousarray(nominal.tau_hold), noise, p, start.q0, start.qd0,
-            np.ascontiguousarray(start.brake_start, dtype=np.int64),
-            np.ascontiguousarray(damping, dtype=np.float64), np.ascontiguousarray(limits, dtype=np.float64),
+            P if planar and n == 3 else None, P if planar and n != 3 else None, g2,
+            None if planar else self._chain_args,
+            self.chain.gravity, self._tip, self._axes, np.ascontiguousarray(nominal.tau_hold), noise, p,
+            start.q0, start.qd0, np.array(start.brake_start, dtype=np.int64),
+            np.array(damping, dtype=np.float64), np.array(limits, dtype=np.float64),
             sub, self.timestep, words, first, scale, self._lower, self._upper, *out,
         )
 
