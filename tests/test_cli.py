@@ -56,10 +56,14 @@ def test_singular_json(capsys):
         (["info", "--urdf", "/no/such.urdf", "--tip", "x"], "not found"),
         (["info", "--urdf", "PLACEHOLDER", "--tip", "nope"], "unknown task frame 'nope'"),
         (["info", "--task-axes", "xq"], "--task-axes"),
+        (["reproduce", "--threads", "0", "--out", "PLACEHOLDER_OUT"], "`threads` must be an integer >= 1"),
+        (["study", "--target", "0.1", "0.45", "--velocity", "2", "0", "--threads", "0", "--out", "PLACEHOLDER_OUT"],
+         "`threads` must be an integer >= 1"),
     ],
 )
-def test_errors_are_one_line_and_exit_2(capsys, argv, match):
+def test_errors_are_one_line_and_exit_2(capsys, tmp_path, argv, match):
     argv = [str(example_robot_data_urdf(UR5_URDF)) if a == "PLACEHOLDER" else a for a in argv]
+    argv = [str(tmp_path / "out") if a == "PLACEHOLDER_OUT" else a for a in argv]
     code, out, err = _run(capsys, *argv)
     assert code == 2 and out == ""
     assert err.count("\n") == 1 and match in err and "Traceback" not in err

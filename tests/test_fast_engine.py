@@ -147,6 +147,25 @@ def test_monte_carlo_runs_on_the_named_engine():
     assert isinstance(make_engine("numba", arm), NumbaEngine)
 
 
+@pytest.mark.parametrize("engine", ["numba", "mujoco"])
+def test_monte_carlo_is_the_same_on_one_and_two_threads(engine):
+    """Fifty braked trials (the reproduce size): the numba engine splits them into one chunk per
+    thread, MuJoCo's rollout runs them on its own threads; every array is bit for bit the same."""
+    from dynshape.experiments.experiment import MonteCarloSettings
+
+    arm, nom, noise = reference_case()
+    kwargs = {"trials": 50, "seed": 3, "brake": Brake.for_arm(arm), "brake_times": np.linspace(0.0, 0.35, 50)}
+    one = monte_carlo(arm, nom, noise, engine=engine, threads=1, **kwargs)
+    two = monte_carlo(arm, nom, noise, engine=engine, threads=2, **kwargs)
+    for key in ("q", "qd", "position", "torque", "limit_crossed"):
+        assert np.array_equal(getattr(one, key), getattr(two, key)), key
+    assert MonteCarloSettings(threads=2).with_engine(MujocoEngine(arm, threads=1)).threads is None
+    with pytest.raises(ds.InvalidInputError, match="threads"):
+        MonteCarloSettings(threads=0)
+    with pytest.raises(ds.InvalidInputError, match="named engine"):
+        MonteCarloSettings(engine=NumbaEngine(arm), threads=2)
+
+
 def test_bad_inputs():
     arm, nom, noise = reference_case()
     eng = NumbaEngine(arm)

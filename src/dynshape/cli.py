@@ -26,6 +26,12 @@ ANIMATION_GHOSTS = 10
 
 
 # -- shared arguments ----------------------------------------------------------------------------
+def _add_threads_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="threads of the Monte Carlo (default: numba 1, mujoco every core); the numbers "
+                        "are the same on any count")
+
+
 def _add_arm_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("arm (default: the built-in reference arm)")
     g.add_argument("--urdf", metavar="PATH", help="URDF of the arm")
@@ -410,7 +416,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     check_output_folder(args.out, force=args.force, replaceable=is_report_folder, what="--out folder")
-    mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine)
+    mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads)
     config = StudyConfig(mc=mc, noise_variance=tuple(args.noise_variance), noise_period=args.noise_period,
                          brake_trigger=args.brake_trigger)
     start = time.perf_counter()
@@ -470,7 +476,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     noise = _noise_from_args(args, arm.n, default=(NOISE_VARIANCE[0],))
     config = ArmStudyConfig(
         target=tuple(target.tolist()), velocity=tuple(velocity.tolist()),
-        mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine),
+        mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads),
         noise_variance=tuple(noise.variance.tolist()), noise_period=noise.period,
         check_trials=args.check_trials, robust=False if args.no_robust else None, **_bat_sizes(args),
     )
@@ -770,6 +776,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--engine", default="numba",
                    help="Monte Carlo engine: numba (default, compiled) or mujoco (the plant itself); "
                         "the contact check always runs in MuJoCo")
+    _add_threads_arg(p)
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.set_defaults(handler=_cmd_reproduce)
@@ -786,6 +793,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-robust", action="store_true", help="do not plan 'robust' (the hit-probability plan)")
     p.add_argument("--engine", default="numba", choices=("numba", "mujoco"),
                    help="the Monte Carlo's rollout engine (default numba, the compiled one)")
+    _add_threads_arg(p)
     p.add_argument("--out", default="dynshape-study", metavar="DIR",
                    help="report folder (default dynshape-study)")
     p.add_argument("--force", action="store_true", help="replace an existing study report folder")

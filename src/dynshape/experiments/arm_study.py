@@ -335,7 +335,7 @@ def run_arm_study(
 
     check = min(config.check_trials, mc.trials)
     stage(f"the engines and MuJoCo's contact compared on {check} trials")
-    check_mc = MonteCarloSettings(trials=check, seed=mc.seed, engine="mujoco")
+    check_mc = MonteCarloSettings(trials=check, seed=mc.seed, engine="mujoco", threads=mc.threads)
     engines: dict[str, EngineCheck] = {}
     contact: dict[str, ContactCheck] = {}
     for name, plan in plans.items():
@@ -367,7 +367,7 @@ def _engine_check(arm: Arm, plan: HittingPlan, ens: Ensemble, noise: GaussianWhi
                   check_mc: MonteCarloSettings) -> EngineCheck:
     """The first trials of ``ens`` again in the MuJoCo plant, without the bat and ball."""
     other = monte_carlo(arm, plan.coasting(), noise, trials=check_mc.trials, seed=check_mc.seed,
-                        engine="mujoco", progress=False)
+                        engine="mujoco", threads=check_mc.threads, progress=False)
     b = check_mc.trials
     diff = np.max(np.abs(ens.q[:b, -1] - other.q[:, -1]), axis=1)
     flagged = _limit_flags(ens, b) | _limit_flags(other, b)

@@ -74,11 +74,16 @@ class MonteCarloSettings:
         Rollout engine name (one of :data:`~dynshape.simulation.engines.ENGINES`; default
         :data:`~dynshape.simulation.engines.DEFAULT_ENGINE`) or a built
         :class:`~dynshape.simulation.base.RolloutEngine` (e.g. MuJoCo with a scene).
+    threads
+        Worker threads of a named engine (default None: the engine's own, see
+        :func:`~dynshape.simulation.monte_carlo.monte_carlo`); the trials are the same on any count.
+        A built engine has its own.
     """
 
     trials: int = 50
     seed: int = 0
     engine: str | RolloutEngine = DEFAULT_ENGINE
+    threads: int | None = None
 
     def __post_init__(self) -> None:
         as_count("trials", self.trials, minimum=1, maximum=MAX_TRIALS)
@@ -89,6 +94,10 @@ class MonteCarloSettings:
             raise InvalidInputError(
                 f"`engine` must be an engine name or a RolloutEngine, got {type(self.engine).__name__}"
             )
+        if self.threads is not None:
+            as_count("threads", self.threads, minimum=1)
+            if not isinstance(self.engine, str):
+                raise InvalidInputError("`threads` applies to a named engine; set it on the engine instance")
 
     @property
     def engine_name(self) -> str:
@@ -96,8 +105,8 @@ class MonteCarloSettings:
         return self.engine if isinstance(self.engine, str) else self.engine.name
 
     def with_engine(self, engine: str | RolloutEngine) -> MonteCarloSettings:
-        """The same trials and seed on another engine."""
-        return replace(self, engine=engine)
+        """The same trials and seed on another engine (a built engine keeps its own threads)."""
+        return replace(self, engine=engine, threads=self.threads if isinstance(engine, str) else None)
 
 
 #: 50 trials, seed 0, on the default engine.
@@ -150,7 +159,7 @@ def coasting_outcome(
 def _monte_carlo(arm: Arm, nominal: NominalTorque, noise: NoiseModel | None, mc: MonteCarloSettings,
                  **braking: object) -> Ensemble:
     return monte_carlo(arm, nominal, noise, trials=mc.trials, seed=mc.seed, engine=mc.engine,
-                       progress=False, **braking)  # type: ignore[arg-type]
+                       threads=mc.threads, progress=False, **braking)  # type: ignore[arg-type]
 
 
 def run_experiment(

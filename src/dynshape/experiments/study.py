@@ -463,7 +463,8 @@ def run_study(
     lap("robust_planning")
 
     stage(f"section II-B: {' and '.join(map(str, cfg.section2_trials))} trials of the Fig. 3 motion")
-    section2 = tuple(reproduce_section2(arm, trials=t, seed=mc.seed, engine=mc.engine, progress=False)
+    section2 = tuple(reproduce_section2(arm, trials=t, seed=mc.seed, engine=mc.engine,
+                                        threads=mc.threads, progress=False)
                      for t in cfg.section2_trials)
     lap("section2")
 

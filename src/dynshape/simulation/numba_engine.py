@@ -78,7 +78,8 @@ class NumbaEngine(RolloutEngine):
     timestep
         Plant step [s] (default 1 ms); it must divide the control period.
     threads
-        Worker threads (default 1); trials are split into chunks run concurrently.
+        Worker threads (default 1); trials are split into chunks (at least one per thread) run
+        concurrently by the compiled kernel, which releases the GIL. Results do not depend on it.
     chunk
         Trials per kernel call (progress is reported per chunk; the sampled path holds one chunk's
         noise at a time).
@@ -172,7 +173,9 @@ class NumbaEngine(RolloutEngine):
         def work(lo: int, hi: int) -> None:
             self._kernel(nominal, noise_of(lo, hi), start.rows(lo, hi), tuple(a[lo:hi] for a in out))
 
-        bounds = [(lo, min(batch, lo + self._chunk)) for lo in range(0, batch, self._chunk)]
+        # at least one chunk per thread (a trial's result does not depend on its chunk or lane)
+        size = min(self._chunk, -(-batch // self._threads))
+        bounds = [(lo, min(batch, lo + size)) for lo in range(0, batch, size)]
         if self._threads == 1 or len(bounds) == 1:
             for lo, hi in bounds:
                 work(lo, hi)
