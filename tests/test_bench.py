@@ -23,3 +23,10 @@ def test_bench_quick_json_has_the_keys(capsys):
     assert res["reproduce_seconds"] is None  # --quick skips the full study
     assert res["cold_start_seconds"] is None
     assert res["reference_arm"]["fast_path"] == "planar"
+    assert res["mc_fast_2threads"]["median"] > 0
+    scaling = res["thread_scaling"]
+    assert scaling["fast"] > 0 and scaling["mujoco_rk4"] > 0 and scaling["cores"] >= 1
+    six = res["six_joint_arm"]
+    if six is not None:  # example-robot-data installed
+        assert six["ratio_vs_mujoco_rk4"] > 0 and six["fast_path"] == "general"
+        assert six["thread_scaling"]["fast"] > 0

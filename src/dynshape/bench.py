@@ -1,10 +1,10 @@
 """Benchmarks of the Monte Carlo path and the planner, measured in one run on one machine.
 
 :func:`run_benchmarks` times, on the reference arm's Fig. 3 swing (RK4 at 1 ms, noise included,
-one thread unless stated):
+one thread unless stated; ``_2threads`` keys on two):
 
 - the compiled simulator (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, noise drawn inside its
-  kernel, bit-identical to the noise model's per-trial streams);
+  kernel, bit-identical to the noise model's per-trial streams), on 1 and 2 threads;
 - ``mujoco.rollout`` through :class:`~dynshape.simulation.mujoco_engine.MujocoEngine` (RK4 and Euler, 1 and
   2 threads; noise drawn by the noise model, as :func:`~dynshape.simulation.monte_carlo.monte_carlo` does);
 - a Python loop of RK4 over ``pinocchio.aba`` on a subset of trials, extrapolated;
@@ -13,6 +13,10 @@ one thread unless stated):
   planner (``plan_seconds_robust``), and the hit prediction (``predict_seconds``);
 - the wall time of ``dynshape reproduce`` warm (``reproduce_seconds``) and with numba's compile cache
   empty (``cold_start_seconds``: what the first run after installing pays).
+
+``thread_scaling`` is the 2-thread over the 1-thread median throughput of the compiled engine and of
+MuJoCo RK4, with the machine's load average before and after the run: on a shared machine the second
+core is often busy, and the scaling then says so rather than the engines' own.
 
 Throughputs are trial-steps per second (trials x plant steps / wall time), each as min, median and
 max over ``repeats``. ``benchmarks/bench.py`` and ``dynshape bench`` call :func:`main`.
@@ -137,11 +141,15 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
     noise = GaussianWhiteNoise.isotropic(16.0, arm.n)  # the paper's reading, at 0.1 ms
     steps, dt, seed = nominal.n_steps, 1e-3, 0
     out: dict[str, object] = {"arm": label, "joints": arm.n, "steps": steps}
-    fast = NumbaEngine(arm, threads=1)
-    out["fast_path"] = fast.path
-    out["mc_fast"] = _throughput(
-        lambda: fast.rollout_sampled(nominal, noise, seed=seed, trials=config.fast_trials),
-        config.fast_trials, steps, config.repeats).as_dict()
+    out["fast_path"] = NumbaEngine(arm).path
+    for threads in (1, 2):
+        fast = NumbaEngine(arm, threads=threads)
+
+        def run_fast(fast=fast) -> None:
+            fast.rollout_sampled(nominal, noise, seed=seed, trials=config.fast_trials)
+
+        key = "mc_fast" + ("" if threads == 1 else f"_{threads}threads")
+        out[key] = _throughput(run_fast, config.fast_trials, steps, config.repeats).as_dict()
     variants = [("rk4", 1), ("rk4", 2), ("euler", 1), ("euler", 2)] if mujoco_variants else [("rk4", 1)]
     for integrator, threads in variants:
         eng = MujocoEngine(arm, integrator=integrator, threads=threads)
@@ -162,6 +170,10 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
     out["ratio_vs_mujoco_rk4"] = med["mc_fast"] / med["mc_mujoco_rk4"]
     out["ratio_vs_pinocchio"] = med["mc_fast"] / med["mc_pinocchio"]
     out["fraction_of_arithmetic_limit"] = med["mc_fast"] / ARITHMETIC_LIMIT if arm.n == 3 else None
+    out["thread_scaling"] = {
+        "fast": med["mc_fast_2threads"] / med["mc_fast"],
+        "mujoco_rk4": med["mc_mujoco_rk4_2threads"] / med["mc_mujoco_rk4"] if mujoco_variants else None,
+    }
     return out
 
 
@@ -225,12 +237,21 @@ def _reproduce_seconds(*, cold: bool = False) -> float:
         shutil.rmtree(folder, ignore_errors=True)
 
 
+def _load_average() -> float | None:
+    """The 1-minute load average (runnable processes; other users' included), None where unknown."""
+    try:
+        return round(float(os.getloadavg()[0]), 2)
+    except (AttributeError, OSError):
+        return None
+
+
 def run_benchmarks(config: BenchConfig | None = None) -> dict[str, object]:
     """Run every benchmark; returns one JSON-ready dict (see the module docstring for the keys)."""
     from dynshape.model import reference_arm
     from dynshape.noise import GaussianWhiteNoise
 
     cfg = BenchConfig() if config is None else config
+    load_before = _load_average()
     ref = _arm_case(reference_arm(), cfg, mujoco_variants=True, label="reference")
     result: dict[str, object] = {k: ref[k] for k in ref if k.startswith(("mc_", "ratio", "fraction"))}
     result["reference_arm"] = ref
@@ -243,6 +264,12 @@ def run_benchmarks(config: BenchConfig | None = None) -> dict[str, object]:
     result["predict_seconds"] = _predict_seconds(ur5, cfg.repeats)
     result["reproduce_seconds"] = _reproduce_seconds() if cfg.reproduce else None
     result["cold_start_seconds"] = _reproduce_seconds(cold=True) if cfg.reproduce else None
+    result["thread_scaling"] = {
+        **ref["thread_scaling"], "cores": os.cpu_count(), "load_average_before": load_before,
+        "load_average_after": _load_average(),
+        "note": "2-thread over 1-thread median throughput; near 1 when the second core is busy (a load "
+                "average above the core count says it was)",
+    }
     result["config"] = {"fast_trials": cfg.fast_trials, "mujoco_trials": cfg.mujoco_trials,
                         "pinocchio_trials": cfg.pinocchio_trials, "repeats": cfg.repeats,
                         "timestep_s": 1e-3, "integrator": "rk4", "noise": "isotropic 16 N^2 m^2 at 0.1 ms"}
@@ -267,6 +294,9 @@ def format_results(res: dict[str, object]) -> str:
                 lines.append(f"  {name:<28}{_fmt(value)}")
         lines.append(f"  fast / mujoco rk4 (1 thread): {case['ratio_vs_mujoco_rk4']:.1f}x;  "
                      f"fast / pinocchio loop: {case['ratio_vs_pinocchio']:.0f}x")
+        scaling = case["thread_scaling"]
+        mj = scaling["mujoco_rk4"]
+        lines.append(f"  1 -> 2 threads: fast x{scaling['fast']:.2f}" + ("" if mj is None else f", mujoco rk4 x{mj:.2f}"))
         if case.get("fraction_of_arithmetic_limit") is not None:
             lines.append(f"  {100 * case['fraction_of_arithmetic_limit']:.1f} % of the ~1e8 trial-steps/s "
                          "arithmetic limit of one core")
@@ -277,6 +307,9 @@ def format_results(res: dict[str, object]) -> str:
     ur5_text = "n/a" if ur5 is None else f"{1e3 * ur5:.1f} ms"
     lines.append(f"predicting the reference shaped hit (warm): {1e3 * pred['reference_shaped_hit']:.1f} ms; "
                  f"UR5 error covariance of a 0.4 s swing: {ur5_text}")
+    scaling = res["thread_scaling"]
+    lines.append(f"thread scaling on {scaling['cores']} cores, load average {scaling['load_average_before']} "
+                 f"before, {scaling['load_average_after']} after (the second core is shared)")
     for key, label in (("reproduce_seconds", "dynshape reproduce (defaults, warm)"),
                        ("cold_start_seconds", "dynshape reproduce, empty compile cache")):
         value = res[key]
