@@ -417,6 +417,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_output_folder(args.out, force=args.force, replaceable=is_report_folder, what="--out folder")
     mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads)
+    if args.engine == "numba":  # the kernels of the planner's prediction and of the Monte Carlo, meanwhile
+        from dynshape.model import reference_arm
+        from dynshape.simulation.warmup import compile_ahead
+
+        compile_ahead(reference_arm())
     config = StudyConfig(mc=mc, noise_variance=tuple(args.noise_variance), noise_period=args.noise_period,
                          brake_trigger=args.brake_trigger)
     start = time.perf_counter()
@@ -480,6 +485,10 @@ def _cmd_study(args: argparse.Namespace) -> int:
         noise_variance=tuple(noise.variance.tolist()), noise_period=noise.period,
         check_trials=args.check_trials, robust=False if args.no_robust else None, **_bat_sizes(args),
     )
+    if args.engine == "numba":  # as in reproduce
+        from dynshape.simulation.warmup import compile_ahead
+
+        compile_ahead(arm)
     start = time.perf_counter()
     total = arm_stage_count(arm, config) + 1
     bar = Progress(total, label="study", unit="stage", enabled=False if args.quiet else None)

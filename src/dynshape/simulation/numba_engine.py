@@ -135,7 +135,10 @@ class NumbaEngine(RolloutEngine):
     def _kernel(self, nominal: NominalTorque, noise: Array | _Draw, start: TrialStart,
                 out: tuple[Array, ...]) -> None:
         """Run the kernel on one chunk; ``noise`` is (B, S, n) [N m] or drawn in the kernel (``_Draw``)."""
+        from dynshape.simulation import warmup
         from dynshape.simulation._rollout import rollout_chunk
+
+        warmup.wait()  # a compile-ahead process is building this kernel: let it finish, then load it
 
         n = self.arm.n
         p = out[3].shape[1] // nominal.n_steps
