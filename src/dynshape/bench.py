@@ -296,7 +296,8 @@ def format_results(res: dict[str, object]) -> str:
                      f"fast / pinocchio loop: {case['ratio_vs_pinocchio']:.0f}x")
         scaling = case["thread_scaling"]
         mj = scaling["mujoco_rk4"]
-        lines.append(f"  1 -> 2 threads: fast x{scaling['fast']:.2f}" + ("" if mj is None else f", mujoco rk4 x{mj:.2f}"))
+        lines.append(f"  1 -> 2 threads: fast x{scaling['fast']:.2f}"
+                     + ("" if mj is None else f", mujoco rk4 x{mj:.2f}"))
         if case.get("fraction_of_arithmetic_limit") is not None:
             lines.append(f"  {100 * case['fraction_of_arithmetic_limit']:.1f} % of the ~1e8 trial-steps/s "
                          "arithmetic limit of one core")
