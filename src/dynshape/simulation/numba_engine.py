@@ -37,6 +37,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from multiprocessing.process import BaseProcess
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,6 +57,20 @@ Array = NDArray[np.float64]
 
 
 _NO_WORDS = np.zeros(0, dtype=np.uint64)
+
+#: Processes building this engine's kernel into numba's cache (:mod:`dynshape.simulation.warmup`).
+_BUILDERS: list[BaseProcess] = []
+
+
+def add_kernel_builder(proc: BaseProcess) -> None:
+    """Have the next kernel call wait (a few minutes at most) for ``proc``, a process that is compiling
+    the kernel into numba's cache, and then load it from there instead of compiling it again."""
+    _BUILDERS.append(proc)
+
+
+def _wait_for_builders() -> None:
+    while _BUILDERS:
+        _BUILDERS.pop().join(300.0)
 
 
 @dataclass(frozen=True)
@@ -135,10 +150,9 @@ class NumbaEngine(RolloutEngine):
     def _kernel(self, nominal: NominalTorque, noise: Array | _Draw, start: TrialStart,
                 out: tuple[Array, ...]) -> None:
         """Run the kernel on one chunk; ``noise`` is (B, S, n) [N m] or drawn in the kernel (``_Draw``)."""
-        from dynshape.simulation import warmup
         from dynshape.simulation._rollout import rollout_chunk
 
-        warmup.wait()  # a compile-ahead process is building this kernel: let it finish, then load it
+        _wait_for_builders()
 
         n = self.arm.n
         p = out[3].shape[1] // nominal.n_steps

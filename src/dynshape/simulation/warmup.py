@@ -7,8 +7,9 @@ hit-probability planner evaluates) and the compiled rollout of the arm's path
 (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, which every Monte Carlo runs): numba writes
 them to its on-disk cache and this process loads them from there when it gets to them, instead of
 compiling them on the same core as its planning. The prediction's kernels come first (the planner
-needs them first), the rollout last; :func:`wait`, called by the engine before its first kernel
-call, lets that process finish rather than compile the same kernel a second time on a shared core.
+needs them first), the rollout last; the engine's first kernel call waits for that process
+(:func:`~dynshape.simulation.numba_engine.add_kernel_builder`) rather than compile the same kernel a
+second time on a shared core.
 Nothing else is shared (a kernel that process did not build, this one compiles itself: same code,
 same result). With the cache warm the process only loads the kernels and exits.
 """
@@ -23,34 +24,24 @@ import numpy as np
 
 from dynshape.model import Arm
 
-__all__ = ["compile_ahead", "wait"]
+__all__ = ["compile_ahead"]
 
 _log = logging.getLogger(__name__)
-
-#: Processes started by :func:`compile_ahead` that :func:`wait` has not joined yet.
-_PENDING: list[BaseProcess] = []
-#: The longest :func:`wait` waits [s].
-_WAIT_S = 300.0
 
 
 def compile_ahead(arm: Arm) -> BaseProcess | None:
     """Start compiling ``arm``'s kernels in a forked daemon process; None where there is no second
     core or no ``fork``. The caller may ignore the process (it ends with this one at the latest)."""
     from dynshape.simulation.mujoco_engine import available_threads
+    from dynshape.simulation.numba_engine import add_kernel_builder
 
     if available_threads() < 2 or "fork" not in multiprocessing.get_all_start_methods():
         return None
     proc = multiprocessing.get_context("fork").Process(target=_compile, args=(arm,), daemon=True,
                                                        name="dynshape-compile-ahead")
     proc.start()
-    _PENDING.append(proc)
+    add_kernel_builder(proc)
     return proc
-
-
-def wait() -> None:
-    """Let the processes of :func:`compile_ahead` finish (at most a few minutes; at once when none)."""
-    while _PENDING:
-        _PENDING.pop().join(_WAIT_S)
 
 
 def _compile(arm: Arm) -> None:
