@@ -179,3 +179,15 @@ def test_bad_inputs():
         eng.rollout_sampled(nom, None, seed=0, trials=2)
     with pytest.raises(ds.InvalidInputError, match="brake_times"):
         eng.rollout_sampled(nom, noise, seed=0, trials=2, brake=Brake.for_arm(arm))
+
+
+def test_the_compile_ahead_workload_runs_on_both_paths(caplog):
+    """What the compile-ahead process calls (it swallows errors: a failure would only go unseen)."""
+    import logging
+
+    from dynshape.simulation.warmup import _compile
+
+    with caplog.at_level(logging.DEBUG, logger="dynshape.simulation.warmup"):
+        _compile(reference())
+        _compile(ur5())
+    assert not [r for r in caplog.records if r.name == "dynshape.simulation.warmup"]

@@ -29,7 +29,9 @@ bit in :mod:`dynshape.simulation._rng`, so a trial costs no Python generator); o
 sampled per trial by the model, chunk by chunk.
 
 Compilation is cached on disk (``cache=True``); the first call in a fresh environment compiles
-for a few seconds.
+the kernel of the engine's path only (about 10 s for the reference arm), once per path: every
+array goes to the kernel writable and C-contiguous, so that no call makes numba compile it again
+for another array type. :mod:`dynshape.simulation.warmup` can build it in another process meanwhile.
 """
 
 from __future__ import annotations
