@@ -67,9 +67,8 @@ def test_closed_form_three_joint_step_equals_the_generic_planar_step():
     g3 = np.array([0.0, -9.81, 0.0])  # in-plane gravity exercises the gravity terms
     x1, v1, x2, v2 = x.copy(), v.copy(), x.copy(), v.copy()
     n = 3
-    _rk4(True, P, g3[:2], eng._chain_args, g3, 1e-3, x1, v1, base, brk, damping, limits, LANES - 1,
-         np.empty((11, n, LANES)), np.empty((13, n + 1, LANES)), np.empty((n, n, LANES)),
-         np.empty((n + 1, 62)), np.empty((n, n, 1)))
+    _rk4(P, g3[:2], 1e-3, x1, v1, base, brk, damping, limits, LANES - 1,
+         np.empty((11, n, LANES)), np.empty((13, n + 1, LANES)), np.empty((n, n, LANES)))
     rk4_planar3(P, g3[:2], 1e-3, x2, v2, base, brk, damping, limits, LANES - 1)
     np.testing.assert_allclose(x2, x1, rtol=0, atol=1e-14)
     np.testing.assert_allclose(v2, v1, rtol=1e-13, atol=1e-12)
@@ -148,6 +147,25 @@ def test_monte_carlo_runs_on_the_named_engine():
     assert isinstance(make_engine("numba", arm), NumbaEngine)
 
 
+@pytest.mark.parametrize("engine", ["numba", "mujoco"])
+def test_monte_carlo_is_the_same_on_one_and_two_threads(engine):
+    """Fifty braked trials (the reproduce size): the numba engine splits them into one chunk per
+    thread, MuJoCo's rollout runs them on its own threads; every array is bit for bit the same."""
+    from dynshape.experiments.experiment import MonteCarloSettings
+
+    arm, nom, noise = reference_case()
+    kwargs = {"trials": 50, "seed": 3, "brake": Brake.for_arm(arm), "brake_times": np.linspace(0.0, 0.35, 50)}
+    one = monte_carlo(arm, nom, noise, engine=engine, threads=1, **kwargs)
+    two = monte_carlo(arm, nom, noise, engine=engine, threads=2, **kwargs)
+    for key in ("q", "qd", "position", "torque", "limit_crossed"):
+        assert np.array_equal(getattr(one, key), getattr(two, key)), key
+    assert MonteCarloSettings(threads=2).with_engine(MujocoEngine(arm, threads=1)).threads is None
+    with pytest.raises(ds.InvalidInputError, match="threads"):
+        MonteCarloSettings(threads=0)
+    with pytest.raises(ds.InvalidInputError, match="named engine"):
+        MonteCarloSettings(engine=NumbaEngine(arm), threads=2)
+
+
 def test_bad_inputs():
     arm, nom, noise = reference_case()
     eng = NumbaEngine(arm)
@@ -161,3 +179,15 @@ def test_bad_inputs():
         eng.rollout_sampled(nom, None, seed=0, trials=2)
     with pytest.raises(ds.InvalidInputError, match="brake_times"):
         eng.rollout_sampled(nom, noise, seed=0, trials=2, brake=Brake.for_arm(arm))
+
+
+def test_the_compile_ahead_workload_runs_on_both_paths(caplog):
+    """What the compile-ahead process calls (it swallows errors: a failure would only go unseen)."""
+    import logging
+
+    from dynshape.simulation.warmup import _compile
+
+    with caplog.at_level(logging.DEBUG, logger="dynshape.simulation.warmup"):
+        _compile(reference())
+        _compile(ur5())
+    assert not [r for r in caplog.records if r.name == "dynshape.simulation.warmup"]

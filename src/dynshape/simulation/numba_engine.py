@@ -29,7 +29,9 @@ bit in :mod:`dynshape.simulation._rng`, so a trial costs no Python generator); o
 sampled per trial by the model, chunk by chunk.
 
 Compilation is cached on disk (``cache=True``); the first call in a fresh environment compiles
-for a few seconds.
+the kernel of the engine's path only (about 10 s for the reference arm), once per path: every
+array goes to the kernel writable and C-contiguous, so that no call makes numba compile it again
+for another array type. :mod:`dynshape.simulation.warmup` can build it in another process meanwhile.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from multiprocessing.process import BaseProcess
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,6 +59,20 @@ Array = NDArray[np.float64]
 
 
 _NO_WORDS = np.zeros(0, dtype=np.uint64)
+
+#: Processes building this engine's kernel into numba's cache (:mod:`dynshape.simulation.warmup`).
+_BUILDERS: list[BaseProcess] = []
+
+
+def add_kernel_builder(proc: BaseProcess) -> None:
+    """Have the next kernel call wait (a few minutes at most) for ``proc``, a process that is compiling
+    the kernel into numba's cache, and then load it from there instead of compiling it again."""
+    _BUILDERS.append(proc)
+
+
+def _wait_for_builders() -> None:
+    while _BUILDERS:
+        _BUILDERS.pop().join(300.0)
 
 
 @dataclass(frozen=True)
@@ -78,7 +95,8 @@ class NumbaEngine(RolloutEngine):
     timestep
         Plant step [s] (default 1 ms); it must divide the control period.
     threads
-        Worker threads (default 1); trials are split into chunks run concurrently.
+        Worker threads (default 1); trials are split into chunks (at least one per thread) run
+        concurrently by the compiled kernel, which releases the GIL. Results do not depend on it.
     chunk
         Trials per kernel call (progress is reported per chunk; the sampled path holds one chunk's
         noise at a time).
@@ -136,6 +154,8 @@ class NumbaEngine(RolloutEngine):
         """Run the kernel on one chunk; ``noise`` is (B, S, n) [N m] or drawn in the kernel (``_Draw``)."""
         from dynshape.simulation._rollout import rollout_chunk
 
+        _wait_for_builders()
+
         n = self.arm.n
         p = out[3].shape[1] // nominal.n_steps
         if isinstance(noise, _Draw):
@@ -148,11 +168,16 @@ class NumbaEngine(RolloutEngine):
         else:
             damping, limits, sub = brake.damping, brake.torque_limits, brake.substeps(self.timestep)
         P, g2 = self._planar_args
+        planar = self.path == "planar"
+        # The kernel compiles only the path whose argument is not None. Every array goes in as a
+        # writable C-contiguous float64/int64 copy: a read-only one (a frozen dataclass's field, e.g. the
+        # brake's) is another type to numba, and would compile the whole kernel a second time.
         rollout_chunk(
-            self.path == "planar", P, g2, self._chain_args, self.chain.gravity, self._tip, self._axes,
-            np.ascontiguousarray(nominal.tau_hold), noise, p, start.q0, start.qd0,
-            np.ascontiguousarray(start.brake_start, dtype=np.int64),
-            np.ascontiguousarray(damping, dtype=np.float64), np.ascontiguousarray(limits, dtype=np.float64),
+            P if planar and n == 3 else None, P if planar and n != 3 else None, g2,
+            None if planar else self._chain_args,
+            self.chain.gravity, self._tip, self._axes, np.ascontiguousarray(nominal.tau_hold), noise, p,
+            start.q0, start.qd0, np.array(start.brake_start, dtype=np.int64),
+            np.array(damping, dtype=np.float64), np.array(limits, dtype=np.float64),
             sub, self.timestep, words, first, scale, self._lower, self._upper, *out,
         )
 
@@ -167,7 +192,9 @@ class NumbaEngine(RolloutEngine):
         def work(lo: int, hi: int) -> None:
             self._kernel(nominal, noise_of(lo, hi), start.rows(lo, hi), tuple(a[lo:hi] for a in out))
 
-        bounds = [(lo, min(batch, lo + self._chunk)) for lo in range(0, batch, self._chunk)]
+        # at least one chunk per thread (a trial's result does not depend on its chunk or lane)
+        size = min(self._chunk, -(-batch // self._threads))
+        bounds = [(lo, min(batch, lo + size)) for lo in range(0, batch, size)]
         if self._threads == 1 or len(bounds) == 1:
             for lo, hi in bounds:
                 work(lo, hi)
