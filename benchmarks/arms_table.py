@@ -20,10 +20,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-import arms  # noqa: E402  (the tests' named arms)
-
-from dynshape.experiments.arm_study import ArmStudyConfig, run_arm_study  # noqa: E402
-from dynshape.experiments.experiment import MonteCarloSettings  # noqa: E402
+import arms
+from dynshape.experiments.arm_study import ArmStudyConfig, run_arm_study
+from dynshape.experiments.experiment import MonteCarloSettings
 
 #: arm -> (factory, configuration whose tip is the target [rad] or the target [m], direction, speed [m/s])
 CASES = {
@@ -47,8 +46,9 @@ def run(name: str, trials: int, out: Path | None) -> str:
     start = time.perf_counter()
     try:
         result = run_arm_study(arm, cfg)
-    except Exception as exc:  # noqa: BLE001 - a row says why
-        return f"| {name} | {arm.n} | {arm.n - arm.m} | {np.round(target, 3).tolist()} | — | {type(exc).__name__}: {exc} |"
+    except Exception as exc:
+        where_ = np.round(target, 3).tolist()
+        return f"| {name} | {arm.n} | {arm.n - arm.m} | {where_} | — | {type(exc).__name__}: {exc} |"
     seconds = time.perf_counter() - start
     if out is not None:
         from dynshape.report.arm_report import write_arm_report
@@ -63,13 +63,16 @@ def run(name: str, trials: int, out: Path | None) -> str:
     failed = result.plans["shaped"].verify(arm).failed
     return (f"| {name} | {arm.n} | {arm.n - arm.m} | {np.round(target, 3).tolist()}, "
             f"{np.round(velocity, 3).tolist()} m/s | {len(s['families'])} | "
-            f"{shaped['alignment_deg']['mean']:.1f}° | {'passes' if not failed else 'fails ' + ', '.join(failed)} | "
-            f"{1e3 * result.replay_error:.4f} mm | {engines:.1e} rad ({flagged} flagged) | {rates} | {seconds:.0f} s |")
+            f"{shaped['alignment_deg']['mean']:.1f}° | "
+            f"{'passes' if not failed else 'fails ' + ', '.join(failed)} | "
+            f"{1e3 * result.replay_error:.4f} mm | {engines:.1e} rad ({flagged} flagged) | {rates} | "
+            f"{seconds:.0f} s |")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("arms", nargs="*", default=list(CASES), help=f"any of {', '.join(CASES)} (default all)")
+    parser.add_argument("arms", nargs="*", default=list(CASES),
+                        help=f"any of {', '.join(CASES)} (default all)")
     parser.add_argument("--trials", type=int, default=1000)
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()

@@ -8,14 +8,13 @@ import json
 import numpy as np
 import pytest
 
+from arms import reference, ur5
 from dynshape.cli import main
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.arm_study import ArmStudyConfig, run_arm_study
 from dynshape.experiments.experiment import MonteCarloSettings
 from dynshape.planning.comparison import baseline_configuration
 from dynshape.report.arm_report import is_arm_report_folder, write_arm_report
-
-from arms import reference, ur5
 
 TARGET, VELOCITY = (0.1, 0.45), (2.0, 0.0)
 

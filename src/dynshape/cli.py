@@ -300,7 +300,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
         extra["noise"] = _noise_from_args(args, arm.n, default=(NOISE_VARIANCE[0],))
         if args.bat_width is not None or args.ball_diameter is not None:  # sizes; mounted per candidate
-            extra["geometry"] = bat_and_ball(arm, arm.range_middle, velocity, target=target, **_bat_sizes(args))
+            extra["geometry"] = bat_and_ball(arm, arm.range_middle, velocity, target=target,
+                                             **_bat_sizes(args))
     plan = plan_hit(arm, target, velocity, method=args.method, seed=args.seed,
                     k=_parse_k(args.k), objective=args.objective, **extra)
     check = plan.verify(arm)
@@ -411,7 +412,6 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         stage_count,
     )
     from dynshape.fileio import check_output_folder
-    from dynshape.progress import Progress
     from dynshape.report.markdown import is_report_folder, write_report
 
     out = Path(args.out)
@@ -425,17 +425,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     config = StudyConfig(mc=mc, noise_variance=tuple(args.noise_variance), noise_period=args.noise_period,
                          brake_trigger=args.brake_trigger)
     start = time.perf_counter()
-    # On a terminal, one tqdm bar over the stages (rate and time left); elsewhere (a pipe, a log),
-    # one plain line per stage; nothing with --quiet.
     total = stage_count(config) + 1  # the report is the last stage
-    bar = Progress(total, label="reproduce", unit="stage", enabled=False if args.quiet else None)
-    stages = iter(range(total))
-
-    def on_stage(label: str) -> None:
-        if bar.enabled:
-            bar.advance_to(next(stages), note=label.split("] ", 1)[-1])
-        elif not args.quiet:
-            print(f"{label} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
+    bar, on_stage = _stage_display("reproduce", total, quiet=args.quiet, start=start)
 
     with bar:
         study = run_study(config, on_stage=on_stage)
@@ -470,7 +461,6 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from dynshape.experiments.experiment import MonteCarloSettings
     from dynshape.fileio import check_output_folder
     from dynshape.paper import NOISE_VARIANCE
-    from dynshape.progress import Progress
     from dynshape.report.arm_report import is_arm_report_folder, write_arm_report
 
     out = Path(args.out)
@@ -490,15 +480,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
         compile_ahead(arm)
     start = time.perf_counter()
-    total = arm_stage_count(arm, config) + 1
-    bar = Progress(total, label="study", unit="stage", enabled=False if args.quiet else None)
-    stages = iter(range(total))
-
-    def on_stage(label: str) -> None:
-        if bar.enabled:
-            bar.advance_to(next(stages), note=label.split("] ", 1)[-1])
-        elif not args.quiet:
-            print(f"{label} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
+    total = arm_stage_count(arm, config) + 1  # the report is the last stage
+    bar, on_stage = _stage_display("study", total, quiet=args.quiet, start=start)
 
     with bar:
         result = run_arm_study(arm, config, on_stage=on_stage)
@@ -522,6 +505,26 @@ def _cmd_study(args: argparse.Namespace) -> int:
     print(f"noise-free MuJoCo replay: {1e3 * result.replay_error:.4f} mm from the target at the hit. "
           f"Report: {out / 'report.md'} ({time.perf_counter() - start:.1f} s)")
     return 0
+
+
+def _stage_display(label: str, total: int, *, quiet: bool, start: float) -> tuple[Any, Callable[[str], None]]:
+    """The progress of a study's stages: on a terminal one tqdm bar (rate and time left); elsewhere (a
+    pipe, a log) one plain line per stage with the seconds since ``start``; nothing with ``quiet``.
+    Returns the bar (a context manager) and the ``on_stage(label)`` callback."""
+    import time
+
+    from dynshape.progress import Progress
+
+    bar = Progress(total, label=label, unit="stage", enabled=False if quiet else None)
+    stages = iter(range(total))
+
+    def on_stage(text: str) -> None:
+        if bar.enabled:
+            bar.advance_to(next(stages), note=text.split("] ", 1)[-1])
+        elif not quiet:
+            print(f"{text} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
+
+    return bar, on_stage
 
 
 def _results_table(results: dict[str, Any], names: Sequence[str]) -> str:
@@ -790,7 +793,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.set_defaults(handler=_cmd_reproduce)
 
-    p = sub.add_parser("study", help="the whole study for any arm: plans, Monte Carlo, MuJoCo checks, a report")
+    p = sub.add_parser("study",
+                       help="the whole study for any arm: plans, Monte Carlo, MuJoCo checks, a report")
     _add_arm_args(p)
     _add_task_args(p)
     p.add_argument("--trials", type=int, default=1000, help="noisy trials per trajectory (default 1000)")

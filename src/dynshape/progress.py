@@ -13,11 +13,13 @@ from __future__ import annotations
 
 import sys
 import threading
+import time
+from collections.abc import Callable
 from typing import TextIO
 
 from tqdm import tqdm
 
-__all__ = ["Progress"]
+__all__ = ["Progress", "StageClock"]
 
 
 class _Bar(tqdm):  # type: ignore[misc]
@@ -96,3 +98,31 @@ class Progress:
             self._bar.close()
             self._bar = None
         self.enabled = False
+
+
+class StageClock:
+    """Numbered stage announcements and lap times of a long computation (a study).
+
+    ``stage(label)`` calls ``on_stage(f"[i/N] {label}")`` (i counts from 1, N is ``total``; nothing
+    without ``on_stage``); ``lap(name)`` records the seconds since the previous lap (or the start)
+    in :attr:`seconds`.
+    """
+
+    def __init__(self, total: int, on_stage: Callable[[str], None] | None = None) -> None:
+        self.total = int(total)
+        self.seconds: dict[str, float] = {}
+        self._count = iter(range(1, self.total + 1))
+        self._on_stage = on_stage
+        self._clock = time.perf_counter()
+
+    def stage(self, label: str) -> None:
+        """Announce the next stage."""
+        if self._on_stage is not None:
+            self._on_stage(f"[{next(self._count)}/{self.total}] {label}")
+
+    def lap(self, name: str) -> None:
+        """Record the time since the last lap as ``seconds[name]``."""
+        now = time.perf_counter()
+        self.seconds[name] = now - self._clock
+        self._clock = now
+

@@ -23,7 +23,6 @@ It returns an :class:`ArmStudyResult`; :mod:`dynshape.report.arm_report` writes 
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -35,7 +34,6 @@ from dynshape.analysis import ErrorPrediction, HitPrediction, axis_angle, predic
 from dynshape.analysis.hitting import BatBall, HitOutcome, bat_and_ball
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.experiments.experiment import (
-    DEFAULT_MONTE_CARLO,
     MonteCarloSettings,
     coasting_outcome,
     outcome_stats,
@@ -46,6 +44,7 @@ from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise
 from dynshape.planning import HittingPlan, comparison_plan, plan_hit
 from dynshape.planning.comparison import baseline_configuration
 from dynshape.planning.settings import PlannerSettings
+from dynshape.progress import StageClock
 from dynshape.simulation.ensemble import Ensemble
 from dynshape.simulation.monte_carlo import monte_carlo
 from dynshape.validation import as_count, as_positive, as_vector
@@ -272,21 +271,8 @@ def run_arm_study(
     if not isinstance(config, ArmStudyConfig):
         raise InvalidInputError(f"`config` must be an ArmStudyConfig, got {type(config).__name__}")
     reason = _robust_reason(arm, config)
-    total = arm_stage_count(arm, config)
-    count = iter(range(1, total + 1))
-
-    def stage(label: str) -> None:
-        if on_stage is not None:
-            on_stage(f"[{next(count)}/{total}] {label}")
-
-    seconds: dict[str, float] = {}
-    clock = time.perf_counter()
-
-    def lap(name: str) -> None:
-        nonlocal clock
-        now = time.perf_counter()
-        seconds[name] = now - clock
-        clock = now
+    clock = StageClock(arm_stage_count(arm, config), on_stage)
+    stage, lap, seconds = clock.stage, clock.lap, clock.seconds
 
     noise = config.noise(arm.n)
     settings = config.planner if config.planner is not None else PlannerSettings.for_arm(arm)
@@ -297,8 +283,9 @@ def run_arm_study(
     plans = {"shaped": shaped}
     skipped: dict[str, str] = {}
     comparisons: dict[str, Callable[[], HittingPlan]] = {
-        "baseline": lambda: comparison_plan(arm, "baseline", shaped, settings=settings, q_final=baseline_configuration(
-            arm, shaped.target, seeds=shaped.q[shaped.hit_index])),
+        "baseline": lambda: comparison_plan(
+            arm, "baseline", shaped, settings=settings,
+            q_final=baseline_configuration(arm, shaped.target, seeds=shaped.q[shaped.hit_index])),
         "hit-config-only": lambda: comparison_plan(arm, "hit-config-only", shaped, settings=settings),
     }
     for name, make in comparisons.items():  # a comparison that cannot be made is reported, not fatal

@@ -22,7 +22,6 @@ It returns a :class:`StudyResult`; :mod:`dynshape.report.markdown` renders it. N
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -58,6 +57,7 @@ from dynshape.planning import (
 )
 from dynshape.planning.robust import VARIABLES
 from dynshape.planning.settings import DEFAULT_SETTINGS, PlannerSettings
+from dynshape.progress import StageClock
 from dynshape.simulation.brake import Brake
 from dynshape.simulation.ensemble import Ensemble
 from dynshape.trajectory import QuinticTrajectory
@@ -422,20 +422,8 @@ def run_study(
     """
     cfg = StudyConfig() if config is None else config
     arm = reference_arm() if arm is None else arm
-    total = stage_count(cfg)
-    count = iter(range(1, total + 1))
-
-    def stage(label: str) -> None:
-        if on_stage is not None:
-            on_stage(f"[{next(count)}/{total}] {label}")
-    seconds: dict[str, float] = {}
-    clock = time.perf_counter()
-
-    def lap(name: str) -> None:
-        nonlocal clock
-        now = time.perf_counter()
-        seconds[name] = now - clock
-        clock = now
+    clock = StageClock(stage_count(cfg), on_stage)
+    stage, lap, seconds = clock.stage, clock.lap, clock.seconds
 
     mc, settings = cfg.mc, cfg.planner
     noise = cfg.noise(arm.n)

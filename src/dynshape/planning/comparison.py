@@ -68,7 +68,8 @@ def baseline_configuration(arm: Arm, target: ArrayLike, *, seeds: ArrayLike | No
             q = project_to_target(arm, q, p)
         except InvalidInputError:
             continue
-        if arm.within_limits(q) and (best is None or np.sum((q - middle) ** 2) < np.sum((best - middle) ** 2)):
+        nearer = best is None or np.sum((q - middle) ** 2) < np.sum((best - middle) ** 2)
+        if arm.within_limits(q) and nearer:
             best = q
     if best is None:
         raise InfeasibleError(f"no configuration inside the joint limits puts the task point on "

@@ -33,9 +33,10 @@ __all__ = ["is_arm_report_folder", "render_arm_markdown", "write_arm_report"]
 #: The figures of an arm report: file -> caption.
 CAPTIONS = {
     "loci.png": "The noisy trials at the ball (green hit, red miss): on the task plane for a planar task; "
-                "for a 3-D task, where the bat's face first crossed the ball's plane (the evaluator's lateral "
-                "offset; a swing whose face sweeps through that plane far from the ball before it meets it "
-                "shows that early crossing, on the frame when beyond the view), in the face's coordinates, "
+                "for a 3-D task, where the bat's face first crossed the ball's plane (the evaluator's "
+                "lateral offset; a swing whose face sweeps through that plane far from the ball before it "
+                "meets it shows that early crossing, on the frame when beyond the view), in the face's "
+                "coordinates, "
                 "with the square inside which the ball is met.",
     "directions.png": "Angle between the path tangent and u_max (eq. 2) and the predicted noise direction "
                       "(the principal axis of the task-error covariance), along each swing up to the hit.",
@@ -124,7 +125,8 @@ def directions_figure(result: ArmStudyResult):
         ax.plot(t, np.rad2deg(umax), "-", color=f"C{i}", label=f"{name}: u_max")
         ax.plot(t, np.rad2deg(ndir), "--", color=f"C{i}", label=f"{name}: noise direction")
     ax.set_ylim(0, 90)
-    plots._finish(ax, "time [s]", "angle to the path tangent [deg]", "u_max and the noise direction vs the path")
+    plots._finish(ax, "time [s]", "angle to the path tangent [deg]",
+                  "u_max and the noise direction vs the path")
     return fig
 
 
@@ -149,8 +151,8 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
         f"({float(np.linalg.norm(cfg.velocity)):.3g} m/s).",
         f"- Noise: σ² = {s['noise']['variance_n2m2']} N²m² per sample, held {cfg.noise_period:g} s; "
         f"{cfg.mc.trials} trials per trajectory, seed {cfg.mc.seed}, engine '{result.engine}'.",
-        f"- Noise-free MuJoCo replay of 'shaped': the task point is {1e3 * result.replay_error:.4f} mm from the "
-        "target at the hit.",
+        f"- Noise-free MuJoCo replay of 'shaped': the task point is {1e3 * result.replay_error:.4f} mm "
+        "from the target at the hit.",
         "",
         "## Hit rates",
         "",
@@ -160,8 +162,9 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
     for name, r in s["results"].items():
         b = r["ball_direction_deg"]
         pred = s["prediction"].get(name, {}).get("hit_probability")
-        lines.append(f"| {name} | {r['hits']}/{r['trials']} | {_pct(r['hit_rate'])} | {_num(b['mean'], '.2f')}° | "
-                     f"{_num(b['std'], '.2f')}° | {_pct(b['within_10'])} | {_pct(pred)} |")
+        lines.append(f"| {name} | {r['hits']}/{r['trials']} | {_pct(r['hit_rate'])} | "
+                     f"{_num(b['mean'], '.2f')}° | {_num(b['std'], '.2f')}° | {_pct(b['within_10'])} | "
+                     f"{_pct(pred)} |")
     if result.robust_reason:
         lines += ["", f"'robust' is not planned: {result.robust_reason}."]
     for name, why in result.skipped.items():
@@ -176,7 +179,8 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
         lines.append(
             f"| {name} | {p['swing_duration_s']:.3f} s | {p['braking_s']:.3f} s | "
             f"{max(p['peak_torque_ratio']):.2f} | {_num(p['u_max_vs_path_deg']['mean'], '.1f')}° | "
-            f"{_num(p['noise_direction_vs_path_deg']['mean'], '.1f')}° | {'yes' if p['verified'] else 'NO'} |")
+            f"{_num(p['noise_direction_vs_path_deg']['mean'], '.1f')}° | "
+            f"{'yes' if p['verified'] else 'NO'} |")
     lines += ["", f"Phase 1 found {len(s['families'])} famil{'y' if len(s['families']) == 1 else 'ies'} of "
               "hitting configurations:", "",
               "| family | configuration [deg] | u_max deviation | within limits | path alignment | chosen |",
