@@ -35,7 +35,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from dynshape.errors import InvalidInputError
 from dynshape.validation import as_count, as_positive, as_vector
@@ -186,6 +186,19 @@ class GaussianWhiteNoise(NoiseModel):
     ) -> GaussianWhiteNoise:
         """The same variance [N^2 m^2] on all ``n`` joints."""
         return cls(np.full(as_count("n", n), float(variance)), period=period)
+
+    @classmethod
+    def for_joints(
+        cls, variance: ArrayLike, n: int, *, period: float = DEFAULT_NOISE_PERIOD
+    ) -> GaussianWhiteNoise:
+        """``variance`` [N^2 m^2] as one value for all ``n`` joints or one per joint (raises naming
+        ``noise_variance`` otherwise)."""
+        var = np.atleast_1d(np.asarray(variance, dtype=float))
+        if var.size == 1:
+            var = np.full(as_count("n", n), float(var[0]))
+        if var.ndim != 1 or var.size != n:
+            raise InvalidInputError(f"`noise_variance` needs 1 or {n} values, got {var.size}")
+        return cls(var, period=period)
 
     @property
     def n(self) -> int:

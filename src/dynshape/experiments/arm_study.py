@@ -119,12 +119,7 @@ class ArmStudyConfig:
 
     def noise(self, n: int) -> GaussianWhiteNoise:
         """The configured noise for an ``n``-joint arm (one variance applies to every joint)."""
-        var = np.asarray(self.noise_variance, dtype=float)
-        if var.size == 1:
-            var = np.full(n, float(var[0]))
-        if var.size != n:
-            raise InvalidInputError(f"`noise_variance` needs 1 or {n} values, got {var.size}")
-        return GaussianWhiteNoise(var, period=self.noise_period)
+        return GaussianWhiteNoise.for_joints(self.noise_variance, n, period=self.noise_period)
 
 
 @dataclass(frozen=True)
