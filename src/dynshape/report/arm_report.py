@@ -134,8 +134,8 @@ def _pct(x: float | None) -> str:
     return "—" if x is None else f"{100 * x:.1f} %"
 
 
-def _num(x: float | None, fmt: str) -> str:
-    return "—" if x is None else format(x, fmt)
+def _num(x: float | None, fmt: str, unit: str = "") -> str:
+    return "—" if x is None else format(x, fmt) + unit
 
 
 def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | None = None) -> str:
@@ -147,7 +147,8 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
         "",
         f"- Arm: {arm.n} joints ({', '.join(arm.joint_names)}), task {s['arm']['task_axes']} "
         f"({arm.m} coordinates), redundancy r = {arm.n - arm.m}, gravity {arm.gravity.tolist()} m/s².",
-        f"- Task: hit the ball at {list(cfg.target)} m with velocity {list(cfg.velocity)} m/s "
+        f"- Task: hit the ball at {np.round(cfg.target, 4).tolist()} m with velocity "
+        f"{np.round(cfg.velocity, 4).tolist()} m/s "
         f"({float(np.linalg.norm(cfg.velocity)):.3g} m/s).",
         f"- Noise: σ² = {s['noise']['variance_n2m2']} N²m² per sample, held {cfg.noise_period:g} s; "
         f"{cfg.mc.trials} trials per trajectory, seed {cfg.mc.seed}, engine '{result.engine}'.",
@@ -163,7 +164,8 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
         b = r["ball_direction_deg"]
         pred = s["prediction"].get(name, {}).get("hit_probability")
         lines.append(f"| {name} | {r['hits']}/{r['trials']} | {_pct(r['hit_rate'])} | "
-                     f"{_num(b['mean'], '.2f')}° | {_num(b['std'], '.2f')}° | {_pct(b['within_10'])} | "
+                     f"{_num(b['mean'], '.2f', '°')} | {_num(b['std'], '.2f', '°')} | "
+                     f"{_pct(b['within_10'])} | "
                      f"{_pct(pred)} |")
     if result.robust_reason:
         lines += ["", f"'robust' is not planned: {result.robust_reason}."]
@@ -178,8 +180,8 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
     for name, p in s["plans"].items():
         lines.append(
             f"| {name} | {p['swing_duration_s']:.3f} s | {p['braking_s']:.3f} s | "
-            f"{max(p['peak_torque_ratio']):.2f} | {_num(p['u_max_vs_path_deg']['mean'], '.1f')}° | "
-            f"{_num(p['noise_direction_vs_path_deg']['mean'], '.1f')}° | "
+            f"{max(p['peak_torque_ratio']):.2f} | {_num(p['u_max_vs_path_deg']['mean'], '.1f', '°')} | "
+            f"{_num(p['noise_direction_vs_path_deg']['mean'], '.1f', '°')} | "
             f"{'yes' if p['verified'] else 'NO'} |")
     lines += ["", f"Phase 1 found {len(s['families'])} famil{'y' if len(s['families']) == 1 else 'ies'} of "
               "hitting configurations:", "",
@@ -188,7 +190,7 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
     for i, f in enumerate(s["families"], 1):
         q = ", ".join(f"{x:.1f}" for x in f["q_deg"])
         lines.append(f"| {i} | ({q}) | {f['deviation_deg']:.2e}° | {'yes' if f['within_limits'] else 'no'} | "
-                     f"{_num(f['path_alignment_deg'], '.2f')}° | {'yes' if f['chosen'] else ''} |")
+                     f"{_num(f['path_alignment_deg'], '.2f', '°')} | {'yes' if f['chosen'] else ''} |")
     lines += ["", "## Checks", "",
               "| trajectory | engines: largest final Δq | limit crossings flagged | contact: agreement | "
               "fast hits | MuJoCo hits | direction difference (median) |",
@@ -196,9 +198,9 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
     for name, c in s["contact_check"].items():
         e = s["engine_check"].get(name, {})
         d = c["direction_difference_deg"]["median"]
-        lines.append(f"| {name} | {_num(e.get('max_difference_rad'), '.1e')} rad | "
+        lines.append(f"| {name} | {_num(e.get('max_difference_rad'), '.1e', ' rad')} | "
                      f"{e.get('flagged_limit_crossings', '—')} | {_pct(c['agreement'])} | {c['fast_hits']} | "
-                     f"{c['mujoco_hits']} | {_num(d, '.2f')}° |")
+                     f"{c['mujoco_hits']} | {_num(d, '.2f', '°')} |")
     lines += ["", "The engine check replays the first trials of each Monte Carlo in the MuJoCo plant "
               "(same noise); the contact check replays them with the bat and ball in MuJoCo.", "",
               "## Figures", ""]
