@@ -127,3 +127,21 @@ def test_a_3d_study_on_the_ur5(tmp_path):
     assert np.asarray(result.outcomes["shaped"].lateral_offset).shape == (12, 2)  # on the face's two axes
     out = write_arm_report(result, tmp_path / "ur5")
     assert (out / "loci.png").stat().st_size > 10_000 and not (out / "swing.gif").exists()
+
+
+def test_a_study_refused_after_its_compile_helper_started_says_one_line(tmp_path):
+    """`study` and `reproduce` fork a compile-ahead helper first; a request refused afterwards ends it
+    without a traceback of its own: one line on stderr, exit 2."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import dynshape as ds
+
+    env = os.environ | {"PYTHONPATH": str(Path(ds.__file__).parents[1])}
+    run = subprocess.run([sys.executable, "-m", "dynshape.cli", "study", "--target", "5", "5", "--velocity", "2",
+                          "0", "--out", str(tmp_path / "s"), "--quiet"], env=env, capture_output=True, text=True,
+                         timeout=120, check=False)
+    assert run.returncode == 2, run.stderr
+    assert run.stderr.count("\n") == 1 and "outside the workspace" in run.stderr, run.stderr

@@ -47,11 +47,18 @@ def compile_ahead(arm: Arm) -> BaseProcess | None:
 def _compile(arm: Arm) -> None:
     """Call each kernel once on 10 ms at rest (results discarded; built by hand, not by the planner's
     dynamics, which this process's parent is compiling at the same time)."""
+    import signal
+
     from dynshape.analysis.covariance import linearise_steps, predict_errors, rollout_from
     from dynshape.noise import GaussianWhiteNoise
     from dynshape.nominal import NominalTorque
     from dynshape.simulation.numba_engine import NumbaEngine
 
+    # The fork inherits the command's handlers (SIGTERM raised as an exception, for its clean-up);
+    # this helper has nothing to clean up: a SIGTERM (its parent ending early, e.g. on a bad input)
+    # ends it quietly, and Ctrl-C, which reaches the whole process group, is its parent's to report.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         n = arm.n
         zeros = np.zeros((11, n))
