@@ -140,8 +140,8 @@ def test_a_study_refused_after_its_compile_helper_started_says_one_line(tmp_path
     import dynshape as ds
 
     env = os.environ | {"PYTHONPATH": str(Path(ds.__file__).parents[1])}
-    run = subprocess.run([sys.executable, "-m", "dynshape.cli", "study", "--target", "5", "5", "--velocity", "2",
-                          "0", "--out", str(tmp_path / "s"), "--quiet"], env=env, capture_output=True, text=True,
-                         timeout=120, check=False)
+    argv = ["study", "--target", "5", "5", "--velocity", "2", "0", "--out", str(tmp_path / "s"), "--quiet"]
+    run = subprocess.run([sys.executable, "-m", "dynshape.cli", *argv], env=env, capture_output=True,
+                         text=True, timeout=120, check=False)
     assert run.returncode == 2, run.stderr
     assert run.stderr.count("\n") == 1 and "outside the workspace" in run.stderr, run.stderr
