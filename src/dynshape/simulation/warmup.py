@@ -37,28 +37,35 @@ def compile_ahead(arm: Arm) -> BaseProcess | None:
 
     if available_threads() < 2 or "fork" not in multiprocessing.get_all_start_methods():
         return None
-    proc = multiprocessing.get_context("fork").Process(target=_compile, args=(arm,), daemon=True,
+    proc = multiprocessing.get_context("fork").Process(target=_child, args=(arm,), daemon=True,
                                                        name="dynshape-compile-ahead")
     proc.start()
     add_kernel_builder(proc)
     return proc
 
 
+def _child(arm: Arm) -> None:
+    """The forked process: :func:`_compile` with its own signal handling.
+
+    The fork inherits the command's handlers (SIGTERM raised as an exception, for its clean-up); this
+    process has nothing to clean up: a SIGTERM (its parent ending early, e.g. on a bad input) ends it
+    quietly, and Ctrl-C, which reaches the whole process group, is its parent's to report.
+    """
+    import signal
+
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _compile(arm)
+
+
 def _compile(arm: Arm) -> None:
     """Call each kernel once on 10 ms at rest (results discarded; built by hand, not by the planner's
     dynamics, which this process's parent is compiling at the same time)."""
-    import signal
-
     from dynshape.analysis.covariance import linearise_steps, predict_errors, rollout_from
     from dynshape.noise import GaussianWhiteNoise
     from dynshape.nominal import NominalTorque
     from dynshape.simulation.numba_engine import NumbaEngine
 
-    # The fork inherits the command's handlers (SIGTERM raised as an exception, for its clean-up);
-    # this helper has nothing to clean up: a SIGTERM (its parent ending early, e.g. on a bad input)
-    # ends it quietly, and Ctrl-C, which reaches the whole process group, is its parent's to report.
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         n = arm.n
         zeros = np.zeros((11, n))
