@@ -473,7 +473,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         target=tuple(target.tolist()), velocity=tuple(velocity.tolist()),
         mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads),
         noise_variance=tuple(noise.variance.tolist()), noise_period=noise.period,
-        check_trials=args.check_trials, robust=False if args.no_robust else None, **_bat_sizes(args),
+        check_trials=args.check_trials, robust=not args.no_robust, **_bat_sizes(args),
     )
     if args.engine == "numba":  # as in reproduce
         from dynshape.simulation.warmup import compile_ahead

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dynshape import paper
-from dynshape.analysis._paddle import box_sphere_entry, slab_interval, world_vectors
+from dynshape.analysis._paddle import _ball_interval, box_sphere_entry, slab_interval, world_vectors
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.validation import as_array, as_positive, as_vector
@@ -283,19 +283,10 @@ def _rect_entry(p0, p1, box):
 
 
 def _disc_entry(p0, p1, centre, radius):
-    """First parameter in [0, 1] at which the path is within ``radius`` of ``centre``, else inf."""
-    d = p1 - p0
-    f = p0 - centre
-    a = np.sum(d * d, axis=-1)
-    b = 2 * np.sum(f * d, axis=-1)
-    c = np.sum(f * f, axis=-1) - radius**2
-    disc = b * b - 4 * a * c
-    with np.errstate(invalid="ignore", divide="ignore"):
-        root = (-b - np.sqrt(np.maximum(disc, 0))) / (2 * a)
-        exit_ = (-b + np.sqrt(np.maximum(disc, 0))) / (2 * a)
-    inside0 = c <= 0
-    ok = (disc >= 0) & (a > 0) & (root <= 1) & (exit_ >= 0)
-    return np.where(inside0, 0.0, np.where(ok, np.maximum(root, 0.0), np.inf))
+    """First parameter in [0, 1] at which the path is within ``radius`` of ``centre``, else inf
+    (0 where it starts inside)."""
+    enter, leave = _ball_interval(p0, p1, centre, radius)
+    return np.where((enter <= 1) & (leave >= 0), np.maximum(enter, 0.0), np.inf)
 
 
 def evaluate_hits(

@@ -79,8 +79,7 @@ class ArmStudyConfig:
         Trials (the first ones of the Monte Carlo) replayed in MuJoCo for the engine comparison and
         the contact check (default 200: MuJoCo is the slow engine).
     robust
-        Plan ``robust`` (the hit-probability planner): ``None`` (default) and ``True`` plan it,
-        ``False`` skips it.
+        Plan ``robust`` (the hit-probability planner; default ``True``).
     robust_budget
         Predictions the hit-probability planner may spend.
     planner
@@ -95,7 +94,7 @@ class ArmStudyConfig:
     noise_variance: tuple[float, ...] = (paper.NOISE_VARIANCE[0],)
     noise_period: float = DEFAULT_NOISE_PERIOD
     check_trials: int = 200
-    robust: bool | None = None
+    robust: bool = True
     robust_budget: int = 40
     planner: PlannerSettings | None = None
     bat_width: float = paper.BAT_WIDTH
@@ -239,16 +238,9 @@ def _nanmean_deg(a: Array) -> float | None:
     return float(np.rad2deg(a[ok].mean())) if ok.any() else None
 
 
-def _robust_reason(arm: Arm, config: ArmStudyConfig) -> str | None:
-    """Why ``robust`` is not planned (``None``: it is)."""
-    if config.robust is False:
-        return "not asked for"
-    return None
-
-
 def arm_stage_count(arm: Arm, config: ArmStudyConfig) -> int:
     """How many stages :func:`run_arm_study` announces through ``on_stage``."""
-    return 5 + int(_robust_reason(arm, config) is None)
+    return 5 + int(bool(config.robust))
 
 
 def run_arm_study(
@@ -265,7 +257,7 @@ def run_arm_study(
     """
     if not isinstance(config, ArmStudyConfig):
         raise InvalidInputError(f"`config` must be an ArmStudyConfig, got {type(config).__name__}")
-    reason = _robust_reason(arm, config)
+    reason = None if config.robust else "not asked for"
     clock = StageClock(arm_stage_count(arm, config), on_stage)
     stage, lap, seconds = clock.stage, clock.lap, clock.seconds
 
@@ -289,7 +281,7 @@ def run_arm_study(
         except (InvalidInputError, InfeasibleError) as exc:
             skipped[name] = str(exc)
     lap("planning")
-    if reason is None:
+    if config.robust:
         stage(f"planning 'robust' for the configured noise (budget {config.robust_budget})")
         plans["robust"] = plan_hit(arm, config.target, config.velocity, settings=settings,
                                    objective="hit-probability", noise=noise, budget=config.robust_budget)
