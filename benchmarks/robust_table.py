@@ -29,7 +29,8 @@ READINGS = {
     "(16, 16, 0) @ 0.1 ms": ((16.0, 16.0, 0.0), 1e-4),
     "16 @ 1 ms": ((16.0, 16.0, 16.0), 1e-3),
 }
-SCALES = (1 / 16, 1 / 8, 1 / 4, 1 / 2, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0, 256.0, 512.0)
+#: The study's sweep, extended upward (x2 per point) until even `robust` falls below 50 % (it does at 4096).
+SCALES = tuple(2.0 ** k for k in range(-4, 14))
 
 
 def _simulate(arm, plan, noise, trials, seed):
