@@ -216,3 +216,30 @@ def test_progress_line_is_drawn_only_when_enabled():
             bar.update(4)
             bar.advance_to(4, note="x")
         assert quiet.getvalue() == "" and bar.done == 4
+
+
+def test_progress_line_on_a_terminal_that_reports_no_size():
+    """A pseudo-terminal of 0 x 0 (a bare ``openpty``) still gets the bar, 80 columns wide."""
+    import os
+    import pty
+    import select
+
+    from dynshape.progress import Progress
+
+    master, slave = pty.openpty()
+    try:
+        assert os.get_terminal_size(slave).columns == 0
+        with open(slave, "w", closefd=False) as stream:
+            with Progress(4, label="rollouts", stream=stream, min_interval=0) as bar:
+                assert bar.enabled
+                bar.update(4)
+            stream.flush()
+        chunks = []
+        while select.select([master], [], [], 0.5)[0]:  # a pty hands the output over in pieces
+            chunks.append(os.read(master, 65536))
+        text = b"".join(chunks).decode()
+    finally:
+        os.close(master)
+        os.close(slave)
+    line = text.replace("\r\n", "\n").split("\r")[-1].strip("\n")
+    assert "rollouts: 100%|" in line and "4/4" in line and len(line) <= 80, repr(text)

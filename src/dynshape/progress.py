@@ -11,6 +11,7 @@ later forks workers (:mod:`dynshape.experiments.parallel`); tqdm's own defaults 
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
@@ -25,6 +26,14 @@ __all__ = ["Progress", "StageClock"]
 class _Bar(tqdm):  # type: ignore[misc]
     monitor_interval = 0  # no TMonitor thread
     _lock = threading.RLock()  # set here, so that tqdm never makes its multiprocessing lock
+
+
+def _columns(stream: TextIO) -> int:
+    """The width of the terminal behind ``stream``, 0 when it reports none."""
+    try:
+        return os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, OSError, ValueError):
+        return 0
 
 
 class Progress:
@@ -67,9 +76,10 @@ class Progress:
         self.done = 0
         self._bar: tqdm | None = None
         if self.enabled:
+            width = _columns(self._stream)  # a terminal reporting 0 x 0 (a bare pty) gets 80
             self._bar = _Bar(total=self.total, desc=label, unit=unit, file=self._stream,
-                             mininterval=float(min_interval), miniters=1, dynamic_ncols=True,
-                             leave=True)
+                             mininterval=float(min_interval), miniters=1, dynamic_ncols=width > 0,
+                             ncols=None if width > 0 else 80, leave=True)
 
     def __enter__(self) -> Progress:
         return self
