@@ -45,7 +45,8 @@ def _same(a, b) -> None:
     assert set(a.data_vars) == set(b.data_vars)
     for name in a.data_vars:
         np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
-    for dim in ("x", "y", "direction", "speed"):
+    assert a["done"].dims == b["done"].dims
+    for dim in a["done"].dims:
         np.testing.assert_array_equal(a[dim].values, b[dim].values)
 
 
@@ -185,3 +186,113 @@ def test_cli_killed_halfway_and_resumed_equals_uninterrupted(arm, client, tmp_pa
     reference = hittability_map(arm, ([0.0, 0.25, 0.5], [0.05, 0.3]), [0.0, 90.0, 180.0, 270.0], [1.5],
                                 client=client, planners=("paper",), noise=NOISE, trials=1000, seed=5)
     _same(xr.open_zarr(out).load(), reference)
+
+
+# -- a spatial arm: the UR5, dims (x, y, z, direction, speed) -----------------------------------------
+# At 45° (velocity (1, 1, 0)/√2 · 1.5 m/s): (0.2, 0.4, 0.4) is feasible; (0.2, 0.4, 0.2) and
+# (0.4, 0.4, 0.2) have no u_max along it (phase 1), (0.4, 0.4, 0.4) is beyond the torque limits.
+XS3, YS3, ZS3 = [0.2, 0.4], [0.4], [0.2, 0.4]
+SMALL3 = dict(planners=("paper", "robust"), trials=200, seed=11, robust_budget=8)
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    import arms
+
+    return arms.ur5()
+
+
+@pytest.fixture(scope="module")
+def reference3(ur5, client):
+    return hittability_map(ur5, (XS3, YS3, ZS3), [45.0], [1.5], client=client,
+                           noise=ds.GaussianWhiteNoise(np.full(6, 16.0)), **SMALL3)
+
+
+def test_spatial_map_contents(reference3):
+    m = reference3
+    assert m["done"].dims == ("x", "y", "z", "direction", "speed")
+    assert dict(m.sizes) == {"x": 2, "y": 1, "z": 2, "direction": 1, "speed": 1}
+    assert m["done"].values.all() and m.attrs["direction"].startswith("azimuth from +x in the x-y plane")
+    assert m["z"].attrs["units"] == "m"
+    for p in ("paper", "robust"):
+        feas = m[f"{p}_feasible"].values
+        assert feas[0, 0, 1, 0, 0] and 0 < feas.sum() < feas.size, p
+        sim, lo, hi = (m[f"{p}_simulated{s}"].values[feas] for s in ("", "_lo", "_hi"))
+        assert np.all((lo <= sim) & (sim <= hi)) and np.all((0 <= lo) & (hi <= 1)), p
+        pred = m[f"{p}_predicted"].values[feas]
+        assert np.all((0 <= pred) & (pred <= 1)) and np.all(m[f"{p}_swing_duration"].values[feas] > 0)
+        reasons = m[f"{p}_reason"].values
+        assert all(r.startswith("InfeasibleError") for r in reasons[~feas])
+        assert all(r == "" for r in reasons[feas])
+        assert np.all(np.isnan(m[f"{p}_simulated"].values[~feas]))
+    assert "torque limits" in m["paper_reason"].values[1, 0, 1, 0, 0]
+    assert "phase 1" in m["paper_reason"].values[0, 0, 0, 0, 0]
+
+
+def test_spatial_map_resumed_on_one_worker_equals_two(ur5, client, reference3, tmp_path):
+    """Stopped after one target on 2 workers, finished on a 1-process cluster: the same map."""
+    store = tmp_path / "ur5.zarr"
+    noise = ds.GaussianWhiteNoise(np.full(6, 16.0))
+
+    class Stop(Exception):
+        pass
+
+    def stop(done: int, total: int) -> None:
+        if done >= 1:
+            raise Stop
+
+    with pytest.raises(Stop):
+        hittability_map(ur5, (XS3, YS3, ZS3), [45.0], [1.5], client=client, store=store, on_block=stop,
+                        noise=noise, **SMALL3)
+    assert 1 <= int(xr.open_zarr(store)["done"].sum()) < 4
+    resumed = hittability_map(ur5, (XS3, YS3, ZS3), [45.0], [1.5], workers=1, store=store, noise=noise,
+                              **SMALL3)
+    _same(resumed, reference3)
+    with pytest.raises(InvalidInputError, match="dimensions"):  # a planar map asked of a 3-D store
+        from dynshape.experiments.maps import _check_same
+
+        _check_same(resumed, resumed.isel(z=0).drop_vars("z"), store)
+
+
+def test_spatial_map_targets_must_match_the_task(ur5):
+    with pytest.raises(InvalidInputError, match=r"\(xs, ys, zs\)"):
+        hittability_map(ur5, (XS3, YS3), [45.0], [1.5], noise=ds.GaussianWhiteNoise(np.full(6, 16.0)),
+                        trials=10, seed=0)
+    with pytest.raises(InvalidInputError, match=r"\(xs, ys\)"):
+        hittability_map(ds.reference_arm(), (XS, YS, [0.0]), [45.0], [1.5], noise=NOISE, trials=10, seed=0)
+
+
+def test_cli_spatial_map_with_plot(client, reference3, tmp_path, capsys):
+    import arms
+
+    out, png = tmp_path / "ur5.zarr", tmp_path / "ur5.png"
+    urdf = str(arms.example_robot_data_urdf(arms.UR5_URDF))
+    code = main(["map", "--urdf", urdf, "--tip", "tool0", "--x", "0.2", "0.4", "2", "--y", "0.4", "0.4", "1",
+                 "--z", "0.2", "0.4", "2", "--directions-deg", "45", "--speed", "1.5", "--trials", "200",
+                 "--seed", "11", "--robust-budget", "8", "--scheduler", client.scheduler.address,
+                 "--out", str(out), "--plot", str(png), "--json"])
+    assert code == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["cells"] == 4
+    assert payload["paper"]["feasible_cells"] == int(reference3["paper_feasible"].sum())
+    _same(xr.open_zarr(out).load(), reference3)  # the CLI's grid is the API's
+    assert png.stat().st_size > 10_000
+
+
+def test_cli_z_refused_for_a_planar_arm_and_required_for_a_spatial_one(tmp_path, capsys):
+    import arms
+
+    base = ["map", "--x", "0", "1", "2", "--y", "0", "1", "2", "--directions-deg", "0", "--speed", "1",
+            "--out", str(tmp_path / "m.zarr")]
+    assert main([*base, "--z", "0", "1", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--z applies to an arm with 3 task axes" in err and len(err.splitlines()) == 1
+    urdf = str(arms.example_robot_data_urdf(arms.UR5_URDF))
+    assert main([*base, "--urdf", urdf, "--tip", "tool0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "needs --z Z0 Z1 NZ" in err and len(err.splitlines()) == 1
+    assert main([*base, "--urdf", urdf, "--tip", "tool0", "--z", "0", "1", "0.5"]) == 2
+    assert "--z needs START STOP COUNT" in capsys.readouterr().err
+    assert main([*base, "--robust-budget", "5"]) == 2  # refused up front, not stored as every cell's reason
+    assert "robust_budget" in capsys.readouterr().err
+    assert not (tmp_path / "m.zarr").exists()

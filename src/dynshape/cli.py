@@ -592,8 +592,14 @@ def _cmd_map(args: argparse.Namespace) -> int:
     from dynshape.progress import Progress
 
     arm = _arm_from_args(args)
-    if arm.m != 2:
-        raise InvalidInputError(f"'dynshape map' maps a planar task (x-y); the arm's task has {arm.m} axes")
+    if arm.m not in (2, 3):
+        raise InvalidInputError(f"'dynshape map' maps a planar (x-y) or spatial (x-y-z) task; the arm's task "
+                                f"has {arm.m} axis")
+    if arm.m == 2 and args.z is not None:
+        raise InvalidInputError("--z applies to an arm with 3 task axes (--task-axes xyz); this arm's task "
+                                "is planar (x-y)")
+    if arm.m == 3 and args.z is None:
+        raise InvalidInputError("an arm with 3 task axes needs --z Z0 Z1 NZ, the target z grid")
     noise = _noise_from_args(args, arm.n, default=(NOISE_VARIANCE[0],))
     planners = tuple(p.strip() for p in args.planners.split(",") if p.strip())
     bad = [p for p in planners if p not in MAP_PLANNERS]
@@ -601,7 +607,8 @@ def _cmd_map(args: argparse.Namespace) -> int:
         raise InvalidInputError(f"--planners must be a comma-separated list of {', '.join(MAP_PLANNERS)}, "
                                 f"got '{args.planners}'")
     grids = []
-    for flag, (lo, hi, count) in (("--x", args.x), ("--y", args.y)):
+    axes = (("--x", args.x), ("--y", args.y)) + ((("--z", args.z),) if arm.m == 3 else ())
+    for flag, (lo, hi, count) in axes:
         if not float(count).is_integer() or count < 1 or not (np.isfinite(lo) and np.isfinite(hi)):
             raise InvalidInputError(f"{flag} needs START STOP COUNT with a whole COUNT >= 1, "
                                     f"got {lo} {hi} {count}")
@@ -618,12 +625,12 @@ def _cmd_map(args: argparse.Namespace) -> int:
         client = Client(args.scheduler)
     start = time.perf_counter()
     try:
-        total = len(grids[0]) * len(grids[1]) * len(args.directions_deg) * len(args.speed)
+        total = int(np.prod([len(g) for g in grids])) * len(args.directions_deg) * len(args.speed)
         with Progress(total, label="map", unit="cells") as bar:
             def on_block(done: int, total: int) -> None:
                 bar.advance_to(done)
 
-            result = hittability_map(arm, (grids[0], grids[1]), args.directions_deg, args.speed,
+            result = hittability_map(arm, tuple(grids), args.directions_deg, args.speed,
                                      planners=planners, noise=noise, trials=args.trials, seed=args.seed,
                                      client=client, store=out, workers=args.workers or 2,
                                      robust_budget=args.robust_budget, on_block=on_block)
@@ -819,8 +826,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="target x grid: from X0 to X1 m in NX points")
     p.add_argument("--y", type=float, nargs=3, required=True, metavar=("Y0", "Y1", "NY"),
                    help="target y grid: from Y0 to Y1 m in NY points")
+    p.add_argument("--z", type=float, nargs=3, default=None, metavar=("Z0", "Z1", "NZ"),
+                   help="target z grid: from Z0 to Z1 m in NZ points (required for, and only for, an arm "
+                        "with 3 task axes)")
     p.add_argument("--directions-deg", type=float, nargs="+", required=True, metavar="D",
-                   help="hitting directions in degrees from +x")
+                   help="hitting directions in degrees from +x (3 task axes: the azimuth in the x-y plane, "
+                        "velocity horizontal)")
     p.add_argument("--speed", type=float, nargs="+", required=True, metavar="V", help="hitting speeds in m/s")
     p.add_argument("--planners", default="paper,robust", help="comma-separated: paper, robust (default both)")
     _add_noise_args(p, default="default 16")

@@ -1,9 +1,14 @@
 """Hittability maps: where, in which direction and how fast an arm hits reliably (DESIGN §7 "Maps").
 
-A map is an :class:`xarray.Dataset` over the dimensions ``(x, y, direction, speed)``: the task-plane
-targets on an x-by-y grid, the hitting directions [deg] in the task plane and the hitting speeds
-[m/s]. For every planner (``paper``: the paper's three phases; ``robust``: the hit-probability
-planner) it holds, per cell,
+A map is an :class:`xarray.Dataset` over the dimensions ``(x, y, direction, speed)`` for a planar
+task (2 task axes) and ``(x, y, z, direction, speed)`` for a spatial one (3 task axes): the targets
+on an x-by-y(-by-z) grid of task coordinates [m] (in the arm's ``task_axes`` order), the hitting
+directions [deg] and the hitting speeds [m/s]. A direction ``a`` is the angle from +x in the task
+plane, velocity ``speed * (cos a, sin a)``, for a planar task; for a spatial task it is the azimuth
+from +x in the x-y plane with the velocity horizontal, ``speed * (cos a, sin a, 0)`` (x-y is the
+horizontal plane for ``task_axes`` (0, 1, 2) and gravity along -z, as a URDF arm's default). For
+every planner (``paper``: the paper's three phases; ``robust``: the hit-probability planner) it
+holds, per cell,
 
 * ``{planner}_feasible`` (bool) and ``{planner}_reason`` (str, empty when feasible): whether the
   planner found a plan, and why not;
@@ -41,7 +46,7 @@ from dynshape.errors import DynshapeError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.noise import GaussianWhiteNoise
 
-__all__ = ["MAP_PLANNERS", "hittability_map", "wilson_interval"]
+__all__ = ["MAP_PLANNERS", "direction_vector", "hittability_map", "map_dims", "wilson_interval"]
 
 #: The planners a map compares: name -> plan_hit objective.
 MAP_PLANNERS = {"paper": "paper", "robust": "hit-probability"}
@@ -50,6 +55,22 @@ _FLOAT_VARS = ("predicted", "simulated", "simulated_lo", "simulated_hi", "swing_
 #: Longest stored reason (characters).
 REASON_WIDTH = 200
 DIMS = ("x", "y", "direction", "speed")
+#: The dimensions of a spatial (3 task axes) map.
+DIMS_3D = ("x", "y", "z", "direction", "speed")
+#: The 3-D direction convention, stored as the map's ``direction`` attribute.
+DIRECTION_3D = "azimuth from +x in the x-y plane; velocity speed * (cos a, sin a, 0)"
+
+
+def map_dims(m: int) -> tuple[str, ...]:
+    """The dimensions of a map over ``m`` (2 or 3) task coordinates."""
+    return DIMS if m == 2 else DIMS_3D
+
+
+def direction_vector(direction_deg: float, m: int) -> np.ndarray:
+    """The unit hitting direction (m,) of angle ``direction_deg`` (see the module doc)."""
+    angle = np.deg2rad(direction_deg)
+    unit = np.array([np.cos(angle), np.sin(angle)])
+    return unit if m == 2 else np.append(unit, 0.0)
 
 
 def wilson_interval(hits: int, trials: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -85,8 +106,7 @@ def _cell(arm: Arm, noise: GaussianWhiteNoise, target: np.ndarray, direction_deg
     from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
     from dynshape.planning import plan_hit
 
-    angle = np.deg2rad(direction_deg)
-    velocity = speed * np.array([np.cos(angle), np.sin(angle)])
+    velocity = speed * direction_vector(direction_deg, arm.m)
     out: dict[str, Any] = {"feasible": False, "valid": False, "reason": ""}
     out.update({k: float("nan") for k in _FLOAT_VARS})
     try:
@@ -109,23 +129,22 @@ def _cell(arm: Arm, noise: GaussianWhiteNoise, target: np.ndarray, direction_deg
     return out
 
 
-def _target_block(arm: Arm, noise: GaussianWhiteNoise, i: int, j: int, x: float, y: float,
-                  directions: np.ndarray, speeds: np.ndarray, shape: tuple[int, int, int, int],
+def _target_block(arm: Arm, noise: GaussianWhiteNoise, index: tuple[int, ...], target: np.ndarray,
+                  directions: np.ndarray, speeds: np.ndarray, shape: tuple[int, ...],
                   config: _Config) -> dict[str, Any]:
-    """Every direction, speed and planner at target (x[i], y[j]): arrays of shape (nd, ns)."""
+    """Every direction, speed and planner at the target of grid ``index``: arrays of shape (nd, ns)."""
     clock = time.perf_counter()
     nd, ns = len(directions), len(speeds)
-    block: dict[str, Any] = {"i": i, "j": j}
+    block: dict[str, Any] = {"index": index}
     for planner in config.planners:
         for name in (*_FLOAT_VARS,):
             block[f"{planner}_{name}"] = np.full((nd, ns), np.nan)
         block[f"{planner}_feasible"] = np.zeros((nd, ns), bool)
         block[f"{planner}_valid"] = np.zeros((nd, ns), bool)
         block[f"{planner}_reason"] = np.full((nd, ns), "", dtype=f"<U{REASON_WIDTH}")
-    target = np.array([x, y])
     for a, d in enumerate(directions):
         for b, v in enumerate(speeds):
-            cell = int(np.ravel_multi_index((i, j, a, b), shape))
+            cell = int(np.ravel_multi_index((*index, a, b), shape))
             mc_seed = cell_seed(config.seed, cell)
             for planner in config.planners:
                 res = _cell(arm, noise, target, float(d), float(v), planner, mc_seed, config)
@@ -135,7 +154,7 @@ def _target_block(arm: Arm, noise: GaussianWhiteNoise, i: int, j: int, x: float,
     return block
 
 
-def _template(xs: np.ndarray, ys: np.ndarray, directions: np.ndarray, speeds: np.ndarray,
+def _template(grids: tuple[np.ndarray, ...], directions: np.ndarray, speeds: np.ndarray,
               config: _Config, noise: GaussianWhiteNoise, arm: Arm) -> Any:
     import json
     from importlib.metadata import PackageNotFoundError, version
@@ -147,18 +166,20 @@ def _template(xs: np.ndarray, ys: np.ndarray, directions: np.ndarray, speeds: np
     except PackageNotFoundError:  # pragma: no cover - run from a source tree without metadata
         dynshape_version = "unknown"
 
-    shape = (len(xs), len(ys), len(directions), len(speeds))
+    dims = map_dims(len(grids))
+    shape = (*(len(g) for g in grids), len(directions), len(speeds))
     data: dict[str, Any] = {}
     for planner in config.planners:
         for name in _FLOAT_VARS:
-            data[f"{planner}_{name}"] = (DIMS, np.full(shape, np.nan))
-        data[f"{planner}_feasible"] = (DIMS, np.zeros(shape, bool))
-        data[f"{planner}_valid"] = (DIMS, np.zeros(shape, bool))
-        data[f"{planner}_reason"] = (DIMS, np.full(shape, "", dtype=f"<U{REASON_WIDTH}"))
-    data["done"] = (DIMS, np.zeros(shape, bool))
-    ds = xr.Dataset(data, coords={"x": xs, "y": ys, "direction": directions, "speed": speeds})
-    ds["x"].attrs["units"] = "m"
-    ds["y"].attrs["units"] = "m"
+            data[f"{planner}_{name}"] = (dims, np.full(shape, np.nan))
+        data[f"{planner}_feasible"] = (dims, np.zeros(shape, bool))
+        data[f"{planner}_valid"] = (dims, np.zeros(shape, bool))
+        data[f"{planner}_reason"] = (dims, np.full(shape, "", dtype=f"<U{REASON_WIDTH}"))
+    data["done"] = (dims, np.zeros(shape, bool))
+    coords = dict(zip(dims, (*grids, directions, speeds), strict=True))
+    ds = xr.Dataset(data, coords=coords)
+    for axis in dims[: len(grids)]:
+        ds[axis].attrs["units"] = "m"
     ds["direction"].attrs["units"] = "deg"
     ds["speed"].attrs["units"] = "m/s"
     for planner in config.planners:
@@ -172,6 +193,9 @@ def _template(xs: np.ndarray, ys: np.ndarray, directions: np.ndarray, speeds: np
         dynshape_version=dynshape_version,
         interval="Wilson 95 %", cell_seed="SeedSequence(seed, spawn_key=(flat C-order cell index,))",
     )
+    if len(grids) == 3:  # a planar map's attributes stay as they were
+        ds.attrs["direction"] = DIRECTION_3D
+        ds["direction"].attrs["long_name"] = "hitting azimuth from +x in the x-y plane (velocity horizontal)"
     return ds
 
 
@@ -189,7 +213,7 @@ ArrayLikeSeq = Sequence[float] | np.ndarray
 
 def hittability_map(
     arm: Arm,
-    targets: tuple[ArrayLikeSeq, ArrayLikeSeq],
+    targets: tuple[ArrayLikeSeq, ...],
     directions: ArrayLikeSeq,
     speeds: ArrayLikeSeq,
     *,
@@ -208,9 +232,12 @@ def hittability_map(
     Parameters
     ----------
     targets
-        ``(xs, ys)``: the grid of task-plane targets [m].
+        ``(xs, ys)`` for a planar task (``arm.m == 2``) or ``(xs, ys, zs)`` for a spatial one
+        (``arm.m == 3``): the grid of targets [m] in task coordinates.
     directions, speeds
-        Hitting directions [deg] (angle from +x in the task plane) and speeds [m/s].
+        Hitting directions [deg] and speeds [m/s]. A direction is the angle from +x in the task
+        plane (planar) or the azimuth from +x in the x-y plane with the velocity horizontal,
+        ``(cos a, sin a, 0)`` (spatial).
     planners
         Any of ``"paper"`` and ``"robust"``.
     noise, trials, seed
@@ -228,15 +255,16 @@ def hittability_map(
     """
     import xarray as xr
 
-    if len(targets) != 2:
-        raise InvalidInputError("`targets` must be (xs, ys): a 2-D grid of task-plane targets")
-    xs, ys = _grid("xs", targets[0]), _grid("ys", targets[1])
+    if arm.m not in (2, 3):
+        raise InvalidInputError(f"a map needs a planar (m = 2) or spatial (m = 3) task, the arm has "
+                                f"m = {arm.m}")
+    if len(targets) != arm.m:
+        raise InvalidInputError(f"`targets` must be {'(xs, ys)' if arm.m == 2 else '(xs, ys, zs)'}: one grid "
+                                f"per task coordinate of the arm (m = {arm.m}), got {len(targets)} grids")
+    grids = tuple(_grid(f"{axis}s", values) for axis, values in zip("xyz", targets, strict=False))
     dirs, spd = _grid("directions", directions), _grid("speeds", speeds)
     if np.any(spd <= 0):
         raise InvalidInputError("`speeds` must be > 0 m/s")
-    if arm.m != 2:
-        raise InvalidInputError(f"a map over an x-y grid needs a planar task (m = 2), the arm has "
-                                f"m = {arm.m}")
     planners = tuple(planners)
     unknown = [p for p in planners if p not in MAP_PLANNERS]
     if not planners or unknown or len(set(planners)) != len(planners):
@@ -250,9 +278,12 @@ def hittability_map(
     as_count("trials", config.trials, minimum=1)
     as_count("seed", config.seed, minimum=0)
     as_count("workers", workers, minimum=1)
-    as_count("robust_budget", config.robust_budget, minimum=1)
-    shape = (len(xs), len(ys), len(dirs), len(spd))
-    template = _template(xs, ys, dirs, spd, config, noise, arm)
+    from dynshape.planning.robust import MIN_BUDGET
+
+    # checked here, or every robust cell would fail with the same InvalidInputError as its "reason"
+    as_count("robust_budget", config.robust_budget, minimum=MIN_BUDGET)
+    shape = (*(len(g) for g in grids), len(dirs), len(spd))
+    template = _template(grids, dirs, spd, config, noise, arm)
 
     path = None if store is None else Path(store)
     if path is not None and (path / ".zgroup").exists():
@@ -262,8 +293,7 @@ def hittability_map(
         result = template.copy(deep=True)
         if path is not None:
             template.to_zarr(path, mode="w", encoding=_encoding(template), consolidated=True, zarr_format=2)
-    todo = [(i, j) for i in range(shape[0]) for j in range(shape[1])
-            if not bool(result["done"].values[i, j].all())]
+    todo = [index for index in np.ndindex(*shape[:-2]) if not bool(result["done"].values[index].all())]
     done_cells = int(result["done"].values.sum())
     total_cells = int(np.prod(shape))
     if on_block is not None:
@@ -277,7 +307,7 @@ def hittability_map(
                                    dashboard_address=":0")
             client = Client(cluster)
         try:
-            done_cells = _run(client, arm, noise, todo, xs, ys, dirs, spd, shape, config, result, path,
+            done_cells = _run(client, arm, noise, todo, grids, dirs, spd, shape, config, result, path,
                               on_block, done_cells, total_cells)
         finally:
             if own:
@@ -288,18 +318,19 @@ def hittability_map(
     return result
 
 
-def _run(client: Any, arm: Arm, noise: GaussianWhiteNoise, todo: list[tuple[int, int]], xs: np.ndarray,
-         ys: np.ndarray, dirs: np.ndarray, spd: np.ndarray, shape: tuple[int, int, int, int],
+def _run(client: Any, arm: Arm, noise: GaussianWhiteNoise, todo: list[tuple[int, ...]],
+         grids: tuple[np.ndarray, ...], dirs: np.ndarray, spd: np.ndarray, shape: tuple[int, ...],
          config: _Config, result: Any, path: Path | None, on_block: Callable[[int, int], None] | None,
          done_cells: int, total_cells: int) -> int:
     from distributed import as_completed
 
     arm_f = client.scatter(arm, broadcast=True)
     noise_f = client.scatter(noise, broadcast=True)
-    futures = [client.submit(_target_block, arm_f, noise_f, i, j, float(xs[i]), float(ys[j]), dirs, spd,
+    futures = [client.submit(_target_block, arm_f, noise_f, index,
+                             np.array([float(g[i]) for g, i in zip(grids, index, strict=True)]), dirs, spd,
                              shape, config, pure=False)
-               for i, j in todo]
-    per_block = shape[2] * shape[3]
+               for index in todo]
+    per_block = shape[-2] * shape[-1]
     try:
         for fut in as_completed(futures):
             block = fut.result()
@@ -315,24 +346,26 @@ def _run(client: Any, arm: Arm, noise: GaussianWhiteNoise, todo: list[tuple[int,
 
 
 def _store_block(result: Any, block: dict[str, Any], path: Path | None) -> None:
-    i, j = block["i"], block["j"]
+    index = block["index"]
     names = [k for k in result.data_vars if k != "done"]
     for name in names:
-        result[name].values[i, j] = block[name]
-    result["done"].values[i, j] = True
+        result[name].values[index] = block[name]
+    result["done"].values[index] = True
     if path is None:
         return
-    region = {"x": slice(i, i + 1), "y": slice(j, j + 1)}
-    part = result[names].isel(region).drop_vars(list(DIMS))
+    dims = list(result["done"].dims)
+    region = {axis: slice(i, i + 1) for axis, i in zip(dims, index, strict=False)}
+    part = result[names].isel(region).drop_vars(dims)
     part.to_zarr(path, region=region, consolidated=True, zarr_format=2)
     # done last, so that an interrupted write leaves the target to be redone
-    done = result[["done"]].isel(region).drop_vars(list(DIMS))
+    done = result[["done"]].isel(region).drop_vars(dims)
     done.to_zarr(path, region=region, consolidated=True, zarr_format=2)
 
 
 def _encoding(ds: Any) -> dict[str, Any]:
     nd, ns = ds.sizes["direction"], ds.sizes["speed"]
-    return {name: {"chunks": (1, 1, nd, ns)} for name in ds.data_vars}
+    targets = (1,) * (len(ds["done"].dims) - 2)
+    return {name: {"chunks": (*targets, nd, ns)} for name in ds.data_vars}
 
 
 def _check_same(stored: Any, template: Any, path: Path) -> None:
@@ -341,7 +374,10 @@ def _check_same(stored: Any, template: Any, path: Path) -> None:
         if str(stored.attrs.get(key)) != str(template.attrs.get(key)):
             raise InvalidInputError(f"the store {path} holds another map ({key}: {stored.attrs.get(key)!r}, "
                                     f"asked {template.attrs.get(key)!r}); use a new --out or delete it")
-    for dim in DIMS:
+    if stored["done"].dims != template["done"].dims:
+        raise InvalidInputError(f"the store {path} holds another map (dimensions {stored['done'].dims}, "
+                                f"asked {template['done'].dims})")
+    for dim in template["done"].dims:
         if stored.sizes.get(dim) != template.sizes[dim] or not np.allclose(stored[dim].values,
                                                                            template[dim].values):
             raise InvalidInputError(f"the store {path} holds another map (its {dim} grid differs)")

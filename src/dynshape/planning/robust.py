@@ -55,6 +55,8 @@ DURATIONS = (0.12, 0.15, 0.18, 0.22, 0.27, 0.33)
 PATH_SCALES = (1.0, 0.5, 0.2)
 #: The decision variables, in the order of the search vector (r, lam, T, alpha).
 VARIABLES = ("configuration", "path", "timing", "null_speed")
+#: The fewest predictions a robust plan may spend (``budget``).
+MIN_BUDGET = 8
 _LAM = (0.15, 1.5)  # bounds of the path scale
 _ALPHA = 4.0  # bound of |alpha| [rad/s]
 _STEPS = np.array([0.15, -0.25, -0.03, 0.8])  # first polish steps: r [rad], lam, T [s], alpha [rad/s]
@@ -217,7 +219,7 @@ def optimise_hit(
     details = paper.details
     if details is None:
         raise InvalidInputError("`paper` must be a shaped plan from plan_hit (it seeds the search)")
-    count = as_count("budget", budget, minimum=8)
+    count = as_count("budget", budget, minimum=MIN_BUDGET)
     unknown = sorted(set(free) - set(VARIABLES))
     if unknown or not free:
         raise InvalidInputError(f"`free` must name some of {', '.join(VARIABLES)}, got {list(free)}")
