@@ -84,10 +84,11 @@ def plot_map(ds: Any, path: str | Path, *, quantity: str = "simulated") -> Path:
                 axes[r, c].set_ylabel("y [m]", fontsize=8)
     if spatial:  # the bands interleave probability and difference rows: one bar right, one below
         if prob_mesh is not None:
-            fig.colorbar(prob_mesh, ax=axes.ravel().tolist(), shrink=0.5, label=f"{quantity} P(hit)")
+            fig.colorbar(prob_mesh, ax=axes.ravel().tolist(), shrink=0.5, fraction=0.05,
+                         label=f"{quantity} P(hit)")
         if diff_mesh is not None:
             fig.colorbar(diff_mesh, ax=axes.ravel().tolist(), location="bottom", shrink=0.6, aspect=40,
-                         label=f"ΔP(hit) ({planners[1]} − {planners[0]} rows)")
+                         fraction=0.015, pad=0.01, label=f"ΔP(hit) ({planners[1]} − {planners[0]} rows)")
     else:
         if prob_mesh is not None:
             fig.colorbar(prob_mesh, ax=axes[: len(planners), :].ravel().tolist(), shrink=0.8,
@@ -98,7 +99,7 @@ def plot_map(ds: Any, path: str | Path, *, quantity: str = "simulated") -> Path:
     fig.suptitle(f"hittability map ({quantity}, {ds.attrs.get('trials')} trials/cell; grey hatched: "
                  f"infeasible{direction})", fontsize=9)
     out = Path(path)
-    fig.savefig(out, dpi=110)
+    fig.savefig(out, dpi=110, bbox_inches="tight" if spatial else None)
     plt.close(fig)
     return out
 
@@ -117,9 +118,8 @@ def _band(ds: Any, axes: np.ndarray, planners: list[str], columns: list[tuple[in
             vals = ds[f"{p}_{quantity}"].values[:, :, a, b]
             prob_mesh = _cells(ax, xs, ys, vals, feas, done[:, :, a, b], cmap="viridis", vmin=0.0, vmax=1.0)
             n_ok = int((feas & done[:, :, a, b]).sum())
-            mean = np.nanmean(np.where(feas, vals, np.nan)) if n_ok else float("nan")
-            ax.set_title(f"{prefix}{p}: {d:g}°, {v:g} m/s\n{n_ok} feasible, mean {100 * mean:.0f} %",
-                         fontsize=8)
+            mean = f"mean {100 * np.nanmean(np.where(feas, vals, np.nan)):.0f} %" if n_ok else "none"
+            ax.set_title(f"{prefix}{p}: {d:g}°, {v:g} m/s\n{n_ok} feasible, {mean}", fontsize=8)
             ax.arrow(0.0, 0.0, 0.08 * np.cos(np.deg2rad(d)), 0.08 * np.sin(np.deg2rad(d)), width=0.006,
                      color="red", length_includes_head=True, clip_on=True)
         if len(planners) == 2:
