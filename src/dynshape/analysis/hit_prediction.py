@@ -35,11 +35,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
+from dynshape.analysis._crossing import BatView, evaluate_near
 from dynshape.analysis._paddle_odds import paddle_probability, turn_moments
 from dynshape.analysis._planar_linear import flow_columns
 from dynshape.analysis.controllability import axis_angle
 from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, predict_errors, rollout_from
-from dynshape.analysis.hitting import BatBall, bat_frames
+from dynshape.analysis.hitting import BatBall
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
@@ -65,7 +66,6 @@ MAX_FLOW_GAP = 0.25
 #: the verdict is invalid (measured: up to 40 deg the default prediction is within ~3 pp of the Monte
 #: Carlo, at 48-65 deg high by 6-8 pp; see :func:`_predict_paddle`).
 MAX_TURN = np.deg2rad(40.0)
-_FD_STEP = 1e-7  # [rad] for the crossing's sensitivities
 #: 3-D: Gauss-Hermite nodes of the bat normal's turn, the optional second variable through the exact
 #: geometry (1: none, the turn stays in the Gaussian remainder; see :func:`_predict_paddle`).
 TURN_NODES = 1
@@ -153,49 +153,6 @@ class HitPrediction:
         }
 
 
-def _local(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array, Array]:
-    """(lateral offset, normal distance d, direction error) of the ball in the bat frame at q (..., n).
-
-    Planar: the offset a along the face (...,) and the bat normal's signed angle to u_t (...,).
-    3-D: the offset (a, b) on the (face, side) axes (..., 2) and the normal's components (..., 2) on two
-    fixed axes orthogonal to u_t (their norm is the sine of the normal's angle to u_t).
-    """
-    flat = q.reshape(-1, arm.n)
-    pos = dyn.position(flat)
-    normal, face = bat_frames(arm, geometry, flat)
-    rel = geometry.target[None, :] - pos
-    a = np.sum(rel * face, axis=1)
-    d = np.sum(rel * normal, axis=1)
-    u = geometry.direction
-    shape = q.shape[:-1]
-    if geometry.dim == 3:
-        b = np.sum(rel * np.cross(normal, face), axis=1)
-        e = normal @ _orthogonal_pair(u).T
-        return (np.stack([a, b], axis=-1).reshape(*shape, 2), d.reshape(shape), e.reshape(*shape, 2))
-    ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
-    return a.reshape(shape), d.reshape(shape), ang.reshape(shape)
-
-
-def _orthogonal_pair(u: Array) -> Array:
-    """Two orthonormal axes (2, 3) orthogonal to the unit vector u (3,), a fixed function of u."""
-    helper = np.eye(3)[int(np.argmin(np.abs(u)))]
-    e1 = np.cross(u, helper)
-    e1 /= np.linalg.norm(e1)
-    return np.stack([e1, np.cross(u, e1)])
-
-
-def _gradients(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array, Array]:
-    """d(lateral, d, direction)/dq at configurations q (J, n) by central differences: (J, n) each,
-    (J, n, 2) for the lateral offset and the direction error of a 3-D task."""
-    n = arm.n
-    steps = _FD_STEP * np.eye(n)
-    plus = q[:, None, :] + steps[None]
-    minus = q[:, None, :] - steps[None]
-    ap, dp, gp = _local(dyn, arm, geometry, plus)
-    am, dm, gm = _local(dyn, arm, geometry, minus)
-    return (ap - am) / (2 * _FD_STEP), (dp - dm) / (2 * _FD_STEP), (gp - gm) / (2 * _FD_STEP)
-
-
 def _sample_flow(errors: ErrorPrediction, k_star: int, c: Array) -> Array:
     """m_k = cov(x_k, c^T x_{k*}) (K, 2n): the linear flow after k*, the cross-covariance before
     (compiled: :func:`~dynshape.analysis._planar_linear.flow_columns`)."""
@@ -270,10 +227,10 @@ def predict_hit_from_nominal(
             f"`hit_index` must be a sample strictly inside the motion (1 .. {K - 2}), got {hit_index!r}; "
             "a plan without a hit cannot be predicted"
         )
-    dyn = Dynamics(arm)
+    view = BatView.of(Dynamics(arm), geometry)
     q_nom, qd_nom = errors.state[:, :n], errors.state[:, n:]
     flags: list[str] = []
-    _, d_nom, _ = _local(dyn, arm, geometry, q_nom)
+    _, d_nom, _ = view.local(q_nom, angle=False)
     crossing = np.flatnonzero((d_nom[:-1] > 0) & (d_nom[1:] <= 0))
     h = int(hit_index)
     task_at_hit = errors.task_covariance[h]
@@ -282,18 +239,18 @@ def predict_hit_from_nominal(
         return _no_crossing(errors, task_at_hit, angle_hit)
     k_star = int(crossing[np.argmin(np.abs(crossing - h))])
     # the timing variable: the normal distance's error at the crossing sample
-    _, grad_d, _ = _gradients(dyn, arm, geometry, q_nom[k_star][None])
+    _, grad_d, _ = view.gradients(q_nom[k_star][None])
     c = np.concatenate([grad_d[0], np.zeros(n)])
     var_d = float(c @ errors.state_covariance[k_star] @ c)
     if not var_d > 0:
         raise InvalidInputError("the noise does not move the bat towards the ball: P_hit is 0 or 1")
     m = _sample_flow(errors, k_star, c) / np.sqrt(var_d)  # (K, 2n): state error per unit s
     if geometry.dim == 3:
-        return _predict_paddle(arm, dyn, errors, nominal, geometry, flags, m, k_star, count, var_d,
+        return _predict_paddle(arm, view, errors, nominal, geometry, flags, m, k_star, count, var_d,
                                task_at_hit, angle_hit, turns)
     s, w = _hermite(count)
     q_nodes = q_nom[None] + s[:, None, None] * m[None, :, :n]  # (J, K, n)
-    out = _evaluate_near(errors.t, _track(dyn, arm, geometry, q_nodes), geometry)
+    out = evaluate_near(errors.t, *view.local(q_nodes, angle=False)[:2])
     offset, t_pass = out.lateral_offset, out.pass_time
     crossed = np.isfinite(t_pass)
     # the remainder at each node's crossing: covariance Sigma_k - m_k m_k^T, mapped by the crossing
@@ -302,7 +259,7 @@ def predict_hit_from_nominal(
                      0, K - 1)
     qj = q_nodes[np.arange(count), k_pass]
     qdj = qd_nom[k_pass] + s[:, None] * m[k_pass, n:]
-    ga, gd, gang = _gradients(dyn, arm, geometry, qj)
+    ga, gd, gang = view.gradients(qj)
     rate_a = np.sum(ga * qdj, axis=1)
     rate_d = np.sum(gd * qdj, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -324,9 +281,9 @@ def predict_hit_from_nominal(
     no_cross = float(1.0 - w_cross.sum())
     lat_mean, lat_std = _mixture(w_cross, np.where(crossed, offset, 0.0), var_r)
     t_mean, t_std = _mixture(w_cross, np.where(crossed, t_pass, 0.0), np.zeros(count))
-    _, _, ang_nodes = _local(dyn, arm, geometry, qj)
+    _, _, ang_nodes = view.local(qj)
     dir_mean, dir_std = _mixture(w * p_node, ang_nodes, var_ang)
-    _verdict(flags, arm, dyn, errors, nominal, geometry, m, k_star, no_cross, var_d,
+    _verdict(flags, arm, view, errors, nominal, geometry, m, k_star, no_cross, var_d,
              float(rate_d[count // 2]), t_std, reach)
     valid = not flags
     return HitPrediction(
@@ -339,7 +296,7 @@ def predict_hit_from_nominal(
     )
 
 
-def _verdict(flags: list[str], arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque,
+def _verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, nominal: NominalTorque,
              geometry: BatBall, m: Array, k_star: int, no_cross: float, var_d: float, rate_d: float,
              t_std: float, reach: float) -> None:
     """Append the verdict's flags: misses by no crossing, a nonlinear crossing time, a nonlinear flow."""
@@ -350,14 +307,14 @@ def _verdict(flags: list[str], arm: Arm, dyn: Dynamics, errors: ErrorPrediction,
     if t_std > 1.5 * lin_t or t_std < lin_t / 1.5:
         flags.append(f"the timing spread ({1e3 * t_std:.1f} ms) is far from its linear value "
                      f"({1e3 * lin_t:.1f} ms): strongly nonlinear crossing")
-    gap = _flow_gap(arm, dyn, errors, nominal, geometry, m, k_star)
+    gap = _flow_gap(arm, view, errors, nominal, geometry, m, k_star)
     if not gap <= MAX_FLOW_GAP * reach:
         miss = f"by {1e3 * gap:.1f} mm" if np.isfinite(gap) else "entirely (one of them never crosses)"
         flags.append(f"at 2 sigma of the timing the linear flow misses the real one's crossing {miss}: "
                      "the dynamics are nonlinear over the timing spread")
 
 
-def _flow_gap(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque, geometry: BatBall,
+def _flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: NominalTorque, geometry: BatBall,
               m: Array, k_star: int) -> float:
     """Largest gap [m] between the crossing offsets of the linear and the real (RK4) motion at the
     timing nodes :data:`CHECK_NODES` (inf where one of them does not cross)."""
@@ -365,7 +322,7 @@ def _flow_gap(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: Nominal
     worst = 0.0
     for s in CHECK_NODES:
         lin = errors.state + s * m
-        out = _evaluate_near(errors.t, _track(dyn, arm, geometry, lin[None, :, :n]), geometry)
+        out = evaluate_near(errors.t, *view.local(lin[None, :, :n], angle=False)[:2])
         t_lin = out.pass_time[0]
         if not np.isfinite(t_lin):
             return float("inf")
@@ -373,17 +330,10 @@ def _flow_gap(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: Nominal
         k0 = max(0, min(k_lin, k_star) - 10)
         k_end = min(K - 1, max(k_lin, k_star) + 40)
         real = rollout_from(arm, nominal, k0, lin[k0], errors.steps, k_end)
-        ref = _evaluate_near(errors.t[k0:k_end + 1], _track(dyn, arm, geometry, real[None, :, :n]), geometry)
+        ref = evaluate_near(errors.t[k0:k_end + 1], *view.local(real[None, :, :n], angle=False)[:2])
         gap = float(np.linalg.norm(np.atleast_1d(ref.lateral_offset[0] - out.lateral_offset[0])))
         worst = max(worst, gap if np.isfinite(gap) else float("inf"))
     return worst
-
-
-def _track(dyn: Dynamics, arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array, Array]:
-    """(task points, bat normals, bat faces) (B, K, m) each of configurations q (B, K, n)."""
-    b, k, n = q.shape
-    normal, face = bat_frames(arm, geometry, q)
-    return dyn.position(q.reshape(-1, n)).reshape(b, k, arm.m), normal, face
 
 
 def predict_hit(
@@ -424,53 +374,7 @@ def predict_hit(
                                     timestep=timestep, steps=steps, turn_nodes=turn_nodes)
 
 
-@dataclass(frozen=True)
-class _Pass:
-    """Where each trial's bat front face reaches the ball's plane: offset along the face [m] (B,)
-    (3-D: (B, 2) on the paddle's face and side axes) and time [s] (B,), NaN if it never does (the
-    crossing part of a HitOutcome)."""
-
-    lateral_offset: Array
-    pass_time: Array
-
-
-def _evaluate_near(t: Array, track: tuple[Array, Array, Array], geometry: BatBall,
-                   margin: float = 0.1) -> _Pass:
-    """The crossing of :func:`~dynshape.analysis.hitting.evaluate_hits` (same arithmetic, same
-    numbers; the contact search, which the prediction does not use, is skipped) on the samples
-    from the first at which any trial's bat face is within ``margin`` [m] of the ball's plane (one
-    sample earlier): before it no trial can touch the ball or cross its plane."""
-    pos, normal, face = track
-    d = np.sum((geometry.target - pos) * normal, axis=-1)  # (B, K) the face's distance to the ball
-    near = (np.abs(d) < margin).any(axis=0)
-    first = int(np.argmax(near)) if near.any() else pos.shape[1] - 2
-    k0 = max(0, min(first - 1, pos.shape[1] - 2))
-    ta = np.asarray(t[k0:], dtype=float)
-    rel = geometry.target[None, None, :] - pos[:, k0:]
-    a = np.sum(rel * face[:, k0:], axis=-1)
-    dn = np.sum(rel * normal[:, k0:], axis=-1)
-    if geometry.dim == 3:  # (a, b) on the paddle's (face, side) axes, as _evaluate_paddle has them
-        b = np.sum(rel * np.cross(normal[:, k0:], face[:, k0:]), axis=-1)
-        a = np.stack([a, b], axis=-1)
-    d0, d1 = dn[:, :-1], dn[:, 1:]
-    crossing = (d0 > 0) & (d1 <= 0)
-    passed = crossing.any(axis=1)
-    k_pass = np.argmax(crossing, axis=1)
-    rows = np.arange(pos.shape[0])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        frac = d0[rows, k_pass] / (d0[rows, k_pass] - d1[rows, k_pass])
-    frac = np.where(passed, frac, 0.0)
-    dt = np.diff(ta)
-    if a.ndim == 3:
-        ab = (1 - frac[:, None]) * a[rows, k_pass] + frac[:, None] * a[rows, k_pass + 1]
-        return _Pass(lateral_offset=np.where(passed[:, None], ab, np.nan),
-                     pass_time=np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan))
-    a_pass = (1 - frac) * a[rows, k_pass] + frac * a[rows, k_pass + 1]
-    return _Pass(lateral_offset=np.where(passed, a_pass, np.nan),
-                 pass_time=np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan))
-
-
-def _predict_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque,
+def _predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: NominalTorque,
                     geometry: BatBall, flags: list[str], m: Array, k_star: int, count: int, var_d: float,
                     task_at_hit: Array, angle_hit: float, turns: int) -> HitPrediction:
     """Steps 3 and 4 of :func:`predict_hit_from_nominal` for a 3-D task.
@@ -497,7 +401,7 @@ def _predict_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: N
     s1, w1 = _hermite(count)
     sig = errors.state_covariance[k_star]
     rem_star = sig - np.outer(m[k_star], m[k_star])
-    _, _, ge0 = _gradients(dyn, arm, geometry, q_nom[k_star][None])
+    _, _, ge0 = view.gradients(q_nom[k_star][None])
     ce = np.zeros((2 * n, 2))
     ce[:n] = ge0[0]
     vals, vecs = np.linalg.eigh(ce.T @ rem_star @ ce)
@@ -514,7 +418,7 @@ def _predict_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: N
     P = s.size
     dev = s[:, None, None] * m[None] + z[:, None, None] * m2[None]  # (P, K, 2n)
     q_nodes = q_nom[None] + dev[:, :, :n]
-    out = _evaluate_near(errors.t, _track(dyn, arm, geometry, q_nodes), geometry)
+    out = evaluate_near(errors.t, *view.local(q_nodes, angle=False)[:2])
     offset, t_pass = out.lateral_offset, out.pass_time
     crossed = np.isfinite(t_pass)
     dt = errors.t[1] - errors.t[0]
@@ -523,17 +427,17 @@ def _predict_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: N
     rows = np.arange(P)
     qj = q_nodes[rows, k_pass]
     qdj = qd_nom[k_pass] + dev[rows, k_pass, n:]
-    ga, gd, ge = _gradients(dyn, arm, geometry, qj)
+    ga, gd, ge = view.gradients(qj)
     mq, m2q = m[k_pass][:, :n], m2[k_pass][:, :n]
     rem = (errors.state_covariance[k_pass][:, :n, :n] - mq[:, :, None] * mq[:, None, :]
            - m2q[:, :, None] * m2q[:, None, :])
     middle = (count // 2) * z1.size + z1.size // 2
     nodes = np.stack([s, z], axis=1)
-    return _finish_paddle(arm, dyn, errors, nominal, geometry, flags, m, k_star, nodes, w, offset, t_pass,
+    return _finish_paddle(arm, view, errors, nominal, geometry, flags, m, k_star, nodes, w, offset, t_pass,
                           crossed, qj, qdj, ga, gd, ge, rem, middle, var_d, task_at_hit, angle_hit)
 
 
-def _finish_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: NominalTorque,
+def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: NominalTorque,
                    geometry: BatBall, flags: list[str], m: Array, k_star: int, nodes: Array, w: Array,
                    offset: Array, t_pass: Array, crossed: NDArray[np.bool_], qj: Array, qdj: Array,
                    ga: Array, gd: Array, ge: Array, rem: Array, middle: int, var_d: float,
@@ -564,7 +468,7 @@ def _finish_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: No
     side_mean, side_std = _mixture(w_cross, ab[:, 1], np.maximum(cov[:, 1, 1], 0.0))
     t_mean, t_std = _mixture(w_cross, np.where(crossed, t_pass, 0.0), np.zeros(count))
     # the ball's direction: the unsigned angle of the normal to u_t, over each node's remainder
-    _, _, e_nodes = _local(dyn, arm, geometry, qj)
+    _, _, e_nodes = view.local(qj)
     hw = w * p_node
     if hw.sum() > 0:
         mean_j, second_j = turn_moments(e_nodes, cov_e)
@@ -577,7 +481,7 @@ def _finish_paddle(arm: Arm, dyn: Dynamics, errors: ErrorPrediction, nominal: No
         flags.append(f"the paddle's normal is {np.rad2deg(dir_rms):.0f} deg rms off the hitting direction at "
                      "the crossing: a paddle turned that far clips the ball with its edge or passes it "
                      "without its face reaching the ball's plane, which the prediction does not follow")
-    _verdict(flags, arm, dyn, errors, nominal, geometry, m, k_star, no_cross, var_d,
+    _verdict(flags, arm, view, errors, nominal, geometry, m, k_star, no_cross, var_d,
              float(rate_d[middle]), t_std, half + radius)
     return HitPrediction(
         hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,

@@ -176,10 +176,9 @@ def bat_frames(arm: Arm, geometry: BatBall, q: ArrayLike) -> tuple[Array, Array]
         shape3 = (*qs.shape[:-1], 3)
         return world[:, 0][:, axes].reshape(shape3), world[:, 1][:, axes].reshape(shape3)
     shape = (*qs.shape[:-1], 2)
-    if _turns_in_plane(arm):
-        rot0 = arm.rotation(np.zeros(arm.n))
-        base_n = (rot0 @ geometry.normal_local)[axes]
-        base_f = (rot0 @ geometry.axis_local)[axes]
+    bases = _plane_bases(arm, geometry)
+    if bases is not None:
+        base_n, base_f = bases
         total = flat.sum(axis=1)
         c, s = np.cos(total)[:, None], np.sin(total)[:, None]
         normals = np.hstack([c * base_n[0] - s * base_n[1], s * base_n[0] + c * base_n[1]])
@@ -192,6 +191,17 @@ def bat_frames(arm: Arm, geometry: BatBall, q: ArrayLike) -> tuple[Array, Array]
         normals[i] = (rot @ geometry.normal_local)[axes]
         faces[i] = (rot @ geometry.axis_local)[axes]
     return normals.reshape(shape), faces.reshape(shape)
+
+
+def _plane_bases(arm: Arm, geometry: BatBall) -> Array | None:
+    """Planar bat frames in closed form: the bat normal and face direction (2, m) in task coordinates
+    at q = 0, which turn by the sum of the joint angles (see :func:`bat_frames`); ``None`` for an arm
+    whose task frame does not turn that way (or a 3-D geometry)."""
+    if geometry.dim != 2 or not _turns_in_plane(arm):
+        return None
+    rot0 = arm.rotation(np.zeros(arm.n))
+    axes = list(arm.task_axes)
+    return np.stack([(rot0 @ geometry.normal_local)[axes], (rot0 @ geometry.axis_local)[axes]])
 
 
 _TURNS: weakref.WeakKeyDictionary[Arm, bool] = weakref.WeakKeyDictionary()

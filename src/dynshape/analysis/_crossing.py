@@ -1,0 +1,181 @@
+"""The ball seen from the bat along many motions, for the hit prediction (:mod:`.hit_prediction`).
+
+:class:`BatView` gives, for configurations q (..., n), the ball's offset on the bat face, the face's
+normal distance to the ball and the bat normal's direction error (:meth:`BatView.local`), and their
+derivatives by central differences (:meth:`BatView.gradients`); :func:`evaluate_near` finds where
+each motion's face crosses the ball's plane, with the arithmetic of
+:func:`~dynshape.analysis.hitting.evaluate_hits`.
+
+For a planar chain whose bat turns by the sum of the joint angles (the reference arm) the local
+quantities run in one compiled loop over the batch (:func:`_planar_local`: the chain's
+:func:`~dynshape.dynamics.planar.kin` and the closed-form frames of
+:func:`~dynshape.analysis.hitting.bat_frames`, the same operations in the same order, so the same
+numbers to rounding); otherwise in NumPy over the batch through :func:`bat_frames`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from dynshape.analysis.hitting import BatBall, _plane_bases, bat_frames
+from dynshape.dynamics import Dynamics
+from dynshape.dynamics.planar import kin
+from dynshape.model import Arm
+
+Array = NDArray[np.float64]
+_FD_STEP = 1e-7  # [rad] for the crossing's sensitivities
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _planar_local(P, tip, bases, target, u, q, a, d, ang):
+    """Offset a (N,), normal distance d (N,) and, if ``ang`` is not empty, the normal's signed angle
+    to u (N,) for configurations q (N, n) of a planar chain (table P, tip) whose bat normal and face
+    are ``bases`` (2, 2) turned by the sum of the joint angles."""
+    N, n = q.shape
+    Org = np.empty((n + 1, 2))
+    E = np.empty((n, 2))
+    angle = ang.shape[0] > 0
+    for k in range(N):
+        kin(P, tip, q[k], Org, E)
+        total = q[k, 0]
+        for i in range(1, n):
+            total += q[k, i]
+        c, s = math.cos(total), math.sin(total)
+        nx = c * bases[0, 0] - s * bases[0, 1]
+        ny = s * bases[0, 0] + c * bases[0, 1]
+        fx = c * bases[1, 0] - s * bases[1, 1]
+        fy = s * bases[1, 0] + c * bases[1, 1]
+        rx = target[0] - Org[n, 0]
+        ry = target[1] - Org[n, 1]
+        a[k] = rx * fx + ry * fy
+        d[k] = rx * nx + ry * ny
+        if angle:
+            ang[k] = math.atan2(u[0] * ny - u[1] * nx, nx * u[0] + ny * u[1])
+
+
+@dataclass(frozen=True, eq=False)
+class BatView:
+    """The bat-and-ball geometry of one arm, ready for batches (build with :meth:`of`).
+
+    Attributes
+    ----------
+    dyn
+        The arm's fast evaluator (**not thread-safe**: it holds a ``pinocchio.Data``).
+    geometry
+        The bat and ball.
+    bases
+        (2, 2): the bat normal and face at q = 0 for the compiled planar path, else ``None``.
+    pair
+        3-D: two fixed axes (2, 3) orthogonal to the hitting direction, else ``None``.
+    """
+
+    dyn: Dynamics
+    geometry: BatBall
+    bases: Array | None
+    pair: Array | None
+
+    @classmethod
+    def of(cls, dyn: Dynamics, geometry: BatBall) -> BatView:
+        bases = _plane_bases(dyn.arm, geometry) if dyn.planar is not None else None
+        pair = _orthogonal_pair(geometry.direction) if geometry.dim == 3 else None
+        return cls(dyn=dyn, geometry=geometry, bases=bases, pair=pair)
+
+    @property
+    def arm(self) -> Arm:
+        return self.dyn.arm
+
+    def local(self, q: Array, *, angle: bool = True) -> tuple[Array, Array, Array | None]:
+        """(lateral offset, normal distance d, direction error) of the ball in the bat frame at q (..., n).
+
+        Planar: the offset a along the face (...,) and the bat normal's signed angle to u_t (...,).
+        3-D: the offset (a, b) on the (face, side) axes (..., 2) and the normal's components (..., 2)
+        on two fixed axes orthogonal to u_t (their norm is the sine of the normal's angle to u_t).
+        The direction error is ``None`` without ``angle``.
+        """
+        arm, geometry = self.arm, self.geometry
+        shape = q.shape[:-1]
+        flat = np.ascontiguousarray(q.reshape(-1, arm.n), dtype=float)
+        if self.bases is not None:
+            chain = self.dyn.planar
+            a, d = np.empty(len(flat)), np.empty(len(flat))
+            ang = np.empty(len(flat) if angle else 0)
+            _planar_local(chain.table, chain.tip, self.bases, geometry.target, geometry.direction, flat,
+                          a, d, ang)
+            return a.reshape(shape), d.reshape(shape), ang.reshape(shape) if angle else None
+        pos = self.dyn.position(flat)
+        normal, face = bat_frames(arm, geometry, flat)
+        rel = geometry.target[None, :] - pos
+        a = np.sum(rel * face, axis=1)
+        d = np.sum(rel * normal, axis=1)
+        u = geometry.direction
+        if geometry.dim == 3:
+            b = np.sum(rel * np.cross(normal, face), axis=1)
+            e = (normal @ self.pair.T).reshape(*shape, 2) if angle else None
+            return np.stack([a, b], axis=-1).reshape(*shape, 2), d.reshape(shape), e
+        if not angle:
+            return a.reshape(shape), d.reshape(shape), None
+        ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
+        return a.reshape(shape), d.reshape(shape), ang.reshape(shape)
+
+    def gradients(self, q: Array) -> tuple[Array, Array, Array]:
+        """d(lateral, d, direction)/dq at configurations q (J, n) by central differences: (J, n) each,
+        (J, n, 2) for the lateral offset and the direction error of a 3-D task."""
+        n = self.arm.n
+        steps = _FD_STEP * np.eye(n)
+        both = np.concatenate([q[:, None, :] + steps[None], q[:, None, :] - steps[None]])
+        a, d, g = self.local(both)
+        J = q.shape[0]
+        return ((a[:J] - a[J:]) / (2 * _FD_STEP), (d[:J] - d[J:]) / (2 * _FD_STEP),
+                (g[:J] - g[J:]) / (2 * _FD_STEP))
+
+
+def _orthogonal_pair(u: Array) -> Array:
+    """Two orthonormal axes (2, 3) orthogonal to the unit vector u (3,), a fixed function of u."""
+    helper = np.eye(3)[int(np.argmin(np.abs(u)))]
+    e1 = np.cross(u, helper)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(u, e1)])
+
+
+@dataclass(frozen=True)
+class Pass:
+    """Where each trial's bat front face reaches the ball's plane: offset along the face [m] (B,)
+    (3-D: (B, 2) on the paddle's face and side axes) and time [s] (B,), NaN if it never does (the
+    crossing part of a HitOutcome)."""
+
+    lateral_offset: Array
+    pass_time: Array
+
+
+def evaluate_near(t: Array, a: Array, d: Array, margin: float = 0.1) -> Pass:
+    """The crossing of :func:`~dynshape.analysis.hitting.evaluate_hits` (same arithmetic, same
+    numbers; the contact search, which the prediction does not use, is skipped) from the offsets
+    a (B, K) (3-D: (B, K, 2)) and normal distances d (B, K) of :meth:`BatView.local` at the samples
+    t (K,) [s], on the samples from the first at which any trial's bat face is within ``margin``
+    [m] of the ball's plane (one sample earlier): before it no trial can touch the ball or cross
+    its plane."""
+    near = (np.abs(d) < margin).any(axis=0)
+    first = int(np.argmax(near)) if near.any() else d.shape[1] - 2
+    k0 = max(0, min(first - 1, d.shape[1] - 2))
+    ta = np.asarray(t[k0:], dtype=float)
+    a, dn = a[:, k0:], d[:, k0:]
+    d0, d1 = dn[:, :-1], dn[:, 1:]
+    crossing = (d0 > 0) & (d1 <= 0)
+    passed = crossing.any(axis=1)
+    k_pass = np.argmax(crossing, axis=1)
+    rows = np.arange(d.shape[0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = d0[rows, k_pass] / (d0[rows, k_pass] - d1[rows, k_pass])
+    frac = np.where(passed, frac, 0.0)
+    dt = np.diff(ta)
+    time = np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan)
+    if a.ndim == 3:
+        ab = (1 - frac[:, None]) * a[rows, k_pass] + frac[:, None] * a[rows, k_pass + 1]
+        return Pass(lateral_offset=np.where(passed[:, None], ab, np.nan), pass_time=time)
+    a_pass = (1 - frac) * a[rows, k_pass] + frac * a[rows, k_pass + 1]
+    return Pass(lateral_offset=np.where(passed, a_pass, np.nan), pass_time=time)
