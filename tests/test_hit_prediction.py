@@ -9,8 +9,10 @@ import pytest
 
 import arms
 import dynshape as ds
+from dynshape.analysis._crossing import BatView
 from dynshape.analysis.hit_prediction import predict_hit_from_nominal
 from dynshape.analysis.hitting import bat_and_ball
+from dynshape.dynamics import Dynamics
 from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
 from dynshape.planning import comparison_plan
 
@@ -66,6 +68,30 @@ def test_heavy_noise_is_flagged_invalid(case):
     assert not pred.valid
     assert any("never reach the ball's plane" in f for f in pred.flags)
     assert pred.no_crossing > 0.02
+
+
+def test_the_compiled_bat_view_equals_pinocchio_and_numpy(case):
+    """The planar compiled loop (kin + closed-form frames) and the NumPy path (bat_frames) against
+    Pinocchio's task point and task-frame rotation at every configuration."""
+    arm, _, geos = case
+    geo = geos["shaped"]
+    fast = BatView.of(Dynamics(arm), geo)
+    assert fast.bases is not None
+    slow = BatView(dyn=Dynamics(arm), geometry=geo, bases=None, pair=None)
+    q = np.random.default_rng(3).uniform(-2.5, 2.5, (5, 7, arm.n))
+    ref = []
+    for row in q.reshape(-1, arm.n):
+        rot = arm.rotation(row)
+        normal, face = (rot @ geo.normal_local)[:2], (rot @ geo.axis_local)[:2]
+        rel = geo.target - arm.position(row)
+        u = geo.direction
+        ref.append([rel @ face, rel @ normal, np.arctan2(u[0] * normal[1] - u[1] * normal[0], normal @ u)])
+    ref = np.array(ref).T.reshape(3, 5, 7)
+    for view in (fast, slow):
+        for got, want in zip(view.local(q), ref):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    a, d, none = fast.local(q, angle=False)
+    assert none is None and np.array_equal(a, fast.local(q)[0]) and np.array_equal(d, fast.local(q)[1])
 
 
 def test_bad_inputs_are_one_clear_error(case):

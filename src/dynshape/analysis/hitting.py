@@ -199,19 +199,28 @@ def _plane_bases(arm: Arm, geometry: BatBall) -> Array | None:
     whose task frame does not turn that way (or a 3-D geometry)."""
     if geometry.dim != 2 or not _turns_in_plane(arm):
         return None
-    rot0 = arm.rotation(np.zeros(arm.n))
+    rot0 = _in_plane_rotation0(arm)
     axes = list(arm.task_axes)
     return np.stack([(rot0 @ geometry.normal_local)[axes], (rot0 @ geometry.axis_local)[axes]])
 
 
-_TURNS: weakref.WeakKeyDictionary[Arm, bool] = weakref.WeakKeyDictionary()
+_TURNS: weakref.WeakKeyDictionary[Arm, Array | None] = weakref.WeakKeyDictionary()
 
 
 def _turns_in_plane(arm: Arm) -> bool:
-    """Whether the task frame turns in the (right-handed) task plane by the sum of the joint angles
-    (checked once per arm against Pinocchio, then remembered)."""
+    """Whether the task frame turns in the task plane by the sum of the joint angles."""
+    return _in_plane_rotation0(arm) is not None
+
+
+def _in_plane_rotation0(arm: Arm) -> Array | None:
+    """The task frame's orientation (3, 3) at q = 0 if the task frame turns in the (right-handed)
+    task plane by the sum of the joint angles, else ``None`` (checked once per arm against
+    Pinocchio, then remembered; read-only)."""
     if arm not in _TURNS:
-        _TURNS[arm] = _check_turns_in_plane(arm)
+        rot0 = arm.rotation(np.zeros(arm.n)) if _check_turns_in_plane(arm) else None
+        if rot0 is not None:
+            rot0.flags.writeable = False
+        _TURNS[arm] = rot0
     return _TURNS[arm]
 
 
