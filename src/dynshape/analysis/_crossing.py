@@ -32,10 +32,11 @@ _FD_STEP = 1e-7  # [rad] for the crossing's sensitivities
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _planar_local(P, tip, bases, target, u, q, a, d, ang):
+def _planar_local(P, tip, bases, ball, q, a, d, ang):
     """Offset a (N,), normal distance d (N,) and, if ``ang`` is not empty, the normal's signed angle
     to u (N,) for configurations q (N, n) of a planar chain (table P, tip) whose bat normal and face
-    are ``bases`` (2, 2) turned by the sum of the joint angles."""
+    are ``bases`` (2, 2) turned by the sum of the joint angles; ``ball`` (2, 2): the ball's centre
+    and the hitting direction u."""
     N, n = q.shape
     Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
@@ -50,12 +51,12 @@ def _planar_local(P, tip, bases, target, u, q, a, d, ang):
         ny = s * bases[0, 0] + c * bases[0, 1]
         fx = c * bases[1, 0] - s * bases[1, 1]
         fy = s * bases[1, 0] + c * bases[1, 1]
-        rx = target[0] - Org[n, 0]
-        ry = target[1] - Org[n, 1]
+        rx = ball[0, 0] - Org[n, 0]
+        ry = ball[0, 1] - Org[n, 1]
         a[k] = rx * fx + ry * fy
         d[k] = rx * nx + ry * ny
         if angle:
-            ang[k] = math.atan2(u[0] * ny - u[1] * nx, nx * u[0] + ny * u[1])
+            ang[k] = math.atan2(ball[1, 0] * ny - ball[1, 1] * nx, nx * ball[1, 0] + ny * ball[1, 1])
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,8 +105,8 @@ class BatView:
             chain = self.dyn.planar
             a, d = np.empty(len(flat)), np.empty(len(flat))
             ang = np.empty(len(flat) if angle else 0)
-            _planar_local(chain.table, chain.tip, self.bases, geometry.target, geometry.direction, flat,
-                          a, d, ang)
+            ball = np.array([geometry.target, geometry.direction], dtype=float)  # one argument type
+            _planar_local(chain.table, chain.tip, self.bases, ball, flat, a, d, ang)
             return a.reshape(shape), d.reshape(shape), ang.reshape(shape) if angle else None
         pos = self.dyn.position(flat)
         normal, face = bat_frames(arm, geometry, flat)
