@@ -108,20 +108,20 @@ def _stage(P, g, tip, q, v, u, Org, E, M, W, a, jac, A, B, dOrg, dE, T, col):
             A[r, c] = 0.0
     for i in range(n):
         A[i, n + i] = 1.0
-    for j in range(2 * n):
-        _rnea_tangent(P, g, Org, E, v, a, j, dOrg, dE, T, col)
-        for i in range(n):
-            col[i] = -col[i]
-        chol_subst(M, col)
-        for i in range(n):
-            A[n + i, j] = col[i]
-    for j in range(n):
+    for j in range(n):  # B = [[0], [M^-1]], column by column from the Cholesky factor
         for i in range(n):
             col[i] = 1.0 if i == j else 0.0
         chol_subst(M, col)
         for i in range(n):
             B[i, j] = 0.0
             B[n + i, j] = col[i]
+    for j in range(2 * n):  # da/dx_j = -M^-1 dtau_ID/dx_j, M^-1 from B (no second solve per column)
+        _rnea_tangent(P, g, Org, E, v, a, j, dOrg, dE, T, col)
+        for i in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc -= B[n + i, k] * col[k]
+            A[n + i, j] = acc
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
