@@ -249,7 +249,8 @@ def predict_hit_from_nominal(
         return _predict_paddle(arm, view, errors, nominal, geometry, flags, m, k_star, count, var_d,
                                task_at_hit, angle_hit, turns)
     s, w = _hermite(count)
-    q_nodes = q_nom[None] + s[:, None, None] * m[None, :, :n]  # (J, K, n)
+    q_nodes = s[:, None, None] * m[:, :n]  # (J, K, n): q_nom + s_j m_k
+    q_nodes += q_nom
     out = evaluate_near(errors.t, *view.local(q_nodes, angle=False)[:2])
     offset, t_pass = out.lateral_offset, out.pass_time
     crossed = np.isfinite(t_pass)
