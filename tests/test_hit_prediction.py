@@ -9,7 +9,7 @@ import pytest
 
 import arms
 import dynshape as ds
-from dynshape.analysis._crossing import BatView
+from dynshape.analysis._crossing import BatView, evaluate_near
 from dynshape.analysis.hit_prediction import predict_hit_from_nominal
 from dynshape.analysis.hitting import bat_and_ball
 from dynshape.dynamics import Dynamics
@@ -92,6 +92,26 @@ def test_the_compiled_bat_view_equals_pinocchio_and_numpy(case):
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
     a, d, none = fast.local(q, angle=False)
     assert none is None and np.array_equal(a, fast.local(q)[0]) and np.array_equal(d, fast.local(q)[1])
+
+
+def test_the_compiled_track_crosses_where_the_whole_grid_does(case):
+    """The planar track stops each motion after its crossing; the crossings must be the full grid's."""
+    arm, plans, geos = case
+    for name, plan in plans.items():
+        nominal = plan.coasting()
+        fast = BatView.of(Dynamics(arm), geos[name])
+        slow = BatView(dyn=Dynamics(arm), geometry=geos[name], bases=None, pair=None)
+        ramp = np.linspace(0.0, 1.0, nominal.t.size)[:, None]
+        dq = ramp * np.array([0.02, -0.05, 0.3])  # one motion per node, crossing early or late
+        s = np.linspace(-6.0, 6.0, 25)
+        a, d = fast.track(nominal.q, dq, s)
+        assert np.isneginf(d).any()  # some motions were cut after their crossing
+        got = evaluate_near(nominal.t, a, d)
+        want = evaluate_near(nominal.t, *slow.track(nominal.q, dq, s))
+        times = want.pass_time[np.isfinite(want.pass_time)]
+        assert times.size > 5 and np.ptp(times) > 0.1
+        np.testing.assert_array_equal(got.pass_time, want.pass_time)
+        np.testing.assert_allclose(got.lateral_offset, want.lateral_offset, rtol=0, atol=1e-15)
 
 
 def test_bad_inputs_are_one_clear_error(case):

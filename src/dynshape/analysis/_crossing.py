@@ -29,6 +29,28 @@ from dynshape.model import Arm
 
 Array = NDArray[np.float64]
 _FD_STEP = 1e-7  # [rad] for the crossing's sensitivities
+#: [m]: before the first sample at which some motion's face is this near the ball's plane, no
+#: crossing is looked for (:func:`evaluate_near`).
+MARGIN = 0.1
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _bat_point(P, tip, bases, ball, q, Org, E):
+    """(a, d, nx, ny) of one configuration q (n,): the ball's offset along the face, the face's
+    normal distance to it and the bat normal (scratch Org, E of :func:`kin`)."""
+    n = q.shape[0]
+    kin(P, tip, q, Org, E)
+    total = q[0]
+    for i in range(1, n):
+        total += q[i]
+    c, s = math.cos(total), math.sin(total)
+    nx = c * bases[0, 0] - s * bases[0, 1]
+    ny = s * bases[0, 0] + c * bases[0, 1]
+    fx = c * bases[1, 0] - s * bases[1, 1]
+    fy = s * bases[1, 0] + c * bases[1, 1]
+    rx = ball[0, 0] - Org[n, 0]
+    ry = ball[0, 1] - Org[n, 1]
+    return rx * fx + ry * fy, rx * nx + ry * ny, nx, ny
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -42,21 +64,33 @@ def _planar_local(P, tip, bases, ball, q, a, d, ang):
     E = np.empty((n, 2))
     angle = ang.shape[0] > 0
     for k in range(N):
-        kin(P, tip, q[k], Org, E)
-        total = q[k, 0]
-        for i in range(1, n):
-            total += q[k, i]
-        c, s = math.cos(total), math.sin(total)
-        nx = c * bases[0, 0] - s * bases[0, 1]
-        ny = s * bases[0, 0] + c * bases[0, 1]
-        fx = c * bases[1, 0] - s * bases[1, 1]
-        fy = s * bases[1, 0] + c * bases[1, 1]
-        rx = ball[0, 0] - Org[n, 0]
-        ry = ball[0, 1] - Org[n, 1]
-        a[k] = rx * fx + ry * fy
-        d[k] = rx * nx + ry * ny
+        a[k], d[k], nx, ny = _bat_point(P, tip, bases, ball, q[k], Org, E)
         if angle:
             ang[k] = math.atan2(ball[1, 0] * ny - ball[1, 1] * nx, nx * ball[1, 0] + ny * ball[1, 1])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, a, d):
+    """a, d (J, K) of :func:`_planar_local` along the motions q_nom (K, n) + s_j dq (K, n), each
+    followed until its first crossing of the ball's plane with an end within ``margin`` [m] of it
+    (d > 0, then <= 0); after it d is -inf and a NaN (see :meth:`BatView.track`)."""
+    K, n = q_nom.shape
+    Org = np.empty((n + 1, 2))
+    E = np.empty((n, 2))
+    q = np.empty(n)
+    for j in range(s.shape[0]):
+        stop = K
+        for k in range(K):
+            for i in range(n):
+                q[i] = s[j] * dq[k, i] + q_nom[k, i]
+            a[j, k], d[j, k], _, _ = _bat_point(P, tip, bases, ball, q, Org, E)
+            if (k > 0 and d[j, k - 1] > 0 and d[j, k] <= 0
+                    and (abs(d[j, k - 1]) < margin or abs(d[j, k]) < margin)):
+                stop = k + 1
+                break
+        for k in range(stop, K):
+            a[j, k] = np.nan
+            d[j, k] = -np.inf
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,6 +157,28 @@ class BatView:
         ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
         return a.reshape(shape), d.reshape(shape), ang.reshape(shape)
 
+    def track(self, q_nom: Array, dq: Array, s: Array) -> tuple[Array, Array]:
+        """(a, d) of :meth:`local` (J, K) each along the motions ``q_nom + s_j dq`` (q_nom, dq (K, n),
+        s (J,)), enough of them for :func:`evaluate_near` to give what it gives on the whole grid.
+
+        The compiled planar path stops each motion after its first crossing of the ball's plane
+        with an end within ``margin`` of it: such a crossing is at or after the samples evaluate_near
+        starts from, so nothing after it can matter; there d is -inf (never near, no crossing).
+        """
+        if self.bases is None:
+            q = s[:, None, None] * dq  # (J, K, n): q_nom + s_j dq_k
+            q += q_nom
+            a, d, _ = self.local(q, angle=False)
+            return a, d
+        chain = self.dyn.planar
+        J, K = s.size, q_nom.shape[0]
+        a, d = np.empty((J, K)), np.empty((J, K))
+        ball = np.array([self.geometry.target, self.geometry.direction], dtype=float)
+        _planar_track(chain.table, chain.tip, self.bases, ball, np.ascontiguousarray(q_nom, dtype=float),
+                      np.ascontiguousarray(dq, dtype=float), np.ascontiguousarray(s, dtype=float), MARGIN,
+                      a, d)
+        return a, d
+
     def gradients(self, q: Array) -> tuple[Array, Array, Array]:
         """d(lateral, d, direction)/dq at configurations q (J, n) by central differences: (J, n) each,
         (J, n, 2) for the lateral offset and the direction error of a 3-D task."""
@@ -153,7 +209,7 @@ class Pass:
     pass_time: Array
 
 
-def evaluate_near(t: Array, a: Array, d: Array, margin: float = 0.1) -> Pass:
+def evaluate_near(t: Array, a: Array, d: Array, margin: float = MARGIN) -> Pass:
     """The crossing of :func:`~dynshape.analysis.hitting.evaluate_hits` (same arithmetic, same
     numbers; the contact search, which the prediction does not use, is skipped) from the offsets
     a (B, K) (3-D: (B, K, 2)) and normal distances d (B, K) of :meth:`BatView.local` at the samples

@@ -249,16 +249,14 @@ def predict_hit_from_nominal(
         return _predict_paddle(arm, view, errors, nominal, geometry, flags, m, k_star, count, var_d,
                                task_at_hit, angle_hit, turns)
     s, w = _hermite(count)
-    q_nodes = s[:, None, None] * m[:, :n]  # (J, K, n): q_nom + s_j m_k
-    q_nodes += q_nom
-    out = evaluate_near(errors.t, *view.local(q_nodes, angle=False)[:2])
+    out = evaluate_near(errors.t, *view.track(q_nom, m[:, :n], s))  # the motions q_nom + s_j m_k
     offset, t_pass = out.lateral_offset, out.pass_time
     crossed = np.isfinite(t_pass)
     # the remainder at each node's crossing: covariance Sigma_k - m_k m_k^T, mapped by the crossing
     dt = errors.t[1] - errors.t[0]
     k_pass = np.clip(np.floor((np.where(crossed, t_pass, errors.t[0]) - errors.t[0]) / dt + 1e-9).astype(int),
                      0, K - 1)
-    qj = q_nodes[np.arange(count), k_pass]
+    qj = s[:, None] * m[k_pass, :n] + q_nom[k_pass]
     qdj = qd_nom[k_pass] + s[:, None] * m[k_pass, n:]
     ga, gd, gang = view.gradients(qj)
     rate_a = np.sum(ga * qdj, axis=1)
