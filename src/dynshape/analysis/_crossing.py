@@ -7,7 +7,7 @@ each motion's face crosses the ball's plane, with the arithmetic of
 :func:`~dynshape.analysis.hitting.evaluate_hits`.
 
 For a planar chain whose bat turns by the sum of the joint angles (the reference arm) the local
-quantities run in one compiled loop over the batch (:func:`_planar_local`: the chain's
+quantities run in one compiled loop over the batch (:func:`_planar_track`: the chain's
 :func:`~dynshape.dynamics.planar.kin` and the closed-form frames of
 :func:`~dynshape.analysis.hitting.bat_frames`, the same operations in the same order, so the same
 numbers to rounding); otherwise in NumPy over the batch through :func:`bat_frames`.
@@ -34,56 +34,44 @@ _FD_STEP = 1e-7  # [rad] for the crossing's sensitivities
 MARGIN = 0.1
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _bat_point(P, tip, bases, ball, q, Org, E):
-    """(a, d, nx, ny) of one configuration q (n,): the ball's offset along the face, the face's
-    normal distance to it and the bat normal (scratch Org, E of :func:`kin`)."""
-    n = q.shape[0]
-    kin(P, tip, q, Org, E)
-    total = q[0]
-    for i in range(1, n):
-        total += q[i]
-    c, s = math.cos(total), math.sin(total)
-    nx = c * bases[0, 0] - s * bases[0, 1]
-    ny = s * bases[0, 0] + c * bases[0, 1]
-    fx = c * bases[1, 0] - s * bases[1, 1]
-    fy = s * bases[1, 0] + c * bases[1, 1]
-    rx = ball[0, 0] - Org[n, 0]
-    ry = ball[0, 1] - Org[n, 1]
-    return rx * fx + ry * fy, rx * nx + ry * ny, nx, ny
-
-
 @njit(cache=True, nogil=True, error_model="numpy")
-def _planar_local(P, tip, bases, ball, q, a, d, ang):
-    """Offset a (N,), normal distance d (N,) and, if ``ang`` is not empty, the normal's signed angle
-    to u (N,) for configurations q (N, n) of a planar chain (table P, tip) whose bat normal and face
-    are ``bases`` (2, 2) turned by the sum of the joint angles; ``ball`` (2, 2): the ball's centre
-    and the hitting direction u."""
-    N, n = q.shape
-    Org = np.empty((n + 1, 2))
-    E = np.empty((n, 2))
-    angle = ang.shape[0] > 0
-    for k in range(N):
-        a[k], d[k], nx, ny = _bat_point(P, tip, bases, ball, q[k], Org, E)
-        if angle:
-            ang[k] = math.atan2(ball[1, 0] * ny - ball[1, 1] * nx, nx * ball[1, 0] + ny * ball[1, 1])
+def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, a, d, ang):
+    """The ball in the bat frame of a planar chain (table P, tip) whose bat normal and face are
+    ``bases`` (2, 2) turned by the sum of the joint angles; ``ball`` (2, 2): the ball's centre and
+    the hitting direction u.
 
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, a, d):
-    """a, d (J, K) of :func:`_planar_local` along the motions q_nom (K, n) + s_j dq (K, n), each
-    followed until its first crossing of the ball's plane with an end within ``margin`` [m] of it
-    (d > 0, then <= 0); after it d is -inf and a NaN (see :meth:`BatView.track`)."""
+    Along the motions q_nom (K, n) + s_j dq (K, n), j < J = s.size (dq of size 0: the
+    configurations q_nom themselves, J = 1): the offset a (J, K) along the face, the normal
+    distance d (J, K) and, if ``ang`` is not empty, the normal's signed angle to u (J, K). Each
+    motion stops after its first crossing of the ball's plane (d > 0, then <= 0) with an end within
+    ``margin`` [m] of it (a negative margin: never); after it d is -inf and a NaN.
+    """
     K, n = q_nom.shape
     Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
     q = np.empty(n)
+    moving = dq.shape[0] > 0
+    angle = ang.shape[0] > 0
     for j in range(s.shape[0]):
         stop = K
         for k in range(K):
             for i in range(n):
-                q[i] = s[j] * dq[k, i] + q_nom[k, i]
-            a[j, k], d[j, k], _, _ = _bat_point(P, tip, bases, ball, q, Org, E)
+                q[i] = s[j] * dq[k, i] + q_nom[k, i] if moving else q_nom[k, i]
+            kin(P, tip, q, Org, E)
+            total = q[0]
+            for i in range(1, n):
+                total += q[i]
+            c, sn = math.cos(total), math.sin(total)
+            nx = c * bases[0, 0] - sn * bases[0, 1]
+            ny = sn * bases[0, 0] + c * bases[0, 1]
+            fx = c * bases[1, 0] - sn * bases[1, 1]
+            fy = sn * bases[1, 0] + c * bases[1, 1]
+            rx = ball[0, 0] - Org[n, 0]
+            ry = ball[0, 1] - Org[n, 1]
+            a[j, k] = rx * fx + ry * fy
+            d[j, k] = rx * nx + ry * ny
+            if angle:
+                ang[j, k] = math.atan2(ball[1, 0] * ny - ball[1, 1] * nx, nx * ball[1, 0] + ny * ball[1, 1])
             if (k > 0 and d[j, k - 1] > 0 and d[j, k] <= 0
                     and (abs(d[j, k - 1]) < margin or abs(d[j, k]) < margin)):
                 stop = k + 1
@@ -136,11 +124,9 @@ class BatView:
         shape = q.shape[:-1]
         flat = np.ascontiguousarray(q.reshape(-1, arm.n), dtype=float)
         if self.bases is not None:
-            chain = self.dyn.planar
-            a, d = np.empty(len(flat)), np.empty(len(flat))
-            ang = np.empty(len(flat) if angle else 0)
-            ball = np.array([geometry.target, geometry.direction], dtype=float)  # one argument type
-            _planar_local(chain.table, chain.tip, self.bases, ball, flat, a, d, ang)
+            N = len(flat)
+            a, d, ang = np.empty((1, N)), np.empty((1, N)), np.empty((1, N) if angle else (0, 0))
+            self._compiled(flat, np.empty((0, arm.n)), np.zeros(1), -1.0, a, d, ang)
             return a.reshape(shape), d.reshape(shape), ang.reshape(shape) if angle else None
         pos = self.dyn.position(flat)
         normal, face = bat_frames(arm, geometry, flat)
@@ -162,7 +148,7 @@ class BatView:
         s (J,)), enough of them for :func:`evaluate_near` to give what it gives on the whole grid.
 
         The compiled planar path stops each motion after its first crossing of the ball's plane
-        with an end within ``margin`` of it: such a crossing is at or after the samples evaluate_near
+        with an end within :data:`MARGIN` of it: such a crossing is at or after the samples evaluate_near
         starts from, so nothing after it can matter; there d is -inf (never near, no crossing).
         """
         if self.bases is None:
@@ -170,14 +156,17 @@ class BatView:
             q += q_nom
             a, d, _ = self.local(q, angle=False)
             return a, d
-        chain = self.dyn.planar
-        J, K = s.size, q_nom.shape[0]
-        a, d = np.empty((J, K)), np.empty((J, K))
-        ball = np.array([self.geometry.target, self.geometry.direction], dtype=float)
-        _planar_track(chain.table, chain.tip, self.bases, ball, np.ascontiguousarray(q_nom, dtype=float),
-                      np.ascontiguousarray(dq, dtype=float), np.ascontiguousarray(s, dtype=float), MARGIN,
-                      a, d)
+        a, d = np.empty((s.size, q_nom.shape[0])), np.empty((s.size, q_nom.shape[0]))
+        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)))
         return a, d
+
+    def _compiled(self, q_nom: Array, dq: Array, s: Array, margin: float, a: Array, d: Array,
+                  ang: Array) -> None:
+        chain = self.dyn.planar
+        ball = np.array([self.geometry.target, self.geometry.direction], dtype=float)  # one argument type
+        _planar_track(chain.table, chain.tip, self.bases, ball, np.ascontiguousarray(q_nom, dtype=float),
+                      np.ascontiguousarray(dq, dtype=float), np.ascontiguousarray(s, dtype=float),
+                      float(margin), a, d, ang)
 
     def gradients(self, q: Array) -> tuple[Array, Array, Array]:
         """d(lateral, d, direction)/dq at configurations q (J, n) by central differences: (J, n) each,
