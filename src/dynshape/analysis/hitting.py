@@ -176,10 +176,9 @@ def bat_frames(arm: Arm, geometry: BatBall, q: ArrayLike) -> tuple[Array, Array]
         shape3 = (*qs.shape[:-1], 3)
         return world[:, 0][:, axes].reshape(shape3), world[:, 1][:, axes].reshape(shape3)
     shape = (*qs.shape[:-1], 2)
-    if _turns_in_plane(arm):
-        rot0 = arm.rotation(np.zeros(arm.n))
-        base_n = (rot0 @ geometry.normal_local)[axes]
-        base_f = (rot0 @ geometry.axis_local)[axes]
+    bases = _plane_bases(arm, geometry)
+    if bases is not None:
+        base_n, base_f = bases
         total = flat.sum(axis=1)
         c, s = np.cos(total)[:, None], np.sin(total)[:, None]
         normals = np.hstack([c * base_n[0] - s * base_n[1], s * base_n[0] + c * base_n[1]])
@@ -194,14 +193,34 @@ def bat_frames(arm: Arm, geometry: BatBall, q: ArrayLike) -> tuple[Array, Array]
     return normals.reshape(shape), faces.reshape(shape)
 
 
-_TURNS: weakref.WeakKeyDictionary[Arm, bool] = weakref.WeakKeyDictionary()
+def _plane_bases(arm: Arm, geometry: BatBall) -> Array | None:
+    """Planar bat frames in closed form: the bat normal and face direction (2, m) in task coordinates
+    at q = 0, which turn by the sum of the joint angles (see :func:`bat_frames`); ``None`` for an arm
+    whose task frame does not turn that way (or a 3-D geometry)."""
+    if geometry.dim != 2 or not _turns_in_plane(arm):
+        return None
+    rot0 = _in_plane_rotation0(arm)
+    axes = list(arm.task_axes)
+    return np.stack([(rot0 @ geometry.normal_local)[axes], (rot0 @ geometry.axis_local)[axes]])
+
+
+_TURNS: weakref.WeakKeyDictionary[Arm, Array | None] = weakref.WeakKeyDictionary()
 
 
 def _turns_in_plane(arm: Arm) -> bool:
-    """Whether the task frame turns in the (right-handed) task plane by the sum of the joint angles
-    (checked once per arm against Pinocchio, then remembered)."""
+    """Whether the task frame turns in the task plane by the sum of the joint angles."""
+    return _in_plane_rotation0(arm) is not None
+
+
+def _in_plane_rotation0(arm: Arm) -> Array | None:
+    """The task frame's orientation (3, 3) at q = 0 if the task frame turns in the (right-handed)
+    task plane by the sum of the joint angles, else ``None`` (checked once per arm against
+    Pinocchio, then remembered; read-only)."""
     if arm not in _TURNS:
-        _TURNS[arm] = _check_turns_in_plane(arm)
+        rot0 = arm.rotation(np.zeros(arm.n)) if _check_turns_in_plane(arm) else None
+        if rot0 is not None:
+            rot0.flags.writeable = False
+        _TURNS[arm] = rot0
     return _TURNS[arm]
 
 
