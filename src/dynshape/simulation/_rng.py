@@ -19,7 +19,9 @@ on millions of draws, tail and wedge cases included); nothing about the noise ch
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 from numba.np.random._constants import fi_double, ki_double, wi_double, ziggurat_nor_inv_r, ziggurat_nor_r
 
 __all__ = ["fill_lanes", "fill_normal", "next_uint64", "seed_lane", "seed_words", "standard_normal"]
@@ -63,24 +65,42 @@ def _mix(x, y):
     return r ^ (r >> _U(16))
 
 
+@intrinsic
+def _mulhi(typingctx, a, b):
+    """The high 64 bits of the 128-bit product of two uint64: one ``mul`` instruction (LLVM's i128)."""
+    if a != types.uint64 or b != types.uint64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        wide = ir.IntType(128)
+        prod = builder.mul(builder.zext(args[0], wide), builder.zext(args[1], wide))
+        return builder.trunc(builder.lshr(prod, ir.Constant(wide, 64)), ir.IntType(64))
+
+    return types.uint64(types.uint64, types.uint64), codegen
+
+
 @njit(cache=True, nogil=True, inline="always")
-def _mulhi(a, b):
-    a0, a1 = a & _M32, a >> _U(32)
-    b0, b1 = b & _M32, b >> _U(32)
-    p0, p1, p2, p3 = a0 * b0, a0 * b1, a1 * b0, a1 * b1
-    mid = (p0 >> _U(32)) + (p1 & _M32) + (p2 & _M32)
-    return p3 + (p1 >> _U(32)) + (p2 >> _U(32)) + (mid >> _U(32))
+def _advance(hi, lo, ihi, ilo):
+    """state (hi, lo) <- state * MULT + inc (mod 2^128), inc = (ihi, ilo); the new (hi, lo)."""
+    nhi = _mulhi(lo, _PCG_LO) + lo * _PCG_HI + hi * _PCG_LO
+    nlo = lo * _PCG_LO
+    lo2 = nlo + ilo
+    return nhi + ihi + (_U(1) if lo2 < nlo else _U(0)), lo2
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _next(hi, lo, ihi, ilo):
+    """PCG64's step and XSL-RR output on a state held in registers: (hi, lo, the 64-bit output)."""
+    hi, lo = _advance(hi, lo, ihi, ilo)
+    x = hi ^ lo
+    rot = hi >> _U(58)
+    return hi, lo, (x >> rot) | (x << ((_U(64) - rot) & _U(63)))
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _step(st):
     """state <- state * MULT + inc (mod 2^128) on st = (state hi, state lo, inc hi, inc lo)."""
-    hi, lo = st[0], st[1]
-    nhi = _mulhi(lo, _PCG_LO) + lo * _PCG_HI + hi * _PCG_LO
-    nlo = lo * _PCG_LO
-    lo2 = nlo + st[3]
-    st[0] = nhi + st[2] + (_U(1) if lo2 < nlo else _U(0))
-    st[1] = lo2
+    st[0], st[1] = _advance(st[0], st[1], st[2], st[3])
 
 
 @njit(cache=True, nogil=True)
@@ -140,22 +160,22 @@ def seed_lane(words, trial, st, pool, ent):
 @njit(cache=True, nogil=True, inline="always")
 def next_uint64(st):
     """PCG64's next 64-bit output (XSL-RR of the stepped state)."""
-    _step(st)
-    x = st[0] ^ st[1]
-    rot = st[0] >> _U(58)
-    return (x >> rot) | (x << ((_U(64) - rot) & _U(63)))
+    st[0], st[1], r = _next(st[0], st[1], st[2], st[3])
+    return r
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _next_double(st):
-    return float(next_uint64(st) >> _U(11)) * (1.0 / 9007199254740992.0)
+def _double(hi, lo, ihi, ilo):
+    hi, lo, r = _next(hi, lo, ihi, ilo)
+    return hi, lo, float(r >> _U(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True, nogil=True, inline="always")
-def standard_normal(st):
-    """One draw of NumPy's ``random_standard_normal`` (ziggurat) from the PCG64 state st."""
+@njit(cache=True, nogil=True)
+def _rejected(hi, lo, ihi, ilo, r):
+    """The ziggurat's rare path (about 1.2 % of draws): the wedges, the tail and the redraws after a
+    rejection, from the first 64-bit word r; (hi, lo, the normal). Out of line so that the common path
+    stays short."""
     while True:
-        r = next_uint64(st)
         idx = int(r & _U(0xFF))
         r >>= _U(8)
         rabs = (r >> _U(1)) & _U(0x000FFFFFFFFFFFFF)
@@ -163,15 +183,43 @@ def standard_normal(st):
         if r & _U(1):
             x = -x
         if rabs < _KI[idx]:
-            return x
+            return hi, lo, x
         if idx == 0:
             while True:
-                xx = -_NOR_INV_R * np.log1p(-_next_double(st))
-                yy = -np.log1p(-_next_double(st))
+                hi, lo, u = _double(hi, lo, ihi, ilo)
+                xx = -_NOR_INV_R * np.log1p(-u)
+                hi, lo, u = _double(hi, lo, ihi, ilo)
+                yy = -np.log1p(-u)
                 if yy + yy > xx * xx:
-                    return -(_NOR_R + xx) if (rabs >> _U(8)) & _U(1) else _NOR_R + xx
-        elif (_FI[idx - 1] - _FI[idx]) * _next_double(st) + _FI[idx] < np.exp(-0.5 * x * x):
-            return x
+                    return hi, lo, (-(_NOR_R + xx) if (rabs >> _U(8)) & _U(1) else _NOR_R + xx)
+        else:
+            hi, lo, u = _double(hi, lo, ihi, ilo)
+            if (_FI[idx - 1] - _FI[idx]) * u + _FI[idx] < np.exp(-0.5 * x * x):
+                return hi, lo, x
+        hi, lo, r = _next(hi, lo, ihi, ilo)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _normal(hi, lo, ihi, ilo):
+    """NumPy's ``random_standard_normal`` (ziggurat) on a PCG64 state in registers: (hi, lo, draw).
+
+    The common path has no data-dependent branch but the acceptance test (taken ~98.8 % of the time):
+    the sign is a product with +-1.0 (exact), and rabs < 2^52 converts to float as a signed integer.
+    """
+    hi, lo, r = _next(hi, lo, ihi, ilo)
+    idx = int(r & _U(0xFF))
+    rabs = (r >> _U(9)) & _U(0x000FFFFFFFFFFFFF)
+    if rabs < _KI[idx]:
+        sign = 1.0 - 2.0 * float(np.int64((r >> _U(8)) & _U(1)))
+        return hi, lo, float(np.int64(rabs)) * _WI[idx] * sign
+    return _rejected(hi, lo, ihi, ilo, r)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def standard_normal(st):
+    """One draw of NumPy's ``random_standard_normal`` (ziggurat) from the PCG64 state st."""
+    st[0], st[1], x = _normal(st[0], st[1], st[2], st[3])
+    return x
 
 
 @njit(cache=True, nogil=True)
@@ -198,5 +246,9 @@ def fill_lanes(st, scale, out, nl):
     (a caller's FMA contraction cannot fuse it into a following addition).
     """
     for ln in range(nl):
+        hi, lo, ihi, ilo = st[ln, 0], st[ln, 1], st[ln, 2], st[ln, 3]
         for j in range(out.shape[0]):
-            out[j, ln] = standard_normal(st[ln]) * scale[j]
+            hi, lo, x = _normal(hi, lo, ihi, ilo)
+            out[j, ln] = x * scale[j]
+        st[ln, 0] = hi
+        st[ln, 1] = lo
