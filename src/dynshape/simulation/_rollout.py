@@ -92,19 +92,19 @@ def _step(P3, P, g2, chain, h, x, v, base, brk, damping, limits, nl, R, W, M, S,
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _record(P3, P, chain, tip, axes, x, v, nl, k, W, S, out_q, out_qd, out_pos):
-    """Lanes [0, nl) of the state and the task point into row k of the block's records."""
+def _record(P3, P, chain, tip, axes, x, v, nl, b0, k, W, S, out_q, out_qd, out_pos):
+    """Lanes [0, nl) of the state and the task point into row k of trials b0 + lane of the records."""
     n = x.shape[0]
     for ln in range(nl):
         for i in range(n):
-            out_q[ln, k, i] = x[i, ln]
-            out_qd[ln, k, i] = v[i, ln]
+            out_q[b0 + ln, k, i] = x[i, ln]
+            out_qd[b0 + ln, k, i] = v[i, ln]
     if P3 is not None:
-        planar_tip(P3, tip, x, nl, W, out_pos, 0, k, axes)
+        planar_tip(P3, tip, x, nl, W, out_pos, b0, k, axes)
     if P is not None:
-        planar_tip(P, tip, x, nl, W, out_pos, 0, k, axes)
+        planar_tip(P, tip, x, nl, W, out_pos, b0, k, axes)
     if chain is not None:
-        chain_tip(chain, tip, x, nl, S, out_pos, 0, k, axes)
+        chain_tip(chain, tip, x, nl, S, out_pos, b0, k, axes)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
@@ -163,12 +163,6 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
     if chain is not None:
         S = chain_scratch(n, grav)
         Mm = np.empty((n, n, L))
-    # each block of lanes records into these (hot in cache across blocks), then copies them out whole:
-    # the block's rows of out_* are contiguous, written once, sequentially
-    bq = np.empty((L, K, n))
-    bqd = np.empty((L, K, n))
-    bpos = np.empty((L, K, out_pos.shape[2]))
-    btau = np.empty((L, steps, n))
     crossed = np.empty(L)  # > 0: the lane's trial crossed a limit
     hsub = dt / sub
     for b0 in range(0, batch, L):
@@ -183,7 +177,7 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
         for s in range(steps):
             k = s // period
             if s % period == 0:
-                _record(P3, P, chain, tip, axes, x, v, nl, k, W, S, bq, bqd, bpos)
+                _record(P3, P, chain, tip, axes, x, v, nl, b0, k, W, S, out_q, out_qd, out_pos)
             braking = 0
             for ln in range(nl):
                 on = 1.0 if s >= start[b0 + ln] * period else 0.0
@@ -201,7 +195,7 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
             _stage_torque(base, brk, damping, limits, v, xa, nl)
             for ln in range(nl):
                 for i in range(n):
-                    btau[ln, s, i] = xa[i, ln]
+                    out_tau[b0 + ln, s, i] = xa[i, ln]
             if braking == 0:
                 _step(P3, P, g2, chain, dt, x, v, base, brk, damping, limits, nl, R, W, M, S,
                       Mm)
@@ -231,10 +225,6 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
                             x[i, ln] = xa[i, ln]
                             v[i, ln] = va[i, ln]
             _mark_crossing(x, lower, upper, nl, crossed)
-        _record(P3, P, chain, tip, axes, x, v, nl, K - 1, W, S, bq, bqd, bpos)
-        out_q[b0:b0 + nl] = bq[:nl]
-        out_qd[b0:b0 + nl] = bqd[:nl]
-        out_pos[b0:b0 + nl] = bpos[:nl]
-        out_tau[b0:b0 + nl] = btau[:nl]
+        _record(P3, P, chain, tip, axes, x, v, nl, b0, K - 1, W, S, out_q, out_qd, out_pos)
         for ln in range(nl):
             out_crossed[b0 + ln] = 1 if crossed[ln] > 0.0 else 0
