@@ -14,6 +14,10 @@ trial, as much as simulating ~100 steps. Here the same three pieces run inside t
 
 So the compiled path and ``Generator.standard_normal`` give identical numbers (the tests compare them
 on millions of draws, tail and wedge cases included); nothing about the noise changes but its cost.
+That cost (about 4 ns a draw, issue 14) comes from three choices: the 128-bit product is LLVM's i128
+multiply (one ``mul``), a lane's state stays in registers while it draws, and the ziggurat's common
+path has no unpredictable branch (its sign is a product with +-1.0; the rare ~1.2 % of draws go out
+of line to :func:`_rejected`).
 """
 
 from __future__ import annotations
