@@ -6,6 +6,10 @@ noise-free rollout of it through the simulator; optional ghosts are noisy trials
 nominal (:func:`~dynshape.simulation.monte_carlo.monte_carlo`), each judged hit or miss by
 :func:`~dynshape.experiments.experiment.ensemble_outcome`. Everything is subsampled to the frame period.
 :func:`dynshape.report.animation.save_animation` draws the result.
+
+Planar tasks (two task axes) give points in the task plane (d = 2) and the bat as its two ends;
+3-D tasks (task axes x, y, z in any order) give points in world coordinates x, y, z (d = 3, so
+that z is up for the drawing) and the bat as the four corners of the paddle's front face.
 """
 
 from __future__ import annotations
@@ -34,7 +38,11 @@ DEFAULT_FRAME_PERIOD = 0.005
 
 @dataclass(frozen=True)
 class SwingFrames:
-    """F frames of a planar swing, G ghosts, n joints.
+    """F frames of a swing, G ghosts, n joints, in d = 2 (planar) or 3 (3-D) coordinates.
+
+    Planar: task-plane coordinates, the bat a segment (c = 2 ends). 3-D: world coordinates x, y, z
+    (the task coordinates reordered if the task axes are not (0, 1, 2)), the bat the paddle's
+    front face (c = 4 corners, in order round the square).
 
     Attributes
     ----------
@@ -43,17 +51,21 @@ class SwingFrames:
     t
         Frame times (F,) [s], from the plan's start.
     joints
-        Joint origins then the task point of the noise-free swing (F, n + 1, 2) [m].
+        Joint origins then the task point of the noise-free swing (F, n + 1, d) [m].
     bat
-        The bat's two ends (F, 2, 2) [m]: the task point -/+ half the bat width along the face.
+        The bat's outline (F, c, d) [m]. Planar: its two ends, the task point -/+ half the bat width
+        along the face. 3-D: the corners of the front face, the task point +/- half the paddle width
+        along each in-face axis.
     u_max, noise_direction
-        Unit axes at the task point (F, 2); ``noise_direction`` is ``None`` without noise.
+        Unit axes at the task point (F, d); ``noise_direction`` is ``None`` without noise.
     ghost_joints, ghost_bat
-        The ghosts' arms (G, F, n + 1, 2) and bats (G, F, 2, 2) [m]; G may be 0.
+        The ghosts' arms (G, F, n + 1, d) and bats (G, F, c, d) [m]; G may be 0.
     ghost_hit
         Whether each ghost hit the ball (G,).
     target, ball_radius
-        Ball centre (2,) and radius [m].
+        Ball centre (d,) and radius [m].
+    direction
+        Desired hitting direction u_t (d,), unit.
     hit_frame
         Index of the frame at the nominal hitting time.
     noise_label
@@ -71,21 +83,30 @@ class SwingFrames:
     ghost_hit: NDArray[np.bool_]
     target: Array
     ball_radius: float
+    direction: Array
     hit_frame: int
     noise_label: str = ""
 
     def __post_init__(self) -> None:
-        f, p = self.joints.shape[0], self.joints.shape[1]
+        if self.joints.ndim != 3 or self.joints.shape[2] not in (2, 3):
+            raise InvalidInputError(f"`joints` must have shape (F, n + 1, 2 or 3), got {self.joints.shape}")
+        f, p, d = self.joints.shape
+        c = 2 if d == 2 else 4
         g = self.ghost_hit.shape[0]
-        want = {"t": (f,), "joints": (f, p, 2), "bat": (f, 2, 2), "u_max": (f, 2),
-                "ghost_joints": (g, f, p, 2), "ghost_bat": (g, f, 2, 2), "target": (2,)}
+        want = {"t": (f,), "joints": (f, p, d), "bat": (f, c, d), "u_max": (f, d),
+                "ghost_joints": (g, f, p, d), "ghost_bat": (g, f, c, d), "target": (d,), "direction": (d,)}
         if self.noise_direction is not None:
-            want["noise_direction"] = (f, 2)
+            want["noise_direction"] = (f, d)
         for name, shape in want.items():
             if getattr(self, name).shape != shape:
                 raise InvalidInputError(f"`{name}` must have shape {shape}, got {getattr(self, name).shape}")
         if not 0 <= self.hit_frame < f:
             raise InvalidInputError(f"`hit_frame` must index one of the {f} frames, got {self.hit_frame}")
+
+    @property
+    def dim(self) -> int:
+        """d: 2 (planar, task-plane coordinates) or 3 (world coordinates)."""
+        return int(self.joints.shape[2])
 
     @property
     def frames(self) -> int:
@@ -109,12 +130,13 @@ def swing_frames(
     frame_period: float = DEFAULT_FRAME_PERIOD,
     engine: str = "numba",
 ) -> SwingFrames:
-    """The frames of ``plan``'s swing (the nominal hit, then coasting) on the planar ``arm``.
+    """The frames of ``plan``'s swing (the nominal hit, then coasting) on ``arm``.
 
     Parameters
     ----------
     arm
-        The robot, with two task axes (the bat-and-ball experiment is planar).
+        The robot, with two task axes (a planar swing) or the three axes x, y and z (a 3-D swing,
+        the bat a square paddle).
     plan
         The plan to show.
     geometry
@@ -132,8 +154,9 @@ def swing_frames(
     engine
         Rollout engine of the simulator.
     """
-    if arm.m != 2:
-        raise InvalidInputError(f"a swing is animated in the plane: the arm needs 2 task axes, has {arm.m}")
+    if arm.m not in (2, 3) or (arm.m == 3 and sorted(arm.task_axes) != [0, 1, 2]):
+        raise InvalidInputError(f"a swing is animated in the plane (2 task axes) or in space (the task axes "
+                                f"x, y and z); the arm has task axes {arm.task_axes}")
     if tuple(plan.joint_names) != arm.joint_names:
         raise InvalidInputError(f"the plan is for joints {list(plan.joint_names)}; the arm has "
                                 f"{list(arm.joint_names)}")
@@ -143,18 +166,21 @@ def swing_frames(
     every = max(1, round(as_positive("frame_period", frame_period) / plan.control_period))
     geo = geometry if geometry is not None else bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity,
                                                              target=plan.target)
+    if geo.dim != arm.m:
+        raise InvalidInputError(f"the geometry has {geo.dim} task coordinates, the arm has {arm.m}")
     nominal = plan.coasting()
     k, h = nominal.t.size, plan.hit_index
     pick = np.unique(np.concatenate([np.arange(0, k, every), [h, k - 1]]))  # start, hit, end
     clean = monte_carlo(arm, nominal, None, trials=1, seed=seed, engine=engine, progress=False)
     q = clean.q[0, pick]
+    out = _Coordinates(arm)
     joints, bat = _pose(arm, geo, q)
-    u_max = singular_directions_along(arm, q).u_max
+    u_max = out(singular_directions_along(arm, q).u_max)
     direction = None
     if noise is not None:
-        direction = predict_errors(arm, nominal, noise).noise_direction[pick]
-    g, n = trials, arm.n
-    ghost_joints, ghost_bat = np.empty((g, pick.size, n + 1, 2)), np.empty((g, pick.size, 2, 2))
+        direction = out(predict_errors(arm, nominal, noise).noise_direction[pick])
+    g, n, d, c = trials, arm.n, arm.m, 2 if arm.m == 2 else 4
+    ghost_joints, ghost_bat = np.empty((g, pick.size, n + 1, d)), np.empty((g, pick.size, c, d))
     ghost_hit = np.zeros(g, dtype=bool)
     if g:
         ens = monte_carlo(arm, nominal, noise, trials=g, seed=seed, engine=engine, progress=False)
@@ -166,18 +192,43 @@ def swing_frames(
         label = f"noise variance {_values(noise.variance)} N² m² every {1e3 * noise.period:g} ms"
     return SwingFrames(name=plan.name, t=nominal.t[pick] - nominal.t[0], joints=joints, bat=bat, u_max=u_max,
                        noise_direction=direction, ghost_joints=ghost_joints, ghost_bat=ghost_bat,
-                       ghost_hit=ghost_hit, target=np.asarray(geo.target, dtype=float),
-                       ball_radius=geo.ball_radius, hit_frame=int(np.searchsorted(pick, h)),
-                       noise_label=label)
+                       ghost_hit=ghost_hit, target=out(np.asarray(geo.target, dtype=float)),
+                       ball_radius=geo.ball_radius, direction=out(np.asarray(geo.direction, dtype=float)),
+                       hit_frame=int(np.searchsorted(pick, h)), noise_label=label)
+
+
+class _Coordinates:
+    """Task coordinates (..., m) to the frames' coordinates: unchanged in the plane, world x, y, z in 3-D."""
+
+    def __init__(self, arm: Arm) -> None:
+        self.axes = list(arm.task_axes) if arm.m == 3 else None
+
+    def __call__(self, x: Array) -> Array:
+        if self.axes is None:
+            return np.asarray(x, dtype=float)
+        world = np.empty_like(np.asarray(x, dtype=float))
+        world[..., self.axes] = x
+        return world
 
 
 def _pose(arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array]:
-    """Joint origins and task point (F, n + 1, 2), bat ends (F, 2, 2) at configurations q (F, n)."""
+    """Joint origins and task point (F, n + 1, d), bat outline (F, c, d) at configurations q (F, n).
+
+    Planar: the bat's two ends. 3-D: the paddle's front-face corners, in the paddle frame
+    (face, side = normal x face) of :func:`bat_frames`, computed in task coordinates as the hit
+    evaluator does, then reordered to world coordinates.
+    """
     joints = np.array([arm.joint_positions(row) for row in q])
-    _, face = bat_frames(arm, geometry, q)
+    normal, face = bat_frames(arm, geometry, q)
     tip = joints[:, -1]
-    half = 0.5 * geometry.bat_width * face
-    return joints, np.stack([tip - half, tip + half], axis=1)
+    half = 0.5 * geometry.bat_width
+    if arm.m == 2:
+        return joints, np.stack([tip - half * face, tip + half * face], axis=1)
+    side = np.cross(normal, face)
+    corners = np.stack([tip + half * (a * face + b * side) for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))],
+                       axis=1)
+    out = _Coordinates(arm)
+    return out(joints), out(corners)
 
 
 def _values(v: Array) -> str:

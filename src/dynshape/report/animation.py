@@ -23,13 +23,14 @@ from matplotlib.patches import Circle
 from dynshape.errors import OutputError
 from dynshape.experiments.frames import SwingFrames
 from dynshape.fileio import check_output_file
+from dynshape.report import _swing_palette as palette
 
 __all__ = ["FORMATS", "animation_formats", "draw_frame", "frame_order", "save_animation"]
 
 #: File suffixes an animation can be written as, and the matplotlib writer of each.
 FORMATS = {".gif": "pillow", ".mp4": "ffmpeg"}
-_HIT, _MISS, _GHOST = "#2ca02c", "#d62728", "0.55"
-_UMAX, _NOISE, _BAT, _ARM = "#1f77b4", "#d62728", "#ff7f0e", "0.15"
+_HIT, _MISS, _GHOST = palette.HIT, palette.MISS, palette.GHOST
+_UMAX, _NOISE, _BAT, _ARM = palette.UMAX, palette.NOISE, palette.BAT, palette.ARM
 
 
 def animation_formats() -> tuple[str, ...]:
@@ -88,15 +89,7 @@ class _Panel:
             self.noise.set_data(*np.array([tip - self.len * d, tip + self.len * d]).T)
 
 
-def draw_frame(frames: SwingFrames, index: int, *, fig: Figure | None = None, dpi: float = 72) -> Figure:
-    """Draw frame ``index`` of ``frames`` on ``fig`` (a new 9 x 4.5 in figure by default); returns it."""
-    fig, update = _scene(frames, fig=fig, dpi=dpi)
-    update(index)
-    return fig
-
-
-def _scene(frames: SwingFrames, *, fig: Figure | None, dpi: float):
-    fig = plt.figure(figsize=(9, 4.5), dpi=dpi) if fig is None else fig
+def _planar_panels(frames: SwingFrames, fig: Figure):
     fig.clear()
     whole, near = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1]})
     pts = np.concatenate([frames.joints.reshape(-1, 2), frames.ghost_joints.reshape(-1, 2),
@@ -117,15 +110,39 @@ def _scene(frames: SwingFrames, *, fig: Figure | None, dpi: float):
         ax.tick_params(labelsize=7)
     whole.set_ylabel("y [m]", fontsize=8)
     near.legend(loc="lower left", fontsize=7, framealpha=0.85)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.16, top=0.86, wspace=0.25)
+
+    def show(i: int) -> None:
+        for p in panels:
+            p.show(i)
+
+    return show
+
+
+def draw_frame(frames: SwingFrames, index: int, *, fig: Figure | None = None, dpi: float = 72) -> Figure:
+    """Draw frame ``index`` of ``frames`` on ``fig`` (a new figure by default: 9 x 4.5 in planar,
+    10 x 5 in for 3-D); returns it."""
+    fig, update = _scene(frames, fig=fig, dpi=dpi)
+    update(index)
+    return fig
+
+
+def _scene(frames: SwingFrames, *, fig: Figure | None, dpi: float):
+    size = (9, 4.5) if frames.dim == 2 else (10, 5)
+    fig = plt.figure(figsize=size, dpi=dpi) if fig is None else fig
+    if frames.dim == 2:
+        show = _planar_panels(frames, fig)
+    else:
+        from dynshape.report.animation3d import scene_3d
+
+        show = scene_3d(frames, fig)
     title = fig.suptitle("", fontsize=10)
     note = fig.text(0.5, 0.01, "", ha="center", fontsize=9)
     hits = int(np.count_nonzero(frames.ghost_hit))
     t_hit = frames.t[frames.hit_frame]
-    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.16, top=0.86, wspace=0.25)
 
     def update(i: int) -> None:
-        for p in panels:
-            p.show(i)
+        show(i)
         phase = "nominal hit" if i == frames.hit_frame else ("coasting" if i > frames.hit_frame else "swing")
         title.set_text(f"'{frames.name}'  t = {frames.t[i]:.3f} s  ({phase}; hit at {t_hit:.3f} s)")
         parts = [frames.noise_label] if frames.noise_label else []
@@ -141,10 +158,11 @@ def save_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20, dp
     """Write ``frames`` as an animation at ``path`` (``.gif``; ``.mp4`` when ffmpeg is present).
 
     At ``fps`` frames per second; with the default 5-ms frames, 20 fps is ten times slower than
-    real time. Written to a temporary sibling, then renamed over ``path``. A GIF is drawn by
+    real time. Written to a temporary sibling, then renamed over ``path``. A planar GIF is drawn by
     blitting: the axes, ticks and legend once, then only the moving artists on every frame (a
     moment held is one frame shown longer), which is about ten times faster than redrawing the
-    figure per frame.
+    figure per frame. A 3-D GIF redraws the figure per frame (a 3-D axes sorts its artists by depth
+    as it draws, which blitting would skip).
 
     Raises
     ------
@@ -162,7 +180,8 @@ def save_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20, dp
     os.close(fd)
     try:
         if suffix == ".gif":
-            _save_gif(fig, update, frame_order(frames, fps=fps), Path(tmp), fps=fps)
+            _save_gif(fig, update, frame_order(frames, fps=fps), Path(tmp), fps=fps,
+                      blit=frames.dim == 2)
         else:
             writer = animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
             anim = animation.FuncAnimation(fig, update, frames=frame_order(frames, fps=fps), blit=False,
@@ -177,17 +196,21 @@ def save_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20, dp
     return target
 
 
-def _save_gif(fig: Figure, update, order: list[int], path: Path, *, fps: float) -> None:
-    """Blit the frames of ``order`` (runs of one index become one longer frame) into a GIF."""
+def _save_gif(fig: Figure, update, order: list[int], path: Path, *, fps: float, blit: bool) -> None:
+    """Draw the frames of ``order`` (runs of one index become one longer frame) into a GIF, blitting
+    the moving artists over a background drawn once, or (``blit=False``) redrawing the figure."""
     from PIL import Image  # matplotlib's own dependency
 
-    moving = sorted((a for ax in fig.axes for a in (*ax.lines, *ax.patches)), key=lambda a: a.get_zorder())
-    moving += [a for a in fig.texts]  # the title and the note change too
-    for artist in moving:
-        artist.set_animated(True)
     canvas = fig.canvas
-    canvas.draw()
-    background = canvas.copy_from_bbox(fig.bbox)
+    moving = []
+    if blit:
+        moving = sorted((a for ax in fig.axes for a in (*ax.lines, *ax.patches)),
+                        key=lambda a: a.get_zorder())
+        moving += [a for a in fig.texts]  # the title and the note change too
+        for artist in moving:
+            artist.set_animated(True)
+        canvas.draw()
+        background = canvas.copy_from_bbox(fig.bbox)
     images, durations = [], []
     step = 1000.0 / fps
     for i, index in enumerate(order):
@@ -195,9 +218,12 @@ def _save_gif(fig: Figure, update, order: list[int], path: Path, *, fps: float) 
             durations[-1] += step
             continue
         update(index)
-        canvas.restore_region(background)
-        for artist in moving:
-            fig.draw_artist(artist)
+        if blit:
+            canvas.restore_region(background)
+            for artist in moving:
+                fig.draw_artist(artist)
+        else:
+            canvas.draw()
         rgba = np.asarray(canvas.buffer_rgba())
         images.append(Image.fromarray(rgba[..., :3].copy()).convert("P", palette=Image.Palette.ADAPTIVE))
         durations.append(step)
