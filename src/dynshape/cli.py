@@ -486,13 +486,11 @@ def _cmd_study(args: argparse.Namespace) -> int:
     with bar:
         result = run_arm_study(arm, config, on_stage=on_stage)
         on_stage("writing the report")
-        frames = None
-        if arm.m == 2:  # the animation draws the task plane
-            from dynshape.experiments.frames import swing_frames
+        from dynshape.experiments.frames import swing_frames
 
-            frames = swing_frames(arm, result.plans["shaped"], geometry=result.geometries["shaped"],
-                                  noise=config.noise(arm.n), trials=min(args.trials, ANIMATION_GHOSTS),
-                                  seed=args.seed, engine=args.engine)
+        frames = swing_frames(arm, result.plans["shaped"], geometry=result.geometries["shaped"],
+                              noise=config.noise(arm.n), trials=min(args.trials, ANIMATION_GHOSTS),
+                              seed=args.seed, engine=args.engine)
         write_arm_report(result, out, force=args.force, animation=frames)
         bar.advance_to(total)
     summary = result.summary()

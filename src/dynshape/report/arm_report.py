@@ -10,8 +10,8 @@ only with ``force=True`` and only if it holds an arm-study report, :func:`is_arm
 - ``loci.png``: the noisy trials at the ball — on the task plane for a planar task, on the bat's
   face plane for a 3-D task (where each trial's face crossed the ball's plane);
 - ``directions.png``: the angle of u_max and of the predicted noise direction to the path;
-- with ``animation``, ``swing.gif``: the shaped swing animated (planar tasks: the animation draws the
-  task plane).
+- with ``animation``, ``swing.gif``: the shaped swing animated (planar tasks in the task plane, 3-D
+  tasks as a 3-D view of the arm and a side view at the ball, :mod:`dynshape.report.animation`).
 """
 
 from __future__ import annotations
