@@ -3,7 +3,8 @@
 Two panels: the whole arm, and a close-up of the ball. Each shows the arm and its bat, the ball,
 the end-point path so far, u_max (blue) and the predicted noise direction (red) as axes through
 the task point, and the ghosts (noisy trials) faint, coloured green (hit) or red (miss) from the
-nominal hit on. The frames hold a moment at the nominal hit and at the end.
+nominal hit on. The frames hold a moment at the nominal hit and at the end. A 3-D swing (d = 3) is
+drawn by :mod:`dynshape.report.animation3d`: the whole arm in 3-D, the close-up as a side view.
 
 This module draws and computes nothing: :func:`~dynshape.experiments.frames.swing_frames` does.
 """
