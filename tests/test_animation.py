@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -62,6 +63,16 @@ def test_gif_plays_every_frame_and_holds_the_hit(frames, tmp_path):
     assert path.stat().st_size < 5e6
     with pytest.raises(ds.OutputError, match=r"\.gif"):
         save_animation(frames, tmp_path / "swing.avi")
+
+
+def test_the_gif_gets_the_umask_mode_and_leaves_no_temporary_file(frames, tmp_path):
+    old = os.umask(0o022)
+    try:
+        path = save_animation(frames, tmp_path / "swing.gif", fps=10, dpi=40)
+    finally:
+        os.umask(old)
+    assert path.stat().st_mode & 0o777 == 0o644  # not tempfile's 0600
+    assert [p.name for p in tmp_path.iterdir()] == ["swing.gif"]
 
 
 def test_a_frame_draws_the_scene(frames):

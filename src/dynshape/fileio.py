@@ -35,7 +35,7 @@ from typing import IO
 from dynshape.errors import OutputError
 
 __all__ = ["atomic_folder", "atomic_write", "check_output_file", "check_output_folder",
-           "check_writable_folder"]
+           "check_writable_folder", "replace_with"]
 
 _AT_FDCWD = -100
 _RENAME_NOREPLACE = 1
@@ -107,7 +107,6 @@ def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
         raise OutputError(f"cannot write '{target}': {exc.strerror}") from None
     try:
         try:
-            os.fchmod(fd, 0o666 & ~_umask())
             with os.fdopen(fd, "wb") as fh:
                 write(fh)
                 fh.flush()
@@ -116,12 +115,19 @@ def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
             if isinstance(exc, OutputError):
                 raise
             raise OutputError(f"cannot write '{target}': {exc.strerror or exc}") from None
-        check_output_file(target)  # it may have become something else while we wrote
-        os.replace(tmp, target)
+        replace_with(Path(tmp), target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return target
+
+
+def replace_with(tmp: Path, target: Path) -> None:
+    """Give the finished temporary file ``tmp`` the mode a plain ``open`` would under the umask,
+    check ``target`` again (it may have become something else meanwhile) and rename ``tmp`` over it."""
+    os.chmod(tmp, 0o666 & ~_umask())
+    check_output_file(target)
+    os.replace(tmp, target)
 
 
 def check_writable_folder(folder: Path) -> None:

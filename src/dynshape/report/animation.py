@@ -23,7 +23,7 @@ from matplotlib.patches import Circle
 
 from dynshape.errors import OutputError
 from dynshape.experiments.frames import SwingFrames
-from dynshape.fileio import check_output_file
+from dynshape.fileio import check_output_file, replace_with
 from dynshape.report import _swing_palette as palette
 
 __all__ = ["FORMATS", "animation_formats", "draw_frame", "frame_order", "save_animation"]
@@ -188,7 +188,7 @@ def save_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20, dp
             anim = animation.FuncAnimation(fig, update, frames=frame_order(frames, fps=fps), blit=False,
                                            cache_frame_data=False)
             anim.save(tmp, writer=writer, dpi=dpi)
-        os.replace(tmp, target)
+        replace_with(Path(tmp), target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
