@@ -25,7 +25,7 @@ from dynshape.dynamics.lane_math import FAST as _FAST
 from dynshape.dynamics.lane_math import LANES as _L
 from dynshape.dynamics.lane_math import sincos as _sincos
 
-__all__ = ["NC", "PITCH", "chain_fd", "chain_scratch", "chain_tip", "fd_core"]
+__all__ = ["NC", "PITCH", "chain_fd", "chain_scratch", "chain_tip", "fd_core", "fd_one"]
 
 #: Columns of a row: 0-8 R (world rotation of the joint frame, row-major), 9-11 o (joint origin),
 #: 12-14 z (world joint axis), 15-17 e (com - o), 18-26 I (world inertia about the com),
@@ -360,6 +360,22 @@ def chain_fd(chain, grav, q, qd, tau, qdd, nl, S, Mm):
         Wb = _row(W, i + 1)
         for ln in range(nl):
             qdd[i, ln] = Wb[_B * _P + ln]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def fd_one(chain, W, Mf, q, qd, tau, qdd):
+    """qdd (n,) [rad/s^2] of one state q, qd, tau (n,) on lane 0 of the flat scratch W
+    (:func:`chain_scratch` reshaped to 1-D) with Mf flat (n n LANES) scratch: one configuration at a
+    time, for the planner's compiled integrators (:mod:`dynshape.planning._chain_integrators`)."""
+    n = q.shape[0]
+    for i in range(n):
+        b = ((i + 1) * NC) * _P
+        W[b + _Q * _P] = q[i]
+        W[b + _QD * _P] = qd[i]
+        W[b + _B * _P] = tau[i]
+    fd_core(chain, W, Mf, 1, n)
+    for i in range(n):
+        qdd[i] = W[((i + 1) * NC + _B) * _P]
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)

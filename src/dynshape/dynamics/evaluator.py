@@ -27,7 +27,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from dynshape.dynamics import chain_eval as _ce
-from dynshape.dynamics.chain import chain_parameters
+from dynshape.dynamics.chain import ChainParameters, chain_parameters
 from dynshape.dynamics.planar import PlanarChain, planar_chain
 from dynshape.errors import ModelError
 from dynshape.model import Arm
@@ -64,6 +64,9 @@ class Dynamics:
         The robot.
     planar
         The arm's planar-chain closed forms, or ``None``.
+    chain
+        The arm's serial-chain parameters when the compiled general-chain kernel is in use, else
+        ``None``.
     compiled
         Whether a non-planar serial chain runs the compiled general-chain kernel (else Pinocchio).
     """
@@ -76,11 +79,13 @@ class Dynamics:
         self._axes = list(arm.task_axes)
         self.planar: PlanarChain | None = planar_chain(arm)
         self._table: Array | None = None
+        self.chain: ChainParameters | None = None
         if compiled and self.planar is None:
             try:
-                self._table = _ce.chain_table(chain_parameters(arm), self._axes)
+                self.chain = chain_parameters(arm)
+                self._table = _ce.chain_table(self.chain, self._axes)
             except ModelError:  # not a serial chain of revolute and prismatic joints: Pinocchio
-                self._table = None
+                self._table, self.chain = None, None
         self._gravity = arm.has_gravity
         self._e1, self._e2, self._e3 = np.empty(0), np.empty((0, 0)), np.empty((0, 0, 0))
         self._cols = self.n * self.n if self._gravity else self.n
@@ -89,6 +94,12 @@ class Dynamics:
     def compiled(self) -> bool:
         """Whether the compiled general-chain kernel is in use."""
         return self._table is not None
+
+    @property
+    def chain_table(self) -> Array | None:
+        """The general-chain kernel's table (:func:`~dynshape.dynamics.chain_eval.chain_table`), or
+        ``None`` when the arm does not run it (planar chains, Pinocchio fallback)."""
+        return self._table
 
     def _eval(self, q: Array, what: int) -> dict[str, Array]:
         """Run the general-chain kernel for the bits ``what`` on q (K, n); the outputs asked for."""

@@ -34,6 +34,7 @@ from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm
 from dynshape.nominal import DEFAULT_CONTROL_PERIOD, NominalTorque
 from dynshape.paper import BRAKE_DAMPING, STOP_SPEED
+from dynshape.planning import _chain_integrators as _chain
 from dynshape.planning import _integrators as _fast
 from dynshape.validation import as_array, as_positive
 
@@ -112,6 +113,8 @@ def braking_motion(
     t_max = as_positive("max_time", max_time)
     if dyn.planar is not None:
         ts, ys, hold = _brake_compiled(dyn, q0, qd0, c_b, limits, tol, dt, t_max)
+    elif dyn.chain_table is not None:
+        ts, ys, hold = _brake_chain(dyn, q0, qd0, c_b, limits, tol, dt, t_max)
     else:
         ts, ys, hold = _brake_radau(dyn, q0, qd0, c_b, limits, tol, dt, t_max)
     qs, qds = ys[:n].T.copy(), ys[n:].T.copy()
@@ -129,8 +132,7 @@ def _brake_compiled(
     """(grid (K,), states (2n, K), period averages (K - 1, n)) by compiled sub-stepped RK4."""
     chain = dyn.planar
     assert chain is not None
-    rate = float(np.max(np.linalg.eigvals(np.linalg.solve(dyn.mass_matrix(q0), np.diag(c_b))).real))
-    n_sub = max(1, int(np.ceil(dt * rate / _H_LAMBDA)))
+    n_sub = _sub_steps(dyn, q0, c_b, dt)
     periods = int(np.ceil(t_max / dt - 1e-9))
     ys = np.empty((periods + 1, 2 * dyn.n))
     hold = np.empty((periods, dyn.n))
@@ -140,6 +142,30 @@ def _brake_compiled(
         raise SimulationError(f"braking did not stop the arm within {t_max:g} s"
                               f"{_held(dyn, ys[-1, :dyn.n], limits)}")
     return dt * np.arange(rows), ys[:rows].T, hold[: rows - 1]
+
+
+def _brake_chain(
+    dyn: Dynamics, q0: Array, qd0: Array, c_b: Array, limits: Array, tol: float, dt: float,
+    t_max: float,
+) -> tuple[Array, Array, Array]:
+    """The same for a general serial chain (:mod:`dynshape.planning._chain_integrators`)."""
+    assert dyn.chain is not None and dyn.chain_table is not None
+    n_sub = _sub_steps(dyn, q0, c_b, dt)
+    periods = int(np.ceil(t_max / dt - 1e-9))
+    ys = np.empty((periods + 1, 2 * dyn.n))
+    hold = np.empty((periods, dyn.n))
+    rows = _chain.brake_rk4(*_chain.chain_arguments(dyn.chain, dyn.chain_table), dyn.arm.has_gravity,
+                            q0, qd0, c_b, limits, dt, n_sub, tol, periods, ys, hold)
+    if rows < 0:
+        raise SimulationError(f"braking did not stop the arm within {t_max:g} s"
+                              f"{_held(dyn, ys[-1, :dyn.n], limits)}")
+    return dt * np.arange(rows), ys[:rows].T, hold[: rows - 1]
+
+
+def _sub_steps(dyn: Dynamics, q0: Array, c_b: Array, dt: float) -> int:
+    """RK4 sub-steps per control period: h lambda_max <= :data:`_H_LAMBDA` at the start."""
+    rate = float(np.max(np.linalg.eigvals(np.linalg.solve(dyn.mass_matrix(q0), np.diag(c_b))).real))
+    return max(1, int(np.ceil(dt * rate / _H_LAMBDA)))
 
 
 def _brake_radau(

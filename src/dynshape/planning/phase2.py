@@ -28,13 +28,14 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import solve_ivp
+from scipy.integrate import RK45, solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 
 from dynshape.analysis import axis_angle
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
+from dynshape.planning import _chain_integrators as _chain
 from dynshape.planning import _integrators as _fast
 from dynshape.validation import as_array, as_count, as_nonnegative, as_positive, as_vector
 
@@ -179,8 +180,9 @@ def reference_path(
                                                    as_positive("step", step))
     else:
         tol = (1e-6 if arm.has_gravity else 1e-9) if rtol is None else as_positive("rtol", rtol)
-        dense, t_end, reason = _integrate_scipy(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max, tol,
-                                                as_positive("min_speed", min_speed))
+        run = _integrate_chain if dyn.chain_table is not None else _integrate_scipy
+        dense, t_end, reason = run(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max, tol,
+                                   as_positive("min_speed", min_speed))
     fine = np.linspace(0.0, t_end, 4000)
     y = dense(fine)
     pts = dyn.position(np.ascontiguousarray(y[:n].T))
@@ -262,6 +264,42 @@ def _integrate_compiled(
                               f"{_reason(arm, event)})")
     spline = CubicHermiteSpline(grid, ys[:rows], fs[:rows])
     return (lambda t: spline(t).T), float(t_end), _reason(arm, event)
+
+
+def _integrate_chain(
+    dyn: Dynamics, y0: Array, p_h: Array, u_t: Array, k_s: float, c_p: Array, r_max: float,
+    t_max: float, rtol: float, min_speed: float,
+) -> tuple[Dense, float, str]:
+    """Compiled Dormand-Prince 5(4) with RK45's step control and dense output (general chains)."""
+    arm, n = dyn.arm, dyn.n
+    assert dyn.chain is not None and dyn.chain_table is not None
+    args = _chain.chain_arguments(dyn.chain, dyn.chain_table)
+    big = np.finfo(float).max  # continuous joints: no event
+    lo = np.maximum(arm.lower_limits, -big)
+    hi = np.minimum(arm.upper_limits, big)
+    capacity = 4096
+    while True:
+        ts, hs = np.empty(capacity), np.empty(capacity)
+        yold, qs = np.empty((capacity, 2 * n)), np.empty((capacity, 2 * n, RK45.P.shape[1]))
+        steps, t_end, event, status = _chain.path_dp45(
+            *args, arm.has_gravity, y0[:n].copy(), p_h, u_t, k_s, c_p, arm.torque_limits, r_max, lo, hi,
+            min_speed, t_max, rtol, 1e-12, RK45.A, RK45.B, RK45.C, RK45.E, RK45.P, ts, hs, yold, qs,
+        )
+        if status != -2:
+            break
+        capacity *= 4
+    if status < 0:
+        raise InfeasibleError("phase 2's integrator failed (required step size is less than spacing "
+                              "between numbers)")
+    ts, hs, yold, qs = ts[:steps], hs[:steps], yold[:steps], qs[:steps]
+
+    def dense(t: Array) -> Array:
+        seg = np.clip(np.searchsorted(ts, t, side="right") - 1, 0, steps - 1)
+        x = (t - ts[seg]) / hs[seg]
+        powers = np.cumprod(np.repeat(x[:, None], qs.shape[2], axis=1), axis=1)
+        return (yold[seg] + hs[seg, None] * np.einsum("kij,kj->ki", qs[seg], powers)).T
+
+    return dense, float(t_end), _reason(arm, event)
 
 
 def _integrate_scipy(

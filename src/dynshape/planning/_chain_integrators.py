@@ -1,0 +1,357 @@
+"""Compiled integrators of the planner for general serial chains (:mod:`dynshape.dynamics.chain_eval`).
+
+The counterparts of :mod:`dynshape.planning._integrators` (planar chains) for every other serial
+chain of revolute and prismatic joints (the UR5, the Panda, ...), one configuration at a time:
+task point, Jacobian, g(q) and u_max from :func:`~dynshape.dynamics.chain_eval.chain_eval`, q'' from
+:func:`~dynshape.dynamics.chain_lanes.fd_one` (recursive Newton-Euler and composite rigid bodies).
+
+- :func:`path_dp45` — phase 2's eqs. (4)-(5) under gravity compensation, by Dormand-Prince 5(4)
+  with SciPy's ``RK45`` step control (its tableau passed in, its initial step, error norm and step
+  factors), so that it takes SciPy's steps to rounding; the dense output is RK45's quartic, and
+  the terminal events (distance, joint limits, stall) are located on it by bisection;
+- :func:`brake_rk4` — the saturated damper of the braking with gravity compensation, RK4 in
+  sub-steps short against the damper's fastest time constant (as the planar one), the period
+  integral of the brake torque carried as extra states.
+
+Inputs are trusted float64 arrays; the Python wrappers in the phase modules validate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from dynshape.dynamics.chain import ChainParameters
+from dynshape.dynamics.chain_eval import GRAVITY, KINEMATICS, U_MAX, chain_eval
+from dynshape.dynamics.chain_lanes import chain_scratch, fd_one
+from dynshape.dynamics.lane_math import LANES
+
+__all__ = ["brake_rk4", "chain_arguments", "path_dp45"]
+
+def chain_arguments(chain: ChainParameters, table: np.ndarray) -> tuple:
+    """(table, the chain tuple of :func:`~dynshape.dynamics.chain_lanes.fd_core`, its flat scratch W,
+    flat M scratch) that the kernels below take first."""
+    n = chain.mass.size
+    args = (chain.kind, chain.rotation, chain.translation, np.ascontiguousarray(chain.axis), chain.mass,
+            chain.com, chain.inertia)
+    W = chain_scratch(n, np.ascontiguousarray(chain.gravity, dtype=float))
+    return table, args, W.reshape(W.size), np.zeros(n * n * LANES)
+
+
+_OPT = {"cache": True, "nogil": True, "error_model": "numpy"}
+#: Outputs of :func:`chain_eval` the phase-2 derivative needs.
+_PATH_WHAT = KINEMATICS | GRAVITY | U_MAX
+
+
+@njit(**_OPT)
+def _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, y, dy, Q1, P, J, g, G, E3, U, ratio,
+              f, tau):
+    """Phase 2's derivative dy (2n,) at y = (q, q'): ``tau = clip(g - C_p q' + J^T f)``, q'' = FD(tau)."""
+    n = c_p.shape[0]
+    m = p_h.shape[0]
+    for i in range(n):
+        Q1[0, i] = y[i]
+    chain_eval(T, Q1, _PATH_WHAT, P, J, E3, g, G, E3, U, ratio)
+    off = 0.0
+    for a in range(m):
+        off += (p_h[a] - P[0, a]) ** 2
+    x = 0.0
+    if math.sqrt(off) > 1e-9:
+        for a in range(m):
+            x += U[0, a] * (p_h[a] - P[0, a])
+    else:
+        for a in range(m):
+            x += U[0, a] * u_t[a]
+    fs = -k_s if x >= 0.0 else k_s
+    for a in range(m):
+        f[a] = fs * U[0, a]
+    for i in range(n):
+        jf = 0.0
+        for a in range(m):
+            jf += J[0, a, i] * f[a]
+        t = -c_p[i] * y[n + i] + jf
+        if grav:
+            t += g[0, i]
+        tau[i] = min(max(t, -limits[i]), limits[i])
+    fd_one(chain, W, Mf, y[:n], y[n:], tau, dy[n:])
+    for i in range(n):
+        dy[i] = y[n + i]
+
+
+@njit(**_OPT)
+def _events(T, p_h, r_max, lo, hi, min_speed, y, Q1, P, J, E1, E2, E3, out):
+    """Event values: distance beyond r_max, (hi_j - q_j, q_j - lo_j) per joint, task speed - min_speed."""
+    n = lo.shape[0]
+    m = p_h.shape[0]
+    for i in range(n):
+        Q1[0, i] = y[i]
+    chain_eval(T, Q1, KINEMATICS, P, J, E3, E2, E3, E3, E2, E1)
+    d = 0.0
+    s = 0.0
+    for a in range(m):
+        d += (P[0, a] - p_h[a]) ** 2
+        v = 0.0
+        for i in range(n):
+            v += J[0, a, i] * y[n + i]
+        s += v * v
+    out[0] = math.sqrt(d) - r_max
+    for j in range(n):
+        out[1 + 2 * j] = hi[j] - y[j]
+        out[2 + 2 * j] = y[j] - lo[j]
+    out[1 + 2 * n] = math.sqrt(s) - min_speed
+
+
+@njit(**_OPT)
+def _dense(y_old, Qk, h, x, out):
+    """RK45's dense output at fraction x of a step of length h: y_old + h Q (x, x^2, x^3, x^4)."""
+    for i in range(y_old.shape[0]):
+        pw = x
+        s = 0.0
+        for j in range(Qk.shape[1]):
+            s += Qk[i, j] * pw
+            pw *= x
+        out[i] = y_old[i] + h * s
+
+
+@njit(**_OPT)
+def _rms(x, scale):
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += (x[i] / scale[i]) ** 2
+    return math.sqrt(s / x.shape[0])
+
+
+@njit(**_OPT)
+def path_dp45(T, chain, W, Mf, grav, q0, p_h, u_t, k_s, c_p, limits, r_max, lo, hi, min_speed,
+              t_max, rtol, atol, A, B, C, E, Pd, ts, hs, Yold, Qs):
+    """Integrate phase 2 from rest at q0 (n,) [rad] until an event or t_max [s].
+
+    ``A, B, C, E, Pd`` are SciPy's RK45 tableau (``RK45.A`` ...). Fills the steps' start times ts,
+    lengths hs, start states Yold (steps, 2n) and dense-output matrices Qs (steps, 2n, 4); the
+    capacity is ``hs.size`` steps. Returns (steps, end time [s], event index or -1 for time,
+    status: 0 done, -1 step too small, -2 out of capacity). The stall event (last) counts only
+    when the speed falls; the others count on any sign change.
+    """
+    n = q0.shape[0]
+    ns = 2 * n
+    m = p_h.shape[0]
+    stages = B.shape[0]
+    Q1 = np.empty((1, n))
+    P = np.empty((1, m))
+    J = np.empty((1, m, n))
+    g = np.empty((1, n))
+    G = np.empty((1, n, n))
+    U = np.empty((1, m))
+    ratio = np.empty(1)
+    E1 = np.empty(0)
+    E2 = np.empty((0, 0))
+    E3 = np.empty((0, 0, 0))
+    f = np.empty(m)
+    tau = np.empty(n)
+    K = np.empty((stages + 1, ns))
+    y = np.zeros(ns)
+    y_new = np.empty(ns)
+    tmp = np.empty(ns)
+    scale = np.empty(ns)
+    nev = 2 + 2 * n
+    ev0 = np.empty(nev)
+    ev1 = np.empty(nev)
+    evm = np.empty(nev)
+    for i in range(n):
+        y[i] = q0[i]
+    fy = np.empty(ns)
+    _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, y, fy, Q1, P, J, g, G, E3, U, ratio,
+              f, tau)
+    # SciPy's select_initial_step (error estimator order 4)
+    for i in range(ns):
+        scale[i] = atol + abs(y[i]) * rtol
+    d0 = _rms(y, scale)
+    d1 = _rms(fy, scale)
+    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    h0 = min(h0, t_max)
+    for i in range(ns):
+        tmp[i] = y[i] + h0 * fy[i]
+    _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, tmp, K[0], Q1, P, J, g, G, E3, U,
+              ratio, f, tau)
+    for i in range(ns):
+        K[0, i] -= fy[i]
+    d2 = _rms(K[0], scale) / h0
+    h1 = max(1e-6, h0 * 1e-3) if d1 <= 1e-15 and d2 <= 1e-15 else (0.01 / max(d1, d2)) ** 0.2
+    h_abs = min(100.0 * h0, h1, t_max)
+    _events(T, p_h, r_max, lo, hi, min_speed, y, Q1, P, J, E1, E2, E3, ev0)
+    t = 0.0
+    for k in range(hs.size):
+        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+        h_abs = max(h_abs, min_step)
+        rejected = False
+        while True:
+            if h_abs < min_step:
+                return k, t, -1, -1
+            t_new = min(t + h_abs, t_max)
+            h = t_new - t
+            h_abs = abs(h)
+            for i in range(ns):
+                K[0, i] = fy[i]
+            for s in range(1, stages):
+                for i in range(ns):
+                    acc = 0.0
+                    for r in range(s):
+                        acc += K[r, i] * A[s, r]
+                    tmp[i] = y[i] + acc * h
+                _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, tmp, K[s], Q1, P, J, g,
+                          G, E3, U, ratio, f, tau)
+            for i in range(ns):
+                acc = 0.0
+                for r in range(stages):
+                    acc += K[r, i] * B[r]
+                y_new[i] = y[i] + h * acc
+            _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, y_new, K[stages], Q1, P, J,
+                      g, G, E3, U, ratio, f, tau)
+            for i in range(ns):
+                scale[i] = atol + max(abs(y[i]), abs(y_new[i])) * rtol
+                acc = 0.0
+                for r in range(stages + 1):
+                    acc += K[r, i] * E[r]
+                tmp[i] = acc * h
+            err = _rms(tmp, scale)
+            if err < 1.0:
+                factor = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
+                if rejected:
+                    factor = min(1.0, factor)
+                h_abs *= factor
+                break
+            h_abs *= max(0.2, 0.9 * err ** -0.2)
+            rejected = True
+        ts[k] = t
+        hs[k] = h
+        for i in range(ns):
+            Yold[k, i] = y[i]
+            for j in range(Pd.shape[1]):
+                acc = 0.0
+                for r in range(stages + 1):
+                    acc += K[r, i] * Pd[r, j]
+                Qs[k, i, j] = acc
+        _events(T, p_h, r_max, lo, hi, min_speed, y_new, Q1, P, J, E1, E2, E3, ev1)
+        first = -1
+        s_first = 2.0
+        for e in range(nev):
+            a, b = ev0[e], ev1[e]
+            down = a >= 0.0 and b <= 0.0
+            if down or (e < nev - 1 and a <= 0.0 and b >= 0.0):
+                s_lo, s_hi = 0.0, 1.0  # bisection on the dense output for the crossing
+                for _ in range(60):
+                    mid = 0.5 * (s_lo + s_hi)
+                    _dense(Yold[k], Qs[k], h, mid, tmp)
+                    _events(T, p_h, r_max, lo, hi, min_speed, tmp, Q1, P, J, E1, E2, E3, evm)
+                    if (evm[e] <= 0.0) == (a <= 0.0) and evm[e] != 0.0:
+                        s_lo = mid
+                    else:
+                        s_hi = mid
+                if s_hi < s_first:
+                    s_first, first = s_hi, e
+        if first >= 0:
+            return k + 1, t + s_first * h, first, 0
+        t = t_new
+        for i in range(ns):
+            y[i] = y_new[i]
+            fy[i] = K[stages, i]
+        for e in range(nev):
+            ev0[e] = ev1[e]
+        if t >= t_max:
+            return k + 1, t, -1, 0
+    return hs.size, t, -1, -2
+
+
+@njit(**_OPT)
+def _brake_rhs(T, chain, W, Mf, comp, c_b, limits, y, dy, Q1, g, G, E1, E2, E3, tau):
+    """Derivative of (q, qd, integral of the brake torque ``clip(g(q) - C_b qd)``)."""
+    n = c_b.shape[0]
+    if comp:
+        for i in range(n):
+            Q1[0, i] = y[i]
+        chain_eval(T, Q1, GRAVITY, E2, E3, E3, g, G, E3, E2, E1)
+    for i in range(n):
+        t = -c_b[i] * y[n + i]
+        if comp:
+            t = g[0, i] + t
+        tau[i] = min(max(t, -limits[i]), limits[i])
+    fd_one(chain, W, Mf, y[:n], y[n:2 * n], tau, dy[n:2 * n])
+    for i in range(n):
+        dy[i] = y[n + i]
+        dy[2 * n + i] = tau[i]
+
+
+@njit(**_OPT)
+def _task_speed(T, y, Q1, P, J, E1, E2, E3):
+    n = Q1.shape[1]
+    for i in range(n):
+        Q1[0, i] = y[i]
+    chain_eval(T, Q1, KINEMATICS, P, J, E3, E2, E3, E3, E2, E1)
+    s = 0.0
+    for a in range(J.shape[1]):
+        v = 0.0
+        for i in range(n):
+            v += J[0, a, i] * y[n + i]
+        s += v * v
+    return math.sqrt(s)
+
+
+@njit(**_OPT)
+def brake_rk4(T, chain, W, Mf, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_periods, Y, hold):
+    """Brake from (q0, qd0) until the task speed at a grid sample is below speed_tol [m/s].
+
+    As :func:`dynshape.planning._integrators.brake_rk4`: Y (max_periods + 1, 2n) the grid states,
+    hold (max_periods, n) the period averages of the brake torque, RK4 with n_sub sub-steps per
+    period dt [s]; returns the number of grid samples, or -1 if still moving after max_periods.
+    """
+    n = q0.shape[0]
+    m = int(T[n, 7])
+    ns = 3 * n
+    Q1 = np.empty((1, n))
+    P = np.empty((1, m))
+    J = np.empty((1, m, n))
+    g = np.empty((1, n))
+    G = np.empty((1, n, n))
+    E1 = np.empty(0)
+    E2 = np.empty((0, 0))
+    E3 = np.empty((0, 0, 0))
+    tau = np.empty(n)
+    y = np.empty(ns)
+    k1 = np.empty(ns)
+    k2 = np.empty(ns)
+    k3 = np.empty(ns)
+    k4 = np.empty(ns)
+    tmp = np.empty(ns)
+    h = dt / n_sub
+    for i in range(n):
+        Y[0, i] = q0[i]
+        Y[0, n + i] = qd0[i]
+    if _task_speed(T, Y[0], Q1, P, J, E1, E2, E3) < speed_tol:
+        return 1
+    for k in range(max_periods):
+        for i in range(2 * n):
+            y[i] = Y[k, i]
+        for i in range(n):
+            y[2 * n + i] = 0.0
+        for _ in range(n_sub):
+            _brake_rhs(T, chain, W, Mf, comp, c_b, limits, y, k1, Q1, g, G, E1, E2, E3, tau)
+            for i in range(ns):
+                tmp[i] = y[i] + 0.5 * h * k1[i]
+            _brake_rhs(T, chain, W, Mf, comp, c_b, limits, tmp, k2, Q1, g, G, E1, E2, E3, tau)
+            for i in range(ns):
+                tmp[i] = y[i] + 0.5 * h * k2[i]
+            _brake_rhs(T, chain, W, Mf, comp, c_b, limits, tmp, k3, Q1, g, G, E1, E2, E3, tau)
+            for i in range(ns):
+                tmp[i] = y[i] + h * k3[i]
+            _brake_rhs(T, chain, W, Mf, comp, c_b, limits, tmp, k4, Q1, g, G, E1, E2, E3, tau)
+            for i in range(ns):
+                y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        for i in range(2 * n):
+            Y[k + 1, i] = y[i]
+        for i in range(n):
+            hold[k, i] = y[2 * n + i] / dt
+        if _task_speed(T, Y[k + 1], Q1, P, J, E1, E2, E3) < speed_tol:
+            return k + 2
+    return -1
