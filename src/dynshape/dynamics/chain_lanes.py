@@ -25,7 +25,7 @@ from dynshape.dynamics.lane_math import FAST as _FAST
 from dynshape.dynamics.lane_math import LANES as _L
 from dynshape.dynamics.lane_math import sincos as _sincos
 
-__all__ = ["NC", "PITCH", "chain_fd", "chain_scratch", "chain_tip", "fd_core", "fd_one"]
+__all__ = ["NC", "PITCH", "chain_fd", "chain_id", "chain_scratch", "chain_tip", "fd_core", "fd_one"]
 
 #: Columns of a row: 0-8 R (world rotation of the joint frame, row-major), 9-11 o (joint origin),
 #: 12-14 z (world joint axis), 15-17 e (com - o), 18-26 I (world inertia about the com),
@@ -360,6 +360,39 @@ def chain_fd(chain, grav, q, qd, tau, qdd, nl, S, Mm):
         Wb = _row(W, i + 1)
         for ln in range(nl):
             qdd[i, ln] = Wb[_B * _P + ln]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def chain_id(chain, S, Mm, q, qd, qdd, tau):
+    """Inverse dynamics tau (K, n) [N m] = M(q) qdd + h(q, qd) (gravity included) at K states q, qd,
+    qdd (K, n), LANES states at a time; S from :func:`chain_scratch`, Mm (n, n, LANES) scratch."""
+    K, n = q.shape
+    W = S.reshape(S.size)
+    M = Mm.reshape(Mm.size)
+    kind, Rp, pp, axis, mass, com, Ic = chain
+    for b0 in range(0, K, _L):
+        nl = min(_L, K - b0)
+        for i in range(n):
+            Wb = _row(W, i + 1)
+            for ln in range(nl):
+                Wb[_Q * _P + ln] = q[b0 + ln, i]
+                Wb[_QD * _P + ln] = qd[b0 + ln, i]
+                Wb[_B * _P + ln] = 0.0
+        for i in range(n):
+            _forward(W, nl, i, kind, Rp, pp, axis, mass, com, Ic)
+        for i in range(n - 1, -1, -1):
+            _backward(W, nl, i, 1.0 if kind[i] == 0 else 0.0, mass[i], i == n - 1)
+        for j in range(n):
+            for i in range(j + 1):
+                _mass_entry(W, M, nl, n, i, j, 1.0 if kind[i] == 0 else 0.0)
+        for i in range(n):
+            Wb = _row(W, i + 1)  # column 64 holds -h
+            for ln in range(nl):
+                t = -Wb[_B * _P + ln]
+                for j in range(n):
+                    at = (i * n + j) if i <= j else (j * n + i)
+                    t += M[at * _L + ln] * qdd[b0 + ln, j]
+                tau[b0 + ln, i] = t
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)

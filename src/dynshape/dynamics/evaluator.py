@@ -27,7 +27,9 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from dynshape.dynamics import chain_eval as _ce
+from dynshape.dynamics import chain_lanes as _cl
 from dynshape.dynamics.chain import ChainParameters, chain_parameters
+from dynshape.dynamics.lane_math import LANES
 from dynshape.dynamics.planar import PlanarChain, planar_chain
 from dynshape.errors import ModelError
 from dynshape.model import Arm
@@ -87,6 +89,7 @@ class Dynamics:
             except ModelError:  # not a serial chain of revolute and prismatic joints: Pinocchio
                 self._table, self.chain = None, None
         self._gravity = arm.has_gravity
+        self._lanes: tuple | None = None  # the compiled inverse dynamics' arguments and scratch
         self._e1, self._e2, self._e3 = np.empty(0), np.empty((0, 0)), np.empty((0, 0, 0))
         self._cols = self.n * self.n if self._gravity else self.n
 
@@ -176,11 +179,28 @@ class Dynamics:
         if q.ndim == 2:
             if self.planar is not None:
                 return self.planar.inverse_dynamics(q, qd, qdd)
+            if self.chain is not None:
+                return self._inverse_dynamics_compiled(q, qd, qdd)
             out = np.empty_like(q)
             for i in range(q.shape[0]):
                 out[i] = pin.rnea(self._model, self._data, q[i], qd[i], qdd[i])
             return out
         return np.array(pin.rnea(self._model, self._data, q, qd, qdd), dtype=float)
+
+    def _inverse_dynamics_compiled(self, q: Array, qd: Array, qdd: Array) -> Array:
+        """Batched inverse dynamics (K, n) by the compiled chain kernel (recursive Newton-Euler)."""
+        c = self.chain
+        assert c is not None
+        if self._lanes is None:
+            self._lanes = ((c.kind, c.rotation, c.translation, np.ascontiguousarray(c.axis), c.mass,
+                            c.com, c.inertia),
+                           _cl.chain_scratch(self.n, np.ascontiguousarray(c.gravity, dtype=float)),
+                           np.zeros((self.n, self.n, LANES)))
+        args, S, Mm = self._lanes
+        out = np.empty((q.shape[0], self.n))
+        _cl.chain_id(args, S, Mm, np.ascontiguousarray(q, dtype=float),
+                     np.ascontiguousarray(qd, dtype=float), np.ascontiguousarray(qdd, dtype=float), out)
+        return out
 
     def forward_dynamics(self, q: Array, qd: Array, tau: Array) -> Array:
         """q'' (n,) or (K, n) [rad/s^2]."""
