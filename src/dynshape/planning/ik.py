@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InvalidInputError, ModelError
 from dynshape.model import Arm
+from dynshape.planning import _ik_kernel as _kernel
 from dynshape.validation import as_vector
 
 __all__ = [
@@ -270,12 +271,20 @@ def _bounded_newton(
 
     ``q`` (K, n), trusted; ``fixed`` (n,) joints that never move. The damping is the squared
     error plus a tiny bias (Levenberg-Marquardt for IK), so the steps are Newton's near the target.
+    General serial chains run the compiled row-by-row form (:mod:`dynshape.planning._ik_kernel`).
     """
+    movable = np.ones(q.shape[1], dtype=bool) if fixed is None else ~fixed
+    if dyn.chain_table is not None:  # general serial chains: compiled, row by row
+        res, ok = np.empty(q.shape), np.empty(q.shape[0], dtype=bool)
+        _kernel.bounded_newton(dyn.chain_table, np.ascontiguousarray(q, dtype=float), target,
+                               np.ascontiguousarray(lower, dtype=float),
+                               np.ascontiguousarray(upper, dtype=float), float(tol), int(max_iterations),
+                               movable, _MAX_STEP, res, ok)
+        return res, ok
     out = np.clip(np.array(q, dtype=float), lower, upper)
     k, n = out.shape
     m = target.shape[0]
     done = np.zeros(k, dtype=bool)
-    movable = np.ones(n, dtype=bool) if fixed is None else ~fixed
     eye = np.eye(m)
     for _ in range(max_iterations + 1):
         act = np.flatnonzero(~done)
