@@ -395,7 +395,7 @@ def chain_id(chain, S, Mm, q, qd, qdd, tau):
                 tau[b0 + ln, i] = t
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
 def fd_one(chain, W, Mf, q, qd, tau, qdd):
     """qdd (n,) [rad/s^2] of one state q, qd, tau (n,) on lane 0 of the flat scratch W
     (:func:`chain_scratch` reshaped to 1-D) with Mf flat (n n LANES) scratch: one configuration at a
@@ -406,7 +406,7 @@ def fd_one(chain, W, Mf, q, qd, tau, qdd):
         W[b + _Q * _P] = q[i]
         W[b + _QD * _P] = qd[i]
         W[b + _B * _P] = tau[i]
-    fd_core(chain, W, Mf, 1, n)
+    fd_core(chain, W, Mf, np.int64(1), n)  # not a literal 1: fd_core's one specialisation
     for i in range(n):
         qdd[i] = W[((i + 1) * NC + _B) * _P]
 

@@ -41,11 +41,16 @@ def chain_arguments(chain: ChainParameters, table: np.ndarray) -> tuple:
 
 
 _OPT = {"cache": True, "nogil": True, "error_model": "numpy"}
+#: The helpers are inlined into the three kernels in Numba's IR: each compiled level that links
+#: chain_eval re-optimises it whole, so a helper level of its own would cost seconds of cold compile.
+_INL = {**_OPT, "inline": "always"}
 #: Outputs of :func:`chain_eval` the phase-2 derivative needs.
 _PATH_WHAT = KINEMATICS | GRAVITY | U_MAX
+# chain_eval's bits are passed as np.int64(...): a bare constant would be typed as a literal and
+# compile chain_eval once more per value (seconds each) instead of reusing its one specialisation
 
 
-@njit(**_OPT)
+@njit(**_INL)
 def _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, y, dy, Q1, P, J, g, G, E3, U, ratio,
               f, tau):
     """Phase 2's derivative dy (2n,) at y = (q, q'): ``tau = clip(g - C_p q' + J^T f)``, q'' = FD(tau)."""
@@ -53,7 +58,7 @@ def _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, y, dy, Q1, P, J
     m = p_h.shape[0]
     for i in range(n):
         Q1[0, i] = y[i]
-    chain_eval(T, Q1, _PATH_WHAT, P, J, E3, g, G, E3, U, ratio)
+    chain_eval(T, Q1, np.int64(_PATH_WHAT), P, J, E3, g, G, E3, U, ratio)
     off = 0.0
     for a in range(m):
         off += (p_h[a] - P[0, a]) ** 2
@@ -80,14 +85,12 @@ def _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, y, dy, Q1, P, J
         dy[i] = y[n + i]
 
 
-@njit(**_OPT)
-def _events(T, p_h, r_max, lo, hi, min_speed, y, Q1, P, J, E1, E2, E3, out):
-    """Event values: distance beyond r_max, (hi_j - q_j, q_j - lo_j) per joint, task speed - min_speed."""
+@njit(**_INL)
+def _event_values(p_h, r_max, lo, hi, min_speed, y, P, J, out):
+    """Event values at y = (q, q') with P, J its task point and Jacobian: distance beyond r_max,
+    (hi_j - q_j, q_j - lo_j) per joint, task speed - min_speed."""
     n = lo.shape[0]
     m = p_h.shape[0]
-    for i in range(n):
-        Q1[0, i] = y[i]
-    chain_eval(T, Q1, KINEMATICS, P, J, E3, E2, E3, E3, E2, E1)
     d = 0.0
     s = 0.0
     for a in range(m):
@@ -103,7 +106,7 @@ def _events(T, p_h, r_max, lo, hi, min_speed, y, Q1, P, J, E1, E2, E3, out):
     out[1 + 2 * n] = math.sqrt(s) - min_speed
 
 
-@njit(**_OPT)
+@njit(**_INL)
 def _dense(y_old, Qk, h, x, out):
     """RK45's dense output at fraction x of a step of length h: y_old + h Q (x, x^2, x^3, x^4)."""
     for i in range(y_old.shape[0]):
@@ -115,7 +118,7 @@ def _dense(y_old, Qk, h, x, out):
         out[i] = y_old[i] + h * s
 
 
-@njit(**_OPT)
+@njit(**_INL)
 def _rms(x, scale):
     s = 0.0
     for i in range(x.shape[0]):
@@ -162,25 +165,27 @@ def path_dp45(T, chain, W, Mf, grav, q0, p_h, u_t, k_s, c_p, limits, r_max, lo, 
     for i in range(n):
         y[i] = q0[i]
     fy = np.empty(ns)
-    _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, y, fy, Q1, P, J, g, G, E3, U, ratio,
-              f, tau)
-    # SciPy's select_initial_step (error estimator order 4)
+    h0 = 0.0
+    d1 = 0.0
+    for probe in range(2):  # f(y0), then SciPy's select_initial_step (error estimator order 4)
+        for i in range(ns):
+            tmp[i] = y[i] + h0 * fy[i] if probe else y[i]
+        _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, tmp, K[probe], Q1, P, J, g, G,
+                  E3, U, ratio, f, tau)
+        if probe == 0:
+            _event_values(p_h, r_max, lo, hi, min_speed, y, P, J, ev0)
+            for i in range(ns):
+                fy[i] = K[0, i]
+                scale[i] = atol + abs(y[i]) * rtol
+            d0 = _rms(y, scale)
+            d1 = _rms(fy, scale)
+            h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+            h0 = min(h0, t_max)
     for i in range(ns):
-        scale[i] = atol + abs(y[i]) * rtol
-    d0 = _rms(y, scale)
-    d1 = _rms(fy, scale)
-    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
-    h0 = min(h0, t_max)
-    for i in range(ns):
-        tmp[i] = y[i] + h0 * fy[i]
-    _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, tmp, K[0], Q1, P, J, g, G, E3, U,
-              ratio, f, tau)
-    for i in range(ns):
-        K[0, i] -= fy[i]
-    d2 = _rms(K[0], scale) / h0
+        K[1, i] -= fy[i]
+    d2 = _rms(K[1], scale) / h0
     h1 = max(1e-6, h0 * 1e-3) if d1 <= 1e-15 and d2 <= 1e-15 else (0.01 / max(d1, d2)) ** 0.2
     h_abs = min(100.0 * h0, h1, t_max)
-    _events(T, p_h, r_max, lo, hi, min_speed, y, Q1, P, J, E1, E2, E3, ev0)
     t = 0.0
     for k in range(hs.size):
         min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
@@ -194,22 +199,21 @@ def path_dp45(T, chain, W, Mf, grav, q0, p_h, u_t, k_s, c_p, limits, r_max, lo, 
             h_abs = abs(h)
             for i in range(ns):
                 K[0, i] = fy[i]
-            for s in range(1, stages):
+            for s in range(1, stages + 1):  # the stages, then f(y_new) into K[stages]
                 for i in range(ns):
                     acc = 0.0
-                    for r in range(s):
-                        acc += K[r, i] * A[s, r]
-                    tmp[i] = y[i] + acc * h
+                    if s < stages:
+                        for r in range(s):
+                            acc += K[r, i] * A[s, r]
+                        tmp[i] = y[i] + acc * h
+                    else:
+                        for r in range(stages):
+                            acc += K[r, i] * B[r]
+                        tmp[i] = y[i] + h * acc
                 _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, tmp, K[s], Q1, P, J, g,
                           G, E3, U, ratio, f, tau)
             for i in range(ns):
-                acc = 0.0
-                for r in range(stages):
-                    acc += K[r, i] * B[r]
-                y_new[i] = y[i] + h * acc
-            _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, y_new, K[stages], Q1, P, J,
-                      g, G, E3, U, ratio, f, tau)
-            for i in range(ns):
+                y_new[i] = tmp[i]
                 scale[i] = atol + max(abs(y[i]), abs(y_new[i])) * rtol
                 acc = 0.0
                 for r in range(stages + 1):
@@ -224,6 +228,7 @@ def path_dp45(T, chain, W, Mf, grav, q0, p_h, u_t, k_s, c_p, limits, r_max, lo, 
                 break
             h_abs *= max(0.2, 0.9 * err ** -0.2)
             rejected = True
+        _event_values(p_h, r_max, lo, hi, min_speed, y_new, P, J, ev1)  # P, J are at y_new
         ts[k] = t
         hs[k] = h
         for i in range(ns):
@@ -233,7 +238,6 @@ def path_dp45(T, chain, W, Mf, grav, q0, p_h, u_t, k_s, c_p, limits, r_max, lo, 
                 for r in range(stages + 1):
                     acc += K[r, i] * Pd[r, j]
                 Qs[k, i, j] = acc
-        _events(T, p_h, r_max, lo, hi, min_speed, y_new, Q1, P, J, E1, E2, E3, ev1)
         first = -1
         s_first = 2.0
         for e in range(nev):
@@ -244,7 +248,8 @@ def path_dp45(T, chain, W, Mf, grav, q0, p_h, u_t, k_s, c_p, limits, r_max, lo, 
                 for _ in range(60):
                     mid = 0.5 * (s_lo + s_hi)
                     _dense(Yold[k], Qs[k], h, mid, tmp)
-                    _events(T, p_h, r_max, lo, hi, min_speed, tmp, Q1, P, J, E1, E2, E3, evm)
+                    _task(T, tmp, Q1, P, J, E1, E2, E3)
+                    _event_values(p_h, r_max, lo, hi, min_speed, tmp, P, J, evm)
                     if (evm[e] <= 0.0) == (a <= 0.0) and evm[e] != 0.0:
                         s_lo = mid
                     else:
@@ -264,14 +269,14 @@ def path_dp45(T, chain, W, Mf, grav, q0, p_h, u_t, k_s, c_p, limits, r_max, lo, 
     return hs.size, t, -1, -2
 
 
-@njit(**_OPT)
+@njit(**_INL)
 def _brake_rhs(T, chain, W, Mf, comp, c_b, limits, y, dy, Q1, g, G, E1, E2, E3, tau):
     """Derivative of (q, qd, integral of the brake torque ``clip(g(q) - C_b qd)``)."""
     n = c_b.shape[0]
     if comp:
         for i in range(n):
             Q1[0, i] = y[i]
-        chain_eval(T, Q1, GRAVITY, E2, E3, E3, g, G, E3, E2, E1)
+        chain_eval(T, Q1, np.int64(GRAVITY), E2, E3, E3, g, G, E3, E2, E1)
     for i in range(n):
         t = -c_b[i] * y[n + i]
         if comp:
@@ -283,12 +288,19 @@ def _brake_rhs(T, chain, W, Mf, comp, c_b, limits, y, dy, Q1, g, G, E1, E2, E3, 
         dy[2 * n + i] = tau[i]
 
 
-@njit(**_OPT)
-def _task_speed(T, y, Q1, P, J, E1, E2, E3):
-    n = Q1.shape[1]
-    for i in range(n):
+@njit(**_INL)
+def _task(T, y, Q1, P, J, E1, E2, E3):
+    """Task point P (1, m) and Jacobian J (1, m, n) at q = y[:n]."""
+    for i in range(Q1.shape[1]):
         Q1[0, i] = y[i]
-    chain_eval(T, Q1, KINEMATICS, P, J, E3, E2, E3, E3, E2, E1)
+    chain_eval(T, Q1, np.int64(KINEMATICS), P, J, E3, E2, E3, E3, E2, E1)
+
+
+@njit(**_INL)
+def _task_speed(T, y, Q1, P, J, E1, E2, E3):
+    """|J(q) q'| [m/s] at y = (q, q', ...)."""
+    n = Q1.shape[1]
+    _task(T, y, Q1, P, J, E1, E2, E3)
     s = 0.0
     for a in range(J.shape[1]):
         v = 0.0
@@ -319,39 +331,31 @@ def brake_rk4(T, chain, W, Mf, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol,
     E3 = np.empty((0, 0, 0))
     tau = np.empty(n)
     y = np.empty(ns)
-    k1 = np.empty(ns)
-    k2 = np.empty(ns)
-    k3 = np.empty(ns)
-    k4 = np.empty(ns)
+    Ks = np.empty((4, ns))
     tmp = np.empty(ns)
     h = dt / n_sub
+    half = (0.0, 0.5, 0.5, 1.0)
     for i in range(n):
         Y[0, i] = q0[i]
         Y[0, n + i] = qd0[i]
-    if _task_speed(T, Y[0], Q1, P, J, E1, E2, E3) < speed_tol:
-        return 1
-    for k in range(max_periods):
+    for k in range(max_periods + 1):  # one call site per kernel: a short compile
+        if _task_speed(T, Y[k], Q1, P, J, E1, E2, E3) < speed_tol:
+            return k + 1
+        if k == max_periods:
+            break
         for i in range(2 * n):
             y[i] = Y[k, i]
         for i in range(n):
             y[2 * n + i] = 0.0
         for _ in range(n_sub):
-            _brake_rhs(T, chain, W, Mf, comp, c_b, limits, y, k1, Q1, g, G, E1, E2, E3, tau)
+            for st in range(4):
+                for i in range(ns):
+                    tmp[i] = y[i] + half[st] * h * Ks[st - 1, i] if st else y[i]
+                _brake_rhs(T, chain, W, Mf, comp, c_b, limits, tmp, Ks[st], Q1, g, G, E1, E2, E3, tau)
             for i in range(ns):
-                tmp[i] = y[i] + 0.5 * h * k1[i]
-            _brake_rhs(T, chain, W, Mf, comp, c_b, limits, tmp, k2, Q1, g, G, E1, E2, E3, tau)
-            for i in range(ns):
-                tmp[i] = y[i] + 0.5 * h * k2[i]
-            _brake_rhs(T, chain, W, Mf, comp, c_b, limits, tmp, k3, Q1, g, G, E1, E2, E3, tau)
-            for i in range(ns):
-                tmp[i] = y[i] + h * k3[i]
-            _brake_rhs(T, chain, W, Mf, comp, c_b, limits, tmp, k4, Q1, g, G, E1, E2, E3, tau)
-            for i in range(ns):
-                y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                y[i] += h / 6.0 * (Ks[0, i] + 2.0 * Ks[1, i] + 2.0 * Ks[2, i] + Ks[3, i])
         for i in range(2 * n):
             Y[k + 1, i] = y[i]
         for i in range(n):
             hold[k, i] = y[2 * n + i] / dt
-        if _task_speed(T, Y[k + 1], Q1, P, J, E1, E2, E3) < speed_tol:
-            return k + 2
     return -1

@@ -19,7 +19,7 @@ from dynshape.dynamics.chain_eval import KINEMATICS, chain_eval
 __all__ = ["bounded_newton"]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _spd_solve(A, b, x):
     """x = A^-1 b for SPD A (m, m) (overwritten by its Cholesky factor)."""
     m = A.shape[0]
@@ -68,7 +68,8 @@ def bounded_newton(T, q, target, lower, upper, tol, max_iterations, movable, max
             Q1[0, i] = min(max(q[r, i], lower[i]), upper[i])
         done[r] = False
         for _ in range(max_iterations + 1):
-            chain_eval(T, Q1, KINEMATICS, P, J, E3, E2, E3, E3, E2, E1)
+            chain_eval(T, Q1, np.int64(KINEMATICS),  # non-literal: chain_eval's one specialisation
+                       P, J, E3, E2, E3, E3, E2, E1)
             s = 0.0
             for a in range(m):
                 err[a] = target[a] - P[0, a]
