@@ -35,7 +35,7 @@ from dynshape.validation import as_count, as_positive, as_vector
 __all__ = ["SwingTrajectory", "hitting_joint_velocity", "swing_trajectory", "torque_ratio"]
 
 Array = NDArray[np.float64]
-_GL_NODES, _ = np.polynomial.legendre.leggauss(4)
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(4)
 
 
 @dataclass(frozen=True)
@@ -103,8 +103,7 @@ def torque_ratio(dyn: Dynamics, traj: CubicSplineTrajectory, dt: float) -> Array
     s = traj.evaluate(tt)
     tau = dyn.inverse_dynamics(s.q, s.qd, s.qdd)
     avg = tau[t.size:].reshape(mids.size, 4, -1)
-    w = np.polynomial.legendre.leggauss(4)[1]
-    hold = 0.5 * np.einsum("g,kgn->kn", w, avg)
+    hold = 0.5 * np.einsum("g,kgn->kn", _GL_WEIGHTS, avg)
     peak = np.maximum(np.abs(tau[: t.size]).max(axis=0), np.abs(hold).max(axis=0))
     return peak / dyn.arm.torque_limits
 
