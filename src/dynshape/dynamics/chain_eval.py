@@ -26,7 +26,10 @@ from numba import njit
 
 from dynshape.dynamics.chain import ChainParameters
 
-__all__ = ["COLS", "GRAVITY", "KINEMATICS", "MASS", "OUTPUT", "U_MAX", "chain_eval", "chain_table"]
+__all__ = [
+    "COLS", "GRAVITY", "KINEMATICS", "MASS", "OUTPUT", "U_MAX", "chain_eval", "chain_gravity",
+    "chain_kinematics", "chain_table",
+]
 
 #: Columns of the chain table.
 COLS = 29
@@ -400,3 +403,27 @@ def chain_eval(T, Q, what, P, J, M, g, G, N, U, ratio):
             _assemble(Mk, Gk, Jk, Mi, Nk)
             if what & U_MAX:
                 ratio[k] = _top_left(Nk, U[k])
+
+
+@njit(**_OPT)
+def chain_kinematics(T, q, p, J):
+    """Task point p (m,) [m] and Jacobian J (m, n) [m/rad] at one configuration q (n,): the
+    :data:`KINEMATICS` part of :func:`chain_eval` alone, for compiled callers that need no more (it
+    links a fraction of chain_eval's code, so they compile in a fraction of its time)."""
+    n = q.size
+    R, o, z = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    _frames(T, q, R, o, z)
+    _task(T, R, o, z, p, J)
+
+
+@njit(**_OPT)
+def chain_gravity(T, q, g):
+    """Gravity torque g (n,) [N m] at one configuration q (n,) (:data:`GRAVITY` of :func:`chain_eval`
+    without G)."""
+    n = q.size
+    R, o, z = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    C, H, Io = np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3))
+    _frames(T, q, R, o, z)
+    _composite(T, R, o, C, H, Io)
+    G = np.empty((n, n))
+    _gravity(T, o, z, C, H, g, G)

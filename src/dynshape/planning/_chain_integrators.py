@@ -2,7 +2,8 @@
 
 The counterparts of :mod:`dynshape.planning._integrators` (planar chains) for every other serial
 chain of revolute and prismatic joints (the UR5, the Panda, ...), one configuration at a time:
-task point, Jacobian, g(q) and u_max from :func:`~dynshape.dynamics.chain_eval.chain_eval`, q'' from
+task point, Jacobian, g(q) and u_max from :func:`~dynshape.dynamics.chain_eval.chain_eval` (or its
+parts ``chain_kinematics``, ``chain_gravity`` where no more is needed), q'' from
 :func:`~dynshape.dynamics.chain_lanes.fd_one` (recursive Newton-Euler and composite rigid bodies).
 
 - :func:`path_dp45` — phase 2's eqs. (4)-(5) under gravity compensation, by Dormand-Prince 5(4)
@@ -24,7 +25,14 @@ import numpy as np
 from numba import njit
 
 from dynshape.dynamics.chain import ChainParameters
-from dynshape.dynamics.chain_eval import GRAVITY, KINEMATICS, U_MAX, chain_eval
+from dynshape.dynamics.chain_eval import (
+    GRAVITY,
+    KINEMATICS,
+    U_MAX,
+    chain_eval,
+    chain_gravity,
+    chain_kinematics,
+)
 from dynshape.dynamics.chain_lanes import chain_scratch, fd_one
 from dynshape.dynamics.lane_math import LANES
 
@@ -148,8 +156,6 @@ def path_dp45(T, chain, W, Mf, grav, q0, p_h, u_t, k_s, c_p, limits, r_max, lo, 
     G = np.empty((1, n, n))
     U = np.empty((1, m))
     ratio = np.empty(1)
-    E1 = np.empty(0)
-    E2 = np.empty((0, 0))
     E3 = np.empty((0, 0, 0))
     f = np.empty(m)
     tau = np.empty(n)
@@ -248,7 +254,7 @@ def path_dp45(T, chain, W, Mf, grav, q0, p_h, u_t, k_s, c_p, limits, r_max, lo, 
                 for _ in range(60):
                     mid = 0.5 * (s_lo + s_hi)
                     _dense(Yold[k], Qs[k], h, mid, tmp)
-                    _task(T, tmp, Q1, P, J, E1, E2, E3)
+                    _task(T, tmp, Q1, P, J)
                     _event_values(p_h, r_max, lo, hi, min_speed, tmp, P, J, evm)
                     if (evm[e] <= 0.0) == (a <= 0.0) and evm[e] != 0.0:
                         s_lo = mid
@@ -270,13 +276,13 @@ def path_dp45(T, chain, W, Mf, grav, q0, p_h, u_t, k_s, c_p, limits, r_max, lo, 
 
 
 @njit(**_INL)
-def _brake_rhs(T, chain, W, Mf, comp, c_b, limits, y, dy, Q1, g, G, E1, E2, E3, tau):
+def _brake_rhs(T, chain, W, Mf, comp, c_b, limits, y, dy, Q1, g, tau):
     """Derivative of (q, qd, integral of the brake torque ``clip(g(q) - C_b qd)``)."""
     n = c_b.shape[0]
     if comp:
         for i in range(n):
             Q1[0, i] = y[i]
-        chain_eval(T, Q1, np.int64(GRAVITY), E2, E3, E3, g, G, E3, E2, E1)
+        chain_gravity(T, Q1[0], g[0])
     for i in range(n):
         t = -c_b[i] * y[n + i]
         if comp:
@@ -289,18 +295,18 @@ def _brake_rhs(T, chain, W, Mf, comp, c_b, limits, y, dy, Q1, g, G, E1, E2, E3, 
 
 
 @njit(**_INL)
-def _task(T, y, Q1, P, J, E1, E2, E3):
+def _task(T, y, Q1, P, J):
     """Task point P (1, m) and Jacobian J (1, m, n) at q = y[:n]."""
     for i in range(Q1.shape[1]):
         Q1[0, i] = y[i]
-    chain_eval(T, Q1, np.int64(KINEMATICS), P, J, E3, E2, E3, E3, E2, E1)
+    chain_kinematics(T, Q1[0], P[0], J[0])
 
 
 @njit(**_INL)
-def _task_speed(T, y, Q1, P, J, E1, E2, E3):
+def _task_speed(T, y, Q1, P, J):
     """|J(q) q'| [m/s] at y = (q, q', ...)."""
     n = Q1.shape[1]
-    _task(T, y, Q1, P, J, E1, E2, E3)
+    _task(T, y, Q1, P, J)
     s = 0.0
     for a in range(J.shape[1]):
         v = 0.0
@@ -325,10 +331,6 @@ def brake_rk4(T, chain, W, Mf, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol,
     P = np.empty((1, m))
     J = np.empty((1, m, n))
     g = np.empty((1, n))
-    G = np.empty((1, n, n))
-    E1 = np.empty(0)
-    E2 = np.empty((0, 0))
-    E3 = np.empty((0, 0, 0))
     tau = np.empty(n)
     y = np.empty(ns)
     Ks = np.empty((4, ns))
@@ -339,7 +341,7 @@ def brake_rk4(T, chain, W, Mf, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol,
         Y[0, i] = q0[i]
         Y[0, n + i] = qd0[i]
     for k in range(max_periods + 1):  # one call site per kernel: a short compile
-        if _task_speed(T, Y[k], Q1, P, J, E1, E2, E3) < speed_tol:
+        if _task_speed(T, Y[k], Q1, P, J) < speed_tol:
             return k + 1
         if k == max_periods:
             break
@@ -351,7 +353,7 @@ def brake_rk4(T, chain, W, Mf, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol,
             for st in range(4):
                 for i in range(ns):
                     tmp[i] = y[i] + half[st] * h * Ks[st - 1, i] if st else y[i]
-                _brake_rhs(T, chain, W, Mf, comp, c_b, limits, tmp, Ks[st], Q1, g, G, E1, E2, E3, tau)
+                _brake_rhs(T, chain, W, Mf, comp, c_b, limits, tmp, Ks[st], Q1, g, tau)
             for i in range(ns):
                 y[i] += h / 6.0 * (Ks[0, i] + 2.0 * Ks[1, i] + 2.0 * Ks[2, i] + Ks[3, i])
         for i in range(2 * n):

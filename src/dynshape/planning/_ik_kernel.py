@@ -1,7 +1,7 @@
 """Compiled bounded Newton projection of :mod:`dynshape.planning.ik` for general serial chains.
 
 :func:`bounded_newton` is the NumPy ``ik._bounded_newton`` row by row, with the task point and
-Jacobian from :func:`~dynshape.dynamics.chain_eval.chain_eval` and the damped normal equations
+Jacobian from :func:`~dynshape.dynamics.chain_eval.chain_kinematics` and the damped normal equations
 (m x m, symmetric positive definite) solved by Cholesky: the same iterates to rounding. Phase 1's
 descent calls it thousands of times on one configuration, where NumPy's per-call overhead was
 the cost. Inputs are trusted float64 arrays.
@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from dynshape.dynamics.chain_eval import KINEMATICS, chain_eval
+from dynshape.dynamics.chain_eval import chain_kinematics
 
 __all__ = ["bounded_newton"]
 
@@ -55,9 +55,6 @@ def bounded_newton(T, q, target, lower, upper, tol, max_iterations, movable, max
     Q1 = np.empty((1, n))
     P = np.empty((1, m))
     J = np.empty((1, m, n))
-    E1 = np.empty(0)
-    E2 = np.empty((0, 0))
-    E3 = np.empty((0, 0, 0))
     err = np.empty(m)
     A = np.empty((m, m))
     rhs = np.empty(m)
@@ -68,8 +65,7 @@ def bounded_newton(T, q, target, lower, upper, tol, max_iterations, movable, max
             Q1[0, i] = min(max(q[r, i], lower[i]), upper[i])
         done[r] = False
         for _ in range(max_iterations + 1):
-            chain_eval(T, Q1, np.int64(KINEMATICS),  # non-literal: chain_eval's one specialisation
-                       P, J, E3, E2, E3, E3, E2, E1)
+            chain_kinematics(T, Q1[0], P[0], J[0])
             s = 0.0
             for a in range(m):
                 err[a] = target[a] - P[0, a]
