@@ -13,8 +13,10 @@ period:
   short against the damper's fastest time constant (``h lambda_max <= 0.25`` at the start, RK4
   being stable to 2.78), the integral of the damper torque carried along so that its period
   average is exact to the integrator's accuracy;
-- other arms: an implicit method (SciPy ``Radau``), whose dense output gives the state on the
-  control grid and the period average by composite Gauss-Legendre quadrature.
+- other serial chains: the same sub-stepped RK4, compiled over the general chain
+  (:mod:`dynshape.planning._chain_integrators`);
+- arms the compiled chain does not cover: an implicit method (SciPy ``Radau``), whose dense output
+  gives the state on the control grid and the period average by composite Gauss-Legendre quadrature.
 
 The period average is what a controller holds over each period.
 """

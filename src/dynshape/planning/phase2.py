@@ -6,7 +6,10 @@ A virtual force along u_max pushes the task point away from the target,
 motion is integrated until ``|p_h - p| > max_distance`` or a joint reaches its limit: for planar
 chains without in-plane gravity by compiled RK4 at a fixed step of 2 ms (the path moves on a time
 scale of seconds; on the reference arm it agrees with RK45 at rtol 1e-12 to 1e-11 rad), for other
-arms by SciPy's RK45 with tight tolerances. At the start ``p = p_h`` and sgn(0) is broken so
+serial chains by a compiled Dormand-Prince 5(4) that takes SciPy RK45's steps
+(:mod:`dynshape.planning._chain_integrators`; on the UR5 it agrees with SciPy's to 1e-14 rad), and
+for arms the compiled chain does not cover by SciPy's RK45 itself, with tight tolerances.
+At the start ``p = p_h`` and sgn(0) is broken so
 that the path leaves p_h along ``-u_t``. Because the force follows u_max, u_max is (nearly)
 tangent to the path.
 
