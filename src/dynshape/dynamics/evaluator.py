@@ -27,7 +27,9 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from dynshape.dynamics import chain_eval as _ce
-from dynshape.dynamics.chain import chain_parameters
+from dynshape.dynamics import chain_lanes as _cl
+from dynshape.dynamics.chain import ChainParameters, chain_parameters
+from dynshape.dynamics.lane_math import LANES
 from dynshape.dynamics.planar import PlanarChain, planar_chain
 from dynshape.errors import ModelError
 from dynshape.model import Arm
@@ -64,6 +66,9 @@ class Dynamics:
         The robot.
     planar
         The arm's planar-chain closed forms, or ``None``.
+    chain
+        The arm's serial-chain parameters when the compiled general-chain kernel is in use, else
+        ``None``.
     compiled
         Whether a non-planar serial chain runs the compiled general-chain kernel (else Pinocchio).
     """
@@ -76,12 +81,15 @@ class Dynamics:
         self._axes = list(arm.task_axes)
         self.planar: PlanarChain | None = planar_chain(arm)
         self._table: Array | None = None
+        self.chain: ChainParameters | None = None
         if compiled and self.planar is None:
             try:
-                self._table = _ce.chain_table(chain_parameters(arm), self._axes)
+                self.chain = chain_parameters(arm)
+                self._table = _ce.chain_table(self.chain, self._axes)
             except ModelError:  # not a serial chain of revolute and prismatic joints: Pinocchio
-                self._table = None
+                self._table, self.chain = None, None
         self._gravity = arm.has_gravity
+        self._lanes: tuple | None = None  # the compiled inverse dynamics' arguments and scratch
         self._e1, self._e2, self._e3 = np.empty(0), np.empty((0, 0)), np.empty((0, 0, 0))
         self._cols = self.n * self.n if self._gravity else self.n
 
@@ -89,6 +97,12 @@ class Dynamics:
     def compiled(self) -> bool:
         """Whether the compiled general-chain kernel is in use."""
         return self._table is not None
+
+    @property
+    def chain_table(self) -> Array | None:
+        """The general-chain kernel's table (:func:`~dynshape.dynamics.chain_eval.chain_table`), or
+        ``None`` when the arm does not run it (planar chains, Pinocchio fallback)."""
+        return self._table
 
     def _eval(self, q: Array, what: int) -> dict[str, Array]:
         """Run the general-chain kernel for the bits ``what`` on q (K, n); the outputs asked for."""
@@ -165,11 +179,28 @@ class Dynamics:
         if q.ndim == 2:
             if self.planar is not None:
                 return self.planar.inverse_dynamics(q, qd, qdd)
+            if self.chain is not None:
+                return self._inverse_dynamics_compiled(q, qd, qdd)
             out = np.empty_like(q)
             for i in range(q.shape[0]):
                 out[i] = pin.rnea(self._model, self._data, q[i], qd[i], qdd[i])
             return out
         return np.array(pin.rnea(self._model, self._data, q, qd, qdd), dtype=float)
+
+    def _inverse_dynamics_compiled(self, q: Array, qd: Array, qdd: Array) -> Array:
+        """Batched inverse dynamics (K, n) by the compiled chain kernel (recursive Newton-Euler)."""
+        c = self.chain
+        assert c is not None
+        if self._lanes is None:
+            self._lanes = ((c.kind, c.rotation, c.translation, np.ascontiguousarray(c.axis), c.mass,
+                            c.com, c.inertia),
+                           _cl.chain_scratch(self.n, np.ascontiguousarray(c.gravity, dtype=float)),
+                           np.zeros((self.n, self.n, LANES)))
+        args, S, Mm = self._lanes
+        out = np.empty((q.shape[0], self.n))
+        _cl.chain_id(args, S, Mm, np.ascontiguousarray(q, dtype=float),
+                     np.ascontiguousarray(qd, dtype=float), np.ascontiguousarray(qdd, dtype=float), out)
+        return out
 
     def forward_dynamics(self, q: Array, qd: Array, tau: Array) -> Array:
         """q'' (n,) or (K, n) [rad/s^2]."""
