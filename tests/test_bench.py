@@ -30,3 +30,4 @@ def test_bench_quick_json_has_the_keys(capsys):
     if six is not None:  # example-robot-data installed
         assert six["ratio_vs_mujoco_rk4"] > 0 and six["fast_path"] == "general"
         assert six["thread_scaling"]["fast"] > 0
+        assert res["plan_seconds_ur5"] > 0 and res["predict_seconds"]["ur5_hit"] > 0

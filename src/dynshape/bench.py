@@ -10,7 +10,8 @@ one thread unless stated; ``_2threads`` keys on two):
 - a Python loop of RK4 over ``pinocchio.aba`` on a subset of trials, extrapolated;
 - the same for a 6-joint arm (UR5 of ``example-robot-data``) when that package is installed;
 - the planning time of the reference hit (warm), by the paper's planner and by the hit-probability
-  planner (``plan_seconds_robust``), and the hit prediction (``predict_seconds``);
+  planner (``plan_seconds_robust``), and of a UR5 hit (``plan_seconds_ur5``); the hit prediction
+  (``predict_seconds``: the reference shaped hit, a UR5 error covariance, the UR5 shaped hit);
 - the wall time of ``dynshape reproduce`` warm (``reproduce_seconds``) and with numba's compile cache
   empty (``cold_start_seconds``: what the first run after installing pays).
 
@@ -196,9 +197,27 @@ def _best(run: Callable[[], object], repeats: int) -> float:
     return float(best)
 
 
+def _ur5_request(ur5) -> tuple[np.ndarray, np.ndarray]:
+    """The UR5 hit of ``benchmarks/arms_table.py``: the tip of q = (0, -1.5, 2, -0.5, 0, 0) rad at
+    1.5 m/s along (1, 1, 0)."""
+    target = ur5.position(np.array([0.0, -1.5, 2.0, -0.5, 0.0, 0.0]))
+    return target, 1.5 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
+
+
+def _plan_seconds_ur5(ur5, repeats: int) -> float | None:
+    """Warm time [s] of planning the UR5 hit of :func:`_ur5_request` (paper's planner)."""
+    from dynshape.planning import plan_hit
+
+    if ur5 is None:
+        return None
+    target, velocity = _ur5_request(ur5)
+    return _best(lambda: plan_hit(ur5, target, velocity), repeats)
+
+
 def _predict_seconds(ur5, repeats: int) -> dict[str, float | None]:
-    """Warm time [s] of the hit prediction of the reference shaped plan, and of the error
-    prediction (linear covariance) of a 0.4 s UR5 swing."""
+    """Warm time [s] of the hit prediction of the reference shaped plan, of the error prediction
+    (linear covariance) of a 0.4 s UR5 swing, and of the 3-D hit prediction of the UR5's shaped
+    plan (:func:`_ur5_request`)."""
     from dynshape.analysis import bat_and_ball, predict_errors, predict_hit
     from dynshape.model import reference_arm
     from dynshape.noise import GaussianWhiteNoise
@@ -213,12 +232,14 @@ def _predict_seconds(ur5, repeats: int) -> dict[str, float | None]:
     out: dict[str, float | None] = {"reference_shaped_hit": _best(lambda: predict_hit(arm, plan, geo, noise),
                                                                    repeats)}
     if ur5 is None:
-        out["ur5_errors"] = None
-        return out
+        return out | {"ur5_errors": None, "ur5_hit": None}
     swing = QuinticTrajectory.from_boundary(np.zeros(ur5.n), np.full(ur5.n, 0.5), 0.4)
     nominal = nominal_torque(ur5, swing)
     ur5_noise = GaussianWhiteNoise.isotropic(16.0, ur5.n)
     out["ur5_errors"] = _best(lambda: predict_errors(ur5, nominal, ur5_noise), repeats)
+    ur5_plan = plan_hit(ur5, *_ur5_request(ur5))
+    ur5_geo = bat_and_ball(ur5, ur5_plan.q[ur5_plan.hit_index], ur5_plan.hit_velocity, target=ur5_plan.target)
+    out["ur5_hit"] = _best(lambda: predict_hit(ur5, ur5_plan, ur5_geo, ur5_noise), max(1, repeats // 2))
     return out
 
 
@@ -258,6 +279,7 @@ def run_benchmarks(config: BenchConfig | None = None) -> dict[str, object]:
     ur5 = _ur5_arm()
     result["six_joint_arm"] = None if ur5 is None else _arm_case(ur5, cfg, mujoco_variants=False, label="ur5")
     result["plan_seconds"] = _plan_seconds(cfg.repeats)
+    result["plan_seconds_ur5"] = _plan_seconds_ur5(ur5, cfg.repeats)
     heavy = GaussianWhiteNoise.isotropic(16.0, 3, period=1e-3)
     result["plan_seconds_robust"] = _plan_seconds(1 if cfg.repeats < 3 else 2, objective="hit-probability",
                                                   noise=heavy)
@@ -303,11 +325,16 @@ def format_results(res: dict[str, object]) -> str:
                          "arithmetic limit of one core")
     lines.append(f"planning the reference hit (warm): {1e3 * res['plan_seconds']:.1f} ms; for the hit "
                  f"probability (sigma^2 = 16 per 1 ms): {res['plan_seconds_robust']:.2f} s")
+    if res.get("plan_seconds_ur5") is not None:
+        lines.append(f"planning the UR5 hit (warm): {1e3 * res['plan_seconds_ur5']:.1f} ms")
     pred = res["predict_seconds"]
-    ur5 = pred["ur5_errors"]
-    ur5_text = "n/a" if ur5 is None else f"{1e3 * ur5:.1f} ms"
-    lines.append(f"predicting the reference shaped hit (warm): {1e3 * pred['reference_shaped_hit']:.1f} ms; "
-                 f"UR5 error covariance of a 0.4 s swing: {ur5_text}")
+
+    def ms(value: float | None) -> str:
+        return "n/a" if value is None else f"{1e3 * value:.1f} ms"
+
+    lines.append(f"predicting the reference shaped hit (warm): {ms(pred['reference_shaped_hit'])}; "
+                 f"UR5 error covariance of a 0.4 s swing: {ms(pred['ur5_errors'])}; UR5 shaped hit: "
+                 f"{ms(pred.get('ur5_hit'))}")
     scaling = res["thread_scaling"]
     lines.append(f"thread scaling on {scaling['cores']} cores, load average {scaling['load_average_before']} "
                  f"before, {scaling['load_average_after']} after (the second core is shared)")
