@@ -32,10 +32,11 @@ _FD_STEP = 1e-7  # [rad] for the crossing's sensitivities
 #: [m]: before the first sample at which some motion's face is this near the ball's plane, no
 #: crossing is looked for (:func:`evaluate_near`).
 MARGIN = 0.1
+_EMPTY = np.empty(0)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, a, d, ang):
+def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, d_ref, lip, a, d, ang):
     """The ball in the bat frame of a planar chain (table P, tip) whose bat normal and face are
     ``bases`` (2, 2) turned by the sum of the joint angles; ``ball`` (2, 2): the ball's centre and
     the hitting direction u.
@@ -45,6 +46,11 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, a, d, ang):
     distance d (J, K) and, if ``ang`` is not empty, the normal's signed angle to u (J, K). Each
     motion stops after its first crossing of the ball's plane (d > 0, then <= 0) with an end within
     ``margin`` [m] of it (a negative margin: never); after it d is -inf and a NaN.
+
+    With ``d_ref`` (K,) the normal distance along q_nom and ``lip`` (n,) bounds of |dd/dq_i| [m/rad]
+    (not empty), the samples before the first one at which a motion may come within ``margin`` of
+    the plane (``d_ref - |s_j| lip . |dq_k|`` not above it) are not evaluated: d is +inf, a NaN
+    there (neither near nor a crossing, as the true values, more than ``margin`` in front).
     """
     K, n = q_nom.shape
     Org = np.empty((n + 1, 2))
@@ -52,9 +58,24 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, a, d, ang):
     q = np.empty(n)
     moving = dq.shape[0] > 0
     angle = ang.shape[0] > 0
+    skip = moving and d_ref.shape[0] > 0
     for j in range(s.shape[0]):
         stop = K
-        for k in range(K):
+        start = 0
+        if skip:  # the first sample whose distance may be within margin (+ 1e-9 m for rounding)
+            sj = abs(s[j])
+            while start < K:
+                bound = 0.0
+                for i in range(n):
+                    bound += lip[i] * abs(dq[start, i])
+                if not d_ref[start] - sj * bound > margin + 1e-9:
+                    break
+                start += 1
+            start = max(start - 1, 0)  # from the sample before it (far in front: no crossing there)
+            for k in range(start):
+                a[j, k] = np.nan
+                d[j, k] = np.inf
+        for k in range(start, K):
             for i in range(n):
                 q[i] = s[j] * dq[k, i] + q_nom[k, i] if moving else q_nom[k, i]
             kin(P, tip, q, Org, E)
@@ -143,13 +164,16 @@ class BatView:
         ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
         return a.reshape(shape), d.reshape(shape), ang.reshape(shape)
 
-    def track(self, q_nom: Array, dq: Array, s: Array) -> tuple[Array, Array]:
+    def track(self, q_nom: Array, dq: Array, s: Array, d_nom: Array | None = None) -> tuple[Array, Array]:
         """(a, d) of :meth:`local` (J, K) each along the motions ``q_nom + s_j dq`` (q_nom, dq (K, n),
         s (J,)), enough of them for :func:`evaluate_near` to give what it gives on the whole grid.
 
         The compiled planar path stops each motion after its first crossing of the ball's plane
         with an end within :data:`MARGIN` of it: such a crossing is at or after the samples evaluate_near
-        starts from, so nothing after it can matter; there d is -inf (never near, no crossing).
+        starts from, so nothing after it can matter; there d is -inf (never near, no crossing). It
+        also starts each motion only where a bound on the distance's change from ``d_nom`` (K,), the
+        normal distance along q_nom (computed if not given), allows it to be near; before, d is
+        +inf (never near, no crossing).
         """
         if self.bases is None:
             q = s[:, None, None] * dq  # (J, K, n): q_nom + s_j dq_k
@@ -157,16 +181,32 @@ class BatView:
             a, d, _ = self.local(q, angle=False)
             return a, d
         a, d = np.empty((s.size, q_nom.shape[0])), np.empty((s.size, q_nom.shape[0]))
-        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)))
+        if d_nom is None:
+            _, d_nom, _ = self.local(q_nom, angle=False)
+        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), d_nom)
         return a, d
 
     def _compiled(self, q_nom: Array, dq: Array, s: Array, margin: float, a: Array, d: Array,
-                  ang: Array) -> None:
+                  ang: Array, d_ref: Array | None = None) -> None:
         chain = self.dyn.planar
         ball = np.array([self.geometry.target, self.geometry.direction], dtype=float)  # one argument type
+        lip = _EMPTY if d_ref is None else self._lipschitz(chain, ball[0])
         _planar_track(chain.table, chain.tip, self.bases, ball, np.ascontiguousarray(q_nom, dtype=float),
                       np.ascontiguousarray(dq, dtype=float), np.ascontiguousarray(s, dtype=float),
-                      float(margin), a, d, ang)
+                      float(margin), _EMPTY if d_ref is None else np.ascontiguousarray(d_ref, dtype=float),
+                      lip, a, d, ang)
+
+    def _lipschitz(self, chain: object, ball: Array) -> Array:
+        """Bounds (n,) of |dd/dq_i| [m/rad] over all q for the planar path: d = (ball - p) . nrm with
+        the normal turned by every joint, so |dd/dq_i| <= |nrm| (|p - o_i| + |ball - p|), and
+        |p - o_i| <= R_i, the links' and the tip's lengths from joint i on."""
+        P, tip = chain.table, chain.tip
+        n, tj = P.shape[1], int(tip[0])
+        links = np.hypot(P[1], P[2])
+        reach = np.array([links[i:tj].sum() + np.hypot(tip[1], tip[2]) if i <= tj else 0.0
+                          for i in range(n)])
+        far = np.hypot(ball[0] - P[8, 0], ball[1] - P[9, 0]) + reach[0]
+        return (1.0 + 1e-9) * np.hypot(*self.bases[0]) * (reach + far)
 
     def gradients(self, q: Array) -> tuple[Array, Array, Array]:
         """d(lateral, d, direction)/dq at configurations q (J, n) by central differences: (J, n) each,
