@@ -32,11 +32,29 @@ _FD_STEP = 1e-7  # [rad] for the crossing's sensitivities
 #: [m]: before the first sample at which some motion's face is this near the ball's plane, no
 #: crossing is looked for (:func:`evaluate_near`).
 MARGIN = 0.1
-_EMPTY = np.empty(0)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _bat(P, tip, bases, ball, q, Org, E):
+    """(a, d, nx, ny) of :func:`_planar_track` at q (n,): the offset along the face, the normal
+    distance and the bat normal; leaves the joint origins and the task point in Org."""
+    n = q.shape[0]
+    kin(P, tip, q, Org, E)
+    total = q[0]
+    for i in range(1, n):
+        total += q[i]
+    c, sn = math.cos(total), math.sin(total)
+    nx = c * bases[0, 0] - sn * bases[0, 1]
+    ny = sn * bases[0, 0] + c * bases[0, 1]
+    fx = c * bases[1, 0] - sn * bases[1, 1]
+    fy = sn * bases[1, 0] + c * bases[1, 1]
+    rx = ball[0, 0] - Org[n, 0]
+    ry = ball[0, 1] - Org[n, 1]
+    return rx * fx + ry * fy, rx * nx + ry * ny, nx, ny
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, d_ref, lip, a, d, ang):
+def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, curv, a, d, ang):
     """The ball in the bat frame of a planar chain (table P, tip) whose bat normal and face are
     ``bases`` (2, 2) turned by the sum of the joint angles; ``ball`` (2, 2): the ball's centre and
     the hitting direction u.
@@ -47,10 +65,10 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, d_ref, lip, a, d, a
     motion stops after its first crossing of the ball's plane (d > 0, then <= 0) with an end within
     ``margin`` [m] of it (a negative margin: never); after it d is -inf and a NaN.
 
-    With ``d_ref`` (K,) the normal distance along q_nom and ``lip`` (n,) bounds of |dd/dq_i| [m/rad]
-    (not empty), the samples before the first one at which a motion may come within ``margin`` of
-    the plane (``d_ref - |s_j| lip . |dq_k|`` not above it) are not evaluated: d is +inf, a NaN
-    there (neither near nor a crossing, as the true values, more than ``margin`` in front).
+    With ``curv`` >= 0, a bound of |d^2 d / dq_i dq_l| [m/rad^2] over all q, a sample the Taylor
+    bound ``d_nom + s_j grad(d_nom) . dq - curv s_j^2 |dq|_1^2 / 2`` proves more than ``margin`` in
+    front of the plane is not evaluated unless the next one may be nearer: d is +inf there, a NaN
+    (neither near nor an end of a crossing, as the true values).
     """
     K, n = q_nom.shape
     Org = np.empty((n + 1, 2))
@@ -58,39 +76,39 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, d_ref, lip, a, d, a
     q = np.empty(n)
     moving = dq.shape[0] > 0
     angle = ang.shape[0] > 0
-    skip = moving and d_ref.shape[0] > 0
+    skip = moving and curv >= 0.0
+    lin = np.empty((K if skip else 0, 3))  # d, grad(d) . dq_k and |dq_k|_1 along q_nom
+    tj = int(tip[0])
+    for k in range(lin.shape[0]):
+        _, dk, nx, ny = _bat(P, tip, bases, ball, q_nom[k], Org, E)
+        rx = ball[0, 0] - Org[n, 0]
+        ry = ball[0, 1] - Org[n, 1]
+        turn = ry * nx - rx * ny  # (ball - p) . d(normal)/dq_i, every joint turning the bat
+        gdq = 0.0
+        size = 0.0
+        for i in range(n):
+            g = turn
+            if i <= tj:  # - d(p)/dq_i . normal, d(p)/dq_i = perp(p - o_i)
+                g -= (Org[n, 0] - Org[i, 0]) * ny - (Org[n, 1] - Org[i, 1]) * nx
+            gdq += g * dq[k, i]
+            size += abs(dq[k, i])
+        lin[k, 0] = dk
+        lin[k, 1] = gdq
+        lin[k, 2] = size
     for j in range(s.shape[0]):
         stop = K
-        start = 0
-        if skip:  # the first sample whose distance may be within margin (+ 1e-9 m for rounding)
-            sj = abs(s[j])
-            while start < K:
-                bound = 0.0
-                for i in range(n):
-                    bound += lip[i] * abs(dq[start, i])
-                if not d_ref[start] - sj * bound > margin + 1e-9:
-                    break
-                start += 1
-            start = max(start - 1, 0)  # from the sample before it (far in front: no crossing there)
-            for k in range(start):
+        sj = s[j]
+        far_next = skip and _far(lin, 0, sj, curv, margin)
+        for k in range(K):
+            far = far_next
+            far_next = k + 1 < K and skip and _far(lin, k + 1, sj, curv, margin)
+            if far and far_next:
                 a[j, k] = np.nan
                 d[j, k] = np.inf
-        for k in range(start, K):
+                continue
             for i in range(n):
                 q[i] = s[j] * dq[k, i] + q_nom[k, i] if moving else q_nom[k, i]
-            kin(P, tip, q, Org, E)
-            total = q[0]
-            for i in range(1, n):
-                total += q[i]
-            c, sn = math.cos(total), math.sin(total)
-            nx = c * bases[0, 0] - sn * bases[0, 1]
-            ny = sn * bases[0, 0] + c * bases[0, 1]
-            fx = c * bases[1, 0] - sn * bases[1, 1]
-            fy = sn * bases[1, 0] + c * bases[1, 1]
-            rx = ball[0, 0] - Org[n, 0]
-            ry = ball[0, 1] - Org[n, 1]
-            a[j, k] = rx * fx + ry * fy
-            d[j, k] = rx * nx + ry * ny
+            a[j, k], d[j, k], nx, ny = _bat(P, tip, bases, ball, q, Org, E)
             if angle:
                 ang[j, k] = math.atan2(ball[1, 0] * ny - ball[1, 1] * nx, nx * ball[1, 0] + ny * ball[1, 1])
             if (k > 0 and d[j, k - 1] > 0 and d[j, k] <= 0
@@ -100,6 +118,12 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, d_ref, lip, a, d, a
         for k in range(stop, K):
             a[j, k] = np.nan
             d[j, k] = -np.inf
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _far(lin, k, s, curv, margin):
+    """Whether sample k of the motion at s is provably more than margin (+ 1e-9 m) in front."""
+    return lin[k, 0] + s * lin[k, 1] - 0.5 * curv * (s * lin[k, 2]) ** 2 > margin + 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -164,16 +188,15 @@ class BatView:
         ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
         return a.reshape(shape), d.reshape(shape), ang.reshape(shape)
 
-    def track(self, q_nom: Array, dq: Array, s: Array, d_nom: Array | None = None) -> tuple[Array, Array]:
+    def track(self, q_nom: Array, dq: Array, s: Array) -> tuple[Array, Array]:
         """(a, d) of :meth:`local` (J, K) each along the motions ``q_nom + s_j dq`` (q_nom, dq (K, n),
         s (J,)), enough of them for :func:`evaluate_near` to give what it gives on the whole grid.
 
         The compiled planar path stops each motion after its first crossing of the ball's plane
         with an end within :data:`MARGIN` of it: such a crossing is at or after the samples evaluate_near
         starts from, so nothing after it can matter; there d is -inf (never near, no crossing). It
-        also starts each motion only where a bound on the distance's change from ``d_nom`` (K,), the
-        normal distance along q_nom (computed if not given), allows it to be near; before, d is
-        +inf (never near, no crossing).
+        also skips the samples a Taylor bound about q_nom proves far in front of the plane (and
+        not followed by a nearer one); there d is +inf (never near, no crossing).
         """
         if self.bases is None:
             q = s[:, None, None] * dq  # (J, K, n): q_nom + s_j dq_k
@@ -181,32 +204,28 @@ class BatView:
             a, d, _ = self.local(q, angle=False)
             return a, d
         a, d = np.empty((s.size, q_nom.shape[0])), np.empty((s.size, q_nom.shape[0]))
-        if d_nom is None:
-            _, d_nom, _ = self.local(q_nom, angle=False)
-        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), d_nom)
+        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), self._curvature())
         return a, d
 
     def _compiled(self, q_nom: Array, dq: Array, s: Array, margin: float, a: Array, d: Array,
-                  ang: Array, d_ref: Array | None = None) -> None:
+                  ang: Array, curv: float = -1.0) -> None:
         chain = self.dyn.planar
         ball = np.array([self.geometry.target, self.geometry.direction], dtype=float)  # one argument type
-        lip = _EMPTY if d_ref is None else self._lipschitz(chain, ball[0])
         _planar_track(chain.table, chain.tip, self.bases, ball, np.ascontiguousarray(q_nom, dtype=float),
                       np.ascontiguousarray(dq, dtype=float), np.ascontiguousarray(s, dtype=float),
-                      float(margin), _EMPTY if d_ref is None else np.ascontiguousarray(d_ref, dtype=float),
-                      lip, a, d, ang)
+                      float(margin), float(curv), a, d, ang)
 
-    def _lipschitz(self, chain: object, ball: Array) -> Array:
-        """Bounds (n,) of |dd/dq_i| [m/rad] over all q for the planar path: d = (ball - p) . nrm with
-        the normal turned by every joint, so |dd/dq_i| <= |nrm| (|p - o_i| + |ball - p|), and
-        |p - o_i| <= R_i, the links' and the tip's lengths from joint i on."""
-        P, tip = chain.table, chain.tip
-        n, tj = P.shape[1], int(tip[0])
-        links = np.hypot(P[1], P[2])
-        reach = np.array([links[i:tj].sum() + np.hypot(tip[1], tip[2]) if i <= tj else 0.0
-                          for i in range(n)])
-        far = np.hypot(ball[0] - P[8, 0], ball[1] - P[9, 0]) + reach[0]
-        return (1.0 + 1e-9) * np.hypot(*self.bases[0]) * (reach + far)
+    def _curvature(self) -> float:
+        """A bound [m/rad^2] of |d^2 d / dq_i dq_l| over all q for the planar path. With r = ball - p
+        and the normal nrm turned by every joint: d^2 d/dq_i dq_l = -p_il . nrm - (p_i + p_l) . nrm'
+        + r . nrm'', |p_i| <= R_i, the links' and the tip's lengths from joint i on, |p_il| <= R_0,
+        |r| <= |ball - o_0| + R_0; so 4 R_0 + |ball - o_0| times |nrm|, with 1e-9 to spare."""
+        P, tip = self.dyn.planar.table, self.dyn.planar.tip
+        tj = int(tip[0])
+        reach = float(np.hypot(P[1, :tj], P[2, :tj]).sum() + np.hypot(tip[1], tip[2]))
+        ball = self.geometry.target
+        far = float(np.hypot(ball[0] - P[8, 0], ball[1] - P[9, 0]))
+        return (1.0 + 1e-9) * float(np.hypot(*self.bases[0])) * (4.0 * reach + far)
 
     def gradients(self, q: Array) -> tuple[Array, Array, Array]:
         """d(lateral, d, direction)/dq at configurations q (J, n) by central differences: (J, n) each,

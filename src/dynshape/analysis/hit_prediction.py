@@ -249,7 +249,7 @@ def predict_hit_from_nominal(
         return _predict_paddle(arm, view, errors, nominal, geometry, flags, m, k_star, count, var_d,
                                task_at_hit, angle_hit, turns)
     s, w = _hermite(count)
-    out = evaluate_near(errors.t, *view.track(q_nom, m[:, :n], s, d_nom))  # the motions q_nom + s_j m_k
+    out = evaluate_near(errors.t, *view.track(q_nom, m[:, :n], s))  # the motions q_nom + s_j m_k
     offset, t_pass = out.lateral_offset, out.pass_time
     crossed = np.isfinite(t_pass)
     # the remainder at each node's crossing: covariance Sigma_k - m_k m_k^T, mapped by the crossing
