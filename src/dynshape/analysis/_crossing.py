@@ -264,6 +264,11 @@ def evaluate_near(t: Array, a: Array, d: Array, margin: float = MARGIN) -> Pass:
     t (K,) [s], on the samples from the first at which any trial's bat face is within ``margin``
     [m] of the ball's plane (one sample earlier): before it no trial can touch the ball or cross
     its plane."""
+    if a.ndim == 2:  # planar: one compiled pass, the same arithmetic
+        offset, time = np.empty(d.shape[0]), np.empty(d.shape[0])
+        _near_crossing(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(a, dtype=float),
+                       np.ascontiguousarray(d, dtype=float), float(margin), offset, time)
+        return Pass(lateral_offset=offset, pass_time=time)
     near = (np.abs(d) < margin).any(axis=0)
     first = int(np.argmax(near)) if near.any() else d.shape[1] - 2
     k0 = max(0, min(first - 1, d.shape[1] - 2))
@@ -284,3 +289,31 @@ def evaluate_near(t: Array, a: Array, d: Array, margin: float = MARGIN) -> Pass:
         return Pass(lateral_offset=np.where(passed[:, None], ab, np.nan), pass_time=time)
     a_pass = (1 - frac) * a[rows, k_pass] + frac * a[rows, k_pass + 1]
     return Pass(lateral_offset=np.where(passed, a_pass, np.nan), pass_time=time)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _near_crossing(t, a, d, margin, offset, time):
+    """:func:`evaluate_near` for planar offsets a (B, K): offset (B,) and time (B,) filled."""
+    B, K = d.shape
+    first = -1
+    for k in range(K):
+        for b in range(B):
+            if abs(d[b, k]) < margin:
+                first = k
+                break
+        if first >= 0:
+            break
+    if first < 0:
+        first = K - 2
+    k0 = max(0, min(first - 1, K - 2))
+    for b in range(B):
+        offset[b] = np.nan
+        time[b] = np.nan
+        for k in range(k0, K - 1):
+            d0 = d[b, k]
+            d1 = d[b, k + 1]
+            if d0 > 0 and d1 <= 0:
+                frac = d0 / (d0 - d1)
+                time[b] = t[k] + frac * (t[k + 1] - t[k])
+                offset[b] = (1 - frac) * a[b, k] + frac * a[b, k + 1]
+                break

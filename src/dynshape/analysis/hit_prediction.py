@@ -319,9 +319,10 @@ def _flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Nominal
     timing nodes :data:`CHECK_NODES` (inf where one of them does not cross)."""
     n, K = arm.n, errors.t.size
     worst = 0.0
-    for s in CHECK_NODES:
+    a_lin, d_lin = view.track(errors.state[:, :n], m[:, :n], np.array(CHECK_NODES))  # state + s m
+    for j, s in enumerate(CHECK_NODES):
         lin = errors.state + s * m
-        out = evaluate_near(errors.t, *view.local(lin[None, :, :n], angle=False)[:2])
+        out = evaluate_near(errors.t, a_lin[j:j + 1], d_lin[j:j + 1])
         t_lin = out.pass_time[0]
         if not np.isfinite(t_lin):
             return float("inf")
