@@ -1,4 +1,4 @@
-"""One RK4 stage of the planar 3-joint chain (the reference arm) and its derivatives, unrolled.
+"""The RK4 step of the planar 3-joint chain (the reference arm) and its Jacobians, unrolled.
 
 :func:`stage3` is :func:`dynshape.analysis._planar_linear._stage` for n = 3 written as straight-line
 code on scalars: the kinematics of :func:`~dynshape.dynamics.planar.kin`, the forward dynamics of
@@ -7,19 +7,24 @@ six forward-mode sweeps of :func:`~dynshape.analysis._planar_linear._rnea_tangen
 same operations in the same order (so the same numbers, bit for bit on the test motions), but the
 values shared by the six sweeps computed once and nothing held in scratch arrays. Angles [rad],
 torques [N m]; the planar table of :func:`dynshape.dynamics.planar.planar_chain`.
+
+:func:`step3` is :func:`~dynshape.analysis._planar_linear._step` for n = 3 over it: the same chain
+of the stage Jacobians (same operations, same order), the F and G columns side by side in one
+scratch block, loops of constant length.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
-__all__ = ["stage3"]
+__all__ = ["scratch3", "stage3", "step3"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _rnea3(gx, gy, o, e, m, I, qd, qdd):
+def _rnea3(gx, gy, o, e, m, izz, qd, qdd):
     """Newton-Euler of :func:`~dynshape.dynamics.planar.rnea` for 3 joints: the accumulated link
     rates w, accelerations al, link forces f (fx0, fy0, fx1, ...) and tau, as tuples."""
     o0x, o0y, o1x, o1y, o2x, o2y = o
@@ -44,16 +49,16 @@ def _rnea3(gx, gy, o, e, m, I, qd, qdd):
     al2 = al1 + qdd[2]
     fx2 = m[2] * (ax - al2 * e2y - w2 * w2 * e2x)
     fy2 = m[2] * (ay + al2 * e2x - w2 * w2 * e2y)
-    mom = 0.0 + (I[2] * al2 + e2x * fy2 - e2y * fx2)
+    mom = 0.0 + (izz[2] * al2 + e2x * fy2 - e2y * fx2)
     t2 = mom
     sfx, sfy = 0.0 + fx2, 0.0 + fy2
-    mom += I[1] * al1 + e1x * fy1 - e1y * fx1
+    mom += izz[1] * al1 + e1x * fy1 - e1y * fx1
     mom += dx * sfy - dy * sfx
     t1 = mom
     sfx += fx1
     sfy += fy1
     dx, dy = o1x - o0x, o1y - o0y
-    mom += I[0] * al0 + e0x * fy0 - e0y * fx0
+    mom += izz[0] * al0 + e0x * fy0 - e0y * fx0
     mom += dx * sfy - dy * sfx
     return (w0, w1, w2), (al0, al1, al2), (fx0, fy0, fx1, fy1, fx2, fy2), (mom, t1, t2)
 
@@ -131,7 +136,7 @@ def stage3(P, g, q, v, u, a, jac, A, B):
     """Acceleration a (3,) at (q, v) under torque u (3,) and, if ``jac``, the stage's state matrix
     A (6, 6) = [[0, I], [da/dq, da/dv]] and input matrix B (6, 3) = [[0], [M^-1]]."""
     m = (P[5, 0], P[5, 1], P[5, 2])
-    I = (P[10, 0], P[10, 1], P[10, 2])
+    izz = (P[10, 0], P[10, 1], P[10, 2])
     gx, gy = g[0], g[1]
     # kinematics (kin): joint origins and centre-of-mass offsets
     o0x, o0y = P[8, 0], P[9, 0]
@@ -151,19 +156,19 @@ def stage3(P, g, q, v, u, a, jac, A, B):
     o = (o0x, o0y, o1x, o1y, o2x, o2y)
     e = (e0x, e0y, e1x, e1y, e2x, e2y)
     # forward dynamics (fd): bias from Newton-Euler at zero acceleration, M by composite sums
-    _, _, _, bias = _rnea3(gx, gy, o, e, m, I, v, (0.0, 0.0, 0.0))
+    _, _, _, bias = _rnea3(gx, gy, o, e, m, izz, v, (0.0, 0.0, 0.0))
     c0x, c0y, c1x, c1y, c2x, c2y = o0x + e0x, o0y + e0y, o1x + e1x, o1y + e1y, o2x + e2x, o2y + e2y
     t2 = m[2] * ((c2x - o2x) * (c2x - o2x) + (c2y - o2y) * (c2y - o2y))
-    m22 = 0.0 + t2 + I[2]
-    m12 = 0.0 + m[2] * ((c2x - o1x) * (c2x - o2x) + (c2y - o1y) * (c2y - o2y)) + I[2]
-    m02 = 0.0 + m[2] * ((c2x - o0x) * (c2x - o2x) + (c2y - o0y) * (c2y - o2y)) + I[2]
-    m11 = (0.0 + m[1] * ((c1x - o1x) * (c1x - o1x) + (c1y - o1y) * (c1y - o1y)) + I[1]
-           + m[2] * ((c2x - o1x) * (c2x - o1x) + (c2y - o1y) * (c2y - o1y)) + I[2])
-    m01 = (0.0 + m[1] * ((c1x - o0x) * (c1x - o1x) + (c1y - o0y) * (c1y - o1y)) + I[1]
-           + m[2] * ((c2x - o0x) * (c2x - o1x) + (c2y - o0y) * (c2y - o1y)) + I[2])
-    m00 = (0.0 + m[0] * ((c0x - o0x) * (c0x - o0x) + (c0y - o0y) * (c0y - o0y)) + I[0]
-           + m[1] * ((c1x - o0x) * (c1x - o0x) + (c1y - o0y) * (c1y - o0y)) + I[1]
-           + m[2] * ((c2x - o0x) * (c2x - o0x) + (c2y - o0y) * (c2y - o0y)) + I[2])
+    m22 = 0.0 + t2 + izz[2]
+    m12 = 0.0 + m[2] * ((c2x - o1x) * (c2x - o2x) + (c2y - o1y) * (c2y - o2y)) + izz[2]
+    m02 = 0.0 + m[2] * ((c2x - o0x) * (c2x - o2x) + (c2y - o0y) * (c2y - o2y)) + izz[2]
+    m11 = (0.0 + m[1] * ((c1x - o1x) * (c1x - o1x) + (c1y - o1y) * (c1y - o1y)) + izz[1]
+           + m[2] * ((c2x - o1x) * (c2x - o1x) + (c2y - o1y) * (c2y - o1y)) + izz[2])
+    m01 = (0.0 + m[1] * ((c1x - o0x) * (c1x - o1x) + (c1y - o0y) * (c1y - o1y)) + izz[1]
+           + m[2] * ((c2x - o0x) * (c2x - o1x) + (c2y - o0y) * (c2y - o1y)) + izz[2])
+    m00 = (0.0 + m[0] * ((c0x - o0x) * (c0x - o0x) + (c0y - o0y) * (c0y - o0y)) + izz[0]
+           + m[1] * ((c1x - o0x) * (c1x - o0x) + (c1y - o0y) * (c1y - o0y)) + izz[1]
+           + m[2] * ((c2x - o0x) * (c2x - o0x) + (c2y - o0y) * (c2y - o0y)) + izz[2])
     l00 = math.sqrt(m00)
     l10 = m01 / l00
     l20 = m02 / l00
@@ -184,7 +189,7 @@ def stage3(P, g, q, v, u, a, jac, A, B):
         x0, x1, x2 = _solve3(l00, l10, l11, l20, l21, l22, 1.0 if j == 0 else 0.0,
                              1.0 if j == 1 else 0.0, 1.0 if j == 2 else 0.0)
         B[3, j], B[4, j], B[5, j] = x0, x1, x2
-    w, al, f, _ = _rnea3(gx, gy, o, e, m, I, v, (a0, a1, a2))
+    w, al, f, _ = _rnea3(gx, gy, o, e, m, izz, v, (a0, a1, a2))
     for j in range(6):  # da/dx_j = -M^-1 dtau_ID/dx_j
         d0, d1, d2 = _tangent3(j, o, e, m, w, al, f)
         for i in range(3):
@@ -193,3 +198,63 @@ def stage3(P, g, q, v, u, a, jac, A, B):
             acc -= B[3 + i, 1] * d1
             acc -= B[3 + i, 2] * d2
             A[3 + i, j] = acc
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def scratch3():
+    """Scratch of :func:`step3`: a (3,), A (6, 6), B (6, 3), the stage tangents (4, 6, 9), c times
+    the previous ones (6, 9), the stage states (2, 3) and rates (2, 4, 3)."""
+    return (np.empty(3), np.empty((6, 6)), np.empty((6, 3)), np.empty((4, 6, 9)), np.empty((6, 9)),
+            np.empty((2, 3)), np.empty((2, 4, 3)))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def step3(P, g, q, v, u, h, F, G, S):
+    """One RK4 step of the 3-joint chain (q, v (3,) updated in place); with F (6, 6), G (6, 3) not
+    empty also its Jacobians. Returns whether the new state is finite. S: :func:`scratch3`."""
+    a, A, B, T, cT, xs, rate = S
+    jac = F.shape[0] > 0
+    for i in range(3):
+        xs[0, i] = q[i]
+        xs[1, i] = v[i]
+    for st in range(4):
+        stage3(P, g, xs[0], xs[1], u, a, jac, A, B)
+        for i in range(3):
+            rate[0, st, i] = xs[1, i]
+            rate[1, st, i] = a[i]
+        if jac:  # [kx | ku]_st = A_st ([I | 0] + c [kx | ku]_{st-1}) + [0 | B_st]
+            c = 0.0 if st == 0 else (h if st == 3 else 0.5 * h)
+            if st > 0:
+                for k in range(6):
+                    for cc in range(9):
+                        cT[k, cc] = c * T[st - 1, k, cc]
+            for r in range(6):  # A's top rows are [0, I]: one term each
+                for cc in range(9):
+                    s = A[r, cc] if cc < 6 else B[r, cc - 6]
+                    if st > 0:
+                        if r < 3:
+                            s += A[r, 3 + r] * cT[3 + r, cc]
+                        else:
+                            for k in range(6):
+                                s += A[r, k] * cT[k, cc]
+                    T[st, r, cc] = s
+        if st < 3:
+            c = h if st == 2 else 0.5 * h
+            for i in range(3):
+                xs[0, i] = q[i] + c * rate[0, st, i]
+                xs[1, i] = v[i] + c * rate[1, st, i]
+    h6 = h / 6.0
+    finite = True
+    for i in range(3):
+        q[i] = q[i] + h6 * (rate[0, 0, i] + 2.0 * rate[0, 1, i] + 2.0 * rate[0, 2, i] + rate[0, 3, i])
+        v[i] = v[i] + h6 * (rate[1, 0, i] + 2.0 * rate[1, 1, i] + 2.0 * rate[1, 2, i] + rate[1, 3, i])
+        finite = finite and np.isfinite(q[i]) and np.isfinite(v[i])
+    if jac:
+        for r in range(6):
+            for cc in range(6):
+                F[r, cc] = (1.0 if r == cc else 0.0) + h6 * (
+                    T[0, r, cc] + 2.0 * T[1, r, cc] + 2.0 * T[2, r, cc] + T[3, r, cc])
+            for cc in range(3):
+                G[r, cc] = h6 * (T[0, r, 6 + cc] + 2.0 * T[1, r, 6 + cc] + 2.0 * T[2, r, 6 + cc]
+                                 + T[3, r, 6 + cc])
+    return finite

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from dynshape.analysis._planar3_linear import stage3
+from dynshape.analysis._planar3_linear import scratch3, step3
 from dynshape.dynamics.planar import chol_subst, fd, kin
 
 __all__ = ["flow_columns", "linearise_planar", "propagate_white", "rollout_planar"]
@@ -96,14 +96,10 @@ def _rnea_tangent(P, g, Org, E, qd, qdd, j, dOrg, dE, T, out):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _stage(P, g, tip, q, v, u, Org, E, M, W, a, jac, A, B, dOrg, dE, T, col, unroll):
+def _stage(P, g, tip, q, v, u, Org, E, M, W, a, jac, A, B, dOrg, dE, T, col):
     """Acceleration a (n,) at (q, v) under torque u and, if ``jac``, the stage's state
-    matrix A (2n, 2n) = [[0, I], [da/dq, da/dv]] and input matrix B (2n, n) = [[0], [M^-1]]
-    (with ``unroll`` and n = 3: the same numbers from :func:`~._planar3_linear.stage3`)."""
+    matrix A (2n, 2n) = [[0, I], [da/dq, da/dv]] and input matrix B (2n, n) = [[0], [M^-1]]."""
     n = q.shape[0]
-    if unroll and n == 3:
-        stage3(P, g, q, v, u, a, jac, A, B)
-        return
     kin(P, tip, q, Org, E)
     fd(P, g, Org, E, v, u, M, W, a)  # leaves the Cholesky factor of M(q) in M
     if not jac:
@@ -130,7 +126,7 @@ def _stage(P, g, tip, q, v, u, Org, E, M, W, a, jac, A, B, dOrg, dE, T, col, unr
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _step(P, g, tip, q, v, u, h, F, G, S, unroll):
+def _step(P, g, tip, q, v, u, h, F, G, S):
     """One RK4 step (q, v updated in place); with F (2n, 2n), G (2n, n) not empty also its
     Jacobians. Returns whether the new state is finite. S: the scratch tuple of :func:`_scratch`."""
     Org, E, M, W, a, A, B, dOrg, dE, col, qs, vs, acc, vel, kx, ku, T = S
@@ -141,7 +137,7 @@ def _step(P, g, tip, q, v, u, h, F, G, S, unroll):
         qs[i] = q[i]
         vs[i] = v[i]
     for st in range(4):
-        _stage(P, g, tip, qs, vs, u, Org, E, M, W, a, jac, A[st], B[st], dOrg, dE, T, col, unroll)
+        _stage(P, g, tip, qs, vs, u, Org, E, M, W, a, jac, A[st], B[st], dOrg, dE, T, col)
         for i in range(n):
             vel[st, i] = vs[i]
             acc[st, i] = a[i]
@@ -200,15 +196,19 @@ def linearise_planar(P, g, x0, tau_hold, h, p, x, F, G, unroll):
     """Roll S = (K - 1) p RK4 steps from x0 (2n,) under tau_hold (K - 1, n), step s holding
     tau_hold[s // p]; fill the states x (K, 2n) at every p-th step, F (S, 2n, 2n), G (S, 2n, n).
     Returns -1, or the first step whose result is not finite. ``unroll``: a 3-joint chain takes the
-    unrolled stage of :mod:`._planar3_linear` (same numbers; False: the generic loops)."""
+    unrolled step of :mod:`._planar3_linear` (same numbers; False: the generic loops)."""
     n = x0.shape[0] // 2
     tip = np.zeros(3)
     S = _scratch(n)
+    three = unroll and n == 3
+    S3 = scratch3()
     q = x0[:n].copy()
     v = x0[n:].copy()
     x[0] = x0
     for s in range(F.shape[0]):
-        if not _step(P, g, tip, q, v, tau_hold[s // p], h, F[s], G[s], S, unroll):
+        u = tau_hold[s // p]
+        ok = step3(P, g, q, v, u, h, F[s], G[s], S3) if three else _step(P, g, tip, q, v, u, h, F[s], G[s], S)
+        if not ok:
             return s
         if (s + 1) % p == 0:
             k = (s + 1) // p
@@ -224,12 +224,17 @@ def rollout_planar(P, g, x0, tau_hold, h, p, s0, s1, out, unroll):
     n = x0.shape[0] // 2
     tip = np.zeros(3)
     S = _scratch(n)
+    three = unroll and n == 3
+    S3 = scratch3()
     none2 = np.empty((0, 0))
     q = x0[:n].copy()
     v = x0[n:].copy()
     out[0] = x0
     for s in range(s0, s1):
-        _step(P, g, tip, q, v, tau_hold[s // p], h, none2, none2, S, unroll)
+        if three:
+            step3(P, g, q, v, tau_hold[s // p], h, none2, none2, S3)
+        else:
+            _step(P, g, tip, q, v, tau_hold[s // p], h, none2, none2, S)
         if (s + 1) % p == 0:
             k = (s + 1 - s0) // p
             out[k, :n] = q
