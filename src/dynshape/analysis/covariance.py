@@ -357,6 +357,12 @@ def predict_errors(arm: Arm, nominal: NominalTorque, noise: object, *, timestep:
     """
     if not isinstance(arm, Arm):
         raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
+    return _predict_errors(arm, nominal, noise, timestep, steps, Dynamics(arm))
+
+
+def _predict_errors(arm: Arm, nominal: NominalTorque, noise: object, timestep: float | None,
+                    steps: LinearSteps | None, dyn: Dynamics) -> ErrorPrediction:
+    """:func:`predict_errors` with the arm's evaluator ``dyn`` given (the hit prediction's)."""
     h, _ = _steps_per_sample(nominal, timestep) if isinstance(nominal, NominalTorque) else (0.0, 0)
     W, hold = _noise_blocks(noise, arm.n, h if h else nominal.control_period)
     if steps is None or not isinstance(nominal, NominalTorque):
@@ -365,7 +371,6 @@ def predict_errors(arm: Arm, nominal: NominalTorque, noise: object, *, timestep:
         _check_steps(steps, arm, nominal, h)
     sigma = propagate(steps, W, hold)
     n = arm.n
-    dyn = Dynamics(arm)
     q, qd = steps.x[:, :n], steps.x[:, n:]
     jac = dyn.jacobian(q)
     task = jac @ sigma[:, :n, :n] @ np.swapaxes(jac, 1, 2)

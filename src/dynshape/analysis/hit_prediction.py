@@ -39,7 +39,7 @@ from dynshape.analysis._crossing import BatView, evaluate_near
 from dynshape.analysis._paddle_odds import paddle_probability, turn_moments
 from dynshape.analysis._planar_linear import flow_columns
 from dynshape.analysis.controllability import axis_angle
-from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, predict_errors, rollout_from
+from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, _predict_errors, rollout_from
 from dynshape.analysis.hitting import BatBall
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InvalidInputError
@@ -210,6 +210,8 @@ def predict_hit_from_nominal(
         3-D only: Gauss-Hermite nodes of the bat normal's turn taken through the exact geometry
         beside the timing's (1: none; see :func:`_predict_paddle` for what each choice gets right).
     """
+    if not isinstance(arm, Arm):
+        raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
     if not isinstance(geometry, BatBall):
         raise InvalidInputError(
             f"`geometry` must be a BatBall (see bat_and_ball), got {type(geometry).__name__}"
@@ -220,14 +222,15 @@ def predict_hit_from_nominal(
         )
     count = as_count("nodes", nodes, minimum=3)
     turns = as_count("turn_nodes", turn_nodes, minimum=1)
-    errors = predict_errors(arm, nominal, noise, timestep=timestep, steps=steps)
+    dyn = Dynamics(arm)
+    errors = _predict_errors(arm, nominal, noise, timestep, steps, dyn)
     K, n = errors.t.size, arm.n
     if not (isinstance(hit_index, (int, np.integer)) and 0 < hit_index < K - 1):
         raise InvalidInputError(
             f"`hit_index` must be a sample strictly inside the motion (1 .. {K - 2}), got {hit_index!r}; "
             "a plan without a hit cannot be predicted"
         )
-    view = BatView.of(Dynamics(arm), geometry)
+    view = BatView.of(dyn, geometry)
     q_nom, qd_nom = errors.state[:, :n], errors.state[:, n:]
     flags: list[str] = []
     _, d_nom, _ = view.local(q_nom, angle=False)
