@@ -126,3 +126,31 @@ def test_compiled_linearisation_equals_pinocchio(name, fig3):
     with pytest.raises(ds.InvalidInputError, match="planar chain"):
         linearise_steps(arms.ur5(), nominal_torque(arms.ur5(), ds.QuinticTrajectory.from_boundary(
             np.zeros(6), np.full(6, 0.2), 0.05)), path="planar")
+
+
+@pytest.mark.parametrize("name", ["reference", "reference_vertical"])
+def test_unrolled_3_joint_step_equals_the_generic_loops(name, fig3):
+    """The unrolled 3-joint RK4 step (_planar3_linear) against the generic planar loops, states,
+    F and G, and the value-only rollout, over the whole Fig. 3 motion (with gravity on the vertical
+    arm): the same operations in the same order, so equal to 1e-15 (in practice bit for bit)."""
+    from dynshape.analysis._planar_linear import linearise_planar, rollout_planar
+    from dynshape.dynamics.planar import planar_chain
+
+    arm = arms.ALL_ARMS[name]()
+    nominal = fig3 if name == "reference" else nominal_torque(arm, fig3_trajectory())
+    chain = planar_chain(arm)
+    S, n = nominal.n_steps, arm.n
+    start = np.concatenate([nominal.q[0], nominal.qd[0]])
+    hold = np.ascontiguousarray(nominal.tau_hold, dtype=float)
+    got = {}
+    for unroll in (False, True):
+        x, F, G = np.empty((S + 1, 2 * n)), np.empty((S, 2 * n, 2 * n)), np.empty((S, 2 * n, n))
+        assert linearise_planar(chain.table, chain.gravity, start, hold, nominal.control_period, 1, x, F, G,
+                                unroll) == -1
+        roll = np.empty((S + 1, 2 * n))
+        rollout_planar(chain.table, chain.gravity, start, hold, nominal.control_period, 1, 0, S, roll, unroll)
+        got[unroll] = (x, F, G, roll)
+    for a, b in zip(got[True], got[False]):
+        scale = np.abs(b).max()
+        assert np.max(np.abs(a - b)) <= 1e-15 * scale
+    np.testing.assert_array_equal(got[True][3], got[True][0])  # the rollout is the linearisation's

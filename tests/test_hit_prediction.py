@@ -114,6 +114,53 @@ def test_the_compiled_track_crosses_where_the_whole_grid_does(case):
         np.testing.assert_allclose(got.lateral_offset, want.lateral_offset, rtol=0, atol=1e-15)
 
 
+def test_the_track_skips_only_samples_its_curvature_bound_proves_far(case):
+    """The planar track's Taylor bound: its curvature bound holds (finite differences of the normal
+    distance at random configurations), and the skipped samples (d = +inf) are really more than
+    the margin in front of the ball's plane; the crossings equal the whole grid's."""
+    from dynshape.analysis._crossing import MARGIN
+
+    arm, plans, geos = case
+    view = BatView.of(Dynamics(arm), geos["shaped"])
+    curv = view._curvature()
+    rng = np.random.default_rng(5)
+    h = 1e-4
+    for q in rng.uniform(-3.0, 3.0, size=(50, arm.n)):
+        for i in range(arm.n):
+            for k in range(arm.n):
+                ei, ek = h * np.eye(arm.n)[i], h * np.eye(arm.n)[k]
+                pts = np.array([q + ei + ek, q + ei - ek, q - ei + ek, q - ei - ek])
+                d = view.local(pts, angle=False)[1]
+                assert abs((d[0] - d[1] - d[2] + d[3]) / (4 * h * h)) <= curv * (1 + 1e-4)
+    nominal = plans["shaped"].coasting()
+    ramp = np.linspace(0.0, 1.0, nominal.t.size)[:, None]
+    dq = ramp * np.array([0.02, -0.05, 0.3])
+    s = np.linspace(-6.0, 6.0, 25)
+    _, d = view.track(nominal.q, dq, s)
+    _, full, _ = view.local(nominal.q[None] + s[:, None, None] * dq[None], angle=False)
+    skipped = np.isposinf(d)
+    assert skipped.sum() > 100
+    assert np.all(full[skipped] > MARGIN)
+    kept = np.isfinite(d)
+    np.testing.assert_array_equal(d[kept], full[kept])
+
+
+def test_the_compiled_crossing_equals_the_numpy_one(case):
+    """evaluate_near's compiled planar pass against its NumPy arithmetic (the 3-D branch fed the
+    same offsets as a (B, K, 1) array)."""
+    arm, plans, geos = case
+    nominal = plans["shaped"].coasting()
+    view = BatView.of(Dynamics(arm), geos["shaped"])
+    s = np.linspace(-8.0, 8.0, 33)
+    dq = np.linspace(0.0, 1.0, nominal.t.size)[:, None] * np.array([0.02, -0.05, 0.3])
+    a, d, _ = view.local(nominal.q[None] + s[:, None, None] * dq[None], angle=False)
+    fast = evaluate_near(nominal.t, a, d)
+    slow = evaluate_near(nominal.t, a[..., None], d)
+    assert np.isfinite(fast.pass_time).sum() > 5 and np.isnan(fast.pass_time).any()
+    np.testing.assert_array_equal(fast.pass_time, slow.pass_time)
+    np.testing.assert_array_equal(fast.lateral_offset, slow.lateral_offset[:, 0])
+
+
 def test_bad_inputs_are_one_clear_error(case):
     arm, plans, geos = case
     noise = ds.GaussianWhiteNoise([16.0] * 3)

@@ -65,32 +65,30 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, curv, a, d, ang):
     motion stops after its first crossing of the ball's plane (d > 0, then <= 0) with an end within
     ``margin`` [m] of it (a negative margin: never); after it d is -inf and a NaN.
 
-    With ``curv`` >= 0, a bound of |d^2 d / dq_i dq_l| [m/rad^2] over all q, a sample the Taylor
-    bound ``d_nom + s_j grad(d_nom) . dq - curv s_j^2 |dq|_1^2 / 2`` proves more than ``margin`` in
-    front of the plane is not evaluated unless the next one may be nearer: d is +inf there, a NaN
-    (neither near nor an end of a crossing, as the true values).
+    With ``curv`` >= 0, a bound of |d^2 d / dq_i dq_l| [m/rad^2] over all q, a sample that a Taylor
+    bound proves more than ``margin`` in front of the plane is not evaluated unless the next one may
+    be nearer: d is +inf there, a NaN (neither near nor an end of a crossing, as the true values).
+    The bounds expand d about the nominal, ``d_nom + s_j grad(d_nom) . dq - curv |s_j dq|_1^2 / 2``,
+    and about the motion's last evaluated sample (its d and exact gradient).
     """
     K, n = q_nom.shape
     Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
     q = np.empty(n)
+    grad = np.empty(n)
+    aq = np.empty(n)  # the anchor: the last evaluated configuration and its gradient
+    ag = np.empty(n)
     moving = dq.shape[0] > 0
     angle = ang.shape[0] > 0
     skip = moving and curv >= 0.0
     lin = np.empty((K if skip else 0, 3))  # d, grad(d) . dq_k and |dq_k|_1 along q_nom
-    tj = int(tip[0])
     for k in range(lin.shape[0]):
         _, dk, nx, ny = _bat(P, tip, bases, ball, q_nom[k], Org, E)
-        rx = ball[0, 0] - Org[n, 0]
-        ry = ball[0, 1] - Org[n, 1]
-        turn = ry * nx - rx * ny  # (ball - p) . d(normal)/dq_i, every joint turning the bat
+        _gradient(tip, ball, Org, nx, ny, grad)
         gdq = 0.0
         size = 0.0
         for i in range(n):
-            g = turn
-            if i <= tj:  # - d(p)/dq_i . normal, d(p)/dq_i = perp(p - o_i)
-                g -= (Org[n, 0] - Org[i, 0]) * ny - (Org[n, 1] - Org[i, 1]) * nx
-            gdq += g * dq[k, i]
+            gdq += grad[i] * dq[k, i]
             size += abs(dq[k, i])
         lin[k, 0] = dk
         lin[k, 1] = gdq
@@ -98,17 +96,21 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, curv, a, d, ang):
     for j in range(s.shape[0]):
         stop = K
         sj = s[j]
-        far_next = skip and _far(lin, 0, sj, curv, margin)
+        ad = np.nan  # no anchor yet
         for k in range(K):
-            far = far_next
-            far_next = k + 1 < K and skip and _far(lin, k + 1, sj, curv, margin)
-            if far and far_next:
+            if (skip and k + 1 < K and _far(lin, q_nom, dq, k, sj, aq, ag, ad, curv, margin)
+                    and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, margin)):
                 a[j, k] = np.nan
                 d[j, k] = np.inf
                 continue
             for i in range(n):
                 q[i] = s[j] * dq[k, i] + q_nom[k, i] if moving else q_nom[k, i]
             a[j, k], d[j, k], nx, ny = _bat(P, tip, bases, ball, q, Org, E)
+            if skip:
+                _gradient(tip, ball, Org, nx, ny, ag)
+                for i in range(n):
+                    aq[i] = q[i]
+                ad = d[j, k]
             if angle:
                 ang[j, k] = math.atan2(ball[1, 0] * ny - ball[1, 1] * nx, nx * ball[1, 0] + ny * ball[1, 1])
             if (k > 0 and d[j, k - 1] > 0 and d[j, k] <= 0
@@ -121,9 +123,39 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, curv, a, d, ang):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _far(lin, k, s, curv, margin):
-    """Whether sample k of the motion at s is provably more than margin (+ 1e-9 m) in front."""
-    return lin[k, 0] + s * lin[k, 1] - 0.5 * curv * (s * lin[k, 2]) ** 2 > margin + 1e-9
+def _gradient(tip, ball, Org, nx, ny, g):
+    """The gradient g (n,) [m/rad] of the normal distance at the configuration whose joint origins
+    and task point :func:`_bat` left in Org, bat normal (nx, ny): -d(p)/dq_i . nrm, d(p)/dq_i =
+    perp(p - o_i) up to the task frame's joint, plus (ball - p) . d(nrm)/dq_i, every joint turning
+    the bat."""
+    n = g.shape[0]
+    rx = ball[0, 0] - Org[n, 0]
+    ry = ball[0, 1] - Org[n, 1]
+    turn = ry * nx - rx * ny
+    tj = int(tip[0])
+    for i in range(n):
+        gi = turn
+        if i <= tj:
+            gi -= (Org[n, 0] - Org[i, 0]) * ny - (Org[n, 1] - Org[i, 1]) * nx
+        g[i] = gi
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _far(lin, q_nom, dq, k, s, aq, ag, ad, curv, margin):
+    """Whether sample k of the motion at s is provably more than margin (+ 1e-9 m) in front: by the
+    Taylor bound about the nominal (``lin``), or about the anchor (aq, its gradient ag and distance
+    ad; NaN: none)."""
+    if lin[k, 0] + s * lin[k, 1] - 0.5 * curv * (s * lin[k, 2]) ** 2 > margin + 1e-9:
+        return True
+    if not ad > margin:
+        return False
+    gd = 0.0
+    size = 0.0
+    for i in range(aq.shape[0]):
+        delta = (s * dq[k, i] + q_nom[k, i]) - aq[i]
+        gd += ag[i] * delta
+        size += abs(delta)
+    return ad + gd - 0.5 * curv * size * size > margin + 1e-9
 
 
 @dataclass(frozen=True, eq=False)
