@@ -97,9 +97,11 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, curv, a, d, ang):
         stop = K
         sj = s[j]
         ad = np.nan  # no anchor yet
+        far_next = skip and _far(lin, q_nom, dq, 0, sj, aq, ag, ad, curv, margin)
         for k in range(K):
-            if (skip and k + 1 < K and _far(lin, q_nom, dq, k, sj, aq, ag, ad, curv, margin)
-                    and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, margin)):
+            far = far_next  # (the anchor has not moved since it was found)
+            far_next = far and k + 1 < K and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, margin)
+            if far_next:
                 a[j, k] = np.nan
                 d[j, k] = np.inf
                 continue
@@ -111,6 +113,7 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, curv, a, d, ang):
                 for i in range(n):
                     aq[i] = q[i]
                 ad = d[j, k]
+                far_next = k + 1 < K and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, margin)
             if angle:
                 ang[j, k] = math.atan2(ball[1, 0] * ny - ball[1, 1] * nx, nx * ball[1, 0] + ny * ball[1, 1])
             if (k > 0 and d[j, k - 1] > 0 and d[j, k] <= 0
@@ -145,7 +148,8 @@ def _far(lin, q_nom, dq, k, s, aq, ag, ad, curv, margin):
     """Whether sample k of the motion at s is provably more than margin (+ 1e-9 m) in front: by the
     Taylor bound about the nominal (``lin``), or about the anchor (aq, its gradient ag and distance
     ad; NaN: none)."""
-    if lin[k, 0] + s * lin[k, 1] - 0.5 * curv * (s * lin[k, 2]) ** 2 > margin + 1e-9:
+    step = s * lin[k, 2]
+    if lin[k, 0] + s * lin[k, 1] - 0.5 * curv * (step * step) > margin + 1e-9:
         return True
     if not ad > margin:
         return False
