@@ -313,6 +313,18 @@ class ErrorPrediction:
         return k
 
 
+def _principal_axis(task: Array) -> Array:
+    """Unit principal axis (K, m) of the symmetric (K, m, m): for m = 2 in closed form (numpy's
+    ``eigh`` to rounding, and like it (0, 1) for a multiple of the identity), else from ``eigh``."""
+    if task.shape[-1] != 2:
+        return np.linalg.eigh(task)[1][:, :, -1]
+    a, b, c = task[:, 0, 0], task[:, 0, 1], task[:, 1, 1]
+    psi = 0.5 * np.arctan2(2.0 * b, a - c)
+    out = np.stack([np.cos(psi), np.sin(psi)], axis=1)
+    out[(b == 0) & (a == c)] = (0.0, 1.0)
+    return out
+
+
 def _check_steps(steps: object, arm: Arm, nominal: NominalTorque, h: float) -> None:
     if not isinstance(steps, LinearSteps):
         raise InvalidInputError(f"`steps` must be a LinearSteps, got {type(steps).__name__}")
@@ -375,8 +387,7 @@ def _predict_errors(arm: Arm, nominal: NominalTorque, noise: object, timestep: f
     jac = dyn.jacobian(q)
     task = jac @ sigma[:, :n, :n] @ np.swapaxes(jac, 1, 2)
     task = 0.5 * (task + np.swapaxes(task, 1, 2))
-    _, vecs = np.linalg.eigh(task)
-    direction = canonical_sign(vecs[:, :, -1])
+    direction = canonical_sign(_principal_axis(task))
     u_max, _ = dyn.u_max(q)
     still = np.trace(task, axis1=1, axis2=2) <= 0
     angle = np.where(still, np.nan, axis_angle(direction, u_max))
