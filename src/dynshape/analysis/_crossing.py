@@ -34,7 +34,7 @@ _FD_STEP = 1e-7  # [rad] for the crossing's sensitivities
 MARGIN = 0.1
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _bat(P, tip, bases, ball, q, Org, E):
     """(a, d, nx, ny) of :func:`_planar_track` at q (n,): the offset along the face, the normal
     distance and the bat normal; leaves the joint origins and the task point in Org."""
@@ -125,7 +125,7 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, curv, a, d, ang):
             d[j, k] = -np.inf
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _gradient(tip, ball, Org, nx, ny, g):
     """The gradient g (n,) [m/rad] of the normal distance at the configuration whose joint origins
     and task point :func:`_bat` left in Org, bat normal (nx, ny): -d(p)/dq_i . nrm, d(p)/dq_i =
