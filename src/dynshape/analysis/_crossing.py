@@ -35,7 +35,26 @@ MARGIN = 0.1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, a, d, ang):
+def _bat(P, tip, bases, ball, q, Org, E):
+    """(a, d, nx, ny) of :func:`_planar_track` at q (n,): the offset along the face, the normal
+    distance and the bat normal; leaves the joint origins and the task point in Org."""
+    n = q.shape[0]
+    kin(P, tip, q, Org, E)
+    total = q[0]
+    for i in range(1, n):
+        total += q[i]
+    c, sn = math.cos(total), math.sin(total)
+    nx = c * bases[0, 0] - sn * bases[0, 1]
+    ny = sn * bases[0, 0] + c * bases[0, 1]
+    fx = c * bases[1, 0] - sn * bases[1, 1]
+    fy = sn * bases[1, 0] + c * bases[1, 1]
+    rx = ball[0, 0] - Org[n, 0]
+    ry = ball[0, 1] - Org[n, 1]
+    return rx * fx + ry * fy, rx * nx + ry * ny, nx, ny
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, curv, a, d, ang):
     """The ball in the bat frame of a planar chain (table P, tip) whose bat normal and face are
     ``bases`` (2, 2) turned by the sum of the joint angles; ``ball`` (2, 2): the ball's centre and
     the hitting direction u.
@@ -45,31 +64,56 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, a, d, ang):
     distance d (J, K) and, if ``ang`` is not empty, the normal's signed angle to u (J, K). Each
     motion stops after its first crossing of the ball's plane (d > 0, then <= 0) with an end within
     ``margin`` [m] of it (a negative margin: never); after it d is -inf and a NaN.
+
+    With ``curv`` >= 0, a bound of |d^2 d / dq_i dq_l| [m/rad^2] over all q, a sample that a Taylor
+    bound proves more than ``margin`` in front of the plane is not evaluated unless the next one may
+    be nearer: d is +inf there, a NaN (neither near nor an end of a crossing, as the true values).
+    The bounds expand d about the nominal, ``d_nom + s_j grad(d_nom) . dq - curv |s_j dq|_1^2 / 2``,
+    and about the motion's last evaluated sample (its d and exact gradient).
     """
     K, n = q_nom.shape
     Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
     q = np.empty(n)
+    grad = np.empty(n)
+    aq = np.empty(n)  # the anchor: the last evaluated configuration and its gradient
+    ag = np.empty(n)
     moving = dq.shape[0] > 0
     angle = ang.shape[0] > 0
+    skip = moving and curv >= 0.0
+    lin = np.empty((K if skip else 0, 3))  # d, grad(d) . dq_k and |dq_k|_1 along q_nom
+    for k in range(lin.shape[0]):
+        _, dk, nx, ny = _bat(P, tip, bases, ball, q_nom[k], Org, E)
+        _gradient(tip, ball, Org, nx, ny, grad)
+        gdq = 0.0
+        size = 0.0
+        for i in range(n):
+            gdq += grad[i] * dq[k, i]
+            size += abs(dq[k, i])
+        lin[k, 0] = dk
+        lin[k, 1] = gdq
+        lin[k, 2] = size
     for j in range(s.shape[0]):
         stop = K
+        sj = s[j]
+        ad = np.nan  # no anchor yet
+        far_next = skip and _far(lin, q_nom, dq, 0, sj, aq, ag, ad, curv, margin)
         for k in range(K):
+            far = far_next  # (the anchor has not moved since it was found)
+            far_next = far and k + 1 < K and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, margin)
+            if far_next:
+                a[j, k] = np.nan
+                d[j, k] = np.inf
+                continue
             for i in range(n):
                 q[i] = s[j] * dq[k, i] + q_nom[k, i] if moving else q_nom[k, i]
-            kin(P, tip, q, Org, E)
-            total = q[0]
-            for i in range(1, n):
-                total += q[i]
-            c, sn = math.cos(total), math.sin(total)
-            nx = c * bases[0, 0] - sn * bases[0, 1]
-            ny = sn * bases[0, 0] + c * bases[0, 1]
-            fx = c * bases[1, 0] - sn * bases[1, 1]
-            fy = sn * bases[1, 0] + c * bases[1, 1]
-            rx = ball[0, 0] - Org[n, 0]
-            ry = ball[0, 1] - Org[n, 1]
-            a[j, k] = rx * fx + ry * fy
-            d[j, k] = rx * nx + ry * ny
+            a[j, k], d[j, k], nx, ny = _bat(P, tip, bases, ball, q, Org, E)
+            if skip:
+                _gradient(tip, ball, Org, nx, ny, ag)
+                for i in range(n):
+                    aq[i] = q[i]
+                ad = d[j, k]
+                far_next = k + 1 < K and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, margin)
             if angle:
                 ang[j, k] = math.atan2(ball[1, 0] * ny - ball[1, 1] * nx, nx * ball[1, 0] + ny * ball[1, 1])
             if (k > 0 and d[j, k - 1] > 0 and d[j, k] <= 0
@@ -79,6 +123,43 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, a, d, ang):
         for k in range(stop, K):
             a[j, k] = np.nan
             d[j, k] = -np.inf
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _gradient(tip, ball, Org, nx, ny, g):
+    """The gradient g (n,) [m/rad] of the normal distance at the configuration whose joint origins
+    and task point :func:`_bat` left in Org, bat normal (nx, ny): -d(p)/dq_i . nrm, d(p)/dq_i =
+    perp(p - o_i) up to the task frame's joint, plus (ball - p) . d(nrm)/dq_i, every joint turning
+    the bat."""
+    n = g.shape[0]
+    rx = ball[0, 0] - Org[n, 0]
+    ry = ball[0, 1] - Org[n, 1]
+    turn = ry * nx - rx * ny
+    tj = int(tip[0])
+    for i in range(n):
+        gi = turn
+        if i <= tj:
+            gi -= (Org[n, 0] - Org[i, 0]) * ny - (Org[n, 1] - Org[i, 1]) * nx
+        g[i] = gi
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _far(lin, q_nom, dq, k, s, aq, ag, ad, curv, margin):
+    """Whether sample k of the motion at s is provably more than margin (+ 1e-9 m) in front: by the
+    Taylor bound about the nominal (``lin``), or about the anchor (aq, its gradient ag and distance
+    ad; NaN: none)."""
+    step = s * lin[k, 2]
+    if lin[k, 0] + s * lin[k, 1] - 0.5 * curv * (step * step) > margin + 1e-9:
+        return True
+    if not ad > margin:
+        return False
+    gd = 0.0
+    size = 0.0
+    for i in range(aq.shape[0]):
+        delta = (s * dq[k, i] + q_nom[k, i]) - aq[i]
+        gd += ag[i] * delta
+        size += abs(delta)
+    return ad + gd - 0.5 * curv * size * size > margin + 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,7 +230,9 @@ class BatView:
 
         The compiled planar path stops each motion after its first crossing of the ball's plane
         with an end within :data:`MARGIN` of it: such a crossing is at or after the samples evaluate_near
-        starts from, so nothing after it can matter; there d is -inf (never near, no crossing).
+        starts from, so nothing after it can matter; there d is -inf (never near, no crossing). It
+        also skips the samples a Taylor bound about q_nom proves far in front of the plane (and
+        not followed by a nearer one); there d is +inf (never near, no crossing).
         """
         if self.bases is None:
             q = s[:, None, None] * dq  # (J, K, n): q_nom + s_j dq_k
@@ -157,16 +240,28 @@ class BatView:
             a, d, _ = self.local(q, angle=False)
             return a, d
         a, d = np.empty((s.size, q_nom.shape[0])), np.empty((s.size, q_nom.shape[0]))
-        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)))
+        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), self._curvature())
         return a, d
 
     def _compiled(self, q_nom: Array, dq: Array, s: Array, margin: float, a: Array, d: Array,
-                  ang: Array) -> None:
+                  ang: Array, curv: float = -1.0) -> None:
         chain = self.dyn.planar
         ball = np.array([self.geometry.target, self.geometry.direction], dtype=float)  # one argument type
         _planar_track(chain.table, chain.tip, self.bases, ball, np.ascontiguousarray(q_nom, dtype=float),
                       np.ascontiguousarray(dq, dtype=float), np.ascontiguousarray(s, dtype=float),
-                      float(margin), a, d, ang)
+                      float(margin), float(curv), a, d, ang)
+
+    def _curvature(self) -> float:
+        """A bound [m/rad^2] of |d^2 d / dq_i dq_l| over all q for the planar path. With r = ball - p
+        and the normal nrm turned by every joint: d^2 d/dq_i dq_l = -p_il . nrm - (p_i + p_l) . nrm'
+        + r . nrm'', |p_i| <= R_i, the links' and the tip's lengths from joint i on, |p_il| <= R_0,
+        |r| <= |ball - o_0| + R_0; so 4 R_0 + |ball - o_0| times |nrm|, with 1e-9 to spare."""
+        P, tip = self.dyn.planar.table, self.dyn.planar.tip
+        tj = int(tip[0])
+        reach = float(np.hypot(P[1, :tj], P[2, :tj]).sum() + np.hypot(tip[1], tip[2]))
+        ball = self.geometry.target
+        far = float(np.hypot(ball[0] - P[8, 0], ball[1] - P[9, 0]))
+        return (1.0 + 1e-9) * float(np.hypot(*self.bases[0])) * (4.0 * reach + far)
 
     def gradients(self, q: Array) -> tuple[Array, Array, Array]:
         """d(lateral, d, direction)/dq at configurations q (J, n) by central differences: (J, n) each,
@@ -205,6 +300,11 @@ def evaluate_near(t: Array, a: Array, d: Array, margin: float = MARGIN) -> Pass:
     t (K,) [s], on the samples from the first at which any trial's bat face is within ``margin``
     [m] of the ball's plane (one sample earlier): before it no trial can touch the ball or cross
     its plane."""
+    if a.ndim == 2:  # planar: one compiled pass, the same arithmetic
+        offset, time = np.empty(d.shape[0]), np.empty(d.shape[0])
+        _near_crossing(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(a, dtype=float),
+                       np.ascontiguousarray(d, dtype=float), float(margin), offset, time)
+        return Pass(lateral_offset=offset, pass_time=time)
     near = (np.abs(d) < margin).any(axis=0)
     first = int(np.argmax(near)) if near.any() else d.shape[1] - 2
     k0 = max(0, min(first - 1, d.shape[1] - 2))
@@ -225,3 +325,31 @@ def evaluate_near(t: Array, a: Array, d: Array, margin: float = MARGIN) -> Pass:
         return Pass(lateral_offset=np.where(passed[:, None], ab, np.nan), pass_time=time)
     a_pass = (1 - frac) * a[rows, k_pass] + frac * a[rows, k_pass + 1]
     return Pass(lateral_offset=np.where(passed, a_pass, np.nan), pass_time=time)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _near_crossing(t, a, d, margin, offset, time):
+    """:func:`evaluate_near` for planar offsets a (B, K): offset (B,) and time (B,) filled."""
+    B, K = d.shape
+    first = -1
+    for k in range(K):
+        for b in range(B):
+            if abs(d[b, k]) < margin:
+                first = k
+                break
+        if first >= 0:
+            break
+    if first < 0:
+        first = K - 2
+    k0 = max(0, min(first - 1, K - 2))
+    for b in range(B):
+        offset[b] = np.nan
+        time[b] = np.nan
+        for k in range(k0, K - 1):
+            d0 = d[b, k]
+            d1 = d[b, k + 1]
+            if d0 > 0 and d1 <= 0:
+                frac = d0 / (d0 - d1)
+                time[b] = t[k] + frac * (t[k + 1] - t[k])
+                offset[b] = (1 - frac) * a[b, k] + frac * a[b, k + 1]
+                break

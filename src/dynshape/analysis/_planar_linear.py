@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from dynshape.analysis._planar3_linear import scratch3, step3
 from dynshape.dynamics.planar import chol_subst, fd, kin
 
 __all__ = ["flow_columns", "linearise_planar", "propagate_white", "rollout_planar"]
@@ -191,18 +192,23 @@ def _scratch(n):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def linearise_planar(P, g, x0, tau_hold, h, p, x, F, G):
+def linearise_planar(P, g, x0, tau_hold, h, p, x, F, G, unroll):
     """Roll S = (K - 1) p RK4 steps from x0 (2n,) under tau_hold (K - 1, n), step s holding
     tau_hold[s // p]; fill the states x (K, 2n) at every p-th step, F (S, 2n, 2n), G (S, 2n, n).
-    Returns -1, or the first step whose result is not finite."""
+    Returns -1, or the first step whose result is not finite. ``unroll``: a 3-joint chain takes the
+    unrolled step of :mod:`._planar3_linear` (same numbers; False: the generic loops)."""
     n = x0.shape[0] // 2
     tip = np.zeros(3)
     S = _scratch(n)
+    three = unroll and n == 3
+    S3 = scratch3()
     q = x0[:n].copy()
     v = x0[n:].copy()
     x[0] = x0
     for s in range(F.shape[0]):
-        if not _step(P, g, tip, q, v, tau_hold[s // p], h, F[s], G[s], S):
+        u = tau_hold[s // p]
+        ok = step3(P, g, q, v, u, h, F[s], G[s], S3) if three else _step(P, g, tip, q, v, u, h, F[s], G[s], S)
+        if not ok:
             return s
         if (s + 1) % p == 0:
             k = (s + 1) // p
@@ -212,18 +218,23 @@ def linearise_planar(P, g, x0, tau_hold, h, p, x, F, G):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def rollout_planar(P, g, x0, tau_hold, h, p, s0, s1, out):
+def rollout_planar(P, g, x0, tau_hold, h, p, s0, s1, out, unroll):
     """RK4 steps s0 .. s1 - 1 (s0 a multiple of p) from x0 (2n,); out (1 + (s1 - s0) // p, 2n) gets
-    x0 and the state after every p-th step."""
+    x0 and the state after every p-th step (``unroll`` as in :func:`linearise_planar`)."""
     n = x0.shape[0] // 2
     tip = np.zeros(3)
     S = _scratch(n)
+    three = unroll and n == 3
+    S3 = scratch3()
     none2 = np.empty((0, 0))
     q = x0[:n].copy()
     v = x0[n:].copy()
     out[0] = x0
     for s in range(s0, s1):
-        _step(P, g, tip, q, v, tau_hold[s // p], h, none2, none2, S)
+        if three:
+            step3(P, g, q, v, tau_hold[s // p], h, none2, none2, S3)
+        else:
+            _step(P, g, tip, q, v, tau_hold[s // p], h, none2, none2, S)
         if (s + 1) % p == 0:
             k = (s + 1 - s0) // p
             out[k, :n] = q

@@ -122,7 +122,7 @@ def linearise_steps(arm: Arm, nominal: NominalTorque, *, timestep: float | None 
         x = np.empty((nominal.t.size, 2 * n))
         F, G = np.empty((S, 2 * n, 2 * n)), np.empty((S, 2 * n, n))
         start = np.concatenate([nominal.q[0], nominal.qd[0]]).astype(float)
-        bad = linearise_planar(chain.table, chain.gravity, start, _hold(nominal), h, p, x, F, G)
+        bad = linearise_planar(chain.table, chain.gravity, start, _hold(nominal), h, p, x, F, G, True)
         if bad >= 0:
             raise InvalidInputError(
                 f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + bad * h:g} s"
@@ -181,7 +181,7 @@ def rollout_from(arm: Arm, nominal: NominalTorque, k0: int, x0: Array, steps: Li
     chain = planar_chain(arm)
     if chain is not None:
         rollout_planar(chain.table, chain.gravity, np.asarray(x0, dtype=float), _hold(nominal), h, p,
-                       k0 * p, last * p, out)
+                       k0 * p, last * p, out, True)
         return out
     model, data = arm.model, arm.model.createData()
     q, v = x0[:n].astype(float), x0[n:].astype(float)
@@ -313,6 +313,18 @@ class ErrorPrediction:
         return k
 
 
+def _principal_axis(task: Array) -> Array:
+    """Unit principal axis (K, m) of the symmetric (K, m, m): for m = 2 in closed form (numpy's
+    ``eigh`` to rounding, and like it (0, 1) for a multiple of the identity), else from ``eigh``."""
+    if task.shape[-1] != 2:
+        return np.linalg.eigh(task)[1][:, :, -1]
+    a, b, c = task[:, 0, 0], task[:, 0, 1], task[:, 1, 1]
+    psi = 0.5 * np.arctan2(2.0 * b, a - c)
+    out = np.stack([np.cos(psi), np.sin(psi)], axis=1)
+    out[(b == 0) & (a == c)] = (0.0, 1.0)
+    return out
+
+
 def _check_steps(steps: object, arm: Arm, nominal: NominalTorque, h: float) -> None:
     if not isinstance(steps, LinearSteps):
         raise InvalidInputError(f"`steps` must be a LinearSteps, got {type(steps).__name__}")
@@ -357,6 +369,12 @@ def predict_errors(arm: Arm, nominal: NominalTorque, noise: object, *, timestep:
     """
     if not isinstance(arm, Arm):
         raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
+    return _predict_errors(arm, nominal, noise, timestep, steps, Dynamics(arm))
+
+
+def _predict_errors(arm: Arm, nominal: NominalTorque, noise: object, timestep: float | None,
+                    steps: LinearSteps | None, dyn: Dynamics) -> ErrorPrediction:
+    """:func:`predict_errors` with the arm's evaluator ``dyn`` given (the hit prediction's)."""
     h, _ = _steps_per_sample(nominal, timestep) if isinstance(nominal, NominalTorque) else (0.0, 0)
     W, hold = _noise_blocks(noise, arm.n, h if h else nominal.control_period)
     if steps is None or not isinstance(nominal, NominalTorque):
@@ -365,13 +383,11 @@ def predict_errors(arm: Arm, nominal: NominalTorque, noise: object, *, timestep:
         _check_steps(steps, arm, nominal, h)
     sigma = propagate(steps, W, hold)
     n = arm.n
-    dyn = Dynamics(arm)
     q, qd = steps.x[:, :n], steps.x[:, n:]
     jac = dyn.jacobian(q)
     task = jac @ sigma[:, :n, :n] @ np.swapaxes(jac, 1, 2)
     task = 0.5 * (task + np.swapaxes(task, 1, 2))
-    _, vecs = np.linalg.eigh(task)
-    direction = canonical_sign(vecs[:, :, -1])
+    direction = canonical_sign(_principal_axis(task))
     u_max, _ = dyn.u_max(q)
     still = np.trace(task, axis1=1, axis2=2) <= 0
     angle = np.where(still, np.nan, axis_angle(direction, u_max))
