@@ -324,10 +324,10 @@ def _solve(M, W, nl, n):
             bj[ln] /= Mjj[ln]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def fd_core(chain, W, M, nl, n):
-    """qdd into column 64 of rows 1..n of the flat scratch W from q, qd, tau in its columns 62-64; M flat
-    (n, n, LANES) scratch."""
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _sweeps(chain, W, M, nl, n):
+    """The forward and backward recursions and the mass matrix M (flat, (n, n, LANES)) from q, qd and
+    the torque in the columns of the flat scratch W (rows 1..n): the bias torque is then in column 64."""
     kind, Rp, pp, axis, mass, com, Ic = chain
     for i in range(n):
         _forward(W, nl, i, kind, Rp, pp, axis, mass, com, Ic)
@@ -336,6 +336,13 @@ def fd_core(chain, W, M, nl, n):
     for j in range(n):
         for i in range(j + 1):
             _mass_entry(W, M, nl, n, i, j, 1.0 if kind[i] == 0 else 0.0)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def fd_core(chain, W, M, nl, n):
+    """qdd into column 64 of rows 1..n of the flat scratch W from q, qd, tau in its columns 62-64; M flat
+    (n, n, LANES) scratch."""
+    _sweeps(chain, W, M, nl, n)
     _solve(M, W, nl, n)
 
 
@@ -369,7 +376,6 @@ def chain_id(chain, S, Mm, q, qd, qdd, tau):
     K, n = q.shape
     W = S.reshape(S.size)
     M = Mm.reshape(Mm.size)
-    kind, Rp, pp, axis, mass, com, Ic = chain
     for b0 in range(0, K, _L):
         nl = min(_L, K - b0)
         for i in range(n):
@@ -378,13 +384,7 @@ def chain_id(chain, S, Mm, q, qd, qdd, tau):
                 Wb[_Q * _P + ln] = q[b0 + ln, i]
                 Wb[_QD * _P + ln] = qd[b0 + ln, i]
                 Wb[_B * _P + ln] = 0.0
-        for i in range(n):
-            _forward(W, nl, i, kind, Rp, pp, axis, mass, com, Ic)
-        for i in range(n - 1, -1, -1):
-            _backward(W, nl, i, 1.0 if kind[i] == 0 else 0.0, mass[i], i == n - 1)
-        for j in range(n):
-            for i in range(j + 1):
-                _mass_entry(W, M, nl, n, i, j, 1.0 if kind[i] == 0 else 0.0)
+        _sweeps(chain, W, M, nl, n)
         for i in range(n):
             Wb = _row(W, i + 1)  # column 64 holds -h
             for ln in range(nl):

@@ -15,34 +15,9 @@ import numpy as np
 from numba import njit
 
 from dynshape.dynamics.chain_eval import chain_kinematics
+from dynshape.dynamics.planar import chol, chol_subst
 
 __all__ = ["bounded_newton"]
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _spd_solve(A, b, x):
-    """x = A^-1 b for SPD A (m, m) (overwritten by its Cholesky factor)."""
-    m = A.shape[0]
-    for j in range(m):
-        s = A[j, j]
-        for k in range(j):
-            s -= A[j, k] * A[j, k]
-        A[j, j] = math.sqrt(s)
-        for i in range(j + 1, m):
-            s = A[i, j]
-            for k in range(j):
-                s -= A[i, k] * A[j, k]
-            A[i, j] = s / A[j, j]
-    for i in range(m):
-        s = b[i]
-        for k in range(i):
-            s -= A[i, k] * x[k]
-        x[i] = s / A[i, i]
-    for i in range(m - 1, -1, -1):
-        s = x[i]
-        for k in range(i + 1, m):
-            s -= A[k, i] * x[k]
-        x[i] = s / A[i, i]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -85,7 +60,9 @@ def bounded_newton(T, q, target, lower, upper, tol, max_iterations, movable, max
                             if free[i]:
                                 s += J[0, a, i] * J[0, b, i]
                         A[a, b] = s + (lam if a == b else 0.0)
-                _spd_solve(A, err, rhs)
+                rhs[:] = err
+                chol(A)  # A = J J^T + lam I, SPD
+                chol_subst(A, rhs)
                 pushed = False
                 for i in range(n):
                     s = 0.0
