@@ -98,3 +98,32 @@ def test_cli_animate(shaped, tmp_path, capsys):
     assert "--trials needs --noise-variance" in capsys.readouterr().err
     assert main(["animate", str(plan), "--out", str(tmp_path / "x.avi")]) == 2
     assert "--out must end in .gif" in capsys.readouterr().err
+
+
+def test_drawn_in_a_forked_process_it_equals_the_one_drawn_here(frames, tmp_path):
+    from dynshape.report.animation import start_animation
+
+    here = save_animation(frames, tmp_path / "here.gif", fps=10, dpi=40)
+    job = start_animation(frames, tmp_path / "there.gif", fps=10, dpi=40)
+    job.wait()
+    assert (tmp_path / "there.gif").read_bytes() == here.read_bytes()
+
+
+def test_a_drawing_failure_is_raised_by_wait_and_cancel_stops_it(frames, tmp_path, monkeypatch):
+    import time
+
+    import dynshape.report.animation as anim
+
+    def broken(*args, **kwargs):
+        raise ds.OutputError("disk full (planted)")
+
+    monkeypatch.setattr(anim, "save_animation", broken)  # the fork inherits the patched module
+    job = anim.start_animation(frames, tmp_path / "a.gif")
+    with pytest.raises(ds.OutputError, match=r"cannot write the animation: disk full \(planted\)"):
+        job.wait()
+    monkeypatch.setattr(anim, "save_animation", lambda *a, **k: time.sleep(60))
+    job = anim.start_animation(frames, tmp_path / "b.gif")
+    start = time.perf_counter()
+    job.cancel()
+    assert time.perf_counter() - start < 10
+    job.wait()  # nothing left to wait for

@@ -11,6 +11,7 @@ This module draws and computes nothing: :func:`~dynshape.experiments.frames.swin
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import tempfile
 from pathlib import Path
@@ -26,7 +27,8 @@ from dynshape.experiments.frames import SwingFrames
 from dynshape.fileio import check_output_file, replace_with
 from dynshape.report import _swing_palette as palette
 
-__all__ = ["FORMATS", "animation_formats", "draw_frame", "frame_order", "save_animation"]
+__all__ = ["FORMATS", "AnimationJob", "animation_formats", "draw_frame", "frame_order", "save_animation",
+           "start_animation"]
 
 #: File suffixes an animation can be written as, and the matplotlib writer of each.
 FORMATS = {".gif": "pillow", ".mp4": "ffmpeg"}
@@ -230,3 +232,66 @@ def _save_gif(fig: Figure, update, order: list[int], path: Path, *, fps: float, 
         durations.append(step)
     images[0].save(path, save_all=True, append_images=images[1:], duration=[round(d) for d in durations],
                    loop=0, disposal=1)
+
+
+class AnimationJob:
+    """An animation being written by :func:`start_animation`: :meth:`wait` for it (raising what writing
+    it raised, as :class:`~dynshape.errors.OutputError`), or :meth:`cancel` it."""
+
+    def __init__(self, process: multiprocessing.process.BaseProcess | None, reader: object | None) -> None:
+        self._process, self._reader = process, reader
+
+    def wait(self) -> None:
+        """Block until the animation is written; raise :class:`~dynshape.errors.OutputError` if it failed."""
+        if self._process is None:
+            return
+        self._process.join()
+        code, self._process = self._process.exitcode, None
+        if code != 0:
+            message = self._reader.recv() if self._reader.poll() else f"the drawing process ended with {code}"
+            raise OutputError(f"cannot write the animation: {message}")
+
+    def cancel(self) -> None:
+        """Stop the drawing process if it still runs (its temporary file goes with it)."""
+        if self._process is not None:
+            self._process.terminate()
+            self._process.join()
+            self._process = None
+
+
+def start_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20,
+                    dpi: float = 72) -> AnimationJob:
+    """:func:`save_animation` in a forked process, so that a report draws its figures meanwhile on the
+    other core; where there is no second core or no ``fork``, it is drawn here before returning.
+
+    The path is checked here first. Call :meth:`AnimationJob.wait` before using the file, and
+    :meth:`AnimationJob.cancel` on the way out of a failure.
+    """
+    from dynshape.simulation.mujoco_engine import available_threads
+
+    check_output_file(path)
+    if available_threads() < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        save_animation(frames, path, fps=fps, dpi=dpi)
+        return AnimationJob(None, None)
+    context = multiprocessing.get_context("fork")
+    reader, writer = context.Pipe(duplex=False)
+    process = context.Process(target=_draw_in_child, args=(frames, Path(path), fps, dpi, writer),
+                              daemon=True, name="dynshape-animation")
+    process.start()
+    writer.close()
+    return AnimationJob(process, reader)
+
+
+def _draw_in_child(frames: SwingFrames, path: Path, fps: float, dpi: float, writer: object) -> None:
+    """The forked process of :func:`start_animation`. It inherits the command's signal handlers: a
+    SIGTERM (its parent cancelling) ends it at once, and Ctrl-C, which reaches the whole process
+    group, is its parent's to report."""
+    import signal
+
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        save_animation(frames, path, fps=fps, dpi=dpi)
+    except BaseException as exc:  # reported by the parent's wait()
+        writer.send(str(exc) or type(exc).__name__)
+        os._exit(1)

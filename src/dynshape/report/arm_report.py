@@ -55,14 +55,20 @@ def write_arm_report(result: ArmStudyResult, folder: str | Path, *, force: bool 
         (tmp / "plans").mkdir()
         for name, plan in result.plans.items():
             plan.save(tmp / "plans" / f"{name}.npz")
-        plots.save(loci_figure(result), tmp / "loci.png")
-        plots.save(directions_figure(result), tmp / "directions.png")
-        swing = None
-        if animation is not None:
-            from dynshape.report.animation import save_animation
+        swing, job = None, None
+        if animation is not None:  # drawn on the other core while the figures are drawn here
+            from dynshape.report.animation import start_animation
 
-            save_animation(animation, tmp / ANIMATION_FILE)
+            job = start_animation(animation, tmp / ANIMATION_FILE)
             swing = _animation_caption(animation)
+        try:
+            plots.save(loci_figure(result), tmp / "loci.png")
+            plots.save(directions_figure(result), tmp / "directions.png")
+            if job is not None:
+                job.wait()
+        finally:
+            if job is not None:
+                job.cancel()
         summary = result.summary()
         (tmp / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
         (tmp / "report.md").write_text(render_arm_markdown(result, summary, swing=swing))

@@ -58,13 +58,19 @@ def write_report(study: StudyResult, folder: str | Path = DEFAULT_OUT, *, force:
         (tmp / "plans").mkdir()
         for name, plan in study.plans.items():
             plan.save(tmp / "plans" / f"{name}.npz")
-        captions = write_figures(study, tmp)
-        swing = None
-        if animation is not None:
-            from dynshape.report.animation import save_animation
+        swing, job = None, None
+        if animation is not None:  # drawn on the other core while the figures are drawn here
+            from dynshape.report.animation import start_animation
 
-            save_animation(animation, tmp / ANIMATION_FILE)
+            job = start_animation(animation, tmp / ANIMATION_FILE)
             swing = _animation_caption(animation)
+        try:
+            captions = write_figures(study, tmp)
+            if job is not None:
+                job.wait()
+        finally:
+            if job is not None:
+                job.cancel()
         summary = study.summary()
         (tmp / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
         (tmp / "report.md").write_text(render_markdown(study, captions, swing=swing))
