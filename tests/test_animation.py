@@ -127,3 +127,11 @@ def test_a_drawing_failure_is_raised_by_wait_and_cancel_stops_it(frames, tmp_pat
     job.cancel()
     assert time.perf_counter() - start < 10
     job.wait()  # nothing left to wait for
+    start = time.perf_counter()
+    with pytest.raises(RuntimeError, match="figures failed"):
+        with anim.start_animation(frames, tmp_path / "c.gif"):  # leaving by an exception cancels
+            raise RuntimeError("figures failed")
+    assert time.perf_counter() - start < 10
+    with anim.start_animation(None, tmp_path / "d.gif"):  # no frames: nothing drawn
+        pass
+    assert not (tmp_path / "d.gif").exists()

@@ -236,10 +236,21 @@ def _save_gif(fig: Figure, update, order: list[int], path: Path, *, fps: float, 
 
 class AnimationJob:
     """An animation being written by :func:`start_animation`: :meth:`wait` for it (raising what writing
-    it raised, as :class:`~dynshape.errors.OutputError`), or :meth:`cancel` it."""
+    it raised, as :class:`~dynshape.errors.OutputError`), or :meth:`cancel` it. As a context manager
+    it waits on leaving the block normally and cancels on leaving it by an exception."""
 
     def __init__(self, process: multiprocessing.process.BaseProcess | None, reader: object | None) -> None:
         self._process, self._reader = process, reader
+
+    def __enter__(self) -> AnimationJob:
+        return self
+
+    def __exit__(self, exc_type: object, *rest: object) -> None:
+        try:
+            if exc_type is None:
+                self.wait()
+        finally:
+            self.cancel()
 
     def wait(self) -> None:
         """Block until the animation is written; raise :class:`~dynshape.errors.OutputError` if it failed."""
@@ -259,16 +270,19 @@ class AnimationJob:
             self._process = None
 
 
-def start_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20,
+def start_animation(frames: SwingFrames | None, path: str | Path, *, fps: float = 20,
                     dpi: float = 72) -> AnimationJob:
     """:func:`save_animation` in a forked process, so that a report draws its figures meanwhile on the
-    other core; where there is no second core or no ``fork``, it is drawn here before returning.
+    other core; where there is no second core or no ``fork``, it is drawn here before returning, and
+    with ``frames`` None nothing is drawn.
 
     The path is checked here first. Call :meth:`AnimationJob.wait` before using the file, and
-    :meth:`AnimationJob.cancel` on the way out of a failure.
+    :meth:`AnimationJob.cancel` on the way out of a failure (or use the job as a context manager).
     """
     from dynshape.simulation.mujoco_engine import available_threads
 
+    if frames is None:
+        return AnimationJob(None, None)
     check_output_file(path)
     if available_threads() < 2 or "fork" not in multiprocessing.get_all_start_methods():
         save_animation(frames, path, fps=fps, dpi=dpi)

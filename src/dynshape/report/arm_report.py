@@ -26,6 +26,7 @@ from dynshape.experiments.arm_study import ArmStudyResult
 from dynshape.experiments.frames import SwingFrames
 from dynshape.fileio import atomic_folder
 from dynshape.report import plots
+from dynshape.report.animation import start_animation
 from dynshape.report.markdown import ANIMATION_FILE, _animation_caption, _jsonable
 
 __all__ = ["is_arm_report_folder", "render_arm_markdown", "write_arm_report"]
@@ -55,20 +56,10 @@ def write_arm_report(result: ArmStudyResult, folder: str | Path, *, force: bool 
         (tmp / "plans").mkdir()
         for name, plan in result.plans.items():
             plan.save(tmp / "plans" / f"{name}.npz")
-        swing, job = None, None
-        if animation is not None:  # drawn on the other core while the figures are drawn here
-            from dynshape.report.animation import start_animation
-
-            job = start_animation(animation, tmp / ANIMATION_FILE)
-            swing = _animation_caption(animation)
-        try:
+        swing = None if animation is None else _animation_caption(animation)
+        with start_animation(animation, tmp / ANIMATION_FILE):  # on the other core, beside the figures
             plots.save(loci_figure(result), tmp / "loci.png")
             plots.save(directions_figure(result), tmp / "directions.png")
-            if job is not None:
-                job.wait()
-        finally:
-            if job is not None:
-                job.cancel()
         summary = result.summary()
         (tmp / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
         (tmp / "report.md").write_text(render_arm_markdown(result, summary, swing=swing))

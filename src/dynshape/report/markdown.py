@@ -51,6 +51,7 @@ def write_report(study: StudyResult, folder: str | Path = DEFAULT_OUT, *, force:
     ``animation`` (from :func:`~dynshape.experiments.frames.swing_frames`) is written as
     :data:`ANIMATION_FILE` and shown in ``report.md``.
     """
+    from dynshape.report.animation import start_animation
     from dynshape.report.figures import write_figures
 
     target = Path(folder)
@@ -58,19 +59,9 @@ def write_report(study: StudyResult, folder: str | Path = DEFAULT_OUT, *, force:
         (tmp / "plans").mkdir()
         for name, plan in study.plans.items():
             plan.save(tmp / "plans" / f"{name}.npz")
-        swing, job = None, None
-        if animation is not None:  # drawn on the other core while the figures are drawn here
-            from dynshape.report.animation import start_animation
-
-            job = start_animation(animation, tmp / ANIMATION_FILE)
-            swing = _animation_caption(animation)
-        try:
+        swing = None if animation is None else _animation_caption(animation)
+        with start_animation(animation, tmp / ANIMATION_FILE):  # on the other core, beside the figures
             captions = write_figures(study, tmp)
-            if job is not None:
-                job.wait()
-        finally:
-            if job is not None:
-                job.cancel()
         summary = study.summary()
         (tmp / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
         (tmp / "report.md").write_text(render_markdown(study, captions, swing=swing))
