@@ -133,7 +133,7 @@ def test_unrolled_3_joint_step_equals_the_generic_loops(name, fig3):
     """The unrolled 3-joint RK4 step (_planar3_linear) against the generic planar loops, states,
     F and G, and the value-only rollout, over the whole Fig. 3 motion (with gravity on the vertical
     arm): the same operations in the same order, so equal to 1e-15 (in practice bit for bit)."""
-    from dynshape.analysis._planar_linear import linearise_planar, rollout_planar
+    from dynshape.analysis._planar_linear import linearise_planar, rollout_planar, scratch
     from dynshape.dynamics.planar import planar_chain
 
     arm = arms.ALL_ARMS[name]()
@@ -146,9 +146,10 @@ def test_unrolled_3_joint_step_equals_the_generic_loops(name, fig3):
     for unroll in (False, True):
         x, F, G = np.empty((S + 1, 2 * n)), np.empty((S, 2 * n, 2 * n)), np.empty((S, 2 * n, n))
         assert linearise_planar(chain.table, chain.gravity, start, hold, nominal.control_period, 1, x, F, G,
-                                unroll) == -1
+                                *scratch(n, unroll)) == -1
         roll = np.empty((S + 1, 2 * n))
-        rollout_planar(chain.table, chain.gravity, start, hold, nominal.control_period, 1, 0, S, roll, unroll)
+        rollout_planar(chain.table, chain.gravity, start, hold, nominal.control_period, 1, 0, S, roll,
+                       *scratch(n, unroll))
         got[unroll] = (x, F, G, roll)
     for a, b in zip(got[True], got[False]):
         scale = np.abs(b).max()

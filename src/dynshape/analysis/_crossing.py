@@ -248,7 +248,7 @@ class BatView:
         chain = self.dyn.planar
         ball = np.array([self.geometry.target, self.geometry.direction], dtype=float)  # one argument type
         _planar_track(chain.table, chain.tip, self.bases, ball, np.ascontiguousarray(q_nom, dtype=float),
-                      np.ascontiguousarray(dq, dtype=float), np.ascontiguousarray(s, dtype=float),
+                      np.ascontiguousarray(dq, dtype=float), np.array(s, dtype=float),  # writable: one type
                       float(margin), float(curv), a, d, ang)
 
     def _curvature(self) -> float:

@@ -24,7 +24,7 @@ from numba import njit
 from dynshape.analysis._planar3_linear import scratch3, step3
 from dynshape.dynamics.planar import chol_subst, fd, kin
 
-__all__ = ["flow_columns", "linearise_planar", "propagate_white", "rollout_planar"]
+__all__ = ["flow_columns", "linearise_planar", "propagate_white", "rollout_planar", "scratch"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -191,54 +191,69 @@ def _scratch(n):
             np.empty((4, n2, n)), np.empty((5, n)))
 
 
+def scratch(n: int, unroll: bool = True) -> tuple:
+    """The scratch pair (S, S3) of :func:`linearise_planar` and :func:`rollout_planar` for an n-joint
+    chain: a 3-joint chain takes the unrolled step of :mod:`._planar3_linear` (S3 = its scratch,
+    S = None) unless ``unroll`` is False, any other chain the generic loops (S3 = None). The kernels
+    compile only the path whose scratch is not None (numba drops the branch of a None argument), so
+    the reference arm's first run does not compile the generic loops."""
+    if unroll and n == 3:
+        return None, scratch3()
+    return _scratch(n), None
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
-def linearise_planar(P, g, x0, tau_hold, h, p, x, F, G, unroll):
+def _put_state(x, k, q, v):
+    """Row k of the states x (K, 2n) <- (q, v). Element by element: a slice assignment would compile
+    numba's shape-mismatch message (string formatting, seconds of a first run's compile)."""
+    n = q.shape[0]
+    for i in range(n):
+        x[k, i] = q[i]
+        x[k, n + i] = v[i]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def linearise_planar(P, g, x0, tau_hold, h, p, x, F, G, S, S3):
     """Roll S = (K - 1) p RK4 steps from x0 (2n,) under tau_hold (K - 1, n), step s holding
     tau_hold[s // p]; fill the states x (K, 2n) at every p-th step, F (S, 2n, 2n), G (S, 2n, n).
-    Returns -1, or the first step whose result is not finite. ``unroll``: a 3-joint chain takes the
-    unrolled step of :mod:`._planar3_linear` (same numbers; False: the generic loops)."""
+    Returns -1, or the first step whose result is not finite. (S, S3): :func:`scratch` (same
+    numbers either way)."""
     n = x0.shape[0] // 2
     tip = np.zeros(3)
-    S = _scratch(n)
-    three = unroll and n == 3
-    S3 = scratch3()
     q = x0[:n].copy()
     v = x0[n:].copy()
-    x[0] = x0
+    _put_state(x, 0, q, v)
     for s in range(F.shape[0]):
         u = tau_hold[s // p]
-        ok = step3(P, g, q, v, u, h, F[s], G[s], S3) if three else _step(P, g, tip, q, v, u, h, F[s], G[s], S)
+        ok = True
+        if S3 is not None:  # each branch on its own argument: numba drops a None one
+            ok = step3(P, g, q, v, u, h, F[s], G[s], S3)
+        if S is not None:
+            ok = _step(P, g, tip, q, v, u, h, F[s], G[s], S)
         if not ok:
             return s
         if (s + 1) % p == 0:
-            k = (s + 1) // p
-            x[k, :n] = q
-            x[k, n:] = v
+            _put_state(x, (s + 1) // p, q, v)
     return -1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def rollout_planar(P, g, x0, tau_hold, h, p, s0, s1, out, unroll):
+def rollout_planar(P, g, x0, tau_hold, h, p, s0, s1, out, S, S3):
     """RK4 steps s0 .. s1 - 1 (s0 a multiple of p) from x0 (2n,); out (1 + (s1 - s0) // p, 2n) gets
-    x0 and the state after every p-th step (``unroll`` as in :func:`linearise_planar`)."""
+    x0 and the state after every p-th step ((S, S3) as in :func:`linearise_planar`)."""
     n = x0.shape[0] // 2
     tip = np.zeros(3)
-    S = _scratch(n)
-    three = unroll and n == 3
-    S3 = scratch3()
     none2 = np.empty((0, 0))
     q = x0[:n].copy()
     v = x0[n:].copy()
-    out[0] = x0
+    _put_state(out, 0, q, v)
     for s in range(s0, s1):
-        if three:
+        if S3 is not None:
             step3(P, g, q, v, tau_hold[s // p], h, none2, none2, S3)
-        else:
+        if S is not None:
             _step(P, g, tip, q, v, tau_hold[s // p], h, none2, none2, S)
         if (s + 1) % p == 0:
-            k = (s + 1 - s0) // p
-            out[k, :n] = q
-            out[k, n:] = v
+            _put_state(out, (s + 1 - s0) // p, q, v)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -265,7 +280,10 @@ def propagate_white(F, GWGt, p, out):
                     acc += fs[r, k] * Fs[c, k]
                 sigma[r, c] = acc + GWGt[s, r, c]
         if (s + 1) % p == 0:
-            out[(s + 1) // p] = sigma
+            k = (s + 1) // p
+            for r in range(n2):
+                for c in range(n2):
+                    out[k, r, c] = sigma[r, c]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from dynshape.analysis._planar_linear import linearise_planar, propagate_white, rollout_planar
+from dynshape.analysis._planar_linear import linearise_planar, propagate_white, rollout_planar, scratch
 from dynshape.analysis.controllability import axis_angle
 from dynshape.dynamics import Dynamics, canonical_sign
 from dynshape.dynamics.planar import planar_chain
@@ -122,7 +122,7 @@ def linearise_steps(arm: Arm, nominal: NominalTorque, *, timestep: float | None 
         x = np.empty((nominal.t.size, 2 * n))
         F, G = np.empty((S, 2 * n, 2 * n)), np.empty((S, 2 * n, n))
         start = np.concatenate([nominal.q[0], nominal.qd[0]]).astype(float)
-        bad = linearise_planar(chain.table, chain.gravity, start, _hold(nominal), h, p, x, F, G, True)
+        bad = linearise_planar(chain.table, chain.gravity, start, _hold(nominal), h, p, x, F, G, *scratch(n))
         if bad >= 0:
             raise InvalidInputError(
                 f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + bad * h:g} s"
@@ -181,7 +181,7 @@ def rollout_from(arm: Arm, nominal: NominalTorque, k0: int, x0: Array, steps: Li
     chain = planar_chain(arm)
     if chain is not None:
         rollout_planar(chain.table, chain.gravity, np.asarray(x0, dtype=float), _hold(nominal), h, p,
-                       k0 * p, last * p, out, True)
+                       k0 * p, last * p, out, *scratch(n))
         return out
     model, data = arm.model, arm.model.createData()
     q, v = x0[:n].astype(float), x0[n:].astype(float)
