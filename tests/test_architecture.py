@@ -20,7 +20,7 @@ PKG = "dynshape"
 #: The layers in the order data flows (DESIGN §1); a module may import only from its own layer or
 #: the layers before it.
 LAYERS = [
-    {"errors", "validation", "fileio", "progress", "paper"},
+    {"errors", "validation", "fileio", "progress", "paper", "ahead"},
     {"model", "urdf"},
     {"trajectory", "noise", "dynamics"},
     {"nominal", "analysis"},

@@ -39,11 +39,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from multiprocessing.process import BaseProcess
 
 import numpy as np
 from numpy.typing import NDArray
 
+from dynshape import ahead
 from dynshape.dynamics.chain import chain_parameters
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
@@ -59,20 +59,6 @@ Array = NDArray[np.float64]
 
 
 _NO_WORDS = np.zeros(0, dtype=np.uint64)
-
-#: Processes building this engine's kernel into numba's cache (:mod:`dynshape.simulation.warmup`).
-_BUILDERS: list[BaseProcess] = []
-
-
-def add_kernel_builder(proc: BaseProcess) -> None:
-    """Have the next kernel call wait (a few minutes at most) for ``proc``, a process that is compiling
-    the kernel into numba's cache, and then load it from there instead of compiling it again."""
-    _BUILDERS.append(proc)
-
-
-def _wait_for_builders() -> None:
-    while _BUILDERS:
-        _BUILDERS.pop().join(300.0)
 
 
 @dataclass(frozen=True)
@@ -154,7 +140,7 @@ class NumbaEngine(RolloutEngine):
         """Run the kernel on one chunk; ``noise`` is (B, S, n) [N m] or drawn in the kernel (``_Draw``)."""
         from dynshape.simulation._rollout import rollout_chunk
 
-        _wait_for_builders()
+        ahead.wait_for(ahead.ROLLOUT)  # a process compiling this kernel ahead (simulation.warmup)
 
         n = self.arm.n
         p = out[3].shape[1] // nominal.n_steps
