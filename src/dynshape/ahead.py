@@ -3,13 +3,15 @@ on-disk cache, and a wait for one of them.
 
 numba compiles a kernel on its first call; a fresh install's first run would pay every kernel in
 turn on one core. :func:`dynshape.simulation.warmup.compile_ahead` forks a process that builds
-whole groups of kernels (:data:`ROLLOUT`, then :data:`PREDICTION`) while this one plans, and
-registers here when each group will be ready (:func:`expect`). Code that is about to call a group's
-first kernel calls :func:`wait_for`: it returns at once where nothing is pending, else when that
-process says the group is in the cache (then numba loads the kernels from there instead of compiling
-them a second time on a shared core) or has ended. A kernel the other process did not build, this
-one compiles itself: same code, same result. The module sits at the root, below every folder that
-calls kernels, and holds no dynshape import.
+whole groups of kernels (:data:`ROLLOUT`, :data:`CROSSING`, :data:`LINEAR`) while this one plans,
+and registers each group here with a claim and a "ready" event (:func:`expect`). Code that is about
+to call a group's first kernel calls :func:`wait_for`, and whoever claims a group first builds it:
+where that process has not started the group, this one claims it and compiles it at once (that
+process then skips it); where it has, this one waits until the group is in numba's cache (then
+loads the kernels from there instead of compiling them a second time on a shared core) or that
+process has ended. Where nothing is registered, :func:`wait_for` returns at once. Either way the
+kernels are the same code with the same results. The module sits at the root, below every folder
+that calls kernels, and holds no dynshape import.
 """
 
 from __future__ import annotations
@@ -17,27 +19,31 @@ from __future__ import annotations
 import os
 import time
 from multiprocessing.process import BaseProcess
-from multiprocessing.synchronize import Event
+from multiprocessing.synchronize import Event, Lock
 
-__all__ = ["PREDICTION", "ROLLOUT", "expect", "forget", "wait_for"]
+__all__ = ["CROSSING", "LINEAR", "ROLLOUT", "Group", "expect", "forget", "wait_for"]
 
 #: The compiled rollout of the Monte Carlo (:class:`~dynshape.simulation.numba_engine.NumbaEngine`).
 ROLLOUT = "rollout"
-#: The linear error prediction and the bat-ball crossing of the hit prediction
-#: (:mod:`dynshape.analysis.covariance`, :mod:`dynshape.analysis._crossing`).
-PREDICTION = "prediction"
+#: The bat-ball crossing of the hit prediction and the hit evaluator (:mod:`dynshape.analysis._crossing`).
+CROSSING = "crossing"
+#: The linear error prediction (:mod:`dynshape.analysis.covariance`, the hit prediction's timing flow).
+LINEAR = "linear"
+
+#: A group's claim (acquired by whoever builds it) and its "ready" event (set by the builder when done).
+Group = tuple[Lock, Event]
 
 #: The longest wait [s] for one group (then this process compiles it itself).
 TIMEOUT = 300.0
 
-#: group -> (the pid that registered it, the building process, its "ready" event).
-_PENDING: dict[str, tuple[int, BaseProcess, Event]] = {}
+#: group -> (the pid that registered it, the building process, the group's claim and event).
+_PENDING: dict[str, tuple[int, BaseProcess, Group]] = {}
 
 
-def expect(proc: BaseProcess, ready: dict[str, Event]) -> None:
-    """Register ``proc`` as building each group of ``ready`` (group -> event it sets when done)."""
-    for group, event in ready.items():
-        _PENDING[group] = (os.getpid(), proc, event)
+def expect(proc: BaseProcess, groups: dict[str, Group]) -> None:
+    """Register ``proc`` as building the ``groups`` it claims (group name -> claim and event)."""
+    for name, group in groups.items():
+        _PENDING[name] = (os.getpid(), proc, group)
 
 
 def forget() -> None:
@@ -46,13 +52,16 @@ def forget() -> None:
 
 
 def wait_for(group: str) -> None:
-    """Return once ``group`` is built, its builder has ended or :data:`TIMEOUT` has passed; at once
-    where nothing builds it, or in a process other than the one that registered it (a forked worker
-    cannot watch its parent's child)."""
+    """Return at once where nothing builds ``group`` or its builder has not claimed it (this process
+    then claims it and compiles it itself), or in a process other than the one that registered it (a
+    forked worker cannot watch its parent's child); else once the group is built, its builder has
+    ended or :data:`TIMEOUT` has passed."""
     entry = _PENDING.pop(group, None)
     if entry is None or entry[0] != os.getpid():
         return
-    _, proc, event = entry
+    _, proc, (claim, event) = entry
+    if claim.acquire(block=False):
+        return
     deadline = time.monotonic() + TIMEOUT
     while not event.wait(0.02) and proc.is_alive() and time.monotonic() < deadline:
         pass

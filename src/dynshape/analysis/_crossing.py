@@ -246,7 +246,7 @@ class BatView:
 
     def _compiled(self, q_nom: Array, dq: Array, s: Array, margin: float, a: Array, d: Array,
                   ang: Array, curv: float = -1.0) -> None:
-        ahead.wait_for(ahead.PREDICTION)  # a process compiling the kernels ahead (simulation.warmup)
+        ahead.wait_for(ahead.CROSSING)  # a process compiling the kernels ahead (simulation.warmup)
         chain = self.dyn.planar
         ball = np.array([self.geometry.target, self.geometry.direction], dtype=float)  # one argument type
         _planar_track(chain.table, chain.tip, self.bases, ball, np.ascontiguousarray(q_nom, dtype=float),
@@ -302,7 +302,7 @@ def evaluate_near(t: Array, a: Array, d: Array, margin: float = MARGIN) -> Pass:
     t (K,) [s], on the samples from the first at which any trial's bat face is within ``margin``
     [m] of the ball's plane (one sample earlier): before it no trial can touch the ball or cross
     its plane."""
-    ahead.wait_for(ahead.PREDICTION)
+    ahead.wait_for(ahead.CROSSING)
     if a.ndim == 2:  # planar: one compiled pass, the same arithmetic
         offset, time = np.empty(d.shape[0]), np.empty(d.shape[0])
         _near_crossing(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(a, dtype=float),

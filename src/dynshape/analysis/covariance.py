@@ -106,7 +106,7 @@ def linearise_steps(arm: Arm, nominal: NominalTorque, *, timestep: float | None 
         or ``'general'`` (Pinocchio's ABA derivatives, any arm). Both give the same F and G to
         rounding (about 1e-13 relative).
     """
-    ahead.wait_for(ahead.PREDICTION)  # a process compiling the kernels ahead (simulation.warmup)
+    ahead.wait_for(ahead.LINEAR)  # a process compiling the kernels ahead (simulation.warmup)
     if path not in ("auto", "planar", "general"):
         raise InvalidInputError(f"unknown path {path!r}; choose one of auto, planar, general")
     if not isinstance(nominal, NominalTorque):
@@ -369,7 +369,7 @@ def predict_errors(arm: Arm, nominal: NominalTorque, noise: object, *, timestep:
         A nominal for another arm, a noise model that is not Gaussian white noise, a step that
         does not divide the control period, ``steps`` of another nominal.
     """
-    ahead.wait_for(ahead.PREDICTION)  # a process compiling the kernels ahead (simulation.warmup)
+    ahead.wait_for(ahead.LINEAR)  # a process compiling the kernels ahead (simulation.warmup)
     if not isinstance(arm, Arm):
         raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
     return _predict_errors(arm, nominal, noise, timestep, steps, Dynamics(arm))

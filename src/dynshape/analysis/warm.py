@@ -1,5 +1,6 @@
-"""The analysis's compiled kernels called once on a tiny input, to build them into numba's cache
-ahead of a run (:mod:`dynshape.simulation.warmup` calls it in a forked process)."""
+"""The analysis's compiled kernels called once on a short nominal, to build them into numba's cache
+ahead of a run (:mod:`dynshape.simulation.warmup` calls these in a forked process; results are
+discarded)."""
 
 from __future__ import annotations
 
@@ -14,21 +15,25 @@ from dynshape.model import Arm
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.nominal import NominalTorque
 
-__all__ = ["exercise_prediction"]
+__all__ = ["exercise_crossing", "exercise_linear"]
 
 
-def exercise_prediction(arm: Arm, nominal: NominalTorque) -> None:
-    """The linear error prediction along ``nominal`` (a short one) and the bat-ball crossing about
-    its start: the kernels of :func:`~dynshape.analysis.predict_hit`; results discarded."""
-    q, zeros = nominal.q, np.zeros_like(nominal.q)
+def exercise_linear(arm: Arm, nominal: NominalTorque) -> None:
+    """The linear error prediction along ``nominal`` and the hit prediction's timing flow
+    (:data:`dynshape.ahead.LINEAR`)."""
     steps = linearise_steps(arm, nominal)
     errors = predict_errors(arm, nominal, GaussianWhiteNoise.isotropic(1.0, arm.n), steps=steps)
     _sample_flow(errors, len(nominal.t) // 2, np.zeros(2 * arm.n))
-    rollout_from(arm, nominal, 0, np.concatenate([q[0], nominal.qd[0]]), steps)
+    rollout_from(arm, nominal, 0, np.concatenate([nominal.q[0], nominal.qd[0]]), steps)
+
+
+def exercise_crossing(arm: Arm, nominal: NominalTorque) -> None:
+    """The bat-ball crossing along ``nominal``, a ball just off its start
+    (:data:`dynshape.ahead.CROSSING`)."""
+    q = nominal.q
     dyn = Dynamics(arm)
-    target = dyn.position(q[:1])[0] + 0.01
-    view = BatView.of(dyn, bat_and_ball(arm, q[0], np.eye(arm.m)[0], target=target))
-    a, d = view.track(q, zeros, np.zeros(1))
+    view = BatView.of(dyn, bat_and_ball(arm, q[0], np.eye(arm.m)[0], target=dyn.position(q[:1])[0] + 0.01))
+    a, d = view.track(q, np.zeros_like(q), np.zeros(1))
     view.local(q)
     view.gradients(q[:1])
     evaluate_near(nominal.t, a, d)

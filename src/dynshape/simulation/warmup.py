@@ -2,16 +2,14 @@
 
 numba compiles on first call and holds one lock while it does, so a fresh install's first run pays
 every kernel in turn on one core. :func:`compile_ahead` forks a process that calls, on tiny inputs,
-first the compiled rollout of the arm's path (:class:`~dynshape.simulation.numba_engine.NumbaEngine`,
-which every Monte Carlo runs), then the linear error prediction
-(:func:`~dynshape.analysis.covariance.predict_errors`) and the bat-ball crossing of the hit
-prediction (:class:`~dynshape.analysis._crossing.BatView`), which the hit-probability planner
-evaluates: numba writes them to its on-disk cache. This process compiles the planner's kernels
-meanwhile and, at the first call of each group, waits for that process (:mod:`dynshape.ahead`) and
-loads the group from the cache instead of compiling it a second time on a shared core. The rollout
-comes first because the planner's first kernels (positions, Jacobians, the mass matrix) are the
-prediction's too: by the time that process gets to the prediction, this one has them in the cache.
-With the cache warm the process only loads the kernels and exits.
+the kernel groups of :mod:`dynshape.ahead` in the order this process needs them last: the compiled
+rollout of the arm's path (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, which every
+Monte Carlo runs), then the bat-ball crossing and the linear error prediction
+(:mod:`dynshape.analysis.warm`), which the hit-probability planner evaluates. numba writes them to
+its on-disk cache. This process compiles the planner's kernels meanwhile; at a group's first call
+it waits for that process if it is building the group, and else claims and compiles the group
+itself (that process then skips it), so that no kernel is compiled twice on the shared cores. With
+the cache warm the process only loads the kernels and exits.
 """
 
 from __future__ import annotations
@@ -19,7 +17,6 @@ from __future__ import annotations
 import logging
 import multiprocessing
 from multiprocessing.process import BaseProcess
-from multiprocessing.synchronize import Event
 
 import numpy as np
 
@@ -30,6 +27,9 @@ __all__ = ["compile_ahead"]
 
 _log = logging.getLogger(__name__)
 
+#: The groups in the order the child builds them: what the parent needs last first.
+_ORDER = (ahead.ROLLOUT, ahead.CROSSING, ahead.LINEAR)
+
 
 def compile_ahead(arm: Arm) -> BaseProcess | None:
     """Start compiling ``arm``'s kernels in a forked daemon process; None where there is no second
@@ -39,14 +39,14 @@ def compile_ahead(arm: Arm) -> BaseProcess | None:
     if available_threads() < 2 or "fork" not in multiprocessing.get_all_start_methods():
         return None
     ctx = multiprocessing.get_context("fork")
-    ready = {ahead.ROLLOUT: ctx.Event(), ahead.PREDICTION: ctx.Event()}
-    proc = ctx.Process(target=_child, args=(arm, ready), daemon=True, name="dynshape-compile-ahead")
+    groups = {name: (ctx.Lock(), ctx.Event()) for name in _ORDER}
+    proc = ctx.Process(target=_child, args=(arm, groups), daemon=True, name="dynshape-compile-ahead")
     proc.start()
-    ahead.expect(proc, ready)
+    ahead.expect(proc, groups)
     return proc
 
 
-def _child(arm: Arm, ready: dict[str, Event]) -> None:
+def _child(arm: Arm, groups: dict[str, ahead.Group]) -> None:
     """The forked process: :func:`_compile` with its own signal handling.
 
     The fork inherits the command's handlers (SIGTERM raised as an exception, for its clean-up); this
@@ -58,14 +58,14 @@ def _child(arm: Arm, ready: dict[str, Event]) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     ahead.forget()
-    _compile(arm, ready)
+    _compile(arm, groups)
 
 
-def _compile(arm: Arm, ready: dict[str, Event] | None = None) -> None:
-    """Call each group's kernels once on 10 ms at rest (results discarded; built by hand, not by the
-    planner, which this process's parent is running at the same time), setting the group's event of
-    ``ready`` after it."""
-    from dynshape.analysis.warm import exercise_prediction
+def _compile(arm: Arm, groups: dict[str, ahead.Group] | None = None) -> None:
+    """Build each group of :data:`_ORDER` on 10 ms at rest, built by hand, not by the planner, which
+    this process's parent is running meanwhile; with ``groups``, only those this process claims
+    first, setting each one's event when done."""
+    from dynshape.analysis.warm import exercise_crossing, exercise_linear
     from dynshape.noise import GaussianWhiteNoise
     from dynshape.nominal import NominalTorque
     from dynshape.simulation.numba_engine import NumbaEngine
@@ -76,12 +76,16 @@ def _compile(arm: Arm, ready: dict[str, Event] | None = None) -> None:
     nominal = NominalTorque(t=np.linspace(0.0, 0.01, 11), q=q, qd=zeros, qdd=zeros, tau=zeros,
                             tau_hold=zeros, control_period=1e-3)
     noise = GaussianWhiteNoise.isotropic(1.0, n)
-    groups = ((ahead.ROLLOUT, lambda: NumbaEngine(arm).rollout_sampled(nominal, noise, seed=0, trials=1)),
-              (ahead.PREDICTION, lambda: exercise_prediction(arm, nominal)))
-    for group, build in groups:
+    build = {ahead.ROLLOUT: lambda: NumbaEngine(arm).rollout_sampled(nominal, noise, seed=0, trials=1),
+             ahead.CROSSING: lambda: exercise_crossing(arm, nominal),
+             ahead.LINEAR: lambda: exercise_linear(arm, nominal)}
+    for name in _ORDER:
+        claim, ready = groups[name] if groups is not None else (None, None)
+        if claim is not None and not claim.acquire(block=False):
+            continue  # the parent got there first and compiles it itself
         try:
-            build()
+            build[name]()
         except Exception:  # only a head start: the run compiles whatever is missing itself
-            _log.debug("compile ahead failed: %s", group, exc_info=True)
+            _log.debug("compile ahead failed: %s", name, exc_info=True)
         if ready is not None:
-            ready[group].set()
+            ready.set()
