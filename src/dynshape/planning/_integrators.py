@@ -170,16 +170,16 @@ def brake_torque(P, g, comp, c_b, limits, qd, Org, E, W, tau):
             tau[i] = min(max(t, -limits[i]), limits[i])
 
 
-@njit(cache=True, nogil=True)
-def _brake_rhs(P, g, comp, c_b, limits, y, dy, Org, E, M, W, tau):
-    """Derivative of (q, qd, integral of the brake torque)."""
-    n = c_b.shape[0]
-    kin(P, _NO_TIP, y[:n], Org, E)
-    brake_torque(P, g, comp, c_b, limits, y[n:2 * n], Org, E, W, tau)
-    fd(P, g, Org, E, y[n:2 * n], tau, M, W, dy[n:2 * n])
-    for i in range(n):
-        dy[i] = y[n + i]
-        dy[2 * n + i] = tau[i]
+@njit(cache=True, nogil=True, inline="always")
+def _brake_rhs(P, g, comp, c_b, limits, q, qd, qdd, Org, E, M, W, tau):
+    """Joint accelerations qdd (n,) and brake torque tau (n,) at the state (q, qd).
+
+    Separate state arrays, no slices of one state vector, and inlined: each view and call would
+    cost about as much as the 3-joint dynamics themselves (the braking takes ~1e4 of these).
+    """
+    kin(P, _NO_TIP, q, Org, E)
+    brake_torque(P, g, comp, c_b, limits, qd, Org, E, W, tau)
+    fd(P, g, Org, E, qd, tau, M, W, qdd)
 
 
 @njit(cache=True, nogil=True)
@@ -205,19 +205,16 @@ def brake_rk4(P, tip, g, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_p
     samples (the last one slow enough), or -1 if the arm is still moving after max_periods.
     """
     n = q0.shape[0]
-    ns = 3 * n
     Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
     J = np.empty((2, n))
     M = np.empty((n, n))
     W = np.empty((4, n))
-    tau = np.empty(n)
-    y = np.empty(ns)
-    k1 = np.empty(ns)
-    k2 = np.empty(ns)
-    k3 = np.empty(ns)
-    k4 = np.empty(ns)
-    tmp = np.empty(ns)
+    q, qd, held = np.empty(n), np.empty(n), np.empty(n)  # the state and the torque's integral
+    qs, vs = np.empty(n), np.empty(n)  # a stage's state
+    v = np.empty((4, n))  # the stages' velocities, accelerations and torques
+    a = np.empty((4, n))
+    tau = np.empty((4, n))
     h = dt / n_sub
     for i in range(n):
         Y[0, i] = q0[i]
@@ -225,28 +222,31 @@ def brake_rk4(P, tip, g, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_p
     if _task_speed(P, tip, Y[0, :n], Y[0, n:], Org, E, J) < speed_tol:
         return 1
     for k in range(max_periods):
-        for i in range(2 * n):
-            y[i] = Y[k, i]
         for i in range(n):
-            y[2 * n + i] = 0.0
+            q[i] = Y[k, i]
+            qd[i] = Y[k, n + i]
+            held[i] = 0.0
         for _ in range(n_sub):
-            _brake_rhs(P, g, comp, c_b, limits, y, k1, Org, E, M, W, tau)
-            for i in range(ns):
-                tmp[i] = y[i] + 0.5 * h * k1[i]
-            _brake_rhs(P, g, comp, c_b, limits, tmp, k2, Org, E, M, W, tau)
-            for i in range(ns):
-                tmp[i] = y[i] + 0.5 * h * k2[i]
-            _brake_rhs(P, g, comp, c_b, limits, tmp, k3, Org, E, M, W, tau)
-            for i in range(ns):
-                tmp[i] = y[i] + h * k3[i]
-            _brake_rhs(P, g, comp, c_b, limits, tmp, k4, Org, E, M, W, tau)
-            for i in range(ns):
-                y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        for i in range(2 * n):
-            Y[k + 1, i] = y[i]
+            for i in range(n):
+                qs[i] = q[i]
+                vs[i] = qd[i]
+            for st in range(4):
+                for i in range(n):
+                    v[st, i] = vs[i]
+                _brake_rhs(P, g, comp, c_b, limits, qs, vs, a[st], Org, E, M, W, tau[st])
+                if st < 3:
+                    c = h if st == 2 else 0.5 * h
+                    for i in range(n):
+                        qs[i] = q[i] + c * v[st, i]
+                        vs[i] = qd[i] + c * a[st, i]
+            for i in range(n):
+                q[i] += h / 6.0 * (v[0, i] + 2.0 * v[1, i] + 2.0 * v[2, i] + v[3, i])
+                qd[i] += h / 6.0 * (a[0, i] + 2.0 * a[1, i] + 2.0 * a[2, i] + a[3, i])
+                held[i] += h / 6.0 * (tau[0, i] + 2.0 * tau[1, i] + 2.0 * tau[2, i] + tau[3, i])
         for i in range(n):
-            hold[k, i] = y[2 * n + i] / dt
+            Y[k + 1, i] = q[i]
+            Y[k + 1, n + i] = qd[i]
+            hold[k, i] = held[i] / dt
         if _task_speed(P, tip, Y[k + 1, :n], Y[k + 1, n:], Org, E, J) < speed_tol:
             return k + 2
     return -1
-
