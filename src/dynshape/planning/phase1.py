@@ -270,20 +270,25 @@ def hitting_configurations(
 
 
 class _Recorder:
+    """The configurations a search visits, collected block by block (a scan adds a branch at once)."""
+
     def __init__(self) -> None:
-        self.rows: list[tuple[float, int, Array, float, Array, bool]] = []
+        self.blocks: list[tuple[Array, NDArray[np.int64], Array, Array, Array, NDArray[np.bool_]]] = []
 
     def add(self, r: float, b: int, q: Array, dev: float, u: Array, restart: bool) -> None:
-        self.rows.append((r, b, q, dev, u, restart))
+        self.extend(np.array([r]), b, q[None], np.array([dev]), u[None], restart)
+
+    def extend(self, r: Array, b: int, q: Array, dev: Array, u: Array, restart: bool) -> None:
+        """Record parameters ``r`` (K,) on branch ``b`` with their q (K, n), deviation (K,), u (K, m)."""
+        self.blocks.append((r, np.full(r.size, b, dtype=np.int64), q, dev, u, np.full(r.size, restart)))
 
     def history(self, n: int, m: int) -> SearchHistory:
-        if not self.rows:
+        if not self.blocks:
             z = np.zeros(0)
             return SearchHistory(z, z.astype(np.int64), np.zeros((0, n)), z, np.zeros((0, m)),
                                  z.astype(bool))
-        r, b, q, dev, u, rs = zip(*self.rows)
-        return SearchHistory(np.array(r), np.array(b, dtype=np.int64), np.array(q), np.array(dev),
-                             np.array(u), np.array(rs, dtype=bool))
+        r, b, q, dev, u, rs = (np.concatenate(parts) for parts in zip(*self.blocks))
+        return SearchHistory(r, b, q, dev, u, rs)
 
 
 def _scan(obj: _Objective, step: float, eps: float) -> tuple[list, SearchHistory, int]:
@@ -292,15 +297,13 @@ def _scan(obj: _Objective, step: float, eps: float) -> tuple[list, SearchHistory
     rec, found = _Recorder(), []
     for b in range(obj.ik.n_branches):
         qs, devs, us = obj.sweep(grid, b)
-        for i in np.flatnonzero(np.isfinite(devs)):
-            rec.add(float(grid[i]), b, qs[i], float(devs[i]), us[i], False)
-        for i in range(grid.size):
-            left = devs[i - 1] if i > 0 else np.inf
-            right = devs[i + 1] if i + 1 < grid.size else np.inf
-            if np.isfinite(devs[i]) and devs[i] <= left and devs[i] <= right:
-                r, q, dev = obj.refine(grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)], b, qs[i])
-                if dev < eps:
-                    found.append((r, b, q, dev))
+        finite = np.isfinite(devs)
+        rec.extend(grid[finite], b, qs[finite], devs[finite], us[finite], False)
+        beside = np.concatenate([[np.inf], devs, [np.inf]])  # the neighbours' deviations
+        for i in np.flatnonzero(finite & (devs <= beside[:-2]) & (devs <= beside[2:])):
+            r, q, dev = obj.refine(grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)], b, qs[i])
+            if dev < eps:
+                found.append((r, b, q, dev))
     n, m = obj.ik.arm.n, obj.ik.arm.m
     return found, rec.history(n, m), grid.size * obj.ik.n_branches
 

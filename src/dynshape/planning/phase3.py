@@ -152,13 +152,12 @@ def swing_trajectory(
     qd_hit, kv = hitting_joint_velocity(arm, path.q[0], v, k=k)
     zero = np.zeros(arm.n)
     ratios: dict[int, Array] = {}
-
-    def build(steps: int) -> CubicSplineTrajectory:
-        return CubicSplineTrajectory.through(steps * dt * shape, via, zero, qd_hit)
+    swings: dict[int, CubicSplineTrajectory] = {}  # the ones tried, the chosen one is returned
 
     def ratio(steps: int) -> float:
         if steps not in ratios:
-            ratios[steps] = torque_ratio(dyn, build(steps), dt)
+            swings[steps] = CubicSplineTrajectory.through(steps * dt * shape, via, zero, qd_hit)
+            ratios[steps] = torque_ratio(dyn, swings[steps], dt)
         return float(ratios[steps].max())
 
     n0 = max(count, round(2.0 * big_l / speed / dt))
@@ -177,7 +176,7 @@ def swing_trajectory(
             f"a hitting speed of about {np.floor(fit * 100) / 100:.2f} m/s would fit"
         )
     return SwingTrajectory(
-        trajectory=build(best), via_q=via, via_times=best * dt * shape, via_distance=dist,
+        trajectory=swings[best], via_q=via, via_times=best * dt * shape, via_distance=dist,
         qd_hit=qd_hit, k=kv, peak_ratio=ratios[best], timing_evaluations=len(ratios),
     )
 
