@@ -302,7 +302,7 @@ def chol_subst(L, b):
         b[i] = s / L[i, i]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy")
 def fd(P, g, Org, E, qd, tau, M, W, qdd):
     """qdd (n,) for torque tau (n,), the kinematics Org, E already computed; scratch M, W (4, n)."""
     n = qd.shape[0]
