@@ -173,10 +173,7 @@ def _agrees_with_pinocchio(arm: Arm, chain: PlanarChain) -> bool:
 
 
 # -- compiled kernels (one configuration) --------------------------------------------------------
-# Plain calls, not numba's inline="always": an inlined function is typed and lowered again at every
-# call site, which cost the planner's first run about 5 s of compiling for no speed (phase 2 and the
-# braking integrators time the same either way).
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def kin(P, tip, q, Org, E):
     """Joint origins Org (n + 1, 2) [m] (row n: the task point) and centre-of-mass offsets E (n, 2)."""
     n = q.shape[0]
@@ -206,7 +203,7 @@ def kin(P, tip, q, Org, E):
     Org[n, 1] = py
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def jac(tip, Org, J):
     """Task Jacobian J (2, n) from the origins of :func:`_kin`."""
     n = J.shape[1]
@@ -220,7 +217,7 @@ def jac(tip, Org, J):
             J[1, k] = 0.0
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def mass(P, Org, E, M):
     """M (n, n): M_kl = sum over bodies b >= max(k, l) of m_b (c_b - o_k).(c_b - o_l) + I_b."""
     n = M.shape[0]
@@ -236,7 +233,7 @@ def mass(P, Org, E, M):
             M[j, k] = acc
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def rnea(P, g, Org, E, qd, qdd, W, tau):
     """Recursive Newton-Euler in the plane: tau (n,) = M qdd + h + g; scratch W (3, n)."""
     n = qd.shape[0]
@@ -272,7 +269,7 @@ def rnea(P, g, Org, E, qd, qdd, W, tau):
         tau[i] = mom
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def chol(M):
     """Cholesky factor of symmetric positive definite M (n, n) in place (lower triangle)."""
     n = M.shape[0]
@@ -289,7 +286,7 @@ def chol(M):
             M[i, j] = s / d
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def chol_subst(L, b):
     """Solve L L^T x = b in place (b <- x) with the factor of :func:`_chol`."""
     n = L.shape[0]
