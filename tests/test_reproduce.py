@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -186,7 +187,26 @@ def test_reproduce_command_end_to_end(tmp_path):
     assert proc.returncode == 0, proc.stderr
     payload = json.loads(proc.stdout)
     assert Path(payload["out"]) == out and set(payload["results"]) == set(TRAJECTORY_NAMES)
-    assert "[12/12]" in proc.stderr and (out / "report.md").exists()
+    assert "[12/12]" in proc.stderr and (out / "report.md").exists() and (out / "swing.gif").exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["rep"]  # the swing's hidden drawing folder is gone
+
+
+def test_reproduce_stopped_midway_leaves_nothing(tmp_path):
+    """SIGTERM while the study runs and the swing is being drawn beside it: exit 143, no report, no
+    temporary report folder, no hidden drawing folder."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dynshape.cli", "reproduce", "--out", str(tmp_path / "rep"), "--trials", "3"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )
+    seen = ""
+    while "[5/" not in seen:  # the shaped hit is planned and its drawing started by then
+        line = proc.stderr.readline()
+        assert line, f"reproduce ended early: {seen}"
+        seen += line
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 143
+    assert "terminated" in proc.stderr.read()
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_reproduce_prints_a_row_per_trajectory_robust_last(study):
