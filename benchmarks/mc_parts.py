@@ -6,7 +6,8 @@ RK4 at 1 ms, the paper's 16 N^2 m^2 noise at 0.1 ms, one thread), it times in on
 - the whole ``NumbaEngine.rollout_sampled`` (noise drawn in the kernel, everything recorded);
 - the parts alone, on the kernel's own compiled functions: the noise draw (SeedSequence seeding per
   trial, PCG64, ziggurat, lane by lane), the RK4 step of a block of lanes, the recording of a state
-  (joints and task point) and the first touch of fresh output memory (what the page faults cost);
+  (the task point into the kernel's lane record, and that record's q, qd and task point written out to
+  trial-major results) and the first touch of fresh output memory (what the page faults cost);
 - ``mujoco.rollout`` RK4 through :class:`~dynshape.simulation.mujoco_engine.MujocoEngine` (noise given),
   the anchor that says how busy the machine was.
 
@@ -36,6 +37,7 @@ from dynshape.nominal import nominal_torque
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import _rollout as ro
 from dynshape.simulation._rng import fill_lanes, seed_lane, seed_words
+from dynshape.simulation._slots import slot_rows
 from dynshape.simulation.mujoco_engine import MujocoEngine
 from dynshape.simulation.numba_engine import NumbaEngine
 from dynshape.trajectory import QuinticTrajectory
@@ -79,11 +81,19 @@ def _records(P3, P, chain, grav, tip, axes, blocks, samples, x, v):
     W, S = np.empty((13, n + 1, lanes)), np.empty((1, 1))
     if chain is not None:
         S = chain_scratch(n, grav)
+    rows, T = slot_rows(n), ro.ROWS
+    Y = np.empty((T + 1, rows.size, lanes))
+    for t in range(T):
+        Y[t, rows.q:rows.q + n] = x
+        Y[t, rows.qd:rows.qd + n] = v
     q, qd = np.empty((lanes, samples, n)), np.empty((lanes, samples, n))
     pos = np.empty((lanes, samples, axes.size))
     for _ in range(blocks):
-        for k in range(samples):
-            ro._record(P3, P, chain, tip, axes, x, v, lanes, 0, k, W, S, q, qd, pos)
+        for k0 in range(0, samples, T):
+            count = min(T, samples - k0)
+            for t in range(count):
+                ro._tip(P3, P, chain, tip, x, lanes, W, S, Y[t, rows.pos:rows.pos + 3])
+            ro._flush_state(Y, rows, k0, count, 1, axes, 0, lanes, q, qd, pos)
     return q[0, 0, 0]
 
 

@@ -412,9 +412,9 @@ def fd_one(chain, W, Mf, q, qd, tau, qdd):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def chain_tip(chain, tip, q, nl, S, out, b0, k, axes):
-    """Task point of lanes [0, nl) of q (n, L) into out[b0 + ln, k, :]; tip = (joint, x, y, z), the
-    point in that joint's frame [m]; S from :func:`chain_scratch`."""
+def chain_tip(chain, tip, q, nl, S, out):
+    """Task point (x, y, z) of lanes [0, nl) of q (n, L) into out (3, L) [m]; tip = (joint, x, y, z),
+    the point in that joint's frame [m]; S from :func:`chain_scratch`."""
     kind, Rp, pp, axis, _, _, _ = chain
     W = S.reshape(S.size)
     tj = int(tip[0])
@@ -438,8 +438,7 @@ def chain_tip(chain, tip, q, nl, S, out, b0, k, axes):
             _put3(V, cur + 6 * _P + ln, R[6], R[7], R[8])
             _put3(V, cur + 9 * _P + ln, o[0], o[1], o[2])
     Wb = _row(W, tj + 1)
-    for a in range(axes.size):
-        r = axes[a]
+    for r in range(3):
         for ln in range(nl):
-            out[b0 + ln, k, a] = (Wb[(9 + r) * _P + ln] + Wb[3 * r * _P + ln] * t0
-                                  + Wb[(3 * r + 1) * _P + ln] * t1 + Wb[(3 * r + 2) * _P + ln] * t2)
+            out[r, ln] = (Wb[(9 + r) * _P + ln] + Wb[3 * r * _P + ln] * t0
+                          + Wb[(3 * r + 1) * _P + ln] * t1 + Wb[(3 * r + 2) * _P + ln] * t2)

@@ -96,15 +96,16 @@ def planar_fd(P, g2, q, qd, tau, qdd, nl, W, M):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def planar_tip(P, tip, q, nl, W, out, b0, k, axes):
-    """Task point of lanes [0, nl) into out[b0 + ln, k, :]; tip = (joint, x, y, z)."""
-    ang, ox, oy = W[0][0], W[1][0], W[2][0]
+def planar_tip(P, tip, q, nl, W, out):
+    """Task point (x, y, z) of lanes [0, nl) into out (3, L) [m]; tip = (joint, x, y, z)."""
+    ang, ox, oy = W[0][0], out[0], out[1]
     tj = int(tip[0])
     x0, y0 = P[8, 0], P[9, 0]
     for ln in range(nl):
         ang[ln] = 0.0
         ox[ln] = x0
         oy[ln] = y0
+        out[2, ln] = tip[3]
     for i in range(tj + 1):
         th = P[0, i]
         px, py = (tip[1], tip[2]) if i == tj else (P[1, i], P[2, i])
@@ -114,12 +115,3 @@ def planar_tip(P, tip, q, nl, W, out, b0, k, axes):
             s, c = _sincos(a)
             ox[ln] += c * px - s * py
             oy[ln] += s * px + c * py
-    for a in range(axes.size):
-        ax = axes[a]
-        if ax == 2:
-            for ln in range(nl):
-                out[b0 + ln, k, a] = tip[3]
-        else:
-            src = ox if ax == 0 else oy
-            for ln in range(nl):
-                out[b0 + ln, k, a] = src[ln]

@@ -14,24 +14,36 @@ from __future__ import annotations
 from numba import njit
 
 from dynshape.dynamics.lane_math import FAST as _FAST
+from dynshape.dynamics.lane_math import LANES
 from dynshape.dynamics.lane_math import sincos as _sincos
+from dynshape.simulation._slots import slot_rows
+
+_S3 = slot_rows(3)
 
 __all__ = ["rk4_planar3"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
-def _fd3(pp, gx, gy, q0, q1, q2, w0, w1, w2, t0, t1, t2):
-    """qdd of the planar 3-joint chain; pp = the used entries pRC = P[R, C] of the planar table."""
-    p00, p01, p02, p10, p11, p20, p21, p30, p31, p32, p40, p41, p42, p50, p51, p52, p60, p61, p62, p71 = pp
-    a0 = p00 + q0
-    a1 = a0 + p01 + q1
-    a2 = a1 + p02 + q2
-    o0 = w0
-    o1 = o0 + w1
-    o2 = o1 + w2
+def _sincos3(pp, q0, q1, q2):
+    """(s0, c0, s1, c1, s2, c2): sin and cos of the three links' world angles at joint angles q."""
+    a0 = pp[0] + q0
+    a1 = a0 + pp[1] + q1
+    a2 = a1 + pp[2] + q2
     s0, c0 = _sincos(a0)
     s1, c1 = _sincos(a1)
     s2, c2 = _sincos(a2)
+    return s0, c0, s1, c1, s2, c2
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _fd3(pp, gx, gy, sc, w0, w1, w2, t0, t1, t2):
+    """qdd of the planar 3-joint chain; pp = the used entries pRC = P[R, C] of the planar table,
+    sc = :func:`_sincos3` of the joint angles."""
+    _, _, _, p10, p11, p20, p21, p30, p31, p32, p40, p41, p42, p50, p51, p52, p60, p61, p62, p71 = pp
+    s0, c0, s1, c1, s2, c2 = sc
+    o0 = w0
+    o1 = o0 + w1
+    o2 = o1 + w2
     d0x = c0 * p10 - s0 * p20
     d0y = s0 * p10 + c0 * p20
     d1x = c1 * p11 - s1 * p21
@@ -94,6 +106,52 @@ def _fd3(pp, gx, gy, q0, q1, q2, w0, w1, w2, t0, t1, t2):
     x0 = b0 * i0 - l10 * x1 - l20 * x2
     return x0, x1, x2
 
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _table(P, damping, limits):
+    """The planar table's used entries (see :func:`_fd3`) and the damper's (c0, c1, c2, L0, L1, L2)."""
+    pp = (P[0, 0], P[0, 1], P[0, 2], P[1, 0], P[1, 1], P[2, 0], P[2, 1], P[3, 0], P[3, 1], P[3, 2],
+          P[4, 0], P[4, 1], P[4, 2], P[5, 0], P[5, 1], P[5, 2], P[6, 0], P[6, 1], P[6, 2], P[7, 1])
+    return pp, (damping[0], damping[1], damping[2], limits[0], limits[1], limits[2])
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _damped(u, bk, cl, w0, w1, w2):
+    """Torques u + bk * clip(-c * w, -L, L) of the three joints (the damper on when bk = 1)."""
+    c0, c1, c2, L0, L1, L2 = cl
+    return (u[0] + bk * min(max(-c0 * w0, -L0), L0), u[1] + bk * min(max(-c1 * w1, -L1), L1),
+            u[2] + bk * min(max(-c2 * w2, -L2), L2))
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _rk4_lane(pp, gx, gy, h, cl, q, w, u, bk, sc):
+    """One RK4 step of length h [s] of one lane: state q, w (3-tuples), held torques u, damper flag bk,
+    sc = :func:`_sincos3` (q); the new (q, w) as 3-tuples."""
+    q0, q1, q2 = q
+    w0, w1, w2 = w
+    hh = 0.5 * h
+    sixth, third = 1.0 / 6.0, 1.0 / 3.0
+    t0, t1, t2 = _damped(u, bk, cl, w0, w1, w2)
+    k1a, k1b, k1c = _fd3(pp, gx, gy, sc, w0, w1, w2, t0, t1, t2)
+    p0, p1, p2 = q0 + hh * w0, q1 + hh * w1, q2 + hh * w2
+    z0, z1, z2 = w0 + hh * k1a, w1 + hh * k1b, w2 + hh * k1c
+    t0, t1, t2 = _damped(u, bk, cl, z0, z1, z2)
+    k2a, k2b, k2c = _fd3(pp, gx, gy, _sincos3(pp, p0, p1, p2), z0, z1, z2, t0, t1, t2)
+    p0, p1, p2 = q0 + hh * z0, q1 + hh * z1, q2 + hh * z2
+    y0, y1, y2 = w0 + hh * k2a, w1 + hh * k2b, w2 + hh * k2c
+    t0, t1, t2 = _damped(u, bk, cl, y0, y1, y2)
+    k3a, k3b, k3c = _fd3(pp, gx, gy, _sincos3(pp, p0, p1, p2), y0, y1, y2, t0, t1, t2)
+    p0, p1, p2 = q0 + h * y0, q1 + h * y1, q2 + h * y2
+    r0, r1, r2 = w0 + h * k3a, w1 + h * k3b, w2 + h * k3c
+    t0, t1, t2 = _damped(u, bk, cl, r0, r1, r2)
+    k4a, k4b, k4c = _fd3(pp, gx, gy, _sincos3(pp, p0, p1, p2), r0, r1, r2, t0, t1, t2)
+    return ((q0 + (w0 * sixth + z0 * third + y0 * third + r0 * sixth) * h,
+             q1 + (w1 * sixth + z1 * third + y1 * third + r1 * sixth) * h,
+             q2 + (w2 * sixth + z2 * third + y2 * third + r2 * sixth) * h),
+            (w0 + (k1a * sixth + k2a * third + k3a * third + k4a * sixth) * h,
+             w1 + (k1b * sixth + k2b * third + k3b * third + k4b * sixth) * h,
+             w2 + (k1c * sixth + k2c * third + k3c * third + k4c * sixth) * h))
+
+
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def rk4_planar3(P, g2, h, x, v, base, brk, damping, limits, nl):
     """:func:`dynshape.simulation._rollout._rk4` of a planar 3-joint chain for lanes [0, nl) of x, v (3, L).
@@ -101,39 +159,64 @@ def rk4_planar3(P, g2, h, x, v, base, brk, damping, limits, nl):
     One loop over the lanes whose body is the whole step in registers, so LLVM vectorises it.
     """
     gx, gy = g2[0], g2[1]
-    pp = (P[0, 0], P[0, 1], P[0, 2], P[1, 0], P[1, 1], P[2, 0], P[2, 1], P[3, 0], P[3, 1], P[3, 2],
-          P[4, 0], P[4, 1], P[4, 2], P[5, 0], P[5, 1], P[5, 2], P[6, 0], P[6, 1], P[6, 2], P[7, 1])
-    c0, c1, c2 = damping[0], damping[1], damping[2]
-    L0, L1, L2 = limits[0], limits[1], limits[2]
-    hh = 0.5 * h
-    sixth, third = 1.0 / 6.0, 1.0 / 3.0
+    pp, cl = _table(P, damping, limits)
     for ln in range(nl):
-        q0, q1, q2 = x[0, ln], x[1, ln], x[2, ln]
-        w0, w1, w2 = v[0, ln], v[1, ln], v[2, ln]
-        u0, u1, u2 = base[0, ln], base[1, ln], base[2, ln]
-        bk = brk[ln]
-        # stage 1
-        k1a, k1b, k1c = _fd3(pp, gx, gy, q0, q1, q2, w0, w1, w2,
-                              u0 + bk * min(max(-c0 * w0, -L0), L0), u1 + bk * min(max(-c1 * w1, -L1), L1),
-                              u2 + bk * min(max(-c2 * w2, -L2), L2))
-        p0, p1, p2 = q0 + hh * w0, q1 + hh * w1, q2 + hh * w2
-        z0, z1, z2 = w0 + hh * k1a, w1 + hh * k1b, w2 + hh * k1c
-        k2a, k2b, k2c = _fd3(pp, gx, gy, p0, p1, p2, z0, z1, z2,
-                              u0 + bk * min(max(-c0 * z0, -L0), L0), u1 + bk * min(max(-c1 * z1, -L1), L1),
-                              u2 + bk * min(max(-c2 * z2, -L2), L2))
-        p0, p1, p2 = q0 + hh * z0, q1 + hh * z1, q2 + hh * z2
-        y0, y1, y2 = w0 + hh * k2a, w1 + hh * k2b, w2 + hh * k2c
-        k3a, k3b, k3c = _fd3(pp, gx, gy, p0, p1, p2, y0, y1, y2,
-                              u0 + bk * min(max(-c0 * y0, -L0), L0), u1 + bk * min(max(-c1 * y1, -L1), L1),
-                              u2 + bk * min(max(-c2 * y2, -L2), L2))
-        p0, p1, p2 = q0 + h * y0, q1 + h * y1, q2 + h * y2
-        r0, r1, r2 = w0 + h * k3a, w1 + h * k3b, w2 + h * k3c
-        k4a, k4b, k4c = _fd3(pp, gx, gy, p0, p1, p2, r0, r1, r2,
-                              u0 + bk * min(max(-c0 * r0, -L0), L0), u1 + bk * min(max(-c1 * r1, -L1), L1),
-                              u2 + bk * min(max(-c2 * r2, -L2), L2))
-        x[0, ln] = q0 + (w0 * sixth + z0 * third + y0 * third + r0 * sixth) * h
-        x[1, ln] = q1 + (w1 * sixth + z1 * third + y1 * third + r1 * sixth) * h
-        x[2, ln] = q2 + (w2 * sixth + z2 * third + y2 * third + r2 * sixth) * h
-        v[0, ln] = w0 + (k1a * sixth + k2a * third + k3a * third + k4a * sixth) * h
-        v[1, ln] = w1 + (k1b * sixth + k2b * third + k3b * third + k4b * sixth) * h
-        v[2, ln] = w2 + (k1c * sixth + k2c * third + k3c * third + k4c * sixth) * h
+        q = (x[0, ln], x[1, ln], x[2, ln])
+        w = (v[0, ln], v[1, ln], v[2, ln])
+        u = (base[0, ln], base[1, ln], base[2, ln])
+        q, w = _rk4_lane(pp, gx, gy, h, cl, q, w, u, brk[ln], _sincos3(pp, q[0], q[1], q[2]))
+        x[0, ln], x[1, ln], x[2, ln] = q
+        v[0, ln], v[1, ln], v[2, ln] = w
+
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def step_planar3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl):
+    """One plant step of lanes [0, nl) with all its per-lane work in one loop over the lanes.
+
+    ``Y`` is the flat lane record of a block of lanes from this step's slot on
+    (:mod:`dynshape.simulation._slots`): it reads the state, the noise (3,) [N m] and the damper flag of the
+    slot and writes into it the task point (x, y, z) [m] (``tip`` as in
+    :func:`dynshape.dynamics.planar_lanes.planar_tip`, from the first RK4 stage's sin/cos) and the
+    damped torque ``noise + (1 - brk) * hold + brk * damper`` at the step's start [N m]; the state
+    after an RK4 step of h [s] goes into the next slot, with the largest excess of a joint over
+    [lower, upper] so far. One loop instead of six (nothing goes through memory twice), and every
+    access at a constant offset from one pointer, so LLVM vectorises it without alias checks.
+    """
+    gx, gy = g2[0], g2[1]
+    pp, cl = _table(P, damping, limits)
+    h0, h1, h2 = hold[0], hold[1], hold[2]
+    lo0, lo1, lo2, hi0, hi1, hi2 = lower[0], lower[1], lower[2], upper[0], upper[1], upper[2]
+    tj = int(tip[0])
+    ex = (tip[1], tip[2]) if tj == 0 else (P[1, 0], P[2, 0])
+    e1 = (tip[1], tip[2]) if tj == 1 else (P[1, 1], P[2, 1])
+    e2 = (tip[1], tip[2])
+    bx, by, z = P[8, 0], P[9, 0], tip[3]
+    L, nxt = LANES, _S3.size * LANES
+    for ln in range(nl):
+        r = ln
+        q = (Y[r + _S3.q * L], Y[r + (_S3.q + 1) * L], Y[r + (_S3.q + 2) * L])
+        w = (Y[r + _S3.qd * L], Y[r + (_S3.qd + 1) * L], Y[r + (_S3.qd + 2) * L])
+        bk = Y[r + _S3.brk * L]
+        off = 1.0 - bk
+        u = (Y[r + _S3.noise * L] + off * h0, Y[r + (_S3.noise + 1) * L] + off * h1,
+             Y[r + (_S3.noise + 2) * L] + off * h2)
+        t0, t1, t2 = _damped(u, bk, cl, w[0], w[1], w[2])
+        Y[r + _S3.tau * L], Y[r + (_S3.tau + 1) * L], Y[r + (_S3.tau + 2) * L] = t0, t1, t2
+        sc = _sincos3(pp, q[0], q[1], q[2])
+        s0, c0, s1, c1, s2, c2 = sc
+        ox = bx + (c0 * ex[0] - s0 * ex[1])
+        oy = by + (s0 * ex[0] + c0 * ex[1])
+        if tj >= 1:
+            ox = ox + (c1 * e1[0] - s1 * e1[1])
+            oy = oy + (s1 * e1[0] + c1 * e1[1])
+        if tj >= 2:
+            ox = ox + (c2 * e2[0] - s2 * e2[1])
+            oy = oy + (s2 * e2[0] + c2 * e2[1])
+        Y[r + _S3.pos * L], Y[r + (_S3.pos + 1) * L], Y[r + (_S3.pos + 2) * L] = ox, oy, z
+        q, w = _rk4_lane(pp, gx, gy, h, cl, q, w, u, bk, sc)
+        out = max(max(lo0 - q[0], q[0] - hi0), max(lo1 - q[1], q[1] - hi1), max(lo2 - q[2], q[2] - hi2))
+        r = nxt + ln
+        Y[r + _S3.q * L], Y[r + (_S3.q + 1) * L], Y[r + (_S3.q + 2) * L] = q
+        Y[r + _S3.qd * L], Y[r + (_S3.qd + 1) * L], Y[r + (_S3.qd + 2) * L] = w
+        Y[r + _S3.crossed * L] = max(Y[ln + _S3.crossed * L], out)

@@ -15,6 +15,10 @@ SIMD code. Two forward-dynamics paths share the integrator:
   the composite-rigid-body algorithm for M, Cholesky, vectorised over the lanes like the planar
   path, with the whole RK4 step in one flat scratch (:mod:`dynshape.simulation._chain_rk4`).
 
+A block keeps what its steps record in a lane-major record of ``ROWS`` steps (:mod:`._slots`) and
+writes it out to the trial-major results once per ``ROWS`` steps; the 3-joint step fills its slot
+(torque, task point, limit check) in the same loop over the lanes as the step itself.
+
 All angles in [rad], lengths in [m], torques in [N m]. Compiled with ``cache=True``; one signature
 per function and path (:func:`rollout_chunk`).
 """
@@ -30,8 +34,13 @@ from dynshape.dynamics.lane_math import LANES
 from dynshape.dynamics.planar_lanes import planar_fd, planar_tip
 from dynshape.simulation._chain_rk4 import rk4_chain
 from dynshape.simulation._planar3_rk4 import rk4_planar3 as _rk4_planar3
+from dynshape.simulation._planar3_rk4 import step_planar3 as _step_planar3
 from dynshape.simulation._rng import fill_lanes as _fill_lanes
 from dynshape.simulation._rng import seed_lane as _seed_lane
+from dynshape.simulation._slots import slot_rows
+
+#: Plant steps whose records a block of lanes gathers before writing them out (:mod:`._slots`).
+ROWS = 8
 
 
 # -- the integrator --------------------------------------------------------------------------------
@@ -92,19 +101,76 @@ def _step(P3, P, g2, chain, h, x, v, base, brk, damping, limits, nl, R, W, M, S,
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _record(P3, P, chain, tip, axes, x, v, nl, b0, k, W, S, out_q, out_qd, out_pos):
-    """Lanes [0, nl) of the state and the task point into row k of trials b0 + lane of the records."""
+def _plant_step(P3, P, g2, chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, R, W, M,
+                S, Mm, xa, va, x0, v0):
+    """One plant step of dt [s] of lanes [0, nl) of x, v (n, L); ``braking`` lanes have brk = 1.
+
+    With none braking, one RK4 step; else ``sub`` substeps of hsub [s] for the braking lanes, while the
+    others (when the block is mixed) keep their single step. xa, va, x0, v0 (n, L) scratch.
+    """
     n = x.shape[0]
-    for ln in range(nl):
+    if braking == 0:
+        _step(P3, P, g2, chain, dt, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
+        return
+    mixed = braking < nl
+    if mixed:
         for i in range(n):
-            out_q[b0 + ln, k, i] = x[i, ln]
-            out_qd[b0 + ln, k, i] = v[i, ln]
+            for ln in range(nl):
+                x0[i, ln] = x[i, ln]
+                v0[i, ln] = v[i, ln]
+        _step(P3, P, g2, chain, dt, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
+        for i in range(n):
+            for ln in range(nl):
+                xa[i, ln] = x[i, ln]
+                va[i, ln] = v[i, ln]
+                x[i, ln] = x0[i, ln]
+                v[i, ln] = v0[i, ln]
+    for _ in range(sub):
+        _step(P3, P, g2, chain, hsub, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
+    if mixed:
+        for i in range(n):
+            for ln in range(nl):
+                if brk[ln] == 0.0:
+                    x[i, ln] = xa[i, ln]
+                    v[i, ln] = va[i, ln]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _tip(P3, P, chain, tip, x, nl, W, S, out):
+    """The task point (x, y, z) of lanes [0, nl) of the joint positions x (n, L) into out (3, L) [m]."""
     if P3 is not None:
-        planar_tip(P3, tip, x, nl, W, out_pos, b0, k, axes)
+        planar_tip(P3, tip, x, nl, W, out)
     if P is not None:
-        planar_tip(P, tip, x, nl, W, out_pos, b0, k, axes)
+        planar_tip(P, tip, x, nl, W, out)
     if chain is not None:
-        chain_tip(chain, tip, x, nl, S, out_pos, b0, k, axes)
+        chain_tip(chain, tip, x, nl, S, out)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _flush_tau(Y, rows, s0, count, b0, nl, out_tau):
+    """out_tau[b0 + ln, s0 + t] = the torques of slot t < count of the lane record Y (T + 1, C, L)."""
+    n = out_tau.shape[2]
+    for ln in range(nl):
+        for t in range(count):
+            for j in range(n):
+                out_tau[b0 + ln, s0 + t, j] = Y[t, rows.tau + j, ln]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _flush_state(Y, rows, s0, count, period, axes, b0, nl, out_q, out_qd, out_pos):
+    """q, qd and the task point's coordinates ``axes`` of the slots t < count of Y (T + 1, C, L) whose
+    step s0 + t starts a control sample, into row (s0 + t) / period of out_q, out_qd, out_pos."""
+    n = out_q.shape[2]
+    for ln in range(nl):
+        for t in range(count):
+            if (s0 + t) % period:
+                continue
+            k = (s0 + t) // period
+            for j in range(n):
+                out_q[b0 + ln, k, j] = Y[t, rows.q + j, ln]
+                out_qd[b0 + ln, k, j] = Y[t, rows.qd + j, ln]
+            for a in range(axes.size):
+                out_pos[b0 + ln, k, a] = Y[t, rows.pos + axes[a], ln]
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
@@ -146,7 +212,10 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
     rng = np.empty((LANES, 4), dtype=np.uint64)
     pool = np.empty(4, dtype=np.uint64)
     ent = np.empty(words.size + 6, dtype=np.uint64)
-    L = LANES
+    L, T = LANES, ROWS
+    rows = slot_rows(n)
+    Y = np.empty((T + 1, rows.size, L))  # the lane record of T steps and the state after them
+    flat = Y.reshape(Y.size)
     x = np.empty((n, L))
     v = np.empty((n, L))
     xa = np.empty((n, L))
@@ -154,7 +223,6 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
     x0 = np.empty((n, L))
     v0 = np.empty((n, L))
     base = np.empty((n, L))
-    brk = np.empty(L)
     R = np.empty((11, n, L))
     W = np.empty((13, n + 1, L))
     M = np.empty((n, n, L))
@@ -163,68 +231,62 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
     if chain is not None:
         S = chain_scratch(n, grav)
         Mm = np.empty((n, n, L))
-    crossed = np.empty(L)  # > 0: the lane's trial crossed a limit
     hsub = dt / sub
     for b0 in range(0, batch, L):
         nl = min(L, batch - b0)
-        crossed[:] = 0.0
         for ln in range(nl):
             for i in range(n):
-                x[i, ln] = q0[b0 + ln, i]
-                v[i, ln] = qd0[b0 + ln, i]
+                Y[0, rows.q + i, ln] = q0[b0 + ln, i]
+                Y[0, rows.qd + i, ln] = qd0[b0 + ln, i]
+            Y[0, rows.crossed, ln] = 0.0
             if draw:
                 _seed_lane(words, first + b0 + ln, rng[ln], pool, ent)
+        s0 = 0  # the step of slot 0
         for s in range(steps):
             k = s // period
-            if s % period == 0:
-                _record(P3, P, chain, tip, axes, x, v, nl, b0, k, W, S, out_q, out_qd, out_pos)
+            t = s - s0
+            cur, nxt = Y[t], Y[t + 1]
+            brk = cur[rows.brk]
             braking = 0
             for ln in range(nl):
                 on = 1.0 if s >= start[b0 + ln] * period else 0.0
                 brk[ln] = on
                 braking += int(on)
             if draw:
-                _fill_lanes(rng, scale, va, nl)
-                for i in range(n):
-                    for ln in range(nl):
-                        base[i, ln] = va[i, ln] + (1.0 - brk[ln]) * hold[k, i]
+                _fill_lanes(rng, scale, cur[rows.noise:rows.noise + n], nl)
             else:
                 for i in range(n):
                     for ln in range(nl):
-                        base[i, ln] = noise[b0 + ln, s, i] + (1.0 - brk[ln]) * hold[k, i]
-            _stage_torque(base, brk, damping, limits, v, xa, nl)
-            for ln in range(nl):
+                        cur[rows.noise + i, ln] = noise[b0 + ln, s, i]
+            if P3 is not None and braking == 0:
+                _step_planar3(P3, g2, dt, flat[t * rows.size * L:], hold[k], damping, limits, lower, upper,
+                              tip, nl)
+            else:
                 for i in range(n):
-                    out_tau[b0 + ln, s, i] = xa[i, ln]
-            if braking == 0:
-                _step(P3, P, g2, chain, dt, x, v, base, brk, damping, limits, nl, R, W, M, S,
-                      Mm)
+                    for ln in range(nl):
+                        x[i, ln] = cur[rows.q + i, ln]
+                        v[i, ln] = cur[rows.qd + i, ln]
+                        base[i, ln] = cur[rows.noise + i, ln] + (1.0 - brk[ln]) * hold[k, i]
+                if s % period == 0:
+                    _tip(P3, P, chain, tip, x, nl, W, S, cur[rows.pos:rows.pos + 3])
+                _stage_torque(base, brk, damping, limits, v, cur[rows.tau:rows.tau + n], nl)
+                _plant_step(P3, P, g2, chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl,
+                            R, W, M, S, Mm, xa, va, x0, v0)
+                for i in range(n):
+                    for ln in range(nl):
+                        nxt[rows.q + i, ln] = x[i, ln]
+                        nxt[rows.qd + i, ln] = v[i, ln]
+                crossed = nxt[rows.crossed]
+                for ln in range(nl):
+                    crossed[ln] = cur[rows.crossed, ln]
                 _mark_crossing(x, lower, upper, nl, crossed)
-                continue
-            mixed = braking < nl
-            if mixed:
-                for i in range(n):
-                    for ln in range(nl):
-                        x0[i, ln] = x[i, ln]
-                        v0[i, ln] = v[i, ln]
-                _step(P3, P, g2, chain, dt, x, v, base, brk, damping, limits, nl, R, W, M, S,
-                      Mm)
-                for i in range(n):
-                    for ln in range(nl):
-                        xa[i, ln] = x[i, ln]
-                        va[i, ln] = v[i, ln]
-                        x[i, ln] = x0[i, ln]
-                        v[i, ln] = v0[i, ln]
-            for _ in range(sub):
-                _step(P3, P, g2, chain, hsub, x, v, base, brk, damping, limits, nl, R, W, M,
-                      S, Mm)
-            if mixed:
-                for i in range(n):
-                    for ln in range(nl):
-                        if brk[ln] == 0.0:
-                            x[i, ln] = xa[i, ln]
-                            v[i, ln] = va[i, ln]
-            _mark_crossing(x, lower, upper, nl, crossed)
-        _record(P3, P, chain, tip, axes, x, v, nl, b0, K - 1, W, S, out_q, out_qd, out_pos)
+            if t == T - 1 or s == steps - 1:
+                _flush_tau(Y, rows, s0, t + 1, b0, nl, out_tau)
+                _flush_state(Y, rows, s0, t + 1, period, axes, b0, nl, out_q, out_qd, out_pos)
+                Y[0] = Y[t + 1]
+                s0 = s + 1
+        last = Y[0]
+        _tip(P3, P, chain, tip, last[rows.q:rows.q + n], nl, W, S, last[rows.pos:rows.pos + 3])
+        _flush_state(Y, rows, steps, 1, period, axes, b0, nl, out_q, out_qd, out_pos)
         for ln in range(nl):
-            out_crossed[b0 + ln] = 1 if crossed[ln] > 0.0 else 0
+            out_crossed[b0 + ln] = 1 if last[rows.crossed, ln] > 0.0 else 0
