@@ -38,6 +38,8 @@ from dynshape.simulation._planar3_rk4 import step_planar3 as _step_planar3
 from dynshape.simulation._rng import fill_lanes as _fill_lanes
 from dynshape.simulation._rng import seed_lane as _seed_lane
 from dynshape.simulation._slots import slot_rows
+from dynshape.simulation._slots import store_fence as _store_fence
+from dynshape.simulation._slots import stream_store as _stream
 
 #: Plant steps whose records a block of lanes gathers before writing them out (:mod:`._slots`).
 ROWS = 8
@@ -149,28 +151,32 @@ def _tip(P3, P, chain, tip, x, nl, W, S, out):
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def _flush_tau(Y, rows, s0, count, b0, nl, out_tau):
     """out_tau[b0 + ln, s0 + t] = the torques of slot t < count of the lane record Y (T + 1, C, L)."""
-    n = out_tau.shape[2]
+    _, steps, n = out_tau.shape
+    flat = out_tau.reshape(out_tau.size)
     for ln in range(nl):
+        o = ((b0 + ln) * steps + s0) * n
         for t in range(count):
             for j in range(n):
-                out_tau[b0 + ln, s0 + t, j] = Y[t, rows.tau + j, ln]
+                _stream(flat, o + t * n + j, Y[t, rows.tau + j, ln])
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def _flush_state(Y, rows, s0, count, period, axes, b0, nl, out_q, out_qd, out_pos):
     """q, qd and the task point's coordinates ``axes`` of the slots t < count of Y (T + 1, C, L) whose
     step s0 + t starts a control sample, into row (s0 + t) / period of out_q, out_qd, out_pos."""
-    n = out_q.shape[2]
+    _, K, n = out_q.shape
+    m = axes.size
+    fq, fqd, fpos = out_q.reshape(out_q.size), out_qd.reshape(out_qd.size), out_pos.reshape(out_pos.size)
     for ln in range(nl):
         for t in range(count):
             if (s0 + t) % period:
                 continue
-            k = (s0 + t) // period
+            k = (b0 + ln) * K + (s0 + t) // period
             for j in range(n):
-                out_q[b0 + ln, k, j] = Y[t, rows.q + j, ln]
-                out_qd[b0 + ln, k, j] = Y[t, rows.qd + j, ln]
-            for a in range(axes.size):
-                out_pos[b0 + ln, k, a] = Y[t, rows.pos + axes[a], ln]
+                _stream(fq, k * n + j, Y[t, rows.q + j, ln])
+                _stream(fqd, k * n + j, Y[t, rows.qd + j, ln])
+            for a in range(m):
+                _stream(fpos, k * m + a, Y[t, rows.pos + axes[a], ln])
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
@@ -290,3 +296,4 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
         _flush_state(Y, rows, steps, 1, period, axes, b0, nl, out_q, out_qd, out_pos)
         for ln in range(nl):
             out_crossed[b0 + ln] = 1 if last[rows.crossed, ln] > 0.0 else 0
+    _store_fence()

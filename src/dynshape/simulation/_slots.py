@@ -11,9 +11,12 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from numba.extending import register_jitable
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic, register_jitable
 
-__all__ = ["SlotRows", "slot_rows"]
+__all__ = ["SlotRows", "slot_rows", "store_fence", "stream_store"]
 
 
 class SlotRows(NamedTuple):
@@ -34,3 +37,34 @@ def slot_rows(n: int) -> SlotRows:
     """The rows of a slot of an n-joint chain (callable from Python and from compiled code)."""
     return SlotRows(q=0, qd=n, pos=2 * n, tau=2 * n + 3, noise=3 * n + 3, brk=4 * n + 3, crossed=4 * n + 4,
                     size=4 * n + 5)
+
+
+@intrinsic
+def stream_store(typingctx, arr, idx, val):
+    """arr[idx] = val (arr 1-D C float64, 0 <= idx < arr.size) as a non-temporal store: the results
+    are written once and not read again by the kernel, so they need not be fetched into the cache
+    first (no read-for-ownership) nor evict the lane record. Call :func:`store_fence` after them."""
+    if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.layout == "C" and arr.dtype == types.float64):
+        return None
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        ptr = builder.gep(ary.data, [args[1]], inbounds=True)
+        store = builder.store(context.cast(builder, args[2], signature.args[2], types.float64), ptr)
+        store.set_metadata("nontemporal", builder.module.add_metadata([ir.Constant(ir.IntType(32), 1)]))
+        return context.get_dummy_value()
+
+    return types.void(arr, types.intp, types.float64), codegen
+
+
+@intrinsic
+def store_fence(typingctx):
+    """``sfence``: orders the non-temporal stores before all later stores."""
+
+    def codegen(context, builder, signature, args):
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), []),
+                                            "llvm.x86.sse.sfence")
+        builder.call(fn, [])
+        return context.get_dummy_value()
+
+    return types.void(), codegen
