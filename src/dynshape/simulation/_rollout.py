@@ -213,7 +213,6 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
     trial with a joint outside ``[lower, upper]`` (n,) [rad] or [m] (finite) after any plant step.
     """
     batch, steps, n = out_tau.shape
-    K = hold.shape[0]
     draw = words.size > 0
     rng = np.empty((LANES, 4), dtype=np.uint64)
     pool = np.empty(4, dtype=np.uint64)

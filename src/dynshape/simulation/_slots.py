@@ -44,7 +44,8 @@ def stream_store(typingctx, arr, idx, val):
     """arr[idx] = val (arr 1-D C float64, 0 <= idx < arr.size) as a non-temporal store: the results
     are written once and not read again by the kernel, so they need not be fetched into the cache
     first (no read-for-ownership) nor evict the lane record. Call :func:`store_fence` after them."""
-    if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.layout == "C" and arr.dtype == types.float64):
+    if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.layout == "C"
+            and arr.dtype == types.float64):
         return None
 
     def codegen(context, builder, signature, args):
