@@ -5,7 +5,8 @@ RK4 at 1 ms, the paper's 16 N^2 m^2 noise at 0.1 ms, one thread), it times in on
 
 - the whole ``NumbaEngine.rollout_sampled`` (noise drawn in the kernel, everything recorded);
 - the parts alone, on the kernel's own compiled functions: the noise draw (SeedSequence seeding per
-  trial, PCG64, ziggurat, lane by lane), the RK4 step of a block of lanes, the recording of a state
+  trial, PCG64, ziggurat, lane by lane), the RK4 step of a block of lanes (for the 3-joint arm with the
+  torque, task point and limit check it records in the same loop), the recording of a state
   (the task point into the kernel's lane record, and that record's q, qd and task point written out to
   trial-major results) and the first touch of fresh output memory (what the page faults cost);
 - ``mujoco.rollout`` RK4 through :class:`~dynshape.simulation.mujoco_engine.MujocoEngine` (noise given),
@@ -36,6 +37,7 @@ from dynshape.noise import GaussianWhiteNoise
 from dynshape.nominal import nominal_torque
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import _rollout as ro
+from dynshape.simulation._planar3_rk4 import step_planar3
 from dynshape.simulation._rng import fill_lanes, seed_lane, seed_words
 from dynshape.simulation._slots import slot_rows
 from dynshape.simulation.mujoco_engine import MujocoEngine
@@ -59,7 +61,7 @@ def _noise(words, blocks, steps, scale):
 
 
 @njit(nogil=True)
-def _steps(P3, P, g2, chain, grav, blocks, steps, x0, v0, base):
+def _steps(P3, P, g2, chain, grav, tip, blocks, steps, x0, v0, base):
     n, lanes = x0.shape
     x, v = x0.copy(), v0.copy()
     brk, damping, limits = np.zeros(lanes), np.zeros(n), np.full(n, np.inf)
@@ -67,12 +69,22 @@ def _steps(P3, P, g2, chain, grav, blocks, steps, x0, v0, base):
     S, Mm = np.empty((1, 1)), np.empty((1, 1, 1))
     if chain is not None:
         S, Mm = chain_scratch(n, grav), np.empty((n, n, lanes))
+    rows = slot_rows(n)
+    Y = np.zeros((2, rows.size, lanes))  # the 3-joint step's lane record: noise = base, no nominal
+    Y[0, rows.noise:rows.noise + n] = base
+    flat, hold, big = Y.reshape(Y.size), np.zeros(n), np.full(n, 1e9)
     for _ in range(blocks):
         x[:] = x0
         v[:] = v0
+        Y[0, rows.q:rows.q + n] = x0
+        Y[0, rows.qd:rows.qd + n] = v0
         for _ in range(steps):
-            ro._step(P3, P, g2, chain, 1e-3, x, v, base, brk, damping, limits, lanes, R, W, M, S, Mm)
-    return x[0, 0]
+            if P3 is not None:  # the step with its record (torque, task point, limit check)
+                step_planar3(P3, g2, 1e-3, flat, hold, damping, limits, -big, big, tip, lanes)
+                Y[0, :2 * n] = Y[1, :2 * n]
+            else:
+                ro._step(P, g2, chain, 1e-3, x, v, base, brk, damping, limits, lanes, R, W, M, S, Mm)
+    return x[0, 0] + Y[0, 0, 0]
 
 
 @njit(nogil=True)
@@ -137,7 +149,7 @@ def _case(arm, label: str, trials: int) -> None:
         ("whole rollout_sampled", trials, lambda: eng.rollout_sampled(nominal, noise, seed=0, trials=trials)),
         ("noise draw", trials, lambda: _noise(words, blocks, steps, scale)),
         ("RK4 step", trials,
-         lambda: _steps(P3, Pg, g2, chain, eng.chain.gravity, blocks, steps, x0, v0, base)),
+         lambda: _steps(P3, Pg, g2, chain, eng.chain.gravity, eng._tip, blocks, steps, x0, v0, base)),
         ("record (every control sample)", trials * steps / samples,
          lambda: _records(P3, Pg, chain, eng.chain.gravity, eng._tip, eng._axes, blocks, samples, x0, v0)),
         ("first touch of the outputs", trials, first_touch),

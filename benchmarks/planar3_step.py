@@ -11,33 +11,36 @@ import time
 import numpy as np
 
 import dynshape as ds
-from dynshape.dynamics import chain_parameters
-from dynshape.simulation._planar3_rk4 import rk4_planar3
+from dynshape.simulation._planar3_rk4 import step_planar3
 from dynshape.simulation._rollout import LANES, _rk4
+from dynshape.simulation._slots import slot_rows
+from dynshape.simulation.numba_engine import NumbaEngine
 
 STEPS = 20_000
 
 
 def main() -> None:
-    chain = chain_parameters(ds.reference_arm())
-    P = chain.planar_table()
-    args = (chain.kind, chain.rotation, chain.translation, np.ascontiguousarray(chain.axis), chain.mass,
-            chain.com, chain.inertia)
+    eng = NumbaEngine(ds.reference_arm())
+    P = eng._planar_args[0]
     n = 3
     rng = np.random.default_rng(0)
     x, v = rng.uniform(-3, 3, (n, LANES)), rng.uniform(-5, 5, (n, LANES))
     base, brk = rng.normal(0, 1, (n, LANES)), np.zeros(LANES)
     damping, limits, g = np.zeros(n), np.full(n, np.inf), np.zeros(3)
-    scratch = (np.empty((11, n, LANES)), np.empty((13, n + 1, LANES)), np.empty((n, n, LANES)),
-               np.empty((n + 1, 62)), np.empty((n, n, 1)))
+    scratch = (np.empty((11, n, LANES)), np.empty((13, n + 1, LANES)), np.empty((n, n, LANES)))
+    rows = slot_rows(n)
+    Y = np.zeros((2, rows.size, LANES))  # the unrolled step's lane record (it also records torque, tip)
+    Y[0, rows.q:rows.q + n], Y[0, rows.qd:rows.qd + n], Y[0, rows.noise:rows.noise + n] = x, v, base
+    big = np.full(n, 1e9)
 
     def generic(k: int) -> None:
         for _ in range(k):
-            _rk4(True, P, g[:2], args, g, 1e-4, x, v, base, brk, damping, limits, LANES, *scratch)
+            _rk4(P, g[:2], 1e-4, x, v, base, brk, damping, limits, LANES, *scratch)
 
     def unrolled(k: int) -> None:
         for _ in range(k):
-            rk4_planar3(P, g[:2], 1e-4, x, v, base, brk, damping, limits, LANES)
+            step_planar3(P, g[:2], 1e-4, Y.reshape(-1), np.zeros(n), damping, limits, -big, big, eng._tip,
+                         LANES)
 
     rates = {}
     for name, step in (("generic planar lane step", generic), ("unrolled 3-joint step", unrolled)):

@@ -55,8 +55,9 @@ def test_sincos_kernel_matches_libm():
 
 def test_closed_form_three_joint_step_equals_the_generic_planar_step():
     """The unrolled planar 3-joint RK4 step against the generic lane-loop planar kernel, damper on."""
-    from dynshape.simulation._planar3_rk4 import rk4_planar3
+    from dynshape.simulation._planar3_rk4 import step_planar3
     from dynshape.simulation._rollout import LANES, _rk4
+    from dynshape.simulation._slots import slot_rows
 
     eng = NumbaEngine(reference())
     P = eng._planar_args[0]
@@ -65,14 +66,19 @@ def test_closed_form_three_joint_step_equals_the_generic_planar_step():
     base, brk = rng.normal(0, 20, (3, LANES)), (np.arange(LANES) % 3 == 0).astype(float)
     damping, limits = np.array([500.0, 250.0, 300.0]), np.array([60.0, 30.0, 20.0])
     g3 = np.array([0.0, -9.81, 0.0])  # in-plane gravity exercises the gravity terms
-    x1, v1, x2, v2 = x.copy(), v.copy(), x.copy(), v.copy()
-    n = 3
+    n, rows = 3, slot_rows(3)
+    Y = np.zeros((2, rows.size, LANES))  # the lane record: noise = base, no nominal torque
+    Y[0, rows.q:rows.q + n], Y[0, rows.qd:rows.qd + n] = x, v
+    Y[0, rows.noise:rows.noise + n], Y[0, rows.brk] = base, brk
+    step_planar3(P, g3[:2], 1e-3, Y.reshape(-1), np.zeros(n), damping, limits, np.full(n, -1e9),
+                 np.full(n, 1e9), eng._tip, LANES - 1)
+    x1, v1 = x.copy(), v.copy()
     _rk4(P, g3[:2], 1e-3, x1, v1, base, brk, damping, limits, LANES - 1,
          np.empty((11, n, LANES)), np.empty((13, n + 1, LANES)), np.empty((n, n, LANES)))
-    rk4_planar3(P, g3[:2], 1e-3, x2, v2, base, brk, damping, limits, LANES - 1)
-    np.testing.assert_allclose(x2, x1, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(v2, v1, rtol=1e-13, atol=1e-12)
-    assert np.array_equal(x2[:, -1], x[:, -1])  # lanes beyond nl untouched
+    x2, v2 = Y[1, rows.q:rows.q + n], Y[1, rows.qd:rows.qd + n]
+    np.testing.assert_allclose(x2[:, :-1], x1[:, :-1], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(v2[:, :-1], v1[:, :-1], rtol=1e-13, atol=1e-12)
+    assert not Y[1, :, -1].any()  # lanes beyond nl untouched
 
 
 def test_chain_parameters_detect_the_planar_path():

@@ -20,7 +20,7 @@ from dynshape.simulation._slots import slot_rows
 
 _S3 = slot_rows(3)
 
-__all__ = ["rk4_planar3"]
+__all__ = ["brake_step_planar3", "step_planar3"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
@@ -153,24 +153,6 @@ def _rk4_lane(pp, gx, gy, h, cl, q, w, u, bk, sc):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def rk4_planar3(P, g2, h, x, v, base, brk, damping, limits, nl):
-    """:func:`dynshape.simulation._rollout._rk4` of a planar 3-joint chain for lanes [0, nl) of x, v (3, L).
-
-    One loop over the lanes whose body is the whole step in registers, so LLVM vectorises it.
-    """
-    gx, gy = g2[0], g2[1]
-    pp, cl = _table(P, damping, limits)
-    for ln in range(nl):
-        q = (x[0, ln], x[1, ln], x[2, ln])
-        w = (v[0, ln], v[1, ln], v[2, ln])
-        u = (base[0, ln], base[1, ln], base[2, ln])
-        q, w = _rk4_lane(pp, gx, gy, h, cl, q, w, u, brk[ln], _sincos3(pp, q[0], q[1], q[2]))
-        x[0, ln], x[1, ln], x[2, ln] = q
-        v[0, ln], v[1, ln], v[2, ln] = w
-
-
-
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def step_planar3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl):
     """One plant step of lanes [0, nl) with all its per-lane work in one loop over the lanes.
 
@@ -220,3 +202,27 @@ def step_planar3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl):
         Y[r + _S3.q * L], Y[r + (_S3.q + 1) * L], Y[r + (_S3.q + 2) * L] = q
         Y[r + _S3.qd * L], Y[r + (_S3.qd + 1) * L], Y[r + (_S3.qd + 2) * L] = w
         Y[r + _S3.crossed * L] = max(Y[ln + _S3.crossed * L], out)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def brake_step_planar3(P, g2, dt, sub, Y, Z, hold, damping, limits, lower, upper, tip, nl):
+    """:func:`step_planar3` of a block with braking lanes (damper flag 1): those take ``sub`` RK4 substeps
+    of dt / sub [s] instead of the one step of dt [s] of the others. The substeps run on Z, a scratch
+    lane record of two slots (flat, as Y), so that one compiled step serves both; the limit check
+    is of the state after the last substep, as for a single step.
+    """
+    L, nxt = LANES, _S3.size * LANES
+    step_planar3(P, g2, dt, Y, hold, damping, limits, lower, upper, tip, nl)
+    for i in range(nxt):
+        Z[i] = Y[i]
+    h = dt / sub
+    for _ in range(sub):
+        step_planar3(P, g2, h, Z, hold, damping, limits, lower, upper, tip, nl)
+        for i in range(_S3.q * L, (_S3.qd + 3) * L):  # q and qd: adjacent rows
+            Z[i] = Z[nxt + i]
+    for ln in range(nl):
+        if Y[_S3.brk * L + ln] != 0.0:
+            for j in range(3):
+                Y[nxt + (_S3.q + j) * L + ln] = Z[(_S3.q + j) * L + ln]
+                Y[nxt + (_S3.qd + j) * L + ln] = Z[(_S3.qd + j) * L + ln]
+            Y[nxt + _S3.crossed * L + ln] = Z[nxt + _S3.crossed * L + ln]

@@ -33,10 +33,11 @@ from dynshape.dynamics.lane_math import FAST as _FAST
 from dynshape.dynamics.lane_math import LANES
 from dynshape.dynamics.planar_lanes import planar_fd, planar_tip
 from dynshape.simulation._chain_rk4 import rk4_chain
-from dynshape.simulation._planar3_rk4 import rk4_planar3 as _rk4_planar3
+from dynshape.simulation._planar3_rk4 import brake_step_planar3 as _brake_step_planar3
 from dynshape.simulation._planar3_rk4 import step_planar3 as _step_planar3
 from dynshape.simulation._rng import fill_lanes as _fill_lanes
 from dynshape.simulation._rng import seed_lane as _seed_lane
+from dynshape.simulation._slots import flat as _flat
 from dynshape.simulation._slots import slot_rows
 from dynshape.simulation._slots import store_fence as _store_fence
 from dynshape.simulation._slots import stream_store as _stream
@@ -92,10 +93,8 @@ def _rk4(P, g2, h, x, v, base, brk, damping, limits, nl, R, W, M):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _step(P3, P, g2, chain, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm):
+def _step(P, g2, chain, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm):
     """One plant step on the path whose table is not None (see :func:`rollout_chunk`)."""
-    if P3 is not None:
-        _rk4_planar3(P3, g2, h, x, v, base, brk, damping, limits, nl)
     if P is not None:
         _rk4(P, g2, h, x, v, base, brk, damping, limits, nl, R, W, M)
     if chain is not None:
@@ -103,7 +102,7 @@ def _step(P3, P, g2, chain, h, x, v, base, brk, damping, limits, nl, R, W, M, S,
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _plant_step(P3, P, g2, chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, R, W, M,
+def _plant_step(P, g2, chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, R, W, M,
                 S, Mm, xa, va, x0, v0):
     """One plant step of dt [s] of lanes [0, nl) of x, v (n, L); ``braking`` lanes have brk = 1.
 
@@ -112,7 +111,7 @@ def _plant_step(P3, P, g2, chain, dt, hsub, sub, braking, x, v, base, brk, dampi
     """
     n = x.shape[0]
     if braking == 0:
-        _step(P3, P, g2, chain, dt, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
+        _step(P, g2, chain, dt, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
         return
     mixed = braking < nl
     if mixed:
@@ -120,7 +119,7 @@ def _plant_step(P3, P, g2, chain, dt, hsub, sub, braking, x, v, base, brk, dampi
             for ln in range(nl):
                 x0[i, ln] = x[i, ln]
                 v0[i, ln] = v[i, ln]
-        _step(P3, P, g2, chain, dt, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
+        _step(P, g2, chain, dt, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
         for i in range(n):
             for ln in range(nl):
                 xa[i, ln] = x[i, ln]
@@ -128,13 +127,56 @@ def _plant_step(P3, P, g2, chain, dt, hsub, sub, braking, x, v, base, brk, dampi
                 x[i, ln] = x0[i, ln]
                 v[i, ln] = v0[i, ln]
     for _ in range(sub):
-        _step(P3, P, g2, chain, hsub, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
+        _step(P, g2, chain, hsub, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
     if mixed:
         for i in range(n):
             for ln in range(nl):
                 if brk[ln] == 0.0:
                     x[i, ln] = xa[i, ln]
                     v[i, ln] = va[i, ln]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _generic_step(P, g2, chain, dt, sub, braking, cur, nxt, rows, hold, damping, limits, lower, upper, tip,
+                  record, nl, work):
+    """One plant step of the path of ``P`` or ``chain`` (the other None) from slot ``cur`` of the lane
+    record into slot ``nxt``: the damped torque, the task point when ``record``, the step
+    (:func:`_plant_step`; ``braking`` lanes have the damper flag), the limit check.
+    work = (states (7, n, L), R, W, M, S, Mm) scratch of the step."""
+    n = hold.shape[0]
+    X, R, W, M, S, Mm = work
+    x, v, base, xa, va, x0, v0 = X[0], X[1], X[2], X[3], X[4], X[5], X[6]
+    brk = cur[rows.brk]
+    for i in range(n):
+        for ln in range(nl):
+            x[i, ln] = cur[rows.q + i, ln]
+            v[i, ln] = cur[rows.qd + i, ln]
+            base[i, ln] = cur[rows.noise + i, ln] + (1.0 - brk[ln]) * hold[i]
+    if record:
+        _tip(None, P, chain, tip, x, nl, W, S, cur[rows.pos:rows.pos + 3])
+    _stage_torque(base, brk, damping, limits, v, cur[rows.tau:rows.tau + n], nl)
+    _plant_step(P, g2, chain, dt, dt / sub, sub, braking, x, v, base, brk, damping, limits, nl, R, W, M, S,
+                Mm, xa, va, x0, v0)
+    for i in range(n):
+        for ln in range(nl):
+            nxt[rows.q + i, ln] = x[i, ln]
+            nxt[rows.qd + i, ln] = v[i, ln]
+    crossed = nxt[rows.crossed]
+    for ln in range(nl):
+        crossed[ln] = cur[rows.crossed, ln]
+    _mark_crossing(x, lower, upper, nl, crossed)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _set_brake(start, b0, nl, s, period, brk):
+    """brk[ln] = 1.0 for the lanes [0, nl) of the block from trial b0 braking in step s (from control
+    sample start[b0 + ln] on), else 0.0; the number of braking lanes."""
+    braking = 0
+    for ln in range(nl):
+        on = 1.0 if s >= start[b0 + ln] * period else 0.0
+        brk[ln] = on
+        braking += int(on)
+    return braking
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
@@ -152,7 +194,7 @@ def _tip(P3, P, chain, tip, x, nl, W, S, out):
 def _flush_tau(Y, rows, s0, count, b0, nl, out_tau):
     """out_tau[b0 + ln, s0 + t] = the torques of slot t < count of the lane record Y (T + 1, C, L)."""
     _, steps, n = out_tau.shape
-    flat = out_tau.reshape(out_tau.size)
+    flat = _flat(out_tau)
     for ln in range(nl):
         o = ((b0 + ln) * steps + s0) * n
         for t in range(count):
@@ -166,7 +208,7 @@ def _flush_state(Y, rows, s0, count, period, axes, b0, nl, out_q, out_qd, out_po
     step s0 + t starts a control sample, into row (s0 + t) / period of out_q, out_qd, out_pos."""
     _, K, n = out_q.shape
     m = axes.size
-    fq, fqd, fpos = out_q.reshape(out_q.size), out_qd.reshape(out_qd.size), out_pos.reshape(out_pos.size)
+    fq, fqd, fpos = _flat(out_q), _flat(out_qd), _flat(out_pos)
     for ln in range(nl):
         for t in range(count):
             if (s0 + t) % period:
@@ -220,23 +262,15 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
     L, T = LANES, ROWS
     rows = slot_rows(n)
     Y = np.empty((T + 1, rows.size, L))  # the lane record of T steps and the state after them
-    flat = Y.reshape(Y.size)
-    x = np.empty((n, L))
-    v = np.empty((n, L))
-    xa = np.empty((n, L))
-    va = np.empty((n, L))
-    x0 = np.empty((n, L))
-    v0 = np.empty((n, L))
-    base = np.empty((n, L))
-    R = np.empty((11, n, L))
-    W = np.empty((13, n + 1, L))
-    M = np.empty((n, n, L))
+    flat = _flat(Y)
+    Z = np.empty(2 * rows.size * L)  # the 3-joint braking substeps' two slots
     S = np.empty((1, 1))
     Mm = np.empty((1, 1, 1))
     if chain is not None:
         S = chain_scratch(n, grav)
         Mm = np.empty((n, n, L))
-    hsub = dt / sub
+    W = np.empty((13, n + 1, L))
+    work = (np.empty((7, n, L)), np.empty((11, n, L)), W, np.empty((n, n, L)), S, Mm)
     for b0 in range(0, batch, L):
         nl = min(L, batch - b0)
         for ln in range(nl):
@@ -246,53 +280,40 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
             Y[0, rows.crossed, ln] = 0.0
             if draw:
                 _seed_lane(words, first + b0 + ln, rng[ln], pool, ent)
-        s0 = 0  # the step of slot 0
         for s in range(steps):
             k = s // period
-            t = s - s0
+            t = s % T  # the slot of step s; slot 0 is step s0
+            s0 = s - t
             cur, nxt = Y[t], Y[t + 1]
             brk = cur[rows.brk]
-            braking = 0
-            for ln in range(nl):
-                on = 1.0 if s >= start[b0 + ln] * period else 0.0
-                brk[ln] = on
-                braking += int(on)
+            braking = _set_brake(start, b0, nl, s, period, brk)
             if draw:
                 _fill_lanes(rng, scale, cur[rows.noise:rows.noise + n], nl)
             else:
                 for i in range(n):
                     for ln in range(nl):
                         cur[rows.noise + i, ln] = noise[b0 + ln, s, i]
-            if P3 is not None and braking == 0:
-                _step_planar3(P3, g2, dt, flat[t * rows.size * L:], hold[k], damping, limits, lower, upper,
-                              tip, nl)
-            else:
-                for i in range(n):
-                    for ln in range(nl):
-                        x[i, ln] = cur[rows.q + i, ln]
-                        v[i, ln] = cur[rows.qd + i, ln]
-                        base[i, ln] = cur[rows.noise + i, ln] + (1.0 - brk[ln]) * hold[k, i]
-                if s % period == 0:
-                    _tip(P3, P, chain, tip, x, nl, W, S, cur[rows.pos:rows.pos + 3])
-                _stage_torque(base, brk, damping, limits, v, cur[rows.tau:rows.tau + n], nl)
-                _plant_step(P3, P, g2, chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl,
-                            R, W, M, S, Mm, xa, va, x0, v0)
-                for i in range(n):
-                    for ln in range(nl):
-                        nxt[rows.q + i, ln] = x[i, ln]
-                        nxt[rows.qd + i, ln] = v[i, ln]
-                crossed = nxt[rows.crossed]
-                for ln in range(nl):
-                    crossed[ln] = cur[rows.crossed, ln]
-                _mark_crossing(x, lower, upper, nl, crossed)
-            if t == T - 1 or s == steps - 1:
+            if P3 is not None:
+                Yt = flat[t * rows.size * L:]
+                if braking == 0:
+                    _step_planar3(P3, g2, dt, Yt, hold[k], damping, limits, lower, upper, tip, nl)
+                else:
+                    _brake_step_planar3(P3, g2, dt, sub, Yt, Z, hold[k], damping, limits, lower, upper, tip,
+                                        nl)
+            if P is not None:
+                _generic_step(P, g2, None, dt, sub, braking, cur, nxt, rows, hold[k], damping, limits, lower,
+                              upper, tip, s % period == 0, nl, work)
+            if chain is not None:
+                _generic_step(None, g2, chain, dt, sub, braking, cur, nxt, rows, hold[k], damping, limits,
+                              lower, upper, tip, s % period == 0, nl, work)
+            end = s == steps - 1
+            if t == T - 1 or end:
+                if end:  # the state after the last step is a sample too
+                    _tip(P3, P, chain, tip, nxt[rows.q:rows.q + n], nl, W, S, nxt[rows.pos:rows.pos + 3])
                 _flush_tau(Y, rows, s0, t + 1, b0, nl, out_tau)
-                _flush_state(Y, rows, s0, t + 1, period, axes, b0, nl, out_q, out_qd, out_pos)
-                Y[0] = Y[t + 1]
-                s0 = s + 1
-        last = Y[0]
-        _tip(P3, P, chain, tip, last[rows.q:rows.q + n], nl, W, S, last[rows.pos:rows.pos + 3])
-        _flush_state(Y, rows, steps, 1, period, axes, b0, nl, out_q, out_qd, out_pos)
+                _flush_state(Y, rows, s0, t + 1 + int(end), period, axes, b0, nl, out_q, out_qd, out_pos)
+                for i in range(rows.size * L):  # the state after them starts the next T steps
+                    flat[i] = flat[(t + 1) * rows.size * L + i]
         for ln in range(nl):
-            out_crossed[b0 + ln] = 1 if last[rows.crossed, ln] > 0.0 else 0
+            out_crossed[b0 + ln] = 1 if Y[0, rows.crossed, ln] > 0.0 else 0
     _store_fence()

@@ -14,9 +14,11 @@ from typing import NamedTuple
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
+from numba.core.imputils import impl_ret_borrowed
 from numba.extending import intrinsic, register_jitable
+from numba.np.arrayobj import populate_array
 
-__all__ = ["SlotRows", "slot_rows", "store_fence", "stream_store"]
+__all__ = ["SlotRows", "flat", "slot_rows", "store_fence", "stream_store"]
 
 
 class SlotRows(NamedTuple):
@@ -37,6 +39,25 @@ def slot_rows(n: int) -> SlotRows:
     """The rows of a slot of an n-joint chain (callable from Python and from compiled code)."""
     return SlotRows(q=0, qd=n, pos=2 * n, tau=2 * n + 3, noise=3 * n + 3, brk=4 * n + 3, crossed=4 * n + 4,
                     size=4 * n + 5)
+
+
+@intrinsic
+def flat(typingctx, arr):
+    """The C-contiguous array arr as a 1-D view of all its elements (what ``arr.reshape(arr.size)`` gives,
+    without the shape checks, whose error messages alone cost numba seconds of compilation)."""
+    if not (isinstance(arr, types.Array) and arr.layout == "C"):
+        return None
+    view = arr.copy(ndim=1)
+
+    def codegen(context, builder, signature, args):
+        src = context.make_array(signature.args[0])(context, builder, args[0])
+        out = context.make_array(view)(context, builder)
+        populate_array(out, data=src.data, shape=cgutils.pack_array(builder, [src.nitems]),
+                       strides=cgutils.pack_array(builder, [src.itemsize]), itemsize=src.itemsize,
+                       meminfo=src.meminfo, parent=src.parent)
+        return impl_ret_borrowed(context, builder, view, out._getvalue())
+
+    return view(arr), codegen
 
 
 @intrinsic
