@@ -48,12 +48,13 @@ from dynshape.trajectory import QuinticTrajectory
 @njit(nogil=True)
 def _noise(words, blocks, steps, scale):
     n, lanes = scale.size, LANES
-    st = np.empty((lanes, 4), dtype=np.uint64)
+    st, one = np.empty((4, lanes), dtype=np.uint64), np.empty(4, dtype=np.uint64)
     pool, ent = np.empty(4, dtype=np.uint64), np.empty(words.size + 6, dtype=np.uint64)
     out, acc = np.empty((n, lanes)), 0.0
     for b in range(blocks):
         for ln in range(lanes):
-            seed_lane(words, b * lanes + ln, st[ln], pool, ent)
+            seed_lane(words, b * lanes + ln, one, pool, ent)
+            st[:, ln] = one
         for _ in range(steps):
             fill_lanes(st, scale, out, lanes)
             acc += out[0, 0]

@@ -147,18 +147,21 @@ def test_compiled_stream_covers_the_ziggurat_tail_and_wedges():
 @pytest.mark.parametrize("seed", [0, 5, 2**40 + 17])
 def test_lane_draws_are_numpys_per_trial_streams(seed):
     """fill_lanes, as the rollout kernel calls it (n draws of every lane per step, a partial block),
-    continues each lane's own stream: 61 lanes of trial_generator, the out-of-line path included."""
+    continues each lane's own stream: 61 lanes of trial_generator, the rejected draws (NaN-marked,
+    finished lane by lane) and the tail included."""
     from dynshape.simulation._rng import fill_lanes, seed_lane, seed_words
 
     lanes, nl, steps, n = 64, 61, 300, 3
     words = seed_words(seed)
-    st, pool = np.zeros((lanes, 4), np.uint64), np.empty(4, np.uint64)
+    st, one, pool = np.zeros((4, lanes), np.uint64), np.empty(4, np.uint64), np.empty(4, np.uint64)
     ent = np.empty(words.size + 6, np.uint64)
     for ln in range(nl):
-        seed_lane(words, 100 + ln, st[ln], pool, ent)
+        seed_lane(words, 100 + ln, one, pool, ent)
+        st[:, ln] = one
     scale, out = np.array([1.0, 0.5, 2.0]), np.empty((steps, n, lanes))
     for s in range(steps):
         fill_lanes(st, scale, out[s], nl)
     ref = np.stack([trial_generator(seed, 100 + ln).standard_normal((steps, n)) * scale for ln in range(nl)])
     np.testing.assert_array_equal(out[:, :, :nl].transpose(2, 0, 1), ref)
-    assert (np.abs(ref) > 3.6567).any()  # the tail and wedges (the out-of-line path) ran
+    assert (np.abs(ref) > 3.6567).any()  # the tail (the out-of-line path) ran
+    assert not st[:, nl:].any()  # lanes beyond nl untouched

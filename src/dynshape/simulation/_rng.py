@@ -14,18 +14,16 @@ trial, as much as simulating ~100 steps. Here the same three pieces run inside t
 
 So the compiled path and ``Generator.standard_normal`` give identical numbers (the tests compare them
 on millions of draws, tail and wedge cases included); nothing about the noise changes but its cost.
-That cost (about 4 ns a draw, issue 14) comes from three choices: the 128-bit product is LLVM's i128
-multiply (one ``mul``), a lane's state stays in registers while it draws, and the ziggurat's common
-path has no unpredictable branch (its sign is a product with +-1.0; the rare ~1.2 % of draws go out
-of line to :func:`_rejected`).
+That cost (about 2.3 ns a draw, issue 14) comes from three choices: :func:`fill_lanes` draws for all
+lanes of a block in one vectorised loop (the 128-bit product from 32-bit halves), the ziggurat's
+common path has no unpredictable branch (its sign is a product with +-1.0), and the rare ~1.2 % of
+draws go out of line to :func:`_rejected`, lane by lane.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.extending import intrinsic
+from numba import njit
 from numba.np.random._constants import fi_double, ki_double, wi_double, ziggurat_nor_inv_r, ziggurat_nor_r
 
 __all__ = ["fill_lanes", "fill_normal", "next_uint64", "seed_lane", "seed_words", "standard_normal"]
@@ -69,18 +67,22 @@ def _mix(x, y):
     return r ^ (r >> _U(16))
 
 
-@intrinsic
-def _mulhi(typingctx, a, b):
-    """The high 64 bits of the 128-bit product of two uint64: one ``mul`` instruction (LLVM's i128)."""
-    if a != types.uint64 or b != types.uint64:
-        return None
+@njit(cache=True, nogil=True, inline="always")
+def _mulhi(a, b):
+    """The high 64 bits of the 128-bit product of two uint64, from four 32 x 32 -> 64-bit products
+    (those vectorise; LLVM's i128 multiply does not)."""
+    a0, a1, b0, b1 = a & _M32, a >> _U(32), b & _M32, b >> _U(32)
+    p01, p10 = a0 * b1, a1 * b0
+    mid = ((a0 * b0) >> _U(32)) + (p01 & _M32) + (p10 & _M32)
+    return a1 * b1 + (p01 >> _U(32)) + (p10 >> _U(32)) + (mid >> _U(32))
 
-    def codegen(context, builder, signature, args):
-        wide = ir.IntType(128)
-        prod = builder.mul(builder.zext(args[0], wide), builder.zext(args[1], wide))
-        return builder.trunc(builder.lshr(prod, ir.Constant(wide, 64)), ir.IntType(64))
 
-    return types.uint64(types.uint64, types.uint64), codegen
+@njit(cache=True, nogil=True, inline="always")
+def _rotr(hi, lo):
+    """PCG64's XSL-RR output of the state (hi, lo)."""
+    x = hi ^ lo
+    rot = hi >> _U(58)
+    return (x >> rot) | (x << ((_U(64) - rot) & _U(63)))
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -96,9 +98,7 @@ def _advance(hi, lo, ihi, ilo):
 def _next(hi, lo, ihi, ilo):
     """PCG64's step and XSL-RR output on a state held in registers: (hi, lo, the 64-bit output)."""
     hi, lo = _advance(hi, lo, ihi, ilo)
-    x = hi ^ lo
-    rot = hi >> _U(58)
-    return hi, lo, (x >> rot) | (x << ((_U(64) - rot) & _U(63)))
+    return hi, lo, _rotr(hi, lo)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -244,15 +244,35 @@ def fill_normal(words, first, scale, out):
 
 @njit(cache=True, nogil=True)
 def fill_lanes(st, scale, out, nl):
-    """out[j, ln] = scale[j] * the next standard normal of lane ln's state st[ln] (L, 4), j in order.
+    """out[j, ln] = scale[j] * the next standard normal of lane ln's state st[:, ln] (4, L), j in order.
 
-    Not inlined and compiled without fast-math, so the product is rounded as NumPy rounds it
-    (a caller's FMA contraction cannot fuse it into a following addition).
+    Draw j of all lanes is one loop over the lanes that LLVM vectorises (the LCG step, the output,
+    the ziggurat's common path with its tables gathered; st lane-contiguous for that); a lane whose
+    draw is rejected there (about 1.2 %) is marked NaN and finished by :func:`_rejected` on its own
+    state before draw j + 1, so each lane's stream stays NumPy's. Not inlined and compiled without
+    fast-math, so the product is rounded as NumPy rounds it (a caller's FMA contraction cannot fuse
+    it into a following addition) and the NaN mark is seen.
     """
-    for ln in range(nl):
-        hi, lo, ihi, ilo = st[ln, 0], st[ln, 1], st[ln, 2], st[ln, 3]
-        for j in range(out.shape[0]):
-            hi, lo, x = _normal(hi, lo, ihi, ilo)
-            out[j, ln] = x * scale[j]
-        st[ln, 0] = hi
-        st[ln, 1] = lo
+    for j in range(out.shape[0]):
+        c = scale[j]
+        row = out[j]
+        rejected = 0
+        for ln in range(nl):
+            hi, lo = _advance(st[0, ln], st[1, ln], st[2, ln], st[3, ln])
+            st[0, ln] = hi
+            st[1, ln] = lo
+            r = _rotr(hi, lo)
+            idx = r & _U(0xFF)
+            rabs = (r >> _U(9)) & _U(0x000FFFFFFFFFFFFF)
+            sign = 1.0 - 2.0 * float(np.int64((r >> _U(8)) & _U(1)))
+            ok = rabs < _KI[idx]
+            row[ln] = (float(np.int64(rabs)) * _WI[idx] * sign if ok else np.nan) * c
+            rejected += 0 if ok else 1
+        for ln in range(nl):
+            if rejected == 0:
+                break
+            if row[ln] != row[ln]:
+                hi, lo = st[0, ln], st[1, ln]
+                st[0, ln], st[1, ln], x = _rejected(hi, lo, st[2, ln], st[3, ln], _rotr(hi, lo))
+                row[ln] = x * c
+                rejected -= 1

@@ -256,7 +256,8 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
     """
     batch, steps, n = out_tau.shape
     draw = words.size > 0
-    rng = np.empty((LANES, 4), dtype=np.uint64)
+    rng = np.empty((4, LANES), dtype=np.uint64)  # lane ln's PCG64 state in column ln
+    one = np.empty(4, dtype=np.uint64)
     pool = np.empty(4, dtype=np.uint64)
     ent = np.empty(words.size + 6, dtype=np.uint64)
     L, T = LANES, ROWS
@@ -279,7 +280,9 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
                 Y[0, rows.qd + i, ln] = qd0[b0 + ln, i]
             Y[0, rows.crossed, ln] = 0.0
             if draw:
-                _seed_lane(words, first + b0 + ln, rng[ln], pool, ent)
+                _seed_lane(words, first + b0 + ln, one, pool, ent)
+                for i in range(4):
+                    rng[i, ln] = one[i]
         for s in range(steps):
             k = s // period
             t = s % T  # the slot of step s; slot 0 is step s0
