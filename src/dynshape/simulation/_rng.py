@@ -15,15 +15,17 @@ trial, as much as simulating ~100 steps. Here the same three pieces run inside t
 So the compiled path and ``Generator.standard_normal`` give identical numbers (the tests compare them
 on millions of draws, tail and wedge cases included); nothing about the noise changes but its cost.
 That cost (about 2.3 ns a draw, issue 14) comes from three choices: :func:`fill_lanes` draws for all
-lanes of a block in one vectorised loop (the 128-bit product from 32-bit halves), the ziggurat's
-common path has no unpredictable branch (its sign is a product with +-1.0), and the rare ~1.2 % of
-draws go out of line to :func:`_rejected`, lane by lane.
+lanes of a block in one vectorised loop (the 128-bit product from 32-bit halves there, one i128
+``mul`` in the scalar code), the ziggurat's common path has no unpredictable branch (its sign is a
+product with +-1.0), and the rare ~1.2 % of draws go out of line to :func:`_rejected`, lane by lane.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 from numba.np.random._constants import fi_double, ki_double, wi_double, ziggurat_nor_inv_r, ziggurat_nor_r
 
 __all__ = ["fill_lanes", "fill_normal", "next_uint64", "seed_lane", "seed_words", "standard_normal"]
@@ -67,10 +69,24 @@ def _mix(x, y):
     return r ^ (r >> _U(16))
 
 
+@intrinsic
+def _mulhi(typingctx, a, b):
+    """The high 64 bits of the 128-bit product of two uint64: one ``mul`` instruction (LLVM's i128)."""
+    if a != types.uint64 or b != types.uint64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        wide = ir.IntType(128)
+        prod = builder.mul(builder.zext(args[0], wide), builder.zext(args[1], wide))
+        return builder.trunc(builder.lshr(prod, ir.Constant(wide, 64)), ir.IntType(64))
+
+    return types.uint64(types.uint64, types.uint64), codegen
+
+
 @njit(cache=True, nogil=True, inline="always")
-def _mulhi(a, b):
-    """The high 64 bits of the 128-bit product of two uint64, from four 32 x 32 -> 64-bit products
-    (those vectorise; LLVM's i128 multiply does not)."""
+def _mulhi32(a, b):
+    """:func:`_mulhi` from four 32 x 32 -> 64-bit products: more instructions, but they vectorise
+    (LLVM's i128 multiply does not)."""
     a0, a1, b0, b1 = a & _M32, a >> _U(32), b & _M32, b >> _U(32)
     p01, p10 = a0 * b1, a1 * b0
     mid = ((a0 * b0) >> _U(32)) + (p01 & _M32) + (p10 & _M32)
@@ -86,9 +102,10 @@ def _rotr(hi, lo):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _advance(hi, lo, ihi, ilo):
-    """state (hi, lo) <- state * MULT + inc (mod 2^128), inc = (ihi, ilo); the new (hi, lo)."""
-    nhi = _mulhi(lo, _PCG_LO) + lo * _PCG_HI + hi * _PCG_LO
+def _advance(hi, lo, ihi, ilo, top):
+    """state (hi, lo) <- state * MULT + inc (mod 2^128), inc = (ihi, ilo), top = the high 64 bits of
+    lo * MULT's low word (:func:`_mulhi` or :func:`_mulhi32` of lo, _PCG_LO); the new (hi, lo)."""
+    nhi = top + lo * _PCG_HI + hi * _PCG_LO
     nlo = lo * _PCG_LO
     lo2 = nlo + ilo
     return nhi + ihi + (_U(1) if lo2 < nlo else _U(0)), lo2
@@ -97,14 +114,14 @@ def _advance(hi, lo, ihi, ilo):
 @njit(cache=True, nogil=True, inline="always")
 def _next(hi, lo, ihi, ilo):
     """PCG64's step and XSL-RR output on a state held in registers: (hi, lo, the 64-bit output)."""
-    hi, lo = _advance(hi, lo, ihi, ilo)
+    hi, lo = _advance(hi, lo, ihi, ilo, _mulhi(lo, _PCG_LO))
     return hi, lo, _rotr(hi, lo)
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _step(st):
     """state <- state * MULT + inc (mod 2^128) on st = (state hi, state lo, inc hi, inc lo)."""
-    st[0], st[1] = _advance(st[0], st[1], st[2], st[3])
+    st[0], st[1] = _advance(st[0], st[1], st[2], st[3], _mulhi(st[1], _PCG_LO))
 
 
 @njit(cache=True, nogil=True)
@@ -258,7 +275,8 @@ def fill_lanes(st, scale, out, nl):
         row = out[j]
         rejected = 0
         for ln in range(nl):
-            hi, lo = _advance(st[0, ln], st[1, ln], st[2, ln], st[3, ln])
+            lo = st[1, ln]
+            hi, lo = _advance(st[0, ln], lo, st[2, ln], st[3, ln], _mulhi32(lo, _PCG_LO))
             st[0, ln] = hi
             st[1, ln] = lo
             r = _rotr(hi, lo)
