@@ -204,7 +204,7 @@ def step_planar3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl):
         Y[r + _S3.crossed * L] = max(Y[ln + _S3.crossed * L], out)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
 def brake_step_planar3(P, g2, dt, sub, Y, Z, hold, damping, limits, lower, upper, tip, nl):
     """:func:`step_planar3` of a block with braking lanes (damper flag 1): those take ``sub`` RK4 substeps
     of dt / sub [s] instead of the one step of dt [s] of the others. The substeps run on Z, a scratch
