@@ -5,8 +5,10 @@ RK4 at 1 ms, the paper's 16 N^2 m^2 noise at 0.1 ms, one thread), it times in on
 
 - the whole ``NumbaEngine.rollout_sampled`` (noise drawn in the kernel, everything recorded);
 - the parts alone, on the kernel's own compiled functions: the noise draw (SeedSequence seeding per
-  trial, PCG64, ziggurat, lane by lane), the RK4 step of a block of lanes, the recording of a state
-  (joints and task point) and the first touch of fresh output memory (what the page faults cost);
+  trial, PCG64, ziggurat, lane by lane), the RK4 step of a block of lanes (for the 3-joint arm with the
+  torque, task point and limit check it records in the same loop), the recording of a state
+  (the task point into the kernel's lane record, and that record's q, qd and task point written out to
+  trial-major results) and the first touch of fresh output memory (what the page faults cost);
 - ``mujoco.rollout`` RK4 through :class:`~dynshape.simulation.mujoco_engine.MujocoEngine` (noise given),
   the anchor that says how busy the machine was.
 
@@ -35,7 +37,9 @@ from dynshape.noise import GaussianWhiteNoise
 from dynshape.nominal import nominal_torque
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import _rollout as ro
+from dynshape.simulation._planar3_rk4 import step_planar3
 from dynshape.simulation._rng import fill_lanes, seed_lane, seed_words
+from dynshape.simulation._slots import slot_rows
 from dynshape.simulation.mujoco_engine import MujocoEngine
 from dynshape.simulation.numba_engine import NumbaEngine
 from dynshape.trajectory import QuinticTrajectory
@@ -44,12 +48,13 @@ from dynshape.trajectory import QuinticTrajectory
 @njit(nogil=True)
 def _noise(words, blocks, steps, scale):
     n, lanes = scale.size, LANES
-    st = np.empty((lanes, 4), dtype=np.uint64)
+    st, one = np.empty((4, lanes), dtype=np.uint64), np.empty(4, dtype=np.uint64)
     pool, ent = np.empty(4, dtype=np.uint64), np.empty(words.size + 6, dtype=np.uint64)
     out, acc = np.empty((n, lanes)), 0.0
     for b in range(blocks):
         for ln in range(lanes):
-            seed_lane(words, b * lanes + ln, st[ln], pool, ent)
+            seed_lane(words, b * lanes + ln, one, pool, ent)
+            st[:, ln] = one
         for _ in range(steps):
             fill_lanes(st, scale, out, lanes)
             acc += out[0, 0]
@@ -57,7 +62,7 @@ def _noise(words, blocks, steps, scale):
 
 
 @njit(nogil=True)
-def _steps(P3, P, g2, chain, grav, blocks, steps, x0, v0, base):
+def _steps(P3, P, g2, chain, grav, tip, blocks, steps, x0, v0, base):
     n, lanes = x0.shape
     x, v = x0.copy(), v0.copy()
     brk, damping, limits = np.zeros(lanes), np.zeros(n), np.full(n, np.inf)
@@ -65,12 +70,22 @@ def _steps(P3, P, g2, chain, grav, blocks, steps, x0, v0, base):
     S, Mm = np.empty((1, 1)), np.empty((1, 1, 1))
     if chain is not None:
         S, Mm = chain_scratch(n, grav), np.empty((n, n, lanes))
+    rows = slot_rows(n)
+    Y = np.zeros((2, rows.size, lanes))  # the 3-joint step's lane record: noise = base, no nominal
+    Y[0, rows.noise:rows.noise + n] = base
+    flat, hold, big = Y.reshape(Y.size), np.zeros(n), np.full(n, 1e9)
     for _ in range(blocks):
         x[:] = x0
         v[:] = v0
+        Y[0, rows.q:rows.q + n] = x0
+        Y[0, rows.qd:rows.qd + n] = v0
         for _ in range(steps):
-            ro._step(P3, P, g2, chain, 1e-3, x, v, base, brk, damping, limits, lanes, R, W, M, S, Mm)
-    return x[0, 0]
+            if P3 is not None:  # the step with its record (torque, task point, limit check)
+                step_planar3(P3, g2, 1e-3, flat, hold, damping, limits, -big, big, tip, lanes)
+                Y[0, :2 * n] = Y[1, :2 * n]
+            else:
+                ro._step(P, g2, chain, 1e-3, x, v, base, brk, damping, limits, lanes, R, W, M, S, Mm)
+    return x[0, 0] + Y[0, 0, 0]
 
 
 @njit(nogil=True)
@@ -79,11 +94,19 @@ def _records(P3, P, chain, grav, tip, axes, blocks, samples, x, v):
     W, S = np.empty((13, n + 1, lanes)), np.empty((1, 1))
     if chain is not None:
         S = chain_scratch(n, grav)
+    rows, T = slot_rows(n), ro.ROWS
+    Y = np.empty((T + 1, rows.size, lanes))
+    for t in range(T):
+        Y[t, rows.q:rows.q + n] = x
+        Y[t, rows.qd:rows.qd + n] = v
     q, qd = np.empty((lanes, samples, n)), np.empty((lanes, samples, n))
     pos = np.empty((lanes, samples, axes.size))
     for _ in range(blocks):
-        for k in range(samples):
-            ro._record(P3, P, chain, tip, axes, x, v, lanes, 0, k, W, S, q, qd, pos)
+        for k0 in range(0, samples, T):
+            count = min(T, samples - k0)
+            for t in range(count):
+                ro._tip(P3, P, chain, tip, x, lanes, W, S, Y[t, rows.pos:rows.pos + 3])
+            ro._flush_state(Y, rows, k0, count, 1, axes, 0, lanes, q, qd, pos)
     return q[0, 0, 0]
 
 
@@ -127,7 +150,7 @@ def _case(arm, label: str, trials: int) -> None:
         ("whole rollout_sampled", trials, lambda: eng.rollout_sampled(nominal, noise, seed=0, trials=trials)),
         ("noise draw", trials, lambda: _noise(words, blocks, steps, scale)),
         ("RK4 step", trials,
-         lambda: _steps(P3, Pg, g2, chain, eng.chain.gravity, blocks, steps, x0, v0, base)),
+         lambda: _steps(P3, Pg, g2, chain, eng.chain.gravity, eng._tip, blocks, steps, x0, v0, base)),
         ("record (every control sample)", trials * steps / samples,
          lambda: _records(P3, Pg, chain, eng.chain.gravity, eng._tip, eng._axes, blocks, samples, x0, v0)),
         ("first touch of the outputs", trials, first_touch),
