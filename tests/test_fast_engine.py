@@ -197,3 +197,38 @@ def test_the_compile_ahead_workload_runs_on_both_paths(caplog):
         _compile(reference())
         _compile(ur5())
     assert not [r for r in caplog.records if r.name == "dynshape.simulation.warmup"]
+
+
+_FRESH_PROCESS = """
+import numpy as np
+from dynshape.model import reference_arm
+from dynshape.noise import GaussianWhiteNoise
+from dynshape.nominal import nominal_torque
+from dynshape.planning.comparison import fig3_trajectory
+from dynshape.simulation.numba_engine import NumbaEngine
+arm = reference_arm()
+nom = nominal_torque(arm, fig3_trajectory())
+noise = GaussianWhiteNoise.isotropic(16.0, 3)
+eng = NumbaEngine(arm, threads=1)
+for seed in range(4):
+    junk = [np.full(size, np.nan) for size in (10, 100, 257, 1000, 4096, 10**4, 5 * 10**4, 10**5, 3 * 10**5)]
+    del junk  # freed memory full of NaN: what the kernel's scratch may be handed next
+    drawn = eng.rollout_sampled(nom, noise, seed=seed, trials=130)
+    given = eng.rollout(nom, noise.sample_trials(seed, nom.n_steps, 1e-3, trials=130))
+    assert np.array_equal(drawn.q, given.q) and np.array_equal(drawn.torque, given.torque)
+print("equal")
+"""
+
+
+def test_in_kernel_noise_equals_numpys_in_a_fresh_process_twice():
+    """The kernel's own noise draw against NumPy's streams in new processes (the second loads the
+    kernel from numba's cache) with the heap full of freed NaN: ~1400 rejected ziggurat draws per
+    rollout, which once came out NaN when rejected lanes were marked NaN in a fast-math kernel (every
+    time from the cache and a dirty heap, now and then otherwise; a clean test process did not see it)."""
+    import subprocess
+    import sys
+
+    for _ in range(2):
+        proc = subprocess.run([sys.executable, "-c", _FRESH_PROCESS], capture_output=True, text=True,
+                              check=False, timeout=600)
+        assert proc.returncode == 0 and proc.stdout.strip() == "equal", proc.stderr[-2000:]

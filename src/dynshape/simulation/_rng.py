@@ -265,11 +265,14 @@ def fill_lanes(st, scale, out, nl):
 
     Draw j of all lanes is one loop over the lanes that LLVM vectorises (the LCG step, the output,
     the ziggurat's common path with its tables gathered; st lane-contiguous for that); a lane whose
-    draw is rejected there (about 1.2 %) is marked NaN and finished by :func:`_rejected` on its own
-    state before draw j + 1, so each lane's stream stays NumPy's. Not inlined and compiled without
-    fast-math, so the product is rounded as NumPy rounds it (a caller's FMA contraction cannot fuse
-    it into a following addition) and the NaN mark is seen.
+    draw is rejected there (about 1.2 %) is marked in an integer mask and finished by
+    :func:`_rejected` on its own state before draw j + 1, so each lane's stream stays NumPy's. (A NaN
+    mark was tried: once linked into the fast-math rollout kernel its test could be optimised away,
+    and rejected draws went through as NaN.) Not inlined and compiled without fast-math, so the
+    product is rounded as NumPy rounds it (a caller's FMA contraction cannot fuse it into a
+    following addition).
     """
+    mark = np.empty(nl, dtype=np.uint8)
     for j in range(out.shape[0]):
         c = scale[j]
         row = out[j]
@@ -284,12 +287,13 @@ def fill_lanes(st, scale, out, nl):
             rabs = (r >> _U(9)) & _U(0x000FFFFFFFFFFFFF)
             sign = 1.0 - 2.0 * float(np.int64((r >> _U(8)) & _U(1)))
             ok = rabs < _KI[idx]
-            row[ln] = (float(np.int64(rabs)) * _WI[idx] * sign if ok else np.nan) * c
+            row[ln] = (float(np.int64(rabs)) * _WI[idx] * sign if ok else 0.0) * c
+            mark[ln] = 0 if ok else 1
             rejected += 0 if ok else 1
         for ln in range(nl):
             if rejected == 0:
                 break
-            if row[ln] != row[ln]:
+            if mark[ln]:
                 hi, lo = st[0, ln], st[1, ln]
                 st[0, ln], st[1, ln], x = _rejected(hi, lo, st[2, ln], st[3, ln], _rotr(hi, lo))
                 row[ln] = x * c
