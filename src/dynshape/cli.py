@@ -437,8 +437,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         # on the core the study leaves idle, into a hidden folder beside --out (removed on the way out).
         parent = out.absolute().parent
         try:
-            side = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix=".dynshape-swing-",
-                                                                        dir=parent)))
+            side = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix=".dynshape-swing-", dir=parent)))
         except OSError as exc:
             raise OutputError(f"cannot create a folder in '{parent}': {exc.strerror}") from None
         drawing: dict[str, object] = {}
