@@ -394,8 +394,6 @@ def _emit_robust(args: argparse.Namespace, arm: Any, plan: Any, out: Any, check:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    import contextlib
-    import tempfile
     import time
     from pathlib import Path
 
@@ -414,43 +412,30 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         stage_count,
     )
     from dynshape.fileio import check_output_folder
-    from dynshape.model import reference_arm
-    from dynshape.report.animation import start_animation
-    from dynshape.report.markdown import ANIMATION_FILE, is_report_folder, write_report
+    from dynshape.report.markdown import is_report_folder, write_report
 
     out = Path(args.out)
     check_output_folder(args.out, force=args.force, replaceable=is_report_folder, what="--out folder")
     mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads)
-    arm = reference_arm()
     if args.engine == "numba":  # the kernels of the planner's prediction and of the Monte Carlo, meanwhile
+        from dynshape.model import reference_arm
         from dynshape.simulation.warmup import compile_ahead
 
-        compile_ahead(arm)
+        compile_ahead(reference_arm())
     config = StudyConfig(mc=mc, noise_variance=tuple(args.noise_variance), noise_period=args.noise_period,
                          brake_trigger=args.brake_trigger)
     start = time.perf_counter()
     total = stage_count(config) + 1  # the report is the last stage
     bar, on_stage = _stage_display("reproduce", total, quiet=args.quiet, start=start)
 
-    with bar, contextlib.ExitStack() as stack:
-        # The swing's animation is drawn in a forked process from the moment the shaped hit is planned,
-        # on the core the study leaves idle, into a hidden folder beside --out (removed on the way out).
-        parent = out.absolute().parent
-        try:
-            side = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix=".dynshape-swing-", dir=parent)))
-        except OSError as exc:
-            raise OutputError(f"cannot create a folder in '{parent}': {exc.strerror}") from None
-        drawing: dict[str, object] = {}
-
-        def start_drawing(plans: dict, geometries: dict) -> None:
-            drawing["frames"] = swing_frames(
-                arm, plans["shaped"], geometry=geometries["shaped"], noise=config.noise(arm.n),
-                trials=min(args.trials, ANIMATION_GHOSTS), seed=args.seed, engine=args.engine)
-            drawing["job"] = stack.enter_context(start_animation(drawing["frames"], side / ANIMATION_FILE))
-
-        study = run_study(config, arm=arm, on_stage=on_stage, on_planned=start_drawing)
+    with bar:
+        study = run_study(config, on_stage=on_stage)
         on_stage("writing the report and the swing's animation")
-        write_report(study, out, force=args.force, animation=drawing["frames"], drawing=drawing["job"])
+        shaped = study.plans["shaped"]
+        frames = swing_frames(study.arm, shaped, geometry=study.geometries["shaped"],
+                              noise=config.noise(study.arm.n), trials=min(args.trials, ANIMATION_GHOSTS),
+                              seed=args.seed, engine=args.engine)
+        write_report(study, out, force=args.force, animation=frames)
         bar.advance_to(total)
     summary = study.summary()
     if args.json:

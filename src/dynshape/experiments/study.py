@@ -405,7 +405,6 @@ def run_study(
     *,
     arm: Arm | None = None,
     on_stage: Callable[[str], None] | None = None,
-    on_planned: Callable[[dict[str, HittingPlan], dict[str, BatBall]], None] | None = None,
 ) -> StudyResult:
     """Run the study of ``config`` (default: the paper's) on ``arm`` (default: the reference arm).
 
@@ -414,9 +413,7 @@ def run_study(
     ``robust`` is planned anew for each other noise reading and sweep scale, and judged there.
 
     ``on_stage(label)`` is called as each stage starts, with labels ``"[i/N] what"`` (for a
-    progress display; N is :func:`stage_count`). ``on_planned(plans, geometries)`` is called once the
-    paper's trajectories are planned, with their plans and bat-ball geometries (e.g. to start drawing
-    the shaped swing while the study goes on).
+    progress display; N is :func:`stage_count`).
     """
     cfg = StudyConfig() if config is None else config
     arm = reference_arm() if arm is None else arm
@@ -433,8 +430,6 @@ def run_study(
     # Each trajectory's bat faces the hitting direction at that trajectory's own hitting pose.
     geometries = {n: _geometry(arm, plans[n], shaped) for n in EXPERIMENT_NAMES}
     lap("planning")
-    if on_planned is not None:
-        on_planned(dict(plans), dict(geometries))
     phase1_random = hitting_configurations(
         arm, shaped.target, shaped.hit_velocity, method="random", eps=settings.eps,
         step_ratio=settings.step_ratio, max_iterations=settings.max_iterations, runs=settings.runs,

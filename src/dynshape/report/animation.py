@@ -239,9 +239,8 @@ class AnimationJob:
     it raised, as :class:`~dynshape.errors.OutputError`), or :meth:`cancel` it. As a context manager
     it waits on leaving the block normally and cancels on leaving it by an exception."""
 
-    def __init__(self, process: multiprocessing.process.BaseProcess | None, reader: object | None,
-                 path: Path | None = None) -> None:
-        self._process, self._reader, self.path = process, reader, path
+    def __init__(self, process: multiprocessing.process.BaseProcess | None, reader: object | None) -> None:
+        self._process, self._reader = process, reader
 
     def __enter__(self) -> AnimationJob:
         return self
@@ -284,17 +283,17 @@ def start_animation(frames: SwingFrames | None, path: str | Path, *, fps: float 
 
     if frames is None:
         return AnimationJob(None, None)
-    path = check_output_file(path)
+    check_output_file(path)
     if available_threads() < 2 or "fork" not in multiprocessing.get_all_start_methods():
         save_animation(frames, path, fps=fps, dpi=dpi)
-        return AnimationJob(None, None, path)
+        return AnimationJob(None, None)
     context = multiprocessing.get_context("fork")
     reader, writer = context.Pipe(duplex=False)
-    process = context.Process(target=_draw_in_child, args=(frames, path, fps, dpi, writer),
+    process = context.Process(target=_draw_in_child, args=(frames, Path(path), fps, dpi, writer),
                               daemon=True, name="dynshape-animation")
     process.start()
     writer.close()
-    return AnimationJob(process, reader, path)
+    return AnimationJob(process, reader)
 
 
 def _draw_in_child(frames: SwingFrames, path: Path, fps: float, dpi: float, writer: object) -> None:

@@ -16,10 +16,8 @@ at all, and an existing one is replaced only with ``force=True`` and only if it 
 from __future__ import annotations
 
 import json
-import os
 import re
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,9 +34,6 @@ from dynshape.experiments.study import (
 )
 from dynshape.fileio import atomic_folder
 
-if TYPE_CHECKING:
-    from dynshape.report.animation import AnimationJob
-
 __all__ = ["ANIMATION_FILE", "DEFAULT_OUT", "is_report_folder", "render_markdown", "write_report"]
 
 #: Default report folder.
@@ -50,13 +45,11 @@ ANIMATION_FILE = "swing.gif"
 
 
 def write_report(study: StudyResult, folder: str | Path = DEFAULT_OUT, *, force: bool = False,
-                 animation: SwingFrames | None = None, drawing: AnimationJob | None = None) -> Path:
+                 animation: SwingFrames | None = None) -> Path:
     """Write the report of ``study`` into ``folder`` (see the module docstring); returns its path.
 
     ``animation`` (from :func:`~dynshape.experiments.frames.swing_frames`) is written as
-    :data:`ANIMATION_FILE` and shown in ``report.md``; ``drawing``, where given, is that animation
-    already being drawn into a file of its own (:func:`~dynshape.report.animation.start_animation`
-    during the study, on the core the study leaves idle), waited for and moved in.
+    :data:`ANIMATION_FILE` and shown in ``report.md``.
     """
     from dynshape.report.animation import start_animation
     from dynshape.report.figures import write_figures
@@ -67,11 +60,8 @@ def write_report(study: StudyResult, folder: str | Path = DEFAULT_OUT, *, force:
         for name, plan in study.plans.items():
             plan.save(tmp / "plans" / f"{name}.npz")
         swing = None if animation is None else _animation_caption(animation)
-        job = start_animation(animation, tmp / ANIMATION_FILE) if drawing is None else drawing
-        with job:  # on the other core, beside the figures
+        with start_animation(animation, tmp / ANIMATION_FILE):  # on the other core, beside the figures
             captions = write_figures(study, tmp)
-        if drawing is not None and animation is not None:
-            os.replace(drawing.path, tmp / ANIMATION_FILE)
         summary = study.summary()
         (tmp / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
         (tmp / "report.md").write_text(render_markdown(study, captions, swing=swing))
