@@ -188,18 +188,18 @@ def test_reproduce_command_end_to_end(tmp_path):
     payload = json.loads(proc.stdout)
     assert Path(payload["out"]) == out and set(payload["results"]) == set(TRAJECTORY_NAMES)
     assert "[12/12]" in proc.stderr and (out / "report.md").exists() and (out / "swing.gif").exists()
-    assert [p.name for p in tmp_path.iterdir()] == ["rep"]  # the swing's hidden drawing folder is gone
+    assert [p.name for p in tmp_path.iterdir()] == ["rep"]  # no temporary folder left beside it
 
 
 def test_reproduce_stopped_midway_leaves_nothing(tmp_path):
-    """SIGTERM while the study runs and the swing is being drawn beside it: exit 143, no report, no
-    temporary report folder, no hidden drawing folder."""
+    """SIGTERM while the study runs (and the compile-ahead process may still be building kernels):
+    exit 143, no report and no temporary folder."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "dynshape.cli", "reproduce", "--out", str(tmp_path / "rep"), "--trials", "3"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )
     seen = ""
-    while "[5/" not in seen:  # the shaped hit is planned and its drawing started by then
+    while "[5/" not in seen:  # midway through the study
         line = proc.stderr.readline()
         assert line, f"reproduce ended early: {seen}"
         seen += line
