@@ -221,18 +221,23 @@ def _rejected(hi, lo, ihi, ilo, r):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _normal(hi, lo, ihi, ilo):
-    """NumPy's ``random_standard_normal`` (ziggurat) on a PCG64 state in registers: (hi, lo, draw).
-
-    The common path has no data-dependent branch but the acceptance test (taken ~98.8 % of the time):
-    the sign is a product with +-1.0 (exact), and rabs < 2^52 converts to float as a signed integer.
-    """
-    hi, lo, r = _next(hi, lo, ihi, ilo)
-    idx = int(r & _U(0xFF))
+def _common(r):
+    """The ziggurat's common path on the 64-bit output r: (accepted, the draw if accepted; taken
+    ~98.8 % of the time). No data-dependent branch: the sign is a product with +-1.0 (exact), and
+    rabs < 2^52 converts to float as a signed integer."""
+    idx = r & _U(0xFF)
     rabs = (r >> _U(9)) & _U(0x000FFFFFFFFFFFFF)
-    if rabs < _KI[idx]:
-        sign = 1.0 - 2.0 * float(np.int64((r >> _U(8)) & _U(1)))
-        return hi, lo, float(np.int64(rabs)) * _WI[idx] * sign
+    sign = 1.0 - 2.0 * float(np.int64((r >> _U(8)) & _U(1)))
+    return rabs < _KI[idx], float(np.int64(rabs)) * _WI[idx] * sign
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _normal(hi, lo, ihi, ilo):
+    """NumPy's ``random_standard_normal`` (ziggurat) on a PCG64 state in registers: (hi, lo, draw)."""
+    hi, lo, r = _next(hi, lo, ihi, ilo)
+    ok, x = _common(r)
+    if ok:
+        return hi, lo, x
     return _rejected(hi, lo, ihi, ilo, r)
 
 
@@ -265,14 +270,13 @@ def fill_lanes(st, scale, out, nl):
 
     Draw j of all lanes is one loop over the lanes that LLVM vectorises (the LCG step, the output,
     the ziggurat's common path with its tables gathered; st lane-contiguous for that); a lane whose
-    draw is rejected there (about 1.2 %) is marked in an integer mask and finished by
-    :func:`_rejected` on its own state before draw j + 1, so each lane's stream stays NumPy's. (A NaN
-    mark was tried: once linked into the fast-math rollout kernel its test could be optimised away,
-    and rejected draws went through as NaN.) Not inlined and compiled without fast-math, so the
-    product is rounded as NumPy rounds it (a caller's FMA contraction cannot fuse it into a
-    following addition).
+    draw is rejected there (about 1.2 %) is finished by :func:`_rejected` on its own state before
+    draw j + 1, so each lane's stream stays NumPy's. The rejected lanes are found again from their
+    states (the output r is a function of the state it stepped to), not from a mark in the draws: a
+    NaN mark's test was optimised away once linked into the fast-math rollout kernel. Not inlined and
+    compiled without fast-math, so the product is rounded as NumPy rounds it (a caller's FMA
+    contraction cannot fuse it into a following addition).
     """
-    mark = np.empty(nl, dtype=np.uint8)
     for j in range(out.shape[0]):
         c = scale[j]
         row = out[j]
@@ -282,19 +286,15 @@ def fill_lanes(st, scale, out, nl):
             hi, lo = _advance(st[0, ln], lo, st[2, ln], st[3, ln], _mulhi32(lo, _PCG_LO))
             st[0, ln] = hi
             st[1, ln] = lo
-            r = _rotr(hi, lo)
-            idx = r & _U(0xFF)
-            rabs = (r >> _U(9)) & _U(0x000FFFFFFFFFFFFF)
-            sign = 1.0 - 2.0 * float(np.int64((r >> _U(8)) & _U(1)))
-            ok = rabs < _KI[idx]
-            row[ln] = (float(np.int64(rabs)) * _WI[idx] * sign if ok else 0.0) * c
-            mark[ln] = 0 if ok else 1
+            ok, x = _common(_rotr(hi, lo))
+            row[ln] = (x if ok else 0.0) * c
             rejected += 0 if ok else 1
         for ln in range(nl):
             if rejected == 0:
                 break
-            if mark[ln]:
-                hi, lo = st[0, ln], st[1, ln]
-                st[0, ln], st[1, ln], x = _rejected(hi, lo, st[2, ln], st[3, ln], _rotr(hi, lo))
+            hi, lo = st[0, ln], st[1, ln]
+            r = _rotr(hi, lo)
+            if not _common(r)[0]:
+                st[0, ln], st[1, ln], x = _rejected(hi, lo, st[2, ln], st[3, ln], r)
                 row[ln] = x * c
                 rejected -= 1

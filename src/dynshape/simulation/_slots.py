@@ -81,12 +81,11 @@ def stream_store(typingctx, arr, idx, val):
 
 @intrinsic
 def store_fence(typingctx):
-    """``sfence``: orders the non-temporal stores before all later stores."""
+    """A sequentially consistent fence (``mfence`` on x86, ``dmb`` on ARM): orders the non-temporal
+    stores before all later memory operations, on any target LLVM builds for."""
 
     def codegen(context, builder, signature, args):
-        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), []),
-                                            "llvm.x86.sse.sfence")
-        builder.call(fn, [])
+        builder.fence("seq_cst")
         return context.get_dummy_value()
 
     return types.void(), codegen

@@ -6,10 +6,8 @@ the kernel groups of :mod:`dynshape.ahead` in the order this process needs them 
 rollout of the arm's path (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, which every
 Monte Carlo runs), then the bat-ball crossing and the linear error prediction
 (:mod:`dynshape.analysis.warm`), which the hit-probability planner evaluates. numba writes them to
-its on-disk cache. This process compiles the planner's kernels meanwhile; at a group's first call
-it waits for that process if it is building the group, and else claims and compiles the group
-itself (that process then skips it), so that no kernel is compiled twice on the shared cores. With
-the cache warm the process only loads the kernels and exits.
+its on-disk cache while this process compiles the planner's kernels; :mod:`dynshape.ahead` sees to
+it that no group is compiled twice. With the cache warm the process only loads the kernels and exits.
 """
 
 from __future__ import annotations
