@@ -33,8 +33,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import arms
 from dynshape.dynamics.chain_lanes import chain_scratch
 from dynshape.dynamics.lane_math import LANES
+from dynshape.motion import sample_motion
 from dynshape.noise import GaussianWhiteNoise
-from dynshape.nominal import nominal_torque
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import _rollout as ro
 from dynshape.simulation._planar3_rk4 import step_planar3
@@ -122,10 +122,10 @@ def _cpu(run: Callable[[], object], repeats: int = 5) -> float:
 
 def _case(arm, label: str, trials: int) -> None:
     if arm.n == 3:
-        nominal = nominal_torque(arm, fig3_trajectory())
+        nominal = sample_motion(arm, fig3_trajectory())
     else:
         q0 = np.linspace(0.2, -0.4, arm.n)
-        nominal = nominal_torque(arm, QuinticTrajectory.from_boundary(q0, q0 + 0.6, 0.3))
+        nominal = sample_motion(arm, QuinticTrajectory.from_boundary(q0, q0 + 0.6, 0.3))
     noise = GaussianWhiteNoise.isotropic(16.0, arm.n)
     n, steps, samples = arm.n, nominal.n_steps, nominal.t.shape[0]
     blocks = trials // LANES

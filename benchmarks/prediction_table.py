@@ -23,7 +23,7 @@ import dynshape as ds
 from dynshape.analysis import bat_and_ball, predict_hit_from_nominal
 from dynshape.experiments.experiment import ensemble_outcome
 from dynshape.experiments.maps import wilson_interval
-from dynshape.nominal import coast_after, nominal_torque
+from dynshape.motion import coast_after, sample_motion
 from dynshape.paper import SECTION2_TIME, SECTION2_VARIANCE
 from dynshape.planning import comparison_plan
 from dynshape.planning.comparison import fig3_trajectory
@@ -71,7 +71,7 @@ def scenarios(trials: int, seed: int) -> list[tuple[str, str, dict]]:
         plan = plans[name]
         h = plan.hit_index
         swing = QuinticTrajectory.from_boundary(plan.q[0], plan.q[h], plan.swing_duration, qdf=plan.qd[h])
-        nominal = coast_after(nominal_torque(vertical, swing))
+        nominal = coast_after(sample_motion(vertical, swing))
         geo = bat_and_ball(vertical, plan.q[h], shaped.hit_velocity, target=shaped.target)
         row = _row(vertical, nominal, h, geo, noise, trials, seed)
         rows.append(("vertical (gravity), 16 @ 0.1 ms", name, row))
@@ -80,7 +80,7 @@ def scenarios(trials: int, seed: int) -> list[tuple[str, str, dict]]:
 
 def section2(trials: int, seed: int) -> list[dict]:
     arm = ds.reference_arm()
-    nominal = nominal_torque(arm, fig3_trajectory())
+    nominal = sample_motion(arm, fig3_trajectory())
     noise = ds.GaussianWhiteNoise(SECTION2_VARIANCE)
     pred = ds.predict_errors(arm, nominal, noise)
     ens = ds.monte_carlo(arm, nominal, noise, trials=trials, seed=seed)

@@ -20,12 +20,12 @@ PKG = "dynshape"
 #: The layers in the order data flows (DESIGN §1); a module may import only from its own layer or
 #: the layers before it.
 LAYERS = [
-    {"errors", "validation", "fileio", "progress", "paper", "ahead"},
+    {"errors", "validation", "fileio", "progress", "paper", "ahead", "cpus"},
     {"model", "urdf"},
     {"trajectory", "noise", "dynamics"},
-    {"nominal", "analysis"},
+    {"motion", "analysis"},
     {"planning", "simulation"},
-    {"experiments"},
+    {"experiments", "ahead.build"},
     {"report"},
     {"bench", "cli"},
 ]
@@ -137,10 +137,11 @@ def test_no_import_cycle(graph):
 
 
 def _layer(module: str) -> int:
-    top = module.split(".")[1] if module.count(".") else ""
-    for i, layer in enumerate(LAYERS):
-        if top in layer:
-            return i
+    parts = module.split(".")[1:]
+    for key in (".".join(parts[:2]), parts[0] if parts else ""):
+        for i, layer in enumerate(LAYERS):
+            if key in layer:
+                return i
     raise AssertionError(f"module {module} is in no layer; add it to LAYERS")
 
 
@@ -154,7 +155,8 @@ def test_data_flows_one_way(graph):
 
 
 def test_no_private_name_is_read_across_modules():
-    """A ``_private`` module or name is imported only from within its own folder."""
+    """A ``_private`` module or name is imported only from within its own folder, or by the
+    compile-ahead builder (:mod:`dynshape.ahead.build`), whose one job is to call the kernels."""
     mods = _modules()
 
     def folder(module: str) -> str:
@@ -171,6 +173,6 @@ def test_no_private_name_is_read_across_modules():
                 target = sub if sub in mods else node.module
                 private = any(part.startswith("_") for part in target.split(".")[1:]) or (
                     target != sub and a.name.startswith("_"))
-                if private and folder(target) != folder(name):
+                if private and folder(target) != folder(name) and name != "dynshape.ahead.build":
                     bad.append(f"{name}: from {node.module} import {a.name}")
     assert bad == []

@@ -8,20 +8,20 @@ import pytest
 import arms
 import dynshape as ds
 from dynshape.analysis.covariance import linearise_steps, predict_errors
-from dynshape.nominal import nominal_torque
+from dynshape.motion import sample_motion
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation.numba_engine import NumbaEngine
 
 
 @pytest.fixture(scope="module")
 def fig3():
-    return nominal_torque(arms.reference(), fig3_trajectory())
+    return sample_motion(arms.reference(), fig3_trajectory())
 
 
 def _one_step(arm, nominal, k, x0, tau_offset):
     """The compiled engine's own step from state x0 (B, 2n) over control period k, torque offset (B, n)."""
     n = arm.n
-    piece = ds.nominal.NominalTorque(
+    piece = ds.motion.SampledMotion(
         t=nominal.t[k:k + 2], q=nominal.q[k:k + 2], qd=nominal.qd[k:k + 2], qdd=nominal.qdd[k:k + 2],
         tau=nominal.tau[k:k + 2], tau_hold=nominal.tau_hold[k:k + 2], control_period=nominal.control_period,
     )
@@ -32,7 +32,7 @@ def _one_step(arm, nominal, k, x0, tau_offset):
 @pytest.mark.parametrize("name", ["reference", "reference_vertical"])
 def test_step_jacobians_equal_finite_differences_of_the_real_step(name, fig3):
     arm = arms.ALL_ARMS[name]()
-    nominal = fig3 if name == "reference" else nominal_torque(arm, fig3_trajectory())
+    nominal = fig3 if name == "reference" else sample_motion(arm, fig3_trajectory())
     steps = linearise_steps(arm, nominal)
     n = arm.n
     for k in (0, 120, 250):
@@ -110,7 +110,7 @@ def test_compiled_linearisation_equals_pinocchio(name, fig3):
     """The planar chain's compiled F, G (tangent Newton-Euler) against Pinocchio's ABA derivatives
     through the same RK4 stages, over a whole motion, and the compiled propagation against NumPy."""
     arm = arms.ALL_ARMS[name]()
-    nominal = fig3 if name == "reference" else nominal_torque(arm, fig3_trajectory())
+    nominal = fig3 if name == "reference" else sample_motion(arm, fig3_trajectory())
     fast = linearise_steps(arm, nominal, path="planar")
     ref = linearise_steps(arm, nominal, path="general")
     np.testing.assert_allclose(fast.x, ref.x, rtol=0, atol=1e-12)
@@ -124,7 +124,7 @@ def test_compiled_linearisation_equals_pinocchio(name, fig3):
     got = ds.analysis.covariance.propagate(ref, W)[120]
     np.testing.assert_allclose(got, sigma, rtol=1e-12, atol=1e-12 * np.abs(sigma).max())
     with pytest.raises(ds.InvalidInputError, match="planar chain"):
-        linearise_steps(arms.ur5(), nominal_torque(arms.ur5(), ds.QuinticTrajectory.from_boundary(
+        linearise_steps(arms.ur5(), sample_motion(arms.ur5(), ds.QuinticTrajectory.from_boundary(
             np.zeros(6), np.full(6, 0.2), 0.05)), path="planar")
 
 
@@ -137,7 +137,7 @@ def test_unrolled_3_joint_step_equals_the_generic_loops(name, fig3):
     from dynshape.dynamics.planar import planar_chain
 
     arm = arms.ALL_ARMS[name]()
-    nominal = fig3 if name == "reference" else nominal_torque(arm, fig3_trajectory())
+    nominal = fig3 if name == "reference" else sample_motion(arm, fig3_trajectory())
     chain = planar_chain(arm)
     S, n = nominal.n_steps, arm.n
     start = np.concatenate([nominal.q[0], nominal.qd[0]])

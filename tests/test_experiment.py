@@ -16,8 +16,8 @@ from dynshape.experiments.experiment import (
     run_experiment,
 )
 from dynshape.experiments.study import ContactCheck, mujoco_contact
+from dynshape.motion import SampledMotion
 from dynshape.noise import GaussianWhiteNoise
-from dynshape.nominal import NominalTorque
 from dynshape.planning import comparison_plan, plan_hit
 
 #: One trial on the MuJoCo plant itself.
@@ -64,7 +64,7 @@ def test_nominal_trigger_brakes_a_late_arm_short_of_the_ball(shaped):
     # about 60 mm short of the ball at the nominal hitting time, farther than braking needs.
     k = 30
     pad = np.repeat(shaped.q[:1], k, axis=0)
-    nominal = NominalTorque(
+    nominal = SampledMotion(
         t=np.arange(len(shaped.t) + k) * shaped.control_period, q=np.vstack([pad, shaped.q]),
         qd=np.vstack([0 * pad, shaped.qd]), qdd=np.vstack([0 * pad, shaped.qdd]),
         tau=np.vstack([0 * pad, shaped.tau]), tau_hold=np.vstack([0 * pad, shaped.tau_hold]),
@@ -108,7 +108,7 @@ def test_ur5_noisy_paddle_swings_fast_verdicts_equal_a_stiff_mujoco_contact():
     from arms import ur5
     from dynshape.experiments.experiment import ensemble_outcome, outcome_stats
     from dynshape.experiments.scene import add_bat_and_ball, ball_velocity
-    from dynshape.nominal import coast_after, nominal_torque
+    from dynshape.motion import coast_after, sample_motion
     from dynshape.simulation.monte_carlo import monte_carlo
     from dynshape.simulation.mujoco_engine import MujocoEngine
 
@@ -116,7 +116,7 @@ def test_ur5_noisy_paddle_swings_fast_verdicts_equal_a_stiff_mujoco_contact():
     q_hit, v = np.array([0.3, -1.2, 1.5, -1.6, -1.57, 0.4]), np.array([0.0, 2.0, 0.0])
     qd_hit = np.linalg.pinv(arm.jacobian(q_hit)) @ v
     swing = ds.QuinticTrajectory.from_boundary(q_hit - 0.12 * qd_hit, q_hit, 0.3, qdf=qd_hit)
-    nominal = coast_after(nominal_torque(arm, swing), window=0.03)  # no planner, no braking
+    nominal = coast_after(sample_motion(arm, swing), window=0.03)  # no planner, no braking
     geo = bat_and_ball(arm, q_hit, v, target=arm.position(q_hit))
     engine = MujocoEngine(arm, scene=lambda spec: add_bat_and_ball(spec, arm, geo, contact_timeconst=2e-4),
                           timestep=1e-4, threads=1)

@@ -11,8 +11,8 @@ import dynshape as ds
 from arms import reference, ur5
 from dynshape.dynamics.chain import chain_parameters
 from dynshape.dynamics.lane_math import sincos_array
+from dynshape.motion import sample_motion
 from dynshape.noise import GaussianWhiteNoise
-from dynshape.nominal import nominal_torque
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import Brake, make_engine, monte_carlo
 from dynshape.simulation.mujoco_engine import MujocoEngine
@@ -25,7 +25,7 @@ TOL = 1e-9  # rad, final joint states (issue 6)
 @functools.cache
 def reference_case():
     arm = reference()
-    return arm, nominal_torque(arm, fig3_trajectory()), GaussianWhiteNoise([4.0, 4.0, 4.0])
+    return arm, sample_motion(arm, fig3_trajectory()), GaussianWhiteNoise([4.0, 4.0, 4.0])
 
 
 @functools.cache
@@ -34,7 +34,7 @@ def ur5_case():
     arm = ur5()
     q0 = np.array([0.2, -1.2, 1.0, -0.8, 0.6, 0.3])
     qf = np.array([0.9, -0.7, 1.6, -1.4, 1.2, -0.4])
-    nom = nominal_torque(arm, QuinticTrajectory.from_boundary(q0, qf, 0.25))
+    nom = sample_motion(arm, QuinticTrajectory.from_boundary(q0, qf, 0.25))
     return arm, nom, GaussianWhiteNoise.isotropic(4.0, 6)
 
 
@@ -191,23 +191,23 @@ def test_the_compile_ahead_workload_runs_on_both_paths(caplog):
     """What the compile-ahead process calls (it swallows errors: a failure would only go unseen)."""
     import logging
 
-    from dynshape.simulation.warmup import _compile
+    from dynshape.ahead.build import _compile
 
-    with caplog.at_level(logging.DEBUG, logger="dynshape.simulation.warmup"):
+    with caplog.at_level(logging.DEBUG, logger="dynshape.ahead.build"):
         _compile(reference())
         _compile(ur5())
-    assert not [r for r in caplog.records if r.name == "dynshape.simulation.warmup"]
+    assert not [r for r in caplog.records if r.name == "dynshape.ahead.build"]
 
 
 _FRESH_PROCESS = """
 import numpy as np
 from dynshape.model import reference_arm
 from dynshape.noise import GaussianWhiteNoise
-from dynshape.nominal import nominal_torque
+from dynshape.motion import sample_motion
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation.numba_engine import NumbaEngine
 arm = reference_arm()
-nom = nominal_torque(arm, fig3_trajectory())
+nom = sample_motion(arm, fig3_trajectory())
 noise = GaussianWhiteNoise.isotropic(16.0, 3)
 eng = NumbaEngine(arm, threads=1)
 for seed in range(4):

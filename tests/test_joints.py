@@ -27,7 +27,7 @@ from arms import (
     ur5,
     xarm7,
 )
-from dynshape.nominal import nominal_torque
+from dynshape.motion import sample_motion
 from dynshape.simulation.mujoco_engine import MujocoEngine
 from dynshape.simulation.numba_engine import NumbaEngine
 from dynshape.simulation.plant import TASK_SITE, _urdf_without_geometry, build_model
@@ -267,7 +267,7 @@ def test_the_effective_urdf_of_a_plain_arm_builds_the_same_model():
 
 # -- the joint-limit flag ----------------------------------------------------------------------------
 def _at_rest(arm: ds.Arm, q0: np.ndarray, duration: float = 0.3):
-    return nominal_torque(arm, QuinticTrajectory.from_boundary(q0, q0, duration))
+    return sample_motion(arm, QuinticTrajectory.from_boundary(q0, q0, duration))
 
 
 def _pushes(arm: ds.Arm, nominal, joint: int, torques: list[float], steps_per_period: int = 1) -> np.ndarray:

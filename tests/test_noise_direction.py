@@ -16,7 +16,7 @@ from scipy.linalg import expm
 import dynshape as ds
 from arms import QF_DEG
 from dynshape.analysis import axis_angle, linearise, singular_directions
-from dynshape.analysis.rest import NoiseDirection, noise_direction
+from dynshape.analysis.noise_at_rest import NoiseDirection, noise_direction
 from dynshape.cli import main
 from dynshape.errors import InvalidInputError
 from dynshape.noise import GaussianWhiteNoise

@@ -8,7 +8,7 @@ import pytest
 import arms
 import dynshape as ds
 from dynshape.dynamics import Dynamics, planar_chain
-from dynshape.nominal import nominal_torque
+from dynshape.motion import sample_motion
 from dynshape.trajectory import QuinticTrajectory
 
 
@@ -67,6 +67,6 @@ def test_nominal_torque_is_the_arms_inverse_dynamics():
     arm = arms.reference_vertical()
     traj = QuinticTrajectory.from_boundary(np.deg2rad(arms.Q0_FIG3_DEG), np.deg2rad(arms.QF_DEG),
                                            0.3)
-    nt = nominal_torque(arm, traj)
+    nt = sample_motion(arm, traj)
     np.testing.assert_allclose(nt.tau, arm.inverse_dynamics_batch(nt.q, nt.qd, nt.qdd),
                                rtol=1e-12, atol=1e-11)

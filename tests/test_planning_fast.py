@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import arms
-import dynshape.dynamics.evaluator as evaluator
+import dynshape.dynamics.batched as evaluator
 from dynshape.dynamics import Dynamics
 from dynshape.planning import plan_hit
 from dynshape.planning.braking import braking_motion

@@ -8,7 +8,7 @@ import pytest
 import arms
 import dynshape as ds
 from dynshape.dynamics import Dynamics
-from dynshape.nominal import nominal_torque
+from dynshape.motion import sample_motion
 from dynshape.planning import (
     braking_motion,
     hitting_configurations,
@@ -83,7 +83,7 @@ def test_eq6_explicit_k(path):
 def test_duration_is_the_shortest_within_the_torque_limits(path, swing):
     arm = arms.reference()
     # independent check through the public nominal-torque export
-    nt = nominal_torque(arm, swing.trajectory, control_period=DT)
+    nt = sample_motion(arm, swing.trajectory, control_period=DT)
     assert np.all(np.abs(nt.tau) <= arm.torque_limits * (1 + 1e-12))
     assert np.all(np.abs(nt.tau_hold) <= arm.torque_limits * (1 + 1e-12))
     np.testing.assert_allclose(

@@ -12,7 +12,7 @@ import dynshape as ds
 from arms import Q0_FIG3_DEG, QF_DEG, reference
 from dynshape.analysis.hitting import bat_and_ball, bat_frames, evaluate_hits
 from dynshape.experiments.scene import BALL_BODY, add_bat_and_ball
-from dynshape.nominal import nominal_torque
+from dynshape.motion import sample_motion
 from dynshape.simulation.plant import TASK_SITE, build_model, build_spec
 
 
@@ -22,7 +22,7 @@ def test_mujoco_contact_matches_the_fast_evaluator_on_a_swing():
     target = arm.position(q_hit)
     qd_hit = np.linalg.pinv(arm.jacobian(q_hit)) @ np.array([2.0, 0.0])
     swing = ds.QuinticTrajectory.from_boundary(np.deg2rad(Q0_FIG3_DEG), q_hit, 0.3, qdf=qd_hit)
-    nt = nominal_torque(arm, swing)
+    nt = sample_motion(arm, swing)
     geo = bat_and_ball(arm, q_hit, [2.0, 0.0], target=target)
     mj = build_model(arm, spec=add_bat_and_ball(build_spec(arm), arm, geo))
     data = mujoco.MjData(mj)
@@ -59,12 +59,12 @@ UR5_VELOCITY = np.array([0.0, 2.0, 0.0])
 def _ur5_swing():
     """A quintic to UR5_Q_HIT in 0.3 s ending with qd = J^+ v (no planner), then a 30 ms coast."""
     from arms import ur5
-    from dynshape.nominal import coast_after
+    from dynshape.motion import coast_after
 
     arm = ur5()
     qd_hit = np.linalg.pinv(arm.jacobian(UR5_Q_HIT)) @ UR5_VELOCITY
     swing = ds.QuinticTrajectory.from_boundary(UR5_Q_HIT - 0.12 * qd_hit, UR5_Q_HIT, 0.3, qdf=qd_hit)
-    return arm, coast_after(nominal_torque(arm, swing), window=0.03)
+    return arm, coast_after(sample_motion(arm, swing), window=0.03)
 
 
 def _mujoco_replay(arm, nt, geo, *, timestep, contact_timeconst):

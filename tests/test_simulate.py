@@ -10,8 +10,8 @@ from scipy.integrate import solve_ivp
 
 import dynshape as ds
 from arms import QF_DEG, reference
+from dynshape.motion import sample_motion
 from dynshape.noise import GaussianWhiteNoise
-from dynshape.nominal import nominal_torque
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import Brake, make_engine, monte_carlo
 from dynshape.simulation.mujoco_engine import MujocoEngine
@@ -21,7 +21,7 @@ NOISE = GaussianWhiteNoise([4.0, 4.0, 4.0])
 
 @functools.cache
 def fig3():
-    return nominal_torque(reference(), fig3_trajectory())
+    return sample_motion(reference(), fig3_trajectory())
 
 
 @functools.cache
@@ -151,8 +151,8 @@ def test_braking_matches_an_independent_stiff_integration():
 
 
 def test_engine_defaults_are_the_documented_ones():
+    from dynshape.cpus import available_threads
     from dynshape.simulation.engines import DEFAULT_ENGINE
-    from dynshape.simulation.mujoco_engine import available_threads
 
     plant = make_engine("mujoco", reference())
     assert plant.name == "mujoco" and plant.timestep == 1e-3
@@ -173,7 +173,7 @@ def test_bad_inputs_fail_before_simulating():
         eng.rollout(nom, w[:0])
     with pytest.raises(ds.InvalidInputError, match="noise"):
         monte_carlo(arm, nom, GaussianWhiteNoise([4.0, 4.0]), engine=eng)
-    with pytest.raises(ds.InvalidInputError, match="NominalTorque"):
+    with pytest.raises(ds.InvalidInputError, match="SampledMotion"):
         eng.rollout(nom.tau_hold, w)  # type: ignore[arg-type]
     with pytest.raises(ds.InvalidInputError, match="must divide the control period"):
         monte_carlo(arm, nom, None, trials=1, engine=MujocoEngine(arm, timestep=3e-4, threads=1))
@@ -187,7 +187,7 @@ def test_bad_inputs_fail_before_simulating():
         eng.rollout(nom, w, q0=np.zeros(2))
     bad = ds.QuinticTrajectory.from_boundary(np.zeros(3), np.array([0.0, 3.0, 0.0]), 0.3)
     with pytest.raises(ds.InvalidInputError, match="leaves the joint limits"):
-        nominal_torque(arm, bad)
+        sample_motion(arm, bad)
 
 
 def test_progress_line_is_drawn_only_when_enabled():

@@ -127,18 +127,18 @@ def _ur5_arm():
 
 
 def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) -> dict[str, object]:
+    from dynshape.motion import sample_motion
     from dynshape.noise import GaussianWhiteNoise
-    from dynshape.nominal import nominal_torque
     from dynshape.planning.comparison import fig3_trajectory
     from dynshape.simulation.mujoco_engine import MujocoEngine
     from dynshape.simulation.numba_engine import NumbaEngine
     from dynshape.trajectory import QuinticTrajectory
 
     if arm.n == 3:
-        nominal = nominal_torque(arm, fig3_trajectory())
+        nominal = sample_motion(arm, fig3_trajectory())
     else:  # a 0.3 s swing well inside the joint limits
         q0 = np.linspace(0.2, -0.4, arm.n)
-        nominal = nominal_torque(arm, QuinticTrajectory.from_boundary(q0, q0 + 0.6, 0.3))
+        nominal = sample_motion(arm, QuinticTrajectory.from_boundary(q0, q0 + 0.6, 0.3))
     noise = GaussianWhiteNoise.isotropic(16.0, arm.n)  # the paper's reading, at 0.1 ms
     steps, dt, seed = nominal.n_steps, 1e-3, 0
     out: dict[str, object] = {"arm": label, "joints": arm.n, "steps": steps}
@@ -220,8 +220,8 @@ def _predict_seconds(ur5, repeats: int) -> dict[str, float | None]:
     plan (:func:`_ur5_request`)."""
     from dynshape.analysis import bat_and_ball, predict_errors, predict_hit
     from dynshape.model import reference_arm
+    from dynshape.motion import sample_motion
     from dynshape.noise import GaussianWhiteNoise
-    from dynshape.nominal import nominal_torque
     from dynshape.planning import plan_hit
     from dynshape.trajectory import QuinticTrajectory
 
@@ -234,7 +234,7 @@ def _predict_seconds(ur5, repeats: int) -> dict[str, float | None]:
     if ur5 is None:
         return out | {"ur5_errors": None, "ur5_hit": None}
     swing = QuinticTrajectory.from_boundary(np.zeros(ur5.n), np.full(ur5.n, 0.5), 0.4)
-    nominal = nominal_torque(ur5, swing)
+    nominal = sample_motion(ur5, swing)
     ur5_noise = GaussianWhiteNoise.isotropic(16.0, ur5.n)
     out["ur5_errors"] = _best(lambda: predict_errors(ur5, nominal, ur5_noise), repeats)
     ur5_plan = plan_hit(ur5, *_ur5_request(ur5))

@@ -225,7 +225,7 @@ def _cmd_singular(args: argparse.Namespace) -> int:
         raise InvalidInputError("--noise-variance and --noise-period need --horizon")
     nd = None
     if args.horizon is not None:
-        from dynshape.analysis.rest import noise_direction
+        from dynshape.analysis.noise_at_rest import noise_direction
         from dynshape.validation import as_positive
 
         horizon = as_positive("--horizon", args.horizon)
@@ -418,8 +418,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     check_output_folder(args.out, force=args.force, replaceable=is_report_folder, what="--out folder")
     mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads)
     if args.engine == "numba":  # the kernels of the planner's prediction and of the Monte Carlo, meanwhile
+        from dynshape.ahead.build import compile_ahead
         from dynshape.model import reference_arm
-        from dynshape.simulation.warmup import compile_ahead
 
         compile_ahead(reference_arm())
     config = StudyConfig(mc=mc, noise_variance=tuple(args.noise_variance), noise_period=args.noise_period,
@@ -476,7 +476,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         check_trials=args.check_trials, robust=not args.no_robust, **_bat_sizes(args),
     )
     if args.engine == "numba":  # as in reproduce
-        from dynshape.simulation.warmup import compile_ahead
+        from dynshape.ahead.build import compile_ahead
 
         compile_ahead(arm)
     start = time.perf_counter()

@@ -14,7 +14,7 @@ from dynshape.analysis.controllability import (
 from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, linearise_steps, predict_errors
 from dynshape.analysis.hit_prediction import HitPrediction, predict_hit, predict_hit_from_nominal
 from dynshape.analysis.hitting import BatBall, HitOutcome, bat_and_ball, bat_frames, evaluate_hits
-from dynshape.analysis.rest import NoiseDirection, noise_direction
+from dynshape.analysis.noise_at_rest import NoiseDirection, noise_direction
 
 __all__ = [
     "BatBall",

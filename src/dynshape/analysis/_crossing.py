@@ -246,7 +246,7 @@ class BatView:
 
     def _compiled(self, q_nom: Array, dq: Array, s: Array, margin: float, a: Array, d: Array,
                   ang: Array, curv: float = -1.0) -> None:
-        ahead.wait_for(ahead.CROSSING)  # a process compiling the kernels ahead (simulation.warmup)
+        ahead.wait_for(ahead.CROSSING)  # a process compiling the kernels ahead (dynshape.ahead.build)
         chain = self.dyn.planar
         ball = np.array([self.geometry.target, self.geometry.direction], dtype=float)  # one argument type
         _planar_track(chain.table, chain.tip, self.bases, ball, np.ascontiguousarray(q_nom, dtype=float),

@@ -35,8 +35,8 @@ from dynshape.dynamics import Dynamics, canonical_sign
 from dynshape.dynamics.planar import planar_chain
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
+from dynshape.motion import SampledMotion
 from dynshape.noise import GaussianWhiteNoise
-from dynshape.nominal import NominalTorque
 from dynshape.validation import as_positive
 
 __all__ = ["ErrorPrediction", "LinearSteps", "linearise_steps", "predict_errors", "propagate", "rollout_from"]
@@ -78,7 +78,7 @@ class LinearSteps:
             )
 
 
-def _steps_per_sample(nominal: NominalTorque, timestep: float | None) -> tuple[float, int]:
+def _steps_per_sample(nominal: SampledMotion, timestep: float | None) -> tuple[float, int]:
     dt = nominal.control_period
     h = dt if timestep is None else as_positive("timestep", timestep)
     ratio = dt / h
@@ -88,7 +88,7 @@ def _steps_per_sample(nominal: NominalTorque, timestep: float | None) -> tuple[f
     return h, int(p)
 
 
-def linearise_steps(arm: Arm, nominal: NominalTorque, *, timestep: float | None = None,
+def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None = None,
                     path: str = "auto") -> LinearSteps:
     """Roll the noise-free RK4 step along ``nominal.tau_hold`` and linearise it (see the module docs).
 
@@ -106,11 +106,11 @@ def linearise_steps(arm: Arm, nominal: NominalTorque, *, timestep: float | None 
         or ``'general'`` (Pinocchio's ABA derivatives, any arm). Both give the same F and G to
         rounding (about 1e-13 relative).
     """
-    ahead.wait_for(ahead.LINEAR)  # a process compiling the kernels ahead (simulation.warmup)
+    ahead.wait_for(ahead.LINEAR)  # a process compiling the kernels ahead (dynshape.ahead.build)
     if path not in ("auto", "planar", "general"):
         raise InvalidInputError(f"unknown path {path!r}; choose one of auto, planar, general")
-    if not isinstance(nominal, NominalTorque):
-        raise InvalidInputError(f"`nominal` must be a NominalTorque, got {type(nominal).__name__}")
+    if not isinstance(nominal, SampledMotion):
+        raise InvalidInputError(f"`nominal` must be a SampledMotion, got {type(nominal).__name__}")
     if nominal.q.shape[1] != arm.n:
         raise InvalidInputError(f"the nominal torque has {nominal.q.shape[1]} joints, the arm has {arm.n}")
     if nominal.n_steps < 1:
@@ -147,7 +147,7 @@ def linearise_steps(arm: Arm, nominal: NominalTorque, *, timestep: float | None 
     return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
 
 
-def _hold(nominal: NominalTorque) -> Array:
+def _hold(nominal: SampledMotion) -> Array:
     return np.ascontiguousarray(nominal.tau_hold, dtype=float)
 
 
@@ -173,7 +173,7 @@ def _rk4_step(model: pin.Model, data: pin.Data, q: Array, v: Array, u: Array, h:
     return q_next, v + h / 6.0 * (acc[0] + 2.0 * acc[1] + 2.0 * acc[2] + acc[3])
 
 
-def rollout_from(arm: Arm, nominal: NominalTorque, k0: int, x0: Array, steps: LinearSteps,
+def rollout_from(arm: Arm, nominal: SampledMotion, k0: int, x0: Array, steps: LinearSteps,
                  k_end: int | None = None) -> Array:
     """Noise-free states (k_end + 1 - k0, 2n) of the plant's RK4 from state ``x0`` (2n,) at sample
     ``k0`` to sample ``k_end`` (default the last)."""
@@ -327,7 +327,7 @@ def _principal_axis(task: Array) -> Array:
     return out
 
 
-def _check_steps(steps: object, arm: Arm, nominal: NominalTorque, h: float) -> None:
+def _check_steps(steps: object, arm: Arm, nominal: SampledMotion, h: float) -> None:
     if not isinstance(steps, LinearSteps):
         raise InvalidInputError(f"`steps` must be a LinearSteps, got {type(steps).__name__}")
     n = arm.n
@@ -341,7 +341,7 @@ def _check_steps(steps: object, arm: Arm, nominal: NominalTorque, h: float) -> N
         raise InvalidInputError("`steps` is the linearisation of another nominal or plant step")
 
 
-def predict_errors(arm: Arm, nominal: NominalTorque, noise: object, *, timestep: float | None = None,
+def predict_errors(arm: Arm, nominal: SampledMotion, noise: object, *, timestep: float | None = None,
                    steps: LinearSteps | None = None) -> ErrorPrediction:
     """Predict the error covariance of open-loop trials of ``nominal`` under ``noise`` (module docs).
 
@@ -369,18 +369,18 @@ def predict_errors(arm: Arm, nominal: NominalTorque, noise: object, *, timestep:
         A nominal for another arm, a noise model that is not Gaussian white noise, a step that
         does not divide the control period, ``steps`` of another nominal.
     """
-    ahead.wait_for(ahead.LINEAR)  # a process compiling the kernels ahead (simulation.warmup)
+    ahead.wait_for(ahead.LINEAR)  # a process compiling the kernels ahead (dynshape.ahead.build)
     if not isinstance(arm, Arm):
         raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
     return _predict_errors(arm, nominal, noise, timestep, steps, Dynamics(arm))
 
 
-def _predict_errors(arm: Arm, nominal: NominalTorque, noise: object, timestep: float | None,
+def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: float | None,
                     steps: LinearSteps | None, dyn: Dynamics) -> ErrorPrediction:
     """:func:`predict_errors` with the arm's evaluator ``dyn`` given (the hit prediction's)."""
-    h, _ = _steps_per_sample(nominal, timestep) if isinstance(nominal, NominalTorque) else (0.0, 0)
+    h, _ = _steps_per_sample(nominal, timestep) if isinstance(nominal, SampledMotion) else (0.0, 0)
     W, hold = _noise_blocks(noise, arm.n, h if h else nominal.control_period)
-    if steps is None or not isinstance(nominal, NominalTorque):
+    if steps is None or not isinstance(nominal, SampledMotion):
         steps = linearise_steps(arm, nominal, timestep=timestep)
     else:
         _check_steps(steps, arm, nominal, h)

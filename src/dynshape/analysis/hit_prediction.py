@@ -44,7 +44,7 @@ from dynshape.analysis.hitting import BatBall
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
-from dynshape.nominal import NominalTorque
+from dynshape.motion import SampledMotion
 from dynshape.validation import as_count
 
 if TYPE_CHECKING:  # the plan is planning's result; this layer only reads it
@@ -175,7 +175,7 @@ def _hermite(count: int) -> tuple[Array, Array]:
 
 def predict_hit_from_nominal(
     arm: Arm,
-    nominal: NominalTorque,
+    nominal: SampledMotion,
     hit_index: int,
     geometry: BatBall,
     noise: object,
@@ -298,7 +298,7 @@ def predict_hit_from_nominal(
     )
 
 
-def _verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, nominal: NominalTorque,
+def _verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
              geometry: BatBall, m: Array, k_star: int, no_cross: float, var_d: float, rate_d: float,
              t_std: float, reach: float) -> None:
     """Append the verdict's flags: misses by no crossing, a nonlinear crossing time, a nonlinear flow."""
@@ -316,7 +316,7 @@ def _verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction,
                      "the dynamics are nonlinear over the timing spread")
 
 
-def _flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: NominalTorque, geometry: BatBall,
+def _flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion, geometry: BatBall,
               m: Array, k_star: int) -> float:
     """Largest gap [m] between the crossing offsets of the linear and the real (RK4) motion at the
     timing nodes :data:`CHECK_NODES` (inf where one of them does not cross)."""
@@ -354,7 +354,7 @@ def predict_hit(
     """Predict the hit of noisy open-loop swings of ``plan`` at ``geometry`` under ``noise``.
 
     The swing is the experiment's: ``tau_hold`` up to the nominal hit, then the arm coasts for
-    ``window`` [s] (default :data:`~dynshape.nominal.COAST_WINDOW`), as
+    ``window`` [s] (default :data:`~dynshape.motion.COAST_WINDOW`), as
     :func:`~dynshape.experiments.experiment.run_experiment` runs it. ``noise`` is the same
     :class:`~dynshape.noise.GaussianWhiteNoise` a Monte Carlo takes. ``steps``: the coasting
     nominal's :func:`~dynshape.analysis.covariance.linearise_steps`, when the caller predicts the
@@ -377,7 +377,7 @@ def predict_hit(
                                     timestep=timestep, steps=steps, turn_nodes=turn_nodes)
 
 
-def _predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: NominalTorque,
+def _predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
                     geometry: BatBall, flags: list[str], m: Array, k_star: int, count: int, var_d: float,
                     task_at_hit: Array, angle_hit: float, turns: int) -> HitPrediction:
     """Steps 3 and 4 of :func:`predict_hit_from_nominal` for a 3-D task.
@@ -440,7 +440,7 @@ def _predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: N
                           crossed, qj, qdj, ga, gd, ge, rem, middle, var_d, task_at_hit, angle_hit)
 
 
-def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: NominalTorque,
+def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
                    geometry: BatBall, flags: list[str], m: Array, k_star: int, nodes: Array, w: Array,
                    offset: Array, t_pass: Array, crossed: NDArray[np.bool_], qj: Array, qdj: Array,
                    ga: Array, gd: Array, ge: Array, rem: Array, middle: int, var_d: float,

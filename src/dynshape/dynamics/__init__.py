@@ -10,8 +10,8 @@ The ``_``-prefixed modules hold compiled kernels vectorised over a block of lane
 compiled simulator (:mod:`dynshape.simulation.numba_engine`).
 """
 
+from dynshape.dynamics.batched import Dynamics, canonical_sign, continuous_sign
 from dynshape.dynamics.chain import PLANAR_ROWS, ChainParameters, chain_parameters
-from dynshape.dynamics.evaluator import Dynamics, canonical_sign, continuous_sign
 from dynshape.dynamics.planar import PlanarChain, planar_chain
 
 __all__ = [

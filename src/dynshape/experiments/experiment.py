@@ -29,8 +29,8 @@ from numpy.typing import NDArray
 from dynshape.analysis.hitting import BatBall, HitOutcome, bat_frames, evaluate_hits
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
+from dynshape.motion import COAST_WINDOW, SampledMotion
 from dynshape.noise import NoiseModel
-from dynshape.nominal import COAST_WINDOW, NominalTorque
 from dynshape.planning import HittingPlan, PlannerSettings
 from dynshape.simulation.base import RolloutEngine
 from dynshape.simulation.brake import Brake
@@ -156,7 +156,7 @@ def coasting_outcome(
     return ens, ensemble_outcome(arm, geometry, ens)
 
 
-def _monte_carlo(arm: Arm, nominal: NominalTorque, noise: NoiseModel | None, mc: MonteCarloSettings,
+def _monte_carlo(arm: Arm, nominal: SampledMotion, noise: NoiseModel | None, mc: MonteCarloSettings,
                  **braking: object) -> Ensemble:
     return monte_carlo(arm, nominal, noise, trials=mc.trials, seed=mc.seed, engine=mc.engine,
                        threads=mc.threads, progress=False, **braking)  # type: ignore[arg-type]

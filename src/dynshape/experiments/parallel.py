@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import TypeVar
 
-from dynshape.simulation.mujoco_engine import available_threads
+from dynshape.cpus import available_threads
 from dynshape.validation import as_count
 
 __all__ = ["parallel_map"]

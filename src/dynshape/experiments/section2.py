@@ -20,8 +20,8 @@ from numpy.typing import NDArray
 from dynshape.analysis import singular_directions, singular_directions_along
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm, reference_arm
+from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, sample_motion
 from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise, NoiseModel
-from dynshape.nominal import DEFAULT_CONTROL_PERIOD, NominalTorque, nominal_torque
 from dynshape.paper import FIG3_Q0_DEG, SECTION2_TIME, SECTION2_VARIANCE
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation.base import RolloutEngine
@@ -112,7 +112,7 @@ class Section2Result:
     """
 
     trajectory: QuinticTrajectory
-    nominal: NominalTorque
+    nominal: SampledMotion
     path_u_max: Array
     ensemble: Ensemble
     points: tuple[ErrorAxis, ...]
@@ -182,7 +182,7 @@ def reproduce_section2(
     if noise is None:
         noise = GaussianWhiteNoise(np.array(SECTION2_VARIANCE), period=DEFAULT_NOISE_PERIOD)
     trajectory = fig3_trajectory()
-    nominal = nominal_torque(arm, trajectory, control_period=control_period)
+    nominal = sample_motion(arm, trajectory, control_period=control_period)
     want = [float(t) for t in np.atleast_1d(np.asarray(times, dtype=float))]
     off_grid = [t for t in want if np.min(np.abs(nominal.t - t)) > 1e-9]
     if off_grid:

@@ -34,7 +34,7 @@ from scipy.optimize import OptimizeResult  # solve_ivp returns a subclass
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm
-from dynshape.nominal import DEFAULT_CONTROL_PERIOD, NominalTorque
+from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion
 from dynshape.paper import BRAKE_DAMPING, STOP_SPEED
 from dynshape.planning import _chain_integrators as _chain
 from dynshape.planning import _integrators as _fast
@@ -76,7 +76,7 @@ def braking_motion(
     speed_tol: float = STOP_SPEED,
     control_period: float = DEFAULT_CONTROL_PERIOD,
     max_time: float = 5.0,
-) -> NominalTorque:
+) -> SampledMotion:
     """Brake from ``q`` (n,) [rad], ``qd`` (n,) [rad/s] at ``t_start`` [s] until |ṗ| < ``speed_tol``.
 
     The motion ends at the first control-grid sample whose task speed is below ``speed_tol``
@@ -123,7 +123,7 @@ def braking_motion(
     tau = brake_torque(dyn, qs, qds, c_b, limits)
     qdd = dyn.forward_dynamics(qs, qds, tau)
     tau_hold = tau.copy() if ts.size == 1 else np.vstack([hold, tau[-1:]])
-    return NominalTorque(t=t_start + ts, q=qs, qd=qds, qdd=qdd, tau=tau, tau_hold=tau_hold,
+    return SampledMotion(t=t_start + ts, q=qs, qd=qds, qdd=qdd, tau=tau, tau_hold=tau_hold,
                          control_period=dt)
 
 

@@ -27,7 +27,7 @@ from scipy.optimize import minimize_scalar
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
-from dynshape.nominal import DEFAULT_CONTROL_PERIOD
+from dynshape.motion import DEFAULT_CONTROL_PERIOD
 from dynshape.planning.phase2 import ReferencePath
 from dynshape.trajectory import CubicSplineTrajectory
 from dynshape.validation import as_count, as_positive, as_vector

@@ -20,7 +20,7 @@ from dynshape.analysis import BatBall, axis_angle
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
-from dynshape.nominal import DEFAULT_CONTROL_PERIOD, NominalTorque, nominal_torque
+from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, sample_motion
 from dynshape.planning.braking import braking_motion
 from dynshape.planning.ik import TargetIK, limit_violations
 from dynshape.planning.phase1 import hitting_configurations
@@ -189,7 +189,7 @@ def plan_from_trajectory(
             f"the swing lasts {swing.duration:g} s, not a whole number of control periods "
             f"({control_period:g} s)"
         )
-    nt = nominal_torque(arm, swing, control_period=control_period)
+    nt = sample_motion(arm, swing, control_period=control_period)
     stop = braking_motion(arm, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]),
                           damping=settings.brake_damping, speed_tol=settings.stop_speed,
                           control_period=control_period)
@@ -197,7 +197,7 @@ def plan_from_trajectory(
     qd = np.vstack([nt.qd[:-1], stop.qd])
     qdd = np.vstack([nt.qdd[:-1], stop.qdd])
     dyn = Dynamics(arm)
-    nominal = NominalTorque(
+    nominal = SampledMotion(
         t=np.concatenate([nt.t[:-1], stop.t]), q=q, qd=qd, qdd=qdd, tau=dyn.inverse_dynamics(q, qd, qdd),
         tau_hold=np.vstack([nt.tau_hold[:-1], stop.tau_hold]), control_period=float(control_period),
     )

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from dynshape.errors import InvalidInputError
 from dynshape.fileio import atomic_write
 from dynshape.model import Arm
-from dynshape.nominal import COAST_WINDOW, NominalTorque, coast_after
+from dynshape.motion import COAST_WINDOW, SampledMotion, coast_after
 from dynshape.planning.phase1 import HitFamily, Phase1Result, SearchHistory
 from dynshape.planning.phase2 import ReferencePath
 from dynshape.planning.phase3 import SwingTrajectory
@@ -78,7 +78,7 @@ class HittingPlan:
         Hitting time [s], on the control grid.
     nominal
         The sampled motion and its torque every control period from the start through the end of
-        braking (:class:`~dynshape.nominal.NominalTorque`: ``t`` (K,) [s], ``q``, ``qd``, ``qdd``
+        braking (:class:`~dynshape.motion.SampledMotion`: ``t`` (K,) [s], ``q``, ``qd``, ``qdd``
         (K, n), ``tau`` and ``tau_hold`` (K, n) [N m], ``control_period`` [s]); the plan's ``t``,
         ``q``, ... ``control_period`` read through to it.
     p, u_max
@@ -103,7 +103,7 @@ class HittingPlan:
     target: Array
     hit_velocity: Array
     t_hit: float
-    nominal: NominalTorque
+    nominal: SampledMotion
     p: Array
     u_max: Array
     alignment: Array
@@ -113,8 +113,8 @@ class HittingPlan:
     robust: RobustChoice | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.nominal, NominalTorque):
-            raise InvalidInputError(f"`nominal` must be a NominalTorque, got {type(self.nominal).__name__}")
+        if not isinstance(self.nominal, SampledMotion):
+            raise InvalidInputError(f"`nominal` must be a SampledMotion, got {type(self.nominal).__name__}")
         k, n, m = self.t.shape[0], len(self.joint_names), self.target.shape[0]
         want = {"q": (k, n), "p": (k, m), "u_max": (k, m), "alignment": (k,), "peak_torque_ratio": (n,),
                 "hit_velocity": (m,), "achieved_velocity": (m,)}
@@ -189,12 +189,12 @@ class HittingPlan:
         return {"mean": float(a.mean()) if a.size else float("nan"),
                 "max": float(a.max()) if a.size else float("nan"), "at_hit": float(at_hit)}
 
-    def coasting(self, *, window: float = COAST_WINDOW) -> NominalTorque:
+    def coasting(self, *, window: float = COAST_WINDOW) -> SampledMotion:
         """What the experiment sends: ``tau_hold`` up to the hit, then nothing for ``window`` [s]
-        (:func:`~dynshape.nominal.coast_after` of the swing)."""
+        (:func:`~dynshape.motion.coast_after` of the swing)."""
         h = self.hit_index + 1
         n = self.nominal
-        swing = NominalTorque(t=n.t[:h], q=n.q[:h], qd=n.qd[:h], qdd=n.qdd[:h], tau=n.tau[:h],
+        swing = SampledMotion(t=n.t[:h], q=n.q[:h], qd=n.qd[:h], qdd=n.qdd[:h], tau=n.tau[:h],
                               tau_hold=n.tau_hold[:h], control_period=n.control_period)
         return coast_after(swing, window=window)
 
@@ -348,7 +348,7 @@ def _decode(r: _NpzReader) -> HittingPlan:
             "achieved_velocity": r.array("achieved_velocity", (m,))}
     name = r.text("name")
     try:
-        nominal = NominalTorque(control_period=period, t=t, **motion)
+        nominal = SampledMotion(control_period=period, t=t, **motion)
         details = _details(r) if r.has("family_q") else None
         robust = _robust(r) if r.has("robust_scalars") else None
         return HittingPlan(name=name, joint_names=joint_names, t_hit=t_hit, nominal=nominal,

@@ -37,7 +37,7 @@ from dynshape.analysis.hitting import BatBall, bat_and_ball
 from dynshape.dynamics import Dynamics, canonical_sign
 from dynshape.errors import DynshapeError, InfeasibleError, InvalidInputError
 from dynshape.model import Arm
-from dynshape.nominal import NominalTorque, coast_after, nominal_torque
+from dynshape.motion import SampledMotion, coast_after, sample_motion
 from dynshape.planning.ik import TargetIK, default_ik
 from dynshape.planning.phase1 import HitFamily
 from dynshape.trajectory import QuinticTrajectory
@@ -114,7 +114,7 @@ class _Problem:
         self.best: tuple[float, tuple, HitPrediction | None] = (-np.inf, (), None)
 
     def swing(self, r: float, branch: int, lam: float, T: float, alpha: float
-              ) -> tuple[QuinticTrajectory, NominalTorque, Array, Array, Array] | None:
+              ) -> tuple[QuinticTrajectory, SampledMotion, Array, Array, Array] | None:
         """The candidate's swing, or None where it leaves the reachable set or the limits."""
         arm = self.arm
         if self.manifold:  # a slice through the phase-1 family `branch` (module docs)
@@ -136,7 +136,7 @@ class _Problem:
         steps = max(2, round(T / self.dt))
         traj = QuinticTrajectory.from_boundary(q0, q_h, steps * self.dt, qdf=qd_h)
         try:
-            nominal = nominal_torque(arm, traj, control_period=self.dt)
+            nominal = sample_motion(arm, traj, control_period=self.dt)
         except InvalidInputError:  # the swing leaves the joint limits
             return None
         return traj, nominal, q0, q_h, qd_h

@@ -279,7 +279,7 @@ def start_animation(frames: SwingFrames | None, path: str | Path, *, fps: float 
     The path is checked here first. Call :meth:`AnimationJob.wait` before using the file, and
     :meth:`AnimationJob.cancel` on the way out of a failure (or use the job as a context manager).
     """
-    from dynshape.simulation.mujoco_engine import available_threads
+    from dynshape.cpus import available_threads
 
     if frames is None:
         return AnimationJob(None, None)

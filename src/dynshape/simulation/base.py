@@ -41,8 +41,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm
+from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel, as_noise
-from dynshape.nominal import NominalTorque
 from dynshape.simulation.brake import Brake
 from dynshape.validation import as_array, as_count, as_positive, check_memory
 
@@ -158,10 +158,10 @@ class RolloutEngine(ABC):
             )
         return int(whole)
 
-    def plant_steps(self, nominal: NominalTorque) -> int:
+    def plant_steps(self, nominal: SampledMotion) -> int:
         """The number of plant steps S that ``nominal`` spans (after checking it against the arm)."""
-        if not isinstance(nominal, NominalTorque):
-            raise InvalidInputError(f"`nominal` must be a NominalTorque, got {type(nominal).__name__}")
+        if not isinstance(nominal, SampledMotion):
+            raise InvalidInputError(f"`nominal` must be a SampledMotion, got {type(nominal).__name__}")
         if nominal.q.shape[1] != self._arm.n:
             raise InvalidInputError(
                 f"the nominal torque has {nominal.q.shape[1]} joints, the arm has {self._arm.n}"
@@ -172,7 +172,7 @@ class RolloutEngine(ABC):
 
     def rollout(
         self,
-        nominal: NominalTorque,
+        nominal: SampledMotion,
         noise: ArrayLike,
         *,
         q0: ArrayLike | None = None,
@@ -209,7 +209,7 @@ class RolloutEngine(ABC):
 
     def rollout_sampled(
         self,
-        nominal: NominalTorque,
+        nominal: SampledMotion,
         noise: NoiseModel,
         *,
         seed: int,
@@ -242,7 +242,7 @@ class RolloutEngine(ABC):
 
     # -- validation, once ------------------------------------------------------------------------
     def _trial_start(
-        self, nominal: NominalTorque, batch: int, q0: ArrayLike | None, qd0: ArrayLike | None,
+        self, nominal: SampledMotion, batch: int, q0: ArrayLike | None, qd0: ArrayLike | None,
         brake: Brake | None, brake_times: ArrayLike | None,
     ) -> TrialStart:
         q_init = self._initial("q0", nominal.q[0] if q0 is None else q0, batch)
@@ -259,7 +259,7 @@ class RolloutEngine(ABC):
         return np.broadcast_to(arr, (batch, n)).copy()
 
     def _brake_start(
-        self, nominal: NominalTorque, brake: Brake | None, brake_times: ArrayLike | None, batch: int
+        self, nominal: SampledMotion, brake: Brake | None, brake_times: ArrayLike | None, batch: int
     ) -> NDArray[np.int64]:
         last = nominal.n_steps
         if brake is None:
@@ -283,7 +283,7 @@ class RolloutEngine(ABC):
             start = np.where(np.isfinite(rel), np.ceil(np.clip(rel, 0, last) - 1e-9), last)
         return start.astype(np.int64)
 
-    def _checked(self, out: Rollout, nominal: NominalTorque, start: TrialStart, steps: int) -> Rollout:
+    def _checked(self, out: Rollout, nominal: SampledMotion, start: TrialStart, steps: int) -> Rollout:
         """The hooks' result after the shape and divergence checks."""
         batch, k, n, m = start.trials, nominal.t.shape[0], self._arm.n, self._arm.m
         for name, shape in (("q", (batch, k, n)), ("qd", (batch, k, n)), ("position", (batch, k, m)),
@@ -305,7 +305,7 @@ class RolloutEngine(ABC):
     # -- the hooks an engine implements ------------------------------------------------------------
     @abstractmethod
     def _rollout(
-        self, nominal: NominalTorque, noise: Array, start: TrialStart, on_progress: ProgressCallback | None
+        self, nominal: SampledMotion, noise: Array, start: TrialStart, on_progress: ProgressCallback | None
     ) -> Rollout:
         """Simulate validated inputs: ``noise`` (B, S, n) [N m] on the plant-step grid, ``start`` of B trials.
 
@@ -313,7 +313,7 @@ class RolloutEngine(ABC):
         """
 
     def _rollout_sampled(
-        self, nominal: NominalTorque, noise: NoiseModel, seed: int, first: int, start: TrialStart,
+        self, nominal: SampledMotion, noise: NoiseModel, seed: int, first: int, start: TrialStart,
         on_progress: ProgressCallback | None,
     ) -> Rollout:
         """Simulate trials ``first ...`` of ``noise`` under ``seed``; by default drawn whole, then rolled."""

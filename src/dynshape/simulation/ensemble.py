@@ -15,8 +15,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from dynshape.analysis import axis_angle
 from dynshape.errors import InvalidInputError
+from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel, trial_seed
-from dynshape.nominal import NominalTorque
 from dynshape.validation import as_vector
 
 if TYPE_CHECKING:
@@ -75,7 +75,7 @@ class Ensemble:
     qd: Array
     position: Array
     torque: Array
-    nominal: NominalTorque
+    nominal: SampledMotion
     nominal_position: Array
     timestep: float
     seed: int

@@ -13,8 +13,8 @@ from numpy.typing import ArrayLike
 
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
+from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel, as_noise
-from dynshape.nominal import NominalTorque
 from dynshape.progress import Progress
 from dynshape.simulation.base import RolloutEngine
 from dynshape.simulation.brake import Brake
@@ -27,7 +27,7 @@ __all__ = ["monte_carlo"]
 
 def monte_carlo(
     arm: Arm,
-    nominal: NominalTorque,
+    nominal: SampledMotion,
     noise: NoiseModel | None,
     *,
     trials: int = 50,
@@ -48,7 +48,7 @@ def monte_carlo(
     arm
         The robot.
     nominal
-        Nominal torque from :func:`~dynshape.nominal.nominal_torque` (K samples).
+        Nominal torque from :func:`~dynshape.motion.sample_motion` (K samples).
     noise
         The torque noise, or ``None`` for noise-free trials.
     trials

@@ -19,7 +19,6 @@ whose timestep is the plant step divided into :meth:`~dynshape.simulation.base.B
 from __future__ import annotations
 
 import copy
-import os
 from collections.abc import Callable
 
 import mujoco
@@ -27,9 +26,10 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 from numpy.typing import NDArray
 
+from dynshape.cpus import available_threads
 from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm
-from dynshape.nominal import NominalTorque
+from dynshape.motion import SampledMotion
 from dynshape.simulation.base import ProgressCallback, Rollout, RolloutEngine, TrialStart
 from dynshape.simulation.brake import Brake
 from dynshape.simulation.plant import (
@@ -42,19 +42,11 @@ from dynshape.simulation.plant import (
 )
 from dynshape.validation import as_count
 
-__all__ = ["MujocoEngine", "available_threads"]
+__all__ = ["MujocoEngine"]
 
 Array = NDArray[np.float64]
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 SceneBuilder = Callable[[mujoco.MjSpec], mujoco.MjSpec]
-
-
-def available_threads() -> int:
-    """Cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 class MujocoEngine(RolloutEngine):
@@ -166,7 +158,7 @@ class MujocoEngine(RolloutEngine):
         return np.any((q < self._lower) | (q > self._upper), axis=2)
 
     def _rollout(
-        self, nominal: NominalTorque, noise: Array, start: TrialStart, on_progress: ProgressCallback | None
+        self, nominal: SampledMotion, noise: Array, start: TrialStart, on_progress: ProgressCallback | None
     ) -> Rollout:
         batch, steps, n = noise.shape
         q0, qd0, brake, brake_start = start.q0, start.qd0, start.brake, start.brake_start
@@ -217,7 +209,7 @@ class MujocoEngine(RolloutEngine):
     def _brake_chunk(
         self,
         pool: mj_rollout.Rollout,
-        nominal: NominalTorque,
+        nominal: SampledMotion,
         noise: Array,
         brake: Brake,
         brake_start: NDArray[np.int64],

@@ -31,7 +31,7 @@ sampled per trial by the model, chunk by chunk.
 Compilation is cached on disk (``cache=True``); the first call in a fresh environment compiles
 the kernel of the engine's path only (about 10 s for the reference arm), once per path: every
 array goes to the kernel writable and C-contiguous, so that no call makes numba compile it again
-for another array type. :mod:`dynshape.simulation.warmup` can build it in another process meanwhile.
+for another array type. :mod:`dynshape.ahead.build` can build it in another process meanwhile.
 """
 
 from __future__ import annotations
@@ -47,8 +47,8 @@ from dynshape import ahead
 from dynshape.dynamics.chain import chain_parameters
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
+from dynshape.motion import SampledMotion
 from dynshape.noise import GaussianWhiteNoise, NoiseModel, trial_generator, trial_seed
-from dynshape.nominal import NominalTorque
 from dynshape.simulation._rng import seed_words
 from dynshape.simulation.base import ProgressCallback, Rollout, RolloutEngine, TrialStart
 from dynshape.validation import as_count
@@ -135,12 +135,12 @@ class NumbaEngine(RolloutEngine):
         return f"NumbaEngine(timestep={self.timestep:g}, path='{self.path}', threads={self._threads})"
 
     # -- the kernel call ----------------------------------------------------------------------
-    def _kernel(self, nominal: NominalTorque, noise: Array | _Draw, start: TrialStart,
+    def _kernel(self, nominal: SampledMotion, noise: Array | _Draw, start: TrialStart,
                 out: tuple[Array, ...]) -> None:
         """Run the kernel on one chunk; ``noise`` is (B, S, n) [N m] or drawn in the kernel (``_Draw``)."""
         from dynshape.simulation._rollout import rollout_chunk
 
-        ahead.wait_for(ahead.ROLLOUT)  # a process compiling this kernel ahead (simulation.warmup)
+        ahead.wait_for(ahead.ROLLOUT)  # a process compiling this kernel ahead (dynshape.ahead.build)
 
         n = self.arm.n
         p = out[3].shape[1] // nominal.n_steps
@@ -167,7 +167,7 @@ class NumbaEngine(RolloutEngine):
             sub, self.timestep, words, first, scale, self._lower, self._upper, *out,
         )
 
-    def _run_chunks(self, nominal: NominalTorque, start: TrialStart, steps: int,
+    def _run_chunks(self, nominal: SampledMotion, start: TrialStart, steps: int,
                     noise_of: Callable[[int, int], Array | _Draw],
                     on_progress: ProgressCallback | None) -> Rollout:
         """Allocate the outputs and run the kernel over chunks of trials (on the thread pool)."""
@@ -195,13 +195,13 @@ class NumbaEngine(RolloutEngine):
         return Rollout(q=out[0], qd=out[1], position=out[2], torque=out[3], limit_crossed=out[4] > 0)
 
     def _rollout(
-        self, nominal: NominalTorque, noise: Array, start: TrialStart, on_progress: ProgressCallback | None
+        self, nominal: SampledMotion, noise: Array, start: TrialStart, on_progress: ProgressCallback | None
     ) -> Rollout:
         noise = np.ascontiguousarray(noise)
         return self._run_chunks(nominal, start, noise.shape[1], lambda lo, hi: noise[lo:hi], on_progress)
 
     def _rollout_sampled(
-        self, nominal: NominalTorque, noise: NoiseModel, seed: int, first: int, start: TrialStart,
+        self, nominal: SampledMotion, noise: NoiseModel, seed: int, first: int, start: TrialStart,
         on_progress: ProgressCallback | None,
     ) -> Rollout:
         """Draw the noise chunk by chunk: in the kernel for white noise at a step >= its period."""

@@ -2,7 +2,7 @@
 on-disk cache, and a wait for one of them.
 
 numba compiles a kernel on its first call; a fresh install's first run would pay every kernel in
-turn on one core. :func:`dynshape.simulation.warmup.compile_ahead` forks a process that builds
+turn on one core. :func:`dynshape.ahead.build.compile_ahead` forks a process that builds
 whole groups of kernels (:data:`ROLLOUT`, :data:`CROSSING`, :data:`LINEAR`) while this one plans,
 and registers each group here with a claim and a "ready" event (:func:`expect`). Code that is about
 to call a group's first kernel calls :func:`wait_for`, and whoever claims a group first builds it:
@@ -10,8 +10,9 @@ where that process has not started the group, this one claims it and compiles it
 process then skips it); where it has, this one waits until the group is in numba's cache (then
 loads the kernels from there instead of compiling them a second time on a shared core) or that
 process has ended. Where nothing is registered, :func:`wait_for` returns at once. Either way the
-kernels are the same code with the same results. The module sits at the root, below every folder
-that calls kernels, and holds no dynshape import.
+kernels are the same code with the same results. This registry sits at the root, below every folder
+that calls kernels, and holds no dynshape import; the builder, :mod:`dynshape.ahead.build`, sits above
+them (it calls their kernels) and is imported only by the commands that start it.
 """
 
 from __future__ import annotations

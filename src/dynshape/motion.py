@@ -1,4 +1,4 @@
-"""The one sampled-motion record, :class:`NominalTorque`, and :func:`nominal_torque` that fills it.
+"""The one sampled-motion record, :class:`SampledMotion`, and :func:`sample_motion` that fills it.
 
 A motion sampled at the control period with its torque is what an open-loop controller sends; a
 plan's swing, its braking and the comparison trajectories are all this record.
@@ -30,7 +30,7 @@ from dynshape.model import Arm
 from dynshape.trajectory import JointTrajectory, sample_times
 from dynshape.validation import as_positive
 
-__all__ = ["COAST_WINDOW", "DEFAULT_CONTROL_PERIOD", "NominalTorque", "coast_after", "nominal_torque"]
+__all__ = ["COAST_WINDOW", "DEFAULT_CONTROL_PERIOD", "SampledMotion", "coast_after", "sample_motion"]
 
 Array = NDArray[np.float64]
 
@@ -42,7 +42,7 @@ _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(4)
 
 
 @dataclass(frozen=True)
-class NominalTorque:
+class SampledMotion:
     """A trajectory sampled at the control period with its nominal torque.
 
     Attributes
@@ -90,7 +90,7 @@ class NominalTorque:
         return float(self.t[-1] - self.t[0])
 
 
-def coast_after(swing: NominalTorque, *, window: float = COAST_WINDOW) -> NominalTorque:
+def coast_after(swing: SampledMotion, *, window: float = COAST_WINDOW) -> SampledMotion:
     """``swing`` (its last sample the hit), then ``window`` [s] in which the controller sends nothing.
 
     What the experiment sends: the arm coasts after the nominal hit while the motors' noise goes
@@ -106,7 +106,7 @@ def coast_after(swing: NominalTorque, *, window: float = COAST_WINDOW) -> Nomina
     t = swing.t[0] + dt * np.arange(k + extra)
     s = (t[k:] - swing.t[-1])[:, None]
     zeros = np.zeros((extra, n))
-    return NominalTorque(
+    return SampledMotion(
         t=t, q=np.vstack([swing.q, swing.q[-1] + s * swing.qd[-1]]),
         qd=np.vstack([swing.qd, np.repeat(swing.qd[-1:], extra, axis=0)]),
         qdd=np.vstack([swing.qdd, zeros]), tau=np.vstack([swing.tau[:-1], np.zeros((extra + 1, n))]),
@@ -114,9 +114,9 @@ def coast_after(swing: NominalTorque, *, window: float = COAST_WINDOW) -> Nomina
     )
 
 
-def nominal_torque(
+def sample_motion(
     arm: Arm, trajectory: JointTrajectory, *, control_period: float = DEFAULT_CONTROL_PERIOD
-) -> NominalTorque:
+) -> SampledMotion:
     """Sample ``trajectory`` every ``control_period`` [s] and compute its nominal torque.
 
     The trajectory's duration should be a whole number of control periods; otherwise the grid
@@ -156,6 +156,6 @@ def nominal_torque(
     tau_nodes = dyn.inverse_dynamics(sub.q, sub.qd, sub.qdd).reshape(len(mids), 4, arm.n)
     hold = 0.5 * np.einsum("g,kgn->kn", _GL_WEIGHTS, tau_nodes)
     tau_hold = np.vstack([hold, tau[-1:]])
-    return NominalTorque(
+    return SampledMotion(
         t=t, q=smp.q, qd=smp.qd, qdd=smp.qdd, tau=tau, tau_hold=tau_hold, control_period=dt
     )

@@ -5,9 +5,9 @@ every kernel in turn on one core. :func:`compile_ahead` forks a process that cal
 the kernel groups of :mod:`dynshape.ahead` in the order this process needs them last: the compiled
 rollout of the arm's path (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, which every
 Monte Carlo runs), then the bat-ball crossing and the linear error prediction
-(:mod:`dynshape.analysis.warm`), which the hit-probability planner evaluates. numba writes them to
-its on-disk cache while this process compiles the planner's kernels; :mod:`dynshape.ahead` sees to
-it that no group is compiled twice. With the cache warm the process only loads the kernels and exits.
+(:func:`exercise_crossing`, :func:`exercise_linear`), which the hit-probability planner
+evaluates. numba writes them to its on-disk cache while this process compiles the planner's
+kernels; :mod:`dynshape.ahead` sees to it that no group is compiled twice. With the cache warm the process only loads the kernels and exits.
 """
 
 from __future__ import annotations
@@ -19,9 +19,17 @@ from multiprocessing.process import BaseProcess
 import numpy as np
 
 from dynshape import ahead
+from dynshape.analysis._crossing import BatView, evaluate_near
+from dynshape.analysis.covariance import linearise_steps, predict_errors, rollout_from
+from dynshape.analysis.hit_prediction import _sample_flow
+from dynshape.analysis.hitting import bat_and_ball
+from dynshape.cpus import available_threads
+from dynshape.dynamics import Dynamics
 from dynshape.model import Arm
+from dynshape.motion import SampledMotion
+from dynshape.noise import GaussianWhiteNoise
 
-__all__ = ["compile_ahead"]
+__all__ = ["compile_ahead", "exercise_crossing", "exercise_linear"]
 
 _log = logging.getLogger(__name__)
 
@@ -32,8 +40,6 @@ _ORDER = (ahead.ROLLOUT, ahead.CROSSING, ahead.LINEAR)
 def compile_ahead(arm: Arm) -> BaseProcess | None:
     """Start compiling ``arm``'s kernels in a forked daemon process; None where there is no second
     core or no ``fork``. The caller may ignore the process (it ends with this one at the latest)."""
-    from dynshape.simulation.mujoco_engine import available_threads
-
     if available_threads() < 2 or "fork" not in multiprocessing.get_all_start_methods():
         return None
     ctx = multiprocessing.get_context("fork")
@@ -63,15 +69,12 @@ def _compile(arm: Arm, groups: dict[str, ahead.Group] | None = None) -> None:
     """Build each group of :data:`_ORDER` on 10 ms at rest, built by hand, not by the planner, which
     this process's parent is running meanwhile; with ``groups``, only those this process claims
     first, setting each one's event when done."""
-    from dynshape.analysis.warm import exercise_crossing, exercise_linear
-    from dynshape.noise import GaussianWhiteNoise
-    from dynshape.nominal import NominalTorque
     from dynshape.simulation.numba_engine import NumbaEngine
 
     n = arm.n
     zeros = np.zeros((11, n))
     q = zeros + np.clip(0.0, arm.lower_limits, arm.upper_limits)
-    nominal = NominalTorque(t=np.linspace(0.0, 0.01, 11), q=q, qd=zeros, qdd=zeros, tau=zeros,
+    nominal = SampledMotion(t=np.linspace(0.0, 0.01, 11), q=q, qd=zeros, qdd=zeros, tau=zeros,
                             tau_hold=zeros, control_period=1e-3)
     noise = GaussianWhiteNoise.isotropic(1.0, n)
     build = {ahead.ROLLOUT: lambda: NumbaEngine(arm).rollout_sampled(nominal, noise, seed=0, trials=1),
@@ -87,3 +90,24 @@ def _compile(arm: Arm, groups: dict[str, ahead.Group] | None = None) -> None:
             _log.debug("compile ahead failed: %s", name, exc_info=True)
         if ready is not None:
             ready.set()
+
+
+def exercise_linear(arm: Arm, nominal: SampledMotion) -> None:
+    """The linear error prediction along ``nominal`` and the hit prediction's timing flow
+    (:data:`dynshape.ahead.LINEAR`)."""
+    steps = linearise_steps(arm, nominal)
+    errors = predict_errors(arm, nominal, GaussianWhiteNoise.isotropic(1.0, arm.n), steps=steps)
+    _sample_flow(errors, len(nominal.t) // 2, np.zeros(2 * arm.n))
+    rollout_from(arm, nominal, 0, np.concatenate([nominal.q[0], nominal.qd[0]]), steps)
+
+
+def exercise_crossing(arm: Arm, nominal: SampledMotion) -> None:
+    """The bat-ball crossing along ``nominal``, a ball just off its start
+    (:data:`dynshape.ahead.CROSSING`)."""
+    q = nominal.q
+    dyn = Dynamics(arm)
+    view = BatView.of(dyn, bat_and_ball(arm, q[0], np.eye(arm.m)[0], target=dyn.position(q[:1])[0] + 0.01))
+    a, d = view.track(q, np.zeros_like(q), np.zeros(1))
+    view.local(q)
+    view.gradients(q[:1])
+    evaluate_near(nominal.t, a, d)
