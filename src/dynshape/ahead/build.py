@@ -7,7 +7,8 @@ rollout of the arm's path (:class:`~dynshape.simulation.numba_engine.NumbaEngine
 Monte Carlo runs), then the bat-ball crossing and the linear error prediction
 (:func:`exercise_crossing`, :func:`exercise_linear`), which the hit-probability planner
 evaluates. numba writes them to its on-disk cache while this process compiles the planner's
-kernels; :mod:`dynshape.ahead` sees to it that no group is compiled twice. With the cache warm the process only loads the kernels and exits.
+kernels; :mod:`dynshape.ahead` sees to it that no group is compiled twice. With the cache warm the
+process only loads the kernels and exits.
 """
 
 from __future__ import annotations
