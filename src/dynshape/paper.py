@@ -21,6 +21,7 @@ __all__ = [
     "NOISE_VARIANCE",
     "N_VIA",
     "PATH_DAMPING",
+    "PADDLE_THICKNESS",
     "PATH_GAIN",
     "RESULTS",
     "SECTION2_TIME",
@@ -68,5 +69,8 @@ NOISE_PERIOD = 1e-4
 #: Planar bat width l_b and ball diameter D_t [m].
 BAT_WIDTH = 0.024
 BALL_DIAMETER = 0.010
+#: A 3-D bat is a square paddle BAT_WIDTH x BAT_WIDTH of this thickness [m] (the paper is planar;
+#: docs/design.md §7 fixes it).
+PADDLE_THICKNESS = 0.002
 #: What the paper reports: hits out of 50 trials, and the ball's direction band [deg].
 RESULTS = {"shaped_hits": 50, "baseline_hits": 10, "trials": 50, "direction_band_deg": 10.0}
