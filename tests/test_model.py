@@ -191,3 +191,26 @@ def test_vertical_variant_only_changes_gravity():
     q = np.array([0.4, -0.3, 0.2])
     np.testing.assert_array_equal(reference().mass_matrix(q), reference_vertical().mass_matrix(q))
     assert reference_vertical().gravity_torque(q)[0] != 0
+
+
+@pytest.mark.parametrize("name", sorted(ALL_ARMS))
+def test_spec_builds_the_same_arm_again(name):
+    arm = ALL_ARMS[name]()
+    again = arm.spec.build()
+    rng = np.random.default_rng(3)
+    lo, hi = np.maximum(arm.lower_limits, -3.0), np.minimum(arm.upper_limits, 3.0)
+    q, qd = rng.uniform(lo, hi), rng.normal(size=arm.n)
+    assert again.urdf_text == arm.urdf_text
+    assert (again.tip_frame, again.task_axes) == (arm.tip_frame, arm.task_axes)
+    assert again.continuous == arm.continuous
+    assert dict(again.locked) == dict(arm.locked) and np.array_equal(again.gravity, arm.gravity)
+    assert np.array_equal(again.inverse_dynamics(q, qd, qd), arm.inverse_dynamics(q, qd, qd))
+    assert np.array_equal(again.position(q), arm.position(q))
+
+
+def test_from_text_names_its_source_in_errors():
+    text = ds.reference_urdf_path().read_text()
+    with pytest.raises(ds.UnknownFrameError, match=r"from plan\.npz"):
+        ds.Arm.from_text(text, "no_such_frame", name="reference_arm.urdf (from plan.npz)")
+    with pytest.raises(ds.ModelError, match="malformed URDF 'broken'"):
+        ds.Arm.from_text(text[: len(text) // 2], "tip", name="broken")

@@ -27,7 +27,7 @@ from dynshape.errors import InvalidInputError, ModelError, UnknownFrameError
 from dynshape.urdf import effective_urdf
 from dynshape.validation import as_array, as_vector
 
-__all__ = ["MAX_ABS_Q", "MAX_GRAVITY", "REFERENCE_TIP", "Arm", "LinkParameters", "reference_arm",
+__all__ = ["MAX_ABS_Q", "MAX_GRAVITY", "REFERENCE_TIP", "Arm", "ArmSpec", "LinkParameters", "reference_arm",
            "reference_urdf_path"]
 
 Vector = NDArray[np.float64]
@@ -158,6 +158,36 @@ def _check_model(model: pin.Model, path: Path, tip_frame: str) -> int:
 _MAXIMA: dict[tuple[str, int, int], Vector] = {}
 
 
+@dataclass(frozen=True)
+class ArmSpec:
+    """What an :class:`Arm` is built from, as plain values (a plan file records it).
+
+    Attributes
+    ----------
+    urdf_text
+        The robot description as given (before locks and rewriting).
+    name
+        The file it came from (for messages).
+    tip_frame, task_axes, lock, joint_dynamics
+        As for :class:`Arm`; ``lock`` as given (joint name -> value in [rad] or [m]).
+    gravity
+        Gravity in the world frame (3,) in [m/s^2].
+    """
+
+    urdf_text: str
+    name: str
+    tip_frame: str
+    task_axes: tuple[int, ...]
+    gravity: tuple[float, ...]
+    lock: dict[str, float]
+    joint_dynamics: str
+
+    def build(self) -> Arm:
+        """The arm again, from these values."""
+        return Arm.from_text(self.urdf_text, self.tip_frame, name=self.name, task_axes=self.task_axes,
+                             gravity=self.gravity, lock=self.lock, joint_dynamics=self.joint_dynamics)
+
+
 class Arm:
     """A serial arm of revolute or prismatic joints, with a task point and task coordinates.
 
@@ -206,7 +236,37 @@ class Arm:
         path = Path(urdf_path)
         if not path.is_file():
             raise ModelError(f"URDF file not found: '{path}' (give the path of an existing .urdf file)")
-        urdf = effective_urdf(path, lock=lock, joint_dynamics=joint_dynamics)
+        try:
+            source = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ModelError(f"cannot read URDF '{path}': {exc}") from None
+        self._build(path, source, tip_frame, task_axes=task_axes, gravity=gravity, lock=lock,
+                    joint_dynamics=joint_dynamics)
+
+    @classmethod
+    def from_text(
+        cls,
+        urdf_text: str,
+        tip_frame: str,
+        *,
+        name: str = "<urdf text>",
+        task_axes: Sequence[int] = (0, 1, 2),
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        lock: Mapping[str, float] | None = None,
+        joint_dynamics: str = "refuse",
+    ) -> Arm:
+        """The arm of a robot description given as text (``name`` stands for its file in messages
+        and in :attr:`urdf_path`); the other parameters as for :class:`Arm`."""
+        if not isinstance(urdf_text, str):
+            raise InvalidInputError(f"`urdf_text` must be a string, got {type(urdf_text).__name__}")
+        arm = object.__new__(cls)
+        arm._build(Path(name), urdf_text, tip_frame, task_axes=task_axes, gravity=gravity, lock=lock,
+                   joint_dynamics=joint_dynamics)
+        return arm
+
+    def _build(self, path: Path, source: str, tip_frame: str, *, task_axes: Sequence[int],
+               gravity: ArrayLike, lock: Mapping[str, float] | None, joint_dynamics: str) -> None:
+        urdf = effective_urdf(path, text=source, lock=lock, joint_dynamics=joint_dynamics)
         try:
             with _captured_stderr() as said:
                 model = pin.buildModelFromXML(urdf.text)
@@ -246,6 +306,8 @@ class Arm:
             raise ModelError(f"URDF '{path}' has {model.nv} joint(s); a task of {len(axes)} coordinates "
                              f"({''.join('xyz'[a] for a in axes)}) needs at least {len(axes)}")
         model.gravity.linear = g
+        self._source = source
+        self._lock_given = {str(k): float(v) for k, v in (lock or {}).items()}
         self._urdf_path = path
         self._urdf = urdf
         self._continuous = continuous
@@ -272,6 +334,14 @@ class Arm:
     def urdf_path(self) -> Path:
         """The URDF this arm was loaded from."""
         return self._urdf_path
+
+    @property
+    def spec(self) -> ArmSpec:
+        """What this arm was built from: its URDF text as given and its construction parameters
+        (:meth:`ArmSpec.build` builds the same arm again; a plan file records it)."""
+        return ArmSpec(urdf_text=self._source, name=str(self._urdf_path), tip_frame=self._tip,
+                       task_axes=self._axes, gravity=tuple(float(v) for v in self._model.gravity.linear),
+                       lock=dict(self._lock_given), joint_dynamics=self._urdf.joint_dynamics)
 
     @property
     def urdf_text(self) -> str:

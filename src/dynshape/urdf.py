@@ -305,14 +305,17 @@ def _joint_dynamics(joints: dict[str, ET.Element], locked: dict[str, float], mod
 
 
 def effective_urdf(
-    path: str | Path, *, lock: Mapping[str, float] | None = None, joint_dynamics: str = "refuse",
+    path: str | Path, *, text: str | None = None, lock: Mapping[str, float] | None = None,
+    joint_dynamics: str = "refuse",
 ) -> EffectiveUrdf:
     """Check the URDF at ``path`` and rewrite it into the text every engine builds from.
 
     Parameters
     ----------
     path
-        The robot description.
+        The robot description (with ``text``: only its name in messages).
+    text
+        The robot description's text, read from ``path`` when not given (a plan file carries it).
     lock
         Joints to hold fixed, by URDF joint name, at a value in [rad] (revolute, continuous) or
         [m] (prismatic) inside the joint's limits. Mimic joints of a locked joint follow it.
@@ -333,8 +336,8 @@ def effective_urdf(
         raise InvalidInputError(f"`joint_dynamics` must be one of {', '.join(JOINT_DYNAMICS)}, "
                                 f"got {joint_dynamics!r}")
     try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, OSError) as exc:
+        root = ET.parse(path).getroot() if text is None else ET.fromstring(text)
+    except (ET.ParseError, OSError, ValueError) as exc:
         raise ModelError(f"malformed URDF '{path}': {exc}") from None
     _check_links(root, path)
     joints = {j.get("name", "?"): j for j in root.findall("joint")}  # not the transmissions' <joint>
