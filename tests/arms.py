@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import sysconfig
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -76,3 +77,68 @@ def xarm7() -> ds.Arm:
 
 ALL_ARMS = {"reference": reference, "reference_vertical": reference_vertical, "ur5": ur5, "panda": panda,
             "kinova": kinova, "xarm7": xarm7}
+
+
+# -- known-good tasks (docs/arms.md lists them; tests/test_known_tasks.py plans each) ------------------
+@dataclass(frozen=True)
+class KnownTask:
+    """A task ``dynshape plan`` solves on one arm, with a plan that passes its own checks.
+
+    ``urdf`` is a path inside example-robot-data (None: the bundled reference arm); ``target`` [m] and
+    ``velocity`` [m/s] have one number per task coordinate; ``slow`` marks a task whose plan takes
+    more than a few seconds (its test is a benchmark).
+    """
+
+    name: str
+    arm: str  #: the factory in :data:`ALL_ARMS`
+    target: tuple[float, ...]
+    velocity: tuple[float, ...]
+    urdf: str | None = None
+    tip: str | None = None
+    task_axes: str | None = None
+    gravity: tuple[float, ...] | None = None
+    lock: tuple[tuple[str, float], ...] = ()
+    joint_dynamics: str | None = None
+    slow: bool = False
+
+    def argv(self, *, robots: str = "$ERD", out: str | None = None) -> list[str]:
+        """The ``dynshape plan`` arguments of this task (``robots``: example-robot-data's robots folder)."""
+        words = ["plan"]
+        if self.urdf is not None:
+            words += ["--urdf", f"{robots}/{self.urdf}", "--tip", str(self.tip)]
+        if self.task_axes is not None:
+            words += ["--task-axes", self.task_axes]
+        if self.gravity is not None:
+            words += ["--gravity", *(f"{g:g}" for g in self.gravity)]
+        for joint, value in self.lock:
+            words += ["--lock", f"{joint}={value:g}"]
+        if self.joint_dynamics is not None:
+            words += ["--joint-dynamics", self.joint_dynamics]
+        words += ["--target", *(f"{x:g}" for x in self.target)]
+        words += ["--velocity", *(f"{v:g}" for v in self.velocity)]
+        return [*words, "--out", out or f"{self.name}.npz"]
+
+    def command(self) -> str:
+        """The command line docs/arms.md shows for this task."""
+        return " ".join(["dynshape", *self.argv()])
+
+
+def example_robot_data_robots() -> Path:
+    """example-robot-data's ``robots`` folder (what ``$ERD`` stands for in docs/arms.md)."""
+    return example_robot_data_urdf(UR5_URDF).parents[2]
+
+
+KNOWN_TASKS = (
+    KnownTask("reference", "reference", target=(0.1, 0.45), velocity=(2.0, 0.0)),
+    KnownTask("reference-vertical", "reference_vertical", target=(0.3, 0.3), velocity=(1.0607, -1.0607),
+              gravity=(0.0, -9.81, 0.0)),
+    KnownTask("ur5", "ur5", target=(0.3743, 0.1914, 0.2304), velocity=(1.0607, 1.0607, 0.0),
+              urdf=UR5_URDF, tip="tool0"),
+    KnownTask("panda", "panda", target=(0.249, -0.014, 1.126), velocity=(0.3536, 0.3536, 0.0),
+              urdf=PANDA_URDF, tip="panda_hand_tcp", lock=tuple(PANDA_FINGERS.items()),
+              joint_dynamics="ignore"),
+    KnownTask("xarm7", "xarm7", target=(0.215, -0.618, 0.244), velocity=(0.3536, 0.3536, 0.0),
+              urdf=XARM7_URDF, tip="link_eef", joint_dynamics="ignore"),
+    KnownTask("kinova", "kinova", target=(0.0098, -0.3295, 0.901), velocity=(1.5, 0.0, 0.0),
+              urdf=KINOVA_URDF, tip="j2s6s200_end_effector"),
+)

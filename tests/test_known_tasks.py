@@ -1,0 +1,42 @@
+"""The known-good tasks of docs/arms.md: the page shows each task of ``arms.KNOWN_TASKS`` and each
+command line, run as written, writes a plan that passes its own checks."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+import arms
+from dynshape.cli import main
+from dynshape.planning import HittingPlan
+
+ARMS_PAGE = Path(__file__).resolve().parents[1] / "docs" / "arms.md"
+
+
+def _param(task: arms.KnownTask):
+    marks = [pytest.mark.benchmark] if task.slow else []
+    return pytest.param(task, id=task.name, marks=marks)
+
+
+def test_the_page_lists_exactly_the_known_tasks():
+    text = ARMS_PAGE.read_text(encoding="utf-8")
+    shown = [line.strip() for line in text.splitlines() if line.strip().startswith("dynshape plan ")]
+    assert shown == [task.command() for task in arms.KNOWN_TASKS]
+    for task in arms.KNOWN_TASKS:
+        assert re.search(rf"^## .*`{re.escape(task.name)}`", text, re.M), f"no section for {task.name}"
+
+
+@pytest.mark.parametrize("task", [_param(t) for t in arms.KNOWN_TASKS])
+def test_known_task_plans_and_passes_its_checks(task, tmp_path, capsys):
+    robots = str(arms.example_robot_data_robots())
+    out = tmp_path / f"{task.name}.npz"
+    code = main(task.argv(robots=robots, out=str(out)))
+    assert code == 0, capsys.readouterr().err
+    plan = HittingPlan.load(out)
+    arm = arms.ALL_ARMS[task.arm]()
+    check = plan.verify(arm)
+    assert check.ok, str(check)
+    assert plan.details is not None  # the paper planner's plan, with its alignment checks
+    assert {c.name for c in check.checks} >= {"alignment_mean", "hit_configuration"}
