@@ -54,3 +54,8 @@ nav:
       - dynshape.simulation: api/simulation.md
       - dynshape.experiments: api/experiments.md
       - dynshape.report: api/report.md
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn

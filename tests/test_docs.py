@@ -115,7 +115,7 @@ def test_references_to_docs_in_src_resolve():
                                        "'docs/design.md §N' after merging; then remove this mark")
 def test_nothing_in_src_points_outside_the_repository():
     old = [f"{p.relative_to(ROOT)}: {m}" for p in _source_files()
-           for m in re.findall(r"DESIGN(?:\.md)?\s*(?:§|section)\s*\d+", p.read_text(encoding="utf-8"))]
+           for m in re.findall(r"DESIGN\.md|DESIGN\s*(?:§|section)\s*\d+", p.read_text(encoding="utf-8"))]
     assert not old, "\n".join(old)
 
 
