@@ -85,7 +85,8 @@ class KnownTask:
     """A task ``dynshape plan`` solves on one arm, with a plan that passes its own checks.
 
     ``urdf`` is a path inside example-robot-data (None: the bundled reference arm); ``target`` [m] and
-    ``velocity`` [m/s] have one number per task coordinate; ``slow`` marks a task whose plan takes
+    ``velocity`` [m/s] have one number per task coordinate; ``objective`` is the planner's (None:
+    the paper's, whose plan also passes the alignment checks); ``slow`` marks a task whose plan takes
     more than a few seconds (its test is a benchmark).
     """
 
@@ -99,6 +100,7 @@ class KnownTask:
     gravity: tuple[float, ...] | None = None
     lock: tuple[tuple[str, float], ...] = ()
     joint_dynamics: str | None = None
+    objective: str | None = None  #: None: the paper's planner (the default of ``dynshape plan``)
     slow: bool = False
 
     def argv(self, *, robots: str = "$ERD", out: str | None = None) -> list[str]:
@@ -116,6 +118,8 @@ class KnownTask:
             words += ["--joint-dynamics", self.joint_dynamics]
         words += ["--target", *(f"{x:g}" for x in self.target)]
         words += ["--velocity", *(f"{v:g}" for v in self.velocity)]
+        if self.objective is not None:
+            words += ["--objective", self.objective]
         return [*words, "--out", out or f"{self.name}.npz"]
 
     def command(self) -> str:
@@ -139,4 +143,6 @@ KNOWN_TASKS = (
               joint_dynamics="ignore"),
     KnownTask("xarm7", "xarm7", target=(0.215, -0.618, 0.244), velocity=(0.3536, 0.3536, 0.0),
               urdf=XARM7_URDF, tip="link_eef", joint_dynamics="ignore"),
+    KnownTask("kinova", "kinova", target=(0.01, -0.33, 0.901), velocity=(1.0, 0.0, 0.0),
+              urdf=KINOVA_URDF, tip="j2s6s200_end_effector", objective="hit-probability"),
 )

@@ -38,5 +38,8 @@ def test_known_task_plans_and_passes_its_checks(task, tmp_path, capsys):
     arm = arms.ALL_ARMS[task.arm]()
     check = plan.verify(arm)
     assert check.ok, str(check)
-    assert plan.details is not None  # the paper planner's plan, with its alignment checks
-    assert {c.name for c in check.checks} >= {"alignment_mean", "hit_configuration"}
+    if task.objective is None:  # the paper planner's plan, with its alignment checks
+        assert plan.details is not None
+        assert {c.name for c in check.checks} >= {"alignment_mean", "hit_configuration"}
+    else:
+        assert plan.objective == task.objective
