@@ -134,19 +134,18 @@ def _help(capsys, *argv: str) -> str:
 
 
 def _commands(capsys) -> list[str]:
-    text = _help(capsys)
-    block = text.split("positional arguments:", 1)[1].split("options:", 1)[0]
-    return re.findall(r"^ {4}(\w[\w-]*)", block, re.M)
+    """The subcommands ``dynshape --help`` lists (lines that start with a lower-case word)."""
+    return re.findall(r"^ {2,6}([a-z][\w-]*)(?: {2,}|$)", _help(capsys), re.M)
 
 
 def test_cli_reference_lists_every_command_and_flag(capsys):
     """docs/cli.md has a section per command, naming each of its flags (there or among the shared
-    option groups), and README names every command."""
+    option groups), and README shows every command."""
     page = (DOCS / "cli.md").read_text(encoding="utf-8")
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     shared = page.split("\n## `dynshape", 1)[0]
     commands = _commands(capsys)
-    assert len(commands) >= 9, commands
+    assert {"reproduce", "plan", "predict", "animate", "study", "map"} <= set(commands), commands
     missing = []
     for cmd in commands:
         match = re.search(rf"^## `dynshape {cmd}\b.*?(?=^## |\Z)", page, re.S | re.M)
