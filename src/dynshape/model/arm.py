@@ -1,4 +1,4 @@
-"""The robot model: :class:`Arm`, one serial arm loaded from a URDF through Pinocchio.
+"""The :class:`Arm`: one serial arm loaded from a URDF through Pinocchio, and its :class:`ArmSpec`.
 
 An :class:`Arm` is a thin, well-named layer over a ``pinocchio.Model`` (what the robot is) and one
 ``pinocchio.Data`` (scratch space for one evaluation). Because it caches that ``Data``, an ``Arm`` is
@@ -9,13 +9,8 @@ Units are SI throughout: angles in [rad], lengths in [m], torques in [N m].
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
-import tempfile
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
 
@@ -23,139 +18,19 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from dynshape.errors import InvalidInputError, ModelError, UnknownFrameError
-from dynshape.urdf import effective_urdf
+from dynshape.errors import InvalidInputError
+from dynshape.model.checks import MAX_GRAVITY, checked_gravity, checked_model, checked_task_axes, read_urdf
+from dynshape.model.inertia import LinkParameters, diagonal_maxima, link_parameters
 from dynshape.validation import as_array, as_vector
 
-__all__ = ["MAX_ABS_Q", "MAX_GRAVITY", "REFERENCE_TIP", "Arm", "ArmSpec", "LinkParameters", "reference_arm",
-           "reference_urdf_path"]
+__all__ = ["MAX_ABS_Q", "MAX_GRAVITY", "Arm", "ArmSpec"]
 
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
 
-#: Name of the reference arm's task frame (the bat centre, the tip of link 3).
-REFERENCE_TIP = "tip"
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-#: Largest gravity magnitude an :class:`Arm` accepts [m/s^2] (about 100 g).
-MAX_GRAVITY = 1e3
 #: Largest |q| a configuration may have [rad] (about 160 turns; beyond, angles lose their digits).
 MAX_ABS_Q = 1e3
-
-
-@dataclass(frozen=True)
-class LinkParameters:
-    """Inertial parameters of the body that one joint moves.
-
-    Attributes: ``joint`` name, ``mass`` in [kg], ``com`` (3,) in [m] in the joint frame,
-    ``inertia`` (3, 3) about the centre of mass in [kg m^2], and ``offset`` (3,) in [m], the
-    joint's origin in its parent joint's frame (the previous link's length for a planar chain).
-    """
-
-    joint: str
-    mass: float
-    com: Vector
-    inertia: Matrix
-    offset: Vector
-
-
-def reference_urdf_path() -> Path:
-    """Path of the reference arm's URDF shipped inside the package (the paper's Fig. 2 arm)."""
-    return Path(str(resources.files("dynshape") / "robots" / "reference_arm.urdf"))
-
-
-def reference_arm(*, vertical: bool = False) -> Arm:
-    """The paper's three-revolute-joint planar arm (DESIGN.md section 3) as an :class:`Arm`.
-
-    It moves in the horizontal x-y plane, so it has no gravity, as in the paper. With
-    ``vertical=True`` the same arm hangs in a vertical plane (gravity 9.81 m/s^2 along -y),
-    which is useful to exercise the gravity terms of the analysis.
-    """
-    gravity = (0.0, -9.81, 0.0) if vertical else (0.0, 0.0, 0.0)
-    return Arm(reference_urdf_path(), REFERENCE_TIP, task_axes=(0, 1), gravity=gravity)
-
-
-@contextlib.contextmanager
-def _captured_stderr() -> Iterator[list[str]]:
-    """Collect what C++ code writes to file descriptor 2 meanwhile (into the one-item list)."""
-    said = [""]
-    try:
-        saved = os.dup(2)
-    except OSError:
-        yield said
-        return
-    with tempfile.TemporaryFile() as sink:
-        sys.stderr.flush()
-        os.dup2(sink.fileno(), 2)
-        try:
-            yield said
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            sink.seek(0)
-            said[0] = sink.read().decode("utf-8", "replace")
-
-
-def _tip_frame_id(model: pin.Model, path: Path, tip_frame: str) -> int:
-    """The one frame called ``tip_frame`` (raises listing the frames, or the matches)."""
-    matches = [i for i, f in enumerate(model.frames) if f.name == tip_frame]
-    if not matches:
-        frames = ", ".join(f.name for f in model.frames if f.name != "universe")
-        raise UnknownFrameError(f"unknown task frame '{tip_frame}' in '{path}'; the frames are: {frames}")
-    if len(matches) > 1:
-        def shown(i: int) -> str:
-            f = model.frames[i]
-            return f"{f.type.name} frame on joint '{model.names[f.parentJoint]}'"
-
-        parents = {model.frames[i].parentJoint for i in matches}
-        others = sorted({f.name for f in model.frames if f.parentJoint in parents and f.name != tip_frame
-                         and sum(g.name == f.name for g in model.frames) == 1})
-        raise ModelError(
-            f"URDF '{path}': {len(matches)} frames are called '{tip_frame}' "
-            f"({'; '.join(shown(i) for i in matches)}); the task frame must be unambiguous: rename one "
-            f"in the URDF or choose another frame"
-            + (f" (unique frames on the same joint: {', '.join(others)})" if others else ""))
-    return matches[0]
-
-
-def _lock_hint(model: pin.Model, joints: Sequence[int]) -> str:
-    names = [model.names[j] for j in joints]
-    return (f"lock them: Arm(..., lock={{{', '.join(repr(n) + ': VALUE' for n in names)}}}) "
-            f"(CLI: {' '.join('--lock ' + n + '=VALUE' for n in names)})")
-
-
-def _check_model(model: pin.Model, path: Path, tip_frame: str) -> int:
-    """A serial chain of moving joints, each moving a body with mass, to a tip frame that the last
-    one moves; returns the tip frame's id. (Pinocchio fuses fixed joints, locked ones included, into
-    frames: only moving joints are joints of the model.)"""
-    fid = _tip_frame_id(model, path, tip_frame)
-    parent = model.frames[fid].parentJoint
-    if parent == 0:
-        raise ModelError(f"task frame '{tip_frame}' in '{path}' is fixed to the world; no joint moves it")
-    chain = []
-    j = parent
-    while j > 0:
-        chain.append(j)
-        j = model.parents[j]
-    off = [j for j in range(1, model.njoints) if j not in chain]
-    for i in range(1, model.njoints):
-        if model.parents[i] != i - 1:
-            raise ModelError(f"URDF '{path}' is not a serial chain: joint '{model.names[i]}' hangs from "
-                             f"'{model.names[model.parents[i]]}', not from '{model.names[i - 1]}'; the "
-                             f"joints {', '.join(model.names[j] for j in off)} are not between the base and "
-                             f"the task frame '{tip_frame}': {_lock_hint(model, off)}")
-    if off:
-        raise ModelError(f"task frame '{tip_frame}' in '{path}' hangs on joint '{model.names[parent]}', "
-                         f"not at the end of the chain ('{model.names[model.njoints - 1]}'); the joints "
-                         f"after it would not move it: {_lock_hint(model, off)}")
-    for i in range(1, model.njoints):
-        mass = float(model.inertias[i].mass)
-        if not mass > 0:
-            raise ModelError(f"URDF '{path}': joint '{model.names[i]}' moves no mass ({mass:g} kg)")
-    return fid
-
-
-#: :meth:`Arm.mass_matrix_diagonal_maxima` by (model text, samples, seed).
-_MAXIMA: dict[tuple[str, int, int], Vector] = {}
 
 
 @dataclass(frozen=True)
@@ -223,38 +98,18 @@ class Arm:
     use :meth:`clone` to give each thread its own.
     """
 
-    def __init__(
-        self,
-        urdf_path: str | Path,
-        tip_frame: str,
-        *,
-        task_axes: Sequence[int] = (0, 1, 2),
-        gravity: ArrayLike = (0.0, 0.0, -9.81),
-        lock: Mapping[str, float] | None = None,
-        joint_dynamics: str = "refuse",
-    ) -> None:
+    def __init__(self, urdf_path: str | Path, tip_frame: str, *, task_axes: Sequence[int] = (0, 1, 2),
+                 gravity: ArrayLike = (0.0, 0.0, -9.81), lock: Mapping[str, float] | None = None,
+                 joint_dynamics: str = "refuse") -> None:
         path = Path(urdf_path)
-        if not path.is_file():
-            raise ModelError(f"URDF file not found: '{path}' (give the path of an existing .urdf file)")
-        try:
-            source = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ModelError(f"cannot read URDF '{path}': {exc}") from None
+        source = read_urdf(path)
         self._build(path, source, tip_frame, task_axes=task_axes, gravity=gravity, lock=lock,
                     joint_dynamics=joint_dynamics)
 
     @classmethod
-    def from_text(
-        cls,
-        urdf_text: str,
-        tip_frame: str,
-        *,
-        name: str = "<urdf text>",
-        task_axes: Sequence[int] = (0, 1, 2),
-        gravity: ArrayLike = (0.0, 0.0, -9.81),
-        lock: Mapping[str, float] | None = None,
-        joint_dynamics: str = "refuse",
-    ) -> Arm:
+    def from_text(cls, urdf_text: str, tip_frame: str, *, name: str = "<urdf text>",
+                  task_axes: Sequence[int] = (0, 1, 2), gravity: ArrayLike = (0.0, 0.0, -9.81),
+                  lock: Mapping[str, float] | None = None, joint_dynamics: str = "refuse") -> Arm:
         """The arm of a robot description given as text (``name`` stands for its file in messages
         and in :attr:`urdf_path`); the other parameters as for :class:`Arm`."""
         if not isinstance(urdf_text, str):
@@ -266,45 +121,10 @@ class Arm:
 
     def _build(self, path: Path, source: str, tip_frame: str, *, task_axes: Sequence[int],
                gravity: ArrayLike, lock: Mapping[str, float] | None, joint_dynamics: str) -> None:
-        urdf = effective_urdf(path, text=source, lock=lock, joint_dynamics=joint_dynamics)
-        try:
-            with _captured_stderr() as said:
-                model = pin.buildModelFromXML(urdf.text)
-        except (RuntimeError, ValueError, OSError) as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise ModelError(f"malformed URDF '{path}': {first}") from None
-        complaint = [line for line in said[0].splitlines() if line.strip()]
-        if complaint:  # urdfdom reports some errors on stderr and builds a model anyway
-            raise ModelError(f"malformed URDF '{path}': the parser says: {complaint[0].strip()}")
-        if model.nv == 0:
-            raise ModelError(f"URDF '{path}' has no movable joints")
-        if model.nq != model.nv:
-            raise ModelError(
-                f"URDF '{path}' has joints with more than one coordinate (floating or planar); "
-                "only revolute, continuous and prismatic joints are supported"
-            )
-        names = tuple(model.names[1:])
-        continuous = tuple(name in urdf.continuous for name in names)
-        if any(continuous):  # the effective URDF's placeholder range becomes the real one
-            idx = [int(model.idx_qs[j]) for j in range(1, model.njoints) if continuous[j - 1]]
-            lo, hi = np.array(model.lowerPositionLimit), np.array(model.upperPositionLimit)
-            lo[idx], hi[idx] = -np.inf, np.inf
-            model.lowerPositionLimit, model.upperPositionLimit = lo, hi
-        fid = _check_model(model, path, tip_frame)
-        axes = tuple(int(a) for a in task_axes)
-        if not 1 <= len(axes) <= 3 or len(set(axes)) != len(axes) or any(a not in (0, 1, 2) for a in axes):
-            raise InvalidInputError(
-                f"`task_axes` must be 1 to 3 distinct axes from 0, 1, 2 (x, y, z), got {tuple(task_axes)}"
-            )
-        g = as_vector("gravity", gravity, 3)
-        if np.max(np.abs(g)) > MAX_GRAVITY or np.linalg.norm(g) > MAX_GRAVITY:  # max first: no overflow
-            raise InvalidInputError(
-                f"`gravity` {g.tolist()} m/s^2 is too strong; its magnitude may be at most "
-                f"{MAX_GRAVITY:g} m/s^2"
-            )
-        if model.nv < len(axes):
-            raise ModelError(f"URDF '{path}' has {model.nv} joint(s); a task of {len(axes)} coordinates "
-                             f"({''.join('xyz'[a] for a in axes)}) needs at least {len(axes)}")
+        axes, g = checked_task_axes(task_axes), checked_gravity(gravity)
+        model, urdf, fid = checked_model(path, source, tip_frame, task_axes=axes, lock=lock,
+                                         joint_dynamics=joint_dynamics)
+        continuous = tuple(name in urdf.continuous for name in model.names[1:])
         model.gravity.linear = g
         self._source = source
         self._lock_given = {str(k): float(v) for k, v in (lock or {}).items()}
@@ -428,37 +248,22 @@ class Arm:
 
     def link_parameters(self) -> tuple[LinkParameters, ...]:
         """The inertial parameters of each moving body, in joint order."""
-        out = []
-        for j in range(1, self._model.njoints):
-            inertia = self._model.inertias[j]
-            out.append(
-                LinkParameters(
-                    joint=self._model.names[j],
-                    mass=float(inertia.mass),
-                    com=np.array(inertia.lever, dtype=float),
-                    inertia=np.array(inertia.inertia, dtype=float),
-                    offset=np.array(self._model.jointPlacements[j].translation, dtype=float),
-                )
-            )
-        return tuple(out)
+        return link_parameters(self._model)
 
     def __repr__(self) -> str:
         extra = f", lock={dict(self.locked)}" if self.locked else ""
         if self.joint_dynamics != "refuse":
             extra += f", joint_dynamics='{self.joint_dynamics}'"
-        return (
-            f"Arm('{self._urdf_path.name}', tip='{self._tip}', n={self.n}, "
-            f"task_axes={self._axes}, gravity={self.gravity.tolist()}{extra})"
-        )
+        return (f"Arm('{self._urdf_path.name}', tip='{self._tip}', n={self.n}, "
+                f"task_axes={self._axes}, gravity={self.gravity.tolist()}{extra})")
 
     # -- validation -------------------------------------------------------------------------
     def check_q(self, q: ArrayLike, name: str = "q") -> Vector:
         """Return ``q`` as a finite (n,) float64 vector, or raise naming what is wrong."""
         size = np.size(q) if np.ndim(q) == 1 else None
         if size is not None and size != self.n:
-            raise InvalidInputError(
-                f"`{name}` needs {self.n} values, one per joint ({', '.join(self.joint_names)}), got {size}"
-            )
+            raise InvalidInputError(f"`{name}` needs {self.n} values, one per joint "
+                                    f"({', '.join(self.joint_names)}), got {size}")
         qv = as_vector(name, q, self.n)
         if np.any(np.abs(qv) > MAX_ABS_Q):
             raise InvalidInputError(f"`{name}` must have |q| <= {MAX_ABS_Q:g} per joint, got {qv.tolist()}")
@@ -551,9 +356,7 @@ class Arm:
     def gravity_derivative(self, q: ArrayLike) -> Matrix:
         """G = dg/dq (n, n) in [N m/rad]."""
         qv = self.check_q(q)
-        return np.array(
-            pin.computeGeneralizedGravityDerivatives(self._model, self._data, qv), dtype=float
-        )
+        return np.array(pin.computeGeneralizedGravityDerivatives(self._model, self._data, qv), dtype=float)
 
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> Vector:
         """Torque tau = M qdd + h + g (n,) in [N m] that produces acceleration ``qdd``."""
@@ -583,9 +386,7 @@ class Arm:
         qs = self.check_q_batch(q)
         qds = as_array("qd", qd, shape=qs.shape)
         qdds = as_array("qdd", qdd, shape=qs.shape)
-        return np.array(
-            [self.inverse_dynamics(a, b, c) for a, b, c in zip(qs, qds, qdds)]
-        ).reshape(qs.shape)
+        return np.array([self.inverse_dynamics(a, b, c) for a, b, c in zip(qs, qds, qdds)]).reshape(qs.shape)
 
     def mass_matrix_diagonal_maxima(self, *, samples: int = 512, seed: int = 0) -> Vector:
         """Largest value of each diagonal element of M(q) over the joint range (n,) in [kg m^2].
@@ -594,30 +395,5 @@ class Arm:
         of each element. The result depends on the model only; it is computed once per model text,
         ``samples`` and ``seed`` (the planner's settings ask for it on every plan).
         """
-        key = (self.urdf_text, int(samples), int(seed))
-        if key not in _MAXIMA:
-            if len(_MAXIMA) > 64:
-                _MAXIMA.clear()
-            _MAXIMA[key] = self._diagonal_maxima(samples, seed)
-        return _MAXIMA[key].copy()
-
-    def _diagonal_maxima(self, samples: int, seed: int) -> Vector:
-        from scipy.optimize import minimize
-
-        lo = np.maximum(self.lower_limits, -np.pi)
-        hi = np.minimum(self.upper_limits, np.pi)
-        rng = np.random.default_rng(seed)
-        qs = rng.uniform(lo, hi, size=(samples, self.n))
-        qs = np.vstack([qs, np.clip(np.zeros(self.n), lo, hi)])
-        diag = np.array([np.diag(self.mass_matrix(q)) for q in qs])
-        out = np.empty(self.n)
-        for i in range(self.n):
-            start = qs[int(np.argmax(diag[:, i]))]
-            res = minimize(
-                lambda x, i=i: -self.mass_matrix(x)[i, i],
-                start,
-                bounds=list(zip(lo, hi)),
-                method="L-BFGS-B",
-            )
-            out[i] = max(float(diag[:, i].max()), float(-res.fun))
-        return out
+        return diagonal_maxima(self.urdf_text, self.mass_matrix, self.lower_limits, self.upper_limits,
+                               samples=samples, seed=seed)
