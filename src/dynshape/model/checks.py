@@ -20,7 +20,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from dynshape.errors import InvalidInputError, ModelError, UnknownFrameError
-from dynshape.urdf import EffectiveUrdf, effective_urdf
+from dynshape.urdf import TIP_FIX, EffectiveUrdf, UrdfProblems, effective_urdf, lock_fix
 from dynshape.validation import as_vector
 
 __all__ = ["MAX_GRAVITY", "checked_gravity", "checked_model", "checked_task_axes", "read_urdf"]
@@ -80,12 +80,30 @@ def _captured_stderr() -> Iterator[list[str]]:
             said[0] = sink.read().decode("utf-8", "replace")
 
 
-def _tip_frame_id(model: pin.Model, path: Path, tip_frame: str) -> int:
-    """The one frame called ``tip_frame`` (raises listing the frames, or the matches)."""
+def _range_text(model: pin.Model, j: int) -> str:
+    """Joint ``j``'s range as text with its unit (``'[0, 0.04] m'``, ``'any value (continuous)'``)."""
+    i = int(model.idx_qs[j])
+    lo, hi = float(model.lowerPositionLimit[i]), float(model.upperPositionLimit[i])
+    unit = "m" if "P" in model.joints[j].shortname().replace("JointModel", "")[:1] else "rad"
+    return "any value (continuous)" if not np.isfinite(lo) else f"[{lo:g}, {hi:g}] {unit}"
+
+
+def _lock_them(model: pin.Model, joints: Sequence[int], mimics: Mapping[str, str]) -> str:
+    """How to lock ``joints``: their flags, leaving out the mimic joints that follow one of them."""
+    names = {model.names[j]: j for j in joints}
+    followers = [n for n in names if mimics.get(n) in names]
+    fix = lock_fix({n: _range_text(model, j) for n, j in names.items() if n not in followers})
+    return fix + "".join(f" ({n} follows {mimics[n]})" for n in followers)
+
+
+def _tip_frame_id(model: pin.Model, tip_frame: str, problems: UrdfProblems) -> int | None:
+    """The one frame called ``tip_frame``; None (and a problem, naming the frames) if there is not one."""
     matches = [i for i, f in enumerate(model.frames) if f.name == tip_frame]
     if not matches:
         frames = ", ".join(f.name for f in model.frames if f.name != "universe")
-        raise UnknownFrameError(f"unknown task frame '{tip_frame}' in '{path}'; the frames are: {frames}")
+        problems.add(f"unknown task frame '{tip_frame}'", f"unknown task frame '{tip_frame}': choose one of "
+                     f"the URDF's frames with {TIP_FIX}; the frames are: {frames}", error=UnknownFrameError)
+        return None
     if len(matches) > 1:
         def shown(i: int) -> str:
             f = model.frames[i]
@@ -94,49 +112,86 @@ def _tip_frame_id(model: pin.Model, path: Path, tip_frame: str) -> int:
         parents = {model.frames[i].parentJoint for i in matches}
         others = sorted({f.name for f in model.frames if f.parentJoint in parents and f.name != tip_frame
                          and sum(g.name == f.name for g in model.frames) == 1})
-        raise ModelError(
-            f"URDF '{path}': {len(matches)} frames are called '{tip_frame}' "
-            f"({'; '.join(shown(i) for i in matches)}); the task frame must be unambiguous: rename one "
-            f"in the URDF or choose another frame"
-            + (f" (unique frames on the same joint: {', '.join(others)})" if others else ""))
+        problems.add(f"ambiguous task frame '{tip_frame}'",
+                     f"{len(matches)} frames are called '{tip_frame}' "
+                     f"({'; '.join(shown(i) for i in matches)}); the task frame must be unambiguous: rename "
+                     f"one in the URDF or choose another frame "
+                     f"with {TIP_FIX}" + (f" (unique frames on the same joint: {', '.join(others)})"
+                                          if others else ""))
+        return None
     return matches[0]
 
 
-def _lock_hint(model: pin.Model, joints: Sequence[int]) -> str:
-    names = [model.names[j] for j in joints]
-    return (f"lock them: Arm(..., lock={{{', '.join(repr(n) + ': VALUE' for n in names)}}}) "
-            f"(CLI: {' '.join('--lock ' + n + '=VALUE' for n in names)})")
-
-
-def _check_model(model: pin.Model, path: Path, tip_frame: str) -> int:
-    """A serial chain of moving joints, each moving a body with mass, to a tip frame that the last
-    one moves; returns the tip frame's id. (Pinocchio fuses fixed joints, locked ones included, into
-    frames: only moving joints are joints of the model.)"""
-    fid = _tip_frame_id(model, path, tip_frame)
-    parent = model.frames[fid].parentJoint
+def _check_chain(model: pin.Model, tip_frame: str, fid: int | None, mimics: Mapping[str, str],
+                 problems: UrdfProblems) -> list[int]:
+    """A serial chain of moving joints to the task frame (``fid``, None if there is none), each moving
+    a body with mass; returns the joints off that chain. (Pinocchio fuses fixed joints, locked ones
+    included, into frames: only moving joints are joints of the model.)"""
+    parent = -1 if fid is None else model.frames[fid].parentJoint
     if parent == 0:
-        raise ModelError(f"task frame '{tip_frame}' in '{path}' is fixed to the world; no joint moves it")
-    chain = []
-    j = parent
-    while j > 0:
-        chain.append(j)
-        j = model.parents[j]
-    off = [j for j in range(1, model.njoints) if j not in chain]
-    for i in range(1, model.njoints):
-        if model.parents[i] != i - 1:
-            raise ModelError(f"URDF '{path}' is not a serial chain: joint '{model.names[i]}' hangs from "
-                             f"'{model.names[model.parents[i]]}', not from '{model.names[i - 1]}'; the "
-                             f"joints {', '.join(model.names[j] for j in off)} are not between the base and "
-                             f"the task frame '{tip_frame}': {_lock_hint(model, off)}")
-    if off:
-        raise ModelError(f"task frame '{tip_frame}' in '{path}' hangs on joint '{model.names[parent]}', "
-                         f"not at the end of the chain ('{model.names[model.njoints - 1]}'); the joints "
-                         f"after it would not move it: {_lock_hint(model, off)}")
+        last = model.njoints - 1
+        ends = sorted({f.name for f in model.frames if f.parentJoint == last and last > 0})
+        problems.add(f"task frame '{tip_frame}' on the world",
+                     f"task frame '{tip_frame}' is fixed to the world; no joint moves it: choose a frame "
+                     f"that the last joint moves with {TIP_FIX}"
+                     + (f" (frames on joint '{model.names[last]}': {', '.join(ends)})" if ends else ""))
+    branch = next((i for i in range(1, model.njoints) if model.parents[i] != i - 1), None)
+    off: list[int] = []
+    if parent > 0:
+        chain = []
+        j = parent
+        while j > 0:
+            chain.append(j)
+            j = model.parents[j]
+        off = [j for j in range(1, model.njoints) if j not in chain]
+    listed = ", ".join(model.names[j] for j in off)
+    these = f"joint {listed} is" if len(off) == 1 else f"joints {listed} are"
+    them = "it" if len(off) == 1 else "them"
+    if branch is not None:
+        hangs = (f"joint '{model.names[branch]}' hangs from '{model.names[model.parents[branch]]}', not "
+                 f"from '{model.names[branch - 1]}'")
+        if off:
+            problems.add(f"joints off the chain to '{tip_frame}': {listed}",
+                         f"not a serial chain: {hangs}; {these} not between the base and the task frame "
+                         f"'{tip_frame}': lock {them}: {_lock_them(model, off, mimics)}")
+        else:  # no usable task frame: which joints to lock depends on the frame
+            problems.add("not a serial chain", f"not a serial chain: {hangs}; lock every joint that is not "
+                         "between the base and the task frame: --lock JOINT=VALUE (API: "
+                         "lock={'JOINT': VALUE})")
+    elif off:
+        problems.add(f"joints after the task frame '{tip_frame}': {listed}",
+                     f"task frame '{tip_frame}' hangs on joint '{model.names[parent]}', not at the end of "
+                     f"the chain ('{model.names[model.njoints - 1]}'); {these} after it and would not move "
+                     f"it: lock {them}: {_lock_them(model, off, mimics)}")
     for i in range(1, model.njoints):
         mass = float(model.inertias[i].mass)
-        if not mass > 0:
-            raise ModelError(f"URDF '{path}': joint '{model.names[i]}' moves no mass ({mass:g} kg)")
-    return fid
+        if not mass > 0 and i not in off:
+            name = model.names[i]
+            problems.add(f"joint '{name}' moves no mass",
+                         f"joint '{name}' moves no mass ({mass:g} kg): give the link it moves an "
+                         f"<inertial> with a mass > 0 in the URDF, or lock it: "
+                         f"{lock_fix({name: _range_text(model, i)})}")
+    return off
+
+
+def _parsed(text: str, path: Path, problems: UrdfProblems) -> pin.Model | None:
+    """The Pinocchio model of ``text``; None (and a problem) if the parser refuses a text that has
+    problems already (they are likely the cause)."""
+    try:
+        with _captured_stderr() as said:
+            model = pin.buildModelFromXML(text)
+    except (RuntimeError, ValueError, OSError) as exc:
+        complaint = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    else:
+        lines = [line.strip() for line in said[0].splitlines() if line.strip()]
+        if not lines:
+            return model
+        complaint = f"the parser says: {lines[0]}"  # urdfdom reports some errors on stderr only
+    if not len(problems):
+        raise ModelError(f"malformed URDF '{path}': {complaint}")
+    problems.add("the parser's complaint", f"the URDF parser then refuses the file ({complaint}); fix the "
+                 "problems above first")
+    return None
 
 
 def checked_model(
@@ -145,32 +200,47 @@ def checked_model(
 ) -> tuple[pin.Model, EffectiveUrdf, int]:
     """The checked ``pinocchio.Model`` of the URDF ``source`` (``path`` names it in messages), its
     effective URDF, and the id of the task frame ``tip_frame``; continuous joints get the range
-    ±inf. Raises :class:`~dynshape.errors.ModelError` for what the model cannot be used for."""
-    urdf = effective_urdf(path, text=source, lock=lock, joint_dynamics=joint_dynamics)
-    try:
-        with _captured_stderr() as said:
-            model = pin.buildModelFromXML(urdf.text)
-    except (RuntimeError, ValueError, OSError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ModelError(f"malformed URDF '{path}': {first}") from None
-    complaint = [line for line in said[0].splitlines() if line.strip()]
-    if complaint:  # urdfdom reports some errors on stderr and builds a model anyway
-        raise ModelError(f"malformed URDF '{path}': the parser says: {complaint[0].strip()}")
-    if model.nv == 0:
-        raise ModelError(f"URDF '{path}' has no movable joints")
-    if model.nq != model.nv:
-        raise ModelError(
-            f"URDF '{path}' has joints with more than one coordinate (floating or planar); "
-            "only revolute, continuous and prismatic joints are supported"
-        )
-    continuous = [name in urdf.continuous for name in model.names[1:]]
-    if any(continuous):  # the effective URDF's placeholder range becomes the real one
-        idx = [int(model.idx_qs[j]) for j in range(1, model.njoints) if continuous[j - 1]]
-        lo, hi = np.array(model.lowerPositionLimit), np.array(model.upperPositionLimit)
-        lo[idx], hi[idx] = -np.inf, np.inf
-        model.lowerPositionLimit, model.upperPositionLimit = lo, hi
-    fid = _check_model(model, path, tip_frame)
-    if model.nv < len(task_axes):
-        raise ModelError(f"URDF '{path}' has {model.nv} joint(s); a task of {len(task_axes)} coordinates "
-                         f"({''.join('xyz'[a] for a in task_axes)}) needs at least {len(task_axes)}")
+    ±inf.
+
+    Raises
+    ------
+    ModelError
+        Every problem the URDF has, at once (see :class:`~dynshape.urdf.UrdfProblems`), each with
+        the flag or the edit that fixes it; an :class:`~dynshape.errors.UnknownFrameError` if an
+        unknown task frame is the only one.
+    InvalidInputError
+        A ``lock`` or ``joint_dynamics`` that the URDF's joints do not allow.
+    """
+    problems = UrdfProblems(path)
+    urdf = effective_urdf(path, text=source, lock=lock, joint_dynamics=joint_dynamics, problems=problems)
+    model = _parsed(urdf.text, path, problems)
+    fid = None
+    if model is not None:
+        multi = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nq != 1]
+        if model.nv == 0:
+            problems.add("no movable joints", "the URDF has no movable (revolute, continuous or prismatic) "
+                         "joints" + (" once the locked ones are held" if urdf.locked else ""))
+        elif multi or model.nq != model.nv:
+            problems.add("joints of several coordinates", f"joints {', '.join(multi)} have more than one "
+                         "coordinate (floating or planar); only revolute, continuous and prismatic joints "
+                         "are supported: make them fixed in the URDF")
+        else:
+            continuous = [name in urdf.continuous for name in model.names[1:]]
+            if any(continuous):  # the effective URDF's placeholder range becomes the real one
+                idx = [int(model.idx_qs[j]) for j in range(1, model.njoints) if continuous[j - 1]]
+                lo, hi = np.array(model.lowerPositionLimit), np.array(model.upperPositionLimit)
+                lo[idx], hi[idx] = -np.inf, np.inf
+                model.lowerPositionLimit, model.upperPositionLimit = lo, hi
+            fid = _tip_frame_id(model, tip_frame, problems)
+            off = _check_chain(model, tip_frame, fid, urdf.mimics, problems)
+            if model.nv - len(off) < len(task_axes):
+                axes = "".join("xyz"[a] for a in task_axes)
+                moving = model.nv - len(off)
+                problems.add(f"too few joints for a task in {axes}",
+                             f"{moving} joint(s) move the task frame; a task of {len(task_axes)} coordinates "
+                             f"({axes}) needs at least {len(task_axes)}: choose fewer task axes "
+                             f"with --task-axes AXES (API: task_axes=(...))"
+                             + (", or lock fewer joints" if urdf.locked else ""))
+    problems.raise_if_any()
+    assert model is not None and fid is not None
     return model, urdf, fid

@@ -1,0 +1,145 @@
+"""The numbers of a URDF's links and joints: masses, inertias, axes, ranges and effort limits.
+
+Each check adds what is wrong to a :class:`~dynshape.urdf.problems.UrdfProblems` and writes a
+placeholder in its place (a unit mass, axis or range), so that the checks after it (the Pinocchio
+model's: the chain, the task frame) still see a model and can report their own problems in the
+same run. The placeholders never reach an arm: a URDF with problems raises.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from dynshape.urdf.problems import UrdfProblems
+
+__all__ = ["MOVING_JOINTS", "check_joints", "check_links", "joint_axis", "joint_range", "shown_range"]
+
+#: URDF joint types with one coordinate.
+MOVING_JOINTS = ("revolute", "continuous", "prismatic")
+_INERTIA = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+
+
+def floats(text: str | None, count: int, default: float = 0.0) -> list[float] | None:
+    """``count`` numbers from an attribute's text (``default`` each when there is none), else None."""
+    if text is None:
+        return [default] * count
+    try:
+        values = [float(x) for x in text.split()]
+    except ValueError:
+        return None
+    return values if len(values) == count else None
+
+
+def _unit_inertia(inertial: ET.Element) -> None:
+    for el in inertial.findall("inertia"):
+        inertial.remove(el)
+    inertial.append(ET.Element("inertia", dict(zip(_INERTIA, ("1", "0", "0", "1", "0", "1")))))
+
+
+def check_links(root: ET.Element, problems: UrdfProblems) -> None:
+    """Each link's mass and inertia make physical sense."""
+    fix = "correct its <inertial> in the URDF"
+    for link in root.iter("link"):
+        name = link.get("name", "?")
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        mass_el = inertial.find("mass")
+        mass = floats(None if mass_el is None else mass_el.get("value"), 1)
+        if mass is None or not np.isfinite(mass[0]) or mass[0] < 0:
+            assert mass_el is not None  # no <mass> is mass 0
+            problems.add(f"link '{name}' mass", f"link '{name}' has mass {mass_el.get('value')!r}; a mass "
+                         f"must be a number >= 0 kg: {fix}")
+            mass_el.set("value", "1")
+            _unit_inertia(inertial)
+            continue
+        if mass[0] == 0:  # a massless marker link (a tool frame); the joints' bodies are checked later
+            continue
+        el = inertial.find("inertia")
+        vals = [floats(None if el is None else el.get(k), 1) for k in _INERTIA]
+        if any(v is None or not np.isfinite(v[0]) for v in vals):
+            problems.add(f"link '{name}' inertia", f"link '{name}' has a non-numeric or non-finite inertia "
+                         f"entry: {fix}")
+            _unit_inertia(inertial)
+            continue
+        ixx, ixy, ixz, iyy, iyz, izz = (v[0] for v in vals)  # type: ignore[index]
+        eig = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+        tol = 1e-9 * max(float(np.sum(np.abs(eig))), 1e-300)
+        moments = np.round(eig, 9).tolist()
+        if eig[0] <= 0:
+            problems.add(f"link '{name}' inertia", f"link '{name}' has an inertia that is not positive "
+                         f"definite (principal moments {moments} kg m^2): {fix}")
+            _unit_inertia(inertial)
+        elif eig[2] > eig[0] + eig[1] + tol:
+            problems.add(f"link '{name}' inertia", f"link '{name}' has principal moments {moments} kg m^2 "
+                         f"that break the triangle inequality (each at most the sum of the others): {fix}")
+            _unit_inertia(inertial)
+
+
+def joint_axis(joint: ET.Element) -> np.ndarray | None:
+    """The joint's unit axis (URDF default x), or None if it is not a non-zero vector of 3 numbers."""
+    axis_el = joint.find("axis")
+    axis = floats(axis_el.get("xyz"), 3, 0.0) if axis_el is not None else [1.0, 0.0, 0.0]
+    if axis is None or not np.all(np.isfinite(axis)) or not np.linalg.norm(axis) > 0:
+        return None
+    return np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+
+
+def joint_range(joint: ET.Element) -> tuple[float, float]:
+    """The joint's position range [rad] or [m] (±inf for a continuous joint), after the checks."""
+    if joint.get("type") == "continuous":
+        return -math.inf, math.inf
+    limit = joint.find("limit")
+    lo = floats(None if limit is None else limit.get("lower"), 1)
+    hi = floats(None if limit is None else limit.get("upper"), 1)
+    return (lo[0] if lo else 0.0), (hi[0] if hi else 0.0)
+
+
+def shown_range(joint: ET.Element) -> str:
+    """The joint's range as text, with its unit: ``'[0, 0.04] m'``, ``'any value (continuous)'``."""
+    lo, hi = joint_range(joint)
+    unit = "m" if joint.get("type") == "prismatic" else "rad"
+    return "any value (continuous)" if math.isinf(lo) else f"[{lo:g}, {hi:g}] {unit}"
+
+
+def check_joints(joints: dict[str, ET.Element], problems: UrdfProblems) -> set[str]:
+    """Each moving joint's axis, effort and range make sense; returns the joints whose range is not
+    usable (a lock on them is not checked against it)."""
+    bad_range = set()
+    for name, joint in joints.items():
+        kind = joint.get("type", "")
+        if kind not in MOVING_JOINTS:
+            continue
+        if joint_axis(joint) is None:
+            axis_el = joint.find("axis")
+            assert axis_el is not None  # no <axis> is x
+            problems.add(f"joint '{name}' axis", f"joint '{name}' has axis {axis_el.get('xyz')!r}; an axis "
+                         "must be a non-zero vector of 3 numbers: correct its <axis xyz=...> in the URDF")
+            axis_el.set("xyz", "1 0 0")
+        limit = joint.find("limit")
+        if limit is None:
+            what = "its torque limit" if kind == "continuous" else "its range and torque limit"
+            problems.add(f"joint '{name}' limit", f"{kind} joint '{name}' has no <limit "
+                         f"{'' if kind == 'continuous' else 'lower=... upper=... '}effort=... velocity=...>; "
+                         f"the planner needs {what} (add one to the URDF)")
+            joint.append(ET.Element("limit", lower="-1", upper="1", effort="1", velocity="1"))
+            bad_range.add(name)
+            continue
+        lo, hi, effort = (floats(limit.get(k), 1) for k in ("lower", "upper", "effort"))
+        if effort is None or not np.isfinite(effort[0]) or effort[0] <= 0:
+            problems.add(f"joint '{name}' effort", f"joint '{name}' has effort {limit.get('effort')!r}; the "
+                         "effort (torque) limit must be a number > 0: correct its <limit effort=...> in the "
+                         "URDF")
+            limit.set("effort", "1")
+        if kind != "continuous":
+            if lo is None or hi is None or not (np.isfinite([lo[0], hi[0]]).all() and lo[0] < hi[0]):
+                problems.add(f"joint '{name}' limits", f"joint '{name}' has limits lower="
+                             f"{limit.get('lower')!r}, upper={limit.get('upper')!r}; they must be numbers "
+                             "with lower < upper: correct its <limit lower=... upper=...> in the URDF")
+                limit.set("lower", "-1")
+                limit.set("upper", "1")
+                bad_range.add(name)
+    return bad_range
