@@ -176,8 +176,9 @@ def test_a_mimic_with_multiplier_and_offset_follows_its_leader(tmp_path):
 
 # -- joint damping and friction ------------------------------------------------------------------
 def test_joint_damping_and_friction_are_refused_by_default():
-    with pytest.raises(ds.ModelError, match=r"joint1 \(damping 10, friction 1\)"
-                       r".*joint7 \(damping 2, friction 1\).*joint_dynamics='ignore'"):
+    with pytest.raises(ds.ModelError, match=r"joint1, joint2 \(damping 10, friction 1\); joint3, joint4, "
+                       r"joint5 \(damping 5, friction 1\); joint6, joint7 \(damping 2, friction 1\)"
+                       r".*joint_dynamics='ignore'"):
         ds.Arm(example_robot_data_urdf(XARM7_URDF), "link_eef")
     ur5()  # zero damping and friction are nothing to refuse
 
@@ -220,6 +221,126 @@ def test_joints_after_the_task_frame_or_off_the_chain_are_named_with_the_lock_to
     with pytest.raises(ds.ModelError, match=r"not a serial chain.*--lock side=VALUE"):
         ds.Arm(tmp_path / "b.urdf", "tip", task_axes=(0, 1))
     assert ds.Arm(tmp_path / "b.urdf", "tip", task_axes=(0, 1), lock={"side": 0.5}).n == 3
+
+
+# -- every problem at once -------------------------------------------------------------------------
+def _fixes(message: str) -> dict:
+    """The ``Arm`` arguments that the flags a problem report names give: each ``--lock JOINT=VALUE`` at
+    the middle of the range the line gives for it, ``--joint-dynamics ignore``."""
+    out: dict = {}
+    for line in message.splitlines():
+        names = re.findall(r"--lock (\S+)=VALUE", line)
+        ranges = {name or names[0]: (float(lo) + float(hi)) / 2
+                  for name, lo, hi in re.findall(r"(?:VALUE|(\S+)) in \[([^,\]]+), ([^\]]+)\]", line)}
+        out.setdefault("lock", {}).update({n: ranges[n] for n in names})
+        if "--joint-dynamics ignore (API: joint_dynamics='ignore')" in line:
+            out["joint_dynamics"] = "ignore"
+    return out
+
+
+def test_the_panda_reports_its_three_problems_at_once_and_their_flags_fix_them():
+    path = example_robot_data_urdf(PANDA_URDF)
+    with pytest.raises(ds.ModelError) as info:
+        ds.Arm(path, "panda_hand_tcp")
+    said = str(info.value)
+    lines = said.splitlines()
+    assert not isinstance(info.value, ds.UnknownFrameError)
+    assert lines[0] == (f"URDF '{path}' has 3 problems: mimic joint 'panda_finger_joint2'; damping or "
+                        "friction on 9 joints; joints off the chain to 'panda_hand_tcp': "
+                        "panda_finger_joint1, panda_finger_joint2")
+    assert len(lines) == 4 and all(line.startswith("  - ") for line in lines[1:])
+    mimic, damping, chain = lines[1:]
+    assert "joint 'panda_finger_joint2' mimics joint 'panda_finger_joint1'" in mimic
+    lock = "--lock panda_finger_joint1=VALUE (API: lock={'panda_finger_joint1': VALUE}), VALUE in [0, 0.04] m"
+    assert lock in mimic and lock in chain
+    arm_joints = ", ".join(f"panda_joint{i}" for i in range(1, 8))
+    assert (f"on {arm_joints} (damping 0.003, friction 0); panda_finger_joint1, panda_finger_joint2 "
+            "(damping 0.3, friction 0):" in damping)
+    assert "--joint-dynamics ignore (API: joint_dynamics='ignore')" in damping
+    assert "joint 'panda_finger_joint2' hangs from 'panda_joint7'" in chain
+    assert "(panda_finger_joint2 follows panda_finger_joint1)" in chain
+    fixes = _fixes(said)
+    assert fixes == {"lock": PANDA_FINGERS, "joint_dynamics": "ignore"}
+    assert ds.Arm(path, "panda_hand_tcp", **fixes).urdf_text == panda().urdf_text
+
+
+def test_the_z1_and_the_xarm7_report_every_problem_and_one_problem_is_one_line():
+    path = example_robot_data_urdf(Z1_URDF)
+    with pytest.raises(ds.ModelError) as info:
+        ds.Arm(path, "link06")
+    said = str(info.value)
+    assert said.splitlines()[0].endswith("has 2 problems: damping or friction on 7 joints; joints after the "
+                                         "task frame 'link06': jointGripper")
+    assert "--lock jointGripper=VALUE (API: lock={'jointGripper': VALUE}), VALUE in [-1.5707, 0] rad" in said
+    assert ds.Arm(path, "link06", **_fixes(said)).n == 6
+    with pytest.raises(ds.ModelError) as info:
+        ds.Arm(example_robot_data_urdf(XARM7_URDF), "link_eef")
+    assert "\n" not in str(info.value) and "problems" not in str(info.value)
+
+
+_GRIPPER = ''.join(
+    f'<joint name="finger{i}" type="prismatic"><parent link="link3"/><child link="finger{i}_link"/>'
+    f'<axis xyz="1 0 0"/><limit lower="0" upper="0.04" effort="5" velocity="1"/>{mimic}</joint>'
+    f'<link name="finger{i}_link"><inertial><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" '
+    'iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>'
+    for i, mimic in ((1, ""), (2, '<mimic joint="finger1"/>'),
+                     (3, '<mimic joint="finger2" multiplier="0.5"/>')))
+
+
+def _damaged_reference() -> str:
+    """The reference arm with two file errors, joint damping, and a three-finger gripper on link 3
+    (finger 2 mimics finger 1, finger 3 finger 2)."""
+    text = ds.reference_urdf_path().read_text()
+    text = re.sub(r'(<link name="link2">.*?<mass value=)"[^"]*"', r'\1"-2"', text, count=1, flags=re.S)
+    text = re.sub(r'(<joint name="joint3".*?<axis xyz=)"[^"]*"', r'\1"0 0 0"', text, count=1, flags=re.S)
+    text = text.replace('<child link="link1"/>', '<child link="link1"/><dynamics damping="0.5"/>', 1)
+    return text.replace("</robot>", _GRIPPER + "</robot>")
+
+
+def test_a_urdf_with_many_problems_reports_them_all_with_their_fixes(tmp_path):
+    path = tmp_path / "damaged.urdf"
+    path.write_text(_damaged_reference())
+    with pytest.raises(ds.ModelError) as info:
+        ds.Arm(path, "tip", task_axes=(0, 1))
+    lines = str(info.value).splitlines()
+    assert lines[0] == (f"URDF '{path}' has 6 problems: link 'link2' mass; joint 'joint3' axis; mimic "
+                        "joint 'finger2'; mimic joint 'finger3'; damping or friction on 1 joint; joints off "
+                        "the chain to 'tip': finger1, finger2, finger3")
+    assert len(lines) == 7
+    mass, axis, mimic2, mimic3, damping, chain = lines[1:]
+    assert "link 'link2' has mass '-2'" in mass and "<inertial>" in mass
+    assert "joint 'joint3' has axis '0 0 0'" in axis and "<axis xyz=...>" in axis
+    for line in (mimic2, mimic3, chain):  # finger 3 follows finger 2, which follows finger 1: lock finger 1
+        assert "--lock finger1=VALUE (API: lock={'finger1': VALUE}), VALUE in [0, 0.04] m" in line
+        assert "--lock finger2" not in line and "--lock finger3" not in line
+    assert "on joint1 (damping 0.5, friction 0):" in damping and "--joint-dynamics ignore" in damping
+    # the flags leave exactly the file's own errors
+    with pytest.raises(ds.ModelError) as info:
+        ds.Arm(path, "tip", task_axes=(0, 1), **_fixes("\n".join(lines)))
+    assert str(info.value).splitlines()[0].endswith("has 2 problems: link 'link2' mass; joint 'joint3' axis")
+    # with an unknown task frame too: the frame's line, and the chain's without a frame to measure it by
+    with pytest.raises(ds.ModelError) as info:
+        ds.Arm(path, "bat", task_axes=(0, 1))
+    said = str(info.value)
+    assert not isinstance(info.value, ds.UnknownFrameError) and "has 7 problems" in said.splitlines()[0]
+    assert re.search(r"^  - unknown task frame 'bat': .*--tip FRAME \(API: tip_frame='FRAME'\); the frames "
+                     r"are: .*link3.*tip", said, flags=re.M)
+    assert re.search(r"^  - not a serial chain: joint 'finger2' hangs from 'joint3'.*--lock JOINT=VALUE",
+                     said, flags=re.M)
+
+
+def test_effective_urdf_reports_every_problem_of_the_file_at_once():
+    text = ds.reference_urdf_path().read_text()
+    text = text.replace('effort="170"', 'effort="0"').replace('effort="60"', 'effort="-1"')
+    text = re.sub(r'(<joint name="joint3".*?)lower="[^"]*" upper="[^"]*"', r'\1lower="1" upper="-1"', text,
+                  count=1, flags=re.S)
+    with pytest.raises(ds.ModelError) as info:
+        effective_urdf("three.urdf", text=text)
+    lines = str(info.value).splitlines()
+    assert lines[0] == ("URDF 'three.urdf' has 3 problems: joint 'joint1' effort; joint 'joint2' effort; "
+                        "joint 'joint3' limits")
+    assert "joint 'joint1' has effort '0'" in lines[1] and "joint 'joint2' has effort '-1'" in lines[2]
+    assert "lower='1', upper='-1'" in lines[3] and "lower < upper" in lines[3]
 
 
 # -- hostile locks ----------------------------------------------------------------------------------

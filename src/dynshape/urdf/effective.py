@@ -200,7 +200,11 @@ def _joint_dynamics(joints: dict[str, ET.Element], locked: dict[str, float], mod
             if d or f:
                 found[name] = (d, f)
     if found and mode == "refuse":
-        listed = ", ".join(f"{n} (damping {d:g}, friction {f:g})" for n, (d, f) in found.items())
+        groups: dict[tuple[float, float], list[str]] = {}  # joints of the same values together
+        for n, values in found.items():
+            groups.setdefault(values, []).append(n)
+        listed = "; ".join(f"{', '.join(names)} (damping {d:g}, friction {f:g})"
+                           for (d, f), names in groups.items())
         problems.add(f"damping or friction on {len(found)} joint{'s' if len(found) > 1 else ''}",
                      f"joint damping [N m s/rad] or friction [N m] on {listed}: MuJoCo would model them and "
                      "Pinocchio and the compiled engine would not, so they are refused: drop them in every "
