@@ -329,6 +329,18 @@ def test_a_urdf_with_many_problems_reports_them_all_with_their_fixes(tmp_path):
                      said, flags=re.M)
 
 
+def test_what_the_parser_refuses_joins_the_file_problems_and_leaves_stderr_clean(capfd):
+    text = ds.reference_urdf_path().read_text().replace('effort="170"', 'effort="0"')
+    broken = text.replace('<child link="link2"/>', '<child link="nolink"/>')
+    with pytest.raises(ds.ModelError) as info:
+        ds.Arm.from_text(broken, "tip", name="x.urdf", task_axes=(0, 1))
+    lines = str(info.value).splitlines()
+    assert lines[0] == "URDF 'x.urdf' has 2 problems: joint 'joint1' effort; the parser's complaint"
+    assert "joint 'joint1' has effort '0'" in lines[1]
+    assert "the URDF parser refuses the file" in lines[2] and "nolink" in lines[2]
+    assert capfd.readouterr().err == ""
+
+
 def test_effective_urdf_reports_every_problem_of_the_file_at_once():
     text = ds.reference_urdf_path().read_text()
     text = text.replace('effort="170"', 'effort="0"').replace('effort="60"', 'effort="-1"')

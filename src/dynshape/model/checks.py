@@ -182,15 +182,18 @@ def _parsed(text: str, path: Path, problems: UrdfProblems) -> pin.Model | None:
             model = pin.buildModelFromXML(text)
     except (RuntimeError, ValueError, OSError) as exc:
         complaint = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        failed = True
     else:
-        lines = [line.strip() for line in said[0].splitlines() if line.strip()]
-        if not lines:
-            return model
-        complaint = f"the parser says: {lines[0]}"  # urdfdom reports some errors on stderr only
+        complaint, failed = "", False
+    lines = [" ".join(line.split()) for line in said[0].splitlines() if line.strip()]
+    if lines:  # urdfdom reports some errors on stderr only, and says why on stderr
+        complaint += f"{'; ' if complaint else ''}the parser says: {lines[0]}"
+    elif not failed:
+        return model
     if not len(problems):
         raise ModelError(f"malformed URDF '{path}': {complaint}")
-    problems.add("the parser's complaint", f"the URDF parser then refuses the file ({complaint}); fix the "
-                 "problems above first")
+    problems.add("the parser's complaint", f"the URDF parser refuses the file ({complaint}); its chain "
+                 "and task frame are checked once it parses")
     return None
 
 

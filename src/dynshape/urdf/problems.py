@@ -34,6 +34,11 @@ def lock_fix(ranges: Mapping[str, str]) -> str:
     return f"{flags} (API: lock={api}), {within}"
 
 
+def _one_line(text: str) -> str:
+    """``text`` with its line breaks written ``\\r``, ``\\n`` (a file or frame name may hold one)."""
+    return text.replace("\r", "\\r").replace("\n", "\\n")
+
+
 class UrdfProblems:
     """The problems found in one robot description, raised together by :meth:`raise_if_any`.
 
@@ -44,22 +49,17 @@ class UrdfProblems:
     """
 
     def __init__(self, name: str | Path) -> None:
-        self.name = str(name)
+        self.name = _one_line(str(name))
         self._found: list[tuple[str, str, type[ModelError]]] = []
 
     def add(self, summary: str, detail: str, *, error: type[ModelError] = ModelError) -> None:
         """Record one problem: ``summary`` a few words for the first line of several (``"link 'hand'
-        inertia"``), ``detail`` its one line with the fix; ``error`` the class to raise if it is the
-        only one."""
-        self._found.append((summary, " ".join(detail.split()), error))
+        inertia"``), ``detail`` its line with the fix (a line break in it is written ``\\n``);
+        ``error`` the class to raise if it is the only one."""
+        self._found.append((_one_line(summary), _one_line(detail), error))
 
     def __len__(self) -> int:
         return len(self._found)
-
-    @property
-    def details(self) -> tuple[str, ...]:
-        """The problems' lines, in the order found."""
-        return tuple(detail for _, detail, _ in self._found)
 
     def raise_if_any(self) -> None:
         """Raise every problem found, as one :class:`~dynshape.errors.ModelError`; nothing if none."""
