@@ -91,7 +91,8 @@ class Arm:
     The arm is built from its *effective URDF* (:attr:`urdf_text`, :func:`dynshape.urdf.effective_urdf`):
     locked joints are fixed joints there, continuous joints revolute ones with the range ±inf
     (:attr:`continuous`), and mimic joints must be locked. The MuJoCo plant builds from the same
-    text, so the engines see the same joints.
+    text, so the engines see the same joints. A URDF that cannot be used raises one
+    :class:`~dynshape.errors.ModelError` listing all its problems, each with the flag that fixes it.
 
     Methods take one configuration ``q`` (n,) in [rad]; the ``*_batch`` helpers take a batch
     (K, n), batch axis first. The instance caches one ``pinocchio.Data`` and is not thread-safe;
@@ -137,7 +138,6 @@ class Arm:
         self._data = model.createData()
         self._fid = fid
 
-    # -- identity ---------------------------------------------------------------------------
     def clone(self) -> Arm:
         """A new :class:`Arm` on the same model with its own scratch data (one per thread)."""
         other = object.__new__(Arm)

@@ -84,7 +84,7 @@ def _range_text(model: pin.Model, j: int) -> str:
     """Joint ``j``'s range as text with its unit (``'[0, 0.04] m'``, ``'any value (continuous)'``)."""
     i = int(model.idx_qs[j])
     lo, hi = float(model.lowerPositionLimit[i]), float(model.upperPositionLimit[i])
-    unit = "m" if "P" in model.joints[j].shortname().replace("JointModel", "")[:1] else "rad"
+    unit = "m" if model.joints[j].shortname().removeprefix("JointModel").startswith("P") else "rad"
     return "any value (continuous)" if not np.isfinite(lo) else f"[{lo:g}, {hi:g}] {unit}"
 
 
@@ -236,13 +236,13 @@ def checked_model(
                 model.lowerPositionLimit, model.upperPositionLimit = lo, hi
             fid = _tip_frame_id(model, tip_frame, problems)
             off = _check_chain(model, tip_frame, fid, urdf.mimics, problems)
-            if model.nv - len(off) < len(task_axes):
-                axes = "".join("xyz"[a] for a in task_axes)
-                moving = model.nv - len(off)
+            moving = model.nv - len(off)  # at least 1: the task frame's joint
+            if moving < len(task_axes):
+                axes, keep = "".join("xyz"[a] for a in task_axes), task_axes[:moving]
                 problems.add(f"too few joints for a task in {axes}",
                              f"{moving} joint(s) move the task frame; a task of {len(task_axes)} coordinates "
-                             f"({axes}) needs at least {len(task_axes)}: choose fewer task axes "
-                             f"with --task-axes AXES (API: task_axes=(...))"
+                             f"({axes}) needs at least {len(task_axes)}: choose at most {moving} task axes, "
+                             f"e.g. --task-axes {''.join('xyz'[a] for a in keep)} (API: task_axes={keep})"
                              + (", or lock fewer joints" if urdf.locked else ""))
     problems.raise_if_any()
     assert model is not None and fid is not None
