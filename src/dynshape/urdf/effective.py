@@ -122,8 +122,10 @@ def _mimics(joints: dict[str, ET.Element], problems: UrdfProblems) -> dict[str, 
 
 
 def _resolve_mimics(joints: dict[str, ET.Element], locked: dict[str, float],
-                    mimics: dict[str, tuple[str, float, float]], problems: UrdfProblems) -> dict[str, float]:
-    """Lock every mimic joint of a locked joint; a mimic joint whose leader moves is a problem."""
+                    mimics: dict[str, tuple[str, float, float]], unchecked: set[str],
+                    problems: UrdfProblems) -> dict[str, float]:
+    """Lock every mimic joint of a locked joint (its value checked against its range, unless it is
+    ``unchecked``); a mimic joint whose leader moves is a problem."""
     out = dict(locked)
     changed = True
     while changed:  # a mimic of a mimic follows once its leader is locked
@@ -131,8 +133,9 @@ def _resolve_mimics(joints: dict[str, ET.Element], locked: dict[str, float],
         for name, (leader, mult, off) in mimics.items():
             if leader in out and name not in locked and name not in out:
                 value = mult * out[leader] + off
-                _check_in_range(joints[name], name, value, f"the value {mult:g} * {out[leader]:g} + {off:g} "
-                                f"that it mimics of '{leader}' (locked)")
+                if name not in unchecked:
+                    _check_in_range(joints[name], name, value, f"the value {mult:g} * {out[leader]:g} + "
+                                    f"{off:g} that it mimics of '{leader}' (locked)")
                 out[name] = value
                 changed = True
     for name, (leader, mult, off) in mimics.items():
@@ -260,7 +263,7 @@ def effective_urdf(
     joints = {j.get("name", "?"): j for j in root.findall("joint")}  # not the transmissions' <joint>
     unchecked = check_joints(joints, found)
     mimics = _mimics(joints, found)
-    locked = _resolve_mimics(joints, _lock_values(joints, lock, unchecked), mimics, found)
+    locked = _resolve_mimics(joints, _lock_values(joints, lock, unchecked), mimics, unchecked, found)
     ignored = _joint_dynamics(joints, locked, joint_dynamics, found)
     for name, value in locked.items():
         _lock_joint(joints[name], value, found)
