@@ -10,7 +10,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from dynshape.errors import InvalidInputError, ModelError
 from dynshape.urdf.problems import IGNORE_DYNAMICS_FIX, UrdfProblems, lock_fix
@@ -161,6 +160,8 @@ def _resolve_mimics(joints: dict[str, ET.Element], locked: dict[str, float],
 
 def _lock_joint(joint: ET.Element, value: float, problems: UrdfProblems) -> None:
     """Turn ``joint`` into a fixed joint at ``value``: origin * motion(value)."""
+    import pinocchio as pin  # only here: reading a URDF needs no dynamics library
+
     el = joint.find("origin")
     xyz = floats(None if el is None else el.get("xyz"), 3)
     rpy = floats(None if el is None else el.get("rpy"), 3)
