@@ -19,6 +19,7 @@ for planar chains, Pinocchio's RNEA for other arms).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,6 +89,71 @@ class SampledMotion:
     def duration(self) -> float:
         """t[-1] - t[0] in [s]."""
         return float(self.t[-1] - self.t[0])
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return int(self.q.shape[1])
+
+    def window(self, start: int, stop: int | None = None) -> SampledMotion:
+        """Samples ``start`` up to (not including) ``stop``, as Python slices them (negative indices
+        count from the end; ``stop=None`` is the end), on the same grid and period.
+
+        Raises
+        ------
+        InvalidInputError
+            If an index is not an integer or the window holds no sample.
+        """
+        k = self.t.shape[0]
+        for name, v in (("start", start), ("stop", stop)):
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer))):
+                raise InvalidInputError(f"`{name}` must be an integer sample index, got {v!r}")
+        rows = range(k)[slice(start, stop)]
+        if len(rows) == 0:
+            raise InvalidInputError(
+                f"the window [{start}, {stop}) of a motion of {k} samples holds no sample")
+        cut = slice(rows.start, rows.stop)
+        return SampledMotion(t=self.t[cut], q=self.q[cut], qd=self.qd[cut], qdd=self.qdd[cut],
+                             tau=self.tau[cut], tau_hold=self.tau_hold[cut],
+                             control_period=self.control_period)
+
+    @staticmethod
+    def concatenate(first: SampledMotion, *rest: SampledMotion) -> SampledMotion:
+        """The motions one after the other: each must start one control period after the previous
+        one's last sample (within 1e-9 s), with the same period and number of joints.
+
+        ``a.window(0, k)`` and ``a.window(k)`` concatenate to ``a`` again.
+
+        Raises
+        ------
+        InvalidInputError
+            Naming the first pair whose grids do not join, or whose period or joints differ.
+        """
+        parts = (first, *rest)
+        if not isinstance(first, SampledMotion):
+            raise InvalidInputError(f"motion 0 must be a SampledMotion, got {type(first).__name__}")
+        for i, (a, b) in enumerate(itertools.pairwise(parts)):
+            if not isinstance(b, SampledMotion):
+                raise InvalidInputError(f"motion {i + 1} must be a SampledMotion, got {type(b).__name__}")
+            if b.control_period != a.control_period:
+                raise InvalidInputError(f"motion {i + 1} has control period {b.control_period:g} s, "
+                                        f"motion {i} {a.control_period:g} s; they must be equal")
+            if b.n != a.n:
+                raise InvalidInputError(f"motion {i + 1} has {b.n} joints, motion {i} {a.n}")
+            gap = float(b.t[0] - a.t[-1])
+            if abs(gap - a.control_period) > 1e-9:
+                raise InvalidInputError(
+                    f"motion {i + 1} starts at t = {b.t[0]:.9g} s, {gap:.9g} s after motion {i} ends "
+                    f"(t = {a.t[-1]:.9g} s); the grids join only one control period "
+                    f"({a.control_period:g} s) apart")
+        if len(parts) == 1:
+            return first
+
+        def cat(name: str) -> Array:
+            return np.concatenate([getattr(p, name) for p in parts])
+
+        return SampledMotion(t=cat("t"), q=cat("q"), qd=cat("qd"), qdd=cat("qdd"), tau=cat("tau"),
+                             tau_hold=cat("tau_hold"), control_period=first.control_period)
 
 
 def coast_after(swing: SampledMotion, *, window: float = COAST_WINDOW) -> SampledMotion:

@@ -1,8 +1,12 @@
 """The dynamics-shaping planner (paper section III): phases 1-3, braking, comparison trajectories.
 
-``plan_hit(arm, target, velocity)`` is the entry point (:mod:`~dynshape.planning.plan`); it returns
-a :class:`HittingPlan` (:mod:`~dynshape.planning.result`: the result, its checks and files) under
-:class:`PlannerSettings` (:mod:`~dynshape.planning.settings`). Each phase is its own module with one
+``plan_hit(arm, target, velocity)`` is the entry point (:mod:`~dynshape.planning.plan`); it checks
+what it is asked once (a :class:`HitRequest`, :mod:`~dynshape.planning.request`) and returns a
+:class:`HittingPlan` (:mod:`~dynshape.planning.result`: the result and its checks; its files and the
+arm it records: :mod:`~dynshape.planning.plan_file`) under :class:`PlannerSettings`
+(:mod:`~dynshape.planning.settings`). Two planners: ``'paper'`` (the paper's phases) and
+``'robust'`` (:mod:`~dynshape.planning.robust`, the swing of the highest predicted hit
+probability). Each phase is its own module with one
 small public function: :func:`hitting_configurations` (phase 1), :func:`reference_path`
 (phase 2), :func:`swing_trajectory` (phase 3), :func:`braking_motion`; :func:`comparison_plan`
 builds the ``fig3``, ``baseline`` and ``hit-config-only`` trajectories of DESIGN §4;
@@ -11,6 +15,7 @@ builds the ``fig3``, ``baseline`` and ``hit-config-only`` trajectories of DESIGN
 
 from dynshape.planning.braking import braking_motion
 from dynshape.planning.comparison import COMPARISONS, comparison_plan, fig3_trajectory
+from dynshape.planning.details import PlanDetails, RobustChoice
 from dynshape.planning.ik import (
     NumericalIK,
     Planar2RIK,
@@ -22,9 +27,11 @@ from dynshape.planning.ik import (
 from dynshape.planning.phase1 import HitFamily, Phase1Result, SearchHistory, hitting_configurations
 from dynshape.planning.phase2 import ReferencePath, reference_path
 from dynshape.planning.phase3 import SwingTrajectory, hitting_joint_velocity, swing_trajectory
-from dynshape.planning.plan import plan_from_trajectory, plan_hit
-from dynshape.planning.result import HittingPlan, PlanDetails
-from dynshape.planning.robust import RobustChoice, optimise_hit
+from dynshape.planning.plan import PLANNERS, plan_from_trajectory, plan_hit
+from dynshape.planning.plan_file import PlannedArm, load_plan_arm, plan_arm
+from dynshape.planning.request import HitRequest
+from dynshape.planning.result import HittingPlan
+from dynshape.planning.robust import optimise_hit
 from dynshape.planning.ros import RosJointTrajectory, joint_trajectory
 from dynshape.planning.settings import DEFAULT_SETTINGS, PlannerSettings
 from dynshape.planning.verify import Check, PlanCheck, verify_plan
@@ -32,14 +39,17 @@ from dynshape.planning.verify import Check, PlanCheck, verify_plan
 __all__ = [
     "COMPARISONS",
     "DEFAULT_SETTINGS",
+    "PLANNERS",
     "Check",
     "HitFamily",
+    "HitRequest",
     "HittingPlan",
     "NumericalIK",
     "Phase1Result",
     "PlanCheck",
     "PlanDetails",
     "Planar2RIK",
+    "PlannedArm",
     "PlannerSettings",
     "ReferencePath",
     "RobustChoice",
@@ -54,7 +64,9 @@ __all__ = [
     "hitting_configurations",
     "hitting_joint_velocity",
     "joint_trajectory",
+    "load_plan_arm",
     "optimise_hit",
+    "plan_arm",
     "plan_from_trajectory",
     "plan_hit",
     "project_to_target",

@@ -25,7 +25,7 @@ from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.paper import FIG3_DURATION, FIG3_Q0_DEG, FIG3_QF_DEG
 from dynshape.planning.ik import project_to_target
-from dynshape.planning.plan import plan_from_trajectory
+from dynshape.planning.plan import _plan_from_swing, _settings
 from dynshape.planning.result import HittingPlan
 from dynshape.planning.settings import PlannerSettings
 from dynshape.trajectory import QuinticTrajectory
@@ -101,6 +101,10 @@ def comparison_plan(
     """
     if name not in COMPARISONS:
         raise InvalidInputError(f"unknown comparison '{name}'; choose one of {', '.join(COMPARISONS)}")
+    if not isinstance(shaped, HittingPlan) or tuple(shaped.joint_names) != arm.joint_names:
+        raise InvalidInputError("`shaped` must be a HittingPlan for the arm's joints "
+                                f"({', '.join(arm.joint_names)})")
+    settings = _settings(arm, settings)
     dt = shaped.control_period
     qf = np.deg2rad(FIG3_QF_DEG) if q_final is None else arm.check_q(q_final, "q_final")
     if qf.size != arm.n and name != "hit-config-only":
@@ -108,9 +112,7 @@ def comparison_plan(
                                 "(e.g. baseline_configuration(arm, target))")
     if name == "fig3":
         traj = fig3_trajectory(qf=qf)
-        return plan_from_trajectory(arm, traj, name=name, target=arm.position(qf),
-                                    hit_velocity=np.zeros(arm.m), control_period=dt,
-                                    settings=settings)
+        return _plan_from_swing(arm, traj, name, arm.position(qf), np.zeros(arm.m), dt, settings)
     start, duration = shaped.q[0], shaped.swing_duration
     if name == "baseline":
         end = project_to_target(arm, qf, shaped.target)
@@ -118,6 +120,5 @@ def comparison_plan(
     else:
         end, qd_end = shaped.q[shaped.hit_index], shaped.qd[shaped.hit_index]
     traj = QuinticTrajectory.from_boundary(start, end, duration, qdf=qd_end)
-    return plan_from_trajectory(arm, traj, name=name, target=shaped.target,
-                                hit_velocity=shaped.hit_velocity, control_period=dt,
-                                settings=settings)
+    # the shaped plan's target and velocity were checked when it was planned (or read)
+    return _plan_from_swing(arm, traj, name, shaped.target, shaped.hit_velocity, dt, settings)

@@ -222,13 +222,26 @@ def hitting_configurations(
         No redundancy (n == m); no configuration within ``eps`` (within the iteration cap for the
         random search); no configuration on the target within the joint limits (manifold).
     """
-    if method not in METHODS:
-        raise InvalidInputError(f"unknown phase-1 method '{method}'; choose one of {', '.join(METHODS)}")
     p_h = as_vector("target", target, arm.m)
     d = as_vector("direction", direction, arm.m)
     if np.linalg.norm(d) == 0:
         raise InvalidInputError("`direction` must be non-zero")
-    u_t = d / np.linalg.norm(d)
+    return _hitting_configurations(
+        arm, p_h, d / np.linalg.norm(d), method=method, ik=ik, eps=eps, step_ratio=step_ratio,
+        max_iterations=max_iterations, runs=runs, grid_step=grid_step, seed=seed, samples=samples,
+        starts=starts, family_radius=family_radius)
+
+
+def _hitting_configurations(
+    arm: Arm, p_h: Array, u_t: Array, *, method: str = "auto", ik: TargetIK | None = None,
+    eps: float = DEFAULT_EPS, step_ratio: float = 1.0 / 25.0, max_iterations: int = 20_000, runs: int = 8,
+    grid_step: float = np.deg2rad(0.5), seed: int | np.random.Generator = 0, samples: int = 128,
+    starts: int = 8, family_radius: float = 0.5,
+) -> Phase1Result:
+    """:func:`hitting_configurations` for a target ``p_h`` (m,) [m] and a unit direction ``u_t``
+    (m,) already checked (a :class:`~dynshape.planning.request.HitRequest`'s)."""
+    if method not in METHODS:
+        raise InvalidInputError(f"unknown phase-1 method '{method}'; choose one of {', '.join(METHODS)}")
     eps = as_positive("eps", eps)
     if arm.n == arm.m:
         axes = "".join("xyz"[a] for a in arm.task_axes)

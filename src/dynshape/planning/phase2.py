@@ -157,12 +157,23 @@ def reference_path(
     InvalidInputError
         Bad shapes or values; ``damping`` not one value per joint names the setting to change.
     """
-    dyn = Dynamics(arm)
     q0 = arm.check_q(q_hit, "q_hit")
     d = as_vector("direction", direction, arm.m)
     if np.linalg.norm(d) == 0:
         raise InvalidInputError("`direction` must be non-zero")
-    u_t = d / np.linalg.norm(d)
+    return _reference_path(arm, q0, d / np.linalg.norm(d), gain=gain, damping=damping,
+                           max_distance=max_distance, max_time=max_time, min_speed=min_speed,
+                           samples=samples, rtol=rtol, step=step)
+
+
+def _reference_path(
+    arm: Arm, q0: Array, u_t: Array, *, gain: float = 0.2, damping: ArrayLike = (0.0, 0.0, 0.2),
+    max_distance: float = 0.42, max_time: float = 60.0, min_speed: float = 1e-4, samples: int = 400,
+    rtol: float | None = None, step: float = 2e-3,
+) -> ReferencePath:
+    """:func:`reference_path` from ``q0`` (n,) [rad] along the unit direction ``u_t`` (m,), both
+    already checked (``u_t`` a :class:`~dynshape.planning.request.HitRequest`'s direction)."""
+    dyn = Dynamics(arm)
     k_s = as_positive("gain", gain)
     c_p = np.asarray(damping, dtype=float)
     if c_p.ndim != 1 or c_p.size != arm.n:

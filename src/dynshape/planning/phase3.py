@@ -76,7 +76,12 @@ def hitting_joint_velocity(
 ) -> tuple[Array, Array]:
     """Eq. (6): ``(qd_h (n,) [rad/s], k (n,))`` at ``q_hit`` (n,) for ``hit_velocity`` (m,) [m/s]."""
     q = arm.check_q(q_hit, "q_hit")
-    v = as_vector("hit_velocity", hit_velocity, arm.m)
+    return _hitting_joint_velocity(arm, q, as_vector("hit_velocity", hit_velocity, arm.m), k=k)
+
+
+def _hitting_joint_velocity(arm: Arm, q: Array, v: Array, *,
+                            k: str | float | ArrayLike) -> tuple[Array, Array]:
+    """:func:`hitting_joint_velocity` for ``q`` (n,) and ``v`` (m,) already checked."""
     dyn = Dynamics(arm)
     jac = dyn.jacobian(q)
     pinv = np.linalg.pinv(jac)
@@ -138,9 +143,19 @@ def swing_trajectory(
         gives the smallest excess found and a hitting speed that would roughly fit.
     """
     v = as_vector("hit_velocity", hit_velocity, arm.m)
-    speed = float(np.linalg.norm(v))
-    if speed == 0:
+    if float(np.linalg.norm(v)) == 0:
         raise InvalidInputError("`hit_velocity` must be non-zero")
+    return _swing_trajectory(arm, path, v, k=k, n_via=n_via, control_period=control_period,
+                             max_duration_factor=max_duration_factor)
+
+
+def _swing_trajectory(
+    arm: Arm, path: ReferencePath, v: Array, *, k: str | float | ArrayLike = "auto", n_via: int = 9,
+    control_period: float = DEFAULT_CONTROL_PERIOD, max_duration_factor: float = 4.0,
+) -> SwingTrajectory:
+    """:func:`swing_trajectory` for a non-zero hitting velocity ``v`` (m,) [m/s] already checked (a
+    :class:`~dynshape.planning.request.HitRequest`'s)."""
+    speed = float(np.linalg.norm(v))
     dt = as_positive("control_period", control_period)
     count = as_count("n_via", n_via, minimum=2)
     dyn = Dynamics(arm)
@@ -149,7 +164,7 @@ def swing_trajectory(
     via = path.configuration_at(big_l - dist)
     via[-1] = path.q[0]
     shape = np.sqrt(dist / big_l)
-    qd_hit, kv = hitting_joint_velocity(arm, path.q[0], v, k=k)
+    qd_hit, kv = _hitting_joint_velocity(arm, path.q[0], v, k=k)
     zero = np.zeros(arm.n)
     ratios: dict[int, Array] = {}
     swings: dict[int, CubicSplineTrajectory] = {}  # the ones tried, the chosen one is returned

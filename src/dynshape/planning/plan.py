@@ -17,31 +17,36 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dynshape.analysis import BatBall, axis_angle
+from dynshape.analysis.bat import BatSize
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, sample_motion
+from dynshape.noise import NoiseModel
 from dynshape.planning.braking import braking_motion
+from dynshape.planning.details import PlanDetails
 from dynshape.planning.ik import TargetIK, limit_violations
-from dynshape.planning.phase1 import hitting_configurations
-from dynshape.planning.phase2 import reference_path
-from dynshape.planning.phase3 import swing_trajectory
-from dynshape.planning.result import HittingPlan, PlanDetails
-from dynshape.planning.robust import optimise_hit
+from dynshape.planning.phase1 import _hitting_configurations
+from dynshape.planning.phase2 import _reference_path
+from dynshape.planning.phase3 import _swing_trajectory
+from dynshape.planning.plan_file import PlannedArm
+from dynshape.planning.request import MIN_HIT_SPEED, HitRequest
+from dynshape.planning.result import HittingPlan
+from dynshape.planning.robust import MIN_BUDGET, _optimise_hit, robust_noise
 from dynshape.planning.settings import MOVING_SPEED, PlannerSettings
 from dynshape.trajectory import JointTrajectory
 from dynshape.validation import as_count, as_vector
 
-__all__ = ["MIN_HIT_SPEED", "OBJECTIVES", "plan_from_trajectory", "plan_hit"]
+__all__ = ["MIN_HIT_SPEED", "OBJECTIVES", "PLANNERS", "plan_from_trajectory", "plan_hit"]
 
 Array = NDArray[np.float64]
-#: What :func:`plan_hit` can optimise.
-OBJECTIVES = ("paper", "hit-probability")
-
-
-#: Slowest hitting speed [m/s] :func:`plan_hit` accepts: the swing's duration grows as 1/speed and
-#: the alignment check is undefined where the task speed is below 0.05 m/s.
-MIN_HIT_SPEED = 0.1
+#: The planners :func:`plan_hit` runs (its ``objective``): the paper's, and the robust one that
+#: maximises the predicted hit probability.
+PLANNERS = ("paper", "robust")
+#: What :func:`plan_hit` accepts as ``objective``: :data:`PLANNERS` and ``'hit-probability'``, an
+#: older name of ``'robust'``.
+OBJECTIVES = (*PLANNERS, "hit-probability")
+_ALIASES = {"hit-probability": "robust"}
 
 
 def plan_hit(
@@ -56,7 +61,8 @@ def plan_hit(
     settings: PlannerSettings | None = None,
     ik: TargetIK | None = None,
     objective: str = "paper",
-    noise: object | None = None,
+    noise: NoiseModel | None = None,
+    bat: BatSize | None = None,
     geometry: BatBall | None = None,
     budget: int = 60,
 ) -> HittingPlan:
@@ -69,37 +75,53 @@ def plan_hit(
     ``settings`` default :meth:`PlannerSettings.for_arm(arm) <PlannerSettings.for_arm>` (the
     paper's values on the reference arm).
 
-    ``objective`` is ``'paper'`` (default: the paper's three phases, u_max along the path; the plan
-    is named ``'shaped'``) or ``'hit-probability'``: the swing that maximises the predicted hit
-    probability under ``noise`` (a :class:`~dynshape.noise.GaussianWhiteNoise`, required) at a bat
-    and ball of ``geometry``'s sizes (default the paper's), within ``budget`` predictions
-    (:func:`~dynshape.planning.robust.optimise_hit`; named ``'robust'``, its choice in ``robust``).
+    ``objective`` is the planner: ``'paper'`` (default: the paper's three phases, u_max along the
+    path; the plan is named ``'shaped'``) or ``'robust'`` (``'hit-probability'`` is accepted for
+    it): the swing that maximises the predicted hit probability under ``noise`` (a
+    :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints, required) at a bat and ball
+    of ``bat``'s sizes (a :class:`~dynshape.analysis.bat.BatSize`, default the paper's; an older
+    ``geometry``, a :class:`~dynshape.analysis.BatBall`, gives its sizes), within ``budget``
+    predictions (:func:`~dynshape.planning.robust.optimise_hit`; named ``'robust'``, its choice in
+    ``robust``).
+
+    Everything asked is checked here, once (a :class:`~dynshape.planning.request.HitRequest`),
+    before any phase runs.
 
     Raises
     ------
     InvalidInputError
-        Bad shapes, NaN, a zero velocity, an unknown method, settings sized for another arm.
+        Bad shapes, NaN, a zero velocity, an unknown method or objective, settings sized for
+        another arm, a noise that is not Gaussian white noise for the arm's joints.
     InfeasibleError
         A target out of reach, no hitting configuration, or a speed beyond the torque limits.
     """
-    if objective not in OBJECTIVES:
-        raise InvalidInputError(f"unknown objective '{objective}'; choose one of {', '.join(OBJECTIVES)}")
-    if objective == "hit-probability" and noise is None:
-        raise InvalidInputError("the 'hit-probability' objective needs `noise` (e.g. GaussianWhiteNoise)")
-    if objective == "paper" and (noise is not None or geometry is not None):
-        raise InvalidInputError("`noise` and `geometry` apply to objective='hit-probability' only")
+    planner = _planner(objective)
+    if geometry is not None:
+        if bat is not None:
+            raise InvalidInputError("give the bat's and ball's sizes once: `bat` (a BatSize), not also "
+                                    "`geometry`")
+        if not isinstance(geometry, BatBall):
+            raise InvalidInputError(f"`geometry` must be a BatBall, got {type(geometry).__name__}")
+        bat = BatSize(bat_width=geometry.bat_width, ball_diameter=2 * geometry.ball_radius,
+                      bat_thickness=geometry.bat_thickness)
+    if planner == "paper" and (noise is not None or bat is not None):
+        raise InvalidInputError("`noise` and `bat` (or `geometry`) apply to objective='robust' only")
     clock = time.perf_counter()
     settings = _settings(arm, settings)
-    p_h, v = _check_request(arm, target, velocity)
+    request = HitRequest.for_arm(arm, target, velocity, noise=noise, bat=bat)
+    model = robust_noise(request.noise, arm, control_period) if planner == "robust" else None
+    if model is not None:
+        budget = as_count("budget", budget, minimum=MIN_BUDGET)
     if not isinstance(seed, np.random.Generator):
         seed = as_count("seed", seed, minimum=0)
-    phase1 = hitting_configurations(
-        arm, p_h, v, method=method, ik=ik, eps=settings.eps, step_ratio=settings.step_ratio,
+    p_h, v, u_t = request.target, request.velocity, request.direction
+    phase1 = _hitting_configurations(
+        arm, p_h, u_t, method=method, ik=ik, eps=settings.eps, step_ratio=settings.step_ratio,
         max_iterations=settings.max_iterations, runs=settings.runs, seed=seed,
     )
     t1 = time.perf_counter()
-    paths = {i: reference_path(arm, f.q, v, gain=settings.gain, damping=settings.path_damping,
-                               max_distance=settings.max_distance)
+    paths = {i: _reference_path(arm, f.q, u_t, gain=settings.gain, damping=settings.path_damping,
+                                max_distance=settings.max_distance)
              for i, f in enumerate(phase1.families) if f.within_limits}
     if not paths:
         where = "; ".join(f"family {i + 1}: {', '.join(limit_violations(arm, f.q))}"
@@ -110,23 +132,29 @@ def plan_hit(
                       for i in range(len(phase1.families))])
     chosen = int(np.nanargmin(align))
     t2 = time.perf_counter()
-    swing = swing_trajectory(arm, paths[chosen], v, k=k, n_via=settings.n_via,
-                             control_period=control_period)
+    swing = _swing_trajectory(arm, paths[chosen], v, k=k, n_via=settings.n_via,
+                              control_period=control_period)
     t3 = time.perf_counter()
-    plan = plan_from_trajectory(arm, swing.trajectory, name="shaped", target=p_h, hit_velocity=v,
-                                control_period=control_period, settings=settings)
+    plan = _plan_from_swing(arm, swing.trajectory, "shaped", p_h, v, control_period, settings)
     t4 = time.perf_counter()
     seconds = {"phase1": t1 - clock, "phase2": t2 - t1, "phase3": t3 - t2, "braking": t4 - t3,
                "total": t4 - clock}
     details = PlanDetails(phase1=phase1, family_alignment=align, chosen=chosen,
                           reference=paths[chosen], swing=swing, seconds=seconds)
-    paper = _with_details(plan, details)
-    if objective == "paper":
+    paper = replace(plan, details=details)
+    if model is None:
         return paper
-    best, choice = optimise_hit(arm, paper, noise, geometry=geometry, budget=budget)
-    robust = plan_from_trajectory(arm, best, name="robust", target=p_h, hit_velocity=v,
-                                  control_period=control_period, settings=settings)
+    best, choice = _optimise_hit(arm, paper, model, request.bat, budget)
+    robust = _plan_from_swing(arm, best, "robust", p_h, v, control_period, settings)
     return replace(robust, robust=choice)
+
+
+def _planner(objective: str) -> str:
+    """The planner ``objective`` names (:data:`PLANNERS`; ``'hit-probability'`` is ``'robust'``)."""
+    if not isinstance(objective, str) or objective not in OBJECTIVES:
+        raise InvalidInputError(f"unknown objective {objective!r}; choose one of {', '.join(PLANNERS)} "
+                                "('hit-probability' is another name of 'robust')")
+    return _ALIASES.get(objective, objective)
 
 
 def _settings(arm: Arm, settings: PlannerSettings | None) -> PlannerSettings:
@@ -136,31 +164,6 @@ def _settings(arm: Arm, settings: PlannerSettings | None) -> PlannerSettings:
     if not isinstance(settings, PlannerSettings):
         raise InvalidInputError(f"`settings` must be a PlannerSettings, got {type(settings).__name__}")
     return settings.check(arm)
-
-
-def _check_request(arm: Arm, target: ArrayLike, velocity: ArrayLike) -> tuple[Array, Array]:
-    p_h = as_vector("target", target, arm.m)
-    v = as_vector("velocity", velocity, arm.m)
-    if not np.linalg.norm(v) > 0:
-        raise InvalidInputError("`velocity` must be non-zero: it sets the hitting direction")
-    speed = float(np.linalg.norm(v))
-    if speed < MIN_HIT_SPEED:
-        raise InvalidInputError(
-            f"`velocity` has speed {speed:.3g} m/s; the planner needs at least {MIN_HIT_SPEED:g} m/s "
-            "(slower swings take ever longer and their path alignment is undefined below 0.05 m/s)"
-        )
-    base, radius = arm.reach()
-    dist = float(np.linalg.norm(p_h - base))
-    if dist > radius:
-        raise InfeasibleError(
-            f"target {np.round(p_h, 4).tolist()} m is outside the workspace: it is {dist:.3f} m "
-            f"from the arm's base, and the arm reaches at most {radius:.3f} m"
-        )
-    return p_h, v
-
-
-def _with_details(plan: HittingPlan, details: PlanDetails) -> HittingPlan:
-    return replace(plan, details=details)
 
 
 def plan_from_trajectory(
@@ -178,11 +181,17 @@ def plan_from_trajectory(
     The swing's duration must be a whole number of control periods. ``target`` (m,) [m] and
     ``hit_velocity`` (m,) [m/s] are what the swing was asked to do (recorded, not enforced).
     The braking takes ``settings`` (default :meth:`PlannerSettings.for_arm(arm)
-    <PlannerSettings.for_arm>`) and compensates gravity (:func:`braking_motion`).
+    <PlannerSettings.for_arm>`) and compensates gravity (:func:`braking_motion`). The plan records
+    ``arm`` (:attr:`HittingPlan.arm`).
     """
-    settings = _settings(arm, settings)
     p_h = as_vector("target", target, arm.m)
     v = as_vector("hit_velocity", hit_velocity, arm.m)
+    return _plan_from_swing(arm, swing, name, p_h, v, control_period, _settings(arm, settings))
+
+
+def _plan_from_swing(arm: Arm, swing: JointTrajectory, name: str, p_h: Array, v: Array,
+                     control_period: float, settings: PlannerSettings) -> HittingPlan:
+    """:func:`plan_from_trajectory` for ``p_h`` (m,), ``v`` (m,) and ``settings`` already checked."""
     steps = swing.duration / control_period
     if abs(steps - round(steps)) > 1e-6:
         raise InvalidInputError(
@@ -193,14 +202,13 @@ def plan_from_trajectory(
     stop = braking_motion(arm, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]),
                           damping=settings.brake_damping, speed_tol=settings.stop_speed,
                           control_period=control_period)
-    q = np.vstack([nt.q[:-1], stop.q])
-    qd = np.vstack([nt.qd[:-1], stop.qd])
-    qdd = np.vstack([nt.qdd[:-1], stop.qdd])
+    # the swing up to the hit (its last sample is braking's first), then braking; tau is inverse
+    # dynamics throughout (braking's own is the damper torque)
+    joined = SampledMotion.concatenate(nt.window(0, -1), stop)
     dyn = Dynamics(arm)
-    nominal = SampledMotion(
-        t=np.concatenate([nt.t[:-1], stop.t]), q=q, qd=qd, qdd=qdd, tau=dyn.inverse_dynamics(q, qd, qdd),
-        tau_hold=np.vstack([nt.tau_hold[:-1], stop.tau_hold]), control_period=float(control_period),
-    )
+    q, qd = joined.q, joined.qd
+    nominal = replace(joined, tau=dyn.inverse_dynamics(q, qd, joined.qdd),
+                      control_period=float(control_period))
     hit = nt.t.size - 1
     swing_peak = np.maximum(np.abs(nt.tau).max(axis=0), np.abs(nt.tau_hold[:-1]).max(axis=0))
     vel = dyn.task_velocity(q, qd)
@@ -209,5 +217,5 @@ def plan_from_trajectory(
     return HittingPlan(
         name=name, joint_names=arm.joint_names, target=p_h, hit_velocity=v, t_hit=float(nominal.t[hit]),
         nominal=nominal, p=dyn.position(q), u_max=u, alignment=np.where(moving, axis_angle(u, vel), np.nan),
-        peak_torque_ratio=swing_peak / arm.torque_limits, achieved_velocity=vel[hit],
+        peak_torque_ratio=swing_peak / arm.torque_limits, achieved_velocity=vel[hit], arm=PlannedArm.of(arm),
     )

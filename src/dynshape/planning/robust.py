@@ -1,4 +1,4 @@
-"""Planning for the hit itself: the swing that maximises the predicted hit probability (DESIGN §7).
+"""The robust planner: the swing that maximises the predicted hit probability (DESIGN §7).
 
 The paper's planner tunes u_max's alignment, a proxy; this one optimises what decides a hit, the
 predicted P_hit of :func:`~dynshape.analysis.hit_prediction.predict_hit_from_nominal` under the
@@ -25,28 +25,25 @@ in the history. Ties (P_hit saturates near 1) are broken by the smaller lateral 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize
 
-from dynshape.analysis.hit_prediction import HitPrediction, predict_hit_from_nominal
-from dynshape.analysis.hitting import BatBall, bat_and_ball
+from dynshape.analysis import BatBall, HitPrediction, bat_and_ball, predict_hit_from_nominal
+from dynshape.analysis.bat import BatSize
 from dynshape.dynamics import Dynamics, canonical_sign
-from dynshape.errors import DynshapeError, InfeasibleError, InvalidInputError
+from dynshape.errors import InfeasibleError, InvalidInputError, SimulationError
 from dynshape.model import Arm
 from dynshape.motion import SampledMotion, coast_after, sample_motion
+from dynshape.noise import GaussianWhiteNoise, NoiseModel, as_noise
+from dynshape.planning.details import RobustChoice
 from dynshape.planning.ik import TargetIK, default_ik
 from dynshape.planning.phase1 import HitFamily
+from dynshape.planning.result import HittingPlan
 from dynshape.trajectory import QuinticTrajectory
 from dynshape.validation import as_count
 
-if TYPE_CHECKING:
-    from dynshape.planning.result import HittingPlan
-
-__all__ = ["VARIABLES", "RobustChoice", "optimise_hit"]
+__all__ = ["MIN_BUDGET", "VARIABLES", "RobustChoice", "optimise_hit", "robust_noise"]
 
 Array = NDArray[np.float64]
 #: Swing durations [s] of the global stage (the paper's own is added), and the path scales tried
@@ -62,52 +59,14 @@ _ALPHA = 4.0  # bound of |alpha| [rad/s]
 _STEPS = np.array([0.15, -0.25, -0.03, 0.8])  # first polish steps: r [rad], lam, T [s], alpha [rad/s]
 
 
-@dataclass(frozen=True)
-class RobustChoice:
-    """What the hit-probability planner chose, and how it got there.
-
-    Attributes
-    ----------
-    parameter, branch
-        The hitting configuration's redundancy parameter r [rad] and IK branch (for phase 1's
-        manifold search: joint 0's angle [rad] and the phase-1 family; see the module docs).
-    path_scale
-        lam: the start is ``q_h + lam (q_0 - q_h)`` with q_0 the paper plan's start.
-    duration
-        Swing duration T [s].
-    null_speed
-        alpha [rad/s], the null-space part of the hitting joint velocity.
-    q_start, q_hit, qd_hit
-        The swing's boundary: start (at rest), hitting configuration and joint velocity (n,) each.
-    predicted_hit_probability
-        The objective at the choice.
-    prediction_valid
-        The prediction's verdict there.
-    history
-        Every evaluation (E, 7): r, branch, lam, T, alpha, P_hit (-1 infeasible), lateral std [m].
-    """
-
-    parameter: float
-    branch: int
-    path_scale: float
-    duration: float
-    null_speed: float
-    q_start: Array
-    q_hit: Array
-    qd_hit: Array
-    predicted_hit_probability: float
-    prediction_valid: bool
-    history: Array
-
-
 class _Problem:
     """Builds and scores candidate swings; remembers every evaluation."""
 
-    def __init__(self, arm: Arm, target: Array, velocity: Array, noise: object, template: BatBall | None,
-                 q_start: Array, control_period: float, ik: TargetIK, near: dict[int, Array],
-                 manifold: bool = False) -> None:
+    def __init__(self, arm: Arm, target: Array, velocity: Array, noise: GaussianWhiteNoise,
+                 bat: BatSize | None, q_start: Array, control_period: float, ik: TargetIK,
+                 near: dict[int, Array], manifold: bool = False) -> None:
         self.arm, self.target, self.velocity, self.noise = arm, target, velocity, noise
-        self.template, self.q_start, self.dt, self.ik, self.near = template, q_start, control_period, ik, near
+        self.bat, self.q_start, self.dt, self.ik, self.near = bat, q_start, control_period, ik, near
         self.manifold = manifold
         self.dyn = Dynamics(arm)
         self.history: list[list[float]] = []
@@ -158,10 +117,10 @@ class _Problem:
             self.history.append([r, branch, lam, T, alpha, -1.0, np.nan])
             return -over
         geo = self._geometry(q_h)
-        try:
+        try:  # the inputs were checked at the door: what fails here is this candidate's
             pred = predict_hit_from_nominal(self.arm, coast_after(nominal), nominal.t.size - 1, geo,
                                             self.noise)
-        except DynshapeError:
+        except (InfeasibleError, SimulationError):
             self.history.append([r, branch, lam, T, alpha, -1.0, np.nan])
             return -1.0
         spread = float(np.hypot(pred.lateral_offset_std, pred.lateral_offset_mean))
@@ -173,18 +132,48 @@ class _Problem:
         return value
 
     def _geometry(self, q_h: Array) -> BatBall:
-        t = self.template
-        if t is None:
+        b = self.bat
+        if b is None:
             return bat_and_ball(self.arm, q_h, self.velocity, target=self.target)
-        return bat_and_ball(self.arm, q_h, self.velocity, target=self.target, ball_diameter=2 * t.ball_radius,
-                            bat_width=t.bat_width, bat_thickness=t.bat_thickness)
+        return bat_and_ball(self.arm, q_h, self.velocity, target=self.target, ball_diameter=b.ball_diameter,
+                            bat_width=b.bat_width, bat_thickness=b.bat_thickness)
+
+
+def robust_noise(noise: object, arm: Arm, control_period: float) -> GaussianWhiteNoise:
+    """``noise`` checked for the robust planner on ``arm``: a
+    :class:`~dynshape.noise.GaussianWhiteNoise` (the linear prediction's) for ``arm.n`` joints,
+    not zero on every joint, whose sample period, where longer than ``control_period`` [s], is a
+    whole number of control periods.
+
+    Raises
+    ------
+    InvalidInputError
+        Naming ``noise``, what is wrong and what is allowed.
+    """
+    if noise is None:
+        raise InvalidInputError("the robust planner (objective='robust') needs `noise`, a "
+                                f"GaussianWhiteNoise for the arm's {arm.n} joints")
+    model = as_noise(noise, arm.n)  # type: ignore[arg-type]
+    if not isinstance(model, GaussianWhiteNoise):
+        raise InvalidInputError(f"`noise` must be a GaussianWhiteNoise for the robust planner (its "
+                                f"prediction is linear in Gaussian white noise), got {type(model).__name__}")
+    if not np.any(model.variance > 0):
+        raise InvalidInputError("`noise` has zero variance on every joint: every swing then hits or "
+                                "misses for sure, so there is nothing to optimise; give a variance > 0 "
+                                "N^2 m^2 on some joint, or plan with objective='paper'")
+    ratio = model.period / control_period
+    if ratio > 1.0 + 1e-9 and abs(ratio - round(ratio)) > 1e-9 * ratio:
+        raise InvalidInputError(f"`noise` has sample period {model.period:g} s; longer than the control "
+                                f"period ({control_period:g} s) it must be a whole number of them")
+    return model
 
 
 def optimise_hit(
     arm: Arm,
     paper: HittingPlan,
-    noise: object,
+    noise: NoiseModel,
     *,
+    bat: BatSize | None = None,
     geometry: BatBall | None = None,
     budget: int = 60,
     free: tuple[str, ...] = VARIABLES,
@@ -199,10 +188,13 @@ def optimise_hit(
         The paper's plan for the same target and velocity: its phase-1 families seed the search
         and its start is the path's reference.
     noise
-        A :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints.
+        A :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints (:func:`robust_noise`).
+    bat
+        The bat's and ball's sizes (:class:`~dynshape.analysis.bat.BatSize`; the bat is mounted for
+        every candidate so that it faces the hitting direction at the candidate's own hitting
+        configuration); default the paper's.
     geometry
-        Bat and ball sizes (its mounting is rebuilt for every candidate so that the bat faces the
-        hitting direction at the candidate's own hitting configuration); default the paper's.
+        Older form of ``bat``: a :class:`~dynshape.analysis.BatBall` whose sizes are taken.
     budget
         Predictions the search may spend (the global stage takes 7 x 3 on the paper's family and
         7 on each other one; the rest polishes).
@@ -213,13 +205,35 @@ def optimise_hit(
 
     Raises
     ------
+    InvalidInputError
+        A ``noise`` that is not Gaussian white noise for ``arm.n`` joints (:func:`robust_noise`), a
+        ``paper`` that is no shaped plan for ``arm``, a bad ``budget`` or ``free``.
     InfeasibleError
         If no candidate respects the limits.
     """
-    details = paper.details
-    if details is None:
+    if not isinstance(paper, HittingPlan) or paper.details is None:
         raise InvalidInputError("`paper` must be a shaped plan from plan_hit (it seeds the search)")
+    if tuple(paper.joint_names) != arm.joint_names:
+        raise InvalidInputError(f"`paper` is a plan for joints {list(paper.joint_names)}, the arm has "
+                                f"{list(arm.joint_names)}")
+    model = robust_noise(noise, arm, paper.control_period)
+    if geometry is not None:
+        if bat is not None:
+            raise InvalidInputError("give the bat's and ball's sizes once: `bat`, not also `geometry`")
+        bat = BatSize(bat_width=geometry.bat_width, ball_diameter=2 * geometry.ball_radius,
+                      bat_thickness=geometry.bat_thickness)
+    if bat is not None and not isinstance(bat, BatSize):
+        raise InvalidInputError(f"`bat` must be a BatSize or None, got {type(bat).__name__}")
     count = as_count("budget", budget, minimum=MIN_BUDGET)
+    return _optimise_hit(arm, paper, model, bat, count, free)
+
+
+def _optimise_hit(arm: Arm, paper: HittingPlan, noise: GaussianWhiteNoise, bat: BatSize | None, count: int,
+                  free: tuple[str, ...] = VARIABLES) -> tuple[QuinticTrajectory, RobustChoice]:
+    """:func:`optimise_hit` for inputs already checked (``noise`` by :func:`robust_noise`, ``count``
+    the budget)."""
+    details = paper.details
+    assert details is not None
     unknown = sorted(set(free) - set(VARIABLES))
     if unknown or not free:
         raise InvalidInputError(f"`free` must name some of {', '.join(VARIABLES)}, got {list(free)}")
@@ -234,7 +248,7 @@ def optimise_hit(
 
     if manifold:
         near[chosen.branch] = chosen.q
-    prob = _Problem(arm, paper.target, paper.hit_velocity, noise, geometry, paper.q[0].copy(),
+    prob = _Problem(arm, paper.target, paper.hit_velocity, noise, bat, paper.q[0].copy(),
                     paper.control_period, ik, near, manifold)
     scales = PATH_SCALES if "path" in free else (1.0,)
     seeds = [(parameter(chosen), chosen.branch, scales)]

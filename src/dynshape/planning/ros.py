@@ -25,18 +25,16 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any
+from typing import IO, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dynshape.errors import InvalidInputError
 from dynshape.fileio import atomic_write
+from dynshape.motion import SampledMotion
 
-if TYPE_CHECKING:
-    from dynshape.planning.result import HittingPlan
-
-__all__ = ["POINT_ARRAYS", "RosJointTrajectory", "joint_trajectory"]
+__all__ = ["POINT_ARRAYS", "NamedMotion", "RosJointTrajectory", "joint_trajectory"]
 
 Array = NDArray[np.float64]
 #: The float64[] fields of a ``JointTrajectoryPoint``, in the message's order.
@@ -180,17 +178,29 @@ class RosJointTrajectory:
         return cls.from_message(message, source=f"'{src}'")
 
 
-def joint_trajectory(plan: HittingPlan) -> RosJointTrajectory:
+class NamedMotion(Protocol):
+    """What :func:`joint_trajectory` reads of a plan (a
+    :class:`~dynshape.planning.result.HittingPlan` is one): its joint names and sampled motion."""
+
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
+
+    @property
+    def nominal(self) -> SampledMotion: ...
+
+
+def joint_trajectory(plan: NamedMotion) -> RosJointTrajectory:
     """The plan as a ``JointTrajectory``: one point per control period, ``effort`` = ``tau_hold``.
 
     ``time_from_start`` is ``t - t[0]`` rounded to whole nanoseconds.
     """
-    time_ns = np.rint((plan.t - plan.t[0]) * _NS).astype(np.int64)
+    m = plan.nominal
+    time_ns = np.rint((m.t - m.t[0]) * _NS).astype(np.int64)
     return RosJointTrajectory(joint_names=tuple(plan.joint_names), time_ns=time_ns,
-                              positions=np.array(plan.q, dtype=np.float64),
-                              velocities=np.array(plan.qd, dtype=np.float64),
-                              accelerations=np.array(plan.qdd, dtype=np.float64),
-                              effort=np.array(plan.tau_hold, dtype=np.float64))
+                              positions=np.array(m.q, dtype=np.float64),
+                              velocities=np.array(m.qd, dtype=np.float64),
+                              accelerations=np.array(m.qdd, dtype=np.float64),
+                              effort=np.array(m.tau_hold, dtype=np.float64))
 
 
 # -- field checks ------------------------------------------------------------------------------------

@@ -1,25 +1,24 @@
-"""Checks that a :class:`~dynshape.planning.plan.HittingPlan` recomputes from its own samples.
+"""Checks that a :class:`~dynshape.planning.result.HittingPlan` recomputes from its own samples.
 
 Every check is recomputed with the public :class:`~dynshape.model.Arm` and
 :mod:`dynshape.analysis` (not :class:`dynshape.dynamics.Dynamics`), so it is an independent look at the
-stored arrays.
+stored arrays. A failed check says what it measured and what is allowed
+(:meth:`PlanCheck.failures`: ``"alignment_mean 5.4° > 5° allowed"``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from dynshape.analysis import axis_angle, singular_directions, singular_directions_along
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 
-if TYPE_CHECKING:
-    from dynshape.planning.plan import HittingPlan
-
-__all__ = ["DEFAULT_TOLERANCES", "Check", "PlanCheck", "verify_plan"]
+__all__ = ["DEFAULT_TOLERANCES", "Check", "CheckablePlan", "PlanCheck", "verify_plan"]
 
 #: Default limits of :func:`verify_plan` (SI units, angles in [rad]).
 DEFAULT_TOLERANCES = {
@@ -47,6 +46,22 @@ class Check:
         mark = "ok  " if self.passed else "FAIL"
         return f"{mark} {self.name:<20} {self.value:.4g} {self.unit} (limit {self.limit:.4g})"
 
+    @property
+    def verdict(self) -> str:
+        """The check in one phrase with its value, limit and unit, e.g. ``"alignment_mean 5.4° >
+        5° allowed"`` (``<=`` where it passed)."""
+        sign = "<=" if self.passed else ">"
+        return f"{self.name} {self._quantity(self.value)} {sign} {self._quantity(self.limit)} allowed"
+
+    def _quantity(self, x: float) -> str:
+        if self.unit == "deg":
+            return f"{x:.3g}°"
+        if self.unit == "(rel)":
+            return f"{x:.3g} (relative)"
+        if self.unit == "x limit":
+            return f"{x:.4g} x the torque limit"
+        return f"{x:.3g} {self.unit}"
+
 
 @dataclass(frozen=True)
 class PlanCheck:
@@ -63,6 +78,11 @@ class PlanCheck:
         """Names of the checks that failed."""
         return tuple(c.name for c in self.checks if not c.passed)
 
+    def failures(self) -> list[str]:
+        """Each failed check with its value, its limit and the unit (:attr:`Check.verdict`), e.g.
+        ``["alignment_mean 5.4° > 5° allowed"]``; empty when every check passed."""
+        return [c.verdict for c in self.checks if not c.passed]
+
     def __getitem__(self, name: str) -> Check:
         for c in self.checks:
             if c.name == name:
@@ -73,7 +93,34 @@ class PlanCheck:
         return "\n".join(str(c) for c in self.checks)
 
 
-def verify_plan(plan: HittingPlan, arm: Arm, **tolerances: float) -> PlanCheck:
+class CheckablePlan(Protocol):
+    """What :func:`verify_plan` reads of a plan (a :class:`~dynshape.planning.result.HittingPlan`
+    is one): the asked target (m,) [m] and velocity (m,) [m/s], the samples (K, n), the hitting
+    sample, and ``details`` (not ``None`` for a shaped plan)."""
+
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
+    @property
+    def target(self) -> NDArray[np.float64]: ...
+    @property
+    def hit_velocity(self) -> NDArray[np.float64]: ...
+    @property
+    def hit_index(self) -> int: ...
+    @property
+    def q(self) -> NDArray[np.float64]: ...
+    @property
+    def qd(self) -> NDArray[np.float64]: ...
+    @property
+    def qdd(self) -> NDArray[np.float64]: ...
+    @property
+    def tau(self) -> NDArray[np.float64]: ...
+    @property
+    def tau_hold(self) -> NDArray[np.float64]: ...
+    @property
+    def details(self) -> Any: ...
+
+
+def verify_plan(plan: CheckablePlan, arm: Arm, **tolerances: float) -> PlanCheck:
     """Recompute a plan's checks on ``arm``; override any of :data:`DEFAULT_TOLERANCES` by name.
 
     Always: hit position, hitting velocity, torques within limits over the swing (samples and

@@ -1,0 +1,465 @@
+"""A plan's files: the NPZ of docs/design.md §5 and a controller CSV, and the arm a plan records.
+
+:class:`PlanFile` gives :class:`~dynshape.planning.result.HittingPlan` its ``save``,
+``save_csv`` and ``load`` (the plan's class derives from it; this module never names it, so the
+plan does not depend on its files). NPZ keys of DESIGN §5: ``t`` (K,), ``q``, ``qd``, ``qdd``,
+``tau``, ``tau_hold`` (K, n), ``t_hit``, ``control_period``, ``target`` (m,), ``hit_velocity``
+(m,), ``joint_names`` (n,). Also ``name``, ``p``, ``u_max``, ``alignment``, ``peak_torque_ratio``,
+``achieved_velocity``, for a shaped plan ``family_*``, ``history_*``, ``reference_*`` and the
+swing's ``via_*``, ``qd_hit``, ``k``, for a robust plan ``robust_*``, and the arm the plan was
+planned for (:class:`PlannedArm`): ``arm_urdf_text`` (the effective URDF every engine builds
+from), ``arm_given_urdf_text`` (the description as given), ``arm_name``, ``arm_tip_frame``,
+``arm_task_axes``, ``arm_gravity``, ``arm_lock_names``, ``arm_lock_values``,
+``arm_joint_dynamics``. Files written before plans recorded their arm lack the ``arm_*`` keys and
+still load (their plan's ``arm`` is ``None``: the arm must then be given). No pickles: every
+entry is a numeric or string array. Files are written atomically
+(:func:`dynshape.fileio.atomic_write`).
+
+:func:`plan_arm` gives the arm to use with a plan (the recorded one, or a given one checked
+against it); :func:`load_plan_arm` the recorded arm of a plan file.
+"""
+
+from __future__ import annotations
+
+import zipfile
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from types import SimpleNamespace
+from typing import IO, Any, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dynshape.errors import InvalidInputError
+from dynshape.fileio import atomic_write
+from dynshape.model import Arm, ArmSpec
+from dynshape.motion import SampledMotion
+from dynshape.planning.details import PlanDetails, RobustChoice
+from dynshape.planning.phase1 import HitFamily, Phase1Result, SearchHistory
+from dynshape.planning.phase2 import ReferencePath
+from dynshape.planning.phase3 import SwingTrajectory
+from dynshape.trajectory import CubicSplineTrajectory
+
+__all__ = ["PlanFile", "PlannedArm", "load_plan_arm", "plan_arm"]
+
+Array = NDArray[np.float64]
+P = TypeVar("P", bound="PlanFile")
+
+
+@dataclass(frozen=True)
+class PlannedArm:
+    """The arm a plan was planned for, as a plan file records it.
+
+    Attributes
+    ----------
+    spec
+        What the arm was built from (:attr:`dynshape.model.Arm.spec`: the URDF text as given,
+        tip, task axes, gravity, locks, joint dynamics).
+    urdf_text
+        The effective URDF every engine built from (:attr:`dynshape.model.Arm.urdf_text`).
+    """
+
+    spec: ArmSpec
+    urdf_text: str
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.spec, ArmSpec):
+            raise InvalidInputError(f"`spec` must be an ArmSpec, got {type(self.spec).__name__}")
+        if not isinstance(self.urdf_text, str) or not self.urdf_text:
+            raise InvalidInputError("`urdf_text` must be the arm's effective URDF text")
+
+    @classmethod
+    def of(cls, arm: Arm) -> PlannedArm:
+        """The record of ``arm``."""
+        return cls(spec=arm.spec, urdf_text=arm.urdf_text)
+
+    def build(self) -> Arm:
+        """The recorded arm, built again from its description; its effective URDF must be the one
+        recorded (else :class:`~dynshape.errors.InvalidInputError`: the recorded description no
+        longer builds the same arm, e.g. a file of another dynshape version)."""
+        arm = self.spec.build()
+        if arm.urdf_text != self.urdf_text:
+            raise InvalidInputError(
+                f"the arm recorded in the plan ('{self.spec.name}') no longer builds to the effective "
+                "URDF the plan was made with (a file from another dynshape version?); give the arm")
+        return arm
+
+    def differences(self, arm: Arm) -> list[str]:
+        """What makes ``arm`` another arm than the recorded one, one phrase each (empty: the same
+        arm): the effective URDF text, the tip frame, the task axes, the locks, the gravity."""
+        out = []
+        if arm.urdf_text != self.urdf_text:
+            out.append(f"its effective URDF text ('{arm.urdf_path}' after locks) is not the recorded one "
+                       f"('{self.spec.name}')")
+        if arm.tip_frame != self.spec.tip_frame:
+            out.append(f"its tip frame is '{arm.tip_frame}', recorded '{self.spec.tip_frame}'")
+        if tuple(arm.task_axes) != tuple(self.spec.task_axes):
+            out.append(f"its task axes are {_axes(arm.task_axes)}, recorded {_axes(self.spec.task_axes)}")
+        given = dict(arm.spec.lock)
+        if given != dict(self.spec.lock):
+            out.append(f"its locks are {given or 'none'}, recorded {dict(self.spec.lock) or 'none'}")
+        gravity = tuple(float(g) for g in arm.gravity)
+        if gravity != tuple(self.spec.gravity):
+            out.append(f"its gravity is {list(gravity)} m/s^2, recorded {list(self.spec.gravity)} m/s^2")
+        return out
+
+
+def _axes(axes: tuple[int, ...]) -> str:
+    return "".join("xyz"[a] for a in axes) or "none"
+
+
+def plan_arm(plan: Any, arm: Arm | None = None, *, source: str = "the plan",
+             allow_other_arm: bool = False, override: str = "allow_other_arm=True") -> Arm:
+    """The arm to use with ``plan`` (a :class:`~dynshape.planning.result.HittingPlan`).
+
+    Without ``arm``: the arm the plan records (:attr:`HittingPlan.arm`), built again. With
+    ``arm``: that arm, once it is checked to be the recorded one (its effective URDF text, tip,
+    task axes, locks and gravity); ``allow_other_arm`` accepts another arm with the plan's joints.
+    ``source`` names the plan in messages (e.g. its file), ``override`` how the caller's user
+    overrides a mismatch (e.g. a command-line flag).
+
+    Raises
+    ------
+    InvalidInputError
+        No ``arm`` for a plan that records none (a file written before plans recorded their arm);
+        an ``arm`` that is not the recorded one (naming what differs and ``override``); an arm
+        whose joints are not the plan's.
+    """
+    record = getattr(plan, "arm", None)
+    if arm is None:
+        if record is None:
+            raise InvalidInputError(f"{source} does not record the arm it was planned for (a file from "
+                                    "before plans recorded it): give the arm (its URDF, tip, task axes, "
+                                    "locks)")
+        arm = record.build()
+    elif not isinstance(arm, Arm):
+        raise InvalidInputError(f"`arm` must be a dynshape.Arm or None, got {type(arm).__name__}")
+    elif record is not None and not allow_other_arm:
+        diff = record.differences(arm)
+        if diff:
+            raise InvalidInputError(
+                f"{source} was planned for another arm: {'; '.join(diff)}. Give the arm it was planned "
+                f"for (or none, to use the recorded one), or use this one anyway with {override}")
+    if tuple(plan.joint_names) != arm.joint_names:
+        raise InvalidInputError(f"{source} is a plan for joints {list(plan.joint_names)}; the arm has "
+                                f"{list(arm.joint_names)}")
+    return arm
+
+
+def load_plan_arm(path: str | Path) -> Arm:
+    """The arm the plan file at ``path`` records, built again (see :func:`plan_arm`); reads only the
+    joint names and the arm record, not the plan."""
+    src, z = _open(path)
+    with z:
+        r = _NpzReader(src, z)
+        joint_names = r.text("joint_names", vector=True)
+        m = r.array("target", (None,)).shape[0]
+        record = _arm(r, m) if r.has("arm_urdf_text") else None
+    return plan_arm(SimpleNamespace(arm=record, joint_names=joint_names), source=f"'{src}'")
+
+
+class PlanFile:
+    """The files of a plan: :meth:`save` (NPZ), :meth:`save_csv`, :meth:`load`.
+
+    A mixin for :class:`~dynshape.planning.result.HittingPlan`, whose fields it reads (``name``,
+    ``joint_names``, ``nominal``, ``target`` ... ``details``, ``robust``, ``arm``) and through whose
+    constructor :meth:`load` builds the plan it reads.
+    """
+
+    def save(self, path: str | Path) -> Path:
+        """Write the NPZ of DESIGN §5 (plus phases 1-3 and the arm) atomically; returns the path."""
+        arrays = _arrays(self)
+        return atomic_write(path, lambda fh: np.savez(fh, **arrays))
+
+    def save_csv(self, path: str | Path) -> Path:
+        """One row per control period: ``t``, then ``q_*``, ``qd_*``, ``qdd_*``, ``tau_*``,
+        ``tau_hold_*`` per joint (SI units: s, rad, rad/s, rad/s^2, N m). Written atomically."""
+        plan: Any = self
+        n = plan.nominal
+        cols = ["t"] + [f"{kind}_{j}" for kind in ("q", "qd", "qdd", "tau", "tau_hold")
+                        for j in plan.joint_names]
+        table = np.column_stack([n.t, n.q, n.qd, n.qdd, n.tau, n.tau_hold])
+
+        def write(fh: IO[bytes]) -> None:
+            np.savetxt(fh, table, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+
+        return atomic_write(path, write)
+
+    @classmethod
+    def load(cls: type[P], path: str | Path) -> P:
+        """Read a plan written by :meth:`save`.
+
+        Only the keys this module writes are read (one at a time: an NPZ loads lazily per key), so
+        extra arrays in the file cost nothing; each is checked for its shape and for finite values,
+        ``t`` for a uniform, increasing grid and ``control_period`` for being positive. The plan's
+        ``arm`` is the recorded :class:`PlannedArm` (``None`` in an older file).
+
+        Raises
+        ------
+        InvalidInputError
+            If the file is missing, empty, not an NPZ (a ``.npy``, truncated, another zip), lacks
+            a key of DESIGN §5, holds an array of the wrong shape or with NaN or inf, or a damaged
+            arm record.
+        """
+        src, z = _open(path)
+        with z:
+            return _decode(cls, _NpzReader(src, z))
+
+
+def _open(path: str | Path) -> tuple[Path, Any]:
+    """``(path, the open NpzFile)``, or a clear error for a file that is not an NPZ."""
+    src = Path(path)
+    if not src.is_file():
+        raise InvalidInputError(f"plan file not found: '{src}' (give a .npz written by 'dynshape plan')")
+    if src.stat().st_size == 0:
+        raise InvalidInputError(f"'{src}' is empty, not a plan NPZ")
+    with src.open("rb") as fh:
+        magic = fh.read(6)
+    if not (magic.startswith(b"PK\x03\x04") or magic == b"\x93NUMPY"):
+        raise InvalidInputError(f"'{src}' is not a plan NPZ (not a zip of arrays: it starts {magic!r})")
+    try:
+        z = np.load(src, allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise InvalidInputError(f"'{src}' is not a plan NPZ: {_first_line(exc)}") from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise InvalidInputError(f"'{src}' is a single .npy array, not a plan NPZ (several named arrays)")
+    return src, z
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+#: Largest array :meth:`PlanFile.load` reads, uncompressed [bytes]; a plan is a few MB.
+_MAX_ARRAY_BYTES = 1 << 30
+
+
+class _NpzReader:
+    """Reads one known key of an open NPZ at a time, with the checks of :meth:`PlanFile.load`."""
+
+    def __init__(self, src: Path, z: Any) -> None:
+        self.src, self.z, self.names = src, z, set(z.files)
+
+    def has(self, key: str) -> bool:
+        return key in self.names
+
+    def raw(self, key: str) -> np.ndarray:
+        if key not in self.names:
+            raise InvalidInputError(f"'{self.src}' is not a complete plan NPZ: it lacks `{key}`")
+        try:
+            size = self.z.zip.getinfo(f"{key}.npy").file_size
+            if size > _MAX_ARRAY_BYTES:
+                raise InvalidInputError(f"'{self.src}': `{key}` holds {size / 2**30:.1f} GiB; a plan "
+                                        f"array is at most {_MAX_ARRAY_BYTES / 2**30:.0f} GiB")
+            value = self.z[key]
+            if not isinstance(value, np.ndarray):  # NumPy hands back the bytes of a member that is no .npy
+                raise ValueError("not a .npy array")
+            return value
+        except InvalidInputError:
+            raise
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+            raise InvalidInputError(f"'{self.src}': cannot read `{key}` ({_first_line(exc)}); "
+                                    "the file is damaged or truncated") from None
+
+    def array(self, key: str, shape: tuple[int | None, ...], *, finite: bool = True) -> Array:
+        a = self.raw(key)
+        if a.dtype.kind not in "biuf":
+            raise InvalidInputError(f"'{self.src}': `{key}` must be numeric, got dtype {a.dtype}")
+        a = a.astype(np.float64)
+        if a.ndim != len(shape) or any(w is not None and g != w for g, w in zip(a.shape, shape)):
+            want = "(" + ", ".join("any" if w is None else str(w) for w in shape) + ")"
+            raise InvalidInputError(f"'{self.src}': `{key}` must have shape {want}, got {a.shape}")
+        if finite and not np.all(np.isfinite(a)):
+            raise InvalidInputError(f"'{self.src}': `{key}` holds NaN or inf; a plan's values are finite")
+        return a
+
+    def text(self, key: str, *, vector: bool = False) -> Any:
+        a = self.raw(key)
+        if a.dtype.kind != "U" or a.ndim != (1 if vector else 0):
+            kind = "a vector of names" if vector else "a string"
+            raise InvalidInputError(f"'{self.src}': `{key}` must be {kind}, got {a.dtype} of shape {a.shape}")
+        return tuple(str(x) for x in a) if vector else str(a)
+
+
+def _decode(cls: type[P], r: _NpzReader) -> P:
+    src = r.src
+    joint_names = r.text("joint_names", vector=True)
+    n = len(joint_names)
+    if n == 0 or len(set(joint_names)) != n:
+        raise InvalidInputError(
+            f"'{src}': `joint_names` must be distinct and non-empty, got {list(joint_names)}")
+    t = r.array("t", (None,))
+    k = t.shape[0]
+    if k < 2 or np.any(np.diff(t) <= 0):
+        raise InvalidInputError(f"'{src}': `t` must hold at least 2 strictly increasing times")
+    period = float(r.array("control_period", ()))
+    if period <= 0:
+        raise InvalidInputError(f"'{src}': `control_period` must be > 0, got {period:g}")
+    t_hit = float(r.array("t_hit", ()))
+    if not t[0] <= t_hit <= t[-1]:
+        raise InvalidInputError(f"'{src}': `t_hit` = {t_hit:g} s lies outside t = [{t[0]:g}, {t[-1]:g}] s")
+    target = r.array("target", (None,))
+    m = target.shape[0]
+    if not 1 <= m <= 3:
+        raise InvalidInputError(f"'{src}': `target` must have 1 to 3 task coordinates, got {m}")
+    motion = {name: r.array(name, (k, n)) for name in _MOTION[1:]}
+    core = {"target": target, "hit_velocity": r.array("hit_velocity", (m,)), "p": r.array("p", (k, m)),
+            "u_max": r.array("u_max", (k, m)), "alignment": r.array("alignment", (k,), finite=False),
+            "peak_torque_ratio": r.array("peak_torque_ratio", (n,)),
+            "achieved_velocity": r.array("achieved_velocity", (m,))}
+    name = r.text("name")
+    arm = _arm(r, m) if r.has("arm_urdf_text") else None
+    try:
+        nominal = SampledMotion(control_period=period, t=t, **motion)
+        details = _details(r) if r.has("family_q") else None
+        robust = _robust(r) if r.has("robust_scalars") else None
+        return cls(name=name, joint_names=joint_names, t_hit=t_hit, nominal=nominal,  # type: ignore[call-arg]
+                   details=details, robust=robust, arm=arm, **core)
+    except InvalidInputError as exc:
+        msg = str(exc)
+        raise InvalidInputError(
+            msg if msg.startswith(f"'{src}'") else f"'{src}' is not a valid plan: {msg}") from None
+    except (IndexError, KeyError, TypeError, ValueError) as exc:
+        raise InvalidInputError(f"'{src}' is not a valid plan: {_first_line(exc)}") from None
+
+
+# -- the NPZ codec ---------------------------------------------------------------------------------
+_MOTION = ("t", "q", "qd", "qdd", "tau", "tau_hold")
+_CORE = ("target", "hit_velocity", "p", "u_max", "alignment", "peak_torque_ratio", "achieved_velocity")
+_HISTORY = ("parameter", "branch", "q", "deviation", "u_max", "restart")
+_REFERENCE = ("t", "s", "q", "qd", "p", "u_max", "alignment")
+
+
+def _arrays(plan: Any) -> dict[str, Any]:
+    nominal = plan.nominal
+    out: dict[str, Any] = {name: getattr(nominal, name) for name in _MOTION}
+    out.update({name: getattr(plan, name) for name in _CORE})
+    out.update(name=np.array(plan.name), joint_names=np.array(plan.joint_names),
+               t_hit=np.array(plan.t_hit), control_period=np.array(nominal.control_period))
+    if plan.arm is not None:
+        s = plan.arm.spec
+        out.update(arm_urdf_text=np.array(plan.arm.urdf_text), arm_given_urdf_text=np.array(s.urdf_text),
+                   arm_name=np.array(s.name), arm_tip_frame=np.array(s.tip_frame),
+                   arm_task_axes=np.array(s.task_axes, dtype=np.int64),
+                   arm_gravity=np.array(s.gravity, dtype=np.float64),
+                   arm_lock_names=np.array(list(s.lock), dtype=str),
+                   arm_lock_values=np.array(list(s.lock.values()), dtype=np.float64),
+                   arm_joint_dynamics=np.array(s.joint_dynamics))
+    if plan.robust is not None:
+        c = plan.robust
+        out.update(robust_scalars=np.array([c.parameter, c.branch, c.path_scale, c.duration, c.null_speed,
+                                            c.predicted_hit_probability, float(c.prediction_valid)]),
+                   robust_q_start=c.q_start, robust_q_hit=c.q_hit, robust_qd_hit=c.qd_hit,
+                   robust_history=c.history)
+    d = plan.details
+    if d is None:
+        return out
+    fam = d.phase1.families
+    out.update(
+        phase1_method=np.array(d.phase1.method), phase1_target=d.phase1.target,
+        phase1_direction=d.phase1.direction,
+        phase1_counts=np.array([d.phase1.iterations, d.phase1.evaluations]),
+        family_q=np.array([f.q for f in fam]), family_parameter=np.array([f.parameter for f in fam]),
+        family_branch=np.array([f.branch for f in fam]),
+        family_deviation=np.array([f.deviation for f in fam]),
+        family_ratio=np.array([f.ratio for f in fam]),
+        family_within_limits=np.array([f.within_limits for f in fam]),
+        family_found=np.array([f.found for f in fam]), family_spread=np.array([f.spread for f in fam]),
+        phase1_redundancy=np.array(d.phase1.redundancy), family_alignment=d.family_alignment,
+        family_chosen=np.array(d.chosen),
+        reference_stop_reason=np.array(d.reference.stop_reason),
+        via_q=d.swing.via_q, via_times=d.swing.via_times, via_distance=d.swing.via_distance,
+        qd_hit=d.swing.qd_hit, k=d.swing.k, swing_peak_ratio=d.swing.peak_ratio,
+        timing_evaluations=np.array(d.swing.timing_evaluations),
+        seconds_names=np.array(list(d.seconds)), seconds=np.array(list(d.seconds.values())),
+    )
+    out.update({f"history_{n}": getattr(d.phase1.history, n) for n in _HISTORY})
+    out.update({f"reference_{n}": getattr(d.reference, n) for n in _REFERENCE})
+    return out
+
+
+def _arm(r: _NpzReader, m: int) -> PlannedArm:
+    """The arm record, every key checked (a damaged record is a clear error naming its key)."""
+    src = r.src
+    axes = r.array("arm_task_axes", (m,))
+    if not np.all(np.isin(axes, (0, 1, 2))) or len(set(axes.tolist())) != m:
+        raise InvalidInputError(f"'{src}': `arm_task_axes` must be {m} distinct axes from 0, 1, 2, "
+                                f"got {axes.tolist()}")
+    names = r.text("arm_lock_names", vector=True)
+    values = r.array("arm_lock_values", (len(names),))
+    dynamics = r.text("arm_joint_dynamics")
+    if dynamics not in ("refuse", "ignore"):
+        raise InvalidInputError(
+            f"'{src}': `arm_joint_dynamics` must be 'refuse' or 'ignore', got {dynamics!r}")
+    keys = ("arm_urdf_text", "arm_given_urdf_text", "arm_name", "arm_tip_frame")
+    texts = {key: r.text(key) for key in keys}
+    for key in ("arm_urdf_text", "arm_given_urdf_text", "arm_tip_frame"):
+        if not texts[key].strip():
+            raise InvalidInputError(f"'{src}': `{key}` is empty; the arm record is damaged")
+    spec = ArmSpec(urdf_text=texts["arm_given_urdf_text"], name=texts["arm_name"],
+                   tip_frame=texts["arm_tip_frame"], task_axes=tuple(int(a) for a in axes),
+                   gravity=tuple(float(g) for g in r.array("arm_gravity", (3,))),
+                   lock=dict(zip(names, (float(v) for v in values))), joint_dynamics=dynamics)
+    return PlannedArm(spec=spec, urdf_text=texts["arm_urdf_text"])
+
+
+def _robust(reader: _NpzReader) -> RobustChoice:
+    a = _Lazy(reader)
+    r, b, lam, T, alpha, p, valid = (float(x) for x in reader.array("robust_scalars", (7,)))
+    return RobustChoice(parameter=r, branch=int(b), path_scale=lam, duration=T, null_speed=alpha,
+                        q_start=a["robust_q_start"], q_hit=a["robust_q_hit"], qd_hit=a["robust_qd_hit"],
+                        predicted_hit_probability=p, prediction_valid=bool(valid),
+                        history=a["robust_history"])
+
+
+class _Lazy:
+    """``a[key]`` of the reader, each key read once, only when asked for."""
+
+    def __init__(self, reader: _NpzReader) -> None:
+        self.reader, self.cache = reader, {}
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key not in self.cache:
+            raw = self.reader.raw(key)
+            if raw.dtype.kind in "biuf" and not np.all(np.isfinite(raw)) and key not in _MAY_BE_NAN:
+                raise InvalidInputError(f"'{self.reader.src}': `{key}` holds NaN or inf")
+            self.cache[key] = raw
+        return self.cache[key]
+
+
+#: Detail arrays that hold NaN where a value is undefined (alignment outside the joint limits, ...).
+_MAY_BE_NAN = frozenset({"family_alignment", "family_ratio", "family_deviation", "reference_alignment",
+                         "history_deviation", "history_u_max", "seconds", "robust_history",
+                         "family_parameter", "history_parameter"})  # NaN: the manifold search
+
+
+def _details(reader: _NpzReader) -> PlanDetails:
+    a = _Lazy(reader)
+    count = len(a["family_q"])
+    spread = a["family_spread"] if reader.has("family_spread") else np.zeros(count)  # older files
+    fam = tuple(
+        HitFamily(q=a["family_q"][i], parameter=float(a["family_parameter"][i]),
+                  branch=int(a["family_branch"][i]), deviation=float(a["family_deviation"][i]),
+                  ratio=float(a["family_ratio"][i]), within_limits=bool(a["family_within_limits"][i]),
+                  found=int(a["family_found"][i]), spread=float(spread[i]))
+        for i in range(count)
+    )
+    hist = SearchHistory(**{n: a[f"history_{n}"] for n in _HISTORY})
+    p1 = Phase1Result(method=str(a["phase1_method"]), target=a["phase1_target"],
+                      direction=a["phase1_direction"], families=fam, history=hist,
+                      iterations=int(a["phase1_counts"][0]), evaluations=int(a["phase1_counts"][1]),
+                      redundancy=int(a["phase1_redundancy"]) if reader.has("phase1_redundancy")
+                      else a["family_q"].shape[1] - a["phase1_target"].shape[0])
+    ref = ReferencePath(stop_reason=str(a["reference_stop_reason"]),
+                        **{n: a[f"reference_{n}"] for n in _REFERENCE})
+    n = a["via_q"].shape[1]
+    spline = CubicSplineTrajectory.through(a["via_times"], a["via_q"], np.zeros(n), a["qd_hit"])
+    swing = SwingTrajectory(trajectory=spline, via_q=a["via_q"], via_times=a["via_times"],
+                            via_distance=a["via_distance"], qd_hit=a["qd_hit"], k=a["k"],
+                            peak_ratio=a["swing_peak_ratio"],
+                            timing_evaluations=int(a["timing_evaluations"]))
+    seconds = {str(k): float(v) for k, v in zip(a["seconds_names"], a["seconds"])}
+    return PlanDetails(phase1=p1, family_alignment=a["family_alignment"],
+                       chosen=int(a["family_chosen"]), reference=ref, swing=swing, seconds=seconds)
