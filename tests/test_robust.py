@@ -1,4 +1,5 @@
-"""The hit-probability planner: an ordinary plan that verifies, predicted and simulated side by side."""
+"""The robust (hit-probability) planner: an ordinary plan that verifies, predicted and simulated side by
+side; its noise checked at the door."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ def robust():
 
 def test_the_robust_plan_is_an_ordinary_plan_that_verifies(robust, tmp_path):
     arm = arms.reference()
-    assert robust.name == "robust" and robust.objective == "hit-probability"
+    assert robust.name == "robust" and robust.objective == "robust"
     check = robust.verify(arm)
     assert check.ok, str(check)
     assert np.all(robust.peak_torque_ratio <= 1.0 + 1e-9)
@@ -33,7 +34,7 @@ def test_the_robust_plan_is_an_ordinary_plan_that_verifies(robust, tmp_path):
     assert 0.0 <= c.predicted_hit_probability <= 1.0 and c.history.shape == (40, 7)
     assert c.predicted_hit_probability == pytest.approx(np.nanmax(c.history[:, 5]), abs=1e-3)
     back = ds.HittingPlan.load(robust.save(tmp_path / "robust.npz"))
-    assert back.objective == "hit-probability"
+    assert back.objective == "robust"
     np.testing.assert_array_equal(back.robust.history, c.history)
     np.testing.assert_array_equal(back.tau_hold, robust.tau_hold)
 
@@ -61,16 +62,94 @@ def test_at_the_default_reading_the_ball_leaves_within_ten_degrees():
     assert predicted == pytest.approx(angle.std(), rel=0.15)
 
 
-def test_the_search_is_seeded_and_repeatable():
+def test_the_search_is_seeded_and_repeatable_and_robust_is_its_name():
     arm = arms.reference()
     a = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="hit-probability", noise=HEAVY, budget=24)
-    b = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="hit-probability", noise=HEAVY, budget=24)
+    b = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="robust", noise=HEAVY, budget=24)
     np.testing.assert_array_equal(a.robust.history, b.robust.history)
+    np.testing.assert_array_equal(a.tau_hold, b.tau_hold)
+
+
+class _Uniform(ds.NoiseModel):
+    """A noise model that is not Gaussian white noise (the linear prediction cannot take it)."""
+
+    @property
+    def n(self) -> int:
+        return 3
+
+    def _sample(self, rng, n_steps, step):
+        return rng.uniform(-1.0, 1.0, (n_steps, 3))
+
+    def describe(self):
+        return {"kind": "uniform"}
+
+
+WRONG_NOISE = [
+    (ds.GaussianWhiteNoise([16.0, 16.0]), r"`noise` is for 2 joints.* 3"),
+    ([16.0, 16.0, 16.0], r"`noise` must be a NoiseModel.*got list"),
+    (_Uniform(), r"`noise` must be a GaussianWhiteNoise.*got _Uniform"),
+    (ds.GaussianWhiteNoise([0.0, 0.0, 0.0]), r"`noise` has zero variance on every joint"),
+    (ds.GaussianWhiteNoise([16.0] * 3, period=1.5e-3), r"`noise` has sample period .* whole number"),
+]
+
+
+@pytest.mark.parametrize(("noise", "match"), WRONG_NOISE)
+def test_a_wrong_noise_is_an_invalid_input_naming_it(noise, match):
+    """Not 'no swing respects the limits' (issue 21): the noise is checked before any planning."""
+    arm = arms.reference()
+    with pytest.raises(ds.InvalidInputError, match=match):
+        ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="robust", noise=noise, budget=8)
+
+
+@pytest.fixture(scope="module")
+def shaped():
+    return ds.plan_hit(arms.reference(), arms.TARGET, arms.HIT_VELOCITY)
+
+
+@pytest.mark.parametrize(("noise", "match"), WRONG_NOISE)
+def test_optimise_hit_checks_its_noise_at_its_own_door(shaped, noise, match):
+    from dynshape.planning.robust import optimise_hit
+
+    with pytest.raises(ds.InvalidInputError, match=match):
+        optimise_hit(arms.reference(), shaped, noise, budget=8)
+
+
+def test_a_candidate_that_fails_for_a_wrong_input_is_not_called_infeasible(shaped):
+    """Past the door, the search counts only infeasibility as a bad candidate: a noise for another
+    arm (which the door refuses) would be an error, never a swing 'outside the limits'."""
+    from dynshape.planning.ik import default_ik
+    from dynshape.planning.robust import _Problem
+
+    arm = arms.reference()
+    near = {f.branch: f.q for f in shaped.details.phase1.families}
+    prob = _Problem(arm, shaped.target, shaped.hit_velocity, ds.GaussianWhiteNoise([16.0, 16.0]), None,
+                    shaped.q[0].copy(), shaped.control_period, default_ik(arm, shaped.target), near)
+    chosen = shaped.details.phase1.families[shaped.details.chosen]
+    with pytest.raises(ds.InvalidInputError, match="is for 2 joints"):
+        prob.score([chosen.parameter, 1.0, shaped.swing_duration, 0.0], chosen.branch)
+
+
+def test_the_bat_sizes_are_one_value_and_geometry_still_gives_them(shaped):
+    from dynshape.analysis.bat import BatSize
+
+    arm = arms.reference()
+    wide = BatSize(bat_width=0.04)
+    a = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="robust", noise=HEAVY, bat=wide, budget=8)
+    geo = bat_and_ball(arm, shaped.q[shaped.hit_index], shaped.hit_velocity, target=shaped.target,
+                       bat_width=0.04)
+    b = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="robust", noise=HEAVY, geometry=geo,
+                    budget=8)
+    np.testing.assert_array_equal(a.robust.history, b.robust.history)
+    with pytest.raises(ds.InvalidInputError, match="`bat` must be a BatSize"):
+        ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="robust", noise=HEAVY, bat=0.04)
+    with pytest.raises(ds.InvalidInputError, match="once"):
+        ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="robust", noise=HEAVY, bat=wide,
+                    geometry=geo)
 
 
 def test_bad_requests_are_named():
     arm = arms.reference()
-    with pytest.raises(ds.InvalidInputError, match="needs `noise`"):
+    with pytest.raises(ds.InvalidInputError, match="needs `noise`, a GaussianWhiteNoise for the arm's 3"):
         ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="hit-probability")
     with pytest.raises(ds.InvalidInputError, match="unknown objective"):
         ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="fast")
@@ -84,7 +163,7 @@ def test_plan_command_with_the_hit_probability_objective(tmp_path, capsys):
                  "--noise-variance", "16", "--noise-period", "1e-3", "--out", str(out), "--json"])
     assert code == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["objective"] == "hit-probability" and res["verified"]
+    assert res["objective"] == "robust" and res["verified"]
     assert 0.99 <= res["predicted_hit_probability"] <= 1.0
     assert main(["plan", "--target", "0.1", "0.45", "--velocity", "2", "0", "--noise-variance", "16",
                  "--out", str(out)]) == 2

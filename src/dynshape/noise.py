@@ -255,6 +255,7 @@ def as_noise(noise: NoiseModel | None, n: int) -> NoiseModel | None:
             f"`noise` must be a NoiseModel (e.g. GaussianWhiteNoise) or None, got {type(noise).__name__}"
         )
     if noise.n != n:
-        raise InvalidInputError(f"`noise` is for {noise.n} joints, the arm has {n}")
+        raise InvalidInputError(f"`noise` is for {noise.n} joints, the arm has {n}: give a noise model for "
+                                f"{n} joints (e.g. GaussianWhiteNoise.isotropic(variance, {n}))")
     return noise
 
