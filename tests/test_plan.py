@@ -94,6 +94,25 @@ def test_verify_passes_and_catches_a_tampered_plan(shaped):
         shaped.verify(arm, speed=1.0)
 
 
+def test_a_failed_check_names_its_value_its_limit_and_its_unit(shaped):
+    from dataclasses import replace
+
+    arm = arms.reference()
+    assert shaped.verify(arm).failures() == []
+    strict = shaped.verify(arm, alignment_mean=np.deg2rad(1.0))
+    mean = strict["alignment_mean"].value
+    assert strict.failures() == [f"alignment_mean {mean:.3g}° > 1° allowed"]
+    moved = replace(shaped, target=np.add(shaped.target, [3e-4, 0.0])).verify(arm)
+    assert f"hit_position {moved['hit_position'].value:.3g} m > 0.0001 m allowed" in moved.failures()
+    fast = replace(shaped, hit_velocity=1.1 * shaped.hit_velocity).verify(arm)
+    assert "hit_velocity 0.0909 > 0.005 allowed (relative error)" in fast.failures()
+    weak = replace(shaped, nominal=replace(shaped.nominal, tau=shaped.tau * 1.01)).verify(arm)
+    assert weak.failures()[0].startswith("inverse_dynamics ") and weak.failures()[0].endswith(
+        " N m > 1e-08 N m allowed")
+    for c in strict.checks:  # every check, failed or passed, reads the same way
+        assert c.verdict.startswith(c.name + " ") and " allowed" in c.verdict
+
+
 def test_npz_has_the_design_keys_and_consistent_torques(shaped, tmp_path):
     arm = arms.reference()
     path = shaped.save(tmp_path / "plan.npz")

@@ -1,4 +1,5 @@
-"""``HittingPlan.load`` on damaged and hostile files (issue 13): every failure a clear error."""
+"""``HittingPlan.load`` and ``load_plan_arm`` on damaged and hostile files (issues 13, 21): every
+failure a clear error."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ import numpy as np
 import pytest
 
 import arms
-from dynshape.errors import InvalidInputError
-from dynshape.planning import HittingPlan, plan_hit
+from dynshape.errors import DynshapeError, InvalidInputError
+from dynshape.planning import HittingPlan, load_plan_arm, plan_hit
 
 
 @pytest.fixture(scope="module")
@@ -125,3 +126,46 @@ def test_an_extra_array_is_never_read(saved, tmp_path):
     finally:
         tracemalloc.stop()
     assert peak < 100_000_000
+
+
+# -- the arm record (issue 21): a damaged record is a clear error, never a traceback -------------
+@pytest.mark.parametrize("key", ["arm_given_urdf_text", "arm_name", "arm_tip_frame", "arm_task_axes",
+                                 "arm_gravity", "arm_lock_names", "arm_lock_values", "arm_joint_dynamics"])
+def test_a_record_missing_a_key(saved, tmp_path, key):
+    with pytest.raises(InvalidInputError, match=f"lacks `{key}`"):
+        HittingPlan.load(_mutated(saved, tmp_path, **{key: None}))
+
+
+@pytest.mark.parametrize(("key", "value", "match"), [
+    ("arm_urdf_text", np.arange(3.0), "`arm_urdf_text` must be a string"),
+    ("arm_urdf_text", np.array("  "), "`arm_urdf_text` is empty"),
+    ("arm_tip_frame", np.array(["a", "b"]), "`arm_tip_frame` must be a string"),
+    ("arm_task_axes", np.array([0, 5]), "`arm_task_axes` must be 2 distinct axes"),
+    ("arm_task_axes", np.array([1, 1]), "`arm_task_axes` must be 2 distinct axes"),
+    ("arm_task_axes", np.array([0, 1, 2]), r"`arm_task_axes` must have shape \(2\)"),
+    ("arm_gravity", np.zeros(2), r"`arm_gravity` must have shape \(3\)"),
+    ("arm_gravity", np.array([0.0, np.nan, 0.0]), "`arm_gravity` holds NaN"),
+    ("arm_gravity", np.array(["a", "b", "c"]), "`arm_gravity` must be numeric"),
+    ("arm_lock_values", np.zeros(1), r"`arm_lock_values` must have shape \(0\)"),
+    ("arm_joint_dynamics", np.array("maybe"), "`arm_joint_dynamics` must be 'refuse' or 'ignore'"),
+    ("arm_name", np.array([{"x": 1}], dtype=object), "cannot read `arm_name`"),
+])
+def test_a_damaged_record(saved, tmp_path, key, value, match):
+    with pytest.raises(InvalidInputError, match=match):
+        HittingPlan.load(_mutated(saved, tmp_path, **{key: value}))
+    with pytest.raises(InvalidInputError, match=match):
+        load_plan_arm(_mutated(saved, tmp_path, **{key: value}))
+
+
+@pytest.mark.parametrize("text", ["<robot", "not xml at all", "<robot name='r'></robot>"])
+def test_a_record_whose_description_does_not_build(saved, tmp_path, text):
+    """The plan still loads (its arm is only a record); building the arm is a clear error."""
+    path = _mutated(saved, tmp_path, arm_given_urdf_text=np.array(text))
+    assert HittingPlan.load(path).arm is not None
+    with pytest.raises(DynshapeError, match="URDF"):
+        load_plan_arm(path)
+
+
+def test_a_recorded_tip_the_description_lacks(saved, tmp_path):
+    with pytest.raises(DynshapeError, match="nowhere"):
+        load_plan_arm(_mutated(saved, tmp_path, arm_tip_frame=np.array("nowhere")))

@@ -49,18 +49,12 @@ class Check:
     @property
     def verdict(self) -> str:
         """The check in one phrase with its value, limit and unit, e.g. ``"alignment_mean 5.4° >
-        5° allowed"`` (``<=`` where it passed)."""
+        5° allowed"``, ``"hit_velocity 0.012 > 0.005 allowed (relative error)"`` (``<=`` where it
+        passed)."""
         sign = "<=" if self.passed else ">"
-        return f"{self.name} {self._quantity(self.value)} {sign} {self._quantity(self.limit)} allowed"
-
-    def _quantity(self, x: float) -> str:
-        if self.unit == "deg":
-            return f"{x:.3g}°"
-        if self.unit == "(rel)":
-            return f"{x:.3g} (relative)"
-        if self.unit == "x limit":
-            return f"{x:.4g} x the torque limit"
-        return f"{x:.3g} {self.unit}"
+        unit, tail = {"deg": ("°", ""), "(rel)": ("", " (relative error)"),
+                      "x limit": ("", " (times the torque limit)")}.get(self.unit, (f" {self.unit}", ""))
+        return f"{self.name} {self.value:.3g}{unit} {sign} {self.limit:.3g}{unit} allowed{tail}"
 
 
 @dataclass(frozen=True)
