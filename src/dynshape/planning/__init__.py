@@ -13,6 +13,7 @@ builds the ``fig3``, ``baseline`` and ``hit-config-only`` trajectories of DESIGN
 :mod:`~dynshape.planning.ros` exports a plan as a ROS ``JointTrajectory`` message.
 """
 
+from dynshape.planning.arm_record import PlannedArm, plan_arm
 from dynshape.planning.braking import braking_motion
 from dynshape.planning.comparison import COMPARISONS, comparison_plan, fig3_trajectory
 from dynshape.planning.details import PlanDetails, RobustChoice
@@ -28,7 +29,7 @@ from dynshape.planning.phase1 import HitFamily, Phase1Result, SearchHistory, hit
 from dynshape.planning.phase2 import ReferencePath, reference_path
 from dynshape.planning.phase3 import SwingTrajectory, hitting_joint_velocity, swing_trajectory
 from dynshape.planning.plan import PLANNERS, plan_from_trajectory, plan_hit
-from dynshape.planning.plan_file import PlannedArm, load_plan_arm, plan_arm
+from dynshape.planning.plan_file import load_plan_arm
 from dynshape.planning.request import HitRequest
 from dynshape.planning.result import HittingPlan
 from dynshape.planning.robust import optimise_hit

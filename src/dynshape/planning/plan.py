@@ -23,13 +23,13 @@ from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, sample_motion
 from dynshape.noise import NoiseModel
+from dynshape.planning.arm_record import PlannedArm
 from dynshape.planning.braking import braking_motion
 from dynshape.planning.details import PlanDetails
 from dynshape.planning.ik import TargetIK, limit_violations
 from dynshape.planning.phase1 import _hitting_configurations
 from dynshape.planning.phase2 import _reference_path
 from dynshape.planning.phase3 import _swing_trajectory
-from dynshape.planning.plan_file import PlannedArm
 from dynshape.planning.request import MIN_HIT_SPEED, HitRequest
 from dynshape.planning.result import HittingPlan
 from dynshape.planning.robust import MIN_BUDGET, _optimise_hit, robust_noise

@@ -21,8 +21,9 @@ from numpy.typing import NDArray
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.motion import COAST_WINDOW, SampledMotion, coast_after
+from dynshape.planning.arm_record import PlannedArm
 from dynshape.planning.details import PlanDetails, RobustChoice
-from dynshape.planning.plan_file import PlanFile, PlannedArm
+from dynshape.planning.plan_file import PlanFile
 from dynshape.planning.ros import joint_trajectory
 from dynshape.planning.verify import PlanCheck, verify_plan
 
@@ -66,9 +67,9 @@ class HittingPlan(PlanFile):
         :func:`~dynshape.planning.robust.optimise_hit` (decision variables, predicted P_hit, the
         search's history); ``None`` otherwise.
     arm
-        The arm the plan was planned for (:class:`~dynshape.planning.plan_file.PlannedArm`: its
+        The arm the plan was planned for (:class:`~dynshape.planning.arm_record.PlannedArm`: its
         description and effective URDF), written into the plan's file; ``None`` for a plan read
-        from a file written before plans recorded it. :func:`~dynshape.planning.plan_file.plan_arm`
+        from a file written before plans recorded it. :func:`~dynshape.planning.arm_record.plan_arm`
         builds it again or checks a given arm against it.
 
     The files: :meth:`save` (NPZ), :meth:`save_csv` and :meth:`load`
