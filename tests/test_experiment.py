@@ -9,7 +9,7 @@ import pytest
 
 import dynshape as ds
 from arms import HIT_VELOCITY, TARGET, reference
-from dynshape.analysis.hitting import bat_and_ball
+from dynshape.analysis.bat import bat_and_ball, plan_bat
 from dynshape.experiments.experiment import (
     MonteCarloSettings,
     coasting_outcome,
@@ -30,7 +30,7 @@ def shaped():
 
 
 def _geometry(plan):
-    return bat_and_ball(reference(), plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+    return plan_bat(reference(), plan.q[plan.hit_index], plan.hit_velocity, plan.target)
 
 
 def test_swing_and_coast_holds_the_plan_then_sends_nothing(shaped):

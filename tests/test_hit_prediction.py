@@ -10,8 +10,8 @@ import pytest
 import arms
 import dynshape as ds
 from dynshape.analysis._crossing import BatView, evaluate_near
+from dynshape.analysis.bat import plan_bat
 from dynshape.analysis.hit_prediction import predict_hit_from_nominal
-from dynshape.analysis.hitting import bat_and_ball
 from dynshape.dynamics import Dynamics
 from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
 from dynshape.planning import comparison_plan
@@ -24,7 +24,7 @@ def case():
     arm = arms.reference()
     shaped = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY)
     plans = {"shaped": shaped, "baseline": comparison_plan(arm, "baseline", shaped)}
-    geos = {n: bat_and_ball(arm, p.q[p.hit_index], shaped.hit_velocity, target=shaped.target)
+    geos = {n: plan_bat(arm, p.q[p.hit_index], shaped.hit_velocity, shaped.target)
             for n, p in plans.items()}
     return arm, plans, geos
 
@@ -201,7 +201,7 @@ def test_3d_prediction_matches_the_monte_carlo_on_the_ur5():
     arm = arms.ur5()
     target = arm.position([0.0, -1.5, 2.0, -0.5, 0.0, 0.0])
     plan = ds.plan_hit(arm, target, 1.5 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0))
-    geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+    geo = plan_bat(arm, plan.q[plan.hit_index], plan.hit_velocity, plan.target)
     noise = ds.GaussianWhiteNoise([10.0] * arm.n, period=1e-3)
     pred = ds.predict_hit(arm, plan, geo, noise)
     _, out = coasting_outcome(arm, plan, geo, noise, mc=MonteCarloSettings(trials=1000, seed=5))
@@ -221,7 +221,7 @@ def test_3d_prediction_matches_the_monte_carlo_on_the_panda_where_a_quarter_miss
     within 4 pp of 1000 compiled-engine trials (measured +2.3 pp against 2000)."""
     arm = arms.panda()
     plan = ds.plan_hit(arm, arm.position([0.0, 0.0, 0.0, -1.8, 0.0, 1.8, 0.8]), [0.5, 0.0, 0.0])
-    geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+    geo = plan_bat(arm, plan.q[plan.hit_index], plan.hit_velocity, plan.target)
     noise = ds.GaussianWhiteNoise([3.0] * arm.n, period=1e-3)
     pred = ds.predict_hit(arm, plan, geo, noise)
     _, out = coasting_outcome(arm, plan, geo, noise, mc=MonteCarloSettings(trials=1000, seed=11))

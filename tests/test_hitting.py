@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import dynshape as ds
-from arms import QF_DEG, TARGET, reference
-from dynshape.analysis.hitting import BatBall, bat_and_ball, bat_frames, evaluate_hits
+from arms import TARGET
+from dynshape.analysis.hitting import BatBall, evaluate_hits
 
 R, W, TH = 0.005, 0.024, 0.002
 
@@ -63,41 +63,10 @@ def test_a_bat_wide_of_the_ball_misses():
     np.testing.assert_allclose(out.trigger_time, out.pass_time)
 
 
-def test_reference_bat_faces_the_hitting_direction_at_the_hit():
-    arm = reference()
-    q_hit = np.deg2rad(QF_DEG)
-    geo = bat_and_ball(arm, q_hit, [2.0, 0.0], target=TARGET)
-    normal, face = bat_frames(arm, geo, q_hit[None, :])
-    np.testing.assert_allclose(normal[0], [1.0, 0.0], atol=1e-12)
-    assert abs(face[0] @ normal[0]) < 1e-12
-    # rigid on link 3: rotating the last joint by 10 degrees turns the normal by 10 degrees
-    q2 = q_hit + np.deg2rad([0, 0, 10.0])
-    n2, _ = bat_frames(arm, geo, q2[None, :])
-    assert np.isclose(np.rad2deg(np.arctan2(n2[0, 1], n2[0, 0])), 10.0)
-
-
-def test_bad_geometry_input():
-    arm = reference()
-    with pytest.raises(ds.InvalidInputError, match="non-zero"):
-        bat_and_ball(arm, np.zeros(3), [0.0, 0.0], target=TARGET)
+def test_bad_evaluator_input():
     with pytest.raises(ds.InvalidInputError, match="position"):
         z = np.zeros((2, 4, 2))
         evaluate_hits(np.arange(3.0), z, z, z, _geometry())
-
-
-def test_closed_form_bat_frames_equal_pinocchio(monkeypatch):
-    import dynshape.analysis.hitting as hitting
-
-    arm = reference()
-    q_hit = np.deg2rad(QF_DEG)
-    geo = bat_and_ball(arm, q_hit, [2.0, 1.0], target=TARGET)
-    qs = np.random.default_rng(1).uniform(-2, 2, (4, 30, 3))
-    assert hitting._turns_in_plane(arm)
-    fast = bat_frames(arm, geo, qs)
-    monkeypatch.setattr(hitting, "_turns_in_plane", lambda arm: False)  # force the general path
-    slow = bat_frames(arm, geo, qs)
-    np.testing.assert_allclose(fast[0], slow[0], atol=1e-12)
-    np.testing.assert_allclose(fast[1], slow[1], atol=1e-12)
 
 
 # -- 3-D: the square paddle and the sphere -----------------------------------------------------
@@ -218,43 +187,7 @@ def test_paddle_in_a_plane_agrees_with_the_planar_evaluator():
     np.testing.assert_allclose(spatial.pass_time, planar.pass_time, atol=1e-12)
 
 
-def test_ur5_paddle_faces_the_hitting_direction_and_turns_with_the_tool():
-    from arms import ur5
-
-    arm = ur5()
-    q_hit = np.array([0.3, -1.2, 1.5, -1.6, -1.57, 0.4])
-    u = np.array([0.0, 2.0, 1.0])
-    geo = bat_and_ball(arm, q_hit, u, target=arm.position(q_hit))
-    assert geo.dim == 3 and geo.target.shape == (3,)
-    normal, face = bat_frames(arm, geo, q_hit[None])
-    np.testing.assert_allclose(normal[0], u / np.linalg.norm(u), atol=1e-12)
-    assert abs(face[0] @ normal[0]) < 1e-12 and np.isclose(np.linalg.norm(face[0]), 1.0)
-    # the face axis is the tool axis most orthogonal to u_t, projected into the face plane
-    rot = arm.rotation(q_hit)
-    pick = np.argmin(np.abs(rot.T @ normal[0]))
-    projected = rot[:, pick] - (rot[:, pick] @ normal[0]) * normal[0]
-    np.testing.assert_allclose(face[0], projected / np.linalg.norm(projected), atol=1e-12)
-    # rigid on the tool, at any configuration (batched chain kinematics against Pinocchio)
-    qs = np.random.default_rng(2).uniform(-3, 3, (5, 7, 6))
-    n_all, f_all = bat_frames(arm, geo, qs)
-    assert n_all.shape == f_all.shape == (5, 7, 3)
-    for q, n_q, f_q in zip(qs.reshape(-1, 6), n_all.reshape(-1, 3), f_all.reshape(-1, 3)):
-        rot = arm.rotation(q)
-        np.testing.assert_allclose(n_q, rot @ geo.normal_local, atol=1e-12)
-        np.testing.assert_allclose(f_q, rot @ geo.axis_local, atol=1e-12)
-
-
-def test_bad_3d_input():
-    from arms import ur5
-
-    arm = ur5()
-    with pytest.raises(ds.InvalidInputError, match="direction"):
-        bat_and_ball(arm, np.zeros(6), [1.0, 0.0], target=TARGET3)
-    with pytest.raises(ds.InvalidInputError, match=r"2 \(planar\) or 3"):
-        BatBall(target=np.zeros(4), direction=np.zeros(4), ball_radius=R, bat_width=W, bat_thickness=TH,
-                normal_local=np.array([1.0, 0, 0]), axis_local=np.array([0, 1.0, 0]))
+def test_bad_3d_evaluator_input():
     with pytest.raises(ds.InvalidInputError, match="position"):
         z = np.zeros((2, 4, 2))
         evaluate_hits(np.arange(4.0), z, z, z, _paddle())
-    with pytest.raises(ds.InvalidInputError, match="task coordinates"):
-        bat_frames(reference(), _paddle(), np.zeros(3))

@@ -10,7 +10,8 @@ import pytest
 
 import dynshape as ds
 from arms import Q0_FIG3_DEG, QF_DEG, reference
-from dynshape.analysis.hitting import bat_and_ball, bat_frames, evaluate_hits
+from dynshape.analysis.bat import bat_and_ball, bat_frames
+from dynshape.analysis.hitting import evaluate_hits
 from dynshape.experiments.scene import BALL_BODY, add_bat_and_ball
 from dynshape.motion import sample_motion
 from dynshape.simulation.plant import TASK_SITE, build_model, build_spec

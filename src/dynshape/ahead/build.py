@@ -21,9 +21,9 @@ import numpy as np
 
 from dynshape import ahead
 from dynshape.analysis._crossing import BatView, evaluate_near
+from dynshape.analysis.bat import bat_and_ball
 from dynshape.analysis.covariance import linearise_steps, predict_errors, rollout_from
 from dynshape.analysis.hit_prediction import _sample_flow
-from dynshape.analysis.hitting import bat_and_ball
 from dynshape.cpus import available_threads
 from dynshape.dynamics import Dynamics
 from dynshape.model import Arm

@@ -1,6 +1,7 @@
 """What the linearised arm says about noise: eq. (2)'s N and u_max, the linear error covariance along a
 trajectory, and the bat-and-ball geometry a hit is judged by."""
 
+from dynshape.analysis.bat import BatBall, BatSize, bat_and_ball, bat_frames, plan_bat
 from dynshape.analysis.controllability import (
     LinearArm,
     SingularDirections,
@@ -13,11 +14,12 @@ from dynshape.analysis.controllability import (
 )
 from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, linearise_steps, predict_errors
 from dynshape.analysis.hit_prediction import HitPrediction, predict_hit, predict_hit_from_nominal
-from dynshape.analysis.hitting import BatBall, HitOutcome, bat_and_ball, bat_frames, evaluate_hits
+from dynshape.analysis.hitting import HitOutcome, evaluate_hits
 from dynshape.analysis.noise_at_rest import NoiseDirection, noise_direction
 
 __all__ = [
     "BatBall",
+    "BatSize",
     "ErrorPrediction",
     "HitOutcome",
     "HitPrediction",
@@ -34,6 +36,7 @@ __all__ = [
     "linearise_steps",
     "noise_direction",
     "output_controllability",
+    "plan_bat",
     "predict_errors",
     "predict_hit",
     "predict_hit_from_nominal",

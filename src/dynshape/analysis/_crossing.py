@@ -9,7 +9,7 @@ each motion's face crosses the ball's plane, with the arithmetic of
 For a planar chain whose bat turns by the sum of the joint angles (the reference arm) the local
 quantities run in one compiled loop over the batch (:func:`_planar_track`: the chain's
 :func:`~dynshape.dynamics.planar.kin` and the closed-form frames of
-:func:`~dynshape.analysis.hitting.bat_frames`, the same operations in the same order, so the same
+:func:`~dynshape.analysis.bat.bat_frames`, the same operations in the same order, so the same
 numbers to rounding); otherwise in NumPy over the batch through :func:`bat_frames`.
 """
 
@@ -23,7 +23,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from dynshape import ahead
-from dynshape.analysis.hitting import BatBall, _plane_bases, bat_frames
+from dynshape.analysis.bat import BatBall, _plane_bases, bat_frames
 from dynshape.dynamics import Dynamics
 from dynshape.dynamics.planar import kin
 from dynshape.model import Arm

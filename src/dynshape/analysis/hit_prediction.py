@@ -38,9 +38,9 @@ from scipy.special import ndtr
 from dynshape.analysis._crossing import BatView, evaluate_near
 from dynshape.analysis._paddle_odds import paddle_probability, turn_moments
 from dynshape.analysis._planar_linear import flow_columns
+from dynshape.analysis.bat import BatBall
 from dynshape.analysis.controllability import axis_angle
 from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, _predict_errors, rollout_from
-from dynshape.analysis.hitting import BatBall
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm

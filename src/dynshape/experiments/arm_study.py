@@ -31,7 +31,8 @@ from numpy.typing import NDArray
 
 from dynshape import paper
 from dynshape.analysis import ErrorPrediction, HitPrediction, axis_angle, predict_errors, predict_hit
-from dynshape.analysis.hitting import BatBall, HitOutcome, bat_and_ball
+from dynshape.analysis.bat import BatBall, BatSize, plan_bat
+from dynshape.analysis.hitting import HitOutcome
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.experiments.experiment import (
     MonteCarloSettings,
@@ -49,13 +50,9 @@ from dynshape.simulation.ensemble import Ensemble
 from dynshape.simulation.monte_carlo import monte_carlo
 from dynshape.validation import as_count, as_positive, as_vector
 
-__all__ = ["ARM_TRAJECTORIES", "ArmStudyConfig", "ArmStudyResult", "EngineCheck", "arm_stage_count",
-           "run_arm_study"]
+__all__ = ["ArmStudyConfig", "ArmStudyResult", "EngineCheck", "arm_stage_count", "run_arm_study"]
 
 Array = NDArray[np.float64]
-
-#: The trajectories of an arm study, in report order (``robust`` only where it is planned).
-ARM_TRAJECTORIES = ("shaped", "baseline", "hit-config-only", "robust")
 
 #: Task speed [m/s] above which a sample counts as moving for the direction statistics.
 _MOVING = 0.05
@@ -111,10 +108,14 @@ class ArmStudyConfig:
         as_positive("noise_period", self.noise_period)
         as_count("check_trials", self.check_trials, minimum=1)
         as_count("robust_budget", self.robust_budget, minimum=8)
-        as_positive("bat_width", self.bat_width)
-        as_positive("ball_diameter", self.ball_diameter)
+        BatSize(bat_width=self.bat_width, ball_diameter=self.ball_diameter)  # checks the sizes
         if self.planner is not None and not isinstance(self.planner, PlannerSettings):
             raise InvalidInputError(f"`planner` must be a PlannerSettings, got {type(self.planner).__name__}")
+
+    @property
+    def size(self) -> BatSize:
+        """The bat's and the ball's sizes (the paddle's thickness the paper's)."""
+        return BatSize(bat_width=self.bat_width, ball_diameter=self.ball_diameter)
 
     def noise(self, n: int) -> GaussianWhiteNoise:
         """The configured noise for an ``n``-joint arm (one variance applies to every joint)."""
@@ -264,7 +265,6 @@ def run_arm_study(
     noise = config.noise(arm.n)
     settings = config.planner if config.planner is not None else PlannerSettings.for_arm(arm)
     mc = config.mc
-    sizes = {"bat_width": config.bat_width, "ball_diameter": config.ball_diameter}
     stage("planning the shaped hit and the comparisons")
     shaped = plan_hit(arm, config.target, config.velocity, settings=settings)
     plans = {"shaped": shaped}
@@ -286,8 +286,8 @@ def run_arm_study(
         plans["robust"] = plan_hit(arm, config.target, config.velocity, settings=settings,
                                    objective="hit-probability", noise=noise, budget=config.robust_budget)
         lap("robust_planning")
-    geometries = {name: bat_and_ball(arm, p.q[p.hit_index], shaped.hit_velocity, target=shaped.target,
-                                     **sizes) for name, p in plans.items()}
+    geometries = {name: plan_bat(arm, p.q[p.hit_index], shaped.hit_velocity, shaped.target, config.size)
+                  for name, p in plans.items()}
 
     stage("a noise-free replay of 'shaped' in MuJoCo")
     replay = monte_carlo(arm, shaped.nominal, None, trials=1, engine="mujoco", progress=False)

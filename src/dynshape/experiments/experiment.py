@@ -26,7 +26,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from dynshape.analysis.hitting import BatBall, HitOutcome, bat_frames, evaluate_hits
+from dynshape.analysis.bat import BatBall, bat_frames
+from dynshape.analysis.hitting import HitOutcome, evaluate_hits
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.motion import COAST_WINDOW, SampledMotion

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from dynshape.analysis import BatBall, bat_and_ball, bat_frames, predict_errors
+from dynshape.analysis import BatBall, bat_frames, plan_bat, predict_errors
 from dynshape.analysis.controllability import singular_directions_along
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.experiment import ensemble_outcome
@@ -164,8 +164,8 @@ def swing_frames(
     if trials and noise is None:
         raise InvalidInputError("ghost trials need a noise model (`noise`)")
     every = max(1, round(as_positive("frame_period", frame_period) / plan.control_period))
-    geo = geometry if geometry is not None else bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity,
-                                                             target=plan.target)
+    geo = geometry if geometry is not None else plan_bat(arm, plan.q[plan.hit_index], plan.hit_velocity,
+                                                         plan.target)
     if geo.dim != arm.m:
         raise InvalidInputError(f"the geometry has {geo.dim} task coordinates, the arm has {arm.m}")
     nominal = plan.coasting()

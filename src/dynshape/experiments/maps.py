@@ -102,7 +102,7 @@ def cell_seed(seed: int, cell: int) -> int:
 def _cell(arm: Arm, noise: GaussianWhiteNoise, target: np.ndarray, direction_deg: float, speed: float,
           planner: str, mc_seed: int, config: _Config) -> dict[str, Any]:
     """One planner at one cell: a pure function of its arguments."""
-    from dynshape.analysis import bat_and_ball, predict_hit
+    from dynshape.analysis import plan_bat, predict_hit
     from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
     from dynshape.planning import plan_hit
 
@@ -115,7 +115,7 @@ def _cell(arm: Arm, noise: GaussianWhiteNoise, target: np.ndarray, direction_deg
         else:
             plan = plan_hit(arm, target, velocity, objective=MAP_PLANNERS[planner], noise=noise,
                             budget=config.robust_budget)
-        geometry = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+        geometry = plan_bat(arm, plan.q[plan.hit_index], plan.hit_velocity, plan.target)
         pred = predict_hit(arm, plan, geometry, noise)
         outcome = coasting_outcome(arm, plan, geometry, noise,
                                    mc=MonteCarloSettings(trials=config.trials, seed=mc_seed))[1]

@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from dynshape.analysis.hitting import BatBall
+from dynshape.analysis.bat import BatBall
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.simulation.plant import TASK_SITE

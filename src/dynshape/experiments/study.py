@@ -30,8 +30,9 @@ from numpy.typing import NDArray
 
 from dynshape import paper
 from dynshape.analysis import ErrorPrediction, HitPrediction, predict_errors, predict_hit, singular_directions
+from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.analysis.covariance import linearise_steps
-from dynshape.analysis.hitting import BatBall, HitOutcome, bat_and_ball
+from dynshape.analysis.hitting import HitOutcome
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.experiment import (
     BRAKE_TRIGGERS,
@@ -586,7 +587,7 @@ def run_study(
 
 def _geometry(arm: Arm, plan: HittingPlan, shaped: HittingPlan) -> BatBall:
     """The bat facing the hitting direction at ``plan``'s own hitting pose; the ball at the target."""
-    return bat_and_ball(arm, plan.q[plan.hit_index], shaped.hit_velocity, target=shaped.target)
+    return plan_bat(arm, plan.q[plan.hit_index], shaped.hit_velocity, shaped.target)
 
 
 Job = tuple[Arm, HittingPlan, GaussianWhiteNoise, int, PlannerSettings, tuple[str, ...], str]
