@@ -20,9 +20,11 @@ __all__ = [
     "NOISE_PERIOD",
     "NOISE_VARIANCE",
     "N_VIA",
+    "OTHER_NOISE_PERIOD",
     "PADDLE_THICKNESS",
     "PATH_DAMPING",
     "PATH_GAIN",
+    "PRINTED_NOISE_VARIANCE",
     "RESULTS",
     "SECTION2_TIME",
     "SECTION2_TRIALS",
@@ -66,6 +68,11 @@ SECTION2_TIME = 0.18
 #: joint [N^2 m^2], drawn every Delta_n = 0.1 ms [s] and held.
 NOISE_VARIANCE = (16.0, 16.0, 16.0)
 NOISE_PERIOD = 1e-4
+#: The variance as the paper prints it, "(16, 16)" [N^2 m^2], and the other sample period Delta_n [s]
+#: the study reads it with: DESIGN §4's other readings are (16, 16, 0) at 0.1 ms and 16 on every
+#: joint held 1 ms.
+PRINTED_NOISE_VARIANCE = (16.0, 16.0)
+OTHER_NOISE_PERIOD = 1e-3
 #: Planar bat width l_b and ball diameter D_t [m].
 BAT_WIDTH = 0.024
 BALL_DIAMETER = 0.010

@@ -1,0 +1,85 @@
+"""The study's robust plans: the hit-probability planner for the shaped plan's task under one noise,
+and the jobs that plan many of them at once over the cores.
+
+Each plan is a pure function of its job (arm, shaped plan, noise, budget, settings, freed variables,
+name), so a plan is the same wherever it is made; :func:`plan_ahead` makes every plan the study's
+readings, sweep and attribution will ask for in one :func:`~dynshape.experiments.parallel.parallel_map`,
+and :func:`robust_plan` takes a plan from that cache where it is there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from dynshape.experiments.parallel import parallel_map
+from dynshape.experiments.study_values import (
+    ATTRIBUTION_ROWS,
+    ROBUST,
+    StudyConfig,
+    attribution_noises,
+    noise_readings,
+    same_noise,
+)
+from dynshape.model import Arm
+from dynshape.noise import GaussianWhiteNoise
+from dynshape.planning import HittingPlan, optimise_hit, plan_from_trajectory
+from dynshape.planning.robust import VARIABLES
+from dynshape.planning.settings import PlannerSettings
+
+__all__ = ["RobustJob", "job_key", "plan_ahead", "plan_job", "robust_plan"]
+
+#: One robust plan to make: (arm, shaped plan, noise, budget, planner settings, freed variables, name).
+RobustJob = tuple[Arm, HittingPlan, GaussianWhiteNoise, int, PlannerSettings, tuple[str, ...], str]
+
+
+def job_key(noise: GaussianWhiteNoise, budget: int, free: tuple[str, ...], name: str) -> tuple:
+    """What makes a robust plan: the noise's variances and period, the budget, the freed variables and
+    the plan's name (the arm, the shaped plan and the settings are the study's own)."""
+    return (tuple(noise.variance.tolist()), noise.period, budget, tuple(free), name)
+
+
+def plan_job(job: RobustJob) -> HittingPlan:
+    """Make the plan of ``job`` (a worker process's entry point)."""
+    arm, shaped, noise, budget, settings, free, name = job
+    return robust_plan(arm, shaped, noise, budget, settings, free=free, name=name)
+
+
+def plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: StudyConfig
+               ) -> dict[tuple, HittingPlan]:
+    """The robust plans the readings, the sweep and the attribution will ask for, planned at once
+    over the cores (:func:`~dynshape.experiments.parallel.parallel_map`; each plan is the same
+    wherever it is made), keyed by :func:`job_key`."""
+    budget, settings = cfg.robust_other_budget, cfg.planner
+    wanted: list[tuple[GaussianWhiteNoise, tuple[str, ...], str]] = [
+        (noise_of, VARIABLES, ROBUST) for noise_of in noise_readings(arm.n).values()
+    ]
+    if cfg.robust_sweep:
+        for scale in (*cfg.sweep_scales, *cfg.sweep_extend):
+            scaled = GaussianWhiteNoise(noise.variance * scale, period=noise.period)
+            if not same_noise(scaled, noise):
+                wanted.append((scaled, VARIABLES, ROBUST))
+    if cfg.attribution:
+        for noise_of in attribution_noises(arm.n, noise).values():
+            wanted += [(noise_of, free, f"attribution-{row}") for row, free in ATTRIBUTION_ROWS.items()
+                       if free and free != VARIABLES]
+    keys, jobs = [], []
+    for noise_of, free, name in wanted:
+        key = job_key(noise_of, budget, free, name)
+        if key not in keys:
+            keys.append(key)
+            jobs.append((arm, shaped, noise_of, budget, settings, free, name))
+    return dict(zip(keys, parallel_map(plan_job, jobs, workers=cfg.workers)))
+
+
+def robust_plan(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, budget: int,
+                settings: PlannerSettings, *, free: tuple[str, ...] = VARIABLES,
+                name: str = ROBUST, cache: dict[tuple, HittingPlan] | None = None) -> HittingPlan:
+    """``plan_hit(..., objective='hit-probability', noise=noise, budget=budget)`` for ``shaped``'s
+    task, without planning ``shaped`` again; ``free`` as in :func:`~dynshape.planning.optimise_hit`;
+    taken from ``cache`` where it was planned ahead."""
+    if cache is not None and (hit := cache.get(job_key(noise, budget, free, name))) is not None:
+        return hit
+    traj, choice = optimise_hit(arm, shaped, noise, budget=budget, free=free)
+    plan = plan_from_trajectory(arm, traj, name=name, target=shaped.target, hit_velocity=shaped.hit_velocity,
+                                control_period=shaped.control_period, settings=settings)
+    return replace(plan, robust=choice)
