@@ -21,9 +21,9 @@ import numpy as np
 
 from dynshape import ahead
 from dynshape.analysis._crossing import BatView, evaluate_near
+from dynshape.analysis._prediction_steps import sample_flow
 from dynshape.analysis.bat import bat_and_ball
 from dynshape.analysis.covariance import linearise_steps, predict_errors, rollout_from
-from dynshape.analysis.hit_prediction import _sample_flow
 from dynshape.cpus import available_threads
 from dynshape.dynamics import Dynamics
 from dynshape.model import Arm
@@ -98,7 +98,7 @@ def exercise_linear(arm: Arm, nominal: SampledMotion) -> None:
     (:data:`dynshape.ahead.LINEAR`)."""
     steps = linearise_steps(arm, nominal)
     errors = predict_errors(arm, nominal, GaussianWhiteNoise.isotropic(1.0, arm.n), steps=steps)
-    _sample_flow(errors, len(nominal.t) // 2, np.zeros(2 * arm.n))
+    sample_flow(errors, len(nominal.t) // 2, np.zeros(2 * arm.n))
     rollout_from(arm, nominal, 0, np.concatenate([nominal.q[0], nominal.qd[0]]), steps)
 
 
