@@ -69,7 +69,7 @@ SECTION2_TIME = 0.18
 NOISE_VARIANCE = (16.0, 16.0, 16.0)
 NOISE_PERIOD = 1e-4
 #: The variance as the paper prints it, "(16, 16)" [N^2 m^2], and the other sample period Delta_n [s]
-#: the study reads it with: DESIGN §4's other readings are (16, 16, 0) at 0.1 ms and 16 on every
+#: the study reads it with: docs/design.md §4's other readings are (16, 16, 0) at 0.1 ms and 16 on every
 #: joint held 1 ms.
 PRINTED_NOISE_VARIANCE = (16.0, 16.0)
 OTHER_NOISE_PERIOD = 1e-3

@@ -39,7 +39,8 @@ from dynshape.experiments.experiment import (
     coasting_outcome,
     outcome_stats,
 )
-from dynshape.experiments.study import ContactCheck, mujoco_contact
+from dynshape.experiments.study_stages import mujoco_contact
+from dynshape.experiments.study_values import ContactCheck, plan_summary
 from dynshape.model import Arm
 from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise
 from dynshape.planning import HittingPlan, comparison_plan, plan_hit
@@ -194,13 +195,9 @@ class ArmStudyResult:
         plans: dict[str, object] = {}
         for name, plan in self.plans.items():
             _, umax, ndir = self.noise_path_angles(name)
-            plans[name] = {
-                "swing_duration_s": plan.swing_duration,
-                "alignment_deg": {k: float(np.rad2deg(v)) for k, v in plan.alignment_stats.items()},
+            plans[name] = plan_summary(plan) | {
                 "noise_direction_vs_path_deg": {"mean": _nanmean_deg(ndir)},
                 "u_max_vs_path_deg": {"mean": _nanmean_deg(umax)},
-                "peak_torque_ratio": plan.peak_torque_ratio.tolist(),
-                "achieved_velocity_mps": plan.achieved_velocity.tolist(),
                 "hitting_configuration_deg": np.rad2deg(plan.q[plan.hit_index]).tolist(),
                 "braking_s": float(plan.t[-1] - plan.t_hit),
                 "verified": plan.verify(self.arm).ok,

@@ -26,6 +26,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from dynshape import paper
 from dynshape.analysis.bat import BatBall, bat_frames
 from dynshape.analysis.hitting import HitOutcome, evaluate_hits
 from dynshape.errors import InvalidInputError
@@ -81,7 +82,7 @@ class MonteCarloSettings:
         A built engine has its own.
     """
 
-    trials: int = 50
+    trials: int = int(paper.RESULTS["trials"])  # the paper's 50
     seed: int = 0
     engine: str | RolloutEngine = DEFAULT_ENGINE
     threads: int | None = None

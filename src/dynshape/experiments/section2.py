@@ -22,7 +22,7 @@ from dynshape.errors import InvalidInputError
 from dynshape.model import Arm, reference_arm
 from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, sample_motion
 from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise, NoiseModel
-from dynshape.paper import FIG3_Q0_DEG, SECTION2_TIME, SECTION2_VARIANCE
+from dynshape.paper import FIG3_Q0_DEG, SECTION2_TIME, SECTION2_TRIALS, SECTION2_VARIANCE
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation.base import RolloutEngine
 from dynshape.simulation.ensemble import Ensemble
@@ -145,7 +145,7 @@ def _label(t: float, goal: bool) -> str:
 def reproduce_section2(
     arm: Arm | None = None,
     *,
-    trials: int = 50,
+    trials: int = SECTION2_TRIALS,
     seed: int = 0,
     noise: NoiseModel | None = None,
     times: Sequence[float] = SECTION2_TIMES,

@@ -43,6 +43,7 @@ __all__ = [
     "attribution_noises",
     "choice_summary",
     "noise_readings",
+    "plan_summary",
     "same_noise",
 ]
 
@@ -290,15 +291,7 @@ class StudyResult:
             "target_m": list(cfg.target),
             "hit_velocity_mps": list(cfg.velocity),
             "hitting_configuration_deg": np.rad2deg(shaped.q[shaped.hit_index]).tolist(),
-            "plans": {
-                name: {
-                    "swing_duration_s": plan.swing_duration,
-                    "alignment_deg": {k: float(np.rad2deg(v)) for k, v in plan.alignment_stats.items()},
-                    "peak_torque_ratio": plan.peak_torque_ratio.tolist(),
-                    "achieved_velocity_mps": plan.achieved_velocity.tolist(),
-                }
-                for name, plan in self.plans.items()
-            },
+            "plans": {name: plan_summary(plan) for name, plan in self.plans.items()},
             "results": {name: ex.stats() for name, ex in self.experiments.items()},
             "section2": {
                 f"trials_{s.ensemble.trials}": s.summary() for s in self.section2
@@ -314,6 +307,17 @@ class StudyResult:
         } | ({"prediction": self.prediction_summary()} if self.predictions else {}) | (
             {"robust": self.robust_summary()} if self.robust_plans else {}) | (
             {"attribution": self.attribution} if self.attribution else {})
+
+
+def plan_summary(plan: HittingPlan) -> dict[str, object]:
+    """A plan's swing duration [s], its alignment of u_max with the path [deg], its peak torque ratio
+    per joint and the hitting velocity it achieves [m/s] (``summary()["plans"][name]``)."""
+    return {
+        "swing_duration_s": plan.swing_duration,
+        "alignment_deg": {k: float(np.rad2deg(v)) for k, v in plan.alignment_stats.items()},
+        "peak_torque_ratio": plan.peak_torque_ratio.tolist(),
+        "achieved_velocity_mps": plan.achieved_velocity.tolist(),
+    }
 
 
 def choice_summary(plan: HittingPlan) -> dict[str, object]:
@@ -342,7 +346,7 @@ def same_noise(a: NoiseModel, b: NoiseModel) -> bool:
 
 
 def noise_readings(n: int) -> dict[str, GaussianWhiteNoise]:
-    """The paper's '(16, 16)' read two other ways (DESIGN §4), besides the configured one, for an
+    """The paper's "(16, 16)" read two other ways (docs/design.md §4), besides the configured one, for an
     ``n``-joint arm: label -> noise. As printed, sigma^2 = (16, 16, 0) at Δ_n = 0.1 ms (three joints
     only), and sigma^2 = 16 on every joint held 1 ms."""
     out: dict[str, GaussianWhiteNoise] = {}

@@ -12,6 +12,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from dynshape import paper
 from dynshape.experiments.study import CONFIGURED, ROBUST, TRAJECTORY_NAMES, StudyResult
 from dynshape.report import plots
 
@@ -30,7 +31,7 @@ def fig3(study: StudyResult):
     return plots.path_with_directions(
         pos, s2.path_u_max, every=15, length=0.05, arm_poses=_poses(study, s2.nominal.q, 5),
         marks={"start": pos[0], "goal": pos[-1]},
-        title="Fig. 3: Fig. 3 quintic (0.3 s) and u_max along its path",
+        title=f"Fig. 3: Fig. 3 quintic ({paper.FIG3_DURATION:g} s) and u_max along its path",
     )
 
 
@@ -61,7 +62,8 @@ def fig5a(study: StudyResult):
     hist = p1.history
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10.5, 4.2), layout="constrained")
     plots.search_history(np.rad2deg(hist.deviation), restarts=np.flatnonzero(hist.restart), ax=ax1,
-                         title=f"random search: {p1.iterations} iterations")
+                         title=f"random search: {p1.iterations} iterations",
+                         eps_deg=float(np.rad2deg(study.config.planner.eps)))
     chosen = shaped.q[shaped.hit_index]
     for i, (fam, u) in enumerate(zip(p1.families, study.phase1_u_max, strict=True)):
         pose = study.arm.joint_positions(fam.q)
@@ -180,12 +182,15 @@ def robust_loci(study: StudyResult):
 def noise_sweep(study: StudyResult):
     """Hit rate against noise intensity for every trajectory, the paper's readings marked."""
     cfg = study.config
-    marks = {"default reading: σ²=16 at Δn=0.1 ms": 16 * 1e-4, "σ²=16 at Δn=1 ms": 16 * 1e-3}
+    var, period = paper.NOISE_VARIANCE[0], paper.NOISE_PERIOD  # docs/design.md §4: the readings of the noise
+    other_var, other_period = paper.PRINTED_NOISE_VARIANCE[0], paper.OTHER_NOISE_PERIOD
+    marks = {f"default reading: σ²={var:g} at Δn={1e3 * period:g} ms": var * period,
+             f"σ²={other_var:g} at Δn={1e3 * other_period:g} ms": other_var * other_period}
     points = {}
     if "sigma2_16_16_0_at_0.1ms" in study.readings:  # not isotropic: drawn at its mean intensity
         row = study.readings["sigma2_16_16_0_at_0.1ms"]
         points["σ²=(16, 16, 0) at 0.1 ms"] = (
-            16 * 1e-4 * 2 / 3, {n: 100 * row[n]["hit_rate"] for n in study.sweep_hit_rate if n in row}
+            var * period * 2 / 3, {n: 100 * row[n]["hit_rate"] for n in study.sweep_hit_rate if n in row}
         )
     return plots.sweep(
         study.sweep_intensity, {n: 100 * study.sweep_hit_rate[n] for n in study.sweep_hit_rate},

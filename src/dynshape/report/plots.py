@@ -17,6 +17,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
+from dynshape import paper
+
 __all__ = [
     "ball_directions",
     "bars",
@@ -144,16 +146,18 @@ def error_cloud(
 
 
 def search_history(
-    deviation_deg: ArrayLike, *, restarts: ArrayLike | None = None, ax: Axes | None = None, title: str = ""
+    deviation_deg: ArrayLike, *, restarts: ArrayLike | None = None, ax: Axes | None = None, title: str = "",
+    eps_deg: float = paper.EPS_DEG,
 ) -> Figure:
-    """Phase-1 search: deviation angle [deg] per iteration (log scale), restarts marked."""
+    """Phase-1 search: deviation angle [deg] per iteration (log scale), restarts marked, and the
+    stopping angle ``eps_deg`` (the paper's by default)."""
     fig, ax = new_axes(ax, size=(5.5, 3.8))
     q = np.abs(np.asarray(deviation_deg, float))
     ax.semilogy(np.arange(len(q)), np.maximum(q, 1e-6), "-", color="C0", label="deviation |q|")
     if restarts is not None and len(restarts):
         r = np.asarray(restarts, int)
         ax.semilogy(r, np.maximum(q[r], 1e-6), "v", color="C1", label="random restart")
-    ax.axhline(1e-3, color="C3", ls="--", lw=1, label="ε = 0.001°")
+    ax.axhline(eps_deg, color="C3", ls="--", lw=1, label=f"ε = {eps_deg:g}°")
     _finish(ax, "iteration", "angle between u_max and u_t [deg]", title, grid="both")
     return fig
 
