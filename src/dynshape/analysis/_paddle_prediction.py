@@ -25,7 +25,7 @@ __all__ = ["MAX_TURN", "predict_paddle"]
 Array = NDArray[np.float64]
 #: 3-D: the rms angle [rad] of the bat normal to the hitting direction at the crossing beyond which
 #: the verdict is invalid (measured: up to 40 deg the default prediction is within ~3 pp of the Monte
-#: Carlo, at 48-65 deg high by 6-8 pp; see :func:`_predict_paddle`).
+#: Carlo, at 48-65 deg high by 6-8 pp; see :func:`predict_paddle`).
 MAX_TURN = np.deg2rad(40.0)
 
 

@@ -131,30 +131,35 @@ def bat_and_ball(
     normalised; the second in-face axis is ``normal x face``.
     """
     size = _size(size, ball_diameter=ball_diameter, bat_width=bat_width, bat_thickness=bat_thickness)
-    if arm.m == 3:
-        return _paddle_and_ball(arm, q_hit, direction, target=target, size=size)
-    if arm.m != 2:
+    m, axes = arm.m, list(arm.task_axes)
+    if m not in (2, 3):
         raise InvalidInputError(
-            f"the bat-and-ball experiment needs 2 (planar) or 3 (3-D) task axes, the arm has {arm.m}"
+            f"the bat-and-ball experiment needs 2 (planar) or 3 (3-D) task axes, the arm has {m}"
         )
+    if m == 3 and sorted(axes) != [0, 1, 2]:
+        raise InvalidInputError(f"a 3-D bat needs the task axes x, y and z, the arm has {tuple(axes)}")
     q = arm.check_q(q_hit, "q_hit")
-    d2 = as_vector("direction", direction, 2)
-    if np.linalg.norm(d2) == 0:
+    d = as_vector("direction", direction, m)
+    if np.linalg.norm(d) == 0:
         raise InvalidInputError("`direction` must be non-zero")
-    u_t = d2 / np.linalg.norm(d2)
+    u_t = d / np.linalg.norm(d)
     normal_world = np.zeros(3)
-    normal_world[list(arm.task_axes)] = u_t
-    plane_normal = np.cross(*[np.eye(3)[a] for a in arm.task_axes])
-    axis_world = np.cross(plane_normal, normal_world)
+    normal_world[axes] = u_t
     rot = arm.rotation(q)
+    if m == 2:  # the task plane's normal crossed with the bat normal
+        face_world = np.cross(np.cross(*[np.eye(3)[a] for a in axes]), normal_world)
+    else:  # the frame axis most orthogonal to u_t, projected into the face plane
+        pick = int(np.argmin(np.abs(rot.T @ normal_world)))
+        face_world = rot[:, pick] - (rot[:, pick] @ normal_world) * normal_world
+        face_world /= np.linalg.norm(face_world)
     return BatBall(
-        target=as_vector("target", target, 2),
+        target=as_vector("target", target, m),
         direction=u_t,
         ball_radius=size.ball_diameter / 2,
         bat_width=size.bat_width,
         bat_thickness=size.bat_thickness,
         normal_local=rot.T @ normal_world,
-        axis_local=rot.T @ axis_world,
+        axis_local=rot.T @ face_world,
     )
 
 
@@ -180,34 +185,6 @@ def _size(size: BatSize | None, **sizes: float | None) -> BatSize:
     if given:
         raise InvalidInputError(f"give either `size` or {', '.join(map(repr, given))}, not both")
     return size
-
-
-def _paddle_and_ball(arm: Arm, q_hit: ArrayLike, direction: ArrayLike, *, target: ArrayLike,
-                     size: BatSize) -> BatBall:
-    """:func:`bat_and_ball` for a 3-D task: the square paddle and the sphere."""
-    axes = list(arm.task_axes)
-    if sorted(axes) != [0, 1, 2]:
-        raise InvalidInputError(f"a 3-D bat needs the task axes x, y and z, the arm has {tuple(axes)}")
-    q = arm.check_q(q_hit, "q_hit")
-    d3 = as_vector("direction", direction, 3)
-    if np.linalg.norm(d3) == 0:
-        raise InvalidInputError("`direction` must be non-zero")
-    u_t = d3 / np.linalg.norm(d3)
-    normal_world = np.zeros(3)
-    normal_world[axes] = u_t
-    rot = arm.rotation(q)
-    pick = int(np.argmin(np.abs(rot.T @ normal_world)))  # the frame axis most orthogonal to u_t
-    face_world = rot[:, pick] - (rot[:, pick] @ normal_world) * normal_world
-    face_world /= np.linalg.norm(face_world)
-    return BatBall(
-        target=as_vector("target", target, 3),
-        direction=u_t,
-        ball_radius=size.ball_diameter / 2,
-        bat_width=size.bat_width,
-        bat_thickness=size.bat_thickness,
-        normal_local=rot.T @ normal_world,
-        axis_local=rot.T @ face_world,
-    )
 
 
 def bat_frames(arm: Arm, geometry: BatBall, q: ArrayLike) -> tuple[Array, Array]:

@@ -351,7 +351,7 @@ def predict_errors(arm: Arm, nominal: SampledMotion, noise: object, *, timestep:
         The robot.
     nominal
         What the controller sends (K samples), e.g. ``plan.nominal`` or
-        ``plan.coasting()`` (:meth:`~dynshape.planning.result.HittingPlan.coasting`).
+        ``plan.coasting()`` (:meth:`~dynshape.planning.HittingPlan.coasting`).
     noise
         A :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints, the same
         object a Monte Carlo would take.
