@@ -26,8 +26,10 @@ from dynshape.experiments.arm_study import ArmStudyResult
 from dynshape.experiments.frames import SwingFrames
 from dynshape.fileio import atomic_folder
 from dynshape.report import plots
+from dynshape.report._format import animation_caption as _animation_caption
+from dynshape.report._format import jsonable as _jsonable
 from dynshape.report.animation import start_animation
-from dynshape.report.markdown import ANIMATION_FILE, _animation_caption, _jsonable
+from dynshape.report.markdown import ANIMATION_FILE
 
 __all__ = ["is_arm_report_folder", "render_arm_markdown", "write_arm_report"]
 
