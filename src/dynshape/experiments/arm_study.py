@@ -42,7 +42,7 @@ from dynshape.experiments.experiment import (
 from dynshape.experiments.study_stages import mujoco_contact
 from dynshape.experiments.study_values import ContactCheck, plan_summary
 from dynshape.model import Arm
-from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise
+from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import HittingPlan, comparison_plan, plan_hit
 from dynshape.planning.comparison import baseline_configuration
 from dynshape.planning.settings import PlannerSettings
@@ -90,7 +90,7 @@ class ArmStudyConfig:
     velocity: tuple[float, ...]
     mc: MonteCarloSettings = field(default_factory=lambda: MonteCarloSettings(trials=1000))
     noise_variance: tuple[float, ...] = (paper.NOISE_VARIANCE[0],)
-    noise_period: float = DEFAULT_NOISE_PERIOD
+    noise_period: float = paper.NOISE_PERIOD
     check_trials: int = 200
     robust: bool = True
     robust_budget: int = 40

@@ -21,8 +21,8 @@ from dynshape.analysis import singular_directions, singular_directions_along
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm, reference_arm
 from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, sample_motion
-from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise, NoiseModel
-from dynshape.paper import FIG3_Q0_DEG, SECTION2_TIME, SECTION2_TRIALS, SECTION2_VARIANCE
+from dynshape.noise import GaussianWhiteNoise, NoiseModel
+from dynshape.paper import FIG3_Q0_DEG, NOISE_PERIOD, SECTION2_TIME, SECTION2_TRIALS, SECTION2_VARIANCE
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation.base import RolloutEngine
 from dynshape.simulation.ensemble import Ensemble
@@ -180,7 +180,7 @@ def reproduce_section2(
             f"section II-B needs a {len(FIG3_Q0_DEG)}-joint arm (the paper's Fig. 2 arm), got {arm!r}"
         )
     if noise is None:
-        noise = GaussianWhiteNoise(np.array(SECTION2_VARIANCE), period=DEFAULT_NOISE_PERIOD)
+        noise = GaussianWhiteNoise(np.array(SECTION2_VARIANCE), period=NOISE_PERIOD)
     trajectory = fig3_trajectory()
     nominal = sample_motion(arm, trajectory, control_period=control_period)
     want = [float(t) for t in np.atleast_1d(np.asarray(times, dtype=float))]
