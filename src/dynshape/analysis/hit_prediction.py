@@ -155,7 +155,7 @@ class PlannedSwing(Protocol):
     joint_names: tuple[str, ...]
     hit_index: int
 
-    def coasting(self, window: float = ...) -> SampledMotion: ...
+    def coasting(self, *, window: float = ...) -> SampledMotion: ...
 
 
 def predict_hit(
