@@ -31,16 +31,18 @@ from numpy.typing import NDArray
 
 from dynshape import paper
 from dynshape.analysis import ErrorPrediction, HitPrediction, axis_angle, predict_errors, predict_hit
-from dynshape.analysis.hitting import BatBall, HitOutcome, bat_and_ball
+from dynshape.analysis.bat import BatBall, BatSize, plan_bat
+from dynshape.analysis.hitting import HitOutcome
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.experiments.experiment import (
     MonteCarloSettings,
     coasting_outcome,
     outcome_stats,
 )
-from dynshape.experiments.study import ContactCheck, mujoco_contact
+from dynshape.experiments.study_stages import mujoco_contact
+from dynshape.experiments.study_values import ContactCheck, plan_summary
 from dynshape.model import Arm
-from dynshape.noise import DEFAULT_NOISE_PERIOD, GaussianWhiteNoise
+from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import HittingPlan, comparison_plan, plan_hit
 from dynshape.planning.comparison import baseline_configuration
 from dynshape.planning.settings import PlannerSettings
@@ -49,13 +51,9 @@ from dynshape.simulation.ensemble import Ensemble
 from dynshape.simulation.monte_carlo import monte_carlo
 from dynshape.validation import as_count, as_positive, as_vector
 
-__all__ = ["ARM_TRAJECTORIES", "ArmStudyConfig", "ArmStudyResult", "EngineCheck", "arm_stage_count",
-           "run_arm_study"]
+__all__ = ["ArmStudyConfig", "ArmStudyResult", "EngineCheck", "arm_stage_count", "run_arm_study"]
 
 Array = NDArray[np.float64]
-
-#: The trajectories of an arm study, in report order (``robust`` only where it is planned).
-ARM_TRAJECTORIES = ("shaped", "baseline", "hit-config-only", "robust")
 
 #: Task speed [m/s] above which a sample counts as moving for the direction statistics.
 _MOVING = 0.05
@@ -92,7 +90,7 @@ class ArmStudyConfig:
     velocity: tuple[float, ...]
     mc: MonteCarloSettings = field(default_factory=lambda: MonteCarloSettings(trials=1000))
     noise_variance: tuple[float, ...] = (paper.NOISE_VARIANCE[0],)
-    noise_period: float = DEFAULT_NOISE_PERIOD
+    noise_period: float = paper.NOISE_PERIOD
     check_trials: int = 200
     robust: bool = True
     robust_budget: int = 40
@@ -111,10 +109,14 @@ class ArmStudyConfig:
         as_positive("noise_period", self.noise_period)
         as_count("check_trials", self.check_trials, minimum=1)
         as_count("robust_budget", self.robust_budget, minimum=8)
-        as_positive("bat_width", self.bat_width)
-        as_positive("ball_diameter", self.ball_diameter)
+        BatSize(bat_width=self.bat_width, ball_diameter=self.ball_diameter)  # checks the sizes
         if self.planner is not None and not isinstance(self.planner, PlannerSettings):
             raise InvalidInputError(f"`planner` must be a PlannerSettings, got {type(self.planner).__name__}")
+
+    @property
+    def size(self) -> BatSize:
+        """The bat's and the ball's sizes (the paddle's thickness the paper's)."""
+        return BatSize(bat_width=self.bat_width, ball_diameter=self.ball_diameter)
 
     def noise(self, n: int) -> GaussianWhiteNoise:
         """The configured noise for an ``n``-joint arm (one variance applies to every joint)."""
@@ -193,13 +195,9 @@ class ArmStudyResult:
         plans: dict[str, object] = {}
         for name, plan in self.plans.items():
             _, umax, ndir = self.noise_path_angles(name)
-            plans[name] = {
-                "swing_duration_s": plan.swing_duration,
-                "alignment_deg": {k: float(np.rad2deg(v)) for k, v in plan.alignment_stats.items()},
+            plans[name] = plan_summary(plan) | {
                 "noise_direction_vs_path_deg": {"mean": _nanmean_deg(ndir)},
                 "u_max_vs_path_deg": {"mean": _nanmean_deg(umax)},
-                "peak_torque_ratio": plan.peak_torque_ratio.tolist(),
-                "achieved_velocity_mps": plan.achieved_velocity.tolist(),
                 "hitting_configuration_deg": np.rad2deg(plan.q[plan.hit_index]).tolist(),
                 "braking_s": float(plan.t[-1] - plan.t_hit),
                 "verified": plan.verify(self.arm).ok,
@@ -264,7 +262,6 @@ def run_arm_study(
     noise = config.noise(arm.n)
     settings = config.planner if config.planner is not None else PlannerSettings.for_arm(arm)
     mc = config.mc
-    sizes = {"bat_width": config.bat_width, "ball_diameter": config.ball_diameter}
     stage("planning the shaped hit and the comparisons")
     shaped = plan_hit(arm, config.target, config.velocity, settings=settings)
     plans = {"shaped": shaped}
@@ -286,8 +283,8 @@ def run_arm_study(
         plans["robust"] = plan_hit(arm, config.target, config.velocity, settings=settings,
                                    objective="hit-probability", noise=noise, budget=config.robust_budget)
         lap("robust_planning")
-    geometries = {name: bat_and_ball(arm, p.q[p.hit_index], shaped.hit_velocity, target=shaped.target,
-                                     **sizes) for name, p in plans.items()}
+    geometries = {name: plan_bat(arm, p.q[p.hit_index], shaped.hit_velocity, shaped.target, config.size)
+                  for name, p in plans.items()}
 
     stage("a noise-free replay of 'shaped' in MuJoCo")
     replay = monte_carlo(arm, shaped.nominal, None, trials=1, engine="mujoco", progress=False)

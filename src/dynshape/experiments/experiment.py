@@ -26,7 +26,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from dynshape.analysis.hitting import BatBall, HitOutcome, bat_frames, evaluate_hits
+from dynshape import paper
+from dynshape.analysis.bat import BatBall, bat_frames
+from dynshape.analysis.hitting import HitOutcome, evaluate_hits
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.motion import COAST_WINDOW, SampledMotion
@@ -80,7 +82,7 @@ class MonteCarloSettings:
         A built engine has its own.
     """
 
-    trials: int = 50
+    trials: int = int(paper.RESULTS["trials"])  # the paper's 50
     seed: int = 0
     engine: str | RolloutEngine = DEFAULT_ENGINE
     threads: int | None = None
