@@ -1,7 +1,7 @@
 """The package's shape: its import graph from the source has no cycle, and data flows one way.
 
-The graph counts every ``import`` (module level and inside functions), except those under
-``if TYPE_CHECKING:``. A package's ``__init__`` that re-exports its submodules is an edge like any
+The graph counts every ``import``: at module level, inside functions and under ``if TYPE_CHECKING:``
+(a type-only cycle is a cycle too: the two modules cannot be read apart). A package's ``__init__`` that re-exports its submodules is an edge like any
 other, so a submodule that imports its own package's ``__init__`` while that ``__init__`` imports it
 back is a cycle too.
 """
@@ -41,21 +41,11 @@ def _modules() -> dict[str, Path]:
     return out
 
 
-def _is_type_checking(node: ast.If) -> bool:
-    t = node.test
-    return (isinstance(t, ast.Name) and t.id == "TYPE_CHECKING") or (
-        isinstance(t, ast.Attribute) and t.attr == "TYPE_CHECKING")
-
-
 def _imports(mods: dict[str, Path], name: str, path: Path) -> set[str]:
     here = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
     found: set[str] = set()
 
     def visit(node: ast.AST) -> None:
-        if isinstance(node, ast.If) and _is_type_checking(node):
-            for child in node.orelse:
-                visit(child)
-            return
         if isinstance(node, ast.Import):
             found.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -125,6 +115,14 @@ def test_the_cycle_finder_finds_a_planted_cycle():
     planted = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
     assert _cycles(planted) == [["a", "b", "c"]]
     assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_the_graph_sees_type_only_imports(tmp_path):
+    (tmp_path / "a.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import pkg.b\n")
+    (tmp_path / "b.py").write_text("import pkg.a\n")
+    mods = {"pkg.a": tmp_path / "a.py", "pkg.b": tmp_path / "b.py"}
+    planted = {name: _imports(mods, name, path) for name, path in mods.items()}
+    assert _cycles(planted) == [["pkg.a", "pkg.b"]]
 
 
 def test_the_graph_sees_imports_inside_functions(graph):
