@@ -1,9 +1,9 @@
 """The package's shape: its import graph from the source has no cycle, and data flows one way.
 
 The graph counts every ``import``: at module level, inside functions and under ``if TYPE_CHECKING:``
-(a type-only cycle is a cycle too: the two modules cannot be read apart). A package's ``__init__`` that re-exports its submodules is an edge like any
-other, so a submodule that imports its own package's ``__init__`` while that ``__init__`` imports it
-back is a cycle too.
+(a type-only cycle is a cycle too: the two modules cannot be read apart). A package's ``__init__``
+that re-exports its submodules is an edge like any other, so a submodule that imports its own
+package's ``__init__`` while that ``__init__`` imports it back is a cycle too.
 """
 
 from __future__ import annotations
