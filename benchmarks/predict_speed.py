@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 import dynshape as ds
-from dynshape.analysis import bat_and_ball, predict_hit
+from dynshape.analysis import predict_hit
 from dynshape.planning import comparison_plan
 
 READINGS = {
@@ -45,13 +45,13 @@ def main() -> None:
     plans = {"shaped": shaped, "hit-config-only": comparison_plan(arm, "hit-config-only", shaped)}
     out: dict[str, object] = {"predicted": {}}
     for name, plan in plans.items():
-        geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+        geo = plan.bat(arm)
         for label, (var, period) in READINGS.items():
             pred = predict_hit(arm, plan, geo, ds.GaussianWhiteNoise(var, period=period))
             out["predicted"][f"{name} | {label}"] = {
                 "hit_probability": pred.hit_probability, "lateral_offset_std": pred.lateral_offset_std,
                 "timing_std": pred.timing_std, "no_crossing": pred.no_crossing, "valid": pred.valid}
-    geo = bat_and_ball(arm, shaped.q[shaped.hit_index], shaped.hit_velocity, target=shaped.target)
+    geo = shaped.bat(arm)
     noise = ds.GaussianWhiteNoise([16.0] * 3, period=1e-4)
     out["predict_hit_ms"] = 1e3 * _best(lambda: predict_hit(arm, shaped, geo, noise), args.repeats)
     print(f"predict_hit (reference shaped plan, warm, best of {args.repeats}): "

@@ -15,7 +15,7 @@ import statistics
 import time
 
 import dynshape as ds
-from dynshape.analysis import bat_and_ball, predict_hit
+from dynshape.analysis import predict_hit
 from dynshape.analysis.covariance import linearise_steps, predict_errors
 
 
@@ -36,7 +36,7 @@ def main() -> None:
     args = parser.parse_args()
     arm = ds.reference_arm()
     shaped = ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0))
-    geo = bat_and_ball(arm, shaped.q[shaped.hit_index], shaped.hit_velocity, target=shaped.target)
+    geo = shaped.bat(arm)
     noise = ds.GaussianWhiteNoise([16.0] * 3, period=1e-4)
     nominal = shaped.coasting()
     steps = linearise_steps(arm, nominal)

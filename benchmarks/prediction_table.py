@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 import dynshape as ds
-from dynshape.analysis import bat_and_ball, predict_hit_from_nominal
+from dynshape.analysis import plan_bat, predict_hit_from_nominal
 from dynshape.experiments.experiment import ensemble_outcome
 from dynshape.experiments.maps import wilson_interval
 from dynshape.motion import coast_after, sample_motion
@@ -62,7 +62,7 @@ def scenarios(trials: int, seed: int) -> list[tuple[str, str, dict]]:
     for reading, (var, period) in READINGS.items():
         noise = ds.GaussianWhiteNoise(var, period=period)
         for name, plan in plans.items():
-            geo = bat_and_ball(arm, plan.q[plan.hit_index], shaped.hit_velocity, target=shaped.target)
+            geo = plan_bat(arm, plan.q[plan.hit_index], shaped.hit_velocity, shaped.target)
             rows.append((f"reference, {reading}", name,
                          _row(arm, plan.coasting(), plan.hit_index, geo, noise, trials, seed)))
     vertical = ds.reference_arm(vertical=True)
@@ -72,7 +72,7 @@ def scenarios(trials: int, seed: int) -> list[tuple[str, str, dict]]:
         h = plan.hit_index
         swing = QuinticTrajectory.from_boundary(plan.q[0], plan.q[h], plan.swing_duration, qdf=plan.qd[h])
         nominal = coast_after(sample_motion(vertical, swing))
-        geo = bat_and_ball(vertical, plan.q[h], shaped.hit_velocity, target=shaped.target)
+        geo = plan_bat(vertical, plan.q[h], shaped.hit_velocity, shaped.target)
         row = _row(vertical, nominal, h, geo, noise, trials, seed)
         rows.append(("vertical (gravity), 16 @ 0.1 ms", name, row))
     return rows

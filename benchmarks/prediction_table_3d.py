@@ -24,7 +24,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from arms_table import CASES
 
 import dynshape as ds
-from dynshape.analysis.hitting import bat_and_ball
 from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
 from dynshape.experiments.maps import wilson_interval
 
@@ -38,7 +37,7 @@ def main() -> None:
     target = arm.position(where) if where.size == arm.n else where
     d = np.asarray(direction, float)
     plan = ds.plan_hit(arm, target, speed * d / np.linalg.norm(d))
-    geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+    geo = plan.bat(arm)
     print("| arm | noise | predicted | simulated [95 % Wilson] | pred - sim [pp] | no crossing pred / sim "
           "| verdict | prediction time | turn_nodes=12 |")
     print("|---|---|---|---|---|---|---|---|---|")

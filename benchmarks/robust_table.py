@@ -18,7 +18,6 @@ import time
 import numpy as np
 
 import dynshape as ds
-from dynshape.analysis import bat_and_ball
 from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
 from dynshape.experiments.scene import add_bat_and_ball
 from dynshape.planning import comparison_plan
@@ -34,7 +33,7 @@ SCALES = tuple(2.0 ** k for k in range(-4, 14))
 
 
 def _simulate(arm, plan, noise, trials, seed):
-    geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+    geo = plan.bat(arm)
     _, out = coasting_outcome(arm, plan, geo, noise, mc=MonteCarloSettings(trials=trials, seed=seed))
     angle = np.rad2deg(out.ball_angle[out.hit])
     within = float(np.mean(np.abs(angle) <= 10.0)) if angle.size else float("nan")
@@ -87,7 +86,7 @@ def main() -> None:
             break
     noise = ds.GaussianWhiteNoise([16.0] * 3)
     robust = ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="hit-probability", noise=noise)
-    geo = bat_and_ball(arm, robust.q[robust.hit_index], robust.hit_velocity, target=robust.target)
+    geo = robust.bat(arm)
     engine = MujocoEngine(arm, scene=lambda spec: add_bat_and_ball(spec, arm, geo))
     ens, fast = coasting_outcome(arm, robust, geo, noise, mc=MonteCarloSettings(trials=1000, seed=args.seed,
                                                                                engine=engine))

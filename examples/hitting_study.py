@@ -10,7 +10,6 @@ import argparse
 import numpy as np
 
 import dynshape as ds
-from dynshape.analysis.hitting import bat_and_ball
 from dynshape.experiments.experiment import MonteCarloSettings, run_experiment
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import comparison_plan, plan_hit
@@ -32,7 +31,7 @@ def main() -> None:
 
     noise = GaussianWhiteNoise(np.full(arm.n, 16.0), period=1e-4)  # DESIGN §4's reading
     for plan in (shaped, comparison_plan(arm, "baseline", shaped)):
-        bat = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+        bat = plan.bat(arm)
         mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine="mujoco")
         result = run_experiment(arm, plan, bat, noise, mc=mc)
         stats = result.stats()

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dynshape.analysis import bat_and_ball, predict_hit
+from dynshape.analysis import predict_hit
 from dynshape.cli import build_parser, main
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.experiment import coasting_outcome
@@ -287,7 +287,7 @@ def test_robust_is_planned_for_each_noise_it_is_judged_under(study):
     direct = plan_hit(arm, study.config.target, study.config.velocity, objective="hit-probability",
                       noise=noise, budget=study.config.robust_other_budget)
     np.testing.assert_array_equal(direct.tau_hold, study.robust_plans[label].tau_hold)
-    geo = bat_and_ball(arm, direct.q[direct.hit_index], direct.hit_velocity, target=direct.target)
+    geo = direct.bat(arm)
     fresh = predict_hit(arm, direct, geo, noise)
     assert fresh.hit_probability == study.predictions[label][ROBUST].hit_probability
     _, outcome = coasting_outcome(arm, direct, geo, noise, mc=study.config.mc)

@@ -10,7 +10,6 @@ import pytest
 
 import arms
 import dynshape as ds
-from dynshape.analysis import bat_and_ball
 from dynshape.cli import main
 from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
 
@@ -42,7 +41,7 @@ def test_the_robust_plan_is_an_ordinary_plan_that_verifies(robust, tmp_path):
 def test_it_hits_where_the_paper_plan_misses_and_the_monte_carlo_agrees(robust):
     """At sigma^2 = 16 per 1 ms the paper's swing hits about 55 %; the robust one, predicted and simulated."""
     arm = arms.reference()
-    geo = bat_and_ball(arm, robust.q[robust.hit_index], robust.hit_velocity, target=robust.target)
+    geo = robust.bat(arm)
     _, out = coasting_outcome(arm, robust, geo, HEAVY, mc=MonteCarloSettings(trials=2000, seed=5))
     assert out.hit_rate >= 0.99
     assert abs(out.hit_rate - robust.robust.predicted_hit_probability) <= 0.02
@@ -52,7 +51,7 @@ def test_at_the_default_reading_the_ball_leaves_within_ten_degrees():
     arm, noise = arms.reference(), ds.GaussianWhiteNoise([16.0, 16.0, 16.0])
     plan = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="hit-probability", noise=noise,
                        budget=40)
-    geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+    geo = plan.bat(arm)
     _, out = coasting_outcome(arm, plan, geo, noise, mc=MonteCarloSettings(trials=2000, seed=6))
     assert out.hit_rate >= 0.999
     angle = np.rad2deg(out.ball_angle[out.hit])
@@ -135,8 +134,7 @@ def test_the_bat_sizes_are_one_value_and_geometry_still_gives_them(shaped):
     arm = arms.reference()
     wide = BatSize(bat_width=0.04)
     a = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="robust", noise=HEAVY, bat=wide, budget=8)
-    geo = bat_and_ball(arm, shaped.q[shaped.hit_index], shaped.hit_velocity, target=shaped.target,
-                       bat_width=0.04)
+    geo = shaped.bat(arm, BatSize(bat_width=0.04))
     b = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="robust", noise=HEAVY, geometry=geo,
                     budget=8)
     np.testing.assert_array_equal(a.robust.history, b.robust.history)
@@ -172,7 +170,7 @@ def test_plan_command_with_the_hit_probability_objective(tmp_path, capsys):
 
 def test_robust_plans_made_in_worker_processes_equal_those_made_here():
     from dynshape.experiments.parallel import parallel_map
-    from dynshape.experiments.study import _plan_job
+    from dynshape.experiments.robust_jobs import plan_job as _plan_job
     from dynshape.planning.settings import DEFAULT_SETTINGS
 
     arm = arms.reference()
@@ -201,6 +199,6 @@ def test_on_a_3d_task_the_robust_swing_hits_where_the_shaped_one_misses():
                                    hit_velocity=shaped.hit_velocity)
     assert plan.verify(arm).ok and np.all(plan.peak_torque_ratio <= 1.0 + 1e-9)
     assert arm.within_limits(choice.q_hit) and choice.predicted_hit_probability > 0.97
-    geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+    geo = plan.bat(arm)
     _, out = coasting_outcome(arm, plan, geo, noise, mc=MonteCarloSettings(trials=500, seed=5))
     assert out.hit_rate >= 0.95

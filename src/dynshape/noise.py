@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dynshape import paper
 from dynshape.errors import InvalidInputError
 from dynshape.validation import as_count, as_positive, as_vector
 
@@ -56,8 +57,8 @@ Array = NDArray[np.float64]
 MAX_NOISE_PERIOD = 1.0
 #: Largest per-sample variance [N^2 m^2] (a 1e6 N m standard deviation).
 MAX_NOISE_VARIANCE = 1e12
-#: Default noise sample period Delta_n in [s] (0.1 ms; DESIGN.md section 4).
-DEFAULT_NOISE_PERIOD = 1e-4
+#: Default noise sample period Delta_n in [s]: the paper's (0.1 ms; docs/design.md §4).
+DEFAULT_NOISE_PERIOD = paper.NOISE_PERIOD
 _RATIO_TOL = 1e-9
 
 

@@ -19,7 +19,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from dynshape.analysis._paddle import _ball_interval, box_sphere_entry, slab_interval
 from dynshape.analysis.bat import BatBall
-from dynshape.analysis.bat import bat_and_ball as bat_and_ball  # the old home, still read by planning
 from dynshape.validation import as_array, as_vector
 
 __all__ = ["HitOutcome", "evaluate_hits"]

@@ -49,7 +49,7 @@ from dynshape.noise import GaussianWhiteNoise
 __all__ = ["MAP_PLANNERS", "direction_vector", "hittability_map", "map_dims", "wilson_interval"]
 
 #: The planners a map compares: name -> plan_hit objective.
-MAP_PLANNERS = {"paper": "paper", "robust": "hit-probability"}
+MAP_PLANNERS = {"paper": "paper", "robust": "robust"}
 #: The numeric per-planner variables (NaN when infeasible).
 _FLOAT_VARS = ("predicted", "simulated", "simulated_lo", "simulated_hi", "swing_duration")
 #: Longest stored reason (characters).

@@ -30,7 +30,6 @@ from collections.abc import Callable
 from dynshape.analysis import predict_errors
 from dynshape.experiments.experiment import ExperimentResult, MonteCarloSettings
 from dynshape.experiments.robust_jobs import plan_ahead, robust_plan
-from dynshape.experiments.robust_jobs import plan_job as _plan_job  # noqa: F401 (read by tests/test_robust.py)
 from dynshape.experiments.study_stages import (
     Coasting,
     attribution,

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from dynshape.analysis.bat import BatBall, BatSize, plan_bat
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.motion import COAST_WINDOW, SampledMotion, coast_after
@@ -174,6 +175,12 @@ class HittingPlan(PlanFile):
         """What the experiment sends: ``tau_hold`` up to the hit, then nothing for ``window`` [s]
         (:func:`~dynshape.motion.coast_after` of the swing)."""
         return coast_after(self.nominal.window(0, self.hit_index + 1), window=window)
+
+    def bat(self, arm: Arm, size: BatSize | None = None) -> BatBall:
+        """The bat this plan hits with on ``arm``: facing :attr:`hit_velocity` at the plan's own
+        hitting configuration, the ball at :attr:`target` (:func:`~dynshape.analysis.bat.plan_bat`;
+        ``size`` default the paper's)."""
+        return plan_bat(arm, self.q[self.hit_index], self.hit_velocity, self.target, size)
 
     # -- checking and the ROS message (the NPZ and the CSV: PlanFile) ---------------------------
     def verify(self, arm: Arm, **tolerances: float) -> PlanCheck:

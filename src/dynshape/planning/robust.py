@@ -29,8 +29,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize
 
-from dynshape.analysis import BatBall, HitPrediction, bat_and_ball, predict_hit_from_nominal
-from dynshape.analysis.bat import BatSize
+from dynshape.analysis import HitPrediction, predict_hit_from_nominal
+from dynshape.analysis.bat import BatBall, BatSize, plan_bat
 from dynshape.dynamics import Dynamics, canonical_sign
 from dynshape.errors import InfeasibleError, InvalidInputError, SimulationError
 from dynshape.model import Arm
@@ -132,11 +132,7 @@ class _Problem:
         return value
 
     def _geometry(self, q_h: Array) -> BatBall:
-        b = self.bat
-        if b is None:
-            return bat_and_ball(self.arm, q_h, self.velocity, target=self.target)
-        return bat_and_ball(self.arm, q_h, self.velocity, target=self.target, ball_diameter=b.ball_diameter,
-                            bat_width=b.bat_width, bat_thickness=b.bat_thickness)
+        return plan_bat(self.arm, q_h, self.velocity, self.target, self.bat)
 
 
 def robust_noise(noise: object, arm: Arm, control_period: float) -> GaussianWhiteNoise:
