@@ -178,8 +178,14 @@ def test_reproduce_refuses_a_folder_it_cannot_write_into(capsys):
     assert code == 2 and "is not writable" in err and err.count("\n") == 1
 
 
-def test_reproduce_command_end_to_end(tmp_path):
+def test_reproduce_command_end_to_end_and_again(tmp_path):
+    """The command as a user runs it, a second time: the folder holds an earlier report (here a
+    small one, with a file the new report does not have), which is replaced without --force."""
     out = tmp_path / "rep"
+    out.mkdir()
+    (out / "summary.json").write_text(json.dumps({"results": {}, "section2": {}}))
+    (out / "report.md").write_text("# the earlier report\n")
+    (out / "earlier.txt").write_text("from the earlier run")
     proc = subprocess.run(
         [sys.executable, "-m", "dynshape.cli", "reproduce", "--out", str(out), "--trials", "3", "--json"],
         capture_output=True, text=True, check=False,
@@ -187,8 +193,46 @@ def test_reproduce_command_end_to_end(tmp_path):
     assert proc.returncode == 0, proc.stderr
     payload = json.loads(proc.stdout)
     assert Path(payload["out"]) == out and set(payload["results"]) == set(TRAJECTORY_NAMES)
+    assert f"replacing the earlier report in {out}/\n" in proc.stderr
     assert "[12/12]" in proc.stderr and (out / "report.md").exists() and (out / "swing.gif").exists()
+    assert not (out / "earlier.txt").exists() and "earlier" not in (out / "report.md").read_text()
     assert [p.name for p in tmp_path.iterdir()] == ["rep"]  # no temporary folder left beside it
+
+
+def test_reproduce_refuses_a_folder_that_is_not_its_report(capsys, tmp_path):
+    """Only reproduce's own earlier report is replaced without --force: a folder of the user's, a
+    study's report, a link to a report are refused, with --force too, and left as they were."""
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("keep me")
+    study = tmp_path / "study"
+    study.mkdir()
+    (study / "summary.json").write_text(json.dumps({"results": {}, "arm": {}}))  # `dynshape study`'s
+    (study / "report.md").write_text("# a study\n")
+    report = tmp_path / "report"
+    report.mkdir()
+    (report / "summary.json").write_text(json.dumps({"results": {}, "section2": {}}))
+    (report / "report.md").write_text("# report\n")
+    (tmp_path / "link").symlink_to(report)
+    before = {p: p.read_text() for p in tmp_path.rglob("*") if p.is_file()}
+    refused, foreign = "already exists; use --force", "does not hold a dynshape report"
+    for folder, plain, forced in ((mine, refused, foreign), (study, refused, foreign),
+                                  (tmp_path / "link", "symbolic link", "symbolic link")):
+        for force, match in (([], plain), (["--force"], forced)):
+            code = main(["reproduce", "--out", str(folder), "--quiet", *force])
+            err = capsys.readouterr().err
+            assert code == 2 and err.count("\n") == 1 and match in err and "replacing" not in err, err
+    assert {p: p.read_text() for p in tmp_path.rglob("*") if p.is_file()} == before
+
+
+def test_reproduce_defaults_are_the_papers():
+    from dynshape import paper
+    from dynshape.cli.reproduce import DEFAULT_OUT
+    from dynshape.report.markdown import DEFAULT_OUT as LIBRARY_OUT
+
+    args = build_parser(["reproduce"]).parse_args(["reproduce"])
+    assert args.noise_variance == list(paper.NOISE_VARIANCE) and args.noise_period == paper.NOISE_PERIOD
+    assert args.trials == paper.RESULTS["trials"] and args.out == DEFAULT_OUT == LIBRARY_OUT
 
 
 def test_reproduce_stopped_midway_leaves_nothing(tmp_path):
@@ -210,9 +254,9 @@ def test_reproduce_stopped_midway_leaves_nothing(tmp_path):
 
 
 def test_reproduce_prints_a_row_per_trajectory_robust_last(study):
-    from dynshape.cli import _results_table
+    from dynshape.cli.output import results_table
 
-    text = _results_table(study.summary()["results"], TRAJECTORY_NAMES)
+    text = results_table(study.summary()["results"], TRAJECTORY_NAMES)
     rows = [line.split()[0] for line in text.splitlines()[1:]]
     assert rows == list(TRAJECTORY_NAMES) and rows[-1] == ROBUST
 

@@ -5,58 +5,45 @@ that torque noise pushes the end-effector along its path instead of across it.
 
 One concept per folder, data flowing one way: model -> dynamics -> analysis -> planning and
 simulation -> experiments -> report -> CLI (``dynshape.paper`` holds the paper's constants).
+
+The public names below are imported when first used (PEP 562): ``import dynshape`` itself loads
+neither Pinocchio, MuJoCo nor numba, so ``dynshape --version`` and ``--help`` stay fast. So are the
+subpackages: ``dynshape.planning`` and the like are attributes once ``dynshape`` is imported.
 """
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import logging
-
-from dynshape.analysis import (
-    ErrorPrediction,
-    HitPrediction,
-    LinearArm,
-    NoiseDirection,
-    SingularDirections,
-    axis_angle,
-    linearise,
-    noise_direction,
-    output_controllability,
-    predict_errors,
-    predict_hit,
-    singular_directions,
-    singular_directions_along,
-)
-from dynshape.errors import (
-    DynshapeError,
-    InfeasibleError,
-    InvalidInputError,
-    ModelError,
-    OutputError,
-    SimulationError,
-    UnknownFrameError,
-)
-from dynshape.experiments.section2 import Section2Result, reproduce_section2
-from dynshape.model import Arm, reference_arm, reference_urdf_path
-from dynshape.noise import GaussianWhiteNoise, NoiseModel
-from dynshape.planning import HittingPlan, PlannerSettings, comparison_plan, plan_hit
-from dynshape.simulation import (
-    Brake,
-    Ensemble,
-    RolloutEngine,
-    make_engine,
-    monte_carlo,
-)
-from dynshape.trajectory import (
-    ConcatenatedTrajectory,
-    CubicSplineTrajectory,
-    JointTrajectory,
-    QuinticTrajectory,
-    SampledTrajectory,
-)
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+#: Where each public name lives: the subpackage or module that exports it.
+_HOMES = {
+    "dynshape.analysis": (
+        "ErrorPrediction", "HitPrediction", "LinearArm", "NoiseDirection", "SingularDirections", "axis_angle",
+        "linearise", "noise_direction", "output_controllability", "predict_errors", "predict_hit",
+        "singular_directions", "singular_directions_along",
+    ),
+    "dynshape.errors": (
+        "DynshapeError", "InfeasibleError", "InvalidInputError", "ModelError", "OutputError",
+        "SimulationError", "UnknownFrameError",
+    ),
+    "dynshape.experiments.section2": ("Section2Result", "reproduce_section2"),
+    "dynshape.model": ("Arm", "reference_arm", "reference_urdf_path"),
+    "dynshape.noise": ("GaussianWhiteNoise", "NoiseModel"),
+    "dynshape.planning": ("HittingPlan", "PlannerSettings", "comparison_plan", "plan_hit"),
+    "dynshape.simulation": ("Brake", "Ensemble", "RolloutEngine", "make_engine", "monte_carlo"),
+    "dynshape.trajectory": (
+        "ConcatenatedTrajectory", "CubicSplineTrajectory", "JointTrajectory", "QuinticTrajectory",
+        "SampledTrajectory",
+    ),
+}
+_HOME_OF = {name: module for module, names in _HOMES.items() for name in names}
 
 __all__ = [
     "Arm",
@@ -101,3 +88,58 @@ __all__ = [
     "singular_directions",
     "singular_directions_along",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """A public name (imported from its home on first use), or a subpackage or module of dynshape."""
+    home = _HOME_OF.get(name)
+    if home is not None:
+        value = getattr(importlib.import_module(home), name)
+        globals()[name] = value  # found once; later reads do not come here
+        return value
+    if not name.startswith("_") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ above
+    from dynshape.analysis import (
+        ErrorPrediction,
+        HitPrediction,
+        LinearArm,
+        NoiseDirection,
+        SingularDirections,
+        axis_angle,
+        linearise,
+        noise_direction,
+        output_controllability,
+        predict_errors,
+        predict_hit,
+        singular_directions,
+        singular_directions_along,
+    )
+    from dynshape.errors import (
+        DynshapeError,
+        InfeasibleError,
+        InvalidInputError,
+        ModelError,
+        OutputError,
+        SimulationError,
+        UnknownFrameError,
+    )
+    from dynshape.experiments.section2 import Section2Result, reproduce_section2
+    from dynshape.model import Arm, reference_arm, reference_urdf_path
+    from dynshape.noise import GaussianWhiteNoise, NoiseModel
+    from dynshape.planning import HittingPlan, PlannerSettings, comparison_plan, plan_hit
+    from dynshape.simulation import Brake, Ensemble, RolloutEngine, make_engine, monte_carlo
+    from dynshape.trajectory import (
+        ConcatenatedTrajectory,
+        CubicSplineTrajectory,
+        JointTrajectory,
+        QuinticTrajectory,
+        SampledTrajectory,
+    )

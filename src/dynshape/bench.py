@@ -39,12 +39,18 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ARITHMETIC_LIMIT", "BenchConfig", "Throughput", "main", "run_benchmarks"]
+from dynshape import paper
+
+__all__ = ["ARITHMETIC_LIMIT", "BenchConfig", "Throughput", "bench_stage_count", "main", "run_benchmarks"]
 
 #: Rough arithmetic limit of one core for the reference arm [trial-steps/s] (issue 6: one RK4 step is
 #: ~420 flops + 11 sin/cos).
 ARITHMETIC_LIMIT = 1e8
 _UR5 = "ur_description/urdf/ur5_joint_limited_robot.urdf"
+#: The noise of every benchmark: the paper's variance on every joint [N^2 m^2], drawn every
+#: ``paper.NOISE_PERIOD``; the robust planner's is drawn every 1 ms, where it has something to win.
+_VARIANCE = paper.NOISE_VARIANCE[0]
+_ROBUST_PERIOD = 1e-3
 
 
 @dataclass(frozen=True)
@@ -139,7 +145,7 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
     else:  # a 0.3 s swing well inside the joint limits
         q0 = np.linspace(0.2, -0.4, arm.n)
         nominal = sample_motion(arm, QuinticTrajectory.from_boundary(q0, q0 + 0.6, 0.3))
-    noise = GaussianWhiteNoise.isotropic(16.0, arm.n)  # the paper's reading, at 0.1 ms
+    noise = GaussianWhiteNoise.isotropic(_VARIANCE, arm.n, period=paper.NOISE_PERIOD)  # the paper's
     steps, dt, seed = nominal.n_steps, 1e-3, 0
     out: dict[str, object] = {"arm": label, "joints": arm.n, "steps": steps}
     out["fast_path"] = NumbaEngine(arm).path
@@ -184,7 +190,7 @@ def _plan_seconds(repeats: int, **objective: object) -> float:
     from dynshape.planning import plan_hit
 
     arm = reference_arm()
-    return _best(lambda: plan_hit(arm, (0.1, 0.45), (2.0, 0.0), **objective), repeats)
+    return _best(lambda: plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY, **objective), repeats)
 
 
 def _best(run: Callable[[], object], repeats: int) -> float:
@@ -226,16 +232,16 @@ def _predict_seconds(ur5, repeats: int) -> dict[str, float | None]:
     from dynshape.trajectory import QuinticTrajectory
 
     arm = reference_arm()
-    plan = plan_hit(arm, (0.1, 0.45), (2.0, 0.0))
+    plan = plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY)
     geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
-    noise = GaussianWhiteNoise.isotropic(16.0, 3)
+    noise = GaussianWhiteNoise.isotropic(_VARIANCE, arm.n, period=paper.NOISE_PERIOD)
     out: dict[str, float | None] = {"reference_shaped_hit": _best(lambda: predict_hit(arm, plan, geo, noise),
                                                                    repeats)}
     if ur5 is None:
         return out | {"ur5_errors": None, "ur5_hit": None}
     swing = QuinticTrajectory.from_boundary(np.zeros(ur5.n), np.full(ur5.n, 0.5), 0.4)
     nominal = sample_motion(ur5, swing)
-    ur5_noise = GaussianWhiteNoise.isotropic(16.0, ur5.n)
+    ur5_noise = GaussianWhiteNoise.isotropic(_VARIANCE, ur5.n, period=paper.NOISE_PERIOD)
     out["ur5_errors"] = _best(lambda: predict_errors(ur5, nominal, ur5_noise), repeats)
     ur5_plan = plan_hit(ur5, *_ur5_request(ur5))
     ur5_geo = bat_and_ball(ur5, ur5_plan.q[ur5_plan.hit_index], ur5_plan.hit_velocity, target=ur5_plan.target)
@@ -266,25 +272,48 @@ def _load_average() -> float | None:
         return None
 
 
-def run_benchmarks(config: BenchConfig | None = None) -> dict[str, object]:
-    """Run every benchmark; returns one JSON-ready dict (see the module docstring for the keys)."""
+def bench_stage_count(config: BenchConfig) -> int:
+    """The number of stages :func:`run_benchmarks` announces."""
+    return 5 + (2 if config.reproduce else 0)
+
+
+def run_benchmarks(config: BenchConfig | None = None, *,
+                   on_stage: Callable[[str], None] | None = None) -> dict[str, object]:
+    """Run every benchmark; returns one JSON-ready dict (see the module docstring for the keys).
+
+    ``on_stage(text)`` is told each stage as it starts (``"[i/N] what"``,
+    :class:`~dynshape.progress.StageClock`).
+    """
     from dynshape.model import reference_arm
     from dynshape.noise import GaussianWhiteNoise
+    from dynshape.progress import StageClock
 
     cfg = BenchConfig() if config is None else config
+    clock = StageClock(bench_stage_count(cfg), on_stage)
     load_before = _load_average()
+    clock.stage("the simulators on the reference arm")
     ref = _arm_case(reference_arm(), cfg, mujoco_variants=True, label="reference")
     result: dict[str, object] = {k: ref[k] for k in ref if k.startswith(("mc_", "ratio", "fraction"))}
     result["reference_arm"] = ref
+    clock.stage("the simulators on a 6-joint arm (UR5)")
     ur5 = _ur5_arm()
     result["six_joint_arm"] = None if ur5 is None else _arm_case(ur5, cfg, mujoco_variants=False, label="ur5")
+    clock.stage("planning")
     result["plan_seconds"] = _plan_seconds(cfg.repeats)
     result["plan_seconds_ur5"] = _plan_seconds_ur5(ur5, cfg.repeats)
-    heavy = GaussianWhiteNoise.isotropic(16.0, 3, period=1e-3)
-    result["plan_seconds_robust"] = _plan_seconds(1 if cfg.repeats < 3 else 2, objective="hit-probability",
-                                                  noise=heavy)
+    clock.stage("the robust planner")
+    from dynshape.planning.plan import OBJECTIVES
+
+    robust = "robust" if "robust" in OBJECTIVES else "hit-probability"  # the library's name for it
+    heavy = GaussianWhiteNoise.isotropic(_VARIANCE, 3, period=_ROBUST_PERIOD)
+    result["plan_seconds_robust"] = _plan_seconds(1 if cfg.repeats < 3 else 2, objective=robust, noise=heavy)
+    clock.stage("the hit prediction")
     result["predict_seconds"] = _predict_seconds(ur5, cfg.repeats)
+    if cfg.reproduce:
+        clock.stage("dynshape reproduce, warm")
     result["reproduce_seconds"] = _reproduce_seconds() if cfg.reproduce else None
+    if cfg.reproduce:
+        clock.stage("dynshape reproduce, empty compile cache")
     result["cold_start_seconds"] = _reproduce_seconds(cold=True) if cfg.reproduce else None
     result["thread_scaling"] = {
         **ref["thread_scaling"], "cores": os.cpu_count(), "load_average_before": load_before,
@@ -294,7 +323,8 @@ def run_benchmarks(config: BenchConfig | None = None) -> dict[str, object]:
     }
     result["config"] = {"fast_trials": cfg.fast_trials, "mujoco_trials": cfg.mujoco_trials,
                         "pinocchio_trials": cfg.pinocchio_trials, "repeats": cfg.repeats,
-                        "timestep_s": 1e-3, "integrator": "rk4", "noise": "isotropic 16 N^2 m^2 at 0.1 ms"}
+                        "timestep_s": 1e-3, "integrator": "rk4",
+                        "noise": f"isotropic {_VARIANCE:g} N^2 m^2 at {1e3 * paper.NOISE_PERIOD:g} ms"}
     return result
 
 
@@ -324,7 +354,8 @@ def format_results(res: dict[str, object]) -> str:
             lines.append(f"  {100 * case['fraction_of_arithmetic_limit']:.1f} % of the ~1e8 trial-steps/s "
                          "arithmetic limit of one core")
     lines.append(f"planning the reference hit (warm): {1e3 * res['plan_seconds']:.1f} ms; for the hit "
-                 f"probability (sigma^2 = 16 per 1 ms): {res['plan_seconds_robust']:.2f} s")
+                 f"probability (sigma^2 = {_VARIANCE:g} per {1e3 * _ROBUST_PERIOD:g} ms): "
+                 f"{res['plan_seconds_robust']:.2f} s")
     if res.get("plan_seconds_ur5") is not None:
         lines.append(f"planning the UR5 hit (warm): {1e3 * res['plan_seconds_ur5']:.1f} ms")
     pred = res["predict_seconds"]
@@ -345,8 +376,16 @@ def format_results(res: dict[str, object]) -> str:
     return "\n".join(lines)
 
 
-def main(*, quick: bool = False, as_json: bool = False) -> int:
-    """Run the benchmarks and print a table, or one JSON object with ``as_json``."""
-    res = run_benchmarks(BenchConfig.quick() if quick else BenchConfig())
+def main(*, quick: bool = False, as_json: bool = False, quiet: bool = False) -> int:
+    """Run the benchmarks and print a table, or one JSON object with ``as_json``; the stages are shown
+    on stderr as they start (:func:`~dynshape.progress.stage_display`), except with ``quiet``."""
+    from dynshape.progress import stage_display
+
+    config = BenchConfig.quick() if quick else BenchConfig()
+    total = bench_stage_count(config)
+    bar, on_stage = stage_display("bench", total, quiet=quiet)
+    with bar:
+        res = run_benchmarks(config, on_stage=on_stage)
+        bar.advance_to(total)
     print(json.dumps(res, indent=2) if as_json else format_results(res))
     return 0

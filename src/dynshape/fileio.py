@@ -35,7 +35,7 @@ from typing import IO
 from dynshape.errors import OutputError
 
 __all__ = ["atomic_folder", "atomic_write", "check_output_file", "check_output_folder",
-           "check_writable_folder", "replace_with"]
+           "check_writable_folder", "holds_replaceable", "replace_with"]
 
 _AT_FDCWD = -100
 _RENAME_NOREPLACE = 1
@@ -176,6 +176,16 @@ def check_output_folder(
                               "replaces only a report folder (or an empty one): give another folder")
     check_writable_folder(target.parent)
     return target
+
+
+def holds_replaceable(path: str | Path, replaceable: Callable[[Path], bool]) -> bool:
+    """Whether ``path`` is an existing real folder (no symbolic link) that ``replaceable(folder)``
+    recognises as holding what its writer writes: a command's own earlier report, which it replaces
+    without ``force`` (the replacement itself checks again, :func:`atomic_folder`)."""
+    if not str(path):
+        return False
+    st = _lstat(Path(path))
+    return st is not None and stat.S_ISDIR(st.st_mode) and replaceable(Path(path))
 
 
 def _renameat2(src: Path, dst: Path, flags: int) -> bool:

@@ -20,7 +20,7 @@ from typing import TextIO
 
 from tqdm import tqdm
 
-__all__ = ["Progress", "StageClock"]
+__all__ = ["Progress", "StageClock", "stage_display"]
 
 
 class _Bar(tqdm):  # type: ignore[misc]
@@ -53,6 +53,9 @@ class Progress:
         Where to draw (default ``sys.stderr``).
     min_interval
         Least time between redraws in [s].
+    leave
+        Leave the last state on the screen when closed (default), or erase the line (a status that
+        matters only while it runs).
 
     Use it as a context manager; the final line is completed on exit.
     """
@@ -66,6 +69,7 @@ class Progress:
         enabled: bool | None = None,
         stream: TextIO | None = None,
         min_interval: float = 0.1,
+        leave: bool = True,
     ) -> None:
         self._stream = sys.stderr if stream is None else stream
         if enabled is None:
@@ -79,7 +83,7 @@ class Progress:
             width = _columns(self._stream)  # a terminal reporting 0 x 0 (a bare pty) gets 80
             self._bar = _Bar(total=self.total, desc=label, unit=unit, file=self._stream,
                              mininterval=float(min_interval), miniters=1, dynamic_ncols=width > 0,
-                             ncols=None if width > 0 else 80, leave=True)
+                             ncols=None if width > 0 else 80, leave=bool(leave))
 
     def __enter__(self) -> Progress:
         return self
@@ -136,3 +140,28 @@ class StageClock:
         self.seconds[name] = now - self._clock
         self._clock = now
 
+
+
+def stage_display(label: str, total: int, *, quiet: bool = False, start: float | None = None,
+                  lines: bool = True) -> tuple[Progress, Callable[[str], None]]:
+    """The progress of a run in ``total`` stages, for a command: on a terminal one bar (rate and time
+    left) with the stage's label beside it; elsewhere (a pipe, a log) one plain line per stage on
+    stderr with the seconds since ``start`` (default: now); nothing with ``quiet``.
+
+    With ``lines=False``, nothing but the terminal's bar, which is erased at the end: the status of
+    a command that is quick once warm (its output is its result) but can take seconds the first time.
+
+    Returns the bar (a context manager; :meth:`Progress.advance_to` ``total`` at the end) and the
+    ``on_stage(text)`` callback, which takes the labels of :meth:`StageClock.stage` (``"[i/N] what"``).
+    """
+    began = time.perf_counter() if start is None else start
+    bar = Progress(total, label=label, unit="stage", enabled=False if quiet else None, leave=lines)
+    stages = iter(range(total))
+
+    def on_stage(text: str) -> None:
+        if bar.enabled:
+            bar.advance_to(next(stages, total), note=text.split("] ", 1)[-1])
+        elif lines and not quiet:
+            print(f"{text} ({time.perf_counter() - began:.1f} s)", file=sys.stderr, flush=True)
+
+    return bar, on_stage

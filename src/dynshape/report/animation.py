@@ -14,6 +14,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -157,12 +158,14 @@ def _scene(frames: SwingFrames, *, fig: Figure | None, dpi: float):
     return fig, update
 
 
-def save_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20, dpi: float = 72) -> Path:
+def save_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20, dpi: float = 72,
+                   progress: Callable[[int, int], None] | None = None) -> Path:
     """Write ``frames`` as an animation at ``path`` (``.gif``; ``.mp4`` when ffmpeg is present).
 
     At ``fps`` frames per second; with the default 5-ms frames, 20 fps is ten times slower than
-    real time. Written to a temporary sibling, then renamed over ``path``. A planar GIF is drawn by
-    blitting: the axes, ticks and legend once, then only the moving artists on every frame (a
+    real time. ``progress(drawn, total)``, if given, is called after each frame drawn (a moment held
+    counts once in a GIF). Written to a temporary sibling, then renamed over ``path``. A planar GIF is
+    drawn by blitting: the axes, ticks and legend once, then only the moving artists on every frame (a
     moment held is one frame shown longer), which is about ten times faster than redrawing the
     figure per frame. A 3-D GIF redraws the figure per frame (a 3-D axes sorts its artists by depth
     as it draws, which blitting would skip).
@@ -184,12 +187,13 @@ def save_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20, dp
     try:
         if suffix == ".gif":
             _save_gif(fig, update, frame_order(frames, fps=fps), Path(tmp), fps=fps,
-                      blit=frames.dim == 2)
+                      blit=frames.dim == 2, progress=progress)
         else:
             writer = animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
             anim = animation.FuncAnimation(fig, update, frames=frame_order(frames, fps=fps), blit=False,
                                            cache_frame_data=False)
-            anim.save(tmp, writer=writer, dpi=dpi)
+            done = None if progress is None else (lambda i, n: progress(i + 1, n))
+            anim.save(tmp, writer=writer, dpi=dpi, progress_callback=done)
         replace_with(Path(tmp), target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -199,9 +203,11 @@ def save_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20, dp
     return target
 
 
-def _save_gif(fig: Figure, update, order: list[int], path: Path, *, fps: float, blit: bool) -> None:
+def _save_gif(fig: Figure, update, order: list[int], path: Path, *, fps: float, blit: bool,
+              progress: Callable[[int, int], None] | None = None) -> None:
     """Draw the frames of ``order`` (runs of one index become one longer frame) into a GIF, blitting
-    the moving artists over a background drawn once, or (``blit=False``) redrawing the figure."""
+    the moving artists over a background drawn once, or (``blit=False``) redrawing the figure;
+    ``progress(drawn, total)`` after each frame drawn."""
     from PIL import Image  # matplotlib's own dependency
 
     canvas = fig.canvas
@@ -216,6 +222,7 @@ def _save_gif(fig: Figure, update, order: list[int], path: Path, *, fps: float, 
         background = canvas.copy_from_bbox(fig.bbox)
     images, durations = [], []
     step = 1000.0 / fps
+    total = sum(1 for i, index in enumerate(order) if not (i and index == order[i - 1]))
     for i, index in enumerate(order):
         if i and index == order[i - 1]:
             durations[-1] += step
@@ -230,6 +237,8 @@ def _save_gif(fig: Figure, update, order: list[int], path: Path, *, fps: float, 
         rgba = np.asarray(canvas.buffer_rgba())
         images.append(Image.fromarray(rgba[..., :3].copy()).convert("P", palette=Image.Palette.ADAPTIVE))
         durations.append(step)
+        if progress is not None:
+            progress(len(images), total)
     images[0].save(path, save_all=True, append_images=images[1:], duration=[round(d) for d in durations],
                    loop=0, disposal=1)
 

@@ -1,0 +1,88 @@
+"""``dynshape animate``: a plan's swing as a GIF or MP4 (arm, bat, ball, u_max, noise, ghosts).
+
+Progress on a terminal: the frames drawn, with the rate and the time left (drawing is most of the
+run: a second or more per 3-D frame).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from dynshape.cli.options import (
+    add_arm_args,
+    add_bat_args,
+    add_json_arg,
+    add_noise_args,
+    add_plan_arg,
+    add_quiet_arg,
+    arm_from_args,
+    bat_sizes,
+    noise_from_args,
+    plan_from_args,
+)
+from dynshape.cli.output import emit
+from dynshape.errors import InvalidInputError, OutputError
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_plan_arg(p)
+    add_noise_args(p, default="draws the predicted noise direction and allows --trials; default: no noise")
+    p.add_argument("--trials", type=int, default=0, metavar="N",
+                   help="noisy trials drawn as ghosts (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the ghosts' noise (default 0)")
+    add_bat_args(p)
+    p.add_argument("--frame-period", type=float, default=0.005, metavar="SECONDS",
+                   help="swing time between frames in s (default 0.005)")
+    p.add_argument("--fps", type=float, default=20, help="frames per second of the file (default 20)")
+    p.add_argument("--out", required=True, metavar="PATH",
+                   help="animation to write (.gif, or .mp4 with ffmpeg)")
+    add_arm_args(p)
+    add_quiet_arg(p)
+    add_json_arg(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")  # writes a file, never shows a window
+
+    from dynshape.analysis import bat_and_ball
+    from dynshape.experiments.frames import swing_frames
+    from dynshape.fileio import check_output_file
+    from dynshape.progress import Progress
+    from dynshape.report.animation import animation_formats, save_animation
+
+    out = check_output_file(args.out)
+    if out.suffix.lower() not in animation_formats():
+        raise OutputError(f"--out must end in {' or '.join(animation_formats())} here, got '{out.name}'")
+    arm = arm_from_args(args)
+    plan = plan_from_args(args, arm)
+    noise = noise_from_args(args, arm.n)
+    if args.trials and noise is None:
+        raise InvalidInputError("--trials needs --noise-variance (the ghosts are noisy trials)")
+    geometry = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target,
+                            **bat_sizes(args))
+    frames = swing_frames(arm, plan, geometry=geometry, noise=noise, trials=args.trials, seed=args.seed,
+                          frame_period=args.frame_period)
+    bars: list[Progress] = []  # made at the first frame drawn, which knows how many frames there are
+
+    def drawn(done: int, total: int) -> None:
+        if not bars:
+            enabled = False if args.quiet else None
+            bars.append(Progress(total, label="drawing", unit="frames", enabled=enabled))
+        bars[0].advance_to(done)
+
+    try:
+        save_animation(frames, out, fps=args.fps, progress=drawn)
+    finally:
+        for bar in bars:
+            bar.close()
+    payload = {"out": str(out), "bytes": out.stat().st_size, "frames": frames.frames,
+               "ghosts": frames.ghosts, "ghost_hits": int(np.count_nonzero(frames.ghost_hit))}
+    ghosts = f", ghosts {payload['ghost_hits']}/{frames.ghosts} hit" if frames.ghosts else ""
+    emit(args, payload, f"wrote {out} ({payload['bytes'] / 1e6:.2f} MB, {frames.frames} frames{ghosts})")
+    return 0

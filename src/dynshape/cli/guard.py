@@ -1,0 +1,71 @@
+"""How a command ends: every failure one line on stderr and an exit code, never a traceback.
+
+0 ok; 2 bad input, an infeasible request or an operating-system error (a full disk, a folder that
+vanished); 130 on Ctrl-C; 143 on SIGTERM, which is raised like Ctrl-C while a command runs so that
+every ``finally`` (temporary files and folders) runs too.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable, Sequence
+
+from dynshape.errors import DynshapeError, InvalidInputError
+
+__all__ = ["check_encoding", "run_guarded"]
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that every ``finally`` (temporary files and folders) runs."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _Terminated
+
+
+def check_encoding(argv: Sequence[str]) -> None:
+    """Raise :class:`~dynshape.errors.InvalidInputError` for an argument that is not valid UTF-8."""
+    for text in argv:
+        try:
+            text.encode("utf-8")
+        except UnicodeEncodeError:
+            shown = text.encode("utf-8", "backslashreplace").decode("ascii", "backslashreplace")
+            raise InvalidInputError(f"argument '{shown}' is not valid UTF-8; give UTF-8 text") from None
+
+
+def run_guarded(command: str, run: Callable[[], int]) -> int:
+    """``run()`` with every failure turned into one line on stderr, ``dynshape COMMAND: error: ...``,
+    and an exit code (see the module docstring); SIGTERM is handled like Ctrl-C meanwhile, so
+    temporary files are removed."""
+    import signal
+    import threading
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return run()
+    except DynshapeError as exc:
+        print(f"dynshape {command}: error: {exc}", file=sys.stderr)
+        return 2
+    except _Terminated:
+        print(f"dynshape {command}: terminated", file=sys.stderr)
+        return 143
+    except KeyboardInterrupt:
+        print(f"dynshape {command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # the reader went away (`dynshape ... | head`): nothing more to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+    except OSError as exc:  # a full disk, a folder that vanished, ...: the system's own words
+        where = f" '{exc.filename}'" if exc.filename else ""
+        print(f"dynshape {command}: error:{where} {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"dynshape {command}: error: out of memory; ask for fewer trials or a shorter motion",
+              file=sys.stderr)
+        return 2
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

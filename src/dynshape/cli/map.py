@@ -1,0 +1,134 @@
+"""``dynshape map``: a hittability map, P(hit) over targets, directions and speeds, computed on Dask.
+
+The planners are named as everywhere else at the command line: ``paper`` and ``robust``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dynshape.cli.options import (
+    PAPER_VARIANCE,
+    add_arm_args,
+    add_json_arg,
+    add_noise_args,
+    add_quiet_arg,
+    arm_from_args,
+    noise_from_args,
+)
+from dynshape.cli.output import emit
+from dynshape.errors import InvalidInputError
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--x", type=float, nargs=3, required=True, metavar=("X0", "X1", "NX"),
+                   help="target x grid: from X0 to X1 m in NX points")
+    p.add_argument("--y", type=float, nargs=3, required=True, metavar=("Y0", "Y1", "NY"),
+                   help="target y grid: from Y0 to Y1 m in NY points")
+    p.add_argument("--z", type=float, nargs=3, default=None, metavar=("Z0", "Z1", "NZ"),
+                   help="target z grid: from Z0 to Z1 m in NZ points (required for, and only for, an arm "
+                        "with 3 task axes)")
+    p.add_argument("--directions-deg", type=float, nargs="+", required=True, metavar="D",
+                   help="hitting directions in degrees from +x (3 task axes: the azimuth in the x-y plane, "
+                        "velocity horizontal)")
+    p.add_argument("--speed", type=float, nargs="+", required=True, metavar="V", help="hitting speeds in m/s")
+    p.add_argument("--planners", default="paper,robust", help="comma-separated: paper, robust (default both)")
+    add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint")
+    p.add_argument("--trials", type=int, default=2000, help="Monte Carlo trials per cell and planner (2000)")
+    p.add_argument("--seed", type=int, default=0, help="the map's seed (default 0)")
+    p.add_argument("--robust-budget", type=int, default=40, help="predictions per robust plan (default 40)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None, help="worker processes of a LocalCluster (default 2)")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing Dask scheduler")
+    p.add_argument("--out", required=True, metavar="STORE.zarr", help="the Zarr store (resumed if it exists)")
+    p.add_argument("--plot", default=None, metavar="MAP.png", help="also draw the heat maps")
+    add_arm_args(p)
+    add_quiet_arg(p)
+    add_json_arg(p)
+
+
+def _grids(args: argparse.Namespace, arm: Any) -> list[np.ndarray]:
+    """The target grids of ``--x``, ``--y`` (and ``--z`` for a task with 3 axes)."""
+    grids = []
+    axes = (("--x", args.x), ("--y", args.y)) + ((("--z", args.z),) if arm.m == 3 else ())
+    for flag, (lo, hi, count) in axes:
+        if not float(count).is_integer() or count < 1 or not (np.isfinite(lo) and np.isfinite(hi)):
+            raise InvalidInputError(f"{flag} needs START STOP COUNT with a whole COUNT >= 1, "
+                                    f"got {lo} {hi} {count}")
+        grids.append(np.linspace(lo, hi, int(count)))
+    return grids
+
+
+def run(args: argparse.Namespace) -> int:
+    from dynshape.experiments.maps import MAP_PLANNERS, hittability_map
+    from dynshape.progress import Progress
+
+    arm = arm_from_args(args)
+    if arm.m not in (2, 3):
+        raise InvalidInputError(f"'dynshape map' maps a planar (x-y) or spatial (x-y-z) task; the arm's task "
+                                f"has {arm.m} axis")
+    if arm.m == 2 and args.z is not None:
+        raise InvalidInputError("--z applies to an arm with 3 task axes (--task-axes xyz); this arm's task "
+                                "is planar (x-y)")
+    if arm.m == 3 and args.z is None:
+        raise InvalidInputError("an arm with 3 task axes needs --z Z0 Z1 NZ, the target z grid")
+    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
+    planners = tuple(p.strip() for p in args.planners.split(",") if p.strip())
+    bad = [p for p in planners if p not in MAP_PLANNERS]
+    if bad or not planners:
+        raise InvalidInputError(f"--planners must be a comma-separated list of {', '.join(MAP_PLANNERS)}, "
+                                f"got '{args.planners}'")
+    grids = _grids(args, arm)
+    if args.workers is not None and args.scheduler is not None:
+        raise InvalidInputError("give --workers or --scheduler, not both")
+    out = Path(args.out)
+    if out.exists() and not (out / ".zgroup").exists():
+        raise InvalidInputError(f"--out '{out}' exists and is not a map store; choose a new path")
+    client = None
+    if args.scheduler is not None:
+        from distributed import Client
+
+        client = Client(args.scheduler)
+    start = time.perf_counter()
+    try:
+        total = int(np.prod([len(g) for g in grids])) * len(args.directions_deg) * len(args.speed)
+        with Progress(total, label="map", unit="cells", enabled=False if args.quiet else None) as bar:
+            def on_block(done: int, total: int) -> None:
+                bar.advance_to(done)
+
+            result = hittability_map(arm, tuple(grids), args.directions_deg, args.speed,
+                                     planners=planners, noise=noise, trials=args.trials, seed=args.seed,
+                                     client=client, store=out, workers=args.workers or 2,
+                                     robust_budget=args.robust_budget, on_block=on_block)
+    finally:
+        if client is not None:
+            client.close()
+    seconds = time.perf_counter() - start
+    if args.plot is not None:
+        from dynshape.report.maps import plot_map
+
+        plot_map(result, args.plot)
+    payload: dict[str, Any] = {"out": str(out), "seconds": seconds, "cells": int(result["done"].size),
+                               "plot": args.plot}
+    lines = [f"map of {result['done'].size} cells written to {out} in {seconds:.1f} s"]
+    for p in planners:
+        feasible = result[f"{p}_feasible"].values
+        sim = result[f"{p}_simulated"].values[feasible]
+        pred = result[f"{p}_predicted"].values[feasible]
+        payload[p] = {"feasible_cells": int(feasible.sum()),
+                      "mean_simulated": float(sim.mean()) if sim.size else None,
+                      "mean_predicted": float(pred.mean()) if pred.size else None}
+        lines.append(f"{p:7s} feasible {int(feasible.sum())}/{feasible.size}"
+                     + (f", mean P_hit simulated {100 * sim.mean():.1f} %, "
+                        f"predicted {100 * pred.mean():.1f} %" if sim.size else ""))
+    if args.plot is not None:
+        lines.append(f"figure {args.plot}")
+    emit(args, payload, "\n".join(lines))
+    return 0

@@ -1,0 +1,253 @@
+"""The option groups several commands share, and their readers.
+
+Each ``add_*`` puts a group of flags on a command's parser; the function beside it turns the parsed
+flags into the library's value (an :class:`~dynshape.model.Arm`, a task vector, a noise model, the
+bat's sizes, a report folder), checking them with the library's own checks. Defaults that are the
+paper's constants are read from :mod:`dynshape.paper`, never restated.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dynshape import paper
+from dynshape.errors import InvalidInputError
+
+__all__ = [
+    "PAPER_VARIANCE",
+    "add_arm_args",
+    "add_bat_args",
+    "add_json_arg",
+    "add_noise_args",
+    "add_plan_arg",
+    "add_quiet_arg",
+    "add_report_folder_args",
+    "add_task_args",
+    "add_threads_arg",
+    "arm_from_args",
+    "bat_sizes",
+    "noise_from_args",
+    "parse_locks",
+    "plan_from_args",
+    "report_folder",
+    "task_vector",
+]
+
+
+def _numbers(values: Sequence[float]) -> str:
+    return " ".join(f"{v:g}" for v in values)
+
+
+# -- the arm ---------------------------------------------------------------------------------------
+def add_arm_args(p: argparse.ArgumentParser) -> None:
+    """``--urdf``, ``--tip``, ``--task-axes``, ``--gravity``, ``--lock``, ``--joint-dynamics``
+    (read by :func:`arm_from_args`)."""
+    g = p.add_argument_group("arm (default: the built-in reference arm)")
+    g.add_argument("--urdf", metavar="PATH", help="URDF of the arm")
+    g.add_argument("--tip", metavar="FRAME", help="task frame (required with --urdf)")
+    g.add_argument(
+        "--task-axes", default=None, metavar="AXES",
+        help="task coordinates, e.g. 'xy' or 'xyz' (default: xy for the reference arm, else xyz)",
+    )
+    g.add_argument(
+        "--gravity", type=float, nargs=3, metavar=("GX", "GY", "GZ"), default=None,
+        help="gravity in m/s^2 (default: none for the reference arm, 0 0 -9.81 for a URDF)",
+    )
+    g.add_argument("--lock", action="append", default=[], metavar="JOINT=VALUE",
+                   help="fix a joint (a gripper, a finger) at VALUE in rad or m; repeatable")
+    g.add_argument("--joint-dynamics", choices=("refuse", "ignore"), default="refuse",
+                   help="URDF joint damping and friction: refuse such an arm (default) or ignore them in "
+                        "every engine alike")
+
+
+def arm_from_args(args: argparse.Namespace):
+    """The :class:`~dynshape.model.Arm` of the flags of :func:`add_arm_args`."""
+    from dynshape.model import REFERENCE_TIP, Arm, reference_urdf_path
+
+    if args.urdf is None and args.tip is not None and args.tip != REFERENCE_TIP:
+        raise InvalidInputError("--tip needs --urdf (the reference arm's task frame is 'tip')")
+    if args.urdf is not None and args.tip is None:
+        raise InvalidInputError("--urdf needs --tip FRAME, the name of the task frame")
+    if args.tip is not None and not args.tip.strip():
+        raise InvalidInputError("--tip must name a frame, got an empty name")
+    if args.urdf is not None and not args.urdf.strip():
+        raise InvalidInputError("--urdf must be a path, got an empty one")
+    reference = args.urdf is None
+    axes_text = args.task_axes if args.task_axes is not None else ("xy" if reference else "xyz")
+    if not axes_text or any(c not in "xyz" for c in axes_text):
+        raise InvalidInputError(f"--task-axes must be 1 to 3 letters from 'xyz', got '{axes_text}'")
+    axes = tuple("xyz".index(c) for c in axes_text)
+    gravity = args.gravity if args.gravity is not None else ((0, 0, 0) if reference else (0, 0, -9.81))
+    path = reference_urdf_path() if reference else args.urdf
+    extra: dict[str, Any] = {}
+    if getattr(args, "lock", None):
+        extra["lock"] = parse_locks(args.lock)
+    if getattr(args, "joint_dynamics", "refuse") != "refuse":
+        extra["joint_dynamics"] = args.joint_dynamics
+    return Arm(path, args.tip or REFERENCE_TIP, task_axes=axes, gravity=gravity, **extra)
+
+
+def parse_locks(items: Sequence[str]) -> dict[str, float]:
+    """``--lock JOINT=VALUE`` flags as ``{joint: value}``."""
+    locks: dict[str, float] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            number = float(value) if sep and name.strip() else None
+        except ValueError:
+            number = None
+        if number is None:
+            raise InvalidInputError(f"--lock '{item}' must be JOINT=VALUE with VALUE a number in rad or m, "
+                                    "e.g. --lock panda_finger_joint1=0.02")
+        if name.strip() in locks:
+            raise InvalidInputError(f"--lock names joint '{name.strip()}' twice")
+        locks[name.strip()] = number
+    return locks
+
+
+# -- the task --------------------------------------------------------------------------------------
+def add_task_args(p: argparse.ArgumentParser) -> None:
+    """``--target`` / ``--velocity``, as many numbers as the task has coordinates (:func:`task_vector`)."""
+    p.add_argument("--target", type=float, nargs="+", required=True, metavar="X",
+                   help="ball position in m, one number per task coordinate (e.g. X Y, or X Y Z; the "
+                        f"paper's: {_numbers(paper.TARGET)})")
+    p.add_argument("--velocity", type=float, nargs="+", required=True, metavar="V",
+                   help="hitting velocity in m/s, one number per task coordinate (the paper's: "
+                        f"{_numbers(paper.HIT_VELOCITY)})")
+
+
+def task_vector(arm: Any, flag: str, values: Sequence[float], unit: str) -> np.ndarray:
+    """``--target`` / ``--velocity``: exactly as many numbers as the task has coordinates."""
+    axes = "".join("xyz"[a] for a in arm.task_axes)
+    if len(values) != arm.m:
+        raise InvalidInputError(f"{flag} takes {arm.m} numbers in {unit}, one per task coordinate ({axes}), "
+                                f"got {len(values)}")
+    return np.asarray(values, dtype=float)
+
+
+# -- a plan file ---------------------------------------------------------------------------------
+def add_plan_arg(p: argparse.ArgumentParser) -> None:
+    """The positional ``PLAN.npz`` (read by :func:`plan_from_args`)."""
+    p.add_argument("plan", metavar="PLAN.npz", help="a plan written by 'dynshape plan'")
+
+
+def plan_from_args(args: argparse.Namespace, arm: Any):
+    """The :class:`~dynshape.planning.HittingPlan` of ``PLAN.npz``, refused unless it is a plan for
+    ``arm``'s joints."""
+    from dynshape.planning import HittingPlan
+
+    plan = HittingPlan.load(args.plan)
+    if tuple(plan.joint_names) != arm.joint_names:
+        raise InvalidInputError(
+            f"'{args.plan}' is a plan for joints {list(plan.joint_names)}; the arm has "
+            f"{list(arm.joint_names)} (give its --urdf and --tip)"
+        )
+    return plan
+
+
+# -- the noise -------------------------------------------------------------------------------------
+#: The paper's torque-noise variance of one joint [N^2 m^2] (the same on every joint).
+PAPER_VARIANCE = (paper.NOISE_VARIANCE[0],)
+
+
+def add_noise_args(p: argparse.ArgumentParser, *, default: str) -> None:
+    """``--noise-variance`` / ``--noise-period`` (read by :func:`noise_from_args`); ``default`` says
+    what happens without them."""
+    p.add_argument("--noise-variance", type=float, nargs="+", default=None, metavar="S2",
+                   help="per-sample torque-noise variance in N^2 m^2, one per joint or one for all "
+                        f"({default})")
+    p.add_argument("--noise-period", type=float, default=None, metavar="SECONDS",
+                   help=f"noise sample period in s with --noise-variance (default {paper.NOISE_PERIOD:g})")
+
+
+def noise_from_args(args: argparse.Namespace, n: int, *, default: Sequence[float] | None = None) -> Any:
+    """The GaussianWhiteNoise of ``--noise-variance`` / ``--noise-period``; without a variance, the
+    ``default`` variance (one for every joint, or one per joint), or None when there is no default
+    (``singular``: W = identity). The period is the paper's unless given."""
+    from dynshape.noise import GaussianWhiteNoise
+
+    if args.noise_variance is None and default is None:
+        if args.noise_period is not None:
+            raise InvalidInputError("--noise-period needs --noise-variance (without both, W = identity)")
+        return None
+    given = args.noise_variance if args.noise_variance is not None else default
+    if len(given) not in (1, n):
+        raise InvalidInputError(
+            f"--noise-variance needs 1 value (for every joint) or {n}, one per joint, "
+            f"got {len(given)}"
+        )
+    variance = np.broadcast_to(np.asarray(given, dtype=float), (n,))
+    period = paper.NOISE_PERIOD if args.noise_period is None else args.noise_period
+    try:
+        return GaussianWhiteNoise(variance.copy(), period=period)
+    except InvalidInputError as exc:
+        flag = "--noise-period" if "period" in str(exc) else "--noise-variance"
+        raise InvalidInputError(f"{flag}: {exc}") from None
+
+
+# -- the bat ---------------------------------------------------------------------------------------
+def add_bat_args(p: argparse.ArgumentParser) -> None:
+    """``--bat-width`` / ``--ball-diameter`` (read by :func:`bat_sizes`; default the paper's)."""
+    p.add_argument("--bat-width", type=float, default=None, metavar="M",
+                   help=f"bat width in m (default {paper.BAT_WIDTH:g})")
+    p.add_argument("--ball-diameter", type=float, default=None, metavar="M",
+                   help=f"ball diameter in m (default {paper.BALL_DIAMETER:g})")
+
+
+def bat_sizes(args: argparse.Namespace) -> dict[str, float]:
+    """The ``bat_and_ball`` sizes of the flags, the paper's where not given."""
+    return {"bat_width": paper.BAT_WIDTH if args.bat_width is None else args.bat_width,
+            "ball_diameter": paper.BALL_DIAMETER if args.ball_diameter is None else args.ball_diameter}
+
+
+# -- running -------------------------------------------------------------------------------------
+def add_threads_arg(p: argparse.ArgumentParser) -> None:
+    """``--threads N`` of the Monte Carlo."""
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="threads of the Monte Carlo (default: numba 1, mujoco every core); the numbers "
+                        "are the same on any count")
+
+
+def add_json_arg(p: argparse.ArgumentParser, *, what: str = "print one JSON object") -> None:
+    """``--json``."""
+    p.add_argument("--json", action="store_true", help=what)
+
+
+def add_quiet_arg(p: argparse.ArgumentParser) -> None:
+    """``--quiet``: no progress on stderr."""
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+# -- the report folder ---------------------------------------------------------------------------
+def add_report_folder_args(p: argparse.ArgumentParser, *, default: str, what: str) -> None:
+    """``--out DIR`` (default ``default``) and ``--force``, read by :func:`report_folder`."""
+    p.add_argument("--out", default=default, metavar="DIR",
+                   help=f"report folder (default ./{default}); an earlier {what} there is replaced, any "
+                        "other existing folder is refused unless --force and empty")
+    p.add_argument("--force", action="store_true",
+                   help=f"also replace an existing empty folder (never one that holds no {what})")
+
+
+def report_folder(args: argparse.Namespace, replaceable: Callable[[Path], bool]) -> bool:
+    """Check ``--out`` before the work; returns the ``force`` to write the report with.
+
+    A folder that holds this command's own earlier report (``replaceable(folder)``) is replaced, and
+    one line on stderr says so; any other existing folder needs ``--force`` and even then is replaced
+    only if it is empty (:func:`~dynshape.fileio.check_output_folder`).
+    """
+    from dynshape.fileio import check_output_folder, holds_replaceable
+
+    earlier = holds_replaceable(args.out, replaceable)
+    force = bool(args.force) or earlier
+    check_output_folder(args.out, force=force, replaceable=replaceable, what="--out folder")
+    if earlier:
+        shown = args.out if os.path.isabs(args.out) or args.out.startswith(".") else f"./{args.out}"
+        print(f"replacing the earlier report in {shown.rstrip('/')}/", file=sys.stderr, flush=True)
+    return force

@@ -1,0 +1,213 @@
+"""``dynshape plan``: plan a hit and write it as NPZ (and CSV, and a ROS message).
+
+Two planners, picked with ``--objective``: ``paper`` (the paper's three phases, u_max along the
+path) and ``robust`` (the swing that maximises the predicted hit probability under the noise given;
+``hit-probability`` is accepted as another name for it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from typing import Any
+
+import numpy as np
+
+from dynshape.cli.options import (
+    PAPER_VARIANCE,
+    add_arm_args,
+    add_bat_args,
+    add_json_arg,
+    add_noise_args,
+    add_task_args,
+    arm_from_args,
+    bat_sizes,
+    noise_from_args,
+    task_vector,
+)
+from dynshape.cli.output import emit, fmt
+from dynshape.errors import InfeasibleError, InvalidInputError, OutputError
+
+__all__ = ["OBJECTIVES", "add_arguments", "api_objective", "run"]
+
+#: The planners a user picks with ``--objective``, and the other names accepted for them.
+OBJECTIVES = {"paper": "paper", "robust": "robust", "hit-probability": "robust"}
+
+
+def api_objective(objective: str) -> str:
+    """The ``objective`` that :func:`~dynshape.planning.plan_hit` takes for the planner ``objective``
+    (a key of :data:`OBJECTIVES`): ``'robust'`` where the library knows that name, else its older
+    ``'hit-probability'``."""
+    from dynshape.planning.plan import OBJECTIVES as ACCEPTED
+
+    word = OBJECTIVES[objective]
+    if word == "robust" and "robust" not in ACCEPTED:
+        return "hit-probability"
+    return word
+
+
+def _parse_k(text: str) -> str | float:
+    if text == "auto":
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise InvalidInputError(f"--k must be 'auto' or a number, got '{text}'") from None
+    if not np.isfinite(value):
+        raise InvalidInputError(f"--k must be finite, got '{text}'")
+    return value
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_task_args(p)
+    p.add_argument("--method", choices=("auto", "scan", "random", "manifold"), default="auto",
+                   help="phase-1 search (default auto: the paper's scan on a planar 3R arm, else the "
+                        "search over the self-motion manifold)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random search (default 0)")
+    p.add_argument("--k", default="auto", metavar="auto|VALUE",
+                   help="null-space vector of eq. (6): 'auto' or a number k (k * ones)")
+    p.add_argument("--objective", choices=tuple(OBJECTIVES), default="paper", metavar="paper|robust",
+                   help="the planner: paper (default: u_max along the path) or robust (maximise the "
+                        "predicted P(hit) under the noise below); 'hit-probability' is another name for "
+                        "robust")
+    add_noise_args(p, default=f"with robust; default {PAPER_VARIANCE[0]:g} for every joint")
+    add_bat_args(p)
+    p.add_argument("--out", required=True, metavar="PATH", help="plan file to write (.npz)")
+    p.add_argument("--csv", metavar="PATH", help="also write one CSV row per control period")
+    p.add_argument("--ros-json", metavar="PATH",
+                   help="also write a ROS trajectory_msgs/JointTrajectory message as JSON (one point per "
+                        "control period, effort = the torque held over it)")
+    p.add_argument("--allow-failed-checks", action="store_true",
+                   help="write the plan even if it fails its own checks (default: exit 2, nothing written)")
+    add_arm_args(p)
+    add_json_arg(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dynshape.fileio import check_output_file
+    from dynshape.planning import plan_hit
+    from dynshape.progress import stage_display
+
+    for flag, value in (("--out", args.out), ("--csv", args.csv), ("--ros-json", args.ros_json)):
+        try:
+            if value is not None:
+                check_output_file(value)  # fail before planning, with the writer's own check
+        except OutputError as exc:
+            raise OutputError(f"{flag}: {exc}") from None
+    if args.csv is not None and os.path.realpath(args.csv) == os.path.realpath(args.out):
+        raise OutputError(f"--csv '{args.csv}' is the --out file; give the CSV another name")
+    arm = arm_from_args(args)
+    target = task_vector(arm, "--target", args.target, "m")
+    velocity = task_vector(arm, "--velocity", args.velocity, "m/s")
+    robust = OBJECTIVES[args.objective] == "robust"
+    if not robust and any(v is not None for v in (args.noise_variance, args.noise_period, args.bat_width,
+                                                  args.ball_diameter)):
+        raise InvalidInputError("--noise-variance, --noise-period, --bat-width and --ball-diameter go with "
+                                "--objective robust (or its other name, --objective hit-probability)")
+    extra: dict[str, Any] = {}
+    if robust:
+        from dynshape.analysis import bat_and_ball
+
+        extra["noise"] = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
+        if args.bat_width is not None or args.ball_diameter is not None:  # sizes; mounted per candidate
+            extra["geometry"] = bat_and_ball(arm, arm.range_middle, velocity, target=target,
+                                             **bat_sizes(args))
+    k = _parse_k(args.k)
+    bar, on_stage = stage_display("plan", 2, lines=False)  # on a terminal only (compiling takes seconds)
+    with bar:
+        on_stage(f"[1/2] planning ({OBJECTIVES[args.objective]})")
+        plan = plan_hit(arm, target, velocity, method=args.method, seed=args.seed, k=k,
+                        objective=api_objective(args.objective), **extra)
+        on_stage("[2/2] checking the plan")
+        check = plan.verify(arm)
+    if not check.ok and not args.allow_failed_checks:
+        raise InfeasibleError(
+            f"the plan fails its own checks ({', '.join(check.failed)}); nothing written. Ask for another "
+            "target or velocity, or keep it anyway with --allow-failed-checks"
+        )
+    out = plan.save(args.out)
+    if args.csv:
+        plan.save_csv(args.csv)
+    if args.ros_json:
+        plan.save_ros_json(args.ros_json)
+    if robust:
+        return _emit_robust(args, plan, out, check)
+    return _emit_paper(args, plan, out, check)
+
+
+def _emit_paper(args: argparse.Namespace, plan: Any, out: Any, check: Any) -> int:
+    """Print what the paper's planner chose (text, or JSON with --json)."""
+    d = plan.details
+    assert d is not None
+    stats = {key: float(np.rad2deg(v)) for key, v in plan.alignment_stats.items()}
+    chosen = d.phase1.families[d.chosen]
+    payload = {
+        "out": str(out),
+        "target": plan.target.tolist(),
+        "hit_velocity": plan.hit_velocity.tolist(),
+        "achieved_velocity": plan.achieved_velocity.tolist(),
+        "hitting_configuration_deg": np.rad2deg(chosen.q).tolist(),
+        "deviation_deg": float(np.rad2deg(chosen.deviation)),
+        "duration_s": plan.swing_duration,
+        "braking_s": float(plan.t[-1] - plan.t_hit),
+        "peak_torque_ratio": dict(zip(plan.joint_names, plan.peak_torque_ratio.tolist())),
+        "alignment_deg": stats,
+        "families": [
+            {"q_deg": np.rad2deg(f.q).tolist(), "deviation_deg": float(np.rad2deg(f.deviation)),
+             "sigma_ratio": f.ratio, "within_limits": f.within_limits,
+             "path_alignment_deg": float(np.rad2deg(a)) if np.isfinite(a) else None,
+             "chosen": i == d.chosen}
+            for i, (f, a) in enumerate(zip(d.phase1.families, d.family_alignment))
+        ],
+        "reference_path": {"length_m": d.reference.length, "stop": d.reference.stop_reason},
+        "k": d.swing.k.tolist(),
+        "planning_seconds": d.seconds.get("total"),
+        "verified": check.ok,
+        "failed_checks": list(check.failed),
+    }
+    ratio = ", ".join(f"{n} {r:.3f}" for n, r in zip(plan.joint_names, plan.peak_torque_ratio))
+    lines = [
+        f"hitting configuration {fmt(np.rad2deg(chosen.q), 3)} deg, u_max deviation "
+        f"{np.rad2deg(chosen.deviation):.2e} deg (family {d.chosen + 1} of {len(d.phase1.families)})",
+        f"swing {plan.swing_duration:.3f} s, braking {payload['braking_s']:.3f} s, "
+        f"reference path {d.reference.length:.3f} m ({d.reference.stop_reason})",
+        f"hitting velocity {fmt(plan.achieved_velocity)} m/s (asked {fmt(plan.hit_velocity)})",
+        f"peak torque / limit: {ratio}",
+        f"u_max vs path tangent: mean {stats['mean']:.2f} deg, max {stats['max']:.2f} deg, "
+        f"at the hit {stats['at_hit']:.1e} deg",
+        f"checks: {'all passed' if check.ok else 'FAILED ' + ', '.join(check.failed)}; "
+        f"planned in {d.seconds.get('total', float('nan')):.2f} s; wrote {out}",
+    ]
+    emit(args, payload, "\n".join(lines))
+    return 0
+
+
+def _emit_robust(args: argparse.Namespace, plan: Any, out: Any, check: Any) -> int:
+    """Print what the robust planner chose (text, or JSON with --json)."""
+    c = plan.robust
+    payload = {
+        "out": str(out), "objective": plan.objective,
+        "predicted_hit_probability": c.predicted_hit_probability, "prediction_valid": c.prediction_valid,
+        "target": plan.target.tolist(), "hit_velocity": plan.hit_velocity.tolist(),
+        "achieved_velocity": plan.achieved_velocity.tolist(),
+        "hitting_configuration_deg": np.rad2deg(c.q_hit).tolist(),
+        "start_configuration_deg": np.rad2deg(c.q_start).tolist(),
+        "duration_s": plan.swing_duration, "path_scale": c.path_scale, "null_speed_rad_s": c.null_speed,
+        "braking_s": float(plan.t[-1] - plan.t_hit),
+        "peak_torque_ratio": dict(zip(plan.joint_names, plan.peak_torque_ratio.tolist())),
+        "evaluations": int(c.history.shape[0]), "verified": check.ok, "failed_checks": list(check.failed),
+    }
+    ratio = ", ".join(f"{n} {r:.3f}" for n, r in zip(plan.joint_names, plan.peak_torque_ratio))
+    text = "\n".join([
+        f"objective robust: predicted P(hit) {100 * c.predicted_hit_probability:.2f} % "
+        f"({'valid' if c.prediction_valid else 'prediction NOT VALID there'}), "
+        f"{c.history.shape[0]} predictions",
+        f"hitting configuration {fmt(np.rad2deg(c.q_hit), 3)} deg, swing {plan.swing_duration:.3f} s from "
+        f"{fmt(np.rad2deg(c.q_start), 3)} deg (path scale {c.path_scale:.2f}, "
+        f"null speed {c.null_speed:.2f} rad/s)",
+        f"hitting velocity {fmt(plan.achieved_velocity)} m/s (asked {fmt(plan.hit_velocity)}); "
+        f"peak torque / limit: {ratio}",
+        f"checks: {'all passed' if check.ok else 'FAILED ' + ', '.join(check.failed)}; wrote {out}",
+    ])
+    emit(args, payload, text)
+    return 0
