@@ -135,3 +135,45 @@ def test_a_drawing_failure_is_raised_by_wait_and_cancel_stops_it(frames, tmp_pat
     with anim.start_animation(None, tmp_path / "d.gif"):  # no frames: nothing drawn
         pass
     assert not (tmp_path / "d.gif").exists()
+
+
+def test_progress_counts_each_frame_drawn_once(frames, tmp_path):
+    calls = []
+    save_animation(frames, tmp_path / "swing.gif", fps=10, dpi=40, progress=lambda *c: calls.append(c))
+    assert calls == [(i, frames.frames) for i in range(1, frames.frames + 1)]  # a held moment counts once
+
+
+def test_cli_animate_shows_the_frames_drawn_on_a_terminal(shaped, tmp_path):
+    """On a terminal (a pty of 100 columns) the command draws a bar of the frames; in a pipe, nothing."""
+    import fcntl
+    import pty
+    import struct
+    import subprocess
+    import sys
+    import termios
+    from pathlib import Path
+
+    plan = shaped.save(tmp_path / "plan.npz")
+    argv = [sys.executable, "-m", "dynshape.cli", "animate", str(plan), "--frame-period", "0.05", "--out"]
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
+    proc = subprocess.Popen([*argv, str(tmp_path / "a.gif")], stdout=subprocess.DEVNULL, stderr=slave,
+                            env=env)
+    os.close(slave)
+    seen = b""
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:  # the pty closed: the command ended
+            break
+        if not chunk:
+            break
+        seen += chunk
+    os.close(master)
+    assert proc.wait(timeout=120) == 0
+    text = seen.decode(errors="replace")
+    frames = swing_frames(arms.reference(), shaped, frame_period=0.05).frames
+    assert "drawing: 100%" in text and f"{frames}/{frames}" in text and "frames/s" in text, text
+    piped = subprocess.run([*argv, str(tmp_path / "b.gif")], capture_output=True, text=True, env=env)
+    assert piped.returncode == 0 and piped.stderr == ""
