@@ -229,10 +229,11 @@ def add_quiet_arg(p: argparse.ArgumentParser) -> None:
 def add_report_folder_args(p: argparse.ArgumentParser, *, default: str, what: str) -> None:
     """``--out DIR`` (default ``default``) and ``--force``, read by :func:`report_folder`."""
     p.add_argument("--out", default=default, metavar="DIR",
-                   help=f"report folder (default ./{default}); an earlier {what} there is replaced, any "
-                        "other existing folder is refused unless --force and empty")
+                   help=f"report folder (default ./{default}); one that holds an earlier {what} is replaced "
+                        "(and said so), any other existing folder is refused")
     p.add_argument("--force", action="store_true",
-                   help=f"also replace an existing empty folder (never one that holds no {what})")
+                   help=f"also replace an existing empty folder (a folder that holds anything but an earlier "
+                        f"{what} is never replaced)")
 
 
 def report_folder(args: argparse.Namespace, replaceable: Callable[[Path], bool]) -> bool:
