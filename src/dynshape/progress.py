@@ -1,8 +1,10 @@
-"""The one progress display for long runs (Monte Carlo rollouts, the study's stages), built on tqdm.
+"""The one progress display for long runs (Monte Carlo rollouts, the study's stages, a command's
+stages, the frames of an animation), built on tqdm.
 
-It draws one line on stderr, rewritten in place, with the count, the rate and the time left, and
-only when enabled: by default when the stream is a terminal. Everything else (tests, pipes, log
-files) sees nothing, and no tqdm object is made then.
+:class:`Progress` draws one line on stderr, rewritten in place, with the count, the rate and the
+time left, and only when enabled: by default when the stream is a terminal. Everything else (tests,
+pipes, log files) sees nothing, and no tqdm object is made then. :func:`stage_display` is the
+commands' display of a run in stages: that bar on a terminal, else one plain line per stage.
 
 The bars are a private tqdm subclass with no monitor thread and a thread-only write lock, so that
 showing a bar neither starts a thread nor fixes the multiprocessing start method in a process that
