@@ -30,12 +30,13 @@ class _Bar(tqdm):  # type: ignore[misc]
     _lock = threading.RLock()  # set here, so that tqdm never makes its multiprocessing lock
 
 
-def _columns(stream: TextIO) -> int:
-    """The width of the terminal behind ``stream``, 0 when it reports none."""
+def _size(stream: TextIO) -> tuple[int, int]:
+    """The columns and lines of the terminal behind ``stream``, 0 where it reports none."""
     try:
-        return os.get_terminal_size(stream.fileno()).columns
+        size = os.get_terminal_size(stream.fileno())
     except (AttributeError, OSError, ValueError):
-        return 0
+        return 0, 0
+    return size.columns, size.lines
 
 
 class Progress:
@@ -82,10 +83,13 @@ class Progress:
         self.done = 0
         self._bar: tqdm | None = None
         if self.enabled:
-            width = _columns(self._stream)  # a terminal reporting 0 x 0 (a bare pty) gets 80
+            # a terminal reporting 0 x 0 (a bare pty, `script`) gets 80 columns and 20 lines: tqdm would
+            # take 0 lines as -1 and draw nothing
+            width, lines = _size(self._stream)
             self._bar = _Bar(total=self.total, desc=label, unit=unit, file=self._stream,
                              mininterval=float(min_interval), miniters=1, dynamic_ncols=width > 0,
-                             ncols=None if width > 0 else 80, leave=bool(leave))
+                             ncols=None if width > 0 else 80, nrows=None if lines > 0 else 20,
+                             leave=bool(leave))
 
     def __enter__(self) -> Progress:
         return self
