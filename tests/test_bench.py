@@ -12,7 +12,11 @@ KEYS = ("mc_fast", "mc_mujoco_rk4", "mc_pinocchio", "ratio_vs_mujoco_rk4", "plan
 
 def test_bench_quick_json_has_the_keys(capsys):
     assert main(["bench", "--quick", "--json"]) == 0
-    res = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    res = json.loads(captured.out)
+    stages = [line.split(" (")[0] for line in captured.err.splitlines()]  # not a terminal: one line each
+    assert stages[0] == "[1/5] the simulators on the reference arm"
+    assert stages[-1] == "[5/5] the hit prediction" and len(stages) == 5
     for key in KEYS:
         assert key in res
     for key in ("mc_fast", "mc_mujoco_rk4", "mc_mujoco_euler_2threads", "mc_pinocchio"):
