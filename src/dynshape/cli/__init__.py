@@ -40,8 +40,8 @@ def build_parser(commands: Iterable[str] | None = None) -> argparse.ArgumentPars
     parser.add_argument("--version", action="version", version=f"dynshape {dynshape.__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, command in COMMANDS.items():
-        p = sub.add_parser(name, help=command.summary, description=command.summary[0].upper() +
-                           command.summary[1:] + ".")
+        sentence = f"{command.summary[:1].upper()}{command.summary[1:]}."
+        p = sub.add_parser(name, help=command.summary, description=sentence)
         if name in wanted:
             load_command(name).add_arguments(p)
     return parser
