@@ -1,8 +1,10 @@
-"""The one progress display for long runs (Monte Carlo rollouts, the study's stages), built on tqdm.
+"""The one progress display for long runs (Monte Carlo rollouts, the study's stages, a command's
+stages, the frames of an animation), built on tqdm.
 
-It draws one line on stderr, rewritten in place, with the count, the rate and the time left, and
-only when enabled: by default when the stream is a terminal. Everything else (tests, pipes, log
-files) sees nothing, and no tqdm object is made then.
+:class:`Progress` draws one line on stderr, rewritten in place, with the count, the rate and the
+time left, and only when enabled: by default when the stream is a terminal. Everything else (tests,
+pipes, log files) sees nothing, and no tqdm object is made then. :func:`stage_display` is the
+commands' display of a run in stages: that bar on a terminal, else one plain line per stage.
 
 The bars are a private tqdm subclass with no monitor thread and a thread-only write lock, so that
 showing a bar neither starts a thread nor fixes the multiprocessing start method in a process that
@@ -20,7 +22,7 @@ from typing import TextIO
 
 from tqdm import tqdm
 
-__all__ = ["Progress", "StageClock"]
+__all__ = ["Progress", "StageClock", "stage_display"]
 
 
 class _Bar(tqdm):  # type: ignore[misc]
@@ -28,12 +30,13 @@ class _Bar(tqdm):  # type: ignore[misc]
     _lock = threading.RLock()  # set here, so that tqdm never makes its multiprocessing lock
 
 
-def _columns(stream: TextIO) -> int:
-    """The width of the terminal behind ``stream``, 0 when it reports none."""
+def _size(stream: TextIO) -> tuple[int, int]:
+    """The columns and lines of the terminal behind ``stream``, 0 where it reports none."""
     try:
-        return os.get_terminal_size(stream.fileno()).columns
+        size = os.get_terminal_size(stream.fileno())
     except (AttributeError, OSError, ValueError):
-        return 0
+        return 0, 0
+    return size.columns, size.lines
 
 
 class Progress:
@@ -53,6 +56,9 @@ class Progress:
         Where to draw (default ``sys.stderr``).
     min_interval
         Least time between redraws in [s].
+    leave
+        Leave the last state on the screen when closed (default), or erase the line (a status that
+        matters only while it runs).
 
     Use it as a context manager; the final line is completed on exit.
     """
@@ -66,6 +72,7 @@ class Progress:
         enabled: bool | None = None,
         stream: TextIO | None = None,
         min_interval: float = 0.1,
+        leave: bool = True,
     ) -> None:
         self._stream = sys.stderr if stream is None else stream
         if enabled is None:
@@ -76,10 +83,13 @@ class Progress:
         self.done = 0
         self._bar: tqdm | None = None
         if self.enabled:
-            width = _columns(self._stream)  # a terminal reporting 0 x 0 (a bare pty) gets 80
+            # a terminal reporting 0 x 0 (a bare pty, `script`) gets 80 columns and 20 lines: tqdm would
+            # take 0 lines as -1 and draw nothing
+            width, lines = _size(self._stream)
             self._bar = _Bar(total=self.total, desc=label, unit=unit, file=self._stream,
                              mininterval=float(min_interval), miniters=1, dynamic_ncols=width > 0,
-                             ncols=None if width > 0 else 80, leave=True)
+                             ncols=None if width > 0 else 80, nrows=None if lines > 0 else 20,
+                             leave=bool(leave))
 
     def __enter__(self) -> Progress:
         return self
@@ -136,3 +146,28 @@ class StageClock:
         self.seconds[name] = now - self._clock
         self._clock = now
 
+
+
+def stage_display(label: str, total: int, *, quiet: bool = False, start: float | None = None,
+                  lines: bool = True) -> tuple[Progress, Callable[[str], None]]:
+    """The progress of a run in ``total`` stages, for a command: on a terminal one bar (rate and time
+    left) with the stage's label beside it; elsewhere (a pipe, a log) one plain line per stage on
+    stderr with the seconds since ``start`` (default: now); nothing with ``quiet``.
+
+    With ``lines=False``, nothing but the terminal's bar, which is erased at the end: the status of
+    a command that is quick once warm (its output is its result) but can take seconds the first time.
+
+    Returns the bar (a context manager; :meth:`Progress.advance_to` ``total`` at the end) and the
+    ``on_stage(text)`` callback, which takes the labels of :meth:`StageClock.stage` (``"[i/N] what"``).
+    """
+    began = time.perf_counter() if start is None else start
+    bar = Progress(total, label=label, unit="stage", enabled=False if quiet else None, leave=lines)
+    stages = iter(range(total))
+
+    def on_stage(text: str) -> None:
+        if bar.enabled:
+            bar.advance_to(next(stages, total), note=text.split("] ", 1)[-1])
+        elif lines and not quiet:
+            print(f"{text} ({time.perf_counter() - began:.1f} s)", file=sys.stderr, flush=True)
+
+    return bar, on_stage
