@@ -1,4 +1,4 @@
-"""Warm time of the hit prediction and of the hit-probability planner, and the predicted P_hit
+"""Warm time of the hit prediction and of the robust planner, and the predicted P_hit
 (full precision) of the reference plans, to compare two versions of the code (issue 14, item 4).
 
 Run: ``PYTHONPATH=src python3 benchmarks/predict_speed.py [--repeats 10] [--json out.json]
@@ -56,9 +56,9 @@ def main() -> None:
     out["predict_hit_ms"] = 1e3 * _best(lambda: predict_hit(arm, shaped, geo, noise), args.repeats)
     print(f"predict_hit (reference shaped plan, warm, best of {args.repeats}): "
           f"{out['predict_hit_ms']:.2f} ms")
-    robust = ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="hit-probability", noise=noise)  # warm-up
+    robust = ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="robust", noise=noise)  # warm-up
     out["robust_plan_s"] = _best(
-        lambda: ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="hit-probability", noise=noise),
+        lambda: ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="robust", noise=noise),
         args.robust_repeats)
     print(f"robust planner (warm, best of {args.robust_repeats}): {out['robust_plan_s']:.2f} s")
     c = robust.robust

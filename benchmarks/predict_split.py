@@ -4,7 +4,7 @@ Run: ``PYTHONPATH=src python3 benchmarks/predict_split.py [--repeats 30] [--robu
 machine compare two versions by alternating runs (``PYTHONPATH=/other/src`` for the other one).
 Prints one JSON line: ``predict_hit`` (the public call), ``predict_hit_steps`` (linearisation
 passed in), ``coasting`` (the nominal), ``linearise`` and ``predict_errors`` (covariance), [ms];
-with ``--robust`` also the hit-probability planner [s] and its choice.
+with ``--robust`` also the robust planner [s] and its choice.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ def main() -> None:
     }
     if args.robust:
         def robust():
-            return ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="hit-probability", noise=noise)
+            return ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="robust", noise=noise)
         out["robust_plan_s"] = 1e-3 * _median_ms(robust, 3)
         c = robust().robust
         out["robust_choice"] = [c.duration, c.path_scale, c.null_speed]

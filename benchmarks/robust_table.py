@@ -1,4 +1,4 @@
-"""The hit-probability planner against the paper's, judged by a 20 000-trial Monte Carlo (issue 11).
+"""The robust planner against the paper's, judged by a 20 000-trial Monte Carlo (issue 11).
 
 For each noise reading, a robust plan is made *for that noise* and swung 20 000 times beside the
 paper's `shaped` plan and the `hit-config-only` ablation (same noise draws); predicted and simulated
@@ -55,7 +55,7 @@ def main() -> None:
     for label, (var, period) in READINGS.items():
         noise = ds.GaussianWhiteNoise(var, period=period)
         start = time.perf_counter()
-        robust = ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="hit-probability", noise=noise)
+        robust = ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="robust", noise=noise)
         seconds = time.perf_counter() - start
         rows = {}
         for name, plan in {**fixed, "robust": robust}.items():
@@ -74,7 +74,7 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for scale in SCALES:
         noise = ds.GaussianWhiteNoise(np.full(3, 16.0 * scale), period=1e-4)
-        robust = ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="hit-probability", noise=noise)
+        robust = ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="robust", noise=noise)
         rates = {name: _simulate(arm, plan, noise, args.trials, args.seed)[0]
                  for name, plan in {**fixed, "robust": robust}.items()}
         gap = rates["robust"] - max(rates["shaped"], rates["hit-config-only"])
@@ -85,7 +85,7 @@ def main() -> None:
         if rates["robust"] < 0.5:
             break
     noise = ds.GaussianWhiteNoise([16.0] * 3)
-    robust = ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="hit-probability", noise=noise)
+    robust = ds.plan_hit(arm, (0.1, 0.45), (2.0, 0.0), objective="robust", noise=noise)
     geo = robust.bat(arm)
     engine = MujocoEngine(arm, scene=lambda spec: add_bat_and_ball(spec, arm, geo))
     ens, fast = coasting_outcome(arm, robust, geo, noise, mc=MonteCarloSettings(trials=1000, seed=args.seed,

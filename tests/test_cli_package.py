@@ -40,7 +40,7 @@ def test_the_parser_builds_only_the_command_asked_for():
 
 
 def test_the_robust_planner_is_picked_as_robust_or_by_its_other_name(capsys):
-    from dynshape.cli.plan import OBJECTIVES, api_objective
+    from dynshape.cli.plan import OBJECTIVES
     from dynshape.planning.plan import OBJECTIVES as LIBRARY
 
     parse = build_parser(["plan"]).parse_args
@@ -48,8 +48,7 @@ def test_the_robust_planner_is_picked_as_robust_or_by_its_other_name(capsys):
     assert parse(base).objective == "paper"
     for word in ("robust", "hit-probability"):
         assert OBJECTIVES[parse([*base, "--objective", word]).objective] == "robust"
-        assert api_objective(word) in LIBRARY and api_objective(word) != "paper"
-    assert api_objective("paper") == "paper"
+    assert set(OBJECTIVES.values()) <= set(LIBRARY)
     with pytest.raises(SystemExit):
         parse([*base, "--objective", "shaped"])
     with pytest.raises(SystemExit):
@@ -87,11 +86,12 @@ def test_the_defaults_and_their_help_are_the_papers(capsys):
     parse = build_parser().parse_args
     plan = parse(["predict", "p.npz"])
     assert plan.noise_variance is None and plan.bat_width is None  # the paper's, filled in by the readers
-    from dynshape.cli.options import bat_sizes, noise_from_args
+    from dynshape.cli.options import bat_size, noise_from_args
 
     noise = noise_from_args(plan, 3, default=(paper.NOISE_VARIANCE[0],))
     assert noise.variance.tolist() == list(paper.NOISE_VARIANCE) and noise.period == paper.NOISE_PERIOD
-    assert bat_sizes(plan) == {"bat_width": paper.BAT_WIDTH, "ball_diameter": paper.BALL_DIAMETER}
+    size = bat_size(plan)
+    assert (size.bat_width, size.ball_diameter) == (paper.BAT_WIDTH, paper.BALL_DIAMETER)
     with pytest.raises(SystemExit):
         parse(["predict", "--help"])
     helptext = " ".join(capsys.readouterr().out.split())

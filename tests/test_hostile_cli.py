@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -47,7 +48,8 @@ def test_bad_requests_are_refused_up_front(capsys, tmp_path, argv, match):
 def test_a_plan_that_fails_its_checks_is_an_error_and_not_written(capsys, tmp_path):
     out = tmp_path / "p.npz"
     argv = ["plan", "--target", "0.3", "0.3", "--velocity", "0.1", "0", "--out", str(out)]
-    _one_line(capsys, argv, "fails its own checks (alignment_mean)")
+    err = _one_line(capsys, argv, "fails its own checks: alignment_mean ")
+    assert re.search(r"alignment_mean [0-9.]+° > [0-9.]+° allowed", err), err  # the value and the limit
     assert not out.exists()
     assert main([*argv, "--allow-failed-checks"]) == 0
     assert "FAILED alignment_mean" in capsys.readouterr().out and out.exists()

@@ -85,7 +85,7 @@ def test_every_public_name_resolves_to_its_home():
     assert set(dynshape._HOME_OF) == set(dynshape.__all__)
     from dynshape import Arm, plan_hit  # the from-import form, too
 
-    assert Arm.__module__ == "dynshape.model" and plan_hit is dynshape.planning.plan_hit
+    assert Arm is dynshape.model.Arm and plan_hit is dynshape.planning.plan_hit
     with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
         dynshape.nonsense  # noqa: B018
 

@@ -112,7 +112,7 @@ def test_report_folder_has_every_file_and_key(study, tmp_path):
     for plan in ("shaped", "baseline", "hit-config-only", "fig3", ROBUST):
         assert (out / "plans" / f"{plan}.npz").stat().st_size > 1000
     robust = HittingPlan.load(out / "plans" / f"{ROBUST}.npz")
-    assert robust.objective == "hit-probability" and robust.name == ROBUST
+    assert robust.objective == "robust" and robust.name == ROBUST
     np.testing.assert_array_equal(robust.tau_hold, study.plans[ROBUST].tau_hold)
     for fig in FIGURES:
         png = (out / f"{fig}.png").read_bytes()
@@ -307,7 +307,7 @@ def test_predicted_hit_rate_of_the_shaped_swing_agrees_with_50_trials(study):
 
 
 def test_prediction_flags_are_shortened_for_the_table():
-    from dynshape.report.markdown import _short_flag
+    from dynshape.report.study_tables import short_flag as _short_flag
 
     flags = (
         "5.2 % of the trials never reach the ball's plane within the window (counted as misses)",
@@ -321,14 +321,14 @@ def test_prediction_flags_are_shortened_for_the_table():
 def test_robust_is_planned_for_each_noise_it_is_judged_under(study):
     arm = study.arm
     for label, plan in study.robust_plans.items():
-        assert plan.objective == "hit-probability" and plan.name == ROBUST
+        assert plan.objective == "robust" and plan.name == ROBUST
         expected = study.config.robust_budget if label == CONFIGURED else study.config.robust_other_budget
         assert plan.robust.history.shape[0] <= expected
     assert study.robust_plans[CONFIGURED] is study.plans[ROBUST]
     # the reading at 1 ms: the same plan as plan_hit's for that noise, and its cell predicted on it
     label = "sigma2_16_at_1ms"
     noise = GaussianWhiteNoise([16.0] * arm.n, period=1e-3)
-    direct = plan_hit(arm, study.config.target, study.config.velocity, objective="hit-probability",
+    direct = plan_hit(arm, study.config.target, study.config.velocity, objective="robust",
                       noise=noise, budget=study.config.robust_other_budget)
     np.testing.assert_array_equal(direct.tau_hold, study.robust_plans[label].tau_hold)
     geo = direct.bat(arm)

@@ -1,5 +1,5 @@
-"""The robust (hit-probability) planner: an ordinary plan that verifies, predicted and simulated side by
-side; its noise checked at the door."""
+"""The robust planner (it maximises the predicted hit probability): an ordinary plan that
+verifies, predicted and simulated side by side; its noise checked at the door."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ HEAVY = ds.GaussianWhiteNoise([16.0, 16.0, 16.0], period=1e-3)  # the paper's pl
 
 @pytest.fixture(scope="module")
 def robust():
-    return ds.plan_hit(arms.reference(), arms.TARGET, arms.HIT_VELOCITY, objective="hit-probability",
+    return ds.plan_hit(arms.reference(), arms.TARGET, arms.HIT_VELOCITY, objective="robust",
                        noise=HEAVY, budget=40)
 
 
@@ -49,7 +49,7 @@ def test_it_hits_where_the_paper_plan_misses_and_the_monte_carlo_agrees(robust):
 
 def test_at_the_default_reading_the_ball_leaves_within_ten_degrees():
     arm, noise = arms.reference(), ds.GaussianWhiteNoise([16.0, 16.0, 16.0])
-    plan = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="hit-probability", noise=noise,
+    plan = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="robust", noise=noise,
                        budget=40)
     geo = plan.bat(arm)
     _, out = coasting_outcome(arm, plan, geo, noise, mc=MonteCarloSettings(trials=2000, seed=6))
@@ -63,7 +63,7 @@ def test_at_the_default_reading_the_ball_leaves_within_ten_degrees():
 
 def test_the_search_is_seeded_and_repeatable_and_robust_is_its_name():
     arm = arms.reference()
-    a = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="hit-probability", noise=HEAVY, budget=24)
+    a = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="robust", noise=HEAVY, budget=24)
     b = ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="robust", noise=HEAVY, budget=24)
     np.testing.assert_array_equal(a.robust.history, b.robust.history)
     np.testing.assert_array_equal(a.tau_hold, b.tau_hold)
@@ -148,7 +148,7 @@ def test_the_bat_sizes_are_one_value_and_geometry_still_gives_them(shaped):
 def test_bad_requests_are_named():
     arm = arms.reference()
     with pytest.raises(ds.InvalidInputError, match="needs `noise`, a GaussianWhiteNoise for the arm's 3"):
-        ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="hit-probability")
+        ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="robust")
     with pytest.raises(ds.InvalidInputError, match="unknown objective"):
         ds.plan_hit(arm, arms.TARGET, arms.HIT_VELOCITY, objective="fast")
     with pytest.raises(ds.InvalidInputError, match="apply to objective"):

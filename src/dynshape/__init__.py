@@ -25,18 +25,20 @@ logging.getLogger(__name__).addHandler(logging.NullHandler())
 #: Where each public name lives: the subpackage or module that exports it.
 _HOMES = {
     "dynshape.analysis": (
-        "ErrorPrediction", "HitPrediction", "LinearArm", "NoiseDirection", "SingularDirections", "axis_angle",
-        "linearise", "noise_direction", "output_controllability", "predict_errors", "predict_hit",
-        "singular_directions", "singular_directions_along",
+        "BatSize", "ErrorPrediction", "HitPrediction", "LinearArm", "NoiseDirection", "SingularDirections",
+        "axis_angle", "linearise", "noise_direction", "output_controllability", "plan_bat", "predict_errors",
+        "predict_hit", "singular_directions", "singular_directions_along",
     ),
     "dynshape.errors": (
         "DynshapeError", "InfeasibleError", "InvalidInputError", "ModelError", "OutputError",
         "SimulationError", "UnknownFrameError",
     ),
     "dynshape.experiments.section2": ("Section2Result", "reproduce_section2"),
-    "dynshape.model": ("Arm", "reference_arm", "reference_urdf_path"),
+    "dynshape.model": ("Arm", "ArmSpec", "reference_arm", "reference_urdf_path"),
+    "dynshape.motion": ("SampledMotion", "sample_motion"),
     "dynshape.noise": ("GaussianWhiteNoise", "NoiseModel"),
-    "dynshape.planning": ("HittingPlan", "PlannerSettings", "comparison_plan", "plan_hit"),
+    "dynshape.planning": ("HitRequest", "HittingPlan", "PlannerSettings", "comparison_plan", "load_plan_arm",
+                          "plan_arm", "plan_hit"),
     "dynshape.simulation": ("Brake", "Ensemble", "RolloutEngine", "make_engine", "monte_carlo"),
     "dynshape.trajectory": (
         "ConcatenatedTrajectory", "CubicSplineTrajectory", "JointTrajectory", "QuinticTrajectory",
@@ -47,6 +49,8 @@ _HOME_OF = {name: module for module, names in _HOMES.items() for name in names}
 
 __all__ = [
     "Arm",
+    "ArmSpec",
+    "BatSize",
     "Brake",
     "ConcatenatedTrajectory",
     "CubicSplineTrajectory",
@@ -55,6 +59,7 @@ __all__ = [
     "ErrorPrediction",
     "GaussianWhiteNoise",
     "HitPrediction",
+    "HitRequest",
     "HittingPlan",
     "InfeasibleError",
     "InvalidInputError",
@@ -67,6 +72,7 @@ __all__ = [
     "PlannerSettings",
     "QuinticTrajectory",
     "RolloutEngine",
+    "SampledMotion",
     "SampledTrajectory",
     "Section2Result",
     "SimulationError",
@@ -75,16 +81,20 @@ __all__ = [
     "axis_angle",
     "comparison_plan",
     "linearise",
+    "load_plan_arm",
     "make_engine",
     "monte_carlo",
     "noise_direction",
     "output_controllability",
+    "plan_arm",
+    "plan_bat",
     "plan_hit",
     "predict_errors",
     "predict_hit",
     "reference_arm",
     "reference_urdf_path",
     "reproduce_section2",
+    "sample_motion",
     "singular_directions",
     "singular_directions_along",
 ]
@@ -108,6 +118,7 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ above
     from dynshape.analysis import (
+        BatSize,
         ErrorPrediction,
         HitPrediction,
         LinearArm,
@@ -117,6 +128,7 @@ if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ a
         linearise,
         noise_direction,
         output_controllability,
+        plan_bat,
         predict_errors,
         predict_hit,
         singular_directions,
@@ -132,9 +144,18 @@ if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ a
         UnknownFrameError,
     )
     from dynshape.experiments.section2 import Section2Result, reproduce_section2
-    from dynshape.model import Arm, reference_arm, reference_urdf_path
+    from dynshape.model import Arm, ArmSpec, reference_arm, reference_urdf_path
+    from dynshape.motion import SampledMotion, sample_motion
     from dynshape.noise import GaussianWhiteNoise, NoiseModel
-    from dynshape.planning import HittingPlan, PlannerSettings, comparison_plan, plan_hit
+    from dynshape.planning import (
+        HitRequest,
+        HittingPlan,
+        PlannerSettings,
+        comparison_plan,
+        load_plan_arm,
+        plan_arm,
+        plan_hit,
+    )
     from dynshape.simulation import Brake, Ensemble, RolloutEngine, make_engine, monte_carlo
     from dynshape.trajectory import (
         ConcatenatedTrajectory,

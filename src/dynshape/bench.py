@@ -9,7 +9,7 @@ one thread unless stated; ``_2threads`` keys on two):
   2 threads; noise drawn by the noise model, as :func:`~dynshape.simulation.monte_carlo.monte_carlo` does);
 - a Python loop of RK4 over ``pinocchio.aba`` on a subset of trials, extrapolated;
 - the same for a 6-joint arm (UR5 of ``example-robot-data``) when that package is installed;
-- the planning time of the reference hit (warm), by the paper's planner and by the hit-probability
+- the planning time of the reference hit (warm), by the paper's planner and by the robust
   planner (``plan_seconds_robust``), and of a UR5 hit (``plan_seconds_ur5``); the hit prediction
   (``predict_seconds``: the reference shaped hit, a UR5 error covariance, the UR5 shaped hit);
 - the wall time of ``dynshape reproduce`` warm (``reproduce_seconds``) and with numba's compile cache
@@ -224,7 +224,7 @@ def _predict_seconds(ur5, repeats: int) -> dict[str, float | None]:
     """Warm time [s] of the hit prediction of the reference shaped plan, of the error prediction
     (linear covariance) of a 0.4 s UR5 swing, and of the 3-D hit prediction of the UR5's shaped
     plan (:func:`_ur5_request`)."""
-    from dynshape.analysis import bat_and_ball, predict_errors, predict_hit
+    from dynshape.analysis import predict_errors, predict_hit
     from dynshape.model import reference_arm
     from dynshape.motion import sample_motion
     from dynshape.noise import GaussianWhiteNoise
@@ -233,7 +233,7 @@ def _predict_seconds(ur5, repeats: int) -> dict[str, float | None]:
 
     arm = reference_arm()
     plan = plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY)
-    geo = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target)
+    geo = plan.bat(arm)
     noise = GaussianWhiteNoise.isotropic(_VARIANCE, arm.n, period=paper.NOISE_PERIOD)
     out: dict[str, float | None] = {"reference_shaped_hit": _best(lambda: predict_hit(arm, plan, geo, noise),
                                                                    repeats)}
@@ -244,7 +244,7 @@ def _predict_seconds(ur5, repeats: int) -> dict[str, float | None]:
     ur5_noise = GaussianWhiteNoise.isotropic(_VARIANCE, ur5.n, period=paper.NOISE_PERIOD)
     out["ur5_errors"] = _best(lambda: predict_errors(ur5, nominal, ur5_noise), repeats)
     ur5_plan = plan_hit(ur5, *_ur5_request(ur5))
-    ur5_geo = bat_and_ball(ur5, ur5_plan.q[ur5_plan.hit_index], ur5_plan.hit_velocity, target=ur5_plan.target)
+    ur5_geo = ur5_plan.bat(ur5)
     out["ur5_hit"] = _best(lambda: predict_hit(ur5, ur5_plan, ur5_geo, ur5_noise), max(1, repeats // 2))
     return out
 
@@ -302,11 +302,9 @@ def run_benchmarks(config: BenchConfig | None = None, *,
     result["plan_seconds"] = _plan_seconds(cfg.repeats)
     result["plan_seconds_ur5"] = _plan_seconds_ur5(ur5, cfg.repeats)
     clock.stage("the robust planner")
-    from dynshape.planning.plan import OBJECTIVES
-
-    robust = "robust" if "robust" in OBJECTIVES else "hit-probability"  # the library's name for it
     heavy = GaussianWhiteNoise.isotropic(_VARIANCE, 3, period=_ROBUST_PERIOD)
-    result["plan_seconds_robust"] = _plan_seconds(1 if cfg.repeats < 3 else 2, objective=robust, noise=heavy)
+    result["plan_seconds_robust"] = _plan_seconds(1 if cfg.repeats < 3 else 2, objective="robust",
+                                                  noise=heavy)
     clock.stage("the hit prediction")
     result["predict_seconds"] = _predict_seconds(ur5, cfg.repeats)
     if cfg.reproduce:

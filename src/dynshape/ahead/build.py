@@ -5,7 +5,7 @@ every kernel in turn on one core. :func:`compile_ahead` forks a process that cal
 the kernel groups of :mod:`dynshape.ahead` in the order this process needs them last: the compiled
 rollout of the arm's path (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, which every
 Monte Carlo runs), then the bat-ball crossing and the linear error prediction
-(:func:`exercise_crossing`, :func:`exercise_linear`), which the hit-probability planner
+(:func:`exercise_crossing`, :func:`exercise_linear`), which the robust planner
 evaluates. numba writes them to its on-disk cache while this process compiles the planner's
 kernels; :mod:`dynshape.ahead` sees to it that no group is compiled twice. With the cache warm the
 process only loads the kernels and exits.

@@ -17,8 +17,7 @@ from dynshape.cli.options import (
     add_noise_args,
     add_plan_arg,
     add_quiet_arg,
-    arm_from_args,
-    bat_sizes,
+    bat_size,
     noise_from_args,
     plan_from_args,
 )
@@ -50,7 +49,6 @@ def run(args: argparse.Namespace) -> int:
 
     matplotlib.use("Agg")  # writes a file, never shows a window
 
-    from dynshape.analysis import bat_and_ball
     from dynshape.experiments.frames import swing_frames
     from dynshape.fileio import check_output_file
     from dynshape.progress import Progress
@@ -59,13 +57,11 @@ def run(args: argparse.Namespace) -> int:
     out = check_output_file(args.out)
     if out.suffix.lower() not in animation_formats():
         raise OutputError(f"--out must end in {' or '.join(animation_formats())} here, got '{out.name}'")
-    arm = arm_from_args(args)
-    plan = plan_from_args(args, arm)
+    plan, arm = plan_from_args(args)
     noise = noise_from_args(args, arm.n)
     if args.trials and noise is None:
         raise InvalidInputError("--trials needs --noise-variance (the ghosts are noisy trials)")
-    geometry = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target,
-                            **bat_sizes(args))
+    geometry = plan.bat(arm, bat_size(args))
     frames = swing_frames(arm, plan, geometry=geometry, noise=noise, trials=args.trials, seed=args.seed,
                           frame_period=args.frame_period)
     bars: list[Progress] = []  # made at the first frame drawn, which knows how many frames there are

@@ -31,8 +31,9 @@ __all__ = [
     "add_report_folder_args",
     "add_task_args",
     "add_threads_arg",
+    "arm_flags_given",
     "arm_from_args",
-    "bat_sizes",
+    "bat_size",
     "noise_from_args",
     "parse_locks",
     "plan_from_args",
@@ -134,22 +135,41 @@ def task_vector(arm: Any, flag: str, values: Sequence[float], unit: str) -> np.n
 
 # -- a plan file ---------------------------------------------------------------------------------
 def add_plan_arg(p: argparse.ArgumentParser) -> None:
-    """The positional ``PLAN.npz`` (read by :func:`plan_from_args`)."""
+    """The positional ``PLAN.npz`` and ``--other-arm`` (read by :func:`plan_from_args`)."""
     p.add_argument("plan", metavar="PLAN.npz", help="a plan written by 'dynshape plan'")
+    p.add_argument("--other-arm", action="store_true",
+                   help="use the arm of the arm flags even where it is not the one the plan records "
+                        "(default: the plan's own arm; arm flags must describe that same arm)")
 
 
-def plan_from_args(args: argparse.Namespace, arm: Any):
-    """The :class:`~dynshape.planning.HittingPlan` of ``PLAN.npz``, refused unless it is a plan for
-    ``arm``'s joints."""
-    from dynshape.planning import HittingPlan
+def arm_flags_given(args: argparse.Namespace) -> bool:
+    """Whether any flag of :func:`add_arm_args` was given."""
+    return any(getattr(args, name, None) is not None for name in ("urdf", "tip", "task_axes", "gravity")) or (
+        bool(getattr(args, "lock", None)) or getattr(args, "joint_dynamics", "refuse") != "refuse")
+
+
+def plan_from_args(args: argparse.Namespace) -> tuple[Any, Any]:
+    """The :class:`~dynshape.planning.HittingPlan` of ``PLAN.npz`` and the arm to use with it: the
+    arm the plan records (built again from the file), or the arm of the arm flags once it is checked
+    to be that one (``--other-arm`` accepts another arm with the plan's joints). A plan file that
+    records no arm (written before plans did) takes the arm flags' arm (default the reference arm)."""
+    from dynshape.planning import HittingPlan, plan_arm
 
     plan = HittingPlan.load(args.plan)
-    if tuple(plan.joint_names) != arm.joint_names:
-        raise InvalidInputError(
-            f"'{args.plan}' is a plan for joints {list(plan.joint_names)}; the arm has "
-            f"{list(arm.joint_names)} (give its --urdf and --tip)"
-        )
-    return plan
+    given = arm_flags_given(args) or plan.arm is None
+    arm = plan_arm(plan, arm_from_args(args) if given else None, source=f"'{args.plan}'",
+                   allow_other_arm=args.other_arm, override="--other-arm")
+    return plan, arm
+
+
+def bat_size(args: argparse.Namespace) -> Any:
+    """The :class:`~dynshape.analysis.bat.BatSize` of ``--bat-width`` / ``--ball-diameter`` (the
+    paper's where not given)."""
+    from dynshape.analysis.bat import BatSize
+
+    sizes = {k: v for k, v in (("bat_width", args.bat_width), ("ball_diameter", args.ball_diameter))
+             if v is not None}
+    return BatSize(**sizes)
 
 
 # -- the noise -------------------------------------------------------------------------------------
@@ -194,17 +214,11 @@ def noise_from_args(args: argparse.Namespace, n: int, *, default: Sequence[float
 
 # -- the bat ---------------------------------------------------------------------------------------
 def add_bat_args(p: argparse.ArgumentParser) -> None:
-    """``--bat-width`` / ``--ball-diameter`` (read by :func:`bat_sizes`; default the paper's)."""
+    """``--bat-width`` / ``--ball-diameter`` (read by :func:`bat_size`; default the paper's)."""
     p.add_argument("--bat-width", type=float, default=None, metavar="M",
                    help=f"bat width in m (default {paper.BAT_WIDTH:g})")
     p.add_argument("--ball-diameter", type=float, default=None, metavar="M",
                    help=f"ball diameter in m (default {paper.BALL_DIAMETER:g})")
-
-
-def bat_sizes(args: argparse.Namespace) -> dict[str, float]:
-    """The ``bat_and_ball`` sizes of the flags, the paper's where not given."""
-    return {"bat_width": paper.BAT_WIDTH if args.bat_width is None else args.bat_width,
-            "ball_diameter": paper.BALL_DIAMETER if args.ball_diameter is None else args.ball_diameter}
 
 
 # -- running -------------------------------------------------------------------------------------

@@ -21,29 +21,17 @@ from dynshape.cli.options import (
     add_noise_args,
     add_task_args,
     arm_from_args,
-    bat_sizes,
+    bat_size,
     noise_from_args,
     task_vector,
 )
 from dynshape.cli.output import emit, fmt
 from dynshape.errors import InfeasibleError, InvalidInputError, OutputError
 
-__all__ = ["OBJECTIVES", "add_arguments", "api_objective", "run"]
+__all__ = ["OBJECTIVES", "add_arguments", "run"]
 
 #: The planners a user picks with ``--objective``, and the other names accepted for them.
 OBJECTIVES = {"paper": "paper", "robust": "robust", "hit-probability": "robust"}
-
-
-def api_objective(objective: str) -> str:
-    """The ``objective`` that :func:`~dynshape.planning.plan_hit` takes for the planner ``objective``
-    (a key of :data:`OBJECTIVES`): ``'robust'`` where the library knows that name, else its older
-    ``'hit-probability'``."""
-    from dynshape.planning.plan import OBJECTIVES as ACCEPTED
-
-    word = OBJECTIVES[objective]
-    if word == "robust" and "robust" not in ACCEPTED:
-        return "hit-probability"
-    return word
 
 
 def _parse_k(text: str) -> str | float:
@@ -106,23 +94,19 @@ def run(args: argparse.Namespace) -> int:
                                 "--objective robust (or its other name, --objective hit-probability)")
     extra: dict[str, Any] = {}
     if robust:
-        from dynshape.analysis import bat_and_ball
-
         extra["noise"] = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
-        if args.bat_width is not None or args.ball_diameter is not None:  # sizes; mounted per candidate
-            extra["geometry"] = bat_and_ball(arm, arm.range_middle, velocity, target=target,
-                                             **bat_sizes(args))
+        extra["bat"] = bat_size(args)  # the sizes; the bat is mounted on each candidate swing
     k = _parse_k(args.k)
     bar, on_stage = stage_display("plan", 2, lines=False)  # on a terminal only (compiling takes seconds)
     with bar:
         on_stage(f"[1/2] planning ({OBJECTIVES[args.objective]})")
         plan = plan_hit(arm, target, velocity, method=args.method, seed=args.seed, k=k,
-                        objective=api_objective(args.objective), **extra)
+                        objective=OBJECTIVES[args.objective], **extra)
         on_stage("[2/2] checking the plan")
         check = plan.verify(arm)
     if not check.ok and not args.allow_failed_checks:
         raise InfeasibleError(
-            f"the plan fails its own checks ({', '.join(check.failed)}); nothing written. Ask for another "
+            f"the plan fails its own checks: {'; '.join(check.failures())}; nothing written. Ask for another "
             "target or velocity, or keep it anyway with --allow-failed-checks"
         )
     out = plan.save(args.out)

@@ -12,8 +12,7 @@ from dynshape.cli.options import (
     add_json_arg,
     add_noise_args,
     add_plan_arg,
-    arm_from_args,
-    bat_sizes,
+    bat_size,
     noise_from_args,
     plan_from_args,
 )
@@ -31,15 +30,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dynshape.analysis import bat_and_ball, predict_hit
+    from dynshape.analysis import predict_hit
     from dynshape.progress import stage_display
 
-    arm = arm_from_args(args)
-    plan = plan_from_args(args, arm)
+    plan, arm = plan_from_args(args)
     noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
     # the bat faces u_t at the plan's own hitting configuration, as in the study
-    geometry = bat_and_ball(arm, plan.q[plan.hit_index], plan.hit_velocity, target=plan.target,
-                            **bat_sizes(args))
+    geometry = plan.bat(arm, bat_size(args))
     bar, on_stage = stage_display("predict", 1, lines=False)  # on a terminal only (compiling takes seconds)
     with bar:
         on_stage("[1/1] predicting")

@@ -21,7 +21,7 @@ from dynshape.cli.options import (
     add_task_args,
     add_threads_arg,
     arm_from_args,
-    bat_sizes,
+    bat_size,
     noise_from_args,
     report_folder,
     task_vector,
@@ -72,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
         target=tuple(target.tolist()), velocity=tuple(velocity.tolist()),
         mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads),
         noise_variance=tuple(noise.variance.tolist()), noise_period=noise.period,
-        check_trials=args.check_trials, robust=not args.no_robust, **bat_sizes(args),
+        check_trials=args.check_trials, robust=not args.no_robust,
+        bat_width=bat_size(args).bat_width, ball_diameter=bat_size(args).ball_diameter,
     )
     force = report_folder(args, is_arm_report_folder)
     if args.engine == "numba":  # as in reproduce

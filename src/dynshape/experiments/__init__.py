@@ -1,7 +1,8 @@
 """Experiments on planned motions: section II-B, section IV (noisy swings at the ball), the whole study,
 the study for any arm, and hittability maps.
 
-The bat-and-ball geometry and the hit evaluator they use are :mod:`dynshape.analysis.hitting`.
+The bat-and-ball geometry they use is :mod:`dynshape.analysis.bat`, the hit evaluator
+:mod:`dynshape.analysis.hitting`.
 
 The names below, and the modules of this package (``dynshape.experiments.maps`` and the like), are
 imported on first use (PEP 562): ``import dynshape.experiments`` loads none of them, so the maps'

@@ -6,7 +6,7 @@ hitting velocity, and computes:
 - the paper's plan (``shaped``, :func:`~dynshape.planning.plan_hit`), with every phase-1 family;
 - ``baseline`` (DESIGN §7: the IK solution at the target nearest the middle of the joint ranges,
   same start and duration as ``shaped``, ending with q' = J^+ v) and ``hit-config-only`` (a quintic
-  to the shaped hitting state); ``robust`` (the hit-probability planner, planar and 3-D tasks)
+  to the shaped hitting state); ``robust`` (the robust planner, planar and 3-D tasks)
   unless it is switched off;
 - a noise-free replay of ``shaped`` in the MuJoCo plant (the distance of its task point from the
   target at the hit);
@@ -77,9 +77,9 @@ class ArmStudyConfig:
         Trials (the first ones of the Monte Carlo) replayed in MuJoCo for the engine comparison and
         the contact check (default 200: MuJoCo is the slow engine).
     robust
-        Plan ``robust`` (the hit-probability planner; default ``True``).
+        Plan ``robust`` (the robust planner; default ``True``).
     robust_budget
-        Predictions the hit-probability planner may spend.
+        Predictions the robust planner may spend.
     planner
         The planner's settings (default :meth:`PlannerSettings.for_arm`).
     bat_width, ball_diameter
@@ -281,7 +281,7 @@ def run_arm_study(
     if config.robust:
         stage(f"planning 'robust' for the configured noise (budget {config.robust_budget})")
         plans["robust"] = plan_hit(arm, config.target, config.velocity, settings=settings,
-                                   objective="hit-probability", noise=noise, budget=config.robust_budget)
+                                   objective="robust", noise=noise, budget=config.robust_budget)
         lap("robust_planning")
     geometries = {name: plan_bat(arm, p.q[p.hit_index], shaped.hit_velocity, shaped.target, config.size)
                   for name, p in plans.items()}

@@ -7,7 +7,7 @@ directions [deg] and the hitting speeds [m/s]. A direction ``a`` is the angle fr
 plane, velocity ``speed * (cos a, sin a)``, for a planar task; for a spatial task it is the azimuth
 from +x in the x-y plane with the velocity horizontal, ``speed * (cos a, sin a, 0)`` (x-y is the
 horizontal plane for ``task_axes`` (0, 1, 2) and gravity along -z, as a URDF arm's default). For
-every planner (``paper``: the paper's three phases; ``robust``: the hit-probability planner) it
+every planner (``paper``: the paper's three phases; ``robust``: the robust planner) it
 holds, per cell,
 
 * ``{planner}_feasible`` (bool) and ``{planner}_reason`` (str, empty when feasible): whether the

@@ -1,4 +1,4 @@
-"""The study's robust plans: the hit-probability planner for the shaped plan's task under one noise,
+"""The study's robust plans: the robust planner for the shaped plan's task under one noise,
 and the jobs that plan many of them at once over the cores.
 
 Each plan is a pure function of its job (arm, shaped plan, noise, budget, settings, freed variables,
@@ -74,7 +74,7 @@ def plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: St
 def robust_plan(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, budget: int,
                 settings: PlannerSettings, *, free: tuple[str, ...] = VARIABLES,
                 name: str = ROBUST, cache: dict[tuple, HittingPlan] | None = None) -> HittingPlan:
-    """``plan_hit(..., objective='hit-probability', noise=noise, budget=budget)`` for ``shaped``'s
+    """``plan_hit(..., objective='robust', noise=noise, budget=budget)`` for ``shaped``'s
     task, without planning ``shaped`` again; ``free`` as in :func:`~dynshape.planning.optimise_hit`;
     taken from ``cache`` where it was planned ahead."""
     if cache is not None and (hit := cache.get(job_key(noise, budget, free, name))) is not None:

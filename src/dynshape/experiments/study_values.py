@@ -52,7 +52,7 @@ Array = NDArray[np.float64]
 #: The paper's trajectories of the experiment, in report order.
 EXPERIMENT_NAMES = ("shaped", "baseline", "hit-config-only")
 
-#: The hit-probability plan (:func:`~dynshape.planning.plan_hit` with ``objective='hit-probability'``),
+#: The robust plan (:func:`~dynshape.planning.plan_hit` with ``objective='robust'``),
 #: planned for the noise it is evaluated under.
 ROBUST = "robust"
 
@@ -103,7 +103,7 @@ class StudyConfig:
         ``robust_sweep``, every trajectory) falls below a 50 % simulated hit rate: the first such
         scale is the last one run.
     robust_budget, robust_other_budget
-        Predictions the hit-probability planner may spend on ``robust`` at the configured noise,
+        Predictions the robust planner may spend on ``robust`` at the configured noise,
         and at each other reading, sweep scale and attribution row.
     workers
         Worker processes for the robust plans of the readings, sweep and attribution (default:
@@ -240,7 +240,7 @@ class StudyResult:
     attribution: dict[str, dict[str, dict[str, object]]] = field(default_factory=dict)
 
     def robust_summary(self) -> dict[str, object]:
-        """What the hit-probability planner chose for each noise (``summary()["robust"]``)."""
+        """What the robust planner chose for each noise (``summary()["robust"]``)."""
         cfg = self.config
         out: dict[str, object] = {
             "budget": cfg.robust_budget,

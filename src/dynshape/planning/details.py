@@ -1,5 +1,5 @@
 """What the planners record besides the motion: :class:`PlanDetails` (phases 1-3) and
-:class:`RobustChoice` (the hit-probability planner's choice).
+:class:`RobustChoice` (the robust planner's choice).
 
 Plain frozen values, read by the plan (:mod:`~dynshape.planning.result`) and its file codec
 (:mod:`~dynshape.planning.plan_file`); built by :func:`~dynshape.planning.plan.plan_hit` and
@@ -46,7 +46,7 @@ class PlanDetails:
 
 @dataclass(frozen=True)
 class RobustChoice:
-    """What the hit-probability planner chose, and how it got there.
+    """What the robust planner chose, and how it got there.
 
     Attributes
     ----------

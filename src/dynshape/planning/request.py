@@ -1,7 +1,7 @@
 """What :func:`~dynshape.planning.plan.plan_hit` is asked, as one value checked once at the door.
 
 A :class:`HitRequest` holds the hitting point, the hitting velocity, and for the robust
-(hit-probability) planner the torque noise and the bat's and ball's sizes. :meth:`HitRequest.for_arm`
+planner the torque noise and the bat's and ball's sizes. :meth:`HitRequest.for_arm`
 checks it against the arm once; the phases, the comparisons and the robust planner receive it (or
 its arrays) already checked and do not check them again.
 """

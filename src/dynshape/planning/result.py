@@ -64,7 +64,7 @@ class HittingPlan(PlanFile):
     details
         Phases 1-3 (:class:`PlanDetails`) for a shaped plan, ``None`` for comparisons.
     robust
-        For a plan of the robust (hit-probability) planner, the choice of
+        For a plan of the robust planner, the choice of
         :func:`~dynshape.planning.robust.optimise_hit` (decision variables, predicted P_hit, the
         search's history); ``None`` otherwise.
     arm
@@ -108,7 +108,7 @@ class HittingPlan(PlanFile):
 
     @property
     def objective(self) -> str:
-        """The planner that made the plan: ``'robust'`` (the hit-probability planner) or ``'paper'``."""
+        """The planner that made the plan: ``'robust'`` (the robust planner) or ``'paper'``."""
         return "robust" if self.robust is not None else "paper"
 
     # -- the sampled motion (read through to the nominal record) ---------------------------------

@@ -175,7 +175,7 @@ def robust_loci(study: StudyResult):
     fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.8), layout="constrained")
     for ax, name, tag in zip(axes, ("shaped", ROBUST), "ab"):
         _loci(study, name, window=0.05, ax=ax, verdict="mujoco", prefix=f"({tag}) ", band=True)
-    fig.suptitle("End-point loci near the ball: the paper's plan and the hit-probability plan (MuJoCo)")
+    fig.suptitle("End-point loci near the ball: the paper's plan and the robust plan (MuJoCo)")
     return fig
 
 
@@ -227,7 +227,7 @@ FIGURES = {
                                   "across the noise-free path."),
     "fig11_ball_directions": (fig11, "Fig. 11 — directions of the balls hit with dynamics shaping."),
     "robust_loci_at_ball": (robust_loci, "Loci near the ball, hits by MuJoCo contact: (a) shaped, (b) "
-                                         "robust (the hit-probability plan for the configured noise); "
+                                         "robust (the robust plan for the configured noise); "
                                          "shaded: the predicted ±2σ across the noise-free path."),
     "noise_sweep": (noise_sweep, "Hit rate against noise intensity, simulated (solid) "
                                  "and predicted (dashed), the paper's readings marked; robust is "

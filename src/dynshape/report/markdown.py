@@ -10,7 +10,7 @@ at all, and an existing one is replaced only with ``force=True`` and only if it 
 - the figures as PNG (:mod:`dynshape.report.figures`);
 - with ``animation``, ``swing.gif``: the shaped swing animated (:mod:`dynshape.report.animation`);
 - ``plans/{shaped,baseline,hit-config-only,fig3,robust}.npz`` (DESIGN §5 plan format; ``robust`` is
-  the hit-probability plan for the configured noise).
+  the robust plan for the configured noise).
 """
 
 from __future__ import annotations
@@ -38,7 +38,6 @@ from dynshape.report._format import jsonable as _jsonable
 from dynshape.report._format import mm as _mm
 from dynshape.report._format import pct as _pct
 from dynshape.report.study_tables import attribution_table, prediction_table, robust_table, sweep_table
-from dynshape.report.study_tables import short_flag as _short_flag  # noqa: F401 (read by tests/test_reproduce.py)
 
 __all__ = ["ANIMATION_FILE", "DEFAULT_OUT", "is_report_folder", "render_markdown", "write_report"]
 
@@ -160,7 +159,7 @@ def render_markdown(study: StudyResult, captions: dict[str, str], *, swing: str 
             f"{plans[name]['swing_duration_s']:.3f} | {_deg(plans[name]['alignment_deg']['mean'])} |"
         )
     lines += [
-        "", f"`{ROBUST}` is the hit-probability plan (`plan_hit(..., objective=\"hit-probability\")`): the "
+        "", f"`{ROBUST}` is the robust plan (`plan_hit(..., objective=\"robust\")`): the "
         "quintic swing that maximises the predicted P_hit under the noise it is judged under (its hitting "
         "configuration, path, duration and null-space speed; budget "
         f"{cfg.robust_budget} predictions at the configured noise).",

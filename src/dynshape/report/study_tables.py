@@ -1,5 +1,5 @@
 """The study report's tables beside the main one: predicted against simulated, the noise sweep, what
-the hit-probability planner chose, and the attribution of its gain (sections of
+the robust planner chose, and the attribution of its gain (sections of
 :func:`~dynshape.report.markdown.render_markdown`, each from the study and its ``summary()``).
 """
 
@@ -86,13 +86,13 @@ def sweep_table(study: StudyResult, s: dict) -> list[str]:
 
 
 def robust_table(study: StudyResult, s: dict) -> list[str]:
-    """What the hit-probability planner chose for each noise, and how it did there."""
+    """What the robust planner chose for each noise, and how it did there."""
     if "robust" not in s:
         return []
     rob = s["robust"]
     lines = [
         "", f"### `{ROBUST}`, planned for each noise", "",
-        "The decision variables the hit-probability planner chose: the hitting configuration, the path "
+        "The decision variables the robust planner chose: the hitting configuration, the path "
         "scale λ (start q_h + λ(q_0 − q_h), q_0 the paper plan's start), the swing duration T and the "
         "null-space speed α; its predicted P_hit (`predict_hit` on the exported plan) and the Monte Carlo "
         f"({study.config.mc.trials} coasting trials) at that noise.",
@@ -141,7 +141,7 @@ def attribution_table(study: StudyResult, s: dict) -> list[str]:
     }
     lines = [
         "", "### Attribution: what each decision variable buys", "",
-        "From the paper's plan, one decision variable of the hit-probability planner freed at a time "
+        "From the paper's plan, one decision variable of the robust planner freed at a time "
         f"(`optimise_hit(..., free=...)`, budget {cfg.robust_budget}; the others stay at the paper's: its "
         "hitting configuration, its start, its swing duration, no null-space speed). \"none freed\" is the "
         "quintic from the paper plan's start to its hitting configuration ending with q̇ = J⁺v, in its swing "
