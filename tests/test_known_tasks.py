@@ -43,3 +43,21 @@ def test_known_task_plans_and_passes_its_checks(task, tmp_path, capsys):
         assert {c.name for c in check.checks} >= {"alignment_mean", "hit_configuration"}
     else:
         assert plan.objective == task.objective
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_a_plan_file_carries_its_arm_to_predict(name, tmp_path, capsys):
+    """``dynshape predict plan.npz`` needs no arm flags: the plan file records its arm (the Panda's
+    locked fingers and ignored joint dynamics included); flags of another arm are refused, naming
+    what differs."""
+    task = next(t for t in arms.KNOWN_TASKS if t.name == name)
+    out = tmp_path / f"{name}.npz"
+    assert main(task.argv(robots=str(arms.example_robot_data_robots()), out=str(out))) == 0
+    capsys.readouterr()
+    assert main(["predict", str(out), "--json"]) == 0, capsys.readouterr().err
+    assert '"hit_probability"' in capsys.readouterr().out
+    ur5 = str(arms.example_robot_data_urdf(arms.UR5_URDF))
+    other = ["--urdf", ur5, "--tip", "tool0"] + (["--task-axes", "xy"] if name == "ur5" else [])
+    assert main(["predict", str(out), *other]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "was planned for another arm" in err and "--other-arm" in err, err
