@@ -29,7 +29,7 @@ def main() -> None:
     if args.out:
         shaped.save(args.out)
 
-    noise = GaussianWhiteNoise(np.full(arm.n, 16.0), period=1e-4)  # DESIGN §4's reading
+    noise = GaussianWhiteNoise(np.full(arm.n, 16.0), period=1e-4)  # docs/design.md §4's reading
     for plan in (shaped, comparison_plan(arm, "baseline", shaped)):
         bat = plan.bat(arm)
         mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine="mujoco")

@@ -17,7 +17,7 @@ import dynshape
 
 ROOT = Path(dynshape.__file__).parent
 PKG = "dynshape"
-#: The layers in the order data flows (DESIGN §1); a module may import only from its own layer or
+#: The layers in the order data flows (docs/design.md §1); a module may import only from its own layer or
 #: the layers before it.
 LAYERS = [
     {"errors", "validation", "fileio", "progress", "paper", "ahead", "cpus"},

@@ -41,7 +41,7 @@ def test_the_reference_arms_study_matches_reproduce(result):
 
 
 def test_the_noise_direction_follows_u_max_without_gravity(result):
-    """Without gravity eq. (2)'s u_max is the small-horizon noise direction (DESIGN §7)."""
+    """Without gravity eq. (2)'s u_max is the small-horizon noise direction (docs/design.md §7)."""
     _, umax, ndir = result.noise_path_angles("shaped")
     ok = np.isfinite(umax) & np.isfinite(ndir)
     assert ok.sum() > 100

@@ -1,4 +1,4 @@
-"""The comparison trajectories of DESIGN §4: fig3, baseline, hit-config-only."""
+"""The comparison trajectories of docs/design.md §4: fig3, baseline, hit-config-only."""
 
 from __future__ import annotations
 

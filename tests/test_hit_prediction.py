@@ -56,7 +56,7 @@ def test_prediction_matches_the_monte_carlo_at_the_default_reading(case, name):
 def test_the_shaped_swing_drifts_sideways_a_second_order_effect_the_prediction_keeps(case):
     arm, plans, geos = case
     pred = ds.predict_hit(arm, plans["shaped"], geos["shaped"], ds.GaussianWhiteNoise([16.0] * 3))
-    assert 2e-3 < pred.lateral_offset_mean < 5e-3  # DESIGN §7: about +3.7 mm, one-signed
+    assert 2e-3 < pred.lateral_offset_mean < 5e-3  # docs/design.md §7: about +3.7 mm, one-signed
     # a purely linear map of the crossing would put the mean on the nominal offset (zero)
     assert abs(np.nanmean(pred.node_offset[np.abs(pred.nodes) < 0.5])) < 1e-3
 

@@ -1,4 +1,4 @@
-"""The noise direction at rest (DESIGN section 7): P(h) against independent references.
+"""The noise direction at rest (docs/design.md §7): P(h) against independent references.
 
 References: the small-horizon limit P(h) ~ h^3 / 3 J M^-1 W M^-T J^T (C B = 0 and C A B = J M^-1, so
 C e^(As) B = J M^-1 s + O(s^3)), a direct quadrature of the integrand, and eq. (2)'s u_max.

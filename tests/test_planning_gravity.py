@@ -1,4 +1,4 @@
-"""Settings sized from the arm, and phase 2 and braking under gravity (DESIGN §7)."""
+"""Settings sized from the arm, and phase 2 and braking under gravity (docs/design.md §7)."""
 
 from __future__ import annotations
 

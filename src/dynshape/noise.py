@@ -1,6 +1,6 @@
 """Torque-noise models: the disturbance added to the nominal torque in each noisy trial.
 
-The paper's noise (DESIGN.md section 4) is :class:`GaussianWhiteNoise`: independent per joint,
+The paper's noise (docs/design.md §4) is :class:`GaussianWhiteNoise`: independent per joint,
 a per-sample variance sigma^2 [N^2 m^2] drawn every sample period ``period`` (Delta_n) and held
 (zero-order hold). What drives the end-point error is the intensity sigma^2 Delta_n [N^2 m^2 s].
 

@@ -1,6 +1,6 @@
-"""The paper's numbers, in one place (*Robust Hitting with Dynamics Shaping*; DESIGN.md §3-4).
+"""The paper's numbers, in one place (*Robust Hitting with Dynamics Shaping*; docs/design.md §3-4).
 
-Every constant the paper gives (or that DESIGN.md fixes where the paper is silent) lives here, in SI
+Every constant the paper gives (or that docs/design.md fixes where the paper is silent) lives here, in SI
 units except where the name says ``_DEG``; modules that use one import it from here, so the report
 can render the settings it ran with instead of restating them. Nothing here computes.
 """
@@ -64,7 +64,7 @@ SECTION2_TRIALS = 50
 SECTION2_TIME = 0.18
 
 # -- section IV-B/C: noise, bat and ball -----------------------------------------------------------
-#: The paper prints "(16, 16)" for a three-joint arm; DESIGN §4 reads it as sigma^2 = 16 on every
+#: The paper prints "(16, 16)" for a three-joint arm; docs/design.md §4 reads it as sigma^2 = 16 on every
 #: joint [N^2 m^2], drawn every Delta_n = 0.1 ms [s] and held.
 NOISE_VARIANCE = (16.0, 16.0, 16.0)
 NOISE_PERIOD = 1e-4

@@ -1,6 +1,6 @@
 """Linear covariance along a trajectory: how torque noise spreads the state and the task point.
 
-The plant's own discrete step is linearised along a nominal (DESIGN §7): RK4 at the plant step
+The plant's own discrete step is linearised along a nominal (docs/design.md §7): RK4 at the plant step
 ``h`` with the torque held over the step, ``x_{s+1} = f(x_s, tau_s + w_s)``, ``x = (q, q')``. Its
 Jacobians ``F_s = df/dx`` and ``G_s = df/dw`` are exact derivatives of that RK4 step, chained through
 its four stages from Pinocchio's analytic ABA derivatives (gravity and velocity terms included), and
@@ -8,7 +8,7 @@ taken at the noise-free states the plant itself reaches (not the planned ones), 
 is the one the Monte Carlo's mean follows.
 
 Gaussian white noise (:class:`~dynshape.noise.GaussianWhiteNoise`), per-joint variance
-sigma^2 held over Delta_n, enters as the simulator applies it (DESIGN §4):
+sigma^2 held over Delta_n, enters as the simulator applies it (docs/design.md §4):
 
 - ``Delta_n <= h``: one independent sample per step of variance ``sigma^2 Delta_n / h`` (the period
   average), ``Sigma_{s+1} = F Sigma F^T + G W G^T``;

@@ -3,9 +3,9 @@
 What decides a hit is the lateral offset of the ball on the bat face when the face reaches the
 ball's plane (the evaluator's quantity, :func:`~dynshape.analysis.hitting.evaluate_hits`):
 P_hit = P(|offset| <= w/2 + r), edges included. The *dynamics* linearise well, but a first-order map
-of the *crossing* does not (DESIGN §7): noise makes the arm arrive early or late by tens of
+of the *crossing* does not (docs/design.md §7): noise makes the arm arrive early or late by tens of
 milliseconds while the bat turns, so the offset gains a one-signed term ~ kappa tau^2. The
-prediction therefore splits the error (DESIGN §7; compare NASA CARA's ``Pc2D_Foster``, which
+prediction therefore splits the error (docs/design.md §7; compare NASA CARA's ``Pc2D_Foster``, which
 projects the covariance on the encounter plane and integrates over the hard-body radius):
 
 1. the linear state covariance Sigma_k along the coasting swing (:func:`predict_errors`);
@@ -56,7 +56,7 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-#: Gauss-Hermite nodes of the timing variable (DESIGN §7: about 60).
+#: Gauss-Hermite nodes of the timing variable (docs/design.md §7: about 60).
 DEFAULT_NODES = 60
 #: 3-D: Gauss-Hermite nodes of the bat normal's turn, the optional second variable through the exact
 #: geometry (1: none, the turn stays in the Gaussian remainder; see

@@ -1,4 +1,4 @@
-"""The noise direction at rest: where white torque noise moves the task point (DESIGN section 7).
+"""The noise direction at rest: where white torque noise moves the task point (docs/design.md §7).
 
 Eq. (2)'s ``u_max`` is the paper's quantity, but under gravity the blocks ``J (-M^-1 G)^k M^-1`` of N
 carry different units (each power adds s^-2) and the highest power dominates its SVD. The

@@ -4,7 +4,7 @@
 hitting velocity, and computes:
 
 - the paper's plan (``shaped``, :func:`~dynshape.planning.plan_hit`), with every phase-1 family;
-- ``baseline`` (DESIGN §7: the IK solution at the target nearest the middle of the joint ranges,
+- ``baseline`` (docs/design.md §7: the IK solution at the target nearest the middle of the joint ranges,
   same start and duration as ``shaped``, ending with q' = J^+ v) and ``hit-config-only`` (a quintic
   to the shaped hitting state); ``robust`` (the robust planner, planar and 3-D tasks)
   unless it is switched off;

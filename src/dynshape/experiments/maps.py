@@ -1,4 +1,4 @@
-"""Hittability maps: where, in which direction and how fast an arm hits reliably (DESIGN §7 "Maps").
+"""Hittability maps: where, in which direction and how fast an arm hits reliably (docs/design.md §7 "Maps").
 
 A map is an :class:`xarray.Dataset` over the dimensions ``(x, y, direction, speed)`` for a planar
 task (2 task axes) and ``(x, y, z, direction, speed)`` for a spatial one (3 task axes): the targets

@@ -5,7 +5,7 @@ q0 = (26.85, 118.0, 16.25) deg to q_f = (64.34, 70.35, -95.07) deg in 0.3 s) ope
 Gaussian white torque noise of variance (4, 4, 4) N^2 m^2 in many trials, and compares, at
 t = 0.18 s and at the goal, the principal axis of the error covariance with u_max of the output
 controllability matrix at the nominal configuration. The paper gives no noise sample period for
-this study; we use the same 0.1 ms as for section IV (DESIGN.md section 4), i.e. a per-step
+this study; we use the same 0.1 ms as for section IV (docs/design.md §4), i.e. a per-step
 variance of 0.4 N^2 m^2 at the 1 ms plant step.
 """
 

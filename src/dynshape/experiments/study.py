@@ -9,7 +9,7 @@
   against noise intensity, the braking-trigger ablation, and a check of the fast hit evaluator
   against MuJoCo's own contact on the same trials;
 - phase 1's randomized search (for Fig. 5(a)), beside the scan the plan used;
-- the prediction without a Monte Carlo (DESIGN §7) beside every simulated cell: the hit
+- the prediction without a Monte Carlo (docs/design.md §7) beside every simulated cell: the hit
   (:func:`~dynshape.analysis.predict_hit`) of every trajectory under every noise reading and sweep
   scale, on the same geometry and noise object as its Monte Carlo, and the error covariance
   (:func:`~dynshape.analysis.predict_errors`) of the section II-B motion.

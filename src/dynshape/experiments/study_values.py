@@ -78,7 +78,7 @@ CONFIGURED = "configured"
 
 @dataclass(frozen=True)
 class StudyConfig:
-    """What to run. Defaults are the paper's settings under DESIGN §4's reading.
+    """What to run. Defaults are the paper's settings under docs/design.md §4's reading.
 
     Attributes
     ----------
@@ -273,7 +273,7 @@ class StudyResult:
         return out
 
     def summary(self) -> dict[str, object]:
-        """The JSON summary (DESIGN §5 keys and more)."""
+        """The JSON summary (docs/design.md §5 keys and more)."""
         shaped = self.plans["shaped"]
         cfg = self.config
         return {

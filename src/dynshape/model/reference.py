@@ -19,7 +19,7 @@ def reference_urdf_path() -> Path:
 
 
 def reference_arm(*, vertical: bool = False) -> Arm:
-    """The paper's three-revolute-joint planar arm (DESIGN.md section 3) as an :class:`Arm`.
+    """The paper's three-revolute-joint planar arm (docs/design.md §3) as an :class:`Arm`.
 
     It moves in the horizontal x-y plane, so it has no gravity, as in the paper. With
     ``vertical=True`` the same arm hangs in a vertical plane (gravity 9.81 m/s^2 along -y),

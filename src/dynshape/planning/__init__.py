@@ -9,7 +9,7 @@ arm it records: :mod:`~dynshape.planning.plan_file`) under :class:`PlannerSettin
 probability). Each phase is its own module with one
 small public function: :func:`hitting_configurations` (phase 1), :func:`reference_path`
 (phase 2), :func:`swing_trajectory` (phase 3), :func:`braking_motion`; :func:`comparison_plan`
-builds the ``fig3``, ``baseline`` and ``hit-config-only`` trajectories of DESIGN §4;
+builds the ``fig3``, ``baseline`` and ``hit-config-only`` trajectories of docs/design.md §4;
 :mod:`~dynshape.planning.ros` exports a plan as a ROS ``JointTrajectory`` message.
 """
 

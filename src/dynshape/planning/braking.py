@@ -2,7 +2,7 @@
 
 ``tau = clip(-C_b q', -tau_max, tau_max)`` with ``C_b = diag(500, 250, 300)``, from the state at
 the hit until the task speed falls below ``speed_tol`` (0.001 m/s). Under gravity the brake also
-holds the arm up (DESIGN §7): ``tau = clip(g(q) - C_b q', -tau_max, tau_max)``, so that it comes
+holds the arm up (docs/design.md §7): ``tau = clip(g(q) - C_b q', -tau_max, tau_max)``, so that it comes
 to rest where it stopped instead of sinking at g / C_b; an arm whose gravity torque exceeds its
 limits where it stops cannot be held, and braking ends with an error after ``max_time``. The
 damper is stiff

@@ -1,4 +1,4 @@
-"""The comparison trajectories of DESIGN §4, exported exactly like the shaped plan.
+"""The comparison trajectories of docs/design.md §4, exported exactly like the shaped plan.
 
 - ``fig3``: the paper's Fig. 3 quintic, q0 = (26.85, 118.0, 16.25) deg to
   q_f = (64.34, 70.35, -95.07) deg in 0.3 s, rest to rest (section II-B);
@@ -10,7 +10,7 @@
 
 q_f as printed maps onto p_h only to about 1e-5 m; ``baseline`` uses q_f moved onto the shaped
 plan's target by minimum-norm Newton steps (it moves by less than 0.01 deg). For an arm without the
-paper's q_f, :func:`baseline_configuration` gives DESIGN §7's: the configuration on the target nearest
+paper's q_f, :func:`baseline_configuration` gives docs/design.md §7's: the configuration on the target nearest
 the middle of the joint ranges, inside the limits. Each comparison is followed by the same braking as
 the shaped plan.
 """
@@ -37,7 +37,7 @@ COMPARISONS = ("fig3", "baseline", "hit-config-only")
 
 
 def baseline_configuration(arm: Arm, target: ArrayLike, *, seeds: ArrayLike | None = None) -> np.ndarray:
-    """DESIGN §7's baseline end for an arm without the paper's q_f: the configuration (n,) [rad] on
+    """docs/design.md §7's baseline end for an arm without the paper's q_f: the configuration (n,) [rad] on
     ``target`` (m,) [m] nearest (Euclidean, in joint space) the middle of the joint ranges (0 for an
     unbounded joint), inside the joint limits.
 

@@ -2,7 +2,7 @@
 
 ``plan_hit`` runs the three phases of the paper's section III and the braking: phase 1 finds every
 solution family of hitting configurations, phase 2 traces a reference path from each one inside
-the joint limits, the family whose path keeps u_max best aligned with it is chosen (DESIGN §4),
+the joint limits, the family whose path keeps u_max best aligned with it is chosen (docs/design.md §4),
 phase 3 builds the swing along that path and braking stops the arm. :func:`plan_from_trajectory`
 turns any swing (the comparison trajectories too) into the same result, a
 :class:`~dynshape.planning.result.HittingPlan`, so that the simulator treats every plan alike.

@@ -2,7 +2,7 @@
 
 :class:`PlanFile` gives :class:`~dynshape.planning.result.HittingPlan` its ``save``,
 ``save_csv`` and ``load`` (the plan's class derives from it; this module never names it, so the
-plan does not depend on its files). NPZ keys of DESIGN §5: ``t`` (K,), ``q``, ``qd``, ``qdd``,
+plan does not depend on its files). NPZ keys of docs/design.md §5: ``t`` (K,), ``q``, ``qd``, ``qdd``,
 ``tau``, ``tau_hold`` (K, n), ``t_hit``, ``control_period``, ``target`` (m,), ``hit_velocity``
 (m,), ``joint_names`` (n,). Also ``name``, ``p``, ``u_max``, ``alignment``, ``peak_torque_ratio``,
 ``achieved_velocity``, for a shaped plan ``family_*``, ``history_*``, ``reference_*`` and the
@@ -70,7 +70,7 @@ class PlanFile:
     """
 
     def save(self, path: str | Path) -> Path:
-        """Write the NPZ of DESIGN §5 (plus phases 1-3 and the arm) atomically; returns the path."""
+        """Write the NPZ of docs/design.md §5 (plus phases 1-3 and the arm) atomically; returns the path."""
         arrays = _arrays(self)
         return atomic_write(path, lambda fh: np.savez(fh, **arrays))
 
@@ -101,7 +101,7 @@ class PlanFile:
         ------
         InvalidInputError
             If the file is missing, empty, not an NPZ (a ``.npy``, truncated, another zip), lacks
-            a key of DESIGN §5, holds an array of the wrong shape or with NaN or inf, or a damaged
+            a key of docs/design.md §5, holds an array of the wrong shape or with NaN or inf, or a damaged
             arm record.
         """
         src, z = _open(path)

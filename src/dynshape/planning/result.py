@@ -2,7 +2,7 @@
 
 A plan checks itself (:meth:`HittingPlan.verify`, :mod:`dynshape.planning.verify`), records the
 arm it was planned for (:attr:`HittingPlan.arm`) and writes and reads its own files: the NPZ of
-DESIGN §5 and a controller CSV (:class:`~dynshape.planning.plan_file.PlanFile`, the codec, kept
+docs/design.md §5 and a controller CSV (:class:`~dynshape.planning.plan_file.PlanFile`, the codec, kept
 apart), the ROS ``JointTrajectory`` message (:meth:`HittingPlan.to_joint_trajectory`,
 :meth:`HittingPlan.save_ros_json`; :mod:`dynshape.planning.ros`).
 

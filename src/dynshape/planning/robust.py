@@ -1,4 +1,4 @@
-"""The robust planner: the swing that maximises the predicted hit probability (DESIGN §7).
+"""The robust planner: the swing that maximises the predicted hit probability (docs/design.md §7).
 
 The paper's planner tunes u_max's alignment, a proxy; this one optimises what decides a hit, the
 predicted P_hit of :func:`~dynshape.analysis.hit_prediction.predict_hit_from_nominal` under the

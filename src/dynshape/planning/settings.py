@@ -1,4 +1,4 @@
-"""The planner's settings: the paper's parameters (section IV-A; DESIGN §4, §7), one frozen value.
+"""The planner's settings: the paper's parameters (section IV-A; docs/design.md §4, §7), one frozen value.
 
 The defaults are the paper's values from :mod:`dynshape.paper`, which are the reference arm's.
 :meth:`PlannerSettings.for_arm` sizes them for any arm (the rule is in its docstring), and
@@ -25,7 +25,7 @@ __all__ = ["DEFAULT_SETTINGS", "MOVING_SPEED", "REFERENCE_INERTIA_MAXIMA", "REFE
 #: Task speed [m/s] above which a sample counts as "moving" for the alignment statistics.
 MOVING_SPEED = 0.05
 #: The reference arm's largest diagonal elements of M(q) [kg m^2] (the paper's Fig. 2 values;
-#: DESIGN §3): the per-joint scale of the paper's damping.
+#: docs/design.md §3): the per-joint scale of the paper's damping.
 REFERENCE_INERTIA_MAXIMA = (1.880, 0.200, 0.024)
 #: The reference arm's reach [m] (three 0.2 m links): the scale of the paper's phase-2 stop distance.
 REFERENCE_REACH = 0.6
@@ -41,7 +41,7 @@ def _round(x: float) -> float:
 
 @dataclass(frozen=True)
 class PlannerSettings:
-    """The paper's parameters (section IV-A; DESIGN §4). Angles in [rad], SI units.
+    """The paper's parameters (section IV-A; docs/design.md §4). Angles in [rad], SI units.
 
     ``eps`` phase-1 threshold; ``step_ratio`` the 1/25 of Delta theta_1 = q/25;
     ``max_iterations`` and ``runs`` of the random search; ``gain`` k_s [N]; ``path_damping``
@@ -68,7 +68,7 @@ class PlannerSettings:
     def for_arm(cls, arm: Arm, **overrides: object) -> PlannerSettings:
         """The paper's settings sized for ``arm``; ``overrides`` replace fields afterwards.
 
-        The rule (DESIGN §7, "Arms other than the reference"):
+        The rule (docs/design.md §7, "Arms other than the reference"):
 
         - **Damping** (``path_damping`` C_p and ``brake_damping`` C_b, one value per joint): joint
           j of an n-joint arm takes the paper's damping *rate* of the reference joint at the same

@@ -6,7 +6,7 @@ only with ``force=True`` and only if it holds an arm-study report, :func:`is_arm
 - ``report.md``: the arm, the plans and their checks, the hit rates, the engine and contact checks;
 - ``summary.json`` (``results.<name>.{hits, trials, hit_rate, ball_direction_deg}`` as in
   ``dynshape reproduce``, and the rest of :meth:`ArmStudyResult.summary`);
-- ``plans/<name>.npz`` (DESIGN §5 plan format);
+- ``plans/<name>.npz`` (docs/design.md §5 plan format);
 - ``loci.png``: the noisy trials at the ball — on the task plane for a planar task, on the bat's
   face plane for a 3-D task (where each trial's face crossed the ball's plane);
 - ``directions.png``: the angle of u_max and of the predicted noise direction to the path;

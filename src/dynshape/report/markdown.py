@@ -5,11 +5,11 @@ at all, and an existing one is replaced only with ``force=True`` and only if it 
 :func:`is_report_folder`):
 
 - ``report.md``: the paper's number beside ours for every claim, the readings and choices of
-  DESIGN §4, and the figures;
-- ``summary.json`` (DESIGN §5 keys and more);
+  docs/design.md §4, and the figures;
+- ``summary.json`` (docs/design.md §5 keys and more);
 - the figures as PNG (:mod:`dynshape.report.figures`);
 - with ``animation``, ``swing.gif``: the shaped swing animated (:mod:`dynshape.report.animation`);
-- ``plans/{shaped,baseline,hit-config-only,fig3,robust}.npz`` (DESIGN §5 plan format; ``robust`` is
+- ``plans/{shaped,baseline,hit-config-only,fig3,robust}.npz`` (docs/design.md §5 plan format; ``robust`` is
   the robust plan for the configured noise).
 """
 
@@ -95,7 +95,7 @@ def render_markdown(study: StudyResult, captions: dict[str, str], *, swing: str 
     lines = [
         "# dynshape — reproduction of *Robust Hitting with Dynamics Shaping*",
         "",
-        f"Reference arm (DESIGN §3), target p_h = {tuple(cfg.target)} m, hitting velocity "
+        f"Reference arm (docs/design.md §3), target p_h = {tuple(cfg.target)} m, hitting velocity "
         f"{tuple(cfg.velocity)} m/s; {cfg.mc.trials} noisy trials per trajectory, seed {cfg.mc.seed}. "
         f"Monte Carlo engine: `{study.engine}` (RK4, 1 ms); contact check: MuJoCo with bat and ball. "
         f"Noise: σ² = {tuple(cfg.noise(study.arm.n).variance.tolist())} N² m² per sample, held over "
@@ -187,7 +187,7 @@ def render_markdown(study: StudyResult, captions: dict[str, str], *, swing: str 
     lines += prediction_table(study, s)
     lines += robust_table(study, s)
     lines += attribution_table(study, s)
-    lines += ["", "## Readings and choices (DESIGN §4)", "", *_choices(study), "", "## Figures", ""]
+    lines += ["", "## Readings and choices (docs/design.md §4)", "", *_choices(study), "", "## Figures", ""]
     if swing is not None:
         lines += [f"![{swing}]({ANIMATION_FILE})", "", f"*{swing}*", ""]
     for file, caption in captions.items():
@@ -201,7 +201,7 @@ _COUNTS = {2: "two", 3: "three", 4: "four", 5: "five", 6: "six", 7: "seven", 8: 
 
 
 def _choices(study: StudyResult) -> list[str]:
-    """The readings and choices of DESIGN §4, with the numbers of the settings this study ran with."""
+    """The readings and choices of docs/design.md §4, with the numbers of the settings this study ran with."""
     st = study.config.planner
     geo = study.geometries["shaped"]
     n_via = _COUNTS.get(st.n_via, str(st.n_via))

@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!--
   The reference arm: the three-revolute-joint planar arm of the paper's Fig. 2,
-  reconstructed as in DESIGN.md section 3. It moves in the horizontal x-y plane
+  reconstructed as in docs/design.md §3. It moves in the horizontal x-y plane
   (every joint axis along z), so gravity does no work on it.
 
   link  length [m]  mass [kg]  COM from proximal joint [m]  Izz about COM [kg m^2]

@@ -1,4 +1,4 @@
-"""The braking damper of DESIGN.md section 4: ``tau = -clip(C_b qd, -tau_max, tau_max)``.
+"""The braking damper of docs/design.md §4: ``tau = -clip(C_b qd, -tau_max, tau_max)``.
 
 A :class:`Brake` carries the damping, the saturation and the largest integration step that keeps
 the stiff damper stable and accurate; the rollout engines apply it (see :mod:`dynshape.simulation.base`).
