@@ -31,8 +31,8 @@ def prediction_table(study: StudyResult, s: dict) -> list[str]:
         "", "### Predicted and simulated", "",
         "The prediction needs no Monte Carlo (docs/design.md §7): the plant's RK4 step, linearised along "
         "each coasting swing, carries the torque noise's covariance to the ball (linear covariance); the "
-        "arrival time, the one strongly nonlinear variable, is integrated by Gauss-Hermite quadrature through the "
-        "exact bat-ball crossing, and the rest of the error shifts the lateral offset as a Gaussian. Each "
+        "arrival time, the one strongly nonlinear variable, is integrated by Gauss-Hermite quadrature "
+        "through the exact bat-ball crossing, and the rest of the error shifts the lateral offset as a Gaussian. Each "
         "cell is predicted on the same plan, bat, ball and noise object as its Monte Carlo "
         f"(all {len(s['prediction']) - 1} readings and the sweep in "
         f"{s['seconds'].get('prediction', float('nan')):.1f} s). The Monte Carlo ({cfg.mc.trials} coasting "
