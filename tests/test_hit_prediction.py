@@ -249,7 +249,8 @@ def test_predict_command_json_and_errors(case, tmp_path, capsys):
     for argv, words in (([str(tmp_path / "none.npz")], "not found"),
                         ([str(path), "--noise-variance", "1", "2"], "--noise-variance"),
                         ([str(path), "--noise-variance", "nan"], "finite"),
-                        ([str(path), "--urdf", ur5, "--tip", "tool0"], "plan for joints")):
+                        ([str(path), "--urdf", ur5, "--tip", "tool0"], "was planned for another arm"),
+                        ([str(path), "--urdf", ur5, "--tip", "tool0", "--other-arm"], "plan for joints")):
         assert main(["predict", *argv]) == 2
         err = capsys.readouterr().err
         assert words in err and err.count("\n") == 1, err
