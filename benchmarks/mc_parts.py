@@ -37,6 +37,7 @@ from dynshape.motion import sample_motion
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import _rollout as ro
+from dynshape.simulation._chain_rk4 import rk4_chain
 from dynshape.simulation._planar3_rk4 import step_planar3
 from dynshape.simulation._rng import fill_lanes, seed_lane, seed_words
 from dynshape.simulation._slots import slot_rows
@@ -62,11 +63,10 @@ def _noise(words, blocks, steps, scale):
 
 
 @njit(nogil=True)
-def _steps(P3, P, g2, chain, grav, tip, blocks, steps, x0, v0, base):
+def _steps(P3, g2, chain, grav, tip, blocks, steps, x0, v0, base):
     n, lanes = x0.shape
     x, v = x0.copy(), v0.copy()
     brk, damping, limits = np.zeros(lanes), np.zeros(n), np.full(n, np.inf)
-    R, W, M = np.empty((11, n, lanes)), np.empty((13, n + 1, lanes)), np.empty((n, n, lanes))
     S, Mm = np.empty((1, 1)), np.empty((1, 1, 1))
     if chain is not None:
         S, Mm = chain_scratch(n, grav), np.empty((n, n, lanes))
@@ -84,14 +84,14 @@ def _steps(P3, P, g2, chain, grav, tip, blocks, steps, x0, v0, base):
                 step_planar3(P3, g2, 1e-3, flat, hold, damping, limits, -big, big, tip, lanes)
                 Y[0, :2 * n] = Y[1, :2 * n]
             else:
-                ro._step(P, g2, chain, 1e-3, x, v, base, brk, damping, limits, lanes, R, W, M, S, Mm)
+                rk4_chain(chain, 1e-3, x, v, base, brk, damping, limits, lanes, S, Mm)
     return x[0, 0] + Y[0, 0, 0]
 
 
 @njit(nogil=True)
-def _records(P3, P, chain, grav, tip, axes, blocks, samples, x, v):
+def _records(P3, chain, grav, tip, axes, blocks, samples, x, v):
     n, lanes = x.shape
-    W, S = np.empty((13, n + 1, lanes)), np.empty((1, 1))
+    W, S = np.empty(lanes), np.empty((1, 1))
     if chain is not None:
         S = chain_scratch(n, grav)
     rows, T = slot_rows(n), ro.ROWS
@@ -105,7 +105,7 @@ def _records(P3, P, chain, grav, tip, axes, blocks, samples, x, v):
         for k0 in range(0, samples, T):
             count = min(T, samples - k0)
             for t in range(count):
-                ro._tip(P3, P, chain, tip, x, lanes, W, S, Y[t, rows.pos:rows.pos + 3])
+                ro._tip(P3, chain, tip, x, lanes, W, S, Y[t, rows.pos:rows.pos + 3])
             ro._flush_state(Y, rows, k0, count, 1, axes, 0, lanes, q, qd, pos)
     return q[0, 0, 0]
 
@@ -133,7 +133,7 @@ def _case(arm, label: str, trials: int) -> None:
     eng = NumbaEngine(arm)
     P, g2 = eng._planar_args
     planar = eng.path == "planar"
-    P3, Pg = (P if planar and n == 3 else None), (P if planar and n != 3 else None)
+    P3 = P if planar else None
     chain = None if planar else eng._chain_args
     x0 = np.repeat(nominal.q[0][:, None], LANES, 1)
     v0 = np.repeat(nominal.qd[0][:, None], LANES, 1)
@@ -150,9 +150,9 @@ def _case(arm, label: str, trials: int) -> None:
         ("whole rollout_sampled", trials, lambda: eng.rollout_sampled(nominal, noise, seed=0, trials=trials)),
         ("noise draw", trials, lambda: _noise(words, blocks, steps, scale)),
         ("RK4 step", trials,
-         lambda: _steps(P3, Pg, g2, chain, eng.chain.gravity, eng._tip, blocks, steps, x0, v0, base)),
+         lambda: _steps(P3, g2, chain, eng.chain.gravity, eng._tip, blocks, steps, x0, v0, base)),
         ("record (every control sample)", trials * steps / samples,
-         lambda: _records(P3, Pg, chain, eng.chain.gravity, eng._tip, eng._axes, blocks, samples, x0, v0)),
+         lambda: _records(P3, chain, eng.chain.gravity, eng._tip, eng._axes, blocks, samples, x0, v0)),
         ("first touch of the outputs", trials, first_touch),
         ("mujoco.rollout RK4 (anchor)", 100, lambda: mujoco.rollout(nominal, given)),
     ]

@@ -54,10 +54,12 @@ def test_sincos_kernel_matches_libm():
 
 
 def test_closed_form_three_joint_step_equals_the_generic_planar_step():
-    """The unrolled planar 3-joint RK4 step against the generic lane-loop planar kernel, damper on."""
+    """The unrolled planar 3-joint RK4 step against the generic lane-loop planar kernel (the reference
+    copy in tests/planar_lanes_reference.py), damper on."""
+    from dynshape.dynamics.lane_math import LANES
     from dynshape.simulation._planar3_rk4 import step_planar3
-    from dynshape.simulation._rollout import LANES, _rk4
     from dynshape.simulation._slots import slot_rows
+    from planar_lanes_reference import rk4_planar
 
     eng = NumbaEngine(reference())
     P = eng._planar_args[0]
@@ -73,7 +75,7 @@ def test_closed_form_three_joint_step_equals_the_generic_planar_step():
     step_planar3(P, g3[:2], 1e-3, Y.reshape(-1), np.zeros(n), damping, limits, np.full(n, -1e9),
                  np.full(n, 1e9), eng._tip, LANES - 1)
     x1, v1 = x.copy(), v.copy()
-    _rk4(P, g3[:2], 1e-3, x1, v1, base, brk, damping, limits, LANES - 1,
+    rk4_planar(P, g3[:2], 1e-3, x1, v1, base, brk, damping, limits, LANES - 1,
          np.empty((11, n, LANES)), np.empty((13, n + 1, LANES)), np.empty((n, n, LANES)))
     x2, v2 = Y[1, rows.q:rows.q + n], Y[1, rows.qd:rows.qd + n]
     np.testing.assert_allclose(x2[:, :-1], x1[:, :-1], rtol=0, atol=1e-14)

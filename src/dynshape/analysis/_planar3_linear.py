@@ -20,6 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
+from dynshape.dynamics.lane_math import rk4_increment
+
 __all__ = ["scratch3", "stage3", "step3"]
 
 
@@ -243,18 +245,17 @@ def step3(P, g, q, v, u, h, F, G, S):
             for i in range(3):
                 xs[0, i] = q[i] + c * rate[0, st, i]
                 xs[1, i] = v[i] + c * rate[1, st, i]
-    h6 = h / 6.0
     finite = True
     for i in range(3):
-        q[i] = q[i] + h6 * (rate[0, 0, i] + 2.0 * rate[0, 1, i] + 2.0 * rate[0, 2, i] + rate[0, 3, i])
-        v[i] = v[i] + h6 * (rate[1, 0, i] + 2.0 * rate[1, 1, i] + 2.0 * rate[1, 2, i] + rate[1, 3, i])
+        q[i] = q[i] + rk4_increment(h, rate[0, 0, i], rate[0, 1, i], rate[0, 2, i], rate[0, 3, i])
+        v[i] = v[i] + rk4_increment(h, rate[1, 0, i], rate[1, 1, i], rate[1, 2, i], rate[1, 3, i])
         finite = finite and np.isfinite(q[i]) and np.isfinite(v[i])
     if jac:
         for r in range(6):
             for cc in range(6):
-                F[r, cc] = (1.0 if r == cc else 0.0) + h6 * (
-                    T[0, r, cc] + 2.0 * T[1, r, cc] + 2.0 * T[2, r, cc] + T[3, r, cc])
+                F[r, cc] = (1.0 if r == cc else 0.0) + rk4_increment(h, T[0, r, cc], T[1, r, cc],
+                                                                     T[2, r, cc], T[3, r, cc])
             for cc in range(3):
-                G[r, cc] = h6 * (T[0, r, 6 + cc] + 2.0 * T[1, r, 6 + cc] + 2.0 * T[2, r, 6 + cc]
-                                 + T[3, r, 6 + cc])
+                G[r, cc] = rk4_increment(h, T[0, r, 6 + cc], T[1, r, 6 + cc], T[2, r, 6 + cc],
+                                         T[3, r, 6 + cc])
     return finite

@@ -22,7 +22,8 @@ import numpy as np
 from numba import njit
 
 from dynshape.analysis._planar3_linear import scratch3, step3
-from dynshape.dynamics.planar import chol_subst, fd, kin
+from dynshape.dynamics.lane_math import chol_subst, rk4_increment
+from dynshape.dynamics.planar import fd, kin
 
 __all__ = ["flow_columns", "linearise_planar", "propagate_white", "rollout_planar", "scratch"]
 
@@ -166,19 +167,18 @@ def _step(P, g, tip, q, v, u, h, F, G, S):
             for i in range(n):
                 qs[i] = q[i] + c * vel[st, i]
                 vs[i] = v[i] + c * acc[st, i]
-    h6 = h / 6.0
     finite = True
     for i in range(n):
-        q[i] = q[i] + h6 * (vel[0, i] + 2.0 * vel[1, i] + 2.0 * vel[2, i] + vel[3, i])
-        v[i] = v[i] + h6 * (acc[0, i] + 2.0 * acc[1, i] + 2.0 * acc[2, i] + acc[3, i])
+        q[i] = q[i] + rk4_increment(h, vel[0, i], vel[1, i], vel[2, i], vel[3, i])
+        v[i] = v[i] + rk4_increment(h, acc[0, i], acc[1, i], acc[2, i], acc[3, i])
         finite = finite and np.isfinite(q[i]) and np.isfinite(v[i])
     if jac:
         for r in range(n2):
             for cc in range(n2):
-                F[r, cc] = (1.0 if r == cc else 0.0) + h6 * (
-                    kx[0, r, cc] + 2.0 * kx[1, r, cc] + 2.0 * kx[2, r, cc] + kx[3, r, cc])
+                F[r, cc] = (1.0 if r == cc else 0.0) + rk4_increment(h, kx[0, r, cc], kx[1, r, cc],
+                                                                     kx[2, r, cc], kx[3, r, cc])
             for cc in range(n):
-                G[r, cc] = h6 * (ku[0, r, cc] + 2.0 * ku[1, r, cc] + 2.0 * ku[2, r, cc] + ku[3, r, cc])
+                G[r, cc] = rk4_increment(h, ku[0, r, cc], ku[1, r, cc], ku[2, r, cc], ku[3, r, cc])
     return finite
 
 

@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from dynshape.dynamics.chain import ChainParameters
+from dynshape.dynamics.lane_math import chol
 
 __all__ = [
     "COLS", "GRAVITY", "KINEMATICS", "MASS", "OUTPUT", "U_MAX", "chain_eval", "chain_gravity",
@@ -226,17 +227,11 @@ def _gravity(T, o, z, C, H, g, G):
 def _inverse_spd(M, out):
     """out = M^-1 (n, n) for symmetric positive definite M, by Cholesky."""
     n = M.shape[0]
-    L = np.zeros((n, n))
-    for j in range(n):
-        s = M[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        L[j, j] = np.sqrt(s)
-        for i in range(j + 1, n):
-            s = M[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / L[j, j]
+    L = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            L[i, j] = M[i, j]
+    chol(L)  # its lower triangle
     Li = np.zeros((n, n))  # L^-1, lower
     for j in range(n):
         Li[j, j] = 1.0 / L[j, j]

@@ -1,9 +1,14 @@
-"""Small compiled building blocks shared by the kernels: a vectorisable sin/cos and a lane-wise Cholesky.
+"""Small compiled building blocks shared by the kernels: a vectorisable sin/cos, the SPD solve and the
+RK4 combination.
 
 Arrays of per-trial values carry the trial ("lane") axis last; see :mod:`dynshape.simulation._rollout`.
+The helpers are inlined in Numba's IR (``inline="always"``), so each compiles with its caller's
+flags (fast-math in the lane kernels, none in the planner's) into the same code as if written there.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -52,31 +57,55 @@ def sincos_array(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return s, c
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=FAST)
-def cholesky_solve(M, b, nl):
-    """Solve M x = b in place (x in b) for SPD M (n, n, L) given by its upper triangle."""
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def chol(M):
+    """Cholesky factor of symmetric positive definite M (n, n) in place (lower triangle; the upper
+    triangle above the diagonal is left as it was)."""
     n = M.shape[0]
     for j in range(n):
+        d = M[j, j]
         for k in range(j):
-            for ln in range(nl):
-                M[j, j, ln] -= M[k, j, ln] * M[k, j, ln]
-        for ln in range(nl):
-            M[j, j, ln] = np.sqrt(M[j, j, ln])
+            d -= M[j, k] * M[j, k]
+        d = math.sqrt(d)
+        M[j, j] = d
         for i in range(j + 1, n):
+            s = M[i, j]
             for k in range(j):
-                for ln in range(nl):
-                    M[j, i, ln] -= M[k, j, ln] * M[k, i, ln]
-            for ln in range(nl):
-                M[j, i, ln] /= M[j, j, ln]
-    for j in range(n):  # R^T y = b
-        for k in range(j):
-            for ln in range(nl):
-                b[j, ln] -= M[k, j, ln] * b[k, ln]
-        for ln in range(nl):
-            b[j, ln] /= M[j, j, ln]
-    for j in range(n - 1, -1, -1):  # R x = y
-        for k in range(j + 1, n):
-            for ln in range(nl):
-                b[j, ln] -= M[j, k, ln] * b[k, ln]
-        for ln in range(nl):
-            b[j, ln] /= M[j, j, ln]
+                s -= M[i, k] * M[j, k]
+            M[i, j] = s / d
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def chol_subst(L, b):
+    """Solve L L^T x = b in place (b <- x) with the factor of :func:`chol`."""
+    n = L.shape[0]
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * b[k]
+        b[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * b[k]
+        b[i] = s / L[i, i]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def rk4_increment(h, k1, k2, k3, k4):
+    """The classical RK4 update ``h / 6 (k1 + 2 k2 + 2 k3 + k4)`` of one state component over a step h
+    from its four stage slopes (the planner's integrators and the covariance's linearised step)."""
+    return h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=FAST, inline="always")
+def rk4_lane_increment(h, k1, k2, k3, k4):
+    """The simulator's form of the RK4 update, ``(k1 / 6 + k2 / 3 + k3 / 3 + k4 / 6) h``, as MuJoCo's
+    mj_RungeKutta weighs the stages.
+
+    The same sum as :func:`rk4_increment` with other roundings: the Monte Carlo kernels
+    (:mod:`dynshape.simulation._planar3_rk4`, :mod:`dynshape.simulation._chain_rk4`) keep it so that
+    their trials stay bit for bit what they were (and next to MuJoCo's); either form in both places
+    would change the numbers of one of them.
+    """
+    return (k1 * (1.0 / 6.0) + k2 * (1.0 / 3.0) + k3 * (1.0 / 3.0) + k4 * (1.0 / 6.0)) * h

@@ -31,6 +31,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from dynshape.dynamics.chain import PLANAR_ROWS, chain_parameters
+from dynshape.dynamics.lane_math import chol, chol_subst
 from dynshape.errors import InvalidInputError, ModelError
 from dynshape.model import Arm
 
@@ -205,7 +206,7 @@ def kin(P, tip, q, Org, E):
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def jac(tip, Org, J):
-    """Task Jacobian J (2, n) from the origins of :func:`_kin`."""
+    """Task Jacobian J (2, n) from the origins of :func:`kin`."""
     n = J.shape[1]
     tj = int(tip[0])
     for k in range(n):
@@ -267,39 +268,6 @@ def rnea(P, g, Org, E, qd, qdd, W, tau):
         sfx += fx[i]
         sfy += fy[i]
         tau[i] = mom
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def chol(M):
-    """Cholesky factor of symmetric positive definite M (n, n) in place (lower triangle)."""
-    n = M.shape[0]
-    for j in range(n):
-        d = M[j, j]
-        for k in range(j):
-            d -= M[j, k] * M[j, k]
-        d = math.sqrt(d)
-        M[j, j] = d
-        for i in range(j + 1, n):
-            s = M[i, j]
-            for k in range(j):
-                s -= M[i, k] * M[j, k]
-            M[i, j] = s / d
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def chol_subst(L, b):
-    """Solve L L^T x = b in place (b <- x) with the factor of :func:`_chol`."""
-    n = L.shape[0]
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * b[k]
-        b[i] = s / L[i, i]
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for k in range(i + 1, n):
-            s -= L[k, i] * b[k]
-        b[i] = s / L[i, i]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -9,7 +9,8 @@ parts ``chain_kinematics``, ``chain_gravity`` where no more is needed), q'' from
 - :func:`path_dp45` — phase 2's eqs. (4)-(5) under gravity compensation, by Dormand-Prince 5(4)
   with SciPy's ``RK45`` step control (its tableau passed in, its initial step, error norm and step
   factors), so that it takes SciPy's steps to rounding; the dense output is RK45's quartic, and
-  the terminal events (distance, joint limits, stall) are located on it by bisection;
+  the terminal events (distance, joint limits, stall) are located on it by bisection
+  (:func:`dynshape.planning._events.first_event`, the search both integrators share);
 - :func:`brake_rk4` — the saturated damper of the braking with gravity compensation, RK4 in
   sub-steps short against the damper's fastest time constant (as the planar one), the period
   integral of the brake torque carried as extra states.
@@ -31,10 +32,10 @@ from dynshape.dynamics.chain_eval import (
     U_MAX,
     chain_eval,
     chain_gravity,
-    chain_kinematics,
 )
 from dynshape.dynamics.chain_lanes import chain_scratch, fd_one
-from dynshape.dynamics.lane_math import LANES
+from dynshape.dynamics.lane_math import LANES, rk4_increment
+from dynshape.planning._events import chain_events, chain_task, first_event
 
 __all__ = ["brake_rk4", "chain_arguments", "path_dp45"]
 
@@ -94,39 +95,6 @@ def _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, y, dy, Q1, P, J
 
 
 @njit(**_INL)
-def _event_values(p_h, r_max, lo, hi, min_speed, y, P, J, out):
-    """Event values at y = (q, q') with P, J its task point and Jacobian: distance beyond r_max,
-    (hi_j - q_j, q_j - lo_j) per joint, task speed - min_speed."""
-    n = lo.shape[0]
-    m = p_h.shape[0]
-    d = 0.0
-    s = 0.0
-    for a in range(m):
-        d += (P[0, a] - p_h[a]) ** 2
-        v = 0.0
-        for i in range(n):
-            v += J[0, a, i] * y[n + i]
-        s += v * v
-    out[0] = math.sqrt(d) - r_max
-    for j in range(n):
-        out[1 + 2 * j] = hi[j] - y[j]
-        out[2 + 2 * j] = y[j] - lo[j]
-    out[1 + 2 * n] = math.sqrt(s) - min_speed
-
-
-@njit(**_INL)
-def _dense(y_old, Qk, h, x, out):
-    """RK45's dense output at fraction x of a step of length h: y_old + h Q (x, x^2, x^3, x^4)."""
-    for i in range(y_old.shape[0]):
-        pw = x
-        s = 0.0
-        for j in range(Qk.shape[1]):
-            s += Qk[i, j] * pw
-            pw *= x
-        out[i] = y_old[i] + h * s
-
-
-@njit(**_INL)
 def _rms(x, scale):
     s = 0.0
     for i in range(x.shape[0]):
@@ -179,7 +147,7 @@ def path_dp45(T, chain, W, Mf, grav, q0, p_h, u_t, k_s, c_p, limits, r_max, lo, 
         _path_rhs(T, chain, W, Mf, grav, p_h, u_t, k_s, c_p, limits, tmp, K[probe], Q1, P, J, g, G,
                   E3, U, ratio, f, tau)
         if probe == 0:
-            _event_values(p_h, r_max, lo, hi, min_speed, y, P, J, ev0)
+            chain_events(p_h, r_max, lo, hi, min_speed, y, P, J, ev0)
             for i in range(ns):
                 fy[i] = K[0, i]
                 scale[i] = atol + abs(y[i]) * rtol
@@ -234,7 +202,7 @@ def path_dp45(T, chain, W, Mf, grav, q0, p_h, u_t, k_s, c_p, limits, r_max, lo, 
                 break
             h_abs *= max(0.2, 0.9 * err ** -0.2)
             rejected = True
-        _event_values(p_h, r_max, lo, hi, min_speed, y_new, P, J, ev1)  # P, J are at y_new
+        chain_events(p_h, r_max, lo, hi, min_speed, y_new, P, J, ev1)  # P, J are at y_new
         ts[k] = t
         hs[k] = h
         for i in range(ns):
@@ -244,24 +212,8 @@ def path_dp45(T, chain, W, Mf, grav, q0, p_h, u_t, k_s, c_p, limits, r_max, lo, 
                 for r in range(stages + 1):
                     acc += K[r, i] * Pd[r, j]
                 Qs[k, i, j] = acc
-        first = -1
-        s_first = 2.0
-        for e in range(nev):
-            a, b = ev0[e], ev1[e]
-            down = a >= 0.0 and b <= 0.0
-            if down or (e < nev - 1 and a <= 0.0 and b >= 0.0):
-                s_lo, s_hi = 0.0, 1.0  # bisection on the dense output for the crossing
-                for _ in range(60):
-                    mid = 0.5 * (s_lo + s_hi)
-                    _dense(Yold[k], Qs[k], h, mid, tmp)
-                    _task(T, tmp, Q1, P, J)
-                    _event_values(p_h, r_max, lo, hi, min_speed, tmp, P, J, evm)
-                    if (evm[e] <= 0.0) == (a <= 0.0) and evm[e] != 0.0:
-                        s_lo = mid
-                    else:
-                        s_hi = mid
-                if s_hi < s_first:
-                    s_first, first = s_hi, e
+        seg = (T, p_h, r_max, lo, hi, min_speed, Q1, P, J, Yold[k], Qs[k], h)
+        first, s_first = first_event(ev0, ev1, True, None, seg, tmp, evm)
         if first >= 0:
             return k + 1, t + s_first * h, first, 0
         t = t_new
@@ -295,18 +247,10 @@ def _brake_rhs(T, chain, W, Mf, comp, c_b, limits, y, dy, Q1, g, tau):
 
 
 @njit(**_INL)
-def _task(T, y, Q1, P, J):
-    """Task point P (1, m) and Jacobian J (1, m, n) at q = y[:n]."""
-    for i in range(Q1.shape[1]):
-        Q1[0, i] = y[i]
-    chain_kinematics(T, Q1[0], P[0], J[0])
-
-
-@njit(**_INL)
 def _task_speed(T, y, Q1, P, J):
     """|J(q) q'| [m/s] at y = (q, q', ...)."""
     n = Q1.shape[1]
-    _task(T, y, Q1, P, J)
+    chain_task(T, y, Q1, P, J)
     s = 0.0
     for a in range(J.shape[1]):
         v = 0.0
@@ -355,7 +299,7 @@ def brake_rk4(T, chain, W, Mf, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol,
                     tmp[i] = y[i] + half[st] * h * Ks[st - 1, i] if st else y[i]
                 _brake_rhs(T, chain, W, Mf, comp, c_b, limits, tmp, Ks[st], Q1, g, tau)
             for i in range(ns):
-                y[i] += h / 6.0 * (Ks[0, i] + 2.0 * Ks[1, i] + 2.0 * Ks[2, i] + Ks[3, i])
+                y[i] += rk4_increment(h, Ks[0, i], Ks[1, i], Ks[2, i], Ks[3, i])
         for i in range(2 * n):
             Y[k + 1, i] = y[i]
         for i in range(n):

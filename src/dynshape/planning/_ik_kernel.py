@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from dynshape.dynamics.chain_eval import chain_kinematics
-from dynshape.dynamics.planar import chol, chol_subst
+from dynshape.dynamics.lane_math import chol, chol_subst
 
 __all__ = ["bounded_newton"]
 

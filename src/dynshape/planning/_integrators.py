@@ -1,7 +1,8 @@
 """Compiled integrators of the planner for planar chains (:mod:`dynshape.dynamics.planar`).
 
 - :func:`path_rk4` — phase 2's eqs. (4)-(5), classical RK4 at a fixed step, with the terminal
-  events (distance, joint limits) located inside the last step on its cubic Hermite interpolant;
+  events (distance, joint limits) located inside the last step on its cubic Hermite interpolant
+  (:func:`dynshape.planning._events.first_event`, the search both integrators share);
 - :func:`brake_rk4` — the saturated damper of the braking (with gravity compensation
   ``g(q) - C_b q'`` when asked), RK4 in sub-steps short against the damper's fastest time constant
   (RK4 is stable for h lambda < 2.78; the caller picks the sub-step), with the period integral of
@@ -17,7 +18,9 @@ import math
 import numpy as np
 from numba import njit
 
-from dynshape.dynamics.planar import chol_subst, fd, jac, kin, rnea, u_max
+from dynshape.dynamics.lane_math import chol_subst, rk4_increment
+from dynshape.dynamics.planar import fd, jac, kin, rnea, u_max
+from dynshape.planning._events import first_event, hermite, planar_events
 
 __all__ = ["brake_rk4", "brake_torque", "path_rk4"]
 
@@ -52,32 +55,6 @@ def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, Org, E, J, M, X, W, u, tau):
 
 
 @njit(cache=True, nogil=True)
-def _events(P, tip, p_h, r_max, lo, hi, q, Org, E, out):
-    """Event values: distance beyond r_max, then (hi_j - q_j, q_j - lo_j) per joint."""
-    n = q.shape[0]
-    kin(P, tip, q, Org, E)
-    dx = Org[n, 0] - p_h[0]
-    dy = Org[n, 1] - p_h[1]
-    out[0] = math.sqrt(dx * dx + dy * dy) - r_max
-    for j in range(n):
-        out[1 + 2 * j] = hi[j] - q[j]
-        out[2 + 2 * j] = q[j] - lo[j]
-
-
-@njit(cache=True, nogil=True)
-def _hermite(y0, f0, y1, f1, h, s, out):
-    """Cubic Hermite interpolant at fraction s in [0, 1] of a step of length h."""
-    s2 = s * s
-    s3 = s2 * s
-    h00 = 2.0 * s3 - 3.0 * s2 + 1.0
-    h10 = s3 - 2.0 * s2 + s
-    h01 = -2.0 * s3 + 3.0 * s2
-    h11 = s3 - s2
-    for i in range(y0.shape[0]):
-        out[i] = h00 * y0[i] + h10 * h * f0[i] + h01 * y1[i] + h11 * h * f1[i]
-
-
-@njit(cache=True, nogil=True)
 def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, F):
     """Integrate phase 2 from rest at q0 with step h [s] for at most max_steps steps.
 
@@ -107,7 +84,7 @@ def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, 
         Y[0, i] = q0[i]
         Y[0, n + i] = 0.0
     _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[0], F[0], Org, E, J, M, X, W, u, tau)
-    _events(P, tip, p_h, r_max, lo, hi, Y[0, :n], Org, E, ev0)
+    planar_events(P, tip, p_h, r_max, lo, hi, Y[0, :n], Org, E, ev0)
     for k in range(max_steps):
         y = Y[k]
         for i in range(ns):
@@ -121,28 +98,13 @@ def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, 
             tmp[i] = y[i] + h * k3[i]
         _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k4, Org, E, J, M, X, W, u, tau)
         for i in range(ns):
-            Y[k + 1, i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            Y[k + 1, i] = y[i] + rk4_increment(h, k1[i], k2[i], k3[i], k4[i])
         _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[k + 1], F[k + 1], Org, E, J, M, X, W, u, tau)
-        _events(P, tip, p_h, r_max, lo, hi, Y[k + 1, :n], Org, E, ev1)
-        first = -1
-        s_first = 2.0
-        for e in range(ev0.shape[0]):
-            a, b = ev0[e], ev1[e]
-            if (a <= 0.0 and b >= 0.0) or (a >= 0.0 and b <= 0.0):
-                # bisection on the interpolant for the crossing's fraction of the step
-                s_lo, s_hi = 0.0, 1.0
-                for _ in range(60):
-                    mid = 0.5 * (s_lo + s_hi)
-                    _hermite(Y[k], F[k], Y[k + 1], F[k + 1], h, mid, tmp)
-                    _events(P, tip, p_h, r_max, lo, hi, tmp[:n], Org, E, evm)
-                    if (evm[e] <= 0.0) == (a <= 0.0) and evm[e] != 0.0:
-                        s_lo = mid
-                    else:
-                        s_hi = mid
-                if s_hi < s_first:
-                    s_first, first = s_hi, e
+        planar_events(P, tip, p_h, r_max, lo, hi, Y[k + 1, :n], Org, E, ev1)
+        seg = (P, tip, p_h, r_max, lo, hi, Org, E, Y[k], F[k], Y[k + 1], F[k + 1], h)
+        first, s_first = first_event(ev0, ev1, False, seg, None, tmp, evm)
         if first >= 0:
-            _hermite(Y[k], F[k], Y[k + 1], F[k + 1], h, s_first, tmp)
+            hermite(Y[k], F[k], Y[k + 1], F[k + 1], h, s_first, tmp)
             for i in range(ns):
                 Y[k + 1, i] = tmp[i]
             _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[k + 1], F[k + 1], Org, E, J, M, X, W, u, tau)
@@ -240,9 +202,9 @@ def brake_rk4(P, tip, g, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_p
                         qs[i] = q[i] + c * v[st, i]
                         vs[i] = qd[i] + c * a[st, i]
             for i in range(n):
-                q[i] += h / 6.0 * (v[0, i] + 2.0 * v[1, i] + 2.0 * v[2, i] + v[3, i])
-                qd[i] += h / 6.0 * (a[0, i] + 2.0 * a[1, i] + 2.0 * a[2, i] + a[3, i])
-                held[i] += h / 6.0 * (tau[0, i] + 2.0 * tau[1, i] + 2.0 * tau[2, i] + tau[3, i])
+                q[i] += rk4_increment(h, v[0, i], v[1, i], v[2, i], v[3, i])
+                qd[i] += rk4_increment(h, a[0, i], a[1, i], a[2, i], a[3, i])
+                held[i] += rk4_increment(h, tau[0, i], tau[1, i], tau[2, i], tau[3, i])
         for i in range(n):
             Y[k + 1, i] = q[i]
             Y[k + 1, n + i] = qd[i]

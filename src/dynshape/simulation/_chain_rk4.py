@@ -15,6 +15,7 @@ from numba import njit
 from dynshape.dynamics.chain_lanes import NC, fd_core
 from dynshape.dynamics.chain_lanes import PITCH as _P
 from dynshape.dynamics.lane_math import FAST as _FAST
+from dynshape.dynamics.lane_math import rk4_lane_increment as _increment
 
 __all__ = ["rk4_chain"]
 
@@ -60,18 +61,15 @@ def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm):
         for i in range(n):
             _stage(W, nl, i, st, h, brk, damping[i], limits[i])
         fd_core(chain, W, M, nl, n)
-    sixth, third = 1.0 / 6.0, 1.0 / 3.0
     for i in range(n):
         R = W[(i + 1) * NC * _P:(i + 2) * NC * _P]
         for ln in range(nl):
             R[(_KV + 3) * _P + ln] = R[_B * _P + ln]
         for ln in range(nl):
-            dq = (R[_KQ * _P + ln] * sixth + R[(_KQ + 1) * _P + ln] * third + R[(_KQ + 2) * _P + ln] * third
-                  + R[(_KQ + 3) * _P + ln] * sixth)
-            dv = (R[_KV * _P + ln] * sixth + R[(_KV + 1) * _P + ln] * third + R[(_KV + 2) * _P + ln] * third
-                  + R[(_KV + 3) * _P + ln] * sixth)
-            R[_X * _P + ln] += dq * h
-            R[_V * _P + ln] += dv * h
+            R[_X * _P + ln] += _increment(h, R[_KQ * _P + ln], R[(_KQ + 1) * _P + ln], R[(_KQ + 2) * _P + ln],
+                                          R[(_KQ + 3) * _P + ln])
+            R[_V * _P + ln] += _increment(h, R[_KV * _P + ln], R[(_KV + 1) * _P + ln], R[(_KV + 2) * _P + ln],
+                                          R[(_KV + 3) * _P + ln])
         for ln in range(nl):
             x[i, ln] = R[_X * _P + ln]
             v[i, ln] = R[_V * _P + ln]

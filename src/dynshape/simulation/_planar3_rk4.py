@@ -15,12 +15,13 @@ from numba import njit
 
 from dynshape.dynamics.lane_math import FAST as _FAST
 from dynshape.dynamics.lane_math import LANES
+from dynshape.dynamics.lane_math import rk4_lane_increment as _increment
 from dynshape.dynamics.lane_math import sincos as _sincos
 from dynshape.simulation._slots import slot_rows
 
 _S3 = slot_rows(3)
 
-__all__ = ["brake_step_planar3", "step_planar3"]
+__all__ = ["brake_step_planar3", "step_planar3", "tip_planar3"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
@@ -129,7 +130,6 @@ def _rk4_lane(pp, gx, gy, h, cl, q, w, u, bk, sc):
     q0, q1, q2 = q
     w0, w1, w2 = w
     hh = 0.5 * h
-    sixth, third = 1.0 / 6.0, 1.0 / 3.0
     t0, t1, t2 = _damped(u, bk, cl, w0, w1, w2)
     k1a, k1b, k1c = _fd3(pp, gx, gy, sc, w0, w1, w2, t0, t1, t2)
     p0, p1, p2 = q0 + hh * w0, q1 + hh * w1, q2 + hh * w2
@@ -144,12 +144,10 @@ def _rk4_lane(pp, gx, gy, h, cl, q, w, u, bk, sc):
     r0, r1, r2 = w0 + h * k3a, w1 + h * k3b, w2 + h * k3c
     t0, t1, t2 = _damped(u, bk, cl, r0, r1, r2)
     k4a, k4b, k4c = _fd3(pp, gx, gy, _sincos3(pp, p0, p1, p2), r0, r1, r2, t0, t1, t2)
-    return ((q0 + (w0 * sixth + z0 * third + y0 * third + r0 * sixth) * h,
-             q1 + (w1 * sixth + z1 * third + y1 * third + r1 * sixth) * h,
-             q2 + (w2 * sixth + z2 * third + y2 * third + r2 * sixth) * h),
-            (w0 + (k1a * sixth + k2a * third + k3a * third + k4a * sixth) * h,
-             w1 + (k1b * sixth + k2b * third + k3b * third + k4b * sixth) * h,
-             w2 + (k1c * sixth + k2c * third + k3c * third + k4c * sixth) * h))
+    return ((q0 + _increment(h, w0, z0, y0, r0), q1 + _increment(h, w1, z1, y1, r1),
+             q2 + _increment(h, w2, z2, y2, r2)),
+            (w0 + _increment(h, k1a, k2a, k3a, k4a), w1 + _increment(h, k1b, k2b, k3b, k4b),
+             w2 + _increment(h, k1c, k2c, k3c, k4c)))
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
@@ -159,7 +157,7 @@ def step_planar3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl):
     ``Y`` is the flat lane record of a block of lanes from this step's slot on
     (:mod:`dynshape.simulation._slots`): it reads the state, the noise (3,) [N m] and the damper flag of the
     slot and writes into it the task point (x, y, z) [m] (``tip`` as in
-    :func:`dynshape.dynamics.planar_lanes.planar_tip`, from the first RK4 stage's sin/cos) and the
+    :func:`tip_planar3`, from the first RK4 stage's sin/cos) and the
     damped torque ``noise + (1 - brk) * hold + brk * damper`` at the step's start [N m]; the state
     after an RK4 step of h [s] goes into the next slot, with the largest excess of a joint over
     [lower, upper] so far. One loop instead of six (nothing goes through memory twice), and every
@@ -226,3 +224,26 @@ def brake_step_planar3(P, g2, dt, sub, Y, Z, hold, damping, limits, lower, upper
                 Y[nxt + (_S3.q + j) * L + ln] = Z[(_S3.q + j) * L + ln]
                 Y[nxt + (_S3.qd + j) * L + ln] = Z[(_S3.qd + j) * L + ln]
             Y[nxt + _S3.crossed * L + ln] = Z[nxt + _S3.crossed * L + ln]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def tip_planar3(P, tip, q, nl, W, out):
+    """Task point (x, y, z) of lanes [0, nl) of q (n, L) into out (3, L) [m]; tip = (joint, x, y, z),
+    W (L,) scratch. For the state after a block's last step (the steps record their own)."""
+    ang, ox, oy = W, out[0], out[1]
+    tj = int(tip[0])
+    x0, y0 = P[8, 0], P[9, 0]
+    for ln in range(nl):
+        ang[ln] = 0.0
+        ox[ln] = x0
+        oy[ln] = y0
+        out[2, ln] = tip[3]
+    for i in range(tj + 1):
+        th = P[0, i]
+        px, py = (tip[1], tip[2]) if i == tj else (P[1, i], P[2, i])
+        for ln in range(nl):
+            a = ang[ln] + th + q[i, ln]
+            ang[ln] = a
+            s, c = _sincos(a)
+            ox[ln] += c * px - s * py
+            oy[ln] += s * px + c * py

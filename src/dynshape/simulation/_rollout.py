@@ -2,18 +2,17 @@
 
 Trials are processed in blocks of ``LANES``: every per-trial quantity is an array (..., LANES) with
 the trial innermost, and each arithmetic statement is a loop over the lanes, so LLVM turns it into
-SIMD code. Two forward-dynamics paths share the integrator:
+SIMD code. Two forward-dynamics paths share the block loop:
 
-- ``planar``: every joint revolute about its own z axis and every joint placement a rotation about
-  z (a planar chain, such as the reference arm). Closed-form O(n) recursions in world coordinates:
-  Newton-Euler for the bias torque h(q, qd) (gravity included) and composite bodies for M(q), then a
-  lane-wise Cholesky solve. sin/cos come from :func:`dynshape.dynamics.lane_math.sincos`, a branch-free
-  polynomial that vectorises (libm's does not). A chain of three joints takes the unrolled step of
-  :mod:`dynshape.simulation._planar3_rk4` instead (about 4x faster: one vectorised loop per step).
+- ``planar``: a planar chain of three joints (every joint revolute about its own z axis, every
+  placement a rotation about z: the reference arm), whose whole RK4 step is unrolled on scalars in
+  one loop over the lanes (:mod:`dynshape.simulation._planar3_rk4`), sin/cos from
+  :func:`dynshape.dynamics.lane_math.sincos`, a branch-free polynomial that vectorises (libm's does not).
 - ``general``: any serial chain of revolute or prismatic joints (axes, placements and inertias of
   the Pinocchio model; :mod:`dynshape.dynamics.chain_lanes`): world-frame recursive Newton-Euler for h,
-  the composite-rigid-body algorithm for M, Cholesky, vectorised over the lanes like the planar
-  path, with the whole RK4 step in one flat scratch (:mod:`dynshape.simulation._chain_rk4`).
+  the composite-rigid-body algorithm for M, Cholesky, vectorised over the lanes, with the whole RK4
+  step in one flat scratch (:mod:`dynshape.simulation._chain_rk4`). Planar chains of other lengths
+  take it too.
 
 A block keeps what its steps record in a lane-major record of ``ROWS`` steps (:mod:`._slots`) and
 writes it out to the trial-major results once per ``ROWS`` steps; the 3-joint step fills its slot
@@ -31,10 +30,10 @@ from numba import njit
 from dynshape.dynamics.chain_lanes import chain_scratch, chain_tip
 from dynshape.dynamics.lane_math import FAST as _FAST
 from dynshape.dynamics.lane_math import LANES
-from dynshape.dynamics.planar_lanes import planar_fd, planar_tip
 from dynshape.simulation._chain_rk4 import rk4_chain
 from dynshape.simulation._planar3_rk4 import brake_step_planar3 as _brake_step_planar3
 from dynshape.simulation._planar3_rk4 import step_planar3 as _step_planar3
+from dynshape.simulation._planar3_rk4 import tip_planar3 as _tip_planar3
 from dynshape.simulation._rng import fill_lanes as _fill_lanes
 from dynshape.simulation._rng import seed_lane as _seed_lane
 from dynshape.simulation._slots import flat as _flat
@@ -57,61 +56,16 @@ def _stage_torque(base, brk, damping, limits, qd, out, nl):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _rk4(P, g2, h, x, v, base, brk, damping, limits, nl, R, W, M):
-    """One RK4 step of length h [s] of the planar chain in place on x, v (n, L), as MuJoCo's
-    mj_RungeKutta does it: controls held, the damper re-evaluated at every stage. R (11, n, L) scratch."""
-    n = x.shape[0]
-    xs, vs, tq = R[0], R[1], R[2]
-    kq = (R[3], R[4], R[5], R[6])
-    kv = (R[7], R[8], R[9], R[10])
-    for st in range(4):
-        if st == 0:
-            for i in range(n):
-                for ln in range(nl):
-                    xs[i, ln] = x[i, ln]
-                    vs[i, ln] = v[i, ln]
-        else:
-            a = 1.0 if st == 3 else 0.5
-            pq, pv = kq[st - 1], kv[st - 1]
-            for i in range(n):
-                for ln in range(nl):
-                    xs[i, ln] = x[i, ln] + h * (a * pq[i, ln])
-                    vs[i, ln] = v[i, ln] + h * (a * pv[i, ln])
-        cq = kq[st]
-        for i in range(n):
-            for ln in range(nl):
-                cq[i, ln] = vs[i, ln]
-        _stage_torque(base, brk, damping, limits, vs, tq, nl)
-        planar_fd(P, g2, xs, vs, tq, kv[st], nl, W, M)
-    sixth, third = 1.0 / 6.0, 1.0 / 3.0
-    for i in range(n):
-        for ln in range(nl):
-            dq = kq[0][i, ln] * sixth + kq[1][i, ln] * third + kq[2][i, ln] * third + kq[3][i, ln] * sixth
-            dv = kv[0][i, ln] * sixth + kv[1][i, ln] * third + kv[2][i, ln] * third + kv[3][i, ln] * sixth
-            x[i, ln] += dq * h
-            v[i, ln] += dv * h
-
-
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _step(P, g2, chain, h, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm):
-    """One plant step on the path whose table is not None (see :func:`rollout_chunk`)."""
-    if P is not None:
-        _rk4(P, g2, h, x, v, base, brk, damping, limits, nl, R, W, M)
-    if chain is not None:
-        rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm)
-
-
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _plant_step(P, g2, chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, R, W, M,
-                S, Mm, xa, va, x0, v0):
-    """One plant step of dt [s] of lanes [0, nl) of x, v (n, L); ``braking`` lanes have brk = 1.
+def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0, v0):
+    """One plant step of dt [s] of lanes [0, nl) of x, v (n, L) of the general chain; ``braking`` lanes
+    have brk = 1.
 
     With none braking, one RK4 step; else ``sub`` substeps of hsub [s] for the braking lanes, while the
     others (when the block is mixed) keep their single step. xa, va, x0, v0 (n, L) scratch.
     """
     n = x.shape[0]
     if braking == 0:
-        _step(P, g2, chain, dt, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
+        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm)
         return
     mixed = braking < nl
     if mixed:
@@ -119,7 +73,7 @@ def _plant_step(P, g2, chain, dt, hsub, sub, braking, x, v, base, brk, damping, 
             for ln in range(nl):
                 x0[i, ln] = x[i, ln]
                 v0[i, ln] = v[i, ln]
-        _step(P, g2, chain, dt, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
+        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm)
         for i in range(n):
             for ln in range(nl):
                 xa[i, ln] = x[i, ln]
@@ -127,7 +81,7 @@ def _plant_step(P, g2, chain, dt, hsub, sub, braking, x, v, base, brk, damping, 
                 x[i, ln] = x0[i, ln]
                 v[i, ln] = v0[i, ln]
     for _ in range(sub):
-        _step(P, g2, chain, hsub, x, v, base, brk, damping, limits, nl, R, W, M, S, Mm)
+        rk4_chain(chain, hsub, x, v, base, brk, damping, limits, nl, S, Mm)
     if mixed:
         for i in range(n):
             for ln in range(nl):
@@ -137,14 +91,13 @@ def _plant_step(P, g2, chain, dt, hsub, sub, braking, x, v, base, brk, damping, 
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _generic_step(P, g2, chain, dt, sub, braking, cur, nxt, rows, hold, damping, limits, lower, upper, tip,
-                  record, nl, work):
-    """One plant step of the path of ``P`` or ``chain`` (the other None) from slot ``cur`` of the lane
-    record into slot ``nxt``: the damped torque, the task point when ``record``, the step
-    (:func:`_plant_step`; ``braking`` lanes have the damper flag), the limit check.
-    work = (states (7, n, L), R, W, M, S, Mm) scratch of the step."""
+def _chain_step(chain, dt, sub, braking, cur, nxt, rows, hold, damping, limits, lower, upper, tip, record, nl,
+                work):
+    """One plant step of the general chain from slot ``cur`` of the lane record into slot ``nxt``: the
+    damped torque, the task point when ``record``, the step (:func:`_plant_step`; ``braking`` lanes
+    have the damper flag), the limit check. work = (states (7, n, L), S, Mm) scratch of the step."""
     n = hold.shape[0]
-    X, R, W, M, S, Mm = work
+    X, S, Mm = work
     x, v, base, xa, va, x0, v0 = X[0], X[1], X[2], X[3], X[4], X[5], X[6]
     brk = cur[rows.brk]
     for i in range(n):
@@ -153,10 +106,10 @@ def _generic_step(P, g2, chain, dt, sub, braking, cur, nxt, rows, hold, damping,
             v[i, ln] = cur[rows.qd + i, ln]
             base[i, ln] = cur[rows.noise + i, ln] + (1.0 - brk[ln]) * hold[i]
     if record:
-        _tip(None, P, chain, tip, x, nl, W, S, cur[rows.pos:rows.pos + 3])
+        chain_tip(chain, tip, x, nl, S, cur[rows.pos:rows.pos + 3])
     _stage_torque(base, brk, damping, limits, v, cur[rows.tau:rows.tau + n], nl)
-    _plant_step(P, g2, chain, dt, dt / sub, sub, braking, x, v, base, brk, damping, limits, nl, R, W, M, S,
-                Mm, xa, va, x0, v0)
+    _plant_step(chain, dt, dt / sub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0,
+                v0)
     for i in range(n):
         for ln in range(nl):
             nxt[rows.q + i, ln] = x[i, ln]
@@ -180,12 +133,10 @@ def _set_brake(start, b0, nl, s, period, brk):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _tip(P3, P, chain, tip, x, nl, W, S, out):
+def _tip(P3, chain, tip, x, nl, W, S, out):
     """The task point (x, y, z) of lanes [0, nl) of the joint positions x (n, L) into out (3, L) [m]."""
     if P3 is not None:
-        planar_tip(P3, tip, x, nl, W, out)
-    if P is not None:
-        planar_tip(P, tip, x, nl, W, out)
+        _tip_planar3(P3, tip, x, nl, W, out)
     if chain is not None:
         chain_tip(chain, tip, x, nl, S, out)
 
@@ -235,15 +186,15 @@ def _mark_crossing(x, lower, upper, nl, crossed):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, start,
+def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, start,
                   damping, limits, sub, dt, words, first, scale, lower, upper, out_q, out_qd, out_pos,
                   out_tau, out_crossed):
     """Roll out trials (B,) of ``hold`` (K, n) plus noise, S = (K - 1) * period plant steps.
 
-    The path is the one of ``P3`` (the planar table: the unrolled 3-joint step), ``P`` (the planar
-    table: the generic planar step) and ``chain`` (the general chain's arrays) that is not None:
-    numba drops the branches of a None argument when it compiles (``if arg is not None`` on an
-    argument typed None), so a run compiles only the path it uses, one signature per path.
+    The path is the one of ``P3`` (the planar table of a 3-joint planar chain: the unrolled step) and
+    ``chain`` (the general chain's arrays) that is not None: numba drops the branches of a None
+    argument when it compiles (``if arg is not None`` on an argument typed None), so a run compiles
+    only the path it uses, one signature per path.
 
     The noise is ``noise`` (B, S, n) [N m], or, when ``words`` is not empty, drawn here: trial b
     gets ``scale * trial_generator(seed, first + b).standard_normal((S, n))`` with ``words`` the
@@ -270,8 +221,8 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
     if chain is not None:
         S = chain_scratch(n, grav)
         Mm = np.empty((n, n, L))
-    W = np.empty((13, n + 1, L))
-    work = (np.empty((7, n, L)), np.empty((11, n, L)), W, np.empty((n, n, L)), S, Mm)
+    W = np.empty(L)  # the 3-joint task point's scratch
+    work = (np.empty((7, n, L)), S, Mm)
     for b0 in range(0, batch, L):
         nl = min(L, batch - b0)
         for ln in range(nl):
@@ -303,16 +254,13 @@ def rollout_chunk(P3, P, g2, chain, grav, tip, axes, hold, noise, period, q0, qd
                 else:
                     _brake_step_planar3(P3, g2, dt, sub, Yt, Z, hold[k], damping, limits, lower, upper, tip,
                                         nl)
-            if P is not None:
-                _generic_step(P, g2, None, dt, sub, braking, cur, nxt, rows, hold[k], damping, limits, lower,
-                              upper, tip, s % period == 0, nl, work)
             if chain is not None:
-                _generic_step(None, g2, chain, dt, sub, braking, cur, nxt, rows, hold[k], damping, limits,
-                              lower, upper, tip, s % period == 0, nl, work)
+                _chain_step(chain, dt, sub, braking, cur, nxt, rows, hold[k], damping, limits, lower, upper,
+                            tip, s % period == 0, nl, work)
             end = s == steps - 1
             if t == T - 1 or end:
                 if end:  # the state after the last step is a sample too
-                    _tip(P3, P, chain, tip, nxt[rows.q:rows.q + n], nl, W, S, nxt[rows.pos:rows.pos + 3])
+                    _tip(P3, chain, tip, nxt[rows.q:rows.q + n], nl, W, S, nxt[rows.pos:rows.pos + 3])
                 _flush_tau(Y, rows, s0, t + 1, b0, nl, out_tau)
                 _flush_state(Y, rows, s0, t + 1 + int(end), period, axes, b0, nl, out_q, out_qd, out_pos)
                 for i in range(rows.size * L):  # the state after them starts the next T steps

@@ -12,10 +12,10 @@ of trials in compiled code (:mod:`dynshape.simulation._rollout`), with the seman
   :meth:`~dynshape.simulation.brake.Brake.substeps` equal substeps with the noise held over them.
 
 Forward dynamics are read from the Pinocchio model (joint placements, axes, inertias, gravity):
-a closed-form path for planar chains (every joint revolute about its own z axis, placements
-rotating about z only — the reference arm; with three joints the whole RK4 step is unrolled,
-:mod:`dynshape.simulation._planar3_rk4`) and a general path for serial chains of revolute and
-prismatic joints. Unlike the MuJoCo plant it has no joint-limit constraints and no contacts: a
+a closed-form path for planar chains of three joints (every joint revolute about its own z axis,
+placements rotating about z only — the reference arm; the whole RK4 step unrolled,
+:mod:`dynshape.simulation._planar3_rk4`) and a general path for every other serial chain of revolute
+and prismatic joints. Unlike the MuJoCo plant it has no joint-limit constraints and no contacts: a
 trial that reaches a joint limit goes on through it (MuJoCo would stop it there). Such trials are
 flagged, :attr:`~dynshape.simulation.base.Rollout.limit_crossed` (a compare per joint after every
 plant step, inside the kernel), so that the two engines never disagree silently.
@@ -87,7 +87,7 @@ class NumbaEngine(RolloutEngine):
         Trials per kernel call (progress is reported per chunk; the sampled path holds one chunk's
         noise at a time).
     path
-        ``'auto'`` (default: planar when the chain is planar), ``'planar'`` or ``'general'``.
+        ``'auto'`` (default: planar for a planar chain of three joints), ``'planar'`` or ``'general'``.
 
     Notes
     -----
@@ -111,9 +111,11 @@ class NumbaEngine(RolloutEngine):
         self.chain = chain_parameters(arm)
         if path not in ("auto", "planar", "general"):
             raise InvalidInputError(f"unknown path '{path}'; choose one of auto, planar, general")
-        if path == "planar" and not self.chain.planar:
-            raise InvalidInputError("path 'planar' needs a planar chain (revolute joints about z)")
-        self.path = ("planar" if self.chain.planar else "general") if path == "auto" else path
+        planar3 = self.chain.planar and arm.n == 3
+        if path == "planar" and not planar3:
+            raise InvalidInputError(f"path 'planar' needs a planar chain of 3 joints (revolute about z), "
+                                    f"this arm's {arm.n} joints are not one; use path 'general' or 'auto'")
+        self.path = ("planar" if planar3 else "general") if path == "auto" else path
         c = self.chain
         self._planar_args = (c.planar_table(), np.ascontiguousarray(c.gravity[:2]))
         self._chain_args = (c.kind, c.rotation, c.translation, np.ascontiguousarray(c.axis), c.mass,
@@ -159,8 +161,7 @@ class NumbaEngine(RolloutEngine):
         # writable C-contiguous float64/int64 copy: a read-only one (a frozen dataclass's field, e.g. the
         # brake's) is another type to numba, and would compile the whole kernel a second time.
         rollout_chunk(
-            P if planar and n == 3 else None, P if planar and n != 3 else None, g2,
-            None if planar else self._chain_args,
+            P if planar else None, g2, None if planar else self._chain_args,
             self.chain.gravity, self._tip, self._axes, np.ascontiguousarray(nominal.tau_hold), noise, p,
             start.q0, start.qd0, np.array(start.brake_start, dtype=np.int64),
             np.array(damping, dtype=np.float64), np.array(limits, dtype=np.float64),
