@@ -1,9 +1,8 @@
 """One RK4 step of a general serial chain for a block of lanes, all stage state in the chain's scratch.
 
-:func:`dynshape.simulation._rollout._rk4` with the forward dynamics of
-:mod:`dynshape.dynamics.chain_lanes`: the stage
+Classical RK4 with the forward dynamics of :mod:`dynshape.dynamics.chain_lanes`: the stage
 states, slopes and torques live in columns 71-81 of each joint's row of the flat scratch (one base
-pointer, constant offsets), so every loop over the lanes vectorises. Same arithmetic as ``_rk4``:
+pointer, constant offsets), so every loop over the lanes vectorises. As MuJoCo's RK4 does it:
 controls held over the step, the damper ``-clip(damping * qd, -limits, limits)`` re-evaluated at
 every stage for the braking lanes. The step in [s], torques in [N m].
 """

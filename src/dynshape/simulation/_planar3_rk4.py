@@ -1,12 +1,16 @@
 """The planar 3-joint chain (the reference arm) in closed form, one RK4 step per lane in registers.
 
-The generic planar kernel of :mod:`dynshape.simulation._rollout` runs one short loop over the lanes per
-arithmetic statement; those loops touch many views of one scratch array, LLVM cannot prove them
-apart and leaves most of them scalar. Here the whole RK4 step of one trial (four forward-dynamics
-evaluations, the braking damper at every stage) is straight-line code on scalars inside a single
-loop over the lanes, with the planar table read into registers before it; LLVM vectorises that
-loop. Same recursions as ``_planar_fd`` (Newton-Euler for h, composite bodies for M), unrolled for
-three joints, and an LDL^T solve. Angles in [rad], torques in [N m], the step in [s].
+A specialised copy of the planar forward dynamics (the general one, one configuration at a time, is
+:func:`dynshape.dynamics.planar.fd`), kept because it pays: the whole RK4 step of one trial (four
+forward-dynamics evaluations, the braking damper at every stage) is straight-line code on scalars
+inside a single loop over the lanes, with the planar table read into registers before it, and LLVM
+vectorises that loop. ``benchmarks/planar3_step.py`` measures it at about 5x the general serial
+chain's lane step (:mod:`dynshape.simulation._chain_rk4`, what the reference arm would take without
+it) and 5.5x the generic planar lane step the library once had (loops over the lanes per statement,
+on views of one scratch that LLVM could not prove apart). Newton-Euler for h and composite bodies
+for M (the composite terms of the planar table), unrolled for three joints, and an LDL^T solve: the
+simulator's own arithmetic, which its Monte Carlo numbers are bit for bit. Angles in [rad], torques
+in [N m], the step in [s].
 """
 
 from __future__ import annotations
