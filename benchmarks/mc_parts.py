@@ -83,7 +83,7 @@ def _steps(P3, g2, chain, grav, tip, blocks, steps, x0, v0, base):
             if P3 is not None:  # the step with its record (torque, task point, limit check)
                 step_planar3(P3, g2, 1e-3, flat, hold, damping, limits, -big, big, tip, lanes)
                 Y[0, :2 * n] = Y[1, :2 * n]
-            else:
+            if chain is not None:
                 rk4_chain(chain, 1e-3, x, v, base, brk, damping, limits, lanes, S, Mm)
     return x[0, 0] + Y[0, 0, 0]
 
