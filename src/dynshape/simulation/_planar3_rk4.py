@@ -7,10 +7,10 @@ inside a single loop over the lanes, with the planar table read into registers b
 vectorises that loop. ``benchmarks/planar3_step.py`` measures it at about 5x the general serial
 chain's lane step (:mod:`dynshape.simulation._chain_rk4`, what the reference arm would take without
 it) and 4x the generic planar lane step the library once had (loops over the lanes per statement,
-on views of one scratch that LLVM could not prove apart): 44 against 212 and 176 ns per trial-step. Newton-Euler for h and composite bodies
-for M (the composite terms of the planar table), unrolled for three joints, and an LDL^T solve: the
-simulator's own arithmetic, which its Monte Carlo numbers are bit for bit. Angles in [rad], torques
-in [N m], the step in [s].
+on views of one scratch that LLVM could not prove apart): 44 against 212 and 176 ns per
+trial-step. Newton-Euler for h and composite bodies for M (the composite terms of the planar
+table), unrolled for three joints, and an LDL^T solve: the simulator's own arithmetic, which its
+Monte Carlo numbers are bit for bit. Angles in [rad], torques in [N m], the step in [s].
 """
 
 from __future__ import annotations
