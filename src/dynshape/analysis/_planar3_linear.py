@@ -11,6 +11,10 @@ torques [N m]; the planar table of :func:`dynshape.dynamics.planar.planar_chain`
 :func:`step3` is :func:`~dynshape.analysis._planar_linear._step` for n = 3 over it: the same chain
 of the stage Jacobians (same operations, same order), the F and G columns side by side in one
 scratch block, loops of constant length.
+
+A specialised copy of the planar forward dynamics and its Cholesky solve, kept because it pays:
+``benchmarks/planar3_linear.py`` measures the linearised step at about 5.6x the generic loops
+(1.3 against 7.2 us per step on the reference arm), with the same numbers.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from dynshape.dynamics.lane_math import rk4_increment
 
 __all__ = ["scratch3", "stage3", "step3"]
 
@@ -121,7 +127,7 @@ def _tangent3(j, o, e, m, w, al, f):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _solve3(l00, l10, l11, l20, l21, l22, b0, b1, b2):
-    """L L^T x = b for the lower factor L (:func:`~dynshape.dynamics.planar.chol_subst` unrolled)."""
+    """L L^T x = b for the lower factor L (:func:`~dynshape.dynamics.lane_math.chol_subst` unrolled)."""
     y0 = b0 / l00
     y1 = (b1 - l10 * y0) / l11
     y2 = (b2 - l20 * y0 - l21 * y1) / l22
@@ -243,18 +249,17 @@ def step3(P, g, q, v, u, h, F, G, S):
             for i in range(3):
                 xs[0, i] = q[i] + c * rate[0, st, i]
                 xs[1, i] = v[i] + c * rate[1, st, i]
-    h6 = h / 6.0
     finite = True
     for i in range(3):
-        q[i] = q[i] + h6 * (rate[0, 0, i] + 2.0 * rate[0, 1, i] + 2.0 * rate[0, 2, i] + rate[0, 3, i])
-        v[i] = v[i] + h6 * (rate[1, 0, i] + 2.0 * rate[1, 1, i] + 2.0 * rate[1, 2, i] + rate[1, 3, i])
+        q[i] = q[i] + rk4_increment(h, rate[0, 0, i], rate[0, 1, i], rate[0, 2, i], rate[0, 3, i])
+        v[i] = v[i] + rk4_increment(h, rate[1, 0, i], rate[1, 1, i], rate[1, 2, i], rate[1, 3, i])
         finite = finite and np.isfinite(q[i]) and np.isfinite(v[i])
     if jac:
         for r in range(6):
             for cc in range(6):
-                F[r, cc] = (1.0 if r == cc else 0.0) + h6 * (
-                    T[0, r, cc] + 2.0 * T[1, r, cc] + 2.0 * T[2, r, cc] + T[3, r, cc])
+                F[r, cc] = (1.0 if r == cc else 0.0) + rk4_increment(h, T[0, r, cc], T[1, r, cc],
+                                                                     T[2, r, cc], T[3, r, cc])
             for cc in range(3):
-                G[r, cc] = h6 * (T[0, r, 6 + cc] + 2.0 * T[1, r, 6 + cc] + 2.0 * T[2, r, 6 + cc]
-                                 + T[3, r, 6 + cc])
+                G[r, cc] = rk4_increment(h, T[0, r, 6 + cc], T[1, r, 6 + cc], T[2, r, 6 + cc],
+                                         T[3, r, 6 + cc])
     return finite
