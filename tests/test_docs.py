@@ -111,11 +111,13 @@ def test_references_to_docs_in_src_resolve():
     assert not bad, "\n".join(bad)
 
 
-@pytest.mark.xfail(strict=True, reason="the integrator rewrites the code's 'DESIGN §N' to "
-                                       "'docs/design.md §N' after merging; then remove this mark")
-def test_nothing_in_src_points_outside_the_repository():
-    old = [f"{p.relative_to(ROOT)}: {m}" for p in _source_files()
-           for m in re.findall(r"DESIGN\.md|DESIGN\s*(?:§|section)\s*\d+", p.read_text(encoding="utf-8"))]
+def test_nothing_in_the_code_points_outside_the_repository():
+    """No module, test, benchmark or example cites the old design notes outside the repository."""
+    code = [p for folder in ("src", "tests", "benchmarks", "examples") for p in (ROOT / folder).rglob("*")
+            if p.suffix in (".py", ".urdf") and p.is_file() and p != Path(__file__).resolve()]
+    old = [f"{p.relative_to(ROOT)}: {m}" for p in code
+           for m in re.findall(r"DESIGN\.md|DESIGN\s*(?:§|section)\s*\d+|shared folder|\.\./shared",
+                               p.read_text(encoding="utf-8"))]
     assert not old, "\n".join(old)
 
 

@@ -13,7 +13,7 @@ At the start ``p = p_h`` and sgn(0) is broken so
 that the path leaves p_h along ``-u_t``. Because the force follows u_max, u_max is (nearly)
 tangent to the path.
 
-Under gravity (DESIGN §7) the torque also compensates it, ``tau = g(q) - C_p q' + J^T f``, and is
+Under gravity (docs/design.md §7) the torque also compensates it, ``tau = g(q) - C_p q' + J^T f``, and is
 saturated at the torque limits (the path records its peak torque ratio; above 1 the arm could not
 hold itself and the path sags). Every run ends, with its reason: ``'distance'``, ``'joint limit
 <name>'``, ``'stall'`` (the task point, having moved, slowed below ``min_speed``: the force
