@@ -13,10 +13,10 @@ subpackages: ``dynshape.planning`` and the like are attributes once ``dynshape``
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
 import logging
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from dynshape.lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -100,20 +100,7 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    """A public name (imported from its home on first use), or a subpackage or module of dynshape."""
-    home = _HOME_OF.get(name)
-    if home is not None:
-        value = getattr(importlib.import_module(home), name)
-        globals()[name] = value  # found once; later reads do not come here
-        return value
-    if not name.startswith("_") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
-        return importlib.import_module(f"{__name__}.{name}")
-    raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _HOME_OF, globals(), __all__)
 
 
 if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ above
