@@ -4,7 +4,7 @@ Once the simulator's path for planar chains of any length (``dynshape.dynamics.p
 planar step of ``dynshape.simulation._rollout``); no arm took it any more (the reference arm takes
 the unrolled 3-joint step of :mod:`dynshape.simulation._planar3_rk4`, every other arm the general
 chain's), so it lives on here only as the oracle the unrolled step is checked against
-(``test_fast_engine``) and timed against (``benchmarks/planar3_step.py``). Every per-trial quantity
+(``test_numba_engine``) and timed against (``benchmarks/planar3_step.py``). Every per-trial quantity
 is an array (..., L), the trial ("lane") innermost; closed-form O(n) recursions in world
 coordinates: Newton-Euler for the bias torque h(q, qd) (gravity included) and composite bodies for
 M(q), then a lane-wise Cholesky solve. Angles [rad], lengths [m], torques [N m], the step [s].

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import arms
-import dynshape.dynamics.batched as evaluator
+import dynshape.dynamics.batched as batched
 from dynshape.dynamics import Dynamics
 from dynshape.errors import ModelError
 from dynshape.planning import ik, plan_hit
@@ -19,7 +19,7 @@ def _no_chain(arm):
 @pytest.fixture
 def pinocchio_only(monkeypatch):
     """The UR5 looks like an arm without the compiled chain: Pinocchio, RK45, Radau, NumPy IK."""
-    monkeypatch.setattr(evaluator, "chain_parameters", _no_chain)
+    monkeypatch.setattr(batched, "chain_parameters", _no_chain)
 
 
 def _request():

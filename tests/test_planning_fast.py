@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import arms
-import dynshape.dynamics.batched as evaluator
+import dynshape.dynamics.batched as batched
 from dynshape.dynamics import Dynamics
 from dynshape.planning import plan_hit
 from dynshape.planning.braking import braking_motion
@@ -16,7 +16,7 @@ from dynshape.planning.phase2 import reference_path
 @pytest.fixture
 def pinocchio_only(monkeypatch):
     """Every arm looks like a general arm: the planner uses Pinocchio, RK45 and Radau."""
-    monkeypatch.setattr(evaluator, "planar_chain", lambda arm: None)
+    monkeypatch.setattr(batched, "planar_chain", lambda arm: None)
 
 
 @pytest.fixture(scope="module")
