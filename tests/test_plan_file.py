@@ -131,3 +131,21 @@ def test_a_record_that_no_longer_builds_the_same_arm_is_refused(reference_file, 
     np.savez(tmp_path / "moved.npz", **a)
     with pytest.raises(ds.InvalidInputError, match="no longer builds to the effective URDF"):
         load_plan_arm(tmp_path / "moved.npz")
+
+
+def test_the_cli_reads_old_and_damaged_records_with_clear_errors(reference_file, ur5_file, tmp_path, capsys):
+    """An old reference plan (no record) predicts on the reference arm; an old UR5 plan names the
+    flags it needs; a record that no longer builds names the override."""
+    from dynshape.cli import main
+
+    assert main(["predict", str(_without_record(reference_file, tmp_path / "old.npz"))]) == 0
+    capsys.readouterr()
+    assert main(["predict", str(_without_record(ur5_file, tmp_path / "old-ur5.npz"))]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "records no arm" in err and "--urdf and --tip" in err, err
+    a = _arrays(ur5_file)
+    a["arm_urdf_text"] = np.array("<robot name='x'><link name='a'/></robot>")
+    np.savez(tmp_path / "edited.npz", **a)
+    assert main(["predict", str(tmp_path / "edited.npz")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no longer builds" in err and "--other-arm" in err, err

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from dynshape.errors import InvalidInputError
+from dynshape.errors import InvalidInputError, ModelError
 from dynshape.model import Arm, ArmSpec
 
 __all__ = ["PlannedArm", "plan_arm"]
@@ -52,7 +52,7 @@ class PlannedArm:
         if arm.urdf_text != self.urdf_text:
             raise InvalidInputError(
                 f"the arm recorded in the plan ('{self.spec.name}') no longer builds to the effective "
-                "URDF the plan was made with (a file from another dynshape version?); give the arm")
+                "URDF the plan was made with (a file from another dynshape version, or edited?)")
         return arm
 
     def differences(self, arm: Arm) -> list[str]:
@@ -102,7 +102,11 @@ def plan_arm(plan: Any, arm: Arm | None = None, *, source: str = "the plan",
             raise InvalidInputError(f"{source} does not record the arm it was planned for (a file from "
                                     "before plans recorded it): give the arm (its URDF, tip, task axes, "
                                     "locks)")
-        arm = record.build()
+        try:
+            arm = record.build()
+        except (InvalidInputError, ModelError) as exc:
+            raise InvalidInputError(f"{source}: {exc}; give the arm it was planned for, with {override}") \
+                from None
     elif not isinstance(arm, Arm):
         raise InvalidInputError(f"`arm` must be a dynshape.Arm or None, got {type(arm).__name__}")
     elif record is not None and not allow_other_arm:
