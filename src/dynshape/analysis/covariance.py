@@ -33,7 +33,7 @@ from dynshape.analysis._planar_linear import linearise_planar, propagate_white, 
 from dynshape.analysis.controllability import axis_angle
 from dynshape.dynamics import Dynamics, canonical_sign
 from dynshape.dynamics.planar import planar_chain
-from dynshape.errors import InvalidInputError
+from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm
 from dynshape.motion import SampledMotion
 from dynshape.noise import GaussianWhiteNoise
@@ -126,7 +126,7 @@ def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None 
         start = np.concatenate([nominal.q[0], nominal.qd[0]]).astype(float)
         bad = linearise_planar(chain.table, chain.gravity, start, _hold(nominal), h, p, x, F, G, *scratch(n))
         if bad >= 0:
-            raise InvalidInputError(
+            raise SimulationError(
                 f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + bad * h:g} s"
             )
         return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
@@ -138,7 +138,7 @@ def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None 
     for s in range(S):
         q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h, derivs[:, s])
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-            raise InvalidInputError(
+            raise SimulationError(
                 f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + s * h:g} s"
             )
         if (s + 1) % p == 0:

@@ -41,7 +41,7 @@ from dynshape.analysis.controllability import axis_angle
 from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, _predict_errors
 from dynshape.analysis.prediction_result import HitPrediction, no_crossing_prediction
 from dynshape.dynamics import Dynamics
-from dynshape.errors import InvalidInputError
+from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.motion import SampledMotion
 from dynshape.validation import as_count
@@ -138,7 +138,8 @@ def predict_hit_from_nominal(
     c = np.concatenate([grad_d[0], np.zeros(n)])
     var_d = float(c @ errors.state_covariance[k_star] @ c)
     if not var_d > 0:
-        raise InvalidInputError("the noise does not move the bat towards the ball: P_hit is 0 or 1")
+        raise InfeasibleError("P_hit cannot be predicted: the noise does not move the bat towards the ball "
+                              "(P_hit is 0 or 1)")
     m = sample_flow(errors, k_star, c) / np.sqrt(var_d)  # (K, 2n): state error per unit s
     if geometry.dim == 3:
         return predict_paddle(arm, view, errors, nominal, geometry, flags, m, k_star, count, var_d,
