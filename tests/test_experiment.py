@@ -15,7 +15,8 @@ from dynshape.experiments.experiment import (
     coasting_outcome,
     run_experiment,
 )
-from dynshape.experiments.study import ContactCheck, mujoco_contact
+from dynshape.experiments.study_stages import mujoco_contact
+from dynshape.experiments.study_values import ContactCheck
 from dynshape.motion import SampledMotion
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import comparison_plan, plan_hit

@@ -15,16 +15,15 @@ import pytest
 from dynshape.analysis import predict_hit
 from dynshape.cli import build_parser, main
 from dynshape.errors import InvalidInputError
-from dynshape.experiments.experiment import coasting_outcome
-from dynshape.experiments.study import (
+from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
+from dynshape.experiments.study import run_study
+from dynshape.experiments.study_values import (
     ATTRIBUTION_1MS,
     ATTRIBUTION_ROWS,
     CONFIGURED,
     ROBUST,
     TRAJECTORY_NAMES,
-    MonteCarloSettings,
     StudyConfig,
-    run_study,
 )
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import HittingPlan, plan_hit

@@ -54,14 +54,10 @@ def run(args: argparse.Namespace) -> int:
     # (the application) and not in the library, before anything imports pyplot.
     matplotlib.use("Agg")
 
+    from dynshape.experiments.experiment import MonteCarloSettings
     from dynshape.experiments.frames import swing_frames
-    from dynshape.experiments.study import (
-        TRAJECTORY_NAMES,
-        MonteCarloSettings,
-        StudyConfig,
-        run_study,
-        stage_count,
-    )
+    from dynshape.experiments.study import run_study, stage_count
+    from dynshape.experiments.study_values import TRAJECTORY_NAMES, StudyConfig
     from dynshape.progress import stage_display
     from dynshape.report.markdown import is_report_folder, write_report
 

@@ -28,14 +28,13 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from dynshape.analysis import predict_errors
-from dynshape.experiments.experiment import ExperimentResult, MonteCarloSettings
+from dynshape.experiments.experiment import ExperimentResult
 from dynshape.experiments.robust_jobs import plan_ahead, robust_plan
 from dynshape.experiments.study_stages import (
     Coasting,
     attribution,
     brake_ablation,
     contact_check,
-    mujoco_contact,
     noise_sweep,
     other_readings,
     phase1_search,
@@ -47,13 +46,8 @@ from dynshape.experiments.study_stages import (
     task_bat,
 )
 from dynshape.experiments.study_values import (
-    ATTRIBUTION_1MS,
-    ATTRIBUTION_ROWS,
-    CONFIGURED,
-    EXPERIMENT_NAMES,
     ROBUST,
     TRAJECTORY_NAMES,
-    ContactCheck,
     StudyConfig,
     StudyResult,
 )
@@ -61,21 +55,7 @@ from dynshape.model import Arm, reference_arm
 from dynshape.progress import StageClock
 from dynshape.simulation.brake import Brake
 
-__all__ = [
-    "ATTRIBUTION_1MS",
-    "ATTRIBUTION_ROWS",
-    "CONFIGURED",
-    "EXPERIMENT_NAMES",
-    "ROBUST",
-    "TRAJECTORY_NAMES",
-    "ContactCheck",
-    "MonteCarloSettings",
-    "StudyConfig",
-    "StudyResult",
-    "mujoco_contact",
-    "run_study",
-    "stage_count",
-]
+__all__ = ["StudyConfig", "StudyResult", "run_study", "stage_count"]
 
 
 def stage_count(config: StudyConfig | None = None) -> int:

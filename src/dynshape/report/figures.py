@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from dynshape import paper
-from dynshape.experiments.study import CONFIGURED, ROBUST, TRAJECTORY_NAMES, StudyResult
+from dynshape.experiments.study_values import CONFIGURED, ROBUST, TRAJECTORY_NAMES, StudyResult
 from dynshape.report import plots
 
 __all__ = ["FIGURES", "write_figures"]

@@ -23,11 +23,7 @@ import numpy as np
 from dynshape import paper
 from dynshape.analysis import axis_angle, singular_directions
 from dynshape.experiments.frames import SwingFrames
-from dynshape.experiments.study import (
-    ROBUST,
-    TRAJECTORY_NAMES,
-    StudyResult,
-)
+from dynshape.experiments.study_values import ROBUST, TRAJECTORY_NAMES, StudyResult
 from dynshape.fileio import atomic_folder
 from dynshape.report._format import animation_caption as _animation_caption
 from dynshape.report._format import deg as _deg

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import re
 
-from dynshape.experiments.study import (
+from dynshape.experiments.study_values import (
     ATTRIBUTION_1MS,
     ATTRIBUTION_ROWS,
     CONFIGURED,
