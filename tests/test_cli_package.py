@@ -118,10 +118,9 @@ def test_study_replaces_its_own_report_only(tmp_path, capsys):
     assert report_folder(args(tmp_path / "new"), is_arm_report_folder) is False  # a new folder
     assert capsys.readouterr().err == ""
     other = _report(tmp_path / "reproduced", "section2")  # `dynshape reproduce`'s, not the study's
-    with pytest.raises(OutputError, match="already exists; use --force"):
-        report_folder(args(other), is_arm_report_folder)
-    with pytest.raises(OutputError, match="does not hold a dynshape report"):
-        report_folder(args(other, force=True), is_arm_report_folder)
+    for force in (False, True):  # never replaced, and --force is not offered as the way out
+        with pytest.raises(OutputError, match="holds no earlier report of this command"):
+            report_folder(args(other, force=force), is_arm_report_folder)
     (tmp_path / "empty").mkdir()
     with pytest.raises(OutputError, match="already exists; use --force"):
         report_folder(args(tmp_path / "empty"), is_arm_report_folder)

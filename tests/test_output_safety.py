@@ -99,7 +99,7 @@ def test_force_replaces_only_a_report_folder(tmp_path):
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "thesis.tex").write_text("keep me")
-    with pytest.raises(OutputError, match="does not hold a dynshape report"):
+    with pytest.raises(OutputError, match="holds no earlier report of this command"):
         with atomic_folder(mine, force=True, replaceable=is_report_folder):
             pass
     assert (mine / "thesis.tex").read_text() == "keep me"

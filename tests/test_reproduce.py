@@ -128,11 +128,9 @@ def test_existing_report_is_kept_without_force(study, tmp_path):
     out = tmp_path / "rep"
     out.mkdir()
     (out / "mine.txt").write_text("keep me")
-    with pytest.raises(OSError, match="already exists"):
-        write_report(study, out)
-    assert (out / "mine.txt").read_text() == "keep me"
-    with pytest.raises(OSError, match="does not hold a dynshape report"):  # --force: reports only
-        write_report(study, out, force=True)
+    for force in (False, True):  # a folder of the user's is never replaced, --force or not
+        with pytest.raises(OSError, match="holds no earlier report of this command"):
+            write_report(study, out, force=force)
     assert (out / "mine.txt").read_text() == "keep me"
     (out / "mine.txt").unlink()
     write_report(study, out, force=True)  # an empty folder may go
@@ -162,7 +160,8 @@ def test_reproduce_bad_options_are_one_line(capsys, tmp_path, extra, match):
 def test_reproduce_refuses_bad_output_paths(capsys, tmp_path):
     afile = tmp_path / "a.txt"
     afile.write_text("x")
-    for out, match in ((afile, "is a file"), (afile / "sub", "is a file"), (tmp_path, "already exists")):
+    foreign = "holds no earlier report of this command"
+    for out, match in ((afile, "is a file"), (afile / "sub", "is a file"), (tmp_path, foreign)):
         code = main(["reproduce", "--out", str(out), "--quiet"])
         _, err = capsys.readouterr()
         assert code == 2 and match in err, err
@@ -214,8 +213,8 @@ def test_reproduce_refuses_a_folder_that_is_not_its_report(capsys, tmp_path):
     (report / "report.md").write_text("# report\n")
     (tmp_path / "link").symlink_to(report)
     before = {p: p.read_text() for p in tmp_path.rglob("*") if p.is_file()}
-    refused, foreign = "already exists; use --force", "does not hold a dynshape report"
-    for folder, plain, forced in ((mine, refused, foreign), (study, refused, foreign),
+    foreign = "holds no earlier report of this command"  # with or without --force: never replaced
+    for folder, plain, forced in ((mine, foreign, foreign), (study, foreign, foreign),
                                   (tmp_path / "link", "symbolic link", "symbolic link")):
         for force, match in (([], plain), (["--force"], forced)):
             code = main(["reproduce", "--out", str(folder), "--quiet", *force])

@@ -168,12 +168,13 @@ def check_output_folder(
         if not stat.S_ISDIR(st.st_mode):
             hint = " (give the path it points to)" if stat.S_ISLNK(st.st_mode) else "; give a folder path"
             raise OutputError(f"{what} '{path}' is {_kind(st.st_mode)}{hint}")
-        if not force:
-            raise OutputError(f"{what} '{path}' already exists; use --force to replace it")
         empty = not any(target.iterdir())
         if not empty and not (replaceable is not None and replaceable(target)):
-            raise OutputError(f"{what} '{path}' exists and does not hold a dynshape report; --force "
-                              "replaces only a report folder (or an empty one): give another folder")
+            raise OutputError(f"{what} '{path}' exists and holds no earlier report of this command; only "
+                              "such a folder (or, with --force, an empty one) is replaced: give another "
+                              "folder")
+        if not force:
+            raise OutputError(f"{what} '{path}' already exists; use --force to replace it")
     check_writable_folder(target.parent)
     return target
 
