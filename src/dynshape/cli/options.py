@@ -156,15 +156,14 @@ def plan_from_args(args: argparse.Namespace) -> tuple[Any, Any]:
     from dynshape.planning import HittingPlan, plan_arm
 
     plan = HittingPlan.load(args.plan)
-    if plan.arm is None and not arm_flags_given(args):
-        arm = arm_from_args(args)  # the reference arm
-        if tuple(plan.joint_names) != arm.joint_names:
-            raise InvalidInputError(
-                f"'{args.plan}' records no arm (a file from before plans recorded theirs) and is a plan "
-                f"for joints {list(plan.joint_names)}, not the reference arm's: give its --urdf and --tip")
-    given = arm_flags_given(args) or plan.arm is None
-    arm = plan_arm(plan, arm_from_args(args) if given else None, source=f"'{args.plan}'",
-                   allow_other_arm=args.other_arm, override="--other-arm")
+    flags = arm_flags_given(args)
+    given = arm_from_args(args) if flags or plan.arm is None else None  # no flags: the reference arm
+    if plan.arm is None and not flags and tuple(plan.joint_names) != given.joint_names:
+        raise InvalidInputError(
+            f"'{args.plan}' records no arm (a file from before plans recorded theirs) and is a plan "
+            f"for joints {list(plan.joint_names)}, not the reference arm's: give its --urdf and --tip")
+    arm = plan_arm(plan, given, source=f"'{args.plan}'", allow_other_arm=args.other_arm,
+                   override="--other-arm")
     return plan, arm
 
 

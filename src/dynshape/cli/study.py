@@ -68,12 +68,13 @@ def run(args: argparse.Namespace) -> int:
     target = task_vector(arm, "--target", args.target, "m")
     velocity = task_vector(arm, "--velocity", args.velocity, "m/s")
     noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
+    size = bat_size(args)
     config = ArmStudyConfig(
         target=tuple(target.tolist()), velocity=tuple(velocity.tolist()),
         mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads),
         noise_variance=tuple(noise.variance.tolist()), noise_period=noise.period,
         check_trials=args.check_trials, robust=not args.no_robust,
-        bat_width=bat_size(args).bat_width, ball_diameter=bat_size(args).ball_diameter,
+        bat_width=size.bat_width, ball_diameter=size.ball_diameter,
     )
     force = report_folder(args, is_arm_report_folder)
     if args.engine == "numba":  # as in reproduce

@@ -102,8 +102,7 @@ def plan_hit(
                                     "`geometry`")
         if not isinstance(geometry, BatBall):
             raise InvalidInputError(f"`geometry` must be a BatBall, got {type(geometry).__name__}")
-        bat = BatSize(bat_width=geometry.bat_width, ball_diameter=2 * geometry.ball_radius,
-                      bat_thickness=geometry.bat_thickness)
+        bat = geometry.size
     if planner == "paper" and (noise is not None or bat is not None):
         raise InvalidInputError("`noise` and `bat` (or `geometry`) apply to objective='robust' only")
     clock = time.perf_counter()

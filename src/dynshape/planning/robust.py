@@ -216,8 +216,9 @@ def optimise_hit(
     if geometry is not None:
         if bat is not None:
             raise InvalidInputError("give the bat's and ball's sizes once: `bat`, not also `geometry`")
-        bat = BatSize(bat_width=geometry.bat_width, ball_diameter=2 * geometry.ball_radius,
-                      bat_thickness=geometry.bat_thickness)
+        if not isinstance(geometry, BatBall):
+            raise InvalidInputError(f"`geometry` must be a BatBall, got {type(geometry).__name__}")
+        bat = geometry.size
     if bat is not None and not isinstance(bat, BatSize):
         raise InvalidInputError(f"`bat` must be a BatSize or None, got {type(bat).__name__}")
     count = as_count("budget", budget, minimum=MIN_BUDGET)
