@@ -107,10 +107,27 @@ def test_study_cli_writes_the_report_and_refuses_a_foreign_folder(capsys, tmp_pa
     assert is_arm_report_folder(out) and (out / "swing.gif").is_file()
 
 
+def _faster(arm, folder, factor=3.0):
+    """``arm`` from a copy of its URDF with every joint velocity limit ``factor`` times the URDF's."""
+    import re
+
+    import dynshape as ds
+
+    text = re.sub(r'velocity="([0-9.eE+-]+)"', lambda m: f'velocity="{factor * float(m.group(1)):g}"',
+                  arm.urdf_path.read_text())
+    path = folder / f"fast-{arm.urdf_path.name}"
+    path.write_text(text)
+    return ds.Arm(path, arm.tip_frame, task_axes=arm.task_axes)
+
+
 def test_a_3d_study_on_the_ur5(tmp_path):
     """A 3-D task on a 6-joint arm under gravity: the plan verifies, the noise-free MuJoCo replay lands
-    on the ball, the compiled engine equals MuJoCo on the same noisy trials, and the paddle's report."""
-    arm = ur5()
+    on the ball, the compiled engine equals MuJoCo on the same noisy trials, and the paddle's report.
+    The paper's plan runs wrist_1 at 1.59x the UR5's URDF velocity limits here (at any speed: its path
+    is long), so the study's rows would all be infeasible: the arm is the UR5 with motors 3x as fast.
+    The baseline, to the configuration nearest the middle of the ranges in the same time, still breaks
+    its torque limits."""
+    arm = _faster(ur5(), tmp_path)
     target = arm.position(np.array([0.0, -1.5, 2.0, -0.5, 0.0, 0.0]))
     velocity = 1.5 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
     cfg = ArmStudyConfig(target=tuple(target), velocity=tuple(velocity), mc=MonteCarloSettings(trials=12),
@@ -119,7 +136,10 @@ def test_a_3d_study_on_the_ur5(tmp_path):
     s = result.summary()
     assert result.robust_reason == "not asked for"
     assert s["prediction"]["shaped"]["hit_probability"] > 0.9  # the 3-D prediction
-    assert set(s["results"]) == {"shaped", "baseline", "hit-config-only"}
+    assert set(s["results"]) == set(result.plans) and "shaped" in s["results"]
+    for name, row in s["rows"].items():  # every row is judged or says why not, never both
+        assert row["feasible"] == (name in s["results"]) == (row["reason"] is None)
+    assert s["rows"]["baseline"]["reason"].startswith("over the limits: ")
     assert s["plans"]["shaped"]["verified"]
     assert result.replay_error < 1e-4
     for check in s["engine_check"].values():

@@ -88,18 +88,22 @@ def run(args: argparse.Namespace) -> int:
     with bar:
         result = run_arm_study(arm, config, on_stage=on_stage)
         on_stage("writing the report")
-        frames = swing_frames(arm, result.plans["shaped"], geometry=result.geometries["shaped"],
-                              noise=config.noise(arm.n), trials=min(args.trials, ANIMATION_GHOSTS),
-                              seed=args.seed, engine=args.engine)
+        shown = next(iter(result.plans), None)  # 'shaped', or the first feasible row
+        frames = None if shown is None else swing_frames(
+            arm, result.plans[shown], geometry=result.geometries[shown], noise=config.noise(arm.n),
+            trials=min(args.trials, ANIMATION_GHOSTS), seed=args.seed, engine=args.engine)
         write_arm_report(result, out, force=force, animation=frames)
         bar.advance_to(total)
     summary = result.summary()
     if args.json:
-        print(json.dumps({"out": str(out), "seconds": time.perf_counter() - start,
+        print(json.dumps({"out": str(out), "seconds": time.perf_counter() - start, "rows": summary["rows"],
                           "results": summary["results"], "replay_error_m": summary["replay_error_m"]},
                          indent=2, default=float))
         return 0
     print(results_table(summary["results"], list(summary["results"])))
-    print(f"noise-free MuJoCo replay: {1e3 * result.replay_error:.4f} mm from the target at the hit. "
-          f"Report: {out / 'report.md'} ({time.perf_counter() - start:.1f} s)")
+    for name, why in result.infeasible.items():
+        print(f"{name}: infeasible: {why}")
+    replay = ("no noise-free MuJoCo replay ('shaped' is infeasible)" if result.replay_error is None
+              else f"noise-free MuJoCo replay: {1e3 * result.replay_error:.4f} mm from the target at the hit")
+    print(f"{replay}. Report: {out / 'report.md'} ({time.perf_counter() - start:.1f} s)")
     return 0

@@ -1,15 +1,23 @@
 """The study of any arm: what ``dynshape study`` runs before it writes a report.
 
-:func:`run_arm_study` takes an :class:`~dynshape.model.Arm` from the user's URDF, a target and a
-hitting velocity, and computes:
+:func:`run_arm_study` takes an :class:`~dynshape.model.Arm` from the user's URDF and a task (a
+target and a hitting velocity, or a whole :class:`~dynshape.task.HitTask`), and computes one row per
+trajectory (:data:`ROWS`), each on its own (docs/design.md §8 "Rows"):
 
 - the paper's plan (``shaped``, :func:`~dynshape.planning.plan_hit`), with every phase-1 family;
 - ``baseline`` (docs/design.md §7: the IK solution at the target nearest the middle of the joint ranges,
   same start and duration as ``shaped``, ending with q' = J^+ v) and ``hit-config-only`` (a quintic
-  to the shaped hitting state); ``robust`` (the robust planner, planar and 3-D tasks)
-  unless it is switched off;
+  to the shaped hitting state); both are built from the paper's plan;
+- ``robust`` (:func:`~dynshape.experiments.robust_jobs.task_robust_plan`, given the task) unless it
+  is switched off.
+
+A row whose planner cannot plan the task, whose plan depends on an infeasible one, or whose plan
+breaks a torque, joint-velocity or joint limit (:mod:`~dynshape.experiments.rows`) is infeasible:
+it holds its one-line reason (:attr:`ArmStudyResult.infeasible`) and no hit rate; the study goes on
+with the others. For the rows it judges it computes
+
 - a noise-free replay of ``shaped`` in the MuJoCo plant (the distance of its task point from the
-  target at the hit);
+  target at the hit), where ``shaped`` is feasible;
 - the Monte Carlo of every trajectory under the configured noise (coasting after the hit: what the
   ``after-hit`` braking trigger decides on), with the compiled engine;
 - the engines compared on the first ``check_trials`` of those trials (the compiled engine against
@@ -34,11 +42,9 @@ from dynshape.analysis import ErrorPrediction, HitPrediction, axis_angle, predic
 from dynshape.analysis.bat import BatBall, BatSize, plan_bat
 from dynshape.analysis.hitting import HitOutcome
 from dynshape.errors import InfeasibleError, InvalidInputError
-from dynshape.experiments.experiment import (
-    MonteCarloSettings,
-    coasting_outcome,
-    outcome_stats,
-)
+from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
+from dynshape.experiments.robust_jobs import task_robust_plan
+from dynshape.experiments.rows import breach_reason, depends_on_paper, row_stats
 from dynshape.experiments.study_stages import mujoco_contact
 from dynshape.experiments.study_values import ContactCheck, plan_summary
 from dynshape.model import Arm
@@ -49,9 +55,13 @@ from dynshape.planning.settings import PlannerSettings
 from dynshape.progress import StageClock
 from dynshape.simulation.ensemble import Ensemble
 from dynshape.simulation.monte_carlo import monte_carlo
+from dynshape.task import HitTask
 from dynshape.validation import as_count, as_positive, as_vector
 
-__all__ = ["ArmStudyConfig", "ArmStudyResult", "EngineCheck", "arm_stage_count", "run_arm_study"]
+__all__ = ["ROWS", "ArmStudyConfig", "ArmStudyResult", "EngineCheck", "arm_stage_count", "run_arm_study"]
+
+#: The study's rows, in report order.
+ROWS = ("shaped", "baseline", "hit-config-only", "robust")
 
 Array = NDArray[np.float64]
 
@@ -84,6 +94,12 @@ class ArmStudyConfig:
         The planner's settings (default :meth:`PlannerSettings.for_arm`).
     bat_width, ball_diameter
         The bat (paddle) width and the ball diameter [m] (default the paper's).
+    task
+        The whole task (:class:`~dynshape.task.HitTask`: start, hit time or window, minimum run-up,
+        moving ball, direction tolerance), or ``None``: the target and velocity alone, at the bat's
+        sizes above. Its target, velocity and bat must be the ones above
+        (:meth:`for_task` fills them in). The task goes to the robust row; the paper's planner and
+        its comparisons take its target and velocity; success is judged at its tolerance.
     """
 
     target: tuple[float, ...]
@@ -97,6 +113,23 @@ class ArmStudyConfig:
     planner: PlannerSettings | None = None
     bat_width: float = paper.BAT_WIDTH
     ball_diameter: float = paper.BALL_DIAMETER
+    task: HitTask | None = None
+
+    @classmethod
+    def for_task(cls, task: HitTask, **given: object) -> ArmStudyConfig:
+        """The study of ``task`` (its target, velocity and bat sizes; the rest from ``given``)."""
+        if not isinstance(task, HitTask):
+            raise InvalidInputError(f"`task` must be a HitTask, got {type(task).__name__}")
+        return cls(target=tuple(task.target.tolist()), velocity=tuple(task.velocity.tolist()),
+                   bat_width=task.bat.bat_width, ball_diameter=task.bat.ball_diameter, task=task,
+                   **given)  # type: ignore[arg-type]
+
+    def hit_task(self) -> HitTask:
+        """The task studied: :attr:`task`, or the target and velocity at the bat's sizes."""
+        if self.task is not None:
+            return self.task
+        return HitTask(target=np.asarray(self.target, float), velocity=np.asarray(self.velocity, float),
+                       bat=self.size)
 
     def __post_init__(self) -> None:
         if not isinstance(self.mc, MonteCarloSettings):
@@ -112,6 +145,16 @@ class ArmStudyConfig:
         BatSize(bat_width=self.bat_width, ball_diameter=self.ball_diameter)  # checks the sizes
         if self.planner is not None and not isinstance(self.planner, PlannerSettings):
             raise InvalidInputError(f"`planner` must be a PlannerSettings, got {type(self.planner).__name__}")
+        if self.task is not None:
+            if not isinstance(self.task, HitTask):
+                raise InvalidInputError(f"`task` must be a HitTask or None, got {type(self.task).__name__}")
+            t = self.task
+            same = (np.array_equal(t.target, np.asarray(self.target, float))
+                    and np.array_equal(t.velocity, np.asarray(self.velocity, float))
+                    and t.bat.bat_width == self.bat_width and t.bat.ball_diameter == self.ball_diameter)
+            if not same:
+                raise InvalidInputError("`task` must have the study's target, velocity, bat width and ball "
+                                        "diameter (build the study with ArmStudyConfig.for_task(task, ...))")
 
     @property
     def size(self) -> BatSize:
@@ -152,11 +195,14 @@ class EngineCheck:
 class ArmStudyResult:
     """Everything :func:`run_arm_study` computed (see the module docstring).
 
-    ``outcomes[name]`` are the fast evaluator's verdicts on the coasting trials of each trajectory;
-    ``errors[name]`` the predicted error covariance along its coasting swing; ``predictions[name]``
-    the predicted hit; ``replay_error`` the distance [m] of the noise-free MuJoCo
-    replay's task point from the target at the hit; ``robust_reason`` why ``robust`` is absent;
-    ``skipped[name]`` why a comparison could not be made (e.g. its quintic leaves the joint limits).
+    ``plans`` are the rows judged (made, and within the limits), in :data:`ROWS` order;
+    ``outcomes[name]`` are the fast evaluator's verdicts on their coasting trials; ``errors[name]``
+    the predicted error covariance along the coasting swing; ``predictions[name]`` the predicted hit;
+    ``replay_error`` the distance [m] of the noise-free MuJoCo replay's task point from the target at
+    the hit (``None`` where ``shaped`` is infeasible). ``infeasible[name]`` is the one-line reason of
+    every row not judged (the planner's error, an infeasible plan it is built from, or the limit it
+    breaks with the measured excess); ``over_limits[name]`` the plans made that break a limit
+    (written to the report, never simulated).
     """
 
     config: ArmStudyConfig
@@ -169,11 +215,26 @@ class ArmStudyResult:
     predictions: dict[str, HitPrediction]
     engines: dict[str, EngineCheck]
     contact: dict[str, ContactCheck]
-    replay_error: float
+    replay_error: float | None
     engine: str
-    robust_reason: str | None = None
-    skipped: dict[str, str] = field(default_factory=dict)
+    infeasible: dict[str, str] = field(default_factory=dict)
+    over_limits: dict[str, HittingPlan] = field(default_factory=dict)
     seconds: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def robust_reason(self) -> str | None:
+        """Why ``robust`` is not judged (``"not asked for"`` without ``config.robust``), or ``None``."""
+        return self.infeasible.get("robust")
+
+    @property
+    def skipped(self) -> dict[str, str]:
+        """The comparisons not judged and why (older name; :attr:`infeasible` holds every row)."""
+        return {k: v for k, v in self.infeasible.items() if k in ("baseline", "hit-config-only")}
+
+    def rows(self) -> dict[str, dict[str, object]]:
+        """Each row of :data:`ROWS`: ``{"feasible": bool, "reason": str | None}`` (``summary()["rows"]``)."""
+        return {name: {"feasible": name in self.plans, "reason": self.infeasible.get(name)}
+                for name in ROWS if name in self.plans or name in self.infeasible}
 
     def noise_path_angles(self, name: str) -> tuple[Array, Array, Array]:
         """Time (K,) [s] and the angles [rad] of u_max and of the noise direction to the path
@@ -187,11 +248,13 @@ class ArmStudyResult:
                 np.where(moving, axis_angle(err.noise_direction, vel), nan))
 
     def summary(self) -> dict[str, object]:
-        """The JSON summary: ``results.<name>.{hits, trials, hit_rate, ball_direction_deg, ...}`` as in
-        ``dynshape reproduce``, and the plans, checks and predictions."""
-        shaped = self.plans["shaped"]
+        """The JSON summary: ``rows.<name>.{feasible, reason}`` for every row, ``results.<name>.{hits,
+        trials, hit_rate, ball_direction_deg, ...}`` for the judged ones as in ``dynshape reproduce``,
+        the task (``HitTask.summary()``), and the plans, checks and predictions."""
+        shaped = self.plans.get("shaped")
         noise = self.config.noise(self.arm.n)
-        d = shaped.details
+        task = self.config.hit_task()
+        d = None if shaped is None else shaped.details
         plans: dict[str, object] = {}
         for name, plan in self.plans.items():
             _, umax, ndir = self.noise_path_angles(name)
@@ -202,6 +265,12 @@ class ArmStudyResult:
                 "braking_s": float(plan.t[-1] - plan.t_hit),
                 "verified": plan.verify(self.arm).ok,
             }
+        for name, plan in self.over_limits.items():
+            plans[name] = plan_summary(plan) | {
+                "hitting_configuration_deg": np.rad2deg(plan.q[plan.hit_index]).tolist(),
+                "braking_s": float(plan.t[-1] - plan.t_hit),
+                "verified": plan.verify(self.arm).ok, "over_limits": self.infeasible[name],
+            }
         out: dict[str, object] = {
             "arm": {"urdf": str(self.arm.urdf_path), "tip": self.arm.tip_frame, "n": self.arm.n,
                     "m": self.arm.m, "redundancy": self.arm.n - self.arm.m,
@@ -211,6 +280,7 @@ class ArmStudyResult:
             "noise": {"variance_n2m2": noise.variance.tolist(), "period_s": noise.period,
                       "intensity_n2m2s": noise.intensity.tolist()},
             "target_m": list(self.config.target), "hit_velocity_mps": list(self.config.velocity),
+            "task": task.summary(),
             "families": [] if d is None else [
                 {"q_deg": np.rad2deg(f.q).tolist(), "deviation_deg": float(np.rad2deg(f.deviation)),
                  "within_limits": bool(f.within_limits),
@@ -218,12 +288,14 @@ class ArmStudyResult:
                  "chosen": i == d.chosen}
                 for i, (f, a) in enumerate(zip(d.phase1.families, d.family_alignment))
             ],
+            "rows": self.rows(),
             "plans": plans,
-            "results": {name: outcome_stats(o) for name, o in self.outcomes.items()},
+            "results": {name: row_stats(o, task.direction_tolerance) for name, o in self.outcomes.items()},
             "replay_error_m": self.replay_error,
             "engine_check": {name: c.summary() for name, c in self.engines.items()},
             "contact_check": {name: c.summary() for name, c in self.contact.items()},
             "prediction": {name: p.summary() for name, p in self.predictions.items()},
+            "infeasible": dict(self.infeasible),
             "robust_reason": self.robust_reason,
             "skipped": self.skipped,
             "seconds": self.seconds,
@@ -246,49 +318,75 @@ def run_arm_study(
 ) -> ArmStudyResult:
     """Run the study of ``config`` on ``arm`` (see the module docstring).
 
-    ``on_stage(label)`` is called as each stage starts, with labels ``"[i/N] what"``.
+    ``on_stage(label)`` is called as each stage starts, with labels ``"[i/N] what"``. A row that
+    cannot be planned or breaks a limit is reported infeasible with its reason; the study goes on.
 
     Raises
     ------
     InvalidInputError, InfeasibleError
-        From the planner (target out of reach, a speed beyond the torque limits, ...).
+        From the task's own check (:meth:`HitTask.check <dynshape.task.HitTask.check>`: values
+        sized for another arm, a target out of reach, ...): what no row could plan.
     """
     if not isinstance(config, ArmStudyConfig):
         raise InvalidInputError(f"`config` must be an ArmStudyConfig, got {type(config).__name__}")
-    reason = None if config.robust else "not asked for"
+    task = config.hit_task().check(arm)
     clock = StageClock(arm_stage_count(arm, config), on_stage)
     stage, lap, seconds = clock.stage, clock.lap, clock.seconds
 
     noise = config.noise(arm.n)
-    settings = config.planner if config.planner is not None else PlannerSettings.for_arm(arm)
+    settings = PlannerSettings.for_arm(arm) if config.planner is None else config.planner.check(arm)
     mc = config.mc
     stage("planning the shaped hit and the comparisons")
-    shaped = plan_hit(arm, config.target, config.velocity, settings=settings)
-    plans = {"shaped": shaped}
-    skipped: dict[str, str] = {}
-    comparisons: dict[str, Callable[[], HittingPlan]] = {
-        "baseline": lambda: comparison_plan(
-            arm, "baseline", shaped, settings=settings,
-            q_final=baseline_configuration(arm, shaped.target, seeds=shaped.q[shaped.hit_index])),
-        "hit-config-only": lambda: comparison_plan(arm, "hit-config-only", shaped, settings=settings),
+    made: dict[str, HittingPlan] = {}
+    infeasible: dict[str, str] = {}
+    try:
+        made["shaped"] = plan_hit(arm, task.target, task.velocity, settings=settings)
+    except (InvalidInputError, InfeasibleError) as exc:  # this planner's, not the task's
+        infeasible["shaped"] = str(exc)
+    shaped = made.get("shaped")
+    comparisons: dict[str, Callable[[HittingPlan], HittingPlan]] = {
+        "baseline": lambda sh: comparison_plan(
+            arm, "baseline", sh, settings=settings,
+            q_final=baseline_configuration(arm, sh.target, seeds=sh.q[sh.hit_index])),
+        "hit-config-only": lambda sh: comparison_plan(arm, "hit-config-only", sh, settings=settings),
     }
     for name, make in comparisons.items():  # a comparison that cannot be made is reported, not fatal
+        if shaped is None:
+            infeasible[name] = depends_on_paper(name, infeasible["shaped"])
+            continue
         try:
-            plans[name] = make()
+            made[name] = make(shaped)
         except (InvalidInputError, InfeasibleError) as exc:
-            skipped[name] = str(exc)
+            infeasible[name] = str(exc)
     lap("planning")
     if config.robust:
         stage(f"planning 'robust' for the configured noise (budget {config.robust_budget})")
-        plans["robust"] = plan_hit(arm, config.target, config.velocity, settings=settings,
-                                   objective="robust", noise=noise, budget=config.robust_budget)
+        try:
+            made["robust"] = task_robust_plan(arm, task, noise, shaped=shaped, budget=config.robust_budget,
+                                              settings=settings)
+        except (InvalidInputError, InfeasibleError) as exc:
+            infeasible["robust"] = str(exc)
         lap("robust_planning")
-    geometries = {name: plan_bat(arm, p.q[p.hit_index], shaped.hit_velocity, shaped.target, config.size)
+    else:
+        infeasible["robust"] = "not asked for"
+    plans: dict[str, HittingPlan] = {}
+    over_limits: dict[str, HittingPlan] = {}
+    for name in ROWS:  # a plan over a limit is reported with the excess, never with a hit rate
+        if name not in made:
+            continue
+        breach = breach_reason(arm, made[name])
+        if breach is None:
+            plans[name] = made[name]
+        else:
+            over_limits[name], infeasible[name] = made[name], f"over the limits: {breach}"
+    geometries = {name: plan_bat(arm, p.q[p.hit_index], task.velocity, task.target, task.bat)
                   for name, p in plans.items()}
 
     stage("a noise-free replay of 'shaped' in MuJoCo")
-    replay = monte_carlo(arm, shaped.nominal, None, trials=1, engine="mujoco", progress=False)
-    replay_error = float(np.linalg.norm(replay.position[0, shaped.hit_index] - shaped.target))
+    replay_error = None
+    if shaped is not None:
+        replay = monte_carlo(arm, shaped.nominal, None, trials=1, engine="mujoco", progress=False)
+        replay_error = float(np.linalg.norm(replay.position[0, shaped.hit_index] - shaped.target))
     lap("replay")
 
     stage(f"{mc.trials} noisy swings of each trajectory at the ball")
@@ -317,7 +415,8 @@ def run_arm_study(
     return ArmStudyResult(
         config=config, arm=arm, plans=plans, geometries=geometries, outcomes=outcomes, ensembles=ensembles,
         errors=errors, predictions=predictions, engines=engines, contact=contact, replay_error=replay_error,
-        engine=mc.engine_name, robust_reason=reason, skipped=skipped, seconds=seconds,
+        engine=mc.engine_name, infeasible={n: infeasible[n] for n in ROWS if n in infeasible},
+        over_limits=over_limits, seconds=seconds,
     )
 
 

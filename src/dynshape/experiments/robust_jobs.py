@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from dynshape.analysis.bat import BatSize
+from dynshape.errors import InfeasibleError
 from dynshape.experiments.parallel import parallel_map
 from dynshape.experiments.study_values import (
     ATTRIBUTION_ROWS,
@@ -25,8 +27,15 @@ from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import HittingPlan, optimise_hit, plan_from_trajectory
 from dynshape.planning.robust import VARIABLES
 from dynshape.planning.settings import PlannerSettings
+from dynshape.task import HitTask
 
-__all__ = ["RobustJob", "job_key", "plan_ahead", "plan_job", "robust_plan"]
+__all__ = ["NEEDS_PAPER_PLAN", "NEEDS_TASK_PLANNER", "RobustJob", "job_key", "plan_ahead", "plan_job",
+           "robust_plan", "task_robust_plan"]
+
+#: The robust row's reason where the paper's plan, today's robust planner's seed, is infeasible.
+NEEDS_PAPER_PLAN = "needs the paper plan (until the task planner lands)"
+#: The robust row's reason where the task holds constraints today's robust planner cannot keep.
+NEEDS_TASK_PLANNER = "needs the task planner (until it lands)"
 
 #: One robust plan to make: (arm, shaped plan, noise, budget, planner settings, freed variables, name).
 RobustJob = tuple[Arm, HittingPlan, GaussianWhiteNoise, int, PlannerSettings, tuple[str, ...], str]
@@ -71,15 +80,61 @@ def plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: St
     return dict(zip(keys, parallel_map(plan_job, jobs, workers=cfg.workers)))
 
 
+def task_robust_plan(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, shaped: HittingPlan | None,
+                     budget: int, settings: PlannerSettings, cache: dict[tuple, HittingPlan] | None = None
+                     ) -> HittingPlan:
+    """The robust row of ``task`` under ``noise``: the one place where the study
+    (:func:`~dynshape.experiments.study.run_study`), the study of any arm
+    (:func:`~dynshape.experiments.arm_study.run_arm_study`) and the map
+    (:func:`~dynshape.experiments.maps.hittability_map`) plan it (docs/design.md §8 "Rows").
+
+    Today it is the robust planner of :func:`~dynshape.planning.optimise_hit`, seeded by the paper's
+    plan ``shaped`` (``None`` where the paper's planner could not plan the task), with the task's
+    bat; it keeps none of a task's constraints (start, hit time or window, minimum run-up, moving
+    ball). When ``dynshape.planning.plan_task`` lands, this body becomes
+    ``plan_task(arm, task, noise, budget=budget, seed=0, control_period=DEFAULT_CONTROL_PERIOD,
+    settings=settings)`` (named ``'robust'``) and both refusals below go.
+
+    Raises
+    ------
+    InfeasibleError
+        With the row's one-line reason: :data:`NEEDS_PAPER_PLAN` without ``shaped``,
+        :data:`NEEDS_TASK_PLANNER` (naming the constraints) for a task that constrains the swing,
+        or the planner's own.
+    """
+    held = _held(task)
+    if held:
+        raise InfeasibleError(f"the task's {', '.join(held)} {NEEDS_TASK_PLANNER}")
+    if shaped is None:
+        raise InfeasibleError(NEEDS_PAPER_PLAN)
+    bat = None if task.bat == BatSize() else task.bat
+    return robust_plan(arm, shaped, noise, budget, settings, bat=bat, cache=cache if bat is None else None)
+
+
+def _held(task: HitTask) -> list[str]:
+    """The constraints of ``task`` on the swing that today's robust planner does not keep."""
+    held = []
+    if task.fixes_start:
+        held.append("start")
+    if task.duration_bounds is not None:
+        held.append("hit time" if task.hit_time is not None else "hit-time window")
+    if task.min_run_up is not None:
+        held.append("minimum run-up")
+    if task.moving_ball:
+        held.append("moving ball")
+    return held
+
+
 def robust_plan(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, budget: int,
                 settings: PlannerSettings, *, free: tuple[str, ...] = VARIABLES,
-                name: str = ROBUST, cache: dict[tuple, HittingPlan] | None = None) -> HittingPlan:
-    """``plan_hit(..., objective='robust', noise=noise, budget=budget)`` for ``shaped``'s
+                name: str = ROBUST, cache: dict[tuple, HittingPlan] | None = None,
+                bat: BatSize | None = None) -> HittingPlan:
+    """``plan_hit(..., objective='robust', noise=noise, budget=budget, bat=bat)`` for ``shaped``'s
     task, without planning ``shaped`` again; ``free`` as in :func:`~dynshape.planning.optimise_hit`;
-    taken from ``cache`` where it was planned ahead."""
+    taken from ``cache`` where it was planned ahead (the cache holds plans at the paper's bat)."""
     if cache is not None and (hit := cache.get(job_key(noise, budget, free, name))) is not None:
         return hit
-    traj, choice = optimise_hit(arm, shaped, noise, budget=budget, free=free)
+    traj, choice = optimise_hit(arm, shaped, noise, bat=bat, budget=budget, free=free)
     plan = plan_from_trajectory(arm, traj, name=name, target=shaped.target, hit_velocity=shaped.hit_velocity,
                                 control_period=shaped.control_period, settings=settings)
     return replace(plan, robust=choice)

@@ -56,7 +56,7 @@ def write_arm_report(result: ArmStudyResult, folder: str | Path, *, force: bool 
     target = Path(folder)
     with atomic_folder(target, force=force, replaceable=is_arm_report_folder) as tmp:
         (tmp / "plans").mkdir()
-        for name, plan in result.plans.items():
+        for name, plan in {**result.plans, **result.over_limits}.items():
             plan.save(tmp / "plans" / f"{name}.npz")
         swing = None if animation is None else _animation_caption(animation)
         with start_animation(animation, tmp / ANIMATION_FILE):  # on the other core, beside the figures
@@ -82,6 +82,8 @@ def is_arm_report_folder(folder: Path) -> bool:
 def loci_figure(result: ArmStudyResult):
     """The trials of each trajectory at the ball, one panel per trajectory (see :data:`CAPTIONS`)."""
     names = list(result.plans)
+    if not names:
+        return _nothing_judged(result)
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 4.4), layout="constrained")
     for ax, name in zip(np.atleast_1d(axes), names):
         out, geo = result.outcomes[name], result.geometries[name]
@@ -116,8 +118,19 @@ def loci_figure(result: ArmStudyResult):
     return fig
 
 
+def _nothing_judged(result: ArmStudyResult):
+    """A figure that says no row was judged (every one is infeasible)."""
+    fig, ax = plots.new_axes(size=(6.5, 2.0))
+    ax.axis("off")
+    ax.text(0.5, 0.5, "no feasible trajectory: every row is infeasible (see report.md)", ha="center",
+            va="center", transform=ax.transAxes)
+    return fig
+
+
 def directions_figure(result: ArmStudyResult):
     """u_max and the noise direction against the path tangent along each swing (deg, up to the hit)."""
+    if not result.plans:
+        return _nothing_judged(result)
     fig, ax = plots.new_axes(size=(6.5, 4.0))
     for i, name in enumerate(result.plans):
         t, umax, ndir = result.noise_path_angles(name)
@@ -133,6 +146,11 @@ def _pct(x: float | None) -> str:
     return "—" if x is None else f"{100 * x:.1f} %"
 
 
+def _cell(text: str | None) -> str:
+    """``text`` whole, safe inside a Markdown table cell."""
+    return "—" if text is None else str(text).replace("|", "\\|").replace("\n", " ")
+
+
 def _num(x: float | None, fmt: str, unit: str = "") -> str:
     return "—" if x is None else format(x, fmt) + unit
 
@@ -141,6 +159,19 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
     """The report's text (``summary`` is ``result.summary()``; ``swing`` the animation's caption)."""
     arm, cfg = result.arm, result.config
     s = summary
+    task = s["task"]
+    tol = task["direction_tolerance_deg"]
+    held = [f"{label} {task[key]}" for key, label in (
+        ("start_deg", "start [deg]"), ("start_velocity_deg_s", "start velocity [deg/s]"),
+        ("hit_time_s", "hit time [s]"), ("hit_time_window_s", "hit-time window [s]"))
+        if task.get(key) is not None and (key != "start_velocity_deg_s" or any(task[key]))]
+    if cfg.task is not None and cfg.task.min_run_up is not None:
+        held.append(f"minimum run-up {task['min_run_up_m']:g} m")
+    if any(task.get("ball_velocity_m_s") or ()):
+        held.append(f"ball velocity {task['ball_velocity_m_s']} m/s")
+    replay = ("- Noise-free MuJoCo replay of 'shaped': the task point is "
+              f"{1e3 * result.replay_error:.4f} mm from the target at the hit." if result.replay_error is not None
+              else "- No noise-free MuJoCo replay: 'shaped' is infeasible.")
     lines = [
         f"# dynshape study: {arm.urdf_path.name}, task frame '{arm.tip_frame}'",
         "",
@@ -148,28 +179,35 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
         f"({arm.m} coordinates), redundancy r = {arm.n - arm.m}, gravity {arm.gravity.tolist()} m/s².",
         f"- Task: hit the ball at {np.round(cfg.target, 4).tolist()} m with velocity "
         f"{np.round(cfg.velocity, 4).tolist()} m/s "
-        f"({float(np.linalg.norm(cfg.velocity)):.3g} m/s).",
+        f"({float(np.linalg.norm(cfg.velocity)):.3g} m/s); success: contact and the ball within "
+        f"±{tol:g}° of the hitting direction"
+        + (f"; held: {'; '.join(held)}." if held else "."),
         f"- Noise: σ² = {s['noise']['variance_n2m2']} N²m² per sample, held {cfg.noise_period:g} s; "
         f"{cfg.mc.trials} trials per trajectory, seed {cfg.mc.seed}, engine '{result.engine}'.",
-        f"- Noise-free MuJoCo replay of 'shaped': the task point is {1e3 * result.replay_error:.4f} mm "
-        "from the target at the hit.",
+        replay,
         "",
         "## Hit rates",
         "",
-        "| trajectory | hits | hit rate | ball direction mean | std | within 10° | predicted P(hit) |",
-        "|---|---|---|---|---|---|---|",
+        "Every trajectory is a row of its own (docs/design.md §8 \"Rows\"): a row whose planner cannot plan "
+        "the task, that is built from an infeasible plan, or whose plan breaks a torque, joint-velocity or "
+        "joint limit says why, and has no hit rate.",
+        "",
+        f"| trajectory | hits | hit rate | success (±{tol:g}°) | ball direction mean | std | within 10° | "
+        "predicted P(hit) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for name, r in s["results"].items():
+    for name, row in s["rows"].items():
+        if not row["feasible"]:
+            lines.append(f"| {name} | infeasible: {_cell(row['reason'])} | — | — | — | — | — | — |")
+            continue
+        r = s["results"][name]
         b = r["ball_direction_deg"]
         pred = s["prediction"].get(name, {}).get("hit_probability")
         lines.append(f"| {name} | {r['hits']}/{r['trials']} | {_pct(r['hit_rate'])} | "
+                     f"{_pct(r.get('success_rate'))} | "
                      f"{_num(b['mean'], '.2f', '°')} | {_num(b['std'], '.2f', '°')} | "
                      f"{_pct(b['within_10'])} | "
                      f"{_pct(pred)} |")
-    if result.robust_reason:
-        lines += ["", f"'robust' is not planned: {result.robust_reason}."]
-    for name, why in result.skipped.items():
-        lines += ["", f"'{name}' could not be made: {why}."]
     if arm.m == 3:
         lines += ["", "In 3-D the ball direction is the unsigned angle from the desired direction."]
     lines += ["", "## Plans", "",
@@ -177,10 +215,12 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
               "noise direction vs path (mean) | verified |",
               "|---|---|---|---|---|---|---|"]
     for name, p in s["plans"].items():
+        over = " (over the limits: not simulated)" if "over_limits" in p else ""
         lines.append(
-            f"| {name} | {p['swing_duration_s']:.3f} s | {p['braking_s']:.3f} s | "
-            f"{max(p['peak_torque_ratio']):.2f} | {_num(p['u_max_vs_path_deg']['mean'], '.1f', '°')} | "
-            f"{_num(p['noise_direction_vs_path_deg']['mean'], '.1f', '°')} | "
+            f"| {name}{over} | {p['swing_duration_s']:.3f} s | {p['braking_s']:.3f} s | "
+            f"{max(p['peak_torque_ratio']):.2f} | "
+            f"{_num(p.get('u_max_vs_path_deg', {}).get('mean'), '.1f', '°')} | "
+            f"{_num(p.get('noise_direction_vs_path_deg', {}).get('mean'), '.1f', '°')} | "
             f"{'yes' if p['verified'] else 'NO'} |")
     lines += ["", f"Phase 1 found {len(s['families'])} famil{'y' if len(s['families']) == 1 else 'ies'} of "
               "hitting configurations:", "",
