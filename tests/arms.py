@@ -56,6 +56,21 @@ def ur5() -> ds.Arm:
 
 
 @functools.cache
+def ur5_fast(factor: float = 3.0) -> ds.Arm:
+    """The UR5 with every joint velocity limit ``factor`` times its URDF's (the paper's plans run its
+    wrist at 1.3-2.4x the real ones): for the tests of what a 3-D study or map computes on the plans
+    it judges."""
+    import re
+    import tempfile
+
+    text = re.sub(r'velocity="([0-9.eE+-]+)"', lambda m: f'velocity="{factor * float(m.group(1)):g}"',
+                  example_robot_data_urdf(UR5_URDF).read_text())
+    path = Path(tempfile.mkdtemp(prefix="dynshape-ur5-fast-")) / "ur5_fast.urdf"
+    path.write_text(text)
+    return ds.Arm(path, "tool0", task_axes=(0, 1, 2))
+
+
+@functools.cache
 def panda() -> ds.Arm:
     """Franka Panda, 7 joints, fingers locked half open; its joint damping (0.003) ignored."""
     return ds.Arm(example_robot_data_urdf(PANDA_URDF), "panda_hand_tcp", task_axes=(0, 1, 2),

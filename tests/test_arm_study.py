@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from arms import reference, ur5
+from arms import reference, ur5, ur5_fast
 from dynshape.cli import main
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.arm_study import ArmStudyConfig, run_arm_study
@@ -107,19 +107,6 @@ def test_study_cli_writes_the_report_and_refuses_a_foreign_folder(capsys, tmp_pa
     assert is_arm_report_folder(out) and (out / "swing.gif").is_file()
 
 
-def _faster(arm, folder, factor=3.0):
-    """``arm`` from a copy of its URDF with every joint velocity limit ``factor`` times the URDF's."""
-    import re
-
-    import dynshape as ds
-
-    text = re.sub(r'velocity="([0-9.eE+-]+)"', lambda m: f'velocity="{factor * float(m.group(1)):g}"',
-                  arm.urdf_path.read_text())
-    path = folder / f"fast-{arm.urdf_path.name}"
-    path.write_text(text)
-    return ds.Arm(path, arm.tip_frame, task_axes=arm.task_axes)
-
-
 def test_a_3d_study_on_the_ur5(tmp_path):
     """A 3-D task on a 6-joint arm under gravity: the plan verifies, the noise-free MuJoCo replay lands
     on the ball, the compiled engine equals MuJoCo on the same noisy trials, and the paddle's report.
@@ -127,7 +114,7 @@ def test_a_3d_study_on_the_ur5(tmp_path):
     is long), so the study's rows would all be infeasible: the arm is the UR5 with motors 3x as fast.
     The baseline, to the configuration nearest the middle of the ranges in the same time, still breaks
     its torque limits."""
-    arm = _faster(ur5(), tmp_path)
+    arm = ur5_fast()
     target = arm.position(np.array([0.0, -1.5, 2.0, -0.5, 0.0, 0.0]))
     velocity = 1.5 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
     cfg = ArmStudyConfig(target=tuple(target), velocity=tuple(velocity), mc=MonteCarloSettings(trials=12),

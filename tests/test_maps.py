@@ -189,6 +189,8 @@ def test_cli_killed_halfway_and_resumed_equals_uninterrupted(arm, client, tmp_pa
 
 
 # -- a spatial arm: the UR5, dims (x, y, z, direction, speed) -----------------------------------------
+# (with motors 3x as fast as its URDF's: the paper's plan at (0.2, 0.4, 0.4) runs wrist_1 at 2.37x the
+# real velocity limits, so on the real UR5 every cell here is infeasible)
 # At 45° (velocity (1, 1, 0)/√2 · 1.5 m/s): (0.2, 0.4, 0.4) is feasible; (0.2, 0.4, 0.2) and
 # (0.4, 0.4, 0.2) have no u_max along it (phase 1), (0.4, 0.4, 0.4) is beyond the torque limits.
 XS3, YS3, ZS3 = [0.2, 0.4], [0.4], [0.2, 0.4]
@@ -199,7 +201,7 @@ SMALL3 = dict(planners=("paper", "robust"), trials=200, seed=11, robust_budget=8
 def ur5():
     import arms
 
-    return arms.ur5()
+    return arms.ur5_fast()
 
 
 @pytest.fixture(scope="module")
@@ -266,7 +268,7 @@ def test_cli_spatial_map_with_plot(client, reference3, tmp_path, capsys):
     import arms
 
     out, png = tmp_path / "ur5.zarr", tmp_path / "ur5.png"
-    urdf = str(arms.example_robot_data_urdf(arms.UR5_URDF))
+    urdf = str(arms.ur5_fast().urdf_path)
     code = main(["map", "--urdf", urdf, "--tip", "tool0", "--x", "0.2", "0.4", "2", "--y", "0.4", "0.4", "1",
                  "--z", "0.2", "0.4", "2", "--directions-deg", "45", "--speed", "1.5", "--trials", "200",
                  "--seed", "11", "--robust-budget", "8", "--scheduler", client.scheduler.address,
@@ -296,3 +298,26 @@ def test_cli_z_refused_for_a_planar_arm_and_required_for_a_spatial_one(tmp_path,
     assert main([*base, "--robust-budget", "5"]) == 2  # refused up front, not stored as every cell's reason
     assert "robust_budget" in capsys.readouterr().err
     assert not (tmp_path / "m.zarr").exists()
+
+
+def test_a_long_reason_survives_the_store_whole_and_the_task_goes_to_every_cell(arm, client, tmp_path):
+    """3 m/s at (0.1, 0.45) is beyond the reference arm's torque limits: the paper planner's reason
+    (over 200 characters) is stored whole; the task's hit time is one robust's planner cannot keep
+    yet, so its row says so; the task's constraints are the map's ``task`` attribute."""
+    from dynshape.experiments.robust_jobs import NEEDS_TASK_PLANNER
+    from dynshape.task import HitTask
+
+    store = tmp_path / "long.zarr"
+    task = HitTask(target=np.zeros(2), velocity=np.array([1.0, 0.0]), hit_time=0.3)
+    m = hittability_map(arm, ([0.1], [0.45]), [0.0], [3.0], client=client, noise=NOISE, trials=8, seed=0,
+                        planners=("paper", "robust"), store=store, task=task)
+    with pytest.raises(ds.InfeasibleError) as exc:
+        ds.plan_hit(arm, [0.1, 0.45], [3.0, 0.0])
+    want = f"InfeasibleError: {exc.value}"
+    assert len(want) > 200
+    stored = xr.open_zarr(store).load()
+    for ds_ in (m, stored):
+        assert ds_["paper_reason"].values.item() == want
+        assert ds_["robust_reason"].values.item() == f"InfeasibleError: the task's hit time {NEEDS_TASK_PLANNER}"
+        assert not ds_["paper_feasible"].item() and np.isnan(ds_["paper_simulated"].item())
+    assert json.loads(stored.attrs["task"])["hit_time_s"] == 0.3

@@ -11,14 +11,28 @@ every planner (``paper``: the paper's three phases; ``robust``: the robust plann
 holds, per cell,
 
 * ``{planner}_feasible`` (bool) and ``{planner}_reason`` (str, empty when feasible): whether the
-  planner found a plan, and why not;
+  planner found a plan within the arm's limits, and why not, whole (a variable-length string: the
+  planner's error, ``"robust"``'s :data:`~dynshape.experiments.robust_jobs.NEEDS_PAPER_PLAN`, or a
+  plan over a torque, joint-velocity or joint limit with the measured excess,
+  :mod:`~dynshape.experiments.rows`);
 * ``{planner}_predicted``: the predicted hit probability (:func:`~dynshape.analysis.predict_hit`),
   ``{planner}_valid`` its validity verdict;
 * ``{planner}_simulated`` with ``{planner}_simulated_lo`` / ``_hi`` (Wilson 95 % interval): the
-  hit rate of ``trials`` noisy coasting trials on the compiled engine;
+  hit rate of ``trials`` noisy coasting trials on the compiled engine; ``{planner}_success``: the
+  share of them that hit with the ball within the task's direction tolerance (NaN where the
+  evaluator does not report it yet);
 * ``{planner}_swing_duration`` [s]: the plan's time to the hit.
 
-Infeasible cells hold NaN in the numeric variables. ``done`` (bool) marks the finished cells.
+Infeasible cells hold NaN in the numeric variables: a plan over a limit gets no hit rate.
+``done`` (bool) marks the finished cells. Each planner is a row of its own (docs/design.md §8
+"Rows"): the paper's plan of a cell is made once and seeds ``robust``
+(:func:`~dynshape.experiments.robust_jobs.task_robust_plan`, the one place the robust row is
+planned); where it fails, ``robust`` says so.
+
+A ``task`` (:class:`~dynshape.task.HitTask`) gives the constraints every cell shares (start, hit
+time or window, minimum run-up, ball velocity, direction tolerance, bat): each cell plans
+``dataclasses.replace(task, target=..., velocity=...)``; its summary without the target and
+velocity is the map's ``task`` attribute.
 
 Every cell is a pure function of its coordinates and the configuration: its Monte Carlo seed comes
 from ``numpy.random.SeedSequence(seed, spawn_key=(cell,))`` with ``cell`` its flat (C-order) index,
@@ -51,9 +65,7 @@ __all__ = ["MAP_PLANNERS", "direction_vector", "hittability_map", "map_dims", "w
 #: The planners a map compares: name -> plan_hit objective.
 MAP_PLANNERS = {"paper": "paper", "robust": "robust"}
 #: The numeric per-planner variables (NaN when infeasible).
-_FLOAT_VARS = ("predicted", "simulated", "simulated_lo", "simulated_hi", "swing_duration")
-#: Longest stored reason (characters).
-REASON_WIDTH = 200
+_FLOAT_VARS = ("predicted", "simulated", "simulated_lo", "simulated_hi", "success", "swing_duration")
 DIMS = ("x", "y", "direction", "speed")
 #: The dimensions of a spatial (3 task axes) map.
 DIMS_3D = ("x", "y", "z", "direction", "speed")
@@ -92,6 +104,25 @@ class _Config:
     trials: int
     seed: int
     robust_budget: int
+    task: Any = None  # a HitTask template (its target and velocity replaced per cell), or None
+
+
+def _reasons(shape: tuple[int, ...]) -> np.ndarray:
+    """Empty reasons of ``shape``: variable-length strings, so that each reason is kept whole."""
+    out = np.empty(shape, dtype=object)
+    out[...] = ""
+    return out
+
+
+def _cell_task(arm: Arm, target: np.ndarray, velocity: np.ndarray, template: Any) -> Any:
+    """The task of one cell: ``template``'s constraints at ``target`` and ``velocity``, checked for ``arm``."""
+    from dataclasses import replace
+
+    from dynshape.task import HitTask
+
+    if template is None:
+        return HitTask.for_arm(arm, target, velocity)
+    return replace(template, target=target, velocity=velocity).check(arm)
 
 
 def cell_seed(seed: int, cell: int) -> int:
@@ -99,33 +130,70 @@ def cell_seed(seed: int, cell: int) -> int:
     return int(np.random.SeedSequence(seed, spawn_key=(cell,)).generate_state(1)[0])
 
 
-def _cell(arm: Arm, noise: GaussianWhiteNoise, target: np.ndarray, direction_deg: float, speed: float,
-          planner: str, mc_seed: int, config: _Config) -> dict[str, Any]:
-    """One planner at one cell: a pure function of its arguments."""
-    from dynshape.analysis import plan_bat, predict_hit
-    from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
-    from dynshape.planning import plan_hit
-
-    velocity = speed * direction_vector(direction_deg, arm.m)
+def _empty() -> dict[str, Any]:
     out: dict[str, Any] = {"feasible": False, "valid": False, "reason": ""}
     out.update({k: float("nan") for k in _FLOAT_VARS})
+    return out
+
+
+def _why(exc: Exception) -> str:
+    return f"{type(exc).__name__}: {exc}"
+
+
+def _cells(arm: Arm, noise: GaussianWhiteNoise, target: np.ndarray, direction_deg: float, speed: float,
+           mc_seed: int, config: _Config) -> dict[str, dict[str, Any]]:
+    """Every planner at one cell (a pure function of its arguments): planner -> its variables.
+
+    The paper's plan is made once; it is the ``paper`` row and seeds ``robust``."""
+    from dynshape.analysis import plan_bat, predict_hit
+    from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
+    from dynshape.experiments.robust_jobs import task_robust_plan
+    from dynshape.experiments.rows import breach_reason, row_stats
+    from dynshape.planning import plan_hit
+    from dynshape.planning.settings import PlannerSettings
+
+    velocity = speed * direction_vector(direction_deg, arm.m)
+    out = {p: _empty() for p in config.planners}
     try:
-        if planner == "paper":
-            plan = plan_hit(arm, target, velocity)
-        else:
-            plan = plan_hit(arm, target, velocity, objective=MAP_PLANNERS[planner], noise=noise,
-                            budget=config.robust_budget)
-        geometry = plan_bat(arm, plan.q[plan.hit_index], plan.hit_velocity, plan.target)
-        pred = predict_hit(arm, plan, geometry, noise)
-        outcome = coasting_outcome(arm, plan, geometry, noise,
-                                   mc=MonteCarloSettings(trials=config.trials, seed=mc_seed))[1]
-    except DynshapeError as exc:
-        out["reason"] = (f"{type(exc).__name__}: {exc}")[:REASON_WIDTH]
+        task = _cell_task(arm, target, velocity, config.task)
+    except DynshapeError as exc:  # the cell's task itself (e.g. out of reach): every row's reason
+        for row in out.values():
+            row["reason"] = _why(exc)
         return out
-    lo, hi = wilson_interval(int(outcome.hits), int(outcome.trials))
-    out.update(feasible=True, valid=bool(pred.valid), predicted=float(pred.hit_probability),
-               simulated=float(outcome.hit_rate), simulated_lo=lo, simulated_hi=hi,
-               swing_duration=float(plan.swing_duration))
+    settings = PlannerSettings.for_arm(arm)
+    paper = paper_why = None
+    try:
+        paper = plan_hit(arm, task.target, task.velocity, settings=settings)
+    except DynshapeError as exc:
+        paper_why = _why(exc)
+    for planner in config.planners:
+        row = out[planner]
+        try:
+            if planner == "paper":
+                if paper is None:
+                    row["reason"] = paper_why
+                    continue
+                plan = paper
+            else:
+                plan = task_robust_plan(arm, task, noise, shaped=paper, budget=config.robust_budget,
+                                        settings=settings)
+            breach = breach_reason(arm, plan)
+            if breach is not None:  # never a hit rate for a plan over a limit
+                row["reason"] = f"over the limits: {breach}"
+                continue
+            geometry = plan_bat(arm, plan.q[plan.hit_index], task.velocity, task.target, task.bat)
+            pred = predict_hit(arm, plan, geometry, noise)
+            outcome = coasting_outcome(arm, plan, geometry, noise,
+                                       mc=MonteCarloSettings(trials=config.trials, seed=mc_seed))[1]
+        except DynshapeError as exc:
+            row["reason"] = _why(exc)
+            continue
+        lo, hi = wilson_interval(int(outcome.hits), int(outcome.trials))
+        success = row_stats(outcome, task.direction_tolerance).get("success_rate")
+        row.update(feasible=True, valid=bool(pred.valid), predicted=float(pred.hit_probability),
+                   simulated=float(outcome.hit_rate), simulated_lo=lo, simulated_hi=hi,
+                   success=float("nan") if success is None else float(success),  # type: ignore[arg-type]
+                   swing_duration=float(plan.swing_duration))
     return out
 
 
@@ -141,13 +209,12 @@ def _target_block(arm: Arm, noise: GaussianWhiteNoise, index: tuple[int, ...], t
             block[f"{planner}_{name}"] = np.full((nd, ns), np.nan)
         block[f"{planner}_feasible"] = np.zeros((nd, ns), bool)
         block[f"{planner}_valid"] = np.zeros((nd, ns), bool)
-        block[f"{planner}_reason"] = np.full((nd, ns), "", dtype=f"<U{REASON_WIDTH}")
+        block[f"{planner}_reason"] = _reasons((nd, ns))
     for a, d in enumerate(directions):
         for b, v in enumerate(speeds):
             cell = int(np.ravel_multi_index((*index, a, b), shape))
             mc_seed = cell_seed(config.seed, cell)
-            for planner in config.planners:
-                res = _cell(arm, noise, target, float(d), float(v), planner, mc_seed, config)
+            for planner, res in _cells(arm, noise, target, float(d), float(v), mc_seed, config).items():
                 for key, value in res.items():
                     block[f"{planner}_{key}"][a, b] = value
     block["seconds"] = time.perf_counter() - clock
@@ -174,7 +241,7 @@ def _template(grids: tuple[np.ndarray, ...], directions: np.ndarray, speeds: np.
             data[f"{planner}_{name}"] = (dims, np.full(shape, np.nan))
         data[f"{planner}_feasible"] = (dims, np.zeros(shape, bool))
         data[f"{planner}_valid"] = (dims, np.zeros(shape, bool))
-        data[f"{planner}_reason"] = (dims, np.full(shape, "", dtype=f"<U{REASON_WIDTH}"))
+        data[f"{planner}_reason"] = (dims, _reasons(shape))
     data["done"] = (dims, np.zeros(shape, bool))
     coords = dict(zip(dims, (*grids, directions, speeds), strict=True))
     ds = xr.Dataset(data, coords=coords)
@@ -186,17 +253,31 @@ def _template(grids: tuple[np.ndarray, ...], directions: np.ndarray, speeds: np.
         ds[f"{planner}_swing_duration"].attrs["units"] = "s"
         for name in ("predicted", "simulated", "simulated_lo", "simulated_hi"):
             ds[f"{planner}_{name}"].attrs["long_name"] = f"{planner} planner: {name} hit probability"
+        ds[f"{planner}_success"].attrs["long_name"] = (f"{planner} planner: share of trials that hit with the "
+                                                       "ball within the direction tolerance")
     ds.attrs.update(
         noise=json.dumps(noise.describe()), seed=int(config.seed), trials=int(config.trials),
         planners=",".join(config.planners), robust_budget=int(config.robust_budget),
         arm=f"{arm.urdf_path.name}: {', '.join(arm.joint_names)} -> {arm.tip_frame}",
         dynshape_version=dynshape_version,
         interval="Wilson 95 %", cell_seed="SeedSequence(seed, spawn_key=(flat C-order cell index,))",
+        task=_task_attr(config.task),
     )
     if len(grids) == 3:  # a planar map's attributes stay as they were
         ds.attrs["direction"] = DIRECTION_3D
         ds["direction"].attrs["long_name"] = "hitting azimuth from +x in the x-y plane (velocity horizontal)"
     return ds
+
+
+def _task_attr(task: Any) -> str:
+    """The map's ``task`` attribute: the task template's summary without its target and velocity
+    (JSON), ``"null"`` without a task."""
+    import json
+
+    if task is None:
+        return "null"
+    summary = {k: v for k, v in task.summary().items() if k not in ("target_m", "velocity_m_s")}
+    return json.dumps(summary, sort_keys=True)
 
 
 def _grid(name: str, values: ArrayLikeSeq) -> np.ndarray:
@@ -226,6 +307,7 @@ def hittability_map(
     robust_budget: int = 40,
     workers: int = 2,
     on_block: Callable[[int, int], None] | None = None,
+    task: Any = None,
 ) -> Any:
     """The hittability map of ``arm`` (see the module doc) as an :class:`xarray.Dataset`.
 
@@ -252,6 +334,11 @@ def hittability_map(
     on_block
         Called as ``on_block(cells_done, cells_total)`` after every finished target (e.g. a progress
         bar); an exception it raises stops the map (the store keeps the targets written so far).
+    task
+        A :class:`~dynshape.task.HitTask` whose constraints every cell shares (start, hit time or
+        window, minimum run-up, ball velocity, direction tolerance, bat); its target and velocity
+        are replaced by each cell's (``dataclasses.replace``). ``None``: the target and velocity
+        alone, at the paper's bat and tolerance.
     """
     import xarray as xr
 
@@ -272,7 +359,20 @@ def hittability_map(
                                 f"got {list(planners)}")
     if not isinstance(noise, GaussianWhiteNoise):
         raise InvalidInputError("`noise` must be a GaussianWhiteNoise")
-    config = _Config(planners=planners, trials=int(trials), seed=int(seed), robust_budget=int(robust_budget))
+    from dataclasses import replace
+
+    from dynshape.task import HitTask
+
+    if task is not None:
+        if not isinstance(task, HitTask):
+            raise InvalidInputError(f"`task` must be a HitTask (its target and velocity are replaced per "
+                                    f"cell) or None, got {type(task).__name__}")
+        if task.target.size != arm.m:
+            raise InvalidInputError(f"`task` has {task.target.size} task coordinates, the arm {arm.m}")
+        if task.start is not None:  # sized for the arm and within its limits: checked once, for every cell
+            replace(task, target=arm.position(arm.check_q(task.start, "start"))).check(arm)
+    config = _Config(planners=planners, trials=int(trials), seed=int(seed), robust_budget=int(robust_budget),
+                     task=task)
     from dynshape.validation import as_count
 
     as_count("trials", config.trials, minimum=1)
@@ -370,7 +470,7 @@ def _encoding(ds: Any) -> dict[str, Any]:
 
 def _check_same(stored: Any, template: Any, path: Path) -> None:
     """An existing store must be the same map (coordinates, variables, configuration)."""
-    for key in ("noise", "seed", "trials", "planners", "robust_budget"):
+    for key in ("noise", "seed", "trials", "planners", "robust_budget", "task"):
         if str(stored.attrs.get(key)) != str(template.attrs.get(key)):
             raise InvalidInputError(f"the store {path} holds another map ({key}: {stored.attrs.get(key)!r}, "
                                     f"asked {template.attrs.get(key)!r}); use a new --out or delete it")

@@ -85,7 +85,8 @@ def breach_reason(arm: Arm, plan: HittingPlan) -> str | None:
 def depends_on_paper(name: str, why: str) -> str:
     """The reason of a comparison ``name`` built from the paper's plan when that plan is infeasible."""
     built = {"baseline": "from the paper plan's start and swing duration",
-             "hit-config-only": "to the paper plan's hitting state, from its start"}.get(name, "from the paper plan")
+             "hit-config-only": "to the paper plan's hitting state, from its start"
+             }.get(name, "from the paper plan")
     return f"built {built}, and the paper plan is infeasible ({why})"
 
 

@@ -169,9 +169,9 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
         held.append(f"minimum run-up {task['min_run_up_m']:g} m")
     if any(task.get("ball_velocity_m_s") or ()):
         held.append(f"ball velocity {task['ball_velocity_m_s']} m/s")
-    replay = ("- Noise-free MuJoCo replay of 'shaped': the task point is "
-              f"{1e3 * result.replay_error:.4f} mm from the target at the hit." if result.replay_error is not None
-              else "- No noise-free MuJoCo replay: 'shaped' is infeasible.")
+    replay = ("- No noise-free MuJoCo replay: 'shaped' is infeasible." if result.replay_error is None
+              else "- Noise-free MuJoCo replay of 'shaped': the task point is "
+              f"{1e3 * result.replay_error:.4f} mm from the target at the hit.")
     lines = [
         f"# dynshape study: {arm.urdf_path.name}, task frame '{arm.tip_frame}'",
         "",
