@@ -352,7 +352,7 @@ def run_arm_study(
     }
     for name, make in comparisons.items():  # a comparison that cannot be made is reported, not fatal
         if shaped is None:
-            infeasible[name] = depends_on_paper(name, infeasible["shaped"])
+            infeasible[name] = depends_on_paper(name)
             continue
         try:
             made[name] = make(shaped)

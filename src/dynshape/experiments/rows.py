@@ -82,12 +82,13 @@ def breach_reason(arm: Arm, plan: HittingPlan) -> str | None:
     return "; ".join(found) if found else None
 
 
-def depends_on_paper(name: str, why: str) -> str:
-    """The reason of a comparison ``name`` built from the paper's plan when that plan is infeasible."""
+def depends_on_paper(name: str) -> str:
+    """The reason of a comparison ``name`` built from the paper's plan when that plan is infeasible
+    (the paper's own row says why)."""
     built = {"baseline": "from the paper plan's start and swing duration",
-             "hit-config-only": "to the paper plan's hitting state, from its start"
+             "hit-config-only": "to the paper plan's hitting state, from its start",
              }.get(name, "from the paper plan")
-    return f"built {built}, and the paper plan is infeasible ({why})"
+    return f"built {built}, and the paper plan is infeasible"
 
 
 # helper `sound` (issue 22) gives outcome_stats a `tolerance` and a "success_rate"; until it is on
