@@ -318,6 +318,7 @@ def test_a_long_reason_survives_the_store_whole_and_the_task_goes_to_every_cell(
     stored = xr.open_zarr(store).load()
     for ds_ in (m, stored):
         assert ds_["paper_reason"].values.item() == want
-        assert ds_["robust_reason"].values.item() == f"InfeasibleError: the task's hit time {NEEDS_TASK_PLANNER}"
+        robust = ds_["robust_reason"].values.item()
+        assert robust == f"InfeasibleError: the task's hit time {NEEDS_TASK_PLANNER}"
         assert not ds_["paper_feasible"].item() and np.isnan(ds_["paper_simulated"].item())
     assert json.loads(stored.attrs["task"])["hit_time_s"] == 0.3

@@ -115,7 +115,8 @@ def _reasons(shape: tuple[int, ...]) -> np.ndarray:
 
 
 def _cell_task(arm: Arm, target: np.ndarray, velocity: np.ndarray, template: Any) -> Any:
-    """The task of one cell: ``template``'s constraints at ``target`` and ``velocity``, checked for ``arm``."""
+    """The task of one cell: ``template``'s constraints at ``target`` and ``velocity``, checked for
+    ``arm``."""
     from dataclasses import replace
 
     from dynshape.task import HitTask
@@ -253,8 +254,8 @@ def _template(grids: tuple[np.ndarray, ...], directions: np.ndarray, speeds: np.
         ds[f"{planner}_swing_duration"].attrs["units"] = "s"
         for name in ("predicted", "simulated", "simulated_lo", "simulated_hi"):
             ds[f"{planner}_{name}"].attrs["long_name"] = f"{planner} planner: {name} hit probability"
-        ds[f"{planner}_success"].attrs["long_name"] = (f"{planner} planner: share of trials that hit with the "
-                                                       "ball within the direction tolerance")
+        ds[f"{planner}_success"].attrs["long_name"] = (
+            f"{planner} planner: share of trials that hit with the ball within the direction tolerance")
     ds.attrs.update(
         noise=json.dumps(noise.describe()), seed=int(config.seed), trials=int(config.trials),
         planners=",".join(config.planners), robust_budget=int(config.robust_budget),

@@ -37,8 +37,10 @@ NEEDS_PAPER_PLAN = "needs the paper plan (until the task planner lands)"
 #: The robust row's reason where the task holds constraints today's robust planner cannot keep.
 NEEDS_TASK_PLANNER = "needs the task planner (until it lands)"
 
-#: One robust plan to make: (arm, shaped plan, noise, budget, planner settings, freed variables, name).
-RobustJob = tuple[Arm, HittingPlan, GaussianWhiteNoise, int, PlannerSettings, tuple[str, ...], str]
+#: One robust plan to make: (arm, shaped plan, noise, budget, planner settings, freed variables, name,
+#: task). The study's own ``robust`` (all variables free, named ``'robust'``) is planned by
+#: :func:`task_robust_plan` for the task; the attribution's rows by :func:`robust_plan`.
+RobustJob = tuple[Arm, HittingPlan, GaussianWhiteNoise, int, PlannerSettings, tuple[str, ...], str, HitTask]
 
 
 def job_key(noise: GaussianWhiteNoise, budget: int, free: tuple[str, ...], name: str) -> tuple:
@@ -49,16 +51,19 @@ def job_key(noise: GaussianWhiteNoise, budget: int, free: tuple[str, ...], name:
 
 def plan_job(job: RobustJob) -> HittingPlan:
     """Make the plan of ``job`` (a worker process's entry point)."""
-    arm, shaped, noise, budget, settings, free, name = job
+    arm, shaped, noise, budget, settings, free, name, task = job
+    if free == VARIABLES and name == ROBUST:
+        return task_robust_plan(arm, task, noise, shaped=shaped, budget=budget, settings=settings)
     return robust_plan(arm, shaped, noise, budget, settings, free=free, name=name)
 
 
-def plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: StudyConfig
-               ) -> dict[tuple, HittingPlan]:
+def plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: StudyConfig,
+               task: HitTask | None = None) -> dict[tuple, HittingPlan]:
     """The robust plans the readings, the sweep and the attribution will ask for, planned at once
     over the cores (:func:`~dynshape.experiments.parallel.parallel_map`; each plan is the same
     wherever it is made), keyed by :func:`job_key`."""
     budget, settings = cfg.robust_other_budget, cfg.planner
+    task = HitTask(target=shaped.target, velocity=shaped.hit_velocity) if task is None else task
     wanted: list[tuple[GaussianWhiteNoise, tuple[str, ...], str]] = [
         (noise_of, VARIABLES, ROBUST) for noise_of in noise_readings(arm.n).values()
     ]
@@ -76,7 +81,7 @@ def plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: St
         key = job_key(noise_of, budget, free, name)
         if key not in keys:
             keys.append(key)
-            jobs.append((arm, shaped, noise_of, budget, settings, free, name))
+            jobs.append((arm, shaped, noise_of, budget, settings, free, name, task))
     return dict(zip(keys, parallel_map(plan_job, jobs, workers=cfg.workers)))
 
 
@@ -95,6 +100,8 @@ def task_robust_plan(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, shap
     ``plan_task(arm, task, noise, budget=budget, seed=0, control_period=DEFAULT_CONTROL_PERIOD,
     settings=settings)`` (named ``'robust'``) and both refusals below go.
 
+    ``cache`` holds the plans :func:`plan_ahead` made (with this function, for the same task).
+
     Raises
     ------
     InfeasibleError
@@ -102,13 +109,17 @@ def task_robust_plan(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, shap
         :data:`NEEDS_TASK_PLANNER` (naming the constraints) for a task that constrains the swing,
         or the planner's own.
     """
+    if cache is not None and (hit := cache.get(job_key(noise, budget, VARIABLES, ROBUST))) is not None:
+        return hit  # planned ahead (plan_ahead), by this function, for this task
+    # -- the switch to dynshape.planning.plan_task (issue 22): from here ...
     held = _held(task)
     if held:
         raise InfeasibleError(f"the task's {', '.join(held)} {NEEDS_TASK_PLANNER}")
     if shaped is None:
         raise InfeasibleError(NEEDS_PAPER_PLAN)
-    bat = None if task.bat == BatSize() else task.bat
-    return robust_plan(arm, shaped, noise, budget, settings, bat=bat, cache=cache if bat is None else None)
+    return robust_plan(arm, shaped, noise, budget, settings, bat=None if task.bat == BatSize() else task.bat)
+    # ... to here, by: return replace(plan_task(arm, task, noise, budget=budget, seed=0,
+    #     control_period=DEFAULT_CONTROL_PERIOD, settings=settings), name=ROBUST)
 
 
 def _held(task: HitTask) -> list[str]:

@@ -26,10 +26,14 @@ The values and ``summary.json`` are :mod:`~dynshape.experiments.study_values`, t
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 from dynshape.analysis import predict_errors
+from dynshape.analysis.bat import BatSize
+from dynshape.errors import InvalidInputError
 from dynshape.experiments.experiment import ExperimentResult
-from dynshape.experiments.robust_jobs import plan_ahead, robust_plan
+from dynshape.experiments.robust_jobs import plan_ahead, task_robust_plan
+from dynshape.experiments.rows import breach_reason
 from dynshape.experiments.study_stages import (
     Coasting,
     attribution,
@@ -54,6 +58,7 @@ from dynshape.experiments.study_values import (
 from dynshape.model import Arm, reference_arm
 from dynshape.progress import StageClock
 from dynshape.simulation.brake import Brake
+from dynshape.task import HitTask
 
 __all__ = ["StudyConfig", "StudyResult", "run_study", "stage_count"]
 
@@ -69,6 +74,7 @@ def run_study(
     *,
     arm: Arm | None = None,
     on_stage: Callable[[str], None] | None = None,
+    task: HitTask | None = None,
 ) -> StudyResult:
     """Run the study of ``config`` (default: the paper's) on ``arm`` (default: the reference arm).
 
@@ -78,9 +84,30 @@ def run_study(
 
     ``on_stage(label)`` is called as each stage starts, with labels ``"[i/N] what"`` (for a
     progress display; N is :func:`stage_count`).
+
+    ``task`` (a :class:`~dynshape.task.HitTask` at the paper's bat and ball, default the config's
+    target and velocity alone) sets the study's target and velocity, and its constraints go to every
+    ``robust`` plan (:func:`~dynshape.experiments.robust_jobs.task_robust_plan`); it is recorded as
+    ``summary()["task"]``. The paper's rows keep their numbers whatever limit they break: such a
+    row is marked (``summary()["limits"]``), not hidden (docs/design.md §8 "Rows").
+
+    Raises
+    ------
+    InfeasibleError
+        Where the paper's planner or ``robust`` cannot plan the task: this study is the paper's
+        experiment and needs every row (``dynshape study``,
+        :func:`~dynshape.experiments.arm_study.run_arm_study`, reports each row on its own).
     """
     cfg = StudyConfig() if config is None else config
+    if task is not None:
+        if not isinstance(task, HitTask):
+            raise InvalidInputError(f"`task` must be a HitTask or None, got {type(task).__name__}")
+        if task.bat != BatSize():
+            raise InvalidInputError("the study's bat and ball are the paper's: give the task the default "
+                                    "BatSize()")
+        cfg = replace(cfg, target=tuple(task.target.tolist()), velocity=tuple(task.velocity.tolist()))
     arm = reference_arm() if arm is None else arm
+    task = (HitTask(target=cfg.target, velocity=cfg.velocity) if task is None else task).check(arm)
     clock = StageClock(stage_count(cfg), on_stage)
     stage, lap = clock.stage, clock.lap
     mc, noise = cfg.mc, cfg.noise(arm.n)
@@ -93,7 +120,8 @@ def run_study(
     lap("phase1_random")
 
     stage(f"planning '{ROBUST}' for the configured noise (budget {cfg.robust_budget})")
-    plans[ROBUST] = robust_plan(arm, shaped, noise, cfg.robust_budget, cfg.planner)
+    plans[ROBUST] = task_robust_plan(arm, task, noise, shaped=shaped, budget=cfg.robust_budget,
+                                     settings=cfg.planner)
     geometries[ROBUST] = task_bat(arm, plans[ROBUST], shaped)
     lap("robust_planning")
 
@@ -110,13 +138,13 @@ def run_study(
     lap("experiment")
 
     stage(f"the other readings of the paper's noise ('{ROBUST}' planned for each)")
-    cache = plan_ahead(arm, shaped, noise, cfg)  # every other robust plan, over the cores
+    cache = plan_ahead(arm, shaped, noise, cfg, task)  # every other robust plan, over the cores
     lap("robust_planning_ahead")
-    readings = other_readings(arm, plans, geometries, noise, cfg, cache)
+    readings = other_readings(arm, plans, geometries, noise, cfg, cache, task)
     lap("readings")
 
     stage(f"noise sweep: {len(cfg.sweep_scales)}+ intensities x {len(swept_names(cfg))} trajectories")
-    sweep = noise_sweep(arm, plans, geometries, coasting, noise, cfg, cache)
+    sweep = noise_sweep(arm, plans, geometries, coasting, noise, cfg, cache, task)
     lap("sweep")
 
     stage("braking-trigger ablation")
@@ -144,5 +172,6 @@ def run_study(
         phase1_u_max=phase1_u_max, engine=mc.engine_name, predictions=predictions,
         sweep_predicted_hit_rate=predicted_rates, section2_prediction=section2_prediction,
         seconds=clock.seconds, sweep_scales=sweep.scales, robust_plans=readings.robust_plans,
-        sweep_robust_plans=tuple(p for p, _ in sweep.robust), attribution=attributed,
+        sweep_robust_plans=tuple(p for p, _ in sweep.robust), attribution=attributed, task=task,
+        limits={n: r for n, p in plans.items() if (r := breach_reason(arm, p)) is not None},
     )

@@ -28,6 +28,7 @@ from dynshape.noise import GaussianWhiteNoise, NoiseModel
 from dynshape.planning import HittingPlan, Phase1Result
 from dynshape.planning.robust import VARIABLES
 from dynshape.planning.settings import DEFAULT_SETTINGS, PlannerSettings
+from dynshape.task import HitTask
 from dynshape.validation import as_count, as_positive, as_vector
 
 __all__ = [
@@ -214,6 +215,10 @@ class StudyResult:
     ``config.sweep_extend`` up to where ``robust`` falls below 50 %. ``attribution[noise][row]`` is
     the gain of each decision variable freed alone (:data:`ATTRIBUTION_ROWS`), at
     :data:`CONFIGURED` and :data:`ATTRIBUTION_1MS`.
+
+    ``task`` is the task studied (:class:`~dynshape.task.HitTask`); ``limits[name]`` the limits a
+    plan breaks, with the measured excess (:func:`~dynshape.experiments.rows.breach_reason`): the
+    paper's rows keep their numbers, marked (docs/design.md §8 "Rows").
     """
 
     config: StudyConfig
@@ -238,6 +243,8 @@ class StudyResult:
     robust_plans: dict[str, HittingPlan] = field(default_factory=dict)
     sweep_robust_plans: tuple[HittingPlan, ...] = ()
     attribution: dict[str, dict[str, dict[str, object]]] = field(default_factory=dict)
+    task: HitTask | None = None
+    limits: dict[str, str] = field(default_factory=dict)
 
     def robust_summary(self) -> dict[str, object]:
         """What the robust planner chose for each noise (``summary()["robust"]``)."""
@@ -303,8 +310,9 @@ class StudyResult:
             },
             "brake_ablation": self.ablation,
             "contact_check": {name: c.summary() for name, c in self.contact.items()},
+            "limits": dict(self.limits),
             "seconds": self.seconds,
-        } | ({"prediction": self.prediction_summary()} if self.predictions else {}) | (
+        } | ({"task": self.task.summary()} if self.task is not None else {}) | ({"prediction": self.prediction_summary()} if self.predictions else {}) | (
             {"robust": self.robust_summary()} if self.robust_plans else {}) | (
             {"attribution": self.attribution} if self.attribution else {})
 

@@ -141,19 +141,29 @@ def render_markdown(study: StudyResult, captions: dict[str, str], *, swing: str 
         "",
         "## Hits and ball direction",
         "",
-        "| trajectory | hits | hit rate | ball direction mean | std | within ±10° | lateral offset "
-        "mean | std | swing [s] | u_max–tangent mean |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| trajectory | hits | hit rate | success (±10°) | ball direction mean | std | within ±10° | "
+        "lateral offset mean | std | swing [s] | u_max–tangent mean |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name in TRAJECTORY_NAMES:
         r = res[name]
         b = r["ball_direction_deg"]
         lat = r["lateral_offset_mm"]
+        mark = " (over the limits)" if name in study.limits else ""
         lines.append(
-            f"| {name} | {r['hits']}/{r['trials']} | {_pct(r['hit_rate'])} | {_deg(b['mean'])} | "
+            f"| {name}{mark} | {r['hits']}/{r['trials']} | {_pct(r['hit_rate'])} | "
+            f"{_pct(r.get('success_rate'))} | {_deg(b['mean'])} | "
             f"{_deg(b['std'])} | {_pct(b['within_10'])} | {_mm(lat['mean'])} | {_mm(lat['std'])} | "
             f"{plans[name]['swing_duration_s']:.3f} | {_deg(plans[name]['alignment_deg']['mean'])} |"
         )
+    lines += ["", "Success: contact and the ball within ±10° of the hitting direction (— where the evaluator "
+              "does not report it)."]
+    if study.limits:  # the paper's rows as the paper reports them, the breach marked (docs/design.md §8)
+        lines += ["", "Over the arm's limits (kept as the paper's experiment reports them; `dynshape study` "
+                  "reports such a row infeasible): "
+                  + "; ".join(f"`{n}`: {why}" for n, why in study.limits.items()) + "."]
+    else:
+        lines += ["", "Every plan keeps the arm's torque, joint-velocity and joint limits."]
     lines += [
         "", f"`{ROBUST}` is the robust plan (`plan_hit(..., objective=\"robust\")`): the "
         "quintic swing that maximises the predicted P_hit under the noise it is judged under (its hitting "
