@@ -312,7 +312,8 @@ class StudyResult:
             "contact_check": {name: c.summary() for name, c in self.contact.items()},
             "limits": dict(self.limits),
             "seconds": self.seconds,
-        } | ({"task": self.task.summary()} if self.task is not None else {}) | ({"prediction": self.prediction_summary()} if self.predictions else {}) | (
+        } | ({"task": self.task.summary()} if self.task is not None else {}) | (
+            {"prediction": self.prediction_summary()} if self.predictions else {}) | (
             {"robust": self.robust_summary()} if self.robust_plans else {}) | (
             {"attribution": self.attribution} if self.attribution else {})
 
