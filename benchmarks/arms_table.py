@@ -56,16 +56,19 @@ def run(name: str, trials: int, out: Path | None) -> str:
         out.mkdir(parents=True, exist_ok=True)
         write_arm_report(result, out / name, force=True)
     s = result.summary()
-    shaped = s["plans"]["shaped"]
-    rates = ", ".join(f"{k} {100 * v['hit_rate']:.1f} %" for k, v in s["results"].items())
-    engines = max((c["max_difference_rad"] or 0.0) for c in s["engine_check"].values())
+    shaped = s["plans"].get("shaped")  # made (judged or over the limits), or absent
+    rates = ", ".join(f"{k} {100 * s['results'][k]['hit_rate']:.1f} %" if r["feasible"]
+                      else f"{k} infeasible ({r['reason']})" for k, r in s["rows"].items())
+    engines = max(((c["max_difference_rad"] or 0.0) for c in s["engine_check"].values()), default=0.0)
     flagged = sum(c["flagged_limit_crossings"] for c in s["engine_check"].values())
-    failed = result.plans["shaped"].verify(arm).failed
+    plan = result.plans.get("shaped") or result.over_limits.get("shaped")
+    failed = ("no plan",) if plan is None else plan.verify(arm).failed
+    align = "—" if shaped is None else f"{shaped['alignment_deg']['mean']:.1f}°"
+    replay = "—" if result.replay_error is None else f"{1e3 * result.replay_error:.4f} mm"
     return (f"| {name} | {arm.n} | {arm.n - arm.m} | {np.round(target, 3).tolist()}, "
-            f"{np.round(velocity, 3).tolist()} m/s | {len(s['families'])} | "
-            f"{shaped['alignment_deg']['mean']:.1f}° | "
+            f"{np.round(velocity, 3).tolist()} m/s | {len(s['families'])} | {align} | "
             f"{'passes' if not failed else 'fails ' + ', '.join(failed)} | "
-            f"{1e3 * result.replay_error:.4f} mm | {engines:.1e} rad ({flagged} flagged) | {rates} | "
+            f"{replay} | {engines:.1e} rad ({flagged} flagged) | {rates} | "
             f"{seconds:.0f} s |")
 
 
