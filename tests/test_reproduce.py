@@ -355,3 +355,10 @@ def test_attribution_rows_in_the_summary_and_the_report(study, tmp_path):
     assert "### Attribution" in report
     assert report.count("none freed (the paper's hitting state, start and duration; quintic)") == 2
     assert report.count("| path + timing |") == 2
+
+
+def test_the_study_records_its_task_and_the_limits_its_plans_break(study):
+    s = study.summary()
+    assert s["task"]["target_m"] == [0.1, 0.45] and s["task"]["hit_time_s"] is None
+    assert s["limits"] == {}  # the reference arm's plans keep every limit
+    assert "Every plan keeps the arm's torque, joint-velocity and joint limits." in render_markdown(study, {})

@@ -99,3 +99,19 @@ def test_the_task_goes_to_the_robust_row_and_into_the_summary():
     with pytest.raises(InvalidInputError, match="for_task"):
         ArmStudyConfig(target=(0.1, 0.4), velocity=(2.0, 0.0), task=task)  # not the task's target
     assert ArmStudyConfig(target=(0.1, 0.45), velocity=(2.0, 0.0)).hit_task().bat == BatSize()
+
+
+def test_reproduces_study_records_the_task_and_marks_no_limit_on_the_reference_arm():
+    """The paper's rows on the reference arm keep every limit (so no number of reproduce moves); a
+    task with another bat is refused before any work (the study's bat is the paper's)."""
+    from dynshape.experiments.rows import breach_reason
+    from dynshape.experiments.study import run_study
+    from dynshape.planning import comparison_plan, plan_hit
+
+    arm = reference()
+    shaped = plan_hit(arm, [0.1, 0.45], [2.0, 0.0])
+    for plan in (shaped, *(comparison_plan(arm, n, shaped) for n in ("baseline", "hit-config-only", "fig3"))):
+        assert breach_reason(arm, plan) is None, plan.name
+    task = HitTask(target=np.array([0.1, 0.45]), velocity=np.array([2.0, 0.0]), bat=BatSize(bat_width=0.03))
+    with pytest.raises(InvalidInputError, match="paper's"):
+        run_study(task=task)
