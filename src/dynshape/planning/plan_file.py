@@ -10,8 +10,14 @@ swing's ``via_*``, ``qd_hit``, ``k``, for a robust plan ``robust_*``, and the ar
 planned for (:class:`~dynshape.planning.arm_record.PlannedArm`): ``arm_urdf_text`` (the
 effective URDF every engine builds from), ``arm_given_urdf_text`` (the description as given),
 ``arm_name``, ``arm_tip_frame``, ``arm_task_axes``, ``arm_gravity``, ``arm_lock_names``,
-``arm_lock_values``, ``arm_joint_dynamics``. Files written before plans recorded their arm lack
-the ``arm_*`` keys and still load (their plan's ``arm`` is ``None``: the arm must then be given).
+``arm_lock_values``, ``arm_joint_dynamics``; and the task the plan was made for
+(:class:`~dynshape.task.HitTask`, docs/design.md §8): ``task_target``, ``task_velocity``,
+``task_ball_velocity`` (m,), ``task_scalars`` (hit time, window start and end, minimum run-up
+[s, s, s, m], NaN where not given; direction tolerance [rad]; bat width, ball diameter, bat
+thickness [m]) and, where the task fixes the start, ``task_start`` and ``task_start_velocity``
+(n,). Files written before plans recorded their arm lack the ``arm_*`` keys and still load (their
+plan's ``arm`` is ``None``: the arm must then be given); files without the ``task_*`` keys load
+with ``task`` ``None``.
 No pickles: every entry is a numeric or string array. Files are written atomically
 (:func:`dynshape.fileio.atomic_write`).
 
@@ -31,6 +37,7 @@ from typing import IO, Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from dynshape.analysis.bat import BatSize
 from dynshape.errors import InvalidInputError
 from dynshape.fileio import atomic_write
 from dynshape.model import Arm, ArmSpec
@@ -40,6 +47,7 @@ from dynshape.planning.details import PlanDetails, RobustChoice
 from dynshape.planning.phase1 import HitFamily, Phase1Result, SearchHistory
 from dynshape.planning.phase2 import ReferencePath
 from dynshape.planning.phase3 import SwingTrajectory
+from dynshape.task import HitTask
 from dynshape.trajectory import CubicSplineTrajectory
 
 __all__ = ["PlanFile", "load_plan_arm"]
@@ -217,8 +225,9 @@ def _decode(cls: type[P], r: _NpzReader) -> P:
         nominal = SampledMotion(control_period=period, t=t, **motion)
         details = _details(r) if r.has("family_q") else None
         robust = _robust(r) if r.has("robust_scalars") else None
+        task = _task(r, m, n) if r.has("task_scalars") else None
         return cls(name=name, joint_names=joint_names, t_hit=t_hit, nominal=nominal,  # type: ignore[call-arg]
-                   details=details, robust=robust, arm=arm, **core)
+                   details=details, robust=robust, arm=arm, task=task, **core)
     except InvalidInputError as exc:
         msg = str(exc)
         raise InvalidInputError(
@@ -249,6 +258,9 @@ def _arrays(plan: Any) -> dict[str, Any]:
                    arm_lock_names=np.array(list(s.lock), dtype=str),
                    arm_lock_values=np.array(list(s.lock.values()), dtype=np.float64),
                    arm_joint_dynamics=np.array(s.joint_dynamics))
+    task = getattr(plan, "task", None)
+    if task is not None:
+        out.update(_task_arrays(task))
     if plan.robust is not None:
         c = plan.robust
         out.update(robust_scalars=np.array([c.parameter, c.branch, c.path_scale, c.duration, c.null_speed,
@@ -305,6 +317,47 @@ def _arm(r: _NpzReader, m: int) -> PlannedArm:
                    gravity=tuple(float(g) for g in r.array("arm_gravity", (3,))),
                    lock=dict(zip(names, (float(v) for v in values))), joint_dynamics=dynamics)
     return PlannedArm(spec=spec, urdf_text=texts["arm_urdf_text"])
+
+
+def _task_arrays(task: HitTask) -> dict[str, Any]:
+    def given(x: float | None) -> float:
+        return float("nan") if x is None else float(x)
+
+    window = task.hit_time_window or (None, None)
+    out: dict[str, Any] = {
+        "task_target": task.target, "task_velocity": task.velocity, "task_ball_velocity": task.ball_velocity,
+        "task_scalars": np.array([given(task.hit_time), given(window[0]), given(window[1]),
+                                  given(task.min_run_up), task.direction_tolerance, task.bat.bat_width,
+                                  task.bat.ball_diameter, task.bat.bat_thickness]),
+    }
+    if task.start is not None:
+        out.update(task_start=task.start, task_start_velocity=task.start_velocity)
+    return out
+
+
+def _task(r: _NpzReader, m: int, n: int) -> HitTask:
+    """The task record, every key checked (the task's own checks run again on it)."""
+    hit_time, w0, w1, run_up, tol, width, diameter, thickness = (
+        float(x) for x in r.array("task_scalars", (8,), finite=False))
+    for name, value in (("direction tolerance", tol), ("bat width", width), ("ball diameter", diameter),
+                        ("bat thickness", thickness)):
+        if not np.isfinite(value):
+            raise InvalidInputError(f"'{r.src}': `task_scalars` holds a NaN {name}; the task record is "
+                                    "damaged")
+    if np.isnan(w0) != np.isnan(w1):
+        raise InvalidInputError(f"'{r.src}': `task_scalars` holds half a hit-time window")
+
+    def given(x: float) -> float | None:
+        return None if np.isnan(x) else x
+
+    start = r.array("task_start", (n,)) if r.has("task_start") else None
+    start_velocity = None if start is None else r.array("task_start_velocity", (n,))
+    return HitTask(target=r.array("task_target", (m,)), velocity=r.array("task_velocity", (m,)),
+                   start=start, start_velocity=start_velocity,
+                   hit_time=given(hit_time), hit_time_window=None if np.isnan(w0) else (w0, w1),
+                   min_run_up=given(run_up),
+                   bat=BatSize(bat_width=width, ball_diameter=diameter, bat_thickness=thickness),
+                   ball_velocity=r.array("task_ball_velocity", (m,)), direction_tolerance=tol)
 
 
 def _robust(reader: _NpzReader) -> RobustChoice:

@@ -27,6 +27,7 @@ from dynshape.planning.details import PlanDetails, RobustChoice
 from dynshape.planning.plan_file import PlanFile
 from dynshape.planning.ros import joint_trajectory
 from dynshape.planning.verify import PlanCheck, verify_plan
+from dynshape.task import HitTask
 
 __all__ = ["HittingPlan", "PlanDetails", "PlannedArm"]
 
@@ -72,6 +73,11 @@ class HittingPlan(PlanFile):
         description and effective URDF), written into the plan's file; ``None`` for a plan read
         from a file written before plans recorded it. :func:`~dynshape.planning.arm_record.plan_arm`
         builds it again or checks a given arm against it.
+    task
+        The user's task the plan was made for (:class:`~dynshape.task.HitTask`: start, hit time,
+        run-up, moving ball, success tolerance; docs/design.md §8), written into the plan's file;
+        ``None`` where the plan was made without one (and for a file written before plans recorded
+        it).
 
     The files: :meth:`save` (NPZ), :meth:`save_csv` and :meth:`load`
     (:class:`~dynshape.planning.plan_file.PlanFile`).
@@ -91,8 +97,11 @@ class HittingPlan(PlanFile):
     details: PlanDetails | None = None
     robust: RobustChoice | None = None
     arm: PlannedArm | None = None
+    task: HitTask | None = None
 
     def __post_init__(self) -> None:
+        if self.task is not None and not isinstance(self.task, HitTask):
+            raise InvalidInputError(f"`task` must be a HitTask or None, got {type(self.task).__name__}")
         if self.arm is not None and not isinstance(self.arm, PlannedArm):
             raise InvalidInputError(f"`arm` must be a PlannedArm or None, got {type(self.arm).__name__}")
         if not isinstance(self.nominal, SampledMotion):
@@ -105,6 +114,14 @@ class HittingPlan(PlanFile):
                 raise InvalidInputError(f"`{name}` must have shape {shape}, got {getattr(self, name).shape}")
         if not 0 <= self.hit_index < k or abs(self.t[self.hit_index] - self.t_hit) > 1e-9:
             raise InvalidInputError(f"`t_hit` = {self.t_hit:g} s is not a sample time")
+        if self.task is not None and not (
+                self.task.target.shape == self.target.shape
+                and np.allclose(self.task.target, self.target, rtol=0, atol=1e-12)
+                and np.allclose(self.task.velocity, self.hit_velocity, rtol=0, atol=1e-12)):
+            raise InvalidInputError("`task` asks another hit than the plan's `target` and `hit_velocity`: "
+                                    f"task {self.task.target.tolist()} m at "
+                                    f"{self.task.velocity.tolist()} m/s, "
+                                    f"plan {self.target.tolist()} m at {self.hit_velocity.tolist()} m/s")
 
     @property
     def objective(self) -> str:
