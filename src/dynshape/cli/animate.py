@@ -1,7 +1,8 @@
 """``dynshape animate``: a plan's swing as a GIF or MP4 (arm, bat, ball, u_max, noise, ghosts).
 
 Progress on a terminal: the frames drawn, with the rate and the time left (drawing is most of the
-run: a second or more per 3-D frame).
+run: a second or more per 3-D frame). The swing is drawn with the task its file records (the ball,
+its sizes); the task flags, parsed as everywhere, are refused here with the command that takes them.
 """
 
 from __future__ import annotations
@@ -17,11 +18,11 @@ from dynshape.cli.options import (
     add_noise_args,
     add_plan_arg,
     add_quiet_arg,
-    bat_size,
     noise_from_args,
     plan_from_args,
 )
 from dynshape.cli.output import emit
+from dynshape.cli.task_options import add_hit_task_args, hit_task_flags_given, judged_task, plan_geometry
 from dynshape.errors import InvalidInputError, OutputError
 
 __all__ = ["add_arguments", "run"]
@@ -34,6 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="noisy trials drawn as ghosts (default 0)")
     p.add_argument("--seed", type=int, default=0, help="seed of the ghosts' noise (default 0)")
     add_bat_args(p)
+    add_hit_task_args(p, shown=())  # parsed to be refused with the reason: the plan file has its task
     p.add_argument("--frame-period", type=float, default=0.005, metavar="SECONDS",
                    help="swing time between frames in s (default 0.005)")
     p.add_argument("--fps", type=float, default=20, help="frames per second of the file (default 20)")
@@ -57,11 +59,17 @@ def run(args: argparse.Namespace) -> int:
     out = check_output_file(args.out)
     if out.suffix.lower() not in animation_formats():
         raise OutputError(f"--out must end in {' or '.join(animation_formats())} here, got '{out.name}'")
+    given = hit_task_flags_given(args)
+    if given:
+        raise InvalidInputError(f"{given[0]}: 'dynshape animate' draws the swing in '{args.plan}' with the "
+                                f"task it records; plan another with 'dynshape plan ... {given[0]} ...', or "
+                                "judge this one by another ball or tolerance with 'dynshape predict' or "
+                                "'simulate'")
     plan, arm = plan_from_args(args)
     noise = noise_from_args(args, arm.n)
     if args.trials and noise is None:
         raise InvalidInputError("--trials needs --noise-variance (the ghosts are noisy trials)")
-    geometry = plan.bat(arm, bat_size(args))
+    geometry = plan_geometry(plan, arm, judged_task(args, plan, arm, command="animate"))
     frames = swing_frames(arm, plan, geometry=geometry, noise=noise, trials=args.trials, seed=args.seed,
                           frame_period=args.frame_period)
     bars: list[Progress] = []  # made at the first frame drawn, which knows how many frames there are

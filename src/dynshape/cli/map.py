@@ -1,6 +1,10 @@
 """``dynshape map``: a hittability map, P(hit) over targets, directions and speeds, computed on Dask.
 
-The planners are named as everywhere else at the command line: ``paper`` and ``robust``.
+The planners are named as everywhere else at the command line: ``paper`` and ``robust``. The task
+flags (a ready pose as ``--start-deg``, a hit time, a run-up, a moving ball, the success tolerance;
+docs/design.md §8) hold for every cell: they go to the map as one
+:class:`~dynshape.task.HitTask` (``task=``), built at the grid's first cell, whose target and
+velocity the map replaces cell by cell.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from dynshape.cli.options import (
     noise_from_args,
 )
 from dynshape.cli.output import emit
+from dynshape.cli.task_options import add_hit_task_args, hit_task_flags_given, task_from_args, task_keyword
 from dynshape.errors import InvalidInputError
 
 __all__ = ["add_arguments", "run"]
@@ -39,6 +44,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="hitting directions in degrees from +x (3 task axes: the azimuth in the x-y plane, "
                         "velocity horizontal)")
     p.add_argument("--speed", type=float, nargs="+", required=True, metavar="V", help="hitting speeds in m/s")
+    add_hit_task_args(p, where=" of every cell (docs/design.md §8)")
     p.add_argument("--planners", default="paper,robust", help="comma-separated: paper, robust (default both)")
     add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint")
     p.add_argument("--trials", type=int, default=2000, help="Monte Carlo trials per cell and planner (2000)")
@@ -86,6 +92,13 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidInputError(f"--planners must be a comma-separated list of {', '.join(MAP_PLANNERS)}, "
                                 f"got '{args.planners}'")
     grids = _grids(args, arm)
+    extra: dict[str, Any] = {}
+    if hit_task_flags_given(args):
+        a = np.deg2rad(args.directions_deg[0])
+        first = args.speed[0] * np.array([np.cos(a), np.sin(a), 0.0][: arm.m])
+        task = task_from_args(args, arm, target=[float(g[0]) for g in grids], velocity=first.tolist(),
+                              check_reach=False)  # a cell out of reach is the map's to report
+        extra = task_keyword(hittability_map, task, args, command="map")
     if args.workers is not None and args.scheduler is not None:
         raise InvalidInputError("give --workers or --scheduler, not both")
     out = Path(args.out)
@@ -106,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
             result = hittability_map(arm, tuple(grids), args.directions_deg, args.speed,
                                      planners=planners, noise=noise, trials=args.trials, seed=args.seed,
                                      client=client, store=out, workers=args.workers or 2,
-                                     robust_budget=args.robust_budget, on_block=on_block)
+                                     robust_budget=args.robust_budget, on_block=on_block, **extra)
     finally:
         if client is not None:
             client.close()

@@ -1,8 +1,8 @@
-"""The option groups several commands share, and their readers.
+"""The option groups several commands share, and their readers (the task's: :mod:`.task_options`).
 
 Each ``add_*`` puts a group of flags on a command's parser; the function beside it turns the parsed
-flags into the library's value (an :class:`~dynshape.model.Arm`, a task vector, a noise model, the
-bat's sizes, a report folder), checking them with the library's own checks. Defaults that are the
+flags into the library's value (an :class:`~dynshape.model.Arm`, a noise model, the bat's sizes, a
+report folder), checking them with the library's own checks. Defaults that are the
 paper's constants are read from :mod:`dynshape.paper`, never restated.
 """
 
@@ -29,7 +29,6 @@ __all__ = [
     "add_plan_arg",
     "add_quiet_arg",
     "add_report_folder_args",
-    "add_task_args",
     "add_threads_arg",
     "arm_flags_given",
     "arm_from_args",
@@ -38,7 +37,6 @@ __all__ = [
     "parse_locks",
     "plan_from_args",
     "report_folder",
-    "task_vector",
 ]
 
 
@@ -111,26 +109,6 @@ def parse_locks(items: Sequence[str]) -> dict[str, float]:
             raise InvalidInputError(f"--lock names joint '{name.strip()}' twice")
         locks[name.strip()] = number
     return locks
-
-
-# -- the task --------------------------------------------------------------------------------------
-def add_task_args(p: argparse.ArgumentParser) -> None:
-    """``--target`` / ``--velocity``, as many numbers as the task has coordinates (:func:`task_vector`)."""
-    p.add_argument("--target", type=float, nargs="+", required=True, metavar="X",
-                   help="ball position in m, one number per task coordinate (e.g. X Y, or X Y Z; the "
-                        f"paper's: {_numbers(paper.TARGET)})")
-    p.add_argument("--velocity", type=float, nargs="+", required=True, metavar="V",
-                   help="hitting velocity in m/s, one number per task coordinate (the paper's: "
-                        f"{_numbers(paper.HIT_VELOCITY)})")
-
-
-def task_vector(arm: Any, flag: str, values: Sequence[float], unit: str) -> np.ndarray:
-    """``--target`` / ``--velocity``: exactly as many numbers as the task has coordinates."""
-    axes = "".join("xyz"[a] for a in arm.task_axes)
-    if len(values) != arm.m:
-        raise InvalidInputError(f"{flag} takes {arm.m} numbers in {unit}, one per task coordinate ({axes}), "
-                                f"got {len(values)}")
-    return np.asarray(values, dtype=float)
 
 
 # -- a plan file ---------------------------------------------------------------------------------

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ANIMATION_GHOSTS", "emit", "fmt", "results_table"]
+__all__ = ["ANIMATION_GHOSTS", "emit", "fmt", "results_table", "run_up", "task_keys"]
 
 #: Noisy trials drawn as ghosts in the animation of ``dynshape reproduce`` and ``dynshape study``.
 ANIMATION_GHOSTS = 10
@@ -42,3 +42,25 @@ def results_table(results: dict[str, Any], names: Sequence[str]) -> str:
         lines.append(f"{name:<18}{r['hits']:>5}/{r['trials']:<4}{100 * r['hit_rate']:>9.0f}%{mean:>16}"
                      f"{std:>8}{within:>12}")
     return "\n".join(lines)
+
+
+def run_up(plan: Any) -> float:
+    """The task point's path length [m] from the swing's start to the hit (``plan.p`` up to
+    ``plan.hit_index``): the run-up of docs/design.md §8."""
+    path = np.asarray(plan.p)[: plan.hit_index + 1]
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+def task_keys(plan: Any, task: Any, p_contact: float | None, p_direction: float | None,
+              p_success: float | None) -> dict[str, Any]:
+    """The keys every plan's JSON carries (``plan``, ``predict``): ``run_up_m``, ``duration_s``,
+    ``p_contact``, ``p_direction``, ``p_success`` (``None`` where nothing predicted them), and the
+    ``task`` it was planned or judged by (:meth:`HitTask.summary <dynshape.task.HitTask.summary>`,
+    ``None`` without one)."""
+    def number(x: float | None) -> float | None:
+        return None if x is None or not np.isfinite(x) else float(x)
+
+    return {"run_up_m": run_up(plan), "duration_s": float(plan.swing_duration),
+            "p_contact": number(p_contact), "p_direction": number(p_direction),
+            "p_success": number(p_success),
+            "task": None if task is None else task.summary()}

@@ -1,8 +1,11 @@
 """``dynshape plan``: plan a hit and write it as NPZ (and CSV, and a ROS message).
 
 Two planners, picked with ``--objective``: ``paper`` (the paper's three phases, u_max along the
-path) and ``robust`` (the swing that maximises the predicted hit probability under the noise given;
-``hit-probability`` is accepted as another name for it).
+path) and ``robust`` (the task planner: the swing that maximises the predicted success of the task
+under the noise given; ``hit-probability`` is accepted as another name for it). The task flags
+(:func:`~dynshape.cli.task_options.add_hit_task_args`: the start, the hit time, the run-up, the
+ball, the success tolerance; docs/design.md §8) go with ``robust``; the paper's planner chooses its
+own start and duration for a ball at rest and takes only the tolerance, recorded with the plan.
 """
 
 from __future__ import annotations
@@ -19,19 +22,55 @@ from dynshape.cli.options import (
     add_bat_args,
     add_json_arg,
     add_noise_args,
-    add_task_args,
     arm_from_args,
-    bat_size,
     noise_from_args,
-    task_vector,
 )
-from dynshape.cli.output import emit, fmt
+from dynshape.cli.output import emit, fmt, run_up, task_keys
+from dynshape.cli.task_options import (
+    add_hit_task_args,
+    add_task_args,
+    hit_task_flags_given,
+    task_from_args,
+)
 from dynshape.errors import InfeasibleError, InvalidInputError, OutputError
 
-__all__ = ["OBJECTIVES", "add_arguments", "run"]
+__all__ = ["OBJECTIVES", "add_arguments", "plan_for_task", "run"]
 
 #: The planners a user picks with ``--objective``, and the other names accepted for them.
 OBJECTIVES = {"paper": "paper", "robust": "robust", "hit-probability": "robust"}
+#: The task flags the paper's planner has no use for, and why.
+PAPER_CHOOSES = {"start_deg": "chooses its own start",
+                 "start_velocity_deg": "starts at rest from its own start",
+                 "hit_time": "chooses its own duration", "hit_time_window": "chooses its own duration",
+                 "min_run_up": "chooses its own path", "ball_velocity": "plans for a ball at rest"}
+
+
+def plan_for_task(arm: Any, task: Any, noise: Any, *, seed: int, method: str, k: str | float) -> Any:
+    """The task planner's plan of ``task`` under ``noise`` (docs/design.md §8), carrying the task.
+
+    :func:`dynshape.planning.plan_task` where this build has it (``method`` and ``k`` are then the
+    paper planner's only); until then the robust planner of :func:`~dynshape.planning.plan_hit`,
+    which plans the target, the velocity and the bat only, so the flags that ask more are refused.
+    """
+    from dataclasses import replace
+
+    from dynshape import planning
+
+    plan_task = getattr(planning, "plan_task", None)
+    if plan_task is not None:
+        return plan_task(arm, task, noise, seed=seed)
+    held = [flag for flag, value in (("--start-deg", task.start), ("--hit-time", task.hit_time),
+                                     ("--hit-time-window", task.hit_time_window),
+                                     ("--min-run-up", task.min_run_up),
+                                     ("--ball-velocity", task.ball_velocity if task.moving_ball else None))
+            if value is not None]
+    if held:
+        raise InvalidInputError(f"{held[0]} needs the task planner (dynshape.planning.plan_task), which this "
+                                "build does not have yet; --objective robust plans the target, velocity and "
+                                "bat only here")
+    plan = planning.plan_hit(arm, task.target, task.velocity, method=method, seed=seed, k=k,
+                             objective="robust", noise=noise, bat=task.bat)
+    return replace(plan, task=task)
 
 
 def _parse_k(text: str) -> str | float:
@@ -48,6 +87,7 @@ def _parse_k(text: str) -> str | float:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_task_args(p)
+    add_hit_task_args(p, where=" (with --objective robust, but --direction-tolerance-deg; docs/design.md §8)")
     p.add_argument("--method", choices=("auto", "scan", "random", "manifold"), default="auto",
                    help="phase-1 search (default auto: the paper's scan on a planar 3R arm, else the "
                         "search over the self-motion manifold)")
@@ -72,6 +112,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from dynshape.fileio import check_output_file
     from dynshape.planning import plan_hit
     from dynshape.progress import stage_display
@@ -85,23 +127,28 @@ def run(args: argparse.Namespace) -> int:
     if args.csv is not None and os.path.realpath(args.csv) == os.path.realpath(args.out):
         raise OutputError(f"--csv '{args.csv}' is the --out file; give the CSV another name")
     arm = arm_from_args(args)
-    target = task_vector(arm, "--target", args.target, "m")
-    velocity = task_vector(arm, "--velocity", args.velocity, "m/s")
     robust = OBJECTIVES[args.objective] == "robust"
+    if not robust:
+        for dest, why in PAPER_CHOOSES.items():
+            if getattr(args, dest) is not None:
+                flag = hit_task_flags_given(args, (dest,))[0]
+                raise InvalidInputError(f"{flag}: the paper's planner (--objective paper) {why}; {flag} goes "
+                                        "with --objective robust, the task planner")
     if not robust and any(v is not None for v in (args.noise_variance, args.noise_period, args.bat_width,
                                                   args.ball_diameter)):
         raise InvalidInputError("--noise-variance, --noise-period, --bat-width and --ball-diameter go with "
                                 "--objective robust (or its other name, --objective hit-probability)")
-    extra: dict[str, Any] = {}
-    if robust:
-        extra["noise"] = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
-        extra["bat"] = bat_size(args)  # the sizes; the bat is mounted on each candidate swing
+    task = task_from_args(args, arm)  # the bat's and ball's sizes: the paper's unless given
+    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE) if robust else None
     k = _parse_k(args.k)
     bar, on_stage = stage_display("plan", 2, lines=False)  # on a terminal only (compiling takes seconds)
     with bar:
         on_stage(f"[1/2] planning ({OBJECTIVES[args.objective]})")
-        plan = plan_hit(arm, target, velocity, method=args.method, seed=args.seed, k=k,
-                        objective=OBJECTIVES[args.objective], **extra)
+        if robust:
+            plan = plan_for_task(arm, task, noise, seed=args.seed, method=args.method, k=k)
+        else:
+            plan = replace(plan_hit(arm, task.target, task.velocity, method=args.method, seed=args.seed, k=k),
+                           task=task)
         on_stage("[2/2] checking the plan")
         check = plan.verify(arm)
     if not check.ok and not args.allow_failed_checks:
@@ -148,13 +195,14 @@ def _emit_paper(args: argparse.Namespace, plan: Any, out: Any, check: Any) -> in
         "planning_seconds": d.seconds.get("total"),
         "verified": check.ok,
         "failed_checks": list(check.failed),
-    }
+    } | task_keys(plan, plan.task, None, None, None)  # the paper's planner predicts nothing
     ratio = ", ".join(f"{n} {r:.3f}" for n, r in zip(plan.joint_names, plan.peak_torque_ratio))
     lines = [
         f"hitting configuration {fmt(np.rad2deg(chosen.q), 3)} deg, u_max deviation "
         f"{np.rad2deg(chosen.deviation):.2e} deg (family {d.chosen + 1} of {len(d.phase1.families)})",
         f"swing {plan.swing_duration:.3f} s, braking {payload['braking_s']:.3f} s, "
-        f"reference path {d.reference.length:.3f} m ({d.reference.stop_reason})",
+        f"reference path {d.reference.length:.3f} m ({d.reference.stop_reason}), run-up "
+        f"{1e3 * payload['run_up_m']:.0f} mm",
         f"hitting velocity {fmt(plan.achieved_velocity)} m/s (asked {fmt(plan.hit_velocity)})",
         f"peak torque / limit: {ratio}",
         f"u_max vs path tangent: mean {stats['mean']:.2f} deg, max {stats['max']:.2f} deg, "
@@ -167,28 +215,38 @@ def _emit_paper(args: argparse.Namespace, plan: Any, out: Any, check: Any) -> in
 
 
 def _emit_robust(args: argparse.Namespace, plan: Any, out: Any, check: Any) -> int:
-    """Print what the robust planner chose (text, or JSON with --json)."""
+    """Print what the task planner chose (text, or JSON with --json)."""
     c = plan.robust
+    # the choice of plan_task names its predictions predicted_contact / _direction / _success; the
+    # robust planner's before it, predicted_hit_probability (P(contact)) only
+    p_contact = getattr(c, "predicted_contact", getattr(c, "predicted_hit_probability", None))
+    p_direction, p_success = getattr(c, "predicted_direction", None), getattr(c, "predicted_success", None)
+    h = plan.hit_index
+    valid = getattr(c, "prediction_valid", None)
     payload = {
         "out": str(out), "objective": plan.objective,
-        "predicted_hit_probability": c.predicted_hit_probability, "prediction_valid": c.prediction_valid,
+        "predicted_hit_probability": p_contact, "prediction_valid": valid,
         "target": plan.target.tolist(), "hit_velocity": plan.hit_velocity.tolist(),
         "achieved_velocity": plan.achieved_velocity.tolist(),
-        "hitting_configuration_deg": np.rad2deg(c.q_hit).tolist(),
-        "start_configuration_deg": np.rad2deg(c.q_start).tolist(),
-        "duration_s": plan.swing_duration, "path_scale": c.path_scale, "null_speed_rad_s": c.null_speed,
+        "hitting_configuration_deg": np.rad2deg(plan.q[h]).tolist(),
+        "start_configuration_deg": np.rad2deg(plan.q[0]).tolist(),
+        "path_scale": getattr(c, "path_scale", None), "null_speed_rad_s": getattr(c, "null_speed", None),
         "braking_s": float(plan.t[-1] - plan.t_hit),
         "peak_torque_ratio": dict(zip(plan.joint_names, plan.peak_torque_ratio.tolist())),
         "evaluations": int(c.history.shape[0]), "verified": check.ok, "failed_checks": list(check.failed),
-    }
+    } | task_keys(plan, plan.task, p_contact, p_direction, p_success)
+
+    def pct(x: float | None) -> str:
+        return "—" if x is None else f"{100 * x:.2f} %"
+
     ratio = ", ".join(f"{n} {r:.3f}" for n, r in zip(plan.joint_names, plan.peak_torque_ratio))
     text = "\n".join([
-        f"objective robust: predicted P(hit) {100 * c.predicted_hit_probability:.2f} % "
-        f"({'valid' if c.prediction_valid else 'prediction NOT VALID there'}), "
-        f"{c.history.shape[0]} predictions",
-        f"hitting configuration {fmt(np.rad2deg(c.q_hit), 3)} deg, swing {plan.swing_duration:.3f} s from "
-        f"{fmt(np.rad2deg(c.q_start), 3)} deg (path scale {c.path_scale:.2f}, "
-        f"null speed {c.null_speed:.2f} rad/s)",
+        f"objective robust: predicted P(hit) {pct(p_contact)} "
+        f"({'valid' if valid or valid is None else 'prediction NOT VALID there'}), "
+        f"{c.history.shape[0]} predictions; P(direction | hit) {pct(p_direction)}, "
+        f"P(success) {pct(p_success)}",
+        f"hitting configuration {fmt(np.rad2deg(plan.q[h]), 3)} deg, swing {plan.swing_duration:.3f} s from "
+        f"{fmt(np.rad2deg(plan.q[0]), 3)} deg, run-up {1e3 * run_up(plan):.0f} mm",
         f"hitting velocity {fmt(plan.achieved_velocity)} m/s (asked {fmt(plan.hit_velocity)}); "
         f"peak torque / limit: {ratio}",
         f"checks: {'all passed' if check.ok else 'FAILED ' + ', '.join(check.failed)}; wrote {out}",

@@ -1,8 +1,14 @@
-"""``dynshape predict``: a plan's hit probability under torque noise, predicted (no Monte Carlo)."""
+"""``dynshape predict``: a plan's hit probability under torque noise, predicted (no Monte Carlo).
+
+The plan is judged by its own task (:attr:`HittingPlan.task <dynshape.planning.HittingPlan.task>`),
+or with ``--ball-velocity`` / ``--direction-tolerance-deg`` by another ball or success criterion
+(:func:`~dynshape.cli.task_options.judged_task`); the flags that shape a swing are refused.
+"""
 
 from __future__ import annotations
 
 import argparse
+import inspect
 import time
 
 from dynshape.cli.options import (
@@ -12,11 +18,11 @@ from dynshape.cli.options import (
     add_json_arg,
     add_noise_args,
     add_plan_arg,
-    bat_size,
     noise_from_args,
     plan_from_args,
 )
-from dynshape.cli.output import emit
+from dynshape.cli.output import emit, task_keys
+from dynshape.cli.task_options import JUDGE_FLAGS, add_hit_task_args, judged_task, plan_geometry
 
 __all__ = ["add_arguments", "run"]
 
@@ -25,8 +31,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_plan_arg(p)
     add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint, the paper's reading")
     add_bat_args(p)
+    add_hit_task_args(p, shown=JUDGE_FLAGS, where=" (default: the plan's own)")
     add_arm_args(p)
     add_json_arg(p)
+
+
+def _pct(x: float | None) -> float | None:
+    return None if x is None else 100 * x
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,15 +46,23 @@ def run(args: argparse.Namespace) -> int:
 
     plan, arm = plan_from_args(args)
     noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
+    task = judged_task(args, plan, arm, command="predict")
     # the bat faces u_t at the plan's own hitting configuration, as in the study
-    geometry = plan.bat(arm, bat_size(args))
+    geometry = plan_geometry(plan, arm, task)
+    extra = {}
+    if "direction_tolerance" in inspect.signature(predict_hit).parameters:  # helper `sound`'s keyword
+        extra["direction_tolerance"] = task.direction_tolerance
     bar, on_stage = stage_display("predict", 1, lines=False)  # on a terminal only (compiling takes seconds)
     with bar:
         on_stage("[1/1] predicting")
         start = time.perf_counter()
-        pred = predict_hit(arm, plan, geometry, noise)
+        pred = predict_hit(arm, plan, geometry, noise, **extra)
         seconds = time.perf_counter() - start
-    payload = pred.summary() | {"plan": str(args.plan), "noise": noise.describe(), "seconds": seconds}
+    # P(direction | hit) and P(success) come with helper `sound`'s HitPrediction (None before it)
+    p_direction = getattr(pred, "direction_probability", None)
+    p_success = getattr(pred, "success_probability", None)
+    payload = (task_keys(plan, task, pred.hit_probability, p_direction, p_success) | pred.summary()
+               | {"plan": str(args.plan), "noise": noise.describe(), "seconds": seconds})
     s = payload
     lat, flags = s["lateral_offset_mm"], "; ".join(pred.flags) or "none"
 
@@ -52,7 +71,9 @@ def run(args: argparse.Namespace) -> int:
 
     text = "\n".join([
         f"predicted P(hit) {100 * pred.hit_probability:.1f} %  ({'valid' if pred.valid else 'NOT VALID'}; "
-        f"flags: {flags})",
+        f"flags: {flags}); P(direction | hit) {num(_pct(p_direction), '.1f')} %, P(success) "
+        f"{num(_pct(p_success), '.1f')} % within {s['task']['direction_tolerance_deg']:g} deg",
+        f"swing {s['duration_s']:.3f} s, run-up {1e3 * s['run_up_m']:.0f} mm",
         f"lateral offset at the ball {num(lat['mean'], '.2f')} ± {num(lat['std'], '.2f')} mm, timing std "
         f"{num(s['timing_std_ms'], '.1f')} ms, ball direction std "
         f"{num(s['ball_direction_std_deg'], '.1f')} deg",

@@ -18,15 +18,13 @@ from dynshape.cli.options import (
     add_noise_args,
     add_quiet_arg,
     add_report_folder_args,
-    add_task_args,
     add_threads_arg,
     arm_from_args,
-    bat_size,
     noise_from_args,
     report_folder,
-    task_vector,
 )
 from dynshape.cli.output import ANIMATION_GHOSTS, results_table
+from dynshape.cli.task_options import add_hit_task_args, add_task_args, task_from_args, task_keyword
 
 __all__ = ["DEFAULT_OUT", "add_arguments", "run"]
 
@@ -37,6 +35,7 @@ DEFAULT_OUT = "dynshape-study"
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_arm_args(p)
     add_task_args(p)
+    add_hit_task_args(p, where=" (docs/design.md §8)")
     p.add_argument("--trials", type=int, default=1000, help="noisy trials per trajectory (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint")
@@ -65,12 +64,12 @@ def run(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     arm = arm_from_args(args)
-    target = task_vector(arm, "--target", args.target, "m")
-    velocity = task_vector(arm, "--velocity", args.velocity, "m/s")
+    task = task_from_args(args, arm, check_reach=False)  # with the sizes; the study says what reaches
+    extra = task_keyword(run_arm_study, task, args, command="study")
     noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
-    size = bat_size(args)
+    size = task.bat
     config = ArmStudyConfig(
-        target=tuple(target.tolist()), velocity=tuple(velocity.tolist()),
+        target=tuple(task.target.tolist()), velocity=tuple(task.velocity.tolist()),
         mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads),
         noise_variance=tuple(noise.variance.tolist()), noise_period=noise.period,
         check_trials=args.check_trials, robust=not args.no_robust,
@@ -86,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     bar, on_stage = stage_display("study", total, quiet=args.quiet, start=start)
 
     with bar:
-        result = run_arm_study(arm, config, on_stage=on_stage)
+        result = run_arm_study(arm, config, on_stage=on_stage, **extra)
         on_stage("writing the report")
         frames = swing_frames(arm, result.plans["shaped"], geometry=result.geometries["shaped"],
                               noise=config.noise(arm.n), trials=min(args.trials, ANIMATION_GHOSTS),
