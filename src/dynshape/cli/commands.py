@@ -38,6 +38,8 @@ COMMANDS: dict[str, Command] = {
                     "plan a hit (the paper's planner or the robust one) and write it as NPZ"),
     "predict": Command("dynshape.cli.predict",
                        "predict a plan's hit probability under torque noise (no Monte Carlo)"),
+    "simulate": Command("dynshape.cli.simulate",
+                        "Monte-Carlo a plan file: contact, success, ball direction, lateral offset"),
     "animate": Command("dynshape.cli.animate",
                        "animate a plan's swing: arm, bat, ball, u_max, noise, ghosts"),
     "reproduce": Command("dynshape.cli.reproduce", "regenerate the paper's figures and numbers as a report"),

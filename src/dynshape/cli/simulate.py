@@ -1,0 +1,130 @@
+"""``dynshape simulate``: the Monte Carlo of a plan file — noisy swings at the ball, counted.
+
+The experiment of :func:`~dynshape.experiments.experiment.coasting_outcome` (the plan's held torque
+up to the nominal hit, then the arm coasts under the same noise; the bat swept against the ball from
+the swing's first sample), on the plan's recorded arm, with the bat facing the plan's hitting
+velocity at its own hitting configuration, judged by the plan's task (its ball, its sizes, its
+direction tolerance; :func:`~dynshape.cli.task_options.judged_task`, which also takes another ball
+or tolerance from ``--ball-velocity`` / ``--direction-tolerance-deg``). A success is contact with the
+ball leaving within the tolerance of the hitting direction (docs/design.md §8).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+import numpy as np
+
+from dynshape.cli.options import (
+    PAPER_VARIANCE,
+    add_arm_args,
+    add_bat_args,
+    add_json_arg,
+    add_noise_args,
+    add_plan_arg,
+    add_quiet_arg,
+    add_threads_arg,
+    noise_from_args,
+    plan_from_args,
+)
+from dynshape.cli.output import emit
+from dynshape.cli.task_options import JUDGE_FLAGS, add_hit_task_args, judged_task, plan_geometry
+
+__all__ = ["DEFAULT_TRIALS", "add_arguments", "run", "success_of"]
+
+#: Noisy trials without ``--trials`` (as many as ``dynshape study`` runs per trajectory).
+DEFAULT_TRIALS = 1000
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_plan_arg(p)
+    add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint, the paper's reading")
+    p.add_argument("--trials", type=int, default=DEFAULT_TRIALS, metavar="N",
+                   help=f"noisy trials (default {DEFAULT_TRIALS})")
+    p.add_argument("--seed", type=int, default=0, help="noise seed (default 0; trial i sees the same draws "
+                                                       "whatever the plan)")
+    p.add_argument("--engine", default="numba", choices=("numba", "mujoco"),
+                   help="the Monte Carlo's rollout engine (default numba, the compiled one)")
+    add_threads_arg(p)
+    add_bat_args(p)
+    add_hit_task_args(p, shown=JUDGE_FLAGS, where=" (default: the plan's own)")
+    add_arm_args(p)
+    add_quiet_arg(p)
+    add_json_arg(p)
+
+
+def success_of(outcome: Any, tolerance: float) -> np.ndarray:
+    """(B,) bool: contact, and the ball within ``tolerance`` [rad] of the hitting direction
+    (:meth:`HitOutcome.success <dynshape.analysis.hitting.HitOutcome.success>` where this build has
+    it, which also counts a foul as no hit)."""
+    if hasattr(outcome, "success"):  # helper `sound`'s HitOutcome
+        return np.asarray(outcome.success(tolerance), dtype=bool)
+    with np.errstate(invalid="ignore"):
+        return outcome.hit & (np.abs(outcome.ball_angle) <= tolerance)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome, outcome_stats
+    from dynshape.progress import stage_display
+
+    plan, arm = plan_from_args(args)
+    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
+    task = judged_task(args, plan, arm, command="simulate")
+    geometry = plan_geometry(plan, arm, task)
+    mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads)
+    start = time.perf_counter()
+    bar, on_stage = stage_display("simulate", 1, quiet=args.quiet, start=start)
+    with bar:
+        on_stage(f"[1/1] {mc.trials} noisy trials on {mc.engine_name}")
+        _, outcome = coasting_outcome(arm, plan, geometry, noise, mc=mc)
+        bar.advance_to(1)
+    seconds = time.perf_counter() - start
+    payload = summary(outcome, task.direction_tolerance) | {
+        "lateral_offset_mm": outcome_stats(outcome)["lateral_offset_mm"], "plan": str(args.plan),
+        "engine": mc.engine_name, "seed": mc.seed, "noise": noise.describe(), "task": task.summary(),
+        "seconds": seconds,
+    }
+    c, s, b = payload["contact"], payload["success"], payload["ball_direction_deg"]
+    lat = payload["lateral_offset_mm"]
+    variance = " ".join(f"{v:g}" for v in np.unique(noise.variance))
+
+    def num(x: float | None, spec: str) -> str:
+        return "—" if x is None else format(x, spec)
+
+    within = None if b["within_tolerance"] is None else 100 * b["within_tolerance"]
+    text = "\n".join([
+        f"{payload['trials']} trials on {mc.engine_name} (seed {mc.seed}; torque noise of variance "
+        f"{variance} N^2 m^2 held {1e3 * noise.period:g} ms)",
+        f"contact {c['count']}/{payload['trials']} ({100 * c['rate']:.1f} %), success {s['count']} "
+        f"({100 * s['rate']:.1f} %: contact and the ball within {payload['direction_tolerance_deg']:g} deg)",
+        f"ball direction {num(b['mean'], '.1f')} ± {num(b['std'], '.1f')} deg, {num(within, '.0f')} % of "
+        f"the hits within the tolerance; lateral offset {num(lat['mean'], '.2f')} ± "
+        f"{num(lat['std'], '.2f')} mm; {seconds:.1f} s",
+    ])
+    emit(args, payload, text)
+    return 0
+
+
+def summary(outcome: Any, tolerance: float) -> dict[str, Any]:
+    """``trials``, ``contact`` and ``success`` {count, rate}, ``fouls`` (``None`` where this build
+    does not tell them), ``direction_tolerance_deg`` and ``ball_direction_deg`` {mean, std over the
+    hits, ``within_tolerance``: the share of the hits that are successes}."""
+    trials, hits = outcome.trials, outcome.hits
+    success = int(np.count_nonzero(success_of(outcome, tolerance)))
+    angle = np.rad2deg(outcome.ball_angle[outcome.hit])
+    angle = angle[np.isfinite(angle)]
+    foul = getattr(outcome, "foul", None)
+    return {
+        "trials": trials,
+        "contact": {"count": hits, "rate": hits / trials},
+        "success": {"count": success, "rate": success / trials},
+        "fouls": None if foul is None else int(np.count_nonzero(foul)),
+        "direction_tolerance_deg": float(np.rad2deg(tolerance)),
+        "ball_direction_deg": {
+            "mean": float(angle.mean()) if angle.size else None,
+            "std": float(angle.std(ddof=1)) if angle.size > 1 else None,
+            "within_tolerance": success / hits if hits else None,
+        },
+    }
