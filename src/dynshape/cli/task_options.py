@@ -98,12 +98,12 @@ def add_hit_task_args(p: argparse.ArgumentParser, *, shown: Sequence[str] = tupl
     g.add_argument("--start-velocity-deg", type=float, nargs="+", default=None, metavar="V",
                    help=helped("start_velocity_deg", "joint velocity at the start in deg/s, one per joint "
                                "(default 0; needs --start-deg)"))
-    when = g.add_mutually_exclusive_group()
-    when.add_argument("--hit-time", type=float, default=None, metavar="T",
-                      help=helped("hit_time", "the hit time in s from the swing's start: the ball is at "
-                                  "--target then (default: the planner chooses)"))
-    when.add_argument("--hit-time-window", type=float, nargs=2, default=None, metavar=("T0", "T1"),
-                      help=helped("hit_time_window", "the planner chooses the hit time within [T0, T1] s"))
+    g.add_argument("--hit-time", type=float, default=None, metavar="T",
+                   help=helped("hit_time", "the hit time in s from the swing's start: the ball is at "
+                               "--target then (default: the planner chooses)"))
+    g.add_argument("--hit-time-window", type=float, nargs=2, default=None, metavar=("T0", "T1"),
+                   help=helped("hit_time_window", "the planner chooses the hit time within [T0, T1] s "
+                               "(not with --hit-time)"))
     g.add_argument("--min-run-up", type=float, default=None, metavar="M",
                    help=helped("min_run_up", "shortest bat path before the hit in m (default "
                                f"{MIN_RUN_UP_HELP} where the planner chooses the start, 0 where --start-deg "
@@ -155,6 +155,9 @@ def _task_keywords(args: argparse.Namespace, arm: Any, dests: Sequence[str]) -> 
         if start is None:
             raise InvalidInputError("--start-velocity-deg needs --start-deg, the configuration it moves from")
         kw["start_velocity"] = np.deg2rad(start_velocity)
+    if given.get("hit_time") is not None and given.get("hit_time_window") is not None:
+        raise InvalidInputError("give the hit time once: --hit-time T (fixed) or --hit-time-window T0 T1, "
+                                "not both")
     hit_time = _flag_scalar("--hit-time", given.get("hit_time"), "s")
     if hit_time is not None:
         kw["hit_time"] = hit_time
