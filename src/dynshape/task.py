@@ -241,9 +241,10 @@ class HitTask:
 
         return {
             "target_m": vec(self.target), "velocity_m_s": vec(self.velocity),
-            "start_deg": vec(self.start, deg=True), "start_velocity_deg_s": vec(self.start_velocity, deg=True),
-            "hit_time_s": self.hit_time, "hit_time_window_s": list(self.hit_time_window)
-            if self.hit_time_window else None,
+            "start_deg": vec(self.start, deg=True),
+            "start_velocity_deg_s": vec(self.start_velocity, deg=True),
+            "hit_time_s": self.hit_time,
+            "hit_time_window_s": list(self.hit_time_window) if self.hit_time_window else None,
             "min_run_up_m": self.run_up, "ball_velocity_m_s": vec(self.ball_velocity),
             "ball_diameter_m": self.bat.ball_diameter, "bat_width_m": self.bat.bat_width,
             "direction_tolerance_deg": float(np.rad2deg(self.direction_tolerance)),
@@ -253,5 +254,6 @@ class HitTask:
 def _time(name: str, value: float) -> float:
     t = as_positive(name, value)
     if t > LONGEST_HIT_TIME:
-        raise InvalidInputError(f"`{name}` {t:g} s is longer than any hit; allowed (0, {LONGEST_HIT_TIME:g}] s")
+        raise InvalidInputError(f"`{name}` {t:g} s is longer than any hit; "
+                                f"allowed (0, {LONGEST_HIT_TIME:g}] s")
     return t

@@ -18,7 +18,7 @@ from dynshape.planning.phase1 import Phase1Result
 from dynshape.planning.phase2 import ReferencePath
 from dynshape.planning.phase3 import SwingTrajectory
 
-__all__ = ["PlanDetails", "RobustChoice"]
+__all__ = ["PlanDetails", "RobustChoice", "TaskChoice"]
 
 Array = NDArray[np.float64]
 
@@ -81,3 +81,60 @@ class RobustChoice:
     predicted_hit_probability: float
     prediction_valid: bool
     history: Array
+
+
+@dataclass(frozen=True)
+class TaskChoice:
+    """What the task planner chose (:mod:`~dynshape.planning.task_planner`), and how it got there.
+
+    Attributes
+    ----------
+    q_start, qd_start
+        The swing's start state (n,) [rad], [rad/s]: the task's, or the planner's choice.
+    q_hit, qd_hit, qdd_hit
+        The hitting state (n,) [rad], [rad/s], [rad/s^2].
+    shape
+        The B-spline perturbation's coefficients (knots, n) [rad]
+        (:class:`~dynshape.planning.swing.ShapedSwing`).
+    duration
+        Swing duration T [s], the hit time.
+    run_up
+        The task point's path length from the start to the hit [m].
+    predicted_contact, predicted_direction, predicted_success
+        P(contact), P(ball within the tolerance | contact), P(contact and within), predicted.
+    prediction_valid
+        The prediction's verdict there.
+    duration_curve
+        (D, 2): duration [s] and the best predicted success the search found there.
+    history
+        Every evaluation (E, 8): T [s], run-up [m], P(contact), P(direction), P(success), the
+        constraint violation (0: feasible), prediction valid (0/1), objective.
+    seconds
+        Wall time of the search [s].
+    """
+
+    q_start: Array
+    qd_start: Array
+    q_hit: Array
+    qd_hit: Array
+    qdd_hit: Array
+    shape: Array
+    duration: float
+    run_up: float
+    predicted_contact: float
+    predicted_direction: float
+    predicted_success: float
+    prediction_valid: bool
+    duration_curve: Array
+    history: Array
+    seconds: float = float("nan")
+
+    @property
+    def predicted_hit_probability(self) -> float:
+        """P(contact), under the robust planner's older name."""
+        return self.predicted_contact
+
+    @property
+    def knots(self) -> int:
+        """Interior knots of the swing's B-spline."""
+        return int(self.shape.shape[0])

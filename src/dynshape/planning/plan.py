@@ -32,12 +32,14 @@ from dynshape.planning.phase2 import _reference_path
 from dynshape.planning.phase3 import _swing_trajectory
 from dynshape.planning.request import MIN_HIT_SPEED, HitRequest
 from dynshape.planning.result import HittingPlan
-from dynshape.planning.robust import MIN_BUDGET, _optimise_hit, robust_noise
+from dynshape.planning.robust import MIN_BUDGET, robust_noise
 from dynshape.planning.settings import MOVING_SPEED, PlannerSettings
+from dynshape.planning.task_planner import DEFAULT_BUDGET, DEFAULT_KNOTS, plan_task_swing
+from dynshape.task import HitTask
 from dynshape.trajectory import JointTrajectory
 from dynshape.validation import as_count, as_vector
 
-__all__ = ["MIN_HIT_SPEED", "OBJECTIVES", "PLANNERS", "plan_from_trajectory", "plan_hit"]
+__all__ = ["MIN_HIT_SPEED", "OBJECTIVES", "PLANNERS", "plan_from_trajectory", "plan_hit", "plan_task"]
 
 Array = NDArray[np.float64]
 #: The planners :func:`plan_hit` runs (its ``objective``): the paper's, and the robust one that
@@ -64,7 +66,7 @@ def plan_hit(
     noise: NoiseModel | None = None,
     bat: BatSize | None = None,
     geometry: BatBall | None = None,
-    budget: int = 60,
+    budget: int = DEFAULT_BUDGET,
 ) -> HittingPlan:
     """Plan the hit of ``target`` (m,) [m] with task velocity ``velocity`` (m,) [m/s].
 
@@ -77,12 +79,14 @@ def plan_hit(
 
     ``objective`` is the planner: ``'paper'`` (default: the paper's three phases, u_max along the
     path; the plan is named ``'shaped'``) or ``'robust'`` (``'hit-probability'`` is accepted for
-    it): the swing that maximises the predicted hit probability under ``noise`` (a
+    it): the task planner (:func:`plan_task`) on the task of this target and velocity with
+    nothing else held (it chooses the start, at least :data:`~dynshape.task.DEFAULT_MIN_RUN_UP`
+    behind the hit, and the duration), under ``noise`` (a
     :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints, required) at a bat and ball
     of ``bat``'s sizes (a :class:`~dynshape.analysis.bat.BatSize`, default the paper's; an older
     ``geometry``, a :class:`~dynshape.analysis.BatBall`, gives its sizes), within ``budget``
-    predictions (:func:`~dynshape.planning.robust.optimise_hit`; named ``'robust'``, its choice in
-    ``robust``).
+    predictions (default :data:`~dynshape.planning.task_planner.DEFAULT_BUDGET`). The paper's plan
+    seeds it where the paper's planner succeeds; where it does not, the task planner plans alone.
 
     Everything asked is checked here, once (a :class:`~dynshape.planning.request.HitRequest`),
     before any phase runs.
@@ -105,7 +109,6 @@ def plan_hit(
         bat = geometry.size
     if planner == "paper" and (noise is not None or bat is not None):
         raise InvalidInputError("`noise` and `bat` (or `geometry`) apply to objective='robust' only")
-    clock = time.perf_counter()
     settings = _settings(arm, settings)
     request = HitRequest.for_arm(arm, target, velocity, noise=noise, bat=bat)
     model = robust_noise(request.noise, arm, control_period) if planner == "robust" else None
@@ -113,6 +116,23 @@ def plan_hit(
         budget = as_count("budget", budget, minimum=MIN_BUDGET)
     if not isinstance(seed, np.random.Generator):
         seed = as_count("seed", seed, minimum=0)
+    if model is None:
+        return _paper_plan(arm, request, method, seed, k, control_period, settings, ik)
+    try:
+        paper = _paper_plan(arm, request, method, seed, k, control_period, settings, ik)
+    except InfeasibleError:  # a seed, not a gate (docs/design.md §8)
+        paper = None
+    task = HitTask.for_arm(arm, request.target, request.velocity,
+                           bat=request.bat if request.bat is not None else BatSize())
+    return _plan_task(arm, task, model, budget=budget, seed=seed if isinstance(seed, int) else 0,
+                      control_period=control_period, settings=settings, knots=DEFAULT_KNOTS, paper=paper)
+
+
+def _paper_plan(arm: Arm, request: HitRequest, method: str, seed: int | np.random.Generator,
+                k: str | float | ArrayLike, control_period: float, settings: PlannerSettings,
+                ik: TargetIK | None) -> HittingPlan:
+    """The paper's three phases and the braking, for a request already checked."""
+    clock = time.perf_counter()
     p_h, v, u_t = request.target, request.velocity, request.direction
     phase1 = _hitting_configurations(
         arm, p_h, u_t, method=method, ik=ik, eps=settings.eps, step_ratio=settings.step_ratio,
@@ -140,12 +160,61 @@ def plan_hit(
                "total": t4 - clock}
     details = PlanDetails(phase1=phase1, family_alignment=align, chosen=chosen,
                           reference=paths[chosen], swing=swing, seconds=seconds)
-    paper = replace(plan, details=details)
-    if model is None:
-        return paper
-    best, choice = _optimise_hit(arm, paper, model, request.bat, budget)
-    robust = _plan_from_swing(arm, best, "robust", p_h, v, control_period, settings)
-    return replace(robust, robust=choice)
+    return replace(plan, details=details)
+
+
+def plan_task(
+    arm: Arm,
+    task: HitTask,
+    noise: NoiseModel,
+    *,
+    budget: int = DEFAULT_BUDGET,
+    seed: int = 0,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
+    settings: PlannerSettings | None = None,
+    knots: int = DEFAULT_KNOTS,
+    paper: HittingPlan | None = None,
+) -> HittingPlan:
+    """The most reliable hit of ``task`` under ``noise``: the task planner
+    (:mod:`~dynshape.planning.task_planner`, docs/design.md §8).
+
+    It maximises the predicted success (contact, and the ball within ``task.direction_tolerance``)
+    over a boundary quintic plus a B-spline of ``knots`` interior knots, from the task's start
+    (or its own), within the task's hit time or window, respecting the joint, velocity and torque
+    limits, the run-up and the clearance, in ``budget`` predictions (seeded by ``seed``). ``paper``,
+    the paper's plan of the same target and velocity where the caller has it, seeds the search
+    with its hitting configuration (and, where the task leaves the start free, its start). The plan
+    is named ``'robust'``; its :attr:`~dynshape.planning.HittingPlan.robust` is the
+    :class:`~dynshape.planning.details.TaskChoice`.
+
+    Raises
+    ------
+    InvalidInputError
+        A ``task`` that is no :class:`~dynshape.task.HitTask` or does not fit ``arm``, a noise that
+        is not Gaussian white noise for the arm's joints, a bad budget, seed or knots.
+    InfeasibleError
+        A target out of reach, or no swing within the constraints.
+    """
+    if not isinstance(task, HitTask):
+        raise InvalidInputError(f"`task` must be a dynshape.task.HitTask, got {type(task).__name__}")
+    task.check(arm)
+    model = robust_noise(noise, arm, control_period)
+    if paper is not None and (not isinstance(paper, HittingPlan) or paper.joint_names != arm.joint_names):
+        raise InvalidInputError("`paper` must be the paper's HittingPlan of this arm, or None")
+    return _plan_task(arm, task, model, budget=as_count("budget", budget, minimum=MIN_BUDGET),
+                      seed=as_count("seed", seed, minimum=0), control_period=control_period,
+                      settings=_settings(arm, settings), knots=as_count("knots", knots, maximum=32),
+                      paper=paper)
+
+
+def _plan_task(arm: Arm, task: HitTask, noise: NoiseModel, *, budget: int, seed: int, control_period: float,
+               settings: PlannerSettings, knots: int, paper: HittingPlan | None) -> HittingPlan:
+    """:func:`plan_task` for inputs already checked."""
+    seeds = {} if paper is None else {"paper_q_hit": paper.q[paper.hit_index], "paper_start": paper.q[0]}
+    swing, choice = plan_task_swing(arm, task, noise, budget=budget, seed=seed, control_period=control_period,
+                                    knots=knots, settings=settings, **seeds)
+    plan = _plan_from_swing(arm, swing, "robust", task.target, task.velocity, control_period, settings)
+    return replace(plan, robust=choice)
 
 
 def _planner(objective: str) -> str:

@@ -1,0 +1,392 @@
+"""The task planner: the most reliable hit of a user's task (docs/design.md §8).
+
+:func:`plan_task` maximises the predicted success of a :class:`~dynshape.task.HitTask` (contact,
+and the ball leaving within the task's direction tolerance; :func:`~dynshape.analysis.predict_hit`)
+under the user's noise, over a swing richer than a quintic
+(:class:`~dynshape.planning.swing.ShapedSwing`: the boundary quintic plus a B-spline that
+vanishes at both ends). The decision variables:
+
+- the hitting configuration, anywhere on the self-motion manifold at the target: a seed
+  configuration plus a joint offset, moved back onto the target inside the joint limits
+  (:func:`~dynshape.planning.ik.project_within_limits`);
+- the null-space part of the hitting joint velocity, ``qd_h = J^+ v + (I - J^+ J) beta``
+  (unbounded), and the hitting acceleration ``qdd_h`` (free);
+- the swing's shape, ``knots`` B-spline coefficients per joint;
+- the duration, on the control grid, within the task's window (fixed when the task fixes it);
+- the start, where the task leaves it free (a seed start plus a joint offset).
+
+Constraints, on the control grid (a candidate that breaks one scores ``-1 - violation``): joint
+limits less :data:`LIMIT_MARGIN` on every sample, and at the hit at least
+:data:`HIT_MARGIN_SIGMAS` predicted standard deviations from each limit (so a noisy trial does not
+cross one at the hit); torque limits (samples and held torques); the joint velocity limits;
+the task's minimum run-up (the task point's path length before the hit); clearance (the noise-free
+bat stays :data:`CLEARANCE` clear of the ball until the last :data:`APPROACH` seconds, and its
+first contact is a front strike at the hit).
+
+Search: every seed (hitting configurations from phase 1 when it succeeds, from limit-respecting IK
+from a seeded spread of configurations, the one that maximises the directional velocity
+manipulability ``|J^T u_t|``; starts from the task, the paper plan or a run-up behind the hit) at a
+grid of durations, as plain quintics; then CMA-ES (the ``cma`` package, seeded) from the best.
+Seeded and deterministic. Ties at a saturated success are broken by the smaller lateral spread.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dynshape.analysis import HitPrediction, predict_hit_from_nominal
+from dynshape.analysis.bat import BatBall, bat_frames, plan_bat
+from dynshape.analysis.hitting import evaluate_hits
+from dynshape.dynamics import Dynamics
+from dynshape.errors import InfeasibleError, InvalidInputError, SimulationError
+from dynshape.model import Arm
+from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, coast_after, sample_motion
+from dynshape.noise import GaussianWhiteNoise
+from dynshape.planning.details import TaskChoice
+from dynshape.planning.ik import project_within_limits
+from dynshape.planning.phase1 import _hitting_configurations
+from dynshape.planning.settings import PlannerSettings
+from dynshape.planning.swing import ShapedSwing
+from dynshape.task import HitTask
+from dynshape.validation import as_count
+
+__all__ = ["APPROACH", "CLEARANCE", "DEFAULT_BUDGET", "DEFAULT_KNOTS", "FREE_DURATIONS",
+           "HIT_MARGIN_SIGMAS", "LIMIT_MARGIN", "TaskChoice", "plan_task_swing"]
+
+Array = NDArray[np.float64]
+
+#: Interior knots of the swing's B-spline (docs/design.md §8: four get almost as far as six).
+DEFAULT_KNOTS = 4
+#: Predictions the search spends by default.
+DEFAULT_BUDGET = 1500
+#: The durations [s] a task that leaves the hit time free may take.
+FREE_DURATIONS = (0.05, 1.0)
+#: Every sample stays this far [rad] inside the joint limits.
+LIMIT_MARGIN = float(np.deg2rad(1.0))
+#: At the hit, every joint stays this many predicted standard deviations from its limits.
+HIT_MARGIN_SIGMAS = 3.0
+#: The noise-free bat stays this far [m] from the ball before the final approach ...
+CLEARANCE = 0.005
+#: ... which is the last APPROACH seconds before the hit.
+APPROACH = 0.02
+_SEED_DURATIONS = 5  # duration seeds within a window
+_IK_SPREAD = 48  # random configurations projected onto the target for the IK seeds
+_MAX_Q_SEEDS = 6
+
+
+class _Problem:
+    """Builds and scores candidate swings of one task; remembers every evaluation."""
+
+    def __init__(self, arm: Arm, task: HitTask, noise: GaussianWhiteNoise, dt: float, knots: int,
+                 bounds: tuple[float, float]) -> None:
+        self.arm, self.task, self.noise, self.dt, self.knots = arm, task, noise, dt, knots
+        self.bounds = bounds
+        self.dyn = Dynamics(arm)
+        self.lo = arm.lower_limits + LIMIT_MARGIN
+        self.hi = arm.upper_limits - LIMIT_MARGIN
+        self.history: list[list[float]] = []
+        self.best: tuple[float, dict | None] = (-np.inf, None)
+        n = arm.n
+        # the layout of the search vector
+        self.parts = {"q_hit": n, "null": n, "qdd_hit": n, "shape": knots * n,
+                      "duration": 0 if bounds[0] == bounds[1] else 1,
+                      "start": 0 if task.fixes_start else n}
+
+    def split(self, x: Array) -> dict[str, Array]:
+        out, i = {}, 0
+        for name, size in self.parts.items():
+            out[name] = x[i:i + size]
+            i += size
+        return out
+
+    def vector(self, **parts: Array) -> Array:
+        return np.concatenate([np.resize(np.asarray(parts.get(name, np.zeros(size)), float), size)
+                               for name, size in self.parts.items()])
+
+    def scales(self) -> Array:
+        """CMA-ES's initial standard deviation of each variable (rad, rad/s, rad/s^2, s)."""
+        n = self.arm.n
+        return self.vector(q_hit=np.full(n, 0.15), null=np.full(n, 1.5), qdd_hit=np.full(n, 15.0),
+                           shape=np.full(self.knots * n, 0.15),
+                           duration=np.array([0.25 * (self.bounds[1] - self.bounds[0]) + 1e-3]),
+                           start=np.full(n, 0.15))
+
+    def build(self, x: Array, seed: dict) -> tuple[ShapedSwing, float] | None:
+        """The candidate swing and its duration, or None where the hitting configuration leaves
+        the target or the limits."""
+        arm, task = self.arm, self.task
+        v = self.split(x)
+        q_guess = np.clip(seed["q_hit"] + v["q_hit"], arm.lower_limits, arm.upper_limits)
+        q_h, ok = project_within_limits(arm, q_guess[None], task.target)
+        q_h = q_h[0]
+        if not ok[0]:
+            return None
+        jac = self.dyn.jacobian(q_h)
+        pinv = np.linalg.pinv(jac)
+        qd_h = pinv @ task.velocity + (np.eye(arm.n) - pinv @ jac) @ v["null"]
+        if task.fixes_start:
+            q0, qd0 = task.start, task.start_velocity
+        else:
+            q0, qd0 = np.clip(seed["start"] + v["start"], self.lo, self.hi), np.zeros(arm.n)
+        T = self.bounds[0] if not self.parts["duration"] else float(
+            np.clip(seed["duration"] + v["duration"][0], *self.bounds))
+        steps = max(4, round(T / self.dt))
+        swing = ShapedSwing(q0=q0, qd0=qd0, q_hit=q_h, qd_hit=qd_h, qdd_hit=v["qdd_hit"],
+                            duration_s=steps * self.dt, shape=v["shape"].reshape(self.knots, arm.n))
+        return swing, steps * self.dt
+
+    def score(self, x: Array, seed: dict) -> float:
+        """The objective to maximise: the predicted success, or ``-1 - violation``."""
+        built = self.build(x, seed)
+        if built is None:
+            return self._record(x, seed, np.nan, np.nan, None, 1.0)
+        swing, T = built
+        arm = self.arm
+        t = self.dt * np.arange(round(T / self.dt) + 1)
+        smp = swing.evaluate(t)
+        violation = float(np.sum(np.maximum(smp.q - self.hi, 0) + np.maximum(self.lo - smp.q, 0)))
+        violation += float(np.sum(np.maximum(np.abs(smp.qd).max(axis=0) / arm.velocity_limits - 1, 0)))
+        p = self.dyn.position(smp.q)
+        run_up = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+        need = self.task.run_up
+        if need > 0 and run_up < need:
+            violation += (need - run_up) / need
+        if violation > 0:
+            return self._record(x, seed, T, run_up, None, violation)
+        nominal = sample_motion(arm, swing, control_period=self.dt)
+        peak = np.maximum(np.abs(nominal.tau).max(axis=0), np.abs(nominal.tau_hold[:-1]).max(axis=0))
+        violation += float(np.sum(np.maximum(peak / arm.torque_limits - 1, 0)))
+        coast = coast_after(nominal)
+        bat = self._bat(swing.q_hit, T)
+        violation += _clearance_violation(arm, bat, coast, nominal.t.size - 1)
+        if violation > 0:
+            return self._record(x, seed, T, run_up, None, violation)
+        try:  # the inputs were checked at the door: what fails here is this candidate's
+            pred = predict_hit_from_nominal(arm, coast, nominal.t.size - 1, bat, self.noise,
+                                            **_tolerance(self.task))
+        except (InfeasibleError, SimulationError):
+            return self._record(x, seed, T, run_up, None, 1.0)
+        sd = np.sqrt(np.maximum(np.diag(pred.errors.state_covariance[nominal.t.size - 1])[:arm.n], 0))
+        room = np.minimum(swing.q_hit - arm.lower_limits, arm.upper_limits - swing.q_hit)
+        short = np.maximum(HIT_MARGIN_SIGMAS * sd - room, 0) / np.maximum(HIT_MARGIN_SIGMAS * sd, 1e-12)
+        if np.any(short > 0):
+            return self._record(x, seed, T, run_up, pred, float(np.sum(short)))
+        return self._record(x, seed, T, run_up, pred, 0.0)
+
+    def _bat(self, q_h: Array, T: float) -> BatBall:
+        return plan_bat(self.arm, q_h, self.task.velocity, self.task.target, self.task.bat,
+                        **_moving(self.task, T))
+
+    def _record(self, x: Array, seed: dict, T: float, run_up: float, pred: HitPrediction | None,
+                violation: float) -> float:
+        if violation > 0 or pred is None:
+            value = -1.0 - violation
+            contact = direction = success = np.nan
+            valid = False
+        else:
+            contact, direction, success = _probabilities(pred, self.task)
+            spread = float(np.hypot(pred.lateral_offset_std, pred.lateral_offset_mean))
+            reach = self.task.bat.bat_width / 2 + self.task.bat.ball_diameter / 2
+            value = success - 1e-3 * (spread / reach if np.isfinite(spread) else 1.0)
+            valid = bool(pred.valid)
+        self.history.append([T, run_up, contact, direction, success, violation, float(valid), value])
+        if value > self.best[0]:
+            self.best = (value, {"x": x.copy(), "seed": seed, "pred": pred})
+        return value
+
+
+def _probabilities(pred: HitPrediction, task: HitTask) -> tuple[float, float, float]:
+    """(P(contact), P(direction | contact), P(success)) of a prediction."""
+    contact = float(pred.hit_probability)
+    success = getattr(pred, "success_probability", None)
+    if success is None:  # a prediction without the direction criterion: the normal's Gaussian
+        from scipy.special import ndtr
+        m, s = pred.ball_direction_mean, max(pred.ball_direction_std, 1e-12)
+        tol = task.direction_tolerance
+        within = float(ndtr((tol - m) / s) - ndtr((-tol - m) / s)) if np.isfinite(m) else 0.0
+        success = contact * within
+    direction = float(success / contact) if contact > 0 else 0.0
+    return contact, direction, float(success)
+
+
+def _tolerance(task: HitTask) -> dict[str, float]:
+    import inspect
+    if "direction_tolerance" in inspect.signature(predict_hit_from_nominal).parameters:
+        return {"direction_tolerance": task.direction_tolerance}
+    return {}
+
+
+def _moving(task: HitTask, T: float) -> dict[str, object]:
+    import inspect
+    if "ball_velocity" in inspect.signature(plan_bat).parameters:
+        return {"ball_velocity": task.ball_velocity, "hit_time": T}
+    if task.moving_ball:
+        raise InvalidInputError("a moving ball needs the bat-and-ball geometry of a moving ball")
+    return {}
+
+
+def _clearance_violation(arm: Arm, bat: BatBall, coast: SampledMotion, hit: int) -> float:
+    """How far [in units of CLEARANCE] the noise-free bat comes to the ball before the final
+    approach, plus 1 if its first contact is not a front strike at the hit."""
+    t = coast.t
+    normal, face = bat_frames(arm, bat, coast.q)
+    p = Dynamics(arm).position(coast.q)
+    out = evaluate_hits(t, p[None], normal[None], face[None], bat)
+    bad = 0.0 if out.hit[0] and not getattr(out, "foul", np.zeros(1, bool))[0] else 1.0
+    before = t <= t[hit] - APPROACH
+    if np.any(before):
+        gap = _gap(bat, t[before], p[before], normal[before], face[before])
+        bad += float(np.maximum(CLEARANCE - gap, 0).max() / CLEARANCE)
+    return bad
+
+
+def _gap(bat: BatBall, t: Array, p: Array, normal: Array, face: Array) -> Array:
+    """The distance [m] between the ball's surface and the bat at each sample."""
+    ball = bat.target + np.outer(t - getattr(bat, "hit_time", 0.0),
+                                 getattr(bat, "ball_velocity", np.zeros(bat.dim)))
+    rel = ball - p
+    w, th = bat.bat_width / 2, bat.bat_thickness
+    if bat.dim == 2:
+        a, d = np.sum(rel * face, axis=1), np.sum(rel * normal, axis=1)
+        out = np.hypot(np.maximum(np.abs(a) - w, 0), np.maximum(d, 0) + np.maximum(-th - d, 0))
+    else:
+        side = np.cross(normal, face)
+        a, b, d = (np.sum(rel * e, axis=1) for e in (face, side, normal))
+        out = np.sqrt(np.maximum(np.abs(a) - w, 0) ** 2 + np.maximum(np.abs(b) - w, 0) ** 2
+                      + (np.maximum(d, 0) + np.maximum(-th - d, 0)) ** 2)
+    return out - bat.ball_radius
+
+
+def _hit_seeds(arm: Arm, task: HitTask, settings: PlannerSettings, seed: int,
+               extra: list[Array]) -> list[Array]:
+    """Hitting configurations to start from: ``extra`` (e.g. the paper plan's), phase 1's families
+    when it succeeds, limit-respecting IK from a seeded spread, and the IK solution of the largest
+    directional velocity manipulability |J^T u_t|."""
+    found = [q for q in extra]
+    try:
+        phase1 = _hitting_configurations(arm, task.target, task.direction, eps=settings.eps,
+                                         step_ratio=settings.step_ratio,
+                                         max_iterations=settings.max_iterations, runs=settings.runs,
+                                         seed=seed)
+        found += [f.q for f in phase1.families if f.within_limits]
+    except (InfeasibleError, InvalidInputError):
+        pass  # a seed, not a gate: the paper's phase 1 fails most tasks on 3-D arms
+    rng = np.random.default_rng(seed)
+    lo = np.where(np.isfinite(arm.lower_limits), arm.lower_limits, -np.pi)
+    hi = np.where(np.isfinite(arm.upper_limits), arm.upper_limits, np.pi)
+    spread = rng.uniform(lo, hi, size=(_IK_SPREAD, arm.n))
+    q, ok = project_within_limits(arm, spread, task.target)
+    ik = q[ok]
+    dyn = Dynamics(arm)
+    if ik.size:
+        gain = np.array([np.linalg.norm(dyn.jacobian(qi).T @ task.direction) for qi in ik])
+        order = np.argsort(-gain)
+        found.append(ik[order[0]])  # the most manipulable
+        found += list(ik[order[1:]])
+    distinct: list[Array] = []
+    for qi in found:
+        if arm.within_limits(qi) and all(np.max(np.abs(qi - d)) > 0.3 for d in distinct):
+            distinct.append(np.asarray(qi, float))
+        if len(distinct) >= _MAX_Q_SEEDS:
+            break
+    return distinct
+
+
+def _duration_bounds(task: HitTask) -> tuple[float, float]:
+    return task.duration_bounds if task.duration_bounds is not None else FREE_DURATIONS
+
+
+def _start_seed(arm: Arm, task: HitTask, q_h: Array, T: float, paper_start: Array | None) -> Array:
+    """Where a swing of duration ``T`` to ``q_h`` may start when the task leaves it free: the paper
+    plan's start when given, else a run-up behind the hit (the joint motion that would bring the
+    task point to the hit at constant velocity in ``T / 2``), inside the limits."""
+    if task.fixes_start:
+        return task.start
+    if paper_start is not None:
+        return paper_start
+    dyn = Dynamics(arm)
+    back = np.linalg.pinv(dyn.jacobian(q_h)) @ task.velocity * (T / 2)
+    return np.clip(q_h - back, arm.lower_limits + LIMIT_MARGIN, arm.upper_limits - LIMIT_MARGIN)
+
+
+def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budget: int = DEFAULT_BUDGET,
+                    seed: int = 0, control_period: float = DEFAULT_CONTROL_PERIOD, knots: int = DEFAULT_KNOTS,
+                    settings: PlannerSettings | None = None, paper_q_hit: Array | None = None,
+                    paper_start: Array | None = None) -> tuple[ShapedSwing, TaskChoice]:
+    """The swing of ``task`` (checked for ``arm``) that maximises its predicted success under
+    ``noise`` (module docs), and what was chosen. ``paper_q_hit`` and ``paper_start``: the paper
+    plan's hitting configuration and start, seeds when known.
+
+    Raises
+    ------
+    InfeasibleError
+        If no candidate respects the task's constraints.
+    """
+    import cma
+
+    clock = time.perf_counter()
+    count = as_count("budget", budget, minimum=8)
+    settings = settings or PlannerSettings.for_arm(arm)
+    bounds = _duration_bounds(task)
+    prob = _Problem(arm, task, noise, control_period, as_count("knots", knots, minimum=1, maximum=32),
+                    bounds)
+    q_seeds = _hit_seeds(arm, task, settings, seed, [] if paper_q_hit is None else [paper_q_hit])
+    if not q_seeds:
+        raise InfeasibleError("no configuration on the target inside the joint limits was found "
+                              "(limit-respecting IK from a spread of configurations)")
+    if bounds[0] == bounds[1]:
+        durations = [bounds[0]]
+    else:
+        durations = list(np.geomspace(max(bounds[0], 4 * control_period), bounds[1], _SEED_DURATIONS))
+    seeds = []
+    for q_h in q_seeds:
+        for T in durations:
+            start = _start_seed(arm, task, q_h, T, paper_start)
+            seeds.append({"q_hit": q_h, "start": start, "duration": T})
+    zero = prob.vector()
+    values = [prob.score(zero, s) for s in seeds]
+    order = np.argsort(values)[::-1]
+    base = seeds[int(order[0])]
+    left = count - len(prob.history)
+    if left > 0:
+        es = cma.CMAEvolutionStrategy(zero, 1.0, {"CMA_stds": prob.scales(), "seed": seed + 1,
+                                                  "maxfevals": left, "verbose": -9})
+        while not es.stop() and len(prob.history) < count:
+            xs = es.ask()
+            es.tell(xs, [-prob.score(np.asarray(x), base) for x in xs])
+    value, best = prob.best
+    if best is None or value <= -1.0:
+        worst = min(prob.history, key=lambda row: row[5]) if prob.history else None
+        raise InfeasibleError("no swing of this task respects the joint, velocity and torque limits, "
+                              "the run-up and the clearance" + (
+                                  f" (least violation {worst[5]:.3g})" if worst else ""))
+    built = prob.build(best["x"], best["seed"])
+    assert built is not None
+    swing, T = built
+    pred: HitPrediction = best["pred"]
+    contact, direction, success = _probabilities(pred, task)
+    history = np.array(prob.history, dtype=float)
+    choice = TaskChoice(
+        q_start=swing.q0, qd_start=swing.qd0, q_hit=swing.q_hit, qd_hit=swing.qd_hit,
+        qdd_hit=swing.qdd_hit, shape=swing.shape, duration=T,
+        run_up=float(history[np.argmax(history[:, 7]), 1]), predicted_contact=contact,
+        predicted_direction=direction, predicted_success=success, prediction_valid=bool(pred.valid),
+        duration_curve=_duration_curve(history, control_period), history=history,
+        seconds=time.perf_counter() - clock,
+    )
+    return swing, choice
+
+
+def _duration_curve(history: Array, dt: float) -> Array:
+    """The best predicted success the search found at each duration (D, 2): T [s], P(success)."""
+    ok = history[:, 5] == 0
+    if not np.any(ok):
+        return np.zeros((0, 2))
+    T, success = history[ok, 0], history[ok, 4]
+    bins = np.round(T / (10 * dt)) * 10 * dt
+    keys = np.unique(bins)
+    return np.array([[k, success[bins == k].max()] for k in keys])
+
