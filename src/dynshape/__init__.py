@@ -38,7 +38,8 @@ _HOMES = {
     "dynshape.motion": ("SampledMotion", "sample_motion"),
     "dynshape.noise": ("GaussianWhiteNoise", "NoiseModel"),
     "dynshape.planning": ("HitRequest", "HittingPlan", "PlannerSettings", "comparison_plan", "load_plan_arm",
-                          "plan_arm", "plan_hit"),
+                          "plan_arm", "plan_hit", "plan_task"),
+    "dynshape.task": ("HitTask",),
     "dynshape.simulation": ("Brake", "Ensemble", "RolloutEngine", "make_engine", "monte_carlo"),
     "dynshape.trajectory": (
         "ConcatenatedTrajectory", "CubicSplineTrajectory", "JointTrajectory", "QuinticTrajectory",
@@ -60,6 +61,7 @@ __all__ = [
     "GaussianWhiteNoise",
     "HitPrediction",
     "HitRequest",
+    "HitTask",
     "HittingPlan",
     "InfeasibleError",
     "InvalidInputError",
@@ -89,6 +91,7 @@ __all__ = [
     "plan_arm",
     "plan_bat",
     "plan_hit",
+    "plan_task",
     "predict_errors",
     "predict_hit",
     "reference_arm",
@@ -142,8 +145,10 @@ if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ a
         load_plan_arm,
         plan_arm,
         plan_hit,
+        plan_task,
     )
     from dynshape.simulation import Brake, Ensemble, RolloutEngine, make_engine, monte_carlo
+    from dynshape.task import HitTask
     from dynshape.trajectory import (
         ConcatenatedTrajectory,
         CubicSplineTrajectory,

@@ -193,6 +193,20 @@ def _plan_seconds(repeats: int, **objective: object) -> float:
     return _best(lambda: plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY, **objective), repeats)
 
 
+def _plan_seconds_task(noise: GaussianWhiteNoise) -> float:
+    """Warm time [s] of the task planner on the reference arm's task held at the paper plan's start
+    and duration (its default budget)."""
+    from dynshape.model import reference_arm
+    from dynshape.planning import plan_hit, plan_task
+    from dynshape.task import HitTask
+
+    arm = reference_arm()
+    shaped = plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY)
+    task = HitTask.for_arm(arm, paper.TARGET, paper.HIT_VELOCITY, start=shaped.q[0],
+                           hit_time=round(shaped.swing_duration, 3))
+    return _best(lambda: plan_task(arm, task, noise, paper=shaped), 0)
+
+
 def _best(run: Callable[[], object], repeats: int) -> float:
     run()  # warm
     best = np.inf
@@ -305,6 +319,8 @@ def run_benchmarks(config: BenchConfig | None = None, *,
     heavy = GaussianWhiteNoise.isotropic(_VARIANCE, 3, period=_ROBUST_PERIOD)
     result["plan_seconds_robust"] = _plan_seconds(1 if cfg.repeats < 3 else 2, objective="robust",
                                                   noise=heavy)
+    clock.stage("the task planner (start and hit time fixed)")
+    result["plan_seconds_task"] = _plan_seconds_task(heavy)
     clock.stage("the hit prediction")
     result["predict_seconds"] = _predict_seconds(ur5, cfg.repeats)
     if cfg.reproduce:

@@ -72,7 +72,7 @@ HIT_MARGIN_SIGMAS = 3.0
 CLEARANCE = 0.005
 #: ... which is the last APPROACH seconds before the hit.
 APPROACH = 0.02
-_SEED_DURATIONS = 5  # duration seeds within a window
+_SEED_DURATIONS = 4  # durations searched within a window
 _IK_SPREAD = 48  # random configurations projected onto the target for the IK seeds
 _MAX_Q_SEEDS = 6
 
@@ -87,13 +87,20 @@ class _Problem:
         self.dyn = Dynamics(arm)
         self.lo = arm.lower_limits + LIMIT_MARGIN
         self.hi = arm.upper_limits - LIMIT_MARGIN
-        self.history: list[list[float]] = []
-        self.best: tuple[float, dict | None] = (-np.inf, None)
+        self.log = _Log()
         n = arm.n
         # the layout of the search vector
         self.parts = {"q_hit": n, "null": n, "qdd_hit": n, "shape": knots * n,
                       "duration": 0 if bounds[0] == bounds[1] else 1,
                       "start": 0 if task.fixes_start else n}
+
+    def timed(self, T: float) -> _Problem:
+        """The same problem (sharing its log) with the duration held at ``T`` [s]."""
+        other = _Problem.__new__(_Problem)
+        other.__dict__.update(self.__dict__)
+        other.bounds = (T, T)
+        other.parts = {**self.parts, "duration": 0}
+        return other
 
     def split(self, x: Array) -> dict[str, Array]:
         out, i = {}, 0
@@ -106,11 +113,14 @@ class _Problem:
         return np.concatenate([np.resize(np.asarray(parts.get(name, np.zeros(size)), float), size)
                                for name, size in self.parts.items()])
 
-    def scales(self) -> Array:
-        """CMA-ES's initial standard deviation of each variable (rad, rad/s, rad/s^2, s)."""
+    def scales(self, T: float) -> Array:
+        """CMA-ES's initial standard deviation of each variable (rad, rad/s, rad/s^2, s) for swings
+        of about ``T`` [s]: the shape's and the hitting acceleration's scale with the torque a swing
+        of that duration can spend (as T^2 and 1/T, 0.15 rad and 15 rad/s^2 at 0.39 s)."""
         n = self.arm.n
-        return self.vector(q_hit=np.full(n, 0.15), null=np.full(n, 1.5), qdd_hit=np.full(n, 15.0),
-                           shape=np.full(self.knots * n, 0.15),
+        r = T / 0.39
+        return self.vector(q_hit=np.full(n, 0.15), null=np.full(n, 1.5), qdd_hit=np.full(n, 15.0 / r),
+                           shape=np.full(self.knots * n, float(np.clip(0.15 * r**2, 0.005, 0.3))),
                            duration=np.array([0.25 * (self.bounds[1] - self.bounds[0]) + 1e-3]),
                            start=np.full(n, 0.15))
 
@@ -192,10 +202,20 @@ class _Problem:
             reach = self.task.bat.bat_width / 2 + self.task.bat.ball_diameter / 2
             value = success - 1e-3 * (spread / reach if np.isfinite(spread) else 1.0)
             valid = bool(pred.valid)
-        self.history.append([T, run_up, contact, direction, success, violation, float(valid), value])
-        if value > self.best[0]:
-            self.best = (value, {"x": x.copy(), "seed": seed, "pred": pred})
+        self.log.history.append([T, run_up, contact, direction, success, violation, float(valid), value])
+        if value > self.log.value:
+            self.log.value = value
+            self.log.best = {"x": x.copy(), "seed": seed, "pred": pred, "problem": self}
         return value
+
+
+class _Log:
+    """Every evaluation of a search, and the best one (shared by its stages)."""
+
+    def __init__(self) -> None:
+        self.history: list[list[float]] = []
+        self.value = -np.inf
+        self.best: dict | None = None
 
 
 def _probabilities(pred: HitPrediction, task: HitTask) -> tuple[float, float, float]:
@@ -325,8 +345,6 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     InfeasibleError
         If no candidate respects the task's constraints.
     """
-    import cma
-
     clock = time.perf_counter()
     count = as_count("budget", budget, minimum=8)
     settings = settings or PlannerSettings.for_arm(arm)
@@ -346,29 +364,32 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
         for T in durations:
             start = _start_seed(arm, task, q_h, T, paper_start)
             seeds.append({"q_hit": q_h, "start": start, "duration": T})
-    zero = prob.vector()
-    values = [prob.score(zero, s) for s in seeds]
-    order = np.argsort(values)[::-1]
-    base = seeds[int(order[0])]
-    left = count - len(prob.history)
-    if left > 0:
-        es = cma.CMAEvolutionStrategy(zero, 1.0, {"CMA_stds": prob.scales(), "seed": seed + 1,
-                                                  "maxfevals": left, "verbose": -9})
-        while not es.stop() and len(prob.history) < count:
-            xs = es.ask()
-            es.tell(xs, [-prob.score(np.asarray(x), base) for x in xs])
-    value, best = prob.best
+    log = prob.log
+    values = np.array([prob.score(prob.vector(), s) for s in seeds])
+    if bounds[0] == bounds[1]:
+        _cma(prob, seeds[int(np.argmax(values))], count - len(log.history), seed, bounds[0])
+    else:  # a search at each duration seed, then one with the duration free from the best
+        share = int(0.7 * (count - len(log.history)) / len(durations))
+        for i, T in enumerate(durations):
+            at_T = [j for j, s in enumerate(seeds) if s["duration"] == T]
+            base = seeds[max(at_T, key=lambda j: values[j])]
+            _cma(prob.timed(T), base, share, seed + i, T)
+        if log.best is not None:
+            base = {**log.best["seed"], "duration": log.best["problem"].bounds[0]}
+            x0 = prob.vector(**log.best["problem"].split(log.best["x"]))
+            _cma(prob, base, count - len(log.history), seed + len(durations), base["duration"], x0=x0)
+    value, best = log.value, log.best
     if best is None or value <= -1.0:
-        worst = min(prob.history, key=lambda row: row[5]) if prob.history else None
+        least = min(row[5] for row in log.history) if log.history else np.nan
         raise InfeasibleError("no swing of this task respects the joint, velocity and torque limits, "
-                              "the run-up and the clearance" + (
-                                  f" (least violation {worst[5]:.3g})" if worst else ""))
+                              f"the run-up and the clearance (least violation {least:.3g})")
+    prob = best["problem"]
     built = prob.build(best["x"], best["seed"])
     assert built is not None
     swing, T = built
     pred: HitPrediction = best["pred"]
     contact, direction, success = _probabilities(pred, task)
-    history = np.array(prob.history, dtype=float)
+    history = np.array(log.history, dtype=float)
     choice = TaskChoice(
         q_start=swing.q0, qd_start=swing.qd0, q_hit=swing.q_hit, qd_hit=swing.qd_hit,
         qdd_hit=swing.qdd_hit, shape=swing.shape, duration=T,
@@ -378,6 +399,21 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
         seconds=time.perf_counter() - clock,
     )
     return swing, choice
+
+
+def _cma(prob: _Problem, base: dict, budget: int, seed: int, T: float, x0: Array | None = None) -> None:
+    """CMA-ES (seeded) on ``prob`` around ``base`` for ``budget`` evaluations."""
+    import cma
+
+    if budget < 4:
+        return
+    start = prob.vector() if x0 is None else x0
+    stop = len(prob.log.history) + budget
+    es = cma.CMAEvolutionStrategy(start, 1.0, {"CMA_stds": prob.scales(T), "seed": seed + 1,
+                                               "maxfevals": budget, "verbose": -9})
+    while not es.stop() and len(prob.log.history) < stop:
+        xs = es.ask()
+        es.tell(xs, [-prob.score(np.asarray(x), base) for x in xs])
 
 
 def _duration_curve(history: Array, dt: float) -> Array:
