@@ -193,7 +193,7 @@ def _plan_seconds(repeats: int, **objective: object) -> float:
     return _best(lambda: plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY, **objective), repeats)
 
 
-def _plan_seconds_task(noise: GaussianWhiteNoise) -> float:
+def _plan_seconds_task(noise: object) -> float:
     """Warm time [s] of the task planner on the reference arm's task held at the paper plan's start
     and duration (its default budget)."""
     from dynshape.model import reference_arm
@@ -204,7 +204,7 @@ def _plan_seconds_task(noise: GaussianWhiteNoise) -> float:
     shaped = plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY)
     task = HitTask.for_arm(arm, paper.TARGET, paper.HIT_VELOCITY, start=shaped.q[0],
                            hit_time=round(shaped.swing_duration, 3))
-    return _best(lambda: plan_task(arm, task, noise, paper=shaped), 0)
+    return _best(lambda: plan_task(arm, task, noise, paper=shaped), 0)  # type: ignore[arg-type]
 
 
 def _best(run: Callable[[], object], repeats: int) -> float:
