@@ -122,7 +122,8 @@ def _plan_job(job: _Job) -> HittingPlan | str:
 
 
 def held_task(arm: Arm, shaped: HittingPlan, others: dict[str, HittingPlan],
-              readings: dict[str, GaussianWhiteNoise], *, trials: int, seed: int, budget: int, settings: PlannerSettings, engine: str = "numba",
+              readings: dict[str, GaussianWhiteNoise], *, trials: int, seed: int, budget: int,
+              settings: PlannerSettings, engine: str = "numba",
               mujoco_trials: int = 200, workers: int | None = None) -> TaskSection:
     """The section (module docs) for the paper's plan ``shaped``, the comparison plans ``others``
     (name -> plan, e.g. ``hit-config-only`` and ``robust``) and the noise ``readings`` (label ->
