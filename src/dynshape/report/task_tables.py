@@ -52,10 +52,11 @@ def task_lines(section: TaskSection, *, tolerance_deg: float = 10.0) -> list[str
             sim, pred = row.simulated, row.predicted
             agree = "–" if row.mujoco_agreement is None else (
                 f"{pct(row.mujoco_agreement)} of {row.mujoco_trials}")
+            p_success = pred.get("p_success")
             lines.append(
-                f"| {label} | {1e3 * row.duration:.0f} ms | {1e3 * row.run_up:.0f} mm | {pct(sim['contact'])} | "
-                f"{pct(sim['success'])} | {pct(pred['p_contact'])} | {pct(pred.get('p_success'))} | "  # type: ignore[arg-type]
-                f"{'valid' if pred['valid'] else 'flagged'} | {agree} |")
+                f"| {label} | {1e3 * row.duration:.0f} ms | {1e3 * row.run_up:.0f} mm | "
+                f"{pct(sim['contact'])} | {pct(sim['success'])} | {pct(pred['p_contact'])} | "  # type: ignore[arg-type]
+                f"{pct(p_success)} | {'valid' if pred['valid'] else 'flagged'} | {agree} |")  # type: ignore[arg-type]
     return lines
 
 
