@@ -46,31 +46,21 @@ PAPER_CHOOSES = {"start_deg": "chooses its own start",
 
 
 def plan_for_task(arm: Any, task: Any, noise: Any, *, seed: int, method: str, k: str | float) -> Any:
-    """The task planner's plan of ``task`` under ``noise`` (docs/design.md §8), carrying the task.
-
-    :func:`dynshape.planning.plan_task` where this build has it (``method`` and ``k`` are then the
-    paper planner's only); until then the robust planner of :func:`~dynshape.planning.plan_hit`,
-    which plans the target, the velocity and the bat only, so the flags that ask more are refused.
-    """
+    """The task planner's plan of ``task`` under ``noise`` (:func:`dynshape.planning.plan_task`,
+    docs/design.md §8), carrying the task; seeded, as ``plan_hit(objective='robust')`` seeds it, by
+    the paper's plan of the same target and velocity (phase 1 by ``method`` and ``seed``, eq. (6)'s
+    ``k``) where the paper's planner finds one (a seed, not a gate)."""
     from dataclasses import replace
 
-    from dynshape import planning
+    from dynshape.errors import InfeasibleError
+    from dynshape.planning import plan_hit, plan_task
 
-    plan_task = getattr(planning, "plan_task", None)
-    if plan_task is not None:
-        return plan_task(arm, task, noise, seed=seed)
-    held = [flag for flag, value in (("--start-deg", task.start), ("--hit-time", task.hit_time),
-                                     ("--hit-time-window", task.hit_time_window),
-                                     ("--min-run-up", task.min_run_up),
-                                     ("--ball-velocity", task.ball_velocity if task.moving_ball else None))
-            if value is not None]
-    if held:
-        raise InvalidInputError(f"{held[0]} needs the task planner (dynshape.planning.plan_task), which this "
-                                "build does not have yet; --objective robust plans the target, velocity and "
-                                "bat only here")
-    plan = planning.plan_hit(arm, task.target, task.velocity, method=method, seed=seed, k=k,
-                             objective="robust", noise=noise, bat=task.bat)
-    return replace(plan, task=task)
+    try:
+        paper = plan_hit(arm, task.target, task.velocity, method=method, seed=seed, k=k)
+    except InfeasibleError:
+        paper = None
+    plan = plan_task(arm, task, noise, seed=seed, paper=paper)
+    return plan if getattr(plan, "task", None) is not None else replace(plan, task=task)
 
 
 def _parse_k(text: str) -> str | float:

@@ -6,7 +6,8 @@ plan does not depend on its files). NPZ keys of docs/design.md §5: ``t`` (K,), 
 ``tau``, ``tau_hold`` (K, n), ``t_hit``, ``control_period``, ``target`` (m,), ``hit_velocity``
 (m,), ``joint_names`` (n,). Also ``name``, ``p``, ``u_max``, ``alignment``, ``peak_torque_ratio``,
 ``achieved_velocity``, for a shaped plan ``family_*``, ``history_*``, ``reference_*`` and the
-swing's ``via_*``, ``qd_hit``, ``k``, for a robust plan ``robust_*``, and the arm the plan was
+swing's ``via_*``, ``qd_hit``, ``k``, for a robust plan ``robust_*`` (the task planner's:
+``choice_*``, its :class:`~dynshape.planning.details.TaskChoice`), and the arm the plan was
 planned for (:class:`~dynshape.planning.arm_record.PlannedArm`): ``arm_urdf_text`` (the
 effective URDF every engine builds from), ``arm_given_urdf_text`` (the description as given),
 ``arm_name``, ``arm_tip_frame``, ``arm_task_axes``, ``arm_gravity``, ``arm_lock_names``,
@@ -43,7 +44,7 @@ from dynshape.fileio import atomic_write
 from dynshape.model import Arm, ArmSpec
 from dynshape.motion import SampledMotion
 from dynshape.planning.arm_record import PlannedArm, plan_arm
-from dynshape.planning.details import PlanDetails, RobustChoice
+from dynshape.planning.details import PlanDetails, RobustChoice, TaskChoice
 from dynshape.planning.phase1 import HitFamily, Phase1Result, SearchHistory
 from dynshape.planning.phase2 import ReferencePath
 from dynshape.planning.phase3 import SwingTrajectory
@@ -224,7 +225,7 @@ def _decode(cls: type[P], r: _NpzReader) -> P:
     try:
         nominal = SampledMotion(control_period=period, t=t, **motion)
         details = _details(r) if r.has("family_q") else None
-        robust = _robust(r) if r.has("robust_scalars") else None
+        robust = _robust(r) if r.has("robust_scalars") else _choice(r) if r.has("choice_scalars") else None
         task = _task(r, m, n) if r.has("task_scalars") else None
         return cls(name=name, joint_names=joint_names, t_hit=t_hit, nominal=nominal,  # type: ignore[call-arg]
                    details=details, robust=robust, arm=arm, task=task, **core)
@@ -261,7 +262,9 @@ def _arrays(plan: Any) -> dict[str, Any]:
     task = getattr(plan, "task", None)
     if task is not None:
         out.update(_task_arrays(task))
-    if plan.robust is not None:
+    if isinstance(plan.robust, TaskChoice):
+        out.update(_choice_arrays(plan.robust))
+    elif plan.robust is not None:
         c = plan.robust
         out.update(robust_scalars=np.array([c.parameter, c.branch, c.path_scale, c.duration, c.null_speed,
                                             c.predicted_hit_probability, float(c.prediction_valid)]),
@@ -360,6 +363,26 @@ def _task(r: _NpzReader, m: int, n: int) -> HitTask:
                    ball_velocity=r.array("task_ball_velocity", (m,)), direction_tolerance=tol)
 
 
+#: The arrays of a :class:`TaskChoice` (``choice_*`` keys), beside its scalars.
+_CHOICE = ("q_start", "qd_start", "q_hit", "qd_hit", "qdd_hit", "shape", "duration_curve", "history")
+
+
+def _choice_arrays(c: TaskChoice) -> dict[str, Any]:
+    out: dict[str, Any] = {f"choice_{name}": getattr(c, name) for name in _CHOICE}
+    out["choice_scalars"] = np.array([c.duration, c.run_up, c.predicted_contact, c.predicted_direction,
+                                      c.predicted_success, float(c.prediction_valid), c.seconds])
+    return out
+
+
+def _choice(reader: _NpzReader) -> TaskChoice:
+    a = _Lazy(reader)
+    T, run_up, contact, direction, success, valid, seconds = (
+        float(x) for x in reader.array("choice_scalars", (7,), finite=False))
+    return TaskChoice(duration=T, run_up=run_up, predicted_contact=contact, predicted_direction=direction,
+                      predicted_success=success, prediction_valid=bool(valid), seconds=seconds,
+                      **{name: a[f"choice_{name}"] for name in _CHOICE})
+
+
 def _robust(reader: _NpzReader) -> RobustChoice:
     a = _Lazy(reader)
     r, b, lam, T, alpha, p, valid = (float(x) for x in reader.array("robust_scalars", (7,)))
@@ -387,7 +410,8 @@ class _Lazy:
 #: Detail arrays that hold NaN where a value is undefined (alignment outside the joint limits, ...).
 _MAY_BE_NAN = frozenset({"family_alignment", "family_ratio", "family_deviation", "reference_alignment",
                          "history_deviation", "history_u_max", "seconds", "robust_history",
-                         "family_parameter", "history_parameter"})  # NaN: the manifold search
+                         "family_parameter", "history_parameter", "choice_history",
+                         "choice_duration_curve"})  # NaN: the manifold search
 
 
 def _details(reader: _NpzReader) -> PlanDetails:
