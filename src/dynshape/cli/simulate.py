@@ -88,7 +88,8 @@ def run(args: argparse.Namespace) -> int:
     }
     c, s, b = payload["contact"], payload["success"], payload["ball_direction_deg"]
     lat = payload["lateral_offset_mm"]
-    variance = " ".join(f"{v:g}" for v in np.unique(noise.variance))
+    same = np.all(noise.variance == noise.variance[0])
+    variance = " ".join(f"{v:g}" for v in (noise.variance[:1] if same else noise.variance))
 
     def num(x: float | None, spec: str) -> str:
         return "—" if x is None else format(x, spec)

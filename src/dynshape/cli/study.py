@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     arm = arm_from_args(args)
     task = task_from_args(args, arm, check_reach=False)  # with the sizes; the study says what reaches
-    extra = task_keyword(run_arm_study, task, args, command="study")
+    extra = task_keyword(ArmStudyConfig, task, args, command="study")  # the config's task (docs/design.md §8)
     noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
     size = task.bat
     config = ArmStudyConfig(
@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads),
         noise_variance=tuple(noise.variance.tolist()), noise_period=noise.period,
         check_trials=args.check_trials, robust=not args.no_robust,
-        bat_width=size.bat_width, ball_diameter=size.ball_diameter,
+        bat_width=size.bat_width, ball_diameter=size.ball_diameter, **extra,
     )
     force = report_folder(args, is_arm_report_folder)
     if args.engine == "numba":  # as in reproduce
@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     bar, on_stage = stage_display("study", total, quiet=args.quiet, start=start)
 
     with bar:
-        result = run_arm_study(arm, config, on_stage=on_stage, **extra)
+        result = run_arm_study(arm, config, on_stage=on_stage)
         on_stage("writing the report")
         frames = swing_frames(arm, result.plans["shaped"], geometry=result.geometries["shaped"],
                               noise=config.noise(arm.n), trials=min(args.trials, ANIMATION_GHOSTS),

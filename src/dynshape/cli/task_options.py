@@ -266,8 +266,8 @@ def plan_geometry(plan: Any, arm: Any, task: Any) -> Any:
 
 
 def task_keyword(entry: Any, task: Any, args: argparse.Namespace, *, command: str) -> dict[str, Any]:
-    """``{"task": task}`` to pass to ``entry`` (a study's or a map's entry point) when a task flag was
-    given, ``{}`` when none was (the entry point's own default task, as before the flags)."""
+    """``{"task": task}`` to pass to ``entry`` (a map's entry point, a study's config) when a task flag
+    was given, ``{}`` when none was (the entry point's own default task, as before the flags)."""
     import inspect
 
     given = hit_task_flags_given(args)
