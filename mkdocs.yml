@@ -37,7 +37,7 @@ nav:
       - Your own arm: guide/your-arm.md
       - Known-good tasks: arms.md
       - Prediction: guide/prediction.md
-      - "Your task: plan, predict, simulate": guide/task.md
+      - "Simulate a plan file": guide/simulate.md
       - The two planners: guide/planners.md
       - Studies: guide/studies.md
       - Maps: guide/maps.md
