@@ -152,46 +152,50 @@ class _Problem:
         """The objective to maximise: the predicted success, or ``-1 - violation``."""
         built = self.build(x, seed)
         if built is None:
-            return self._record(x, seed, np.nan, np.nan, None, 1.0)
+            return self._record(x, seed, np.nan, np.nan, None, {"target": 1.0})
         swing, T = built
-        arm = self.arm
+        arm, task = self.arm, self.task
         t = self.dt * np.arange(round(T / self.dt) + 1)
         smp = swing.evaluate(t)
-        violation = float(np.sum(np.maximum(smp.q - self.hi, 0) + np.maximum(self.lo - smp.q, 0)))
-        violation += float(np.sum(np.maximum(np.abs(smp.qd).max(axis=0) / arm.velocity_limits - 1, 0)))
+        broken = {  # each constraint's violation, dimensionless (rad for the joint limits)
+            "joint limits": float(np.sum(np.maximum(smp.q - self.hi, 0) + np.maximum(self.lo - smp.q, 0))),
+            "velocity limits": float(np.sum(np.maximum(np.abs(smp.qd).max(axis=0) / arm.velocity_limits - 1,
+                                                       0))),
+        }
         p = self.dyn.position(smp.q)
         run_up = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
-        need = self.task.run_up
-        if need > 0 and run_up < need:
-            violation += (need - run_up) / need
-        if violation > 0:
-            return self._record(x, seed, T, run_up, None, violation)
+        if task.run_up > 0 and run_up < task.run_up:
+            broken["run-up"] = (task.run_up - run_up) / task.run_up
+        if _total(broken) > 0:
+            return self._record(x, seed, T, run_up, None, broken)
         nominal = sample_motion(arm, swing, control_period=self.dt)
         peak = np.maximum(np.abs(nominal.tau).max(axis=0), np.abs(nominal.tau_hold[:-1]).max(axis=0))
-        violation += float(np.sum(np.maximum(peak / arm.torque_limits - 1, 0)))
+        broken["torque limits"] = float(np.sum(np.maximum(peak / arm.torque_limits - 1, 0)))
         coast = coast_after(nominal)
         bat = self._bat(swing.q_hit, T)
-        violation += _clearance_violation(arm, bat, coast, nominal.t.size - 1)
-        if violation > 0:
-            return self._record(x, seed, T, run_up, None, violation)
+        broken["clearance"] = _clearance_violation(arm, bat, coast, nominal.t.size - 1)
+        if _total(broken) > 0:
+            return self._record(x, seed, T, run_up, None, broken)
         try:  # the inputs were checked at the door: what fails here is this candidate's
             pred = predict_hit_from_nominal(arm, coast, nominal.t.size - 1, bat, self.noise,
-                                            **_tolerance(self.task))
+                                            **_tolerance(task))
         except (InfeasibleError, SimulationError):
-            return self._record(x, seed, T, run_up, None, 1.0)
+            return self._record(x, seed, T, run_up, None, {"prediction": 1.0})
         sd = np.sqrt(np.maximum(np.diag(pred.errors.state_covariance[nominal.t.size - 1])[:arm.n], 0))
         room = np.minimum(swing.q_hit - arm.lower_limits, arm.upper_limits - swing.q_hit)
         short = np.maximum(HIT_MARGIN_SIGMAS * sd - room, 0) / np.maximum(HIT_MARGIN_SIGMAS * sd, 1e-12)
-        if np.any(short > 0):
-            return self._record(x, seed, T, run_up, pred, float(np.sum(short)))
-        return self._record(x, seed, T, run_up, pred, 0.0)
+        broken["joint margin at the hit"] = float(np.sum(short))
+        return self._record(x, seed, T, run_up, pred, broken)
 
     def _bat(self, q_h: Array, T: float) -> BatBall:
         return plan_bat(self.arm, q_h, self.task.velocity, self.task.target, self.task.bat,
                         **_moving(self.task, T))
 
     def _record(self, x: Array, seed: dict, T: float, run_up: float, pred: HitPrediction | None,
-                violation: float) -> float:
+                broken: dict[str, float]) -> float:
+        violation = _total(broken)
+        if violation > 0 and violation < self.log.least[0]:
+            self.log.least = (violation, {k: v for k, v in broken.items() if v > 0})
         if violation > 0 or pred is None:
             value = -1.0 - violation
             contact = direction = success = np.nan
@@ -216,6 +220,21 @@ class _Log:
         self.history: list[list[float]] = []
         self.value = -np.inf
         self.best: dict | None = None
+        #: the smallest total violation seen, and what made it up
+        self.least: tuple[float, dict[str, float]] = (np.inf, {})
+
+    def reason(self) -> str:
+        """Why no candidate was feasible: the constraints the closest one broke."""
+        broken = self.least[1]
+        if not broken:
+            return "no candidate could be evaluated"
+        parts = ", ".join(f"{name} ({value:.3g})"
+                          for name, value in sorted(broken.items(), key=lambda kv: -kv[1]))
+        return f"the closest of {len(self.history)} candidates breaks: {parts}"
+
+
+def _total(broken: dict[str, float]) -> float:
+    return float(sum(broken.values()))
 
 
 def _probabilities(pred: HitPrediction, task: HitTask) -> tuple[float, float, float]:
@@ -283,9 +302,11 @@ def _gap(bat: BatBall, t: Array, p: Array, normal: Array, face: Array) -> Array:
 def _hit_seeds(arm: Arm, task: HitTask, settings: PlannerSettings, seed: int,
                extra: list[Array]) -> list[Array]:
     """Hitting configurations to start from: ``extra`` (e.g. the paper plan's), phase 1's families
-    when it succeeds, limit-respecting IK from a seeded spread, and the IK solution of the largest
-    directional velocity manipulability |J^T u_t|."""
+    when it succeeds, where the task fixes the start the IK solutions nearest it (from the start and
+    from seeded steps around it), the IK solution of the largest directional velocity manipulability
+    |J^T u_t| from a seeded spread over the joint ranges, and the rest of that spread."""
     found = [q for q in extra]
+    rng = np.random.default_rng(seed)
     try:
         phase1 = _hitting_configurations(arm, task.target, task.direction, eps=settings.eps,
                                          step_ratio=settings.step_ratio,
@@ -294,7 +315,13 @@ def _hit_seeds(arm: Arm, task: HitTask, settings: PlannerSettings, seed: int,
         found += [f.q for f in phase1.families if f.within_limits]
     except (InfeasibleError, InvalidInputError):
         pass  # a seed, not a gate: the paper's phase 1 fails most tasks on 3-D arms
-    rng = np.random.default_rng(seed)
+    if task.fixes_start:
+        steps = np.repeat([0.0, 0.3, 0.8], _IK_SPREAD // 3 + 1)[:_IK_SPREAD, None]
+        around = np.clip(task.start + steps * rng.normal(size=(_IK_SPREAD, arm.n)), arm.lower_limits,
+                         arm.upper_limits)
+        near, ok = project_within_limits(arm, around, task.target)
+        near = near[ok]
+        found += list(near[np.argsort(np.abs(near - task.start).max(axis=1))][:3])
     lo = np.where(np.isfinite(arm.lower_limits), arm.lower_limits, -np.pi)
     hi = np.where(np.isfinite(arm.upper_limits), arm.upper_limits, np.pi)
     spread = rng.uniform(lo, hi, size=(_IK_SPREAD, arm.n))
@@ -380,9 +407,8 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
             _cma(prob, base, count - len(log.history), seed + len(durations), base["duration"], x0=x0)
     value, best = log.value, log.best
     if best is None or value <= -1.0:
-        least = min(row[5] for row in log.history) if log.history else np.nan
-        raise InfeasibleError("no swing of this task respects the joint, velocity and torque limits, "
-                              f"the run-up and the clearance (least violation {least:.3g})")
+        raise InfeasibleError("no swing of this task keeps the joint, velocity and torque limits, the "
+                              f"run-up and the clearance; {log.reason()}")
     prob = best["problem"]
     built = prob.build(best["x"], best["seed"])
     assert built is not None
