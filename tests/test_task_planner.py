@@ -8,11 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import dynshape as ds
+from arms import HIT_VELOCITY, TARGET, reference
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.planning import ShapedSwing, plan_task
 from dynshape.task import DEFAULT_MIN_RUN_UP, HitTask
-
-from arms import HIT_VELOCITY, TARGET, reference
 
 HARD = ds.GaussianWhiteNoise(np.full(3, 16.0), period=1e-3)
 
@@ -94,7 +93,7 @@ def test_a_free_start_keeps_the_minimum_run_up():
 def test_an_impossible_task_names_the_constraint_it_breaks(shaped):
     arm = reference()
     task = HitTask.for_arm(arm, TARGET, HIT_VELOCITY, start=shaped.q[0], hit_time=0.02)
-    with pytest.raises(InfeasibleError, match="torque limits|velocity limits|joint limits"):
+    with pytest.raises(InfeasibleError, match=r"torque limits|velocity limits|joint limits"):
         plan_task(arm, task, HARD, budget=12, paper=shaped)
 
 
