@@ -37,7 +37,8 @@ nav:
       - Your own arm: guide/your-arm.md
       - Known-good tasks: arms.md
       - Prediction: guide/prediction.md
-      - "Simulate a plan file": guide/simulate.md
+      - "Your task": guide/task.md
+      - "The task at the command line, simulate": guide/simulate.md
       - The two planners: guide/planners.md
       - Studies: guide/studies.md
       - Maps: guide/maps.md
