@@ -156,3 +156,22 @@ def test_the_plan_file_round_trips_its_task(tmp_path):
     assert HittingPlan.load(old).task is None
     with pytest.raises(InvalidInputError, match="asks another hit"):
         dataclasses.replace(plan, task=HitTask([0.1, 0.4], arms.HIT_VELOCITY))
+
+
+def test_the_task_planner_from_the_command_line_keeps_the_start_and_the_hit_time(capsys, tmp_path):
+    out = tmp_path / "task.npz"
+    start = ["26.85", "118", "16.25"]
+    assert main([*ROBUST[:-3], str(out), "--objective", "robust", "--start-deg", *start, "--hit-time", "0.39",
+                 "--noise-period", "1e-3", "--direction-tolerance-deg", "12", "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    plan = HittingPlan.load(out)
+    np.testing.assert_allclose(plan.q[0], np.deg2rad([float(q) for q in start]), atol=1e-12)
+    assert payload["start_configuration_deg"] == pytest.approx([float(q) for q in start])
+    assert payload["duration_s"] == pytest.approx(0.39) and plan.swing_duration == pytest.approx(0.39)
+    c = plan.robust  # the task planner's choice, read back from the file
+    assert (payload["p_contact"], payload["p_direction"], payload["p_success"]) == pytest.approx(
+        (c.predicted_contact, c.predicted_direction, c.predicted_success))
+    assert 0 < payload["p_success"] <= payload["p_contact"] <= 1
+    assert payload["run_up_m"] == pytest.approx(c.run_up, rel=1e-6)  # from plan.p, as the planner measured
+    assert plan.task.hit_time == 0.39 and plan.task.direction_tolerance == pytest.approx(np.deg2rad(12))
+    assert payload["task"] == plan.task.summary()
