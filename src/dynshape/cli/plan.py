@@ -77,7 +77,8 @@ def _parse_k(text: str) -> str | float:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_task_args(p)
-    add_hit_task_args(p, where=" (with --objective robust, but --direction-tolerance-deg; docs/design.md §8)")
+    add_hit_task_args(p, where=" (with --objective robust; the paper's planner takes only "
+                               "--direction-tolerance-deg)")
     p.add_argument("--method", choices=("auto", "scan", "random", "manifold"), default="auto",
                    help="phase-1 search (default auto: the paper's scan on a planar 3R arm, else the "
                         "search over the self-motion manifold)")

@@ -31,7 +31,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_plan_arg(p)
     add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint, the paper's reading")
     add_bat_args(p)
-    add_hit_task_args(p, shown=JUDGE_FLAGS, where=" (default: the plan's own)")
+    add_hit_task_args(p, shown=JUDGE_FLAGS, where=" (the plan's own, unless given)", plan_file=True)
     add_arm_args(p)
     add_json_arg(p)
 

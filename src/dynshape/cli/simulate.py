@@ -49,7 +49,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the Monte Carlo's rollout engine (default numba, the compiled one)")
     add_threads_arg(p)
     add_bat_args(p)
-    add_hit_task_args(p, shown=JUDGE_FLAGS, where=" (default: the plan's own)")
+    add_hit_task_args(p, shown=JUDGE_FLAGS, where=" (the plan's own, unless given)", plan_file=True)
     add_arm_args(p)
     add_quiet_arg(p)
     add_json_arg(p)

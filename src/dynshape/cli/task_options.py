@@ -81,13 +81,16 @@ _TASK_NAMES = {"start_velocity": "--start-velocity-deg", "start": "--start-deg",
 
 
 def add_hit_task_args(p: argparse.ArgumentParser, *, shown: Sequence[str] = tuple(HIT_TASK_FLAGS),
-                      where: str = "") -> None:
+                      where: str = "", plan_file: bool = False) -> None:
     """The task group (read by :func:`task_from_args`, or :func:`judged_task` for a plan file):
     ``--start-deg``, ``--start-velocity-deg``, ``--hit-time`` | ``--hit-time-window``,
     ``--min-run-up``, ``--ball-velocity``, ``--direction-tolerance-deg``. Every flag is parsed the
     same in every command; those not in ``shown`` are left out of ``--help`` (the command refuses
-    them with the reason and the command that takes them). Every default is ``None``: not given."""
+    them with the reason and the command that takes them). Every default is ``None``: not given;
+    ``plan_file``: the command reads a plan file, whose task gives the defaults."""
     g = p.add_argument_group(f"the task: start, hit time, run-up, ball, success{where}")
+    own = "the plan's task's"
+    tolerance = own if plan_file else f"{paper.RESULTS['direction_band_deg']:g}"
 
     def helped(dest: str, text: str) -> str:
         return text if dest in shown else argparse.SUPPRESS
@@ -110,11 +113,11 @@ def add_hit_task_args(p: argparse.ArgumentParser, *, shown: Sequence[str] = tupl
                                "fixes it)"))
     g.add_argument("--ball-velocity", type=float, nargs="+", default=None, metavar="V",
                    help=helped("ball_velocity", "the ball's constant velocity in m/s, one number per task "
-                               "coordinate; it is at the target at the hit (default: at rest)"))
+                               "coordinate; it is at the target at the hit (default: "
+                               f"{own if plan_file else 'at rest'})"))
     g.add_argument("--direction-tolerance-deg", type=float, default=None, metavar="D",
                    help=helped("direction_tolerance_deg", "a success is contact with the ball leaving "
-                               f"within D deg of the hitting direction (default "
-                               f"{paper.RESULTS['direction_band_deg']:g})"))
+                               f"within D deg of the hitting direction (default {tolerance})"))
 
 
 def hit_task_flags_given(args: argparse.Namespace, dests: Sequence[str] = tuple(HIT_TASK_FLAGS)) -> list[str]:
