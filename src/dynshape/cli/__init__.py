@@ -2,8 +2,9 @@
 
 One module per command (``dynshape.cli.info``, ``.plan``, ...), listed with its summary in the table
 :data:`dynshape.cli.commands.COMMANDS` and imported only when that command runs or shows its
-``--help``; the option groups several commands share (the arm, the task, the noise, the bat, threads,
-the report folder) are :mod:`dynshape.cli.options`; how a command ends (one line on stderr, exit
+``--help``; the option groups several commands share (the arm, the noise, the bat, threads, the
+report folder) are :mod:`dynshape.cli.options`, the task's (``--target``, ``--start-deg``, ``--hit-time``,
+...) :mod:`dynshape.cli.task_options`; how a command ends (one line on stderr, exit
 codes, signals) is :mod:`dynshape.cli.guard`. ``dynshape --version`` and ``dynshape --help`` import
 no command and none of MuJoCo, numba or Pinocchio.
 
