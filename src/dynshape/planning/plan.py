@@ -214,7 +214,7 @@ def _plan_task(arm: Arm, task: HitTask, noise: NoiseModel, *, budget: int, seed:
     swing, choice = plan_task_swing(arm, task, noise, budget=budget, seed=seed, control_period=control_period,
                                     knots=knots, settings=settings, **seeds)
     plan = _plan_from_swing(arm, swing, "robust", task.target, task.velocity, control_period, settings)
-    return replace(plan, robust=choice)
+    return replace(plan, robust=choice, task=task)
 
 
 def _planner(objective: str) -> str:
