@@ -109,6 +109,7 @@ def test_ur5_noisy_paddle_swings_fast_verdicts_equal_a_stiff_mujoco_contact():
     from arms import ur5
     from dynshape.experiments.experiment import ensemble_outcome, outcome_stats
     from dynshape.experiments.scene import add_bat_and_ball, ball_velocity
+    from dynshape.experiments.study_stages import mujoco_verdict
     from dynshape.motion import coast_after, sample_motion
     from dynshape.simulation.monte_carlo import monte_carlo
     from dynshape.simulation.mujoco_engine import MujocoEngine
@@ -126,9 +127,10 @@ def test_ur5_noisy_paddle_swings_fast_verdicts_equal_a_stiff_mujoco_contact():
     out = ensemble_outcome(arm, geo, ens)
     assert out.ball_direction.shape == (12, 3) and out.lateral_offset.shape == (12, 2)
     ball_v = ball_velocity(arm, ens.scene_state[:, -1])
-    mujoco_hit = np.linalg.norm(ball_v, axis=1) > 1e-3
+    mujoco_hit, mujoco_foul, _ = mujoco_verdict(arm, geo, ens, engine)
     assert 6 <= out.hits < 12  # hits on the face and near the edges, and a miss
     np.testing.assert_array_equal(out.hit, mujoco_hit)
+    np.testing.assert_array_equal(out.foul, mujoco_foul)  # a first touch by the paddle's side
     d = ball_v[out.hit] / np.linalg.norm(ball_v[out.hit], axis=1, keepdims=True)
     gap = np.rad2deg(np.arccos(np.clip(np.sum(d * out.ball_direction[out.hit], axis=1), -1, 1)))
     assert gap.max() < 0.5  # measured: 0.04 deg

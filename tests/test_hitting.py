@@ -123,13 +123,13 @@ def test_paddle_edge_and_corner_hits_leave_from_the_nearest_point(gap):
     np.testing.assert_allclose(out.ball_angle[0], np.arctan2(np.linalg.norm(g), across), atol=1e-9)
 
 
-def test_paddle_side_face_pushes_the_ball_along_the_face():
-    # moving edge-on along +y with the ball in the paddle's thickness: the side face hits
+def test_paddle_side_face_touch_is_a_foul():
+    # moving edge-on along +y with the ball in the paddle's thickness: the side face touches it
+    # first, which is no hit (docs/design.md §8)
     t, pos, nrm, face = _paddle_sweeps([[TH / 2, 0.0, 0.0]], speed=2.0, along=1)
     out = evaluate_hits(t, pos, nrm, face, _paddle())
-    assert out.hit[0]
-    np.testing.assert_allclose(out.contact_time[0], (0.1 - W / 2 - R) / 2.0, atol=1e-12)
-    np.testing.assert_allclose(out.ball_direction[0], [0.0, 1.0, 0.0], atol=1e-12)
+    assert not out.hit[0] and out.foul[0] and out.contact[0]
+    assert np.isnan(out.contact_time[0]) and np.isnan(out.ball_direction[0]).all()
     assert np.isnan(out.pass_time[0])  # the face never crosses the ball's centre plane
 
 
@@ -146,15 +146,13 @@ def test_paddle_misses_just_outside_the_grown_box():
     assert evaluate_hits(t, pos, nrm, face, _paddle()).hit[0]
 
 
-def test_paddle_segment_starting_inside_is_a_contact_at_the_start():
-    # ball centre inside the plate itself (pushed along the normal), and inside a grown corner
+def test_paddle_segment_starting_inside_is_a_foul():
+    # ball centre inside the plate itself, and inside a grown front corner, at the first sample:
+    # a swing that starts on the ball is no hit (docs/design.md §8)
     t, pos, nrm, face = _paddle_sweeps([[0.1 - TH / 2, 0, 0], [0.1 - 0.5 * R, W / 2 + 0.3 * R, 0]])
     out = evaluate_hits(t, pos, nrm, face, _paddle())
-    assert out.hit.all()
-    np.testing.assert_allclose(out.contact_time, 0.0, atol=0)
-    np.testing.assert_allclose(out.ball_direction[0], [1.0, 0, 0], atol=1e-12)
-    corner_out = np.array([0.5, -0.3, 0]) / np.hypot(0.5, 0.3)  # from the edge to the ball centre
-    np.testing.assert_allclose(out.ball_direction[1], corner_out, atol=1e-12)
+    assert not out.hit.any() and out.foul.all()
+    assert np.isnan(out.contact_time).all() and np.isnan(out.ball_angle).all()
 
 
 def _planar_motions(rng, b=400, k=80):

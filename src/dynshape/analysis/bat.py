@@ -3,7 +3,9 @@
 The bat is a thin plate, ``bat_width`` wide (the paper's 24 mm) and ``bat_thickness`` thick, rigid
 on the link that carries the task frame. Its front face passes through the task point, and at the
 hitting configuration its face normal points along the desired hitting direction ``u_t``. The ball,
-of diameter ``ball_diameter`` (the paper's 10 mm), rests with its centre at the target.
+of diameter ``ball_diameter`` (the paper's 10 mm), has its centre at the target at the nominal hit
+time ``hit_time`` and moves at the constant ``ball_velocity`` (zero by default: a ball at rest),
+``ball(t) = target + ball_velocity (t - hit_time)`` (docs/design.md §8).
 :class:`BatSize` holds the three sizes, checked once.
 
 Planar tasks (two task coordinates, the paper's experiment): the bat is a plate seen edge-on, the
@@ -75,6 +77,11 @@ class BatBall:
         The bat face normal and the (first) direction along the face (3,), unit and orthogonal, in
         the task frame's coordinates. In 3-D the second in-face axis is their cross product
         (:attr:`side_local`).
+    ball_velocity
+        The ball's constant velocity (m,) [m/s]; default zero (a ball at rest).
+    hit_time
+        When the ball's centre is at ``target`` [s] (the nominal hit, counted from the swing's
+        start); only a moving ball needs it (default 0).
     """
 
     target: Array
@@ -84,6 +91,8 @@ class BatBall:
     bat_thickness: float
     normal_local: Array
     axis_local: Array
+    ball_velocity: Array | None = None
+    hit_time: float = 0.0
 
     def __post_init__(self) -> None:
         m = np.asarray(self.target).size
@@ -91,6 +100,26 @@ class BatBall:
             raise InvalidInputError(f"`target` must have 2 (planar) or 3 (3-D) coordinates, got {m}")
         for name, size in (("target", m), ("direction", m), ("normal_local", 3), ("axis_local", 3)):
             as_vector(name, getattr(self, name), size)
+        velocity = (np.zeros(m) if self.ball_velocity is None
+                    else as_vector("ball_velocity", self.ball_velocity, m))
+        object.__setattr__(self, "ball_velocity", velocity)
+        hit_time = float(self.hit_time) if np.isscalar(self.hit_time) else float("nan")
+        if not np.isfinite(hit_time):
+            raise InvalidInputError(f"`hit_time` must be a finite time in [s], got {self.hit_time!r}")
+        object.__setattr__(self, "hit_time", hit_time)
+
+    @property
+    def moving(self) -> bool:
+        """Whether the ball moves (a non-zero :attr:`ball_velocity`)."""
+        return bool(np.any(self.ball_velocity != 0))
+
+    def ball_at(self, t: ArrayLike) -> Array:
+        """The ball's centre (..., m) [m] at times t (...,) [s]: ``target + ball_velocity (t - hit_time)``
+        (exactly ``target`` for a ball at rest)."""
+        ta = np.asarray(t, dtype=float)
+        if not self.moving:
+            return np.broadcast_to(self.target, (*ta.shape, self.dim)).copy()
+        return self.target + self.ball_velocity * (ta[..., None] - self.hit_time)
 
     @property
     def dim(self) -> int:
@@ -119,10 +148,13 @@ def bat_and_ball(
     ball_diameter: float | None = None,
     bat_width: float | None = None,
     bat_thickness: float | None = None,
+    ball_velocity: ArrayLike | None = None,
+    hit_time: float = 0.0,
 ) -> BatBall:
     """The bat fixed on the task link so that its normal is ``direction`` at ``q_hit``.
 
-    ``direction`` (m,) need not be unit; ``target`` (m,) in [m] is the ball centre; m = ``arm.m``,
+    ``direction`` (m,) need not be unit; ``target`` (m,) in [m] is the ball centre at ``hit_time``
+    [s], ``ball_velocity`` (m,) [m/s] its constant velocity (default zero); m = ``arm.m``,
     2 or 3. ``size``: the bat's and the ball's sizes (default :class:`BatSize`'s, the paper's);
     ``ball_diameter``, ``bat_width`` and ``bat_thickness`` [m] are the same sizes one by one, the
     others the paper's (give either ``size`` or these). Planar: the face axis is the task plane's
@@ -160,19 +192,26 @@ def bat_and_ball(
         bat_thickness=size.bat_thickness,
         normal_local=rot.T @ normal_world,
         axis_local=rot.T @ face_world,
+        ball_velocity=None if ball_velocity is None else as_vector("ball_velocity", ball_velocity, m),
+        hit_time=hit_time,
     )
 
 
 def plan_bat(arm: Arm, q_hit: ArrayLike, direction: ArrayLike, target: ArrayLike,
-             size: BatSize | None = None) -> BatBall:
+             size: BatSize | None = None, *, ball_velocity: ArrayLike | None = None,
+             hit_time: float = 0.0) -> BatBall:
     """The bat a planned swing hits with: facing the hitting ``direction`` (m,) at the swing's own
-    hitting configuration ``q_hit`` (n,), the ball resting at ``target`` (m,) [m].
+    hitting configuration ``q_hit`` (n,), the ball at ``target`` (m,) [m] at ``hit_time`` [s] and
+    moving at ``ball_velocity`` (m,) [m/s] (default zero: at rest).
 
-    For a plan, ``plan_bat(arm, plan.q[plan.hit_index], plan.hit_velocity, plan.target, size)``;
-    a comparison trajectory of the same task takes its own ``q_hit`` and the task's direction and
-    target. ``size``: as in :func:`bat_and_ball` (default the paper's).
+    For a plan, ``plan_bat(arm, plan.q[plan.hit_index], plan.hit_velocity, plan.target, size,
+    ball_velocity=v_b, hit_time=plan.t_hit)`` (what :meth:`HittingPlan.bat
+    <dynshape.planning.result.HittingPlan.bat>` does); a comparison trajectory of the same task
+    takes its own ``q_hit`` and the task's direction and target. ``size``: as in
+    :func:`bat_and_ball` (default the paper's).
     """
-    return bat_and_ball(arm, q_hit, direction, target=target, size=size)
+    return bat_and_ball(arm, q_hit, direction, target=target, size=size, ball_velocity=ball_velocity,
+                        hit_time=hit_time)
 
 
 def _size(size: BatSize | None, **sizes: float | None) -> BatSize:

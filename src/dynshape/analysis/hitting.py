@@ -1,13 +1,29 @@
 """The fast, contact-free hit evaluator: which trials of a swing hit the ball, and where it goes.
 
 The bat and the ball are :mod:`dynshape.analysis.bat`'s (:class:`~dynshape.analysis.bat.BatBall`).
-The evaluator works in the bat's own frame: for every simulation interval it follows the ball
-centre relative to the bat, linearly between the samples, against the bat grown by the ball radius
-(a rounded rectangle in the plane; in 3-D a box grown by a sphere: face slabs, edge cylinders and
-corner spheres). The first entry is the contact: continuous in time, not only at the samples. The
-ball leaves along the contact normal, from the nearest point of the bat to the ball centre (along
-the bat normal on the face, from the edge or corner elsewhere), as a frictionless impulse would
-send it.
+The evaluator works in the bat's own frame: for every simulation interval, from the swing's first
+sample on, it follows the ball centre relative to the bat, linearly between the samples, against
+the bat grown by the ball radius (a rounded rectangle in the plane; in 3-D a box grown by a
+sphere: face slabs, edge cylinders and corner spheres). The ball is where it is at each sample
+time: ``ball(t) = target + ball_velocity (t - hit_time)`` (at rest by default). The first entry is
+the first contact: continuous in time, not only at the samples.
+
+**A sound hit** (docs/design.md §8). Only the first contact counts, and a trial is a *hit* only if
+that first contact is a strike by the bat's front:
+
+- the bat and the ball do not already overlap at the first sample, and
+- the outward contact normal (from the nearest point of the bat to the ball centre) has a positive
+  component along the bat normal: the ball is touched by the front face or by the front half of a
+  rounded edge or corner (the ball centre in front of the face's plane).
+
+Any other first contact is a *foul* (:attr:`HitOutcome.foul`), a miss: the swing started on the
+ball, or touched it first with the back face or the bat's side (moving sideways). A swing that
+brushes the ball before its planned hit is judged by that brush; a front strike early is a hit,
+and where it sends the ball is for the success criterion (:meth:`HitOutcome.success`) to judge.
+
+The ball leaves along the contact normal of a hit (along the bat normal on the face, from the edge
+or corner elsewhere), as a frictionless impulse would send it: the direction of the ball's change
+of velocity (for a moving ball the outgoing velocity adds its incoming one).
 """
 
 from __future__ import annotations
@@ -19,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from dynshape.analysis._paddle import _ball_interval, box_sphere_entry, slab_interval
 from dynshape.analysis.bat import BatBall
+from dynshape.errors import InvalidInputError
 from dynshape.validation import as_array, as_vector
 
 __all__ = ["HitOutcome", "evaluate_hits"]
@@ -33,7 +50,7 @@ class HitOutcome:
     Attributes
     ----------
     hit
-        (B,) bool, the bat touched the ball.
+        (B,) bool, the bat's first contact with the ball is a strike by its front (module docs).
     contact_time
         (B,) in [s]; NaN for a miss.
     ball_direction
@@ -50,6 +67,9 @@ class HitOutcome:
     pass_time
         (B,) in [s], when the bat's front face reaches the ball's plane (the ``after-hit`` braking
         trigger for a miss); NaN if it never does.
+    foul
+        (B,) bool, the bat touched the ball but not as a hit: it started on the ball, or its first
+        contact was from behind or from the side (a miss). ``hit | foul`` is any contact.
     """
 
     hit: NDArray[np.bool_]
@@ -58,6 +78,11 @@ class HitOutcome:
     ball_angle: Array
     lateral_offset: Array
     pass_time: Array
+    foul: NDArray[np.bool_] | None = None
+
+    def __post_init__(self) -> None:
+        if self.foul is None:
+            object.__setattr__(self, "foul", np.zeros_like(np.asarray(self.hit, dtype=bool)))
 
     @property
     def trials(self) -> int:
@@ -70,6 +95,24 @@ class HitOutcome:
     @property
     def hit_rate(self) -> float:
         return self.hits / self.trials if self.trials else float("nan")
+
+    @property
+    def fouls(self) -> int:
+        return int(np.count_nonzero(self.foul))
+
+    @property
+    def contact(self) -> NDArray[np.bool_]:
+        """(B,) bool, any touch of the ball (a hit or a foul)."""
+        return self.hit | self.foul
+
+    def success(self, tolerance: float) -> NDArray[np.bool_]:
+        """(B,) bool: a hit whose ball leaves within ``tolerance`` [rad] of the desired direction
+        (``|ball_angle| <= tolerance``; docs/design.md §8)."""
+        tol = float(tolerance)
+        if not 0 < tol <= np.pi:
+            raise InvalidInputError(f"`tolerance` must be in (0, pi] rad, got {tolerance!r}")
+        with np.errstate(invalid="ignore"):
+            return self.hit & (np.abs(np.nan_to_num(self.ball_angle, nan=np.inf)) <= tol)
 
     @property
     def trigger_time(self) -> Array:
@@ -92,6 +135,17 @@ def _disc_entry(p0, p1, centre, radius):
     (0 where it starts inside)."""
     enter, leave = _ball_interval(p0, p1, centre, radius)
     return np.where((enter <= 1) & (leave >= 0), np.maximum(enter, 0.0), np.inf)
+
+
+def _judge(touch: NDArray[np.bool_], k_first: NDArray[np.int64], tau_first: Array, out_normal: Array
+           ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """(hit, foul) (B,) from the first contact: ``touch`` whether there is one, in interval
+    ``k_first`` at parameter ``tau_first``, with ``out_normal`` the outward contact normal's
+    (unnormalised) component along the bat normal. A hit: not at the first sample (the swing did not
+    start on the ball) and a positive normal component (the bat's front); every other touch is a foul."""
+    at_start = (k_first == 0) & (tau_first <= 0.0)
+    hit = touch & ~at_start & (out_normal > 0.0)
+    return hit, touch & ~hit
 
 
 def evaluate_hits(
@@ -122,7 +176,7 @@ def evaluate_hits(
 
 def _evaluate_planar(ta: Array, pos: Array, nrm: Array, fce: Array, geometry: BatBall) -> HitOutcome:
     """:func:`evaluate_hits` for a planar task (inputs validated)."""
-    rel = geometry.target[None, None, :] - pos
+    rel = geometry.ball_at(ta)[None] - pos
     # Ball centre in bat coordinates: (along the face, along the normal).
     local = np.stack([np.sum(rel * fce, axis=-1), np.sum(rel * nrm, axis=-1)], axis=-1)
     p0, p1 = local[:, :-1], local[:, 1:]
@@ -133,20 +187,18 @@ def _evaluate_planar(ta: Array, pos: Array, nrm: Array, fce: Array, geometry: Ba
     ] + [_disc_entry(p0, p1, np.array(c), r) for c in ((-w, 0.0), (w, 0.0), (-w, -th), (w, -th))]
     tau = np.min(np.stack(candidates), axis=0)  # (B, K-1)
     touched = np.isfinite(tau)
-    hit = touched.any(axis=1)
+    touch = touched.any(axis=1)
     k_first = np.argmax(touched, axis=1)
     rows = np.arange(pos.shape[0])
-    tau_first = tau[rows, k_first]
+    tau_first = np.where(touch, tau[rows, k_first], 0.0)
     dt = np.diff(ta)
-    contact_time = np.where(hit, ta[k_first] + np.where(hit, tau_first, 0) * dt[k_first], np.nan)
     # Contact point in bat coordinates and the contact normal (also in bat coordinates).
-    c_local = p0[rows, k_first] + np.where(hit, tau_first, 0)[:, None] * (
-        p1[rows, k_first] - p0[rows, k_first]
-    )
+    c_local = p0[rows, k_first] + tau_first[:, None] * (p1[rows, k_first] - p0[rows, k_first])
     nearest = np.stack([np.clip(c_local[:, 0], -w, w), np.clip(c_local[:, 1], -th, 0.0)], axis=-1)
     out_local = c_local - nearest
-    inside = np.linalg.norm(out_local, axis=-1) < 1e-12
-    out_local[inside] = np.array([0.0, 1.0])  # started overlapping: push along the normal
+    hit, foul = _judge(touch, k_first, tau_first, out_local[:, 1])
+    contact_time = np.where(hit, ta[k_first] + tau_first * dt[k_first], np.nan)
+    out_local[~hit] = np.array([0.0, 1.0])  # no direction for a miss (NaN below)
     out_local /= np.linalg.norm(out_local, axis=-1, keepdims=True)
     # Interpolate the bat frame at the contact and map the direction to task coordinates.
     s = np.where(hit, tau_first, 0)[:, None]
@@ -173,13 +225,14 @@ def _evaluate_planar(ta: Array, pos: Array, nrm: Array, fce: Array, geometry: Ba
         ball_angle=np.where(hit, angle, np.nan),
         lateral_offset=np.where(passed, a_pass, np.nan),
         pass_time=np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan),
+        foul=foul,
     )
 
 
 def _evaluate_paddle(ta: Array, pos: Array, nrm: Array, fce: Array, geometry: BatBall) -> HitOutcome:
     """:func:`evaluate_hits` for a 3-D task (inputs validated): the square paddle and the sphere."""
     side = np.cross(nrm, fce)
-    rel = geometry.target[None, None, :] - pos
+    rel = geometry.ball_at(ta)[None] - pos
     # Ball centre in paddle coordinates: (along the face, along the side, along the normal).
     local = np.stack([np.sum(rel * fce, axis=-1), np.sum(rel * side, axis=-1), np.sum(rel * nrm, axis=-1)],
                      axis=-1)
@@ -188,17 +241,18 @@ def _evaluate_paddle(ta: Array, pos: Array, nrm: Array, fce: Array, geometry: Ba
     lo, hi = np.array([-w, -w, -th]), np.array([w, w, 0.0])
     tau = box_sphere_entry(p0, p1, lo, hi, r)  # (B, K-1)
     touched = np.isfinite(tau)
-    hit = touched.any(axis=1)
+    touch = touched.any(axis=1)
     k_first = np.argmax(touched, axis=1)
     rows = np.arange(pos.shape[0])
-    s = np.where(hit, tau[rows, k_first], 0.0)
+    s = np.where(touch, tau[rows, k_first], 0.0)
     dt = np.diff(ta)
-    contact_time = np.where(hit, ta[k_first] + s * dt[k_first], np.nan)
     # Contact point and normal (from the nearest paddle point to the ball centre), paddle coordinates.
     c_local = p0[rows, k_first] + s[:, None] * (p1[rows, k_first] - p0[rows, k_first])
     out_local = c_local - np.clip(c_local, lo, hi)
-    length = np.linalg.norm(out_local, axis=-1)
-    out_local[length < 1e-12] = np.array([0.0, 0.0, 1.0])  # started overlapping: push along the normal
+    hit, foul = _judge(touch, k_first, s, out_local[:, 2])
+    s = np.where(hit, s, 0.0)
+    contact_time = np.where(hit, ta[k_first] + s * dt[k_first], np.nan)
+    out_local[~hit] = np.array([0.0, 0.0, 1.0])  # no direction for a miss (NaN below)
     out_local /= np.linalg.norm(out_local, axis=-1, keepdims=True)
     # The paddle frame at the contact (interpolated) maps the direction to task coordinates.
     n_c = (1 - s[:, None]) * nrm[rows, k_first] + s[:, None] * nrm[rows, k_first + 1]
@@ -224,4 +278,5 @@ def _evaluate_paddle(ta: Array, pos: Array, nrm: Array, fce: Array, geometry: Ba
         ball_angle=np.where(hit, angle, np.nan),
         lateral_offset=np.where(passed[:, None], ab_pass, np.nan),
         pass_time=np.where(passed, ta[k_pass] + frac[:, 0] * dt[k_pass], np.nan),
+        foul=foul,
     )

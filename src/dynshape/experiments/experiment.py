@@ -39,6 +39,7 @@ from dynshape.simulation.brake import Brake
 from dynshape.simulation.engines import DEFAULT_ENGINE, check_engine_name
 from dynshape.simulation.ensemble import Ensemble
 from dynshape.simulation.monte_carlo import monte_carlo
+from dynshape.task import DEFAULT_DIRECTION_TOLERANCE
 from dynshape.validation import as_count
 
 __all__ = [
@@ -223,9 +224,16 @@ def run_experiment(
                             brake_trigger=brake_trigger)
 
 
-def outcome_stats(outcome: HitOutcome) -> dict[str, object]:
-    """JSON-ready statistics: hits, trials, hit_rate, ball_direction_deg{mean, std, within_10},
-    lateral_offset_mm{mean, std}.
+def outcome_stats(outcome: HitOutcome, tolerance: float = DEFAULT_DIRECTION_TOLERANCE) -> dict[str, object]:
+    """JSON-ready statistics: hits, trials, hit_rate, contact_rate, success, success_rate, fouls,
+    ball_direction_deg{mean, std, max_abs, within_10}, lateral_offset_mm{mean, std}.
+
+    A hit is a sound first contact by the bat's front (:mod:`dynshape.analysis.hitting`); ``contact_rate``
+    is the issue's "contact", the share of trials that hit (equal to ``hit_rate``); ``success`` counts
+    the hits whose ball leaves within ``tolerance`` [rad] of the desired direction (default ±10°,
+    :meth:`~dynshape.analysis.hitting.HitOutcome.success`), ``success_rate`` their share of the trials;
+    ``fouls`` counts the trials that touched the ball without a hit (started on it, or touched it first
+    from behind or from the side; docs/design.md §8).
 
     ``within_10`` is the share of *hits* whose ball leaves within ±10° of the desired direction
     (in 3-D the angle is unsigned: ``mean`` is the mean deviation). A 3-D paddle's offsets have two
@@ -239,10 +247,15 @@ def outcome_stats(outcome: HitOutcome) -> dict[str, object]:
     def _f(x: float) -> float | None:
         return None if not np.isfinite(x) else float(x)
 
+    success = int(np.count_nonzero(outcome.success(tolerance)))
     return {
         "hits": outcome.hits,
         "trials": outcome.trials,
         "hit_rate": outcome.hit_rate,
+        "contact_rate": outcome.hit_rate,
+        "success": success,
+        "success_rate": success / outcome.trials if outcome.trials else float("nan"),
+        "fouls": outcome.fouls,
         "ball_direction_deg": {
             "mean": _f(ang.mean()) if ang.size else None,
             "std": _f(ang.std(ddof=1)) if ang.size > 1 else None,

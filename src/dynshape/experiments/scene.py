@@ -7,9 +7,13 @@
   configuration), ``bat_width`` wide along ``geometry.axis_local``; planar: 30 mm out of the task
   plane (irrelevant to a planar hit); 3-D: the square paddle, ``bat_width`` along the second in-face
   axis ``geometry.side_local`` too;
-- the ball: a free sphere of ``geometry.ball_radius`` with its centre at the target, gravity
-  compensated (the paper's ball rests on a table in the horizontal plane; a 3-D ball hangs still
-  until it is hit). Planar: out of the task plane the ball sits at world coordinate 0.
+- the ball: a free sphere of ``geometry.ball_radius``, gravity compensated (the paper's ball rests
+  on a table in the horizontal plane; a 3-D ball hangs still until it is hit). A ball at rest has
+  its centre at the target; a moving ball (``geometry.ball_velocity``) starts, at the swing's start
+  t = 0, at ``target - ball_velocity * hit_time`` with that velocity (the plant's initial state, the
+  keyframe :data:`SCENE_START`), so it flies through the target at ``geometry.hit_time`` as the fast
+  evaluator's ``ball(t)`` does (docs/design.md §8). Planar: out of the task plane the ball sits at
+  world coordinate 0 and moves in the task plane.
 
 Contact is frictionless (``condim=1``) with a stiff, critically damped reference (time constant
 ``contact_timeconst``, at least twice the plant timestep as MuJoCo requires), so the ball leaves
@@ -26,11 +30,15 @@ from numpy.typing import NDArray
 from dynshape.analysis.bat import BatBall
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
+from dynshape.simulation import mujoco_engine
 from dynshape.simulation.plant import TASK_SITE
 from dynshape.validation import as_positive
 
-__all__ = ["BALL_BODY", "BALL_GEOM", "BAT_GEOM", "add_bat_and_ball", "ball_velocity"]
+__all__ = ["BALL_BODY", "BALL_GEOM", "BAT_GEOM", "SCENE_START", "add_bat_and_ball", "ball_velocity"]
 
+#: The keyframe that holds the scene's initial state (the moving ball's velocity); the MuJoCo
+#: engine starts every trial from it (:class:`~dynshape.simulation.mujoco_engine.MujocoEngine`).
+SCENE_START = mujoco_engine.SCENE_START
 BALL_BODY = "ball"
 BALL_GEOM = "ball"
 BAT_GEOM = "bat"
@@ -80,9 +88,13 @@ def add_bat_and_ball(
     bat.solref = solref
     # Where is the ball out of the task plane? At the task point's height at the hitting pose.
     centre = np.zeros(3)
-    centre[list(arm.task_axes)] = geometry.target
+    centre[list(arm.task_axes)] = geometry.ball_at(0.0)
     ball = spec.worldbody.add_body(name=BALL_BODY, pos=centre, gravcomp=1.0)
     ball.add_freejoint(name=f"{BALL_BODY}_free")
+    if geometry.moving:  # the ball's initial velocity: the arm's joints first, then the free joint's 6
+        velocity = np.zeros(3)
+        velocity[list(arm.task_axes)] = geometry.ball_velocity
+        spec.add_key(name=SCENE_START, qvel=np.r_[np.zeros(arm.n), velocity, np.zeros(3)])
     r = geometry.ball_radius
     ball_geom = ball.add_geom(
         name=BALL_GEOM, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0], mass=mass

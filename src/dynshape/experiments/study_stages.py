@@ -66,6 +66,7 @@ __all__ = [
     "brake_ablation",
     "contact_check",
     "mujoco_contact",
+    "mujoco_verdict",
     "noise_sweep",
     "other_readings",
     "phase1_search",
@@ -255,27 +256,67 @@ def mujoco_contact(arm: Arm, plan: HittingPlan, geometry: BatBall, fast: HitOutc
     """Roll the coasting trials of ``mc`` (their count, seed) through the MuJoCo plant with the bat and
     ball; compare its verdicts with the fast evaluator's ``fast`` on the same trials.
 
-    A trial hits in MuJoCo when the ball moves faster than 1 mm/s at the end; its direction is the
-    ball's velocity in the task coordinates (signed in the task plane for planar tasks, unsigned
-    from the desired direction for 3-D tasks, as the fast evaluator reports it).
+    MuJoCo's own physics judges each trial (:func:`mujoco_verdict`): the ball's change of velocity
+    (final minus initial; a moving ball flies at its own velocity until touched) above 1 mm/s is a
+    touch, and the touch is a hit by the rule of docs/design.md §8 (a first contact by the bat's front,
+    not already overlapping at the start); its direction is the ball's change of velocity in the task
+    coordinates (signed in the task plane for planar tasks, unsigned from the desired direction for
+    3-D tasks, as the fast evaluator reports it).
     """
-    from dynshape.experiments.scene import add_bat_and_ball, ball_velocity
+    from dynshape.experiments.scene import add_bat_and_ball
     from dynshape.simulation.mujoco_engine import MujocoEngine
 
     engine = MujocoEngine(arm, scene=lambda spec: add_bat_and_ball(spec, arm, geometry))
     ens, _ = coasting_outcome(arm, plan, geometry, noise, mc=mc.with_engine(engine))
+    hit, _, angle = mujoco_verdict(arm, geometry, ens, engine)
+    return ContactCheck(name=plan.name, fast_hit=fast.hit, mujoco_hit=hit,
+                        fast_angle=fast.ball_angle, mujoco_angle=angle)
+
+
+def mujoco_verdict(arm: Arm, geometry: BatBall, ens: Ensemble, engine: object
+                   ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], Array]:
+    """MuJoCo's verdict on the trials ``ens`` rolled out by the MuJoCo ``engine`` with the bat and ball of
+    ``geometry``: (hit, foul, ball angle [rad], NaN but for a hit), each (B,).
+
+    Touched: the ball's velocity changed by more than 1 mm/s by the end. The first contact is the first
+    sample at which it had; it is the bat's front if the change by then has a positive component along
+    the bat normal there (more than 1e-3 of its size: a side push is along the face), and the trial did
+    not start in contact (MuJoCo's own collision test on each trial's initial state finds no contact
+    with penetration). Otherwise a foul.
+    """
+    import mujoco
+
+    from dynshape.analysis.bat import bat_frames
+    from dynshape.experiments.scene import ball_velocity
+
     assert ens.scene_state is not None
-    ball_v = ball_velocity(arm, ens.scene_state[:, -1])
-    speed = np.linalg.norm(ball_v, axis=1)
-    hit = speed > 1e-3
+    v0 = geometry.ball_velocity
+    change = ball_velocity(arm, ens.scene_state) - v0  # (B, K, m)
+    size = np.linalg.norm(change, axis=-1)
+    touched = size[:, -1] > 1e-3
+    k = np.argmax(size > 1e-3, axis=1)
+    rows = np.arange(size.shape[0])
+    normal, _ = bat_frames(arm, geometry, ens.q[rows, k])
+    first = change[rows, k]
+    front = np.sum(first * normal, axis=-1) > 1e-3 * size[rows, k]
+    model = engine.model  # type: ignore[attr-defined]
+    data = mujoco.MjData(model)
+    at_start = np.zeros(size.shape[0], dtype=bool)
+    scene_cols = np.arange(arm.n, model.nq)
+    for b in np.flatnonzero(touched):  # did the trial start on the ball?
+        data.qpos[:arm.n] = ens.q[b, 0]
+        data.qpos[scene_cols] = ens.scene_state[b, 0, :scene_cols.size]
+        mujoco.mj_forward(model, data)
+        at_start[b] = any(data.contact[i].dist < 0 for i in range(data.ncon))
+    hit = touched & front & ~at_start
+    final = change[:, -1]
     u = geometry.direction
     if u.size == 2:
-        angle = np.arctan2(u[0] * ball_v[:, 1] - u[1] * ball_v[:, 0], ball_v @ u)
+        angle = np.arctan2(u[0] * final[:, 1] - u[1] * final[:, 0], final @ u)
     else:
         with np.errstate(invalid="ignore", divide="ignore"):
-            angle = np.arccos(np.clip(ball_v @ u / speed, -1.0, 1.0))
-    return ContactCheck(name=plan.name, fast_hit=fast.hit, mujoco_hit=hit,
-                        fast_angle=fast.ball_angle, mujoco_angle=np.where(hit, angle, np.nan))
+            angle = np.arccos(np.clip(final @ u / size[:, -1], -1.0, 1.0))
+    return hit, touched & ~hit, np.where(hit, angle, np.nan)
 
 
 def predict_cells(arm: Arm, plans: Plans, geometries: Bats, readings: Readings, sweep: Sweep,

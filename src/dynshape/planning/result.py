@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from dynshape.analysis.bat import BatBall, BatSize, plan_bat
 from dynshape.errors import InvalidInputError
@@ -176,11 +176,14 @@ class HittingPlan(PlanFile):
         (:func:`~dynshape.motion.coast_after` of the swing)."""
         return coast_after(self.nominal.window(0, self.hit_index + 1), window=window)
 
-    def bat(self, arm: Arm, size: BatSize | None = None) -> BatBall:
+    def bat(self, arm: Arm, size: BatSize | None = None, *,
+            ball_velocity: ArrayLike | None = None) -> BatBall:
         """The bat this plan hits with on ``arm``: facing :attr:`hit_velocity` at the plan's own
-        hitting configuration, the ball at :attr:`target` (:func:`~dynshape.analysis.bat.plan_bat`;
+        hitting configuration, the ball at :attr:`target` at :attr:`t_hit`, moving at
+        ``ball_velocity`` (m,) [m/s] (default zero: at rest) (:func:`~dynshape.analysis.bat.plan_bat`;
         ``size`` default the paper's)."""
-        return plan_bat(arm, self.q[self.hit_index], self.hit_velocity, self.target, size)
+        return plan_bat(arm, self.q[self.hit_index], self.hit_velocity, self.target, size,
+                        ball_velocity=ball_velocity, hit_time=self.t_hit)
 
     # -- checking and the ROS message (the NPZ and the CSV: PlanFile) ---------------------------
     def verify(self, arm: Arm, **tolerances: float) -> PlanCheck:

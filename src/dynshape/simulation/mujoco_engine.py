@@ -47,6 +47,9 @@ __all__ = ["MujocoEngine"]
 Array = NDArray[np.float64]
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 SceneBuilder = Callable[[mujoco.MjSpec], mujoco.MjSpec]
+#: A scene's keyframe of the initial state every trial starts from (the arm's joints then set per
+#: trial), e.g. a moving ball's velocity (:func:`~dynshape.experiments.scene.add_bat_and_ball`).
+SCENE_START = "scene_start"
 
 
 class MujocoEngine(RolloutEngine):
@@ -63,7 +66,9 @@ class MujocoEngine(RolloutEngine):
     threads
         Worker threads (default: all available cores).
     scene
-        Optional function that adds bodies (a bat, a ball) to the plant's ``MjSpec`` and returns it.
+        Optional function that adds bodies (a bat, a ball) to the plant's ``MjSpec`` and returns it;
+        a keyframe named :data:`SCENE_START` it adds is every trial's initial state (the arm's
+        joints set per trial).
     chunk
         Trials per ``mujoco.rollout`` call (progress is reported per chunk).
 
@@ -102,6 +107,9 @@ class MujocoEngine(RolloutEngine):
         self._pos_cols = adr + np.asarray(arm.task_axes)
         self._tau_cols = np.array([mj.sensor(torque_sensor_name(j)).adr[0] for j in arm.joint_names])
         data = mujoco.MjData(mj)
+        start = mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_KEY, SCENE_START)
+        if start >= 0:  # a scene's own initial state (a moving ball's velocity)
+            mujoco.mj_resetDataKeyframe(mj, data, start)
         self._state0 = np.empty(mujoco.mj_stateSize(mj, _FULL))
         mujoco.mj_getState(mj, data, self._state0, _FULL)
         self._qpos_cols = 1 + np.arange(arm.n)  # state = (time, qpos, qvel, ...)
