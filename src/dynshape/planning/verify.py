@@ -15,10 +15,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynshape.analysis import axis_angle, singular_directions, singular_directions_along
+from dynshape.analysis.bat import BatBall, bat_frames, plan_bat
+from dynshape.analysis.hitting import evaluate_hits
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 
-__all__ = ["DEFAULT_TOLERANCES", "Check", "CheckablePlan", "PlanCheck", "verify_plan"]
+__all__ = ["DEFAULT_TOLERANCES", "Check", "CheckablePlan", "PlanCheck", "clearance", "verify_plan"]
 
 #: Default limits of :func:`verify_plan` (SI units, angles in [rad]).
 DEFAULT_TOLERANCES = {
@@ -29,7 +31,11 @@ DEFAULT_TOLERANCES = {
     "deviation": float(np.deg2rad(1e-3)),  # u_max at the hitting configuration vs u_t
     "alignment_mean": float(np.deg2rad(5.0)),
     "alignment_hit": float(np.deg2rad(1e-2)),
+    "clearance": 0.0,  # [m] the bat's gap to the ball before the final approach must exceed this
 }
+#: Samples of the noise-free coast after the hit in which the clearance check looks for the first
+#: contact (the ball's centre is at the target at the hit, so the front face has touched it by then).
+_CLEARANCE_COAST = 20
 
 
 @dataclass(frozen=True)
@@ -111,6 +117,8 @@ class CheckablePlan(Protocol):
     @property
     def tau_hold(self) -> NDArray[np.float64]: ...
     @property
+    def t(self) -> NDArray[np.float64]: ...
+    @property
     def details(self) -> Any: ...
 
 
@@ -118,7 +126,9 @@ def verify_plan(plan: CheckablePlan, arm: Arm, **tolerances: float) -> PlanCheck
     """Recompute a plan's checks on ``arm``; override any of :data:`DEFAULT_TOLERANCES` by name.
 
     Always: hit position, hitting velocity, torques within limits over the swing (samples and
-    held torques), joint limits, stored ``tau`` equal to inverse dynamics. For a shaped plan
+    held torques), joint limits, stored ``tau`` equal to inverse dynamics, and the bat's clearance
+    from the ball (:func:`clearance`; the plan's ``task``, when it has one, gives the bat's and
+    ball's sizes and the ball's velocity, else the paper's sizes and a ball at rest). For a shaped plan
     (one with ``details``) also: the hitting configuration's deviation and the alignment of
     u_max with the swing (mean over moving samples, and at the hit).
     """
@@ -148,6 +158,11 @@ def verify_plan(plan: CheckablePlan, arm: Arm, **tolerances: float) -> PlanCheck
     tau = arm.inverse_dynamics_batch(plan.q, plan.qd, plan.qdd)
     dyn = float(np.max(np.abs(tau - plan.tau)))
     checks.append(Check("inverse_dynamics", dyn, tol["dynamics"], dyn <= tol["dynamics"], "N m"))
+    task = getattr(plan, "task", None)
+    geometry = plan_bat(arm, q_h, plan.hit_velocity, plan.target, getattr(task, "bat", None),
+                        ball_velocity=getattr(task, "ball_velocity", None), hit_time=float(plan.t[h]))
+    gap, sound = clearance(plan, arm, geometry)
+    checks.append(Check("clearance", gap, tol["clearance"], sound and gap > tol["clearance"], "m"))
     if plan.details is not None:
         u_t = plan.hit_velocity / np.linalg.norm(plan.hit_velocity)
         dev = float(axis_angle(singular_directions(arm, q_h).u_max, u_t))
@@ -164,3 +179,54 @@ def verify_plan(plan: CheckablePlan, arm: Arm, **tolerances: float) -> PlanCheck
         checks.append(Check("alignment_hit", np.rad2deg(at_hit), np.rad2deg(tol["alignment_hit"]),
                             at_hit <= tol["alignment_hit"], "deg"))
     return PlanCheck(tuple(checks))
+
+
+def clearance(plan: CheckablePlan, arm: Arm, geometry: BatBall) -> tuple[float, bool]:
+    """The noise-free swing's clearance from the ball: (gap [m], sound) (docs/design.md §8).
+
+    The bat (:func:`~dynshape.analysis.bat.bat_frames`, the evaluator's shape: the plate or paddle
+    grown by the ball's radius) follows the plan's samples up to the hit, then the constant-velocity
+    coast for :data:`_CLEARANCE_COAST` samples; the ball is ``geometry.ball_at(t)``. At each sample the
+    gap is the distance from the ball's centre to the bat minus the ball's radius (negative: overlap).
+    The nominal hit's contact is the first sample with the bat on the ball (gap <= 0) after the last
+    sample up to the hit at which it was clear; the *final approach* is the run of samples ending
+    there over which the gap only falls; the clearance is the smallest gap at the samples before it
+    (the start's gap when the whole swing approaches the ball), 0 if the bat touches the ball
+    anywhere before it or is on it from the start. ``sound``: the
+    evaluator's first contact (:func:`~dynshape.analysis.hitting.evaluate_hits`) is a front strike
+    (a hit, not a foul) inside the final approach.
+    """
+    h = plan.hit_index
+    q = np.asarray(plan.q[: h + 1], dtype=float)
+    qd_h = np.asarray(plan.qd[h], dtype=float)
+    dt = float(plan.t[1] - plan.t[0]) if len(plan.t) > 1 else 1e-3
+    extra = np.arange(1, _CLEARANCE_COAST + 1)[:, None] * dt
+    q = np.vstack([q, q[-1] + extra * qd_h])
+    t = plan.t[0] + dt * np.arange(len(q))
+    pos = arm.position_batch(q)
+    normal, face = bat_frames(arm, geometry, q)
+    rel = geometry.ball_at(t) - pos
+    r, w, th = geometry.ball_radius, geometry.bat_width / 2, geometry.bat_thickness
+    if geometry.dim == 3:
+        local = np.stack([np.sum(rel * face, axis=1), np.sum(rel * np.cross(normal, face), axis=1),
+                          np.sum(rel * normal, axis=1)], axis=1)
+        lo, hi = np.array([-w, -w, -th]), np.array([w, w, 0.0])
+    else:
+        local = np.stack([np.sum(rel * face, axis=1), np.sum(rel * normal, axis=1)], axis=1)
+        lo, hi = np.array([-w, -th]), np.array([w, 0.0])
+    gap = np.linalg.norm(local - np.clip(local, lo, hi), axis=1) - r
+    out = evaluate_hits(t, pos[None], normal[None], face[None], geometry)
+    # the nominal hit's contact: the first sample with the bat on the ball after the last sample up to
+    # the hit at which it was clear of it
+    clear = np.flatnonzero(gap[: h + 1] > 0)
+    if clear.size == 0:
+        return 0.0, False  # on the ball from the start to the hit
+    on = np.flatnonzero(gap[clear[-1]:] <= 0)
+    k_c = int(clear[-1] + on[0]) if on.size else len(t) - 1
+    k_a = k_c  # the final approach: back from k_c while the gap falls
+    while k_a > 0 and gap[k_a - 1] > gap[k_a]:
+        k_a -= 1
+    before = gap[:k_a] if k_a > 0 else gap[:1]
+    value = float(max(before.min(), 0.0))
+    sound = bool(out.hit[0]) and bool(out.contact_time[0] >= t[k_a] - 1e-12)
+    return value, sound
