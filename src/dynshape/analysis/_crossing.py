@@ -36,9 +36,10 @@ MARGIN = 0.1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _bat(P, tip, bases, ball, q, Org, E):
-    """(a, d, nx, ny) of :func:`_planar_track` at q (n,): the offset along the face, the normal
-    distance and the bat normal; leaves the joint origins and the task point in Org."""
+def _bat(P, tip, bases, bx, by, q, Org, E):
+    """(a, d, nx, ny) of :func:`_planar_track` at q (n,), the ball's centre at (bx, by): the offset
+    along the face, the normal distance and the bat normal; leaves the joint origins and the task
+    point in Org."""
     n = q.shape[0]
     kin(P, tip, q, Org, E)
     total = q[0]
@@ -49,16 +50,16 @@ def _bat(P, tip, bases, ball, q, Org, E):
     ny = sn * bases[0, 0] + c * bases[0, 1]
     fx = c * bases[1, 0] - sn * bases[1, 1]
     fy = sn * bases[1, 0] + c * bases[1, 1]
-    rx = ball[0, 0] - Org[n, 0]
-    ry = ball[0, 1] - Org[n, 1]
+    rx = bx - Org[n, 0]
+    ry = by - Org[n, 1]
     return rx * fx + ry * fy, rx * nx + ry * ny, nx, ny
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, curv, a, d, ang):
+def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang):
     """The ball in the bat frame of a planar chain (table P, tip) whose bat normal and face are
-    ``bases`` (2, 2) turned by the sum of the joint angles; ``ball`` (2, 2): the ball's centre and
-    the hitting direction u.
+    ``bases`` (2, 2) turned by the sum of the joint angles; ``ball`` (K, 2): the ball's centre at
+    each sample (a moving ball moves; docs/design.md §8), ``u`` (2,) the hitting direction.
 
     Along the motions q_nom (K, n) + s_j dq (K, n), j < J = s.size (dq of size 0: the
     configurations q_nom themselves, J = 1): the offset a (J, K) along the face, the normal
@@ -84,8 +85,8 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, curv, a, d, ang):
     skip = moving and curv >= 0.0
     lin = np.empty((K if skip else 0, 3))  # d, grad(d) . dq_k and |dq_k|_1 along q_nom
     for k in range(lin.shape[0]):
-        _, dk, nx, ny = _bat(P, tip, bases, ball, q_nom[k], Org, E)
-        _gradient(tip, ball, Org, nx, ny, grad)
+        _, dk, nx, ny = _bat(P, tip, bases, ball[k, 0], ball[k, 1], q_nom[k], Org, E)
+        _gradient(tip, ball[k, 0], ball[k, 1], Org, nx, ny, grad)
         gdq = 0.0
         size = 0.0
         for i in range(n):
@@ -108,15 +109,15 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, curv, a, d, ang):
                 continue
             for i in range(n):
                 q[i] = s[j] * dq[k, i] + q_nom[k, i] if moving else q_nom[k, i]
-            a[j, k], d[j, k], nx, ny = _bat(P, tip, bases, ball, q, Org, E)
+            a[j, k], d[j, k], nx, ny = _bat(P, tip, bases, ball[k, 0], ball[k, 1], q, Org, E)
             if skip:
-                _gradient(tip, ball, Org, nx, ny, ag)
+                _gradient(tip, ball[k, 0], ball[k, 1], Org, nx, ny, ag)
                 for i in range(n):
                     aq[i] = q[i]
                 ad = d[j, k]
                 far_next = k + 1 < K and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, margin)
             if angle:
-                ang[j, k] = math.atan2(ball[1, 0] * ny - ball[1, 1] * nx, nx * ball[1, 0] + ny * ball[1, 1])
+                ang[j, k] = math.atan2(u[0] * ny - u[1] * nx, nx * u[0] + ny * u[1])
             if (k > 0 and d[j, k - 1] > 0 and d[j, k] <= 0
                     and (abs(d[j, k - 1]) < margin or abs(d[j, k]) < margin)):
                 stop = k + 1
@@ -127,14 +128,14 @@ def _planar_track(P, tip, bases, ball, q_nom, dq, s, margin, curv, a, d, ang):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _gradient(tip, ball, Org, nx, ny, g):
+def _gradient(tip, bx, by, Org, nx, ny, g):
     """The gradient g (n,) [m/rad] of the normal distance at the configuration whose joint origins
-    and task point :func:`_bat` left in Org, bat normal (nx, ny): -d(p)/dq_i . nrm, d(p)/dq_i =
-    perp(p - o_i) up to the task frame's joint, plus (ball - p) . d(nrm)/dq_i, every joint turning
-    the bat."""
+    and task point :func:`_bat` left in Org, bat normal (nx, ny), the ball at (bx, by):
+    -d(p)/dq_i . nrm, d(p)/dq_i = perp(p - o_i) up to the task frame's joint, plus
+    (ball - p) . d(nrm)/dq_i, every joint turning the bat."""
     n = g.shape[0]
-    rx = ball[0, 0] - Org[n, 0]
-    ry = ball[0, 1] - Org[n, 1]
+    rx = bx - Org[n, 0]
+    ry = by - Org[n, 1]
     turn = ry * nx - rx * ny
     tj = int(tip[0])
     for i in range(n):
@@ -194,8 +195,20 @@ class BatView:
     def arm(self) -> Arm:
         return self.dyn.arm
 
-    def local(self, q: Array, *, angle: bool = True) -> tuple[Array, Array, Array | None]:
-        """(lateral offset, normal distance d, direction error) of the ball in the bat frame at q (..., n).
+    def balls(self, shape: tuple[int, ...], t: Array | float | None) -> Array:
+        """The ball's centre (N, m) for configurations of batch ``shape`` (N = its product) at times
+        ``t`` [s] broadcast to ``shape`` (``None``, or a ball at rest: the target)."""
+        geometry = self.geometry
+        count = int(np.prod(shape, dtype=int))
+        if t is None or not geometry.moving:
+            return np.broadcast_to(geometry.target, (count, geometry.dim))
+        times = np.broadcast_to(np.asarray(t, dtype=float), shape).reshape(-1)
+        return geometry.ball_at(times)
+
+    def local(self, q: Array, t: Array | float | None = None, *, angle: bool = True
+              ) -> tuple[Array, Array, Array | None]:
+        """(lateral offset, normal distance d, direction error) of the ball in the bat frame at q (..., n),
+        the ball where it is at times ``t`` [s] (broadcast to q's batch shape; ``None``: at the target).
 
         Planar: the offset a along the face (...,) and the bat normal's signed angle to u_t (...,).
         3-D: the offset (a, b) on the (face, side) axes (..., 2) and the normal's components (..., 2)
@@ -205,14 +218,15 @@ class BatView:
         arm, geometry = self.arm, self.geometry
         shape = q.shape[:-1]
         flat = np.ascontiguousarray(q.reshape(-1, arm.n), dtype=float)
+        balls = self.balls(shape, t)
         if self.bases is not None:
             N = len(flat)
             a, d, ang = np.empty((1, N)), np.empty((1, N)), np.empty((1, N) if angle else (0, 0))
-            self._compiled(flat, np.empty((0, arm.n)), np.zeros(1), -1.0, a, d, ang)
+            self._compiled(flat, np.empty((0, arm.n)), np.zeros(1), -1.0, a, d, ang, balls)
             return a.reshape(shape), d.reshape(shape), ang.reshape(shape) if angle else None
         pos = self.dyn.position(flat)
         normal, face = bat_frames(arm, geometry, flat)
-        rel = geometry.target[None, :] - pos
+        rel = balls - pos
         a = np.sum(rel * face, axis=1)
         d = np.sum(rel * normal, axis=1)
         u = geometry.direction
@@ -225,9 +239,10 @@ class BatView:
         ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
         return a.reshape(shape), d.reshape(shape), ang.reshape(shape)
 
-    def track(self, q_nom: Array, dq: Array, s: Array) -> tuple[Array, Array]:
+    def track(self, q_nom: Array, dq: Array, s: Array, t: Array | None = None) -> tuple[Array, Array]:
         """(a, d) of :meth:`local` (J, K) each along the motions ``q_nom + s_j dq`` (q_nom, dq (K, n),
-        s (J,)), enough of them for :func:`evaluate_near` to give what it gives on the whole grid.
+        s (J,)), the ball at the sample times ``t`` (K,) [s] (``None``: at the target), enough of them
+        for :func:`evaluate_near` to give what it gives on the whole grid.
 
         The compiled planar path stops each motion after its first crossing of the ball's plane
         with an end within :data:`MARGIN` of it: such a crossing is at or after the samples evaluate_near
@@ -238,22 +253,24 @@ class BatView:
         if self.bases is None:
             q = s[:, None, None] * dq  # (J, K, n): q_nom + s_j dq_k
             q += q_nom
-            a, d, _ = self.local(q, angle=False)
+            a, d, _ = self.local(q, None if t is None else np.asarray(t)[None, :], angle=False)
             return a, d
         a, d = np.empty((s.size, q_nom.shape[0])), np.empty((s.size, q_nom.shape[0]))
-        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), self._curvature())
+        balls = self.balls((q_nom.shape[0],), t)
+        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), balls, self._curvature(balls))
         return a, d
 
     def _compiled(self, q_nom: Array, dq: Array, s: Array, margin: float, a: Array, d: Array,
-                  ang: Array, curv: float = -1.0) -> None:
+                  ang: Array, balls: Array, curv: float = -1.0) -> None:
         ahead.wait_for(ahead.CROSSING)  # a process compiling the kernels ahead (dynshape.ahead.build)
         chain = self.dyn.planar
-        ball = np.array([self.geometry.target, self.geometry.direction], dtype=float)  # one argument type
-        _planar_track(chain.table, chain.tip, self.bases, ball, np.ascontiguousarray(q_nom, dtype=float),
-                      np.ascontiguousarray(dq, dtype=float), np.array(s, dtype=float),  # writable: one type
+        _planar_track(chain.table, chain.tip, self.bases, np.array(balls, dtype=float),  # writable: one type
+                      np.array(self.geometry.direction, dtype=float),
+                      np.ascontiguousarray(q_nom, dtype=float),
+                      np.ascontiguousarray(dq, dtype=float), np.array(s, dtype=float),
                       float(margin), float(curv), a, d, ang)
 
-    def _curvature(self) -> float:
+    def _curvature(self, balls: Array | None = None) -> float:
         """A bound [m/rad^2] of |d^2 d / dq_i dq_l| over all q for the planar path. With r = ball - p
         and the normal nrm turned by every joint: d^2 d/dq_i dq_l = -p_il . nrm - (p_i + p_l) . nrm'
         + r . nrm'', |p_i| <= R_i, the links' and the tip's lengths from joint i on, |p_il| <= R_0,
@@ -261,17 +278,19 @@ class BatView:
         P, tip = self.dyn.planar.table, self.dyn.planar.tip
         tj = int(tip[0])
         reach = float(np.hypot(P[1, :tj], P[2, :tj]).sum() + np.hypot(tip[1], tip[2]))
-        ball = self.geometry.target
-        far = float(np.hypot(ball[0] - P[8, 0], ball[1] - P[9, 0]))
+        balls = self.geometry.target[None] if balls is None else balls  # the farthest of the ball's centres
+        far = float(np.max(np.hypot(balls[:, 0] - P[8, 0], balls[:, 1] - P[9, 0])))
         return (1.0 + 1e-9) * float(np.hypot(*self.bases[0])) * (4.0 * reach + far)
 
-    def gradients(self, q: Array) -> tuple[Array, Array, Array]:
-        """d(lateral, d, direction)/dq at configurations q (J, n) by central differences: (J, n) each,
-        (J, n, 2) for the lateral offset and the direction error of a 3-D task."""
+    def gradients(self, q: Array, t: Array | None = None) -> tuple[Array, Array, Array]:
+        """d(lateral, d, direction)/dq at configurations q (J, n) by central differences, the ball held
+        where it is at the times ``t`` (J,) [s] (``None``: at the target): (J, n) each, (J, n, 2) for
+        the lateral offset and the direction error of a 3-D task."""
         n = self.arm.n
         steps = _FD_STEP * np.eye(n)
         both = np.concatenate([q[:, None, :] + steps[None], q[:, None, :] - steps[None]])
-        a, d, g = self.local(both)
+        times = None if t is None else np.concatenate([np.asarray(t, dtype=float)] * 2)[:, None]
+        a, d, g = self.local(both, times)
         J = q.shape[0]
         return ((a[:J] - a[J:]) / (2 * _FD_STEP), (d[:J] - d[J:]) / (2 * _FD_STEP),
                 (g[:J] - g[J:]) / (2 * _FD_STEP))

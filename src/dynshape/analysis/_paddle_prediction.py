@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from dynshape.analysis._crossing import BatView, evaluate_near
 from dynshape.analysis._paddle_odds import paddle_probability, turn_moments
 from dynshape.analysis._prediction_steps import hermite, mixture, sample_flow, verdict
-from dynshape.analysis.bat import BatBall
+from dynshape.analysis.bat import BatBall, bat_frames
 from dynshape.analysis.covariance import ErrorPrediction
 from dynshape.analysis.prediction_result import HitPrediction
 from dynshape.model import Arm
@@ -31,7 +31,7 @@ MAX_TURN = np.deg2rad(40.0)
 
 def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
                     geometry: BatBall, flags: list[str], m: Array, k_star: int, count: int, var_d: float,
-                    task_at_hit: Array, angle_hit: float, turns: int) -> HitPrediction:
+                    task_at_hit: Array, angle_hit: float, turns: int, tolerance: float) -> HitPrediction:
     """Steps 3 and 4 of :func:`~dynshape.analysis.hit_prediction.predict_hit_from_nominal` for a 3-D task.
 
     Besides the timing variable s, the paddle's turn is nonlinear too: the light wrist joints turn
@@ -56,7 +56,7 @@ def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     s1, w1 = hermite(count)
     sig = errors.state_covariance[k_star]
     rem_star = sig - np.outer(m[k_star], m[k_star])
-    _, _, ge0 = view.gradients(q_nom[k_star][None])
+    _, _, ge0 = view.gradients(q_nom[k_star][None], errors.t[k_star:k_star + 1])
     ce = np.zeros((2 * n, 2))
     ce[:n] = ge0[0]
     vals, vecs = np.linalg.eigh(ce.T @ rem_star @ ce)
@@ -73,7 +73,7 @@ def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     P = s.size
     dev = s[:, None, None] * m[None] + z[:, None, None] * m2[None]  # (P, K, 2n)
     q_nodes = q_nom[None] + dev[:, :, :n]
-    out = evaluate_near(errors.t, *view.local(q_nodes, angle=False)[:2])
+    out = evaluate_near(errors.t, *view.local(q_nodes, errors.t[None], angle=False)[:2])
     offset, t_pass = out.lateral_offset, out.pass_time
     crossed = np.isfinite(t_pass)
     dt = errors.t[1] - errors.t[0]
@@ -82,21 +82,22 @@ def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     rows = np.arange(P)
     qj = q_nodes[rows, k_pass]
     qdj = qd_nom[k_pass] + dev[rows, k_pass, n:]
-    ga, gd, ge = view.gradients(qj)
+    ga, gd, ge = view.gradients(qj, errors.t[k_pass])
     mq, m2q = m[k_pass][:, :n], m2[k_pass][:, :n]
     rem = (errors.state_covariance[k_pass][:, :n, :n] - mq[:, :, None] * mq[:, None, :]
            - m2q[:, :, None] * m2q[:, None, :])
     middle = (count // 2) * z1.size + z1.size // 2
     nodes = np.stack([s, z], axis=1)
     return _finish_paddle(arm, view, errors, nominal, geometry, flags, m, k_star, nodes, w, offset, t_pass,
-                          crossed, qj, qdj, ga, gd, ge, rem, middle, var_d, task_at_hit, angle_hit)
+                          crossed, qj, qdj, ga, gd, ge, rem, middle, var_d, task_at_hit, angle_hit, tolerance,
+                          errors.t[k_pass])
 
 
 def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
                    geometry: BatBall, flags: list[str], m: Array, k_star: int, nodes: Array, w: Array,
                    offset: Array, t_pass: Array, crossed: NDArray[np.bool_], qj: Array, qdj: Array,
                    ga: Array, gd: Array, ge: Array, rem: Array, middle: int, var_d: float,
-                   task_at_hit: Array, angle_hit: float) -> HitPrediction:
+                   task_at_hit: Array, angle_hit: float, tolerance: float, t_nodes: Array) -> HitPrediction:
     """Step 4 and the summary for a 3-D task, over the P nodes: ``ga``, ``ge`` (P, n, 2), ``gd``
     (P, n) the gradients at the nodes' crossings, ``rem`` (P, n, n) the remainder's joint covariance
     there, ``middle`` the node nearest the nominal motion."""
@@ -104,6 +105,11 @@ def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     rate_ab = np.einsum("jik,ji->jk", ga, qdj)
     rate_d = np.sum(gd * qdj, axis=1)
     rate_e = np.einsum("jik,ji->jk", ge, qdj)
+    normal, face = bat_frames(arm, geometry, qj)
+    if geometry.moving:  # the ball's own motion moves the offset and the normal distance too
+        rate_ab = rate_ab + np.stack([face @ geometry.ball_velocity,
+                                      np.cross(normal, face) @ geometry.ball_velocity], axis=1)
+        rate_d = rate_d + normal @ geometry.ball_velocity
     with np.errstate(invalid="ignore", divide="ignore"):
         nz = (np.abs(rate_d) > 0)[:, None]
         ratio = np.where(nz, rate_ab / rate_d[:, None], 0.0)
@@ -123,7 +129,7 @@ def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     side_mean, side_std = mixture(w_cross, ab[:, 1], np.maximum(cov[:, 1, 1], 0.0))
     t_mean, t_std = mixture(w_cross, np.where(crossed, t_pass, 0.0), np.zeros(count))
     # the ball's direction: the unsigned angle of the normal to u_t, over each node's remainder
-    _, _, e_nodes = view.local(qj)
+    _, _, e_nodes = view.local(qj, t_nodes)
     hw = w * p_node
     if hw.sum() > 0:
         mean_j, second_j = turn_moments(e_nodes, cov_e)
@@ -132,6 +138,9 @@ def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
         dir_std = float(np.sqrt(max(dir_rms**2 - dir_mean**2, 0.0)))
     else:
         dir_mean = dir_std = dir_rms = float("nan")
+    in_face = np.stack([face @ view.pair.T, np.cross(normal, face) @ view.pair.T], axis=1)  # (J, 2, 2)
+    p_ok = np.where(crossed, paddle_success(ab, cov, e_nodes, cov_e, in_face, half, radius, tolerance), 0.0)
+    p_success = float(np.sum(w * p_ok))
     if dir_rms > MAX_TURN:
         flags.append(f"the paddle's normal is {np.rad2deg(dir_rms):.0f} deg rms off the hitting direction at "
                      "the crossing: a paddle turned that far clips the ball with its edge or passes it "
@@ -146,4 +155,68 @@ def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
         node_offset=np.where(crossed[:, None], offset, np.nan), node_hit_probability=p_node,
         node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
         side_offset_mean=side_mean, side_offset_std=side_std,
+        success_probability=p_success, direction_tolerance=tolerance,
     )
+
+
+#: Gauss-Legendre points per piece of each offset axis, and Gauss-Hermite points per axis of the
+#: normal's turn, in :func:`paddle_success`.
+_FACE_POINTS = 8
+_TURN_POINTS = 7
+_SD_FLOOR = 1e-12
+
+
+def paddle_success(ab: Array, cov: Array, e: Array, cov_e: Array, in_face: Array, half: float, radius: float,
+                   tolerance: float) -> Array:
+    """P(contact and the ball within ``tolerance`` [rad] of u_t) (J,) for the nodes' Gaussians: the
+    offset (a, b) ~ N(ab, cov) (J, 2), (J, 2, 2) [m] on the paddle's (face, side) axes and the normal's
+    components e ~ N(e, cov_e) on two fixed axes orthogonal to u_t (independent of the offset here).
+    A contact is a centre within ``radius`` of the face; on the face the ball leaves along the normal,
+    on a rounded edge or corner tilted towards it by asin(|x| / radius), x the centre's excess beyond
+    the face square (``in_face`` (J, 2, 2): the face and side axes' components on the fixed axes, which
+    carry the tilt): the ball's components on the fixed axes are sqrt(1 - |x|^2 / r^2) e +
+    (x_a F + x_b S) / r, its angle to u_t their norm's arcsine. Gauss-Legendre over the face and its
+    rims (within 8 standard deviations per axis), Gauss-Hermite over the turn."""
+    reach = half + radius
+    x, wx = np.polynomial.legendre.leggauss(_FACE_POINTS)
+    pts, wts = [], []  # per axis: (J, P) points and weights (times the density's marginal factor below)
+    for axis in range(2):
+        mu = ab[:, axis]
+        sd = np.sqrt(np.maximum(cov[:, axis, axis], _SD_FLOOR**2))
+        p_axis, w_axis = [], []
+        for lo, hi in ((-reach, -half), (-half, half), (half, reach)):
+            a0, a1 = np.clip(mu - 8 * sd, lo, hi), np.clip(mu + 8 * sd, lo, hi)
+            span = (a1 - a0)[:, None] / 2
+            p_axis.append(a0[:, None] + span * (x[None] + 1))
+            w_axis.append(span * wx[None])
+        pts.append(np.concatenate(p_axis, axis=1))
+        wts.append(np.concatenate(w_axis, axis=1))
+    A, B = pts[0][:, :, None], pts[1][:, None, :]  # (J, P, 1), (J, 1, P)
+    weight = wts[0][:, :, None] * wts[1][:, None, :]
+    sa = np.sqrt(np.maximum(cov[:, 0, 0], _SD_FLOOR**2))[:, None, None]
+    sb = np.sqrt(np.maximum(cov[:, 1, 1], _SD_FLOOR**2))[:, None, None]
+    rho = np.clip(cov[:, 0, 1] / (sa[:, 0, 0] * sb[:, 0, 0]), -1 + 1e-9, 1 - 1e-9)[:, None, None]
+    za, zb = (A - ab[:, 0, None, None]) / sa, (B - ab[:, 1, None, None]) / sb
+    density = np.exp(-0.5 * (za**2 - 2 * rho * za * zb + zb**2) / (1 - rho**2)) / (
+        2 * np.pi * sa * sb * np.sqrt(1 - rho**2))
+    xa = np.sign(A) * np.maximum(np.abs(A) - half, 0.0)
+    xb = np.sign(B) * np.maximum(np.abs(B) - half, 0.0)
+    excess = np.hypot(xa, xb)
+    contact = excess <= radius
+    # the turn: Gauss-Hermite over e ~ N(e_j, cov_e_j)
+    z, wz = np.polynomial.hermite_e.hermegauss(_TURN_POINTS)
+    wz = wz / wz.sum()
+    grid = np.stack(np.meshgrid(z, z, indexing="ij"), axis=-1).reshape(-1, 2)
+    wg = np.outer(wz, wz).ravel()
+    vals, vecs = np.linalg.eigh(cov_e)
+    root = vecs * np.sqrt(np.maximum(vals, 0.0))[:, None, :]
+    e_pts = e[:, None, :] + np.einsum("jab,gb->jga", root, grid)  # (J, G, 2)
+    keep = np.sqrt(np.maximum(1 - (excess / radius) ** 2, 0.0))  # (J, P, P)
+    face_ax, side_ax = in_face[:, None, None, 0, :], in_face[:, None, None, 1, :]
+    tilt = (xa[..., None] * face_ax + xb[..., None] * side_ax) / radius
+    ok = np.zeros(density.shape)
+    for g in range(grid.shape[0]):
+        dev = keep[..., None] * e_pts[:, None, None, g, :] + tilt  # (J, P, P, 2)
+        ang = np.arcsin(np.minimum(np.linalg.norm(dev, axis=-1), 1.0))
+        ok += wg[g] * (ang <= tolerance)
+    return np.clip(np.sum(weight * density * contact * ok, axis=(1, 2)), 0.0, 1.0)

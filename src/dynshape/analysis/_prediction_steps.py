@@ -10,6 +10,7 @@ import functools
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import ndtr
 
 from dynshape.analysis._crossing import BatView, evaluate_near
 from dynshape.analysis._planar_linear import flow_columns
@@ -18,8 +19,8 @@ from dynshape.analysis.covariance import ErrorPrediction, rollout_from
 from dynshape.model import Arm
 from dynshape.motion import SampledMotion
 
-__all__ = ["CHECK_NODES", "MAX_FLOW_GAP", "MAX_NO_CROSSING", "flow_gap", "hermite", "mixture", "sample_flow",
-           "verdict"]
+__all__ = ["CHECK_NODES", "EARLY_SIGMAS", "MAX_FLOW_GAP", "MAX_NO_CROSSING", "bat_gap", "early_touch",
+           "flow_gap", "hermite", "mixture", "planar_success", "sample_flow", "verdict"]
 
 Array = NDArray[np.float64]
 #: The verdict's limits: joint-angle error std at the crossing [rad] beyond which the linear
@@ -29,6 +30,13 @@ MAX_NO_CROSSING = 0.02
 #: 10 samples before their crossing; a gap beyond this share of (w/2 + r) makes the verdict invalid.
 CHECK_NODES = (-2.0, 2.0)
 MAX_FLOW_GAP = 0.25
+#: The verdict is invalid where the noise-free bat passes the ball, before its final approach, within
+#: this many predicted standard deviations of the task point's error (an early touch the prediction
+#: does not model; docs/design.md §8).
+EARLY_SIGMAS = 3.0
+#: Gauss-Legendre points per piece of the offset's range in :func:`planar_success`.
+_OFFSET_POINTS = 24
+_SD_FLOOR = 1e-12
 
 
 def sample_flow(errors: ErrorPrediction, k_star: int, c: Array) -> Array:
@@ -72,6 +80,7 @@ def verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, 
     if t_std > 1.5 * lin_t or t_std < lin_t / 1.5:
         flags.append(f"the timing spread ({1e3 * t_std:.1f} ms) is far from its linear value "
                      f"({1e3 * lin_t:.1f} ms): strongly nonlinear crossing")
+    early_touch(flags, view, errors, k_star)
     gap = flow_gap(arm, view, errors, nominal, geometry, m, k_star)
     if not gap <= MAX_FLOW_GAP * reach:
         miss = f"by {1e3 * gap:.1f} mm" if np.isfinite(gap) else "entirely (one of them never crosses)"
@@ -85,7 +94,7 @@ def flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledM
     timing nodes :data:`CHECK_NODES` (inf where one of them does not cross)."""
     n, K = arm.n, errors.t.size
     worst = 0.0
-    a_lin, d_lin = view.track(errors.state[:, :n], m[:, :n], np.array(CHECK_NODES))  # state + s m
+    a_lin, d_lin = view.track(errors.state[:, :n], m[:, :n], np.array(CHECK_NODES), errors.t)  # state + s m
     for j, s in enumerate(CHECK_NODES):
         lin = errors.state + s * m
         out = evaluate_near(errors.t, a_lin[j:j + 1], d_lin[j:j + 1])
@@ -96,7 +105,82 @@ def flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledM
         k0 = max(0, min(k_lin, k_star) - 10)
         k_end = min(K - 1, max(k_lin, k_star) + 40)
         real = rollout_from(arm, nominal, k0, lin[k0], errors.steps, k_end)
-        ref = evaluate_near(errors.t[k0:k_end + 1], *view.local(real[None, :, :n], angle=False)[:2])
+        ref = evaluate_near(errors.t[k0:k_end + 1],
+                            *view.local(real[None, :, :n], errors.t[None, k0:k_end + 1], angle=False)[:2])
         gap = float(np.linalg.norm(np.atleast_1d(ref.lateral_offset[0] - out.lateral_offset[0])))
         worst = max(worst, gap if np.isfinite(gap) else float("inf"))
     return worst
+
+
+def bat_gap(view: BatView, q: Array, t: Array) -> Array:
+    """The gap [m] (K,) between the ball (where it is at the times t (K,)) and the bat at q (K, n): the
+    distance from the ball's centre to the plate (or paddle) minus the ball's radius (<= 0: touching;
+    the evaluator's shape, :mod:`~dynshape.analysis.hitting`)."""
+    geometry = view.geometry
+    a, d, _ = view.local(q, t, angle=False)
+    w, th = geometry.bat_width / 2, geometry.bat_thickness
+    c = np.concatenate([a.reshape(len(d), -1), d[:, None]], axis=1)  # (K, 2) or (K, 3)
+    lo = np.r_[np.full(c.shape[1] - 1, -w), -th]
+    hi = np.r_[np.full(c.shape[1] - 1, w), 0.0]
+    return np.linalg.norm(c - np.clip(c, lo, hi), axis=1) - geometry.ball_radius
+
+
+def early_touch(flags: list[str], view: BatView, errors: ErrorPrediction, k_star: int) -> None:
+    """Flag what the prediction cannot judge (docs/design.md §8): it integrates the crossing near the
+    nominal one (sample ``k_star``) and does not model a touch before it. The noise-free swing's gap to
+    the ball (:func:`bat_gap`) is followed back from the nominal contact (the first sample on the ball
+    after the last clear one up to ``k_star``) while it falls (the final approach); a start on the
+    ball, or a sample before the final approach within :data:`EARLY_SIGMAS` predicted standard
+    deviations of the task point's error (the root of the trace of its covariance) of the ball, is
+    flagged."""
+    n = view.arm.n
+    gap = bat_gap(view, errors.state[:, :n], errors.t)
+    clear = np.flatnonzero(gap[: k_star + 1] > 0)
+    if gap[0] <= 0 or clear.size == 0:
+        flags.append("the swing starts on the ball: every trial touches it at the start, which is a foul "
+                     "the prediction does not model")
+        return
+    k_a = int(clear[-1])
+    while k_a > 0 and gap[k_a - 1] > gap[k_a]:
+        k_a -= 1
+    if k_a == 0:
+        return
+    sigma = np.sqrt(np.maximum(np.trace(errors.task_covariance[:k_a], axis1=1, axis2=2), 0.0))
+    near = gap[:k_a] <= EARLY_SIGMAS * sigma
+    if near.any():
+        k = int(np.flatnonzero(near)[np.argmin((gap[:k_a] - EARLY_SIGMAS * sigma)[near])])
+        flags.append(f"the noise-free swing passes {1e3 * max(gap[k], 0.0):.1f} mm from the ball at "
+                     f"t = {errors.t[k]:.3f} s, within {EARLY_SIGMAS:g} predicted standard deviations "
+                     f"({1e3 * sigma[k]:.1f} mm) before its final approach: an early touch the prediction "
+                     "does not model")
+
+
+def planar_success(offset: Array, var_a: Array, angle: Array, var_ang: Array, cov: Array, half: float,
+                   radius: float, tolerance: float) -> Array:
+    """P(contact and the ball within ``tolerance`` [rad]) (J,) of the nodes' Gaussians: the offset
+    a ~ N(offset, var_a) [m] at the crossing and the bat normal's signed angle phi ~ N(angle, var_ang)
+    [rad] to u_t, with covariance ``cov`` [m rad]. A contact is |a| <= half + radius; on the face
+    (|a| <= half) the ball leaves along the normal, on the rounded edge deflected by
+    asin((|a| - half) / radius) towards the edge (the evaluator's contact normal for a straight
+    approach): success is |phi + sign(a) asin(...)| <= tolerance. Integrated over a by Gauss-Legendre
+    on the face and each edge (within 8 standard deviations), phi given a in closed form."""
+    reach = half + radius
+    sa = np.sqrt(np.maximum(var_a, _SD_FLOOR**2))
+    sp = np.sqrt(np.maximum(var_ang, _SD_FLOOR**2))
+    rho = np.clip(cov / (sa * sp), -1.0, 1.0)
+    cond = np.maximum(sp * np.sqrt(np.maximum(1 - rho**2, 0.0)), _SD_FLOOR)
+    x, wx = np.polynomial.legendre.leggauss(_OFFSET_POINTS)
+    total = np.zeros(np.shape(offset))
+    for lo, hi in ((-reach, -half), (-half, half), (half, reach)):
+        a0 = np.clip(offset - 8 * sa, lo, hi)
+        a1 = np.clip(offset + 8 * sa, lo, hi)
+        span = (a1 - a0)[:, None] / 2
+        a = a0[:, None] + span * (x[None] + 1)  # (J, P)
+        z = (a - offset[:, None]) / sa[:, None]
+        density = np.exp(-0.5 * z**2) / (np.sqrt(2 * np.pi) * sa[:, None])
+        tilt = np.sign(a) * np.arcsin(np.clip((np.abs(a) - half) / radius, 0.0, 1.0))
+        mean = angle[:, None] + rho[:, None] * sp[:, None] * z
+        inside = (ndtr((tolerance - tilt - mean) / cond[:, None])
+                  - ndtr((-tolerance - tilt - mean) / cond[:, None]))
+        total += np.sum(span * wx[None] * density * inside, axis=1)
+    return np.clip(total, 0.0, 1.0)

@@ -22,7 +22,16 @@ projects the covariance on the encounter plane and integrates over the hard-body
    centre inside the face grown by the ball's radius (a square with rounded corners; see
    :func:`~dynshape.analysis._paddle_odds.paddle_probability`).
 
-A :class:`HitPrediction` carries a validity verdict and the flags that decided it.
+The ball's direction (docs/design.md §8): on the face the ball leaves along the bat normal, on the
+rounded edge deflected by asin((|a| - w/2) / r) from it; each node's offset and normal angle are a
+joint Gaussian (their remainders), so ``success_probability`` = P(contact and the ball within the
+tolerance) integrates both per node, and ``direction_probability`` is its share of the contacts. A
+moving ball is where it is at each sample time (the timing error moves it along its own path).
+
+A :class:`HitPrediction` carries a validity verdict and the flags that decided it. What it cannot
+judge is flagged: a swing that starts on the ball, or whose noise-free bat passes the ball within a
+few predicted standard deviations before the crossing it integrates (an early touch, a foul or an
+early hit, that it does not model).
 """
 
 from __future__ import annotations
@@ -35,10 +44,11 @@ from scipy.special import ndtr
 
 from dynshape.analysis._crossing import BatView, evaluate_near
 from dynshape.analysis._paddle_prediction import predict_paddle
-from dynshape.analysis._prediction_steps import hermite, mixture, sample_flow, verdict
-from dynshape.analysis.bat import BatBall
+from dynshape.analysis._prediction_steps import hermite, mixture, planar_success, sample_flow, verdict
+from dynshape.analysis.bat import BatBall, bat_frames
 from dynshape.analysis.controllability import axis_angle
 from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, _predict_errors
+from dynshape.analysis.hitting import DEFAULT_DIRECTION_TOLERANCE
 from dynshape.analysis.prediction_result import HitPrediction, no_crossing_prediction
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
@@ -75,6 +85,7 @@ def predict_hit_from_nominal(
     timestep: float | None = None,
     steps: LinearSteps | None = None,
     turn_nodes: int = TURN_NODES,
+    direction_tolerance: float = DEFAULT_DIRECTION_TOLERANCE,
 ) -> HitPrediction:
     """Predict the hit of open-loop trials of ``nominal`` (swing, then coasting) at ``geometry``.
 
@@ -101,6 +112,9 @@ def predict_hit_from_nominal(
         3-D only: Gauss-Hermite nodes of the bat normal's turn taken through the exact geometry
         beside the timing's (1: none; see
         :func:`~dynshape.analysis._paddle_prediction.predict_paddle` for what each choice gets right).
+    direction_tolerance
+        The success criterion's angle [rad] (default ±10°): ``success_probability`` is P(contact and
+        the ball within it of the hitting direction).
     """
     if not isinstance(arm, Arm):
         raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
@@ -113,6 +127,9 @@ def predict_hit_from_nominal(
             f"the geometry has {geometry.dim} task coordinates, the arm has {arm.m} task axes"
         )
     count = as_count("nodes", nodes, minimum=3)
+    tol = float(direction_tolerance)
+    if not 0 < tol <= np.pi:
+        raise InvalidInputError(f"`direction_tolerance` must be in (0, pi] rad, got {direction_tolerance!r}")
     turns = as_count("turn_nodes", turn_nodes, minimum=1)
     dyn = Dynamics(arm)
     errors = _predict_errors(arm, nominal, noise, timestep, steps, dyn)
@@ -125,16 +142,16 @@ def predict_hit_from_nominal(
     view = BatView.of(dyn, geometry)
     q_nom = errors.state[:, :n]
     flags: list[str] = []
-    _, d_nom, _ = view.local(q_nom, angle=False)
+    _, d_nom, _ = view.local(q_nom, errors.t, angle=False)
     crossing = np.flatnonzero((d_nom[:-1] > 0) & (d_nom[1:] <= 0))
     h = int(hit_index)
     task_at_hit = errors.task_covariance[h]
     angle_hit = float(axis_angle(errors.noise_direction[h], errors.u_max[h]))
     if crossing.size == 0:
-        return no_crossing_prediction(errors, task_at_hit, angle_hit)
+        return no_crossing_prediction(errors, task_at_hit, angle_hit, tol)
     k_star = int(crossing[np.argmin(np.abs(crossing - h))])
     # the timing variable: the normal distance's error at the crossing sample
-    _, grad_d, _ = view.gradients(q_nom[k_star][None])
+    _, grad_d, _ = view.gradients(q_nom[k_star][None], errors.t[k_star:k_star + 1])
     c = np.concatenate([grad_d[0], np.zeros(n)])
     var_d = float(c @ errors.state_covariance[k_star] @ c)
     if not var_d > 0:
@@ -143,9 +160,9 @@ def predict_hit_from_nominal(
     m = sample_flow(errors, k_star, c) / np.sqrt(var_d)  # (K, 2n): state error per unit s
     if geometry.dim == 3:
         return predict_paddle(arm, view, errors, nominal, geometry, flags, m, k_star, count, var_d,
-                              task_at_hit, angle_hit, turns)
+                              task_at_hit, angle_hit, turns, tol)
     return _predict_planar(arm, view, errors, nominal, geometry, flags, m, k_star, count, var_d,
-                           task_at_hit, angle_hit)
+                           task_at_hit, angle_hit, tol)
 
 
 class PlannedSwing(Protocol):
@@ -170,6 +187,7 @@ def predict_hit(
     timestep: float | None = None,
     steps: LinearSteps | None = None,
     turn_nodes: int = TURN_NODES,
+    direction_tolerance: float = DEFAULT_DIRECTION_TOLERANCE,
 ) -> HitPrediction:
     """Predict the hit of noisy open-loop swings of ``plan`` at ``geometry`` under ``noise``.
 
@@ -178,7 +196,9 @@ def predict_hit(
     :func:`~dynshape.experiments.experiment.run_experiment` runs it. ``noise`` is the same
     :class:`~dynshape.noise.GaussianWhiteNoise` a Monte Carlo takes. ``steps``: the coasting
     nominal's :func:`~dynshape.analysis.covariance.linearise_steps`, when the caller predicts the
-    same plan under several noise models. ``turn_nodes``: see :func:`predict_hit_from_nominal`.
+    same plan under several noise models. ``turn_nodes`` and ``direction_tolerance`` [rad] (the
+    success criterion, default ±10°): see :func:`predict_hit_from_nominal`. A moving ball is the
+    geometry's (``geometry.ball_velocity``, ``geometry.hit_time``).
 
     ``plan`` is read through three attributes only (:class:`PlannedSwing`): ``joint_names``,
     ``hit_index`` and ``coasting(window=...)``; :func:`predict_hit_from_nominal` takes the sampled
@@ -199,18 +219,20 @@ def predict_hit(
         )
     nominal = coasting() if window is None else coasting(window=window)
     return predict_hit_from_nominal(arm, nominal, plan.hit_index, geometry, noise, nodes=nodes,
-                                    timestep=timestep, steps=steps, turn_nodes=turn_nodes)
+                                    timestep=timestep, steps=steps, turn_nodes=turn_nodes,
+                                    direction_tolerance=direction_tolerance)
 
 
 def _predict_planar(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
                     geometry: BatBall, flags: list[str], m: Array, k_star: int, count: int, var_d: float,
-                    task_at_hit: Array, angle_hit: float) -> HitPrediction:
+                    task_at_hit: Array, angle_hit: float, tolerance: float) -> HitPrediction:
     """Steps 3 and 4 of :func:`predict_hit_from_nominal` for a planar task: ``count`` nodes of the
-    timing variable through the exact crossing, each shifted by a 1-D Gaussian along the bat face."""
+    timing variable through the exact crossing, each shifted by a 1-D Gaussian along the bat face
+    (jointly with the bat normal's angle for the ball's direction, :func:`planar_success`)."""
     n, K = arm.n, errors.t.size
     q_nom, qd_nom = errors.state[:, :n], errors.state[:, n:]
     s, w = hermite(count)
-    out = evaluate_near(errors.t, *view.track(q_nom, m[:, :n], s))  # the motions q_nom + s_j m_k
+    out = evaluate_near(errors.t, *view.track(q_nom, m[:, :n], s, errors.t))  # the motions q_nom + s_j m_k
     offset, t_pass = out.lateral_offset, out.pass_time
     crossed = np.isfinite(t_pass)
     # the remainder at each node's crossing: covariance Sigma_k - m_k m_k^T, mapped by the crossing
@@ -219,9 +241,14 @@ def _predict_planar(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: S
                      0, K - 1)
     qj = s[:, None] * m[k_pass, :n] + q_nom[k_pass]
     qdj = qd_nom[k_pass] + s[:, None] * m[k_pass, n:]
-    ga, gd, gang = view.gradients(qj)
+    t_nodes = errors.t[k_pass]
+    ga, gd, gang = view.gradients(qj, t_nodes)
     rate_a = np.sum(ga * qdj, axis=1)
     rate_d = np.sum(gd * qdj, axis=1)
+    if geometry.moving:  # the ball's own motion moves the offset and the normal distance too
+        normal, face = bat_frames(arm, geometry, qj)
+        rate_a = rate_a + face @ geometry.ball_velocity
+        rate_d = rate_d + normal @ geometry.ball_velocity
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.where(np.abs(rate_d) > 0, rate_a / rate_d, 0.0)
         ratio_ang = np.where(np.abs(rate_d) > 0, np.sum(gang * qdj, axis=1) / rate_d, 0.0)
@@ -230,6 +257,7 @@ def _predict_planar(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: S
     rem = errors.state_covariance[k_pass][:, :n, :n] - m[k_pass][:, :n, None] * m[k_pass][:, None, :n]
     var_r = np.maximum(np.einsum("ji,jik,jk->j", g, rem, g), 0.0)
     var_ang = np.maximum(np.einsum("ji,jik,jk->j", g_ang, rem, g_ang), 0.0)
+    cov_ang = np.einsum("ji,jik,jk->j", g, rem, g_ang)
     reach = geometry.bat_width / 2 + geometry.ball_radius
     sd = np.sqrt(var_r)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -241,8 +269,18 @@ def _predict_planar(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: S
     no_cross = float(1.0 - w_cross.sum())
     lat_mean, lat_std = mixture(w_cross, np.where(crossed, offset, 0.0), var_r)
     t_mean, t_std = mixture(w_cross, np.where(crossed, t_pass, 0.0), np.zeros(count))
-    _, _, ang_nodes = view.local(qj)
+    _, _, ang_nodes = view.local(qj, t_nodes)
     dir_mean, dir_std = mixture(w * p_node, ang_nodes, var_ang)
+    # the ball leaves along the normal at the contact, about r / |rate_d| before the crossing (the
+    # node's sample k_pass is up to a control period before it): the normal turned back to then
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lead = np.where(rate_d < 0, geometry.ball_radius / rate_d, 0.0)
+    ang_contact = ang_nodes + np.sum(gang * qdj, axis=1) * (np.where(crossed, t_pass, t_nodes) - t_nodes + lead)
+    half = geometry.bat_width / 2
+    p_ok = planar_success(np.where(crossed, offset, 0.0), var_r, ang_contact, var_ang, cov_ang, half,
+                          geometry.ball_radius, tolerance)
+    p_ok = np.where(crossed, p_ok, 0.0)
+    p_success = float(np.sum(w * p_ok))
     verdict(flags, arm, view, errors, nominal, geometry, m, k_star, no_cross, var_d,
             float(rate_d[count // 2]), t_std, reach)
     valid = not flags
@@ -253,4 +291,5 @@ def _predict_planar(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: S
         valid=valid, flags=tuple(flags), nodes=s.copy(), weights=w.copy(),
         node_offset=np.where(crossed, offset, np.nan),
         node_hit_probability=p_node, node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
+        success_probability=p_success, direction_tolerance=tolerance,
     )

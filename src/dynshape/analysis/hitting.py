@@ -33,14 +33,18 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dynshape import paper
 from dynshape.analysis._paddle import _ball_interval, box_sphere_entry, slab_interval
 from dynshape.analysis.bat import BatBall
 from dynshape.errors import InvalidInputError
 from dynshape.validation import as_array, as_vector
 
-__all__ = ["HitOutcome", "evaluate_hits"]
+__all__ = ["DEFAULT_DIRECTION_TOLERANCE", "HitOutcome", "evaluate_hits"]
 
 Array = NDArray[np.float64]
+#: The success criterion's default angle [rad]: the ball within ±10° of the hitting direction (the
+#: paper's band; the same value as :data:`dynshape.task.DEFAULT_DIRECTION_TOLERANCE`).
+DEFAULT_DIRECTION_TOLERANCE = float(np.deg2rad(paper.RESULTS["direction_band_deg"]))
 
 
 @dataclass(frozen=True)

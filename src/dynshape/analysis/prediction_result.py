@@ -52,6 +52,11 @@ class HitPrediction:
         The linear covariance the prediction was built on.
     side_offset_mean, side_offset_std
         3-D: of the offset along the paddle's side axis [m] (NaN for a planar task).
+    success_probability
+        P(contact and the ball within ``direction_tolerance`` of the hitting direction) in [0, 1]
+        (docs/design.md §8).
+    direction_tolerance
+        The success criterion's angle [rad].
     """
 
     hit_probability: float
@@ -74,6 +79,20 @@ class HitPrediction:
     errors: ErrorPrediction
     side_offset_mean: float = float("nan")
     side_offset_std: float = float("nan")
+    success_probability: float = float("nan")
+    direction_tolerance: float = float("nan")
+
+    @property
+    def contact_probability(self) -> float:
+        """P(contact): a sound hit (the same as :attr:`hit_probability`)."""
+        return self.hit_probability
+
+    @property
+    def direction_probability(self) -> float:
+        """P(the ball within the tolerance | contact) (NaN without a contact)."""
+        if not self.hit_probability > 0:
+            return float("nan")
+        return float(min(self.success_probability / self.hit_probability, 1.0))
 
     def summary(self) -> dict[str, object]:
         """JSON-ready: probability, offsets [mm], timing [ms], direction [deg], covariance, verdict."""
@@ -82,6 +101,10 @@ class HitPrediction:
 
         return {
             "hit_probability": float(self.hit_probability),
+            "p_contact": float(self.hit_probability),
+            "p_direction": f(self.direction_probability),
+            "p_success": f(self.success_probability),
+            "direction_tolerance_deg": f(np.rad2deg(self.direction_tolerance)),
             "lateral_offset_mm": {"mean": f(1e3 * self.lateral_offset_mean),
                                   "std": f(1e3 * self.lateral_offset_std)},
             **({"side_offset_mm": {"mean": f(1e3 * self.side_offset_mean),
@@ -97,7 +120,8 @@ class HitPrediction:
         }
 
 
-def no_crossing_prediction(errors: ErrorPrediction, task: Array, angle: float) -> HitPrediction:
+def no_crossing_prediction(errors: ErrorPrediction, task: Array, angle: float,
+                           tolerance: float = float("nan")) -> HitPrediction:
     """The prediction for a motion whose noise-free swing never reaches the ball's plane: no hit."""
     nan = float("nan")
     empty = np.zeros(0)
@@ -107,4 +131,5 @@ def no_crossing_prediction(errors: ErrorPrediction, task: Array, angle: float) -
         task_covariance_at_hit=task, noise_direction_vs_umax=angle, valid=False,
         flags=("the noise-free motion never reaches the ball's plane",), nodes=empty, weights=empty,
         node_offset=empty, node_hit_probability=empty, node_pass_time=empty, errors=errors,
+        success_probability=0.0, direction_tolerance=tolerance,
     )
