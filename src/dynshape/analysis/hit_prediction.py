@@ -275,7 +275,8 @@ def _predict_planar(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: S
     # node's sample k_pass is up to a control period before it): the normal turned back to then
     with np.errstate(invalid="ignore", divide="ignore"):
         lead = np.where(rate_d < 0, geometry.ball_radius / rate_d, 0.0)
-    ang_contact = ang_nodes + np.sum(gang * qdj, axis=1) * (np.where(crossed, t_pass, t_nodes) - t_nodes + lead)
+    back = np.where(crossed, t_pass, t_nodes) - t_nodes + lead
+    ang_contact = ang_nodes + np.sum(gang * qdj, axis=1) * back
     half = geometry.bat_width / 2
     p_ok = planar_success(np.where(crossed, offset, 0.0), var_r, ang_contact, var_ang, cov_ang, half,
                           geometry.ball_radius, tolerance)
