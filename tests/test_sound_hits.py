@@ -9,7 +9,6 @@ import pytest
 
 import dynshape as ds
 from arms import HIT_VELOCITY, TARGET, reference
-from dynshape.analysis.bat import plan_bat
 from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome, outcome_stats
 from dynshape.experiments.scene import add_bat_and_ball
 from dynshape.experiments.study_stages import mujoco_contact, mujoco_verdict

@@ -105,8 +105,8 @@ def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     rate_ab = np.einsum("jik,ji->jk", ga, qdj)
     rate_d = np.sum(gd * qdj, axis=1)
     rate_e = np.einsum("jik,ji->jk", ge, qdj)
-    normal, face = bat_frames(arm, geometry, qj)
     if geometry.moving:  # the ball's own motion moves the offset and the normal distance too
+        normal, face = bat_frames(arm, geometry, qj)
         rate_ab = rate_ab + np.stack([face @ geometry.ball_velocity,
                                       np.cross(normal, face) @ geometry.ball_velocity], axis=1)
         rate_d = rate_d + normal @ geometry.ball_velocity
@@ -138,8 +138,9 @@ def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
         dir_std = float(np.sqrt(max(dir_rms**2 - dir_mean**2, 0.0)))
     else:
         dir_mean = dir_std = dir_rms = float("nan")
-    in_face = np.stack([face @ view.pair.T, np.cross(normal, face) @ view.pair.T], axis=1)  # (J, 2, 2)
-    p_ok = np.where(crossed, paddle_success(ab, cov, e_nodes, cov_e, in_face, half, radius, tolerance), 0.0)
+    # the normal at the node's crossing sample (turning it back to the contact, as the planar
+    # prediction does, measured worse on the Panda: 15 % against 30 %; docs/design.md §8)
+    p_ok = np.where(crossed, paddle_success(p_node, e_nodes, cov_e, tolerance), 0.0)
     p_success = float(np.sum(w * p_ok))
     if dir_rms > MAX_TURN:
         flags.append(f"the paddle's normal is {np.rad2deg(dir_rms):.0f} deg rms off the hitting direction at "
@@ -159,64 +160,48 @@ def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     )
 
 
-#: Gauss-Legendre points per piece of each offset axis, and Gauss-Hermite points per axis of the
-#: normal's turn, in :func:`paddle_success`.
-_FACE_POINTS = 8
-_TURN_POINTS = 7
-_SD_FLOOR = 1e-12
+#: The polar rule's radial and angular points over the tolerance's disc in :func:`_disc_mass`.
+_DISC_RADII = 10
+_DISC_ANGLES = 24
 
 
-def paddle_success(ab: Array, cov: Array, e: Array, cov_e: Array, in_face: Array, half: float, radius: float,
-                   tolerance: float) -> Array:
-    """P(contact and the ball within ``tolerance`` [rad] of u_t) (J,) for the nodes' Gaussians: the
-    offset (a, b) ~ N(ab, cov) (J, 2), (J, 2, 2) [m] on the paddle's (face, side) axes and the normal's
-    components e ~ N(e, cov_e) on two fixed axes orthogonal to u_t (independent of the offset here).
-    A contact is a centre within ``radius`` of the face; on the face the ball leaves along the normal,
-    on a rounded edge or corner tilted towards it by asin(|x| / radius), x the centre's excess beyond
-    the face square (``in_face`` (J, 2, 2): the face and side axes' components on the fixed axes, which
-    carry the tilt): the ball's components on the fixed axes are sqrt(1 - |x|^2 / r^2) e +
-    (x_a F + x_b S) / r, its angle to u_t their norm's arcsine. Gauss-Legendre over the face and its
-    rims (within 8 standard deviations per axis), Gauss-Hermite over the turn."""
-    reach = half + radius
-    x, wx = np.polynomial.legendre.leggauss(_FACE_POINTS)
-    pts, wts = [], []  # per axis: (J, P) points and weights (times the density's marginal factor below)
-    for axis in range(2):
-        mu = ab[:, axis]
-        sd = np.sqrt(np.maximum(cov[:, axis, axis], _SD_FLOOR**2))
-        p_axis, w_axis = [], []
-        for lo, hi in ((-reach, -half), (-half, half), (half, reach)):
-            a0, a1 = np.clip(mu - 8 * sd, lo, hi), np.clip(mu + 8 * sd, lo, hi)
-            span = (a1 - a0)[:, None] / 2
-            p_axis.append(a0[:, None] + span * (x[None] + 1))
-            w_axis.append(span * wx[None])
-        pts.append(np.concatenate(p_axis, axis=1))
-        wts.append(np.concatenate(w_axis, axis=1))
-    A, B = pts[0][:, :, None], pts[1][:, None, :]  # (J, P, 1), (J, 1, P)
-    weight = wts[0][:, :, None] * wts[1][:, None, :]
-    sa = np.sqrt(np.maximum(cov[:, 0, 0], _SD_FLOOR**2))[:, None, None]
-    sb = np.sqrt(np.maximum(cov[:, 1, 1], _SD_FLOOR**2))[:, None, None]
-    rho = np.clip(cov[:, 0, 1] / (sa[:, 0, 0] * sb[:, 0, 0]), -1 + 1e-9, 1 - 1e-9)[:, None, None]
-    za, zb = (A - ab[:, 0, None, None]) / sa, (B - ab[:, 1, None, None]) / sb
-    density = np.exp(-0.5 * (za**2 - 2 * rho * za * zb + zb**2) / (1 - rho**2)) / (
-        2 * np.pi * sa * sb * np.sqrt(1 - rho**2))
-    xa = np.sign(A) * np.maximum(np.abs(A) - half, 0.0)
-    xb = np.sign(B) * np.maximum(np.abs(B) - half, 0.0)
-    excess = np.hypot(xa, xb)
-    contact = excess <= radius
-    # the turn: Gauss-Hermite over e ~ N(e_j, cov_e_j)
-    z, wz = np.polynomial.hermite_e.hermegauss(_TURN_POINTS)
-    wz = wz / wz.sum()
-    grid = np.stack(np.meshgrid(z, z, indexing="ij"), axis=-1).reshape(-1, 2)
-    wg = np.outer(wz, wz).ravel()
-    vals, vecs = np.linalg.eigh(cov_e)
-    root = vecs * np.sqrt(np.maximum(vals, 0.0))[:, None, :]
-    e_pts = e[:, None, :] + np.einsum("jab,gb->jga", root, grid)  # (J, G, 2)
-    keep = np.sqrt(np.maximum(1 - (excess / radius) ** 2, 0.0))  # (J, P, P)
-    face_ax, side_ax = in_face[:, None, None, 0, :], in_face[:, None, None, 1, :]
-    tilt = (xa[..., None] * face_ax + xb[..., None] * side_ax) / radius
-    ok = np.zeros(density.shape)
-    for g in range(grid.shape[0]):
-        dev = keep[..., None] * e_pts[:, None, None, g, :] + tilt  # (J, P, P, 2)
-        ang = np.arcsin(np.minimum(np.linalg.norm(dev, axis=-1), 1.0))
-        ok += wg[g] * (ang <= tolerance)
-    return np.clip(np.sum(weight * density * contact * ok, axis=(1, 2)), 0.0, 1.0)
+def paddle_success(p_contact: Array, e: Array, cov_e: Array, tolerance: float) -> Array:
+    """P(contact and the ball within ``tolerance`` [rad] of u_t) (J,): the nodes' contact probability
+    ``p_contact`` (J,) times the probability that the normal's components e ~ N(e, cov_e) (J, 2),
+    (J, 2, 2) on two fixed axes orthogonal to u_t lie within sin(tolerance) (the ball leaves along
+    the normal, taken independent of where it meets the paddle).
+
+    Measured against the Monte Carlo (docs/design.md §8), the finer models were worse where the
+    paddle meets the ball turned far (the Panda case, 30 % success simulated): the rim's
+    straight-approach tilt asin(|x| / r), the turn taken given the offset, or the normal turned
+    back to the contact each put it at 7-15 %; this product 30 % (UR5: 25 % against 26 %).
+    """
+    if tolerance >= np.pi / 2:  # every forward direction
+        return np.asarray(p_contact, dtype=float).copy()
+    keep = np.ones((e.shape[0], 1, 1))
+    ok = _disc_mass(e[:, None, None, :], keep, cov_e, float(np.sin(tolerance)))[:, 0, 0]
+    return np.clip(p_contact * ok, 0.0, 1.0)
+
+
+def _disc_mass(mean: Array, keep: Array, cov_e: Array, rho: float) -> Array:
+    """P(|X| <= rho) for X ~ N(mean, keep^2 cov_e) (mean (J, P, P, 2), keep (J, P, P), cov_e (J, 2, 2)):
+    a polar Gauss-Legendre (radius) by trapezoid (angle) rule over the disc; where the Gaussian is
+    narrow against the disc (its largest standard deviation below rho / 8) the indicator of its mean."""
+    u, wu = np.polynomial.legendre.leggauss(_DISC_RADII)
+    rad = rho * (u + 1) / 2
+    w_rad = rho / 2 * wu * rad  # the polar area element r dr
+    ang = 2 * np.pi * np.arange(_DISC_ANGLES) / _DISC_ANGLES
+    pts = (rad[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)[None]).reshape(-1, 2)
+    wts = (w_rad[:, None] * np.full(_DISC_ANGLES, 2 * np.pi / _DISC_ANGLES)[None]).ravel()
+    vals = np.linalg.eigvalsh(cov_e)
+    big = np.sqrt(np.maximum(vals[:, -1], 0.0))[:, None, None] * keep  # (J, P, P)
+    narrow = big < rho / 8
+    cov = keep[..., None, None] ** 2 * cov_e[:, None, None] + (rho / 8) ** 2 * 1e-6 * np.eye(2)
+    det = cov[..., 0, 0] * cov[..., 1, 1] - cov[..., 0, 1] ** 2
+    inv00, inv11, inv01 = cov[..., 1, 1] / det, cov[..., 0, 0] / det, -cov[..., 0, 1] / det
+    dx = pts[:, 0] - mean[..., 0, None]  # (J, P, P, G)
+    dy = pts[:, 1] - mean[..., 1, None]
+    quad = inv00[..., None] * dx**2 + 2 * inv01[..., None] * dx * dy + inv11[..., None] * dy**2
+    mass = np.sum(wts * np.exp(-0.5 * quad), axis=-1) / (2 * np.pi * np.sqrt(det))
+    point = (np.hypot(mean[..., 0], mean[..., 1]) <= rho).astype(float)
+    return np.where(narrow, point, np.clip(mass, 0.0, 1.0))

@@ -14,13 +14,13 @@ from scipy.special import ndtr
 
 from dynshape.analysis._crossing import BatView, evaluate_near
 from dynshape.analysis._planar_linear import flow_columns
-from dynshape.analysis.bat import BatBall
+from dynshape.analysis.bat import BatBall, bat_frames
 from dynshape.analysis.covariance import ErrorPrediction, rollout_from
 from dynshape.model import Arm
 from dynshape.motion import SampledMotion
 
 __all__ = ["CHECK_NODES", "EARLY_SIGMAS", "MAX_FLOW_GAP", "MAX_NO_CROSSING", "bat_gap", "early_touch",
-           "flow_gap", "hermite", "mixture", "planar_success", "sample_flow", "verdict"]
+           "flow_gap", "hermite", "mixture", "planar_success", "sample_flow", "side_touch", "verdict"]
 
 Array = NDArray[np.float64]
 #: The verdict's limits: joint-angle error std at the crossing [rad] beyond which the linear
@@ -81,6 +81,7 @@ def verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, 
         flags.append(f"the timing spread ({1e3 * t_std:.1f} ms) is far from its linear value "
                      f"({1e3 * lin_t:.1f} ms): strongly nonlinear crossing")
     early_touch(flags, view, errors, k_star)
+    side_touch(flags, view, errors, k_star)
     gap = flow_gap(arm, view, errors, nominal, geometry, m, k_star)
     if not gap <= MAX_FLOW_GAP * reach:
         miss = f"by {1e3 * gap:.1f} mm" if np.isfinite(gap) else "entirely (one of them never crosses)"
@@ -153,6 +154,25 @@ def early_touch(flags: list[str], view: BatView, errors: ErrorPrediction, k_star
                      f"t = {errors.t[k]:.3f} s, within {EARLY_SIGMAS:g} predicted standard deviations "
                      f"({1e3 * sigma[k]:.1f} mm) before its final approach: an early touch the prediction "
                      "does not model")
+
+
+def side_touch(flags: list[str], view: BatView, errors: ErrorPrediction, k_star: int) -> None:
+    """Flag a moving ball that crosses the bat's face faster than the bat closes on it at the nominal
+    crossing (sample ``k_star``; the task point's velocity, the bat's turn left out): it may first
+    touch the bat's side, a foul the prediction does not model (docs/design.md §8)."""
+    geometry = view.geometry
+    if not geometry.moving:
+        return
+    n = view.arm.n
+    q, qd = errors.state[k_star, :n], errors.state[k_star, n:]
+    normal, _ = bat_frames(view.arm, geometry, q[None])
+    rel = geometry.ball_velocity - view.arm.jacobian(q) @ qd
+    closing = -float(rel @ normal[0])
+    across = float(np.linalg.norm(rel + closing * normal[0]))
+    if across > closing:
+        flags.append(f"the ball crosses the bat's face at {across:.2f} m/s while the bat closes on it at "
+                     f"{closing:.2f} m/s: it may touch the bat's side first, a foul the prediction does "
+                     "not model")
 
 
 def planar_success(offset: Array, var_a: Array, angle: Array, var_ang: Array, cov: Array, half: float,
