@@ -40,13 +40,15 @@ _CLEARANCE_COAST = 20
 
 @dataclass(frozen=True)
 class Check:
-    """One check: its ``name``, the measured ``value``, the ``limit`` and whether it ``passed``."""
+    """One check: its ``name``, the measured ``value``, the ``limit`` and whether it ``passed``;
+    ``above``: the value must exceed the limit (a lower bound, e.g. ``clearance``), not stay within it."""
 
     name: str
     value: float
     limit: float
     passed: bool
     unit: str
+    above: bool = False
 
     def __str__(self) -> str:
         mark = "ok  " if self.passed else "FAIL"
@@ -56,10 +58,14 @@ class Check:
     def verdict(self) -> str:
         """The check in one phrase with its value, limit and unit, e.g. ``"alignment_mean 5.4° >
         5° allowed"``, ``"hit_velocity 0.012 > 0.005 allowed (relative error)"`` (``<=`` where it
-        passed)."""
-        sign = "<=" if self.passed else ">"
+        passed); a lower bound: ``"clearance 0 m <= 0 m, the least allowed"``."""
         unit, tail = {"deg": ("°", ""), "(rel)": ("", " (relative error)"),
                       "x limit": ("", " (times the torque limit)")}.get(self.unit, (f" {self.unit}", ""))
+        if self.above:
+            sign = ">" if self.passed else "<="
+            least = f"{self.limit:.3g}{unit}, the least allowed{tail}"
+            return f"{self.name} {self.value:.3g}{unit} {sign} {least}"
+        sign = "<=" if self.passed else ">"
         return f"{self.name} {self.value:.3g}{unit} {sign} {self.limit:.3g}{unit} allowed{tail}"
 
 
@@ -162,7 +168,8 @@ def verify_plan(plan: CheckablePlan, arm: Arm, **tolerances: float) -> PlanCheck
     geometry = plan_bat(arm, q_h, plan.hit_velocity, plan.target, getattr(task, "bat", None),
                         ball_velocity=getattr(task, "ball_velocity", None), hit_time=float(plan.t[h]))
     gap, sound = clearance(plan, arm, geometry)
-    checks.append(Check("clearance", gap, tol["clearance"], sound and gap > tol["clearance"], "m"))
+    passed = sound and gap > tol["clearance"]
+    checks.append(Check("clearance", gap, tol["clearance"], passed, "m", above=True))
     if plan.details is not None:
         u_t = plan.hit_velocity / np.linalg.norm(plan.hit_velocity)
         dev = float(axis_angle(singular_directions(arm, q_h).u_max, u_t))
@@ -194,7 +201,7 @@ def clearance(plan: CheckablePlan, arm: Arm, geometry: BatBall) -> tuple[float, 
     (the start's gap when the whole swing approaches the ball), 0 if the bat touches the ball
     anywhere before it or is on it from the start. ``sound``: the
     evaluator's first contact (:func:`~dynshape.analysis.hitting.evaluate_hits`) is a front strike
-    (a hit, not a foul) inside the final approach.
+    (a hit, not a foul) inside the final approach; where it is not, the gap reported is 0.
     """
     h = plan.hit_index
     q = np.asarray(plan.q[: h + 1], dtype=float)
@@ -229,4 +236,4 @@ def clearance(plan: CheckablePlan, arm: Arm, geometry: BatBall) -> tuple[float, 
     before = gap[:k_a] if k_a > 0 else gap[:1]
     value = float(max(before.min(), 0.0))
     sound = bool(out.hit[0]) and bool(out.contact_time[0] >= t[k_a] - 1e-12)
-    return value, sound
+    return (value if sound else 0.0), sound
