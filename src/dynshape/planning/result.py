@@ -180,8 +180,13 @@ class HittingPlan(PlanFile):
             ball_velocity: ArrayLike | None = None) -> BatBall:
         """The bat this plan hits with on ``arm``: facing :attr:`hit_velocity` at the plan's own
         hitting configuration, the ball at :attr:`target` at :attr:`t_hit`, moving at
-        ``ball_velocity`` (m,) [m/s] (default zero: at rest) (:func:`~dynshape.analysis.bat.plan_bat`;
-        ``size`` default the paper's)."""
+        ``ball_velocity`` (m,) [m/s] (:func:`~dynshape.analysis.bat.plan_bat`). Defaults: the plan's
+        task's (a ``task`` attribute, when the plan carries one: its ``bat`` and ``ball_velocity``),
+        else the paper's sizes and a ball at rest."""
+        task = getattr(self, "task", None)
+        if task is not None:
+            size = task.bat if size is None else size
+            ball_velocity = task.ball_velocity if ball_velocity is None else ball_velocity
         return plan_bat(arm, self.q[self.hit_index], self.hit_velocity, self.target, size,
                         ball_velocity=ball_velocity, hit_time=self.t_hit)
 
