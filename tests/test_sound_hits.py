@@ -54,7 +54,8 @@ def test_a_swing_that_touches_the_ball_first_from_behind_or_starts_on_it_is_a_fo
     assert not check.passed and check.value == 0.0
     # noisy trials: fouls in the numba engine, the MuJoCo engine and MuJoCo's own contact
     for engine in ("numba", "mujoco"):
-        _, out = coasting_outcome(arm, plan, geo, NOISE, mc=MonteCarloSettings(trials=8, seed=1, engine=engine))
+        mc = MonteCarloSettings(trials=8, seed=1, engine=engine)
+        _, out = coasting_outcome(arm, plan, geo, NOISE, mc=mc)
         assert out.hits == 0 and out.fouls == 8, engine
         stats = outcome_stats(out)
         assert stats["fouls"] == 8 and stats["success"] == 0 and stats["contact_rate"] == 0.0
@@ -70,7 +71,8 @@ def test_a_swing_that_touches_the_ball_first_from_behind_or_starts_on_it_is_a_fo
 
 def test_the_reference_plans_keep_their_hits_and_their_clearance(shaped):
     arm = reference()
-    for plan in (shaped, comparison_plan(arm, "baseline", shaped), comparison_plan(arm, "hit-config-only", shaped)):
+    others = [comparison_plan(arm, name, shaped) for name in ("baseline", "hit-config-only")]
+    for plan in (shaped, *others):
         geo = plan.bat(arm)
         _, out = coasting_outcome(arm, plan, geo, None, mc=MonteCarloSettings(trials=1))
         assert out.hit[0] and not out.foul[0], plan.name
