@@ -123,13 +123,14 @@ def test_paddle_edge_and_corner_hits_leave_from_the_nearest_point(gap):
     np.testing.assert_allclose(out.ball_angle[0], np.arctan2(np.linalg.norm(g), across), atol=1e-9)
 
 
-def test_paddle_side_face_touch_is_a_foul():
-    # moving edge-on along +y with the ball in the paddle's thickness: the side face touches it
-    # first, which is no hit (docs/design.md §8)
+def test_paddle_side_face_pushes_the_ball_along_the_face():
+    # moving edge-on along +y with the ball in the paddle's thickness: the side face touches it, a
+    # contact (not from behind) that sends the ball along the face, never a success (docs/design.md §8)
     t, pos, nrm, face = _paddle_sweeps([[TH / 2, 0.0, 0.0]], speed=2.0, along=1)
     out = evaluate_hits(t, pos, nrm, face, _paddle())
-    assert not out.hit[0] and out.foul[0] and out.contact[0]
-    assert np.isnan(out.contact_time[0]) and np.isnan(out.ball_direction[0]).all()
+    assert out.hit[0] and not out.foul[0] and not out.success(np.deg2rad(10.0))[0]
+    np.testing.assert_allclose(out.contact_time[0], (0.1 - W / 2 - R) / 2.0, atol=1e-12)
+    np.testing.assert_allclose(out.ball_direction[0], [0.0, 1.0, 0.0], atol=1e-12)
     assert np.isnan(out.pass_time[0])  # the face never crosses the ball's centre plane
 
 

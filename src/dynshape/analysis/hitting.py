@@ -12,14 +12,17 @@ the first contact: continuous in time, not only at the samples.
 that first contact is a strike by the bat's front:
 
 - the bat and the ball do not already overlap at the first sample, and
-- the outward contact normal (from the nearest point of the bat to the ball centre) has a positive
-  component along the bat normal: the ball is touched by the front face or by the front half of a
-  rounded edge or corner (the ball centre in front of the face's plane).
+- the outward contact normal (from the nearest point of the bat to the ball centre) does not point
+  behind the bat (its component along the bat normal is not negative): the ball is touched by the
+  front face, by the front half of a rounded edge or corner, or by the bat's side.
 
 Any other first contact is a *foul* (:attr:`HitOutcome.foul`), a miss: the swing started on the
-ball, or touched it first with the back face or the bat's side (moving sideways). A swing that
-brushes the ball before its planned hit is judged by that brush; a front strike early is a hit,
-and where it sends the ball is for the success criterion (:meth:`HitOutcome.success`) to judge.
+ball, or touched it first from behind (the back face, the back half of a rounded edge or corner).
+A swing that brushes the ball before its planned hit is judged by that brush: a touch from behind
+is a foul; a touch by the front or the side is the contact, and where it sends the ball (sideways,
+for the side) is for the success criterion (:meth:`HitOutcome.success`) to judge. (A touch by the
+side counts as contact so that the paper's own counts, whose few side touches send the ball 80-90°
+off, are unchanged: they are contacts and never successes.)
 
 The ball leaves along the contact normal of a hit (along the bat normal on the face, from the edge
 or corner elsewhere), as a frictionless impulse would send it: the direction of the ball's change
@@ -146,9 +149,10 @@ def _judge(touch: NDArray[np.bool_], k_first: NDArray[np.int64], tau_first: Arra
     """(hit, foul) (B,) from the first contact: ``touch`` whether there is one, in interval
     ``k_first`` at parameter ``tau_first``, with ``out_normal`` the outward contact normal's
     (unnormalised) component along the bat normal. A hit: not at the first sample (the swing did not
-    start on the ball) and a positive normal component (the bat's front); every other touch is a foul."""
+    start on the ball) and a normal component that is not negative (the bat's front or side); every
+    other touch is a foul."""
     at_start = (k_first == 0) & (tau_first <= 0.0)
-    hit = touch & ~at_start & (out_normal > 0.0)
+    hit = touch & ~at_start & (out_normal >= 0.0)
     return hit, touch & ~hit
 
 

@@ -228,12 +228,12 @@ def outcome_stats(outcome: HitOutcome, tolerance: float = DEFAULT_DIRECTION_TOLE
     """JSON-ready statistics: hits, trials, hit_rate, contact_rate, success, success_rate, fouls,
     ball_direction_deg{mean, std, max_abs, within_10}, lateral_offset_mm{mean, std}.
 
-    A hit is a sound first contact by the bat's front (:mod:`dynshape.analysis.hitting`); ``contact_rate``
+    A hit is a sound first contact, not from behind (:mod:`dynshape.analysis.hitting`); ``contact_rate``
     is the issue's "contact", the share of trials that hit (equal to ``hit_rate``); ``success`` counts
     the hits whose ball leaves within ``tolerance`` [rad] of the desired direction (default ±10°,
     :meth:`~dynshape.analysis.hitting.HitOutcome.success`), ``success_rate`` their share of the trials;
     ``fouls`` counts the trials that touched the ball without a hit (started on it, or touched it first
-    from behind or from the side; docs/design.md §8).
+    from behind; docs/design.md §8).
 
     ``within_10`` is the share of *hits* whose ball leaves within ±10° of the desired direction
     (in 3-D the angle is unsigned: ``mean`` is the mean deviation). A 3-D paddle's offsets have two

@@ -279,9 +279,9 @@ def mujoco_verdict(arm: Arm, geometry: BatBall, ens: Ensemble, engine: object
     ``geometry``: (hit, foul, ball angle [rad], NaN but for a hit), each (B,).
 
     Touched: the ball's velocity changed by more than 1 mm/s by the end. The first contact is the first
-    sample at which it had; it is the bat's front if the change by then has a positive component along
-    the bat normal there (more than 1e-3 of its size: a side push is along the face), and the trial did
-    not start in contact (MuJoCo's own collision test on each trial's initial state finds no contact
+    sample at which it had; it is a hit, by the bat's front or side, if the change by then does not
+    point behind the bat (its component along the bat normal there is above -0.02 of its size: a side
+    push is along the face, a push from behind along -normal), and the trial did not start in contact (MuJoCo's own collision test on each trial's initial state finds no contact
     with penetration). Otherwise a foul.
     """
     import mujoco
@@ -298,7 +298,7 @@ def mujoco_verdict(arm: Arm, geometry: BatBall, ens: Ensemble, engine: object
     rows = np.arange(size.shape[0])
     normal, _ = bat_frames(arm, geometry, ens.q[rows, k])
     first = change[rows, k]
-    front = np.sum(first * normal, axis=-1) > 1e-3 * size[rows, k]
+    front = np.sum(first * normal, axis=-1) > -0.02 * size[rows, k]
     model = engine.model  # type: ignore[attr-defined]
     data = mujoco.MjData(model)
     at_start = np.zeros(size.shape[0], dtype=bool)
