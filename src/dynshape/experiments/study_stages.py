@@ -281,8 +281,9 @@ def mujoco_verdict(arm: Arm, geometry: BatBall, ens: Ensemble, engine: object
     Touched: the ball's velocity changed by more than 1 mm/s by the end. The first contact is the first
     sample at which it had; it is a hit, by the bat's front or side, if the change by then does not
     point behind the bat (its component along the bat normal there is above -0.02 of its size: a side
-    push is along the face, a push from behind along -normal), and the trial did not start in contact (MuJoCo's own collision test on each trial's initial state finds no contact
-    with penetration). Otherwise a foul.
+    push is along the face, a push from behind along -normal), and the trial did not start in
+    contact (MuJoCo's own collision test on each trial's initial state finds no contact with
+    penetration). Otherwise a foul.
     """
     import mujoco
 
