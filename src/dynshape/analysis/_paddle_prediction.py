@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from dynshape.analysis._crossing import BatView, evaluate_near
 from dynshape.analysis._paddle_odds import paddle_probability, turn_moments
 from dynshape.analysis._prediction_steps import hermite, mixture, sample_flow, verdict
-from dynshape.analysis.bat import BatBall
+from dynshape.analysis.bat import BatBall, bat_frames
 from dynshape.analysis.covariance import ErrorPrediction
 from dynshape.analysis.prediction_result import HitPrediction
 from dynshape.model import Arm
@@ -31,7 +31,7 @@ MAX_TURN = np.deg2rad(40.0)
 
 def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
                     geometry: BatBall, flags: list[str], m: Array, k_star: int, count: int, var_d: float,
-                    task_at_hit: Array, angle_hit: float, turns: int) -> HitPrediction:
+                    task_at_hit: Array, angle_hit: float, turns: int, tolerance: float) -> HitPrediction:
     """Steps 3 and 4 of :func:`~dynshape.analysis.hit_prediction.predict_hit_from_nominal` for a 3-D task.
 
     Besides the timing variable s, the paddle's turn is nonlinear too: the light wrist joints turn
@@ -56,7 +56,7 @@ def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     s1, w1 = hermite(count)
     sig = errors.state_covariance[k_star]
     rem_star = sig - np.outer(m[k_star], m[k_star])
-    _, _, ge0 = view.gradients(q_nom[k_star][None])
+    _, _, ge0 = view.gradients(q_nom[k_star][None], errors.t[k_star:k_star + 1])
     ce = np.zeros((2 * n, 2))
     ce[:n] = ge0[0]
     vals, vecs = np.linalg.eigh(ce.T @ rem_star @ ce)
@@ -73,7 +73,7 @@ def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     P = s.size
     dev = s[:, None, None] * m[None] + z[:, None, None] * m2[None]  # (P, K, 2n)
     q_nodes = q_nom[None] + dev[:, :, :n]
-    out = evaluate_near(errors.t, *view.local(q_nodes, angle=False)[:2])
+    out = evaluate_near(errors.t, *view.local(q_nodes, errors.t[None], angle=False)[:2])
     offset, t_pass = out.lateral_offset, out.pass_time
     crossed = np.isfinite(t_pass)
     dt = errors.t[1] - errors.t[0]
@@ -82,21 +82,22 @@ def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     rows = np.arange(P)
     qj = q_nodes[rows, k_pass]
     qdj = qd_nom[k_pass] + dev[rows, k_pass, n:]
-    ga, gd, ge = view.gradients(qj)
+    ga, gd, ge = view.gradients(qj, errors.t[k_pass])
     mq, m2q = m[k_pass][:, :n], m2[k_pass][:, :n]
     rem = (errors.state_covariance[k_pass][:, :n, :n] - mq[:, :, None] * mq[:, None, :]
            - m2q[:, :, None] * m2q[:, None, :])
     middle = (count // 2) * z1.size + z1.size // 2
     nodes = np.stack([s, z], axis=1)
     return _finish_paddle(arm, view, errors, nominal, geometry, flags, m, k_star, nodes, w, offset, t_pass,
-                          crossed, qj, qdj, ga, gd, ge, rem, middle, var_d, task_at_hit, angle_hit)
+                          crossed, qj, qdj, ga, gd, ge, rem, middle, var_d, task_at_hit, angle_hit, tolerance,
+                          errors.t[k_pass])
 
 
 def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
                    geometry: BatBall, flags: list[str], m: Array, k_star: int, nodes: Array, w: Array,
                    offset: Array, t_pass: Array, crossed: NDArray[np.bool_], qj: Array, qdj: Array,
                    ga: Array, gd: Array, ge: Array, rem: Array, middle: int, var_d: float,
-                   task_at_hit: Array, angle_hit: float) -> HitPrediction:
+                   task_at_hit: Array, angle_hit: float, tolerance: float, t_nodes: Array) -> HitPrediction:
     """Step 4 and the summary for a 3-D task, over the P nodes: ``ga``, ``ge`` (P, n, 2), ``gd``
     (P, n) the gradients at the nodes' crossings, ``rem`` (P, n, n) the remainder's joint covariance
     there, ``middle`` the node nearest the nominal motion."""
@@ -104,6 +105,11 @@ def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     rate_ab = np.einsum("jik,ji->jk", ga, qdj)
     rate_d = np.sum(gd * qdj, axis=1)
     rate_e = np.einsum("jik,ji->jk", ge, qdj)
+    if geometry.moving:  # the ball's own motion moves the offset and the normal distance too
+        normal, face = bat_frames(arm, geometry, qj)
+        rate_ab = rate_ab + np.stack([face @ geometry.ball_velocity,
+                                      np.cross(normal, face) @ geometry.ball_velocity], axis=1)
+        rate_d = rate_d + normal @ geometry.ball_velocity
     with np.errstate(invalid="ignore", divide="ignore"):
         nz = (np.abs(rate_d) > 0)[:, None]
         ratio = np.where(nz, rate_ab / rate_d[:, None], 0.0)
@@ -123,7 +129,7 @@ def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     side_mean, side_std = mixture(w_cross, ab[:, 1], np.maximum(cov[:, 1, 1], 0.0))
     t_mean, t_std = mixture(w_cross, np.where(crossed, t_pass, 0.0), np.zeros(count))
     # the ball's direction: the unsigned angle of the normal to u_t, over each node's remainder
-    _, _, e_nodes = view.local(qj)
+    _, _, e_nodes = view.local(qj, t_nodes)
     hw = w * p_node
     if hw.sum() > 0:
         mean_j, second_j = turn_moments(e_nodes, cov_e)
@@ -132,6 +138,10 @@ def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
         dir_std = float(np.sqrt(max(dir_rms**2 - dir_mean**2, 0.0)))
     else:
         dir_mean = dir_std = dir_rms = float("nan")
+    # the normal at the node's crossing sample (turning it back to the contact, as the planar
+    # prediction does, measured worse on the Panda: 15 % against 30 %; docs/design.md §8)
+    p_ok = np.where(crossed, paddle_success(p_node, e_nodes, cov_e, tolerance), 0.0)
+    p_success = float(np.sum(w * p_ok))
     if dir_rms > MAX_TURN:
         flags.append(f"the paddle's normal is {np.rad2deg(dir_rms):.0f} deg rms off the hitting direction at "
                      "the crossing: a paddle turned that far clips the ball with its edge or passes it "
@@ -146,4 +156,52 @@ def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
         node_offset=np.where(crossed[:, None], offset, np.nan), node_hit_probability=p_node,
         node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
         side_offset_mean=side_mean, side_offset_std=side_std,
+        success_probability=p_success, direction_tolerance=tolerance,
     )
+
+
+#: The polar rule's radial and angular points over the tolerance's disc in :func:`_disc_mass`.
+_DISC_RADII = 10
+_DISC_ANGLES = 24
+
+
+def paddle_success(p_contact: Array, e: Array, cov_e: Array, tolerance: float) -> Array:
+    """P(contact and the ball within ``tolerance`` [rad] of u_t) (J,): the nodes' contact probability
+    ``p_contact`` (J,) times the probability that the normal's components e ~ N(e, cov_e) (J, 2),
+    (J, 2, 2) on two fixed axes orthogonal to u_t lie within sin(tolerance) (the ball leaves along
+    the normal, taken independent of where it meets the paddle).
+
+    Measured against the Monte Carlo (docs/design.md §8), the finer models were worse where the
+    paddle meets the ball turned far (the Panda case, 30 % success simulated): the rim's
+    straight-approach tilt asin(|x| / r), the turn taken given the offset, or the normal turned
+    back to the contact each put it at 7-15 %; this product 30 % (UR5: 25 % against 26 %).
+    """
+    if tolerance >= np.pi / 2:  # every forward direction
+        return np.asarray(p_contact, dtype=float).copy()
+    keep = np.ones((e.shape[0], 1, 1))
+    ok = _disc_mass(e[:, None, None, :], keep, cov_e, float(np.sin(tolerance)))[:, 0, 0]
+    return np.clip(p_contact * ok, 0.0, 1.0)
+
+
+def _disc_mass(mean: Array, keep: Array, cov_e: Array, rho: float) -> Array:
+    """P(|X| <= rho) for X ~ N(mean, keep^2 cov_e) (mean (J, P, P, 2), keep (J, P, P), cov_e (J, 2, 2)):
+    a polar Gauss-Legendre (radius) by trapezoid (angle) rule over the disc; where the Gaussian is
+    narrow against the disc (its largest standard deviation below rho / 8) the indicator of its mean."""
+    u, wu = np.polynomial.legendre.leggauss(_DISC_RADII)
+    rad = rho * (u + 1) / 2
+    w_rad = rho / 2 * wu * rad  # the polar area element r dr
+    ang = 2 * np.pi * np.arange(_DISC_ANGLES) / _DISC_ANGLES
+    pts = (rad[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)[None]).reshape(-1, 2)
+    wts = (w_rad[:, None] * np.full(_DISC_ANGLES, 2 * np.pi / _DISC_ANGLES)[None]).ravel()
+    vals = np.linalg.eigvalsh(cov_e)
+    big = np.sqrt(np.maximum(vals[:, -1], 0.0))[:, None, None] * keep  # (J, P, P)
+    narrow = big < rho / 8
+    cov = keep[..., None, None] ** 2 * cov_e[:, None, None] + (rho / 8) ** 2 * 1e-6 * np.eye(2)
+    det = cov[..., 0, 0] * cov[..., 1, 1] - cov[..., 0, 1] ** 2
+    inv00, inv11, inv01 = cov[..., 1, 1] / det, cov[..., 0, 0] / det, -cov[..., 0, 1] / det
+    dx = pts[:, 0] - mean[..., 0, None]  # (J, P, P, G)
+    dy = pts[:, 1] - mean[..., 1, None]
+    quad = inv00[..., None] * dx**2 + 2 * inv01[..., None] * dx * dy + inv11[..., None] * dy**2
+    mass = np.sum(wts * np.exp(-0.5 * quad), axis=-1) / (2 * np.pi * np.sqrt(det))
+    point = (np.hypot(mean[..., 0], mean[..., 1]) <= rho).astype(float)
+    return np.where(narrow, point, np.clip(mass, 0.0, 1.0))

@@ -6,12 +6,19 @@ plan does not depend on its files). NPZ keys of docs/design.md §5: ``t`` (K,), 
 ``tau``, ``tau_hold`` (K, n), ``t_hit``, ``control_period``, ``target`` (m,), ``hit_velocity``
 (m,), ``joint_names`` (n,). Also ``name``, ``p``, ``u_max``, ``alignment``, ``peak_torque_ratio``,
 ``achieved_velocity``, for a shaped plan ``family_*``, ``history_*``, ``reference_*`` and the
-swing's ``via_*``, ``qd_hit``, ``k``, for a robust plan ``robust_*``, and the arm the plan was
+swing's ``via_*``, ``qd_hit``, ``k``, for a robust plan ``robust_*`` (the task planner's:
+``choice_*``, its :class:`~dynshape.planning.details.TaskChoice`), and the arm the plan was
 planned for (:class:`~dynshape.planning.arm_record.PlannedArm`): ``arm_urdf_text`` (the
 effective URDF every engine builds from), ``arm_given_urdf_text`` (the description as given),
 ``arm_name``, ``arm_tip_frame``, ``arm_task_axes``, ``arm_gravity``, ``arm_lock_names``,
-``arm_lock_values``, ``arm_joint_dynamics``. Files written before plans recorded their arm lack
-the ``arm_*`` keys and still load (their plan's ``arm`` is ``None``: the arm must then be given).
+``arm_lock_values``, ``arm_joint_dynamics``; and the task the plan was made for
+(:class:`~dynshape.task.HitTask`, docs/design.md §8): ``task_target``, ``task_velocity``,
+``task_ball_velocity`` (m,), ``task_scalars`` (hit time, window start and end, minimum run-up
+[s, s, s, m], NaN where not given; direction tolerance [rad]; bat width, ball diameter, bat
+thickness [m]) and, where the task fixes the start, ``task_start`` and ``task_start_velocity``
+(n,). Files written before plans recorded their arm lack the ``arm_*`` keys and still load (their
+plan's ``arm`` is ``None``: the arm must then be given); files without the ``task_*`` keys load
+with ``task`` ``None``.
 No pickles: every entry is a numeric or string array. Files are written atomically
 (:func:`dynshape.fileio.atomic_write`).
 
@@ -31,15 +38,17 @@ from typing import IO, Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from dynshape.analysis.bat import BatSize
 from dynshape.errors import InvalidInputError
 from dynshape.fileio import atomic_write
 from dynshape.model import Arm, ArmSpec
 from dynshape.motion import SampledMotion
 from dynshape.planning.arm_record import PlannedArm, plan_arm
-from dynshape.planning.details import PlanDetails, RobustChoice
+from dynshape.planning.details import PlanDetails, RobustChoice, TaskChoice
 from dynshape.planning.phase1 import HitFamily, Phase1Result, SearchHistory
 from dynshape.planning.phase2 import ReferencePath
 from dynshape.planning.phase3 import SwingTrajectory
+from dynshape.task import HitTask
 from dynshape.trajectory import CubicSplineTrajectory
 
 __all__ = ["PlanFile", "load_plan_arm"]
@@ -216,9 +225,10 @@ def _decode(cls: type[P], r: _NpzReader) -> P:
     try:
         nominal = SampledMotion(control_period=period, t=t, **motion)
         details = _details(r) if r.has("family_q") else None
-        robust = _robust(r) if r.has("robust_scalars") else None
+        robust = _robust(r) if r.has("robust_scalars") else _choice(r) if r.has("choice_scalars") else None
+        task = _task(r, m, n) if r.has("task_scalars") else None
         return cls(name=name, joint_names=joint_names, t_hit=t_hit, nominal=nominal,  # type: ignore[call-arg]
-                   details=details, robust=robust, arm=arm, **core)
+                   details=details, robust=robust, arm=arm, task=task, **core)
     except InvalidInputError as exc:
         msg = str(exc)
         raise InvalidInputError(
@@ -249,7 +259,12 @@ def _arrays(plan: Any) -> dict[str, Any]:
                    arm_lock_names=np.array(list(s.lock), dtype=str),
                    arm_lock_values=np.array(list(s.lock.values()), dtype=np.float64),
                    arm_joint_dynamics=np.array(s.joint_dynamics))
-    if plan.robust is not None:
+    task = getattr(plan, "task", None)
+    if task is not None:
+        out.update(_task_arrays(task))
+    if isinstance(plan.robust, TaskChoice):
+        out.update(_choice_arrays(plan.robust))
+    elif plan.robust is not None:
         c = plan.robust
         out.update(robust_scalars=np.array([c.parameter, c.branch, c.path_scale, c.duration, c.null_speed,
                                             c.predicted_hit_probability, float(c.prediction_valid)]),
@@ -307,6 +322,67 @@ def _arm(r: _NpzReader, m: int) -> PlannedArm:
     return PlannedArm(spec=spec, urdf_text=texts["arm_urdf_text"])
 
 
+def _task_arrays(task: HitTask) -> dict[str, Any]:
+    def given(x: float | None) -> float:
+        return float("nan") if x is None else float(x)
+
+    window = task.hit_time_window or (None, None)
+    out: dict[str, Any] = {
+        "task_target": task.target, "task_velocity": task.velocity, "task_ball_velocity": task.ball_velocity,
+        "task_scalars": np.array([given(task.hit_time), given(window[0]), given(window[1]),
+                                  given(task.min_run_up), task.direction_tolerance, task.bat.bat_width,
+                                  task.bat.ball_diameter, task.bat.bat_thickness]),
+    }
+    if task.start is not None:
+        out.update(task_start=task.start, task_start_velocity=task.start_velocity)
+    return out
+
+
+def _task(r: _NpzReader, m: int, n: int) -> HitTask:
+    """The task record, every key checked (the task's own checks run again on it)."""
+    hit_time, w0, w1, run_up, tol, width, diameter, thickness = (
+        float(x) for x in r.array("task_scalars", (8,), finite=False))
+    for name, value in (("direction tolerance", tol), ("bat width", width), ("ball diameter", diameter),
+                        ("bat thickness", thickness)):
+        if not np.isfinite(value):
+            raise InvalidInputError(f"'{r.src}': `task_scalars` holds a NaN {name}; the task record is "
+                                    "damaged")
+    if np.isnan(w0) != np.isnan(w1):
+        raise InvalidInputError(f"'{r.src}': `task_scalars` holds half a hit-time window")
+
+    def given(x: float) -> float | None:
+        return None if np.isnan(x) else x
+
+    start = r.array("task_start", (n,)) if r.has("task_start") else None
+    start_velocity = None if start is None else r.array("task_start_velocity", (n,))
+    return HitTask(target=r.array("task_target", (m,)), velocity=r.array("task_velocity", (m,)),
+                   start=start, start_velocity=start_velocity,
+                   hit_time=given(hit_time), hit_time_window=None if np.isnan(w0) else (w0, w1),
+                   min_run_up=given(run_up),
+                   bat=BatSize(bat_width=width, ball_diameter=diameter, bat_thickness=thickness),
+                   ball_velocity=r.array("task_ball_velocity", (m,)), direction_tolerance=tol)
+
+
+#: The arrays of a :class:`TaskChoice` (``choice_*`` keys), beside its scalars.
+_CHOICE = ("q_start", "qd_start", "q_hit", "qd_hit", "qdd_hit", "shape", "duration_curve", "history")
+
+
+def _choice_arrays(c: TaskChoice) -> dict[str, Any]:
+    out: dict[str, Any] = {f"choice_{name}": getattr(c, name) for name in _CHOICE}
+    out["choice_scalars"] = np.array([c.duration, c.run_up, c.predicted_contact, c.predicted_direction,
+                                      c.predicted_success, float(c.prediction_valid), c.seconds])
+    return out
+
+
+def _choice(reader: _NpzReader) -> TaskChoice:
+    a = _Lazy(reader)
+    T, run_up, contact, direction, success, valid, seconds = (
+        float(x) for x in reader.array("choice_scalars", (7,), finite=False))
+    return TaskChoice(duration=T, run_up=run_up, predicted_contact=contact, predicted_direction=direction,
+                      predicted_success=success, prediction_valid=bool(valid), seconds=seconds,
+                      **{name: a[f"choice_{name}"] for name in _CHOICE})
+
+
 def _robust(reader: _NpzReader) -> RobustChoice:
     a = _Lazy(reader)
     r, b, lam, T, alpha, p, valid = (float(x) for x in reader.array("robust_scalars", (7,)))
@@ -334,7 +410,8 @@ class _Lazy:
 #: Detail arrays that hold NaN where a value is undefined (alignment outside the joint limits, ...).
 _MAY_BE_NAN = frozenset({"family_alignment", "family_ratio", "family_deviation", "reference_alignment",
                          "history_deviation", "history_u_max", "seconds", "robust_history",
-                         "family_parameter", "history_parameter"})  # NaN: the manifold search
+                         "family_parameter", "history_parameter", "choice_history",
+                         "choice_duration_curve"})  # NaN: the manifold search
 
 
 def _details(reader: _NpzReader) -> PlanDetails:
