@@ -301,16 +301,15 @@ def test_cli_z_refused_for_a_planar_arm_and_required_for_a_spatial_one(tmp_path,
 
 
 def test_a_long_reason_survives_the_store_whole_and_the_task_goes_to_every_cell(arm, client, tmp_path):
-    """3 m/s at (0.1, 0.45) is beyond the reference arm's torque limits: the paper planner's reason
-    (over 200 characters) is stored whole; the task's hit time is one robust's planner cannot keep
-    yet, so its row says so; the task's constraints are the map's ``task`` attribute."""
-    from dynshape.experiments.robust_jobs import NEEDS_TASK_PLANNER
+    """3 m/s at (0.1, 0.45) is beyond what the paper's planner reaches within the reference arm's torque
+    limits: its reason (over 200 characters) is stored whole. The robust row is planned without the
+    paper's plan and keeps the task's hit time; the task's constraints are the map's ``task``."""
     from dynshape.task import HitTask
 
     store = tmp_path / "long.zarr"
     task = HitTask(target=np.zeros(2), velocity=np.array([1.0, 0.0]), hit_time=0.3)
     m = hittability_map(arm, ([0.1], [0.45]), [0.0], [3.0], client=client, noise=NOISE, trials=8, seed=0,
-                        planners=("paper", "robust"), store=store, task=task)
+                        planners=("paper", "robust"), store=store, task=task, robust_budget=8)
     with pytest.raises(ds.InfeasibleError) as exc:
         ds.plan_hit(arm, [0.1, 0.45], [3.0, 0.0])
     want = f"InfeasibleError: {exc.value}"
@@ -318,7 +317,8 @@ def test_a_long_reason_survives_the_store_whole_and_the_task_goes_to_every_cell(
     stored = xr.open_zarr(store).load()
     for ds_ in (m, stored):
         assert ds_["paper_reason"].values.item() == want
-        robust = ds_["robust_reason"].values.item()
-        assert robust == f"InfeasibleError: the task's hit time {NEEDS_TASK_PLANNER}"
         assert not ds_["paper_feasible"].item() and np.isnan(ds_["paper_simulated"].item())
+        assert ds_["robust_feasible"].item() and ds_["robust_reason"].values.item() == ""
+        assert ds_["robust_swing_duration"].item() == pytest.approx(0.3, abs=1e-9)
+        assert 0.0 <= ds_["robust_success"].item() <= ds_["robust_simulated"].item()
     assert json.loads(stored.attrs["task"])["hit_time_s"] == 0.3

@@ -14,7 +14,6 @@ from dynshape.analysis.bat import BatSize
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.arm_study import ROWS, ArmStudyConfig, run_arm_study
 from dynshape.experiments.experiment import MonteCarloSettings
-from dynshape.experiments.robust_jobs import NEEDS_PAPER_PLAN, NEEDS_TASK_PLANNER
 from dynshape.experiments.rows import limit_breaches
 from dynshape.planning import plan_from_trajectory
 from dynshape.report.arm_report import write_arm_report
@@ -29,19 +28,24 @@ def _row_line(text: str, name: str) -> str:
 
 
 def test_the_ur5_study_the_papers_phase_1_cannot_plan_is_not_refused(tmp_path):
-    """Issue 22's case: phase 1 ends 40.2° from the direction. The study runs: each row says why."""
+    """Issue 22's case: phase 1 ends 40.2° from the direction. The study runs: the paper's rows say why
+    not, and the robust row (the task planner, which needs no paper plan) is planned and judged."""
     result = run_arm_study(ur5(), ArmStudyConfig(target=(0.4, 0.2, 0.3), velocity=(0.0, 0.8, 0.0), **SMALL))
     s = result.summary()
-    assert list(s["rows"]) == list(ROWS) and not any(r["feasible"] for r in s["rows"].values())
+    assert list(s["rows"]) == list(ROWS)
     assert s["rows"]["shaped"]["reason"].startswith("phase 1 found no configuration")
     assert "40.2 deg" in s["rows"]["shaped"]["reason"]
     for name in ("baseline", "hit-config-only"):
         assert s["rows"][name]["reason"].endswith("and the paper plan is infeasible")
-    assert s["rows"]["robust"]["reason"] == NEEDS_PAPER_PLAN
-    assert s["results"] == {} and s["replay_error_m"] is None and s["families"] == []
+    for name in ("shaped", "baseline", "hit-config-only"):
+        assert not s["rows"][name]["feasible"] and name not in s["results"]
+    assert s["rows"]["robust"] == {"feasible": True, "reason": None}
+    assert set(s["results"]) == {"robust"} and s["results"]["robust"]["trials"] == 8
+    assert s["replay_error_m"] is None and s["families"] == []
     out = write_arm_report(result, tmp_path / "ur5")
     text = (out / "report.md").read_text()
-    assert "| robust | infeasible: needs the paper plan (until the task planner lands) |" in text
+    assert "| shaped | infeasible: phase 1 found no configuration" in text
+    assert "/8 |" in _row_line(text, "robust")
     assert json.loads((out / "summary.json").read_text())["rows"]["shaped"]["feasible"] is False
 
 
@@ -85,15 +89,16 @@ def test_the_limit_rule_measures_each_kind_of_excess():
 
 
 def test_the_task_goes_to_the_robust_row_and_into_the_summary():
-    """A hit time is a constraint today's robust planner cannot keep: its row says so (the paper's rows
-    are judged as ever); the task is in the summary, success judged at its tolerance."""
+    """The task's hit time reaches the robust row (the task planner keeps it; the paper's rows choose
+    their own duration); the task is in the summary, success judged at its tolerance."""
     task = HitTask(target=np.array([0.1, 0.45]), velocity=np.array([2.0, 0.0]), hit_time=0.3,
                    direction_tolerance=np.deg2rad(5.0))
     cfg = ArmStudyConfig.for_task(task, **SMALL)
     result = run_arm_study(reference(), cfg)
     s = result.summary()
     assert s["task"] == task.summary()
-    assert s["rows"]["robust"]["reason"] == f"the task's hit time {NEEDS_TASK_PLANNER}"
+    assert s["rows"]["robust"]["feasible"] and result.plans["robust"].swing_duration == pytest.approx(0.3)
+    assert result.plans["shaped"].swing_duration != pytest.approx(0.3)
     assert s["rows"]["shaped"] == {"feasible": True, "reason": None}
     assert s["results"]["shaped"]["trials"] == 8
     with pytest.raises(InvalidInputError, match="for_task"):
@@ -115,3 +120,5 @@ def test_reproduces_study_records_the_task_and_marks_no_limit_on_the_reference_a
     task = HitTask(target=np.array([0.1, 0.45]), velocity=np.array([2.0, 0.0]), bat=BatSize(bat_width=0.03))
     with pytest.raises(InvalidInputError, match="paper's"):
         run_study(task=task)
+    with pytest.raises(InvalidInputError, match="hit time"):  # the quintic robust plan cannot keep it
+        run_study(task=HitTask(target=np.array([0.1, 0.45]), velocity=np.array([2.0, 0.0]), hit_time=0.3))

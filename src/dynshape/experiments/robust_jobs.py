@@ -1,5 +1,7 @@
-"""The study's robust plans: the robust planner for the shaped plan's task under one noise,
-and the jobs that plan many of them at once over the cores.
+"""The studies' robust plans: the robust row of a task (:func:`task_robust_plan`, the task planner;
+the one place ``dynshape study`` and ``dynshape map`` plan it), and reproduce's quintic robust plans
+of the shaped plan's task under one noise (:func:`robust_plan`), with the jobs that plan many of
+them at once over the cores.
 
 Each plan is a pure function of its job (arm, shaped plan, noise, budget, settings, freed variables,
 name), so a plan is the same wherever it is made; :func:`plan_ahead` makes every plan the study's
@@ -11,8 +13,6 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from dynshape.analysis.bat import BatSize
-from dynshape.errors import InfeasibleError
 from dynshape.experiments.parallel import parallel_map
 from dynshape.experiments.study_values import (
     ATTRIBUTION_ROWS,
@@ -23,24 +23,18 @@ from dynshape.experiments.study_values import (
     same_noise,
 )
 from dynshape.model import Arm
+from dynshape.motion import DEFAULT_CONTROL_PERIOD
 from dynshape.noise import GaussianWhiteNoise
-from dynshape.planning import HittingPlan, optimise_hit, plan_from_trajectory
+from dynshape.planning import HittingPlan, optimise_hit, plan_from_trajectory, plan_task
 from dynshape.planning.robust import VARIABLES
 from dynshape.planning.settings import PlannerSettings
 from dynshape.task import HitTask
 
-__all__ = ["NEEDS_PAPER_PLAN", "NEEDS_TASK_PLANNER", "RobustJob", "job_key", "plan_ahead", "plan_job",
-           "robust_plan", "task_robust_plan"]
+__all__ = ["RobustJob", "held_constraints", "job_key", "plan_ahead", "plan_job", "robust_plan",
+           "task_robust_plan"]
 
-#: The robust row's reason where the paper's plan, today's robust planner's seed, is infeasible.
-NEEDS_PAPER_PLAN = "needs the paper plan (until the task planner lands)"
-#: The robust row's reason where the task holds constraints today's robust planner cannot keep.
-NEEDS_TASK_PLANNER = "needs the task planner (until it lands)"
-
-#: One robust plan to make: (arm, shaped plan, noise, budget, planner settings, freed variables, name,
-#: task). The study's own ``robust`` (all variables free, named ``'robust'``) is planned by
-#: :func:`task_robust_plan` for the task; the attribution's rows by :func:`robust_plan`.
-RobustJob = tuple[Arm, HittingPlan, GaussianWhiteNoise, int, PlannerSettings, tuple[str, ...], str, HitTask]
+#: One robust plan to make: (arm, shaped plan, noise, budget, planner settings, freed variables, name).
+RobustJob = tuple[Arm, HittingPlan, GaussianWhiteNoise, int, PlannerSettings, tuple[str, ...], str]
 
 
 def job_key(noise: GaussianWhiteNoise, budget: int, free: tuple[str, ...], name: str) -> tuple:
@@ -51,19 +45,16 @@ def job_key(noise: GaussianWhiteNoise, budget: int, free: tuple[str, ...], name:
 
 def plan_job(job: RobustJob) -> HittingPlan:
     """Make the plan of ``job`` (a worker process's entry point)."""
-    arm, shaped, noise, budget, settings, free, name, task = job
-    if free == VARIABLES and name == ROBUST:
-        return task_robust_plan(arm, task, noise, shaped=shaped, budget=budget, settings=settings)
+    arm, shaped, noise, budget, settings, free, name = job
     return robust_plan(arm, shaped, noise, budget, settings, free=free, name=name)
 
 
-def plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: StudyConfig,
-               task: HitTask | None = None) -> dict[tuple, HittingPlan]:
+def plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: StudyConfig
+               ) -> dict[tuple, HittingPlan]:
     """The robust plans the readings, the sweep and the attribution will ask for, planned at once
     over the cores (:func:`~dynshape.experiments.parallel.parallel_map`; each plan is the same
     wherever it is made), keyed by :func:`job_key`."""
     budget, settings = cfg.robust_other_budget, cfg.planner
-    task = HitTask(target=shaped.target, velocity=shaped.hit_velocity) if task is None else task
     wanted: list[tuple[GaussianWhiteNoise, tuple[str, ...], str]] = [
         (noise_of, VARIABLES, ROBUST) for noise_of in noise_readings(arm.n).values()
     ]
@@ -81,49 +72,38 @@ def plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: St
         key = job_key(noise_of, budget, free, name)
         if key not in keys:
             keys.append(key)
-            jobs.append((arm, shaped, noise_of, budget, settings, free, name, task))
+            jobs.append((arm, shaped, noise_of, budget, settings, free, name))
     return dict(zip(keys, parallel_map(plan_job, jobs, workers=cfg.workers)))
 
 
 def task_robust_plan(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, shaped: HittingPlan | None,
                      budget: int, settings: PlannerSettings, cache: dict[tuple, HittingPlan] | None = None
                      ) -> HittingPlan:
-    """The robust row of ``task`` under ``noise``: the one place where the study
-    (:func:`~dynshape.experiments.study.run_study`), the study of any arm
-    (:func:`~dynshape.experiments.arm_study.run_arm_study`) and the map
-    (:func:`~dynshape.experiments.maps.hittability_map`) plan it (docs/design.md §8 "Rows").
+    """The robust row of ``task`` under ``noise``: the one place where the study of any arm
+    (:func:`~dynshape.experiments.arm_study.run_arm_study`), the map
+    (:func:`~dynshape.experiments.maps.hittability_map`) and, for a task with constraints, the
+    study (:func:`~dynshape.experiments.study.run_study`) plan it (docs/design.md §8 "Rows").
 
-    Today it is the robust planner of :func:`~dynshape.planning.optimise_hit`, seeded by the paper's
-    plan ``shaped`` (``None`` where the paper's planner could not plan the task), with the task's
-    bat; it keeps none of a task's constraints (start, hit time or window, minimum run-up, moving
-    ball). When ``dynshape.planning.plan_task`` lands, this body becomes
-    ``plan_task(arm, task, noise, budget=budget, seed=0, control_period=DEFAULT_CONTROL_PERIOD,
-    settings=settings)`` (named ``'robust'``) and both refusals below go.
-
-    ``cache`` holds the plans :func:`plan_ahead` made (with this function, for the same task).
+    It is the task planner (:func:`~dynshape.planning.plan_task`, seed 0, ``budget`` predictions),
+    seeded by the paper's plan ``shaped`` where the paper's planner could plan the task (``None``
+    where it could not: a seed, not a gate). ``cache`` holds plans :func:`plan_ahead` made (with
+    this function, for the same task).
 
     Raises
     ------
-    InfeasibleError
-        With the row's one-line reason: :data:`NEEDS_PAPER_PLAN` without ``shaped``,
-        :data:`NEEDS_TASK_PLANNER` (naming the constraints) for a task that constrains the swing,
-        or the planner's own.
+    InfeasibleError, InvalidInputError
+        The task planner's, with the row's one-line reason.
     """
     if cache is not None and (hit := cache.get(job_key(noise, budget, VARIABLES, ROBUST))) is not None:
         return hit  # planned ahead (plan_ahead), by this function, for this task
-    # -- the switch to dynshape.planning.plan_task (issue 22): from here ...
-    held = _held(task)
-    if held:
-        raise InfeasibleError(f"the task's {', '.join(held)} {NEEDS_TASK_PLANNER}")
-    if shaped is None:
-        raise InfeasibleError(NEEDS_PAPER_PLAN)
-    return robust_plan(arm, shaped, noise, budget, settings, bat=None if task.bat == BatSize() else task.bat)
-    # ... to here, by: return replace(plan_task(arm, task, noise, budget=budget, seed=0,
-    #     control_period=DEFAULT_CONTROL_PERIOD, settings=settings), name=ROBUST)
+    dt = DEFAULT_CONTROL_PERIOD if shaped is None else shaped.control_period
+    return plan_task(arm, task, noise, budget=budget, seed=0, control_period=dt, settings=settings,
+                     paper=shaped)
 
 
-def _held(task: HitTask) -> list[str]:
-    """The constraints of ``task`` on the swing that today's robust planner does not keep."""
+def held_constraints(task: HitTask) -> list[str]:
+    """The constraints of ``task`` on the swing that the quintic robust planner does not keep: a
+    start, a hit time or window, a minimum run-up, a moving ball."""
     held = []
     if task.fixes_start:
         held.append("start")
@@ -138,14 +118,13 @@ def _held(task: HitTask) -> list[str]:
 
 def robust_plan(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, budget: int,
                 settings: PlannerSettings, *, free: tuple[str, ...] = VARIABLES,
-                name: str = ROBUST, cache: dict[tuple, HittingPlan] | None = None,
-                bat: BatSize | None = None) -> HittingPlan:
-    """``plan_hit(..., objective='robust', noise=noise, budget=budget, bat=bat)`` for ``shaped``'s
-    task, without planning ``shaped`` again; ``free`` as in :func:`~dynshape.planning.optimise_hit`;
-    taken from ``cache`` where it was planned ahead (the cache holds plans at the paper's bat)."""
+                name: str = ROBUST, cache: dict[tuple, HittingPlan] | None = None) -> HittingPlan:
+    """The quintic robust plan (:func:`~dynshape.planning.optimise_hit`) of ``shaped``'s task,
+    without planning ``shaped`` again; ``free`` as in :func:`~dynshape.planning.optimise_hit`;
+    taken from ``cache`` where it was planned ahead."""
     if cache is not None and (hit := cache.get(job_key(noise, budget, free, name))) is not None:
         return hit
-    traj, choice = optimise_hit(arm, shaped, noise, bat=bat, budget=budget, free=free)
+    traj, choice = optimise_hit(arm, shaped, noise, budget=budget, free=free)
     plan = plan_from_trajectory(arm, traj, name=name, target=shaped.target, hit_velocity=shaped.hit_velocity,
                                 control_period=shaped.control_period, settings=settings)
     return replace(plan, robust=choice)

@@ -32,7 +32,7 @@ from dynshape.analysis import predict_errors
 from dynshape.analysis.bat import BatSize
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.experiment import ExperimentResult
-from dynshape.experiments.robust_jobs import plan_ahead, task_robust_plan
+from dynshape.experiments.robust_jobs import held_constraints, plan_ahead, robust_plan
 from dynshape.experiments.rows import breach_reason
 from dynshape.experiments.study_stages import (
     Coasting,
@@ -86,17 +86,22 @@ def run_study(
     progress display; N is :func:`stage_count`).
 
     ``task`` (a :class:`~dynshape.task.HitTask` at the paper's bat and ball, default the config's
-    target and velocity alone) sets the study's target and velocity, and its constraints go to every
-    ``robust`` plan (:func:`~dynshape.experiments.robust_jobs.task_robust_plan`); it is recorded as
-    ``summary()["task"]``. The paper's rows keep their numbers whatever limit they break: such a
-    row is marked (``summary()["limits"]``), not hidden (docs/design.md §8 "Rows").
+    target and velocity alone) sets the study's target and velocity and is recorded as
+    ``summary()["task"]``. This study is the paper's experiment: its ``robust`` is the quintic
+    robust plan of the paper's task (:func:`~dynshape.experiments.robust_jobs.robust_plan`), so a
+    task that constrains the swing (start, hit time or window, minimum run-up, moving ball) is
+    refused; the study of any arm (:func:`~dynshape.experiments.arm_study.run_arm_study`) and
+    reproduce's "the paper's task, held" (:mod:`~dynshape.experiments.task_section`) plan such
+    tasks with the task planner. The paper's rows keep their numbers whatever limit they break:
+    such a row is marked (``summary()["limits"]``), not hidden (docs/design.md §8 "Rows").
 
     Raises
     ------
+    InvalidInputError
+        A task with another bat, or one that constrains the swing.
     InfeasibleError
-        Where the paper's planner or ``robust`` cannot plan the task: this study is the paper's
-        experiment and needs every row (``dynshape study``,
-        :func:`~dynshape.experiments.arm_study.run_arm_study`, reports each row on its own).
+        Where the paper's planner or ``robust`` cannot plan the task: this study needs every row
+        (``dynshape study`` reports each row on its own).
     """
     cfg = StudyConfig() if config is None else config
     if task is not None:
@@ -105,6 +110,10 @@ def run_study(
         if task.bat != BatSize():
             raise InvalidInputError("the study's bat and ball are the paper's: give the task the default "
                                     "BatSize()")
+        if held := held_constraints(task):
+            raise InvalidInputError(f"the task holds a {', '.join(held)}: reproduce's study is "
+                                    "the paper's task (its robust row the quintic robust plan); plan a "
+                                    "constrained task with run_arm_study (dynshape study)")
         cfg = replace(cfg, target=tuple(task.target.tolist()), velocity=tuple(task.velocity.tolist()))
     arm = reference_arm() if arm is None else arm
     task = (HitTask(target=cfg.target, velocity=cfg.velocity) if task is None else task).check(arm)
@@ -120,8 +129,7 @@ def run_study(
     lap("phase1_random")
 
     stage(f"planning '{ROBUST}' for the configured noise (budget {cfg.robust_budget})")
-    plans[ROBUST] = task_robust_plan(arm, task, noise, shaped=shaped, budget=cfg.robust_budget,
-                                     settings=cfg.planner)
+    plans[ROBUST] = robust_plan(arm, shaped, noise, cfg.robust_budget, cfg.planner)
     geometries[ROBUST] = task_bat(arm, plans[ROBUST], shaped)
     lap("robust_planning")
 
@@ -138,13 +146,13 @@ def run_study(
     lap("experiment")
 
     stage(f"the other readings of the paper's noise ('{ROBUST}' planned for each)")
-    cache = plan_ahead(arm, shaped, noise, cfg, task)  # every other robust plan, over the cores
+    cache = plan_ahead(arm, shaped, noise, cfg)  # every other robust plan, over the cores
     lap("robust_planning_ahead")
-    readings = other_readings(arm, plans, geometries, noise, cfg, cache, task)
+    readings = other_readings(arm, plans, geometries, noise, cfg, cache)
     lap("readings")
 
     stage(f"noise sweep: {len(cfg.sweep_scales)}+ intensities x {len(swept_names(cfg))} trajectories")
-    sweep = noise_sweep(arm, plans, geometries, coasting, noise, cfg, cache, task)
+    sweep = noise_sweep(arm, plans, geometries, coasting, noise, cfg, cache)
     lap("sweep")
 
     stage("braking-trigger ablation")

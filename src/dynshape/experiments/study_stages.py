@@ -27,7 +27,7 @@ from dynshape.experiments.experiment import (
     outcome_stats,
     run_experiment,
 )
-from dynshape.experiments.robust_jobs import robust_plan, task_robust_plan
+from dynshape.experiments.robust_jobs import robust_plan
 from dynshape.experiments.section2 import Section2Result, reproduce_section2
 from dynshape.experiments.study_values import (
     ATTRIBUTION_1MS,
@@ -57,7 +57,6 @@ from dynshape.planning.robust import VARIABLES
 from dynshape.planning.settings import PlannerSettings
 from dynshape.simulation.brake import Brake
 from dynshape.simulation.ensemble import Ensemble
-from dynshape.task import HitTask
 from dynshape.trajectory import QuinticTrajectory
 
 __all__ = [
@@ -144,10 +143,9 @@ class Readings:
 
 
 def other_readings(arm: Arm, plans: Plans, geometries: Bats, noise: GaussianWhiteNoise, cfg: StudyConfig,
-                   cache: dict[tuple, HittingPlan], task: HitTask) -> Readings:
+                   cache: dict[tuple, HittingPlan]) -> Readings:
     """Every trajectory's coasting trials under the other readings of the paper's noise, ``robust``
-    planned anew for each for ``task`` (from ``cache``, see
-    :func:`~dynshape.experiments.robust_jobs.plan_ahead`)."""
+    planned anew for each (from ``cache``, see :func:`~dynshape.experiments.robust_jobs.plan_ahead`)."""
     shaped, mc = plans["shaped"], cfg.mc
     noises = {CONFIGURED: noise}
     robust_plans = {CONFIGURED: plans[ROBUST]}
@@ -155,9 +153,8 @@ def other_readings(arm: Arm, plans: Plans, geometries: Bats, noise: GaussianWhit
     stats: Stats = {}
     for label, noise_of in noise_readings(arm.n).items():
         noises[label] = noise_of
-        robust_plans[label] = task_robust_plan(arm, task, noise_of, shaped=shaped,
-                                               budget=cfg.robust_other_budget, settings=cfg.planner,
-                                               cache=cache)
+        robust_plans[label] = robust_plan(arm, shaped, noise_of, cfg.robust_other_budget, cfg.planner,
+                                          cache=cache)
         robust_geometries[label] = task_bat(arm, robust_plans[label], shaped)
         stats[label] = {
             name: outcome_stats(coasting_outcome(arm, plans[name], geometries[name], noise_of, mc=mc)[1])
@@ -188,9 +185,8 @@ def swept_names(cfg: StudyConfig) -> tuple[str, ...]:
 
 
 def noise_sweep(arm: Arm, plans: Plans, geometries: Bats, coasting: Coasting, noise: GaussianWhiteNoise,
-                cfg: StudyConfig, cache: dict[tuple, HittingPlan], task: HitTask) -> Sweep:
-    """The hit rate of every trajectory at each multiple of the noise (``robust`` planned anew for each,
-    for ``task``),
+                cfg: StudyConfig, cache: dict[tuple, HittingPlan]) -> Sweep:
+    """The hit rate of every trajectory at each multiple of the noise (``robust`` planned anew for each),
     then up ``cfg.sweep_extend`` until the best trajectory judged hits less than half. At scale 1 the
     configured noise's ``coasting`` trials serve."""
     shaped, mc = plans["shaped"], cfg.mc
@@ -216,8 +212,7 @@ def noise_sweep(arm: Arm, plans: Plans, geometries: Bats, coasting: Coasting, no
             robust.append((plans[ROBUST], geometries[ROBUST]))
             out = coasting[ROBUST][1]
         else:
-            plan = task_robust_plan(arm, task, scaled, shaped=shaped, budget=cfg.robust_other_budget,
-                                    settings=cfg.planner, cache=cache)
+            plan = robust_plan(arm, shaped, scaled, cfg.robust_other_budget, cfg.planner, cache=cache)
             robust.append((plan, task_bat(arm, plan, shaped)))
             _, out = coasting_outcome(arm, *robust[-1], scaled, mc=mc)
         rate_lists[ROBUST].append(out.hit_rate)
