@@ -191,8 +191,9 @@ def test_cli_killed_halfway_and_resumed_equals_uninterrupted(arm, client, tmp_pa
 # -- a spatial arm: the UR5, dims (x, y, z, direction, speed) -----------------------------------------
 # (with motors 3x as fast as its URDF's: the paper's plan at (0.2, 0.4, 0.4) runs wrist_1 at 2.37x the
 # real velocity limits, so on the real UR5 every cell here is infeasible)
-# At 45° (velocity (1, 1, 0)/√2 · 1.5 m/s): (0.2, 0.4, 0.4) is feasible; (0.2, 0.4, 0.2) and
-# (0.4, 0.4, 0.2) have no u_max along it (phase 1), (0.4, 0.4, 0.4) is beyond the torque limits.
+# At 45° (velocity (1, 1, 0)/√2 · 1.5 m/s): for the paper's planner (0.2, 0.4, 0.4) is feasible;
+# (0.2, 0.4, 0.2) and (0.4, 0.4, 0.2) have no u_max along it (phase 1), (0.4, 0.4, 0.4) is beyond the
+# torque limits. The task planner ('robust') plans all four.
 XS3, YS3, ZS3 = [0.2, 0.4], [0.4], [0.2, 0.4]
 SMALL3 = dict(planners=("paper", "robust"), trials=200, seed=11, robust_budget=8)
 
@@ -216,9 +217,11 @@ def test_spatial_map_contents(reference3):
     assert dict(m.sizes) == {"x": 2, "y": 1, "z": 2, "direction": 1, "speed": 1}
     assert m["done"].values.all() and m.attrs["direction"].startswith("azimuth from +x in the x-y plane")
     assert m["z"].attrs["units"] == "m"
+    assert 0 < m["paper_feasible"].values.sum() < m["paper_feasible"].size
+    assert m["robust_feasible"].values.all()  # the task planner: the paper's plan a seed, not a gate
     for p in ("paper", "robust"):
         feas = m[f"{p}_feasible"].values
-        assert feas[0, 0, 1, 0, 0] and 0 < feas.sum() < feas.size, p
+        assert feas[0, 0, 1, 0, 0], p
         sim, lo, hi = (m[f"{p}_simulated{s}"].values[feas] for s in ("", "_lo", "_hi"))
         assert np.all((lo <= sim) & (sim <= hi)) and np.all((0 <= lo) & (hi <= 1)), p
         pred = m[f"{p}_predicted"].values[feas]

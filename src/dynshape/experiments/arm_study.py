@@ -8,8 +8,8 @@ trajectory (:data:`ROWS`), each on its own (docs/design.md §8 "Rows"):
 - ``baseline`` (docs/design.md §7: the IK solution at the target nearest the middle of the joint ranges,
   same start and duration as ``shaped``, ending with q' = J^+ v) and ``hit-config-only`` (a quintic
   to the shaped hitting state); both are built from the paper's plan;
-- ``robust`` (:func:`~dynshape.experiments.robust_jobs.task_robust_plan`, given the task) unless it
-  is switched off.
+- ``robust`` (:func:`~dynshape.experiments.robust_jobs.task_robust_plan`: the task planner on the
+  whole task, seeded by ``shaped`` where there is one) unless it is switched off.
 
 A row whose planner cannot plan the task, whose plan depends on an infeasible one, or whose plan
 breaks a torque, joint-velocity or joint limit (:mod:`~dynshape.experiments.rows`) is infeasible:

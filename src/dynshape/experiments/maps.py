@@ -12,8 +12,7 @@ holds, per cell,
 
 * ``{planner}_feasible`` (bool) and ``{planner}_reason`` (str, empty when feasible): whether the
   planner found a plan within the arm's limits, and why not, whole (a variable-length string: the
-  planner's error, ``"robust"``'s :data:`~dynshape.experiments.robust_jobs.NEEDS_PAPER_PLAN`, or a
-  plan over a torque, joint-velocity or joint limit with the measured excess,
+  planner's error, or a plan over a torque, joint-velocity or joint limit with the measured excess,
   :mod:`~dynshape.experiments.rows`);
 * ``{planner}_predicted``: the predicted hit probability (:func:`~dynshape.analysis.predict_hit`),
   ``{planner}_valid`` its validity verdict;
@@ -26,8 +25,8 @@ holds, per cell,
 Infeasible cells hold NaN in the numeric variables: a plan over a limit gets no hit rate.
 ``done`` (bool) marks the finished cells. Each planner is a row of its own (docs/design.md §8
 "Rows"): the paper's plan of a cell is made once and seeds ``robust``
-(:func:`~dynshape.experiments.robust_jobs.task_robust_plan`, the one place the robust row is
-planned); where it fails, ``robust`` says so.
+(:func:`~dynshape.experiments.robust_jobs.task_robust_plan`, the task planner), which is planned
+without it where the paper's planner fails.
 
 A ``task`` (:class:`~dynshape.task.HitTask`) gives the constraints every cell shares (start, hit
 time or window, minimum run-up, ball velocity, direction tolerance, bat): each cell plans
