@@ -67,18 +67,18 @@ def test_the_task_planner_keeps_the_start_and_the_hit_time_and_beats_the_paper(s
     arm = reference()
     T = round(shaped.swing_duration, 3)
     task = HitTask.for_arm(arm, TARGET, HIT_VELOCITY, start=shaped.q[0], hit_time=T)
-    plan = plan_task(arm, task, HARD, budget=60, paper=shaped)
+    plan = plan_task(arm, task, HARD, budget=150, paper=shaped)
     np.testing.assert_allclose(plan.q[0], shaped.q[0], atol=1e-12)
     np.testing.assert_allclose(plan.qd[0], 0.0, atol=1e-12)
     assert plan.t_hit == pytest.approx(T)
     assert plan.verify(arm).ok, plan.verify(arm).failures()
     choice = plan.robust
     paper = ds.predict_hit(arm, shaped, shaped.bat(arm), HARD)
-    assert choice.predicted_contact > paper.hit_probability + 0.05
+    assert choice.predicted_success > paper.success_probability + 0.05
     assert choice.run_up == pytest.approx(
         np.linalg.norm(np.diff(plan.p[: plan.hit_index + 1], axis=0), axis=1).sum(), rel=1e-9)
     assert np.all(np.abs(plan.qd[: plan.hit_index + 1]) <= arm.velocity_limits)
-    again = plan_task(arm, task, HARD, budget=60, paper=shaped)
+    again = plan_task(arm, task, HARD, budget=150, paper=shaped)
     np.testing.assert_array_equal(again.q, plan.q)  # seeded: the same plan
 
 

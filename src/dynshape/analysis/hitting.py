@@ -13,11 +13,12 @@ that first contact is a strike by the bat's front:
 
 - the bat and the ball do not already overlap at the first sample, and
 - the outward contact normal (from the nearest point of the bat to the ball centre) does not point
-  behind the bat (its component along the bat normal is not negative): the ball is touched by the
-  front face, by the front half of a rounded edge or corner, or by the bat's side.
+  behind the bat: it is not within 45° of the bat's backward normal (its component along the bat
+  normal is above -cos 45°). The ball is touched by the front face, a rounded edge or corner, or the
+  bat's side.
 
 Any other first contact is a *foul* (:attr:`HitOutcome.foul`), a miss: the swing started on the
-ball, or touched it first from behind (the back face, the back half of a rounded edge or corner).
+ball, or touched it first from behind (the back face, or a rounded back edge within 45° of it).
 A swing that brushes the ball before its planned hit is judged by that brush: a touch from behind
 is a foul; a touch by the front or the side is the contact, and where it sends the ball (sideways,
 for the side) is for the success criterion (:meth:`HitOutcome.success`) to judge. (A touch by the
@@ -42,7 +43,11 @@ from dynshape.analysis.bat import BatBall
 from dynshape.errors import InvalidInputError
 from dynshape.validation import as_array, as_vector
 
-__all__ = ["DEFAULT_DIRECTION_TOLERANCE", "HitOutcome", "evaluate_hits"]
+#: A first contact whose unit contact normal has a component along the bat normal at or below this
+#: (within 45° of the backward normal) is a touch from behind: a foul.
+BEHIND = -float(np.sqrt(0.5))
+
+__all__ = ["BEHIND", "DEFAULT_DIRECTION_TOLERANCE", "HitOutcome", "evaluate_hits"]
 
 Array = NDArray[np.float64]
 #: The success criterion's default angle [rad]: the ball within ±10° of the hitting direction (the
@@ -144,15 +149,22 @@ def _disc_entry(p0, p1, centre, radius):
     return np.where((enter <= 1) & (leave >= 0), np.maximum(enter, 0.0), np.inf)
 
 
+def _unit_component(vectors: Array, axis: int) -> Array:
+    """The component ``axis`` of each row of ``vectors`` once made unit (0 for a zero row)."""
+    length = np.linalg.norm(vectors, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(length > 0, vectors[:, axis] / np.where(length > 0, length, 1.0), 0.0)
+
+
 def _judge(touch: NDArray[np.bool_], k_first: NDArray[np.int64], tau_first: Array, out_normal: Array
            ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """(hit, foul) (B,) from the first contact: ``touch`` whether there is one, in interval
     ``k_first`` at parameter ``tau_first``, with ``out_normal`` the outward contact normal's
     (unnormalised) component along the bat normal. A hit: not at the first sample (the swing did not
-    start on the ball) and a normal component that is not negative (the bat's front or side); every
-    other touch is a foul."""
+    start on the ball) and a contact normal not within 45° of the bat's backward normal (not from
+    behind, :data:`BEHIND`); every other touch is a foul. ``out_normal`` is the unit normal's component."""
     at_start = (k_first == 0) & (tau_first <= 0.0)
-    hit = touch & ~at_start & (out_normal >= 0.0)
+    hit = touch & ~at_start & (out_normal > BEHIND)
     return hit, touch & ~hit
 
 
@@ -204,7 +216,7 @@ def _evaluate_planar(ta: Array, pos: Array, nrm: Array, fce: Array, geometry: Ba
     c_local = p0[rows, k_first] + tau_first[:, None] * (p1[rows, k_first] - p0[rows, k_first])
     nearest = np.stack([np.clip(c_local[:, 0], -w, w), np.clip(c_local[:, 1], -th, 0.0)], axis=-1)
     out_local = c_local - nearest
-    hit, foul = _judge(touch, k_first, tau_first, out_local[:, 1])
+    hit, foul = _judge(touch, k_first, tau_first, _unit_component(out_local, 1))
     contact_time = np.where(hit, ta[k_first] + tau_first * dt[k_first], np.nan)
     out_local[~hit] = np.array([0.0, 1.0])  # no direction for a miss (NaN below)
     out_local /= np.linalg.norm(out_local, axis=-1, keepdims=True)
@@ -257,7 +269,7 @@ def _evaluate_paddle(ta: Array, pos: Array, nrm: Array, fce: Array, geometry: Ba
     # Contact point and normal (from the nearest paddle point to the ball centre), paddle coordinates.
     c_local = p0[rows, k_first] + s[:, None] * (p1[rows, k_first] - p0[rows, k_first])
     out_local = c_local - np.clip(c_local, lo, hi)
-    hit, foul = _judge(touch, k_first, s, out_local[:, 2])
+    hit, foul = _judge(touch, k_first, s, _unit_component(out_local, 2))
     s = np.where(hit, s, 0.0)
     contact_time = np.where(hit, ta[k_first] + s * dt[k_first], np.nan)
     out_local[~hit] = np.array([0.0, 0.0, 1.0])  # no direction for a miss (NaN below)

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from dynshape.analysis import HitPrediction, predict_hit, singular_directions
 from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.analysis.covariance import linearise_steps
-from dynshape.analysis.hitting import HitOutcome
+from dynshape.analysis.hitting import BEHIND, HitOutcome
 from dynshape.experiments.experiment import (
     BRAKE_TRIGGERS,
     ExperimentResult,
@@ -280,8 +280,9 @@ def mujoco_verdict(arm: Arm, geometry: BatBall, ens: Ensemble, engine: object
 
     Touched: the ball's velocity changed by more than 1 mm/s by the end. The first contact is the first
     sample at which it had; it is a hit, by the bat's front or side, if the change by then does not
-    point behind the bat (its component along the bat normal there is above -0.02 of its size: a side
-    push is along the face, a push from behind along -normal), and the trial did not start in
+    point behind the bat (its component along the bat normal there is above
+    :data:`~dynshape.analysis.hitting.BEHIND` of its size, the fast evaluator's rule: a side push is
+    along the face, a push from behind along -normal), and the trial did not start in
     contact (MuJoCo's own collision test on each trial's initial state finds no contact with
     penetration). Otherwise a foul.
     """
@@ -299,7 +300,7 @@ def mujoco_verdict(arm: Arm, geometry: BatBall, ens: Ensemble, engine: object
     rows = np.arange(size.shape[0])
     normal, _ = bat_frames(arm, geometry, ens.q[rows, k])
     first = change[rows, k]
-    front = np.sum(first * normal, axis=-1) > -0.02 * size[rows, k]
+    front = np.sum(first * normal, axis=-1) > BEHIND * size[rows, k]
     model = engine.model  # type: ignore[attr-defined]
     data = mujoco.MjData(model)
     at_start = np.zeros(size.shape[0], dtype=bool)

@@ -210,9 +210,9 @@ def plan_task(
 def _plan_task(arm: Arm, task: HitTask, noise: NoiseModel, *, budget: int, seed: int, control_period: float,
                settings: PlannerSettings, knots: int, paper: HittingPlan | None) -> HittingPlan:
     """:func:`plan_task` for inputs already checked."""
-    seeds = {} if paper is None else {"paper_q_hit": paper.q[paper.hit_index], "paper_start": paper.q[0]}
+    seed_swing = None if paper is None else paper.nominal.window(0, paper.hit_index + 1)
     swing, choice = plan_task_swing(arm, task, noise, budget=budget, seed=seed, control_period=control_period,
-                                    knots=knots, settings=settings, **seeds)
+                                    knots=knots, settings=settings, paper=seed_swing)
     plan = _plan_from_swing(arm, swing, "robust", task.target, task.velocity, control_period, settings)
     return replace(plan, robust=choice, task=task)
 

@@ -20,8 +20,8 @@ limits less :data:`LIMIT_MARGIN` on every sample, and at the hit at least
 :data:`HIT_MARGIN_SIGMAS` predicted standard deviations from each limit (so a noisy trial does not
 cross one at the hit); torque limits (samples and held torques); the joint velocity limits;
 the task's minimum run-up (the task point's path length before the hit); clearance (the noise-free
-bat stays :data:`CLEARANCE` clear of the ball until the last :data:`APPROACH` seconds, and its
-first contact is a front strike at the hit).
+bat stays :data:`CLEARANCE` clear of the ball before its final approach, and its first contact
+there is a hit: :func:`~dynshape.planning.verify.clearance`).
 
 Search: every seed (hitting configurations from phase 1 when it succeeds, from limit-respecting IK
 from a seeded spread of configurations, the one that maximises the directional velocity
@@ -36,10 +36,10 @@ import time
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.interpolate import BSpline
 
 from dynshape.analysis import HitPrediction, predict_hit_from_nominal
-from dynshape.analysis.bat import BatBall, bat_frames, plan_bat
-from dynshape.analysis.hitting import evaluate_hits
+from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError, SimulationError
 from dynshape.model import Arm
@@ -49,17 +49,18 @@ from dynshape.planning.details import TaskChoice
 from dynshape.planning.ik import project_within_limits
 from dynshape.planning.phase1 import _hitting_configurations
 from dynshape.planning.settings import PlannerSettings
-from dynshape.planning.swing import ShapedSwing
+from dynshape.planning.swing import DEGREE, ShapedSwing, swing_knots
+from dynshape.planning.verify import swing_clearance
 from dynshape.task import HitTask
 from dynshape.validation import as_count
 
-__all__ = ["APPROACH", "CLEARANCE", "DEFAULT_BUDGET", "DEFAULT_KNOTS", "FREE_DURATIONS",
+__all__ = ["CLEARANCE", "DEFAULT_BUDGET", "DEFAULT_KNOTS", "FREE_DURATIONS",
            "HIT_MARGIN_SIGMAS", "LIMIT_MARGIN", "TaskChoice", "plan_task_swing"]
 
 Array = NDArray[np.float64]
 
 #: Interior knots of the swing's B-spline (docs/design.md §8: four get almost as far as six).
-DEFAULT_KNOTS = 4
+DEFAULT_KNOTS = 6
 #: Predictions the search spends by default.
 DEFAULT_BUDGET = 1500
 #: The durations [s] a task that leaves the hit time free may take.
@@ -68,11 +69,11 @@ FREE_DURATIONS = (0.05, 1.0)
 LIMIT_MARGIN = float(np.deg2rad(1.0))
 #: At the hit, every joint stays this many predicted standard deviations from its limits.
 HIT_MARGIN_SIGMAS = 3.0
-#: The noise-free bat stays this far [m] from the ball before the final approach ...
+#: The noise-free bat stays this far [m] from the ball before its final approach (the run of samples
+#: over which its gap to the ball only falls, :func:`~dynshape.planning.verify.clearance`).
 CLEARANCE = 0.005
-#: ... which is the last APPROACH seconds before the hit.
-APPROACH = 0.02
 _SEED_DURATIONS = 4  # durations searched within a window
+_LIMIT_TOL = 1e-9  # relative excess over a torque or velocity limit taken as round-off (verify_plan's)
 _IK_SPREAD = 48  # random configurations projected onto the target for the IK seeds
 _MAX_Q_SEEDS = 6
 
@@ -159,8 +160,8 @@ class _Problem:
         smp = swing.evaluate(t)
         broken = {  # each constraint's violation, dimensionless (rad for the joint limits)
             "joint limits": float(np.sum(np.maximum(smp.q - self.hi, 0) + np.maximum(self.lo - smp.q, 0))),
-            "velocity limits": float(np.sum(np.maximum(np.abs(smp.qd).max(axis=0) / arm.velocity_limits - 1,
-                                                       0))),
+            "velocity limits": float(np.sum(np.maximum(
+                np.abs(smp.qd).max(axis=0) / arm.velocity_limits - 1 - _LIMIT_TOL, 0))),
         }
         p = self.dyn.position(smp.q)
         run_up = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
@@ -170,15 +171,15 @@ class _Problem:
             return self._record(x, seed, T, run_up, None, broken)
         nominal = sample_motion(arm, swing, control_period=self.dt)
         peak = np.maximum(np.abs(nominal.tau).max(axis=0), np.abs(nominal.tau_hold[:-1]).max(axis=0))
-        broken["torque limits"] = float(np.sum(np.maximum(peak / arm.torque_limits - 1, 0)))
-        coast = coast_after(nominal)
-        bat = self._bat(swing.q_hit, T)
-        broken["clearance"] = _clearance_violation(arm, bat, coast, nominal.t.size - 1)
+        broken["torque limits"] = float(np.sum(np.maximum(peak / arm.torque_limits - 1 - _LIMIT_TOL, 0)))
+        bat = plan_bat(arm, swing.q_hit, task.velocity, task.target, task.bat,
+                       ball_velocity=task.ball_velocity, hit_time=T)
+        broken["clearance"] = _clearance_violation(arm, bat, nominal)
         if _total(broken) > 0:
             return self._record(x, seed, T, run_up, None, broken)
         try:  # the inputs were checked at the door: what fails here is this candidate's
-            pred = predict_hit_from_nominal(arm, coast, nominal.t.size - 1, bat, self.noise,
-                                            **_tolerance(task))
+            pred = predict_hit_from_nominal(arm, coast_after(nominal), nominal.t.size - 1, bat, self.noise,
+                                            direction_tolerance=task.direction_tolerance)
         except (InfeasibleError, SimulationError):
             return self._record(x, seed, T, run_up, None, {"prediction": 1.0})
         sd = np.sqrt(np.maximum(np.diag(pred.errors.state_covariance[nominal.t.size - 1])[:arm.n], 0))
@@ -186,10 +187,6 @@ class _Problem:
         short = np.maximum(HIT_MARGIN_SIGMAS * sd - room, 0) / np.maximum(HIT_MARGIN_SIGMAS * sd, 1e-12)
         broken["joint margin at the hit"] = float(np.sum(short))
         return self._record(x, seed, T, run_up, pred, broken)
-
-    def _bat(self, q_h: Array, T: float) -> BatBall:
-        return plan_bat(self.arm, q_h, self.task.velocity, self.task.target, self.task.bat,
-                        **_moving(self.task, T))
 
     def _record(self, x: Array, seed: dict, T: float, run_up: float, pred: HitPrediction | None,
                 broken: dict[str, float]) -> float:
@@ -201,7 +198,7 @@ class _Problem:
             contact = direction = success = np.nan
             valid = False
         else:
-            contact, direction, success = _probabilities(pred, self.task)
+            contact, direction, success = _probabilities(pred)
             spread = float(np.hypot(pred.lateral_offset_std, pred.lateral_offset_mean))
             reach = self.task.bat.bat_width / 2 + self.task.bat.ball_diameter / 2
             value = success - 1e-3 * (spread / reach if np.isfinite(spread) else 1.0)
@@ -237,66 +234,17 @@ def _total(broken: dict[str, float]) -> float:
     return float(sum(broken.values()))
 
 
-def _probabilities(pred: HitPrediction, task: HitTask) -> tuple[float, float, float]:
+def _probabilities(pred: HitPrediction) -> tuple[float, float, float]:
     """(P(contact), P(direction | contact), P(success)) of a prediction."""
-    contact = float(pred.hit_probability)
-    success = getattr(pred, "success_probability", None)
-    if success is None:  # a prediction without the direction criterion: the normal's Gaussian
-        from scipy.special import ndtr
-        m, s = pred.ball_direction_mean, max(pred.ball_direction_std, 1e-12)
-        tol = task.direction_tolerance
-        within = float(ndtr((tol - m) / s) - ndtr((-tol - m) / s)) if np.isfinite(m) else 0.0
-        success = contact * within
-    direction = float(success / contact) if contact > 0 else 0.0
-    return contact, direction, float(success)
+    return (float(pred.contact_probability), float(pred.direction_probability),
+            float(pred.success_probability))
 
 
-def _tolerance(task: HitTask) -> dict[str, float]:
-    import inspect
-    if "direction_tolerance" in inspect.signature(predict_hit_from_nominal).parameters:
-        return {"direction_tolerance": task.direction_tolerance}
-    return {}
-
-
-def _moving(task: HitTask, T: float) -> dict[str, object]:
-    import inspect
-    if "ball_velocity" in inspect.signature(plan_bat).parameters:
-        return {"ball_velocity": task.ball_velocity, "hit_time": T}
-    if task.moving_ball:
-        raise InvalidInputError("a moving ball needs the bat-and-ball geometry of a moving ball")
-    return {}
-
-
-def _clearance_violation(arm: Arm, bat: BatBall, coast: SampledMotion, hit: int) -> float:
-    """How far [in units of CLEARANCE] the noise-free bat comes to the ball before the final
-    approach, plus 1 if its first contact is not a front strike at the hit."""
-    t = coast.t
-    normal, face = bat_frames(arm, bat, coast.q)
-    p = Dynamics(arm).position(coast.q)
-    out = evaluate_hits(t, p[None], normal[None], face[None], bat)
-    bad = 0.0 if out.hit[0] and not getattr(out, "foul", np.zeros(1, bool))[0] else 1.0
-    before = t <= t[hit] - APPROACH
-    if np.any(before):
-        gap = _gap(bat, t[before], p[before], normal[before], face[before])
-        bad += float(np.maximum(CLEARANCE - gap, 0).max() / CLEARANCE)
-    return bad
-
-
-def _gap(bat: BatBall, t: Array, p: Array, normal: Array, face: Array) -> Array:
-    """The distance [m] between the ball's surface and the bat at each sample."""
-    ball = bat.target + np.outer(t - getattr(bat, "hit_time", 0.0),
-                                 getattr(bat, "ball_velocity", np.zeros(bat.dim)))
-    rel = ball - p
-    w, th = bat.bat_width / 2, bat.bat_thickness
-    if bat.dim == 2:
-        a, d = np.sum(rel * face, axis=1), np.sum(rel * normal, axis=1)
-        out = np.hypot(np.maximum(np.abs(a) - w, 0), np.maximum(d, 0) + np.maximum(-th - d, 0))
-    else:
-        side = np.cross(normal, face)
-        a, b, d = (np.sum(rel * e, axis=1) for e in (face, side, normal))
-        out = np.sqrt(np.maximum(np.abs(a) - w, 0) ** 2 + np.maximum(np.abs(b) - w, 0) ** 2
-                      + (np.maximum(d, 0) + np.maximum(-th - d, 0)) ** 2)
-    return out - bat.ball_radius
+def _clearance_violation(arm: Arm, bat: BatBall, nominal: SampledMotion) -> float:
+    """How far [in units of CLEARANCE] the noise-free bat comes to the ball before its final approach
+    (:func:`~dynshape.planning.verify.swing_clearance`), 1 where its first contact is no hit."""
+    gap, sound = swing_clearance(arm, nominal.t, nominal.q, nominal.qd[-1], nominal.t.size - 1, bat)
+    return 1.0 if not sound else max(CLEARANCE - gap, 0.0) / CLEARANCE
 
 
 def _hit_seeds(arm: Arm, task: HitTask, settings: PlannerSettings, seed: int,
@@ -361,11 +309,14 @@ def _start_seed(arm: Arm, task: HitTask, q_h: Array, T: float, paper_start: Arra
 
 def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budget: int = DEFAULT_BUDGET,
                     seed: int = 0, control_period: float = DEFAULT_CONTROL_PERIOD, knots: int = DEFAULT_KNOTS,
-                    settings: PlannerSettings | None = None, paper_q_hit: Array | None = None,
-                    paper_start: Array | None = None) -> tuple[ShapedSwing, TaskChoice]:
+                    settings: PlannerSettings | None = None, paper: SampledMotion | None = None
+                    ) -> tuple[ShapedSwing, TaskChoice]:
     """The swing of ``task`` (checked for ``arm``) that maximises its predicted success under
-    ``noise`` (module docs), and what was chosen. ``paper_q_hit`` and ``paper_start``: the paper
-    plan's hitting configuration and start, seeds when known.
+    ``noise`` (module docs), and what was chosen. ``paper``: the paper plan's swing up to its hit
+    (its last sample the hit), when known: its hitting configuration seeds the search, its start
+    does where the task leaves the start free, and where the task allows its start and duration the
+    swing itself is a seed, fitted by the quintic and the B-spline (:func:`_fitted_seed`), so that
+    the search starts no worse than (nearly) the paper's plan.
 
     Raises
     ------
@@ -378,7 +329,8 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     bounds = _duration_bounds(task)
     prob = _Problem(arm, task, noise, control_period, as_count("knots", knots, minimum=1, maximum=32),
                     bounds)
-    q_seeds = _hit_seeds(arm, task, settings, seed, [] if paper_q_hit is None else [paper_q_hit])
+    paper_start = None if paper is None else paper.q[0]
+    q_seeds = _hit_seeds(arm, task, settings, seed, [] if paper is None else [paper.q[-1]])
     if not q_seeds:
         raise InfeasibleError("no configuration on the target inside the joint limits was found "
                               "(limit-respecting IK from a spread of configurations)")
@@ -391,8 +343,13 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
         for T in durations:
             start = _start_seed(arm, task, q_h, T, paper_start)
             seeds.append({"q_hit": q_h, "start": start, "duration": T})
+    fitted = None if paper is None else _fitted_seed(arm, task, paper, bounds, prob.knots)
+    if fitted is not None:
+        seeds.append(fitted)
+        if fitted["duration"] not in durations:
+            durations.append(fitted["duration"])
     log = prob.log
-    values = np.array([prob.score(prob.vector(), s) for s in seeds])
+    values = np.array([prob.score(prob.vector(**s.get("init", {})), s) for s in seeds])
     if bounds[0] == bounds[1]:
         _cma(prob, seeds[int(np.argmax(values))], count - len(log.history), seed, bounds[0])
     else:  # a search at each duration seed, then one with the duration free from the best
@@ -414,7 +371,7 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     assert built is not None
     swing, T = built
     pred: HitPrediction = best["pred"]
-    contact, direction, success = _probabilities(pred, task)
+    contact, direction, success = _probabilities(pred)
     history = np.array(log.history, dtype=float)
     choice = TaskChoice(
         q_start=swing.q0, qd_start=swing.qd0, q_hit=swing.q_hit, qd_hit=swing.qd_hit,
@@ -433,13 +390,37 @@ def _cma(prob: _Problem, base: dict, budget: int, seed: int, T: float, x0: Array
 
     if budget < 4:
         return
-    start = prob.vector() if x0 is None else x0
+    start = prob.vector(**base.get("init", {})) if x0 is None else x0
     stop = len(prob.log.history) + budget
     es = cma.CMAEvolutionStrategy(start, 1.0, {"CMA_stds": prob.scales(T), "seed": seed + 1,
                                                "maxfevals": budget, "verbose": -9})
     while not es.stop() and len(prob.log.history) < stop:
         xs = es.ask()
         es.tell(xs, [-prob.score(np.asarray(x), base) for x in xs])
+
+
+def _fitted_seed(arm: Arm, task: HitTask, paper: SampledMotion, bounds: tuple[float, float],
+                 knots: int) -> dict | None:
+    """The paper plan's swing as a seed: its start, hitting state and duration, the null-space part
+    of its hitting velocity, and the B-spline that fits the rest of it (least squares on its
+    samples); ``None`` where the task does not allow its start or duration."""
+    T = float(paper.t[-1] - paper.t[0])
+    if task.fixes_start and not (np.allclose(task.start, paper.q[0], atol=1e-9)
+                                 and np.allclose(task.start_velocity, paper.qd[0], atol=1e-9)):
+        return None
+    if not bounds[0] - 1e-9 <= T <= bounds[1] + 1e-9:
+        return None
+    t = paper.t - paper.t[0]
+    base = ShapedSwing.from_quintic(paper.q[0], paper.qd[0], paper.q[-1], paper.qd[-1], paper.qdd[-1], T,
+                                    knots)
+    rest = paper.q - base.evaluate(t).q
+    design = BSpline.design_matrix(np.clip(t / T, 0.0, 1.0), swing_knots(knots), DEGREE).toarray()
+    design = design[:, 3:-3]  # the free coefficients: the first and last three are zero
+    shape = np.linalg.lstsq(design, rest, rcond=None)[0]
+    jac = Dynamics(arm).jacobian(paper.q[-1])
+    null = paper.qd[-1] - np.linalg.pinv(jac) @ task.velocity
+    return {"q_hit": paper.q[-1], "start": paper.q[0], "duration": T,
+            "init": {"null": null, "qdd_hit": paper.qdd[-1], "shape": shape.ravel()}}
 
 
 def _duration_curve(history: Array, dt: float) -> Array:

@@ -20,7 +20,8 @@ from dynshape.analysis.hitting import evaluate_hits
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 
-__all__ = ["DEFAULT_TOLERANCES", "Check", "CheckablePlan", "PlanCheck", "clearance", "verify_plan"]
+__all__ = ["DEFAULT_TOLERANCES", "Check", "CheckablePlan", "PlanCheck", "clearance", "swing_clearance",
+           "verify_plan"]
 
 #: Default limits of :func:`verify_plan` (SI units, angles in [rad]).
 DEFAULT_TOLERANCES = {
@@ -200,16 +201,23 @@ def clearance(plan: CheckablePlan, arm: Arm, geometry: BatBall) -> tuple[float, 
     there over which the gap only falls; the clearance is the smallest gap at the samples before it
     (the start's gap when the whole swing approaches the ball), 0 if the bat touches the ball
     anywhere before it or is on it from the start. ``sound``: the
-    evaluator's first contact (:func:`~dynshape.analysis.hitting.evaluate_hits`) is a front strike
-    (a hit, not a foul) inside the final approach; where it is not, the gap reported is 0.
+    evaluator's first contact (:func:`~dynshape.analysis.hitting.evaluate_hits`) is a hit (not a
+    foul) inside the final approach; where it is not, the gap reported is 0.
     """
-    h = plan.hit_index
-    q = np.asarray(plan.q[: h + 1], dtype=float)
-    qd_h = np.asarray(plan.qd[h], dtype=float)
-    dt = float(plan.t[1] - plan.t[0]) if len(plan.t) > 1 else 1e-3
+    return swing_clearance(arm, np.asarray(plan.t, dtype=float), np.asarray(plan.q, dtype=float),
+                           np.asarray(plan.qd[plan.hit_index], dtype=float), plan.hit_index, geometry)
+
+
+def swing_clearance(arm: Arm, t: NDArray[np.float64], q: NDArray[np.float64], qd_h: NDArray[np.float64],
+                    h: int, geometry: BatBall) -> tuple[float, bool]:
+    """:func:`clearance` of the swing sampled at ``t`` (K,) with configurations ``q`` (K, n), its hit at
+    sample ``h`` with joint velocity ``qd_h`` (n,): the same check on arrays (the task planner's
+    constraint)."""
+    q = q[: h + 1]
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1e-3
     extra = np.arange(1, _CLEARANCE_COAST + 1)[:, None] * dt
     q = np.vstack([q, q[-1] + extra * qd_h])
-    t = plan.t[0] + dt * np.arange(len(q))
+    t = t[0] + dt * np.arange(len(q))
     pos = arm.position_batch(q)
     normal, face = bat_frames(arm, geometry, q)
     rel = geometry.ball_at(t) - pos
