@@ -45,11 +45,13 @@ PAPER_CHOOSES = {"start_deg": "chooses its own start",
                  "min_run_up": "chooses its own path", "ball_velocity": "plans for a ball at rest"}
 
 
-def plan_for_task(arm: Any, task: Any, noise: Any, *, seed: int, method: str, k: str | float) -> Any:
+def plan_for_task(arm: Any, task: Any, noise: Any, *, seed: int, method: str, k: str | float,
+                  budget: int | None = None) -> Any:
     """The task planner's plan of ``task`` under ``noise`` (:func:`dynshape.planning.plan_task`,
     docs/design.md §8), carrying the task; seeded, as ``plan_hit(objective='robust')`` seeds it, by
     the paper's plan of the same target and velocity (phase 1 by ``method`` and ``seed``, eq. (6)'s
-    ``k``) where the paper's planner finds one (a seed, not a gate)."""
+    ``k``) where the paper's planner finds one (a seed, not a gate), in ``budget`` predictions
+    (default the planner's)."""
     from dataclasses import replace
 
     from dynshape.errors import InfeasibleError
@@ -59,7 +61,7 @@ def plan_for_task(arm: Any, task: Any, noise: Any, *, seed: int, method: str, k:
         paper = plan_hit(arm, task.target, task.velocity, method=method, seed=seed, k=k)
     except InfeasibleError:
         paper = None
-    plan = plan_task(arm, task, noise, seed=seed, paper=paper)
+    plan = plan_task(arm, task, noise, seed=seed, paper=paper, budget=budget)
     return plan if getattr(plan, "task", None) is not None else replace(plan, task=task)
 
 
@@ -89,6 +91,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the planner: paper (default: u_max along the path) or robust (maximise the "
                         "predicted P(hit) under the noise below); 'hit-probability' is another name for "
                         "robust")
+    p.add_argument("--budget", type=int, default=None, metavar="N",
+                   help="predictions the robust planner may spend (default 3000 for a planar task, 300 "
+                        "for a 3-D one; at most 100000)")
     add_noise_args(p, default=f"with robust; default {PAPER_VARIANCE[0]:g} for every joint")
     add_bat_args(p)
     p.add_argument("--out", required=True, metavar="PATH", help="plan file to write (.npz)")
@@ -129,6 +134,13 @@ def run(args: argparse.Namespace) -> int:
                                                   args.ball_diameter)):
         raise InvalidInputError("--noise-variance, --noise-period, --bat-width and --ball-diameter go with "
                                 "--objective robust (or its other name, --objective hit-probability)")
+    if args.budget is not None and not robust:
+        raise InvalidInputError("--budget goes with --objective robust (the task planner)")
+    from dynshape.planning.robust import MIN_BUDGET
+    from dynshape.validation import as_count
+
+    budget = None if args.budget is None else as_count("--budget", args.budget, minimum=MIN_BUDGET,
+                                                         maximum=100_000)
     task = task_from_args(args, arm)  # the bat's and ball's sizes: the paper's unless given
     noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE) if robust else None
     k = _parse_k(args.k)
@@ -136,7 +148,7 @@ def run(args: argparse.Namespace) -> int:
     with bar:
         on_stage(f"[1/2] planning ({OBJECTIVES[args.objective]})")
         if robust:
-            plan = plan_for_task(arm, task, noise, seed=args.seed, method=args.method, k=k)
+            plan = plan_for_task(arm, task, noise, seed=args.seed, method=args.method, k=k, budget=budget)
         else:
             plan = replace(plan_hit(arm, task.target, task.velocity, method=args.method, seed=args.seed, k=k),
                            task=task)

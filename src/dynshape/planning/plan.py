@@ -34,7 +34,7 @@ from dynshape.planning.request import MIN_HIT_SPEED, HitRequest
 from dynshape.planning.result import HittingPlan
 from dynshape.planning.robust import MIN_BUDGET, robust_noise
 from dynshape.planning.settings import MOVING_SPEED, PlannerSettings
-from dynshape.planning.task_planner import DEFAULT_BUDGET, DEFAULT_KNOTS, plan_task_swing
+from dynshape.planning.task_planner import DEFAULT_KNOTS, default_budget, plan_task_swing
 from dynshape.task import HitTask
 from dynshape.trajectory import JointTrajectory
 from dynshape.validation import as_count, as_vector
@@ -66,7 +66,7 @@ def plan_hit(
     noise: NoiseModel | None = None,
     bat: BatSize | None = None,
     geometry: BatBall | None = None,
-    budget: int = DEFAULT_BUDGET,
+    budget: int | None = None,
 ) -> HittingPlan:
     """Plan the hit of ``target`` (m,) [m] with task velocity ``velocity`` (m,) [m/s].
 
@@ -85,7 +85,7 @@ def plan_hit(
     :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints, required) at a bat and ball
     of ``bat``'s sizes (a :class:`~dynshape.analysis.bat.BatSize`, default the paper's; an older
     ``geometry``, a :class:`~dynshape.analysis.BatBall`, gives its sizes), within ``budget``
-    predictions (default :data:`~dynshape.planning.task_planner.DEFAULT_BUDGET`). The paper's plan
+    predictions (default :func:`~dynshape.planning.task_planner.default_budget`). The paper's plan
     seeds it where the paper's planner succeeds; where it does not, the task planner plans alone.
 
     Everything asked is checked here, once (a :class:`~dynshape.planning.request.HitRequest`),
@@ -113,7 +113,7 @@ def plan_hit(
     request = HitRequest.for_arm(arm, target, velocity, noise=noise, bat=bat)
     model = robust_noise(request.noise, arm, control_period) if planner == "robust" else None
     if model is not None:
-        budget = as_count("budget", budget, minimum=MIN_BUDGET)
+        budget = as_count("budget", default_budget(arm) if budget is None else budget, minimum=MIN_BUDGET)
     if not isinstance(seed, np.random.Generator):
         seed = as_count("seed", seed, minimum=0)
     if model is None:
@@ -168,7 +168,7 @@ def plan_task(
     task: HitTask,
     noise: NoiseModel,
     *,
-    budget: int = DEFAULT_BUDGET,
+    budget: int | None = None,
     seed: int = 0,
     control_period: float = DEFAULT_CONTROL_PERIOD,
     settings: PlannerSettings | None = None,
@@ -181,7 +181,9 @@ def plan_task(
     It maximises the predicted success (contact, and the ball within ``task.direction_tolerance``)
     over a boundary quintic plus a B-spline of ``knots`` interior knots, from the task's start
     (or its own), within the task's hit time or window, respecting the joint, velocity and torque
-    limits, the run-up and the clearance, in ``budget`` predictions (seeded by ``seed``). ``paper``,
+    limits, the run-up and the clearance, in ``budget`` predictions (default
+    :func:`~dynshape.planning.task_planner.default_budget`: 3000 for a planar task, 300 in 3-D),
+    seeded by ``seed``. ``paper``,
     the paper's plan of the same target and velocity where the caller has it, seeds the search
     with its hitting configuration (and, where the task leaves the start free, its start). The plan
     is named ``'robust'``; its :attr:`~dynshape.planning.HittingPlan.robust` is the
@@ -201,7 +203,8 @@ def plan_task(
     model = robust_noise(noise, arm, control_period)
     if paper is not None and (not isinstance(paper, HittingPlan) or paper.joint_names != arm.joint_names):
         raise InvalidInputError("`paper` must be the paper's HittingPlan of this arm, or None")
-    return _plan_task(arm, task, model, budget=as_count("budget", budget, minimum=MIN_BUDGET),
+    count = default_budget(arm) if budget is None else budget
+    return _plan_task(arm, task, model, budget=as_count("budget", count, minimum=MIN_BUDGET),
                       seed=as_count("seed", seed, minimum=0), control_period=control_period,
                       settings=_settings(arm, settings), knots=as_count("knots", knots, maximum=32),
                       paper=paper)

@@ -54,15 +54,18 @@ from dynshape.planning.verify import swing_clearance
 from dynshape.task import HitTask
 from dynshape.validation import as_count
 
-__all__ = ["CLEARANCE", "DEFAULT_BUDGET", "DEFAULT_KNOTS", "FREE_DURATIONS",
-           "HIT_MARGIN_SIGMAS", "LIMIT_MARGIN", "TaskChoice", "plan_task_swing"]
+__all__ = ["CLEARANCE", "DEFAULT_BUDGET", "DEFAULT_BUDGET_3D", "DEFAULT_KNOTS", "FREE_DURATIONS",
+           "HIT_MARGIN_SIGMAS", "LIMIT_MARGIN", "TaskChoice", "default_budget", "plan_task_swing"]
 
 Array = NDArray[np.float64]
 
 #: Interior knots of the swing's B-spline (docs/design.md §8: four get almost as far as six).
 DEFAULT_KNOTS = 6
-#: Predictions the search spends by default.
-DEFAULT_BUDGET = 1500
+#: Predictions the search spends by default on a planar task (about 30-40 s on the reference arm on
+#: a 2-core AMD EPYC), and on a 3-D task (a prediction there costs 5-20 times more), see
+#: :func:`default_budget`.
+DEFAULT_BUDGET = 3000
+DEFAULT_BUDGET_3D = 300
 #: The durations [s] a task that leaves the hit time free may take.
 FREE_DURATIONS = (0.05, 1.0)
 #: Every sample stays this far [rad] inside the joint limits.
@@ -290,6 +293,12 @@ def _hit_seeds(arm: Arm, task: HitTask, settings: PlannerSettings, seed: int,
     return distinct
 
 
+def default_budget(arm: Arm) -> int:
+    """The predictions the task planner spends on ``arm`` unless told: :data:`DEFAULT_BUDGET` for a
+    planar task, :data:`DEFAULT_BUDGET_3D` for a 3-D one."""
+    return DEFAULT_BUDGET if arm.m <= 2 else DEFAULT_BUDGET_3D
+
+
 def _duration_bounds(task: HitTask) -> tuple[float, float]:
     return task.duration_bounds if task.duration_bounds is not None else FREE_DURATIONS
 
@@ -307,7 +316,7 @@ def _start_seed(arm: Arm, task: HitTask, q_h: Array, T: float, paper_start: Arra
     return np.clip(q_h - back, arm.lower_limits + LIMIT_MARGIN, arm.upper_limits - LIMIT_MARGIN)
 
 
-def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budget: int = DEFAULT_BUDGET,
+def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budget: int,
                     seed: int = 0, control_period: float = DEFAULT_CONTROL_PERIOD, knots: int = DEFAULT_KNOTS,
                     settings: PlannerSettings | None = None, paper: SampledMotion | None = None
                     ) -> tuple[ShapedSwing, TaskChoice]:
