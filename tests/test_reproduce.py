@@ -16,6 +16,7 @@ from dynshape.analysis import predict_hit
 from dynshape.cli import build_parser, main
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
+from dynshape.experiments.robust_jobs import robust_plan
 from dynshape.experiments.study import run_study
 from dynshape.experiments.study_values import (
     ATTRIBUTION_1MS,
@@ -33,14 +34,15 @@ from dynshape.report.markdown import render_markdown, write_report
 FIGURES = [
     "fig3_path_umax", "fig4_error_clouds", "fig5a_phase1", "fig5b_reference_path", "fig5c_hitting_path",
     "fig6_joint_trajectories", "fig7_loci_shaped", "fig8_loci_baseline", "fig10_loci_at_ball",
-    "fig11_ball_directions", "robust_loci_at_ball", "noise_sweep", "brake_ablation",
+    "fig11_ball_directions", "robust_loci_at_ball", "noise_sweep", "brake_ablation", "held_task_success",
 ]
 
 
 @pytest.fixture(scope="module")
 def study():
     return run_study(StudyConfig(mc=MonteCarloSettings(trials=6), section2_trials=(5,),
-                                 sweep_scales=(0.25, 1.0), sweep_extend=()))
+                                 sweep_scales=(0.25, 1.0), sweep_extend=(), task_budget=12, task_trials=6,
+                                 task_mujoco_trials=4))
 
 
 def test_study_defaults_are_the_papers_and_monte_carlo_settings_are_checked():
@@ -185,14 +187,17 @@ def test_reproduce_command_end_to_end_and_again(tmp_path):
     (out / "report.md").write_text("# the earlier report\n")
     (out / "earlier.txt").write_text("from the earlier run")
     proc = subprocess.run(
-        [sys.executable, "-m", "dynshape.cli", "reproduce", "--out", str(out), "--trials", "3", "--json"],
+        [sys.executable, "-m", "dynshape.cli", "reproduce", "--out", str(out), "--trials", "3", "--json",
+         "--task-budget", "12", "--task-trials", "4"],
         capture_output=True, text=True, check=False,
     )
     assert proc.returncode == 0, proc.stderr
     payload = json.loads(proc.stdout)
     assert Path(payload["out"]) == out and set(payload["results"]) == set(TRAJECTORY_NAMES)
     assert f"replacing the earlier report in {out}/\n" in proc.stderr
-    assert "[12/12]" in proc.stderr and (out / "report.md").exists() and (out / "swing.gif").exists()
+    assert "[13/13]" in proc.stderr and (out / "report.md").exists() and (out / "swing.gif").exists()
+    assert "## The paper's task, held" in (out / "report.md").read_text()
+    assert (out / "held_task_success.png").exists() and (out / "plans" / "task-held-configured.npz").exists()
     assert not (out / "earlier.txt").exists() and "earlier" not in (out / "report.md").read_text()
     assert [p.name for p in tmp_path.iterdir()] == ["rep"]  # no temporary folder left beside it
 
@@ -225,19 +230,24 @@ def test_reproduce_refuses_a_folder_that_is_not_its_report(capsys, tmp_path):
 
 def test_reproduce_defaults_are_the_papers():
     from dynshape import paper
-    from dynshape.cli.reproduce import DEFAULT_OUT
+    from dynshape.cli.reproduce import DEFAULT_OUT, TASK_BUDGET, TASK_TRIALS
     from dynshape.report.markdown import DEFAULT_OUT as LIBRARY_OUT
 
     args = build_parser(["reproduce"]).parse_args(["reproduce"])
     assert args.noise_variance == list(paper.NOISE_VARIANCE) and args.noise_period == paper.NOISE_PERIOD
     assert args.trials == paper.RESULTS["trials"] and args.out == DEFAULT_OUT == LIBRARY_OUT
+    defaults = StudyConfig()
+    assert (args.task_budget, args.task_trials) == (TASK_BUDGET, TASK_TRIALS) == (
+        defaults.task_budget, defaults.task_trials)
+    assert not args.no_task_section
 
 
 def test_reproduce_stopped_midway_leaves_nothing(tmp_path):
     """SIGTERM while the study runs (and the compile-ahead process may still be building kernels):
     exit 143, no report and no temporary folder."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "dynshape.cli", "reproduce", "--out", str(tmp_path / "rep"), "--trials", "3"],
+        [sys.executable, "-m", "dynshape.cli", "reproduce", "--out", str(tmp_path / "rep"), "--trials", "3",
+         "--no-task-section"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )
     seen = ""
@@ -323,11 +333,13 @@ def test_robust_is_planned_for_each_noise_it_is_judged_under(study):
         expected = study.config.robust_budget if label == CONFIGURED else study.config.robust_other_budget
         assert plan.robust.history.shape[0] <= expected
     assert study.robust_plans[CONFIGURED] is study.plans[ROBUST]
-    # the reading at 1 ms: the same plan as plan_hit's for that noise, and its cell predicted on it
+    # the reading at 1 ms: the same plan as the quintic robust planner's for that noise (reproduce's
+    # robust row is optimise_hit's; plan_hit(objective='robust') is the task planner), and its cell
+    # predicted on it
     label = "sigma2_16_at_1ms"
     noise = GaussianWhiteNoise([16.0] * arm.n, period=1e-3)
-    direct = plan_hit(arm, study.config.target, study.config.velocity, objective="robust",
-                      noise=noise, budget=study.config.robust_other_budget)
+    shaped = plan_hit(arm, study.config.target, study.config.velocity)
+    direct = robust_plan(arm, shaped, noise, study.config.robust_other_budget, study.config.planner)
     np.testing.assert_array_equal(direct.tau_hold, study.robust_plans[label].tau_hold)
     geo = direct.bat(arm)
     fresh = predict_hit(arm, direct, geo, noise)

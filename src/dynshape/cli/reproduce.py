@@ -20,6 +20,10 @@ __all__ = ["DEFAULT_OUT", "add_arguments", "run"]
 #: The report folder without ``--out``: the library's default, :data:`dynshape.report.markdown.DEFAULT_OUT`
 #: (named here so that ``--help`` imports no report module; a test keeps the two equal).
 DEFAULT_OUT = "dynshape-report"
+#: The defaults of "the paper's task, held": :class:`~dynshape.experiments.study_values.StudyConfig`'s
+#: ``task_budget`` and ``task_trials`` (named here for the same reason; the same test keeps them equal).
+TASK_BUDGET = 3000
+TASK_TRIALS = 2000
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -42,6 +46,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--engine", default="numba",
                    help="Monte Carlo engine: numba (default, compiled) or mujoco (the plant itself); "
                         "the contact check always runs in MuJoCo")
+    p.add_argument("--task-budget", type=int, default=TASK_BUDGET, metavar="N",
+                   help="predictions per task-planner plan in 'the paper's task, held' (default "
+                        f"{TASK_BUDGET}; six plans over the cores)")
+    p.add_argument("--task-trials", type=int, default=TASK_TRIALS, metavar="N",
+                   help=f"Monte Carlo trials per row of that section (default {TASK_TRIALS})")
+    p.add_argument("--no-task-section", action="store_true",
+                   help="leave 'the paper's task, held' out (its six plans take most of the run)")
     add_threads_arg(p)
     add_quiet_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
@@ -64,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads)
     config = StudyConfig(mc=mc, noise_variance=tuple(args.noise_variance), noise_period=args.noise_period,
-                         brake_trigger=args.brake_trigger)
+                         brake_trigger=args.brake_trigger, task_section=not args.no_task_section,
+                         task_budget=args.task_budget, task_trials=args.task_trials)
     force = report_folder(args, is_report_folder)
     if args.engine == "numba":  # the kernels of the planner's prediction and of the Monte Carlo, meanwhile
         from dynshape.ahead.build import compile_ahead

@@ -9,6 +9,9 @@
   against noise intensity, the braking-trigger ablation, and a check of the fast hit evaluator
   against MuJoCo's own contact on the same trials;
 - phase 1's randomized search (for Fig. 5(a)), beside the scan the plan used;
+- "the paper's task, held" (:mod:`~dynshape.experiments.task_section`): the task planner from the
+  paper plan's start in its duration, with the duration free, and unconstrained, beside the paper's
+  plan, hit-config-only and the quintic robust plan, at the configured and the 1 ms reading;
 - the prediction without a Monte Carlo (docs/design.md §7) beside every simulated cell: the hit
   (:func:`~dynshape.analysis.predict_hit`) of every trajectory under every noise reading and sweep
   scale, on the same geometry and noise object as its Monte Carlo, and the error covariance
@@ -50,11 +53,15 @@ from dynshape.experiments.study_stages import (
     task_bat,
 )
 from dynshape.experiments.study_values import (
+    ATTRIBUTION_1MS,
+    CONFIGURED,
     ROBUST,
     TRAJECTORY_NAMES,
     StudyConfig,
     StudyResult,
+    noise_readings,
 )
+from dynshape.experiments.task_section import TASK_CASES, held_task
 from dynshape.model import Arm, reference_arm
 from dynshape.progress import StageClock
 from dynshape.simulation.brake import Brake
@@ -66,7 +73,7 @@ __all__ = ["StudyConfig", "StudyResult", "run_study", "stage_count"]
 def stage_count(config: StudyConfig | None = None) -> int:
     """How many stages :func:`run_study` announces through ``on_stage`` for ``config``."""
     cfg = StudyConfig() if config is None else config
-    return 7 + len(TRAJECTORY_NAMES) + int(cfg.attribution)
+    return 7 + len(TRAJECTORY_NAMES) + int(cfg.attribution) + int(cfg.task_section)
 
 
 def run_study(
@@ -173,6 +180,17 @@ def run_study(
         stage("attribution: each decision variable freed alone")
         attributed = attribution(arm, plans, readings, cfg, cache)
         lap("attribution")
+    held = None
+    if cfg.task_section:
+        stage(f"the paper's task, held: {2 * len(TASK_CASES)} task plans of {cfg.task_budget} predictions")
+        readings_of = {CONFIGURED: noise, ATTRIBUTION_1MS: noise_readings(arm.n)[ATTRIBUTION_1MS]}
+        others = {label: {"hit-config-only": plans["hit-config-only"],
+                          ROBUST: plans[ROBUST] if label == CONFIGURED else readings.robust_plans[label]}
+                  for label in readings_of}
+        held = held_task(arm, shaped, others, readings_of, trials=cfg.task_trials, seed=cfg.mc.seed,
+                         budget=cfg.task_budget, settings=cfg.planner, engine=mc.engine_name,
+                         mujoco_trials=cfg.task_mujoco_trials, workers=cfg.workers)
+        lap("held_task")
     return StudyResult(
         config=cfg, arm=arm, plans=plans, geometries=geometries, section2=section2,
         experiments=experiments, readings=readings.stats, sweep_intensity=sweep.intensity,

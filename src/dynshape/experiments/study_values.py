@@ -23,6 +23,7 @@ from dynshape.experiments.experiment import (
     MonteCarloSettings,
 )
 from dynshape.experiments.section2 import Section2Result
+from dynshape.experiments.task_section import TaskSection
 from dynshape.model import Arm
 from dynshape.noise import GaussianWhiteNoise, NoiseModel
 from dynshape.planning import HittingPlan, Phase1Result
@@ -113,6 +114,10 @@ class StudyConfig:
         Plan ``robust`` anew at each sweep scale (else the sweep leaves it out).
     attribution
         Compute the attribution table (the gain of each decision variable freed alone).
+    task_section, task_budget, task_trials, task_mujoco_trials
+        Run "the paper's task, held" (:mod:`~dynshape.experiments.task_section`): the task planner
+        under the paper's own constraints, ``task_budget`` predictions per plan, ``task_trials``
+        Monte Carlo trials per row, ``task_mujoco_trials`` of each task plan through MuJoCo's contact.
     target, velocity
         Hitting point [m] and velocity [m/s].
     """
@@ -130,6 +135,10 @@ class StudyConfig:
     workers: int | None = None
     robust_sweep: bool = True
     attribution: bool = True
+    task_section: bool = True
+    task_budget: int = 3000
+    task_trials: int = 2000
+    task_mujoco_trials: int = 200
     target: tuple[float, ...] = paper.TARGET
     velocity: tuple[float, ...] = paper.HIT_VELOCITY
 
@@ -150,6 +159,9 @@ class StudyConfig:
             as_count("section2_trials", t, minimum=2)
         as_count("robust_budget", self.robust_budget, minimum=8)
         as_count("robust_other_budget", self.robust_other_budget, minimum=8)
+        as_count("task_budget", self.task_budget, minimum=8)
+        as_count("task_trials", self.task_trials, minimum=2)
+        as_count("task_mujoco_trials", self.task_mujoco_trials, minimum=1)
         if self.workers is not None:
             as_count("workers", self.workers, minimum=1)
 
@@ -218,7 +230,8 @@ class StudyResult:
 
     ``task`` is the task studied (:class:`~dynshape.task.HitTask`); ``limits[name]`` the limits a
     plan breaks, with the measured excess (:func:`~dynshape.experiments.rows.breach_reason`): the
-    paper's rows keep their numbers, marked (docs/design.md §8 "Rows").
+    paper's rows keep their numbers, marked (docs/design.md §8 "Rows"). ``held_task`` is "the
+    paper's task, held" (:class:`~dynshape.experiments.task_section.TaskSection`), or ``None``.
     """
 
     config: StudyConfig
@@ -245,6 +258,7 @@ class StudyResult:
     attribution: dict[str, dict[str, dict[str, object]]] = field(default_factory=dict)
     task: HitTask | None = None
     limits: dict[str, str] = field(default_factory=dict)
+    held_task: TaskSection | None = None
 
     def robust_summary(self) -> dict[str, object]:
         """What the robust planner chose for each noise (``summary()["robust"]``)."""
@@ -315,7 +329,8 @@ class StudyResult:
         } | ({"task": self.task.summary()} if self.task is not None else {}) | (
             {"prediction": self.prediction_summary()} if self.predictions else {}) | (
             {"robust": self.robust_summary()} if self.robust_plans else {}) | (
-            {"attribution": self.attribution} if self.attribution else {})
+            {"attribution": self.attribution} if self.attribution else {}) | (
+            {"held_task": self.held_task.summary()} if self.held_task is not None else {})
 
 
 def plan_summary(plan: HittingPlan) -> dict[str, object]:

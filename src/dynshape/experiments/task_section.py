@@ -121,14 +121,15 @@ def _plan_job(job: _Job) -> HittingPlan | str:
     return replace(plan, name=case)
 
 
-def held_task(arm: Arm, shaped: HittingPlan, others: dict[str, HittingPlan],
+def held_task(arm: Arm, shaped: HittingPlan, others: dict[str, dict[str, HittingPlan]],
               readings: dict[str, GaussianWhiteNoise], *, trials: int, seed: int, budget: int,
               settings: PlannerSettings, engine: str = "numba",
               mujoco_trials: int = 200, workers: int | None = None) -> TaskSection:
-    """The section (module docs) for the paper's plan ``shaped``, the comparison plans ``others``
-    (name -> plan, e.g. ``hit-config-only`` and ``robust``) and the noise ``readings`` (label ->
-    noise): ``trials`` Monte Carlo trials (seeded by ``seed``) per row, ``budget`` predictions per
-    task plan, ``mujoco_trials`` of each task plan through MuJoCo's contact."""
+    """The section (module docs) for the paper's plan ``shaped``, the comparison plans
+    ``others[reading]`` (name -> plan, e.g. ``hit-config-only`` and the quintic ``robust`` planned
+    for that reading) and the noise ``readings`` (label -> noise): ``trials`` Monte Carlo trials
+    (seeded by ``seed``) per row, ``budget`` predictions per task plan, ``mujoco_trials`` of each
+    task plan through MuJoCo's contact."""
     jobs = [(arm, shaped, case, noise, budget, seed, settings)
             for reading, noise in readings.items() for case in TASK_CASES]
     made = parallel_map(_plan_job, jobs, workers=workers)
@@ -137,7 +138,7 @@ def held_task(arm: Arm, shaped: HittingPlan, others: dict[str, HittingPlan],
     mc = MonteCarloSettings(trials=trials, seed=seed, engine=engine)
     i = 0
     for reading, noise in readings.items():
-        for name, plan in (("shaped", shaped), *others.items()):
+        for name, plan in (("shaped", shaped), *others.get(reading, {}).items()):
             rows.append(_row(arm, plan, name, reading, noise, mc, _bat(arm, plan), mujoco=0))
         for case in TASK_CASES:
             got = made[i]

@@ -209,6 +209,13 @@ def brake_ablation(study: StudyResult):
                       title="Braking-trigger ablation")
 
 
+def held_task_success(study: StudyResult):
+    """P(success) against the swing duration, the paper's task held (``None`` without the section)."""
+    from dynshape.report.task_tables import task_success_figure
+
+    return None if study.held_task is None else task_success_figure(study.held_task)
+
+
 #: Figure file stem -> (function, caption).
 FIGURES = {
     "fig3_path_umax": (fig3, "Fig. 3 — the comparison motion of §II-B and u_max along its path."),
@@ -233,13 +240,21 @@ FIGURES = {
                                  "and predicted (dashed), the paper's readings marked; robust is "
                                  "planned for each intensity."),
     "brake_ablation": (brake_ablation, "Hit rates with the after-hit and the nominal braking trigger."),
+    "held_task_success": (held_task_success, "The paper's task, held: P(success) against the swing "
+                                             "duration — the best predicted success the duration-free "
+                                             "task planner found at each duration (lines) and every "
+                                             "trajectory's simulated success at its own (markers)."),
 }
 
 
 def write_figures(study: StudyResult, folder: Path) -> dict[str, str]:
-    """Save every figure of :data:`FIGURES` as ``folder/<name>.png``; returns ``{file: caption}``."""
+    """Save every figure of :data:`FIGURES` the study has as ``folder/<name>.png``; returns
+    ``{file: caption}``."""
     out = {}
     for name, (draw, caption) in FIGURES.items():
-        plots.save(draw(study), folder / f"{name}.png")
+        fig = draw(study)
+        if fig is None:  # a figure of a section the study did not run
+            continue
+        plots.save(fig, folder / f"{name}.png")
         out[f"{name}.png"] = caption
     return out

@@ -34,6 +34,7 @@ from dynshape.report._format import jsonable as _jsonable
 from dynshape.report._format import mm as _mm
 from dynshape.report._format import pct as _pct
 from dynshape.report.study_tables import attribution_table, prediction_table, robust_table, sweep_table
+from dynshape.report.task_tables import task_lines
 
 __all__ = ["ANIMATION_FILE", "DEFAULT_OUT", "is_report_folder", "render_markdown", "write_report"]
 
@@ -60,6 +61,9 @@ def write_report(study: StudyResult, folder: str | Path = DEFAULT_OUT, *, force:
         (tmp / "plans").mkdir()
         for name, plan in study.plans.items():
             plan.save(tmp / "plans" / f"{name}.npz")
+        if study.held_task is not None:
+            for (case, reading), plan in study.held_task.plans.items():
+                plan.save(tmp / "plans" / f"{case}-{reading}.npz")
         swing = None if animation is None else _animation_caption(animation)
         with start_animation(animation, tmp / ANIMATION_FILE):  # on the other core, beside the figures
             captions = write_figures(study, tmp)
@@ -193,6 +197,8 @@ def render_markdown(study: StudyResult, captions: dict[str, str], *, swing: str 
     lines += prediction_table(study, s)
     lines += robust_table(study, s)
     lines += attribution_table(study, s)
+    if study.held_task is not None:
+        lines += ["", *task_lines(study.held_task)]
     lines += ["", "## Readings and choices (docs/design.md §4)", "", *_choices(study), "", "## Figures", ""]
     if swing is not None:
         lines += [f"![{swing}]({ANIMATION_FILE})", "", f"*{swing}*", ""]
