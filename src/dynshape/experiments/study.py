@@ -199,5 +199,5 @@ def run_study(
         sweep_predicted_hit_rate=predicted_rates, section2_prediction=section2_prediction,
         seconds=clock.seconds, sweep_scales=sweep.scales, robust_plans=readings.robust_plans,
         sweep_robust_plans=tuple(p for p, _ in sweep.robust), attribution=attributed, task=task,
-        limits={n: r for n, p in plans.items() if (r := breach_reason(arm, p)) is not None},
+        limits={n: r for n, p in plans.items() if (r := breach_reason(arm, p)) is not None}, held_task=held,
     )

@@ -35,7 +35,7 @@ from dynshape.model import Arm
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import HittingPlan, plan_task
 from dynshape.planning.settings import PlannerSettings
-from dynshape.task import HitTask
+from dynshape.task import DEFAULT_DIRECTION_TOLERANCE, HitTask
 
 __all__ = ["TASK_CASES", "TaskRow", "TaskSection", "held_task"]
 
@@ -160,18 +160,16 @@ def _bat(arm: Arm, plan: HittingPlan) -> BatBall:
 
 def _row(arm: Arm, plan: HittingPlan, name: str, reading: str, noise: GaussianWhiteNoise,
          mc: MonteCarloSettings, bat: BatBall, mujoco: int) -> TaskRow:
-    tol = float(np.deg2rad(10.0))
     _, out = coasting_outcome(arm, plan, bat, noise, mc=mc)
-    success = out.hit & (np.abs(out.ball_angle) <= tol)
+    success = out.success(DEFAULT_DIRECTION_TOLERANCE)
     simulated = {"trials": out.trials, "contact": out.hit_rate, "success": float(success.mean()),
-                 "within": float(success.sum() / out.hits) if out.hits else float("nan")}
-    pred = predict_hit(arm, plan, bat, noise)
-    p_success = getattr(pred, "success_probability", None)
-    predicted = {"p_contact": float(pred.hit_probability),
-                 "p_success": None if p_success is None else float(p_success),
-                 "p_direction": None if p_success is None or pred.hit_probability <= 0
-                 else float(p_success / pred.hit_probability),
-                 "valid": bool(pred.valid), "flags": list(pred.flags)}
+                 "within": float(success.sum() / out.hits) if out.hits else float("nan"),
+                 "fouls": out.fouls}
+    pred = predict_hit(arm, plan, bat, noise, direction_tolerance=DEFAULT_DIRECTION_TOLERANCE)
+    predicted = {"p_contact": float(pred.contact_probability),
+                 "p_direction": float(pred.direction_probability),
+                 "p_success": float(pred.success_probability), "valid": bool(pred.valid),
+                 "flags": list(pred.flags)}
     agreement, count = None, 0
     if mujoco:
         from dynshape.experiments.study_stages import mujoco_contact

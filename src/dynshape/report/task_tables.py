@@ -8,9 +8,8 @@ from matplotlib.figure import Figure
 
 from dynshape.experiments.task_section import TASK_CASES, TaskSection
 from dynshape.report import plots
-from dynshape.report._format import pct
 
-__all__ = ["task_lines", "task_success_figure"]
+__all__ = ["pct", "task_lines", "task_success_figure"]
 
 _LABELS = {
     "shaped": "paper plan (shaped)",
@@ -20,6 +19,11 @@ _LABELS = {
     "task-duration-free": "task planner: start held, duration free",
     "task-unconstrained": "task planner: nothing held",
 }
+
+
+def pct(x: float | None) -> str:
+    """A rate in percent with two decimals (the section's bars are 99.9 %), or a dash."""
+    return "—" if x is None or not np.isfinite(x) else f"{100 * x:.2f} %"
 
 
 def task_lines(section: TaskSection, *, tolerance_deg: float = 10.0) -> list[str]:
