@@ -10,13 +10,12 @@ import pytest
 import dynshape as ds
 from arms import HIT_VELOCITY, TARGET, reference
 from dynshape.analysis.bat import bat_and_ball, plan_bat
+from dynshape.experiments.contact import ContactCheck, mujoco_contact
 from dynshape.experiments.experiment import (
     MonteCarloSettings,
     coasting_outcome,
     run_experiment,
 )
-from dynshape.experiments.study_stages import mujoco_contact
-from dynshape.experiments.study_values import ContactCheck
 from dynshape.motion import SampledMotion
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import comparison_plan, plan_hit
@@ -107,9 +106,9 @@ def test_same_seed_same_outcome_and_the_fast_evaluator_agrees_with_mujoco(shaped
 def test_ur5_noisy_paddle_swings_fast_verdicts_equal_a_stiff_mujoco_contact():
     """3-D: the fast evaluator on a UR5 ensemble (square paddle, sphere) against MuJoCo's ball."""
     from arms import ur5
+    from dynshape.experiments.contact import mujoco_verdict
     from dynshape.experiments.experiment import ensemble_outcome, outcome_stats
     from dynshape.experiments.scene import add_bat_and_ball, ball_velocity
-    from dynshape.experiments.study_stages import mujoco_verdict
     from dynshape.motion import coast_after, sample_motion
     from dynshape.simulation.monte_carlo import monte_carlo
     from dynshape.simulation.mujoco_engine import MujocoEngine

@@ -9,9 +9,9 @@ import pytest
 
 import dynshape as ds
 from arms import HIT_VELOCITY, TARGET, reference
+from dynshape.experiments.contact import mujoco_contact, mujoco_verdict
 from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome, outcome_stats
 from dynshape.experiments.scene import add_bat_and_ball
-from dynshape.experiments.study_stages import mujoco_contact, mujoco_verdict
 from dynshape.planning import comparison_plan, plan_from_trajectory, plan_hit
 from dynshape.simulation.mujoco_engine import MujocoEngine
 

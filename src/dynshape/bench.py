@@ -9,8 +9,10 @@ one thread unless stated; ``_2threads`` keys on two):
   2 threads; noise drawn by the noise model, as :func:`~dynshape.simulation.monte_carlo.monte_carlo` does);
 - a Python loop of RK4 over ``pinocchio.aba`` on a subset of trials, extrapolated;
 - the same for a 6-joint arm (UR5 of ``example-robot-data``) when that package is installed;
-- the planning time of the reference hit (warm), by the paper's planner and by the robust
-  planner (``plan_seconds_robust``), and of a UR5 hit (``plan_seconds_ur5``); the hit prediction
+- the planning time of the reference hit (warm), by the paper's planner and by the robust (task)
+  planner with nothing held (``plan_seconds_robust``) and with the paper plan's start and duration
+  held (``plan_seconds_task``), of a UR5 hit (``plan_seconds_ur5``) and of a UR5 task from a ready
+  pose (``plan_seconds_task_ur5``); the hit prediction
   (``predict_seconds``: the reference shaped hit, a UR5 error covariance, the UR5 shaped hit);
 - the wall time of ``dynshape reproduce`` warm (``reproduce_seconds``) and with numba's compile cache
   empty (``cold_start_seconds``: what the first run after installing pays).
@@ -62,11 +64,14 @@ class BenchConfig:
     pinocchio_trials: int = 4
     repeats: int = 5
     reproduce: bool = True
+    #: Predictions per task-planner plan (``None``: the planner's default, 3000 planar, 300 in 3-D).
+    task_budget: int | None = None
 
     @classmethod
     def quick(cls) -> BenchConfig:
         """Tiny sizes for a smoke test (a few seconds; figures are not meaningful)."""
-        return cls(fast_trials=64, mujoco_trials=16, pinocchio_trials=1, repeats=2, reproduce=False)
+        return cls(fast_trials=64, mujoco_trials=16, pinocchio_trials=1, repeats=2, reproduce=False,
+                   task_budget=16)
 
 
 @dataclass(frozen=True)
@@ -193,9 +198,9 @@ def _plan_seconds(repeats: int, **objective: object) -> float:
     return _best(lambda: plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY, **objective), repeats)
 
 
-def _plan_seconds_task(noise: object) -> float:
+def _plan_seconds_task(noise: object, budget: int | None) -> float:
     """Warm time [s] of the task planner on the reference arm's task held at the paper plan's start
-    and duration (its default budget)."""
+    and duration, in ``budget`` predictions (``None``: its default)."""
     from dynshape.model import reference_arm
     from dynshape.planning import plan_hit, plan_task
     from dynshape.task import HitTask
@@ -204,7 +209,40 @@ def _plan_seconds_task(noise: object) -> float:
     shaped = plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY)
     task = HitTask.for_arm(arm, paper.TARGET, paper.HIT_VELOCITY, start=shaped.q[0],
                            hit_time=round(shaped.swing_duration, 3))
-    return _best(lambda: plan_task(arm, task, noise, paper=shaped), 0)  # type: ignore[arg-type]
+    return _once_warm(lambda b: plan_task(arm, task, noise, paper=shaped, budget=b), budget)  # type: ignore[arg-type]
+
+
+#: The UR5's ready pose of the task benchmark [rad].
+_UR5_READY = np.deg2rad([0.0, -90.0, 90.0, -90.0, -90.0, 0.0])
+
+
+def _plan_seconds_task_ur5(ur5, budget: int | None) -> float | None:
+    """Warm time [s] of the task planner on the UR5 hit of :func:`_ur5_request` from the ready pose
+    :data:`_UR5_READY`, the hit time free in [0.1, 1.5] s, under the paper's variance every 0.1 ms."""
+    from dynshape.noise import GaussianWhiteNoise
+    from dynshape.planning import plan_task
+    from dynshape.task import HitTask
+
+    if ur5 is None:
+        return None
+    target, velocity = _ur5_request(ur5)
+    task = HitTask.for_arm(ur5, target, velocity, start=_UR5_READY, hit_time_window=(0.1, 1.5))
+    noise = GaussianWhiteNoise.isotropic(_VARIANCE, ur5.n, period=paper.NOISE_PERIOD)
+    return _once_warm(lambda b: plan_task(ur5, task, noise, budget=b), budget)
+
+
+def _once_warm(plan: Callable[[int | None], object], budget: int | None) -> float:
+    """Wall time [s] of ``plan(budget)`` once, after a warm-up of ``plan(8)`` (its kernels compiled);
+    a search that ends without a feasible swing (a small budget) is timed the same."""
+    from dynshape.errors import InfeasibleError
+
+    for count in (8, budget):
+        start = time.perf_counter()
+        try:
+            plan(count)
+        except InfeasibleError:
+            pass
+    return time.perf_counter() - start
 
 
 def _best(run: Callable[[], object], repeats: int) -> float:
@@ -315,12 +353,11 @@ def run_benchmarks(config: BenchConfig | None = None, *,
     clock.stage("planning")
     result["plan_seconds"] = _plan_seconds(cfg.repeats)
     result["plan_seconds_ur5"] = _plan_seconds_ur5(ur5, cfg.repeats)
-    clock.stage("the robust planner")
+    clock.stage("the task planner")
     heavy = GaussianWhiteNoise.isotropic(_VARIANCE, 3, period=_ROBUST_PERIOD)
-    result["plan_seconds_robust"] = _plan_seconds(1 if cfg.repeats < 3 else 2, objective="robust",
-                                                  noise=heavy)
-    clock.stage("the task planner (start and hit time fixed)")
-    result["plan_seconds_task"] = _plan_seconds_task(heavy)
+    result["plan_seconds_robust"] = _plan_seconds(0, objective="robust", noise=heavy, budget=cfg.task_budget)
+    result["plan_seconds_task"] = _plan_seconds_task(heavy, cfg.task_budget)
+    result["plan_seconds_task_ur5"] = _plan_seconds_task_ur5(ur5, cfg.task_budget)
     clock.stage("the hit prediction")
     result["predict_seconds"] = _predict_seconds(ur5, cfg.repeats)
     if cfg.reproduce:
@@ -367,9 +404,12 @@ def format_results(res: dict[str, object]) -> str:
         if case.get("fraction_of_arithmetic_limit") is not None:
             lines.append(f"  {100 * case['fraction_of_arithmetic_limit']:.1f} % of the ~1e8 trial-steps/s "
                          "arithmetic limit of one core")
-    lines.append(f"planning the reference hit (warm): {1e3 * res['plan_seconds']:.1f} ms; for the hit "
-                 f"probability (sigma^2 = {_VARIANCE:g} per {1e3 * _ROBUST_PERIOD:g} ms): "
-                 f"{res['plan_seconds_robust']:.2f} s")
+    lines.append(f"planning the reference hit (warm): {1e3 * res['plan_seconds']:.1f} ms; for the task "
+                 f"planner (sigma^2 = {_VARIANCE:g} per {1e3 * _ROBUST_PERIOD:g} ms): nothing held "
+                 f"{res['plan_seconds_robust']:.2f} s, start and hit time held "
+                 f"{res['plan_seconds_task']:.2f} s")
+    if res.get("plan_seconds_task_ur5") is not None:
+        lines.append(f"the task planner on the UR5 from a ready pose: {res['plan_seconds_task_ur5']:.2f} s")
     if res.get("plan_seconds_ur5") is not None:
         lines.append(f"planning the UR5 hit (warm): {1e3 * res['plan_seconds_ur5']:.1f} ms")
     pred = res["predict_seconds"]

@@ -42,11 +42,11 @@ from dynshape.analysis import ErrorPrediction, HitPrediction, axis_angle, predic
 from dynshape.analysis.bat import BatBall, BatSize, plan_bat
 from dynshape.analysis.hitting import HitOutcome
 from dynshape.errors import InfeasibleError, InvalidInputError
+from dynshape.experiments.contact import ContactCheck, mujoco_contact
 from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
 from dynshape.experiments.robust_jobs import task_robust_plan
 from dynshape.experiments.rows import breach_reason, depends_on_paper, row_stats
-from dynshape.experiments.study_stages import mujoco_contact
-from dynshape.experiments.study_values import ContactCheck, plan_summary
+from dynshape.experiments.study_values import plan_summary
 from dynshape.model import Arm
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import HittingPlan, comparison_plan, plan_hit

@@ -18,11 +18,11 @@ from numpy.typing import NDArray
 from dynshape.analysis import HitPrediction, predict_hit, singular_directions
 from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.analysis.covariance import linearise_steps
-from dynshape.analysis.hitting import BEHIND, HitOutcome
+from dynshape.analysis.hitting import HitOutcome
+from dynshape.experiments.contact import ContactCheck, mujoco_contact
 from dynshape.experiments.experiment import (
     BRAKE_TRIGGERS,
     ExperimentResult,
-    MonteCarloSettings,
     coasting_outcome,
     outcome_stats,
     run_experiment,
@@ -36,7 +36,6 @@ from dynshape.experiments.study_values import (
     EXPERIMENT_NAMES,
     ROBUST,
     TRAJECTORY_NAMES,
-    ContactCheck,
     StudyConfig,
     attribution_noises,
     choice_summary,
@@ -44,7 +43,7 @@ from dynshape.experiments.study_values import (
     same_noise,
 )
 from dynshape.model import Arm
-from dynshape.noise import GaussianWhiteNoise, NoiseModel
+from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import (
     HittingPlan,
     Phase1Result,
@@ -65,8 +64,6 @@ __all__ = [
     "attribution",
     "brake_ablation",
     "contact_check",
-    "mujoco_contact",
-    "mujoco_verdict",
     "noise_sweep",
     "other_readings",
     "phase1_search",
@@ -249,76 +246,6 @@ def contact_check(arm: Arm, plans: Plans, geometries: Bats, coasting: Coasting, 
     """The fast evaluator against MuJoCo's contact on every trajectory's coasting trials."""
     return {n: mujoco_contact(arm, plans[n], geometries[n], coasting[n][1], noise, cfg.mc)
             for n in TRAJECTORY_NAMES}
-
-
-def mujoco_contact(arm: Arm, plan: HittingPlan, geometry: BatBall, fast: HitOutcome, noise: NoiseModel,
-                   mc: MonteCarloSettings) -> ContactCheck:
-    """Roll the coasting trials of ``mc`` (their count, seed) through the MuJoCo plant with the bat and
-    ball; compare its verdicts with the fast evaluator's ``fast`` on the same trials.
-
-    MuJoCo's own physics judges each trial (:func:`mujoco_verdict`): the ball's change of velocity
-    (final minus initial; a moving ball flies at its own velocity until touched) above 1 mm/s is a
-    touch, and the touch is a hit by the rule of docs/design.md §8 (a first contact by the bat's front,
-    not already overlapping at the start); its direction is the ball's change of velocity in the task
-    coordinates (signed in the task plane for planar tasks, unsigned from the desired direction for
-    3-D tasks, as the fast evaluator reports it).
-    """
-    from dynshape.experiments.scene import add_bat_and_ball
-    from dynshape.simulation.mujoco_engine import MujocoEngine
-
-    engine = MujocoEngine(arm, scene=lambda spec: add_bat_and_ball(spec, arm, geometry))
-    ens, _ = coasting_outcome(arm, plan, geometry, noise, mc=mc.with_engine(engine))
-    hit, _, angle = mujoco_verdict(arm, geometry, ens, engine)
-    return ContactCheck(name=plan.name, fast_hit=fast.hit, mujoco_hit=hit,
-                        fast_angle=fast.ball_angle, mujoco_angle=angle)
-
-
-def mujoco_verdict(arm: Arm, geometry: BatBall, ens: Ensemble, engine: object
-                   ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], Array]:
-    """MuJoCo's verdict on the trials ``ens`` rolled out by the MuJoCo ``engine`` with the bat and ball of
-    ``geometry``: (hit, foul, ball angle [rad], NaN but for a hit), each (B,).
-
-    Touched: the ball's velocity changed by more than 1 mm/s by the end. The first contact is the first
-    sample at which it had; it is a hit, by the bat's front or side, if the change by then does not
-    point behind the bat (its component along the bat normal there is above
-    :data:`~dynshape.analysis.hitting.BEHIND` of its size, the fast evaluator's rule: a side push is
-    along the face, a push from behind along -normal), and the trial did not start in
-    contact (MuJoCo's own collision test on each trial's initial state finds no contact with
-    penetration). Otherwise a foul.
-    """
-    import mujoco
-
-    from dynshape.analysis.bat import bat_frames
-    from dynshape.experiments.scene import ball_velocity
-
-    assert ens.scene_state is not None
-    v0 = geometry.ball_velocity
-    change = ball_velocity(arm, ens.scene_state) - v0  # (B, K, m)
-    size = np.linalg.norm(change, axis=-1)
-    touched = size[:, -1] > 1e-3
-    k = np.argmax(size > 1e-3, axis=1)
-    rows = np.arange(size.shape[0])
-    normal, _ = bat_frames(arm, geometry, ens.q[rows, k])
-    first = change[rows, k]
-    front = np.sum(first * normal, axis=-1) > BEHIND * size[rows, k]
-    model = engine.model  # type: ignore[attr-defined]
-    data = mujoco.MjData(model)
-    at_start = np.zeros(size.shape[0], dtype=bool)
-    scene_cols = np.arange(arm.n, model.nq)
-    for b in np.flatnonzero(touched):  # did the trial start on the ball?
-        data.qpos[:arm.n] = ens.q[b, 0]
-        data.qpos[scene_cols] = ens.scene_state[b, 0, :scene_cols.size]
-        mujoco.mj_forward(model, data)
-        at_start[b] = any(data.contact[i].dist < 0 for i in range(data.ncon))
-    hit = touched & front & ~at_start
-    final = change[:, -1]
-    u = geometry.direction
-    if u.size == 2:
-        angle = np.arctan2(u[0] * final[:, 1] - u[1] * final[:, 0], final @ u)
-    else:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            angle = np.arccos(np.clip(final @ u / size[:, -1], -1.0, 1.0))
-    return hit, touched & ~hit, np.where(hit, angle, np.nan)
 
 
 def predict_cells(arm: Arm, plans: Plans, geometries: Bats, readings: Readings, sweep: Sweep,

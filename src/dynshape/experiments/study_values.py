@@ -1,5 +1,6 @@
-"""The study's values: what to run (:class:`StudyConfig`), what it computed (:class:`StudyResult`,
-:class:`ContactCheck`) and the ``summary.json`` they make; the names of its trajectories and noises.
+"""The study's values: what to run (:class:`StudyConfig`), what it computed (:class:`StudyResult`;
+its contact checks are :class:`~dynshape.experiments.contact.ContactCheck`) and the ``summary.json``
+they make; the names of its trajectories and noises.
 
 :func:`~dynshape.experiments.study.run_study` fills a :class:`StudyResult`; nothing here computes
 beyond the summaries.
@@ -16,6 +17,7 @@ from dynshape import paper
 from dynshape.analysis import ErrorPrediction, HitPrediction
 from dynshape.analysis.bat import BatBall
 from dynshape.errors import InvalidInputError
+from dynshape.experiments.contact import ContactCheck
 from dynshape.experiments.experiment import (
     BRAKE_TRIGGERS,
     DEFAULT_MONTE_CARLO,
@@ -39,7 +41,6 @@ __all__ = [
     "EXPERIMENT_NAMES",
     "ROBUST",
     "TRAJECTORY_NAMES",
-    "ContactCheck",
     "StudyConfig",
     "StudyResult",
     "attribution_noises",
@@ -168,42 +169,6 @@ class StudyConfig:
     def noise(self, n: int) -> GaussianWhiteNoise:
         """The configured noise for an ``n``-joint arm (a scalar variance applies to every joint)."""
         return GaussianWhiteNoise.for_joints(self.noise_variance, n, period=self.noise_period)
-
-
-@dataclass(frozen=True)
-class ContactCheck:
-    """The fast evaluator against MuJoCo's contact on the same trials of one trajectory.
-
-    ``fast_hit``, ``mujoco_hit`` (B,) bool; ``fast_angle``, ``mujoco_angle`` (B,) ball directions
-    [rad] from the desired one (NaN for a miss).
-    """
-
-    name: str
-    fast_hit: NDArray[np.bool_]
-    mujoco_hit: NDArray[np.bool_]
-    fast_angle: Array
-    mujoco_angle: Array
-
-    @property
-    def agreement(self) -> float:
-        """Share of trials with the same verdict."""
-        return float(np.mean(self.fast_hit == self.mujoco_hit))
-
-    def summary(self) -> dict[str, object]:
-        both = self.fast_hit & self.mujoco_hit
-        diff = np.rad2deg(np.abs(self.fast_angle[both] - self.mujoco_angle[both]))
-        return {
-            "trials": int(self.fast_hit.size),
-            "agreement": self.agreement,
-            "fast_hits": int(self.fast_hit.sum()),
-            "mujoco_hits": int(self.mujoco_hit.sum()),
-            "fast_only": int((self.fast_hit & ~self.mujoco_hit).sum()),
-            "mujoco_only": int((~self.fast_hit & self.mujoco_hit).sum()),
-            "direction_difference_deg": {
-                "median": float(np.median(diff)) if diff.size else None,
-                "max": float(diff.max()) if diff.size else None,
-            },
-        }
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from dynshape.analysis import predict_hit
 from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.errors import InfeasibleError
+from dynshape.experiments.contact import mujoco_contact
 from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
 from dynshape.experiments.parallel import parallel_map
 from dynshape.model import Arm
@@ -172,8 +173,6 @@ def _row(arm: Arm, plan: HittingPlan, name: str, reading: str, noise: GaussianWh
                  "flags": list(pred.flags)}
     agreement, count = None, 0
     if mujoco:
-        from dynshape.experiments.study_stages import mujoco_contact
-
         small = MonteCarloSettings(trials=mujoco, seed=mc.seed, engine=mc.engine)
         _, fast = coasting_outcome(arm, plan, bat, noise, mc=small)
         check = mujoco_contact(arm, plan, bat, fast, noise, small)
