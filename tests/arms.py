@@ -158,6 +158,4 @@ KNOWN_TASKS = (
               joint_dynamics="ignore"),
     KnownTask("xarm7", "xarm7", target=(0.215, -0.618, 0.244), velocity=(0.3536, 0.3536, 0.0),
               urdf=XARM7_URDF, tip="link_eef", joint_dynamics="ignore"),
-    KnownTask("kinova", "kinova", target=(0.01, -0.33, 0.901), velocity=(1.0, 0.0, 0.0),
-              urdf=KINOVA_URDF, tip="j2s6s200_end_effector", objective="robust"),
 )

@@ -66,7 +66,7 @@ DEFAULT_KNOTS = 6
 #: :func:`default_budget`.
 DEFAULT_BUDGET = 3000
 DEFAULT_BUDGET_3D = 300
-#: The durations [s] a task that leaves the hit time free may take.
+#: The durations [s] a task that leaves the hit time free may take (a longer one: give a window).
 FREE_DURATIONS = (0.05, 1.0)
 #: Every sample stays this far [rad] inside the joint limits.
 LIMIT_MARGIN = float(np.deg2rad(1.0))
@@ -123,7 +123,8 @@ class _Problem:
         of that duration can spend (as T^2 and 1/T, 0.15 rad and 15 rad/s^2 at 0.39 s)."""
         n = self.arm.n
         r = T / 0.39
-        return self.vector(q_hit=np.full(n, 0.15), null=np.full(n, 1.5), qdd_hit=np.full(n, 15.0 / r),
+        null = np.minimum(1.5, 0.5 * self.arm.velocity_limits)  # within what the motors may
+        return self.vector(q_hit=np.full(n, 0.15), null=null, qdd_hit=np.full(n, 15.0 / r),
                            shape=np.full(self.knots * n, float(np.clip(0.15 * r**2, 0.005, 0.3))),
                            duration=np.array([0.25 * (self.bounds[1] - self.bounds[0]) + 1e-3]),
                            start=np.full(n, 0.15))
@@ -299,13 +300,29 @@ def default_budget(arm: Arm) -> int:
     return DEFAULT_BUDGET if arm.m <= 2 else DEFAULT_BUDGET_3D
 
 
+def _within_velocity_limits(arm: Arm, q_h: Array, velocity: Array) -> dict[str, Array]:
+    """Where the minimum-norm hitting velocity ``J^+ v`` at ``q_h`` breaks a joint velocity limit, the
+    null-space part that turns it into the velocity-limit-weighted one (``W J^T (J W J^T)^-1 v``,
+    W = diag(limits^2): each joint moves in proportion to what its motor may) as the seed's
+    ``null``; else nothing."""
+    jac = Dynamics(arm).jacobian(q_h)
+    plain = np.linalg.pinv(jac) @ velocity
+    if np.all(np.abs(plain) <= arm.velocity_limits):
+        return {}
+    weight = np.where(np.isfinite(arm.velocity_limits), arm.velocity_limits, 1e3) ** 2
+    weighted = weight * (jac.T @ np.linalg.solve((jac * weight) @ jac.T, velocity))
+    return {"null": weighted - plain}
+
+
 def _duration_bounds(task: HitTask) -> tuple[float, float]:
+    """The durations the search may take: the task's, else :data:`FREE_DURATIONS`."""
     return task.duration_bounds if task.duration_bounds is not None else FREE_DURATIONS
 
 
 def _start_seed(arm: Arm, task: HitTask, q_h: Array, T: float, paper_start: Array | None) -> Array:
-    """Where a swing of duration ``T`` to ``q_h`` may start when the task leaves it free: the paper
-    plan's start when given, else a run-up behind the hit (the joint motion that would bring the
+    """Where a swing of duration ``T`` to ``q_h`` may start: the task's start where it fixes one,
+    else the paper plan's start when given (with the paper's hitting configuration), else a run-up
+    behind the hit (the joint motion that would bring the
     task point to the hit at constant velocity in ``T / 2``), inside the limits."""
     if task.fixes_start:
         return task.start
@@ -348,10 +365,12 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     else:
         durations = list(np.geomspace(max(bounds[0], 4 * control_period), bounds[1], _SEED_DURATIONS))
     seeds = []
-    for q_h in q_seeds:
+    for i, q_h in enumerate(q_seeds):  # the paper's start goes with the paper's hitting configuration
+        own = paper_start if i == 0 and paper is not None else None
+        init = _within_velocity_limits(arm, q_h, task.velocity)
         for T in durations:
-            start = _start_seed(arm, task, q_h, T, paper_start)
-            seeds.append({"q_hit": q_h, "start": start, "duration": T})
+            seeds.append({"q_hit": q_h, "start": _start_seed(arm, task, q_h, T, own), "duration": T,
+                          **({"init": init} if init else {})})
     fitted = None if paper is None else _fitted_seed(arm, task, paper, bounds, prob.knots)
     if fitted is not None:
         seeds.append(fitted)
