@@ -60,7 +60,7 @@ def test_the_robust_planner_is_picked_as_robust_or_by_its_other_name(capsys):
 def test_a_robust_plan_from_the_command_line(tmp_path, capsys):
     out = tmp_path / "r.npz"
     argv = ["plan", "--target", "0.1", "0.45", "--velocity", "2", "0", "--objective", "robust",
-            "--noise-variance", "16", "--noise-period", "1e-3", "--out", str(out)]
+            "--noise-variance", "16", "--noise-period", "1e-3", "--budget", "40", "--out", str(out)]
     assert main(argv) == 0
     text = capsys.readouterr().out
     assert text.startswith("objective robust: predicted P(hit)") and "checks: all passed" in text

@@ -162,7 +162,8 @@ def test_the_task_planner_from_the_command_line_keeps_the_start_and_the_hit_time
     out = tmp_path / "task.npz"
     start = ["26.85", "118", "16.25"]
     assert main([*ROBUST[:-3], str(out), "--objective", "robust", "--start-deg", *start, "--hit-time", "0.39",
-                 "--noise-period", "1e-3", "--direction-tolerance-deg", "12", "--json"]) == 0
+                 "--noise-period", "1e-3", "--direction-tolerance-deg", "12", "--budget", "40",
+                 "--json"]) == 0
     payload = json.loads(capsys.readouterr().out)
     plan = HittingPlan.load(out)
     np.testing.assert_allclose(plan.q[0], np.deg2rad([float(q) for q in start]), atol=1e-12)

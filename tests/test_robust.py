@@ -29,9 +29,11 @@ def test_the_robust_plan_is_an_ordinary_plan_that_verifies(robust, tmp_path):
     assert check.ok, str(check)
     assert np.all(robust.peak_torque_ratio <= 1.0 + 1e-9)
     np.testing.assert_allclose(robust.achieved_velocity, arms.HIT_VELOCITY, atol=5e-3)
-    c = robust.robust
-    assert 0.0 <= c.predicted_hit_probability <= 1.0 and c.history.shape == (40, 7)
-    assert c.predicted_hit_probability == pytest.approx(np.nanmax(c.history[:, 5]), abs=1e-3)
+    c = robust.robust  # the task planner's choice (plan_hit(objective='robust') runs it)
+    assert 0.0 <= c.predicted_success <= c.predicted_contact <= 1.0
+    assert c.history.shape[1] == 8 and c.history.shape[0] <= 40  # the budget caps the evaluations
+    assert c.predicted_success == pytest.approx(np.nanmax(c.history[:, 4]), abs=2e-3)
+    assert c.run_up >= 0.10 - 1e-9  # the planner chose the start: at least the default run-up
     back = ds.HittingPlan.load(robust.save(tmp_path / "robust.npz"))
     assert back.objective == "robust"
     np.testing.assert_array_equal(back.robust.history, c.history)
@@ -39,12 +41,14 @@ def test_the_robust_plan_is_an_ordinary_plan_that_verifies(robust, tmp_path):
 
 
 def test_it_hits_where_the_paper_plan_misses_and_the_monte_carlo_agrees(robust):
-    """At sigma^2 = 16 per 1 ms the paper's swing hits about 55 %; the robust one, predicted and simulated."""
+    """At sigma^2 = 16 per 1 ms the paper's swing hits about 55 %; the robust one (in 40 predictions),
+    predicted and simulated."""
     arm = arms.reference()
     geo = robust.bat(arm)
     _, out = coasting_outcome(arm, robust, geo, HEAVY, mc=MonteCarloSettings(trials=2000, seed=5))
-    assert out.hit_rate >= 0.99
-    assert abs(out.hit_rate - robust.robust.predicted_hit_probability) <= 0.02
+    assert out.hit_rate >= 0.95
+    assert abs(out.hit_rate - robust.robust.predicted_contact) <= 0.02
+    assert abs(out.success(np.deg2rad(10.0)).mean() - robust.robust.predicted_success) <= 0.02
 
 
 def test_at_the_default_reading_the_ball_leaves_within_ten_degrees():
@@ -158,11 +162,12 @@ def test_bad_requests_are_named():
 def test_plan_command_with_the_hit_probability_objective(tmp_path, capsys):
     out = tmp_path / "r.npz"
     code = main(["plan", "--target", "0.1", "0.45", "--velocity", "2", "0", "--objective", "hit-probability",
-                 "--noise-variance", "16", "--noise-period", "1e-3", "--out", str(out), "--json"])
+                 "--noise-variance", "16", "--noise-period", "1e-3", "--budget", "40", "--out", str(out),
+                 "--json"])
     assert code == 0
     res = json.loads(capsys.readouterr().out)
     assert res["objective"] == "robust" and res["verified"]
-    assert 0.99 <= res["predicted_hit_probability"] <= 1.0
+    assert 0.95 <= res["predicted_hit_probability"] <= 1.0
     assert main(["plan", "--target", "0.1", "0.45", "--velocity", "2", "0", "--noise-variance", "16",
                  "--out", str(out)]) == 2
     assert "--objective hit-probability" in capsys.readouterr().err

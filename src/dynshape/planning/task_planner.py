@@ -377,6 +377,8 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
         if fitted["duration"] not in durations:
             durations.append(fitted["duration"])
     log = prob.log
+    if len(seeds) > count:  # the budget caps the seeds too (the paper's fitted swing kept)
+        seeds = seeds[:count - 1] + seeds[-1:] if fitted is not None else seeds[:count]
     values = np.array([prob.score(prob.vector(**s.get("init", {})), s) for s in seeds])
     if bounds[0] == bounds[1]:
         _cma(prob, seeds[int(np.argmax(values))], count - len(log.history), seed, bounds[0])
@@ -384,11 +386,16 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
         share = int(0.7 * (count - len(log.history)) / len(durations))
         for i, T in enumerate(durations):
             at_T = [j for j, s in enumerate(seeds) if s["duration"] == T]
+            if not at_T:
+                continue
             base = seeds[max(at_T, key=lambda j: values[j])]
             _cma(prob.timed(T), base, share, seed + i, T)
-        if log.best is not None:
-            base = {**log.best["seed"], "duration": log.best["problem"].bounds[0]}
-            x0 = prob.vector(**log.best["problem"].split(log.best["x"]))
+        if log.best is not None:  # from the best so far, its duration now a variable around its own
+            where = log.best["problem"]
+            built = where.build(log.best["x"], log.best["seed"])
+            assert built is not None
+            base = {**log.best["seed"], "duration": built[1]}
+            x0 = prob.vector(**{**where.split(log.best["x"]), "duration": np.zeros(1)})
             _cma(prob, base, count - len(log.history), seed + len(durations), base["duration"], x0=x0)
     value, best = log.value, log.best
     if best is None or value <= -1.0:
@@ -422,7 +429,7 @@ def _cma(prob: _Problem, base: dict, budget: int, seed: int, T: float, x0: Array
     stop = len(prob.log.history) + budget
     es = cma.CMAEvolutionStrategy(start, 1.0, {"CMA_stds": prob.scales(T), "seed": seed + 1,
                                                "maxfevals": budget, "verbose": -9})
-    while not es.stop() and len(prob.log.history) < stop:
+    while not es.stop() and len(prob.log.history) + es.popsize <= stop:  # whole generations only
         xs = es.ask()
         es.tell(xs, [-prob.score(np.asarray(x), base) for x in xs])
 
