@@ -98,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
         first = args.speed[0] * np.array([np.cos(a), np.sin(a), 0.0][: arm.m])
         task = task_from_args(args, arm, target=[float(g[0]) for g in grids], velocity=first.tolist(),
                               check_reach=False)  # a cell out of reach is the map's to report
-        extra = task_keyword(hittability_map, task, args, command="map")
+        extra = task_keyword(task, args)
     if args.workers is not None and args.scheduler is not None:
         raise InvalidInputError("give --workers or --scheduler, not both")
     out = Path(args.out)

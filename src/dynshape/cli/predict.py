@@ -8,7 +8,6 @@ or with ``--ball-velocity`` / ``--direction-tolerance-deg`` by another ball or s
 from __future__ import annotations
 
 import argparse
-import inspect
 import time
 
 from dynshape.cli.options import (
@@ -49,19 +48,14 @@ def run(args: argparse.Namespace) -> int:
     task = judged_task(args, plan, arm, command="predict")
     # the bat faces u_t at the plan's own hitting configuration, as in the study
     geometry = plan_geometry(plan, arm, task)
-    extra = {}
-    if "direction_tolerance" in inspect.signature(predict_hit).parameters:  # helper `sound`'s keyword
-        extra["direction_tolerance"] = task.direction_tolerance
     bar, on_stage = stage_display("predict", 1, lines=False)  # on a terminal only (compiling takes seconds)
     with bar:
         on_stage("[1/1] predicting")
         start = time.perf_counter()
-        pred = predict_hit(arm, plan, geometry, noise, **extra)
+        pred = predict_hit(arm, plan, geometry, noise, direction_tolerance=task.direction_tolerance)
         seconds = time.perf_counter() - start
-    # P(direction | hit) and P(success) come with helper `sound`'s HitPrediction (None before it)
-    p_direction = getattr(pred, "direction_probability", None)
-    p_success = getattr(pred, "success_probability", None)
-    payload = (task_keys(plan, task, pred.hit_probability, p_direction, p_success) | pred.summary()
+    payload = (task_keys(plan, task, pred.hit_probability, pred.direction_probability,
+                         pred.success_probability) | pred.summary()
                | {"plan": str(args.plan), "noise": noise.describe(), "seconds": seconds})
     s = payload
     lat, flags = s["lateral_offset_mm"], "; ".join(pred.flags) or "none"
@@ -71,8 +65,8 @@ def run(args: argparse.Namespace) -> int:
 
     text = "\n".join([
         f"predicted P(hit) {100 * pred.hit_probability:.1f} %  ({'valid' if pred.valid else 'NOT VALID'}; "
-        f"flags: {flags}); P(direction | hit) {num(_pct(p_direction), '.1f')} %, P(success) "
-        f"{num(_pct(p_success), '.1f')} % within {s['task']['direction_tolerance_deg']:g} deg",
+        f"flags: {flags}); P(direction | hit) {num(_pct(pred.direction_probability), '.1f')} %, P(success) "
+        f"{num(_pct(pred.success_probability), '.1f')} % within {s['task']['direction_tolerance_deg']:g} deg",
         f"swing {s['duration_s']:.3f} s, run-up {1e3 * s['run_up_m']:.0f} mm",
         f"lateral offset at the ball {num(lat['mean'], '.2f')} ± {num(lat['std'], '.2f')} mm, timing std "
         f"{num(s['timing_std_ms'], '.1f')} ms, ball direction std "

@@ -32,7 +32,7 @@ from dynshape.cli.options import (
 from dynshape.cli.output import emit
 from dynshape.cli.task_options import JUDGE_FLAGS, add_hit_task_args, judged_task, plan_geometry
 
-__all__ = ["DEFAULT_TRIALS", "add_arguments", "run", "success_of"]
+__all__ = ["DEFAULT_TRIALS", "add_arguments", "run"]
 
 #: Noisy trials without ``--trials`` (as many as ``dynshape study`` runs per trajectory).
 DEFAULT_TRIALS = 1000
@@ -53,16 +53,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_arm_args(p)
     add_quiet_arg(p)
     add_json_arg(p)
-
-
-def success_of(outcome: Any, tolerance: float) -> np.ndarray:
-    """(B,) bool: contact, and the ball within ``tolerance`` [rad] of the hitting direction
-    (:meth:`HitOutcome.success <dynshape.analysis.hitting.HitOutcome.success>` where this build has
-    it, which also counts a foul as no hit)."""
-    if hasattr(outcome, "success"):  # helper `sound`'s HitOutcome
-        return np.asarray(outcome.success(tolerance), dtype=bool)
-    with np.errstate(invalid="ignore"):
-        return outcome.hit & (np.abs(outcome.ball_angle) <= tolerance)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -109,19 +99,18 @@ def run(args: argparse.Namespace) -> int:
 
 
 def summary(outcome: Any, tolerance: float) -> dict[str, Any]:
-    """``trials``, ``contact`` and ``success`` {count, rate}, ``fouls`` (``None`` where this build
-    does not tell them), ``direction_tolerance_deg`` and ``ball_direction_deg`` {mean, std over the
-    hits, ``within_tolerance``: the share of the hits that are successes}."""
+    """``trials``, ``contact`` and ``success`` {count, rate}, ``fouls``, ``direction_tolerance_deg``
+    and ``ball_direction_deg`` {mean, std over the hits, ``within_tolerance``: the share of the hits
+    that are successes}."""
     trials, hits = outcome.trials, outcome.hits
-    success = int(np.count_nonzero(success_of(outcome, tolerance)))
+    success = int(np.count_nonzero(outcome.success(tolerance)))
     angle = np.rad2deg(outcome.ball_angle[outcome.hit])
     angle = angle[np.isfinite(angle)]
-    foul = getattr(outcome, "foul", None)
     return {
         "trials": trials,
         "contact": {"count": hits, "rate": hits / trials},
         "success": {"count": success, "rate": success / trials},
-        "fouls": None if foul is None else int(np.count_nonzero(foul)),
+        "fouls": outcome.fouls,
         "direction_tolerance_deg": float(np.rad2deg(tolerance)),
         "ball_direction_deg": {
             "mean": float(angle.mean()) if angle.size else None,

@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     arm = arm_from_args(args)
     task = task_from_args(args, arm, check_reach=False)  # with the sizes; the study says what reaches
-    extra = task_keyword(ArmStudyConfig, task, args, command="study")  # the config's task (docs/design.md §8)
+    extra = task_keyword(task, args)  # the config's task (docs/design.md §8)
     noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
     size = task.bat
     config = ArmStudyConfig(

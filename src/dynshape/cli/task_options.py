@@ -255,28 +255,10 @@ def plan_geometry(plan: Any, arm: Any, task: Any) -> Any:
     """The bat ``plan`` hits with on ``arm``, judged by ``task``: facing the plan's hitting velocity at
     its own hitting configuration (:meth:`HittingPlan.bat <dynshape.planning.HittingPlan.bat>`), of
     the task's sizes, the ball moving at the task's ``ball_velocity`` (at the target at ``t_hit``)."""
-    import inspect
-
-    from dynshape.analysis.bat import plan_bat
-
-    if not task.moving_ball:
-        return plan.bat(arm, task.bat)
-    if "ball_velocity" not in inspect.signature(plan_bat).parameters:  # helper `sound`'s moving ball
-        raise InvalidInputError(f"a moving ball (ball velocity {_numbers(task.ball_velocity)} m/s) needs the "
-                                "moving-ball evaluator, which this build does not have yet")
-    return plan_bat(arm, plan.q[plan.hit_index], plan.hit_velocity, plan.target, task.bat,
-                    ball_velocity=task.ball_velocity, hit_time=plan.t_hit)
+    return plan.bat(arm, task.bat, ball_velocity=task.ball_velocity)
 
 
-def task_keyword(entry: Any, task: Any, args: argparse.Namespace, *, command: str) -> dict[str, Any]:
-    """``{"task": task}`` to pass to ``entry`` (a map's entry point, a study's config) when a task flag
-    was given, ``{}`` when none was (the entry point's own default task, as before the flags)."""
-    import inspect
-
-    given = hit_task_flags_given(args)
-    if not given:
-        return {}
-    if "task" not in inspect.signature(entry).parameters:  # experiments' task= (helper `study`)
-        raise InvalidInputError(f"{given[0]}: 'dynshape {command}' passes the task on to "
-                                f"{entry.__name__}(task=...), which this build does not have yet")
-    return {"task": task}
+def task_keyword(task: Any, args: argparse.Namespace) -> dict[str, Any]:
+    """``{"task": task}`` to pass to a map's entry point or a study's config when a task flag was
+    given, ``{}`` when none was (the entry point's own default task, as before the flags)."""
+    return {"task": task} if hit_task_flags_given(args) else {}
