@@ -30,16 +30,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-import arms  # noqa: E402
-
-import dynshape as ds  # noqa: E402
-from dynshape.dynamics import Dynamics  # noqa: E402
-from dynshape.errors import InfeasibleError, InvalidInputError, SimulationError  # noqa: E402
-from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome  # noqa: E402
-from dynshape.motion import sample_motion  # noqa: E402
-from dynshape.noise import GaussianWhiteNoise  # noqa: E402
-from dynshape.planning import ShapedSwing, project_within_limits  # noqa: E402
-from dynshape.task import HitTask  # noqa: E402
+import arms
+import dynshape as ds
+from dynshape.dynamics import Dynamics
+from dynshape.errors import InfeasibleError, InvalidInputError, SimulationError
+from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
+from dynshape.motion import sample_motion
+from dynshape.noise import GaussianWhiteNoise
+from dynshape.planning import ShapedSwing, project_within_limits
+from dynshape.task import HitTask
 
 SPEED = 1.5
 AZIMUTHS_DEG = (0.0, 45.0, 90.0)
@@ -100,7 +99,8 @@ def quintic_ok(arm, dyn, ready, q_h, velocity):
 def run_cell(arm, dyn, ready, target, azimuth_deg, noise, budget, trials, index):
     a = np.deg2rad(azimuth_deg)
     velocity = SPEED * np.array([np.cos(a), np.sin(a), 0.0])
-    rec = {"cell": index, "target": target.tolist(), "azimuth_deg": azimuth_deg, "velocity": velocity.tolist()}
+    rec = {"cell": index, "target": target.tolist(), "azimuth_deg": azimuth_deg,
+           "velocity": velocity.tolist()}
     rng = np.random.default_rng(index)
     sols = ik_solutions(arm, ready, target, rng)
     rec["ik_solutions"] = len(sols)
@@ -131,7 +131,8 @@ def run_cell(arm, dyn, ready, target, azimuth_deg, noise, budget, trials, index)
                predicted_contact=ch.predicted_contact, predicted_direction=ch.predicted_direction,
                predicted_success=ch.predicted_success, prediction_valid=bool(ch.prediction_valid))
     try:
-        _, out = coasting_outcome(arm, plan, plan.bat(arm), noise, mc=MonteCarloSettings(trials=trials, seed=0))
+        mc = MonteCarloSettings(trials=trials, seed=0)
+        _, out = coasting_outcome(arm, plan, plan.bat(arm), noise, mc=mc)
     except (SimulationError, InvalidInputError) as err:
         rec["mc_error"] = f"{type(err).__name__}: {err}"
         return rec
@@ -140,7 +141,8 @@ def run_cell(arm, dyn, ready, target, azimuth_deg, noise, budget, trials, index)
     rec.update(mc_trials=trials, mc_contact=float(hit.mean()), mc_success=float(ok.mean()),
                mc_within_10deg_of_hits=float(ok.sum() / hit.sum()) if hit.any() else None,
                mc_fouls=int(np.sum(out.foul)) if out.foul is not None else None,
-               mc_angle_deg_mean=float(np.rad2deg(np.mean(np.abs(out.ball_angle[hit])))) if hit.any() else None)
+               mc_angle_deg_mean=float(np.rad2deg(np.mean(np.abs(out.ball_angle[hit]))))
+               if hit.any() else None)
     return rec
 
 
@@ -164,7 +166,8 @@ def summarise(records):
         "planner_feasible_share_among_them": len(feas_ref) / len(ref) if ref else None,
         "mean_mc_success_over_feasible_reference_cells": float(np.mean([r["mc_success"] for r in with_mc]))
         if with_mc else None,
-        "mean_mc_success_over_all_feasible_cells": float(np.mean([r["mc_success"] for r in feas if "mc_success" in r]))
+        "mean_mc_success_over_all_feasible_cells":
+            float(np.mean([r["mc_success"] for r in feas if "mc_success" in r]))
         if feas else None,
         "share_of_hits_within_10deg": within / hits if hits else None,
         "mean_predicted_success_over_feasible": float(np.mean([r["predicted_success"] for r in feas]))
@@ -180,7 +183,8 @@ def main(argv=None):
     p.add_argument("--arm", choices=sorted(ARMS), required=True)
     p.add_argument("--budget", type=int, default=300)
     p.add_argument("--trials", type=int, default=500)
-    p.add_argument("--cells", type=int, default=None, help="run the first N cells of a seeded order (a spread)")
+    p.add_argument("--cells", type=int, default=None,
+                   help="run the first N cells of a seeded order (a spread)")
     p.add_argument("--only", type=int, nargs="*", default=None, help="run these cell indices")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
@@ -208,9 +212,9 @@ def main(argv=None):
         target, az = grid[i]
         rec = run_cell(arm, dyn, ready, target, az, noise, args.budget, args.trials, i)
         records.append(rec)
-        print(json.dumps({k: rec.get(k) for k in ("cell", "target", "azimuth_deg", "quintic_feasible", "feasible",
-                                                  "plan_seconds", "predicted_success", "mc_success",
-                                                  "reason")}), flush=True)
+        shown = ("cell", "target", "azimuth_deg", "quintic_feasible", "feasible", "plan_seconds",
+                 "predicted_success", "mc_success", "reason")
+        print(json.dumps({k: rec.get(k) for k in shown}), flush=True)
         result = {"arm": args.arm, "ready_deg": list(ready_deg), "box": box, "speed": SPEED,
                   "azimuths_deg": AZIMUTHS_DEG, "hit_time_window": HIT_TIME_WINDOW, "budget": args.budget,
                   "trials": args.trials, "noise": "isotropic 16 N^2 m^2 every 1e-4 s",
