@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -146,6 +147,11 @@ def run_cell(arm, dyn, ready, target, azimuth_deg, noise, budget, trials, index)
     return rec
 
 
+def _seed_durations():
+    """The durations the task planner seeds its search at for the window (its four, geometric)."""
+    return np.geomspace(max(HIT_TIME_WINDOW[0], 4e-3), HIT_TIME_WINDOW[1], 4)
+
+
 def summarise(records):
     ref = [r for r in records if r["quintic_feasible"]]
     feas = [r for r in records if r["feasible"]]
@@ -153,10 +159,12 @@ def summarise(records):
     with_mc = [r for r in feas_ref if "mc_success" in r]
     hits = sum(r["mc_contact"] * r["mc_trials"] for r in with_mc)
     within = sum(r["mc_success"] * r["mc_trials"] for r in with_mc)
-    reasons = {}
+    reasons, kinds = {}, {}
     for r in records:
         if not r["feasible"]:
             reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
+            kind = re.sub(r"\([-0-9.e+]+\)", "(...)", re.sub(r"closest of \d+", "closest of N", r["reason"]))
+            kinds[kind] = kinds.get(kind, 0) + 1
     return {
         "cells": len(records),
         "reachable": sum(r["reachable"] for r in records),
@@ -174,6 +182,15 @@ def summarise(records):
         if feas else None,
         "plan_seconds_mean": float(np.mean([r["plan_seconds"] for r in records])),
         "plan_seconds_max": float(np.max([r["plan_seconds"] for r in records])),
+        "plan_seconds_mean_feasible": float(np.mean([r["plan_seconds"] for r in feas])) if feas else None,
+        "mean_mc_contact_over_feasible": float(np.mean([r["mc_contact"] for r in with_mc]))
+        if with_mc else None,
+        "mean_predicted_direction_over_feasible": float(np.mean([r["predicted_direction"] for r in feas]))
+        if feas else None,
+        "quintic_feasible_planner_infeasible_cells": [r["cell"] for r in ref if not r["feasible"]],
+        "planner_durations_on_a_seed": sum(any(abs(r["duration"] - T) < 1e-3 for T in _seed_durations())
+                                           for r in feas),
+        "infeasible_reason_kinds": dict(sorted(kinds.items(), key=lambda kv: -kv[1])),
         "infeasible_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
     }
 
