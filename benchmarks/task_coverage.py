@@ -203,13 +203,15 @@ def main(argv=None):
     p.add_argument("--cells", type=int, default=None,
                    help="run the first N cells of a seeded order (a spread)")
     p.add_argument("--only", type=int, nargs="*", default=None, help="run these cell indices")
+    p.add_argument("--noise-variance", type=float, default=16.0,
+                   help="sigma^2 [N^2 m^2] on every joint, every 0.1 ms (default 16: the default reading)")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
     factory, ready_deg, box = ARMS[args.arm]
     arm = factory()
     dyn = Dynamics(arm)
     ready = np.deg2rad(np.asarray(ready_deg, float))
-    noise = GaussianWhiteNoise(np.full(arm.n, 16.0), period=1e-4)
+    noise = GaussianWhiteNoise(np.full(arm.n, args.noise_variance), period=1e-4)
     grid = cells(box)
     index = list(range(len(grid)))
     if args.only:
@@ -220,8 +222,12 @@ def main(argv=None):
             index = index[:args.cells]
     records = []
     done = {}
-    if args.out.exists():  # resume
-        done = {r["cell"]: r for r in json.loads(args.out.read_text()).get("records", [])}
+    if args.out.exists():  # resume a run of the same settings
+        old = json.loads(args.out.read_text())
+        if (old.get("budget"), old.get("trials"), old.get("arm")) != (args.budget, args.trials, args.arm) or \
+                not old.get("noise", "").startswith(f"isotropic {args.noise_variance:g} "):
+            raise SystemExit(f"{args.out} holds a run of other settings; give another --out")
+        done = {r["cell"]: r for r in old.get("records", [])}
     for i in index:
         if i in done:
             records.append(done[i])
@@ -234,7 +240,7 @@ def main(argv=None):
         print(json.dumps({k: rec.get(k) for k in shown}), flush=True)
         result = {"arm": args.arm, "ready_deg": list(ready_deg), "box": box, "speed": SPEED,
                   "azimuths_deg": AZIMUTHS_DEG, "hit_time_window": HIT_TIME_WINDOW, "budget": args.budget,
-                  "trials": args.trials, "noise": "isotropic 16 N^2 m^2 every 1e-4 s",
+                  "trials": args.trials, "noise": f"isotropic {args.noise_variance:g} N^2 m^2 every 1e-4 s",
                   "quintic_durations": QUINTIC_DURATIONS, "records": records}
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({**result, "summary": summarise(records)}, indent=1))
