@@ -13,8 +13,15 @@ plane, speed 1.5 m/s) of one arm, from that arm's ready pose at rest:
    verbatim reason, its predictions, and a Monte Carlo of its plan (``coasting_outcome``, seed 0):
    contact, success (contact and the ball within +-10 deg), and the share of hits within +-10 deg.
 
-    PYTHONPATH=src python3 benchmarks/task_coverage.py --arm ur5 --budget 300 --trials 500 \
+    PYTHONPATH=src python3 benchmarks/task_coverage.py --arm ur5 --budget 300 --trials 400 \
         --out benchmarks/results/task_coverage_ur5.json
+
+Boxes: the UR5's is the issue-15 map's (docs/guide/maps.md: x 0.2-0.6, y 0.2-0.6, z 0-0.4 m); the
+Panda's x 0.3-0.6, y -0.2-0.2, z 0.2-0.6 m and the xArm7's x 0.25-0.55, y -0.2-0.2, z 0.1-0.5 m were
+chosen around each ready pose's tip. A run resumes from its --out file (same settings only); the
+cells run in a seeded order, so a partial run is a spread over the grid. Results of issue 22 in
+benchmarks/results/task_coverage_*.json (the summary holds the counts, the reasons by kind and the
+cells a quintic reaches that the planner does not).
 """
 
 from __future__ import annotations
