@@ -79,6 +79,7 @@ _SEED_DURATIONS = 4  # durations searched within a window
 _LIMIT_TOL = 1e-9  # relative excess over a torque or velocity limit taken as round-off (verify_plan's)
 _IK_SPREAD = 48  # random configurations projected onto the target for the IK seeds
 _MAX_Q_SEEDS = 6
+_SCREEN_DURATIONS = 8  # durations of the kinematic screen (_screened_seeds)
 
 
 class _Problem:
@@ -160,17 +161,7 @@ class _Problem:
             return self._record(x, seed, np.nan, np.nan, None, {"target": 1.0})
         swing, T = built
         arm, task = self.arm, self.task
-        t = self.dt * np.arange(round(T / self.dt) + 1)
-        smp = swing.evaluate(t)
-        broken = {  # each constraint's violation, dimensionless (rad for the joint limits)
-            "joint limits": float(np.sum(np.maximum(smp.q - self.hi, 0) + np.maximum(self.lo - smp.q, 0))),
-            "velocity limits": float(np.sum(np.maximum(
-                np.abs(smp.qd).max(axis=0) / arm.velocity_limits - 1 - _LIMIT_TOL, 0))),
-        }
-        p = self.dyn.position(smp.q)
-        run_up = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
-        if task.run_up > 0 and run_up < task.run_up:
-            broken["run-up"] = (task.run_up - run_up) / task.run_up
+        broken, run_up = self.kinematic(swing, T)
         if _total(broken) > 0:
             return self._record(x, seed, T, run_up, None, broken)
         nominal = sample_motion(arm, swing, control_period=self.dt)
@@ -192,11 +183,35 @@ class _Problem:
         broken["joint margin at the hit"] = float(np.sum(short))
         return self._record(x, seed, T, run_up, pred, broken)
 
+    def kinematic(self, swing: ShapedSwing, T: float) -> tuple[dict[str, float], float]:
+        """The constraints a swing of duration ``T`` breaks before any dynamics (joint and velocity
+        limits, run-up; dimensionless, rad for the joint limits) and its run-up [m]."""
+        arm, task = self.arm, self.task
+        smp = swing.evaluate(self.dt * np.arange(round(T / self.dt) + 1))
+        broken = {
+            "joint limits": float(np.sum(np.maximum(smp.q - self.hi, 0) + np.maximum(self.lo - smp.q, 0))),
+            "velocity limits": float(np.sum(np.maximum(
+                np.abs(smp.qd).max(axis=0) / arm.velocity_limits - 1 - _LIMIT_TOL, 0))),
+        }
+        run_up = float(np.linalg.norm(np.diff(self.dyn.position(smp.q), axis=0), axis=1).sum())
+        if task.run_up > 0 and run_up < task.run_up:
+            broken["run-up"] = (task.run_up - run_up) / task.run_up
+        return broken, run_up
+
+    def plain_ok(self, seed: dict) -> bool:
+        """Whether the seed's plain swing keeps the joint and velocity limits and the run-up (no
+        prediction spent)."""
+        built = self.build(self.vector(**seed.get("init", {})), seed)
+        return built is not None and _total(self.kinematic(*built)[0]) == 0
+
     def _record(self, x: Array, seed: dict, T: float, run_up: float, pred: HitPrediction | None,
                 broken: dict[str, float]) -> float:
         violation = _total(broken)
         if violation > 0 and violation < self.log.least[0]:
             self.log.least = (violation, {k: v for k, v in broken.items() if v > 0})
+        deep = violation > 0 and any(k not in _KINEMATIC for k in broken)  # kept the kinematic limits
+        if deep and violation < self.log.least_deep[0]:
+            self.log.least_deep = (violation, {k: v for k, v in broken.items() if v > 0})
         if violation > 0 or pred is None:
             value = -1.0 - violation
             contact = direction = success = np.nan
@@ -221,17 +236,29 @@ class _Log:
         self.history: list[list[float]] = []
         self.value = -np.inf
         self.best: dict | None = None
-        #: the smallest total violation seen, and what made it up
+        #: the smallest total violation seen, and what made it up; the same among the candidates
+        #: that kept the joint and velocity limits and the run-up
         self.least: tuple[float, dict[str, float]] = (np.inf, {})
+        self.least_deep: tuple[float, dict[str, float]] = (np.inf, {})
 
     def reason(self) -> str:
-        """Why no candidate was feasible: the constraints the closest one broke."""
-        broken = self.least[1]
-        if not broken:
+        """Why no candidate was feasible: the constraints the closest one broke, and, where some kept
+        the joint and velocity limits and the run-up, what the closest of those broke."""
+        def parts(broken: dict[str, float]) -> str:
+            return ", ".join(f"{name} ({value:.3g})"
+                             for name, value in sorted(broken.items(), key=lambda kv: -kv[1]))
+
+        if not self.least[1]:
             return "no candidate could be evaluated"
-        parts = ", ".join(f"{name} ({value:.3g})"
-                          for name, value in sorted(broken.items(), key=lambda kv: -kv[1]))
-        return f"the closest of {len(self.history)} candidates breaks: {parts}"
+        out = f"the closest of {len(self.history)} candidates breaks: {parts(self.least[1])}"
+        if self.least_deep[1] and self.least_deep[1] != self.least[1]:
+            out += (f"; of those that keep the joint and velocity limits and the run-up, the closest "
+                    f"breaks: {parts(self.least_deep[1])}")
+        return out
+
+
+#: The constraints :meth:`_Problem.kinematic` checks before any dynamics.
+_KINEMATIC = ("joint limits", "velocity limits", "run-up", "target")
 
 
 def _total(broken: dict[str, float]) -> float:
@@ -252,12 +279,14 @@ def _clearance_violation(arm: Arm, bat: BatBall, nominal: SampledMotion) -> floa
 
 
 def _hit_seeds(arm: Arm, task: HitTask, settings: PlannerSettings, seed: int,
-               extra: list[Array]) -> list[Array]:
+               extra: list[Array], *, limit: int = _MAX_Q_SEEDS) -> list[Array]:
     """Hitting configurations to start from: ``extra`` (e.g. the paper plan's), phase 1's families
     when it succeeds, where the task fixes the start the IK solutions nearest it (from the start and
-    from seeded steps around it), the IK solution of the largest directional velocity manipulability
-    |J^T u_t| from a seeded spread over the joint ranges, and the rest of that spread."""
+    from seeded steps around it; always kept, beyond ``limit``), the IK solution of the largest
+    directional velocity manipulability |J^T u_t| from a seeded spread over the joint ranges, and
+    the rest of that spread; ``limit`` distinct ones at most besides the start's."""
     found = [q for q in extra]
+    reserved: list[Array] = []  # the IK solutions nearest a fixed start: kept beyond ``limit``
     rng = np.random.default_rng(seed)
     try:
         phase1 = _hitting_configurations(arm, task.target, task.direction, eps=settings.eps,
@@ -273,7 +302,8 @@ def _hit_seeds(arm: Arm, task: HitTask, settings: PlannerSettings, seed: int,
                          arm.upper_limits)
         near, ok = project_within_limits(arm, around, task.target)
         near = near[ok]
-        found += list(near[np.argsort(np.abs(near - task.start).max(axis=1))][:3])
+        reserved = list(near[np.argsort(np.abs(near - task.start).max(axis=1))][:3])
+        found += reserved
     lo = np.where(np.isfinite(arm.lower_limits), arm.lower_limits, -np.pi)
     hi = np.where(np.isfinite(arm.upper_limits), arm.upper_limits, np.pi)
     spread = rng.uniform(lo, hi, size=(_IK_SPREAD, arm.n))
@@ -289,8 +319,11 @@ def _hit_seeds(arm: Arm, task: HitTask, settings: PlannerSettings, seed: int,
     for qi in found:
         if arm.within_limits(qi) and all(np.max(np.abs(qi - d)) > 0.3 for d in distinct):
             distinct.append(np.asarray(qi, float))
-        if len(distinct) >= _MAX_Q_SEEDS:
+        if len(distinct) >= limit:
             break
+    for qi in reserved:  # a 7-joint arm's eight phase-1 families must not crowd out the start's own
+        if arm.within_limits(qi) and all(np.max(np.abs(qi - d)) > 0.3 for d in distinct):
+            distinct.append(np.asarray(qi, float))
     return distinct
 
 
@@ -298,6 +331,28 @@ def default_budget(arm: Arm) -> int:
     """The predictions the task planner spends on ``arm`` unless told: :data:`DEFAULT_BUDGET` for a
     planar task, :data:`DEFAULT_BUDGET_3D` for a 3-D one."""
     return DEFAULT_BUDGET if arm.m <= 2 else DEFAULT_BUDGET_3D
+
+
+def _screened_seeds(arm: Arm, task: HitTask, prob: _Problem, settings: PlannerSettings, seed: int,
+                    bounds: tuple[float, float]) -> list[dict]:
+    """Where no seed's plain swing keeps the joint and velocity limits and the run-up: up to
+    :data:`_MAX_Q_SEEDS` seeds that do, from every distinct IK solution of the seeded spread
+    (:func:`_hit_seeds` unlimited) at :data:`_SCREEN_DURATIONS` durations in ``bounds``, each at its
+    shortest passing duration (a check of the kinematics only: no prediction is spent)."""
+    grid = [bounds[0]] if bounds[0] == bounds[1] else list(np.geomspace(bounds[0], bounds[1],
+                                                                        _SCREEN_DURATIONS))
+    out: list[dict] = []
+    for q_h in _hit_seeds(arm, task, settings, seed, [], limit=4 * _IK_SPREAD):
+        init = _within_velocity_limits(arm, q_h, task.velocity)
+        for T in grid:
+            candidate = {"q_hit": q_h, "start": _start_seed(arm, task, q_h, T, None), "duration": float(T),
+                         **({"init": init} if init else {})}
+            if prob.timed(float(T)).plain_ok(candidate):
+                out.append(candidate)
+                break
+        if len(out) >= _MAX_Q_SEEDS:
+            break
+    return out
 
 
 def _within_velocity_limits(arm: Arm, q_h: Array, velocity: Array) -> dict[str, Array]:
@@ -371,6 +426,10 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
         for T in durations:
             seeds.append({"q_hit": q_h, "start": _start_seed(arm, task, q_h, T, own), "duration": T,
                           **({"init": init} if init else {})})
+    if not any(prob.timed(sd["duration"]).plain_ok(sd) for sd in seeds):  # screen more, no prediction
+        extra = _screened_seeds(arm, task, prob, settings, seed, bounds)
+        seeds = extra + seeds
+        durations += sorted({sd["duration"] for sd in extra} - set(durations))
     fitted = None if paper is None else _fitted_seed(arm, task, paper, bounds, prob.knots)
     if fitted is not None:
         seeds.append(fitted)
