@@ -36,20 +36,26 @@ import time
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import BSpline
 
 from dynshape.analysis import HitPrediction, predict_hit_from_nominal
 from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.dynamics import Dynamics
-from dynshape.errors import InfeasibleError, InvalidInputError, SimulationError
+from dynshape.errors import InfeasibleError, SimulationError
 from dynshape.model import Arm
 from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, coast_after, sample_motion
 from dynshape.noise import GaussianWhiteNoise
+from dynshape.planning._task_seeds import (
+    LIMIT_MARGIN,
+    fitted_seed,
+    hit_seeds,
+    screened_seeds,
+    start_seed,
+    within_velocity_limits,
+)
 from dynshape.planning.details import TaskChoice
 from dynshape.planning.ik import project_within_limits
-from dynshape.planning.phase1 import _hitting_configurations
 from dynshape.planning.settings import PlannerSettings
-from dynshape.planning.swing import DEGREE, ShapedSwing, swing_knots
+from dynshape.planning.swing import ShapedSwing
 from dynshape.planning.verify import swing_clearance
 from dynshape.task import HitTask
 from dynshape.validation import as_count
@@ -68,8 +74,6 @@ DEFAULT_BUDGET = 3000
 DEFAULT_BUDGET_3D = 300
 #: The durations [s] a task that leaves the hit time free may take (a longer one: give a window).
 FREE_DURATIONS = (0.05, 1.0)
-#: Every sample stays this far [rad] inside the joint limits.
-LIMIT_MARGIN = float(np.deg2rad(1.0))
 #: At the hit, every joint stays this many predicted standard deviations from its limits.
 HIT_MARGIN_SIGMAS = 3.0
 #: The noise-free bat stays this far [m] from the ball before its final approach (the run of samples
@@ -77,9 +81,6 @@ HIT_MARGIN_SIGMAS = 3.0
 CLEARANCE = 0.005
 _SEED_DURATIONS = 4  # durations searched within a window
 _LIMIT_TOL = 1e-9  # relative excess over a torque or velocity limit taken as round-off (verify_plan's)
-_IK_SPREAD = 48  # random configurations projected onto the target for the IK seeds
-_MAX_Q_SEEDS = 6
-_SCREEN_DURATIONS = 8  # durations of the kinematic screen (_screened_seeds)
 
 
 class _Problem:
@@ -278,114 +279,15 @@ def _clearance_violation(arm: Arm, bat: BatBall, nominal: SampledMotion) -> floa
     return 1.0 if not sound else max(CLEARANCE - gap, 0.0) / CLEARANCE
 
 
-def _hit_seeds(arm: Arm, task: HitTask, settings: PlannerSettings, seed: int,
-               extra: list[Array], *, limit: int = _MAX_Q_SEEDS) -> list[Array]:
-    """Hitting configurations to start from: ``extra`` (e.g. the paper plan's), phase 1's families
-    when it succeeds, where the task fixes the start the IK solutions nearest it (from the start and
-    from seeded steps around it; always kept, beyond ``limit``), the IK solution of the largest
-    directional velocity manipulability |J^T u_t| from a seeded spread over the joint ranges, and
-    the rest of that spread; ``limit`` distinct ones at most besides the start's."""
-    found = [q for q in extra]
-    reserved: list[Array] = []  # the IK solutions nearest a fixed start: kept beyond ``limit``
-    rng = np.random.default_rng(seed)
-    try:
-        phase1 = _hitting_configurations(arm, task.target, task.direction, eps=settings.eps,
-                                         step_ratio=settings.step_ratio,
-                                         max_iterations=settings.max_iterations, runs=settings.runs,
-                                         seed=seed)
-        found += [f.q for f in phase1.families if f.within_limits]
-    except (InfeasibleError, InvalidInputError):
-        pass  # a seed, not a gate: the paper's phase 1 fails most tasks on 3-D arms
-    if task.fixes_start:
-        steps = np.repeat([0.0, 0.3, 0.8], _IK_SPREAD // 3 + 1)[:_IK_SPREAD, None]
-        around = np.clip(task.start + steps * rng.normal(size=(_IK_SPREAD, arm.n)), arm.lower_limits,
-                         arm.upper_limits)
-        near, ok = project_within_limits(arm, around, task.target)
-        near = near[ok]
-        reserved = list(near[np.argsort(np.abs(near - task.start).max(axis=1))][:3])
-        found += reserved
-    lo = np.where(np.isfinite(arm.lower_limits), arm.lower_limits, -np.pi)
-    hi = np.where(np.isfinite(arm.upper_limits), arm.upper_limits, np.pi)
-    spread = rng.uniform(lo, hi, size=(_IK_SPREAD, arm.n))
-    q, ok = project_within_limits(arm, spread, task.target)
-    ik = q[ok]
-    dyn = Dynamics(arm)
-    if ik.size:
-        gain = np.array([np.linalg.norm(dyn.jacobian(qi).T @ task.direction) for qi in ik])
-        order = np.argsort(-gain)
-        found.append(ik[order[0]])  # the most manipulable
-        found += list(ik[order[1:]])
-    distinct: list[Array] = []
-    for qi in found:
-        if arm.within_limits(qi) and all(np.max(np.abs(qi - d)) > 0.3 for d in distinct):
-            distinct.append(np.asarray(qi, float))
-        if len(distinct) >= limit:
-            break
-    for qi in reserved:  # a 7-joint arm's eight phase-1 families must not crowd out the start's own
-        if arm.within_limits(qi) and all(np.max(np.abs(qi - d)) > 0.3 for d in distinct):
-            distinct.append(np.asarray(qi, float))
-    return distinct
-
-
 def default_budget(arm: Arm) -> int:
     """The predictions the task planner spends on ``arm`` unless told: :data:`DEFAULT_BUDGET` for a
     planar task, :data:`DEFAULT_BUDGET_3D` for a 3-D one."""
     return DEFAULT_BUDGET if arm.m <= 2 else DEFAULT_BUDGET_3D
 
 
-def _screened_seeds(arm: Arm, task: HitTask, prob: _Problem, settings: PlannerSettings, seed: int,
-                    bounds: tuple[float, float]) -> list[dict]:
-    """Where no seed's plain swing keeps the joint and velocity limits and the run-up: up to
-    :data:`_MAX_Q_SEEDS` seeds that do, from every distinct IK solution of the seeded spread
-    (:func:`_hit_seeds` unlimited) at :data:`_SCREEN_DURATIONS` durations in ``bounds``, each at its
-    shortest passing duration (a check of the kinematics only: no prediction is spent)."""
-    grid = [bounds[0]] if bounds[0] == bounds[1] else list(np.geomspace(bounds[0], bounds[1],
-                                                                        _SCREEN_DURATIONS))
-    out: list[dict] = []
-    for q_h in _hit_seeds(arm, task, settings, seed, [], limit=4 * _IK_SPREAD):
-        init = _within_velocity_limits(arm, q_h, task.velocity)
-        for T in grid:
-            candidate = {"q_hit": q_h, "start": _start_seed(arm, task, q_h, T, None), "duration": float(T),
-                         **({"init": init} if init else {})}
-            if prob.timed(float(T)).plain_ok(candidate):
-                out.append(candidate)
-                break
-        if len(out) >= _MAX_Q_SEEDS:
-            break
-    return out
-
-
-def _within_velocity_limits(arm: Arm, q_h: Array, velocity: Array) -> dict[str, Array]:
-    """Where the minimum-norm hitting velocity ``J^+ v`` at ``q_h`` breaks a joint velocity limit, the
-    null-space part that turns it into the velocity-limit-weighted one (``W J^T (J W J^T)^-1 v``,
-    W = diag(limits^2): each joint moves in proportion to what its motor may) as the seed's
-    ``null``; else nothing."""
-    jac = Dynamics(arm).jacobian(q_h)
-    plain = np.linalg.pinv(jac) @ velocity
-    if np.all(np.abs(plain) <= arm.velocity_limits):
-        return {}
-    weight = np.where(np.isfinite(arm.velocity_limits), arm.velocity_limits, 1e3) ** 2
-    weighted = weight * (jac.T @ np.linalg.solve((jac * weight) @ jac.T, velocity))
-    return {"null": weighted - plain}
-
-
 def _duration_bounds(task: HitTask) -> tuple[float, float]:
     """The durations the search may take: the task's, else :data:`FREE_DURATIONS`."""
     return task.duration_bounds if task.duration_bounds is not None else FREE_DURATIONS
-
-
-def _start_seed(arm: Arm, task: HitTask, q_h: Array, T: float, paper_start: Array | None) -> Array:
-    """Where a swing of duration ``T`` to ``q_h`` may start: the task's start where it fixes one,
-    else the paper plan's start when given (with the paper's hitting configuration), else a run-up
-    behind the hit (the joint motion that would bring the
-    task point to the hit at constant velocity in ``T / 2``), inside the limits."""
-    if task.fixes_start:
-        return task.start
-    if paper_start is not None:
-        return paper_start
-    dyn = Dynamics(arm)
-    back = np.linalg.pinv(dyn.jacobian(q_h)) @ task.velocity * (T / 2)
-    return np.clip(q_h - back, arm.lower_limits + LIMIT_MARGIN, arm.upper_limits - LIMIT_MARGIN)
 
 
 def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budget: int,
@@ -396,7 +298,7 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     ``noise`` (module docs), and what was chosen. ``paper``: the paper plan's swing up to its hit
     (its last sample the hit), when known: its hitting configuration seeds the search, its start
     does where the task leaves the start free, and where the task allows its start and duration the
-    swing itself is a seed, fitted by the quintic and the B-spline (:func:`_fitted_seed`), so that
+    swing itself is a seed, fitted by the quintic and the B-spline (:func:`fitted_seed`), so that
     the search starts no worse than (nearly) the paper's plan.
 
     Raises
@@ -411,7 +313,7 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     prob = _Problem(arm, task, noise, control_period, as_count("knots", knots, minimum=1, maximum=32),
                     bounds)
     paper_start = None if paper is None else paper.q[0]
-    q_seeds = _hit_seeds(arm, task, settings, seed, [] if paper is None else [paper.q[-1]])
+    q_seeds = hit_seeds(arm, task, settings, seed, [] if paper is None else [paper.q[-1]])
     if not q_seeds:
         raise InfeasibleError("no configuration on the target inside the joint limits was found "
                               "(limit-respecting IK from a spread of configurations)")
@@ -422,15 +324,15 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     seeds = []
     for i, q_h in enumerate(q_seeds):  # the paper's start goes with the paper's hitting configuration
         own = paper_start if i == 0 and paper is not None else None
-        init = _within_velocity_limits(arm, q_h, task.velocity)
+        init = within_velocity_limits(arm, q_h, task.velocity)
         for T in durations:
-            seeds.append({"q_hit": q_h, "start": _start_seed(arm, task, q_h, T, own), "duration": T,
+            seeds.append({"q_hit": q_h, "start": start_seed(arm, task, q_h, T, own), "duration": T,
                           **({"init": init} if init else {})})
     if not any(prob.timed(sd["duration"]).plain_ok(sd) for sd in seeds):  # screen more, no prediction
-        extra = _screened_seeds(arm, task, prob, settings, seed, bounds)
+        extra = screened_seeds(arm, task, prob, settings, seed, bounds)
         seeds = extra + seeds
         durations += sorted({sd["duration"] for sd in extra} - set(durations))
-    fitted = None if paper is None else _fitted_seed(arm, task, paper, bounds, prob.knots)
+    fitted = None if paper is None else fitted_seed(arm, task, paper, bounds, prob.knots)
     if fitted is not None:
         seeds.append(fitted)
         if fitted["duration"] not in durations:
@@ -491,30 +393,6 @@ def _cma(prob: _Problem, base: dict, budget: int, seed: int, T: float, x0: Array
     while not es.stop() and len(prob.log.history) + es.popsize <= stop:  # whole generations only
         xs = es.ask()
         es.tell(xs, [-prob.score(np.asarray(x), base) for x in xs])
-
-
-def _fitted_seed(arm: Arm, task: HitTask, paper: SampledMotion, bounds: tuple[float, float],
-                 knots: int) -> dict | None:
-    """The paper plan's swing as a seed: its start, hitting state and duration, the null-space part
-    of its hitting velocity, and the B-spline that fits the rest of it (least squares on its
-    samples); ``None`` where the task does not allow its start or duration."""
-    T = float(paper.t[-1] - paper.t[0])
-    if task.fixes_start and not (np.allclose(task.start, paper.q[0], atol=1e-9)
-                                 and np.allclose(task.start_velocity, paper.qd[0], atol=1e-9)):
-        return None
-    if not bounds[0] - 1e-9 <= T <= bounds[1] + 1e-9:
-        return None
-    t = paper.t - paper.t[0]
-    base = ShapedSwing.from_quintic(paper.q[0], paper.qd[0], paper.q[-1], paper.qd[-1], paper.qdd[-1], T,
-                                    knots)
-    rest = paper.q - base.evaluate(t).q
-    design = BSpline.design_matrix(np.clip(t / T, 0.0, 1.0), swing_knots(knots), DEGREE).toarray()
-    design = design[:, 3:-3]  # the free coefficients: the first and last three are zero
-    shape = np.linalg.lstsq(design, rest, rcond=None)[0]
-    jac = Dynamics(arm).jacobian(paper.q[-1])
-    null = paper.qd[-1] - np.linalg.pinv(jac) @ task.velocity
-    return {"q_hit": paper.q[-1], "start": paper.q[0], "duration": T,
-            "init": {"null": null, "qdd_hit": paper.qdd[-1], "shape": shape.ravel()}}
 
 
 def _duration_curve(history: Array, dt: float) -> Array:
