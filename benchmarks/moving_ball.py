@@ -37,9 +37,10 @@ def main() -> None:
         small = MonteCarloSettings(trials=400, seed=0)
         _, fast = coasting_outcome(arm, plan, bat, noise, mc=small)
         check = mujoco_contact(arm, plan, bat, fast, noise, small)
-        print(f"{name}: predicted contact {pred.contact_probability:.4f} success {pred.success_probability:.4f} "
-              f"(valid {pred.valid}); simulated {out.hit_rate:.4f} / {out.success(np.deg2rad(10)).mean():.4f} "
-              f"({out.fouls} fouls); MuJoCo agrees on {check.agreement:.4f} of {small.trials}")
+        success = out.success(np.deg2rad(10)).mean()
+        print(f"{name}: predicted contact {pred.contact_probability:.4f} success "
+              f"{pred.success_probability:.4f} (valid {pred.valid}); simulated {out.hit_rate:.4f} / "
+              f"{success:.4f} ({out.fouls} fouls); MuJoCo agrees on {check.agreement:.4f} of {small.trials}")
 
 
 if __name__ == "__main__":
