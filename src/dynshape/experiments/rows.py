@@ -22,8 +22,6 @@ each kind, e.g. ``"torque 8.85x the limit on shoulder_lift_joint"``.
 
 from __future__ import annotations
 
-import inspect
-
 import numpy as np
 
 from dynshape.analysis.hitting import HitOutcome
@@ -91,15 +89,7 @@ def depends_on_paper(name: str) -> str:
     return f"built {built}, and the paper plan is infeasible"
 
 
-# helper `sound` (issue 22) gives outcome_stats a `tolerance` and a "success_rate"; until it is on
-# main the rows carry the hit rate alone (remove this check once it is)
-_STATS_TAKE_TOLERANCE = "tolerance" in inspect.signature(outcome_stats).parameters
-
-
 def row_stats(outcome: HitOutcome, tolerance: float) -> dict[str, object]:
     """:func:`~dynshape.experiments.experiment.outcome_stats` of a row's trials, with success judged
-    at ``tolerance`` [rad] (contact and the ball within it; ``"success_rate"``) where the evaluator
-    reports it."""
-    if _STATS_TAKE_TOLERANCE:
-        return outcome_stats(outcome, tolerance=tolerance)  # type: ignore[call-arg]
-    return outcome_stats(outcome)
+    at ``tolerance`` [rad] (contact and the ball within it; ``"success_rate"``)."""
+    return outcome_stats(outcome, tolerance=tolerance)
