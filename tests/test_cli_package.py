@@ -136,3 +136,30 @@ def test_the_replacing_line_names_a_relative_folder_as_the_user_sees_it(tmp_path
     _report(tmp_path / "dynshape-report", "section2")
     report_folder(argparse.Namespace(out="dynshape-report", force=False), is_report_folder)
     assert capsys.readouterr().err == "replacing the earlier report in ./dynshape-report/\n"
+
+
+def test_a_child_forked_before_its_own_signal_handling_ends_quietly_on_sigterm():
+    """A child forked while the command's SIGTERM handler is in place (the compile helper, mid
+    start-up) ends with 143 and no traceback; only the command itself turns SIGTERM into its
+    one-line exit."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent("""
+        import os, signal, sys
+        from dynshape.cli.guard import run_guarded
+
+        def run():
+            pid = os.fork()
+            if pid == 0:
+                os.kill(os.getpid(), signal.SIGTERM)
+                os._exit(0)
+            _, status = os.waitpid(pid, 0)
+            print(os.waitstatus_to_exitcode(status))
+            return 0
+
+        sys.exit(run_guarded("x", run))
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0 and proc.stdout.strip() == "143" and proc.stderr == "", proc.stderr

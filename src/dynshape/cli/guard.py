@@ -20,7 +20,13 @@ class _Terminated(KeyboardInterrupt):
     """SIGTERM, raised like Ctrl-C so that every ``finally`` (temporary files and folders) runs."""
 
 
+#: The process that installed :func:`_on_sigterm` (a forked child inherits the handler).
+_OWNER = [0]
+
+
 def _on_sigterm(signum: int, frame: object) -> None:
+    if os.getpid() != _OWNER[0]:  # a child forked before it set its own handling (the compile
+        os._exit(128 + signum)  # helper, mid start-up): end it quietly, as SIGTERM's default would
     raise _Terminated
 
 
@@ -43,6 +49,7 @@ def run_guarded(command: str, run: Callable[[], int]) -> int:
 
     previous = None
     if threading.current_thread() is threading.main_thread():
+        _OWNER[0] = os.getpid()
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return run()
