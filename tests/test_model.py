@@ -161,6 +161,26 @@ def test_malformed_urdf(tmp_path):
     assert isinstance(info.value, ValueError)
 
 
+@pytest.mark.parametrize(("parent", "child", "match"), [
+    ("base", "link2", r"link 'link2' is the child of 2 joints \('joint2', 'extra'\)"),  # a closed chain
+    ("tip", "base", r"the joints form a loop \(.*base -> tip.*\)"),  # no root link
+])
+def test_a_urdf_that_is_no_tree_is_refused_before_any_parser_sees_it(parent, child, match):
+    """A link with two parent joints, or a loop of joints, is one clear line (issue 26: a kinematic
+    cycle crashed the parser), from the check of the joints' tree, not from the parser."""
+    text = ds.reference_urdf_path().read_text().replace("</robot>", f"""
+  <joint name="extra" type="revolute">
+    <parent link="{parent}"/>
+    <child link="{child}"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="10" velocity="1"/>
+  </joint>
+</robot>""")
+    with pytest.raises(ds.ModelError, match=match) as info:
+        ds.Arm.from_text(text, "tip")
+    assert "parser" not in str(info.value) and "\n" not in str(info.value)
+
+
 def test_unknown_frame_lists_frames():
     with pytest.raises(ds.UnknownFrameError, match=r"frames are: .*link3.*tip") as info:
         ds.Arm(ds.reference_urdf_path(), "bat")

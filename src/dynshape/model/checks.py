@@ -216,7 +216,7 @@ def checked_model(
     """
     problems = UrdfProblems(path)
     urdf = effective_urdf(path, text=source, lock=lock, joint_dynamics=joint_dynamics, problems=problems)
-    model = _parsed(urdf.text, path, problems)
+    model = _parsed(urdf.text, path, problems) if urdf.tree else None  # no parser sees a non-tree
     fid = None
     if model is not None:
         multi = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nq != 1]

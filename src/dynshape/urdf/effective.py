@@ -17,6 +17,7 @@ from dynshape.urdf.values import (
     MOVING_JOINTS,
     check_joints,
     check_links,
+    check_tree,
     floats,
     joint_axis,
     joint_range,
@@ -55,6 +56,9 @@ class EffectiveUrdf:
     mimics
         The joints that still move and mimic (``<mimic>``) another, with their leader's name (empty
         for a URDF without problems: a moving mimic joint is one).
+    tree
+        Whether the joints make a tree (each link the child of one joint at most, no loop); where
+        they do not, nothing may parse the text (a closed chain can crash the model's parser).
     """
 
     text: str
@@ -63,6 +67,7 @@ class EffectiveUrdf:
     joint_dynamics: str = "refuse"
     ignored: dict[str, tuple[float, float]] = field(default_factory=dict)
     mimics: dict[str, str] = field(default_factory=dict)
+    tree: bool = True
 
 
 def _lock_values(joints: dict[str, ET.Element], lock: Mapping[str, float] | None,
@@ -262,6 +267,7 @@ def effective_urdf(
     found = UrdfProblems(path) if problems is None else problems
     check_links(root, found)
     joints = {j.get("name", "?"): j for j in root.findall("joint")}  # not the transmissions' <joint>
+    tree = check_tree(joints, found)
     unchecked = check_joints(joints, found)
     mimics = _mimics(joints, found)
     locked = _resolve_mimics(joints, _lock_values(joints, lock, unchecked), mimics, unchecked, found)
@@ -282,5 +288,5 @@ def effective_urdf(
     return EffectiveUrdf(
         text=ET.tostring(root, encoding="unicode"), locked=locked, continuous=tuple(continuous),
         joint_dynamics=joint_dynamics, ignored=ignored,
-        mimics={n: leader for n, (leader, _, _) in mimics.items() if n not in locked},
+        mimics={n: leader for n, (leader, _, _) in mimics.items() if n not in locked}, tree=tree,
     )

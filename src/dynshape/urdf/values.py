@@ -15,7 +15,8 @@ import numpy as np
 
 from dynshape.urdf.problems import UrdfProblems
 
-__all__ = ["MOVING_JOINTS", "check_joints", "check_links", "joint_axis", "joint_range", "shown_range"]
+__all__ = ["MOVING_JOINTS", "check_joints", "check_links", "check_tree", "joint_axis", "joint_range",
+           "shown_range"]
 
 #: URDF joint types with one coordinate.
 MOVING_JOINTS = ("revolute", "continuous", "prismatic")
@@ -103,6 +104,38 @@ def shown_range(joint: ET.Element) -> str:
     lo, hi = joint_range(joint)
     unit = "m" if joint.get("type") == "prismatic" else "rad"
     return "any value (continuous)" if math.isinf(lo) else f"[{lo:g}, {hi:g}] {unit}"
+
+
+def check_tree(joints: dict[str, ET.Element], problems: UrdfProblems) -> bool:
+    """Whether the joints make a tree, as a URDF must (a closed chain or a loop can crash the model's
+    parser): each link is the child of one joint at most, and no chain of parents comes back to a
+    link. Each breach is added to ``problems``."""
+    parents: dict[str, list[tuple[str, str]]] = {}
+    tree = True
+    for name, joint in joints.items():
+        child, parent = joint.find("child"), joint.find("parent")
+        if child is None or parent is None or child.get("link") is None or parent.get("link") is None:
+            continue  # the parser names a joint without a parent or a child itself
+        parents.setdefault(str(child.get("link")), []).append((name, str(parent.get("link"))))
+    for link, owners in parents.items():
+        if len(owners) > 1:
+            names = ", ".join(f"'{n}'" for n, _ in owners)
+            problems.add(f"link '{link}' parents", f"link '{link}' is the child of {len(owners)} joints "
+                         f"({names}); in a URDF each link hangs from one joint (a closed chain cannot be "
+                         "modelled): remove all but one of them from the URDF")
+            tree = False
+    up = {link: owners[0][1] for link, owners in parents.items()}
+    for start in up:
+        seen, link = [start], up[start]
+        while link in up and link not in seen:
+            seen.append(link)
+            link = up[link]
+        if link in seen:
+            loop = " -> ".join([*seen[seen.index(link):], link])
+            problems.add("a loop of joints", f"the joints form a loop ({loop}): a URDF is a tree with one "
+                         "root link; remove the joint that closes the loop from the URDF")
+            return False
+    return tree
 
 
 def check_joints(joints: dict[str, ET.Element], problems: UrdfProblems) -> set[str]:
