@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from dynshape import paper
 from dynshape.analysis.bat import BatSize
+from dynshape.analysis.hitting import DEFAULT_DIRECTION_TOLERANCE  # the ball within ±10° (the paper's)
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.validation import as_nonnegative, as_positive, as_vector
@@ -47,8 +47,6 @@ MIN_HIT_SPEED = 0.1
 #: The shortest bat path before contact [m] where the planner chooses the start (a task that fixes
 #: the start has the run-up its start gives, unless it asks for one).
 DEFAULT_MIN_RUN_UP = 0.10
-#: The ball must leave within this angle [rad] of the hitting direction (the paper's ±10°).
-DEFAULT_DIRECTION_TOLERANCE = float(np.deg2rad(paper.RESULTS["direction_band_deg"]))
 #: The longest hit time [s] a task may ask (a swing longer than this is no hit).
 LONGEST_HIT_TIME = 5.0
 

@@ -51,7 +51,7 @@ __all__ = ["BEHIND", "DEFAULT_DIRECTION_TOLERANCE", "HitOutcome", "evaluate_hits
 
 Array = NDArray[np.float64]
 #: The success criterion's default angle [rad]: the ball within ±10° of the hitting direction (the
-#: paper's band; the same value as :data:`dynshape.task.DEFAULT_DIRECTION_TOLERANCE`).
+#: paper's band; :class:`dynshape.task.HitTask`'s default).
 DEFAULT_DIRECTION_TOLERANCE = float(np.deg2rad(paper.RESULTS["direction_band_deg"]))
 
 
