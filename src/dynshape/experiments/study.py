@@ -12,6 +12,9 @@
 - "the paper's task, held" (:mod:`~dynshape.experiments.task_section`): the task planner from the
   paper plan's start in its duration, with the duration free, and unconstrained, beside the paper's
   plan, hit-config-only and the quintic robust plan, at the configured and the 1 ms reading;
+- "real disturbances" (:mod:`~dynshape.experiments.disturbance_section`): the task planned for additive
+  and for signal-dependent noise, and every plan judged under additive, signal-dependent and per-motor
+  noise and a model-error ensemble;
 - the prediction without a Monte Carlo (docs/design.md §7) beside every simulated cell: the hit
   (:func:`~dynshape.analysis.predict_hit`) of every trajectory under every noise reading and sweep
   scale, on the same geometry and noise object as its Monte Carlo, and the error covariance
@@ -61,6 +64,7 @@ from dynshape.experiments.study_values import (
     StudyResult,
     noise_readings,
 )
+from dynshape.experiments.disturbance_section import DISTURBANCE_PLANS, disturbances
 from dynshape.experiments.task_section import TASK_CASES, held_task
 from dynshape.model import Arm, reference_arm
 from dynshape.progress import StageClock
@@ -73,7 +77,8 @@ __all__ = ["StudyConfig", "StudyResult", "run_study", "stage_count"]
 def stage_count(config: StudyConfig | None = None) -> int:
     """How many stages :func:`run_study` announces through ``on_stage`` for ``config``."""
     cfg = StudyConfig() if config is None else config
-    return 7 + len(TRAJECTORY_NAMES) + int(cfg.attribution) + int(cfg.task_section)
+    return (7 + len(TRAJECTORY_NAMES) + int(cfg.attribution) + int(cfg.task_section)
+            + int(cfg.disturbance_section))
 
 
 def run_study(
@@ -191,6 +196,13 @@ def run_study(
                          budget=cfg.task_budget, settings=cfg.planner, engine=mc.engine_name,
                          mujoco_trials=cfg.task_mujoco_trials, workers=cfg.workers)
         lap("held_task")
+    disturbed = None
+    if cfg.disturbance_section:
+        stage(f"real disturbances: {len(DISTURBANCE_PLANS)} task plans, every plan under each disturbance")
+        disturbed = disturbances(arm, shaped, plans["hit-config-only"], trials=cfg.task_trials, seed=cfg.mc.seed,
+                                 budget=cfg.task_budget, settings=cfg.planner, engine=mc.engine_name,
+                                 workers=cfg.workers)
+        lap("disturbances")
     return StudyResult(
         config=cfg, arm=arm, plans=plans, geometries=geometries, section2=section2,
         experiments=experiments, readings=readings.stats, sweep_intensity=sweep.intensity,
@@ -200,4 +212,5 @@ def run_study(
         seconds=clock.seconds, sweep_scales=sweep.scales, robust_plans=readings.robust_plans,
         sweep_robust_plans=tuple(p for p, _ in sweep.robust), attribution=attributed, task=task,
         limits={n: r for n, p in plans.items() if (r := breach_reason(arm, p)) is not None}, held_task=held,
+        disturbances=disturbed,
     )

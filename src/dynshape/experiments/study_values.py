@@ -25,6 +25,7 @@ from dynshape.experiments.experiment import (
     MonteCarloSettings,
 )
 from dynshape.experiments.section2 import Section2Result
+from dynshape.experiments.disturbance_section import DisturbanceSection
 from dynshape.experiments.task_section import TaskSection
 from dynshape.model import Arm
 from dynshape.noise import GaussianWhiteNoise, NoiseModel
@@ -119,6 +120,9 @@ class StudyConfig:
         Run "the paper's task, held" (:mod:`~dynshape.experiments.task_section`): the task planner
         under the paper's own constraints, ``task_budget`` predictions per plan, ``task_trials``
         Monte Carlo trials per row, ``task_mujoco_trials`` of each task plan through MuJoCo's contact.
+    disturbance_section
+        Run "real disturbances" (:mod:`~dynshape.experiments.disturbance_section`): two task plans
+        (``task_budget`` predictions each) and every plan under each disturbance (``task_trials`` trials).
     target, velocity
         Hitting point [m] and velocity [m/s].
     """
@@ -140,6 +144,7 @@ class StudyConfig:
     task_budget: int = 3000
     task_trials: int = 2000
     task_mujoco_trials: int = 200
+    disturbance_section: bool = True
     target: tuple[float, ...] = paper.TARGET
     velocity: tuple[float, ...] = paper.HIT_VELOCITY
 
@@ -196,7 +201,9 @@ class StudyResult:
     ``task`` is the task studied (:class:`~dynshape.task.HitTask`); ``limits[name]`` the limits a
     plan breaks, with the measured excess (:func:`~dynshape.experiments.rows.breach_reason`): the
     paper's rows keep their numbers, marked (docs/design.md §8 "Rows"). ``held_task`` is "the
-    paper's task, held" (:class:`~dynshape.experiments.task_section.TaskSection`), or ``None``.
+    paper's task, held" (:class:`~dynshape.experiments.task_section.TaskSection`), or ``None``;
+    ``disturbances`` "real disturbances" (:class:`~dynshape.experiments.disturbance_section.
+    DisturbanceSection`), or ``None``.
     """
 
     config: StudyConfig
@@ -224,6 +231,7 @@ class StudyResult:
     task: HitTask | None = None
     limits: dict[str, str] = field(default_factory=dict)
     held_task: TaskSection | None = None
+    disturbances: DisturbanceSection | None = None
 
     def robust_summary(self) -> dict[str, object]:
         """What the robust planner chose for each noise (``summary()["robust"]``)."""
@@ -295,7 +303,8 @@ class StudyResult:
             {"prediction": self.prediction_summary()} if self.predictions else {}) | (
             {"robust": self.robust_summary()} if self.robust_plans else {}) | (
             {"attribution": self.attribution} if self.attribution else {}) | (
-            {"held_task": self.held_task.summary()} if self.held_task is not None else {})
+            {"held_task": self.held_task.summary()} if self.held_task is not None else {}) | (
+            {"disturbances": self.disturbances.summary()} if self.disturbances is not None else {})
 
 
 def plan_summary(plan: HittingPlan) -> dict[str, object]:

@@ -216,6 +216,14 @@ def held_task_success(study: StudyResult):
     return None if study.held_task is None else task_success_figure(study.held_task)
 
 
+def disturbance_success(study: StudyResult):
+    """P(success) against the swing duration under additive and signal-dependent noise (``None``
+    without the section)."""
+    from dynshape.report.disturbance_tables import disturbance_figure
+
+    return None if study.disturbances is None else disturbance_figure(study.disturbances)
+
+
 #: Figure file stem -> (function, caption).
 FIGURES = {
     "fig3_path_umax": (fig3, "Fig. 3 — the comparison motion of §II-B and u_max along its path."),
@@ -244,6 +252,11 @@ FIGURES = {
                                              "duration — the best predicted success the duration-free "
                                              "task planner found at each duration (lines) and every "
                                              "trajectory's simulated success at its own (markers)."),
+    "disturbance_success": (disturbance_success, "Real disturbances: P(success) against the swing duration "
+                                                 "for the task planned under additive noise (1 ms) and under "
+                                                 "signal-dependent noise (k = 1.23): the best predicted "
+                                                 "success each search found at each duration (lines) and "
+                                                 "every plan's simulated success under that noise (markers)."),
 }
 
 

@@ -34,6 +34,7 @@ from dynshape.report._format import jsonable as _jsonable
 from dynshape.report._format import mm as _mm
 from dynshape.report._format import pct as _pct
 from dynshape.report.study_tables import attribution_table, prediction_table, robust_table, sweep_table
+from dynshape.report.disturbance_tables import disturbance_lines
 from dynshape.report.task_tables import task_lines
 
 __all__ = ["ANIMATION_FILE", "DEFAULT_OUT", "is_report_folder", "render_markdown", "write_report"]
@@ -64,6 +65,9 @@ def write_report(study: StudyResult, folder: str | Path = DEFAULT_OUT, *, force:
         if study.held_task is not None:
             for (case, reading), plan in study.held_task.plans.items():
                 plan.save(tmp / "plans" / f"{case}-{reading}.npz")
+        if study.disturbances is not None:
+            for name, plan in study.disturbances.plans.items():
+                plan.save(tmp / "plans" / f"disturbances-{name}.npz")
         swing = None if animation is None else _animation_caption(animation)
         with start_animation(animation, tmp / ANIMATION_FILE):  # on the other core, beside the figures
             captions = write_figures(study, tmp)
@@ -199,6 +203,8 @@ def render_markdown(study: StudyResult, captions: dict[str, str], *, swing: str 
     lines += attribution_table(study, s)
     if study.held_task is not None:
         lines += ["", *task_lines(study.held_task)]
+    if study.disturbances is not None:
+        lines += ["", *disturbance_lines(study.disturbances)]
     lines += ["", "## Readings and choices (docs/design.md §4)", "", *_choices(study), "", "## Figures", ""]
     if swing is not None:
         lines += [f"![{swing}]({ANIMATION_FILE})", "", f"*{swing}*", ""]
