@@ -237,6 +237,7 @@ def _emit_robust(args: argparse.Namespace, plan: Any, out: Any, check: Any) -> i
         "braking_s": float(plan.t[-1] - plan.t_hit),
         "peak_torque_ratio": dict(zip(plan.joint_names, plan.peak_torque_ratio.tolist())),
         "evaluations": int(c.history.shape[0]), "verified": check.ok, "failed_checks": list(check.failed),
+        "duration_curve": _curve(c),
     } | task_keys(plan, plan.task, p_contact, p_direction, p_success)
 
     def pct(x: float | None) -> str:
@@ -252,7 +253,28 @@ def _emit_robust(args: argparse.Namespace, plan: Any, out: Any, check: Any) -> i
         f"{fmt(np.rad2deg(plan.q[0]), 3)} deg, run-up {1e3 * run_up(plan):.0f} mm",
         f"hitting velocity {fmt(plan.achieved_velocity)} m/s (asked {fmt(plan.hit_velocity)}); "
         f"peak torque / limit: {ratio}",
+        *_curve_lines(payload["duration_curve"]),
         f"checks: {'all passed' if check.ok else 'FAILED ' + ', '.join(check.failed)}; wrote {out}",
     ])
     emit(args, payload, text)
     return 0
+
+
+def _curve(choice: Any) -> list[list[float]]:
+    """The best predicted success the search found at each swing duration, ``[[T s, P], ...]``
+    (empty for a fixed duration or a plan without the curve)."""
+    curve = np.asarray(getattr(choice, "duration_curve", np.zeros((0, 2))), dtype=float)
+    return [] if curve.ndim != 2 or curve.shape[0] < 2 else [[float(t), float(p)] for t, p in curve
+                                                             if np.isfinite(t) and np.isfinite(p)]
+
+
+def _curve_lines(curve: list[list[float]]) -> list[str]:
+    """One line: the best predicted success by swing duration (the duration free), at most eight
+    durations evenly spread and the best one (the whole curve is in ``--json``)."""
+    if not curve:
+        return []
+    best = max(range(len(curve)), key=lambda i: curve[i][1])
+    keep = sorted(set(np.linspace(0, len(curve) - 1, min(8, len(curve))).round().astype(int)) | {best})
+    return ["best predicted success by swing duration: "
+            + ", ".join(f"{1e3 * curve[i][0]:.0f} ms {100 * curve[i][1]:.1f} %" + (" (best)" if i == best else "")
+                        for i in keep)]
