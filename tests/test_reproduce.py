@@ -35,6 +35,7 @@ FIGURES = [
     "fig3_path_umax", "fig4_error_clouds", "fig5a_phase1", "fig5b_reference_path", "fig5c_hitting_path",
     "fig6_joint_trajectories", "fig7_loci_shaped", "fig8_loci_baseline", "fig10_loci_at_ball",
     "fig11_ball_directions", "robust_loci_at_ball", "noise_sweep", "brake_ablation", "held_task_success",
+    "disturbance_success",
 ]
 
 
