@@ -18,6 +18,12 @@ sigma^2 held over Delta_n, enters as the simulator applies it (docs/design.md §
 :func:`predict_errors` returns the state covariance at every control sample, the task-error
 covariance ``J Sigma_qq J^T``, its principal axis (the *noise direction*), its angle to eq. (2)'s
 u_max, and the standard deviations along and across the path, in an :class:`ErrorPrediction`.
+
+A model error (:class:`~dynshape.model.ModelUncertainty`, every trial its own plant; docs/design.md
+§8) moves the mean and adds a spread, reported apart (:mod:`dynshape.analysis._model_error`): the
+mean is the noise-free motion of the mean plant (``state``; ``mean_offset`` its shift from the arm's
+own), the noise is linearised along it, and the parameter term (dx/dtheta) Sigma_theta
+(dx/dtheta)^T (``parameter_covariance``) is added to the noise's covariance in ``state_covariance``.
 """
 
 from __future__ import annotations
@@ -29,12 +35,14 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from dynshape import ahead
+from dynshape.analysis._model_error import mean_arm, parameter_factor
 from dynshape.analysis._planar_linear import linearise_planar, propagate_white, rollout_planar, scratch
 from dynshape.analysis.controllability import axis_angle
 from dynshape.dynamics import Dynamics, canonical_sign
 from dynshape.dynamics.planar import planar_chain
 from dynshape.errors import InvalidInputError, SimulationError
-from dynshape.model import Arm
+from dynshape.model import Arm, ModelUncertainty
+from dynshape.model.model_error import as_model_error
 from dynshape.motion import SampledMotion
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.validation import as_positive
@@ -290,7 +298,19 @@ class ErrorPrediction:
         Standard deviation [m] along and across the path tangent (K,) each; NaN where the arm is
         still (task speed below 1e-9 m/s).
     steps
-        The linearisation the prediction was built on.
+        The linearisation the prediction was built on (under a model error: on the mean plant).
+    model_error
+        The model error predicted (``None``: the arm is the plant; the fields below are then ``None``).
+    mean_offset
+        (K, 2n): the mean plant's noise-free states minus the arm's own: the model error's bias.
+    parameter_covariance
+        (K, 2n, 2n): the parameter term (dx/dtheta) Sigma_theta (dx/dtheta)^T, included in
+        ``state_covariance`` (which is the noise's plus this).
+    parameter_factor
+        (K, 2n, P): its factor L, ``parameter_covariance = L L^T``, one column per parameter (the state's
+        sensitivity to it times its standard deviation; cross-covariance of samples k, j: L_k L_j^T).
+    parameter_names
+        (P,): the parameters of the columns, e.g. ``"mass[0]"``, ``"com[1].x"``, ``"friction[2]"``.
     """
 
     t: Array
@@ -304,6 +324,11 @@ class ErrorPrediction:
     std_along: Array
     std_across: Array
     steps: LinearSteps
+    model_error: ModelUncertainty | None = None
+    mean_offset: Array | None = None
+    parameter_covariance: Array | None = None
+    parameter_factor: Array | None = None
+    parameter_names: tuple[str, ...] | None = None
 
     def index(self, t: float) -> int:
         """The sample nearest to time ``t`` [s]."""
@@ -342,7 +367,8 @@ def _check_steps(steps: object, arm: Arm, nominal: SampledMotion, h: float) -> N
 
 
 def predict_errors(arm: Arm, nominal: SampledMotion, noise: object, *, timestep: float | None = None,
-                   steps: LinearSteps | None = None) -> ErrorPrediction:
+                   steps: LinearSteps | None = None, model_error: ModelUncertainty | None = None
+                   ) -> ErrorPrediction:
     """Predict the error covariance of open-loop trials of ``nominal`` under ``noise`` (module docs).
 
     Parameters
@@ -361,7 +387,12 @@ def predict_errors(arm: Arm, nominal: SampledMotion, noise: object, *, timestep:
         ``linearise_steps(arm, nominal, timestep=timestep)`` when the caller already has it (the
         linearisation does not depend on the noise, so predictions of one nominal under several
         noise models can share it); checked against the nominal's size, start, plant step and first
-        control period only.
+        control period only. Under a model error, the linearisation of the mean plant
+        (``dynshape.analysis._model_error.mean_arm``).
+    model_error
+        A :class:`~dynshape.model.ModelUncertainty`: every trial its own plant, as
+        :func:`~dynshape.simulation.monte_carlo` draws them. The mean and the parameter term are
+        added (the module docs); default ``None``: the arm is the plant.
 
     Raises
     ------
@@ -372,19 +403,32 @@ def predict_errors(arm: Arm, nominal: SampledMotion, noise: object, *, timestep:
     ahead.wait_for(ahead.LINEAR)  # a process compiling the kernels ahead (dynshape.ahead.build)
     if not isinstance(arm, Arm):
         raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
-    return _predict_errors(arm, nominal, noise, timestep, steps, Dynamics(arm))
+    return _predict_errors(arm, nominal, noise, timestep, steps, Dynamics(arm), model_error)
 
 
 def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: float | None,
-                    steps: LinearSteps | None, dyn: Dynamics) -> ErrorPrediction:
+                    steps: LinearSteps | None, dyn: Dynamics,
+                    model_error: ModelUncertainty | None = None) -> ErrorPrediction:
     """:func:`predict_errors` with the arm's evaluator ``dyn`` given (the hit prediction's)."""
     h, _ = _steps_per_sample(nominal, timestep) if isinstance(nominal, SampledMotion) else (0.0, 0)
     W, hold = _noise_blocks(noise, arm.n, h if h else nominal.control_period)
+    model_arm, spread = arm, _as_model_error(model_error)
+    if spread is not None:
+        model_arm, arm = arm, mean_arm(arm, spread)  # the noise is linearised along the mean plant
     if steps is None or not isinstance(nominal, SampledMotion):
         steps = linearise_steps(arm, nominal, timestep=timestep)
     else:
         _check_steps(steps, arm, nominal, h)
     sigma = propagate(steps, W, hold)
+    extra: dict[str, object] = {}
+    if spread is not None:
+        _, L, names = parameter_factor(model_arm, spread, nominal, steps.timestep, steps.steps_per_sample,
+                                       _rk4_step)
+        param = L @ np.swapaxes(L, 1, 2)
+        sigma = sigma + 0.5 * (param + np.swapaxes(param, 1, 2))
+        own = steps.x if arm is model_arm else rollout_from(model_arm, nominal, 0, steps.x[0], steps)
+        extra = {"model_error": spread, "mean_offset": steps.x - own, "parameter_covariance": param,
+                 "parameter_factor": L, "parameter_names": names}
     n = arm.n
     q, qd = steps.x[:, :n], steps.x[:, n:]
     jac = dyn.jacobian(q)
@@ -405,5 +449,11 @@ def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: f
         t=nominal.t.copy(), state=steps.x, position=dyn.position(q), state_covariance=sigma,
         task_covariance=task, noise_direction=direction, u_max=u_max, angle_to_u_max=angle,
         std_along=np.where(moving, np.sqrt(np.maximum(along, 0.0)), np.nan),
-        std_across=np.where(moving, np.sqrt(np.maximum(across, 0.0)), np.nan), steps=steps,
+        std_across=np.where(moving, np.sqrt(np.maximum(across, 0.0)), np.nan), steps=steps, **extra,
     )
+
+
+def _as_model_error(model_error: object) -> ModelUncertainty | None:
+    """``model_error`` checked; ``None`` for none or one whose spreads are all zero."""
+    spread = as_model_error(model_error)
+    return None if spread is None or spread.is_zero else spread

@@ -12,6 +12,5 @@ from dynshape.model.inertia import LinkParameters
 from dynshape.model.model_error import ModelUncertainty, PlantParameters
 from dynshape.model.reference import REFERENCE_TIP, reference_arm, reference_urdf_path
 
-__all__ = ["MAX_ABS_Q", "MAX_GRAVITY", "REFERENCE_TIP", "Arm", "ArmSpec", "LinkParameters", "ModelUncertainty",
-           "PlantParameters", "reference_arm",
-           "reference_urdf_path"]
+__all__ = ["MAX_ABS_Q", "MAX_GRAVITY", "REFERENCE_TIP", "Arm", "ArmSpec", "LinkParameters",
+           "ModelUncertainty", "PlantParameters", "reference_arm", "reference_urdf_path"]

@@ -49,7 +49,8 @@ from dynshape.errors import InvalidInputError
 from dynshape.model.arm import Arm
 from dynshape.validation import as_count
 
-__all__ = ["MODEL_ERROR_KEYS", "MODEL_ERROR_STREAM", "ModelUncertainty", "PlantParameters", "model_error_seed"]
+__all__ = ["MODEL_ERROR_KEYS", "MODEL_ERROR_STREAM", "ModelUncertainty", "PlantParameters", "as_model_error",
+           "model_error_seed"]
 
 Array = NDArray[np.float64]
 
@@ -63,6 +64,7 @@ MODEL_ERROR_KEYS = {
     "friction": "each joint's Coulomb friction drawn U(max(0, f-F), f+F) [N m] (f: the model's)",
     "armature": "relative spread of each joint's armature: armature x U(1-a, 1+a)",
 }
+_KEYS = ", ".join(MODEL_ERROR_KEYS)
 _RELATIVE = ("mass", "inertia", "armature")
 #: Largest relative spread (a mass or an inertia must stay positive), com shift [m], friction [N m].
 MAX_RELATIVE = 0.9
@@ -75,7 +77,8 @@ def model_error_seed(seed: int, trial: int) -> np.random.SeedSequence:
     MODEL_ERROR_STREAM)`` of ``np.random.SeedSequence(seed)``, apart from its noise's ``(trial,)``."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InvalidInputError(f"`seed` must be a non-negative integer, got {seed!r}")
-    return np.random.SeedSequence(int(seed), spawn_key=(as_count("trial", trial, minimum=0), MODEL_ERROR_STREAM))
+    trial = as_count("trial", trial, minimum=0)
+    return np.random.SeedSequence(int(seed), spawn_key=(trial, MODEL_ERROR_STREAM))
 
 
 @dataclass(frozen=True)
@@ -111,7 +114,8 @@ class PlantParameters:
         for f in fields(self):
             value = np.array(getattr(self, f.name), dtype=float)
             if mass.ndim not in (1, 2) or value.shape != lead + shapes[f.name]:
-                raise InvalidInputError(f"`{f.name}` must have shape {lead + shapes[f.name]}, got {value.shape}")
+                raise InvalidInputError(f"`{f.name}` must have shape {lead + shapes[f.name]}, "
+                                        f"got {value.shape}")
             if not np.all(np.isfinite(value)):
                 raise InvalidInputError(f"`{f.name}` must be finite")
             value.setflags(write=False)
@@ -192,7 +196,8 @@ class ModelUncertainty:
             top = MAX_RELATIVE if f.name in _RELATIVE else (MAX_COM if f.name == "com" else MAX_FRICTION)
             if not (math.isfinite(value) and 0.0 <= value <= top):
                 unit = {"com": " m", "friction": " N m"}.get(f.name, " (relative)")
-                raise InvalidInputError(f"model error `{f.name}` must be in [0, {top:g}]{unit}, got {value!r}")
+                raise InvalidInputError(f"model error `{f.name}` must be in [0, {top:g}]{unit}, "
+                                        f"got {value!r}")
             object.__setattr__(self, f.name, value)
 
     @classmethod
@@ -200,16 +205,15 @@ class ModelUncertainty:
         """From ``"key=value,key=value"`` with the keys of :data:`MODEL_ERROR_KEYS` (each at most once;
         the others zero), e.g. ``"mass=0.1,inertia=0.1,com=0.005,friction=0.3,armature=0.05"``."""
         if not isinstance(spec, str) or not spec.strip():
-            raise InvalidInputError(f"a model error needs key=value pairs (keys {', '.join(MODEL_ERROR_KEYS)}), "
-                                    f"got {spec!r}")
+            raise InvalidInputError(f"a model error needs key=value pairs (keys {_KEYS}), got {spec!r}")
         values: dict[str, float] = {}
         for part in spec.split(","):
             key, eq, text = (s.strip() for s in part.partition("="))
             if not eq or not key:
                 raise InvalidInputError(f"model error: {part.strip()!r} is not key=value "
-                                        f"(e.g. mass=0.1; keys {', '.join(MODEL_ERROR_KEYS)})")
+                                        f"(e.g. mass=0.1; keys {_KEYS})")
             if key not in MODEL_ERROR_KEYS:
-                raise InvalidInputError(f"model error: unknown key {key!r}; choose from {', '.join(MODEL_ERROR_KEYS)}")
+                raise InvalidInputError(f"model error: unknown key {key!r}; choose from {_KEYS}")
             if key in values:
                 raise InvalidInputError(f"model error: {key!r} is given twice")
             try:
@@ -298,6 +302,14 @@ class ModelUncertainty:
             out.append(("friction", j, 0, (hi[j] - lo[j]) / (2.0 * r3)))
             out.append(("armature", j, 0, self.armature * model.armature[j] / r3))
         return tuple(s for s in out if s[3] > 0.0)
+
+
+def as_model_error(value: object) -> ModelUncertainty | None:
+    """``value`` checked to be ``None`` or a :class:`ModelUncertainty` (raises naming ``model_error``)."""
+    if value is not None and not isinstance(value, ModelUncertainty):
+        raise InvalidInputError(f"`model_error` must be a ModelUncertainty (e.g. ModelUncertainty.parse("
+                                f"'mass=0.1')) or None, got {type(value).__name__}")
+    return value
 
 
 def perturbed(plant: PlantParameters, kind: str, joint: int, axis: int, delta: float) -> PlantParameters:

@@ -26,7 +26,8 @@ inputs in, a :class:`Rollout` out; see its docstring). It may also override ``_r
 draw the noise alongside the integration (the default draws it whole, then calls ``_rollout``). The
 public :meth:`RolloutEngine.rollout` and :meth:`RolloutEngine.rollout_sampled` validate the inputs
 once, into one :class:`TrialStart`, and check the result (shapes, divergence) once; an engine never
-re-implements them.
+re-implements them. An engine that simulates each trial's own plant (``TrialStart.plant``, a
+model-error ensemble, docs/design.md §8) sets ``per_trial_plants = True``; the others are refused one.
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dynshape.errors import InvalidInputError, SimulationError
-from dynshape.model import Arm
+from dynshape.model import Arm, ModelUncertainty, PlantParameters
+from dynshape.model.model_error import as_model_error
 from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel, as_noise
 from dynshape.simulation.brake import Brake
@@ -100,12 +102,16 @@ class TrialStart:
         The braking damper, or ``None`` (no trial brakes).
     brake_start
         (B,) the control sample from which trial b brakes; K - 1 (the last sample) = never.
+    plant
+        Each trial's own plant (a batch of B :class:`~dynshape.model.PlantParameters`: a model-error
+        ensemble, docs/design.md §8), or ``None``: every trial simulates the engine's arm.
     """
 
     q0: Array
     qd0: Array
     brake: Brake | None
     brake_start: NDArray[np.int64]
+    plant: PlantParameters | None = None
 
     @property
     def trials(self) -> int:
@@ -115,7 +121,8 @@ class TrialStart:
     def rows(self, lo: int, hi: int) -> TrialStart:
         """Trials ``lo ... hi - 1`` of this start."""
         return TrialStart(q0=self.q0[lo:hi], qd0=self.qd0[lo:hi], brake=self.brake,
-                          brake_start=self.brake_start[lo:hi])
+                          brake_start=self.brake_start[lo:hi],
+                          plant=None if self.plant is None else self.plant.rows(lo, hi))
 
 
 class RolloutEngine(ABC):
@@ -130,6 +137,8 @@ class RolloutEngine(ABC):
     """
 
     name: ClassVar[str] = "abstract"
+    #: Whether the hooks simulate each trial's own plant (``TrialStart.plant``).
+    per_trial_plants: ClassVar[bool] = False
 
     def __init__(self, arm: Arm, *, timestep: float) -> None:
         if not isinstance(arm, Arm):
@@ -180,6 +189,7 @@ class RolloutEngine(ABC):
         brake: Brake | None = None,
         brake_times: ArrayLike | None = None,
         on_progress: ProgressCallback | None = None,
+        plants: PlantParameters | None = None,
     ) -> Rollout:
         """Roll out B trials of ``nominal.tau_hold`` plus ``noise``, open loop.
 
@@ -199,12 +209,15 @@ class RolloutEngine(ABC):
             the first control sample at or after it.
         on_progress
             Called with the number of trials finished since the last call.
+        plants
+            Each trial's own plant, a batch of B :class:`~dynshape.model.PlantParameters` (e.g.
+            :meth:`~dynshape.model.ModelUncertainty.draw_trials`); default ``None``: the engine's arm.
         """
         steps = self.plant_steps(nominal)
         w = as_array("noise", noise, shape=(None, steps, self._arm.n))
         if w.shape[0] == 0:
             raise InvalidInputError("`noise` must hold at least one trial (shape (B, S, n), B >= 1)")
-        start = self._trial_start(nominal, w.shape[0], q0, qd0, brake, brake_times)
+        start = self._trial_start(nominal, w.shape[0], q0, qd0, brake, brake_times, plants)
         return self._checked(self._rollout(nominal, w, start, on_progress), nominal, start, steps)
 
     def rollout_sampled(
@@ -220,11 +233,14 @@ class RolloutEngine(ABC):
         brake: Brake | None = None,
         brake_times: ArrayLike | None = None,
         on_progress: ProgressCallback | None = None,
+        model_error: ModelUncertainty | None = None,
     ) -> Rollout:
         """:meth:`rollout` of trials ``first_trial ... first_trial + trials - 1`` of ``noise`` under ``seed``.
 
         Equal to ``rollout(nominal, noise.sample_trials(seed, S, timestep, trials=trials,
-        first_trial=first_trial), ...)``; trial i draws from ``trial_generator(seed, i)``.
+        first_trial=first_trial), ...)``; trial i draws from ``trial_generator(seed, i)``. With a
+        ``model_error``, trial i also simulates its own plant, ``model_error.draw(arm, seed, i)``
+        (its own stream: the noise is the same with or without it).
         """
         model = as_noise(noise, self._arm.n)
         if model is None:
@@ -236,21 +252,36 @@ class RolloutEngine(ABC):
         n = self._arm.n
         check_memory(f"{count} trials x {steps} steps", 8.0 * count * (steps + 1) * (4 * n + 3),
                      hint="ask for fewer trials")
-        start = self._trial_start(nominal, count, q0, qd0, brake, brake_times)
+        plants = None
+        if as_model_error(model_error) is not None:
+            plants = model_error.draw_trials(self._arm, int(seed), trials=count, first_trial=first)
+        start = self._trial_start(nominal, count, q0, qd0, brake, brake_times, plants)
         out = self._rollout_sampled(nominal, model, int(seed), first, start, on_progress)
         return self._checked(out, nominal, start, steps)
 
     # -- validation, once ------------------------------------------------------------------------
     def _trial_start(
         self, nominal: SampledMotion, batch: int, q0: ArrayLike | None, qd0: ArrayLike | None,
-        brake: Brake | None, brake_times: ArrayLike | None,
+        brake: Brake | None, brake_times: ArrayLike | None, plants: PlantParameters | None = None,
     ) -> TrialStart:
         q_init = self._initial("q0", nominal.q[0] if q0 is None else q0, batch)
         qd_init = self._initial("qd0", nominal.qd[0] if qd0 is None else qd0, batch)
         if not self._arm.within_limits(q_init, tol=1e-6):
             raise InvalidInputError("`q0` must lie within the joint limits")
+        if plants is not None:
+            if not self.per_trial_plants:
+                raise InvalidInputError(f"engine '{self.name}' cannot simulate a plant per trial "
+                                        "(a model error)")
+            if not isinstance(plants, PlantParameters) or plants.trials is None:
+                raise InvalidInputError(f"`plants` must be a batch of PlantParameters (one per trial), "
+                                        f"got {type(plants).__name__}")
+            if plants.trials != batch or plants.n != self._arm.n:
+                raise InvalidInputError(f"`plants` holds {plants.trials} plants of {plants.n} joints; "
+                                        f"the rollout has {batch} trials of {self._arm.n} joints")
+            if np.any(plants.mass <= 0) or np.any(plants.friction < 0) or np.any(plants.armature < 0):
+                raise InvalidInputError("`plants` needs masses > 0, frictions >= 0 and armatures >= 0")
         return TrialStart(q0=q_init, qd0=qd_init, brake=brake,
-                          brake_start=self._brake_start(nominal, brake, brake_times, batch))
+                          brake_start=self._brake_start(nominal, brake, brake_times, batch), plant=plants)
 
     def _initial(self, name: str, value: ArrayLike, batch: int) -> Array:
         arr = np.asarray(value, dtype=np.float64)

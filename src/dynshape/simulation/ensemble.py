@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from dynshape.analysis import axis_angle
 from dynshape.errors import InvalidInputError
+from dynshape.model import ModelUncertainty
 from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel, trial_seed
 from dynshape.validation import as_vector
@@ -66,6 +67,9 @@ class Ensemble:
         (B,) bool: whether the trial had a joint past its limits after a plant step
         (:attr:`~dynshape.simulation.base.Rollout.limit_crossed`; in the compiled engine such a
         trial went on through the limit, in MuJoCo it was stopped there), or ``None`` (not reported).
+    model_error
+        The model error each trial drew its own plant from (``None``: every trial simulated the arm);
+        trial ``trial_ids[b]``'s plant is ``model_error.draw(arm, seed, trial_ids[b])``.
 
     All arrays are read-only.
     """
@@ -86,6 +90,7 @@ class Ensemble:
     brake_times: Array | None = None
     scene_state: Array | None = None
     limit_crossed: NDArray[np.bool_] | None = None
+    model_error: ModelUncertainty | None = None
 
     def __post_init__(self) -> None:
         b, k, n = self.q.shape

@@ -12,7 +12,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from dynshape.errors import InvalidInputError
-from dynshape.model import Arm
+from dynshape.model import Arm, ModelUncertainty
+from dynshape.model.model_error import as_model_error
 from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel, as_noise
 from dynshape.progress import Progress
@@ -40,6 +41,7 @@ def monte_carlo(
     brake: Brake | None = None,
     brake_times: ArrayLike | None = None,
     progress: bool | None = None,
+    model_error: ModelUncertainty | None = None,
 ) -> Ensemble:
     """Roll out ``trials`` noisy open-loop trials of ``nominal`` and return their ensemble.
 
@@ -68,6 +70,10 @@ def monte_carlo(
         As in :meth:`RolloutEngine.rollout`.
     progress
         Show a progress line on stderr: ``None`` (default) when stderr is a terminal.
+    model_error
+        A model error (docs/design.md §8): trial i simulates its own plant,
+        ``model_error.draw(arm, seed, i)``, drawn from a stream of its own, so that the noise of every
+        trial is the one it has without it. Default ``None``: every trial simulates ``arm``.
 
     Returns
     -------
@@ -77,6 +83,7 @@ def monte_carlo(
     count = as_count("trials", trials, minimum=1)
     first = as_count("first_trial", first_trial, minimum=0)
     model = as_noise(noise, arm.n)
+    as_model_error(model_error)
     if isinstance(engine, RolloutEngine):
         if threads is not None:
             raise InvalidInputError("`threads` applies to a named engine; set it on the instance")
@@ -90,10 +97,12 @@ def monte_carlo(
         if model is None:
             as_count("seed", seed, minimum=0)
             silent = np.zeros((count, eng.plant_steps(nominal), arm.n))
-            out = eng.rollout(nominal, silent, on_progress=bar.update, **common)
+            plants = None if model_error is None else model_error.draw_trials(arm, seed, trials=count,
+                                                                               first_trial=first)
+            out = eng.rollout(nominal, silent, on_progress=bar.update, plants=plants, **common)
         else:
             out = eng.rollout_sampled(nominal, model, seed=seed, trials=count, first_trial=first,
-                                      on_progress=bar.update, **common)
+                                      on_progress=bar.update, model_error=model_error, **common)
     times = np.full(count, np.inf)
     if brake is not None:
         times = np.broadcast_to(np.asarray(brake_times, dtype=float), (count,)).copy()
@@ -114,4 +123,5 @@ def monte_carlo(
         brake_times=times,
         scene_state=out.scene_state,
         limit_crossed=out.limit_crossed,
+        model_error=model_error,
     )

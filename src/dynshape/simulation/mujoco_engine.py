@@ -14,6 +14,13 @@ the compiled engine, which has no limits).
 Braking: trials are grouped by the control sample at which they start braking; each group continues
 from its recorded full physics state in a copy of the model whose brake dampers carry ``C_b`` and
 whose timestep is the plant step divided into :meth:`~dynshape.simulation.base.Brake.substeps`.
+
+A plant per trial (a model-error ensemble, ``TrialStart.plant``; docs/design.md §8): each trial rolls
+out in its own copy of the model (``mujoco.rollout`` takes one model per trial), in which each arm
+joint's body carries the trial's composite body (mass, centre of mass, and the inertia about it by its
+principal axes, as Pinocchio merges the links welded to the joint; those welded bodies then carry
+none) and each joint its armature; :func:`mujoco.mj_setConst` then recomputes the model's derived
+constants.
 """
 
 from __future__ import annotations
@@ -28,7 +35,7 @@ from numpy.typing import NDArray
 
 from dynshape.cpus import available_threads
 from dynshape.errors import InvalidInputError, SimulationError
-from dynshape.model import Arm
+from dynshape.model import Arm, PlantParameters
 from dynshape.motion import SampledMotion
 from dynshape.simulation.base import ProgressCallback, Rollout, RolloutEngine, TrialStart
 from dynshape.simulation.brake import Brake
@@ -79,6 +86,7 @@ class MujocoEngine(RolloutEngine):
     """
 
     name = "mujoco"
+    per_trial_plants = True
 
     def __init__(
         self,
@@ -119,6 +127,11 @@ class MujocoEngine(RolloutEngine):
         self._datas = [mujoco.MjData(mj) for _ in range(self._threads)]
         self._brake_models: dict[tuple[object, ...], mujoco.MjModel] = {}
         self._lower, self._upper = arm.lower_limits, arm.upper_limits
+        # the bodies that make each joint's composite body (the joint's own, then those welded to it)
+        arm_bodies = [int(mj.jnt_bodyid[mj.joint(j).id]) for j in arm.joint_names]
+        self._welded = [[b] + [c for c in range(mj.nbody) if c != b and mj.body_weldid[c] == b]
+                        for b in arm_bodies]
+        self._dofs = np.array([int(mj.jnt_dofadr[mj.joint(j).id]) for j in arm.joint_names])
 
     @property
     def threads(self) -> int:
@@ -134,21 +147,54 @@ class MujocoEngine(RolloutEngine):
     def _brake_model(self, brake: Brake, substeps: int) -> mujoco.MjModel:
         key = (brake.damping.tobytes(), brake.torque_limits.tobytes(), substeps)
         if key not in self._brake_models:
-            mj = copy.copy(self.model)
-            mj.opt.timestep = self.timestep / substeps
-            for i, act in enumerate(self._brakes):
-                mj.actuator_gainprm[act, 2] = -brake.damping[i]
-                limit = brake.torque_limits[i]
-                mj.actuator_forcelimited[act] = int(np.isfinite(limit))
-                if np.isfinite(limit):
-                    mj.actuator_forcerange[act] = (-limit, limit)
-            self._brake_models[key] = mj
+            self._brake_models[key] = self._braked(self.model, brake, substeps)
         return self._brake_models[key]
 
-    def _run(self, pool: mj_rollout.Rollout, model: mujoco.MjModel, init: Array, ctrl: Array
-             ) -> tuple[Array, Array]:
+    def _braked(self, model: mujoco.MjModel, brake: Brake, substeps: int) -> mujoco.MjModel:
+        """A copy of ``model`` whose brake dampers carry ``brake`` at the plant step / ``substeps``."""
+        mj = copy.copy(model)
+        mj.opt.timestep = self.timestep / substeps
+        for i, act in enumerate(self._brakes):
+            mj.actuator_gainprm[act, 2] = -brake.damping[i]
+            limit = brake.torque_limits[i]
+            mj.actuator_forcelimited[act] = int(np.isfinite(limit))
+            if np.isfinite(limit):
+                mj.actuator_forcerange[act] = (-limit, limit)
+        return mj
+
+    def trial_model(self, plant: PlantParameters) -> mujoco.MjModel:
+        """A copy of the plant's model carrying ``plant`` (one plant's parameters; module docs)."""
+        mj = copy.copy(self.model)
+        for j, bodies in enumerate(self._welded):
+            b = bodies[0]
+            for c in bodies[1:]:
+                mj.body_mass[c] = 0.0
+                mj.body_inertia[c] = 0.0
+                mj.body_ipos[c] = 0.0
+            mj.body_mass[b] = plant.mass[j]
+            mj.body_ipos[b] = plant.com[j]
+            moments, axes = np.linalg.eigh(0.5 * (plant.inertia[j] + plant.inertia[j].T))
+            if np.linalg.det(axes) < 0:
+                axes[:, 0] = -axes[:, 0]
+            quat = np.empty(4)
+            mujoco.mju_mat2Quat(quat, np.ascontiguousarray(axes).ravel())
+            mj.body_inertia[b] = moments
+            mj.body_iquat[b] = quat
+        mj.dof_armature[self._dofs] = plant.armature
+        mujoco.mj_setConst(mj, mujoco.MjData(mj))
+        return mj
+
+    def _models(self, start: TrialStart, lo: int, hi: int) -> mujoco.MjModel | list[mujoco.MjModel]:
+        """The model of trials lo ... hi - 1: the plant's, or one per trial under a model error."""
+        if start.plant is None:
+            return self.model
+        return [self.trial_model(start.plant.trial(b)) for b in range(lo, hi)]
+
+    def _run(self, pool: mj_rollout.Rollout, model: mujoco.MjModel | list[mujoco.MjModel], init: Array,
+             ctrl: Array) -> tuple[Array, Array]:
         state, sensors = pool.rollout(model, self._datas, init, ctrl)
-        dt, steps = model.opt.timestep, ctrl.shape[1]
+        dt = (model[0] if isinstance(model, list) else model).opt.timestep
+        steps = ctrl.shape[1]
         expect = init[:, :1] + dt * np.arange(1, steps + 1)[None, :]
         bad = ~np.all(np.isfinite(state), axis=(1, 2)) | np.any(
             np.abs(state[:, :, 0] - expect) > 1e-6, axis=1
@@ -191,7 +237,8 @@ class MujocoEngine(RolloutEngine):
                 ctrl = np.zeros((hi - lo, steps + 1, nu))
                 ctrl[:, :steps, self._motors] = hold[None] + noise[lo:hi]
                 ctrl[:, steps, self._motors] = nominal.tau_hold[-1]
-                state, sens = self._run(pool, self.model, init, ctrl)
+                models = self._models(start, lo, hi)
+                state, sens = self._run(pool, models, init, ctrl)
                 q[lo:hi, 0], qd[lo:hi, 0] = q0[lo:hi], qd0[lo:hi]
                 q[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._qpos_cols]
                 qd[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._qvel_cols]
@@ -208,7 +255,7 @@ class MujocoEngine(RolloutEngine):
                 if brake is not None:
                     self._brake_chunk(
                         pool, nominal, noise, brake, brake_start, lo, hi, init, state,
-                        (q, qd, pos, torque, scene, crossed),
+                        (q, qd, pos, torque, scene, crossed), models,
                     )
                 if on_progress is not None:
                     on_progress(hi - lo)
@@ -226,8 +273,10 @@ class MujocoEngine(RolloutEngine):
         init: Array,
         state: Array,
         out: tuple[Array, Array, Array, Array, Array | None, NDArray[np.bool_]],
+        models: mujoco.MjModel | list[mujoco.MjModel],
     ) -> None:
-        """Overwrite the samples from each trial's brake start with a braked continuation."""
+        """Overwrite the samples from each trial's brake start with a braked continuation (``models``:
+        the chunk's, one or one per trial)."""
         q, qd, pos, torque, scene, crossed = out
         last = nominal.n_steps
         steps = noise.shape[1]
@@ -245,7 +294,9 @@ class MujocoEngine(RolloutEngine):
             ctrl[:, :fine, self._motors] = np.repeat(noise[trials, kb * p :], sub, axis=1)
             ctrl[:, fine, self._motors] = ctrl[:, fine - 1, self._motors]
             ctrl[:, :, self._brakes] = 1.0
-            st, sens = self._run(pool, model, np.ascontiguousarray(begin), ctrl)
+            braked = model if not isinstance(models, list) else [self._braked(models[r], brake, sub)
+                                                                 for r in rows]
+            st, sens = self._run(pool, braked, np.ascontiguousarray(begin), ctrl)
             per_sample = p * sub
             at = slice(per_sample - 1, fine, per_sample)
             q[trials, kb + 1 :] = st[:, at][:, :, self._qpos_cols]
