@@ -40,12 +40,18 @@ _SD_FLOOR = 1e-12
 
 
 def sample_flow(errors: ErrorPrediction, k_star: int, c: Array) -> Array:
-    """m_k = cov(x_k, c^T x_{k*}) (K, 2n): the linear flow after k*, the cross-covariance before
-    (compiled: :func:`~dynshape.analysis._planar_linear.flow_columns`)."""
+    """m_k = cov(x_k, c^T x_{k*}) (K, 2n): the noise's linear flow after k*, its cross-covariance before
+    (compiled: :func:`~dynshape.analysis._planar_linear.flow_columns`); under a model error plus the
+    parameters' L_k L_k*^T c (a parameter is constant over the trial, :mod:`._model_error`)."""
     steps = errors.steps
     out = np.empty(errors.state.shape)
-    flow_columns(np.ascontiguousarray(steps.F), np.ascontiguousarray(errors.state_covariance),
-                 steps.steps_per_sample, int(k_star), np.ascontiguousarray(c, dtype=float), out)
+    c = np.ascontiguousarray(c, dtype=float)
+    L = errors.parameter_factor
+    sigma = errors.state_covariance if L is None else errors.state_covariance - errors.parameter_covariance
+    flow_columns(np.ascontiguousarray(steps.F), np.ascontiguousarray(sigma), steps.steps_per_sample,
+                 int(k_star), c, out)
+    if L is not None:
+        out += L @ (L[k_star].T @ c)
     return out
 
 

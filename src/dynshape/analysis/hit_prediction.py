@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from scipy.special import ndtr
 
 from dynshape.analysis._crossing import BatView, evaluate_near
+from dynshape.analysis._model_error import mean_arm
 from dynshape.analysis._paddle_prediction import predict_paddle
 from dynshape.analysis._prediction_steps import hermite, mixture, planar_success, sample_flow, verdict
 from dynshape.analysis.bat import BatBall, bat_frames
@@ -52,7 +53,7 @@ from dynshape.analysis.hitting import DEFAULT_DIRECTION_TOLERANCE
 from dynshape.analysis.prediction_result import HitPrediction, no_crossing_prediction
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
-from dynshape.model import Arm
+from dynshape.model import Arm, ModelUncertainty
 from dynshape.motion import SampledMotion
 from dynshape.validation import as_count
 
@@ -86,6 +87,7 @@ def predict_hit_from_nominal(
     steps: LinearSteps | None = None,
     turn_nodes: int = TURN_NODES,
     direction_tolerance: float = DEFAULT_DIRECTION_TOLERANCE,
+    model_error: ModelUncertainty | None = None,
 ) -> HitPrediction:
     """Predict the hit of open-loop trials of ``nominal`` (swing, then coasting) at ``geometry``.
 
@@ -115,6 +117,12 @@ def predict_hit_from_nominal(
     direction_tolerance
         The success criterion's angle [rad] (default ±10°): ``success_probability`` is P(contact and
         the ball within it of the hitting direction).
+    model_error
+        A :class:`~dynshape.model.ModelUncertainty` (every trial its own plant, as the Monte Carlo
+        draws them; docs/design.md §8): the prediction is made about the mean plant's noise-free swing
+        (a friction of non-zero mean moves it: ``lateral_offset_mean``, ``timing_mean``), with the
+        parameter term added to the noise's spread (``errors.parameter_covariance``). ``steps`` must
+        then be the mean plant's linearisation.
     """
     if not isinstance(arm, Arm):
         raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
@@ -132,7 +140,10 @@ def predict_hit_from_nominal(
         raise InvalidInputError(f"`direction_tolerance` must be in (0, pi] rad, got {direction_tolerance!r}")
     turns = as_count("turn_nodes", turn_nodes, minimum=1)
     dyn = Dynamics(arm)
-    errors = _predict_errors(arm, nominal, noise, timestep, steps, dyn)
+    errors = _predict_errors(arm, nominal, noise, timestep, steps, dyn, model_error)
+    if errors.model_error is not None:  # everything below about the mean plant (the same kinematics)
+        arm = mean_arm(arm, errors.model_error)
+        dyn = Dynamics(arm)
     K, n = errors.t.size, arm.n
     if not (isinstance(hit_index, (int, np.integer)) and 0 < hit_index < K - 1):
         raise InvalidInputError(
@@ -188,6 +199,7 @@ def predict_hit(
     steps: LinearSteps | None = None,
     turn_nodes: int = TURN_NODES,
     direction_tolerance: float = DEFAULT_DIRECTION_TOLERANCE,
+    model_error: ModelUncertainty | None = None,
 ) -> HitPrediction:
     """Predict the hit of noisy open-loop swings of ``plan`` at ``geometry`` under ``noise``.
 
@@ -197,8 +209,9 @@ def predict_hit(
     :class:`~dynshape.noise.GaussianWhiteNoise` a Monte Carlo takes. ``steps``: the coasting
     nominal's :func:`~dynshape.analysis.covariance.linearise_steps`, when the caller predicts the
     same plan under several noise models. ``turn_nodes`` and ``direction_tolerance`` [rad] (the
-    success criterion, default ±10°): see :func:`predict_hit_from_nominal`. A moving ball is the
-    geometry's (``geometry.ball_velocity``, ``geometry.hit_time``).
+    success criterion, default ±10°) and ``model_error`` (a plant per trial): see
+    :func:`predict_hit_from_nominal`. A moving ball is the geometry's (``geometry.ball_velocity``,
+    ``geometry.hit_time``).
 
     ``plan`` is read through three attributes only (:class:`PlannedSwing`): ``joint_names``,
     ``hit_index`` and ``coasting(window=...)``; :func:`predict_hit_from_nominal` takes the sampled
@@ -220,7 +233,7 @@ def predict_hit(
     nominal = coasting() if window is None else coasting(window=window)
     return predict_hit_from_nominal(arm, nominal, plan.hit_index, geometry, noise, nodes=nodes,
                                     timestep=timestep, steps=steps, turn_nodes=turn_nodes,
-                                    direction_tolerance=direction_tolerance)
+                                    direction_tolerance=direction_tolerance, model_error=model_error)
 
 
 def _predict_planar(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,

@@ -30,7 +30,8 @@ from dynshape import paper
 from dynshape.analysis.bat import BatBall, bat_frames
 from dynshape.analysis.hitting import HitOutcome, evaluate_hits
 from dynshape.errors import InvalidInputError
-from dynshape.model import Arm
+from dynshape.model import Arm, ModelUncertainty
+from dynshape.model.model_error import as_model_error
 from dynshape.motion import COAST_WINDOW, SampledMotion
 from dynshape.noise import NoiseModel
 from dynshape.planning import HittingPlan, PlannerSettings
@@ -81,15 +82,20 @@ class MonteCarloSettings:
         Worker threads of a named engine (default None: the engine's own, see
         :func:`~dynshape.simulation.monte_carlo.monte_carlo`); the trials are the same on any count.
         A built engine has its own.
+    model_error
+        A :class:`~dynshape.model.ModelUncertainty`: every trial simulates its own plant, drawn from
+        it under ``seed`` (docs/design.md §8); default ``None``: every trial simulates the arm.
     """
 
     trials: int = int(paper.RESULTS["trials"])  # the paper's 50
     seed: int = 0
     engine: str | RolloutEngine = DEFAULT_ENGINE
     threads: int | None = None
+    model_error: ModelUncertainty | None = None
 
     def __post_init__(self) -> None:
         as_count("trials", self.trials, minimum=1, maximum=MAX_TRIALS)
+        as_model_error(self.model_error)
         as_count("seed", self.seed, minimum=0)
         if isinstance(self.engine, str):
             check_engine_name(self.engine)
@@ -162,7 +168,7 @@ def coasting_outcome(
 def _monte_carlo(arm: Arm, nominal: SampledMotion, noise: NoiseModel | None, mc: MonteCarloSettings,
                  **braking: object) -> Ensemble:
     return monte_carlo(arm, nominal, noise, trials=mc.trials, seed=mc.seed, engine=mc.engine,
-                       threads=mc.threads, progress=False, **braking)  # type: ignore[arg-type]
+                       threads=mc.threads, progress=False, model_error=mc.model_error, **braking)  # type: ignore[arg-type]
 
 
 def run_experiment(
