@@ -20,9 +20,11 @@ from dynshape.cli.options import (
     PAPER_VARIANCE,
     add_arm_args,
     add_json_arg,
+    add_model_error_arg,
     add_noise_args,
     add_quiet_arg,
     arm_from_args,
+    model_error_from_args,
     noise_from_args,
 )
 from dynshape.cli.output import emit
@@ -47,6 +49,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_hit_task_args(p, where=" of every cell (docs/design.md §8)")
     p.add_argument("--planners", default="paper,robust", help="comma-separated: paper, robust (default both)")
     add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint")
+    add_model_error_arg(p, what="every Monte Carlo trial of every cell (the prediction: its mean and spread)")
     p.add_argument("--trials", type=int, default=2000, help="Monte Carlo trials per cell and planner (2000)")
     p.add_argument("--seed", type=int, default=0, help="the map's seed (default 0)")
     p.add_argument("--robust-budget", type=int, default=40, help="predictions per robust plan (default 40)")
@@ -119,7 +122,8 @@ def run(args: argparse.Namespace) -> int:
             result = hittability_map(arm, tuple(grids), args.directions_deg, args.speed,
                                      planners=planners, noise=noise, trials=args.trials, seed=args.seed,
                                      client=client, store=out, workers=args.workers or 2,
-                                     robust_budget=args.robust_budget, on_block=on_block, **extra)
+                                     robust_budget=args.robust_budget, on_block=on_block,
+                                     model_error=model_error_from_args(args), **extra)
     finally:
         if client is not None:
             client.close()

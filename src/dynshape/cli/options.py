@@ -25,6 +25,7 @@ __all__ = [
     "add_arm_args",
     "add_bat_args",
     "add_json_arg",
+    "add_model_error_arg",
     "add_noise_args",
     "add_plan_arg",
     "add_quiet_arg",
@@ -33,6 +34,7 @@ __all__ = [
     "arm_flags_given",
     "arm_from_args",
     "bat_size",
+    "model_error_from_args",
     "noise_from_args",
     "parse_locks",
     "plan_from_args",
@@ -249,3 +251,30 @@ def report_folder(args: argparse.Namespace, replaceable: Callable[[Path], bool])
         shown = args.out if os.path.isabs(args.out) or args.out.startswith(".") else f"./{args.out}"
         print(f"replacing the earlier report in {shown.rstrip('/')}/", file=sys.stderr, flush=True)
     return force
+
+
+# -- the model error -----------------------------------------------------------------------------
+def add_model_error_arg(p: argparse.ArgumentParser, *, what: str = "every noisy trial") -> None:
+    """``--model-error SPEC`` (read by :func:`model_error_from_args`): a plant per trial."""
+    p.add_argument("--model-error", default=None, metavar="SPEC",
+                   help=f"a model error: {what} simulates its own plant, drawn from key=value spreads, e.g. "
+                        "mass=0.1,inertia=0.1,com=0.005,friction=0.3,armature=0.05 "
+                        "(docs/guide/model-error.md). "
+                        "mass, inertia, armature: relative half-widths a, each link's (joint's) value times "
+                        "U(1-a, 1+a); com: half-width in m of each link's centre-of-mass shift U(-d, d) on "
+                        "x, y, z; friction: half-width in N m, each joint's Coulomb friction drawn "
+                        "U(max(0, f-F), f+F) around the model's f (so a mean of F/2 on a frictionless arm). "
+                        "Default: none (the plant is the model)")
+
+
+def model_error_from_args(args: argparse.Namespace) -> Any:
+    """The :class:`~dynshape.model.ModelUncertainty` of ``--model-error``, or ``None``."""
+    from dynshape.model.model_error import ModelUncertainty
+
+    spec = getattr(args, "model_error", None)
+    if spec is None:
+        return None
+    try:
+        return ModelUncertainty.parse(spec)
+    except InvalidInputError as exc:
+        raise InvalidInputError(f"--model-error: {exc}") from None

@@ -21,8 +21,10 @@ from dynshape.cli.options import (
     add_arm_args,
     add_bat_args,
     add_json_arg,
+    add_model_error_arg,
     add_noise_args,
     arm_from_args,
+    model_error_from_args,
     noise_from_args,
 )
 from dynshape.cli.output import emit, fmt, run_up, task_keys
@@ -46,12 +48,12 @@ PAPER_CHOOSES = {"start_deg": "chooses its own start",
 
 
 def plan_for_task(arm: Any, task: Any, noise: Any, *, seed: int, method: str, k: str | float,
-                  budget: int | None = None) -> Any:
+                  budget: int | None = None, model_error: Any = None) -> Any:
     """The task planner's plan of ``task`` under ``noise`` (:func:`dynshape.planning.plan_task`,
     docs/design.md §8), carrying the task; seeded, as ``plan_hit(objective='robust')`` seeds it, by
     the paper's plan of the same target and velocity (phase 1 by ``method`` and ``seed``, eq. (6)'s
     ``k``) where the paper's planner finds one (a seed, not a gate), in ``budget`` predictions
-    (default the planner's)."""
+    (default the planner's), predicted under ``model_error`` if given (a plant per trial)."""
     from dataclasses import replace
 
     from dynshape.errors import InfeasibleError
@@ -61,7 +63,7 @@ def plan_for_task(arm: Any, task: Any, noise: Any, *, seed: int, method: str, k:
         paper = plan_hit(arm, task.target, task.velocity, method=method, seed=seed, k=k)
     except InfeasibleError:
         paper = None
-    plan = plan_task(arm, task, noise, seed=seed, paper=paper, budget=budget)
+    plan = plan_task(arm, task, noise, seed=seed, paper=paper, budget=budget, model_error=model_error)
     return plan if getattr(plan, "task", None) is not None else replace(plan, task=task)
 
 
@@ -95,6 +97,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="predictions the robust planner may spend (default 3000 for a planar task, 300 "
                         "for a 3-D one; at most 100000)")
     add_noise_args(p, default=f"with robust; default {PAPER_VARIANCE[0]:g} for every joint")
+    add_model_error_arg(p, what="with robust, the planner predicts the success as if every trial")
     add_bat_args(p)
     p.add_argument("--out", required=True, metavar="PATH", help="plan file to write (.npz)")
     p.add_argument("--csv", metavar="PATH", help="also write one CSV row per control period")
@@ -134,6 +137,8 @@ def run(args: argparse.Namespace) -> int:
                                                   args.ball_diameter)):
         raise InvalidInputError("--noise-variance, --noise-period, --bat-width and --ball-diameter go with "
                                 "--objective robust (or its other name, --objective hit-probability)")
+    if args.model_error is not None and not robust:
+        raise InvalidInputError("--model-error goes with --objective robust (the planner that predicts)")
     if args.budget is not None and not robust:
         raise InvalidInputError("--budget goes with --objective robust (the task planner)")
     from dynshape.planning.robust import MIN_BUDGET
@@ -148,7 +153,8 @@ def run(args: argparse.Namespace) -> int:
     with bar:
         on_stage(f"[1/2] planning ({OBJECTIVES[args.objective]})")
         if robust:
-            plan = plan_for_task(arm, task, noise, seed=args.seed, method=args.method, k=k, budget=budget)
+            plan = plan_for_task(arm, task, noise, seed=args.seed, method=args.method, k=k, budget=budget,
+                                 model_error=model_error_from_args(args))
         else:
             plan = replace(plan_hit(arm, task.target, task.velocity, method=args.method, seed=args.seed, k=k),
                            task=task)

@@ -15,8 +15,10 @@ from dynshape.cli.options import (
     add_arm_args,
     add_bat_args,
     add_json_arg,
+    add_model_error_arg,
     add_noise_args,
     add_plan_arg,
+    model_error_from_args,
     noise_from_args,
     plan_from_args,
 )
@@ -29,6 +31,7 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_plan_arg(p)
     add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint, the paper's reading")
+    add_model_error_arg(p, what="the prediction adds its mean shift and its spread: every trial")
     add_bat_args(p)
     add_hit_task_args(p, shown=JUDGE_FLAGS, where=" (the plan's own, unless given)", plan_file=True)
     add_arm_args(p)
@@ -45,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
 
     plan, arm = plan_from_args(args)
     noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
+    model_error = model_error_from_args(args)
     task = judged_task(args, plan, arm, command="predict")
     # the bat faces u_t at the plan's own hitting configuration, as in the study
     geometry = plan_geometry(plan, arm, task)
@@ -52,11 +56,13 @@ def run(args: argparse.Namespace) -> int:
     with bar:
         on_stage("[1/1] predicting")
         start = time.perf_counter()
-        pred = predict_hit(arm, plan, geometry, noise, direction_tolerance=task.direction_tolerance)
+        pred = predict_hit(arm, plan, geometry, noise, direction_tolerance=task.direction_tolerance,
+                           model_error=model_error)
         seconds = time.perf_counter() - start
     payload = (task_keys(plan, task, pred.hit_probability, pred.direction_probability,
                          pred.success_probability) | pred.summary()
-               | {"plan": str(args.plan), "noise": noise.describe(), "seconds": seconds})
+               | {"plan": str(args.plan), "noise": noise.describe(), "seconds": seconds}
+               | ({} if model_error is None else {"model_error": model_error.describe()}))
     s = payload
     lat, flags = s["lateral_offset_mm"], "; ".join(pred.flags) or "none"
 
@@ -73,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
         f"{num(s['ball_direction_std_deg'], '.1f')} deg",
         f"noise direction vs u_max at the hit {num(s['noise_direction_vs_umax_deg'], '.1f')} deg; "
         f"predicted in {1e3 * seconds:.0f} ms",
-    ])
+    ] + ([] if model_error is None else [
+        f"model error {model_error.spec()}: a plant per trial, the prediction about the mean plant "
+        "(the lateral mean above) with the parameters' spread added"]))
     emit(args, payload, text)
     return 0

@@ -22,10 +22,12 @@ from dynshape.cli.options import (
     add_arm_args,
     add_bat_args,
     add_json_arg,
+    add_model_error_arg,
     add_noise_args,
     add_plan_arg,
     add_quiet_arg,
     add_threads_arg,
+    model_error_from_args,
     noise_from_args,
     plan_from_args,
 )
@@ -41,10 +43,12 @@ DEFAULT_TRIALS = 1000
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_plan_arg(p)
     add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint, the paper's reading")
+    add_model_error_arg(p)
     p.add_argument("--trials", type=int, default=DEFAULT_TRIALS, metavar="N",
                    help=f"noisy trials (default {DEFAULT_TRIALS})")
     p.add_argument("--seed", type=int, default=0, help="noise seed (default 0; trial i sees the same draws "
-                                                       "whatever the plan)")
+                                                       "whatever the plan, and the same plant under "
+                                                       "--model-error)")
     p.add_argument("--engine", default="numba", choices=("numba", "mujoco"),
                    help="the Monte Carlo's rollout engine (default numba, the compiled one)")
     add_threads_arg(p)
@@ -63,7 +67,9 @@ def run(args: argparse.Namespace) -> int:
     noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
     task = judged_task(args, plan, arm, command="simulate")
     geometry = plan_geometry(plan, arm, task)
-    mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads)
+    model_error = model_error_from_args(args)
+    mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads,
+                            model_error=model_error)
     start = time.perf_counter()
     bar, on_stage = stage_display("simulate", 1, quiet=args.quiet, start=start)
     with bar:
@@ -75,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         "lateral_offset_mm": outcome_stats(outcome)["lateral_offset_mm"], "plan": str(args.plan),
         "engine": mc.engine_name, "seed": mc.seed, "noise": noise.describe(), "task": task.summary(),
         "seconds": seconds,
-    }
+    } | ({} if model_error is None else {"model_error": model_error.describe()})
     c, s, b = payload["contact"], payload["success"], payload["ball_direction_deg"]
     lat = payload["lateral_offset_mm"]
     same = np.all(noise.variance == noise.variance[0])
@@ -87,7 +93,8 @@ def run(args: argparse.Namespace) -> int:
     within = None if b["within_tolerance"] is None else 100 * b["within_tolerance"]
     text = "\n".join([
         f"{payload['trials']} trials on {mc.engine_name} (seed {mc.seed}; torque noise of variance "
-        f"{variance} N^2 m^2 held {1e3 * noise.period:g} ms)",
+        f"{variance} N^2 m^2 held {1e3 * noise.period:g} ms"
+        + ("" if model_error is None else f"; a plant per trial, model error {model_error.spec()}") + ")",
         f"contact {c['count']}/{payload['trials']} ({100 * c['rate']:.1f} %), success {s['count']} "
         f"({100 * s['rate']:.1f} %: contact and the ball within {payload['direction_tolerance_deg']:g} deg)",
         f"ball direction {num(b['mean'], '.1f')} ± {num(b['std'], '.1f')} deg, {num(within, '.0f')} % of "

@@ -15,11 +15,13 @@ from dynshape.cli.options import (
     PAPER_VARIANCE,
     add_arm_args,
     add_bat_args,
+    add_model_error_arg,
     add_noise_args,
     add_quiet_arg,
     add_report_folder_args,
     add_threads_arg,
     arm_from_args,
+    model_error_from_args,
     noise_from_args,
     report_folder,
 )
@@ -39,6 +41,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trials", type=int, default=1000, help="noisy trials per trajectory (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint")
+    add_model_error_arg(p, what="every noisy trial (the MuJoCo checks' too)")
     add_bat_args(p)
     p.add_argument("--check-trials", type=int, default=200, metavar="N",
                    help="trials replayed in MuJoCo for the engine and contact checks (default 200)")
@@ -70,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
     size = task.bat
     config = ArmStudyConfig(
         target=tuple(task.target.tolist()), velocity=tuple(task.velocity.tolist()),
-        mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads),
+        mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads,
+                              model_error=model_error_from_args(args)),
         noise_variance=tuple(noise.variance.tolist()), noise_period=noise.period,
         check_trials=args.check_trials, robust=not args.no_robust,
         bat_width=size.bat_width, ball_diameter=size.ball_diameter, **extra,

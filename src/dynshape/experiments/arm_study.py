@@ -281,6 +281,7 @@ class ArmStudyResult:
                       "intensity_n2m2s": noise.intensity.tolist()},
             "target_m": list(self.config.target), "hit_velocity_mps": list(self.config.velocity),
             "task": task.summary(),
+            "model_error": None if (spread := self.config.mc.model_error) is None else spread.describe(),
             "families": [] if d is None else [
                 {"q_deg": np.rad2deg(f.q).tolist(), "deviation_deg": float(np.rad2deg(f.deviation)),
                  "within_limits": bool(f.within_limits),
@@ -398,7 +399,8 @@ def run_arm_study(
 
     check = min(config.check_trials, mc.trials)
     stage(f"the engines and MuJoCo's contact compared on {check} trials")
-    check_mc = MonteCarloSettings(trials=check, seed=mc.seed, engine="mujoco", threads=mc.threads)
+    check_mc = MonteCarloSettings(trials=check, seed=mc.seed, engine="mujoco", threads=mc.threads,
+                                  model_error=mc.model_error)
     engines: dict[str, EngineCheck] = {}
     contact: dict[str, ContactCheck] = {}
     for name, plan in plans.items():
@@ -409,8 +411,11 @@ def run_arm_study(
     lap("checks")
 
     stage("the predicted error covariance along every swing")
-    errors = {name: predict_errors(arm, plan.coasting(), noise) for name, plan in plans.items()}
-    predictions = {name: predict_hit(arm, plan, geometries[name], noise) for name, plan in plans.items()}
+    spread = mc.model_error
+    errors = {name: predict_errors(arm, plan.coasting(), noise, model_error=spread)
+              for name, plan in plans.items()}
+    predictions = {name: predict_hit(arm, plan, geometries[name], noise, model_error=spread)
+                   for name, plan in plans.items()}
     lap("prediction")
     return ArmStudyResult(
         config=config, arm=arm, plans=plans, geometries=geometries, outcomes=outcomes, ensembles=ensembles,
@@ -430,7 +435,8 @@ def _engine_check(arm: Arm, plan: HittingPlan, ens: Ensemble, noise: GaussianWhi
                   check_mc: MonteCarloSettings) -> EngineCheck:
     """The first trials of ``ens`` again in the MuJoCo plant, without the bat and ball."""
     other = monte_carlo(arm, plan.coasting(), noise, trials=check_mc.trials, seed=check_mc.seed,
-                        engine="mujoco", threads=check_mc.threads, progress=False)
+                        engine="mujoco", threads=check_mc.threads, progress=False,
+                        model_error=check_mc.model_error)
     b = check_mc.trials
     diff = np.max(np.abs(ens.q[:b, -1] - other.q[:, -1]), axis=1)
     flagged = _limit_flags(ens, b) | _limit_flags(other, b)

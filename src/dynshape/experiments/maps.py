@@ -104,6 +104,7 @@ class _Config:
     seed: int
     robust_budget: int
     task: Any = None  # a HitTask template (its target and velocity replaced per cell), or None
+    model_error: Any = None  # a ModelUncertainty (a plant per trial, predicted too), or None
 
 
 def _reasons(shape: tuple[int, ...]) -> np.ndarray:
@@ -182,9 +183,9 @@ def _cells(arm: Arm, noise: GaussianWhiteNoise, target: np.ndarray, direction_de
                 row["reason"] = f"over the limits: {breach}"
                 continue
             geometry = plan_bat(arm, plan.q[plan.hit_index], task.velocity, task.target, task.bat)
-            pred = predict_hit(arm, plan, geometry, noise)
-            outcome = coasting_outcome(arm, plan, geometry, noise,
-                                       mc=MonteCarloSettings(trials=config.trials, seed=mc_seed))[1]
+            pred = predict_hit(arm, plan, geometry, noise, model_error=config.model_error)
+            mc = MonteCarloSettings(trials=config.trials, seed=mc_seed, model_error=config.model_error)
+            outcome = coasting_outcome(arm, plan, geometry, noise, mc=mc)[1]
         except DynshapeError as exc:
             row["reason"] = _why(exc)
             continue
@@ -263,6 +264,8 @@ def _template(grids: tuple[np.ndarray, ...], directions: np.ndarray, speeds: np.
         interval="Wilson 95 %", cell_seed="SeedSequence(seed, spawn_key=(flat C-order cell index,))",
         task=_task_attr(config.task),
     )
+    if config.model_error is not None:  # a map without one keeps the attributes it had
+        ds.attrs["model_error"] = config.model_error.spec()
     if len(grids) == 3:  # a planar map's attributes stay as they were
         ds.attrs["direction"] = DIRECTION_3D
         ds["direction"].attrs["long_name"] = "hitting azimuth from +x in the x-y plane (velocity horizontal)"
@@ -308,6 +311,7 @@ def hittability_map(
     workers: int = 2,
     on_block: Callable[[int, int], None] | None = None,
     task: Any = None,
+    model_error: Any = None,
 ) -> Any:
     """The hittability map of ``arm`` (see the module doc) as an :class:`xarray.Dataset`.
 
@@ -339,6 +343,10 @@ def hittability_map(
         window, minimum run-up, ball velocity, direction tolerance, bat); its target and velocity
         are replaced by each cell's (``dataclasses.replace``). ``None``: the target and velocity
         alone, at the paper's bat and tolerance.
+    model_error
+        A :class:`~dynshape.model.ModelUncertainty`: every trial of every cell simulates its own plant,
+        and the prediction carries its mean and spread (the robust planner plans without it); stored
+        as the attribute ``model_error``. Default ``None``.
     """
     import xarray as xr
 
@@ -371,8 +379,10 @@ def hittability_map(
             raise InvalidInputError(f"`task` has {task.target.size} task coordinates, the arm {arm.m}")
         if task.start is not None:  # sized for the arm and within its limits: checked once, for every cell
             replace(task, target=arm.position(arm.check_q(task.start, "start"))).check(arm)
+    from dynshape.model.model_error import as_model_error
+
     config = _Config(planners=planners, trials=int(trials), seed=int(seed), robust_budget=int(robust_budget),
-                     task=task)
+                     task=task, model_error=as_model_error(model_error))
     from dynshape.validation import as_count
 
     as_count("trials", config.trials, minimum=1)
@@ -470,7 +480,7 @@ def _encoding(ds: Any) -> dict[str, Any]:
 
 def _check_same(stored: Any, template: Any, path: Path) -> None:
     """An existing store must be the same map (coordinates, variables, configuration)."""
-    for key in ("noise", "seed", "trials", "planners", "robust_budget", "task"):
+    for key in ("noise", "seed", "trials", "planners", "robust_budget", "task", "model_error"):
         if str(stored.attrs.get(key)) != str(template.attrs.get(key)):
             raise InvalidInputError(f"the store {path} holds another map ({key}: {stored.attrs.get(key)!r}, "
                                     f"asked {template.attrs.get(key)!r}); use a new --out or delete it")

@@ -20,7 +20,8 @@ from dynshape.analysis import BatBall, axis_angle
 from dynshape.analysis.bat import BatSize
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
-from dynshape.model import Arm
+from dynshape.model import Arm, ModelUncertainty
+from dynshape.model.model_error import as_model_error
 from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, sample_motion
 from dynshape.noise import NoiseModel
 from dynshape.planning.arm_record import PlannedArm
@@ -174,6 +175,7 @@ def plan_task(
     settings: PlannerSettings | None = None,
     knots: int = DEFAULT_KNOTS,
     paper: HittingPlan | None = None,
+    model_error: ModelUncertainty | None = None,
 ) -> HittingPlan:
     """The most reliable hit of ``task`` under ``noise``: the task planner
     (:mod:`~dynshape.planning.task_planner`, docs/design.md §8).
@@ -187,7 +189,9 @@ def plan_task(
     the paper's plan of the same target and velocity where the caller has it, seeds the search
     with its hitting configuration (and, where the task leaves the start free, its start). The plan
     is named ``'robust'``; its :attr:`~dynshape.planning.HittingPlan.robust` is the
-    :class:`~dynshape.planning.details.TaskChoice`.
+    :class:`~dynshape.planning.details.TaskChoice`. ``model_error``: a
+    :class:`~dynshape.model.ModelUncertainty`, under which the success is predicted (a plant per
+    trial: its mean and spread; docs/design.md §8).
 
     Raises
     ------
@@ -207,15 +211,16 @@ def plan_task(
     return _plan_task(arm, task, model, budget=as_count("budget", count, minimum=MIN_BUDGET),
                       seed=as_count("seed", seed, minimum=0), control_period=control_period,
                       settings=_settings(arm, settings), knots=as_count("knots", knots, maximum=32),
-                      paper=paper)
+                      paper=paper, model_error=as_model_error(model_error))
 
 
 def _plan_task(arm: Arm, task: HitTask, noise: NoiseModel, *, budget: int, seed: int, control_period: float,
-               settings: PlannerSettings, knots: int, paper: HittingPlan | None) -> HittingPlan:
+               settings: PlannerSettings, knots: int, paper: HittingPlan | None,
+               model_error: ModelUncertainty | None = None) -> HittingPlan:
     """:func:`plan_task` for inputs already checked."""
     seed_swing = None if paper is None else paper.nominal.window(0, paper.hit_index + 1)
     swing, choice = plan_task_swing(arm, task, noise, budget=budget, seed=seed, control_period=control_period,
-                                    knots=knots, settings=settings, paper=seed_swing)
+                                    knots=knots, settings=settings, paper=seed_swing, model_error=model_error)
     plan = _plan_from_swing(arm, swing, "robust", task.target, task.velocity, control_period, settings)
     return replace(plan, robust=choice, task=task)
 

@@ -41,7 +41,8 @@ from dynshape.analysis import HitPrediction, predict_hit_from_nominal
 from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, SimulationError
-from dynshape.model import Arm
+from dynshape.model import Arm, ModelUncertainty
+from dynshape.model.model_error import as_model_error
 from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, coast_after, sample_motion
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning._task_seeds import (
@@ -90,6 +91,7 @@ class _Problem:
                  bounds: tuple[float, float]) -> None:
         self.arm, self.task, self.noise, self.dt, self.knots = arm, task, noise, dt, knots
         self.bounds = bounds
+        self.model_error: ModelUncertainty | None = None  # a plant per trial (set by plan_task_swing)
         self.dyn = Dynamics(arm)
         self.lo = arm.lower_limits + LIMIT_MARGIN
         self.hi = arm.upper_limits - LIMIT_MARGIN
@@ -175,7 +177,8 @@ class _Problem:
             return self._record(x, seed, T, run_up, None, broken)
         try:  # the inputs were checked at the door: what fails here is this candidate's
             pred = predict_hit_from_nominal(arm, coast_after(nominal), nominal.t.size - 1, bat, self.noise,
-                                            direction_tolerance=task.direction_tolerance)
+                                            direction_tolerance=task.direction_tolerance,
+                                            model_error=self.model_error)
         except (InfeasibleError, SimulationError):
             return self._record(x, seed, T, run_up, None, {"prediction": 1.0})
         sd = np.sqrt(np.maximum(np.diag(pred.errors.state_covariance[nominal.t.size - 1])[:arm.n], 0))
@@ -292,14 +295,15 @@ def _duration_bounds(task: HitTask) -> tuple[float, float]:
 
 def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budget: int,
                     seed: int = 0, control_period: float = DEFAULT_CONTROL_PERIOD, knots: int = DEFAULT_KNOTS,
-                    settings: PlannerSettings | None = None, paper: SampledMotion | None = None
-                    ) -> tuple[ShapedSwing, TaskChoice]:
+                    settings: PlannerSettings | None = None, paper: SampledMotion | None = None,
+                    model_error: ModelUncertainty | None = None) -> tuple[ShapedSwing, TaskChoice]:
     """The swing of ``task`` (checked for ``arm``) that maximises its predicted success under
     ``noise`` (module docs), and what was chosen. ``paper``: the paper plan's swing up to its hit
     (its last sample the hit), when known: its hitting configuration seeds the search, its start
     does where the task leaves the start free, and where the task allows its start and duration the
     swing itself is a seed, fitted by the quintic and the B-spline (:func:`fitted_seed`), so that
-    the search starts no worse than (nearly) the paper's plan.
+    the search starts no worse than (nearly) the paper's plan. ``model_error``: the success predicted
+    with it (a plant per trial: its mean and its spread, :func:`~dynshape.analysis.predict_hit`).
 
     Raises
     ------
@@ -312,6 +316,7 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     bounds = _duration_bounds(task)
     prob = _Problem(arm, task, noise, control_period, as_count("knots", knots, minimum=1, maximum=32),
                     bounds)
+    prob.model_error = as_model_error(model_error)
     paper_start = None if paper is None else paper.q[0]
     q_seeds = hit_seeds(arm, task, settings, seed, [] if paper is None else [paper.q[-1]])
     if not q_seeds:

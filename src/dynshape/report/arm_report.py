@@ -183,7 +183,10 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
         f"±{tol:g}° of the hitting direction"
         + (f"; held: {'; '.join(held)}." if held else "."),
         f"- Noise: σ² = {s['noise']['variance_n2m2']} N²m² per sample, held {cfg.noise_period:g} s; "
-        f"{cfg.mc.trials} trials per trajectory, seed {cfg.mc.seed}, engine '{result.engine}'.",
+        f"{cfg.mc.trials} trials per trajectory, seed {cfg.mc.seed}, engine '{result.engine}'."
+        + ("" if cfg.mc.model_error is None else
+           f" Model error `{cfg.mc.model_error.spec()}`: every trial simulates its own plant "
+           "(docs/guide/model-error.md), and the predictions carry its mean and spread."),
         replay,
         "",
         "## Hit rates",
