@@ -375,8 +375,8 @@ def test_bad_locks_name_the_joint_and_the_range(lock, error, match):
 
 
 def test_bad_joint_dynamics_and_continuous_joints_without_limits(tmp_path):
-    with pytest.raises(ds.InvalidInputError, match="`joint_dynamics` must be one of refuse, ignore"):
-        ds.Arm(ds.reference_urdf_path(), "tip", joint_dynamics="model")
+    with pytest.raises(ds.InvalidInputError, match="`joint_dynamics` must be one of model, refuse, ignore"):
+        ds.Arm(ds.reference_urdf_path(), "tip", joint_dynamics="simulate")
     text = re.sub(r'type="revolute">(.*?)<limit [^>]*/>', r'type="continuous">\1',
                   ds.reference_urdf_path().read_text(), count=1, flags=re.S)
     (tmp_path / "c.urdf").write_text(text)

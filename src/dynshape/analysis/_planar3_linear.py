@@ -24,6 +24,7 @@ import math
 import numpy as np
 from numba import njit
 
+from dynshape.dynamics.friction import friction_resistance, friction_slope
 from dynshape.dynamics.lane_math import rk4_increment
 
 __all__ = ["scratch3", "stage3", "step3"]
@@ -138,6 +139,20 @@ def _solve3(l00, l10, l11, l20, l21, l22, b0, b1, b2):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _with_drive(P, v, bias):
+    """The bias torques (3-tuple) plus each joint's friction resistance -tau_f (rows 12-14 of P), the
+    joints without friction untouched."""
+    b0, b1, b2 = bias
+    if P[12, 0] != 0.0 or P[13, 0] != 0.0:
+        b0 = b0 + friction_resistance(v[0], P[12, 0], P[13, 0], P[14, 0])
+    if P[12, 1] != 0.0 or P[13, 1] != 0.0:
+        b1 = b1 + friction_resistance(v[1], P[12, 1], P[13, 1], P[14, 1])
+    if P[12, 2] != 0.0 or P[13, 2] != 0.0:
+        b2 = b2 + friction_resistance(v[2], P[12, 2], P[13, 2], P[14, 2])
+    return b0, b1, b2
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def stage3(P, g, q, v, u, a, jac, A, B):
     """Acceleration a (3,) at (q, v) under torque u (3,) and, if ``jac``, the stage's state matrix
     A (6, 6) = [[0, I], [da/dq, da/dv]] and input matrix B (6, 3) = [[0], [M^-1]]."""
@@ -175,6 +190,9 @@ def stage3(P, g, q, v, u, a, jac, A, B):
     m00 = (0.0 + m[0] * ((c0x - o0x) * (c0x - o0x) + (c0y - o0y) * (c0y - o0y)) + izz[0]
            + m[1] * ((c1x - o0x) * (c1x - o0x) + (c1y - o0y) * (c1y - o0y)) + izz[1]
            + m[2] * ((c2x - o0x) * (c2x - o0x) + (c2y - o0y) * (c2y - o0y)) + izz[2])
+    bias = _with_drive(P, v, bias)
+    if P[11, 0] != 0.0 or P[11, 1] != 0.0 or P[11, 2] != 0.0:  # the armature
+        m00, m11, m22 = m00 + P[11, 0], m11 + P[11, 1], m22 + P[11, 2]
     l00 = math.sqrt(m00)
     l10 = m01 / l00
     l20 = m02 / l00
@@ -198,6 +216,13 @@ def stage3(P, g, q, v, u, a, jac, A, B):
     w, al, f, _ = _rnea3(gx, gy, o, e, m, izz, v, (a0, a1, a2))
     for j in range(6):  # da/dx_j = -M^-1 dtau_ID/dx_j
         d0, d1, d2 = _tangent3(j, o, e, m, w, al, f)
+        if j >= 3:  # the joint friction's slope
+            i = j - 3
+            if P[12, i] != 0.0 or P[13, i] != 0.0:
+                d = friction_slope(v[i], P[12, i], P[13, i], P[14, i])
+                d0 += d if i == 0 else 0.0
+                d1 += d if i == 1 else 0.0
+                d2 += d if i == 2 else 0.0
         for i in range(3):
             acc = 0.0
             acc -= B[3 + i, 0] * d0

@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 
 from dynshape.analysis._planar3_linear import scratch3, step3
+from dynshape.dynamics.friction import friction_slope
 from dynshape.dynamics.lane_math import chol_subst, rk4_increment
 from dynshape.dynamics.planar import fd, kin
 
@@ -30,8 +31,8 @@ __all__ = ["flow_columns", "linearise_planar", "propagate_white", "rollout_plana
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _rnea_tangent(P, g, Org, E, qd, qdd, j, dOrg, dE, T, out):
-    """d tau_ID (n,) along direction j of (q, q') (j < n: q_j, else q'_{j-n}), qdd held fixed;
-    scratch dOrg (n, 2), dE (n, 2), T (5, n)."""
+    """d tau_ID (n,) along direction j of (q, q') (j < n: q_j, else q'_{j-n}), qdd held fixed, joint
+    friction included; scratch dOrg (n, 2), dE (n, 2), T (5, n)."""
     n = qd.shape[0]
     jq = j if j < n else n + 1  # the first joint whose absolute angle moves
     # tangents of the joint origins and centre-of-mass offsets: d(R v) = d(angle) perp(R v)
@@ -94,6 +95,10 @@ def _rnea_tangent(P, g, Org, E, qd, qdd, j, dOrg, dE, T, out):
         dsfx += dfx[i]
         dsfy += dfy[i]
         out[i] = dmom
+    if j >= n:  # the joint friction's slope (its armature term is constant at fixed qdd)
+        i = j - n
+        if P[12, i] != 0.0 or P[13, i] != 0.0:
+            out[i] += friction_slope(qd[i], P[12, i], P[13, i], P[14, i])
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

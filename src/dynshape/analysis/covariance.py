@@ -32,6 +32,7 @@ from dynshape import ahead
 from dynshape.analysis._planar_linear import linearise_planar, propagate_white, rollout_planar, scratch
 from dynshape.analysis.controllability import axis_angle
 from dynshape.dynamics import Dynamics, canonical_sign
+from dynshape.dynamics.friction import joint_friction_derivative, joint_friction_torque
 from dynshape.dynamics.planar import planar_chain
 from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm
@@ -136,7 +137,7 @@ def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None 
     q, v = nominal.q[0].astype(float), nominal.qd[0].astype(float)
     x[0] = np.concatenate([q, v])
     for s in range(S):
-        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h, derivs[:, s])
+        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h, derivs[:, s], _friction(arm))
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise SimulationError(
                 f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + s * h:g} s"
@@ -147,22 +148,34 @@ def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None 
     return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
 
 
+def _friction(arm: Arm) -> tuple | None:
+    """The joint friction of ``arm`` as :func:`_rk4_step` takes it, or ``None`` without any."""
+    if not (np.any(arm.joint_damping) or np.any(arm.joint_friction)):
+        return None
+    return arm.joint_damping, arm.joint_friction, arm.friction_velocity_scale
+
+
 def _hold(nominal: SampledMotion) -> Array:
     return np.ascontiguousarray(nominal.tau_hold, dtype=float)
 
 
 def _rk4_step(model: pin.Model, data: pin.Data, q: Array, v: Array, u: Array, h: float,
-              derivs: Array | None = None) -> tuple[Array, Array]:
+              derivs: Array | None = None, friction: tuple | None = None) -> tuple[Array, Array]:
     """One RK4 step of length h [s] under held torque u, as the plant takes it; with ``derivs``
-    (3, 4, n, n) also the ABA derivatives (dq, dqd, dtau) at its four stages."""
+    (3, 4, n, n) also the ABA derivatives (dq, dqd, dtau) at its four stages. ``friction``: the
+    joint friction's (damping, friction, velocity scale) (:mod:`dynshape.dynamics.friction`), added to
+    u at every stage with its slope in dqd (armature: in ``model``'s own), or ``None``."""
     qs, vs = q, v
     vel, acc = [], []
     for stage in range(4):
+        us = u if friction is None else u + joint_friction_torque(vs, *friction)
         if derivs is None:
-            a = np.array(pin.aba(model, data, qs, vs, u))
+            a = np.array(pin.aba(model, data, qs, vs, us))
         else:
             derivs[0, stage], derivs[1, stage], derivs[2, stage] = pin.computeABADerivatives(
-                model, data, qs, vs, u)
+                model, data, qs, vs, us)
+            if friction is not None:  # d qdd/d qd += M^-1 d tau_f / d qd
+                derivs[1, stage] += derivs[2, stage] * joint_friction_derivative(vs, *friction)[None, :]
             a = np.array(data.ddq)
         vel.append(vs)
         acc.append(a)
@@ -189,7 +202,7 @@ def rollout_from(arm: Arm, nominal: SampledMotion, k0: int, x0: Array, steps: Li
     q, v = x0[:n].astype(float), x0[n:].astype(float)
     out[0] = x0
     for s in range(k0 * p, last * p):
-        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h)
+        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h, friction=_friction(arm))
         if (s + 1) % p == 0:
             out[(s + 1) // p - k0] = np.concatenate([q, v])
     return out

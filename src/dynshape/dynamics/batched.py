@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from dynshape.dynamics import chain_eval as _ce
 from dynshape.dynamics import chain_lanes as _cl
 from dynshape.dynamics.chain import ChainParameters, chain_parameters
+from dynshape.dynamics.friction import joint_friction_derivative, joint_friction_torque
 from dynshape.dynamics.lane_math import LANES
 from dynshape.dynamics.planar import PlanarChain, planar_chain
 from dynshape.errors import ModelError
@@ -89,6 +90,8 @@ class Dynamics:
             except ModelError:  # not a serial chain of revolute and prismatic joints: Pinocchio
                 self._table, self.chain = None, None
         self._gravity = arm.has_gravity
+        self._friction = (arm.joint_damping, arm.joint_friction, arm.friction_velocity_scale) if (
+            np.any(arm.joint_damping) or np.any(arm.joint_friction)) else None
         self._lanes: tuple | None = None  # the compiled inverse dynamics' arguments and scratch
         self._e1, self._e2, self._e3 = np.empty(0), np.empty((0, 0)), np.empty((0, 0, 0))
         self._cols = self.n * self.n if self._gravity else self.n
@@ -175,7 +178,8 @@ class Dynamics:
         return np.triu(mm) + np.triu(mm, 1).T
 
     def inverse_dynamics(self, q: Array, qd: Array, qdd: Array) -> Array:
-        """tau = M qdd + h + g, (n,) or (K, n) [N m]."""
+        """tau = M qdd + h + g - tau_f(qd), (n,) or (K, n) [N m] (M with the armature, tau_f the joint
+        friction: the torque the motors must give)."""
         if q.ndim == 2:
             if self.planar is not None:
                 return self.planar.inverse_dynamics(q, qd, qdd)
@@ -184,16 +188,23 @@ class Dynamics:
             out = np.empty_like(q)
             for i in range(q.shape[0]):
                 out[i] = pin.rnea(self._model, self._data, q[i], qd[i], qdd[i])
-            return out
-        return np.array(pin.rnea(self._model, self._data, q, qd, qdd), dtype=float)
+            return out - self.friction_torque(qd)
+        tau = np.array(pin.rnea(self._model, self._data, q, qd, qdd), dtype=float)
+        return tau - self.friction_torque(qd)
+
+    def friction_torque(self, qd: Array) -> Array:
+        """The joint friction tau_f(q') (n,) or (K, n) [N m] (:mod:`dynshape.dynamics.friction`);
+        zeros for an arm without it."""
+        if self._friction is None:
+            return np.zeros_like(qd)
+        return joint_friction_torque(qd, *self._friction)
 
     def _inverse_dynamics_compiled(self, q: Array, qd: Array, qdd: Array) -> Array:
         """Batched inverse dynamics (K, n) by the compiled chain kernel (recursive Newton-Euler)."""
         c = self.chain
         assert c is not None
         if self._lanes is None:
-            self._lanes = ((c.kind, c.rotation, c.translation, np.ascontiguousarray(c.axis), c.mass,
-                            c.com, c.inertia),
+            self._lanes = (c.lanes(),
                            _cl.chain_scratch(self.n, np.ascontiguousarray(c.gravity, dtype=float)),
                            np.zeros((self.n, self.n, LANES)))
         args, S, Mm = self._lanes
@@ -207,16 +218,27 @@ class Dynamics:
         if q.ndim == 2:
             if self.planar is not None:
                 return self.planar.forward_dynamics(q, qd, tau)
+            if self._friction is not None:
+                tau = tau + self.friction_torque(qd)
             out = np.empty_like(q)
             for i in range(q.shape[0]):
                 out[i] = pin.aba(self._model, self._data, q[i], qd[i], tau[i])
             return out
+        if self._friction is not None:
+            tau = tau + self.friction_torque(qd)
         return np.array(pin.aba(self._model, self._data, q, qd, tau), dtype=float)
 
     def forward_dynamics_derivatives(self, q: Array, qd: Array, tau: Array) -> tuple[Array, Array, Array]:
-        """(dq''/dq, dq''/dq', dq''/dtau), each (n, n), at one state (Pinocchio's ABA derivatives, copied)."""
-        d_q, d_v, d_tau = pin.computeABADerivatives(self._model, self._data, q, qd, tau)
-        return np.array(d_q, dtype=float), np.array(d_v, dtype=float), np.array(d_tau, dtype=float)
+        """(dq''/dq, dq''/dq', dq''/dtau), each (n, n), at one state (Pinocchio's ABA derivatives, copied;
+        the joint friction's slope joins dq''/dq' as M^-1 d tau_f/dq')."""
+        if self._friction is None:
+            d_q, d_v, d_tau = pin.computeABADerivatives(self._model, self._data, q, qd, tau)
+            return np.array(d_q, dtype=float), np.array(d_v, dtype=float), np.array(d_tau, dtype=float)
+        d_q, d_v, d_tau = pin.computeABADerivatives(self._model, self._data, q, qd,
+                                                    tau + self.friction_torque(qd))
+        d_tau = np.array(d_tau, dtype=float)
+        slope = joint_friction_derivative(qd, *self._friction)
+        return np.array(d_q, dtype=float), np.array(d_v, dtype=float) + d_tau * slope[None, :], d_tau
 
     # -- u_max (eq. (2)) ---------------------------------------------------------------------------
     def output_matrix(self, q: Array) -> Array:

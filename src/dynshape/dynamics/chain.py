@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from dynshape.errors import ModelError
 from dynshape.model import Arm
 
-__all__ = ["PLANAR_ROWS", "ChainParameters", "chain_parameters"]
+__all__ = ["JOINT_DYNAMICS_ROWS", "PLANAR_ROWS", "ChainParameters", "chain_parameters"]
 
 Array = NDArray[np.float64]
 _TOL = 1e-12
@@ -24,8 +24,13 @@ _TOL = 1e-12
 #: frame (zero for the last joint); 3-4 the centre of mass (x, y) [m] in the joint frame; 5 mass
 #: [kg]; 6 the constant part of the composite inertia K_i = I_zz + m |c|^2 + M_{i+1} |l|^2
 #: [kg m^2]; 7 the composite mass of the joints after i, M_{i+1} [kg]; 8-9 the first joint's origin
-#: (x, y) [m] in the world (column 0 only); 10 I_zz about the centre of mass [kg m^2].
-PLANAR_ROWS = 11
+#: (x, y) [m] in the world (column 0 only); 10 I_zz about the centre of mass [kg m^2]; then the
+#: joint dynamics (:data:`JOINT_DYNAMICS_ROWS`): 11 armature [kg m^2], 12 viscous friction b
+#: [N m s/rad], 13 Coulomb friction f [N m], 14 its velocity scale v_s [rad/s]
+#: (:mod:`dynshape.dynamics.friction`).
+PLANAR_ROWS = 15
+#: The first of the planar table's four joint-dynamics rows (armature, b, f, v_s).
+JOINT_DYNAMICS_ROWS = 11
 
 
 @dataclass(frozen=True)
@@ -49,6 +54,12 @@ class ChainParameters:
         (4,): the task frame's parent joint index, then its origin (3,) [m] in that joint's frame.
     planar
         Whether the closed-form planar path applies.
+    drive
+        (n, 4) the joint dynamics, one row per joint: armature [kg m^2] (reflected rotor inertia, on
+        M's diagonal), viscous friction b [N m s/rad], Coulomb friction f [N m] and its velocity
+        scale v_s [rad/s] (:mod:`dynshape.dynamics.friction`). Zero rows (v_s aside) for an arm
+        without them, which every kernel then computes bit for bit as without the columns.
+        Joint axis first: a per-trial plant (a model-error ensemble) adds its trial axis last.
     """
 
     kind: NDArray[np.int64]
@@ -61,6 +72,18 @@ class ChainParameters:
     gravity: Array
     tip: Array
     planar: bool
+    drive: Array
+
+    @property
+    def has_drive(self) -> bool:
+        """Whether any joint has armature or friction."""
+        return bool(np.any(self.drive[:, :3] != 0.0))
+
+    def lanes(self) -> tuple:
+        """The chain tuple of the lane kernels (:func:`~dynshape.dynamics.chain_lanes.fd_core`):
+        (kind, rotation, translation, axis, mass, com, inertia, drive), contiguous."""
+        return (self.kind, self.rotation, self.translation, np.ascontiguousarray(self.axis), self.mass,
+                self.com, self.inertia, np.ascontiguousarray(self.drive))
 
     def planar_table(self) -> Array:
         """The planar table (:data:`PLANAR_ROWS`, n) that every planar kernel reads."""
@@ -76,6 +99,7 @@ class ChainParameters:
         P[7] = after
         P[8:10, 0] = self.translation[0, :2]
         P[10] = self.inertia[:, 2, 2]
+        P[JOINT_DYNAMICS_ROWS:JOINT_DYNAMICS_ROWS + 4] = self.drive.T
         return P
 
     def planar_tip(self) -> Array:
@@ -125,5 +149,12 @@ def chain_parameters(arm: Arm) -> ChainParameters:
     return ChainParameters(
         kind=kind, rotation=np.ascontiguousarray(rot), translation=np.ascontiguousarray(trans),
         axis=axis, mass=mass, com=np.ascontiguousarray(com), inertia=np.ascontiguousarray(inertia),
-        gravity=arm.gravity, tip=tip, planar=planar,
+        gravity=arm.gravity, tip=tip, planar=planar, drive=joint_drive(arm),
     )
+
+
+def joint_drive(arm: Arm) -> Array:
+    """The (n, 4) joint-dynamics rows of ``arm`` (armature, b, f, v_s): see :class:`ChainParameters`."""
+    vs = np.full(arm.n, arm.friction_velocity_scale, dtype=float)
+    return np.ascontiguousarray(np.stack([arm.joint_armature, arm.joint_damping, arm.joint_friction, vs],
+                                         axis=1))

@@ -8,7 +8,9 @@ output matrix N with its top left singular vector (one-sided Jacobi, accurate to
 The chain is one table (:func:`chain_table`), so a call unboxes few arrays: rows 0..n-1 are the joints
 (column 0 the kind, 0 revolute / 1 prismatic; 1-9 the placement rotation in the parent's frame,
 row-major; 10-12 its translation [m]; 13-15 the unit axis in the joint frame; 16 the body mass [kg];
-17-19 its centre of mass [m] and 20-28 its inertia about it [kg m^2], both in the joint frame); row n
+17-19 its centre of mass [m] and 20-28 its inertia about it [kg m^2], both in the joint frame; 29-32 the
+joint dynamics of :attr:`~dynshape.dynamics.chain.ChainParameters.drive`: armature [kg m^2], viscous
+and Coulomb friction, velocity scale; M here carries the armature on its diagonal); row n
 holds gravity (0-2) [m/s^2], the tip joint (3), the tip point in that joint's frame (4-6) [m], the
 number m of task coordinates (7) and their world axes (8-10).
 
@@ -33,7 +35,7 @@ __all__ = [
 ]
 
 #: Columns of the chain table.
-COLS = 29
+COLS = 33
 _OPT = {"cache": True, "nogil": True, "error_model": "numpy"}
 _INL = _OPT
 
@@ -49,6 +51,7 @@ def chain_table(chain: ChainParameters, axes: tuple[int, ...] | list[int]) -> np
     T[:n, 16] = chain.mass
     T[:n, 17:20] = chain.com
     T[:n, 20:29] = chain.inertia.reshape(n, 9)
+    T[:n, 29:33] = chain.drive
     T[n, 0:3] = chain.gravity
     T[n, 3:7] = chain.tip
     T[n, 7] = len(axes)
@@ -151,7 +154,8 @@ def _composite(T, R, o, C, H, Io):
 
 @njit(**_INL)
 def _mass(T, o, z, C, H, Io, M):
-    """M (n, n) [kg m^2] by composite rigid bodies: M_ij = S_i . (momentum of bodies j.. under unit q_j')."""
+    """M (n, n) [kg m^2] by composite rigid bodies: M_ij = S_i . (momentum of bodies j.. under unit q_j'),
+    plus the armature on the diagonal."""
     n = o.shape[0]
     for j in range(n):
         zj = (z[j, 0], z[j, 1], z[j, 2])
@@ -181,6 +185,7 @@ def _mass(T, o, z, C, H, Io, M):
                 e = y0 * p0 + y1 * p1 + y2 * p2
             M[i, j] = e
             M[j, i] = e
+        M[j, j] += T[j, 29]  # the armature (0.0 leaves M as it was, bit for bit)
 
 
 @njit(**_INL)

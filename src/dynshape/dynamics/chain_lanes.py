@@ -13,7 +13,10 @@ loops over the lanes carry no dependence and turns them into SIMD code; across s
 views it would need more run-time alias checks than it allows and stay scalar. Each loop over the
 lanes is one joint's whole step of a recursion on scalars; the model's constants of that joint are
 read before it. Joint kinds are blended by multiplying with 0.0 or 1.0, which leaves a revolute
-joint's arithmetic exact. Angles in [rad], lengths in [m], torques in [N m].
+joint's arithmetic exact. Joint friction (:mod:`dynshape.dynamics.friction`) joins the bias torque
+and the armature M's diagonal, each in a loop of its own that runs only for a joint that has them
+(so an arm without them computes bit for bit, and as fast, as before they existed). Angles in
+[rad], lengths in [m], torques in [N m].
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from dynshape.dynamics.friction import friction_resistance as _resistance
 from dynshape.dynamics.lane_math import FAST as _FAST
 from dynshape.dynamics.lane_math import LANES as _L
 from dynshape.dynamics.lane_math import sincos as _sincos
@@ -327,8 +331,9 @@ def _solve(M, W, nl, n):
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _sweeps(chain, W, M, nl, n):
     """The forward and backward recursions and the mass matrix M (flat, (n, n, LANES)) from q, qd and
-    the torque in the columns of the flat scratch W (rows 1..n): the bias torque is then in column 64."""
-    kind, Rp, pp, axis, mass, com, Ic = chain
+    the torque in the columns of the flat scratch W (rows 1..n): tau - h - (-tau_f) is then in column 64
+    (h the bias torque, tau_f the joint friction) and M carries the armature."""
+    kind, Rp, pp, axis, mass, com, Ic, drive = chain
     for i in range(n):
         _forward(W, nl, i, kind, Rp, pp, axis, mass, com, Ic)
     for i in range(n - 1, -1, -1):
@@ -336,6 +341,22 @@ def _sweeps(chain, W, M, nl, n):
     for j in range(n):
         for i in range(j + 1):
             _mass_entry(W, M, nl, n, i, j, 1.0 if kind[i] == 0 else 0.0)
+    for i in range(n):
+        _drive(W, M, nl, n, i, drive[i, 0], drive[i, 1], drive[i, 2], drive[i, 3])
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _drive(W, M, nl, n, i, arm, b, f, vs):
+    """Joint i's armature onto M[i, i] and its friction -tau_f(qd) off column 64; nothing for a joint
+    without them."""
+    if arm != 0.0:
+        Mo = M[(i * n + i) * _L:(i * n + i + 1) * _L]
+        for ln in range(nl):
+            Mo[ln] += arm
+    if b != 0.0 or f != 0.0:
+        R = _row(W, i + 1)
+        for ln in range(nl):
+            R[_B * _P + ln] -= _resistance(R[_QD * _P + ln], b, f, vs)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
@@ -350,8 +371,8 @@ def fd_core(chain, W, M, nl, n):
 def chain_fd(chain, grav, q, qd, tau, qdd, nl, S, Mm):
     """qdd (n, L) of the chain for lanes [0, nl) of q, qd, tau (n, L).
 
-    ``chain`` = (kind, rotation, translation, axis, mass, com, inertia) of
-    :class:`~dynshape.dynamics.chain.ChainParameters`; scratch S from :func:`chain_scratch` (for ``grav``) and
+    ``chain`` = :meth:`~dynshape.dynamics.chain.ChainParameters.lanes` (kind, rotation, translation,
+    axis, mass, com, inertia, drive); scratch S from :func:`chain_scratch` (for ``grav``) and
     Mm (n, n, LANES).
     """
     n = q.shape[0]
@@ -371,7 +392,8 @@ def chain_fd(chain, grav, q, qd, tau, qdd, nl, S, Mm):
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def chain_id(chain, S, Mm, q, qd, qdd, tau):
-    """Inverse dynamics tau (K, n) [N m] = M(q) qdd + h(q, qd) (gravity included) at K states q, qd,
+    """Inverse dynamics tau (K, n) [N m] = M(q) qdd + h(q, qd) - tau_f(qd) (gravity, armature and joint
+    friction included) at K states q, qd,
     qdd (K, n), LANES states at a time; S from :func:`chain_scratch`, Mm (n, n, LANES) scratch."""
     K, n = q.shape
     W = S.reshape(S.size)
@@ -415,7 +437,7 @@ def fd_one(chain, W, Mf, q, qd, tau, qdd):
 def chain_tip(chain, tip, q, nl, S, out):
     """Task point (x, y, z) of lanes [0, nl) of q (n, L) into out (3, L) [m]; tip = (joint, x, y, z),
     the point in that joint's frame [m]; S from :func:`chain_scratch`."""
-    kind, Rp, pp, axis, _, _, _ = chain
+    kind, Rp, pp, axis, _, _, _, _ = chain
     W = S.reshape(S.size)
     tj = int(tip[0])
     t0, t1, t2 = tip[1], tip[2], tip[3]

@@ -31,6 +31,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from dynshape.dynamics.chain import PLANAR_ROWS, chain_parameters
+from dynshape.dynamics.friction import friction_resistance
 from dynshape.dynamics.lane_math import chol, chol_subst
 from dynshape.errors import InvalidInputError, ModelError
 from dynshape.model import Arm
@@ -157,6 +158,7 @@ def _agrees_with_pinocchio(arm: Arm, chain: PlanarChain) -> bool:
     model, data = arm.model, arm.model.createData()
     fid = model.getFrameId(arm.tip_frame)
     pos, jac, tau = chain.position(q), chain.jacobian(q), chain.inverse_dynamics(q, qd, qdd)
+    friction = arm.friction_torque(qd)
     mass = chain.mass_matrix(q)
     for k in range(q.shape[0]):
         pin.framesForwardKinematics(model, data, q[k])
@@ -166,7 +168,7 @@ def _agrees_with_pinocchio(arm: Arm, chain: PlanarChain) -> bool:
         ok = (np.allclose(pos[k], data.oMf[fid].translation[:2], rtol=0, atol=_CHECK_TOL)
               and np.allclose(jac[k], ref_j[:2], rtol=0, atol=_CHECK_TOL)
               and np.allclose(mass[k], ref_m, rtol=_CHECK_TOL, atol=_CHECK_TOL)
-              and np.allclose(tau[k], pin.rnea(model, data, q[k], qd[k], qdd[k]),
+              and np.allclose(tau[k], pin.rnea(model, data, q[k], qd[k], qdd[k]) - friction[k],
                               rtol=_CHECK_TOL, atol=_CHECK_TOL))
         if not ok:
             return False
@@ -220,7 +222,8 @@ def jac(tip, Org, J):
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def mass(P, Org, E, M):
-    """M (n, n): M_kl = sum over bodies b >= max(k, l) of m_b (c_b - o_k).(c_b - o_l) + I_b."""
+    """M (n, n): M_kl = sum over bodies b >= max(k, l) of m_b (c_b - o_k).(c_b - o_l) + I_b, plus the
+    armature (row 11 of the table) on the diagonal."""
     n = M.shape[0]
     for k in range(n):
         for j in range(k, n):
@@ -230,13 +233,17 @@ def mass(P, Org, E, M):
                 cy = Org[b, 1] + E[b, 1]
                 acc += P[5, b] * ((cx - Org[k, 0]) * (cx - Org[j, 0]) + (cy - Org[k, 1]) * (cy - Org[j, 1]))
                 acc += P[10, b]
+            if j == k:
+                acc += P[11, k]  # the armature (0.0 leaves M as it was, bit for bit)
             M[k, j] = acc
             M[j, k] = acc
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def rnea(P, g, Org, E, qd, qdd, W, tau):
-    """Recursive Newton-Euler in the plane: tau (n,) = M qdd + h + g; scratch W (3, n)."""
+    """Recursive Newton-Euler in the plane: tau (n,) = M qdd + h + g - tau_f(qd), M with the armature
+    and tau_f the joint friction (rows 11-14 of the table: :mod:`dynshape.dynamics.friction`); scratch
+    W (3, n)."""
     n = qd.shape[0]
     fx, fy, alpha = W[0], W[1], W[2]
     w = 0.0
@@ -268,6 +275,11 @@ def rnea(P, g, Org, E, qd, qdd, W, tau):
         sfx += fx[i]
         sfy += fy[i]
         tau[i] = mom
+    for i in range(n):  # the joint dynamics, skipped where zero (the numbers without them, bit for bit)
+        if P[11, i] != 0.0:
+            tau[i] += P[11, i] * qdd[i]
+        if P[12, i] != 0.0 or P[13, i] != 0.0:
+            tau[i] += friction_resistance(qd[i], P[12, i], P[13, i], P[14, i])
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -23,7 +23,7 @@ from dynshape.model.checks import MAX_GRAVITY, checked_gravity, checked_model, c
 from dynshape.model.inertia import LinkParameters, diagonal_maxima, link_parameters
 from dynshape.validation import as_array, as_vector
 
-__all__ = ["MAX_ABS_Q", "MAX_GRAVITY", "Arm", "ArmSpec"]
+__all__ = ["FRICTION_VELOCITY_SCALE", "MAX_ABS_Q", "MAX_GRAVITY", "Arm", "ArmSpec"]
 
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
@@ -31,6 +31,9 @@ Matrix = NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 #: Largest |q| a configuration may have [rad] (about 160 turns; beyond, angles lose their digits).
 MAX_ABS_Q = 1e3
+#: Velocity scale v_s [rad/s] of the smooth Coulomb friction f tanh(q'/v_s) of every joint
+#: (:mod:`dynshape.dynamics.friction` argues the value).
+FRICTION_VELOCITY_SCALE = 0.1
 
 
 @dataclass(frozen=True)
@@ -47,6 +50,10 @@ class ArmSpec:
         As for :class:`Arm`; ``lock`` as given (joint name -> value in [rad] or [m]).
     gravity
         Gravity in the world frame (3,) in [m/s^2].
+    drive
+        The joint dynamics given explicitly (:meth:`Arm.with_joint_dynamics`), as
+        ``(damping, friction, armature)``, each a tuple of n values or ``None`` (kept from the URDF,
+        armature 0); ``None`` for none given.
     """
 
     urdf_text: str
@@ -56,11 +63,16 @@ class ArmSpec:
     gravity: tuple[float, ...]
     lock: dict[str, float]
     joint_dynamics: str
+    drive: tuple[tuple[float, ...] | None, tuple[float, ...] | None, tuple[float, ...] | None] | None = None
 
     def build(self) -> Arm:
         """The arm again, from these values."""
-        return Arm.from_text(self.urdf_text, self.tip_frame, name=self.name, task_axes=self.task_axes,
-                             gravity=self.gravity, lock=self.lock, joint_dynamics=self.joint_dynamics)
+        arm = Arm.from_text(self.urdf_text, self.tip_frame, name=self.name, task_axes=self.task_axes,
+                            gravity=self.gravity, lock=self.lock, joint_dynamics=self.joint_dynamics)
+        if self.drive is None:
+            return arm
+        damping, friction, armature = self.drive
+        return arm.with_joint_dynamics(damping=damping, friction=friction, armature=armature)
 
 
 class Arm:
@@ -83,8 +95,11 @@ class Arm:
         A joint that mimics (``<mimic>``) a locked joint is locked with it. Default: none.
     joint_dynamics
         What to do with URDF joint damping and friction (``<dynamics damping friction>``):
-        ``'refuse'`` (default: a :class:`~dynshape.errors.ModelError` if any is non-zero, naming
-        the joints) or ``'ignore'`` (dropped in every engine alike, MuJoCo included).
+        ``'model'`` (default: every engine models them, as :attr:`joint_damping` and
+        :attr:`joint_friction`), ``'refuse'`` (a :class:`~dynshape.errors.ModelError` if any is
+        non-zero, naming the joints) or ``'ignore'`` (dropped in every engine alike, MuJoCo included).
+        Armature (reflected rotor inertia) is not in URDF: give it with :meth:`with_joint_dynamics`,
+        which also replaces the damping and friction (``docs/design.md §8``).
 
     Notes
     -----
@@ -137,6 +152,59 @@ class Arm:
         self._model = model
         self._data = model.createData()
         self._fid = fid
+        self._drive_given: tuple | None = None
+        names = model.names[1:]
+        self._set_drive(np.array([urdf.dynamics.get(j, (0.0, 0.0))[0] for j in names], dtype=float),
+                        np.array([urdf.dynamics.get(j, (0.0, 0.0))[1] for j in names], dtype=float),
+                        np.zeros(len(names)))
+
+    def _set_drive(self, damping: Vector, friction: Vector, armature: Vector) -> None:
+        """Set the joint dynamics (on this arm's own model: Pinocchio's crba, rnea and aba read its
+        armature; the damping and friction fields are recorded there too, which they do not read)."""
+        self._damping, self._friction, self._armature = damping, friction, armature
+        for arr in (damping, friction, armature):
+            arr.setflags(write=False)
+        self._model.damping = damping.copy()
+        self._model.friction = friction.copy()
+        self._model.armature = armature.copy()
+        self._has_friction = bool(np.any(damping != 0.0) or np.any(friction != 0.0))
+
+    def with_joint_dynamics(self, *, damping: ArrayLike | None = None, friction: ArrayLike | None = None,
+                            armature: ArrayLike | None = None) -> Arm:
+        """A new :class:`Arm`, the same but for its joint dynamics (``docs/design.md §8``).
+
+        Parameters
+        ----------
+        damping
+            Viscous friction b (n,) [N m s/rad], >= 0; ``None`` keeps this arm's.
+        friction
+            Coulomb friction level f (n,) [N m], >= 0 (the smooth law of
+            :mod:`dynshape.dynamics.friction`); ``None`` keeps this arm's.
+        armature
+            Reflected rotor inertia (n,) [kg m^2], >= 0, added to M's diagonal; ``None`` keeps
+            this arm's.
+
+        Plan with one arm and simulate or predict with another to study a model mismatch: the
+        engines and the prediction read the arm they are given.
+        """
+        values = []
+        for name, given, old in (("damping", damping, self._damping), ("friction", friction, self._friction),
+                                 ("armature", armature, self._armature)):
+            if given is None:
+                values.append(old)
+                continue
+            v = as_vector(name, given, self.n)
+            if np.any(v < 0):
+                raise InvalidInputError(f"`{name}` must be >= 0 per joint ({', '.join(self.joint_names)}), "
+                                        f"got {v.tolist()}")
+            values.append(v.copy())
+        other = object.__new__(Arm)
+        other.__dict__.update(self.__dict__)
+        other._model = self._model.copy()
+        other._data = other._model.createData()
+        other._set_drive(*values)
+        other._drive_given = tuple(tuple(float(x) for x in v) for v in values)
+        return other
 
     def clone(self) -> Arm:
         """A new :class:`Arm` on the same model with its own scratch data (one per thread)."""
@@ -161,7 +229,8 @@ class Arm:
         (:meth:`ArmSpec.build` builds the same arm again; a plan file records it)."""
         return ArmSpec(urdf_text=self._source, name=str(self._urdf_path), tip_frame=self._tip,
                        task_axes=self._axes, gravity=tuple(float(v) for v in self._model.gravity.linear),
-                       lock=dict(self._lock_given), joint_dynamics=self._urdf.joint_dynamics)
+                       lock=dict(self._lock_given), joint_dynamics=self._urdf.joint_dynamics,
+                       drive=self._drive_given)
 
     @property
     def urdf_text(self) -> str:
@@ -182,8 +251,39 @@ class Arm:
 
     @property
     def joint_dynamics(self) -> str:
-        """``'refuse'`` or ``'ignore'``: what was done with URDF joint damping and friction."""
+        """``'model'``, ``'refuse'`` or ``'ignore'``: what was done with URDF joint damping and friction."""
         return self._urdf.joint_dynamics
+
+    @property
+    def joint_damping(self) -> Vector:
+        """Viscous joint friction b (n,) [N m s/rad] (read-only): the friction torque is
+        -b q' - f tanh(q'/v_s) (:mod:`dynshape.dynamics.friction`)."""
+        return self._damping
+
+    @property
+    def joint_friction(self) -> Vector:
+        """Coulomb joint friction level f (n,) [N m] (read-only)."""
+        return self._friction
+
+    @property
+    def joint_armature(self) -> Vector:
+        """Armature (n,) [kg m^2] (read-only): reflected rotor inertia, on M's diagonal."""
+        return self._armature
+
+    @property
+    def friction_velocity_scale(self) -> float:
+        """v_s [rad/s] of the smooth Coulomb friction (:data:`FRICTION_VELOCITY_SCALE`)."""
+        return FRICTION_VELOCITY_SCALE
+
+    @property
+    def has_joint_dynamics(self) -> bool:
+        """Whether any joint has friction or armature."""
+        return self._has_friction or bool(np.any(self._armature != 0.0))
+
+    def friction_torque(self, qd: ArrayLike) -> Vector:
+        """The friction torque -b q' - f tanh(q'/v_s) (n,) or (K, n) [N m] at joint rates ``qd``."""
+        v = np.asarray(qd, dtype=float)  # the law of dynshape.dynamics.friction (a layer above)
+        return -self._damping * v - self._friction * np.tanh(v / FRICTION_VELOCITY_SCALE)
 
     @property
     def ignored_joint_dynamics(self) -> Mapping[str, tuple[float, float]]:
@@ -252,8 +352,10 @@ class Arm:
 
     def __repr__(self) -> str:
         extra = f", lock={dict(self.locked)}" if self.locked else ""
-        if self.joint_dynamics != "refuse":
+        if self.joint_dynamics != "model":
             extra += f", joint_dynamics='{self.joint_dynamics}'"
+        if self._drive_given is not None:
+            extra += ", with_joint_dynamics(...)"
         return (f"Arm('{self._urdf_path.name}', tip='{self._tip}', n={self.n}, "
                 f"task_axes={self._axes}, gravity={self.gravity.tolist()}{extra})")
 
@@ -359,15 +461,20 @@ class Arm:
         return np.array(pin.computeGeneralizedGravityDerivatives(self._model, self._data, qv), dtype=float)
 
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> Vector:
-        """Torque tau = M qdd + h + g (n,) in [N m] that produces acceleration ``qdd``."""
+        """Torque tau = M qdd + h + g - tau_f(qd) (n,) in [N m] that produces acceleration ``qdd`` (M with
+        the armature, tau_f the joint friction)."""
         qv, qdv = self.check_q(q), as_vector("qd", qd, self.n)
         qddv = as_vector("qdd", qdd, self.n)
-        return np.array(pin.rnea(self._model, self._data, qv, qdv, qddv), dtype=float)
+        tau = np.array(pin.rnea(self._model, self._data, qv, qdv, qddv), dtype=float)
+        return tau - self.friction_torque(qdv) if self._has_friction else tau
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> Vector:
-        """Joint acceleration qdd (n,) in [rad/s^2] under torque ``tau`` (n,) in [N m]."""
+        """Joint acceleration qdd (n,) in [rad/s^2] under torque ``tau`` (n,) in [N m], joint friction and
+        armature included."""
         qv, qdv = self.check_q(q), as_vector("qd", qd, self.n)
         tv = as_vector("tau", tau, self.n)
+        if self._has_friction:
+            tv = tv + self.friction_torque(qdv)
         return np.array(pin.aba(self._model, self._data, qv, qdv, tv), dtype=float)
 
     # -- batches (batch axis first) ---------------------------------------------------------
@@ -395,5 +502,6 @@ class Arm:
         of each element. The result depends on the model only; it is computed once per model text,
         ``samples`` and ``seed`` (the planner's settings ask for it on every plan).
         """
-        return diagonal_maxima(self.urdf_text, self.mass_matrix, self.lower_limits, self.upper_limits,
+        key = self.urdf_text + ("" if not np.any(self._armature) else repr(self._armature.tolist()))
+        return diagonal_maxima(key, self.mass_matrix, self.lower_limits, self.upper_limits,
                                samples=samples, seed=seed)

@@ -43,8 +43,7 @@ def chain_arguments(chain: ChainParameters, table: np.ndarray) -> tuple:
     """(table, the chain tuple of :func:`~dynshape.dynamics.chain_lanes.fd_core`, its flat scratch W,
     flat M scratch) that the kernels below take first."""
     n = chain.mass.size
-    args = (chain.kind, chain.rotation, chain.translation, np.ascontiguousarray(chain.axis), chain.mass,
-            chain.com, chain.inertia)
+    args = chain.lanes()
     W = chain_scratch(n, np.ascontiguousarray(chain.gravity, dtype=float))
     return table, args, W.reshape(W.size), np.zeros(n * n * LANES)
 

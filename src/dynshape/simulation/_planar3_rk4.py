@@ -11,12 +11,18 @@ on views of one scratch that LLVM could not prove apart): 44 against 212 and 176
 trial-step. Newton-Euler for h and composite bodies for M (the composite terms of the planar
 table), unrolled for three joints, and an LDL^T solve: the simulator's own arithmetic, which its
 Monte Carlo numbers are bit for bit. Angles in [rad], torques in [N m], the step in [s].
+
+Joint friction and armature (rows 11-14 of the planar table, :mod:`dynshape.dynamics.friction`) take a
+second copy of the step's loop, chosen once per call: the Coulomb term's tanh is a libm call that
+keeps LLVM from vectorising the loop, so an arm without joint dynamics (the reference arm) runs the
+loop without them, its numbers and its speed as before they existed.
 """
 
 from __future__ import annotations
 
 from numba import njit
 
+from dynshape.dynamics.friction import friction_resistance as _resistance
 from dynshape.dynamics.lane_math import FAST as _FAST
 from dynshape.dynamics.lane_math import LANES
 from dynshape.dynamics.lane_math import rk4_lane_increment as _increment
@@ -41,9 +47,10 @@ def _sincos3(pp, q0, q1, q2):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
-def _fd3(pp, gx, gy, sc, w0, w1, w2, t0, t1, t2):
+def _fd3(pp, gx, gy, sc, w0, w1, w2, t0, t1, t2, jd, on):
     """qdd of the planar 3-joint chain; pp = the used entries pRC = P[R, C] of the planar table,
-    sc = :func:`_sincos3` of the joint angles."""
+    sc = :func:`_sincos3` of the joint angles; with ``on`` (a constant of the caller) the joint
+    dynamics jd = (armature (3), b (3), f (3), v_s (3)) too."""
     _, _, _, p10, p11, p20, p21, p30, p31, p32, p40, p41, p42, p50, p51, p52, p60, p61, p62, p71 = pp
     s0, c0, s1, c1, s2, c2 = sc
     o0 = w0
@@ -95,6 +102,14 @@ def _fd3(pp, gx, gy, sc, w0, w1, w2, t0, t1, t2):
     b0 = t0 - h0
     b1 = t1 - h1
     b2 = t2 - h2
+    if on:
+        a0, a1, a2, v0, v1, v2, f0, f1, f2, s0_, s1_, s2_ = jd
+        m00 += a0
+        m11 += a1
+        m22 += a2
+        b0 -= _resistance(w0, v0, f0, s0_)
+        b1 -= _resistance(w1, v1, f1, s1_)
+        b2 -= _resistance(w2, v2, f2, s2_)
     # LDL^T solve of the SPD 3x3
     i0 = 1.0 / m00
     l10 = m01 * i0
@@ -113,10 +128,13 @@ def _fd3(pp, gx, gy, sc, w0, w1, w2, t0, t1, t2):
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _table(P, damping, limits):
-    """The planar table's used entries (see :func:`_fd3`) and the damper's (c0, c1, c2, L0, L1, L2)."""
+    """The planar table's used entries (see :func:`_fd3`), the damper's (c0, c1, c2, L0, L1, L2) and the
+    joint dynamics (armature, b, f, v_s of the three joints: rows 11-14)."""
     pp = (P[0, 0], P[0, 1], P[0, 2], P[1, 0], P[1, 1], P[2, 0], P[2, 1], P[3, 0], P[3, 1], P[3, 2],
           P[4, 0], P[4, 1], P[4, 2], P[5, 0], P[5, 1], P[5, 2], P[6, 0], P[6, 1], P[6, 2], P[7, 1])
-    return pp, (damping[0], damping[1], damping[2], limits[0], limits[1], limits[2])
+    jd = (P[11, 0], P[11, 1], P[11, 2], P[12, 0], P[12, 1], P[12, 2], P[13, 0], P[13, 1], P[13, 2],
+          P[14, 0], P[14, 1], P[14, 2])
+    return pp, (damping[0], damping[1], damping[2], limits[0], limits[1], limits[2]), jd
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
@@ -128,26 +146,26 @@ def _damped(u, bk, cl, w0, w1, w2):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
-def _rk4_lane(pp, gx, gy, h, cl, q, w, u, bk, sc):
+def _rk4_lane(pp, gx, gy, h, cl, q, w, u, bk, sc, jd, on):
     """One RK4 step of length h [s] of one lane: state q, w (3-tuples), held torques u, damper flag bk,
-    sc = :func:`_sincos3` (q); the new (q, w) as 3-tuples."""
+    sc = :func:`_sincos3` (q), joint dynamics jd when ``on``; the new (q, w) as 3-tuples."""
     q0, q1, q2 = q
     w0, w1, w2 = w
     hh = 0.5 * h
     t0, t1, t2 = _damped(u, bk, cl, w0, w1, w2)
-    k1a, k1b, k1c = _fd3(pp, gx, gy, sc, w0, w1, w2, t0, t1, t2)
+    k1a, k1b, k1c = _fd3(pp, gx, gy, sc, w0, w1, w2, t0, t1, t2, jd, on)
     p0, p1, p2 = q0 + hh * w0, q1 + hh * w1, q2 + hh * w2
     z0, z1, z2 = w0 + hh * k1a, w1 + hh * k1b, w2 + hh * k1c
     t0, t1, t2 = _damped(u, bk, cl, z0, z1, z2)
-    k2a, k2b, k2c = _fd3(pp, gx, gy, _sincos3(pp, p0, p1, p2), z0, z1, z2, t0, t1, t2)
+    k2a, k2b, k2c = _fd3(pp, gx, gy, _sincos3(pp, p0, p1, p2), z0, z1, z2, t0, t1, t2, jd, on)
     p0, p1, p2 = q0 + hh * z0, q1 + hh * z1, q2 + hh * z2
     y0, y1, y2 = w0 + hh * k2a, w1 + hh * k2b, w2 + hh * k2c
     t0, t1, t2 = _damped(u, bk, cl, y0, y1, y2)
-    k3a, k3b, k3c = _fd3(pp, gx, gy, _sincos3(pp, p0, p1, p2), y0, y1, y2, t0, t1, t2)
+    k3a, k3b, k3c = _fd3(pp, gx, gy, _sincos3(pp, p0, p1, p2), y0, y1, y2, t0, t1, t2, jd, on)
     p0, p1, p2 = q0 + h * y0, q1 + h * y1, q2 + h * y2
     r0, r1, r2 = w0 + h * k3a, w1 + h * k3b, w2 + h * k3c
     t0, t1, t2 = _damped(u, bk, cl, r0, r1, r2)
-    k4a, k4b, k4c = _fd3(pp, gx, gy, _sincos3(pp, p0, p1, p2), r0, r1, r2, t0, t1, t2)
+    k4a, k4b, k4c = _fd3(pp, gx, gy, _sincos3(pp, p0, p1, p2), r0, r1, r2, t0, t1, t2, jd, on)
     return ((q0 + _increment(h, w0, z0, y0, r0), q1 + _increment(h, w1, z1, y1, r1),
              q2 + _increment(h, w2, z2, y2, r2)),
             (w0 + _increment(h, k1a, k2a, k3a, k4a), w1 + _increment(h, k1b, k2b, k3b, k4b),
@@ -156,6 +174,20 @@ def _rk4_lane(pp, gx, gy, h, cl, q, w, u, bk, sc):
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def step_planar3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl):
+    """:func:`_step3` with the joint dynamics of rows 11-13 of ``P`` where any is non-zero (one copy of
+    the loop each, so that the one without them vectorises as before)."""
+    on = False
+    for r in range(11, 14):
+        for j in range(3):
+            on = on or P[r, j] != 0.0
+    if on:
+        _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, True)
+    else:
+        _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, False)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, on):
     """One plant step of lanes [0, nl) with all its per-lane work in one loop over the lanes.
 
     ``Y`` is the flat lane record of a block of lanes from this step's slot on
@@ -168,7 +200,7 @@ def step_planar3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl):
     access at a constant offset from one pointer, so LLVM vectorises it without alias checks.
     """
     gx, gy = g2[0], g2[1]
-    pp, cl = _table(P, damping, limits)
+    pp, cl, jd = _table(P, damping, limits)
     h0, h1, h2 = hold[0], hold[1], hold[2]
     lo0, lo1, lo2, hi0, hi1, hi2 = lower[0], lower[1], lower[2], upper[0], upper[1], upper[2]
     tj = int(tip[0])
@@ -198,7 +230,7 @@ def step_planar3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl):
             ox = ox + (c2 * e2[0] - s2 * e2[1])
             oy = oy + (s2 * e2[0] + c2 * e2[1])
         Y[r + _S3.pos * L], Y[r + (_S3.pos + 1) * L], Y[r + (_S3.pos + 2) * L] = ox, oy, z
-        q, w = _rk4_lane(pp, gx, gy, h, cl, q, w, u, bk, sc)
+        q, w = _rk4_lane(pp, gx, gy, h, cl, q, w, u, bk, sc, jd, on)
         out = max(max(lo0 - q[0], q[0] - hi0), max(lo1 - q[1], q[1] - hi1), max(lo2 - q[2], q[2] - hi2))
         r = nxt + ln
         Y[r + _S3.q * L], Y[r + (_S3.q + 1) * L], Y[r + (_S3.q + 2) * L] = q

@@ -118,8 +118,7 @@ class NumbaEngine(RolloutEngine):
         self.path = ("planar" if planar3 else "general") if path == "auto" else path
         c = self.chain
         self._planar_args = (c.planar_table(), np.ascontiguousarray(c.gravity[:2]))
-        self._chain_args = (c.kind, c.rotation, c.translation, np.ascontiguousarray(c.axis), c.mass,
-                            c.com, c.inertia)
+        self._chain_args = c.lanes()
         tip = c.planar_tip() if self.path == "planar" else c.tip
         self._tip = np.ascontiguousarray(tip, dtype=np.float64)
         self._axes = np.asarray(arm.task_axes, dtype=np.int64)

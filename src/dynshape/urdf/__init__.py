@@ -14,10 +14,13 @@ engine) and MuJoCo (the plant) build from, so the engines can never see differen
 - a **continuous** joint becomes a ``revolute`` joint with the placeholder range
   ``±CONTINUOUS_RANGE``; the :class:`~dynshape.model.Arm` replaces it by ±inf and the plant makes
   the joint unlimited (as MuJoCo's own URDF import does with a continuous joint);
-- joint **damping and friction** (``<dynamics damping=... friction=...>``) are refused when any is
-  non-zero (``joint_dynamics="refuse"``, the default): MuJoCo would model them and Pinocchio and the
-  compiled engine would not. ``joint_dynamics="ignore"`` removes every ``<dynamics>`` element, so
-  that every engine ignores them alike.
+- joint **damping and friction** (``<dynamics damping=... friction=...>``) are modelled by every
+  engine alike (``joint_dynamics="model"``, the default): the values are read into
+  :attr:`EffectiveUrdf.dynamics` and the ``<dynamics>`` elements removed from the text, so that the
+  :class:`~dynshape.model.Arm` hands the same viscous and smooth Coulomb friction
+  (:mod:`dynshape.dynamics.friction`) to Pinocchio, the compiled engine and MuJoCo
+  (``docs/design.md §8``). ``joint_dynamics="refuse"`` refuses a URDF with any non-zero;
+  ``joint_dynamics="ignore"`` removes every ``<dynamics>`` element, so that every engine ignores them.
 
 Every problem a file has is reported at once, each with the flag or the edit that fixes it
 (:class:`UrdfProblems`): the numbers of its links and joints (:mod:`dynshape.urdf.values`), the
@@ -28,8 +31,9 @@ Angles in [rad], lengths in [m].
 """
 
 from dynshape.urdf.effective import CONTINUOUS_RANGE, JOINT_DYNAMICS, EffectiveUrdf, effective_urdf
-from dynshape.urdf.problems import IGNORE_DYNAMICS_FIX, TIP_FIX, UrdfProblems, lock_fix
+from dynshape.urdf.problems import IGNORE_DYNAMICS_FIX, MODEL_DYNAMICS_FIX, TIP_FIX, UrdfProblems, lock_fix
 from dynshape.urdf.values import MOVING_JOINTS
 
-__all__ = ["CONTINUOUS_RANGE", "IGNORE_DYNAMICS_FIX", "JOINT_DYNAMICS", "MOVING_JOINTS", "TIP_FIX",
+__all__ = ["CONTINUOUS_RANGE", "IGNORE_DYNAMICS_FIX", "JOINT_DYNAMICS", "MODEL_DYNAMICS_FIX", "MOVING_JOINTS",
+           "TIP_FIX",
            "EffectiveUrdf", "UrdfProblems", "effective_urdf", "lock_fix"]

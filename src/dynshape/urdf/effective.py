@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from dynshape.errors import InvalidInputError, ModelError
-from dynshape.urdf.problems import IGNORE_DYNAMICS_FIX, UrdfProblems, lock_fix
+from dynshape.urdf.problems import IGNORE_DYNAMICS_FIX, MODEL_DYNAMICS_FIX, UrdfProblems, lock_fix
 from dynshape.urdf.values import (
     MOVING_JOINTS,
     check_joints,
@@ -26,8 +26,9 @@ from dynshape.urdf.values import (
 
 __all__ = ["CONTINUOUS_RANGE", "JOINT_DYNAMICS", "EffectiveUrdf", "effective_urdf"]
 
-#: What :func:`effective_urdf` may do with URDF joint damping and friction.
-JOINT_DYNAMICS = ("refuse", "ignore")
+#: What :func:`effective_urdf` may do with URDF joint damping and friction: model them in every
+#: engine (the default), refuse them, or drop them in every engine.
+JOINT_DYNAMICS = ("model", "refuse", "ignore")
 #: The placeholder |limit| [rad] written for a continuous joint (the parser needs numbers; the
 #: :class:`~dynshape.model.Arm` replaces it by inf, the plant leaves the joint unlimited).
 CONTINUOUS_RANGE = 1e10
@@ -49,7 +50,13 @@ class EffectiveUrdf:
         Names of the (unlocked) continuous joints, written as revolute joints of range
         ``±CONTINUOUS_RANGE``.
     joint_dynamics
-        ``'refuse'`` or ``'ignore'`` (see the module's notes).
+        ``'model'``, ``'refuse'`` or ``'ignore'`` (see the module's notes).
+    dynamics
+        Joints whose non-zero damping [N m s/rad] and friction [N m] every engine models, by name:
+        ``(damping, friction)`` (empty unless ``joint_dynamics='model'``). The ``<dynamics>``
+        elements are removed from :attr:`text` all the same: the :class:`~dynshape.model.Arm`
+        carries the values and hands them to every engine (MuJoCo would read ``friction`` as its
+        constraint ``frictionloss``, not the smooth law the others use; ``docs/design.md §8``).
     ignored
         Joints whose non-zero damping [N m s/rad] and friction [N m] were removed, by name:
         ``(damping, friction)`` (empty unless ``joint_dynamics='ignore'``).
@@ -65,6 +72,7 @@ class EffectiveUrdf:
     locked: dict[str, float] = field(default_factory=dict)
     continuous: tuple[str, ...] = ()
     joint_dynamics: str = "refuse"
+    dynamics: dict[str, tuple[float, float]] = field(default_factory=dict)
     ignored: dict[str, tuple[float, float]] = field(default_factory=dict)
     mimics: dict[str, str] = field(default_factory=dict)
     tree: bool = True
@@ -193,7 +201,8 @@ def _lock_joint(joint: ET.Element, value: float, problems: UrdfProblems) -> None
 
 def _joint_dynamics(joints: dict[str, ET.Element], locked: dict[str, float], mode: str,
                     problems: UrdfProblems) -> dict[str, tuple[float, float]]:
-    """Non-zero (damping, friction) of the moving joints; refused or removed as ``mode`` says."""
+    """Non-zero (damping, friction) of the moving joints; refused, or removed from the text (to be
+    modelled or ignored), as ``mode`` says."""
     found: dict[str, tuple[float, float]] = {}
     for name, joint in joints.items():
         if joint.get("type") not in MOVING_JOINTS or name in locked:
@@ -215,14 +224,15 @@ def _joint_dynamics(joints: dict[str, ET.Element], locked: dict[str, float], mod
         listed = "; ".join(f"{', '.join(names)} (damping {d:g}, friction {f:g})"
                            for (d, f), names in groups.items())
         problems.add(f"damping or friction on {len(found)} joint{'s' if len(found) > 1 else ''}",
-                     f"joint damping [N m s/rad] or friction [N m] on {listed}: MuJoCo would model them and "
-                     "Pinocchio and the compiled engine would not, so they are refused: drop them in every "
-                     f"engine alike with {IGNORE_DYNAMICS_FIX}, or remove them from the URDF")
-    if mode == "ignore":
+                     f"joint damping [N m s/rad] or friction [N m] on {listed}: refused "
+                     f"(joint_dynamics 'refuse'); model them in every engine alike with "
+                     f"{MODEL_DYNAMICS_FIX}, drop them in every engine alike with {IGNORE_DYNAMICS_FIX}, "
+                     "or remove them from the URDF")
+    if mode != "refuse":
         for joint in joints.values():
             for el in joint.findall("dynamics"):
                 joint.remove(el)
-    return found if mode == "ignore" else {}
+    return found if mode != "refuse" else {}
 
 
 def effective_urdf(
@@ -241,8 +251,9 @@ def effective_urdf(
         Joints to hold fixed, by URDF joint name, at a value in [rad] (revolute, continuous) or
         [m] (prismatic) inside the joint's limits. Mimic joints of a locked joint follow it.
     joint_dynamics
-        ``'refuse'`` (default: a URDF with non-zero joint damping or friction is a
-        :class:`~dynshape.errors.ModelError`) or ``'ignore'`` (remove them, for every engine).
+        ``'model'`` (default: non-zero joint damping and friction are read into
+        :attr:`EffectiveUrdf.dynamics`, for every engine to model), ``'refuse'`` (a URDF with any is a
+        :class:`~dynshape.errors.ModelError`) or ``'ignore'`` (dropped, for every engine).
     problems
         Where to add the URDF's problems (see :class:`UrdfProblems`; the caller raises them, with
         its own). The text returned is then a best effort, with placeholders where the file is
@@ -271,7 +282,7 @@ def effective_urdf(
     unchecked = check_joints(joints, found)
     mimics = _mimics(joints, found)
     locked = _resolve_mimics(joints, _lock_values(joints, lock, unchecked), mimics, unchecked, found)
-    ignored = _joint_dynamics(joints, locked, joint_dynamics, found)
+    kept = _joint_dynamics(joints, locked, joint_dynamics, found)
     for name, value in locked.items():
         _lock_joint(joints[name], value, found)
     continuous = []
@@ -287,6 +298,7 @@ def effective_urdf(
         found.raise_if_any()
     return EffectiveUrdf(
         text=ET.tostring(root, encoding="unicode"), locked=locked, continuous=tuple(continuous),
-        joint_dynamics=joint_dynamics, ignored=ignored,
+        joint_dynamics=joint_dynamics, dynamics=kept if joint_dynamics == "model" else {},
+        ignored=kept if joint_dynamics == "ignore" else {},
         mimics={n: leader for n, (leader, _, _) in mimics.items() if n not in locked}, tree=tree,
     )

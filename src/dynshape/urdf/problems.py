@@ -15,10 +15,12 @@ from pathlib import Path
 
 from dynshape.errors import ModelError
 
-__all__ = ["IGNORE_DYNAMICS_FIX", "TIP_FIX", "UrdfProblems", "lock_fix"]
+__all__ = ["IGNORE_DYNAMICS_FIX", "MODEL_DYNAMICS_FIX", "TIP_FIX", "UrdfProblems", "lock_fix"]
 
-#: The fix for joint damping and friction that only MuJoCo would model.
+#: The fix that drops refused joint damping and friction in every engine.
 IGNORE_DYNAMICS_FIX = "--joint-dynamics ignore (API: joint_dynamics='ignore')"
+#: The fix that models refused joint damping and friction in every engine.
+MODEL_DYNAMICS_FIX = "--joint-dynamics model (API: joint_dynamics='model')"
 #: The fix for a task frame that cannot be used.
 TIP_FIX = "--tip FRAME (API: tip_frame='FRAME')"
 
