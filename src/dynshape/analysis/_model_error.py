@@ -60,25 +60,32 @@ def _pin_model(arm: Arm, plant: PlantParameters) -> pin.Model:
 def plant_rollout(arm: Arm, plant: PlantParameters, nominal: SampledMotion, h: float, p: int,
                   step: RK4Step) -> Array:
     """Noise-free states (K, 2n) of ``nominal.tau_hold`` on ``plant`` (one plant of ``arm``'s kinematics),
-    by the plant's RK4 at step h [s], p steps per control period; ``step(model, data, q, v, tau, h)``
-    is the general path's RK4 step on a Pinocchio model (the linearisation's)."""
+    by the plant's RK4 at step h [s], p steps per control period; ``step(model, data, q, v, tau, h,
+    None, friction)`` is the general path's RK4 step on a Pinocchio model (the linearisation's), with
+    ``friction`` = (damping, Coulomb level, velocity scale) or ``None``."""
     n = arm.n
     x0 = np.concatenate([nominal.q[0], nominal.qd[0]]).astype(float)
     hold = np.ascontiguousarray(nominal.tau_hold, dtype=float)
     out = np.empty((nominal.t.size, 2 * n))
     chain = planar_chain(arm)
     if chain is not None:
-        params = replace(chain_parameters(arm), mass=np.array(plant.mass), com=np.array(plant.com),
-                         inertia=np.array(plant.inertia))
+        params = chain_parameters(arm)
+        drive = params.drive.copy()
+        drive[:, 0], drive[:, 2] = plant.armature, plant.friction
+        params = replace(params, mass=np.array(plant.mass), com=np.array(plant.com),
+                         inertia=np.array(plant.inertia), drive=drive)
         table = np.ascontiguousarray(params.planar_table())
         rollout_planar(table, chain.gravity, x0, hold, h, p, 0, nominal.n_steps * p, out, *scratch(n))
     else:
         model = _pin_model(arm, plant)
         data = model.createData()
+        friction = None
+        if np.any(arm.joint_damping) or np.any(plant.friction):
+            friction = (arm.joint_damping, plant.friction, arm.friction_velocity_scale)
         q, v = x0[:n].copy(), x0[n:].copy()
         out[0] = x0
         for s in range(nominal.n_steps * p):
-            q, v = step(model, data, q, v, hold[s // p], h)
+            q, v = step(model, data, q, v, hold[s // p], h, None, friction)
             if (s + 1) % p == 0:
                 out[(s + 1) // p] = np.concatenate([q, v])
     if not np.all(np.isfinite(out)):

@@ -29,7 +29,8 @@ from dynshape.dynamics.lane_math import FAST as _FAST
 from dynshape.dynamics.lane_math import LANES as _L
 from dynshape.dynamics.lane_math import sincos as _sincos
 
-__all__ = ["NC", "PITCH", "chain_fd", "chain_id", "chain_scratch", "chain_tip", "fd_core", "fd_one"]
+__all__ = ["LANE_ROWS", "NC", "PITCH", "chain_fd", "chain_id", "chain_scratch", "chain_tip", "fd_core",
+           "fd_one"]
 
 #: Columns of a row: 0-8 R (world rotation of the joint frame, row-major), 9-11 o (joint origin),
 #: 12-14 z (world joint axis), 15-17 e (com - o), 18-26 I (world inertia about the com),
@@ -41,6 +42,11 @@ __all__ = ["NC", "PITCH", "chain_fd", "chain_id", "chain_scratch", "chain_tip", 
 #: 71-81 the RK4 step's own (:mod:`dynshape.simulation._chain_rk4`).
 NC = 82
 _Q, _QD, _B = 62, 63, 64
+#: Rows per joint of a per-lane plant table (a model-error ensemble: each lane its own plant; docs/design.md
+#: §8), ``lanes`` (n, LANE_ROWS, LANES) of :func:`fd_core`: 0 mass [kg], 1-3 the centre of mass [m], 4-9
+#: the inertia about it (xx, xy, xz, yy, yz, zz) [kg m^2], all in the joint frame, 10-13 the joint
+#: dynamics (armature, b, f, v_s) as in ``ChainParameters.drive``. The chain's own entries are then unused.
+LANE_ROWS = 14
 #: Entries between two columns of a row: the lanes, padded so that the columns do not share cache sets.
 PITCH = _L + 8
 _P = PITCH
@@ -134,8 +140,9 @@ def chain_scratch(n, grav):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _forward(W, nl, i, kind, Rp, pp, axis, mass, com, Ic):
-    """Joint i (row i + 1): frame, velocities, accelerations at qdd = 0, the body's force and moment."""
+def _forward(W, nl, i, kind, Rp, pp, axis, mass, com, Ic, lanes=None):
+    """Joint i (row i + 1): frame, velocities, accelerations at qdd = 0, the body's force and moment
+    (the body's inertial parameters from ``lanes`` per lane when given, :data:`LANE_ROWS`)."""
     r = i + 1
     rp = (Rp[i, 0, 0], Rp[i, 0, 1], Rp[i, 0, 2], Rp[i, 1, 0], Rp[i, 1, 1], Rp[i, 1, 2],
           Rp[i, 2, 0], Rp[i, 2, 1], Rp[i, 2, 2])
@@ -150,6 +157,10 @@ def _forward(W, nl, i, kind, Rp, pp, axis, mass, com, Ic):
     V = _rows(W, r - 1)  # parent, then this joint
     cur = NC * _P
     for ln in range(nl):
+        if lanes is not None:
+            m, c0, c1, c2 = lanes[i, 0, ln], lanes[i, 1, ln], lanes[i, 2, ln], lanes[i, 3, ln]
+            k00, k01, k02 = lanes[i, 4, ln], lanes[i, 5, ln], lanes[i, 6, ln]
+            k11, k12, k22 = lanes[i, 7, ln], lanes[i, 8, ln], lanes[i, 9, ln]
         q, v = V[cur + _Q * _P + ln], V[cur + _QD * _P + ln]
         Pr, Po = _parent(V, ln)
         R, o, z = _frame(Pr, Po, rp, tp, ax, rev, q)
@@ -217,13 +228,16 @@ def _forward(W, nl, i, kind, Rp, pp, axis, mass, com, Ic):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _backward(W, nl, i, rev, m, last):
-    """Joint i (row i + 1) from its subtree (row i + 2): F, N, tau - h (column 64), the composite body."""
+def _backward(W, nl, i, rev, m, last, lanes=None):
+    """Joint i (row i + 1) from its subtree (row i + 2): F, N, tau - h (column 64), the composite body
+    (the body's mass from ``lanes`` per lane when given)."""
     V = _rows(W, i + 1)  # this joint, then its subtree
     sub = NC * _P
     pr = 1.0 - rev
     dm = 0.0 if last else 1.0
     for ln in range(nl):
+        if lanes is not None:
+            m = lanes[i, 0, ln]
         e0, e1, e2 = V[15 * _P + ln], V[16 * _P + ln], V[17 * _P + ln]
         o0, o1, o2 = V[9 * _P + ln], V[10 * _P + ln], V[11 * _P + ln]
         d0 = dm * (V[sub + 9 * _P + ln] - o0)
@@ -329,20 +343,24 @@ def _solve(M, W, nl, n):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
-def _sweeps(chain, W, M, nl, n):
+def _sweeps(chain, W, M, nl, n, lanes=None):
     """The forward and backward recursions and the mass matrix M (flat, (n, n, LANES)) from q, qd and
     the torque in the columns of the flat scratch W (rows 1..n): tau - h - (-tau_f) is then in column 64
-    (h the bias torque, tau_f the joint friction) and M carries the armature."""
+    (h the bias torque, tau_f the joint friction) and M carries the armature. ``lanes``: each lane's own
+    plant (:data:`LANE_ROWS`), or ``None``: the chain's."""
     kind, Rp, pp, axis, mass, com, Ic, drive = chain
     for i in range(n):
-        _forward(W, nl, i, kind, Rp, pp, axis, mass, com, Ic)
+        _forward(W, nl, i, kind, Rp, pp, axis, mass, com, Ic, lanes)
     for i in range(n - 1, -1, -1):
-        _backward(W, nl, i, 1.0 if kind[i] == 0 else 0.0, mass[i], i == n - 1)
+        _backward(W, nl, i, 1.0 if kind[i] == 0 else 0.0, mass[i], i == n - 1, lanes)
     for j in range(n):
         for i in range(j + 1):
             _mass_entry(W, M, nl, n, i, j, 1.0 if kind[i] == 0 else 0.0)
     for i in range(n):
-        _drive(W, M, nl, n, i, drive[i, 0], drive[i, 1], drive[i, 2], drive[i, 3])
+        if lanes is None:
+            _drive(W, M, nl, n, i, drive[i, 0], drive[i, 1], drive[i, 2], drive[i, 3])
+        else:
+            _lane_drive(W, M, nl, n, i, lanes)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
@@ -360,10 +378,26 @@ def _drive(W, M, nl, n, i, arm, b, f, vs):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def fd_core(chain, W, M, nl, n):
+def _lane_drive(W, M, nl, n, i, lanes):
+    """:func:`_drive` of each lane's own joint dynamics (rows 10-13 of ``lanes``); the friction's loop
+    only where a lane of the block has friction on this joint."""
+    Mo = M[(i * n + i) * _L:(i * n + i + 1) * _L]
+    rub = False
+    for ln in range(nl):
+        Mo[ln] += lanes[i, 10, ln]
+        rub = rub or lanes[i, 11, ln] != 0.0 or lanes[i, 12, ln] != 0.0
+    if rub:
+        R = _row(W, i + 1)
+        for ln in range(nl):
+            b, f, vs = lanes[i, 11, ln], lanes[i, 12, ln], lanes[i, 13, ln]
+            R[_B * _P + ln] -= _resistance(R[_QD * _P + ln], b, f, vs)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def fd_core(chain, W, M, nl, n, lanes=None):
     """qdd into column 64 of rows 1..n of the flat scratch W from q, qd, tau in its columns 62-64; M flat
-    (n, n, LANES) scratch."""
-    _sweeps(chain, W, M, nl, n)
+    (n, n, LANES) scratch; ``lanes`` (n, :data:`LANE_ROWS`, LANES): each lane's own plant, or ``None``."""
+    _sweeps(chain, W, M, nl, n, lanes)
     _solve(M, W, nl, n)
 
 

@@ -127,11 +127,9 @@ class PlantParameters:
         if not isinstance(arm, Arm):
             raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
         links = arm.link_parameters()
-        n = arm.n
         return cls(mass=np.array([lk.mass for lk in links]), com=np.array([lk.com for lk in links]),
-                   inertia=np.array([lk.inertia for lk in links]),
-                   friction=np.array(getattr(arm, "joint_friction", np.zeros(n)), dtype=float),
-                   armature=np.array(getattr(arm, "joint_armature", np.zeros(n)), dtype=float))
+                   inertia=np.array([lk.inertia for lk in links]), friction=np.array(arm.joint_friction),
+                   armature=np.array(arm.joint_armature))
 
     @property
     def n(self) -> int:
@@ -251,34 +249,37 @@ class ModelUncertainty:
         f = model.friction
         return np.maximum(0.0, f - self.friction), f + self.friction
 
-    def _plant(self, model: PlantParameters, u: Array) -> PlantParameters:
-        """The plant of the uniform numbers u (7, n) in [0, 1): rows mass, inertia, com x, y, z,
-        friction, armature."""
+    def from_uniforms(self, arm: Arm, u: Array) -> PlantParameters:
+        """The plants of the uniform numbers u (7, n) (one plant) or (B, 7, n) (a batch) in [0, 1), each
+        trial's ``Generator.random((7, n))``: rows mass, inertia, com x, y, z, friction, armature."""
+        model = PlantParameters.of(arm)
+        u = np.asarray(u, dtype=float)
+        if u.shape[-2:] != (7, model.n) or u.ndim not in (2, 3):
+            raise InvalidInputError(f"`u` must have shape (7, {model.n}) or (B, 7, {model.n}), got {u.shape}")
         c = 2.0 * u - 1.0  # U(-1, 1)
         lo, hi = self._bounds(model)
         return PlantParameters(
-            mass=model.mass * (1.0 + self.mass * c[0]),
-            inertia=model.inertia * (1.0 + self.inertia * c[1])[:, None, None],
-            com=model.com + self.com * c[2:5].T,
-            friction=lo + (hi - lo) * u[5],
-            armature=model.armature * (1.0 + self.armature * c[6]),
+            mass=model.mass * (1.0 + self.mass * c[..., 0, :]),
+            inertia=model.inertia * (1.0 + self.inertia * c[..., 1, :])[..., None, None],
+            com=model.com + self.com * np.swapaxes(c[..., 2:5, :], -1, -2),
+            friction=lo + (hi - lo) * u[..., 5, :],
+            armature=model.armature * (1.0 + self.armature * c[..., 6, :]),
         )
 
     def draw(self, arm: Arm, seed: int, trial: int) -> PlantParameters:
         """The plant of trial ``trial`` under ``seed`` (replayable alone; see the module docs)."""
-        model = PlantParameters.of(arm)
         rng = np.random.default_rng(model_error_seed(seed, trial))
-        return self._plant(model, rng.random((7, model.n)))
+        return self.from_uniforms(arm, rng.random((7, arm.n)))
 
     def draw_trials(self, arm: Arm, seed: int, *, trials: int, first_trial: int = 0) -> PlantParameters:
-        """The plants (B, ...) of trials ``first_trial ... first_trial + trials - 1`` under ``seed``."""
+        """The plants (B, ...) of trials ``first_trial ... first_trial + trials - 1`` under ``seed``
+        (each :meth:`draw`; the engines draw the same numbers compiled)."""
         count = as_count("trials", trials, minimum=1)
         first = as_count("first_trial", first_trial, minimum=0)
-        model = PlantParameters.of(arm)
-        u = np.empty((count, 7, model.n))
+        u = np.empty((count, 7, arm.n))
         for b in range(count):
-            u[b] = np.random.default_rng(model_error_seed(seed, first + b)).random((7, model.n))
-        return PlantParameters.stack([self._plant(model, u[b]) for b in range(count)])
+            u[b] = np.random.default_rng(model_error_seed(seed, first + b)).random((7, arm.n))
+        return self.from_uniforms(arm, u)
 
     def mean(self, arm: Arm) -> PlantParameters:
         """The mean plant: the model's parameters, the friction at the middle of its interval."""

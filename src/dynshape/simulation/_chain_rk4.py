@@ -43,10 +43,11 @@ def _stage(W, nl, i, st, h, brk, c, lim):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm):
+def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm, lanes=None):
     """One RK4 step of length h [s] in place on lanes [0, nl) of x, v (n, L); base (n, L) held torque,
     brk (L,) 1.0 for braking lanes. S from :func:`~dynshape.dynamics.chain_lanes.chain_scratch`,
-    Mm (n, n, L)."""
+    Mm (n, n, L); ``lanes``: each lane's own plant (:data:`~dynshape.dynamics.chain_lanes.LANE_ROWS`)
+    or ``None``."""
     n = x.shape[0]
     W = S.reshape(S.size)
     M = Mm.reshape(Mm.size)
@@ -59,7 +60,7 @@ def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm):
     for st in range(4):
         for i in range(n):
             _stage(W, nl, i, st, h, brk, damping[i], limits[i])
-        fd_core(chain, W, M, nl, n)
+        fd_core(chain, W, M, nl, n, lanes)
     for i in range(n):
         R = W[(i + 1) * NC * _P:(i + 2) * NC * _P]
         for ln in range(nl):

@@ -138,6 +138,18 @@ def _table(P, damping, limits):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _lane_table(PL, ln):
+    """:func:`_table`'s entries of lane ln's own planar table: PL (PLANAR_ROWS * 3, LANES), entry
+    P[r, c] of lane ln at PL[3 r + c, ln] (a model-error ensemble: a plant per lane)."""
+    pp = (PL[0, ln], PL[1, ln], PL[2, ln], PL[3, ln], PL[4, ln], PL[6, ln], PL[7, ln], PL[9, ln], PL[10, ln],
+          PL[11, ln], PL[12, ln], PL[13, ln], PL[14, ln], PL[15, ln], PL[16, ln], PL[17, ln], PL[18, ln],
+          PL[19, ln], PL[20, ln], PL[22, ln])
+    jd = (PL[33, ln], PL[34, ln], PL[35, ln], PL[36, ln], PL[37, ln], PL[38, ln], PL[39, ln], PL[40, ln],
+          PL[41, ln], PL[42, ln], PL[43, ln], PL[44, ln])
+    return pp, jd
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _damped(u, bk, cl, w0, w1, w2):
     """Torques u + bk * clip(-c * w, -L, L) of the three joints (the damper on when bk = 1)."""
     c0, c1, c2, L0, L1, L2 = cl
@@ -173,21 +185,27 @@ def _rk4_lane(pp, gx, gy, h, cl, q, w, u, bk, sc, jd, on):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def step_planar3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl):
+def step_planar3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, PL=None):
     """:func:`_step3` with the joint dynamics of rows 11-13 of ``P`` where any is non-zero (one copy of
-    the loop each, so that the one without them vectorises as before)."""
+    the loop each, so that the one without them vectorises as before). ``PL``: each lane's own planar
+    table (:func:`_lane_table`; its dynamics, the kinematics stay ``P``'s), or ``None``: ``P`` for all."""
     on = False
-    for r in range(11, 14):
-        for j in range(3):
-            on = on or P[r, j] != 0.0
-    if on:
-        _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, True)
+    if PL is None:
+        for r in range(11, 14):
+            for j in range(3):
+                on = on or P[r, j] != 0.0
     else:
-        _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, False)
+        for r in range(33, 42):
+            for ln in range(nl):
+                on = on or PL[r, ln] != 0.0
+    if on:
+        _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, True, PL)
+    else:
+        _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, False, PL)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
-def _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, on):
+def _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, on, PL):
     """One plant step of lanes [0, nl) with all its per-lane work in one loop over the lanes.
 
     ``Y`` is the flat lane record of a block of lanes from this step's slot on
@@ -210,6 +228,8 @@ def _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, on):
     bx, by, z = P[8, 0], P[9, 0], tip[3]
     L, nxt = LANES, _S3.size * LANES
     for ln in range(nl):
+        if PL is not None:
+            pp, jd = _lane_table(PL, ln)
         r = ln
         q = (Y[r + _S3.q * L], Y[r + (_S3.q + 1) * L], Y[r + (_S3.q + 2) * L])
         w = (Y[r + _S3.qd * L], Y[r + (_S3.qd + 1) * L], Y[r + (_S3.qd + 2) * L])
@@ -239,19 +259,19 @@ def _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, on):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
-def brake_step_planar3(P, g2, dt, sub, Y, Z, hold, damping, limits, lower, upper, tip, nl):
+def brake_step_planar3(P, g2, dt, sub, Y, Z, hold, damping, limits, lower, upper, tip, nl, PL=None):
     """:func:`step_planar3` of a block with braking lanes (damper flag 1): those take ``sub`` RK4 substeps
     of dt / sub [s] instead of the one step of dt [s] of the others. The substeps run on Z, a scratch
     lane record of two slots (flat, as Y), so that one compiled step serves both; the limit check
     is of the state after the last substep, as for a single step.
     """
     L, nxt = LANES, _S3.size * LANES
-    step_planar3(P, g2, dt, Y, hold, damping, limits, lower, upper, tip, nl)
+    step_planar3(P, g2, dt, Y, hold, damping, limits, lower, upper, tip, nl, PL)
     for i in range(nxt):
         Z[i] = Y[i]
     h = dt / sub
     for _ in range(sub):
-        step_planar3(P, g2, h, Z, hold, damping, limits, lower, upper, tip, nl)
+        step_planar3(P, g2, h, Z, hold, damping, limits, lower, upper, tip, nl, PL)
         for i in range(_S3.q * L, (_S3.qd + 3) * L):  # q and qd: adjacent rows
             Z[i] = Z[nxt + i]
     for ln in range(nl):

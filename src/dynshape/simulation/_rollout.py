@@ -56,16 +56,17 @@ def _stage_torque(base, brk, damping, limits, qd, out, nl):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0, v0):
-    """One plant step of dt [s] of lanes [0, nl) of x, v (n, L) of the general chain; ``braking`` lanes
-    have brk = 1.
+def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0, v0,
+                lanes=None):
+    """One plant step of dt [s] of lanes [0, nl) of x, v (n, L) of the general chain (``lanes``: each lane's
+    own plant, or ``None``); ``braking`` lanes have brk = 1.
 
     With none braking, one RK4 step; else ``sub`` substeps of hsub [s] for the braking lanes, while the
     others (when the block is mixed) keep their single step. xa, va, x0, v0 (n, L) scratch.
     """
     n = x.shape[0]
     if braking == 0:
-        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm)
+        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes)
         return
     mixed = braking < nl
     if mixed:
@@ -73,7 +74,7 @@ def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits,
             for ln in range(nl):
                 x0[i, ln] = x[i, ln]
                 v0[i, ln] = v[i, ln]
-        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm)
+        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes)
         for i in range(n):
             for ln in range(nl):
                 xa[i, ln] = x[i, ln]
@@ -81,7 +82,7 @@ def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits,
                 x[i, ln] = x0[i, ln]
                 v[i, ln] = v0[i, ln]
     for _ in range(sub):
-        rk4_chain(chain, hsub, x, v, base, brk, damping, limits, nl, S, Mm)
+        rk4_chain(chain, hsub, x, v, base, brk, damping, limits, nl, S, Mm, lanes)
     if mixed:
         for i in range(n):
             for ln in range(nl):
@@ -92,7 +93,7 @@ def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits,
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def _chain_step(chain, dt, sub, braking, cur, nxt, rows, hold, damping, limits, lower, upper, tip, record, nl,
-                work):
+                work, lanes=None):
     """One plant step of the general chain from slot ``cur`` of the lane record into slot ``nxt``: the
     damped torque, the task point when ``record``, the step (:func:`_plant_step`; ``braking`` lanes
     have the damper flag), the limit check. work = (states (7, n, L), S, Mm) scratch of the step."""
@@ -109,7 +110,7 @@ def _chain_step(chain, dt, sub, braking, cur, nxt, rows, hold, damping, limits, 
         chain_tip(chain, tip, x, nl, S, cur[rows.pos:rows.pos + 3])
     _stage_torque(base, brk, damping, limits, v, cur[rows.tau:rows.tau + n], nl)
     _plant_step(chain, dt, dt / sub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0,
-                v0)
+                v0, lanes)
     for i in range(n):
         for ln in range(nl):
             nxt[rows.q + i, ln] = x[i, ln]
@@ -188,7 +189,7 @@ def _mark_crossing(x, lower, upper, nl, crossed):
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, start,
                   damping, limits, sub, dt, words, first, scale, lower, upper, out_q, out_qd, out_pos,
-                  out_tau, out_crossed):
+                  out_tau, out_crossed, plants=None, lanes=None):
     """Roll out trials (B,) of ``hold`` (K, n) plus noise, S = (K - 1) * period plant steps.
 
     The path is the one of ``P3`` (the planar table of a 3-joint planar chain: the unrolled step) and
@@ -204,6 +205,12 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     split into ``sub`` RK4 substeps. Writes q, qd (B, K, n), the task point (B, K, m), the
     torque at the start of every plant step (B, S, n) and, in ``out_crossed`` (B,) uint8, 1 for a
     trial with a joint outside ``[lower, upper]`` (n,) [rad] or [m] (finite) after any plant step.
+
+    ``plants``: each trial's own plant (a model-error ensemble, docs/design.md §8), or ``None``: trial b
+    simulates ``plants[b]``, on the planar path its planar table (B, PLANAR_ROWS, 3) (the dynamics'
+    rows; the kinematics stay ``P3``'s), on the general one its bodies and joint dynamics (B, n,
+    :data:`~dynshape.dynamics.chain_lanes.LANE_ROWS`); copied at the start of each block into ``lanes``,
+    the block's lane-wise table (PLANAR_ROWS * 3, LANES) or (n, LANE_ROWS, LANES), given with it.
     """
     batch, steps, n = out_tau.shape
     draw = words.size > 0
@@ -225,6 +232,15 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     work = (np.empty((7, n, L)), S, Mm)
     for b0 in range(0, batch, L):
         nl = min(L, batch - b0)
+        if lanes is not None:  # the block's plants, lane-wise
+            _, rp, cp = plants.shape
+            for ln in range(nl):
+                for r in range(rp):
+                    for c in range(cp):
+                        if P3 is not None:
+                            lanes[r * cp + c, ln] = plants[b0 + ln, r, c]
+                        if chain is not None:
+                            lanes[r, c, ln] = plants[b0 + ln, r, c]
         for ln in range(nl):
             for i in range(n):
                 Y[0, rows.q + i, ln] = q0[b0 + ln, i]
@@ -250,13 +266,13 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
             if P3 is not None:
                 Yt = flat[t * rows.size * L:]
                 if braking == 0:
-                    _step_planar3(P3, g2, dt, Yt, hold[k], damping, limits, lower, upper, tip, nl)
+                    _step_planar3(P3, g2, dt, Yt, hold[k], damping, limits, lower, upper, tip, nl, lanes)
                 else:
                     _brake_step_planar3(P3, g2, dt, sub, Yt, Z, hold[k], damping, limits, lower, upper, tip,
-                                        nl)
+                                        nl, lanes)
             if chain is not None:
                 _chain_step(chain, dt, sub, braking, cur, nxt, rows, hold[k], damping, limits, lower, upper,
-                            tip, s % period == 0, nl, work)
+                            tip, s % period == 0, nl, work, lanes)
             end = s == steps - 1
             if t == T - 1 or end:
                 if end:  # the state after the last step is a sample too

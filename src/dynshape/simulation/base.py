@@ -45,6 +45,7 @@ from dynshape.model import Arm, ModelUncertainty, PlantParameters
 from dynshape.model.model_error import as_model_error
 from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel, as_noise
+from dynshape.simulation._plant_draw import draw_plants
 from dynshape.simulation.brake import Brake
 from dynshape.validation import as_array, as_count, as_positive, check_memory
 
@@ -254,7 +255,7 @@ class RolloutEngine(ABC):
                      hint="ask for fewer trials")
         plants = None
         if as_model_error(model_error) is not None:
-            plants = model_error.draw_trials(self._arm, int(seed), trials=count, first_trial=first)
+            plants = draw_plants(model_error, self._arm, int(seed), trials=count, first_trial=first)
         start = self._trial_start(nominal, count, q0, qd0, brake, brake_times, plants)
         out = self._rollout_sampled(nominal, model, int(seed), first, start, on_progress)
         return self._checked(out, nominal, start, steps)

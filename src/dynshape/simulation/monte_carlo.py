@@ -17,6 +17,7 @@ from dynshape.model.model_error import as_model_error
 from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel, as_noise
 from dynshape.progress import Progress
+from dynshape.simulation._plant_draw import draw_plants
 from dynshape.simulation.base import RolloutEngine
 from dynshape.simulation.brake import Brake
 from dynshape.simulation.engines import DEFAULT_ENGINE, make_engine
@@ -97,8 +98,8 @@ def monte_carlo(
         if model is None:
             as_count("seed", seed, minimum=0)
             silent = np.zeros((count, eng.plant_steps(nominal), arm.n))
-            plants = None if model_error is None else model_error.draw_trials(arm, seed, trials=count,
-                                                                               first_trial=first)
+            plants = None if model_error is None else draw_plants(model_error, arm, seed, trials=count,
+                                                                  first_trial=first)
             out = eng.rollout(nominal, silent, on_progress=bar.update, plants=plants, **common)
         else:
             out = eng.rollout_sampled(nominal, model, seed=seed, trials=count, first_trial=first,

@@ -44,9 +44,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynshape import ahead
-from dynshape.dynamics.chain import chain_parameters
+from dynshape.dynamics.chain import JOINT_DYNAMICS_ROWS, chain_parameters
+from dynshape.dynamics.chain_lanes import LANE_ROWS
+from dynshape.dynamics.lane_math import LANES
 from dynshape.errors import InvalidInputError
-from dynshape.model import Arm
+from dynshape.model import Arm, PlantParameters
 from dynshape.motion import SampledMotion
 from dynshape.noise import GaussianWhiteNoise, NoiseModel, trial_generator, trial_seed
 from dynshape.simulation._rng import seed_words
@@ -95,6 +97,7 @@ class NumbaEngine(RolloutEngine):
     """
 
     name = "numba"
+    per_trial_plants = True
 
     def __init__(
         self,
@@ -156,6 +159,11 @@ class NumbaEngine(RolloutEngine):
             damping, limits, sub = brake.damping, brake.torque_limits, brake.substeps(self.timestep)
         P, g2 = self._planar_args
         planar = self.path == "planar"
+        plants = lanes = None
+        if start.plant is not None:  # a plant per trial: its tables, and the block's lane-wise copy
+            plants = self._plant_tables(start.plant)
+            lanes = np.empty((plants.shape[1] * plants.shape[2], LANES) if planar
+                             else (n, plants.shape[2], LANES))
         # The kernel compiles only the path whose argument is not None. Every array goes in as a
         # writable C-contiguous float64/int64 copy: a read-only one (a frozen dataclass's field, e.g. the
         # brake's) is another type to numba, and would compile the whole kernel a second time.
@@ -164,8 +172,36 @@ class NumbaEngine(RolloutEngine):
             self.chain.gravity, self._tip, self._axes, np.ascontiguousarray(nominal.tau_hold), noise, p,
             start.q0, start.qd0, np.array(start.brake_start, dtype=np.int64),
             np.array(damping, dtype=np.float64), np.array(limits, dtype=np.float64),
-            sub, self.timestep, words, first, scale, self._lower, self._upper, *out,
+            sub, self.timestep, words, first, scale, self._lower, self._upper, *out, plants, lanes,
         )
+
+    def _plant_tables(self, plant: PlantParameters) -> Array:
+        """Each trial's tables for the kernel (B, ...): the planar table (B, PLANAR_ROWS, 3) on the
+        planar path (as :meth:`~dynshape.dynamics.chain.ChainParameters.planar_table` computes it), the
+        bodies and joint dynamics (B, n, LANE_ROWS) on the general one
+        (:data:`~dynshape.dynamics.chain_lanes.LANE_ROWS`)."""
+        c = self.chain
+        batch, n = plant.mass.shape
+        drive = np.repeat(c.drive[None], batch, axis=0)
+        drive[:, :, 0], drive[:, :, 2] = plant.armature, plant.friction
+        if self.path == "planar":
+            P = np.repeat(self._planar_args[0][None], batch, axis=0)
+            mass, com, izz = plant.mass, plant.com, plant.inertia[:, :, 2, 2]
+            after = np.zeros((batch, n))
+            after[:, :-1] = np.cumsum(mass[:, ::-1], axis=1)[:, ::-1][:, 1:]
+            P[:, 3:5] = np.swapaxes(com[:, :, :2], 1, 2)
+            P[:, 5] = mass
+            P[:, 6] = izz + mass * np.sum(com[:, :, :2] ** 2, axis=2)
+            P[:, 6] += after * np.sum(P[:, 1:3] ** 2, axis=1)
+            P[:, 7] = after
+            P[:, 10] = izz
+            P[:, JOINT_DYNAMICS_ROWS:JOINT_DYNAMICS_ROWS + 4] = np.swapaxes(drive, 1, 2)
+            return np.ascontiguousarray(P)
+        inertia = plant.inertia
+        table = np.concatenate([plant.mass[:, :, None], plant.com, inertia[:, :, 0, :], inertia[:, :, 1, 1:],
+                                inertia[:, :, 2, 2:], drive], axis=2)
+        assert table.shape[2] == LANE_ROWS
+        return np.ascontiguousarray(table)
 
     def _run_chunks(self, nominal: SampledMotion, start: TrialStart, steps: int,
                     noise_of: Callable[[int, int], Array | _Draw],

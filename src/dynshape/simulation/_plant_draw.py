@@ -1,0 +1,115 @@
+"""Each trial's model-error draws, in compiled code, bit for bit NumPy's (docs/design.md §8).
+
+Trial ``i`` of seed ``s`` draws its plant from ``np.random.default_rng(model_error_seed(s, i))``
+(:func:`dynshape.model.model_error.model_error_seed`: the SeedSequence child ``(i,
+MODEL_ERROR_STREAM)`` of ``s``), ``7 n`` uniform numbers ``Generator.random``. Building that generator
+in Python costs about 50 us a trial, several times what simulating a short swing of the reference
+arm costs; here SeedSequence's entropy mixing, PCG64's seeding and its doubles
+(``(next_uint64 >> 11) * 2^-53``) run compiled, with the pieces of :mod:`dynshape.simulation._rng`
+(which reproduces the noise's streams the same way), for a few hundred nanoseconds a trial.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from dynshape.model import Arm, ModelUncertainty, PlantParameters
+from dynshape.model.model_error import MODEL_ERROR_STREAM
+from dynshape.simulation._rng import _INIT_A, _INIT_B, _M32, _MULT_B, _POOL, _hashmix, _mix, _step, seed_words
+from dynshape.simulation._rng import next_uint64 as _next_uint64
+from dynshape.validation import as_count
+
+__all__ = ["draw_plants", "trial_uniforms"]
+
+_U = np.uint64
+
+
+def _words(value: int) -> list[int]:
+    return [int(w) for w in seed_words(value)]
+
+
+@njit(cache=True, nogil=True)
+def _seed(ent, m, st, pool):
+    """PCG64 state (4,) into st of a SeedSequence whose assembled entropy is ent[:m] (uint32 words)."""
+    hc = np.empty(1, dtype=np.uint64)
+    hc[0] = _INIT_A
+    for i in range(_POOL):
+        pool[i] = _hashmix(ent[i], hc)
+    for src in range(_POOL):
+        for dst in range(_POOL):
+            if src != dst:
+                pool[dst] = _mix(pool[dst], _hashmix(pool[src], hc))
+    for src in range(_POOL, m):
+        for dst in range(_POOL):
+            pool[dst] = _mix(pool[dst], _hashmix(ent[src], hc))
+    h = _INIT_B
+    state = np.empty(4, dtype=np.uint64)
+    for k in range(4):
+        pair = _U(0)
+        for half in range(2):
+            val = pool[(2 * k + half) % _POOL] ^ h
+            h = (h * _MULT_B) & _M32
+            val = (val * h) & _M32
+            val ^= val >> _U(16)
+            pair |= val << _U(32 * half)
+        state[k] = pair
+    st[0] = _U(0)
+    st[1] = _U(0)
+    st[2] = (state[2] << _U(1)) | (state[3] >> _U(63))
+    st[3] = (state[3] << _U(1)) | _U(1)
+    _step(st)
+    lo = st[1] + state[1]
+    st[0] = st[0] + state[0] + (_U(1) if lo < st[1] else _U(0))
+    st[1] = lo
+    _step(st)
+
+
+@njit(cache=True, nogil=True)
+def _fill(words, stream, first, out):
+    """out[b] = default_rng(SeedSequence(seed, spawn_key=(first + b, stream))).random(width) with
+    ``words`` the seed's and ``stream`` the stream's 32-bit words."""
+    count, width = out.shape
+    ent = np.zeros(max(words.size, _POOL) + 2 + stream.size, dtype=np.uint64)
+    st = np.empty(4, dtype=np.uint64)
+    pool = np.empty(_POOL, dtype=np.uint64)
+    for b in range(count):
+        m = 0
+        for w in range(words.size):
+            ent[m] = words[w]
+            m += 1
+        while m < _POOL:
+            ent[m] = _U(0)
+            m += 1
+        t = _U(first + b)
+        ent[m] = t & _M32
+        m += 1
+        if t >> _U(32):
+            ent[m] = t >> _U(32)
+            m += 1
+        for w in range(stream.size):
+            ent[m] = stream[w]
+            m += 1
+        _seed(ent, m, st, pool)
+        for j in range(width):
+            out[b, j] = float(_next_uint64(st) >> _U(11)) * (1.0 / 9007199254740992.0)
+
+
+def trial_uniforms(seed: int, first: int, count: int, width: int) -> NDArray[np.float64]:
+    """(count, width): row b is ``np.random.default_rng(model_error_seed(seed, first + b)).random(width)``."""
+    out = np.empty((int(count), int(width)))
+    words = np.array(_words(seed), dtype=np.uint64)
+    stream = np.array(_words(MODEL_ERROR_STREAM), dtype=np.uint64)
+    _fill(words, stream, np.int64(first), out)
+    return out
+
+
+def draw_plants(model_error: ModelUncertainty, arm: Arm, seed: int, *, trials: int, first_trial: int = 0
+                ) -> PlantParameters:
+    """``model_error.draw_trials(arm, seed, trials=..., first_trial=...)``, its draws compiled."""
+    count = as_count("trials", trials, minimum=1)
+    first = as_count("first_trial", first_trial, minimum=0)
+    as_count("seed", seed, minimum=0)
+    u = trial_uniforms(seed, first, count, 7 * arm.n).reshape(count, 7, arm.n)
+    return model_error.from_uniforms(arm, u)
