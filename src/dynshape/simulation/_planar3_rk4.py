@@ -188,16 +188,15 @@ def _rk4_lane(pp, gx, gy, h, cl, q, w, u, bk, sc, jd, on):
 def step_planar3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, PL=None):
     """:func:`_step3` with the joint dynamics of rows 11-13 of ``P`` where any is non-zero (one copy of
     the loop each, so that the one without them vectorises as before). ``PL``: each lane's own planar
-    table (:func:`_lane_table`; its dynamics, the kinematics stay ``P``'s), or ``None``: ``P`` for all."""
+    table (:func:`_lane_table`; its dynamics, the kinematics stay ``P``'s; PL[45, 0] non-zero where a
+    lane of the block has joint dynamics), or ``None``: ``P`` for all."""
     on = False
     if PL is None:
         for r in range(11, 14):
             for j in range(3):
                 on = on or P[r, j] != 0.0
     else:
-        for r in range(33, 42):
-            for ln in range(nl):
-                on = on or PL[r, ln] != 0.0
+        on = PL[45, 0] != 0.0
     if on:
         _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, True, PL)
     else:

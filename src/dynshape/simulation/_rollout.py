@@ -210,7 +210,8 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     simulates ``plants[b]``, on the planar path its planar table (B, PLANAR_ROWS, 3) (the dynamics'
     rows; the kinematics stay ``P3``'s), on the general one its bodies and joint dynamics (B, n,
     :data:`~dynshape.dynamics.chain_lanes.LANE_ROWS`); copied at the start of each block into ``lanes``,
-    the block's lane-wise table (PLANAR_ROWS * 3, LANES) or (n, LANE_ROWS, LANES), given with it.
+    the block's lane-wise table (PLANAR_ROWS * 3 + 1, LANES) (its last row: whether a lane has joint
+    dynamics) or (n, LANE_ROWS, LANES), given with it.
     """
     batch, steps, n = out_tau.shape
     draw = words.size > 0
@@ -241,6 +242,13 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
                             lanes[r * cp + c, ln] = plants[b0 + ln, r, c]
                         if chain is not None:
                             lanes[r, c, ln] = plants[b0 + ln, r, c]
+            if P3 is not None:  # whether any lane has joint dynamics (rows 11-13), once per block
+                drive = 0.0
+                for ln in range(nl):
+                    for r in range(11, 14):
+                        for c in range(cp):
+                            drive = max(drive, abs(plants[b0 + ln, r, c]))
+                lanes[rp * cp, 0] = drive
         for ln in range(nl):
             for i in range(n):
                 Y[0, rows.q + i, ln] = q0[b0 + ln, i]

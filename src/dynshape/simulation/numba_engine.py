@@ -162,7 +162,7 @@ class NumbaEngine(RolloutEngine):
         plants = lanes = None
         if start.plant is not None:  # a plant per trial: its tables, and the block's lane-wise copy
             plants = self._plant_tables(start.plant)
-            lanes = np.empty((plants.shape[1] * plants.shape[2], LANES) if planar
+            lanes = np.empty((plants.shape[1] * plants.shape[2] + 1, LANES) if planar
                              else (n, plants.shape[2], LANES))
         # The kernel compiles only the path whose argument is not None. Every array goes in as a
         # writable C-contiguous float64/int64 copy: a read-only one (a frozen dataclass's field, e.g. the
