@@ -35,10 +35,14 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from dynshape.model.arm import FRICTION_VELOCITY_SCALE
+from dynshape.errors import InvalidInputError
+from dynshape.model.arm import FRICTION_VELOCITY_SCALE, Arm
 
 __all__ = [
+    "RK4_REAL_LIMIT",
     "VELOCITY_SCALE",
+    "check_friction_step",
+    "friction_rate",
     "friction_resistance",
     "friction_slope",
     "joint_friction_derivative",
@@ -95,3 +99,56 @@ def friction_slope(v, b, f, vs):
     """d(-tau_f)/dv = b + (f / vs) (1 - tanh^2(v / vs)) of one joint (scalars)."""
     t = math.tanh(v / vs)
     return b + f / vs * (1.0 - t * t)
+
+
+#: |h lambda| up to which classical RK4 is stable on a real, decaying mode (its stability region
+#: reaches -2.785 on the real axis).
+RK4_REAL_LIMIT = 2.785
+
+
+def friction_rate(arm: Arm, *, samples: int = 16, seed: int = 0) -> tuple[float, int]:
+    """The fastest decay rate lambda [1/s] that the joint friction gives the arm near rest, and the
+    joint (index) its mode moves most.
+
+    Near q' = 0 the friction is a damper D = diag(b + f / v_s), and q'' = -M^-1 D q' decays at the
+    eigenvalues of M^-1 D (those of D^1/2 M^-1 D^1/2, real and >= 0); the largest over a seeded sample
+    of configurations in the joint box (its middle included). An explicit RK4 step of h is stable on
+    it only while h lambda <= :data:`RK4_REAL_LIMIT`.
+    """
+    d = np.asarray(arm.joint_damping) + np.asarray(arm.joint_friction) / arm.friction_velocity_scale
+    if not np.any(d):
+        return 0.0, 0
+    lo, hi = np.maximum(arm.lower_limits, -np.pi), np.minimum(arm.upper_limits, np.pi)
+    rng = np.random.default_rng(seed)
+    qs = np.vstack([np.clip(arm.range_middle, lo, hi), rng.uniform(lo, hi, size=(samples, arm.n))])
+    root = np.sqrt(d)
+    best, joint = 0.0, 0
+    for q in qs:
+        vals, vecs = np.linalg.eigh(root[:, None] * np.linalg.inv(arm.mass_matrix(q)) * root[None, :])
+        if vals[-1] > best:
+            best, joint = float(vals[-1]), int(np.argmax(np.abs(vecs[:, -1] / np.where(root > 0, root, 1.0))))
+    return best, joint
+
+
+def check_friction_step(arm: Arm, timestep: float) -> None:
+    """Raise if an explicit RK4 step of ``timestep`` [s] is unstable on ``arm``'s joint friction near
+    rest (:func:`friction_rate`), naming the joint and the fixes.
+
+    Raises
+    ------
+    InvalidInputError
+        h lambda > :data:`RK4_REAL_LIMIT`: the simulation would diverge from rest.
+    """
+    if not (np.any(arm.joint_damping) or np.any(arm.joint_friction)):
+        return
+    rate, j = friction_rate(arm)
+    if rate * timestep <= RK4_REAL_LIMIT:
+        return
+    name = arm.joint_names[j]
+    b, f, a = arm.joint_damping[j], arm.joint_friction[j], arm.joint_armature[j]
+    raise InvalidInputError(
+        f"the joint friction of '{name}' (damping {b:g} N m s/rad, Coulomb {f:g} N m over "
+        f"{arm.friction_velocity_scale:g} rad/s, armature {a:g} kg m^2) decays at {rate:.3g} 1/s near rest, "
+        f"too fast for an RK4 step of {timestep:g} s (stable up to {RK4_REAL_LIMIT / rate:.3g} s): a smaller "
+        "--timestep, more armature (Arm.with_joint_dynamics(armature=...): a motor's reflected rotor "
+        "inertia, which the URDF does not give), or --joint-dynamics ignore")

@@ -39,6 +39,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dynshape.dynamics.friction import check_friction_step
 from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm
 from dynshape.motion import SampledMotion
@@ -136,6 +137,7 @@ class RolloutEngine(ABC):
             raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
         self._arm = arm
         self._timestep = as_positive("timestep", timestep)
+        check_friction_step(arm, self._timestep)  # explicit RK4 on the joint friction (design.md §8)
 
     @property
     def arm(self) -> Arm:

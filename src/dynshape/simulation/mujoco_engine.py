@@ -18,6 +18,7 @@ whose timestep is the plant step divided into :meth:`~dynshape.simulation.base.B
 
 from __future__ import annotations
 
+import contextlib
 import copy
 from collections.abc import Callable
 
@@ -37,7 +38,9 @@ from dynshape.simulation.plant import (
     brake_name,
     build_model,
     build_spec,
+    coulomb_friction,
     motor_name,
+    register_coulomb,
     torque_sensor_name,
 )
 from dynshape.validation import as_count
@@ -100,6 +103,7 @@ class MujocoEngine(RolloutEngine):
             if not isinstance(spec, mujoco.MjSpec):
                 raise InvalidInputError("`scene` must return the MjSpec it was given")
         self.model = build_model(arm, timestep=self.timestep, integrator=integrator, spec=spec)
+        self._coulomb = register_coulomb(self.model, arm)  # the smooth Coulomb friction (plant module)
         mj = self.model
         self._motors = np.array([mj.actuator(motor_name(j)).id for j in arm.joint_names])
         self._brakes = np.array([mj.actuator(brake_name(j)).id for j in arm.joint_names])
@@ -143,11 +147,13 @@ class MujocoEngine(RolloutEngine):
                 if np.isfinite(limit):
                     mj.actuator_forcerange[act] = (-limit, limit)
             self._brake_models[key] = mj
+            register_coulomb(mj, self.arm)
         return self._brake_models[key]
 
     def _run(self, pool: mj_rollout.Rollout, model: mujoco.MjModel, init: Array, ctrl: Array
              ) -> tuple[Array, Array]:
-        state, sensors = pool.rollout(model, self._datas, init, ctrl)
+        with coulomb_friction() if self._coulomb else contextlib.nullcontext():
+            state, sensors = pool.rollout(model, self._datas, init, ctrl)
         dt, steps = model.opt.timestep, ctrl.shape[1]
         expect = init[:, :1] + dt * np.arange(1, steps + 1)[None, :]
         bad = ~np.all(np.isfinite(state), axis=(1, 2)) | np.any(

@@ -1,8 +1,8 @@
 """The simulated plant: a MuJoCo model built from the same URDF as an :class:`~dynshape.model.Arm`.
 
 The plant reads the arm's effective URDF (:attr:`~dynshape.model.Arm.urdf_text`: locked joints fixed,
-joint damping and friction refused or removed for every engine alike), never the file, so MuJoCo and
-Pinocchio see the same joints. Continuous joints are unlimited; the others keep MuJoCo's limit
+no ``<dynamics>`` elements), never the file, so MuJoCo and Pinocchio see the same joints. Continuous
+joints are unlimited; the others keep MuJoCo's limit
 constraints from the URDF's ``lower``/``upper`` (the compiled engine has none and flags the trials
 that cross a limit instead, :attr:`~dynshape.simulation.base.Rollout.limit_crossed`).
 
@@ -25,21 +25,38 @@ Sensors: ``task_position`` (the site's world position, 3 values, [m]) and ``torq
 (the actuators' total torque on each joint, [N m]). MuJoCo evaluates sensors at the start of a
 step, so they report the torque applied during that step.
 
+Joint friction and armature are the arm's (:attr:`~dynshape.model.Arm.joint_damping`,
+:attr:`~dynshape.model.Arm.joint_friction`, :attr:`~dynshape.model.Arm.joint_armature`;
+``docs/design.md §8``): the armature is MuJoCo's joint ``armature`` (added to M's diagonal, as
+Pinocchio and the compiled engine add it) and the viscous friction MuJoCo's joint ``damping`` (a
+passive force, explicit in every RK4 stage). MuJoCo's ``frictionloss`` is a constraint, an exact dry
+friction the other engines do not model, so the smooth Coulomb term -f tanh(q'/v_s) of
+:mod:`dynshape.dynamics.friction` is applied instead by a passive-force callback
+(``mjcb_passive``, which MuJoCo calls in every RK4 stage at that stage's velocity): the same force,
+exactly, in each stage. The callback is MuJoCo's one global hook, so it is set only while a plant with
+Coulomb friction rolls out (:func:`coulomb_friction`), and it acts only on the models registered
+with :func:`register_coulomb`; Python in every stage makes such a plant several times slower.
+
 The model's joints are the arm's, first and in order; a scene may add bodies after them (a ball
 on a free joint), so the arm's joints are looked up by name and address, never by count.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import threading
+import weakref
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 from pathlib import Path
 
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
-from dynshape.errors import InvalidInputError, ModelError
+from dynshape.dynamics.friction import joint_friction_torque
+from dynshape.errors import InvalidInputError, ModelError, SimulationError
 from dynshape.model import Arm
 from dynshape.validation import as_positive, as_vector
 
@@ -50,7 +67,9 @@ __all__ = [
     "brake_name",
     "build_model",
     "build_spec",
+    "coulomb_friction",
     "motor_name",
+    "register_coulomb",
     "route_mujoco_warnings",
     "torque_sensor_name",
 ]
@@ -158,6 +177,12 @@ def build_spec(arm: Arm, *, brake_damping: ArrayLike | None = None) -> mujoco.Mj
         # nominal torque is planned within the limits and the noise is a disturbance, not a
         # motor command, so the plant applies their sum unclamped; only the brake saturates.
         spec.joint(name).actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
+    for name, damping, armature in zip(arm.joint_names, arm.joint_damping, arm.joint_armature):
+        joint = spec.joint(name)  # the arm's joint dynamics (the effective URDF carries none)
+        joint.damping = [float(damping), 0.0, 0.0]
+        joint.armature = float(armature)
+        joint.frictionloss = 0.0
+    for name in arm.joint_names:
         act = spec.add_actuator(name=motor_name(name), target=name)
         act.trntype = mujoco.mjtTrn.mjTRN_JOINT
         act.set_to_motor()
@@ -210,3 +235,59 @@ def build_model(
     if names[: arm.n] != arm.joint_names or any(mj.jnt_dofadr[i] != i for i in range(arm.n)):
         raise ModelError(f"MuJoCo's joints {names} do not start with the arm's {arm.joint_names}")
     return mj
+
+
+# -- the smooth Coulomb friction, applied in every RK4 stage ------------------------------------------
+#: Registered models by address: (the arm's dof addresses, Coulomb levels f [N m], v_s [rad/s]).
+_COULOMB: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
+_LOCK = threading.Lock()
+_ACTIVE = [0]  # rollouts under way that need the callback
+
+
+def _passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    """MuJoCo's passive-force callback: the smooth Coulomb term on the registered models' arm joints."""
+    entry = _COULOMB.get(m._address)
+    if entry is not None:
+        adr, level, scale = entry
+        d.qfrc_passive[adr] += joint_friction_torque(d.qvel[adr], 0.0, level, scale)
+
+
+def register_coulomb(model: mujoco.MjModel, arm: Arm) -> bool:
+    """Make :func:`coulomb_friction` apply ``arm``'s smooth Coulomb friction to ``model`` (a plant of
+    ``arm``, or a copy of one: each copy is registered on its own). Returns whether the arm has any
+    (nothing is registered otherwise). The entry goes when ``model`` does."""
+    if not np.any(arm.joint_friction):
+        return False
+    adr = np.array([model.jnt_dofadr[model.joint(name).id] for name in arm.joint_names], dtype=np.int64)
+    key = model._address
+    with _LOCK:
+        _COULOMB[key] = (adr, np.array(arm.joint_friction, dtype=float), float(arm.friction_velocity_scale))
+    weakref.finalize(model, _COULOMB.pop, key, None)
+    return True
+
+
+@contextlib.contextmanager
+def coulomb_friction() -> Iterator[None]:
+    """Set MuJoCo's passive-force callback for the duration (nested and concurrent uses share it): the
+    registered models (:func:`register_coulomb`) then get their smooth Coulomb friction in every stage.
+
+    Raises
+    ------
+    SimulationError
+        Another passive-force callback is set (MuJoCo has one, process-wide).
+    """
+    with _LOCK:
+        current = mujoco.get_mjcb_passive()
+        if _ACTIVE[0] == 0:
+            if current is not None and current is not _passive:
+                raise SimulationError("MuJoCo's passive-force callback (mjcb_passive) is already set by "
+                                      "someone else; the plant needs it for the joints' Coulomb friction")
+            mujoco.set_mjcb_passive(_passive)
+        _ACTIVE[0] += 1
+    try:
+        yield
+    finally:
+        with _LOCK:
+            _ACTIVE[0] -= 1
+            if _ACTIVE[0] == 0:
+                mujoco.set_mjcb_passive(None)
