@@ -18,6 +18,7 @@ from arms import (
     KINOVA_URDF,
     PANDA_FINGERS,
     PANDA_URDF,
+    UR5_URDF,
     XARM7_URDF,
     Z1_URDF,
     example_robot_data_urdf,
@@ -175,12 +176,18 @@ def test_a_mimic_with_multiplier_and_offset_follows_its_leader(tmp_path):
 
 
 # -- joint damping and friction ------------------------------------------------------------------
-def test_joint_damping_and_friction_are_refused_by_default():
+def test_joint_damping_and_friction_are_modelled_by_default_and_refused_on_request():
+    arm = ds.Arm(example_robot_data_urdf(XARM7_URDF), "link_eef")
+    assert arm.joint_dynamics == "model" and "<dynamics" not in arm.urdf_text  # MuJoCo must not read them
+    np.testing.assert_array_equal(arm.joint_damping, [10, 10, 5, 5, 5, 2, 2])
+    np.testing.assert_array_equal(arm.joint_friction, np.ones(7))
+    np.testing.assert_array_equal(arm.joint_armature, np.zeros(7))
+    assert not arm.ignored_joint_dynamics and repr(arm).endswith("gravity=[0.0, 0.0, -9.81])")
     with pytest.raises(ds.ModelError, match=r"joint1, joint2 \(damping 10, friction 1\); joint3, joint4, "
                        r"joint5 \(damping 5, friction 1\); joint6, joint7 \(damping 2, friction 1\)"
-                       r".*joint_dynamics='ignore'"):
-        ds.Arm(example_robot_data_urdf(XARM7_URDF), "link_eef")
-    ur5()  # zero damping and friction are nothing to refuse
+                       r".*joint_dynamics='model'.*joint_dynamics='ignore'"):
+        ds.Arm(example_robot_data_urdf(XARM7_URDF), "link_eef", joint_dynamics="refuse")
+    ds.Arm(example_robot_data_urdf(UR5_URDF), "tool0", joint_dynamics="refuse")  # zeros: nothing to refuse
 
 
 def test_ignored_joint_dynamics_are_ignored_by_every_engine():
@@ -241,7 +248,7 @@ def _fixes(message: str) -> dict:
 def test_the_panda_reports_its_three_problems_at_once_and_their_flags_fix_them():
     path = example_robot_data_urdf(PANDA_URDF)
     with pytest.raises(ds.ModelError) as info:
-        ds.Arm(path, "panda_hand_tcp")
+        ds.Arm(path, "panda_hand_tcp", joint_dynamics="refuse")
     said = str(info.value)
     lines = said.splitlines()
     assert not isinstance(info.value, ds.UnknownFrameError)
@@ -267,14 +274,14 @@ def test_the_panda_reports_its_three_problems_at_once_and_their_flags_fix_them()
 def test_the_z1_and_the_xarm7_report_every_problem_and_one_problem_is_one_line():
     path = example_robot_data_urdf(Z1_URDF)
     with pytest.raises(ds.ModelError) as info:
-        ds.Arm(path, "link06")
+        ds.Arm(path, "link06", joint_dynamics="refuse")
     said = str(info.value)
     assert said.splitlines()[0].endswith("has 2 problems: damping or friction on 7 joints; joints after the "
                                          "task frame 'link06': jointGripper")
     assert "--lock jointGripper=VALUE (API: lock={'jointGripper': VALUE}), VALUE in [-1.5707, 0] rad" in said
     assert ds.Arm(path, "link06", **_fixes(said)).n == 6
     with pytest.raises(ds.ModelError) as info:
-        ds.Arm(example_robot_data_urdf(XARM7_URDF), "link_eef")
+        ds.Arm(example_robot_data_urdf(XARM7_URDF), "link_eef", joint_dynamics="refuse")
     assert "\n" not in str(info.value) and "problems" not in str(info.value)
 
 
@@ -301,7 +308,7 @@ def test_a_urdf_with_many_problems_reports_them_all_with_their_fixes(tmp_path):
     path = tmp_path / "damaged.urdf"
     path.write_text(_damaged_reference())
     with pytest.raises(ds.ModelError) as info:
-        ds.Arm(path, "tip", task_axes=(0, 1))
+        ds.Arm(path, "tip", task_axes=(0, 1), joint_dynamics="refuse")
     lines = str(info.value).splitlines()
     assert lines[0] == (f"URDF '{path}' has 6 problems: link 'link2' mass; joint 'joint3' axis; mimic "
                         "joint 'finger2'; mimic joint 'finger3'; damping or friction on 1 joint; joints off "
@@ -320,7 +327,7 @@ def test_a_urdf_with_many_problems_reports_them_all_with_their_fixes(tmp_path):
     assert str(info.value).splitlines()[0].endswith("has 2 problems: link 'link2' mass; joint 'joint3' axis")
     # with an unknown task frame too: the frame's line, and the chain's without a frame to measure it by
     with pytest.raises(ds.ModelError) as info:
-        ds.Arm(path, "bat", task_axes=(0, 1))
+        ds.Arm(path, "bat", task_axes=(0, 1), joint_dynamics="refuse")
     said = str(info.value)
     assert not isinstance(info.value, ds.UnknownFrameError) and "has 7 problems" in said.splitlines()[0]
     assert re.search(r"^  - unknown task frame 'bat': .*--tip FRAME \(API: tip_frame='FRAME'\); the frames "

@@ -147,7 +147,7 @@ def test_a_record_missing_a_key(saved, tmp_path, key):
     ("arm_gravity", np.array([0.0, np.nan, 0.0]), "`arm_gravity` holds NaN"),
     ("arm_gravity", np.array(["a", "b", "c"]), "`arm_gravity` must be numeric"),
     ("arm_lock_values", np.zeros(1), r"`arm_lock_values` must have shape \(0\)"),
-    ("arm_joint_dynamics", np.array("maybe"), "`arm_joint_dynamics` must be 'refuse' or 'ignore'"),
+    ("arm_joint_dynamics", np.array("maybe"), "`arm_joint_dynamics` must be one of model, refuse, ignore"),
     ("arm_name", np.array([{"x": 1}], dtype=object), "cannot read `arm_name`"),
 ])
 def test_a_damaged_record(saved, tmp_path, key, value, match):

@@ -61,9 +61,14 @@ def add_arm_args(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--lock", action="append", default=[], metavar="JOINT=VALUE",
                    help="fix a joint (a gripper, a finger) at VALUE in rad or m; repeatable")
-    g.add_argument("--joint-dynamics", choices=("refuse", "ignore"), default="refuse",
-                   help="URDF joint damping and friction: refuse such an arm (default) or ignore them in "
-                        "every engine alike")
+    g.add_argument("--joint-dynamics", choices=("model", "refuse", "ignore"), default="model",
+                   help="URDF joint damping [N m s/rad] and friction [N m] (<dynamics damping friction>): "
+                        "model them in every engine alike, as viscous and smooth Coulomb friction "
+                        "-b q' - f tanh(q'/0.1 rad/s) (default), refuse such an arm, or ignore them in every "
+                        "engine alike")
+    g.add_argument("--armature", type=float, nargs="+", default=None, metavar="KG_M2",
+                   help="reflected rotor inertia in kg m^2 added to each joint's inertia (URDF has none): "
+                        "one value for every joint or one per joint (default 0)")
 
 
 def arm_from_args(args: argparse.Namespace):
@@ -88,9 +93,16 @@ def arm_from_args(args: argparse.Namespace):
     extra: dict[str, Any] = {}
     if getattr(args, "lock", None):
         extra["lock"] = parse_locks(args.lock)
-    if getattr(args, "joint_dynamics", "refuse") != "refuse":
+    if getattr(args, "joint_dynamics", "model") != "model":
         extra["joint_dynamics"] = args.joint_dynamics
-    return Arm(path, args.tip or REFERENCE_TIP, task_axes=axes, gravity=gravity, **extra)
+    arm = Arm(path, args.tip or REFERENCE_TIP, task_axes=axes, gravity=gravity, **extra)
+    armature = getattr(args, "armature", None)
+    if armature is None:
+        return arm
+    if len(armature) not in (1, arm.n):
+        raise InvalidInputError(f"--armature needs one value or {arm.n}, one per joint "
+                                f"({', '.join(arm.joint_names)}), got {len(armature)}")
+    return arm.with_joint_dynamics(armature=armature * arm.n if len(armature) == 1 else armature)
 
 
 def parse_locks(items: Sequence[str]) -> dict[str, float]:
@@ -123,7 +135,8 @@ def add_plan_arg(p: argparse.ArgumentParser) -> None:
 def arm_flags_given(args: argparse.Namespace) -> bool:
     """Whether any flag of :func:`add_arm_args` was given."""
     return any(getattr(args, name, None) is not None for name in ("urdf", "tip", "task_axes", "gravity")) or (
-        bool(getattr(args, "lock", None)) or getattr(args, "joint_dynamics", "refuse") != "refuse")
+        bool(getattr(args, "lock", None)) or getattr(args, "joint_dynamics", "model") != "model"
+        or getattr(args, "armature", None) is not None)
 
 
 def plan_from_args(args: argparse.Namespace) -> tuple[Any, Any]:

@@ -116,7 +116,7 @@ class Arm:
 
     def __init__(self, urdf_path: str | Path, tip_frame: str, *, task_axes: Sequence[int] = (0, 1, 2),
                  gravity: ArrayLike = (0.0, 0.0, -9.81), lock: Mapping[str, float] | None = None,
-                 joint_dynamics: str = "refuse") -> None:
+                 joint_dynamics: str = "model") -> None:
         path = Path(urdf_path)
         source = read_urdf(path)
         self._build(path, source, tip_frame, task_axes=task_axes, gravity=gravity, lock=lock,
@@ -125,7 +125,7 @@ class Arm:
     @classmethod
     def from_text(cls, urdf_text: str, tip_frame: str, *, name: str = "<urdf text>",
                   task_axes: Sequence[int] = (0, 1, 2), gravity: ArrayLike = (0.0, 0.0, -9.81),
-                  lock: Mapping[str, float] | None = None, joint_dynamics: str = "refuse") -> Arm:
+                  lock: Mapping[str, float] | None = None, joint_dynamics: str = "model") -> Arm:
         """The arm of a robot description given as text (``name`` stands for its file in messages
         and in :attr:`urdf_path`); the other parameters as for :class:`Arm`."""
         if not isinstance(urdf_text, str):

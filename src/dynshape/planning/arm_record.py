@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from dynshape.errors import InvalidInputError, ModelError
 from dynshape.model import Arm, ArmSpec
 
@@ -72,7 +74,23 @@ class PlannedArm:
         gravity = tuple(float(g) for g in arm.gravity)
         if gravity != tuple(self.spec.gravity):
             out.append(f"its gravity is {list(gravity)} m/s^2, recorded {list(self.spec.gravity)} m/s^2")
+        if not out:  # the same text and joints: the joint dynamics (not in the text) may still differ
+            out.extend(_drive_differences(arm, self.spec))
         return out
+
+
+def _drive_differences(arm: Arm, spec: ArmSpec) -> list[str]:
+    """The joint dynamics of ``arm`` that differ from those ``spec`` builds, one phrase each."""
+    try:
+        recorded = spec.build()
+    except (InvalidInputError, ModelError):
+        return []
+    out = []
+    for what, unit in (("damping", "N m s/rad"), ("friction", "N m"), ("armature", "kg m^2")):
+        mine, theirs = getattr(arm, f"joint_{what}"), getattr(recorded, f"joint_{what}")
+        if mine.shape != theirs.shape or not np.array_equal(mine, theirs):
+            out.append(f"its joint {what} is {mine.tolist()} {unit}, recorded {theirs.tolist()} {unit}")
+    return out
 
 
 def _axes(axes: tuple[int, ...]) -> str:

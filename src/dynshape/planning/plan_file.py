@@ -11,7 +11,9 @@ swing's ``via_*``, ``qd_hit``, ``k``, for a robust plan ``robust_*`` (the task p
 planned for (:class:`~dynshape.planning.arm_record.PlannedArm`): ``arm_urdf_text`` (the
 effective URDF every engine builds from), ``arm_given_urdf_text`` (the description as given),
 ``arm_name``, ``arm_tip_frame``, ``arm_task_axes``, ``arm_gravity``, ``arm_lock_names``,
-``arm_lock_values``, ``arm_joint_dynamics``; and the task the plan was made for
+``arm_lock_values``, ``arm_joint_dynamics`` and, for an arm given its joint dynamics
+(:meth:`~dynshape.model.Arm.with_joint_dynamics`), ``arm_joint_drive`` (3, n: damping, friction,
+armature; a row of NaN where none was given); and the task the plan was made for
 (:class:`~dynshape.task.HitTask`, docs/design.md §8): ``task_target``, ``task_velocity``,
 ``task_ball_velocity`` (m,), ``task_scalars`` (hit time, window start and end, minimum run-up
 [s, s, s, m], NaN where not given; direction tolerance [rad]; bat width, ball diameter, bat
@@ -50,6 +52,7 @@ from dynshape.planning.phase2 import ReferencePath
 from dynshape.planning.phase3 import SwingTrajectory
 from dynshape.task import HitTask
 from dynshape.trajectory import CubicSplineTrajectory
+from dynshape.urdf import JOINT_DYNAMICS
 
 __all__ = ["PlanFile", "load_plan_arm"]
 
@@ -259,6 +262,10 @@ def _arrays(plan: Any) -> dict[str, Any]:
                    arm_lock_names=np.array(list(s.lock), dtype=str),
                    arm_lock_values=np.array(list(s.lock.values()), dtype=np.float64),
                    arm_joint_dynamics=np.array(s.joint_dynamics))
+        if s.drive is not None:
+            n = len(plan.joint_names)
+            out["arm_joint_drive"] = np.array([np.full(n, np.nan) if row is None else row for row in s.drive],
+                                              dtype=np.float64)
     task = getattr(plan, "task", None)
     if task is not None:
         out.update(_task_arrays(task))
@@ -307,9 +314,16 @@ def _arm(r: _NpzReader, m: int) -> PlannedArm:
     names = r.text("arm_lock_names", vector=True)
     values = r.array("arm_lock_values", (len(names),))
     dynamics = r.text("arm_joint_dynamics")
-    if dynamics not in ("refuse", "ignore"):
+    if dynamics not in JOINT_DYNAMICS:
         raise InvalidInputError(
-            f"'{src}': `arm_joint_dynamics` must be 'refuse' or 'ignore', got {dynamics!r}")
+            f"'{src}': `arm_joint_dynamics` must be one of {', '.join(JOINT_DYNAMICS)}, got {dynamics!r}")
+    drive = None
+    if r.has("arm_joint_drive"):
+        rows = r.array("arm_joint_drive", (3, None), finite=False)
+        if np.any(rows[~np.isnan(rows)] < 0) or np.any(np.isinf(rows)) or np.any(
+                np.isnan(rows).any(axis=1) & ~np.isnan(rows).all(axis=1)):
+            raise InvalidInputError(f"'{src}': `arm_joint_drive` must be 3 rows of values >= 0 (or NaN rows)")
+        drive = tuple(None if np.isnan(row).all() else tuple(float(v) for v in row) for row in rows)
     keys = ("arm_urdf_text", "arm_given_urdf_text", "arm_name", "arm_tip_frame")
     texts = {key: r.text(key) for key in keys}
     for key in ("arm_urdf_text", "arm_given_urdf_text", "arm_tip_frame"):
@@ -318,7 +332,8 @@ def _arm(r: _NpzReader, m: int) -> PlannedArm:
     spec = ArmSpec(urdf_text=texts["arm_given_urdf_text"], name=texts["arm_name"],
                    tip_frame=texts["arm_tip_frame"], task_axes=tuple(int(a) for a in axes),
                    gravity=tuple(float(g) for g in r.array("arm_gravity", (3,))),
-                   lock=dict(zip(names, (float(v) for v in values))), joint_dynamics=dynamics)
+                   lock=dict(zip(names, (float(v) for v in values))), joint_dynamics=dynamics,
+                   drive=drive)  # type: ignore[arg-type]
     return PlannedArm(spec=spec, urdf_text=texts["arm_urdf_text"])
 
 

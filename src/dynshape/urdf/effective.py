@@ -71,7 +71,7 @@ class EffectiveUrdf:
     text: str
     locked: dict[str, float] = field(default_factory=dict)
     continuous: tuple[str, ...] = ()
-    joint_dynamics: str = "refuse"
+    joint_dynamics: str = "model"
     dynamics: dict[str, tuple[float, float]] = field(default_factory=dict)
     ignored: dict[str, tuple[float, float]] = field(default_factory=dict)
     mimics: dict[str, str] = field(default_factory=dict)
@@ -237,7 +237,7 @@ def _joint_dynamics(joints: dict[str, ET.Element], locked: dict[str, float], mod
 
 def effective_urdf(
     path: str | Path, *, text: str | None = None, lock: Mapping[str, float] | None = None,
-    joint_dynamics: str = "refuse", problems: UrdfProblems | None = None,
+    joint_dynamics: str = "model", problems: UrdfProblems | None = None,
 ) -> EffectiveUrdf:
     """Check the URDF at ``path`` and rewrite it into the text every engine builds from.
 
