@@ -35,6 +35,7 @@ nav:
   - User guide:
       - The main job: guide/reproduce.md
       - Your own arm: guide/your-arm.md
+      - Joint friction and armature: guide/friction.md
       - Known-good tasks: arms.md
       - Prediction: guide/prediction.md
       - "Your task": guide/task.md

@@ -4,7 +4,9 @@
   u_max of an :class:`~dynshape.model.Arm`, unvalidated (used by the planner, the nominal torque and
   the analysis);
 - :func:`chain_parameters` — the serial chain of an arm as plain arrays (what compiled kernels read);
-- :func:`planar_chain` — the compiled closed forms of planar chains, behind :class:`Dynamics`.
+- :func:`planar_chain` — the compiled closed forms of planar chains, behind :class:`Dynamics`;
+- :mod:`dynshape.dynamics.friction` — the joint friction law every engine uses (with the armature,
+  read into the chain tables and Pinocchio's model; ``docs/design.md §8``).
 
 The ``_``-prefixed modules hold compiled kernels vectorised over a block of lanes, shared with the
 compiled simulator (:mod:`dynshape.simulation.numba_engine`).

@@ -184,6 +184,13 @@ class Arm:
             Reflected rotor inertia (n,) [kg m^2], >= 0, added to M's diagonal; ``None`` keeps
             this arm's.
 
+        Returns
+        -------
+        Arm
+            The new arm; this one is left as it is.
+
+        Notes
+        -----
         Plan with one arm and simulate or predict with another to study a model mismatch: the
         engines and the prediction read the arm they are given.
         """

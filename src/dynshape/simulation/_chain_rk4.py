@@ -4,7 +4,9 @@ Classical RK4 with the forward dynamics of :mod:`dynshape.dynamics.chain_lanes`:
 states, slopes and torques live in columns 71-81 of each joint's row of the flat scratch (one base
 pointer, constant offsets), so every loop over the lanes vectorises. As MuJoCo's RK4 does it:
 controls held over the step, the damper ``-clip(damping * qd, -limits, limits)`` re-evaluated at
-every stage for the braking lanes. The step in [s], torques in [N m].
+every stage for the braking lanes (the brake's C_b, not the joint's own viscous friction, which
+with the Coulomb term and the armature is part of the forward dynamics: the chain tuple's ``drive``,
+:mod:`dynshape.dynamics.friction`). The step in [s], torques in [N m].
 """
 
 from __future__ import annotations

@@ -2,9 +2,9 @@
 
 The plant reads the arm's effective URDF (:attr:`~dynshape.model.Arm.urdf_text`: locked joints fixed,
 no ``<dynamics>`` elements), never the file, so MuJoCo and Pinocchio see the same joints. Continuous
-joints are unlimited; the others keep MuJoCo's limit
-constraints from the URDF's ``lower``/``upper`` (the compiled engine has none and flags the trials
-that cross a limit instead, :attr:`~dynshape.simulation.base.Rollout.limit_crossed`).
+joints are unlimited; the others keep MuJoCo's limit constraints from the URDF's ``lower``/``upper``
+(the compiled engine has none and flags the trials that cross a limit instead,
+:attr:`~dynshape.simulation.base.Rollout.limit_crossed`).
 
 MuJoCo's URDF import creates no actuators and knows nothing of the task frame, so the model is
 completed through ``MjSpec``: visual and collision geometry are stripped (dynamics need none, and
