@@ -258,3 +258,28 @@ def test_a_plan_file_keeps_the_joint_dynamics_it_was_planned_with(tmp_path):
     said = again.arm.differences(ds.Arm(example_robot_data_urdf(XARM7_URDF), "link_eef"))
     assert said == ["its joint armature is [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] kg m^2, recorded "
                     "[0.02, 0.02, 0.02, 0.02, 0.02, 0.02, 0.02] kg m^2"]
+
+
+def test_the_linearisation_at_rest_carries_the_friction_slope():
+    from dynshape.analysis.controllability import linearise
+
+    arm, q, eps = _frictional_ur5(), np.array([0.2, -1.0, 1.2, -0.5, 0.4, 0.1]), 1e-7
+    fd = np.array([(arm.forward_dynamics(q, np.eye(6)[i] * eps, np.zeros(6))
+                    - arm.forward_dynamics(q, -np.eye(6)[i] * eps, np.zeros(6))) / (2 * eps)
+                   for i in range(6)]).T
+    np.testing.assert_allclose(linearise(arm, q).A[6:, 6:], fd, rtol=1e-6, atol=1e-6)
+
+
+def test_the_cli_reads_armature_and_shows_the_joint_dynamics(capsys):
+    import json
+
+    from dynshape.cli import main
+
+    urdf = str(example_robot_data_urdf(XARM7_URDF))
+    assert main(["info", "--urdf", urdf, "--tip", "link_eef", "--armature", "0.02", "--json"]) == 0
+    joints = json.loads(capsys.readouterr().out)["joints"]
+    assert [j["armature"] for j in joints] == [0.02] * 7 and joints[0]["damping"] == 10.0
+    assert main(["info", "--urdf", urdf, "--tip", "link_eef", "--armature", "0.02", "0.01"]) == 2
+    assert "--armature needs one value or 7" in capsys.readouterr().err
+    assert main(["info", "--urdf", urdf, "--tip", "link_eef", "--joint-dynamics", "ignore", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["joints"][0]["damping"] == 0.0

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dynshape.dynamics import canonical_sign, continuous_sign
+from dynshape.dynamics.friction import joint_friction_derivative
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 
@@ -89,13 +90,18 @@ class SingularDirections:
 
 
 def linearise(arm: Arm, q: ArrayLike) -> LinearArm:
-    """The state-space model (A, B, C) of the arm linearised at rest at ``q`` (n,) [rad]."""
+    """The state-space model (A, B, C) of the arm linearised at rest at ``q`` (n,) [rad]; M with the
+    armature, and the joint friction's slope at rest, -M^-1 diag(b + f / v_s), in A's lower right
+    block (zero without friction; ``docs/design.md §8``)."""
     qv = arm.check_q(q)
     n = arm.n
     minv = np.linalg.inv(arm.mass_matrix(qv))
     a = np.zeros((2 * n, 2 * n))
     a[:n, n:] = np.eye(n)
     a[n:, :n] = -minv @ arm.gravity_derivative(qv)
+    if np.any(arm.joint_damping) or np.any(arm.joint_friction):
+        a[n:, n:] = minv * joint_friction_derivative(np.zeros(n), arm.joint_damping, arm.joint_friction,
+                                                     arm.friction_velocity_scale)[None, :]
     b = np.zeros((2 * n, n))
     b[n:, :] = minv
     c = np.zeros((arm.m, 2 * n))

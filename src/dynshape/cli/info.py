@@ -36,11 +36,16 @@ def run(args: argparse.Namespace) -> int:
                 "com": lp.com.tolist(),
                 "inertia_com": lp.inertia.tolist(),
                 "offset": lp.offset.tolist(),
+                "damping": float(b),  # the joint dynamics (docs/design.md §8): [N m s/rad], [N m], [kg m^2]
+                "friction": float(f),
+                "armature": float(a),
             }
-            for name, lo, hi, tl, lp in zip(
-                arm.joint_names, arm.lower_limits, arm.upper_limits, arm.torque_limits, links
+            for name, lo, hi, tl, lp, b, f, a in zip(
+                arm.joint_names, arm.lower_limits, arm.upper_limits, arm.torque_limits, links,
+                arm.joint_damping, arm.joint_friction, arm.joint_armature,
             )
         ],
+        "joint_dynamics": arm.joint_dynamics,
         "mass_matrix_diagonal_max": maxima.tolist(),
     }
     lines = [
@@ -56,6 +61,10 @@ def run(args: argparse.Namespace) -> int:
             f"{j['name']:<22}{lim:>22}{j['torque_limit']:>14.2f}{j['mass']:>11.3f}"
             f"{fmt(np.array(j['offset']), 3):>24}{fmt(np.array(j['com']), 3):>24}"
         )
+    if arm.has_joint_dynamics:
+        lines.append(f"joint friction -b q' - f tanh(q'/{arm.friction_velocity_scale:g} rad/s): "
+                     f"b {fmt(arm.joint_damping, 3)} N m s/rad, f {fmt(arm.joint_friction, 3)} N m; "
+                     f"armature {fmt(arm.joint_armature, 4)} kg m^2")
     lines.append(f"mass matrix diagonal maxima over the joint range: {fmt(maxima, 3)} kg m^2")
     emit(args, payload, "\n".join(lines))
     return 0
