@@ -25,6 +25,7 @@ constants.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 from collections.abc import Callable
 
@@ -44,7 +45,9 @@ from dynshape.simulation.plant import (
     brake_name,
     build_model,
     build_spec,
+    coulomb_friction,
     motor_name,
+    register_coulomb,
     torque_sensor_name,
 )
 from dynshape.validation import as_count
@@ -108,6 +111,7 @@ class MujocoEngine(RolloutEngine):
             if not isinstance(spec, mujoco.MjSpec):
                 raise InvalidInputError("`scene` must return the MjSpec it was given")
         self.model = build_model(arm, timestep=self.timestep, integrator=integrator, spec=spec)
+        self._coulomb = register_coulomb(self.model, arm)  # the smooth Coulomb friction (plant module)
         mj = self.model
         self._motors = np.array([mj.actuator(motor_name(j)).id for j in arm.joint_names])
         self._brakes = np.array([mj.actuator(brake_name(j)).id for j in arm.joint_names])
@@ -150,8 +154,10 @@ class MujocoEngine(RolloutEngine):
             self._brake_models[key] = self._braked(self.model, brake, substeps)
         return self._brake_models[key]
 
-    def _braked(self, model: mujoco.MjModel, brake: Brake, substeps: int) -> mujoco.MjModel:
-        """A copy of ``model`` whose brake dampers carry ``brake`` at the plant step / ``substeps``."""
+    def _braked(self, model: mujoco.MjModel, brake: Brake, substeps: int,
+                friction: Array | None = None) -> mujoco.MjModel:
+        """A copy of ``model`` whose brake dampers carry ``brake`` at the plant step / ``substeps``
+        (``friction``: its Coulomb levels when they are not the arm's, a trial's own plant)."""
         mj = copy.copy(model)
         mj.opt.timestep = self.timestep / substeps
         for i, act in enumerate(self._brakes):
@@ -160,6 +166,7 @@ class MujocoEngine(RolloutEngine):
             mj.actuator_forcelimited[act] = int(np.isfinite(limit))
             if np.isfinite(limit):
                 mj.actuator_forcerange[act] = (-limit, limit)
+        register_coulomb(mj, self.arm, friction)
         return mj
 
     def trial_model(self, plant: PlantParameters) -> mujoco.MjModel:
@@ -182,6 +189,7 @@ class MujocoEngine(RolloutEngine):
             mj.body_iquat[b] = quat
         mj.dof_armature[self._dofs] = plant.armature
         mujoco.mj_setConst(mj, mujoco.MjData(mj))
+        register_coulomb(mj, self.arm, plant.friction)
         return mj
 
     def _models(self, start: TrialStart, lo: int, hi: int) -> mujoco.MjModel | list[mujoco.MjModel]:
@@ -191,8 +199,11 @@ class MujocoEngine(RolloutEngine):
         return [self.trial_model(start.plant.trial(b)) for b in range(lo, hi)]
 
     def _run(self, pool: mj_rollout.Rollout, model: mujoco.MjModel | list[mujoco.MjModel], init: Array,
-             ctrl: Array) -> tuple[Array, Array]:
-        state, sensors = pool.rollout(model, self._datas, init, ctrl)
+             ctrl: Array, coulomb: bool | None = None) -> tuple[Array, Array]:
+        """Roll out; ``coulomb``: whether the models have Coulomb friction (default: the arm's)."""
+        rub = self._coulomb if coulomb is None else coulomb
+        with coulomb_friction() if rub else contextlib.nullcontext():
+            state, sensors = pool.rollout(model, self._datas, init, ctrl)
         dt = (model[0] if isinstance(model, list) else model).opt.timestep
         steps = ctrl.shape[1]
         expect = init[:, :1] + dt * np.arange(1, steps + 1)[None, :]
@@ -238,7 +249,8 @@ class MujocoEngine(RolloutEngine):
                 ctrl[:, :steps, self._motors] = hold[None] + noise[lo:hi]
                 ctrl[:, steps, self._motors] = nominal.tau_hold[-1]
                 models = self._models(start, lo, hi)
-                state, sens = self._run(pool, models, init, ctrl)
+                rub = None if start.plant is None else bool(np.any(start.plant.friction[lo:hi]))
+                state, sens = self._run(pool, models, init, ctrl, rub)
                 q[lo:hi, 0], qd[lo:hi, 0] = q0[lo:hi], qd0[lo:hi]
                 q[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._qpos_cols]
                 qd[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._qvel_cols]
@@ -255,7 +267,7 @@ class MujocoEngine(RolloutEngine):
                 if brake is not None:
                     self._brake_chunk(
                         pool, nominal, noise, brake, brake_start, lo, hi, init, state,
-                        (q, qd, pos, torque, scene, crossed), models,
+                        (q, qd, pos, torque, scene, crossed), models, start.plant,
                     )
                 if on_progress is not None:
                     on_progress(hi - lo)
@@ -274,9 +286,10 @@ class MujocoEngine(RolloutEngine):
         state: Array,
         out: tuple[Array, Array, Array, Array, Array | None, NDArray[np.bool_]],
         models: mujoco.MjModel | list[mujoco.MjModel],
+        plant: PlantParameters | None,
     ) -> None:
         """Overwrite the samples from each trial's brake start with a braked continuation (``models``:
-        the chunk's, one or one per trial)."""
+        the chunk's, one or one per trial, of the trials' ``plant``)."""
         q, qd, pos, torque, scene, crossed = out
         last = nominal.n_steps
         steps = noise.shape[1]
@@ -294,9 +307,13 @@ class MujocoEngine(RolloutEngine):
             ctrl[:, :fine, self._motors] = np.repeat(noise[trials, kb * p :], sub, axis=1)
             ctrl[:, fine, self._motors] = ctrl[:, fine - 1, self._motors]
             ctrl[:, :, self._brakes] = 1.0
-            braked = model if not isinstance(models, list) else [self._braked(models[r], brake, sub)
-                                                                 for r in rows]
-            st, sens = self._run(pool, braked, np.ascontiguousarray(begin), ctrl)
+            rub = None
+            braked: mujoco.MjModel | list[mujoco.MjModel] = model
+            if isinstance(models, list):  # each trial's own plant, braked
+                frictions = [plant.friction[lo + r] for r in rows]
+                braked = [self._braked(models[r], brake, sub, f) for r, f in zip(rows, frictions)]
+                rub = bool(np.any(frictions))
+            st, sens = self._run(pool, braked, np.ascontiguousarray(begin), ctrl, rub)
             per_sample = p * sub
             at = slice(per_sample - 1, fine, per_sample)
             q[trials, kb + 1 :] = st[:, at][:, :, self._qpos_cols]
