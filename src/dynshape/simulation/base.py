@@ -283,8 +283,28 @@ class RolloutEngine(ABC):
                                         f"the rollout has {batch} trials of {self._arm.n} joints")
             if np.any(plants.mass <= 0) or np.any(plants.friction < 0) or np.any(plants.armature < 0):
                 raise InvalidInputError("`plants` needs masses > 0, frictions >= 0 and armatures >= 0")
+            self._check_plant_steps(plants)
         return TrialStart(q0=q_init, qd0=qd_init, brake=brake,
                           brake_start=self._brake_start(nominal, brake, brake_times, batch), plant=plants)
+
+    def _check_plant_steps(self, plants: PlantParameters) -> None:
+        """:func:`check_friction_step` on the stiffest of the trials' plants, bounded from above: the
+        largest Coulomb level and the smallest armature of each joint, the friction and damping scaled up
+        by the smallest ratio of a trial's mass or inertia to the arm's (a lighter plant decays faster)."""
+        arm = self._arm
+        if not (np.any(arm.joint_damping) or np.any(plants.friction)):
+            return
+        own = PlantParameters.of(arm)
+        light = np.min(plants.mass / own.mass)
+        traces = np.trace(own.inertia, axis1=-2, axis2=-1)
+        if np.any(traces > 0):
+            ratio = np.trace(plants.inertia, axis1=-2, axis2=-1)[:, traces > 0] / traces[traces > 0]
+            light = min(light, float(np.min(ratio)))
+        light = min(light, 1.0)
+        worst = arm.with_joint_dynamics(damping=arm.joint_damping / light,
+                                        friction=plants.friction.max(axis=0) / light,
+                                        armature=plants.armature.min(axis=0))
+        check_friction_step(worst, self._timestep)
 
     def _initial(self, name: str, value: ArrayLike, batch: int) -> Array:
         arr = np.asarray(value, dtype=np.float64)
