@@ -7,6 +7,8 @@ import json
 from dynshape.cli import main
 
 KEYS = ("mc_fast", "mc_mujoco_rk4", "mc_pinocchio", "ratio_vs_mujoco_rk4", "plan_seconds",
+        "mc_fast_model_error", "mc_fast_model_error_friction", "ratio_model_error",
+        "ratio_model_error_friction",
         "plan_seconds_task", "plan_seconds_task_ur5",
         "plan_seconds_robust", "predict_seconds", "reproduce_seconds", "cold_start_seconds")
 

@@ -7,6 +7,11 @@ one thread unless stated; ``_2threads`` keys on two):
   kernel, bit-identical to the noise model's per-trial streams), on 1 and 2 threads;
 - ``mujoco.rollout`` through :class:`~dynshape.simulation.mujoco_engine.MujocoEngine` (RK4 and Euler, 1 and
   2 threads; noise drawn by the noise model, as :func:`~dynshape.simulation.monte_carlo.monte_carlo` does);
+- the compiled simulator under a model-error ensemble, every trial its own plant (docs/design.md §8):
+  ``mc_fast_model_error`` (+-10 % masses and inertias, 5 mm centres of mass, 5 % armature) and
+  ``mc_fast_model_error_friction`` (and 0.3 N m Coulomb friction, U(0, 0.3) on a frictionless arm: the
+  friction law's own cost comes with it), with ``ratio_model_error`` and ``ratio_model_error_friction``
+  their medians over ``mc_fast``'s;
 - a Python loop of RK4 over ``pinocchio.aba`` on a subset of trials, extrapolated;
 - the same for a 6-joint arm (UR5 of ``example-robot-data``) when that package is installed;
 - the planning time of the reference hit (warm), by the paper's planner and by the robust (task)
@@ -53,6 +58,9 @@ _UR5 = "ur_description/urdf/ur5_joint_limited_robot.urdf"
 #: ``paper.NOISE_PERIOD``; the robust planner's is drawn every 1 ms, where it has something to win.
 _VARIANCE = paper.NOISE_VARIANCE[0]
 _ROBUST_PERIOD = 1e-3
+#: The ensembles of the ``mc_fast_model_error*`` keys (:meth:`~dynshape.model.ModelUncertainty.parse`).
+MODEL_ERROR = "mass=0.1,inertia=0.1,com=0.005,armature=0.05"
+MODEL_ERROR_FRICTION = MODEL_ERROR + ",friction=0.3"
 
 
 @dataclass(frozen=True)
@@ -162,6 +170,17 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
 
         key = "mc_fast" + ("" if threads == 1 else f"_{threads}threads")
         out[key] = _throughput(run_fast, config.fast_trials, steps, config.repeats).as_dict()
+    from dynshape.model import ModelUncertainty
+
+    fast = NumbaEngine(arm)
+    ensembles = (("mc_fast_model_error", MODEL_ERROR), ("mc_fast_model_error_friction", MODEL_ERROR_FRICTION))
+    for key, spec in ensembles:
+        spread = ModelUncertainty.parse(spec)
+
+        def run_ensemble(spread=spread) -> None:
+            fast.rollout_sampled(nominal, noise, seed=seed, trials=config.fast_trials, model_error=spread)
+
+        out[key] = _throughput(run_ensemble, config.fast_trials, steps, config.repeats).as_dict()
     variants = [("rk4", 1), ("rk4", 2), ("euler", 1), ("euler", 2)] if mujoco_variants else [("rk4", 1)]
     for integrator, threads in variants:
         eng = MujocoEngine(arm, integrator=integrator, threads=threads)
@@ -180,6 +199,8 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
     out["mc_pinocchio"] = _throughput(loop, trials, steps, max(1, min(3, config.repeats))).as_dict()
     med = {k: v["median"] for k, v in out.items() if isinstance(v, dict)}
     out["ratio_vs_mujoco_rk4"] = med["mc_fast"] / med["mc_mujoco_rk4"]
+    out["ratio_model_error"] = med["mc_fast_model_error"] / med["mc_fast"]
+    out["ratio_model_error_friction"] = med["mc_fast_model_error_friction"] / med["mc_fast"]
     out["ratio_vs_pinocchio"] = med["mc_fast"] / med["mc_pinocchio"]
     out["fraction_of_arithmetic_limit"] = med["mc_fast"] / ARITHMETIC_LIMIT if arm.n == 3 else None
     out["thread_scaling"] = {
@@ -397,6 +418,8 @@ def format_results(res: dict[str, object]) -> str:
                 lines.append(f"  {name:<28}{_fmt(value)}")
         lines.append(f"  fast / mujoco rk4 (1 thread): {case['ratio_vs_mujoco_rk4']:.1f}x;  "
                      f"fast / pinocchio loop: {case['ratio_vs_pinocchio']:.0f}x")
+        lines.append(f"  a plant per trial (model error): x{case['ratio_model_error']:.2f} of mc_fast, with "
+                     f"friction x{case['ratio_model_error_friction']:.2f}")
         scaling = case["thread_scaling"]
         mj = scaling["mujoco_rk4"]
         lines.append(f"  1 -> 2 threads: fast x{scaling['fast']:.2f}"
