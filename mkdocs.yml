@@ -36,6 +36,7 @@ nav:
       - The main job: guide/reproduce.md
       - Your own arm: guide/your-arm.md
       - Joint friction and armature: guide/friction.md
+      - Model error: guide/model-error.md
       - Known-good tasks: arms.md
       - Prediction: guide/prediction.md
       - "Your task": guide/task.md

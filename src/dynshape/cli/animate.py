@@ -15,9 +15,11 @@ from dynshape.cli.options import (
     add_arm_args,
     add_bat_args,
     add_json_arg,
+    add_model_error_arg,
     add_noise_args,
     add_plan_arg,
     add_quiet_arg,
+    model_error_from_args,
     noise_from_args,
     plan_from_args,
 )
@@ -34,6 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trials", type=int, default=0, metavar="N",
                    help="noisy trials drawn as ghosts (default 0)")
     p.add_argument("--seed", type=int, default=0, help="seed of the ghosts' noise (default 0)")
+    add_model_error_arg(p, what="with --trials, every ghost")
     add_bat_args(p)
     add_hit_task_args(p, shown=())  # parsed to be refused with the reason: the plan file has its task
     p.add_argument("--frame-period", type=float, default=0.005, metavar="SECONDS",
@@ -69,9 +72,12 @@ def run(args: argparse.Namespace) -> int:
     noise = noise_from_args(args, arm.n)
     if args.trials and noise is None:
         raise InvalidInputError("--trials needs --noise-variance (the ghosts are noisy trials)")
+    model_error = model_error_from_args(args)
+    if model_error is not None and not args.trials:
+        raise InvalidInputError("--model-error needs --trials (it draws the ghosts' plants)")
     geometry = plan_geometry(plan, arm, judged_task(args, plan, arm, command="animate"))
     frames = swing_frames(arm, plan, geometry=geometry, noise=noise, trials=args.trials, seed=args.seed,
-                          frame_period=args.frame_period)
+                          frame_period=args.frame_period, model_error=model_error)
     bars: list[Progress] = []  # made at the first frame drawn, which knows how many frames there are
 
     def drawn(done: int, total: int) -> None:

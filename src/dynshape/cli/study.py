@@ -94,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
         shown = next(iter(result.plans), None)  # 'shaped', or the first feasible row
         frames = None if shown is None else swing_frames(
             arm, result.plans[shown], geometry=result.geometries[shown], noise=config.noise(arm.n),
-            trials=min(args.trials, ANIMATION_GHOSTS), seed=args.seed, engine=args.engine)
+            trials=min(args.trials, ANIMATION_GHOSTS), seed=args.seed, engine=args.engine,
+            model_error=config.mc.model_error)
         write_arm_report(result, out, force=force, animation=frames)
         bar.advance_to(total)
     summary = result.summary()

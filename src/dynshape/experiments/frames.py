@@ -23,7 +23,7 @@ from dynshape.analysis import BatBall, bat_frames, plan_bat, predict_errors
 from dynshape.analysis.controllability import singular_directions_along
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.experiment import ensemble_outcome
-from dynshape.model import Arm
+from dynshape.model import Arm, ModelUncertainty
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning.result import HittingPlan
 from dynshape.simulation.monte_carlo import monte_carlo
@@ -129,6 +129,7 @@ def swing_frames(
     seed: int = 0,
     frame_period: float = DEFAULT_FRAME_PERIOD,
     engine: str = "numba",
+    model_error: ModelUncertainty | None = None,
 ) -> SwingFrames:
     """The frames of ``plan``'s swing (the nominal hit, then coasting) on ``arm``.
 
@@ -153,6 +154,8 @@ def swing_frames(
         sample and the last are frames too.
     engine
         Rollout engine of the simulator.
+    model_error
+        A :class:`~dynshape.model.ModelUncertainty`: each ghost its own plant (docs/design.md §8).
     """
     if arm.m not in (2, 3) or (arm.m == 3 and sorted(arm.task_axes) != [0, 1, 2]):
         raise InvalidInputError(f"a swing is animated in the plane (2 task axes) or in space (the task axes "
@@ -183,13 +186,16 @@ def swing_frames(
     ghost_joints, ghost_bat = np.empty((g, pick.size, n + 1, d)), np.empty((g, pick.size, c, d))
     ghost_hit = np.zeros(g, dtype=bool)
     if g:
-        ens = monte_carlo(arm, nominal, noise, trials=g, seed=seed, engine=engine, progress=False)
+        ens = monte_carlo(arm, nominal, noise, trials=g, seed=seed, engine=engine, progress=False,
+                          model_error=model_error)
         ghost_hit = ensemble_outcome(arm, geo, ens).hit
         for i in range(g):
             ghost_joints[i], ghost_bat[i] = _pose(arm, geo, ens.q[i, pick])
     label = ""
     if noise is not None:
         label = f"noise variance {_values(noise.variance)} N² m² every {1e3 * noise.period:g} ms"
+        if model_error is not None and g:
+            label += f", model error {model_error.spec()}"
     return SwingFrames(name=plan.name, t=nominal.t[pick] - nominal.t[0], joints=joints, bat=bat, u_max=u_max,
                        noise_direction=direction, ghost_joints=ghost_joints, ghost_bat=ghost_bat,
                        ghost_hit=ghost_hit, target=out(np.asarray(geo.target, dtype=float)),
