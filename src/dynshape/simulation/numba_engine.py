@@ -28,6 +28,11 @@ trial's stream (NumPy's PCG64 seeded by ``trial_seed(seed, i)`` and its ziggurat
 bit in :mod:`dynshape.simulation._rng`, so a trial costs no Python generator); other noise models are
 sampled per trial by the model, chunk by chunk.
 
+A plant per trial (a model-error ensemble, ``TrialStart.plant``; docs/design.md §8): each chunk's
+trials get their own tables, a trial axis on the planar table (the dynamics' entries; the kinematics
+are the arm's) or on the chain's bodies and joint dynamics, which the kernel copies into its lanes
+once per block and its steps read lane by lane; a zero spread gives the arm's numbers bit for bit.
+
 Compilation is cached on disk (``cache=True``); the first call in a fresh environment compiles
 the kernel of the engine's path only (about 10 s for the reference arm), once per path: every
 array goes to the kernel writable and C-contiguous, so that no call makes numba compile it again
