@@ -222,3 +222,22 @@ def test_predict_and_simulate_take_a_model_error(capsys, tmp_path):
         assert main([command, str(path), "--model-error", "mass=2"]) == 2
         out, err = capsys.readouterr()
         assert out == "" and err.count("\n") == 1 and "--model-error" in err and "[0, 0.9]" in err
+
+
+def test_the_task_planner_predicts_its_objective_under_the_model_error():
+    """A plan_task under a model error reports, as its predicted success, the prediction under that model
+    error (not the model's own), which here differs from it by points."""
+    from dynshape.planning import plan_task
+    from dynshape.task import HitTask
+
+    arm = reference()
+    shaped = ds.plan_hit(arm, [0.1, 0.45], [2.0, 0.0])
+    task = HitTask.for_arm(arm, [0.1, 0.45], [2.0, 0.0], start=shaped.q[0],
+                           hit_time=round(shaped.swing_duration, 3))
+    noise = GaussianWhiteNoise(np.full(3, 16.0), period=1e-3)
+    spread = ModelUncertainty(mass=0.1, friction=0.3)
+    plan = plan_task(arm, task, noise, budget=24, paper=shaped, model_error=spread)
+    under = ds.predict_hit(arm, plan, plan.bat(arm), noise, model_error=spread)
+    plain = ds.predict_hit(arm, plan, plan.bat(arm), noise)
+    assert plan.robust.predicted_success == pytest.approx(under.success_probability, abs=0.01)
+    assert abs(under.success_probability - plain.success_probability) > 0.02
