@@ -86,6 +86,17 @@ def test_the_law_is_viscous_plus_smooth_coulomb_and_its_derivative_matches_finit
     assert joint_friction_derivative(0.0, b, f) == pytest.approx(-0.7 - 13.0)
 
 
+def test_the_kernels_branch_free_tanh_is_libms_to_rounding():
+    from dynshape.dynamics.lane_math import tanh_array
+
+    x = np.concatenate([np.linspace(-30.0, 30.0, 20001), np.geomspace(1e-300, 1.0, 2000),
+                        -np.geomspace(1e-300, 1.0, 2000), [0.0]])
+    ref = np.tanh(x)
+    rel = np.abs(tanh_array(x) - ref) / np.maximum(np.abs(ref), 1e-300)
+    assert rel.max() < 2e-15
+    assert tanh_array(np.array([40.0, -1e300]))[0] == 1.0 and tanh_array(np.array([-1e300]))[0] == -1.0
+
+
 # -- the model and Pinocchio's dynamics ------------------------------------------------------------------
 def test_with_joint_dynamics_gives_a_new_arm_and_pinocchio_takes_the_armature_on_m_diagonal():
     plain, arm = ur5(), _frictional_ur5()

@@ -140,8 +140,8 @@ def _solve3(l00, l10, l11, l20, l21, l22, b0, b1, b2):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _with_drive(P, v, bias):
-    """The bias torques (3-tuple) plus each joint's friction resistance -tau_f (rows 12-14 of P), the
-    joints without friction untouched."""
+    """The bias torques (3-tuple) plus each joint's friction resistance -tau_f (rows 12-14 of P;
+    :func:`dynshape.dynamics.friction.friction_resistance`), the joints without friction untouched."""
     b0, b1, b2 = bias
     if P[12, 0] != 0.0 or P[13, 0] != 0.0:
         b0 = b0 + friction_resistance(v[0], P[12, 0], P[13, 0], P[14, 0])

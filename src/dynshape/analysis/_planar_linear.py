@@ -32,7 +32,8 @@ __all__ = ["flow_columns", "linearise_planar", "propagate_white", "rollout_plana
 @njit(cache=True, nogil=True, error_model="numpy")
 def _rnea_tangent(P, g, Org, E, qd, qdd, j, dOrg, dE, T, out):
     """d tau_ID (n,) along direction j of (q, q') (j < n: q_j, else q'_{j-n}), qdd held fixed, joint
-    friction included; scratch dOrg (n, 2), dE (n, 2), T (5, n)."""
+    friction included (its slope, :func:`dynshape.dynamics.friction.friction_slope`); scratch dOrg
+    (n, 2), dE (n, 2), T (5, n)."""
     n = qd.shape[0]
     jq = j if j < n else n + 1  # the first joint whose absolute angle moves
     # tangents of the joint origins and centre-of-mass offsets: d(R v) = d(angle) perp(R v)

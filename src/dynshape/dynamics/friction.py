@@ -29,12 +29,11 @@ array forms (:func:`joint_friction_torque`, :func:`joint_friction_derivative`), 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from dynshape.dynamics.lane_math import tanh as _tanh
 from dynshape.errors import InvalidInputError
 from dynshape.model.arm import FRICTION_VELOCITY_SCALE, Arm
 
@@ -90,14 +89,15 @@ def joint_friction_derivative(qd: ArrayLike, damping: ArrayLike, friction: Array
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def friction_resistance(v, b, f, vs):
     """-tau_f = b v + f tanh(v / vs) of one joint at rate v (scalars; the kernels' form: the torque
-    the motor spends on friction, which inverse dynamics adds and forward dynamics subtracts)."""
-    return b * v + f * math.tanh(v / vs)
+    the motor spends on friction, which inverse dynamics adds and forward dynamics subtracts). The
+    tanh is :func:`dynshape.dynamics.lane_math.tanh` (libm's to about 1e-15, and it vectorises)."""
+    return b * v + f * _tanh(v / vs)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def friction_slope(v, b, f, vs):
     """d(-tau_f)/dv = b + (f / vs) (1 - tanh^2(v / vs)) of one joint (scalars)."""
-    t = math.tanh(v / vs)
+    t = _tanh(v / vs)
     return b + f / vs * (1.0 - t * t)
 
 

@@ -1,5 +1,5 @@
-"""Small compiled building blocks shared by the kernels: a vectorisable sin/cos, the SPD solve and the
-RK4 combination.
+"""Small compiled building blocks shared by the kernels: a vectorisable sin/cos and tanh, the SPD solve
+and the RK4 combination.
 
 Arrays of per-trial values carry the trial ("lane") axis last; see :mod:`dynshape.simulation._rollout`.
 The helpers are inlined in Numba's IR (``inline="always"``), so each compiles with its caller's
@@ -109,3 +109,58 @@ def rk4_lane_increment(h, k1, k2, k3, k4):
     would change the numbers of one of them.
     """
     return (k1 * (1.0 / 6.0) + k2 * (1.0 / 3.0) + k3 * (1.0 / 3.0) + k4 * (1.0 / 6.0)) * h
+
+
+# 1/k! for k = 17 down to 1: the Taylor series of expm1 on [-0.625, 0] (truncation below 1e-18).
+_E17, _E16 = 1.0 / 355687428096000.0, 1.0 / 20922789888000.0
+_E15, _E14 = 1.0 / 1307674368000.0, 1.0 / 87178291200.0
+_E13, _E12, _E11, _E10 = 1.0 / 6227020800.0, 1.0 / 479001600.0, 1.0 / 39916800.0, 1.0 / 3628800.0
+_E9, _E8, _E7, _E6, _E5 = 1.0 / 362880.0, 1.0 / 40320.0, 1.0 / 5040.0, 1.0 / 720.0, 1.0 / 120.0
+_E4, _E3 = 1.0 / 24.0, 1.0 / 6.0
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def tanh(x: float) -> float:
+    """tanh x to about 1e-15 relative (7e-16 measured against libm over [-30, 30] and down to 1e-300),
+    without branches or library calls, so that a loop over lanes that holds it vectorises (libm's
+    tanh keeps LLVM from it).
+
+    With a = min(|x|, 20): E = expm1(-2a / 64) by its Taylor series, then six doublings
+    expm1(2y) = E (E + 2), which keep its relative accuracy near 0 (no cancellation); tanh a =
+    -E / (2 + E), with the sign of x.
+    """
+    a = min(abs(x), 20.0)
+    y = a * (-2.0 / 64.0)
+    p = _E17 * y + _E16
+    p = p * y + _E15
+    p = p * y + _E14
+    p = p * y + _E13
+    p = p * y + _E12
+    p = p * y + _E11
+    p = p * y + _E10
+    p = p * y + _E9
+    p = p * y + _E8
+    p = p * y + _E7
+    p = p * y + _E6
+    p = p * y + _E5
+    p = p * y + _E4
+    p = p * y + _E3
+    p = p * y + 0.5
+    p = p * y + 1.0
+    e = p * y
+    e = e * (e + 2.0)
+    e = e * (e + 2.0)
+    e = e * (e + 2.0)
+    e = e * (e + 2.0)
+    e = e * (e + 2.0)
+    e = e * (e + 2.0)
+    return math.copysign(-e / (2.0 + e), x)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def tanh_array(x: np.ndarray) -> np.ndarray:
+    """:func:`tanh` over a 1-D array (for tests)."""
+    out = np.empty_like(x)
+    for i in range(x.size):
+        out[i] = tanh(x[i])
+    return out

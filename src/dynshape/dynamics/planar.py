@@ -243,7 +243,7 @@ def mass(P, Org, E, M):
 def rnea(P, g, Org, E, qd, qdd, W, tau):
     """Recursive Newton-Euler in the plane: tau (n,) = M qdd + h + g - tau_f(qd), M with the armature
     and tau_f the joint friction (rows 11-14 of the table: :mod:`dynshape.dynamics.friction`); scratch
-    W (3, n)."""
+    W (3, n). Each joint's friction and armature are added only where non-zero."""
     n = qd.shape[0]
     fx, fy, alpha = W[0], W[1], W[2]
     w = 0.0

@@ -8,7 +8,10 @@
   (RK4 is stable for h lambda < 2.78; the caller picks the sub-step), with the period integral of
   the brake torque carried as extra states (its period average is what a controller holds).
 
-Inputs are trusted float64 arrays; the Python wrappers in the phase modules validate.
+Both move the arm with its joint friction and armature, which the planar table carries and
+:func:`~dynshape.dynamics.planar.rnea` and :func:`~dynshape.dynamics.planar.mass` add
+(``docs/design.md §8``). Inputs are trusted float64 arrays; the Python wrappers in the phase modules
+validate.
 """
 
 from __future__ import annotations

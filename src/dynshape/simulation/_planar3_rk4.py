@@ -13,9 +13,9 @@ table), unrolled for three joints, and an LDL^T solve: the simulator's own arith
 Monte Carlo numbers are bit for bit. Angles in [rad], torques in [N m], the step in [s].
 
 Joint friction and armature (rows 11-14 of the planar table, :mod:`dynshape.dynamics.friction`) take a
-second copy of the step's loop, chosen once per call: the Coulomb term's tanh is a libm call that
-keeps LLVM from vectorising the loop, so an arm without joint dynamics (the reference arm) runs the
-loop without them, its numbers and its speed as before they existed.
+second copy of the step's loop, chosen once per call, so that an arm without joint dynamics (the
+reference arm) runs the loop without their arithmetic (twelve branch-free tanh per trial-step), its
+numbers and its speed as before they existed.
 """
 
 from __future__ import annotations

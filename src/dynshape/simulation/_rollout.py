@@ -14,6 +14,11 @@ SIMD code. Two forward-dynamics paths share the block loop:
   step in one flat scratch (:mod:`dynshape.simulation._chain_rk4`). Planar chains of other lengths
   take it too.
 
+Both paths read the joint friction and armature from the chain's own arrays (the planar table's
+rows 11-14, the chain tuple's ``drive``; :mod:`dynshape.dynamics.friction`): they belong to the
+forward dynamics, not to the recorded torque, which is the actuators' (nominal plus noise, or the
+brake's damper).
+
 A block keeps what its steps record in a lane-major record of ``ROWS`` steps (:mod:`._slots`) and
 writes it out to the trial-major results once per ``ROWS`` steps; the 3-joint step fills its slot
 (torque, task point, limit check) in the same loop over the lanes as the step itself.
