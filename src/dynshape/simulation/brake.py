@@ -82,7 +82,8 @@ class Brake:
             Braking integration step bound [s]; default ``1 / lambda_max``, with lambda_max the
             largest eigenvalue of ``M(q)^-1 C_b`` over a seeded sample of ``samples``
             configurations in the joint box (RK4 is stable up to lambda h = 2.78; at 1 it is also
-            accurate to ~2 % per step on the fastest mode, which dies out within a few steps).
+            accurate to ~2 % per step on the fastest mode, which dies out within a few steps). The
+            joint friction's slope at rest, b + f / v_s, joins C_b there (``docs/design.md §8``).
         """
         if damping is None:
             if arm.n != len(BRAKE_DAMPING):
@@ -96,7 +97,8 @@ class Brake:
         limits = arm.torque_limits
         limits = np.where(np.isfinite(limits) & (limits > 0), limits, np.inf)
         if max_timestep is None:
-            lam = brake_stiffness(arm, c_b, samples=samples, seed=seed)
+            slope = arm.joint_damping + arm.joint_friction / arm.friction_velocity_scale
+            lam = brake_stiffness(arm, c_b + slope if np.any(slope) else c_b, samples=samples, seed=seed)
             max_timestep = 1.0 / lam if lam > 0 else np.inf
         if not np.isfinite(max_timestep):
             max_timestep = 1.0
