@@ -36,7 +36,7 @@ _HOMES = {
     "dynshape.experiments.section2": ("Section2Result", "reproduce_section2"),
     "dynshape.model": ("Arm", "ArmSpec", "reference_arm", "reference_urdf_path"),
     "dynshape.motion": ("SampledMotion", "sample_motion"),
-    "dynshape.noise": ("GaussianWhiteNoise", "NoiseModel"),
+    "dynshape.noise": ("GainError", "GaussianWhiteNoise", "NoiseModel", "NoiseSum", "SignalDependentNoise"),
     "dynshape.planning": ("HitRequest", "HittingPlan", "PlannerSettings", "comparison_plan", "load_plan_arm",
                           "plan_arm", "plan_hit", "plan_task"),
     "dynshape.task": ("HitTask",),
@@ -58,6 +58,7 @@ __all__ = [
     "DynshapeError",
     "Ensemble",
     "ErrorPrediction",
+    "GainError",
     "GaussianWhiteNoise",
     "HitPrediction",
     "HitRequest",
@@ -70,6 +71,7 @@ __all__ = [
     "ModelError",
     "NoiseDirection",
     "NoiseModel",
+    "NoiseSum",
     "OutputError",
     "PlannerSettings",
     "QuinticTrajectory",
@@ -77,6 +79,7 @@ __all__ = [
     "SampledMotion",
     "SampledTrajectory",
     "Section2Result",
+    "SignalDependentNoise",
     "SimulationError",
     "SingularDirections",
     "UnknownFrameError",
@@ -136,7 +139,7 @@ if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ a
     from dynshape.experiments.section2 import Section2Result, reproduce_section2
     from dynshape.model import Arm, ArmSpec, reference_arm, reference_urdf_path
     from dynshape.motion import SampledMotion, sample_motion
-    from dynshape.noise import GaussianWhiteNoise, NoiseModel
+    from dynshape.noise import GainError, GaussianWhiteNoise, NoiseModel, NoiseSum, SignalDependentNoise
     from dynshape.planning import (
         HitRequest,
         HittingPlan,

@@ -187,8 +187,8 @@ def _mark_crossing(x, lower, upper, nl, crossed):
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, start,
-                  damping, limits, sub, dt, words, first, scale, lower, upper, out_q, out_qd, out_pos,
-                  out_tau, out_crossed):
+                  damping, limits, sub, dt, words, first, scale, spread, gain, lower, upper, out_q, out_qd,
+                  out_pos, out_tau, out_crossed):
     """Roll out trials (B,) of ``hold`` (K, n) plus noise, S = (K - 1) * period plant steps.
 
     The path is the one of ``P3`` (the planar table of a 3-joint planar chain: the unrolled step) and
@@ -196,9 +196,16 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     argument when it compiles (``if arg is not None`` on an argument typed None), so a run compiles
     only the path it uses, one signature per path.
 
-    The noise is ``noise`` (B, S, n) [N m], or, when ``words`` is not empty, drawn here: trial b
-    gets ``scale * trial_generator(seed, first + b).standard_normal((S, n))`` with ``words`` the
-    seed's 32-bit words (:mod:`dynshape.simulation._rng`; ``noise`` is then unused).
+    The noise is ``noise`` (B, S, n) [N m], or, when ``words`` is not empty, drawn here from trial b's
+    ``rng = trial_generator(seed, first + b)`` (``words`` the seed's 32-bit words,
+    :mod:`dynshape.simulation._rng`; ``noise`` is then unused), in the order of
+    :meth:`dynshape.noise.NoiseModel.sample_parts`: first, when ``spread`` (n,) is not empty, the gain
+    error ``delta = spread * rng.standard_normal(n)``; then per plant step s of control period k
+    ``scale[r] * rng.standard_normal(n)``, r = k for a table ``scale`` (K - 1, n) of the held torque's
+    standard deviations (signal-dependent noise), r = 0 for one row (white noise), nothing drawn for
+    none (0, n). Not drawn here, the gain error is ``gain[b]`` when ``gain`` (B, n) has rows. The gain
+    error scales the nominal command before the brake trigger: the step's noise gains
+    ``(1 - brk) delta * hold[k]``.
     Trial b brakes from control sample ``start[b]`` (K - 1 = never): the nominal torque is replaced
     by the damper ``-clip(damping * qd, -limits, limits)`` and each plant step of ``dt`` [s] is
     split into ``sub`` RK4 substeps. Writes q, qd (B, K, n), the task point (B, K, m), the
@@ -207,6 +214,10 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     """
     batch, steps, n = out_tau.shape
     draw = words.size > 0
+    srows = scale.shape[0]
+    gdraw = draw and spread.size > 0
+    has_gain = gdraw or (not draw and gain.shape[0] > 0)
+    delta = np.zeros((n, LANES))  # the block's gain errors, lane ln in column ln
     rng = np.empty((4, LANES), dtype=np.uint64)  # lane ln's PCG64 state in column ln
     one = np.empty(4, dtype=np.uint64)
     pool = np.empty(4, dtype=np.uint64)
@@ -234,6 +245,11 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
                 _seed_lane(words, first + b0 + ln, one, pool, ent)
                 for i in range(4):
                     rng[i, ln] = one[i]
+            elif has_gain:
+                for i in range(n):
+                    delta[i, ln] = gain[b0 + ln, i]
+        if gdraw:  # the gain error first, n draws per lane
+            _fill_lanes(rng, spread, delta, nl)
         for s in range(steps):
             k = s // period
             t = s % T  # the slot of step s; slot 0 is step s0
@@ -242,11 +258,21 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
             brk = cur[rows.brk]
             braking = _set_brake(start, b0, nl, s, period, brk)
             if draw:
-                _fill_lanes(rng, scale, cur[rows.noise:rows.noise + n], nl)
+                if srows > 0:
+                    _fill_lanes(rng, scale[k if srows > 1 else 0], cur[rows.noise:rows.noise + n], nl)
+                else:
+                    for i in range(n):
+                        for ln in range(nl):
+                            cur[rows.noise + i, ln] = 0.0
             else:
                 for i in range(n):
                     for ln in range(nl):
                         cur[rows.noise + i, ln] = noise[b0 + ln, s, i]
+            if has_gain:  # (1 + delta) on the nominal command, until the brake
+                for i in range(n):
+                    hk = hold[k, i]
+                    for ln in range(nl):
+                        cur[rows.noise + i, ln] += (1.0 - brk[ln]) * (delta[i, ln] * hk)
             if P3 is not None:
                 Yt = flat[t * rows.size * L:]
                 if braking == 0:

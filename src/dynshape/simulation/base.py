@@ -13,7 +13,12 @@ zero-order hold) and ``w`` the noise on the plant-step grid. From the control sa
 trial's brake time the nominal torque is replaced by the braking damper
 ``-clip(C_b qd, -tau_max, tau_max)``, evaluated continuously on the simulated velocity; the
 noise stays (it is the motors' own disturbance, not part of the command; each plant step's noise
-is held over that step's braking substeps, which keeps its intensity). The damper is stiff
+is held over that step's braking substeps, which keeps its intensity). A per-trial gain error
+``delta`` (B, n) (:class:`~dynshape.noise.GainError`) scales the nominal command only:
+``(1 + delta) tau_hold[k] + w[s]`` before the brake trigger, the damper plus ``w`` after it. The
+noise models that depend on the torque (:class:`~dynshape.noise.SignalDependentNoise`) are drawn on
+the held nominal ``tau_hold`` repeated over the plant steps (:meth:`RolloutEngine.held_torque`),
+the same in every engine. The damper is stiff
 (``M^-1 C_b`` reaches ~1.7e4 1/s on the reference arm), so braking is integrated with the plant's
 integrator at a step of at most :attr:`Brake.max_timestep`, each plant step split into equal
 substeps; before the trigger nothing changes.
@@ -100,12 +105,16 @@ class TrialStart:
         The braking damper, or ``None`` (no trial brakes).
     brake_start
         (B,) the control sample from which trial b brakes; K - 1 (the last sample) = never.
+    gain
+        (B, n) each trial's relative gain error delta on the nominal command (before braking), or
+        ``None`` (none).
     """
 
     q0: Array
     qd0: Array
     brake: Brake | None
     brake_start: NDArray[np.int64]
+    gain: Array | None = None
 
     @property
     def trials(self) -> int:
@@ -115,7 +124,13 @@ class TrialStart:
     def rows(self, lo: int, hi: int) -> TrialStart:
         """Trials ``lo ... hi - 1`` of this start."""
         return TrialStart(q0=self.q0[lo:hi], qd0=self.qd0[lo:hi], brake=self.brake,
-                          brake_start=self.brake_start[lo:hi])
+                          brake_start=self.brake_start[lo:hi],
+                          gain=None if self.gain is None else self.gain[lo:hi])
+
+    def with_gain(self, gain: Array | None) -> TrialStart:
+        """This start with the gain errors ``gain`` (B, n) (or ``None``)."""
+        return TrialStart(q0=self.q0, qd0=self.qd0, brake=self.brake, brake_start=self.brake_start,
+                          gain=gain)
 
 
 class RolloutEngine(ABC):
@@ -170,6 +185,12 @@ class RolloutEngine(ABC):
             raise InvalidInputError("a rollout needs a nominal torque of 2 samples or more (one period)")
         return nominal.n_steps * self.steps_per_period(nominal.control_period)
 
+    def held_torque(self, nominal: SampledMotion) -> Array:
+        """The held nominal torque on the plant-step grid, (S, n) [N m]: ``tau_hold[k]`` over each plant
+        step of control period k (what a torque-dependent noise model is drawn on)."""
+        p = self.steps_per_period(nominal.control_period)
+        return np.repeat(np.asarray(nominal.tau_hold[:-1], dtype=np.float64), p, axis=0)
+
     def rollout(
         self,
         nominal: SampledMotion,
@@ -179,6 +200,7 @@ class RolloutEngine(ABC):
         qd0: ArrayLike | None = None,
         brake: Brake | None = None,
         brake_times: ArrayLike | None = None,
+        gain: ArrayLike | None = None,
         on_progress: ProgressCallback | None = None,
     ) -> Rollout:
         """Roll out B trials of ``nominal.tau_hold`` plus ``noise``, open loop.
@@ -197,6 +219,10 @@ class RolloutEngine(ABC):
         brake_times
             Trigger time per trial (B,) or one for all, in [s]; ``inf`` = never. Braking starts at
             the first control sample at or after it.
+        gain
+            Relative gain error delta per trial (B, n) or one for all (n,): the nominal command is
+            ``(1 + delta) tau_hold`` until the brake trigger (:class:`~dynshape.noise.GainError`);
+            default none.
         on_progress
             Called with the number of trials finished since the last call.
         """
@@ -205,6 +231,10 @@ class RolloutEngine(ABC):
         if w.shape[0] == 0:
             raise InvalidInputError("`noise` must hold at least one trial (shape (B, S, n), B >= 1)")
         start = self._trial_start(nominal, w.shape[0], q0, qd0, brake, brake_times)
+        if gain is not None:
+            g = np.asarray(gain, dtype=np.float64)
+            g = as_array("gain", g, shape=(self._arm.n,) if g.ndim == 1 else (w.shape[0], self._arm.n))
+            start = start.with_gain(np.ascontiguousarray(np.broadcast_to(g, (w.shape[0], self._arm.n))))
         return self._checked(self._rollout(nominal, w, start, on_progress), nominal, start, steps)
 
     def rollout_sampled(
@@ -223,8 +253,9 @@ class RolloutEngine(ABC):
     ) -> Rollout:
         """:meth:`rollout` of trials ``first_trial ... first_trial + trials - 1`` of ``noise`` under ``seed``.
 
-        Equal to ``rollout(nominal, noise.sample_trials(seed, S, timestep, trials=trials,
-        first_trial=first_trial), ...)``; trial i draws from ``trial_generator(seed, i)``.
+        Equal to ``rollout(nominal, w, gain=g, ...)`` with ``w, g = noise.sample_trials_parts(seed, S,
+        timestep, trials=trials, first_trial=first_trial, torque=held_torque(nominal))``; trial i draws
+        from ``trial_generator(seed, i)``.
         """
         model = as_noise(noise, self._arm.n)
         if model is None:
@@ -307,7 +338,8 @@ class RolloutEngine(ABC):
     def _rollout(
         self, nominal: SampledMotion, noise: Array, start: TrialStart, on_progress: ProgressCallback | None
     ) -> Rollout:
-        """Simulate validated inputs: ``noise`` (B, S, n) [N m] on the plant-step grid, ``start`` of B trials.
+        """Simulate validated inputs: ``noise`` (B, S, n) [N m] on the plant-step grid, ``start`` of B trials
+        (with its gain errors ``start.gain``, applied to the nominal command before the brake trigger).
 
         Call ``on_progress(count)`` as trials finish, if given.
         """
@@ -318,5 +350,7 @@ class RolloutEngine(ABC):
     ) -> Rollout:
         """Simulate trials ``first ...`` of ``noise`` under ``seed``; by default drawn whole, then rolled."""
         steps = nominal.n_steps * self.steps_per_period(nominal.control_period)
-        w = noise.sample_trials(seed, steps, self.timestep, trials=start.trials, first_trial=first)
-        return self._rollout(nominal, w, start, on_progress)
+        torque = self.held_torque(nominal) if noise.uses_torque else None
+        w, gain = noise.sample_trials_parts(seed, steps, self.timestep, trials=start.trials,
+                                            first_trial=first, torque=torque)
+        return self._rollout(nominal, w, start.with_gain(gain), on_progress)

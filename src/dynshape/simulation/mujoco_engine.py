@@ -190,6 +190,8 @@ class MujocoEngine(RolloutEngine):
                 init[:, self._qvel_cols] = qd0[lo:hi]
                 ctrl = np.zeros((hi - lo, steps + 1, nu))
                 ctrl[:, :steps, self._motors] = hold[None] + noise[lo:hi]
+                if start.gain is not None:  # the gain error: on the nominal command, not on the damper
+                    ctrl[:, :steps, self._motors] += start.gain[lo:hi, None, :] * hold[None]
                 ctrl[:, steps, self._motors] = nominal.tau_hold[-1]
                 state, sens = self._run(pool, self.model, init, ctrl)
                 q[lo:hi, 0], qd[lo:hi, 0] = q0[lo:hi], qd0[lo:hi]

@@ -21,12 +21,15 @@ flagged, :attr:`~dynshape.simulation.base.Rollout.limit_crossed` (a compare per 
 plant step, inside the kernel), so that the two engines never disagree silently.
 
 :meth:`~dynshape.simulation.base.RolloutEngine.rollout_sampled` gives exactly the trials of
-``noise.sample_trials`` followed by :meth:`~dynshape.simulation.base.RolloutEngine.rollout`, without
-building the (B, S, n) noise array (this engine's ``_rollout_sampled`` hook): for
-:class:`~dynshape.noise.GaussianWhiteNoise` at a step >= its period the kernel itself draws each
-trial's stream (NumPy's PCG64 seeded by ``trial_seed(seed, i)`` and its ziggurat, reproduced bit for
-bit in :mod:`dynshape.simulation._rng`, so a trial costs no Python generator); other noise models are
-sampled per trial by the model, chunk by chunk.
+``noise.sample_trials_parts`` followed by :meth:`~dynshape.simulation.base.RolloutEngine.rollout`,
+without building the (B, S, n) noise array (this engine's ``_rollout_sampled`` hook): where the model's
+per-step stream is one scaled standard normal per step and joint
+(:meth:`~dynshape.noise.NoiseModel.step_std`: :class:`~dynshape.noise.GaussianWhiteNoise` and
+:class:`~dynshape.noise.SignalDependentNoise` at a step >= their period, the latter with a table of
+standard deviations per control sample), with or without a :class:`~dynshape.noise.GainError`, the
+kernel itself draws each trial's stream (NumPy's PCG64 seeded by ``trial_seed(seed, i)`` and its
+ziggurat, reproduced bit for bit in :mod:`dynshape.simulation._rng`, so a trial costs no Python
+generator); other noise models are sampled per trial by the model, chunk by chunk.
 
 Compilation is cached on disk (``cache=True``); the first call in a fresh environment compiles
 the kernel of the engine's path only (about 10 s for the reference arm), once per path: every
@@ -48,7 +51,7 @@ from dynshape.dynamics.chain import chain_parameters
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.motion import SampledMotion
-from dynshape.noise import GaussianWhiteNoise, NoiseModel, trial_generator, trial_seed
+from dynshape.noise import NoiseModel, noise_parts, trial_seed
 from dynshape.simulation._rng import seed_words
 from dynshape.simulation.base import ProgressCallback, Rollout, RolloutEngine, TrialStart
 from dynshape.validation import as_count
@@ -59,16 +62,20 @@ Array = NDArray[np.float64]
 
 
 _NO_WORDS = np.zeros(0, dtype=np.uint64)
+_NO_SPREAD = np.zeros(0)
 
 
 @dataclass(frozen=True)
 class _Draw:
-    """Noise drawn inside the kernel: trial b of the chunk is ``scale * standard_normal`` of
-    ``trial_generator(seed, first + b)``; ``words`` = the seed's 32-bit words."""
+    """Noise drawn inside the kernel: trial b of the chunk draws from ``trial_generator(seed, first + b)``
+    (``words`` = the seed's 32-bit words) the gain error ``spread * standard_normal(n)`` (when
+    ``spread`` is not empty), then per plant step ``scale[r] * standard_normal(n)`` (``scale`` (1, n),
+    (K - 1, n) per control sample, or (0, n): none)."""
 
     words: NDArray[np.uint64]
     first: int
     scale: Array
+    spread: Array
 
 
 class NumbaEngine(RolloutEngine):
@@ -137,19 +144,25 @@ class NumbaEngine(RolloutEngine):
         return f"NumbaEngine(timestep={self.timestep:g}, path='{self.path}', threads={self._threads})"
 
     # -- the kernel call ----------------------------------------------------------------------
-    def _kernel(self, nominal: SampledMotion, noise: Array | _Draw, start: TrialStart,
-                out: tuple[Array, ...]) -> None:
-        """Run the kernel on one chunk; ``noise`` is (B, S, n) [N m] or drawn in the kernel (``_Draw``)."""
+    def _kernel(self, nominal: SampledMotion, noise: Array | _Draw | tuple[Array, Array | None],
+                start: TrialStart, out: tuple[Array, ...]) -> None:
+        """Run the kernel on one chunk; ``noise`` is (B, S, n) [N m] (the gain errors ``start.gain``), a
+        pair (noise, the chunk's gain errors or None), or drawn in the kernel (``_Draw``)."""
         from dynshape.simulation._rollout import rollout_chunk
 
         ahead.wait_for(ahead.ROLLOUT)  # a process compiling this kernel ahead (dynshape.ahead.build)
 
         n = self.arm.n
         p = out[3].shape[1] // nominal.n_steps
+        gain = start.gain
+        if isinstance(noise, tuple):
+            noise, gain = noise
         if isinstance(noise, _Draw):
-            words, first, scale, noise = noise.words, noise.first, noise.scale, np.zeros((1, 1, n))
+            words, first, scale, spread = noise.words, noise.first, noise.scale, noise.spread
+            noise, gain = np.zeros((1, 1, n)), None
         else:
-            words, first, scale = _NO_WORDS, 0, np.ones(n)
+            words, first, scale, spread = _NO_WORDS, 0, np.ones((1, n)), _NO_SPREAD
+        gain = np.zeros((0, n)) if gain is None else np.ascontiguousarray(gain, dtype=np.float64)
         brake = start.brake
         if brake is None:
             damping, limits, sub = np.zeros(n), np.full(n, np.inf), 1
@@ -165,11 +178,12 @@ class NumbaEngine(RolloutEngine):
             self.chain.gravity, self._tip, self._axes, np.ascontiguousarray(nominal.tau_hold), noise, p,
             start.q0, start.qd0, np.array(start.brake_start, dtype=np.int64),
             np.array(damping, dtype=np.float64), np.array(limits, dtype=np.float64),
-            sub, self.timestep, words, first, scale, self._lower, self._upper, *out,
+            sub, self.timestep, words, first, np.ascontiguousarray(scale, dtype=np.float64),
+            np.ascontiguousarray(spread, dtype=np.float64), gain, self._lower, self._upper, *out,
         )
 
     def _run_chunks(self, nominal: SampledMotion, start: TrialStart, steps: int,
-                    noise_of: Callable[[int, int], Array | _Draw],
+                    noise_of: Callable[[int, int], Array | _Draw | tuple[Array, Array | None]],
                     on_progress: ProgressCallback | None) -> Rollout:
         """Allocate the outputs and run the kernel over chunks of trials (on the thread pool)."""
         batch, k, n, m = start.trials, nominal.t.shape[0], self.arm.n, self.arm.m
@@ -205,20 +219,24 @@ class NumbaEngine(RolloutEngine):
         self, nominal: SampledMotion, noise: NoiseModel, seed: int, first: int, start: TrialStart,
         on_progress: ProgressCallback | None,
     ) -> Rollout:
-        """Draw the noise chunk by chunk: in the kernel for white noise at a step >= its period."""
+        """Draw the noise chunk by chunk: in the kernel where the model's per-step stream is one scaled
+        standard normal per step (white or signal-dependent noise at a step >= its period; a gain error
+        alone or with them), else by the model, trial by trial."""
         steps = self.plant_steps(nominal)
         dt = self.timestep
-        if isinstance(noise, GaussianWhiteNoise) and dt >= noise.period * (1.0 - 1e-9):
-            # one scaled standard-normal draw per step, bit-identical to noise.sample (simulation._rng)
-            scale = np.sqrt(noise.step_variance(dt))
+        stream, spread = noise_parts(noise)
+        hold = np.asarray(nominal.tau_hold[:-1], dtype=np.float64)  # the held torque per control period
+        scale = np.zeros((0, self.arm.n)) if stream is None else stream.step_std(hold, dt)
+        if scale is not None:
+            # bit-identical to noise.sample_parts (simulation._rng): the same draws, the same products
             words = seed_words(trial_seed(seed, 0).entropy)
-            return self._run_chunks(nominal, start, steps, lambda lo, hi: _Draw(words, first + lo, scale),
-                                    on_progress)
+            spread = _NO_SPREAD if spread is None else spread
+            return self._run_chunks(nominal, start, steps,
+                                    lambda lo, hi: _Draw(words, first + lo, scale, spread), on_progress)
+        torque = self.held_torque(nominal) if noise.uses_torque else None
 
-        def drawn(lo: int, hi: int) -> Array:
-            w = np.empty((hi - lo, steps, self.arm.n))
-            for b in range(lo, hi):
-                w[b - lo] = noise.sample(trial_generator(seed, first + b), steps, dt)
-            return w
+        def drawn(lo: int, hi: int) -> tuple[Array, Array | None]:
+            return noise.sample_trials_parts(seed, steps, dt, trials=hi - lo, first_trial=first + lo,
+                                             torque=torque)
 
         return self._run_chunks(nominal, start, steps, drawn, on_progress)
