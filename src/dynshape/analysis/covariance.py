@@ -15,6 +15,13 @@ sigma^2 held over Delta_n, enters as the simulator applies it (docs/design.md §
 - ``Delta_n > h`` (a whole number r of steps): one sample held over r steps; the state is augmented
   with the held sample, whose cross-covariance with the state is carried until the next sample.
 
+The other models (docs/design.md §8): signal-dependent noise
+(:class:`~dynshape.noise.SignalDependentNoise`) is the same with a per-step W_s, the variance of the
+held nominal torque at that step (exact: the noise is on the nominal command, not on the noisy one);
+a per-trial gain error (:class:`~dynshape.noise.GainError`) is the constant torque perturbation
+``delta * tau_s``, carried by its own sensitivity ``D_{s+1} = F_s D_s + G_s diag(tau_s)`` and added as
+``D cov(delta) D^T``; a :class:`~dynshape.noise.NoiseSum` adds the two (independent) terms.
+
 :func:`predict_errors` returns the state covariance at every control sample, the task-error
 covariance ``J Sigma_qq J^T``, its principal axis (the *noise direction*), its angle to eq. (2)'s
 u_max, and the standard deviations along and across the path, in an :class:`ErrorPrediction`.
@@ -36,10 +43,11 @@ from dynshape.dynamics.planar import planar_chain
 from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm
 from dynshape.motion import SampledMotion
-from dynshape.noise import GaussianWhiteNoise
+from dynshape.noise import GaussianWhiteNoise, NoiseModel, SignalDependentNoise, noise_parts
 from dynshape.validation import as_positive
 
-__all__ = ["ErrorPrediction", "LinearSteps", "linearise_steps", "predict_errors", "propagate", "rollout_from"]
+__all__ = ["ErrorPrediction", "LinearSteps", "NoiseBlocks", "linearise_steps", "predict_errors", "propagate",
+           "rollout_from"]
 
 Array = NDArray[np.float64]
 _RATIO_TOL = 1e-9
@@ -215,32 +223,81 @@ def _rk4_jacobians(dq: Array, dv: Array, minv: Array, h: float) -> tuple[Array, 
     return F, G
 
 
-def _noise_blocks(noise: object, n: int, h: float) -> tuple[Array, int]:
-    """(per-sample covariance W (n, n) on the step grid, steps r one sample is held for)."""
-    if not isinstance(noise, GaussianWhiteNoise):
-        raise InvalidInputError(
-            "the linear prediction needs Gaussian white noise (dynshape.GaussianWhiteNoise), "
-            f"got {type(noise).__name__}"
-        )
+@dataclass(frozen=True)
+class NoiseBlocks:
+    """What the linear prediction takes of a noise model on a plant-step grid (docs/design.md §8).
+
+    Attributes
+    ----------
+    W
+        Covariance of one noise sample on the step grid: (n, n) for every step alike, or (S, n, n) per
+        plant step (signal-dependent noise: the held nominal torque's; a held sample's row is the
+        sample's own at every step it covers).
+    hold
+        Plant steps r one sample is held for (1: a fresh sample every step).
+    gain
+        Covariance (n, n) of the per-trial gain error delta, or ``None``: the torque perturbation
+        ``delta * tau_s`` it makes is exactly linear in delta (a constant per trial), carried as
+        ``D_{s+1} = F_s D_s + G_s diag(tau_s)``, Sigma += D cov(delta) D^T.
+    torque
+        The held nominal torque on the step grid (S, n) [N m] (for the gain error).
+    """
+
+    W: Array
+    hold: int
+    gain: Array | None = None
+    torque: Array | None = None
+
+
+_PREDICTABLE = ("the linear prediction needs Gaussian white noise or a model built on it "
+                "(dynshape.GaussianWhiteNoise, SignalDependentNoise, GainError or a NoiseSum of them)")
+
+
+def _noise_blocks(noise: object, n: int, h: float, torque: Array | None = None) -> NoiseBlocks:
+    """The noise ``noise`` on the grid of step ``h`` [s] under the held nominal ``torque`` (S, n) [N m]
+    (needed by the torque-dependent models)."""
+    if not isinstance(noise, NoiseModel):
+        raise InvalidInputError(f"{_PREDICTABLE}, got {type(noise).__name__}")
     if noise.n != n:
         raise InvalidInputError(f"`noise` is for {noise.n} joints, the arm has {n}")
-    if h >= noise.period * (1.0 - _RATIO_TOL):
-        return np.diag(noise.step_variance(h)), 1
-    ratio = noise.period / h
+    stream, spread = noise_parts(noise)
+    if stream is not None and not isinstance(stream, (GaussianWhiteNoise, SignalDependentNoise)):
+        raise InvalidInputError(f"{_PREDICTABLE}, got {type(stream).__name__}")
+    if noise.uses_torque and torque is None:
+        raise InvalidInputError(f"{type(noise).__name__} depends on the nominal torque: give the prediction "
+                                "a sampled nominal")
+    gain = None if spread is None else np.diag(spread**2)
+    if stream is None:
+        return NoiseBlocks(np.zeros((n, n)), 1, gain, torque)
+    if h >= stream.period * (1.0 - _RATIO_TOL):
+        if isinstance(stream, GaussianWhiteNoise):
+            return NoiseBlocks(np.diag(stream.step_variance(h)), 1, gain, torque)
+        var = stream.step_std(torque, h) ** 2  # (S, n): the step's own sigma^2 period / h
+        return NoiseBlocks(var[:, :, None] * np.eye(n), 1, gain, torque)
+    ratio = stream.period / h
     r = round(ratio)
     if abs(ratio - r) > _RATIO_TOL * ratio:
         raise InvalidInputError(
-            f"the noise period {noise.period:g} s must be a whole number of plant steps ({h:g} s) "
+            f"the noise period {stream.period:g} s must be a whole number of plant steps ({h:g} s) "
             "when it is longer than the step"
         )
-    return np.diag(noise.variance), int(r)
+    if isinstance(stream, GaussianWhiteNoise):
+        return NoiseBlocks(np.diag(stream.variance), int(r), gain, torque)
+    # sample j starts at step j r and keeps the sigma of that step's torque over the r steps it covers
+    starts = (np.arange(torque.shape[0]) // r) * r
+    var = stream.variance_at(torque[starts])
+    return NoiseBlocks(var[:, :, None] * np.eye(n), int(r), gain, torque)
 
 
-def propagate(steps: LinearSteps, W: Array, hold: int = 1) -> Array:
+def propagate(steps: LinearSteps, W: Array, hold: int = 1, *, gain: Array | None = None,
+              torque: Array | None = None) -> Array:
     """State covariance (K, 2n, 2n) at every control sample, from zero at the first.
 
-    ``W`` (n, n) is the covariance of one noise sample on the step grid, held over ``hold`` steps
-    (1: a fresh sample every step).
+    ``W`` is the covariance of one noise sample on the step grid, (n, n) for every step or (S, n, n)
+    per step, held over ``hold`` steps (1: a fresh sample every step). ``gain``: the covariance
+    (n, n) of a per-trial gain error delta on the held torque ``torque`` (S, n) [N m] (the torque
+    perturbation ``delta * torque[s]``), added as ``D cov(delta) D^T`` with
+    ``D_{s+1} = F_s D_s + G_s diag(torque[s])`` (exactly linear in delta; independent of the noise).
     """
     S, n2, _ = steps.F.shape
     p = steps.steps_per_sample
@@ -251,7 +308,7 @@ def propagate(steps: LinearSteps, W: Array, hold: int = 1) -> Array:
         added = np.ascontiguousarray(gw @ np.swapaxes(steps.G, 1, 2))
         propagate_white(np.ascontiguousarray(steps.F), added, p, out)
     else:
-        cross = np.zeros((n2, W.shape[0]))  # cov(x, the held sample)
+        cross = np.zeros((n2, W.shape[-1]))  # cov(x, the held sample)
         for s in range(S):
             F, G = steps.F[s], steps.G[s]
             if s % hold == 0:
@@ -261,7 +318,26 @@ def propagate(steps: LinearSteps, W: Array, hold: int = 1) -> Array:
             cross = fc + gw[s]
             if (s + 1) % p == 0:
                 out[(s + 1) // p] = sigma
+    if gain is not None:
+        if torque is None or torque.shape != (S, n2 // 2):
+            raise InvalidInputError(f"a gain error needs the held torque ({S}, {n2 // 2}) [N m] of the steps")
+        out += _gain_covariance(steps, np.asarray(gain, dtype=np.float64), torque)
     return 0.5 * (out + np.swapaxes(out, 1, 2))
+
+
+def _gain_covariance(steps: LinearSteps, gain: Array, torque: Array) -> Array:
+    """D_k cov(delta) D_k^T (K, 2n, 2n) at every control sample, D the state's sensitivity (2n, n) to
+    the per-trial gain error delta: D_0 = 0, D_{s+1} = F_s D_s + G_s diag(torque[s])."""
+    S, n2, _ = steps.F.shape
+    p = steps.steps_per_sample
+    out = np.zeros((S // p + 1, n2, n2))
+    gt = steps.G * torque[:, None, :]  # G_s diag(tau_s)
+    D = np.zeros((n2, n2 // 2))
+    for s in range(S):
+        D = steps.F[s] @ D + gt[s]
+        if (s + 1) % p == 0:
+            out[(s + 1) // p] = D @ gain @ D.T
+    return out
 
 
 @dataclass(frozen=True)
@@ -353,8 +429,9 @@ def predict_errors(arm: Arm, nominal: SampledMotion, noise: object, *, timestep:
         What the controller sends (K samples), e.g. ``plan.nominal`` or
         ``plan.coasting()`` (:meth:`~dynshape.planning.HittingPlan.coasting`).
     noise
-        A :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints, the same
-        object a Monte Carlo would take.
+        A :class:`~dynshape.noise.GaussianWhiteNoise`, :class:`~dynshape.noise.SignalDependentNoise`,
+        :class:`~dynshape.noise.GainError` or a :class:`~dynshape.noise.NoiseSum` of them for
+        ``arm.n`` joints, the same object a Monte Carlo would take.
     timestep
         Plant step h [s] (default: the control period).
     steps
@@ -366,7 +443,7 @@ def predict_errors(arm: Arm, nominal: SampledMotion, noise: object, *, timestep:
     Raises
     ------
     InvalidInputError
-        A nominal for another arm, a noise model that is not Gaussian white noise, a step that
+        A nominal for another arm, a noise model the prediction cannot take (module docs), a step that
         does not divide the control period, ``steps`` of another nominal.
     """
     ahead.wait_for(ahead.LINEAR)  # a process compiling the kernels ahead (dynshape.ahead.build)
@@ -378,13 +455,16 @@ def predict_errors(arm: Arm, nominal: SampledMotion, noise: object, *, timestep:
 def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: float | None,
                     steps: LinearSteps | None, dyn: Dynamics) -> ErrorPrediction:
     """:func:`predict_errors` with the arm's evaluator ``dyn`` given (the hit prediction's)."""
-    h, _ = _steps_per_sample(nominal, timestep) if isinstance(nominal, SampledMotion) else (0.0, 0)
-    W, hold = _noise_blocks(noise, arm.n, h if h else nominal.control_period)
+    h, p = _steps_per_sample(nominal, timestep) if isinstance(nominal, SampledMotion) else (0.0, 0)
+    torque = None
+    if p and isinstance(noise, NoiseModel) and noise.uses_torque:  # the held nominal torque, step by step
+        torque = np.repeat(np.asarray(nominal.tau_hold[:-1], dtype=np.float64), p, axis=0)
+    blocks = _noise_blocks(noise, arm.n, h if h else nominal.control_period, torque)
     if steps is None or not isinstance(nominal, SampledMotion):
         steps = linearise_steps(arm, nominal, timestep=timestep)
     else:
         _check_steps(steps, arm, nominal, h)
-    sigma = propagate(steps, W, hold)
+    sigma = propagate(steps, blocks.W, blocks.hold, gain=blocks.gain, torque=blocks.torque)
     n = arm.n
     q, qd = steps.x[:, :n], steps.x[:, n:]
     jac = dyn.jacobian(q)

@@ -101,7 +101,8 @@ def predict_hit_from_nominal(
     geometry
         The bat and ball.
     noise
-        A :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints.
+        The noise model for ``arm.n`` joints: any model :func:`~dynshape.analysis.predict_errors` takes
+        (white, signal-dependent, gain error, their sum).
     nodes
         Gauss-Hermite nodes of the timing variable.
     timestep
@@ -193,12 +194,13 @@ def predict_hit(
 
     The swing is the experiment's: ``tau_hold`` up to the nominal hit, then the arm coasts for
     ``window`` [s] (default :data:`~dynshape.motion.COAST_WINDOW`), as
-    :func:`~dynshape.experiments.experiment.run_experiment` runs it. ``noise`` is the same
-    :class:`~dynshape.noise.GaussianWhiteNoise` a Monte Carlo takes. ``steps``: the coasting
-    nominal's :func:`~dynshape.analysis.covariance.linearise_steps`, when the caller predicts the
-    same plan under several noise models. ``turn_nodes`` and ``direction_tolerance`` [rad] (the
-    success criterion, default ±10°): see :func:`predict_hit_from_nominal`. A moving ball is the
-    geometry's (``geometry.ball_velocity``, ``geometry.hit_time``).
+    :func:`~dynshape.experiments.experiment.run_experiment` runs it. ``noise`` is the same noise
+    model a Monte Carlo takes (:func:`~dynshape.analysis.predict_errors` says which ones).
+    ``steps``: the coasting nominal's :func:`~dynshape.analysis.covariance.linearise_steps`, when
+    the caller predicts the same plan under several noise models. ``turn_nodes`` and
+    ``direction_tolerance`` [rad] (the success criterion, default ±10°): see
+    :func:`predict_hit_from_nominal`. A moving ball is the geometry's (``geometry.ball_velocity``,
+    ``geometry.hit_time``).
 
     ``plan`` is read through three attributes only (:class:`PlannedSwing`): ``joint_names``,
     ``hit_index`` and ``coasting(window=...)``; :func:`predict_hit_from_nominal` takes the sampled
@@ -207,7 +209,8 @@ def predict_hit(
     Raises
     ------
     InvalidInputError
-        A plan for another arm, a non-Gaussian noise model, a plan without a hit inside its motion.
+        A plan for another arm, a noise model the prediction cannot take, a plan without a hit inside
+        its motion.
     """
     coasting = getattr(plan, "coasting", None)
     if not callable(coasting) or not hasattr(plan, "joint_names") or not hasattr(plan, "hit_index"):

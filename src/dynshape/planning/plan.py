@@ -82,7 +82,8 @@ def plan_hit(
     it): the task planner (:func:`plan_task`) on the task of this target and velocity with
     nothing else held (it chooses the start, at least :data:`~dynshape.task.DEFAULT_MIN_RUN_UP`
     behind the hit, and the duration), under ``noise`` (a
-    :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints, required) at a bat and ball
+    noise model for ``arm.n`` joints the prediction takes, required: white, signal-dependent, gain
+    error or their sum, :func:`~dynshape.planning.robust.robust_noise`) at a bat and ball
     of ``bat``'s sizes (a :class:`~dynshape.analysis.bat.BatSize`, default the paper's; an older
     ``geometry``, a :class:`~dynshape.analysis.BatBall`, gives its sizes), within ``budget``
     predictions (default :func:`~dynshape.planning.task_planner.default_budget`). The paper's plan

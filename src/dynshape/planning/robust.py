@@ -35,7 +35,7 @@ from dynshape.dynamics import Dynamics, canonical_sign
 from dynshape.errors import InfeasibleError, InvalidInputError, SimulationError
 from dynshape.model import Arm
 from dynshape.motion import SampledMotion, coast_after, sample_motion
-from dynshape.noise import GaussianWhiteNoise, NoiseModel, as_noise
+from dynshape.noise import GaussianWhiteNoise, NoiseModel, SignalDependentNoise, as_noise, noise_parts
 from dynshape.planning.details import RobustChoice
 from dynshape.planning.ik import TargetIK, default_ik
 from dynshape.planning.phase1 import HitFamily
@@ -62,7 +62,7 @@ _STEPS = np.array([0.15, -0.25, -0.03, 0.8])  # first polish steps: r [rad], lam
 class _Problem:
     """Builds and scores candidate swings; remembers every evaluation."""
 
-    def __init__(self, arm: Arm, target: Array, velocity: Array, noise: GaussianWhiteNoise,
+    def __init__(self, arm: Arm, target: Array, velocity: Array, noise: NoiseModel,
                  bat: BatSize | None, q_start: Array, control_period: float, ik: TargetIK,
                  near: dict[int, Array], manifold: bool = False) -> None:
         self.arm, self.target, self.velocity, self.noise = arm, target, velocity, noise
@@ -135,11 +135,12 @@ class _Problem:
         return plan_bat(self.arm, q_h, self.velocity, self.target, self.bat)
 
 
-def robust_noise(noise: object, arm: Arm, control_period: float) -> GaussianWhiteNoise:
-    """``noise`` checked for the robust planner on ``arm``: a
-    :class:`~dynshape.noise.GaussianWhiteNoise` (the linear prediction's) for ``arm.n`` joints,
-    not zero on every joint, whose sample period, where longer than ``control_period`` [s], is a
-    whole number of control periods.
+def robust_noise(noise: object, arm: Arm, control_period: float) -> NoiseModel:
+    """``noise`` checked for the robust planner on ``arm``: a noise model the linear prediction takes
+    (:class:`~dynshape.noise.GaussianWhiteNoise`, :class:`~dynshape.noise.SignalDependentNoise`,
+    :class:`~dynshape.noise.GainError` or a :class:`~dynshape.noise.NoiseSum` of them) for ``arm.n``
+    joints, not zero on every joint, whose sample period, where longer than ``control_period`` [s],
+    is a whole number of control periods.
 
     Raises
     ------
@@ -150,18 +151,32 @@ def robust_noise(noise: object, arm: Arm, control_period: float) -> GaussianWhit
         raise InvalidInputError("the robust planner (objective='robust') needs `noise`, a "
                                 f"GaussianWhiteNoise for the arm's {arm.n} joints")
     model = as_noise(noise, arm.n)  # type: ignore[arg-type]
-    if not isinstance(model, GaussianWhiteNoise):
-        raise InvalidInputError(f"`noise` must be a GaussianWhiteNoise for the robust planner (its "
-                                f"prediction is linear in Gaussian white noise), got {type(model).__name__}")
-    if not np.any(model.variance > 0):
+    stream, spread = noise_parts(model)
+    if stream is not None and not isinstance(stream, (GaussianWhiteNoise, SignalDependentNoise)):
+        raise InvalidInputError(f"`noise` must be a GaussianWhiteNoise, SignalDependentNoise, GainError or a "
+                                f"NoiseSum of them for the robust planner (its prediction is linear in "
+                                f"Gaussian noise), got {type(stream).__name__}")
+    if not _noisy(stream, spread):
         raise InvalidInputError("`noise` has zero variance on every joint: every swing then hits or "
                                 "misses for sure, so there is nothing to optimise; give a variance > 0 "
                                 "N^2 m^2 on some joint, or plan with objective='paper'")
-    ratio = model.period / control_period
+    period = getattr(stream, "period", None)
+    ratio = 0.0 if period is None else period / control_period
     if ratio > 1.0 + 1e-9 and abs(ratio - round(ratio)) > 1e-9 * ratio:
-        raise InvalidInputError(f"`noise` has sample period {model.period:g} s; longer than the control "
+        raise InvalidInputError(f"`noise` has sample period {period:g} s; longer than the control "
                                 f"period ({control_period:g} s) it must be a whole number of them")
     return model
+
+
+def _noisy(stream: NoiseModel | None, spread: Array | None) -> bool:
+    """Whether a checked model moves the arm at all (some variance, k or gain spread > 0)."""
+    if spread is not None and np.any(spread > 0):
+        return True
+    if isinstance(stream, GaussianWhiteNoise):
+        return bool(np.any(stream.variance > 0))
+    if isinstance(stream, SignalDependentNoise):
+        return bool(np.any(stream.floor_variance > 0) or np.any(stream.k > 0))
+    return False
 
 
 def optimise_hit(
@@ -184,7 +199,7 @@ def optimise_hit(
         The paper's plan for the same target and velocity: its phase-1 families seed the search
         and its start is the path's reference.
     noise
-        A :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints (:func:`robust_noise`).
+        The noise model for ``arm.n`` joints (:func:`robust_noise` says which ones).
     bat
         The bat's and ball's sizes (:class:`~dynshape.analysis.bat.BatSize`; the bat is mounted for
         every candidate so that it faces the hitting direction at the candidate's own hitting
@@ -202,7 +217,7 @@ def optimise_hit(
     Raises
     ------
     InvalidInputError
-        A ``noise`` that is not Gaussian white noise for ``arm.n`` joints (:func:`robust_noise`), a
+        A ``noise`` the prediction cannot take for ``arm.n`` joints (:func:`robust_noise`), a
         ``paper`` that is no shaped plan for ``arm``, a bad ``budget`` or ``free``.
     InfeasibleError
         If no candidate respects the limits.
@@ -225,7 +240,7 @@ def optimise_hit(
     return _optimise_hit(arm, paper, model, bat, count, free)
 
 
-def _optimise_hit(arm: Arm, paper: HittingPlan, noise: GaussianWhiteNoise, bat: BatSize | None, count: int,
+def _optimise_hit(arm: Arm, paper: HittingPlan, noise: NoiseModel, bat: BatSize | None, count: int,
                   free: tuple[str, ...] = VARIABLES) -> tuple[QuinticTrajectory, RobustChoice]:
     """:func:`optimise_hit` for inputs already checked (``noise`` by :func:`robust_noise`, ``count``
     the budget)."""
