@@ -37,6 +37,7 @@ nav:
       - Your own arm: guide/your-arm.md
       - Known-good tasks: arms.md
       - Prediction: guide/prediction.md
+      - Noise models: guide/noise.md
       - "Your task": guide/task.md
       - "The task at the command line, simulate": guide/simulate.md
       - The two planners: guide/planners.md

@@ -29,6 +29,8 @@ def test_bench_quick_json_has_the_keys(capsys):
     assert res["cold_start_seconds"] is None
     assert res["reference_arm"]["fast_path"] == "planar"
     assert res["mc_fast_2threads"]["median"] > 0
+    assert res["mc_fast_signal_dependent"]["median"] > 0 and res["mc_fast_gain_error"]["median"] > 0
+    assert res["ratio_signal_dependent_vs_additive"] > 0 and res["ratio_gain_error_vs_additive"] > 0
     scaling = res["thread_scaling"]
     assert scaling["fast"] > 0 and scaling["mujoco_rk4"] > 0 and scaling["cores"] >= 1
     six = res["six_joint_arm"]

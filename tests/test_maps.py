@@ -275,6 +275,7 @@ def test_cli_spatial_map_with_plot(client, reference3, tmp_path, capsys):
     code = main(["map", "--urdf", urdf, "--tip", "tool0", "--x", "0.2", "0.4", "2", "--y", "0.4", "0.4", "1",
                  "--z", "0.2", "0.4", "2", "--directions-deg", "45", "--speed", "1.5", "--trials", "200",
                  "--seed", "11", "--robust-budget", "8", "--scheduler", client.scheduler.address,
+                 "--noise-variance", "16",  # the API's noise (a URDF arm's map defaults to per-motor noise)
                  "--out", str(out), "--plot", str(png), "--json"])
     assert code == 0
     payload = json.loads(capsys.readouterr().out)
@@ -325,3 +326,21 @@ def test_a_long_reason_survives_the_store_whole_and_the_task_goes_to_every_cell(
         assert ds_["robust_swing_duration"].item() == pytest.approx(0.3, abs=1e-9)
         assert 0.0 <= ds_["robust_success"].item() <= ds_["robust_simulated"].item()
     assert json.loads(stored.attrs["task"])["hit_time_s"] == 0.3
+
+
+def test_cli_map_of_a_urdf_arm_stores_per_motor_noise(client, tmp_path, capsys):
+    """Without noise flags a URDF arm's map takes per-motor noise, sigma_i = (4/60) tau_max,i, and the
+    store records that noise's description (what a resume is checked against)."""
+    import arms
+
+    arm = arms.ur5_fast()
+    out = tmp_path / "motor.zarr"
+    code = main(["map", "--urdf", str(arm.urdf_path), "--tip", "tool0", "--x", "0.3", "0.3", "1",
+                 "--y", "0.4", "0.4", "1", "--z", "0.3", "0.3", "1", "--directions-deg", "45",
+                 "--speed", "1.5", "--trials", "20", "--planners", "paper",
+                 "--scheduler", client.scheduler.address, "--out", str(out), "--quiet", "--json"])
+    assert code == 0
+    capsys.readouterr()
+    stored = json.loads(xr.open_zarr(out).attrs["noise"])
+    assert stored == ds.GaussianWhiteNoise.per_motor(arm).describe()
+    assert stored["per_motor_relative"] == pytest.approx(4 / 60)

@@ -4,7 +4,9 @@
 one thread unless stated; ``_2threads`` keys on two):
 
 - the compiled simulator (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, noise drawn inside its
-  kernel, bit-identical to the noise model's per-trial streams), on 1 and 2 threads;
+  kernel, bit-identical to the noise model's per-trial streams), on 1 and 2 threads, and under the
+  noise models of issue 23 against the additive noise (``mc_fast_signal_dependent``,
+  ``mc_fast_gain_error``, ``ratio_signal_dependent_vs_additive``, ``ratio_gain_error_vs_additive``);
 - ``mujoco.rollout`` through :class:`~dynshape.simulation.mujoco_engine.MujocoEngine` (RK4 and Euler, 1 and
   2 threads; noise drawn by the noise model, as :func:`~dynshape.simulation.monte_carlo.monte_carlo` does);
 - a Python loop of RK4 over ``pinocchio.aba`` on a subset of trials, extrapolated;
@@ -162,6 +164,7 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
 
         key = "mc_fast" + ("" if threads == 1 else f"_{threads}threads")
         out[key] = _throughput(run_fast, config.fast_trials, steps, config.repeats).as_dict()
+    out.update(_noise_models(arm, nominal, config))
     variants = [("rk4", 1), ("rk4", 2), ("euler", 1), ("euler", 2)] if mujoco_variants else [("rk4", 1)]
     for integrator, threads in variants:
         eng = MujocoEngine(arm, integrator=integrator, threads=threads)
@@ -187,6 +190,39 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
         "mujoco_rk4": med["mc_mujoco_rk4_2threads"] / med["mc_mujoco_rk4"] if mujoco_variants else None,
     }
     return out
+
+
+def _noise_models(arm, nominal, config: BenchConfig) -> dict[str, object]:
+    """The compiled engine's throughput (1 thread) under the noise models of issue 23 against the
+    additive noise's, measured interleaved (one run of each per repeat, so that a change in the
+    machine's load hits them alike): ``mc_fast_signal_dependent`` (k = 0.1 on every joint, floor
+    the paper's 16 N^2 m^2, drawn every 0.1 ms: a table of sigmas per control sample),
+    ``mc_fast_gain_error`` (5 % gain spread with the paper's noise), and the median ratios to the
+    additive noise's, ``ratio_signal_dependent_vs_additive`` and ``ratio_gain_error_vs_additive``."""
+    from dynshape.noise import GainError, GaussianWhiteNoise, NoiseSum, SignalDependentNoise
+    from dynshape.simulation.numba_engine import NumbaEngine
+
+    n, trials, steps = arm.n, config.fast_trials, nominal.n_steps
+    white = GaussianWhiteNoise.isotropic(_VARIANCE, n, period=paper.NOISE_PERIOD)
+    models = {"additive": white,
+              "signal_dependent": SignalDependentNoise(np.full(n, _VARIANCE), np.full(n, 0.1),
+                                                       period=paper.NOISE_PERIOD),
+              "gain_error": NoiseSum(white, GainError.isotropic(0.05, n))}
+    eng = NumbaEngine(arm)
+    rates: dict[str, list[float]] = {name: [] for name in models}
+    for noise in models.values():  # warm-up
+        eng.rollout_sampled(nominal, noise, seed=0, trials=trials)
+    for _ in range(config.repeats):
+        for name, noise in models.items():
+            start = time.perf_counter()
+            eng.rollout_sampled(nominal, noise, seed=0, trials=trials)
+            rates[name].append(trials * steps / (time.perf_counter() - start))
+    tp = {name: Throughput(float(np.min(r)), float(np.median(r)), float(np.max(r)), trials, steps)
+          for name, r in rates.items()}
+    return {"mc_fast_signal_dependent": tp["signal_dependent"].as_dict(),
+            "mc_fast_gain_error": tp["gain_error"].as_dict(),
+            "ratio_signal_dependent_vs_additive": tp["signal_dependent"].median / tp["additive"].median,
+            "ratio_gain_error_vs_additive": tp["gain_error"].median / tp["additive"].median}
 
 
 def _plan_seconds(repeats: int, **objective: object) -> float:

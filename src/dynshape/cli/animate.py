@@ -66,9 +66,10 @@ def run(args: argparse.Namespace) -> int:
                                 "judge this one by another ball or tolerance with 'dynshape predict' or "
                                 "'simulate'")
     plan, arm = plan_from_args(args)
-    noise = noise_from_args(args, arm.n)
+    noise = noise_from_args(args, arm.n, arm=arm)
     if args.trials and noise is None:
-        raise InvalidInputError("--trials needs --noise-variance (the ghosts are noisy trials)")
+        raise InvalidInputError("--trials needs --noise-variance (or another noise: --noise-model, "
+                                "--gain-error; the ghosts are noisy trials)")
     geometry = plan_geometry(plan, arm, judged_task(args, plan, arm, command="animate"))
     frames = swing_frames(arm, plan, geometry=geometry, noise=noise, trials=args.trials, seed=args.seed,
                           frame_period=args.frame_period)

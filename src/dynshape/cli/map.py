@@ -46,7 +46,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=float, nargs="+", required=True, metavar="V", help="hitting speeds in m/s")
     add_hit_task_args(p, where=" of every cell (docs/design.md §8)")
     p.add_argument("--planners", default="paper,robust", help="comma-separated: paper, robust (default both)")
-    add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint")
+    add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint of the reference arm",
+                   model_default="additive for the reference arm, per-motor for a URDF arm")
     p.add_argument("--trials", type=int, default=2000, help="Monte Carlo trials per cell and planner (2000)")
     p.add_argument("--seed", type=int, default=0, help="the map's seed (default 0)")
     p.add_argument("--robust-budget", type=int, default=40, help="predictions per robust plan (default 40)")
@@ -85,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
                                 "is planar (x-y)")
     if arm.m == 3 and args.z is None:
         raise InvalidInputError("an arm with 3 task axes needs --z Z0 Z1 NZ, the target z grid")
-    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
+    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE, arm=arm,
+                            per_motor_default=args.urdf is not None)  # docs/guide/noise.md
     planners = tuple(p.strip() for p in args.planners.split(",") if p.strip())
     bad = [p for p in planners if p not in MAP_PLANNERS]
     if bad or not planners:

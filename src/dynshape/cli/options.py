@@ -21,6 +21,7 @@ from dynshape import paper
 from dynshape.errors import InvalidInputError
 
 __all__ = [
+    "NOISE_MODELS",
     "PAPER_VARIANCE",
     "add_arm_args",
     "add_bat_args",
@@ -160,39 +161,102 @@ def bat_size(args: argparse.Namespace) -> Any:
 PAPER_VARIANCE = (paper.NOISE_VARIANCE[0],)
 
 
-def add_noise_args(p: argparse.ArgumentParser, *, default: str) -> None:
-    """``--noise-variance`` / ``--noise-period`` (read by :func:`noise_from_args`); ``default`` says
-    what happens without them."""
+#: ``--noise-model`` choices (docs/guide/noise.md).
+NOISE_MODELS = ("additive", "signal-dependent", "per-motor")
+
+
+def add_noise_args(p: argparse.ArgumentParser, *, default: str, models: bool = True,
+                   model_default: str = "additive") -> None:
+    """``--noise-variance`` / ``--noise-period`` and, with ``models``, ``--noise-model`` /
+    ``--noise-k`` / ``--gain-error`` (read by :func:`noise_from_args`); ``default`` and
+    ``model_default`` say what happens without them."""
     p.add_argument("--noise-variance", type=float, nargs="+", default=None, metavar="S2",
                    help="per-sample torque-noise variance in N^2 m^2, one per joint or one for all "
-                        f"({default})")
+                        f"({default}); with --noise-model signal-dependent the floor sigma_0^2 (default 0)")
     p.add_argument("--noise-period", type=float, default=None, metavar="SECONDS",
-                   help=f"noise sample period in s with --noise-variance (default {paper.NOISE_PERIOD:g})")
+                   help=f"noise sample period in s (default {paper.NOISE_PERIOD:g}): one draw held this long")
+    if not models:
+        return
+    p.add_argument("--noise-model", default=None, choices=NOISE_MODELS,
+                   help="the torque noise: 'additive' (sigma^2 of --noise-variance on every joint), "
+                        "'signal-dependent' (sigma_i^2 = sigma_0i^2 + k_i^2 tau_i^2 on the held nominal "
+                        "torque tau [N m]; needs --noise-k) or 'per-motor' (sigma_i = (4/60) tau_max,i from "
+                        "the URDF's effort limits: sigma^2 = 16 N^2 m^2 on a 60 N m motor); "
+                        f"default: {model_default}")
+    p.add_argument("--noise-k", type=float, nargs="+", default=None, metavar="K",
+                   help="with --noise-model signal-dependent: the coefficient k (dimensionless: N m of "
+                        "standard deviation per N m of command), one per joint or one for all")
+    p.add_argument("--gain-error", type=float, nargs="+", default=None, metavar="S",
+                   help="a torque gain error on top of the noise: tau_applied = (1 + delta) tau, delta ~ "
+                        "N(0, S^2) drawn once per trial per joint (relative: 0.05 = 5 %%; on the nominal "
+                        "command, not on the braking damper); one S per joint or one for all")
 
 
-def noise_from_args(args: argparse.Namespace, n: int, *, default: Sequence[float] | None = None) -> Any:
-    """The GaussianWhiteNoise of ``--noise-variance`` / ``--noise-period``; without a variance, the
-    ``default`` variance (one for every joint, or one per joint), or None when there is no default
-    (``singular``: W = identity). The period is the paper's unless given."""
-    from dynshape.noise import GaussianWhiteNoise
+def noise_from_args(args: argparse.Namespace, n: int, *, default: Sequence[float] | None = None,
+                    arm: Any = None, per_motor_default: bool = False) -> Any:
+    """The noise model of the noise flags (docs/guide/noise.md).
 
-    if args.noise_variance is None and default is None:
-        if args.noise_period is not None:
-            raise InvalidInputError("--noise-period needs --noise-variance (without both, W = identity)")
-        return None
-    given = args.noise_variance if args.noise_variance is not None else default
-    if len(given) not in (1, n):
-        raise InvalidInputError(
-            f"--noise-variance needs 1 value (for every joint) or {n}, one per joint, "
-            f"got {len(given)}"
-        )
-    variance = np.broadcast_to(np.asarray(given, dtype=float), (n,))
+    Without ``--noise-model``: additive white noise of ``--noise-variance``, else of the ``default``
+    variance (one for every joint, or one per joint), else None (``singular``: W = identity); with
+    ``per_motor_default`` and no variance given, per-motor noise of ``arm``. ``--gain-error`` adds a
+    :class:`~dynshape.noise.GainError` (a :class:`~dynshape.noise.NoiseSum`). The period is the
+    paper's unless given. Contradictory flags are one clear error.
+    """
+    from dynshape.noise import GainError, GaussianWhiteNoise, NoiseSum, SignalDependentNoise
+
+    kind = getattr(args, "noise_model", None)
+    k = getattr(args, "noise_k", None)
+    gain = getattr(args, "gain_error", None)
+    if k is not None and kind != "signal-dependent":
+        raise InvalidInputError("--noise-k is the signal-dependent coefficient: it needs --noise-model "
+                                "signal-dependent")
+    if kind == "signal-dependent" and k is None:
+        raise InvalidInputError("--noise-model signal-dependent needs --noise-k K (one per joint or one "
+                                "for all)")
+    if kind is None and per_motor_default and args.noise_variance is None:
+        kind = "per-motor"
+    elif kind is None:
+        kind = "additive"
+        if args.noise_variance is None and default is None and gain is None:
+            if args.noise_period is not None:
+                raise InvalidInputError("--noise-period needs --noise-variance (without both, W = identity)")
+            return None
+    if kind == "per-motor" and args.noise_variance is not None:
+        raise InvalidInputError("--noise-variance does not go with --noise-model per-motor (sigma_i = (4/60) "
+                                "tau_max,i); for given variances use --noise-model additive")
     period = paper.NOISE_PERIOD if args.noise_period is None else args.noise_period
     try:
-        return GaussianWhiteNoise(variance.copy(), period=period)
+        if kind == "per-motor":
+            if arm is None:
+                raise InvalidInputError("--noise-model per-motor needs the arm's effort limits")
+            base = GaussianWhiteNoise.per_motor(arm, period=period)
+        elif kind == "signal-dependent":
+            floor = (0.0,) if args.noise_variance is None else args.noise_variance
+            base = SignalDependentNoise.for_joints(_per_joint("--noise-variance", floor, n),
+                                                   _per_joint("--noise-k", k, n), n, period=period)
+        else:
+            given = args.noise_variance if args.noise_variance is not None else default
+            base = None if given is None else GaussianWhiteNoise(
+                _per_joint("--noise-variance", given, n), period=period)
+        if gain is None:
+            return base
+        errors = GainError(_per_joint("--gain-error", gain, n))
+        return errors if base is None else NoiseSum(base, errors)
     except InvalidInputError as exc:
-        flag = "--noise-period" if "period" in str(exc) else "--noise-variance"
+        text = str(exc)
+        if text.startswith("--"):
+            raise
+        flag = ("--noise-period" if "period" in text else "--gain-error" if "spread" in text
+                else "--noise-k" if "`k`" in text or "noise_k" in text else "--noise-variance")
         raise InvalidInputError(f"{flag}: {exc}") from None
+
+
+def _per_joint(flag: str, values: Sequence[float], n: int) -> np.ndarray:
+    """``values`` as one per joint: 1 value (for every joint) or n."""
+    if len(values) not in (1, n):
+        raise InvalidInputError(f"{flag} needs 1 value (for every joint) or {n}, one per joint, "
+                                f"got {len(values)}")
+    return np.broadcast_to(np.asarray(values, dtype=float), (n,)).copy()
 
 
 # -- the bat ---------------------------------------------------------------------------------------

@@ -130,10 +130,12 @@ def run(args: argparse.Namespace) -> int:
                 flag = hit_task_flags_given(args, (dest,))[0]
                 raise InvalidInputError(f"{flag}: the paper's planner (--objective paper) {why}; {flag} goes "
                                         "with --objective robust, the task planner")
-    if not robust and any(v is not None for v in (args.noise_variance, args.noise_period, args.bat_width,
+    if not robust and any(v is not None for v in (args.noise_variance, args.noise_period, args.noise_model,
+                                                  args.noise_k, args.gain_error, args.bat_width,
                                                   args.ball_diameter)):
-        raise InvalidInputError("--noise-variance, --noise-period, --bat-width and --ball-diameter go with "
-                                "--objective robust (or its other name, --objective hit-probability)")
+        raise InvalidInputError("--noise-variance, --noise-period, --noise-model, --noise-k, --gain-error, "
+                                "--bat-width and --ball-diameter go with --objective robust (or its other "
+                                "name, --objective hit-probability)")
     if args.budget is not None and not robust:
         raise InvalidInputError("--budget goes with --objective robust (the task planner)")
     from dynshape.planning.robust import MIN_BUDGET
@@ -142,7 +144,7 @@ def run(args: argparse.Namespace) -> int:
     budget = None if args.budget is None else as_count("--budget", args.budget, minimum=MIN_BUDGET,
                                                          maximum=100_000)
     task = task_from_args(args, arm)  # the bat's and ball's sizes: the paper's unless given
-    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE) if robust else None
+    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE, arm=arm) if robust else None
     k = _parse_k(args.k)
     bar, on_stage = stage_display("plan", 2, lines=False)  # on a terminal only (compiling takes seconds)
     with bar:

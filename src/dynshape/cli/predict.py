@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     from dynshape.progress import stage_display
 
     plan, arm = plan_from_args(args)
-    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
+    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE, arm=arm)
     task = judged_task(args, plan, arm, command="predict")
     # the bat faces u_t at the plan's own hitting configuration, as in the study
     geometry = plan_geometry(plan, arm, task)

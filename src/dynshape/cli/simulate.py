@@ -57,10 +57,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome, outcome_stats
+    from dynshape.noise import GaussianWhiteNoise
     from dynshape.progress import stage_display
 
     plan, arm = plan_from_args(args)
-    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
+    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE, arm=arm)
     task = judged_task(args, plan, arm, command="simulate")
     geometry = plan_geometry(plan, arm, task)
     mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads)
@@ -78,16 +79,19 @@ def run(args: argparse.Namespace) -> int:
     }
     c, s, b = payload["contact"], payload["success"], payload["ball_direction_deg"]
     lat = payload["lateral_offset_mm"]
-    same = np.all(noise.variance == noise.variance[0])
-    variance = " ".join(f"{v:g}" for v in (noise.variance[:1] if same else noise.variance))
+    if isinstance(noise, GaussianWhiteNoise) and noise.per_motor_relative is None:  # the paper's kind
+        same = np.all(noise.variance == noise.variance[0])
+        variance = " ".join(f"{v:g}" for v in (noise.variance[:1] if same else noise.variance))
+        shown = f"torque noise of variance {variance} N^2 m^2 held {1e3 * noise.period:g} ms"
+    else:
+        shown = f"torque noise: {noise.summary()}"
 
     def num(x: float | None, spec: str) -> str:
         return "—" if x is None else format(x, spec)
 
     within = None if b["within_tolerance"] is None else 100 * b["within_tolerance"]
     text = "\n".join([
-        f"{payload['trials']} trials on {mc.engine_name} (seed {mc.seed}; torque noise of variance "
-        f"{variance} N^2 m^2 held {1e3 * noise.period:g} ms)",
+        f"{payload['trials']} trials on {mc.engine_name} (seed {mc.seed}; {shown})",
         f"contact {c['count']}/{payload['trials']} ({100 * c['rate']:.1f} %), success {s['count']} "
         f"({100 * s['rate']:.1f} %: contact and the ball within {payload['direction_tolerance_deg']:g} deg)",
         f"ball direction {num(b['mean'], '.1f')} ± {num(b['std'], '.1f')} deg, {num(within, '.0f')} % of "

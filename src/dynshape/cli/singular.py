@@ -20,7 +20,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--horizon", type=float, default=None, metavar="SECONDS",
                    help="also the noise direction: the top axis of the task error that white torque "
                         "noise builds from rest over this horizon in s")
-    add_noise_args(p, default="for --horizon; W = variance x period; default: W = identity N^2 m^2 s")
+    add_noise_args(p, default="for --horizon; W = variance x period; default: W = identity N^2 m^2 s",
+                   models=False)
     add_arm_args(p)
     add_json_arg(p)
 

@@ -38,7 +38,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_hit_task_args(p, where=" (docs/design.md §8)")
     p.add_argument("--trials", type=int, default=1000, help="noisy trials per trajectory (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
-    add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint")
+    add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint of the reference arm",
+                   model_default="additive for the reference arm, per-motor for a URDF arm")
     add_bat_args(p)
     p.add_argument("--check-trials", type=int, default=200, metavar="N",
                    help="trials replayed in MuJoCo for the engine and contact checks (default 200)")
@@ -66,12 +67,13 @@ def run(args: argparse.Namespace) -> int:
     arm = arm_from_args(args)
     task = task_from_args(args, arm, check_reach=False)  # with the sizes; the study says what reaches
     extra = task_keyword(task, args)  # the config's task (docs/design.md §8)
-    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
+    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE, arm=arm,
+                            per_motor_default=args.urdf is not None)  # docs/guide/noise.md
     size = task.bat
     config = ArmStudyConfig(
         target=tuple(task.target.tolist()), velocity=tuple(task.velocity.tolist()),
         mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads),
-        noise_variance=tuple(noise.variance.tolist()), noise_period=noise.period,
+        noise_model=noise,
         check_trials=args.check_trials, robust=not args.no_robust,
         bat_width=size.bat_width, ball_diameter=size.ball_diameter, **extra,
     )

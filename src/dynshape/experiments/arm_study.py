@@ -48,7 +48,7 @@ from dynshape.experiments.robust_jobs import task_robust_plan
 from dynshape.experiments.rows import breach_reason, depends_on_paper, row_stats
 from dynshape.experiments.study_values import plan_summary
 from dynshape.model import Arm
-from dynshape.noise import GaussianWhiteNoise
+from dynshape.noise import GaussianWhiteNoise, NoiseModel, as_noise
 from dynshape.planning import HittingPlan, comparison_plan, plan_hit
 from dynshape.planning.comparison import baseline_configuration
 from dynshape.planning.settings import PlannerSettings
@@ -83,6 +83,11 @@ class ArmStudyConfig:
     noise_variance, noise_period
         Per-sample torque-noise variance [N^2 m^2], one per joint or one for all (default the
         paper's 16), and the sample period Δ_n [s] (default 0.1 ms).
+    noise_model
+        A noise model to use instead (any the prediction takes, docs/guide/noise.md: per-motor
+        white noise, signal-dependent noise, a gain error, their sum), or ``None``: the white noise
+        of ``noise_variance`` and ``noise_period``. ``dynshape study`` gives a URDF arm per-motor
+        noise, sigma_i = (4/60) tau_max,i, unless told otherwise.
     check_trials
         Trials (the first ones of the Monte Carlo) replayed in MuJoCo for the engine comparison and
         the contact check (default 200: MuJoCo is the slow engine).
@@ -107,6 +112,7 @@ class ArmStudyConfig:
     mc: MonteCarloSettings = field(default_factory=lambda: MonteCarloSettings(trials=1000))
     noise_variance: tuple[float, ...] = (paper.NOISE_VARIANCE[0],)
     noise_period: float = paper.NOISE_PERIOD
+    noise_model: NoiseModel | None = None
     check_trials: int = 200
     robust: bool = True
     robust_budget: int = 40
@@ -140,6 +146,9 @@ class ArmStudyConfig:
         if np.any(var < 0):
             raise InvalidInputError(f"`noise_variance` must be >= 0, got {var.tolist()}")
         as_positive("noise_period", self.noise_period)
+        if self.noise_model is not None and not isinstance(self.noise_model, NoiseModel):
+            raise InvalidInputError(f"`noise_model` must be a NoiseModel or None, got "
+                                    f"{type(self.noise_model).__name__}")
         as_count("check_trials", self.check_trials, minimum=1)
         as_count("robust_budget", self.robust_budget, minimum=8)
         BatSize(bat_width=self.bat_width, ball_diameter=self.ball_diameter)  # checks the sizes
@@ -161,8 +170,11 @@ class ArmStudyConfig:
         """The bat's and the ball's sizes (the paddle's thickness the paper's)."""
         return BatSize(bat_width=self.bat_width, ball_diameter=self.ball_diameter)
 
-    def noise(self, n: int) -> GaussianWhiteNoise:
-        """The configured noise for an ``n``-joint arm (one variance applies to every joint)."""
+    def noise(self, n: int) -> NoiseModel:
+        """The configured noise for an ``n``-joint arm: :attr:`noise_model`, else the white noise of
+        :attr:`noise_variance` (one variance applies to every joint)."""
+        if self.noise_model is not None:
+            return as_noise(self.noise_model, n)  # type: ignore[return-value]
         return GaussianWhiteNoise.for_joints(self.noise_variance, n, period=self.noise_period)
 
 
@@ -277,8 +289,7 @@ class ArmStudyResult:
                     "task_axes": "".join("xyz"[a] for a in self.arm.task_axes),
                     "gravity_mps2": self.arm.gravity.tolist(), "joint_names": list(self.arm.joint_names)},
             "seed": self.config.mc.seed, "trials": self.config.mc.trials, "engine": self.engine,
-            "noise": {"variance_n2m2": noise.variance.tolist(), "period_s": noise.period,
-                      "intensity_n2m2s": noise.intensity.tolist()},
+            "noise": noise_summary(noise),
             "target_m": list(self.config.target), "hit_velocity_mps": list(self.config.velocity),
             "task": task.summary(),
             "families": [] if d is None else [
@@ -426,7 +437,17 @@ def _first(outcome: HitOutcome, count: int) -> HitOutcome:
     return type(outcome)(**fields)
 
 
-def _engine_check(arm: Arm, plan: HittingPlan, ens: Ensemble, noise: GaussianWhiteNoise,
+def noise_summary(noise: NoiseModel) -> dict[str, object]:
+    """The summary's ``noise``: the white noise's variance, period and intensity where it is one (the
+    keys of old), the model's own description (``model``) and its one-line label (``label``)."""
+    out: dict[str, object] = {}
+    if isinstance(noise, GaussianWhiteNoise):
+        out = {"variance_n2m2": noise.variance.tolist(), "period_s": noise.period,
+               "intensity_n2m2s": noise.intensity.tolist()}
+    return out | {"model": noise.describe(), "label": noise.summary()}
+
+
+def _engine_check(arm: Arm, plan: HittingPlan, ens: Ensemble, noise: NoiseModel,
                   check_mc: MonteCarloSettings) -> EngineCheck:
     """The first trials of ``ens`` again in the MuJoCo plant, without the bat and ball."""
     other = monte_carlo(arm, plan.coasting(), noise, trials=check_mc.trials, seed=check_mc.seed,

@@ -24,7 +24,7 @@ from dynshape.analysis.controllability import singular_directions_along
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.experiment import ensemble_outcome
 from dynshape.model import Arm
-from dynshape.noise import GaussianWhiteNoise
+from dynshape.noise import GaussianWhiteNoise, NoiseModel
 from dynshape.planning.result import HittingPlan
 from dynshape.simulation.monte_carlo import monte_carlo
 from dynshape.validation import as_count, as_positive
@@ -124,7 +124,7 @@ def swing_frames(
     plan: HittingPlan,
     *,
     geometry: BatBall | None = None,
-    noise: GaussianWhiteNoise | None = None,
+    noise: NoiseModel | None = None,
     trials: int = 0,
     seed: int = 0,
     frame_period: float = DEFAULT_FRAME_PERIOD,
@@ -189,7 +189,9 @@ def swing_frames(
             ghost_joints[i], ghost_bat[i] = _pose(arm, geo, ens.q[i, pick])
     label = ""
     if noise is not None:
-        label = f"noise variance {_values(noise.variance)} N² m² every {1e3 * noise.period:g} ms"
+        label = (f"noise variance {_values(noise.variance)} N² m² every {1e3 * noise.period:g} ms"
+                 if isinstance(noise, GaussianWhiteNoise) and noise.per_motor_relative is None
+                 else noise.summary())
     return SwingFrames(name=plan.name, t=nominal.t[pick] - nominal.t[0], joints=joints, bat=bat, u_max=u_max,
                        noise_direction=direction, ghost_joints=ghost_joints, ghost_bat=ghost_bat,
                        ghost_hit=ghost_hit, target=out(np.asarray(geo.target, dtype=float)),

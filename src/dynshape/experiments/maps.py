@@ -57,7 +57,7 @@ import numpy as np
 
 from dynshape.errors import DynshapeError, InvalidInputError
 from dynshape.model import Arm
-from dynshape.noise import GaussianWhiteNoise
+from dynshape.noise import GaussianWhiteNoise, NoiseModel, SignalDependentNoise, as_noise, noise_parts
 
 __all__ = ["MAP_PLANNERS", "direction_vector", "hittability_map", "map_dims", "wilson_interval"]
 
@@ -140,7 +140,7 @@ def _why(exc: Exception) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
-def _cells(arm: Arm, noise: GaussianWhiteNoise, target: np.ndarray, direction_deg: float, speed: float,
+def _cells(arm: Arm, noise: NoiseModel, target: np.ndarray, direction_deg: float, speed: float,
            mc_seed: int, config: _Config) -> dict[str, dict[str, Any]]:
     """Every planner at one cell (a pure function of its arguments): planner -> its variables.
 
@@ -197,7 +197,7 @@ def _cells(arm: Arm, noise: GaussianWhiteNoise, target: np.ndarray, direction_de
     return out
 
 
-def _target_block(arm: Arm, noise: GaussianWhiteNoise, index: tuple[int, ...], target: np.ndarray,
+def _target_block(arm: Arm, noise: NoiseModel, index: tuple[int, ...], target: np.ndarray,
                   directions: np.ndarray, speeds: np.ndarray, shape: tuple[int, ...],
                   config: _Config) -> dict[str, Any]:
     """Every direction, speed and planner at the target of grid ``index``: arrays of shape (nd, ns)."""
@@ -222,7 +222,7 @@ def _target_block(arm: Arm, noise: GaussianWhiteNoise, index: tuple[int, ...], t
 
 
 def _template(grids: tuple[np.ndarray, ...], directions: np.ndarray, speeds: np.ndarray,
-              config: _Config, noise: GaussianWhiteNoise, arm: Arm) -> Any:
+              config: _Config, noise: NoiseModel, arm: Arm) -> Any:
     import json
     from importlib.metadata import PackageNotFoundError, version
 
@@ -299,7 +299,7 @@ def hittability_map(
     speeds: ArrayLikeSeq,
     *,
     planners: Sequence[str] = ("paper", "robust"),
-    noise: GaussianWhiteNoise,
+    noise: NoiseModel,
     trials: int,
     seed: int,
     client: Any = None,
@@ -323,7 +323,8 @@ def hittability_map(
     planners
         Any of ``"paper"`` and ``"robust"``.
     noise, trials, seed
-        The torque noise of the prediction, the robust planner and the Monte Carlo; trials per cell
+        The torque noise of the prediction, the robust planner and the Monte Carlo (any model the
+        prediction takes, docs/guide/noise.md; the store records its ``describe()``); trials per cell
         and planner; the map's seed (cells' seeds are spawned from it).
     client
         A ``distributed.Client``; ``None`` makes a ``LocalCluster`` of ``workers`` processes (one
@@ -357,8 +358,11 @@ def hittability_map(
     if not planners or unknown or len(set(planners)) != len(planners):
         raise InvalidInputError(f"`planners` must be distinct names among {', '.join(MAP_PLANNERS)}, "
                                 f"got {list(planners)}")
-    if not isinstance(noise, GaussianWhiteNoise):
-        raise InvalidInputError("`noise` must be a GaussianWhiteNoise")
+    stream, _ = noise_parts(as_noise(noise, arm.n)) if isinstance(noise, NoiseModel) else (noise, None)
+    if not isinstance(noise, NoiseModel) or not (stream is None or isinstance(
+            stream, (GaussianWhiteNoise, SignalDependentNoise))):
+        raise InvalidInputError("`noise` must be a GaussianWhiteNoise, SignalDependentNoise, GainError or a "
+                                f"NoiseSum of them (what the prediction takes), got {type(noise).__name__}")
     from dataclasses import replace
 
     from dynshape.task import HitTask
@@ -418,7 +422,7 @@ def hittability_map(
     return result
 
 
-def _run(client: Any, arm: Arm, noise: GaussianWhiteNoise, todo: list[tuple[int, ...]],
+def _run(client: Any, arm: Arm, noise: NoiseModel, todo: list[tuple[int, ...]],
          grids: tuple[np.ndarray, ...], dirs: np.ndarray, spd: np.ndarray, shape: tuple[int, ...],
          config: _Config, result: Any, path: Path | None, on_block: Callable[[int, int], None] | None,
          done_cells: int, total_cells: int) -> int:

@@ -11,6 +11,7 @@ and :func:`robust_plan` takes a plan from that cache where it is there.
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 
 from dynshape.experiments.parallel import parallel_map
@@ -24,7 +25,7 @@ from dynshape.experiments.study_values import (
 )
 from dynshape.model import Arm
 from dynshape.motion import DEFAULT_CONTROL_PERIOD
-from dynshape.noise import GaussianWhiteNoise
+from dynshape.noise import GaussianWhiteNoise, NoiseModel
 from dynshape.planning import HittingPlan, optimise_hit, plan_from_trajectory, plan_task
 from dynshape.planning.robust import VARIABLES
 from dynshape.planning.settings import PlannerSettings
@@ -37,10 +38,13 @@ __all__ = ["RobustJob", "held_constraints", "job_key", "plan_ahead", "plan_job",
 RobustJob = tuple[Arm, HittingPlan, GaussianWhiteNoise, int, PlannerSettings, tuple[str, ...], str]
 
 
-def job_key(noise: GaussianWhiteNoise, budget: int, free: tuple[str, ...], name: str) -> tuple:
-    """What makes a robust plan: the noise's variances and period, the budget, the freed variables and
-    the plan's name (the arm, the shaped plan and the settings are the study's own)."""
-    return (tuple(noise.variance.tolist()), noise.period, budget, tuple(free), name)
+def job_key(noise: NoiseModel, budget: int, free: tuple[str, ...], name: str) -> tuple:
+    """What makes a robust plan: the noise (its description: a white noise's variances and period, or
+    any other model's parameters), the budget, the freed variables and the plan's name (the arm, the
+    shaped plan and the settings are the study's own)."""
+    if isinstance(noise, GaussianWhiteNoise):
+        return (tuple(noise.variance.tolist()), noise.period, budget, tuple(free), name)
+    return (json.dumps(noise.describe(), sort_keys=True), budget, tuple(free), name)
 
 
 def plan_job(job: RobustJob) -> HittingPlan:
@@ -76,7 +80,7 @@ def plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: St
     return dict(zip(keys, parallel_map(plan_job, jobs, workers=cfg.workers)))
 
 
-def task_robust_plan(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, shaped: HittingPlan | None,
+def task_robust_plan(arm: Arm, task: HitTask, noise: NoiseModel, *, shaped: HittingPlan | None,
                      budget: int, settings: PlannerSettings, cache: dict[tuple, HittingPlan] | None = None
                      ) -> HittingPlan:
     """The robust row of ``task`` under ``noise``: the one place where the study of any arm

@@ -142,6 +142,19 @@ def directions_figure(result: ArmStudyResult):
     return fig
 
 
+def _noise_line(noise: dict) -> str:
+    """The report's noise: the white noise's variance and period as of old, else the model's label;
+    per-motor noise says why (docs/guide/noise.md)."""
+    model = noise.get("model", {})
+    if "per_motor_relative" in model:
+        return (f"{noise['label']} (per-motor: each motor's noise at the paper's level for its 60 N m middle "
+                "joint, σ = 4 N m, the default for a URDF arm; the reference arm keeps the isotropic "
+                "16 N² m²)")
+    if "variance_n2m2" in noise:
+        return f"σ² = {noise['variance_n2m2']} N²m² per sample, held {noise['period_s']:g} s"
+    return str(noise.get("label", model.get("kind", "?")))
+
+
 def _pct(x: float | None) -> str:
     return "—" if x is None else f"{100 * x:.1f} %"
 
@@ -182,7 +195,7 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
         f"({float(np.linalg.norm(cfg.velocity)):.3g} m/s); success: contact and the ball within "
         f"±{tol:g}° of the hitting direction"
         + (f"; held: {'; '.join(held)}." if held else "."),
-        f"- Noise: σ² = {s['noise']['variance_n2m2']} N²m² per sample, held {cfg.noise_period:g} s; "
+        f"- Noise: {_noise_line(s['noise'])}; "
         f"{cfg.mc.trials} trials per trajectory, seed {cfg.mc.seed}, engine '{result.engine}'.",
         replay,
         "",
