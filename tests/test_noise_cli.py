@@ -44,6 +44,8 @@ def test_the_flags_make_each_model():
     alone = noise_from_args(_parse("--gain-error", "0.1"), 3, arm=arm)  # animate: no default noise
     assert isinstance(alone, GainError)
     assert noise_from_args(_parse(), 3, arm=arm) is None
+    with pytest.raises(InvalidInputError, match="needs --noise-variance here"):
+        noise_from_args(_parse("--noise-model", "additive"), 3, arm=arm)
     # the study's and map's default for a URDF arm; a variance given keeps the additive noise
     assert noise_from_args(_parse(), 3, default=(16.0,), arm=arm, per_motor_default=True).per_motor_relative
     given = noise_from_args(_parse("--noise-variance", "16"), 3, default=(16.0,), arm=arm,

@@ -218,3 +218,19 @@ def test_the_kernel_draws_the_same_trials_in_any_chunk_and_alone():
     full = NumbaEngine(arm, chunk=3, threads=2).rollout_sampled(nom, noise, seed=4, trials=7)
     one = NumbaEngine(arm).rollout_sampled(nom, noise, seed=4, trials=1, first_trial=5)
     np.testing.assert_array_equal(one.q[0], full.q[5])
+
+
+def test_every_model_runs_the_one_compiled_kernel_signature():
+    """Every array reaches the kernel writable and C-contiguous (a frozen model's read-only spread would
+    be another type to numba, and compile the whole kernel again)."""
+    from dynshape.simulation._rollout import rollout_chunk
+
+    arm, nom = _reference()
+    eng = NumbaEngine(arm)
+    eng.rollout_sampled(nom, GaussianWhiteNoise([4.0] * 3), seed=0, trials=2)
+    before = len(rollout_chunk.signatures)
+    steps = eng.plant_steps(nom)
+    for noise in _models(3).values():
+        eng.rollout_sampled(nom, noise, seed=0, trials=2)
+    eng.rollout(nom, np.zeros((2, steps, 3)), gain=GainError.isotropic(0.1, 3).spread)
+    assert len(rollout_chunk.signatures) == before

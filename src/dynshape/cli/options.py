@@ -236,6 +236,9 @@ def noise_from_args(args: argparse.Namespace, n: int, *, default: Sequence[float
                                                    _per_joint("--noise-k", k, n), n, period=period)
         else:
             given = args.noise_variance if args.noise_variance is not None else default
+            if given is None and gain is None:  # --noise-model additive where no variance is the default
+                raise InvalidInputError("--noise-model additive needs --noise-variance here (this command "
+                                        "has no default noise)")
             base = None if given is None else GaussianWhiteNoise(
                 _per_joint("--noise-variance", given, n), period=period)
         if gain is None:

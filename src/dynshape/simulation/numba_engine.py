@@ -162,7 +162,7 @@ class NumbaEngine(RolloutEngine):
             noise, gain = np.zeros((1, 1, n)), None
         else:
             words, first, scale, spread = _NO_WORDS, 0, np.ones((1, n)), _NO_SPREAD
-        gain = np.zeros((0, n)) if gain is None else np.ascontiguousarray(gain, dtype=np.float64)
+        gain = np.zeros((0, n)) if gain is None else np.array(gain, dtype=np.float64, order="C")
         brake = start.brake
         if brake is None:
             damping, limits, sub = np.zeros(n), np.full(n, np.inf), 1
@@ -178,8 +178,8 @@ class NumbaEngine(RolloutEngine):
             self.chain.gravity, self._tip, self._axes, np.ascontiguousarray(nominal.tau_hold), noise, p,
             start.q0, start.qd0, np.array(start.brake_start, dtype=np.int64),
             np.array(damping, dtype=np.float64), np.array(limits, dtype=np.float64),
-            sub, self.timestep, words, first, np.ascontiguousarray(scale, dtype=np.float64),
-            np.ascontiguousarray(spread, dtype=np.float64), gain, self._lower, self._upper, *out,
+            sub, self.timestep, words, first, np.array(scale, dtype=np.float64, order="C"),
+            np.array(spread, dtype=np.float64, order="C"), gain, self._lower, self._upper, *out,
         )
 
     def _run_chunks(self, nominal: SampledMotion, start: TrialStart, steps: int,
