@@ -194,9 +194,10 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
 
 def _noise_models(arm, nominal, config: BenchConfig) -> dict[str, object]:
     """The compiled engine's throughput (1 thread) under the noise models of issue 23 against the
-    additive noise's, measured interleaved (one run of each per repeat, so that a change in the
-    machine's load hits them alike): ``mc_fast_signal_dependent`` (k = 0.1 on every joint, floor
-    the paper's 16 N^2 m^2, drawn every 0.1 ms: a table of sigmas per control sample),
+    additive noise's, measured interleaved (one run of each per repeat, each model first in turn, so
+    that a change in the machine's load hits them alike): ``mc_fast_signal_dependent`` (k = 0.1 on
+    every joint, floor the paper's 16 N^2 m^2, drawn every 0.1 ms: a table of sigmas per control
+    sample),
     ``mc_fast_gain_error`` (5 % gain spread with the paper's noise), and the median ratios to the
     additive noise's, ``ratio_signal_dependent_vs_additive`` and ``ratio_gain_error_vs_additive``."""
     from dynshape.noise import GainError, GaussianWhiteNoise, NoiseSum, SignalDependentNoise
@@ -212,8 +213,10 @@ def _noise_models(arm, nominal, config: BenchConfig) -> dict[str, object]:
     rates: dict[str, list[float]] = {name: [] for name in models}
     for noise in models.values():  # warm-up
         eng.rollout_sampled(nominal, noise, seed=0, trials=trials)
-    for _ in range(config.repeats):
-        for name, noise in models.items():
+    names = list(models)
+    for r in range(config.repeats):
+        for name in names[r % 3:] + names[:r % 3]:  # each model first in turn
+            noise = models[name]
             start = time.perf_counter()
             eng.rollout_sampled(nominal, noise, seed=0, trials=trials)
             rates[name].append(trials * steps / (time.perf_counter() - start))
