@@ -8,6 +8,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from arms import reference, ur5
 from dynshape.errors import InvalidInputError
@@ -74,6 +76,22 @@ def test_signal_dependent_noise_is_a_unit_stream_times_the_torques_sigma():
     tau = np.tile([10.0, -30.0], (200_000, 1))
     var = noise.sample(_rng(2), 200_000, 1e-3, torque=tau).var(axis=0)
     np.testing.assert_allclose(var, [(1.0 + 4.0) * 0.1, 225.0 * 0.1], rtol=0.01)
+
+
+@settings(max_examples=40, deadline=None)
+@given(floor=st.floats(0.0, 50.0), k=st.floats(0.0, 2.0), period=st.floats(1e-5, 1e-2),
+       step=st.floats(1e-5, 1e-2), steps=st.integers(0, 50), spread=st.floats(0.0, 0.5))
+def test_any_grid_gives_finite_noise_of_the_right_shape(floor, k, period, step, steps, spread):
+    """Signal-dependent noise plus a gain error on any grid: finite, the right shape, zero where both its
+    floor and its torque are zero, and the white noise's draws without k (the same period rules)."""
+    torque = np.column_stack([_rng(2).normal(0.0, 20.0, steps), np.zeros(steps)])
+    noise = NoiseSum(SignalDependentNoise([floor, 0.0], [k, k], period=period), GainError([spread, spread]))
+    w = noise.sample(_rng(1), steps, step, torque=torque)
+    assert w.shape == (steps, 2) and np.all(np.isfinite(w)) and np.all(w[:, 1] == 0.0)
+    flat = SignalDependentNoise([floor, 0.0], [0.0, 0.0], period=period)
+    white = GaussianWhiteNoise([floor, 0.0], period=period)
+    np.testing.assert_array_equal(flat.sample(_rng(1), steps, step, torque=torque),
+                                  white.sample(_rng(1), steps, step))
 
 
 def test_a_held_sample_takes_its_sigma_from_the_torque_where_it_starts():
