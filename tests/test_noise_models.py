@@ -252,3 +252,17 @@ def test_every_model_runs_the_one_compiled_kernel_signature():
         eng.rollout_sampled(nom, noise, seed=0, trials=2)
     eng.rollout(nom, np.zeros((2, steps, 3)), gain=GainError.isotropic(0.1, 3).spread)
     assert len(rollout_chunk.signatures) == before
+
+
+def test_both_engines_agree_under_the_new_models_on_an_arm_with_friction():
+    """The gain error scales the nominal command, the joint friction acts on the velocity: the engines
+    keep agreeing when both are on (reference arm, viscous and Coulomb friction, armature)."""
+    arm0, nom = _reference()
+    arm = arm0.with_joint_dynamics(damping=[0.5, 0.3, 0.1], friction=[1.0, 0.6, 0.3],
+                                   armature=[0.02, 0.01, 0.005])
+    kwargs = {"seed": 5, "trials": 4, "brake": Brake.for_arm(arm),
+              "brake_times": np.array([np.inf, 0.2, 0.3, 0.1])}
+    noise = _models(3)["sum"]
+    fast = NumbaEngine(arm).rollout_sampled(nom, noise, **kwargs)
+    plant = MujocoEngine(arm, threads=1).rollout_sampled(nom, noise, **kwargs)
+    np.testing.assert_allclose(fast.q[:, -1], plant.q[:, -1], rtol=0, atol=TOL)
