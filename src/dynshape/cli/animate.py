@@ -69,9 +69,10 @@ def run(args: argparse.Namespace) -> int:
                                 "judge this one by another ball or tolerance with 'dynshape predict' or "
                                 "'simulate'")
     plan, arm = plan_from_args(args)
-    noise = noise_from_args(args, arm.n)
+    noise = noise_from_args(args, arm.n, arm=arm)
     if args.trials and noise is None:
-        raise InvalidInputError("--trials needs --noise-variance (the ghosts are noisy trials)")
+        raise InvalidInputError("--trials needs --noise-variance (or another noise: --noise-model, "
+                                "--gain-error; the ghosts are noisy trials)")
     model_error = model_error_from_args(args)
     if model_error is not None and not args.trials:
         raise InvalidInputError("--model-error needs --trials (it draws the ghosts' plants)")

@@ -247,6 +247,8 @@ class MujocoEngine(RolloutEngine):
                 init[:, self._qvel_cols] = qd0[lo:hi]
                 ctrl = np.zeros((hi - lo, steps + 1, nu))
                 ctrl[:, :steps, self._motors] = hold[None] + noise[lo:hi]
+                if start.gain is not None:  # the gain error: on the nominal command, not on the damper
+                    ctrl[:, :steps, self._motors] += start.gain[lo:hi, None, :] * hold[None]
                 ctrl[:, steps, self._motors] = nominal.tau_hold[-1]
                 models = self._models(start, lo, hi)
                 rub = None if start.plant is None else bool(np.any(start.plant.friction[lo:hi]))
