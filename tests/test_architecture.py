@@ -23,7 +23,7 @@ LAYERS = [
     {"errors", "validation", "fileio", "progress", "paper", "ahead", "cpus", "lazy"},
     {"model", "urdf"},
     {"trajectory", "noise", "dynamics"},
-    {"motion", "analysis", "task"},
+    {"motion", "analysis", "task", "path"},
     {"planning", "simulation"},
     {"experiments", "ahead.build"},
     {"report"},

@@ -47,6 +47,8 @@ COMMANDS: dict[str, Command] = {
                      "the whole study for any arm: plans, Monte Carlo, MuJoCo checks, a report"),
     "map": Command("dynshape.cli.map",
                    "a hittability map: P(hit) over targets, directions and speeds, on Dask"),
+    "trace": Command("dynshape.cli.trace",
+                     "trace an end-effector path with u_max along its tangent, predicted and simulated"),
     "bench": Command("dynshape.cli.bench", "throughput of the simulators, planning and reproduce times"),
 }
 
