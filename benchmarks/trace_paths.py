@@ -61,7 +61,8 @@ def main() -> None:
                    "pred_along_mean_mm": s["along_track_std_mm_mean"],
                    "sim_along_mean_mm": r["along_track_std_mm_mean"],
                    "sim_along_worst_mm": r["along_track_std_mm_worst"],
-                   "sim_normal_mean_mm": r["normal_std_mm_mean"], "sim_normal_worst_mm": r["normal_std_mm_worst"],
+                   "sim_normal_mean_mm": r["normal_std_mm_mean"],
+                   "sim_normal_worst_mm": r["normal_std_mm_worst"],
                    "cross_gap_max": float(np.max(gap[valid])),
                    "cross_within_10pct": float(np.mean(gap[valid] <= 0.10)), "trials": sim.trials}
             rows.append(row)
@@ -74,7 +75,8 @@ def main() -> None:
               f"{r['alignment_mean_deg']:>8.1f}/{r['alignment_max_deg']:<7.1f}"
               f"{r['pred_cross_mean_mm']:>12.2f}/{r['pred_cross_worst_mm']:<11.2f}"
               f"{r['sim_cross_mean_mm']:>12.2f}/{r['sim_cross_worst_mm']:<11.2f}"
-              f"{r['sim_along_mean_mm']:>11.2f}/{r['sim_along_worst_mm']:<10.2f}{100 * r['cross_gap_max']:>8.0f}%"
+              f"{r['sim_along_mean_mm']:>11.2f}/{r['sim_along_worst_mm']:<10.2f}"
+              f"{100 * r['cross_gap_max']:>8.0f}%"
               f"{100 * r['cross_within_10pct']:>6.0f}%{r['planning_s']:>8.2f}")
     for name in PATHS:
         by = {r["method"]: r for r in rows if r["path"] == name}
