@@ -44,6 +44,7 @@ nav:
       - Maps: guide/maps.md
       - Export: guide/export.md
       - Animation: guide/animation.md
+      - Tracing a path: guide/trace.md
   - Command reference: cli.md
   - Design: design.md
   - API reference:

@@ -153,3 +153,16 @@ def test_the_command_refuses_bad_input_in_one_line(argv, message, capsys):
     assert main(["trace", *argv, *trials, "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err and err.startswith("dynshape trace: error:")
+
+
+def test_the_example_runs(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "trace_path.py"
+    proc = subprocess.run([sys.executable, str(example), "--trials", "20", "--out", str(tmp_path / "t.npz")],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert all(f"{m}: u_max" in proc.stdout for m in ("shaped", "min-norm", "manipulability"))
+    assert PathTrace.load(tmp_path / "t.npz").method == "shaped"
