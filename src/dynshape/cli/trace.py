@@ -47,6 +47,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     t.add_argument("--speed", type=float, metavar="V", help="at a constant V m/s")
     p.add_argument("--method", choices=("shaped", "min-norm", "manipulability"), default="shaped",
                    help="redundancy resolution (default shaped: u_max along the tangent)")
+    p.add_argument("--free-joint", metavar="JOINT", default=None,
+                   help="the joint whose angle is the redundancy coordinate (default: the first joint with "
+                        "which the path's first point is reachable)")
     p.add_argument("--start-deg", type=float, nargs="+", metavar="DEG", default=None,
                    help="start configuration in deg (on the path's first point; default: the method's own)")
     add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint, the paper's reading")
@@ -99,6 +102,12 @@ def run(args: argparse.Namespace) -> int:
     arm = arm_from_args(args)
     path = path_from_args(args, arm.m)
     noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
+    free = None
+    if args.free_joint is not None:
+        if args.free_joint not in arm.joint_names:
+            raise InvalidInputError(f"--free-joint '{args.free_joint}' is not a joint of the arm; its joints "
+                                    f"are {', '.join(arm.joint_names)}")
+        free = arm.joint_names.index(args.free_joint)
     if args.trials != 0 and args.trials < 2:
         raise InvalidInputError(f"--trials must be 0 (no Monte Carlo) or at least 2, got {args.trials}")
     for flag in ("out", "ros_json", "plot"):
@@ -110,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     bar, on_stage = stage_display("trace", stages, quiet=args.quiet, start=start)
     with bar:
         on_stage(f"[1/{stages}] tracing the path ({args.method})")
-        trace = trace_path(arm, path, noise, method=args.method)
+        trace = trace_path(arm, path, noise, method=args.method, free_joint=free)
         sim = None
         if args.trials > 0:
             on_stage(f"[2/{stages}] {args.trials} noisy trials")
@@ -118,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
         compared = {args.method: trace}
         for i, m in enumerate(others):
             on_stage(f"[{2 + (sim is not None) + i}/{stages}] tracing the path ({m}) for the plot")
-            compared[m] = trace_path(arm, path, noise, method=m)
+            compared[m] = trace_path(arm, path, noise, method=m, free_joint=free)
     if args.out is not None:
         trace.save(args.out)
     if args.ros_json is not None:

@@ -324,18 +324,37 @@ def _min_norm(arm: Arm, dyn: Dynamics, path: PathRequest, q0: Array, steps: int)
     return sigma, np.array(qs)
 
 
-def _start_of_greatest_manipulability(arm: Arm, dyn: Dynamics, path: PathRequest, free: int) -> Array:
-    Q, _, _ = _stations(arm, dyn, path, np.zeros(1), free, 361)
+def _start_of_greatest_manipulability(arm: Arm, dyn: Dynamics, path: PathRequest, free: int,
+                                      grid: int = 361) -> Array:
+    """The configuration of greatest manipulability on the path's first point (r on a grid)."""
+    Q, _, _ = _stations(arm, dyn, path, np.zeros(1), free, grid)
     cost = _node_costs(dyn, Q, np.zeros((1, arm.m)), "manipulability")
+    if not np.any(np.isfinite(cost)):
+        raise InfeasibleError(f"no configuration inside the joint limits reaches the path's first point "
+                              f"{np.round(path.at_length(0.0)[0][0], 4).tolist()} m with "
+                              f"{arm.joint_names[free]} as the redundancy coordinate (try another free "
+                              "joint)")
     b, g = np.unravel_index(int(np.argmin(cost[0])), cost[0].shape)
     return Q[0, b, g]
+
+
+def _choose_free_joint(arm: Arm, dyn: Dynamics, path: PathRequest) -> int:
+    """The first joint whose angle, as the redundancy coordinate, reaches the path's first point."""
+    for j in range(arm.n):
+        try:
+            _start_of_greatest_manipulability(arm, dyn, path, j, grid=37)
+        except InfeasibleError:
+            continue
+        return j
+    raise InfeasibleError("no configuration inside the joint limits reaches the path's first point "
+                          f"{np.round(path.at_length(0.0)[0][0], 4).tolist()} m")
 
 
 # -- the entry point -------------------------------------------------------------------------------------
 def trace_path(
     arm: Arm, path: PathRequest, noise: object | None = None, *, method: str = "shaped",
-    control_period: float = DEFAULT_CONTROL_PERIOD, free_joint: int = 0, stations: int = 41, grid: int = 721,
-    knots: int = 8, smoothness: float = 0.01, refine_evaluations: int = 48,
+    control_period: float = DEFAULT_CONTROL_PERIOD, free_joint: int | None = None, stations: int = 41,
+    grid: int = 721, knots: int = 8, smoothness: float = 0.01, refine_evaluations: int = 48,
     alignment_slack: float = np.deg2rad(2.0), seed: int = 0,
 ) -> PathTrace:
     """Trace ``path`` with ``arm`` by ``method`` (module docs).
@@ -354,7 +373,8 @@ def trace_path(
     control_period
         In [s].
     free_joint
-        The joint whose angle is the redundancy coordinate r.
+        The joint whose angle is the redundancy coordinate r (default: the first joint with which
+        the path's first point is reachable).
     stations, grid, knots, smoothness
         The programme's stations along the path, grid points of r, the spline's interior knots and
         the weight of joint travel against the station cost.
@@ -382,10 +402,12 @@ def trace_path(
             f"path tracing needs exactly one redundant joint (n = m + 1); the arm has {arm.n} joints for "
             f"{arm.m} task coordinates (lock {arm.n - arm.m - 1} joint(s) with --lock)" if arm.n > arm.m else
             f"path tracing needs a redundant arm; this one has {arm.n} joints for {arm.m} task coordinates")
-    if not 0 <= free_joint < arm.n:
+    if free_joint is not None and not 0 <= free_joint < arm.n:
         raise InvalidInputError(f"`free_joint` must be in 0..{arm.n - 1}, got {free_joint}")
     path.check_arm(arm)
     dyn = Dynamics(arm)
+    if free_joint is None:
+        free_joint = _choose_free_joint(arm, dyn, path)
     L = path.length
     if method == "min-norm":
         q0 = (path.start if path.start is not None
