@@ -155,6 +155,12 @@ class _Traced(JointTrajectory):
         rd, rdd = r1 * sd, r2 * sd**2 + r1 * sdd
         q = _newton(self.dyn, self.seeds(sig), p, r, self.free, t)
         A = self._system(q)
+        cond = np.linalg.cond(A)
+        if not np.all(cond < 1e8):
+            k = int(np.argmax(np.where(np.isfinite(cond), cond, np.inf)))
+            name = self.dyn.arm.joint_names[self.free]
+            raise InfeasibleError(f"the trace passes a singularity of the arm with {name} as the redundancy "
+                                  f"coordinate at t = {t[k]:.4f} s")
         qd = np.linalg.solve(A, np.concatenate([v, rd[:, None]], axis=1)[..., None])[..., 0]
         eps = 1e-6 / np.maximum(1.0, np.linalg.norm(qd, axis=1))[:, None]
         dj = (self.dyn.jacobian(q + eps * qd) - self.dyn.jacobian(q - eps * qd)) / (2 * eps[..., None])
@@ -448,8 +454,18 @@ def trace_path(
         if failure is not None:
             raise InfeasibleError(str(failure)) from None
     if method == "shaped" and noise is not None and refine_evaluations > 0:
-        r_spline, motion, pred = _second_objective(build, r_spline, motion, pred, refine_evaluations,
-                                                   alignment_slack, seed)
+        candidates = [(build, r_spline, motion, pred)]
+        try:  # minimum-norm IK in the same spline: where u_max cannot follow the tangent, it may be better
+            q_start = _start_of_greatest_manipulability(arm, dyn, path, free_joint)
+            sig_mn, q_mn = _min_norm(arm, dyn, path, q_start, max(200, 4 * stations))
+            r_mn = make_lsq_spline(sig_mn, q_mn[:, free_joint], tk, k=_DEGREE)
+            b_mn = _Builder(arm, dyn, path, make_interp_spline(sig_mn, q_mn, k=1), free_joint, control_period,
+                            noise)
+            candidates.append((b_mn, r_mn, *b_mn(r_mn)))
+        except (InfeasibleError, InvalidInputError, np.linalg.LinAlgError):
+            pass
+        build, r_spline, motion, pred = _second_objective(candidates, refine_evaluations, alignment_slack,
+                                                          seed)
     build.check_limits(motion)
     return build.result(method, motion, pred, time.perf_counter() - start_clock)
 
@@ -513,19 +529,23 @@ class _Builder:
                          arm=PlannedArm.of(self.arm))
 
 
-def _second_objective(build: _Builder, r: BSpline, motion: SampledMotion, pred, budget: int, slack: float,
-                      seed: int) -> tuple[BSpline, SampledMotion, object]:
+def _second_objective(candidates: list, budget: int, slack: float, seed: int) -> tuple:
     """CMA-ES on r's coefficients: least mean predicted cross-track variance, within the limits and
-    ``slack`` of the aligned spline's mean angle (module docs). Keeps ``r`` unless a better one is found."""
-    base_angle = float(np.mean(build.alignment(motion)[1]))
+    ``slack`` of the aligned spline's mean angle (module docs), from the best of ``candidates``
+    ((builder, r, motion, prediction), the aligned one first). Returns the best (builder, r, motion,
+    prediction) found."""
+    first = candidates[0][0]
+    base_angle = float(np.mean(first.alignment(candidates[0][2])[1]))
 
     def score(mot: SampledMotion, prd) -> float:
-        across, _ = cross_track(prd.task_covariance, build.tangent[: mot.t.size])
+        across, _ = cross_track(prd.task_covariance, first.tangent[: mot.t.size])
         value = float(np.mean(across**2))
-        over = max(0.0, float(np.mean(build.alignment(mot)[1])) - base_angle - slack)
-        return value * (1.0 + 100.0 * build.excess(mot) + 10.0 * over / slack)
+        over = max(0.0, float(np.mean(first.alignment(mot)[1])) - base_angle - slack)
+        return value * (1.0 + 100.0 * first.excess(mot) + 10.0 * over / slack)
 
-    best = (score(motion, pred), r, motion, pred)
+    scored = [(score(c[2], c[3]), *c) for c in candidates]
+    best = min(scored, key=lambda c: c[0])
+    _, build, r, _, _ = best
     coef0 = r.c.copy()
     es = cma.CMAEvolutionStrategy(np.zeros(coef0.size), 0.02,
                                   {"seed": seed + 1, "popsize": 8, "maxfevals": budget, "verbose": -9})
@@ -537,10 +557,10 @@ def _second_objective(build: _Builder, r: BSpline, motion: SampledMotion, pred, 
             try:
                 mot, prd = build(cand)
                 v = score(mot, prd)
-            except (InfeasibleError, InvalidInputError):
+            except (InfeasibleError, InvalidInputError, np.linalg.LinAlgError):
                 v, mot, prd = np.inf, None, None
             values.append(v if np.isfinite(v) else 1e9 * best[0])
             if v < best[0]:
-                best = (v, cand, mot, prd)
+                best = (v, build, cand, mot, prd)
         es.tell(xs, values)
-    return best[1], best[2], best[3]
+    return best[1], best[2], best[3], best[4]
