@@ -19,7 +19,10 @@ give q' and q'' exactly (J' q' by a central difference of J along q'). Three way
   Then, with a noise model, CMA-ES perturbs the spline's coefficients to lower the predicted
   cross-track spread (the second objective: the linear covariance of
   :func:`~dynshape.analysis.predict_errors`), keeping the torques and speeds within the limits and the
-  mean angle within ``alignment_slack`` of the aligned one;
+  mean angle within ``alignment_slack`` of the aligned one. It starts from the better of the aligned
+  spline and minimum-norm IK fitted by the same spline (where u_max cannot follow the tangent, as for
+  a 3-D path with one redundant joint, the latter can be better), and from the latter alone where no
+  aligned motion keeps within the limits;
 - ``'min-norm'`` — minimum-norm IK, ``dq/dsigma = J^+ dp/dsigma`` integrated (RK4, projected onto the
   path) from the start configuration, no null-space term;
 - ``'manipulability'`` — the dynamic programme with ``-log sqrt(det J J^T)`` as the station cost
@@ -451,21 +454,18 @@ def trace_path(
                 continue
             failure = None
             break
-        if failure is not None:
+        second = method == "shaped" and noise is not None and refine_evaluations > 0
+        # minimum-norm IK in the same spline: where u_max cannot follow the tangent it may be better, and
+        # where no aligned motion keeps within the limits the second objective starts from it alone
+        alt = _min_norm_candidate(arm, dyn, path, free_joint, tk, control_period, noise, stations) \
+            if second else None
+        if failure is not None and alt is None:
             raise InfeasibleError(str(failure)) from None
-    if method == "shaped" and noise is not None and refine_evaluations > 0:
-        candidates = [(build, r_spline, motion, pred)]
-        try:  # minimum-norm IK in the same spline: where u_max cannot follow the tangent, it may be better
-            q_start = _start_of_greatest_manipulability(arm, dyn, path, free_joint)
-            sig_mn, q_mn = _min_norm(arm, dyn, path, q_start, max(200, 4 * stations))
-            r_mn = make_lsq_spline(sig_mn, q_mn[:, free_joint], tk, k=_DEGREE)
-            b_mn = _Builder(arm, dyn, path, make_interp_spline(sig_mn, q_mn, k=1), free_joint, control_period,
-                            noise)
-            candidates.append((b_mn, r_mn, *b_mn(r_mn)))
-        except (InfeasibleError, InvalidInputError, np.linalg.LinAlgError):
-            pass
-        build, r_spline, motion, pred = _second_objective(candidates, refine_evaluations, alignment_slack,
-                                                          seed)
+        if second:
+            candidates = ([] if failure is not None else [(build, r_spline, motion, pred)]) + (
+                [alt] if alt is not None else [])
+            build, r_spline, motion, pred = _second_objective(candidates, refine_evaluations, alignment_slack,
+                                                              seed)
     build.check_limits(motion)
     return build.result(method, motion, pred, time.perf_counter() - start_clock)
 
@@ -527,6 +527,22 @@ class _Builder:
                          alignment=angle, predicted_across=across, predicted_along=along,
                          predicted_covariance=cov, free_joint=self.free, tracking_error=err, seconds=seconds,
                          arm=PlannedArm.of(self.arm))
+
+
+def _min_norm_candidate(arm: Arm, dyn: Dynamics, path: PathRequest, free: int, knots: Array, dt: float,
+                        noise: object, stations: int) -> tuple | None:
+    """(builder, r, motion, prediction) of minimum-norm IK fitted by the spline on ``knots``, or
+    ``None`` where it fails or leaves the limits."""
+    try:
+        q_start = _start_of_greatest_manipulability(arm, dyn, path, free)
+        sig, q = _min_norm(arm, dyn, path, q_start, max(200, 4 * stations))
+        r = make_lsq_spline(sig, q[:, free], knots, k=_DEGREE)
+        build = _Builder(arm, dyn, path, make_interp_spline(sig, q, k=1), free, dt, noise)
+        motion, pred = build(r)
+        build.check_limits(motion)
+    except (InfeasibleError, InvalidInputError, np.linalg.LinAlgError):
+        return None
+    return build, r, motion, pred
 
 
 def _second_objective(candidates: list, budget: int, slack: float, seed: int) -> tuple:
