@@ -1,6 +1,7 @@
 """Path tracing on the reference arm (issue 25): a 0.3 m straight line and a 0.1 m-radius semicircle,
 each rest to rest in 0.5 s, open loop, sigma^2 = 16 N^2 m^2 every 0.1 ms. For each path and method
-(shaped, min-norm, manipulability): the mean and largest angle between u_max and the tangent, the
+(shaped, shaped without its Monte-Carlo check, min-norm,
+manipulability): the mean and largest angle between u_max and the tangent, the
 planning time, the predicted cross-track and along-track std and those of an N-trial Monte Carlo
 (mean and worst point along the path), and how close prediction and simulation are (the largest
 relative gap of the cross-track std over the samples where the prediction is above 10 % of its peak).
@@ -34,7 +35,10 @@ PATHS = {
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--trials", type=int, default=10_000)
-    parser.add_argument("--methods", nargs="+", default=["shaped", "min-norm", "manipulability"])
+    parser.add_argument("--methods", nargs="+",
+                        default=["shaped", "shaped-aligned", "min-norm", "manipulability"],
+                        help="'shaped-aligned' is the shaped method without its Monte-Carlo check "
+                             "(check_trials=0: the linear prediction alone decides)")
     parser.add_argument("--json", default=None, help="also write the rows as JSON here")
     args = parser.parse_args()
     arm = ds.reference_arm()
@@ -43,7 +47,9 @@ def main() -> None:
     for name, path in PATHS.items():
         for method in args.methods:
             clock = time.perf_counter()
-            tr = trace_path(arm, path, noise, method=method)
+            aligned = method == "shaped-aligned"
+            options = {"method": "shaped", "check_trials": 0} if aligned else {"method": method}
+            tr = trace_path(arm, path, noise, **options)
             plan_s = time.perf_counter() - clock
             sim = simulate_trace(arm, tr, noise, trials=args.trials, progress=False)
             s, r = tr.summary(), sim.summary()
@@ -80,11 +86,12 @@ def main() -> None:
               f"{100 * r['cross_within_10pct']:>6.0f}%{r['planning_s']:>8.2f}")
     for name in PATHS:
         by = {r["method"]: r for r in rows if r["path"] == name}
-        if "shaped" in by and "min-norm" in by:
-            a, b = by["min-norm"], by["shaped"]
-            print(f"{name}: min-norm / shaped simulated cross-track std: mean "
-                  f"{a['sim_cross_mean_mm'] / b['sim_cross_mean_mm']:.1f}x, worst "
-                  f"{a['sim_cross_worst_mm'] / b['sim_cross_worst_mm']:.1f}x")
+        for shaped in ("shaped", "shaped-aligned"):
+            if shaped in by and "min-norm" in by:
+                a, b = by["min-norm"], by[shaped]
+                print(f"{name}: min-norm / {shaped} simulated cross-track std: mean "
+                      f"{a['sim_cross_mean_mm'] / b['sim_cross_mean_mm']:.1f}x, worst "
+                      f"{a['sim_cross_worst_mm'] / b['sim_cross_worst_mm']:.1f}x")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(rows, fh, indent=2)

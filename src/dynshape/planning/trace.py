@@ -51,6 +51,7 @@ from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, sample_motion
 from dynshape.path import PathRequest
 from dynshape.planning import _trace_redundancy as _r
 from dynshape.planning.arm_record import PlannedArm
+from dynshape.planning.trace_check import simulate_trace
 from dynshape.planning.trace_file import TraceFile
 from dynshape.trajectory import JointTrajectory
 
@@ -209,7 +210,7 @@ def trace_path(
     arm: Arm, path: PathRequest, noise: object | None = None, *, method: str = "shaped",
     control_period: float = DEFAULT_CONTROL_PERIOD, free_joint: int | None = None, stations: int = 41,
     grid: int = 721, knots: int = 8, smoothness: float = 0.01, refine_evaluations: int = 48,
-    alignment_slack: float = np.deg2rad(2.0), seed: int = 0,
+    alignment_slack: float = np.deg2rad(2.0), check_trials: int = 200, seed: int = 0,
 ) -> PathTrace:
     """Trace ``path`` with ``arm`` by ``method`` (module docs).
 
@@ -236,8 +237,11 @@ def trace_path(
         Evaluations of the CMA-ES stage of ``'shaped'`` (0: none).
     alignment_slack
         How much the CMA-ES stage may raise the mean u_max-tangent angle [rad].
+    check_trials
+        Trials of the small Monte Carlo that picks the shaped trace among its candidates (0: none;
+        the linear prediction alone decides).
     seed
-        CMA-ES seed.
+        Seed of the CMA-ES stage and of the small Monte Carlo.
 
     Raises
     ------
@@ -281,8 +285,15 @@ def trace_path(
         inner = np.linspace(0.0, L, knots + 2)[1:-1]
         tk = np.concatenate([np.zeros(_DEGREE + 1), inner, np.full(_DEGREE + 1, L)])
         failure: Exception | None = None
+        second = method == "shaped" and noise is not None and refine_evaluations > 0
+        checked = second and check_trials > 0
+        levels: list[tuple] = []  # every smoothing level within the limits (with a check), else the first
+        last_idx = None
         for factor in _ESCALATION:  # the least smoothing whose motion keeps within the limits
             b, idx = _r.viterbi(Q, cost, smoothness * factor, window=max(1, grid // 36))
+            if last_idx is not None and np.array_equal(idx, last_idx):
+                continue
+            last_idx = idx
             r_st = _r.refine(arm, dyn, path, sig, tangents, rs[idx], rs[1] - rs[0], method, free_joint, b)
             qs = Q[np.arange(stations), b, idx]
             w = np.ones(stations)
@@ -297,9 +308,12 @@ def trace_path(
             except (InfeasibleError, InvalidInputError) as exc:
                 failure = exc
                 continue
+            levels.append((build, r_spline, motion, pred))
+            if not checked:
+                break
+        if levels:
             failure = None
-            break
-        second = method == "shaped" and noise is not None and refine_evaluations > 0
+            build, r_spline, motion, pred = levels[0]
         # minimum-norm IK in the same spline: where u_max cannot follow the tangent it may be better, and
         # where no aligned motion keeps within the limits the second objective starts from it alone
         alt = _min_norm_candidate(arm, dyn, path, free_joint, tk, control_period, noise, stations) \
@@ -309,8 +323,10 @@ def trace_path(
         if second:
             candidates = ([] if failure is not None else [(build, r_spline, motion, pred)]) + (
                 [alt] if alt is not None else [])
-            build, r_spline, motion, pred = _second_objective(candidates, refine_evaluations, alignment_slack,
-                                                              seed)
+            best = _second_objective(candidates, refine_evaluations, alignment_slack, seed)
+            build, r_spline, motion, pred = (
+                _checked(arm, noise, [*levels, *([alt] if alt is not None else []), best], check_trials, seed)
+                if checked else best)
     build.check_limits(motion)
     return build.result(method, motion, pred, time.perf_counter() - start_clock)
 
@@ -372,6 +388,18 @@ class _Builder:
                          alignment=angle, predicted_across=across, predicted_along=along,
                          predicted_covariance=cov, free_joint=self.free, tracking_error=err, seconds=seconds,
                          arm=PlannedArm.of(self.arm))
+
+
+def _checked(arm: Arm, noise: object, candidates: list, trials: int, seed: int) -> tuple:
+    """The candidate (builder, r, motion, prediction) of least simulated cross-track spread, mean plus
+    worst along the path, in a ``trials``-trial Monte Carlo (the same noise draws for each): the linear
+    prediction does not see the spread that a large along-track slip adds on a curved path."""
+    def spread(c: tuple) -> float:
+        errors = simulate_trace(arm, c[0].result("shaped", c[2], c[3], 0.0), noise, trials=trials, seed=seed,
+                                progress=False)
+        return float(np.mean(errors.std_across) + np.max(errors.std_across))
+
+    return min(candidates, key=spread)
 
 
 def _min_norm_candidate(arm: Arm, dyn: Dynamics, path: PathRequest, free: int, knots: Array, dt: float,

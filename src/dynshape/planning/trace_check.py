@@ -17,21 +17,45 @@ one chunk at a time.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
+from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel
 from dynshape.path import PathRequest
-from dynshape.planning.trace import PathTrace
 from dynshape.simulation.monte_carlo import monte_carlo
 from dynshape.validation import as_count
 
-__all__ = ["TraceErrors", "simulate_trace"]
+__all__ = ["TraceErrors", "TracedMotion", "simulate_trace"]
 
 Array = NDArray[np.float64]
+
+
+class TracedMotion(Protocol):
+    """What :func:`simulate_trace` reads of a trace (a :class:`~dynshape.planning.trace.PathTrace` is
+    one): the joints, the motion, the path and the path point, tangent and arc length per sample."""
+
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
+
+    @property
+    def nominal(self) -> SampledMotion: ...
+
+    @property
+    def path(self) -> PathRequest: ...
+
+    @property
+    def p(self) -> Array: ...
+
+    @property
+    def tangent(self) -> Array: ...
+
+    @property
+    def arc_length(self) -> Array: ...
 
 
 @dataclass(frozen=True)
@@ -72,7 +96,7 @@ class TraceErrors:
                 "normal_std_mm_worst": float(1e3 * np.max(self.std_normal))}
 
 
-def simulate_trace(arm: Arm, trace: PathTrace, noise: NoiseModel, *, trials: int = 1000, seed: int = 0,
+def simulate_trace(arm: Arm, trace: TracedMotion, noise: NoiseModel, *, trials: int = 1000, seed: int = 0,
                    engine: str = "numba", chunk: int = 2000, progress: bool | None = None) -> TraceErrors:
     """Run ``trials`` noisy open-loop trials of ``trace.nominal`` (from its first state) and gather the
     cross-track and along-track spread along the path (module docs)."""
