@@ -22,7 +22,10 @@ give q' and q'' exactly (J' q' by a central difference of J along q'). Three way
   mean angle within ``alignment_slack`` of the aligned one. It starts from the better of the aligned
   spline and minimum-norm IK fitted by the same spline (where u_max cannot follow the tangent, as for
   a 3-D path with one redundant joint, the latter can be better), and from the latter alone where no
-  aligned motion keeps within the limits;
+  aligned motion keeps within the limits. Last, a small seeded Monte Carlo (``check_trials``) picks
+  among every smoothing level within the limits, minimum-norm IK and the CMA-ES result the one of
+  least simulated cross-track spread (mean plus worst): where the aligned trace's along-track slip is
+  large, on a curved path, the spread it adds is second order and the linear prediction misses it;
 - ``'min-norm'`` — minimum-norm IK, ``dq/dsigma = J^+ dp/dsigma`` integrated (RK4, projected onto the
   path) from the start configuration, no null-space term;
 - ``'manipulability'`` — the dynamic programme with ``-log sqrt(det J J^T)`` as the station cost
