@@ -54,6 +54,11 @@ class GaussianWhiteNoise(NoiseModel):
     per_motor_relative: float | None = None
 
     def __post_init__(self) -> None:
+        if isinstance(self.variance, (int, float, np.number)) and not isinstance(self.variance, bool):
+            raise InvalidInputError(  # the joints' count is not known here (issue 26: a cryptic shape error)
+                f"`variance` must hold one value per joint [N^2 m^2], got the single number "
+                f"{self.variance!r}; for the same variance on every joint of an n-joint arm use "
+                f"GaussianWhiteNoise.isotropic({self.variance!r}, n)")
         if self.per_motor_relative is not None:
             object.__setattr__(self, "per_motor_relative", as_positive("per_motor_relative",
                                                                        self.per_motor_relative))
