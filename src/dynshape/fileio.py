@@ -28,14 +28,14 @@ import os
 import shutil
 import stat
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import IO
 
 from dynshape.errors import OutputError
 
-__all__ = ["atomic_folder", "atomic_write", "check_output_file", "check_output_folder",
-           "check_writable_folder", "holds_replaceable", "replace_with"]
+__all__ = ["atomic_folder", "atomic_write", "atomic_write_all", "check_output_file", "check_output_files",
+           "check_output_folder", "check_writable_folder", "holds_replaceable", "replace_with"]
 
 _AT_FDCWD = -100
 _RENAME_NOREPLACE = 1
@@ -85,6 +85,9 @@ def check_output_file(path: str | Path) -> Path:
     target = Path(path)
     if not str(path):
         raise OutputError("the output path is empty; give a file path")
+    text = os.fspath(path)
+    if text.endswith((os.sep, "/", "/.", "/..")) or text in (".", ".."):  # Path drops a trailing '/'
+        raise OutputError(f"cannot write '{text}': it names a folder (it ends in '/'); give a file path")
     st = _lstat(target)
     if st is not None and not stat.S_ISREG(st.st_mode):
         hint = " (give the path it points to)" if stat.S_ISLNK(st.st_mode) else ""
@@ -93,6 +96,113 @@ def check_output_file(path: str | Path) -> Path:
     if not parent.is_dir():
         raise OutputError(f"cannot write '{target}': folder '{parent}' does not exist")
     return target
+
+
+#: File-name suffixes of the formats dynshape reads or writes: an output whose suffix is one of these
+#: but not its own format's is refused (``plan --out x.csv`` would be an NPZ named ``.csv``).
+FORMAT_SUFFIXES = (".npz", ".npy", ".csv", ".json", ".gif", ".mp4", ".png", ".pdf", ".svg", ".txt",
+                   ".zarr", ".urdf", ".xml", ".md", ".html")
+
+
+def check_output_files(outputs: Sequence[tuple[str, str | Path | None, str]]) -> list[Path]:
+    """Check every output of one command before any is written: ``outputs`` are ``(flag, path,
+    suffix)``, ``path`` ``None`` where that output is not asked for, ``suffix`` the format's own
+    (``".npz"``). Each path must be writable (:func:`check_output_file`, and its folder writable),
+    distinct from the others (the same file by another name included), and not end in the suffix
+    of another format (:data:`FORMAT_SUFFIXES`; no suffix, or an unknown one, is accepted). Returns
+    the paths given, in order; else :class:`OutputError` naming the flag."""
+    chosen = [(flag, path, suffix) for flag, path, suffix in outputs if path is not None]
+    targets: list[Path] = []
+    for flag, path, suffix in chosen:
+        try:
+            target = check_output_file(path)  # type: ignore[arg-type]
+            check_writable_folder(target.parent)
+        except OutputError as exc:
+            raise OutputError(f"{flag}: {exc}") from None
+        given = target.suffix.lower()
+        if given != suffix and given in FORMAT_SUFFIXES:
+            raise OutputError(f"{flag} '{path}' ends in '{target.suffix}' but is written as "
+                              f"{suffix[1:].upper()}; give a name ending in '{suffix}'")
+        targets.append(target)
+    for i, (flag, path, _) in enumerate(chosen):
+        for j in range(i):
+            if _same_file(targets[i], targets[j]):
+                raise OutputError(f"{flag} '{path}' is the same file as {chosen[j][0]} '{chosen[j][1]}'; "
+                                  "give each output its own name")
+    return targets
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)  # hard links, case-insensitive file systems
+    except OSError:
+        return False
+
+
+def _temporary(target: Path, write: Callable[[IO[bytes]], None]) -> Path:
+    """A finished temporary file next to ``target`` holding what ``write`` writes."""
+    try:
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise OutputError(f"cannot write '{target}': {exc.strerror}") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+    except BaseException as exc:
+        Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+            raise OutputError(f"cannot write '{target}': {exc.strerror or exc}") from None
+        raise
+    return Path(tmp)
+
+
+def atomic_write_all(items: Sequence[tuple[str | Path, Callable[[IO[bytes]], None]]]) -> list[Path]:
+    """Write several files together or none: every ``write(file)`` into a temporary file next to
+    its ``path`` first, then every temporary renamed over its path; if a rename fails, those done are
+    rolled back (the earlier files restored from hard links kept meanwhile), so the user's files are
+    either all new or all as they were. The paths must be distinct (:func:`check_output_files`)."""
+    targets = [check_output_file(path) for path, _ in items]
+    tmps: list[Path] = []
+    renamed: list[tuple[Path, Path | None]] = []  # (target, the hard link to what it held)
+    try:
+        for target, (_, write) in zip(targets, items):
+            tmps.append(_temporary(target, write))
+        for target in targets:
+            check_output_file(target)
+        for tmp, target in zip(tmps, targets):
+            backup = None
+            if target.exists():
+                backup = target.parent / f".{target.name}.{os.getpid()}.old"
+                try:
+                    backup.unlink(missing_ok=True)
+                    os.link(target, backup)
+                except OSError:
+                    backup = None
+            try:
+                replace_with(tmp, target)
+            except BaseException:
+                if backup is not None:
+                    backup.unlink(missing_ok=True)
+                raise
+            renamed.append((target, backup))
+    except BaseException:
+        for tmp in tmps:
+            tmp.unlink(missing_ok=True)
+        for target, backup in reversed(renamed):
+            with contextlib.suppress(OSError):
+                if backup is not None:
+                    os.replace(backup, target)
+                else:
+                    target.unlink(missing_ok=True)
+        raise
+    for _, backup in renamed:
+        if backup is not None:
+            backup.unlink(missing_ok=True)
+    return targets
 
 
 def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:

@@ -72,7 +72,61 @@ def _grids(args: argparse.Namespace, arm: Any) -> list[np.ndarray]:
     return grids
 
 
+def _store_path(text: str) -> Path:
+    """``--out`` checked before any work: a map store to resume, or a new path in an existing,
+    writable folder (a missing folder is not created)."""
+    from dynshape.errors import OutputError
+    from dynshape.fileio import check_writable_folder
+
+    if not text.strip():
+        raise InvalidInputError("--out must be a path, got an empty one")
+    out = Path(text)
+    if out.exists() or out.is_symlink():
+        if out.is_symlink() or not out.is_dir() or not (out / ".zgroup").exists():
+            raise InvalidInputError(f"--out '{out}' exists and is not a map store; choose a new path")
+        return out
+    try:
+        check_writable_folder(out.parent)
+    except OutputError as exc:
+        raise OutputError(f"--out '{out}': {exc}") from None
+    return out
+
+
+def quiet_dask() -> None:
+    """Keep Dask's own logging (worker-kill warnings at every normal close, tracebacks when the
+    cluster is stopped while it starts) off the terminal: errors only, here and in the workers
+    (through the environment they inherit). A map's own failures are reported by the map."""
+    import logging
+    import os
+
+    os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "critical")
+    os.environ.setdefault("DASK_DISTRIBUTED__LOGGING__DISTRIBUTED", "critical")
+    import dask
+
+    dask.config.set({"logging.distributed": "critical", "distributed.logging.distributed": "critical",
+                     "distributed.admin.tick.limit": "1h"})
+    for name in ("distributed", "distributed.nanny", "distributed.scheduler", "distributed.worker",
+                 "distributed.core", "distributed.comm", "distributed.process", "distributed.utils_perf",
+                 "distributed.client", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
+def _connect(address: str) -> Any:
+    """A client of the Dask scheduler at ``address``, or one line saying why not."""
+    if not address.strip() or any(c.isspace() for c in address):
+        raise InvalidInputError(f"--scheduler must be an address such as tcp://HOST:PORT, got '{address}'")
+    from distributed import Client
+
+    try:
+        return Client(address, timeout="10s")
+    except (OSError, ValueError, TypeError, TimeoutError) as exc:
+        why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InvalidInputError(f"--scheduler '{address}': cannot reach a Dask scheduler there "
+                                f"({why[:160]}); give an address such as tcp://HOST:PORT") from None
+
+
 def run(args: argparse.Namespace) -> int:
+    from dynshape.experiments.experiment import MAX_TRIALS
     from dynshape.experiments.maps import MAP_PLANNERS, hittability_map
     from dynshape.progress import Progress
 
@@ -101,14 +155,17 @@ def run(args: argparse.Namespace) -> int:
         extra = task_keyword(task, args)
     if args.workers is not None and args.scheduler is not None:
         raise InvalidInputError("give --workers or --scheduler, not both")
-    out = Path(args.out)
-    if out.exists() and not (out / ".zgroup").exists():
-        raise InvalidInputError(f"--out '{out}' exists and is not a map store; choose a new path")
+    from dynshape.experiments.maps import MAX_WORKERS
+    from dynshape.validation import as_count
+
+    workers = 2 if args.workers is None else as_count("--workers", args.workers, minimum=1,
+                                                      maximum=MAX_WORKERS)
+    as_count("--trials", args.trials, minimum=1, maximum=MAX_TRIALS)
+    out = _store_path(args.out)
+    quiet_dask()
     client = None
     if args.scheduler is not None:
-        from distributed import Client
-
-        client = Client(args.scheduler)
+        client = _connect(args.scheduler)
     start = time.perf_counter()
     try:
         total = int(np.prod([len(g) for g in grids])) * len(args.directions_deg) * len(args.speed)
@@ -118,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
 
             result = hittability_map(arm, tuple(grids), args.directions_deg, args.speed,
                                      planners=planners, noise=noise, trials=args.trials, seed=args.seed,
-                                     client=client, store=out, workers=args.workers or 2,
+                                     client=client, store=out, workers=workers,
                                      robust_budget=args.robust_budget, on_block=on_block, **extra)
     finally:
         if client is not None:

@@ -11,7 +11,6 @@ own start and duration for a ball at rest and takes only the tolerance, recorded
 from __future__ import annotations
 
 import argparse
-import os
 from typing import Any
 
 import numpy as np
@@ -32,7 +31,7 @@ from dynshape.cli.task_options import (
     hit_task_flags_given,
     task_from_args,
 )
-from dynshape.errors import InfeasibleError, InvalidInputError, OutputError
+from dynshape.errors import InfeasibleError, InvalidInputError
 
 __all__ = ["OBJECTIVES", "add_arguments", "plan_for_task", "run"]
 
@@ -110,18 +109,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from dynshape.fileio import check_output_file
+    from dynshape.fileio import atomic_write_all, check_output_files
     from dynshape.planning import plan_hit
     from dynshape.progress import stage_display
 
-    for flag, value in (("--out", args.out), ("--csv", args.csv), ("--ros-json", args.ros_json)):
-        try:
-            if value is not None:
-                check_output_file(value)  # fail before planning, with the writer's own check
-        except OutputError as exc:
-            raise OutputError(f"{flag}: {exc}") from None
-    if args.csv is not None and os.path.realpath(args.csv) == os.path.realpath(args.out):
-        raise OutputError(f"--csv '{args.csv}' is the --out file; give the CSV another name")
+    outputs = [("--out", args.out, ".npz"), ("--csv", args.csv, ".csv"),
+               ("--ros-json", args.ros_json, ".json")]
+    check_output_files(outputs)  # every output checked, and distinct, before planning (docs/guide/errors.md)
     arm = arm_from_args(args)
     robust = OBJECTIVES[args.objective] == "robust"
     if not robust:
@@ -159,11 +153,11 @@ def run(args: argparse.Namespace) -> int:
             f"the plan fails its own checks: {'; '.join(check.failures())}; nothing written. Ask for another "
             "target or velocity, or keep it anyway with --allow-failed-checks"
         )
-    out = plan.save(args.out)
-    if args.csv:
-        plan.save_csv(args.csv)
-    if args.ros_json:
-        plan.save_ros_json(args.ros_json)
+    from dynshape.planning.ros import joint_trajectory
+
+    writers = {"--out": plan.npz_writer, "--csv": plan.csv_writer,
+               "--ros-json": lambda: joint_trajectory(plan).json_writer()}
+    out = atomic_write_all([(path, writers[flag]()) for flag, path, _ in outputs if path is not None])[0]
     if robust:
         return _emit_robust(args, plan, out, check)
     return _emit_paper(args, plan, out, check)

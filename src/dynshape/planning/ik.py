@@ -67,7 +67,10 @@ class TargetIK(ABC):
         if not 0 <= free_joint < arm.n:
             raise InvalidInputError(f"`free_joint` must be in 0..{arm.n - 1}, got {free_joint}")
         self.free_joint = int(free_joint)
-        self.bounds = (float(arm.lower_limits[free_joint]), float(arm.upper_limits[free_joint]))
+        lo, hi = float(arm.lower_limits[free_joint]), float(arm.upper_limits[free_joint])
+        if not (np.isfinite(lo) and np.isfinite(hi)):  # a continuous joint: one turn covers every angle
+            lo, hi = -np.pi, np.pi
+        self.bounds = (lo, hi)
 
     def solve(self, r: float, branch: int, *, near: ArrayLike | None = None) -> Array:
         """Configuration (n,) [rad] on the target at parameter ``r`` [rad]; all-NaN if out of reach."""

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import zipfile
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 from types import SimpleNamespace
 from typing import IO, Any, TypeVar
@@ -80,12 +81,21 @@ class PlanFile:
 
     def save(self, path: str | Path) -> Path:
         """Write the NPZ of docs/design.md §5 (plus phases 1-3 and the arm) atomically; returns the path."""
+        return atomic_write(path, self.npz_writer())
+
+    def npz_writer(self) -> Callable[[IO[bytes]], None]:
+        """What :meth:`save` writes, as ``write(file)`` (for
+        :func:`~dynshape.fileio.atomic_write_all`: several files together or none)."""
         arrays = _arrays(self)
-        return atomic_write(path, lambda fh: np.savez(fh, **arrays))
+        return lambda fh: np.savez(fh, **arrays)
 
     def save_csv(self, path: str | Path) -> Path:
         """One row per control period: ``t``, then ``q_*``, ``qd_*``, ``qdd_*``, ``tau_*``,
         ``tau_hold_*`` per joint (SI units: s, rad, rad/s, rad/s^2, N m). Written atomically."""
+        return atomic_write(path, self.csv_writer())
+
+    def csv_writer(self) -> Callable[[IO[bytes]], None]:
+        """What :meth:`save_csv` writes, as ``write(file)`` (see :meth:`npz_writer`)."""
         plan: Any = self
         n = plan.nominal
         cols = ["t"] + [f"{kind}_{j}" for kind in ("q", "qd", "qdd", "tau", "tau_hold")
@@ -95,7 +105,7 @@ class PlanFile:
         def write(fh: IO[bytes]) -> None:
             np.savetxt(fh, table, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
 
-        return atomic_write(path, write)
+        return write
 
     @classmethod
     def load(cls: type[P], path: str | Path) -> P:

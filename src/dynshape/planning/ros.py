@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, Protocol
@@ -149,12 +150,17 @@ class RosJointTrajectory:
     # -- files -----------------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
         """Write the message as JSON atomically; returns the path."""
+        return atomic_write(path, self.json_writer())
+
+    def json_writer(self) -> Callable[[IO[bytes]], None]:
+        """What :meth:`save` writes, as ``write(file)`` (for
+        :func:`~dynshape.fileio.atomic_write_all`: several files together or none)."""
         text = json.dumps(self.to_message(), allow_nan=False, separators=(",", ":")) + "\n"
 
         def write(fh: IO[bytes]) -> None:
             fh.write(text.encode("utf-8"))
 
-        return atomic_write(path, write)
+        return write
 
     @classmethod
     def load(cls, path: str | Path) -> RosJointTrajectory:
@@ -175,6 +181,9 @@ class RosJointTrajectory:
             raise InvalidInputError(f"'{src}' is not JSON: {exc}") from None
         except ValueError as exc:  # NaN / Infinity literals
             raise InvalidInputError(f"'{src}' is not a JointTrajectory: {exc}") from None
+        except RecursionError:  # '[[[[...' thousands deep: no message nests like that
+            raise InvalidInputError(f"'{src}' is not a JointTrajectory: its JSON is nested too deeply "
+                                    "(a JointTrajectory nests 4 levels)") from None
         return cls.from_message(message, source=f"'{src}'")
 
 

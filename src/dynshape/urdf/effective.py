@@ -17,6 +17,7 @@ from dynshape.urdf.values import (
     MOVING_JOINTS,
     check_joints,
     check_links,
+    check_origins,
     check_tree,
     floats,
     joint_axis,
@@ -266,6 +267,7 @@ def effective_urdf(
         raise ModelError(f"malformed URDF '{path}': {exc}") from None
     found = UrdfProblems(path) if problems is None else problems
     check_links(root, found)
+    check_origins(root, found)
     joints = {j.get("name", "?"): j for j in root.findall("joint")}  # not the transmissions' <joint>
     tree = check_tree(joints, found)
     unchecked = check_joints(joints, found)

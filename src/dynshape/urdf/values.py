@@ -15,12 +15,30 @@ import numpy as np
 
 from dynshape.urdf.problems import UrdfProblems
 
-__all__ = ["MOVING_JOINTS", "check_joints", "check_links", "check_tree", "joint_axis", "joint_range",
-           "shown_range"]
+__all__ = ["FRAME_MASS", "MAX_EFFORT", "MAX_INERTIA", "MAX_LENGTH", "MAX_MASS", "MAX_VELOCITY",
+           "MOVING_JOINTS", "check_joints", "check_links", "check_origins", "check_tree", "joint_axis",
+           "joint_range", "shown_range"]
 
 #: URDF joint types with one coordinate.
 MOVING_JOINTS = ("revolute", "continuous", "prismatic")
 _INERTIA = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+
+# The sanity bounds of docs/guide/errors.md "URDF numbers" (issue 26): far beyond any arm built (the
+# heaviest industrial arms have links of a few hundred kg and joint torques of tens of kN m), well
+# inside what the engines compute with (a number near 1e308 overflows the first product).
+#: Largest mass of one link [kg] (ten tonnes).
+MAX_MASS = 1e4
+#: Largest entry of a link's inertia tensor [kg m^2].
+MAX_INERTIA = 1e4
+#: Largest effort (torque or force) limit of a joint [N m] or [N].
+MAX_EFFORT = 1e6
+#: Largest velocity limit of a joint [rad/s] or [m/s].
+MAX_VELOCITY = 1e4
+#: Largest |coordinate| of a joint's or an inertial's origin [m].
+MAX_LENGTH = 1e3
+#: A link of at most this mass [kg] whose inertia is zero (or absent) is a frame, a point mass in
+#: effect (exported URDFs put 1e-9 kg on a tool frame): accepted, as a massless link is.
+FRAME_MASS = 1e-3
 
 
 def floats(text: str | None, count: int, default: float = 0.0) -> list[float] | None:
@@ -50,10 +68,10 @@ def check_links(root: ET.Element, problems: UrdfProblems) -> None:
             continue
         mass_el = inertial.find("mass")
         mass = floats(None if mass_el is None else mass_el.get("value"), 1)
-        if mass is None or not np.isfinite(mass[0]) or mass[0] < 0:
+        if mass is None or not np.isfinite(mass[0]) or not 0 <= mass[0] <= MAX_MASS:
             assert mass_el is not None  # no <mass> is mass 0
             problems.add(f"link '{name}' mass", f"link '{name}' has mass {mass_el.get('value')!r}; a mass "
-                         f"must be a number >= 0 kg: {fix}")
+                         f"must be a number from 0 to {MAX_MASS:g} kg: {fix}")
             mass_el.set("value", "1")
             _unit_inertia(inertial)
             continue
@@ -61,12 +79,14 @@ def check_links(root: ET.Element, problems: UrdfProblems) -> None:
             continue
         el = inertial.find("inertia")
         vals = [floats(None if el is None else el.get(k), 1) for k in _INERTIA]
-        if any(v is None or not np.isfinite(v[0]) for v in vals):
-            problems.add(f"link '{name}' inertia", f"link '{name}' has a non-numeric or non-finite inertia "
-                         f"entry: {fix}")
+        if any(v is None or not np.isfinite(v[0]) or abs(v[0]) > MAX_INERTIA for v in vals):
+            problems.add(f"link '{name}' inertia", f"link '{name}' has a non-numeric, non-finite or huge "
+                         f"inertia entry (each must be a number within ±{MAX_INERTIA:g} kg m^2): {fix}")
             _unit_inertia(inertial)
             continue
         ixx, ixy, ixz, iyy, iyz, izz = (v[0] for v in vals)  # type: ignore[index]
+        if mass[0] <= FRAME_MASS and not any((ixx, ixy, ixz, iyy, iyz, izz)):
+            continue  # a near-massless frame with zero inertia (a point mass): SO-101's gripper_frame_link
         eig = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
         tol = 1e-9 * max(float(np.sum(np.abs(eig))), 1e-300)
         moments = np.round(eig, 9).tolist()
@@ -162,17 +182,49 @@ def check_joints(joints: dict[str, ET.Element], problems: UrdfProblems) -> set[s
             bad_range.add(name)
             continue
         lo, hi, effort = (floats(limit.get(k), 1) for k in ("lower", "upper", "effort"))
-        if effort is None or not np.isfinite(effort[0]) or effort[0] <= 0:
+        unit = "N" if kind == "prismatic" else "N m"
+        if effort is None or not np.isfinite(effort[0]) or not 0 < effort[0] <= MAX_EFFORT:
             problems.add(f"joint '{name}' effort", f"joint '{name}' has effort {limit.get('effort')!r}; the "
-                         "effort (torque) limit must be a number > 0: correct its <limit effort=...> in the "
-                         "URDF")
+                         f"effort (torque) limit must be a number > 0 and at most {MAX_EFFORT:g} {unit}: "
+                         "correct its <limit effort=...> in the URDF")
             limit.set("effort", "1")
+        if limit.get("velocity") is not None:
+            velocity = floats(limit.get("velocity"), 1)
+            if velocity is None or not np.isfinite(velocity[0]) or not 0 < velocity[0] <= MAX_VELOCITY:
+                speed = "m/s" if kind == "prismatic" else "rad/s"
+                problems.add(f"joint '{name}' velocity", f"joint '{name}' has velocity "
+                             f"{limit.get('velocity')!r}; the velocity limit must be a number > 0 and at "
+                             f"most {MAX_VELOCITY:g} {speed}: correct its <limit velocity=...> in the URDF")
+                limit.set("velocity", "1")
         if kind != "continuous":
-            if lo is None or hi is None or not (np.isfinite([lo[0], hi[0]]).all() and lo[0] < hi[0]):
+            if lo is None or hi is None or not (np.isfinite([lo[0], hi[0]]).all() and lo[0] < hi[0]
+                                                and max(abs(lo[0]), abs(hi[0])) <= MAX_LENGTH):
                 problems.add(f"joint '{name}' limits", f"joint '{name}' has limits lower="
                              f"{limit.get('lower')!r}, upper={limit.get('upper')!r}; they must be numbers "
-                             "with lower < upper: correct its <limit lower=... upper=...> in the URDF")
+                             f"with lower < upper, each within ±{MAX_LENGTH:g}: correct its <limit lower=... "
+                             "upper=...> in the URDF")
                 limit.set("lower", "-1")
                 limit.set("upper", "1")
                 bad_range.add(name)
     return bad_range
+
+
+def check_origins(root: ET.Element, problems: UrdfProblems) -> None:
+    """Every ``<origin>`` of a joint or an inertial holds finite numbers, each coordinate within
+    ±:data:`MAX_LENGTH` m (a malformed one is a problem; the placeholder is the identity)."""
+    for kind, owner_tag in (("joint", "joint"), ("link", "link")):
+        for owner in root.findall(owner_tag):
+            els = owner.findall("origin") if kind == "joint" else [
+                o for inertial in owner.findall("inertial") for o in inertial.findall("origin")]
+            for el in els:
+                xyz, rpy = floats(el.get("xyz"), 3), floats(el.get("rpy"), 3)
+                if (xyz is not None and rpy is not None and np.all(np.isfinite(xyz + rpy))
+                        and max(abs(v) for v in xyz) <= MAX_LENGTH and max(abs(v) for v in rpy) <= 1e3):
+                    continue
+                where = "" if kind == "joint" else "'s <inertial>"
+                problems.add(f"{kind} '{owner.get('name', '?')}' origin",
+                             f"{kind} '{owner.get('name', '?')}'{where} has <origin xyz={el.get('xyz')!r} "
+                             f"rpy={el.get('rpy')!r}>; they must be 3 finite numbers each, xyz within "
+                             f"±{MAX_LENGTH:g} m and rpy within ±1000 rad: correct it in the URDF")
+                el.set("xyz", "0 0 0")
+                el.set("rpy", "0 0 0")
