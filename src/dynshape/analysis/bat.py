@@ -38,6 +38,10 @@ __all__ = ["BatBall", "BatSize", "bat_and_ball", "bat_frames", "plan_bat"]
 Array = NDArray[np.float64]
 
 
+#: The smallest and largest bat or ball size accepted [m] (issue 26: 1e308 overflowed to P(hit) 100 %).
+MIN_SIZE, MAX_SIZE = 1e-6, 10.0
+
+
 @dataclass(frozen=True)
 class BatSize:
     """The bat's and the ball's sizes in [m], each checked positive and finite once, here.
@@ -58,7 +62,11 @@ class BatSize:
 
     def __post_init__(self) -> None:
         for name in ("bat_width", "ball_diameter", "bat_thickness"):
-            object.__setattr__(self, name, as_positive(name, getattr(self, name)))
+            value = as_positive(name, getattr(self, name))
+            if not MIN_SIZE <= value <= MAX_SIZE:
+                raise InvalidInputError(f"`{name}` must be from {MIN_SIZE:g} to {MAX_SIZE:g} m (a bat or a "
+                                        f"ball one can hold), got {value:g} m")
+            object.__setattr__(self, name, value)
 
 
 @dataclass(frozen=True)

@@ -162,6 +162,10 @@ def noise_covariance_at_rest(arm: Arm, q: ArrayLike, horizon: float, *, noise: o
     return 0.5 * (p + p.T)
 
 
+#: Longest horizon of :func:`noise_direction` [s].
+MAX_HORIZON = 1e3
+
+
 def noise_direction(arm: Arm, q: ArrayLike, horizon: float, *, noise: object = None) -> NoiseDirection:
     """The principal axis of the task error that white torque noise builds from rest at ``q``.
 
@@ -198,8 +202,15 @@ def noise_direction(arm: Arm, q: ArrayLike, horizon: float, *, noise: object = N
     ((2,), (2,))
     """
     h = as_positive("horizon", horizon)
+    if h > MAX_HORIZON:
+        raise InvalidInputError(f"`horizon` must be at most {MAX_HORIZON:g} s (a swing lasts seconds), "
+                                f"got {h:g}")
     qv = arm.check_q(q)
-    p = noise_covariance_at_rest(arm, qv, h, noise=noise)
+    with np.errstate(over="ignore", invalid="ignore"):
+        p = noise_covariance_at_rest(arm, qv, h, noise=noise)
+    if not np.all(np.isfinite(p)):
+        raise InvalidInputError(f"the noise covariance over `horizon` {h:g} s overflows (the arm at rest is "
+                                "unstable there: gravity pulls it away); give a shorter horizon")
     vals, vecs = np.linalg.eigh(p)
     vals, vecs = vals[::-1], vecs[:, ::-1]
     if not vals[0] > 0.0:

@@ -61,6 +61,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"dynshape: error: {exc}", file=sys.stderr)
         return 2
     chosen = [argv[0]] if argv and argv[0] in COMMANDS else []  # no command: --version, --help, a typo
-    args = build_parser(chosen).parse_args(argv)
-    command = load_command(args.command)
-    return run_guarded(args.command, lambda: command.run(args))
+
+    def parse_and_run() -> int:  # the heavy imports (NumPy, Pinocchio, MuJoCo) happen in here, guarded
+        args = build_parser(chosen).parse_args(argv)
+        command = load_command(args.command)
+        return command.run(args)
+
+    # the signal handling is in place before anything heavy is imported (this package imports nothing
+    # heavy): Ctrl-C or SIGTERM at any moment of the start-up is one line and 130 / 143
+    return run_guarded(chosen[0] if chosen else "", parse_and_run)

@@ -25,7 +25,12 @@ from dynshape.cli.output import emit
 from dynshape.cli.task_options import add_hit_task_args, hit_task_flags_given, judged_task, plan_geometry
 from dynshape.errors import InvalidInputError, OutputError
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["MAX_FRAME_PERIOD", "MAX_GHOSTS", "add_arguments", "run"]
+
+#: Longest ``--frame-period`` [s] (a swing lasts about a second: one frame, or a few).
+MAX_FRAME_PERIOD = 10.0
+#: Most ghosts (``--trials``) drawn: each is an arm drawn on every frame.
+MAX_GHOSTS = 1000
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -54,8 +59,20 @@ def run(args: argparse.Namespace) -> int:
     from dynshape.experiments.frames import swing_frames
     from dynshape.fileio import check_output_file
     from dynshape.progress import Progress
-    from dynshape.report.animation import animation_formats, save_animation
+    from dynshape.report.animation import MAX_FPS, animation_formats, check_frame_count, save_animation
+    from dynshape.validation import as_positive
 
+    fps = as_positive("--fps", args.fps)
+    if fps > MAX_FPS:
+        raise InvalidInputError(f"`--fps` must be at most {MAX_FPS:g} frames per second (a GIF shows at most "
+                                f"100), got {fps:g}")
+    period = as_positive("--frame-period", args.frame_period)
+    if period > MAX_FRAME_PERIOD:
+        raise InvalidInputError(f"`--frame-period` must be at most {MAX_FRAME_PERIOD:g} s, got {period:g}")
+    from dynshape.experiments.experiment import MAX_TRIALS
+    from dynshape.validation import as_count
+
+    as_count("--trials", args.trials, minimum=0, maximum=min(MAX_TRIALS, MAX_GHOSTS))
     out = check_output_file(args.out)
     if out.suffix.lower() not in animation_formats():
         raise OutputError(f"--out must end in {' or '.join(animation_formats())} here, got '{out.name}'")
@@ -70,8 +87,12 @@ def run(args: argparse.Namespace) -> int:
     if args.trials and noise is None:
         raise InvalidInputError("--trials needs --noise-variance (the ghosts are noisy trials)")
     geometry = plan_geometry(plan, arm, judged_task(args, plan, arm, command="animate"))
+    from dynshape.report.animation import frame_count
+
+    check_frame_count(frame_count(plan.t.size, round(period / plan.control_period), fps), "--frame-period",
+                      "--fps")
     frames = swing_frames(arm, plan, geometry=geometry, noise=noise, trials=args.trials, seed=args.seed,
-                          frame_period=args.frame_period)
+                          frame_period=period)
     bars: list[Progress] = []  # made at the first frame drawn, which knows how many frames there are
 
     def drawn(done: int, total: int) -> None:
@@ -81,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
         bars[0].advance_to(done)
 
     try:
-        save_animation(frames, out, fps=args.fps, progress=drawn)
+        save_animation(frames, out, fps=fps, progress=drawn)
     finally:
         for bar in bars:
             bar.close()

@@ -47,6 +47,7 @@ def run_guarded(command: str, run: Callable[[], int]) -> int:
     import signal
     import threading
 
+    name = f"dynshape {command}" if command else "dynshape"
     previous = None
     if threading.current_thread() is threading.main_thread():
         _OWNER[0] = os.getpid()
@@ -54,23 +55,23 @@ def run_guarded(command: str, run: Callable[[], int]) -> int:
     try:
         return run()
     except DynshapeError as exc:
-        print(f"dynshape {command}: error: {exc}", file=sys.stderr)
+        print(f"{name}: error: {exc}", file=sys.stderr)
         return 2
     except _Terminated:
-        print(f"dynshape {command}: terminated", file=sys.stderr)
+        print(f"{name}: terminated", file=sys.stderr)
         return 143
     except KeyboardInterrupt:
-        print(f"dynshape {command}: interrupted", file=sys.stderr)
+        print(f"{name}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # the reader went away (`dynshape ... | head`): nothing more to say
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except OSError as exc:  # a full disk, a folder that vanished, ...: the system's own words
         where = f" '{exc.filename}'" if exc.filename else ""
-        print(f"dynshape {command}: error:{where} {exc.strerror or exc}", file=sys.stderr)
+        print(f"{name}: error:{where} {exc.strerror or exc}", file=sys.stderr)
         return 2
     except MemoryError:
-        print(f"dynshape {command}: error: out of memory; ask for fewer trials or a shorter motion",
+        print(f"{name}: error: out of memory; ask for fewer trials or a shorter motion",
               file=sys.stderr)
         return 2
     finally:

@@ -43,7 +43,7 @@ from dynshape.analysis.bat import BatBall, BatSize, plan_bat
 from dynshape.analysis.hitting import HitOutcome
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.experiments.contact import ContactCheck, mujoco_contact
-from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
+from dynshape.experiments.experiment import MAX_TRIALS, MonteCarloSettings, coasting_outcome
 from dynshape.experiments.robust_jobs import task_robust_plan
 from dynshape.experiments.rows import breach_reason, depends_on_paper, row_stats
 from dynshape.experiments.study_values import plan_summary
@@ -140,7 +140,7 @@ class ArmStudyConfig:
         if np.any(var < 0):
             raise InvalidInputError(f"`noise_variance` must be >= 0, got {var.tolist()}")
         as_positive("noise_period", self.noise_period)
-        as_count("check_trials", self.check_trials, minimum=1)
+        as_count("check_trials", self.check_trials, minimum=1, maximum=MAX_TRIALS)
         as_count("robust_budget", self.robust_budget, minimum=8)
         BatSize(bat_width=self.bat_width, ball_diameter=self.ball_diameter)  # checks the sizes
         if self.planner is not None and not isinstance(self.planner, PlannerSettings):

@@ -61,6 +61,8 @@ BRAKE_TRIGGERS = ("after-hit", "nominal")
 
 #: Most noisy trials per trajectory a Monte Carlo run accepts (the paper uses 50, section II-B 2000).
 MAX_TRIALS = 1_000_000
+#: Most Monte Carlo threads one may ask for (issue 26: no bound let 10^9 threads be asked for).
+MAX_THREADS = 256
 
 @dataclass(frozen=True)
 class MonteCarloSettings:
@@ -98,7 +100,7 @@ class MonteCarloSettings:
                 f"`engine` must be an engine name or a RolloutEngine, got {type(self.engine).__name__}"
             )
         if self.threads is not None:
-            as_count("threads", self.threads, minimum=1)
+            as_count("threads", self.threads, minimum=1, maximum=MAX_THREADS)
             if not isinstance(self.engine, str):
                 raise InvalidInputError("`threads` applies to a named engine; set it on the engine instance")
 

@@ -67,6 +67,8 @@ __all__ = ["MAP_PLANNERS", "direction_vector", "hittability_map", "map_dims", "w
 MAP_PLANNERS = {"paper": "paper", "robust": "robust"}
 #: Most worker processes of the map's own LocalCluster (each is a Python process of a few hundred MB).
 MAX_WORKERS = 64
+#: The fewest plant steps a cell's swing takes, for the memory check made before any cell.
+MIN_CELL_STEPS = 200
 #: The numeric per-planner variables (NaN when infeasible).
 _FLOAT_VARS = ("predicted", "simulated", "simulated_lo", "simulated_hi", "success", "swing_duration")
 DIMS = ("x", "y", "direction", "speed")
@@ -446,6 +448,12 @@ def hittability_map(
     from dynshape.validation import as_count
 
     as_count("trials", config.trials, minimum=1, maximum=MAX_TRIALS)
+    from dynshape.validation import check_memory
+
+    # a cell's Monte Carlo holds trials x steps states: refused here, before any cell, at the least a
+    # swing could need (MIN_CELL_STEPS plant steps), or every cell would fail with the same reason
+    check_memory(f"{config.trials} trials per cell x at least {MIN_CELL_STEPS} steps",
+                 8.0 * config.trials * (MIN_CELL_STEPS + 1) * (4 * arm.n + 3), hint="ask for fewer --trials")
     as_count("seed", config.seed, minimum=0)
     as_count("workers", workers, minimum=1, maximum=MAX_WORKERS)
     from dynshape.planning.robust import MIN_BUDGET

@@ -23,13 +23,26 @@ from matplotlib import animation
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from dynshape.errors import OutputError
+from dynshape.errors import InvalidInputError, OutputError
 from dynshape.experiments.frames import SwingFrames
 from dynshape.fileio import check_output_file, replace_with
 from dynshape.report import _swing_palette as palette
+from dynshape.validation import as_positive
 
-__all__ = ["FORMATS", "AnimationJob", "animation_formats", "draw_frame", "frame_order", "save_animation",
-           "start_animation"]
+__all__ = [
+    "FORMATS",
+    "HOLD",
+    "MAX_FPS",
+    "MAX_FRAMES",
+    "AnimationJob",
+    "animation_formats",
+    "check_frame_count",
+    "draw_frame",
+    "frame_count",
+    "frame_order",
+    "save_animation",
+    "start_animation",
+]
 
 #: File suffixes an animation can be written as, and the matplotlib writer of each.
 FORMATS = {".gif": "pillow", ".mp4": "ffmpeg"}
@@ -42,7 +55,29 @@ def animation_formats() -> tuple[str, ...]:
     return tuple(s for s, w in FORMATS.items() if animation.writers.is_available(w))
 
 
-def frame_order(frames: SwingFrames, *, fps: float, hold: float = 0.6) -> list[int]:
+#: Most frames per second of an animation file (a GIF's frame delay is whole hundredths of a second).
+MAX_FPS = 100.0
+#: Most frames an animation may have, moments held included (issue 26: 10^8 frames had no cap).
+MAX_FRAMES = 20_000
+#: The moment held at the hit and at the end [s] (:func:`frame_order`).
+HOLD = 0.6
+
+
+def frame_count(samples: int, every: int, fps: float, hold: float = HOLD) -> int:
+    """The frames of a swing of ``samples`` control periods drawn every ``every`` periods at ``fps``,
+    the moments held included (about; as :func:`frame_order` counts them)."""
+    return samples // max(1, every) + 3 + 2 * max(0, round(hold * fps))
+
+
+def check_frame_count(count: int, *flags: str) -> None:
+    """:class:`~dynshape.errors.InvalidInputError` naming ``flags`` if ``count`` frames exceed
+    :data:`MAX_FRAMES`."""
+    if count > MAX_FRAMES:
+        raise InvalidInputError(f"the animation would have {count} frames, more than the {MAX_FRAMES} "
+                                f"allowed; give a longer {' or a lower '.join(flags)}")
+
+
+def frame_order(frames: SwingFrames, *, fps: float, hold: float = HOLD) -> list[int]:
     """Frame indices to play: every frame, the nominal hit and the last held ``hold`` [s] each."""
     extra = max(0, round(hold * fps))
     order = list(range(frames.frames))
@@ -176,6 +211,10 @@ def save_animation(frames: SwingFrames, path: str | Path, *, fps: float = 20, dp
         If ``path`` cannot be written or its suffix has no writer here (the message lists those
         available).
     """
+    fps = as_positive("fps", fps)
+    if fps > MAX_FPS:
+        raise InvalidInputError(f"`fps` must be at most {MAX_FPS:g}, got {fps:g}")
+    check_frame_count(frames.frames + 2 * max(0, round(HOLD * fps)), "frame period", "fps")
     target = check_output_file(path)
     suffix = target.suffix.lower()
     if suffix not in animation_formats():
