@@ -164,6 +164,11 @@ class GaussianWhiteNoise(NoiseModel):
     period: float = DEFAULT_NOISE_PERIOD
 
     def __post_init__(self) -> None:
+        if isinstance(self.variance, (int, float, np.number)) and not isinstance(self.variance, bool):
+            raise InvalidInputError(  # the joints' count is not known here (issue 26: a cryptic shape error)
+                f"`variance` must hold one value per joint [N^2 m^2], got the single number "
+                f"{self.variance!r}; for the same variance on every joint of an n-joint arm use "
+                f"GaussianWhiteNoise.isotropic({self.variance!r}, n)")
         var = as_vector("variance", self.variance).copy()
         if var.size == 0:
             raise InvalidInputError("`variance` must have one entry per joint, got none")

@@ -6,6 +6,7 @@ argument, the bad value and what is allowed.
 
 from __future__ import annotations
 
+import reprlib
 from collections.abc import Sequence
 
 import numpy as np
@@ -47,7 +48,10 @@ def check_memory(what: str, nbytes: float, *, hint: str) -> None:
 
 
 def _describe(x: object) -> str:
-    text = np.array2string(np.asarray(x), precision=6, threshold=8) if not isinstance(x, str) else x
+    try:
+        text = np.array2string(np.asarray(x), precision=6, threshold=8) if not isinstance(x, str) else x
+    except (TypeError, ValueError):  # ragged nested lists, objects NumPy cannot hold
+        text = f"{reprlib.repr(x)} ({type(x).__name__}, not an array of numbers)"
     return text if len(text) < 120 else text[:117] + "..."
 
 

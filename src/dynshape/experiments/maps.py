@@ -572,7 +572,7 @@ def _open_store(path: Path, template: Any) -> Any:
     want = json.loads(template.attrs["definition"])
     for key in want:
         if had.get(key) != want[key]:
-            shown = {"urdf_sha256": "the arm's effective URDF (sha256)"}.get(key, key)
+            shown = {"urdf_sha256": "effective URDF (sha256)"}.get(key, key)
             raise InvalidInputError(f"the store {path} holds another map: its {shown} is "
                                     f"{_short(had.get(key))}, asked {_short(want[key])}; {fresh}")
     _check_same(stored, template, path)

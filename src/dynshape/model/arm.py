@@ -260,7 +260,10 @@ class Arm:
     # -- validation -------------------------------------------------------------------------
     def check_q(self, q: ArrayLike, name: str = "q") -> Vector:
         """Return ``q`` as a finite (n,) float64 vector, or raise naming what is wrong."""
-        size = np.size(q) if np.ndim(q) == 1 else None
+        try:
+            size = np.size(q) if np.ndim(q) == 1 else None
+        except (TypeError, ValueError):  # ragged nested lists: as_vector names them
+            size = None
         if size is not None and size != self.n:
             raise InvalidInputError(f"`{name}` needs {self.n} values, one per joint "
                                     f"({', '.join(self.joint_names)}), got {size}")

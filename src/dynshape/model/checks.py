@@ -12,7 +12,7 @@ import contextlib
 import os
 import sys
 import tempfile
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +41,19 @@ def read_urdf(path: Path) -> str:
 
 def checked_task_axes(task_axes: Sequence[int]) -> tuple[int, ...]:
     """``task_axes`` as a tuple of 1 to 3 distinct axes out of 0, 1, 2 (x, y, z), or raise."""
-    axes = tuple(int(a) for a in task_axes)
+    def bad() -> InvalidInputError:
+        return InvalidInputError(f"`task_axes` must be 1 to 3 distinct axes from 0, 1, 2 (x, y, z) given as "
+                                 f"numbers, e.g. (0, 1) for the x-y plane; got {task_axes!r}")
+
+    if isinstance(task_axes, (str, bytes)) or not isinstance(task_axes, Iterable):
+        raise bad()
+    try:
+        raw = list(task_axes)
+    except TypeError:
+        raise bad() from None
+    if not all(isinstance(a, (int, np.integer)) and not isinstance(a, bool) for a in raw):
+        raise bad()
+    axes = tuple(int(a) for a in raw)
     if not 1 <= len(axes) <= 3 or len(set(axes)) != len(axes) or any(a not in (0, 1, 2) for a in axes):
         raise InvalidInputError(
             f"`task_axes` must be 1 to 3 distinct axes from 0, 1, 2 (x, y, z), got {tuple(task_axes)}"

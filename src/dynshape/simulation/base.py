@@ -253,8 +253,12 @@ class RolloutEngine(ABC):
                           brake_start=self._brake_start(nominal, brake, brake_times, batch))
 
     def _initial(self, name: str, value: ArrayLike, batch: int) -> Array:
-        arr = np.asarray(value, dtype=np.float64)
         n = self._arm.n
+        try:
+            arr = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"`{name}` must be {n} numbers (one per joint) or a ({batch}, {n}) "
+                                    f"array, got {type(value).__name__} {str(value)[:60]!r}") from None
         arr = as_array(name, arr, shape=(n,) if arr.ndim == 1 else (batch, n))
         return np.broadcast_to(arr, (batch, n)).copy()
 
