@@ -44,6 +44,7 @@ nav:
       - Maps: guide/maps.md
       - Export: guide/export.md
       - Animation: guide/animation.md
+      - "Errors and refusals": guide/errors.md
   - Command reference: cli.md
   - Design: design.md
   - API reference:

@@ -247,8 +247,11 @@ def test_a_fifo_as_one_of_the_outputs_writes_nothing(tmp_path, capsys):
     (["--trials", "100000000", "--noise-variance", "1"], "`--trials` must be an integer from 0 to 1000"),
 ])
 def test_animate_bounds_up_front(tmp_path, capsys, plan_file, flags, match):
+    """Checked before anything else, the output included: the --out here is a FIFO (which the
+    command would refuse next), so no drawing ever starts."""
+    os.mkfifo(tmp_path / "a.gif")
     _one_line(capsys, ["animate", str(plan_file), *flags, "--out", str(tmp_path / "a.gif")], match)
-    assert list(tmp_path.iterdir()) == []
+    assert [p.name for p in tmp_path.iterdir()] == ["a.gif"]
 
 
 def test_animate_frame_count_is_bounded(plan_file):
@@ -271,13 +274,18 @@ def test_animate_frame_count_is_bounded(plan_file):
     (["simulate", "PLAN", "--threads", "100000"], "`threads` must be an integer from 1 to 256"),
 ])
 def test_counts_rates_and_sizes_bounded_up_front(tmp_path, capsys, plan_file, argv, match):
+    """A study's --out is a folder of the user's (which the study refuses after its other checks):
+    the bound must come first, and no study starts."""
     argv = [str(plan_file) if a == "PLAN" else a for a in argv]
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "keep.txt").write_bytes(EARLIER)
     if argv[0] in ("plan",):
         argv += ["--out", str(tmp_path / "p.npz")]
     if argv[0] == "study":
-        argv += ["--out", str(tmp_path / "rep")]
+        argv += ["--out", str(mine)]
     _one_line(capsys, argv, match)
-    assert list(tmp_path.iterdir()) == []
+    assert [p.name for p in tmp_path.iterdir()] == ["mine"] and (mine / "keep.txt").read_bytes() == EARLIER
 
 
 def test_predict_refuses_a_huge_bat(capsys, plan_file):
@@ -497,15 +505,15 @@ def test_a_damaged_incomplete_or_foreign_store_is_refused(store, tmp_path, capsy
 @pytest.mark.parametrize(("flags", "words"), [
     (["--workers", "0"], "`--workers` must be an integer from 1 to 64, got 0"),
     (["--workers", "100000"], "`--workers` must be an integer from 1 to 64"),
-    (["--scheduler", "nonsense"], "--scheduler 'nonsense': cannot reach a Dask scheduler"),
+    (["--scheduler", "nonsense"], "--scheduler 'nonsense' is not an address of a Dask scheduler"),
     (["--trials", "999999"], "would need about"),
 ])
-def test_map_options_are_one_line_before_any_work(tmp_path, flags, words):
-    argv = [sys.executable, "-m", "dynshape.cli", *MAP, *flags, "--out", "m.zarr"]
-    proc = subprocess.run(argv, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.count("\n") == 1 and words in proc.stderr, proc.stderr
-    assert list(tmp_path.iterdir()) == []
+def test_map_options_are_one_line_before_any_work(tmp_path, capsys, flags, words):
+    """The --out is a file of the user's (which the map refuses after its other checks): each bound
+    must come first, and no cluster starts."""
+    mine = _earlier(tmp_path / "mine.zarr")
+    _one_line(capsys, [*MAP, *flags, "--out", str(mine)], words)
+    assert [p.name for p in tmp_path.iterdir()] == ["mine.zarr"] and mine.read_bytes() == EARLIER
 
 
 def test_map_out_under_a_missing_folder_creates_nothing(tmp_path, capsys):
@@ -525,3 +533,8 @@ def test_sigterm_while_the_map_cluster_starts_is_one_line(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143, err
     assert err == "dynshape map: terminated\n", err
+
+
+def test_map_scheduler_that_does_not_answer_is_one_line(tmp_path, capsys):
+    _one_line(capsys, [*MAP, "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "m.zarr")],
+              "--scheduler 'tcp://127.0.0.1:9': cannot reach a Dask scheduler there")

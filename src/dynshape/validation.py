@@ -52,6 +52,7 @@ def _describe(x: object) -> str:
         text = np.array2string(np.asarray(x), precision=6, threshold=8) if not isinstance(x, str) else x
     except (TypeError, ValueError):  # ragged nested lists, objects NumPy cannot hold
         text = f"{reprlib.repr(x)} ({type(x).__name__}, not an array of numbers)"
+    text = " ".join(text.split())  # one line: a 2-D array prints on several
     return text if len(text) < 120 else text[:117] + "..."
 
 

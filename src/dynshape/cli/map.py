@@ -111,10 +111,23 @@ def quiet_dask() -> None:
         logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
+def _check_address(address: str) -> None:
+    """One line unless ``address`` reads as a Dask scheduler's address (checked before any work)."""
+    ok = bool(address.strip()) and not any(c.isspace() for c in address)
+    if ok:
+        from distributed.comm.addressing import get_address_host_port
+
+        try:
+            get_address_host_port(address)  # a scheme (tcp:// by default), a host and a port
+        except (ValueError, TypeError):
+            ok = False
+    if not ok:
+        raise InvalidInputError(f"--scheduler '{address}' is not an address of a Dask scheduler; give one "
+                                "such as tcp://HOST:PORT")
+
+
 def _connect(address: str) -> Any:
     """A client of the Dask scheduler at ``address``, or one line saying why not."""
-    if not address.strip() or any(c.isspace() for c in address):
-        raise InvalidInputError(f"--scheduler must be an address such as tcp://HOST:PORT, got '{address}'")
     from distributed import Client
 
     try:
@@ -127,7 +140,7 @@ def _connect(address: str) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     from dynshape.experiments.experiment import MAX_TRIALS
-    from dynshape.experiments.maps import MAP_PLANNERS, hittability_map
+    from dynshape.experiments.maps import MAP_PLANNERS, check_cell_memory, hittability_map
     from dynshape.progress import Progress
 
     arm = arm_from_args(args)
@@ -161,6 +174,9 @@ def run(args: argparse.Namespace) -> int:
     workers = 2 if args.workers is None else as_count("--workers", args.workers, minimum=1,
                                                       maximum=MAX_WORKERS)
     as_count("--trials", args.trials, minimum=1, maximum=MAX_TRIALS)
+    check_cell_memory(args.trials, arm.n)
+    if args.scheduler is not None:
+        _check_address(args.scheduler)
     out = _store_path(args.out)
     quiet_dask()
     client = None

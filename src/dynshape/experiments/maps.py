@@ -61,7 +61,8 @@ from dynshape.errors import DynshapeError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.noise import GaussianWhiteNoise
 
-__all__ = ["MAP_PLANNERS", "direction_vector", "hittability_map", "map_dims", "wilson_interval"]
+__all__ = ["MAP_PLANNERS", "MAX_WORKERS", "check_cell_memory", "direction_vector", "hittability_map",
+           "map_dims", "wilson_interval"]
 
 #: The planners a map compares: name -> plan_hit objective.
 MAP_PLANNERS = {"paper": "paper", "robust": "robust"}
@@ -76,6 +77,16 @@ DIMS = ("x", "y", "direction", "speed")
 DIMS_3D = ("x", "y", "z", "direction", "speed")
 #: The 3-D direction convention, stored as the map's ``direction`` attribute.
 DIRECTION_3D = "azimuth from +x in the x-y plane; velocity speed * (cos a, sin a, 0)"
+
+
+def check_cell_memory(trials: int, n: int) -> None:
+    """Refuse ``trials`` per cell whose Monte Carlo (trials x steps states of ``n`` joints) would not
+    fit in memory even for the shortest swing (:data:`MIN_CELL_STEPS` plant steps): checked before
+    any cell, or every cell would fail with the same reason."""
+    from dynshape.validation import check_memory
+
+    check_memory(f"{trials} trials per cell x at least {MIN_CELL_STEPS} steps",
+                 8.0 * trials * (MIN_CELL_STEPS + 1) * (4 * n + 3), hint="ask for fewer --trials")
 
 
 def map_dims(m: int) -> tuple[str, ...]:
@@ -448,12 +459,7 @@ def hittability_map(
     from dynshape.validation import as_count
 
     as_count("trials", config.trials, minimum=1, maximum=MAX_TRIALS)
-    from dynshape.validation import check_memory
-
-    # a cell's Monte Carlo holds trials x steps states: refused here, before any cell, at the least a
-    # swing could need (MIN_CELL_STEPS plant steps), or every cell would fail with the same reason
-    check_memory(f"{config.trials} trials per cell x at least {MIN_CELL_STEPS} steps",
-                 8.0 * config.trials * (MIN_CELL_STEPS + 1) * (4 * arm.n + 3), hint="ask for fewer --trials")
+    check_cell_memory(config.trials, arm.n)
     as_count("seed", config.seed, minimum=0)
     as_count("workers", workers, minimum=1, maximum=MAX_WORKERS)
     from dynshape.planning.robust import MIN_BUDGET
