@@ -272,6 +272,8 @@ def test_animate_frame_count_is_bounded(plan_file):
     (["study", "--target", "0.1", "0.45", "--velocity", "2", "0", "--threads", "100000", "--quiet"],
      "`threads` must be an integer from 1 to 256"),
     (["simulate", "PLAN", "--threads", "100000"], "`threads` must be an integer from 1 to 256"),
+    (["study", "--target", "0.1", "0.45", "--velocity", "2", "0", "--trials", "1000000", "--quiet"],
+     "the study's Monte Carlo: 1000000 trials x at least 200 steps would need about"),
 ])
 def test_counts_rates_and_sizes_bounded_up_front(tmp_path, capsys, plan_file, argv, match):
     """A study's --out is a folder of the user's (which the study refuses after its other checks):
@@ -521,18 +523,41 @@ def test_map_out_under_a_missing_folder_creates_nothing(tmp_path, capsys):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_sigterm_while_the_map_cluster_starts_is_one_line(tmp_path):
+@pytest.mark.parametrize("delay", [1.0, 2.0])
+def test_sigterm_while_the_map_cluster_starts_is_one_line(tmp_path, delay):
+    """SIGTERM a second or two after the template is written: while the LocalCluster starts (main
+    printed the 28-line traceback of Dask's exit handler there, and the scheduler's warnings)."""
     proc = subprocess.Popen([sys.executable, "-m", "dynshape.cli", *MAP, "--x", "0.1", "0.2", "2", "--out",
                              "t.zarr"], cwd=tmp_path, env=_env(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not (tmp_path / "t.zarr" / ".zgroup").exists() and time.monotonic() < deadline:
         time.sleep(0.05)  # the template is written just before the cluster starts
-    time.sleep(0.5)
+    time.sleep(delay)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143, err
     assert err == "dynshape map: terminated\n", err
+
+
+def test_dask_logging_is_kept_off_the_terminal():
+    """The worker-kill warnings Dask prints at a normal close (from the nanny, in this process) and
+    any worker's warnings (in its own process) are not shown once the map has quietened Dask."""
+    code = ("import logging\n"
+            "from dynshape.cli.map import quiet_dask\n"
+            "quiet_dask()\n"
+            "from distributed import Client, LocalCluster\n"
+            "cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True,\n"
+            "                       dashboard_address=':0')\n"
+            "client = Client(cluster)\n"
+            "client.run(lambda: logging.getLogger('distributed.worker').warning('a worker warning'))\n"
+            "logging.getLogger('distributed.nanny').warning('Worker process still alive after 4.0 seconds, "
+            "killing')\n"
+            "client.close()\n"
+            "cluster.close()\n")
+    proc = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
 
 
 def test_map_scheduler_that_does_not_answer_is_one_line(tmp_path, capsys):

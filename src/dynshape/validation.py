@@ -21,6 +21,7 @@ __all__ = [
     "as_positive",
     "as_vector",
     "check_memory",
+    "check_trials_memory",
 ]
 
 #: Largest working array a single request may ask for [bytes]: 8 GiB, or half the machine's memory.
@@ -45,6 +46,19 @@ def check_memory(what: str, nbytes: float, *, hint: str) -> None:
             f"{what} would need about {nbytes / 2**30:.3g} GiB, more than the {budget / 2**30:.3g} GiB "
             f"allowed; {hint}"
         )
+
+
+#: The fewest plant steps a swing's Monte Carlo takes, for the memory checks made before any work.
+MIN_SWING_STEPS = 200
+
+
+def check_trials_memory(what: str, trials: int, n: int, *, steps: int = MIN_SWING_STEPS) -> None:
+    """Refuse ``trials`` Monte Carlo trials of an ``n``-joint arm whose states (trials x steps) would
+    not fit in memory even for a swing of ``steps`` plant steps (default the shortest,
+    :data:`MIN_SWING_STEPS`): checked before the work that comes before the Monte Carlo (planning),
+    which the engine's own exact check (:func:`check_memory`) would otherwise only follow."""
+    check_memory(f"{what}: {trials} trials x at least {steps} steps",
+                 8.0 * trials * (steps + 1) * (4 * n + 3), hint="ask for fewer --trials")
 
 
 def _describe(x: object) -> str:

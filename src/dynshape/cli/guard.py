@@ -30,6 +30,15 @@ def _on_sigterm(signum: int, frame: object) -> None:
     raise _Terminated
 
 
+def _quiet_shutdown() -> None:
+    """After the one line of an interruption, nothing more: what a library left half-started (a Dask
+    cluster stopped while it started, whose exit handler then fails) is not reported at exit."""
+    import threading
+
+    sys.unraisablehook = lambda unraisable: None  # "Exception ignored in atexit callback ..."
+    threading.excepthook = lambda args: None
+
+
 def check_encoding(argv: Sequence[str]) -> None:
     """Raise :class:`~dynshape.errors.InvalidInputError` for an argument that is not valid UTF-8."""
     for text in argv:
@@ -59,9 +68,11 @@ def run_guarded(command: str, run: Callable[[], int]) -> int:
         return 2
     except _Terminated:
         print(f"{name}: terminated", file=sys.stderr)
+        _quiet_shutdown()
         return 143
     except KeyboardInterrupt:
         print(f"{name}: interrupted", file=sys.stderr)
+        _quiet_shutdown()
         return 130
     except BrokenPipeError:  # the reader went away (`dynshape ... | head`): nothing more to say
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

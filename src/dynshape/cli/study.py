@@ -75,6 +75,9 @@ def run(args: argparse.Namespace) -> int:
         check_trials=args.check_trials, robust=not args.no_robust,
         bat_width=size.bat_width, ball_diameter=size.ball_diameter, **extra,
     )
+    from dynshape.validation import check_trials_memory
+
+    check_trials_memory("the study's Monte Carlo", args.trials, arm.n)  # before the planning, not after
     force = report_folder(args, is_arm_report_folder)
     if args.engine == "numba":  # as in reproduce
         from dynshape.ahead.build import compile_ahead

@@ -83,10 +83,9 @@ def check_cell_memory(trials: int, n: int) -> None:
     """Refuse ``trials`` per cell whose Monte Carlo (trials x steps states of ``n`` joints) would not
     fit in memory even for the shortest swing (:data:`MIN_CELL_STEPS` plant steps): checked before
     any cell, or every cell would fail with the same reason."""
-    from dynshape.validation import check_memory
+    from dynshape.validation import check_trials_memory
 
-    check_memory(f"{trials} trials per cell x at least {MIN_CELL_STEPS} steps",
-                 8.0 * trials * (MIN_CELL_STEPS + 1) * (4 * n + 3), hint="ask for fewer --trials")
+    check_trials_memory("a cell's Monte Carlo", trials, n, steps=MIN_CELL_STEPS)
 
 
 def map_dims(m: int) -> tuple[str, ...]:
