@@ -56,9 +56,10 @@ def test_singular_json(capsys):
         (["info", "--urdf", "/no/such.urdf", "--tip", "x"], "not found"),
         (["info", "--urdf", "PLACEHOLDER", "--tip", "nope"], "unknown task frame 'nope'"),
         (["info", "--task-axes", "xq"], "--task-axes"),
-        (["reproduce", "--threads", "0", "--out", "PLACEHOLDER_OUT"], "`threads` must be an integer >= 1"),
+        (["reproduce", "--threads", "0", "--out", "PLACEHOLDER_OUT"],
+         "`threads` must be an integer from 1 to 256"),
         (["study", "--target", "0.1", "0.45", "--velocity", "2", "0", "--threads", "0",
-          "--out", "PLACEHOLDER_OUT"], "`threads` must be an integer >= 1"),
+          "--out", "PLACEHOLDER_OUT"], "`threads` must be an integer from 1 to 256"),
     ],
 )
 def test_errors_are_one_line_and_exit_2(capsys, tmp_path, argv, match):

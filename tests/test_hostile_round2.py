@@ -131,6 +131,17 @@ def test_a_near_massless_frame_link_with_zero_inertia_is_accepted(tmp_path, caps
     assert "Traceback" not in capsys.readouterr().err
 
 
+def test_the_so101_urdf_of_example_robot_data_builds():
+    """The real SO-101 (example-robot-data, installed with the tests' dependencies): its
+    gripper_frame_link carries 1e-9 kg and zero inertia."""
+    try:
+        path = arms.example_robot_data_urdf("so_arm_description/urdf/so101.urdf")
+    except FileNotFoundError:
+        pytest.skip("example-robot-data has no SO-101 here")
+    arm = Arm(path, "gripper_frame_link", task_axes=(0, 1, 2), lock={"gripper": 0.0})
+    assert arm.n == 5 and np.all(np.isfinite(arm.mass_matrix(arm.range_middle)))
+
+
 def test_a_zero_inertia_link_of_real_mass_is_still_refused(tmp_path):
     text = REFERENCE.replace('<link name="tip"/>', SO101_FRAME.replace('value="1e-9"', 'value="2"'))
     with pytest.raises(ModelError, match="not positive definite"):
