@@ -520,6 +520,7 @@ def test_a_damaged_incomplete_or_foreign_store_is_refused(store, tmp_path, capsy
     (["--workers", "100000"], "`--workers` must be an integer from 1 to 64"),
     (["--scheduler", "nonsense"], "--scheduler 'nonsense' is not an address of a Dask scheduler"),
     (["--trials", "999999"], "would need about"),
+    (["--trials", "1000000000000"], "`--trials` must be an integer from 1 to 1000000"),
 ])
 def test_map_options_are_one_line_before_any_work(tmp_path, capsys, flags, words):
     """The --out is a file of the user's (which the map refuses after its other checks): each bound
