@@ -134,7 +134,7 @@ OPTIONS = {
         *NOISE,
     ],
 }
-EXAMPLES = {"plan": 40, "predict": 60, "animate": 30, "study": 50, "map": 60}
+EXAMPLES = {"plan": 40, "predict": 100, "animate": 30, "study": 60, "map": 80}
 BASE = {
     "plan": ["--target", "0.1", "0.45", "--velocity", "2", "0"],
     "predict": [],
@@ -243,7 +243,7 @@ def test_random_ros_messages(plan_file, tmp_path):
 
     good = HittingPlan.load(plan_file).to_joint_trajectory()
 
-    @settings(FAST, max_examples=150)
+    @settings(FAST, max_examples=200)
     @given(
         message=JSON,
         mutate=st.booleans(),
@@ -318,7 +318,7 @@ def test_random_api_inputs(plan_file):
         ),
     }
 
-    @settings(FAST, max_examples=200)
+    @settings(FAST, max_examples=400)
     @given(name=st.sampled_from(sorted(calls)), value=RAGGED)
     def check(name, value):
         try:
