@@ -47,6 +47,8 @@ nav:
       - Maps: guide/maps.md
       - Export: guide/export.md
       - Animation: guide/animation.md
+      - Tracing a path: guide/trace.md
+      - "Errors and refusals": guide/errors.md
   - Command reference: cli.md
   - Design: design.md
   - API reference:

@@ -6,6 +6,7 @@ argument, the bad value and what is allowed.
 
 from __future__ import annotations
 
+import reprlib
 from collections.abc import Sequence
 
 import numpy as np
@@ -20,6 +21,7 @@ __all__ = [
     "as_positive",
     "as_vector",
     "check_memory",
+    "check_trials_memory",
 ]
 
 #: Largest working array a single request may ask for [bytes]: 8 GiB, or half the machine's memory.
@@ -46,8 +48,25 @@ def check_memory(what: str, nbytes: float, *, hint: str) -> None:
         )
 
 
+#: The fewest plant steps a swing's Monte Carlo takes, for the memory checks made before any work.
+MIN_SWING_STEPS = 200
+
+
+def check_trials_memory(what: str, trials: int, n: int, *, steps: int = MIN_SWING_STEPS) -> None:
+    """Refuse ``trials`` Monte Carlo trials of an ``n``-joint arm whose states (trials x steps) would
+    not fit in memory even for a swing of ``steps`` plant steps (default the shortest,
+    :data:`MIN_SWING_STEPS`): checked before the work that comes before the Monte Carlo (planning),
+    which the engine's own exact check (:func:`check_memory`) would otherwise only follow."""
+    check_memory(f"{what}: {trials} trials x at least {steps} steps",
+                 8.0 * trials * (steps + 1) * (4 * n + 3), hint="ask for fewer --trials")
+
+
 def _describe(x: object) -> str:
-    text = np.array2string(np.asarray(x), precision=6, threshold=8) if not isinstance(x, str) else x
+    try:
+        text = np.array2string(np.asarray(x), precision=6, threshold=8) if not isinstance(x, str) else x
+    except (TypeError, ValueError):  # ragged nested lists, objects NumPy cannot hold
+        text = f"{reprlib.repr(x)} ({type(x).__name__}, not an array of numbers)"
+    text = " ".join(text.split())  # one line: a 2-D array prints on several
     return text if len(text) < 120 else text[:117] + "..."
 
 
