@@ -149,7 +149,7 @@ class ArmStudyConfig:
         if self.noise_model is not None and not isinstance(self.noise_model, NoiseModel):
             raise InvalidInputError(f"`noise_model` must be a NoiseModel or None, got "
                                     f"{type(self.noise_model).__name__}")
-                as_count("check_trials", self.check_trials, minimum=1, maximum=MAX_TRIALS)
+        as_count("check_trials", self.check_trials, minimum=1, maximum=MAX_TRIALS)
         as_count("robust_budget", self.robust_budget, minimum=8)
         BatSize(bat_width=self.bat_width, ball_diameter=self.ball_diameter)  # checks the sizes
         if self.planner is not None and not isinstance(self.planner, PlannerSettings):
