@@ -455,8 +455,9 @@ ARM2 = REFERENCE.replace('<origin xyz="0.2 0 0" rpy="0 0 0"/>\n    <axis xyz="0 
 
 
 @pytest.mark.parametrize(("flags", "words"), [
-    (["--urdf", "ARM2", "--tip", "tip", "--task-axes", "xy", "--gravity", "0", "0", "0"],
-     "its effective URDF (sha256) is"),
+    # the paper's noise given: a URDF arm's map defaults to per-motor noise, which would differ first
+    (["--urdf", "ARM2", "--tip", "tip", "--task-axes", "xy", "--gravity", "0", "0", "0",
+      "--noise-variance", "16"], "its effective URDF (sha256) is"),
     (["--gravity", "0", "-9.81", "0"], "its gravity is [0.0, 0.0, 0.0], asked [0.0, -9.81, 0.0]"),
     (["--trials", "41"], "its trials is 40, asked 41"),
     (["--seed", "3"], "its seed is 0, asked 3"),
