@@ -241,3 +241,23 @@ def test_the_task_planner_predicts_its_objective_under_the_model_error():
     plain = ds.predict_hit(arm, plan, plan.bat(arm), noise)
     assert plan.robust.predicted_success == pytest.approx(under.success_probability, abs=0.01)
     assert abs(under.success_probability - plain.success_probability) > 0.02
+
+
+def test_a_model_error_composes_with_the_other_noise_models():
+    """Signal-dependent noise plus a gain error, under the ensemble: the engines agree to 1e-9 rad and the
+    prediction carries both the noise models and the parameter term."""
+    from dynshape.noise.gain import GainError, NoiseSum
+    from dynshape.noise.signal import SignalDependentNoise
+
+    arm, nom, _ = ur5_case()
+    noise = NoiseSum(SignalDependentNoise(np.full(6, 1.0), np.full(6, 0.05), period=1e-3),
+                     GainError(np.full(6, 0.02)))
+    spread = ModelUncertainty.parse(SPEC)
+    _agree(arm, nom, noise, spread, 2, 3)
+    pred = predict_errors(arm, nom, noise, model_error=spread)
+    plain = predict_errors(arm, nom, noise)
+    mean_plant = arm.with_joint_dynamics(friction=spread.mean(arm).friction)
+    noise_part = predict_errors(mean_plant, nom, noise).state_covariance[-1]  # the noise along the mean plant
+    np.testing.assert_allclose(pred.state_covariance[-1] - pred.parameter_covariance[-1], noise_part,
+                               rtol=1e-9, atol=1e-15)
+    assert np.trace(pred.state_covariance[-1]) > np.trace(plain.state_covariance[-1])
