@@ -35,8 +35,11 @@ nav:
   - User guide:
       - The main job: guide/reproduce.md
       - Your own arm: guide/your-arm.md
+      - Joint friction and armature: guide/friction.md
+      - Model error: guide/model-error.md
       - Known-good tasks: arms.md
       - Prediction: guide/prediction.md
+      - Noise models: guide/noise.md
       - "Your task": guide/task.md
       - "The task at the command line, simulate": guide/simulate.md
       - The two planners: guide/planners.md
@@ -44,6 +47,8 @@ nav:
       - Maps: guide/maps.md
       - Export: guide/export.md
       - Animation: guide/animation.md
+      - Tracing a path: guide/trace.md
+      - "Errors and refusals": guide/errors.md
   - Command reference: cli.md
   - Design: design.md
   - API reference:

@@ -7,6 +7,8 @@ import json
 from dynshape.cli import main
 
 KEYS = ("mc_fast", "mc_mujoco_rk4", "mc_pinocchio", "ratio_vs_mujoco_rk4", "plan_seconds",
+        "mc_fast_model_error", "mc_fast_model_error_friction", "ratio_model_error",
+        "ratio_model_error_friction",
         "plan_seconds_task", "plan_seconds_task_ur5",
         "plan_seconds_robust", "predict_seconds", "reproduce_seconds", "cold_start_seconds")
 
@@ -29,6 +31,8 @@ def test_bench_quick_json_has_the_keys(capsys):
     assert res["cold_start_seconds"] is None
     assert res["reference_arm"]["fast_path"] == "planar"
     assert res["mc_fast_2threads"]["median"] > 0
+    assert res["mc_fast_signal_dependent"]["median"] > 0 and res["mc_fast_gain_error"]["median"] > 0
+    assert res["ratio_signal_dependent_vs_additive"] > 0 and res["ratio_gain_error_vs_additive"] > 0
     scaling = res["thread_scaling"]
     assert scaling["fast"] > 0 and scaling["mujoco_rk4"] > 0 and scaling["cores"] >= 1
     six = res["six_joint_arm"]

@@ -4,9 +4,16 @@
 one thread unless stated; ``_2threads`` keys on two):
 
 - the compiled simulator (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, noise drawn inside its
-  kernel, bit-identical to the noise model's per-trial streams), on 1 and 2 threads;
+  kernel, bit-identical to the noise model's per-trial streams), on 1 and 2 threads, and under the
+  noise models of issue 23 against the additive noise (``mc_fast_signal_dependent``,
+  ``mc_fast_gain_error``, ``ratio_signal_dependent_vs_additive``, ``ratio_gain_error_vs_additive``);
 - ``mujoco.rollout`` through :class:`~dynshape.simulation.mujoco_engine.MujocoEngine` (RK4 and Euler, 1 and
   2 threads; noise drawn by the noise model, as :func:`~dynshape.simulation.monte_carlo.monte_carlo` does);
+- the compiled simulator under a model-error ensemble, every trial its own plant (docs/design.md §8):
+  ``mc_fast_model_error`` (+-10 % masses and inertias, 5 mm centres of mass, 5 % armature) and
+  ``mc_fast_model_error_friction`` (and 0.3 N m Coulomb friction, U(0, 0.3) on a frictionless arm: the
+  friction law's own cost comes with it), with ``ratio_model_error`` and ``ratio_model_error_friction``
+  their medians over ``mc_fast``'s;
 - a Python loop of RK4 over ``pinocchio.aba`` on a subset of trials, extrapolated;
 - the same for a 6-joint arm (UR5 of ``example-robot-data``) when that package is installed;
 - the planning time of the reference hit (warm), by the paper's planner and by the robust (task)
@@ -53,6 +60,9 @@ _UR5 = "ur_description/urdf/ur5_joint_limited_robot.urdf"
 #: ``paper.NOISE_PERIOD``; the robust planner's is drawn every 1 ms, where it has something to win.
 _VARIANCE = paper.NOISE_VARIANCE[0]
 _ROBUST_PERIOD = 1e-3
+#: The ensembles of the ``mc_fast_model_error*`` keys (:meth:`~dynshape.model.ModelUncertainty.parse`).
+MODEL_ERROR = "mass=0.1,inertia=0.1,com=0.005,armature=0.05"
+MODEL_ERROR_FRICTION = MODEL_ERROR + ",friction=0.3"
 
 
 @dataclass(frozen=True)
@@ -162,6 +172,18 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
 
         key = "mc_fast" + ("" if threads == 1 else f"_{threads}threads")
         out[key] = _throughput(run_fast, config.fast_trials, steps, config.repeats).as_dict()
+    out.update(_noise_models(arm, nominal, config))
+    from dynshape.model import ModelUncertainty
+
+    fast = NumbaEngine(arm)
+    ensembles = (("mc_fast_model_error", MODEL_ERROR), ("mc_fast_model_error_friction", MODEL_ERROR_FRICTION))
+    for key, spec in ensembles:
+        spread = ModelUncertainty.parse(spec)
+
+        def run_ensemble(spread=spread) -> None:
+            fast.rollout_sampled(nominal, noise, seed=seed, trials=config.fast_trials, model_error=spread)
+
+        out[key] = _throughput(run_ensemble, config.fast_trials, steps, config.repeats).as_dict()
     variants = [("rk4", 1), ("rk4", 2), ("euler", 1), ("euler", 2)] if mujoco_variants else [("rk4", 1)]
     for integrator, threads in variants:
         eng = MujocoEngine(arm, integrator=integrator, threads=threads)
@@ -180,6 +202,8 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
     out["mc_pinocchio"] = _throughput(loop, trials, steps, max(1, min(3, config.repeats))).as_dict()
     med = {k: v["median"] for k, v in out.items() if isinstance(v, dict)}
     out["ratio_vs_mujoco_rk4"] = med["mc_fast"] / med["mc_mujoco_rk4"]
+    out["ratio_model_error"] = med["mc_fast_model_error"] / med["mc_fast"]
+    out["ratio_model_error_friction"] = med["mc_fast_model_error_friction"] / med["mc_fast"]
     out["ratio_vs_pinocchio"] = med["mc_fast"] / med["mc_pinocchio"]
     out["fraction_of_arithmetic_limit"] = med["mc_fast"] / ARITHMETIC_LIMIT if arm.n == 3 else None
     out["thread_scaling"] = {
@@ -187,6 +211,42 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
         "mujoco_rk4": med["mc_mujoco_rk4_2threads"] / med["mc_mujoco_rk4"] if mujoco_variants else None,
     }
     return out
+
+
+def _noise_models(arm, nominal, config: BenchConfig) -> dict[str, object]:
+    """The compiled engine's throughput (1 thread) under the noise models of issue 23 against the
+    additive noise's, measured interleaved (one run of each per repeat, each model first in turn, so
+    that a change in the machine's load hits them alike): ``mc_fast_signal_dependent`` (k = 0.1 on
+    every joint, floor the paper's 16 N^2 m^2, drawn every 0.1 ms: a table of sigmas per control
+    sample),
+    ``mc_fast_gain_error`` (5 % gain spread with the paper's noise), and the median ratios to the
+    additive noise's, ``ratio_signal_dependent_vs_additive`` and ``ratio_gain_error_vs_additive``."""
+    from dynshape.noise import GainError, GaussianWhiteNoise, NoiseSum, SignalDependentNoise
+    from dynshape.simulation.numba_engine import NumbaEngine
+
+    n, trials, steps = arm.n, config.fast_trials, nominal.n_steps
+    white = GaussianWhiteNoise.isotropic(_VARIANCE, n, period=paper.NOISE_PERIOD)
+    models = {"additive": white,
+              "signal_dependent": SignalDependentNoise(np.full(n, _VARIANCE), np.full(n, 0.1),
+                                                       period=paper.NOISE_PERIOD),
+              "gain_error": NoiseSum(white, GainError.isotropic(0.05, n))}
+    eng = NumbaEngine(arm)
+    rates: dict[str, list[float]] = {name: [] for name in models}
+    for noise in models.values():  # warm-up
+        eng.rollout_sampled(nominal, noise, seed=0, trials=trials)
+    names = list(models)
+    for r in range(config.repeats):
+        for name in names[r % 3:] + names[:r % 3]:  # each model first in turn
+            noise = models[name]
+            start = time.perf_counter()
+            eng.rollout_sampled(nominal, noise, seed=0, trials=trials)
+            rates[name].append(trials * steps / (time.perf_counter() - start))
+    tp = {name: Throughput(float(np.min(r)), float(np.median(r)), float(np.max(r)), trials, steps)
+          for name, r in rates.items()}
+    return {"mc_fast_signal_dependent": tp["signal_dependent"].as_dict(),
+            "mc_fast_gain_error": tp["gain_error"].as_dict(),
+            "ratio_signal_dependent_vs_additive": tp["signal_dependent"].median / tp["additive"].median,
+            "ratio_gain_error_vs_additive": tp["gain_error"].median / tp["additive"].median}
 
 
 def _plan_seconds(repeats: int, **objective: object) -> float:
@@ -397,6 +457,8 @@ def format_results(res: dict[str, object]) -> str:
                 lines.append(f"  {name:<28}{_fmt(value)}")
         lines.append(f"  fast / mujoco rk4 (1 thread): {case['ratio_vs_mujoco_rk4']:.1f}x;  "
                      f"fast / pinocchio loop: {case['ratio_vs_pinocchio']:.0f}x")
+        lines.append(f"  a plant per trial (model error): x{case['ratio_model_error']:.2f} of mc_fast, with "
+                     f"friction x{case['ratio_model_error_friction']:.2f}")
         scaling = case["thread_scaling"]
         mj = scaling["mujoco_rk4"]
         lines.append(f"  1 -> 2 threads: fast x{scaling['fast']:.2f}"

@@ -15,9 +15,22 @@ sigma^2 held over Delta_n, enters as the simulator applies it (docs/design.md §
 - ``Delta_n > h`` (a whole number r of steps): one sample held over r steps; the state is augmented
   with the held sample, whose cross-covariance with the state is carried until the next sample.
 
+The other models (docs/design.md §8): signal-dependent noise
+(:class:`~dynshape.noise.SignalDependentNoise`) is the same with a per-step W_s, the variance of the
+held nominal torque at that step (exact: the noise is on the nominal command, not on the noisy one);
+a per-trial gain error (:class:`~dynshape.noise.GainError`) is the constant torque perturbation
+``delta * tau_s``, carried by its own sensitivity ``D_{s+1} = F_s D_s + G_s diag(tau_s)`` and added as
+``D cov(delta) D^T``; a :class:`~dynshape.noise.NoiseSum` adds the two (independent) terms.
+
 :func:`predict_errors` returns the state covariance at every control sample, the task-error
 covariance ``J Sigma_qq J^T``, its principal axis (the *noise direction*), its angle to eq. (2)'s
 u_max, and the standard deviations along and across the path, in an :class:`ErrorPrediction`.
+
+A model error (:class:`~dynshape.model.ModelUncertainty`, every trial its own plant; docs/design.md
+§8) moves the mean and adds a spread, reported apart (:mod:`dynshape.analysis._model_error`): the
+mean is the noise-free motion of the mean plant (``state``; ``mean_offset`` its shift from the arm's
+own), the noise is linearised along it, and the parameter term (dx/dtheta) Sigma_theta
+(dx/dtheta)^T (``parameter_covariance``) is added to the noise's covariance in ``state_covariance``.
 """
 
 from __future__ import annotations
@@ -29,17 +42,21 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from dynshape import ahead
+from dynshape.analysis._model_error import mean_arm, parameter_factor
 from dynshape.analysis._planar_linear import linearise_planar, propagate_white, rollout_planar, scratch
 from dynshape.analysis.controllability import axis_angle
 from dynshape.dynamics import Dynamics, canonical_sign
+from dynshape.dynamics.friction import joint_friction_derivative, joint_friction_torque
 from dynshape.dynamics.planar import planar_chain
 from dynshape.errors import InvalidInputError, SimulationError
-from dynshape.model import Arm
+from dynshape.model import Arm, ModelUncertainty
+from dynshape.model.model_error import as_model_error
 from dynshape.motion import SampledMotion
-from dynshape.noise import GaussianWhiteNoise
+from dynshape.noise import GaussianWhiteNoise, NoiseModel, SignalDependentNoise, noise_parts
 from dynshape.validation import as_positive
 
-__all__ = ["ErrorPrediction", "LinearSteps", "linearise_steps", "predict_errors", "propagate", "rollout_from"]
+__all__ = ["ErrorPrediction", "LinearSteps", "NoiseBlocks", "linearise_steps", "predict_errors", "propagate",
+           "rollout_from"]
 
 Array = NDArray[np.float64]
 _RATIO_TOL = 1e-9
@@ -136,7 +153,7 @@ def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None 
     q, v = nominal.q[0].astype(float), nominal.qd[0].astype(float)
     x[0] = np.concatenate([q, v])
     for s in range(S):
-        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h, derivs[:, s])
+        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h, derivs[:, s], _friction(arm))
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise SimulationError(
                 f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + s * h:g} s"
@@ -147,22 +164,34 @@ def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None 
     return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
 
 
+def _friction(arm: Arm) -> tuple | None:
+    """The joint friction of ``arm`` as :func:`_rk4_step` takes it, or ``None`` without any."""
+    if not (np.any(arm.joint_damping) or np.any(arm.joint_friction)):
+        return None
+    return arm.joint_damping, arm.joint_friction, arm.friction_velocity_scale
+
+
 def _hold(nominal: SampledMotion) -> Array:
     return np.ascontiguousarray(nominal.tau_hold, dtype=float)
 
 
 def _rk4_step(model: pin.Model, data: pin.Data, q: Array, v: Array, u: Array, h: float,
-              derivs: Array | None = None) -> tuple[Array, Array]:
+              derivs: Array | None = None, friction: tuple | None = None) -> tuple[Array, Array]:
     """One RK4 step of length h [s] under held torque u, as the plant takes it; with ``derivs``
-    (3, 4, n, n) also the ABA derivatives (dq, dqd, dtau) at its four stages."""
+    (3, 4, n, n) also the ABA derivatives (dq, dqd, dtau) at its four stages. ``friction``: the
+    joint friction's (damping, friction, velocity scale) (:mod:`dynshape.dynamics.friction`), added to
+    u at every stage with its slope in dqd (armature: in ``model``'s own), or ``None``."""
     qs, vs = q, v
     vel, acc = [], []
     for stage in range(4):
+        us = u if friction is None else u + joint_friction_torque(vs, *friction)
         if derivs is None:
-            a = np.array(pin.aba(model, data, qs, vs, u))
+            a = np.array(pin.aba(model, data, qs, vs, us))
         else:
             derivs[0, stage], derivs[1, stage], derivs[2, stage] = pin.computeABADerivatives(
-                model, data, qs, vs, u)
+                model, data, qs, vs, us)
+            if friction is not None:  # d qdd/d qd += M^-1 d tau_f / d qd
+                derivs[1, stage] += derivs[2, stage] * joint_friction_derivative(vs, *friction)[None, :]
             a = np.array(data.ddq)
         vel.append(vs)
         acc.append(a)
@@ -189,7 +218,7 @@ def rollout_from(arm: Arm, nominal: SampledMotion, k0: int, x0: Array, steps: Li
     q, v = x0[:n].astype(float), x0[n:].astype(float)
     out[0] = x0
     for s in range(k0 * p, last * p):
-        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h)
+        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h, friction=_friction(arm))
         if (s + 1) % p == 0:
             out[(s + 1) // p - k0] = np.concatenate([q, v])
     return out
@@ -215,32 +244,81 @@ def _rk4_jacobians(dq: Array, dv: Array, minv: Array, h: float) -> tuple[Array, 
     return F, G
 
 
-def _noise_blocks(noise: object, n: int, h: float) -> tuple[Array, int]:
-    """(per-sample covariance W (n, n) on the step grid, steps r one sample is held for)."""
-    if not isinstance(noise, GaussianWhiteNoise):
-        raise InvalidInputError(
-            "the linear prediction needs Gaussian white noise (dynshape.GaussianWhiteNoise), "
-            f"got {type(noise).__name__}"
-        )
+@dataclass(frozen=True)
+class NoiseBlocks:
+    """What the linear prediction takes of a noise model on a plant-step grid (docs/design.md §8).
+
+    Attributes
+    ----------
+    W
+        Covariance of one noise sample on the step grid: (n, n) for every step alike, or (S, n, n) per
+        plant step (signal-dependent noise: the held nominal torque's; a held sample's row is the
+        sample's own at every step it covers).
+    hold
+        Plant steps r one sample is held for (1: a fresh sample every step).
+    gain
+        Covariance (n, n) of the per-trial gain error delta, or ``None``: the torque perturbation
+        ``delta * tau_s`` it makes is exactly linear in delta (a constant per trial), carried as
+        ``D_{s+1} = F_s D_s + G_s diag(tau_s)``, Sigma += D cov(delta) D^T.
+    torque
+        The held nominal torque on the step grid (S, n) [N m] (for the gain error).
+    """
+
+    W: Array
+    hold: int
+    gain: Array | None = None
+    torque: Array | None = None
+
+
+_PREDICTABLE = ("the linear prediction needs Gaussian white noise or a model built on it "
+                "(dynshape.GaussianWhiteNoise, SignalDependentNoise, GainError or a NoiseSum of them)")
+
+
+def _noise_blocks(noise: object, n: int, h: float, torque: Array | None = None) -> NoiseBlocks:
+    """The noise ``noise`` on the grid of step ``h`` [s] under the held nominal ``torque`` (S, n) [N m]
+    (needed by the torque-dependent models)."""
+    if not isinstance(noise, NoiseModel):
+        raise InvalidInputError(f"{_PREDICTABLE}, got {type(noise).__name__}")
     if noise.n != n:
         raise InvalidInputError(f"`noise` is for {noise.n} joints, the arm has {n}")
-    if h >= noise.period * (1.0 - _RATIO_TOL):
-        return np.diag(noise.step_variance(h)), 1
-    ratio = noise.period / h
+    stream, spread = noise_parts(noise)
+    if stream is not None and not isinstance(stream, (GaussianWhiteNoise, SignalDependentNoise)):
+        raise InvalidInputError(f"{_PREDICTABLE}, got {type(stream).__name__}")
+    if noise.uses_torque and torque is None:
+        raise InvalidInputError(f"{type(noise).__name__} depends on the nominal torque: give the prediction "
+                                "a sampled nominal")
+    gain = None if spread is None else np.diag(spread**2)
+    if stream is None:
+        return NoiseBlocks(np.zeros((n, n)), 1, gain, torque)
+    if h >= stream.period * (1.0 - _RATIO_TOL):
+        if isinstance(stream, GaussianWhiteNoise):
+            return NoiseBlocks(np.diag(stream.step_variance(h)), 1, gain, torque)
+        var = stream.step_std(torque, h) ** 2  # (S, n): the step's own sigma^2 period / h
+        return NoiseBlocks(var[:, :, None] * np.eye(n), 1, gain, torque)
+    ratio = stream.period / h
     r = round(ratio)
     if abs(ratio - r) > _RATIO_TOL * ratio:
         raise InvalidInputError(
-            f"the noise period {noise.period:g} s must be a whole number of plant steps ({h:g} s) "
+            f"the noise period {stream.period:g} s must be a whole number of plant steps ({h:g} s) "
             "when it is longer than the step"
         )
-    return np.diag(noise.variance), int(r)
+    if isinstance(stream, GaussianWhiteNoise):
+        return NoiseBlocks(np.diag(stream.variance), int(r), gain, torque)
+    # sample j starts at step j r and keeps the sigma of that step's torque over the r steps it covers
+    starts = (np.arange(torque.shape[0]) // r) * r
+    var = stream.variance_at(torque[starts])
+    return NoiseBlocks(var[:, :, None] * np.eye(n), int(r), gain, torque)
 
 
-def propagate(steps: LinearSteps, W: Array, hold: int = 1) -> Array:
+def propagate(steps: LinearSteps, W: Array, hold: int = 1, *, gain: Array | None = None,
+              torque: Array | None = None) -> Array:
     """State covariance (K, 2n, 2n) at every control sample, from zero at the first.
 
-    ``W`` (n, n) is the covariance of one noise sample on the step grid, held over ``hold`` steps
-    (1: a fresh sample every step).
+    ``W`` is the covariance of one noise sample on the step grid, (n, n) for every step or (S, n, n)
+    per step, held over ``hold`` steps (1: a fresh sample every step). ``gain``: the covariance
+    (n, n) of a per-trial gain error delta on the held torque ``torque`` (S, n) [N m] (the torque
+    perturbation ``delta * torque[s]``), added as ``D cov(delta) D^T`` with
+    ``D_{s+1} = F_s D_s + G_s diag(torque[s])`` (exactly linear in delta; independent of the noise).
     """
     S, n2, _ = steps.F.shape
     p = steps.steps_per_sample
@@ -251,7 +329,7 @@ def propagate(steps: LinearSteps, W: Array, hold: int = 1) -> Array:
         added = np.ascontiguousarray(gw @ np.swapaxes(steps.G, 1, 2))
         propagate_white(np.ascontiguousarray(steps.F), added, p, out)
     else:
-        cross = np.zeros((n2, W.shape[0]))  # cov(x, the held sample)
+        cross = np.zeros((n2, W.shape[-1]))  # cov(x, the held sample)
         for s in range(S):
             F, G = steps.F[s], steps.G[s]
             if s % hold == 0:
@@ -261,7 +339,26 @@ def propagate(steps: LinearSteps, W: Array, hold: int = 1) -> Array:
             cross = fc + gw[s]
             if (s + 1) % p == 0:
                 out[(s + 1) // p] = sigma
+    if gain is not None:
+        if torque is None or torque.shape != (S, n2 // 2):
+            raise InvalidInputError(f"a gain error needs the held torque ({S}, {n2 // 2}) [N m] of the steps")
+        out += _gain_covariance(steps, np.asarray(gain, dtype=np.float64), torque)
     return 0.5 * (out + np.swapaxes(out, 1, 2))
+
+
+def _gain_covariance(steps: LinearSteps, gain: Array, torque: Array) -> Array:
+    """D_k cov(delta) D_k^T (K, 2n, 2n) at every control sample, D the state's sensitivity (2n, n) to
+    the per-trial gain error delta: D_0 = 0, D_{s+1} = F_s D_s + G_s diag(torque[s])."""
+    S, n2, _ = steps.F.shape
+    p = steps.steps_per_sample
+    out = np.zeros((S // p + 1, n2, n2))
+    gt = steps.G * torque[:, None, :]  # G_s diag(tau_s)
+    D = np.zeros((n2, n2 // 2))
+    for s in range(S):
+        D = steps.F[s] @ D + gt[s]
+        if (s + 1) % p == 0:
+            out[(s + 1) // p] = D @ gain @ D.T
+    return out
 
 
 @dataclass(frozen=True)
@@ -290,7 +387,19 @@ class ErrorPrediction:
         Standard deviation [m] along and across the path tangent (K,) each; NaN where the arm is
         still (task speed below 1e-9 m/s).
     steps
-        The linearisation the prediction was built on.
+        The linearisation the prediction was built on (under a model error: on the mean plant).
+    model_error
+        The model error predicted (``None``: the arm is the plant; the fields below are then ``None``).
+    mean_offset
+        (K, 2n): the mean plant's noise-free states minus the arm's own: the model error's bias.
+    parameter_covariance
+        (K, 2n, 2n): the parameter term (dx/dtheta) Sigma_theta (dx/dtheta)^T, included in
+        ``state_covariance`` (which is the noise's plus this).
+    parameter_factor
+        (K, 2n, P): its factor L, ``parameter_covariance = L L^T``, one column per parameter (the state's
+        sensitivity to it times its standard deviation; cross-covariance of samples k, j: L_k L_j^T).
+    parameter_names
+        (P,): the parameters of the columns, e.g. ``"mass[0]"``, ``"com[1].x"``, ``"friction[2]"``.
     """
 
     t: Array
@@ -304,6 +413,11 @@ class ErrorPrediction:
     std_along: Array
     std_across: Array
     steps: LinearSteps
+    model_error: ModelUncertainty | None = None
+    mean_offset: Array | None = None
+    parameter_covariance: Array | None = None
+    parameter_factor: Array | None = None
+    parameter_names: tuple[str, ...] | None = None
 
     def index(self, t: float) -> int:
         """The sample nearest to time ``t`` [s]."""
@@ -342,7 +456,8 @@ def _check_steps(steps: object, arm: Arm, nominal: SampledMotion, h: float) -> N
 
 
 def predict_errors(arm: Arm, nominal: SampledMotion, noise: object, *, timestep: float | None = None,
-                   steps: LinearSteps | None = None) -> ErrorPrediction:
+                   steps: LinearSteps | None = None, model_error: ModelUncertainty | None = None
+                   ) -> ErrorPrediction:
     """Predict the error covariance of open-loop trials of ``nominal`` under ``noise`` (module docs).
 
     Parameters
@@ -353,38 +468,60 @@ def predict_errors(arm: Arm, nominal: SampledMotion, noise: object, *, timestep:
         What the controller sends (K samples), e.g. ``plan.nominal`` or
         ``plan.coasting()`` (:meth:`~dynshape.planning.HittingPlan.coasting`).
     noise
-        A :class:`~dynshape.noise.GaussianWhiteNoise` for ``arm.n`` joints, the same
-        object a Monte Carlo would take.
+        A :class:`~dynshape.noise.GaussianWhiteNoise`, :class:`~dynshape.noise.SignalDependentNoise`,
+        :class:`~dynshape.noise.GainError` or a :class:`~dynshape.noise.NoiseSum` of them for
+        ``arm.n`` joints, the same object a Monte Carlo would take.
     timestep
         Plant step h [s] (default: the control period).
     steps
         ``linearise_steps(arm, nominal, timestep=timestep)`` when the caller already has it (the
         linearisation does not depend on the noise, so predictions of one nominal under several
         noise models can share it); checked against the nominal's size, start, plant step and first
-        control period only.
+        control period only. Under a model error, the linearisation of the mean plant
+        (``dynshape.analysis._model_error.mean_arm``).
+    model_error
+        A :class:`~dynshape.model.ModelUncertainty`: every trial its own plant, as
+        :func:`~dynshape.simulation.monte_carlo` draws them. The mean and the parameter term are
+        added (the module docs); default ``None``: the arm is the plant.
 
     Raises
     ------
     InvalidInputError
-        A nominal for another arm, a noise model that is not Gaussian white noise, a step that
+        A nominal for another arm, a noise model the prediction cannot take (module docs), a step that
         does not divide the control period, ``steps`` of another nominal.
     """
     ahead.wait_for(ahead.LINEAR)  # a process compiling the kernels ahead (dynshape.ahead.build)
     if not isinstance(arm, Arm):
         raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
-    return _predict_errors(arm, nominal, noise, timestep, steps, Dynamics(arm))
+    return _predict_errors(arm, nominal, noise, timestep, steps, Dynamics(arm), model_error)
 
 
 def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: float | None,
-                    steps: LinearSteps | None, dyn: Dynamics) -> ErrorPrediction:
+                    steps: LinearSteps | None, dyn: Dynamics,
+                    model_error: ModelUncertainty | None = None) -> ErrorPrediction:
     """:func:`predict_errors` with the arm's evaluator ``dyn`` given (the hit prediction's)."""
-    h, _ = _steps_per_sample(nominal, timestep) if isinstance(nominal, SampledMotion) else (0.0, 0)
-    W, hold = _noise_blocks(noise, arm.n, h if h else nominal.control_period)
+    h, p = _steps_per_sample(nominal, timestep) if isinstance(nominal, SampledMotion) else (0.0, 0)
+    torque = None
+    if p and isinstance(noise, NoiseModel) and noise.uses_torque:  # the held nominal torque, step by step
+        torque = np.repeat(np.asarray(nominal.tau_hold[:-1], dtype=np.float64), p, axis=0)
+    blocks = _noise_blocks(noise, arm.n, h if h else nominal.control_period, torque)
+    model_arm, spread = arm, _as_model_error(model_error)
+    if spread is not None:
+        model_arm, arm = arm, mean_arm(arm, spread)  # the noise is linearised along the mean plant
     if steps is None or not isinstance(nominal, SampledMotion):
         steps = linearise_steps(arm, nominal, timestep=timestep)
     else:
         _check_steps(steps, arm, nominal, h)
-    sigma = propagate(steps, W, hold)
+    sigma = propagate(steps, blocks.W, blocks.hold, gain=blocks.gain, torque=blocks.torque)
+    extra: dict[str, object] = {}
+    if spread is not None:
+        _, L, names = parameter_factor(model_arm, spread, nominal, steps.timestep, steps.steps_per_sample,
+                                       _rk4_step)
+        param = L @ np.swapaxes(L, 1, 2)
+        sigma = sigma + 0.5 * (param + np.swapaxes(param, 1, 2))
+        own = steps.x if arm is model_arm else rollout_from(model_arm, nominal, 0, steps.x[0], steps)
+        extra = {"model_error": spread, "mean_offset": steps.x - own, "parameter_covariance": param,
+                 "parameter_factor": L, "parameter_names": names}
     n = arm.n
     q, qd = steps.x[:, :n], steps.x[:, n:]
     jac = dyn.jacobian(q)
@@ -405,5 +542,11 @@ def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: f
         t=nominal.t.copy(), state=steps.x, position=dyn.position(q), state_covariance=sigma,
         task_covariance=task, noise_direction=direction, u_max=u_max, angle_to_u_max=angle,
         std_along=np.where(moving, np.sqrt(np.maximum(along, 0.0)), np.nan),
-        std_across=np.where(moving, np.sqrt(np.maximum(across, 0.0)), np.nan), steps=steps,
+        std_across=np.where(moving, np.sqrt(np.maximum(across, 0.0)), np.nan), steps=steps, **extra,
     )
+
+
+def _as_model_error(model_error: object) -> ModelUncertainty | None:
+    """``model_error`` checked; ``None`` for none or one whose spreads are all zero."""
+    spread = as_model_error(model_error)
+    return None if spread is None or spread.is_zero else spread

@@ -11,7 +11,6 @@ own start and duration for a ball at rest and takes only the tolerance, recorded
 from __future__ import annotations
 
 import argparse
-import os
 from typing import Any
 
 import numpy as np
@@ -21,8 +20,10 @@ from dynshape.cli.options import (
     add_arm_args,
     add_bat_args,
     add_json_arg,
+    add_model_error_arg,
     add_noise_args,
     arm_from_args,
+    model_error_from_args,
     noise_from_args,
 )
 from dynshape.cli.output import emit, fmt, run_up, task_keys
@@ -32,7 +33,7 @@ from dynshape.cli.task_options import (
     hit_task_flags_given,
     task_from_args,
 )
-from dynshape.errors import InfeasibleError, InvalidInputError, OutputError
+from dynshape.errors import InfeasibleError, InvalidInputError
 
 __all__ = ["OBJECTIVES", "add_arguments", "plan_for_task", "run"]
 
@@ -46,12 +47,12 @@ PAPER_CHOOSES = {"start_deg": "chooses its own start",
 
 
 def plan_for_task(arm: Any, task: Any, noise: Any, *, seed: int, method: str, k: str | float,
-                  budget: int | None = None) -> Any:
+                  budget: int | None = None, model_error: Any = None) -> Any:
     """The task planner's plan of ``task`` under ``noise`` (:func:`dynshape.planning.plan_task`,
     docs/design.md §8), carrying the task; seeded, as ``plan_hit(objective='robust')`` seeds it, by
     the paper's plan of the same target and velocity (phase 1 by ``method`` and ``seed``, eq. (6)'s
     ``k``) where the paper's planner finds one (a seed, not a gate), in ``budget`` predictions
-    (default the planner's)."""
+    (default the planner's), predicted under ``model_error`` if given (a plant per trial)."""
     from dataclasses import replace
 
     from dynshape.errors import InfeasibleError
@@ -61,7 +62,7 @@ def plan_for_task(arm: Any, task: Any, noise: Any, *, seed: int, method: str, k:
         paper = plan_hit(arm, task.target, task.velocity, method=method, seed=seed, k=k)
     except InfeasibleError:
         paper = None
-    plan = plan_task(arm, task, noise, seed=seed, paper=paper, budget=budget)
+    plan = plan_task(arm, task, noise, seed=seed, paper=paper, budget=budget, model_error=model_error)
     return plan if getattr(plan, "task", None) is not None else replace(plan, task=task)
 
 
@@ -95,6 +96,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="predictions the robust planner may spend (default 3000 for a planar task, 300 "
                         "for a 3-D one; at most 100000)")
     add_noise_args(p, default=f"with robust; default {PAPER_VARIANCE[0]:g} for every joint")
+    add_model_error_arg(p, what="with robust, the planner predicts the success as if every trial")
     add_bat_args(p)
     p.add_argument("--out", required=True, metavar="PATH", help="plan file to write (.npz)")
     p.add_argument("--csv", metavar="PATH", help="also write one CSV row per control period")
@@ -110,18 +112,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from dynshape.fileio import check_output_file
+    from dynshape.fileio import atomic_write_all, check_output_files
     from dynshape.planning import plan_hit
     from dynshape.progress import stage_display
 
-    for flag, value in (("--out", args.out), ("--csv", args.csv), ("--ros-json", args.ros_json)):
-        try:
-            if value is not None:
-                check_output_file(value)  # fail before planning, with the writer's own check
-        except OutputError as exc:
-            raise OutputError(f"{flag}: {exc}") from None
-    if args.csv is not None and os.path.realpath(args.csv) == os.path.realpath(args.out):
-        raise OutputError(f"--csv '{args.csv}' is the --out file; give the CSV another name")
+    outputs = [("--out", args.out, ".npz"), ("--csv", args.csv, ".csv"),
+               ("--ros-json", args.ros_json, ".json")]
+    check_output_files(outputs)  # every output checked, and distinct, before planning (docs/guide/errors.md)
     arm = arm_from_args(args)
     robust = OBJECTIVES[args.objective] == "robust"
     if not robust:
@@ -130,10 +127,14 @@ def run(args: argparse.Namespace) -> int:
                 flag = hit_task_flags_given(args, (dest,))[0]
                 raise InvalidInputError(f"{flag}: the paper's planner (--objective paper) {why}; {flag} goes "
                                         "with --objective robust, the task planner")
-    if not robust and any(v is not None for v in (args.noise_variance, args.noise_period, args.bat_width,
+    if not robust and any(v is not None for v in (args.noise_variance, args.noise_period, args.noise_model,
+                                                  args.noise_k, args.gain_error, args.bat_width,
                                                   args.ball_diameter)):
-        raise InvalidInputError("--noise-variance, --noise-period, --bat-width and --ball-diameter go with "
-                                "--objective robust (or its other name, --objective hit-probability)")
+        raise InvalidInputError("--noise-variance, --noise-period, --noise-model, --noise-k, --gain-error, "
+                                "--bat-width and --ball-diameter go with --objective robust (or its other "
+                                "name, --objective hit-probability)")
+    if args.model_error is not None and not robust:
+        raise InvalidInputError("--model-error goes with --objective robust (the planner that predicts)")
     if args.budget is not None and not robust:
         raise InvalidInputError("--budget goes with --objective robust (the task planner)")
     from dynshape.planning.robust import MIN_BUDGET
@@ -142,13 +143,14 @@ def run(args: argparse.Namespace) -> int:
     budget = None if args.budget is None else as_count("--budget", args.budget, minimum=MIN_BUDGET,
                                                          maximum=100_000)
     task = task_from_args(args, arm)  # the bat's and ball's sizes: the paper's unless given
-    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE) if robust else None
+    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE, arm=arm) if robust else None
     k = _parse_k(args.k)
     bar, on_stage = stage_display("plan", 2, lines=False)  # on a terminal only (compiling takes seconds)
     with bar:
         on_stage(f"[1/2] planning ({OBJECTIVES[args.objective]})")
         if robust:
-            plan = plan_for_task(arm, task, noise, seed=args.seed, method=args.method, k=k, budget=budget)
+            plan = plan_for_task(arm, task, noise, seed=args.seed, method=args.method, k=k, budget=budget,
+                                 model_error=model_error_from_args(args))
         else:
             plan = replace(plan_hit(arm, task.target, task.velocity, method=args.method, seed=args.seed, k=k),
                            task=task)
@@ -159,11 +161,11 @@ def run(args: argparse.Namespace) -> int:
             f"the plan fails its own checks: {'; '.join(check.failures())}; nothing written. Ask for another "
             "target or velocity, or keep it anyway with --allow-failed-checks"
         )
-    out = plan.save(args.out)
-    if args.csv:
-        plan.save_csv(args.csv)
-    if args.ros_json:
-        plan.save_ros_json(args.ros_json)
+    from dynshape.planning.ros import joint_trajectory
+
+    writers = {"--out": plan.npz_writer, "--csv": plan.csv_writer,
+               "--ros-json": lambda: joint_trajectory(plan).json_writer()}
+    out = atomic_write_all([(path, writers[flag]()) for flag, path, _ in outputs if path is not None])[0]
     if robust:
         return _emit_robust(args, plan, out, check)
     return _emit_paper(args, plan, out, check)

@@ -15,11 +15,13 @@ from dynshape.cli.options import (
     PAPER_VARIANCE,
     add_arm_args,
     add_bat_args,
+    add_model_error_arg,
     add_noise_args,
     add_quiet_arg,
     add_report_folder_args,
     add_threads_arg,
     arm_from_args,
+    model_error_from_args,
     noise_from_args,
     report_folder,
 )
@@ -38,7 +40,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_hit_task_args(p, where=" (docs/design.md §8)")
     p.add_argument("--trials", type=int, default=1000, help="noisy trials per trajectory (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
-    add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint")
+    add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint of the reference arm",
+                   model_default="additive for the reference arm, per-motor for a URDF arm")
+    add_model_error_arg(p, what="every noisy trial (the MuJoCo checks' too)")
     add_bat_args(p)
     p.add_argument("--check-trials", type=int, default=200, metavar="N",
                    help="trials replayed in MuJoCo for the engine and contact checks (default 200)")
@@ -66,15 +70,20 @@ def run(args: argparse.Namespace) -> int:
     arm = arm_from_args(args)
     task = task_from_args(args, arm, check_reach=False)  # with the sizes; the study says what reaches
     extra = task_keyword(task, args)  # the config's task (docs/design.md §8)
-    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE)
+    noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE, arm=arm,
+                            per_motor_default=args.urdf is not None)  # docs/guide/noise.md
     size = task.bat
     config = ArmStudyConfig(
         target=tuple(task.target.tolist()), velocity=tuple(task.velocity.tolist()),
-        mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads),
-        noise_variance=tuple(noise.variance.tolist()), noise_period=noise.period,
+        mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads,
+                              model_error=model_error_from_args(args)),
+        noise_model=noise,
         check_trials=args.check_trials, robust=not args.no_robust,
         bat_width=size.bat_width, ball_diameter=size.ball_diameter, **extra,
     )
+    from dynshape.validation import check_trials_memory
+
+    check_trials_memory("the study's Monte Carlo", args.trials, arm.n)  # before the planning, not after
     force = report_folder(args, is_arm_report_folder)
     if args.engine == "numba":  # as in reproduce
         from dynshape.ahead.build import compile_ahead
@@ -90,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
         shown = next(iter(result.plans), None)  # 'shaped', or the first feasible row
         frames = None if shown is None else swing_frames(
             arm, result.plans[shown], geometry=result.geometries[shown], noise=config.noise(arm.n),
-            trials=min(args.trials, ANIMATION_GHOSTS), seed=args.seed, engine=args.engine)
+            trials=min(args.trials, ANIMATION_GHOSTS), seed=args.seed, engine=args.engine,
+            model_error=config.mc.model_error)
         write_arm_report(result, out, force=force, animation=frames)
         bar.advance_to(total)
     summary = result.summary()

@@ -11,7 +11,9 @@ swing's ``via_*``, ``qd_hit``, ``k``, for a robust plan ``robust_*`` (the task p
 planned for (:class:`~dynshape.planning.arm_record.PlannedArm`): ``arm_urdf_text`` (the
 effective URDF every engine builds from), ``arm_given_urdf_text`` (the description as given),
 ``arm_name``, ``arm_tip_frame``, ``arm_task_axes``, ``arm_gravity``, ``arm_lock_names``,
-``arm_lock_values``, ``arm_joint_dynamics``; and the task the plan was made for
+``arm_lock_values``, ``arm_joint_dynamics`` and, for an arm given its joint dynamics
+(:meth:`~dynshape.model.Arm.with_joint_dynamics`), ``arm_joint_drive`` (3, n: damping, friction,
+armature; a row of NaN where none was given); and the task the plan was made for
 (:class:`~dynshape.task.HitTask`, docs/design.md §8): ``task_target``, ``task_velocity``,
 ``task_ball_velocity`` (m,), ``task_scalars`` (hit time, window start and end, minimum run-up
 [s, s, s, m], NaN where not given; direction tolerance [rad]; bat width, ball diameter, bat
@@ -31,6 +33,7 @@ from __future__ import annotations
 
 import zipfile
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 from types import SimpleNamespace
 from typing import IO, Any, TypeVar
@@ -50,8 +53,9 @@ from dynshape.planning.phase2 import ReferencePath
 from dynshape.planning.phase3 import SwingTrajectory
 from dynshape.task import HitTask
 from dynshape.trajectory import CubicSplineTrajectory
+from dynshape.urdf import JOINT_DYNAMICS
 
-__all__ = ["PlanFile", "load_plan_arm"]
+__all__ = ["LOAD_TOLERANCES", "PlanFile", "check_consistent", "load_plan_arm"]
 
 Array = NDArray[np.float64]
 P = TypeVar("P", bound="PlanFile")
@@ -80,12 +84,21 @@ class PlanFile:
 
     def save(self, path: str | Path) -> Path:
         """Write the NPZ of docs/design.md §5 (plus phases 1-3 and the arm) atomically; returns the path."""
+        return atomic_write(path, self.npz_writer())
+
+    def npz_writer(self) -> Callable[[IO[bytes]], None]:
+        """What :meth:`save` writes, as ``write(file)`` (for
+        :func:`~dynshape.fileio.atomic_write_all`: several files together or none)."""
         arrays = _arrays(self)
-        return atomic_write(path, lambda fh: np.savez(fh, **arrays))
+        return lambda fh: np.savez(fh, **arrays)
 
     def save_csv(self, path: str | Path) -> Path:
         """One row per control period: ``t``, then ``q_*``, ``qd_*``, ``qdd_*``, ``tau_*``,
         ``tau_hold_*`` per joint (SI units: s, rad, rad/s, rad/s^2, N m). Written atomically."""
+        return atomic_write(path, self.csv_writer())
+
+    def csv_writer(self) -> Callable[[IO[bytes]], None]:
+        """What :meth:`save_csv` writes, as ``write(file)`` (see :meth:`npz_writer`)."""
         plan: Any = self
         n = plan.nominal
         cols = ["t"] + [f"{kind}_{j}" for kind in ("q", "qd", "qdd", "tau", "tau_hold")
@@ -95,7 +108,7 @@ class PlanFile:
         def write(fh: IO[bytes]) -> None:
             np.savetxt(fh, table, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
 
-        return atomic_write(path, write)
+        return write
 
     @classmethod
     def load(cls: type[P], path: str | Path) -> P:
@@ -115,7 +128,71 @@ class PlanFile:
         """
         src, z = _open(path)
         with z:
-            return _decode(cls, _NpzReader(src, z))
+            plan = _decode(cls, _NpzReader(src, z))
+        check_consistent(plan, src)
+        return plan
+
+
+#: Tolerances of :func:`check_consistent` (issue 26). Every plan the planners write passes them by
+#: orders of magnitude (measured: a hit within 1e-15 m, torques within 1e-13 N m, the trapezoid rule
+#: within 1/10 of its bound); an edited file fails them.
+LOAD_TOLERANCES = {
+    # [m] the tip at t_hit vs the stored target: loose, as a plan kept with --allow-failed-checks
+    # may miss by more than verify's 0.1 mm
+    "hit_position": 1e-2,
+    "task_points": 1e-6,  # [m] the stored task points p vs the tip at the stored q
+    "hit_velocity": 1e-6,  # relative: the stored achieved velocity vs J(q) qd at t_hit
+    "torques": 1e-6,  # times the largest torque limit [N m]: stored tau vs inverse dynamics of q, qd, qdd
+}
+
+
+def check_consistent(plan: Any, src: Path | str) -> None:
+    """Raise :class:`InvalidInputError` naming the first check a loaded plan's stored motion fails
+    against itself (docs/guide/errors.md "Plan files"): ``q`` against ``qd`` and ``qdd`` (the
+    trapezoid rule, within ``h^2 max|qdd|`` per period), and, with the arm the plan records, the
+    tip at ``t_hit`` against ``target``, ``p`` against the tip at ``q``, ``achieved_velocity``
+    against ``J(q) qd`` at the hit, ``tau`` against the inverse dynamics of ``q, qd, qdd``
+    (:data:`LOAD_TOLERANCES`). A plan that records no arm gets the first check only."""
+    tol = LOAD_TOLERANCES
+    bad = f"'{src}' is not a consistent plan"
+    edited = "the file was edited or damaged"
+    n = plan.nominal
+    h = float(n.control_period)
+    step = np.abs(np.diff(n.q, axis=0) - 0.5 * h * (n.qd[1:] + n.qd[:-1]))
+    bound = h * h * float(np.max(np.abs(n.qdd))) + 1e-9
+    if float(step.max()) > bound:
+        k = int(np.unravel_index(int(np.argmax(step)), step.shape)[0])
+        raise InvalidInputError(f"{bad}: `q` disagrees with its velocities `qd` at t = {n.t[k]:g} s (a step "
+                                f"off by {float(step.max()):.3g} rad, at most {bound:.3g} allowed); {edited}")
+    if plan.arm is None:
+        return
+    try:
+        arm = plan.arm.build()
+    except Exception:  # a record that no longer builds is reported where the arm is used
+        return
+    if arm.joint_names != tuple(plan.joint_names) or arm.m != plan.target.size:
+        raise InvalidInputError(f"{bad}: its arm record has joints "
+                                f"{list(arm.joint_names)} and {arm.m} task axes, its motion joints "
+                                f"{list(plan.joint_names)} and {plan.target.size}")
+    k = int(plan.hit_index)
+    miss = float(np.linalg.norm(arm.position(n.q[k]) - plan.target))
+    if not miss <= tol["hit_position"]:
+        raise InvalidInputError(f"{bad}: the tip at t_hit is {miss:.3g} m from the stored `target` (at most "
+                                f"{tol['hit_position']:g} m allowed); {edited}")
+    points = float(np.max(np.linalg.norm(np.array([arm.position(q) for q in n.q]) - plan.p, axis=1)))
+    if not points <= tol["task_points"]:
+        raise InvalidInputError(f"{bad}: the stored task points `p` are up to {points:.3g} m from the tip at "
+                                f"`q` (at most {tol['task_points']:g} m allowed); {edited}")
+    v = arm.jacobian(n.q[k]) @ n.qd[k]
+    v_err = float(np.linalg.norm(v - plan.achieved_velocity)) / max(float(np.linalg.norm(v)), 1e-3)
+    if not v_err <= tol["hit_velocity"]:
+        raise InvalidInputError(f"{bad}: the stored `achieved_velocity` is off J(q) qd at t_hit by "
+                                f"{v_err:.3g} (relative; at most {tol['hit_velocity']:g}); {edited}")
+    limit = tol["torques"] * max(1.0, float(np.max(arm.torque_limits)))
+    off = float(np.max(np.abs(arm.inverse_dynamics_batch(n.q, n.qd, n.qdd) - n.tau)))
+    if not off <= limit:
+        raise InvalidInputError(f"{bad}: the stored torques `tau` are off the inverse dynamics of its motion "
+                                f"by {off:.3g} N m (at most {limit:.3g} N m allowed); {edited}")
 
 
 def _open(path: str | Path) -> tuple[Path, Any]:
@@ -259,6 +336,10 @@ def _arrays(plan: Any) -> dict[str, Any]:
                    arm_lock_names=np.array(list(s.lock), dtype=str),
                    arm_lock_values=np.array(list(s.lock.values()), dtype=np.float64),
                    arm_joint_dynamics=np.array(s.joint_dynamics))
+        if s.drive is not None:
+            n = len(plan.joint_names)
+            out["arm_joint_drive"] = np.array([np.full(n, np.nan) if row is None else row for row in s.drive],
+                                              dtype=np.float64)
     task = getattr(plan, "task", None)
     if task is not None:
         out.update(_task_arrays(task))
@@ -307,9 +388,16 @@ def _arm(r: _NpzReader, m: int) -> PlannedArm:
     names = r.text("arm_lock_names", vector=True)
     values = r.array("arm_lock_values", (len(names),))
     dynamics = r.text("arm_joint_dynamics")
-    if dynamics not in ("refuse", "ignore"):
+    if dynamics not in JOINT_DYNAMICS:
         raise InvalidInputError(
-            f"'{src}': `arm_joint_dynamics` must be 'refuse' or 'ignore', got {dynamics!r}")
+            f"'{src}': `arm_joint_dynamics` must be one of {', '.join(JOINT_DYNAMICS)}, got {dynamics!r}")
+    drive = None
+    if r.has("arm_joint_drive"):
+        rows = r.array("arm_joint_drive", (3, None), finite=False)
+        if np.any(rows[~np.isnan(rows)] < 0) or np.any(np.isinf(rows)) or np.any(
+                np.isnan(rows).any(axis=1) & ~np.isnan(rows).all(axis=1)):
+            raise InvalidInputError(f"'{src}': `arm_joint_drive` must be 3 rows of values >= 0 (or NaN rows)")
+        drive = tuple(None if np.isnan(row).all() else tuple(float(v) for v in row) for row in rows)
     keys = ("arm_urdf_text", "arm_given_urdf_text", "arm_name", "arm_tip_frame")
     texts = {key: r.text(key) for key in keys}
     for key in ("arm_urdf_text", "arm_given_urdf_text", "arm_tip_frame"):
@@ -318,7 +406,8 @@ def _arm(r: _NpzReader, m: int) -> PlannedArm:
     spec = ArmSpec(urdf_text=texts["arm_given_urdf_text"], name=texts["arm_name"],
                    tip_frame=texts["arm_tip_frame"], task_axes=tuple(int(a) for a in axes),
                    gravity=tuple(float(g) for g in r.array("arm_gravity", (3,))),
-                   lock=dict(zip(names, (float(v) for v in values))), joint_dynamics=dynamics)
+                   lock=dict(zip(names, (float(v) for v in values))), joint_dynamics=dynamics,
+                   drive=drive)  # type: ignore[arg-type]
     return PlannedArm(spec=spec, urdf_text=texts["arm_urdf_text"])
 
 

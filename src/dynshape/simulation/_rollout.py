@@ -14,6 +14,11 @@ SIMD code. Two forward-dynamics paths share the block loop:
   step in one flat scratch (:mod:`dynshape.simulation._chain_rk4`). Planar chains of other lengths
   take it too.
 
+Both paths read the joint friction and armature from the chain's own arrays (the planar table's
+rows 11-14, the chain tuple's ``drive``; :mod:`dynshape.dynamics.friction`): they belong to the
+forward dynamics, not to the recorded torque, which is the actuators' (nominal plus noise, or the
+brake's damper).
+
 A block keeps what its steps record in a lane-major record of ``ROWS`` steps (:mod:`._slots`) and
 writes it out to the trial-major results once per ``ROWS`` steps; the 3-joint step fills its slot
 (torque, task point, limit check) in the same loop over the lanes as the step itself.
@@ -56,16 +61,17 @@ def _stage_torque(base, brk, damping, limits, qd, out, nl):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0, v0):
-    """One plant step of dt [s] of lanes [0, nl) of x, v (n, L) of the general chain; ``braking`` lanes
-    have brk = 1.
+def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0, v0,
+                lanes=None):
+    """One plant step of dt [s] of lanes [0, nl) of x, v (n, L) of the general chain (``lanes``: each lane's
+    own plant, or ``None``); ``braking`` lanes have brk = 1.
 
     With none braking, one RK4 step; else ``sub`` substeps of hsub [s] for the braking lanes, while the
     others (when the block is mixed) keep their single step. xa, va, x0, v0 (n, L) scratch.
     """
     n = x.shape[0]
     if braking == 0:
-        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm)
+        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes)
         return
     mixed = braking < nl
     if mixed:
@@ -73,7 +79,7 @@ def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits,
             for ln in range(nl):
                 x0[i, ln] = x[i, ln]
                 v0[i, ln] = v[i, ln]
-        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm)
+        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes)
         for i in range(n):
             for ln in range(nl):
                 xa[i, ln] = x[i, ln]
@@ -81,7 +87,7 @@ def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits,
                 x[i, ln] = x0[i, ln]
                 v[i, ln] = v0[i, ln]
     for _ in range(sub):
-        rk4_chain(chain, hsub, x, v, base, brk, damping, limits, nl, S, Mm)
+        rk4_chain(chain, hsub, x, v, base, brk, damping, limits, nl, S, Mm, lanes)
     if mixed:
         for i in range(n):
             for ln in range(nl):
@@ -92,7 +98,7 @@ def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits,
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def _chain_step(chain, dt, sub, braking, cur, nxt, rows, hold, damping, limits, lower, upper, tip, record, nl,
-                work):
+                work, lanes=None):
     """One plant step of the general chain from slot ``cur`` of the lane record into slot ``nxt``: the
     damped torque, the task point when ``record``, the step (:func:`_plant_step`; ``braking`` lanes
     have the damper flag), the limit check. work = (states (7, n, L), S, Mm) scratch of the step."""
@@ -109,7 +115,7 @@ def _chain_step(chain, dt, sub, braking, cur, nxt, rows, hold, damping, limits, 
         chain_tip(chain, tip, x, nl, S, cur[rows.pos:rows.pos + 3])
     _stage_torque(base, brk, damping, limits, v, cur[rows.tau:rows.tau + n], nl)
     _plant_step(chain, dt, dt / sub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0,
-                v0)
+                v0, lanes)
     for i in range(n):
         for ln in range(nl):
             nxt[rows.q + i, ln] = x[i, ln]
@@ -187,8 +193,8 @@ def _mark_crossing(x, lower, upper, nl, crossed):
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, start,
-                  damping, limits, sub, dt, words, first, scale, lower, upper, out_q, out_qd, out_pos,
-                  out_tau, out_crossed):
+                  damping, limits, sub, dt, words, first, scale, spread, gain, lower, upper, out_q, out_qd,
+                  out_pos, out_tau, out_crossed, plants=None, lanes=None):
     """Roll out trials (B,) of ``hold`` (K, n) plus noise, S = (K - 1) * period plant steps.
 
     The path is the one of ``P3`` (the planar table of a 3-joint planar chain: the unrolled step) and
@@ -196,17 +202,35 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     argument when it compiles (``if arg is not None`` on an argument typed None), so a run compiles
     only the path it uses, one signature per path.
 
-    The noise is ``noise`` (B, S, n) [N m], or, when ``words`` is not empty, drawn here: trial b
-    gets ``scale * trial_generator(seed, first + b).standard_normal((S, n))`` with ``words`` the
-    seed's 32-bit words (:mod:`dynshape.simulation._rng`; ``noise`` is then unused).
+    The noise is ``noise`` (B, S, n) [N m], or, when ``words`` is not empty, drawn here from trial b's
+    ``rng = trial_generator(seed, first + b)`` (``words`` the seed's 32-bit words,
+    :mod:`dynshape.simulation._rng`; ``noise`` is then unused), in the order of
+    :meth:`dynshape.noise.NoiseModel.sample_parts`: first, when ``spread`` (n,) is not empty, the gain
+    error ``delta = spread * rng.standard_normal(n)``; then per plant step s of control period k
+    ``scale[r] * rng.standard_normal(n)``, r = k for a table ``scale`` (K - 1, n) of the held torque's
+    standard deviations (signal-dependent noise), r = 0 for one row (white noise), nothing drawn for
+    none (0, n). Not drawn here, the gain error is ``gain[b]`` when ``gain`` (B, n) has rows. The gain
+    error scales the nominal command before the brake trigger: the step's noise gains
+    ``(1 - brk) delta * hold[k]``.
     Trial b brakes from control sample ``start[b]`` (K - 1 = never): the nominal torque is replaced
     by the damper ``-clip(damping * qd, -limits, limits)`` and each plant step of ``dt`` [s] is
     split into ``sub`` RK4 substeps. Writes q, qd (B, K, n), the task point (B, K, m), the
     torque at the start of every plant step (B, S, n) and, in ``out_crossed`` (B,) uint8, 1 for a
     trial with a joint outside ``[lower, upper]`` (n,) [rad] or [m] (finite) after any plant step.
+
+    ``plants``: each trial's own plant (a model-error ensemble, docs/design.md §8), or ``None``: trial b
+    simulates ``plants[b]``, on the planar path its planar table (B, PLANAR_ROWS, 3) (the dynamics'
+    rows; the kinematics stay ``P3``'s), on the general one its bodies and joint dynamics (B, n,
+    :data:`~dynshape.dynamics.chain_lanes.LANE_ROWS`); copied at the start of each block into ``lanes``,
+    the block's lane-wise table (PLANAR_ROWS * 3 + 1, LANES) (its last row: whether a lane has joint
+    dynamics) or (n, LANE_ROWS, LANES), given with it.
     """
     batch, steps, n = out_tau.shape
     draw = words.size > 0
+    srows = scale.shape[0]
+    gdraw = draw and spread.size > 0
+    has_gain = gdraw or (not draw and gain.shape[0] > 0)
+    delta = np.zeros((n, LANES))  # the block's gain errors, lane ln in column ln
     rng = np.empty((4, LANES), dtype=np.uint64)  # lane ln's PCG64 state in column ln
     one = np.empty(4, dtype=np.uint64)
     pool = np.empty(4, dtype=np.uint64)
@@ -225,6 +249,22 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     work = (np.empty((7, n, L)), S, Mm)
     for b0 in range(0, batch, L):
         nl = min(L, batch - b0)
+        if lanes is not None:  # the block's plants, lane-wise
+            _, rp, cp = plants.shape
+            for ln in range(nl):
+                for r in range(rp):
+                    for c in range(cp):
+                        if P3 is not None:
+                            lanes[r * cp + c, ln] = plants[b0 + ln, r, c]
+                        if chain is not None:
+                            lanes[r, c, ln] = plants[b0 + ln, r, c]
+            if P3 is not None:  # whether any lane has joint dynamics (rows 11-13), once per block
+                drive = 0.0
+                for ln in range(nl):
+                    for r in range(11, 14):
+                        for c in range(cp):
+                            drive = max(drive, abs(plants[b0 + ln, r, c]))
+                lanes[rp * cp, 0] = drive
         for ln in range(nl):
             for i in range(n):
                 Y[0, rows.q + i, ln] = q0[b0 + ln, i]
@@ -234,6 +274,11 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
                 _seed_lane(words, first + b0 + ln, one, pool, ent)
                 for i in range(4):
                     rng[i, ln] = one[i]
+            elif has_gain:
+                for i in range(n):
+                    delta[i, ln] = gain[b0 + ln, i]
+        if gdraw:  # the gain error first, n draws per lane
+            _fill_lanes(rng, spread, delta, nl)
         for s in range(steps):
             k = s // period
             t = s % T  # the slot of step s; slot 0 is step s0
@@ -242,21 +287,31 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
             brk = cur[rows.brk]
             braking = _set_brake(start, b0, nl, s, period, brk)
             if draw:
-                _fill_lanes(rng, scale, cur[rows.noise:rows.noise + n], nl)
+                if srows > 0:
+                    _fill_lanes(rng, scale[k if srows > 1 else 0], cur[rows.noise:rows.noise + n], nl)
+                else:
+                    for i in range(n):
+                        for ln in range(nl):
+                            cur[rows.noise + i, ln] = 0.0
             else:
                 for i in range(n):
                     for ln in range(nl):
                         cur[rows.noise + i, ln] = noise[b0 + ln, s, i]
+            if has_gain:  # (1 + delta) on the nominal command, until the brake
+                for i in range(n):
+                    hk = hold[k, i]
+                    for ln in range(nl):
+                        cur[rows.noise + i, ln] += (1.0 - brk[ln]) * (delta[i, ln] * hk)
             if P3 is not None:
                 Yt = flat[t * rows.size * L:]
                 if braking == 0:
-                    _step_planar3(P3, g2, dt, Yt, hold[k], damping, limits, lower, upper, tip, nl)
+                    _step_planar3(P3, g2, dt, Yt, hold[k], damping, limits, lower, upper, tip, nl, lanes)
                 else:
                     _brake_step_planar3(P3, g2, dt, sub, Yt, Z, hold[k], damping, limits, lower, upper, tip,
-                                        nl)
+                                        nl, lanes)
             if chain is not None:
                 _chain_step(chain, dt, sub, braking, cur, nxt, rows, hold[k], damping, limits, lower, upper,
-                            tip, s % period == 0, nl, work)
+                            tip, s % period == 0, nl, work, lanes)
             end = s == steps - 1
             if t == T - 1 or end:
                 if end:  # the state after the last step is a sample too

@@ -13,7 +13,12 @@ zero-order hold) and ``w`` the noise on the plant-step grid. From the control sa
 trial's brake time the nominal torque is replaced by the braking damper
 ``-clip(C_b qd, -tau_max, tau_max)``, evaluated continuously on the simulated velocity; the
 noise stays (it is the motors' own disturbance, not part of the command; each plant step's noise
-is held over that step's braking substeps, which keeps its intensity). The damper is stiff
+is held over that step's braking substeps, which keeps its intensity). A per-trial gain error
+``delta`` (B, n) (:class:`~dynshape.noise.GainError`) scales the nominal command only:
+``(1 + delta) tau_hold[k] + w[s]`` before the brake trigger, the damper plus ``w`` after it. The
+noise models that depend on the torque (:class:`~dynshape.noise.SignalDependentNoise`) are drawn on
+the held nominal ``tau_hold`` repeated over the plant steps (:meth:`RolloutEngine.held_torque`),
+the same in every engine. The damper is stiff
 (``M^-1 C_b`` reaches ~1.7e4 1/s on the reference arm), so braking is integrated with the plant's
 integrator at a step of at most :attr:`Brake.max_timestep`, each plant step split into equal
 substeps; before the trigger nothing changes.
@@ -26,7 +31,8 @@ inputs in, a :class:`Rollout` out; see its docstring). It may also override ``_r
 draw the noise alongside the integration (the default draws it whole, then calls ``_rollout``). The
 public :meth:`RolloutEngine.rollout` and :meth:`RolloutEngine.rollout_sampled` validate the inputs
 once, into one :class:`TrialStart`, and check the result (shapes, divergence) once; an engine never
-re-implements them.
+re-implements them. An engine that simulates each trial's own plant (``TrialStart.plant``, a
+model-error ensemble, docs/design.md §8) sets ``per_trial_plants = True``; the others are refused one.
 """
 
 from __future__ import annotations
@@ -39,10 +45,13 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dynshape.dynamics.friction import check_friction_step
 from dynshape.errors import InvalidInputError, SimulationError
-from dynshape.model import Arm
+from dynshape.model import Arm, ModelUncertainty, PlantParameters
+from dynshape.model.model_error import as_model_error
 from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel, as_noise
+from dynshape.simulation._plant_draw import draw_plants
 from dynshape.simulation.brake import Brake
 from dynshape.validation import as_array, as_count, as_positive, check_memory
 
@@ -100,12 +109,20 @@ class TrialStart:
         The braking damper, or ``None`` (no trial brakes).
     brake_start
         (B,) the control sample from which trial b brakes; K - 1 (the last sample) = never.
+    plant
+        Each trial's own plant (a batch of B :class:`~dynshape.model.PlantParameters`: a model-error
+        ensemble, docs/design.md §8), or ``None``: every trial simulates the engine's arm.
+    gain
+        (B, n) each trial's relative gain error delta on the nominal command (before braking), or
+        ``None`` (none).
     """
 
     q0: Array
     qd0: Array
     brake: Brake | None
     brake_start: NDArray[np.int64]
+    plant: PlantParameters | None = None
+    gain: Array | None = None
 
     @property
     def trials(self) -> int:
@@ -115,7 +132,14 @@ class TrialStart:
     def rows(self, lo: int, hi: int) -> TrialStart:
         """Trials ``lo ... hi - 1`` of this start."""
         return TrialStart(q0=self.q0[lo:hi], qd0=self.qd0[lo:hi], brake=self.brake,
-                          brake_start=self.brake_start[lo:hi])
+                          brake_start=self.brake_start[lo:hi],
+                          plant=None if self.plant is None else self.plant.rows(lo, hi),
+                          gain=None if self.gain is None else self.gain[lo:hi])
+
+    def with_gain(self, gain: Array | None) -> TrialStart:
+        """This start with the gain errors ``gain`` (B, n) (or ``None``)."""
+        return TrialStart(q0=self.q0, qd0=self.qd0, brake=self.brake, brake_start=self.brake_start,
+                          plant=self.plant, gain=gain)
 
 
 class RolloutEngine(ABC):
@@ -130,12 +154,15 @@ class RolloutEngine(ABC):
     """
 
     name: ClassVar[str] = "abstract"
+    #: Whether the hooks simulate each trial's own plant (``TrialStart.plant``).
+    per_trial_plants: ClassVar[bool] = False
 
     def __init__(self, arm: Arm, *, timestep: float) -> None:
         if not isinstance(arm, Arm):
             raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
         self._arm = arm
         self._timestep = as_positive("timestep", timestep)
+        check_friction_step(arm, self._timestep)  # explicit RK4 on the joint friction (design.md §8)
 
     @property
     def arm(self) -> Arm:
@@ -170,6 +197,12 @@ class RolloutEngine(ABC):
             raise InvalidInputError("a rollout needs a nominal torque of 2 samples or more (one period)")
         return nominal.n_steps * self.steps_per_period(nominal.control_period)
 
+    def held_torque(self, nominal: SampledMotion) -> Array:
+        """The held nominal torque on the plant-step grid, (S, n) [N m]: ``tau_hold[k]`` over each plant
+        step of control period k (what a torque-dependent noise model is drawn on)."""
+        p = self.steps_per_period(nominal.control_period)
+        return np.repeat(np.asarray(nominal.tau_hold[:-1], dtype=np.float64), p, axis=0)
+
     def rollout(
         self,
         nominal: SampledMotion,
@@ -179,7 +212,9 @@ class RolloutEngine(ABC):
         qd0: ArrayLike | None = None,
         brake: Brake | None = None,
         brake_times: ArrayLike | None = None,
+        gain: ArrayLike | None = None,
         on_progress: ProgressCallback | None = None,
+        plants: PlantParameters | None = None,
     ) -> Rollout:
         """Roll out B trials of ``nominal.tau_hold`` plus ``noise``, open loop.
 
@@ -197,14 +232,25 @@ class RolloutEngine(ABC):
         brake_times
             Trigger time per trial (B,) or one for all, in [s]; ``inf`` = never. Braking starts at
             the first control sample at or after it.
+        gain
+            Relative gain error delta per trial (B, n) or one for all (n,): the nominal command is
+            ``(1 + delta) tau_hold`` until the brake trigger (:class:`~dynshape.noise.GainError`);
+            default none.
         on_progress
             Called with the number of trials finished since the last call.
+        plants
+            Each trial's own plant, a batch of B :class:`~dynshape.model.PlantParameters` (e.g.
+            :meth:`~dynshape.model.ModelUncertainty.draw_trials`); default ``None``: the engine's arm.
         """
         steps = self.plant_steps(nominal)
         w = as_array("noise", noise, shape=(None, steps, self._arm.n))
         if w.shape[0] == 0:
             raise InvalidInputError("`noise` must hold at least one trial (shape (B, S, n), B >= 1)")
-        start = self._trial_start(nominal, w.shape[0], q0, qd0, brake, brake_times)
+        start = self._trial_start(nominal, w.shape[0], q0, qd0, brake, brake_times, plants)
+        if gain is not None:
+            g = np.asarray(gain, dtype=np.float64)
+            g = as_array("gain", g, shape=(self._arm.n,) if g.ndim == 1 else (w.shape[0], self._arm.n))
+            start = start.with_gain(np.ascontiguousarray(np.broadcast_to(g, (w.shape[0], self._arm.n))))
         return self._checked(self._rollout(nominal, w, start, on_progress), nominal, start, steps)
 
     def rollout_sampled(
@@ -220,11 +266,14 @@ class RolloutEngine(ABC):
         brake: Brake | None = None,
         brake_times: ArrayLike | None = None,
         on_progress: ProgressCallback | None = None,
+        model_error: ModelUncertainty | None = None,
     ) -> Rollout:
         """:meth:`rollout` of trials ``first_trial ... first_trial + trials - 1`` of ``noise`` under ``seed``.
 
-        Equal to ``rollout(nominal, noise.sample_trials(seed, S, timestep, trials=trials,
-        first_trial=first_trial), ...)``; trial i draws from ``trial_generator(seed, i)``.
+        Equal to ``rollout(nominal, w, gain=g, ...)`` with ``w, g = noise.sample_trials_parts(seed, S,
+        timestep, trials=trials, first_trial=first_trial, torque=held_torque(nominal))``; trial i draws
+        from ``trial_generator(seed, i)``. With a ``model_error``, trial i also simulates its own plant,
+        ``model_error.draw(arm, seed, i)`` (its own stream: the noise is the same with or without it).
         """
         model = as_noise(noise, self._arm.n)
         if model is None:
@@ -236,25 +285,64 @@ class RolloutEngine(ABC):
         n = self._arm.n
         check_memory(f"{count} trials x {steps} steps", 8.0 * count * (steps + 1) * (4 * n + 3),
                      hint="ask for fewer trials")
-        start = self._trial_start(nominal, count, q0, qd0, brake, brake_times)
+        plants = None
+        if as_model_error(model_error) is not None:
+            plants = draw_plants(model_error, self._arm, int(seed), trials=count, first_trial=first)
+        start = self._trial_start(nominal, count, q0, qd0, brake, brake_times, plants)
         out = self._rollout_sampled(nominal, model, int(seed), first, start, on_progress)
         return self._checked(out, nominal, start, steps)
 
     # -- validation, once ------------------------------------------------------------------------
     def _trial_start(
         self, nominal: SampledMotion, batch: int, q0: ArrayLike | None, qd0: ArrayLike | None,
-        brake: Brake | None, brake_times: ArrayLike | None,
+        brake: Brake | None, brake_times: ArrayLike | None, plants: PlantParameters | None = None,
     ) -> TrialStart:
         q_init = self._initial("q0", nominal.q[0] if q0 is None else q0, batch)
         qd_init = self._initial("qd0", nominal.qd[0] if qd0 is None else qd0, batch)
         if not self._arm.within_limits(q_init, tol=1e-6):
             raise InvalidInputError("`q0` must lie within the joint limits")
+        if plants is not None:
+            if not self.per_trial_plants:
+                raise InvalidInputError(f"engine '{self.name}' cannot simulate a plant per trial "
+                                        "(a model error)")
+            if not isinstance(plants, PlantParameters) or plants.trials is None:
+                raise InvalidInputError(f"`plants` must be a batch of PlantParameters (one per trial), "
+                                        f"got {type(plants).__name__}")
+            if plants.trials != batch or plants.n != self._arm.n:
+                raise InvalidInputError(f"`plants` holds {plants.trials} plants of {plants.n} joints; "
+                                        f"the rollout has {batch} trials of {self._arm.n} joints")
+            if np.any(plants.mass <= 0) or np.any(plants.friction < 0) or np.any(plants.armature < 0):
+                raise InvalidInputError("`plants` needs masses > 0, frictions >= 0 and armatures >= 0")
+            self._check_plant_steps(plants)
         return TrialStart(q0=q_init, qd0=qd_init, brake=brake,
-                          brake_start=self._brake_start(nominal, brake, brake_times, batch))
+                          brake_start=self._brake_start(nominal, brake, brake_times, batch), plant=plants)
+
+    def _check_plant_steps(self, plants: PlantParameters) -> None:
+        """:func:`check_friction_step` on the stiffest of the trials' plants, bounded from above: the
+        largest Coulomb level and the smallest armature of each joint, the friction and damping scaled up
+        by the smallest ratio of a trial's mass or inertia to the arm's (a lighter plant decays faster)."""
+        arm = self._arm
+        if not (np.any(arm.joint_damping) or np.any(plants.friction)):
+            return
+        own = PlantParameters.of(arm)
+        light = np.min(plants.mass / own.mass)
+        traces = np.trace(own.inertia, axis1=-2, axis2=-1)
+        if np.any(traces > 0):
+            ratio = np.trace(plants.inertia, axis1=-2, axis2=-1)[:, traces > 0] / traces[traces > 0]
+            light = min(light, float(np.min(ratio)))
+        light = min(light, 1.0)
+        worst = arm.with_joint_dynamics(damping=arm.joint_damping / light,
+                                        friction=plants.friction.max(axis=0) / light,
+                                        armature=plants.armature.min(axis=0))
+        check_friction_step(worst, self._timestep)
 
     def _initial(self, name: str, value: ArrayLike, batch: int) -> Array:
-        arr = np.asarray(value, dtype=np.float64)
         n = self._arm.n
+        try:
+            arr = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"`{name}` must be {n} numbers (one per joint) or a ({batch}, {n}) "
+                                    f"array, got {type(value).__name__} {str(value)[:60]!r}") from None
         arr = as_array(name, arr, shape=(n,) if arr.ndim == 1 else (batch, n))
         return np.broadcast_to(arr, (batch, n)).copy()
 
@@ -307,7 +395,8 @@ class RolloutEngine(ABC):
     def _rollout(
         self, nominal: SampledMotion, noise: Array, start: TrialStart, on_progress: ProgressCallback | None
     ) -> Rollout:
-        """Simulate validated inputs: ``noise`` (B, S, n) [N m] on the plant-step grid, ``start`` of B trials.
+        """Simulate validated inputs: ``noise`` (B, S, n) [N m] on the plant-step grid, ``start`` of B trials
+        (with its gain errors ``start.gain``, applied to the nominal command before the brake trigger).
 
         Call ``on_progress(count)`` as trials finish, if given.
         """
@@ -318,5 +407,7 @@ class RolloutEngine(ABC):
     ) -> Rollout:
         """Simulate trials ``first ...`` of ``noise`` under ``seed``; by default drawn whole, then rolled."""
         steps = nominal.n_steps * self.steps_per_period(nominal.control_period)
-        w = noise.sample_trials(seed, steps, self.timestep, trials=start.trials, first_trial=first)
-        return self._rollout(nominal, w, start, on_progress)
+        torque = self.held_torque(nominal) if noise.uses_torque else None
+        w, gain = noise.sample_trials_parts(seed, steps, self.timestep, trials=start.trials,
+                                            first_trial=first, torque=torque)
+        return self._rollout(nominal, w, start.with_gain(gain), on_progress)

@@ -14,10 +14,18 @@ the compiled engine, which has no limits).
 Braking: trials are grouped by the control sample at which they start braking; each group continues
 from its recorded full physics state in a copy of the model whose brake dampers carry ``C_b`` and
 whose timestep is the plant step divided into :meth:`~dynshape.simulation.base.Brake.substeps`.
+
+A plant per trial (a model-error ensemble, ``TrialStart.plant``; docs/design.md §8): each trial rolls
+out in its own copy of the model (``mujoco.rollout`` takes one model per trial), in which each arm
+joint's body carries the trial's composite body (mass, centre of mass, and the inertia about it by its
+principal axes, as Pinocchio merges the links welded to the joint; those welded bodies then carry
+none) and each joint its armature; :func:`mujoco.mj_setConst` then recomputes the model's derived
+constants.
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
 from collections.abc import Callable
 
@@ -28,7 +36,7 @@ from numpy.typing import NDArray
 
 from dynshape.cpus import available_threads
 from dynshape.errors import InvalidInputError, SimulationError
-from dynshape.model import Arm
+from dynshape.model import Arm, PlantParameters
 from dynshape.motion import SampledMotion
 from dynshape.simulation.base import ProgressCallback, Rollout, RolloutEngine, TrialStart
 from dynshape.simulation.brake import Brake
@@ -37,7 +45,9 @@ from dynshape.simulation.plant import (
     brake_name,
     build_model,
     build_spec,
+    coulomb_friction,
     motor_name,
+    register_coulomb,
     torque_sensor_name,
 )
 from dynshape.validation import as_count
@@ -79,6 +89,7 @@ class MujocoEngine(RolloutEngine):
     """
 
     name = "mujoco"
+    per_trial_plants = True
 
     def __init__(
         self,
@@ -100,6 +111,7 @@ class MujocoEngine(RolloutEngine):
             if not isinstance(spec, mujoco.MjSpec):
                 raise InvalidInputError("`scene` must return the MjSpec it was given")
         self.model = build_model(arm, timestep=self.timestep, integrator=integrator, spec=spec)
+        self._coulomb = register_coulomb(self.model, arm)  # the smooth Coulomb friction (plant module)
         mj = self.model
         self._motors = np.array([mj.actuator(motor_name(j)).id for j in arm.joint_names])
         self._brakes = np.array([mj.actuator(brake_name(j)).id for j in arm.joint_names])
@@ -119,6 +131,11 @@ class MujocoEngine(RolloutEngine):
         self._datas = [mujoco.MjData(mj) for _ in range(self._threads)]
         self._brake_models: dict[tuple[object, ...], mujoco.MjModel] = {}
         self._lower, self._upper = arm.lower_limits, arm.upper_limits
+        # the bodies that make each joint's composite body (the joint's own, then those welded to it)
+        arm_bodies = [int(mj.jnt_bodyid[mj.joint(j).id]) for j in arm.joint_names]
+        self._welded = [[b] + [c for c in range(mj.nbody) if c != b and mj.body_weldid[c] == b]
+                        for b in arm_bodies]
+        self._dofs = np.array([int(mj.jnt_dofadr[mj.joint(j).id]) for j in arm.joint_names])
 
     @property
     def threads(self) -> int:
@@ -134,21 +151,61 @@ class MujocoEngine(RolloutEngine):
     def _brake_model(self, brake: Brake, substeps: int) -> mujoco.MjModel:
         key = (brake.damping.tobytes(), brake.torque_limits.tobytes(), substeps)
         if key not in self._brake_models:
-            mj = copy.copy(self.model)
-            mj.opt.timestep = self.timestep / substeps
-            for i, act in enumerate(self._brakes):
-                mj.actuator_gainprm[act, 2] = -brake.damping[i]
-                limit = brake.torque_limits[i]
-                mj.actuator_forcelimited[act] = int(np.isfinite(limit))
-                if np.isfinite(limit):
-                    mj.actuator_forcerange[act] = (-limit, limit)
-            self._brake_models[key] = mj
+            self._brake_models[key] = self._braked(self.model, brake, substeps)
         return self._brake_models[key]
 
-    def _run(self, pool: mj_rollout.Rollout, model: mujoco.MjModel, init: Array, ctrl: Array
-             ) -> tuple[Array, Array]:
-        state, sensors = pool.rollout(model, self._datas, init, ctrl)
-        dt, steps = model.opt.timestep, ctrl.shape[1]
+    def _braked(self, model: mujoco.MjModel, brake: Brake, substeps: int,
+                friction: Array | None = None) -> mujoco.MjModel:
+        """A copy of ``model`` whose brake dampers carry ``brake`` at the plant step / ``substeps``
+        (``friction``: its Coulomb levels when they are not the arm's, a trial's own plant)."""
+        mj = copy.copy(model)
+        mj.opt.timestep = self.timestep / substeps
+        for i, act in enumerate(self._brakes):
+            mj.actuator_gainprm[act, 2] = -brake.damping[i]
+            limit = brake.torque_limits[i]
+            mj.actuator_forcelimited[act] = int(np.isfinite(limit))
+            if np.isfinite(limit):
+                mj.actuator_forcerange[act] = (-limit, limit)
+        register_coulomb(mj, self.arm, friction)
+        return mj
+
+    def trial_model(self, plant: PlantParameters) -> mujoco.MjModel:
+        """A copy of the plant's model carrying ``plant`` (one plant's parameters; module docs)."""
+        mj = copy.copy(self.model)
+        for j, bodies in enumerate(self._welded):
+            b = bodies[0]
+            for c in bodies[1:]:
+                mj.body_mass[c] = 0.0
+                mj.body_inertia[c] = 0.0
+                mj.body_ipos[c] = 0.0
+            mj.body_mass[b] = plant.mass[j]
+            mj.body_ipos[b] = plant.com[j]
+            moments, axes = np.linalg.eigh(0.5 * (plant.inertia[j] + plant.inertia[j].T))
+            if np.linalg.det(axes) < 0:
+                axes[:, 0] = -axes[:, 0]
+            quat = np.empty(4)
+            mujoco.mju_mat2Quat(quat, np.ascontiguousarray(axes).ravel())
+            mj.body_inertia[b] = moments
+            mj.body_iquat[b] = quat
+        mj.dof_armature[self._dofs] = plant.armature
+        mujoco.mj_setConst(mj, mujoco.MjData(mj))
+        register_coulomb(mj, self.arm, plant.friction)
+        return mj
+
+    def _models(self, start: TrialStart, lo: int, hi: int) -> mujoco.MjModel | list[mujoco.MjModel]:
+        """The model of trials lo ... hi - 1: the plant's, or one per trial under a model error."""
+        if start.plant is None:
+            return self.model
+        return [self.trial_model(start.plant.trial(b)) for b in range(lo, hi)]
+
+    def _run(self, pool: mj_rollout.Rollout, model: mujoco.MjModel | list[mujoco.MjModel], init: Array,
+             ctrl: Array, coulomb: bool | None = None) -> tuple[Array, Array]:
+        """Roll out; ``coulomb``: whether the models have Coulomb friction (default: the arm's)."""
+        rub = self._coulomb if coulomb is None else coulomb
+        with coulomb_friction() if rub else contextlib.nullcontext():
+            state, sensors = pool.rollout(model, self._datas, init, ctrl)
+        dt = (model[0] if isinstance(model, list) else model).opt.timestep
+        steps = ctrl.shape[1]
         expect = init[:, :1] + dt * np.arange(1, steps + 1)[None, :]
         bad = ~np.all(np.isfinite(state), axis=(1, 2)) | np.any(
             np.abs(state[:, :, 0] - expect) > 1e-6, axis=1
@@ -190,8 +247,12 @@ class MujocoEngine(RolloutEngine):
                 init[:, self._qvel_cols] = qd0[lo:hi]
                 ctrl = np.zeros((hi - lo, steps + 1, nu))
                 ctrl[:, :steps, self._motors] = hold[None] + noise[lo:hi]
+                if start.gain is not None:  # the gain error: on the nominal command, not on the damper
+                    ctrl[:, :steps, self._motors] += start.gain[lo:hi, None, :] * hold[None]
                 ctrl[:, steps, self._motors] = nominal.tau_hold[-1]
-                state, sens = self._run(pool, self.model, init, ctrl)
+                models = self._models(start, lo, hi)
+                rub = None if start.plant is None else bool(np.any(start.plant.friction[lo:hi]))
+                state, sens = self._run(pool, models, init, ctrl, rub)
                 q[lo:hi, 0], qd[lo:hi, 0] = q0[lo:hi], qd0[lo:hi]
                 q[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._qpos_cols]
                 qd[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._qvel_cols]
@@ -208,7 +269,7 @@ class MujocoEngine(RolloutEngine):
                 if brake is not None:
                     self._brake_chunk(
                         pool, nominal, noise, brake, brake_start, lo, hi, init, state,
-                        (q, qd, pos, torque, scene, crossed),
+                        (q, qd, pos, torque, scene, crossed), models, start.plant,
                     )
                 if on_progress is not None:
                     on_progress(hi - lo)
@@ -226,8 +287,11 @@ class MujocoEngine(RolloutEngine):
         init: Array,
         state: Array,
         out: tuple[Array, Array, Array, Array, Array | None, NDArray[np.bool_]],
+        models: mujoco.MjModel | list[mujoco.MjModel],
+        plant: PlantParameters | None,
     ) -> None:
-        """Overwrite the samples from each trial's brake start with a braked continuation."""
+        """Overwrite the samples from each trial's brake start with a braked continuation (``models``:
+        the chunk's, one or one per trial, of the trials' ``plant``)."""
         q, qd, pos, torque, scene, crossed = out
         last = nominal.n_steps
         steps = noise.shape[1]
@@ -245,7 +309,13 @@ class MujocoEngine(RolloutEngine):
             ctrl[:, :fine, self._motors] = np.repeat(noise[trials, kb * p :], sub, axis=1)
             ctrl[:, fine, self._motors] = ctrl[:, fine - 1, self._motors]
             ctrl[:, :, self._brakes] = 1.0
-            st, sens = self._run(pool, model, np.ascontiguousarray(begin), ctrl)
+            rub = None
+            braked: mujoco.MjModel | list[mujoco.MjModel] = model
+            if isinstance(models, list):  # each trial's own plant, braked
+                frictions = [plant.friction[lo + r] for r in rows]
+                braked = [self._braked(models[r], brake, sub, f) for r, f in zip(rows, frictions)]
+                rub = bool(np.any(frictions))
+            st, sens = self._run(pool, braked, np.ascontiguousarray(begin), ctrl, rub)
             per_sample = p * sub
             at = slice(per_sample - 1, fine, per_sample)
             q[trials, kb + 1 :] = st[:, at][:, :, self._qpos_cols]
