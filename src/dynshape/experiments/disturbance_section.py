@@ -32,7 +32,7 @@ from dynshape.errors import InfeasibleError
 from dynshape.experiments.experiment import ensemble_outcome
 from dynshape.experiments.parallel import parallel_map
 from dynshape.model import Arm
-from dynshape.model.model_error import ModelError
+from dynshape.model.model_error import ModelUncertainty
 from dynshape.noise import GaussianWhiteNoise, NoiseModel, SignalDependentNoise
 from dynshape.planning import HittingPlan, plan_task
 from dynshape.planning.settings import PlannerSettings
@@ -62,7 +62,7 @@ class Reading:
 
     label: str
     noise: NoiseModel
-    model_error: ModelError | None = None
+    model_error: ModelUncertainty | None = None
 
     @property
     def extra(self) -> dict[str, object]:
@@ -140,7 +140,7 @@ def disturbance_readings(arm: Arm, shaped: HittingPlan) -> tuple[Reading, ...]:
         Reading("signal-dependent, k = 1.23",
                 SignalDependentNoise(np.zeros(n), np.full(n, HARD_K), period=_HARD_PERIOD)),
         Reading("per-motor", GaussianWhiteNoise.per_motor(arm, period=_DEFAULT_PERIOD)),
-        Reading("model error ±10 %", default, ModelError.parse(ENSEMBLE_SPEC)),
+        Reading("model error ±10 %", default, ModelUncertainty.parse(ENSEMBLE_SPEC)),
     )
 
 
