@@ -257,7 +257,12 @@ def test_a_model_error_composes_with_the_other_noise_models():
     pred = predict_errors(arm, nom, noise, model_error=spread)
     plain = predict_errors(arm, nom, noise)
     mean_plant = arm.with_joint_dynamics(friction=spread.mean(arm).friction)
-    noise_part = predict_errors(mean_plant, nom, noise).state_covariance[-1]  # the noise along the mean plant
-    np.testing.assert_allclose(pred.state_covariance[-1] - pred.parameter_covariance[-1], noise_part,
+    along_mean = predict_errors(mean_plant, nom, noise)  # the noise models along the mean plant
+    # the per-step noise apart from what is constant over a trial (the gain error's delta and the
+    # model error's parameters: the columns of parameter_factor, the gain's first)
+    np.testing.assert_allclose(pred.state_covariance[-1] - pred.parameter_covariance[-1],
+                               along_mean.state_covariance[-1] - along_mean.parameter_covariance[-1],
                                rtol=1e-9, atol=1e-15)
+    assert pred.parameter_names[:6] == along_mean.parameter_names == tuple(f"gain[{i}]" for i in range(6))
+    np.testing.assert_allclose(pred.parameter_factor[:, :, :6], along_mean.parameter_factor, rtol=1e-9, atol=1e-15)
     assert np.trace(pred.state_covariance[-1]) > np.trace(plain.state_covariance[-1])

@@ -348,16 +348,23 @@ def propagate(steps: LinearSteps, W: Array, hold: int = 1, *, gain: Array | None
 
 def _gain_covariance(steps: LinearSteps, gain: Array, torque: Array) -> Array:
     """D_k cov(delta) D_k^T (K, 2n, 2n) at every control sample, D the state's sensitivity (2n, n) to
-    the per-trial gain error delta: D_0 = 0, D_{s+1} = F_s D_s + G_s diag(torque[s])."""
+    the per-trial gain error delta (:func:`_gain_sensitivity`)."""
+    D = _gain_sensitivity(steps, torque)
+    return D @ gain @ np.swapaxes(D, 1, 2)
+
+
+def _gain_sensitivity(steps: LinearSteps, torque: Array) -> Array:
+    """D_k (K, 2n, n): the state's sensitivity to the per-trial gain error delta at every control
+    sample, D_0 = 0, D_{s+1} = F_s D_s + G_s diag(torque[s])."""
     S, n2, _ = steps.F.shape
     p = steps.steps_per_sample
-    out = np.zeros((S // p + 1, n2, n2))
+    out = np.zeros((S // p + 1, n2, n2 // 2))
     gt = steps.G * torque[:, None, :]  # G_s diag(tau_s)
     D = np.zeros((n2, n2 // 2))
     for s in range(S):
         D = steps.F[s] @ D + gt[s]
         if (s + 1) % p == 0:
-            out[(s + 1) // p] = D @ gain @ D.T
+            out[(s + 1) // p] = D
     return out
 
 
@@ -393,13 +400,15 @@ class ErrorPrediction:
     mean_offset
         (K, 2n): the mean plant's noise-free states minus the arm's own: the model error's bias.
     parameter_covariance
-        (K, 2n, 2n): the parameter term (dx/dtheta) Sigma_theta (dx/dtheta)^T, included in
-        ``state_covariance`` (which is the noise's plus this).
+        (K, 2n, 2n): the term of what is constant over a trial, (dx/dtheta) Sigma_theta (dx/dtheta)^T
+        (a gain error's delta and a model error's parameters), included in ``state_covariance``
+        (which is the per-step noise's plus this); ``None`` without either.
     parameter_factor
         (K, 2n, P): its factor L, ``parameter_covariance = L L^T``, one column per parameter (the state's
         sensitivity to it times its standard deviation; cross-covariance of samples k, j: L_k L_j^T).
     parameter_names
-        (P,): the parameters of the columns, e.g. ``"mass[0]"``, ``"com[1].x"``, ``"friction[2]"``.
+        (P,): the parameters of the columns, e.g. ``"gain[0]"``, ``"mass[0]"``, ``"com[1].x"``,
+        ``"friction[2]"``.
     """
 
     t: Array
@@ -512,16 +521,30 @@ def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: f
         steps = linearise_steps(arm, nominal, timestep=timestep)
     else:
         _check_steps(steps, arm, nominal, h)
-    sigma = propagate(steps, blocks.W, blocks.hold, gain=blocks.gain, torque=blocks.torque)
+    # the per-step noise propagates; what is constant over a trial (a gain error, a model error) is a
+    # factor L, its covariance L L^T and its cross-covariance between samples L_k L_j^T
+    sigma = propagate(steps, blocks.W, blocks.hold)
+    factors: list[Array] = []
+    names: list[str] = []
     extra: dict[str, object] = {}
+    if blocks.gain is not None:
+        if blocks.torque is None:
+            raise InvalidInputError("a gain error needs the nominal's held torque")
+        factors.append(_gain_sensitivity(steps, blocks.torque) * np.sqrt(np.diag(blocks.gain)))
+        names += [f"gain[{i}]" for i in range(arm.n)]
     if spread is not None:
-        _, L, names = parameter_factor(model_arm, spread, nominal, steps.timestep, steps.steps_per_sample,
-                                       _rk4_step)
-        param = L @ np.swapaxes(L, 1, 2)
-        sigma = sigma + 0.5 * (param + np.swapaxes(param, 1, 2))
+        _, L, model_names = parameter_factor(model_arm, spread, nominal, steps.timestep,
+                                             steps.steps_per_sample, _rk4_step)
+        factors.append(L)
+        names += list(model_names)
         own = steps.x if arm is model_arm else rollout_from(model_arm, nominal, 0, steps.x[0], steps)
-        extra = {"model_error": spread, "mean_offset": steps.x - own, "parameter_covariance": param,
-                 "parameter_factor": L, "parameter_names": names}
+        extra = {"model_error": spread, "mean_offset": steps.x - own}
+    if factors:
+        L = np.concatenate(factors, axis=2)
+        param = L @ np.swapaxes(L, 1, 2)
+        param = 0.5 * (param + np.swapaxes(param, 1, 2))
+        sigma = sigma + param
+        extra |= {"parameter_covariance": param, "parameter_factor": L, "parameter_names": tuple(names)}
     n = arm.n
     q, qd = steps.x[:, :n], steps.x[:, n:]
     jac = dyn.jacobian(q)
