@@ -264,5 +264,6 @@ def test_a_model_error_composes_with_the_other_noise_models():
                                along_mean.state_covariance[-1] - along_mean.parameter_covariance[-1],
                                rtol=1e-9, atol=1e-15)
     assert pred.parameter_names[:6] == along_mean.parameter_names == tuple(f"gain[{i}]" for i in range(6))
-    np.testing.assert_allclose(pred.parameter_factor[:, :, :6], along_mean.parameter_factor, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(pred.parameter_factor[:, :, :6], along_mean.parameter_factor,
+                               rtol=1e-9, atol=1e-15)
     assert np.trace(pred.state_covariance[-1]) > np.trace(plain.state_covariance[-1])
