@@ -82,6 +82,12 @@ HIT_MARGIN_SIGMAS = 3.0
 CLEARANCE = 0.005
 _SEED_DURATIONS = 4  # durations searched within a window
 _LIMIT_TOL = 1e-9  # relative excess over a torque or velocity limit taken as round-off (verify_plan's)
+#: The share of the budget left after the seeds that the wide searches spend (initial step 1 x the
+#: scales); the rest goes to a local search from the best found, initial step _LOCAL_SIGMA x the scales
+#: (docs/design.md §8 "Real disturbances": under signal-dependent noise the best swing is a narrow
+#: peak of low torque that the wide searches step over).
+_WIDE_SHARE = 0.7
+_LOCAL_SIGMA = 0.1
 
 
 class _Problem:
@@ -347,9 +353,13 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
         seeds = seeds[:count - 1] + seeds[-1:] if fitted is not None else seeds[:count]
     values = np.array([prob.score(prob.vector(**s.get("init", {})), s) for s in seeds])
     if bounds[0] == bounds[1]:
-        _cma(prob, seeds[int(np.argmax(values))], count - len(log.history), seed, bounds[0])
-    else:  # a search at each duration seed, then one with the duration free from the best
-        share = int(0.7 * (count - len(log.history)) / len(durations))
+        _cma(prob, seeds[int(np.argmax(values))], int(_WIDE_SHARE * (count - len(log.history))), seed,
+             bounds[0])
+        if log.best is not None:  # then a local search from the best
+            _cma(prob, log.best["seed"], count - len(log.history), seed + 1, bounds[0], x0=log.best["x"],
+                 sigma=_LOCAL_SIGMA)
+    else:  # a search at each duration seed, then a local one with the duration free from the best
+        share = int(_WIDE_SHARE * (count - len(log.history)) / len(durations))
         for i, T in enumerate(durations):
             at_T = [j for j, s in enumerate(seeds) if s["duration"] == T]
             if not at_T:
@@ -362,7 +372,8 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
             assert built is not None
             base = {**log.best["seed"], "duration": built[1]}
             x0 = prob.vector(**{**where.split(log.best["x"]), "duration": np.zeros(1)})
-            _cma(prob, base, count - len(log.history), seed + len(durations), base["duration"], x0=x0)
+            _cma(prob, base, count - len(log.history), seed + len(durations), base["duration"], x0=x0,
+                 sigma=_LOCAL_SIGMA)
     value, best = log.value, log.best
     if best is None or value <= -1.0:
         raise InfeasibleError("no swing of this task keeps the joint, velocity and torque limits, the "
@@ -385,15 +396,17 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     return swing, choice
 
 
-def _cma(prob: _Problem, base: dict, budget: int, seed: int, T: float, x0: Array | None = None) -> None:
-    """CMA-ES (seeded) on ``prob`` around ``base`` for ``budget`` evaluations."""
+def _cma(prob: _Problem, base: dict, budget: int, seed: int, T: float, x0: Array | None = None,
+         sigma: float = 1.0) -> None:
+    """CMA-ES (seeded) on ``prob`` around ``base`` for ``budget`` evaluations, its initial step
+    ``sigma`` times :meth:`_Problem.scales`."""
     import cma
 
     if budget < 4:
         return
     start = prob.vector(**base.get("init", {})) if x0 is None else x0
     stop = len(prob.log.history) + budget
-    es = cma.CMAEvolutionStrategy(start, 1.0, {"CMA_stds": prob.scales(T), "seed": seed + 1,
+    es = cma.CMAEvolutionStrategy(start, sigma, {"CMA_stds": prob.scales(T), "seed": seed + 1,
                                                "maxfevals": budget, "verbose": -9})
     while not es.stop() and len(prob.log.history) + es.popsize <= stop:  # whole generations only
         xs = es.ask()
