@@ -73,7 +73,8 @@ def disturbance_figure(section: DisturbanceSection) -> Figure:
     for colour, (name, label) in zip(colours, DISTURBANCE_PLANS.items()):
         curve = section.curves.get(name)
         if curve is not None and curve.size:
-            ax.plot(1e3 * curve[:, 0], 100 * curve[:, 1], "-", color=colour, label=f"predicted best, {label}")
+            ax.plot(1e3 * curve[:, 0], 100 * curve[:, 1], ".-", color=colour, linewidth=0.8,
+                    label=f"best predicted at each duration searched, planned for {label}")
         for cell in section.cells:
             if cell.reading != label or cell.reason:
                 continue
@@ -85,7 +86,8 @@ def disturbance_figure(section: DisturbanceSection) -> Figure:
     ax.set_xlabel("swing duration [ms]")
     ax.set_ylabel("P(success) [%]")
     ax.set_ylim(0, 100.5)
-    ax.set_title("Where each noise puts the best duration (line: prediction; markers: simulated)")
+    ax.set_title("The best duration under each noise (dots: predicted; circles, squares: simulated)",
+                 fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     return fig
