@@ -28,8 +28,8 @@ def shaped():
 
 @pytest.fixture(scope="module")
 def section(shaped):
-    return disturbances(ARM, shaped, comparison_plan(ARM, "hit-config-only", shaped), trials=40, seed=3, budget=12,
-                        settings=DEFAULT_SETTINGS, workers=1)
+    return disturbances(ARM, shaped, comparison_plan(ARM, "hit-config-only", shaped), trials=40, seed=3,
+                        budget=12, settings=DEFAULT_SETTINGS, workers=1)
 
 
 def test_the_matched_k_gives_the_paper_plan_the_default_readings_mean_variance(shaped):

@@ -278,5 +278,5 @@ def _curve_lines(curve: list[list[float]]) -> list[str]:
     best = max(range(len(curve)), key=lambda i: curve[i][1])
     keep = sorted(set(np.linspace(0, len(curve) - 1, min(8, len(curve))).round().astype(int)) | {best})
     return ["best predicted success by swing duration: "
-            + ", ".join(f"{1e3 * curve[i][0]:.0f} ms {100 * curve[i][1]:.1f} %" + (" (best)" if i == best else "")
-                        for i in keep)]
+            + ", ".join(f"{1e3 * curve[i][0]:.0f} ms {100 * curve[i][1]:.1f} %"
+                        + (" (best)" if i == best else "") for i in keep)]

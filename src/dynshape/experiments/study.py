@@ -37,6 +37,7 @@ from dataclasses import replace
 from dynshape.analysis import predict_errors
 from dynshape.analysis.bat import BatSize
 from dynshape.errors import InvalidInputError
+from dynshape.experiments.disturbance_section import DISTURBANCE_PLANS, disturbances
 from dynshape.experiments.experiment import ExperimentResult
 from dynshape.experiments.robust_jobs import held_constraints, plan_ahead, robust_plan
 from dynshape.experiments.rows import breach_reason
@@ -64,7 +65,6 @@ from dynshape.experiments.study_values import (
     StudyResult,
     noise_readings,
 )
-from dynshape.experiments.disturbance_section import DISTURBANCE_PLANS, disturbances
 from dynshape.experiments.task_section import TASK_CASES, held_task
 from dynshape.model import Arm, reference_arm
 from dynshape.progress import StageClock
@@ -199,9 +199,9 @@ def run_study(
     disturbed = None
     if cfg.disturbance_section:
         stage(f"real disturbances: {len(DISTURBANCE_PLANS)} task plans, every plan under each disturbance")
-        disturbed = disturbances(arm, shaped, plans["hit-config-only"], trials=cfg.task_trials, seed=cfg.mc.seed,
-                                 budget=cfg.task_budget, settings=cfg.planner, engine=mc.engine_name,
-                                 workers=cfg.workers)
+        disturbed = disturbances(arm, shaped, plans["hit-config-only"], trials=cfg.task_trials,
+                                 seed=cfg.mc.seed, budget=cfg.task_budget, settings=cfg.planner,
+                                 engine=mc.engine_name, workers=cfg.workers)
         lap("disturbances")
     return StudyResult(
         config=cfg, arm=arm, plans=plans, geometries=geometries, section2=section2,

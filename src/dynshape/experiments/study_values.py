@@ -18,6 +18,7 @@ from dynshape.analysis import ErrorPrediction, HitPrediction
 from dynshape.analysis.bat import BatBall
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.contact import ContactCheck
+from dynshape.experiments.disturbance_section import DisturbanceSection
 from dynshape.experiments.experiment import (
     BRAKE_TRIGGERS,
     DEFAULT_MONTE_CARLO,
@@ -25,7 +26,6 @@ from dynshape.experiments.experiment import (
     MonteCarloSettings,
 )
 from dynshape.experiments.section2 import Section2Result
-from dynshape.experiments.disturbance_section import DisturbanceSection
 from dynshape.experiments.task_section import TaskSection
 from dynshape.model import Arm
 from dynshape.noise import GaussianWhiteNoise, NoiseModel

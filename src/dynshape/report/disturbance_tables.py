@@ -44,11 +44,13 @@ def disturbance_lines(section: DisturbanceSection, *, tolerance_deg: float = 10.
     for name in names:
         cells = [section.cell(name, label) for label in labels]
         if cells[0].reason:
-            lines.append(f"| {_LABELS.get(name, name)} | infeasible: {cells[0].reason} |" + " |" * len(labels))
+            lines.append(f"| {_LABELS.get(name, name)} | infeasible: {cells[0].reason} |"
+                         + " |" * len(labels))
             continue
         row = [f"{pct(c.simulated['success'])} / {pct(c.predicted['p_success'])}"  # type: ignore[arg-type]
                + ("" if c.predicted.get("valid") else " *") for c in cells]
-        lines.append(f"| {_LABELS.get(name, name)} | {1e3 * cells[0].duration:.0f} ms | " + " | ".join(row) + " |")
+        lines.append(f"| {_LABELS.get(name, name)} | {1e3 * cells[0].duration:.0f} ms | "
+                     + " | ".join(row) + " |")
     for name, curve in section.curves.items():
         if curve.size:
             best = curve[int(np.argmax(curve[:, 1]))]

@@ -255,8 +255,9 @@ FIGURES = {
     "disturbance_success": (disturbance_success, "Real disturbances: P(success) against the swing duration "
                                                  "for the task planned under additive noise (1 ms) and under "
                                                  "signal-dependent noise (k = 1.23): the best predicted "
-                                                 "success each search found at each duration (lines) and "
-                                                 "every plan's simulated success under that noise (markers)."),
+                                                 "success each search found at each duration searched "
+                                                 "(dots) and every plan's simulated success under that "
+                                                 "noise (circles, squares)."),
 }
 
 

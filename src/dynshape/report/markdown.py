@@ -33,8 +33,8 @@ from dynshape.report._format import g as _g
 from dynshape.report._format import jsonable as _jsonable
 from dynshape.report._format import mm as _mm
 from dynshape.report._format import pct as _pct
-from dynshape.report.study_tables import attribution_table, prediction_table, robust_table, sweep_table
 from dynshape.report.disturbance_tables import disturbance_lines
+from dynshape.report.study_tables import attribution_table, prediction_table, robust_table, sweep_table
 from dynshape.report.task_tables import task_lines
 
 __all__ = ["ANIMATION_FILE", "DEFAULT_OUT", "is_report_folder", "render_markdown", "write_report"]
