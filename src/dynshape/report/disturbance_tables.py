@@ -60,10 +60,17 @@ def disturbance_lines(section: DisturbanceSection, *, tolerance_deg: float = 10.
 
 
 def _describe(d: dict[str, object]) -> str:
+    """One line: the noise's parameters and the ensemble's spec (the distributions are in the guide)."""
+    def value(v: object) -> str:
+        if isinstance(v, list):
+            return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
+        return f"{v:.4g}" if isinstance(v, float) else str(v)
+
     noise = d["noise"]
-    text = ", ".join(f"{k} {v}" for k, v in noise.items())  # type: ignore[union-attr]
+    text = ", ".join(f"{k} {value(v)}" for k, v in noise.items()  # type: ignore[union-attr]
+                     if k not in ("intensity_N2m2s",))
     if "model_error" in d:
-        text += "; model error " + ", ".join(f"{k} {v}" for k, v in d["model_error"].items())  # type: ignore[union-attr]
+        text += f"; model error `{d['model_error']['spec']}`"  # type: ignore[index]
     return text
 
 
