@@ -5,6 +5,7 @@ agrees with a small Monte Carlo; the path request and the command refuse bad inp
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -15,6 +16,7 @@ import dynshape as ds
 from dynshape.cli import main
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.path import PathRequest
+from dynshape.planning.arm_record import PlannedArm
 from dynshape.planning.trace import PathTrace, trace_path
 from dynshape.planning.trace_check import simulate_trace
 from dynshape.simulation.monte_carlo import monte_carlo
@@ -89,6 +91,12 @@ def test_a_trace_file_round_trips(arm, tmp_path):
     assert np.array_equal(back.predicted_across, tr.predicted_across)
     assert back.path.kind == "arc" and back.path.length == pytest.approx(ARC.length)
     assert back.arm is not None and back.arm.build().joint_names == arm.joint_names
+    # an arm with joint dynamics given by hand is recorded with them, as a plan records it
+    geared = arm.with_joint_dynamics(armature=[0.01, 0.02, 0.003], damping=[0.1, 0.0, 0.0])
+    again = PathTrace.load(dataclasses.replace(tr, arm=PlannedArm.of(geared)).save(tmp_path / "g.npz"))
+    rebuilt = again.arm.build()
+    assert np.array_equal(rebuilt.joint_armature, geared.joint_armature)
+    assert np.array_equal(rebuilt.joint_damping, geared.joint_damping)
 
 
 def test_a_spline_through_timed_points(arm, tmp_path):

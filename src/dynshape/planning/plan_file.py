@@ -55,7 +55,7 @@ from dynshape.task import HitTask
 from dynshape.trajectory import CubicSplineTrajectory
 from dynshape.urdf import JOINT_DYNAMICS
 
-__all__ = ["LOAD_TOLERANCES", "PlanFile", "check_consistent", "load_plan_arm"]
+__all__ = ["LOAD_TOLERANCES", "PlanFile", "arm_arrays", "check_consistent", "load_plan_arm"]
 
 Array = NDArray[np.float64]
 P = TypeVar("P", bound="PlanFile")
@@ -195,6 +195,26 @@ def check_consistent(plan: Any, src: Path | str) -> None:
                                 f"by {off:.3g} N m (at most {limit:.3g} N m allowed); {edited}")
 
 
+def arm_arrays(arm: Any, n: int) -> dict[str, Any]:
+    """The ``arm_*`` keys that record ``arm`` (a :class:`~dynshape.planning.arm_record.PlannedArm`,
+    ``n`` joints) in a plan's or a trace's NPZ: the effective and the given URDF text, name, tip, task
+    axes, gravity, locks, joint dynamics and, where given, the joint drive (damping, friction,
+    armature; NaN rows where a part was not given)."""
+    s = arm.spec
+    out: dict[str, Any] = dict(
+        arm_urdf_text=np.array(arm.urdf_text), arm_given_urdf_text=np.array(s.urdf_text),
+        arm_name=np.array(s.name), arm_tip_frame=np.array(s.tip_frame),
+        arm_task_axes=np.array(s.task_axes, dtype=np.int64),
+        arm_gravity=np.array(s.gravity, dtype=np.float64),
+        arm_lock_names=np.array(list(s.lock), dtype=str),
+        arm_lock_values=np.array(list(s.lock.values()), dtype=np.float64),
+        arm_joint_dynamics=np.array(s.joint_dynamics))
+    if s.drive is not None:
+        out["arm_joint_drive"] = np.array([np.full(n, np.nan) if row is None else row for row in s.drive],
+                                          dtype=np.float64)
+    return out
+
+
 def _open(path: str | Path) -> tuple[Path, Any]:
     """``(path, the open NpzFile)``, or a clear error for a file that is not an NPZ."""
     src = Path(path)
@@ -328,18 +348,7 @@ def _arrays(plan: Any) -> dict[str, Any]:
     out.update(name=np.array(plan.name), joint_names=np.array(plan.joint_names),
                t_hit=np.array(plan.t_hit), control_period=np.array(nominal.control_period))
     if plan.arm is not None:
-        s = plan.arm.spec
-        out.update(arm_urdf_text=np.array(plan.arm.urdf_text), arm_given_urdf_text=np.array(s.urdf_text),
-                   arm_name=np.array(s.name), arm_tip_frame=np.array(s.tip_frame),
-                   arm_task_axes=np.array(s.task_axes, dtype=np.int64),
-                   arm_gravity=np.array(s.gravity, dtype=np.float64),
-                   arm_lock_names=np.array(list(s.lock), dtype=str),
-                   arm_lock_values=np.array(list(s.lock.values()), dtype=np.float64),
-                   arm_joint_dynamics=np.array(s.joint_dynamics))
-        if s.drive is not None:
-            n = len(plan.joint_names)
-            out["arm_joint_drive"] = np.array([np.full(n, np.nan) if row is None else row for row in s.drive],
-                                              dtype=np.float64)
+        out.update(arm_arrays(plan.arm, len(plan.joint_names)))
     task = getattr(plan, "task", None)
     if task is not None:
         out.update(_task_arrays(task))

@@ -23,7 +23,7 @@ from dynshape.errors import InvalidInputError
 from dynshape.fileio import atomic_write
 from dynshape.motion import SampledMotion
 from dynshape.path import PathRequest
-from dynshape.planning.plan_file import _arm, _NpzReader, _open
+from dynshape.planning.plan_file import _arm, _NpzReader, _open, arm_arrays
 
 __all__ = ["TraceFile"]
 
@@ -54,14 +54,7 @@ class TraceFile:
         if pr.start is not None:
             out["path_start"] = pr.start
         if tr.arm is not None:
-            s = tr.arm.spec
-            out.update(arm_urdf_text=np.array(tr.arm.urdf_text), arm_given_urdf_text=np.array(s.urdf_text),
-                       arm_name=np.array(s.name), arm_tip_frame=np.array(s.tip_frame),
-                       arm_task_axes=np.array(s.task_axes, dtype=np.int64),
-                       arm_gravity=np.array(s.gravity, dtype=np.float64),
-                       arm_lock_names=np.array(list(s.lock), dtype=str),
-                       arm_lock_values=np.array(list(s.lock.values()), dtype=np.float64),
-                       arm_joint_dynamics=np.array(s.joint_dynamics))
+            out.update(arm_arrays(tr.arm, tr.nominal.q.shape[1]))
         return atomic_write(path, lambda fh: np.savez(fh, **out))
 
     @classmethod
