@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from dynshape.model import Arm, ModelUncertainty, PlantParameters
 from dynshape.model.model_error import MODEL_ERROR_STREAM
-from dynshape.simulation._rng import _INIT_A, _INIT_B, _M32, _MULT_B, _POOL, _hashmix, _mix, _step, seed_words
+from dynshape.simulation._rng import _M32, _POOL, seed_entropy, seed_words
 from dynshape.simulation._rng import next_uint64 as _next_uint64
 from dynshape.validation import as_count
 
@@ -28,42 +28,6 @@ _U = np.uint64
 
 def _words(value: int) -> list[int]:
     return [int(w) for w in seed_words(value)]
-
-
-@njit(cache=True, nogil=True)
-def _seed(ent, m, st, pool):
-    """PCG64 state (4,) into st of a SeedSequence whose assembled entropy is ent[:m] (uint32 words)."""
-    hc = np.empty(1, dtype=np.uint64)
-    hc[0] = _INIT_A
-    for i in range(_POOL):
-        pool[i] = _hashmix(ent[i], hc)
-    for src in range(_POOL):
-        for dst in range(_POOL):
-            if src != dst:
-                pool[dst] = _mix(pool[dst], _hashmix(pool[src], hc))
-    for src in range(_POOL, m):
-        for dst in range(_POOL):
-            pool[dst] = _mix(pool[dst], _hashmix(ent[src], hc))
-    h = _INIT_B
-    state = np.empty(4, dtype=np.uint64)
-    for k in range(4):
-        pair = _U(0)
-        for half in range(2):
-            val = pool[(2 * k + half) % _POOL] ^ h
-            h = (h * _MULT_B) & _M32
-            val = (val * h) & _M32
-            val ^= val >> _U(16)
-            pair |= val << _U(32 * half)
-        state[k] = pair
-    st[0] = _U(0)
-    st[1] = _U(0)
-    st[2] = (state[2] << _U(1)) | (state[3] >> _U(63))
-    st[3] = (state[3] << _U(1)) | _U(1)
-    _step(st)
-    lo = st[1] + state[1]
-    st[0] = st[0] + state[0] + (_U(1) if lo < st[1] else _U(0))
-    st[1] = lo
-    _step(st)
 
 
 @njit(cache=True, nogil=True)
@@ -91,7 +55,7 @@ def _fill(words, stream, first, out):
         for w in range(stream.size):
             ent[m] = stream[w]
             m += 1
-        _seed(ent, m, st, pool)
+        seed_entropy(ent, m, st, pool)
         for j in range(width):
             out[b, j] = float(_next_uint64(st) >> _U(11)) * (1.0 / 9007199254740992.0)
 

@@ -28,7 +28,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 from numba.np.random._constants import fi_double, ki_double, wi_double, ziggurat_nor_inv_r, ziggurat_nor_r
 
-__all__ = ["fill_lanes", "fill_normal", "next_uint64", "seed_lane", "seed_words", "standard_normal"]
+__all__ = ["fill_lanes", "fill_normal", "next_uint64", "seed_entropy", "seed_lane", "seed_words", "standard_normal"]
 
 _U = np.uint64
 _M32 = _U(0xFFFFFFFF)
@@ -144,6 +144,14 @@ def seed_lane(words, trial, st, pool, ent):
     if t >> _U(32):
         ent[m] = t >> _U(32)
         m += 1
+    seed_entropy(ent, m, st, pool)
+
+
+@njit(cache=True, nogil=True)
+def seed_entropy(ent, m, st, pool):
+    """PCG64 state into st (4,) uint64 of a SeedSequence whose assembled entropy is ent[:m] (32-bit
+    words, the run entropy padded to the pool size before a spawn key); overwrites ent[:4] with the
+    generated state words. Scratch ``pool`` (4,) uint64."""
     hc = np.empty(1, dtype=np.uint64)
     hc[0] = _INIT_A
     for i in range(_POOL):
