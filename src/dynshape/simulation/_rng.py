@@ -28,7 +28,8 @@ from numba import njit, types
 from numba.extending import intrinsic
 from numba.np.random._constants import fi_double, ki_double, wi_double, ziggurat_nor_inv_r, ziggurat_nor_r
 
-__all__ = ["fill_lanes", "fill_normal", "next_uint64", "seed_entropy", "seed_lane", "seed_words", "standard_normal"]
+__all__ = ["fill_lanes", "fill_normal", "next_uint64", "seed_entropy", "seed_lane", "seed_words",
+           "standard_normal"]
 
 _U = np.uint64
 _M32 = _U(0xFFFFFFFF)
