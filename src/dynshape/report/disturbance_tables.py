@@ -77,7 +77,7 @@ def _describe(d: dict[str, object]) -> str:
 def disturbance_figure(section: DisturbanceSection) -> Figure:
     """Each task plan's best predicted success against the swing duration (planned for its own noise),
     with every plan's simulated success under that noise marked at its own duration."""
-    fig, ax = plots.new_axes(size=(6.5, 4.5))
+    fig, ax = plots.new_axes(size=(6.5, 5.0))
     colours = ("tab:blue", "tab:red")
     for colour, (name, label) in zip(colours, DISTURBANCE_PLANS.items()):
         curve = section.curves.get(name)
@@ -98,5 +98,5 @@ def disturbance_figure(section: DisturbanceSection) -> Figure:
     ax.set_title("The best duration under each noise (dots: predicted; circles, squares: simulated)",
                  fontsize=9)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="lower right")
+    fig.legend(fontsize=7, loc="outside lower center")  # below the axes: the corners hold markers
     return fig
