@@ -31,11 +31,11 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from numpy.typing import ArrayLike, NDArray
 
 from dynshape.dynamics.lane_math import tanh as _tanh
 from dynshape.errors import InvalidInputError
-from dynshape.model.arm import FRICTION_VELOCITY_SCALE, Arm
+from dynshape.model.arm import Arm
+from dynshape.model.friction import FRICTION_VELOCITY_SCALE, joint_friction_derivative, joint_friction_torque
 
 __all__ = [
     "RK4_REAL_LIMIT",
@@ -49,41 +49,8 @@ __all__ = [
 ]
 
 #: Velocity scale v_s of the smooth Coulomb term [rad/s] (or [m/s] for a prismatic joint): the
-#: model's :data:`~dynshape.model.arm.FRICTION_VELOCITY_SCALE`.
+#: model's :data:`~dynshape.model.friction.FRICTION_VELOCITY_SCALE`.
 VELOCITY_SCALE = FRICTION_VELOCITY_SCALE
-
-
-def joint_friction_torque(qd: ArrayLike, damping: ArrayLike, friction: ArrayLike,
-                          velocity_scale: ArrayLike = VELOCITY_SCALE) -> NDArray[np.float64]:
-    """The friction torque tau_f = -b q' - f tanh(q' / v_s) [N m] at joint rates ``qd`` [rad/s].
-
-    Parameters
-    ----------
-    qd
-        Joint rates (..., n) [rad/s].
-    damping, friction
-        Viscous coefficients b (n,) [N m s/rad] and Coulomb levels f (n,) [N m], >= 0.
-    velocity_scale
-        v_s [rad/s], > 0 (scalar or (n,)).
-
-    Returns
-    -------
-    numpy.ndarray
-        tau_f, shaped as ``qd``: the torque friction applies to each joint (it opposes the motion).
-    """
-    v = np.asarray(qd, dtype=float)
-    return -np.asarray(damping, dtype=float) * v - np.asarray(friction, dtype=float) * np.tanh(
-        v / np.asarray(velocity_scale, dtype=float))
-
-
-def joint_friction_derivative(qd: ArrayLike, damping: ArrayLike, friction: ArrayLike,
-                              velocity_scale: ArrayLike = VELOCITY_SCALE) -> NDArray[np.float64]:
-    """d tau_f / d q' = -b - (f / v_s) (1 - tanh^2(q' / v_s)) [N m s/rad], shaped as ``qd`` (the
-    Jacobian is diagonal: each joint's friction depends on its own rate only)."""
-    v = np.asarray(qd, dtype=float)
-    vs = np.asarray(velocity_scale, dtype=float)
-    t = np.tanh(v / vs)
-    return -np.asarray(damping, dtype=float) - np.asarray(friction, dtype=float) / vs * (1.0 - t * t)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from dynshape.errors import InvalidInputError
 from dynshape.model.checks import MAX_GRAVITY, checked_gravity, checked_model, checked_task_axes, read_urdf
+from dynshape.model.friction import FRICTION_VELOCITY_SCALE, joint_friction_torque
 from dynshape.model.inertia import LinkParameters, diagonal_maxima, link_parameters
 from dynshape.validation import as_array, as_vector
 
@@ -31,9 +32,6 @@ Matrix = NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 #: Largest |q| a configuration may have [rad] (about 160 turns; beyond, angles lose their digits).
 MAX_ABS_Q = 1e3
-#: Velocity scale v_s [rad/s] of the smooth Coulomb friction f tanh(q'/v_s) of every joint
-#: (:mod:`dynshape.dynamics.friction` argues the value).
-FRICTION_VELOCITY_SCALE = 0.1
 
 
 @dataclass(frozen=True)
@@ -289,8 +287,7 @@ class Arm:
 
     def friction_torque(self, qd: ArrayLike) -> Vector:
         """The friction torque -b q' - f tanh(q'/v_s) (n,) or (K, n) [N m] at joint rates ``qd``."""
-        v = np.asarray(qd, dtype=float)  # the law of dynshape.dynamics.friction (a layer above)
-        return -self._damping * v - self._friction * np.tanh(v / FRICTION_VELOCITY_SCALE)
+        return joint_friction_torque(qd, self._damping, self._friction)
 
     @property
     def ignored_joint_dynamics(self) -> Mapping[str, tuple[float, float]]:
