@@ -27,7 +27,7 @@ LAYERS = [
     {"planning", "simulation"},
     {"experiments", "ahead.build"},
     {"report"},
-    {"bench", "cli"},
+    {"bench", "bench_report", "cli"},
 ]
 
 

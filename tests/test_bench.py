@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+from dynshape.bench_report import format_results
 from dynshape.cli import main
 
 KEYS = ("mc_fast", "mc_mujoco_rk4", "mc_pinocchio", "ratio_vs_mujoco_rk4", "plan_seconds",
@@ -28,6 +29,9 @@ def test_bench_quick_json_has_the_keys(capsys):
     assert res["ratio_vs_mujoco_rk4"] > 0 and res["plan_seconds"] > 0
     assert res["predict_seconds"]["reference_shaped_hit"] > 0 and res["predict_seconds"]["ur5_errors"] > 0
     assert res["reproduce_seconds"] is None  # --quick skips the full study
+    text = format_results(res)  # the table without --json: every arm's line of the disturbances' ratios
+    arms = sum(1 for k in ("reference_arm", "six_joint_arm") if res.get(k))
+    assert arms >= 1 and text.count("signal-dependent noise x") == arms
     assert res["cold_start_seconds"] is None
     assert res["reference_arm"]["fast_path"] == "planar"
     assert res["mc_fast_2threads"]["median"] > 0

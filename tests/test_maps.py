@@ -254,7 +254,7 @@ def test_spatial_map_resumed_on_one_worker_equals_two(ur5, client, reference3, t
                               **SMALL3)
     _same(resumed, reference3)
     with pytest.raises(InvalidInputError, match="dimensions"):  # a planar map asked of a 3-D store
-        from dynshape.experiments.maps import _check_same
+        from dynshape.experiments.map_store import _check_same
 
         _check_same(resumed, resumed.isel(z=0).drop_vars("z"), store)
 

@@ -9,8 +9,9 @@ import pytest
 
 import arms
 import dynshape as ds
+from dynshape.analysis._noise_propagation import _gain_covariance
 from dynshape.analysis.bat import plan_bat
-from dynshape.analysis.covariance import _gain_covariance, linearise_steps, predict_errors, propagate
+from dynshape.analysis.covariance import linearise_steps, predict_errors, propagate
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
 from dynshape.motion import sample_motion

@@ -49,6 +49,9 @@ from pathlib import Path
 import numpy as np
 
 from dynshape import paper
+from dynshape.bench_report import ROBUST_PERIOD as _ROBUST_PERIOD
+from dynshape.bench_report import VARIANCE as _VARIANCE
+from dynshape.bench_report import format_results
 
 __all__ = ["ARITHMETIC_LIMIT", "BenchConfig", "Throughput", "bench_stage_count", "main", "run_benchmarks"]
 
@@ -56,10 +59,6 @@ __all__ = ["ARITHMETIC_LIMIT", "BenchConfig", "Throughput", "bench_stage_count",
 #: ~420 flops + 11 sin/cos).
 ARITHMETIC_LIMIT = 1e8
 _UR5 = "ur_description/urdf/ur5_joint_limited_robot.urdf"
-#: The noise of every benchmark: the paper's variance on every joint [N^2 m^2], drawn every
-#: ``paper.NOISE_PERIOD``; the robust planner's is drawn every 1 ms, where it has something to win.
-_VARIANCE = paper.NOISE_VARIANCE[0]
-_ROBUST_PERIOD = 1e-3
 #: The ensembles of the ``mc_fast_model_error*`` keys (:meth:`~dynshape.model.ModelUncertainty.parse`).
 MODEL_ERROR = "mass=0.1,inertia=0.1,com=0.005,armature=0.05"
 MODEL_ERROR_FRICTION = MODEL_ERROR + ",friction=0.3"
@@ -437,59 +436,6 @@ def run_benchmarks(config: BenchConfig | None = None, *,
                         "timestep_s": 1e-3, "integrator": "rk4",
                         "noise": f"isotropic {_VARIANCE:g} N^2 m^2 at {1e3 * paper.NOISE_PERIOD:g} ms"}
     return result
-
-
-def _fmt(t: dict[str, float]) -> str:
-    return f"{t['median']:10.3g}  [{t['min']:.3g} .. {t['max']:.3g}]"
-
-
-def format_results(res: dict[str, object]) -> str:
-    """A plain-text table of :func:`run_benchmarks`' result."""
-    lines = []
-    for key in ("reference_arm", "six_joint_arm"):
-        case = res.get(key)
-        if not case:
-            continue
-        lines.append(f"{case['arm']} arm ({case['joints']} joints, {case['steps']} steps of 1 ms, RK4, noise "
-                     f"included) — trial-steps/s, median [min .. max]:")
-        for name, value in case.items():
-            if name.startswith("mc_"):
-                lines.append(f"  {name:<28}{_fmt(value)}")
-        lines.append(f"  fast / mujoco rk4 (1 thread): {case['ratio_vs_mujoco_rk4']:.1f}x;  "
-                     f"fast / pinocchio loop: {case['ratio_vs_pinocchio']:.0f}x")
-        lines.append(f"  a plant per trial (model error): x{case['ratio_model_error']:.2f} of mc_fast, with "
-                     f"friction x{case['ratio_model_error_friction']:.2f}")
-        scaling = case["thread_scaling"]
-        mj = scaling["mujoco_rk4"]
-        lines.append(f"  1 -> 2 threads: fast x{scaling['fast']:.2f}"
-                     + ("" if mj is None else f", mujoco rk4 x{mj:.2f}"))
-        if case.get("fraction_of_arithmetic_limit") is not None:
-            lines.append(f"  {100 * case['fraction_of_arithmetic_limit']:.1f} % of the ~1e8 trial-steps/s "
-                         "arithmetic limit of one core")
-    lines.append(f"planning the reference hit (warm): {1e3 * res['plan_seconds']:.1f} ms; for the task "
-                 f"planner (sigma^2 = {_VARIANCE:g} per {1e3 * _ROBUST_PERIOD:g} ms): nothing held "
-                 f"{res['plan_seconds_robust']:.2f} s, start and hit time held "
-                 f"{res['plan_seconds_task']:.2f} s")
-    if res.get("plan_seconds_task_ur5") is not None:
-        lines.append(f"the task planner on the UR5 from a ready pose: {res['plan_seconds_task_ur5']:.2f} s")
-    if res.get("plan_seconds_ur5") is not None:
-        lines.append(f"planning the UR5 hit (warm): {1e3 * res['plan_seconds_ur5']:.1f} ms")
-    pred = res["predict_seconds"]
-
-    def ms(value: float | None) -> str:
-        return "n/a" if value is None else f"{1e3 * value:.1f} ms"
-
-    lines.append(f"predicting the reference shaped hit (warm): {ms(pred['reference_shaped_hit'])}; "
-                 f"UR5 error covariance of a 0.4 s swing: {ms(pred['ur5_errors'])}; UR5 shaped hit: "
-                 f"{ms(pred.get('ur5_hit'))}")
-    scaling = res["thread_scaling"]
-    lines.append(f"thread scaling on {scaling['cores']} cores, load average {scaling['load_average_before']} "
-                 f"before, {scaling['load_average_after']} after (the second core is shared)")
-    for key, label in (("reproduce_seconds", "dynshape reproduce (defaults, warm)"),
-                       ("cold_start_seconds", "dynshape reproduce, empty compile cache")):
-        value = res[key]
-        lines.append(f"{label}: " + ("not run" if value is None else f"{value:.1f} s"))
-    return "\n".join(lines)
 
 
 def main(*, quick: bool = False, as_json: bool = False, quiet: bool = False) -> int:

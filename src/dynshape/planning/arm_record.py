@@ -16,7 +16,7 @@ import numpy as np
 from dynshape.errors import InvalidInputError, ModelError
 from dynshape.model import Arm, ArmSpec
 
-__all__ = ["PlannedArm", "plan_arm"]
+__all__ = ["PlannedArm", "arm_arrays", "plan_arm"]
 
 
 @dataclass(frozen=True)
@@ -137,3 +137,23 @@ def plan_arm(plan: Any, arm: Arm | None = None, *, source: str = "the plan",
         raise InvalidInputError(f"{source} is a plan for joints {list(plan.joint_names)}; the arm has "
                                 f"{list(arm.joint_names)}")
     return arm
+
+
+def arm_arrays(arm: Any, n: int) -> dict[str, Any]:
+    """The ``arm_*`` keys that record ``arm`` (a :class:`~dynshape.planning.arm_record.PlannedArm`,
+    ``n`` joints) in a plan's or a trace's NPZ: the effective and the given URDF text, name, tip, task
+    axes, gravity, locks, joint dynamics and, where given, the joint drive (damping, friction,
+    armature; NaN rows where a part was not given)."""
+    s = arm.spec
+    out: dict[str, Any] = dict(
+        arm_urdf_text=np.array(arm.urdf_text), arm_given_urdf_text=np.array(s.urdf_text),
+        arm_name=np.array(s.name), arm_tip_frame=np.array(s.tip_frame),
+        arm_task_axes=np.array(s.task_axes, dtype=np.int64),
+        arm_gravity=np.array(s.gravity, dtype=np.float64),
+        arm_lock_names=np.array(list(s.lock), dtype=str),
+        arm_lock_values=np.array(list(s.lock.values()), dtype=np.float64),
+        arm_joint_dynamics=np.array(s.joint_dynamics))
+    if s.drive is not None:
+        out["arm_joint_drive"] = np.array([np.full(n, np.nan) if row is None else row for row in s.drive],
+                                          dtype=np.float64)
+    return out

@@ -23,7 +23,8 @@ from dynshape.errors import InvalidInputError
 from dynshape.fileio import atomic_write
 from dynshape.motion import SampledMotion
 from dynshape.path import PathRequest
-from dynshape.planning.plan_file import _arm, _NpzReader, _open, arm_arrays
+from dynshape.planning.arm_record import arm_arrays
+from dynshape.planning.plan_file import _arm, _NpzReader, _open
 
 __all__ = ["TraceFile"]
 
