@@ -22,7 +22,7 @@ PKG = "dynshape"
 LAYERS = [
     {"errors", "validation", "fileio", "progress", "paper", "ahead", "cpus", "lazy"},
     {"model", "urdf"},
-    {"trajectory", "noise", "dynamics"},
+    {"trajectory", "noise", "dynamics", "control"},
     {"motion", "analysis", "task", "path"},
     {"planning", "simulation"},
     {"experiments", "ahead.build"},

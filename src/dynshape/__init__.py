@@ -29,6 +29,7 @@ _HOMES = {
         "axis_angle", "linearise", "noise_direction", "output_controllability", "plan_bat", "predict_errors",
         "predict_hit", "singular_directions", "singular_directions_along",
     ),
+    "dynshape.control": ("Controller",),
     "dynshape.errors": (
         "DynshapeError", "InfeasibleError", "InvalidInputError", "ModelError", "OutputError",
         "SimulationError", "UnknownFrameError",
@@ -54,6 +55,7 @@ __all__ = [
     "BatSize",
     "Brake",
     "ConcatenatedTrajectory",
+    "Controller",
     "CubicSplineTrajectory",
     "DynshapeError",
     "Ensemble",
@@ -128,6 +130,7 @@ if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ a
         singular_directions,
         singular_directions_along,
     )
+    from dynshape.control import Controller
     from dynshape.errors import (
         DynshapeError,
         InfeasibleError,
