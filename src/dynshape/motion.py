@@ -58,6 +58,11 @@ class SampledMotion:
         Torque to hold over each period [t_k, t_k+1) (K, n) in [N m].
     control_period
         In [s].
+    tracked
+        Samples 0 .. tracked - 1 carry a reference that a feedback controller tracks
+        (:class:`~dynshape.control.Controller`); after them the controller sends nothing but the held
+        torque (:func:`coast_after` sets it to the swing's samples: the coast is not tracked).
+        ``None`` (default): every sample.
     """
 
     t: Array
@@ -67,6 +72,7 @@ class SampledMotion:
     tau: Array
     tau_hold: Array
     control_period: float
+    tracked: int | None = None
 
     def __post_init__(self) -> None:
         if self.t.ndim != 1 or self.t.shape[0] < 1:
@@ -79,6 +85,21 @@ class SampledMotion:
                 raise InvalidInputError(f"`{name}` must have shape ({k}, {n}), got {arr.shape}")
         if not np.allclose(np.diff(self.t), self.control_period, rtol=0, atol=1e-9):
             raise InvalidInputError("`t` must be uniform with step `control_period`")
+        if self.tracked is not None and not (isinstance(self.tracked, (int, np.integer))
+                                             and 0 <= self.tracked <= k):
+            raise InvalidInputError(f"`tracked` must be a sample count in [0, {k}] or None, "
+                                    f"got {self.tracked!r}")
+
+    @property
+    def tracked_samples(self) -> int:
+        """The samples a feedback controller tracks (:attr:`tracked`, all when ``None``)."""
+        return int(self.t.shape[0] if self.tracked is None else self.tracked)
+
+    @property
+    def tracked_periods(self) -> int:
+        """The control periods k = 0 .. tracked_periods - 1 (from sample k to k + 1) over which a feedback
+        controller acts: those between tracked samples."""
+        return max(self.tracked_samples - 1, 0)
 
     @property
     def n_steps(self) -> int:
@@ -113,9 +134,10 @@ class SampledMotion:
             raise InvalidInputError(
                 f"the window [{start}, {stop}) of a motion of {k} samples holds no sample")
         cut = slice(rows.start, rows.stop)
+        tracked = None if self.tracked is None else min(max(self.tracked - rows.start, 0), len(rows))
         return SampledMotion(t=self.t[cut], q=self.q[cut], qd=self.qd[cut], qdd=self.qdd[cut],
                              tau=self.tau[cut], tau_hold=self.tau_hold[cut],
-                             control_period=self.control_period)
+                             control_period=self.control_period, tracked=tracked)
 
     @staticmethod
     def concatenate(first: SampledMotion, *rest: SampledMotion) -> SampledMotion:
@@ -152,12 +174,19 @@ class SampledMotion:
         def cat(name: str) -> Array:
             return np.concatenate([getattr(p, name) for p in parts])
 
+        tracked, offset = None, 0  # tracked up to the end of the first part's reference that stops
+        for p in parts:
+            if p.tracked is not None:
+                tracked = offset + p.tracked
+                break
+            offset += p.t.size
         return SampledMotion(t=cat("t"), q=cat("q"), qd=cat("qd"), qdd=cat("qdd"), tau=cat("tau"),
-                             tau_hold=cat("tau_hold"), control_period=first.control_period)
+                             tau_hold=cat("tau_hold"), control_period=first.control_period, tracked=tracked)
 
 
 def coast_after(swing: SampledMotion, *, window: float = COAST_WINDOW) -> SampledMotion:
-    """``swing`` (its last sample the hit), then ``window`` [s] in which the controller sends nothing.
+    """``swing`` (its last sample the hit), then ``window`` [s] in which the controller sends nothing
+    (a feedback controller neither: the coast is not :attr:`~SampledMotion.tracked`).
 
     What the experiment sends: the arm coasts after the nominal hit while the motors' noise goes
     on. The joint samples after the hit are the constant-velocity continuation of the hitting state
@@ -177,6 +206,7 @@ def coast_after(swing: SampledMotion, *, window: float = COAST_WINDOW) -> Sample
         qd=np.vstack([swing.qd, np.repeat(swing.qd[-1:], extra, axis=0)]),
         qdd=np.vstack([swing.qdd, zeros]), tau=np.vstack([swing.tau[:-1], np.zeros((extra + 1, n))]),
         tau_hold=np.vstack([swing.tau_hold[:-1], np.zeros((extra + 1, n))]), control_period=dt,
+        tracked=swing.tracked_samples,
     )
 
 
