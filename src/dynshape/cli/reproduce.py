@@ -53,6 +53,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"Monte Carlo trials per row of that section (default {TASK_TRIALS})")
     p.add_argument("--no-task-section", action="store_true",
                    help="leave 'the paper's task, held' out (its six plans take most of the run)")
+    p.add_argument("--no-gain-section", action="store_true",
+                   help="leave 'closed loop' out (every plan under joint PD at five gain scales)")
     p.add_argument("--no-disturbance-section", action="store_true",
                    help="leave 'real disturbances' out (two task plans and each plan under six disturbances)")
     add_threads_arg(p)
@@ -79,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
     config = StudyConfig(mc=mc, noise_variance=tuple(args.noise_variance), noise_period=args.noise_period,
                          brake_trigger=args.brake_trigger, task_section=not args.no_task_section,
                          disturbance_section=not args.no_disturbance_section,
+                         gain_section=not args.no_gain_section,
                          task_budget=args.task_budget, task_trials=args.task_trials)
     force = report_folder(args, is_report_folder)
     if args.engine == "numba":  # the kernels of the planner's prediction and of the Monte Carlo, meanwhile

@@ -39,6 +39,7 @@ from dynshape.analysis.bat import BatSize
 from dynshape.errors import InvalidInputError
 from dynshape.experiments.disturbance_section import DISTURBANCE_PLANS, disturbances
 from dynshape.experiments.experiment import ExperimentResult
+from dynshape.experiments.gain_section import GAIN_SCALES, gain_section
 from dynshape.experiments.robust_jobs import held_constraints, plan_ahead, robust_plan
 from dynshape.experiments.rows import breach_reason
 from dynshape.experiments.study_stages import (
@@ -78,7 +79,7 @@ def stage_count(config: StudyConfig | None = None) -> int:
     """How many stages :func:`run_study` announces through ``on_stage`` for ``config``."""
     cfg = StudyConfig() if config is None else config
     return (7 + len(TRAJECTORY_NAMES) + int(cfg.attribution) + int(cfg.task_section)
-            + int(cfg.disturbance_section))
+            + int(cfg.disturbance_section) + int(cfg.gain_section))
 
 
 def run_study(
@@ -203,6 +204,20 @@ def run_study(
                                  seed=cfg.mc.seed, budget=cfg.task_budget, settings=cfg.planner,
                                  engine=mc.engine_name, workers=cfg.workers)
         lap("disturbances")
+    gains = None
+    if cfg.gain_section:
+        stage(f"closed loop: every plan under joint PD at {len(GAIN_SCALES)} gain scales")
+        hard = noise_readings(arm.n)[ATTRIBUTION_1MS]
+        names = ("shaped", "baseline", "hit-config-only", ROBUST)
+        hard_robust = readings.robust_plans[ATTRIBUTION_1MS]  # the robust plan made for the 1 ms reading
+        by_reading = {CONFIGURED: {n: plans[n] for n in names},
+                      ATTRIBUTION_1MS: {n: plans[n] for n in names[:-1]} | {ROBUST: hard_robust}}
+        bats = {CONFIGURED: {n: geometries[n] for n in names},
+                ATTRIBUTION_1MS: {n: geometries[n] for n in names[:-1]}
+                | {ROBUST: task_bat(arm, hard_robust, shaped)}}
+        gains = gain_section(arm, by_reading, bats, {CONFIGURED: noise, ATTRIBUTION_1MS: hard},
+                             trials=cfg.task_trials, seed=cfg.mc.seed, engine=mc.engine_name)
+        lap("gains")
     return StudyResult(
         config=cfg, arm=arm, plans=plans, geometries=geometries, section2=section2,
         experiments=experiments, readings=readings.stats, sweep_intensity=sweep.intensity,
@@ -212,5 +227,5 @@ def run_study(
         seconds=clock.seconds, sweep_scales=sweep.scales, robust_plans=readings.robust_plans,
         sweep_robust_plans=tuple(p for p, _ in sweep.robust), attribution=attributed, task=task,
         limits={n: r for n, p in plans.items() if (r := breach_reason(arm, p)) is not None}, held_task=held,
-        disturbances=disturbed,
+        disturbances=disturbed, gains=gains,
     )

@@ -25,6 +25,7 @@ from dynshape.experiments.experiment import (
     ExperimentResult,
     MonteCarloSettings,
 )
+from dynshape.experiments.gain_section import GainSection
 from dynshape.experiments.section2 import Section2Result
 from dynshape.experiments.task_section import TaskSection
 from dynshape.model import Arm
@@ -123,6 +124,9 @@ class StudyConfig:
     disturbance_section
         Run "real disturbances" (:mod:`~dynshape.experiments.disturbance_section`): two task plans
         (``task_budget`` predictions each) and every plan under each disturbance (``task_trials`` trials).
+    gain_section
+        Run "closed loop" (:mod:`~dynshape.experiments.gain_section`): every plan under joint PD at each
+        gain scale, ``task_trials`` trials per cell.
     target, velocity
         Hitting point [m] and velocity [m/s].
     """
@@ -145,6 +149,7 @@ class StudyConfig:
     task_trials: int = 2000
     task_mujoco_trials: int = 200
     disturbance_section: bool = True
+    gain_section: bool = True
     target: tuple[float, ...] = paper.TARGET
     velocity: tuple[float, ...] = paper.HIT_VELOCITY
 
@@ -203,7 +208,8 @@ class StudyResult:
     paper's rows keep their numbers, marked (docs/design.md §8 "Rows"). ``held_task`` is "the
     paper's task, held" (:class:`~dynshape.experiments.task_section.TaskSection`), or ``None``;
     ``disturbances`` "real disturbances" (:class:`~dynshape.experiments.disturbance_section.
-    DisturbanceSection`), or ``None``.
+    DisturbanceSection`), or ``None``; ``gains`` "closed loop" (:class:`~dynshape.experiments.gain_section.
+    GainSection`), or ``None``.
     """
 
     config: StudyConfig
@@ -232,6 +238,7 @@ class StudyResult:
     limits: dict[str, str] = field(default_factory=dict)
     held_task: TaskSection | None = None
     disturbances: DisturbanceSection | None = None
+    gains: GainSection | None = None
 
     def robust_summary(self) -> dict[str, object]:
         """What the robust planner chose for each noise (``summary()["robust"]``)."""
@@ -304,7 +311,8 @@ class StudyResult:
             {"robust": self.robust_summary()} if self.robust_plans else {}) | (
             {"attribution": self.attribution} if self.attribution else {}) | (
             {"held_task": self.held_task.summary()} if self.held_task is not None else {}) | (
-            {"disturbances": self.disturbances.summary()} if self.disturbances is not None else {})
+            {"disturbances": self.disturbances.summary()} if self.disturbances is not None else {}) | (
+            {"gains": self.gains.summary()} if self.gains is not None else {})
 
 
 def plan_summary(plan: HittingPlan) -> dict[str, object]:

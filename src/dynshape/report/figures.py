@@ -224,6 +224,13 @@ def disturbance_success(study: StudyResult):
     return None if study.disturbances is None else disturbance_figure(study.disturbances)
 
 
+def gain_success(study: StudyResult):
+    """P(success) against the feedback's gain scale (``None`` without the section)."""
+    from dynshape.report.gain_tables import gain_figure
+
+    return None if study.gains is None else gain_figure(study.gains)
+
+
 #: Figure file stem -> (function, caption).
 FIGURES = {
     "fig3_path_umax": (fig3, "Fig. 3 — the comparison motion of §II-B and u_max along its path."),
@@ -258,6 +265,11 @@ FIGURES = {
                                                  "success each search found at each duration searched "
                                                  "(dots) and every plan's simulated success under that "
                                                  "noise (circles, squares)."),
+    "gain_success": (gain_success, "Closed loop: P(success) against the gain scale s of joint PD on top of "
+                                   "each plan's torque (Kp, Kd = s x the arm's stiff set), simulated (lines) "
+                                   "and predicted (squares), under the configured noise and the 1 ms "
+                                   "reading; dashed: where shaping's advantage over the baseline falls "
+                                   "below 2 pp."),
 }
 
 

@@ -34,6 +34,7 @@ from dynshape.report._format import jsonable as _jsonable
 from dynshape.report._format import mm as _mm
 from dynshape.report._format import pct as _pct
 from dynshape.report.disturbance_tables import disturbance_lines
+from dynshape.report.gain_tables import gain_lines
 from dynshape.report.study_tables import attribution_table, prediction_table, robust_table, sweep_table
 from dynshape.report.task_tables import task_lines
 
@@ -205,6 +206,8 @@ def render_markdown(study: StudyResult, captions: dict[str, str], *, swing: str 
         lines += ["", *task_lines(study.held_task)]
     if study.disturbances is not None:
         lines += ["", *disturbance_lines(study.disturbances)]
+    if study.gains is not None:
+        lines += ["", *gain_lines(study.gains)]
     lines += ["", "## Readings and choices (docs/design.md §4)", "", *_choices(study), "", "## Figures", ""]
     if swing is not None:
         lines += [f"![{swing}]({ANIMATION_FILE})", "", f"*{swing}*", ""]
