@@ -214,7 +214,7 @@ def run_study(
                       ATTRIBUTION_1MS: {n: plans[n] for n in names[:-1]} | {ROBUST: hard_robust}}
         bats = {CONFIGURED: {n: geometries[n] for n in names},
                 ATTRIBUTION_1MS: {n: geometries[n] for n in names[:-1]}
-                | {ROBUST: task_bat(arm, hard_robust, shaped)}}
+                | {ROBUST: readings.robust_geometries[ATTRIBUTION_1MS]}}
         gains = gain_section(arm, by_reading, bats, {CONFIGURED: noise, ATTRIBUTION_1MS: hard},
                              trials=cfg.task_trials, seed=cfg.mc.seed, engine=mc.engine_name)
         lap("gains")
