@@ -36,6 +36,10 @@ from dynshape.dynamics.chain_lanes import chain_scratch, chain_tip
 from dynshape.dynamics.lane_math import FAST as _FAST
 from dynshape.dynamics.lane_math import LANES
 from dynshape.simulation._chain_rk4 import rk4_chain
+from dynshape.simulation._feedback_lanes import command as _command
+from dynshape.simulation._feedback_lanes import measure as _measure
+from dynshape.simulation._feedback_lanes import scaled_rows as _scaled_rows
+from dynshape.simulation._feedback_lanes import seed_stream as _seed_stream
 from dynshape.simulation._planar3_rk4 import brake_step_planar3 as _brake_step_planar3
 from dynshape.simulation._planar3_rk4 import step_planar3 as _step_planar3
 from dynshape.simulation._planar3_rk4 import tip_planar3 as _tip_planar3
@@ -194,7 +198,7 @@ def _mark_crossing(x, lower, upper, nl, crossed):
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, start,
                   damping, limits, sub, dt, words, first, scale, spread, gain, lower, upper, out_q, out_qd,
-                  out_pos, out_tau, out_crossed, plants=None, lanes=None):
+                  out_pos, out_tau, out_crossed, plants=None, lanes=None, ctl=None):
     """Roll out trials (B,) of ``hold`` (K, n) plus noise, S = (K - 1) * period plant steps.
 
     The path is the one of ``P3`` (the planar table of a 3-joint planar chain: the unrolled step) and
@@ -224,6 +228,17 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     :data:`~dynshape.dynamics.chain_lanes.LANE_ROWS`); copied at the start of each block into ``lanes``,
     the block's lane-wise table (PLANAR_ROWS * 3 + 1, LANES) (its last row: whether a lane has joint
     dynamics) or (n, LANE_ROWS, LANES), given with it.
+
+    ``ctl``: the feedback controller (:mod:`._feedback_lanes`, the law of
+    :mod:`dynshape.control.controller`), or ``None`` (open loop, today's path): a tuple (gains (R, n,
+    2n) K_k (R = 1: one for all samples), desired (K, 2n) x_d, mstd (2n,) the measurement's standard
+    deviations, res (n,) the encoder resolution, rate (n,) the largest change of the command per
+    control sample [N m], meas (B, K - 1, 2n) explicit standard-normal measurement draws (used in mode
+    1), mwords (w,) uint64 the seed's words and mstream the stream's (mode 2: trial b draws from
+    ``measurement_seed(seed, mfirst + b)``), ints (delay d, tracked periods, mfirst, rate limited,
+    mode: 0 exact measurements, 1 explicit, 2 drawn)). At each control sample k < tracked the block
+    measures and commands c_k; the steps of period k add ``(1 - brk) ((c_k - hold[k]) + delta c_k)`` to
+    their noise row (the gain error then acts on the command), so the recorded torque is the applied one.
     """
     batch, steps, n = out_tau.shape
     draw = words.size > 0
@@ -247,6 +262,17 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
         Mm = np.empty((n, n, L))
     W = np.empty(L)  # the 3-joint task point's scratch
     work = (np.empty((7, n, L)), S, Mm)
+    if ctl is not None:  # the feedback's scratch: the block's commands, measurements and their ring
+        gains, desired, mstd, res, rate, meas, mwords, mstream, ints = ctl
+        delay, tracked, mfirst, limited, mode = ints[0], ints[1], ints[2], ints[3] != 0, ints[4]
+        grows = gains.shape[0]
+        cmd = np.empty((n, L))  # c_{k-1}, then c_k
+        extra = np.zeros((n, L))  # (c_k - hold[k]) + delta c_k
+        vbuf = np.zeros((2 * n, L))
+        ring = np.empty((delay + 1, 2 * n, L))
+        acc = np.empty(L)
+        mrng = np.empty((4, L), dtype=np.uint64)
+        ment = np.empty(mwords.size + mstream.size + 6, dtype=np.uint64)
     for b0 in range(0, batch, L):
         nl = min(L, batch - b0)
         if lanes is not None:  # the block's plants, lane-wise
@@ -279,6 +305,14 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
                     delta[i, ln] = gain[b0 + ln, i]
         if gdraw:  # the gain error first, n draws per lane
             _fill_lanes(rng, spread, delta, nl)
+        if ctl is not None:
+            for ln in range(nl):
+                if mode == 2:
+                    _seed_stream(mwords, mfirst + b0 + ln, mstream, one, pool, ment)
+                    for i in range(4):
+                        mrng[i, ln] = one[i]
+                for i in range(n):
+                    cmd[i, ln] = hold[0, i]  # c_{-1}
         for s in range(steps):
             k = s // period
             t = s % T  # the slot of step s; slot 0 is step s0
@@ -297,7 +331,32 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
                 for i in range(n):
                     for ln in range(nl):
                         cur[rows.noise + i, ln] = noise[b0 + ln, s, i]
-            if has_gain:  # (1 + delta) on the nominal command, until the brake
+            if ctl is not None:  # the command c_k, (1 + delta) on it, until the brake
+                if s % period == 0:
+                    if k < tracked:
+                        if mode == 2:
+                            _fill_lanes(mrng, mstd, vbuf, nl)
+                        elif mode == 1:
+                            _scaled_rows(meas, b0, k, mstd, vbuf, nl)
+                        slot = k % (delay + 1)
+                        _measure(cur, rows.q, rows.qd, vbuf, res, ring[slot], nl)
+                        if k == 0:  # y_{j < 0} = y_0
+                            for r in range(1, delay + 1):
+                                ring[r] = ring[0]
+                        _command(gains[k if grows > 1 else 0], desired[k], hold[k],
+                                 ring[(k + 1) % (delay + 1)], rate, limited, cmd, acc, nl)
+                    else:
+                        for i in range(n):
+                            for ln in range(nl):
+                                cmd[i, ln] = hold[k, i]
+                    for i in range(n):
+                        hk = hold[k, i]
+                        for ln in range(nl):
+                            extra[i, ln] = (cmd[i, ln] - hk) + delta[i, ln] * cmd[i, ln]
+                for i in range(n):
+                    for ln in range(nl):
+                        cur[rows.noise + i, ln] += (1.0 - brk[ln]) * extra[i, ln]
+            elif has_gain:  # (1 + delta) on the nominal command, until the brake
                 for i in range(n):
                     hk = hold[k, i]
                     for ln in range(nl):

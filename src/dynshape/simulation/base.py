@@ -39,12 +39,14 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dynshape.control import Controller
+from dynshape.control.controller import as_controller
 from dynshape.dynamics.friction import check_friction_step
 from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm, ModelUncertainty, PlantParameters
@@ -53,6 +55,7 @@ from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel, as_noise
 from dynshape.simulation._plant_draw import draw_plants
 from dynshape.simulation.brake import Brake
+from dynshape.simulation.feedback import Feedback
 from dynshape.validation import as_array, as_count, as_positive, check_memory
 
 __all__ = ["ProgressCallback", "Rollout", "RolloutEngine", "TrialStart"]
@@ -113,8 +116,11 @@ class TrialStart:
         Each trial's own plant (a batch of B :class:`~dynshape.model.PlantParameters`: a model-error
         ensemble, docs/design.md §8), or ``None``: every trial simulates the engine's arm.
     gain
-        (B, n) each trial's relative gain error delta on the nominal command (before braking), or
+        (B, n) each trial's relative gain error delta on the command (before braking), or
         ``None`` (none).
+    feedback
+        The feedback controller's inputs (:class:`~dynshape.simulation.feedback.Feedback`: the law of
+        :mod:`dynshape.control.controller`), or ``None``: open loop.
     """
 
     q0: Array
@@ -123,6 +129,7 @@ class TrialStart:
     brake_start: NDArray[np.int64]
     plant: PlantParameters | None = None
     gain: Array | None = None
+    feedback: Feedback | None = None
 
     @property
     def trials(self) -> int:
@@ -134,16 +141,16 @@ class TrialStart:
         return TrialStart(q0=self.q0[lo:hi], qd0=self.qd0[lo:hi], brake=self.brake,
                           brake_start=self.brake_start[lo:hi],
                           plant=None if self.plant is None else self.plant.rows(lo, hi),
-                          gain=None if self.gain is None else self.gain[lo:hi])
+                          gain=None if self.gain is None else self.gain[lo:hi],
+                          feedback=None if self.feedback is None else self.feedback.rows(lo, hi))
 
     def with_gain(self, gain: Array | None) -> TrialStart:
         """This start with the gain errors ``gain`` (B, n) (or ``None``)."""
-        return TrialStart(q0=self.q0, qd0=self.qd0, brake=self.brake, brake_start=self.brake_start,
-                          plant=self.plant, gain=gain)
+        return replace(self, gain=gain)
 
 
 class RolloutEngine(ABC):
-    """Rolls out open-loop trials of a nominal torque plus noise (see the module's contract).
+    """Rolls out trials of a nominal torque plus noise, open loop or closed (see the module's contract).
 
     Parameters
     ----------
@@ -215,8 +222,10 @@ class RolloutEngine(ABC):
         gain: ArrayLike | None = None,
         on_progress: ProgressCallback | None = None,
         plants: PlantParameters | None = None,
+        controller: Controller | None = None,
+        measurement: ArrayLike | None = None,
     ) -> Rollout:
-        """Roll out B trials of ``nominal.tau_hold`` plus ``noise``, open loop.
+        """Roll out B trials of ``nominal.tau_hold`` plus ``noise``, open loop or under ``controller``.
 
         Parameters
         ----------
@@ -241,12 +250,24 @@ class RolloutEngine(ABC):
         plants
             Each trial's own plant, a batch of B :class:`~dynshape.model.PlantParameters` (e.g.
             :meth:`~dynshape.model.ModelUncertainty.draw_trials`); default ``None``: the engine's arm.
+        controller
+            The controller (:class:`~dynshape.control.Controller`; its law: that module's docstring):
+            ``None`` or open loop (default) the plan's torque alone, else its feedback on top of it
+            (the gain error then scales the command, the brake replaces it, feedback included).
+        measurement
+            Explicit standard-normal measurement draws (B, K - 1, 2n) (row k: control sample k, q's n
+            then q''s n; times the controller's ``measurement_std``), or ``None``: exact measurements.
         """
         steps = self.plant_steps(nominal)
         w = as_array("noise", noise, shape=(None, steps, self._arm.n))
         if w.shape[0] == 0:
             raise InvalidInputError("`noise` must hold at least one trial (shape (B, S, n), B >= 1)")
-        start = self._trial_start(nominal, w.shape[0], q0, qd0, brake, brake_times, plants)
+        start = self._trial_start(nominal, w.shape[0], q0, qd0, brake, brake_times, plants, controller)
+        if measurement is not None:
+            if start.feedback is None:
+                raise InvalidInputError("`measurement` needs a feedback controller ('pd' or "
+                                        "'computed-torque')")
+            start = replace(start, feedback=start.feedback.with_measurement(measurement, w.shape[0]))
         if gain is not None:
             g = np.asarray(gain, dtype=np.float64)
             g = as_array("gain", g, shape=(self._arm.n,) if g.ndim == 1 else (w.shape[0], self._arm.n))
@@ -267,6 +288,7 @@ class RolloutEngine(ABC):
         brake_times: ArrayLike | None = None,
         on_progress: ProgressCallback | None = None,
         model_error: ModelUncertainty | None = None,
+        controller: Controller | None = None,
     ) -> Rollout:
         """:meth:`rollout` of trials ``first_trial ... first_trial + trials - 1`` of ``noise`` under ``seed``.
 
@@ -288,7 +310,9 @@ class RolloutEngine(ABC):
         plants = None
         if as_model_error(model_error) is not None:
             plants = draw_plants(model_error, self._arm, int(seed), trials=count, first_trial=first)
-        start = self._trial_start(nominal, count, q0, qd0, brake, brake_times, plants)
+        start = self._trial_start(nominal, count, q0, qd0, brake, brake_times, plants, controller)
+        if start.feedback is not None:
+            start = replace(start, feedback=start.feedback.drawn(int(seed), first))
         out = self._rollout_sampled(nominal, model, int(seed), first, start, on_progress)
         return self._checked(out, nominal, start, steps)
 
@@ -296,6 +320,7 @@ class RolloutEngine(ABC):
     def _trial_start(
         self, nominal: SampledMotion, batch: int, q0: ArrayLike | None, qd0: ArrayLike | None,
         brake: Brake | None, brake_times: ArrayLike | None, plants: PlantParameters | None = None,
+        controller: Controller | None = None,
     ) -> TrialStart:
         q_init = self._initial("q0", nominal.q[0] if q0 is None else q0, batch)
         qd_init = self._initial("qd0", nominal.qd[0] if qd0 is None else qd0, batch)
@@ -314,8 +339,10 @@ class RolloutEngine(ABC):
             if np.any(plants.mass <= 0) or np.any(plants.friction < 0) or np.any(plants.armature < 0):
                 raise InvalidInputError("`plants` needs masses > 0, frictions >= 0 and armatures >= 0")
             self._check_plant_steps(plants)
+        feedback = Feedback.of(as_controller(controller, self._arm), self._arm, nominal)
         return TrialStart(q0=q_init, qd0=qd_init, brake=brake,
-                          brake_start=self._brake_start(nominal, brake, brake_times, batch), plant=plants)
+                          brake_start=self._brake_start(nominal, brake, brake_times, batch), plant=plants,
+                          feedback=feedback)
 
     def _check_plant_steps(self, plants: PlantParameters) -> None:
         """:func:`check_friction_step` on the stiffest of the trials' plants, bounded from above: the

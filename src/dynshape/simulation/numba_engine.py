@@ -52,6 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynshape import ahead
+from dynshape.control.controller import MEASUREMENT_STREAM
 from dynshape.dynamics.chain import JOINT_DYNAMICS_ROWS, chain_parameters
 from dynshape.dynamics.chain_lanes import LANE_ROWS
 from dynshape.dynamics.lane_math import LANES
@@ -61,6 +62,7 @@ from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel, noise_parts, trial_seed
 from dynshape.simulation._rng import seed_words
 from dynshape.simulation.base import ProgressCallback, Rollout, RolloutEngine, TrialStart
+from dynshape.simulation.feedback import Feedback
 from dynshape.validation import as_count
 
 __all__ = ["NumbaEngine"]
@@ -70,6 +72,7 @@ Array = NDArray[np.float64]
 
 _NO_WORDS = np.zeros(0, dtype=np.uint64)
 _NO_SPREAD = np.zeros(0)
+_MEASUREMENT_WORDS = seed_words(MEASUREMENT_STREAM)
 
 
 @dataclass(frozen=True)
@@ -192,8 +195,26 @@ class NumbaEngine(RolloutEngine):
             np.array(damping, dtype=np.float64), np.array(limits, dtype=np.float64),
             sub, self.timestep, words, first, np.array(scale, dtype=np.float64, order="C"),
             np.array(spread, dtype=np.float64, order="C"), gain, self._lower, self._upper, *out, plants,
-            lanes,
+            lanes, None if start.feedback is None else self._feedback_args(start.feedback),
         )
+
+    def _feedback_args(self, fb: Feedback) -> tuple[object, ...]:
+        """The kernel's ``ctl`` tuple of a chunk's feedback (:func:`._rollout.rollout_chunk`)."""
+        c = fb.controller
+        n = self.arm.n
+        rate = np.array(fb.rate_step, dtype=np.float64)
+        limited = bool(np.any(np.isfinite(rate)))
+        rate[~np.isfinite(rate)] = np.finfo(np.float64).max  # the kernel runs without infinities
+        mode, meas, words = 0, np.zeros((0, 1, 2 * n)), _NO_WORDS
+        if fb.noisy and fb.measurement is not None:
+            mode, meas = 1, np.array(fb.measurement, dtype=np.float64, order="C")
+        elif fb.noisy:
+            mode, words = 2, seed_words(fb.seed)
+        ints = np.array([c.delay, fb.tracked, fb.first, int(limited), mode], dtype=np.int64)
+        std = np.concatenate([c.measurement_std[0], c.measurement_std[1]])
+        return (np.array(fb.gains, dtype=np.float64, order="C"),
+                np.array(fb.desired, dtype=np.float64, order="C"), std,
+                np.array(c.resolution, dtype=np.float64), rate, meas, words, _MEASUREMENT_WORDS.copy(), ints)
 
     def _plant_tables(self, plant: PlantParameters) -> Array:
         """Each trial's tables for the kernel (B, ...): the planar table (B, PLANAR_ROWS, 3) on the
