@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dynshape.analysis import axis_angle
+from dynshape.control import Controller
 from dynshape.errors import InvalidInputError
 from dynshape.model import ModelUncertainty
 from dynshape.motion import SampledMotion
@@ -31,7 +32,7 @@ _TIME_TOL = 1e-9
 
 @dataclass(frozen=True)
 class Ensemble:
-    """B noisy open-loop trials of one nominal torque, recorded at its K control samples.
+    """B noisy trials (open loop or closed) of one nominal torque, recorded at its K control samples.
 
     Attributes
     ----------
@@ -70,6 +71,10 @@ class Ensemble:
     model_error
         The model error each trial drew its own plant from (``None``: every trial simulated the arm);
         trial ``trial_ids[b]``'s plant is ``model_error.draw(arm, seed, trial_ids[b])``.
+    controller
+        The feedback controller the trials ran (:class:`~dynshape.control.Controller`; trial
+        ``trial_ids[b]`` drew its measurement noise from ``measurement_seed(seed, trial_ids[b])``), or
+        ``None``: open loop.
 
     All arrays are read-only.
     """
@@ -91,6 +96,7 @@ class Ensemble:
     scene_state: Array | None = None
     limit_crossed: NDArray[np.bool_] | None = None
     model_error: ModelUncertainty | None = None
+    controller: Controller | None = None
 
     def __post_init__(self) -> None:
         b, k, n = self.q.shape

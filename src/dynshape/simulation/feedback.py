@@ -113,8 +113,7 @@ class Feedback:
         out[:, rows:] = 0.0
         for b in range(batch):
             rng = np.random.default_rng(measurement_seed(self.seed, self.first + b))
-            for r in range(rows):
-                out[b, r] = rng.standard_normal(n2)
+            out[b, :rows] = rng.standard_normal((rows, n2))  # row by row, in order
         return out
 
 

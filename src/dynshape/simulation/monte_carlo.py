@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from dynshape.control import Controller
+from dynshape.control.controller import as_controller
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm, ModelUncertainty
 from dynshape.model.model_error import as_model_error
@@ -22,6 +24,7 @@ from dynshape.simulation.base import RolloutEngine
 from dynshape.simulation.brake import Brake
 from dynshape.simulation.engines import DEFAULT_ENGINE, make_engine
 from dynshape.simulation.ensemble import Ensemble
+from dynshape.simulation.feedback import Feedback
 from dynshape.validation import as_count
 
 __all__ = ["monte_carlo"]
@@ -43,8 +46,10 @@ def monte_carlo(
     brake_times: ArrayLike | None = None,
     progress: bool | None = None,
     model_error: ModelUncertainty | None = None,
+    controller: Controller | None = None,
 ) -> Ensemble:
-    """Roll out ``trials`` noisy open-loop trials of ``nominal`` and return their ensemble.
+    """Roll out ``trials`` noisy trials of ``nominal`` (open loop, or under ``controller``) and return their
+    ensemble.
 
     Parameters
     ----------
@@ -75,6 +80,11 @@ def monte_carlo(
         A model error (docs/design.md §8): trial i simulates its own plant,
         ``model_error.draw(arm, seed, i)``, drawn from a stream of its own, so that the noise of every
         trial is the one it has without it. Default ``None``: every trial simulates ``arm``.
+    controller
+        The controller the arm runs (:class:`~dynshape.control.Controller`, its law that module's
+        docstring): ``None`` (default) or open loop, the plan's torque alone; a feedback controller's
+        measurement noise is drawn per trial from ``measurement_seed(seed, i)``, its own stream (the
+        torque noise is the one the trial has open loop).
 
     Returns
     -------
@@ -85,6 +95,7 @@ def monte_carlo(
     first = as_count("first_trial", first_trial, minimum=0)
     model = as_noise(noise, arm.n)
     as_model_error(model_error)
+    ctl = as_controller(controller, arm)
     if isinstance(engine, RolloutEngine):
         if threads is not None:
             raise InvalidInputError("`threads` applies to a named engine; set it on the instance")
@@ -100,10 +111,16 @@ def monte_carlo(
             silent = np.zeros((count, eng.plant_steps(nominal), arm.n))
             plants = None if model_error is None else draw_plants(model_error, arm, seed, trials=count,
                                                                   first_trial=first)
-            out = eng.rollout(nominal, silent, on_progress=bar.update, plants=plants, **common)
+            measurement = None
+            if ctl.has_measurement_noise:  # the measurement streams still draw
+                fb = Feedback.of(ctl, arm, nominal)
+                measurement = None if fb is None else fb.drawn(seed, first).draws(count)
+            out = eng.rollout(nominal, silent, on_progress=bar.update, plants=plants, controller=ctl,
+                              measurement=measurement, **common)
         else:
             out = eng.rollout_sampled(nominal, model, seed=seed, trials=count, first_trial=first,
-                                      on_progress=bar.update, model_error=model_error, **common)
+                                      on_progress=bar.update, model_error=model_error, controller=ctl,
+                                      **common)
     times = np.full(count, np.inf)
     if brake is not None:
         times = np.broadcast_to(np.asarray(brake_times, dtype=float), (count,)).copy()
@@ -125,4 +142,5 @@ def monte_carlo(
         scene_state=out.scene_state,
         limit_crossed=out.limit_crossed,
         model_error=model_error,
+        controller=None if ctl.is_open_loop else ctl,
     )

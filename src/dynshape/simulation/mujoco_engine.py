@@ -40,6 +40,7 @@ from dynshape.model import Arm, PlantParameters
 from dynshape.motion import SampledMotion
 from dynshape.simulation.base import ProgressCallback, Rollout, RolloutEngine, TrialStart
 from dynshape.simulation.brake import Brake
+from dynshape.simulation.feedback import Feedback, FeedbackLoop
 from dynshape.simulation.plant import (
     TASK_SENSOR,
     brake_name,
@@ -252,7 +253,12 @@ class MujocoEngine(RolloutEngine):
                 ctrl[:, steps, self._motors] = nominal.tau_hold[-1]
                 models = self._models(start, lo, hi)
                 rub = None if start.plant is None else bool(np.any(start.plant.friction[lo:hi]))
-                state, sens = self._run(pool, models, init, ctrl, rub)
+                if start.feedback is None:
+                    state, sens = self._run(pool, models, init, ctrl, rub)
+                else:
+                    gain = None if start.gain is None else start.gain[lo:hi]
+                    state, sens = self._stepped(pool, models, init, ctrl, rub, nominal,
+                                                start.feedback.rows(lo, hi), gain)
                 q[lo:hi, 0], qd[lo:hi, 0] = q0[lo:hi], qd0[lo:hi]
                 q[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._qpos_cols]
                 qd[lo:hi, 1:] = state[:, p - 1 : steps : p][:, :, self._qvel_cols]
@@ -274,6 +280,35 @@ class MujocoEngine(RolloutEngine):
                 if on_progress is not None:
                     on_progress(hi - lo)
         return Rollout(q=q, qd=qd, position=pos, torque=torque, scene_state=scene, limit_crossed=crossed)
+
+    def _stepped(self, pool: mj_rollout.Rollout, models: mujoco.MjModel | list[mujoco.MjModel], init: Array,
+                 ctrl: Array, rub: bool | None, nominal: SampledMotion, feedback: Feedback,
+                 gain: Array | None) -> tuple[Array, Array]:
+        """:meth:`_run` under feedback: one ``mujoco.rollout`` of all the chunk's trials per control period,
+        the command c_k computed in NumPy from the states it returns (:class:`FeedbackLoop`, the law of
+        :mod:`dynshape.control.controller`). ``ctrl`` (B, S + 1, nu) holds the open-loop controls
+        (nominal plus noise plus the gain error); each period's motors get ``(1 + delta) (c_k -
+        tau_hold[k])`` more."""
+        batch, total, _ = ctrl.shape
+        last = nominal.n_steps
+        p = (total - 1) // last
+        hold = nominal.tau_hold
+        loop = FeedbackLoop(feedback, hold, batch)
+        scale = 1.0 if gain is None else 1.0 + gain
+        state = np.empty((batch, total, init.shape[1]))
+        sens: Array | None = None
+        cur = init
+        for k in range(last):
+            c = loop.command(k, cur[:, self._qpos_cols], cur[:, self._qvel_cols])
+            a, b = k * p, (k + 1) * p + (1 if k == last - 1 else 0)
+            ctrl[:, a:b, self._motors] += (scale * (c - hold[k]))[:, None, :]
+            st, se = self._run(pool, models, cur, np.ascontiguousarray(ctrl[:, a:b]), rub)
+            if sens is None:
+                sens = np.empty((batch, total, se.shape[2]))
+            state[:, a:b], sens[:, a:b] = st, se
+            cur = np.ascontiguousarray(st[:, p - 1])
+        assert sens is not None
+        return state, sens
 
     def _brake_chunk(
         self,
