@@ -1,4 +1,5 @@
-"""Noisy open-loop trials: the rollout engines behind one contract, braking, ensembles, Monte Carlo.
+"""Noisy trials, open loop or under a feedback controller: the rollout engines behind one contract, braking,
+ensembles, Monte Carlo.
 
 The noise models they draw from are :mod:`dynshape.noise` (shared with the linear prediction).
 
@@ -6,6 +7,7 @@ The noise models they draw from are :mod:`dynshape.noise` (shared with the linea
   :class:`TrialStart`); :mod:`~dynshape.simulation.engines` — the engines by name;
 - :mod:`~dynshape.simulation.mujoco_engine` (the plant, :mod:`~dynshape.simulation.plant`) and
   :mod:`~dynshape.simulation.numba_engine` (the compiled simulator);
+- :mod:`~dynshape.simulation.feedback` — a closed-loop rollout's inputs and the law in NumPy;
 - :mod:`~dynshape.simulation.brake` — the braking damper; :mod:`~dynshape.simulation.ensemble` —
   the recorded trials; :func:`monte_carlo` runs it all.
 """

@@ -23,6 +23,13 @@ the same in every engine. The damper is stiff
 integrator at a step of at most :attr:`Brake.max_timestep`, each plant step split into equal
 substeps; before the trigger nothing changes.
 
+Under a feedback controller (``controller=``, :class:`~dynshape.control.Controller`; the law is
+:mod:`dynshape.control.controller`'s) ``tau_hold[k]`` is replaced by the command c_k, computed at
+each control sample k from the measured state: ``(1 + delta) c_k + w[s]`` until the brake trigger,
+the damper plus ``w`` after it (no command, no feedback). The hooks receive the law's inputs as
+``TrialStart.feedback`` (:class:`~dynshape.simulation.feedback.Feedback`); ``None`` is open loop,
+today's trials bit for bit.
+
 Extension contract (engines)
 ----------------------------
 A subclass of :class:`RolloutEngine` sets the class attribute ``name``, calls

@@ -15,6 +15,11 @@ Braking: trials are grouped by the control sample at which they start braking; e
 from its recorded full physics state in a copy of the model whose brake dampers carry ``C_b`` and
 whose timestep is the plant step divided into :meth:`~dynshape.simulation.base.Brake.substeps`.
 
+A feedback controller (``TrialStart.feedback``): a stepped loop, one ``mujoco.rollout`` of the chunk's
+trials per control period, the command of the next period computed in NumPy from the states it returns
+(:class:`~dynshape.simulation.feedback.FeedbackLoop`, the law of :mod:`dynshape.control.controller`);
+braking continues from the recorded states as in open loop (the damper alone, no feedback).
+
 A plant per trial (a model-error ensemble, ``TrialStart.plant``; docs/design.md §8): each trial rolls
 out in its own copy of the model (``mujoco.rollout`` takes one model per trial), in which each arm
 joint's body carries the trial's composite body (mass, centre of mass, and the inertia about it by its

@@ -31,6 +31,12 @@ kernel itself draws each trial's stream (NumPy's PCG64 seeded by ``trial_seed(se
 ziggurat, reproduced bit for bit in :mod:`dynshape.simulation._rng`, so a trial costs no Python
 generator); other noise models are sampled per trial by the model, chunk by chunk.
 
+A feedback controller (``TrialStart.feedback``): the kernel runs the law at each control sample, lane by
+lane (:mod:`dynshape.simulation._feedback_lanes`: the measurement with each trial's own noise stream
+``measurement_seed(seed, i)`` drawn in the kernel as NumPy draws it, the delay's ring of measurements,
+the gains, the rate limit) and feeds the command through the noise row of the plant steps, whose
+arithmetic is unchanged; open loop passes ``None`` and compiles to the open-loop kernel.
+
 A plant per trial (a model-error ensemble, ``TrialStart.plant``; docs/design.md §8): each chunk's
 trials get their own tables, a trial axis on the planar table (the dynamics' entries; the kinematics
 are the arm's) or on the chain's bodies and joint dynamics, which the kernel copies into its lanes
