@@ -69,10 +69,16 @@ def measure(cur, q_row, qd_row, v, res, out, nl):
     n = res.shape[0]
     for i in range(n):
         r = res[i]
+        yq, q, vq = out[i], cur[q_row + i], v[i]
+        if r > 0.0:
+            for ln in range(nl):
+                yq[ln] = r * np.rint((q[ln] + vq[ln]) / r)
+        else:
+            for ln in range(nl):
+                yq[ln] = q[ln] + vq[ln]
+        yd, qd, vd = out[n + i], cur[qd_row + i], v[n + i]
         for ln in range(nl):
-            x = cur[q_row + i, ln] + v[i, ln]
-            out[i, ln] = r * np.rint(x / r) if r > 0.0 else x
-            out[n + i, ln] = cur[qd_row + i, ln] + v[n + i, ln]
+            yd[ln] = qd[ln] + vd[ln]
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)

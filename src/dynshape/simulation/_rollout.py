@@ -23,6 +23,9 @@ A block keeps what its steps record in a lane-major record of ``ROWS`` steps (:m
 writes it out to the trial-major results once per ``ROWS`` steps; the 3-joint step fills its slot
 (torque, task point, limit check) in the same loop over the lanes as the step itself.
 
+A feedback controller (the ``ctl`` argument, :mod:`._feedback_lanes`) measures and commands at each control
+sample in the block loop and reaches the steps through their noise row; ``None`` (open loop) drops it.
+
 All angles in [rad], lengths in [m], torques in [N m]. Compiled with ``cache=True``; one signature
 per function and path (:func:`rollout_chunk`).
 """
