@@ -37,6 +37,7 @@ nav:
       - Your own arm: guide/your-arm.md
       - Joint friction and armature: guide/friction.md
       - Model error: guide/model-error.md
+      - Closed loop: guide/closed-loop.md
       - Known-good tasks: arms.md
       - Prediction: guide/prediction.md
       - Noise models: guide/noise.md
