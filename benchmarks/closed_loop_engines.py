@@ -1,7 +1,8 @@
 """The closed loop's cost in both engines (issue 24): ns per trial and plant step, open loop against feedback.
 
 Each engine runs the same swing open loop and under three controllers, interleaved round by round (the
-best of the rounds counts), on one thread, so that the ratios hold on a loaded machine:
+best of the rounds counts), on one thread, timed in process CPU time, so that the ratios hold on a
+loaded machine:
 
     PYTHONPATH=src python3 benchmarks/closed_loop_engines.py [--rounds 5] [--trials 2048]
 """
@@ -51,9 +52,9 @@ def measure(engine, nominal, noise, ctls, trials, rounds):
         engine.rollout_sampled(nominal, noise, seed=0, trials=8, controller=c)
     for _ in range(rounds):
         for name, c in ctls.items():
-            t = time.perf_counter()
+            t = time.process_time()
             engine.rollout_sampled(nominal, noise, seed=0, trials=trials, controller=c)
-            best[name] = min(best[name], time.perf_counter() - t)
+            best[name] = min(best[name], time.process_time() - t)
     steps = engine.plant_steps(nominal)
     return {name: 1e9 * v / (trials * steps) for name, v in best.items()}
 
