@@ -15,6 +15,7 @@ import dynshape as ds
 from arms import reference, ur5
 from dynshape.control import Controller, measurement_seed, stiff_gains
 from dynshape.errors import InvalidInputError
+from dynshape.model import ModelUncertainty
 from dynshape.motion import coast_after, sample_motion
 from dynshape.noise import GainError, GaussianWhiteNoise, NoiseSum
 from dynshape.planning.comparison import fig3_trajectory
@@ -220,3 +221,18 @@ def test_bad_closed_loop_inputs_are_one_clear_error():
         monte_carlo(arm, nom, noise, trials=2, controller=Controller.pd([1.0] * 6, [1.0] * 6))
     with pytest.raises(InvalidInputError, match=r"must be a dynshape\.Controller"):
         eng.rollout(nom, w, controller="pd")
+
+
+def test_the_closed_loop_composes_with_a_model_error_threads_and_noise_free_trials():
+    arm, nom, noise = reference_case()
+    ctl = Controller.pd(KP, KD, gain_scale=0.1, delay=1, measurement_std=[1e-3, 1e-2])
+    spread = ModelUncertainty.parse("mass=0.1,inertia=0.1,com=0.005,friction=0.3,armature=0.05")
+    _agree(*_both(arm, nom, noise, ctl, trials=4, model_error=spread))
+    one = monte_carlo(arm, nom, noise, trials=130, seed=2, controller=ctl)
+    two = monte_carlo(arm, nom, noise, trials=130, seed=2, controller=ctl,
+                      engine=NumbaEngine(arm, threads=2, chunk=64))
+    np.testing.assert_array_equal(one.q, two.q)
+    # no torque noise: the measurement noise alone spreads the trials, the same in both engines
+    quiet, plant = _both(arm, nom, None, ctl, trials=3)
+    _agree(quiet, plant)
+    assert np.all(np.std(quiet.q[:, -1], axis=0) > 1e-6)
