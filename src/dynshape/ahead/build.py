@@ -4,8 +4,8 @@ numba compiles on first call and holds one lock while it does, so a fresh instal
 every kernel in turn on one core. :func:`compile_ahead` forks a process that calls, on tiny inputs,
 the kernel groups of :mod:`dynshape.ahead` in the order this process needs them last: the compiled
 rollout of the arm's path (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, which every
-Monte Carlo runs), then the bat-ball crossing and the linear error prediction
-(:func:`exercise_crossing`, :func:`exercise_linear`), which the robust planner
+Monte Carlo runs; open loop and under a controller), then the bat-ball crossing and the linear error
+prediction (:func:`exercise_crossing`, :func:`exercise_linear`), which the robust planner
 evaluates. numba writes them to its on-disk cache while this process compiles the planner's
 kernels; :mod:`dynshape.ahead` sees to it that no group is compiled twice. With the cache warm the
 process only loads the kernels and exits.
@@ -24,6 +24,7 @@ from dynshape.analysis._crossing import BatView, evaluate_near
 from dynshape.analysis._prediction_steps import sample_flow
 from dynshape.analysis.bat import bat_and_ball
 from dynshape.analysis.covariance import linearise_steps, predict_errors, rollout_from
+from dynshape.control import Controller
 from dynshape.cpus import available_threads
 from dynshape.dynamics import Dynamics
 from dynshape.model import Arm
@@ -78,7 +79,14 @@ def _compile(arm: Arm, groups: dict[str, ahead.Group] | None = None) -> None:
     nominal = SampledMotion(t=np.linspace(0.0, 0.01, 11), q=q, qd=zeros, qdd=zeros, tau=zeros,
                             tau_hold=zeros, control_period=1e-3)
     noise = GaussianWhiteNoise.isotropic(1.0, n)
-    build = {ahead.ROLLOUT: lambda: NumbaEngine(arm).rollout_sampled(nominal, noise, seed=0, trials=1),
+    pd = Controller.pd(np.ones(n), np.ones(n))  # the closed-loop kernel: reproduce's "closed loop" runs it
+
+    def rollouts() -> None:
+        engine = NumbaEngine(arm)
+        engine.rollout_sampled(nominal, noise, seed=0, trials=1)
+        engine.rollout_sampled(nominal, noise, seed=0, trials=1, controller=pd)
+
+    build = {ahead.ROLLOUT: rollouts,
              ahead.CROSSING: lambda: exercise_crossing(arm, nominal),
              ahead.LINEAR: lambda: exercise_linear(arm, nominal)}
     for name in _ORDER:
