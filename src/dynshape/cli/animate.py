@@ -11,6 +11,12 @@ import argparse
 
 import numpy as np
 
+from dynshape.cli.control_options import (
+    add_controller_args,
+    controller_from_args,
+    controller_keyword,
+    controller_payload,
+)
 from dynshape.cli.options import (
     add_arm_args,
     add_bat_args,
@@ -42,6 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="noisy trials drawn as ghosts (default 0)")
     p.add_argument("--seed", type=int, default=0, help="seed of the ghosts' noise (default 0)")
     add_model_error_arg(p, what="with --trials, every ghost")
+    add_controller_args(p, what="every ghost and the predicted noise direction assume")
     add_bat_args(p)
     add_hit_task_args(p, shown=())  # parsed to be refused with the reason: the plan file has its task
     p.add_argument("--frame-period", type=float, default=0.005, metavar="SECONDS",
@@ -93,13 +100,18 @@ def run(args: argparse.Namespace) -> int:
     model_error = model_error_from_args(args)
     if model_error is not None and not args.trials:
         raise InvalidInputError("--model-error needs --trials (it draws the ghosts' plants)")
+    controller = controller_from_args(args, arm)
+    if controller is not None and noise is None:
+        raise InvalidInputError(f"--controller {args.controller} needs a noise (--noise-variance, "
+                                "--noise-model, --gain-error): it changes the ghosts and the predicted "
+                                "noise direction only, the noise-free swing drawn is the plan's")
     geometry = plan_geometry(plan, arm, judged_task(args, plan, arm, command="animate"))
     from dynshape.report.animation import frame_count
 
     check_frame_count(frame_count(plan.t.size, round(period / plan.control_period), fps), "--frame-period",
                       "--fps")
     frames = swing_frames(arm, plan, geometry=geometry, noise=noise, trials=args.trials, seed=args.seed,
-                          frame_period=period, model_error=model_error)
+                          frame_period=period, model_error=model_error, **controller_keyword(controller))
     bars: list[Progress] = []  # made at the first frame drawn, which knows how many frames there are
 
     def drawn(done: int, total: int) -> None:
@@ -114,7 +126,8 @@ def run(args: argparse.Namespace) -> int:
         for bar in bars:
             bar.close()
     payload = {"out": str(out), "bytes": out.stat().st_size, "frames": frames.frames,
-               "ghosts": frames.ghosts, "ghost_hits": int(np.count_nonzero(frames.ghost_hit))}
+               "ghosts": frames.ghosts, "ghost_hits": int(np.count_nonzero(frames.ghost_hit))
+               } | controller_payload(controller)
     ghosts = f", ghosts {payload['ghost_hits']}/{frames.ghosts} hit" if frames.ghosts else ""
     emit(args, payload, f"wrote {out} ({payload['bytes'] / 1e6:.2f} MB, {frames.frames} frames{ghosts})")
     return 0

@@ -16,6 +16,13 @@ from typing import Any
 
 import numpy as np
 
+from dynshape.cli.control_options import (
+    add_controller_args,
+    controller_from_args,
+    controller_keyword,
+    controller_lines,
+    controller_payload,
+)
 from dynshape.cli.options import (
     PAPER_VARIANCE,
     add_arm_args,
@@ -51,6 +58,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint of the reference arm",
                    model_default="additive for the reference arm, per-motor for a URDF arm")
     add_model_error_arg(p, what="every Monte Carlo trial of every cell (the prediction: its mean and spread)")
+    add_controller_args(p, what="every Monte Carlo trial of every cell and the prediction assume")
     p.add_argument("--trials", type=int, default=2000, help="Monte Carlo trials per cell and planner (2000)")
     p.add_argument("--seed", type=int, default=0, help="the map's seed (default 0)")
     p.add_argument("--robust-budget", type=int, default=40, help="predictions per robust plan (default 40)")
@@ -164,6 +172,7 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidInputError(f"--planners must be a comma-separated list of {', '.join(MAP_PLANNERS)}, "
                                 f"got '{args.planners}'")
     grids = _grids(args, arm)
+    controller = controller_from_args(args, arm)
     extra: dict[str, Any] = {}
     if hit_task_flags_given(args):
         a = np.deg2rad(args.directions_deg[0])
@@ -198,7 +207,8 @@ def run(args: argparse.Namespace) -> int:
                                      planners=planners, noise=noise, trials=args.trials, seed=args.seed,
                                      client=client, store=out, workers=workers,
                                      robust_budget=args.robust_budget, on_block=on_block,
-                                     model_error=model_error_from_args(args), **extra)
+                                     model_error=model_error_from_args(args), **extra,
+                                     **controller_keyword(controller))
     finally:
         if client is not None:
             client.close()
@@ -209,7 +219,9 @@ def run(args: argparse.Namespace) -> int:
         plot_map(result, args.plot)
     payload: dict[str, Any] = {"out": str(out), "seconds": seconds, "cells": int(result["done"].size),
                                "plot": args.plot}
+    payload |= controller_payload(controller)
     lines = [f"map of {result['done'].size} cells written to {out} in {seconds:.1f} s"]
+    lines += controller_lines(controller)
     for p in planners:
         feasible = result[f"{p}_feasible"].values
         sim = result[f"{p}_simulated"].values[feasible]

@@ -10,6 +10,13 @@ from __future__ import annotations
 import argparse
 import time
 
+from dynshape.cli.control_options import (
+    add_controller_args,
+    controller_from_args,
+    controller_keyword,
+    controller_lines,
+    controller_payload,
+)
 from dynshape.cli.options import (
     PAPER_VARIANCE,
     add_arm_args,
@@ -32,6 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_plan_arg(p)
     add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint, the paper's reading")
     add_model_error_arg(p, what="the prediction adds its mean shift and its spread: every trial")
+    add_controller_args(p, what="the prediction assumes every trial")
     add_bat_args(p)
     add_hit_task_args(p, shown=JUDGE_FLAGS, where=" (the plan's own, unless given)", plan_file=True)
     add_arm_args(p)
@@ -49,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     plan, arm = plan_from_args(args)
     noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE, arm=arm)
     model_error = model_error_from_args(args)
+    controller = controller_from_args(args, arm)
     task = judged_task(args, plan, arm, command="predict")
     # the bat faces u_t at the plan's own hitting configuration, as in the study
     geometry = plan_geometry(plan, arm, task)
@@ -57,12 +66,13 @@ def run(args: argparse.Namespace) -> int:
         on_stage("[1/1] predicting")
         start = time.perf_counter()
         pred = predict_hit(arm, plan, geometry, noise, direction_tolerance=task.direction_tolerance,
-                           model_error=model_error)
+                           model_error=model_error, **controller_keyword(controller))
         seconds = time.perf_counter() - start
     payload = (task_keys(plan, task, pred.hit_probability, pred.direction_probability,
                          pred.success_probability) | pred.summary()
                | {"plan": str(args.plan), "noise": noise.describe(), "seconds": seconds}
-               | ({} if model_error is None else {"model_error": model_error.describe()}))
+               | ({} if model_error is None else {"model_error": model_error.describe()})
+               | controller_payload(controller))
     s = payload
     lat, flags = s["lateral_offset_mm"], "; ".join(pred.flags) or "none"
 
@@ -81,6 +91,6 @@ def run(args: argparse.Namespace) -> int:
         f"predicted in {1e3 * seconds:.0f} ms",
     ] + ([] if model_error is None else [
         f"model error {model_error.spec()}: a plant per trial, the prediction about the mean plant "
-        "(the lateral mean above) with the parameters' spread added"]))
+        "(the lateral mean above) with the parameters' spread added"]) + controller_lines(controller))
     emit(args, payload, text)
     return 0

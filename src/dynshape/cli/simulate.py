@@ -17,6 +17,12 @@ from typing import Any
 
 import numpy as np
 
+from dynshape.cli.control_options import (
+    add_controller_args,
+    controller_from_args,
+    controller_lines,
+    controller_payload,
+)
 from dynshape.cli.options import (
     PAPER_VARIANCE,
     add_arm_args,
@@ -44,6 +50,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_plan_arg(p)
     add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint, the paper's reading")
     add_model_error_arg(p)
+    add_controller_args(p, what="every trial")
     p.add_argument("--trials", type=int, default=DEFAULT_TRIALS, metavar="N",
                    help=f"noisy trials (default {DEFAULT_TRIALS})")
     p.add_argument("--seed", type=int, default=0, help="noise seed (default 0; trial i sees the same draws "
@@ -69,8 +76,9 @@ def run(args: argparse.Namespace) -> int:
     task = judged_task(args, plan, arm, command="simulate")
     geometry = plan_geometry(plan, arm, task)
     model_error = model_error_from_args(args)
+    controller = controller_from_args(args, arm)
     mc = MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads,
-                            model_error=model_error)
+                            model_error=model_error, controller=controller)
     start = time.perf_counter()
     bar, on_stage = stage_display("simulate", 1, quiet=args.quiet, start=start)
     with bar:
@@ -83,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
         "engine": mc.engine_name, "seed": mc.seed, "noise": noise.describe(), "task": task.summary(),
         "seconds": seconds,
     } | ({} if model_error is None else {"model_error": model_error.describe()})
+    payload |= controller_payload(controller)
     c, s, b = payload["contact"], payload["success"], payload["ball_direction_deg"]
     lat = payload["lateral_offset_mm"]
     if isinstance(noise, GaussianWhiteNoise) and noise.per_motor_relative is None:  # the paper's kind
@@ -104,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         f"ball direction {num(b['mean'], '.1f')} ± {num(b['std'], '.1f')} deg, {num(within, '.0f')} % of "
         f"the hits within the tolerance; lateral offset {num(lat['mean'], '.2f')} ± "
         f"{num(lat['std'], '.2f')} mm; {seconds:.1f} s",
+        *controller_lines(controller),
     ])
     emit(args, payload, text)
     return 0

@@ -11,6 +11,11 @@ import json
 import time
 from pathlib import Path
 
+from dynshape.cli.control_options import (
+    add_controller_args,
+    controller_from_args,
+    controller_lines,
+)
 from dynshape.cli.options import (
     PAPER_VARIANCE,
     add_arm_args,
@@ -43,6 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_noise_args(p, default=f"default {PAPER_VARIANCE[0]:g} for every joint of the reference arm",
                    model_default="additive for the reference arm, per-motor for a URDF arm")
     add_model_error_arg(p, what="every noisy trial (the MuJoCo checks' too)")
+    add_controller_args(p, what="every noisy trial (the MuJoCo checks' too) and the predictions assume")
     add_bat_args(p)
     p.add_argument("--check-trials", type=int, default=200, metavar="N",
                    help="trials replayed in MuJoCo for the engine and contact checks (default 200)")
@@ -73,10 +79,11 @@ def run(args: argparse.Namespace) -> int:
     noise = noise_from_args(args, arm.n, default=PAPER_VARIANCE, arm=arm,
                             per_motor_default=args.urdf is not None)  # docs/guide/noise.md
     size = task.bat
+    controller = controller_from_args(args, arm)
     config = ArmStudyConfig(
         target=tuple(task.target.tolist()), velocity=tuple(task.velocity.tolist()),
         mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads,
-                              model_error=model_error_from_args(args)),
+                              model_error=model_error_from_args(args), controller=controller),
         noise_model=noise,
         check_trials=args.check_trials, robust=not args.no_robust,
         bat_width=size.bat_width, ball_diameter=size.ball_diameter, **extra,
@@ -100,16 +107,19 @@ def run(args: argparse.Namespace) -> int:
         frames = None if shown is None else swing_frames(
             arm, result.plans[shown], geometry=result.geometries[shown], noise=config.noise(arm.n),
             trials=min(args.trials, ANIMATION_GHOSTS), seed=args.seed, engine=args.engine,
-            model_error=config.mc.model_error)
+            model_error=config.mc.model_error, controller=controller)
         write_arm_report(result, out, force=force, animation=frames)
         bar.advance_to(total)
     summary = result.summary()
     if args.json:
         print(json.dumps({"out": str(out), "seconds": time.perf_counter() - start, "rows": summary["rows"],
-                          "results": summary["results"], "replay_error_m": summary["replay_error_m"]},
+                          "results": summary["results"], "replay_error_m": summary["replay_error_m"]}
+                         | ({} if controller is None else {"controller": controller.describe()}),
                          indent=2, default=float))
         return 0
     print(results_table(summary["results"], list(summary["results"])))
+    for line in controller_lines(controller):
+        print(line)
     for name, why in result.infeasible.items():
         print(f"{name}: infeasible: {why}")
     replay = ("no noise-free MuJoCo replay ('shaped' is infeasible)" if result.replay_error is None

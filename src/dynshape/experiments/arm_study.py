@@ -43,7 +43,12 @@ from dynshape.analysis.bat import BatBall, BatSize, plan_bat
 from dynshape.analysis.hitting import HitOutcome
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.experiments.contact import ContactCheck, mujoco_contact
-from dynshape.experiments.experiment import MAX_TRIALS, MonteCarloSettings, coasting_outcome
+from dynshape.experiments.experiment import (
+    MAX_TRIALS,
+    MonteCarloSettings,
+    coasting_outcome,
+    controller_keyword,
+)
 from dynshape.experiments.robust_jobs import task_robust_plan
 from dynshape.experiments.rows import breach_reason, depends_on_paper, row_stats
 from dynshape.experiments.study_values import plan_summary
@@ -293,6 +298,7 @@ class ArmStudyResult:
             "target_m": list(self.config.target), "hit_velocity_mps": list(self.config.velocity),
             "task": task.summary(),
             "model_error": None if (spread := self.config.mc.model_error) is None else spread.describe(),
+            **({} if (ctl := self.config.mc.controller) is None else {"controller": ctl.describe()}),
             "families": [] if d is None else [
                 {"q_deg": np.rad2deg(f.q).tolist(), "deviation_deg": float(np.rad2deg(f.deviation)),
                  "within_limits": bool(f.within_limits),
@@ -411,7 +417,7 @@ def run_arm_study(
     check = min(config.check_trials, mc.trials)
     stage(f"the engines and MuJoCo's contact compared on {check} trials")
     check_mc = MonteCarloSettings(trials=check, seed=mc.seed, engine="mujoco", threads=mc.threads,
-                                  model_error=mc.model_error)
+                                  model_error=mc.model_error, controller=mc.controller)
     engines: dict[str, EngineCheck] = {}
     contact: dict[str, ContactCheck] = {}
     for name, plan in plans.items():
@@ -422,10 +428,10 @@ def run_arm_study(
     lap("checks")
 
     stage("the predicted error covariance along every swing")
-    spread = mc.model_error
-    errors = {name: predict_errors(arm, plan.coasting(), noise, model_error=spread)
+    spread, control = mc.model_error, controller_keyword(mc.controller)
+    errors = {name: predict_errors(arm, plan.coasting(), noise, model_error=spread, **control)
               for name, plan in plans.items()}
-    predictions = {name: predict_hit(arm, plan, geometries[name], noise, model_error=spread)
+    predictions = {name: predict_hit(arm, plan, geometries[name], noise, model_error=spread, **control)
                    for name, plan in plans.items()}
     lap("prediction")
     return ArmStudyResult(
@@ -457,7 +463,7 @@ def _engine_check(arm: Arm, plan: HittingPlan, ens: Ensemble, noise: NoiseModel,
     """The first trials of ``ens`` again in the MuJoCo plant, without the bat and ball."""
     other = monte_carlo(arm, plan.coasting(), noise, trials=check_mc.trials, seed=check_mc.seed,
                         engine="mujoco", threads=check_mc.threads, progress=False,
-                        model_error=check_mc.model_error)
+                        model_error=check_mc.model_error, **controller_keyword(check_mc.controller))
     b = check_mc.trials
     diff = np.max(np.abs(ens.q[:b, -1] - other.q[:, -1]), axis=1)
     flagged = _limit_flags(ens, b) | _limit_flags(other, b)

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from dynshape import paper
 from dynshape.analysis.bat import BatBall, bat_frames
 from dynshape.analysis.hitting import HitOutcome, evaluate_hits
+from dynshape.control import Controller, as_controller
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm, ModelUncertainty
 from dynshape.model.model_error import as_model_error
@@ -49,6 +50,7 @@ __all__ = [
     "ExperimentResult",
     "MonteCarloSettings",
     "coasting_outcome",
+    "controller_keyword",
     "ensemble_outcome",
     "outcome_stats",
     "run_experiment",
@@ -87,6 +89,9 @@ class MonteCarloSettings:
     model_error
         A :class:`~dynshape.model.ModelUncertainty`: every trial simulates its own plant, drawn from
         it under ``seed`` (docs/design.md §8); default ``None``: every trial simulates the arm.
+    controller
+        The :class:`~dynshape.control.Controller` every trial runs (default ``None``: open loop, the
+        plan's torque alone).
     """
 
     trials: int = int(paper.RESULTS["trials"])  # the paper's 50
@@ -94,10 +99,12 @@ class MonteCarloSettings:
     engine: str | RolloutEngine = DEFAULT_ENGINE
     threads: int | None = None
     model_error: ModelUncertainty | None = None
+    controller: Controller | None = None
 
     def __post_init__(self) -> None:
         as_count("trials", self.trials, minimum=1, maximum=MAX_TRIALS)
         as_model_error(self.model_error)
+        as_controller(self.controller)
         as_count("seed", self.seed, minimum=0)
         if isinstance(self.engine, str):
             check_engine_name(self.engine)
@@ -170,7 +177,14 @@ def coasting_outcome(
 def _monte_carlo(arm: Arm, nominal: SampledMotion, noise: NoiseModel | None, mc: MonteCarloSettings,
                  **braking: object) -> Ensemble:
     return monte_carlo(arm, nominal, noise, trials=mc.trials, seed=mc.seed, engine=mc.engine,
-                       threads=mc.threads, progress=False, model_error=mc.model_error, **braking)  # type: ignore[arg-type]
+                       threads=mc.threads, progress=False, model_error=mc.model_error,
+                       **controller_keyword(mc.controller), **braking)  # type: ignore[arg-type]
+
+
+def controller_keyword(controller: Controller | None) -> dict[str, Controller]:
+    """``{"controller": controller}`` for a feedback controller, ``{}`` for open loop (``None`` or
+    :meth:`Controller.open_loop`): open loop calls the engines and the prediction exactly as before."""
+    return {} if controller is None or controller.is_open_loop else {"controller": controller}
 
 
 def run_experiment(

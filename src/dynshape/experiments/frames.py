@@ -21,8 +21,9 @@ from numpy.typing import NDArray
 
 from dynshape.analysis import BatBall, bat_frames, plan_bat, predict_errors
 from dynshape.analysis.controllability import singular_directions_along
+from dynshape.control import Controller
 from dynshape.errors import InvalidInputError
-from dynshape.experiments.experiment import ensemble_outcome
+from dynshape.experiments.experiment import controller_keyword, ensemble_outcome
 from dynshape.model import Arm, ModelUncertainty
 from dynshape.noise import GaussianWhiteNoise, NoiseModel
 from dynshape.planning.result import HittingPlan
@@ -130,6 +131,7 @@ def swing_frames(
     frame_period: float = DEFAULT_FRAME_PERIOD,
     engine: str = "numba",
     model_error: ModelUncertainty | None = None,
+    controller: Controller | None = None,
 ) -> SwingFrames:
     """The frames of ``plan``'s swing (the nominal hit, then coasting) on ``arm``.
 
@@ -156,6 +158,9 @@ def swing_frames(
         Rollout engine of the simulator.
     model_error
         A :class:`~dynshape.model.ModelUncertainty`: each ghost its own plant (docs/design.md §8).
+    controller
+        The :class:`~dynshape.control.Controller` the ghosts run and the predicted noise direction
+        assumes (default ``None``: open loop); the noise-free swing drawn is the plan's own.
     """
     if arm.m not in (2, 3) or (arm.m == 3 and sorted(arm.task_axes) != [0, 1, 2]):
         raise InvalidInputError(f"a swing is animated in the plane (2 task axes) or in space (the task axes "
@@ -181,13 +186,14 @@ def swing_frames(
     u_max = out(singular_directions_along(arm, q).u_max)
     direction = None
     if noise is not None:
-        direction = out(predict_errors(arm, nominal, noise).noise_direction[pick])
+        errors = predict_errors(arm, nominal, noise, **controller_keyword(controller))
+        direction = out(errors.noise_direction[pick])
     g, n, d, c = trials, arm.n, arm.m, 2 if arm.m == 2 else 4
     ghost_joints, ghost_bat = np.empty((g, pick.size, n + 1, d)), np.empty((g, pick.size, c, d))
     ghost_hit = np.zeros(g, dtype=bool)
     if g:
         ens = monte_carlo(arm, nominal, noise, trials=g, seed=seed, engine=engine, progress=False,
-                          model_error=model_error)
+                          model_error=model_error, **controller_keyword(controller))
         ghost_hit = ensemble_outcome(arm, geo, ens).hit
         for i in range(g):
             ghost_joints[i], ghost_bat[i] = _pose(arm, geo, ens.q[i, pick])
@@ -198,6 +204,8 @@ def swing_frames(
                  else noise.summary())
         if model_error is not None and g:
             label += f", model error {model_error.spec()}"
+        if controller is not None and not controller.is_open_loop:
+            label += f", {controller.describe()}"
     return SwingFrames(name=plan.name, t=nominal.t[pick] - nominal.t[0], joints=joints, bat=bat, u_max=u_max,
                        noise_direction=direction, ghost_joints=ghost_joints, ghost_bat=ghost_bat,
                        ghost_hit=ghost_hit, target=out(np.asarray(geo.target, dtype=float)),

@@ -182,7 +182,7 @@ def _short(value: Any) -> str:
 
 def _check_same(stored: Any, template: Any, path: Path) -> None:
     """An existing store must be the same map (coordinates, variables, configuration)."""
-    for key in ("noise", "seed", "trials", "planners", "robust_budget", "task", "model_error"):
+    for key in ("noise", "seed", "trials", "planners", "robust_budget", "task", "model_error", "controller"):
         if str(stored.attrs.get(key)) != str(template.attrs.get(key)):
             raise InvalidInputError(f"the store {path} holds another map ({key}: {stored.attrs.get(key)!r}, "
                                     f"asked {template.attrs.get(key)!r}); use a new --out or delete it")

@@ -121,6 +121,7 @@ class _Config:
     robust_budget: int
     task: Any = None  # a HitTask template (its target and velocity replaced per cell), or None
     model_error: Any = None  # a ModelUncertainty (a plant per trial, predicted too), or None
+    controller: Any = None  # a feedback Controller every trial runs and the prediction predicts, or None
 
 
 def _reasons(shape: tuple[int, ...]) -> np.ndarray:
@@ -153,6 +154,14 @@ def _empty() -> dict[str, Any]:
     return out
 
 
+def _feedback(controller: Any, arm: Arm) -> Any:
+    """``controller`` checked for ``arm``; ``None`` for open loop (a map of old)."""
+    from dynshape.control import as_controller
+
+    c = as_controller(controller, arm)
+    return None if c.is_open_loop else c
+
+
 def _why(exc: Exception) -> str:
     return f"{type(exc).__name__}: {exc}"
 
@@ -163,7 +172,7 @@ def _cells(arm: Arm, noise: NoiseModel, target: np.ndarray, direction_deg: float
 
     The paper's plan is made once; it is the ``paper`` row and seeds ``robust``."""
     from dynshape.analysis import plan_bat, predict_hit
-    from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
+    from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome, controller_keyword
     from dynshape.experiments.robust_jobs import task_robust_plan
     from dynshape.experiments.rows import breach_reason, row_stats
     from dynshape.planning import plan_hit
@@ -199,8 +208,10 @@ def _cells(arm: Arm, noise: NoiseModel, target: np.ndarray, direction_deg: float
                 row["reason"] = f"over the limits: {breach}"
                 continue
             geometry = plan_bat(arm, plan.q[plan.hit_index], task.velocity, task.target, task.bat)
-            pred = predict_hit(arm, plan, geometry, noise, model_error=config.model_error)
-            mc = MonteCarloSettings(trials=config.trials, seed=mc_seed, model_error=config.model_error)
+            pred = predict_hit(arm, plan, geometry, noise, model_error=config.model_error,
+                               **controller_keyword(config.controller))
+            mc = MonteCarloSettings(trials=config.trials, seed=mc_seed, model_error=config.model_error,
+                                    controller=config.controller)
             outcome = coasting_outcome(arm, plan, geometry, noise, mc=mc)[1]
         except DynshapeError as exc:
             row["reason"] = _why(exc)
@@ -285,6 +296,8 @@ def _template(grids: tuple[np.ndarray, ...], directions: np.ndarray, speeds: np.
     ds["digest"].attrs["long_name"] = "sha256 of each finished target's data (empty until it is done)"
     if config.model_error is not None:  # a map without one keeps the attributes it had
         ds.attrs["model_error"] = config.model_error.spec()
+    if config.controller is not None:  # nor one without a controller
+        ds.attrs["controller"] = config.controller.describe()
     if len(grids) == 3:  # a planar map's attributes stay as they were
         ds.attrs["direction"] = DIRECTION_3D
         ds["direction"].attrs["long_name"] = "hitting azimuth from +x in the x-y plane (velocity horizontal)"
@@ -320,6 +333,7 @@ def hittability_map(
     on_block: Callable[[int, int], None] | None = None,
     task: Any = None,
     model_error: Any = None,
+    controller: Any = None,
 ) -> Any:
     """The hittability map of ``arm`` (see the module doc) as an :class:`xarray.Dataset`.
 
@@ -356,6 +370,10 @@ def hittability_map(
         A :class:`~dynshape.model.ModelUncertainty`: every trial of every cell simulates its own plant,
         and the prediction carries its mean and spread (the robust planner plans without it); stored
         as the attribute ``model_error``. Default ``None``.
+    controller
+        A feedback :class:`~dynshape.control.Controller` every trial of every cell runs and the
+        prediction predicts (the robust planner plans without it); stored as the attribute
+        ``controller`` (its ``describe()``). Default ``None``: open loop.
     """
     import xarray as xr
 
@@ -394,7 +412,8 @@ def hittability_map(
     from dynshape.model.model_error import as_model_error
 
     config = _Config(planners=planners, trials=int(trials), seed=int(seed), robust_budget=int(robust_budget),
-                     task=task, model_error=as_model_error(model_error))
+                     task=task, model_error=as_model_error(model_error),
+                     controller=_feedback(controller, arm))
     from dynshape.experiments.experiment import MAX_TRIALS
     from dynshape.validation import as_count
 
