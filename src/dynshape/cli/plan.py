@@ -11,10 +11,19 @@ own start and duration for a ball at rest and takes only the tolerance, recorded
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 import numpy as np
 
+from dynshape.cli.control_options import (
+    add_controller_args,
+    controller_from_args,
+    controller_keyword,
+    controller_lines,
+    controller_payload,
+    rate_limit_from_args,
+)
 from dynshape.cli.options import (
     PAPER_VARIANCE,
     add_arm_args,
@@ -47,12 +56,13 @@ PAPER_CHOOSES = {"start_deg": "chooses its own start",
 
 
 def plan_for_task(arm: Any, task: Any, noise: Any, *, seed: int, method: str, k: str | float,
-                  budget: int | None = None, model_error: Any = None) -> Any:
+                  budget: int | None = None, model_error: Any = None, controller: Any = None) -> Any:
     """The task planner's plan of ``task`` under ``noise`` (:func:`dynshape.planning.plan_task`,
     docs/design.md §8), carrying the task; seeded, as ``plan_hit(objective='robust')`` seeds it, by
     the paper's plan of the same target and velocity (phase 1 by ``method`` and ``seed``, eq. (6)'s
     ``k``) where the paper's planner finds one (a seed, not a gate), in ``budget`` predictions
-    (default the planner's), predicted under ``model_error`` if given (a plant per trial)."""
+    (default the planner's), predicted under ``model_error`` if given (a plant per trial) and for
+    ``controller`` (a feedback :class:`~dynshape.control.Controller`; ``None``: open loop)."""
     from dataclasses import replace
 
     from dynshape.errors import InfeasibleError
@@ -62,7 +72,8 @@ def plan_for_task(arm: Any, task: Any, noise: Any, *, seed: int, method: str, k:
         paper = plan_hit(arm, task.target, task.velocity, method=method, seed=seed, k=k)
     except InfeasibleError:
         paper = None
-    plan = plan_task(arm, task, noise, seed=seed, paper=paper, budget=budget, model_error=model_error)
+    plan = plan_task(arm, task, noise, seed=seed, paper=paper, budget=budget, model_error=model_error,
+                     **controller_keyword(controller))
     return plan if getattr(plan, "task", None) is not None else replace(plan, task=task)
 
 
@@ -97,12 +108,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "for a 3-D one; at most 100000)")
     add_noise_args(p, default=f"with robust; default {PAPER_VARIANCE[0]:g} for every joint")
     add_model_error_arg(p, what="with robust, the planner predicts the success as if every trial")
+    add_controller_args(p, what="the robust planner plans for and the export declares",
+                        rate_help="largest change of the command in N m/s, one for all or one per joint: the "
+                                  "controller's limit, and the export's (--ros-target; default 1000 for "
+                                  "franka-fci, none otherwise)")
     add_bat_args(p)
     p.add_argument("--out", required=True, metavar="PATH", help="plan file to write (.npz)")
     p.add_argument("--csv", metavar="PATH", help="also write one CSV row per control period")
     p.add_argument("--ros-json", metavar="PATH",
                    help="also write a ROS trajectory_msgs/JointTrajectory message as JSON (one point per "
                         "control period, effort = the torque held over it)")
+    from dynshape.planning.export_target import ROS_TARGETS
+
+    p.add_argument("--ros-target", choices=tuple(ROS_TARGETS), default=None, metavar="|".join(ROS_TARGETS),
+                   help="declare the controller the exported plan is for (with --ros-json or --csv; "
+                        "docs/guide/export.md): jtc-pid (ros2_control joint_trajectory_controller, PID plus "
+                        "the effort), position-effort (command interfaces position and effort) or franka-fci "
+                        "(Franka's torque interface: gravity and joint friction removed from the effort); "
+                        "the file then carries the target, the controller's gains and the checks' flags "
+                        "(torque rate above the limit, a 1 kHz hold that moves the hit more than 1 mm)")
     p.add_argument("--allow-failed-checks", action="store_true",
                    help="write the plan even if it fails its own checks (default: exit 2, nothing written)")
     add_arm_args(p)
@@ -135,6 +159,13 @@ def run(args: argparse.Namespace) -> int:
                                 "name, --objective hit-probability)")
     if args.model_error is not None and not robust:
         raise InvalidInputError("--model-error goes with --objective robust (the planner that predicts)")
+    if args.ros_target is not None and args.ros_json is None and args.csv is None:
+        raise InvalidInputError("--ros-target declares the controller of an exported plan: it needs "
+                                "--ros-json PATH or --csv PATH")
+    controller = controller_from_args(args, arm, rate_alone=args.ros_target is not None)
+    if controller is not None and not robust and args.ros_target is None:
+        raise InvalidInputError(f"--controller {args.controller} goes with --objective robust (the planner "
+                                "that plans for it) or --ros-target (the export that declares its gains)")
     if args.budget is not None and not robust:
         raise InvalidInputError("--budget goes with --objective robust (the task planner)")
     from dynshape.planning.robust import MIN_BUDGET
@@ -150,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
         on_stage(f"[1/2] planning ({OBJECTIVES[args.objective]})")
         if robust:
             plan = plan_for_task(arm, task, noise, seed=args.seed, method=args.method, k=k, budget=budget,
-                                 model_error=model_error_from_args(args))
+                                 model_error=model_error_from_args(args), controller=controller)
         else:
             plan = replace(plan_hit(arm, task.target, task.velocity, method=args.method, seed=args.seed, k=k),
                            task=task)
@@ -161,17 +192,39 @@ def run(args: argparse.Namespace) -> int:
             f"the plan fails its own checks: {'; '.join(check.failures())}; nothing written. Ask for another "
             "target or velocity, or keep it anyway with --allow-failed-checks"
         )
+    from dynshape.planning.export_target import export_csv_writer, export_target
     from dynshape.planning.ros import joint_trajectory
 
-    writers = {"--out": plan.npz_writer, "--csv": plan.csv_writer,
-               "--ros-json": lambda: joint_trajectory(plan).json_writer()}
+    target = None
+    if args.ros_target is not None:
+        target = export_target(arm, plan, args.ros_target, controller=controller,
+                               rate_limit=rate_limit_from_args(args, arm.n))
+    writers = {"--out": plan.npz_writer,
+               "--csv": plan.csv_writer if target is None else lambda: export_csv_writer(plan, target),
+               "--ros-json": lambda: joint_trajectory(plan, target).json_writer()}
     out = atomic_write_all([(path, writers[flag]()) for flag, path, _ in outputs if path is not None])[0]
-    if robust:
-        return _emit_robust(args, plan, out, check)
-    return _emit_paper(args, plan, out, check)
+    if target is not None and target.warning() is not None:
+        print(f"dynshape plan: warning: {target.warning()}", file=sys.stderr, flush=True)
+    emitted = _emit_robust if robust else _emit_paper
+    return emitted(args, plan, out, check, _export_keys(plan, controller, target))
 
 
-def _emit_paper(args: argparse.Namespace, plan: Any, out: Any, check: Any) -> int:
+def _export_keys(plan: Any, controller: Any, target: Any) -> tuple[dict[str, Any], list[str]]:
+    """The ``--json`` keys ``controller`` and ``export`` (where given) and their text lines."""
+    keys = controller_payload(controller)
+    lines = controller_lines(controller)
+    if target is not None:
+        keys["export"] = target.summary(tuple(plan.joint_names))
+        rate = ", ".join(f"{r:.0f}" for r in target.rate)
+        shift = ("" if target.hold_shift is None
+                 else f", 1 kHz hold moves the hit {1e3 * target.hold_shift:.3f} mm")
+        lines.append(f"export for {target.target}: torque rate ({rate}) N m/s{shift}; "
+                     f"flags: {'; '.join(target.flags) or 'none'}")
+    return keys, lines
+
+
+def _emit_paper(args: argparse.Namespace, plan: Any, out: Any, check: Any,
+                extra: tuple[dict[str, Any], list[str]]) -> int:
     """Print what the paper's planner chose (text, or JSON with --json)."""
     d = plan.details
     assert d is not None
@@ -200,7 +253,7 @@ def _emit_paper(args: argparse.Namespace, plan: Any, out: Any, check: Any) -> in
         "planning_seconds": d.seconds.get("total"),
         "verified": check.ok,
         "failed_checks": list(check.failed),
-    } | task_keys(plan, plan.task, None, None, None)  # the paper's planner predicts nothing
+    } | task_keys(plan, plan.task, None, None, None) | extra[0]  # the paper's planner predicts nothing
     ratio = ", ".join(f"{n} {r:.3f}" for n, r in zip(plan.joint_names, plan.peak_torque_ratio))
     lines = [
         f"hitting configuration {fmt(np.rad2deg(chosen.q), 3)} deg, u_max deviation "
@@ -214,12 +267,14 @@ def _emit_paper(args: argparse.Namespace, plan: Any, out: Any, check: Any) -> in
         f"at the hit {stats['at_hit']:.1e} deg",
         f"checks: {'all passed' if check.ok else 'FAILED ' + ', '.join(check.failed)}; "
         f"planned in {d.seconds.get('total', float('nan')):.2f} s; wrote {out}",
+        *extra[1],
     ]
     emit(args, payload, "\n".join(lines))
     return 0
 
 
-def _emit_robust(args: argparse.Namespace, plan: Any, out: Any, check: Any) -> int:
+def _emit_robust(args: argparse.Namespace, plan: Any, out: Any, check: Any,
+                 extra: tuple[dict[str, Any], list[str]]) -> int:
     """Print what the task planner chose (text, or JSON with --json)."""
     c = plan.robust
     # the choice of plan_task names its predictions predicted_contact / _direction / _success; the
@@ -240,7 +295,7 @@ def _emit_robust(args: argparse.Namespace, plan: Any, out: Any, check: Any) -> i
         "peak_torque_ratio": dict(zip(plan.joint_names, plan.peak_torque_ratio.tolist())),
         "evaluations": int(c.history.shape[0]), "verified": check.ok, "failed_checks": list(check.failed),
         "duration_curve": _curve(c),
-    } | task_keys(plan, plan.task, p_contact, p_direction, p_success)
+    } | task_keys(plan, plan.task, p_contact, p_direction, p_success) | extra[0]
 
     def pct(x: float | None) -> str:
         return "—" if x is None else f"{100 * x:.2f} %"
@@ -257,6 +312,7 @@ def _emit_robust(args: argparse.Namespace, plan: Any, out: Any, check: Any) -> i
         f"peak torque / limit: {ratio}",
         *_curve_lines(payload["duration_curve"]),
         f"checks: {'all passed' if check.ok else 'FAILED ' + ', '.join(check.failed)}; wrote {out}",
+        *extra[1],
     ])
     emit(args, payload, text)
     return 0

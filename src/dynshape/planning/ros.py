@@ -17,6 +17,12 @@ over that period (``tau_hold``, zero-order hold). ``time_from_start`` counts fro
 sample, in whole nanoseconds. The header's stamp is zero ("start when received") and ``frame_id``
 empty. Floats are written with Python's shortest round-trip representation, so reading a file back
 gives the plan's numbers bit for bit.
+
+A plan exported for a declared controller target (:func:`~dynshape.planning.export_target.export_target`,
+``dynshape plan --ros-target``) carries, beside the message's fields, a top-level ``controller``
+object (the target, its command interfaces, the gains, the torque rate and the hold checks, their
+flags; docs/guide/export.md), and its ``effort`` is the target's (Franka FCI: gravity and friction
+removed). It is not a field of the ROS message: strip it before publishing.
 """
 
 from __future__ import annotations
@@ -58,6 +64,9 @@ class RosJointTrajectory:
         Per point (K, n), in [rad], [rad/s], [rad/s^2], [N m].
     frame_id
         The header's ``frame_id`` (empty by default).
+    controller
+        The declared controller target (:meth:`ExportTarget.summary
+        <dynshape.planning.export_target.ExportTarget.summary>`), or ``None`` (a plain message).
     """
 
     joint_names: tuple[str, ...]
@@ -67,6 +76,7 @@ class RosJointTrajectory:
     accelerations: Array
     effort: Array
     frame_id: str = ""
+    controller: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         k, n = self.time_ns.shape[0] if self.time_ns.ndim == 1 else -1, len(self.joint_names)
@@ -95,8 +105,9 @@ class RosJointTrajectory:
              "time_from_start": {"sec": int(ns // _NS), "nanosec": int(ns % _NS)}}
             for i, ns in enumerate(self.time_ns.tolist())
         ]
-        return {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": self.frame_id},
-                "joint_names": list(self.joint_names), "points": points}
+        message = {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": self.frame_id},
+                   "joint_names": list(self.joint_names), "points": points}
+        return message if self.controller is None else message | {"controller": self.controller}
 
     @classmethod
     def from_message(cls, message: Any, *, source: str = "message") -> RosJointTrajectory:
@@ -115,9 +126,14 @@ class RosJointTrajectory:
 
         if not isinstance(message, dict):
             raise bad(f"the top level must be an object, got {type(message).__name__}")
-        unknown = sorted(set(message) - {"header", "joint_names", "points"})
+        unknown = sorted(set(message) - {"header", "joint_names", "points", "controller"})
         if unknown:
-            raise bad(f"unknown field(s) {', '.join(unknown)} (allowed: header, joint_names, points)")
+            raise bad(f"unknown field(s) {', '.join(unknown)} (allowed: header, joint_names, points, and "
+                      "dynshape's controller)")
+        controller = message.get("controller")
+        if controller is not None and not (isinstance(controller, dict)
+                                           and isinstance(controller.get("target"), str)):
+            raise bad("`controller` must be an object with a `target` string")
         frame_id = _header(message.get("header"), bad)
         names = message.get("joint_names")
         if not isinstance(names, list) or not names or not all(isinstance(s, str) for s in names):
@@ -145,6 +161,7 @@ class RosJointTrajectory:
                           f"({times[-1]} ns); times must increase strictly")
             times.append(ns)
         return cls(joint_names=tuple(names), time_ns=np.array(times, dtype=np.int64), frame_id=frame_id,
+                   controller=controller,
                    **{name: np.array(rows, dtype=np.float64) for name, rows in arrays.items()})
 
     # -- files -----------------------------------------------------------------------------------
@@ -198,18 +215,22 @@ class NamedMotion(Protocol):
     def nominal(self) -> SampledMotion: ...
 
 
-def joint_trajectory(plan: NamedMotion) -> RosJointTrajectory:
+def joint_trajectory(plan: NamedMotion, target: Any = None) -> RosJointTrajectory:
     """The plan as a ``JointTrajectory``: one point per control period, ``effort`` = ``tau_hold``.
 
-    ``time_from_start`` is ``t - t[0]`` rounded to whole nanoseconds.
+    ``time_from_start`` is ``t - t[0]`` rounded to whole nanoseconds. With ``target`` (an
+    :class:`~dynshape.planning.export_target.ExportTarget` of the plan) the effort is the target's and
+    the message carries its ``controller`` object.
     """
     m = plan.nominal
     time_ns = np.rint((m.t - m.t[0]) * _NS).astype(np.int64)
+    effort = m.tau_hold if target is None else target.effort
     return RosJointTrajectory(joint_names=tuple(plan.joint_names), time_ns=time_ns,
                               positions=np.array(m.q, dtype=np.float64),
                               velocities=np.array(m.qd, dtype=np.float64),
                               accelerations=np.array(m.qdd, dtype=np.float64),
-                              effort=np.array(m.tau_hold, dtype=np.float64))
+                              effort=np.array(effort, dtype=np.float64),
+                              controller=None if target is None else target.summary(tuple(plan.joint_names)))
 
 
 # -- field checks ------------------------------------------------------------------------------------
