@@ -36,7 +36,7 @@ def add_controller_args(p: argparse.ArgumentParser, *, what: str = "every noisy 
     from dynshape.control import CONTROLLER_KINDS, MAX_DELAY
 
     g = p.add_argument_group("controller (default: open loop, the plan's torque alone; "
-                             "docs/guide/closed-loop.md)")
+                             "docs/design.md §8)")
     g.add_argument("--controller", choices=CONTROLLER_KINDS, default=None, metavar="|".join(CONTROLLER_KINDS),
                    help=f"the controller {what} runs: open-loop (default), pd (the plan's torque plus "
                         "Kp (q_d - q) + Kd (q'_d - q') at every control period, zero-order hold) or "
