@@ -18,7 +18,7 @@ from dynshape.errors import OutputError
 
 CLI = Path(importlib.import_module("dynshape.cli").__file__).parent
 #: The modules of the package that are not commands.
-SHARED = {"__init__", "__main__", "commands", "guard", "options", "output", "task_options"}
+SHARED = {"__init__", "__main__", "commands", "control_options", "guard", "options", "output", "task_options"}
 
 
 def test_every_command_is_a_module_of_the_table_and_no_module_is_long():

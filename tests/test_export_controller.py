@@ -188,6 +188,13 @@ def test_cli_warns_once_on_stderr_and_writes_the_flags(tmp_path, capsys):
     assert RosJointTrajectory.load(tmp_path / "p.json").controller["gains"] is None  # no controller given
 
 
+def test_the_cli_offers_the_targets_there_are():
+    from dynshape.cli.plan import ROS_TARGETS as OFFERED
+    from dynshape.planning.export_target import ROS_TARGETS
+
+    assert OFFERED == tuple(ROS_TARGETS)
+
+
 def test_a_bad_target_or_controller_message_is_refused(tmp_path):
     with pytest.raises(ds.InvalidInputError, match="unknown ROS target 'ros1'"):
         export_target(arms.reference(), None, "ros1")

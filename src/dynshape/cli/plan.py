@@ -44,10 +44,13 @@ from dynshape.cli.task_options import (
 )
 from dynshape.errors import InfeasibleError, InvalidInputError
 
-__all__ = ["OBJECTIVES", "add_arguments", "plan_for_task", "run"]
+__all__ = ["OBJECTIVES", "ROS_TARGETS", "add_arguments", "plan_for_task", "run"]
 
 #: The planners a user picks with ``--objective``, and the other names accepted for them.
 OBJECTIVES = {"paper": "paper", "robust": "robust", "hit-probability": "robust"}
+#: ``--ros-target``: the keys of :data:`dynshape.planning.export_target.ROS_TARGETS` (spelled here, so that
+#: ``plan --help`` imports no planner).
+ROS_TARGETS = ("jtc-pid", "position-effort", "franka-fci")
 #: The task flags the paper's planner has no use for, and why.
 PAPER_CHOOSES = {"start_deg": "chooses its own start",
                  "start_velocity_deg": "starts at rest from its own start",
@@ -118,9 +121,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ros-json", metavar="PATH",
                    help="also write a ROS trajectory_msgs/JointTrajectory message as JSON (one point per "
                         "control period, effort = the torque held over it)")
-    from dynshape.planning.export_target import ROS_TARGETS
-
-    p.add_argument("--ros-target", choices=tuple(ROS_TARGETS), default=None, metavar="|".join(ROS_TARGETS),
+    p.add_argument("--ros-target", choices=ROS_TARGETS, default=None, metavar="|".join(ROS_TARGETS),
                    help="declare the controller the exported plan is for (with --ros-json or --csv; "
                         "docs/guide/export.md): jtc-pid (ros2_control joint_trajectory_controller, PID plus "
                         "the effort), position-effort (command interfaces position and effort) or franka-fci "
