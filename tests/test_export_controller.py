@@ -186,6 +186,13 @@ def test_cli_warns_once_on_stderr_and_writes_the_flags(tmp_path, capsys):
     flags = RosJointTrajectory.load(tmp_path / "p.json").controller["flags"]
     assert flags and flags[0] in warnings[0] and "export for franka-fci" in out
     assert RosJointTrajectory.load(tmp_path / "p.json").controller["gains"] is None  # no controller given
+    # --torque-rate-limit alone is the export's limit: above every rate, nothing flagged
+    argv[argv.index("--ros-json") + 1] = str(tmp_path / "q.json")
+    argv[argv.index("--out") + 1] = str(tmp_path / "q.npz")
+    assert main([*argv, "--torque-rate-limit", "1e6"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    c = RosJointTrajectory.load(tmp_path / "q.json").controller
+    assert c["torque_rate_limit_nm_s"] == [1e6] * 3 and c["flags"] == []
 
 
 def test_the_cli_offers_the_targets_there_are():
