@@ -7,6 +7,7 @@ The computed-torque table is checked against Pinocchio's own crba on a model bui
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -158,6 +159,13 @@ def test_another_arms_stiff_set_is_five_effort_limits_per_radian():
     np.testing.assert_allclose(kp, [5.0 * effort[name] for name in arm.joint_names], rtol=1e-15)
     np.testing.assert_allclose(kd, kp / 20.0, rtol=1e-15)
     Controller.pd(kp, kd).check_arm(arm)  # a controller for this arm
+
+
+def test_a_copy_of_the_reference_urdf_is_the_reference_arm(tmp_path):
+    """A plan file's arm is rebuilt from the URDF text it records, wherever the package now is."""
+    copy = tmp_path / "copied.urdf"
+    copy.write_text(Path(arms.reference().urdf_path).read_text())
+    np.testing.assert_array_equal(stiff_gains(ds.Arm(copy, "tip", task_axes=(0, 1)))[0], KP)
 
 
 def test_the_vertical_reference_arm_is_the_reference_arm():

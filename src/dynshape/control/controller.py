@@ -272,9 +272,17 @@ def stiff_gains(arm: Arm) -> tuple[Array, Array]:
     """The stated stiff gain set of ``arm``: the reference arm's (1000, 300, 30) N m/rad and (50, 15, 1.5)
     N m s/rad; any other arm Kp = 5 tau_max per rad and Kd = Kp / 20 s (the reference's ratios, about
     5.9, 5.0 and 4.8 tau_max per rad), the study's gain scale 1."""
+    from pathlib import Path
+
     from dynshape.model.reference import reference_urdf_path
 
-    if arm.n == 3 and arm.urdf_path == reference_urdf_path():
+    ref = Path(reference_urdf_path())
+    try:  # the reference URDF, or a copy of it (a plan file's arm is rebuilt from the text it records)
+        path = Path(arm.urdf_path)
+        same = arm.n == 3 and (path == ref or path.read_text() == ref.read_text())
+    except OSError:
+        same = False
+    if same:
         kp, kd = REFERENCE_STIFF
         return np.array(kp), np.array(kd)
     kp = 5.0 * np.asarray(arm.torque_limits, dtype=np.float64)
