@@ -14,8 +14,11 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import arms
+import dynshape as ds
 from dynshape import paper
 from dynshape.analysis import predict_hit
 from dynshape.cli import build_parser, main
@@ -72,6 +75,30 @@ def test_one_gain_covers_every_joint_and_stiff_gains_are_the_arms():
     np.testing.assert_array_equal(stiff.kp, stiff_gains(ur5)[0])
     np.testing.assert_array_equal(stiff.kd, stiff_gains(ur5)[1])
     assert stiff.gain_scale == 0.01 and stiff.n == 6
+
+
+@settings(max_examples=40, deadline=None)
+@given(kp=st.one_of(st.lists(st.floats(0, 1e9), min_size=1, max_size=1),
+                    st.lists(st.floats(0, 1e9), min_size=3, max_size=3)),
+       kd=st.lists(st.floats(0, 1e9), min_size=3, max_size=3), scale=st.floats(0, 1e6),
+       delay=st.integers(0, MAX_DELAY))
+def test_any_valid_gains_parse_to_the_controller_of_those_gains(kp, kd, scale, delay):
+    got = _parsed("simulate", "--controller", "pd", "--kp", *map(repr, kp), "--kd", *map(repr, kd),
+                  "--gain-scale", repr(scale), "--control-delay", str(delay))
+    np.testing.assert_array_equal(got.kp, np.broadcast_to(kp, (3,)))
+    np.testing.assert_array_equal(got.kd, kd)
+    assert got.gain_scale == scale and got.delay == delay
+
+
+@settings(max_examples=30, deadline=None)
+@given(bad=st.one_of(st.floats(-1e6, -1e-6).map(lambda x: f"{x:.6f}"), st.sampled_from(["nan", "inf"])),
+       flag=st.sampled_from(["--kp", "--kd", "--encoder-resolution", "--torque-rate-limit"]))
+def test_any_negative_or_non_finite_value_is_refused_naming_its_flag(bad, flag):
+    flags = {"--kp": ["1"], "--kd": ["1"]}
+    flags[flag] = [bad]  # argparse reads "-1.5" as a value, "-1e-5" as an option: plain decimals here
+    argv = ["--controller", "pd", *[x for f, v in flags.items() for x in (f, *v)]]
+    with pytest.raises(ds.InvalidInputError, match=f"^{flag} must be finite numbers"):
+        _parsed("simulate", *argv)
 
 
 def test_the_json_key_states_the_controller():
