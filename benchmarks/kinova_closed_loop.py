@@ -54,9 +54,9 @@ def main() -> None:
     print("\n| plan | gain scale | noise-free miss at the hit | contact | success |\n|---|---|---|---|---|")
     plans = study.plans | study.over_limits
     for name, plan in plans.items():
-        bat = study.geometries.get(name)
-        if bat is None:
-            continue
+        bat = study.geometries.get(name) or plan.bat(arm)  # a plan over a limit has no study geometry
+        if name in study.over_limits:
+            print(f"| {name} (over the limits: {study.infeasible[name]}) | | | | |")
         nominal = plan.coasting()
         for scale in args.scales:
             ctrl = stiff.with_gain_scale(scale)
