@@ -53,6 +53,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--check-trials", type=int, default=200, metavar="N",
                    help="trials replayed in MuJoCo for the engine and contact checks (default 200)")
     p.add_argument("--no-robust", action="store_true", help="do not plan 'robust' (the robust planner)")
+    p.add_argument("--no-gain-section", action="store_true",
+                   help="leave 'closed loop' out (every row under joint PD at five gain scales)")
     p.add_argument("--engine", default="numba", choices=("numba", "mujoco"),
                    help="the Monte Carlo's rollout engine (default numba, the compiled one)")
     add_threads_arg(p)
@@ -85,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         mc=MonteCarloSettings(trials=args.trials, seed=args.seed, engine=args.engine, threads=args.threads,
                               model_error=model_error_from_args(args), controller=controller),
         noise_model=noise,
-        check_trials=args.check_trials, robust=not args.no_robust,
+        check_trials=args.check_trials, robust=not args.no_robust, gain_section=not args.no_gain_section,
         bat_width=size.bat_width, ball_diameter=size.ball_diameter, **extra,
     )
     from dynshape.validation import check_trials_memory

@@ -49,6 +49,7 @@ from dynshape.experiments.experiment import (
     coasting_outcome,
     controller_keyword,
 )
+from dynshape.experiments.gain_section import GAIN_SCALES, GainSection, gain_section
 from dynshape.experiments.robust_jobs import task_robust_plan
 from dynshape.experiments.rows import breach_reason, depends_on_paper, row_stats
 from dynshape.experiments.study_values import plan_summary
@@ -98,6 +99,8 @@ class ArmStudyConfig:
         the contact check (default 200: MuJoCo is the slow engine).
     robust
         Plan ``robust`` (the robust planner; default ``True``).
+    gain_section
+        Judge every row under joint PD at each gain scale (:mod:`~dynshape.experiments.gain_section`).
     robust_budget
         Predictions the robust planner may spend.
     planner
@@ -120,6 +123,7 @@ class ArmStudyConfig:
     noise_model: NoiseModel | None = None
     check_trials: int = 200
     robust: bool = True
+    gain_section: bool = True
     robust_budget: int = 40
     planner: PlannerSettings | None = None
     bat_width: float = paper.BAT_WIDTH
@@ -237,6 +241,7 @@ class ArmStudyResult:
     infeasible: dict[str, str] = field(default_factory=dict)
     over_limits: dict[str, HittingPlan] = field(default_factory=dict)
     seconds: dict[str, float] = field(default_factory=dict)
+    gains: GainSection | None = None
 
     @property
     def robust_reason(self) -> str | None:
@@ -317,7 +322,7 @@ class ArmStudyResult:
             "robust_reason": self.robust_reason,
             "skipped": self.skipped,
             "seconds": self.seconds,
-        }
+        } | ({} if self.gains is None else {"gains": self.gains.summary()})
         return out
 
 
@@ -328,7 +333,7 @@ def _nanmean_deg(a: Array) -> float | None:
 
 def arm_stage_count(arm: Arm, config: ArmStudyConfig) -> int:
     """How many stages :func:`run_arm_study` announces through ``on_stage``."""
-    return 5 + int(bool(config.robust))
+    return 5 + int(bool(config.robust)) + int(bool(config.gain_section))
 
 
 def run_arm_study(
@@ -434,11 +439,18 @@ def run_arm_study(
     predictions = {name: predict_hit(arm, plan, geometries[name], noise, model_error=spread, **control)
                    for name, plan in plans.items()}
     lap("prediction")
+    gains = None
+    if config.gain_section:
+        stage(f"closed loop: every row under joint PD at {len(GAIN_SCALES)} gain scales")
+        gains = gain_section(arm, {"configured": plans}, {"configured": geometries}, {"configured": noise},
+                             trials=mc.trials, seed=mc.seed, engine=mc.engine_name,
+                             direction_tolerance=task.direction_tolerance)
+        lap("gains")
     return ArmStudyResult(
         config=config, arm=arm, plans=plans, geometries=geometries, outcomes=outcomes, ensembles=ensembles,
         errors=errors, predictions=predictions, engines=engines, contact=contact, replay_error=replay_error,
         engine=mc.engine_name, infeasible={n: infeasible[n] for n in ROWS if n in infeasible},
-        over_limits=over_limits, seconds=seconds,
+        over_limits=over_limits, seconds=seconds, gains=gains,
     )
 
 

@@ -130,11 +130,12 @@ def advantage_scale(scales: tuple[float, ...], advantage_pp: list[float],
 
 def gain_section(arm: Arm, plans: dict[str, dict[str, HittingPlan]],
                  geometries: dict[str, dict[str, BatBall]], readings: dict[str, NoiseModel], *,
-                 trials: int, seed: int, engine: str = "numba",
-                 scales: tuple[float, ...] = GAIN_SCALES) -> GainSection:
+                 trials: int, seed: int, engine: str = "numba", scales: tuple[float, ...] = GAIN_SCALES,
+                 direction_tolerance: float = DEFAULT_DIRECTION_TOLERANCE) -> GainSection:
     """The section (module docs): ``plans`` and ``geometries`` are reading label -> plan name -> the plan
     and its bat and ball (a plan made for each reading, as the robust plan, differs by reading), every
-    reading with the same plan names; ``trials`` Monte Carlo trials per cell seeded by ``seed``."""
+    reading with the same plan names; ``trials`` Monte Carlo trials per cell seeded by ``seed``; success
+    within ``direction_tolerance`` [rad] of the hitting direction."""
     kp, kd = stiff_gains(arm)
     stiff = Controller.pd(kp, kd)
     cells: list[GainCell] = []
@@ -152,8 +153,8 @@ def gain_section(arm: Arm, plans: dict[str, dict[str, HittingPlan]],
                 ens = monte_carlo(arm, nominal, noise, trials=trials, seed=seed, engine=engine,
                                   progress=False, controller=ctrl)
                 out = ensemble_outcome(arm, bat, ens)
-                hit = float(out.success(DEFAULT_DIRECTION_TOLERANCE).mean())
-                pred = predict_hit(arm, plan, bat, noise, direction_tolerance=DEFAULT_DIRECTION_TOLERANCE,
+                hit = float(out.success(direction_tolerance).mean())
+                pred = predict_hit(arm, plan, bat, noise, direction_tolerance=direction_tolerance,
                                    controller=ctrl)
                 cells.append(GainCell(
                     plan=name, reading=label, scale=scale,
@@ -163,7 +164,7 @@ def gain_section(arm: Arm, plans: dict[str, dict[str, HittingPlan]],
                                "flags": list(pred.flags)}))
                 success.setdefault(name, []).append(hit)
             searched[name] = lowest_gain_scale(arm, plan, bat, noise, stiff, target=TARGET,
-                                               direction_tolerance=DEFAULT_DIRECTION_TOLERANCE)
+                                               direction_tolerance=direction_tolerance)
         at = {name: grid_scale(scales, success[name]) for name in names}
         below = None
         if "shaped" in success and "baseline" in success:

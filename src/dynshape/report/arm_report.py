@@ -29,9 +29,15 @@ from dynshape.report import plots
 from dynshape.report._format import animation_caption as _animation_caption
 from dynshape.report._format import jsonable as _jsonable
 from dynshape.report.animation import start_animation
+from dynshape.report.gain_tables import gain_figure, gain_lines
 from dynshape.report.markdown import ANIMATION_FILE
 
 __all__ = ["is_arm_report_folder", "render_arm_markdown", "write_arm_report"]
+
+GAIN_FIGURE = "gain_success.png"
+GAIN_CAPTION = ("Closed loop: P(success) of every row against the gain scale s of joint PD on top of its "
+                "torque (Kp, Kd = s x the arm's stiff set), simulated (lines) and predicted (squares); "
+                "dashed: where shaping's advantage over the baseline falls below 2 pp.")
 
 #: The figures of an arm report: file -> caption.
 CAPTIONS = {
@@ -62,6 +68,8 @@ def write_arm_report(result: ArmStudyResult, folder: str | Path, *, force: bool 
         with start_animation(animation, tmp / ANIMATION_FILE):  # on the other core, beside the figures
             plots.save(loci_figure(result), tmp / "loci.png")
             plots.save(directions_figure(result), tmp / "directions.png")
+            if result.gains is not None and result.gains.plans:
+                plots.save(gain_figure(result.gains), tmp / GAIN_FIGURE)
         summary = result.summary()
         (tmp / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
         (tmp / "report.md").write_text(render_arm_markdown(result, summary, swing=swing))
@@ -257,10 +265,16 @@ def render_arm_markdown(result: ArmStudyResult, summary: dict, *, swing: str | N
                      f"{e.get('flagged_limit_crossings', '—')} | {_pct(c['agreement'])} | {c['fast_hits']} | "
                      f"{c['mujoco_hits']} | {_num(d, '.2f', '°')} |")
     lines += ["", "The engine check replays the first trials of each Monte Carlo in the MuJoCo plant "
-              "(same noise); the contact check replays them with the bat and ball in MuJoCo.", "",
-              "## Figures", ""]
+              "(same noise); the contact check replays them with the bat and ball in MuJoCo."]
+    gains = result.gains is not None and bool(result.gains.plans)
+    if gains:
+        lines += ["", *gain_lines(result.gains, tolerance_deg=float(np.rad2deg(
+            result.config.hit_task().direction_tolerance)))]  # type: ignore[arg-type]
+    lines += ["", "## Figures", ""]
     for file, caption in CAPTIONS.items():
         lines += [f"![{file}]({file})", "", caption, ""]
+    if gains:
+        lines += [f"![{GAIN_FIGURE}]({GAIN_FIGURE})", "", GAIN_CAPTION, ""]
     if swing is not None:
         lines += [f"![{ANIMATION_FILE}]({ANIMATION_FILE})", "", swing, ""]
     seconds = ", ".join(f"{k} {v:.1f} s" for k, v in s["seconds"].items())
