@@ -150,15 +150,47 @@ def test_the_reference_arms_stiff_set_is_the_issues():
     np.testing.assert_array_equal(kd, KD)
 
 
-def test_another_arms_stiff_set_is_five_effort_limits_per_radian():
+def test_another_arms_stiff_set_is_capped_by_effort_and_inertia():
     arm = arms.ur5()
     root = ET.parse(arm.urdf_path).getroot()
     effort = {j.get("name"): float(j.find("limit").get("effort")) for j in root.iter("joint")
               if j.find("limit") is not None}
     kp, kd = stiff_gains(arm)
-    np.testing.assert_allclose(kp, [5.0 * effort[name] for name in arm.joint_names], rtol=1e-15)
-    np.testing.assert_allclose(kd, kp / 20.0, rtol=1e-15)
+    quarter = np.array([effort[name] / 4.0 for name in arm.joint_names])
+    assert np.all(kd <= quarter * (1 + 1e-15))
+    # the UR5's shoulder lift and elbow always move heavy links: the effort cap binds there
+    np.testing.assert_allclose(kd[1:3], quarter[1:3], rtol=1e-15)
+    np.testing.assert_allclose(kp, 20.0 * kd, rtol=1e-15)
+    # nowhere in its range is a joint's damping more than 0.075 of its inertia per 1 ms step
+    rng = np.random.default_rng(7)
+    for q in arm.lower_limits + (arm.upper_limits - arm.lower_limits) * rng.random((20, arm.n)):
+        q = np.where(np.isfinite(q), q, 0.0)
+        assert np.all(kd * 1e-3 / np.diag(arm.mass_matrix(q)) <= 0.075 * 1.5)
     Controller.pd(kp, kd).check_arm(arm)  # a controller for this arm
+
+
+def _held_at_rest(arm, stiff, seconds=0.3):
+    """PD holding the Kinova at rest with gravity compensated, started 0.02 rad off on every joint: the
+    largest joint error at the end [rad] (a 1 kHz zero-order-hold loop; SimulationError if it diverges)."""
+    q0 = np.clip(arm.range_middle, arm.lower_limits, arm.upper_limits)
+    k = round(seconds / 1e-3) + 1
+    g = arm.gravity_torque(q0)
+    zeros = np.zeros((k, arm.n))
+    nominal = ds.SampledMotion(t=1e-3 * np.arange(k), q=zeros + q0, qd=zeros, qdd=zeros, tau=zeros + g,
+                               tau_hold=zeros + g, control_period=1e-3)
+    ens = ds.monte_carlo(arm, nominal, None, trials=1, q0=q0 + 0.02, controller=Controller.pd(*stiff),
+                         progress=False)
+    return float(np.max(np.abs(ens.q[0, -1] - q0)))
+
+
+def test_the_stiff_set_holds_a_light_wrist_where_five_effort_limits_diverge():
+    """The Kinova's wrists weigh little: 5 tau_max per rad (the reference's effort ratio alone) makes the
+    1 kHz loop unstable; the stated set (capped by the inertia) settles."""
+    arm = arms.kinova()
+    assert _held_at_rest(arm, stiff_gains(arm)) < 0.02
+    kp = 5.0 * arm.torque_limits
+    with pytest.raises(ds.SimulationError):
+        _held_at_rest(arm, (kp, kp / 20.0))
 
 
 def test_a_copy_of_the_reference_urdf_is_the_reference_arm(tmp_path):

@@ -264,14 +264,19 @@ def measurement_seed(seed: int, trial: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(int(seed), spawn_key=(int(trial), MEASUREMENT_STREAM))
 
 
+_STIFF_KD_H_OVER_I = 0.075  # the reference arm's largest Kd h / M_ii (joint 2)
 #: The reference arm's stiff gain set (issue 24): Kp [N m/rad], Kd [N m s/rad].
 REFERENCE_STIFF = ((1000.0, 300.0, 30.0), (50.0, 15.0, 1.5))
 
 
 def stiff_gains(arm: Arm) -> tuple[Array, Array]:
-    """The stated stiff gain set of ``arm``: the reference arm's (1000, 300, 30) N m/rad and (50, 15, 1.5)
-    N m s/rad; any other arm Kp = 5 tau_max per rad and Kd = Kp / 20 s (the reference's ratios, about
-    5.9, 5.0 and 4.8 tau_max per rad), the study's gain scale 1."""
+    """The stated stiff gain set of ``arm`` (the study's gain scale 1): the reference arm's (1000, 300, 30)
+    N m/rad and (50, 15, 1.5) N m s/rad; any other arm Kd_i = min(tau_max,i / 4, 0.075 I_i / h) N m s/rad
+    and Kp_i = 20 Kd_i N m/rad, with h = 1 ms and I_i the smallest diagonal inertia M_ii (armature
+    included) of joint i over the middle of its range and 64 configurations drawn within the limits
+    (seed 0). Both caps are the reference arm's: its Kp is 4.8-5.9 tau_max per rad, its Kd h / M_ii
+    0.03-0.075; the inertia cap keeps a 1 kHz zero-order-hold loop stable on light wrists (the Kinova's
+    5 tau_max per rad gives Kd h / M_ii up to 6.4: it diverges)."""
     from pathlib import Path
 
     from dynshape.model.reference import reference_urdf_path
@@ -285,5 +290,11 @@ def stiff_gains(arm: Arm) -> tuple[Array, Array]:
     if same:
         kp, kd = REFERENCE_STIFF
         return np.array(kp), np.array(kd)
-    kp = 5.0 * np.asarray(arm.torque_limits, dtype=np.float64)
-    return kp, kp / 20.0
+    lo, hi = arm.lower_limits, arm.upper_limits
+    lo, hi = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
+    rng = np.random.default_rng(0)
+    configs = np.vstack([arm.range_middle, lo + (hi - lo) * rng.random((64, arm.n))])
+    inertia = np.min([np.diag(arm.mass_matrix(q)) for q in configs], axis=0)
+    effort = np.asarray(arm.torque_limits, dtype=np.float64)
+    kd = np.minimum(effort / 4.0, _STIFF_KD_H_OVER_I * inertia / 1e-3)
+    return 20.0 * kd, kd
