@@ -24,6 +24,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from dynshape.analysis._closed_linearise import period_advance
+from dynshape.analysis._closed_loop import FeedbackLaw, closed_roll
 from dynshape.analysis._planar_linear import rollout_planar, scratch
 from dynshape.dynamics.chain import chain_parameters
 from dynshape.dynamics.planar import planar_chain
@@ -58,11 +60,13 @@ def _pin_model(arm: Arm, plant: PlantParameters) -> pin.Model:
 
 
 def plant_rollout(arm: Arm, plant: PlantParameters, nominal: SampledMotion, h: float, p: int,
-                  step: RK4Step) -> Array:
+                  step: RK4Step, law: FeedbackLaw | None = None) -> Array:
     """Noise-free states (K, 2n) of ``nominal.tau_hold`` on ``plant`` (one plant of ``arm``'s kinematics),
     by the plant's RK4 at step h [s], p steps per control period; ``step(model, data, q, v, tau, h,
     None, friction)`` is the general path's RK4 step on a Pinocchio model (the linearisation's), with
-    ``friction`` = (damping, Coulomb level, velocity scale) or ``None``."""
+    ``friction`` = (damping, Coulomb level, velocity scale) or ``None``. ``law``: the closed loop's
+    noise-free command instead of ``tau_hold`` (:mod:`._closed_loop`; the general path then takes
+    :func:`._rk4._rk4_step` itself)."""
     n = arm.n
     x0 = np.concatenate([nominal.q[0], nominal.qd[0]]).astype(float)
     hold = np.ascontiguousarray(nominal.tau_hold, dtype=float)
@@ -75,6 +79,8 @@ def plant_rollout(arm: Arm, plant: PlantParameters, nominal: SampledMotion, h: f
         params = replace(params, mass=np.array(plant.mass), com=np.array(plant.com),
                          inertia=np.array(plant.inertia), drive=drive)
         table = np.ascontiguousarray(params.planar_table())
+        if law is not None:
+            return _closed(law, period_advance(n, h, p, table, chain.gravity), x0, nominal)
         rollout_planar(table, chain.gravity, x0, hold, h, p, 0, nominal.n_steps * p, out, *scratch(n))
     else:
         model = _pin_model(arm, plant)
@@ -82,6 +88,8 @@ def plant_rollout(arm: Arm, plant: PlantParameters, nominal: SampledMotion, h: f
         friction = None
         if np.any(arm.joint_damping) or np.any(plant.friction):
             friction = (arm.joint_damping, plant.friction, arm.friction_velocity_scale)
+        if law is not None:
+            return _closed(law, period_advance(n, h, p, model=model, friction=friction), x0, nominal)
         q, v = x0[:n].copy(), x0[n:].copy()
         out[0] = x0
         for s in range(nominal.n_steps * p):
@@ -93,18 +101,27 @@ def plant_rollout(arm: Arm, plant: PlantParameters, nominal: SampledMotion, h: f
     return out
 
 
+def _closed(law: FeedbackLaw, advance: object, x0: Array, nominal: SampledMotion) -> Array:
+    out = np.empty((nominal.t.size, x0.size))
+    out[0] = x0
+    if closed_roll(law, advance, out, 0, nominal.n_steps, law.hold[0])[3] >= 0:
+        raise SimulationError("the noise-free closed-loop rollout of a perturbed plant diverged")
+    return out
+
+
 def parameter_factor(arm: Arm, model_error: ModelUncertainty, nominal: SampledMotion, h: float, p: int,
-                     step: RK4Step) -> tuple[Array, Array, tuple[str, ...]]:
+                     step: RK4Step, law: FeedbackLaw | None = None) -> tuple[Array, Array, tuple[str, ...]]:
     """(the mean plant's noise-free states (K, 2n), the factor L (K, 2n, P) of the parameter term, the
-    P parameters' names such as ``"mass[1]"``, ``"com[0].y"``) (module docs)."""
+    P parameters' names such as ``"mass[1]"``, ``"com[0].y"``) (module docs); ``law``: each plant's
+    rollout under the closed loop (the feedback acts on the parameter's effect too)."""
     mean = model_error.mean(arm)
-    x_mean = plant_rollout(arm, mean, nominal, h, p, step)
+    x_mean = plant_rollout(arm, mean, nominal, h, p, step, law)
     spreads = model_error.spreads(arm)
     L = np.zeros((nominal.t.size, 2 * arm.n, len(spreads)))
     names = []
     for col, (kind, joint, axis, sd) in enumerate(spreads):
-        up = plant_rollout(arm, perturbed(mean, kind, joint, axis, STEP * sd), nominal, h, p, step)
-        down = plant_rollout(arm, perturbed(mean, kind, joint, axis, -STEP * sd), nominal, h, p, step)
+        up = plant_rollout(arm, perturbed(mean, kind, joint, axis, STEP * sd), nominal, h, p, step, law)
+        down = plant_rollout(arm, perturbed(mean, kind, joint, axis, -STEP * sd), nominal, h, p, step, law)
         L[:, :, col] = (up - down) / (2.0 * STEP)
         names.append(f"{kind}[{joint}]" + (f".{'xyz'[axis]}" if kind == "com" else ""))
     return x_mean, L, tuple(names)

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
+from dynshape.analysis._closed_linearise import closed_rollout_from
 from dynshape.analysis._crossing import BatView, evaluate_near
 from dynshape.analysis._planar_linear import flow_columns
 from dynshape.analysis.bat import BatBall, bat_frames
@@ -42,14 +43,27 @@ _SD_FLOOR = 1e-12
 def sample_flow(errors: ErrorPrediction, k_star: int, c: Array) -> Array:
     """m_k = cov(x_k, c^T x_{k*}) (K, 2n): the noise's linear flow after k*, its cross-covariance before
     (compiled: :func:`~dynshape.analysis._planar_linear.flow_columns`); under a model error plus the
-    parameters' L_k L_k*^T c (a parameter is constant over the trial, :mod:`._model_error`)."""
+    parameters' L_k L_k*^T c (a parameter is constant over the trial, :mod:`._model_error`). Under a
+    feedback controller both run on the augmented closed loop (:mod:`._closed_loop`): the flow after k*
+    and the cross-covariance before it are the same closed-loop dynamics as the covariance."""
     steps = errors.steps
-    out = np.empty(errors.state.shape)
     c = np.ascontiguousarray(c, dtype=float)
     L = errors.parameter_factor
-    sigma = errors.state_covariance if L is None else errors.state_covariance - errors.parameter_covariance
-    flow_columns(np.ascontiguousarray(steps.F), np.ascontiguousarray(sigma), steps.steps_per_sample,
-                 int(k_star), c, out)
+    if errors.augmented_covariance is not None:
+        aug = errors.augmented_covariance
+        c_aug = np.zeros(aug.shape[1])
+        c_aug[:c.size] = c
+        full = np.empty(aug.shape[:2])
+        flow_columns(np.ascontiguousarray(steps.loop.F), np.ascontiguousarray(aug), steps.steps_per_sample,
+                     int(k_star), c_aug, full)
+        out = np.ascontiguousarray(full[:, :c.size])
+    else:
+        out = np.empty(errors.state.shape)
+        sigma = errors.state_covariance
+        if L is not None:
+            sigma = sigma - errors.parameter_covariance
+        flow_columns(np.ascontiguousarray(steps.F), np.ascontiguousarray(sigma), steps.steps_per_sample,
+                     int(k_star), c, out)
     if L is not None:
         out += L @ (L[k_star].T @ c)
     return out
@@ -78,7 +92,9 @@ def mixture(w: Array, mean: Array, var: Array) -> tuple[float, float]:
 def verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
              geometry: BatBall, m: Array, k_star: int, no_cross: float, var_d: float, rate_d: float,
              t_std: float, reach: float) -> None:
-    """Append the verdict's flags: misses by no crossing, a nonlinear crossing time, a nonlinear flow."""
+    """Append the verdict's flags: misses by no crossing, a nonlinear crossing time, a nonlinear flow, and
+    the linearisation's own (a torque-rate limit within reach, :attr:`ErrorPrediction.flags`)."""
+    flags.extend(errors.flags)
     if no_cross > MAX_NO_CROSSING:
         flags.append(f"{100 * no_cross:.1f} % of the trials never reach the ball's plane within the window "
                      "(counted as misses; such arrivals go far from the linearised motion)")
@@ -111,7 +127,10 @@ def flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledM
         k_lin = int(np.floor((t_lin - errors.t[0]) / (errors.t[1] - errors.t[0])))
         k0 = max(0, min(k_lin, k_star) - 10)
         k_end = min(K - 1, max(k_lin, k_star) + 40)
-        real = rollout_from(arm, nominal, k0, lin[k0], errors.steps, k_end)
+        if errors.steps.loop is None:
+            real = rollout_from(arm, nominal, k0, lin[k0], errors.steps, k_end)
+        else:  # the controller measured the linear motion up to k0
+            real = closed_rollout_from(arm, k0, lin, errors.steps, k_end)
         ref = evaluate_near(errors.t[k0:k_end + 1],
                             *view.local(real[None, :, :n], errors.t[None, k0:k_end + 1], angle=False)[:2])
         gap = float(np.linalg.norm(np.atleast_1d(ref.lateral_offset[0] - out.lateral_offset[0])))

@@ -38,17 +38,25 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import NDArray
 
 from dynshape import ahead
+from dynshape.analysis._closed_linearise import closed_rollout_from, linearise_closed
+from dynshape.analysis._closed_loop import (
+    FeedbackLaw,
+    closed_gain_sensitivity,
+    closed_propagate,
+    rate_flags,
+    same_controller,
+)
 from dynshape.analysis._model_error import mean_arm, parameter_factor
 from dynshape.analysis._noise_propagation import NoiseBlocks, _gain_sensitivity, _noise_blocks, propagate
 from dynshape.analysis._planar_linear import linearise_planar, rollout_planar, scratch
+from dynshape.analysis._rk4 import _friction, _hold, _rk4_jacobians, _rk4_step
 from dynshape.analysis.controllability import axis_angle
 from dynshape.analysis.linear_steps import LinearSteps
+from dynshape.control import Controller, as_controller
 from dynshape.dynamics import Dynamics, canonical_sign
-from dynshape.dynamics.friction import joint_friction_derivative, joint_friction_torque
 from dynshape.dynamics.planar import planar_chain
 from dynshape.errors import InvalidInputError, SimulationError
 from dynshape.model import Arm, ModelUncertainty
@@ -74,8 +82,14 @@ def _steps_per_sample(nominal: SampledMotion, timestep: float | None) -> tuple[f
     return h, int(p)
 
 
+def _feedback(controller: object, arm: Arm) -> Controller | None:
+    """``controller`` checked against ``arm``; ``None`` for none or open loop."""
+    ctl = as_controller(controller, arm)
+    return None if ctl.is_open_loop else ctl
+
+
 def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None = None,
-                    path: str = "auto") -> LinearSteps:
+                    path: str = "auto", controller: Controller | None = None) -> LinearSteps:
     """Roll the noise-free RK4 step along ``nominal.tau_hold`` and linearise it (see the module docs).
 
     Parameters
@@ -91,6 +105,10 @@ def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None 
         (the compiled closed forms of :mod:`dynshape.analysis._planar_linear`, a planar chain only)
         or ``'general'`` (Pinocchio's ABA derivatives, any arm). Both give the same F and G to
         rounding (about 1e-13 relative).
+    controller
+        A feedback :class:`~dynshape.control.Controller`: x is the noise-free closed-loop rollout and
+        ``loop`` the augmented closed loop (:mod:`dynshape.analysis._closed_loop`); ``None`` or open
+        loop (default): the open-loop linearisation, bit for bit today's.
     """
     ahead.wait_for(ahead.LINEAR)  # a process compiling the kernels ahead (dynshape.ahead.build)
     if path not in ("auto", "planar", "general"):
@@ -106,6 +124,9 @@ def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None 
     chain = planar_chain(arm) if path != "general" else None
     if path == "planar" and chain is None:
         raise InvalidInputError("path 'planar' needs a planar chain (revolute joints about z, task x-y)")
+    ctl = _feedback(controller, arm)
+    if ctl is not None:
+        return linearise_closed(arm, nominal, ctl, h, p, "general" if chain is None else "planar")
     if chain is not None:  # the compiled closed forms (module docs of _planar_linear)
         x = np.empty((nominal.t.size, 2 * n))
         F, G = np.empty((S, 2 * n, 2 * n)), np.empty((S, 2 * n, n))
@@ -133,44 +154,6 @@ def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None 
     return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
 
 
-def _friction(arm: Arm) -> tuple | None:
-    """The joint friction of ``arm`` as :func:`_rk4_step` takes it, or ``None`` without any."""
-    if not (np.any(arm.joint_damping) or np.any(arm.joint_friction)):
-        return None
-    return arm.joint_damping, arm.joint_friction, arm.friction_velocity_scale
-
-
-def _hold(nominal: SampledMotion) -> Array:
-    return np.ascontiguousarray(nominal.tau_hold, dtype=float)
-
-
-def _rk4_step(model: pin.Model, data: pin.Data, q: Array, v: Array, u: Array, h: float,
-              derivs: Array | None = None, friction: tuple | None = None) -> tuple[Array, Array]:
-    """One RK4 step of length h [s] under held torque u, as the plant takes it; with ``derivs``
-    (3, 4, n, n) also the ABA derivatives (dq, dqd, dtau) at its four stages. ``friction``: the
-    joint friction's (damping, friction, velocity scale) (:mod:`dynshape.dynamics.friction`), added to
-    u at every stage with its slope in dqd (armature: in ``model``'s own), or ``None``."""
-    qs, vs = q, v
-    vel, acc = [], []
-    for stage in range(4):
-        us = u if friction is None else u + joint_friction_torque(vs, *friction)
-        if derivs is None:
-            a = np.array(pin.aba(model, data, qs, vs, us))
-        else:
-            derivs[0, stage], derivs[1, stage], derivs[2, stage] = pin.computeABADerivatives(
-                model, data, qs, vs, us)
-            if friction is not None:  # d qdd/d qd += M^-1 d tau_f / d qd
-                derivs[1, stage] += derivs[2, stage] * joint_friction_derivative(vs, *friction)[None, :]
-            a = np.array(data.ddq)
-        vel.append(vs)
-        acc.append(a)
-        if stage < 3:
-            c = h if stage == 2 else 0.5 * h
-            qs, vs = q + c * vs, v + c * a
-    q_next = q + h / 6.0 * (vel[0] + 2.0 * vel[1] + 2.0 * vel[2] + vel[3])
-    return q_next, v + h / 6.0 * (acc[0] + 2.0 * acc[1] + 2.0 * acc[2] + acc[3])
-
-
 def rollout_from(arm: Arm, nominal: SampledMotion, k0: int, x0: Array, steps: LinearSteps,
                  k_end: int | None = None) -> Array:
     """Noise-free states (k_end + 1 - k0, 2n) of the plant's RK4 from state ``x0`` (2n,) at sample
@@ -191,26 +174,6 @@ def rollout_from(arm: Arm, nominal: SampledMotion, k0: int, x0: Array, steps: Li
         if (s + 1) % p == 0:
             out[(s + 1) // p - k0] = np.concatenate([q, v])
     return out
-
-
-def _rk4_jacobians(dq: Array, dv: Array, minv: Array, h: float) -> tuple[Array, Array]:
-    """F (S, 2n, 2n) and G (S, 2n, n) of RK4 steps from the stage derivatives (S, 4, n, n) each."""
-    S, _, n, _ = dq.shape
-    A = np.zeros((S, 4, 2 * n, 2 * n))
-    A[:, :, :n, n:] = np.eye(n)
-    A[:, :, n:, :n] = dq
-    A[:, :, n:, n:] = dv
-    B = np.zeros((S, 4, 2 * n, n))
-    B[:, :, n:, :] = minv
-    eye = np.eye(2 * n)
-    kx = [A[:, 0]]
-    ku = [B[:, 0]]
-    for stage, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
-        kx.append(A[:, stage] @ (eye + c * kx[-1]))
-        ku.append(A[:, stage] @ (c * ku[-1]) + B[:, stage])
-    F = eye + h / 6.0 * (kx[0] + 2.0 * kx[1] + 2.0 * kx[2] + kx[3])
-    G = h / 6.0 * (ku[0] + 2.0 * ku[1] + 2.0 * ku[2] + ku[3])
-    return F, G
 
 
 @dataclass(frozen=True)
@@ -254,6 +217,16 @@ class ErrorPrediction:
     parameter_names
         (P,): the parameters of the columns, e.g. ``"gain[0]"``, ``"mass[0]"``, ``"com[1].x"``,
         ``"friction[2]"``.
+    controller
+        The feedback controller predicted (``None``: open loop); ``state`` is then the noise-free
+        closed-loop rollout.
+    augmented_covariance
+        Under a feedback controller, the per-step noise's covariance (K, N, N) of the augmented state
+        (x, the delayed measurements, the held command; :mod:`dynshape.analysis._closed_loop`), whose
+        (2n, 2n) corner is the noise's part of ``state_covariance``; ``None`` in open loop.
+    flags
+        What the linearisation cannot judge (a torque-rate limit within reach), read by the hit
+        prediction's verdict.
     """
 
     t: Array
@@ -272,6 +245,9 @@ class ErrorPrediction:
     parameter_covariance: Array | None = None
     parameter_factor: Array | None = None
     parameter_names: tuple[str, ...] | None = None
+    controller: Controller | None = None
+    augmented_covariance: Array | None = None
+    flags: tuple[str, ...] = ()
 
     def index(self, t: float) -> int:
         """The sample nearest to time ``t`` [s]."""
@@ -295,24 +271,33 @@ def _principal_axis(task: Array) -> Array:
     return out
 
 
-def _check_steps(steps: object, arm: Arm, nominal: SampledMotion, h: float) -> None:
+def _check_steps(steps: object, arm: Arm, nominal: SampledMotion, h: float,
+                 controller: Controller | None = None) -> None:
     if not isinstance(steps, LinearSteps):
         raise InvalidInputError(f"`steps` must be a LinearSteps, got {type(steps).__name__}")
+    loop = steps.loop
+    if (controller is None) != (loop is None) or (
+            loop is not None and not same_controller(loop.law.controller, controller)):
+        raise InvalidInputError("`steps` is the linearisation under another controller")
     n = arm.n
     start = np.concatenate([nominal.q[0], nominal.qd[0]])
     same = (steps.x.shape == (nominal.t.size, 2 * n) and abs(steps.timestep - h) <= _RATIO_TOL * h
             and np.array_equal(steps.x[0], start))
     if same:  # and the first control period under this nominal's torque lands where they say
-        first = rollout_from(arm, nominal, 0, start, steps, 1)[1]
+        if loop is None:
+            first = rollout_from(arm, nominal, 0, start, steps, 1)[1]
+        else:
+            first = closed_rollout_from(arm, 0, start[None], steps, 1)[1]
         same = bool(np.allclose(first, steps.x[1], rtol=0.0, atol=1e-12))
     if not same:
         raise InvalidInputError("`steps` is the linearisation of another nominal or plant step")
 
 
 def predict_errors(arm: Arm, nominal: SampledMotion, noise: object, *, timestep: float | None = None,
-                   steps: LinearSteps | None = None, model_error: ModelUncertainty | None = None
-                   ) -> ErrorPrediction:
-    """Predict the error covariance of open-loop trials of ``nominal`` under ``noise`` (module docs).
+                   steps: LinearSteps | None = None, model_error: ModelUncertainty | None = None,
+                   controller: Controller | None = None) -> ErrorPrediction:
+    """Predict the error covariance of trials of ``nominal`` under ``noise`` (module docs), open loop or
+    under a feedback ``controller``.
 
     Parameters
     ----------
@@ -337,6 +322,12 @@ def predict_errors(arm: Arm, nominal: SampledMotion, noise: object, *, timestep:
         A :class:`~dynshape.model.ModelUncertainty`: every trial its own plant, as
         :func:`~dynshape.simulation.monte_carlo` draws them. The mean and the parameter term are
         added (the module docs); default ``None``: the arm is the plant.
+    controller
+        A feedback :class:`~dynshape.control.Controller` (:mod:`dynshape.analysis._closed_loop`): the
+        mean is the noise-free closed-loop rollout, the noise (torque and measurement) and what is
+        constant over a trial (a gain error, a model error) go through the closed loop; ``flags``
+        names a torque-rate limit within reach. ``steps`` must then be the linearisation under it.
+        ``None`` or open loop (default): today's prediction, bit for bit.
 
     Raises
     ------
@@ -347,13 +338,15 @@ def predict_errors(arm: Arm, nominal: SampledMotion, noise: object, *, timestep:
     ahead.wait_for(ahead.LINEAR)  # a process compiling the kernels ahead (dynshape.ahead.build)
     if not isinstance(arm, Arm):
         raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
-    return _predict_errors(arm, nominal, noise, timestep, steps, Dynamics(arm), model_error)
+    return _predict_errors(arm, nominal, noise, timestep, steps, Dynamics(arm), model_error, controller)
 
 
 def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: float | None,
                     steps: LinearSteps | None, dyn: Dynamics,
-                    model_error: ModelUncertainty | None = None) -> ErrorPrediction:
+                    model_error: ModelUncertainty | None = None,
+                    controller: Controller | None = None) -> ErrorPrediction:
     """:func:`predict_errors` with the arm's evaluator ``dyn`` given (the hit prediction's)."""
+    ctl = _feedback(controller, arm)
     h, p = _steps_per_sample(nominal, timestep) if isinstance(nominal, SampledMotion) else (0.0, 0)
     torque = None
     if p and isinstance(noise, NoiseModel) and noise.uses_torque:  # the held nominal torque, step by step
@@ -363,27 +356,42 @@ def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: f
     if spread is not None:
         model_arm, arm = arm, mean_arm(arm, spread)  # the noise is linearised along the mean plant
     if steps is None or not isinstance(nominal, SampledMotion):
-        steps = linearise_steps(arm, nominal, timestep=timestep)
+        steps = linearise_steps(arm, nominal, timestep=timestep, controller=ctl)
     else:
-        _check_steps(steps, arm, nominal, h)
+        _check_steps(steps, arm, nominal, h, ctl)
     # the per-step noise propagates; what is constant over a trial (a gain error, a model error) is a
     # factor L, its covariance L L^T and its cross-covariance between samples L_k L_j^T
-    sigma = propagate(steps, blocks.W, blocks.hold)
+    extra: dict[str, object] = {}
+    if ctl is None:
+        sigma = propagate(steps, blocks.W, blocks.hold)
+    else:  # the augmented closed loop (x, delayed measurements, held command)
+        augmented = closed_propagate(steps.loop, steps.steps_per_sample, blocks.W, blocks.hold)
+        n2 = 2 * arm.n
+        sigma = np.ascontiguousarray(augmented[:, :n2, :n2])
+        extra = {"controller": ctl, "augmented_covariance": augmented,
+                 "flags": tuple(rate_flags(steps.loop, augmented, nominal.t))}
     factors: list[Array] = []
     names: list[str] = []
-    extra: dict[str, object] = {}
     if blocks.gain is not None:
         if blocks.torque is None:
             raise InvalidInputError("a gain error needs the nominal's held torque")
-        factors.append(_gain_sensitivity(steps, blocks.torque) * np.sqrt(np.diag(blocks.gain)))
+        sens = (_gain_sensitivity(steps, blocks.torque) if ctl is None
+                else closed_gain_sensitivity(steps.loop, steps.steps_per_sample))
+        factors.append(sens * np.sqrt(np.diag(blocks.gain)))
         names += [f"gain[{i}]" for i in range(arm.n)]
     if spread is not None:
+        law = None if ctl is None else FeedbackLaw.of(model_arm, nominal, ctl)
         _, L, model_names = parameter_factor(model_arm, spread, nominal, steps.timestep,
-                                             steps.steps_per_sample, _rk4_step)
+                                             steps.steps_per_sample, _rk4_step, law)
         factors.append(L)
         names += list(model_names)
-        own = steps.x if arm is model_arm else rollout_from(model_arm, nominal, 0, steps.x[0], steps)
-        extra = {"model_error": spread, "mean_offset": steps.x - own}
+        if arm is model_arm:
+            own = steps.x
+        elif ctl is None:
+            own = rollout_from(model_arm, nominal, 0, steps.x[0], steps)
+        else:
+            own = closed_rollout_from(model_arm, 0, steps.x[:1], steps, nominal.n_steps)
+        extra |= {"model_error": spread, "mean_offset": steps.x - own}
     if factors:
         L = np.concatenate(factors, axis=2)
         param = L @ np.swapaxes(L, 1, 2)

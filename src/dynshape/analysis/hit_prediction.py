@@ -51,6 +51,7 @@ from dynshape.analysis.controllability import axis_angle
 from dynshape.analysis.covariance import ErrorPrediction, LinearSteps, _predict_errors
 from dynshape.analysis.hitting import DEFAULT_DIRECTION_TOLERANCE
 from dynshape.analysis.prediction_result import HitPrediction, no_crossing_prediction
+from dynshape.control import Controller
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm, ModelUncertainty
@@ -88,6 +89,7 @@ def predict_hit_from_nominal(
     turn_nodes: int = TURN_NODES,
     direction_tolerance: float = DEFAULT_DIRECTION_TOLERANCE,
     model_error: ModelUncertainty | None = None,
+    controller: Controller | None = None,
 ) -> HitPrediction:
     """Predict the hit of open-loop trials of ``nominal`` (swing, then coasting) at ``geometry``.
 
@@ -124,6 +126,11 @@ def predict_hit_from_nominal(
         (a friction of non-zero mean moves it: ``lateral_offset_mean``, ``timing_mean``), with the
         parameter term added to the noise's spread (``errors.parameter_covariance``). ``steps`` must
         then be the mean plant's linearisation.
+    controller
+        A feedback :class:`~dynshape.control.Controller` (the law of :mod:`dynshape.control.controller`):
+        the prediction is made about the noise-free closed-loop swing, the noise through the closed loop
+        (:func:`~dynshape.analysis.predict_errors`); a torque-rate limit within reach is flagged.
+        ``steps`` must then be the linearisation under it. ``None`` (default): open loop.
     """
     if not isinstance(arm, Arm):
         raise InvalidInputError(f"`arm` must be a dynshape.Arm, got {type(arm).__name__}")
@@ -141,7 +148,7 @@ def predict_hit_from_nominal(
         raise InvalidInputError(f"`direction_tolerance` must be in (0, pi] rad, got {direction_tolerance!r}")
     turns = as_count("turn_nodes", turn_nodes, minimum=1)
     dyn = Dynamics(arm)
-    errors = _predict_errors(arm, nominal, noise, timestep, steps, dyn, model_error)
+    errors = _predict_errors(arm, nominal, noise, timestep, steps, dyn, model_error, controller)
     if errors.model_error is not None:  # everything below about the mean plant (the same kinematics)
         arm = mean_arm(arm, errors.model_error)
         dyn = Dynamics(arm)
@@ -201,6 +208,7 @@ def predict_hit(
     turn_nodes: int = TURN_NODES,
     direction_tolerance: float = DEFAULT_DIRECTION_TOLERANCE,
     model_error: ModelUncertainty | None = None,
+    controller: Controller | None = None,
 ) -> HitPrediction:
     """Predict the hit of noisy open-loop swings of ``plan`` at ``geometry`` under ``noise``.
 
@@ -210,8 +218,9 @@ def predict_hit(
     model a Monte Carlo takes (:func:`~dynshape.analysis.predict_errors` says which ones).
     ``steps``: the coasting nominal's :func:`~dynshape.analysis.covariance.linearise_steps`, when
     the caller predicts the same plan under several noise models. ``turn_nodes`` and
-    ``direction_tolerance`` [rad] (the success criterion, default ±10°) and ``model_error`` (a plant
-    per trial): see
+    ``direction_tolerance`` [rad] (the success criterion, default ±10°), ``model_error`` (a plant
+    per trial) and ``controller`` (feedback on top of the plan's torque, tracking the swing up to the
+    hit): see
     :func:`predict_hit_from_nominal`. A moving ball is the geometry's (``geometry.ball_velocity``,
     ``geometry.hit_time``).
 
@@ -236,7 +245,8 @@ def predict_hit(
     nominal = coasting() if window is None else coasting(window=window)
     return predict_hit_from_nominal(arm, nominal, plan.hit_index, geometry, noise, nodes=nodes,
                                     timestep=timestep, steps=steps, turn_nodes=turn_nodes,
-                                    direction_tolerance=direction_tolerance, model_error=model_error)
+                                    direction_tolerance=direction_tolerance, model_error=model_error,
+                                    controller=controller)
 
 
 def _predict_planar(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,

@@ -1,10 +1,11 @@
-"""The plant's RK4 step linearised along a nominal, as a value (:class:`LinearSteps`; built by
-:func:`dynshape.analysis.covariance.linearise_steps`, read by the covariance and the noise's
-propagation, :mod:`dynshape.analysis._noise_propagation`)."""
+"""The plant's RK4 step linearised along a nominal (open or closed loop), as a value
+(:class:`LinearSteps`; built by :func:`dynshape.analysis.covariance.linearise_steps`, read by the
+covariance and the noise's propagation, :mod:`dynshape.analysis._noise_propagation`)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,6 +33,10 @@ class LinearSteps:
         df/dx of every plant step, (S, 2n, 2n), S = (K - 1) p.
     G
         df/dtau of every plant step, (S, 2n, n) [per N m].
+    loop
+        Under a feedback controller its closed loop (``dynshape.analysis._closed_loop.ClosedLoopSteps``:
+        the law, the noise-free closed-loop command, the augmented step with its delay and measurement
+        states); x, F and G are then the plant's along the closed-loop rollout. ``None``: open loop.
     """
 
     timestep: float
@@ -39,6 +44,7 @@ class LinearSteps:
     x: Array
     F: Array
     G: Array
+    loop: Any = None
 
     def __post_init__(self) -> None:
         k, n2 = self.x.shape
