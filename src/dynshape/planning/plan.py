@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from dynshape.analysis import BatBall, axis_angle
 from dynshape.analysis.bat import BatSize
+from dynshape.control import Controller, as_controller
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm, ModelUncertainty
@@ -177,6 +178,7 @@ def plan_task(
     knots: int = DEFAULT_KNOTS,
     paper: HittingPlan | None = None,
     model_error: ModelUncertainty | None = None,
+    controller: Controller | None = None,
 ) -> HittingPlan:
     """The most reliable hit of ``task`` under ``noise``: the task planner
     (:mod:`~dynshape.planning.task_planner`, docs/design.md §8).
@@ -192,7 +194,9 @@ def plan_task(
     is named ``'robust'``; its :attr:`~dynshape.planning.HittingPlan.robust` is the
     :class:`~dynshape.planning.details.TaskChoice`. ``model_error``: a
     :class:`~dynshape.model.ModelUncertainty`, under which the success is predicted (a plant per
-    trial: its mean and spread; docs/design.md §8).
+    trial: its mean and spread; docs/design.md §8). ``controller``: a feedback
+    :class:`~dynshape.control.Controller` the arm runs, under which the success is predicted (the
+    feedforward is each candidate's own torque, the gains are given; default ``None``: open loop).
 
     Raises
     ------
@@ -212,16 +216,19 @@ def plan_task(
     return _plan_task(arm, task, model, budget=as_count("budget", count, minimum=MIN_BUDGET),
                       seed=as_count("seed", seed, minimum=0), control_period=control_period,
                       settings=_settings(arm, settings), knots=as_count("knots", knots, maximum=32),
-                      paper=paper, model_error=as_model_error(model_error))
+                      paper=paper, model_error=as_model_error(model_error),
+                      controller=as_controller(controller, arm))
 
 
 def _plan_task(arm: Arm, task: HitTask, noise: NoiseModel, *, budget: int, seed: int, control_period: float,
                settings: PlannerSettings, knots: int, paper: HittingPlan | None,
-               model_error: ModelUncertainty | None = None) -> HittingPlan:
+               model_error: ModelUncertainty | None = None,
+               controller: Controller | None = None) -> HittingPlan:
     """:func:`plan_task` for inputs already checked."""
     seed_swing = None if paper is None else paper.nominal.window(0, paper.hit_index + 1)
     swing, choice = plan_task_swing(arm, task, noise, budget=budget, seed=seed, control_period=control_period,
-                                    knots=knots, settings=settings, paper=seed_swing, model_error=model_error)
+                                    knots=knots, settings=settings, paper=seed_swing, model_error=model_error,
+                                    controller=controller)
     plan = _plan_from_swing(arm, swing, "robust", task.target, task.velocity, control_period, settings)
     return replace(plan, robust=choice, task=task)
 

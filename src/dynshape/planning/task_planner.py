@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 
 from dynshape.analysis import HitPrediction, predict_hit_from_nominal
 from dynshape.analysis.bat import BatBall, plan_bat
+from dynshape.control import Controller, as_controller
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, SimulationError
 from dynshape.model import Arm, ModelUncertainty
@@ -98,6 +99,7 @@ class _Problem:
         self.arm, self.task, self.noise, self.dt, self.knots = arm, task, noise, dt, knots
         self.bounds = bounds
         self.model_error: ModelUncertainty | None = None  # a plant per trial (set by plan_task_swing)
+        self.controller: Controller | None = None  # feedback on the plan's torque (set by plan_task_swing)
         self.dyn = Dynamics(arm)
         self.lo = arm.lower_limits + LIMIT_MARGIN
         self.hi = arm.upper_limits - LIMIT_MARGIN
@@ -184,7 +186,7 @@ class _Problem:
         try:  # the inputs were checked at the door: what fails here is this candidate's
             pred = predict_hit_from_nominal(arm, coast_after(nominal), nominal.t.size - 1, bat, self.noise,
                                             direction_tolerance=task.direction_tolerance,
-                                            model_error=self.model_error)
+                                            model_error=self.model_error, controller=self.controller)
         except (InfeasibleError, SimulationError):
             return self._record(x, seed, T, run_up, None, {"prediction": 1.0})
         sd = np.sqrt(np.maximum(np.diag(pred.errors.state_covariance[nominal.t.size - 1])[:arm.n], 0))
@@ -302,7 +304,8 @@ def _duration_bounds(task: HitTask) -> tuple[float, float]:
 def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budget: int,
                     seed: int = 0, control_period: float = DEFAULT_CONTROL_PERIOD, knots: int = DEFAULT_KNOTS,
                     settings: PlannerSettings | None = None, paper: SampledMotion | None = None,
-                    model_error: ModelUncertainty | None = None) -> tuple[ShapedSwing, TaskChoice]:
+                    model_error: ModelUncertainty | None = None,
+                    controller: Controller | None = None) -> tuple[ShapedSwing, TaskChoice]:
     """The swing of ``task`` (checked for ``arm``) that maximises its predicted success under
     ``noise`` (module docs), and what was chosen. ``paper``: the paper plan's swing up to its hit
     (its last sample the hit), when known: its hitting configuration seeds the search, its start
@@ -310,6 +313,8 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     swing itself is a seed, fitted by the quintic and the B-spline (:func:`fitted_seed`), so that
     the search starts no worse than (nearly) the paper's plan. ``model_error``: the success predicted
     with it (a plant per trial: its mean and its spread, :func:`~dynshape.analysis.predict_hit`).
+    ``controller``: the success predicted under it (feedback on top of the candidate's own torque, the
+    gains given; :func:`~dynshape.analysis.predict_hit`).
 
     Raises
     ------
@@ -323,6 +328,8 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     prob = _Problem(arm, task, noise, control_period, as_count("knots", knots, minimum=1, maximum=32),
                     bounds)
     prob.model_error = as_model_error(model_error)
+    ctl = as_controller(controller, arm)
+    prob.controller = None if ctl.is_open_loop else ctl
     paper_start = None if paper is None else paper.q[0]
     q_seeds = hit_seeds(arm, task, settings, seed, [] if paper is None else [paper.q[-1]])
     if not q_seeds:
