@@ -3,11 +3,12 @@
 Plans: on the reference arm the paper's shaped plan and hit-config-only (as ``noise_models.py`` builds
 them), at the hard reading (sigma^2 = 16 N^2 m^2 held 1 ms, where open loop hits about half the time)
 and the default one (16 every 0.1 ms); on the UR5 (the case of ``arms_table.py``) the shaped plan and
-hit-config-only at sigma^2 = 10 every 1 ms. Controllers: PD on the arm's stiff gain set
-(:func:`dynshape.control.stiff_gains`: the reference arm's Kp = (1000, 300, 30) N m/rad, Kd = (50, 15,
-1.5) N m s/rad) at gain scales 0.001, 0.01 and 0.1, no delay and exact measurements; then one row per
-plan at 0.01 with a delay of one sample, measurement noise (sq = 1e-4 rad, sqd = 1e-2 rad/s) and a
-17-bit encoder (the realistic sensor path).
+hit-config-only at sigma^2 = 10 every 1 ms (the base reading) and 40 every 1 ms (harder). Controllers:
+PD on the arm's stiff gain set (:func:`dynshape.control.stiff_gains`: the reference arm's Kp = (1000,
+300, 30) N m/rad, Kd = (50, 15, 1.5) N m s/rad) at gain scales 0.001, 0.003, 0.01, 0.03 and 0.1, no
+delay and exact measurements; then one row per plan at 0.01 with a delay of one sample, measurement
+noise (sq = 1e-4 rad, sqd = 1e-2 rad/s) and a 17-bit encoder (the realistic sensor path), and one at
+0.1 under Franka's torque-rate limit of 1000 N m/s (flagged where the limit is within reach).
 
 Each row: predicted P_hit (``predict_hit(..., controller=)``), the Monte Carlo's
 (``monte_carlo(..., controller=)``, the compiled engine) with its 95 % Wilson interval, their difference,
@@ -37,7 +38,7 @@ from dynshape.experiments.maps import wilson_interval
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import comparison_plan
 
-SCALES = (0.001, 0.01, 0.1)
+SCALES = (0.001, 0.003, 0.01, 0.03, 0.1)
 ENCODER = 2 * np.pi / 2**17  # rad
 
 
@@ -46,6 +47,7 @@ def controllers(arm: ds.Arm) -> dict[str, Controller]:
     out = {f"PD x {s:g}": Controller.pd(kp, kd, gain_scale=s) for s in SCALES}
     out["PD x 0.01, delay 1, sensor noise, encoder"] = Controller.pd(
         kp, kd, gain_scale=0.01, delay=1, measurement_std=(1e-4, 1e-2), resolution=ENCODER)
+    out["PD x 0.1, torque rate <= 1000 N m/s"] = Controller.pd(kp, kd, gain_scale=0.1, torque_rate=1000.0)
     return out
 
 
@@ -91,6 +93,7 @@ def main() -> None:
         ("reference", ref, ref_plans, "16 held 1 ms", GaussianWhiteNoise(np.full(3, 16.0), period=1e-3)),
         ("reference", ref, ref_plans, "16 every 0.1 ms", GaussianWhiteNoise(np.full(3, 16.0), period=1e-4)),
         ("ur5", ur5, ur5_plans, "10 every 1 ms", GaussianWhiteNoise(np.full(6, 10.0), period=1e-3)),
+        ("ur5", ur5, ur5_plans, "40 every 1 ms", GaussianWhiteNoise(np.full(6, 40.0), period=1e-3)),
     ]
     lines = ["# Closed-loop prediction against the closed-loop Monte Carlo (issue 24)", "",
              f"`python3 benchmarks/closed_loop_prediction.py --trials {args.trials}` (seed {args.seed}); "
