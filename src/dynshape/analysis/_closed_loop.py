@@ -85,6 +85,8 @@ class FeedbackLaw:
         The largest command change per control period (n,) [N m] (inf: none).
     measurement
         R (2n, 2n): the measurement noise's covariance, the encoder's rounding as res^2 / 12 on q.
+    limited
+        Whether any joint's rate is limited.
     """
 
     controller: Controller
@@ -95,6 +97,7 @@ class FeedbackLaw:
     delay: int
     rate: Array
     measurement: Array
+    limited: bool = False
 
     @classmethod
     def of(cls, arm: Arm, nominal: SampledMotion, controller: Controller) -> FeedbackLaw:
@@ -102,18 +105,15 @@ class FeedbackLaw:
         std = controller.measurement_std
         var = np.concatenate([std[0] ** 2 + controller.resolution**2 / 12.0, std[1] ** 2])
         desired = np.concatenate([nominal.q, nominal.qd], axis=1)
+        rate = controller.rate_step(nominal.control_period)
         return cls(controller=controller, gains=gains, desired=desired,
                    hold=np.asarray(nominal.tau_hold, dtype=np.float64), tracked=nominal.tracked_periods,
-                   delay=int(controller.delay), rate=controller.rate_step(nominal.control_period),
-                   measurement=np.diag(var))
+                   delay=int(controller.delay), rate=rate, measurement=np.diag(var),
+                   limited=bool(np.any(np.isfinite(rate))))
 
     @property
     def n(self) -> int:
         return int(self.hold.shape[1])
-
-    @property
-    def limited(self) -> bool:
-        return bool(np.any(np.isfinite(self.rate)))
 
     def gain(self, k: int) -> Array:
         """K_k (n, 2n)."""
@@ -228,10 +228,11 @@ def augment(law: FeedbackLaw, F: Array, G: Array, p: int, command: Array, free: 
     last = slice(n2 + n2 * d, n2 + n2 * (d + 1))  # y_{k-d}
     update = np.broadcast_to(np.eye(N), (K, N, N)).copy()  # u <- a (-K y_{k-d}) + (1 - a) u; 0 after T
     update[:, u, :] = 0.0
-    for k in range(min(T, K)):
-        a = free[k].astype(float)
-        update[k, u, last] = -a[:, None] * law.gain(k)
-        update[k, u, u] = np.diag(1.0 - a)
+    Tk = min(T, K)
+    a = free[:Tk].astype(float)
+    gains = law.gains if law.gains.shape[0] == 1 else law.gains[:Tk]
+    update[:Tk, u, last] = -a[:, :, None] * gains
+    update[:Tk, u, u] = (1.0 - a)[:, :, None] * np.eye(n)
     entry = np.zeros((K, N, n2))
     e0 = np.zeros((N, n2))
     e0[n2:2 * n2] = np.eye(n2)
