@@ -39,6 +39,7 @@ nav:
       - Model error: guide/model-error.md
       - Known-good tasks: arms.md
       - Prediction: guide/prediction.md
+      - "Closed loop, the prediction": guide/closed-loop-prediction.md
       - Noise models: guide/noise.md
       - "Your task": guide/task.md
       - "The task at the command line, simulate": guide/simulate.md
