@@ -43,7 +43,13 @@ from dynshape.analysis.bat import BatBall, BatSize, plan_bat
 from dynshape.analysis.hitting import HitOutcome
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.experiments.contact import ContactCheck, mujoco_contact
-from dynshape.experiments.experiment import MAX_TRIALS, MonteCarloSettings, coasting_outcome
+from dynshape.experiments.experiment import (
+    MAX_TRIALS,
+    MonteCarloSettings,
+    coasting_outcome,
+    controller_keyword,
+)
+from dynshape.experiments.gain_section import GAIN_SCALES, GainSection, gain_section
 from dynshape.experiments.robust_jobs import task_robust_plan
 from dynshape.experiments.rows import breach_reason, depends_on_paper, row_stats
 from dynshape.experiments.study_values import plan_summary
@@ -93,6 +99,8 @@ class ArmStudyConfig:
         the contact check (default 200: MuJoCo is the slow engine).
     robust
         Plan ``robust`` (the robust planner; default ``True``).
+    gain_section
+        Judge every row under joint PD at each gain scale (:mod:`~dynshape.experiments.gain_section`).
     robust_budget
         Predictions the robust planner may spend.
     planner
@@ -115,6 +123,7 @@ class ArmStudyConfig:
     noise_model: NoiseModel | None = None
     check_trials: int = 200
     robust: bool = True
+    gain_section: bool = True
     robust_budget: int = 40
     planner: PlannerSettings | None = None
     bat_width: float = paper.BAT_WIDTH
@@ -232,6 +241,7 @@ class ArmStudyResult:
     infeasible: dict[str, str] = field(default_factory=dict)
     over_limits: dict[str, HittingPlan] = field(default_factory=dict)
     seconds: dict[str, float] = field(default_factory=dict)
+    gains: GainSection | None = None
 
     @property
     def robust_reason(self) -> str | None:
@@ -293,6 +303,7 @@ class ArmStudyResult:
             "target_m": list(self.config.target), "hit_velocity_mps": list(self.config.velocity),
             "task": task.summary(),
             "model_error": None if (spread := self.config.mc.model_error) is None else spread.describe(),
+            **({} if (ctl := self.config.mc.controller) is None else {"controller": ctl.describe()}),
             "families": [] if d is None else [
                 {"q_deg": np.rad2deg(f.q).tolist(), "deviation_deg": float(np.rad2deg(f.deviation)),
                  "within_limits": bool(f.within_limits),
@@ -311,7 +322,7 @@ class ArmStudyResult:
             "robust_reason": self.robust_reason,
             "skipped": self.skipped,
             "seconds": self.seconds,
-        }
+        } | ({} if self.gains is None else {"gains": self.gains.summary()})
         return out
 
 
@@ -322,7 +333,7 @@ def _nanmean_deg(a: Array) -> float | None:
 
 def arm_stage_count(arm: Arm, config: ArmStudyConfig) -> int:
     """How many stages :func:`run_arm_study` announces through ``on_stage``."""
-    return 5 + int(bool(config.robust))
+    return 5 + int(bool(config.robust)) + int(bool(config.gain_section))
 
 
 def run_arm_study(
@@ -411,7 +422,7 @@ def run_arm_study(
     check = min(config.check_trials, mc.trials)
     stage(f"the engines and MuJoCo's contact compared on {check} trials")
     check_mc = MonteCarloSettings(trials=check, seed=mc.seed, engine="mujoco", threads=mc.threads,
-                                  model_error=mc.model_error)
+                                  model_error=mc.model_error, controller=mc.controller)
     engines: dict[str, EngineCheck] = {}
     contact: dict[str, ContactCheck] = {}
     for name, plan in plans.items():
@@ -422,17 +433,24 @@ def run_arm_study(
     lap("checks")
 
     stage("the predicted error covariance along every swing")
-    spread = mc.model_error
-    errors = {name: predict_errors(arm, plan.coasting(), noise, model_error=spread)
+    spread, control = mc.model_error, controller_keyword(mc.controller)
+    errors = {name: predict_errors(arm, plan.coasting(), noise, model_error=spread, **control)
               for name, plan in plans.items()}
-    predictions = {name: predict_hit(arm, plan, geometries[name], noise, model_error=spread)
+    predictions = {name: predict_hit(arm, plan, geometries[name], noise, model_error=spread, **control)
                    for name, plan in plans.items()}
     lap("prediction")
+    gains = None
+    if config.gain_section:
+        stage(f"closed loop: every row under joint PD at {len(GAIN_SCALES)} gain scales")
+        gains = gain_section(arm, {"configured": plans}, {"configured": geometries}, {"configured": noise},
+                             trials=mc.trials, seed=mc.seed, engine=mc.engine_name,
+                             direction_tolerance=task.direction_tolerance)
+        lap("gains")
     return ArmStudyResult(
         config=config, arm=arm, plans=plans, geometries=geometries, outcomes=outcomes, ensembles=ensembles,
         errors=errors, predictions=predictions, engines=engines, contact=contact, replay_error=replay_error,
         engine=mc.engine_name, infeasible={n: infeasible[n] for n in ROWS if n in infeasible},
-        over_limits=over_limits, seconds=seconds,
+        over_limits=over_limits, seconds=seconds, gains=gains,
     )
 
 
@@ -457,7 +475,7 @@ def _engine_check(arm: Arm, plan: HittingPlan, ens: Ensemble, noise: NoiseModel,
     """The first trials of ``ens`` again in the MuJoCo plant, without the bat and ball."""
     other = monte_carlo(arm, plan.coasting(), noise, trials=check_mc.trials, seed=check_mc.seed,
                         engine="mujoco", threads=check_mc.threads, progress=False,
-                        model_error=check_mc.model_error)
+                        model_error=check_mc.model_error, **controller_keyword(check_mc.controller))
     b = check_mc.trials
     diff = np.max(np.abs(ens.q[:b, -1] - other.q[:, -1]), axis=1)
     flagged = _limit_flags(ens, b) | _limit_flags(other, b)
