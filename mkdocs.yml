@@ -40,6 +40,7 @@ nav:
       - Closed loop: guide/closed-loop.md
       - Known-good tasks: arms.md
       - Prediction: guide/prediction.md
+      - "Closed loop, the prediction": guide/closed-loop-prediction.md
       - Noise models: guide/noise.md
       - "Your task": guide/task.md
       - "The task at the command line, simulate": guide/simulate.md
