@@ -14,7 +14,6 @@ import numpy as np
 from dynshape.cli.control_options import (
     add_controller_args,
     controller_from_args,
-    controller_keyword,
     controller_payload,
 )
 from dynshape.cli.options import (
@@ -111,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     check_frame_count(frame_count(plan.t.size, round(period / plan.control_period), fps), "--frame-period",
                       "--fps")
     frames = swing_frames(arm, plan, geometry=geometry, noise=noise, trials=args.trials, seed=args.seed,
-                          frame_period=period, model_error=model_error, **controller_keyword(controller))
+                          frame_period=period, model_error=model_error, controller=controller)
     bars: list[Progress] = []  # made at the first frame drawn, which knows how many frames there are
 
     def drawn(done: int, total: int) -> None:

@@ -3,9 +3,8 @@
 :func:`add_controller_args` puts the group on a command's parser; :func:`controller_from_args` turns the
 parsed flags into one :class:`~dynshape.control.Controller` (``None``: open loop, the default, the
 commands' numbers of old), checked against the arm, every contradiction one line naming the flag
-(docs/cli.md, "The controller"). :func:`controller_keyword` is what a command passes to the library
-(``{}`` for open loop, so that a command without the flags calls it as before), and
-:func:`controller_payload` / :func:`controller_lines` what it prints.
+(docs/cli.md, "The controller"); the commands pass it on as ``controller=`` (open loop: ``None``, the
+library's default), and :func:`controller_payload` / :func:`controller_lines` say what it prints.
 """
 
 from __future__ import annotations
@@ -20,7 +19,7 @@ import numpy as np
 from dynshape.errors import InvalidInputError
 
 __all__ = ["CONTROLLER_FLAGS", "add_controller_args", "controller_flags_given", "controller_from_args",
-           "controller_keyword", "controller_lines", "controller_payload", "rate_limit_from_args"]
+           "controller_lines", "controller_payload", "rate_limit_from_args"]
 
 #: The flags of :func:`add_controller_args` other than ``--controller``, by their ``args`` names.
 CONTROLLER_FLAGS = {"kp": "--kp", "kd": "--kd", "stiff_gains": "--stiff-gains",
@@ -152,12 +151,6 @@ def controller_from_args(args: argparse.Namespace, arm: Any, *, rate_alone: bool
                            ("torque_rate", "--torque-rate-limit"), ("delay", "--control-delay")):
             text = text.replace(f"`{name}`", flag)
         raise InvalidInputError(text) from None
-
-
-def controller_keyword(controller: Any) -> dict[str, Any]:
-    """``{"controller": controller}`` to pass to the library, ``{}`` for open loop (``None``): a command
-    without the flags calls the library as before."""
-    return {} if controller is None else {"controller": controller}
 
 
 def controller_payload(controller: Any) -> dict[str, Any]:

@@ -19,7 +19,6 @@ import numpy as np
 from dynshape.cli.control_options import (
     add_controller_args,
     controller_from_args,
-    controller_keyword,
     controller_lines,
     controller_payload,
 )
@@ -208,7 +207,7 @@ def run(args: argparse.Namespace) -> int:
                                      client=client, store=out, workers=workers,
                                      robust_budget=args.robust_budget, on_block=on_block,
                                      model_error=model_error_from_args(args), **extra,
-                                     **controller_keyword(controller))
+                                     controller=controller)
     finally:
         if client is not None:
             client.close()

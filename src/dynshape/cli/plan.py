@@ -19,7 +19,6 @@ import numpy as np
 from dynshape.cli.control_options import (
     add_controller_args,
     controller_from_args,
-    controller_keyword,
     controller_lines,
     controller_payload,
     rate_limit_from_args,
@@ -76,7 +75,7 @@ def plan_for_task(arm: Any, task: Any, noise: Any, *, seed: int, method: str, k:
     except InfeasibleError:
         paper = None
     plan = plan_task(arm, task, noise, seed=seed, paper=paper, budget=budget, model_error=model_error,
-                     **controller_keyword(controller))
+                     controller=controller)
     return plan if getattr(plan, "task", None) is not None else replace(plan, task=task)
 
 

@@ -13,7 +13,6 @@ import time
 from dynshape.cli.control_options import (
     add_controller_args,
     controller_from_args,
-    controller_keyword,
     controller_lines,
     controller_payload,
 )
@@ -66,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         on_stage("[1/1] predicting")
         start = time.perf_counter()
         pred = predict_hit(arm, plan, geometry, noise, direction_tolerance=task.direction_tolerance,
-                           model_error=model_error, **controller_keyword(controller))
+                           model_error=model_error, controller=controller)
         seconds = time.perf_counter() - start
     payload = (task_keys(plan, task, pred.hit_probability, pred.direction_probability,
                          pred.success_probability) | pred.summary()

@@ -47,7 +47,6 @@ from dynshape.experiments.experiment import (
     MAX_TRIALS,
     MonteCarloSettings,
     coasting_outcome,
-    controller_keyword,
 )
 from dynshape.experiments.gain_section import GAIN_SCALES, GainSection, gain_section
 from dynshape.experiments.robust_jobs import task_robust_plan
@@ -433,10 +432,11 @@ def run_arm_study(
     lap("checks")
 
     stage("the predicted error covariance along every swing")
-    spread, control = mc.model_error, controller_keyword(mc.controller)
-    errors = {name: predict_errors(arm, plan.coasting(), noise, model_error=spread, **control)
+    spread, control = mc.model_error, mc.controller
+    errors = {name: predict_errors(arm, plan.coasting(), noise, model_error=spread, controller=control)
               for name, plan in plans.items()}
-    predictions = {name: predict_hit(arm, plan, geometries[name], noise, model_error=spread, **control)
+    predictions = {name: predict_hit(arm, plan, geometries[name], noise, model_error=spread,
+                                     controller=control)
                    for name, plan in plans.items()}
     lap("prediction")
     gains = None
@@ -475,7 +475,7 @@ def _engine_check(arm: Arm, plan: HittingPlan, ens: Ensemble, noise: NoiseModel,
     """The first trials of ``ens`` again in the MuJoCo plant, without the bat and ball."""
     other = monte_carlo(arm, plan.coasting(), noise, trials=check_mc.trials, seed=check_mc.seed,
                         engine="mujoco", threads=check_mc.threads, progress=False,
-                        model_error=check_mc.model_error, **controller_keyword(check_mc.controller))
+                        model_error=check_mc.model_error, controller=check_mc.controller)
     b = check_mc.trials
     diff = np.max(np.abs(ens.q[:b, -1] - other.q[:, -1]), axis=1)
     flagged = _limit_flags(ens, b) | _limit_flags(other, b)

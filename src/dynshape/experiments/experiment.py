@@ -50,7 +50,6 @@ __all__ = [
     "ExperimentResult",
     "MonteCarloSettings",
     "coasting_outcome",
-    "controller_keyword",
     "ensemble_outcome",
     "outcome_stats",
     "run_experiment",
@@ -178,13 +177,7 @@ def _monte_carlo(arm: Arm, nominal: SampledMotion, noise: NoiseModel | None, mc:
                  **braking: object) -> Ensemble:
     return monte_carlo(arm, nominal, noise, trials=mc.trials, seed=mc.seed, engine=mc.engine,
                        threads=mc.threads, progress=False, model_error=mc.model_error,
-                       **controller_keyword(mc.controller), **braking)  # type: ignore[arg-type]
-
-
-def controller_keyword(controller: Controller | None) -> dict[str, Controller]:
-    """``{"controller": controller}`` for a feedback controller, ``{}`` for open loop (``None`` or
-    :meth:`Controller.open_loop`): open loop calls the engines and the prediction exactly as before."""
-    return {} if controller is None or controller.is_open_loop else {"controller": controller}
+                       controller=mc.controller, **braking)  # type: ignore[arg-type]
 
 
 def run_experiment(

@@ -23,7 +23,7 @@ from dynshape.analysis import BatBall, bat_frames, plan_bat, predict_errors
 from dynshape.analysis.controllability import singular_directions_along
 from dynshape.control import Controller
 from dynshape.errors import InvalidInputError
-from dynshape.experiments.experiment import controller_keyword, ensemble_outcome
+from dynshape.experiments.experiment import ensemble_outcome
 from dynshape.model import Arm, ModelUncertainty
 from dynshape.noise import GaussianWhiteNoise, NoiseModel
 from dynshape.planning.result import HittingPlan
@@ -186,14 +186,14 @@ def swing_frames(
     u_max = out(singular_directions_along(arm, q).u_max)
     direction = None
     if noise is not None:
-        errors = predict_errors(arm, nominal, noise, **controller_keyword(controller))
+        errors = predict_errors(arm, nominal, noise, controller=controller)
         direction = out(errors.noise_direction[pick])
     g, n, d, c = trials, arm.n, arm.m, 2 if arm.m == 2 else 4
     ghost_joints, ghost_bat = np.empty((g, pick.size, n + 1, d)), np.empty((g, pick.size, c, d))
     ghost_hit = np.zeros(g, dtype=bool)
     if g:
         ens = monte_carlo(arm, nominal, noise, trials=g, seed=seed, engine=engine, progress=False,
-                          model_error=model_error, **controller_keyword(controller))
+                          model_error=model_error, controller=controller)
         ghost_hit = ensemble_outcome(arm, geo, ens).hit
         for i in range(g):
             ghost_joints[i], ghost_bat[i] = _pose(arm, geo, ens.q[i, pick])

@@ -172,7 +172,7 @@ def _cells(arm: Arm, noise: NoiseModel, target: np.ndarray, direction_deg: float
 
     The paper's plan is made once; it is the ``paper`` row and seeds ``robust``."""
     from dynshape.analysis import plan_bat, predict_hit
-    from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome, controller_keyword
+    from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
     from dynshape.experiments.robust_jobs import task_robust_plan
     from dynshape.experiments.rows import breach_reason, row_stats
     from dynshape.planning import plan_hit
@@ -209,7 +209,7 @@ def _cells(arm: Arm, noise: NoiseModel, target: np.ndarray, direction_deg: float
                 continue
             geometry = plan_bat(arm, plan.q[plan.hit_index], task.velocity, task.target, task.bat)
             pred = predict_hit(arm, plan, geometry, noise, model_error=config.model_error,
-                               **controller_keyword(config.controller))
+                               controller=config.controller)
             mc = MonteCarloSettings(trials=config.trials, seed=mc_seed, model_error=config.model_error,
                                     controller=config.controller)
             outcome = coasting_outcome(arm, plan, geometry, noise, mc=mc)[1]
