@@ -15,7 +15,10 @@ where tau_ff is the plan's held torque, x_d its state, d the measurement delay i
 weights the gains by the planner's model's inertia along the plan, K_k = s M(q_d,k) [diag(Kp),
 diag(Kd)]: the inertia at the desired state, not the measured one (their difference changes the
 torque by a term of second order in the error). A torque-rate limit r [N m/s] bounds each change of
-the command, |c_k - c_{k-1}| <= r * period (c_{-1} = tau_ff,0). The command is not clipped to the
+the command, |c_k - c_{k-1}| <= r * period (c_{-1} = tau_ff,0). Feedback and rate limit act over the
+plan's tracked periods only (``SampledMotion.tracked_periods``: up to the nominal hit for a coasting
+swing); after them c_k = tau_ff,k exactly. Encoder rounding is in the measurement only (the
+prediction carries it as uniform noise of variance res^2 / 12). The command is not clipped to the
 torque limits (as the open-loop command plus noise is not). The torque noise and a gain error act on
 the command: tau = (1 + delta) c_k + w. From a trial's brake trigger on, the damper replaces the
 command, feedback included.
