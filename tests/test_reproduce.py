@@ -196,8 +196,10 @@ def test_reproduce_command_end_to_end_and_again(tmp_path):
     payload = json.loads(proc.stdout)
     assert Path(payload["out"]) == out and set(payload["results"]) == set(TRAJECTORY_NAMES)
     assert f"replacing the earlier report in {out}/\n" in proc.stderr
-    assert "[14/14]" in proc.stderr and (out / "report.md").exists() and (out / "swing.gif").exists()
-    assert "## The paper's task, held" in (out / "report.md").read_text()
+    assert "[15/15]" in proc.stderr and (out / "report.md").exists() and (out / "swing.gif").exists()
+    report = (out / "report.md").read_text()
+    assert "## The paper's task, held" in report and "## Closed loop" in report
+    assert (out / "gain_success.png").exists() and "gains" in json.loads((out / "summary.json").read_text())
     assert (out / "held_task_success.png").exists() and (out / "plans" / "task-held-configured.npz").exists()
     assert "## Real disturbances" in (out / "report.md").read_text()
     assert (out / "disturbance_success.png").exists()
