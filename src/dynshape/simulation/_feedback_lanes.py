@@ -8,10 +8,11 @@ adds ``(1 - brk) ((c_k - tau_hold[k]) + delta c_k)`` to each plant step's noise 
 steps apply ``(1 + delta) c_k + w`` and record it, with no change to the step itself.
 
 The measurement noise is drawn per lane from trial b's own stream ``measurement_seed(seed, b)``
-(:func:`seed_stream`: SeedSequence's entropy of the spawn key ``(b, MEASUREMENT_STREAM)``, PCG64,
-NumPy's ziggurat: :mod:`._rng`), 2 n standard normals per control sample, q's n first. The products
-with the standard deviations and the quantisation are compiled without fast-math and out of line
-(:func:`measure`, :func:`scaled_rows`), so that ``y`` is NumPy's bit for bit given the same state.
+(:func:`dynshape.simulation._rng.seed_stream`: SeedSequence's entropy of the spawn key
+``(b, MEASUREMENT_STREAM)``, PCG64, NumPy's ziggurat: :mod:`._rng`), 2 n standard normals per control
+sample, q's n first. The products with the standard deviations and the quantisation are compiled
+without fast-math and out of line (:func:`measure`, :func:`scaled_rows`), so that ``y`` is NumPy's bit
+for bit given the same state.
 """
 
 from __future__ import annotations
@@ -20,35 +21,10 @@ import numpy as np
 from numba import njit
 
 from dynshape.dynamics.lane_math import FAST as _FAST
-from dynshape.simulation._rng import _M32, _POOL, seed_entropy
 
-__all__ = ["command", "measure", "scaled_rows", "seed_stream"]
+__all__ = ["command", "measure", "scaled_rows"]
 
 _U = np.uint64
-
-
-@njit(cache=True, nogil=True)
-def seed_stream(words, trial, stream, st, pool, ent):
-    """PCG64 state into st (4,) uint64 of ``default_rng(SeedSequence(seed, spawn_key=(trial, stream)))``,
-    ``words`` the seed's 32-bit words, ``stream`` the stream's; scratch pool (4,), ent (>= max(w, 4) +
-    2 + len(stream),) uint64 (as :func:`dynshape.simulation._plant_draw._fill` assembles it)."""
-    m = 0
-    for w in range(words.size):
-        ent[m] = words[w]
-        m += 1
-    while m < _POOL:
-        ent[m] = _U(0)
-        m += 1
-    t = _U(trial)
-    ent[m] = t & _M32
-    m += 1
-    if t >> _U(32):
-        ent[m] = t >> _U(32)
-        m += 1
-    for w in range(stream.size):
-        ent[m] = stream[w]
-        m += 1
-    seed_entropy(ent, m, st, pool)
 
 
 @njit(cache=True, nogil=True)

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from dynshape.model import Arm, ModelUncertainty, PlantParameters
 from dynshape.model.model_error import MODEL_ERROR_STREAM
-from dynshape.simulation._rng import _M32, _POOL, seed_entropy, seed_words
+from dynshape.simulation._rng import _POOL, seed_stream, seed_words
 from dynshape.simulation._rng import next_uint64 as _next_uint64
 from dynshape.validation import as_count
 
@@ -39,23 +39,7 @@ def _fill(words, stream, first, out):
     st = np.empty(4, dtype=np.uint64)
     pool = np.empty(_POOL, dtype=np.uint64)
     for b in range(count):
-        m = 0
-        for w in range(words.size):
-            ent[m] = words[w]
-            m += 1
-        while m < _POOL:
-            ent[m] = _U(0)
-            m += 1
-        t = _U(first + b)
-        ent[m] = t & _M32
-        m += 1
-        if t >> _U(32):
-            ent[m] = t >> _U(32)
-            m += 1
-        for w in range(stream.size):
-            ent[m] = stream[w]
-            m += 1
-        seed_entropy(ent, m, st, pool)
+        seed_stream(words, first + b, stream, st, pool, ent)
         for j in range(width):
             out[b, j] = float(_next_uint64(st) >> _U(11)) * (1.0 / 9007199254740992.0)
 

@@ -28,8 +28,8 @@ from numba import njit, types
 from numba.extending import intrinsic
 from numba.np.random._constants import fi_double, ki_double, wi_double, ziggurat_nor_inv_r, ziggurat_nor_r
 
-__all__ = ["fill_lanes", "fill_normal", "next_uint64", "seed_entropy", "seed_lane", "seed_words",
-           "standard_normal"]
+__all__ = ["fill_lanes", "fill_normal", "next_uint64", "seed_entropy", "seed_lane", "seed_stream",
+           "seed_words", "standard_normal"]
 
 _U = np.uint64
 _M32 = _U(0xFFFFFFFF)
@@ -125,18 +125,21 @@ def _step(st):
     st[0], st[1] = _advance(st[0], st[1], st[2], st[3], _mulhi(st[1], _PCG_LO))
 
 
-@njit(cache=True, nogil=True)
-def seed_lane(words, trial, st, pool, ent):
-    """PCG64 state of ``default_rng(SeedSequence(seed, spawn_key=(trial,)))`` into st (4,) uint64.
+_NO_STREAM = np.zeros(0, dtype=np.uint64)
 
-    ``words`` = :func:`seed_words` (seed); scratch ``pool`` (4,) and ``ent`` (>= max(len, 4) + 2,)
-    uint64.
-    """
+
+@njit(cache=True, nogil=True)
+def seed_stream(words, trial, stream, st, pool, ent):
+    """PCG64 state into st (4,) uint64 of ``default_rng(SeedSequence(seed, spawn_key=(trial, *stream)))``:
+    ``words`` = :func:`seed_words` (seed), ``stream`` the 32-bit words of the spawn key's further entries
+    (empty: the key ``(trial,)``); scratch ``pool`` (4,) and ``ent`` (>= max(len, 4) + 2 + len(stream),)
+    uint64. SeedSequence's run entropy, padded to the pool size when there is a spawn key, then the
+    key's words."""
     m = 0
     for w in range(words.size):
         ent[m] = words[w]
         m += 1
-    while m < _POOL:  # the run entropy is padded to the pool size when there is a spawn key
+    while m < _POOL:
         ent[m] = _U(0)
         m += 1
     t = _U(trial)
@@ -145,7 +148,17 @@ def seed_lane(words, trial, st, pool, ent):
     if t >> _U(32):
         ent[m] = t >> _U(32)
         m += 1
+    for w in range(stream.size):
+        ent[m] = stream[w]
+        m += 1
     seed_entropy(ent, m, st, pool)
+
+
+@njit(cache=True, nogil=True)
+def seed_lane(words, trial, st, pool, ent):
+    """PCG64 state of ``default_rng(SeedSequence(seed, spawn_key=(trial,)))`` into st (4,) uint64
+    (:func:`seed_stream` of no further key words)."""
+    seed_stream(words, trial, _NO_STREAM, st, pool, ent)
 
 
 @njit(cache=True, nogil=True)

@@ -42,12 +42,12 @@ from dynshape.simulation._chain_rk4 import rk4_chain
 from dynshape.simulation._feedback_lanes import command as _command
 from dynshape.simulation._feedback_lanes import measure as _measure
 from dynshape.simulation._feedback_lanes import scaled_rows as _scaled_rows
-from dynshape.simulation._feedback_lanes import seed_stream as _seed_stream
 from dynshape.simulation._planar3_rk4 import brake_step_planar3 as _brake_step_planar3
 from dynshape.simulation._planar3_rk4 import step_planar3 as _step_planar3
 from dynshape.simulation._planar3_rk4 import tip_planar3 as _tip_planar3
 from dynshape.simulation._rng import fill_lanes as _fill_lanes
 from dynshape.simulation._rng import seed_lane as _seed_lane
+from dynshape.simulation._rng import seed_stream as _seed_stream
 from dynshape.simulation._slots import flat as _flat
 from dynshape.simulation._slots import slot_rows
 from dynshape.simulation._slots import store_fence as _store_fence
