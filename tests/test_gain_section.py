@@ -42,3 +42,28 @@ def test_advantage_scale_lies_in_its_bracket(adv: list[float]) -> None:
         lo = GAIN_SCALES[i - 1] if GAIN_SCALES[i - 1] > 0 else GAIN_SCALES[i] / 100
         assert lo * (1 - 1e-12) <= got <= GAIN_SCALES[i] * (1 + 1e-12)
         assert np.isfinite(got)
+
+
+def test_the_gain_search_brackets_the_target_on_the_prediction() -> None:
+    """The lowest gain scale found reaches the target, and a scale rtol below it does not (both by the
+    prediction itself); open loop is refused; a target feedback cannot reach is said so."""
+    import dynshape as ds
+    from dynshape import paper
+    from dynshape.control import Controller, stiff_gains
+    from dynshape.planning.gain_search import lowest_gain_scale
+
+    arm = ds.reference_arm()
+    plan = ds.plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY)
+    bat = plan.bat(arm)
+    noise = ds.GaussianWhiteNoise.isotropic(16.0, 3, period=1e-3)
+    stiff = Controller.pd(*stiff_gains(arm))
+    found = lowest_gain_scale(arm, plan, bat, noise, stiff, target=0.99, rtol=0.05)
+    assert found.scale is not None and 1e-3 < found.scale < 1.0
+    at = ds.predict_hit(arm, plan, bat, noise, controller=stiff.with_gain_scale(found.scale))
+    below = ds.predict_hit(arm, plan, bat, noise, controller=stiff.with_gain_scale(found.scale / 1.06))
+    assert at.success_probability >= 0.99 > below.success_probability
+    assert found.success == pytest.approx(at.success_probability, abs=1e-12)
+    with pytest.raises(ds.InvalidInputError):
+        lowest_gain_scale(arm, plan, bat, noise, Controller.open_loop())
+    weak = lowest_gain_scale(arm, plan, bat, noise, stiff, target=0.99, bracket=(1e-5, 1e-3))
+    assert weak.scale is None and weak.success < 0.99
