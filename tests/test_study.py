@@ -49,10 +49,12 @@ def test_the_default_config_is_the_papers():
     np.testing.assert_array_equal(noise.variance, [16.0] * 3)
     assert noise.period == 1e-4
     assert (cfg.target, cfg.velocity) == ((0.1, 0.45), (2.0, 0.0))
-    assert stage_count(cfg) == 7 + len(TRAJECTORY_NAMES) + 3  # the attribution, the held task, disturbances
+    # the attribution, the held task, the disturbances, the closed loop
+    assert stage_count(cfg) == 7 + len(TRAJECTORY_NAMES) + 4
     assert stage_count(StudyConfig(attribution=False)) == stage_count(cfg) - 1
     assert stage_count(StudyConfig(task_section=False)) == stage_count(cfg) - 1
     assert stage_count(StudyConfig(disturbance_section=False)) == stage_count(cfg) - 1
+    assert stage_count(StudyConfig(gain_section=False)) == stage_count(cfg) - 1
 
 
 def test_bad_config_is_refused_naming_the_value():
