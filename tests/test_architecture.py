@@ -20,7 +20,7 @@ PKG = "dynshape"
 #: The layers in the order data flows (docs/design.md §1); a module may import only from its own layer or
 #: the layers before it.
 LAYERS = [
-    {"errors", "validation", "fileio", "progress", "paper", "ahead", "cpus", "lazy"},
+    {"errors", "validation", "fileio", "progress", "paper", "ahead", "cpus", "lazy", "numba_cache"},
     {"model", "urdf"},
     {"trajectory", "noise", "dynamics", "control"},
     {"motion", "analysis", "task", "path"},

@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape import ahead
 from dynshape.analysis.bat import BatBall, _plane_bases, bat_frames
 from dynshape.dynamics import Dynamics

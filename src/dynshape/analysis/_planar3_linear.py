@@ -24,6 +24,7 @@ import math
 import numpy as np
 from numba import njit
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.dynamics.friction import friction_resistance, friction_slope
 from dynshape.dynamics.lane_math import rk4_increment
 

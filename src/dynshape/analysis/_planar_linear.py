@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.analysis._planar3_linear import scratch3, step3
 from dynshape.dynamics.friction import friction_slope
 from dynshape.dynamics.lane_math import chol_subst, rk4_increment

@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.dynamics.friction import friction_resistance as _resistance
 from dynshape.dynamics.lane_math import FAST as _FAST
 from dynshape.dynamics.lane_math import LANES as _L

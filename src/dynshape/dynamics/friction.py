@@ -32,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.dynamics.lane_math import tanh as _tanh
 from dynshape.errors import InvalidInputError
 from dynshape.model.arm import Arm

@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numba import njit
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
+
 #: LLVM fast-math flags of the kernels: FMA contraction and reciprocal division, no reassociation
 #: (which would break the Cody-Waite argument reduction of :func:`sincos`).
 FAST = {"contract", "arcp", "nsz", "ninf", "nnan"}

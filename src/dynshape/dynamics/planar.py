@@ -30,6 +30,7 @@ import pinocchio as pin
 from numba import njit
 from numpy.typing import NDArray
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.dynamics.chain import PLANAR_ROWS, chain_parameters
 from dynshape.dynamics.friction import friction_resistance
 from dynshape.dynamics.lane_math import chol, chol_subst

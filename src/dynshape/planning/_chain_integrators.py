@@ -25,6 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.dynamics.chain import ChainParameters
 from dynshape.dynamics.chain_eval import (
     GRAVITY,

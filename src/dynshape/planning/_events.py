@@ -17,6 +17,7 @@ import math
 
 from numba import njit
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.dynamics.chain_eval import chain_kinematics
 from dynshape.dynamics.planar import kin
 

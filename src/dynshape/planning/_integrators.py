@@ -21,6 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.dynamics.lane_math import chol_subst, rk4_increment
 from dynshape.dynamics.planar import fd, jac, kin, rnea, u_max
 from dynshape.planning._events import first_event, hermite, planar_events

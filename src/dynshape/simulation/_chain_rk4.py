@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from numba import njit
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.dynamics.chain_lanes import NC, fd_core
 from dynshape.dynamics.chain_lanes import PITCH as _P
 from dynshape.dynamics.lane_math import FAST as _FAST

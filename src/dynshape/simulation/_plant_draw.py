@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.model import Arm, ModelUncertainty, PlantParameters
 from dynshape.model.model_error import MODEL_ERROR_STREAM
 from dynshape.simulation._rng import _POOL, seed_stream, seed_words

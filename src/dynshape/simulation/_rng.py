@@ -28,6 +28,8 @@ from numba import njit, types
 from numba.extending import intrinsic
 from numba.np.random._constants import fi_double, ki_double, wi_double, ziggurat_nor_inv_r, ziggurat_nor_r
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
+
 __all__ = ["fill_lanes", "fill_normal", "next_uint64", "seed_entropy", "seed_lane", "seed_stream",
            "seed_words", "standard_normal"]
 

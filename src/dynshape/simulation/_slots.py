@@ -18,6 +18,8 @@ from numba.core.imputils import impl_ret_borrowed
 from numba.extending import intrinsic, register_jitable
 from numba.np.arrayobj import populate_array
 
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
+
 __all__ = ["SlotRows", "flat", "slot_rows", "store_fence", "stream_store"]
 
 
