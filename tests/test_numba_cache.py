@@ -170,3 +170,58 @@ def test_every_cached_kernel_is_stamped_with_the_package():
 def test_a_file_outside_the_package_keeps_numbas_locators(outside):
     for locator in numba_cache.LOCATORS:
         assert locator.from_function(test_a_file_outside_the_package_keeps_numbas_locators, outside) is None
+
+
+def _names_read(code) -> set[str]:
+    out = set(code.co_names)
+    for const in code.co_consts:
+        if hasattr(const, "co_names"):
+            out |= _names_read(const)
+    return out
+
+
+def _from_kernel_source(module: str, name: str, kernels: dict[str, Path], seen: set) -> bool:
+    """Whether the value that ``module``'s global ``name`` holds is written in a kernel file (so in the
+    stamp): bound there by an assignment of such values, or imported from another kernel module that
+    binds it so, or from outside dynshape (numpy, math: outside the stamp by design)."""
+    if (module, name) in seen or module not in kernels:
+        return module in kernels
+    seen.add((module, name))
+    for node in ast.parse(kernels[module].read_text(encoding="utf-8")).body:
+        if isinstance(node, ast.ImportFrom):
+            for a in node.names:
+                if (a.asname or a.name) == name:
+                    source = node.module or ""
+                    inside = source.startswith("dynshape")
+                    return not inside or _from_kernel_source(source, a.name, kernels, seen)
+        targets = (node.targets if isinstance(node, ast.Assign) else [node.target]
+                   if isinstance(node, ast.AnnAssign) and node.value is not None else [])
+        if any(isinstance(t, ast.Name) and t.id == name for t in targets):
+            return all(_from_kernel_source(module, n.id, kernels, seen)
+                       for n in ast.walk(node.value) if isinstance(n, ast.Name))
+    return True  # a builtin, or a function or class of the module
+
+
+def test_every_constant_a_kernel_freezes_is_written_in_a_kernel_file():
+    """numba reads a kernel's globals as constants at compile time, so a value from a module with no
+    kernel would be outside the stamp: none is (the kernels take such values as arguments)."""
+    import numpy as np
+    from numba.core.dispatcher import Dispatcher
+
+    kernels = _kernel_modules()
+    # the check can fail: friction's VELOCITY_SCALE is the model's constant (kernels take it as ``vs``)
+    assert not _from_kernel_source("dynshape.dynamics.friction", "VELOCITY_SCALE", kernels, set())
+    assert _from_kernel_source("dynshape.simulation._rollout", "LANES", kernels, set())
+    frozen, outside = 0, []
+    for name in kernels:
+        module = importlib.import_module(name)
+        for obj in vars(module).values():
+            if not (isinstance(obj, Dispatcher) and obj.py_func.__module__ == name):
+                continue
+            for read in _names_read(obj.py_func.__code__):
+                value = obj.py_func.__globals__.get(read)
+                if isinstance(value, bool | int | float | complex | tuple | np.ndarray | np.generic):
+                    frozen += 1
+                    if not _from_kernel_source(name, read, kernels, set()):
+                        outside.append(f"{name}.{obj.py_func.__name__}: {read}")
+    assert frozen > 20 and outside == []

@@ -14,9 +14,10 @@ folder; files outside the package keep numba's own locators.
 
 Every module that defines kernels imports this module before its decorators run (numba picks a
 kernel's locator when it is decorated), which ``tests/test_numba_cache.py`` checks over the source.
-Not covered: a value a kernel freezes from a module that holds no kernel (numba reads globals as
-constants at compile time); kernels take such values as arguments here. Setting
-``NUMBA_CACHE_LOCATOR_CLASSES`` replaces numba's locator list, this one's included.
+Not covered by the stamp: a value a kernel freezes from a module that holds no kernel (numba reads
+globals as constants at compile time); none does (the test checks every global a kernel reads), and
+such values reach the kernels as arguments. Setting ``NUMBA_CACHE_LOCATOR_CLASSES`` replaces numba's
+locator list, these included; a package run from a zip file keeps numba's own ``ZipCacheLocator``.
 """
 
 from __future__ import annotations
