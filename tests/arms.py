@@ -56,6 +56,16 @@ def ur5() -> ds.Arm:
 
 
 @functools.cache
+def ur5_swing() -> tuple[ds.Arm, ds.SampledMotion]:
+    """The UR5 and a 0.25 s quintic swing of it under gravity, well inside its +-180 deg joint limits
+    (the engines' agreement tests)."""
+    arm = ur5()
+    q0 = np.array([0.2, -1.2, 1.0, -0.8, 0.6, 0.3])
+    qf = np.array([0.9, -0.7, 1.6, -1.4, 1.2, -0.4])
+    return arm, ds.sample_motion(arm, ds.QuinticTrajectory.from_boundary(q0, qf, 0.25))
+
+
+@functools.cache
 def ur5_fast(factor: float = 3.0) -> ds.Arm:
     """The UR5 with every joint velocity limit ``factor`` times its URDF's (the paper's plans run its
     wrist at 1.3-2.4x the real ones): for the tests of what a 3-D study or map computes on the plans

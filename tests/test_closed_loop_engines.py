@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 import dynshape as ds
-from arms import reference, ur5
+from arms import reference, ur5_swing
 from dynshape.control import Controller, measurement_seed, stiff_gains
 from dynshape.errors import InvalidInputError
 from dynshape.model import ModelUncertainty
@@ -22,7 +22,6 @@ from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import Brake, monte_carlo
 from dynshape.simulation.mujoco_engine import MujocoEngine
 from dynshape.simulation.numba_engine import NumbaEngine
-from dynshape.trajectory import QuinticTrajectory
 
 TOL = 1e-9  # rad: the engines under PD without delay or sensor noise (issue 24)
 KP, KD = (1000.0, 300.0, 30.0), (50.0, 15.0, 1.5)  # the reference arm's stiff set
@@ -37,10 +36,7 @@ def reference_case():
 
 @functools.cache
 def ur5_case():
-    arm = ur5()
-    q0 = np.array([0.2, -1.2, 1.0, -0.8, 0.6, 0.3])
-    qf = np.array([0.9, -0.7, 1.6, -1.4, 1.2, -0.4])
-    swing = sample_motion(arm, QuinticTrajectory.from_boundary(q0, qf, 0.25))
+    arm, swing = ur5_swing()
     return arm, coast_after(swing, window=0.03), GaussianWhiteNoise.isotropic(2.0, 6)
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import dynshape as ds
-from arms import reference, ur5
+from arms import reference, ur5, ur5_swing
 from dynshape.dynamics.chain import chain_parameters
 from dynshape.dynamics.lane_math import sincos_array
 from dynshape.motion import sample_motion
@@ -17,7 +17,6 @@ from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import Brake, make_engine, monte_carlo
 from dynshape.simulation.mujoco_engine import MujocoEngine
 from dynshape.simulation.numba_engine import NumbaEngine
-from dynshape.trajectory import QuinticTrajectory
 
 TOL = 1e-9  # rad, final joint states (issue 6)
 
@@ -31,10 +30,7 @@ def reference_case():
 @functools.cache
 def ur5_case():
     """A 0.25 s swing of the UR5 under gravity, well inside its +-180 deg joint limits."""
-    arm = ur5()
-    q0 = np.array([0.2, -1.2, 1.0, -0.8, 0.6, 0.3])
-    qf = np.array([0.9, -0.7, 1.6, -1.4, 1.2, -0.4])
-    nom = sample_motion(arm, QuinticTrajectory.from_boundary(q0, qf, 0.25))
+    arm, nom = ur5_swing()
     return arm, nom, GaussianWhiteNoise.isotropic(4.0, 6)
 
 
