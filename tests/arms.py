@@ -55,11 +55,18 @@ def ur5() -> ds.Arm:
     return ds.Arm(example_robot_data_urdf(UR5_URDF), "tool0", task_axes=(0, 1, 2))
 
 
-@functools.cache
-def ur5_swing() -> tuple[ds.Arm, ds.SampledMotion]:
-    """The UR5 and a 0.25 s quintic swing of it under gravity, well inside its +-180 deg joint limits
-    (the engines' agreement tests)."""
-    arm = ur5()
+def fig3_case() -> tuple[ds.Arm, ds.SampledMotion]:
+    """The reference arm and the paper's Fig. 3 comparison motion, sampled (the engines' tests)."""
+    from dynshape.planning.comparison import fig3_trajectory
+
+    arm = reference()
+    return arm, ds.sample_motion(arm, fig3_trajectory())
+
+
+def ur5_swing(arm: ds.Arm | None = None) -> tuple[ds.Arm, ds.SampledMotion]:
+    """The UR5 (``arm``: a variant of it, e.g. with joint dynamics) and a 0.25 s quintic swing of it
+    under gravity, well inside its +-180 deg joint limits (the engines' agreement tests)."""
+    arm = ur5() if arm is None else arm
     q0 = np.array([0.2, -1.2, 1.0, -0.8, 0.6, 0.3])
     qf = np.array([0.9, -0.7, 1.6, -1.4, 1.2, -0.4])
     return arm, ds.sample_motion(arm, ds.QuinticTrajectory.from_boundary(q0, qf, 0.25))

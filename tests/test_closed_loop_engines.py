@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 import dynshape as ds
-from arms import reference, ur5_swing
+from arms import fig3_case, reference, ur5_swing
 from dynshape.control import Controller, measurement_seed, stiff_gains
 from dynshape.errors import InvalidInputError
 from dynshape.model import ModelUncertainty
@@ -30,8 +30,8 @@ KP, KD = (1000.0, 300.0, 30.0), (50.0, 15.0, 1.5)  # the reference arm's stiff s
 @functools.cache
 def reference_case():
     """The paper's Fig. 3 comparison swing, then the untracked coast (what the experiment sends)."""
-    arm = reference()
-    return arm, coast_after(sample_motion(arm, fig3_trajectory())), GaussianWhiteNoise([4.0, 4.0, 4.0])
+    arm, swing = fig3_case()
+    return arm, coast_after(swing), GaussianWhiteNoise([4.0, 4.0, 4.0])
 
 
 @functools.cache

@@ -10,19 +10,16 @@ import numpy as np
 import pytest
 
 import dynshape as ds
-from arms import reference, ur5
+from arms import fig3_case, reference, ur5, ur5_swing
 from dynshape.analysis.covariance import predict_errors
 from dynshape.errors import InvalidInputError
 from dynshape.model import ModelUncertainty, PlantParameters
 from dynshape.model.model_error import MODEL_ERROR_STREAM, model_error_seed
-from dynshape.motion import sample_motion
 from dynshape.noise import GaussianWhiteNoise, trial_seed
-from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import Brake, monte_carlo
 from dynshape.simulation._plant_draw import draw_plants
 from dynshape.simulation.mujoco_engine import MujocoEngine
 from dynshape.simulation.numba_engine import NumbaEngine
-from dynshape.trajectory import QuinticTrajectory
 
 TOL = 1e-9  # rad, final joint states (issue 23)
 #: The issue's example: 10 % on masses and inertias, 5 mm on the centres of mass, 0.3 N m friction, 5 %
@@ -33,8 +30,7 @@ FIELDS = ("mass", "com", "inertia", "friction", "armature")
 
 @functools.cache
 def reference_case():
-    arm = reference()
-    return arm, sample_motion(arm, fig3_trajectory()), GaussianWhiteNoise([4.0, 4.0, 4.0])
+    return (*fig3_case(), GaussianWhiteNoise([4.0, 4.0, 4.0]))
 
 
 @functools.cache
@@ -43,10 +39,7 @@ def ur5_case():
     arm = ur5().with_joint_dynamics(damping=[1.0, 1.0, 0.5, 0.2, 0.2, 0.1],
                                     friction=[1.0, 1.0, 0.6, 0.3, 0.3, 0.2],
                                     armature=[0.1, 0.1, 0.05, 0.02, 0.02, 0.02])
-    q0 = np.array([0.2, -1.2, 1.0, -0.8, 0.6, 0.3])
-    qf = np.array([0.9, -0.7, 1.6, -1.4, 1.2, -0.4])
-    nominal = sample_motion(arm, QuinticTrajectory.from_boundary(q0, qf, 0.25))
-    return arm, nominal, GaussianWhiteNoise.isotropic(4.0, 6)
+    return (*ur5_swing(arm), GaussianWhiteNoise.isotropic(4.0, 6))
 
 
 def test_parse_describe_and_one_line_errors():

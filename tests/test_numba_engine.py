@@ -8,12 +8,10 @@ import numpy as np
 import pytest
 
 import dynshape as ds
-from arms import reference, ur5, ur5_swing
+from arms import fig3_case, reference, ur5, ur5_swing
 from dynshape.dynamics.chain import chain_parameters
 from dynshape.dynamics.lane_math import sincos_array
-from dynshape.motion import sample_motion
 from dynshape.noise import GaussianWhiteNoise
-from dynshape.planning.comparison import fig3_trajectory
 from dynshape.simulation import Brake, make_engine, monte_carlo
 from dynshape.simulation.mujoco_engine import MujocoEngine
 from dynshape.simulation.numba_engine import NumbaEngine
@@ -23,8 +21,7 @@ TOL = 1e-9  # rad, final joint states (issue 6)
 
 @functools.cache
 def reference_case():
-    arm = reference()
-    return arm, sample_motion(arm, fig3_trajectory()), GaussianWhiteNoise([4.0, 4.0, 4.0])
+    return (*fig3_case(), GaussianWhiteNoise([4.0, 4.0, 4.0]))
 
 
 @functools.cache

@@ -14,9 +14,8 @@ views it would need more run-time alias checks than it allows and stay scalar. E
 lanes is one joint's whole step of a recursion on scalars; the model's constants of that joint are
 read before it. Joint kinds are blended by multiplying with 0.0 or 1.0, which leaves a revolute
 joint's arithmetic exact. Joint friction (:mod:`dynshape.dynamics.friction`) joins the bias torque
-and the armature M's diagonal, each in a loop that runs only for a joint that has them (an arm
-without them computes bit for bit, and as fast, as before); the Coulomb term's tanh is the
-branch-free one of :mod:`~dynshape.dynamics.lane_math`. Angles in [rad], lengths in [m], torques in [N m].
+and the armature M's diagonal, each in a loop run only for a joint that has them (branch-free tanh);
+an arm without them computes bit for bit as before. Angles in [rad], lengths in [m], torques in [N m].
 """
 
 from __future__ import annotations
