@@ -137,6 +137,13 @@ class Planar2RIK(TargetIK):
                     "use NumericalIK"
                 )
 
+    @property
+    def geometry(self) -> Array:
+        """(9,): the first joint's origin (2) [m], the first link's vector (2) [m], the last two
+        links' lengths (2) [m] and the three link angles (3) [rad]: the closed form's numbers, as
+        the compiled refinement of phase 1 (:mod:`dynshape.planning._phase1_kernel`) takes them."""
+        return np.concatenate([self._o, self._b[0], self._len[1:], self._alpha]).astype(float)
+
     def _fk(self, q: Array) -> Array:
         c = np.cumsum(q)[:, None]
         rot = np.hstack([np.cos(c + self._alpha[:, None]), np.sin(c + self._alpha[:, None])])

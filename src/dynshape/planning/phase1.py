@@ -42,6 +42,7 @@ from dynshape.analysis import axis_angle
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
+from dynshape.planning import _phase1_kernel as _kernel
 from dynshape.planning import self_motion as sm
 from dynshape.planning.ik import Planar2RIK, TargetIK, default_ik
 from dynshape.validation import as_count, as_positive, as_vector
@@ -134,6 +135,11 @@ class _Objective:
 
     def __init__(self, arm: Arm, ik: TargetIK, direction: Array) -> None:
         self.dyn, self.ik, self.u_t, self.count = Dynamics(arm), ik, direction, 0
+        # the compiled refinement covers the planar closed form without in-plane gravity
+        chain = self.dyn.planar_u_max
+        self._compiled = None if chain is None or type(ik) is not Planar2RIK else (
+            chain.table, chain.tip, ik.geometry, np.ascontiguousarray(ik.target, dtype=float),
+            np.ascontiguousarray(direction, dtype=float))
 
     def at(self, r: float, branch: int, near: Array | None = None) -> tuple[Array, float, Array]:
         self.count += 1
@@ -156,7 +162,17 @@ class _Objective:
         return q, dev, u
 
     def refine(self, lo: float, hi: float, branch: int, near: Array) -> tuple[float, Array, float]:
-        """Minimise 1 - (u_max . u_t)^2 (smooth where the deviation is zero) over r in [lo, hi]."""
+        """Minimise 1 - (u_max . u_t)^2 (smooth where the deviation is zero) over r in [lo, hi].
+
+        SciPy's bounded minimiser to ``xatol`` 1e-12 (500 evaluations at most); compiled for the
+        planar closed form (:mod:`dynshape.planning._phase1_kernel`, the same steps to rounding).
+        """
+        if self._compiled is not None:
+            q = np.empty(3)
+            r, dev, evaluations = _kernel.refine(*self._compiled, int(branch), float(lo), float(hi),
+                                                 1e-12, 500, q)
+            self.count += evaluations
+            return float(r), q, float(dev)
 
         def f(r: float) -> float:
             _, dev, _ = self.at(r, branch, near)
