@@ -28,6 +28,7 @@ from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.motion import DEFAULT_CONTROL_PERIOD
+from dynshape.planning import _timing_kernel as _timing
 from dynshape.planning.phase2 import ReferencePath
 from dynshape.trajectory import CubicSplineTrajectory
 from dynshape.validation import as_count, as_positive, as_vector
@@ -168,11 +169,15 @@ def _swing_trajectory(
     zero = np.zeros(arm.n)
     ratios: dict[int, Array] = {}
     swings: dict[int, CubicSplineTrajectory] = {}  # the ones tried, the chosen one is returned
+    timing = _compiled_timing(dyn, via, zero, qd_hit, dt)
 
     def ratio(steps: int) -> float:
         if steps not in ratios:
-            swings[steps] = CubicSplineTrajectory.through(steps * dt * shape, via, zero, qd_hit)
-            ratios[steps] = torque_ratio(dyn, swings[steps], dt)
+            if timing is not None:
+                ratios[steps] = timing(steps * dt * shape)
+            else:
+                swings[steps] = CubicSplineTrajectory.through(steps * dt * shape, via, zero, qd_hit)
+                ratios[steps] = torque_ratio(dyn, swings[steps], dt)
         return float(ratios[steps].max())
 
     n0 = max(count, round(2.0 * big_l / speed / dt))
@@ -190,10 +195,38 @@ def _swing_trajectory(
             f"{r.max():.2f} x the limit of {arm.joint_names[j]} ({arm.torque_limits[j]:g} N m); "
             f"a hitting speed of about {np.floor(fit * 100) / 100:.2f} m/s would fit"
         )
+    if best not in swings:
+        swings[best] = CubicSplineTrajectory.through(best * dt * shape, via, zero, qd_hit)
     return SwingTrajectory(
         trajectory=swings[best], via_q=via, via_times=best * dt * shape, via_distance=dist,
         qd_hit=qd_hit, k=kv, peak_ratio=ratios[best], timing_evaluations=len(ratios),
     )
+
+
+def _compiled_timing(dyn: Dynamics, via: Array, qd_start: Array, qd_end: Array,
+                     dt: float) -> Callable[[Array], Array] | None:
+    """:func:`torque_ratio` of the clamped spline through ``via`` at the given times (V,), its
+    duration a whole number of control periods ``dt``, compiled for planar chains
+    (:mod:`dynshape.planning._timing_kernel`, the SciPy spline's numbers to rounding); ``None``
+    for other arms."""
+    chain = dyn.planar
+    if chain is None:
+        return None
+    y = np.ascontiguousarray(via, dtype=float)
+    v0 = np.ascontiguousarray(qd_start, dtype=float)
+    v1 = np.ascontiguousarray(qd_end, dtype=float)
+    limits = np.ascontiguousarray(dyn.arm.torque_limits, dtype=float)
+    coeffs = np.empty((4, y.shape[0] - 1, y.shape[1]))
+
+    def timing(times: Array) -> Array:
+        x = np.ascontiguousarray(times, dtype=float)
+        _timing.clamped_spline(x, y, v0, v1, coeffs)
+        out = np.empty(y.shape[1])
+        _timing.peak_ratio(chain.table, chain.gravity, x, coeffs, dt, round((x[-1] - x[0]) / dt), _GL_NODES,
+                           _GL_WEIGHTS, limits, out)
+        return out
+
+    return timing
 
 
 def _shortest_feasible(
