@@ -22,23 +22,55 @@ import numpy as np
 from numba import njit
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
-from dynshape.dynamics.lane_math import chol_subst, rk4_increment
-from dynshape.dynamics.planar import fd, jac, kin, rnea, u_max
+from dynshape.dynamics.lane_math import chol, chol_subst, rk4_increment
+from dynshape.dynamics.planar import jac, kin, mass, rnea, u_of
 from dynshape.planning._events import first_event, hermite, planar_events
 
 __all__ = ["brake_rk4", "brake_torque", "path_rk4"]
 
 _NO_TIP = np.zeros(3)  # the dynamics do not need the task point
+#: The kernels' options: numpy's error model (no exception checks on divisions), nothing else changed.
+_OPT = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 
-@njit(cache=True, nogil=True)
+# -- the planar dynamics of :mod:`dynshape.dynamics.planar`, inlined here: the integrators call them
+# ~1e4 times a plan, where the call itself (a dozen array arguments) cost as much as the 3-joint body
+@njit(inline="always", **_OPT)
+def _fd(P, g, Org, E, qd, tau, M, W, qdd):
+    """:func:`dynshape.dynamics.planar.fd`, inlined."""
+    n = qd.shape[0]
+    zero = W[3]
+    for i in range(n):
+        zero[i] = 0.0
+    rnea(P, g, Org, E, qd, zero, W, qdd)
+    for i in range(n):
+        qdd[i] = tau[i] - qdd[i]
+    mass(P, Org, E, M)
+    chol(M)
+    chol_subst(M, qdd)
+
+
+@njit(inline="always", **_OPT)
+def _u_max(P, Org, E, J, M, X, u):
+    """:func:`dynshape.dynamics.planar.u_max`, inlined."""
+    n = J.shape[1]
+    mass(P, Org, E, M)
+    chol(M)
+    for r in range(2):
+        for i in range(n):
+            X[r, i] = J[r, i]
+        chol_subst(M, X[r])
+    return u_of(X, u)
+
+
+@njit(inline="always", **_OPT)
 def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, Org, E, J, M, X, W, u, tau):
     n = c_p.shape[0]
     q = y[:n]
     qd = y[n:]
     kin(P, tip, q, Org, E)
     jac(tip, Org, J)
-    u_max(P, Org, E, J, M, X, u)
+    _u_max(P, Org, E, J, M, X, u)
     offx = p_h[0] - Org[n, 0]
     offy = p_h[1] - Org[n, 1]
     if math.sqrt(offx * offx + offy * offy) > 1e-9:
@@ -58,7 +90,7 @@ def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, Org, E, J, M, X, W, u, tau):
         dy[i] = qd[i]
 
 
-@njit(cache=True, nogil=True)
+@njit(**_OPT)
 def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, F):
     """Integrate phase 2 from rest at q0 with step h [s] for at most max_steps steps.
 
@@ -118,7 +150,7 @@ def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, 
     return max_steps + 1, max_steps * h, -1
 
 
-@njit(cache=True, nogil=True)
+@njit(inline="always", **_OPT)
 def brake_torque(P, g, comp, c_b, limits, qd, Org, E, W, tau):
     """Brake torque (n,) ``clip(g(q) - C_b qd)`` (``comp``) or ``clip(-C_b qd)``, kinematics done."""
     n = c_b.shape[0]
@@ -136,7 +168,7 @@ def brake_torque(P, g, comp, c_b, limits, qd, Org, E, W, tau):
             tau[i] = min(max(t, -limits[i]), limits[i])
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(inline="always", **_OPT)
 def _brake_rhs(P, g, comp, c_b, limits, q, qd, qdd, Org, E, M, W, tau):
     """Joint accelerations qdd (n,) and brake torque tau (n,) at the state (q, qd).
 
@@ -145,10 +177,10 @@ def _brake_rhs(P, g, comp, c_b, limits, q, qd, qdd, Org, E, M, W, tau):
     """
     kin(P, _NO_TIP, q, Org, E)
     brake_torque(P, g, comp, c_b, limits, qd, Org, E, W, tau)
-    fd(P, g, Org, E, qd, tau, M, W, qdd)
+    _fd(P, g, Org, E, qd, tau, M, W, qdd)
 
 
-@njit(cache=True, nogil=True)
+@njit(inline="always", **_OPT)
 def _task_speed(P, tip, q, qd, Org, E, J):
     n = q.shape[0]
     kin(P, tip, q, Org, E)
@@ -161,7 +193,7 @@ def _task_speed(P, tip, q, qd, Org, E, J):
     return math.sqrt(vx * vx + vy * vy)
 
 
-@njit(cache=True, nogil=True)
+@njit(**_OPT)
 def brake_rk4(P, tip, g, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_periods, Y, hold):
     """Brake from (q0, qd0) until the task speed at a grid sample is below speed_tol [m/s].
 
@@ -216,3 +248,27 @@ def brake_rk4(P, tip, g, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_p
         if _task_speed(P, tip, Y[k + 1, :n], Y[k + 1, n:], Org, E, J) < speed_tol:
             return k + 2
     return -1
+
+
+@njit(**_OPT)
+def hermite_dense(x, Y, F, t, out):
+    """The piecewise cubic Hermite interpolant of states Y (K, s) with derivatives F (K, s) at the
+    breakpoints x (K,), at the times t (T,) (ascending or not) into out (T, s): SciPy's
+    ``CubicHermiteSpline(x, Y, F)(t)``, its coefficients and power sums, to rounding."""
+    last = x.shape[0] - 2
+    seg = 0
+    for k in range(t.shape[0]):
+        tk = t[k]
+        while seg > 0 and tk < x[seg]:
+            seg -= 1
+        while seg < last and tk >= x[seg + 1]:
+            seg += 1
+        dx = x[seg + 1] - x[seg]
+        u = tk - x[seg]
+        u2 = u * u
+        for i in range(Y.shape[1]):
+            slope = (Y[seg + 1, i] - Y[seg, i]) / dx
+            c = (F[seg, i] + F[seg + 1, i] - 2.0 * slope) / dx
+            c0 = c / dx
+            c1 = (slope - F[seg, i]) / dx - c
+            out[k, i] = Y[seg, i] + F[seg, i] * u + c1 * u2 + c0 * (u2 * u)

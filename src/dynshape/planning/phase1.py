@@ -270,7 +270,12 @@ def _hitting_configurations(
             f"hitting direction; {fewer}"
         )
     if method == "auto":
-        method = "scan" if ik is not None or isinstance(default_ik(arm, p_h), Planar2RIK) else "manifold"
+        if ik is None and arm.n == 3 and arm.m == 2:  # default_ik's closed-form case, built once here
+            ik = default_ik(arm, p_h)
+            method = "scan" if isinstance(ik, Planar2RIK) else "manifold"
+            ik = ik if method == "scan" else None
+        else:
+            method = "scan" if ik is not None else "manifold"
     if method == "manifold":
         if ik is not None:
             raise InvalidInputError("`ik` applies to the 'scan' and 'random' methods only")

@@ -109,7 +109,12 @@ class ReferencePath:
         """Configurations (K, n) [rad] at arc lengths ``distance`` (K,) [m] from p_h along the path."""
         d = np.clip(np.atleast_1d(np.asarray(distance, float)), 0.0, self.length)
         t = np.interp(d, self.s, self.t)
-        return CubicHermiteSpline(self.t, self.q, self.qd)(t)
+        if np.any(np.diff(self.t) <= 0.0):  # SciPy's spline refuses it with its own message
+            return CubicHermiteSpline(self.t, self.q, self.qd)(t)
+        out = np.empty((t.size, self.q.shape[1]))  # the same interpolant, compiled
+        x, q, qd = (np.ascontiguousarray(a, dtype=float) for a in (self.t, self.q, self.qd))
+        _fast.hermite_dense(x, q, qd, t, out)
+        return out
 
 
 def reference_path(
@@ -276,8 +281,14 @@ def _integrate_compiled(
     if rows < 2:
         raise InfeasibleError(f"phase 2 made no path from q_hit (it stopped at once: "
                               f"{_reason(arm, event)})")
-    spline = CubicHermiteSpline(grid, ys[:rows], fs[:rows])
-    return (lambda t: spline(t).T), float(t_end), _reason(arm, event)
+    y, f = ys[:rows], fs[:rows]
+
+    def dense(t: Array) -> Array:  # the cubic Hermite interpolant of the steps, compiled
+        out = np.empty((t.size, 2 * n))
+        _fast.hermite_dense(grid, y, f, np.ascontiguousarray(t, dtype=float), out)
+        return out.T
+
+    return dense, float(t_end), _reason(arm, event)
 
 
 def _integrate_chain(
