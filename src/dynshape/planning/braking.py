@@ -97,7 +97,14 @@ def braking_motion(
         If the integrator fails or the arm has not stopped after ``max_time`` [s] (with the
         gravity torque against the limits where it ended, when that is why).
     """
-    dyn = Dynamics(arm)
+    return _braking_motion(Dynamics(arm), q, qd, t_start=t_start, damping=damping, speed_tol=speed_tol,
+                           control_period=control_period, max_time=max_time)
+
+
+def _braking_motion(dyn: Dynamics, q: ArrayLike, qd: ArrayLike, *, t_start: float, damping: ArrayLike,
+                    speed_tol: float, control_period: float, max_time: float) -> SampledMotion:
+    """:func:`braking_motion` with the arm's :class:`~dynshape.dynamics.Dynamics` ``dyn``."""
+    arm = dyn.arm
     n = arm.n
     q0 = arm.check_q(q)
     qd0 = as_array("qd", qd, shape=(n,))

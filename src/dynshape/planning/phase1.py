@@ -133,8 +133,9 @@ class Phase1Result:
 class _Objective:
     """Deviation of u_max from u_t at configurations on the target, counting evaluations."""
 
-    def __init__(self, arm: Arm, ik: TargetIK, direction: Array) -> None:
-        self.dyn, self.ik, self.u_t, self.count = Dynamics(arm), ik, direction, 0
+    def __init__(self, arm: Arm, ik: TargetIK, direction: Array, dyn: Dynamics | None = None) -> None:
+        self.dyn = Dynamics(arm) if dyn is None else dyn
+        self.ik, self.u_t, self.count = ik, direction, 0
         # the compiled refinement covers the planar closed form without in-plane gravity
         chain = self.dyn.planar_u_max
         self._compiled = None if chain is None or type(ik) is not Planar2RIK else (
@@ -252,10 +253,11 @@ def _hitting_configurations(
     arm: Arm, p_h: Array, u_t: Array, *, method: str = "auto", ik: TargetIK | None = None,
     eps: float = DEFAULT_EPS, step_ratio: float = 1.0 / 25.0, max_iterations: int = 20_000, runs: int = 8,
     grid_step: float = np.deg2rad(0.5), seed: int | np.random.Generator = 0, samples: int = 128,
-    starts: int = 8, family_radius: float = 0.5,
+    starts: int = 8, family_radius: float = 0.5, dyn: Dynamics | None = None,
 ) -> Phase1Result:
     """:func:`hitting_configurations` for a target ``p_h`` (m,) [m] and a unit direction ``u_t``
-    (m,) already checked (a :class:`~dynshape.planning.request.HitRequest`'s)."""
+    (m,) already checked (a :class:`~dynshape.planning.request.HitRequest`'s); ``dyn`` the arm's
+    :class:`~dynshape.dynamics.Dynamics` where the caller has one."""
     if method not in METHODS:
         raise InvalidInputError(f"unknown phase-1 method '{method}'; choose one of {', '.join(METHODS)}")
     eps = as_positive("eps", eps)
@@ -281,8 +283,8 @@ def _hitting_configurations(
             raise InvalidInputError("`ik` applies to the 'scan' and 'random' methods only")
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         return _manifold(arm, p_h, u_t, eps, rng, as_count("samples", samples),
-                         as_count("starts", starts), as_positive("family_radius", family_radius))
-    obj = _Objective(arm, default_ik(arm, p_h) if ik is None else ik, u_t)
+                         as_count("starts", starts), as_positive("family_radius", family_radius), dyn)
+    obj = _Objective(arm, default_ik(arm, p_h) if ik is None else ik, u_t, dyn)
     if method == "scan":
         found, hist, iters = _scan(obj, as_positive("grid_step", grid_step), eps)
     else:
@@ -398,10 +400,10 @@ def _families(arm: Arm, obj: _Objective, found: list) -> tuple[HitFamily, ...]:
 
 def _manifold(
     arm: Arm, p_h: Array, u_t: Array, eps: float, rng: np.random.Generator, samples: int,
-    starts: int, radius: float,
+    starts: int, radius: float, dyn: Dynamics | None = None,
 ) -> Phase1Result:
     """The ``'manifold'`` search (module docs); ``rng`` draws the Sobol scramble."""
-    dyn = Dynamics(arm)
+    dyn = Dynamics(arm) if dyn is None else dyn
     dev = sm.Deviation(dyn, u_t)
     cont = sm.continuous_joints(arm)
     seeds = sm.sample_self_motion(arm, dyn, p_h, samples, rng)

@@ -174,11 +174,12 @@ def reference_path(
 def _reference_path(
     arm: Arm, q0: Array, u_t: Array, *, gain: float = 0.2, damping: ArrayLike = (0.0, 0.0, 0.2),
     max_distance: float = 0.42, max_time: float = 60.0, min_speed: float = 1e-4, samples: int = 400,
-    rtol: float | None = None, step: float = 2e-3,
+    rtol: float | None = None, step: float = 2e-3, dyn: Dynamics | None = None,
 ) -> ReferencePath:
     """:func:`reference_path` from ``q0`` (n,) [rad] along the unit direction ``u_t`` (m,), both
-    already checked (``u_t`` a :class:`~dynshape.planning.request.HitRequest`'s direction)."""
-    dyn = Dynamics(arm)
+    already checked (``u_t`` a :class:`~dynshape.planning.request.HitRequest`'s direction); ``dyn``
+    the arm's :class:`~dynshape.dynamics.Dynamics` where the caller has one."""
+    dyn = Dynamics(arm) if dyn is None else dyn
     k_s = as_positive("gain", gain)
     c_p = np.asarray(damping, dtype=float)
     if c_p.ndim != 1 or c_p.size != arm.n:

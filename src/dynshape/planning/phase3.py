@@ -80,10 +80,10 @@ def hitting_joint_velocity(
     return _hitting_joint_velocity(arm, q, as_vector("hit_velocity", hit_velocity, arm.m), k=k)
 
 
-def _hitting_joint_velocity(arm: Arm, q: Array, v: Array, *,
-                            k: str | float | ArrayLike) -> tuple[Array, Array]:
+def _hitting_joint_velocity(arm: Arm, q: Array, v: Array, *, k: str | float | ArrayLike,
+                            dyn: Dynamics | None = None) -> tuple[Array, Array]:
     """:func:`hitting_joint_velocity` for ``q`` (n,) and ``v`` (m,) already checked."""
-    dyn = Dynamics(arm)
+    dyn = Dynamics(arm) if dyn is None else dyn
     jac = dyn.jacobian(q)
     pinv = np.linalg.pinv(jac)
     null = np.eye(arm.n) - pinv @ jac
@@ -153,19 +153,21 @@ def swing_trajectory(
 def _swing_trajectory(
     arm: Arm, path: ReferencePath, v: Array, *, k: str | float | ArrayLike = "auto", n_via: int = 9,
     control_period: float = DEFAULT_CONTROL_PERIOD, max_duration_factor: float = 4.0,
+    dyn: Dynamics | None = None,
 ) -> SwingTrajectory:
     """:func:`swing_trajectory` for a non-zero hitting velocity ``v`` (m,) [m/s] already checked (a
-    :class:`~dynshape.planning.request.HitRequest`'s)."""
+    :class:`~dynshape.planning.request.HitRequest`'s); ``dyn`` the arm's
+    :class:`~dynshape.dynamics.Dynamics` where the caller has one."""
     speed = float(np.linalg.norm(v))
     dt = as_positive("control_period", control_period)
     count = as_count("n_via", n_via, minimum=2)
-    dyn = Dynamics(arm)
+    dyn = Dynamics(arm) if dyn is None else dyn
     big_l = path.length
     dist = big_l * np.linspace(0.0, 1.0, count)  # from p_0
     via = path.configuration_at(big_l - dist)
     via[-1] = path.q[0]
     shape = np.sqrt(dist / big_l)
-    qd_hit, kv = _hitting_joint_velocity(arm, path.q[0], v, k=k)
+    qd_hit, kv = _hitting_joint_velocity(arm, path.q[0], v, k=k, dyn=dyn)
     zero = np.zeros(arm.n)
     ratios: dict[int, Array] = {}
     swings: dict[int, CubicSplineTrajectory] = {}  # the ones tried, the chosen one is returned

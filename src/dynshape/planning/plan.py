@@ -26,7 +26,7 @@ from dynshape.model.model_error import as_model_error
 from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, sample_motion
 from dynshape.noise import NoiseModel
 from dynshape.planning.arm_record import PlannedArm
-from dynshape.planning.braking import braking_motion
+from dynshape.planning.braking import _braking_motion
 from dynshape.planning.details import PlanDetails
 from dynshape.planning.ik import TargetIK, limit_violations
 from dynshape.planning.phase1 import _hitting_configurations
@@ -137,13 +137,14 @@ def _paper_plan(arm: Arm, request: HitRequest, method: str, seed: int | np.rando
     """The paper's three phases and the braking, for a request already checked."""
     clock = time.perf_counter()
     p_h, v, u_t = request.target, request.velocity, request.direction
+    dyn = Dynamics(arm)  # one for every phase (each would build its own)
     phase1 = _hitting_configurations(
         arm, p_h, u_t, method=method, ik=ik, eps=settings.eps, step_ratio=settings.step_ratio,
-        max_iterations=settings.max_iterations, runs=settings.runs, seed=seed,
+        max_iterations=settings.max_iterations, runs=settings.runs, seed=seed, dyn=dyn,
     )
     t1 = time.perf_counter()
     paths = {i: _reference_path(arm, f.q, u_t, gain=settings.gain, damping=settings.path_damping,
-                                max_distance=settings.max_distance)
+                                max_distance=settings.max_distance, dyn=dyn)
              for i, f in enumerate(phase1.families) if f.within_limits}
     if not paths:
         where = "; ".join(f"family {i + 1}: {', '.join(limit_violations(arm, f.q))}"
@@ -155,9 +156,9 @@ def _paper_plan(arm: Arm, request: HitRequest, method: str, seed: int | np.rando
     chosen = int(np.nanargmin(align))
     t2 = time.perf_counter()
     swing = _swing_trajectory(arm, paths[chosen], v, k=k, n_via=settings.n_via,
-                              control_period=control_period)
+                              control_period=control_period, dyn=dyn)
     t3 = time.perf_counter()
-    plan = _plan_from_swing(arm, swing.trajectory, "shaped", p_h, v, control_period, settings)
+    plan = _plan_from_swing(arm, swing.trajectory, "shaped", p_h, v, control_period, settings, dyn)
     t4 = time.perf_counter()
     seconds = {"phase1": t1 - clock, "phase2": t2 - t1, "phase3": t3 - t2, "braking": t4 - t3,
                "total": t4 - clock}
@@ -274,8 +275,10 @@ def plan_from_trajectory(
 
 
 def _plan_from_swing(arm: Arm, swing: JointTrajectory, name: str, p_h: Array, v: Array,
-                     control_period: float, settings: PlannerSettings) -> HittingPlan:
-    """:func:`plan_from_trajectory` for ``p_h`` (m,), ``v`` (m,) and ``settings`` already checked."""
+                     control_period: float, settings: PlannerSettings,
+                     dyn: Dynamics | None = None) -> HittingPlan:
+    """:func:`plan_from_trajectory` for ``p_h`` (m,), ``v`` (m,) and ``settings`` already checked;
+    ``dyn`` the arm's :class:`~dynshape.dynamics.Dynamics` where the caller has one."""
     steps = swing.duration / control_period
     if abs(steps - round(steps)) > 1e-6:
         raise InvalidInputError(
@@ -283,13 +286,13 @@ def _plan_from_swing(arm: Arm, swing: JointTrajectory, name: str, p_h: Array, v:
             f"({control_period:g} s)"
         )
     nt = sample_motion(arm, swing, control_period=control_period)
-    stop = braking_motion(arm, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]),
-                          damping=settings.brake_damping, speed_tol=settings.stop_speed,
-                          control_period=control_period)
+    dyn = Dynamics(arm) if dyn is None else dyn
+    stop = _braking_motion(dyn, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]),
+                           damping=settings.brake_damping, speed_tol=settings.stop_speed,
+                           control_period=control_period, max_time=5.0)
     # the swing up to the hit (its last sample is braking's first), then braking; tau is inverse
     # dynamics throughout (braking's own is the damper torque)
     joined = SampledMotion.concatenate(nt.window(0, -1), stop)
-    dyn = Dynamics(arm)
     q, qd = joined.q, joined.qd
     nominal = replace(joined, tau=dyn.inverse_dynamics(q, qd, joined.qdd),
                       control_period=float(control_period))
