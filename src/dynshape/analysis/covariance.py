@@ -52,7 +52,7 @@ from dynshape.analysis._closed_loop import (
 from dynshape.analysis._model_error import mean_arm, parameter_factor
 from dynshape.analysis._noise_propagation import NoiseBlocks, _gain_sensitivity, _noise_blocks, propagate
 from dynshape.analysis._planar_linear import linearise_planar, rollout_planar, scratch
-from dynshape.analysis._rk4 import _friction, _hold, _rk4_jacobians, _rk4_step
+from dynshape.analysis._rk4 import _friction, _hold, _rk4_jacobians, _rk4_step, rk4_rollout, rk4_sweep
 from dynshape.analysis.controllability import axis_angle
 from dynshape.analysis.linear_steps import LinearSteps
 from dynshape.control import Controller, as_controller
@@ -140,16 +140,12 @@ def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None 
     model, data = arm.model, arm.model.createData()
     derivs = np.empty((3, S, 4, n, n))  # d qdd / dq, d qdd / dqd, d qdd / dtau at every stage
     x = np.empty((nominal.t.size, 2 * n))
-    q, v = nominal.q[0].astype(float), nominal.qd[0].astype(float)
-    x[0] = np.concatenate([q, v])
-    for s in range(S):
-        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h, derivs[:, s], _friction(arm))
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-            raise SimulationError(
-                f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + s * h:g} s"
-            )
-        if (s + 1) % p == 0:
-            x[(s + 1) // p] = np.concatenate([q, v])
+    x[0] = np.concatenate([nominal.q[0], nominal.qd[0]]).astype(float)
+    bad = rk4_sweep(model, data, x[0], _hold(nominal), h, p, 0, S, x, derivs, _friction(arm))
+    if bad >= 0:
+        raise SimulationError(
+            f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + bad * h:g} s"
+        )
     F, G = _rk4_jacobians(*derivs, h)
     return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
 
@@ -166,13 +162,8 @@ def rollout_from(arm: Arm, nominal: SampledMotion, k0: int, x0: Array, steps: Li
         rollout_planar(chain.table, chain.gravity, np.asarray(x0, dtype=float), _hold(nominal), h, p,
                        k0 * p, last * p, out, *scratch(n))
         return out
-    model, data = arm.model, arm.model.createData()
-    q, v = x0[:n].astype(float), x0[n:].astype(float)
-    out[0] = x0
-    for s in range(k0 * p, last * p):
-        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h, friction=_friction(arm))
-        if (s + 1) % p == 0:
-            out[(s + 1) // p - k0] = np.concatenate([q, v])
+    rk4_rollout(arm.model, arm.model.createData(), np.asarray(x0, dtype=float), _hold(nominal), h, p, k0 * p,
+                last * p, out, _friction(arm))
     return out
 
 
