@@ -24,6 +24,8 @@ from numpy.typing import NDArray
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape import ahead
+from dynshape.analysis._paddle import _chain
+from dynshape.analysis._spatial_view import spatial_local
 from dynshape.analysis.bat import BatBall, _plane_bases, bat_frames
 from dynshape.dynamics import Dynamics
 from dynshape.dynamics.planar import kin
@@ -179,18 +181,31 @@ class BatView:
         (2, 2): the bat normal and face at q = 0 for the compiled planar path, else ``None``.
     pair
         3-D: two fixed axes (2, 3) orthogonal to the hitting direction, else ``None``.
+    spatial
+        3-D on a general serial chain that the chain kernel runs: the arguments of the compiled
+        :func:`~dynshape.analysis._spatial_view.spatial_local` before the batch, else ``None``.
     """
 
     dyn: Dynamics
     geometry: BatBall
     bases: Array | None
     pair: Array | None
+    spatial: tuple | None = None
 
     @classmethod
     def of(cls, dyn: Dynamics, geometry: BatBall) -> BatView:
         bases = _plane_bases(dyn.arm, geometry) if dyn.planar is not None else None
         pair = _orthogonal_pair(geometry.direction) if geometry.dim == 3 else None
-        return cls(dyn=dyn, geometry=geometry, bases=bases, pair=pair)
+        spatial = None
+        chain = _chain(dyn.arm) if geometry.dim == 3 and dyn.chain_table is not None else None
+        if chain is not None:
+            revolute, rot, axis, tip_rot = chain
+            start = np.stack([geometry.normal_local, geometry.axis_local]) @ tip_rot.T
+            spatial = (dyn.chain_table, np.ascontiguousarray(revolute, dtype=np.bool_),
+                       np.ascontiguousarray(rot, dtype=float), np.ascontiguousarray(axis, dtype=float),
+                       np.ascontiguousarray(start, dtype=float),
+                       np.array(dyn.arm.task_axes, dtype=np.int64), np.ascontiguousarray(pair, dtype=float))
+        return cls(dyn=dyn, geometry=geometry, bases=bases, pair=pair, spatial=spatial)
 
     @property
     def arm(self) -> Arm:
@@ -225,6 +240,13 @@ class BatView:
             a, d, ang = np.empty((1, N)), np.empty((1, N)), np.empty((1, N) if angle else (0, 0))
             self._compiled(flat, np.empty((0, arm.n)), np.zeros(1), -1.0, a, d, ang, balls)
             return a.reshape(shape), d.reshape(shape), ang.reshape(shape) if angle else None
+        if self.spatial is not None:  # 3-D, compiled (module docs of _spatial_view)
+            N = len(flat)
+            ab, d, e = np.empty((N, 2)), np.empty(N), np.empty((N, 2) if angle else (0, 2))
+            T, revolute, rot, axis, start, axes, pair = self.spatial
+            spatial_local(T, revolute, rot, axis, start, axes, flat, np.ascontiguousarray(balls, dtype=float),
+                          pair, ab, d, e)
+            return ab.reshape(*shape, 2), d.reshape(shape), e.reshape(*shape, 2) if angle else None
         pos = self.dyn.position(flat)
         normal, face = bat_frames(arm, geometry, flat)
         rel = balls - pos

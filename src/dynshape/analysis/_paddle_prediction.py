@@ -163,6 +163,10 @@ def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
 #: The polar rule's radial and angular points over the tolerance's disc in :func:`_disc_mass`.
 _DISC_RADII = 10
 _DISC_ANGLES = 24
+#: Their Gauss-Legendre nodes and weights on [-1, 1], computed once (read-only).
+_DISC_LEGENDRE = np.polynomial.legendre.leggauss(_DISC_RADII)
+for _part in _DISC_LEGENDRE:
+    _part.flags.writeable = False
 
 
 def paddle_success(p_contact: Array, e: Array, cov_e: Array, tolerance: float) -> Array:
@@ -187,7 +191,7 @@ def _disc_mass(mean: Array, keep: Array, cov_e: Array, rho: float) -> Array:
     """P(|X| <= rho) for X ~ N(mean, keep^2 cov_e) (mean (J, P, P, 2), keep (J, P, P), cov_e (J, 2, 2)):
     a polar Gauss-Legendre (radius) by trapezoid (angle) rule over the disc; where the Gaussian is
     narrow against the disc (its largest standard deviation below rho / 8) the indicator of its mean."""
-    u, wu = np.polynomial.legendre.leggauss(_DISC_RADII)
+    u, wu = _DISC_LEGENDRE
     rad = rho * (u + 1) / 2
     w_rad = rho / 2 * wu * rad  # the polar area element r dr
     ang = 2 * np.pi * np.arange(_DISC_ANGLES) / _DISC_ANGLES

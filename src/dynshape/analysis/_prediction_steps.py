@@ -37,6 +37,10 @@ MAX_FLOW_GAP = 0.25
 EARLY_SIGMAS = 3.0
 #: Gauss-Legendre points per piece of the offset's range in :func:`planar_success`.
 _OFFSET_POINTS = 24
+#: Their nodes and weights on [-1, 1], computed once (read-only).
+_LEGENDRE = np.polynomial.legendre.leggauss(_OFFSET_POINTS)
+for _part in _LEGENDRE:
+    _part.flags.writeable = False
 _SD_FLOOR = 1e-12
 
 
@@ -214,7 +218,7 @@ def planar_success(offset: Array, var_a: Array, angle: Array, var_ang: Array, co
     sp = np.sqrt(np.maximum(var_ang, _SD_FLOOR**2))
     rho = np.clip(cov / (sa * sp), -1.0, 1.0)
     cond = np.maximum(sp * np.sqrt(np.maximum(1 - rho**2, 0.0)), _SD_FLOOR)
-    x, wx = np.polynomial.legendre.leggauss(_OFFSET_POINTS)
+    x, wx = _LEGENDRE
     total = np.zeros(np.shape(offset))
     for lo, hi in ((-reach, -half), (-half, half), (half, reach)):
         a0 = np.clip(offset - 8 * sa, lo, hi)

@@ -84,6 +84,8 @@ def _steps_per_sample(nominal: SampledMotion, timestep: float | None) -> tuple[f
 
 def _feedback(controller: object, arm: Arm) -> Controller | None:
     """``controller`` checked against ``arm``; ``None`` for none or open loop."""
+    if controller is None:  # (as_controller's open loop, without building it)
+        return None
     ctl = as_controller(controller, arm)
     return None if ctl.is_open_loop else ctl
 
