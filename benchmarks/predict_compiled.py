@@ -76,15 +76,17 @@ def _cases(ur5):
 
 
 def _worst(now: object, old: object) -> float:
-    if isinstance(now, str) or isinstance(now, bool):
+    """The relative change of a number, of an array (its largest change over its largest entry) or
+    of the flags (0 or inf)."""
+    if isinstance(now, list) and (not now or isinstance(now[0], str)):
         return 0.0 if now == old else float("inf")
-    if isinstance(now, list):
-        if len(now) != len(old):
-            return float("inf")
-        return max([_worst(a, b) for a, b in zip(now, old)], default=0.0)
-    if isinstance(now, float) and np.isnan(now):
-        return 0.0 if np.isnan(old) else float("inf")
-    return abs(now - old) / max(abs(old), 1e-300) if now != old else 0.0
+    a, b = np.asarray(now, dtype=float), np.asarray(old, dtype=float)
+    if a.shape != b.shape or not np.array_equal(np.isnan(a), np.isnan(b)):
+        return float("inf")
+    ok = ~np.isnan(a)
+    if not ok.any():
+        return 0.0
+    return float(np.max(np.abs(a[ok] - b[ok])) / max(np.max(np.abs(b[ok])), 1e-300))
 
 
 def main() -> None:

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from dynshape.analysis._closed_linearise import period_advance
 from dynshape.analysis._closed_loop import FeedbackLaw, closed_roll
 from dynshape.analysis._planar_linear import rollout_planar, scratch
+from dynshape.analysis._rk4 import _rk4_step, rk4_rollout
 from dynshape.dynamics.chain import chain_parameters
 from dynshape.dynamics.planar import planar_chain
 from dynshape.errors import SimulationError
@@ -90,12 +91,15 @@ def plant_rollout(arm: Arm, plant: PlantParameters, nominal: SampledMotion, h: f
             friction = (arm.joint_damping, plant.friction, arm.friction_velocity_scale)
         if law is not None:
             return _closed(law, period_advance(n, h, p, model=model, friction=friction), x0, nominal)
-        q, v = x0[:n].copy(), x0[n:].copy()
-        out[0] = x0
-        for s in range(nominal.n_steps * p):
-            q, v = step(model, data, q, v, hold[s // p], h, None, friction)
-            if (s + 1) % p == 0:
-                out[(s + 1) // p] = np.concatenate([q, v])
+        if step is _rk4_step:  # the same steps in one loop (bit for bit; a divergence is NaN from there)
+            rk4_rollout(model, data, x0, hold, h, p, 0, nominal.n_steps * p, out, friction)
+        else:
+            q, v = x0[:n].copy(), x0[n:].copy()
+            out[0] = x0
+            for s in range(nominal.n_steps * p):
+                q, v = step(model, data, q, v, hold[s // p], h, None, friction)
+                if (s + 1) % p == 0:
+                    out[(s + 1) // p] = np.concatenate([q, v])
     if not np.all(np.isfinite(out)):
         raise SimulationError("the noise-free rollout of a perturbed plant diverged")
     return out

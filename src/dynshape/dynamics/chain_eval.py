@@ -32,7 +32,7 @@ from dynshape.dynamics.lane_math import chol
 
 __all__ = [
     "COLS", "GRAVITY", "KINEMATICS", "MASS", "OUTPUT", "U_MAX", "chain_eval", "chain_gravity",
-    "chain_kinematics", "chain_table",
+    "chain_kinematics", "chain_pose", "chain_table",
 ]
 
 #: Columns of the chain table.
@@ -415,6 +415,23 @@ def chain_kinematics(T, q, p, J):
     R, o, z = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
     _frames(T, q, R, o, z)
     _task(T, R, o, z, p, J)
+
+
+@njit(**_OPT)
+def chain_pose(T, q, p, Rt, R, o, z):
+    """Task point p (m,) [m], as :func:`chain_kinematics` gives it (the same arithmetic), and the world
+    rotation Rt (3, 3) of the task frame's joint at one configuration q (n,), without the Jacobian
+    (the 3-D hit prediction's bat view, :mod:`dynshape.analysis._spatial_view`); R (n, 3, 3), o (n, 3),
+    z (n, 3) scratch."""
+    n = q.size
+    _frames(T, q, R, o, z)
+    tj = int(T[n, 3])
+    for r in range(3):
+        for c in range(3):
+            Rt[r, c] = R[tj, r, c]
+    for a in range(int(T[n, 7])):
+        r = int(T[n, 8 + a])
+        p[a] = o[tj, r] + R[tj, r, 0] * T[n, 4] + R[tj, r, 1] * T[n, 5] + R[tj, r, 2] * T[n, 6]
 
 
 @njit(**_OPT)
