@@ -4,9 +4,10 @@ of a set of cases at full precision, to compare two versions of the code.
 Run: ``PYTHONPATH=src python3 benchmarks/predict_compiled.py [--repeats 15] [--json out.json]
 [--against before.json]``; alternate two versions (``PYTHONPATH=/other/src``) on a loaded machine.
 Timed (ms): ``reference_shaped_hit``, ``ur5_errors`` (0.4 s quintic), ``ur5_hit`` (bench's UR5 plan), as
-``dynshape.bench._predict_seconds`` times them; also ``reference_closed_loop`` (PD x 0.01) and
-``reference_model_error``. With ``--against``, the largest relative change of every predicted number
-(P_hit, success, offsets, timing, the covariance at the hit, the flags).
+``dynshape.bench._predict_seconds`` times them; also ``reference_closed_loop`` (PD x 0.01),
+``reference_model_error`` and ``ur5_model_error_errors`` (5 % mass spread). With ``--against``, the
+largest relative change of every predicted number (P_hit, success, offsets, timing, the covariance at
+the hit, the flags; an array's largest change over its largest entry).
 """
 
 from __future__ import annotations
@@ -71,6 +72,8 @@ def _cases(ur5):
         ur5_plan = ds.plan_hit(ur5, *bench._ur5_request(ur5))
         ur5_geo = ur5_plan.bat(ur5)
         cases["ur5_errors"] = lambda: predict_errors(ur5, nominal, ur5_noise)
+        cases["ur5_model_error_errors"] = lambda: predict_errors(ur5, nominal, ur5_noise,
+                                                                 model_error=ds.ModelUncertainty(mass=0.05))
         cases["ur5_hit"] = lambda: predict_hit(ur5, ur5_plan, ur5_geo, ur5_noise)
     return cases
 
