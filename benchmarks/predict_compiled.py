@@ -2,7 +2,8 @@
 of a set of cases at full precision, to compare two versions of the code.
 
 Run: ``PYTHONPATH=src python3 benchmarks/predict_compiled.py [--repeats 15] [--json out.json]
-[--against before.json]``; alternate two versions (``PYTHONPATH=/other/src``) on a loaded machine.
+[--against before.json] [--only NAME ...]``; alternate two versions (``PYTHONPATH=/other/src``) on a
+loaded machine. Prints the median and the best thread-CPU time of each case.
 Timed (ms): ``reference_shaped_hit``, ``ur5_errors`` (0.4 s quintic), ``ur5_hit`` (bench's UR5 plan), as
 ``dynshape.bench._predict_seconds`` times them; also ``reference_closed_loop`` (PD x 0.01),
 ``reference_model_error`` and ``ur5_model_error_errors`` (5 % mass spread). With ``--against``, the
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import time
 
@@ -29,14 +31,15 @@ from dynshape.planning import comparison_plan
 from dynshape.trajectory import QuinticTrajectory
 
 
-def _median_ms(run, repeats: int) -> float:
+def _times_ms(run, repeats: int) -> tuple[float, float]:
+    """(median, best) thread-CPU time [ms] of ``run`` after one warm call."""
     run()
     times = []
     for _ in range(repeats):
         start = time.thread_time()
         run()
         times.append(time.thread_time() - start)
-    return 1e3 * statistics.median(times)
+    return 1e3 * statistics.median(times), 1e3 * min(times)
 
 
 def _numbers(pred) -> dict[str, object]:
@@ -100,7 +103,7 @@ def main() -> None:
     parser.add_argument("--only", nargs="*", help="time only these cases")
     args = parser.parse_args()
     cases = _cases(bench._ur5_arm())
-    out: dict[str, dict] = {"ms": {}, "numbers": {}}
+    out: dict[str, dict] = {"ms": {}, "best_ms": {}, "numbers": {}}
     for name, run in cases.items():
         result = run()
         if hasattr(result, "hit_probability"):
@@ -110,8 +113,9 @@ def main() -> None:
                                     "task_covariance": np.asarray(result.task_covariance).ravel().tolist()}
         if not args.only or name in args.only:
             reps = args.repeats if "ur5" not in name else max(3, args.repeats // 3)
-            out["ms"][name] = round(_median_ms(run, reps), 3)
-    print(json.dumps({"ms": out["ms"], "load": round(__import__("os").getloadavg()[0], 2)}))
+            median, best = _times_ms(run, reps)
+            out["ms"][name], out["best_ms"][name] = round(median, 3), round(best, 3)
+    print(json.dumps({"ms": out["ms"], "best_ms": out["best_ms"], "load": round(os.getloadavg()[0], 2)}))
     if args.against:
         with open(args.against) as fh:
             before = json.load(fh)
