@@ -76,12 +76,14 @@ def _rk4_jacobians(dq: Array, dv: Array, minv: Array, h: float) -> tuple[Array, 
 
 
 def rk4_sweep(model: pin.Model, data: pin.Data, x0: Array, tau: Array, h: float, p: int, s0: int, s1: int,
-              out: Array, derivs: Array | None = None, friction: tuple | None = None) -> int:
+              out: Array, stages: Array | None = None, friction: tuple | None = None) -> int:
     """Steps s0 .. s1 - 1 of :func:`_rk4_step` in one loop (the same arithmetic in the same order, so
-    the same numbers bit for bit, at a fifth of its Python overhead): from x0 (2n,) at step s0 under
-    the held torque ``tau[s // p]``, the state after every p-th step written to
-    ``out[(s + 1) // p - s0 // p]``, with ``derivs`` (3, S, 4, n, n) also the stage derivatives of
-    step s in ``derivs[:, s]``. Returns the first step whose state is not finite, or -1."""
+    the same numbers bit for bit, at half its Python overhead): from x0 (2n,) at step s0 under the
+    held torque ``tau[s // p]``, the state after every p-th step written to
+    ``out[(s + 1) // p - s0 // p]``, with ``stages`` (S, 4, 3, n, n) also the ABA derivatives
+    (dq, dqd, dtau) of step s's four stages in ``stages[s]`` (one assignment per stage;
+    ``stages[:, :, j]`` is :func:`_rk4_step`'s ``derivs[j]``). Returns the first step whose state is
+    not finite, or -1."""
     n = x0.size // 2
     q, v = x0[:n].astype(float), x0[n:].astype(float)
     aba, aba_derivatives = pin.aba, pin.computeABADerivatives
@@ -90,18 +92,15 @@ def rk4_sweep(model: pin.Model, data: pin.Data, x0: Array, tau: Array, h: float,
     for s in range(s0, s1):
         u = tau[s // p]
         qs, vs = q, v
+        step = None if stages is None else stages[s]
         for stage in range(4):
             us = u if friction is None else u + joint_friction_torque(vs, *friction)
-            if derivs is None:
+            if step is None:
                 a = np.array(aba(model, data, qs, vs, us))
             else:
-                d0, d1, d2 = aba_derivatives(model, data, qs, vs, us)
-                derivs[0, s, stage] = d0
-                derivs[2, s, stage] = d2
-                if friction is not None:
-                    derivs[1, s, stage] = d1 + d2 * joint_friction_derivative(vs, *friction)[None, :]
-                else:
-                    derivs[1, s, stage] = d1
+                step[stage] = aba_derivatives(model, data, qs, vs, us)
+                if friction is not None:  # d qdd/d qd += M^-1 d tau_f / d qd
+                    step[stage, 1] += step[stage, 2] * joint_friction_derivative(vs, *friction)[None, :]
                 a = np.array(data.ddq)
             if stage == 0:
                 v0, a0 = vs, a

@@ -140,15 +140,15 @@ def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None 
             )
         return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
     model, data = arm.model, arm.model.createData()
-    derivs = np.empty((3, S, 4, n, n))  # d qdd / dq, d qdd / dqd, d qdd / dtau at every stage
+    stages = np.empty((S, 4, 3, n, n))  # d qdd / dq, d qdd / dqd, d qdd / dtau at every stage
     x = np.empty((nominal.t.size, 2 * n))
     x[0] = np.concatenate([nominal.q[0], nominal.qd[0]]).astype(float)
-    bad = rk4_sweep(model, data, x[0], _hold(nominal), h, p, 0, S, x, derivs, _friction(arm))
+    bad = rk4_sweep(model, data, x[0], _hold(nominal), h, p, 0, S, x, stages, _friction(arm))
     if bad >= 0:
         raise SimulationError(
             f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + bad * h:g} s"
         )
-    F, G = _rk4_jacobians(*derivs, h)
+    F, G = _rk4_jacobians(stages[:, :, 0], stages[:, :, 1], stages[:, :, 2], h)
     return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
 
 
