@@ -15,13 +15,15 @@ from scipy.special import ndtr
 from dynshape.analysis._closed_linearise import closed_rollout_from
 from dynshape.analysis._crossing import BatView, evaluate_near
 from dynshape.analysis._planar_linear import flow_columns
+from dynshape.analysis._planar_odds import planar_success_kernel
 from dynshape.analysis.bat import BatBall, bat_frames
 from dynshape.analysis.covariance import ErrorPrediction, rollout_from
 from dynshape.model import Arm
 from dynshape.motion import SampledMotion
 
 __all__ = ["CHECK_NODES", "EARLY_SIGMAS", "MAX_FLOW_GAP", "MAX_NO_CROSSING", "bat_gap", "early_touch",
-           "flow_gap", "hermite", "mixture", "planar_success", "sample_flow", "side_touch", "verdict"]
+           "flow_gap", "hermite", "mixture", "planar_success", "planar_success_numpy", "sample_flow",
+           "side_touch", "verdict"]
 
 Array = NDArray[np.float64]
 #: The verdict's limits: joint-angle error std at the crossing [rad] beyond which the linear
@@ -213,11 +215,28 @@ def planar_success(offset: Array, var_a: Array, angle: Array, var_ang: Array, co
     asin((|a| - half) / radius) towards the edge (the evaluator's contact normal for a straight
     approach): success is |phi + sign(a) asin(...)| <= tolerance. Integrated over a by Gauss-Legendre
     on the face and each edge (within 8 standard deviations), phi given a in closed form."""
-    reach = half + radius
+    sa, sp, rho, cond = _node_spreads(var_a, var_ang, cov)
+    out = np.empty(np.shape(offset))
+    planar_success_kernel(np.ascontiguousarray(offset, dtype=float), sa,
+                          np.ascontiguousarray(angle, dtype=float), rho, sp, cond, float(half), float(radius),
+                          float(tolerance), *_LEGENDRE, out)  # compiled (module docs of _planar_odds)
+    return out
+
+
+def _node_spreads(var_a: Array, var_ang: Array, cov: Array) -> tuple[Array, Array, Array, Array]:
+    """(sd of the offset, sd of the angle, their correlation, the angle's sd given the offset) (J,) each."""
     sa = np.sqrt(np.maximum(var_a, _SD_FLOOR**2))
     sp = np.sqrt(np.maximum(var_ang, _SD_FLOOR**2))
     rho = np.clip(cov / (sa * sp), -1.0, 1.0)
     cond = np.maximum(sp * np.sqrt(np.maximum(1 - rho**2, 0.0)), _SD_FLOOR)
+    return sa, sp, rho, cond
+
+
+def planar_success_numpy(offset: Array, var_a: Array, angle: Array, var_ang: Array, cov: Array, half: float,
+                         radius: float, tolerance: float) -> Array:
+    """:func:`planar_success` in NumPy over the nodes (the compiled loop's reference, to rounding)."""
+    reach = half + radius
+    sa, sp, rho, cond = _node_spreads(var_a, var_ang, cov)
     x, wx = _LEGENDRE
     total = np.zeros(np.shape(offset))
     for lo, hi in ((-reach, -half), (-half, half), (half, reach)):
