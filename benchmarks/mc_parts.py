@@ -101,12 +101,13 @@ def _records(P3, chain, grav, tip, axes, blocks, samples, x, v):
         Y[t, rows.qd:rows.qd + n] = v
     q, qd = np.empty((lanes, samples, n)), np.empty((lanes, samples, n))
     pos = np.empty((lanes, samples, axes.size))
+    bad = np.zeros(lanes, dtype=np.int64)
     for _ in range(blocks):
         for k0 in range(0, samples, T):
             count = min(T, samples - k0)
             for t in range(count):
                 ro._tip(P3, chain, tip, x, lanes, W, S, Y[t, rows.pos:rows.pos + 3])
-            ro._flush_state(Y, rows, k0, count, 1, axes, 0, lanes, q, qd, pos)
+            ro._flush_state(Y, rows, k0, count, 1, axes, 0, lanes, q, qd, pos, bad)
     return q[0, 0, 0]
 
 

@@ -59,6 +59,12 @@ __all__ = ["ARITHMETIC_LIMIT", "BenchConfig", "Throughput", "bench_stage_count",
 #: ~420 flops + 11 sin/cos).
 ARITHMETIC_LIMIT = 1e8
 _UR5 = "ur_description/urdf/ur5_joint_limited_robot.urdf"
+#: What the headline ``mc_fast`` (and ``_2threads``, ``mc_fast_model_error*``) records: what the hit
+#: evaluator reads, at the same work as before minus the torque record and the first touch of fresh pages.
+RECORD = ("q, qd and the task point at every control sample (what the hit evaluator reads: the crossing "
+          "and the bat frame), into buffers reused across calls (out=); no torque (record_torque=False). "
+          "mujoco.rollout records its whole state and sensors (task point, torque) into fresh arrays; "
+          "mc_fast_full_record adds the torque, mc_fast_fresh the torque into fresh arrays (the old mc_fast)")
 #: The ensembles of the ``mc_fast_model_error*`` keys (:meth:`~dynshape.model.ModelUncertainty.parse`).
 MODEL_ERROR = "mass=0.1,inertia=0.1,com=0.005,armature=0.05"
 MODEL_ERROR_FRICTION = MODEL_ERROR + ",friction=0.3"
@@ -163,24 +169,22 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
     steps, dt, seed = nominal.n_steps, 1e-3, 0
     out: dict[str, object] = {"arm": label, "joints": arm.n, "steps": steps}
     out["fast_path"] = NumbaEngine(arm).path
-    for threads in (1, 2):
-        fast = NumbaEngine(arm, threads=threads)
-
-        def run_fast(fast=fast) -> None:
-            fast.rollout_sampled(nominal, noise, seed=seed, trials=config.fast_trials)
-
-        key = "mc_fast" + ("" if threads == 1 else f"_{threads}threads")
-        out[key] = _throughput(run_fast, config.fast_trials, steps, config.repeats).as_dict()
+    out["record"] = RECORD
+    out["load_average_fast"] = _load_average()
+    out.update(_fast_variants(arm, nominal, noise, config))
+    out["load_average_fast_after"] = _load_average()
     out.update(_noise_models(arm, nominal, config))
     from dynshape.model import ModelUncertainty
 
     fast = NumbaEngine(arm)
+    lean = _lean(fast, nominal, config.fast_trials)
     ensembles = (("mc_fast_model_error", MODEL_ERROR), ("mc_fast_model_error_friction", MODEL_ERROR_FRICTION))
     for key, spec in ensembles:
         spread = ModelUncertainty.parse(spec)
 
         def run_ensemble(spread=spread) -> None:
-            fast.rollout_sampled(nominal, noise, seed=seed, trials=config.fast_trials, model_error=spread)
+            fast.rollout_sampled(nominal, noise, seed=seed, trials=config.fast_trials, model_error=spread,
+                                 **lean)
 
         out[key] = _throughput(run_ensemble, config.fast_trials, steps, config.repeats).as_dict()
     variants = [("rk4", 1), ("rk4", 2), ("euler", 1), ("euler", 2)] if mujoco_variants else [("rk4", 1)]
@@ -201,6 +205,8 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
     out["mc_pinocchio"] = _throughput(loop, trials, steps, max(1, min(3, config.repeats))).as_dict()
     med = {k: v["median"] for k, v in out.items() if isinstance(v, dict)}
     out["ratio_vs_mujoco_rk4"] = med["mc_fast"] / med["mc_mujoco_rk4"]
+    out["ratio_vs_mujoco_rk4_full_record"] = med["mc_fast_full_record"] / med["mc_mujoco_rk4"]
+    out["ratio_vs_mujoco_rk4_fresh"] = med["mc_fast_fresh"] / med["mc_mujoco_rk4"]
     out["ratio_model_error"] = med["mc_fast_model_error"] / med["mc_fast"]
     out["ratio_model_error_friction"] = med["mc_fast_model_error_friction"] / med["mc_fast"]
     out["ratio_vs_pinocchio"] = med["mc_fast"] / med["mc_pinocchio"]
@@ -210,6 +216,43 @@ def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) ->
         "mujoco_rk4": med["mc_mujoco_rk4_2threads"] / med["mc_mujoco_rk4"] if mujoco_variants else None,
     }
     return out
+
+
+def _lean(engine, nominal, trials: int) -> dict[str, object]:
+    """The headline's keywords: buffers made once and reused, no torque record (:data:`RECORD`)."""
+    from dynshape.simulation import Rollout
+
+    buffers = Rollout.empty(trials, nominal.t.shape[0], engine.plant_steps(nominal), engine.arm.n,
+                            engine.arm.m, torque=False)
+    return {"out": buffers, "record_torque": False}
+
+
+def _fast_variants(arm, nominal, noise, config: BenchConfig) -> dict[str, object]:
+    """The compiled engine's throughput, interleaved (one run of each per repeat, each first in turn,
+    so that a change in the machine's load hits them alike): ``mc_fast`` and ``mc_fast_2threads``
+    (:data:`RECORD`), ``mc_fast_full_record`` (the torque too, into reused buffers) and
+    ``mc_fast_fresh`` (the torque too, into fresh arrays: what ``mc_fast`` measured before issue 27)."""
+    from dynshape.simulation import Rollout
+    from dynshape.simulation.numba_engine import NumbaEngine
+
+    trials, steps = config.fast_trials, nominal.n_steps
+    one, two = NumbaEngine(arm), NumbaEngine(arm, threads=2)
+    full = Rollout.empty(trials, nominal.t.shape[0], one.plant_steps(nominal), arm.n, arm.m)
+    runs = {"mc_fast": (one, _lean(one, nominal, trials)),
+            "mc_fast_2threads": (two, _lean(two, nominal, trials)),
+            "mc_fast_full_record": (one, {"out": full}), "mc_fast_fresh": (one, {})}
+    rates: dict[str, list[float]] = {name: [] for name in runs}
+    for eng, kw in runs.values():  # warm-up (compilation, the buffers' first touch, the pool's threads)
+        eng.rollout_sampled(nominal, noise, seed=0, trials=trials, **kw)
+    names = list(runs)
+    for r in range(config.repeats):
+        for name in names[r % len(names):] + names[:r % len(names)]:
+            eng, kw = runs[name]
+            start = time.perf_counter()
+            eng.rollout_sampled(nominal, noise, seed=0, trials=trials, **kw)
+            rates[name].append(trials * steps / (time.perf_counter() - start))
+    return {name: Throughput(float(np.min(r)), float(np.median(r)), float(np.max(r)), trials, steps).as_dict()
+            for name, r in rates.items()}
 
 
 def _noise_models(arm, nominal, config: BenchConfig) -> dict[str, object]:

@@ -50,6 +50,7 @@ from dynshape.simulation._rng import fill_lanes as _fill_lanes
 from dynshape.simulation._rng import seed_lane as _seed_lane
 from dynshape.simulation._rng import seed_stream as _seed_stream
 from dynshape.simulation._slots import flat as _flat
+from dynshape.simulation._slots import nonfinite as _nonfinite
 from dynshape.simulation._slots import slot_rows
 from dynshape.simulation._slots import store_fence as _store_fence
 from dynshape.simulation._slots import stream_store as _stream
@@ -168,9 +169,10 @@ def _flush_tau(Y, rows, s0, count, b0, nl, out_tau):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _flush_state(Y, rows, s0, count, period, axes, b0, nl, out_q, out_qd, out_pos):
+def _flush_state(Y, rows, s0, count, period, axes, b0, nl, out_q, out_qd, out_pos, bad):
     """q, qd and the task point's coordinates ``axes`` of the slots t < count of Y (T + 1, C, L) whose
-    step s0 + t starts a control sample, into row (s0 + t) / period of out_q, out_qd, out_pos."""
+    step s0 + t starts a control sample, into row (s0 + t) / period of out_q, out_qd, out_pos; bad[ln]
+    (L,) int64 becomes non-zero where lane ln's q or qd is not finite (the divergence check)."""
     _, K, n = out_q.shape
     m = axes.size
     fq, fqd, fpos = _flat(out_q), _flat(out_qd), _flat(out_pos)
@@ -180,8 +182,10 @@ def _flush_state(Y, rows, s0, count, period, axes, b0, nl, out_q, out_qd, out_po
                 continue
             k = (b0 + ln) * K + (s0 + t) // period
             for j in range(n):
-                _stream(fq, k * n + j, Y[t, rows.q + j, ln])
-                _stream(fqd, k * n + j, Y[t, rows.qd + j, ln])
+                x, v = Y[t, rows.q + j, ln], Y[t, rows.qd + j, ln]
+                bad[ln] |= _nonfinite(x) | _nonfinite(v)
+                _stream(fq, k * n + j, x)
+                _stream(fqd, k * n + j, v)
             for a in range(m):
                 _stream(fpos, k * m + a, Y[t, rows.pos + axes[a], ln])
 
@@ -223,8 +227,9 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     Trial b brakes from control sample ``start[b]`` (K - 1 = never): the nominal torque is replaced
     by the damper ``-clip(damping * qd, -limits, limits)`` and each plant step of ``dt`` [s] is
     split into ``sub`` RK4 substeps. Writes q, qd (B, K, n), the task point (B, K, m), the
-    torque at the start of every plant step (B, S, n) and, in ``out_crossed`` (B,) uint8, 1 for a
-    trial with a joint outside ``[lower, upper]`` (n,) [rad] or [m] (finite) after any plant step.
+    torque at the start of every plant step (B, S, n) (``out_tau`` (0, S, n): not recorded) and, in
+    ``out_crossed`` (B,) uint8, bit 1 for a trial with a joint outside ``[lower, upper]`` (n,) [rad] or
+    [m] (finite) after any plant step, bit 2 for one whose recorded q or qd is not finite.
 
     ``plants``: each trial's own plant (a model-error ensemble, docs/design.md §8), or ``None``: trial b
     simulates ``plants[b]``, on the planar path its planar table (B, PLANAR_ROWS, 3) (the dynamics'
@@ -244,7 +249,9 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     measures and commands c_k; the steps of period k add ``(1 - brk) ((c_k - hold[k]) + delta c_k)`` to
     their noise row (the gain error then acts on the command), so the recorded torque is the applied one.
     """
-    batch, steps, n = out_tau.shape
+    batch, n = out_q.shape[0], out_q.shape[2]
+    steps = out_tau.shape[1]
+    keep_tau = out_tau.shape[0] > 0  # (0, S, n): the torque not recorded
     draw = words.size > 0
     srows = scale.shape[0]
     gdraw = draw and spread.size > 0
@@ -265,6 +272,7 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
         S = chain_scratch(n, grav)
         Mm = np.empty((n, n, L))
     W = np.empty(L)  # the 3-joint task point's scratch
+    bad = np.zeros(L, dtype=np.int64)  # the block's lanes with a state not finite
     work = (np.empty((7, n, L)), S, Mm)
     if ctl is not None:  # the feedback's scratch: the block's commands, measurements and their ring
         gains, desired, mstd, res, rate, meas, mwords, mstream, ints = ctl
@@ -379,10 +387,12 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
             if t == T - 1 or end:
                 if end:  # the state after the last step is a sample too
                     _tip(P3, chain, tip, nxt[rows.q:rows.q + n], nl, W, S, nxt[rows.pos:rows.pos + 3])
-                _flush_tau(Y, rows, s0, t + 1, b0, nl, out_tau)
-                _flush_state(Y, rows, s0, t + 1 + int(end), period, axes, b0, nl, out_q, out_qd, out_pos)
+                if keep_tau:
+                    _flush_tau(Y, rows, s0, t + 1, b0, nl, out_tau)
+                _flush_state(Y, rows, s0, t + 1 + int(end), period, axes, b0, nl, out_q, out_qd, out_pos, bad)
                 for i in range(rows.size * L):  # the state after them starts the next T steps
                     flat[i] = flat[(t + 1) * rows.size * L + i]
         for ln in range(nl):
-            out_crossed[b0 + ln] = 1 if Y[0, rows.crossed, ln] > 0.0 else 0
+            out_crossed[b0 + ln] = (1 if Y[0, rows.crossed, ln] > 0.0 else 0) | (2 if bad[ln] != 0 else 0)
+            bad[ln] = 0
     _store_fence()

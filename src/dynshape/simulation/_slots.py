@@ -20,7 +20,7 @@ from numba.np.arrayobj import populate_array
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 
-__all__ = ["SlotRows", "flat", "slot_rows", "store_fence", "stream_store"]
+__all__ = ["SlotRows", "flat", "nonfinite", "slot_rows", "store_fence", "stream_store"]
 
 
 class SlotRows(NamedTuple):
@@ -91,3 +91,20 @@ def store_fence(typingctx):
         return context.get_dummy_value()
 
     return types.void(), codegen
+
+
+@intrinsic
+def nonfinite(typingctx, x):
+    """1 if the float64 x is an infinity or a NaN (its exponent bits all ones), else 0 (int64): an integer
+    test of the bits, which the kernels' fast-math flags (no NaNs, no infinities assumed) cannot fold away
+    as they would ``np.isfinite``."""
+    if x != types.float64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        bits = builder.bitcast(args[0], i64)
+        exp = builder.and_(builder.lshr(bits, ir.Constant(i64, 52)), ir.Constant(i64, 0x7FF))
+        return builder.zext(builder.icmp_unsigned("==", exp, ir.Constant(i64, 0x7FF)), i64)
+
+    return types.int64(x), codegen

@@ -60,6 +60,7 @@ from dynshape.model import Arm, ModelUncertainty, PlantParameters
 from dynshape.model.model_error import as_model_error
 from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel, as_noise
+from dynshape.simulation._outputs import check_diverged, checked_buffers, copied_into
 from dynshape.simulation._plant_draw import draw_plants
 from dynshape.simulation.brake import Brake
 from dynshape.simulation.feedback import Feedback
@@ -85,7 +86,8 @@ class Rollout:
         Task-point position [m] at every control sample, (B, K, m).
     torque
         Joint torque [N m] the actuators applied over each plant step, (B, S, n) with
-        S = (K - 1) * steps per control period (while braking: its value at the step's start).
+        S = (K - 1) * steps per control period (while braking: its value at the step's start);
+        ``None`` when the caller did not ask for it (``record_torque=False``).
     scene_state
         State of what a scene adds beyond the arm (e.g. a free ball: its qpos then qvel) at every
         control sample, (B, K, e); ``None`` when the engine simulates the arm alone.
@@ -102,9 +104,18 @@ class Rollout:
     q: Array
     qd: Array
     position: Array
-    torque: Array
+    torque: Array | None
     scene_state: Array | None = None
     limit_crossed: NDArray[np.bool_] | None = None
+
+    @classmethod
+    def empty(cls, trials: int, samples: int, steps: int, n: int, m: int, *, torque: bool = True) -> Rollout:
+        """Uninitialised buffers of B trials for ``out=`` of :meth:`RolloutEngine.rollout` (reused call
+        after call, a repeated Monte Carlo pays no first touch of fresh pages); torque ``None`` without."""
+        return cls(q=np.empty((trials, samples, n)), qd=np.empty((trials, samples, n)),
+                   position=np.empty((trials, samples, m)),
+                   torque=np.empty((trials, steps, n)) if torque else None,
+                   limit_crossed=np.zeros(trials, dtype=np.bool_))
 
 
 @dataclass(frozen=True)
@@ -170,6 +181,10 @@ class RolloutEngine(ABC):
     name: ClassVar[str] = "abstract"
     #: Whether the hooks simulate each trial's own plant (``TrialStart.plant``).
     per_trial_plants: ClassVar[bool] = False
+    #: Whether the hooks write into the output buffers they are given (keyword ``out``, a
+    #: :class:`Rollout` of validated buffers, ``torque`` None when not recorded) and check the states'
+    #: finiteness themselves; the others return their own arrays, which the base copies.
+    writes_out: ClassVar[bool] = False
 
     def __init__(self, arm: Arm, *, timestep: float) -> None:
         if not isinstance(arm, Arm):
@@ -231,6 +246,8 @@ class RolloutEngine(ABC):
         plants: PlantParameters | None = None,
         controller: Controller | None = None,
         measurement: ArrayLike | None = None,
+        record_torque: bool = True,
+        out: Rollout | None = None,
     ) -> Rollout:
         """Roll out B trials of ``nominal.tau_hold`` plus ``noise``, open loop or under ``controller``.
 
@@ -264,6 +281,12 @@ class RolloutEngine(ABC):
         measurement
             Explicit standard-normal measurement draws (B, K - 1, 2n) (row k: control sample k, q's n
             then q''s n; times the controller's ``measurement_std``), or ``None``: exact measurements.
+        record_torque
+            Record the applied torque (default); ``False``: ``torque`` is ``None`` (the hit evaluator
+            reads the states and the task point only), which the compiled engine then never stores.
+        out
+            Buffers to write into (:meth:`Rollout.empty` of this batch, ``torque`` ``None`` exactly
+            without ``record_torque``), reused call after call: the result holds them. Default fresh.
         """
         steps = self.plant_steps(nominal)
         w = as_array("noise", noise, shape=(None, steps, self._arm.n))
@@ -279,7 +302,9 @@ class RolloutEngine(ABC):
             g = np.asarray(gain, dtype=np.float64)
             g = as_array("gain", g, shape=(self._arm.n,) if g.ndim == 1 else (w.shape[0], self._arm.n))
             start = start.with_gain(np.ascontiguousarray(np.broadcast_to(g, (w.shape[0], self._arm.n))))
-        return self._checked(self._rollout(nominal, w, start, on_progress), nominal, start, steps)
+        buffers = self._buffers(out, nominal, w.shape[0], steps, record_torque)
+        return self._finish(lambda kw: self._rollout(nominal, w, start, on_progress, **kw), nominal, start,
+                            steps, buffers, record_torque)
 
     def rollout_sampled(
         self,
@@ -296,6 +321,8 @@ class RolloutEngine(ABC):
         on_progress: ProgressCallback | None = None,
         model_error: ModelUncertainty | None = None,
         controller: Controller | None = None,
+        record_torque: bool = True,
+        out: Rollout | None = None,
     ) -> Rollout:
         """:meth:`rollout` of trials ``first_trial ... first_trial + trials - 1`` of ``noise`` under ``seed``.
 
@@ -320,8 +347,11 @@ class RolloutEngine(ABC):
         start = self._trial_start(nominal, count, q0, qd0, brake, brake_times, plants, controller)
         if start.feedback is not None:
             start = replace(start, feedback=start.feedback.drawn(int(seed), first))
-        out = self._rollout_sampled(nominal, model, int(seed), first, start, on_progress)
-        return self._checked(out, nominal, start, steps)
+        buffers = self._buffers(out, nominal, count, steps, record_torque)
+        def run(kw: dict[str, object]) -> Rollout:
+            return self._rollout_sampled(nominal, model, int(seed), first, start, on_progress, **kw)
+
+        return self._finish(run, nominal, start, steps, buffers, record_torque)
 
     # -- validation, once ------------------------------------------------------------------------
     def _trial_start(
@@ -405,23 +435,44 @@ class RolloutEngine(ABC):
             start = np.where(np.isfinite(rel), np.ceil(np.clip(rel, 0, last) - 1e-9), last)
         return start.astype(np.int64)
 
-    def _checked(self, out: Rollout, nominal: SampledMotion, start: TrialStart, steps: int) -> Rollout:
-        """The hooks' result after the shape and divergence checks."""
+    def _buffers(self, out: Rollout | None, nominal: SampledMotion, batch: int, steps: int,
+                 record_torque: bool) -> Rollout | None:
+        """The validated ``out`` (or fresh buffers for an engine that writes into them; else ``None``)."""
+        k, n, m = nominal.t.shape[0], self._arm.n, self._arm.m
+        if out is None:
+            return Rollout.empty(batch, k, steps, n, m, torque=record_torque) if self.writes_out else None
+        return checked_buffers(out, batch, k, steps, n, m, record_torque)
+
+    def _finish(self, run: Callable[[dict[str, object]], Rollout], nominal: SampledMotion, start: TrialStart,
+                steps: int, out: Rollout | None, record_torque: bool) -> Rollout:
+        """Run the hook (``run(keywords)``) into ``out`` or its own arrays, checked; without the torque
+        when it was not asked for."""
+        if self.writes_out:
+            return self._checked(run({"out": out}), nominal, start, steps, finite=False)
+        res = self._checked(run({}), nominal, start, steps)
+        if out is None:
+            return res if record_torque else replace(res, torque=None)
+        return copied_into(out, res)
+
+    def _checked(self, out: Rollout, nominal: SampledMotion, start: TrialStart, steps: int, *,
+                 finite: bool = True) -> Rollout:
+        """The hooks' result after the shape and divergence checks (``finite``: whether the states'
+        finiteness is checked here; an engine that writes into ``out`` checks it itself)."""
         batch, k, n, m = start.trials, nominal.t.shape[0], self._arm.n, self._arm.m
         for name, shape in (("q", (batch, k, n)), ("qd", (batch, k, n)), ("position", (batch, k, m)),
                             ("torque", (batch, steps, n))):
             arr = getattr(out, name)
+            if arr is None and name == "torque":
+                continue
             if arr.shape != shape:
                 raise SimulationError(f"engine '{self.name}' returned `{name}` {arr.shape}, expected {shape}")
         if out.limit_crossed is not None and (out.limit_crossed.shape != (batch,)
                                               or out.limit_crossed.dtype != np.bool_):
             raise SimulationError(f"engine '{self.name}' returned `limit_crossed` {out.limit_crossed.shape} "
                                   f"{out.limit_crossed.dtype}, expected ({batch},) bool")
-        bad = ~np.all(np.isfinite(out.q), axis=(1, 2)) | ~np.all(np.isfinite(out.qd), axis=(1, 2))
-        if bad.any():
-            raise SimulationError(
-                f"engine '{self.name}': {int(bad.sum())} trial(s) diverged (first: row {int(np.argmax(bad))})"
-            )
+        if finite:
+            check_diverged(self.name, ~np.all(np.isfinite(out.q), axis=(1, 2))
+                           | ~np.all(np.isfinite(out.qd), axis=(1, 2)))
         return out
 
     # -- the hooks an engine implements ------------------------------------------------------------
@@ -437,11 +488,12 @@ class RolloutEngine(ABC):
 
     def _rollout_sampled(
         self, nominal: SampledMotion, noise: NoiseModel, seed: int, first: int, start: TrialStart,
-        on_progress: ProgressCallback | None,
+        on_progress: ProgressCallback | None, **out: Rollout,
     ) -> Rollout:
-        """Simulate trials ``first ...`` of ``noise`` under ``seed``; by default drawn whole, then rolled."""
+        """Simulate trials ``first ...`` of ``noise`` under ``seed``; by default drawn whole, then rolled
+        (``out``: the buffers, for an engine that ``writes_out``)."""
         steps = nominal.n_steps * self.steps_per_period(nominal.control_period)
         torque = self.held_torque(nominal) if noise.uses_torque else None
         w, gain = noise.sample_trials_parts(seed, steps, self.timestep, trials=start.trials,
                                             first_trial=first, torque=torque)
-        return self._rollout(nominal, w, start.with_gain(gain), on_progress)
+        return self._rollout(nominal, w, start.with_gain(gain), on_progress, **out)

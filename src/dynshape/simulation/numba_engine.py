@@ -50,6 +50,9 @@ for another array type. :mod:`dynshape.ahead.build` can build it in another proc
 
 from __future__ import annotations
 
+import itertools
+import os
+import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -66,6 +69,7 @@ from dynshape.errors import InvalidInputError
 from dynshape.model import Arm, PlantParameters
 from dynshape.motion import SampledMotion
 from dynshape.noise import NoiseModel, noise_parts, trial_seed
+from dynshape.simulation._outputs import check_diverged
 from dynshape.simulation._rng import seed_words
 from dynshape.simulation.base import ProgressCallback, Rollout, RolloutEngine, TrialStart
 from dynshape.simulation.feedback import Feedback
@@ -79,6 +83,43 @@ Array = NDArray[np.float64]
 _NO_WORDS = np.zeros(0, dtype=np.uint64)
 _NO_SPREAD = np.zeros(0)
 _MEASUREMENT_WORDS = seed_words(MEASUREMENT_STREAM)
+
+
+_POOLS: dict[int, tuple[int, ThreadPoolExecutor]] = {}  # threads -> (the process id, its pool)
+_POOLS_LOCK = threading.Lock()
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """The process's pool of ``threads`` workers, made once (no thread start per call) and each worker
+    pinned to its own CPU of the process's affinity set when it has that many (so that the two halves
+    of a batch do not share a core or migrate); a forked child makes its own."""
+    with _POOLS_LOCK:
+        pid, pool = _POOLS.get(threads, (None, None))
+        if pool is None or pid != os.getpid():
+            cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+            slots = itertools.count()
+
+            def pin() -> None:
+                if len(cpus) >= threads:
+                    os.sched_setaffinity(0, {cpus[next(slots) % len(cpus)]})  # 0: this thread
+
+            pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix=f"dynshape-numba{threads}",
+                                      initializer=pin)
+            _POOLS[threads] = (os.getpid(), pool)
+    return pool
+
+
+def _schedule(batch: int, chunk: int, threads: int) -> list[tuple[int, int]]:
+    """Chunk bounds (lo, hi) of ``batch`` trials: ``chunk`` each on one thread; on several, about four
+    chunks per thread, each a whole number of lane blocks (``LANES`` trials), at least one per thread
+    and at most ``chunk``: the workers take them in turn, so a core slowed by other work hands its
+    share to the other. A trial's result does not depend on its chunk or lane."""
+    size = chunk
+    if threads > 1:
+        per = -(-batch // (4 * threads))
+        size = min(chunk, -(-per // LANES) * LANES, -(-batch // threads))
+    size = max(1, min(size, batch))
+    return [(lo, min(batch, lo + size)) for lo in range(0, batch, size)]
 
 
 @dataclass(frozen=True)
@@ -104,8 +145,9 @@ class NumbaEngine(RolloutEngine):
     timestep
         Plant step [s] (default 1 ms); it must divide the control period.
     threads
-        Worker threads (default 1); trials are split into chunks (at least one per thread) run
-        concurrently by the compiled kernel, which releases the GIL. Results do not depend on it.
+        Worker threads (default 1); trials are split into chunks (about four per thread, whole lane
+        blocks) that a pool of pinned workers, made once per process, takes in turn; the compiled
+        kernel releases the GIL. Results do not depend on it.
     chunk
         Trials per kernel call (progress is reported per chunk; the sampled path holds one chunk's
         noise at a time).
@@ -114,11 +156,14 @@ class NumbaEngine(RolloutEngine):
 
     Notes
     -----
-    Holds no scratch state between calls; one engine may serve several threads.
+    Holds no scratch state between calls; one engine may serve several threads. Writes into the
+    caller's buffers when given ``out=`` (:meth:`~dynshape.simulation.base.Rollout.empty`), and stores
+    no torque with ``record_torque=False``.
     """
 
     name = "numba"
     per_trial_plants = True
+    writes_out = True
 
     def __init__(
         self,
@@ -252,40 +297,45 @@ class NumbaEngine(RolloutEngine):
 
     def _run_chunks(self, nominal: SampledMotion, start: TrialStart, steps: int,
                     noise_of: Callable[[int, int], Array | _Draw | tuple[Array, Array | None]],
-                    on_progress: ProgressCallback | None) -> Rollout:
-        """Allocate the outputs and run the kernel over chunks of trials (on the thread pool)."""
-        batch, k, n, m = start.trials, nominal.t.shape[0], self.arm.n, self.arm.m
-        out = (np.empty((batch, k, n)), np.empty((batch, k, n)), np.empty((batch, k, m)),
-               np.empty((batch, steps, n)), np.empty(batch, dtype=np.uint8))
+                    on_progress: ProgressCallback | None, res: Rollout) -> Rollout:
+        """Run the kernel over chunks of trials (on the thread pool) into the buffers ``res``."""
+        batch, n = start.trials, self.arm.n
+        codes = res.limit_crossed.view(np.uint8)  # the kernel's flags: bit 1 crossed, bit 2 not finite
+        tau = np.empty((0, steps, n)) if res.torque is None else res.torque  # (0, S, n): not recorded
+        out = (res.q, res.qd, res.position, tau, codes)
 
         def work(lo: int, hi: int) -> None:
-            self._kernel(nominal, noise_of(lo, hi), start.rows(lo, hi), tuple(a[lo:hi] for a in out))
+            rows = tau if res.torque is None else tau[lo:hi]
+            part = (*(a[lo:hi] for a in out[:3]), rows, codes[lo:hi])
+            self._kernel(nominal, noise_of(lo, hi), start.rows(lo, hi), part)
 
-        # at least one chunk per thread (a trial's result does not depend on its chunk or lane)
-        size = min(self._chunk, -(-batch // self._threads))
-        bounds = [(lo, min(batch, lo + size)) for lo in range(0, batch, size)]
+        bounds = _schedule(batch, self._chunk, self._threads)
         if self._threads == 1 or len(bounds) == 1:
             for lo, hi in bounds:
                 work(lo, hi)
                 if on_progress is not None:
                     on_progress(hi - lo)
         else:
-            with ThreadPoolExecutor(max_workers=self._threads) as pool:
-                for (lo, hi), fut in zip(bounds, [pool.submit(work, lo, hi) for lo, hi in bounds]):
-                    fut.result()
-                    if on_progress is not None:
-                        on_progress(hi - lo)
-        return Rollout(q=out[0], qd=out[1], position=out[2], torque=out[3], limit_crossed=out[4] > 0)
+            futures = [_pool(self._threads).submit(work, lo, hi) for lo, hi in bounds]
+            for (lo, hi), fut in zip(bounds, futures):
+                fut.result()
+                if on_progress is not None:
+                    on_progress(hi - lo)
+        diverged = codes > 1
+        np.bitwise_and(codes, 1, out=codes)  # a valid bool again: crossed or not
+        check_diverged(self.name, diverged)
+        return res
 
     def _rollout(
-        self, nominal: SampledMotion, noise: Array, start: TrialStart, on_progress: ProgressCallback | None
+        self, nominal: SampledMotion, noise: Array, start: TrialStart, on_progress: ProgressCallback | None,
+        out: Rollout,
     ) -> Rollout:
         noise = np.ascontiguousarray(noise)
-        return self._run_chunks(nominal, start, noise.shape[1], lambda lo, hi: noise[lo:hi], on_progress)
+        return self._run_chunks(nominal, start, noise.shape[1], lambda lo, hi: noise[lo:hi], on_progress, out)
 
     def _rollout_sampled(
         self, nominal: SampledMotion, noise: NoiseModel, seed: int, first: int, start: TrialStart,
-        on_progress: ProgressCallback | None,
+        on_progress: ProgressCallback | None, out: Rollout,
     ) -> Rollout:
         """Draw the noise chunk by chunk: in the kernel where the model's per-step stream is one scaled
         standard normal per step (white or signal-dependent noise at a step >= its period; a gain error
@@ -300,11 +350,11 @@ class NumbaEngine(RolloutEngine):
             words = seed_words(trial_seed(seed, 0).entropy)
             spread = _NO_SPREAD if spread is None else spread
             return self._run_chunks(nominal, start, steps,
-                                    lambda lo, hi: _Draw(words, first + lo, scale, spread), on_progress)
+                                    lambda lo, hi: _Draw(words, first + lo, scale, spread), on_progress, out)
         torque = self.held_torque(nominal) if noise.uses_torque else None
 
         def drawn(lo: int, hi: int) -> tuple[Array, Array | None]:
             return noise.sample_trials_parts(seed, steps, dt, trials=hi - lo, first_trial=first + lo,
                                              torque=torque)
 
-        return self._run_chunks(nominal, start, steps, drawn, on_progress)
+        return self._run_chunks(nominal, start, steps, drawn, on_progress, out)
