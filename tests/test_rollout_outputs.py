@@ -137,3 +137,15 @@ def test_the_schedule_covers_every_trial_once(batch, chunk, threads):
         assert len(bounds) >= 2  # the second thread has work
         if batch >= 8 * threads * LANES:
             assert all(s % LANES == 0 for s in sizes[:-1]) and len(bounds) >= 4 * threads
+
+
+def test_the_six_joint_task_point_read_off_the_first_stage_is_the_arms():
+    """The general chain records the task point from the first RK4 stage's kinematics: against
+    Pinocchio's forward kinematics of the recorded q, free, braking and in a mixed block."""
+    arm, nom = ur5_swing()
+    brake = Brake.for_arm(arm, [400.0, 400.0, 200.0, 50.0, 50.0, 20.0])
+    times = np.array([np.inf, 0.0, 0.1, 0.2])  # free, braking from the start, mixed blocks
+    res = NumbaEngine(arm).rollout_sampled(nom, GaussianWhiteNoise.isotropic(4.0, 6), seed=1, trials=4,
+                                           brake=brake, brake_times=times)
+    for b in range(4):
+        np.testing.assert_allclose(res.position[b], arm.position_batch(res.q[b]), rtol=0, atol=1e-12)

@@ -4,7 +4,10 @@
 one thread unless stated; ``_2threads`` keys on two):
 
 - the compiled simulator (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, noise drawn inside its
-  kernel, bit-identical to the noise model's per-trial streams), on 1 and 2 threads, and under the
+  kernel, bit-identical to the noise model's per-trial streams), on 1 and 2 threads (``mc_fast``,
+  ``mc_fast_2threads``: what the hit evaluator reads into reused buffers, :data:`RECORD`, said under
+  ``record``; ``mc_fast_full_record`` with the torque, ``mc_fast_fresh`` with it into fresh arrays;
+  interleaved, the load average around them), and under the
   noise models of issue 23 against the additive noise (``mc_fast_signal_dependent``,
   ``mc_fast_gain_error``, ``ratio_signal_dependent_vs_additive``, ``ratio_gain_error_vs_additive``);
 - ``mujoco.rollout`` through :class:`~dynshape.simulation.mujoco_engine.MujocoEngine` (RK4 and Euler, 1 and

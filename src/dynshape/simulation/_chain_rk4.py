@@ -46,11 +46,27 @@ def _stage(W, nl, i, st, h, brk, c, lim):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm, lanes=None):
+def _tip_of_stage(W, tip, nl, out):
+    """The task point (x, y, z) [m] of lanes [0, nl) into out (3, L) from the frames the first stage's
+    forward dynamics left in the scratch (those of the step's start): tip = (joint, x, y, z), the point
+    in that joint's frame, as :func:`~dynshape.dynamics.chain_lanes.chain_tip` computes it, without its
+    second pass of the kinematics."""
+    tj = int(tip[0])
+    t0, t1, t2 = tip[1], tip[2], tip[3]
+    Wb = W[(tj + 1) * NC * _P:(tj + 2) * NC * _P]
+    for r in range(3):
+        for ln in range(nl):
+            out[r, ln] = (Wb[(9 + r) * _P + ln] + Wb[3 * r * _P + ln] * t0
+                          + Wb[(3 * r + 1) * _P + ln] * t1 + Wb[(3 * r + 2) * _P + ln] * t2)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm, lanes=None, tip=None, pos=None):
     """One RK4 step of length h [s] in place on lanes [0, nl) of x, v (n, L); base (n, L) held torque,
     brk (L,) 1.0 for braking lanes. S from :func:`~dynshape.dynamics.chain_lanes.chain_scratch`,
     Mm (n, n, L); ``lanes``: each lane's own plant (:data:`~dynshape.dynamics.chain_lanes.LANE_ROWS`)
-    or ``None``."""
+    or ``None``. With ``pos`` (3, L), the task point ``tip`` (joint, x, y, z) of the start state x
+    [m] too, read off the first stage's kinematics (:func:`_tip_of_stage`)."""
     n = x.shape[0]
     W = S.reshape(S.size)
     M = Mm.reshape(Mm.size)
@@ -64,6 +80,8 @@ def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm, lanes=None)
         for i in range(n):
             _stage(W, nl, i, st, h, brk, damping[i], limits[i])
         fd_core(chain, W, M, nl, n, lanes)
+        if st == 0 and pos is not None:
+            _tip_of_stage(W, tip, nl, pos)
     for i in range(n):
         R = W[(i + 1) * NC * _P:(i + 2) * NC * _P]
         for ln in range(nl):

@@ -71,16 +71,17 @@ def _stage_torque(base, brk, damping, limits, qd, out, nl):
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0, v0,
-                lanes=None):
+                lanes=None, tip=None, pos=None):
     """One plant step of dt [s] of lanes [0, nl) of x, v (n, L) of the general chain (``lanes``: each lane's
-    own plant, or ``None``); ``braking`` lanes have brk = 1.
+    own plant, or ``None``); ``braking`` lanes have brk = 1. With ``pos`` (3, L), the task point ``tip``
+    of the start state too (from the first RK4 call's first stage, which starts there).
 
     With none braking, one RK4 step; else ``sub`` substeps of hsub [s] for the braking lanes, while the
     others (when the block is mixed) keep their single step. xa, va, x0, v0 (n, L) scratch.
     """
     n = x.shape[0]
     if braking == 0:
-        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes)
+        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes, tip, pos)
         return
     mixed = braking < nl
     if mixed:
@@ -88,14 +89,16 @@ def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits,
             for ln in range(nl):
                 x0[i, ln] = x[i, ln]
                 v0[i, ln] = v[i, ln]
-        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes)
+        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes, tip, pos)
         for i in range(n):
             for ln in range(nl):
                 xa[i, ln] = x[i, ln]
                 va[i, ln] = v[i, ln]
                 x[i, ln] = x0[i, ln]
                 v[i, ln] = v0[i, ln]
-    for _ in range(sub):
+    if not mixed:  # the first substep starts at the step's start
+        rk4_chain(chain, hsub, x, v, base, brk, damping, limits, nl, S, Mm, lanes, tip, pos)
+    for _ in range(sub - 1 if not mixed else sub):
         rk4_chain(chain, hsub, x, v, base, brk, damping, limits, nl, S, Mm, lanes)
     if mixed:
         for i in range(n):
@@ -120,11 +123,14 @@ def _chain_step(chain, dt, sub, braking, cur, nxt, rows, hold, damping, limits, 
             x[i, ln] = cur[rows.q + i, ln]
             v[i, ln] = cur[rows.qd + i, ln]
             base[i, ln] = cur[rows.noise + i, ln] + (1.0 - brk[ln]) * hold[i]
-    if record:
-        chain_tip(chain, tip, x, nl, S, cur[rows.pos:rows.pos + 3])
     _stage_torque(base, brk, damping, limits, v, cur[rows.tau:rows.tau + n], nl)
-    _plant_step(chain, dt, dt / sub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0,
-                v0, lanes)
+    hsub = dt / sub
+    if record:  # the task point of x, read off the step's first stage
+        _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0,
+                    v0, lanes, tip, cur[rows.pos:rows.pos + 3])
+    else:
+        _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0,
+                    v0, lanes)
     for i in range(n):
         for ln in range(nl):
             nxt[rows.q + i, ln] = x[i, ln]
