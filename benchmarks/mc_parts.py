@@ -3,7 +3,9 @@
 For the reference arm (Fig. 3 swing) and the UR5 (a 0.3 s swing, as ``dynshape bench`` sets them up;
 RK4 at 1 ms, the paper's 16 N^2 m^2 noise at 0.1 ms, one thread), it times in one run:
 
-- the whole ``NumbaEngine.rollout_sampled`` (noise drawn in the kernel, everything recorded);
+- the whole ``NumbaEngine.rollout_sampled`` (noise drawn in the kernel, everything recorded into fresh
+  arrays), and the same into buffers reused across calls without the torque (``out=``,
+  ``record_torque=False``: what ``dynshape bench`` reports as ``mc_fast``);
 - the parts alone, on the kernel's own compiled functions: the noise draw (SeedSequence seeding per
   trial, PCG64, ziggurat, lane by lane), the RK4 step of a block of lanes (for the 3-joint arm with the
   torque, task point and limit check it records in the same loop), the recording of a state
@@ -36,6 +38,7 @@ from dynshape.dynamics.lane_math import LANES
 from dynshape.motion import sample_motion
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning.comparison import fig3_trajectory
+from dynshape.simulation import Rollout
 from dynshape.simulation import _rollout as ro
 from dynshape.simulation._chain_rk4 import rk4_chain
 from dynshape.simulation._planar3_rk4 import step_planar3
@@ -147,8 +150,11 @@ def _case(arm, label: str, trials: int) -> None:
     def first_touch() -> None:
         np.empty(fresh_bytes // 8).fill(0.0)
 
+    lean = {"out": Rollout.empty(trials, samples, steps, n, arm.m, torque=False), "record_torque": False}
     rows = [
         ("whole rollout_sampled", trials, lambda: eng.rollout_sampled(nominal, noise, seed=0, trials=trials)),
+        ("  into reused buffers, no torque", trials,
+         lambda: eng.rollout_sampled(nominal, noise, seed=0, trials=trials, **lean)),
         ("noise draw", trials, lambda: _noise(words, blocks, steps, scale)),
         ("RK4 step", trials,
          lambda: _steps(P3, g2, chain, eng.chain.gravity, eng._tip, blocks, steps, x0, v0, base)),

@@ -4,14 +4,14 @@ from an engine's own arrays (an engine that does not write into them, e.g. MuJoC
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import TYPE_CHECKING
+from typing import TypeVar
 
 import numpy as np
 
 from dynshape.errors import InvalidInputError, SimulationError
 
-if TYPE_CHECKING:
-    from dynshape.simulation.base import Rollout
+#: :class:`~dynshape.simulation.base.Rollout` (not imported: base imports this module).
+Rollout = TypeVar("Rollout")
 
 __all__ = ["check_diverged", "checked_buffers", "copied_into"]
 
@@ -20,11 +20,7 @@ def checked_buffers(out: Rollout, batch: int, k: int, steps: int, n: int, m: int
                     record_torque: bool) -> Rollout:
     """``out`` after checking it holds writable C-contiguous buffers of this batch (B trials, K samples,
     S plant steps, n joints, m task coordinates); its ``torque`` must be ``None`` exactly when the torque
-    is not recorded."""
-    from dynshape.simulation.base import Rollout
-
-    if not isinstance(out, Rollout):
-        raise InvalidInputError(f"`out` must be a Rollout (Rollout.empty(...)), got {type(out).__name__}")
+    is not recorded (the caller has checked it is a Rollout)."""
     if (out.torque is None) == record_torque:
         raise InvalidInputError("`out.torque` must be None exactly when record_torque is False "
                                 f"(record_torque={record_torque})")

@@ -110,8 +110,8 @@ class Rollout:
 
     @classmethod
     def empty(cls, trials: int, samples: int, steps: int, n: int, m: int, *, torque: bool = True) -> Rollout:
-        """Uninitialised buffers of B trials for ``out=`` of :meth:`RolloutEngine.rollout` (reused call
-        after call, a repeated Monte Carlo pays no first touch of fresh pages); torque ``None`` without."""
+        """Uninitialised buffers of B trials for ``out=`` of :meth:`RolloutEngine.rollout`, reused call after
+        call (no first touch of fresh pages); torque ``None`` without ``torque``."""
         return cls(q=np.empty((trials, samples, n)), qd=np.empty((trials, samples, n)),
                    position=np.empty((trials, samples, m)),
                    torque=np.empty((trials, steps, n)) if torque else None,
@@ -181,9 +181,8 @@ class RolloutEngine(ABC):
     name: ClassVar[str] = "abstract"
     #: Whether the hooks simulate each trial's own plant (``TrialStart.plant``).
     per_trial_plants: ClassVar[bool] = False
-    #: Whether the hooks write into the output buffers they are given (keyword ``out``, a
-    #: :class:`Rollout` of validated buffers, ``torque`` None when not recorded) and check the states'
-    #: finiteness themselves; the others return their own arrays, which the base copies.
+    #: Whether the hooks write into the buffers given as ``out`` (``torque`` None: not recorded) and check
+    #: the states' finiteness themselves; the others return their own arrays, which the base copies.
     writes_out: ClassVar[bool] = False
 
     def __init__(self, arm: Arm, *, timestep: float) -> None:
@@ -441,6 +440,8 @@ class RolloutEngine(ABC):
         k, n, m = nominal.t.shape[0], self._arm.n, self._arm.m
         if out is None:
             return Rollout.empty(batch, k, steps, n, m, torque=record_torque) if self.writes_out else None
+        if not isinstance(out, Rollout):
+            raise InvalidInputError(f"`out` must be a Rollout (Rollout.empty(...)), got {type(out).__name__}")
         return checked_buffers(out, batch, k, steps, n, m, record_torque)
 
     def _finish(self, run: Callable[[dict[str, object]], Rollout], nominal: SampledMotion, start: TrialStart,
