@@ -10,7 +10,9 @@ RK4 at 1 ms, the paper's 16 N^2 m^2 noise at 0.1 ms, one thread), it times in on
   trial, PCG64, ziggurat, lane by lane), the RK4 step of a block of lanes (for the 3-joint arm with the
   torque, task point and limit check it records in the same loop), the recording of a state
   (the task point into the kernel's lane record, and that record's q, qd and task point written out to
-  trial-major results) and the first touch of fresh output memory (what the page faults cost);
+  trial-major results; the general chain's kernel reads the task point off its first RK4 stage, which
+  this row computes apart: an upper bound there) and the first touch of fresh output memory (what the
+  page faults cost);
 - ``mujoco.rollout`` RK4 through :class:`~dynshape.simulation.mujoco_engine.MujocoEngine` (noise given),
   the anchor that says how busy the machine was.
 
@@ -150,11 +152,13 @@ def _case(arm, label: str, trials: int) -> None:
     def first_touch() -> None:
         np.empty(fresh_bytes // 8).fill(0.0)
 
-    lean = {"out": Rollout.empty(trials, samples, steps, n, arm.m, torque=False), "record_torque": False}
-    rows = [
-        ("whole rollout_sampled", trials, lambda: eng.rollout_sampled(nominal, noise, seed=0, trials=trials)),
-        ("  into reused buffers, no torque", trials,
-         lambda: eng.rollout_sampled(nominal, noise, seed=0, trials=trials, **lean)),
+    rows = [("whole rollout_sampled", trials,
+             lambda: eng.rollout_sampled(nominal, noise, seed=0, trials=trials))]
+    if hasattr(Rollout, "empty"):  # since issue 27
+        lean = {"out": Rollout.empty(trials, samples, steps, n, arm.m, torque=False), "record_torque": False}
+        rows.append(("  into reused buffers, no torque", trials,
+                     lambda: eng.rollout_sampled(nominal, noise, seed=0, trials=trials, **lean)))
+    rows += [
         ("noise draw", trials, lambda: _noise(words, blocks, steps, scale)),
         ("RK4 step", trials,
          lambda: _steps(P3, g2, chain, eng.chain.gravity, eng._tip, blocks, steps, x0, v0, base)),
