@@ -85,27 +85,28 @@ _NO_SPREAD = np.zeros(0)
 _MEASUREMENT_WORDS = seed_words(MEASUREMENT_STREAM)
 
 
-_POOLS: dict[int, tuple[int, ThreadPoolExecutor]] = {}  # threads -> (the process id, its pool)
+_POOLS: dict[int, tuple[int, ThreadPoolExecutor]] = {}  # workers -> (the process id, its pool)
 _POOLS_LOCK = threading.Lock()
 
 
-def _pool(threads: int) -> ThreadPoolExecutor:
-    """The process's pool of ``threads`` workers, made once (no thread start per call) and each worker
-    pinned to its own CPU of the process's affinity set when it has that many (so that the two halves
-    of a batch do not share a core or migrate); a forked child makes its own."""
+def _pool(workers: int) -> ThreadPoolExecutor:
+    """The process's pool of ``workers`` threads, made once (no thread start per call), worker i pinned
+    to CPU ``-(i + 1)`` of the process's affinity set when it has more CPUs than workers (the first
+    left to the calling thread, which takes chunks too), so that the chunks in flight do not share a
+    core or migrate; a forked child makes its own."""
     with _POOLS_LOCK:
-        pid, pool = _POOLS.get(threads, (None, None))
+        pid, pool = _POOLS.get(workers, (None, None))
         if pool is None or pid != os.getpid():
             cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
             slots = itertools.count()
 
             def pin() -> None:
-                if len(cpus) >= threads:
-                    os.sched_setaffinity(0, {cpus[next(slots) % len(cpus)]})  # 0: this thread
+                if len(cpus) > workers:
+                    os.sched_setaffinity(0, {cpus[-(next(slots) % workers + 1)]})  # 0: this thread
 
-            pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix=f"dynshape-numba{threads}",
+            pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix=f"dynshape-numba{workers}",
                                       initializer=pin)
-            _POOLS[threads] = (os.getpid(), pool)
+            _POOLS[workers] = (os.getpid(), pool)
     return pool
 
 
@@ -145,9 +146,9 @@ class NumbaEngine(RolloutEngine):
     timestep
         Plant step [s] (default 1 ms); it must divide the control period.
     threads
-        Worker threads (default 1); trials are split into chunks (about four per thread, whole lane
-        blocks) that a pool of pinned workers, made once per process, takes in turn; the compiled
-        kernel releases the GIL. Results do not depend on it.
+        Threads (default 1); trials are split into chunks (about four per thread, whole lane blocks)
+        that the calling thread and ``threads - 1`` pinned workers (a pool made once per process) take
+        in turn; the compiled kernel releases the GIL. Results do not depend on it.
     chunk
         Trials per kernel call (progress is reported per chunk; the sampled path holds one chunk's
         noise at a time).
@@ -310,17 +311,33 @@ class NumbaEngine(RolloutEngine):
             self._kernel(nominal, noise_of(lo, hi), start.rows(lo, hi), part)
 
         bounds = _schedule(batch, self._chunk, self._threads)
-        if self._threads == 1 or len(bounds) == 1:
-            for lo, hi in bounds:
-                work(lo, hi)
+        jobs, lock, stop = iter(bounds), threading.Lock(), threading.Event()
+
+        def take() -> tuple[int, int] | None:
+            with lock:
+                return None if stop.is_set() else next(jobs, None)
+
+        def drain() -> int:
+            done = 0
+            while (job := take()) is not None:
+                work(*job)
+                done += job[1] - job[0]
+            return done
+
+        # the calling thread takes chunks too (it is running; a worker has to be woken up first)
+        helpers = [_pool(self._threads - 1).submit(drain) for _ in range(min(self._threads, len(bounds)) - 1)]
+        try:
+            while (job := take()) is not None:
+                work(*job)
                 if on_progress is not None:
-                    on_progress(hi - lo)
-        else:
-            futures = [_pool(self._threads).submit(work, lo, hi) for lo, hi in bounds]
-            for (lo, hi), fut in zip(bounds, futures):
-                fut.result()
-                if on_progress is not None:
-                    on_progress(hi - lo)
+                    on_progress(job[1] - job[0])
+        except BaseException:
+            stop.set()
+            raise
+        finally:
+            counts = [fut.result() for fut in helpers]  # a worker's error is raised here
+        if on_progress is not None and counts:
+            on_progress(sum(counts))
         diverged = codes > 1
         np.bitwise_and(codes, 1, out=codes)  # a valid bool again: crossed or not
         check_diverged(self.name, diverged)
