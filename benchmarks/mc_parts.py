@@ -3,12 +3,16 @@
 For the reference arm (Fig. 3 swing) and the UR5 (a 0.3 s swing, as ``dynshape bench`` sets them up;
 RK4 at 1 ms, the paper's 16 N^2 m^2 noise at 0.1 ms, one thread), it times in one run:
 
-- the whole ``NumbaEngine.rollout_sampled`` (noise drawn in the kernel, everything recorded);
+- the whole ``NumbaEngine.rollout_sampled`` (noise drawn in the kernel, everything recorded into fresh
+  arrays), and the same into buffers reused across calls without the torque (``out=``,
+  ``record_torque=False``: what ``dynshape bench`` reports as ``mc_fast``);
 - the parts alone, on the kernel's own compiled functions: the noise draw (SeedSequence seeding per
   trial, PCG64, ziggurat, lane by lane), the RK4 step of a block of lanes (for the 3-joint arm with the
   torque, task point and limit check it records in the same loop), the recording of a state
   (the task point into the kernel's lane record, and that record's q, qd and task point written out to
-  trial-major results) and the first touch of fresh output memory (what the page faults cost);
+  trial-major results; the general chain's kernel reads the task point off its first RK4 stage, which
+  this row computes apart: an upper bound there) and the first touch of fresh output memory (what the
+  page faults cost);
 - ``mujoco.rollout`` RK4 through :class:`~dynshape.simulation.mujoco_engine.MujocoEngine` (noise given),
   the anchor that says how busy the machine was.
 
@@ -36,6 +40,7 @@ from dynshape.dynamics.lane_math import LANES
 from dynshape.motion import sample_motion
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning.comparison import fig3_trajectory
+from dynshape.simulation import Rollout
 from dynshape.simulation import _rollout as ro
 from dynshape.simulation._chain_rk4 import rk4_chain
 from dynshape.simulation._planar3_rk4 import step_planar3
@@ -101,12 +106,13 @@ def _records(P3, chain, grav, tip, axes, blocks, samples, x, v):
         Y[t, rows.qd:rows.qd + n] = v
     q, qd = np.empty((lanes, samples, n)), np.empty((lanes, samples, n))
     pos = np.empty((lanes, samples, axes.size))
+    bad = np.zeros(lanes, dtype=np.int64)
     for _ in range(blocks):
         for k0 in range(0, samples, T):
             count = min(T, samples - k0)
             for t in range(count):
                 ro._tip(P3, chain, tip, x, lanes, W, S, Y[t, rows.pos:rows.pos + 3])
-            ro._flush_state(Y, rows, k0, count, 1, axes, 0, lanes, q, qd, pos)
+            ro._flush_state(Y, rows, k0, count, 1, axes, 0, lanes, q, qd, pos, bad)
     return q[0, 0, 0]
 
 
@@ -146,8 +152,13 @@ def _case(arm, label: str, trials: int) -> None:
     def first_touch() -> None:
         np.empty(fresh_bytes // 8).fill(0.0)
 
-    rows = [
-        ("whole rollout_sampled", trials, lambda: eng.rollout_sampled(nominal, noise, seed=0, trials=trials)),
+    rows = [("whole rollout_sampled", trials,
+             lambda: eng.rollout_sampled(nominal, noise, seed=0, trials=trials))]
+    if hasattr(Rollout, "empty"):  # since issue 27
+        lean = {"out": Rollout.empty(trials, samples, steps, n, arm.m, torque=False), "record_torque": False}
+        rows.append(("  into reused buffers, no torque", trials,
+                     lambda: eng.rollout_sampled(nominal, noise, seed=0, trials=trials, **lean)))
+    rows += [
         ("noise draw", trials, lambda: _noise(words, blocks, steps, scale)),
         ("RK4 step", trials,
          lambda: _steps(P3, g2, chain, eng.chain.gravity, eng._tip, blocks, steps, x0, v0, base)),

@@ -50,6 +50,7 @@ from dynshape.simulation._rng import fill_lanes as _fill_lanes
 from dynshape.simulation._rng import seed_lane as _seed_lane
 from dynshape.simulation._rng import seed_stream as _seed_stream
 from dynshape.simulation._slots import flat as _flat
+from dynshape.simulation._slots import nonfinite as _nonfinite
 from dynshape.simulation._slots import slot_rows
 from dynshape.simulation._slots import store_fence as _store_fence
 from dynshape.simulation._slots import stream_store as _stream
@@ -70,16 +71,17 @@ def _stage_torque(base, brk, damping, limits, qd, out, nl):
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0, v0,
-                lanes=None):
+                lanes=None, tip=None, pos=None):
     """One plant step of dt [s] of lanes [0, nl) of x, v (n, L) of the general chain (``lanes``: each lane's
-    own plant, or ``None``); ``braking`` lanes have brk = 1.
+    own plant, or ``None``); ``braking`` lanes have brk = 1. With ``pos`` (3, L), the task point ``tip``
+    of the start state too (from the first RK4 call's first stage, which starts there).
 
     With none braking, one RK4 step; else ``sub`` substeps of hsub [s] for the braking lanes, while the
     others (when the block is mixed) keep their single step. xa, va, x0, v0 (n, L) scratch.
     """
     n = x.shape[0]
     if braking == 0:
-        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes)
+        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes, tip, pos)
         return
     mixed = braking < nl
     if mixed:
@@ -87,14 +89,16 @@ def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits,
             for ln in range(nl):
                 x0[i, ln] = x[i, ln]
                 v0[i, ln] = v[i, ln]
-        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes)
+        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes, tip, pos)
         for i in range(n):
             for ln in range(nl):
                 xa[i, ln] = x[i, ln]
                 va[i, ln] = v[i, ln]
                 x[i, ln] = x0[i, ln]
                 v[i, ln] = v0[i, ln]
-    for _ in range(sub):
+    if not mixed:  # the first substep starts at the step's start
+        rk4_chain(chain, hsub, x, v, base, brk, damping, limits, nl, S, Mm, lanes, tip, pos)
+    for _ in range(sub - 1 if not mixed else sub):
         rk4_chain(chain, hsub, x, v, base, brk, damping, limits, nl, S, Mm, lanes)
     if mixed:
         for i in range(n):
@@ -119,11 +123,14 @@ def _chain_step(chain, dt, sub, braking, cur, nxt, rows, hold, damping, limits, 
             x[i, ln] = cur[rows.q + i, ln]
             v[i, ln] = cur[rows.qd + i, ln]
             base[i, ln] = cur[rows.noise + i, ln] + (1.0 - brk[ln]) * hold[i]
-    if record:
-        chain_tip(chain, tip, x, nl, S, cur[rows.pos:rows.pos + 3])
     _stage_torque(base, brk, damping, limits, v, cur[rows.tau:rows.tau + n], nl)
-    _plant_step(chain, dt, dt / sub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0,
-                v0, lanes)
+    hsub = dt / sub
+    if record:  # the task point of x, read off the step's first stage
+        _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0,
+                    v0, lanes, tip, cur[rows.pos:rows.pos + 3])
+    else:
+        _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0,
+                    v0, lanes)
     for i in range(n):
         for ln in range(nl):
             nxt[rows.q + i, ln] = x[i, ln]
@@ -168,9 +175,10 @@ def _flush_tau(Y, rows, s0, count, b0, nl, out_tau):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def _flush_state(Y, rows, s0, count, period, axes, b0, nl, out_q, out_qd, out_pos):
+def _flush_state(Y, rows, s0, count, period, axes, b0, nl, out_q, out_qd, out_pos, bad):
     """q, qd and the task point's coordinates ``axes`` of the slots t < count of Y (T + 1, C, L) whose
-    step s0 + t starts a control sample, into row (s0 + t) / period of out_q, out_qd, out_pos."""
+    step s0 + t starts a control sample, into row (s0 + t) / period of out_q, out_qd, out_pos; bad[ln]
+    (L,) int64 becomes non-zero where lane ln's q or qd is not finite (the divergence check)."""
     _, K, n = out_q.shape
     m = axes.size
     fq, fqd, fpos = _flat(out_q), _flat(out_qd), _flat(out_pos)
@@ -180,8 +188,10 @@ def _flush_state(Y, rows, s0, count, period, axes, b0, nl, out_q, out_qd, out_po
                 continue
             k = (b0 + ln) * K + (s0 + t) // period
             for j in range(n):
-                _stream(fq, k * n + j, Y[t, rows.q + j, ln])
-                _stream(fqd, k * n + j, Y[t, rows.qd + j, ln])
+                x, v = Y[t, rows.q + j, ln], Y[t, rows.qd + j, ln]
+                bad[ln] |= _nonfinite(x) | _nonfinite(v)
+                _stream(fq, k * n + j, x)
+                _stream(fqd, k * n + j, v)
             for a in range(m):
                 _stream(fpos, k * m + a, Y[t, rows.pos + axes[a], ln])
 
@@ -223,8 +233,9 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     Trial b brakes from control sample ``start[b]`` (K - 1 = never): the nominal torque is replaced
     by the damper ``-clip(damping * qd, -limits, limits)`` and each plant step of ``dt`` [s] is
     split into ``sub`` RK4 substeps. Writes q, qd (B, K, n), the task point (B, K, m), the
-    torque at the start of every plant step (B, S, n) and, in ``out_crossed`` (B,) uint8, 1 for a
-    trial with a joint outside ``[lower, upper]`` (n,) [rad] or [m] (finite) after any plant step.
+    torque at the start of every plant step (B, S, n) (``out_tau`` (0, S, n): not recorded) and, in
+    ``out_crossed`` (B,) uint8, bit 1 for a trial with a joint outside ``[lower, upper]`` (n,) [rad] or
+    [m] (finite) after any plant step, bit 2 for one whose recorded q or qd is not finite.
 
     ``plants``: each trial's own plant (a model-error ensemble, docs/design.md §8), or ``None``: trial b
     simulates ``plants[b]``, on the planar path its planar table (B, PLANAR_ROWS, 3) (the dynamics'
@@ -244,7 +255,9 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     measures and commands c_k; the steps of period k add ``(1 - brk) ((c_k - hold[k]) + delta c_k)`` to
     their noise row (the gain error then acts on the command), so the recorded torque is the applied one.
     """
-    batch, steps, n = out_tau.shape
+    batch, n = out_q.shape[0], out_q.shape[2]
+    steps = out_tau.shape[1]
+    keep_tau = out_tau.shape[0] > 0  # (0, S, n): the torque not recorded
     draw = words.size > 0
     srows = scale.shape[0]
     gdraw = draw and spread.size > 0
@@ -265,6 +278,7 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
         S = chain_scratch(n, grav)
         Mm = np.empty((n, n, L))
     W = np.empty(L)  # the 3-joint task point's scratch
+    bad = np.zeros(L, dtype=np.int64)  # the block's lanes with a state not finite
     work = (np.empty((7, n, L)), S, Mm)
     if ctl is not None:  # the feedback's scratch: the block's commands, measurements and their ring
         gains, desired, mstd, res, rate, meas, mwords, mstream, ints = ctl
@@ -379,10 +393,12 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
             if t == T - 1 or end:
                 if end:  # the state after the last step is a sample too
                     _tip(P3, chain, tip, nxt[rows.q:rows.q + n], nl, W, S, nxt[rows.pos:rows.pos + 3])
-                _flush_tau(Y, rows, s0, t + 1, b0, nl, out_tau)
-                _flush_state(Y, rows, s0, t + 1 + int(end), period, axes, b0, nl, out_q, out_qd, out_pos)
+                if keep_tau:
+                    _flush_tau(Y, rows, s0, t + 1, b0, nl, out_tau)
+                _flush_state(Y, rows, s0, t + 1 + int(end), period, axes, b0, nl, out_q, out_qd, out_pos, bad)
                 for i in range(rows.size * L):  # the state after them starts the next T steps
                     flat[i] = flat[(t + 1) * rows.size * L + i]
         for ln in range(nl):
-            out_crossed[b0 + ln] = 1 if Y[0, rows.crossed, ln] > 0.0 else 0
+            out_crossed[b0 + ln] = (1 if Y[0, rows.crossed, ln] > 0.0 else 0) | (2 if bad[ln] != 0 else 0)
+            bad[ln] = 0
     _store_fence()
