@@ -44,8 +44,9 @@ from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, SimulationError
 from dynshape.model import Arm, ModelUncertainty
 from dynshape.model.model_error import as_model_error
-from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, coast_after, sample_motion
+from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, coast_after
 from dynshape.noise import GaussianWhiteNoise
+from dynshape.planning._task_eval import coefficients, swing_grid
 from dynshape.planning._task_seeds import (
     LIMIT_MARGIN,
     fitted_seed,
@@ -104,6 +105,7 @@ class _Problem:
         self.lo = arm.lower_limits + LIMIT_MARGIN
         self.hi = arm.upper_limits - LIMIT_MARGIN
         self.log = _Log()
+        self._ik: dict[bytes, tuple[Array, Array, Array] | None] = {}  # shared by timed() copies
         n = arm.n
         # the layout of the search vector
         self.parts = {"q_hit": n, "null": n, "qdd_hit": n, "shape": knots * n,
@@ -144,16 +146,27 @@ class _Problem:
     def build(self, x: Array, seed: dict) -> tuple[ShapedSwing, float] | None:
         """The candidate swing and its duration, or None where the hitting configuration leaves
         the target or the limits."""
+        parts = self.parts_of(x, seed)
+        if parts is None:
+            return None
+        coeffs, steps = parts
+        n = self.arm.n
+        swing = ShapedSwing(q0=coeffs[0], qd0=coeffs[1], q_hit=coeffs[2], qd_hit=coeffs[3], qdd_hit=coeffs[4],
+                            duration_s=steps * self.dt, shape=coeffs[5:].reshape(self.knots, n))
+        return swing, steps * self.dt
+
+    def parts_of(self, x: Array, seed: dict) -> tuple[Array, int] | None:
+        """The candidate's coefficient stack (:func:`~dynshape.planning._task_eval.coefficients`) and
+        its duration in control periods, or None where the hitting configuration leaves the target
+        or the limits."""
         arm, task = self.arm, self.task
         v = self.split(x)
         q_guess = np.clip(seed["q_hit"] + v["q_hit"], arm.lower_limits, arm.upper_limits)
-        q_h, ok = project_within_limits(arm, q_guess[None], task.target)
-        q_h = q_h[0]
-        if not ok[0]:
+        hit = self._hit_state(q_guess)
+        if hit is None:
             return None
-        jac = self.dyn.jacobian(q_h)
-        pinv = np.linalg.pinv(jac)
-        qd_h = pinv @ task.velocity + (np.eye(arm.n) - pinv @ jac) @ v["null"]
+        q_h, pinv, null = hit
+        qd_h = pinv @ task.velocity + null @ v["null"]
         if task.fixes_start:
             q0, qd0 = task.start, task.start_velocity
         else:
@@ -161,26 +174,44 @@ class _Problem:
         T = self.bounds[0] if not self.parts["duration"] else float(
             np.clip(seed["duration"] + v["duration"][0], *self.bounds))
         steps = max(4, round(T / self.dt))
-        swing = ShapedSwing(q0=q0, qd0=qd0, q_hit=q_h, qd_hit=qd_h, qdd_hit=v["qdd_hit"],
-                            duration_s=steps * self.dt, shape=v["shape"].reshape(self.knots, arm.n))
-        return swing, steps * self.dt
+        return coefficients(q0, qd0, q_h, qd_h, v["qdd_hit"], v["shape"].reshape(self.knots, arm.n)), steps
+
+    def _hit_state(self, q_guess: Array) -> tuple[Array, Array, Array] | None:
+        """The hitting configuration projected from ``q_guess``, its Jacobian's pseudo-inverse and
+        null-space projector (remembered: the local search's differences repeat most guesses)."""
+        key = q_guess.tobytes()
+        if key not in self._ik:
+            q_h, ok = project_within_limits(self.arm, q_guess[None], self.task.target)
+            if not ok[0]:
+                self._ik[key] = None
+            else:
+                jac = self.dyn.jacobian(q_h[0])
+                pinv = np.linalg.pinv(jac)
+                self._ik[key] = (q_h[0], pinv, np.eye(self.arm.n) - pinv @ jac)
+            if len(self._ik) > 4096:
+                self._ik.pop(next(iter(self._ik)))
+        return self._ik[key]
 
     def score(self, x: Array, seed: dict) -> float:
         """The objective to maximise: the predicted success, or ``-1 - violation``."""
-        built = self.build(x, seed)
-        if built is None:
+        parts = self.parts_of(x, seed)
+        if parts is None:
             return self._record(x, seed, np.nan, np.nan, None, {"target": 1.0})
-        swing, T = built
+        coeffs, steps = parts
+        T = steps * self.dt
         arm, task = self.arm, self.task
-        broken, run_up = self.kinematic(swing, T)
+        grid = swing_grid(steps, self.dt, self.knots)
+        samples = grid.samples(coeffs)
+        broken, run_up = self._kinematic(samples)
         if _total(broken) > 0:
             return self._record(x, seed, T, run_up, None, broken)
-        nominal = sample_motion(arm, swing, control_period=self.dt)
+        nominal = grid.motion(self.dyn, coeffs, samples)
         peak = np.maximum(np.abs(nominal.tau).max(axis=0), np.abs(nominal.tau_hold[:-1]).max(axis=0))
         broken["torque limits"] = float(np.sum(np.maximum(peak / arm.torque_limits - 1 - _LIMIT_TOL, 0)))
-        bat = plan_bat(arm, swing.q_hit, task.velocity, task.target, task.bat,
+        q_h = coeffs[2]
+        bat = plan_bat(arm, q_h, task.velocity, task.target, task.bat,
                        ball_velocity=task.ball_velocity, hit_time=T)
-        broken["clearance"] = _clearance_violation(arm, bat, nominal)
+        broken["clearance"] = _clearance_violation(arm, bat, nominal, self.dyn)
         if _total(broken) > 0:
             return self._record(x, seed, T, run_up, None, broken)
         try:  # the inputs were checked at the door: what fails here is this candidate's
@@ -190,7 +221,7 @@ class _Problem:
         except (InfeasibleError, SimulationError):
             return self._record(x, seed, T, run_up, None, {"prediction": 1.0})
         sd = np.sqrt(np.maximum(np.diag(pred.errors.state_covariance[nominal.t.size - 1])[:arm.n], 0))
-        room = np.minimum(swing.q_hit - arm.lower_limits, arm.upper_limits - swing.q_hit)
+        room = np.minimum(q_h - arm.lower_limits, arm.upper_limits - q_h)
         short = np.maximum(HIT_MARGIN_SIGMAS * sd - room, 0) / np.maximum(HIT_MARGIN_SIGMAS * sd, 1e-12)
         broken["joint margin at the hit"] = float(np.sum(short))
         return self._record(x, seed, T, run_up, pred, broken)
@@ -198,14 +229,19 @@ class _Problem:
     def kinematic(self, swing: ShapedSwing, T: float) -> tuple[dict[str, float], float]:
         """The constraints a swing of duration ``T`` breaks before any dynamics (joint and velocity
         limits, run-up; dimensionless, rad for the joint limits) and its run-up [m]."""
-        arm, task = self.arm, self.task
         smp = swing.evaluate(self.dt * np.arange(round(T / self.dt) + 1))
+        return self._kinematic((smp.q, smp.qd, smp.qdd))
+
+    def _kinematic(self, samples: tuple[Array, Array, Array]) -> tuple[dict[str, float], float]:
+        """:meth:`kinematic` of a swing's grid samples (q, qd, qdd)."""
+        arm, task = self.arm, self.task
+        q, qd = samples[0], samples[1]
         broken = {
-            "joint limits": float(np.sum(np.maximum(smp.q - self.hi, 0) + np.maximum(self.lo - smp.q, 0))),
+            "joint limits": float(np.sum(np.maximum(q - self.hi, 0) + np.maximum(self.lo - q, 0))),
             "velocity limits": float(np.sum(np.maximum(
-                np.abs(smp.qd).max(axis=0) / arm.velocity_limits - 1 - _LIMIT_TOL, 0))),
+                np.abs(qd).max(axis=0) / arm.velocity_limits - 1 - _LIMIT_TOL, 0))),
         }
-        run_up = float(np.linalg.norm(np.diff(self.dyn.position(smp.q), axis=0), axis=1).sum())
+        run_up = float(np.linalg.norm(np.diff(self.dyn.position(q), axis=0), axis=1).sum())
         if task.run_up > 0 and run_up < task.run_up:
             broken["run-up"] = (task.run_up - run_up) / task.run_up
         return broken, run_up
@@ -213,8 +249,11 @@ class _Problem:
     def plain_ok(self, seed: dict) -> bool:
         """Whether the seed's plain swing keeps the joint and velocity limits and the run-up (no
         prediction spent)."""
-        built = self.build(self.vector(**seed.get("init", {})), seed)
-        return built is not None and _total(self.kinematic(*built)[0]) == 0
+        parts = self.parts_of(self.vector(**seed.get("init", {})), seed)
+        if parts is None:
+            return False
+        coeffs, steps = parts
+        return _total(self._kinematic(swing_grid(steps, self.dt, self.knots).samples(coeffs))[0]) == 0
 
     def _record(self, x: Array, seed: dict, T: float, run_up: float, pred: HitPrediction | None,
                 broken: dict[str, float]) -> float:
@@ -283,10 +322,12 @@ def _probabilities(pred: HitPrediction) -> tuple[float, float, float]:
             float(pred.success_probability))
 
 
-def _clearance_violation(arm: Arm, bat: BatBall, nominal: SampledMotion) -> float:
+def _clearance_violation(arm: Arm, bat: BatBall, nominal: SampledMotion, dyn: Dynamics) -> float:
     """How far [in units of CLEARANCE] the noise-free bat comes to the ball before its final approach
-    (:func:`~dynshape.planning.verify.swing_clearance`), 1 where its first contact is no hit."""
-    gap, sound = swing_clearance(arm, nominal.t, nominal.q, nominal.qd[-1], nominal.t.size - 1, bat)
+    (:func:`~dynshape.planning.verify.swing_clearance`, its task points by ``dyn``), 1 where its
+    first contact is no hit."""
+    gap, sound = swing_clearance(arm, nominal.t, nominal.q, nominal.qd[-1], nominal.t.size - 1, bat,
+                                 position=dyn.position)
     return 1.0 if not sound else max(CLEARANCE - gap, 0.0) / CLEARANCE
 
 

@@ -8,6 +8,7 @@ stored arrays. A failed check says what it measured and what is allowed
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -209,16 +210,21 @@ def clearance(plan: CheckablePlan, arm: Arm, geometry: BatBall) -> tuple[float, 
 
 
 def swing_clearance(arm: Arm, t: NDArray[np.float64], q: NDArray[np.float64], qd_h: NDArray[np.float64],
-                    h: int, geometry: BatBall) -> tuple[float, bool]:
+                    h: int, geometry: BatBall, *,
+                    position: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
+                    ) -> tuple[float, bool]:
     """:func:`clearance` of the swing sampled at ``t`` (K,) with configurations ``q`` (K, n), its hit at
     sample ``h`` with joint velocity ``qd_h`` (n,): the same check on arrays (the task planner's
-    constraint)."""
+    constraint). ``position``: the task points (K, m) of configurations (K, n), batched (the task
+    planner passes the compiled :meth:`Dynamics.position <dynshape.dynamics.Dynamics.position>`);
+    default :meth:`Arm.position_batch <dynshape.model.Arm.position_batch>`, the independent one
+    :func:`verify_plan` uses."""
     q = q[: h + 1]
     dt = float(t[1] - t[0]) if len(t) > 1 else 1e-3
     extra = np.arange(1, _CLEARANCE_COAST + 1)[:, None] * dt
     q = np.vstack([q, q[-1] + extra * qd_h])
     t = t[0] + dt * np.arange(len(q))
-    pos = arm.position_batch(q)
+    pos = arm.position_batch(q) if position is None else position(q)
     normal, face = bat_frames(arm, geometry, q)
     rel = geometry.ball_at(t) - pos
     r, w, th = geometry.ball_radius, geometry.bat_width / 2, geometry.bat_thickness

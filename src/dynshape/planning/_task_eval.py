@@ -1,0 +1,78 @@
+"""The task planner's candidate swings sampled fast (:mod:`~dynshape.planning.task_planner`).
+
+A :class:`~dynshape.planning.swing.ShapedSwing` is linear in its boundary values and its shape:
+``q(t) = Phi(t) C`` with ``C`` the (5 + knots, n) stack ``[q0, qd0, q_hit, qd_hit, qdd_hit, shape]``
+(the start's acceleration is zero). :class:`SwingGrid` holds ``Phi`` and its two time derivatives on
+the control grid and on the 4-point Gauss-Legendre nodes :func:`~dynshape.motion.sample_motion`
+averages the held torque over, for one duration, so a candidate's samples are three matrix
+products and its torques one batched inverse dynamics: the same
+:class:`~dynshape.motion.SampledMotion` as ``sample_motion(arm, swing)`` to rounding (a test holds
+them to 1e-9), without building the B-spline and the quintic per candidate.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dynshape.dynamics import Dynamics
+from dynshape.motion import SampledMotion, sample_times
+from dynshape.planning.swing import ShapedSwing
+
+__all__ = ["SwingGrid", "coefficients", "swing_grid"]
+
+Array = NDArray[np.float64]
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(4)
+
+
+def coefficients(q0: Array, qd0: Array, q_hit: Array, qd_hit: Array, qdd_hit: Array, shape: Array) -> Array:
+    """The stack ``C`` (5 + knots, n) of a shaped swing (module docs)."""
+    return np.vstack([q0, qd0, q_hit, qd_hit, qdd_hit, shape])
+
+
+class SwingGrid:
+    """The basis of every shaped swing of ``steps`` control periods ``dt`` [s] and ``knots`` interior
+    knots (module docs): ``value``, ``rate``, ``accel`` (K, 5 + knots) on the grid, ``nodes_*``
+    (4 (K - 1), 5 + knots) on the quadrature nodes."""
+
+    def __init__(self, steps: int, dt: float, knots: int) -> None:
+        T = steps * dt
+        size = 5 + knots
+        eye = np.eye(size)
+        unit = ShapedSwing(q0=eye[0], qd0=eye[1], q_hit=eye[2], qd_hit=eye[3], qdd_hit=eye[4],
+                           duration_s=T, shape=eye[5:])
+        t = sample_times(0.0, T, dt)
+        if len(t) > 2 and not np.isclose(t[-1] - t[-2], dt, rtol=0, atol=1e-9):
+            t = t[:-1]  # as sample_motion: a uniform grid
+        grid = unit.evaluate(t)
+        mids = 0.5 * (t[:-1] + t[1:])
+        nodes = (mids[:, None] + 0.5 * dt * _GL_NODES[None, :]).ravel()
+        sub = unit.evaluate(np.clip(nodes, 0.0, T))
+        self.t, self.dt, self.steps, self.knots = t, dt, steps, knots
+        self.value, self.rate, self.accel = grid.q, grid.qd, grid.qdd
+        self.nodes = (sub.q, sub.qd, sub.qdd)
+
+    def samples(self, coeffs: Array) -> tuple[Array, Array, Array]:
+        """q, qd, qdd (K, n) of the swing of ``coeffs`` on the grid."""
+        return self.value @ coeffs, self.rate @ coeffs, self.accel @ coeffs
+
+    def motion(self, dyn: Dynamics, coeffs: Array, samples: tuple[Array, Array, Array] | None = None
+               ) -> SampledMotion:
+        """``sample_motion(arm, swing)`` of the swing of ``coeffs`` (``samples``: its grid samples
+        when the caller has them)."""
+        q, qd, qdd = self.samples(coeffs) if samples is None else samples
+        k, n = q.shape
+        sq, sqd, sqdd = (basis @ coeffs for basis in self.nodes)
+        tau_all = dyn.inverse_dynamics(np.vstack([q, sq]), np.vstack([qd, sqd]), np.vstack([qdd, sqdd]))
+        tau = tau_all[:k]
+        hold = 0.5 * np.einsum("g,kgn->kn", _GL_WEIGHTS, tau_all[k:].reshape(k - 1, 4, n))
+        return SampledMotion(t=self.t, q=q, qd=qd, qdd=qdd, tau=tau, tau_hold=np.vstack([hold, tau[-1:]]),
+                             control_period=self.dt)
+
+
+@lru_cache(maxsize=64)
+def swing_grid(steps: int, dt: float, knots: int) -> SwingGrid:
+    """The :class:`SwingGrid` of a duration (cached: a search visits few durations)."""
+    return SwingGrid(steps, dt, knots)
