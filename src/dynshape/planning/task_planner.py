@@ -47,6 +47,7 @@ from dynshape.model.model_error import as_model_error
 from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, coast_after
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning._task_eval import coefficients, swing_grid
+from dynshape.planning._task_local import cma_search, local_search
 from dynshape.planning._task_seeds import (
     LIMIT_MARGIN,
     fitted_seed,
@@ -90,6 +91,10 @@ _LIMIT_TOL = 1e-9  # relative excess over a torque or velocity limit taken as ro
 #: peak of low torque that the wide searches step over).
 _WIDE_SHARE = 0.7
 _LOCAL_SIGMA = 0.1
+#: The search after the seeds: "slsqp" (the gradient-based local search,
+#: :func:`~dynshape.planning._task_local.local_search`) or "cma" (CMA-ES throughout, the first
+#: round's search, kept for comparison: benchmarks/task_speed.py).
+SOLVER = "slsqp"
 
 
 class _Problem:
@@ -400,12 +405,14 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     if len(seeds) > count:  # the budget caps the seeds too (the paper's fitted swing kept)
         seeds = seeds[:count - 1] + seeds[-1:] if fitted is not None else seeds[:count]
     values = np.array([prob.score(prob.vector(**s.get("init", {})), s) for s in seeds])
-    if bounds[0] == bounds[1]:
-        _cma(prob, seeds[int(np.argmax(values))], int(_WIDE_SHARE * (count - len(log.history))), seed,
-             bounds[0])
+    if SOLVER == "slsqp":
+        local_search(prob, seeds, values, durations, count, seed, CLEARANCE, HIT_MARGIN_SIGMAS)
+    elif bounds[0] == bounds[1]:
+        cma_search(prob, seeds[int(np.argmax(values))], int(_WIDE_SHARE * (count - len(log.history))), seed,
+                   bounds[0])
         if log.best is not None:  # then a local search from the best
-            _cma(prob, log.best["seed"], count - len(log.history), seed + 1, bounds[0], x0=log.best["x"],
-                 sigma=_LOCAL_SIGMA)
+            cma_search(prob, log.best["seed"], count - len(log.history), seed + 1, bounds[0],
+                       x0=log.best["x"], sigma=_LOCAL_SIGMA)
     else:  # a search at each duration seed, then a local one with the duration free from the best
         share = int(_WIDE_SHARE * (count - len(log.history)) / len(durations))
         for i, T in enumerate(durations):
@@ -413,15 +420,15 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
             if not at_T:
                 continue
             base = seeds[max(at_T, key=lambda j: values[j])]
-            _cma(prob.timed(T), base, share, seed + i, T)
+            cma_search(prob.timed(T), base, share, seed + i, T)
         if log.best is not None:  # from the best so far, its duration now a variable around its own
             where = log.best["problem"]
             built = where.build(log.best["x"], log.best["seed"])
             assert built is not None
             base = {**log.best["seed"], "duration": built[1]}
             x0 = prob.vector(**{**where.split(log.best["x"]), "duration": np.zeros(1)})
-            _cma(prob, base, count - len(log.history), seed + len(durations), base["duration"], x0=x0,
-                 sigma=_LOCAL_SIGMA)
+            cma_search(prob, base, count - len(log.history), seed + len(durations), base["duration"], x0=x0,
+                       sigma=_LOCAL_SIGMA)
     value, best = log.value, log.best
     if best is None or value <= -1.0:
         raise InfeasibleError("no swing of this task keeps the joint, velocity and torque limits, the "
@@ -442,23 +449,6 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
         seconds=time.perf_counter() - clock,
     )
     return swing, choice
-
-
-def _cma(prob: _Problem, base: dict, budget: int, seed: int, T: float, x0: Array | None = None,
-         sigma: float = 1.0) -> None:
-    """CMA-ES (seeded) on ``prob`` around ``base`` for ``budget`` evaluations, its initial step
-    ``sigma`` times :meth:`_Problem.scales`."""
-    import cma
-
-    if budget < 4:
-        return
-    start = prob.vector(**base.get("init", {})) if x0 is None else x0
-    stop = len(prob.log.history) + budget
-    es = cma.CMAEvolutionStrategy(start, sigma, {"CMA_stds": prob.scales(T), "seed": seed + 1,
-                                               "maxfevals": budget, "verbose": -9})
-    while not es.stop() and len(prob.log.history) + es.popsize <= stop:  # whole generations only
-        xs = es.ask()
-        es.tell(xs, [-prob.score(np.asarray(x), base) for x in xs])
 
 
 def _duration_curve(history: Array, dt: float) -> Array:

@@ -1,0 +1,231 @@
+"""The task planner's gradient-based local search (:mod:`~dynshape.planning.task_planner`).
+
+SLSQP (SciPy's sequential least squares programming) maximises the predicted success over the
+search vector with the task planner's constraints as smooth inequalities ``g(x) >= 0``: per joint
+the joint limits less the margin (the extreme sample), the velocity and the torque limits (the
+peak ratio), the clearance (the gap less :data:`~dynshape.planning.task_planner.CLEARANCE`, in its
+units), the joint margin at the hit (the room less three predicted standard deviations) and the
+run-up. Gradients are forward differences of the prediction (:func:`gradient`): one candidate per
+variable, each a full prediction (the prediction is cheap; an adjoint through the covariance
+recursion would cost one prediction for all of them, and is what to build next if the prediction
+stays the inner loop's cost). Every candidate is recorded in the search's log like any other, so the
+best feasible one seen (at a step, a difference or an iterate) is what the planner keeps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+from dynshape.analysis import predict_hit_from_nominal
+from dynshape.analysis.bat import plan_bat
+from dynshape.errors import InfeasibleError, SimulationError
+from dynshape.motion import coast_after
+from dynshape.planning._task_eval import swing_grid
+from dynshape.planning.verify import swing_clearance
+
+__all__ = ["FD_STEP", "LOCAL_STARTS", "cma_search", "constraint_values", "gradient", "local_search", "slsqp"]
+
+Array = NDArray[np.float64]
+#: Forward-difference step of the gradients, in units of each variable's search scale.
+FD_STEP = 1e-4
+_DEBUG = False
+#: Where the task leaves the duration free: SLSQP (the duration a variable) from the best seed of
+#: each of this many durations (those whose best seed scores highest).
+LOCAL_STARTS = 2
+#: The success is scaled by this for SLSQP (its first steps are the gradient's size, in scaled units).
+OBJECTIVE_SCALE = 300.0
+#: SLSQP starts again from where it stopped this many times while the budget lasts.
+RESTARTS = 3
+#: SLSQP keeps every constraint this far inside (its iterates close in on an active one from outside).
+INSIDE = 2e-3
+#: The torque limits are one constraint per joint and per run of this many samples (their peak): the
+#: extreme over the whole swing is a kink the linearisation steps over, one per sample a QP of
+#: thousands of rows.
+TORQUE_BLOCK = 3
+_RELATIVE_TOL = 1e-9  # as task_planner's _LIMIT_TOL
+
+
+class _Spent(Exception):
+    """The local search's budget is spent."""
+
+
+def constraint_values(prob, x: Array, seed: dict, clearance: float, hit_sigmas: float
+                      ) -> tuple[float, Array] | None:
+    """The predicted success of candidate ``x`` of ``prob`` and its constraints ``g`` (>= 0 where kept,
+    module docs), recorded in its log; ``None`` where the hitting configuration leaves the target
+    or the prediction fails (recorded as broken)."""
+    arm, task = prob.arm, prob.task
+    parts = prob.parts_of(x, seed)
+    if parts is None:
+        prob._record(x, seed, np.nan, np.nan, None, {"target": 1.0})
+        return None
+    coeffs, steps = parts
+    T = steps * prob.dt
+    grid = swing_grid(steps, prob.dt, prob.knots)
+    samples = grid.samples(coeffs)
+    broken, run_up = prob._kinematic(samples)
+    q, qd = samples[0], samples[1]
+    nominal = grid.motion(prob.dyn, coeffs, samples)
+    peak = np.maximum(np.abs(nominal.tau).max(axis=0), np.abs(nominal.tau_hold[:-1]).max(axis=0))
+    ratio = peak / arm.torque_limits
+    broken["torque limits"] = float(np.sum(np.maximum(ratio - 1 - _RELATIVE_TOL, 0)))
+    q_h = coeffs[2]
+    bat = plan_bat(arm, q_h, task.velocity, task.target, task.bat, ball_velocity=task.ball_velocity,
+                   hit_time=T)
+    gap, sound = swing_clearance(arm, nominal.t, nominal.q, nominal.qd[-1], nominal.t.size - 1, bat,
+                                 position=prob.dyn.position)
+    broken["clearance"] = 1.0 if not sound else max(clearance - gap, 0.0) / clearance
+    try:
+        pred = predict_hit_from_nominal(arm, coast_after(nominal), nominal.t.size - 1, bat, prob.noise,
+                                        direction_tolerance=task.direction_tolerance,
+                                        model_error=prob.model_error, controller=prob.controller)
+    except (InfeasibleError, SimulationError):
+        prob._record(x, seed, T, run_up, None, {**broken, "prediction": 1.0})
+        return None
+    sd = np.sqrt(np.maximum(np.diag(pred.errors.state_covariance[nominal.t.size - 1])[:arm.n], 0))
+    room = np.minimum(q_h - arm.lower_limits, arm.upper_limits - q_h)
+    short = np.maximum(hit_sigmas * sd - room, 0) / np.maximum(hit_sigmas * sd, 1e-12)
+    broken["joint margin at the hit"] = float(np.sum(short))
+    prob._record(x, seed, T, run_up, pred, broken)
+    g = [10.0 * (prob.hi - q.max(axis=0)), 10.0 * (q.min(axis=0) - prob.lo),
+         1.0 - np.abs(qd).max(axis=0) / arm.velocity_limits,
+         1.0 - _block_peaks(np.maximum(np.abs(nominal.tau[:-1]), np.abs(nominal.tau_hold[:-1])))
+         / arm.torque_limits,
+         1.0 - np.abs(nominal.tau[-1]) / arm.torque_limits,
+         [(gap - clearance) / clearance if sound else -1.0], 100.0 * (room - hit_sigmas * sd)]
+    if task.run_up > 0:
+        g.append([(run_up - task.run_up) / task.run_up])
+    return float(pred.success_probability), np.concatenate([np.ravel(a) for a in g])
+
+
+def gradient(measure, z: Array, at: tuple[float, Array], steps: Array) -> tuple[Array, Array] | None:
+    """Forward differences (steps (N,)) of ``measure`` (z -> (success, g) or None) at ``z`` where it
+    gives ``at``: the gradient of the success (N,) and the Jacobian of ``g`` (C, N); ``None`` where
+    a step fails."""
+    f0, g0 = at
+    df = np.empty(z.size)
+    dg = np.empty((g0.size, z.size))
+    for i in range(z.size):
+        zi = z.copy()
+        zi[i] += steps[i]
+        got = measure(zi)
+        if got is None:
+            return None
+        df[i] = (got[0] - f0) / steps[i]
+        dg[:, i] = (got[1] - g0) / steps[i]
+    return df, dg
+
+
+def slsqp(prob, base: dict, x0: Array, scale: Array, budget: int, clearance: float, hit_sigmas: float,
+          iterations: int = 50) -> None:
+    """SLSQP from ``x0`` (a feasible candidate of ``prob`` around ``base``) in the scaled variables
+    ``z = (x - x0) / scale`` for at most ``budget`` candidates (module docs); the best is in
+    ``prob.log``."""
+    stop = len(prob.log.history) + budget
+    steps = np.full(x0.size, FD_STEP)
+    if prob.parts["duration"]:  # the duration moves on the control grid: its difference is one period
+        steps[prob.vector(duration=np.ones(1)) > 0] = prob.dt / scale[prob.vector(duration=np.ones(1)) > 0]
+    cache: dict[bytes, tuple[float, Array] | None] = {}
+
+    def measure(z: Array) -> tuple[float, Array] | None:
+        key = z.tobytes()
+        if key not in cache:
+            if len(prob.log.history) >= stop:
+                raise _Spent
+            cache[key] = constraint_values(prob, x0 + scale * z, base, clearance, hit_sigmas)
+        return cache[key]
+
+    derivs: dict[bytes, tuple[Array, Array]] = {}
+
+    def derivatives(z: Array) -> tuple[Array, Array]:
+        key = z.tobytes()
+        if key not in derivs:
+            at = measure(z)
+            if at is None:
+                raise _Spent
+            got = gradient(measure, z, at, steps)
+            if _DEBUG:
+                print("grad", len(prob.log.history), round(at[0], 4), round(float(np.min(at[1])), 4),
+                      int(np.argmin(at[1])), round(float(np.linalg.norm(z)), 3))
+            if got is None:
+                raise _Spent
+            derivs[key] = got
+        return derivs[key]
+
+    def objective(z: Array) -> float:
+        got = measure(z)
+        return OBJECTIVE_SCALE * (1.0 if got is None else -got[0])
+
+    def constraints(z: Array) -> Array:
+        got = measure(z)
+        return -np.ones(width) if got is None else got[1] - INSIDE
+
+    start = measure(np.zeros(x0.size))
+    if start is None:
+        return
+    width = start[1].size
+    z0 = np.zeros(x0.size)
+    for _ in range(RESTARTS + 1):  # a restart (its Hessian estimate afresh) from the best iterate
+        try:
+            res = minimize(objective, z0, method="SLSQP", jac=lambda z: -OBJECTIVE_SCALE * derivatives(z)[0],
+                           constraints=[{"type": "ineq", "fun": constraints,
+                                         "jac": lambda z: derivatives(z)[1]}],
+                           options={"maxiter": iterations, "ftol": 1e-6})
+        except _Spent:
+            return
+        if np.array_equal(res.x, z0):
+            return
+        z0 = res.x
+
+
+
+def _block_peaks(values: Array) -> Array:
+    """The largest of ``values`` (K, n) over each run of :data:`TORQUE_BLOCK` samples."""
+    block = TORQUE_BLOCK
+    k, n = values.shape
+    pad = (-k) % block
+    padded = np.vstack([values, np.zeros((pad, n))]) if pad else values
+    return padded.reshape(-1, block, n).max(axis=1)
+
+
+def local_search(prob, seeds: list[dict], values: Array, durations: list[float], budget: int, seed: int,
+                 clearance: float, hit_sigmas: float) -> None:
+    """The task planner's search after its seeds (scored ``values``): SLSQP (:func:`slsqp`) from the
+    best seed, the duration held where the task holds it, else free from the best seed of each of
+    :data:`LOCAL_STARTS` durations (the budget shared); CMA-ES (:func:`cma_search`, seeded by
+    ``seed``) with what is left where no candidate kept the constraints."""
+    log = prob.log
+    fixed = not prob.parts["duration"]
+    if fixed:
+        starts = [seeds[int(np.argmax(values))]]
+    else:
+        best_at = {T: max((j for j, s in enumerate(seeds) if s["duration"] == T), key=lambda j: values[j])
+                   for T in durations if any(s["duration"] == T for s in seeds)}
+        order = sorted(best_at, key=lambda T: -values[best_at[T]])
+        starts = [seeds[best_at[T]] for T in order[:LOCAL_STARTS]]
+    for i, base in enumerate(starts):
+        share = (budget - len(log.history)) // (len(starts) - i)
+        x0 = prob.vector(**base.get("init", {}))
+        slsqp(prob, base, x0, prob.scales(base["duration"]), share, clearance, hit_sigmas)
+    if log.value <= -1.0 and budget - len(log.history) >= 4 and log.best is not None:
+        base = log.best["seed"]
+        cma_search(prob, base, budget - len(log.history), seed, base["duration"], x0=log.best["x"])
+
+
+def cma_search(prob, base: dict, budget: int, seed: int, T: float, x0: Array | None = None,
+               sigma: float = 1.0) -> None:
+    """CMA-ES (seeded) on ``prob`` around ``base`` for ``budget`` evaluations, its initial step
+    ``sigma`` times ``prob.scales(T)``."""
+    import cma
+
+    if budget < 4:
+        return
+    start = prob.vector(**base.get("init", {})) if x0 is None else x0
+    stop = len(prob.log.history) + budget
+    es = cma.CMAEvolutionStrategy(start, sigma, {"CMA_stds": prob.scales(T), "seed": seed + 1,
+                                               "maxfevals": budget, "verbose": -9})
+    while not es.stop() and len(prob.log.history) + es.popsize <= stop:  # whole generations only
+        xs = es.ask()
+        es.tell(xs, [-prob.score(np.asarray(x), base) for x in xs])
