@@ -25,25 +25,25 @@ from dynshape.motion import coast_after
 from dynshape.planning._task_eval import swing_grid
 from dynshape.planning.verify import swing_clearance
 
-__all__ = ["FD_STEP", "LOCAL_STARTS", "cma_search", "constraint_values", "gradient", "local_search", "slsqp"]
+__all__ = ["FD_STEP", "SCREEN_SHARE", "cma_search", "constraint_values", "gradient", "local_search", "slsqp"]
 
 Array = NDArray[np.float64]
 #: Forward-difference step of the gradients, in units of each variable's search scale.
 FD_STEP = 1e-4
 _DEBUG = False
-#: Where the task leaves the duration free: SLSQP (the duration a variable) from the best seed of
-#: each of this many durations (those whose best seed scores highest).
-LOCAL_STARTS = 2
+#: Where the task leaves the duration free: the share of the budget SLSQP spends at the seed
+#: durations (each held) before it goes on from the best with the duration free.
+SCREEN_SHARE = 0.5
 #: The success is scaled by this for SLSQP (its first steps are the gradient's size, in scaled units).
 OBJECTIVE_SCALE = 300.0
 #: SLSQP starts again from where it stopped this many times while the budget lasts.
 RESTARTS = 3
 #: SLSQP keeps every constraint this far inside (its iterates close in on an active one from outside).
 INSIDE = 2e-3
-#: The torque limits are one constraint per joint and per run of this many samples (their peak): the
-#: extreme over the whole swing is a kink the linearisation steps over, one per sample a QP of
-#: thousands of rows.
-TORQUE_BLOCK = 3
+#: The torque limits are one constraint per joint and per each of this many runs of samples (their
+#: peak; about three samples at 0.39 s): the extreme over the whole swing is a kink the linearisation
+#: steps over, one per sample a QP of thousands of rows.
+TORQUE_BLOCKS = 128
 _RELATIVE_TOL = 1e-9  # as task_planner's _LIMIT_TOL
 
 
@@ -162,6 +162,8 @@ def slsqp(prob, base: dict, x0: Array, scale: Array, budget: int, clearance: flo
         got = measure(z)
         return -np.ones(width) if got is None else got[1] - INSIDE
 
+    if budget < 1:
+        return
     start = measure(np.zeros(x0.size))
     if start is None:
         return
@@ -182,36 +184,57 @@ def slsqp(prob, base: dict, x0: Array, scale: Array, budget: int, clearance: flo
 
 
 def _block_peaks(values: Array) -> Array:
-    """The largest of ``values`` (K, n) over each run of :data:`TORQUE_BLOCK` samples."""
-    block = TORQUE_BLOCK
+    """The largest of ``values`` (K, n) over each of :data:`TORQUE_BLOCKS` consecutive runs of samples
+    (zero where a run is empty): the same count of constraints whatever the duration."""
     k, n = values.shape
-    pad = (-k) % block
-    padded = np.vstack([values, np.zeros((pad, n))]) if pad else values
-    return padded.reshape(-1, block, n).max(axis=1)
+    out = np.zeros((TORQUE_BLOCKS, n))
+    np.maximum.at(out, (np.arange(k) * TORQUE_BLOCKS) // k, values)
+    return out
 
 
 def local_search(prob, seeds: list[dict], values: Array, durations: list[float], budget: int, seed: int,
                  clearance: float, hit_sigmas: float) -> None:
-    """The task planner's search after its seeds (scored ``values``): SLSQP (:func:`slsqp`) from the
-    best seed, the duration held where the task holds it, else free from the best seed of each of
-    :data:`LOCAL_STARTS` durations (the budget shared); CMA-ES (:func:`cma_search`, seeded by
-    ``seed``) with what is left where no candidate kept the constraints."""
+    """The task planner's search after its seeds (scored ``values``), in ``budget`` candidates in all:
+    SLSQP (:func:`slsqp`) from the best seed where the task holds the duration; else SLSQP at each
+    seed duration from its best seed (:data:`SCREEN_SHARE` of the budget, shared), then with the
+    duration free from the best found. CMA-ES (:func:`cma_search`, seeded by ``seed``) with what is
+    left where no candidate kept the constraints."""
     log = prob.log
-    fixed = not prob.parts["duration"]
-    if fixed:
-        starts = [seeds[int(np.argmax(values))]]
+    if not prob.parts["duration"]:
+        base = seeds[int(np.argmax(values))]
+        slsqp(prob, base, prob.vector(**base.get("init", {})), prob.scales(base["duration"]),
+              budget - len(log.history), clearance, hit_sigmas)
     else:
-        best_at = {T: max((j for j, s in enumerate(seeds) if s["duration"] == T), key=lambda j: values[j])
-                   for T in durations if any(s["duration"] == T for s in seeds)}
-        order = sorted(best_at, key=lambda T: -values[best_at[T]])
-        starts = [seeds[best_at[T]] for T in order[:LOCAL_STARTS]]
-    for i, base in enumerate(starts):
-        share = (budget - len(log.history)) // (len(starts) - i)
-        x0 = prob.vector(**base.get("init", {}))
-        slsqp(prob, base, x0, prob.scales(base["duration"]), share, clearance, hit_sigmas)
+        found = []  # (value, x, seed) of the best at each duration
+        at = [T for T in durations if any(s["duration"] == T for s in seeds)]
+        share = int(SCREEN_SHARE * (budget - len(log.history))) // max(len(at), 1)
+        for T in at:
+            base = seeds[max((j for j, s in enumerate(seeds) if s["duration"] == T), key=lambda j: values[j])]
+            timed = prob.timed(T)
+            timed.log = type(log)()  # its own best; merged into the search's below
+            slsqp(timed, base, timed.vector(**base.get("init", {})), timed.scales(T), share, clearance,
+                  hit_sigmas)
+            _merge(log, timed.log)
+            if timed.log.best is not None:
+                found.append((timed.log.value, timed.log.best["x"], base))
+        if found:
+            x, base = max(found, key=lambda f: f[0])[1:]
+            x0 = prob.vector(**{**prob.timed(base["duration"]).split(x), "duration": np.zeros(1)})
+            slsqp(prob, base, x0, prob.scales(base["duration"]), budget - len(log.history), clearance,
+                  hit_sigmas)
     if log.value <= -1.0 and budget - len(log.history) >= 4 and log.best is not None:
         base = log.best["seed"]
-        cma_search(prob, base, budget - len(log.history), seed, base["duration"], x0=log.best["x"])
+        cma_search(log.best["problem"], base, budget - len(log.history), seed, base["duration"],
+                   x0=log.best["x"])
+
+
+def _merge(log, other) -> None:
+    """Add the search log ``other`` to ``log`` (its history, best and closest violations)."""
+    log.history.extend(other.history)
+    if other.value > log.value:
+        log.value, log.best = other.value, other.best
+    log.least = min(log.least, other.least, key=lambda v: v[0])
+    log.least_deep = min(log.least_deep, other.least_deep, key=lambda v: v[0])
 
 
 def cma_search(prob, base: dict, budget: int, seed: int, T: float, x0: Array | None = None,
