@@ -30,7 +30,6 @@ __all__ = ["FD_STEP", "SCREEN_SHARE", "cma_search", "constraint_values", "gradie
 Array = NDArray[np.float64]
 #: Forward-difference step of the gradients, in units of each variable's search scale.
 FD_STEP = 1e-4
-_DEBUG = False
 #: Where the task leaves the duration free: the share of the budget SLSQP spends at the seed
 #: durations (each held) before it goes on from the best with the duration free.
 SCREEN_SHARE = 0.5
@@ -146,9 +145,6 @@ def slsqp(prob, base: dict, x0: Array, scale: Array, budget: int, clearance: flo
             if at is None:
                 raise _Spent
             got = gradient(measure, z, at, steps)
-            if _DEBUG:
-                print("grad", len(prob.log.history), round(at[0], 4), round(float(np.min(at[1])), 4),
-                      int(np.argmin(at[1])), round(float(np.linalg.norm(z)), 3))
             if got is None:
                 raise _Spent
             derivs[key] = got

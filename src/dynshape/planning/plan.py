@@ -187,7 +187,8 @@ def plan_task(
     over a boundary quintic plus a B-spline of ``knots`` interior knots, from the task's start
     (or its own), within the task's hit time or window, respecting the joint, velocity and torque
     limits, the run-up and the clearance, in ``budget`` predictions (default
-    :func:`~dynshape.planning.task_planner.default_budget`: 3000 for a planar task, 300 in 3-D),
+    :func:`~dynshape.planning.task_planner.default_budget`: 300 for a planar task of a held duration,
+    800 for one whose duration is free, 300 in 3-D),
     seeded by ``seed``. ``paper``,
     the paper's plan of the same target and velocity where the caller has it, seeds the search
     with its hitting configuration (and, where the task leaves the start free, its start). The plan
@@ -212,7 +213,7 @@ def plan_task(
     model = robust_noise(noise, arm, control_period)
     if paper is not None and (not isinstance(paper, HittingPlan) or paper.joint_names != arm.joint_names):
         raise InvalidInputError("`paper` must be the paper's HittingPlan of this arm, or None")
-    count = default_budget(arm) if budget is None else budget
+    count = default_budget(arm, task) if budget is None else budget
     return _plan_task(arm, task, model, budget=as_count("budget", count, minimum=MIN_BUDGET),
                       seed=as_count("seed", seed, minimum=0), control_period=control_period,
                       settings=_settings(arm, settings), knots=as_count("knots", knots, maximum=32),

@@ -64,17 +64,21 @@ from dynshape.planning.verify import swing_clearance
 from dynshape.task import HitTask
 from dynshape.validation import as_count
 
-__all__ = ["CLEARANCE", "DEFAULT_BUDGET", "DEFAULT_BUDGET_3D", "DEFAULT_KNOTS", "FREE_DURATIONS",
-           "HIT_MARGIN_SIGMAS", "LIMIT_MARGIN", "TaskChoice", "default_budget", "plan_task_swing"]
+__all__ = ["CLEARANCE", "DEFAULT_BUDGET", "DEFAULT_BUDGET_3D", "DEFAULT_BUDGET_WINDOW", "DEFAULT_KNOTS",
+           "FREE_DURATIONS", "HIT_MARGIN_SIGMAS", "LIMIT_MARGIN", "SOLVER", "TaskChoice", "default_budget",
+           "plan_task_swing", "solver_for"]
 
 Array = NDArray[np.float64]
 
 #: Interior knots of the swing's B-spline (docs/design.md §8: four get almost as far as six).
 DEFAULT_KNOTS = 6
-#: Predictions the search spends by default on a planar task (about 30-40 s on the reference arm on
-#: a 2-core AMD EPYC), and on a 3-D task (a prediction there costs 5-20 times more), see
-#: :func:`default_budget`.
-DEFAULT_BUDGET = 3000
+#: Predictions the search spends by default (:func:`default_budget`): on a planar task whose duration
+#: is held (the reference arm's held task: about 1 s on a 2-core AMD EPYC, its 20 000-trial success
+#: above the 3000 CMA-ES predictions of the first round, benchmarks/task_speed.py), on a planar task
+#: whose duration is free or in a window (the search first visits several durations), and on a
+#: 3-D task (a prediction there costs 5-20 times more).
+DEFAULT_BUDGET = 300
+DEFAULT_BUDGET_WINDOW = 800
 DEFAULT_BUDGET_3D = 300
 #: The durations [s] a task that leaves the hit time free may take (a longer one: give a window).
 FREE_DURATIONS = (0.05, 1.0)
@@ -91,10 +95,10 @@ _LIMIT_TOL = 1e-9  # relative excess over a torque or velocity limit taken as ro
 #: peak of low torque that the wide searches step over).
 _WIDE_SHARE = 0.7
 _LOCAL_SIGMA = 0.1
-#: The search after the seeds: "slsqp" (the gradient-based local search,
-#: :func:`~dynshape.planning._task_local.local_search`) or "cma" (CMA-ES throughout, the first
-#: round's search, kept for comparison: benchmarks/task_speed.py).
-SOLVER = "slsqp"
+#: The search after the seeds (:func:`solver_for`): ``None`` (default) chooses by the arm, "slsqp"
+#: (the gradient-based local search, :func:`~dynshape.planning._task_local.local_search`) or "cma"
+#: (CMA-ES throughout, the first round's search; benchmarks/task_speed.py compares them).
+SOLVER: str | None = None
 
 
 class _Problem:
@@ -336,10 +340,28 @@ def _clearance_violation(arm: Arm, bat: BatBall, nominal: SampledMotion, dyn: Dy
     return 1.0 if not sound else max(CLEARANCE - gap, 0.0) / CLEARANCE
 
 
-def default_budget(arm: Arm) -> int:
-    """The predictions the task planner spends on ``arm`` unless told: :data:`DEFAULT_BUDGET` for a
-    planar task, :data:`DEFAULT_BUDGET_3D` for a 3-D one."""
-    return DEFAULT_BUDGET if arm.m <= 2 else DEFAULT_BUDGET_3D
+def default_budget(arm: Arm, task: HitTask | None = None) -> int:
+    """The predictions the task planner spends on ``task`` for ``arm`` unless told:
+    :data:`DEFAULT_BUDGET` for a planar task whose duration is held, :data:`DEFAULT_BUDGET_WINDOW` for
+    a planar one whose duration is free or in a window (``task`` ``None``: free), and
+    :data:`DEFAULT_BUDGET_3D` for a 3-D one."""
+    if arm.m > 2:
+        return DEFAULT_BUDGET_3D
+    held = task is not None and task.duration_bounds is not None and np.ptp(task.duration_bounds) == 0
+    return DEFAULT_BUDGET if held else DEFAULT_BUDGET_WINDOW
+
+
+def solver_for(arm: Arm) -> str:
+    """The search after the seeds: :data:`SOLVER` where set, else SLSQP (gradients by forward
+    differences, :mod:`~dynshape.planning._task_local`) for a planar task and CMA-ES for a 3-D one.
+    Chosen by measurement (benchmarks/task_speed.py, docs/guide/task.md): on the UR5's task of
+    ``dynshape bench`` SLSQP predicts a higher success in 300 predictions (0.49 against 0.41) but
+    takes about 1.7 times as long (its every candidate is predicted, where CMA-ES's break the
+    kinematic limits and cost nothing), so 3-D tasks keep CMA-ES until the prediction there is
+    cheaper."""
+    if SOLVER is not None:
+        return SOLVER
+    return "slsqp" if arm.m <= 2 else "cma"
 
 
 def _duration_bounds(task: HitTask) -> tuple[float, float]:
@@ -405,7 +427,7 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     if len(seeds) > count:  # the budget caps the seeds too (the paper's fitted swing kept)
         seeds = seeds[:count - 1] + seeds[-1:] if fitted is not None else seeds[:count]
     values = np.array([prob.score(prob.vector(**s.get("init", {})), s) for s in seeds])
-    if SOLVER == "slsqp":
+    if solver_for(arm) == "slsqp":
         local_search(prob, seeds, values, durations, count, seed, CLEARANCE, HIT_MARGIN_SIGMAS)
     elif bounds[0] == bounds[1]:
         cma_search(prob, seeds[int(np.argmax(values))], int(_WIDE_SHARE * (count - len(log.history))), seed,
