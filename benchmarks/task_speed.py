@@ -31,11 +31,11 @@ def main() -> None:
     args = parser.parse_args()
 
     import dynshape as ds
+    from dynshape.analysis.bat import plan_bat
     from dynshape.errors import InfeasibleError
     from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
     from dynshape.planning import plan_hit, plan_task
     from dynshape.task import DEFAULT_DIRECTION_TOLERANCE, HitTask
-    from dynshape.analysis.bat import plan_bat
 
     arm = ds.reference_arm()
     shaped = plan_hit(arm, [0.1, 0.45], [2.0, 0.0])
