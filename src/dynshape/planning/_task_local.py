@@ -2,14 +2,21 @@
 
 SLSQP (SciPy's sequential least squares programming) maximises the predicted success over the
 search vector with the task planner's constraints as smooth inequalities ``g(x) >= 0``: per joint
-the joint limits less the margin (the extreme sample), the velocity and the torque limits (the
-peak ratio), the clearance (the gap less :data:`~dynshape.planning.task_planner.CLEARANCE`, in its
-units), the joint margin at the hit (the room less three predicted standard deviations) and the
-run-up. Gradients are forward differences of the prediction (:func:`gradient`): one candidate per
-variable, each a full prediction (the prediction is cheap; an adjoint through the covariance
-recursion would cost one prediction for all of them, and is what to build next if the prediction
-stays the inner loop's cost). Every candidate is recorded in the search's log like any other, so the
-best feasible one seen (at a step, a difference or an iterate) is what the planner keeps.
+the joint limits less the margin (the extreme sample) and the velocity limits (the peak ratio), the
+torque limits (the peak ratio over each of :data:`TORQUE_BLOCKS` runs of samples, and at the hit),
+the clearance (the gap less :data:`~dynshape.planning.task_planner.CLEARANCE`, in its units), the
+joint margin at the hit (the room less three predicted standard deviations) and the run-up.
+
+Gradients are forward differences (:func:`gradient`): one candidate per variable, each a full
+prediction. Chosen over forward-mode or adjoint derivatives through the covariance recursion (the
+issue's suggestion) because the prediction is not this module's to change and is being made cheap
+on its own; an adjoint would cost about one prediction for all 27 differences of the reference arm,
+and is the next step if the prediction stays the inner loop's cost. Every candidate is recorded in
+the search's log like any other, so the best feasible one seen (a difference, a line-search step or
+an iterate) is what the planner keeps. SLSQP, not IPOPT or an augmented Lagrangian: it ships with
+SciPy (no new dependency) and its active-set steps suit this problem, whose optimum sits on the
+torque limits; measured on the held task it beats the first round's CMA-ES in a tenth of the
+predictions (docs/guide/task.md).
 """
 
 from __future__ import annotations
@@ -33,7 +40,9 @@ FD_STEP = 1e-4
 #: Where the task leaves the duration free: the share of the budget SLSQP spends at the seed
 #: durations (each held) before it goes on from the best with the duration free.
 SCREEN_SHARE = 0.5
-#: The success is scaled by this for SLSQP (its first steps are the gradient's size, in scaled units).
+#: The success is scaled by this for SLSQP (its first steps are the gradient's size, in scaled units;
+#: measured on the held task: 100 reaches 0.84 predicted in 600 candidates, 300 0.87 in 300, 1000
+#: and 3000 need 400).
 OBJECTIVE_SCALE = 300.0
 #: SLSQP starts again from where it stopped this many times while the budget lasts.
 RESTARTS = 3
@@ -119,9 +128,10 @@ def gradient(measure, z: Array, at: tuple[float, Array], steps: Array) -> tuple[
 
 def slsqp(prob, base: dict, x0: Array, scale: Array, budget: int, clearance: float, hit_sigmas: float,
           iterations: int = 50) -> None:
-    """SLSQP from ``x0`` (a feasible candidate of ``prob`` around ``base``) in the scaled variables
-    ``z = (x - x0) / scale`` for at most ``budget`` candidates (module docs); the best is in
-    ``prob.log``."""
+    """SLSQP from ``x0`` (a candidate of ``prob`` around ``base``, feasible or not) in the scaled
+    variables ``z = (x - x0) / scale`` for at most ``budget`` candidates (module docs), restarted
+    :data:`RESTARTS` times from where it stops; the best is in ``prob.log``. It ends early where a
+    difference leaves the target (no gradient there)."""
     stop = len(prob.log.history) + budget
     steps = np.full(x0.size, FD_STEP)
     if prob.parts["duration"]:  # the duration moves on the control grid: its difference is one period
@@ -165,7 +175,7 @@ def slsqp(prob, base: dict, x0: Array, scale: Array, budget: int, clearance: flo
         return
     width = start[1].size
     z0 = np.zeros(x0.size)
-    for _ in range(RESTARTS + 1):  # a restart (its Hessian estimate afresh) from the best iterate
+    for _ in range(RESTARTS + 1):  # a restart (its Hessian estimate afresh) from where it stopped
         try:
             res = minimize(objective, z0, method="SLSQP", jac=lambda z: -OBJECTIVE_SCALE * derivatives(z)[0],
                            constraints=[{"type": "ineq", "fun": constraints,
@@ -176,7 +186,6 @@ def slsqp(prob, base: dict, x0: Array, scale: Array, budget: int, clearance: flo
         if np.array_equal(res.x, z0):
             return
         z0 = res.x
-
 
 
 def _block_peaks(values: Array) -> Array:
