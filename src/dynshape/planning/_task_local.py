@@ -44,8 +44,10 @@ SCREEN_SHARE = 0.5
 #: measured on the held task: 100 reaches 0.84 predicted in 600 candidates, 300 0.87 in 300, 1000
 #: and 3000 need 400).
 OBJECTIVE_SCALE = 300.0
-#: SLSQP starts again from where it stopped this many times while the budget lasts.
+#: SLSQP starts again from where it stopped this many times while the budget lasts, as long as the
+#: run before raised the best value by :data:`RESTART_GAIN` (a saturated success ends the search).
 RESTARTS = 3
+RESTART_GAIN = 1e-4
 #: SLSQP keeps every constraint this far inside (its iterates close in on an active one from outside).
 INSIDE = 2e-3
 #: The torque limits are one constraint per joint and per each of this many runs of samples (their
@@ -176,14 +178,15 @@ def slsqp(prob, base: dict, x0: Array, scale: Array, budget: int, clearance: flo
     width = start[1].size
     z0 = np.zeros(x0.size)
     for _ in range(RESTARTS + 1):  # a restart (its Hessian estimate afresh) from where it stopped
+        before = prob.log.value
         try:
             res = minimize(objective, z0, method="SLSQP", jac=lambda z: -OBJECTIVE_SCALE * derivatives(z)[0],
                            constraints=[{"type": "ineq", "fun": constraints,
                                          "jac": lambda z: derivatives(z)[1]}],
-                           options={"maxiter": iterations, "ftol": 1e-6})
+                           options={"maxiter": iterations, "ftol": 1e-6 * OBJECTIVE_SCALE})
         except _Spent:
             return
-        if np.array_equal(res.x, z0):
+        if np.array_equal(res.x, z0) or prob.log.value - before < RESTART_GAIN:
             return
         z0 = res.x
 
