@@ -73,8 +73,9 @@ Array = NDArray[np.float64]
 #: Interior knots of the swing's B-spline (docs/design.md §8: four get almost as far as six).
 DEFAULT_KNOTS = 6
 #: Predictions the search spends by default (:func:`default_budget`): on a planar task whose duration
-#: is held (the reference arm's held task: about 1 s on a 2-core AMD EPYC, its 20 000-trial success
-#: above the 3000 CMA-ES predictions of the first round, benchmarks/task_speed.py), on a planar task
+#: is held (the reference arm's held task: about 5 s on a 2-core AMD EPYC at a load of 2, most of it
+#: the prediction; its 20 000-trial success above the 3000 CMA-ES predictions of the first round,
+#: benchmarks/task_speed.py; 250 gives the same plan today, 200 a worse one), on a planar task
 #: whose duration is free or in a window (the search first visits several durations), and on a
 #: 3-D task (a prediction there costs 5-20 times more).
 DEFAULT_BUDGET = 300
