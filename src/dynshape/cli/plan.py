@@ -106,8 +106,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "predicted P(hit) under the noise below); 'hit-probability' is another name for "
                         "robust")
     p.add_argument("--budget", type=int, default=None, metavar="N",
-                   help="predictions the robust planner may spend (default 3000 for a planar task, 300 "
-                        "for a 3-D one; at most 100000)")
+                   help="predictions the robust planner may spend (default 300 for a planar task whose "
+                        "duration is held, 800 where it is free or in a window, 300 for a 3-D task; at "
+                        "most 100000)")
     add_noise_args(p, default=f"with robust; default {PAPER_VARIANCE[0]:g} for every joint")
     add_model_error_arg(p, what="with robust, the planner predicts the success as if every trial")
     add_controller_args(p, what="the robust planner plans for and the export declares",

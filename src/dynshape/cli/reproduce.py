@@ -22,7 +22,7 @@ __all__ = ["DEFAULT_OUT", "add_arguments", "run"]
 DEFAULT_OUT = "dynshape-report"
 #: The defaults of "the paper's task, held": :class:`~dynshape.experiments.study_values.StudyConfig`'s
 #: ``task_budget`` and ``task_trials`` (named here for the same reason; the same test keeps them equal).
-TASK_BUDGET = 3000
+TASK_BUDGET = None
 TASK_TRIALS = 2000
 
 
@@ -47,8 +47,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="Monte Carlo engine: numba (default, compiled) or mujoco (the plant itself); "
                         "the contact check always runs in MuJoCo")
     p.add_argument("--task-budget", type=int, default=TASK_BUDGET, metavar="N",
-                   help="predictions per task-planner plan in 'the paper's task, held' (default "
-                        f"{TASK_BUDGET}; six plans over the cores)")
+                   help="predictions per task-planner plan in 'the paper's task, held' and 'real "
+                        "disturbances' (default: the task planner's own, 300 with the duration held and "
+                        "800 with it free or in a window)")
     p.add_argument("--task-trials", type=int, default=TASK_TRIALS, metavar="N",
                    help=f"Monte Carlo trials per row of that section (default {TASK_TRIALS})")
     p.add_argument("--no-task-section", action="store_true",

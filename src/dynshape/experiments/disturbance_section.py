@@ -107,7 +107,7 @@ class DisturbanceSection:
     plans: dict[str, HittingPlan]
     curves: dict[str, Array]
     trials: int
-    budget: int
+    budget: int | None
 
     def cell(self, plan: str, reading: str) -> DisturbanceCell:
         """The cell of ``plan`` under ``reading``."""
@@ -160,7 +160,7 @@ def _plan_job(job: _Job) -> HittingPlan | str:
 
 
 def disturbances(arm: Arm, shaped: HittingPlan, hit_config_only: HittingPlan, *, trials: int, seed: int,
-                 budget: int, settings: PlannerSettings, engine: str = "numba",
+                 budget: int | None, settings: PlannerSettings, engine: str = "numba",
                  workers: int | None = None) -> DisturbanceSection:
     """The section (module docs): the two task plans (``budget`` predictions each, over the cores),
     then every plan under every reading, ``trials`` Monte Carlo trials seeded by ``seed``."""

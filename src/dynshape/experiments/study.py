@@ -188,7 +188,8 @@ def run_study(
         lap("attribution")
     held = None
     if cfg.task_section:
-        stage(f"the paper's task, held: {2 * len(TASK_CASES)} task plans of {cfg.task_budget} predictions")
+        budget = "the planner's default" if cfg.task_budget is None else cfg.task_budget
+        stage(f"the paper's task, held: {2 * len(TASK_CASES)} task plans of {budget} predictions")
         readings_of = {CONFIGURED: noise, ATTRIBUTION_1MS: noise_readings(arm.n)[ATTRIBUTION_1MS]}
         others = {label: {"hit-config-only": plans["hit-config-only"],
                           ROBUST: plans[ROBUST] if label == CONFIGURED else readings.robust_plans[label]}

@@ -119,7 +119,8 @@ class StudyConfig:
         Compute the attribution table (the gain of each decision variable freed alone).
     task_section, task_budget, task_trials, task_mujoco_trials
         Run "the paper's task, held" (:mod:`~dynshape.experiments.task_section`): the task planner
-        under the paper's own constraints, ``task_budget`` predictions per plan, ``task_trials``
+        under the paper's own constraints, ``task_budget`` predictions per plan (``None``: the task
+        planner's own default, :func:`~dynshape.planning.task_planner.default_budget`), ``task_trials``
         Monte Carlo trials per row, ``task_mujoco_trials`` of each task plan through MuJoCo's contact.
     disturbance_section
         Run "real disturbances" (:mod:`~dynshape.experiments.disturbance_section`): two task plans
@@ -145,7 +146,7 @@ class StudyConfig:
     robust_sweep: bool = True
     attribution: bool = True
     task_section: bool = True
-    task_budget: int = 3000
+    task_budget: int | None = None
     task_trials: int = 2000
     task_mujoco_trials: int = 200
     disturbance_section: bool = True
@@ -170,7 +171,8 @@ class StudyConfig:
             as_count("section2_trials", t, minimum=2)
         as_count("robust_budget", self.robust_budget, minimum=8)
         as_count("robust_other_budget", self.robust_other_budget, minimum=8)
-        as_count("task_budget", self.task_budget, minimum=8)
+        if self.task_budget is not None:
+            as_count("task_budget", self.task_budget, minimum=8)
         as_count("task_trials", self.task_trials, minimum=2)
         as_count("task_mujoco_trials", self.task_mujoco_trials, minimum=1)
         if self.workers is not None:

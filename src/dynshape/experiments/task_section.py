@@ -87,7 +87,7 @@ class TaskSection:
     curves: dict[str, Array]
     readings: tuple[str, ...]
     trials: int
-    budget: int
+    budget: int | None
 
     def summary(self) -> dict[str, object]:
         """JSON-ready: every row, the curves, the trials and the budget."""
@@ -123,7 +123,7 @@ def _plan_job(job: _Job) -> HittingPlan | str:
 
 
 def held_task(arm: Arm, shaped: HittingPlan, others: dict[str, dict[str, HittingPlan]],
-              readings: dict[str, GaussianWhiteNoise], *, trials: int, seed: int, budget: int,
+              readings: dict[str, GaussianWhiteNoise], *, trials: int, seed: int, budget: int | None,
               settings: PlannerSettings, engine: str = "numba",
               mujoco_trials: int = 200, workers: int | None = None) -> TaskSection:
     """The section (module docs) for the paper's plan ``shaped``, the comparison plans

@@ -8,6 +8,7 @@ from matplotlib.figure import Figure
 
 from dynshape.experiments.disturbance_section import DISTURBANCE_PLANS, WINDOW, DisturbanceSection
 from dynshape.report import plots
+from dynshape.report._format import budget_text
 from dynshape.report.task_tables import pct
 
 __all__ = ["disturbance_figure", "disturbance_lines"]
@@ -29,7 +30,7 @@ def disturbance_lines(section: DisturbanceSection, *, tolerance_deg: float = 10.
         "",
         "The same task (the paper's target and hitting velocity, from the paper plan's start, the duration "
         f"free in [{1e3 * WINDOW[0]:.0f}, {1e3 * WINDOW[1]:.0f}] ms) planned for two noises "
-        f"({', '.join(f'`{n}`: {r}' for n, r in DISTURBANCE_PLANS.items())}; {section.budget} predictions "
+        f"({', '.join(f'`{n}`: {r}' for n, r in DISTURBANCE_PLANS.items())}; {budget_text(section.budget)} "
         "each), and every plan judged under every reading below (docs/guide/noise.md, "
         "docs/guide/model-error.md). A cell is the success (contact and the ball within "
         f"±{tolerance_deg:g}°): simulated by {section.trials} Monte Carlo trials / predicted by "

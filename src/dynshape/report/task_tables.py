@@ -8,6 +8,7 @@ from matplotlib.figure import Figure
 
 from dynshape.experiments.task_section import TASK_CASES, TaskSection
 from dynshape.report import plots
+from dynshape.report._format import budget_text
 
 __all__ = ["pct", "task_lines", "task_success_figure"]
 
@@ -35,11 +36,11 @@ def task_lines(section: TaskSection, *, tolerance_deg: float = 10.0) -> list[str
         "docs/design.md §8) plans the same target and hitting velocity from the paper plan's start in "
         "its duration (`task-held`), from that start with the duration free in [0.1 s, the paper's] "
         "(`task-duration-free`), and with nothing held but a run-up of at least 0.10 m "
-        f"(`task-unconstrained`), each planned for the reading it is judged under, in {section.budget} "
-        f"predictions. Success = contact and the ball within ±{tolerance_deg:g}° of the hitting "
-        f"direction. Simulated: {section.trials} trials (the same draws for every row of a reading); "
-        "predicted: `predict_hit` (its verdict beside it); MuJoCo: the share of trials whose contact "
-        "verdict matches the fast evaluator's.",
+        f"(`task-unconstrained`), each planned for the reading it is judged under, in "
+        f"{budget_text(section.budget)}. Success = contact and the ball within ±{tolerance_deg:g}° of "
+        f"the hitting direction. Simulated: {section.trials} trials (the same draws for every row of a "
+        "reading); predicted: `predict_hit` (its verdict beside it); MuJoCo: the share of trials whose "
+        "contact verdict matches the fast evaluator's.",
     ]
     for reading in section.readings:
         lines += ["", f"### {reading}", "",
