@@ -28,7 +28,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dynshape import paper
-from dynshape.analysis._paddle import world_vectors
+from dynshape.analysis._hit_kernel import plane_frames
+from dynshape.analysis._paddle import task_frames
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 from dynshape.validation import as_positive, as_vector
@@ -239,9 +240,10 @@ def bat_frames(arm: Arm, geometry: BatBall, q: ArrayLike) -> tuple[Array, Array]
 
     For a chain that turns only about the task plane's normal (the reference arm), the task
     frame's in-plane angle is the sum of the joint angles plus a constant; that closed form is used
-    after checking it against Pinocchio at a few configurations. Otherwise (and in 3-D) the task
-    frame's orientation is evaluated at every configuration (NumPy over the batch for a serial
-    chain). In 3-D the paddle's second in-face axis is ``np.cross(normal, face)``.
+    after checking it against Pinocchio at a few configurations (compiled for fewer than 8
+    joints). In 3-D the task frame's orientation is evaluated at every configuration (compiled for
+    a serial chain, else Pinocchio's), in the plane otherwise by Pinocchio. In 3-D the paddle's
+    second in-face axis is ``np.cross(normal, face)``.
     """
     if geometry.dim != arm.m:
         raise InvalidInputError(f"the geometry has {geometry.dim} task coordinates, the arm has {arm.m}")
@@ -249,11 +251,15 @@ def bat_frames(arm: Arm, geometry: BatBall, q: ArrayLike) -> tuple[Array, Array]
     flat = qs.reshape(-1, arm.n)
     axes = list(arm.task_axes)
     if geometry.dim == 3:
-        world = world_vectors(arm, flat, np.stack([geometry.normal_local, geometry.axis_local]))
+        normals, faces = task_frames(arm, flat, geometry.normal_local, geometry.axis_local)
         shape3 = (*qs.shape[:-1], 3)
-        return world[:, 0][:, axes].reshape(shape3), world[:, 1][:, axes].reshape(shape3)
+        return normals.reshape(shape3), faces.reshape(shape3)
     shape = (*qs.shape[:-1], 2)
     bases = _plane_bases(arm, geometry)
+    if bases is not None and arm.n < 8:  # compiled: NumPy's order of the sum (pairwise from 8 on)
+        normals, faces = np.empty((len(flat), 2)), np.empty((len(flat), 2))
+        plane_frames(np.ascontiguousarray(flat), np.ascontiguousarray(bases), normals, faces)
+        return normals.reshape(shape), faces.reshape(shape)
     if bases is not None:
         base_n, base_f = bases
         total = flat.sum(axis=1)

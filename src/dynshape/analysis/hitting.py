@@ -38,16 +38,18 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dynshape import paper
-from dynshape.analysis._paddle import _ball_interval, box_sphere_entry, slab_interval
-from dynshape.analysis.bat import BatBall
+from dynshape.analysis import _hit_kernel
+from dynshape.analysis._paddle import _chain
+from dynshape.analysis.bat import BatBall, _plane_bases, bat_frames
 from dynshape.errors import InvalidInputError
+from dynshape.model import Arm
 from dynshape.validation import as_array, as_vector
 
 #: A first contact whose unit contact normal has a component along the bat normal at or below this
 #: (within 45° of the backward normal) is a touch from behind: a foul.
 BEHIND = -float(np.sqrt(0.5))
 
-__all__ = ["BEHIND", "DEFAULT_DIRECTION_TOLERANCE", "HitOutcome", "evaluate_hits"]
+__all__ = ["BEHIND", "DEFAULT_DIRECTION_TOLERANCE", "HitOutcome", "evaluate_hits", "evaluate_hits_at"]
 
 Array = NDArray[np.float64]
 #: The success criterion's default angle [rad]: the ball within ±10° of the hitting direction (the
@@ -132,42 +134,6 @@ class HitOutcome:
         return np.where(self.hit, self.contact_time, self.pass_time)
 
 
-def _rect_entry(p0, p1, box):
-    """First parameter in [0, 1] at which the path p0 -> p1 (..., 2) is in the box, else inf."""
-    (alo, ahi), (dlo, dhi) = box
-    e1, l1 = slab_interval(p0[..., 0], p1[..., 0], alo, ahi)
-    e2, l2 = slab_interval(p0[..., 1], p1[..., 1], dlo, dhi)
-    enter = np.maximum(np.maximum(e1, e2), 0.0)
-    leave = np.minimum(np.minimum(l1, l2), 1.0)
-    return np.where(enter <= leave, enter, np.inf)
-
-
-def _disc_entry(p0, p1, centre, radius):
-    """First parameter in [0, 1] at which the path is within ``radius`` of ``centre``, else inf
-    (0 where it starts inside)."""
-    enter, leave = _ball_interval(p0, p1, centre, radius)
-    return np.where((enter <= 1) & (leave >= 0), np.maximum(enter, 0.0), np.inf)
-
-
-def _unit_component(vectors: Array, axis: int) -> Array:
-    """The component ``axis`` of each row of ``vectors`` once made unit (0 for a zero row)."""
-    length = np.linalg.norm(vectors, axis=-1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(length > 0, vectors[:, axis] / np.where(length > 0, length, 1.0), 0.0)
-
-
-def _judge(touch: NDArray[np.bool_], k_first: NDArray[np.int64], tau_first: Array, out_normal: Array
-           ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-    """(hit, foul) (B,) from the first contact: ``touch`` whether there is one, in interval
-    ``k_first`` at parameter ``tau_first``, with ``out_normal`` the outward contact normal's
-    (unnormalised) component along the bat normal. A hit: not at the first sample (the swing did not
-    start on the ball) and a contact normal not within 45° of the bat's backward normal (not from
-    behind, :data:`BEHIND`); every other touch is a foul. ``out_normal`` is the unit normal's component."""
-    at_start = (k_first == 0) & (tau_first <= 0.0)
-    hit = touch & ~at_start & (out_normal > BEHIND)
-    return hit, touch & ~hit
-
-
 def evaluate_hits(
     t: ArrayLike, position: ArrayLike, normal: ArrayLike, face: ArrayLike, geometry: BatBall
 ) -> HitOutcome:
@@ -176,7 +142,7 @@ def evaluate_hits(
     Parameters
     ----------
     t
-        Sample times (K,) in [s].
+        Sample times (K,) in [s], K >= 2.
     position
         Task point (B, K, m) in [m], m = ``geometry.dim``.
     normal, face
@@ -185,118 +151,67 @@ def evaluate_hits(
     geometry
         The experiment.
     """
-    ta = as_vector("t", t)
+    ta = _times(t)
     pos = as_array("position", position, shape=(None, ta.size, geometry.dim))
     nrm = as_array("normal", normal, shape=pos.shape)
     fce = as_array("face", face, shape=pos.shape)
-    if geometry.dim == 3:
-        return _evaluate_paddle(ta, pos, nrm, fce, geometry)
-    return _evaluate_planar(ta, pos, nrm, fce, geometry)
+    kernel = _hit_kernel.paddle_hits if geometry.dim == 3 else _hit_kernel.planar_hits
+    return _run(kernel, ta, pos, geometry, (_c(nrm), _c(fce)))
 
 
-def _evaluate_planar(ta: Array, pos: Array, nrm: Array, fce: Array, geometry: BatBall) -> HitOutcome:
-    """:func:`evaluate_hits` for a planar task (inputs validated)."""
-    rel = geometry.ball_at(ta)[None] - pos
-    # Ball centre in bat coordinates: (along the face, along the normal).
-    local = np.stack([np.sum(rel * fce, axis=-1), np.sum(rel * nrm, axis=-1)], axis=-1)
-    p0, p1 = local[:, :-1], local[:, 1:]
-    r, w, th = geometry.ball_radius, geometry.bat_width / 2, geometry.bat_thickness
-    candidates = [
-        _rect_entry(p0, p1, ((-w, w), (-th - r, r))),
-        _rect_entry(p0, p1, ((-w - r, w + r), (-th, 0.0))),
-    ] + [_disc_entry(p0, p1, np.array(c), r) for c in ((-w, 0.0), (w, 0.0), (-w, -th), (w, -th))]
-    tau = np.min(np.stack(candidates), axis=0)  # (B, K-1)
-    touched = np.isfinite(tau)
-    touch = touched.any(axis=1)
-    k_first = np.argmax(touched, axis=1)
-    rows = np.arange(pos.shape[0])
-    tau_first = np.where(touch, tau[rows, k_first], 0.0)
-    dt = np.diff(ta)
-    # Contact point in bat coordinates and the contact normal (also in bat coordinates).
-    c_local = p0[rows, k_first] + tau_first[:, None] * (p1[rows, k_first] - p0[rows, k_first])
-    nearest = np.stack([np.clip(c_local[:, 0], -w, w), np.clip(c_local[:, 1], -th, 0.0)], axis=-1)
-    out_local = c_local - nearest
-    hit, foul = _judge(touch, k_first, tau_first, _unit_component(out_local, 1))
-    contact_time = np.where(hit, ta[k_first] + tau_first * dt[k_first], np.nan)
-    out_local[~hit] = np.array([0.0, 1.0])  # no direction for a miss (NaN below)
-    out_local /= np.linalg.norm(out_local, axis=-1, keepdims=True)
-    # Interpolate the bat frame at the contact and map the direction to task coordinates.
-    s = np.where(hit, tau_first, 0)[:, None]
-    n_c = (1 - s) * nrm[rows, k_first] + s * nrm[rows, k_first + 1]
-    f_c = (1 - s) * fce[rows, k_first] + s * fce[rows, k_first + 1]
-    direction = out_local[:, :1] * f_c + out_local[:, 1:] * n_c
-    direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
-    direction[~hit] = np.nan
-    u_t = geometry.direction
-    angle = np.arctan2(u_t[0] * direction[:, 1] - u_t[1] * direction[:, 0], direction @ u_t)
-    # Where the front face crosses the ball's centre plane (normal coordinate falls through 0).
-    d0, d1 = p0[..., 1], p1[..., 1]
-    crossing = (d0 > 0) & (d1 <= 0)
-    passed = crossing.any(axis=1)
-    k_pass = np.argmax(crossing, axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        frac = d0[rows, k_pass] / (d0[rows, k_pass] - d1[rows, k_pass])
-    frac = np.where(passed, frac, 0.0)
-    a_pass = (1 - frac) * p0[rows, k_pass, 0] + frac * p1[rows, k_pass, 0]
-    return HitOutcome(
-        hit=hit,
-        contact_time=contact_time,
-        ball_direction=direction,
-        ball_angle=np.where(hit, angle, np.nan),
-        lateral_offset=np.where(passed, a_pass, np.nan),
-        pass_time=np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan),
-        foul=foul,
-    )
+def evaluate_hits_at(arm: Arm, geometry: BatBall, t: ArrayLike, q: ArrayLike, position: ArrayLike
+                     ) -> HitOutcome:
+    """:func:`evaluate_hits` of B trials given by their joint positions q (B, K, n) [rad] and task
+    points (B, K, m) [m] at times t (K,) [s] (an ensemble's ``t``, ``q`` and ``position``).
+
+    The same verdicts as ``evaluate_hits(t, position, *bat_frames(arm, geometry, q), geometry)``;
+    where the bat frames have a compiled form (the planar closed form of :func:`bat_frames`, a serial
+    chain's rotations in 3-D) the kernel computes them trial by trial instead of holding them as
+    (B, K, m) arrays.
+    """
+    ta = _times(t)
+    qs = as_array("q", q, shape=(None, ta.size, arm.n))
+    pos = as_array("position", position, shape=(qs.shape[0], ta.size, geometry.dim))
+    if geometry.dim != arm.m:
+        raise InvalidInputError(f"the geometry has {geometry.dim} task coordinates, the arm has {arm.m}")
+    if geometry.dim == 2:
+        bases = _plane_bases(arm, geometry)
+        if bases is not None and arm.n < 8:  # NumPy sums fewer than 8 angles in order (pairwise beyond)
+            return _run(_hit_kernel.planar_hits_q, ta, pos, geometry, (_c(qs), _c(bases)))
+    else:
+        chain = _chain(arm)
+        if chain is not None:
+            revolute, rot, axis, tip_rot = chain
+            start = np.stack([geometry.normal_local, geometry.axis_local]) @ tip_rot.T
+            axes = np.array(arm.task_axes, dtype=np.int64)
+            return _run(_hit_kernel.paddle_hits_q, ta, pos, geometry,
+                        (_c(qs), (revolute, _c(rot), _c(axis), _c(start), axes)))
+    normal, face = bat_frames(arm, geometry, qs)
+    return evaluate_hits(ta, pos, normal, face, geometry)
 
 
-def _evaluate_paddle(ta: Array, pos: Array, nrm: Array, fce: Array, geometry: BatBall) -> HitOutcome:
-    """:func:`evaluate_hits` for a 3-D task (inputs validated): the square paddle and the sphere."""
-    side = np.cross(nrm, fce)
-    rel = geometry.ball_at(ta)[None] - pos
-    # Ball centre in paddle coordinates: (along the face, along the side, along the normal).
-    local = np.stack([np.sum(rel * fce, axis=-1), np.sum(rel * side, axis=-1), np.sum(rel * nrm, axis=-1)],
-                     axis=-1)
-    p0, p1 = local[:, :-1], local[:, 1:]
-    r, w, th = geometry.ball_radius, geometry.bat_width / 2, geometry.bat_thickness
-    lo, hi = np.array([-w, -w, -th]), np.array([w, w, 0.0])
-    tau = box_sphere_entry(p0, p1, lo, hi, r)  # (B, K-1)
-    touched = np.isfinite(tau)
-    touch = touched.any(axis=1)
-    k_first = np.argmax(touched, axis=1)
-    rows = np.arange(pos.shape[0])
-    s = np.where(touch, tau[rows, k_first], 0.0)
-    dt = np.diff(ta)
-    # Contact point and normal (from the nearest paddle point to the ball centre), paddle coordinates.
-    c_local = p0[rows, k_first] + s[:, None] * (p1[rows, k_first] - p0[rows, k_first])
-    out_local = c_local - np.clip(c_local, lo, hi)
-    hit, foul = _judge(touch, k_first, s, _unit_component(out_local, 2))
-    s = np.where(hit, s, 0.0)
-    contact_time = np.where(hit, ta[k_first] + s * dt[k_first], np.nan)
-    out_local[~hit] = np.array([0.0, 0.0, 1.0])  # no direction for a miss (NaN below)
-    out_local /= np.linalg.norm(out_local, axis=-1, keepdims=True)
-    # The paddle frame at the contact (interpolated) maps the direction to task coordinates.
-    n_c = (1 - s[:, None]) * nrm[rows, k_first] + s[:, None] * nrm[rows, k_first + 1]
-    f_c = (1 - s[:, None]) * fce[rows, k_first] + s[:, None] * fce[rows, k_first + 1]
-    direction = out_local[:, :1] * f_c + out_local[:, 1:2] * np.cross(n_c, f_c) + out_local[:, 2:] * n_c
-    direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
-    direction[~hit] = np.nan
-    u_t = geometry.direction
-    angle = np.arctan2(np.linalg.norm(np.cross(u_t, direction), axis=-1), direction @ u_t)
-    # Where the front face crosses the ball's centre plane (normal coordinate falls through 0).
-    d0, d1 = p0[..., 2], p1[..., 2]
-    crossing = (d0 > 0) & (d1 <= 0)
-    passed = crossing.any(axis=1)
-    k_pass = np.argmax(crossing, axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        frac = d0[rows, k_pass] / (d0[rows, k_pass] - d1[rows, k_pass])
-    frac = np.where(passed, frac, 0.0)[:, None]
-    ab_pass = (1 - frac) * p0[rows, k_pass, :2] + frac * p1[rows, k_pass, :2]
-    return HitOutcome(
-        hit=hit,
-        contact_time=contact_time,
-        ball_direction=direction,
-        ball_angle=np.where(hit, angle, np.nan),
-        lateral_offset=np.where(passed[:, None], ab_pass, np.nan),
-        pass_time=np.where(passed, ta[k_pass] + frac[:, 0] * dt[k_pass], np.nan),
-        foul=foul,
-    )
+def _times(t: ArrayLike) -> Array:
+    ta = as_vector("t", t)
+    if ta.size < 2:
+        raise InvalidInputError(f"`t` must hold at least 2 sample times (one interval), got {ta.size}")
+    return ta
+
+
+def _c(a: Array) -> Array:
+    return np.ascontiguousarray(a, dtype=float)
+
+
+def _run(kernel, ta: Array, pos: Array, geometry: BatBall, frames: tuple) -> HitOutcome:
+    """Call a kernel of :mod:`~dynshape.analysis._hit_kernel` (t, ball, position, *frames, prm,
+    outputs) and wrap its outputs."""
+    B, m = pos.shape[0], geometry.dim
+    r = float(geometry.ball_radius)
+    prm = np.array([r, r**2, geometry.bat_width / 2, geometry.bat_thickness, BEHIND, *geometry.direction])
+    hit, foul = np.empty(B, dtype=np.bool_), np.empty(B, dtype=np.bool_)
+    contact_time, angle, pass_time = np.empty(B), np.empty(B), np.empty(B)
+    direction = np.empty((B, m))
+    lateral = np.empty(B) if m == 2 else np.empty((B, 2))
+    ball = _c(geometry.ball_at(ta))
+    kernel(ta, ball, _c(pos), *frames, prm, (hit, foul, contact_time, direction, angle, lateral, pass_time))
+    return HitOutcome(hit=hit, contact_time=contact_time, ball_direction=direction, ball_angle=angle,
+                      lateral_offset=lateral, pass_time=pass_time, foul=foul)

@@ -27,8 +27,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynshape import paper
-from dynshape.analysis.bat import BatBall, bat_frames
-from dynshape.analysis.hitting import HitOutcome, evaluate_hits
+from dynshape.analysis.bat import BatBall
+from dynshape.analysis.hitting import HitOutcome, evaluate_hits_at
 from dynshape.control import Controller, as_controller
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm, ModelUncertainty
@@ -150,9 +150,10 @@ class ExperimentResult:
 
 
 def ensemble_outcome(arm: Arm, geometry: BatBall, ens: Ensemble) -> HitOutcome:
-    """The fast evaluator's verdict on every trial of ``ens``."""
-    normal, face = bat_frames(arm, geometry, ens.q)
-    return evaluate_hits(ens.t, ens.position, normal, face, geometry)
+    """The fast evaluator's verdict on every trial of ``ens`` (the bat frames computed trial by trial
+    in the evaluator's kernel where they have a compiled form,
+    :func:`~dynshape.analysis.hitting.evaluate_hits_at`)."""
+    return evaluate_hits_at(arm, geometry, ens.t, ens.q, ens.position)
 
 
 def coasting_outcome(
