@@ -1,11 +1,12 @@
 """The hit evaluator's NumPy implementation, the reference the compiled kernels are tested against.
 
-Once :func:`dynshape.analysis.hitting.evaluate_hits` itself (and the segment-box geometry of
-``dynshape.analysis._paddle``): NumPy over all (B, K - 1) intervals of the trials at once, every
-candidate shape of the grown bat for every interval. The library now runs the compiled kernels of
-``dynshape.analysis._hit_kernel`` (one pass per trial, stopping once the first contact and the
-crossing are known); ``tests/test_hits_compiled.py`` checks them against this copy on real ensembles
-and ``benchmarks/hit_eval_speed.py`` times them against it. :func:`evaluate_hits` takes the same
+Once :func:`dynshape.analysis.hitting.evaluate_hits` itself (with the segment-box geometry that was
+in ``dynshape.analysis._paddle``; :func:`numpy_frames` is the NumPy ``bat_frames`` that fed it): NumPy
+over all (B, K - 1) intervals of the trials at once, every candidate shape of the grown bat for every
+interval. The library now runs the compiled kernels of ``dynshape.analysis._hit_kernel`` (one pass
+per trial, stopping once the first contact and the crossing are known);
+``tests/test_hits_compiled.py`` checks them against this copy on real ensembles and
+``benchmarks/hit_eval_speed.py`` times them against it. :func:`evaluate_hits` takes the same
 arguments as the library's.
 """
 
@@ -16,11 +17,13 @@ import itertools
 import numpy as np
 from numpy.typing import NDArray
 
-from dynshape.analysis.bat import BatBall
+from dynshape.analysis._paddle import world_vectors
+from dynshape.analysis.bat import BatBall, _plane_bases, bat_frames
 from dynshape.analysis.hitting import BEHIND, HitOutcome
+from dynshape.model import Arm
 from dynshape.validation import as_array, as_vector
 
-__all__ = ["box_sphere_entry", "evaluate_hits", "slab_interval"]
+__all__ = ["box_sphere_entry", "evaluate_hits", "numpy_frames", "slab_interval"]
 
 Array = NDArray[np.float64]
 
@@ -34,6 +37,26 @@ def evaluate_hits(t, position, normal, face, geometry: BatBall) -> HitOutcome:
     if geometry.dim == 3:
         return _evaluate_paddle(ta, pos, nrm, fce, geometry)
     return _evaluate_planar(ta, pos, nrm, fce, geometry)
+
+
+def numpy_frames(arm: Arm, geometry: BatBall, q: Array) -> tuple[Array, Array]:
+    """The NumPy :func:`dynshape.analysis.bat.bat_frames` (what it was before it was compiled)."""
+    qs = np.asarray(q, dtype=float)
+    flat = qs.reshape(-1, arm.n)
+    axes = list(arm.task_axes)
+    shape = (*qs.shape[:-1], geometry.dim)
+    if geometry.dim == 3:
+        world = world_vectors(arm, flat, np.stack([geometry.normal_local, geometry.axis_local]))
+        return world[:, 0][:, axes].reshape(shape), world[:, 1][:, axes].reshape(shape)
+    bases = _plane_bases(arm, geometry)
+    if bases is None:
+        return bat_frames(arm, geometry, q)
+    base_n, base_f = bases
+    total = flat.sum(axis=1)
+    c, s = np.cos(total)[:, None], np.sin(total)[:, None]
+    normals = np.hstack([c * base_n[0] - s * base_n[1], s * base_n[0] + c * base_n[1]])
+    faces = np.hstack([c * base_f[0] - s * base_f[1], s * base_f[0] + c * base_f[1]])
+    return normals.reshape(shape), faces.reshape(shape)
 
 
 def slab_interval(a0: Array, a1: Array, lo: float, hi: float) -> tuple[Array, Array]:

@@ -18,8 +18,7 @@ import dynshape as ds
 import hits_reference as reference
 from arms import reference as reference_arm
 from arms import ur5
-from dynshape.analysis import _paddle, hitting
-from dynshape.analysis import bat as bat_module
+from dynshape.analysis import hitting
 from dynshape.analysis.bat import bat_and_ball, bat_frames
 from dynshape.analysis.hitting import HitOutcome, evaluate_hits, evaluate_hits_at
 from dynshape.errors import InvalidInputError
@@ -96,19 +95,13 @@ def test_compiled_bat_frames_are_numpys_bit_for_bit():
     arm, plan, runs = _reference_case()
     geo = plan.bat(arm)
     q = runs[400.0].q.reshape(-1, 3)
-    base_n, base_f = bat_module._plane_bases(arm, geo)
-    total = q.sum(axis=1)
-    c, s = np.cos(total)[:, None], np.sin(total)[:, None]
-    normal, face = bat_frames(arm, geo, q)
-    for got, base in ((normal, base_n), (face, base_f)):
-        np.testing.assert_array_equal(got, np.hstack([c * base[0] - s * base[1], s * base[0] + c * base[1]]))
+    for got, want in zip(bat_frames(arm, geo, q), reference.numpy_frames(arm, geo, q), strict=True):
+        np.testing.assert_array_equal(got, want)
     a5, q_hit, v, runs5 = _ur5_case()
     geo5 = bat_and_ball(a5, q_hit, v, target=a5.position(q_hit))
     q5 = runs5[400.0].q.reshape(-1, 6)
-    world = _paddle.world_vectors(a5, q5, np.stack([geo5.normal_local, geo5.axis_local]))
-    normal, face = bat_frames(a5, geo5, q5)
-    np.testing.assert_array_equal(normal, world[:, 0])
-    np.testing.assert_array_equal(face, world[:, 1])
+    for got, want in zip(bat_frames(a5, geo5, q5), reference.numpy_frames(a5, geo5, q5), strict=True):
+        np.testing.assert_array_equal(got, want)
 
 
 def test_arms_without_a_compiled_frame_take_bat_frames(monkeypatch):
