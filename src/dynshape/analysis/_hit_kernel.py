@@ -14,7 +14,7 @@ positions, per trial into a small scratch, never as (B, K, m) arrays: the planar
 bat turns by the sum of the joint angles, :func:`~dynshape.analysis.bat.bat_frames`) in
 :func:`planar_hits_q`, the serial chain's rotations (:func:`~dynshape.analysis._paddle.world_vectors`)
 in :func:`paddle_hits_q`. These compute a sample's frame (its sines and cosines are most of the
-cost) only where a bound cannot rule its interval out (:func:`_gone`: the bat turns by at most the
+cost) only where a bound cannot rule its interval out (:func:`_planar_trial`: the bat turns by at most the
 sum of the joint angles' changes, and the ball's offset from the task point has the same length in
 every frame); an interval left out provably neither touches the bat nor crosses the ball's plane,
 so the verdicts are those of the full pass. Where a frame is computed it is the same arithmetic as
@@ -35,8 +35,9 @@ from numba import njit
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 
 _OPT = {"cache": True, "nogil": True, "error_model": "numpy"}
+_INLINE = {**_OPT, "inline": "always"}  # small helpers of the per-sample loops
 _INF = math.inf
-#: [m] the rounding margin of :func:`_gone`'s bounds.
+#: [m] the rounding margin of the bounds that leave samples out (:func:`_planar_trial`).
 _MARGIN = 1e-6
 
 
@@ -135,7 +136,7 @@ def _near(a0, a1, lo, hi):
     return _mn(a0, a1) <= hi and _mx(a0, a1) >= lo
 
 
-@njit(**_OPT)
+@njit(**_INLINE)
 def _total(q, k):
     """The sum of the joint angles q[k] (n,), n < 8, in NumPy's order."""
     total = q[k, 0]
@@ -166,26 +167,44 @@ def plane_frames(q, bases, nrm, fce):
 @njit(**_OPT)
 def _planar_trial(t, ball, pos, q, bases, nrm, fce, lazy, prm, b, out):
     """One planar trial: pos (K, 2), the frames nrm, fce (K, 2) given or, if ``lazy``, computed
-    into them from q (K, n) where needed (:func:`_gone`); writes row b of the outputs ``out``."""
+    into them from q (K, n) where needed; writes row b of the outputs ``out``.
+
+    Lazy, sample k is left out (its frame not computed) where its interval (k - 1, k) provably
+    neither touches the grown bat nor, before the crossing of the ball's plane is found, crosses it.
+    The bat turns by at most :func:`_turned`, and the ball's offset from the task point
+    (``ball - pos``) has the same length in every frame. Before the crossing: the bat's normal
+    distance to the ball was ``d_ev`` at the last evaluated sample ``ev``, where the offset was
+    ``reach_ev`` long; it stays above ``d_ev - |g| - reach_ev turn`` (g: the offset's change since),
+    and while that is above r (plus :data:`_MARGIN`) neither a contact nor a crossing can happen.
+    After it, :func:`_apart`.
+    """
     hit, foul, ctime, direction, angle, lateral, ptime = out
     K = t.shape[0]
     r, r2, w, th, behind = prm[0], prm[1], prm[2], prm[3], prm[4]
     alo, ahi, dlo, dhi = -w - r, w + r, -th - r, r  # the grown bat's bounding box
     k_first, tau_first, k_pass = -1, 0.0, -1
     x0 = y0 = x1 = y1 = cx0 = cy0 = cx1 = cy1 = 0.0
-    ev, d_ev, reach = -1, 0.0, math.sqrt(ahi * ahi + dlo * dlo)
+    ev, d_ev, reach_ev, reach = -1, 0.0, 0.0, math.sqrt(ahi * ahi + dlo * dlo)
+    rx_ev = ry_ev = tot_ev = 0.0
     revolute = np.ones(q.shape[1], dtype=np.bool_)
     for k in range(K):
         rx, ry = ball[k, 0] - pos[k, 0], ball[k, 1] - pos[k, 1]
         if lazy:
-            if ev >= 0 and _gone(ball, pos, q, revolute, k, ev, d_ev, k_pass >= 0, r, reach):
-                continue
+            tot = _total(q, k)
+            if ev >= 0:  # written out, not called: it runs at every sample
+                if k_pass < 0:
+                    gx, gy = rx - rx_ev, ry - ry_ev
+                    slack = d_ev - reach_ev * abs(tot - tot_ev) - r - _MARGIN
+                    if slack > 0 and gx * gx + gy * gy < slack * slack:
+                        continue
+                elif _apart(ball, pos, q, revolute, True, k, reach):
+                    continue
             if 0 < k != ev + 1:  # the sample before was left out: it starts this interval
                 _plane_frame(q, k - 1, bases, nrm, fce)
                 sx, sy = ball[k - 1, 0] - pos[k - 1, 0], ball[k - 1, 1] - pos[k - 1, 1]
                 x1, y1 = sx * fce[k - 1, 0] + sy * fce[k - 1, 1], sx * nrm[k - 1, 0] + sy * nrm[k - 1, 1]
             _plane_frame(q, k, bases, nrm, fce)
-            ev = k
+            ev, reach_ev, rx_ev, ry_ev, tot_ev = k, math.sqrt(rx * rx + ry * ry), rx, ry, tot
         x0, y0 = x1, y1
         x1, y1 = rx * fce[k, 0] + ry * fce[k, 1], rx * nrm[k, 0] + ry * nrm[k, 1]
         d_ev = y1
@@ -248,33 +267,37 @@ def planar_hits_q(t, ball, pos, q, bases, prm, out):
         _planar_trial(t, ball, pos[b], q[b], bases, nrm, fce, True, prm, b, out)
 
 
-@njit(**_OPT)
-def _gone(ball, pos, q, revolute, k, ev, d_ev, crossed, r, reach):
-    """Whether sample k can be left out (its bat frame not computed) in a lazy pass: its interval
-    (k - 1, k) cannot touch the grown bat and, before the crossing of the ball's plane was found,
-    cannot cross it. The bat turns by at most the sum of the |changes| of the ``revolute`` joints'
-    angles [rad], and the ball's offset from the task point (``ball - pos``) is the same length in
-    every frame. Before the crossing: the bat's normal distance to the ball was ``d_ev`` at the
-    last evaluated sample ``ev``, and stays above ``d_ev - |g| - |offset_ev| turn`` (g: the offset's
-    change since) and so above r while that holds: neither a contact nor a crossing. After it, an
-    interval whose two ends' offsets keep it beyond ``reach`` (the grown bat's farthest point from
-    the task point) cannot touch it: every point of the interval in the bat's frame is at least
-    ``(|p0| + |p1| - |p1 - p0|) / 2`` from the task point, and ``|p1 - p0| <= |g| + |offset| turn``.
-    Both with a margin for rounding (:data:`_MARGIN`)."""
-    j = ev if not crossed else k - 1
-    turn, g, now, then = 0.0, 0.0, 0.0, 0.0
+@njit(**_INLINE)
+def _turned(q, revolute, closed, k, j):
+    """A bound [rad] on how far the bat turned from sample j to sample k: the sum of the |changes| of
+    the ``revolute`` joints' angles, or, for the planar closed form (``closed``), the change of
+    their sum."""
+    if closed:
+        return abs(_total(q, k) - _total(q, j))
+    turn = 0.0
     for i in range(revolute.shape[0]):
         if revolute[i]:
             turn += abs(q[k, i] - q[j, i])
+    return turn
+
+
+@njit(**_INLINE)
+def _apart(ball, pos, q, revolute, closed, k, reach):
+    """Whether the interval (k - 1, k) stays beyond ``reach`` (the grown bat's farthest point from
+    the task point) from the task point in the bat's frame, so that it cannot touch the bat: every
+    point of it is at least ``(|p0| + |p1| - |p1 - p0|) / 2`` away, the ends' distances |p0|, |p1|
+    are those of the ball's offset from the task point (``ball - pos``, the same length in every
+    frame) and ``|p1 - p0| <= |g| + |p0| turn`` (g: the offset's change, turn: :func:`_turned`);
+    with a margin for rounding (:data:`_MARGIN`)."""
+    g = now = then = 0.0
     for i in range(ball.shape[1]):
-        a1, a0 = ball[k, i] - pos[k, i], ball[j, i] - pos[j, i]
+        a1, a0 = ball[k, i] - pos[k, i], ball[k - 1, i] - pos[k - 1, i]
         g += (a1 - a0) * (a1 - a0)
         now += a1 * a1
         then += a0 * a0
-    g, now, then = math.sqrt(g), math.sqrt(now), math.sqrt(then)
-    if not crossed:
-        return d_ev - g - then * turn > r + _MARGIN
-    return (then + now - g - then * turn) / 2 > reach + _MARGIN
+    then = math.sqrt(then)
+    turn = _turned(q, revolute, closed, k, k - 1)
+    return (then + math.sqrt(now) - math.sqrt(g) - then * turn) / 2 > reach + _MARGIN
 
 
 @njit(**_OPT)
@@ -379,16 +402,29 @@ def _paddle_trial(t, ball, pos, q, chain, nrm, fce, lazy, prm, b, out):
     slabs = np.empty((3, 2))
     p0, p1, c0, c1 = np.zeros(3), np.zeros(3), np.empty(3), np.empty(3)
     k_first, tau_first, k_pass = -1, 0.0, -1
-    ev, d_ev, reach = -1, 0.0, math.sqrt(2 * (w + r) ** 2 + (th + r) ** 2)
+    ev, d_ev, reach_ev, reach = -1, 0.0, 0.0, math.sqrt(2 * (w + r) ** 2 + (th + r) ** 2)
+    rx_ev = ry_ev = rz_ev = 0.0
+    revolute = chain[0]
     for k in range(K):
         if lazy:
-            if ev >= 0 and _gone(ball, pos, q, chain[0], k, ev, d_ev, k_pass >= 0, r, reach):
-                continue
+            rx, ry, rz = ball[k, 0] - pos[k, 0], ball[k, 1] - pos[k, 1], ball[k, 2] - pos[k, 2]
+            if ev >= 0:  # the bounds of _planar_trial
+                if k_pass < 0:
+                    turn = 0.0
+                    for i in range(revolute.shape[0]):
+                        if revolute[i]:
+                            turn += abs(q[k, i] - q[ev, i])
+                    gx, gy, gz = rx - rx_ev, ry - ry_ev, rz - rz_ev
+                    slack = d_ev - reach_ev * turn - r - _MARGIN
+                    if slack > 0 and gx * gx + gy * gy + gz * gz < slack * slack:
+                        continue
+                elif _apart(ball, pos, q, revolute, False, k, reach):
+                    continue
             if 0 < k != ev + 1:  # the sample before was left out: it starts this interval
                 _chain_frame(q, k - 1, chain, nrm, fce)
                 _paddle_local(ball, pos, nrm, fce, k - 1, p1)
             _chain_frame(q, k, chain, nrm, fce)
-            ev = k
+            ev, reach_ev, rx_ev, ry_ev, rz_ev = k, math.sqrt(rx * rx + ry * ry + rz * rz), rx, ry, rz
         p0[0], p0[1], p0[2] = p1[0], p1[1], p1[2]
         _paddle_local(ball, pos, nrm, fce, k, p1)
         d_ev = p1[2]
