@@ -28,6 +28,11 @@ off, are unchanged: they are contacts and never successes.)
 The ball leaves along the contact normal of a hit (along the bat normal on the face, from the edge
 or corner elsewhere), as a frictionless impulse would send it: the direction of the ball's change
 of velocity (for a moving ball the outgoing velocity adds its incoming one).
+
+The evaluation runs in compiled kernels (:mod:`dynshape.analysis._hit_kernel`), one pass per trial
+that stops once the first contact and the crossing of the ball's plane are known;
+:func:`evaluate_hits_at` takes the joint positions and computes the bat frames there, only where
+they are needed.
 """
 
 from __future__ import annotations
