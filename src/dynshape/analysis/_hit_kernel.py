@@ -9,15 +9,16 @@ touch the bat, as the NumPy reference's ``box_sphere_entry`` did for the paddle)
 first entry into each convex piece of the grown bat, the same arithmetic in the same order as the
 NumPy reference (``tests/hits_reference.py``), so the same numbers to rounding.
 
-The bat frames come either as arrays (:func:`planar_hits`, :func:`paddle_hits`) or from the joint
-positions, per trial into a small scratch, never as (B, K, m) arrays: the planar closed form (the
-bat turns by the sum of the joint angles, :func:`~dynshape.analysis.bat.bat_frames`) in
-:func:`planar_hits_q`, the serial chain's rotations (:func:`~dynshape.analysis._paddle.world_vectors`)
-in :func:`paddle_hits_q`. These compute a sample's frame (its sines and cosines are most of the
-cost) only where a bound cannot rule its interval out (:func:`_planar_trial`: the bat turns by at most the
-sum of the joint angles' changes, and the ball's offset from the task point has the same length in
-every frame); an interval left out provably neither touches the bat nor crosses the ball's plane,
-so the verdicts are those of the full pass. Where a frame is computed it is the same arithmetic as
+The bat frames come either as arrays or from the joint positions (the ``lazy`` flag of
+:func:`planar_hits` and :func:`paddle_hits`), then per trial into a small scratch, never as (B, K, m)
+arrays: the planar closed form (the bat turns by the sum of the joint angles,
+:func:`~dynshape.analysis.bat.bat_frames`) or the serial chain's rotations
+(:func:`~dynshape.analysis._paddle.world_vectors`). These compute a sample's frame (its sines and
+cosines are most of the cost) only where a bound cannot rule its interval out
+(:func:`_planar_trial`: the bat turns by at most the sum of the joint angles' changes, and the
+ball's offset from the task point has the same length in every frame); an interval left out
+provably neither touches the bat nor crosses the ball's plane, so the verdicts are those of the
+full pass. Where a frame is computed it is the same arithmetic as
 :func:`~dynshape.analysis.bat.bat_frames`'s NumPy forms (libm's sine and cosine gave NumPy's bits
 on the AVX2 machine measured; NumPy's SIMD ones, e.g. with AVX-512, may differ in the last bit).
 
@@ -250,21 +251,15 @@ def _planar_trial(t, ball, pos, q, bases, nrm, fce, lazy, prm, b, out):
 
 
 @njit(**_OPT)
-def planar_hits(t, ball, pos, nrm, fce, prm, out):
-    """Planar trials: t (K,), ball (K, 2), pos, nrm, fce (B, K, 2); ``out``: (hit, foul,
-    contact time, direction (B, 2), angle, lateral offset, pass time), (B,) but the direction."""
-    dummy_q, dummy_bases = np.zeros((1, 1)), np.zeros((2, 2))
+def planar_hits(t, ball, pos, q, bases, nrm, fce, lazy, prm, out):
+    """Planar trials: t (K,), ball (K, 2), pos (B, K, 2); ``out``: (hit, foul, contact time,
+    direction (B, 2), angle, lateral offset, pass time), (B,) but the direction. The frames nrm,
+    fce (B, K, 2) given (q unused), or, ``lazy``, those of :func:`plane_frames` from q (B, K, n)
+    into the scratch nrm, fce (1, K, 2). (One kernel for both: ``lazy`` is a run-time flag, so the
+    trial's code compiles once.)"""
     for b in range(pos.shape[0]):
-        _planar_trial(t, ball, pos[b], dummy_q, dummy_bases, nrm[b], fce[b], False, prm, b, out)
-
-
-@njit(**_OPT)
-def planar_hits_q(t, ball, pos, q, bases, prm, out):
-    """:func:`planar_hits` with the frames of :func:`plane_frames` from q (B, K, n)."""
-    K = q.shape[1]
-    nrm, fce = np.empty((K, 2)), np.empty((K, 2))
-    for b in range(q.shape[0]):
-        _planar_trial(t, ball, pos[b], q[b], bases, nrm, fce, True, prm, b, out)
+        j = 0 if lazy else b
+        _planar_trial(t, ball, pos[b], q[b if lazy else 0], bases, nrm[j], fce[j], lazy, prm, b, out)
 
 
 @njit(**_INLINE)
@@ -480,20 +475,9 @@ def _paddle_trial(t, ball, pos, q, chain, nrm, fce, lazy, prm, b, out):
 
 
 @njit(**_OPT)
-def paddle_hits(t, ball, pos, nrm, fce, prm, out):
-    """3-D trials: t (K,), ball (K, 3), pos, nrm, fce (B, K, 3); ``out`` as :func:`planar_hits`'s,
-    the direction (B, 3) and the lateral offset (B, 2)."""
-    dummy_q = np.zeros((1, 1))
-    chain = (np.zeros(0, dtype=np.bool_), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((2, 3)),
-             np.zeros(3, dtype=np.int64))
+def paddle_hits(t, ball, pos, q, chain, nrm, fce, lazy, prm, out):
+    """3-D trials: :func:`planar_hits` for the paddle (the frames from q (B, K, n) and ``chain``,
+    :func:`_chain_frame`, if ``lazy``); the direction (B, 3) and the lateral offset (B, 2)."""
     for b in range(pos.shape[0]):
-        _paddle_trial(t, ball, pos[b], dummy_q, chain, nrm[b], fce[b], False, prm, b, out)
-
-
-@njit(**_OPT)
-def paddle_hits_q(t, ball, pos, q, chain, prm, out):
-    """:func:`paddle_hits` with the frames of the serial chain from q (B, K, n) (:func:`_chain_frame`)."""
-    K = q.shape[1]
-    nrm, fce = np.empty((K, 3)), np.empty((K, 3))
-    for b in range(q.shape[0]):
-        _paddle_trial(t, ball, pos[b], q[b], chain, nrm, fce, True, prm, b, out)
+        j = 0 if lazy else b
+        _paddle_trial(t, ball, pos[b], q[b if lazy else 0], chain, nrm[j], fce[j], lazy, prm, b, out)

@@ -160,8 +160,12 @@ def evaluate_hits(
     pos = as_array("position", position, shape=(None, ta.size, geometry.dim))
     nrm = as_array("normal", normal, shape=pos.shape)
     fce = as_array("face", face, shape=pos.shape)
-    kernel = _hit_kernel.paddle_hits if geometry.dim == 3 else _hit_kernel.planar_hits
-    return _run(kernel, ta, pos, geometry, (_c(nrm), _c(fce)))
+    unused_q = np.zeros((1, 1, 1))
+    if geometry.dim == 3:
+        return _run(_hit_kernel.paddle_hits, ta, pos, geometry,
+                    (unused_q, _NO_CHAIN, _c(nrm), _c(fce), False))
+    return _run(_hit_kernel.planar_hits, ta, pos, geometry,
+                (unused_q, np.zeros((2, 2)), _c(nrm), _c(fce), False))
 
 
 def evaluate_hits_at(arm: Arm, geometry: BatBall, t: ArrayLike, q: ArrayLike, position: ArrayLike
@@ -182,17 +186,25 @@ def evaluate_hits_at(arm: Arm, geometry: BatBall, t: ArrayLike, q: ArrayLike, po
     if geometry.dim == 2:
         bases = _plane_bases(arm, geometry)
         if bases is not None and arm.n < 8:  # NumPy sums fewer than 8 angles in order (pairwise beyond)
-            return _run(_hit_kernel.planar_hits_q, ta, pos, geometry, (_c(qs), _c(bases)))
+            scratch = np.empty((1, ta.size, 2))
+            return _run(_hit_kernel.planar_hits, ta, pos, geometry,
+                        (_c(qs), _c(bases), scratch, scratch.copy(), True))
     else:
         chain = _chain(arm)
         if chain is not None:
             revolute, rot, axis, tip_rot = chain
             start = np.stack([geometry.normal_local, geometry.axis_local]) @ tip_rot.T
             axes = np.array(arm.task_axes, dtype=np.int64)
-            return _run(_hit_kernel.paddle_hits_q, ta, pos, geometry,
-                        (_c(qs), (revolute, _c(rot), _c(axis), _c(start), axes)))
+            scratch, chain_args = np.empty((1, ta.size, 3)), (revolute, _c(rot), _c(axis), _c(start), axes)
+            return _run(_hit_kernel.paddle_hits, ta, pos, geometry,
+                        (_c(qs), chain_args, scratch, scratch.copy(), True))
     normal, face = bat_frames(arm, geometry, qs)
     return evaluate_hits(ta, pos, normal, face, geometry)
+
+
+#: The chain argument of the paddle kernel where the frames are given (unused there).
+_NO_CHAIN = (np.zeros(0, dtype=np.bool_), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((2, 3)),
+             np.zeros(3, dtype=np.int64))
 
 
 def _times(t: ArrayLike) -> Array:
@@ -208,7 +220,7 @@ def _c(a: Array) -> Array:
 
 def _run(kernel, ta: Array, pos: Array, geometry: BatBall, frames: tuple) -> HitOutcome:
     """Call a kernel of :mod:`~dynshape.analysis._hit_kernel` (t, ball, position, *frames, prm,
-    outputs) and wrap its outputs."""
+    outputs; ``frames``: q, the frame source, normal, face and the lazy flag) and wrap its outputs."""
     B, m = pos.shape[0], geometry.dim
     r = float(geometry.ball_radius)
     prm = np.array([r, r**2, geometry.bat_width / 2, geometry.bat_thickness, BEHIND, *geometry.direction])
