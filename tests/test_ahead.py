@@ -13,6 +13,12 @@ pytestmark = pytest.mark.skipif("fork" not in multiprocessing.get_all_start_meth
 ctx = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() else None
 
 
+@pytest.fixture(autouse=True)
+def _own_registry(monkeypatch):
+    """Each test on a registry of its own: the session's (tests/conftest.py) stays as it was."""
+    monkeypatch.setattr(ahead, "_PENDING", {})
+
+
 def _build(group, claimed, seconds):
     """A builder: claim ``group``, take ``seconds`` to build it, set its event, then stay alive."""
     claim, ready = group

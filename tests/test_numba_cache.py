@@ -225,3 +225,43 @@ def test_every_constant_a_kernel_freezes_is_written_in_a_kernel_file():
                     if not _from_kernel_source(name, read, kernels, set()):
                         outside.append(f"{name}.{obj.py_func.__name__}: {read}")
     assert frozen > 20 and outside == []
+
+
+def _dispatchers():
+    from numba.core.dispatcher import Dispatcher
+
+    for name in _kernel_modules():
+        module = importlib.import_module(name)
+        for obj in vars(module).values():
+            if isinstance(obj, Dispatcher) and obj.py_func.__module__ == name:
+                yield name, obj
+
+
+def test_every_helper_inlined_by_llvm_states_its_fastmath():
+    """A ``forceinline`` helper is compiled once and linked into every caller; numba gives a flag the
+    helper leaves unset the value of the first caller that compiled it (and caches that), so the
+    helper's fast-math would depend on which kernel ran first. Each states it."""
+    seen, unstated = 0, []
+    for name, obj in _dispatchers():
+        if obj.targetoptions.get("forceinline"):
+            seen += 1
+            if "fastmath" not in obj.targetoptions:
+                unstated.append(f"{name}.{obj.py_func.__name__}")
+    assert seen > 30 and unstated == []
+
+
+#: Helpers inlined in numba's IR (``inline="always"``: retyped in each caller, with the caller's flags):
+#: those that lane kernels with fast-math and kernels without it both reach.
+IR_INLINED = {"dynshape.dynamics.lane_math.tanh", "dynshape.dynamics.friction.friction_resistance",
+              "dynshape.dynamics.chain_lanes.fd_one"}
+
+
+def test_the_lane_kernels_inline_in_numbas_ir_only_where_the_flags_differ():
+    """IR inlining retypes the helper in every caller: the reference arm's step took 24-30 CPU-s to
+    compile cold that way, 1-3 s with LLVM's inlining (``forceinline=True``, the same machine code).
+    In the simulation and dynamics kernels only :data:`IR_INLINED` keep it (fd_one: fast-math in the
+    lane kernels, none where the planner inlines it)."""
+    found = {f"{name}.{obj.py_func.__name__}" for name, obj in _dispatchers()
+             if obj.targetoptions.get("inline") == "always"
+             and name.startswith(("dynshape.simulation", "dynshape.dynamics"))}
+    assert found == IR_INLINED

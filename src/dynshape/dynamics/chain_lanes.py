@@ -52,34 +52,34 @@ PITCH = _L + 8
 _P = PITCH
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _put3(W, at, a, b, c):
     W[at] = a
     W[at + _P] = b
     W[at + 2 * _P] = c
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _rhs(W, i):
     """Column 64 (tau - h, then qdd) of joint i's row: a view (LANES,)."""
     b = ((i + 1) * NC + _B) * _P
     return W[b:b + _P]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _row(W, r):
     """Row r of the scratch: a view (NC * LANES,)."""
     return W[r * NC * _P:(r + 1) * NC * _P]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _rows(W, r):
     """Rows r and r + 1 of the scratch as one view (2 NC LANES,): one base pointer with constant offsets,
     so LLVM sees the loops over the lanes carry no dependence."""
     return W[r * NC * _P:(r + 2) * NC * _P]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _parent(Wp, ln):
     """Rotation (9) and origin (3) in a row Wp at lane ln."""
     return ((Wp[ln], Wp[_P + ln], Wp[2 * _P + ln], Wp[3 * _P + ln], Wp[4 * _P + ln], Wp[5 * _P + ln],
@@ -87,7 +87,7 @@ def _parent(Wp, ln):
             (Wp[9 * _P + ln], Wp[10 * _P + ln], Wp[11 * _P + ln]))
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _frame(Pr, Po, rp, pp, ax, rev, q):
     """Rotation (9), origin (3) and world axis (3) of a joint from its parent's rotation Pr and origin Po."""
     P0, P1, P2, P3, P4, P5, P6, P7, P8 = Pr
@@ -342,7 +342,7 @@ def _solve(M, W, nl, n):
             bj[ln] /= Mjj[ln]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _sweeps(chain, W, M, nl, n, lanes=None):
     """The forward and backward recursions and the mass matrix M (flat, (n, n, LANES)) from q, qd and
     the torque in the columns of the flat scratch W (rows 1..n): tau - h - (-tau_f) is then in column 64

@@ -62,7 +62,7 @@ def friction_resistance(v, b, f, vs):
     return b * v + f * _tanh(v / vs)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def friction_slope(v, b, f, vs):
     """d(-tau_f)/dv = b + (f / vs) (1 - tanh^2(v / vs)) of one joint (scalars)."""
     t = _tanh(v / vs)

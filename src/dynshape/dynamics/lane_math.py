@@ -2,8 +2,12 @@
 and the RK4 combination.
 
 Arrays of per-trial values carry the trial ("lane") axis last; see :mod:`dynshape.simulation._rollout`.
-The helpers are inlined in Numba's IR (``inline="always"``), so each compiles with its caller's
-flags (fast-math in the lane kernels, none in the planner's) into the same code as if written there.
+The helpers are inlined by LLVM (``forceinline=True``): each compiles once, with the flags it states
+(fast-math or not, never inherited: numba would give every caller the flags of the first one that
+compiled it), into the same code as if written in its caller. :func:`tanh`, which lane kernels with
+fast-math and planner kernels without it both call, is inlined in Numba's IR instead
+(``inline="always"``: it compiles with each caller's flags); IR inlining retypes a helper in every
+caller, which made the reference arm's step 24 CPU-s of a cold compile (:mod:`dynshape.numba_cache`).
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ _C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015
 _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=FAST, forceinline=True)
 def sincos(x: float) -> tuple[float, float]:
     """(sin x, cos x) to ~1 ulp for |x| < 1e5 rad, without branches (vectorisable)."""
     k = np.floor(x * _INV_PIO2 + 0.5)
@@ -59,7 +63,7 @@ def sincos_array(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return s, c
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def chol(M):
     """Cholesky factor of symmetric positive definite M (n, n) in place (lower triangle; the upper
     triangle above the diagonal is left as it was)."""
@@ -77,7 +81,7 @@ def chol(M):
             M[i, j] = s / d
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def chol_subst(L, b):
     """Solve L L^T x = b in place (b <- x) with the factor of :func:`chol`."""
     n = L.shape[0]
@@ -93,14 +97,14 @@ def chol_subst(L, b):
         b[i] = s / L[i, i]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def rk4_increment(h, k1, k2, k3, k4):
     """The classical RK4 update ``h / 6 (k1 + 2 k2 + 2 k3 + k4)`` of one state component over a step h
     from its four stage slopes (the planner's integrators and the covariance's linearised step)."""
     return h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=FAST, forceinline=True)
 def rk4_lane_increment(h, k1, k2, k3, k4):
     """The simulator's form of the RK4 update, ``(k1 / 6 + k2 / 3 + k3 / 3 + k4 / 6) h``, as MuJoCo's
     mj_RungeKutta weighs the stages.

@@ -177,7 +177,7 @@ def _agrees_with_pinocchio(arm: Arm, chain: PlanarChain) -> bool:
 
 
 # -- compiled kernels (one configuration) --------------------------------------------------------
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def kin(P, tip, q, Org, E):
     """Joint origins Org (n + 1, 2) [m] (row n: the task point) and centre-of-mass offsets E (n, 2)."""
     n = q.shape[0]
@@ -207,7 +207,7 @@ def kin(P, tip, q, Org, E):
     Org[n, 1] = py
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def jac(tip, Org, J):
     """Task Jacobian J (2, n) from the origins of :func:`kin`."""
     n = J.shape[1]
@@ -221,7 +221,7 @@ def jac(tip, Org, J):
             J[1, k] = 0.0
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def mass(P, Org, E, M):
     """M (n, n): M_kl = sum over bodies b >= max(k, l) of m_b (c_b - o_k).(c_b - o_l) + I_b, plus the
     armature (row 11 of the table) on the diagonal."""
@@ -240,7 +240,7 @@ def mass(P, Org, E, M):
             M[j, k] = acc
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def rnea(P, g, Org, E, qd, qdd, W, tau):
     """Recursive Newton-Euler in the plane: tau (n,) = M qdd + h + g - tau_f(qd), M with the armature
     and tau_f the joint friction (rows 11-14 of the table: :mod:`dynshape.dynamics.friction`); scratch
@@ -314,7 +314,7 @@ def u_max(P, Org, E, J, M, X, u):
     return u_of(X, u)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def u_of(X, u):
     """Top left singular vector u (2,) of X (2, n) in closed form, canonical sign (largest-magnitude
     component positive); returns sigma_1 / sigma_2."""

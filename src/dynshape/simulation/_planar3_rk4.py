@@ -35,7 +35,7 @@ _S3 = slot_rows(3)
 __all__ = ["brake_step_planar3", "step_planar3", "tip_planar3"]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _sincos3(pp, q0, q1, q2):
     """(s0, c0, s1, c1, s2, c2): sin and cos of the three links' world angles at joint angles q."""
     a0 = pp[0] + q0
@@ -47,7 +47,7 @@ def _sincos3(pp, q0, q1, q2):
     return s0, c0, s1, c1, s2, c2
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _fd3(pp, gx, gy, sc, w0, w1, w2, t0, t1, t2, jd, on):
     """qdd of the planar 3-joint chain; pp = the used entries pRC = P[R, C] of the planar table,
     sc = :func:`_sincos3` of the joint angles; with ``on`` (a constant of the caller) the joint
@@ -127,7 +127,7 @@ def _fd3(pp, gx, gy, sc, w0, w1, w2, t0, t1, t2, jd, on):
     x0 = b0 * i0 - l10 * x1 - l20 * x2
     return x0, x1, x2
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _table(P, damping, limits):
     """The planar table's used entries (see :func:`_fd3`), the damper's (c0, c1, c2, L0, L1, L2) and the
     joint dynamics (armature, b, f, v_s of the three joints: rows 11-14)."""
@@ -138,7 +138,7 @@ def _table(P, damping, limits):
     return pp, (damping[0], damping[1], damping[2], limits[0], limits[1], limits[2]), jd
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _lane_table(PL, ln):
     """:func:`_table`'s entries of lane ln's own planar table: PL (PLANAR_ROWS * 3, LANES), entry
     P[r, c] of lane ln at PL[3 r + c, ln] (a model-error ensemble: a plant per lane)."""
@@ -150,7 +150,7 @@ def _lane_table(PL, ln):
     return pp, jd
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _damped(u, bk, cl, w0, w1, w2):
     """Torques u + bk * clip(-c * w, -L, L) of the three joints (the damper on when bk = 1)."""
     c0, c1, c2, L0, L1, L2 = cl
@@ -158,7 +158,7 @@ def _damped(u, bk, cl, w0, w1, w2):
             u[2] + bk * min(max(-c2 * w2, -L2), L2))
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _rk4_lane(pp, gx, gy, h, cl, q, w, u, bk, sc, jd, on):
     """One RK4 step of length h [s] of one lane: state q, w (3-tuples), held torques u, damper flag bk,
     sc = :func:`_sincos3` (q), joint dynamics jd when ``on``; the new (q, w) as 3-tuples."""
@@ -204,7 +204,7 @@ def step_planar3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, PL=N
         _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, False, PL)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, on, PL):
     """One plant step of lanes [0, nl) with all its per-lane work in one loop over the lanes.
 
@@ -258,7 +258,7 @@ def _step3(P, g2, h, Y, hold, damping, limits, lower, upper, tip, nl, on, PL):
         Y[r + _S3.crossed * L] = max(Y[ln + _S3.crossed * L], out)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
 def brake_step_planar3(P, g2, dt, sub, Y, Z, hold, damping, limits, lower, upper, tip, nl, PL=None):
     """:func:`step_planar3` of a block with braking lanes (damper flag 1): those take ``sub`` RK4 substeps
     of dt / sub [s] instead of the one step of dt [s] of the others. The substeps run on Z, a scratch

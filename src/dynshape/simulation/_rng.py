@@ -58,7 +58,7 @@ def seed_words(seed: int) -> np.ndarray:
     return np.array(words or [0], dtype=np.uint64)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def _hashmix(value, hc):
     value ^= hc[0]
     hc[0] = (hc[0] * _MULT_A) & _M32
@@ -66,7 +66,7 @@ def _hashmix(value, hc):
     return value ^ (value >> _U(16))
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def _mix(x, y):
     r = (_MIX_L * x - _MIX_R * y) & _M32
     return r ^ (r >> _U(16))
@@ -86,7 +86,7 @@ def _mulhi(typingctx, a, b):
     return types.uint64(types.uint64, types.uint64), codegen
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def _mulhi32(a, b):
     """:func:`_mulhi` from four 32 x 32 -> 64-bit products: more instructions, but they vectorise
     (LLVM's i128 multiply does not)."""
@@ -96,7 +96,7 @@ def _mulhi32(a, b):
     return a1 * b1 + (p01 >> _U(32)) + (p10 >> _U(32)) + (mid >> _U(32))
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def _rotr(hi, lo):
     """PCG64's XSL-RR output of the state (hi, lo)."""
     x = hi ^ lo
@@ -104,7 +104,7 @@ def _rotr(hi, lo):
     return (x >> rot) | (x << ((_U(64) - rot) & _U(63)))
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def _advance(hi, lo, ihi, ilo, top):
     """state (hi, lo) <- state * MULT + inc (mod 2^128), inc = (ihi, ilo), top = the high 64 bits of
     lo * MULT's low word (:func:`_mulhi` or :func:`_mulhi32` of lo, _PCG_LO); the new (hi, lo)."""
@@ -114,14 +114,14 @@ def _advance(hi, lo, ihi, ilo, top):
     return nhi + ihi + (_U(1) if lo2 < nlo else _U(0)), lo2
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def _next(hi, lo, ihi, ilo):
     """PCG64's step and XSL-RR output on a state held in registers: (hi, lo, the 64-bit output)."""
     hi, lo = _advance(hi, lo, ihi, ilo, _mulhi(lo, _PCG_LO))
     return hi, lo, _rotr(hi, lo)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def _step(st):
     """state <- state * MULT + inc (mod 2^128) on st = (state hi, state lo, inc hi, inc lo)."""
     st[0], st[1] = _advance(st[0], st[1], st[2], st[3], _mulhi(st[1], _PCG_LO))
@@ -202,14 +202,14 @@ def seed_entropy(ent, m, st, pool):
     _step(st)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def next_uint64(st):
     """PCG64's next 64-bit output (XSL-RR of the stepped state)."""
     st[0], st[1], r = _next(st[0], st[1], st[2], st[3])
     return r
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def _double(hi, lo, ihi, ilo):
     hi, lo, r = _next(hi, lo, ihi, ilo)
     return hi, lo, float(r >> _U(11)) * (1.0 / 9007199254740992.0)
@@ -244,7 +244,7 @@ def _rejected(hi, lo, ihi, ilo, r):
         hi, lo, r = _next(hi, lo, ihi, ilo)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def _common(r):
     """The ziggurat's common path on the 64-bit output r: (accepted, the draw if accepted; taken
     ~98.8 % of the time). No data-dependent branch: the sign is a product with +-1.0 (exact), and
@@ -255,7 +255,7 @@ def _common(r):
     return rabs < _KI[idx], float(np.int64(rabs)) * _WI[idx] * sign
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def _normal(hi, lo, ihi, ilo):
     """NumPy's ``random_standard_normal`` (ziggurat) on a PCG64 state in registers: (hi, lo, draw)."""
     hi, lo, r = _next(hi, lo, ihi, ilo)
@@ -265,7 +265,7 @@ def _normal(hi, lo, ihi, ilo):
     return _rejected(hi, lo, ihi, ilo, r)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def standard_normal(st):
     """One draw of NumPy's ``random_standard_normal`` (ziggurat) from the PCG64 state st."""
     st[0], st[1], x = _normal(st[0], st[1], st[2], st[3])
