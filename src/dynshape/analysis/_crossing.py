@@ -146,7 +146,7 @@ def _gradient(tip, bx, by, Org, nx, ny, g):
         g[i] = gi
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _far(lin, q_nom, dq, k, s, aq, ag, ad, curv, margin):
     """Whether sample k of the motion at s is provably more than margin (+ 1e-9 m) in front: by the
     Taylor bound about the nominal (``lin``), or about the anchor (aq, its gradient ag and distance

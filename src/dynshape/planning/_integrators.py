@@ -136,7 +136,7 @@ def brake_torque(P, g, comp, c_b, limits, qd, Org, E, W, tau):
             tau[i] = min(max(t, -limits[i]), limits[i])
 
 
-@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
+@njit(cache=True, nogil=True, inline="always")
 def _brake_rhs(P, g, comp, c_b, limits, q, qd, qdd, Org, E, M, W, tau):
     """Joint accelerations qdd (n,) and brake torque tau (n,) at the state (q, qd).
 
