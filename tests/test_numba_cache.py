@@ -258,7 +258,7 @@ IR_INLINED = {"dynshape.dynamics.lane_math.tanh", "dynshape.dynamics.friction.fr
 
 def test_the_lane_kernels_inline_in_numbas_ir_only_where_the_flags_differ():
     """IR inlining retypes the helper in every caller: the reference arm's step took 24-30 CPU-s to
-    compile cold that way, 1-3 s with LLVM's inlining (``forceinline=True``, the same machine code).
+    compile cold that way, about 5 with LLVM's inlining (``forceinline=True``, the same machine code).
     In the simulation and dynamics kernels only :data:`IR_INLINED` keep it (fd_one: fast-math in the
     lane kernels, none where the planner inlines it)."""
     found = {f"{name}.{obj.py_func.__name__}" for name, obj in _dispatchers()

@@ -6,8 +6,8 @@ The helpers are inlined by LLVM (``forceinline=True``): each compiles once, with
 (fast-math or not, never inherited: numba would give every caller the flags of the first one that
 compiled it), into the same code as if written in its caller. :func:`tanh`, which lane kernels with
 fast-math and planner kernels without it both call, is inlined in Numba's IR instead
-(``inline="always"``: it compiles with each caller's flags); IR inlining retypes a helper in every
-caller, which made the reference arm's step 24 CPU-s of a cold compile (:mod:`dynshape.numba_cache`).
+(``inline="always"``: it compiles with each caller's flags). IR inlining retypes a helper in every
+caller: it made the reference arm's step 24-30 CPU-s of a cold compile, about 5 with LLVM's.
 """
 
 from __future__ import annotations
