@@ -26,7 +26,8 @@ __all__ = ["CROSSING", "LINEAR", "ROLLOUT", "Group", "expect", "forget", "wait_f
 
 #: The compiled rollout of the Monte Carlo (:class:`~dynshape.simulation.numba_engine.NumbaEngine`).
 ROLLOUT = "rollout"
-#: The bat-ball crossing of the hit prediction and the hit evaluator (:mod:`dynshape.analysis._crossing`).
+#: The bat-ball crossing of the hit prediction (:mod:`dynshape.analysis._crossing`) and the hit evaluator
+#: (:mod:`dynshape.analysis._hit_kernel`).
 CROSSING = "crossing"
 #: The linear error prediction (:mod:`dynshape.analysis.covariance`, the hit prediction's timing flow).
 LINEAR = "linear"

@@ -24,6 +24,7 @@ from dynshape.analysis._crossing import BatView, evaluate_near
 from dynshape.analysis._prediction_steps import sample_flow
 from dynshape.analysis.bat import bat_and_ball
 from dynshape.analysis.covariance import linearise_steps, predict_errors, rollout_from
+from dynshape.analysis.hitting import evaluate_hits_at
 from dynshape.control import Controller
 from dynshape.cpus import available_threads
 from dynshape.dynamics import Dynamics
@@ -111,12 +112,14 @@ def exercise_linear(arm: Arm, nominal: SampledMotion) -> None:
 
 
 def exercise_crossing(arm: Arm, nominal: SampledMotion) -> None:
-    """The bat-ball crossing along ``nominal``, a ball just off its start
+    """The bat-ball crossing along ``nominal``, a ball just off its start, and the hit evaluator
     (:data:`dynshape.ahead.CROSSING`)."""
     q = nominal.q
     dyn = Dynamics(arm)
-    view = BatView.of(dyn, bat_and_ball(arm, q[0], np.eye(arm.m)[0], target=dyn.position(q[:1])[0] + 0.01))
+    geometry = bat_and_ball(arm, q[0], np.eye(arm.m)[0], target=dyn.position(q[:1])[0] + 0.01)
+    view = BatView.of(dyn, geometry)
     a, d = view.track(q, np.zeros_like(q), np.zeros(1))
     view.local(q)
     view.gradients(q[:1])
     evaluate_near(nominal.t, a, d)
+    evaluate_hits_at(arm, geometry, nominal.t, q[None], dyn.position(q)[None])  # the hit evaluator

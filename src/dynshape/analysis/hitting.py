@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from dynshape import paper
+from dynshape import ahead, paper
 from dynshape.analysis import _hit_kernel
 from dynshape.analysis._paddle import _chain
 from dynshape.analysis.bat import BatBall, _plane_bases, bat_frames
@@ -229,6 +229,7 @@ def _run(kernel, ta: Array, pos: Array, geometry: BatBall, frames: tuple) -> Hit
     direction = np.empty((B, m))
     lateral = np.empty(B) if m == 2 else np.empty((B, 2))
     ball = _c(geometry.ball_at(ta))
+    ahead.wait_for(ahead.CROSSING)  # a process compiling the kernels ahead (dynshape.ahead.build)
     kernel(ta, ball, _c(pos), *frames, prm, (hit, foul, contact_time, direction, angle, lateral, pass_time))
     return HitOutcome(hit=hit, contact_time=contact_time, ball_direction=direction, ball_angle=angle,
                       lateral_offset=lateral, pass_time=pass_time, foul=foul)
