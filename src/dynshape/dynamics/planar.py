@@ -283,7 +283,7 @@ def rnea(P, g, Org, E, qd, qdd, W, tau):
             tau[i] += friction_resistance(qd[i], P[12, i], P[13, i], P[14, i])
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def fd(P, g, Org, E, qd, tau, M, W, qdd):
     """qdd (n,) for torque tau (n,), the kinematics Org, E already computed; scratch M, W (4, n)."""
     n = qd.shape[0]
@@ -298,7 +298,7 @@ def fd(P, g, Org, E, qd, tau, M, W, qdd):
     chol_subst(M, qdd)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def u_max(P, Org, E, J, M, X, u):
     """u_max (2,) of J M^-1 (no in-plane gravity); returns sigma_1 / sigma_2.
 

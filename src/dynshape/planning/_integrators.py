@@ -22,8 +22,8 @@ import numpy as np
 from numba import njit
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
-from dynshape.dynamics.lane_math import chol_subst, rk4_increment
-from dynshape.dynamics.planar import fd, jac, kin, rnea, u_max
+from dynshape.dynamics.lane_math import chol, chol_subst, rk4_increment
+from dynshape.dynamics.planar import jac, kin, mass, rnea, u_of
 from dynshape.planning._events import first_event, hermite, planar_events
 
 __all__ = ["brake_rk4", "brake_torque", "path_rk4"]
@@ -33,8 +33,36 @@ _NO_TIP = np.zeros(3)  # the dynamics do not need the task point
 _OPT = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 
-# The planar dynamics (fd, u_max) are inlined by LLVM (forceinline in dynamics/planar.py): the
-# integrators call them ~1e4 times a plan, where a call (a dozen array arguments) cost as much as the body.
+# -- the planar dynamics of :mod:`dynshape.dynamics.planar`, inlined here: the integrators call them
+# ~1e4 times a plan, where the call itself (a dozen array arguments) cost as much as the 3-joint body
+@njit(inline="always", **_OPT)
+def _fd(P, g, Org, E, qd, tau, M, W, qdd):
+    """:func:`dynshape.dynamics.planar.fd`, inlined."""
+    n = qd.shape[0]
+    zero = W[3]
+    for i in range(n):
+        zero[i] = 0.0
+    rnea(P, g, Org, E, qd, zero, W, qdd)
+    for i in range(n):
+        qdd[i] = tau[i] - qdd[i]
+    mass(P, Org, E, M)
+    chol(M)
+    chol_subst(M, qdd)
+
+
+@njit(inline="always", **_OPT)
+def _u_max(P, Org, E, J, M, X, u):
+    """:func:`dynshape.dynamics.planar.u_max`, inlined."""
+    n = J.shape[1]
+    mass(P, Org, E, M)
+    chol(M)
+    for r in range(2):
+        for i in range(n):
+            X[r, i] = J[r, i]
+        chol_subst(M, X[r])
+    return u_of(X, u)
+
+
 @njit(inline="always", **_OPT)
 def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, Org, E, J, M, X, W, u, tau):
     n = c_p.shape[0]
@@ -42,7 +70,7 @@ def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, Org, E, J, M, X, W, u, tau):
     qd = y[n:]
     kin(P, tip, q, Org, E)
     jac(tip, Org, J)
-    u_max(P, Org, E, J, M, X, u)
+    _u_max(P, Org, E, J, M, X, u)
     offx = p_h[0] - Org[n, 0]
     offy = p_h[1] - Org[n, 1]
     if math.sqrt(offx * offx + offy * offy) > 1e-9:
@@ -54,7 +82,7 @@ def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, Org, E, J, M, X, W, u, tau):
     for i in range(n):
         zero[i] = 0.0
     acc = dy[n:]
-    rnea(P, g, Org, E, qd, zero, W, acc)  # h(q, qd); M's Cholesky factor is left by u_max
+    rnea(P, g, Org, E, qd, zero, W, acc)  # h(q, qd); M's Cholesky factor is left by _u_max
     for i in range(n):
         acc[i] = -c_p[i] * qd[i] + (J[0, i] * u[0] + J[1, i] * u[1]) * fs - acc[i]
     chol_subst(M, acc)
@@ -149,7 +177,7 @@ def _brake_rhs(P, g, comp, c_b, limits, q, qd, qdd, Org, E, M, W, tau):
     """
     kin(P, _NO_TIP, q, Org, E)
     brake_torque(P, g, comp, c_b, limits, qd, Org, E, W, tau)
-    fd(P, g, Org, E, qd, tau, M, W, qdd)
+    _fd(P, g, Org, E, qd, tau, M, W, qdd)
 
 
 @njit(inline="always", **_OPT)
