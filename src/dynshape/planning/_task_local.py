@@ -25,12 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from dynshape.analysis import predict_hit_from_nominal
-from dynshape.analysis.bat import plan_bat
-from dynshape.errors import InfeasibleError, SimulationError
-from dynshape.motion import coast_after
 from dynshape.planning._task_eval import swing_grid
-from dynshape.planning.verify import swing_clearance
 
 __all__ = ["FD_STEP", "SCREEN_SHARE", "cma_search", "constraint_values", "gradient", "local_search", "slsqp"]
 
@@ -54,7 +49,6 @@ INSIDE = 2e-3
 #: peak; about three samples at 0.39 s): the extreme over the whole swing is a kink the linearisation
 #: steps over, one per sample a QP of thousands of rows.
 TORQUE_BLOCKS = 128
-_RELATIVE_TOL = 1e-9  # as task_planner's _LIMIT_TOL
 
 
 class _Spent(Exception):
@@ -75,29 +69,14 @@ def constraint_values(prob, x: Array, seed: dict, clearance: float, hit_sigmas: 
     T = steps * prob.dt
     grid = swing_grid(steps, prob.dt, prob.knots)
     samples = grid.samples(coeffs)
-    broken, run_up = prob._kinematic(samples)
+    broken, run_up = prob.kinematic(samples)
     q, qd = samples[0], samples[1]
-    nominal = grid.motion(prob.dyn, coeffs, samples)
-    peak = np.maximum(np.abs(nominal.tau).max(axis=0), np.abs(nominal.tau_hold[:-1]).max(axis=0))
-    ratio = peak / arm.torque_limits
-    broken["torque limits"] = float(np.sum(np.maximum(ratio - 1 - _RELATIVE_TOL, 0)))
-    q_h = coeffs[2]
-    bat = plan_bat(arm, q_h, task.velocity, task.target, task.bat, ball_velocity=task.ball_velocity,
-                   hit_time=T)
-    gap, sound = swing_clearance(arm, nominal.t, nominal.q, nominal.qd[-1], nominal.t.size - 1, bat,
-                                 position=prob.dyn.position)
-    broken["clearance"] = 1.0 if not sound else max(clearance - gap, 0.0) / clearance
-    try:
-        pred = predict_hit_from_nominal(arm, coast_after(nominal), nominal.t.size - 1, bat, prob.noise,
-                                        direction_tolerance=task.direction_tolerance,
-                                        model_error=prob.model_error, controller=prob.controller)
-    except (InfeasibleError, SimulationError):
+    nominal, bat, gap, sound = prob.dynamics(grid, coeffs, samples, T, broken)
+    pred = prob.predict(nominal, bat)
+    if pred is None:
         prob._record(x, seed, T, run_up, None, {**broken, "prediction": 1.0})
         return None
-    sd = np.sqrt(np.maximum(np.diag(pred.errors.state_covariance[nominal.t.size - 1])[:arm.n], 0))
-    room = np.minimum(q_h - arm.lower_limits, arm.upper_limits - q_h)
-    short = np.maximum(hit_sigmas * sd - room, 0) / np.maximum(hit_sigmas * sd, 1e-12)
-    broken["joint margin at the hit"] = float(np.sum(short))
+    sd, room = prob.hit_margin(pred, nominal.t.size - 1, coeffs[2], broken)
     prob._record(x, seed, T, run_up, pred, broken)
     g = [10.0 * (prob.hi - q.max(axis=0)), 10.0 * (q.min(axis=0) - prob.lo),
          1.0 - np.abs(qd).max(axis=0) / arm.velocity_limits,

@@ -46,7 +46,7 @@ from dynshape.model import Arm, ModelUncertainty
 from dynshape.model.model_error import as_model_error
 from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, coast_after
 from dynshape.noise import GaussianWhiteNoise
-from dynshape.planning._task_eval import coefficients, swing_grid
+from dynshape.planning._task_eval import SwingGrid, coefficients, swing_grid
 from dynshape.planning._task_local import cma_search, local_search
 from dynshape.planning._task_seeds import (
     LIMIT_MARGIN,
@@ -209,41 +209,61 @@ class _Problem:
             return self._record(x, seed, np.nan, np.nan, None, {"target": 1.0})
         coeffs, steps = parts
         T = steps * self.dt
-        arm, task = self.arm, self.task
         grid = swing_grid(steps, self.dt, self.knots)
         samples = grid.samples(coeffs)
-        broken, run_up = self._kinematic(samples)
+        broken, run_up = self.kinematic(samples)
         if _total(broken) > 0:
             return self._record(x, seed, T, run_up, None, broken)
+        nominal, bat, _, _ = self.dynamics(grid, coeffs, samples, T, broken)
+        if _total(broken) > 0:
+            return self._record(x, seed, T, run_up, None, broken)
+        pred = self.predict(nominal, bat)
+        if pred is None:
+            return self._record(x, seed, T, run_up, None, {"prediction": 1.0})
+        self.hit_margin(pred, nominal.t.size - 1, coeffs[2], broken)
+        return self._record(x, seed, T, run_up, pred, broken)
+
+    def dynamics(self, grid: SwingGrid, coeffs: Array, samples: tuple[Array, Array, Array], T: float,
+                 broken: dict[str, float]) -> tuple[SampledMotion, BatBall, float, bool]:
+        """The candidate's noise-free motion (duration ``T`` [s]), its bat and ball, and its clearance
+        (the gap [m] and whether its first contact is a hit,
+        :func:`~dynshape.planning.verify.swing_clearance`); adds the torque-limit and clearance
+        violations to ``broken``."""
+        arm, task = self.arm, self.task
         nominal = grid.motion(self.dyn, coeffs, samples)
         peak = np.maximum(np.abs(nominal.tau).max(axis=0), np.abs(nominal.tau_hold[:-1]).max(axis=0))
         broken["torque limits"] = float(np.sum(np.maximum(peak / arm.torque_limits - 1 - _LIMIT_TOL, 0)))
-        q_h = coeffs[2]
-        bat = plan_bat(arm, q_h, task.velocity, task.target, task.bat,
+        bat = plan_bat(arm, coeffs[2], task.velocity, task.target, task.bat,
                        ball_velocity=task.ball_velocity, hit_time=T)
-        broken["clearance"] = _clearance_violation(arm, bat, nominal, self.dyn)
-        if _total(broken) > 0:
-            return self._record(x, seed, T, run_up, None, broken)
-        try:  # the inputs were checked at the door: what fails here is this candidate's
-            pred = predict_hit_from_nominal(arm, coast_after(nominal), nominal.t.size - 1, bat, self.noise,
-                                            direction_tolerance=task.direction_tolerance,
+        gap, sound = swing_clearance(arm, nominal.t, nominal.q, nominal.qd[-1], nominal.t.size - 1, bat,
+                                     position=self.dyn.position)
+        broken["clearance"] = 1.0 if not sound else max(CLEARANCE - gap, 0.0) / CLEARANCE
+        return nominal, bat, gap, sound
+
+    def predict(self, nominal: SampledMotion, bat: BatBall) -> HitPrediction | None:
+        """The candidate's hit prediction under the problem's noise, model error and controller;
+        ``None`` where it fails (the inputs were checked at the door: what fails is this candidate's)."""
+        try:
+            return predict_hit_from_nominal(self.arm, coast_after(nominal), nominal.t.size - 1, bat,
+                                            self.noise, direction_tolerance=self.task.direction_tolerance,
                                             model_error=self.model_error, controller=self.controller)
         except (InfeasibleError, SimulationError):
-            return self._record(x, seed, T, run_up, None, {"prediction": 1.0})
-        sd = np.sqrt(np.maximum(np.diag(pred.errors.state_covariance[nominal.t.size - 1])[:arm.n], 0))
+            return None
+
+    def hit_margin(self, pred: HitPrediction, k: int, q_h: Array, broken: dict[str, float]
+                   ) -> tuple[Array, Array]:
+        """The predicted standard deviation of each joint at the hit (sample ``k``) and its room to
+        the limits [rad]; adds the joint-margin violation (:data:`HIT_MARGIN_SIGMAS`) to ``broken``."""
+        arm = self.arm
+        sd = np.sqrt(np.maximum(np.diag(pred.errors.state_covariance[k])[:arm.n], 0))
         room = np.minimum(q_h - arm.lower_limits, arm.upper_limits - q_h)
         short = np.maximum(HIT_MARGIN_SIGMAS * sd - room, 0) / np.maximum(HIT_MARGIN_SIGMAS * sd, 1e-12)
         broken["joint margin at the hit"] = float(np.sum(short))
-        return self._record(x, seed, T, run_up, pred, broken)
+        return sd, room
 
-    def kinematic(self, swing: ShapedSwing, T: float) -> tuple[dict[str, float], float]:
-        """The constraints a swing of duration ``T`` breaks before any dynamics (joint and velocity
-        limits, run-up; dimensionless, rad for the joint limits) and its run-up [m]."""
-        smp = swing.evaluate(self.dt * np.arange(round(T / self.dt) + 1))
-        return self._kinematic((smp.q, smp.qd, smp.qdd))
-
-    def _kinematic(self, samples: tuple[Array, Array, Array]) -> tuple[dict[str, float], float]:
-        """:meth:`kinematic` of a swing's grid samples (q, qd, qdd)."""
+    def kinematic(self, samples: tuple[Array, Array, Array]) -> tuple[dict[str, float], float]:
+        """The constraints a swing's grid samples (q, qd, qdd) break before any dynamics (joint and
+        velocity limits, run-up; dimensionless, rad for the joint limits) and its run-up [m]."""
         arm, task = self.arm, self.task
         q, qd = samples[0], samples[1]
         broken = {
@@ -263,7 +283,7 @@ class _Problem:
         if parts is None:
             return False
         coeffs, steps = parts
-        return _total(self._kinematic(swing_grid(steps, self.dt, self.knots).samples(coeffs))[0]) == 0
+        return _total(self.kinematic(swing_grid(steps, self.dt, self.knots).samples(coeffs))[0]) == 0
 
     def _record(self, x: Array, seed: dict, T: float, run_up: float, pred: HitPrediction | None,
                 broken: dict[str, float]) -> float:
@@ -330,15 +350,6 @@ def _probabilities(pred: HitPrediction) -> tuple[float, float, float]:
     """(P(contact), P(direction | contact), P(success)) of a prediction."""
     return (float(pred.contact_probability), float(pred.direction_probability),
             float(pred.success_probability))
-
-
-def _clearance_violation(arm: Arm, bat: BatBall, nominal: SampledMotion, dyn: Dynamics) -> float:
-    """How far [in units of CLEARANCE] the noise-free bat comes to the ball before its final approach
-    (:func:`~dynshape.planning.verify.swing_clearance`, its task points by ``dyn``), 1 where its
-    first contact is no hit."""
-    gap, sound = swing_clearance(arm, nominal.t, nominal.q, nominal.qd[-1], nominal.t.size - 1, bat,
-                                 position=dyn.position)
-    return 1.0 if not sound else max(CLEARANCE - gap, 0.0) / CLEARANCE
 
 
 def default_budget(arm: Arm, task: HitTask | None = None) -> int:
