@@ -576,3 +576,37 @@ def test_dask_logging_is_kept_off_the_terminal():
 def test_map_scheduler_that_does_not_answer_is_one_line(tmp_path, capsys):
     _one_line(capsys, [*MAP, "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "m.zarr")],
               "--scheduler 'tcp://127.0.0.1:9': cannot reach a Dask scheduler there")
+
+
+_LOST_SIGNAL = r"""
+import gc, os, signal, sys, weakref
+from dynshape.cli.guard import run_guarded
+
+def run():
+    class Box:
+        pass
+    def callback(ref):  # the handler runs in here, where Python only reports what it raises
+        os.kill(os.getpid(), signal.SIG{name})
+        for _ in range(100000):
+            pass
+    box = Box()
+    ref = weakref.ref(box, callback)
+    del box
+    gc.collect()
+    print("went on", file=sys.stderr)
+    return 0
+
+sys.exit(run_guarded("x", run))
+"""
+
+
+@pytest.mark.parametrize(("name", "code", "word"), [("TERM", 143, "terminated"), ("INT", 130, "interrupted")])
+def test_a_signal_whose_exception_a_callback_swallows_still_ends_the_command(name, code, word):
+    """The race the start-up signal test above hit once in CI: a signal handled inside a weakref
+    callback of the import system raised its exception where Python only reports it ("Exception
+    ignored in ..."), and the command went on to exit 0. Made deterministic here: the command ends
+    with the signal's code and its one line, after what it was doing."""
+    proc = subprocess.run([sys.executable, "-c", _LOST_SIGNAL.replace("{name}", name)], env=_env(),
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == code, proc.stderr
+    assert proc.stderr == f"went on\ndynshape x: {word}\n"

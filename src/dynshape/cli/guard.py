@@ -22,12 +22,31 @@ class _Terminated(KeyboardInterrupt):
 
 #: The process that installed :func:`_on_sigterm` (a forked child inherits the handler).
 _OWNER = [0]
+#: The signal that reached the command, once one has: where Python runs the handler inside a callback
+#: whose exceptions it only reports (a weakref callback of the import system, mid start-up), the
+#: exception raised there is lost and the command would go on as if nothing came; this remembers it.
+_RECEIVED: list[int] = []
 
 
 def _on_sigterm(signum: int, frame: object) -> None:
     if os.getpid() != _OWNER[0]:  # a child forked before it set its own handling (the compile
         os._exit(128 + signum)  # helper, mid start-up): end it quietly, as SIGTERM's default would
+    _RECEIVED.append(signum)
     raise _Terminated
+
+
+def _on_sigint(signum: int, frame: object) -> None:
+    _RECEIVED.append(signum)
+    raise KeyboardInterrupt
+
+
+def _lost_signal_hook(report: Callable[[object], None]) -> Callable[[object], None]:
+    """An unraisable-exception hook that keeps quiet about the interruption a callback swallowed (the
+    command reports it itself once ``run`` returns, :data:`_RECEIVED`) and passes on anything else."""
+    def hook(unraisable: object) -> None:
+        if not (_RECEIVED and isinstance(getattr(unraisable, "exc_value", None), KeyboardInterrupt)):
+            report(unraisable)
+    return hook
 
 
 def _quiet_shutdown() -> None:
@@ -58,11 +77,20 @@ def run_guarded(command: str, run: Callable[[], int]) -> int:
 
     name = f"dynshape {command}" if command else "dynshape"
     previous = None
+    _RECEIVED.clear()
     if threading.current_thread() is threading.main_thread():
         _OWNER[0] = os.getpid()
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        interrupt = signal.getsignal(signal.SIGINT)  # Python's own, unless the caller ignores Ctrl-C
+        previous = (signal.signal(signal.SIGTERM, _on_sigterm),
+                    signal.signal(signal.SIGINT, _on_sigint) if interrupt is signal.default_int_handler
+                    else interrupt)
+    unraisable = sys.unraisablehook
+    sys.unraisablehook = ours = _lost_signal_hook(unraisable)
     try:
-        return run()
+        code = run()
+        if _RECEIVED:  # a signal whose exception was lost (see _RECEIVED): it ends the command now
+            raise _Terminated if _RECEIVED[0] == signal.SIGTERM else KeyboardInterrupt
+        return code
     except DynshapeError as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)
         return 2
@@ -86,5 +114,8 @@ def run_guarded(command: str, run: Callable[[], int]) -> int:
               file=sys.stderr)
         return 2
     finally:
+        if sys.unraisablehook is ours:  # (an interruption's quiet shutdown replaced it for good)
+            sys.unraisablehook = unraisable
         if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGTERM, previous[0])
+            signal.signal(signal.SIGINT, previous[1])
