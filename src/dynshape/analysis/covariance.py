@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynshape import ahead
+from dynshape.analysis._chain_rk4 import chain_linearise, chain_rollout, table_of
 from dynshape.analysis._closed_linearise import closed_rollout_from, linearise_closed
 from dynshape.analysis._closed_loop import (
     FeedbackLaw,
@@ -139,6 +140,17 @@ def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None 
                 f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + bad * h:g} s"
             )
         return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
+    table = table_of(arm)
+    if table is not None:  # compiled (module docs of _chain_rk4)
+        x = np.empty((nominal.t.size, 2 * n))
+        F, G = np.empty((S, 2 * n, 2 * n)), np.empty((S, 2 * n, n))
+        start = np.concatenate([nominal.q[0], nominal.qd[0]]).astype(float)
+        bad = chain_linearise(table, _friction(arm), start, _hold(nominal), h, p, x, F, G)
+        if bad >= 0:
+            raise SimulationError(
+                f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + bad * h:g} s"
+            )
+        return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G)
     model, data = arm.model, arm.model.createData()
     stages = np.empty((S, 4, 3, n, n))  # d qdd / dq, d qdd / dqd, d qdd / dtau at every stage
     x = np.empty((nominal.t.size, 2 * n))
@@ -163,6 +175,11 @@ def rollout_from(arm: Arm, nominal: SampledMotion, k0: int, x0: Array, steps: Li
     if chain is not None:
         rollout_planar(chain.table, chain.gravity, np.asarray(x0, dtype=float), _hold(nominal), h, p,
                        k0 * p, last * p, out, *scratch(n))
+        return out
+    table = table_of(arm)
+    if table is not None:
+        chain_rollout(table, _friction(arm), np.asarray(x0, dtype=float), _hold(nominal), h, p, k0 * p,
+                      last * p, out)
         return out
     rk4_rollout(arm.model, arm.model.createData(), np.asarray(x0, dtype=float), _hold(nominal), h, p, k0 * p,
                 last * p, out, _friction(arm))
