@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape import ahead
 from dynshape.analysis._paddle import _chain
-from dynshape.analysis._spatial_view import spatial_local
+from dynshape.analysis._spatial_view import spatial_cross, spatial_local
 from dynshape.analysis.bat import BatBall, _plane_bases, bat_frames
 from dynshape.dynamics import Dynamics
 from dynshape.dynamics.planar import kin
@@ -184,6 +184,10 @@ class BatView:
     spatial
         3-D on a general serial chain that the chain kernel runs: the arguments of the compiled
         :func:`~dynshape.analysis._spatial_view.spatial_local` before the batch, else ``None``.
+    reach
+        With ``spatial`` on a chain whose joints up to the task frame's are all revolute: the bound
+        R_i (n,) [m] of the task point's distance from joint i over all q (0 after the task frame's
+        joint) and joint 0's origin (3,) on the task axes, for :meth:`cross`; else ``None``.
     """
 
     dyn: Dynamics
@@ -191,6 +195,7 @@ class BatView:
     bases: Array | None
     pair: Array | None
     spatial: tuple | None = None
+    reach: tuple | None = None
 
     @classmethod
     def of(cls, dyn: Dynamics, geometry: BatBall) -> BatView:
@@ -205,7 +210,8 @@ class BatView:
                        np.ascontiguousarray(rot, dtype=float), np.ascontiguousarray(axis, dtype=float),
                        np.ascontiguousarray(start, dtype=float),
                        np.array(dyn.arm.task_axes, dtype=np.int64), np.ascontiguousarray(pair, dtype=float))
-        return cls(dyn=dyn, geometry=geometry, bases=bases, pair=pair, spatial=spatial)
+        return cls(dyn=dyn, geometry=geometry, bases=bases, pair=pair, spatial=spatial,
+                   reach=None if spatial is None else _reach(dyn.chain_table))
 
     @property
     def arm(self) -> Arm:
@@ -283,6 +289,33 @@ class BatView:
         self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), balls, self._curvature(balls))
         return a, d
 
+    def cross(self, q: Array, q_nom: Array, t: Array) -> Pass:
+        """``evaluate_near(t, *self.local(q, t[None], angle=False)[:2])`` for the motions q (P, K, n) near
+        the nominal q_nom (K, n) of a 3-D task, the ball where it is at the samples t (K,) [s]: the
+        same result, on a revolute chain without evaluating the samples a bound rules out
+        (:func:`~dynshape.analysis._spatial_view.spatial_cross`).
+
+        The bound: with r the ball's offset from the task point p and nrm the paddle normal, d = r . nrm;
+        the second derivatives of p in the joints are at most 2 R_0 (|d^2 p/dq_i dq_l| <= 2 |p - o_l|,
+        l the later joint), those of nrm 2 |nrm|, so |d^2 d/dq_i dq_l| <= (6 R_0 + 2 |ball - o_0|)
+        |nrm| = C over all q (the farthest of the ball's centres), and d is its first-order Taylor
+        expansion within C/2 (sum_i |dq_i|)^2."""
+        if self.spatial is None or self.reach is None:
+            return evaluate_near(t, *self.local(q, t[None], angle=False)[:2])
+        ahead.wait_for(ahead.CROSSING)
+        T, revolute, rot, axis, start, axes, pair = self.spatial
+        R, origin = self.reach
+        times = np.ascontiguousarray(t, dtype=float)
+        balls = np.ascontiguousarray(self.balls((times.size,), times), dtype=float)
+        far = float(np.max(np.linalg.norm(balls - origin, axis=1)))
+        curvature = (6.0 * float(R[0]) + 2.0 * far) * float(np.linalg.norm(start[0])) * (1.0 + 1e-9)
+        P = q.shape[0]
+        offset, time = np.empty((P, 2)), np.empty(P)
+        spatial_cross(T, revolute, rot, axis, start, axes, np.ascontiguousarray(q, dtype=float),
+                      np.ascontiguousarray(q_nom, dtype=float), curvature, balls, pair, times, MARGIN, offset,
+                      time)
+        return Pass(lateral_offset=offset, pass_time=time)
+
     def _compiled(self, q_nom: Array, dq: Array, s: Array, margin: float, a: Array, d: Array,
                   ang: Array, balls: Array, curv: float = -1.0) -> None:
         ahead.wait_for(ahead.CROSSING)  # a process compiling the kernels ahead (dynshape.ahead.build)
@@ -317,6 +350,22 @@ class BatView:
         J = q.shape[0]
         return ((a[:J] - a[J:]) / (2 * _FD_STEP), (d[:J] - d[J:]) / (2 * _FD_STEP),
                 (g[:J] - g[J:]) / (2 * _FD_STEP))
+
+
+def _reach(T: Array) -> tuple[Array, Array] | None:
+    """:attr:`BatView.reach` from the chain kernel's table T, or ``None`` with a prismatic joint up to the
+    task frame's (its reach is not bounded)."""
+    n = T.shape[0] - 1
+    tj = int(T[n, 3])
+    if np.any(T[: tj + 1, 0] != 0.0):
+        return None
+    R = np.zeros(n)
+    links = np.linalg.norm(T[1: tj + 1, 10:13], axis=1)  # joint i's origin from joint i - 1's
+    tip = float(np.linalg.norm(T[n, 4:7]))
+    for i in range(tj + 1):
+        R[i] = (float(links[i:].sum()) + tip) * (1.0 + 1e-12) + 1e-12
+    axes = T[n, 8:8 + int(T[n, 7])].astype(int)
+    return R, np.ascontiguousarray(T[0, 10:13][axes], dtype=float)
 
 
 def _orthogonal_pair(u: Array) -> Array:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from dynshape.analysis._crossing import BatView, evaluate_near
+from dynshape.analysis._crossing import BatView
 from dynshape.analysis._paddle_odds import paddle_probability, turn_moments
 from dynshape.analysis._prediction_steps import hermite, mixture, sample_flow, verdict
 from dynshape.analysis.bat import BatBall, bat_frames
@@ -73,7 +73,7 @@ def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     P = s.size
     dev = s[:, None, None] * m[None] + z[:, None, None] * m2[None]  # (P, K, 2n)
     q_nodes = q_nom[None] + dev[:, :, :n]
-    out = evaluate_near(errors.t, *view.local(q_nodes, errors.t[None], angle=False)[:2])
+    out = view.cross(q_nodes, q_nom, errors.t)  # evaluate_near over the nodes' motions
     offset, t_pass = out.lateral_offset, out.pass_time
     crossed = np.isfinite(t_pass)
     dt = errors.t[1] - errors.t[0]
