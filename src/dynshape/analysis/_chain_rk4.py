@@ -292,15 +292,15 @@ def chain_stage(T, q, v, tau, want, W, ddq, Dq, Dv, Mi):
                     sv += S[i, r] * zv[r]
             dtq[i, j] = sq
             dtv[i, j] = sv
-    for i in range(n):
+    for i in range(n):  # Dq = -M^-1 dtau/dq, Dv = -M^-1 dtau/dqd (axpy form: the same sums)
         for j in range(n):
-            sq = 0.0
-            sv = 0.0
-            for k in range(n):
-                sq -= Mi[i, k] * dtq[k, j]
-                sv -= Mi[i, k] * dtv[k, j]
-            Dq[i, j] = sq
-            Dv[i, j] = sv
+            Dq[i, j] = 0.0
+            Dv[i, j] = 0.0
+        for k in range(n):
+            mik = Mi[i, k]
+            for j in range(n):
+                Dq[i, j] -= mik * dtq[k, j]
+                Dv[i, j] -= mik * dtv[k, j]
 
 
 @njit(**_INL)
@@ -393,17 +393,19 @@ def _chain_jacobians(Dq, Dv, Mi, h, kx, ku, X, U, F, G):
                 kx[stage, r, c] = X[n + r, c]
             for c in range(n):
                 ku[stage, r, c] = U[n + r, c]
-        for r in range(n):
+        for r in range(n):  # row by row in axpy form (vectorised over the columns; the same sums)
             for c in range(m):
-                s = 0.0
-                for k in range(n):
-                    s += Dq[stage, r, k] * X[k, c] + Dv[stage, r, k] * X[n + k, c]
-                kx[stage, n + r, c] = s
+                kx[stage, n + r, c] = 0.0
             for c in range(n):
-                s = 0.0
-                for k in range(n):
-                    s += Dq[stage, r, k] * U[k, c] + Dv[stage, r, k] * U[n + k, c]
-                ku[stage, n + r, c] = s + Mi[stage, r, c]
+                ku[stage, n + r, c] = 0.0
+            for k in range(n):
+                a, b = Dq[stage, r, k], Dv[stage, r, k]
+                for c in range(m):
+                    kx[stage, n + r, c] += a * X[k, c] + b * X[n + k, c]
+                for c in range(n):
+                    ku[stage, n + r, c] += a * U[k, c] + b * U[n + k, c]
+            for c in range(n):
+                ku[stage, n + r, c] += Mi[stage, r, c]
     sixth = h / 6.0
     for r in range(m):
         for c in range(m):

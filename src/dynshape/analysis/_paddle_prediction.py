@@ -71,8 +71,8 @@ def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     s, z = np.repeat(s1, z1.size), np.tile(z1, count)
     w = np.outer(w1, wz).ravel()
     P = s.size
-    dev = s[:, None, None] * m[None] + z[:, None, None] * m2[None]  # (P, K, 2n)
-    q_nodes = q_nom[None] + dev[:, :, :n]
+    # the node motions' joint deviations (P, K, n) (their rates only at the crossings, below)
+    q_nodes = q_nom[None] + (s[:, None, None] * m[None, :, :n] + z[:, None, None] * m2[None, :, :n])
     out = view.cross(q_nodes, q_nom, errors.t)  # evaluate_near over the nodes' motions
     offset, t_pass = out.lateral_offset, out.pass_time
     crossed = np.isfinite(t_pass)
@@ -81,7 +81,7 @@ def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
                      0, K - 1)
     rows = np.arange(P)
     qj = q_nodes[rows, k_pass]
-    qdj = qd_nom[k_pass] + dev[rows, k_pass, n:]
+    qdj = qd_nom[k_pass] + (s[:, None] * m[k_pass, n:] + z[:, None] * m2[k_pass, n:])
     ga, gd, ge = view.gradients(qj, errors.t[k_pass])
     mq, m2q = m[k_pass][:, :n], m2[k_pass][:, :n]
     rem = (errors.state_covariance[k_pass][:, :n, :n] - mq[:, :, None] * mq[:, None, :]
