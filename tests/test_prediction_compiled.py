@@ -14,7 +14,7 @@ from arms import ur5, ur5_swing
 from dynshape.analysis import predict_hit_from_nominal
 from dynshape.analysis._crossing import BatView
 from dynshape.analysis._rk4 import _friction, _hold, _rk4_jacobians, _rk4_step, rk4_rollout, rk4_sweep
-from dynshape.analysis.covariance import linearise_steps, rollout_from
+from dynshape.analysis.covariance import linearise_steps
 from dynshape.dynamics import Dynamics
 
 
@@ -42,17 +42,26 @@ def _step_by_step(arm: ds.Arm, nominal: ds.SampledMotion, p: int):
 @pytest.mark.parametrize("frictional", [False, True])
 @pytest.mark.parametrize("p", [1, 2])
 def test_rk4_sweep_is_the_step_loop_bit_for_bit(frictional, p):
+    # (linearise_steps and rollout_from run the compiled chain kernel on the UR5 since issue 27's
+    # chain helper: tests/test_chain_prediction.py checks them against this Pinocchio path)
     arm, nominal = ur5_swing(_frictional_ur5() if frictional else None)
-    steps = linearise_steps(arm, nominal, timestep=nominal.control_period / p, path="general")
+    n, h, S = arm.n, nominal.control_period / p, nominal.n_steps * p
+    xs, stages = np.empty((nominal.t.size, 2 * n)), np.empty((S, 4, 3, n, n))
+    xs[0] = np.concatenate([nominal.q[0], nominal.qd[0]])
+    rk4_sweep(arm.model, arm.model.createData(), xs[0], _hold(nominal), h, p, 0, S, xs, stages,
+              _friction(arm))
+    Fs, Gs = _rk4_jacobians(stages[:, :, 0], stages[:, :, 1], stages[:, :, 2], h)
     x, F, G = _step_by_step(arm, nominal, p)
-    assert np.array_equal(steps.x, x) and np.array_equal(steps.F, F) and np.array_equal(steps.G, G)
+    assert np.array_equal(xs, x) and np.array_equal(Fs, F) and np.array_equal(Gs, G)
     # the rollout from a mid sample: the same steps without derivatives
     k0 = 5
-    out = rollout_from(arm, nominal, k0, x[k0], steps, k0 + 10)
+    out = np.empty((11, 2 * n))
+    rk4_rollout(arm.model, arm.model.createData(), x[k0], _hold(nominal), h, p, k0 * p, (k0 + 10) * p, out,
+                _friction(arm))
     model, data = arm.model, arm.model.createData()
     q, v = x[k0, :arm.n].copy(), x[k0, arm.n:].copy()
     for s in range(k0 * p, (k0 + 10) * p):
-        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], steps.timestep, friction=_friction(arm))
+        q, v = _rk4_step(model, data, q, v, nominal.tau_hold[s // p], h, friction=_friction(arm))
         if (s + 1) % p == 0:
             assert np.array_equal(out[(s + 1) // p - k0], np.concatenate([q, v]))
 
