@@ -1,5 +1,7 @@
-"""The plant's RK4 step on Pinocchio (the general path of the linearisation and its rollouts) and its
-Jacobians chained through the four stages (:mod:`dynshape.analysis.covariance`'s module docs)."""
+"""The plant's RK4 step on Pinocchio and its Jacobians chained through the four stages
+(:mod:`dynshape.analysis.covariance`'s module docs): the general path of the linearisation and its
+rollouts for an arm the chain kernel does not run (a branched tree, another joint type), and the
+reference the compiled chain path (:mod:`dynshape.analysis._chain_rk4`) is tested against."""
 
 from __future__ import annotations
 

@@ -3,9 +3,10 @@
 The plant's own discrete step is linearised along a nominal (docs/design.md §7): RK4 at the plant step
 ``h`` with the torque held over the step, ``x_{s+1} = f(x_s, tau_s + w_s)``, ``x = (q, q')``. Its
 Jacobians ``F_s = df/dx`` and ``G_s = df/dw`` are exact derivatives of that RK4 step, chained through
-its four stages from Pinocchio's analytic ABA derivatives (gravity and velocity terms included), and
-taken at the noise-free states the plant itself reaches (not the planned ones), so the linear model
-is the one the Monte Carlo's mean follows.
+its four stages from the analytic ABA derivatives (gravity and velocity terms included; compiled for
+a serial chain, :mod:`~dynshape.analysis._chain_rk4`, else Pinocchio's), and taken at the noise-free
+states the plant itself reaches (not the planned ones), so the linear model is the one the Monte
+Carlo's mean follows.
 
 Gaussian white noise (:class:`~dynshape.noise.GaussianWhiteNoise`), per-joint variance
 sigma^2 held over Delta_n, enters as the simulator applies it (docs/design.md §4):
@@ -106,7 +107,8 @@ def linearise_steps(arm: Arm, nominal: SampledMotion, *, timestep: float | None 
     path
         ``'auto'`` (default: ``'planar'`` for a planar chain, else ``'general'``), ``'planar'``
         (the compiled closed forms of :mod:`dynshape.analysis._planar_linear`, a planar chain only)
-        or ``'general'`` (Pinocchio's ABA derivatives, any arm). Both give the same F and G to
+        or ``'general'`` (the ABA derivatives, any arm: compiled where the chain kernel runs it,
+        :mod:`dynshape.analysis._chain_rk4`, else Pinocchio's). They give the same F and G to
         rounding (about 1e-13 relative).
     controller
         A feedback :class:`~dynshape.control.Controller`: x is the noise-free closed-loop rollout and
