@@ -77,7 +77,7 @@ def test_timing_kernel_is_scipys_spline_and_torque_check(plan):
         np.testing.assert_allclose(coeffs, spline.c, rtol=1e-10, atol=1e-9 * np.abs(spline.c).max())
         slow = phase3.torque_ratio(dyn, CubicSplineTrajectory.through(times, swing.via_q, np.zeros(3),
                                                                       swing.qd_hit), 1e-3)
-        np.testing.assert_allclose(timing(times), slow, rtol=1e-11)
+        np.testing.assert_allclose(timing(times, np.inf), slow, rtol=1e-11)
 
 
 def test_hermite_dense_is_scipys():

@@ -286,6 +286,15 @@ class Dynamics:
         ratio = s[0] / s[1] if s.size > 1 and s[1] > 0 else np.inf
         return canonical_sign(u[:, 0]), np.float64(ratio)
 
+    def task_terms(self, q: Array) -> tuple[Array, Array, Array]:
+        """(task points (K, m) [m], Jacobians (K, m, n) [m/rad], u_max (K, m) in the canonical sign)
+        at configurations (K, n): :meth:`position`, :meth:`jacobian` and :meth:`u_max`'s numbers, in
+        one pass of the general-chain kernel where the arm runs it."""
+        if self._table is not None:
+            out = self._eval(q, _ce.KINEMATICS | _ce.U_MAX)
+            return out["P"], out["J"], out["U"]
+        return self.position(q), self.jacobian(q), self.u_max(q)[0]
+
     def u_max_along(self, q: Array) -> Array:
         """u_max (K, m) along configurations (K, n), its sign continuous from row to row."""
         return continuous_sign(self.u_max(q)[0])

@@ -241,12 +241,11 @@ def mass(P, Org, E, M):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
-def rnea(P, g, Org, E, qd, qdd, W, tau):
-    """Recursive Newton-Euler in the plane: tau (n,) = M qdd + h + g - tau_f(qd), M with the armature
-    and tau_f the joint friction (rows 11-14 of the table: :mod:`dynshape.dynamics.friction`); scratch
-    W (3, n). Each joint's friction and armature are added only where non-zero."""
+def newton_euler(P, g, Org, E, qd, qdd, vel, acc, W, tau):
+    """:func:`rnea`'s recursion; ``vel`` / ``acc`` False take qd / qdd as zeros without reading them
+    (the bias h(q, qd) and g(q) without a zeros array). Scratch W (3, n), indexed in place: a row view
+    (``W[0]``) costs two reference-count calls, which cost more than the 3-joint recursion itself."""
     n = qd.shape[0]
-    fx, fy, alpha = W[0], W[1], W[2]
     w = 0.0
     al = 0.0
     ax = -g[0]
@@ -257,40 +256,61 @@ def rnea(P, g, Org, E, qd, qdd, W, tau):
             dy = Org[i, 1] - Org[i - 1, 1]
             ax += -al * dy - w * w * dx
             ay += al * dx - w * w * dy
-        w += qd[i]
-        al += qdd[i]
-        alpha[i] = al
+        w += qd[i] if vel else 0.0
+        al += qdd[i] if acc else 0.0
+        W[2, i] = al
         m = P[5, i]
-        fx[i] = m * (ax - al * E[i, 1] - w * w * E[i, 0])
-        fy[i] = m * (ay + al * E[i, 0] - w * w * E[i, 1])
+        W[0, i] = m * (ax - al * E[i, 1] - w * w * E[i, 0])
+        W[1, i] = m * (ay + al * E[i, 0] - w * w * E[i, 1])
     # backward: moment about o_i of the subtree's forces; net force of the subtree after i
     mom = 0.0
     sfx = 0.0
     sfy = 0.0
     for i in range(n - 1, -1, -1):
-        mom += P[10, i] * alpha[i] + E[i, 0] * fy[i] - E[i, 1] * fx[i]
+        mom += P[10, i] * W[2, i] + E[i, 0] * W[1, i] - E[i, 1] * W[0, i]
         if i < n - 1:
             dx = Org[i + 1, 0] - Org[i, 0]
             dy = Org[i + 1, 1] - Org[i, 1]
             mom += dx * sfy - dy * sfx
-        sfx += fx[i]
-        sfy += fy[i]
+        sfx += W[0, i]
+        sfy += W[1, i]
         tau[i] = mom
     for i in range(n):  # the joint dynamics, skipped where zero (the numbers without them, bit for bit)
         if P[11, i] != 0.0:
-            tau[i] += P[11, i] * qdd[i]
+            tau[i] += P[11, i] * (qdd[i] if acc else 0.0)
         if P[12, i] != 0.0 or P[13, i] != 0.0:
-            tau[i] += friction_resistance(qd[i], P[12, i], P[13, i], P[14, i])
+            tau[i] += friction_resistance(qd[i] if vel else 0.0, P[12, i], P[13, i], P[14, i])
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
+def rnea(P, g, Org, E, qd, qdd, W, tau):
+    """Recursive Newton-Euler in the plane: tau (n,) = M qdd + h + g - tau_f(qd), M with the armature
+    and tau_f the joint friction (rows 11-14 of the table: :mod:`dynshape.dynamics.friction`); scratch
+    W (3, n). Each joint's friction and armature are added only where non-zero."""
+    newton_euler(P, g, Org, E, qd, qdd, True, True, W, tau)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
+def subst_row(L, X, r):
+    """:func:`~dynshape.dynamics.lane_math.chol_subst` on row r of X (R, n) in place, without a view."""
+    n = L.shape[0]
+    for i in range(n):
+        s = X[r, i]
+        for k in range(i):
+            s -= L[i, k] * X[r, k]
+        X[r, i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = X[r, i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * X[r, k]
+        X[r, i] = s / L[i, i]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def fd(P, g, Org, E, qd, tau, M, W, qdd):
-    """qdd (n,) for torque tau (n,), the kinematics Org, E already computed; scratch M, W (4, n)."""
+    """qdd (n,) for torque tau (n,), the kinematics Org, E already computed; scratch M, W (3, n)."""
     n = qd.shape[0]
-    zero = W[3]
-    for i in range(n):
-        zero[i] = 0.0
-    rnea(P, g, Org, E, qd, zero, W, qdd)
+    newton_euler(P, g, Org, E, qd, qdd, True, False, W, qdd)  # h(q, qd): qdd not read
     for i in range(n):
         qdd[i] = tau[i] - qdd[i]
     mass(P, Org, E, M)
@@ -310,7 +330,7 @@ def u_max(P, Org, E, J, M, X, u):
     for r in range(2):
         for i in range(n):
             X[r, i] = J[r, i]
-        chol_subst(M, X[r])
+        subst_row(M, X, r)
     return u_of(X, u)
 
 

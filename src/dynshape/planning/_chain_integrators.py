@@ -33,12 +33,13 @@ from dynshape.dynamics.chain_eval import (
     U_MAX,
     chain_eval,
     chain_gravity,
+    chain_pose,
 )
 from dynshape.dynamics.chain_lanes import chain_scratch, fd_one
 from dynshape.dynamics.lane_math import LANES, rk4_increment
 from dynshape.planning._events import chain_events, chain_task, first_event
 
-__all__ = ["brake_rk4", "chain_arguments", "path_dp45"]
+__all__ = ["brake_rk4", "chain_arguments", "path_arc", "path_dp45"]
 
 def chain_arguments(chain: ChainParameters, table: np.ndarray) -> tuple:
     """(table, the chain tuple of :func:`~dynshape.dynamics.chain_lanes.fd_core`, its flat scratch W,
@@ -305,3 +306,40 @@ def brake_rk4(T, chain, W, Mf, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol,
         for i in range(n):
             hold[k, i] = y[2 * n + i] / dt
     return -1
+
+
+@njit(**_OPT)
+def path_arc(T, ts, hs, Yold, Qs, t, S):
+    """Arc length S (K,) [m] of the task point from t[0] along :func:`path_dp45`'s dense output (its
+    first ``ts.size`` steps) at the ascending times t (K,): the sum of the chords between the points
+    (phase 2's fine grid; the arithmetic of the NumPy dense output and ``Dynamics.position``)."""
+    n = Yold.shape[1] // 2
+    m = int(T[n, 7])
+    steps = ts.shape[0]
+    q = np.empty(n)
+    p0 = np.empty(m)
+    p1 = np.empty(m)
+    Rt = np.empty((3, 3))
+    R, o, z = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    seg = 0
+    for k in range(t.shape[0]):
+        while seg < steps - 1 and ts[seg + 1] <= t[k]:  # searchsorted(ts, t, 'right') - 1, clipped
+            seg += 1
+        x = (t[k] - ts[seg]) / hs[seg]
+        for i in range(n):
+            pw = x
+            acc = 0.0
+            for j in range(Qs.shape[2]):
+                acc += Qs[seg, i, j] * pw
+                pw *= x
+            q[i] = Yold[seg, i] + hs[seg] * acc
+        chain_pose(T, q, p1, Rt, R, o, z)
+        if k == 0:
+            S[0] = 0.0
+        else:
+            d = 0.0
+            for a in range(m):
+                d += (p1[a] - p0[a]) * (p1[a] - p0[a])
+            S[k] = S[k - 1] + math.sqrt(d)
+        for a in range(m):
+            p0[a] = p1[a]

@@ -23,7 +23,7 @@ from numba import njit
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.dynamics.lane_math import chol, chol_subst, rk4_increment
-from dynshape.dynamics.planar import jac, kin, mass, rnea, u_of
+from dynshape.dynamics.planar import jac, kin, mass, newton_euler, subst_row, u_of
 from dynshape.planning._events import first_event, hermite, planar_events
 
 __all__ = ["brake_rk4", "brake_torque", "path_rk4"]
@@ -34,15 +34,14 @@ _OPT = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 
 # -- the planar dynamics of :mod:`dynshape.dynamics.planar`, inlined here: the integrators call them
-# ~1e4 times a plan, where the call itself (a dozen array arguments) cost as much as the 3-joint body
+# ~1e4 times a plan, where the call itself (a dozen array arguments) cost as much as the 3-joint body.
+# No row views (``W[3]``, ``y[:n]``) in what runs per evaluation: each costs two reference-count calls,
+# together more than the dynamics (the planner took twice as long with them).
 @njit(inline="always", **_OPT)
 def _fd(P, g, Org, E, qd, tau, M, W, qdd):
     """:func:`dynshape.dynamics.planar.fd`, inlined."""
     n = qd.shape[0]
-    zero = W[3]
-    for i in range(n):
-        zero[i] = 0.0
-    rnea(P, g, Org, E, qd, zero, W, qdd)
+    newton_euler(P, g, Org, E, qd, qdd, True, False, W, qdd)  # h(q, qd)
     for i in range(n):
         qdd[i] = tau[i] - qdd[i]
     mass(P, Org, E, M)
@@ -59,15 +58,17 @@ def _u_max(P, Org, E, J, M, X, u):
     for r in range(2):
         for i in range(n):
             X[r, i] = J[r, i]
-        chol_subst(M, X[r])
+        subst_row(M, X, r)
     return u_of(X, u)
 
 
 @njit(inline="always", **_OPT)
-def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, Org, E, J, M, X, W, u, tau):
+def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, Org, E, J, M, X, W, u, q, qd, acc):
+    """Phase 2's derivative dy (2n,) at y (2n,); q, qd, acc (n,) scratch (copies, not views)."""
     n = c_p.shape[0]
-    q = y[:n]
-    qd = y[n:]
+    for i in range(n):
+        q[i] = y[i]
+        qd[i] = y[n + i]
     kin(P, tip, q, Org, E)
     jac(tip, Org, J)
     _u_max(P, Org, E, J, M, X, u)
@@ -78,16 +79,13 @@ def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, Org, E, J, M, X, W, u, tau):
     else:
         x = u[0] * u_t[0] + u[1] * u_t[1]
     fs = -k_s if x >= 0.0 else k_s
-    zero = W[3]
-    for i in range(n):
-        zero[i] = 0.0
-    acc = dy[n:]
-    rnea(P, g, Org, E, qd, zero, W, acc)  # h(q, qd); M's Cholesky factor is left by _u_max
+    newton_euler(P, g, Org, E, qd, qd, True, False, W, acc)  # h(q, qd); M's factor is _u_max's
     for i in range(n):
         acc[i] = -c_p[i] * qd[i] + (J[0, i] * u[0] + J[1, i] * u[1]) * fs - acc[i]
     chol_subst(M, acc)
     for i in range(n):
         dy[i] = qd[i]
+        dy[n + i] = acc[i]
 
 
 @njit(**_OPT)
@@ -105,10 +103,15 @@ def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, 
     J = np.empty((2, n))
     M = np.empty((n, n))
     X = np.empty((2, n))
-    W = np.empty((4, n))
+    W = np.empty((3, n))
     u = np.empty(2)
-    tau = np.empty(n)
-    k1 = np.empty(ns)
+    q = np.empty(n)
+    qd = np.empty(n)
+    acc = np.empty(n)
+    y0 = np.empty(ns)  # the step's ends and their derivatives (copies of the rows of Y, F)
+    f0 = np.empty(ns)
+    y1 = np.empty(ns)
+    f1 = np.empty(ns)
     k2 = np.empty(ns)
     k3 = np.empty(ns)
     k4 = np.empty(ns)
@@ -117,34 +120,45 @@ def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, 
     ev1 = np.empty(1 + 2 * n)
     evm = np.empty(1 + 2 * n)
     for i in range(n):
-        Y[0, i] = q0[i]
-        Y[0, n + i] = 0.0
-    _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[0], F[0], Org, E, J, M, X, W, u, tau)
-    planar_events(P, tip, p_h, r_max, lo, hi, Y[0, :n], Org, E, ev0)
+        y0[i] = q0[i]
+        y0[n + i] = 0.0
+    _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y0, f0, Org, E, J, M, X, W, u, q, qd, acc)
+    for i in range(ns):
+        Y[0, i] = y0[i]
+        F[0, i] = f0[i]
+    for i in range(n):
+        q[i] = y0[i]
+    planar_events(P, tip, p_h, r_max, lo, hi, q, Org, E, ev0)
     for k in range(max_steps):
-        y = Y[k]
         for i in range(ns):
-            k1[i] = F[k, i]
-            tmp[i] = y[i] + 0.5 * h * k1[i]
-        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k2, Org, E, J, M, X, W, u, tau)
+            tmp[i] = y0[i] + 0.5 * h * f0[i]
+        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k2, Org, E, J, M, X, W, u, q, qd, acc)
         for i in range(ns):
-            tmp[i] = y[i] + 0.5 * h * k2[i]
-        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k3, Org, E, J, M, X, W, u, tau)
+            tmp[i] = y0[i] + 0.5 * h * k2[i]
+        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k3, Org, E, J, M, X, W, u, q, qd, acc)
         for i in range(ns):
-            tmp[i] = y[i] + h * k3[i]
-        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k4, Org, E, J, M, X, W, u, tau)
+            tmp[i] = y0[i] + h * k3[i]
+        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, k4, Org, E, J, M, X, W, u, q, qd, acc)
         for i in range(ns):
-            Y[k + 1, i] = y[i] + rk4_increment(h, k1[i], k2[i], k3[i], k4[i])
-        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[k + 1], F[k + 1], Org, E, J, M, X, W, u, tau)
-        planar_events(P, tip, p_h, r_max, lo, hi, Y[k + 1, :n], Org, E, ev1)
-        seg = (P, tip, p_h, r_max, lo, hi, Org, E, Y[k], F[k], Y[k + 1], F[k + 1], h)
+            y1[i] = y0[i] + rk4_increment(h, f0[i], k2[i], k3[i], k4[i])
+        _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y1, f1, Org, E, J, M, X, W, u, q, qd, acc)
+        for i in range(n):
+            q[i] = y1[i]
+        planar_events(P, tip, p_h, r_max, lo, hi, q, Org, E, ev1)
+        seg = (P, tip, p_h, r_max, lo, hi, Org, E, y0, f0, y1, f1, h)
         first, s_first = first_event(ev0, ev1, False, seg, None, tmp, evm)
         if first >= 0:
-            hermite(Y[k], F[k], Y[k + 1], F[k + 1], h, s_first, tmp)
+            hermite(y0, f0, y1, f1, h, s_first, tmp)
+            _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, tmp, f1, Org, E, J, M, X, W, u, q, qd, acc)
             for i in range(ns):
                 Y[k + 1, i] = tmp[i]
-            _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, Y[k + 1], F[k + 1], Org, E, J, M, X, W, u, tau)
+                F[k + 1, i] = f1[i]
             return k + 2, (k + s_first) * h, first
+        for i in range(ns):
+            Y[k + 1, i] = y1[i]
+            F[k + 1, i] = f1[i]
+            y0[i] = y1[i]
+            f0[i] = f1[i]
         for e in range(ev0.shape[0]):
             ev0[e] = ev1[e]
     return max_steps + 1, max_steps * h, -1
@@ -155,10 +169,7 @@ def brake_torque(P, g, comp, c_b, limits, qd, Org, E, W, tau):
     """Brake torque (n,) ``clip(g(q) - C_b qd)`` (``comp``) or ``clip(-C_b qd)``, kinematics done."""
     n = c_b.shape[0]
     if comp:
-        zero = W[3]
-        for i in range(n):
-            zero[i] = 0.0
-        rnea(P, g, Org, E, zero, zero, W, tau)  # g(q)
+        newton_euler(P, g, Org, E, qd, qd, False, False, W, tau)  # g(q)
         for i in range(n):
             t = tau[i] - c_b[i] * qd[i]
             tau[i] = min(max(t, -limits[i]), limits[i])
@@ -181,15 +192,18 @@ def _brake_rhs(P, g, comp, c_b, limits, q, qd, qdd, Org, E, M, W, tau):
 
 
 @njit(inline="always", **_OPT)
-def _task_speed(P, tip, q, qd, Org, E, J):
+def _task_speed(P, tip, Y, k, q, Org, E, J):
+    """|J q'| [m/s] at the state Y[k] = (q, q')."""
     n = q.shape[0]
+    for i in range(n):
+        q[i] = Y[k, i]
     kin(P, tip, q, Org, E)
     jac(tip, Org, J)
     vx = 0.0
     vy = 0.0
     for i in range(n):
-        vx += J[0, i] * qd[i]
-        vy += J[1, i] * qd[i]
+        vx += J[0, i] * Y[k, n + i]
+        vy += J[1, i] * Y[k, n + i]
     return math.sqrt(vx * vx + vy * vy)
 
 
@@ -207,17 +221,18 @@ def brake_rk4(P, tip, g, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_p
     E = np.empty((n, 2))
     J = np.empty((2, n))
     M = np.empty((n, n))
-    W = np.empty((4, n))
+    W = np.empty((3, n))
     q, qd, held = np.empty(n), np.empty(n), np.empty(n)  # the state and the torque's integral
     qs, vs = np.empty(n), np.empty(n)  # a stage's state
     v = np.empty((4, n))  # the stages' velocities, accelerations and torques
     a = np.empty((4, n))
     tau = np.empty((4, n))
+    a1, t1 = np.empty(n), np.empty(n)  # one stage's (copied into rows of a, tau: no views)
     h = dt / n_sub
     for i in range(n):
         Y[0, i] = q0[i]
         Y[0, n + i] = qd0[i]
-    if _task_speed(P, tip, Y[0, :n], Y[0, n:], Org, E, J) < speed_tol:
+    if _task_speed(P, tip, Y, 0, qs, Org, E, J) < speed_tol:
         return 1
     for k in range(max_periods):
         for i in range(n):
@@ -231,7 +246,10 @@ def brake_rk4(P, tip, g, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_p
             for st in range(4):
                 for i in range(n):
                     v[st, i] = vs[i]
-                _brake_rhs(P, g, comp, c_b, limits, qs, vs, a[st], Org, E, M, W, tau[st])
+                _brake_rhs(P, g, comp, c_b, limits, qs, vs, a1, Org, E, M, W, t1)
+                for i in range(n):
+                    a[st, i] = a1[i]
+                    tau[st, i] = t1[i]
                 if st < 3:
                     c = h if st == 2 else 0.5 * h
                     for i in range(n):
@@ -245,7 +263,7 @@ def brake_rk4(P, tip, g, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_p
             Y[k + 1, i] = q[i]
             Y[k + 1, n + i] = qd[i]
             hold[k, i] = held[i] / dt
-        if _task_speed(P, tip, Y[k + 1, :n], Y[k + 1, n:], Org, E, J) < speed_tol:
+        if _task_speed(P, tip, Y, k + 1, qs, Org, E, J) < speed_tol:
             return k + 2
     return -1
 

@@ -19,7 +19,7 @@ from numba import njit
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.dynamics.planar import kin, rnea
 
-__all__ = ["clamped_spline", "peak_ratio"]
+__all__ = ["clamped_spline", "peak_ratio", "spline_states"]
 
 _NO_TIP = np.zeros(3)  # inverse dynamics do not need the task point
 
@@ -102,9 +102,14 @@ def _torque(P, g, x, c, t, seg, q, qd, qdd, Org, E, W, tau):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def peak_ratio(P, g, x, c, dt, steps, nodes, weights, limits, out):
+def peak_ratio(P, g, x, c, dt, steps, nodes, weights, limits, bound, out):
     """Max |tau| / limit per joint into out (n,) over the grid t_0 + k dt (k = 0..steps) and the
-    period averages by the Gauss-Legendre ``nodes``, ``weights`` (4,) on [-1, 1]; returns the max."""
+    period averages by the Gauss-Legendre ``nodes``, ``weights`` (4,) on [-1, 1]; returns the max.
+
+    The periods are taken from the last one back (the torque peaks near the hit), each with its
+    grid sample: the same maxima. Once a ratio exceeds ``bound`` the search stops and returns
+    that ratio, out then holds lower bounds (``bound = inf``: always the whole grid).
+    """
     n = limits.shape[0]
     t0 = x[0]
     t1 = x[x.shape[0] - 1]
@@ -113,30 +118,51 @@ def peak_ratio(P, g, x, c, dt, steps, nodes, weights, limits, out):
     qdd = np.empty(n)
     Org = np.empty((n + 1, 2))
     E = np.empty((n, 2))
-    W = np.empty((4, n))
+    W = np.empty((3, n))
     tau = np.empty(n)
     hold = np.empty(n)
     peak_s = np.zeros(n)
     peak_h = np.zeros(n)
-    seg = 0
-    for k in range(steps + 1):
+    seg = x.shape[0] - 2
+    over = 0.0
+    for k in range(steps, -1, -1):  # the sample t_k, then the period [t_k, t_k+1) (none for k = steps)
         t = min(max(t0 + dt * k, t0), t1)
         seg = _torque(P, g, x, c, t, seg, q, qd, qdd, Org, E, W, tau)
         for j in range(n):
             peak_s[j] = max(peak_s[j], abs(tau[j]))
-    for k in range(steps):
-        mid = 0.5 * ((t0 + dt * k) + (t0 + dt * (k + 1)))
-        for j in range(n):
-            hold[j] = 0.0
-        for i in range(nodes.shape[0]):
-            t = min(max(mid + 0.5 * dt * nodes[i], t0), t1)
-            seg = _torque(P, g, x, c, t, seg, q, qd, qdd, Org, E, W, tau)
+            over = max(over, abs(tau[j]) / limits[j])
+        if k < steps:
+            mid = 0.5 * ((t0 + dt * k) + (t0 + dt * (k + 1)))
             for j in range(n):
-                hold[j] += weights[i] * tau[j]
-        for j in range(n):
-            peak_h[j] = max(peak_h[j], abs(0.5 * hold[j]))
+                hold[j] = 0.0
+            for i in range(nodes.shape[0]):
+                t = min(max(mid + 0.5 * dt * nodes[i], t0), t1)
+                seg = _torque(P, g, x, c, t, seg, q, qd, qdd, Org, E, W, tau)
+                for j in range(n):
+                    hold[j] += weights[i] * tau[j]
+            for j in range(n):
+                peak_h[j] = max(peak_h[j], abs(0.5 * hold[j]))
+                over = max(over, abs(0.5 * hold[j]) / limits[j])
+        if over > bound:
+            break
     best = 0.0
     for j in range(n):
         out[j] = max(peak_s[j], peak_h[j]) / limits[j]
         best = max(best, out[j])
     return best
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def spline_states(x, c, t, Q, QD, QDD):
+    """q, q', q'' (T, n) of the spline (x, c) of :func:`clamped_spline` at the times t (T,) (any
+    order, within [x_0, x_-1]), as SciPy's ``PPoly`` evaluates them (general chains: their inverse
+    dynamics is batched, outside)."""
+    seg = 0
+    for k in range(t.shape[0]):
+        seg = _segment(x, t[k], seg)
+        u = t[k] - x[seg]
+        u2 = u * u
+        for j in range(Q.shape[1]):
+            Q[k, j] = c[3, seg, j] + c[2, seg, j] * u + c[1, seg, j] * u2 + c[0, seg, j] * (u2 * u)
+            QD[k, j] = c[2, seg, j] + c[1, seg, j] * u * 2.0 + c[0, seg, j] * u2 * 3.0
+            QDD[k, j] = c[1, seg, j] * 2.0 + c[0, seg, j] * u * 6.0

@@ -35,7 +35,7 @@ from scipy.integrate import RK45, solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 
 from dynshape.analysis import axis_angle
-from dynshape.dynamics import Dynamics
+from dynshape.dynamics import Dynamics, continuous_sign
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm
 from dynshape.planning import _chain_integrators as _chain
@@ -195,18 +195,25 @@ def _reference_path(
     p_h = dyn.position(q0)
     t_max = as_positive("max_time", max_time)
     y0 = np.concatenate([q0, np.zeros(n)])
+    arc: Arc | None = None
     if dyn.planar_u_max is not None:
         dense, t_end, reason = _integrate_compiled(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max,
                                                    as_positive("step", step))
     else:
         tol = (1e-6 if arm.has_gravity else 1e-9) if rtol is None else as_positive("rtol", rtol)
-        run = _integrate_chain if dyn.chain_table is not None else _integrate_scipy
-        dense, t_end, reason = run(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max, tol,
-                                   as_positive("min_speed", min_speed))
+        speed = as_positive("min_speed", min_speed)
+        if dyn.chain_table is not None:
+            dense, t_end, reason, arc = _integrate_chain(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max, tol,
+                                                         speed)
+        else:
+            dense, t_end, reason = _integrate_scipy(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max, tol, speed)
     fine = np.linspace(0.0, t_end, 4000)
-    y = dense(fine)
-    pts = dyn.position(np.ascontiguousarray(y[:n].T))
-    s_fine = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    if arc is not None:  # compiled: the dense output, the points and their chords in one pass
+        s_fine = arc(fine)
+    else:
+        y = dense(fine)
+        pts = dyn.position(np.ascontiguousarray(y[:n].T))
+        s_fine = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
     if s_fine[-1] < 1e-6:
         raise InfeasibleError(f"phase 2 made no path from q_hit (it stopped at once: {reason})")
     s = np.linspace(0.0, s_fine[-1], as_count("samples", samples, minimum=2))
@@ -214,26 +221,27 @@ def _reference_path(
     ys = dense(t)
     q, qd = ys[:n].T.copy(), ys[n:].T.copy()
     q[0], qd[0] = q0, 0.0
-    p = dyn.position(q)
-    u = dyn.u_max_along(q)
-    vel = dyn.task_velocity(q, qd)
+    p, jac, u = dyn.task_terms(q)
+    u = continuous_sign(u)
+    vel = np.einsum("kmn,kn->km", jac, qd)
     speed = np.linalg.norm(vel, axis=1)
     align = np.where(speed > 1e-9, axis_angle(u, vel), np.nan)
-    peak = _peak_ratio(dyn, q, qd, p, u, p_h, u_t, k_s, c_p)
+    peak = _peak_ratio(dyn, q, qd, p, u, p_h, u_t, k_s, c_p, jac)
     return ReferencePath(t=t, s=s, q=q, qd=qd, p=p, u_max=u, alignment=align, stop_reason=reason,
                          peak_torque_ratio=peak)
 
 
 def _peak_ratio(dyn: Dynamics, q: Array, qd: Array, p: Array, u: Array, p_h: Array, u_t: Array,
-                k_s: float, c_p: Array) -> float:
-    """Largest |tau_j| / tau_max,j of the unsaturated phase-2 torque at the samples (K, n).
+                k_s: float, c_p: Array, jac: Array) -> float:
+    """Largest |tau_j| / tau_max,j of the unsaturated phase-2 torque at the samples (K, n), ``jac``
+    their Jacobians (K, m, n).
 
     Batched form of :func:`_torque`; f does not depend on the sign of u_max.
     """
     off = p_h - p
     x = np.where(np.linalg.norm(off, axis=1) > 1e-9, np.sum(u * off, axis=1), u @ u_t)
     f = -k_s * np.where(x >= 0, 1.0, -1.0)[:, None] * u
-    tau = -c_p * qd + np.einsum("kmn,km->kn", dyn.jacobian(q), f)
+    tau = -c_p * qd + np.einsum("kmn,km->kn", jac, f)
     if dyn.arm.has_gravity:
         tau = tau + dyn.inverse_dynamics(q, np.zeros_like(q), np.zeros_like(q))
     return float(np.max(np.abs(tau) / dyn.arm.torque_limits))
@@ -258,6 +266,8 @@ def _torque(dyn: Dynamics, q: Array, qd: Array, p_h: Array, u_t: Array, k_s: flo
 
 
 Dense = Callable[[Array], Array]
+#: The arc length (K,) [m] of the task point at ascending times (K,) [s] from the first.
+Arc = Callable[[Array], Array]
 
 
 def _integrate_compiled(
@@ -295,8 +305,9 @@ def _integrate_compiled(
 def _integrate_chain(
     dyn: Dynamics, y0: Array, p_h: Array, u_t: Array, k_s: float, c_p: Array, r_max: float,
     t_max: float, rtol: float, min_speed: float,
-) -> tuple[Dense, float, str]:
-    """Compiled Dormand-Prince 5(4) with RK45's step control and dense output (general chains)."""
+) -> tuple[Dense, float, str, Arc]:
+    """Compiled Dormand-Prince 5(4) with RK45's step control and dense output (general chains), and
+    the task point's arc length along it (:func:`~dynshape.planning._chain_integrators.path_arc`)."""
     arm, n = dyn.arm, dyn.n
     assert dyn.chain is not None and dyn.chain_table is not None
     args = _chain.chain_arguments(dyn.chain, dyn.chain_table)
@@ -325,7 +336,12 @@ def _integrate_chain(
         powers = np.cumprod(np.repeat(x[:, None], qs.shape[2], axis=1), axis=1)
         return (yold[seg] + hs[seg, None] * np.einsum("kij,kj->ki", qs[seg], powers)).T
 
-    return dense, float(t_end), _reason(arm, event)
+    def arc(t: Array) -> Array:
+        out = np.empty(t.size)
+        _chain.path_arc(dyn.chain_table, ts, hs, yold, qs, np.ascontiguousarray(t, dtype=float), out)
+        return out
+
+    return dense, float(t_end), _reason(arm, event), arc
 
 
 def _integrate_scipy(

@@ -173,10 +173,15 @@ def _swing_trajectory(
     swings: dict[int, CubicSplineTrajectory] = {}  # the ones tried, the chosen one is returned
     timing = _compiled_timing(dyn, via, zero, qd_hit, dt)
 
-    def ratio(steps: int) -> float:
-        if steps not in ratios:
+    partial: set[int] = set()  # durations whose ratios stopped early (above 1, lower bounds)
+
+    def ratio(steps: int, exact: bool = True) -> float:
+        if steps not in ratios or (exact and steps in partial):
+            partial.discard(steps)
             if timing is not None:
-                ratios[steps] = timing(steps * dt * shape)
+                ratios[steps] = timing(steps * dt * shape, np.inf if exact else 1.0)
+                if not exact and ratios[steps].max() > 1.0:
+                    partial.add(steps)
             else:
                 swings[steps] = CubicSplineTrajectory.through(steps * dt * shape, via, zero, qd_hit)
                 ratios[steps] = torque_ratio(dyn, swings[steps], dt)
@@ -206,13 +211,15 @@ def _swing_trajectory(
 
 
 def _compiled_timing(dyn: Dynamics, via: Array, qd_start: Array, qd_end: Array,
-                     dt: float) -> Callable[[Array], Array] | None:
+                     dt: float) -> Callable[[Array, float], Array] | None:
     """:func:`torque_ratio` of the clamped spline through ``via`` at the given times (V,), its
-    duration a whole number of control periods ``dt``, compiled for planar chains
-    (:mod:`dynshape.planning._timing_kernel`, the SciPy spline's numbers to rounding); ``None``
-    for other arms."""
+    duration a whole number of control periods ``dt``, compiled (:mod:`dynshape.planning._timing_kernel`,
+    the SciPy spline's numbers to rounding): whole for planar chains, the spline's samples for other
+    serial chains (their inverse dynamics batched, :meth:`Dynamics.inverse_dynamics`); ``None`` for
+    arms without either. Its second argument: a planar chain's search may stop once a ratio passes
+    it (the ratios then lower bounds; ``inf``: the whole grid)."""
     chain = dyn.planar
-    if chain is None:
+    if chain is None and dyn.chain is None:
         return None
     y = np.ascontiguousarray(via, dtype=float)
     v0 = np.ascontiguousarray(qd_start, dtype=float)
@@ -220,24 +227,38 @@ def _compiled_timing(dyn: Dynamics, via: Array, qd_start: Array, qd_end: Array,
     limits = np.ascontiguousarray(dyn.arm.torque_limits, dtype=float)
     coeffs = np.empty((4, y.shape[0] - 1, y.shape[1]))
 
-    def timing(times: Array) -> Array:
+    def timing(times: Array, bound: float) -> Array:
         x = np.ascontiguousarray(times, dtype=float)
         _timing.clamped_spline(x, y, v0, v1, coeffs)
         out = np.empty(y.shape[1])
-        _timing.peak_ratio(chain.table, chain.gravity, x, coeffs, dt, round((x[-1] - x[0]) / dt), _GL_NODES,
-                           _GL_WEIGHTS, limits, out)
-        return out
+        steps = round((x[-1] - x[0]) / dt)
+        if chain is not None:
+            _timing.peak_ratio(chain.table, chain.gravity, x, coeffs, dt, steps, _GL_NODES, _GL_WEIGHTS,
+                               limits, bound, out)
+            return out
+        # torque_ratio's samples and nodes, in its order
+        t = x[0] + dt * np.arange(steps + 1)
+        mids = 0.5 * (t[:-1] + t[1:])
+        nodes = np.clip((mids[:, None] + 0.5 * dt * _GL_NODES).ravel(), x[0], x[-1])
+        tt = np.concatenate([np.minimum(t, x[-1]), nodes])
+        q, qd, qdd = (np.empty((tt.size, y.shape[1])) for _ in range(3))
+        _timing.spline_states(x, coeffs, tt, q, qd, qdd)
+        tau = dyn.inverse_dynamics(q, qd, qdd)
+        hold = 0.5 * np.einsum("g,kgn->kn", _GL_WEIGHTS, tau[t.size:].reshape(mids.size, 4, -1))
+        peak = np.maximum(np.abs(tau[: t.size]).max(axis=0), np.abs(hold).max(axis=0))
+        return peak / limits
 
     return timing
 
 
 def _shortest_feasible(
-    ratio: Callable[[int], float], n0: int, n_min: int, n_max: int
+    ratio: Callable[..., float], n0: int, n_min: int, n_max: int
 ) -> int | None:
     """Smallest step count N with ratio(N) <= 1 near n0: gallop down from a feasible N, then bisect.
 
     If n0 itself is infeasible, the feasible N (if any) is looked for around the N in
-    [n_min, n_max] that minimises the ratio (bounded scalar minimisation on the grid).
+    [n_min, n_max] that minimises the ratio (bounded scalar minimisation on the grid). ``ratio(N,
+    exact)``: with ``exact`` False it may return any value above 1 for an infeasible N.
     """
     good = n0
     if ratio(n0) > 1.0:
@@ -246,17 +267,18 @@ def _shortest_feasible(
         good = round(res.x)
         if ratio(good) > 1.0:
             return None
+    # from here on only ratio(N) <= 1 is asked: an infeasible N's ratio may stop at its first excess
     step = 1
-    while good - step >= n_min and ratio(good - step) <= 1.0:
+    while good - step >= n_min and ratio(good - step, False) <= 1.0:
         good, step = good - step, step * 2
     bad = good - step
     if bad < n_min:
-        if ratio(n_min) <= 1.0:
+        if ratio(n_min, False) <= 1.0:
             return n_min
         bad = n_min
     while good - bad > 1:  # ratio(bad) > 1 >= ratio(good)
         mid = (good + bad) // 2
-        if ratio(mid) <= 1.0:
+        if ratio(mid, False) <= 1.0:
             good = mid
         else:
             bad = mid
