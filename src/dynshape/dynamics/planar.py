@@ -243,8 +243,8 @@ def mass(P, Org, E, M):
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def newton_euler(P, g, Org, E, qd, qdd, vel, acc, W, tau):
     """:func:`rnea`'s recursion; ``vel`` / ``acc`` False take qd / qdd as zeros without reading them
-    (the bias h(q, qd) and g(q) without a zeros array). Scratch W (3, n), indexed in place: a row view
-    (``W[0]``) costs two reference-count calls, which cost more than the 3-joint recursion itself."""
+    (the bias h(q, qd) and g(q) without a zeros array); scratch W (3, n). tau may be qdd's array when
+    ``acc`` is False (fd's form), never qd's or, with ``acc``, qdd's."""
     n = qd.shape[0]
     w = 0.0
     al = 0.0
@@ -274,12 +274,14 @@ def newton_euler(P, g, Org, E, qd, qdd, vel, acc, W, tau):
             mom += dx * sfy - dy * sfx
         sfx += W[0, i]
         sfy += W[1, i]
-        tau[i] = mom
-    for i in range(n):  # the joint dynamics, skipped where zero (the numbers without them, bit for bit)
+        # the joint dynamics, skipped where zero (the numbers without them, bit for bit); here, not in
+        # a loop of their own after this one: that loop made the whole recursion 3 times as slow
+        t = mom
         if P[11, i] != 0.0:
-            tau[i] += P[11, i] * (qdd[i] if acc else 0.0)
+            t += P[11, i] * (qdd[i] if acc else 0.0)
         if P[12, i] != 0.0 or P[13, i] != 0.0:
-            tau[i] += friction_resistance(qd[i] if vel else 0.0, P[12, i], P[13, i], P[14, i])
+            t += friction_resistance(qd[i] if vel else 0.0, P[12, i], P[13, i], P[14, i])
+        tau[i] = t
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
