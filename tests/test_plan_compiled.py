@@ -1,5 +1,6 @@
-"""The paper planner's compiled phase 1 refinement, phase 3 timing and phase 2 dense output against
-their SciPy paths, and the reference plan against the one main planned before they were compiled
+"""The paper planner's compiled phase 1 refinement, phase 3 timing and phase 2 dense output (and, on
+the UR5, phase 2's arc length and phase 3's spline) against their SciPy and NumPy paths, and the
+reference plan against the one main planned before they were compiled
 (tests/data/reference_plan_main.npz, written by main at the commit it records)."""
 
 from __future__ import annotations
@@ -12,9 +13,10 @@ from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 import arms
 from dynshape.dynamics import Dynamics
-from dynshape.planning import _integrators, _timing_kernel, phase3, plan_hit
+from dynshape.planning import _integrators, _timing_kernel, phase2, phase3, plan_hit
 from dynshape.planning.ik import default_ik
 from dynshape.planning.phase1 import _Objective
+from dynshape.planning.settings import PlannerSettings
 from dynshape.trajectory import CubicSplineTrajectory
 
 STORED = Path(__file__).parent / "data" / "reference_plan_main.npz"
@@ -88,3 +90,73 @@ def test_hermite_dense_is_scipys():
     out = np.empty((t.size, 4))
     _integrators.hermite_dense(x, y, f, t, out)
     np.testing.assert_allclose(out, CubicHermiteSpline(x, y, f)(t), rtol=1e-13, atol=1e-13)
+
+
+@pytest.fixture(scope="module")
+def ur5_plan():
+    arm = arms.ur5()
+    target = arm.position([0.0, -1.5, 2.0, -0.5, 0.0, 0.0])
+    return arm, plan_hit(arm, target, 1.5 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2))
+
+
+def test_path_arc_is_the_numpy_dense_output_and_positions(ur5_plan):
+    """Phase 2's compiled arc length (general chains) against RK45's dense output in NumPy and the
+    task points of ``Dynamics.position``."""
+    arm, plan = ur5_plan
+    dyn = Dynamics(arm)
+    q0 = plan.details.reference.q[0]
+    u_t = plan.hit_velocity / np.linalg.norm(plan.hit_velocity)
+    settings = PlannerSettings.for_arm(arm)
+    y0 = np.concatenate([q0, np.zeros(arm.n)])
+    dense, t_end, _, arc = phase2._integrate_chain(
+        dyn, y0, dyn.position(q0), u_t, settings.gain, np.asarray(settings.path_damping, float),
+        settings.max_distance, 60.0, 1e-6, 1e-4)
+    fine = np.linspace(0.0, t_end, 4000)
+    pts = dyn.position(np.ascontiguousarray(dense(fine)[: arm.n].T))
+    numpy_arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    np.testing.assert_allclose(arc(fine), numpy_arc, rtol=1e-12, atol=1e-15)
+    assert numpy_arc[-1] > 0.1
+
+
+def test_task_terms_are_position_jacobian_and_u_max(ur5_plan):
+    arm, plan = ur5_plan
+    for dyn, q in ((Dynamics(arm), plan.details.reference.q), (Dynamics(arms.reference()), plan_hit(
+            arms.reference(), arms.TARGET, arms.HIT_VELOCITY).details.reference.q)):
+        p, jac, u = dyn.task_terms(q)
+        assert np.array_equal(p, dyn.position(q)) and np.array_equal(jac, dyn.jacobian(q))
+        assert np.array_equal(u, dyn.u_max(q)[0])
+
+
+def test_chain_timing_is_scipys_spline_and_torque_check(ur5_plan):
+    """Phase 3's compiled spline with the batched inverse dynamics (general chains) against the SciPy
+    spline and ``torque_ratio``."""
+    arm, plan = ur5_plan
+    dyn = Dynamics(arm)
+    swing = plan.details.swing
+    shape = swing.via_times / swing.duration
+    zero = np.zeros(arm.n)
+    timing = phase3._compiled_timing(dyn, swing.via_q, zero, swing.qd_hit, 1e-3)
+    assert timing is not None
+    for steps in (round(swing.duration / 1e-3), 500, 120):
+        times = steps * 1e-3 * shape
+        slow = phase3.torque_ratio(dyn, CubicSplineTrajectory.through(times, swing.via_q, zero, swing.qd_hit),
+                                   1e-3)
+        np.testing.assert_allclose(timing(times, np.inf), slow, rtol=1e-10)
+
+
+def test_the_timing_bound_stops_only_infeasible_durations(plan):
+    """With a bound the planar timing may stop at the first excess: a duration within the limits
+    gets its whole ratios (bit for bit), one beyond them ratios above 1 and at most the whole ones."""
+    dyn = Dynamics(arms.reference())
+    swing = plan.details.swing
+    shape = swing.via_times / swing.duration
+    timing = phase3._compiled_timing(dyn, swing.via_q, np.zeros(3), swing.qd_hit, 1e-3)
+    best = round(swing.duration / 1e-3)
+    for steps, feasible in ((best, True), (best + 40, True), (best - 1, False), (best - 60, False)):
+        times = steps * 1e-3 * shape
+        whole, bounded = timing(times, np.inf), timing(times, 1.0)
+        assert (whole.max() <= 1.0) == feasible
+        if feasible:
+            assert np.array_equal(whole, bounded)
+        else:
+            assert 1.0 < bounded.max() <= whole.max() and np.all(bounded <= whole)
