@@ -1,8 +1,9 @@
 """Warm time of the paper planner (``plan_seconds``, ``plan_seconds_ur5`` of ``dynshape bench``) with
-its phases, in wall and in CPU time, to compare two versions of the code (issue 27, item 3).
+its phases, in wall and in CPU time (the process's, every thread: phase 2 shares its families with a
+helper thread on two cores), to compare two versions of the code (issue 27, item 3).
 
 Run: ``PYTHONPATH=src python3 benchmarks/plan_speed.py [--repeats 30] [--json out.json]``. The CPU
-time (``time.thread_time``) is the steadier figure on a shared machine; ``bench``'s figure is the
+time (``time.process_time``) is the steadier figure on a shared machine; ``bench``'s figure is the
 best wall time. The reference hit is ``plan_hit(reference_arm(), paper.TARGET,
 paper.HIT_VELOCITY)``, the UR5 hit ``dynshape.bench``'s ``_ur5_request``. Prints the load average.
 """
@@ -28,9 +29,9 @@ def _time(arm, target, velocity, repeats: int) -> dict[str, object]:
     plan_hit(arm, target, velocity)  # warm: the kernels compiled or loaded
     wall, cpu, phases = [], [], []
     for _ in range(max(1, repeats)):
-        start, start_cpu = time.perf_counter(), time.thread_time()
+        start, start_cpu = time.perf_counter(), time.process_time()
         plan = plan_hit(arm, target, velocity)
-        cpu.append(time.thread_time() - start_cpu)
+        cpu.append(time.process_time() - start_cpu)
         wall.append(time.perf_counter() - start)
         phases.append(plan.details.seconds)
     best = int(np.argmin(cpu))

@@ -10,7 +10,12 @@ turns any swing (the comparison trajectories too) into the same result, a
 
 from __future__ import annotations
 
+import itertools
+import os
+import threading
 import time
+import weakref
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -19,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from dynshape.analysis import BatBall, axis_angle
 from dynshape.analysis.bat import BatSize
 from dynshape.control import Controller, as_controller
+from dynshape.cpus import available_threads
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm, ModelUncertainty
@@ -30,7 +36,7 @@ from dynshape.planning.braking import _braking_motion
 from dynshape.planning.details import PlanDetails
 from dynshape.planning.ik import TargetIK, limit_violations
 from dynshape.planning.phase1 import _hitting_configurations
-from dynshape.planning.phase2 import _reference_path
+from dynshape.planning.phase2 import ReferencePath, _reference_path
 from dynshape.planning.phase3 import _swing_trajectory
 from dynshape.planning.request import MIN_HIT_SPEED, HitRequest
 from dynshape.planning.result import HittingPlan
@@ -143,9 +149,7 @@ def _paper_plan(arm: Arm, request: HitRequest, method: str, seed: int | np.rando
         max_iterations=settings.max_iterations, runs=settings.runs, seed=seed, dyn=dyn,
     )
     t1 = time.perf_counter()
-    paths = {i: _reference_path(arm, f.q, u_t, gain=settings.gain, damping=settings.path_damping,
-                                max_distance=settings.max_distance, dyn=dyn)
-             for i, f in enumerate(phase1.families) if f.within_limits}
+    paths = _reference_paths(arm, phase1.families, u_t, settings, dyn)
     if not paths:
         where = "; ".join(f"family {i + 1}: {', '.join(limit_violations(arm, f.q))}"
                           for i, f in enumerate(phase1.families))
@@ -165,6 +169,62 @@ def _paper_plan(arm: Arm, request: HitRequest, method: str, seed: int | np.rando
     details = PlanDetails(phase1=phase1, family_alignment=align, chosen=chosen,
                           reference=paths[chosen], swing=swing, seconds=seconds)
     return replace(plan, details=details)
+
+
+_HELPER: list = []  # [(process id, the one-thread pool)] of _reference_paths' second core
+_HELPER_LOCK = threading.Lock()
+#: The helper thread's own Dynamics of each arm (a Dynamics is not thread-safe), used only there.
+_HELPER_DYNAMICS: weakref.WeakKeyDictionary[Arm, Dynamics] = weakref.WeakKeyDictionary()
+
+
+def _helper_pool() -> ThreadPoolExecutor:
+    """One worker thread, made once per process (a forked child makes its own)."""
+    with _HELPER_LOCK:
+        if not _HELPER or _HELPER[0][0] != os.getpid():
+            pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynshape-phase2")
+            _HELPER[:] = [(os.getpid(), pool)]
+        return _HELPER[0][1]
+
+
+def _reference_paths(arm: Arm, families: tuple, u_t: Array, settings: PlannerSettings,
+                     dyn: Dynamics) -> dict[int, ReferencePath]:
+    """Phase 2's path of every family within the joint limits, by index; on two cores or more the
+    families are shared with one helper thread (the integrators release the GIL), each family's
+    path the same whichever thread traces it. The first failing family's error is raised, as in
+    order. *Chosen*: two threads, the planner's own, not the Monte Carlo's pool (a plan is made
+    inside no Monte Carlo); on one core, in order."""
+    jobs = [i for i, f in enumerate(families) if f.within_limits]
+
+    def trace(i: int, d: Dynamics) -> ReferencePath:
+        return _reference_path(arm, families[i].q, u_t, gain=settings.gain, damping=settings.path_damping,
+                               max_distance=settings.max_distance, dyn=d)
+
+    if len(jobs) < 2 or available_threads() < 2:
+        return {i: trace(i, dyn) for i in jobs}
+    with _HELPER_LOCK:
+        if arm not in _HELPER_DYNAMICS:
+            _HELPER_DYNAMICS[arm] = Dynamics(arm)
+        helper_dyn = _HELPER_DYNAMICS[arm]
+    results: dict[int, tuple[bool, object]] = {}
+    ticket = itertools.count()  # next() is atomic under the GIL: each family taken once
+
+    def drain(d: Dynamics) -> None:
+        while (k := next(ticket)) < len(jobs):
+            try:
+                results[jobs[k]] = (True, trace(jobs[k], d))
+            except Exception as err:  # raised below, in the families' order
+                results[jobs[k]] = (False, err)
+
+    helper = _helper_pool().submit(drain, helper_dyn)
+    drain(dyn)
+    helper.result()
+    out: dict[int, ReferencePath] = {}
+    for i in jobs:
+        ok, value = results[i]
+        if not ok:
+            raise value  # type: ignore[misc]
+        out[i] = value  # type: ignore[assignment]
+    return out
 
 
 def plan_task(
