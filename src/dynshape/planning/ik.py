@@ -27,6 +27,7 @@ closed form (:class:`Planar2RIK`, the reference arm) returns angles wrapped into
 
 from __future__ import annotations
 
+import weakref
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -108,6 +109,10 @@ class TargetIK(ABC):
         """See the module's extension contract."""
 
 
+#: Planar2RIK's geometry of each arm (or why it has none), read once: it depends on the arm alone.
+_PLANAR_GEOMETRY: weakref.WeakKeyDictionary[Arm, tuple | ModelError] = weakref.WeakKeyDictionary()
+
+
 class Planar2RIK(TargetIK):
     """Closed form for a planar 3R arm: the first joint is ``r``, the last two a 2R subchain.
 
@@ -122,6 +127,16 @@ class Planar2RIK(TargetIK):
         super().__init__(arm, target, free_joint=0)
         if arm.n != 3 or arm.m != 2:
             raise ModelError(f"Planar2RIK needs a 3-joint arm with a planar task, got n={arm.n}, m={arm.m}")
+        if arm not in _PLANAR_GEOMETRY:  # the arm's geometry, read and checked once per arm
+            _PLANAR_GEOMETRY[arm] = self._read_geometry(arm)
+        found = _PLANAR_GEOMETRY[arm]
+        if isinstance(found, ModelError):
+            raise ModelError(str(found))
+        self._o, self._b, self._len, self._alpha = (a.copy() for a in found)
+
+    def _read_geometry(self, arm: Arm) -> tuple[Array, Array, Array, Array] | ModelError:
+        """(first joint's origin, link vectors, their lengths, their angles) at q = 0, checked against
+        the forward kinematics at four seeded configurations, or the ModelError that check gives."""
         dyn = Dynamics(arm)
         zero = np.zeros(3)
         *joints, tip = arm.joint_positions(zero)
@@ -132,10 +147,9 @@ class Planar2RIK(TargetIK):
         rng = np.random.default_rng(12345)
         for q in rng.uniform(-np.pi, np.pi, size=(4, 3)):
             if np.max(np.abs(self._fk(q) - dyn.position(q))) > 1e-9:
-                raise ModelError(
-                    f"'{arm.urdf_path.name}' is not a planar 3R chain in its task plane; "
-                    "use NumericalIK"
-                )
+                return ModelError(f"'{arm.urdf_path.name}' is not a planar 3R chain in its task plane; "
+                                  "use NumericalIK")
+        return self._o, self._b, self._len, self._alpha
 
     @property
     def geometry(self) -> Array:
