@@ -160,3 +160,19 @@ def test_the_timing_bound_stops_only_infeasible_durations(plan):
             assert np.array_equal(whole, bounded)
         else:
             assert 1.0 < bounded.max() <= whole.max() and np.all(bounded <= whole)
+
+
+def test_the_plan_on_two_cores_is_the_plan_on_one(plan, ur5_plan, monkeypatch):
+    """Phase 2's families and the braking on the helper thread give the one-core plan bit for bit."""
+    from dynshape.planning import plan as plan_module
+
+    ur5, two_ur5 = ur5_plan
+    two = plan
+    monkeypatch.setattr(plan_module, "available_threads", lambda: 1)
+    one = plan_hit(arms.reference(), arms.TARGET, arms.HIT_VELOCITY)
+    one_ur5 = plan_hit(ur5, two_ur5.target, two_ur5.hit_velocity)
+    for a, b in ((one, two), (one_ur5, two_ur5)):
+        for name in ("t", "q", "qd", "qdd", "tau", "tau_hold"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        assert np.array_equal(a.details.family_alignment, b.details.family_alignment)
+        assert a.details.chosen == b.details.chosen

@@ -10,12 +10,14 @@ turns any swing (the comparison trajectories too) into the same result, a
 
 from __future__ import annotations
 
+import functools
 import itertools
 import os
 import threading
 import time
 import weakref
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -44,7 +46,7 @@ from dynshape.planning.robust import MIN_BUDGET, robust_noise
 from dynshape.planning.settings import MOVING_SPEED, PlannerSettings
 from dynshape.planning.task_planner import DEFAULT_KNOTS, default_budget, plan_task_swing
 from dynshape.task import HitTask
-from dynshape.trajectory import JointTrajectory
+from dynshape.trajectory import JointTrajectory, sample_times
 from dynshape.validation import as_count, as_vector
 
 __all__ = ["MIN_HIT_SPEED", "OBJECTIVES", "PLANNERS", "plan_from_trajectory", "plan_hit", "plan_task"]
@@ -162,7 +164,8 @@ def _paper_plan(arm: Arm, request: HitRequest, method: str, seed: int | np.rando
     swing = _swing_trajectory(arm, paths[chosen], v, k=k, n_via=settings.n_via,
                               control_period=control_period, dyn=dyn)
     t3 = time.perf_counter()
-    plan = _plan_from_swing(arm, swing.trajectory, "shaped", p_h, v, control_period, settings, dyn)
+    plan = _plan_from_swing(arm, swing.trajectory, "shaped", p_h, v, control_period, settings, dyn,
+                            concurrent=True)
     t4 = time.perf_counter()
     seconds = {"phase1": t1 - clock, "phase2": t2 - t1, "phase3": t3 - t2, "braking": t4 - t3,
                "total": t4 - clock}
@@ -186,6 +189,14 @@ def _helper_pool() -> ThreadPoolExecutor:
         return _HELPER[0][1]
 
 
+def _helper_dynamics(arm: Arm) -> Dynamics:
+    """The helper thread's Dynamics of ``arm`` (made here, on the caller's thread, once per arm)."""
+    with _HELPER_LOCK:
+        if arm not in _HELPER_DYNAMICS:
+            _HELPER_DYNAMICS[arm] = Dynamics(arm)
+        return _HELPER_DYNAMICS[arm]
+
+
 def _reference_paths(arm: Arm, families: tuple, u_t: Array, settings: PlannerSettings,
                      dyn: Dynamics) -> dict[int, ReferencePath]:
     """Phase 2's path of every family within the joint limits, by index; on two cores or more the
@@ -201,10 +212,7 @@ def _reference_paths(arm: Arm, families: tuple, u_t: Array, settings: PlannerSet
 
     if len(jobs) < 2 or available_threads() < 2:
         return {i: trace(i, dyn) for i in jobs}
-    with _HELPER_LOCK:
-        if arm not in _HELPER_DYNAMICS:
-            _HELPER_DYNAMICS[arm] = Dynamics(arm)
-        helper_dyn = _HELPER_DYNAMICS[arm]
+    helper_dyn = _helper_dynamics(arm)
     results: dict[int, tuple[bool, object]] = {}
     ticket = itertools.count()  # next() is atomic under the GIL: each family taken once
 
@@ -335,22 +343,45 @@ def plan_from_trajectory(
     return _plan_from_swing(arm, swing, name, p_h, v, control_period, _settings(arm, settings))
 
 
+def _brake_ahead(arm: Arm, swing: JointTrajectory, control_period: float,
+                 brake: Callable[..., SampledMotion]) -> tuple[Array, Array, Future] | None:
+    """On two cores: (q, q' of the swing's last control sample, as :func:`sample_motion` evaluates
+    it, and the braking from there started on the helper thread), else ``None``."""
+    if available_threads() < 2:
+        return None
+    t = sample_times(swing.t_start, swing.t_end, control_period)
+    if len(t) > 2 and not np.isclose(t[-1] - t[-2], control_period, rtol=0, atol=1e-9):
+        t = t[:-1]  # sample_motion's grid
+    end = swing.evaluate(t[-1:])
+    if not (np.all(np.isfinite(end.q)) and np.all(np.isfinite(end.qd))):
+        return None
+    return end.q[0], end.qd[0], _helper_pool().submit(brake, _helper_dynamics(arm), end.q[0], end.qd[0],
+                                                       t_start=float(t[-1]))
+
+
 def _plan_from_swing(arm: Arm, swing: JointTrajectory, name: str, p_h: Array, v: Array,
                      control_period: float, settings: PlannerSettings,
-                     dyn: Dynamics | None = None) -> HittingPlan:
+                     dyn: Dynamics | None = None, concurrent: bool = False) -> HittingPlan:
     """:func:`plan_from_trajectory` for ``p_h`` (m,), ``v`` (m,) and ``settings`` already checked;
-    ``dyn`` the arm's :class:`~dynshape.dynamics.Dynamics` where the caller has one."""
+    ``dyn`` the arm's :class:`~dynshape.dynamics.Dynamics` where the caller has one. ``concurrent``
+    (the paper planner's): on two cores the braking runs on the helper thread while the swing is
+    sampled, from the swing's last sample evaluated alone (the same numbers: it is used only when
+    equal to the sampled one)."""
     steps = swing.duration / control_period
     if abs(steps - round(steps)) > 1e-6:
         raise InvalidInputError(
             f"the swing lasts {swing.duration:g} s, not a whole number of control periods "
             f"({control_period:g} s)"
         )
-    nt = sample_motion(arm, swing, control_period=control_period)
     dyn = Dynamics(arm) if dyn is None else dyn
-    stop = _braking_motion(dyn, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]),
-                           damping=settings.brake_damping, speed_tol=settings.stop_speed,
-                           control_period=control_period, max_time=5.0)
+    brake = functools.partial(_braking_motion, damping=settings.brake_damping, speed_tol=settings.stop_speed,
+                              control_period=control_period, max_time=5.0)
+    ahead = _brake_ahead(arm, swing, control_period, brake) if concurrent else None
+    nt = sample_motion(arm, swing, control_period=control_period)
+    if ahead is not None and np.array_equal(ahead[0], nt.q[-1]) and np.array_equal(ahead[1], nt.qd[-1]):
+        stop = ahead[2].result()
+    else:  # on one core (or, never seen, a last sample other than the one braking started from)
+        stop = brake(dyn, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]))
     # the swing up to the hit (its last sample is braking's first), then braking; tau is inverse
     # dynamics throughout (braking's own is the damper torque)
     joined = SampledMotion.concatenate(nt.window(0, -1), stop)
