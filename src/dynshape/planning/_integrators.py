@@ -35,8 +35,9 @@ _OPT = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 # -- the planar dynamics of :mod:`dynshape.dynamics.planar`, inlined here: the integrators call them
 # ~1e4 times a plan, where the call itself (a dozen array arguments) cost as much as the 3-joint body.
-# No row views (``W[3]``, ``y[:n]``) in what runs per evaluation: each costs two reference-count calls,
-# together more than the dynamics (the planner took twice as long with them).
+# The state and scratch are copied into plain arrays rather than passed as row views (``W[3]``,
+# ``y[:n]``); measured alone that made little difference (numba prunes most of their reference counts):
+# the planar recursion's speed-up came from :func:`~dynshape.dynamics.planar.newton_euler`.
 @njit(inline="always", **_OPT)
 def _fd(P, g, Org, E, qd, tau, M, W, qdd):
     """:func:`dynshape.dynamics.planar.fd`, inlined."""
