@@ -38,7 +38,7 @@ from dynshape.dynamics.chain_lanes import chain_scratch, fd_one
 from dynshape.dynamics.lane_math import LANES, rk4_increment
 from dynshape.planning._events import chain_events, chain_task, first_event
 
-__all__ = ["brake_rk4", "chain_arguments", "path_dp45"]
+__all__ = ["brake_rk4", "chain_arguments", "path_arc", "path_dp45"]
 
 def chain_arguments(chain: ChainParameters, table: np.ndarray) -> tuple:
     """(table, the chain tuple of :func:`~dynshape.dynamics.chain_lanes.fd_core`, its flat scratch W,
@@ -305,3 +305,83 @@ def brake_rk4(T, chain, W, Mf, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol,
         for i in range(n):
             hold[k, i] = y[2 * n + i] / dt
     return -1
+
+
+
+@njit(**_INL)
+def _task_point(T, q, A, R, o, p):
+    """Task point p (m,) [m] at q (n,): chain_eval's frames (the same arithmetic) of the joints up to
+    the task frame's only, into the scratch A (3, 3), R (n, 3, 3), o (n, 3), without allocating (its
+    frames allocate per configuration, which cost as much as the 6-joint kinematics)."""
+    n = q.size
+    tj = int(T[n, 3])
+    for i in range(tj + 1):
+        for r in range(3):
+            if i == 0:  # the parent is the world
+                for c in range(3):
+                    A[r, c] = T[i, 1 + 3 * r + c]
+                o[i, r] = T[i, 10 + r]
+                continue
+            po_r = o[i - 1, r]
+            for c in range(3):
+                A[r, c] = (R[i - 1, r, 0] * T[i, 1 + c] + R[i - 1, r, 1] * T[i, 4 + c]
+                           + R[i - 1, r, 2] * T[i, 7 + c])
+                po_r += R[i - 1, r, c] * T[i, 10 + c]
+            o[i, r] = po_r
+        x0, x1, x2 = T[i, 13], T[i, 14], T[i, 15]
+        if T[i, 0] == 0.0:
+            s, c = np.sin(q[i]), np.cos(q[i])
+            t = 1.0 - c
+            j00, j01, j02 = t * x0 * x0 + c, t * x0 * x1 - s * x2, t * x0 * x2 + s * x1
+            j10, j11, j12 = t * x0 * x1 + s * x2, t * x1 * x1 + c, t * x1 * x2 - s * x0
+            j20, j21, j22 = t * x0 * x2 - s * x1, t * x1 * x2 + s * x0, t * x2 * x2 + c
+            for r in range(3):
+                a0, a1, a2 = A[r, 0], A[r, 1], A[r, 2]
+                R[i, r, 0] = a0 * j00 + a1 * j10 + a2 * j20
+                R[i, r, 1] = a0 * j01 + a1 * j11 + a2 * j21
+                R[i, r, 2] = a0 * j02 + a1 * j12 + a2 * j22
+        else:
+            for r in range(3):
+                o[i, r] += (A[r, 0] * x0 + A[r, 1] * x1 + A[r, 2] * x2) * q[i]
+                for c in range(3):
+                    R[i, r, c] = A[r, c]
+    for a in range(int(T[n, 7])):
+        r = int(T[n, 8 + a])
+        p[a] = o[tj, r] + R[tj, r, 0] * T[n, 4] + R[tj, r, 1] * T[n, 5] + R[tj, r, 2] * T[n, 6]
+
+
+@njit(**_OPT)
+def path_arc(T, ts, hs, Yold, Qs, t, S):
+    """Arc length S (K,) [m] of the task point from t[0] along :func:`path_dp45`'s dense output (its
+    first ``ts.size`` steps) at the ascending times t (K,): the sum of the chords between the points
+    (phase 2's fine grid; the arithmetic of the NumPy dense output and ``Dynamics.position``)."""
+    n = Yold.shape[1] // 2
+    m = int(T[n, 7])
+    steps = ts.shape[0]
+    q = np.empty(n)
+    p0 = np.empty(m)
+    p1 = np.empty(m)
+    A = np.empty((3, 3))
+    R, o = np.empty((n, 3, 3)), np.empty((n, 3))
+    seg = 0
+    for k in range(t.shape[0]):
+        while seg < steps - 1 and ts[seg + 1] <= t[k]:  # searchsorted(ts, t, 'right') - 1, clipped
+            seg += 1
+        x = (t[k] - ts[seg]) / hs[seg]
+        for i in range(n):
+            pw = x
+            acc = 0.0
+            for j in range(Qs.shape[2]):
+                acc += Qs[seg, i, j] * pw
+                pw *= x
+            q[i] = Yold[seg, i] + hs[seg] * acc
+        _task_point(T, q, A, R, o, p1)
+        if k == 0:
+            S[0] = 0.0
+        else:
+            d = 0.0
+            for a in range(m):
+                d += (p1[a] - p0[a]) * (p1[a] - p0[a])
+            S[k] = S[k - 1] + math.sqrt(d)
+        for a in range(m):
+            p0[a] = p1[a]

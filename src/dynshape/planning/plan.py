@@ -10,7 +10,14 @@ turns any swing (the comparison trajectories too) into the same result, a
 
 from __future__ import annotations
 
+import functools
+import itertools
+import os
+import threading
 import time
+import weakref
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -19,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from dynshape.analysis import BatBall, axis_angle
 from dynshape.analysis.bat import BatSize
 from dynshape.control import Controller, as_controller
+from dynshape.cpus import available_threads
 from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm, ModelUncertainty
@@ -30,7 +38,7 @@ from dynshape.planning.braking import _braking_motion
 from dynshape.planning.details import PlanDetails
 from dynshape.planning.ik import TargetIK, limit_violations
 from dynshape.planning.phase1 import _hitting_configurations
-from dynshape.planning.phase2 import _reference_path
+from dynshape.planning.phase2 import ReferencePath, _reference_path
 from dynshape.planning.phase3 import _swing_trajectory
 from dynshape.planning.request import MIN_HIT_SPEED, HitRequest
 from dynshape.planning.result import HittingPlan
@@ -38,7 +46,7 @@ from dynshape.planning.robust import MIN_BUDGET, robust_noise
 from dynshape.planning.settings import MOVING_SPEED, PlannerSettings
 from dynshape.planning.task_planner import DEFAULT_KNOTS, default_budget, plan_task_swing
 from dynshape.task import HitTask
-from dynshape.trajectory import JointTrajectory
+from dynshape.trajectory import JointTrajectory, sample_times
 from dynshape.validation import as_count, as_vector
 
 __all__ = ["MIN_HIT_SPEED", "OBJECTIVES", "PLANNERS", "plan_from_trajectory", "plan_hit", "plan_task"]
@@ -143,9 +151,7 @@ def _paper_plan(arm: Arm, request: HitRequest, method: str, seed: int | np.rando
         max_iterations=settings.max_iterations, runs=settings.runs, seed=seed, dyn=dyn,
     )
     t1 = time.perf_counter()
-    paths = {i: _reference_path(arm, f.q, u_t, gain=settings.gain, damping=settings.path_damping,
-                                max_distance=settings.max_distance, dyn=dyn)
-             for i, f in enumerate(phase1.families) if f.within_limits}
+    paths = _reference_paths(arm, phase1.families, u_t, settings, dyn)
     if not paths:
         where = "; ".join(f"family {i + 1}: {', '.join(limit_violations(arm, f.q))}"
                           for i, f in enumerate(phase1.families))
@@ -158,13 +164,75 @@ def _paper_plan(arm: Arm, request: HitRequest, method: str, seed: int | np.rando
     swing = _swing_trajectory(arm, paths[chosen], v, k=k, n_via=settings.n_via,
                               control_period=control_period, dyn=dyn)
     t3 = time.perf_counter()
-    plan = _plan_from_swing(arm, swing.trajectory, "shaped", p_h, v, control_period, settings, dyn)
+    plan = _plan_from_swing(arm, swing.trajectory, "shaped", p_h, v, control_period, settings, dyn,
+                            concurrent=True)
     t4 = time.perf_counter()
     seconds = {"phase1": t1 - clock, "phase2": t2 - t1, "phase3": t3 - t2, "braking": t4 - t3,
                "total": t4 - clock}
     details = PlanDetails(phase1=phase1, family_alignment=align, chosen=chosen,
                           reference=paths[chosen], swing=swing, seconds=seconds)
     return replace(plan, details=details)
+
+
+_HELPER: list = []  # [(process id, the one-thread pool)] of _reference_paths' second core
+_HELPER_LOCK = threading.Lock()
+#: The helper thread's own Dynamics of each arm (a Dynamics is not thread-safe), used only there.
+_HELPER_DYNAMICS: weakref.WeakKeyDictionary[Arm, Dynamics] = weakref.WeakKeyDictionary()
+
+
+def _helper_pool() -> ThreadPoolExecutor:
+    """One worker thread, made once per process (a forked child makes its own)."""
+    with _HELPER_LOCK:
+        if not _HELPER or _HELPER[0][0] != os.getpid():
+            pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynshape-phase2")
+            _HELPER[:] = [(os.getpid(), pool)]
+        return _HELPER[0][1]
+
+
+def _helper_dynamics(arm: Arm) -> Dynamics:
+    """The helper thread's Dynamics of ``arm`` (made here, on the caller's thread, once per arm)."""
+    with _HELPER_LOCK:
+        if arm not in _HELPER_DYNAMICS:
+            _HELPER_DYNAMICS[arm] = Dynamics(arm)
+        return _HELPER_DYNAMICS[arm]
+
+
+def _reference_paths(arm: Arm, families: tuple, u_t: Array, settings: PlannerSettings,
+                     dyn: Dynamics) -> dict[int, ReferencePath]:
+    """Phase 2's path of every family within the joint limits, by index; on two cores or more the
+    families are shared with one helper thread (the integrators release the GIL), each family's
+    path the same whichever thread traces it. The first failing family's error is raised, as in
+    order. *Chosen*: two threads, the planner's own, not the Monte Carlo's pool (a plan is made
+    inside no Monte Carlo); on one core, in order."""
+    jobs = [i for i, f in enumerate(families) if f.within_limits]
+
+    def trace(i: int, d: Dynamics) -> ReferencePath:
+        return _reference_path(arm, families[i].q, u_t, gain=settings.gain, damping=settings.path_damping,
+                               max_distance=settings.max_distance, dyn=d)
+
+    if len(jobs) < 2 or available_threads() < 2:
+        return {i: trace(i, dyn) for i in jobs}
+    helper_dyn = _helper_dynamics(arm)
+    results: dict[int, tuple[bool, object]] = {}
+    ticket = itertools.count()  # next() is atomic under the GIL: each family taken once
+
+    def drain(d: Dynamics) -> None:
+        while (k := next(ticket)) < len(jobs):
+            try:
+                results[jobs[k]] = (True, trace(jobs[k], d))
+            except Exception as err:  # raised below, in the families' order
+                results[jobs[k]] = (False, err)
+
+    helper = _helper_pool().submit(drain, helper_dyn)
+    drain(dyn)
+    helper.result()
+    out: dict[int, ReferencePath] = {}
+    for i in jobs:
+        ok, value = results[i]
+        if not ok:
+            raise value  # type: ignore[misc]
+        out[i] = value  # type: ignore[assignment]
+    return out
 
 
 def plan_task(
@@ -275,22 +343,45 @@ def plan_from_trajectory(
     return _plan_from_swing(arm, swing, name, p_h, v, control_period, _settings(arm, settings))
 
 
+def _brake_ahead(arm: Arm, swing: JointTrajectory, control_period: float,
+                 brake: Callable[..., SampledMotion]) -> tuple[Array, Array, Future] | None:
+    """On two cores: (q, q' of the swing's last control sample, as :func:`sample_motion` evaluates
+    it, and the braking from there started on the helper thread), else ``None``."""
+    if available_threads() < 2:
+        return None
+    t = sample_times(swing.t_start, swing.t_end, control_period)
+    if len(t) > 2 and not np.isclose(t[-1] - t[-2], control_period, rtol=0, atol=1e-9):
+        t = t[:-1]  # sample_motion's grid
+    end = swing.evaluate(t[-1:])
+    if not (np.all(np.isfinite(end.q)) and np.all(np.isfinite(end.qd))):
+        return None
+    return end.q[0], end.qd[0], _helper_pool().submit(brake, _helper_dynamics(arm), end.q[0], end.qd[0],
+                                                       t_start=float(t[-1]))
+
+
 def _plan_from_swing(arm: Arm, swing: JointTrajectory, name: str, p_h: Array, v: Array,
                      control_period: float, settings: PlannerSettings,
-                     dyn: Dynamics | None = None) -> HittingPlan:
+                     dyn: Dynamics | None = None, concurrent: bool = False) -> HittingPlan:
     """:func:`plan_from_trajectory` for ``p_h`` (m,), ``v`` (m,) and ``settings`` already checked;
-    ``dyn`` the arm's :class:`~dynshape.dynamics.Dynamics` where the caller has one."""
+    ``dyn`` the arm's :class:`~dynshape.dynamics.Dynamics` where the caller has one. ``concurrent``
+    (the paper planner's): on two cores the braking runs on the helper thread while the swing is
+    sampled, from the swing's last sample evaluated alone (the same numbers: it is used only when
+    equal to the sampled one)."""
     steps = swing.duration / control_period
     if abs(steps - round(steps)) > 1e-6:
         raise InvalidInputError(
             f"the swing lasts {swing.duration:g} s, not a whole number of control periods "
             f"({control_period:g} s)"
         )
-    nt = sample_motion(arm, swing, control_period=control_period)
     dyn = Dynamics(arm) if dyn is None else dyn
-    stop = _braking_motion(dyn, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]),
-                           damping=settings.brake_damping, speed_tol=settings.stop_speed,
-                           control_period=control_period, max_time=5.0)
+    brake = functools.partial(_braking_motion, damping=settings.brake_damping, speed_tol=settings.stop_speed,
+                              control_period=control_period, max_time=5.0)
+    ahead = _brake_ahead(arm, swing, control_period, brake) if concurrent else None
+    nt = sample_motion(arm, swing, control_period=control_period)
+    if ahead is not None and np.array_equal(ahead[0], nt.q[-1]) and np.array_equal(ahead[1], nt.qd[-1]):
+        stop = ahead[2].result()
+    else:  # on one core (or, never seen, a last sample other than the one braking started from)
+        stop = brake(dyn, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]))
     # the swing up to the hit (its last sample is braking's first), then braking; tau is inverse
     # dynamics throughout (braking's own is the damper torque)
     joined = SampledMotion.concatenate(nt.window(0, -1), stop)
