@@ -53,6 +53,9 @@ class SwingGrid:
         self.t, self.dt, self.steps, self.knots = t, dt, steps, knots
         self.value, self.rate, self.accel = grid.q, grid.qd, grid.qdd
         self.nodes = (sub.q, sub.qd, sub.qdd)
+        #: (3, K + 4 (K - 1), 5 + knots): value, rate and acceleration on the grid, then on the nodes
+        self.basis = np.stack([np.vstack([self.value, sub.q]), np.vstack([self.rate, sub.qd]),
+                               np.vstack([self.accel, sub.qdd])])
 
     def samples(self, coeffs: Array) -> tuple[Array, Array, Array]:
         """q, qd, qdd (K, n) of the swing of ``coeffs`` on the grid."""
@@ -63,13 +66,38 @@ class SwingGrid:
         """``sample_motion(arm, swing)`` of the swing of ``coeffs`` (``samples``: its grid samples
         when the caller has them)."""
         q, qd, qdd = self.samples(coeffs) if samples is None else samples
-        k, n = q.shape
         sq, sqd, sqdd = (basis @ coeffs for basis in self.nodes)
         tau_all = dyn.inverse_dynamics(np.vstack([q, sq]), np.vstack([qd, sqd]), np.vstack([qdd, sqdd]))
-        tau = tau_all[:k]
-        hold = 0.5 * np.einsum("g,kgn->kn", _GL_WEIGHTS, tau_all[k:].reshape(k - 1, 4, n))
-        return SampledMotion(t=self.t, q=q, qd=qd, qdd=qdd, tau=tau, tau_hold=np.vstack([hold, tau[-1:]]),
+        return self.motion_of(q, qd, qdd, tau_all)
+
+    def points(self, coeffs: Array) -> Array:
+        """q, qd, qdd (3, K + 4 (K - 1), n) of the swing of ``coeffs`` on the grid, then on the nodes
+        (of every stack of ``coeffs`` (..., 5 + knots, n): (3, ..., K + 4 (K - 1), n)): the points
+        whose inverse dynamics :meth:`motion_of` takes."""
+        c = np.moveaxis(coeffs, -2, 0)  # (5 + knots, ..., n)
+        flat = self.basis.reshape(-1, c.shape[0]) @ c.reshape(c.shape[0], -1)  # one matrix product
+        return np.ascontiguousarray(np.moveaxis(flat.reshape(3, self.basis.shape[1], *c.shape[1:]), 1, -2))
+
+    def motion_of(self, q: Array, qd: Array, qdd: Array, tau_all: Array) -> SampledMotion:
+        """The :class:`~dynshape.motion.SampledMotion` of grid samples q, qd, qdd (K, n) whose torques
+        at the grid and the nodes are ``tau_all`` (:meth:`points`)."""
+        tau, tau_hold = self.torques(tau_all)
+        return SampledMotion(t=self.t, q=q, qd=qd, qdd=qdd, tau=tau, tau_hold=tau_hold,
                              control_period=self.dt)
+
+    def torques(self, tau_all: Array) -> tuple[Array, Array]:
+        """The sampled and held torques (..., K, n) of the torques at the grid and the nodes
+        ``tau_all`` (..., K + 4 (K - 1), n): the held torque is the nodes' Gauss-Legendre average (the
+        last sample's its own)."""
+        k = self.t.size
+        tau = tau_all[..., :k, :]
+        nodes = tau_all[..., k:, :]
+        if nodes.ndim == 2:  # one swing (the order of the sum sample_motion's)
+            hold = 0.5 * np.einsum("g,kgn->kn", _GL_WEIGHTS, nodes.reshape(k - 1, 4, nodes.shape[-1]))
+        else:
+            hold = 0.5 * np.tensordot(nodes.reshape(*nodes.shape[:-2], k - 1, 4, nodes.shape[-1]),
+                                      _GL_WEIGHTS, axes=([-2], [0]))
+        return tau, np.concatenate([hold, tau[..., -1:, :]], axis=-2)
 
 
 @lru_cache(maxsize=64)

@@ -25,9 +25,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from dynshape.planning._task_eval import swing_grid
+from dynshape.planning._task_grad import TORQUE_BLOCKS, Point, evaluate
+from dynshape.planning._task_grad import gradient as fast_gradient
 
-__all__ = ["FD_STEP", "SCREEN_SHARE", "cma_search", "constraint_values", "gradient", "local_search", "slsqp"]
+__all__ = ["FAST", "FD_STEP", "SCREEN_SHARE", "TORQUE_BLOCKS", "cma_search", "constraint_values",
+           "differences", "local_search", "slsqp"]
 
 Array = NDArray[np.float64]
 #: Forward-difference step of the gradients, in units of each variable's search scale.
@@ -45,10 +47,9 @@ RESTARTS = 3
 RESTART_GAIN = 1e-4
 #: SLSQP keeps every constraint this far inside (its iterates close in on an active one from outside).
 INSIDE = 2e-3
-#: The torque limits are one constraint per joint and per each of this many runs of samples (their
-#: peak; about three samples at 0.39 s): the extreme over the whole swing is a kink the linearisation
-#: steps over, one per sample a QP of thousands of rows.
-TORQUE_BLOCKS = 128
+#: The differences of a gradient from the base candidate's motion (:mod:`~dynshape.planning._task_grad`);
+#: False: each evaluated in full like any candidate (the search before issue 27's second round).
+FAST = True
 
 
 class _Spent(Exception):
@@ -60,50 +61,19 @@ def constraint_values(prob, x: Array, seed: dict, clearance: float, hit_sigmas: 
     """The predicted success of candidate ``x`` of ``prob`` and its constraints ``g`` (>= 0 where kept,
     module docs), recorded in its log; ``None`` where the hitting configuration leaves the target
     or the prediction fails (recorded as broken)."""
-    arm, task = prob.arm, prob.task
-    parts = prob.parts_of(x, seed)
-    if parts is None:
-        prob._record(x, seed, np.nan, np.nan, None, {"target": 1.0})
-        return None
-    coeffs, steps = parts
-    T = steps * prob.dt
-    grid = swing_grid(steps, prob.dt, prob.knots)
-    samples = grid.samples(coeffs)
-    broken, run_up = prob.kinematic(samples)
-    q, qd = samples[0], samples[1]
-    nominal, bat, gap, sound = prob.dynamics(grid, coeffs, samples, T, broken)
-    pred = prob.predict(nominal, bat)
-    if pred is None:
-        prob._record(x, seed, T, run_up, None, {**broken, "prediction": 1.0})
-        return None
-    sd, room = prob.hit_margin(pred, nominal.t.size - 1, coeffs[2], broken)
-    prob._record(x, seed, T, run_up, pred, broken)
-    g = [10.0 * (prob.hi - q.max(axis=0)), 10.0 * (q.min(axis=0) - prob.lo),
-         1.0 - np.abs(qd).max(axis=0) / arm.velocity_limits,
-         1.0 - _block_peaks(np.maximum(np.abs(nominal.tau[:-1]), np.abs(nominal.tau_hold[:-1])))
-         / arm.torque_limits,
-         1.0 - np.abs(nominal.tau[-1]) / arm.torque_limits,
-         [(gap - clearance) / clearance if sound else -1.0], 100.0 * (room - hit_sigmas * sd)]
-    if task.run_up > 0:
-        g.append([(run_up - task.run_up) / task.run_up])
-    return float(pred.success_probability), np.concatenate([np.ravel(a) for a in g])
+    got = evaluate(prob, x, seed, clearance, hit_sigmas)
+    return None if got is None else got.value
 
 
-def gradient(measure, z: Array, at: tuple[float, Array], steps: Array) -> tuple[Array, Array] | None:
-    """Forward differences (steps (N,)) of ``measure`` (z -> (success, g) or None) at ``z`` where it
-    gives ``at``: the gradient of the success (N,) and the Jacobian of ``g`` (C, N); ``None`` where
-    a step fails."""
+def differences(at: tuple[float, Array], values: list, steps: Array) -> tuple[Array, Array] | None:
+    """The forward differences (steps (N,)) of (success, g) from ``at`` to ``values`` (one per
+    variable): the gradient of the success (N,) and the Jacobian of ``g`` (C, N); ``None`` where a
+    value is missing."""
+    if any(v is None for v in values):
+        return None
     f0, g0 = at
-    df = np.empty(z.size)
-    dg = np.empty((g0.size, z.size))
-    for i in range(z.size):
-        zi = z.copy()
-        zi[i] += steps[i]
-        got = measure(zi)
-        if got is None:
-            return None
-        df[i] = (got[0] - f0) / steps[i]
-        dg[:, i] = (got[1] - g0) / steps[i]
+    df = np.array([(v[0] - f0) / h for v, h in zip(values, steps, strict=True)])
+    dg = np.stack([(v[1] - g0) / h for v, h in zip(values, steps, strict=True)], axis=1)
     return df, dg
 
 
@@ -117,25 +87,35 @@ def slsqp(prob, base: dict, x0: Array, scale: Array, budget: int, clearance: flo
     steps = np.full(x0.size, FD_STEP)
     if prob.parts["duration"]:  # the duration moves on the control grid: its difference is one period
         steps[prob.vector(duration=np.ones(1)) > 0] = prob.dt / scale[prob.vector(duration=np.ones(1)) > 0]
-    cache: dict[bytes, tuple[float, Array] | None] = {}
+    cache: dict[bytes, Point | None] = {}
 
-    def measure(z: Array) -> tuple[float, Array] | None:
+    def point(z: Array) -> Point | None:
         key = z.tobytes()
         if key not in cache:
             if len(prob.log.history) >= stop:
                 raise _Spent
-            cache[key] = constraint_values(prob, x0 + scale * z, base, clearance, hit_sigmas)
+            cache[key] = evaluate(prob, x0 + scale * z, base, clearance, hit_sigmas)
         return cache[key]
+
+    def measure(z: Array) -> tuple[float, Array] | None:
+        got = point(z)
+        return None if got is None else got.value
 
     derivs: dict[bytes, tuple[Array, Array]] = {}
 
     def derivatives(z: Array) -> tuple[Array, Array]:
         key = z.tobytes()
         if key not in derivs:
-            at = measure(z)
-            if at is None:
+            at = point(z)
+            if at is None or (FAST and len(prob.log.history) + z.size > stop):
                 raise _Spent
-            got = gradient(measure, z, at, steps)
+            zs = [z + steps[i] * np.eye(z.size)[i] for i in range(z.size)]
+            if FAST:
+                values = fast_gradient(prob, [x0 + scale * zi for zi in zs], at, base, clearance,
+                                       hit_sigmas, lambda i: measure(zs[i]))
+            else:
+                values = [measure(zi) for zi in zs]
+            got = differences(at.value, values, steps)
             if got is None:
                 raise _Spent
             derivs[key] = got
@@ -168,15 +148,6 @@ def slsqp(prob, base: dict, x0: Array, scale: Array, budget: int, clearance: flo
         if np.array_equal(res.x, z0) or prob.log.value - before < RESTART_GAIN:
             return
         z0 = res.x
-
-
-def _block_peaks(values: Array) -> Array:
-    """The largest of ``values`` (K, n) over each of :data:`TORQUE_BLOCKS` consecutive runs of samples
-    (zero where a run is empty): the same count of constraints whatever the duration."""
-    k, n = values.shape
-    out = np.zeros((TORQUE_BLOCKS, n))
-    np.maximum.at(out, (np.arange(k) * TORQUE_BLOCKS) // k, values)
-    return out
 
 
 def local_search(prob, seeds: list[dict], values: Array, durations: list[float], budget: int, seed: int,

@@ -23,11 +23,9 @@ the task's minimum run-up (the task point's path length before the hit); clearan
 bat stays :data:`CLEARANCE` clear of the ball before its final approach, and its first contact
 there is a hit: :func:`~dynshape.planning.verify.clearance`).
 
-Search: every seed (hitting configurations from phase 1 when it succeeds, from limit-respecting IK
-from a seeded spread of configurations, the one that maximises the directional velocity
-manipulability ``|J^T u_t|``; starts from the task, the paper plan or a run-up behind the hit) at a
-grid of durations, as plain quintics; then CMA-ES (the ``cma`` package, seeded) from the best.
-Seeded and deterministic. Ties at a saturated success are broken by the smaller lateral spread.
+Search: every seed (:mod:`~dynshape.planning._task_seeds`) as a plain quintic, then SLSQP on
+forward differences (:mod:`~dynshape.planning._task_local`) or CMA-ES (:func:`solver_for`). Seeded
+and deterministic. Ties at a saturated success are broken by the smaller lateral spread.
 """
 
 from __future__ import annotations
@@ -48,6 +46,7 @@ from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, coast_after
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning._task_eval import SwingGrid, coefficients, swing_grid
 from dynshape.planning._task_local import cma_search, local_search
+from dynshape.planning._task_log import _Log, duration_curve
 from dynshape.planning._task_seeds import (
     LIMIT_MARGIN,
     fitted_seed,
@@ -60,7 +59,7 @@ from dynshape.planning.details import TaskChoice
 from dynshape.planning.ik import project_within_limits
 from dynshape.planning.settings import PlannerSettings
 from dynshape.planning.swing import ShapedSwing
-from dynshape.planning.verify import swing_clearance
+from dynshape.planning.verify import swing_clearance_at
 from dynshape.task import HitTask
 from dynshape.validation import as_count
 
@@ -191,16 +190,21 @@ class _Problem:
         null-space projector (remembered: the local search's differences repeat most guesses)."""
         key = q_guess.tobytes()
         if key not in self._ik:
-            q_h, ok = project_within_limits(self.arm, q_guess[None], self.task.target)
-            if not ok[0]:
-                self._ik[key] = None
-            else:
-                jac = self.dyn.jacobian(q_h[0])
-                pinv = np.linalg.pinv(jac)
-                self._ik[key] = (q_h[0], pinv, np.eye(self.arm.n) - pinv @ jac)
-            if len(self._ik) > 4096:
-                self._ik.pop(next(iter(self._ik)))
+            self.prefetch(q_guess[None])
         return self._ik[key]
+
+    def prefetch(self, guesses: Array) -> None:
+        """Project the hitting-configuration guesses (G, n) not remembered yet, in one batched call."""
+        new = {g.tobytes(): g for g in guesses if g.tobytes() not in self._ik}
+        if not new:
+            return
+        q_h, ok = project_within_limits(self.arm, np.array(list(new.values())), self.task.target)
+        for key, q, good in zip(new, q_h, ok, strict=True):
+            jac = self.dyn.jacobian(q)
+            pinv = np.linalg.pinv(jac)
+            self._ik[key] = (q, pinv, np.eye(self.arm.n) - pinv @ jac) if good else None
+        while len(self._ik) > 4096:
+            self._ik.pop(next(iter(self._ik)))
 
     def score(self, x: Array, seed: dict) -> float:
         """The objective to maximise: the predicted success, or ``-1 - violation``."""
@@ -214,7 +218,7 @@ class _Problem:
         broken, run_up = self.kinematic(samples)
         if _total(broken) > 0:
             return self._record(x, seed, T, run_up, None, broken)
-        nominal, bat, _, _ = self.dynamics(grid, coeffs, samples, T, broken)
+        nominal, bat, _, _, _ = self.dynamics(grid, coeffs, samples, T, broken)
         if _total(broken) > 0:
             return self._record(x, seed, T, run_up, None, broken)
         pred = self.predict(nominal, bat)
@@ -224,21 +228,31 @@ class _Problem:
         return self._record(x, seed, T, run_up, pred, broken)
 
     def dynamics(self, grid: SwingGrid, coeffs: Array, samples: tuple[Array, Array, Array], T: float,
-                 broken: dict[str, float]) -> tuple[SampledMotion, BatBall, float, bool]:
+                 broken: dict[str, float]) -> tuple[SampledMotion, BatBall, float, bool, int]:
         """The candidate's noise-free motion (duration ``T`` [s]), its bat and ball, and its clearance
-        (the gap [m] and whether its first contact is a hit,
-        :func:`~dynshape.planning.verify.swing_clearance`); adds the torque-limit and clearance
+        (the gap [m], whether its first contact is a hit, and the gap's sample,
+        :func:`~dynshape.planning.verify.swing_clearance_at`); adds the torque-limit and clearance
         violations to ``broken``."""
         arm, task = self.arm, self.task
         nominal = grid.motion(self.dyn, coeffs, samples)
-        peak = np.maximum(np.abs(nominal.tau).max(axis=0), np.abs(nominal.tau_hold[:-1]).max(axis=0))
-        broken["torque limits"] = float(np.sum(np.maximum(peak / arm.torque_limits - 1 - _LIMIT_TOL, 0)))
         bat = plan_bat(arm, coeffs[2], task.velocity, task.target, task.bat,
                        ball_velocity=task.ball_velocity, hit_time=T)
-        gap, sound = swing_clearance(arm, nominal.t, nominal.q, nominal.qd[-1], nominal.t.size - 1, bat,
-                                     position=self.dyn.position)
-        broken["clearance"] = 1.0 if not sound else max(CLEARANCE - gap, 0.0) / CLEARANCE
-        return nominal, bat, gap, sound
+        gap, sound, index = swing_clearance_at(arm, nominal.t, nominal.q, nominal.qd[-1], nominal.t.size - 1,
+                                               bat, position=self.dyn.position)
+        self.limits(nominal, gap, sound, broken)
+        return nominal, bat, gap, sound, index
+
+    def limits(self, nominal: SampledMotion, gap: float, sound: bool, broken: dict[str, float]) -> None:
+        """Adds the torque-limit and clearance violations of a motion and its clearance to ``broken``."""
+        got = self.limits_batch(nominal.tau[None], nominal.tau_hold[None], np.array([gap]), sound)
+        broken.update({name: float(value[0]) for name, value in got.items()})
+
+    def limits_batch(self, tau: Array, tau_hold: Array, gap: Array, sound: bool) -> dict[str, Array]:
+        """The torque-limit and clearance violations (L,) of L motions' torques (L, K, n) and gaps (L,)."""
+        peak = np.maximum(np.abs(tau).max(axis=1), np.abs(tau_hold[:, :-1]).max(axis=1))
+        clear = np.maximum(CLEARANCE - gap, 0.0) / CLEARANCE if sound else np.ones(len(gap))
+        excess = np.maximum(peak / self.arm.torque_limits - 1 - _LIMIT_TOL, 0)
+        return {"torque limits": np.sum(excess, axis=1), "clearance": clear}
 
     def predict(self, nominal: SampledMotion, bat: BatBall) -> HitPrediction | None:
         """The candidate's hit prediction under the problem's noise, model error and controller;
@@ -264,16 +278,22 @@ class _Problem:
     def kinematic(self, samples: tuple[Array, Array, Array]) -> tuple[dict[str, float], float]:
         """The constraints a swing's grid samples (q, qd, qdd) break before any dynamics (joint and
         velocity limits, run-up; dimensionless, rad for the joint limits) and its run-up [m]."""
+        broken, run_up = self.kinematic_batch(samples[0][None], samples[1][None])
+        kept = {name: float(v[0]) for name, v in broken.items() if name != "run-up" or v[0] > 0}
+        return kept, float(run_up[0])
+
+    def kinematic_batch(self, q: Array, qd: Array) -> tuple[dict[str, Array], Array]:
+        """:meth:`kinematic` of L swings' samples q, qd (L, K, n): the violations (L,) and run-ups (L,)."""
         arm, task = self.arm, self.task
-        q, qd = samples[0], samples[1]
         broken = {
-            "joint limits": float(np.sum(np.maximum(q - self.hi, 0) + np.maximum(self.lo - q, 0))),
-            "velocity limits": float(np.sum(np.maximum(
-                np.abs(qd).max(axis=0) / arm.velocity_limits - 1 - _LIMIT_TOL, 0))),
+            "joint limits": np.sum(np.maximum(q - self.hi, 0) + np.maximum(self.lo - q, 0), axis=(1, 2)),
+            "velocity limits": np.sum(np.maximum(
+                np.abs(qd).max(axis=1) / arm.velocity_limits - 1 - _LIMIT_TOL, 0), axis=1),
         }
-        run_up = float(np.linalg.norm(np.diff(self.dyn.position(q), axis=0), axis=1).sum())
-        if task.run_up > 0 and run_up < task.run_up:
-            broken["run-up"] = (task.run_up - run_up) / task.run_up
+        pos = self.dyn.position(q.reshape(-1, arm.n)).reshape(*q.shape[:2], -1)
+        run_up = np.linalg.norm(np.diff(pos, axis=1), axis=2).sum(axis=1)
+        if task.run_up > 0:
+            broken["run-up"] = np.maximum(task.run_up - run_up, 0) / task.run_up
         return broken, run_up
 
     def plain_ok(self, seed: dict) -> bool:
@@ -286,7 +306,9 @@ class _Problem:
         return _total(self.kinematic(swing_grid(steps, self.dt, self.knots).samples(coeffs))[0]) == 0
 
     def _record(self, x: Array, seed: dict, T: float, run_up: float, pred: HitPrediction | None,
-                broken: dict[str, float]) -> float:
+                broken: dict[str, float], eligible: bool = True) -> float:
+        """Log a candidate and return its value; ``eligible``: whether it may be the best (a local
+        search's first-order differences may not, :mod:`~dynshape.planning._task_grad`)."""
         violation = _total(broken)
         if violation > 0 and violation < self.log.least[0]:
             self.log.least = (violation, {k: v for k, v in broken.items() if v > 0})
@@ -304,38 +326,10 @@ class _Problem:
             value = success - 1e-3 * (spread / reach if np.isfinite(spread) else 1.0)
             valid = bool(pred.valid)
         self.log.history.append([T, run_up, contact, direction, success, violation, float(valid), value])
-        if value > self.log.value:
+        if eligible and value > self.log.value:
             self.log.value = value
             self.log.best = {"x": x.copy(), "seed": seed, "pred": pred, "problem": self}
         return value
-
-
-class _Log:
-    """Every evaluation of a search, and the best one (shared by its stages)."""
-
-    def __init__(self) -> None:
-        self.history: list[list[float]] = []
-        self.value = -np.inf
-        self.best: dict | None = None
-        #: the smallest total violation seen, and what made it up; the same among the candidates
-        #: that kept the joint and velocity limits and the run-up
-        self.least: tuple[float, dict[str, float]] = (np.inf, {})
-        self.least_deep: tuple[float, dict[str, float]] = (np.inf, {})
-
-    def reason(self) -> str:
-        """Why no candidate was feasible: the constraints the closest one broke, and, where some kept
-        the joint and velocity limits and the run-up, what the closest of those broke."""
-        def parts(broken: dict[str, float]) -> str:
-            return ", ".join(f"{name} ({value:.3g})"
-                             for name, value in sorted(broken.items(), key=lambda kv: -kv[1]))
-
-        if not self.least[1]:
-            return "no candidate could be evaluated"
-        out = f"the closest of {len(self.history)} candidates breaks: {parts(self.least[1])}"
-        if self.least_deep[1] and self.least_deep[1] != self.least[1]:
-            out += (f"; of those that keep the joint and velocity limits and the run-up, the closest "
-                    f"breaks: {parts(self.least_deep[1])}")
-        return out
 
 
 #: The constraints :meth:`_Problem.kinematic` checks before any dynamics.
@@ -479,19 +473,7 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
         qdd_hit=swing.qdd_hit, shape=swing.shape, duration=T,
         run_up=float(history[np.argmax(history[:, 7]), 1]), predicted_contact=contact,
         predicted_direction=direction, predicted_success=success, prediction_valid=bool(pred.valid),
-        duration_curve=_duration_curve(history, control_period), history=history,
+        duration_curve=duration_curve(history, control_period), history=history,
         seconds=time.perf_counter() - clock,
     )
     return swing, choice
-
-
-def _duration_curve(history: Array, dt: float) -> Array:
-    """The best predicted success the search found at each duration (D, 2): T [s], P(success)."""
-    ok = history[:, 5] == 0
-    if not np.any(ok):
-        return np.zeros((0, 2))
-    T, success = history[ok, 0], history[ok, 4]
-    bins = np.round(T / (10 * dt)) * 10 * dt
-    keys = np.unique(bins)
-    return np.array([[k, success[bins == k].max()] for k in keys])
-

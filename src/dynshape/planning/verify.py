@@ -21,8 +21,8 @@ from dynshape.analysis.hitting import evaluate_hits
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 
-__all__ = ["DEFAULT_TOLERANCES", "Check", "CheckablePlan", "PlanCheck", "clearance", "swing_clearance",
-           "verify_plan"]
+__all__ = ["DEFAULT_TOLERANCES", "Check", "CheckablePlan", "PlanCheck", "bat_gaps", "clearance",
+           "swing_clearance", "swing_clearance_at", "verify_plan"]
 
 #: Default limits of :func:`verify_plan` (SI units, angles in [rad]).
 DEFAULT_TOLERANCES = {
@@ -219,11 +219,51 @@ def swing_clearance(arm: Arm, t: NDArray[np.float64], q: NDArray[np.float64], qd
     planner passes the compiled :meth:`Dynamics.position <dynshape.dynamics.Dynamics.position>`);
     default :meth:`Arm.position_batch <dynshape.model.Arm.position_batch>`, the independent one
     :func:`verify_plan` uses."""
+    return swing_clearance_at(arm, t, q, qd_h, h, geometry, position=position)[:2]
+
+
+def swing_clearance_at(arm: Arm, t: NDArray[np.float64], q: NDArray[np.float64], qd_h: NDArray[np.float64],
+                       h: int, geometry: BatBall, *,
+                       position: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
+                       ) -> tuple[float, bool, int]:
+    """:func:`swing_clearance` and the sample (of the swing to the hit, then its coast) whose gap it is
+    (-1 where the check fails): the active sample of the task planner's clearance constraint, whose
+    gap :func:`bat_gaps` gives at a nearby swing."""
     q = q[: h + 1]
     dt = float(t[1] - t[0]) if len(t) > 1 else 1e-3
     extra = np.arange(1, _CLEARANCE_COAST + 1)[:, None] * dt
     q = np.vstack([q, q[-1] + extra * qd_h])
     t = t[0] + dt * np.arange(len(q))
+    gap, pos, normal, face = _gaps(arm, geometry, t, q, position)
+    out = evaluate_hits(t, pos[None], normal[None], face[None], geometry)
+    # the nominal hit's contact: the first sample with the bat on the ball after the last sample up to
+    # the hit at which it was clear of it
+    clear = np.flatnonzero(gap[: h + 1] > 0)
+    if clear.size == 0:
+        return 0.0, False, -1  # on the ball from the start to the hit
+    on = np.flatnonzero(gap[clear[-1]:] <= 0)
+    k_c = int(clear[-1] + on[0]) if on.size else len(t) - 1
+    k_a = k_c  # the final approach: back from k_c while the gap falls
+    while k_a > 0 and gap[k_a - 1] > gap[k_a]:
+        k_a -= 1
+    before = gap[:k_a] if k_a > 0 else gap[:1]
+    value = float(max(before.min(), 0.0))
+    sound = bool(out.hit[0]) and bool(out.contact_time[0] >= t[k_a] - 1e-12)
+    return (value, True, int(np.argmin(before))) if sound else (0.0, False, -1)
+
+
+def bat_gaps(arm: Arm, geometry: BatBall, t: NDArray[np.float64], q: NDArray[np.float64], *,
+             position: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
+             ) -> NDArray[np.float64]:
+    """The gap [m] (K,) of the bat to the ball (the distance of the ball's centre from the bat less
+    its radius, :func:`clearance`) at configurations ``q`` (K, n) at times ``t`` (K,) [s]."""
+    return _gaps(arm, geometry, np.asarray(t, dtype=float), np.asarray(q, dtype=float), position)[0]
+
+
+def _gaps(arm: Arm, geometry: BatBall, t: NDArray[np.float64], q: NDArray[np.float64],
+          position: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None
+          ) -> tuple[NDArray[np.float64], ...]:
+    """The gaps (K,) and the task points, bat normals and faces (K, m) of :func:`bat_gaps`."""
     pos = arm.position_batch(q) if position is None else position(q)
     normal, face = bat_frames(arm, geometry, q)
     rel = geometry.ball_at(t) - pos
@@ -235,19 +275,4 @@ def swing_clearance(arm: Arm, t: NDArray[np.float64], q: NDArray[np.float64], qd
     else:
         local = np.stack([np.sum(rel * face, axis=1), np.sum(rel * normal, axis=1)], axis=1)
         lo, hi = np.array([-w, -th]), np.array([w, 0.0])
-    gap = np.linalg.norm(local - np.clip(local, lo, hi), axis=1) - r
-    out = evaluate_hits(t, pos[None], normal[None], face[None], geometry)
-    # the nominal hit's contact: the first sample with the bat on the ball after the last sample up to
-    # the hit at which it was clear of it
-    clear = np.flatnonzero(gap[: h + 1] > 0)
-    if clear.size == 0:
-        return 0.0, False  # on the ball from the start to the hit
-    on = np.flatnonzero(gap[clear[-1]:] <= 0)
-    k_c = int(clear[-1] + on[0]) if on.size else len(t) - 1
-    k_a = k_c  # the final approach: back from k_c while the gap falls
-    while k_a > 0 and gap[k_a - 1] > gap[k_a]:
-        k_a -= 1
-    before = gap[:k_a] if k_a > 0 else gap[:1]
-    value = float(max(before.min(), 0.0))
-    sound = bool(out.hit[0]) and bool(out.contact_time[0] >= t[k_a] - 1e-12)
-    return (value if sound else 0.0), sound
+    return np.linalg.norm(local - np.clip(local, lo, hi), axis=1) - r, pos, normal, face

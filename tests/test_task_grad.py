@@ -1,0 +1,111 @@
+"""The task planner's gradients from the base candidate's motion (planning/_task_grad.py) against
+full evaluations of every difference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dynshape as ds
+from arms import HIT_VELOCITY, TARGET, reference
+from dynshape.dynamics import Dynamics
+from dynshape.planning import plan_task
+from dynshape.planning import task_planner as tp
+from dynshape.planning._task_eval import coefficients, swing_grid
+from dynshape.planning._task_grad import _predict_all, evaluate, gradient, torque_partials
+from dynshape.planning._task_local import constraint_values, differences
+from dynshape.task import HitTask
+
+HARD = ds.GaussianWhiteNoise(np.full(3, 16.0), period=1e-3)
+
+
+@pytest.fixture(scope="module")
+def held():
+    arm = reference()
+    shaped = ds.plan_hit(arm, TARGET, HIT_VELOCITY)
+    task = HitTask.for_arm(arm, TARGET, HIT_VELOCITY, start=shaped.q[0],
+                           hit_time=round(shaped.swing_duration, 3))
+    plan = plan_task(arm, task, HARD, budget=40, paper=shaped)
+    return arm, task, plan
+
+
+def test_the_torque_partials_are_central_differences_of_inverse_dynamics():
+    arm = reference()
+    dyn = Dynamics(arm)
+    rng = np.random.default_rng(1)
+    q, qd, qdd = rng.normal(size=(5, 3)), 3 * rng.normal(size=(5, 3)), 50 * rng.normal(size=(5, 3))
+    tau, partials = torque_partials(dyn, q, qd, qdd)
+    np.testing.assert_allclose(tau, dyn.inverse_dynamics(q, qd, qdd), rtol=0, atol=1e-12)
+    h = 1e-4
+    for j in range(9):
+        step = np.zeros((3, 5, 3))
+        step[j // 3, :, j % 3] = h
+        up = dyn.inverse_dynamics(*(q + step[0], qd + step[1], qdd + step[2]))
+        down = dyn.inverse_dynamics(*(q - step[0], qd - step[1], qdd - step[2]))
+        np.testing.assert_allclose(partials[:, :, j], (up - down) / (2 * h), rtol=1e-4, atol=1e-4,
+                                   err_msg=f"column {j}")
+
+
+def test_the_grids_batched_points_and_torques_are_its_single_swings():
+    grid = swing_grid(57, 1e-3, 6)
+    rng = np.random.default_rng(2)
+    coeffs = rng.normal(size=(4, 11, 3))
+    pts = grid.points(coeffs)
+    dyn = Dynamics(reference())
+    for j in range(4):
+        one = grid.points(coeffs[j])
+        np.testing.assert_allclose(pts[:, j], one, rtol=0, atol=1e-12)
+        motion = grid.motion(dyn, coeffs[j])
+        tau_all = dyn.inverse_dynamics(*one)
+        tau, hold = grid.torques(np.stack([tau_all, tau_all]))
+        np.testing.assert_allclose(tau[1], motion.tau, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(hold[1], motion.tau_hold, rtol=0, atol=1e-9)
+
+
+def test_the_fast_differences_are_the_full_evaluations(held):
+    """Every variable's difference of the success and of every constraint, from the base's motion,
+    against the difference of two full evaluations (the same step): within 1 % of the largest."""
+    arm, task, plan = held
+    prob = tp._Problem(arm, task, HARD, 1e-3, tp.DEFAULT_KNOTS, (plan.swing_duration,) * 2)
+    seed = {"q_hit": plan.robust.q_hit, "start": task.start, "duration": plan.swing_duration}
+    x0 = prob.vector(qdd_hit=plan.robust.qdd_hit, shape=plan.robust.shape.ravel())
+    at = evaluate(prob, x0, seed, tp.CLEARANCE, tp.HIT_MARGIN_SIGMAS)
+    assert at is not None and at.gap_index >= 0
+    steps = np.full(x0.size, 1e-4)
+    xs = [x0 + prob.scales(plan.swing_duration) * steps[i] * np.eye(x0.size)[i] for i in range(x0.size)]
+    slow = differences(at.value, [constraint_values(prob, x, seed, tp.CLEARANCE, tp.HIT_MARGIN_SIGMAS)
+                                  for x in xs], steps)
+    best = prob.log.value
+    fast = differences(at.value, gradient(prob, xs, at, seed, tp.CLEARANCE, tp.HIT_MARGIN_SIGMAS, None),
+                       steps)
+    assert slow is not None and fast is not None
+    assert prob.log.value == best  # the first-order differences are never the best
+    np.testing.assert_allclose(fast[0], slow[0], rtol=0, atol=1e-2 * np.abs(slow[0]).max())
+    np.testing.assert_allclose(fast[1], slow[1], rtol=0, atol=1e-2 * np.abs(slow[1]).max())
+    assert np.abs(slow[1]).max() > 0 and np.abs(slow[0]).max() > 0
+
+
+def test_threaded_predictions_are_the_callers(held, monkeypatch):
+    arm, task, plan = held
+    prob = tp._Problem(arm, task, HARD, 1e-3, tp.DEFAULT_KNOTS, (plan.swing_duration,) * 2)
+    seed = {"q_hit": plan.robust.q_hit, "start": task.start, "duration": plan.swing_duration}
+    rng = np.random.default_rng(4)
+    items = []
+    for _ in range(6):
+        x = prob.vector(qdd_hit=plan.robust.qdd_hit, shape=plan.robust.shape.ravel() + 0.01 * rng.normal(
+            size=plan.robust.shape.size))
+        at = evaluate(prob, x, seed, tp.CLEARANCE, tp.HIT_MARGIN_SIGMAS)
+        items.append((at.nominal, at.bat))
+    import dynshape.planning._task_grad as tg
+
+    one = _predict_all(prob, items)
+    monkeypatch.setattr(tg, "THREADS", 2)
+    two = _predict_all(prob, items)
+    for a, b in zip(one, two, strict=True):
+        assert a.success_probability == b.success_probability
+        np.testing.assert_array_equal(a.errors.state_covariance, b.errors.state_covariance)
+
+
+def test_coefficients_stack_matches_the_points_basis():
+    c = coefficients(np.zeros(3), np.zeros(3), np.ones(3), np.ones(3), np.zeros(3), np.zeros((6, 3)))
+    assert swing_grid(10, 1e-3, 6).points(c).shape == (3, 10 + 1 + 4 * 10, 3)
