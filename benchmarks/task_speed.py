@@ -28,7 +28,12 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=20000)
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--ur5", action="store_true", help="also time the UR5 task of dynshape bench")
+    parser.add_argument("--set", nargs="*", default=[], metavar="MODULE.NAME=VALUE",
+                        help="set a constant of dynshape.planning's task modules first, e.g. "
+                             "_task_grad.THREADS=2 (a study; the printed rows name them)")
     args = parser.parse_args()
+
+    import importlib
 
     import dynshape as ds
     from dynshape.analysis.bat import plan_bat
@@ -37,6 +42,12 @@ def main() -> None:
     from dynshape.planning import plan_hit, plan_task
     from dynshape.task import DEFAULT_DIRECTION_TOLERANCE, HitTask
 
+    settings = {}
+    for item in args.set:
+        name, value = item.split("=")
+        module, attr = name.rsplit(".", 1)
+        setattr(importlib.import_module(f"dynshape.planning.{module}"), attr, json.loads(value))
+        settings[name] = json.loads(value)
     arm = ds.reference_arm()
     shaped = plan_hit(arm, [0.1, 0.45], [2.0, 0.0])
     task = HitTask.for_arm(arm, shaped.target, shaped.hit_velocity, start=shaped.q[0],
@@ -55,7 +66,7 @@ def main() -> None:
         row = {"budget": budget, "seconds": float(np.median(times)), "all_seconds": times,
                "evaluations": int(plan.robust.history.shape[0]),
                "predicted_success": plan.robust.predicted_success,
-               "predicted_contact": plan.robust.predicted_contact, "load": os.getloadavg()[0]}
+               "predicted_contact": plan.robust.predicted_contact, "load": os.getloadavg()[0], **settings}
         if args.trials:
             bat = plan_bat(arm, plan.q[plan.hit_index], plan.hit_velocity, plan.target)
             mc = MonteCarloSettings(trials=args.trials, seed=0, engine="numba")

@@ -8,12 +8,14 @@ import pytest
 
 import dynshape as ds
 from arms import HIT_VELOCITY, TARGET, reference
+from dynshape.analysis.bat import plan_bat
 from dynshape.dynamics import Dynamics
 from dynshape.planning import plan_task
 from dynshape.planning import task_planner as tp
 from dynshape.planning._task_eval import coefficients, swing_grid
-from dynshape.planning._task_grad import _predict_all, evaluate, gradient, torque_partials
+from dynshape.planning._task_grad import _independent, _predict_all, evaluate, gradient
 from dynshape.planning._task_local import constraint_values, differences
+from dynshape.planning.verify import swing_clearance, swing_clearance_at, swing_clearances
 from dynshape.task import HitTask
 
 HARD = ds.GaussianWhiteNoise(np.full(3, 16.0), period=1e-3)
@@ -29,21 +31,32 @@ def held():
     return arm, task, plan
 
 
-def test_the_torque_partials_are_central_differences_of_inverse_dynamics():
-    arm = reference()
-    dyn = Dynamics(arm)
-    rng = np.random.default_rng(1)
-    q, qd, qdd = rng.normal(size=(5, 3)), 3 * rng.normal(size=(5, 3)), 50 * rng.normal(size=(5, 3))
-    tau, partials = torque_partials(dyn, q, qd, qdd)
-    np.testing.assert_allclose(tau, dyn.inverse_dynamics(q, qd, qdd), rtol=0, atol=1e-12)
-    h = 1e-4
-    for j in range(9):
-        step = np.zeros((3, 5, 3))
-        step[j // 3, :, j % 3] = h
-        up = dyn.inverse_dynamics(*(q + step[0], qd + step[1], qdd + step[2]))
-        down = dyn.inverse_dynamics(*(q - step[0], qd - step[1], qdd - step[2]))
-        np.testing.assert_allclose(partials[:, :, j], (up - down) / (2 * h), rtol=1e-4, atol=1e-4,
-                                   err_msg=f"column {j}")
+def test_the_batched_clearances_are_each_swings(held):
+    arm, _, plan = held
+    h = plan.hit_index
+    bat = plan_bat(arm, plan.q[h], plan.hit_velocity, plan.target, hit_time=float(plan.t[h]))
+    rng = np.random.default_rng(5)
+    q = plan.q[: h + 1][None] + np.linspace(0, 0.05, 4)[:, None, None] * rng.normal(size=(4, 1, 3))
+    qd_h = np.repeat(plan.qd[h][None], 4, axis=0)
+    value, sound, index = swing_clearances(arm, plan.t[: h + 1], q, qd_h, h, bat)
+    for j in range(4):
+        assert (value[j], sound[j]) == swing_clearance(arm, plan.t[: h + 1], q[j], qd_h[j], h, bat)
+        assert swing_clearance_at(arm, plan.t[: h + 1], q[j], qd_h[j], h, bat)[2] == index[j]
+    assert sound[0] and value[0] > 0
+
+
+def test_the_redundant_differences_are_found():
+    """Rows along others' (to 1e-6) are weighted sums of them; independent ones are evaluated."""
+    rng = np.random.default_rng(6)
+    basis = rng.normal(size=(5, 12))
+    delta = np.vstack([basis, 2.0 * basis[1], -0.5 * basis[3] + 1e-7 * rng.normal(size=12), np.zeros(12)])
+    chosen, weights = _independent(delta)
+    assert chosen == [0, 2, 3, 4, 5]  # the larger of two parallel rows evaluated
+    assert weights[1][0] == [5] and weights[1][1] == pytest.approx([0.5])
+    among, w = weights[6]
+    np.testing.assert_allclose(w @ delta[among], delta[6], rtol=0, atol=1e-6)
+    assert w[among.index(3)] == pytest.approx(-0.5, rel=1e-5)
+    assert weights[7] == ([], pytest.approx(np.zeros(0)))
 
 
 def test_the_grids_batched_points_and_torques_are_its_single_swings():
@@ -63,8 +76,9 @@ def test_the_grids_batched_points_and_torques_are_its_single_swings():
 
 
 def test_the_fast_differences_are_the_full_evaluations(held):
-    """Every variable's difference of the success and of every constraint, from the base's motion,
-    against the difference of two full evaluations (the same step): within 1 % of the largest."""
+    """Every variable's difference of the success and of every constraint, batched and with the
+    redundant ones as weighted sums, against the difference of two full evaluations (the same step):
+    within 1 % of the largest."""
     arm, task, plan = held
     prob = tp._Problem(arm, task, HARD, 1e-3, tp.DEFAULT_KNOTS, (plan.swing_duration,) * 2)
     seed = {"q_hit": plan.robust.q_hit, "start": task.start, "duration": plan.swing_duration}
@@ -76,10 +90,13 @@ def test_the_fast_differences_are_the_full_evaluations(held):
     slow = differences(at.value, [constraint_values(prob, x, seed, tp.CLEARANCE, tp.HIT_MARGIN_SIGMAS)
                                   for x in xs], steps)
     best = prob.log.value
-    fast = differences(at.value, gradient(prob, xs, at, seed, tp.CLEARANCE, tp.HIT_MARGIN_SIGMAS, None),
+    before = len(prob.log.history)
+    fast = differences(at.value, gradient(prob, xs, at, seed, tp.CLEARANCE, tp.HIT_MARGIN_SIGMAS, None, 100),
                        steps)
     assert slow is not None and fast is not None
-    assert prob.log.value == best  # the first-order differences are never the best
+    assert len(prob.log.history) - before == 23  # q_hit and the null velocity move C along one line each
+    assert prob.log.value >= best
+    assert gradient(prob, xs, at, seed, tp.CLEARANCE, tp.HIT_MARGIN_SIGMAS, None, 22) is None
     np.testing.assert_allclose(fast[0], slow[0], rtol=0, atol=1e-2 * np.abs(slow[0]).max())
     np.testing.assert_allclose(fast[1], slow[1], rtol=0, atol=1e-2 * np.abs(slow[1]).max())
     assert np.abs(slow[1]).max() > 0 and np.abs(slow[0]).max() > 0

@@ -3,24 +3,23 @@
 
 :func:`evaluate` scores a candidate in full and keeps what its differences reuse (a :class:`Point`).
 :func:`gradient` takes the forward differences of the predicted success and of every constraint,
-one per variable, with one prediction each and little else. A candidate is linear in its
-coefficient stack ``C`` (:mod:`~dynshape.planning._task_eval`), so a difference's samples are exact;
-what its constraints need beyond them comes from the base candidate:
+one candidate per variable, with two savings over evaluating each alone:
 
-- its torques, at the grid samples and the quadrature nodes, to first order:
-  ``tau_i = tau + dtau/dq dq + dtau/dqd dqd + M dqdd`` with the partial derivatives of inverse
-  dynamics from one batched call (:func:`torque_partials`; forward differences in q and qd, and in
-  qdd, where they are exact, M's columns). The error is of the step's order, as the difference's own;
-- its clearance: the gap at the base's active sample (its smallest gap before the final approach),
-  the final approach and the first contact's verdict held;
-- its hitting configuration: the differences' projections onto the target in one batched IK call.
+- **Batched**: the differences (of the base's duration) are evaluated together, exactly as
+  :func:`evaluate` would (the same numbers to rounding): their samples from the cached basis in one
+  matrix product, their torques in one batched inverse dynamics, their clearances in one bat-frame
+  and evaluator call per bat, their hitting configurations in one IK call; only the prediction is
+  per candidate (over :data:`THREADS` threads).
+- **Fewer predictions**: a candidate is a function of its coefficient stack ``C``
+  (:mod:`~dynshape.planning._task_eval`) and its duration, so a difference whose change of ``C``
+  lies in the span of the others' (within :data:`INDEPENDENT`) is, to first order, their weighted
+  sum, and is not predicted. Where the self-motion manifold has fewer dimensions than the joints
+  (n - m), the joint offset of the hitting configuration and the null-space velocity move ``C``
+  along only n - m directions each: on the reference arm 23 of the 27 differences are predicted.
+  The weighted ones are not candidates (not in the search's history, not counted in its budget).
 
-Measured on the held task (docs/guide/task.md): 1.3 of the 1.9 ms a candidate spent outside the
-prediction were the motion, the clearance and the bat, redone per difference. The differences are
-predictions like any other (they count in the budget and are in the search's history) but never
-the search's best, since their torques are first-order: the best is an iterate or a line-search
-step, evaluated in full. A difference that changes the duration (by one control period) is
-evaluated in full.
+A difference that changes the duration (by one control period) is evaluated alone. Every predicted
+difference is a candidate like any other: the best feasible one seen is what the planner keeps.
 """
 
 from __future__ import annotations
@@ -34,9 +33,9 @@ from numpy.typing import NDArray
 from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.motion import SampledMotion
 from dynshape.planning._task_eval import swing_grid
-from dynshape.planning.verify import bat_gaps
+from dynshape.planning.verify import swing_clearances
 
-__all__ = ["THREADS", "TORQUE_BLOCKS", "Point", "evaluate", "gradient", "torque_partials"]
+__all__ = ["INDEPENDENT", "THREADS", "TORQUE_BLOCKS", "Point", "evaluate", "gradient"]
 
 Array = NDArray[np.float64]
 #: The torque limits are one constraint per joint and per each of this many runs of samples (their
@@ -46,7 +45,9 @@ TORQUE_BLOCKS = 128
 #: Threads that predict a gradient's differences (the prediction's compiled kernels release the GIL;
 #: 1: in the caller's thread).
 THREADS = 1
-_EPS = 1e-6  # step [rad, rad/s] of the torque's partial derivatives in q and qd
+#: A difference whose change of the coefficient stack lies within this (relative) of the span of the
+#: others' is their weighted sum, not predicted (:func:`gradient`).
+INDEPENDENT = 1e-3
 _POOL: ThreadPoolExecutor | None = None
 
 
@@ -115,66 +116,116 @@ def _block_peaks(values: Array) -> Array:
     return out
 
 
-def torque_partials(dyn, q: Array, qd: Array, qdd: Array) -> tuple[Array, Array]:
-    """Inverse dynamics at the points q, qd, qdd (P, n) and its partial derivatives (P, n, 3 n) with
-    respect to (q, qd, qdd), in one batched call (module docs)."""
-    p, n = q.shape
-    steps = np.concatenate([np.full(2 * n, _EPS), np.ones(n)])
-    stack = [np.repeat(a[None], 1 + 3 * n, axis=0) for a in (q, qd, qdd)]
-    for j in range(3 * n):
-        stack[j // n][1 + j, :, j % n] += steps[j]
-    tau = dyn.inverse_dynamics(*(a.reshape(-1, n) for a in stack)).reshape(1 + 3 * n, p, n)
-    return tau[0], ((tau[1:] - tau[0]) / steps[:, None, None]).transpose(1, 2, 0)
-
-
 def gradient(prob, xs: list[Array], at: Point, seed: dict, clearance: float, hit_sigmas: float,
-             full) -> list[tuple[float, Array] | None]:
+             full, room: int) -> list[tuple[float, Array] | None] | None:
     """(success, g) of the candidates ``xs`` of ``prob``, the forward differences of ``at`` (module
-    docs); ``full(i)`` evaluates difference ``i`` in full where its duration differs. An entry is
-    ``None`` where a difference leaves the target or its prediction fails."""
-    arm, task = prob.arm, prob.task
+    docs), predicting at most ``room`` of them (``None`` where more are needed); ``full(i)`` evaluates
+    difference ``i`` alone where its duration differs. An entry is ``None`` where a difference leaves
+    the target or its prediction fails."""
     parts = _parts(prob, xs, seed)
     out: list = [None] * len(xs)
     light = []
     for i, got in enumerate(parts):
         if got is None:
-            prob._record(xs[i], seed, np.nan, np.nan, None, {"target": 1.0}, eligible=False)
+            prob._record(xs[i], seed, np.nan, np.nan, None, {"target": 1.0})
         elif got[1] != at.steps:
             out[i] = full(i)
         else:
             light.append(i)
     if not light:
         return out
-    grid = swing_grid(at.steps, prob.dt, prob.knots)
-    base = grid.points(at.coeffs)
-    tau0, partials = torque_partials(prob.dyn, *base)
     coeffs = np.stack([parts[i][0] for i in light])
+    chosen, weights = _independent((coeffs - at.coeffs).reshape(len(light), -1))
+    if len(chosen) > room:
+        return None
+    for i, got in zip((light[j] for j in chosen), _evaluate_all(prob, [xs[light[j]] for j in chosen],
+                                                                 coeffs[chosen], at, seed, clearance,
+                                                                 hit_sigmas), strict=True):
+        out[i] = got
+    for j, (among, w) in weights.items():  # a change of C along the others': their differences' sum
+        if any(out[light[c]] is None for c in among):
+            continue
+        f0, g0 = at.value
+        out[light[j]] = (f0 + sum(wc * (out[light[c]][0] - f0) for c, wc in zip(among, w, strict=True)),
+                         g0 + sum(wc * (out[light[c]][1] - g0) for c, wc in zip(among, w, strict=True)))
+    return out
+
+
+def _independent(delta: Array, tol: float = INDEPENDENT
+                 ) -> tuple[list[int], dict[int, tuple[list[int], Array]]]:
+    """The rows of ``delta`` (L, D) to evaluate: greedily, largest first, each whose part orthogonal to
+    those chosen is more than ``tol`` of its size; and for every other row its least-squares weights
+    on the chosen ones (its indices among them, weights)."""
+    order = np.argsort(-np.linalg.norm(delta, axis=1), kind="stable")
+    basis: list[Array] = []
+    chosen: list[int] = []
+    rest: list[int] = []
+    for j in order:
+        size = np.linalg.norm(delta[j])
+        r = delta[j].copy()
+        for _ in range(2):  # Gram-Schmidt, twice
+            for b in basis:
+                r -= (b @ r) * b
+        if size > 0 and np.linalg.norm(r) > tol * size:
+            basis.append(r / np.linalg.norm(r))
+            chosen.append(int(j))
+        else:
+            rest.append(int(j))
+    chosen.sort()
+    weights = {}
+    for j in rest:
+        w = np.linalg.lstsq(delta[chosen].T, delta[j], rcond=None)[0] if chosen and np.any(delta[j]) else \
+            np.zeros(len(chosen))
+        keep = np.flatnonzero(np.abs(w) > 1e-9 * np.abs(w).max()) if np.any(w) else np.zeros(0, int)
+        weights[j] = ([chosen[c] for c in keep], w[keep])
+    return chosen, weights
+
+
+def _evaluate_all(prob, xs: list[Array], coeffs: Array, at: Point, seed: dict, clearance: float,
+                  hit_sigmas: float) -> list[tuple[float, Array] | None]:
+    """:func:`evaluate` of candidates ``xs`` (coefficient stacks ``coeffs`` (L, 5 + knots, n), the
+    duration of ``at``), batched: one inverse dynamics, one clearance per bat, the predictions over
+    :data:`THREADS` threads; each recorded in the log like any candidate."""
+    arm, task = prob.arm, prob.task
+    grid = swing_grid(at.steps, prob.dt, prob.knots)
     pts = grid.points(coeffs)  # (3, L, P, n)
-    dx = np.moveaxis(pts - base[:, None], 0, 2).reshape(len(light), base.shape[1], -1)
-    tau, tau_hold = grid.torques(tau0 + np.moveaxis(partials @ np.moveaxis(dx, 0, -1), -1, 0))
+    n = arm.n
+    tau, tau_hold = grid.torques(prob.dyn.inverse_dynamics(*(p.reshape(-1, n) for p in pts)).reshape(
+        pts.shape[1:]))
     k = grid.t.size
     q, qd, qdd = pts[:, :, :k]
     broken, run_up = prob.kinematic_batch(q, qd)
-    bats = [at.bat if np.array_equal(c[2], at.coeffs[2]) else plan_bat(
-        arm, c[2], task.velocity, task.target, task.bat, ball_velocity=task.ball_velocity,
-        hit_time=at.steps * prob.dt) for c in coeffs]
-    gap = _gaps_at(prob, bats, at.bat, q, qd, at.gap_index)
-    sound = at.gap_index >= 0
-    broken.update(prob.limits_batch(tau, tau_hold, gap, sound))
+    same = np.array([np.array_equal(c[2], at.coeffs[2]) for c in coeffs])
+    bats = [at.bat if s else plan_bat(arm, c[2], task.velocity, task.target, task.bat,
+                                      ball_velocity=task.ball_velocity, hit_time=at.steps * prob.dt)
+            for c, s in zip(coeffs, same, strict=True)]
+    gap, sound = np.zeros(len(xs)), np.zeros(len(xs), dtype=bool)
+    groups = [np.flatnonzero(same)] + [np.array([j]) for j in np.flatnonzero(~same)]
+    for group in groups:
+        if group.size:
+            gap[group], sound[group], _ = swing_clearances(arm, grid.t, q[group], qd[group, -1], k - 1,
+                                                           bats[group[0]], position=prob.dyn.position)
     motions = [SampledMotion(t=grid.t, q=q[j], qd=qd[j], qdd=qdd[j], tau=tau[j], tau_hold=tau_hold[j],
-                             control_period=prob.dt) for j in range(len(light))]
+                             control_period=prob.dt) for j in range(len(xs))]
+    limits = {}
+    for j in range(len(xs)):
+        limits[j] = {}
+        prob.limits(motions[j], float(gap[j]), bool(sound[j]), limits[j])
     preds = _predict_all(prob, list(zip(motions, bats, strict=True)))
     T = at.steps * prob.dt
-    for j, (i, pred) in enumerate(zip(light, preds, strict=True)):
+    out: list = []
+    for j, pred in enumerate(preds):
         bad = {name: float(v[j]) for name, v in broken.items() if name != "run-up" or v[j] > 0}
+        bad.update(limits[j])
         if pred is None:
-            prob._record(xs[i], seed, T, float(run_up[j]), None, {**bad, "prediction": 1.0}, eligible=False)
+            prob._record(xs[j], seed, T, float(run_up[j]), None, {**bad, "prediction": 1.0})
+            out.append(None)
             continue
         sd, room = prob.hit_margin(pred, k - 1, coeffs[j, 2], bad)
-        prob._record(xs[i], seed, T, float(run_up[j]), pred, bad, eligible=False)
-        out[i] = (float(pred.success_probability),
-                  constraints_of(prob, motions[j], float(gap[j]), sound, sd, room, float(run_up[j]),
-                                 clearance, hit_sigmas))
+        prob._record(xs[j], seed, T, float(run_up[j]), pred, bad)
+        out.append((float(pred.success_probability),
+                    constraints_of(prob, motions[j], float(gap[j]), bool(sound[j]), sd, room,
+                                   float(run_up[j]), clearance, hit_sigmas)))
     return out
 
 
@@ -184,25 +235,6 @@ def _parts(prob, xs: list[Array], seed: dict) -> list:
                for x in xs]
     prob.prefetch(np.array(guesses))
     return [prob.parts_of(x, seed) for x in xs]
-
-
-def _gaps_at(prob, bats: list[BatBall], common: BatBall, q: Array, qd: Array, index: int) -> Array:
-    """The clearance's gaps [m] (L,) of L swings (q, qd (L, K, n), bats) at sample ``index`` of their
-    samples to the hit and then their coast (:func:`~dynshape.planning.verify.swing_clearance_at`), 0
-    where negative; 0 for index -1. Those whose bat is ``common`` in one call."""
-    gap = np.zeros(len(bats))
-    if index < 0:
-        return gap
-    h = q.shape[1] - 1
-    conf = q[:, index] if index <= h else q[:, h] + (index - h) * prob.dt * qd[:, h]
-    t = np.full(1, prob.dt * index)
-    same = np.array([b is common for b in bats])
-    if same.any():
-        gap[same] = bat_gaps(prob.arm, common, np.repeat(t, same.sum()), conf[same],
-                             position=prob.dyn.position)
-    for j in np.flatnonzero(~same):
-        gap[j] = bat_gaps(prob.arm, bats[j], t, conf[j][None], position=prob.dyn.position)[0]
-    return np.maximum(gap, 0.0)
 
 
 def _predict_all(prob, items: list[tuple[SampledMotion, BatBall]]) -> list:

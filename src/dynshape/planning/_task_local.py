@@ -107,15 +107,15 @@ def slsqp(prob, base: dict, x0: Array, scale: Array, budget: int, clearance: flo
         key = z.tobytes()
         if key not in derivs:
             at = point(z)
-            if at is None or (FAST and len(prob.log.history) + z.size > stop):
+            if at is None:
                 raise _Spent
             zs = [z + steps[i] * np.eye(z.size)[i] for i in range(z.size)]
             if FAST:
                 values = fast_gradient(prob, [x0 + scale * zi for zi in zs], at, base, clearance,
-                                       hit_sigmas, lambda i: measure(zs[i]))
+                                       hit_sigmas, lambda i: measure(zs[i]), stop - len(prob.log.history))
             else:
                 values = [measure(zi) for zi in zs]
-            got = differences(at.value, values, steps)
+            got = None if values is None else differences(at.value, values, steps)
             if got is None:
                 raise _Spent
             derivs[key] = got

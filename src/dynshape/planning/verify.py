@@ -22,7 +22,7 @@ from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 
 __all__ = ["DEFAULT_TOLERANCES", "Check", "CheckablePlan", "PlanCheck", "bat_gaps", "clearance",
-           "swing_clearance", "swing_clearance_at", "verify_plan"]
+           "swing_clearance", "swing_clearance_at", "swing_clearances", "verify_plan"]
 
 #: Default limits of :func:`verify_plan` (SI units, angles in [rad]).
 DEFAULT_TOLERANCES = {
@@ -227,29 +227,45 @@ def swing_clearance_at(arm: Arm, t: NDArray[np.float64], q: NDArray[np.float64],
                        position: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
                        ) -> tuple[float, bool, int]:
     """:func:`swing_clearance` and the sample (of the swing to the hit, then its coast) whose gap it is
-    (-1 where the check fails): the active sample of the task planner's clearance constraint, whose
-    gap :func:`bat_gaps` gives at a nearby swing."""
-    q = q[: h + 1]
+    (-1 where the check fails)."""
+    value, sound, index = swing_clearances(arm, t, q[None], qd_h[None], h, geometry, position=position)
+    return float(value[0]), bool(sound[0]), int(index[0])
+
+
+def swing_clearances(arm: Arm, t: NDArray[np.float64], q: NDArray[np.float64], qd_h: NDArray[np.float64],
+                     h: int, geometry: BatBall, *,
+                     position: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
+                     ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.int64]]:
+    """:func:`swing_clearance_at` of L swings with one bat and ball: configurations ``q`` (L, K, n),
+    hitting velocities ``qd_h`` (L, n); the gaps (L,), whether sound (L,) and the gaps' samples (L,),
+    with one batched bat and evaluator call (the task planner's gradients)."""
+    q = q[:, : h + 1]
+    n_swings, _, n = q.shape
     dt = float(t[1] - t[0]) if len(t) > 1 else 1e-3
-    extra = np.arange(1, _CLEARANCE_COAST + 1)[:, None] * dt
-    q = np.vstack([q, q[-1] + extra * qd_h])
-    t = t[0] + dt * np.arange(len(q))
-    gap, pos, normal, face = _gaps(arm, geometry, t, q, position)
-    out = evaluate_hits(t, pos[None], normal[None], face[None], geometry)
-    # the nominal hit's contact: the first sample with the bat on the ball after the last sample up to
-    # the hit at which it was clear of it
-    clear = np.flatnonzero(gap[: h + 1] > 0)
-    if clear.size == 0:
-        return 0.0, False, -1  # on the ball from the start to the hit
-    on = np.flatnonzero(gap[clear[-1]:] <= 0)
-    k_c = int(clear[-1] + on[0]) if on.size else len(t) - 1
-    k_a = k_c  # the final approach: back from k_c while the gap falls
-    while k_a > 0 and gap[k_a - 1] > gap[k_a]:
-        k_a -= 1
-    before = gap[:k_a] if k_a > 0 else gap[:1]
-    value = float(max(before.min(), 0.0))
-    sound = bool(out.hit[0]) and bool(out.contact_time[0] >= t[k_a] - 1e-12)
-    return (value, True, int(np.argmin(before))) if sound else (0.0, False, -1)
+    extra = np.arange(1, _CLEARANCE_COAST + 1)[None, :, None] * dt
+    q = np.concatenate([q, q[:, -1:] + extra * qd_h[:, None]], axis=1)
+    k = q.shape[1]
+    t = t[0] + dt * np.arange(k)
+    gaps, pos, normal, face = _gaps(arm, geometry, np.tile(t, n_swings), q.reshape(-1, n), position)
+    gaps = gaps.reshape(n_swings, k)
+    out = evaluate_hits(t, pos.reshape(n_swings, k, -1), normal.reshape(n_swings, k, -1),
+                        face.reshape(n_swings, k, -1), geometry)
+    value, sound, index = np.zeros(n_swings), np.zeros(n_swings, dtype=bool), np.full(n_swings, -1)
+    for j, gap in enumerate(gaps):
+        # the nominal hit's contact: the first sample with the bat on the ball after the last sample up
+        # to the hit at which it was clear of it
+        clear = np.flatnonzero(gap[: h + 1] > 0)
+        if clear.size == 0:
+            continue  # on the ball from the start to the hit
+        on = np.flatnonzero(gap[clear[-1]:] <= 0)
+        k_c = int(clear[-1] + on[0]) if on.size else k - 1
+        k_a = k_c  # the final approach: back from k_c while the gap falls
+        while k_a > 0 and gap[k_a - 1] > gap[k_a]:
+            k_a -= 1
+        before = gap[:k_a] if k_a > 0 else gap[:1]
+        if bool(out.hit[j]) and bool(out.contact_time[j] >= t[k_a] - 1e-12):
+            value[j], sound[j], index[j] = max(before.min(), 0.0), True, int(np.argmin(before))
+    return value, sound, index
 
 
 def bat_gaps(arm: Arm, geometry: BatBall, t: NDArray[np.float64], q: NDArray[np.float64], *,
