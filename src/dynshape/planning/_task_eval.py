@@ -74,9 +74,13 @@ class SwingGrid:
         """q, qd, qdd (3, K + 4 (K - 1), n) of the swing of ``coeffs`` on the grid, then on the nodes
         (of every stack of ``coeffs`` (..., 5 + knots, n): (3, ..., K + 4 (K - 1), n)): the points
         whose inverse dynamics :meth:`motion_of` takes."""
-        c = np.moveaxis(coeffs, -2, 0)  # (5 + knots, ..., n)
-        flat = self.basis.reshape(-1, c.shape[0]) @ c.reshape(c.shape[0], -1)  # one matrix product
-        return np.ascontiguousarray(np.moveaxis(flat.reshape(3, self.basis.shape[1], *c.shape[1:]), 1, -2))
+        flat = self.basis.reshape(-1, self.basis.shape[2])
+        if coeffs.ndim == 2:  # one matrix product
+            return (flat @ coeffs).reshape(3, self.basis.shape[1], coeffs.shape[1])
+        out = np.empty((3, *coeffs.shape[:-2], self.basis.shape[1], coeffs.shape[-1]))
+        for i in np.ndindex(coeffs.shape[:-2]):  # one per swing (faster than a batched product here)
+            out[(slice(None), *i)] = (flat @ coeffs[i]).reshape(3, self.basis.shape[1], coeffs.shape[-1])
+        return out
 
     def motion_of(self, q: Array, qd: Array, qdd: Array, tau_all: Array) -> SampledMotion:
         """The :class:`~dynshape.motion.SampledMotion` of grid samples q, qd, qdd (K, n) whose torques
@@ -92,11 +96,9 @@ class SwingGrid:
         k = self.t.size
         tau = tau_all[..., :k, :]
         nodes = tau_all[..., k:, :]
-        if nodes.ndim == 2:  # one swing (the order of the sum sample_motion's)
-            hold = 0.5 * np.einsum("g,kgn->kn", _GL_WEIGHTS, nodes.reshape(k - 1, 4, nodes.shape[-1]))
-        else:
-            hold = 0.5 * np.tensordot(nodes.reshape(*nodes.shape[:-2], k - 1, 4, nodes.shape[-1]),
-                                      _GL_WEIGHTS, axes=([-2], [0]))
+        hold = np.empty((*nodes.shape[:-2], k - 1, nodes.shape[-1]))
+        for i in np.ndindex(nodes.shape[:-2]):  # per swing, the order of the sum sample_motion's
+            hold[i] = 0.5 * np.einsum("g,kgn->kn", _GL_WEIGHTS, nodes[i].reshape(k - 1, 4, nodes.shape[-1]))
         return tau, np.concatenate([hold, tau[..., -1:, :]], axis=-2)
 
 

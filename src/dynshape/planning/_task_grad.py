@@ -157,17 +157,16 @@ def _independent(delta: Array, tol: float = INDEPENDENT
     those chosen is more than ``tol`` of its size; and for every other row its least-squares weights
     on the chosen ones (its indices among them, weights)."""
     order = np.argsort(-np.linalg.norm(delta, axis=1), kind="stable")
-    basis: list[Array] = []
+    basis = np.zeros((0, delta.shape[1]))
     chosen: list[int] = []
     rest: list[int] = []
     for j in order:
         size = np.linalg.norm(delta[j])
         r = delta[j].copy()
         for _ in range(2):  # Gram-Schmidt, twice
-            for b in basis:
-                r -= (b @ r) * b
+            r -= basis.T @ (basis @ r)
         if size > 0 and np.linalg.norm(r) > tol * size:
-            basis.append(r / np.linalg.norm(r))
+            basis = np.vstack([basis, r / np.linalg.norm(r)])
             chosen.append(int(j))
         else:
             rest.append(int(j))
