@@ -8,7 +8,8 @@ engine, success = contact and the ball within +-10 deg). Run it against two chec
     PYTHONPATH=/work/main/src python3 benchmarks/task_speed.py --budgets 3000
     PYTHONPATH=src python3 benchmarks/task_speed.py --budgets 100 200 400
 
-Prints one JSON line per budget: seconds (warm, after one plan of budget 8), predicted and
+Prints one JSON line per budget: seconds (warm, after one plan of budget 8; the median wall time and
+the median CPU time of the process, the steadier figure on a shared machine), predicted and
 simulated contact and success, with the Monte Carlo's 95 % interval of the success.
 """
 
@@ -28,6 +29,8 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=20000)
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--ur5", action="store_true", help="also time the UR5 task of dynshape bench")
+    parser.add_argument("--window", action="store_true",
+                        help="the duration free in [0.1, 0.39] s instead of held (reproduce's second task)")
     parser.add_argument("--set", nargs="*", default=[], metavar="MODULE.NAME=VALUE",
                         help="set a constant of dynshape.planning's task modules first, e.g. "
                              "_task_grad.THREADS=2 (a study; the printed rows name them)")
@@ -50,23 +53,30 @@ def main() -> None:
         settings[name] = json.loads(value)
     arm = ds.reference_arm()
     shaped = plan_hit(arm, [0.1, 0.45], [2.0, 0.0])
-    task = HitTask.for_arm(arm, shaped.target, shaped.hit_velocity, start=shaped.q[0],
-                           hit_time=round(shaped.swing_duration, 3))
+    if args.window:
+        task = HitTask.for_arm(arm, shaped.target, shaped.hit_velocity, start=shaped.q[0],
+                               hit_time_window=(0.1, round(shaped.swing_duration, 3)))
+    else:
+        task = HitTask.for_arm(arm, shaped.target, shaped.hit_velocity, start=shaped.q[0],
+                               hit_time=round(shaped.swing_duration, 3))
     noise = ds.GaussianWhiteNoise.isotropic(16.0, arm.n, period=1e-3)
     try:
         plan_task(arm, task, noise, paper=shaped, budget=8)  # warm: kernels compiled
     except InfeasibleError:
         pass
     for budget in args.budgets:
-        times = []
+        times, cpu = [], []
         for _ in range(args.repeats):
-            start = time.perf_counter()
+            start, clock = time.perf_counter(), time.process_time()
             plan = plan_task(arm, task, noise, paper=shaped, budget=budget)
             times.append(time.perf_counter() - start)
+            cpu.append(time.process_time() - clock)
         row = {"budget": budget, "seconds": float(np.median(times)), "all_seconds": times,
+               "cpu_seconds": float(np.median(cpu)),
                "evaluations": int(plan.robust.history.shape[0]),
                "predicted_success": plan.robust.predicted_success,
-               "predicted_contact": plan.robust.predicted_contact, "load": os.getloadavg()[0], **settings}
+               "predicted_contact": plan.robust.predicted_contact, "duration": plan.robust.duration,
+               "load": os.getloadavg()[0], **settings}
         if args.trials:
             bat = plan_bat(arm, plan.q[plan.hit_index], plan.hit_velocity, plan.target)
             mc = MonteCarloSettings(trials=args.trials, seed=0, engine="numba")

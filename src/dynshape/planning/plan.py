@@ -188,7 +188,7 @@ def plan_task(
     over a boundary quintic plus a B-spline of ``knots`` interior knots, from the task's start
     (or its own), within the task's hit time or window, respecting the joint, velocity and torque
     limits, the run-up and the clearance, in ``budget`` predictions (default
-    :func:`~dynshape.planning.task_planner.default_budget`: 300 for a planar task of a held duration,
+    :func:`~dynshape.planning.task_planner.default_budget`: 250 for a planar task of a held duration,
     800 for one whose duration is free, 300 in 3-D),
     seeded by ``seed``. ``paper``,
     the paper's plan of the same target and velocity where the caller has it, seeds the search

@@ -72,12 +72,12 @@ Array = NDArray[np.float64]
 #: Interior knots of the swing's B-spline (docs/design.md §8: four get almost as far as six).
 DEFAULT_KNOTS = 6
 #: Predictions the search spends by default (:func:`default_budget`): on a planar task whose duration
-#: is held (the reference arm's held task: about 5 s on a 2-core AMD EPYC at a load of 2, most of it
-#: the prediction; its 20 000-trial success above the 3000 CMA-ES predictions of the first round,
-#: benchmarks/task_speed.py; 250 gives the same plan today, 200 a worse one), on a planar task
-#: whose duration is free or in a window (the search first visits several durations), and on a
-#: 3-D task (a prediction there costs 5-20 times more).
-DEFAULT_BUDGET = 300
+#: is held (the reference arm's held task, 20 000 trials of benchmarks/task_speed.py: 250 give
+#: 92.3 % contact / 84.5 % success, 300 92.1 / 84.6, 200 90.6 / 82.5, where issue 27's first search
+#: gave 91.3 / 82.9 in 300 and the first round's CMA-ES 90.3 / 81.3 in 3000), on a planar task
+#: whose duration is free or in a window (the search first visits several durations; 600 gave the
+#: same 99.98 % success as 800), and on a 3-D task (a prediction there costs 5-20 times more).
+DEFAULT_BUDGET = 250
 DEFAULT_BUDGET_WINDOW = 800
 DEFAULT_BUDGET_3D = 300
 #: The durations [s] a task that leaves the hit time free may take (a longer one: give a window).

@@ -61,6 +61,6 @@ def diag(values: tuple[float, ...] | np.ndarray) -> str:
 def budget_text(budget: int | None) -> str:
     """A task section's prediction budget in words (``None``: the task planner's own defaults)."""
     if budget is None:
-        return ("the task planner's default number of predictions (300 with the duration held, 800 with "
+        return ("the task planner's default number of predictions (250 with the duration held, 800 with "
                 "it free or in a window)")
     return f"{budget} predictions"
