@@ -15,7 +15,7 @@ from dynshape.planning import task_planner as tp
 from dynshape.planning._task_eval import coefficients, swing_grid
 from dynshape.planning._task_grad import _independent, _predict_all, evaluate, gradient
 from dynshape.planning._task_local import constraint_values, differences
-from dynshape.planning.verify import swing_clearance, swing_clearance_at, swing_clearances
+from dynshape.planning.verify import swing_clearance, swing_clearances
 from dynshape.task import HitTask
 
 HARD = ds.GaussianWhiteNoise(np.full(3, 16.0), period=1e-3)
@@ -31,17 +31,16 @@ def held():
     return arm, task, plan
 
 
-def test_the_batched_clearances_are_each_swings(held):
+def test_one_batch_of_clearances_is_one_call_per_swing(held):
     arm, _, plan = held
     h = plan.hit_index
     bat = plan_bat(arm, plan.q[h], plan.hit_velocity, plan.target, hit_time=float(plan.t[h]))
     rng = np.random.default_rng(5)
     q = plan.q[: h + 1][None] + np.linspace(0, 0.05, 4)[:, None, None] * rng.normal(size=(4, 1, 3))
     qd_h = np.repeat(plan.qd[h][None], 4, axis=0)
-    value, sound, index = swing_clearances(arm, plan.t[: h + 1], q, qd_h, h, bat)
+    value, sound = swing_clearances(arm, plan.t[: h + 1], q, qd_h, h, bat)
     for j in range(4):
         assert (value[j], sound[j]) == swing_clearance(arm, plan.t[: h + 1], q[j], qd_h[j], h, bat)
-        assert swing_clearance_at(arm, plan.t[: h + 1], q[j], qd_h[j], h, bat)[2] == index[j]
     assert sound[0] and value[0] > 0
 
 
@@ -84,7 +83,7 @@ def test_the_fast_differences_are_the_full_evaluations(held):
     seed = {"q_hit": plan.robust.q_hit, "start": task.start, "duration": plan.swing_duration}
     x0 = prob.vector(qdd_hit=plan.robust.qdd_hit, shape=plan.robust.shape.ravel())
     at = evaluate(prob, x0, seed, tp.CLEARANCE, tp.HIT_MARGIN_SIGMAS)
-    assert at is not None and at.gap_index >= 0
+    assert at is not None
     steps = np.full(x0.size, 1e-4)
     xs = [x0 + prob.scales(plan.swing_duration) * steps[i] * np.eye(x0.size)[i] for i in range(x0.size)]
     slow = differences(at.value, [constraint_values(prob, x, seed, tp.CLEARANCE, tp.HIT_MARGIN_SIGMAS)

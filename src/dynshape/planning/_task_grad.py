@@ -54,14 +54,13 @@ _POOL: ThreadPoolExecutor | None = None
 @dataclass
 class Point:
     """A candidate evaluated in full: its success and constraints (``value``), coefficient stack, length
-    in control periods, motion, bat, and the sample of its clearance's gap (-1: no sound hit)."""
+    in control periods, motion and bat."""
 
     value: tuple[float, Array]
     coeffs: Array
     steps: int
     nominal: SampledMotion
     bat: BatBall
-    gap_index: int
 
 
 def evaluate(prob, x: Array, seed: dict, clearance: float, hit_sigmas: float) -> Point | None:
@@ -77,7 +76,7 @@ def evaluate(prob, x: Array, seed: dict, clearance: float, hit_sigmas: float) ->
     grid = swing_grid(steps, prob.dt, prob.knots)
     samples = grid.samples(coeffs)
     broken, run_up = prob.kinematic(samples)
-    nominal, bat, gap, sound, index = prob.dynamics(grid, coeffs, samples, T, broken)
+    nominal, bat, gap, sound = prob.dynamics(grid, coeffs, samples, T, broken)
     pred = prob.predict(nominal, bat)
     if pred is None:
         prob._record(x, seed, T, run_up, None, {**broken, "prediction": 1.0})
@@ -85,7 +84,7 @@ def evaluate(prob, x: Array, seed: dict, clearance: float, hit_sigmas: float) ->
     sd, room = prob.hit_margin(pred, nominal.t.size - 1, coeffs[2], broken)
     prob._record(x, seed, T, run_up, pred, broken)
     g = constraints_of(prob, nominal, gap, sound, sd, room, run_up, clearance, hit_sigmas)
-    return Point((float(pred.success_probability), g), coeffs, steps, nominal, bat, index)
+    return Point((float(pred.success_probability), g), coeffs, steps, nominal, bat)
 
 
 def constraints_of(prob, nominal: SampledMotion, gap: float, sound: bool, sd: Array, room: Array,
@@ -202,7 +201,7 @@ def _evaluate_all(prob, xs: list[Array], coeffs: Array, at: Point, seed: dict, c
     groups = [np.flatnonzero(same)] + [np.array([j]) for j in np.flatnonzero(~same)]
     for group in groups:
         if group.size:
-            gap[group], sound[group], _ = swing_clearances(arm, grid.t, q[group], qd[group, -1], k - 1,
+            gap[group], sound[group] = swing_clearances(arm, grid.t, q[group], qd[group, -1], k - 1,
                                                            bats[group[0]], position=prob.dyn.position)
     motions = [SampledMotion(t=grid.t, q=q[j], qd=qd[j], qdd=qdd[j], tau=tau[j], tau_hold=tau_hold[j],
                              control_period=prob.dt) for j in range(len(xs))]

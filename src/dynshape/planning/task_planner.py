@@ -59,7 +59,7 @@ from dynshape.planning.details import TaskChoice
 from dynshape.planning.ik import project_within_limits
 from dynshape.planning.settings import PlannerSettings
 from dynshape.planning.swing import ShapedSwing
-from dynshape.planning.verify import swing_clearance_at
+from dynshape.planning.verify import swing_clearance
 from dynshape.task import HitTask
 from dynshape.validation import as_count
 
@@ -218,7 +218,7 @@ class _Problem:
         broken, run_up = self.kinematic(samples)
         if _total(broken) > 0:
             return self._record(x, seed, T, run_up, None, broken)
-        nominal, bat, _, _, _ = self.dynamics(grid, coeffs, samples, T, broken)
+        nominal, bat, _, _ = self.dynamics(grid, coeffs, samples, T, broken)
         if _total(broken) > 0:
             return self._record(x, seed, T, run_up, None, broken)
         pred = self.predict(nominal, bat)
@@ -228,19 +228,19 @@ class _Problem:
         return self._record(x, seed, T, run_up, pred, broken)
 
     def dynamics(self, grid: SwingGrid, coeffs: Array, samples: tuple[Array, Array, Array], T: float,
-                 broken: dict[str, float]) -> tuple[SampledMotion, BatBall, float, bool, int]:
+                 broken: dict[str, float]) -> tuple[SampledMotion, BatBall, float, bool]:
         """The candidate's noise-free motion (duration ``T`` [s]), its bat and ball, and its clearance
-        (the gap [m], whether its first contact is a hit, and the gap's sample,
-        :func:`~dynshape.planning.verify.swing_clearance_at`); adds the torque-limit and clearance
+        (the gap [m] and whether its first contact is a hit,
+        :func:`~dynshape.planning.verify.swing_clearance`); adds the torque-limit and clearance
         violations to ``broken``."""
         arm, task = self.arm, self.task
         nominal = grid.motion(self.dyn, coeffs, samples)
         bat = plan_bat(arm, coeffs[2], task.velocity, task.target, task.bat,
                        ball_velocity=task.ball_velocity, hit_time=T)
-        gap, sound, index = swing_clearance_at(arm, nominal.t, nominal.q, nominal.qd[-1], nominal.t.size - 1,
-                                               bat, position=self.dyn.position)
+        gap, sound = swing_clearance(arm, nominal.t, nominal.q, nominal.qd[-1], nominal.t.size - 1, bat,
+                                     position=self.dyn.position)
         self.limits(nominal, gap, sound, broken)
-        return nominal, bat, gap, sound, index
+        return nominal, bat, gap, sound
 
     def limits(self, nominal: SampledMotion, gap: float, sound: bool, broken: dict[str, float]) -> None:
         """Adds the torque-limit and clearance violations of a motion and its clearance to ``broken``."""

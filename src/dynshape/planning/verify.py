@@ -21,8 +21,8 @@ from dynshape.analysis.hitting import evaluate_hits
 from dynshape.errors import InvalidInputError
 from dynshape.model import Arm
 
-__all__ = ["DEFAULT_TOLERANCES", "Check", "CheckablePlan", "PlanCheck", "bat_gaps", "clearance",
-           "swing_clearance", "swing_clearance_at", "swing_clearances", "verify_plan"]
+__all__ = ["DEFAULT_TOLERANCES", "Check", "CheckablePlan", "PlanCheck", "clearance", "swing_clearance",
+           "swing_clearances", "verify_plan"]
 
 #: Default limits of :func:`verify_plan` (SI units, angles in [rad]).
 DEFAULT_TOLERANCES = {
@@ -219,26 +219,17 @@ def swing_clearance(arm: Arm, t: NDArray[np.float64], q: NDArray[np.float64], qd
     planner passes the compiled :meth:`Dynamics.position <dynshape.dynamics.Dynamics.position>`);
     default :meth:`Arm.position_batch <dynshape.model.Arm.position_batch>`, the independent one
     :func:`verify_plan` uses."""
-    return swing_clearance_at(arm, t, q, qd_h, h, geometry, position=position)[:2]
-
-
-def swing_clearance_at(arm: Arm, t: NDArray[np.float64], q: NDArray[np.float64], qd_h: NDArray[np.float64],
-                       h: int, geometry: BatBall, *,
-                       position: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
-                       ) -> tuple[float, bool, int]:
-    """:func:`swing_clearance` and the sample (of the swing to the hit, then its coast) whose gap it is
-    (-1 where the check fails)."""
-    value, sound, index = swing_clearances(arm, t, q[None], qd_h[None], h, geometry, position=position)
-    return float(value[0]), bool(sound[0]), int(index[0])
+    value, sound = swing_clearances(arm, t, q[None], qd_h[None], h, geometry, position=position)
+    return float(value[0]), bool(sound[0])
 
 
 def swing_clearances(arm: Arm, t: NDArray[np.float64], q: NDArray[np.float64], qd_h: NDArray[np.float64],
                      h: int, geometry: BatBall, *,
                      position: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
-                     ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.int64]]:
-    """:func:`swing_clearance_at` of L swings with one bat and ball: configurations ``q`` (L, K, n),
-    hitting velocities ``qd_h`` (L, n); the gaps (L,), whether sound (L,) and the gaps' samples (L,),
-    with one batched bat and evaluator call (the task planner's gradients)."""
+                     ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`swing_clearance` of L swings with one bat and ball: configurations ``q`` (L, K, n),
+    hitting velocities ``qd_h`` (L, n); the gaps (L,) and whether sound (L,), with one batched bat
+    and evaluator call (the task planner's gradients)."""
     q = q[:, : h + 1]
     n_swings, _, n = q.shape
     dt = float(t[1] - t[0]) if len(t) > 1 else 1e-3
@@ -250,7 +241,7 @@ def swing_clearances(arm: Arm, t: NDArray[np.float64], q: NDArray[np.float64], q
     gaps = gaps.reshape(n_swings, k)
     out = evaluate_hits(t, pos.reshape(n_swings, k, -1), normal.reshape(n_swings, k, -1),
                         face.reshape(n_swings, k, -1), geometry)
-    value, sound, index = np.zeros(n_swings), np.zeros(n_swings, dtype=bool), np.full(n_swings, -1)
+    value, sound = np.zeros(n_swings), np.zeros(n_swings, dtype=bool)
     for j, gap in enumerate(gaps):
         # the nominal hit's contact: the first sample with the bat on the ball after the last sample up
         # to the hit at which it was clear of it
@@ -264,22 +255,16 @@ def swing_clearances(arm: Arm, t: NDArray[np.float64], q: NDArray[np.float64], q
             k_a -= 1
         before = gap[:k_a] if k_a > 0 else gap[:1]
         if bool(out.hit[j]) and bool(out.contact_time[j] >= t[k_a] - 1e-12):
-            value[j], sound[j], index[j] = max(before.min(), 0.0), True, int(np.argmin(before))
-    return value, sound, index
-
-
-def bat_gaps(arm: Arm, geometry: BatBall, t: NDArray[np.float64], q: NDArray[np.float64], *,
-             position: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
-             ) -> NDArray[np.float64]:
-    """The gap [m] (K,) of the bat to the ball (the distance of the ball's centre from the bat less
-    its radius, :func:`clearance`) at configurations ``q`` (K, n) at times ``t`` (K,) [s]."""
-    return _gaps(arm, geometry, np.asarray(t, dtype=float), np.asarray(q, dtype=float), position)[0]
+            value[j], sound[j] = max(before.min(), 0.0), True
+    return value, sound
 
 
 def _gaps(arm: Arm, geometry: BatBall, t: NDArray[np.float64], q: NDArray[np.float64],
           position: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None
           ) -> tuple[NDArray[np.float64], ...]:
-    """The gaps (K,) and the task points, bat normals and faces (K, m) of :func:`bat_gaps`."""
+    """The gaps [m] (K,) of the bat to the ball (the distance of the ball's centre from the bat less
+    its radius) at configurations ``q`` (K, n) at times ``t`` (K,) [s], and the task points, bat
+    normals and faces (K, m) there."""
     pos = arm.position_batch(q) if position is None else position(q)
     normal, face = bat_frames(arm, geometry, q)
     rel = geometry.ball_at(t) - pos
