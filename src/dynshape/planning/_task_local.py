@@ -7,16 +7,17 @@ torque limits (the peak ratio over each of :data:`TORQUE_BLOCKS` runs of samples
 the clearance (the gap less :data:`~dynshape.planning.task_planner.CLEARANCE`, in its units), the
 joint margin at the hit (the room less three predicted standard deviations) and the run-up.
 
-Gradients are forward differences (:func:`gradient`): one candidate per variable, each a full
-prediction. Chosen over forward-mode or adjoint derivatives through the covariance recursion (the
-issue's suggestion) because the prediction is not this module's to change and is being made cheap
-on its own; an adjoint would cost about one prediction for all 27 differences of the reference arm,
-and is the next step if the prediction stays the inner loop's cost. Every candidate is recorded in
-the search's log like any other, so the best feasible one seen (a difference, a line-search step or
-an iterate) is what the planner keeps. SLSQP, not IPOPT or an augmented Lagrangian: it ships with
-SciPy (no new dependency) and its active-set steps suit this problem, whose optimum sits on the
-torque limits; measured on the held task it beats the first round's CMA-ES in a tenth of the
-predictions (docs/guide/task.md).
+Gradients are forward differences: one candidate per variable, evaluated together and without
+the predictions that others' give to first order (:func:`~dynshape.planning._task_grad.gradient`;
+:data:`FAST` False: each alone, as before). Chosen over forward-mode or adjoint derivatives through
+the covariance recursion (the issue's suggestion) because the prediction is not this module's to
+change and is being made cheap on its own; an adjoint would cost about one prediction for all 27
+differences of the reference arm, and is the next step if the prediction stays the inner loop's
+cost. Every predicted candidate is recorded in the search's log like any other, so the best
+feasible one seen (a difference, a line-search step or an iterate) is what the planner keeps.
+SLSQP, not IPOPT or an augmented Lagrangian: it ships with SciPy (no new dependency) and its
+active-set steps suit this problem, whose optimum sits on the torque limits; measured on the held
+task it beats the first round's CMA-ES in a twelfth of the predictions (docs/guide/task.md).
 """
 
 from __future__ import annotations

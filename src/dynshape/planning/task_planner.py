@@ -362,9 +362,9 @@ def solver_for(arm: Arm) -> str:
     differences, :mod:`~dynshape.planning._task_local`) for a planar task and CMA-ES for a 3-D one.
     Chosen by measurement (benchmarks/task_speed.py, docs/guide/task.md): on the UR5's task of
     ``dynshape bench`` SLSQP predicts a higher success in 300 predictions (0.49 against 0.41) but
-    takes about 1.7 times as long (its every candidate is predicted, where CMA-ES's break the
-    kinematic limits and cost nothing), so 3-D tasks keep CMA-ES until the prediction there is
-    cheaper."""
+    takes longer (22 CPU-s against 10-17 with the batched gradients of issue 27's second search, 1.7
+    times before them: its every candidate is predicted, where CMA-ES's break the kinematic limits
+    and cost nothing), so 3-D tasks keep CMA-ES until the prediction there is cheaper."""
     if SOLVER is not None:
         return SOLVER
     return "slsqp" if arm.m <= 2 else "cma"
