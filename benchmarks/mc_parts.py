@@ -7,7 +7,9 @@ RK4 at 1 ms, the paper's 16 N^2 m^2 noise at 0.1 ms, one thread), it times in on
   arrays), and the same into buffers reused across calls without the torque (``out=``,
   ``record_torque=False``: what ``dynshape bench`` reports as ``mc_fast``);
 - the parts alone, on the kernel's own compiled functions: the noise draw (SeedSequence seeding per
-  trial, PCG64, ziggurat, lane by lane), the RK4 step of a block of lanes (for the 3-joint arm with the
+  trial, PCG64, ziggurat, lane by lane), the RK4 step of a block of lanes (the general chain's on the
+  lane kernels, then on the chain's own compiled forward dynamics, :mod:`dynshape.dynamics.chain_gen`,
+  which the engine runs since issue 27; for the 3-joint arm with the
   torque, task point and limit check it records in the same loop), the recording of a state
   (the task point into the kernel's lane record, and that record's q, qd and task point written out to
   trial-major results; the general chain's kernel reads the task point off its first RK4 stage, which
@@ -94,6 +96,21 @@ def _steps(P3, g2, chain, grav, tip, blocks, steps, x0, v0, base):
 
 
 @njit(nogil=True)
+def _chain_steps(chain, grav, gen, blocks, steps, x0, v0, base):
+    """The general chain's RK4 step on its own compiled forward dynamics (since issue 27: ``gen``)."""
+    n, lanes = x0.shape
+    x, v = x0.copy(), v0.copy()
+    brk, damping, limits = np.zeros(lanes), np.zeros(n), np.full(n, np.inf)
+    S, Mm = chain_scratch(n, grav), np.empty((n, n, lanes))
+    for _ in range(blocks):
+        x[:] = x0
+        v[:] = v0
+        for _ in range(steps):
+            rk4_chain(chain, 1e-3, x, v, base, brk, damping, limits, lanes, S, Mm, None, None, None, gen)
+    return x[0, 0]
+
+
+@njit(nogil=True)
 def _records(P3, chain, grav, tip, axes, blocks, samples, x, v):
     n, lanes = x.shape
     W, S = np.empty(lanes), np.empty((1, 1))
@@ -158,10 +175,20 @@ def _case(arm, label: str, trials: int) -> None:
         lean = {"out": Rollout.empty(trials, samples, steps, n, arm.m, torque=False), "record_torque": False}
         rows.append(("  into reused buffers, no torque", trials,
                      lambda: eng.rollout_sampled(nominal, noise, seed=0, trials=trials, **lean)))
+        if not planar and hasattr(eng, "_compiled_chain"):  # the lane kernels' forward dynamics instead
+            lanes = NumbaEngine(arm, compiled_chain=False)
+            rows.append(("    the same on the lane kernels", trials,
+                         lambda: lanes.rollout_sampled(nominal, noise, seed=0, trials=trials, **lean)))
     rows += [
         ("noise draw", trials, lambda: _noise(words, blocks, steps, scale)),
         ("RK4 step", trials,
          lambda: _steps(P3, g2, chain, eng.chain.gravity, eng._tip, blocks, steps, x0, v0, base)),
+    ]
+    gen = eng._compiled_chain() if hasattr(eng, "_compiled_chain") else None
+    if gen is not None:
+        rows.append(("  on the chain's compiled FD", trials,
+                     lambda: _chain_steps(chain, eng.chain.gravity, gen, blocks, steps, x0, v0, base)))
+    rows += [
         ("record (every control sample)", trials * steps / samples,
          lambda: _records(P3, chain, eng.chain.gravity, eng._tip, eng._axes, blocks, samples, x0, v0)),
         ("first touch of the outputs", trials, first_touch),

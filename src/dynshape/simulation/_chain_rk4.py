@@ -6,7 +6,9 @@ pointer, constant offsets), so every loop over the lanes vectorises. As MuJoCo's
 controls held over the step, the damper ``-clip(damping * qd, -limits, limits)`` re-evaluated at
 every stage for the braking lanes (the brake's C_b, not the joint's own viscous friction, which
 with the Coulomb term and the armature is part of the forward dynamics: the chain tuple's ``drive``,
-:mod:`dynshape.dynamics.friction`). The step in [s], torques in [N m].
+:mod:`dynshape.dynamics.friction`). The forward dynamics is the chain's own compiled code when the
+caller has it (:mod:`dynshape.dynamics.chain_gen`, about three times the lane kernels' speed), else
+the lane kernels'. The step in [s], torques in [N m].
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 from numba import njit
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
+from dynshape.dynamics.chain_gen import address as _address
 from dynshape.dynamics.chain_lanes import NC, fd_core
 from dynshape.dynamics.chain_lanes import PITCH as _P
 from dynshape.dynamics.lane_math import FAST as _FAST
@@ -60,13 +63,24 @@ def _tip_of_stage(W, tip, nl, out):
                           + Wb[(3 * r + 1) * _P + ln] * t1 + Wb[(3 * r + 2) * _P + ln] * t2)
 
 
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST, forceinline=True)
+def _fd_stage(chain, W, M, nl, n, lanes, st, tip, pos):
+    """The lane kernels' forward dynamics of stage st, and the task point after the first."""
+    fd_core(chain, W, M, nl, n, lanes)
+    if st == 0 and pos is not None:
+        _tip_of_stage(W, tip, nl, pos)
+
+
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
-def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm, lanes=None, tip=None, pos=None):
+def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm, lanes=None, tip=None, pos=None,
+              gen=None):
     """One RK4 step of length h [s] in place on lanes [0, nl) of x, v (n, L); base (n, L) held torque,
     brk (L,) 1.0 for braking lanes. S from :func:`~dynshape.dynamics.chain_lanes.chain_scratch`,
     Mm (n, n, L); ``lanes``: each lane's own plant (:data:`~dynshape.dynamics.chain_lanes.LANE_ROWS`)
     or ``None``. With ``pos`` (3, L), the task point ``tip`` (joint, x, y, z) of the start state x
-    [m] too, read off the first stage's kinematics (:func:`_tip_of_stage`)."""
+    [m] too, read off the first stage's kinematics (:func:`_tip_of_stage`). ``gen``: the chain's own
+    compiled (fd, tip) callbacks (:func:`dynshape.dynamics.chain_gen.compiled`), used in place of the
+    lane kernels when ``lanes`` is None, or ``None``."""
     n = x.shape[0]
     W = S.reshape(S.size)
     M = Mm.reshape(Mm.size)
@@ -79,9 +93,15 @@ def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm, lanes=None,
     for st in range(4):
         for i in range(n):
             _stage(W, nl, i, st, h, brk, damping[i], limits[i])
-        fd_core(chain, W, M, nl, n, lanes)
-        if st == 0 and pos is not None:
-            _tip_of_stage(W, tip, nl, pos)
+        if gen is not None:
+            if lanes is None:
+                gen[0](_address(W), nl)
+                if st == 0 and pos is not None:
+                    gen[1](_address(W), nl, _address(pos))
+            else:
+                _fd_stage(chain, W, M, nl, n, lanes, st, tip, pos)
+        else:
+            _fd_stage(chain, W, M, nl, n, lanes, st, tip, pos)
     for i in range(n):
         R = W[(i + 1) * NC * _P:(i + 2) * NC * _P]
         for ln in range(nl):

@@ -71,17 +71,18 @@ def _stage_torque(base, brk, damping, limits, qd, out, nl):
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0, v0,
-                lanes=None, tip=None, pos=None):
+                lanes=None, tip=None, pos=None, gen=None):
     """One plant step of dt [s] of lanes [0, nl) of x, v (n, L) of the general chain (``lanes``: each lane's
     own plant, or ``None``); ``braking`` lanes have brk = 1. With ``pos`` (3, L), the task point ``tip``
-    of the start state too (from the first RK4 call's first stage, which starts there).
+    of the start state too (from the first RK4 call's first stage, which starts there). ``gen``: the
+    chain's compiled forward dynamics (:func:`~._chain_rk4.rk4_chain`) or ``None``.
 
     With none braking, one RK4 step; else ``sub`` substeps of hsub [s] for the braking lanes, while the
     others (when the block is mixed) keep their single step. xa, va, x0, v0 (n, L) scratch.
     """
     n = x.shape[0]
     if braking == 0:
-        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes, tip, pos)
+        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes, tip, pos, gen)
         return
     mixed = braking < nl
     if mixed:
@@ -89,7 +90,7 @@ def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits,
             for ln in range(nl):
                 x0[i, ln] = x[i, ln]
                 v0[i, ln] = v[i, ln]
-        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes, tip, pos)
+        rk4_chain(chain, dt, x, v, base, brk, damping, limits, nl, S, Mm, lanes, tip, pos, gen)
         for i in range(n):
             for ln in range(nl):
                 xa[i, ln] = x[i, ln]
@@ -97,9 +98,9 @@ def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits,
                 x[i, ln] = x0[i, ln]
                 v[i, ln] = v0[i, ln]
     if not mixed:  # the first substep starts at the step's start
-        rk4_chain(chain, hsub, x, v, base, brk, damping, limits, nl, S, Mm, lanes, tip, pos)
+        rk4_chain(chain, hsub, x, v, base, brk, damping, limits, nl, S, Mm, lanes, tip, pos, gen)
     for _ in range(sub - 1 if not mixed else sub):
-        rk4_chain(chain, hsub, x, v, base, brk, damping, limits, nl, S, Mm, lanes)
+        rk4_chain(chain, hsub, x, v, base, brk, damping, limits, nl, S, Mm, lanes, None, None, gen)
     if mixed:
         for i in range(n):
             for ln in range(nl):
@@ -113,9 +114,10 @@ def _chain_step(chain, dt, sub, braking, cur, nxt, rows, hold, damping, limits, 
                 work, lanes=None):
     """One plant step of the general chain from slot ``cur`` of the lane record into slot ``nxt``: the
     damped torque, the task point when ``record``, the step (:func:`_plant_step`; ``braking`` lanes
-    have the damper flag), the limit check. work = (states (7, n, L), S, Mm) scratch of the step."""
+    have the damper flag), the limit check. work = (states (7, n, L), S, Mm) scratch of the step and
+    the chain's compiled forward dynamics or ``None`` (``gen`` of :func:`rollout_chunk`)."""
     n = hold.shape[0]
-    X, S, Mm = work
+    X, S, Mm, gen = work
     x, v, base, xa, va, x0, v0 = X[0], X[1], X[2], X[3], X[4], X[5], X[6]
     brk = cur[rows.brk]
     for i in range(n):
@@ -127,10 +129,10 @@ def _chain_step(chain, dt, sub, braking, cur, nxt, rows, hold, damping, limits, 
     hsub = dt / sub
     if record:  # the task point of x, read off the step's first stage
         _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0,
-                    v0, lanes, tip, cur[rows.pos:rows.pos + 3])
+                    v0, lanes, tip, cur[rows.pos:rows.pos + 3], gen)
     else:
         _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits, nl, S, Mm, xa, va, x0,
-                    v0, lanes)
+                    v0, lanes, None, None, gen)
     for i in range(n):
         for ln in range(nl):
             nxt[rows.q + i, ln] = x[i, ln]
@@ -212,7 +214,7 @@ def _mark_crossing(x, lower, upper, nl, crossed):
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, start,
                   damping, limits, sub, dt, words, first, scale, spread, gain, lower, upper, out_q, out_qd,
-                  out_pos, out_tau, out_crossed, plants=None, lanes=None, ctl=None):
+                  out_pos, out_tau, out_crossed, plants=None, lanes=None, ctl=None, gen=None):
     """Roll out trials (B,) of ``hold`` (K, n) plus noise, S = (K - 1) * period plant steps.
 
     The path is the one of ``P3`` (the planar table of a 3-joint planar chain: the unrolled step) and
@@ -254,6 +256,10 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     mode: 0 exact measurements, 1 explicit, 2 drawn)). At each control sample k < tracked the block
     measures and commands c_k; the steps of period k add ``(1 - brk) ((c_k - hold[k]) + delta c_k)`` to
     their noise row (the gain error then acts on the command), so the recorded torque is the applied one.
+
+    ``gen``: the general chain's own compiled forward dynamics, the (fd, tip) callbacks of
+    :func:`dynshape.dynamics.chain_gen.compiled` (used for the trials without a plant of their own), or
+    ``None``: the lane kernels of :mod:`dynshape.dynamics.chain_lanes`.
     """
     batch, n = out_q.shape[0], out_q.shape[2]
     steps = out_tau.shape[1]
@@ -279,7 +285,7 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
         Mm = np.empty((n, n, L))
     W = np.empty(L)  # the 3-joint task point's scratch
     bad = np.zeros(L, dtype=np.int64)  # the block's lanes with a state not finite
-    work = (np.empty((7, n, L)), S, Mm)
+    work = (np.empty((7, n, L)), S, Mm, gen)
     if ctl is not None:  # the feedback's scratch: the block's commands, measurements and their ring
         gains, desired, mstd, res, rate, meas, mwords, mstream, ints = ctl
         delay, tracked, mfirst, limited, mode = ints[0], ints[1], ints[2], ints[3] != 0, ints[4]

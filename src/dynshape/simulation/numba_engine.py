@@ -154,6 +154,11 @@ class NumbaEngine(RolloutEngine):
         noise at a time).
     path
         ``'auto'`` (default: planar for a planar chain of three joints), ``'planar'`` or ``'general'``.
+    compiled_chain
+        On the general path, run the chain's own compiled forward dynamics
+        (:mod:`dynshape.dynamics.chain_gen`: about 7 s to compile the UR5's, once per cache folder; all
+        revolute chains, trials without a plant of their own), default True; False keeps the lane
+        kernels (the same numbers to rounding).
 
     Notes
     -----
@@ -174,6 +179,7 @@ class NumbaEngine(RolloutEngine):
         threads: int | None = None,
         chunk: int = 256,
         path: str = "auto",
+        compiled_chain: bool = True,
     ) -> None:
         super().__init__(arm, timestep=timestep)
         self._threads = 1 if threads is None else as_count("threads", threads)
@@ -196,6 +202,18 @@ class NumbaEngine(RolloutEngine):
         big = np.finfo(np.float64).max
         self._lower = np.ascontiguousarray(np.maximum(arm.lower_limits, -big))
         self._upper = np.ascontiguousarray(np.minimum(arm.upper_limits, big))
+        self._use_gen = bool(compiled_chain) and self.path == "general"
+        self._gen: tuple | None = None
+
+    def _compiled_chain(self) -> tuple | None:
+        """The chain's (fd, tip) callbacks (:func:`dynshape.dynamics.chain_gen.compiled`), made on first
+        use, or ``None`` (not asked for, or a chain it does not take)."""
+        if self._use_gen and self._gen is None:
+            from dynshape.dynamics.chain_gen import compiled
+
+            self._gen = compiled(self._chain_args, self._tip, self.chain.gravity)
+            self._use_gen = self._gen is not None
+        return self._gen if self._use_gen else None
 
     @property
     def threads(self) -> int:
@@ -248,6 +266,7 @@ class NumbaEngine(RolloutEngine):
             sub, self.timestep, words, first, np.array(scale, dtype=np.float64, order="C"),
             np.array(spread, dtype=np.float64, order="C"), gain, self._lower, self._upper, *out, plants,
             lanes, None if start.feedback is None else self._feedback_args(start.feedback),
+            None if planar or plants is not None else self._compiled_chain(),
         )
 
     def _feedback_args(self, fb: Feedback) -> tuple[object, ...]:
