@@ -26,6 +26,7 @@ import functools
 import hashlib
 import importlib.util
 import os
+import sys
 import tempfile
 import warnings
 from pathlib import Path
@@ -152,5 +153,6 @@ def _load(text: str, name: str) -> tuple:
     path = _write(text, name)
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # numba's cache imports it by name when it loads the callbacks
     spec.loader.exec_module(module)
     return module.fd, module.tip
