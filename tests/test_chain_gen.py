@@ -77,7 +77,7 @@ def test_turned_frames_are_exact_for_axes_along_the_frames_axes_and_prismatic_ch
     c = chain_parameters(ur5())
     C = turned_chain(c.lanes(), c.tip)[0]
     assert set(np.unique(np.round(C, 9))) <= {-1.0, 0.0, 1.0}  # rotations by quarter turns (to 5e-12)
-    np.testing.assert_array_equal(C[0] @ [0.0, 0.0, 1.0], [0.0, 0.0, 1.0])  # the base joint's axis is z already
+    np.testing.assert_array_equal(C[0] @ [0.0, 0.0, 1.0], [0.0, 0.0, 1.0])  # the base axis is z already
     kind = c.kind.copy()
     kind[2] = 1
     chain = (kind, *c.lanes()[1:])

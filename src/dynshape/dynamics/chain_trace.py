@@ -95,6 +95,8 @@ class _Tape:
     def sub(self, a, b):
         if not isinstance(a, _Var) and not isinstance(b, _Var):
             return a - b
+        if a is b:  # x - x: exactly 0 for every finite x (a joint's offset from itself)
+            return 0.0
         if not isinstance(b, _Var) and b == 0.0:
             return a
         if not isinstance(a, _Var) and a == 0.0:
