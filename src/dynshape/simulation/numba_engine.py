@@ -253,6 +253,9 @@ class NumbaEngine(RolloutEngine):
         plants = lanes = None
         if start.plant is not None:  # a plant per trial: its tables, and the block's lane-wise copy
             plants = self._plant_tables(start.plant)
+        if plants is not None and not planar and self._is_arms(plants):
+            plants = None  # every trial's plant is the arm's (a zero spread): the chain's compiled dynamics
+        if plants is not None:
             lanes = np.empty((plants.shape[1] * plants.shape[2] + 1, LANES) if planar
                              else (n, plants.shape[2], LANES))
         # The kernel compiles only the path whose argument is not None. Every array goes in as a
@@ -286,6 +289,13 @@ class NumbaEngine(RolloutEngine):
         return (np.array(fb.gains, dtype=np.float64, order="C"),
                 np.array(fb.desired, dtype=np.float64, order="C"), std,
                 np.array(c.resolution, dtype=np.float64), rate, meas, words, _MEASUREMENT_WORDS.copy(), ints)
+
+    def _is_arms(self, table: Array) -> bool:
+        """Whether every trial's general-chain table (B, n, LANE_ROWS) is the arm's own, exactly."""
+        c = self.chain
+        own = np.concatenate([c.mass[:, None], c.com, c.inertia[:, 0, :], c.inertia[:, 1, 1:],
+                              c.inertia[:, 2, 2:], c.drive], axis=1)
+        return self._compiled_chain() is not None and bool(np.all(table == own[None]))
 
     def _plant_tables(self, plant: PlantParameters) -> Array:
         """Each trial's tables for the kernel (B, ...): the planar table (B, PLANAR_ROWS, 3) on the
