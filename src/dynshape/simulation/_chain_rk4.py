@@ -7,7 +7,7 @@ controls held over the step, the damper ``-clip(damping * qd, -limits, limits)``
 every stage for the braking lanes (the brake's C_b, not the joint's own viscous friction, which
 with the Coulomb term and the armature is part of the forward dynamics: the chain tuple's ``drive``,
 :mod:`dynshape.dynamics.friction`). The forward dynamics is the chain's own compiled code when the
-caller has it (:mod:`dynshape.dynamics.chain_gen`, about three times the lane kernels' speed), else
+caller has it (:mod:`dynshape.dynamics.chain_gen`: the UR5's RK4 step 2.3 times as fast), else
 the lane kernels'. The step in [s], torques in [N m].
 """
 
