@@ -14,7 +14,7 @@ The module's name is a digest of its text and of :func:`dynshape.numba_cache.pac
 kernel source of the package, whose helpers it inlines), so that another chain, another model or an
 upgrade never meets a stale file; it lives in ``$NUMBA_CACHE_DIR/dynshape-chains`` when that is set,
 else in ``__pycache__/chains`` beside this file, else in the user's cache folder, with numba's cache of
-it beside it. A chain compiles once per cache folder: about 6 s for the UR5 (1900 lines).
+it beside it. A chain compiles once per cache folder: 6-12 s for the UR5 (1785 lines; 0.6 s to load).
 
 Only all-revolute chains without a per-trial plant (:func:`~dynshape.dynamics.chain_trace.turned_chain`);
 the others keep :mod:`dynshape.dynamics.chain_lanes`.
