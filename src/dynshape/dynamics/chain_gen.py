@@ -128,9 +128,13 @@ def _write(text: str, name: str) -> Path:
             folder.mkdir(parents=True, exist_ok=True)
             if not path.is_file() or path.read_text() != text:
                 fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-                with os.fdopen(fd, "w") as fh:
-                    fh.write(text)
-                os.replace(tmp, path)  # atomic: another process may be importing it
+                try:
+                    with os.fdopen(fd, "w") as fh:
+                        fh.write(text)
+                    os.replace(tmp, path)  # atomic: another process may be importing it
+                except BaseException:
+                    Path(tmp).unlink(missing_ok=True)  # a full disk or a signal leaves no half file
+                    raise
             return path
         except OSError:
             continue
@@ -145,7 +149,10 @@ def compiled(chain: tuple, tip: np.ndarray, grav: np.ndarray) -> tuple | None:
         return None
     stamp = dynshape.numba_cache.LOCATORS[0].stamp()  # computed once per process
     digest = hashlib.sha256((stamp + text).encode()).hexdigest()[:24]
-    return _load(text, f"dynshape_chain_{digest}")
+    try:
+        return _load(text, f"dynshape_chain_{digest}")
+    except OSError:  # no writable folder: the lane kernels run the chain (the same numbers to 1e-12)
+        return None
 
 
 @functools.lru_cache(maxsize=32)
