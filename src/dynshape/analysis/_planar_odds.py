@@ -50,6 +50,8 @@ def planar_success_kernel(offset, sa, angle, rho, sp, cond, half, radius, tolera
             a0 = min(max(offset[j] - 8 * sa[j], lo), hi)
             a1 = min(max(offset[j] + 8 * sa[j], lo), hi)
             span = (a1 - a0) / 2
+            if span == 0.0:  # the piece lies beyond 8 standard deviations: every term is zero
+                continue
             part = 0.0
             for i in range(x.shape[0]):
                 a = a0 + span * (x[i] + 1)

@@ -172,9 +172,9 @@ def early_touch(flags: list[str], view: BatView, errors: ErrorPrediction, k_star
         flags.append("the swing starts on the ball: every trial touches it at the start, which is a foul "
                      "the prediction does not model")
         return
-    k_a = int(clear[-1])
-    while k_a > 0 and gap[k_a - 1] > gap[k_a]:
-        k_a -= 1
+    k_a = int(clear[-1])  # back while the gap falls towards k_a (the first sample that does not)
+    rise = np.flatnonzero(~(gap[:k_a] > gap[1:k_a + 1]))
+    k_a = int(rise[-1]) + 1 if rise.size else 0
     if k_a == 0:
         return
     sigma = np.sqrt(np.maximum(np.trace(errors.task_covariance[:k_a], axis1=1, axis2=2), 0.0))
