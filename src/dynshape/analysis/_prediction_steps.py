@@ -97,9 +97,11 @@ def mixture(w: Array, mean: Array, var: Array) -> tuple[float, float]:
 
 def verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
              geometry: BatBall, m: Array, k_star: int, no_cross: float, var_d: float, rate_d: float,
-             t_std: float, reach: float) -> None:
+             t_std: float, reach: float, *, nominal_local: tuple[Array, Array] | None = None) -> None:
     """Append the verdict's flags: misses by no crossing, a nonlinear crossing time, a nonlinear flow, and
-    the linearisation's own (a torque-rate limit within reach, :attr:`ErrorPrediction.flags`)."""
+    the linearisation's own (a torque-rate limit within reach, :attr:`ErrorPrediction.flags`).
+    ``nominal_local``: the noise-free swing's offset and normal distance (:meth:`BatView.local`), when
+    the caller has them."""
     flags.extend(errors.flags)
     if no_cross > MAX_NO_CROSSING:
         flags.append(f"{100 * no_cross:.1f} % of the trials never reach the ball's plane within the window "
@@ -108,7 +110,7 @@ def verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, 
     if t_std > 1.5 * lin_t or t_std < lin_t / 1.5:
         flags.append(f"the timing spread ({1e3 * t_std:.1f} ms) is far from its linear value "
                      f"({1e3 * lin_t:.1f} ms): strongly nonlinear crossing")
-    early_touch(flags, view, errors, k_star)
+    early_touch(flags, view, errors, k_star, nominal_local=nominal_local)
     side_touch(flags, view, errors, k_star)
     gap = flow_gap(arm, view, errors, nominal, geometry, m, k_star)
     if not gap <= MAX_FLOW_GAP * reach:
@@ -144,12 +146,13 @@ def flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledM
     return worst
 
 
-def bat_gap(view: BatView, q: Array, t: Array) -> Array:
+def bat_gap(view: BatView, q: Array, t: Array, local: tuple[Array, Array] | None = None) -> Array:
     """The gap [m] (K,) between the ball (where it is at the times t (K,)) and the bat at q (K, n): the
     distance from the ball's centre to the plate (or paddle) minus the ball's radius (<= 0: touching;
-    the evaluator's shape, :mod:`~dynshape.analysis.hitting`)."""
+    the evaluator's shape, :mod:`~dynshape.analysis.hitting`). ``local``: the offset and normal
+    distance of :meth:`BatView.local` at (q, t), when the caller has them."""
     geometry = view.geometry
-    a, d, _ = view.local(q, t, angle=False)
+    a, d = view.local(q, t, angle=False)[:2] if local is None else local
     w, th = geometry.bat_width / 2, geometry.bat_thickness
     c = np.concatenate([a.reshape(len(d), -1), d[:, None]], axis=1)  # (K, 2) or (K, 3)
     lo = np.r_[np.full(c.shape[1] - 1, -w), -th]
@@ -157,7 +160,8 @@ def bat_gap(view: BatView, q: Array, t: Array) -> Array:
     return np.linalg.norm(c - np.clip(c, lo, hi), axis=1) - geometry.ball_radius
 
 
-def early_touch(flags: list[str], view: BatView, errors: ErrorPrediction, k_star: int) -> None:
+def early_touch(flags: list[str], view: BatView, errors: ErrorPrediction, k_star: int, *,
+                nominal_local: tuple[Array, Array] | None = None) -> None:
     """Flag what the prediction cannot judge (docs/design.md §8): it integrates the crossing near the
     nominal one (sample ``k_star``) and does not model a touch before it. The noise-free swing's gap to
     the ball (:func:`bat_gap`) is followed back from the nominal contact (the first sample on the ball
@@ -166,7 +170,7 @@ def early_touch(flags: list[str], view: BatView, errors: ErrorPrediction, k_star
     deviations of the task point's error (the root of the trace of its covariance) of the ball, is
     flagged."""
     n = view.arm.n
-    gap = bat_gap(view, errors.state[:, :n], errors.t)
+    gap = bat_gap(view, errors.state[:, :n], errors.t, nominal_local)
     clear = np.flatnonzero(gap[: k_star + 1] > 0)
     if gap[0] <= 0 or clear.size == 0:
         flags.append("the swing starts on the ball: every trial touches it at the start, which is a foul "

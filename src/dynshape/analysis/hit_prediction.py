@@ -42,9 +42,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
-from dynshape.analysis._crossing import BatView, evaluate_near
+from dynshape.analysis._crossing import _FD_STEP, BatView, evaluate_near
 from dynshape.analysis._model_error import mean_arm
 from dynshape.analysis._paddle_prediction import predict_paddle
+from dynshape.analysis._planar_nodes import node_terms
 from dynshape.analysis._prediction_steps import hermite, mixture, planar_success, sample_flow, verdict
 from dynshape.analysis.bat import BatBall, bat_frames
 from dynshape.analysis.controllability import axis_angle
@@ -161,7 +162,7 @@ def predict_hit_from_nominal(
     view = BatView.of(dyn, geometry)
     q_nom = errors.state[:, :n]
     flags: list[str] = []
-    _, d_nom, _ = view.local(q_nom, errors.t, angle=False)
+    a_nom, d_nom, _ = view.local(q_nom, errors.t, angle=False)
     crossing = np.flatnonzero((d_nom[:-1] > 0) & (d_nom[1:] <= 0))
     h = int(hit_index)
     task_at_hit = errors.task_covariance[h]
@@ -181,7 +182,7 @@ def predict_hit_from_nominal(
         return predict_paddle(arm, view, errors, nominal, geometry, flags, m, k_star, count, var_d,
                               task_at_hit, angle_hit, turns, tol)
     return _predict_planar(arm, view, errors, nominal, geometry, flags, m, k_star, count, var_d,
-                           task_at_hit, angle_hit, tol)
+                           task_at_hit, angle_hit, tol, (a_nom, d_nom))
 
 
 class PlannedSwing(Protocol):
@@ -251,15 +252,64 @@ def predict_hit(
 
 def _predict_planar(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
                     geometry: BatBall, flags: list[str], m: Array, k_star: int, count: int, var_d: float,
-                    task_at_hit: Array, angle_hit: float, tolerance: float) -> HitPrediction:
+                    task_at_hit: Array, angle_hit: float, tolerance: float,
+                    nominal_local: tuple[Array, Array]) -> HitPrediction:
     """Steps 3 and 4 of :func:`predict_hit_from_nominal` for a planar task: ``count`` nodes of the
     timing variable through the exact crossing, each shifted by a 1-D Gaussian along the bat face
-    (jointly with the bat normal's angle for the ball's direction, :func:`planar_success`)."""
-    n, K = arm.n, errors.t.size
-    q_nom, qd_nom = errors.state[:, :n], errors.state[:, n:]
+    (jointly with the bat normal's angle for the ball's direction, :func:`planar_success`).
+    ``nominal_local``: the offset and normal distance (K,) each of the noise-free swing."""
+    n = arm.n
+    q_nom = errors.state[:, :n]
     s, w = hermite(count)
     out = evaluate_near(errors.t, *view.track(q_nom, m[:, :n], s, errors.t))  # the motions q_nom + s_j m_k
     offset, t_pass = out.lateral_offset, out.pass_time
+    crossed = np.isfinite(t_pass)
+    reach = geometry.bat_width / 2 + geometry.ball_radius
+    if view.bases is not None:  # the compiled loop over the nodes (module docs of _planar_nodes)
+        rate_d, var_r, var_ang, cov_ang, p_node, ang_nodes, ang_contact = (np.empty(count) for _ in range(7))
+        chain = view.dyn.planar
+        node_terms(chain.table, chain.tip, view.bases, np.array(geometry.direction, dtype=float), errors.t,
+                   np.ascontiguousarray(q_nom), np.ascontiguousarray(errors.state[:, n:]), m,
+                   errors.state_covariance, s, t_pass, offset,
+                   np.ascontiguousarray(view.balls((errors.t.size,), errors.t), dtype=float),
+                   np.asarray(geometry.ball_velocity if geometry.moving else np.zeros(2), dtype=float),
+                   _FD_STEP, reach, float(geometry.ball_radius), np.empty(count, dtype=np.int64), rate_d,
+                   var_r, var_ang, cov_ang, p_node, ang_nodes, ang_contact)
+    else:
+        rate_d, var_r, var_ang, cov_ang, p_node, ang_nodes, ang_contact = _node_terms(
+            arm, view, errors, geometry, m, s, t_pass, offset, reach)
+    p_hit = float(np.sum(w * p_node))
+    w_cross = np.where(crossed, w, 0.0)
+    no_cross = float(1.0 - w_cross.sum())
+    lat_mean, lat_std = mixture(w_cross, np.where(crossed, offset, 0.0), var_r)
+    t_mean, t_std = mixture(w_cross, np.where(crossed, t_pass, 0.0), np.zeros(count))
+    dir_mean, dir_std = mixture(w * p_node, ang_nodes, var_ang)
+    half = geometry.bat_width / 2
+    p_ok = planar_success(np.where(crossed, offset, 0.0), var_r, ang_contact, var_ang, cov_ang, half,
+                          geometry.ball_radius, tolerance)
+    p_ok = np.where(crossed, p_ok, 0.0)
+    p_success = float(np.sum(w * p_ok))
+    verdict(flags, arm, view, errors, nominal, geometry, m, k_star, no_cross, var_d,
+            float(rate_d[count // 2]), t_std, reach, nominal_local=nominal_local)
+    valid = not flags
+    return HitPrediction(
+        hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,
+        timing_mean=t_mean, timing_std=t_std, ball_direction_mean=dir_mean, ball_direction_std=dir_std,
+        no_crossing=no_cross, task_covariance_at_hit=task_at_hit, noise_direction_vs_umax=angle_hit,
+        valid=valid, flags=tuple(flags), nodes=s.copy(), weights=w.copy(),
+        node_offset=np.where(crossed, offset, np.nan),
+        node_hit_probability=p_node, node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
+        success_probability=p_success, direction_tolerance=tolerance,
+    )
+
+
+def _node_terms(arm: Arm, view: BatView, errors: ErrorPrediction, geometry: BatBall, m: Array, s: Array,
+                t_pass: Array, offset: Array, reach: float) -> tuple[Array, ...]:
+    """:func:`~dynshape.analysis._planar_nodes.node_terms` in NumPy (the planar chains whose bat does
+    not turn by the sum of the joint angles): (rate_d, var_r, var_ang, cov_ang, p_node, ang_nodes,
+    ang_contact) (J,) each."""
+    n, K = arm.n, errors.t.size
+    q_nom, qd_nom = errors.state[:, :n], errors.state[:, n:]
     crossed = np.isfinite(t_pass)
     # the remainder at each node's crossing: covariance Sigma_k - m_k m_k^T, mapped by the crossing
     dt = errors.t[1] - errors.t[0]
@@ -284,39 +334,16 @@ def _predict_planar(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: S
     var_r = np.maximum(np.einsum("ji,jik,jk->j", g, rem, g), 0.0)
     var_ang = np.maximum(np.einsum("ji,jik,jk->j", g_ang, rem, g_ang), 0.0)
     cov_ang = np.einsum("ji,jik,jk->j", g, rem, g_ang)
-    reach = geometry.bat_width / 2 + geometry.ball_radius
     sd = np.sqrt(var_r)
     with np.errstate(invalid="ignore", divide="ignore"):
         p_node = np.where(sd > 0, ndtr((reach - offset) / sd) - ndtr((-reach - offset) / sd),
                           (np.abs(offset) <= reach).astype(float))
     p_node = np.where(crossed, p_node, 0.0)
-    p_hit = float(np.sum(w * p_node))
-    w_cross = np.where(crossed, w, 0.0)
-    no_cross = float(1.0 - w_cross.sum())
-    lat_mean, lat_std = mixture(w_cross, np.where(crossed, offset, 0.0), var_r)
-    t_mean, t_std = mixture(w_cross, np.where(crossed, t_pass, 0.0), np.zeros(count))
     _, _, ang_nodes = view.local(qj, t_nodes)
-    dir_mean, dir_std = mixture(w * p_node, ang_nodes, var_ang)
     # the ball leaves along the normal at the contact, about r / |rate_d| before the crossing (the
     # node's sample k_pass is up to a control period before it): the normal turned back to then
     with np.errstate(invalid="ignore", divide="ignore"):
         lead = np.where(rate_d < 0, geometry.ball_radius / rate_d, 0.0)
     back = np.where(crossed, t_pass, t_nodes) - t_nodes + lead
     ang_contact = ang_nodes + np.sum(gang * qdj, axis=1) * back
-    half = geometry.bat_width / 2
-    p_ok = planar_success(np.where(crossed, offset, 0.0), var_r, ang_contact, var_ang, cov_ang, half,
-                          geometry.ball_radius, tolerance)
-    p_ok = np.where(crossed, p_ok, 0.0)
-    p_success = float(np.sum(w * p_ok))
-    verdict(flags, arm, view, errors, nominal, geometry, m, k_star, no_cross, var_d,
-            float(rate_d[count // 2]), t_std, reach)
-    valid = not flags
-    return HitPrediction(
-        hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,
-        timing_mean=t_mean, timing_std=t_std, ball_direction_mean=dir_mean, ball_direction_std=dir_std,
-        no_crossing=no_cross, task_covariance_at_hit=task_at_hit, noise_direction_vs_umax=angle_hit,
-        valid=valid, flags=tuple(flags), nodes=s.copy(), weights=w.copy(),
-        node_offset=np.where(crossed, offset, np.nan),
-        node_hit_probability=p_node, node_pass_time=np.where(crossed, t_pass, np.nan), errors=errors,
-        success_probability=p_success, direction_tolerance=tolerance,
-    )
+    return rate_d, var_r, var_ang, cov_ang, p_node, ang_nodes, ang_contact

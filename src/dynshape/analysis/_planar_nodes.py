@@ -1,0 +1,131 @@
+"""The planar hit prediction's per-node terms in one compiled loop (step 4 of
+:func:`~dynshape.analysis.hit_prediction.predict_hit_from_nominal`, planar tasks).
+
+For each Gauss-Hermite node j of the timing variable, at the sample k of its crossing: the node's
+configuration ``q_nom[k] + s_j m_k`` and velocity, the crossing's first-order sensitivities by the
+central differences of :meth:`~dynshape.analysis._crossing.BatView.gradients` (the same step, the
+same bat frames of :func:`~dynshape.analysis._crossing._bat`), the remainder's covariance
+``Sigma_k - m_k m_k^T`` mapped onto the offset and the bat normal's angle, the node's hit probability
+and the normal's angle at the contact. The NumPy form it replaces summed the quadratic forms by
+``einsum`` and took the normal CDF from SciPy: the numbers agree to rounding, which the central
+differences (step 1e-7 rad) amplify to about 1e-9 relative in the moments
+(tests/test_prediction_compiled.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
+from dynshape.analysis._crossing import _bat
+from dynshape.analysis._planar_odds import _ndtr
+
+__all__ = ["node_terms"]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _angle(u, nx, ny):
+    """The bat normal's signed angle to u (the planar direction error of ``BatView.local``)."""
+    return math.atan2(u[0] * ny - u[1] * nx, nx * u[0] + ny * u[1])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def node_terms(P, tip, bases, u, t, q_nom, qd_nom, m, sigma, s, t_pass, offset, balls, ball_velocity,
+               step, reach, radius, k_pass, rate_d, var_r, var_ang, cov_ang, p_node, ang_nodes,
+               ang_contact):
+    """Per node j (J = s.size) of the planar prediction: its crossing sample k_pass (J,) (the first
+    sample for a node that does not cross, t_pass NaN), the normal distance's rate rate_d, the
+    remainder's variances of the offset (var_r) and the normal's angle (var_ang) and their covariance
+    (cov_ang), P(|offset| <= reach) p_node (0 without a crossing), the normal's angle at k_pass
+    (ang_nodes) and at the contact (ang_contact); all (J,). Inputs: sample times t (K,), the
+    nominal's q_nom, qd_nom (K, n), the flow m (K, 2n), the covariances sigma (K, 2n, 2n), the
+    crossing offsets (J,), the ball's centre at every sample balls (K, 2) and its velocity (2,),
+    the difference step [rad], reach = w/2 + r and the ball's radius r [m]."""
+    K, n = q_nom.shape
+    J = s.shape[0]
+    Org = np.empty((n + 1, 2))
+    E = np.empty((n, 2))
+    q = np.empty(n)
+    qd = np.empty(n)
+    qs = np.empty(n)
+    ga = np.empty(n)
+    gd = np.empty(n)
+    gang = np.empty(n)
+    g = np.empty(n)
+    gn = np.empty(n)
+    t0 = t[0]
+    dt = t[1] - t[0]
+    moving = ball_velocity[0] != 0.0 or ball_velocity[1] != 0.0
+    for j in range(J):
+        crossed = np.isfinite(t_pass[j])
+        tp = t_pass[j] if crossed else t0
+        k = math.floor((tp - t0) / dt + 1e-9)
+        k = min(max(k, 0), K - 1)
+        k_pass[j] = k
+        bx, by = balls[k, 0], balls[k, 1]
+        for i in range(n):
+            q[i] = s[j] * m[k, i] + q_nom[k, i]
+            qd[i] = qd_nom[k, i] + s[j] * m[k, n + i]
+        for i in range(n):  # central differences, as BatView.gradients
+            for c in range(n):
+                qs[c] = q[c]
+            qs[i] = q[i] + step
+            ap, dp, nx, ny = _bat(P, tip, bases, bx, by, qs, Org, E)
+            pp = _angle(u, nx, ny)
+            qs[i] = q[i] - step
+            am, dm, nx, ny = _bat(P, tip, bases, bx, by, qs, Org, E)
+            pm = _angle(u, nx, ny)
+            ga[i] = (ap - am) / (2 * step)
+            gd[i] = (dp - dm) / (2 * step)
+            gang[i] = (pp - pm) / (2 * step)
+        _, _, nx, ny = _bat(P, tip, bases, bx, by, q, Org, E)
+        ang = _angle(u, nx, ny)
+        ra = 0.0
+        rd = 0.0
+        rg = 0.0
+        for i in range(n):
+            ra += ga[i] * qd[i]
+            rd += gd[i] * qd[i]
+            rg += gang[i] * qd[i]
+        if moving:  # the ball's own motion moves the offset and the normal distance too
+            total = q[0]
+            for i in range(1, n):
+                total += q[i]
+            c, sn = math.cos(total), math.sin(total)
+            fx = c * bases[1, 0] - sn * bases[1, 1]
+            fy = sn * bases[1, 0] + c * bases[1, 1]
+            ra = ra + (fx * ball_velocity[0] + fy * ball_velocity[1])
+            rd = rd + (nx * ball_velocity[0] + ny * ball_velocity[1])
+        ratio = ra / rd if abs(rd) > 0 else 0.0
+        ratio_ang = rg / rd if abs(rd) > 0 else 0.0
+        for i in range(n):
+            g[i] = ga[i] - ratio * gd[i]
+            gn[i] = gang[i] - ratio_ang * gd[i]
+        vr = 0.0
+        va = 0.0
+        ca = 0.0
+        for i in range(n):
+            for c in range(n):
+                rem = sigma[k, i, c] - m[k, i] * m[k, c]
+                vr += g[i] * rem * g[c]
+                va += gn[i] * rem * gn[c]
+                ca += g[i] * rem * gn[c]
+        vr = max(vr, 0.0)
+        var_r[j] = vr
+        var_ang[j] = max(va, 0.0)
+        cov_ang[j] = ca
+        rate_d[j] = rd
+        sd = math.sqrt(vr)
+        if not crossed:
+            p_node[j] = 0.0
+        elif sd > 0:
+            p_node[j] = _ndtr((reach - offset[j]) / sd) - _ndtr((-reach - offset[j]) / sd)
+        else:
+            p_node[j] = 1.0 if abs(offset[j]) <= reach else 0.0
+        ang_nodes[j] = ang
+        lead = radius / rd if rd < 0 else 0.0
+        back = (t_pass[j] if crossed else t[k]) - t[k] + lead
+        ang_contact[j] = ang + rg * back
