@@ -59,7 +59,7 @@ def _bat(P, tip, bases, bx, by, q, Org, E):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang):
+def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang, lin_in):
     """The ball in the bat frame of a planar chain (table P, tip) whose bat normal and face are
     ``bases`` (2, 2) turned by the sum of the joint angles; ``ball`` (K, 2): the ball's centre at
     each sample (a moving ball moves; docs/design.md §8), ``u`` (2,) the hitting direction.
@@ -74,7 +74,9 @@ def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang)
     bound proves more than ``margin`` in front of the plane is not evaluated unless the next one may
     be nearer: d is +inf there, a NaN (neither near nor an end of a crossing, as the true values).
     The bounds expand d about the nominal, ``d_nom + s_j grad(d_nom) . dq - curv |s_j dq|_1^2 / 2``,
-    and about the motion's last evaluated sample (its d and exact gradient).
+    and about the motion's last evaluated sample (its d and exact gradient). ``lin_in`` (K, 3): the
+    nominal's (d, grad(d) . dq_k, |dq_k|_1) of :func:`lin_table` when the caller has them (else
+    size 0: computed here).
     """
     K, n = q_nom.shape
     Org = np.empty((n + 1, 2))
@@ -86,8 +88,9 @@ def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang)
     moving = dq.shape[0] > 0
     angle = ang.shape[0] > 0
     skip = moving and curv >= 0.0
-    lin = np.empty((K if skip else 0, 3))  # d, grad(d) . dq_k and |dq_k|_1 along q_nom
-    for k in range(lin.shape[0]):
+    given = skip and lin_in.shape[0] == K
+    lin = lin_in if given else np.empty((K if skip else 0, 3))  # d, grad(d) . dq_k and |dq_k|_1 along q_nom
+    for k in range(0 if given else lin.shape[0]):
         _, dk, nx, ny = _bat(P, tip, bases, ball[k, 0], ball[k, 1], q_nom[k], Org, E)
         _gradient(tip, ball[k, 0], ball[k, 1], Org, nx, ny, grad)
         gdq = 0.0
@@ -128,6 +131,29 @@ def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang)
         for k in range(stop, K):
             a[j, k] = np.nan
             d[j, k] = -np.inf
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _planar_nominal(P, tip, bases, ball, q_nom, a, d, grad):
+    """Along the configurations q_nom (K, n), the ball's centre at ball (K, 2): the offset a (K,), the
+    normal distance d (K,) (:func:`_planar_track`'s, the same numbers) and its gradient grad (K, n)
+    (:func:`_gradient`)."""
+    K, n = q_nom.shape
+    Org = np.empty((n + 1, 2))
+    E = np.empty((n, 2))
+    for k in range(K):
+        a[k], d[k], nx, ny = _bat(P, tip, bases, ball[k, 0], ball[k, 1], q_nom[k], Org, E)
+        _gradient(tip, ball[k, 0], ball[k, 1], Org, nx, ny, grad[k])
+
+
+def lin_table(d: Array, grad: Array, dq: Array) -> Array:
+    """(K, 3): the nominal's normal distance d (K,), grad(d) . dq_k and |dq_k|_1 (grad, dq (K, n)), the
+    bounds' table of :func:`_planar_track` (its own sums, in its order)."""
+    lin = np.empty((d.shape[0], 3))
+    lin[:, 0] = d
+    lin[:, 1] = np.sum(grad * dq, axis=1)
+    lin[:, 2] = np.sum(np.abs(dq), axis=1)
+    return lin
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -262,7 +288,19 @@ class BatView:
         ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
         return a.reshape(shape), d.reshape(shape), ang.reshape(shape)
 
-    def track(self, q_nom: Array, dq: Array, s: Array, t: Array | None = None) -> tuple[Array, Array]:
+    def nominal(self, q_nom: Array, t: Array | None = None) -> tuple[Array, Array, Array]:
+        """Planar (compiled path) only: (offset a, normal distance d) (K,) each of :meth:`local` along
+        q_nom (K, n), the ball at the times t (K,) [s], and d's exact gradient (K, n) [m/rad]."""
+        ahead.wait_for(ahead.CROSSING)
+        K, n = q_nom.shape
+        a, d, grad = np.empty(K), np.empty(K), np.empty((K, n))
+        chain = self.dyn.planar
+        _planar_nominal(chain.table, chain.tip, self.bases, np.array(self.balls((K,), t), dtype=float),
+                        np.ascontiguousarray(q_nom, dtype=float), a, d, grad)
+        return a, d, grad
+
+    def track(self, q_nom: Array, dq: Array, s: Array, t: Array | None = None, *,
+              lin: Array | None = None) -> tuple[Array, Array]:
         """(a, d) of :meth:`local` (J, K) each along the motions ``q_nom + s_j dq`` (q_nom, dq (K, n),
         s (J,)), the ball at the sample times ``t`` (K,) [s] (``None``: at the target), enough of them
         for :func:`evaluate_near` to give what it gives on the whole grid.
@@ -271,7 +309,9 @@ class BatView:
         with an end within :data:`MARGIN` of it: such a crossing is at or after the samples evaluate_near
         starts from, so nothing after it can matter; there d is -inf (never near, no crossing). It
         also skips the samples a Taylor bound about q_nom proves far in front of the plane (and
-        not followed by a nearer one); there d is +inf (never near, no crossing).
+        not followed by a nearer one); there d is +inf (never near, no crossing). ``lin``: that bound's
+        table along q_nom (:func:`lin_table` of :meth:`nominal`'s d and gradient), when the caller
+        has it.
         """
         if self.bases is None:
             q = s[:, None, None] * dq  # (J, K, n): q_nom + s_j dq_k
@@ -280,18 +320,19 @@ class BatView:
             return a, d
         a, d = np.empty((s.size, q_nom.shape[0])), np.empty((s.size, q_nom.shape[0]))
         balls = self.balls((q_nom.shape[0],), t)
-        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), balls, self._curvature(balls))
+        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), balls, self._curvature(balls), lin)
         return a, d
 
     def _compiled(self, q_nom: Array, dq: Array, s: Array, margin: float, a: Array, d: Array,
-                  ang: Array, balls: Array, curv: float = -1.0) -> None:
+                  ang: Array, balls: Array, curv: float = -1.0, lin: Array | None = None) -> None:
         ahead.wait_for(ahead.CROSSING)  # a process compiling the kernels ahead (dynshape.ahead.build)
         chain = self.dyn.planar
         _planar_track(chain.table, chain.tip, self.bases, np.array(balls, dtype=float),  # writable: one type
                       np.array(self.geometry.direction, dtype=float),
                       np.ascontiguousarray(q_nom, dtype=float),
                       np.ascontiguousarray(dq, dtype=float), np.array(s, dtype=float),
-                      float(margin), float(curv), a, d, ang)
+                      float(margin), float(curv), a, d, ang,
+                      np.empty((0, 3)) if lin is None else np.ascontiguousarray(lin, dtype=float))
 
     def _curvature(self, balls: Array | None = None) -> float:
         """A bound [m/rad^2] of |d^2 d / dq_i dq_l| over all q for the planar path. With r = ball - p

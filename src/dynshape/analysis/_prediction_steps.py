@@ -97,11 +97,12 @@ def mixture(w: Array, mean: Array, var: Array) -> tuple[float, float]:
 
 def verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
              geometry: BatBall, m: Array, k_star: int, no_cross: float, var_d: float, rate_d: float,
-             t_std: float, reach: float, *, nominal_local: tuple[Array, Array] | None = None) -> None:
+             t_std: float, reach: float, *, nominal_local: tuple[Array, Array] | None = None,
+             lin: Array | None = None) -> None:
     """Append the verdict's flags: misses by no crossing, a nonlinear crossing time, a nonlinear flow, and
     the linearisation's own (a torque-rate limit within reach, :attr:`ErrorPrediction.flags`).
-    ``nominal_local``: the noise-free swing's offset and normal distance (:meth:`BatView.local`), when
-    the caller has them."""
+    ``nominal_local``: the noise-free swing's offset and normal distance (:meth:`BatView.local`), and
+    ``lin`` the crossing bounds' table along it (:meth:`BatView.track`), when the caller has them."""
     flags.extend(errors.flags)
     if no_cross > MAX_NO_CROSSING:
         flags.append(f"{100 * no_cross:.1f} % of the trials never reach the ball's plane within the window "
@@ -112,7 +113,7 @@ def verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, 
                      f"({1e3 * lin_t:.1f} ms): strongly nonlinear crossing")
     early_touch(flags, view, errors, k_star, nominal_local=nominal_local)
     side_touch(flags, view, errors, k_star)
-    gap = flow_gap(arm, view, errors, nominal, geometry, m, k_star)
+    gap = flow_gap(arm, view, errors, nominal, geometry, m, k_star, lin=lin)
     if not gap <= MAX_FLOW_GAP * reach:
         miss = f"by {1e3 * gap:.1f} mm" if np.isfinite(gap) else "entirely (one of them never crosses)"
         flags.append(f"at 2 sigma of the timing the linear flow misses the real one's crossing {miss}: "
@@ -120,12 +121,13 @@ def verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, 
 
 
 def flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion, geometry: BatBall,
-              m: Array, k_star: int) -> float:
+              m: Array, k_star: int, *, lin: Array | None = None) -> float:
     """Largest gap [m] between the crossing offsets of the linear and the real (RK4) motion at the
-    timing nodes :data:`CHECK_NODES` (inf where one of them does not cross)."""
+    timing nodes :data:`CHECK_NODES` (inf where one of them does not cross); ``lin``: as in
+    :meth:`BatView.track`."""
     n, K = arm.n, errors.t.size
     worst = 0.0
-    a_lin, d_lin = view.track(errors.state[:, :n], m[:, :n], np.array(CHECK_NODES), errors.t)  # state + s m
+    a_lin, d_lin = view.track(errors.state[:, :n], m[:, :n], np.array(CHECK_NODES), errors.t, lin=lin)
     for j, s in enumerate(CHECK_NODES):
         lin = errors.state + s * m
         out = evaluate_near(errors.t, a_lin[j:j + 1], d_lin[j:j + 1])

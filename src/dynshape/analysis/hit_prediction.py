@@ -36,13 +36,15 @@ early hit, that it does not model).
 
 from __future__ import annotations
 
+import threading
+import weakref
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
-from dynshape.analysis._crossing import _FD_STEP, BatView, evaluate_near
+from dynshape.analysis._crossing import _FD_STEP, BatView, evaluate_near, lin_table
 from dynshape.analysis._model_error import mean_arm
 from dynshape.analysis._paddle_prediction import predict_paddle
 from dynshape.analysis._planar_nodes import node_terms
@@ -148,11 +150,11 @@ def predict_hit_from_nominal(
     if not 0 < tol <= np.pi:
         raise InvalidInputError(f"`direction_tolerance` must be in (0, pi] rad, got {direction_tolerance!r}")
     turns = as_count("turn_nodes", turn_nodes, minimum=1)
-    dyn = Dynamics(arm)
+    dyn = _dynamics(arm)
     errors = _predict_errors(arm, nominal, noise, timestep, steps, dyn, model_error, controller)
     if errors.model_error is not None:  # everything below about the mean plant (the same kinematics)
         arm = mean_arm(arm, errors.model_error)
-        dyn = Dynamics(arm)
+        dyn = _dynamics(arm)
     K, n = errors.t.size, arm.n
     if not (isinstance(hit_index, (int, np.integer)) and 0 < hit_index < K - 1):
         raise InvalidInputError(
@@ -162,11 +164,17 @@ def predict_hit_from_nominal(
     view = BatView.of(dyn, geometry)
     q_nom = errors.state[:, :n]
     flags: list[str] = []
-    a_nom, d_nom, _ = view.local(q_nom, errors.t, angle=False)
+    grad_nom = None  # the compiled planar path: d's gradient along the nominal, for the crossing's bounds
+    if view.bases is not None:
+        a_nom, d_nom, grad_nom = view.nominal(q_nom, errors.t)
+    else:
+        a_nom, d_nom, _ = view.local(q_nom, errors.t, angle=False)
     crossing = np.flatnonzero((d_nom[:-1] > 0) & (d_nom[1:] <= 0))
     h = int(hit_index)
     task_at_hit = errors.task_covariance[h]
-    angle_hit = float(axis_angle(errors.noise_direction[h], errors.u_max[h]))
+    angle_hit = float(errors.angle_to_u_max[h])  # axis_angle(noise direction, u_max), NaN if still
+    if not np.isfinite(angle_hit):
+        angle_hit = float(axis_angle(errors.noise_direction[h], errors.u_max[h]))
     if crossing.size == 0:
         return no_crossing_prediction(errors, task_at_hit, angle_hit, tol)
     k_star = int(crossing[np.argmin(np.abs(crossing - h))])
@@ -181,8 +189,24 @@ def predict_hit_from_nominal(
     if geometry.dim == 3:
         return predict_paddle(arm, view, errors, nominal, geometry, flags, m, k_star, count, var_d,
                               task_at_hit, angle_hit, turns, tol)
+    lin = None if grad_nom is None else lin_table(d_nom, grad_nom, m[:, :n])
     return _predict_planar(arm, view, errors, nominal, geometry, flags, m, k_star, count, var_d,
-                           task_at_hit, angle_hit, tol, (a_nom, d_nom))
+                           task_at_hit, angle_hit, tol, (a_nom, d_nom), lin)
+
+
+_EVALUATORS = threading.local()
+
+
+def _dynamics(arm: Arm) -> Dynamics:
+    """The arm's evaluator, one per arm and thread (a :class:`~dynshape.dynamics.Dynamics` is not
+    thread-safe; built once instead of at every prediction of the task planner's inner loop)."""
+    cache = getattr(_EVALUATORS, "by_arm", None)
+    if cache is None:
+        cache = _EVALUATORS.by_arm = weakref.WeakKeyDictionary()
+    dyn = cache.get(arm)
+    if dyn is None:
+        dyn = cache[arm] = Dynamics(arm)
+    return dyn
 
 
 class PlannedSwing(Protocol):
@@ -253,15 +277,16 @@ def predict_hit(
 def _predict_planar(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
                     geometry: BatBall, flags: list[str], m: Array, k_star: int, count: int, var_d: float,
                     task_at_hit: Array, angle_hit: float, tolerance: float,
-                    nominal_local: tuple[Array, Array]) -> HitPrediction:
+                    nominal_local: tuple[Array, Array], lin: Array | None) -> HitPrediction:
     """Steps 3 and 4 of :func:`predict_hit_from_nominal` for a planar task: ``count`` nodes of the
     timing variable through the exact crossing, each shifted by a 1-D Gaussian along the bat face
     (jointly with the bat normal's angle for the ball's direction, :func:`planar_success`).
-    ``nominal_local``: the offset and normal distance (K,) each of the noise-free swing."""
+    ``nominal_local``: the offset and normal distance (K,) each of the noise-free swing; ``lin``: the
+    crossing bounds' table along it (:func:`~dynshape.analysis._crossing.lin_table`) or ``None``."""
     n = arm.n
     q_nom = errors.state[:, :n]
     s, w = hermite(count)
-    out = evaluate_near(errors.t, *view.track(q_nom, m[:, :n], s, errors.t))  # the motions q_nom + s_j m_k
+    out = evaluate_near(errors.t, *view.track(q_nom, m[:, :n], s, errors.t, lin=lin))  # q_nom + s_j m_k
     offset, t_pass = out.lateral_offset, out.pass_time
     crossed = np.isfinite(t_pass)
     reach = geometry.bat_width / 2 + geometry.ball_radius
@@ -290,7 +315,7 @@ def _predict_planar(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: S
     p_ok = np.where(crossed, p_ok, 0.0)
     p_success = float(np.sum(w * p_ok))
     verdict(flags, arm, view, errors, nominal, geometry, m, k_star, no_cross, var_d,
-            float(rate_d[count // 2]), t_std, reach, nominal_local=nominal_local)
+            float(rate_d[count // 2]), t_std, reach, nominal_local=nominal_local, lin=lin)
     valid = not flags
     return HitPrediction(
         hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,
