@@ -1,6 +1,6 @@
 """The planar prediction's compiled paths (issue 27, the task planner's inner loop) against the NumPy
-forms they replace: the linearisation fused with the covariance recursion and the per-sample task
-fields (:mod:`dynshape.analysis._planar_errors`), the per-node terms
+forms they replace: the covariance recursion symmetrised in its loop and the per-sample task fields
+(:mod:`dynshape.analysis._planar_errors`), the per-node terms
 (:mod:`dynshape.analysis._planar_nodes`), and the nominal's pass with its bound table shared by the
 crossing tracks (:meth:`~dynshape.analysis._crossing.BatView.nominal`, ``lin=``)."""
 
@@ -60,7 +60,7 @@ def _numpy_errors(arm: ds.Arm, nominal: ds.SampledMotion, W: np.ndarray) -> dict
 
 
 @pytest.mark.parametrize("signal_dependent", [False, True])
-def test_fused_planar_errors_match_numpy(shaped, signal_dependent):
+def test_compiled_planar_errors_match_numpy(shaped, signal_dependent):
     arm, plan = shaped
     nominal = plan.coasting()
     if signal_dependent:

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from dynshape.analysis._planar_errors import propagate_steps
+from dynshape.analysis._planar_errors import propagate_symmetric
+from dynshape.analysis._planar_linear import propagate_white
 from dynshape.analysis.linear_steps import LinearSteps
 from dynshape.errors import InvalidInputError
 from dynshape.noise import GaussianWhiteNoise, NoiseModel, SignalDependentNoise, noise_parts
@@ -100,16 +101,16 @@ def propagate(steps: LinearSteps, W: Array, hold: int = 1, *, gain: Array | None
     """
     S, n2, _ = steps.F.shape
     p = steps.steps_per_sample
-    if hold == 1:  # a fresh sample every step: Sigma <- F Sigma F^T + G W G^T (compiled loop, symmetrised)
-        out = np.empty((S // p + 1, n2, n2))
-        W3 = np.ascontiguousarray(W[None] if W.ndim == 2 else W, dtype=np.float64)
-        propagate_steps(np.ascontiguousarray(steps.F), np.ascontiguousarray(steps.G), W3, p, out)
-        if gain is None:
+    out = np.zeros((S // p + 1, n2, n2))
+    sigma = np.zeros((n2, n2))
+    gw = steps.G @ W  # (S, 2n, n): cov(x_{s+1}, w_s) added by step s
+    if hold == 1:  # a fresh sample every step: Sigma <- F Sigma F^T + G W G^T (compiled loop)
+        added = np.ascontiguousarray(gw @ np.swapaxes(steps.G, 1, 2))
+        if gain is None:  # symmetrised in the loop (the same numbers as below)
+            propagate_symmetric(np.ascontiguousarray(steps.F), added, p, out)
             return out
+        propagate_white(np.ascontiguousarray(steps.F), added, p, out)
     else:
-        out = np.zeros((S // p + 1, n2, n2))
-        sigma = np.zeros((n2, n2))
-        gw = steps.G @ W  # (S, 2n, n): cov(x_{s+1}, w_s) added by step s
         cross = np.zeros((n2, W.shape[-1]))  # cov(x, the held sample)
         for s in range(S):
             F, G = steps.F[s], steps.G[s]

@@ -31,7 +31,7 @@ from dynshape.dynamics.lane_math import rk4_increment
 __all__ = ["scratch3", "stage3", "step3"]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def _rnea3(gx, gy, o, e, m, izz, qd, qdd):
     """Newton-Euler of :func:`~dynshape.dynamics.planar.rnea` for 3 joints: the accumulated link
     rates w, accelerations al, link forces f (fx0, fy0, fx1, ...) and tau, as tuples."""
@@ -71,7 +71,7 @@ def _rnea3(gx, gy, o, e, m, izz, qd, qdd):
     return (w0, w1, w2), (al0, al1, al2), (fx0, fy0, fx1, fy1, fx2, fy2), (mom, t1, t2)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def _tangent3(j, o, e, m, w, al, f):
     """d tau_ID along direction j of (q, q') (j < 3: q_j, else q'_{j-3}), qdd held fixed, from the
     values of :func:`_rnea3` (:func:`~dynshape.analysis._planar_linear._rnea_tangent` unrolled)."""
@@ -127,7 +127,7 @@ def _tangent3(j, o, e, m, w, al, f):
     return dmom, t1, t2
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def _solve3(l00, l10, l11, l20, l21, l22, b0, b1, b2):
     """L L^T x = b for the lower factor L (:func:`~dynshape.dynamics.lane_math.chol_subst` unrolled)."""
     y0 = b0 / l00
@@ -153,7 +153,7 @@ def _with_drive(P, v, bias):
     return b0, b1, b2
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def stage3(P, g, q, v, u, a, jac, A, B):
     """Acceleration a (3,) at (q, v) under torque u (3,) and, if ``jac``, the stage's state matrix
     A (6, 6) = [[0, I], [da/dq, da/dv]] and input matrix B (6, 3) = [[0], [M^-1]]."""

@@ -1,18 +1,15 @@
-"""The planar chain's error prediction in two compiled calls (the fast path of
+"""The error prediction's compiled loops (the fast path of
 :func:`dynshape.analysis.covariance.predict_errors`, the hit prediction's inner loop).
 
-:func:`linearise_propagate` is :func:`~dynshape.analysis._planar_linear.linearise_planar` followed by
-the covariance recursion ``Sigma_{s+1} = F_s Sigma_s F_s^T + G_s W_s G_s^T`` (a fresh noise sample
-every plant step) with the samples' covariances symmetrised, in one call: the NumPy products
-``G W`` and ``(G W) G^T`` and the symmetrisation of :func:`~dynshape.analysis._noise_propagation.propagate`
-done in the loop, and only the upper triangle of ``F Sigma F^T`` computed (it is symmetric; the lower
-one is its mirror). :func:`task_spread` is the rest of ``predict_errors`` per sample: the task point,
-its Jacobian, the task covariance ``J Sigma_qq J^T``, its principal axis, eq. (2)'s u_max (an arm
-without in-plane gravity; with gravity the caller fills u_max), their angle and the spread along and
-across the path.
-
-The same quantities as the NumPy path, summed in another order: they agree to rounding (about
-1e-15 relative, tests/test_prediction_compiled.py). Angles [rad], torques [N m], the step [s].
+:func:`propagate_symmetric` is the covariance recursion of
+:func:`~dynshape.analysis._planar_linear.propagate_white` with NumPy's symmetrisation of the stored
+samples done in the loop (the same operations: the same numbers, bit for bit). :func:`task_spread`
+is the rest of ``predict_errors`` per sample for a planar chain: the task point, its Jacobian, the
+task covariance ``J Sigma_qq J^T``, its principal axis, eq. (2)'s u_max (an arm without in-plane
+gravity; with gravity the caller fills u_max), their angle and the spread along and across the path.
+Its sums run in another order than NumPy's: the same quantities to rounding (about 1e-15 relative,
+tests/test_prediction_planar_fast.py); none of them feeds the hit prediction's central differences.
+Angles [rad].
 """
 
 from __future__ import annotations
@@ -23,35 +20,25 @@ import numpy as np
 from numba import njit
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
-from dynshape.analysis._planar_linear import linearise_planar
 from dynshape.dynamics.planar import jac, kin, u_max
 
-__all__ = ["linearise_propagate", "propagate_steps", "task_spread"]
+__all__ = ["propagate_symmetric", "task_spread"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def propagate_steps(F, G, W, p, out):
-    """out (S // p + 1, 2n, 2n): Sigma every p-th step from zero, symmetrised, under one fresh noise
-    sample of covariance W[s] (W (1, n, n): every step alike, or (S, n, n)) per step s."""
+def propagate_symmetric(F, GWGt, p, out):
+    """:func:`~dynshape.analysis._planar_linear.propagate_white` (Sigma_{s+1} = F_s Sigma_s F_s^T +
+    GWGt_s from zero, the same loop) with each stored sample symmetrised as ``0.5 (Sigma + Sigma^T)``
+    (NumPy's symmetrisation of :func:`~dynshape.analysis._noise_propagation.propagate`, element by
+    element: the same numbers)."""
     S, n2, _ = F.shape
-    n = G.shape[2]
     sigma = np.zeros((n2, n2))
     fs = np.empty((n2, n2))
-    gw = np.empty((n2, n))
     for r in range(n2):
         for c in range(n2):
             out[0, r, c] = 0.0
-    per_step = W.shape[0] > 1
     for s in range(S):
         Fs = F[s]
-        Gs = G[s]
-        Ws = W[s] if per_step else W[0]
-        for r in range(n2):
-            for c in range(n):
-                acc = 0.0
-                for k in range(n):
-                    acc += Gs[r, k] * Ws[k, c]
-                gw[r, c] = acc
         for r in range(n2):
             for c in range(n2):
                 acc = 0.0
@@ -59,35 +46,19 @@ def propagate_steps(F, G, W, p, out):
                     acc += Fs[r, k] * sigma[k, c]
                 fs[r, c] = acc
         for r in range(n2):
-            for c in range(r, n2):
+            for c in range(n2):
                 acc = 0.0
                 for k in range(n2):
                     acc += fs[r, k] * Fs[c, k]
-                add = 0.0
-                for k in range(n):
-                    add += gw[r, k] * Gs[c, k]
-                sigma[r, c] = acc + add
-                sigma[c, r] = sigma[r, c]
+                sigma[r, c] = acc + GWGt[s, r, c]
         if (s + 1) % p == 0:
             k = (s + 1) // p
             for r in range(n2):
                 for c in range(n2):
-                    out[k, r, c] = sigma[r, c]
+                    out[k, r, c] = 0.5 * (sigma[r, c] + sigma[c, r])
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def linearise_propagate(P, g, x0, tau_hold, h, p, W, x, F, G, sigma, S, S3):
-    """:func:`~dynshape.analysis._planar_linear.linearise_planar` (x, F, G filled) and then
-    :func:`propagate_steps` into sigma (K, 2n, 2n). Returns -1, or the first step whose result is not
-    finite (sigma then not filled)."""
-    bad = linearise_planar(P, g, x0, tau_hold, h, p, x, F, G, S, S3)
-    if bad >= 0:
-        return bad
-    propagate_steps(F, G, W, p, sigma)
-    return -1
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def _canonical(x, y):
     """(x, y) flipped so that its larger-magnitude component is positive (the first on a tie; a
     zero one left), as :func:`dynshape.dynamics.canonical_sign`."""

@@ -26,7 +26,7 @@ from dynshape.analysis._planar_odds import _ndtr
 __all__ = ["node_terms"]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
 def _angle(u, nx, ny):
     """The bat normal's signed angle to u (the planar direction error of ``BatView.local``)."""
     return math.atan2(u[0] * ny - u[1] * nx, nx * u[0] + ny * u[1])

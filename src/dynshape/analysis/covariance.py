@@ -51,7 +51,7 @@ from dynshape.analysis._closed_loop import (
 )
 from dynshape.analysis._model_error import mean_arm, parameter_factor
 from dynshape.analysis._noise_propagation import NoiseBlocks, _gain_sensitivity, _noise_blocks, propagate
-from dynshape.analysis._planar_errors import linearise_propagate, task_spread
+from dynshape.analysis._planar_errors import task_spread
 from dynshape.analysis._planar_linear import linearise_planar, rollout_planar, scratch
 from dynshape.analysis._rk4 import _friction, _hold, _rk4_jacobians, _rk4_step, rk4_rollout, rk4_sweep
 from dynshape.analysis.controllability import axis_angle
@@ -349,19 +349,14 @@ def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: f
     model_arm, spread = arm, _as_model_error(model_error)
     if spread is not None:
         model_arm, arm = arm, mean_arm(arm, spread)  # the noise is linearised along the mean plant
-    sigma = None
-    if steps is None and ctl is None and blocks.hold == 1 and isinstance(nominal, SampledMotion):
-        steps, sigma = _planar_steps(arm, nominal, h, p, blocks.W)  # (None, None): not a planar chain
     if steps is None or not isinstance(nominal, SampledMotion):
         steps = linearise_steps(arm, nominal, timestep=timestep, controller=ctl)
-    elif sigma is None:
+    else:
         _check_steps(steps, arm, nominal, h, ctl)
     # the per-step noise propagates; what is constant over a trial (a gain error, a model error) is a
     # factor L, its covariance L L^T and its cross-covariance between samples L_k L_j^T
     extra: dict[str, object] = {}
-    if sigma is not None:  # propagated with the linearisation (_planar_steps)
-        pass
-    elif ctl is None:
+    if ctl is None:
         sigma = propagate(steps, blocks.W, blocks.hold)
     else:  # the augmented closed loop (x, delayed measurements, held command)
         augmented = closed_propagate(steps.loop, steps.steps_per_sample, blocks.W, blocks.hold)
@@ -422,35 +417,6 @@ def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: f
         std_along=np.where(moving, np.sqrt(np.maximum(along, 0.0)), np.nan),
         std_across=np.where(moving, np.sqrt(np.maximum(across, 0.0)), np.nan), steps=steps, **extra,
     )
-
-
-def _planar_steps(arm: Arm, nominal: SampledMotion, h: float, p: int, W: Array
-                  ) -> tuple[LinearSteps | None, Array | None]:
-    """The open-loop linearisation of a planar chain and the covariance of a fresh noise sample of
-    covariance ``W`` ((n, n) or (S, n, n)) every step, in one compiled call
-    (:func:`~dynshape.analysis._planar_errors.linearise_propagate`); ``(None, None)`` for an arm that
-    is not a planar chain."""
-    chain = planar_chain(arm)
-    if chain is None:
-        return None, None
-    ahead.wait_for(ahead.LINEAR)
-    if nominal.q.shape[1] != arm.n:
-        raise InvalidInputError(f"the nominal torque has {nominal.q.shape[1]} joints, the arm has {arm.n}")
-    if nominal.n_steps < 1:
-        raise InvalidInputError("the nominal torque needs at least 2 samples (one control period)")
-    n, S, K = arm.n, nominal.n_steps * p, nominal.t.size
-    x = np.empty((K, 2 * n))
-    F, G = np.empty((S, 2 * n, 2 * n)), np.empty((S, 2 * n, n))
-    sigma = np.empty((K, 2 * n, 2 * n))
-    W3 = np.ascontiguousarray(W[None] if W.ndim == 2 else W, dtype=np.float64)
-    start = np.concatenate([nominal.q[0], nominal.qd[0]]).astype(float)
-    bad = linearise_propagate(chain.table, chain.gravity, start, _hold(nominal), h, p, W3, x, F, G, sigma,
-                              *scratch(n))
-    if bad >= 0:
-        raise SimulationError(
-            f"the noise-free rollout of the nominal diverged at t = {nominal.t[0] + bad * h:g} s"
-        )
-    return LinearSteps(timestep=h, steps_per_sample=p, x=x, F=F, G=G), sigma
 
 
 def _planar_spread(dyn: Dynamics, x: Array, sigma: Array) -> dict[str, Array]:
