@@ -14,7 +14,7 @@ import pytest
 import dynshape as ds
 from dynshape.analysis import predict_errors, predict_hit_from_nominal
 from dynshape.analysis._crossing import BatView, lin_table
-from dynshape.analysis._prediction_steps import hermite
+from dynshape.analysis._prediction_steps import flow_gap, hermite, sample_flow
 from dynshape.analysis.controllability import axis_angle
 from dynshape.analysis.covariance import linearise_steps
 from dynshape.dynamics import Dynamics, canonical_sign
@@ -106,6 +106,23 @@ def test_planar_prediction_compiled_matches_numpy_view(shaped, moving, monkeypat
     np.testing.assert_allclose(fast.node_hit_probability, slow.node_hit_probability, rtol=1e-8, atol=1e-13)
     np.testing.assert_allclose(fast.node_offset, slow.node_offset, rtol=0, atol=1e-14)
     assert fast.flags == slow.flags
+
+
+@pytest.mark.parametrize("moving", [False, True])
+def test_compiled_flow_gap_is_the_numpy_one(shaped, moving):
+    arm, plan = shaped
+    geo = plan.bat(arm, ball_velocity=np.array([0.0, -0.5])) if moving else plan.bat(arm)
+    nominal = plan.coasting()
+    errors = predict_errors(arm, nominal, ds.GaussianWhiteNoise.isotropic(16.0, 3, period=1e-4))
+    view = BatView.of(Dynamics(arm), geo)
+    k_star = plan.hit_index
+    grad = view.gradients(errors.state[k_star:k_star + 1, :3], errors.t[k_star:k_star + 1])[1][0]
+    c = np.concatenate([grad, np.zeros(3)])
+    m = sample_flow(errors, k_star, c) / np.sqrt(c @ errors.state_covariance[k_star] @ c)
+    for scale in (1.0, 30.0):  # the second one far from linear
+        fast = flow_gap(arm, view, errors, nominal, geo, scale * m, k_star)
+        slow = flow_gap(arm, dataclasses.replace(view, bases=None), errors, nominal, geo, scale * m, k_star)
+        assert fast == pytest.approx(slow, rel=1e-12, abs=1e-15)
 
 
 def test_nominal_pass_and_shared_bounds(shaped):

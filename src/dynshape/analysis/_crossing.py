@@ -15,6 +15,7 @@ numbers to rounding); otherwise in NumPy over the batch through :func:`bat_frame
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -237,12 +238,22 @@ class BatView:
     def arm(self) -> Arm:
         return self.dyn.arm
 
+    @functools.cached_property
+    def ball_moves(self) -> bool:
+        """The geometry's ``moving``, read once (the view's calls ask for it at every batch)."""
+        return self.geometry.moving
+
+    @functools.cached_property
+    def _still_curvature(self) -> float:
+        """:meth:`_curvature` of a ball at rest (the same at every call)."""
+        return self._curvature(self.balls((1,), None))
+
     def balls(self, shape: tuple[int, ...], t: Array | float | None) -> Array:
         """The ball's centre (N, m) for configurations of batch ``shape`` (N = its product) at times
         ``t`` [s] broadcast to ``shape`` (``None``, or a ball at rest: the target)."""
         geometry = self.geometry
         count = int(np.prod(shape, dtype=int))
-        if t is None or not geometry.moving:
+        if t is None or not self.ball_moves:
             return np.broadcast_to(geometry.target, (count, geometry.dim))
         times = np.broadcast_to(np.asarray(t, dtype=float), shape).reshape(-1)
         return geometry.ball_at(times)
@@ -320,7 +331,8 @@ class BatView:
             return a, d
         a, d = np.empty((s.size, q_nom.shape[0])), np.empty((s.size, q_nom.shape[0]))
         balls = self.balls((q_nom.shape[0],), t)
-        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), balls, self._curvature(balls), lin)
+        curv = self._curvature(balls) if self.ball_moves and t is not None else self._still_curvature
+        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), balls, curv, lin)
         return a, d
 
     def _compiled(self, q_nom: Array, dq: Array, s: Array, margin: float, a: Array, d: Array,

@@ -9,7 +9,11 @@ same bat frames of :func:`~dynshape.analysis._crossing._bat`), the remainder's c
 and the normal's angle at the contact. The NumPy form it replaces summed the quadratic forms by
 ``einsum`` and took the normal CDF from SciPy: the numbers agree to rounding, which the central
 differences (step 1e-7 rad) amplify to about 1e-9 relative in the moments
-(tests/test_prediction_compiled.py).
+(tests/test_prediction_planar_fast.py).
+
+:func:`flow_gap_planar` is the verdict's check of the linear flow against the real one
+(:func:`~dynshape.analysis._prediction_steps.flow_gap`) for an open-loop planar chain: the same
+rollouts, bat frames and crossings, the same numbers.
 """
 
 from __future__ import annotations
@@ -20,10 +24,11 @@ import numpy as np
 from numba import njit
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
-from dynshape.analysis._crossing import _bat
+from dynshape.analysis._crossing import _bat, _near_crossing
+from dynshape.analysis._planar_linear import rollout_planar
 from dynshape.analysis._planar_odds import _ndtr
 
-__all__ = ["node_terms"]
+__all__ = ["flow_gap_planar", "node_terms"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
@@ -129,3 +134,51 @@ def node_terms(P, tip, bases, u, t, q_nom, qd_nom, m, sigma, s, t_pass, offset, 
         lead = radius / rd if rd < 0 else 0.0
         back = (t_pass[j] if crossed else t[k]) - t[k] + lead
         ang_contact[j] = ang + rg * back
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def flow_gap_planar(P, g, tip, bases, t, state, m, k_star, tau_hold, h, p, balls, nodes, a_lin, d_lin,
+                    margin, S, S3):
+    """:func:`~dynshape.analysis._prediction_steps.flow_gap` of an open-loop planar chain: the largest
+    gap [m] between the crossing offsets of the linear motions state + s m (their offsets a_lin and
+    distances d_lin (J, K) at the nodes s = nodes (J,)) and of the plant's RK4 from the linear state 10
+    samples before the earlier of its crossing and k_star, to 40 after the later (inf where one does
+    not cross). P, g, tip, bases: the chain's table, gravity, tip and bat frames at q = 0; balls (K,
+    2) the ball's centre at each sample; tau_hold (K, n), h, p and (S, S3) as in rollout_planar."""
+    K = t.shape[0]
+    n = state.shape[1] // 2
+    Org = np.empty((n + 1, 2))
+    E = np.empty((n, 2))
+    one_a = np.empty((1, K))
+    one_d = np.empty((1, K))
+    off = np.empty(1)
+    tim = np.empty(1)
+    x0 = np.empty(2 * n)
+    worst = 0.0
+    for j in range(nodes.shape[0]):
+        for k in range(K):
+            one_a[0, k] = a_lin[j, k]
+            one_d[0, k] = d_lin[j, k]
+        _near_crossing(t, one_a, one_d, margin, off, tim)
+        t_lin = tim[0]
+        off_lin = off[0]
+        if not np.isfinite(t_lin):
+            return np.inf
+        k_lin = math.floor((t_lin - t[0]) / (t[1] - t[0]))
+        k0 = max(0, min(k_lin, k_star) - 10)
+        k_end = min(K - 1, max(k_lin, k_star) + 40)
+        for i in range(2 * n):
+            x0[i] = state[k0, i] + nodes[j] * m[k0, i]
+        L = k_end + 1 - k0
+        real = np.empty((L, 2 * n))
+        rollout_planar(P, g, x0, tau_hold, h, p, k0 * p, k_end * p, real, S, S3)
+        ra = np.empty((1, L))
+        rd = np.empty((1, L))
+        for i in range(L):
+            ra[0, i], rd[0, i], _, _ = _bat(P, tip, bases, balls[k0 + i, 0], balls[k0 + i, 1], real[i, :n],
+                                            Org, E)
+        _near_crossing(t[k0:k_end + 1], ra, rd, margin, off, tim)
+        diff = off[0] - off_lin
+        gap = math.sqrt(diff * diff)
+        worst = max(worst, gap if np.isfinite(gap) else np.inf)
+    return worst

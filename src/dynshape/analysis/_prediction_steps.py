@@ -13,8 +13,9 @@ from numpy.typing import NDArray
 from scipy.special import ndtr
 
 from dynshape.analysis._closed_linearise import closed_rollout_from
-from dynshape.analysis._crossing import BatView, evaluate_near
-from dynshape.analysis._planar_linear import flow_columns
+from dynshape.analysis._crossing import MARGIN, BatView, evaluate_near
+from dynshape.analysis._planar_linear import flow_columns, scratch
+from dynshape.analysis._planar_nodes import flow_gap_planar
 from dynshape.analysis._planar_odds import planar_success_kernel
 from dynshape.analysis.bat import BatBall, bat_frames
 from dynshape.analysis.covariance import ErrorPrediction, rollout_from
@@ -128,6 +129,15 @@ def flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledM
     n, K = arm.n, errors.t.size
     worst = 0.0
     a_lin, d_lin = view.track(errors.state[:, :n], m[:, :n], np.array(CHECK_NODES), errors.t, lin=lin)
+    chain = view.dyn.planar
+    if view.bases is not None and errors.steps.loop is None:  # compiled (module docs of _planar_nodes)
+        steps = errors.steps
+        return float(flow_gap_planar(chain.table, chain.gravity, chain.tip, view.bases, errors.t,
+                                     errors.state, np.ascontiguousarray(m), int(k_star),
+                                     np.ascontiguousarray(nominal.tau_hold, dtype=float), steps.timestep,
+                                     steps.steps_per_sample,
+                                     np.ascontiguousarray(view.balls((K,), errors.t), dtype=float),
+                                     np.array(CHECK_NODES), a_lin, d_lin, MARGIN, *scratch(n)))
     for j, s in enumerate(CHECK_NODES):
         lin = errors.state + s * m
         out = evaluate_near(errors.t, a_lin[j:j + 1], d_lin[j:j + 1])
