@@ -117,7 +117,8 @@ def test_the_compiled_track_crosses_where_the_whole_grid_does(case):
 def test_the_track_skips_only_samples_its_curvature_bound_proves_far(case):
     """The planar track's Taylor bound: its curvature bound holds (finite differences of the normal
     distance at random configurations), and the skipped samples (d = +inf) are really more than
-    the margin in front of the ball's plane; the crossings equal the whole grid's."""
+    the margin in front of the ball's plane before the motion's first sample within it, in front of
+    it after; the crossings equal the whole grid's."""
     from dynshape.analysis._crossing import MARGIN
 
     arm, plans, geos = case
@@ -140,7 +141,11 @@ def test_the_track_skips_only_samples_its_curvature_bound_proves_far(case):
     _, full, _ = view.local(nominal.q[None] + s[:, None, None] * dq[None], angle=False)
     skipped = np.isposinf(d)
     assert skipped.sum() > 100
-    assert np.all(full[skipped] > MARGIN)
+    near = np.abs(full) < MARGIN
+    first = np.where(near.any(axis=1), np.argmax(near, axis=1), full.shape[1])
+    before = np.arange(full.shape[1])[None] < first[:, None]
+    assert np.all(full[skipped & before] > MARGIN) and np.all(full[skipped & ~before] > 0)
+    assert (skipped & ~before).sum() > 10
     kept = np.isfinite(d)
     np.testing.assert_array_equal(d[kept], full[kept])
 

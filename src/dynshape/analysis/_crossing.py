@@ -75,9 +75,13 @@ def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang,
     bound proves more than ``margin`` in front of the plane is not evaluated unless the next one may
     be nearer: d is +inf there, a NaN (neither near nor an end of a crossing, as the true values).
     The bounds expand d about the nominal, ``d_nom + s_j grad(d_nom) . dq - curv |s_j dq|_1^2 / 2``,
-    and about the motion's last evaluated sample (its d and exact gradient). ``lin_in`` (K, 3): the
-    nominal's (d, grad(d) . dq_k, |dq_k|_1) of :func:`lin_table` when the caller has them (else
-    size 0: computed here).
+    and about the motion's last evaluated sample (its d and exact gradient). Once a motion has an
+    evaluated sample within ``margin`` (its first: where :func:`evaluate_near` may start), a sample is
+    skipped only where the bounds prove it (and the next) in front of the plane at all (margin 0):
+    no crossing can involve it, and the first near sample of every motion, which sets where
+    evaluate_near starts, is still found (the same crossings, far fewer samples evaluated).
+    ``lin_in`` (K, 3): the nominal's (d, grad(d) . dq_k, |dq_k|_1) of :func:`lin_table` when the
+    caller has them (else size 0: computed here).
     """
     K, n = q_nom.shape
     Org = np.empty((n + 1, 2))
@@ -106,10 +110,11 @@ def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang,
         stop = K
         sj = s[j]
         ad = np.nan  # no anchor yet
-        far_next = skip and _far(lin, q_nom, dq, 0, sj, aq, ag, ad, curv, margin)
+        mg = margin  # the bound's margin: 0 once the motion has come within margin (see below)
+        far_next = skip and _far(lin, q_nom, dq, 0, sj, aq, ag, ad, curv, mg)
         for k in range(K):
             far = far_next  # (the anchor has not moved since it was found)
-            far_next = far and k + 1 < K and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, margin)
+            far_next = far and k + 1 < K and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, mg)
             if far_next:
                 a[j, k] = np.nan
                 d[j, k] = np.inf
@@ -122,7 +127,9 @@ def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang,
                 for i in range(n):
                     aq[i] = q[i]
                 ad = d[j, k]
-                far_next = k + 1 < K and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, margin)
+                if abs(ad) < margin:  # its first sample near the plane is known (evaluate_near's start)
+                    mg = 0.0
+                far_next = k + 1 < K and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, mg)
             if angle:
                 ang[j, k] = math.atan2(u[0] * ny - u[1] * nx, nx * u[0] + ny * u[1])
             if (k > 0 and d[j, k - 1] > 0 and d[j, k] <= 0
