@@ -2,7 +2,7 @@
 forms they replace: the covariance recursion symmetrised in its loop and the per-sample task fields
 (:mod:`dynshape.analysis._planar_errors`), the per-node terms
 (:mod:`dynshape.analysis._planar_nodes`), and the nominal's pass with its bound table shared by the
-crossing tracks (:meth:`~dynshape.analysis._crossing.BatView.nominal`, ``lin=``)."""
+crossing tracks (:func:`~dynshape.analysis._planar_nodes.nominal_pass`, ``lin=``)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ import pytest
 
 import dynshape as ds
 from dynshape.analysis import predict_errors, predict_hit_from_nominal
-from dynshape.analysis._crossing import BatView, lin_table
+from dynshape.analysis._crossing import BatView
+from dynshape.analysis._planar_nodes import lin_table, nominal_pass
 from dynshape.analysis._prediction_steps import flow_gap, hermite, sample_flow
 from dynshape.analysis.controllability import axis_angle
 from dynshape.analysis.covariance import linearise_steps
@@ -132,7 +133,7 @@ def test_nominal_pass_and_shared_bounds(shaped):
     errors = predict_errors(arm, nominal, ds.GaussianWhiteNoise.isotropic(16.0, 3, period=1e-4))
     view = BatView.of(Dynamics(arm), geo)
     q = np.ascontiguousarray(errors.state[:, :3])
-    a, d, grad = view.nominal(q, errors.t)
+    a, d, grad = nominal_pass(view, q, errors.t)
     a0, d0, _ = view.local(q, errors.t, angle=False)
     assert np.array_equal(a, a0) and np.array_equal(d, d0)
     _, g_fd, _ = view.gradients(q[::50], errors.t[::50])

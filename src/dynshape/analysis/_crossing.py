@@ -80,8 +80,9 @@ def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang,
     skipped only where the bounds prove it (and the next) in front of the plane at all (margin 0):
     no crossing can involve it, and the first near sample of every motion, which sets where
     evaluate_near starts, is still found (the same crossings, far fewer samples evaluated).
-    ``lin_in`` (K, 3): the nominal's (d, grad(d) . dq_k, |dq_k|_1) of :func:`lin_table` when the
-    caller has them (else size 0: computed here).
+    ``lin_in`` (K, 3): the nominal's (d, grad(d) . dq_k, |dq_k|_1)
+    (:func:`~dynshape.analysis._planar_nodes.lin_table`) when the caller has them (else size 0:
+    computed here).
     """
     K, n = q_nom.shape
     Org = np.empty((n + 1, 2))
@@ -139,29 +140,6 @@ def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang,
         for k in range(stop, K):
             a[j, k] = np.nan
             d[j, k] = -np.inf
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _planar_nominal(P, tip, bases, ball, q_nom, a, d, grad):
-    """Along the configurations q_nom (K, n), the ball's centre at ball (K, 2): the offset a (K,), the
-    normal distance d (K,) (:func:`_planar_track`'s, the same numbers) and its gradient grad (K, n)
-    (:func:`_gradient`)."""
-    K, n = q_nom.shape
-    Org = np.empty((n + 1, 2))
-    E = np.empty((n, 2))
-    for k in range(K):
-        a[k], d[k], nx, ny = _bat(P, tip, bases, ball[k, 0], ball[k, 1], q_nom[k], Org, E)
-        _gradient(tip, ball[k, 0], ball[k, 1], Org, nx, ny, grad[k])
-
-
-def lin_table(d: Array, grad: Array, dq: Array) -> Array:
-    """(K, 3): the nominal's normal distance d (K,), grad(d) . dq_k and |dq_k|_1 (grad, dq (K, n)), the
-    bounds' table of :func:`_planar_track` (its own sums, in its order)."""
-    lin = np.empty((d.shape[0], 3))
-    lin[:, 0] = d
-    lin[:, 1] = np.sum(grad * dq, axis=1)
-    lin[:, 2] = np.sum(np.abs(dq), axis=1)
-    return lin
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -306,17 +284,6 @@ class BatView:
         ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
         return a.reshape(shape), d.reshape(shape), ang.reshape(shape)
 
-    def nominal(self, q_nom: Array, t: Array | None = None) -> tuple[Array, Array, Array]:
-        """Planar (compiled path) only: (offset a, normal distance d) (K,) each of :meth:`local` along
-        q_nom (K, n), the ball at the times t (K,) [s], and d's exact gradient (K, n) [m/rad]."""
-        ahead.wait_for(ahead.CROSSING)
-        K, n = q_nom.shape
-        a, d, grad = np.empty(K), np.empty(K), np.empty((K, n))
-        chain = self.dyn.planar
-        _planar_nominal(chain.table, chain.tip, self.bases, np.array(self.balls((K,), t), dtype=float),
-                        np.ascontiguousarray(q_nom, dtype=float), a, d, grad)
-        return a, d, grad
-
     def track(self, q_nom: Array, dq: Array, s: Array, t: Array | None = None, *,
               lin: Array | None = None) -> tuple[Array, Array]:
         """(a, d) of :meth:`local` (J, K) each along the motions ``q_nom + s_j dq`` (q_nom, dq (K, n),
@@ -328,8 +295,7 @@ class BatView:
         starts from, so nothing after it can matter; there d is -inf (never near, no crossing). It
         also skips the samples a Taylor bound about q_nom proves far in front of the plane (and
         not followed by a nearer one); there d is +inf (never near, no crossing). ``lin``: that bound's
-        table along q_nom (:func:`lin_table` of :meth:`nominal`'s d and gradient), when the caller
-        has it.
+        table along q_nom (:func:`~dynshape.analysis._planar_nodes.lin_table`), when the caller has it.
         """
         if self.bases is None:
             q = s[:, None, None] * dq  # (J, K, n): q_nom + s_j dq_k

@@ -13,7 +13,10 @@ differences (step 1e-7 rad) amplify to about 1e-9 relative in the moments
 
 :func:`flow_gap_planar` is the verdict's check of the linear flow against the real one
 (:func:`~dynshape.analysis._prediction_steps.flow_gap`) for an open-loop planar chain: the same
-rollouts, bat frames and crossings, the same numbers.
+rollouts, bat frames and crossings, the same numbers. :func:`nominal_pass` gives the noise-free
+swing's offset, normal distance and its exact gradient in one pass, and :func:`lin_table` the
+crossing bounds' table that the node track and the flow check then share
+(:meth:`~dynshape.analysis._crossing.BatView.track`'s ``lin``).
 """
 
 from __future__ import annotations
@@ -22,13 +25,17 @@ import math
 
 import numpy as np
 from numba import njit
+from numpy.typing import NDArray
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
-from dynshape.analysis._crossing import _bat, _near_crossing
+from dynshape import ahead
+from dynshape.analysis._crossing import BatView, _bat, _gradient, _near_crossing
 from dynshape.analysis._planar_linear import rollout_planar
 from dynshape.analysis._planar_odds import _ndtr
 
-__all__ = ["flow_gap_planar", "node_terms"]
+__all__ = ["flow_gap_planar", "lin_table", "node_terms", "nominal_pass"]
+
+Array = NDArray[np.float64]
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
@@ -182,3 +189,39 @@ def flow_gap_planar(P, g, tip, bases, t, state, m, k_star, tau_hold, h, p, balls
         gap = math.sqrt(diff * diff)
         worst = max(worst, gap if np.isfinite(gap) else np.inf)
     return worst
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _planar_nominal(P, tip, bases, ball, q_nom, a, d, grad):
+    """Along the configurations q_nom (K, n), the ball's centre at ball (K, 2): the offset a (K,), the
+    normal distance d (K,) (:func:`~dynshape.analysis._crossing._planar_track`'s, the same numbers)
+    and its gradient grad (K, n) (:func:`~dynshape.analysis._crossing._gradient`)."""
+    K, n = q_nom.shape
+    Org = np.empty((n + 1, 2))
+    E = np.empty((n, 2))
+    for k in range(K):
+        a[k], d[k], nx, ny = _bat(P, tip, bases, ball[k, 0], ball[k, 1], q_nom[k], Org, E)
+        _gradient(tip, ball[k, 0], ball[k, 1], Org, nx, ny, grad[k])
+
+
+def lin_table(d: Array, grad: Array, dq: Array) -> Array:
+    """(K, 3): the nominal's normal distance d (K,), grad(d) . dq_k and |dq_k|_1 (grad, dq (K, n)), the
+    bounds' table of :func:`~dynshape.analysis._crossing._planar_track` (its own sums, in its order)."""
+    lin = np.empty((d.shape[0], 3))
+    lin[:, 0] = d
+    lin[:, 1] = np.sum(grad * dq, axis=1)
+    lin[:, 2] = np.sum(np.abs(dq), axis=1)
+    return lin
+
+
+def nominal_pass(view: BatView, q_nom: Array, t: Array | None = None) -> tuple[Array, Array, Array]:
+    """A compiled planar view's (offset a, normal distance d) (K,) each of
+    :meth:`~dynshape.analysis._crossing.BatView.local` along q_nom (K, n), the ball at the times t
+    (K,) [s] (the same numbers), and d's exact gradient (K, n) [m/rad]."""
+    ahead.wait_for(ahead.CROSSING)
+    K, n = q_nom.shape
+    a, d, grad = np.empty(K), np.empty(K), np.empty((K, n))
+    chain = view.dyn.planar
+    _planar_nominal(chain.table, chain.tip, view.bases, np.array(view.balls((K,), t), dtype=float),
+                    np.ascontiguousarray(q_nom, dtype=float), a, d, grad)
+    return a, d, grad

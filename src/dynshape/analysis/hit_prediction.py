@@ -44,10 +44,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
-from dynshape.analysis._crossing import _FD_STEP, BatView, evaluate_near, lin_table
+from dynshape.analysis._crossing import _FD_STEP, BatView, evaluate_near
 from dynshape.analysis._model_error import mean_arm
 from dynshape.analysis._paddle_prediction import predict_paddle
-from dynshape.analysis._planar_nodes import node_terms
+from dynshape.analysis._planar_nodes import lin_table, node_terms, nominal_pass
 from dynshape.analysis._prediction_steps import hermite, mixture, planar_success, sample_flow, verdict
 from dynshape.analysis.bat import BatBall, bat_frames
 from dynshape.analysis.controllability import axis_angle
@@ -166,7 +166,7 @@ def predict_hit_from_nominal(
     flags: list[str] = []
     grad_nom = None  # the compiled planar path: d's gradient along the nominal, for the crossing's bounds
     if view.bases is not None:
-        a_nom, d_nom, grad_nom = view.nominal(q_nom, errors.t)
+        a_nom, d_nom, grad_nom = nominal_pass(view, q_nom, errors.t)
     else:
         a_nom, d_nom, _ = view.local(q_nom, errors.t, angle=False)
     crossing = np.flatnonzero((d_nom[:-1] > 0) & (d_nom[1:] <= 0))
