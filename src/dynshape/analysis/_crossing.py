@@ -15,6 +15,7 @@ numbers to rounding); otherwise in NumPy over the batch through :func:`bat_frame
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -59,7 +60,7 @@ def _bat(P, tip, bases, bx, by, q, Org, E):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang):
+def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang, lin_in):
     """The ball in the bat frame of a planar chain (table P, tip) whose bat normal and face are
     ``bases`` (2, 2) turned by the sum of the joint angles; ``ball`` (K, 2): the ball's centre at
     each sample (a moving ball moves; docs/design.md §8), ``u`` (2,) the hitting direction.
@@ -74,7 +75,14 @@ def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang)
     bound proves more than ``margin`` in front of the plane is not evaluated unless the next one may
     be nearer: d is +inf there, a NaN (neither near nor an end of a crossing, as the true values).
     The bounds expand d about the nominal, ``d_nom + s_j grad(d_nom) . dq - curv |s_j dq|_1^2 / 2``,
-    and about the motion's last evaluated sample (its d and exact gradient).
+    and about the motion's last evaluated sample (its d and exact gradient). Once a motion has an
+    evaluated sample within ``margin`` (its first: where :func:`evaluate_near` may start), a sample is
+    skipped only where the bounds prove it (and the next) in front of the plane at all (margin 0):
+    no crossing can involve it, and the first near sample of every motion, which sets where
+    evaluate_near starts, is still found (the same crossings, far fewer samples evaluated).
+    ``lin_in`` (K, 3): the nominal's (d, grad(d) . dq_k, |dq_k|_1)
+    (:func:`~dynshape.analysis._planar_nodes.lin_table`) when the caller has them (else size 0:
+    computed here).
     """
     K, n = q_nom.shape
     Org = np.empty((n + 1, 2))
@@ -86,8 +94,9 @@ def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang)
     moving = dq.shape[0] > 0
     angle = ang.shape[0] > 0
     skip = moving and curv >= 0.0
-    lin = np.empty((K if skip else 0, 3))  # d, grad(d) . dq_k and |dq_k|_1 along q_nom
-    for k in range(lin.shape[0]):
+    given = skip and lin_in.shape[0] == K
+    lin = lin_in if given else np.empty((K if skip else 0, 3))  # d, grad(d) . dq_k and |dq_k|_1 along q_nom
+    for k in range(0 if given else lin.shape[0]):
         _, dk, nx, ny = _bat(P, tip, bases, ball[k, 0], ball[k, 1], q_nom[k], Org, E)
         _gradient(tip, ball[k, 0], ball[k, 1], Org, nx, ny, grad)
         gdq = 0.0
@@ -102,10 +111,11 @@ def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang)
         stop = K
         sj = s[j]
         ad = np.nan  # no anchor yet
-        far_next = skip and _far(lin, q_nom, dq, 0, sj, aq, ag, ad, curv, margin)
+        mg = margin  # the bound's margin: 0 once the motion has come within margin (see below)
+        far_next = skip and _far(lin, q_nom, dq, 0, sj, aq, ag, ad, curv, mg)
         for k in range(K):
             far = far_next  # (the anchor has not moved since it was found)
-            far_next = far and k + 1 < K and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, margin)
+            far_next = far and k + 1 < K and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, mg)
             if far_next:
                 a[j, k] = np.nan
                 d[j, k] = np.inf
@@ -118,7 +128,9 @@ def _planar_track(P, tip, bases, ball, u, q_nom, dq, s, margin, curv, a, d, ang)
                 for i in range(n):
                     aq[i] = q[i]
                 ad = d[j, k]
-                far_next = k + 1 < K and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, margin)
+                if abs(ad) < margin:  # its first sample near the plane is known (evaluate_near's start)
+                    mg = 0.0
+                far_next = k + 1 < K and _far(lin, q_nom, dq, k + 1, sj, aq, ag, ad, curv, mg)
             if angle:
                 ang[j, k] = math.atan2(u[0] * ny - u[1] * nx, nx * u[0] + ny * u[1])
             if (k > 0 and d[j, k - 1] > 0 and d[j, k] <= 0
@@ -217,12 +229,22 @@ class BatView:
     def arm(self) -> Arm:
         return self.dyn.arm
 
+    @functools.cached_property
+    def ball_moves(self) -> bool:
+        """The geometry's ``moving``, read once (the view's calls ask for it at every batch)."""
+        return self.geometry.moving
+
+    @functools.cached_property
+    def _still_curvature(self) -> float:
+        """:meth:`_curvature` of a ball at rest (the same at every call)."""
+        return self._curvature(self.balls((1,), None))
+
     def balls(self, shape: tuple[int, ...], t: Array | float | None) -> Array:
         """The ball's centre (N, m) for configurations of batch ``shape`` (N = its product) at times
         ``t`` [s] broadcast to ``shape`` (``None``, or a ball at rest: the target)."""
         geometry = self.geometry
         count = int(np.prod(shape, dtype=int))
-        if t is None or not geometry.moving:
+        if t is None or not self.ball_moves:
             return np.broadcast_to(geometry.target, (count, geometry.dim))
         times = np.broadcast_to(np.asarray(t, dtype=float), shape).reshape(-1)
         return geometry.ball_at(times)
@@ -268,7 +290,8 @@ class BatView:
         ang = np.arctan2(u[0] * normal[:, 1] - u[1] * normal[:, 0], normal @ u)
         return a.reshape(shape), d.reshape(shape), ang.reshape(shape)
 
-    def track(self, q_nom: Array, dq: Array, s: Array, t: Array | None = None) -> tuple[Array, Array]:
+    def track(self, q_nom: Array, dq: Array, s: Array, t: Array | None = None, *,
+              lin: Array | None = None) -> tuple[Array, Array]:
         """(a, d) of :meth:`local` (J, K) each along the motions ``q_nom + s_j dq`` (q_nom, dq (K, n),
         s (J,)), the ball at the sample times ``t`` (K,) [s] (``None``: at the target), enough of them
         for :func:`evaluate_near` to give what it gives on the whole grid.
@@ -277,7 +300,8 @@ class BatView:
         with an end within :data:`MARGIN` of it: such a crossing is at or after the samples evaluate_near
         starts from, so nothing after it can matter; there d is -inf (never near, no crossing). It
         also skips the samples a Taylor bound about q_nom proves far in front of the plane (and
-        not followed by a nearer one); there d is +inf (never near, no crossing).
+        not followed by a nearer one); there d is +inf (never near, no crossing). ``lin``: that bound's
+        table along q_nom (:func:`~dynshape.analysis._planar_nodes.lin_table`), when the caller has it.
         """
         if self.bases is None:
             q = s[:, None, None] * dq  # (J, K, n): q_nom + s_j dq_k
@@ -286,7 +310,8 @@ class BatView:
             return a, d
         a, d = np.empty((s.size, q_nom.shape[0])), np.empty((s.size, q_nom.shape[0]))
         balls = self.balls((q_nom.shape[0],), t)
-        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), balls, self._curvature(balls))
+        curv = self._curvature(balls) if self.ball_moves and t is not None else self._still_curvature
+        self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), balls, curv, lin)
         return a, d
 
     def cross(self, q: Array, q_nom: Array, t: Array) -> Pass:
@@ -317,14 +342,15 @@ class BatView:
         return Pass(lateral_offset=offset, pass_time=time)
 
     def _compiled(self, q_nom: Array, dq: Array, s: Array, margin: float, a: Array, d: Array,
-                  ang: Array, balls: Array, curv: float = -1.0) -> None:
+                  ang: Array, balls: Array, curv: float = -1.0, lin: Array | None = None) -> None:
         ahead.wait_for(ahead.CROSSING)  # a process compiling the kernels ahead (dynshape.ahead.build)
         chain = self.dyn.planar
         _planar_track(chain.table, chain.tip, self.bases, np.array(balls, dtype=float),  # writable: one type
                       np.array(self.geometry.direction, dtype=float),
                       np.ascontiguousarray(q_nom, dtype=float),
                       np.ascontiguousarray(dq, dtype=float), np.array(s, dtype=float),
-                      float(margin), float(curv), a, d, ang)
+                      float(margin), float(curv), a, d, ang,
+                      np.empty((0, 3)) if lin is None else np.ascontiguousarray(lin, dtype=float))
 
     def _curvature(self, balls: Array | None = None) -> float:
         """A bound [m/rad^2] of |d^2 d / dq_i dq_l| over all q for the planar path. With r = ball - p

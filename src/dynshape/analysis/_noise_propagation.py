@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from dynshape.analysis._planar_errors import propagate_symmetric
 from dynshape.analysis._planar_linear import propagate_white
 from dynshape.analysis.linear_steps import LinearSteps
 from dynshape.errors import InvalidInputError
@@ -105,6 +106,9 @@ def propagate(steps: LinearSteps, W: Array, hold: int = 1, *, gain: Array | None
     gw = steps.G @ W  # (S, 2n, n): cov(x_{s+1}, w_s) added by step s
     if hold == 1:  # a fresh sample every step: Sigma <- F Sigma F^T + G W G^T (compiled loop)
         added = np.ascontiguousarray(gw @ np.swapaxes(steps.G, 1, 2))
+        if gain is None:  # symmetrised in the loop (the same numbers as below)
+            propagate_symmetric(np.ascontiguousarray(steps.F), added, p, out)
+            return out
         propagate_white(np.ascontiguousarray(steps.F), added, p, out)
     else:
         cross = np.zeros((n2, W.shape[-1]))  # cov(x, the held sample)

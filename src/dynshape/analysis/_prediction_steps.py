@@ -13,8 +13,9 @@ from numpy.typing import NDArray
 from scipy.special import ndtr
 
 from dynshape.analysis._closed_linearise import closed_rollout_from
-from dynshape.analysis._crossing import BatView, evaluate_near
-from dynshape.analysis._planar_linear import flow_columns
+from dynshape.analysis._crossing import MARGIN, BatView, evaluate_near
+from dynshape.analysis._planar_linear import flow_columns, scratch
+from dynshape.analysis._planar_nodes import flow_gap_planar
 from dynshape.analysis._planar_odds import planar_success_kernel
 from dynshape.analysis.bat import BatBall, bat_frames
 from dynshape.analysis.covariance import ErrorPrediction, rollout_from
@@ -97,9 +98,12 @@ def mixture(w: Array, mean: Array, var: Array) -> tuple[float, float]:
 
 def verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
              geometry: BatBall, m: Array, k_star: int, no_cross: float, var_d: float, rate_d: float,
-             t_std: float, reach: float) -> None:
+             t_std: float, reach: float, *, nominal_local: tuple[Array, Array] | None = None,
+             lin: Array | None = None) -> None:
     """Append the verdict's flags: misses by no crossing, a nonlinear crossing time, a nonlinear flow, and
-    the linearisation's own (a torque-rate limit within reach, :attr:`ErrorPrediction.flags`)."""
+    the linearisation's own (a torque-rate limit within reach, :attr:`ErrorPrediction.flags`).
+    ``nominal_local``: the noise-free swing's offset and normal distance (:meth:`BatView.local`), and
+    ``lin`` the crossing bounds' table along it (:meth:`BatView.track`), when the caller has them."""
     flags.extend(errors.flags)
     if no_cross > MAX_NO_CROSSING:
         flags.append(f"{100 * no_cross:.1f} % of the trials never reach the ball's plane within the window "
@@ -108,9 +112,9 @@ def verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, 
     if t_std > 1.5 * lin_t or t_std < lin_t / 1.5:
         flags.append(f"the timing spread ({1e3 * t_std:.1f} ms) is far from its linear value "
                      f"({1e3 * lin_t:.1f} ms): strongly nonlinear crossing")
-    early_touch(flags, view, errors, k_star)
+    early_touch(flags, view, errors, k_star, nominal_local=nominal_local)
     side_touch(flags, view, errors, k_star)
-    gap = flow_gap(arm, view, errors, nominal, geometry, m, k_star)
+    gap = flow_gap(arm, view, errors, nominal, geometry, m, k_star, lin=lin)
     if not gap <= MAX_FLOW_GAP * reach:
         miss = f"by {1e3 * gap:.1f} mm" if np.isfinite(gap) else "entirely (one of them never crosses)"
         flags.append(f"at 2 sigma of the timing the linear flow misses the real one's crossing {miss}: "
@@ -118,12 +122,22 @@ def verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, 
 
 
 def flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion, geometry: BatBall,
-              m: Array, k_star: int) -> float:
+              m: Array, k_star: int, *, lin: Array | None = None) -> float:
     """Largest gap [m] between the crossing offsets of the linear and the real (RK4) motion at the
-    timing nodes :data:`CHECK_NODES` (inf where one of them does not cross)."""
+    timing nodes :data:`CHECK_NODES` (inf where one of them does not cross); ``lin``: as in
+    :meth:`BatView.track`."""
     n, K = arm.n, errors.t.size
     worst = 0.0
-    a_lin, d_lin = view.track(errors.state[:, :n], m[:, :n], np.array(CHECK_NODES), errors.t)  # state + s m
+    a_lin, d_lin = view.track(errors.state[:, :n], m[:, :n], np.array(CHECK_NODES), errors.t, lin=lin)
+    chain = view.dyn.planar
+    if view.bases is not None and errors.steps.loop is None:  # compiled (module docs of _planar_nodes)
+        steps = errors.steps
+        return float(flow_gap_planar(chain.table, chain.gravity, chain.tip, view.bases, errors.t,
+                                     errors.state, np.ascontiguousarray(m), int(k_star),
+                                     np.ascontiguousarray(nominal.tau_hold, dtype=float), steps.timestep,
+                                     steps.steps_per_sample,
+                                     np.ascontiguousarray(view.balls((K,), errors.t), dtype=float),
+                                     np.array(CHECK_NODES), a_lin, d_lin, MARGIN, *scratch(n)))
     for j, s in enumerate(CHECK_NODES):
         lin = errors.state + s * m
         out = evaluate_near(errors.t, a_lin[j:j + 1], d_lin[j:j + 1])
@@ -144,12 +158,13 @@ def flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledM
     return worst
 
 
-def bat_gap(view: BatView, q: Array, t: Array) -> Array:
+def bat_gap(view: BatView, q: Array, t: Array, local: tuple[Array, Array] | None = None) -> Array:
     """The gap [m] (K,) between the ball (where it is at the times t (K,)) and the bat at q (K, n): the
     distance from the ball's centre to the plate (or paddle) minus the ball's radius (<= 0: touching;
-    the evaluator's shape, :mod:`~dynshape.analysis.hitting`)."""
+    the evaluator's shape, :mod:`~dynshape.analysis.hitting`). ``local``: the offset and normal
+    distance of :meth:`BatView.local` at (q, t), when the caller has them."""
     geometry = view.geometry
-    a, d, _ = view.local(q, t, angle=False)
+    a, d = view.local(q, t, angle=False)[:2] if local is None else local
     w, th = geometry.bat_width / 2, geometry.bat_thickness
     c = np.concatenate([a.reshape(len(d), -1), d[:, None]], axis=1)  # (K, 2) or (K, 3)
     lo = np.r_[np.full(c.shape[1] - 1, -w), -th]
@@ -157,7 +172,8 @@ def bat_gap(view: BatView, q: Array, t: Array) -> Array:
     return np.linalg.norm(c - np.clip(c, lo, hi), axis=1) - geometry.ball_radius
 
 
-def early_touch(flags: list[str], view: BatView, errors: ErrorPrediction, k_star: int) -> None:
+def early_touch(flags: list[str], view: BatView, errors: ErrorPrediction, k_star: int, *,
+                nominal_local: tuple[Array, Array] | None = None) -> None:
     """Flag what the prediction cannot judge (docs/design.md §8): it integrates the crossing near the
     nominal one (sample ``k_star``) and does not model a touch before it. The noise-free swing's gap to
     the ball (:func:`bat_gap`) is followed back from the nominal contact (the first sample on the ball
@@ -166,15 +182,15 @@ def early_touch(flags: list[str], view: BatView, errors: ErrorPrediction, k_star
     deviations of the task point's error (the root of the trace of its covariance) of the ball, is
     flagged."""
     n = view.arm.n
-    gap = bat_gap(view, errors.state[:, :n], errors.t)
+    gap = bat_gap(view, errors.state[:, :n], errors.t, nominal_local)
     clear = np.flatnonzero(gap[: k_star + 1] > 0)
     if gap[0] <= 0 or clear.size == 0:
         flags.append("the swing starts on the ball: every trial touches it at the start, which is a foul "
                      "the prediction does not model")
         return
-    k_a = int(clear[-1])
-    while k_a > 0 and gap[k_a - 1] > gap[k_a]:
-        k_a -= 1
+    k_a = int(clear[-1])  # back while the gap falls towards k_a (the first sample that does not)
+    rise = np.flatnonzero(~(gap[:k_a] > gap[1:k_a + 1]))
+    k_a = int(rise[-1]) + 1 if rise.size else 0
     if k_a == 0:
         return
     sigma = np.sqrt(np.maximum(np.trace(errors.task_covariance[:k_a], axis1=1, axis2=2), 0.0))

@@ -53,6 +53,7 @@ from dynshape.analysis._closed_loop import (
 )
 from dynshape.analysis._model_error import mean_arm, parameter_factor
 from dynshape.analysis._noise_propagation import NoiseBlocks, _gain_sensitivity, _noise_blocks, propagate
+from dynshape.analysis._planar_errors import task_spread
 from dynshape.analysis._planar_linear import linearise_planar, rollout_planar, scratch
 from dynshape.analysis._rk4 import _friction, _hold, _rk4_jacobians, _rk4_step, rk4_rollout, rk4_sweep
 from dynshape.analysis.controllability import axis_angle
@@ -412,6 +413,9 @@ def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: f
         extra |= {"parameter_covariance": param, "parameter_factor": L, "parameter_names": tuple(names)}
     n = arm.n
     q, qd = steps.x[:, :n], steps.x[:, n:]
+    if dyn.planar is not None:  # the compiled per-sample loop (module docs of _planar_errors)
+        return ErrorPrediction(t=nominal.t.copy(), state=steps.x, state_covariance=sigma, steps=steps,
+                               **_planar_spread(dyn, steps.x, sigma), **extra)
     jac = dyn.jacobian(q)
     task = jac @ sigma[:, :n, :n] @ np.swapaxes(jac, 1, 2)
     task = 0.5 * (task + np.swapaxes(task, 1, 2))
@@ -432,6 +436,23 @@ def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: f
         std_along=np.where(moving, np.sqrt(np.maximum(along, 0.0)), np.nan),
         std_across=np.where(moving, np.sqrt(np.maximum(across, 0.0)), np.nan), steps=steps, **extra,
     )
+
+
+def _planar_spread(dyn: Dynamics, x: Array, sigma: Array) -> dict[str, Array]:
+    """The task-space fields of an :class:`ErrorPrediction` of a planar chain from its states x (K, 2n)
+    and covariances sigma (K, 2n, 2n), in one compiled loop
+    (:func:`~dynshape.analysis._planar_errors.task_spread`; an arm with in-plane gravity takes u_max
+    from ``dyn``)."""
+    chain = dyn.planar
+    K = x.shape[0]
+    position, task, direction = np.empty((K, 2)), np.empty((K, 2, 2)), np.empty((K, 2))
+    angle, along, across = np.empty(K), np.empty(K), np.empty(K)
+    with_u = not chain.has_gravity
+    umax = np.empty((K, 2)) if with_u else np.ascontiguousarray(dyn.u_max(x[:, :dyn.n])[0], dtype=float)
+    task_spread(chain.table, chain.tip, x, np.ascontiguousarray(sigma), with_u, position, task, direction,
+                umax, angle, along, across)
+    return {"position": position, "task_covariance": task, "noise_direction": direction, "u_max": umax,
+            "angle_to_u_max": angle, "std_along": along, "std_across": across}
 
 
 def _as_model_error(model_error: object) -> ModelUncertainty | None:
