@@ -21,6 +21,7 @@ import numpy as np
 
 from dynshape import ahead
 from dynshape.analysis._crossing import BatView, evaluate_near
+from dynshape.analysis._planar_nodes import nominal_pass
 from dynshape.analysis._prediction_steps import sample_flow
 from dynshape.analysis.bat import bat_and_ball
 from dynshape.analysis.covariance import linearise_steps, predict_errors, rollout_from
@@ -121,5 +122,7 @@ def exercise_crossing(arm: Arm, nominal: SampledMotion) -> None:
     a, d = view.track(q, np.zeros_like(q), np.zeros(1))
     view.local(q)
     view.gradients(q[:1])
+    if view.bases is not None:  # the planar compiled view: the hit prediction's noise-free pass
+        nominal_pass(view, q, nominal.t)
     evaluate_near(nominal.t, a, d)
     evaluate_hits_at(arm, geometry, nominal.t, q[None], dyn.position(q)[None])  # the hit evaluator
