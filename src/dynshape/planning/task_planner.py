@@ -44,6 +44,7 @@ from dynshape.model import Arm, ModelUncertainty
 from dynshape.model.model_error import as_model_error
 from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, coast_after
 from dynshape.noise import GaussianWhiteNoise
+from dynshape.planning._task_blas import one_blas_thread
 from dynshape.planning._task_eval import SwingGrid, coefficients, swing_grid
 from dynshape.planning._task_local import cma_search, local_search
 from dynshape.planning._task_log import _Log, duration_curve
@@ -395,6 +396,17 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     InfeasibleError
         If no candidate respects the task's constraints.
     """
+    with one_blas_thread():  # its linear algebra is small: threads only wait (planning/_task_blas.py)
+        return _plan_task_swing(arm, task, noise, budget=budget, seed=seed, control_period=control_period,
+                                knots=knots, settings=settings, paper=paper, model_error=model_error,
+                                controller=controller)
+
+
+def _plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budget: int, seed: int,
+                     control_period: float, knots: int, settings: PlannerSettings | None,
+                     paper: SampledMotion | None, model_error: ModelUncertainty | None,
+                     controller: Controller | None) -> tuple[ShapedSwing, TaskChoice]:
+    """:func:`plan_task_swing` (on one BLAS thread)."""
     clock = time.perf_counter()
     count = as_count("budget", budget, minimum=8)
     settings = settings or PlannerSettings.for_arm(arm)
