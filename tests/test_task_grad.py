@@ -114,6 +114,7 @@ def test_threaded_predictions_are_the_callers(held, monkeypatch):
         items.append((at.nominal, at.bat))
     import dynshape.planning._task_grad as tg
 
+    monkeypatch.setattr(tg, "THREADS", 1)
     one = _predict_all(prob, items)
     monkeypatch.setattr(tg, "THREADS", 2)
     two = _predict_all(prob, items)
@@ -125,3 +126,52 @@ def test_threaded_predictions_are_the_callers(held, monkeypatch):
 def test_coefficients_stack_matches_the_points_basis():
     c = coefficients(np.zeros(3), np.zeros(3), np.ones(3), np.ones(3), np.zeros(3), np.zeros((6, 3)))
     assert swing_grid(10, 1e-3, 6).points(c).shape == (3, 10 + 1 + 4 * 10, 3)
+
+
+def test_the_thread_count_is_one_in_a_worker_or_when_set(monkeypatch):
+    import multiprocessing
+
+    import dynshape.planning._task_grad as tg
+
+    monkeypatch.setattr(tg, "THREADS", 3)
+    assert tg.threads() == 3
+    monkeypatch.setattr(tg, "THREADS", None)
+    monkeypatch.setattr(tg, "available_threads", lambda: 2)
+    monkeypatch.setattr(tg.os, "getloadavg", lambda: (0.9, 0.0, 0.0))
+    assert tg.threads() == 2
+    monkeypatch.setattr(tg.os, "getloadavg", lambda: (1.6, 0.0, 0.0))  # no idle core
+    assert tg.threads() == 1
+    monkeypatch.setattr(tg.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    monkeypatch.setattr(multiprocessing, "parent_process", lambda: object())  # a pool's worker
+    assert tg.threads() == 1
+
+
+def test_the_search_runs_on_one_blas_thread_and_restores_the_counts():
+    import scipy.optimize  # noqa: F401  (its OpenBLAS loaded)
+
+    from dynshape.planning._task_blas import blas_threads, one_blas_thread
+
+    before = blas_threads()
+    if not before:
+        pytest.skip("no OpenBLAS found in this process")
+    with one_blas_thread():
+        assert blas_threads() == [1] * len(before)
+        with one_blas_thread():
+            assert blas_threads() == [1] * len(before)
+        assert blas_threads() == [1] * len(before)
+    assert blas_threads() == before
+
+
+def test_the_compiled_planar_projection_is_numpys():
+    from dynshape.planning.ik import _bounded_newton, project_within_limits
+
+    arm = reference()
+    rng = np.random.default_rng(1)
+    guesses = rng.uniform(arm.lower_limits, arm.upper_limits, size=(60, arm.n))
+    q, ok = project_within_limits(arm, guesses, TARGET)
+    q_np, ok_np = _bounded_newton(Dynamics(arm), guesses, np.asarray(TARGET, float), arm.lower_limits,
+                                  arm.upper_limits, tol=1e-12, max_iterations=100)
+    np.testing.assert_array_equal(ok, ok_np)
+    assert ok.sum() > 20
+    np.testing.assert_allclose(q[ok], q_np[ok], rtol=0, atol=1e-12)
+    assert np.all(q >= arm.lower_limits) and np.all(q <= arm.upper_limits)

@@ -9,7 +9,7 @@ one candidate per variable, with two savings over evaluating each alone:
   :func:`evaluate` would (the same numbers to rounding): their samples from the cached basis in one
   matrix product, their torques in one batched inverse dynamics, their clearances in one bat-frame
   and evaluator call per bat, their hitting configurations in one IK call; only the prediction is
-  per candidate (over :data:`THREADS` threads).
+  per candidate (over :func:`threads` threads).
 - **Fewer predictions**: a candidate is a function of its coefficient stack ``C``
   (:mod:`~dynshape.planning._task_eval`) and its duration, so a difference whose change of ``C``
   lies in the span of the others' (within :data:`INDEPENDENT`) is, to first order, their weighted
@@ -24,6 +24,8 @@ difference is a candidate like any other: the best feasible one seen is what the
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -31,11 +33,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynshape.analysis.bat import BatBall, plan_bat
+from dynshape.cpus import available_threads
 from dynshape.motion import SampledMotion
 from dynshape.planning._task_eval import swing_grid
 from dynshape.planning.verify import swing_clearances
 
-__all__ = ["INDEPENDENT", "THREADS", "TORQUE_BLOCKS", "Point", "evaluate", "gradient"]
+__all__ = ["INDEPENDENT", "THREADS", "TORQUE_BLOCKS", "Point", "evaluate", "gradient", "threads"]
 
 Array = NDArray[np.float64]
 #: The torque limits are one constraint per joint and per each of this many runs of samples (their
@@ -43,8 +46,11 @@ Array = NDArray[np.float64]
 #: steps over, one per sample a QP of thousands of rows.
 TORQUE_BLOCKS = 128
 #: Threads that predict a gradient's differences (the prediction's compiled kernels release the GIL;
-#: 1: in the caller's thread).
-THREADS = 1
+#: 1: in the caller's thread; the same numbers either way). ``None`` (default, :func:`threads`): two
+#: where a second core is idle, else one. Measured on the held task (2-core AMD EPYC at load average
+#: 4-5, 8 plans alternated in one process): 2 threads 3.96 s wall median against 3.32 s with one (the
+#: CPU time the same, 1.47 against 1.43 s): with no idle core the second thread only waits.
+THREADS: int | None = None
 #: A difference whose change of the coefficient stack lies within this (relative) of the span of the
 #: others' is their weighted sum, not predicted (:func:`gradient`).
 INDEPENDENT = 1e-3
@@ -183,7 +189,7 @@ def _evaluate_all(prob, xs: list[Array], coeffs: Array, at: Point, seed: dict, c
                   hit_sigmas: float) -> list[tuple[float, Array] | None]:
     """:func:`evaluate` of candidates ``xs`` (coefficient stacks ``coeffs`` (L, 5 + knots, n), the
     duration of ``at``), batched: one inverse dynamics, one clearance per bat, the predictions over
-    :data:`THREADS` threads; each recorded in the log like any candidate."""
+    :func:`threads` threads; each recorded in the log like any candidate."""
     arm, task = prob.arm, prob.task
     grid = swing_grid(at.steps, prob.dt, prob.knots)
     pts = grid.points(coeffs)  # (3, L, P, n)
@@ -235,11 +241,30 @@ def _parts(prob, xs: list[Array], seed: dict) -> list:
     return [prob.parts_of(x, seed) for x in xs]
 
 
+def threads() -> int:
+    """The threads a gradient's predictions run on: :data:`THREADS` where set, else two where this
+    process is no worker of a pool (``multiprocessing.parent_process()``: ``dynshape reproduce``
+    plans its tasks in forked workers, one per core), may use two cores or more, and the load average
+    of the last minute is below its cores less 1/2 (about one core idle, counting this process's own
+    thread), else one."""
+    if THREADS is not None:
+        return THREADS
+    cores = available_threads()
+    if cores < 2 or multiprocessing.parent_process() is not None:
+        return 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # not available: no idle core assumed
+        return 1
+    return 2 if load < cores - 0.5 else 1
+
+
 def _predict_all(prob, items: list[tuple[SampledMotion, BatBall]]) -> list:
-    """``prob.predict`` of every (motion, bat), in order; over :data:`THREADS` threads."""
+    """``prob.predict`` of every (motion, bat), in order; over :func:`threads` threads."""
     global _POOL
-    if THREADS <= 1 or len(items) < 2:
+    count = threads() if len(items) > 1 else 1
+    if count <= 1:
         return [prob.predict(*item) for item in items]
-    if _POOL is None or _POOL._max_workers != THREADS:
-        _POOL = ThreadPoolExecutor(THREADS, thread_name_prefix="dynshape-task")
+    if _POOL is None or _POOL._max_workers != count:
+        _POOL = ThreadPoolExecutor(count, thread_name_prefix="dynshape-task")
     return list(_POOL.map(lambda item: prob.predict(*item), items))

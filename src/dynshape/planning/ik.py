@@ -34,6 +34,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dynshape.dynamics import Dynamics
+from dynshape.dynamics.chain import chain_parameters
+from dynshape.dynamics.chain_eval import chain_table
 from dynshape.errors import InvalidInputError, ModelError
 from dynshape.model import Arm
 from dynshape.planning import _ik_kernel as _kernel
@@ -278,8 +280,32 @@ def project_within_limits(
     """
     qb = arm.check_q_batch(np.atleast_2d(q))
     p = as_vector("target", target, arm.m)
+    table = _chain_table(arm)
+    if table is not None:  # compiled, row by row (a planar arm too: the same iterates to rounding)
+        res, ok = np.empty(qb.shape), np.empty(qb.shape[0], dtype=bool)
+        _kernel.bounded_newton(table, np.ascontiguousarray(qb, dtype=float), p,
+                               arm.lower_limits.astype(float), arm.upper_limits.astype(float), float(tol),
+                               int(max_iterations), np.ones(arm.n, dtype=bool), _MAX_STEP, res, ok)
+        return res, ok
     return _bounded_newton(Dynamics(arm), qb, p, arm.lower_limits, arm.upper_limits, tol=tol,
                            max_iterations=max_iterations)
+
+
+_CHAIN_TABLES: weakref.WeakKeyDictionary[Arm, Array | None] = weakref.WeakKeyDictionary()
+
+
+def _chain_table(arm: Arm) -> Array | None:
+    """The general-chain kernel's table of ``arm``'s serial chain, a planar one's too (remembered per
+    arm), or None (not a serial chain: NumPy's projection). For a planar arm only
+    :func:`project_within_limits` runs the kernel (the task planner projects its hitting
+    configurations about 30 times a plan, up to 40 Newton steps each from a far guess, where
+    NumPy's per-call overhead was the cost); the self-motion tracer keeps NumPy's iterates."""
+    if arm not in _CHAIN_TABLES:
+        try:
+            _CHAIN_TABLES[arm] = chain_table(chain_parameters(arm), list(arm.task_axes))
+        except ModelError:
+            _CHAIN_TABLES[arm] = None
+    return _CHAIN_TABLES[arm]
 
 
 #: Largest change of any joint in one step of :func:`_bounded_newton`, in [rad] (a trust region
