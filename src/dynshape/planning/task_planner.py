@@ -75,9 +75,11 @@ DEFAULT_KNOTS = 6
 #: Predictions the search spends by default (:func:`default_budget`): on a planar task whose duration
 #: is held (the reference arm's held task, 20 000 trials of benchmarks/task_speed.py: 250 give
 #: 92.3 % contact / 84.5 % success, 300 92.1 / 84.6, 200 90.6 / 82.5, where issue 27's first search
-#: gave 91.3 / 82.9 in 300 and the first round's CMA-ES 90.3 / 81.3 in 3000), on a planar task
-#: whose duration is free or in a window (the search first visits several durations; 600 gave the
-#: same 99.98 % success as 800), and on a 3-D task (a prediction there costs 5-20 times more).
+#: gave 91.3 / 82.9 in 300 and the first round's CMA-ES 90.3 / 81.3 in 3000; on one BLAS thread with
+#: the compiled projection 92.3 / 84.6 at 250), on a planar task whose duration is free or in a
+#: window (the search first visits several durations; 600 gave the same 99.98 % success as 800 on the
+#: held task's window, but 95.9 % against 97.35 % on reproduce's signal-dependent window plan, 2000
+#: trials), and on a 3-D task (a prediction there costs 5-20 times more).
 DEFAULT_BUDGET = 250
 DEFAULT_BUDGET_WINDOW = 800
 DEFAULT_BUDGET_3D = 300
