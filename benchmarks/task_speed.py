@@ -10,7 +10,8 @@ engine, success = contact and the ball within +-10 deg). Run it against two chec
 
 Prints one JSON line per budget: seconds (warm, after one plan of budget 8; the median wall time and
 the median CPU time of the process, the steadier figure on a shared machine), predicted and
-simulated contact and success, with the Monte Carlo's 95 % interval of the success.
+simulated contact and success, with the Monte Carlo's 95 % interval of the success, and the threads
+a gradient's predictions ran on (``_task_grad.threads()`` at the end of the run).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ def main() -> None:
     from dynshape.analysis.bat import plan_bat
     from dynshape.errors import InfeasibleError
     from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
-    from dynshape.planning import plan_hit, plan_task
+    from dynshape.planning import _task_grad, plan_hit, plan_task
     from dynshape.task import DEFAULT_DIRECTION_TOLERANCE, HitTask
 
     settings = {}
@@ -76,7 +77,7 @@ def main() -> None:
                "evaluations": int(plan.robust.history.shape[0]),
                "predicted_success": plan.robust.predicted_success,
                "predicted_contact": plan.robust.predicted_contact, "duration": plan.robust.duration,
-               "load": os.getloadavg()[0], **settings}
+               "load": os.getloadavg()[0], "threads": _task_grad.threads(), **settings}
         if args.trials:
             bat = plan_bat(arm, plan.q[plan.hit_index], plan.hit_velocity, plan.target)
             mc = MonteCarloSettings(trials=args.trials, seed=0, engine="numba")
