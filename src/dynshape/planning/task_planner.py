@@ -44,6 +44,7 @@ from dynshape.model import Arm, ModelUncertainty
 from dynshape.model.model_error import as_model_error
 from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, coast_after
 from dynshape.noise import GaussianWhiteNoise
+from dynshape.planning._task_blas import one_blas_thread
 from dynshape.planning._task_eval import SwingGrid, coefficients, swing_grid
 from dynshape.planning._task_local import cma_search, local_search
 from dynshape.planning._task_log import _Log, duration_curve
@@ -74,9 +75,11 @@ DEFAULT_KNOTS = 6
 #: Predictions the search spends by default (:func:`default_budget`): on a planar task whose duration
 #: is held (the reference arm's held task, 20 000 trials of benchmarks/task_speed.py: 250 give
 #: 92.3 % contact / 84.5 % success, 300 92.1 / 84.6, 200 90.6 / 82.5, where issue 27's first search
-#: gave 91.3 / 82.9 in 300 and the first round's CMA-ES 90.3 / 81.3 in 3000), on a planar task
-#: whose duration is free or in a window (the search first visits several durations; 600 gave the
-#: same 99.98 % success as 800), and on a 3-D task (a prediction there costs 5-20 times more).
+#: gave 91.3 / 82.9 in 300 and the first round's CMA-ES 90.3 / 81.3 in 3000; on one BLAS thread with
+#: the compiled projection 92.3 / 84.6 at 250), on a planar task whose duration is free or in a
+#: window (the search first visits several durations; 600 gave the same 99.98 % success as 800 on the
+#: held task's window, but 95.9 % against 97.35 % on reproduce's signal-dependent window plan, 2000
+#: trials), and on a 3-D task (a prediction there costs 5-20 times more).
 DEFAULT_BUDGET = 250
 DEFAULT_BUDGET_WINDOW = 800
 DEFAULT_BUDGET_3D = 300
@@ -395,6 +398,17 @@ def plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budge
     InfeasibleError
         If no candidate respects the task's constraints.
     """
+    with one_blas_thread():  # its linear algebra is small: threads only wait (planning/_task_blas.py)
+        return _plan_task_swing(arm, task, noise, budget=budget, seed=seed, control_period=control_period,
+                                knots=knots, settings=settings, paper=paper, model_error=model_error,
+                                controller=controller)
+
+
+def _plan_task_swing(arm: Arm, task: HitTask, noise: GaussianWhiteNoise, *, budget: int, seed: int,
+                     control_period: float, knots: int, settings: PlannerSettings | None,
+                     paper: SampledMotion | None, model_error: ModelUncertainty | None,
+                     controller: Controller | None) -> tuple[ShapedSwing, TaskChoice]:
+    """:func:`plan_task_swing` (on one BLAS thread)."""
     clock = time.perf_counter()
     count = as_count("budget", budget, minimum=8)
     settings = settings or PlannerSettings.for_arm(arm)
