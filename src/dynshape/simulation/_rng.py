@@ -13,11 +13,10 @@ trial, as much as simulating ~100 steps. Here the same three pieces run inside t
   taken from numba's copy of NumPy's).
 
 So the compiled path and ``Generator.standard_normal`` give identical numbers (the tests compare them
-on millions of draws, tail and wedge cases included); nothing about the noise changes but its cost.
-That cost (about 2.3 ns a draw, issue 14) comes from three choices: :func:`fill_lanes` draws for all
-lanes of a block in one vectorised loop (the 128-bit product from 32-bit halves there, one i128
-``mul`` in the scalar code), the ziggurat's common path has no unpredictable branch (its sign is a
-product with +-1.0), and the rare ~1.2 % of draws go out of line to :func:`_rejected`, lane by lane.
+on millions of draws, tail and wedge cases included); nothing about the noise changes but its cost
+(about 3.5 ns a draw, issue 27): the 128-bit product is one i128 ``mul``, the ziggurat's common path
+has no unpredictable branch (its sign is a product with +-1.0), and the rare ~1.2 % of draws go out
+of line to :func:`_rejected`. :func:`fill_lanes` draws lane by lane (see there why not vectorised).
 """
 
 from __future__ import annotations
@@ -87,16 +86,6 @@ def _mulhi(typingctx, a, b):
 
 
 @njit(cache=True, nogil=True, fastmath=False, forceinline=True)
-def _mulhi32(a, b):
-    """:func:`_mulhi` from four 32 x 32 -> 64-bit products: more instructions, but they vectorise
-    (LLVM's i128 multiply does not)."""
-    a0, a1, b0, b1 = a & _M32, a >> _U(32), b & _M32, b >> _U(32)
-    p01, p10 = a0 * b1, a1 * b0
-    mid = ((a0 * b0) >> _U(32)) + (p01 & _M32) + (p10 & _M32)
-    return a1 * b1 + (p01 >> _U(32)) + (p10 >> _U(32)) + (mid >> _U(32))
-
-
-@njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def _rotr(hi, lo):
     """PCG64's XSL-RR output of the state (hi, lo)."""
     x = hi ^ lo
@@ -107,7 +96,7 @@ def _rotr(hi, lo):
 @njit(cache=True, nogil=True, fastmath=False, forceinline=True)
 def _advance(hi, lo, ihi, ilo, top):
     """state (hi, lo) <- state * MULT + inc (mod 2^128), inc = (ihi, ilo), top = the high 64 bits of
-    lo * MULT's low word (:func:`_mulhi` or :func:`_mulhi32` of lo, _PCG_LO); the new (hi, lo)."""
+    lo * MULT's low word (:func:`_mulhi` of lo, _PCG_LO); the new (hi, lo)."""
     nhi = top + lo * _PCG_HI + hi * _PCG_LO
     nlo = lo * _PCG_LO
     lo2 = nlo + ilo
@@ -292,33 +281,23 @@ def fill_normal(words, first, scale, out):
 def fill_lanes(st, scale, out, nl):
     """out[j, ln] = scale[j] * the next standard normal of lane ln's state st[:, ln] (4, L), j in order.
 
-    Draw j of all lanes is one loop over the lanes that LLVM vectorises (the LCG step, the output,
-    the ziggurat's common path with its tables gathered; st lane-contiguous for that); a lane whose
-    draw is rejected there (about 1.2 %) is finished by :func:`_rejected` on its own state before
-    draw j + 1, so each lane's stream stays NumPy's. The rejected lanes are found again from their
-    states (the output r is a function of the state it stepped to), not from a mark in the draws: a
-    NaN mark's test was optimised away once linked into the fast-math rollout kernel. Not inlined and
-    compiled without fast-math, so the product is rounded as NumPy rounds it (a caller's FMA
+    Lane by lane, each lane's state in registers for its draws, the 128-bit product one ``mul``
+    (:func:`_next`), the ziggurat's rare path taken in line. It replaced (issue 27) a loop over the lanes
+    per draw that LLVM vectorised (the product from 32-bit halves, the tables gathered, the rejected
+    lanes found again in a second pass): on this 2-core AMD EPYC (Zen 5, AVX-512) the vectorised
+    loop took 12.4-13.8 ns per three draws against 10.3-11.8 here (``benchmarks/mc_reference.py``'s
+    ``noise``), its gathers and 64-bit multiplies costing more than the scalar ``mul`` and loads.
+    Compiled without fast-math, so the product is rounded as NumPy rounds it (a caller's FMA
     contraction cannot fuse it into a following addition).
     """
-    for j in range(out.shape[0]):
-        c = scale[j]
-        row = out[j]
-        rejected = 0
-        for ln in range(nl):
-            lo = st[1, ln]
-            hi, lo = _advance(st[0, ln], lo, st[2, ln], st[3, ln], _mulhi32(lo, _PCG_LO))
-            st[0, ln] = hi
-            st[1, ln] = lo
-            ok, x = _common(_rotr(hi, lo))
-            row[ln] = (x if ok else 0.0) * c
-            rejected += 0 if ok else 1
-        for ln in range(nl):
-            if rejected == 0:
-                break
-            hi, lo = st[0, ln], st[1, ln]
-            r = _rotr(hi, lo)
-            if not _common(r)[0]:
-                st[0, ln], st[1, ln], x = _rejected(hi, lo, st[2, ln], st[3, ln], r)
-                row[ln] = x * c
-                rejected -= 1
+    n = out.shape[0]
+    for ln in range(nl):
+        hi, lo, ihi, ilo = st[0, ln], st[1, ln], st[2, ln], st[3, ln]
+        for j in range(n):
+            hi, lo, r = _next(hi, lo, ihi, ilo)
+            ok, x = _common(r)
+            if not ok:
+                hi, lo, x = _rejected(hi, lo, ihi, ilo, r)
+            out[j, ln] = x * scale[j]
+        st[0, ln] = hi
+        st[1, ln] = lo

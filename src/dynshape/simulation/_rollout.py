@@ -180,20 +180,34 @@ def _flush_tau(Y, rows, s0, count, b0, nl, out_tau):
 def _flush_state(Y, rows, s0, count, period, axes, b0, nl, out_q, out_qd, out_pos, bad):
     """q, qd and the task point's coordinates ``axes`` of the slots t < count of Y (T + 1, C, L) whose
     step s0 + t starts a control sample, into row (s0 + t) / period of out_q, out_qd, out_pos; bad[ln]
-    (L,) int64 becomes non-zero where lane ln's q or qd is not finite (the divergence check)."""
+    (L,) int64 becomes non-zero where lane ln's q or qd is not finite (the divergence check).
+
+    The check is a pass of its own over the slots' rows, lane-contiguous (it vectorises), and the
+    writes of each trial's rows a second pass without it: checked in the writing loop, each value's
+    test was a read-modify-write of bad[ln] in memory: about 11 against 7 ns per trial-step for the
+    flush alone on the reference arm's record."""
     _, K, n = out_q.shape
     m = axes.size
     fq, fqd, fpos = _flat(out_q), _flat(out_qd), _flat(out_pos)
+    first, count_k = -1, 0  # the first sample slot and the number of samples
+    for t in range(count):
+        if (s0 + t) % period == 0:
+            if first < 0:
+                first = t
+            count_k += 1
+            for r in range(rows.q, rows.qd + n):
+                for ln in range(nl):
+                    bad[ln] |= _nonfinite(Y[t, r, ln])
+    if count_k == 0:
+        return
+    k0 = (s0 + first) // period
     for ln in range(nl):
-        for t in range(count):
-            if (s0 + t) % period:
-                continue
-            k = (b0 + ln) * K + (s0 + t) // period
+        row = (b0 + ln) * K + k0
+        for i in range(count_k):
+            t, k = first + i * period, row + i
             for j in range(n):
-                x, v = Y[t, rows.q + j, ln], Y[t, rows.qd + j, ln]
-                bad[ln] |= _nonfinite(x) | _nonfinite(v)
-                _stream(fq, k * n + j, x)
-                _stream(fqd, k * n + j, v)
+                _stream(fq, k * n + j, Y[t, rows.q + j, ln])
+                _stream(fqd, k * n + j, Y[t, rows.qd + j, ln])
             for a in range(m):
                 _stream(fpos, k * m + a, Y[t, rows.pos + axes[a], ln])
 
