@@ -12,7 +12,10 @@ ns per trial-step (median of the repeats):
 - ``noise``: the draws alone (:func:`~dynshape.simulation._rng.fill_lanes`, three per trial-step);
 - ``mujoco``: ``mujoco.rollout`` RK4 through ``MujocoEngine`` (the anchor of the bench's ratio).
 
-Prints one JSON object, with the load average before and after. Alternate checkouts to compare them::
+Prints one JSON object, with the load average before and after. Issue 27, second round (this 2-core
+AMD EPYC, Zen 5 with AVX-512, load 3.5-4.3, two alternations): main 18d235f kernel 66.9 / 66.7, lean
+68.5 / 69.9 ns; with the flush's check in its own pass and the draws lane by lane 61.3 / 59.5 and
+65.3 / 64.8 ns (the same numbers bit for bit). Alternate checkouts to compare them::
 
     for i in 1 2 3; do for src in /work/main/src /work/wt-ref/src; do
         PYTHONPATH=$src python3 benchmarks/mc_reference.py; done; done
