@@ -235,10 +235,19 @@ def chain_stage(T, q, v, tau, want, W, ddq, Dq, Dv, Mi):
     chol_subst(M, ddq)
     if not want:
         return
-    for j in range(n):  # M^-1 by columns
-        for i in range(n):
+    for j in range(n):  # M^-1 by columns (chol_subst of the unit vector e_j, its leading zeros skipped:
+        for i in range(n):  # the same numbers, they stay +0)
             tmp[i] = 1.0 if i == j else 0.0
-        chol_subst(M, tmp)
+        for i in range(j, n):
+            t = tmp[i]
+            for k in range(j, i):
+                t -= M[i, k] * tmp[k]
+            tmp[i] = t / M[i, i]
+        for i in range(n - 1, -1, -1):
+            t = tmp[i]
+            for k in range(i + 1, n):
+                t -= M[k, i] * tmp[k]
+            tmp[i] = t / M[i, i]
         for i in range(n):
             Mi[i, j] = tmp[i]
     for r in range(6):
@@ -374,20 +383,20 @@ def _chain_jacobians(Dq, Dv, Mi, h, kx, ku, X, U, F, G):
     k_u^s = A_s (c_s k_u^{s-1}) + B_s with A_s = [[0, 1], [Dq_s, Dv_s]] and B_s = [[0], [M_s^-1]]."""
     n = Dq.shape[1]
     m = 2 * n
-    for stage in range(4):
-        if stage == 0:
-            for r in range(m):
-                for c in range(m):
-                    X[r, c] = 1.0 if r == c else 0.0
-                for c in range(n):
-                    U[r, c] = 0.0
-        else:
-            c_s = h if stage == 3 else 0.5 * h
-            for r in range(m):
-                for c in range(m):
-                    X[r, c] = (1.0 if r == c else 0.0) + c_s * kx[stage - 1, r, c]
-                for c in range(n):
-                    U[r, c] = c_s * ku[stage - 1, r, c]
+    for r in range(n):  # the first stage at X = 1, U = 0: k_x^0 = A_0, k_u^0 = B_0 (the same numbers as the
+        for c in range(m):  # products below, whose other terms are exact zeros)
+            kx[0, r, c] = 1.0 if c == n + r else 0.0
+            kx[0, n + r, c] = Dq[0, r, c] if c < n else Dv[0, r, c - n]
+        for c in range(n):
+            ku[0, r, c] = 0.0
+            ku[0, n + r, c] = Mi[0, r, c]
+    for stage in range(1, 4):
+        c_s = h if stage == 3 else 0.5 * h
+        for r in range(m):
+            for c in range(m):
+                X[r, c] = (1.0 if r == c else 0.0) + c_s * kx[stage - 1, r, c]
+            for c in range(n):
+                U[r, c] = c_s * ku[stage - 1, r, c]
         for r in range(n):  # top: X's lower half; bottom: Dq X_top + Dv X_bottom
             for c in range(m):
                 kx[stage, r, c] = X[n + r, c]

@@ -128,7 +128,10 @@ def flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledM
     :meth:`BatView.track`."""
     n, K = arm.n, errors.t.size
     worst = 0.0
-    a_lin, d_lin = view.track(errors.state[:, :n], m[:, :n], np.array(CHECK_NODES), errors.t, lin=lin)
+    q_nom = errors.state[:, :n]
+    a_lin = d_lin = None
+    if view.bases is not None:  # the planar track (the general chain's: view.cross per node, below)
+        a_lin, d_lin = view.track(q_nom, m[:, :n], np.array(CHECK_NODES), errors.t, lin=lin)
     chain = view.dyn.planar
     if view.bases is not None and errors.steps.loop is None:  # compiled (module docs of _planar_nodes)
         steps = errors.steps
@@ -140,7 +143,10 @@ def flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledM
                                      np.array(CHECK_NODES), a_lin, d_lin, MARGIN, *scratch(n)))
     for j, s in enumerate(CHECK_NODES):
         lin = errors.state + s * m
-        out = evaluate_near(errors.t, a_lin[j:j + 1], d_lin[j:j + 1])
+        if a_lin is None:  # evaluate_near over this node's linear motion, the samples a bound decides skipped
+            out = view.cross(lin[None, :, :n], q_nom, errors.t)
+        else:
+            out = evaluate_near(errors.t, a_lin[j:j + 1], d_lin[j:j + 1])
         t_lin = out.pass_time[0]
         if not np.isfinite(t_lin):
             return float("inf")

@@ -416,14 +416,14 @@ def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: f
     if dyn.planar is not None:  # the compiled per-sample loop (module docs of _planar_errors)
         return ErrorPrediction(t=nominal.t.copy(), state=steps.x, state_covariance=sigma, steps=steps,
                                **_planar_spread(dyn, steps.x, sigma), **extra)
-    jac = dyn.jacobian(q)
+    # the task points, Jacobians and u_max in one pass of the chain kernel where it runs the arm
+    position, jac, u_max = dyn.task_terms(q)
     task = jac @ sigma[:, :n, :n] @ np.swapaxes(jac, 1, 2)
     task = 0.5 * (task + np.swapaxes(task, 1, 2))
     direction = canonical_sign(_principal_axis(task))
-    u_max, _ = dyn.u_max(q)
     still = np.trace(task, axis1=1, axis2=2) <= 0
     angle = np.where(still, np.nan, axis_angle(direction, u_max))
-    vel = dyn.task_velocity(q, qd)
+    vel = np.einsum("kmn,kn->km", jac, qd)  # dyn.task_velocity's sum
     speed = np.linalg.norm(vel, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         tangent = vel / speed[:, None]
@@ -431,7 +431,7 @@ def _predict_errors(arm: Arm, nominal: SampledMotion, noise: object, timestep: f
     across = np.trace(task, axis1=1, axis2=2) - along
     moving = speed > 1e-9
     return ErrorPrediction(
-        t=nominal.t.copy(), state=steps.x, position=dyn.position(q), state_covariance=sigma,
+        t=nominal.t.copy(), state=steps.x, position=position, state_covariance=sigma,
         task_covariance=task, noise_direction=direction, u_max=u_max, angle_to_u_max=angle,
         std_along=np.where(moving, np.sqrt(np.maximum(along, 0.0)), np.nan),
         std_across=np.where(moving, np.sqrt(np.maximum(across, 0.0)), np.nan), steps=steps, **extra,
