@@ -101,12 +101,18 @@ def test_cross_is_evaluate_near_bit_for_bit(ur5_hit, moving):
     q_nom, t = nominal.q, nominal.t
     rng = np.random.default_rng(7)
     grow = np.linspace(0.0, 1.0, t.size)[None, :, None]
+    ab, d, table = view.nominal_table(q_nom, t)  # the nominal's view: local's numbers, bit for bit
+    a_ref, d_ref, _ = view.local(q_nom, t, angle=False)
+    assert np.array_equal(ab, a_ref) and np.array_equal(d, d_ref) and np.array_equal(table[:, 0], d)
     for scale in (0.0, 0.003, 0.03, 0.3, 1.0):  # from the nominal itself to motions far from it
         q = q_nom[None] + scale * grow * rng.standard_normal((24, 1, arm.n))
         fast = view.cross(q, q_nom, t)
         slow = evaluate_near(t, *view.local(q, t[None], angle=False)[:2])
+        given = view.cross(q, q_nom, t, table=table)  # with the nominal's table given
         assert np.array_equal(fast.pass_time, slow.pass_time, equal_nan=True), scale
         assert np.array_equal(fast.lateral_offset, slow.lateral_offset, equal_nan=True), scale
+        assert np.array_equal(given.pass_time, slow.pass_time, equal_nan=True), scale
+        assert np.array_equal(given.lateral_offset, slow.lateral_offset, equal_nan=True), scale
     assert np.isfinite(slow.pass_time).any()
 
 

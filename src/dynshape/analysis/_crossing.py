@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape import ahead
 from dynshape.analysis._paddle import _chain
-from dynshape.analysis._spatial_view import spatial_cross, spatial_local
+from dynshape.analysis._spatial_view import spatial_cross, spatial_local, spatial_nominal
 from dynshape.analysis.bat import BatBall, _plane_bases, bat_frames
 from dynshape.dynamics import Dynamics
 from dynshape.dynamics.planar import kin
@@ -314,7 +314,27 @@ class BatView:
         self._compiled(q_nom, dq, s, MARGIN, a, d, np.empty((0, 0)), balls, curv, lin)
         return a, d
 
-    def cross(self, q: Array, q_nom: Array, t: Array) -> Pass:
+    def nominal_table(self, q_nom: Array, t: Array) -> tuple[Array, Array, Array] | None:
+        """(offset (K, 2), d (K,), table (K, 1 + n)) of a 3-D task on a revolute chain along the nominal
+        q_nom (K, n), the ball where it is at the samples t (K,) [s]: :meth:`local`'s offset and d
+        (the same numbers, without the direction error) and the table of d and dd/dq that
+        :meth:`cross` bounds by (pass it as ``table`` to skip its own pass over the nominal);
+        ``None`` where :meth:`cross` does not bound."""
+        if self.spatial is None or self.reach is None:
+            return None
+        ahead.wait_for(ahead.CROSSING)
+        T, revolute, rot, axis, start, axes, pair = self.spatial
+        K, n = q_nom.shape
+        times = np.ascontiguousarray(t, dtype=float)
+        balls = np.ascontiguousarray(self.balls((K,), times), dtype=float)
+        ab, table = np.empty((K, 2)), np.empty((K, 1 + n))
+        d, grad = np.empty(K), np.empty((K, n))
+        spatial_nominal(T, revolute, rot, axis, start, axes, np.ascontiguousarray(q_nom, dtype=float), balls,
+                        pair, ab, d, grad)
+        table[:, 0], table[:, 1:] = d, grad
+        return ab, d, table
+
+    def cross(self, q: Array, q_nom: Array, t: Array, *, table: Array | None = None) -> Pass:
         """``evaluate_near(t, *self.local(q, t[None], angle=False)[:2])`` for the motions q (P, K, n) near
         the nominal q_nom (K, n) of a 3-D task, the ball where it is at the samples t (K,) [s]: the
         same result, on a revolute chain without evaluating the samples a bound rules out
@@ -324,7 +344,8 @@ class BatView:
         the second derivatives of p in the joints are at most 2 R_0 (|d^2 p/dq_i dq_l| <= 2 |p - o_l|,
         l the later joint), those of nrm 2 |nrm|, so |d^2 d/dq_i dq_l| <= (6 R_0 + 2 |ball - o_0|)
         |nrm| = C over all q (the farthest of the ball's centres), and d is its first-order Taylor
-        expansion within C/2 (sum_i |dq_i|)^2."""
+        expansion within C/2 (sum_i |dq_i|)^2. ``table``: :meth:`nominal_table`'s along q_nom and t,
+        when the caller has it."""
         if self.spatial is None or self.reach is None:
             return evaluate_near(t, *self.local(q, t[None], angle=False)[:2])
         ahead.wait_for(ahead.CROSSING)
@@ -334,11 +355,13 @@ class BatView:
         balls = np.ascontiguousarray(self.balls((times.size,), times), dtype=float)
         far = float(np.max(np.linalg.norm(balls - origin, axis=1)))
         curvature = (6.0 * float(R[0]) + 2.0 * far) * float(np.linalg.norm(start[0])) * (1.0 + 1e-9)
-        P = q.shape[0]
+        P, n = q.shape[0], q.shape[-1]
         offset, time = np.empty((P, 2)), np.empty(P)
+        dn, gn = (np.empty(0), np.empty((0, n))) if table is None else (
+            np.array(table[:, 0], dtype=float), np.array(table[:, 1:], dtype=float, order="C"))
         spatial_cross(T, revolute, rot, axis, start, axes, np.ascontiguousarray(q, dtype=float),
                       np.ascontiguousarray(q_nom, dtype=float), curvature, balls, pair, times, MARGIN, offset,
-                      time)
+                      time, dn, gn)
         return Pass(lateral_offset=offset, pass_time=time)
 
     def _compiled(self, q_nom: Array, dq: Array, s: Array, margin: float, a: Array, d: Array,

@@ -73,7 +73,10 @@ def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     P = s.size
     # the node motions' joint deviations (P, K, n) (their rates only at the crossings, below)
     q_nodes = q_nom[None] + (s[:, None, None] * m[None, :, :n] + z[:, None, None] * m2[None, :, :n])
-    out = view.cross(q_nodes, q_nom, errors.t)  # evaluate_near over the nodes' motions
+    # the nominal's view and bound table, once for the crossings and the verdict (None: not bounded)
+    nom = view.nominal_table(q_nom, errors.t)
+    table = None if nom is None else nom[2]
+    out = view.cross(q_nodes, q_nom, errors.t, table=table)  # evaluate_near over the nodes' motions
     offset, t_pass = out.lateral_offset, out.pass_time
     crossed = np.isfinite(t_pass)
     dt = errors.t[1] - errors.t[0]
@@ -90,17 +93,19 @@ def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     nodes = np.stack([s, z], axis=1)
     return _finish_paddle(arm, view, errors, nominal, geometry, flags, m, k_star, nodes, w, offset, t_pass,
                           crossed, qj, qdj, ga, gd, ge, rem, middle, var_d, task_at_hit, angle_hit, tolerance,
-                          errors.t[k_pass])
+                          errors.t[k_pass], nom)
 
 
 def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledMotion,
                    geometry: BatBall, flags: list[str], m: Array, k_star: int, nodes: Array, w: Array,
                    offset: Array, t_pass: Array, crossed: NDArray[np.bool_], qj: Array, qdj: Array,
                    ga: Array, gd: Array, ge: Array, rem: Array, middle: int, var_d: float,
-                   task_at_hit: Array, angle_hit: float, tolerance: float, t_nodes: Array) -> HitPrediction:
+                   task_at_hit: Array, angle_hit: float, tolerance: float, t_nodes: Array,
+                   nom: tuple[Array, Array, Array] | None = None) -> HitPrediction:
     """Step 4 and the summary for a 3-D task, over the P nodes: ``ga``, ``ge`` (P, n, 2), ``gd``
     (P, n) the gradients at the nodes' crossings, ``rem`` (P, n, n) the remainder's joint covariance
-    there, ``middle`` the node nearest the nominal motion."""
+    there, ``middle`` the node nearest the nominal motion; ``nom`` :meth:`BatView.nominal_table`'s
+    along the nominal (or ``None``)."""
     count = w.size
     rate_ab = np.einsum("jik,ji->jk", ga, qdj)
     rate_d = np.sum(gd * qdj, axis=1)
@@ -147,7 +152,8 @@ def _finish_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
                      "the crossing: a paddle turned that far clips the ball with its edge or passes it "
                      "without its face reaching the ball's plane, which the prediction does not follow")
     verdict(flags, arm, view, errors, nominal, geometry, m, k_star, no_cross, var_d,
-             float(rate_d[middle]), t_std, half + radius)
+             float(rate_d[middle]), t_std, half + radius, nominal_local=None if nom is None else nom[:2],
+             lin=None if nom is None else nom[2])
     return HitPrediction(
         hit_probability=p_hit, lateral_offset_mean=lat_mean, lateral_offset_std=lat_std,
         timing_mean=t_mean, timing_std=t_std, ball_direction_mean=dir_mean, ball_direction_std=dir_std,

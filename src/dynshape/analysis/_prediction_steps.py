@@ -103,7 +103,8 @@ def verdict(flags: list[str], arm: Arm, view: BatView, errors: ErrorPrediction, 
     """Append the verdict's flags: misses by no crossing, a nonlinear crossing time, a nonlinear flow, and
     the linearisation's own (a torque-rate limit within reach, :attr:`ErrorPrediction.flags`).
     ``nominal_local``: the noise-free swing's offset and normal distance (:meth:`BatView.local`), and
-    ``lin`` the crossing bounds' table along it (:meth:`BatView.track`), when the caller has them."""
+    ``lin`` the crossing bounds' table along it (:meth:`BatView.track`; 3-D: :meth:`BatView.nominal_table`'s),
+    when the caller has them."""
     flags.extend(errors.flags)
     if no_cross > MAX_NO_CROSSING:
         flags.append(f"{100 * no_cross:.1f} % of the trials never reach the ball's plane within the window "
@@ -125,11 +126,12 @@ def flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledM
               m: Array, k_star: int, *, lin: Array | None = None) -> float:
     """Largest gap [m] between the crossing offsets of the linear and the real (RK4) motion at the
     timing nodes :data:`CHECK_NODES` (inf where one of them does not cross); ``lin``: as in
-    :meth:`BatView.track`."""
+    :meth:`BatView.track` (planar), :meth:`BatView.nominal_table`'s table (3-D)."""
     n, K = arm.n, errors.t.size
     worst = 0.0
     q_nom = errors.state[:, :n]
     a_lin = d_lin = None
+    lin_table = lin  # the general chain's: BatView.nominal_table's (or None)
     if view.bases is not None:  # the planar track (the general chain's: view.cross per node, below)
         a_lin, d_lin = view.track(q_nom, m[:, :n], np.array(CHECK_NODES), errors.t, lin=lin)
     chain = view.dyn.planar
@@ -144,7 +146,7 @@ def flow_gap(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: SampledM
     for j, s in enumerate(CHECK_NODES):
         lin = errors.state + s * m
         if a_lin is None:  # evaluate_near over this node's linear motion, the samples a bound decides skipped
-            out = view.cross(lin[None, :, :n], q_nom, errors.t)
+            out = view.cross(lin[None, :, :n], q_nom, errors.t, table=lin_table)
         else:
             out = evaluate_near(errors.t, a_lin[j:j + 1], d_lin[j:j + 1])
         t_lin = out.pass_time[0]

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.dynamics.chain_eval import chain_pose
 
-__all__ = ["spatial_cross", "spatial_local"]
+__all__ = ["spatial_cross", "spatial_local", "spatial_nominal"]
 
 Array = NDArray[np.float64]
 
@@ -173,21 +173,40 @@ def _interval(Q, b, k, Qn, dn, gn, anchor, d_anchor, g_anchor, balls, unit, half
 
 
 @njit(**_OPT)
-def spatial_cross(T, revolute, rot, axis, start, axes, Q, Qn, C, balls, pair, t, margin, offset, time):
+def spatial_nominal(T, revolute, rot, axis, start, axes, Q, balls, pair, A, D, Gd):
+    """:func:`spatial_local` without the normal's components, and dd/dq Gd (N, n) (the bound's gradient
+    of :func:`spatial_cross`) at every configuration: the nominal motion's table, computed once for the
+    prediction's crossings. D is the d that :func:`spatial_cross` computes (the same operations)."""
+    N, n = Q.shape
+    p, Rt, R, o, z, w, nrm, face, out = _scratch(T, n)
+    for k in range(N):
+        _view_one(T, revolute, rot, axis, start, axes, Q[k], balls[k], pair, True, p, Rt, R, o, z, w, nrm,
+                  face, out)
+        A[k, 0] = out[0]
+        A[k, 1] = out[1]
+        D[k] = out[2]
+        _d_gradient(T, axes, balls[k], R, o, z, w, Gd[k])
+
+
+@njit(**_OPT)
+def spatial_cross(T, revolute, rot, axis, start, axes, Q, Qn, C, balls, pair, t, margin, offset, time,
+                  dn, gn):
     """:func:`~dynshape.analysis._crossing.evaluate_near` of the motions Q (P, K, n) (the ball at
     ``balls`` (K, 3) at the samples t (K,)) into offset (P, 2) and time (P,), deciding what the
     Taylor bounds (curvature bound C) can decide (module docs): about the nominal motion Qn (K, n)
-    and about each motion's own last evaluated sample."""
+    and about each motion's own last evaluated sample. dn (K,), gn (K, n): the nominal's d and dd/dq
+    (:func:`spatial_nominal`), or empty: computed here."""
     P, K, n = Q.shape
     p, Rt, R, o, z, w, nrm, face, out = _scratch(T, n)
     unit = math.sqrt(start[0, 0] ** 2 + start[0, 1] ** 2 + start[0, 2] ** 2)
     half_c = 0.5 * C
-    dn, gn = np.empty(K), np.empty((K, n))
-    for k in range(K):
-        _view_one(T, revolute, rot, axis, start, axes, Qn[k], balls[k], pair, False, p, Rt, R, o, z, w, nrm,
-                  face, out)
-        dn[k] = out[2]
-        _d_gradient(T, axes, balls[k], R, o, z, w, gn[k])
+    if dn.shape[0] != K:
+        dn, gn = np.empty(K), np.empty((K, n))
+        for k in range(K):
+            _view_one(T, revolute, rot, axis, start, axes, Qn[k], balls[k], pair, False, p, Rt, R, o, z, w,
+                      nrm, face, out)
+            dn[k] = out[2]
+            _d_gradient(T, axes, balls[k], R, o, z, w, gn[k])
     anchor = np.full(P, -1)
     d_anchor, g_anchor = np.zeros(P), np.zeros((P, n))
     first = -1
