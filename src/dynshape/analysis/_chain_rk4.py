@@ -179,7 +179,7 @@ def _coriolis(I6, V, H, B):
         B[r3 + 2, c3 + 1] -= f0
 
 
-@njit(**_OPT)
+@njit(**_INL)  # inlined into _sweep: a call per stage cost as much as a fifth of the stage
 def chain_stage(T, q, v, tau, want, W, ddq, Dq, Dv, Mi):
     """Forward dynamics qdd (n,) at (q, v) under the total torque ``tau`` (friction included) into
     ``ddq``; with ``want`` also d qdd/dq, d qdd/dqd (friction's slope not included) and M^-1 into

@@ -417,14 +417,20 @@ def chain_kinematics(T, q, p, J):
     _task(T, R, o, z, p, J)
 
 
-@njit(**_OPT)
+#: :func:`_frames` inlined into :func:`chain_pose`, itself inlined into its compiled callers (the prediction's
+#: per-sample and per-stage loops call it thousands of times; a call passes every array by value). Not
+#: cached on its own: it shares _frames' source (its cache file), and only lives inlined in its callers'.
+_frames_inline = njit(cache=False, nogil=True, error_model="numpy", forceinline=True)(_frames.py_func)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", forceinline=True)
 def chain_pose(T, q, p, Rt, R, o, z):
     """Task point p (m,) [m], as :func:`chain_kinematics` gives it (the same arithmetic), and the world
     rotation Rt (3, 3) of the task frame's joint at one configuration q (n,), without the Jacobian
     (the 3-D hit prediction's bat view, :mod:`dynshape.analysis._spatial_view`); R (n, 3, 3), o (n, 3),
     z (n, 3) scratch."""
     n = q.size
-    _frames(T, q, R, o, z)
+    _frames_inline(T, q, R, o, z)
     tj = int(T[n, 3])
     for r in range(3):
         for c in range(3):
