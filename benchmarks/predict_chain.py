@@ -4,9 +4,9 @@ Run it once per checkout, alternating (``PYTHONPATH=<checkout>/src python3 bench
 --out a.json``, then the other, several times), and compare the medians; ``--against b.json`` also prints
 the largest relative change of each predicted number against the other run's.
 
-What it times (best of ``--repeats`` in one process, after a warm-up call): ``predict_hit`` of the UR5's
-shaped plan (``dynshape bench``'s ``predict_seconds.ur5_hit``) and ``predict_errors`` of a 0.4 s UR5
-swing (``predict_seconds.ur5_errors``).
+What it times (best of ``--repeats`` in one process, after a warm-up call; wall and CPU time):
+``predict_hit`` of the UR5's shaped plan (``dynshape bench``'s ``predict_seconds.ur5_hit``) and
+``predict_errors`` of a 0.4 s UR5 swing (``predict_seconds.ur5_errors``).
 """
 
 from __future__ import annotations
@@ -27,13 +27,13 @@ from dynshape.planning import plan_hit
 from dynshape.trajectory import QuinticTrajectory
 
 
-def _best(fn, repeats: int) -> float:
+def _best(fn, repeats: int, clock=time.perf_counter) -> float:
     fn()
     best = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best
 
 
@@ -64,7 +64,12 @@ def main() -> None:
     out = {"ur5_hit": _best(lambda: predict_hit(ur5, plan, geo, noise), args.repeats),
            "ur5_errors": _best(lambda: predict_errors(ur5, nominal, noise), args.repeats),
            "load": os.getloadavg()[0], "numbers": numbers}
+    # the process's CPU time too: on a shared, loaded host the wall time mostly measures the others
+    cpu = time.process_time
+    out["ur5_hit_cpu"] = _best(lambda: predict_hit(ur5, plan, geo, noise), args.repeats, cpu)
+    out["ur5_errors_cpu"] = _best(lambda: predict_errors(ur5, nominal, noise), args.repeats, cpu)
     print(f"ur5_hit {1e3 * out['ur5_hit']:.2f} ms  ur5_errors {1e3 * out['ur5_errors']:.2f} ms  "
+          f"(CPU {1e3 * out['ur5_hit_cpu']:.2f}, {1e3 * out['ur5_errors_cpu']:.2f} ms)  "
           f"load {out['load']:.2f}")
     if args.out:
         with open(args.out, "w") as fh:

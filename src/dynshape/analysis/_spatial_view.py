@@ -18,7 +18,9 @@ can be from the nominal's (|d(q) - d(q_nom)| <= sum_i L_i |q_i - q_nom,i|, L_i t
 |dd/dq_i| over all q of :meth:`~dynshape.analysis._crossing.BatView.cross`) decides every test of
 evaluate_near that it can (is a face within the margin of the ball's plane at this sample, is d > 0,
 d <= 0); the rest are evaluated with the arithmetic above, so the result is what evaluate_near gives
-on the whole grid, bit for bit (tested).
+on the whole grid, bit for bit (tested). Near the crossings the same first-order bound about the
+previous motion's evaluated samples (the nodes are neighbours: q_b - q_{b-1} is small) decides most
+of what the bound about the nominal cannot.
 """
 
 from __future__ import annotations
@@ -172,6 +174,20 @@ def _interval(Q, b, k, Qn, dn, gn, anchor, d_anchor, g_anchor, balls, unit, half
     return lo, hi
 
 
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
+def _neighbour(Q, b, k, lo, hi, nd, ng, nok, half_c):
+    """(lo, hi) of motion b's d at sample k tightened by the Taylor bound about the previous motion's
+    (b - 1) sample k, where that one was evaluated (nd (K,), ng (K, n), nok (K,)): the nodes' motions
+    are close neighbours, so this decides most samples near the crossings that the bounds about the
+    nominal cannot."""
+    if b == 0 or not nok[k] or not (math.isfinite(lo) and math.isfinite(hi)):
+        return lo, hi
+    la, ha = _taylor(Q, b, k, Q[b - 1, k], nd[k], ng[k], half_c)
+    if not (math.isfinite(la) and math.isfinite(ha)):
+        return lo, hi
+    return max(lo, la), min(hi, ha)
+
+
 @njit(**_OPT)
 def spatial_nominal(T, revolute, rot, axis, start, axes, Q, balls, pair, A, D, Gd):
     """:func:`spatial_local` without the normal's components, and dd/dq Gd (N, n) (the bound's gradient
@@ -232,15 +248,32 @@ def spatial_cross(T, revolute, rot, axis, start, axes, Q, Qn, C, balls, pair, t,
         first = K - 2
     k0 = max(0, min(first - 1, K - 2))
     ab = np.empty(2)
+    # the d and dd/dq the previous motion (nd, ng where nok) and this one (cd, cg where cok) evaluated
+    nd, ng, nok = np.empty(K), np.empty((K, n)), np.zeros(K, dtype=np.bool_)
+    cd, cg, cok = np.empty(K), np.empty((K, n)), np.zeros(K, dtype=np.bool_)
     for b in range(P):
+        nd, cd = cd, nd
+        ng, cg = cg, ng
+        nok, cok = cok, nok
+        cok[:] = False
         offset[b, 0] = np.nan
         offset[b, 1] = np.nan
         time[b] = np.nan
+        carried = False  # (lo_c, hi_c): sample k's bound from the step before (its k + 1), if no evaluation
+        lo_c = hi_c = 0.0
         for k in range(k0, K - 1):
-            lo1, _ = _interval(Q, b, k + 1, Qn, dn, gn, anchor, d_anchor, g_anchor, balls, unit, half_c)
-            lo0, hi0 = _interval(Q, b, k, Qn, dn, gn, anchor, d_anchor, g_anchor, balls, unit, half_c)
+            lo1, hi1 = _interval(Q, b, k + 1, Qn, dn, gn, anchor, d_anchor, g_anchor, balls, unit, half_c)
+            if carried:
+                lo0, hi0 = lo_c, hi_c
+            else:
+                lo0, hi0 = _interval(Q, b, k, Qn, dn, gn, anchor, d_anchor, g_anchor, balls, unit, half_c)
+            if not ((lo0 > 0 and lo1 > 0) or hi0 <= 0):  # undecided: the previous motion's bound too
+                lo1, hi1 = _neighbour(Q, b, k + 1, lo1, hi1, nd, ng, nok, half_c)
+                lo0, hi0 = _neighbour(Q, b, k, lo0, hi0, nd, ng, nok, half_c)
+            carried, lo_c, hi_c = True, lo1, hi1
             if (lo0 > 0 and lo1 > 0) or hi0 <= 0:
                 continue  # d0 > 0 and d1 <= 0 ruled out
+            carried = False  # an evaluation may follow: the anchor moves
             if anchor[b] == k:
                 d0 = d_anchor[b]
             else:
@@ -249,9 +282,13 @@ def spatial_cross(T, revolute, rot, axis, start, axes, Q, Qn, C, balls, pair, t,
                 d0 = out[2]
                 anchor[b], d_anchor[b] = k, d0
                 _d_gradient(T, axes, balls[k], R, o, z, w, g_anchor[b])
+            cd[k], cok[k] = d0, True
+            for i in range(n):
+                cg[k, i] = g_anchor[b, i]
             if not d0 > 0:
                 continue
-            lo1, _ = _interval(Q, b, k + 1, Qn, dn, gn, anchor, d_anchor, g_anchor, balls, unit, half_c)
+            lo1, hi1 = _interval(Q, b, k + 1, Qn, dn, gn, anchor, d_anchor, g_anchor, balls, unit, half_c)
+            lo1, hi1 = _neighbour(Q, b, k + 1, lo1, hi1, nd, ng, nok, half_c)
             if lo1 > 0:
                 continue
             _view_one(T, revolute, rot, axis, start, axes, Q[b, k + 1], balls[k + 1], pair, True, p, Rt, R, o,
@@ -259,6 +296,9 @@ def spatial_cross(T, revolute, rot, axis, start, axes, Q, Qn, C, balls, pair, t,
             d1 = out[2]
             anchor[b], d_anchor[b] = k + 1, d1
             _d_gradient(T, axes, balls[k + 1], R, o, z, w, g_anchor[b])
+            cd[k + 1], cok[k + 1] = d1, True
+            for i in range(n):
+                cg[k + 1, i] = g_anchor[b, i]
             if d1 <= 0:
                 ab[0], ab[1] = out[0], out[1]
                 _view_one(T, revolute, rot, axis, start, axes, Q[b, k], balls[k], pair, True, p, Rt, R, o, z,
