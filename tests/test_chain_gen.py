@@ -1,11 +1,10 @@
-"""The chain's own compiled forward dynamics (dynshape.dynamics.chain_gen) against the lane kernels,
-Pinocchio's ABA and, through the engine, MuJoCo's RK4."""
+"""The chain's own compiled RK4 step (dynshape.dynamics.chain_gen) against the lane kernels, Pinocchio's
+ABA and, through the engine, MuJoCo's RK4."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from numba import njit
 
 import dynshape as ds
 from arms import reference, ur5, ur5_swing
@@ -14,18 +13,9 @@ from dynshape.dynamics.chain import chain_parameters
 from dynshape.dynamics.chain_trace import turned_chain
 from dynshape.dynamics.lane_math import LANES
 from dynshape.noise import GaussianWhiteNoise
+from dynshape.simulation._chain_rk4 import rk4_chain
 from dynshape.simulation.mujoco_engine import MujocoEngine
 from dynshape.simulation.numba_engine import NumbaEngine
-
-
-@njit
-def _fd(f, W, nl):
-    f(chain_gen.address(W), nl)
-
-
-@njit
-def _tip(f, W, nl, pos):
-    f(chain_gen.address(W), nl, chain_gen.address(pos))
 
 
 def _frictional_ur5() -> ds.Arm:
@@ -34,41 +24,51 @@ def _frictional_ur5() -> ds.Arm:
                                      armature=[0.1, 0.1, 0.05, 0.02, 0.02, 0.02])
 
 
-def _scratch(c, q, qd, tau) -> np.ndarray:
-    n = q.shape[0]
-    W = chain_lanes.chain_scratch(n, c.gravity).reshape(-1)
-    for i in range(n):
-        for col, a in ((62, q), (63, qd), (64, tau)):
-            at = ((i + 1) * chain_lanes.NC + col) * chain_lanes.PITCH
-            W[at:at + LANES] = a[i]
-    return W
-
-
-def _qdd(W, n) -> np.ndarray:
-    at = [((i + 1) * chain_lanes.NC + 64) * chain_lanes.PITCH for i in range(n)]
-    return np.array([W[a:a + LANES] for a in at])
+def _rk4_numpy(arm, q, qd, tau, brk, damping, limits, h):
+    """One RK4 step of a lane on Pinocchio's forward dynamics, the damper re-evaluated at every stage."""
+    def slope(q, qd):
+        u = tau + brk * np.clip(-damping * qd, -limits, limits)
+        return qd, arm.forward_dynamics(q, qd, u)
+    k1 = slope(q, qd)
+    k2 = slope(q + 0.5 * h * k1[0], qd + 0.5 * h * k1[1])
+    k3 = slope(q + 0.5 * h * k2[0], qd + 0.5 * h * k2[1])
+    k4 = slope(q + h * k3[0], qd + h * k3[1])
+    return tuple(x + h * (a / 6 + b / 3 + c / 3 + d / 6) for x, a, b, c, d in zip((q, qd), k1, k2, k3, k4))
 
 
 @pytest.mark.parametrize("make", [ur5, _frictional_ur5])
-def test_compiled_chain_matches_the_lane_kernels_and_pinocchio(make):
+def test_compiled_step_matches_the_lane_kernels_and_pinocchio(make):
+    """The compiled RK4 step (stages, forward dynamics, task point in one loop) against rk4_chain on the lane
+    kernels and a NumPy RK4 on Pinocchio's ABA: half the lanes braking, large states and a long step so that
+    every term counts; lanes past nl untouched."""
     arm = make()
     c = chain_parameters(arm)
     chain, n, nl = c.lanes(), arm.n, LANES - 3
-    fd, tip = chain_gen.compiled(chain, c.tip, c.gravity)
+    gen = chain_gen.compiled(chain, c.tip, c.gravity)
+    assert gen is not None
     rng = np.random.default_rng(7)
     q, qd = rng.uniform(-3, 3, (n, LANES)), rng.uniform(-4, 4, (n, LANES))
     tau = rng.uniform(-30, 30, (n, LANES))
-    lanes, mine = _scratch(c, q, qd, tau), _scratch(c, q, qd, tau)
-    chain_lanes.fd_core(chain, lanes, np.zeros(n * n * LANES), nl, n)
-    _fd(fd, mine, nl)
-    got, ref = _qdd(mine, n), _qdd(lanes, n)
-    scale = np.abs(ref[:, :nl]).max()
-    np.testing.assert_allclose(got[:, :nl], ref[:, :nl], rtol=0, atol=1e-13 * scale)
-    np.testing.assert_array_equal(got[:, nl:], tau[:, nl:])  # lanes past nl untouched
-    pin = np.array([arm.forward_dynamics(q[:, ln], qd[:, ln], tau[:, ln]) for ln in range(nl)]).T
-    np.testing.assert_allclose(got[:, :nl], pin, rtol=0, atol=1e-12 * scale)
-    pos, want = np.zeros((3, LANES)), np.zeros((3, LANES))
-    _tip(tip, mine, nl, pos)
+    brk = (np.arange(LANES) % 2).astype(float)
+    damping, limits = np.linspace(20.0, 60.0, n), np.linspace(10.0, 40.0, n)
+    h = 0.01
+    got = []
+    for g in (gen, None):
+        x, v, pos = q.copy(), qd.copy(), np.zeros((3, LANES))
+        S, Mm = chain_lanes.chain_scratch(n, c.gravity), np.empty((n, n, LANES))
+        rk4_chain(chain, h, x, v, tau, brk, damping, limits, nl, S, Mm, None, c.tip, pos, g)
+        got.append((x, v, pos))
+    (x, v, pos), (xl, vl, posl) = got
+    np.testing.assert_allclose(x[:, :nl], xl[:, :nl], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(v[:, :nl], vl[:, :nl], rtol=0, atol=1e-12 * np.abs(vl[:, :nl]).max())
+    np.testing.assert_allclose(pos[:, :nl], posl[:, :nl], rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(x[:, nl:], q[:, nl:])
+    np.testing.assert_array_equal(pos[:, nl:], 0.0)
+    for ln in range(0, nl, 7):
+        xp, vp = _rk4_numpy(arm, q[:, ln], qd[:, ln], tau[:, ln], brk[ln], damping, limits, h)
+        np.testing.assert_allclose(x[:, ln], xp, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(v[:, ln], vp, rtol=0, atol=1e-10 * np.abs(vp).max())
+    want = np.zeros((3, LANES))
     chain_lanes.chain_tip(chain, c.tip, q, nl, chain_lanes.chain_scratch(n, c.gravity), want)
     np.testing.assert_allclose(pos[:, :nl], want[:, :nl], rtol=0, atol=1e-15)
 

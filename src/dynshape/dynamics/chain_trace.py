@@ -2,7 +2,8 @@
 :mod:`dynshape.dynamics.chain_gen` compiles for the Monte Carlo.
 
 The algorithm is the one of :mod:`dynshape.dynamics.chain_lanes` (world-frame recursive Newton-Euler
-for the bias torque, the composite-rigid-body algorithm for M, Cholesky), run here once in Python on
+for the bias torque, the composite-rigid-body algorithm for M; here M = U^T D U without square roots
+where the lane kernels take Cholesky's), run here once in Python on
 tracing values: a :class:`_Var` stands for a per-lane quantity and every operation on one emits a
 line of code, while a model constant stays a float, so that products with the model's zeros and
 ones, sums with its zeros and the base's frame (at rest, identity rotation) vanish from the text.
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["fd_lines", "tip_lines", "turned_chain"]
+__all__ = ["fd_lines", "turned_chain"]
 
 
 def _aligning(axis: np.ndarray) -> np.ndarray:
@@ -159,26 +160,19 @@ def _frames(tp: _Tape, turned: tuple, q: list, upto: int):
     return out
 
 
-def tip_lines(turned: tuple) -> tuple[list[str], list[str]]:
-    """Lines computing the task point from q0.. (inputs named ``q{i}``) and the three output expressions."""
-    tp = _Tape()
-    tj = int(turned[4][0])
-    q = [_Var(f"q{i}") for i in range(tj + 1)]
-    R, o, _ = _frames(tp, turned, q, tj)[-1]
-    p = tp.vadd(o, tp.matvec(R, [float(x) for x in turned[4][1:4]]))
-    return tp.lines, [tp.text(x) for x in p]
-
-
-def fd_lines(chain: tuple, turned: tuple, grav: np.ndarray) -> tuple[list[str], list[str]]:
+def fd_lines(chain: tuple, turned: tuple, grav: np.ndarray) -> tuple[list[str], list[str], list[str]]:
     """Lines computing qdd from ``q{i}``, ``v{i}`` (qd) and ``u{i}`` (the torque) of the chain's n joints,
-    and the n output expressions (armature on M's diagonal, the joint friction, as a call
-    ``_res(v, b, f, v_s)``, off the torque; :mod:`dynshape.dynamics.friction`)."""
+    the n output expressions (armature on M's diagonal, the joint friction, as a call
+    ``_res(v, b, f, v_s)``, off the torque; :mod:`dynshape.dynamics.friction`) and the three of the task
+    point (turned[4]) [m], from the same frames."""
     mass, drive = chain[4], chain[7]
     com, Ic = turned[2], turned[3]
     n = mass.size
     tp = _Tape()
     q, qd, tau = ([_Var(f"{c}{i}") for i in range(n)] for c in "qvu")
     frames = _frames(tp, turned, q, n - 1)
+    R, o, _ = frames[int(turned[4][0])]
+    tip = tp.vadd(o, tp.matvec(R, [float(x) for x in turned[4][1:4]]))
     o, w, al, a = (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, tuple(-float(x) for x in grav)
     body = []
     for i in range(n):  # velocities, accelerations at qdd = 0, each body's force and moment
@@ -230,28 +224,28 @@ def fd_lines(chain: tuple, turned: tuple, grav: np.ndarray) -> tuple[list[str], 
         M[i][i] = tp.add(M[i][i], arm)
         if b != 0.0 or fc != 0.0:
             rhs[i] = tp.sub(rhs[i], tp.new(f"_res({qd[i].name}, {b!r}, {fc!r}, {vs!r})"))
-    U = [[None] * n for _ in range(n)]  # Cholesky M = U^T U, 1 / U_jj kept
-    inv = [None] * n
+    # M = U^T D U (U unit upper triangular), without square roots: T[k][i] = D_k U[k][i], 1 / D_j kept
+    U, T, inv = [[None] * n for _ in range(n)], [[None] * n for _ in range(n)], [None] * n
     for j in range(n):
         x = M[j][j]
         for k in range(j):
-            x = tp.sub(x, tp.mul(U[k][j], U[k][j]))
-        inv[j] = tp.new(f"1.0 / np.sqrt({tp.text(x)})")
+            x = tp.sub(x, tp.mul(T[k][j], U[k][j]))
+        inv[j] = tp.new(f"1.0 / {tp.text(x)}")
         for i in range(j + 1, n):
             x = M[j][i]
             for k in range(j):
-                x = tp.sub(x, tp.mul(U[k][j], U[k][i]))
-            U[j][i] = tp.mul(x, inv[j])
+                x = tp.sub(x, tp.mul(T[k][j], U[k][i]))
+            T[j][i], U[j][i] = x, tp.mul(x, inv[j])
     y = [None] * n
     for j in range(n):
         x = rhs[j]
         for k in range(j):
             x = tp.sub(x, tp.mul(U[k][j], y[k]))
-        y[j] = tp.mul(x, inv[j])
+        y[j] = x
     out = [None] * n
     for j in range(n - 1, -1, -1):
-        x = y[j]
+        x = tp.mul(y[j], inv[j])
         for k in range(j + 1, n):
             x = tp.sub(x, tp.mul(U[j][k], out[k]))
-        out[j] = tp.mul(x, inv[j])
-    return tp.lines, [tp.text(x) for x in out]
+        out[j] = x
+    return tp.lines, [tp.text(x) for x in out], [tp.text(x) for x in tip]

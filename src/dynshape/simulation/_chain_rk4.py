@@ -27,6 +27,9 @@ __all__ = ["rk4_chain"]
 _Q, _QD, _B = 62, 63, 64  # the forward dynamics' inputs (q, qd, tau) and output (qdd)
 _X, _V, _U = 71, 72, 73  # the state at the start of the step, the held torque
 _KQ, _KV = 74, 78  # slopes of q (74-77) and qd (78-81) of the four stages
+# the compiled step's own columns (dynshape.dynamics.chain_gen): the step's end, the braking flag, the
+# damper's C_b and limit (lanes 0, 1), the task point of the start (row 1)
+_XN, _VN, _BRK, _DL, _TIP = 78, 79, 80, 81, 65
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
@@ -84,6 +87,10 @@ def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm, lanes=None,
     n = x.shape[0]
     W = S.reshape(S.size)
     M = Mm.reshape(Mm.size)
+    if gen is not None:
+        if lanes is None:
+            _gen_step(gen, h, x, v, base, brk, damping, limits, nl, W, pos)
+            return
     for i in range(n):
         R = W[(i + 1) * NC * _P:(i + 2) * NC * _P]
         for ln in range(nl):
@@ -93,15 +100,7 @@ def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm, lanes=None,
     for st in range(4):
         for i in range(n):
             _stage(W, nl, i, st, h, brk, damping[i], limits[i])
-        if gen is not None:
-            if lanes is None:
-                gen[0](_address(W), nl)
-                if st == 0 and pos is not None:
-                    gen[1](_address(W), nl, _address(pos))
-            else:
-                _fd_stage(chain, W, M, nl, n, lanes, st, tip, pos)
-        else:
-            _fd_stage(chain, W, M, nl, n, lanes, st, tip, pos)
+        _fd_stage(chain, W, M, nl, n, lanes, st, tip, pos)
     for i in range(n):
         R = W[(i + 1) * NC * _P:(i + 2) * NC * _P]
         for ln in range(nl):
@@ -114,3 +113,32 @@ def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm, lanes=None,
         for ln in range(nl):
             x[i, ln] = R[_X * _P + ln]
             v[i, ln] = R[_V * _P + ln]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
+def _gen_step(gen, h, x, v, base, brk, damping, limits, nl, W, pos):
+    """The RK4 step on the chain's own compiled step (:func:`dynshape.dynamics.chain_gen.source`: the stages,
+    the forward dynamics, the weighed slopes and the task point of the start in one loop over the lanes):
+    its inputs into the scratch's columns, the step's end (and the task point into pos) out of them."""
+    n = x.shape[0]
+    for i in range(n):
+        R = W[(i + 1) * NC * _P:(i + 2) * NC * _P]
+        R[_DL * _P] = damping[i]
+        R[_DL * _P + 1] = limits[i]
+        for ln in range(nl):
+            R[_X * _P + ln] = x[i, ln]
+            R[_V * _P + ln] = v[i, ln]
+            R[_U * _P + ln] = base[i, ln]
+    R1 = W[NC * _P:2 * NC * _P]
+    for ln in range(nl):
+        R1[_BRK * _P + ln] = brk[ln]
+    gen[0](_address(W), nl, h)
+    for i in range(n):
+        R = W[(i + 1) * NC * _P:(i + 2) * NC * _P]
+        for ln in range(nl):
+            x[i, ln] = R[_XN * _P + ln]
+            v[i, ln] = R[_VN * _P + ln]
+    if pos is not None:
+        for r in range(3):
+            for ln in range(nl):
+                pos[r, ln] = R1[(_TIP + r) * _P + ln]
