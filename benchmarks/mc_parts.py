@@ -8,7 +8,7 @@ RK4 at 1 ms, the paper's 16 N^2 m^2 noise at 0.1 ms, one thread), it times in on
   ``record_torque=False``: what ``dynshape bench`` reports as ``mc_fast``);
 - the parts alone, on the kernel's own compiled functions: the noise draw (SeedSequence seeding per
   trial, PCG64, ziggurat, lane by lane), the RK4 step of a block of lanes (the general chain's on the
-  lane kernels, then on the chain's own compiled forward dynamics, :mod:`dynshape.dynamics.chain_gen`,
+  lane kernels, then on the chain's own compiled RK4 step, :mod:`dynshape.dynamics.chain_gen`,
   which the engine runs since issue 27; for the 3-joint arm with the
   torque, task point and limit check it records in the same loop), the recording of a state
   (the task point into the kernel's lane record, and that record's q, qd and task point written out to
@@ -97,7 +97,7 @@ def _steps(P3, g2, chain, grav, tip, blocks, steps, x0, v0, base):
 
 @njit(nogil=True)
 def _chain_steps(chain, grav, gen, blocks, steps, x0, v0, base):
-    """The general chain's RK4 step on its own compiled forward dynamics (since issue 27: ``gen``)."""
+    """The general chain's RK4 step on its own compiled step (since issue 27: ``gen``)."""
     n, lanes = x0.shape
     x, v = x0.copy(), v0.copy()
     brk, damping, limits = np.zeros(lanes), np.zeros(n), np.full(n, np.inf)
@@ -186,7 +186,7 @@ def _case(arm, label: str, trials: int) -> None:
     ]
     gen = eng._compiled_chain() if hasattr(eng, "_compiled_chain") else None
     if gen is not None:
-        rows.append(("  on the chain's compiled FD", trials,
+        rows.append(("  on the chain's compiled step", trials,
                      lambda: _chain_steps(chain, eng.chain.gravity, gen, blocks, steps, x0, v0, base)))
     rows += [
         ("record (every control sample)", trials * steps / samples,

@@ -1,20 +1,28 @@
-"""One chain's forward dynamics compiled for it: the Monte Carlo's general-chain step (issue 27).
+"""One chain's RK4 step compiled for it: the Monte Carlo's general-chain step (issue 27).
 
-:func:`compiled` writes the straight-line forward dynamics of :mod:`dynshape.dynamics.chain_trace`
-into a module of its own and compiles it as two C callbacks (``numba.cfunc``) that the rollout
-kernel calls through a function pointer, so that the rollout kernel itself compiles once for every
-chain (its argument type is the callbacks' signature) and stays in numba's cache:
+:func:`compiled` writes the straight-line forward dynamics of :mod:`dynshape.dynamics.chain_trace`,
+wrapped in the four RK4 stages, into a module of its own and compiles it as a C callback
+(``numba.cfunc``) that the rollout kernel calls through a function pointer, so that the rollout kernel
+itself compiles once for every chain (its argument type is the callback's signature) and stays in
+numba's cache: ``step(W, nl, h)`` takes lanes [0, nl) of the flat scratch W
+(:func:`~dynshape.dynamics.chain_lanes.chain_scratch`) one RK4 step of h [s] on, from the state and the
+held torque in columns 71-73 of rows 1..n, with the brake's damper (C_b and limit in lanes 0, 1 of column
+81, the braking flag in row 1's column 80) re-evaluated at every stage, as
+:func:`~dynshape.simulation._chain_rk4.rk4_chain` does it on the lane kernels (to rounding); the step's
+end into columns 78-79, the task point of its start into row 1's columns 65-67.
 
-- ``fd(W, nl)``: qdd into column 64 of rows 1..n of the flat scratch W
-  (:func:`~dynshape.dynamics.chain_lanes.chain_scratch`) from q, qd and the torque in its columns
-  62-64, for lanes [0, nl), as :func:`~dynshape.dynamics.chain_lanes.fd_core` does (to rounding);
-- ``tip(W, nl, pos)``: the task point (3, LANES) [m] of the q in column 62.
+The stage loop is outside the loop over the lanes and the body is emitted once, so the code (and the
+compile) is about that of one forward dynamics, while the stages' inputs, slopes and weighed sums stay
+in that loop (the lanes vectorise: AVX-512, 8 lanes at once where present); the forward dynamics solves
+M = U^T D U without square roots. Measured on the UR5 against the first version (four calls of a
+generated forward dynamics, the stage loops in the rollout kernel): 210-250 -> 175-180 ns per lane-step
+(process CPU, alternated, loaded 2-core machine).
 
 The module's name is a digest of its text and of :func:`dynshape.numba_cache.package_stamp` (every
 kernel source of the package, whose helpers it inlines), so that another chain, another model or an
 upgrade never meets a stale file; it lives in ``$NUMBA_CACHE_DIR/dynshape-chains`` when that is set,
 else in ``__pycache__/chains`` beside this file, else in the user's cache folder, with numba's cache of
-it beside it. A chain compiles once per cache folder: 6-12 s for the UR5 (1785 lines; 0.6 s to load).
+it beside it. A chain compiles once per cache folder: 7-13 s for the UR5 (about 1900 lines; 0.6 s to load).
 
 Only all-revolute chains without a per-trial plant (:func:`~dynshape.dynamics.chain_trace.turned_chain`);
 the others keep :mod:`dynshape.dynamics.chain_lanes`.

@@ -6,9 +6,10 @@ pointer, constant offsets), so every loop over the lanes vectorises. As MuJoCo's
 controls held over the step, the damper ``-clip(damping * qd, -limits, limits)`` re-evaluated at
 every stage for the braking lanes (the brake's C_b, not the joint's own viscous friction, which
 with the Coulomb term and the armature is part of the forward dynamics: the chain tuple's ``drive``,
-:mod:`dynshape.dynamics.friction`). The forward dynamics is the chain's own compiled code when the
-caller has it (:mod:`dynshape.dynamics.chain_gen`: the UR5's RK4 step 2.3 times as fast), else
-the lane kernels'. The step in [s], torques in [N m].
+:mod:`dynshape.dynamics.friction`). With the chain's own compiled step
+(:mod:`dynshape.dynamics.chain_gen`: the whole step in one loop over the lanes; mc_parts measures it
+against the lane kernels) the stages run there, else here on the lane kernels' forward dynamics. The
+step in [s], torques in [N m].
 """
 
 from __future__ import annotations
@@ -82,7 +83,7 @@ def rk4_chain(chain, h, x, v, base, brk, damping, limits, nl, S, Mm, lanes=None,
     Mm (n, n, L); ``lanes``: each lane's own plant (:data:`~dynshape.dynamics.chain_lanes.LANE_ROWS`)
     or ``None``. With ``pos`` (3, L), the task point ``tip`` (joint, x, y, z) of the start state x
     [m] too, read off the first stage's kinematics (:func:`_tip_of_stage`). ``gen``: the chain's own
-    compiled (fd, tip) callbacks (:func:`dynshape.dynamics.chain_gen.compiled`), used in place of the
+    compiled step, a 1-tuple (:func:`dynshape.dynamics.chain_gen.compiled`), used in place of the
     lane kernels when ``lanes`` is None, or ``None``."""
     n = x.shape[0]
     W = S.reshape(S.size)

@@ -75,7 +75,7 @@ def _plant_step(chain, dt, hsub, sub, braking, x, v, base, brk, damping, limits,
     """One plant step of dt [s] of lanes [0, nl) of x, v (n, L) of the general chain (``lanes``: each lane's
     own plant, or ``None``); ``braking`` lanes have brk = 1. With ``pos`` (3, L), the task point ``tip``
     of the start state too (from the first RK4 call's first stage, which starts there). ``gen``: the
-    chain's compiled forward dynamics (:func:`~._chain_rk4.rk4_chain`) or ``None``.
+    chain's compiled RK4 step (:func:`~._chain_rk4.rk4_chain`) or ``None``.
 
     With none braking, one RK4 step; else ``sub`` substeps of hsub [s] for the braking lanes, while the
     others (when the block is mixed) keep their single step. xa, va, x0, v0 (n, L) scratch.
@@ -115,7 +115,7 @@ def _chain_step(chain, dt, sub, braking, cur, nxt, rows, hold, damping, limits, 
     """One plant step of the general chain from slot ``cur`` of the lane record into slot ``nxt``: the
     damped torque, the task point when ``record``, the step (:func:`_plant_step`; ``braking`` lanes
     have the damper flag), the limit check. work = (states (7, n, L), S, Mm) scratch of the step and
-    the chain's compiled forward dynamics or ``None`` (``gen`` of :func:`rollout_chunk`)."""
+    the chain's compiled RK4 step or ``None`` (``gen`` of :func:`rollout_chunk`)."""
     n = hold.shape[0]
     X, S, Mm, gen = work
     x, v, base, xa, va, x0, v0 = X[0], X[1], X[2], X[3], X[4], X[5], X[6]
@@ -257,7 +257,7 @@ def rollout_chunk(P3, g2, chain, grav, tip, axes, hold, noise, period, q0, qd0, 
     measures and commands c_k; the steps of period k add ``(1 - brk) ((c_k - hold[k]) + delta c_k)`` to
     their noise row (the gain error then acts on the command), so the recorded torque is the applied one.
 
-    ``gen``: the general chain's own compiled forward dynamics, the (fd, tip) callbacks of
+    ``gen``: the general chain's own compiled RK4 step, the 1-tuple of
     :func:`dynshape.dynamics.chain_gen.compiled` (used for the trials without a plant of their own), or
     ``None``: the lane kernels of :mod:`dynshape.dynamics.chain_lanes`.
     """

@@ -155,7 +155,7 @@ class NumbaEngine(RolloutEngine):
     path
         ``'auto'`` (default: planar for a planar chain of three joints), ``'planar'`` or ``'general'``.
     compiled_chain
-        On the general path, run the chain's own compiled forward dynamics
+        On the general path, run the chain's own compiled RK4 step
         (:mod:`dynshape.dynamics.chain_gen`: about 7 s to compile the UR5's, once per cache folder; all
         revolute chains, trials without a plant of their own), default True; False keeps the lane
         kernels (the same numbers to rounding).
@@ -206,7 +206,7 @@ class NumbaEngine(RolloutEngine):
         self._gen: tuple | None = None
 
     def _compiled_chain(self) -> tuple | None:
-        """The chain's (fd, tip) callbacks (:func:`dynshape.dynamics.chain_gen.compiled`), made on first
+        """The chain's compiled RK4 step (:func:`dynshape.dynamics.chain_gen.compiled`), made on first
         use, or ``None`` (not asked for, or a chain it does not take)."""
         if self._use_gen and self._gen is None:
             from dynshape.dynamics.chain_gen import compiled
