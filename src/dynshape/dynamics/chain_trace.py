@@ -214,11 +214,15 @@ def fd_lines(chain: tuple, turned: tuple, grav: np.ndarray) -> tuple[list[str], 
         mc += m
         p[i], L[i] = tp.cross(z, h), tp.matvec(Jc, z)
         below = on
+    # M[i][j] = z_i . (L_j + (o_j - o_i) x p_j) in Pluecker form: (z_i, o_i x z_i) . (L_j + o_j x p_j, p_j)
     M = [[None] * n for _ in range(n)]
+    mom = [tp.cross(body[i][0], body[i][1]) for i in range(n - 1)]
     for j in range(n):
-        for i in range(j + 1):
-            D = tp.vsub(body[j][0], body[i][0])
-            M[i][j] = tp.dot(body[i][1], tp.vadd(L[j], tp.cross(D, p[j])))
+        M[j][j] = tp.dot(body[j][1], L[j])
+        if j > 0:
+            Nj = tp.vadd(L[j], tp.cross(body[j][0], p[j]))
+            for i in range(j):
+                M[i][j] = tp.add(tp.dot(body[i][1], Nj), tp.dot(mom[i], p[j]))
     for i in range(n):
         arm, b, fc, vs = (float(x) for x in drive[i])
         M[i][i] = tp.add(M[i][i], arm)
