@@ -1,20 +1,28 @@
-"""One chain's forward dynamics compiled for it: the Monte Carlo's general-chain step (issue 27).
+"""One chain's RK4 step compiled for it: the Monte Carlo's general-chain step (issue 27).
 
-:func:`compiled` writes the straight-line forward dynamics of :mod:`dynshape.dynamics.chain_trace`
-into a module of its own and compiles it as two C callbacks (``numba.cfunc``) that the rollout
-kernel calls through a function pointer, so that the rollout kernel itself compiles once for every
-chain (its argument type is the callbacks' signature) and stays in numba's cache:
+:func:`compiled` writes the straight-line forward dynamics of :mod:`dynshape.dynamics.chain_trace`,
+wrapped in the four RK4 stages, into a module of its own and compiles it as a C callback
+(``numba.cfunc``) that the rollout kernel calls through a function pointer, so that the rollout kernel
+itself compiles once for every chain (its argument type is the callback's signature) and stays in
+numba's cache: ``step(W, nl, h)`` takes lanes [0, nl) of the flat scratch W
+(:func:`~dynshape.dynamics.chain_lanes.chain_scratch`) one RK4 step of h [s] on, from the state and the
+held torque in columns 71-73 of rows 1..n, with the brake's damper (C_b and limit in lanes 0, 1 of column
+81, the braking flag in row 1's column 80) re-evaluated at every stage, as
+:func:`~dynshape.simulation._chain_rk4.rk4_chain` does it on the lane kernels (to rounding); the step's
+end into columns 78-79, the task point of its start into row 1's columns 65-67.
 
-- ``fd(W, nl)``: qdd into column 64 of rows 1..n of the flat scratch W
-  (:func:`~dynshape.dynamics.chain_lanes.chain_scratch`) from q, qd and the torque in its columns
-  62-64, for lanes [0, nl), as :func:`~dynshape.dynamics.chain_lanes.fd_core` does (to rounding);
-- ``tip(W, nl, pos)``: the task point (3, LANES) [m] of the q in column 62.
+The stage loop is outside the loop over the lanes and the body is emitted once, so the code (and the
+compile) is about that of one forward dynamics, while the stages' inputs, slopes and weighed sums stay
+in that loop (the lanes vectorise: AVX-512, 8 lanes at once where present); the forward dynamics solves
+M = U^T D U without square roots. Measured on the UR5 against the first version (four calls of a
+generated forward dynamics, the stage loops in the rollout kernel): 210-250 -> 175-180 ns per lane-step
+(process CPU, alternated, loaded 2-core machine).
 
 The module's name is a digest of its text and of :func:`dynshape.numba_cache.package_stamp` (every
 kernel source of the package, whose helpers it inlines), so that another chain, another model or an
 upgrade never meets a stale file; it lives in ``$NUMBA_CACHE_DIR/dynshape-chains`` when that is set,
 else in ``__pycache__/chains`` beside this file, else in the user's cache folder, with numba's cache of
-it beside it. A chain compiles once per cache folder: 6-12 s for the UR5 (1785 lines; 0.6 s to load).
+it beside it. A chain compiles once per cache folder: 7-13 s for the UR5 (about 1900 lines; 0.6 s to load).
 
 Only all-revolute chains without a per-trial plant (:func:`~dynshape.dynamics.chain_trace.turned_chain`);
 the others keep :mod:`dynshape.dynamics.chain_lanes`.
@@ -38,16 +46,18 @@ from numba.extending import intrinsic
 
 import dynshape.numba_cache  # before the decorators: the kernels' cache key
 from dynshape.dynamics.chain_lanes import NC, PITCH
-from dynshape.dynamics.chain_trace import fd_lines, tip_lines, turned_chain
-from dynshape.dynamics.lane_math import LANES
+from dynshape.dynamics.chain_trace import fd_lines, turned_chain
 
-__all__ = ["FD_SIGNATURE", "TIP_SIGNATURE", "address", "compiled", "source"]
+__all__ = ["STEP_SIGNATURE", "address", "compiled", "source"]
 
 _F8P = types.CPointer(types.float64)
-#: The callbacks' signatures: fd(W, nl) and tip(W, nl, pos).
-FD_SIGNATURE = types.void(_F8P, types.int64)
-TIP_SIGNATURE = types.void(_F8P, types.int64, _F8P)
-_Q, _QD, _B = 62, 63, 64
+#: The callback's signature: step(W, nl, h).
+STEP_SIGNATURE = types.void(_F8P, types.int64, types.float64)
+# columns of joint i's row (i + 1) of the scratch: the state at the step's start and the held torque (filled
+# by the caller), the previous stage's slopes, their weighed sums, the state at the step's end; of row 1
+# only: the braking flag, the task point (x, y, z); lanes 0 and 1 of column _DL: the damper's C_b and limit
+_X, _V, _U, _PQ, _PV, _AQ, _AV, _XN, _VN = 71, 72, 73, 74, 75, 76, 77, 78, 79
+_BRK, _DL, _TIP = 80, 81, 65
 # numba calls its first-class function types (the callbacks' arguments to the rollout kernel) experimental;
 # the feature is what this module is for, and the tests check it against the lane kernels
 warnings.filterwarnings("ignore", message=".*First-class function type feature is experimental",
@@ -78,38 +88,49 @@ def source(chain: tuple, tip: np.ndarray, grav: np.ndarray) -> str | None:
         return None
     n = chain[4].size
     size = (n + 2) * NC * PITCH
-    lines, outs = fd_lines(chain, turned, grav)
-    body = [f"q{i} = W[{_at(i, _Q)} + ln]\nv{i} = W[{_at(i, _QD)} + ln]\nu{i} = W[{_at(i, _B)} + ln]"
-            for i in range(n)]
-    body += lines + [f"W[{_at(i, _B)} + ln] = {outs[i]}" for i in range(n)]
-    tlines, touts = tip_lines(turned)
-    tj = int(turned[4][0])
-    tbody = [f"q{i} = W[{_at(i, _Q)} + ln]" for i in range(tj + 1)]
-    tbody += tlines + [f"pos[{r * LANES} + ln] = {touts[r]}" for r in range(3)]
-    pad = "\n        "
+    lines, outs, touts = fd_lines(chain, turned, grav)
+    head = [f"c{i} = W[{_at(i, _DL)}]\nl{i} = W[{_at(i, _DL) + 1}]" for i in range(n)]
+    body = [f"b_ = W[{_at(0, _BRK)} + ln]"]
+    for i in range(n):  # the stage's inputs from the previous stage's slopes (none in the first)
+        body.append(f"x{i} = W[{_at(i, _X)} + ln]\ny{i} = W[{_at(i, _V)} + ln]\n"
+                    f"r_ = W[{_at(i, _PQ)} + ln]\npq{i} = r_ if keep else 0.0\n"
+                    f"r_ = W[{_at(i, _PV)} + ln]\npv{i} = r_ if keep else 0.0\n"
+                    f"r_ = W[{_at(i, _AQ)} + ln]\naq{i} = r_ if keep else 0.0\n"
+                    f"r_ = W[{_at(i, _AV)} + ln]\nav{i} = r_ if keep else 0.0\n"
+                    f"q{i} = x{i} + a * pq{i}\nv{i} = y{i} + a * pv{i}\n"
+                    f"u{i} = W[{_at(i, _U)} + ln] + b_ * min(max(-c{i} * v{i}, -l{i}), l{i})")
+    body += lines
+    for i in range(n):  # the slopes, their weighed sums and the step's end as it stands after this stage
+        body.append(f"d{i} = {outs[i]}\nW[{_at(i, _PQ)} + ln] = v{i}\nW[{_at(i, _PV)} + ln] = d{i}\n"
+                    f"sq{i} = aq{i} + v{i} * wt\nsv{i} = av{i} + d{i} * wt\n"
+                    f"W[{_at(i, _AQ)} + ln] = sq{i}\nW[{_at(i, _AV)} + ln] = sv{i}\n"
+                    f"W[{_at(i, _XN)} + ln] = x{i} + sq{i} * h\nW[{_at(i, _VN)} + ln] = y{i} + sv{i} * h")
+    for r in range(3):  # the task point of the step's start (the first stage's q)
+        body.append(f"e_ = {touts[r]}\nr_ = W[{_at(0, _TIP + r)} + ln]\n"
+                    f"W[{_at(0, _TIP + r)} + ln] = e_ if first else r_")
+    head_text = "\n    ".join(x for b in head for x in b.splitlines())
+    body_text = "\n            ".join(x for b in body for x in b.splitlines())
     return f'''"""Generated by dynshape.dynamics.chain_gen for one chain ({n} joints); do not edit."""
 import numpy as np
 from numba import carray, cfunc
 
-from dynshape.dynamics.chain_gen import FD_SIGNATURE, TIP_SIGNATURE
+from dynshape.dynamics.chain_gen import STEP_SIGNATURE
 from dynshape.dynamics.friction import friction_resistance as _res
 from dynshape.dynamics.lane_math import FAST
 from dynshape.dynamics.lane_math import sincos as _sincos
 
 
-@cfunc(FD_SIGNATURE, cache=True, nopython=True, nogil=True, error_model="numpy", fastmath=FAST)
-def fd(p, nl):
+@cfunc(STEP_SIGNATURE, cache=True, nopython=True, nogil=True, error_model="numpy", fastmath=FAST)
+def step(p, nl, h):
     W = carray(p, ({size},))
-    for ln in range(nl):
-        {pad.join(x for b in body for x in b.splitlines())}
-
-
-@cfunc(TIP_SIGNATURE, cache=True, nopython=True, nogil=True, error_model="numpy", fastmath=FAST)
-def tip(p, nl, q):
-    W = carray(p, ({size},))
-    pos = carray(q, ({3 * LANES},))
-    for ln in range(nl):
-        {pad.join(tbody)}
+    {head_text}
+    for st in range(4):
+        a = 0.0 if st == 0 else (h if st == 3 else 0.5 * h)
+        wt = {1.0 / 6.0!r} if st == 0 or st == 3 else {1.0 / 3.0!r}
+        keep = st > 0
+        first = st == 0
+        for ln in range(nl):
+            {body_text}
 '''
 
 
@@ -162,4 +183,4 @@ def _load(text: str, name: str) -> tuple:
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module  # numba's cache imports it by name when it loads the callbacks
     spec.loader.exec_module(module)
-    return module.fd, module.tip
+    return (module.step,)
