@@ -420,7 +420,8 @@ def chain_kinematics(T, q, p, J):
 #: :func:`_frames` inlined into :func:`chain_pose`, itself inlined into its compiled callers (the prediction's
 #: per-sample and per-stage loops call it thousands of times; a call passes every array by value). Not
 #: cached on its own: it shares _frames' source (its cache file), and only lives inlined in its callers'.
-_frames_inline = njit(cache=False, nogil=True, error_model="numpy", fastmath=False, forceinline=True)(_frames.py_func)
+_frames_inline = njit(cache=False, nogil=True, error_model="numpy", fastmath=False,
+                      forceinline=True)(_frames.py_func)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)  # callers: no fastmath
