@@ -92,7 +92,7 @@ def test_engine_on_the_compiled_chain_agrees_with_the_lane_kernels_and_mujoco():
     w = GaussianWhiteNoise.isotropic(4.0, 6).sample_trials(3, nom.n_steps, 1e-3, trials=66)
     brake = ds.Brake.for_arm(arm, [400.0, 400.0, 200.0, 50.0, 50.0, 20.0])
     times = np.where(np.arange(66) % 3 == 0, np.inf, 0.05 + 0.003 * np.arange(66))
-    mine = NumbaEngine(arm)
+    mine = NumbaEngine(arm, compiled_chain=True)
     assert mine._compiled_chain() is not None
     fast = mine.rollout(nom, w, brake=brake, brake_times=times)
     lanes = NumbaEngine(arm, compiled_chain=False).rollout(nom, w, brake=brake, brake_times=times)
@@ -104,4 +104,5 @@ def test_engine_on_the_compiled_chain_agrees_with_the_lane_kernels_and_mujoco():
 
 
 def test_the_planar_path_never_builds_a_chain():
-    assert NumbaEngine(reference())._compiled_chain() is None
+    assert NumbaEngine(reference(), compiled_chain=True)._compiled_chain() is None
+    assert NumbaEngine(ur5_swing()[0])._compiled_chain() is None  # opt-in

@@ -239,11 +239,16 @@ def _fast_variants(arm, nominal, noise, config: BenchConfig) -> dict[str, object
     from dynshape.simulation.numba_engine import NumbaEngine
 
     trials, steps = config.fast_trials, nominal.n_steps
-    one, two = NumbaEngine(arm), NumbaEngine(arm, threads=2)
+    # a general chain's headline runs its own compiled step (opt-in: compiled_chain=True);
+    # mc_fast_lane_kernels is the default engine's (the lane kernels)
+    one, two = NumbaEngine(arm, compiled_chain=True), NumbaEngine(arm, threads=2, compiled_chain=True)
     full = Rollout.empty(trials, nominal.t.shape[0], one.plant_steps(nominal), arm.n, arm.m)
     runs = {"mc_fast": (one, _lean(one, nominal, trials)),
             "mc_fast_2threads": (two, _lean(two, nominal, trials)),
             "mc_fast_full_record": (one, {"out": full}), "mc_fast_fresh": (one, {})}
+    if one.path == "general":
+        lanes = NumbaEngine(arm)
+        runs["mc_fast_lane_kernels"] = (lanes, _lean(lanes, nominal, trials))
     rates: dict[str, list[float]] = {name: [] for name in runs}
     for eng, kw in runs.values():  # warm-up (compilation, the buffers' first touch, the pool's threads)
         eng.rollout_sampled(nominal, noise, seed=0, trials=trials, **kw)

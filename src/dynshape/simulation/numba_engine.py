@@ -157,8 +157,10 @@ class NumbaEngine(RolloutEngine):
     compiled_chain
         On the general path, run the chain's own compiled RK4 step
         (:mod:`dynshape.dynamics.chain_gen`: about 7 s to compile the UR5's, once per cache folder; all
-        revolute chains, trials without a plant of their own), default True; False keeps the lane
-        kernels (the same numbers to rounding).
+        revolute chains, trials without a plant of their own). Default False: the lane kernels, compiled
+        once for every chain, the same numbers to 1e-12; the chain's own step is about twice as fast
+        per trial-step and pays its compile back only over large ensembles (some 10^7 trial-steps of
+        the UR5), and each other chain (another arm, its friction or armature) compiles anew.
 
     Notes
     -----
@@ -179,7 +181,7 @@ class NumbaEngine(RolloutEngine):
         threads: int | None = None,
         chunk: int = 256,
         path: str = "auto",
-        compiled_chain: bool = True,
+        compiled_chain: bool = False,
     ) -> None:
         super().__init__(arm, timestep=timestep)
         self._threads = 1 if threads is None else as_count("threads", threads)
