@@ -19,7 +19,17 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from dynshape.errors import InvalidInputError
-from dynshape.model.checks import MAX_GRAVITY, checked_gravity, checked_model, checked_task_axes, read_urdf
+from dynshape.model.checks import (
+    MAX_ABS_Q,
+    MAX_GRAVITY,
+    checked_drive,
+    checked_gravity,
+    checked_model,
+    checked_q,
+    checked_q_batch,
+    checked_task_axes,
+    read_urdf,
+)
 from dynshape.model.friction import FRICTION_VELOCITY_SCALE, joint_friction_torque
 from dynshape.model.inertia import LinkParameters, diagonal_maxima, link_parameters
 from dynshape.validation import as_array, as_vector
@@ -30,8 +40,6 @@ Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-#: Largest |q| a configuration may have [rad] (about 160 turns; beyond, angles lose their digits).
-MAX_ABS_Q = 1e3
 
 
 @dataclass(frozen=True)
@@ -192,17 +200,8 @@ class Arm:
         Plan with one arm and simulate or predict with another to study a model mismatch: the
         engines and the prediction read the arm they are given.
         """
-        values = []
-        for name, given, old in (("damping", damping, self._damping), ("friction", friction, self._friction),
-                                 ("armature", armature, self._armature)):
-            if given is None:
-                values.append(old)
-                continue
-            v = as_vector(name, given, self.n)
-            if np.any(v < 0):
-                raise InvalidInputError(f"`{name}` must be >= 0 per joint ({', '.join(self.joint_names)}), "
-                                        f"got {v.tolist()}")
-            values.append(v.copy())
+        values = checked_drive({"damping": damping, "friction": friction, "armature": armature},
+                               (self._damping, self._friction, self._armature), self.joint_names)
         other = object.__new__(Arm)
         other.__dict__.update(self.__dict__)
         other._model = self._model.copy()
@@ -366,24 +365,11 @@ class Arm:
     # -- validation -------------------------------------------------------------------------
     def check_q(self, q: ArrayLike, name: str = "q") -> Vector:
         """Return ``q`` as a finite (n,) float64 vector, or raise naming what is wrong."""
-        try:
-            size = np.size(q) if np.ndim(q) == 1 else None
-        except (TypeError, ValueError):  # ragged nested lists: as_vector names them
-            size = None
-        if size is not None and size != self.n:
-            raise InvalidInputError(f"`{name}` needs {self.n} values, one per joint "
-                                    f"({', '.join(self.joint_names)}), got {size}")
-        qv = as_vector(name, q, self.n)
-        if np.any(np.abs(qv) > MAX_ABS_Q):
-            raise InvalidInputError(f"`{name}` must have |q| <= {MAX_ABS_Q:g} per joint, got {qv.tolist()}")
-        return qv
+        return checked_q(q, self.joint_names, name)
 
     def check_q_batch(self, q: ArrayLike, name: str = "q") -> Matrix:
         """Return ``q`` as a finite (K, n) float64 array, or raise naming what is wrong."""
-        qb = as_array(name, q, shape=(None, self.n))
-        if np.any(np.abs(qb) > MAX_ABS_Q):
-            raise InvalidInputError(f"`{name}` must have |q| <= {MAX_ABS_Q:g} per joint")
-        return qb
+        return checked_q_batch(q, self.n, name)
 
     @property
     def range_middle(self) -> Vector:

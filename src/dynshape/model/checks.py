@@ -21,12 +21,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from dynshape.errors import InvalidInputError, ModelError, UnknownFrameError
 from dynshape.urdf import TIP_FIX, EffectiveUrdf, UrdfProblems, effective_urdf, lock_fix
-from dynshape.validation import as_vector
+from dynshape.validation import as_array, as_vector
 
-__all__ = ["MAX_GRAVITY", "checked_gravity", "checked_model", "checked_task_axes", "read_urdf"]
+__all__ = ["MAX_ABS_Q", "MAX_GRAVITY", "checked_drive", "checked_gravity", "checked_model", "checked_q",
+           "checked_q_batch", "checked_task_axes", "read_urdf"]
 
 #: Largest gravity magnitude an :class:`~dynshape.model.Arm` accepts [m/s^2] (about 100 g).
 MAX_GRAVITY = 1e3
+#: Largest |q| a configuration may have [rad] (about 160 turns; beyond, angles lose their digits).
+MAX_ABS_Q = 1e3
 
 
 def read_urdf(path: Path) -> str:
@@ -69,6 +72,49 @@ def checked_gravity(gravity: ArrayLike) -> NDArray[np.float64]:
             f"`gravity` {g.tolist()} m/s^2 is too strong; its magnitude may be at most {MAX_GRAVITY:g} m/s^2"
         )
     return g
+
+
+def checked_q(q: ArrayLike, joint_names: Sequence[str], name: str = "q") -> NDArray[np.float64]:
+    """``q`` as a finite (n,) float64 vector of at most :data:`MAX_ABS_Q` per joint, or an
+    :class:`~dynshape.errors.InvalidInputError` naming what is wrong (n = ``len(joint_names)``)."""
+    n = len(joint_names)
+    try:
+        size = np.size(q) if np.ndim(q) == 1 else None
+    except (TypeError, ValueError):  # ragged nested lists: as_vector names them
+        size = None
+    if size is not None and size != n:
+        raise InvalidInputError(f"`{name}` needs {n} values, one per joint ({', '.join(joint_names)}), "
+                                f"got {size}")
+    qv = as_vector(name, q, n)
+    if np.any(np.abs(qv) > MAX_ABS_Q):
+        raise InvalidInputError(f"`{name}` must have |q| <= {MAX_ABS_Q:g} per joint, got {qv.tolist()}")
+    return qv
+
+
+def checked_q_batch(q: ArrayLike, n: int, name: str = "q") -> NDArray[np.float64]:
+    """``q`` as a finite (K, n) float64 array of at most :data:`MAX_ABS_Q` per entry, or an
+    :class:`~dynshape.errors.InvalidInputError` naming what is wrong."""
+    qb = as_array(name, q, shape=(None, n))
+    if np.any(np.abs(qb) > MAX_ABS_Q):
+        raise InvalidInputError(f"`{name}` must have |q| <= {MAX_ABS_Q:g} per joint")
+    return qb
+
+
+def checked_drive(given: Mapping[str, ArrayLike | None], old: Sequence[NDArray[np.float64]],
+                  joint_names: Sequence[str]) -> list[NDArray[np.float64]]:
+    """The joint dynamics of :meth:`~dynshape.model.Arm.with_joint_dynamics`: each of ``given``
+    (name -> (n,) values >= 0, or ``None`` to keep the matching one of ``old``), checked."""
+    values = []
+    for (name, value), kept in zip(given.items(), old):
+        if value is None:
+            values.append(kept)
+            continue
+        v = as_vector(name, value, len(joint_names))
+        if np.any(v < 0):
+            raise InvalidInputError(f"`{name}` must be >= 0 per joint ({', '.join(joint_names)}), "
+                                    f"got {v.tolist()}")
+        values.append(v.copy())
+    return values
 
 
 @contextlib.contextmanager
