@@ -29,6 +29,7 @@ def main() -> None:
     parser.add_argument("--budgets", type=int, nargs="*", default=[None])
     parser.add_argument("--trials", type=int, default=20000)
     parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--knots", type=int, default=None, help="the swing's interior knots (default: the planner's)")
     parser.add_argument("--ur5", action="store_true", help="also time the UR5 task of dynshape bench")
     parser.add_argument("--window", action="store_true",
                         help="the duration free in [0.1, 0.39] s instead of held (reproduce's second task)")
@@ -61,15 +62,16 @@ def main() -> None:
         task = HitTask.for_arm(arm, shaped.target, shaped.hit_velocity, start=shaped.q[0],
                                hit_time=round(shaped.swing_duration, 3))
     noise = ds.GaussianWhiteNoise.isotropic(16.0, arm.n, period=1e-3)
+    knots = {} if args.knots is None else {"knots": args.knots}
     try:
-        plan_task(arm, task, noise, paper=shaped, budget=8)  # warm: kernels compiled
+        plan_task(arm, task, noise, paper=shaped, budget=8, **knots)  # warm: kernels compiled
     except InfeasibleError:
         pass
     for budget in args.budgets:
         times, cpu = [], []
         for _ in range(args.repeats):
             start, clock = time.perf_counter(), time.process_time()
-            plan = plan_task(arm, task, noise, paper=shaped, budget=budget)
+            plan = plan_task(arm, task, noise, paper=shaped, budget=budget, **knots)
             times.append(time.perf_counter() - start)
             cpu.append(time.process_time() - clock)
         row = {"budget": budget, "seconds": float(np.median(times)), "all_seconds": times,
@@ -77,7 +79,7 @@ def main() -> None:
                "evaluations": int(plan.robust.history.shape[0]),
                "predicted_success": plan.robust.predicted_success,
                "predicted_contact": plan.robust.predicted_contact, "duration": plan.robust.duration,
-               "load": os.getloadavg()[0], "threads": _task_grad.threads(), **settings}
+               "load": os.getloadavg()[0], "threads": _task_grad.threads(), **settings, **knots}
         if args.trials:
             bat = plan_bat(arm, plan.q[plan.hit_index], plan.hit_velocity, plan.target)
             mc = MonteCarloSettings(trials=args.trials, seed=0, engine="numba")

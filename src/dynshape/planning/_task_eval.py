@@ -8,6 +8,11 @@ averages the held torque over, for one duration, so a candidate's samples are th
 products and its torques one batched inverse dynamics: the same
 :class:`~dynshape.motion.SampledMotion` as ``sample_motion(arm, swing)`` to rounding (a test holds
 them to 1e-9), without building the B-spline and the quintic per candidate.
+
+:func:`coasted` is :func:`~dynshape.motion.coast_after` of a candidate, and :func:`motion_of_parts` a
+:class:`~dynshape.motion.SampledMotion` of arrays made on the grid, both without the checks of the
+user's inputs (a uniform grid, matching shapes: true by construction here; a test holds
+:func:`coasted` to ``coast_after`` bit for bit). They were 6 % of a plan's CPU time (issue 27).
 """
 
 from __future__ import annotations
@@ -18,10 +23,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynshape.dynamics import Dynamics
-from dynshape.motion import SampledMotion, sample_times
+from dynshape.motion import COAST_WINDOW, SampledMotion, sample_times
 from dynshape.planning.swing import ShapedSwing
 
-__all__ = ["SwingGrid", "coefficients", "swing_grid"]
+__all__ = ["SwingGrid", "coasted", "coefficients", "motion_of_parts", "swing_grid"]
 
 Array = NDArray[np.float64]
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(4)
@@ -86,8 +91,7 @@ class SwingGrid:
         """The :class:`~dynshape.motion.SampledMotion` of grid samples q, qd, qdd (K, n) whose torques
         at the grid and the nodes are ``tau_all`` (:meth:`points`)."""
         tau, tau_hold = self.torques(tau_all)
-        return SampledMotion(t=self.t, q=q, qd=qd, qdd=qdd, tau=tau, tau_hold=tau_hold,
-                             control_period=self.dt)
+        return motion_of_parts(self.t, q, qd, qdd, tau, tau_hold, self.dt)
 
     def torques(self, tau_all: Array) -> tuple[Array, Array]:
         """The sampled and held torques (..., K, n) of the torques at the grid and the nodes
@@ -106,3 +110,30 @@ class SwingGrid:
 def swing_grid(steps: int, dt: float, knots: int) -> SwingGrid:
     """The :class:`SwingGrid` of a duration (cached: a search visits few durations)."""
     return SwingGrid(steps, dt, knots)
+
+
+def motion_of_parts(t: Array, q: Array, qd: Array, qdd: Array, tau: Array, tau_hold: Array, dt: float,
+                    tracked: int | None = None) -> SampledMotion:
+    """The :class:`~dynshape.motion.SampledMotion` of these fields, unchecked (module docs: the caller
+    made them on a uniform grid of step ``dt``, each (K, n))."""
+    motion = object.__new__(SampledMotion)
+    for name, value in (("t", t), ("q", q), ("qd", qd), ("qdd", qdd), ("tau", tau), ("tau_hold", tau_hold),
+                        ("control_period", dt), ("tracked", tracked)):
+        object.__setattr__(motion, name, value)
+    return motion
+
+
+def coasted(swing: SampledMotion) -> SampledMotion:
+    """``coast_after(swing)`` (:func:`~dynshape.motion.coast_after`, its default window) of a candidate's
+    swing, the same arrays bit for bit, built without its checks."""
+    dt = swing.control_period
+    k, n = swing.q.shape
+    extra = round(COAST_WINDOW / dt)
+    t = swing.t[0] + dt * np.arange(k + extra)
+    s = (t[k:] - swing.t[-1])[:, None]
+    q, qd = np.empty((k + extra, n)), np.empty((k + extra, n))
+    q[:k], q[k:] = swing.q, swing.q[-1] + s * swing.qd[-1]
+    qd[:k], qd[k:] = swing.qd, swing.qd[-1]
+    qdd, tau, hold = np.zeros((k + extra, n)), np.zeros((k + extra, n)), np.zeros((k + extra, n))
+    qdd[:k], tau[:k - 1], hold[:k - 1] = swing.qdd, swing.tau[:-1], swing.tau_hold[:-1]
+    return motion_of_parts(t, q, qd, qdd, tau, hold, dt, swing.tracked_samples)

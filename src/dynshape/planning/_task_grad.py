@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.cpus import available_threads
 from dynshape.motion import SampledMotion
-from dynshape.planning._task_eval import swing_grid
+from dynshape.planning._task_eval import motion_of_parts, swing_grid
 from dynshape.planning.verify import swing_clearances
 
 __all__ = ["INDEPENDENT", "THREADS", "TORQUE_BLOCKS", "Point", "evaluate", "gradient", "threads"]
@@ -209,27 +209,58 @@ def _evaluate_all(prob, xs: list[Array], coeffs: Array, at: Point, seed: dict, c
         if group.size:
             gap[group], sound[group] = swing_clearances(arm, grid.t, q[group], qd[group, -1], k - 1,
                                                            bats[group[0]], position=prob.dyn.position)
-    motions = [SampledMotion(t=grid.t, q=q[j], qd=qd[j], qdd=qdd[j], tau=tau[j], tau_hold=tau_hold[j],
-                             control_period=prob.dt) for j in range(len(xs))]
-    limits = {}
-    for j in range(len(xs)):
-        limits[j] = {}
-        prob.limits(motions[j], float(gap[j]), bool(sound[j]), limits[j])
+    motions = [motion_of_parts(grid.t, q[j], qd[j], qdd[j], tau[j], tau_hold[j], prob.dt) for j in range(len(xs))]
+    limits = _limits_batch(prob, tau, tau_hold, gap, sound)
+    cons = _constraints_batch(prob, q, qd, tau, tau_hold, gap, sound, run_up, clearance)
     preds = _predict_all(prob, list(zip(motions, bats, strict=True)))
     T = at.steps * prob.dt
     out: list = []
     for j, pred in enumerate(preds):
         bad = {name: float(v[j]) for name, v in broken.items() if name != "run-up" or v[j] > 0}
-        bad.update(limits[j])
+        bad.update({name: float(v[j]) for name, v in limits.items()})
         if pred is None:
             prob._record(xs[j], seed, T, float(run_up[j]), None, {**bad, "prediction": 1.0})
             out.append(None)
             continue
         sd, room = prob.hit_margin(pred, k - 1, coeffs[j, 2], bad)
         prob._record(xs[j], seed, T, float(run_up[j]), pred, bad)
-        out.append((float(pred.success_probability),
-                    constraints_of(prob, motions[j], float(gap[j]), bool(sound[j]), sd, room,
-                                   float(run_up[j]), clearance, hit_sigmas)))
+        out.append((float(pred.success_probability), _with_margin(cons[j], sd, room, hit_sigmas, prob)))
+    return out
+
+
+def _limits_batch(prob, tau: Array, tau_hold: Array, gap: Array, sound: Array) -> dict[str, Array]:
+    """``prob.limits`` of L motions (torques (L, K, n), gaps and first-contact verdicts (L,)): the
+    torque-limit and clearance violations (L,), each as ``prob.limits`` gives it bit for bit."""
+    got = prob.limits_batch(tau, tau_hold, gap, True)
+    got["clearance"] = np.where(sound, got["clearance"], 1.0)
+    return got
+
+
+def _constraints_batch(prob, q: Array, qd: Array, tau: Array, tau_hold: Array, gap: Array, sound: Array,
+                       run_up: Array, clearance: float) -> Array:
+    """:func:`constraints_of` of L motions (samples (L, K, n)) but for the joint margin at the hit, whose
+    rows are zero (:func:`_with_margin` fills them): (L, C), each row as :func:`constraints_of` gives it
+    bit for bit (maxima and elementwise operations only)."""
+    arm, task = prob.arm, prob.task
+    n = arm.n
+    peaks = np.stack([_block_peaks(np.maximum(np.abs(tau[j, :-1]), np.abs(tau_hold[j, :-1])))
+                      for j in range(len(q))])
+    g = [10.0 * (prob.hi - q.max(axis=1)), 10.0 * (q.min(axis=1) - prob.lo),
+         1.0 - np.abs(qd).max(axis=1) / arm.velocity_limits,
+         (1.0 - peaks / arm.torque_limits).reshape(len(q), -1),
+         1.0 - np.abs(tau[:, -1]) / arm.torque_limits,
+         np.where(sound, (gap - clearance) / clearance, -1.0)[:, None], np.zeros((len(q), n))]
+    if task.run_up > 0:
+        g.append(((run_up - task.run_up) / task.run_up)[:, None])
+    return np.concatenate(g, axis=1)
+
+
+def _with_margin(g: Array, sd: Array, room: Array, hit_sigmas: float, prob) -> Array:
+    """The constraints ``g`` of :func:`_constraints_batch` with the joint margin at the hit filled in."""
+    n = prob.arm.n
+    at = g.size - n - (1 if prob.task.run_up > 0 else 0)
+    g[at:at + n] = 100.0 * (room - hit_sigmas * sd)
+    return g
     return out
 
 

@@ -42,10 +42,10 @@ from dynshape.dynamics import Dynamics
 from dynshape.errors import InfeasibleError, SimulationError
 from dynshape.model import Arm, ModelUncertainty
 from dynshape.model.model_error import as_model_error
-from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, coast_after
+from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning._task_blas import one_blas_thread
-from dynshape.planning._task_eval import SwingGrid, coefficients, swing_grid
+from dynshape.planning._task_eval import SwingGrid, coasted, coefficients, swing_grid
 from dynshape.planning._task_local import cma_search, local_search
 from dynshape.planning._task_log import _Log, duration_curve
 from dynshape.planning._task_seeds import (
@@ -261,7 +261,7 @@ class _Problem:
         """The candidate's hit prediction under the problem's noise, model error and controller;
         ``None`` where it fails (the inputs were checked at the door: what fails is this candidate's)."""
         try:
-            return predict_hit_from_nominal(self.arm, coast_after(nominal), nominal.t.size - 1, bat,
+            return predict_hit_from_nominal(self.arm, coasted(nominal), nominal.t.size - 1, bat,
                                             self.noise, direction_tolerance=self.task.direction_tolerance,
                                             model_error=self.model_error, controller=self.controller)
         except (InfeasibleError, SimulationError):
