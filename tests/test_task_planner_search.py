@@ -106,3 +106,18 @@ def test_the_default_budget_follows_the_task(shaped):
     assert tp.default_budget(arm, task) == tp.DEFAULT_BUDGET
     free = HitTask.for_arm(arm, TARGET, HIT_VELOCITY, start=shaped.q[0], hit_time_window=(0.1, 0.39))
     assert tp.default_budget(arm, free) == tp.default_budget(arm) == tp.DEFAULT_BUDGET_WINDOW
+
+
+def test_the_candidates_coasting_is_coast_after_bit_for_bit():
+    """planning/_task_eval.coasted (no input checks) against motion.coast_after."""
+    from dynshape.motion import coast_after
+    from dynshape.planning._task_eval import coasted
+
+    rng = np.random.default_rng(4)
+    c = coefficients(np.array([0.3, 2.5, -0.02]), np.zeros(3), np.array([0.5, 1.9, 0.3]), rng.normal(size=3),
+                     rng.normal(size=3), 0.1 * rng.normal(size=(6, 3)))
+    swing = swing_grid(57, 1e-3, 6).motion(Dynamics(reference()), c)
+    fast, slow = coasted(swing), coast_after(swing)
+    for name in ("t", "q", "qd", "qdd", "tau", "tau_hold"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
+    assert (fast.control_period, fast.tracked) == (slow.control_period, slow.tracked)
