@@ -29,7 +29,8 @@ def main() -> None:
     parser.add_argument("--budgets", type=int, nargs="*", default=[None])
     parser.add_argument("--trials", type=int, default=20000)
     parser.add_argument("--repeats", type=int, default=1)
-    parser.add_argument("--knots", type=int, default=None, help="the swing's interior knots (default: the planner's)")
+    parser.add_argument("--knots", type=int, default=None,
+                        help="the swing's interior knots (default: the planner's)")
     parser.add_argument("--ur5", action="store_true", help="also time the UR5 task of dynshape bench")
     parser.add_argument("--window", action="store_true",
                         help="the duration free in [0.1, 0.39] s instead of held (reproduce's second task)")

@@ -175,3 +175,24 @@ def test_the_compiled_planar_projection_is_numpys():
     assert ok.sum() > 20
     np.testing.assert_allclose(q[ok], q_np[ok], rtol=0, atol=1e-12)
     assert np.all(q >= arm.lower_limits) and np.all(q <= arm.upper_limits)
+
+
+def test_the_batched_constraints_are_the_single_candidates_bit_for_bit(held):
+    """A gradient's batch (_evaluate_all: limits and constraints over all candidates at once) gives each
+    candidate's success and constraints exactly as its full evaluation does."""
+    import dynshape.planning._task_grad as tg
+
+    arm, task, plan = held
+    prob = tp._Problem(arm, task, HARD, 1e-3, tp.DEFAULT_KNOTS, (plan.swing_duration,) * 2)
+    seed = {"q_hit": plan.robust.q_hit, "start": task.start, "duration": plan.swing_duration}
+    rng = np.random.default_rng(8)
+    xs, points = [], []
+    for k in range(3):
+        shape = plan.robust.shape.ravel() + (0 if k == 0 else 0.02) * rng.normal(size=plan.robust.shape.size)
+        xs.append(prob.vector(qdd_hit=plan.robust.qdd_hit, shape=shape))
+        points.append(evaluate(prob, xs[-1], seed, tp.CLEARANCE, tp.HIT_MARGIN_SIGMAS))
+    got = tg._evaluate_all(prob, xs, np.stack([p.coeffs for p in points]), points[0], seed, tp.CLEARANCE,
+                           tp.HIT_MARGIN_SIGMAS)
+    for point, value in zip(points, got, strict=True):
+        assert value[0] == point.value[0]
+        np.testing.assert_array_equal(value[1], point.value[1])

@@ -209,7 +209,8 @@ def _evaluate_all(prob, xs: list[Array], coeffs: Array, at: Point, seed: dict, c
         if group.size:
             gap[group], sound[group] = swing_clearances(arm, grid.t, q[group], qd[group, -1], k - 1,
                                                            bats[group[0]], position=prob.dyn.position)
-    motions = [motion_of_parts(grid.t, q[j], qd[j], qdd[j], tau[j], tau_hold[j], prob.dt) for j in range(len(xs))]
+    motions = [motion_of_parts(grid.t, q[j], qd[j], qdd[j], tau[j], tau_hold[j], prob.dt)
+               for j in range(len(xs))]
     limits = _limits_batch(prob, tau, tau_hold, gap, sound)
     cons = _constraints_batch(prob, q, qd, tau, tau_hold, gap, sound, run_up, clearance)
     preds = _predict_all(prob, list(zip(motions, bats, strict=True)))
@@ -261,7 +262,6 @@ def _with_margin(g: Array, sd: Array, room: Array, hit_sigmas: float, prob) -> A
     at = g.size - n - (1 if prob.task.run_up > 0 else 0)
     g[at:at + n] = 100.0 * (room - hit_sigmas * sd)
     return g
-    return out
 
 
 def _parts(prob, xs: list[Array], seed: dict) -> list:
