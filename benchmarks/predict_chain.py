@@ -20,7 +20,9 @@ import numpy as np
 
 from dynshape import paper
 from dynshape.analysis import predict_errors, predict_hit
-from dynshape.bench import _VARIANCE, _ur5_arm, _ur5_request
+from dynshape.bench_report import VARIANCE as _VARIANCE
+from dynshape.bench_timing import ur5_arm as _ur5_arm
+from dynshape.bench_timing import ur5_request as _ur5_request
 from dynshape.motion import sample_motion
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import plan_hit

@@ -5,7 +5,7 @@ Run: ``PYTHONPATH=src python3 benchmarks/predict_compiled.py [--repeats 15] [--j
 [--against before.json] [--only NAME ...]``; alternate two versions (``PYTHONPATH=/other/src``) on a
 loaded machine. Prints the median and the best thread-CPU time of each case.
 Timed (ms): ``reference_shaped_hit``, ``ur5_errors`` (0.4 s quintic), ``ur5_hit`` (bench's UR5 plan), as
-``dynshape.bench._predict_seconds`` times them; also ``reference_closed_loop`` (PD x 0.01),
+``dynshape.bench_timing.predict_seconds`` times them; also ``reference_closed_loop`` (PD x 0.01),
 ``reference_model_error`` and ``ur5_model_error_errors`` (5 % mass spread). With ``--against``, the
 largest relative change of every predicted number (P_hit, success, offsets, timing, the covariance at
 the hit, the flags; an array's largest change over its largest entry).
@@ -22,8 +22,9 @@ import time
 import numpy as np
 
 import dynshape as ds
-from dynshape import bench, paper
+from dynshape import bench_timing, paper
 from dynshape.analysis import predict_errors, predict_hit
+from dynshape.bench_report import VARIANCE
 from dynshape.control import Controller, stiff_gains
 from dynshape.motion import sample_motion
 from dynshape.noise import GaussianWhiteNoise
@@ -58,7 +59,7 @@ def _cases(ur5):
     arm = ds.reference_arm()
     shaped = ds.plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY)
     geo = shaped.bat(arm)
-    noise = GaussianWhiteNoise.isotropic(bench._VARIANCE, arm.n, period=paper.NOISE_PERIOD)
+    noise = GaussianWhiteNoise.isotropic(VARIANCE, arm.n, period=paper.NOISE_PERIOD)
     kp, kd = stiff_gains(arm)
     pd = Controller.pd(kp, kd, gain_scale=0.01)
     spread = ds.ModelUncertainty(mass=0.05, friction=0.02)
@@ -71,8 +72,8 @@ def _cases(ur5):
     if ur5 is not None:
         swing = QuinticTrajectory.from_boundary(np.zeros(ur5.n), np.full(ur5.n, 0.5), 0.4)
         nominal = sample_motion(ur5, swing)
-        ur5_noise = GaussianWhiteNoise.isotropic(bench._VARIANCE, ur5.n, period=paper.NOISE_PERIOD)
-        ur5_plan = ds.plan_hit(ur5, *bench._ur5_request(ur5))
+        ur5_noise = GaussianWhiteNoise.isotropic(VARIANCE, ur5.n, period=paper.NOISE_PERIOD)
+        ur5_plan = ds.plan_hit(ur5, *bench_timing.ur5_request(ur5))
         ur5_geo = ur5_plan.bat(ur5)
         cases["ur5_errors"] = lambda: predict_errors(ur5, nominal, ur5_noise)
         cases["ur5_model_error_errors"] = lambda: predict_errors(ur5, nominal, ur5_noise,
@@ -102,7 +103,7 @@ def main() -> None:
     parser.add_argument("--against", metavar="PATH")
     parser.add_argument("--only", nargs="*", help="time only these cases")
     args = parser.parse_args()
-    cases = _cases(bench._ur5_arm())
+    cases = _cases(bench_timing.ur5_arm())
     out: dict[str, dict] = {"ms": {}, "best_ms": {}, "numbers": {}}
     for name, run in cases.items():
         result = run()

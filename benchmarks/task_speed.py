@@ -91,9 +91,9 @@ def main() -> None:
                        within=float(success.sum() / out.hits) if out.hits else float("nan"))
         print(json.dumps(row), flush=True)
     if args.ur5:
-        from dynshape import bench
+        from dynshape import bench_timing
 
-        seconds = bench._plan_seconds_task_ur5(bench._ur5_arm(), None)
+        seconds = bench_timing.plan_seconds_task_ur5(bench_timing.ur5_arm(), None)
         print(json.dumps({"ur5_seconds": seconds, "load": os.getloadavg()[0]}), flush=True)
 
 

@@ -27,7 +27,7 @@ LAYERS = [
     {"planning", "simulation"},
     {"experiments", "ahead.build"},
     {"report"},
-    {"bench", "bench_report", "cli"},
+    {"bench", "bench_report", "bench_timing", "cli"},
 ]
 
 

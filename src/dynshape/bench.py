@@ -39,15 +39,9 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import subprocess
-import sys
-import sysconfig
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -55,13 +49,21 @@ from dynshape import paper
 from dynshape.bench_report import ROBUST_PERIOD as _ROBUST_PERIOD
 from dynshape.bench_report import VARIANCE as _VARIANCE
 from dynshape.bench_report import format_results
+from dynshape.bench_timing import (
+    plan_seconds,
+    plan_seconds_task,
+    plan_seconds_task_ur5,
+    plan_seconds_ur5,
+    predict_seconds,
+    reproduce_seconds,
+    ur5_arm,
+)
 
 __all__ = ["ARITHMETIC_LIMIT", "BenchConfig", "Throughput", "bench_stage_count", "main", "run_benchmarks"]
 
 #: Rough arithmetic limit of one core for the reference arm [trial-steps/s] (issue 6: one RK4 step is
 #: ~420 flops + 11 sin/cos).
 ARITHMETIC_LIMIT = 1e8
-_UR5 = "ur_description/urdf/ur5_joint_limited_robot.urdf"
 #: What the headline ``mc_fast`` (and ``_2threads``, ``mc_fast_model_error*``) records: what the hit
 #: evaluator reads, at the same work as before minus the torque record and the first touch of fresh pages.
 RECORD = ("q, qd and the task point at every control sample (what the hit evaluator reads: the crossing "
@@ -142,17 +144,6 @@ def _pinocchio_loop(arm, nominal, noise: np.ndarray, dt: float) -> None:
             q = q + dt / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
             v = v + dt / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
             arm.position(q)  # record the task point, as the engines do
-
-
-def _ur5_arm():
-    from dynshape.model import Arm
-
-    for base in (Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix",
-                 Path(sysconfig.get_paths()["data"])):
-        path = base / "share" / "example-robot-data" / "robots" / _UR5
-        if path.is_file():
-            return Arm(path, "tool0", task_axes=(0, 1, 2))
-    return None
 
 
 def _arm_case(arm, config: BenchConfig, *, mujoco_variants: bool, label: str) -> dict[str, object]:
@@ -299,133 +290,6 @@ def _noise_models(arm, nominal, config: BenchConfig) -> dict[str, object]:
             "ratio_gain_error_vs_additive": tp["gain_error"].median / tp["additive"].median}
 
 
-def _plan_seconds(repeats: int, **objective: object) -> float:
-    """Warm time [s] of planning the reference hit (with ``objective``: the robust planner)."""
-    from dynshape.model import reference_arm
-    from dynshape.planning import plan_hit
-
-    arm = reference_arm()
-    return _best(lambda: plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY, **objective), repeats)
-
-
-def _plan_seconds_task(noise: object, budget: int | None) -> float:
-    """Warm time [s] of the task planner on the reference arm's task held at the paper plan's start
-    and duration, in ``budget`` predictions (``None``: its default)."""
-    from dynshape.model import reference_arm
-    from dynshape.planning import plan_hit, plan_task
-    from dynshape.task import HitTask
-
-    arm = reference_arm()
-    shaped = plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY)
-    task = HitTask.for_arm(arm, paper.TARGET, paper.HIT_VELOCITY, start=shaped.q[0],
-                           hit_time=round(shaped.swing_duration, 3))
-    return _once_warm(lambda b: plan_task(arm, task, noise, paper=shaped, budget=b), budget)  # type: ignore[arg-type]
-
-
-#: The UR5's ready pose of the task benchmark [rad].
-_UR5_READY = np.deg2rad([0.0, -90.0, 90.0, -90.0, -90.0, 0.0])
-
-
-def _plan_seconds_task_ur5(ur5, budget: int | None) -> float | None:
-    """Warm time [s] of the task planner on the UR5 hit of :func:`_ur5_request` from the ready pose
-    :data:`_UR5_READY`, the hit time free in [0.1, 1.5] s, under the paper's variance every 0.1 ms."""
-    from dynshape.noise import GaussianWhiteNoise
-    from dynshape.planning import plan_task
-    from dynshape.task import HitTask
-
-    if ur5 is None:
-        return None
-    target, velocity = _ur5_request(ur5)
-    task = HitTask.for_arm(ur5, target, velocity, start=_UR5_READY, hit_time_window=(0.1, 1.5))
-    noise = GaussianWhiteNoise.isotropic(_VARIANCE, ur5.n, period=paper.NOISE_PERIOD)
-    return _once_warm(lambda b: plan_task(ur5, task, noise, budget=b), budget)
-
-
-def _once_warm(plan: Callable[[int | None], object], budget: int | None) -> float:
-    """Wall time [s] of ``plan(budget)`` once, after a warm-up of ``plan(8)`` (its kernels compiled);
-    a search that ends without a feasible swing (a small budget) is timed the same."""
-    from dynshape.errors import InfeasibleError
-
-    for count in (8, budget):
-        start = time.perf_counter()
-        try:
-            plan(count)
-        except InfeasibleError:
-            pass
-    return time.perf_counter() - start
-
-
-def _best(run: Callable[[], object], repeats: int) -> float:
-    run()  # warm
-    best = np.inf
-    for _ in range(max(1, repeats)):
-        start = time.perf_counter()
-        run()
-        best = min(best, time.perf_counter() - start)
-    return float(best)
-
-
-def _ur5_request(ur5) -> tuple[np.ndarray, np.ndarray]:
-    """The UR5 hit of ``benchmarks/arms_table.py``: the tip of q = (0, -1.5, 2, -0.5, 0, 0) rad at
-    1.5 m/s along (1, 1, 0)."""
-    target = ur5.position(np.array([0.0, -1.5, 2.0, -0.5, 0.0, 0.0]))
-    return target, 1.5 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
-
-
-def _plan_seconds_ur5(ur5, repeats: int) -> float | None:
-    """Warm time [s] of planning the UR5 hit of :func:`_ur5_request` (paper's planner)."""
-    from dynshape.planning import plan_hit
-
-    if ur5 is None:
-        return None
-    target, velocity = _ur5_request(ur5)
-    return _best(lambda: plan_hit(ur5, target, velocity), repeats)
-
-
-def _predict_seconds(ur5, repeats: int) -> dict[str, float | None]:
-    """Warm time [s] of the hit prediction of the reference shaped plan, of the error prediction
-    (linear covariance) of a 0.4 s UR5 swing, and of the 3-D hit prediction of the UR5's shaped
-    plan (:func:`_ur5_request`)."""
-    from dynshape.analysis import predict_errors, predict_hit
-    from dynshape.model import reference_arm
-    from dynshape.motion import sample_motion
-    from dynshape.noise import GaussianWhiteNoise
-    from dynshape.planning import plan_hit
-    from dynshape.trajectory import QuinticTrajectory
-
-    arm = reference_arm()
-    plan = plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY)
-    geo = plan.bat(arm)
-    noise = GaussianWhiteNoise.isotropic(_VARIANCE, arm.n, period=paper.NOISE_PERIOD)
-    out: dict[str, float | None] = {"reference_shaped_hit": _best(lambda: predict_hit(arm, plan, geo, noise),
-                                                                   repeats)}
-    if ur5 is None:
-        return out | {"ur5_errors": None, "ur5_hit": None}
-    swing = QuinticTrajectory.from_boundary(np.zeros(ur5.n), np.full(ur5.n, 0.5), 0.4)
-    nominal = sample_motion(ur5, swing)
-    ur5_noise = GaussianWhiteNoise.isotropic(_VARIANCE, ur5.n, period=paper.NOISE_PERIOD)
-    out["ur5_errors"] = _best(lambda: predict_errors(ur5, nominal, ur5_noise), repeats)
-    ur5_plan = plan_hit(ur5, *_ur5_request(ur5))
-    ur5_geo = ur5_plan.bat(ur5)
-    out["ur5_hit"] = _best(lambda: predict_hit(ur5, ur5_plan, ur5_geo, ur5_noise), max(1, repeats // 2))
-    return out
-
-
-def _reproduce_seconds(*, cold: bool = False) -> float:
-    """Wall time [s] of ``dynshape reproduce`` on its defaults, in a fresh process; with ``cold``,
-    numba's compile cache is an empty temporary folder (what a first run after installing pays)."""
-    folder = Path(tempfile.mkdtemp(prefix="dynshape-bench-"))
-    env = dict(os.environ) | ({"NUMBA_CACHE_DIR": str(folder / "numba-cache")} if cold else {})
-    try:
-        cmd = [sys.executable, "-c", "from dynshape.cli import main; raise SystemExit(main())",
-               "reproduce", "--out", str(folder / "report"), "--quiet"]
-        start = time.perf_counter()
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env)
-        return time.perf_counter() - start
-    finally:
-        shutil.rmtree(folder, ignore_errors=True)
-
-
 def _load_average() -> float | None:
     """The 1-minute load average (runnable processes; other users' included), None where unknown."""
     try:
@@ -458,24 +322,24 @@ def run_benchmarks(config: BenchConfig | None = None, *,
     result: dict[str, object] = {k: ref[k] for k in ref if k.startswith(("mc_", "ratio", "fraction"))}
     result["reference_arm"] = ref
     clock.stage("the simulators on a 6-joint arm (UR5)")
-    ur5 = _ur5_arm()
+    ur5 = ur5_arm()
     result["six_joint_arm"] = None if ur5 is None else _arm_case(ur5, cfg, mujoco_variants=False, label="ur5")
     clock.stage("planning")
-    result["plan_seconds"] = _plan_seconds(cfg.repeats)
-    result["plan_seconds_ur5"] = _plan_seconds_ur5(ur5, cfg.repeats)
+    result["plan_seconds"] = plan_seconds(cfg.repeats)
+    result["plan_seconds_ur5"] = plan_seconds_ur5(ur5, cfg.repeats)
     clock.stage("the task planner")
     heavy = GaussianWhiteNoise.isotropic(_VARIANCE, 3, period=_ROBUST_PERIOD)
-    result["plan_seconds_robust"] = _plan_seconds(0, objective="robust", noise=heavy, budget=cfg.task_budget)
-    result["plan_seconds_task"] = _plan_seconds_task(heavy, cfg.task_budget)
-    result["plan_seconds_task_ur5"] = _plan_seconds_task_ur5(ur5, cfg.task_budget)
+    result["plan_seconds_robust"] = plan_seconds(0, objective="robust", noise=heavy, budget=cfg.task_budget)
+    result["plan_seconds_task"] = plan_seconds_task(heavy, cfg.task_budget)
+    result["plan_seconds_task_ur5"] = plan_seconds_task_ur5(ur5, cfg.task_budget)
     clock.stage("the hit prediction")
-    result["predict_seconds"] = _predict_seconds(ur5, cfg.repeats)
+    result["predict_seconds"] = predict_seconds(ur5, cfg.repeats)
     if cfg.reproduce:
         clock.stage("dynshape reproduce, warm")
-    result["reproduce_seconds"] = _reproduce_seconds() if cfg.reproduce else None
+    result["reproduce_seconds"] = reproduce_seconds() if cfg.reproduce else None
     if cfg.reproduce:
         clock.stage("dynshape reproduce, empty compile cache")
-    result["cold_start_seconds"] = _reproduce_seconds(cold=True) if cfg.reproduce else None
+    result["cold_start_seconds"] = reproduce_seconds(cold=True) if cfg.reproduce else None
     result["thread_scaling"] = {
         **ref["thread_scaling"], "cores": os.cpu_count(), "load_average_before": load_before,
         "load_average_after": _load_average(),
