@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape import ahead
+from dynshape.analysis._near import MARGIN, Pass, evaluate_near
 from dynshape.analysis._paddle import _chain
 from dynshape.analysis._spatial_view import spatial_cross, spatial_local, spatial_nominal
 from dynshape.analysis.bat import BatBall, _plane_bases, bat_frames
@@ -34,9 +35,6 @@ from dynshape.model import Arm
 
 Array = NDArray[np.float64]
 _FD_STEP = 1e-7  # [rad] for the crossing's sensitivities
-#: [m]: before the first sample at which some motion's face is this near the ball's plane, no
-#: crossing is looked for (:func:`evaluate_near`).
-MARGIN = 0.1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -239,13 +237,23 @@ class BatView:
         """:meth:`_curvature` of a ball at rest (the same at every call)."""
         return self._curvature(self.balls((1,), None))
 
+    @functools.cached_property
+    def _still(self) -> dict[int, Array]:
+        """:meth:`balls` of a ball at rest by batch size, built once per size (shared: read only)."""
+        return {}
+
     def balls(self, shape: tuple[int, ...], t: Array | float | None) -> Array:
         """The ball's centre (N, m) for configurations of batch ``shape`` (N = its product) at times
-        ``t`` [s] broadcast to ``shape`` (``None``, or a ball at rest: the target)."""
+        ``t`` [s] broadcast to ``shape`` (``None``, or a ball at rest: the target; then one contiguous
+        array per N, shared by the calls: read it, never write it)."""
         geometry = self.geometry
-        count = int(np.prod(shape, dtype=int))
+        count = math.prod(shape)
         if t is None or not self.ball_moves:
-            return np.broadcast_to(geometry.target, (count, geometry.dim))
+            out = self._still.get(count)
+            if out is None:
+                out = self._still[count] = np.array(np.broadcast_to(geometry.target, (count, geometry.dim)),
+                                                    dtype=float)
+            return out
         times = np.broadcast_to(np.asarray(t, dtype=float), shape).reshape(-1)
         return geometry.ball_at(times)
 
@@ -368,8 +376,8 @@ class BatView:
                   ang: Array, balls: Array, curv: float = -1.0, lin: Array | None = None) -> None:
         ahead.wait_for(ahead.CROSSING)  # a process compiling the kernels ahead (dynshape.ahead.build)
         chain = self.dyn.planar
-        _planar_track(chain.table, chain.tip, self.bases, np.array(balls, dtype=float),  # writable: one type
-                      np.array(self.geometry.direction, dtype=float),
+        _planar_track(chain.table, chain.tip, self.bases, _writable(balls),
+                      _writable(self.geometry.direction),
                       np.ascontiguousarray(q_nom, dtype=float),
                       np.ascontiguousarray(dq, dtype=float), np.array(s, dtype=float),
                       float(margin), float(curv), a, d, ang,
@@ -401,6 +409,13 @@ class BatView:
                 (g[:J] - g[J:]) / (2 * _FD_STEP))
 
 
+def _writable(x: Array) -> Array:
+    """x as a writable C-contiguous float64 array (the kernels' one argument type), copied only if not."""
+    if isinstance(x, np.ndarray) and x.dtype == np.float64 and x.flags.c_contiguous and x.flags.writeable:
+        return x
+    return np.array(x, dtype=float)
+
+
 def _reach(T: Array) -> tuple[Array, Array] | None:
     """:attr:`BatView.reach` from the chain kernel's table T, or ``None`` with a prismatic joint up to the
     task frame's (its reach is not bounded)."""
@@ -423,76 +438,3 @@ def _orthogonal_pair(u: Array) -> Array:
     e1 = np.cross(u, helper)
     e1 /= np.linalg.norm(e1)
     return np.stack([e1, np.cross(u, e1)])
-
-
-@dataclass(frozen=True)
-class Pass:
-    """Where each trial's bat front face reaches the ball's plane: offset along the face [m] (B,)
-    (3-D: (B, 2) on the paddle's face and side axes) and time [s] (B,), NaN if it never does (the
-    crossing part of a HitOutcome)."""
-
-    lateral_offset: Array
-    pass_time: Array
-
-
-def evaluate_near(t: Array, a: Array, d: Array, margin: float = MARGIN) -> Pass:
-    """The crossing of :func:`~dynshape.analysis.hitting.evaluate_hits` (same arithmetic, same
-    numbers; the contact search, which the prediction does not use, is skipped) from the offsets
-    a (B, K) (3-D: (B, K, 2)) and normal distances d (B, K) of :meth:`BatView.local` at the samples
-    t (K,) [s], on the samples from the first at which any trial's bat face is within ``margin``
-    [m] of the ball's plane (one sample earlier): before it no trial can touch the ball or cross
-    its plane."""
-    ahead.wait_for(ahead.CROSSING)
-    if a.ndim == 2:  # planar: one compiled pass, the same arithmetic
-        offset, time = np.empty(d.shape[0]), np.empty(d.shape[0])
-        _near_crossing(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(a, dtype=float),
-                       np.ascontiguousarray(d, dtype=float), float(margin), offset, time)
-        return Pass(lateral_offset=offset, pass_time=time)
-    near = (np.abs(d) < margin).any(axis=0)
-    first = int(np.argmax(near)) if near.any() else d.shape[1] - 2
-    k0 = max(0, min(first - 1, d.shape[1] - 2))
-    ta = np.asarray(t[k0:], dtype=float)
-    a, dn = a[:, k0:], d[:, k0:]
-    d0, d1 = dn[:, :-1], dn[:, 1:]
-    crossing = (d0 > 0) & (d1 <= 0)
-    passed = crossing.any(axis=1)
-    k_pass = np.argmax(crossing, axis=1)
-    rows = np.arange(d.shape[0])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        frac = d0[rows, k_pass] / (d0[rows, k_pass] - d1[rows, k_pass])
-    frac = np.where(passed, frac, 0.0)
-    dt = np.diff(ta)
-    time = np.where(passed, ta[k_pass] + frac * dt[k_pass], np.nan)
-    if a.ndim == 3:
-        ab = (1 - frac[:, None]) * a[rows, k_pass] + frac[:, None] * a[rows, k_pass + 1]
-        return Pass(lateral_offset=np.where(passed[:, None], ab, np.nan), pass_time=time)
-    a_pass = (1 - frac) * a[rows, k_pass] + frac * a[rows, k_pass + 1]
-    return Pass(lateral_offset=np.where(passed, a_pass, np.nan), pass_time=time)
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _near_crossing(t, a, d, margin, offset, time):
-    """:func:`evaluate_near` for planar offsets a (B, K): offset (B,) and time (B,) filled."""
-    B, K = d.shape
-    first = -1
-    for k in range(K):
-        for b in range(B):
-            if abs(d[b, k]) < margin:
-                first = k
-                break
-        if first >= 0:
-            break
-    if first < 0:
-        first = K - 2
-    k0 = max(0, min(first - 1, K - 2))
-    for b in range(B):
-        offset[b] = np.nan
-        time[b] = np.nan
-        for k in range(k0, K - 1):
-            d0 = d[b, k]
-            d1 = d[b, k + 1]
-            if d0 > 0 and d1 <= 0:
-                frac = d0 / (d0 - d1)
-                time[b] = t[k] + frac * (t[k + 1] - t[k])
-                offset[b] = (1 - frac) * a[b, k] + frac * a[b, k + 1]
-                break

@@ -101,14 +101,18 @@ def propagate(steps: LinearSteps, W: Array, hold: int = 1, *, gain: Array | None
     """
     S, n2, _ = steps.F.shape
     p = steps.steps_per_sample
-    out = np.zeros((S // p + 1, n2, n2))
     sigma = np.zeros((n2, n2))
-    gw = steps.G @ W  # (S, 2n, n): cov(x_{s+1}, w_s) added by step s
+    # (S, 2n, n): cov(x_{s+1}, w_s) added by step s; a diagonal W scales G's columns (the product's
+    # numbers exactly: each of its sums has one non-zero term)
+    gw = steps.G * np.diagonal(W) if W.ndim == 2 and not np.any(W - np.diag(np.diagonal(W))) else steps.G @ W
+    if hold == 1 and gain is None:  # symmetrised in the compiled loop (the same numbers as below)
+        out = np.empty((S // p + 1, n2, n2))  # the loop writes every sample
+        added = np.ascontiguousarray(gw @ np.swapaxes(steps.G, 1, 2))
+        propagate_symmetric(np.ascontiguousarray(steps.F), added, p, out)
+        return out
+    out = np.zeros((S // p + 1, n2, n2))
     if hold == 1:  # a fresh sample every step: Sigma <- F Sigma F^T + G W G^T (compiled loop)
         added = np.ascontiguousarray(gw @ np.swapaxes(steps.G, 1, 2))
-        if gain is None:  # symmetrised in the loop (the same numbers as below)
-            propagate_symmetric(np.ascontiguousarray(steps.F), added, p, out)
-            return out
         propagate_white(np.ascontiguousarray(steps.F), added, p, out)
     else:
         cross = np.zeros((n2, W.shape[-1]))  # cov(x, the held sample)

@@ -29,7 +29,8 @@ from numpy.typing import NDArray
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape import ahead
-from dynshape.analysis._crossing import BatView, _bat, _gradient, _near_crossing
+from dynshape.analysis._crossing import BatView, _bat, _gradient, _writable
+from dynshape.analysis._near import _near_crossing
 from dynshape.analysis._planar_linear import rollout_planar
 from dynshape.analysis._planar_odds import _ndtr
 
@@ -222,6 +223,6 @@ def nominal_pass(view: BatView, q_nom: Array, t: Array | None = None) -> tuple[A
     K, n = q_nom.shape
     a, d, grad = np.empty(K), np.empty(K), np.empty((K, n))
     chain = view.dyn.planar
-    _planar_nominal(chain.table, chain.tip, view.bases, np.array(view.balls((K,), t), dtype=float),
+    _planar_nominal(chain.table, chain.tip, view.bases, _writable(view.balls((K,), t)),
                     np.ascontiguousarray(q_nom, dtype=float), a, d, grad)
     return a, d, grad

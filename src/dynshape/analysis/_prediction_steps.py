@@ -175,8 +175,8 @@ def bat_gap(view: BatView, q: Array, t: Array, local: tuple[Array, Array] | None
     a, d = view.local(q, t, angle=False)[:2] if local is None else local
     w, th = geometry.bat_width / 2, geometry.bat_thickness
     c = np.concatenate([a.reshape(len(d), -1), d[:, None]], axis=1)  # (K, 2) or (K, 3)
-    lo = np.r_[np.full(c.shape[1] - 1, -w), -th]
-    hi = np.r_[np.full(c.shape[1] - 1, w), 0.0]
+    lo, hi = np.full(c.shape[1], -w), np.full(c.shape[1], w)  # the face's, then the plate's thickness
+    lo[-1], hi[-1] = -th, 0.0
     return np.linalg.norm(c - np.clip(c, lo, hi), axis=1) - geometry.ball_radius
 
 
