@@ -81,13 +81,22 @@ def _bivariate_cdf(h: Array, k: Array, rho: Array) -> Array:
     return np.clip(0.5 * (ndtr(h) + ndtr(k)) - t - beta, 0.0, 1.0)
 
 
-def turn_moments(e: Array, cov: Array) -> tuple[Array, Array]:
-    """Mean and second moment (J,) [rad, rad^2] of the normal's angle to u_t, arcsin |e| with
-    e ~ N(e_j, cov_j) (J, 2), (J, 2, 2): a 5 x 5 Gauss-Hermite grid per node."""
+@functools.lru_cache(maxsize=1)
+def _turn_grid() -> tuple[Array, Array]:
+    """:func:`turn_moments`' 5 x 5 Gauss-Hermite grid (G, 2) and weights (G,), built once (read-only)."""
     z, wz = np.polynomial.hermite_e.hermegauss(5)
     wz = wz / wz.sum()
     grid = np.stack(np.meshgrid(z, z, indexing="ij"), axis=-1).reshape(-1, 2)  # (G, 2)
     wg = np.outer(wz, wz).ravel()
+    grid.flags.writeable = False
+    wg.flags.writeable = False
+    return grid, wg
+
+
+def turn_moments(e: Array, cov: Array) -> tuple[Array, Array]:
+    """Mean and second moment (J,) [rad, rad^2] of the normal's angle to u_t, arcsin |e| with
+    e ~ N(e_j, cov_j) (J, 2), (J, 2, 2): a 5 x 5 Gauss-Hermite grid per node."""
+    grid, wg = _turn_grid()
     vals, vecs = np.linalg.eigh(cov)
     root = vecs * np.sqrt(np.maximum(vals, 0.0))[:, None, :]  # (J, 2, 2): root @ root^T = cov
     pts = e[:, None, :] + np.einsum("jab,gb->jga", root, grid)

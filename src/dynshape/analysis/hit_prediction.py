@@ -209,6 +209,17 @@ def _dynamics(arm: Arm) -> Dynamics:
     return dyn
 
 
+_NAMES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _joint_names(arm: Arm) -> tuple[str, ...]:
+    """``arm.joint_names``, read once per arm (Pinocchio's list is converted at every read)."""
+    names = _NAMES.get(arm)
+    if names is None:
+        names = _NAMES[arm] = tuple(arm.joint_names)
+    return names
+
+
 class PlannedSwing(Protocol):
     """What :func:`predict_hit` reads of a plan (a :class:`~dynshape.planning.HittingPlan` is one):
     its ``joint_names``, its nominal hitting sample ``hit_index``, and ``coasting(window=...)``, the
@@ -263,7 +274,7 @@ def predict_hit(
     if not callable(coasting) or not hasattr(plan, "joint_names") or not hasattr(plan, "hit_index"):
         raise InvalidInputError(f"`plan` must be a HittingPlan (joint_names, hit_index, coasting()), "
                                 f"got {type(plan).__name__}")
-    if tuple(plan.joint_names) != tuple(arm.joint_names):
+    if tuple(plan.joint_names) != _joint_names(arm):
         raise InvalidInputError(
             f"the plan is for joints {list(plan.joint_names)}, the arm has {list(arm.joint_names)}"
         )
