@@ -9,6 +9,9 @@ for two versions of the code; a version's own plans may differ). Prints the best
 thread-CPU time of replaying them all, per call, and of the reference shaped plan's ``predict_hit``;
 alternate two versions (``PYTHONPATH=/other/src``) on a loaded machine. With ``--against``, the
 largest relative change of every predicted number over all calls (an array's over its largest entry).
+``--compare OTHER_SRC [--pairs 3]`` does the alternating itself: it runs this script in fresh processes,
+this checkout's ``src`` then ``OTHER_SRC`` (each with ``--calls``, which it needs), ``--pairs`` times, and
+prints each run's medians and their medians (thread CPU; the load average before and after).
 """
 
 from __future__ import annotations
@@ -16,7 +19,10 @@ from __future__ import annotations
 import argparse
 import os
 import pickle
+import re
 import statistics
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -91,7 +97,12 @@ def main() -> None:
     parser.add_argument("--calls", default=None, help="pickle of the recorded calls (written if absent)")
     parser.add_argument("--json", default=None, help="write every predicted number here (.npz)")
     parser.add_argument("--against", default=None, help="an earlier --json file to compare with")
+    parser.add_argument("--compare", default=None, help="another checkout's src folder: alternate with it")
+    parser.add_argument("--pairs", type=int, default=3, help="with --compare: runs of each version")
     args = parser.parse_args()
+    if args.compare:
+        _compare(args)
+        return
     arm = reference_arm()
     shaped = plan_hit(arm, paper.TARGET, paper.HIT_VELOCITY)
     if args.calls and os.path.exists(args.calls):
@@ -132,6 +143,29 @@ def main() -> None:
             worst[field] = max(worst.get(field, 0.0), change)
         for field, change in sorted(worst.items()):
             print(f"  {field:40s} {change:.3g}")
+
+
+def _compare(args: argparse.Namespace) -> None:
+    """Alternate this checkout's src and ``args.compare`` in fresh processes (module docs)."""
+    if not args.calls:
+        raise SystemExit("--compare needs --calls (the same recorded calls for both versions)")
+    here = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "src")
+    found = {here: [], args.compare: []}
+    print(f"load before {os.getloadavg()[0]:.2f}")
+    for _ in range(args.pairs):
+        for src in (here, args.compare):
+            env = dict(os.environ, PYTHONPATH=src)
+            cmd = [sys.executable, os.path.abspath(__file__), "--repeats", str(args.repeats),
+                   "--calls", args.calls]
+            run = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
+            line = run.stdout.splitlines()[0]
+            task, ref = (float(x) for x in re.findall(r"median ([0-9.]+)", line))
+            found[src].append((task, ref))
+            print(f"  {src}: task {task:.3f} ms per call, reference predict_hit {ref:.3f} ms")
+    for src, runs in found.items():
+        print(f"{src}: medians task {statistics.median(r[0] for r in runs):.3f}, reference "
+              f"{statistics.median(r[1] for r in runs):.3f} ms")
+    print(f"load after {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

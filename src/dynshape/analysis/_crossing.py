@@ -252,7 +252,7 @@ class BatView:
             out = self._still.get(count)
             if out is None:
                 out = self._still[count] = np.array(np.broadcast_to(geometry.target, (count, geometry.dim)),
-                                                    dtype=float)
+                                                    dtype=float, order="C")
             return out
         times = np.broadcast_to(np.asarray(t, dtype=float), shape).reshape(-1)
         return geometry.ball_at(times)
