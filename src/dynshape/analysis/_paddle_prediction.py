@@ -72,7 +72,12 @@ def predict_paddle(arm: Arm, view: BatView, errors: ErrorPrediction, nominal: Sa
     w = np.outer(w1, wz).ravel()
     P = s.size
     # the node motions' joint deviations (P, K, n) (their rates only at the crossings, below)
-    q_nodes = q_nom[None] + (s[:, None, None] * m[None, :, :n] + z[:, None, None] * m2[None, :, :n])
+    # (one (P, K, n) buffer: without the turn's nodes, z = 0, its term adds zeros and is left out, and
+    # IEEE addition commutes, so the numbers of q_nom + (s m + z m2))
+    q_nodes = s[:, None, None] * m[None, :, :n]
+    if z.any():
+        q_nodes += z[:, None, None] * m2[None, :, :n]
+    q_nodes += q_nom[None]
     # the nominal's view and bound table, once for the crossings and the verdict (None: not bounded)
     nom = view.nominal_table(q_nom, errors.t)
     table = None if nom is None else nom[2]
