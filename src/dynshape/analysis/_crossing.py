@@ -237,23 +237,15 @@ class BatView:
         """:meth:`_curvature` of a ball at rest (the same at every call)."""
         return self._curvature(self.balls((1,), None))
 
-    @functools.cached_property
-    def _still(self) -> dict[int, Array]:
-        """:meth:`balls` of a ball at rest by batch size, built once per size (shared: read only)."""
-        return {}
-
     def balls(self, shape: tuple[int, ...], t: Array | float | None) -> Array:
         """The ball's centre (N, m) for configurations of batch ``shape`` (N = its product) at times
         ``t`` [s] broadcast to ``shape`` (``None``, or a ball at rest: the target; then one contiguous
-        array per N, shared by the calls: read it, never write it)."""
+        array per target and N, shared by every view and call: read it, never write it)."""
         geometry = self.geometry
         count = math.prod(shape)
         if t is None or not self.ball_moves:
-            out = self._still.get(count)
-            if out is None:
-                out = self._still[count] = np.array(np.broadcast_to(geometry.target, (count, geometry.dim)),
-                                                    dtype=float, order="C")
-            return out
+            target = np.asarray(geometry.target, dtype=float)
+            return _still_balls(target.tobytes(), target.size, count)
         times = np.broadcast_to(np.asarray(t, dtype=float), shape).reshape(-1)
         return geometry.ball_at(times)
 
@@ -407,6 +399,13 @@ class BatView:
         J = q.shape[0]
         return ((a[:J] - a[J:]) / (2 * _FD_STEP), (d[:J] - d[J:]) / (2 * _FD_STEP),
                 (g[:J] - g[J:]) / (2 * _FD_STEP))
+
+
+@functools.lru_cache(maxsize=64)
+def _still_balls(target: bytes, dim: int, count: int) -> Array:
+    """A ball at rest at ``target`` (float64 bytes of its dim coordinates) for a batch of ``count``:
+    (count, dim) C-ordered, writable (the kernels' one argument type) but shared: read only."""
+    return np.array(np.broadcast_to(np.frombuffer(target, dtype=float), (count, dim)), dtype=float, order="C")
 
 
 def _writable(x: Array) -> Array:
