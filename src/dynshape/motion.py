@@ -211,7 +211,8 @@ def coast_after(swing: SampledMotion, *, window: float = COAST_WINDOW) -> Sample
 
 
 def sample_motion(
-    arm: Arm, trajectory: JointTrajectory, *, control_period: float = DEFAULT_CONTROL_PERIOD
+    arm: Arm, trajectory: JointTrajectory, *, control_period: float = DEFAULT_CONTROL_PERIOD,
+    dyn: Dynamics | None = None,
 ) -> SampledMotion:
     """Sample ``trajectory`` every ``control_period`` [s] and compute its nominal torque.
 
@@ -222,6 +223,8 @@ def sample_motion(
     ------
     InvalidInputError
         If the trajectory's joints do not match the arm's or it leaves the joint limits.
+
+    ``dyn``: the arm's :class:`~dynshape.dynamics.Dynamics` where the caller has one (else one is made).
     """
     dt = as_positive("control_period", control_period)
     if trajectory.n != arm.n:
@@ -243,7 +246,7 @@ def sample_motion(
             f"{np.rad2deg(smp.q[k, j]):.2f} deg at t = {t[k]:.4f} s; allowed "
             f"[{np.rad2deg(arm.lower_limits[j]):.1f}, {np.rad2deg(arm.upper_limits[j]):.1f}] deg"
         )
-    dyn = Dynamics(arm)
+    dyn = Dynamics(arm) if dyn is None else dyn
     tau = dyn.inverse_dynamics(smp.q, smp.qd, smp.qdd)
     # Period averages by 4-point Gauss-Legendre quadrature on each [t_k, t_k+1).
     mids = 0.5 * (t[:-1] + t[1:])

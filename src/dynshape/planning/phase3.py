@@ -153,11 +153,12 @@ def swing_trajectory(
 def _swing_trajectory(
     arm: Arm, path: ReferencePath, v: Array, *, k: str | float | ArrayLike = "auto", n_via: int = 9,
     control_period: float = DEFAULT_CONTROL_PERIOD, max_duration_factor: float = 4.0,
-    dyn: Dynamics | None = None,
+    dyn: Dynamics | None = None, hit: tuple[Array, Array] | None = None,
 ) -> SwingTrajectory:
     """:func:`swing_trajectory` for a non-zero hitting velocity ``v`` (m,) [m/s] already checked (a
     :class:`~dynshape.planning.request.HitRequest`'s); ``dyn`` the arm's
-    :class:`~dynshape.dynamics.Dynamics` where the caller has one."""
+    :class:`~dynshape.dynamics.Dynamics` where the caller has one; ``hit`` eq. (6)'s (qd_h, k) at
+    ``path.q[0]`` where the caller has them (:func:`_hitting_joint_velocity` of the same ``k``)."""
     speed = float(np.linalg.norm(v))
     dt = as_positive("control_period", control_period)
     count = as_count("n_via", n_via, minimum=2)
@@ -167,7 +168,7 @@ def _swing_trajectory(
     via = path.configuration_at(big_l - dist)
     via[-1] = path.q[0]
     shape = np.sqrt(dist / big_l)
-    qd_hit, kv = _hitting_joint_velocity(arm, path.q[0], v, k=k, dyn=dyn)
+    qd_hit, kv = _hitting_joint_velocity(arm, path.q[0], v, k=k, dyn=dyn) if hit is None else hit
     zero = np.zeros(arm.n)
     ratios: dict[int, Array] = {}
     swings: dict[int, CubicSplineTrajectory] = {}  # the ones tried, the chosen one is returned

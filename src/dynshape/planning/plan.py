@@ -17,7 +17,7 @@ import threading
 import time
 import weakref
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -39,14 +39,14 @@ from dynshape.planning.details import PlanDetails
 from dynshape.planning.ik import TargetIK, limit_violations
 from dynshape.planning.phase1 import _hitting_configurations
 from dynshape.planning.phase2 import ReferencePath, _reference_path
-from dynshape.planning.phase3 import _swing_trajectory
+from dynshape.planning.phase3 import _hitting_joint_velocity, _swing_trajectory
 from dynshape.planning.request import MIN_HIT_SPEED, HitRequest
 from dynshape.planning.result import HittingPlan
 from dynshape.planning.robust import MIN_BUDGET, robust_noise
 from dynshape.planning.settings import MOVING_SPEED, PlannerSettings
 from dynshape.planning.task_planner import DEFAULT_KNOTS, default_budget, plan_task_swing
 from dynshape.task import HitTask
-from dynshape.trajectory import JointTrajectory, sample_times
+from dynshape.trajectory import JointTrajectory
 from dynshape.validation import as_count, as_vector
 
 __all__ = ["MIN_HIT_SPEED", "OBJECTIVES", "PLANNERS", "plan_from_trajectory", "plan_hit", "plan_task"]
@@ -161,11 +161,25 @@ def _paper_plan(arm: Arm, request: HitRequest, method: str, seed: int | np.rando
                       for i in range(len(phase1.families))])
     chosen = int(np.nanargmin(align))
     t2 = time.perf_counter()
-    swing = _swing_trajectory(arm, paths[chosen], v, k=k, n_via=settings.n_via,
-                              control_period=control_period, dyn=dyn)
+    # the swing ends at the family's configuration with eq. (6)'s velocity: the braking from there
+    # needs neither the swing nor its duration (it is autonomous), so on two cores it runs on the
+    # helper thread while phase 3 times the swing and the swing is sampled
+    q_hit = paths[chosen].q[0]
+    qd_hit, kv = _hitting_joint_velocity(arm, q_hit, v, k=k, dyn=dyn)
+    brake = functools.partial(_braking_motion, damping=settings.brake_damping, speed_tol=settings.stop_speed,
+                              control_period=control_period, max_time=5.0, t_start=0.0)
+    ahead = (_helper_pool().submit(brake, _helper_dynamics(arm), q_hit, qd_hit)
+             if available_threads() >= 2 else None)
+    try:
+        swing = _swing_trajectory(arm, paths[chosen], v, k=k, n_via=settings.n_via,
+                                  control_period=control_period, dyn=dyn, hit=(qd_hit, kv))
+    except BaseException:
+        if ahead is not None:
+            ahead.cancel()
+        raise
     t3 = time.perf_counter()
     plan = _plan_from_swing(arm, swing.trajectory, "shaped", p_h, v, control_period, settings, dyn,
-                            concurrent=True)
+                            stop=ahead.result if ahead is not None else lambda: brake(dyn, q_hit, qd_hit))
     t4 = time.perf_counter()
     seconds = {"phase1": t1 - clock, "phase2": t2 - t1, "phase3": t3 - t2, "braking": t4 - t3,
                "total": t4 - clock}
@@ -343,30 +357,15 @@ def plan_from_trajectory(
     return _plan_from_swing(arm, swing, name, p_h, v, control_period, _settings(arm, settings))
 
 
-def _brake_ahead(arm: Arm, swing: JointTrajectory, control_period: float,
-                 brake: Callable[..., SampledMotion]) -> tuple[Array, Array, Future] | None:
-    """On two cores: (q, q' of the swing's last control sample, as :func:`sample_motion` evaluates
-    it, and the braking from there started on the helper thread), else ``None``."""
-    if available_threads() < 2:
-        return None
-    t = sample_times(swing.t_start, swing.t_end, control_period)
-    if len(t) > 2 and not np.isclose(t[-1] - t[-2], control_period, rtol=0, atol=1e-9):
-        t = t[:-1]  # sample_motion's grid
-    end = swing.evaluate(t[-1:])
-    if not (np.all(np.isfinite(end.q)) and np.all(np.isfinite(end.qd))):
-        return None
-    return end.q[0], end.qd[0], _helper_pool().submit(brake, _helper_dynamics(arm), end.q[0], end.qd[0],
-                                                       t_start=float(t[-1]))
-
-
 def _plan_from_swing(arm: Arm, swing: JointTrajectory, name: str, p_h: Array, v: Array,
                      control_period: float, settings: PlannerSettings,
-                     dyn: Dynamics | None = None, concurrent: bool = False) -> HittingPlan:
+                     dyn: Dynamics | None = None,
+                     stop: Callable[[], SampledMotion] | None = None) -> HittingPlan:
     """:func:`plan_from_trajectory` for ``p_h`` (m,), ``v`` (m,) and ``settings`` already checked;
-    ``dyn`` the arm's :class:`~dynshape.dynamics.Dynamics` where the caller has one. ``concurrent``
-    (the paper planner's): on two cores the braking runs on the helper thread while the swing is
-    sampled, from the swing's last sample evaluated alone (the same numbers: it is used only when
-    equal to the sampled one)."""
+    ``dyn`` the arm's :class:`~dynshape.dynamics.Dynamics` where the caller has one. ``stop``: the
+    braking from the swing's end state (called once the swing is sampled), which the caller made from
+    its own, exact end state with its clock at 0 (the paper planner's, docs/design.md §8); without it
+    the braking starts from the swing's last sample."""
     steps = swing.duration / control_period
     if abs(steps - round(steps)) > 1e-6:
         raise InvalidInputError(
@@ -374,17 +373,17 @@ def _plan_from_swing(arm: Arm, swing: JointTrajectory, name: str, p_h: Array, v:
             f"({control_period:g} s)"
         )
     dyn = Dynamics(arm) if dyn is None else dyn
-    brake = functools.partial(_braking_motion, damping=settings.brake_damping, speed_tol=settings.stop_speed,
-                              control_period=control_period, max_time=5.0)
-    ahead = _brake_ahead(arm, swing, control_period, brake) if concurrent else None
-    nt = sample_motion(arm, swing, control_period=control_period)
-    if ahead is not None and np.array_equal(ahead[0], nt.q[-1]) and np.array_equal(ahead[1], nt.qd[-1]):
-        stop = ahead[2].result()
-    else:  # on one core (or, never seen, a last sample other than the one braking started from)
-        stop = brake(dyn, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]))
+    nt = sample_motion(arm, swing, control_period=control_period, dyn=dyn)
+    if stop is None:
+        braking = _braking_motion(dyn, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]),
+                                  damping=settings.brake_damping, speed_tol=settings.stop_speed,
+                                  control_period=control_period, max_time=5.0)
+    else:  # its clock from the swing's last sample: t_start + ts, as _braking_motion adds it
+        braking = stop()
+        braking = replace(braking, t=float(nt.t[-1]) + braking.t)
     # the swing up to the hit (its last sample is braking's first), then braking; tau is inverse
     # dynamics throughout (braking's own is the damper torque)
-    joined = SampledMotion.concatenate(nt.window(0, -1), stop)
+    joined = SampledMotion.concatenate(nt.window(0, -1), braking)
     q, qd = joined.q, joined.qd
     nominal = replace(joined, tau=dyn.inverse_dynamics(q, qd, joined.qdd),
                       control_period=float(control_period))
