@@ -20,6 +20,9 @@ from dynshape.planning.settings import PlannerSettings
 from dynshape.trajectory import CubicSplineTrajectory
 
 STORED = Path(__file__).parent / "data" / "reference_plan_main.npz"
+#: Both arms' paper plans as main 0971866 planned them (issue 27's baseline): t, q, qd, tau, tau_hold,
+#: the hit sample, T, the chosen family and the families' alignment, keys prefixed by the arm.
+PLANS = Path(__file__).parent / "data" / "paper_plans_main.npz"
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +46,28 @@ def test_the_plan_is_mains_to_1e9_rad(plan):
     np.testing.assert_allclose(plan.tau_hold, main["tau_hold"], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(plan.details.swing.peak_ratio, main["peak_ratio"], rtol=1e-12)
     np.testing.assert_allclose(plan.details.family_alignment, main["family_alignment"], rtol=1e-9)
+
+
+def _relative(a, b):
+    """Largest |a - b| relative to each column's largest |b|."""
+    return float(np.max(np.abs(a - b) / np.maximum(np.abs(b).max(axis=0), 1e-300)))
+
+
+@pytest.mark.parametrize("which", ["reference", "ur5"])
+def test_the_plans_are_main_0971866s_to_1e9_relative(which, plan, ur5_plan):
+    """Issue 27 point 3: a compiled rewrite may move the last digits, not more: the hit sample, T and
+    the chosen family the same, q, qd, tau along the samples to 1e-9 relative (braking now starts from
+    the exact hit state: about 1e-14)."""
+    main = np.load(PLANS)
+    got = plan if which == "reference" else ur5_plan[1]
+    assert got.hit_index == int(main[f"{which}_hit_index"])
+    assert got.swing_duration == float(main[f"{which}_swing_duration"])
+    assert got.details.chosen == int(main[f"{which}_chosen"])
+    assert got.q.shape == main[f"{which}_q"].shape
+    np.testing.assert_allclose(got.t, main[f"{which}_t"], rtol=1e-12, atol=0)
+    for name in ("q", "qd", "tau", "tau_hold"):
+        assert _relative(getattr(got, name), main[f"{which}_{name}"]) < 1e-9, name
+    np.testing.assert_allclose(got.details.family_alignment, main[f"{which}_family_alignment"], rtol=1e-9)
 
 
 def test_phase1_refinement_takes_scipys_steps():
@@ -176,3 +201,19 @@ def test_the_plan_on_two_cores_is_the_plan_on_one(plan, ur5_plan, monkeypatch):
             assert np.array_equal(getattr(a, name), getattr(b, name)), name
         assert np.array_equal(a.details.family_alignment, b.details.family_alignment)
         assert a.details.chosen == b.details.chosen
+
+
+def test_braking_from_the_exact_hit_state_is_braking_from_the_last_sample(plan, ur5_plan):
+    """The paper planner brakes from (q_hit, eq. (6)'s qd_h), started before the swing is timed; the
+    same swing exported by ``plan_from_trajectory`` brakes from its sampled last state: the plans agree
+    to rounding, sample for sample."""
+    from dynshape.planning import plan_from_trajectory
+
+    for arm, got in ((arms.reference(), plan), ur5_plan):
+        again = plan_from_trajectory(arm, got.details.swing.trajectory, name="shaped", target=got.target,
+                                     hit_velocity=got.hit_velocity)
+        assert again.q.shape == got.q.shape and again.hit_index == got.hit_index
+        np.testing.assert_array_equal(again.t, got.t)
+        for name in ("q", "qd", "tau", "tau_hold"):
+            assert _relative(getattr(again, name), getattr(got, name)) < 1e-12, name
+        np.testing.assert_array_equal(got.q[got.hit_index], got.details.reference.q[0])
