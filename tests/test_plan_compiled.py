@@ -57,7 +57,7 @@ def _relative(a, b):
 def test_the_plans_are_main_0971866s_to_1e9_relative(which, plan, ur5_plan):
     """Issue 27 point 3: a compiled rewrite may move the last digits, not more: the hit sample, T and
     the chosen family the same, q, qd, tau along the samples to 1e-9 relative (braking now starts from
-    the exact hit state: about 1e-14)."""
+    the exact hit state: about 1e-14 after the hit)."""
     main = np.load(PLANS)
     got = plan if which == "reference" else ur5_plan[1]
     assert got.hit_index == int(main[f"{which}_hit_index"])
@@ -205,8 +205,8 @@ def test_the_plan_on_two_cores_is_the_plan_on_one(plan, ur5_plan, monkeypatch):
 
 def test_braking_from_the_exact_hit_state_is_braking_from_the_last_sample(plan, ur5_plan):
     """The paper planner brakes from (q_hit, eq. (6)'s qd_h), started before the swing is timed; the
-    same swing exported by ``plan_from_trajectory`` brakes from its sampled last state: the plans agree
-    to rounding, sample for sample."""
+    same swing exported by ``plan_from_trajectory`` brakes from its sampled last state: the plans are
+    the same up to the hit sample, bit for bit, and agree to rounding after it."""
     from dynshape.planning import plan_from_trajectory
 
     for arm, got in ((arms.reference(), plan), ur5_plan):
@@ -216,4 +216,7 @@ def test_braking_from_the_exact_hit_state_is_braking_from_the_last_sample(plan, 
         np.testing.assert_array_equal(again.t, got.t)
         for name in ("q", "qd", "tau", "tau_hold"):
             assert _relative(getattr(again, name), getattr(got, name)) < 1e-12, name
-        np.testing.assert_array_equal(got.q[got.hit_index], got.details.reference.q[0])
+        h = got.hit_index
+        for name in ("q", "qd", "qdd", "tau"):
+            np.testing.assert_array_equal(getattr(again, name)[: h + 1], getattr(got, name)[: h + 1])
+        np.testing.assert_array_equal(again.tau_hold[:h], got.tau_hold[:h])

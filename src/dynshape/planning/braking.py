@@ -134,6 +134,23 @@ def _braking_motion(dyn: Dynamics, q: ArrayLike, qd: ArrayLike, *, t_start: floa
                          control_period=dt)
 
 
+def _from_state(dyn: Dynamics, motion: SampledMotion, q: Array, qd: Array,
+                damping: ArrayLike) -> SampledMotion:
+    """``motion`` (a :func:`_braking_motion`) with its first sample's state replaced by ``q``, ``qd``
+    (n,) and that sample's torque and acceleration taken there, as :func:`_braking_motion` takes them
+    (the same batched calls): the paper planner brakes from the exact hit state while the swing is
+    timed, and lists the hit sample as the swing's sampling gives it, which differs from it by rounding
+    (so the swing's samples up to the hit stay bit for bit what they were)."""
+    c_b = np.asarray(damping, dtype=float)
+    qs, qds = motion.q.copy(), motion.qd.copy()
+    qs[0], qds[0] = q, qd
+    tau = brake_torque(dyn, qs, qds, c_b, dyn.arm.torque_limits)
+    qdd = dyn.forward_dynamics(qs, qds, tau)
+    tau_hold = tau.copy() if motion.t.size == 1 else np.vstack([motion.tau_hold[:-1], tau[-1:]])
+    return SampledMotion(t=motion.t, q=qs, qd=qds, qdd=qdd, tau=tau, tau_hold=tau_hold,
+                         control_period=motion.control_period)
+
+
 def _brake_compiled(
     dyn: Dynamics, q0: Array, qd0: Array, c_b: Array, limits: Array, tol: float, dt: float,
     t_max: float,

@@ -34,7 +34,7 @@ from dynshape.model.model_error import as_model_error
 from dynshape.motion import DEFAULT_CONTROL_PERIOD, SampledMotion, sample_motion
 from dynshape.noise import NoiseModel
 from dynshape.planning.arm_record import PlannedArm
-from dynshape.planning.braking import _braking_motion
+from dynshape.planning.braking import _braking_motion, _from_state
 from dynshape.planning.details import PlanDetails
 from dynshape.planning.ik import TargetIK, limit_violations
 from dynshape.planning.phase1 import _hitting_configurations
@@ -378,9 +378,11 @@ def _plan_from_swing(arm: Arm, swing: JointTrajectory, name: str, p_h: Array, v:
         braking = _braking_motion(dyn, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]),
                                   damping=settings.brake_damping, speed_tol=settings.stop_speed,
                                   control_period=control_period, max_time=5.0)
-    else:  # its clock from the swing's last sample: t_start + ts, as _braking_motion adds it
+    else:  # its clock from the swing's last sample (t_start + ts, as _braking_motion adds it), its
+        # first sample the swing's last
         braking = stop()
-        braking = replace(braking, t=float(nt.t[-1]) + braking.t)
+        braking = replace(_from_state(dyn, braking, nt.q[-1], nt.qd[-1], settings.brake_damping),
+                          t=float(nt.t[-1]) + braking.t)
     # the swing up to the hit (its last sample is braking's first), then braking; tau is inverse
     # dynamics throughout (braking's own is the damper torque)
     joined = SampledMotion.concatenate(nt.window(0, -1), braking)
