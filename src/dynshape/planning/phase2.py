@@ -197,8 +197,8 @@ def _reference_path(
     y0 = np.concatenate([q0, np.zeros(n)])
     arc: Arc | None = None
     if dyn.planar_u_max is not None:
-        dense, t_end, reason = _integrate_compiled(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max,
-                                                   as_positive("step", step))
+        dense, t_end, reason, arc = _integrate_compiled(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max,
+                                                        as_positive("step", step))
     else:
         tol = (1e-6 if arm.has_gravity else 1e-9) if rtol is None else as_positive("rtol", rtol)
         speed = as_positive("min_speed", min_speed)
@@ -208,7 +208,7 @@ def _reference_path(
         else:
             dense, t_end, reason = _integrate_scipy(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max, tol, speed)
     fine = np.linspace(0.0, t_end, 4000)
-    if arc is not None:  # compiled: the dense output, the points and their chords in one pass
+    if arc is not None:  # the dense output's q, its points and their chords (general chains: one pass)
         s_fine = arc(fine)
     else:
         y = dense(fine)
@@ -273,8 +273,9 @@ Arc = Callable[[Array], Array]
 def _integrate_compiled(
     dyn: Dynamics, y0: Array, p_h: Array, u_t: Array, k_s: float, c_p: Array, r_max: float,
     t_max: float, step: float,
-) -> tuple[Dense, float, str]:
-    """Compiled RK4; dense output (2n, K) by cubic Hermite interpolation of the steps."""
+) -> tuple[Dense, float, str, Arc]:
+    """Compiled RK4; dense output (2n, K) by cubic Hermite interpolation of the steps, and the task
+    point's arc length along it."""
     chain, arm, n = dyn.planar_u_max, dyn.arm, dyn.n
     assert chain is not None
     steps = int(np.ceil(t_max / step))
@@ -299,7 +300,15 @@ def _integrate_compiled(
         _fast.hermite_dense(grid, y, f, np.ascontiguousarray(t, dtype=float), out)
         return out.T
 
-    return dense, float(t_end), _reason(arm, event)
+    y_q, f_q = np.ascontiguousarray(y[:, :n]), np.ascontiguousarray(f[:, :n])
+
+    def arc(t: Array) -> Array:  # the q columns alone (each column its own arithmetic: the same numbers)
+        out = np.empty((t.size, n))
+        _fast.hermite_dense(grid, y_q, f_q, np.ascontiguousarray(t, dtype=float), out)
+        pts = dyn.position(out)
+        return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+
+    return dense, float(t_end), _reason(arm, event), arc
 
 
 def _integrate_chain(
