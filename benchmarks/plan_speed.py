@@ -1,6 +1,8 @@
 """Warm time of the paper planner (``plan_seconds``, ``plan_seconds_ur5`` of ``dynshape bench``) with
 its phases, in wall and in CPU time (the process's, every thread: phase 2 shares its families with a
-helper thread on two cores), to compare two versions of the code (issue 27, item 3).
+helper thread on two cores), to compare two versions of the code (issue 27, item 3). ``thread`` is
+the calling thread's CPU time alone (``time.thread_time``): the work left on the plan's own thread
+when the helper thread takes its share, the wall time of an idle two-core machine less its waits.
 
 Run: ``PYTHONPATH=src python3 benchmarks/plan_speed.py [--repeats 30] [--json out.json]``. The CPU
 time (``time.process_time``) is the steadier figure on a shared machine; ``bench``'s figure is the
@@ -27,16 +29,18 @@ def _time(arm, target, velocity, repeats: int) -> dict[str, object]:
     """Best and median wall and CPU times [s] of ``repeats`` warm plans, and the phases of the
     plan with the best CPU time (``PlanDetails.seconds``, wall)."""
     plan_hit(arm, target, velocity)  # warm: the kernels compiled or loaded
-    wall, cpu, phases = [], [], []
+    wall, cpu, thread, phases = [], [], [], []
     for _ in range(max(1, repeats)):
-        start, start_cpu = time.perf_counter(), time.process_time()
+        start, start_cpu, start_thread = time.perf_counter(), time.process_time(), time.thread_time()
         plan = plan_hit(arm, target, velocity)
+        thread.append(time.thread_time() - start_thread)
         cpu.append(time.process_time() - start_cpu)
         wall.append(time.perf_counter() - start)
         phases.append(plan.details.seconds)
     best = int(np.argmin(cpu))
     return {"wall_best": min(wall), "wall_median": float(np.median(wall)), "cpu_best": min(cpu),
-            "cpu_median": float(np.median(cpu)), "phases": phases[best]}
+            "cpu_median": float(np.median(cpu)), "thread_best": min(thread),
+            "thread_median": float(np.median(thread)), "phases": phases[best]}
 
 
 def main() -> None:
@@ -56,6 +60,7 @@ def main() -> None:
             phases = ", ".join(f"{k} {1e3 * v:.1f}" for k, v in r["phases"].items())  # type: ignore[index]
             print(f"{name:9s} wall best {1e3 * r['wall_best']:6.1f} ms median {1e3 * r['wall_median']:6.1f}"  # type: ignore[index]
                   f" | cpu best {1e3 * r['cpu_best']:6.1f} ms median {1e3 * r['cpu_median']:6.1f}"  # type: ignore[index]
+                  f" | thread best {1e3 * r['thread_best']:6.1f} median {1e3 * r['thread_median']:6.1f}"  # type: ignore[index]
                   f" | phases [ms] {phases}")
     print(f"load average {out['load_average']:.2f} -> {out['load_average_after']:.2f}")
     if args.json:
