@@ -220,3 +220,15 @@ def test_braking_from_the_exact_hit_state_is_braking_from_the_last_sample(plan, 
         for name in ("q", "qd", "qdd", "tau"):
             np.testing.assert_array_equal(getattr(again, name)[: h + 1], getattr(got, name)[: h + 1])
         np.testing.assert_array_equal(again.tau_hold[:h], got.tau_hold[:h])
+
+
+def test_the_chosen_paths_peak_ratio_is_phase_2s_own(plan, ur5_plan):
+    """The planner takes the peak torque ratio of the chosen family's path only: the number a whole
+    ``reference_path`` of that family gives, bit for bit."""
+    for arm, got in ((arms.reference(), plan), ur5_plan):
+        settings = PlannerSettings.for_arm(arm)
+        u_t = got.hit_velocity / np.linalg.norm(got.hit_velocity)
+        whole = phase2._reference_path(arm, got.details.reference.q[0], u_t, gain=settings.gain,
+                                       damping=settings.path_damping, max_distance=settings.max_distance)
+        assert got.details.reference.peak_torque_ratio == whole.peak_torque_ratio
+        np.testing.assert_array_equal(got.details.reference.q, whole.q)

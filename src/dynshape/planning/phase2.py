@@ -27,7 +27,7 @@ interpolant of (q, q'), used by phase 3 to place the via configurations.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -174,11 +174,12 @@ def reference_path(
 def _reference_path(
     arm: Arm, q0: Array, u_t: Array, *, gain: float = 0.2, damping: ArrayLike = (0.0, 0.0, 0.2),
     max_distance: float = 0.42, max_time: float = 60.0, min_speed: float = 1e-4, samples: int = 400,
-    rtol: float | None = None, step: float = 2e-3, dyn: Dynamics | None = None,
+    rtol: float | None = None, step: float = 2e-3, dyn: Dynamics | None = None, peak: bool = True,
 ) -> ReferencePath:
     """:func:`reference_path` from ``q0`` (n,) [rad] along the unit direction ``u_t`` (m,), both
     already checked (``u_t`` a :class:`~dynshape.planning.request.HitRequest`'s direction); ``dyn``
-    the arm's :class:`~dynshape.dynamics.Dynamics` where the caller has one."""
+    the arm's :class:`~dynshape.dynamics.Dynamics` where the caller has one. ``peak`` False leaves
+    the peak torque ratio NaN (the planner takes it, by :func:`_with_peak`, for the chosen family only)."""
     dyn = Dynamics(arm) if dyn is None else dyn
     k_s = as_positive("gain", gain)
     c_p = np.asarray(damping, dtype=float)
@@ -226,9 +227,19 @@ def _reference_path(
     vel = np.einsum("kmn,kn->km", jac, qd)
     speed = np.linalg.norm(vel, axis=1)
     align = np.where(speed > 1e-9, axis_angle(u, vel), np.nan)
-    peak = _peak_ratio(dyn, q, qd, p, u, p_h, u_t, k_s, c_p, jac)
+    ratio = _peak_ratio(dyn, q, qd, p, u, p_h, u_t, k_s, c_p, jac) if peak else float("nan")
     return ReferencePath(t=t, s=s, q=q, qd=qd, p=p, u_max=u, alignment=align, stop_reason=reason,
-                         peak_torque_ratio=peak)
+                         peak_torque_ratio=ratio)
+
+
+def _with_peak(dyn: Dynamics, path: ReferencePath, u_t: Array, gain: float,
+               damping: ArrayLike) -> ReferencePath:
+    """``path`` (a :func:`_reference_path` of ``peak=False``) with its peak torque ratio, the numbers
+    :func:`_reference_path` gives (the same task point at q_hit, Jacobians and sign-continuous u_max)."""
+    q0 = path.q[0]
+    ratio = _peak_ratio(dyn, path.q, path.qd, path.p, path.u_max, dyn.position(q0), u_t, float(gain),
+                        np.asarray(damping, dtype=float), dyn.jacobian(path.q))
+    return replace(path, peak_torque_ratio=ratio)
 
 
 def _peak_ratio(dyn: Dynamics, q: Array, qd: Array, p: Array, u: Array, p_h: Array, u_t: Array,

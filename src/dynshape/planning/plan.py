@@ -38,7 +38,7 @@ from dynshape.planning.braking import _braking_motion, _from_state
 from dynshape.planning.details import PlanDetails
 from dynshape.planning.ik import TargetIK, limit_violations
 from dynshape.planning.phase1 import _hitting_configurations
-from dynshape.planning.phase2 import ReferencePath, _reference_path
+from dynshape.planning.phase2 import ReferencePath, _reference_path, _with_peak
 from dynshape.planning.phase3 import _hitting_joint_velocity, _swing_trajectory
 from dynshape.planning.request import MIN_HIT_SPEED, HitRequest
 from dynshape.planning.result import HittingPlan
@@ -160,6 +160,8 @@ def _paper_plan(arm: Arm, request: HitRequest, method: str, seed: int | np.rando
     align = np.array([paths[i].mean_alignment if i in paths else np.nan
                       for i in range(len(phase1.families))])
     chosen = int(np.nanargmin(align))
+    # the peak torque ratio of the chosen path only (the others are not kept)
+    paths[chosen] = _with_peak(dyn, paths[chosen], u_t, settings.gain, settings.path_damping)
     t2 = time.perf_counter()
     # the swing ends at the family's configuration with eq. (6)'s velocity: the braking from there
     # needs neither the swing nor its duration (it is autonomous), so on two cores it runs on the
@@ -222,7 +224,7 @@ def _reference_paths(arm: Arm, families: tuple, u_t: Array, settings: PlannerSet
 
     def trace(i: int, d: Dynamics) -> ReferencePath:
         return _reference_path(arm, families[i].q, u_t, gain=settings.gain, damping=settings.path_damping,
-                               max_distance=settings.max_distance, dyn=d)
+                               max_distance=settings.max_distance, dyn=d, peak=False)
 
     if len(jobs) < 2 or available_threads() < 2:
         return {i: trace(i, dyn) for i in jobs}
