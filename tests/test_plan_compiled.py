@@ -217,7 +217,7 @@ def test_braking_from_the_exact_hit_state_is_braking_from_the_last_sample(plan, 
         for name in ("q", "qd", "tau", "tau_hold"):
             assert _relative(getattr(again, name), getattr(got, name)) < 1e-12, name
         h = got.hit_index
-        for name in ("q", "qd", "qdd", "tau"):
+        for name in ("q", "qd", "qdd", "tau", "p", "u_max", "alignment"):  # the swing's rows computed early
             np.testing.assert_array_equal(getattr(again, name)[: h + 1], getattr(got, name)[: h + 1])
         np.testing.assert_array_equal(again.tau_hold[:h], got.tau_hold[:h])
 

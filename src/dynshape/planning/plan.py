@@ -27,7 +27,7 @@ from dynshape.analysis import BatBall, axis_angle
 from dynshape.analysis.bat import BatSize
 from dynshape.control import Controller, as_controller
 from dynshape.cpus import available_threads
-from dynshape.dynamics import Dynamics
+from dynshape.dynamics import Dynamics, continuous_sign
 from dynshape.errors import InfeasibleError, InvalidInputError
 from dynshape.model import Arm, ModelUncertainty
 from dynshape.model.model_error import as_model_error
@@ -376,6 +376,10 @@ def _plan_from_swing(arm: Arm, swing: JointTrajectory, name: str, p_h: Array, v:
         )
     dyn = Dynamics(arm) if dyn is None else dyn
     nt = sample_motion(arm, swing, control_period=control_period, dyn=dyn)
+    head = nt.window(0, -1)  # the swing up to the hit (its last sample is braking's first)
+    # the swing's rows of the plan's per-sample terms, while the braking (if it runs on the helper
+    # thread) finishes: each row is its own evaluation, so the rows are the ones of one call on all
+    early = _sample_terms(dyn, head.q, head.qd, head.qdd) if stop is not None else None
     if stop is None:
         braking = _braking_motion(dyn, nt.q[-1], nt.qd[-1], t_start=float(nt.t[-1]),
                                   damping=settings.brake_damping, speed_tol=settings.stop_speed,
@@ -385,19 +389,27 @@ def _plan_from_swing(arm: Arm, swing: JointTrajectory, name: str, p_h: Array, v:
         braking = stop()
         braking = replace(_from_state(dyn, braking, nt.q[-1], nt.qd[-1], settings.brake_damping),
                           t=float(nt.t[-1]) + braking.t)
-    # the swing up to the hit (its last sample is braking's first), then braking; tau is inverse
-    # dynamics throughout (braking's own is the damper torque)
-    joined = SampledMotion.concatenate(nt.window(0, -1), braking)
+    # then braking; tau is inverse dynamics throughout (braking's own is the damper torque)
+    joined = SampledMotion.concatenate(head, braking)
     q, qd = joined.q, joined.qd
-    nominal = replace(joined, tau=dyn.inverse_dynamics(q, qd, joined.qdd),
-                      control_period=float(control_period))
+    if early is None:
+        tau, vel, pos, raw = _sample_terms(dyn, q, qd, joined.qdd)
+    else:
+        late = _sample_terms(dyn, braking.q, braking.qd, braking.qdd)
+        tau, vel, pos, raw = (np.concatenate([a, b]) for a, b in zip(early, late))
+    nominal = replace(joined, tau=tau, control_period=float(control_period))
     hit = nt.t.size - 1
     swing_peak = np.maximum(np.abs(nt.tau).max(axis=0), np.abs(nt.tau_hold[:-1]).max(axis=0))
-    vel = dyn.task_velocity(q, qd)
     moving = (np.linalg.norm(vel, axis=1) > MOVING_SPEED) & (np.arange(q.shape[0]) <= hit)
-    u = dyn.u_max_along(q)
+    u = continuous_sign(raw)  # Dynamics.u_max_along
     return HittingPlan(
         name=name, joint_names=arm.joint_names, target=p_h, hit_velocity=v, t_hit=float(nominal.t[hit]),
-        nominal=nominal, p=dyn.position(q), u_max=u, alignment=np.where(moving, axis_angle(u, vel), np.nan),
+        nominal=nominal, p=pos, u_max=u, alignment=np.where(moving, axis_angle(u, vel), np.nan),
         peak_torque_ratio=swing_peak / arm.torque_limits, achieved_velocity=vel[hit], arm=PlannedArm.of(arm),
     )
+
+
+def _sample_terms(dyn: Dynamics, q: Array, qd: Array, qdd: Array) -> tuple[Array, Array, Array, Array]:
+    """(inverse dynamics tau, task velocity, task point, u_max in the canonical sign) at the samples
+    (K, n) of a plan, each row evaluated on its own."""
+    return (dyn.inverse_dynamics(q, qd, qdd), dyn.task_velocity(q, qd), dyn.position(q), dyn.u_max(q)[0])
