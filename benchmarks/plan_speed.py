@@ -7,7 +7,7 @@ when the helper thread takes its share, the wall time of an idle two-core machin
 Run: ``PYTHONPATH=src python3 benchmarks/plan_speed.py [--repeats 30] [--json out.json]``. The CPU
 time (``time.process_time``) is the steadier figure on a shared machine; ``bench``'s figure is the
 best wall time. The reference hit is ``plan_hit(reference_arm(), paper.TARGET,
-paper.HIT_VELOCITY)``, the UR5 hit ``dynshape.bench``'s ``_ur5_request``. Prints the load average.
+paper.HIT_VELOCITY)``, the UR5 hit ``dynshape.bench_timing``'s ``ur5_request``. Prints the load average.
 """
 
 from __future__ import annotations
@@ -20,9 +20,14 @@ import time
 import numpy as np
 
 from dynshape import paper
-from dynshape.bench import _ur5_arm, _ur5_request
 from dynshape.model import reference_arm
 from dynshape.planning import plan_hit
+
+try:  # the UR5 case's public home since main be0c31c; older trees (to alternate against) keep it in bench
+    from dynshape.bench_timing import ur5_arm as _ur5_arm
+    from dynshape.bench_timing import ur5_request as _ur5_request
+except ImportError:
+    from dynshape.bench import _ur5_arm, _ur5_request  # type: ignore[attr-defined,no-redef]
 
 
 def _time(arm, target, velocity, repeats: int) -> dict[str, object]:
