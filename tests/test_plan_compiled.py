@@ -232,3 +232,27 @@ def test_the_chosen_paths_peak_ratio_is_phase_2s_own(plan, ur5_plan):
                                        damping=settings.path_damping, max_distance=settings.max_distance)
         assert got.details.reference.peak_torque_ratio == whole.peak_torque_ratio
         np.testing.assert_array_equal(got.details.reference.q, whole.q)
+
+
+@pytest.mark.parametrize("case", ["horizontal", "vertical", "joint dynamics"])
+def test_braking_kernel_is_the_helper_form_bit_for_bit(case):
+    """The planar braking with its dynamics written out in the loop (no reference counting per helper
+    call) against the same steps through the helpers: equal bit for bit, with gravity compensation
+    (the vertical arm) and with joint friction and armature."""
+    arm = {"horizontal": arms.reference, "vertical": arms.reference_vertical,
+           "joint dynamics": lambda: arms.reference().with_joint_dynamics(
+               damping=[0.05, 0.04, 0.02], friction=[0.3, 0.2, 0.1], armature=[0.01, 0.02, 0.005])}[case]()
+    chain = Dynamics(arm).planar
+    assert chain is not None
+    settings = PlannerSettings.for_arm(arm)
+    c_b = np.asarray(settings.brake_damping, dtype=float)
+    q0, qd0 = np.array([0.3, 1.1, -0.6]), np.array([4.0, -6.0, 9.0])
+    out = []
+    for kernel in (_integrators.brake_rk4, _integrators.brake_rk4_reference):
+        ys, hold = np.zeros((401, 6)), np.zeros((400, 3))
+        rows = kernel(chain.table, chain.tip, chain.gravity, arm.has_gravity, q0, qd0, c_b, arm.torque_limits,
+                      1e-3, 40, 0.02, 400, ys, hold)
+        out.append((rows, ys, hold))
+    assert out[0][0] == out[1][0] > 2
+    np.testing.assert_array_equal(out[0][1], out[1][1])
+    np.testing.assert_array_equal(out[0][2], out[1][2])
