@@ -256,3 +256,32 @@ def test_braking_kernel_is_the_helper_form_bit_for_bit(case):
     assert out[0][0] == out[1][0] > 2
     np.testing.assert_array_equal(out[0][1], out[1][1])
     np.testing.assert_array_equal(out[0][2], out[1][2])
+
+
+@pytest.mark.parametrize("case", ["reference", "joint dynamics"])
+def test_path_kernel_is_the_helper_form_bit_for_bit(case):
+    """Phase 2's planar RK4 with its derivative and events written out in the loop against the same
+    steps through the helpers, to the event's step: equal bit for bit."""
+    arm = arms.reference()
+    if case != "reference":
+        arm = arm.with_joint_dynamics(damping=[0.05, 0.04, 0.02], friction=[0.3, 0.2, 0.1],
+                                      armature=[0.01, 0.02, 0.005])
+    dyn = Dynamics(arm)
+    chain = dyn.planar_u_max
+    assert chain is not None
+    settings = PlannerSettings.for_arm(arm)
+    u_t = arms.HIT_VELOCITY / np.linalg.norm(arms.HIT_VELOCITY)
+    from dynshape.planning.phase1 import hitting_configurations
+
+    for family in hitting_configurations(arm, arms.TARGET, arms.HIT_VELOCITY).families:
+        q0 = family.q
+        out = []
+        for kernel in (_integrators.path_rk4, _integrators.path_rk4_reference):
+            ys, fs = np.zeros((30001, 6)), np.zeros((30001, 6))
+            got = kernel(chain.table, chain.tip, chain.gravity, q0.copy(), dyn.position(q0), u_t,
+                         settings.gain, np.asarray(settings.path_damping, float), settings.max_distance,
+                         arm.lower_limits, arm.upper_limits, 2e-3, 30000, ys, fs)
+            out.append((got, ys, fs))
+        assert out[0][0] == out[1][0] and out[0][0][0] > 10
+        np.testing.assert_array_equal(out[0][1], out[1][1])
+        np.testing.assert_array_equal(out[0][2], out[1][2])

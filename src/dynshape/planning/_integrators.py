@@ -1,12 +1,14 @@
 """Compiled integrators of the planner for planar chains (:mod:`dynshape.dynamics.planar`).
 
-- :func:`path_rk4` — phase 2's eqs. (4)-(5), classical RK4 at a fixed step, with the terminal
+- :func:`path_rk4` (from :mod:`dynshape.planning._planar_flat`; :func:`path_rk4_reference` the
+  same steps through the helpers) — phase 2's eqs. (4)-(5), classical RK4 at a fixed step, with the terminal
   events (distance, joint limits) located inside the last step on its cubic Hermite interpolant
   (:func:`dynshape.planning._events.first_event`, the search both integrators share);
-- :func:`brake_rk4` — the saturated damper of the braking (with gravity compensation
-  ``g(q) - C_b q'`` when asked), RK4 in sub-steps short against the damper's fastest time constant
-  (RK4 is stable for h lambda < 2.78; the caller picks the sub-step), with the period integral of
-  the brake torque carried as extra states (its period average is what a controller holds).
+- :func:`brake_rk4` (likewise, :func:`brake_rk4_reference`) — the saturated damper of the braking
+  (with gravity compensation ``g(q) - C_b q'`` when asked), RK4 in sub-steps short against the
+  damper's fastest time constant (RK4 is stable for h lambda < 2.78; the caller picks the
+  sub-step), with the period integral of the brake torque carried as extra states (its period
+  average is what a controller holds).
 
 Both move the arm with its joint friction and armature, which the planar table carries and
 :func:`~dynshape.dynamics.planar.rnea` and :func:`~dynshape.dynamics.planar.mass` add
@@ -22,12 +24,13 @@ import numpy as np
 from numba import njit
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
-from dynshape.dynamics.friction import friction_resistance
 from dynshape.dynamics.lane_math import chol, chol_subst, rk4_increment
 from dynshape.dynamics.planar import jac, kin, mass, newton_euler, subst_row, u_of
 from dynshape.planning._events import first_event, hermite, planar_events
+from dynshape.planning._planar_flat import brake_rk4, path_rk4
 
-__all__ = ["brake_rk4", "brake_rk4_reference", "brake_torque", "path_rk4"]
+__all__ = ["brake_rk4", "brake_rk4_reference", "brake_torque", "hermite_dense", "path_rk4",
+           "path_rk4_reference"]
 
 _NO_TIP = np.zeros(3)  # the dynamics do not need the task point
 #: The kernels' options: numpy's error model (no exception checks on divisions), nothing else changed.
@@ -91,8 +94,10 @@ def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, Org, E, J, M, X, W, u, q, qd
 
 
 @njit(**_OPT)
-def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, F):
-    """Integrate phase 2 from rest at q0 with step h [s] for at most max_steps steps.
+def path_rk4_reference(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, F):
+    """:func:`path_rk4` through the helpers (the tests' reference, bit for bit).
+
+    Integrate phase 2 from rest at q0 with step h [s] for at most max_steps steps.
 
     Fills Y, F (max_steps + 1, 2n) with the states and their derivatives on the grid; returns
     (number of grid rows used, end time [s], index of the event that stopped it, -1 for time).
@@ -207,197 +212,6 @@ def _task_speed(P, tip, Y, k, q, Org, E, J):
         vx += J[0, i] * Y[k, n + i]
         vy += J[1, i] * Y[k, n + i]
     return math.sqrt(vx * vx + vy * vy)
-
-
-@njit(**_OPT)
-def brake_rk4(P, tip, g, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_periods, Y, hold):
-    """Brake from (q0, qd0) until the task speed at a grid sample is below speed_tol [m/s].
-
-    The brake torque compensates gravity when ``comp`` (:func:`brake_torque`).
-    Y (max_periods + 1, 2n) receives the grid states, hold (max_periods, n) the period averages
-    of the brake torque; RK4 with n_sub sub-steps per period dt [s]. Returns the number of grid
-    samples (the last one slow enough), or -1 if the arm is still moving after max_periods.
-
-    :func:`brake_rk4_reference`'s steps bit for bit, with the planar dynamics (``kin``, ``newton_euler``,
-    ``mass``, ``chol``, ``chol_subst`` of :mod:`dynshape.dynamics.planar`) written out in the loop: a
-    call of those helpers, even inlined by LLVM, takes and drops a reference to each array argument
-    (numba's atomic ``NRT_incref``/``NRT_decref``, some twenty per derivative), which was half of the
-    braking's time (measured: 3.6 against 1.7 ms for the reference arm's braking).
-    """
-    n = q0.shape[0]
-    Org = np.empty((n + 1, 2))
-    E = np.empty((n, 2))
-    M = np.empty((n, n))
-    W = np.empty((3, n))
-    q, qd, held = np.empty(n), np.empty(n), np.empty(n)
-    qs, vs = np.empty(n), np.empty(n)
-    v = np.empty((4, n))
-    a = np.empty((4, n))
-    tau = np.empty((4, n))
-    t1, a1 = np.empty(n), np.empty(n)
-    h = dt / n_sub
-    for i in range(n):
-        Y[0, i] = q0[i]
-        Y[0, n + i] = qd0[i]
-    for k in range(max_periods + 1):
-        # the task speed at Y[k] (kinematics with the task point, Jacobian J q')
-        ang = 0.0
-        ox = 0.0
-        oy = 0.0
-        tj = int(tip[0])
-        px = 0.0
-        py = 0.0
-        c = 1.0
-        s = 0.0
-        for i in range(n):
-            lx = P[8, 0] if i == 0 else P[1, i - 1]
-            ly = P[9, 0] if i == 0 else P[2, i - 1]
-            ox += c * lx - s * ly
-            oy += s * lx + c * ly
-            ang += P[0, i] + Y[k, i]
-            Org[i, 0] = ox
-            Org[i, 1] = oy
-            c, s = math.cos(ang), math.sin(ang)
-            if i == tj:
-                px = ox + c * tip[1] - s * tip[2]
-                py = oy + s * tip[1] + c * tip[2]
-        vx = 0.0
-        vy = 0.0
-        for i in range(n):
-            if i <= tj:
-                vx += -(py - Org[i, 1]) * Y[k, n + i]
-                vy += (px - Org[i, 0]) * Y[k, n + i]
-        if math.sqrt(vx * vx + vy * vy) < speed_tol:
-            return k + 1
-        if k == max_periods:
-            break
-        for i in range(n):
-            q[i] = Y[k, i]
-            qd[i] = Y[k, n + i]
-            held[i] = 0.0
-        for _ in range(n_sub):
-            for i in range(n):
-                qs[i] = q[i]
-                vs[i] = qd[i]
-            for st in range(4):
-                for i in range(n):
-                    v[st, i] = vs[i]
-                # kinematics (no task point)
-                ang = 0.0
-                ox = 0.0
-                oy = 0.0
-                c = 1.0
-                s = 0.0
-                for i in range(n):
-                    lx = P[8, 0] if i == 0 else P[1, i - 1]
-                    ly = P[9, 0] if i == 0 else P[2, i - 1]
-                    ox += c * lx - s * ly
-                    oy += s * lx + c * ly
-                    ang += P[0, i] + qs[i]
-                    Org[i, 0] = ox
-                    Org[i, 1] = oy
-                    c, s = math.cos(ang), math.sin(ang)
-                    E[i, 0] = c * P[3, i] - s * P[4, i]
-                    E[i, 1] = s * P[3, i] + c * P[4, i]
-                # two Newton-Euler passes: g(q) (comp) into t1, then h(q, qd) into a1
-                for pas in range(2):
-                    vel = pas == 1
-                    if not vel and not comp:
-                        continue
-                    w = 0.0
-                    al = 0.0
-                    ax = -g[0]
-                    ay = -g[1]
-                    for i in range(n):
-                        if i > 0:
-                            dx = Org[i, 0] - Org[i - 1, 0]
-                            dy = Org[i, 1] - Org[i - 1, 1]
-                            ax += -al * dy - w * w * dx
-                            ay += al * dx - w * w * dy
-                        w += vs[i] if vel else 0.0
-                        al += 0.0
-                        W[2, i] = al
-                        m = P[5, i]
-                        W[0, i] = m * (ax - al * E[i, 1] - w * w * E[i, 0])
-                        W[1, i] = m * (ay + al * E[i, 0] - w * w * E[i, 1])
-                    mom = 0.0
-                    sfx = 0.0
-                    sfy = 0.0
-                    for i in range(n - 1, -1, -1):
-                        mom += P[10, i] * W[2, i] + E[i, 0] * W[1, i] - E[i, 1] * W[0, i]
-                        if i < n - 1:
-                            dx = Org[i + 1, 0] - Org[i, 0]
-                            dy = Org[i + 1, 1] - Org[i, 1]
-                            mom += dx * sfy - dy * sfx
-                        sfx += W[0, i]
-                        sfy += W[1, i]
-                        t = mom
-                        if P[11, i] != 0.0:
-                            t += P[11, i] * 0.0
-                        if P[12, i] != 0.0 or P[13, i] != 0.0:
-                            t += friction_resistance(vs[i] if vel else 0.0, P[12, i], P[13, i],
-                                                     P[14, i])
-                        if vel:
-                            a1[i] = t
-                        else:
-                            t1[i] = t
-                for i in range(n):  # the brake torque, saturated
-                    tt = t1[i] - c_b[i] * vs[i] if comp else -c_b[i] * vs[i]
-                    t1[i] = min(max(tt, -limits[i]), limits[i])
-                for i in range(n):
-                    a1[i] = t1[i] - a1[i]
-                # M by composite sums, its Cholesky factor, the solve
-                for kk in range(n):
-                    for j in range(kk, n):
-                        acc = 0.0
-                        for b in range(j, n):
-                            cx = Org[b, 0] + E[b, 0]
-                            cy = Org[b, 1] + E[b, 1]
-                            acc += P[5, b] * ((cx - Org[kk, 0]) * (cx - Org[j, 0])
-                                             + (cy - Org[kk, 1]) * (cy - Org[j, 1]))
-                            acc += P[10, b]
-                        if j == kk:
-                            acc += P[11, kk]
-                        M[kk, j] = acc
-                        M[j, kk] = acc
-                for j in range(n):
-                    d = M[j, j]
-                    for kk in range(j):
-                        d -= M[j, kk] * M[j, kk]
-                    d = math.sqrt(d)
-                    M[j, j] = d
-                    for i in range(j + 1, n):
-                        s2 = M[i, j]
-                        for kk in range(j):
-                            s2 -= M[i, kk] * M[j, kk]
-                        M[i, j] = s2 / d
-                for i in range(n):
-                    s2 = a1[i]
-                    for kk in range(i):
-                        s2 -= M[i, kk] * a1[kk]
-                    a1[i] = s2 / M[i, i]
-                for i in range(n - 1, -1, -1):
-                    s2 = a1[i]
-                    for kk in range(i + 1, n):
-                        s2 -= M[kk, i] * a1[kk]
-                    a1[i] = s2 / M[i, i]
-                for i in range(n):
-                    a[st, i] = a1[i]
-                    tau[st, i] = t1[i]
-                if st < 3:
-                    cc = h if st == 2 else 0.5 * h
-                    for i in range(n):
-                        qs[i] = q[i] + cc * v[st, i]
-                        vs[i] = qd[i] + cc * a[st, i]
-            for i in range(n):
-                q[i] += rk4_increment(h, v[0, i], v[1, i], v[2, i], v[3, i])
-                qd[i] += rk4_increment(h, a[0, i], a[1, i], a[2, i], a[3, i])
-                held[i] += rk4_increment(h, tau[0, i], tau[1, i], tau[2, i], tau[3, i])
-        for i in range(n):
-            Y[k + 1, i] = q[i]
-            Y[k + 1, n + i] = qd[i]
-            hold[k, i] = held[i] / dt
-    return -1
 
 
 @njit(**_OPT)
