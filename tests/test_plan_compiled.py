@@ -20,6 +20,9 @@ from dynshape.planning.settings import PlannerSettings
 from dynshape.trajectory import CubicSplineTrajectory
 
 STORED = Path(__file__).parent / "data" / "reference_plan_main.npz"
+#: Both arms' paper plans as main 0971866 planned them (issue 27's baseline): t, q, qd, tau, tau_hold,
+#: the hit sample, T, the chosen family and the families' alignment, keys prefixed by the arm.
+PLANS = Path(__file__).parent / "data" / "paper_plans_main.npz"
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +46,28 @@ def test_the_plan_is_mains_to_1e9_rad(plan):
     np.testing.assert_allclose(plan.tau_hold, main["tau_hold"], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(plan.details.swing.peak_ratio, main["peak_ratio"], rtol=1e-12)
     np.testing.assert_allclose(plan.details.family_alignment, main["family_alignment"], rtol=1e-9)
+
+
+def _relative(a, b):
+    """Largest |a - b| relative to each column's largest |b|."""
+    return float(np.max(np.abs(a - b) / np.maximum(np.abs(b).max(axis=0), 1e-300)))
+
+
+@pytest.mark.parametrize("which", ["reference", "ur5"])
+def test_the_plans_are_main_0971866s_to_1e9_relative(which, plan, ur5_plan):
+    """Issue 27 point 3: a compiled rewrite may move the last digits, not more: the hit sample, T and
+    the chosen family the same, q, qd, tau along the samples to 1e-9 relative (braking now starts from
+    the exact hit state: about 1e-14 after the hit)."""
+    main = np.load(PLANS)
+    got = plan if which == "reference" else ur5_plan[1]
+    assert got.hit_index == int(main[f"{which}_hit_index"])
+    assert got.swing_duration == float(main[f"{which}_swing_duration"])
+    assert got.details.chosen == int(main[f"{which}_chosen"])
+    assert got.q.shape == main[f"{which}_q"].shape
+    np.testing.assert_allclose(got.t, main[f"{which}_t"], rtol=1e-12, atol=0)
+    for name in ("q", "qd", "tau", "tau_hold"):
+        assert _relative(getattr(got, name), main[f"{which}_{name}"]) < 1e-9, name
+    np.testing.assert_allclose(got.details.family_alignment, main[f"{which}_family_alignment"], rtol=1e-9)
 
 
 def test_phase1_refinement_takes_scipys_steps():
@@ -176,3 +201,87 @@ def test_the_plan_on_two_cores_is_the_plan_on_one(plan, ur5_plan, monkeypatch):
             assert np.array_equal(getattr(a, name), getattr(b, name)), name
         assert np.array_equal(a.details.family_alignment, b.details.family_alignment)
         assert a.details.chosen == b.details.chosen
+
+
+def test_braking_from_the_exact_hit_state_is_braking_from_the_last_sample(plan, ur5_plan):
+    """The paper planner brakes from (q_hit, eq. (6)'s qd_h), started before the swing is timed; the
+    same swing exported by ``plan_from_trajectory`` brakes from its sampled last state: the plans are
+    the same up to the hit sample, bit for bit, and agree to rounding after it."""
+    from dynshape.planning import plan_from_trajectory
+
+    for arm, got in ((arms.reference(), plan), ur5_plan):
+        again = plan_from_trajectory(arm, got.details.swing.trajectory, name="shaped", target=got.target,
+                                     hit_velocity=got.hit_velocity)
+        assert again.q.shape == got.q.shape and again.hit_index == got.hit_index
+        np.testing.assert_array_equal(again.t, got.t)
+        for name in ("q", "qd", "tau", "tau_hold"):
+            assert _relative(getattr(again, name), getattr(got, name)) < 1e-12, name
+        h = got.hit_index
+        for name in ("q", "qd", "qdd", "tau", "p", "u_max", "alignment"):  # the swing's rows computed early
+            np.testing.assert_array_equal(getattr(again, name)[: h + 1], getattr(got, name)[: h + 1])
+        np.testing.assert_array_equal(again.tau_hold[:h], got.tau_hold[:h])
+
+
+def test_the_chosen_paths_peak_ratio_is_phase_2s_own(plan, ur5_plan):
+    """The planner takes the peak torque ratio of the chosen family's path only: the number a whole
+    ``reference_path`` of that family gives, bit for bit."""
+    for arm, got in ((arms.reference(), plan), ur5_plan):
+        settings = PlannerSettings.for_arm(arm)
+        u_t = got.hit_velocity / np.linalg.norm(got.hit_velocity)
+        whole = phase2._reference_path(arm, got.details.reference.q[0], u_t, gain=settings.gain,
+                                       damping=settings.path_damping, max_distance=settings.max_distance)
+        assert got.details.reference.peak_torque_ratio == whole.peak_torque_ratio
+        np.testing.assert_array_equal(got.details.reference.q, whole.q)
+
+
+@pytest.mark.parametrize("case", ["horizontal", "vertical", "joint dynamics"])
+def test_braking_kernel_is_the_helper_form_bit_for_bit(case):
+    """The planar braking with its dynamics written out in the loop (no reference counting per helper
+    call) against the same steps through the helpers: equal bit for bit, with gravity compensation
+    (the vertical arm) and with joint friction and armature."""
+    arm = {"horizontal": arms.reference, "vertical": arms.reference_vertical,
+           "joint dynamics": lambda: arms.reference().with_joint_dynamics(
+               damping=[0.05, 0.04, 0.02], friction=[0.3, 0.2, 0.1], armature=[0.01, 0.02, 0.005])}[case]()
+    chain = Dynamics(arm).planar
+    assert chain is not None
+    settings = PlannerSettings.for_arm(arm)
+    c_b = np.asarray(settings.brake_damping, dtype=float)
+    q0, qd0 = np.array([0.3, 1.1, -0.6]), np.array([4.0, -6.0, 9.0])
+    out = []
+    for kernel in (_integrators.brake_rk4, _integrators.brake_rk4_reference):
+        ys, hold = np.zeros((401, 6)), np.zeros((400, 3))
+        rows = kernel(chain.table, chain.tip, chain.gravity, arm.has_gravity, q0, qd0, c_b, arm.torque_limits,
+                      1e-3, 40, 0.02, 400, ys, hold)
+        out.append((rows, ys, hold))
+    assert out[0][0] == out[1][0] > 2
+    np.testing.assert_array_equal(out[0][1], out[1][1])
+    np.testing.assert_array_equal(out[0][2], out[1][2])
+
+
+@pytest.mark.parametrize("case", ["reference", "joint dynamics"])
+def test_path_kernel_is_the_helper_form_bit_for_bit(case):
+    """Phase 2's planar RK4 with its derivative and events written out in the loop against the same
+    steps through the helpers, to the event's step: equal bit for bit."""
+    arm = arms.reference()
+    if case != "reference":
+        arm = arm.with_joint_dynamics(damping=[0.05, 0.04, 0.02], friction=[0.3, 0.2, 0.1],
+                                      armature=[0.01, 0.02, 0.005])
+    dyn = Dynamics(arm)
+    chain = dyn.planar_u_max
+    assert chain is not None
+    settings = PlannerSettings.for_arm(arm)
+    u_t = arms.HIT_VELOCITY / np.linalg.norm(arms.HIT_VELOCITY)
+    from dynshape.planning.phase1 import hitting_configurations
+
+    for family in hitting_configurations(arm, arms.TARGET, arms.HIT_VELOCITY).families:
+        q0 = family.q
+        out = []
+        for kernel in (_integrators.path_rk4, _integrators.path_rk4_reference):
+            ys, fs = np.zeros((30001, 6)), np.zeros((30001, 6))
+            got = kernel(chain.table, chain.tip, chain.gravity, q0.copy(), dyn.position(q0), u_t,
+                         settings.gain, np.asarray(settings.path_damping, float), settings.max_distance,
+                         arm.lower_limits, arm.upper_limits, 2e-3, 30000, ys, fs)
+            out.append((got, ys, fs))
+        assert out[0][0] == out[1][0] and out[0][0][0] > 10
+        np.testing.assert_array_equal(out[0][1], out[1][1])
+        np.testing.assert_array_equal(out[0][2], out[1][2])

@@ -1,12 +1,14 @@
 """Compiled integrators of the planner for planar chains (:mod:`dynshape.dynamics.planar`).
 
-- :func:`path_rk4` — phase 2's eqs. (4)-(5), classical RK4 at a fixed step, with the terminal
+- :func:`path_rk4` (from :mod:`dynshape.planning._planar_flat`; :func:`path_rk4_reference` the
+  same steps through the helpers) — phase 2's eqs. (4)-(5), classical RK4 at a fixed step, with the terminal
   events (distance, joint limits) located inside the last step on its cubic Hermite interpolant
   (:func:`dynshape.planning._events.first_event`, the search both integrators share);
-- :func:`brake_rk4` — the saturated damper of the braking (with gravity compensation
-  ``g(q) - C_b q'`` when asked), RK4 in sub-steps short against the damper's fastest time constant
-  (RK4 is stable for h lambda < 2.78; the caller picks the sub-step), with the period integral of
-  the brake torque carried as extra states (its period average is what a controller holds).
+- :func:`brake_rk4` (likewise, :func:`brake_rk4_reference`) — the saturated damper of the braking
+  (with gravity compensation ``g(q) - C_b q'`` when asked), RK4 in sub-steps short against the
+  damper's fastest time constant (RK4 is stable for h lambda < 2.78; the caller picks the
+  sub-step), with the period integral of the brake torque carried as extra states (its period
+  average is what a controller holds).
 
 Both move the arm with its joint friction and armature, which the planar table carries and
 :func:`~dynshape.dynamics.planar.rnea` and :func:`~dynshape.dynamics.planar.mass` add
@@ -25,8 +27,10 @@ import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' 
 from dynshape.dynamics.lane_math import chol, chol_subst, rk4_increment
 from dynshape.dynamics.planar import jac, kin, mass, newton_euler, subst_row, u_of
 from dynshape.planning._events import first_event, hermite, planar_events
+from dynshape.planning._planar_flat import brake_rk4, path_rk4
 
-__all__ = ["brake_rk4", "brake_torque", "path_rk4"]
+__all__ = ["brake_rk4", "brake_rk4_reference", "brake_torque", "hermite_dense", "path_rk4",
+           "path_rk4_reference"]
 
 _NO_TIP = np.zeros(3)  # the dynamics do not need the task point
 #: The kernels' options: numpy's error model (no exception checks on divisions), nothing else changed.
@@ -90,8 +94,10 @@ def _path_rhs(P, tip, g, p_h, u_t, k_s, c_p, y, dy, Org, E, J, M, X, W, u, q, qd
 
 
 @njit(**_OPT)
-def path_rk4(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, F):
-    """Integrate phase 2 from rest at q0 with step h [s] for at most max_steps steps.
+def path_rk4_reference(P, tip, g, q0, p_h, u_t, k_s, c_p, r_max, lo, hi, h, max_steps, Y, F):
+    """:func:`path_rk4` through the helpers (the tests' reference, bit for bit).
+
+    Integrate phase 2 from rest at q0 with step h [s] for at most max_steps steps.
 
     Fills Y, F (max_steps + 1, 2n) with the states and their derivatives on the grid; returns
     (number of grid rows used, end time [s], index of the event that stopped it, -1 for time).
@@ -209,8 +215,9 @@ def _task_speed(P, tip, Y, k, q, Org, E, J):
 
 
 @njit(**_OPT)
-def brake_rk4(P, tip, g, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_periods, Y, hold):
-    """Brake from (q0, qd0) until the task speed at a grid sample is below speed_tol [m/s].
+def brake_rk4_reference(P, tip, g, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol, max_periods, Y, hold):
+    """:func:`brake_rk4` through the helpers (the tests' reference, bit for bit): brake from (q0, qd0)
+    until the task speed at a grid sample is below speed_tol [m/s].
 
     The brake torque compensates gravity when ``comp`` (:func:`brake_torque`).
     Y (max_periods + 1, 2n) receives the grid states, hold (max_periods, n) the period averages

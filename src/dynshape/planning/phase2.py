@@ -27,7 +27,7 @@ interpolant of (q, q'), used by phase 3 to place the via configurations.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -174,11 +174,12 @@ def reference_path(
 def _reference_path(
     arm: Arm, q0: Array, u_t: Array, *, gain: float = 0.2, damping: ArrayLike = (0.0, 0.0, 0.2),
     max_distance: float = 0.42, max_time: float = 60.0, min_speed: float = 1e-4, samples: int = 400,
-    rtol: float | None = None, step: float = 2e-3, dyn: Dynamics | None = None,
+    rtol: float | None = None, step: float = 2e-3, dyn: Dynamics | None = None, peak: bool = True,
 ) -> ReferencePath:
     """:func:`reference_path` from ``q0`` (n,) [rad] along the unit direction ``u_t`` (m,), both
     already checked (``u_t`` a :class:`~dynshape.planning.request.HitRequest`'s direction); ``dyn``
-    the arm's :class:`~dynshape.dynamics.Dynamics` where the caller has one."""
+    the arm's :class:`~dynshape.dynamics.Dynamics` where the caller has one. ``peak`` False leaves
+    the peak torque ratio NaN (the planner takes it, by :func:`_with_peak`, for the chosen family only)."""
     dyn = Dynamics(arm) if dyn is None else dyn
     k_s = as_positive("gain", gain)
     c_p = np.asarray(damping, dtype=float)
@@ -197,8 +198,8 @@ def _reference_path(
     y0 = np.concatenate([q0, np.zeros(n)])
     arc: Arc | None = None
     if dyn.planar_u_max is not None:
-        dense, t_end, reason = _integrate_compiled(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max,
-                                                   as_positive("step", step))
+        dense, t_end, reason, arc = _integrate_compiled(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max,
+                                                        as_positive("step", step))
     else:
         tol = (1e-6 if arm.has_gravity else 1e-9) if rtol is None else as_positive("rtol", rtol)
         speed = as_positive("min_speed", min_speed)
@@ -208,7 +209,7 @@ def _reference_path(
         else:
             dense, t_end, reason = _integrate_scipy(dyn, y0, p_h, u_t, k_s, c_p, r_max, t_max, tol, speed)
     fine = np.linspace(0.0, t_end, 4000)
-    if arc is not None:  # compiled: the dense output, the points and their chords in one pass
+    if arc is not None:  # the dense output's q, its points and their chords (general chains: one pass)
         s_fine = arc(fine)
     else:
         y = dense(fine)
@@ -226,9 +227,19 @@ def _reference_path(
     vel = np.einsum("kmn,kn->km", jac, qd)
     speed = np.linalg.norm(vel, axis=1)
     align = np.where(speed > 1e-9, axis_angle(u, vel), np.nan)
-    peak = _peak_ratio(dyn, q, qd, p, u, p_h, u_t, k_s, c_p, jac)
+    ratio = _peak_ratio(dyn, q, qd, p, u, p_h, u_t, k_s, c_p, jac) if peak else float("nan")
     return ReferencePath(t=t, s=s, q=q, qd=qd, p=p, u_max=u, alignment=align, stop_reason=reason,
-                         peak_torque_ratio=peak)
+                         peak_torque_ratio=ratio)
+
+
+def _with_peak(dyn: Dynamics, path: ReferencePath, u_t: Array, gain: float,
+               damping: ArrayLike) -> ReferencePath:
+    """``path`` (a :func:`_reference_path` of ``peak=False``) with its peak torque ratio, the numbers
+    :func:`_reference_path` gives (the same task point at q_hit, Jacobians and sign-continuous u_max)."""
+    q0 = path.q[0]
+    ratio = _peak_ratio(dyn, path.q, path.qd, path.p, path.u_max, dyn.position(q0), u_t, float(gain),
+                        np.asarray(damping, dtype=float), dyn.jacobian(path.q))
+    return replace(path, peak_torque_ratio=ratio)
 
 
 def _peak_ratio(dyn: Dynamics, q: Array, qd: Array, p: Array, u: Array, p_h: Array, u_t: Array,
@@ -273,8 +284,9 @@ Arc = Callable[[Array], Array]
 def _integrate_compiled(
     dyn: Dynamics, y0: Array, p_h: Array, u_t: Array, k_s: float, c_p: Array, r_max: float,
     t_max: float, step: float,
-) -> tuple[Dense, float, str]:
-    """Compiled RK4; dense output (2n, K) by cubic Hermite interpolation of the steps."""
+) -> tuple[Dense, float, str, Arc]:
+    """Compiled RK4; dense output (2n, K) by cubic Hermite interpolation of the steps, and the task
+    point's arc length along it."""
     chain, arm, n = dyn.planar_u_max, dyn.arm, dyn.n
     assert chain is not None
     steps = int(np.ceil(t_max / step))
@@ -299,7 +311,15 @@ def _integrate_compiled(
         _fast.hermite_dense(grid, y, f, np.ascontiguousarray(t, dtype=float), out)
         return out.T
 
-    return dense, float(t_end), _reason(arm, event)
+    y_q, f_q = np.ascontiguousarray(y[:, :n]), np.ascontiguousarray(f[:, :n])
+
+    def arc(t: Array) -> Array:  # the q columns alone (each column its own arithmetic: the same numbers)
+        out = np.empty((t.size, n))
+        _fast.hermite_dense(grid, y_q, f_q, np.ascontiguousarray(t, dtype=float), out)
+        pts = dyn.position(out)
+        return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+
+    return dense, float(t_end), _reason(arm, event), arc
 
 
 def _integrate_chain(
