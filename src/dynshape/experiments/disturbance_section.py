@@ -29,8 +29,9 @@ from numpy.typing import NDArray
 from dynshape.analysis import predict_hit
 from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.errors import InfeasibleError
-from dynshape.experiments.experiment import ensemble_outcome
-from dynshape.experiments.parallel import parallel_map
+from dynshape.experiments.experiment import MonteCarloSettings, ensemble_outcome
+from dynshape.experiments.judged import Judged
+from dynshape.experiments.parallel import Pending, parallel_map
 from dynshape.model import Arm
 from dynshape.model.model_error import ModelUncertainty
 from dynshape.noise import GaussianWhiteNoise, NoiseModel, SignalDependentNoise
@@ -40,7 +41,7 @@ from dynshape.simulation import monte_carlo
 from dynshape.task import DEFAULT_DIRECTION_TOLERANCE, HitTask
 
 __all__ = ["DISTURBANCE_PLANS", "HARD_K", "DisturbanceCell", "DisturbanceSection", "Reading",
-           "disturbance_readings", "disturbances", "matched_k"]
+           "disturbance_jobs", "disturbance_readings", "disturbances", "matched_k", "plan_disturbance_job"]
 
 Array = NDArray[np.float64]
 #: The task plans of the section: label -> the reading each is planned for.
@@ -147,7 +148,7 @@ def disturbance_readings(arm: Arm, shaped: HittingPlan) -> tuple[Reading, ...]:
 _Job = tuple[Arm, HittingPlan, str, NoiseModel, int, int, PlannerSettings]
 
 
-def _plan_job(job: _Job) -> HittingPlan | str:
+def plan_disturbance_job(job: _Job) -> HittingPlan | str:
     """One task plan (a worker's entry point), or the one-line reason it cannot be made."""
     arm, shaped, name, noise, budget, seed, settings = job
     task = HitTask.for_arm(arm, shaped.target, shaped.hit_velocity, start=shaped.q[0], hit_time_window=WINDOW)
@@ -159,31 +160,56 @@ def _plan_job(job: _Job) -> HittingPlan | str:
     return replace(plan, name=name)
 
 
+def disturbance_jobs(arm: Arm, shaped: HittingPlan, *, seed: int, budget: int | None,
+                     settings: PlannerSettings) -> list[_Job]:
+    """The section's task plans to make (:func:`plan_disturbance_job`), in :data:`DISTURBANCE_PLANS`'
+    order: a function of the paper's plan alone, so a run can start them as soon as it has it."""
+    by_label = {r.label: r for r in disturbance_readings(arm, shaped)}
+    return [(arm, shaped, name, by_label[label].noise, budget, seed, settings)  # type: ignore[misc]
+            for name, label in DISTURBANCE_PLANS.items()]
+
+
 def disturbances(arm: Arm, shaped: HittingPlan, hit_config_only: HittingPlan, *, trials: int, seed: int,
                  budget: int | None, settings: PlannerSettings, engine: str = "numba",
-                 workers: int | None = None) -> DisturbanceSection:
+                 workers: int | None = None, made: Pending[HittingPlan | str] | None = None,
+                 judged: Judged | None = None) -> DisturbanceSection:
     """The section (module docs): the two task plans (``budget`` predictions each, over the cores),
-    then every plan under every reading, ``trials`` Monte Carlo trials seeded by ``seed``."""
+    then every plan under every reading, ``trials`` Monte Carlo trials seeded by ``seed``.
+
+    ``made``: the task plans already given to a pool (:func:`disturbance_jobs`); the cells of the
+    paper's plan and ``hit-config-only`` are judged before they are waited for. ``judged``: the
+    verdicts this run has made already (shared with the other sections)."""
     readings = disturbance_readings(arm, shaped)
-    by_label = {r.label: r for r in readings}
-    jobs = [(arm, shaped, name, by_label[label].noise, budget, seed, settings)
-            for name, label in DISTURBANCE_PLANS.items()]
-    made = dict(zip(DISTURBANCE_PLANS, parallel_map(_plan_job, jobs, workers=workers)))
-    plans = {"shaped": shaped, "hit-config-only": hit_config_only}
-    reasons = {name: got for name, got in made.items() if isinstance(got, str)}
-    plans.update({name: got for name, got in made.items() if not isinstance(got, str)})
-    cells = []
+    judged = Judged() if judged is None else judged
+    given = {"shaped": shaped, "hit-config-only": hit_config_only}
+    cells: dict[tuple[str, str], DisturbanceCell] = {}
+    for reading in readings:  # what needs no task plan first: the task plans may still be planned
+        for name, plan in given.items():
+            cells[(reading.label, name)] = _judge(arm, plan, name, reading, trials=trials, seed=seed,
+                                                  engine=engine, judged=judged)
+    if made is None:
+        got = parallel_map(plan_disturbance_job, disturbance_jobs(arm, shaped, seed=seed, budget=budget,
+                                                                  settings=settings), workers=workers)
+    else:
+        got = made.result()
+    made_by_name = dict(zip(DISTURBANCE_PLANS, got))
+    plans = dict(given)
+    reasons = {name: got for name, got in made_by_name.items() if isinstance(got, str)}
+    plans.update({name: got for name, got in made_by_name.items() if not isinstance(got, str)})
     for reading in readings:
-        for name in ("shaped", "hit-config-only", *DISTURBANCE_PLANS):
+        for name in DISTURBANCE_PLANS:
             if name in reasons:
-                cells.append(DisturbanceCell(plan=name, reading=reading.label, reason=reasons[name]))
+                cells[(reading.label, name)] = DisturbanceCell(plan=name, reading=reading.label,
+                                                               reason=reasons[name])
             else:
-                cells.append(_judge(arm, plans[name], name, reading, trials=trials, seed=seed, engine=engine))
+                cells[(reading.label, name)] = _judge(arm, plans[name], name, reading, trials=trials,
+                                                      seed=seed, engine=engine, judged=judged)
+    order = [(reading.label, name) for reading in readings for name in (*given, *DISTURBANCE_PLANS)]
     curves = {name: plans[name].robust.duration_curve for name in DISTURBANCE_PLANS  # type: ignore[union-attr]
               if name in plans}
     task_plans = {name: plans[name] for name in DISTURBANCE_PLANS if name in plans}
-    return DisturbanceSection(cells=tuple(cells), readings=readings, plans=task_plans, curves=curves,
-                              trials=trials, budget=budget)
+    return DisturbanceSection(cells=tuple(cells[k] for k in order), readings=readings, plans=task_plans,
+                              curves=curves, trials=trials, budget=budget)
 
 
 def _bat(arm: Arm, plan: HittingPlan) -> BatBall:
@@ -191,16 +217,19 @@ def _bat(arm: Arm, plan: HittingPlan) -> BatBall:
 
 
 def _judge(arm: Arm, plan: HittingPlan, name: str, reading: Reading, *, trials: int, seed: int,
-           engine: str) -> DisturbanceCell:
+           engine: str, judged: Judged) -> DisturbanceCell:
     bat = _bat(arm, plan)
-    nominal = plan.coasting()
-    ens = monte_carlo(arm, nominal, reading.noise, trials=trials, seed=seed, engine=engine, progress=False,
-                      **reading.extra)  # type: ignore[arg-type]
-    out = ensemble_outcome(arm, bat, ens)
+    if reading.model_error is None:  # the same rollout and prediction as any section's of this cell
+        out, pred = judged.get(arm, plan, bat, reading.noise, MonteCarloSettings(trials=trials, seed=seed,
+                                                                                 engine=engine))
+    else:
+        ens = monte_carlo(arm, plan.coasting(), reading.noise, trials=trials, seed=seed, engine=engine,
+                          progress=False, **reading.extra)  # type: ignore[arg-type]
+        out = ensemble_outcome(arm, bat, ens)
+        pred = predict_hit(arm, plan, bat, reading.noise, direction_tolerance=DEFAULT_DIRECTION_TOLERANCE,
+                           **reading.extra)  # type: ignore[arg-type]
     success = out.success(DEFAULT_DIRECTION_TOLERANCE)
     simulated = {"trials": out.trials, "contact": out.hit_rate, "success": float(success.mean())}
-    pred = predict_hit(arm, plan, bat, reading.noise, direction_tolerance=DEFAULT_DIRECTION_TOLERANCE,
-                       **reading.extra)  # type: ignore[arg-type]
     predicted = {"p_contact": float(pred.contact_probability), "p_success": float(pred.success_probability),
                  "valid": bool(pred.valid), "flags": list(pred.flags)}
     return DisturbanceCell(plan=name, reading=reading.label, duration=plan.swing_duration,

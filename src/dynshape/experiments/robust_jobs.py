@@ -4,9 +4,11 @@ of the shaped plan's task under one noise (:func:`robust_plan`), with the jobs t
 them at once over the cores.
 
 Each plan is a pure function of its job (arm, shaped plan, noise, budget, settings, freed variables,
-name), so a plan is the same wherever it is made; :func:`plan_ahead` makes every plan the study's
-readings, sweep and attribution will ask for in one :func:`~dynshape.experiments.parallel.parallel_map`,
-and :func:`robust_plan` takes a plan from that cache where it is there.
+name), so a plan is the same wherever it is made; :func:`ahead_jobs` lists every plan the study's
+readings, sweep and attribution will ask for (reproduce's study gives them to its pool as soon as it
+has the shaped plan), :func:`plan_ahead` makes them in one
+:func:`~dynshape.experiments.parallel.parallel_map`, and :func:`robust_plan` takes a plan from that
+cache where it is there.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from dynshape.planning.robust import VARIABLES
 from dynshape.planning.settings import PlannerSettings
 from dynshape.task import HitTask
 
-__all__ = ["RobustJob", "held_constraints", "job_key", "plan_ahead", "plan_job", "robust_plan",
+__all__ = ["RobustJob", "ahead_jobs", "held_constraints", "job_key", "plan_ahead", "plan_job", "robust_plan",
            "task_robust_plan"]
 
 #: One robust plan to make: (arm, shaped plan, noise, budget, planner settings, freed variables, name).
@@ -53,11 +55,10 @@ def plan_job(job: RobustJob) -> HittingPlan:
     return robust_plan(arm, shaped, noise, budget, settings, free=free, name=name)
 
 
-def plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: StudyConfig
-               ) -> dict[tuple, HittingPlan]:
-    """The robust plans the readings, the sweep and the attribution will ask for, planned at once
-    over the cores (:func:`~dynshape.experiments.parallel.parallel_map`; each plan is the same
-    wherever it is made), keyed by :func:`job_key`."""
+def ahead_jobs(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: StudyConfig
+               ) -> tuple[list[tuple], list[RobustJob]]:
+    """The robust plans the readings, the sweep and the attribution will ask for: their keys
+    (:func:`job_key`) and their jobs (:func:`plan_job`), each once."""
     budget, settings = cfg.robust_other_budget, cfg.planner
     wanted: list[tuple[GaussianWhiteNoise, tuple[str, ...], str]] = [
         (noise_of, VARIABLES, ROBUST) for noise_of in noise_readings(arm.n).values()
@@ -71,12 +72,22 @@ def plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: St
         for noise_of in attribution_noises(arm.n, noise).values():
             wanted += [(noise_of, free, f"attribution-{row}") for row, free in ATTRIBUTION_ROWS.items()
                        if free and free != VARIABLES]
-    keys, jobs = [], []
+    keys: list[tuple] = []
+    jobs: list[RobustJob] = []
     for noise_of, free, name in wanted:
         key = job_key(noise_of, budget, free, name)
         if key not in keys:
             keys.append(key)
             jobs.append((arm, shaped, noise_of, budget, settings, free, name))
+    return keys, jobs
+
+
+def plan_ahead(arm: Arm, shaped: HittingPlan, noise: GaussianWhiteNoise, cfg: StudyConfig
+               ) -> dict[tuple, HittingPlan]:
+    """The robust plans the readings, the sweep and the attribution will ask for (:func:`ahead_jobs`),
+    planned at once over the cores (:func:`~dynshape.experiments.parallel.parallel_map`; each plan
+    is the same wherever it is made), keyed by :func:`job_key`."""
+    keys, jobs = ahead_jobs(arm, shaped, noise, cfg)
     return dict(zip(keys, parallel_map(plan_job, jobs, workers=cfg.workers)))
 
 

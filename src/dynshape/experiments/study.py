@@ -26,7 +26,9 @@ sweep at scale 1 and the contact check all judge) are rolled out once and reused
 It returns a :class:`StudyResult`; :mod:`dynshape.report.markdown` renders it. Nothing here plots or writes.
 The values and ``summary.json`` are :mod:`~dynshape.experiments.study_values`, the stages
 :mod:`~dynshape.experiments.study_stages`, the robust plans made over the cores
-:mod:`~dynshape.experiments.robust_jobs`; this module runs the stages in order.
+:mod:`~dynshape.experiments.robust_jobs`; this module runs the stages, with every plan that needs
+only the shaped plan (the robust plans ahead, the task plans of the two task sections) on a pool of
+worker processes (:class:`~dynshape.experiments.parallel.JobPool`) from the start.
 """
 
 from __future__ import annotations
@@ -37,10 +39,17 @@ from dataclasses import replace
 from dynshape.analysis import predict_errors
 from dynshape.analysis.bat import BatSize
 from dynshape.errors import InvalidInputError
-from dynshape.experiments.disturbance_section import DISTURBANCE_PLANS, disturbances
+from dynshape.experiments.disturbance_section import (
+    DISTURBANCE_PLANS,
+    disturbance_jobs,
+    disturbances,
+    plan_disturbance_job,
+)
 from dynshape.experiments.experiment import ExperimentResult
 from dynshape.experiments.gain_section import GAIN_SCALES, gain_section
-from dynshape.experiments.robust_jobs import held_constraints, plan_ahead, robust_plan
+from dynshape.experiments.judged import Judged
+from dynshape.experiments.parallel import JobPool
+from dynshape.experiments.robust_jobs import ahead_jobs, held_constraints, plan_job, robust_plan
 from dynshape.experiments.rows import breach_reason
 from dynshape.experiments.study_stages import (
     Coasting,
@@ -66,7 +75,7 @@ from dynshape.experiments.study_values import (
     StudyResult,
     noise_readings,
 )
-from dynshape.experiments.task_section import TASK_CASES, held_task
+from dynshape.experiments.task_section import TASK_CASES, held_jobs, held_task, plan_held_job
 from dynshape.model import Arm, reference_arm
 from dynshape.progress import StageClock
 from dynshape.simulation.brake import Brake
@@ -131,8 +140,20 @@ def run_study(
     arm = reference_arm() if arm is None else arm
     task = (HitTask(target=cfg.target, velocity=cfg.velocity) if task is None else task).check(arm)
     clock = StageClock(stage_count(cfg), on_stage)
+    with JobPool(cfg.workers) as pool:
+        return _stages(arm, cfg, task, clock, pool)
+
+
+def _stages(arm: Arm, cfg: StudyConfig, task: HitTask, clock: StageClock, pool: JobPool) -> StudyResult:
+    """:func:`run_study`'s stages, with the jobs that need only the shaped plan on ``pool`` from the
+    start: every robust plan of the readings, the sweep and the attribution, and the task plans of
+    "real disturbances" and "the paper's task, held" (the long ones), while this process runs the
+    Monte Carlos; then the sections in the order their inputs are ready (the closed loop, then real
+    disturbances, then the paper's task held). Each job and each Monte Carlo is seeded on its own, so
+    the numbers are the same whatever runs where and when."""
     stage, lap = clock.stage, clock.lap
     mc, noise = cfg.mc, cfg.noise(arm.n)
+    hard = noise_readings(arm.n)[ATTRIBUTION_1MS]
 
     stage("planning the shaped hit and the comparisons")
     plans, geometries = plan_trajectories(arm, cfg)
@@ -145,6 +166,16 @@ def run_study(
     plans[ROBUST] = robust_plan(arm, shaped, noise, cfg.robust_budget, cfg.planner)
     geometries[ROBUST] = task_bat(arm, plans[ROBUST], shaped)
     lap("robust_planning")
+    # on the pool from here (forked now, after this process has loaded the planners' kernels): every
+    # robust plan the later stages ask for, then the task plans, the longest first
+    keys, jobs = ahead_jobs(arm, shaped, noise, cfg)
+    ahead = pool.submit(plan_job, jobs)
+    held_readings = {CONFIGURED: noise, ATTRIBUTION_1MS: hard}
+    task_args = {"seed": cfg.mc.seed, "budget": cfg.task_budget, "settings": cfg.planner}
+    disturbance_plans = (pool.submit(plan_disturbance_job, disturbance_jobs(arm, shaped, **task_args))
+                         if cfg.disturbance_section else None)
+    held_plans = (pool.submit(plan_held_job, held_jobs(arm, shaped, held_readings, **task_args))
+                  if cfg.task_section else None)
 
     stage(f"section II-B: {' and '.join(map(str, cfg.section2_trials))} trials of the Fig. 3 motion")
     section2 = section2_runs(arm, cfg)
@@ -159,7 +190,7 @@ def run_study(
     lap("experiment")
 
     stage(f"the other readings of the paper's noise ('{ROBUST}' planned for each)")
-    cache = plan_ahead(arm, shaped, noise, cfg)  # every other robust plan, over the cores
+    cache = dict(zip(keys, ahead.result()))  # every other robust plan, planned on the pool meanwhile
     lap("robust_planning_ahead")
     readings = other_readings(arm, plans, geometries, noise, cfg, cache)
     lap("readings")
@@ -186,29 +217,9 @@ def run_study(
         stage("attribution: each decision variable freed alone")
         attributed = attribution(arm, plans, readings, cfg, cache)
         lap("attribution")
-    held = None
-    if cfg.task_section:
-        budget = "the planner's default" if cfg.task_budget is None else cfg.task_budget
-        stage(f"the paper's task, held: {2 * len(TASK_CASES)} task plans of {budget} predictions")
-        readings_of = {CONFIGURED: noise, ATTRIBUTION_1MS: noise_readings(arm.n)[ATTRIBUTION_1MS]}
-        others = {label: {"hit-config-only": plans["hit-config-only"],
-                          ROBUST: plans[ROBUST] if label == CONFIGURED else readings.robust_plans[label]}
-                  for label in readings_of}
-        held = held_task(arm, shaped, others, readings_of, trials=cfg.task_trials, seed=cfg.mc.seed,
-                         budget=cfg.task_budget, settings=cfg.planner, engine=mc.engine_name,
-                         mujoco_trials=cfg.task_mujoco_trials, workers=cfg.workers)
-        lap("held_task")
-    disturbed = None
-    if cfg.disturbance_section:
-        stage(f"real disturbances: {len(DISTURBANCE_PLANS)} task plans, every plan under each disturbance")
-        disturbed = disturbances(arm, shaped, plans["hit-config-only"], trials=cfg.task_trials,
-                                 seed=cfg.mc.seed, budget=cfg.task_budget, settings=cfg.planner,
-                                 engine=mc.engine_name, workers=cfg.workers)
-        lap("disturbances")
     gains = None
-    if cfg.gain_section:
+    if cfg.gain_section:  # before the task sections: it needs no task plan
         stage(f"closed loop: every plan under joint PD at {len(GAIN_SCALES)} gain scales")
-        hard = noise_readings(arm.n)[ATTRIBUTION_1MS]
         names = ("shaped", "baseline", "hit-config-only", ROBUST)
         hard_robust = readings.robust_plans[ATTRIBUTION_1MS]  # the robust plan made for the 1 ms reading
         by_reading = {CONFIGURED: {n: plans[n] for n in names},
@@ -219,6 +230,25 @@ def run_study(
         gains = gain_section(arm, by_reading, bats, {CONFIGURED: noise, ATTRIBUTION_1MS: hard},
                              trials=cfg.task_trials, seed=cfg.mc.seed, engine=mc.engine_name)
         lap("gains")
+    judged = Judged()  # the cells "real disturbances" and "the paper's task, held" share
+    disturbed = None
+    if cfg.disturbance_section:
+        stage(f"real disturbances: {len(DISTURBANCE_PLANS)} task plans, every plan under each disturbance")
+        disturbed = disturbances(arm, shaped, plans["hit-config-only"], trials=cfg.task_trials,
+                                 seed=cfg.mc.seed, budget=cfg.task_budget, settings=cfg.planner,
+                                 engine=mc.engine_name, made=disturbance_plans, judged=judged)
+        lap("disturbances")
+    held = None
+    if cfg.task_section:
+        budget = "the planner's default" if cfg.task_budget is None else cfg.task_budget
+        stage(f"the paper's task, held: {2 * len(TASK_CASES)} task plans of {budget} predictions")
+        others = {label: {"hit-config-only": plans["hit-config-only"],
+                          ROBUST: plans[ROBUST] if label == CONFIGURED else readings.robust_plans[label]}
+                  for label in held_readings}
+        held = held_task(arm, shaped, others, held_readings, trials=cfg.task_trials, seed=cfg.mc.seed,
+                         budget=cfg.task_budget, settings=cfg.planner, engine=mc.engine_name,
+                         mujoco_trials=cfg.task_mujoco_trials, made=held_plans, judged=judged)
+        lap("held_task")
     return StudyResult(
         config=cfg, arm=arm, plans=plans, geometries=geometries, section2=section2,
         experiments=experiments, readings=readings.stats, sweep_intensity=sweep.intensity,

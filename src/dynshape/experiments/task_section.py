@@ -26,19 +26,19 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from dynshape.analysis import predict_hit
 from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.errors import InfeasibleError
 from dynshape.experiments.contact import mujoco_contact
 from dynshape.experiments.experiment import MonteCarloSettings, coasting_outcome
-from dynshape.experiments.parallel import parallel_map
+from dynshape.experiments.judged import Judged
+from dynshape.experiments.parallel import Pending, parallel_map
 from dynshape.model import Arm
 from dynshape.noise import GaussianWhiteNoise
 from dynshape.planning import HittingPlan, plan_task
 from dynshape.planning.settings import PlannerSettings
 from dynshape.task import DEFAULT_DIRECTION_TOLERANCE, HitTask
 
-__all__ = ["TASK_CASES", "TaskRow", "TaskSection", "held_task"]
+__all__ = ["TASK_CASES", "TaskRow", "TaskSection", "held_jobs", "held_task", "plan_held_job"]
 
 Array = NDArray[np.float64]
 #: The task planner's three cases, in the report's order.
@@ -111,7 +111,7 @@ def _case_task(arm: Arm, shaped: HittingPlan, case: str) -> HitTask:
 _Job = tuple[Arm, HittingPlan, str, GaussianWhiteNoise, int, int, PlannerSettings]
 
 
-def _plan_job(job: _Job) -> HittingPlan | str:
+def plan_held_job(job: _Job) -> HittingPlan | str:
     """One task plan (a worker's entry point), or the one-line reason it cannot be made."""
     arm, shaped, case, noise, budget, seed, settings = job
     try:
@@ -122,33 +122,54 @@ def _plan_job(job: _Job) -> HittingPlan | str:
     return replace(plan, name=case)
 
 
+def held_jobs(arm: Arm, shaped: HittingPlan, readings: dict[str, GaussianWhiteNoise], *, seed: int,
+              budget: int | None, settings: PlannerSettings) -> list[_Job]:
+    """The section's task plans to make (:func:`plan_held_job`), reading by reading, case by case: a
+    function of the paper's plan and the readings alone, so a run can start them as soon as it has
+    them."""
+    return [(arm, shaped, case, noise, budget, seed, settings)  # type: ignore[misc]
+            for noise in readings.values() for case in TASK_CASES]
+
+
 def held_task(arm: Arm, shaped: HittingPlan, others: dict[str, dict[str, HittingPlan]],
               readings: dict[str, GaussianWhiteNoise], *, trials: int, seed: int, budget: int | None,
               settings: PlannerSettings, engine: str = "numba",
-              mujoco_trials: int = 200, workers: int | None = None) -> TaskSection:
+              mujoco_trials: int = 200, workers: int | None = None,
+              made: Pending[HittingPlan | str] | None = None, judged: Judged | None = None) -> TaskSection:
     """The section (module docs) for the paper's plan ``shaped``, the comparison plans
     ``others[reading]`` (name -> plan, e.g. ``hit-config-only`` and the quintic ``robust`` planned
     for that reading) and the noise ``readings`` (label -> noise): ``trials`` Monte Carlo trials
     (seeded by ``seed``) per row, ``budget`` predictions per task plan, ``mujoco_trials`` of each
-    task plan through MuJoCo's contact."""
-    jobs = [(arm, shaped, case, noise, budget, seed, settings)
-            for reading, noise in readings.items() for case in TASK_CASES]
-    made = parallel_map(_plan_job, jobs, workers=workers)
+    task plan through MuJoCo's contact.
+
+    ``made``: the task plans already given to a pool (:func:`held_jobs`); the comparison rows are
+    judged before they are waited for. ``judged``: the verdicts this run has made already (shared
+    with the other sections)."""
+    judged = Judged() if judged is None else judged
+    mc = MonteCarloSettings(trials=trials, seed=seed, engine=engine)
+    given: dict[str, list[TaskRow]] = {}
+    for reading, noise in readings.items():  # what needs no task plan first: they may still be planned
+        given[reading] = [_row(arm, plan, name, reading, noise, mc, _bat(arm, plan), mujoco=0, judged=judged)
+                          for name, plan in (("shaped", shaped), *others.get(reading, {}).items())]
+    if made is None:
+        got = parallel_map(plan_held_job, held_jobs(arm, shaped, readings, seed=seed, budget=budget,
+                                                    settings=settings), workers=workers)
+    else:
+        got = made.result()
     plans: dict[tuple[str, str], HittingPlan] = {}
     rows: list[TaskRow] = []
-    mc = MonteCarloSettings(trials=trials, seed=seed, engine=engine)
     i = 0
     for reading, noise in readings.items():
-        for name, plan in (("shaped", shaped), *others.get(reading, {}).items()):
-            rows.append(_row(arm, plan, name, reading, noise, mc, _bat(arm, plan), mujoco=0))
+        rows += given[reading]
         for case in TASK_CASES:
-            got = made[i]
+            plan = got[i]
             i += 1
-            if isinstance(got, str):
-                rows.append(TaskRow(name=case, reading=reading, reason=got))
+            if isinstance(plan, str):
+                rows.append(TaskRow(name=case, reading=reading, reason=plan))
                 continue
-            plans[(case, reading)] = got
-            rows.append(_row(arm, got, case, reading, noise, mc, _bat(arm, got), mujoco=mujoco_trials))
+            plans[(case, reading)] = plan
+            rows.append(_row(arm, plan, case, reading, noise, mc, _bat(arm, plan), mujoco=mujoco_trials,
+                             judged=judged))
     curves = {reading: plans[("task-duration-free", reading)].robust.duration_curve  # type: ignore[union-attr]
               for reading in readings if ("task-duration-free", reading) in plans}
     return TaskSection(rows=tuple(rows), plans=plans, curves=curves, readings=tuple(readings), trials=trials,
@@ -160,13 +181,12 @@ def _bat(arm: Arm, plan: HittingPlan) -> BatBall:
 
 
 def _row(arm: Arm, plan: HittingPlan, name: str, reading: str, noise: GaussianWhiteNoise,
-         mc: MonteCarloSettings, bat: BatBall, mujoco: int) -> TaskRow:
-    _, out = coasting_outcome(arm, plan, bat, noise, mc=mc)
+         mc: MonteCarloSettings, bat: BatBall, mujoco: int, judged: Judged) -> TaskRow:
+    out, pred = judged.get(arm, plan, bat, noise, mc)
     success = out.success(DEFAULT_DIRECTION_TOLERANCE)
     simulated = {"trials": out.trials, "contact": out.hit_rate, "success": float(success.mean()),
                  "within": float(success.sum() / out.hits) if out.hits else float("nan"),
                  "fouls": out.fouls}
-    pred = predict_hit(arm, plan, bat, noise, direction_tolerance=DEFAULT_DIRECTION_TOLERANCE)
     predicted = {"p_contact": float(pred.contact_probability),
                  "p_direction": float(pred.direction_probability),
                  "p_success": float(pred.success_probability), "valid": bool(pred.valid),
