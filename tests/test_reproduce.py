@@ -380,3 +380,50 @@ def test_the_study_records_its_task_and_the_limits_its_plans_break(study):
     assert s["task"]["target_m"] == [0.1, 0.45] and s["task"]["hit_time_s"] is None
     assert s["limits"] == {}  # the reference arm's plans keep every limit
     assert "Every plan keeps the arm's torque, joint-velocity and joint limits." in render_markdown(study, {})
+
+
+def _slow_square(x: float) -> float:
+    import time
+
+    time.sleep(0.05)
+    return x * x
+
+
+def test_the_job_pool_gives_each_batch_in_order_wherever_its_jobs_ran():
+    """Batches given to the run's pool come back in order, the same as in this process, also where
+    this process took back jobs no worker had started; one worker runs them here."""
+    import math
+
+    from dynshape.experiments.parallel import JobPool
+
+    items = [float(i) for i in range(12)]
+    with JobPool(2) as pool:
+        roots = pool.submit(math.sqrt, items)
+        squares = pool.submit(_slow_square, items)
+        assert squares.result() == [x * x for x in items] and roots.result() == [math.sqrt(x) for x in items]
+    with JobPool(1) as pool:
+        assert pool.workers == 1 and pool.submit(_slow_square, items[:3]).result() == [0.0, 1.0, 4.0]
+    with pytest.raises(KeyboardInterrupt), JobPool(2) as pool:  # left on an interruption: workers ended
+        pool.submit(_slow_square, items * 10)
+        raise KeyboardInterrupt
+
+
+def test_the_cells_both_task_sections_judge_are_made_once_and_equal(study):
+    """'Real disturbances' and 'the paper's task, held' judge the paper's plan under the default noise
+    on the same draws: one verdict, shared (Judged), and the same numbers in both sections."""
+    from dynshape.experiments.judged import Judged
+
+    held = {(r.name, r.reading): r for r in study.held_task.rows}
+    for name in ("shaped", "hit-config-only"):
+        row, cell = held[(name, CONFIGURED)], study.disturbances.cell(name, "additive")
+        assert row.simulated["contact"] == cell.simulated["contact"]
+        assert row.simulated["success"] == cell.simulated["success"]
+        assert row.predicted["p_success"] == cell.predicted["p_success"]
+    arm, plan, noise = study.arm, study.plans["shaped"], study.config.noise(study.arm.n)
+    mc = MonteCarloSettings(trials=5, seed=1)
+    judged, bat = Judged(), study.geometries["shaped"]
+    first = judged.get(arm, plan, bat, noise, mc)
+    assert judged.get(arm, plan, bat, noise, mc) is first
+    again = judged.get(arm, plan, bat, noise, dataclasses.replace(mc, seed=2))
+    assert again is not first and again[0].trials == 5
+    assert judged.get(arm, study.plans["baseline"], bat, noise, mc) is not first

@@ -47,17 +47,35 @@ class Pending(Generic[R]):
 
     def __init__(self, fn: Callable[[T], R], items: Sequence[T], futures: list[Future] | None) -> None:
         self._fn, self._items, self._futures = fn, list(items), futures
+        self._here: dict[int, R] = {}  # jobs this process took back from the queue and ran itself
         self._results: list[R] | None = None
 
+    def _take_back(self) -> bool:
+        """Run here one job of this batch that no worker has started (the last such); False if none."""
+        futures = self._futures or []
+        for i in reversed(range(len(futures))):
+            if i not in self._here and futures[i].cancel():
+                self._here[i] = self._fn(self._items[i])
+                return True
+        return False
+
     def result(self) -> list[R]:
-        """The results (waiting for the workers; without a pool the jobs run here, now, once); a job's
-        error is raised here."""
+        """The results; a job's error is raised here. Without a pool the jobs run here, now, once. With
+        one, this process does not only wait: it takes back the jobs of this batch that no worker has
+        started yet (the last first, while the workers take the first) and runs them itself; each job
+        is the same wherever it runs. (Only this batch's: a later batch's job taken here would hold up
+        this process's own work, which the later batches wait for in turn.)"""
         if self._results is None:
             if self._futures is None:
                 self._results = [self._fn(x) for x in self._items]
             else:
-                self._results = [f.result() for f in self._futures]
-            self._items = []
+                futures = self._futures
+                while (not all(i in self._here or f.done() for i, f in enumerate(futures))
+                       and self._take_back()):
+                    pass
+                self._results = [self._here[i] if i in self._here else f.result()
+                                 for i, f in enumerate(self._futures)]
+            self._items, self._futures = [], None
         return self._results
 
 
