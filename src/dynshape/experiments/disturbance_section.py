@@ -26,10 +26,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from dynshape.analysis import predict_hit
 from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.errors import InfeasibleError
-from dynshape.experiments.experiment import MonteCarloSettings, ensemble_outcome
+from dynshape.experiments.experiment import MonteCarloSettings
 from dynshape.experiments.judged import Judged
 from dynshape.experiments.parallel import Pending, parallel_map
 from dynshape.model import Arm
@@ -37,11 +36,11 @@ from dynshape.model.model_error import ModelUncertainty
 from dynshape.noise import GaussianWhiteNoise, NoiseModel, SignalDependentNoise
 from dynshape.planning import HittingPlan, plan_task
 from dynshape.planning.settings import PlannerSettings
-from dynshape.simulation import monte_carlo
 from dynshape.task import DEFAULT_DIRECTION_TOLERANCE, HitTask
 
 __all__ = ["DISTURBANCE_PLANS", "HARD_K", "DisturbanceCell", "DisturbanceSection", "Reading",
-           "disturbance_jobs", "disturbance_readings", "disturbances", "matched_k", "plan_disturbance_job"]
+           "disturbance_jobs", "disturbance_readings", "disturbances", "matched_k", "plan_disturbance_job",
+           "submit_cells"]
 
 Array = NDArray[np.float64]
 #: The task plans of the section: label -> the reading each is planned for.
@@ -169,17 +168,32 @@ def disturbance_jobs(arm: Arm, shaped: HittingPlan, *, seed: int, budget: int | 
             for name, label in DISTURBANCE_PLANS.items()]
 
 
+def _cell_mc(trials: int, seed: int, engine: str, reading: Reading) -> MonteCarloSettings:
+    return MonteCarloSettings(trials=trials, seed=seed, engine=engine, model_error=reading.model_error)
+
+
+def submit_cells(arm: Arm, plans: dict[str, HittingPlan], readings: tuple[Reading, ...], *, trials: int,
+                 seed: int, engine: str, judged: Judged) -> None:
+    """Start the cells of ``plans`` (name -> plan) under every reading on ``judged``'s pool; pass the same
+    ``readings`` and ``judged`` to :func:`disturbances`."""
+    for reading in readings:
+        for plan in plans.values():
+            judged.submit(arm, plan, _bat(arm, plan), reading.noise, _cell_mc(trials, seed, engine, reading))
+
+
 def disturbances(arm: Arm, shaped: HittingPlan, hit_config_only: HittingPlan, *, trials: int, seed: int,
                  budget: int | None, settings: PlannerSettings, engine: str = "numba",
                  workers: int | None = None, made: Pending[HittingPlan | str] | None = None,
-                 judged: Judged | None = None) -> DisturbanceSection:
+                 judged: Judged | None = None, readings: tuple[Reading, ...] | None = None
+                 ) -> DisturbanceSection:
     """The section (module docs): the two task plans (``budget`` predictions each, over the cores),
     then every plan under every reading, ``trials`` Monte Carlo trials seeded by ``seed``.
 
     ``made``: the task plans already given to a pool (:func:`disturbance_jobs`); the cells of the
     paper's plan and ``hit-config-only`` are judged before they are waited for. ``judged``: the
-    verdicts this run has made already (shared with the other sections)."""
-    readings = disturbance_readings(arm, shaped)
+    verdicts this run has made or started already (shared with the other sections), ``readings``
+    :func:`disturbance_readings`' (the objects the verdicts were started with, :func:`submit_cells`)."""
+    readings = disturbance_readings(arm, shaped) if readings is None else readings
     judged = Judged() if judged is None else judged
     given = {"shaped": shaped, "hit-config-only": hit_config_only}
     cells: dict[tuple[str, str], DisturbanceCell] = {}
@@ -218,16 +232,9 @@ def _bat(arm: Arm, plan: HittingPlan) -> BatBall:
 
 def _judge(arm: Arm, plan: HittingPlan, name: str, reading: Reading, *, trials: int, seed: int,
            engine: str, judged: Judged) -> DisturbanceCell:
-    bat = _bat(arm, plan)
-    if reading.model_error is None:  # the same rollout and prediction as any section's of this cell
-        out, pred = judged.get(arm, plan, bat, reading.noise, MonteCarloSettings(trials=trials, seed=seed,
-                                                                                 engine=engine))
-    else:
-        ens = monte_carlo(arm, plan.coasting(), reading.noise, trials=trials, seed=seed, engine=engine,
-                          progress=False, **reading.extra)  # type: ignore[arg-type]
-        out = ensemble_outcome(arm, bat, ens)
-        pred = predict_hit(arm, plan, bat, reading.noise, direction_tolerance=DEFAULT_DIRECTION_TOLERANCE,
-                           **reading.extra)  # type: ignore[arg-type]
+    # the study's Monte Carlo of the plan's coasting swing (with the reading's model-error ensemble)
+    # and the prediction: the same rollout as any section's of this cell, made once (judged)
+    out, pred = judged.get(arm, plan, _bat(arm, plan), reading.noise, _cell_mc(trials, seed, engine, reading))
     success = out.success(DEFAULT_DIRECTION_TOLERANCE)
     simulated = {"trials": out.trials, "contact": out.hit_rate, "success": float(success.mean())}
     predicted = {"p_contact": float(pred.contact_probability), "p_success": float(pred.success_probability),

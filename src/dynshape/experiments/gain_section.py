@@ -26,6 +26,7 @@ from dynshape.analysis import predict_hit
 from dynshape.analysis.bat import BatBall
 from dynshape.control import Controller, stiff_gains
 from dynshape.experiments.experiment import ensemble_outcome
+from dynshape.experiments.parallel import Pending
 from dynshape.model import Arm
 from dynshape.noise import NoiseModel
 from dynshape.planning import HittingPlan
@@ -33,8 +34,8 @@ from dynshape.planning.gain_search import GainSearch, lowest_gain_scale
 from dynshape.simulation import monte_carlo
 from dynshape.task import DEFAULT_DIRECTION_TOLERANCE
 
-__all__ = ["ADVANTAGE_PP", "GAIN_SCALES", "TARGET", "GainCell", "GainReading", "GainSection",
-           "advantage_scale", "gain_section", "grid_scale"]
+__all__ = ["ADVANTAGE_PP", "GAIN_SCALES", "TARGET", "GainCell", "GainJob", "GainReading", "GainSection",
+           "advantage_scale", "gain_job", "gain_section", "grid_scale"]
 
 #: The gain scales judged (x the stiff set).
 GAIN_SCALES = (0.0, 0.001, 0.01, 0.1, 1.0)
@@ -128,43 +129,66 @@ def advantage_scale(scales: tuple[float, ...], advantage_pp: list[float],
     return None
 
 
+#: One (reading, plan) of the section: (arm, reading label, plan name, plan, bat, noise, trials, seed,
+#: engine, gain scales, direction tolerance).
+GainJob = tuple[Arm, str, str, HittingPlan, BatBall, NoiseModel, int, int, str, tuple[float, ...], float]
+
+
+def gain_job(job: GainJob) -> tuple[list[GainCell], list[float], GainSearch]:
+    """One plan under one reading at every gain scale (a worker's entry point): its cells, their simulated
+    successes and the prediction's lowest gain scale reaching :data:`TARGET`."""
+    arm, label, name, plan, bat, noise, trials, seed, engine, scales, tol = job
+    kp, kd = stiff_gains(arm)
+    stiff = Controller.pd(kp, kd)
+    nominal = plan.coasting()
+    cells: list[GainCell] = []
+    success: list[float] = []
+    for scale in scales:
+        ctrl = stiff.with_gain_scale(scale)
+        ens = monte_carlo(arm, nominal, noise, trials=trials, seed=seed, engine=engine, progress=False,
+                          controller=ctrl)
+        out = ensemble_outcome(arm, bat, ens)
+        hit = float(out.success(tol).mean())
+        pred = predict_hit(arm, plan, bat, noise, direction_tolerance=tol, controller=ctrl)
+        cells.append(GainCell(
+            plan=name, reading=label, scale=scale,
+            simulated={"trials": out.trials, "contact": out.hit_rate, "success": hit},
+            predicted={"p_contact": float(pred.contact_probability),
+                       "p_success": float(pred.success_probability), "valid": bool(pred.valid),
+                       "flags": list(pred.flags)}))
+        success.append(hit)
+    searched = lowest_gain_scale(arm, plan, bat, noise, stiff, target=TARGET, direction_tolerance=tol)
+    return cells, success, searched
+
+
 def gain_section(arm: Arm, plans: dict[str, dict[str, HittingPlan]],
                  geometries: dict[str, dict[str, BatBall]], readings: dict[str, NoiseModel], *,
                  trials: int, seed: int, engine: str = "numba", scales: tuple[float, ...] = GAIN_SCALES,
-                 direction_tolerance: float = DEFAULT_DIRECTION_TOLERANCE) -> GainSection:
+                 direction_tolerance: float = DEFAULT_DIRECTION_TOLERANCE,
+                 made: dict[tuple[str, str], Pending] | None = None) -> GainSection:
     """The section (module docs): ``plans`` and ``geometries`` are reading label -> plan name -> the plan
     and its bat and ball (a plan made for each reading, as the robust plan, differs by reading), every
     reading with the same plan names; ``trials`` Monte Carlo trials per cell seeded by ``seed``; success
-    within ``direction_tolerance`` [rad] of the hitting direction."""
+    within ``direction_tolerance`` [rad] of the hitting direction.
+
+    ``made``: (reading, plan name) -> that pair's :func:`gain_job` already given to a pool (with these
+    arguments); the others are judged here."""
     kp, kd = stiff_gains(arm)
-    stiff = Controller.pd(kp, kd)
     cells: list[GainCell] = []
     derived: list[GainReading] = []
     names = tuple(next(iter(plans.values())))
+    made = {} if made is None else made
     for label, noise in readings.items():
         success: dict[str, list[float]] = {}
         searched: dict[str, GainSearch] = {}
         for name in names:
-            plan = plans[label][name]
-            bat = geometries[label][name]
-            nominal = plan.coasting()
-            for scale in scales:
-                ctrl = stiff.with_gain_scale(scale)
-                ens = monte_carlo(arm, nominal, noise, trials=trials, seed=seed, engine=engine,
-                                  progress=False, controller=ctrl)
-                out = ensemble_outcome(arm, bat, ens)
-                hit = float(out.success(direction_tolerance).mean())
-                pred = predict_hit(arm, plan, bat, noise, direction_tolerance=direction_tolerance,
-                                   controller=ctrl)
-                cells.append(GainCell(
-                    plan=name, reading=label, scale=scale,
-                    simulated={"trials": out.trials, "contact": out.hit_rate, "success": hit},
-                    predicted={"p_contact": float(pred.contact_probability),
-                               "p_success": float(pred.success_probability), "valid": bool(pred.valid),
-                               "flags": list(pred.flags)}))
-                success.setdefault(name, []).append(hit)
-            searched[name] = lowest_gain_scale(arm, plan, bat, noise, stiff, target=TARGET,
-                                               direction_tolerance=direction_tolerance)
+            if (label, name) in made:
+                pair_cells, success[name], searched[name] = made[(label, name)].result()[0]
+            else:
+                pair_cells, success[name], searched[name] = gain_job(
+                    (arm, label, name, plans[label][name], geometries[label][name], noise, trials, seed,
+                     engine, tuple(scales), direction_tolerance))
+            cells += pair_cells
         at = {name: grid_scale(scales, success[name]) for name in names}
         below = None
         if "shaped" in success and "baseline" in success:

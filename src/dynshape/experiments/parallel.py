@@ -45,8 +45,9 @@ def parallel_map(fn: Callable[[T], R], items: Sequence[T], *, workers: int | Non
 class Pending(Generic[R]):
     """The results of one batch given to a :class:`JobPool`, in the batch's order (:meth:`result`)."""
 
-    def __init__(self, fn: Callable[[T], R], items: Sequence[T], futures: list[Future] | None) -> None:
-        self._fn, self._items, self._futures = fn, list(items), futures
+    def __init__(self, fn: Callable[[T], R], items: Sequence[T], futures: list[Future] | None,
+                 pool: JobPool | None = None) -> None:
+        self._fn, self._items, self._futures, self._pool = fn, list(items), futures, pool
         self._here: dict[int, R] = {}  # jobs this process took back from the queue and ran itself
         self._results: list[R] | None = None
 
@@ -61,21 +62,21 @@ class Pending(Generic[R]):
 
     def result(self) -> list[R]:
         """The results; a job's error is raised here. Without a pool the jobs run here, now, once. With
-        one, this process does not only wait: it takes back the jobs of this batch that no worker has
-        started yet (the last first, while the workers take the first) and runs them itself; each job
-        is the same wherever it runs. (Only this batch's: a later batch's job taken here would hold up
-        this process's own work, which the later batches wait for in turn.)"""
+        one, this process does not only wait: while this batch is not done it takes back a job no
+        worker has started yet, of this batch first, else the pool's last given, and runs it itself
+        (the workers take the jobs from the front of the queue, this process from its back); each job
+        is the same wherever it runs."""
         if self._results is None:
             if self._futures is None:
                 self._results = [self._fn(x) for x in self._items]
             else:
                 futures = self._futures
                 while (not all(i in self._here or f.done() for i, f in enumerate(futures))
-                       and self._take_back()):
+                       and (self._take_back() or (self._pool is not None and self._pool.take_back()))):
                     pass
                 self._results = [self._here[i] if i in self._here else f.result()
                                  for i, f in enumerate(self._futures)]
-            self._items, self._futures = [], None
+            self._items, self._futures, self._pool = [], None, None
         return self._results
 
 
@@ -100,6 +101,7 @@ class JobPool:
         count = available_threads() if workers is None else as_count("workers", workers)
         self.workers = count if count >= 2 and "fork" in multiprocessing.get_all_start_methods() else 1
         self._pool: ProcessPoolExecutor | None = None
+        self._batches: list[Pending] = []
 
     def __enter__(self) -> JobPool:
         return self
@@ -115,7 +117,14 @@ class JobPool:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_signals,
                                              mp_context=multiprocessing.get_context("fork"))
-        return Pending(fn, items, [self._pool.submit(fn, x) for x in items])
+        pending = Pending(fn, items, [self._pool.submit(fn, x) for x in items], self)
+        self._batches.append(pending)
+        return pending
+
+    def take_back(self) -> bool:
+        """Run here one job no worker has started, the last given first; False if there is none."""
+        self._batches = [b for b in self._batches if b._futures is not None]
+        return any(batch._take_back() for batch in reversed(self._batches))
 
     def close(self, *, wait: bool = True) -> None:
         """Shut the pool down: after its jobs (``wait``), or at once, ending the workers."""

@@ -42,17 +42,21 @@ from dynshape.errors import InvalidInputError
 from dynshape.experiments.disturbance_section import (
     DISTURBANCE_PLANS,
     disturbance_jobs,
+    disturbance_readings,
     disturbances,
     plan_disturbance_job,
+    submit_cells,
 )
 from dynshape.experiments.experiment import ExperimentResult
-from dynshape.experiments.gain_section import GAIN_SCALES, gain_section
+from dynshape.experiments.gain_section import GAIN_SCALES, gain_job, gain_section
 from dynshape.experiments.judged import Judged
-from dynshape.experiments.parallel import JobPool
+from dynshape.experiments.parallel import JobPool, Pending
 from dynshape.experiments.robust_jobs import ahead_jobs, held_constraints, plan_job, robust_plan
 from dynshape.experiments.rows import breach_reason
 from dynshape.experiments.study_stages import (
+    Bats,
     Coasting,
+    Plans,
     attribution,
     brake_ablation,
     contact_check,
@@ -75,11 +79,11 @@ from dynshape.experiments.study_values import (
     StudyResult,
     noise_readings,
 )
-from dynshape.experiments.task_section import TASK_CASES, held_jobs, held_task, plan_held_job
+from dynshape.experiments.task_section import TASK_CASES, held_jobs, held_task, plan_held_job, submit_rows
 from dynshape.model import Arm, reference_arm
 from dynshape.progress import StageClock
 from dynshape.simulation.brake import Brake
-from dynshape.task import HitTask
+from dynshape.task import DEFAULT_DIRECTION_TOLERANCE, HitTask
 
 __all__ = ["StudyConfig", "StudyResult", "run_study", "stage_count"]
 
@@ -167,15 +171,41 @@ def _stages(arm: Arm, cfg: StudyConfig, task: HitTask, clock: StageClock, pool: 
     geometries[ROBUST] = task_bat(arm, plans[ROBUST], shaped)
     lap("robust_planning")
     # on the pool from here (forked now, after this process has loaded the planners' kernels): every
-    # robust plan the later stages ask for, then the task plans, the longest first
+    # robust plan the later stages ask for, then the task plans (the long jobs), then the verdicts
+    # and closed-loop cells of the plans made so far (the workers take the queue's front, this process
+    # takes back its back whenever it would wait)
     keys, jobs = ahead_jobs(arm, shaped, noise, cfg)
     ahead = pool.submit(plan_job, jobs)
     held_readings = {CONFIGURED: noise, ATTRIBUTION_1MS: hard}
     task_args = {"seed": cfg.mc.seed, "budget": cfg.task_budget, "settings": cfg.planner}
-    disturbance_plans = (pool.submit(plan_disturbance_job, disturbance_jobs(arm, shaped, **task_args))
-                         if cfg.disturbance_section else None)
-    held_plans = (pool.submit(plan_held_job, held_jobs(arm, shaped, held_readings, **task_args))
-                  if cfg.task_section else None)
+    judged = Judged(pool)  # the verdicts "real disturbances" and "the paper's task, held" share
+    cell_args = {"trials": cfg.task_trials, "seed": cfg.mc.seed, "engine": mc.engine_name, "judged": judged}
+    disturbance_plans = held_plans = None
+    if cfg.disturbance_section:
+        disturbance_plans = pool.submit(plan_disturbance_job, disturbance_jobs(arm, shaped, **task_args))
+    if cfg.task_section:
+        held_plans = pool.submit(plan_held_job, held_jobs(arm, shaped, held_readings, **task_args))
+    disturbance_read = disturbance_readings(arm, shaped)
+    if cfg.disturbance_section:
+        submit_cells(arm, {"shaped": shaped, "hit-config-only": plans["hit-config-only"]}, disturbance_read,
+                     **cell_args)
+    if cfg.task_section:
+        submit_rows(arm, shaped, {CONFIGURED: {"hit-config-only": plans["hit-config-only"],
+                                               ROBUST: plans[ROBUST]},
+                                  ATTRIBUTION_1MS: {"hit-config-only": plans["hit-config-only"]}},
+                    held_readings, **cell_args)
+    gain_names = ("shaped", "baseline", "hit-config-only", ROBUST)
+    gain_made: dict[tuple[str, str], Pending] = {}
+
+    def submit_gains(label: str, names: tuple[str, ...], of: Plans, bats: Bats) -> None:
+        if cfg.gain_section:
+            for n in names:
+                gain_made[(label, n)] = pool.submit(gain_job, [(
+                    arm, label, n, of[n], bats[n], held_readings[label], cfg.task_trials, cfg.mc.seed,
+                    mc.engine_name, GAIN_SCALES, DEFAULT_DIRECTION_TOLERANCE)])
+
+    submit_gains(CONFIGURED, gain_names, plans, geometries)
+    submit_gains(ATTRIBUTION_1MS, gain_names[:-1], plans, geometries)
 
     stage(f"section II-B: {' and '.join(map(str, cfg.section2_trials))} trials of the Fig. 3 motion")
     section2 = section2_runs(arm, cfg)
@@ -193,6 +223,12 @@ def _stages(arm: Arm, cfg: StudyConfig, task: HitTask, clock: StageClock, pool: 
     cache = dict(zip(keys, ahead.result()))  # every other robust plan, planned on the pool meanwhile
     lap("robust_planning_ahead")
     readings = other_readings(arm, plans, geometries, noise, cfg, cache)
+    # what the robust plan for the 1 ms reading lets start: its closed-loop cells and its held row
+    submit_gains(ATTRIBUTION_1MS, (ROBUST,), {ROBUST: readings.robust_plans[ATTRIBUTION_1MS]},
+                 {ROBUST: readings.robust_geometries[ATTRIBUTION_1MS]})
+    if cfg.task_section:
+        submit_rows(arm, shaped, {ATTRIBUTION_1MS: {ROBUST: readings.robust_plans[ATTRIBUTION_1MS]}},
+                    {ATTRIBUTION_1MS: hard}, **cell_args)
     lap("readings")
 
     stage(f"noise sweep: {len(cfg.sweep_scales)}+ intensities x {len(swept_names(cfg))} trajectories")
@@ -220,7 +256,7 @@ def _stages(arm: Arm, cfg: StudyConfig, task: HitTask, clock: StageClock, pool: 
     gains = None
     if cfg.gain_section:  # before the task sections: it needs no task plan
         stage(f"closed loop: every plan under joint PD at {len(GAIN_SCALES)} gain scales")
-        names = ("shaped", "baseline", "hit-config-only", ROBUST)
+        names = gain_names
         hard_robust = readings.robust_plans[ATTRIBUTION_1MS]  # the robust plan made for the 1 ms reading
         by_reading = {CONFIGURED: {n: plans[n] for n in names},
                       ATTRIBUTION_1MS: {n: plans[n] for n in names[:-1]} | {ROBUST: hard_robust}}
@@ -228,15 +264,15 @@ def _stages(arm: Arm, cfg: StudyConfig, task: HitTask, clock: StageClock, pool: 
                 ATTRIBUTION_1MS: {n: geometries[n] for n in names[:-1]}
                 | {ROBUST: readings.robust_geometries[ATTRIBUTION_1MS]}}
         gains = gain_section(arm, by_reading, bats, {CONFIGURED: noise, ATTRIBUTION_1MS: hard},
-                             trials=cfg.task_trials, seed=cfg.mc.seed, engine=mc.engine_name)
+                             trials=cfg.task_trials, seed=cfg.mc.seed, engine=mc.engine_name, made=gain_made)
         lap("gains")
-    judged = Judged()  # the cells "real disturbances" and "the paper's task, held" share
     disturbed = None
     if cfg.disturbance_section:
         stage(f"real disturbances: {len(DISTURBANCE_PLANS)} task plans, every plan under each disturbance")
         disturbed = disturbances(arm, shaped, plans["hit-config-only"], trials=cfg.task_trials,
                                  seed=cfg.mc.seed, budget=cfg.task_budget, settings=cfg.planner,
-                                 engine=mc.engine_name, made=disturbance_plans, judged=judged)
+                                 engine=mc.engine_name, made=disturbance_plans, judged=judged,
+                                 readings=disturbance_read)
         lap("disturbances")
     held = None
     if cfg.task_section:

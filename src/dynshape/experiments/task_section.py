@@ -38,7 +38,8 @@ from dynshape.planning import HittingPlan, plan_task
 from dynshape.planning.settings import PlannerSettings
 from dynshape.task import DEFAULT_DIRECTION_TOLERANCE, HitTask
 
-__all__ = ["TASK_CASES", "TaskRow", "TaskSection", "held_jobs", "held_task", "plan_held_job"]
+__all__ = ["TASK_CASES", "TaskRow", "TaskSection", "held_jobs", "held_task", "plan_held_job",
+           "submit_rows"]
 
 Array = NDArray[np.float64]
 #: The task planner's three cases, in the report's order.
@@ -129,6 +130,17 @@ def held_jobs(arm: Arm, shaped: HittingPlan, readings: dict[str, GaussianWhiteNo
     them."""
     return [(arm, shaped, case, noise, budget, seed, settings)  # type: ignore[misc]
             for noise in readings.values() for case in TASK_CASES]
+
+
+def submit_rows(arm: Arm, shaped: HittingPlan, others: dict[str, dict[str, HittingPlan]],
+                readings: dict[str, GaussianWhiteNoise], *, trials: int, seed: int, engine: str,
+                judged: Judged) -> None:
+    """Start the verdicts of the comparison rows (the paper's plan and ``others[reading]``) on
+    ``judged``'s pool; pass the same ``judged`` to :func:`held_task`."""
+    mc = MonteCarloSettings(trials=trials, seed=seed, engine=engine)
+    for reading, noise in readings.items():
+        for plan in (shaped, *others.get(reading, {}).values()):
+            judged.submit(arm, plan, _bat(arm, plan), noise, mc)
 
 
 def held_task(arm: Arm, shaped: HittingPlan, others: dict[str, dict[str, HittingPlan]],
