@@ -25,8 +25,9 @@ import time
 from pathlib import Path
 
 
-def run_once(src: str, extra: list[str]) -> dict[str, object]:
-    """One reproduce with ``src`` on the path: wall, CPU of the tree, load, the seconds keys."""
+def run_once(src: str, extra: list[str], keep: Path | None = None) -> dict[str, object]:
+    """One reproduce with ``src`` on the path: wall, CPU of the tree, load, the seconds keys; with
+    ``keep``, its ``summary.json`` copied there."""
     with tempfile.TemporaryDirectory(prefix="reproduce-bench-") as tmp:
         out = Path(tmp) / "report"
         env = dict(os.environ, PYTHONPATH=src, MPLBACKEND="Agg")
@@ -41,7 +42,10 @@ def run_once(src: str, extra: list[str]) -> dict[str, object]:
         err = proc.stderr.read() if proc.stderr is not None else ""
         if proc.returncode != 0:
             raise SystemExit(f"reproduce failed ({proc.returncode}) with {src}: {err.strip()}")
-        seconds = json.loads((out / "summary.json").read_text())["seconds"]
+        text = (out / "summary.json").read_text()
+        if keep is not None:
+            keep.write_text(text)
+        seconds = json.loads(text)["seconds"]
     cpu = usage.ru_utime + usage.ru_stime
     return {"src": src, "wall": wall, "cpu": cpu, "cores": cpu / wall, "load": load, "seconds": seconds,
             "outside_keys": wall - sum(seconds.values())}
@@ -59,15 +63,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--after", required=True, help="the source tree measured second")
     p.add_argument("--json", help="write every run to this file")
     p.add_argument("--no-warm-up", action="store_true", help="skip the unmeasured first run of each tree")
+    p.add_argument("--keep", help="a folder to keep each run's summary.json in (<tree>-<pair>.json)")
     args = p.parse_args(args_in)
     trees = {"before": str(Path(args.before).resolve()), "after": str(Path(args.after).resolve())}
+    if args.keep is not None:
+        Path(args.keep).mkdir(parents=True, exist_ok=True)
     if not args.no_warm_up:
         for src in trees.values():
             run_once(src, extra)
     runs: list[dict[str, object]] = []
     for i in range(args.pairs):
         for label, src in (trees.items() if i % 2 == 0 else reversed(trees.items())):
-            run = run_once(src, extra) | {"tree": label, "pair": i}
+            keep = None if args.keep is None else Path(args.keep) / f"{label}-{i}.json"
+            run = run_once(src, extra, keep) | {"tree": label, "pair": i}
             runs.append(run)
             keys = run["seconds"]
             big = ", ".join(f"{k} {v:.1f}" for k, v in sorted(keys.items(), key=lambda kv: -kv[1])[:5])
