@@ -88,14 +88,15 @@ def _worker_signals() -> None:
 
 
 class JobPool:
-    """One pool for a whole run, as a context manager: ``workers`` processes (default: every core), this
-    one and ``workers - 1`` forked worker processes; with fewer than two or no ``fork``, every batch
-    runs in this process when its results are asked for.
+    """One pool of ``workers`` forked worker processes (default: every core) for a whole run, as a
+    context manager; with fewer than two workers or no ``fork``, every batch runs in this process
+    when its results are asked for. Whenever this process waits for a result it takes back the jobs
+    no worker has started and runs them itself (:meth:`Pending.result`).
 
-    This process counts as one of them: it runs its own work (the study's stages) and, whenever it
-    waits for a result, takes back the jobs no worker has started (:meth:`Pending.result`), so that
-    as many processes are busy as there are cores (one worker more only shared the two cores three
-    ways and spent more CPU time: measured in reproduce, 2 cores).
+    One worker per core, not one fewer (this process working beside them): CPython's executor hands
+    each worker one job more than it runs, which no one can take back, so with a single worker the
+    run's last wait held a whole task plan with a core idle (reproduce, 2 cores, load 8: 73.5 s
+    against 63.8 s before the pool).
 
     The workers are forked at the first :meth:`submit` (they hold what this process held then) and
     take the jobs in the order submitted. Leaving the context normally waits for the jobs still
@@ -120,7 +121,7 @@ class JobPool:
         if self.workers < 2 or not items:
             return Pending(fn, items, None)
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers - 1, initializer=_worker_signals,
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_signals,
                                              mp_context=multiprocessing.get_context("fork"))
         pending = Pending(fn, items, [self._pool.submit(fn, x) for x in items], self)
         self._batches.append(pending)
