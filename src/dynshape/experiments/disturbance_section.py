@@ -26,21 +26,21 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from dynshape.analysis import predict_hit
 from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.errors import InfeasibleError
-from dynshape.experiments.experiment import ensemble_outcome
-from dynshape.experiments.parallel import parallel_map
+from dynshape.experiments.experiment import MonteCarloSettings
+from dynshape.experiments.judged import Judged
+from dynshape.experiments.parallel import Pending, parallel_map
 from dynshape.model import Arm
 from dynshape.model.model_error import ModelUncertainty
 from dynshape.noise import GaussianWhiteNoise, NoiseModel, SignalDependentNoise
 from dynshape.planning import HittingPlan, plan_task
 from dynshape.planning.settings import PlannerSettings
-from dynshape.simulation import monte_carlo
 from dynshape.task import DEFAULT_DIRECTION_TOLERANCE, HitTask
 
 __all__ = ["DISTURBANCE_PLANS", "HARD_K", "DisturbanceCell", "DisturbanceSection", "Reading",
-           "disturbance_readings", "disturbances", "matched_k"]
+           "disturbance_jobs", "disturbance_readings", "disturbances", "matched_k", "plan_disturbance_job",
+           "submit_cells"]
 
 Array = NDArray[np.float64]
 #: The task plans of the section: label -> the reading each is planned for.
@@ -147,7 +147,7 @@ def disturbance_readings(arm: Arm, shaped: HittingPlan) -> tuple[Reading, ...]:
 _Job = tuple[Arm, HittingPlan, str, NoiseModel, int, int, PlannerSettings]
 
 
-def _plan_job(job: _Job) -> HittingPlan | str:
+def plan_disturbance_job(job: _Job) -> HittingPlan | str:
     """One task plan (a worker's entry point), or the one-line reason it cannot be made."""
     arm, shaped, name, noise, budget, seed, settings = job
     task = HitTask.for_arm(arm, shaped.target, shaped.hit_velocity, start=shaped.q[0], hit_time_window=WINDOW)
@@ -159,31 +159,71 @@ def _plan_job(job: _Job) -> HittingPlan | str:
     return replace(plan, name=name)
 
 
+def disturbance_jobs(arm: Arm, shaped: HittingPlan, *, seed: int, budget: int | None,
+                     settings: PlannerSettings) -> list[_Job]:
+    """The section's task plans to make (:func:`plan_disturbance_job`), in :data:`DISTURBANCE_PLANS`'
+    order: a function of the paper's plan alone, so a run can start them as soon as it has it."""
+    by_label = {r.label: r for r in disturbance_readings(arm, shaped)}
+    return [(arm, shaped, name, by_label[label].noise, budget, seed, settings)  # type: ignore[misc]
+            for name, label in DISTURBANCE_PLANS.items()]
+
+
+def _cell_mc(trials: int, seed: int, engine: str, reading: Reading) -> MonteCarloSettings:
+    return MonteCarloSettings(trials=trials, seed=seed, engine=engine, model_error=reading.model_error)
+
+
+def submit_cells(arm: Arm, plans: dict[str, HittingPlan], readings: tuple[Reading, ...], *, trials: int,
+                 seed: int, engine: str, judged: Judged) -> None:
+    """Start the cells of ``plans`` (name -> plan) under every reading on ``judged``'s pool; pass the same
+    ``readings`` and ``judged`` to :func:`disturbances`."""
+    for reading in readings:
+        for plan in plans.values():
+            judged.submit(arm, plan, _bat(arm, plan), reading.noise, _cell_mc(trials, seed, engine, reading))
+
+
 def disturbances(arm: Arm, shaped: HittingPlan, hit_config_only: HittingPlan, *, trials: int, seed: int,
                  budget: int | None, settings: PlannerSettings, engine: str = "numba",
-                 workers: int | None = None) -> DisturbanceSection:
+                 workers: int | None = None, made: Pending[HittingPlan | str] | None = None,
+                 judged: Judged | None = None, readings: tuple[Reading, ...] | None = None
+                 ) -> DisturbanceSection:
     """The section (module docs): the two task plans (``budget`` predictions each, over the cores),
-    then every plan under every reading, ``trials`` Monte Carlo trials seeded by ``seed``."""
-    readings = disturbance_readings(arm, shaped)
-    by_label = {r.label: r for r in readings}
-    jobs = [(arm, shaped, name, by_label[label].noise, budget, seed, settings)
-            for name, label in DISTURBANCE_PLANS.items()]
-    made = dict(zip(DISTURBANCE_PLANS, parallel_map(_plan_job, jobs, workers=workers)))
-    plans = {"shaped": shaped, "hit-config-only": hit_config_only}
-    reasons = {name: got for name, got in made.items() if isinstance(got, str)}
-    plans.update({name: got for name, got in made.items() if not isinstance(got, str)})
-    cells = []
+    then every plan under every reading, ``trials`` Monte Carlo trials seeded by ``seed``.
+
+    ``made``: the task plans already given to a pool (:func:`disturbance_jobs`); the cells of the
+    paper's plan and ``hit-config-only`` are judged before they are waited for. ``judged``: the
+    verdicts this run has made or started already (shared with the other sections), ``readings``
+    :func:`disturbance_readings`' (the objects the verdicts were started with, :func:`submit_cells`)."""
+    readings = disturbance_readings(arm, shaped) if readings is None else readings
+    judged = Judged() if judged is None else judged
+    given = {"shaped": shaped, "hit-config-only": hit_config_only}
+    cells: dict[tuple[str, str], DisturbanceCell] = {}
+    for reading in readings:  # what needs no task plan first: the task plans may still be planned
+        for name, plan in given.items():
+            cells[(reading.label, name)] = _judge(arm, plan, name, reading, trials=trials, seed=seed,
+                                                  engine=engine, judged=judged)
+    if made is None:
+        got = parallel_map(plan_disturbance_job, disturbance_jobs(arm, shaped, seed=seed, budget=budget,
+                                                                  settings=settings), workers=workers)
+    else:
+        got = made.result()
+    made_by_name = dict(zip(DISTURBANCE_PLANS, got))
+    plans = dict(given)
+    reasons = {name: got for name, got in made_by_name.items() if isinstance(got, str)}
+    plans.update({name: got for name, got in made_by_name.items() if not isinstance(got, str)})
     for reading in readings:
-        for name in ("shaped", "hit-config-only", *DISTURBANCE_PLANS):
+        for name in DISTURBANCE_PLANS:
             if name in reasons:
-                cells.append(DisturbanceCell(plan=name, reading=reading.label, reason=reasons[name]))
+                cells[(reading.label, name)] = DisturbanceCell(plan=name, reading=reading.label,
+                                                               reason=reasons[name])
             else:
-                cells.append(_judge(arm, plans[name], name, reading, trials=trials, seed=seed, engine=engine))
+                cells[(reading.label, name)] = _judge(arm, plans[name], name, reading, trials=trials,
+                                                      seed=seed, engine=engine, judged=judged)
+    order = [(reading.label, name) for reading in readings for name in (*given, *DISTURBANCE_PLANS)]
     curves = {name: plans[name].robust.duration_curve for name in DISTURBANCE_PLANS  # type: ignore[union-attr]
               if name in plans}
     task_plans = {name: plans[name] for name in DISTURBANCE_PLANS if name in plans}
-    return DisturbanceSection(cells=tuple(cells), readings=readings, plans=task_plans, curves=curves,
-                              trials=trials, budget=budget)
+    return DisturbanceSection(cells=tuple(cells[k] for k in order), readings=readings, plans=task_plans,
+                              curves=curves, trials=trials, budget=budget)
 
 
 def _bat(arm: Arm, plan: HittingPlan) -> BatBall:
@@ -191,16 +231,12 @@ def _bat(arm: Arm, plan: HittingPlan) -> BatBall:
 
 
 def _judge(arm: Arm, plan: HittingPlan, name: str, reading: Reading, *, trials: int, seed: int,
-           engine: str) -> DisturbanceCell:
-    bat = _bat(arm, plan)
-    nominal = plan.coasting()
-    ens = monte_carlo(arm, nominal, reading.noise, trials=trials, seed=seed, engine=engine, progress=False,
-                      **reading.extra)  # type: ignore[arg-type]
-    out = ensemble_outcome(arm, bat, ens)
+           engine: str, judged: Judged) -> DisturbanceCell:
+    # the study's Monte Carlo of the plan's coasting swing (with the reading's model-error ensemble)
+    # and the prediction: the same rollout as any section's of this cell, made once (judged)
+    out, pred = judged.get(arm, plan, _bat(arm, plan), reading.noise, _cell_mc(trials, seed, engine, reading))
     success = out.success(DEFAULT_DIRECTION_TOLERANCE)
     simulated = {"trials": out.trials, "contact": out.hit_rate, "success": float(success.mean())}
-    pred = predict_hit(arm, plan, bat, reading.noise, direction_tolerance=DEFAULT_DIRECTION_TOLERANCE,
-                       **reading.extra)  # type: ignore[arg-type]
     predicted = {"p_contact": float(pred.contact_probability), "p_success": float(pred.success_probability),
                  "valid": bool(pred.valid), "flags": list(pred.flags)}
     return DisturbanceCell(plan=name, reading=reading.label, duration=plan.swing_duration,

@@ -26,7 +26,9 @@ sweep at scale 1 and the contact check all judge) are rolled out once and reused
 It returns a :class:`StudyResult`; :mod:`dynshape.report.markdown` renders it. Nothing here plots or writes.
 The values and ``summary.json`` are :mod:`~dynshape.experiments.study_values`, the stages
 :mod:`~dynshape.experiments.study_stages`, the robust plans made over the cores
-:mod:`~dynshape.experiments.robust_jobs`; this module runs the stages in order.
+:mod:`~dynshape.experiments.robust_jobs`; this module runs the stages, with every plan that needs
+only the shaped plan (the robust plans ahead, the task plans of the two task sections) on a pool of
+worker processes (:class:`~dynshape.experiments.parallel.JobPool`) from the start.
 """
 
 from __future__ import annotations
@@ -37,13 +39,24 @@ from dataclasses import replace
 from dynshape.analysis import predict_errors
 from dynshape.analysis.bat import BatSize
 from dynshape.errors import InvalidInputError
-from dynshape.experiments.disturbance_section import DISTURBANCE_PLANS, disturbances
+from dynshape.experiments.disturbance_section import (
+    DISTURBANCE_PLANS,
+    disturbance_jobs,
+    disturbance_readings,
+    disturbances,
+    plan_disturbance_job,
+    submit_cells,
+)
 from dynshape.experiments.experiment import ExperimentResult
-from dynshape.experiments.gain_section import GAIN_SCALES, gain_section
-from dynshape.experiments.robust_jobs import held_constraints, plan_ahead, robust_plan
+from dynshape.experiments.gain_section import GAIN_SCALES, gain_job, gain_section
+from dynshape.experiments.judged import Judged
+from dynshape.experiments.parallel import JobPool, Pending
+from dynshape.experiments.robust_jobs import ahead_jobs, held_constraints, plan_job, robust_plan
 from dynshape.experiments.rows import breach_reason
 from dynshape.experiments.study_stages import (
+    Bats,
     Coasting,
+    Plans,
     attribution,
     brake_ablation,
     contact_check,
@@ -66,11 +79,11 @@ from dynshape.experiments.study_values import (
     StudyResult,
     noise_readings,
 )
-from dynshape.experiments.task_section import TASK_CASES, held_task
+from dynshape.experiments.task_section import TASK_CASES, held_jobs, held_task, plan_held_job, submit_rows
 from dynshape.model import Arm, reference_arm
 from dynshape.progress import StageClock
 from dynshape.simulation.brake import Brake
-from dynshape.task import HitTask
+from dynshape.task import DEFAULT_DIRECTION_TOLERANCE, HitTask
 
 __all__ = ["StudyConfig", "StudyResult", "run_study", "stage_count"]
 
@@ -131,8 +144,20 @@ def run_study(
     arm = reference_arm() if arm is None else arm
     task = (HitTask(target=cfg.target, velocity=cfg.velocity) if task is None else task).check(arm)
     clock = StageClock(stage_count(cfg), on_stage)
+    with JobPool(cfg.workers) as pool:
+        return _stages(arm, cfg, task, clock, pool)
+
+
+def _stages(arm: Arm, cfg: StudyConfig, task: HitTask, clock: StageClock, pool: JobPool) -> StudyResult:
+    """:func:`run_study`'s stages, with the jobs that need only the shaped plan on ``pool`` from the
+    start: every robust plan of the readings, the sweep and the attribution, and the task plans of
+    "real disturbances" and "the paper's task, held" (the long ones), while this process runs the
+    Monte Carlos; then the sections in the order their inputs are ready (the closed loop, then real
+    disturbances, then the paper's task held). Each job and each Monte Carlo is seeded on its own, so
+    the numbers are the same whatever runs where and when."""
     stage, lap = clock.stage, clock.lap
     mc, noise = cfg.mc, cfg.noise(arm.n)
+    hard = noise_readings(arm.n)[ATTRIBUTION_1MS]
 
     stage("planning the shaped hit and the comparisons")
     plans, geometries = plan_trajectories(arm, cfg)
@@ -145,6 +170,42 @@ def run_study(
     plans[ROBUST] = robust_plan(arm, shaped, noise, cfg.robust_budget, cfg.planner)
     geometries[ROBUST] = task_bat(arm, plans[ROBUST], shaped)
     lap("robust_planning")
+    # on the pool from here (forked now, after this process has loaded the planners' kernels): every
+    # robust plan the later stages ask for, then the task plans (the long jobs), then the verdicts
+    # and closed-loop cells of the plans made so far (the workers take the queue's front, this process
+    # takes back its back whenever it would wait)
+    keys, jobs = ahead_jobs(arm, shaped, noise, cfg)
+    ahead = pool.submit(plan_job, jobs)
+    held_readings = {CONFIGURED: noise, ATTRIBUTION_1MS: hard}
+    task_args = {"seed": cfg.mc.seed, "budget": cfg.task_budget, "settings": cfg.planner}
+    judged = Judged(pool)  # the verdicts "real disturbances" and "the paper's task, held" share
+    cell_args = {"trials": cfg.task_trials, "seed": cfg.mc.seed, "engine": mc.engine_name, "judged": judged}
+    disturbance_plans = held_plans = None
+    if cfg.disturbance_section:
+        disturbance_plans = pool.submit(plan_disturbance_job, disturbance_jobs(arm, shaped, **task_args))
+    if cfg.task_section:
+        held_plans = pool.submit(plan_held_job, held_jobs(arm, shaped, held_readings, **task_args))
+    disturbance_read = disturbance_readings(arm, shaped)
+    if cfg.disturbance_section:
+        submit_cells(arm, {"shaped": shaped, "hit-config-only": plans["hit-config-only"]}, disturbance_read,
+                     **cell_args)
+    if cfg.task_section:
+        submit_rows(arm, shaped, {CONFIGURED: {"hit-config-only": plans["hit-config-only"],
+                                               ROBUST: plans[ROBUST]},
+                                  ATTRIBUTION_1MS: {"hit-config-only": plans["hit-config-only"]}},
+                    held_readings, **cell_args)
+    gain_names = ("shaped", "baseline", "hit-config-only", ROBUST)
+    gain_made: dict[tuple[str, str], Pending] = {}
+
+    def submit_gains(label: str, names: tuple[str, ...], of: Plans, bats: Bats) -> None:
+        if cfg.gain_section:
+            for n in names:
+                gain_made[(label, n)] = pool.submit(gain_job, [(
+                    arm, label, n, of[n], bats[n], held_readings[label], cfg.task_trials, cfg.mc.seed,
+                    mc.engine_name, GAIN_SCALES, DEFAULT_DIRECTION_TOLERANCE)])
+
+    submit_gains(CONFIGURED, gain_names, plans, geometries)
+    submit_gains(ATTRIBUTION_1MS, gain_names[:-1], plans, geometries)
 
     stage(f"section II-B: {' and '.join(map(str, cfg.section2_trials))} trials of the Fig. 3 motion")
     section2 = section2_runs(arm, cfg)
@@ -159,9 +220,15 @@ def run_study(
     lap("experiment")
 
     stage(f"the other readings of the paper's noise ('{ROBUST}' planned for each)")
-    cache = plan_ahead(arm, shaped, noise, cfg)  # every other robust plan, over the cores
+    cache = dict(zip(keys, ahead.result()))  # every other robust plan, planned on the pool meanwhile
     lap("robust_planning_ahead")
     readings = other_readings(arm, plans, geometries, noise, cfg, cache)
+    # what the robust plan for the 1 ms reading lets start: its closed-loop cells and its held row
+    submit_gains(ATTRIBUTION_1MS, (ROBUST,), {ROBUST: readings.robust_plans[ATTRIBUTION_1MS]},
+                 {ROBUST: readings.robust_geometries[ATTRIBUTION_1MS]})
+    if cfg.task_section:
+        submit_rows(arm, shaped, {ATTRIBUTION_1MS: {ROBUST: readings.robust_plans[ATTRIBUTION_1MS]}},
+                    {ATTRIBUTION_1MS: hard}, **cell_args)
     lap("readings")
 
     stage(f"noise sweep: {len(cfg.sweep_scales)}+ intensities x {len(swept_names(cfg))} trajectories")
@@ -186,30 +253,10 @@ def run_study(
         stage("attribution: each decision variable freed alone")
         attributed = attribution(arm, plans, readings, cfg, cache)
         lap("attribution")
-    held = None
-    if cfg.task_section:
-        budget = "the planner's default" if cfg.task_budget is None else cfg.task_budget
-        stage(f"the paper's task, held: {2 * len(TASK_CASES)} task plans of {budget} predictions")
-        readings_of = {CONFIGURED: noise, ATTRIBUTION_1MS: noise_readings(arm.n)[ATTRIBUTION_1MS]}
-        others = {label: {"hit-config-only": plans["hit-config-only"],
-                          ROBUST: plans[ROBUST] if label == CONFIGURED else readings.robust_plans[label]}
-                  for label in readings_of}
-        held = held_task(arm, shaped, others, readings_of, trials=cfg.task_trials, seed=cfg.mc.seed,
-                         budget=cfg.task_budget, settings=cfg.planner, engine=mc.engine_name,
-                         mujoco_trials=cfg.task_mujoco_trials, workers=cfg.workers)
-        lap("held_task")
-    disturbed = None
-    if cfg.disturbance_section:
-        stage(f"real disturbances: {len(DISTURBANCE_PLANS)} task plans, every plan under each disturbance")
-        disturbed = disturbances(arm, shaped, plans["hit-config-only"], trials=cfg.task_trials,
-                                 seed=cfg.mc.seed, budget=cfg.task_budget, settings=cfg.planner,
-                                 engine=mc.engine_name, workers=cfg.workers)
-        lap("disturbances")
     gains = None
-    if cfg.gain_section:
+    if cfg.gain_section:  # before the task sections: it needs no task plan
         stage(f"closed loop: every plan under joint PD at {len(GAIN_SCALES)} gain scales")
-        hard = noise_readings(arm.n)[ATTRIBUTION_1MS]
-        names = ("shaped", "baseline", "hit-config-only", ROBUST)
+        names = gain_names
         hard_robust = readings.robust_plans[ATTRIBUTION_1MS]  # the robust plan made for the 1 ms reading
         by_reading = {CONFIGURED: {n: plans[n] for n in names},
                       ATTRIBUTION_1MS: {n: plans[n] for n in names[:-1]} | {ROBUST: hard_robust}}
@@ -217,8 +264,27 @@ def run_study(
                 ATTRIBUTION_1MS: {n: geometries[n] for n in names[:-1]}
                 | {ROBUST: readings.robust_geometries[ATTRIBUTION_1MS]}}
         gains = gain_section(arm, by_reading, bats, {CONFIGURED: noise, ATTRIBUTION_1MS: hard},
-                             trials=cfg.task_trials, seed=cfg.mc.seed, engine=mc.engine_name)
+                             trials=cfg.task_trials, seed=cfg.mc.seed, engine=mc.engine_name, made=gain_made)
         lap("gains")
+    disturbed = None
+    if cfg.disturbance_section:
+        stage(f"real disturbances: {len(DISTURBANCE_PLANS)} task plans, every plan under each disturbance")
+        disturbed = disturbances(arm, shaped, plans["hit-config-only"], trials=cfg.task_trials,
+                                 seed=cfg.mc.seed, budget=cfg.task_budget, settings=cfg.planner,
+                                 engine=mc.engine_name, made=disturbance_plans, judged=judged,
+                                 readings=disturbance_read)
+        lap("disturbances")
+    held = None
+    if cfg.task_section:
+        budget = "the planner's default" if cfg.task_budget is None else cfg.task_budget
+        stage(f"the paper's task, held: {2 * len(TASK_CASES)} task plans of {budget} predictions")
+        others = {label: {"hit-config-only": plans["hit-config-only"],
+                          ROBUST: plans[ROBUST] if label == CONFIGURED else readings.robust_plans[label]}
+                  for label in held_readings}
+        held = held_task(arm, shaped, others, held_readings, trials=cfg.task_trials, seed=cfg.mc.seed,
+                         budget=cfg.task_budget, settings=cfg.planner, engine=mc.engine_name,
+                         mujoco_trials=cfg.task_mujoco_trials, made=held_plans, judged=judged)
+        lap("held_task")
     return StudyResult(
         config=cfg, arm=arm, plans=plans, geometries=geometries, section2=section2,
         experiments=experiments, readings=readings.stats, sweep_intensity=sweep.intensity,
