@@ -29,7 +29,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
-from scipy.stats import qmc
 
 from dynshape.analysis import axis_angle
 from dynshape.dynamics import Dynamics
@@ -114,6 +113,8 @@ def sample_self_motion(
     """
     lo, hi = sampling_box(arm)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    from scipy.stats import qmc  # here: scipy.stats takes about 0.5 s to import, and few runs seed this way
+
     sobol = qmc.Sobol(d=arm.n, scramble=True, seed=rng)
     pts = qmc.scale(sobol.random(int(count)), lo, hi) if np.any(hi > lo) else np.tile(lo, (count, 1))
     q, ok = _bounded_newton(dyn, pts, target, arm.lower_limits, arm.upper_limits, tol=tol,
