@@ -3,7 +3,8 @@ on-disk cache, and a wait for one of them.
 
 numba compiles a kernel on its first call; a fresh install's first run would pay every kernel in
 turn on one core. :func:`dynshape.ahead.build.compile_ahead` forks a process that builds
-whole groups of kernels (:data:`ROLLOUT`, :data:`CROSSING`, :data:`LINEAR`) while this one plans,
+whole groups of kernels (:data:`PATH`, :data:`LINEAR`, :data:`CROSSING`, :data:`ROLLOUT`, :data:`TASK`,
+:data:`PLANTS`) while this one plans,
 and registers each group here with a claim and a "ready" event (:func:`expect`). Code that is about
 to call a group's first kernel calls :func:`wait_for`, and whoever claims a group first builds it:
 where that process has not started the group, this one claims it and compiles it at once (that
@@ -18,12 +19,16 @@ them (it calls their kernels) and is imported only by the commands that start it
 from __future__ import annotations
 
 import os
+import threading
 import time
 from multiprocessing.process import BaseProcess
 from multiprocessing.synchronize import Event, Lock
 
-__all__ = ["CROSSING", "LINEAR", "ROLLOUT", "Group", "expect", "forget", "wait_for"]
+__all__ = ["CROSSING", "LINEAR", "PATH", "PLANTS", "ROLLOUT", "TASK", "Group", "expect", "forget", "wait_for"]
 
+#: Phase 2's compiled RK4 of the planar planner (:mod:`dynshape.planning.phase2`): the costliest single
+#: kernel to compile (about 13 CPU-s), which the planner needs a few seconds into the first run.
+PATH = "path"
 #: The compiled rollout of the Monte Carlo (:class:`~dynshape.simulation.numba_engine.NumbaEngine`).
 ROLLOUT = "rollout"
 #: The bat-ball crossing of the hit prediction (:mod:`dynshape.analysis._crossing`) and the hit evaluator
@@ -31,6 +36,12 @@ ROLLOUT = "rollout"
 CROSSING = "crossing"
 #: The linear error prediction (:mod:`dynshape.analysis.covariance`, the hit prediction's timing flow).
 LINEAR = "linear"
+
+#: The task planner's compiled projection onto the target (:func:`dynshape.planning.project_within_limits`),
+#: which the held-task section runs in forked workers (each would compile it on its own).
+TASK = "task"
+#: The Monte Carlo with a plant per trial (model-error ensembles: another path of the rollout kernel).
+PLANTS = "plants"
 
 #: A group's claim (acquired by whoever builds it) and its "ready" event (set by the builder when done).
 Group = tuple[Lock, Event]
@@ -40,6 +51,9 @@ TIMEOUT = 300.0
 
 #: group -> (the pid that registered it, the building process, the group's claim and event).
 _PENDING: dict[str, tuple[int, BaseProcess, Group]] = {}
+#: Held while a thread waits: a second thread that reaches a group (phase 2's helper thread, a Monte
+#: Carlo's workers) waits behind the first instead of finding the group gone and compiling it itself.
+_WAITING = threading.Lock()
 
 
 def expect(proc: BaseProcess, groups: dict[str, Group]) -> None:
@@ -57,13 +71,17 @@ def wait_for(group: str) -> None:
     """Return at once where nothing builds ``group`` or its builder has not claimed it (this process
     then claims it and compiles it itself), or in a process other than the one that registered it (a
     forked worker cannot watch its parent's child); else once the group is built, its builder has
-    ended or :data:`TIMEOUT` has passed."""
-    entry = _PENDING.pop(group, None)
-    if entry is None or entry[0] != os.getpid():
+    ended or :data:`TIMEOUT` has passed. Threads of this process that reach the group meanwhile
+    return with the first."""
+    if group not in _PENDING:
         return
-    _, proc, (claim, event) = entry
-    if claim.acquire(block=False):
-        return
-    deadline = time.monotonic() + TIMEOUT
-    while not event.wait(0.02) and proc.is_alive() and time.monotonic() < deadline:
-        pass
+    with _WAITING:
+        entry = _PENDING.pop(group, None)
+        if entry is None or entry[0] != os.getpid():
+            return
+        _, proc, (claim, event) = entry
+        if claim.acquire(block=False):
+            return
+        deadline = time.monotonic() + TIMEOUT
+        while not event.wait(0.02) and proc.is_alive() and time.monotonic() < deadline:
+            pass

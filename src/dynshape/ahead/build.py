@@ -2,13 +2,16 @@
 
 numba compiles on first call and holds one lock while it does, so a fresh install's first run pays
 every kernel in turn on one core. :func:`compile_ahead` forks a process that calls, on tiny inputs,
-the kernel groups of :mod:`dynshape.ahead` in the order this process needs them last: the compiled
-rollout of the arm's path (:class:`~dynshape.simulation.numba_engine.NumbaEngine`, which every
-Monte Carlo runs; open loop and under a controller), then the bat-ball crossing and the linear error
-prediction (:func:`exercise_crossing`, :func:`exercise_linear`), which the robust planner
-evaluates. numba writes them to its on-disk cache while this process compiles the planner's
-kernels; :mod:`dynshape.ahead` sees to it that no group is compiled twice. With the cache warm the
-process only loads the kernels and exits.
+the kernel groups of :mod:`dynshape.ahead` in the order this process reaches them: phase 2's RK4
+(:func:`exercise_path`, the costliest kernel, needed right after phase 1, which this process compiles
+meanwhile), the linear error prediction and the bat-ball crossing (:func:`exercise_linear`,
+:func:`exercise_crossing`), which the robust planner evaluates, the compiled rollout of the arm's path
+(:class:`~dynshape.simulation.numba_engine.NumbaEngine`, which every Monte Carlo runs; open loop and
+under a controller), the task planner's projection (:func:`exercise_task`, which the held-task
+section's forked workers would each compile) and the rollout with a plant per trial. numba writes
+them to its on-disk cache while this process compiles the planner's other kernels;
+:mod:`dynshape.ahead` sees to it that no group is compiled twice. With the cache warm the process only
+loads the kernels and exits. The order and the split are measured (``benchmarks/cold_start.py``).
 """
 
 from __future__ import annotations
@@ -29,16 +32,17 @@ from dynshape.analysis.hitting import evaluate_hits_at
 from dynshape.control import Controller
 from dynshape.cpus import available_threads
 from dynshape.dynamics import Dynamics
-from dynshape.model import Arm
+from dynshape.model import Arm, ModelUncertainty
 from dynshape.motion import SampledMotion
 from dynshape.noise import GaussianWhiteNoise
 
-__all__ = ["compile_ahead", "exercise_crossing", "exercise_linear"]
+__all__ = ["compile_ahead", "exercise_crossing", "exercise_linear", "exercise_path", "exercise_task"]
 
 _log = logging.getLogger(__name__)
 
-#: The groups in the order the child builds them: what the parent needs last first.
-_ORDER = (ahead.ROLLOUT, ahead.CROSSING, ahead.LINEAR)
+#: The groups in the order the child builds them: the order the parent (``dynshape reproduce``) reaches
+#: them, phase 2's RK4 first (the parent compiles phase 1's kernels meanwhile).
+_ORDER = (ahead.PATH, ahead.LINEAR, ahead.CROSSING, ahead.ROLLOUT, ahead.TASK, ahead.PLANTS)
 
 
 def compile_ahead(arm: Arm) -> BaseProcess | None:
@@ -88,9 +92,16 @@ def _compile(arm: Arm, groups: dict[str, ahead.Group] | None = None) -> None:
         engine.rollout_sampled(nominal, noise, seed=0, trials=1)
         engine.rollout_sampled(nominal, noise, seed=0, trials=1, controller=pd)
 
-    build = {ahead.ROLLOUT: rollouts,
+    def plants() -> None:  # model-error ensembles: the kernel's path with a plant per trial
+        NumbaEngine(arm).rollout_sampled(nominal, noise, seed=0, trials=1,
+                                         model_error=ModelUncertainty(mass=0.1))
+
+    build = {ahead.PATH: lambda: exercise_path(arm),
+             ahead.LINEAR: lambda: exercise_linear(arm, nominal),
              ahead.CROSSING: lambda: exercise_crossing(arm, nominal),
-             ahead.LINEAR: lambda: exercise_linear(arm, nominal)}
+             ahead.ROLLOUT: rollouts,
+             ahead.TASK: lambda: exercise_task(arm),
+             ahead.PLANTS: plants}
     for name in _ORDER:
         claim, ready = groups[name] if groups is not None else (None, None)
         if claim is not None and not claim.acquire(block=False):
@@ -101,6 +112,37 @@ def _compile(arm: Arm, groups: dict[str, ahead.Group] | None = None) -> None:
             _log.debug("compile ahead failed: %s", name, exc_info=True)
         if ready is not None:
             ready.set()
+
+
+def exercise_path(arm: Arm) -> None:
+    """Phase 2's compiled RK4 and its dense output on a planar chain, two steps from the middle of the
+    limits (:data:`dynshape.ahead.PATH`); nothing on another chain (its phase 2 is another kernel).
+    The arguments have the types :mod:`dynshape.planning.phase2` passes (each other type would be
+    another compile); no other kernel is called (the parent compiles those meanwhile)."""
+    from dynshape.dynamics.planar import _read
+    from dynshape.planning import _integrators
+
+    # the planar chain's table as Dynamics(arm).planar_u_max holds it, without that one's check
+    # against Pinocchio, which compiles four kernels the parent is compiling at the same moment
+    chain = _read(arm)
+    if chain is None or chain.has_gravity:
+        return
+    n = arm.n
+    q0 = np.clip(np.zeros(n), arm.lower_limits, arm.upper_limits)
+    ys, fs = np.empty((3, 2 * n)), np.empty((3, 2 * n))
+    rows, _, _ = _integrators.path_rk4(chain.table, chain.tip, chain.gravity, q0, np.full(arm.m, 0.5),
+                                       np.eye(arm.m)[0], 1.0, np.ones(n), 0.01, arm.lower_limits,
+                                       arm.upper_limits, 1e-3, 2, ys, fs)
+    grid = 1e-3 * np.arange(rows, dtype=float)
+    _integrators.hermite_dense(grid, ys[:rows], fs[:rows], grid.copy(), np.empty((rows, 2 * n)))
+
+
+def exercise_task(arm: Arm) -> None:
+    """The task planner's projection of a configuration onto a target (:data:`dynshape.ahead.TASK`)."""
+    from dynshape.planning import project_within_limits
+
+    q0 = np.clip(np.zeros((1, arm.n)), arm.lower_limits, arm.upper_limits)
+    project_within_limits(arm, q0, Dynamics(arm).position(q0)[0] + 0.01)
 
 
 def exercise_linear(arm: Arm, nominal: SampledMotion) -> None:

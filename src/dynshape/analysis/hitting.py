@@ -214,8 +214,8 @@ def _times(t: ArrayLike) -> Array:
     return ta
 
 
-def _c(a: Array) -> Array:
-    return np.ascontiguousarray(a, dtype=float)
+def _c(a: Array) -> Array:  # writable too: a read-only array is another type, another compile
+    return np.require(a, dtype=float, requirements=["C", "W"])
 
 
 def _run(kernel, ta: Array, pos: Array, geometry: BatBall, frames: tuple) -> HitOutcome:
@@ -230,6 +230,7 @@ def _run(kernel, ta: Array, pos: Array, geometry: BatBall, frames: tuple) -> Hit
     lateral = np.empty(B) if m == 2 else np.empty((B, 2))
     ball = _c(geometry.ball_at(ta))
     ahead.wait_for(ahead.CROSSING)  # a process compiling the kernels ahead (dynshape.ahead.build)
-    kernel(ta, ball, _c(pos), *frames, prm, (hit, foul, contact_time, direction, angle, lateral, pass_time))
+    outputs = (hit, foul, contact_time, direction, angle, lateral, pass_time)
+    kernel(_c(ta), ball, _c(pos), *frames, prm, outputs)
     return HitOutcome(hit=hit, contact_time=contact_time, ball_direction=direction, ball_angle=angle,
                       lateral_offset=lateral, pass_time=pass_time, foul=foul)

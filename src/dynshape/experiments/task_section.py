@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from dynshape import ahead
 from dynshape.analysis import predict_hit
 from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.errors import InfeasibleError
@@ -133,6 +134,7 @@ def held_task(arm: Arm, shaped: HittingPlan, others: dict[str, dict[str, Hitting
     task plan through MuJoCo's contact."""
     jobs = [(arm, shaped, case, noise, budget, seed, settings)
             for reading, noise in readings.items() for case in TASK_CASES]
+    ahead.wait_for(ahead.TASK)  # its kernel built ahead: else each forked worker compiles it
     made = parallel_map(_plan_job, jobs, workers=workers)
     plans: dict[tuple[str, str], HittingPlan] = {}
     rows: list[TaskRow] = []

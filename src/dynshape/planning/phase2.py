@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import RK45, solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 
+from dynshape import ahead
 from dynshape.analysis import axis_angle
 from dynshape.dynamics import Dynamics, continuous_sign
 from dynshape.errors import InfeasibleError, InvalidInputError
@@ -280,6 +281,7 @@ def _integrate_compiled(
     steps = int(np.ceil(t_max / step))
     ys = np.empty((steps + 1, 2 * n))
     fs = np.empty((steps + 1, 2 * n))
+    ahead.wait_for(ahead.PATH)  # a process compiling this kernel ahead (dynshape.ahead.build)
     rows, t_end, event = _fast.path_rk4(
         chain.table, chain.tip, chain.gravity, y0[:n].copy(), p_h, u_t, k_s, c_p, r_max,
         arm.lower_limits, arm.upper_limits, step, steps, ys, fs,

@@ -258,6 +258,7 @@ class NumbaEngine(RolloutEngine):
         if plants is not None and not planar and self._is_arms(plants):
             plants = None  # every trial's plant is the arm's (a zero spread): the chain's compiled dynamics
         if plants is not None:
+            ahead.wait_for(ahead.PLANTS)  # this path of the kernel, compiled ahead (dynshape.ahead.build)
             lanes = np.empty((plants.shape[1] * plants.shape[2] + 1, LANES) if planar
                              else (n, plants.shape[2], LANES))
         # The kernel compiles only the path whose argument is not None. Every array goes in as a
