@@ -56,6 +56,15 @@ _PENDING: dict[str, tuple[int, BaseProcess, Group]] = {}
 _WAITING = threading.Lock()
 
 
+def _new_lock() -> None:  # a process forked while a thread waited must not inherit a held lock
+    global _WAITING
+    _WAITING = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_new_lock)
+
+
 def expect(proc: BaseProcess, groups: dict[str, Group]) -> None:
     """Register ``proc`` as building the ``groups`` it claims (group name -> claim and event)."""
     for name, group in groups.items():
@@ -73,15 +82,17 @@ def wait_for(group: str) -> None:
     forked worker cannot watch its parent's child); else once the group is built, its builder has
     ended or :data:`TIMEOUT` has passed. Threads of this process that reach the group meanwhile
     return with the first."""
-    if group not in _PENDING:
+    first = _PENDING.get(group)
+    if first is None or first[0] != os.getpid():
+        _PENDING.pop(group, None)
         return
-    with _WAITING:
-        entry = _PENDING.pop(group, None)
-        if entry is None or entry[0] != os.getpid():
+    with _WAITING:  # the registration stays until the wait is over: a thread that finds it waits here
+        entry = _PENDING.get(group)
+        if entry is None:
             return
         _, proc, (claim, event) = entry
-        if claim.acquire(block=False):
-            return
-        deadline = time.monotonic() + TIMEOUT
-        while not event.wait(0.02) and proc.is_alive() and time.monotonic() < deadline:
-            pass
+        if not claim.acquire(block=False):
+            deadline = time.monotonic() + TIMEOUT
+            while not event.wait(0.02) and proc.is_alive() and time.monotonic() < deadline:
+                pass
+        _PENDING.pop(group, None)
