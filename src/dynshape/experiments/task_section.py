@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from dynshape import ahead
 from dynshape.analysis.bat import BatBall, plan_bat
 from dynshape.errors import InfeasibleError
 from dynshape.experiments.contact import mujoco_contact
@@ -164,6 +165,7 @@ def held_task(arm: Arm, shaped: HittingPlan, others: dict[str, dict[str, Hitting
         given[reading] = [_row(arm, plan, name, reading, noise, mc, _bat(arm, plan), mujoco=0, judged=judged)
                           for name, plan in (("shaped", shaped), *others.get(reading, {}).items())]
     if made is None:
+        ahead.wait_for(ahead.TASK)  # its kernel built ahead: else each forked worker compiles it
         got = parallel_map(plan_held_job, held_jobs(arm, shaped, readings, seed=seed, budget=budget,
                                                     settings=settings), workers=workers)
     else:
