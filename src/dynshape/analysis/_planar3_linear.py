@@ -28,7 +28,7 @@ import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' 
 from dynshape.dynamics.friction import friction_resistance, friction_slope
 from dynshape.dynamics.lane_math import rk4_increment
 
-__all__ = ["scratch3", "stage3", "step3"]
+__all__ = ["forward3", "scratch3", "stage3", "step3"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
@@ -154,9 +154,10 @@ def _with_drive(P, v, bias):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
-def stage3(P, g, q, v, u, a, jac, A, B):
-    """Acceleration a (3,) at (q, v) under torque u (3,) and, if ``jac``, the stage's state matrix
-    A (6, 6) = [[0, I], [da/dq, da/dv]] and input matrix B (6, 3) = [[0], [M^-1]]."""
+def forward3(P, g, q, v, u):
+    """The stage's values at (q, v) under torque u (3,): the joint origins o and centre-of-mass
+    offsets e (6-tuples, x and y per link), the Cholesky factor (l00, l10, l11, l20, l21, l22) of
+    M(q) and the acceleration (3-tuple)."""
     m = (P[5, 0], P[5, 1], P[5, 2])
     izz = (P[10, 0], P[10, 1], P[10, 2])
     gx, gy = g[0], g[1]
@@ -201,9 +202,22 @@ def stage3(P, g, q, v, u, a, jac, A, B):
     l21 = (m12 - l20 * l10) / l11
     l22 = math.sqrt(m22 - l20 * l20 - l21 * l21)
     a0, a1, a2 = _solve3(l00, l10, l11, l20, l21, l22, u[0] - bias[0], u[1] - bias[1], u[2] - bias[2])
+    return o, e, (l00, l10, l11, l20, l21, l22), (a0, a1, a2)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=False, forceinline=True)
+def stage3(P, g, q, v, u, a, jac, A, B):
+    """Acceleration a (3,) at (q, v) under torque u (3,) and, if ``jac``, the stage's state matrix
+    A (6, 6) = [[0, I], [da/dq, da/dv]] and input matrix B (6, 3) = [[0], [M^-1]]."""
+    o, e, chol, acc = forward3(P, g, q, v, u)
+    a0, a1, a2 = acc
     a[0], a[1], a[2] = a0, a1, a2
     if not jac:
         return
+    m = (P[5, 0], P[5, 1], P[5, 2])
+    izz = (P[10, 0], P[10, 1], P[10, 2])
+    gx, gy = g[0], g[1]
+    l00, l10, l11, l20, l21, l22 = chol
     for r in range(6):
         for cc in range(6):
             A[r, cc] = 0.0

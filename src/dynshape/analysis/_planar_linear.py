@@ -23,6 +23,7 @@ from numba import njit
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
 from dynshape.analysis._planar3_linear import scratch3, step3
+from dynshape.analysis._planar3_split import linearise3
 from dynshape.dynamics.friction import friction_slope
 from dynshape.dynamics.lane_math import chol_subst, rk4_increment
 from dynshape.dynamics.planar import fd, kin
@@ -225,6 +226,8 @@ def linearise_planar(P, g, x0, tau_hold, h, p, x, F, G, S, S3):
     tau_hold[s // p]; fill the states x (K, 2n) at every p-th step, F (S, 2n, 2n), G (S, 2n, n).
     Returns -1, or the first step whose result is not finite. (S, S3): :func:`scratch` (same
     numbers either way)."""
+    if S3 is not None:  # the nominal, then the Jacobians vectorised across steps (same numbers as step3)
+        return linearise3(P, g, x0, tau_hold, h, p, x, F, G)
     n = x0.shape[0] // 2
     tip = np.zeros(3)
     q = x0[:n].copy()
@@ -233,9 +236,7 @@ def linearise_planar(P, g, x0, tau_hold, h, p, x, F, G, S, S3):
     for s in range(F.shape[0]):
         u = tau_hold[s // p]
         ok = True
-        if S3 is not None:  # each branch on its own argument: numba drops a None one
-            ok = step3(P, g, q, v, u, h, F[s], G[s], S3)
-        if S is not None:
+        if S is not None:  # numba drops the branch of a None argument
             ok = _step(P, g, tip, q, v, u, h, F[s], G[s], S)
         if not ok:
             return s
