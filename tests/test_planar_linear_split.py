@@ -3,9 +3,9 @@
 :func:`linearise3` rolls the nominal first and forms the step Jacobians afterwards, vectorised
 across steps; it must give exactly the numbers of :func:`step3` (the prediction's central
 differences amplify a last-bit change to ~1e-9, design.md §8), so the bits are compared, not a
-tolerance: on the Fig. 3 motion of both reference arms, with several RK4 steps per sample and a
-step count that is not a multiple of the block, with joint friction and armature, and when the
-rollout diverges.
+tolerance (and the value-only rollout's states, :func:`roll3`): on the Fig. 3 motion of both
+reference arms, with several RK4 steps per sample and a step count that is not a multiple of the
+block, with joint friction and armature, and when the rollout diverges.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import pytest
 import arms
 from dynshape.analysis._planar3_linear import scratch3
 from dynshape.analysis._planar3_split import BLOCK, linearise3, linearise3_stepwise
-from dynshape.analysis._planar_linear import linearise_planar, scratch
+from dynshape.analysis._planar_linear import linearise_planar, rollout_planar, scratch
 from dynshape.dynamics.planar import planar_chain
 from dynshape.motion import sample_motion
 from dynshape.planning.comparison import fig3_trajectory
@@ -58,6 +58,9 @@ def test_two_passes_give_the_stepwise_bits(name, p):
     for a, b in ((x, x0_), (F, F0), (G, G0)):
         assert np.isfinite(a).all()
         np.testing.assert_array_equal(_bits(a), _bits(b))
+    roll = np.empty_like(x)  # the value-only rollout (roll3) is step3's too
+    rollout_planar(table, gravity, x0, hold, h, p, 0, steps, roll, *scratch(3))
+    np.testing.assert_array_equal(_bits(roll), _bits(x0_))
 
 
 def test_two_passes_with_friction_and_armature():

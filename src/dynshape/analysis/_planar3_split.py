@@ -23,7 +23,7 @@ from dynshape.analysis._planar3_linear import _rnea3, _solve3, _tangent3, forwar
 from dynshape.dynamics.friction import friction_slope
 from dynshape.dynamics.lane_math import rk4_increment
 
-__all__ = ["BLOCK", "linearise3", "linearise3_stepwise"]
+__all__ = ["BLOCK", "linearise3", "linearise3_stepwise", "roll3"]
 
 #: Steps per block of :func:`linearise3`: the stage values of a block (4 x 27 x BLOCK doubles,
 #: 55 kB) stay in the L2 cache and below malloc's mmap threshold (no fresh pages per call).
@@ -344,3 +344,29 @@ def linearise3_stepwise(P, g, x0, tau_hold, h, p, x, F, G, S3):
                 x[k, i] = q[i]
                 x[k, 3 + i] = v[i]
     return -1
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def roll3(P, g, q, v, u, h, xs, rate):
+    """:func:`step3` without the Jacobians (q, v (3,) updated in place; scratch xs (2, 3), rate
+    (2, 4, 3)): the forward dynamics only, the same numbers, without step3's Jacobian branches.
+    Returns whether the new state is finite."""
+    for i in range(3):
+        xs[0, i] = q[i]
+        xs[1, i] = v[i]
+    for st in range(4):
+        acc = forward3(P, g, xs[0], xs[1], u)[3]
+        for i in range(3):
+            rate[0, st, i] = xs[1, i]
+            rate[1, st, i] = acc[i]
+        if st < 3:
+            c = h if st == 2 else 0.5 * h
+            for i in range(3):
+                xs[0, i] = q[i] + c * rate[0, st, i]
+                xs[1, i] = v[i] + c * rate[1, st, i]
+    finite = True
+    for i in range(3):
+        q[i] = q[i] + rk4_increment(h, rate[0, 0, i], rate[0, 1, i], rate[0, 2, i], rate[0, 3, i])
+        v[i] = v[i] + rk4_increment(h, rate[1, 0, i], rate[1, 1, i], rate[1, 2, i], rate[1, 3, i])
+        finite = finite and np.isfinite(q[i]) and np.isfinite(v[i])
+    return finite

@@ -22,8 +22,8 @@ import numpy as np
 from numba import njit
 
 import dynshape.numba_cache  # noqa: F401  (before the decorators: the kernels' cache key)
-from dynshape.analysis._planar3_linear import scratch3, step3
-from dynshape.analysis._planar3_split import linearise3
+from dynshape.analysis._planar3_linear import scratch3
+from dynshape.analysis._planar3_split import linearise3, roll3
 from dynshape.dynamics.friction import friction_slope
 from dynshape.dynamics.lane_math import chol_subst, rk4_increment
 from dynshape.dynamics.planar import fd, kin
@@ -256,8 +256,8 @@ def rollout_planar(P, g, x0, tau_hold, h, p, s0, s1, out, S, S3):
     v = x0[n:].copy()
     _put_state(out, 0, q, v)
     for s in range(s0, s1):
-        if S3 is not None:
-            step3(P, g, q, v, tau_hold[s // p], h, none2, none2, S3)
+        if S3 is not None:  # step3's numbers, without its Jacobian branches
+            roll3(P, g, q, v, tau_hold[s // p], h, S3[5], S3[6])
         if S is not None:
             _step(P, g, tip, q, v, tau_hold[s // p], h, none2, none2, S)
         if (s + 1) % p == 0:
