@@ -130,9 +130,10 @@ def test_compiled_linearisation_equals_pinocchio(name, fig3):
 
 @pytest.mark.parametrize("name", ["reference", "reference_vertical"])
 def test_unrolled_3_joint_step_equals_the_generic_loops(name, fig3):
-    """The unrolled 3-joint RK4 step (_planar3_linear) against the generic planar loops, states,
-    F and G, and the value-only rollout, over the whole Fig. 3 motion (with gravity on the vertical
-    arm): the same operations in the same order, so equal to 1e-15 (in practice bit for bit)."""
+    """The unrolled 3-joint RK4 step (_planar3_linear, in two passes by _planar3_split) against the
+    generic planar loops, states, F and G, and the value-only rollout, over the whole Fig. 3 motion
+    (with gravity on the vertical arm): the same operations in the same order, so equal to 1e-15 (in
+    practice bit for bit; tests/test_planar_linear_split.py compares the bits with step3's)."""
     from dynshape.analysis._planar_linear import linearise_planar, rollout_planar, scratch
     from dynshape.dynamics.planar import planar_chain
 

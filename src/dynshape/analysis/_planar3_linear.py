@@ -14,7 +14,9 @@ scratch block, loops of constant length.
 
 A specialised copy of the planar forward dynamics and its Cholesky solve, kept because it pays:
 ``benchmarks/planar3_linear.py`` measures the linearised step at about 5.6x the generic loops
-(1.3 against 7.2 us per step on the reference arm), with the same numbers.
+(1.3 against 7.2 us per step on the reference arm), with the same numbers. :func:`forward3` is the
+stage's forward part alone: :mod:`._planar3_split` builds the covariance's path on it (the nominal
+first, then the Jacobians of many steps at once, about 1.6x step3; step3 stays its reference).
 """
 
 from __future__ import annotations
