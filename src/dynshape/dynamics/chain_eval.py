@@ -62,41 +62,41 @@ def chain_table(chain: ChainParameters, axes: tuple[int, ...] | list[int]) -> np
 
 @njit(**_INL)
 def _frames(T, q, R, o, z):
-    """World rotation R (n, 3, 3), origin o (n, 3) and axis z (n, 3) of every joint at q (n,)."""
+    """World rotation R (n, 3, 3), origin o (n, 3) and axis z (n, 3) of every joint at q (n,).
+
+    R[i] first holds the joint's frame before its own motion (the parent's rotation times the
+    joint's placement), then is turned in place row by row: no scratch, nothing allocated."""
     n = q.size
-    A = np.empty((3, 3))
     for i in range(n):
         for r in range(3):
             if i == 0:  # the parent is the world
                 for c in range(3):
-                    A[r, c] = T[i, 1 + 3 * r + c]
+                    R[i, r, c] = T[i, 1 + 3 * r + c]
                 o[i, r] = T[i, 10 + r]
                 continue
             po_r = o[i - 1, r]
             for c in range(3):
-                A[r, c] = (R[i - 1, r, 0] * T[i, 1 + c] + R[i - 1, r, 1] * T[i, 4 + c]
-                           + R[i - 1, r, 2] * T[i, 7 + c])
+                R[i, r, c] = (R[i - 1, r, 0] * T[i, 1 + c] + R[i - 1, r, 1] * T[i, 4 + c]
+                              + R[i - 1, r, 2] * T[i, 7 + c])
                 po_r += R[i - 1, r, c] * T[i, 10 + c]
             o[i, r] = po_r
         x0, x1, x2 = T[i, 13], T[i, 14], T[i, 15]
         for r in range(3):
-            z[i, r] = A[r, 0] * x0 + A[r, 1] * x1 + A[r, 2] * x2
+            z[i, r] = R[i, r, 0] * x0 + R[i, r, 1] * x1 + R[i, r, 2] * x2
         if T[i, 0] == 0.0:
             s, c = np.sin(q[i]), np.cos(q[i])
             t = 1.0 - c
             j00, j01, j02 = t * x0 * x0 + c, t * x0 * x1 - s * x2, t * x0 * x2 + s * x1
             j10, j11, j12 = t * x0 * x1 + s * x2, t * x1 * x1 + c, t * x1 * x2 - s * x0
             j20, j21, j22 = t * x0 * x2 - s * x1, t * x1 * x2 + s * x0, t * x2 * x2 + c
-            for r in range(3):
-                a0, a1, a2 = A[r, 0], A[r, 1], A[r, 2]
+            for r in range(3):  # row r of the turned frame reads only row r of the unturned one
+                a0, a1, a2 = R[i, r, 0], R[i, r, 1], R[i, r, 2]
                 R[i, r, 0] = a0 * j00 + a1 * j10 + a2 * j20
                 R[i, r, 1] = a0 * j01 + a1 * j11 + a2 * j21
                 R[i, r, 2] = a0 * j02 + a1 * j12 + a2 * j22
         else:
             for r in range(3):
                 o[i, r] += z[i, r] * q[i]
-                for c in range(3):
-                    R[i, r, c] = A[r, c]
 
 
 @njit(**_INL)

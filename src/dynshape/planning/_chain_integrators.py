@@ -33,6 +33,7 @@ from dynshape.dynamics.chain_eval import (
     U_MAX,
     chain_eval,
     chain_gravity,
+    chain_pose,
 )
 from dynshape.dynamics.chain_lanes import chain_scratch, fd_one
 from dynshape.dynamics.lane_math import LANES, rk4_increment
@@ -308,48 +309,6 @@ def brake_rk4(T, chain, W, Mf, comp, q0, qd0, c_b, limits, dt, n_sub, speed_tol,
 
 
 
-@njit(**_INL)
-def _task_point(T, q, A, R, o, p):
-    """Task point p (m,) [m] at q (n,): chain_eval's frames (the same arithmetic) of the joints up to
-    the task frame's only, into the scratch A (3, 3), R (n, 3, 3), o (n, 3), without allocating (its
-    frames allocate per configuration, which cost as much as the 6-joint kinematics)."""
-    n = q.size
-    tj = int(T[n, 3])
-    for i in range(tj + 1):
-        for r in range(3):
-            if i == 0:  # the parent is the world
-                for c in range(3):
-                    A[r, c] = T[i, 1 + 3 * r + c]
-                o[i, r] = T[i, 10 + r]
-                continue
-            po_r = o[i - 1, r]
-            for c in range(3):
-                A[r, c] = (R[i - 1, r, 0] * T[i, 1 + c] + R[i - 1, r, 1] * T[i, 4 + c]
-                           + R[i - 1, r, 2] * T[i, 7 + c])
-                po_r += R[i - 1, r, c] * T[i, 10 + c]
-            o[i, r] = po_r
-        x0, x1, x2 = T[i, 13], T[i, 14], T[i, 15]
-        if T[i, 0] == 0.0:
-            s, c = np.sin(q[i]), np.cos(q[i])
-            t = 1.0 - c
-            j00, j01, j02 = t * x0 * x0 + c, t * x0 * x1 - s * x2, t * x0 * x2 + s * x1
-            j10, j11, j12 = t * x0 * x1 + s * x2, t * x1 * x1 + c, t * x1 * x2 - s * x0
-            j20, j21, j22 = t * x0 * x2 - s * x1, t * x1 * x2 + s * x0, t * x2 * x2 + c
-            for r in range(3):
-                a0, a1, a2 = A[r, 0], A[r, 1], A[r, 2]
-                R[i, r, 0] = a0 * j00 + a1 * j10 + a2 * j20
-                R[i, r, 1] = a0 * j01 + a1 * j11 + a2 * j21
-                R[i, r, 2] = a0 * j02 + a1 * j12 + a2 * j22
-        else:
-            for r in range(3):
-                o[i, r] += (A[r, 0] * x0 + A[r, 1] * x1 + A[r, 2] * x2) * q[i]
-                for c in range(3):
-                    R[i, r, c] = A[r, c]
-    for a in range(int(T[n, 7])):
-        r = int(T[n, 8 + a])
-        p[a] = o[tj, r] + R[tj, r, 0] * T[n, 4] + R[tj, r, 1] * T[n, 5] + R[tj, r, 2] * T[n, 6]
-
-
 @njit(**_OPT)
 def path_arc(T, ts, hs, Yold, Qs, t, S):
     """Arc length S (K,) [m] of the task point from t[0] along :func:`path_dp45`'s dense output (its
@@ -361,8 +320,8 @@ def path_arc(T, ts, hs, Yold, Qs, t, S):
     q = np.empty(n)
     p0 = np.empty(m)
     p1 = np.empty(m)
-    A = np.empty((3, 3))
-    R, o = np.empty((n, 3, 3)), np.empty((n, 3))
+    Rt = np.empty((3, 3))
+    R, o, z = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
     seg = 0
     for k in range(t.shape[0]):
         while seg < steps - 1 and ts[seg + 1] <= t[k]:  # searchsorted(ts, t, 'right') - 1, clipped
@@ -375,7 +334,7 @@ def path_arc(T, ts, hs, Yold, Qs, t, S):
                 acc += Qs[seg, i, j] * pw
                 pw *= x
             q[i] = Yold[seg, i] + hs[seg] * acc
-        _task_point(T, q, A, R, o, p1)
+        chain_pose(T, q, p1, Rt, R, o, z)
         if k == 0:
             S[0] = 0.0
         else:
