@@ -43,3 +43,17 @@ def _kernels_compiled_ahead(request):
 
         compile_ahead(reference_arm())
     yield
+
+
+@pytest.fixture(scope="session")
+def ur5_hit():
+    """The UR5 (``example-robot-data``) and the paper planner's hit at the tip of q = (0, -1.5, 2,
+    -0.5, 0, 0) rad at 1.5 m/s along (1, 1, 0): the 3-D compiled paths' test case (the bench's too)."""
+    import numpy as np
+
+    import dynshape as ds
+    from arms import ur5
+
+    arm = ur5()
+    target = arm.position(np.array([0.0, -1.5, 2.0, -0.5, 0.0, 0.0]))
+    return arm, ds.plan_hit(arm, target, 1.5 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0))

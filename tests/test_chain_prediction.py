@@ -80,14 +80,6 @@ def test_compiled_rollout_marks_a_divergence():
     assert chain_linearise(table_of(arm), None, np.zeros(2 * arm.n), tau, 1e-3, 1, x, F, G) == 0
 
 
-@pytest.fixture(scope="module")
-def ur5_hit():
-    arm = ur5()
-    target = arm.position(np.array([0.0, -1.5, 2.0, -0.5, 0.0, 0.0]))
-    plan = ds.plan_hit(arm, target, 1.5 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0))
-    return arm, plan
-
-
 @pytest.mark.parametrize("moving", [False, True])
 def test_cross_is_evaluate_near_bit_for_bit(ur5_hit, moving):
     arm, plan = ur5_hit

@@ -76,14 +76,6 @@ def test_rk4_rollout_marks_a_divergence():
     assert rk4_sweep(arm.model, arm.model.createData(), np.zeros(2 * arm.n), tau, 1e-3, 1, 0, 3, x) == 0
 
 
-@pytest.fixture(scope="module")
-def ur5_hit():
-    arm = ur5()
-    target = arm.position(np.array([0.0, -1.5, 2.0, -0.5, 0.0, 0.0]))
-    plan = ds.plan_hit(arm, target, 1.5 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0))
-    return arm, plan
-
-
 @pytest.mark.parametrize("moving", [False, True])
 def test_compiled_spatial_view_matches_numpy(ur5_hit, moving):
     arm, plan = ur5_hit
